@@ -1,0 +1,23 @@
+"""Angle helpers. Radians inside the project; angles are wrapped to (-pi, pi]."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def wrap_pi(angle):
+    """Wrap an angle (float or numpy array, radians) to (-pi, pi]."""
+    if isinstance(angle, np.ndarray):
+        wrapped = np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+        return np.where(wrapped == -np.pi, np.pi, wrapped)
+    wrapped = math.fmod(angle + math.pi, 2.0 * math.pi)
+    if wrapped <= 0.0:
+        wrapped += 2.0 * math.pi
+    return wrapped - math.pi
+
+
+def wrap_2pi(angle: float) -> float:
+    """Wrap an angle to [0, 2 pi), the convention of compass headings."""
+    return angle % (2.0 * math.pi)

@@ -1,0 +1,1 @@
+"""Ground-control library and command line: connection, telemetry, missions, commands, emergency stop."""

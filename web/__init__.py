@@ -1,0 +1,1 @@
+"""Shore app (FastAPI). Not built yet: see its issue."""
