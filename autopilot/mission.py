@@ -8,6 +8,7 @@ param5/param6 otherwise; ``z`` is altitude (a boat ignores it) or param7.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, replace
 
@@ -134,3 +135,48 @@ def validate_item(item: MissionItem) -> int:
 def _has_position(item: MissionItem) -> bool:
     """NAV commands (id < 100) carry a position in x/y; DO/CONDITION commands do not."""
     return item.command < mavlink.MAV_CMD_NAV_LAST
+
+
+class Handling(enum.Enum):
+    """What ArduPilot Rover (and so our simulator and companion) does with a mission command."""
+
+    WAYPOINT = "fly to the item's position"
+    LOITER = "hold at the item's position (LOITER_UNLIM, LOITER_TIME)"
+    RTL = "return to launch and stop"
+    DO = "run at once, then go on (speed, home, jump, servo, relay)"
+    CONDITION = "delay the following DO items"
+    SKIPPED = "not meaningful for a boat: skipped with a warning"
+    UNSUPPORTED = "not a Rover command: skipped with a warning"
+
+
+ROVER_HANDLING: dict[int, Handling] = {
+    mavlink.MAV_CMD_NAV_WAYPOINT: Handling.WAYPOINT,
+    mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT: Handling.WAYPOINT,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: Handling.LOITER,
+    mavlink.MAV_CMD_NAV_LOITER_TIME: Handling.LOITER,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: Handling.RTL,
+    mavlink.MAV_CMD_DO_JUMP: Handling.DO,
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: Handling.DO,
+    mavlink.MAV_CMD_DO_SET_HOME: Handling.DO,
+    mavlink.MAV_CMD_DO_SET_SERVO: Handling.DO,
+    mavlink.MAV_CMD_DO_SET_RELAY: Handling.DO,
+    mavlink.MAV_CMD_DO_SET_REVERSE: Handling.DO,
+    mavlink.MAV_CMD_CONDITION_DELAY: Handling.CONDITION,
+    mavlink.MAV_CMD_CONDITION_DISTANCE: Handling.CONDITION,
+    # Aircraft commands a boat cannot fly: Rover steps past them.
+    mavlink.MAV_CMD_NAV_TAKEOFF: Handling.SKIPPED,
+    mavlink.MAV_CMD_NAV_LAND: Handling.SKIPPED,
+    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: Handling.SKIPPED,
+    mavlink.MAV_CMD_NAV_VTOL_LAND: Handling.SKIPPED,
+}
+
+
+def rover_handling(command: int) -> Handling:
+    """How a Rover-style vehicle treats ``command`` in a mission (UNSUPPORTED if it has no handler)."""
+    return ROVER_HANDLING.get(command, Handling.UNSUPPORTED)
+
+
+def command_name(command: int) -> str:
+    """'NAV_WAYPOINT' for 16; 'command 12345' for an id MAVLink does not define."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name.removeprefix("MAV_CMD_") if entry is not None else f"command {command}"
