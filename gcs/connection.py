@@ -1,0 +1,358 @@
+"""One MAVLink link from the shore: transport, receive thread, 1 Hz heartbeat, per-vehicle link state.
+
+pymavlink's ``mavutil`` is used only as the byte transport (UDP in/out, TCP client/server, serial). The codec is
+our own MAVLink 2 ``ardupilotmega`` instance, so no module global or environment variable picks the protocol, and
+signing is set on exactly this link.
+
+Threads: the receive thread waits on the transport (``select``, no busy loop), decodes, writes the tlog, and
+dispatches every message to the subscribers; it must therefore never be blocked by them (subscribers do little:
+append to a list, set an event). The heartbeat thread sends HEARTBEAT (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID) at
+1 Hz and checks each vehicle's link. ``send`` is thread-safe and direct (no queue), so an emergency stop is never
+behind a mission transfer's messages.
+
+Link state follows the MAVLink heartbeat protocol: "On RF telemetry links, components typically publish their
+heartbeat at 1 Hz and consider another system to have disconnected if four or five messages are not received"
+(mavlink.io, services/heartbeat). A vehicle is LOST after ``lost_after_s`` = 5 s without a flight-controller
+HEARTBEAT (five missed at 1 Hz), and REGAINED when one arrives again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.errors import LinkError, LinkTimeout
+
+HEARTBEAT_PERIOD_S = 1.0
+#: The heartbeat protocol's disconnection time on RF links: five missed 1 Hz heartbeats.
+LINK_LOST_AFTER_S = 5.0
+_log = logging.getLogger(__name__)
+_SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
+
+
+class LinkState(enum.Enum):
+    """A vehicle's link as the heartbeat protocol sees it."""
+
+    CONNECTED = "connected"
+    LOST = "lost"
+    REGAINED = "regained"
+
+
+@dataclass(frozen=True)
+class VehicleLink:
+    """What the connection knows about one vehicle (one system id) heard on the link."""
+
+    system_id: int
+    state: LinkState
+    last_heartbeat_s: float  # time.monotonic() of the last flight-controller HEARTBEAT
+    autopilot: int
+    vehicle_type: int
+    times_lost: int
+
+
+Message = mavlink.MAVLink_message
+Callback = Callable[[Message], None]
+LinkCallback = Callable[[VehicleLink], None]
+
+
+@dataclass
+class _Subscription:
+    callback: Callback
+    types: frozenset[str] | None
+
+
+class Connection:
+    """One MAVLink link.
+
+    Parameters
+    ----------
+    url:
+        pymavlink connection string: ``udpin:127.0.0.1:14550``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``,
+        ``tcpin:127.0.0.1:PORT``, or a serial device (``/dev/ttyUSB0`` or ``/dev/ttyUSB0,57600``).
+    source_system, source_component:
+        Our ids (255 / MAV_COMP_ID_MISSIONPLANNER by convention for a ground station).
+    signing_key:
+        32-byte MAVLink 2 signing key (``gcs.signing.load_signing_key``). Outgoing messages are signed; incoming
+        unsigned messages are dropped unless ``accept_unsigned``.
+    tlog_path:
+        Record every received message as a .tlog (``gcs.tlog.TlogWriter``).
+    heartbeat:
+        Send our own 1 Hz HEARTBEAT.
+    lost_after_s:
+        Seconds without a vehicle HEARTBEAT before its link is LOST (the heartbeat protocol's 5 s by default).
+    """
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        source_system: int = 255,
+        source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        signing_key: bytes | None = None,
+        tlog_path: str | None = None,
+        heartbeat: bool = True,
+        lost_after_s: float = LINK_LOST_AFTER_S,
+        accept_unsigned: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not 1 <= source_system <= 255:
+            raise ValueError(f"source_system must be 1..255, got {source_system}")
+        if not 0 <= source_component <= 255:
+            raise ValueError(f"source_component must be 0..255, got {source_component}")
+        if lost_after_s <= 0:
+            raise ValueError(f"lost_after_s must be > 0, got {lost_after_s}")
+        if signing_key is not None and len(signing_key) != 32:
+            raise ValueError(f"signing_key must be 32 bytes, got {len(signing_key)}")
+        self.url = url
+        self.source_system = source_system
+        self.source_component = source_component
+        self.lost_after_s = lost_after_s
+        self._clock = clock
+        try:
+            self._transport = mavutil.mavlink_connection(
+                url, source_system=source_system, source_component=source_component, autoreconnect=True
+            )
+        except Exception as exc:  # pymavlink raises OSError, ValueError, serial errors...
+            raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from exc
+        self._mav = mavlink.MAVLink(self._transport, srcSystem=source_system, srcComponent=source_component)
+        self._mav.robust_parsing = True
+        if signing_key is not None:
+            self._setup_signing(signing_key, accept_unsigned)
+        self._tlog = None
+        if tlog_path is not None:
+            from gcs.tlog import TlogWriter  # C1's module; imported only when asked for
+
+            self._tlog = TlogWriter(tlog_path)
+        self._send_lock = threading.Lock()
+        self._subs_lock = threading.Lock()
+        self._subs: list[_Subscription] = []
+        self._link_subs: list[LinkCallback] = []
+        self._links: dict[int, VehicleLink] = {}
+        self._links_changed = threading.Condition()
+        self._closing = threading.Event()
+        self.messages_received = 0
+        self._rx = threading.Thread(target=self._receive_loop, name=f"mavlink-rx {url}", daemon=True)
+        self._rx.start()
+        self._hb = threading.Thread(
+            target=self._heartbeat_loop, args=(heartbeat,), name=f"mavlink-hb {url}", daemon=True
+        )
+        self._hb.start()
+
+    # --- public API -----------------------------------------------------------------------------------------
+    @property
+    def mav(self) -> mavlink.MAVLink:
+        """The codec, to build messages: ``conn.mav.command_long_encode(...)`` (send them with ``send``)."""
+        return self._mav
+
+    def send(self, msg: Message) -> None:
+        """Encode (sign when a key is set) and send one message. Thread-safe; never waits for other traffic."""
+        if self._closing.is_set():
+            raise LinkError(f"connection {self.url} is closed")
+        with self._send_lock:  # held only for one encode + one socket write
+            self._mav.send(msg)
+
+    def subscribe(self, callback: Callback, types: Iterable[str] | None = None) -> Callable[[], None]:
+        """Call ``callback(msg)`` from the receive thread for every message (of ``types``, if given).
+
+        Returns a function that unsubscribes. Callbacks must be quick and must not call ``wait_for``.
+        """
+        sub = _Subscription(callback, frozenset(types) if types is not None else None)
+        with self._subs_lock:
+            self._subs = [*self._subs, sub]  # copy-on-write: dispatch iterates without the lock
+
+        def unsubscribe() -> None:
+            with self._subs_lock:
+                self._subs = [s for s in self._subs if s is not sub]
+
+        return unsubscribe
+
+    def subscribe_link(self, callback: LinkCallback) -> Callable[[], None]:
+        """Call ``callback(VehicleLink)`` whenever a vehicle appears, is LOST or is REGAINED."""
+        with self._subs_lock:
+            self._link_subs = [*self._link_subs, callback]
+
+        def unsubscribe() -> None:
+            with self._subs_lock:
+                self._link_subs = [c for c in self._link_subs if c is not callback]
+
+        return unsubscribe
+
+    def wait_for(
+        self,
+        predicate: Callable[[Message], bool] | None = None,
+        timeout_s: float = 1.0,
+        types: Iterable[str] | None = None,
+    ) -> Message | None:
+        """Block until a message (of ``types``) satisfies ``predicate``; None after ``timeout_s``."""
+        found: list[Message] = []
+        event = threading.Event()
+
+        def on_message(msg: Message) -> None:
+            if not event.is_set() and (predicate is None or predicate(msg)):
+                found.append(msg)
+                event.set()
+
+        unsubscribe = self.subscribe(on_message, types)
+        try:
+            event.wait(timeout_s)
+        finally:
+            unsubscribe()
+        return found[0] if found else None
+
+    def vehicles(self) -> dict[int, VehicleLink]:
+        """Every vehicle (flight controller) heard so far, by system id."""
+        with self._links_changed:
+            return dict(self._links)
+
+    def link(self, system_id: int) -> VehicleLink | None:
+        with self._links_changed:
+            return self._links.get(system_id)
+
+    def wait_vehicle(self, system_id: int | None = None, timeout_s: float = 5.0) -> VehicleLink:
+        """Wait for a flight controller's HEARTBEAT (of ``system_id``, or any); raise LinkTimeout if none comes."""
+
+        def heard() -> VehicleLink | None:
+            for link in self._links.values():
+                if (system_id is None or link.system_id == system_id) and link.state != LinkState.LOST:
+                    return link
+            return None
+
+        with self._links_changed:
+            if self._links_changed.wait_for(heard, timeout_s):
+                return heard()  # type: ignore[return-value]
+        who = "any vehicle" if system_id is None else f"vehicle {system_id}"
+        raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s")
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Stop both threads (joined, bounded by ``timeout_s``), close the transport and the tlog."""
+        if self._closing.is_set():
+            return
+        self._closing.set()
+        for thread in (self._hb, self._rx):
+            if thread is not threading.current_thread():
+                thread.join(timeout_s)
+        try:
+            self._transport.close()
+        finally:
+            if self._tlog is not None:
+                self._tlog.close()
+
+    def __enter__(self) -> Connection:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # --- internals ------------------------------------------------------------------------------------------
+    def _setup_signing(self, key: bytes, accept_unsigned: bool) -> None:
+        signing = self._mav.signing
+        signing.secret_key = key
+        signing.sign_outgoing = True
+        signing.link_id = 0
+        signing.timestamp = int((max(time.time(), _SIGNING_EPOCH) - _SIGNING_EPOCH) * 100_000)
+        if accept_unsigned:
+            signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+
+    def _receive_loop(self) -> None:
+        while not self._closing.is_set():
+            try:
+                if not self._transport.select(0.1):
+                    continue
+                data = self._transport.recv()
+            except (OSError, ValueError):
+                if self._closing.is_set():
+                    return
+                time.sleep(0.1)  # a serial/TCP transport reconnecting; do not spin
+                continue
+            if not data:
+                continue
+            try:
+                messages = self._mav.parse_buffer(data) or []
+            except mavlink.MAVError:
+                continue  # robust_parsing makes this rare; a corrupt packet is just dropped
+            for msg in messages:
+                self._dispatch(msg)
+
+    def _dispatch(self, msg: Message) -> None:
+        if msg.get_type() == "BAD_DATA":
+            return
+        self.messages_received += 1
+        if self._tlog is not None:
+            self._tlog.write(msg)
+        if msg.get_type() == "HEARTBEAT":
+            self._on_heartbeat(msg)
+        msg_type = msg.get_type()
+        for sub in self._subs:
+            if sub.types is None or msg_type in sub.types:
+                try:
+                    sub.callback(msg)
+                except Exception:  # one broken subscriber must not kill the link
+                    _log.exception("subscriber %r failed on %s", sub.callback, msg_type)
+
+    def _on_heartbeat(self, msg: Message) -> None:
+        # Only flight controllers define a vehicle's link; GCSs and companions send MAV_AUTOPILOT_INVALID.
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.get_srcSystem() == self.source_system:
+            return
+        sysid = msg.get_srcSystem()
+        now = self._clock()
+        with self._links_changed:
+            old = self._links.get(sysid)
+            if old is None:
+                state, lost = LinkState.CONNECTED, 0
+            elif old.state == LinkState.LOST:
+                state, lost = LinkState.REGAINED, old.times_lost
+            else:
+                state, lost = old.state, old.times_lost
+            new = VehicleLink(sysid, state, now, msg.autopilot, msg.type, lost)
+            self._links[sysid] = new
+            self._links_changed.notify_all()
+        if old is None or old.state != state:
+            self._notify_link(new)
+
+    def _check_links(self) -> None:
+        now = self._clock()
+        changed = []
+        with self._links_changed:
+            for sysid, link in self._links.items():
+                if link.state != LinkState.LOST and now - link.last_heartbeat_s > self.lost_after_s:
+                    lost = VehicleLink(
+                        sysid, LinkState.LOST, link.last_heartbeat_s, link.autopilot, link.vehicle_type,
+                        link.times_lost + 1,
+                    )  # fmt: skip
+                    self._links[sysid] = lost
+                    changed.append(lost)
+            if changed:
+                self._links_changed.notify_all()
+        for link in changed:
+            self._notify_link(link)
+
+    def _notify_link(self, link: VehicleLink) -> None:
+        for callback in self._link_subs:
+            try:
+                callback(link)
+            except Exception:
+                _log.exception("link subscriber %r failed", callback)
+
+    def _heartbeat_loop(self, send_heartbeat: bool) -> None:
+        next_beat = self._clock()
+        while not self._closing.is_set():
+            now = self._clock()
+            # The heartbeat protocol asks not to beat from a thread blind to the component's health: stop when
+            # the receive thread has died.
+            if send_heartbeat and now >= next_beat and self._rx.is_alive():
+                next_beat = now + HEARTBEAT_PERIOD_S
+                # a closing link or a transport that is down: the next beat tries again
+                with contextlib.suppress(OSError, LinkError):
+                    self.send(self._mav.heartbeat_encode(
+                        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+                    ))  # fmt: skip
+            self._check_links()
+            self._closing.wait(0.2)  # link checks 5x per second; LOST is reported within 0.2 s of the limit
