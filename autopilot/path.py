@@ -1,0 +1,403 @@
+"""Waypoint-path geometry: Serret-Frenet errors to a straight segment, and segment switching.
+
+The paper (eq. 1) measures the vessel's position in a Serret-Frenet frame {SF} whose origin is the closest
+point of the path, with the tangent T at angle psi_SF. For the piecewise-straight paths used here the curvature
+is zero per segment, so (eq. 2-3)
+
+    e'       = U sin(psi_bar)          psi_bar = psi - psi_SF  (heading error, wrapped to (-pi, pi])
+    psi_bar' = r
+
+Sign convention, derived from e' = U sin(psi_bar). Headings are compass angles in the North-East plane
+(clockwise from north), so psi_bar > 0 means the bow points to the right (starboard) of the path direction and
+the boat drifts to the right, where e must grow. Hence **e > 0 means the vessel is right of the track** (looking
+along the path), e < 0 left of it:
+
+    e = -(n - n0) sin(psi_SF) + (east - e0) cos(psi_SF)     s = (n - n0) cos(psi_SF) + (east - e0) sin(psi_SF)
+
+with s the along-track distance from the segment start. Check: d/dt of e with (n', east') = U (cos psi, sin psi)
+is U (sin psi cos psi_SF - cos psi sin psi_SF) = U sin(psi - psi_SF).
+
+Layers:
+
+- :func:`segment_errors` is the pure geometry of one segment (plain floats, no numpy: it runs every step);
+- :class:`WaypointPath` is a validated list of North-East waypoints (from metres, WGS84 or mission items),
+  with repeated waypoints merged and a note saying so;
+- :class:`PathTracker` is the small state machine that owns the active target waypoint and switches to the next
+  one by acceptance radius or by passing the perpendicular at the segment's end, reporting each switch as a
+  :class:`WaypointReached` event (callers send MISSION_ITEM_REACHED / MISSION_SET_CURRENT from it).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from autopilot.angles import wrap_pi
+from autopilot.geo import LocalFrame, check_lat_lon
+from autopilot.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, mavlink, rover_handling
+
+#: segments shorter than this have no usable tangent (metres)
+MIN_SEGMENT_LENGTH_M = 1e-6
+#: consecutive waypoints closer than this are treated as one (metres)
+DEFAULT_MERGE_DISTANCE_M = 0.01
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight leg from ``(start_n, start_e)`` to ``(end_n, end_e)`` in North-East metres.
+
+    ``tangent_rad`` is psi_SF, the path direction as a compass angle; ``length_m`` its length. A zero-length
+    segment (length below :data:`MIN_SEGMENT_LENGTH_M`) is allowed: :func:`segment_errors` then steers to the
+    end point (tangent = bearing to it) instead of dividing by zero.
+    """
+
+    start_n: float
+    start_e: float
+    end_n: float
+    end_e: float
+    length_m: float
+    tangent_rad: float
+    cos_t: float
+    sin_t: float
+
+    @classmethod
+    def between(cls, start_n: float, start_e: float, end_n: float, end_e: float) -> Segment:
+        dn, de = end_n - start_n, end_e - start_e
+        length = math.hypot(dn, de)
+        tangent = wrap_pi(math.atan2(de, dn)) if length >= MIN_SEGMENT_LENGTH_M else 0.0
+        return cls(start_n, start_e, end_n, end_e, length, tangent, math.cos(tangent), math.sin(tangent))
+
+    @property
+    def is_degenerate(self) -> bool:
+        return self.length_m < MIN_SEGMENT_LENGTH_M
+
+
+@dataclass(frozen=True)
+class PathError:
+    """Where the vessel is relative to one segment (eq. 1-3). Angles in (-pi, pi], distances in metres.
+
+    Attributes
+    ----------
+    cross_track_m : e, signed; positive right of the track (see the module docstring)
+    heading_error_rad : psi_bar = psi - psi_SF, wrapped
+    along_track_m : s, distance from the segment start along its tangent (negative before the start)
+    remaining_m : length - s, along-track distance still to go (negative once past the end's perpendicular)
+    distance_to_end_m : straight-line distance to the segment's end waypoint
+    tangent_rad : psi_SF, the path direction (compass angle)
+    bearing_to_end_rad : compass bearing from the vessel to the end waypoint
+    """
+
+    cross_track_m: float
+    heading_error_rad: float
+    along_track_m: float
+    remaining_m: float
+    distance_to_end_m: float
+    tangent_rad: float
+    bearing_to_end_rad: float
+
+
+def segment_errors(segment: Segment, north_m: float, east_m: float, heading_rad: float) -> PathError:
+    """Serret-Frenet errors (eq. 1-3, kappa = 0) of a vessel at ``(north_m, east_m)`` heading ``heading_rad``.
+
+    For a degenerate (zero-length) segment the tangent is taken as the bearing to its end point (or the
+    vessel's heading when it is on the point), so the cross-track error is 0 and the heading error points at it.
+    """
+    to_end_n, to_end_e = segment.end_n - north_m, segment.end_e - east_m
+    distance_to_end = math.hypot(to_end_n, to_end_e)
+    bearing_to_end = wrap_pi(math.atan2(to_end_e, to_end_n)) if distance_to_end > 0.0 else wrap_pi(heading_rad)
+    if segment.length_m < MIN_SEGMENT_LENGTH_M:
+        return PathError(
+            cross_track_m=0.0,
+            heading_error_rad=wrap_pi(heading_rad - bearing_to_end),
+            along_track_m=-distance_to_end,
+            remaining_m=distance_to_end,
+            distance_to_end_m=distance_to_end,
+            tangent_rad=bearing_to_end,
+            bearing_to_end_rad=bearing_to_end,
+        )
+    dn, de = north_m - segment.start_n, east_m - segment.start_e
+    along = dn * segment.cos_t + de * segment.sin_t
+    return PathError(
+        cross_track_m=-dn * segment.sin_t + de * segment.cos_t,
+        heading_error_rad=wrap_pi(heading_rad - segment.tangent_rad),
+        along_track_m=along,
+        remaining_m=segment.length_m - along,
+        distance_to_end_m=distance_to_end,
+        tangent_rad=segment.tangent_rad,
+        bearing_to_end_rad=bearing_to_end,
+    )
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A path vertex in North-East metres. ``sources`` are the indices (or mission ``seq`` numbers) it came from:
+    more than one when repeated waypoints were merged into it."""
+
+    north_m: float
+    east_m: float
+    sources: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class WaypointPath:
+    """An ordered, validated list of waypoints in a local North-East frame.
+
+    Build it with :meth:`from_ne`, :meth:`from_wgs84` or :meth:`from_mission`; the constructors merge repeated
+    consecutive waypoints (recording a note in ``notes``) and refuse an empty path or non-finite coordinates with
+    a ValueError naming the waypoint. ``frame`` is the WGS84 reference when the path came from lat/lon.
+    """
+
+    waypoints: tuple[Waypoint, ...]
+    notes: tuple[str, ...] = ()
+    frame: LocalFrame | None = None
+
+    def __post_init__(self) -> None:
+        if not self.waypoints:
+            raise ValueError("a path needs at least one waypoint, got none")
+
+    def __len__(self) -> int:
+        return len(self.waypoints)
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        """The legs between consecutive waypoints (empty for a single waypoint)."""
+        w = self.waypoints
+        return tuple(Segment.between(a.north_m, a.east_m, b.north_m, b.east_m) for a, b in zip(w, w[1:], strict=False))
+
+    @property
+    def length_m(self) -> float:
+        return sum(s.length_m for s in self.segments)
+
+    @classmethod
+    def from_ne(
+        cls,
+        points: Iterable[Sequence[float]],
+        *,
+        sources: Sequence[int] | None = None,
+        merge_distance_m: float = DEFAULT_MERGE_DISTANCE_M,
+        frame: LocalFrame | None = None,
+        notes: Sequence[str] = (),
+    ) -> WaypointPath:
+        """Path through ``points`` given as (north_m, east_m) pairs.
+
+        ``sources`` labels each point (default: its index) in notes, errors and :class:`WaypointReached` events.
+        Consecutive points closer than ``merge_distance_m`` are merged into the first of them.
+        """
+        pts = [tuple(p) for p in points]
+        labels = list(range(len(pts))) if sources is None else list(sources)
+        if len(labels) != len(pts):
+            raise ValueError(f"sources has {len(labels)} labels for {len(pts)} points")
+        if not pts:
+            raise ValueError("a path needs at least one waypoint, got none")
+        if not (math.isfinite(merge_distance_m) and merge_distance_m >= 0.0):
+            raise ValueError(f"merge_distance_m must be a finite distance >= 0, got {merge_distance_m!r}")
+        waypoints: list[Waypoint] = []
+        all_notes = list(notes)
+        for label, p in zip(labels, pts, strict=True):
+            if len(p) != 2:
+                raise ValueError(f"waypoint {label}: expected (north_m, east_m), got {p!r}")
+            north, east = float(p[0]), float(p[1])
+            if not (math.isfinite(north) and math.isfinite(east)):
+                raise ValueError(f"waypoint {label}: coordinates must be finite numbers, got ({north!r}, {east!r})")
+            last = waypoints[-1] if waypoints else None
+            if last is not None and math.hypot(north - last.north_m, east - last.east_m) <= merge_distance_m:
+                waypoints[-1] = Waypoint(last.north_m, last.east_m, last.sources + (label,))
+                all_notes.append(f"waypoint {label} repeats waypoint {last.sources[0]}: merged")
+                continue
+            waypoints.append(Waypoint(north, east, (label,)))
+        return cls(tuple(waypoints), tuple(all_notes), frame)
+
+    @classmethod
+    def from_wgs84(
+        cls,
+        lat_lon_deg: Iterable[Sequence[float]],
+        frame: LocalFrame | None = None,
+        *,
+        sources: Sequence[int] | None = None,
+        merge_distance_m: float = DEFAULT_MERGE_DISTANCE_M,
+    ) -> WaypointPath:
+        """Path through (lat, lon) degree pairs, in ``frame`` (default: a frame centred on the first point)."""
+        pairs = [tuple(p) for p in lat_lon_deg]
+        labels = list(range(len(pairs))) if sources is None else list(sources)
+        if len(labels) != len(pairs):
+            raise ValueError(f"sources has {len(labels)} labels for {len(pairs)} points")
+        for label, p in zip(labels, pairs, strict=True):
+            if len(p) != 2:
+                raise ValueError(f"waypoint {label}: expected (lat_deg, lon_deg), got {p!r}")
+            try:
+                check_lat_lon(float(p[0]), float(p[1]))
+            except ValueError as exc:
+                raise ValueError(f"waypoint {label}: {exc}") from None
+        if not pairs:
+            raise ValueError("a path needs at least one waypoint, got none")
+        if frame is None:
+            frame = LocalFrame(float(pairs[0][0]), float(pairs[0][1]))
+        points = [frame.to_ne(float(lat), float(lon)) for lat, lon in pairs]
+        return cls.from_ne(points, sources=labels, merge_distance_m=merge_distance_m, frame=frame)
+
+    @classmethod
+    def from_mission(
+        cls,
+        items: Iterable[MissionItem],
+        frame: LocalFrame | None = None,
+        *,
+        include_home: bool = False,
+        merge_distance_m: float = DEFAULT_MERGE_DISTANCE_M,
+    ) -> WaypointPath:
+        """Path through the positions of a mission's WAYPOINT and LOITER items (by ``rover_handling``).
+
+        Waypoint sources are the items' ``seq``. Item seq 0 is home on ArduPilot and is not navigated to unless
+        ``include_home``; a global home item still serves as the frame origin when ``frame`` is None (else the first
+        positioned item does). Global items are converted to North-East, LOCAL_NED items use x = north, y = east,
+        LOCAL_ENU items x = east, y = north. Items without a usable position (lat = lon = 0, which ArduPilot reads as
+        "here", or another frame) are skipped with a note; so are commands that carry no path position.
+        """
+        items = list(items)
+        notes: list[str] = []
+        home = next((i for i in items if i.seq == 0 and i.is_global), None)
+        nav: list[MissionItem] = []
+        for item in items:
+            if item.seq == 0 and not include_home:
+                continue
+            if rover_handling(item.command) not in (Handling.WAYPOINT, Handling.LOITER):
+                continue
+            if not (math.isfinite(item.x) and math.isfinite(item.y)):
+                raise ValueError(f"mission item {item.seq} ({command_name(item.command)}): position is not finite "
+                                 f"(x={item.x!r}, y={item.y!r})")  # fmt: skip
+            if item.frame in GLOBAL_FRAMES and item.x == 0.0 and item.y == 0.0:
+                notes.append(f"mission item {item.seq} ({command_name(item.command)}) has no position (0, 0): skipped")
+                continue
+            if item.frame not in GLOBAL_FRAMES | {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_ENU}:
+                notes.append(f"mission item {item.seq} ({command_name(item.command)}) is in frame {item.frame}, "
+                             "which has no fixed position: skipped")  # fmt: skip
+                continue
+            nav.append(item)
+        if not nav:
+            raise ValueError("the mission has no WAYPOINT or LOITER item with a position: nothing to follow")
+        if frame is None and any(i.frame in GLOBAL_FRAMES for i in nav):
+            origin = home if home is not None else next(i for i in nav if i.frame in GLOBAL_FRAMES)
+            try:
+                frame = LocalFrame(origin.x, origin.y)
+            except ValueError as exc:
+                raise ValueError(f"mission item {origin.seq}: {exc}") from None
+        points = []
+        for item in nav:
+            if item.frame in GLOBAL_FRAMES:
+                try:
+                    check_lat_lon(item.x, item.y)
+                except ValueError as exc:
+                    raise ValueError(f"mission item {item.seq}: {exc}") from None
+                points.append(frame.to_ne(item.x, item.y))
+            elif item.frame == mavlink.MAV_FRAME_LOCAL_NED:
+                points.append((item.x, item.y))
+            else:
+                points.append((item.y, item.x))
+        return cls.from_ne(points, sources=[i.seq for i in nav], merge_distance_m=merge_distance_m, frame=frame,
+                           notes=notes)  # fmt: skip
+
+
+class SwitchReason(enum.Enum):
+    """Why the tracker moved on from a waypoint."""
+
+    ACCEPTANCE_RADIUS = "within the acceptance radius"
+    PASSED_END = "passed the perpendicular at the segment's end"
+    SET_BY_CALLER = "set by the caller"
+
+
+@dataclass(frozen=True)
+class WaypointReached:
+    """The target waypoint ``index`` (with its ``sources``: mission seq numbers) was reached."""
+
+    index: int
+    sources: tuple[int, ...]
+    reason: SwitchReason
+
+
+@dataclass(frozen=True)
+class TrackStep:
+    """One :meth:`PathTracker.update`: errors to the active segment, its target index, switch events."""
+
+    error: PathError
+    target_index: int
+    events: tuple[WaypointReached, ...]
+    finished: bool
+
+
+class PathTracker:
+    """Follows a :class:`WaypointPath` waypoint by waypoint (ArduPilot-style), one :meth:`update` per step.
+
+    The active segment runs from the previous waypoint to ``target_index``. The first target's segment starts at
+    the vessel's position when tracking begins (go-to-point), so a single-waypoint path is "go there". Pass
+    ``start_index=1`` to follow a path from its first waypoint (the paper's straight line). A target is reached
+    when the vessel is within ``acceptance_radius_m`` of it or has passed the perpendicular through it (along-track
+    beyond the segment's length). After the last waypoint the tracker is ``finished`` and keeps reporting errors to
+    the last segment (station keeping at the end point).
+    """
+
+    def __init__(self, path: WaypointPath, acceptance_radius_m: float = 2.0, *, start_index: int = 0) -> None:
+        if not (math.isfinite(acceptance_radius_m) and acceptance_radius_m >= 0.0):
+            raise ValueError(f"acceptance_radius_m must be a finite distance >= 0, got {acceptance_radius_m!r}")
+        self.path = path
+        self.acceptance_radius_m = float(acceptance_radius_m)
+        self._segments = path.segments
+        self._finished = False
+        self._segment: Segment | None = None
+        self._target = 0
+        self.set_target(start_index)
+
+    @property
+    def target_index(self) -> int:
+        """Index (into ``path.waypoints``) of the waypoint being steered to."""
+        return self._target
+
+    @property
+    def target(self) -> Waypoint:
+        return self.path.waypoints[self._target]
+
+    @property
+    def finished(self) -> bool:
+        return self._finished
+
+    def set_target(self, index: int, north_m: float | None = None, east_m: float | None = None) -> None:
+        """Make waypoint ``index`` the target (MISSION_SET_CURRENT). For index 0, or when a position is given, the
+        segment starts at that position (or at the next update's position); else at the previous waypoint."""
+        if not 0 <= index < len(self.path):
+            raise ValueError(f"waypoint index {index} is outside the path's 0..{len(self.path) - 1}")
+        self._target = index
+        self._finished = False
+        if north_m is not None and east_m is not None:
+            end = self.path.waypoints[index]
+            self._segment = Segment.between(north_m, east_m, end.north_m, end.east_m)
+        elif index == 0:
+            self._segment = None  # go-to-point from wherever the vessel is at the next update
+        else:
+            self._segment = self._segments[index - 1]
+
+    def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
+        """Errors to the active segment without advancing the state machine."""
+        if self._segment is None:
+            end = self.target
+            self._segment = Segment.between(north_m, east_m, end.north_m, end.east_m)
+        return segment_errors(self._segment, north_m, east_m, heading_rad)
+
+    def update(self, north_m: float, east_m: float, heading_rad: float) -> TrackStep:
+        """Advance past every waypoint the vessel has reached, then return the errors to the active segment."""
+        error = self.errors(north_m, east_m, heading_rad)
+        events: list[WaypointReached] = []
+        last = len(self.path) - 1
+        while not self._finished:  # bounded: each pass advances the target or finishes
+            if error.distance_to_end_m <= self.acceptance_radius_m:
+                reason = SwitchReason.ACCEPTANCE_RADIUS
+            elif error.remaining_m <= 0.0 and not self._segment.is_degenerate:
+                reason = SwitchReason.PASSED_END
+            else:
+                break
+            events.append(WaypointReached(self._target, self.target.sources, reason))
+            if self._target == last:
+                self._finished = True
+                break
+            self.set_target(self._target + 1)
+            error = self.errors(north_m, east_m, heading_rad)
+        return TrackStep(error, self._target, tuple(events), self._finished)

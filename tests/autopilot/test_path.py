@@ -1,0 +1,309 @@
+"""Path geometry (eq. 1-3): Serret-Frenet errors, waypoint paths, segment switching, degenerate input."""
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from autopilot.geo import LocalFrame
+from autopilot.mission import MissionItem, mavlink
+from autopilot.path import (
+    PathTracker,
+    Segment,
+    SwitchReason,
+    WaypointPath,
+    segment_errors,
+)
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
+
+coord = st.floats(-1e4, 1e4, allow_nan=False)
+angle = st.floats(-20.0, 20.0, allow_nan=False)
+
+
+def _segment(draw_pts):
+    n0, e0, n1, e1 = draw_pts
+    return Segment.between(n0, e0, n1, e1)
+
+
+long_segment = st.tuples(coord, coord, coord, coord).filter(lambda p: math.hypot(p[2] - p[0], p[3] - p[1]) > 1.0)
+
+
+# --- pure geometry ---------------------------------------------------------------------------------------------
+
+
+def test_sign_convention_right_of_track_is_positive():
+    north_line = Segment.between(0.0, 0.0, 100.0, 0.0)  # heading north
+    right = segment_errors(north_line, 10.0, 5.0, 0.0)  # 5 m east = starboard side
+    assert right.cross_track_m == pytest.approx(5.0)
+    assert right.along_track_m == pytest.approx(10.0)
+    assert right.remaining_m == pytest.approx(90.0)
+    assert segment_errors(north_line, 10.0, -5.0, 0.0).cross_track_m == pytest.approx(-5.0)
+    # heading 10 deg to starboard of the path: psi_bar > 0, and by e' = U sin(psi_bar) e grows
+    assert segment_errors(north_line, 0.0, 0.0, math.radians(10)).heading_error_rad == pytest.approx(math.radians(10))
+    west_line = Segment.between(0.0, 0.0, 0.0, -100.0)  # heading west: right of it is north
+    assert west_line.tangent_rad == pytest.approx(-math.pi / 2)
+    assert segment_errors(west_line, 3.0, -10.0, 0.0).cross_track_m == pytest.approx(3.0)
+
+
+def test_heading_error_wraps_across_pi():
+    south_line = Segment.between(0.0, 0.0, -100.0, 0.0)  # tangent pi
+    err = segment_errors(south_line, -1.0, 0.0, -math.pi + 0.1)  # just left of due south... by compass: 180.x deg
+    assert err.heading_error_rad == pytest.approx(0.1)
+    err = segment_errors(south_line, -1.0, 0.0, math.pi - 0.1)
+    assert err.heading_error_rad == pytest.approx(-0.1)
+
+
+@given(long_segment, coord, coord, angle, st.floats(0.01, 2.0))
+def test_cross_track_rate_is_u_sin_heading_error(pts, n, e, psi, ds):
+    """Eq. 3: moving ds along the heading changes e by ds sin(psi_bar) and s by ds cos(psi_bar)."""
+    seg = _segment(pts)
+    before = segment_errors(seg, n, e, psi)
+    after = segment_errors(seg, n + ds * math.cos(psi), e + ds * math.sin(psi), psi)
+    assert after.cross_track_m - before.cross_track_m == pytest.approx(
+        ds * math.sin(before.heading_error_rad), abs=1e-6
+    )
+    assert after.along_track_m - before.along_track_m == pytest.approx(
+        ds * math.cos(before.heading_error_rad), abs=1e-6
+    )
+
+
+@given(long_segment, coord, coord, angle)
+def test_errors_decompose_the_offset_and_stay_in_range(pts, n, e, psi):
+    seg = _segment(pts)
+    err = segment_errors(seg, n, e, psi)
+    assert -math.pi < err.heading_error_rad <= math.pi
+    assert -math.pi < err.tangent_rad <= math.pi
+    offset = math.hypot(n - seg.start_n, e - seg.start_e)
+    assert math.hypot(err.cross_track_m, err.along_track_m) == pytest.approx(offset, rel=1e-9, abs=1e-6)
+    assert err.along_track_m + err.remaining_m == pytest.approx(seg.length_m, abs=1e-6)
+    to_end = math.hypot(err.cross_track_m, err.remaining_m)
+    assert err.distance_to_end_m == pytest.approx(to_end, rel=1e-9, abs=1e-6)
+
+
+@given(long_segment, coord, coord, angle, st.floats(-math.pi, math.pi), coord, coord)
+def test_errors_are_invariant_under_rigid_motion(pts, n, e, psi, rot, tn, te):
+    c, s = math.cos(rot), math.sin(rot)
+
+    def move(pn, pe):  # a rotation by rot (compass sense) then a translation
+        return pn * c - pe * s + tn, pn * s + pe * c + te
+
+    seg = _segment(pts)
+    moved = Segment.between(*move(seg.start_n, seg.start_e), *move(seg.end_n, seg.end_e))
+    a = segment_errors(seg, n, e, psi)
+    b = segment_errors(moved, *move(n, e), psi + rot)
+    assert b.cross_track_m == pytest.approx(a.cross_track_m, abs=1e-6)
+    assert b.along_track_m == pytest.approx(a.along_track_m, abs=1e-6)
+    assert math.sin(b.heading_error_rad - a.heading_error_rad) == pytest.approx(0.0, abs=1e-9)
+
+
+@given(long_segment, coord, coord, angle)
+def test_reversing_a_segment_flips_the_cross_track_sign(pts, n, e, psi):
+    seg = _segment(pts)
+    back = Segment.between(seg.end_n, seg.end_e, seg.start_n, seg.start_e)
+    assert segment_errors(back, n, e, psi).cross_track_m == pytest.approx(
+        -segment_errors(seg, n, e, psi).cross_track_m, abs=1e-6
+    )
+
+
+def test_zero_length_segment_points_at_its_end():
+    seg = Segment.between(5.0, 5.0, 5.0, 5.0)
+    assert seg.is_degenerate
+    err = segment_errors(seg, 0.0, 5.0, 0.0)  # 5 m south of the point, heading north: on course
+    assert err.cross_track_m == 0.0
+    assert err.heading_error_rad == pytest.approx(0.0)
+    assert err.distance_to_end_m == pytest.approx(5.0)
+    on_point = segment_errors(seg, 5.0, 5.0, 1.0)
+    assert on_point.distance_to_end_m == 0.0 and on_point.heading_error_rad == pytest.approx(0.0)
+
+
+# --- building paths --------------------------------------------------------------------------------------------
+
+
+def test_repeated_waypoints_are_merged_with_a_note():
+    path = WaypointPath.from_ne([(0, 0), (10, 0), (10, 0.001), (10, 10), (10, 10)])
+    assert [(w.north_m, w.east_m) for w in path.waypoints] == [(0, 0), (10, 0), (10, 10)]
+    assert path.waypoints[1].sources == (1, 2)
+    assert path.waypoints[2].sources == (3, 4)
+    assert path.notes == ("waypoint 2 repeats waypoint 1: merged", "waypoint 4 repeats waypoint 3: merged")
+    assert all(not s.is_degenerate for s in path.segments)
+    assert path.length_m == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize(
+    "points,message",
+    [
+        ([], "at least one waypoint"),
+        ([(0, 0), (float("nan"), 1)], "waypoint 1: coordinates must be finite"),
+        ([(0, 0), (1, 2, 3)], r"waypoint 1: expected \(north_m, east_m\)"),
+        ([(0, 0), (1, float("inf"))], "waypoint 1"),
+    ],
+)
+def test_from_ne_rejects_bad_input(points, message):
+    with pytest.raises(ValueError, match=message):
+        WaypointPath.from_ne(points)
+
+
+@pytest.mark.parametrize(
+    "points,message",
+    [
+        ([(47.0, 8.0), (95.0, 8.0)], "waypoint 1: latitude 95.0"),
+        ([(47.0, float("nan"))], "waypoint 0: longitude nan"),
+        ([], "at least one waypoint"),
+    ],
+)
+def test_from_wgs84_rejects_bad_input(points, message):
+    with pytest.raises(ValueError, match=message):
+        WaypointPath.from_wgs84(points)
+
+
+def test_from_wgs84_uses_the_frame():
+    frame = LocalFrame(47.0, 8.0)
+    north, east = frame.to_wgs84(100.0, -50.0)
+    path = WaypointPath.from_wgs84([(47.0, 8.0), (north, east)], frame)
+    assert path.frame == frame
+    assert path.waypoints[1].north_m == pytest.approx(100.0, abs=1e-6)
+    assert path.waypoints[1].east_m == pytest.approx(-50.0, abs=1e-6)
+
+
+def _load_wpl(path: Path) -> list[MissionItem]:
+    """Minimal QGC WPL 110 reader for the fixture (the full parser lives in gcs/)."""
+    items = []
+    for line in path.read_text().splitlines()[1:]:
+        f = line.split("\t")
+        items.append(MissionItem(seq=int(f[0]), current=int(f[1]), frame=int(f[2]), command=int(f[3]),
+                                 param1=float(f[4]), param2=float(f[5]), param3=float(f[6]), param4=float(f[7]),
+                                 x=float(f[8]), y=float(f[9]), z=float(f[10]), autocontinue=int(f[11])))  # fmt: skip
+    return items
+
+
+def test_from_mission_real_file_uses_home_as_origin_and_skips_it():
+    items = _load_wpl(FIXTURES / "missionplanner-square.waypoints")
+    path = WaypointPath.from_mission(items)
+    assert path.frame == LocalFrame(items[0].x, items[0].y)
+    assert [w.sources for w in path.waypoints] == [(1,), (2,), (3,), (4,), (5,)]
+    first = path.waypoints[0]
+    assert first.north_m == pytest.approx(93.3, abs=0.5)  # 0.000839 deg of latitude north of home
+    assert first.east_m == pytest.approx(-8.0, abs=0.5)
+    assert 200.0 < path.length_m < 1000.0
+
+
+def test_from_mission_picks_position_items_and_notes_skips():
+    wp = mavlink.MAV_CMD_NAV_WAYPOINT
+    items = [
+        MissionItem(seq=0, command=wp, x=47.0, y=8.0),
+        MissionItem(seq=1, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=47.001, y=8.0),
+        MissionItem(seq=2, command=wp, x=47.001, y=8.0),
+        MissionItem(seq=3, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=2, param2=3.0),
+        MissionItem(seq=4, command=wp, x=0.0, y=0.0),
+        MissionItem(seq=5, command=wp, frame=mavlink.MAV_FRAME_LOCAL_NED, x=10.0, y=20.0),
+        MissionItem(seq=6, command=mavlink.MAV_CMD_NAV_LOITER_UNLIM, frame=mavlink.MAV_FRAME_LOCAL_ENU, x=30.0, y=40.0),
+        MissionItem(seq=7, command=wp, frame=mavlink.MAV_FRAME_BODY_FRD, x=1.0, y=1.0),
+    ]
+    path = WaypointPath.from_mission(items)
+    assert [w.sources for w in path.waypoints] == [(2,), (5,), (6,)]
+    assert path.waypoints[0].north_m == pytest.approx(111.2, abs=0.5)
+    assert (path.waypoints[1].north_m, path.waypoints[1].east_m) == (10.0, 20.0)
+    assert (path.waypoints[2].north_m, path.waypoints[2].east_m) == (40.0, 30.0)
+    assert any("item 4" in n and "(0, 0)" in n for n in path.notes)
+    assert any("item 7" in n and "frame" in n for n in path.notes)
+    with_home = WaypointPath.from_mission(items, include_home=True)
+    assert with_home.waypoints[0].sources == (0,)
+
+
+@pytest.mark.parametrize(
+    "items,message",
+    [
+        ([MissionItem(seq=0, command=16, x=47, y=8), MissionItem(seq=1, command=178, frame=2)], "no WAYPOINT"),
+        ([], "no WAYPOINT"),
+        ([MissionItem(seq=1, command=16, x=47, y=float("nan"))], "mission item 1 .NAV_WAYPOINT.: position"),
+        ([MissionItem(seq=1, command=16, x=47, y=8), MissionItem(seq=2, command=16, x=100, y=8)], "item 2: latitude"),
+    ],
+)
+def test_from_mission_rejects_unusable_missions(items, message):
+    with pytest.raises(ValueError, match=message):
+        WaypointPath.from_mission(items)
+
+
+# --- segment switching -----------------------------------------------------------------------------------------
+
+
+def _sail(tracker: PathTracker, n: float, e: float, psi: float, *, speed=1.5, dt=0.2, max_steps=20000):
+    """Pure-pursuit boat (turn-rate limited) following the tracker; returns the events and max |e|."""
+    events, max_e = [], 0.0
+    for _ in range(max_steps):
+        step = tracker.update(n, e, psi)
+        events.extend(step.events)
+        if step.finished:
+            return events, max_e, (n, e)
+        max_e = max(max_e, abs(step.error.cross_track_m))
+        lookahead = 5.0
+        aim = step.error.tangent_rad - math.atan2(step.error.cross_track_m, lookahead)
+        turn = max(-0.5 * dt, min(0.5 * dt, (aim - psi + math.pi) % (2 * math.pi) - math.pi))
+        psi = psi + turn
+        n, e = n + speed * dt * math.cos(psi), e + speed * dt * math.sin(psi)
+    raise AssertionError("the boat did not finish the path")
+
+
+def test_tracker_visits_every_waypoint_in_order():
+    path = WaypointPath.from_ne([(0, 0), (50, 0), (50, 50), (0, 50), (0, 0)], sources=[10, 11, 12, 13, 14])
+    tracker = PathTracker(path, acceptance_radius_m=2.0, start_index=1)
+    assert tracker.target_index == 1
+    events, max_e, end = _sail(tracker, 0.0, 0.0, 0.0)
+    assert [ev.index for ev in events] == [1, 2, 3, 4]
+    assert [ev.sources for ev in events] == [(11,), (12,), (13,), (14,)]
+    assert tracker.finished and math.hypot(*end) <= 3.0
+    assert max_e < 6.0  # the corners cut by pure pursuit, nothing worse
+
+
+def test_passing_the_end_switches_without_entering_the_radius():
+    path = WaypointPath.from_ne([(0, 0), (10, 0), (10, 10)])
+    tracker = PathTracker(path, acceptance_radius_m=1.0, start_index=1)
+    assert tracker.update(5.0, 4.0, 0.0).events == ()
+    step = tracker.update(10.5, 4.0, 0.0)  # 4 m off the end, but past its perpendicular
+    assert [(ev.index, ev.reason) for ev in step.events] == [(1, SwitchReason.PASSED_END)]
+    assert step.target_index == 2
+    assert step.error.tangent_rad == pytest.approx(math.pi / 2)
+    assert step.error.cross_track_m == pytest.approx(-0.5)  # north of an eastbound leg is its left side
+
+
+def test_several_waypoints_reached_in_one_step():
+    path = WaypointPath.from_ne([(0, 0), (1, 0), (2, 0), (3, 0), (50, 0)])
+    tracker = PathTracker(path, acceptance_radius_m=0.5, start_index=1)
+    step = tracker.update(3.2, 0.0, 0.0)
+    assert [ev.index for ev in step.events] == [1, 2, 3]
+    assert step.target_index == 4 and not step.finished
+
+
+def test_single_waypoint_is_go_to_point_then_station_keeping():
+    path = WaypointPath.from_ne([(30.0, 40.0)])
+    tracker = PathTracker(path, acceptance_radius_m=1.0)
+    first = tracker.update(0.0, 0.0, 0.0)
+    assert first.error.distance_to_end_m == pytest.approx(50.0)
+    assert first.error.cross_track_m == pytest.approx(0.0)
+    assert first.error.tangent_rad == pytest.approx(math.atan2(40.0, 30.0))
+    events, _, end = _sail(tracker, 0.0, 0.0, 0.0)
+    assert [ev.index for ev in events] == [0] and tracker.finished
+    hold = tracker.update(31.0, 40.0, 0.0)  # drifted 1 m past the point: errors to the last leg continue
+    assert hold.finished and hold.events == ()
+    assert hold.error.remaining_m == pytest.approx(-0.6)
+
+
+def test_starting_on_the_single_waypoint_finishes_at_once():
+    tracker = PathTracker(WaypointPath.from_ne([(1.0, 1.0)]), acceptance_radius_m=0.0)
+    step = tracker.update(1.0, 1.0, 0.3)
+    assert step.finished and [ev.reason for ev in step.events] == [SwitchReason.ACCEPTANCE_RADIUS]
+
+
+def test_set_target_from_a_position_and_bounds():
+    path = WaypointPath.from_ne([(0, 0), (100, 0), (100, 100)])
+    tracker = PathTracker(path, start_index=1)
+    tracker.set_target(2, north_m=0.0, east_m=0.0)  # MISSION_SET_CURRENT: straight from here to waypoint 2
+    err = tracker.errors(0.0, 0.0, 0.0)
+    assert err.tangent_rad == pytest.approx(math.pi / 4)
+    with pytest.raises(ValueError, match="waypoint index 3 is outside the path's 0..2"):
+        tracker.set_target(3)
+    with pytest.raises(ValueError, match="acceptance_radius_m"):
+        PathTracker(path, acceptance_radius_m=-1.0)
