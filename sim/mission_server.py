@@ -1,0 +1,436 @@
+"""The vehicle side of the MAVLink mission protocol (https://mavlink.io/en/services/mission.html), as ArduPilot
+Rover does it. No sockets here: the flight controller hands in received messages with ``handle`` and gives a
+``send`` callable; the server answers through it.
+
+What this implements
+
+- Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
+  MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
+  system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
+  with ``autopilot.mission.validate_item``. A missing item is re-requested every ``item_timeout_s`` (wall clock),
+  at most ``max_retries`` times, then the upload ends with MISSION_ACK OPERATION_CANCELLED. The stored mission is
+  replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
+  COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
+  uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it.
+- Download (vehicle -> GCS): MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST are
+  answered statelessly, in any order and as often as asked, and no final MISSION_ACK is waited for (MAVProxy sends
+  none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, and *_INT frames come
+  back as their plain twins (``PLAIN_FRAME``, 6 -> 3). The MISSION list always has at least the home item.
+- MISSION_CLEAR_ALL (also MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT -> MISSION_CURRENT to every link,
+  ``item_reached`` -> MISSION_ITEM_REACHED to every link.
+- mission_type: MISSION, FENCE and RALLY are all stored (FENCE and RALLY as simple lists whose items must be the
+  fence / rally commands); any other type is refused with MAV_MISSION_UNSUPPORTED.
+
+Clock: protocol timeouts measure a peer, and peers run on wall time, so ``clock`` must be a wall clock (e.g.
+``time.monotonic``) even when the simulation runs faster than real time.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass, field, replace
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import PLAIN_FRAME, MissionItem, validate_item
+
+log = logging.getLogger(__name__)
+
+LinkId = Hashable
+#: ``send(ALL_LINKS, msg)`` is how the default ``broadcast`` reaches every link.
+ALL_LINKS: LinkId = None
+
+#: spec defaults for the item re-request timer and retry count
+DEFAULT_ITEM_TIMEOUT_S = 1.5
+DEFAULT_MAX_RETRIES = 5
+DEFAULT_MAX_ITEMS = 2000
+
+MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+ALL_TYPES = mavlink.MAV_MISSION_TYPE_ALL
+STORED_TYPES = (MISSION, FENCE, RALLY)
+
+_FENCE_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    }
+)
+_RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+
+
+class MissionStoreError(ValueError):
+    """A call on MissionStore with a bad argument (names the argument and value)."""
+
+
+def check_mission_type(mission_type: int) -> int:
+    if mission_type not in STORED_TYPES:
+        raise MissionStoreError(f"mission_type {mission_type!r} is not one of MISSION, FENCE, RALLY (0, 1, 2)")
+    return mission_type
+
+
+def validate_for_type(item: MissionItem, mission_type: int) -> int:
+    """``validate_item`` plus the mission-type rule: FENCE/RALLY lists only take their own commands."""
+    if mission_type == FENCE and item.command not in _FENCE_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if mission_type == RALLY and item.command not in _RALLY_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    return validate_item(item)
+
+
+@dataclass
+class MissionStore:
+    """The vehicle's stored lists, one per mission type, a current MISSION item and a change counter.
+
+    ``version`` goes up on every change of any list (upload, clear); the flight controller restarts its navigator
+    when it sees a new version. Item 0 of the MISSION list is the home slot (ArduPilot convention).
+    """
+
+    max_items: int = DEFAULT_MAX_ITEMS
+    version: int = 0
+    current_seq: int = 0
+    _lists: dict[int, tuple[MissionItem, ...]] = field(default_factory=lambda: {t: () for t in STORED_TYPES})
+
+    def items(self, mission_type: int = MISSION) -> tuple[MissionItem, ...]:
+        """The stored items of ``mission_type`` (as uploaded, seq 0..n-1)."""
+        return self._lists[check_mission_type(mission_type)]
+
+    def mission(self) -> tuple[MissionItem, ...]:
+        """The MISSION list (item 0 = home slot)."""
+        return self._lists[MISSION]
+
+    def replace(self, mission_type: int, items: Sequence[MissionItem]) -> None:
+        """Replace a whole list at once; items are renumbered 0..n-1 and tagged with ``mission_type``."""
+        check_mission_type(mission_type)
+        if len(items) > self.max_items:
+            raise MissionStoreError(f"{len(items)} items exceed max_items={self.max_items}")
+        self._lists[mission_type] = tuple(
+            replace(item, seq=seq, mission_type=mission_type, current=0) for seq, item in enumerate(items)
+        )
+        if mission_type == MISSION:
+            self.current_seq = 0
+        self.version += 1
+
+    def clear(self, mission_type: int) -> None:
+        """Empty one list, or every list for MAV_MISSION_TYPE_ALL."""
+        for t in STORED_TYPES if mission_type == ALL_TYPES else (check_mission_type(mission_type),):
+            self._lists[t] = ()
+            if t == MISSION:
+                self.current_seq = 0
+        self.version += 1
+
+    def download_count(self, mission_type: int) -> int:
+        """How many items a download returns: the MISSION list always has at least the home item."""
+        n = len(self.items(mission_type))
+        return max(n, 1) if mission_type == MISSION else n
+
+    def set_current(self, seq: int) -> None:
+        if not 0 <= seq < self.download_count(MISSION):
+            raise MissionStoreError(f"current seq {seq!r} is outside 0..{self.download_count(MISSION) - 1}")
+        self.current_seq = seq
+
+
+class UploadEnd(enum.Enum):
+    """How an upload finished (for logs and tests)."""
+
+    ACCEPTED = "accepted"
+    REJECTED = "rejected item"
+    TIMED_OUT = "timed out"
+    CANCELLED_BY_PEER = "cancelled by peer"
+    SUPERSEDED = "restarted by a new MISSION_COUNT"
+
+
+@dataclass(frozen=True)
+class Peer:
+    """Who is on the other end: the link a message came in on and its source system/component."""
+
+    link_id: LinkId
+    system: int
+    component: int
+
+    @classmethod
+    def of(cls, link_id: LinkId, msg) -> Peer:
+        return cls(link_id, msg.get_srcSystem(), msg.get_srcComponent())
+
+
+@dataclass
+class _Upload:
+    peer: Peer
+    mission_type: int
+    count: int
+    received: dict[int, MissionItem] = field(default_factory=dict)
+    use_int: bool = True  # switches to MISSION_REQUEST once the peer sends a MISSION_ITEM
+    requested_seq: int = 0
+    last_request_s: float = 0.0
+    retries: int = 0
+
+    def next_missing(self) -> int | None:
+        return next((seq for seq in range(self.count) if seq not in self.received), None)
+
+
+class MissionServer:
+    """The vehicle's mission-protocol endpoint over any number of links.
+
+    Parameters
+    ----------
+    store: where the lists live (shared with the flight controller).
+    clock: wall clock in seconds (``time.monotonic``), for the upload re-request timer.
+    send: ``send(link_id, msg)`` queues a pymavlink message on one link (the caller sets the source ids).
+    on_changed: called after any stored list changed (upload accepted, clear); read ``store.version``.
+    home: returns the current home as a MissionItem; it becomes item 0 on download.
+    broadcast: ``broadcast(msg)`` to every link; default ``send(ALL_LINKS, msg)``.
+    on_current: called with the new seq when a GCS sets the current item (MISSION_SET_CURRENT).
+    system_id, component_id: messages addressed to another system/component are ignored (0 = broadcast).
+    """
+
+    def __init__(
+        self,
+        store: MissionStore,
+        *,
+        clock: Callable[[], float],
+        send: Callable[[LinkId, object], None],
+        on_changed: Callable[[], None],
+        home: Callable[[], MissionItem],
+        broadcast: Callable[[object], None] | None = None,
+        on_current: Callable[[int], None] | None = None,
+        system_id: int = 1,
+        component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
+        item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
+        max_retries: int = DEFAULT_MAX_RETRIES,
+    ) -> None:
+        if not item_timeout_s > 0:
+            raise ValueError(f"item_timeout_s {item_timeout_s!r} must be > 0")
+        if max_retries < 0:
+            raise ValueError(f"max_retries {max_retries!r} must be >= 0")
+        self.store = store
+        self._clock = clock
+        self._send = send
+        self._broadcast = broadcast if broadcast is not None else (lambda msg: send(ALL_LINKS, msg))
+        self._on_changed = on_changed
+        self._on_current = on_current or (lambda seq: None)
+        self._home = home
+        self.system_id = system_id
+        self.component_id = component_id
+        self.item_timeout_s = item_timeout_s
+        self.max_retries = max_retries
+        self._upload: _Upload | None = None
+        self.last_upload_end: UploadEnd | None = None
+        self._handlers = {
+            "MISSION_COUNT": self._on_count,
+            "MISSION_ITEM_INT": self._on_item,
+            "MISSION_ITEM": self._on_item,
+            "MISSION_REQUEST_LIST": self._on_request_list,
+            "MISSION_REQUEST_INT": self._on_request,
+            "MISSION_REQUEST": self._on_request,
+            "MISSION_CLEAR_ALL": self._on_clear_all,
+            "MISSION_SET_CURRENT": self._on_set_current,
+            "MISSION_ACK": self._on_ack,
+        }
+
+    # --- public API for the flight controller -----------------------------------------------------------------
+    @property
+    def upload_in_progress(self) -> bool:
+        return self._upload is not None
+
+    def handle(self, link_id: LinkId, msg) -> bool:
+        """Process one received message; True if it was a mission-protocol message addressed to us."""
+        handler = self._handlers.get(msg.get_type())
+        if handler is None or not self._addressed_to_us(msg):
+            return False
+        handler(Peer.of(link_id, msg), msg)
+        return True
+
+    def tick(self) -> None:
+        """Re-request a missing upload item after ``item_timeout_s`` of silence; give up after ``max_retries``."""
+        up = self._upload
+        if up is None or self._clock() - up.last_request_s < self.item_timeout_s:
+            return
+        if up.retries >= self.max_retries:
+            log.warning("mission upload from %s timed out waiting for item %d", up.peer, up.requested_seq)
+            self._finish(up, UploadEnd.TIMED_OUT, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            return
+        up.retries += 1
+        self._request(up, up.requested_seq)
+
+    def set_current(self, seq: int) -> None:
+        """The navigator moved to ``seq``: store it and tell every link (MISSION_CURRENT)."""
+        self.store.set_current(seq)
+        self._broadcast(self.current_message())
+
+    def item_reached(self, seq: int) -> None:
+        """The navigator reached item ``seq``: MISSION_ITEM_REACHED to every link."""
+        self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+
+    def current_message(self) -> mavlink.MAVLink_mission_current_message:
+        """MISSION_CURRENT for the stored current item (also what periodic telemetry sends)."""
+        return mavlink.MAVLink_mission_current_message(self.store.current_seq, self.store.download_count(MISSION))
+
+    def download_item(self, mission_type: int, seq: int) -> MissionItem:
+        """Item ``seq`` as a download returns it: home at MISSION seq 0, plain frames, ``current`` flag set."""
+        if mission_type == MISSION and seq == 0:
+            item = replace(self._home(), seq=0, mission_type=MISSION)
+        else:
+            item = self.store.items(mission_type)[seq]
+        is_current = mission_type == MISSION and seq == self.store.current_seq
+        return replace(item, frame=PLAIN_FRAME.get(item.frame, item.frame), current=int(is_current))
+
+    # --- upload -------------------------------------------------------------------------------------------------
+    def _on_count(self, peer: Peer, msg) -> None:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        up = self._upload
+        if up is not None and up.peer != peer:
+            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
+            return
+        if up is not None:  # the same peer starts over (spec: a new COUNT restarts the transfer)
+            self._upload = None
+            self.last_upload_end = UploadEnd.SUPERSEDED
+        if mission_type not in STORED_TYPES:
+            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        if msg.count > self.store.max_items:
+            self._ack(peer, mavlink.MAV_MISSION_NO_SPACE, mission_type)
+            return
+        if msg.count == 0:
+            self.store.clear(mission_type)
+            self._ack(peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+            self.last_upload_end = UploadEnd.ACCEPTED
+            self._changed(mission_type)
+            return
+        self._upload = _Upload(peer, mission_type, msg.count)
+        self._request(self._upload, 0)
+
+    def _on_item(self, peer: Peer, msg) -> None:
+        up = self._upload
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if up is None or mission_type != up.mission_type:
+            log.debug("mission item %d from %s with no upload of type %d running: ignored", msg.seq, peer, mission_type)
+            return
+        if up.peer != peer:
+            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
+            return
+        if msg.get_type() == "MISSION_ITEM":
+            up.use_int = False
+        if not 0 <= msg.seq < up.count:
+            self._finish(up, UploadEnd.REJECTED, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        if msg.seq in up.received:  # a duplicate: the peer may have missed our request, so repeat it
+            self._request(up, up.requested_seq)
+            return
+        item = MissionItem.from_message(msg)
+        result = validate_for_type(item, up.mission_type)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            log.info("mission item %d from %s rejected: %s", msg.seq, peer, _result_name(result))
+            self._finish(up, UploadEnd.REJECTED, result)
+            return
+        up.received[msg.seq] = item  # out-of-order items are kept: the missing ones are requested next
+        missing = up.next_missing()
+        if missing is None:
+            items = [up.received[seq] for seq in range(up.count)]
+            self.store.replace(up.mission_type, items)
+            self._finish(up, UploadEnd.ACCEPTED, mavlink.MAV_MISSION_ACCEPTED)
+            self._changed(up.mission_type)
+        else:
+            up.retries = 0
+            self._request(up, missing)
+
+    def _on_ack(self, peer: Peer, msg) -> None:
+        up = self._upload
+        if up is not None and up.peer == peer and getattr(msg, "mission_type", MISSION) == up.mission_type:
+            log.info("mission upload cancelled by %s: %s", peer, _result_name(msg.type))
+            self._upload = None
+            self.last_upload_end = UploadEnd.CANCELLED_BY_PEER
+        # otherwise: the end of a download; nothing to do (the vehicle never waits for it)
+
+    def _request(self, up: _Upload, seq: int) -> None:
+        up.requested_seq = seq
+        up.last_request_s = self._clock()
+        cls = mavlink.MAVLink_mission_request_int_message if up.use_int else mavlink.MAVLink_mission_request_message
+        self._send(up.peer.link_id, cls(up.peer.system, up.peer.component, seq, up.mission_type))
+
+    def _finish(self, up: _Upload, end: UploadEnd, result: int) -> None:
+        self._upload = None
+        self.last_upload_end = end
+        self._ack(up.peer, result, up.mission_type)
+
+    # --- download -----------------------------------------------------------------------------------------------
+    def _on_request_list(self, peer: Peer, msg) -> None:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if mission_type not in STORED_TYPES:
+            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        count = self.store.download_count(mission_type)
+        self._send(
+            peer.link_id, mavlink.MAVLink_mission_count_message(peer.system, peer.component, count, mission_type)
+        )
+
+    def _on_request(self, peer: Peer, msg) -> None:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if mission_type not in STORED_TYPES:
+            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        if not 0 <= msg.seq < self.store.download_count(mission_type):
+            self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
+            return
+        item = self.download_item(mission_type, msg.seq)
+        if msg.get_type() == "MISSION_REQUEST_INT":
+            reply = item.to_int_message(peer.system, peer.component)
+        else:
+            reply = item.to_float_message(peer.system, peer.component)
+        self._send(peer.link_id, reply)
+
+    # --- clear / set current ------------------------------------------------------------------------------------
+    def _on_clear_all(self, peer: Peer, msg) -> None:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        up = self._upload
+        if up is not None and up.peer != peer and mission_type in (up.mission_type, ALL_TYPES):
+            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
+            return
+        if mission_type not in (*STORED_TYPES, ALL_TYPES):
+            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        if up is not None and mission_type in (up.mission_type, ALL_TYPES):
+            self._upload = None
+            self.last_upload_end = UploadEnd.CANCELLED_BY_PEER
+        self.store.clear(mission_type)
+        self._ack(peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+        self._changed(mission_type)
+
+    def _on_set_current(self, peer: Peer, msg) -> None:
+        count = self.store.download_count(MISSION)
+        if not 0 <= msg.seq < count:
+            text = f"Mission set current: seq {msg.seq} out of range 0..{count - 1}"
+            self._send(peer.link_id, _statustext(mavlink.MAV_SEVERITY_WARNING, text))
+            self._send(peer.link_id, self.current_message())  # spec: answer with the unchanged current item
+            return
+        self.store.set_current(msg.seq)
+        self._broadcast(self.current_message())
+        self._on_current(msg.seq)
+
+    # --- helpers ------------------------------------------------------------------------------------------------
+    def _changed(self, mission_type: int) -> None:
+        self._on_changed()
+        if mission_type in (MISSION, ALL_TYPES):
+            self._broadcast(self.current_message())
+
+    def _ack(self, peer: Peer, result: int, mission_type: int) -> None:
+        self._send(peer.link_id, mavlink.MAVLink_mission_ack_message(peer.system, peer.component, result, mission_type))
+
+    def _addressed_to_us(self, msg) -> bool:
+        target_system = getattr(msg, "target_system", 0)
+        target_component = getattr(msg, "target_component", 0)
+        return target_system in (0, self.system_id) and target_component in (0, self.component_id)
+
+
+def _statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:
+    return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
+
+
+def _result_name(result: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
+    return entry.name if entry is not None else str(result)
