@@ -1,0 +1,100 @@
+"""Emergency stop: forced disarm and HOLD, sent at once, repeated until acknowledged (bounded).
+
+Both COMMAND_LONGs leave in the same instant: MAV_CMD_COMPONENT_ARM_DISARM (param1 0, param2 21196, ArduPilot's
+force value: disarm even while moving) and MAV_CMD_DO_SET_MODE HOLD. Each is re-sent every ``retry_interval_s``
+(confirmation counter incremented, as the command protocol asks) until its COMMAND_ACK arrives or ``timeout_s``
+has passed. It goes straight to ``Connection.send`` (no queue), so a mission transfer in flight on the same link
+never delays it, and it needs nothing from the companion.
+
+The result says what was acknowledged; it does not raise, because a partial stop (disarmed, HOLD refused) is
+still information the operator needs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.commands import FORCE_ARM_DISARM, CommandRequest, CommandSender, CommandTimeouts, CommandTransaction
+from gcs.connection import Connection
+from gcs.modes import RoverMode
+
+
+@dataclass(frozen=True)
+class StopPart:
+    """One half of the stop: the command, whether it was accepted, and the vehicle's answer or why none."""
+
+    command: str
+    accepted: bool
+    answer: str  # 'MAV_RESULT_ACCEPTED', 'refused by vehicle: MAV_RESULT_DENIED', 'no COMMAND_ACK after ...'
+    attempts: int
+    latency_s: float | None  # first send -> final ACK
+
+
+@dataclass(frozen=True)
+class EstopReport:
+    disarm: StopPart
+    hold: StopPart
+    elapsed_s: float
+
+    @property
+    def ok(self) -> bool:
+        """True when the forced disarm was acknowledged (HOLD is the second line of defence)."""
+        return self.disarm.accepted
+
+    @property
+    def complete(self) -> bool:
+        return self.disarm.accepted and self.hold.accepted
+
+    def summary(self) -> str:
+        def part(p: StopPart) -> str:
+            return f"{p.command}: {'acknowledged' if p.accepted else p.answer} ({p.attempts} sent)"
+
+        return f"emergency stop: {part(self.disarm)}; {part(self.hold)}; {self.elapsed_s * 1000:.0f} ms"
+
+
+class EmergencyStop:
+    """Forced disarm + HOLD for one vehicle."""
+
+    def __init__(
+        self,
+        conn: Connection,
+        target_system: int,
+        target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
+        *,
+        retry_interval_s: float = 0.1,
+        timeout_s: float = 3.0,
+    ) -> None:
+        if not (retry_interval_s > 0 and math.isfinite(retry_interval_s)):
+            raise ValueError(f"retry_interval_s must be a positive number, got {retry_interval_s}")
+        if not timeout_s >= retry_interval_s:
+            raise ValueError(f"timeout_s must be >= retry_interval_s ({retry_interval_s}), got {timeout_s}")
+        self._sender = CommandSender(conn, target_system, target_component)
+        self._timeouts = CommandTimeouts(
+            ack_timeout_s=retry_interval_s,
+            attempts=max(1, int(timeout_s / retry_interval_s)),
+            in_progress_timeout_s=timeout_s,
+        )
+
+    def __call__(self) -> EstopReport:
+        start = time.monotonic()
+        disarm, hold = self._sender.run(
+            [
+                CommandRequest.of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_DISARM),
+                CommandRequest.of(
+                    mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.HOLD.value
+                ),
+            ],
+            timeouts=self._timeouts,
+        )
+        return EstopReport(_part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start)
+
+
+def _part(tx: CommandTransaction, label: str) -> StopPart:
+    if tx.result is not None:
+        return StopPart(label, True, "MAV_RESULT_ACCEPTED", tx.attempts, tx.result.elapsed_s)
+    reason = str(tx.error).split(": ", 1)[-1] if tx.error is not None else "not finished"
+    return StopPart(label, False, reason, tx.attempts, None)

@@ -1,0 +1,276 @@
+"""Vehicle state kept from telemetry, as frozen snapshots with the age of every value.
+
+``StateTracker`` listens on a ``Connection`` for one system id and folds these messages in (units as on the
+wire, converted at this edge):
+
+====================  =================================================================================
+HEARTBEAT             mode name (Rover custom modes), armed (from the flight controller, autopilot != INVALID)
+GLOBAL_POSITION_INT   lat_deg / lon_deg (1e7 deg), alt_m (relative, mm), heading_deg (cdeg), speed_m_s (cm/s)
+VFR_HUD               speed_m_s (ground speed), heading_deg
+ATTITUDE              heading_deg from yaw (rad) when nothing better has come
+SYS_STATUS            battery_voltage_v (mV), battery_remaining_pct
+GPS_RAW_INT           gps_fix (GPS_FIX_TYPE name without prefix), satellites
+MISSION_CURRENT       mission_seq
+NAV_CONTROLLER_OUTPUT cross_track_error_m, wp_dist_m
+NAMED_VALUE_FLOAT     named_values by name (what the companion publishes: xte, disturbance, rudder...)
+STATUSTEXT            messages, the last ``max_messages`` with severity names
+====================  =================================================================================
+
+``snapshot()`` returns a ``VehicleState``; ``subscribe(callback)`` calls back on every change (receive thread);
+``updates()`` is an async iterator of snapshots (rate limited), made for a WebSocket stream.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import AsyncIterator, Callable
+from dataclasses import asdict, dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import Connection, LinkState, Message
+from gcs.modes import mode_name
+
+TELEMETRY_TYPES = frozenset(
+    {
+        "HEARTBEAT", "GLOBAL_POSITION_INT", "VFR_HUD", "ATTITUDE", "SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT",
+        "NAV_CONTROLLER_OUTPUT", "NAMED_VALUE_FLOAT", "STATUSTEXT",
+    }
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NamedValue:
+    """A NAMED_VALUE_FLOAT (e.g. the companion's cross-track error) and how old it is."""
+
+    name: str
+    value: float
+    component: int
+    age_s: float
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """A STATUSTEXT line: severity name ('WARNING', 'INFO'...), text, sender component, age."""
+
+    severity: str
+    text: str
+    component: int
+    age_s: float
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """What is known about one vehicle at ``time_s`` (time.monotonic). None = never received.
+
+    Each group of values carries ``*_age_s``: seconds since the message that set it arrived.
+    """
+
+    system_id: int
+    time_s: float
+    link: LinkState | None = None
+    mode: str | None = None
+    armed: bool | None = None
+    heartbeat_age_s: float | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    position_age_s: float | None = None
+    heading_deg: float | None = None
+    heading_age_s: float | None = None
+    speed_m_s: float | None = None
+    speed_age_s: float | None = None
+    battery_voltage_v: float | None = None
+    battery_remaining_pct: int | None = None
+    battery_age_s: float | None = None
+    gps_fix: str | None = None
+    satellites: int | None = None
+    gps_age_s: float | None = None
+    mission_seq: int | None = None
+    mission_age_s: float | None = None
+    cross_track_error_m: float | None = None
+    wp_dist_m: float | None = None
+    nav_age_s: float | None = None
+    named_values: tuple[NamedValue, ...] = ()
+    messages: tuple[StatusText, ...] = ()
+
+    def named(self, name: str) -> NamedValue | None:
+        """The latest NAMED_VALUE_FLOAT called ``name``."""
+        return next((v for v in self.named_values if v.name == name), None)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (enums as their values)."""
+        out = asdict(self)
+        out["link"] = self.link.value if self.link is not None else None
+        return out
+
+
+@dataclass
+class _Timed:
+    value: dict
+    at_s: float
+
+
+class StateTracker:
+    """Keeps ``VehicleState`` for ``system_id`` from a connection's telemetry."""
+
+    def __init__(
+        self, conn: Connection, system_id: int, *, max_messages: int = 50, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.conn = conn
+        self.system_id = system_id
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._groups: dict[str, _Timed] = {}
+        self._named: dict[str, tuple[float, int, float]] = {}  # name -> (value, component, at_s)
+        self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
+        self._callbacks: list[Callable[[VehicleState], None]] = []
+        self._unsubscribe = conn.subscribe(self.handle, TELEMETRY_TYPES)
+
+    def close(self) -> None:
+        self._unsubscribe()
+
+    # --- input ----------------------------------------------------------------------------------------------
+    def handle(self, msg: Message) -> None:
+        """Fold one message in (called by the connection's receive thread; public for tests)."""
+        if msg.get_srcSystem() != self.system_id:
+            return
+        handler = _HANDLERS.get(msg.get_type())
+        if handler is None:
+            return
+        now = self._clock()
+        with self._lock:
+            changed = handler(self, msg, now)
+        if changed and self._callbacks:
+            snap = self.snapshot()
+            for callback in self._callbacks:
+                callback(snap)
+
+    def _set(self, group: str, now: float, **values) -> bool:
+        self._groups[group] = _Timed(values, now)
+        return True
+
+    def _on_heartbeat(self, msg: Message, now: float) -> bool:
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            return False  # a companion's or gimbal's heartbeat says nothing about the vehicle's mode
+        return self._set(
+            "heartbeat", now, mode=mode_name(msg.custom_mode, msg.type, msg.autopilot),
+            armed=bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+        )  # fmt: skip
+
+    def _on_global_position(self, msg: Message, now: float) -> bool:
+        self._set("position", now, lat_deg=msg.lat / 1e7, lon_deg=msg.lon / 1e7, alt_m=msg.relative_alt / 1000.0)
+        if msg.hdg != 65535:  # UINT16_MAX: unknown
+            self._set("heading", now, heading_deg=msg.hdg / 100.0)
+        if "speed" not in self._groups or self._groups["speed"].value.get("source") != "VFR_HUD":
+            self._set("speed", now, speed_m_s=math.hypot(msg.vx, msg.vy) / 100.0, source="GLOBAL_POSITION_INT")
+        return True
+
+    def _on_vfr_hud(self, msg: Message, now: float) -> bool:
+        self._set("speed", now, speed_m_s=float(msg.groundspeed), source="VFR_HUD")
+        return self._set("heading", now, heading_deg=float(msg.heading % 360))
+
+    def _on_attitude(self, msg: Message, now: float) -> bool:
+        old = self._groups.get("heading")
+        if old is not None and now - old.at_s < 2.0 and old.value.get("source") != "ATTITUDE":
+            return False  # a position-derived heading is fresh: keep it
+        return self._set("heading", now, heading_deg=math.degrees(msg.yaw) % 360.0, source="ATTITUDE")
+
+    def _on_sys_status(self, msg: Message, now: float) -> bool:
+        voltage = None if msg.voltage_battery == 65535 else msg.voltage_battery / 1000.0
+        remaining = None if msg.battery_remaining < 0 else int(msg.battery_remaining)
+        return self._set("battery", now, battery_voltage_v=voltage, battery_remaining_pct=remaining)
+
+    def _on_gps_raw(self, msg: Message, now: float) -> bool:
+        entry = mavlink.enums["GPS_FIX_TYPE"].get(msg.fix_type)
+        fix = entry.name.removeprefix("GPS_FIX_TYPE_") if entry is not None else f"fix {msg.fix_type}"
+        sats = None if msg.satellites_visible == 255 else int(msg.satellites_visible)
+        return self._set("gps", now, gps_fix=fix, satellites=sats)
+
+    def _on_mission_current(self, msg: Message, now: float) -> bool:
+        return self._set("mission", now, mission_seq=int(msg.seq))
+
+    def _on_nav_output(self, msg: Message, now: float) -> bool:
+        return self._set("nav", now, cross_track_error_m=float(msg.xtrack_error), wp_dist_m=float(msg.wp_dist))
+
+    def _on_named_value(self, msg: Message, now: float) -> bool:
+        self._named[_text(msg.name)] = (float(msg.value), msg.get_srcComponent(), now)
+        return True
+
+    def _on_statustext(self, msg: Message, now: float) -> bool:
+        entry = mavlink.enums["MAV_SEVERITY"].get(msg.severity)
+        severity = entry.name.removeprefix("MAV_SEVERITY_") if entry is not None else f"severity {msg.severity}"
+        self._texts.append((severity, _text(msg.text), msg.get_srcComponent(), now))
+        return True
+
+    # --- output ---------------------------------------------------------------------------------------------
+    def snapshot(self) -> VehicleState:
+        now = self._clock()
+        with self._lock:
+            fields: dict = {}
+            for group, timed in self._groups.items():
+                fields.update({k: v for k, v in timed.value.items() if k != "source"})
+                fields[f"{group}_age_s"] = now - timed.at_s
+            named = tuple(NamedValue(n, v, c, now - t) for n, (v, c, t) in sorted(self._named.items()))
+            texts = tuple(StatusText(s, x, c, now - t) for s, x, c, t in self._texts)
+        link = self.conn.link(self.system_id)
+        return VehicleState(
+            system_id=self.system_id, time_s=now, link=link.state if link is not None else None,
+            named_values=named, messages=texts, **fields,
+        )  # fmt: skip
+
+    def subscribe(self, callback: Callable[[VehicleState], None]) -> Callable[[], None]:
+        """``callback(snapshot)`` on every change, from the receive thread (keep it quick)."""
+        self._callbacks = [*self._callbacks, callback]
+
+        def unsubscribe() -> None:
+            self._callbacks = [c for c in self._callbacks if c is not callback]
+
+        return unsubscribe
+
+    async def updates(self, min_interval_s: float = 0.2) -> AsyncIterator[VehicleState]:
+        """Snapshots as they change, at most one per ``min_interval_s``; the first one at once."""
+        loop = asyncio.get_running_loop()
+        changed = asyncio.Event()
+        pending = threading.Event()  # coalesces many telemetry messages into one wake-up
+
+        def on_change(_snap: VehicleState) -> None:
+            if not pending.is_set():
+                pending.set()
+                loop.call_soon_threadsafe(changed.set)
+
+        unsubscribe = self.subscribe(on_change)
+        try:
+            yield self.snapshot()
+            while True:
+                await changed.wait()
+                changed.clear()
+                pending.clear()
+                yield self.snapshot()
+                await asyncio.sleep(min_interval_s)
+        finally:
+            unsubscribe()
+
+
+def _text(value: str | bytes) -> str:
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", errors="replace")
+    return value.rstrip("\x00")
+
+
+_HANDLERS: dict[str, Callable[[StateTracker, Message, float], bool]] = {
+    "HEARTBEAT": StateTracker._on_heartbeat,
+    "GLOBAL_POSITION_INT": StateTracker._on_global_position,
+    "VFR_HUD": StateTracker._on_vfr_hud,
+    "ATTITUDE": StateTracker._on_attitude,
+    "SYS_STATUS": StateTracker._on_sys_status,
+    "GPS_RAW_INT": StateTracker._on_gps_raw,
+    "MISSION_CURRENT": StateTracker._on_mission_current,
+    "NAV_CONTROLLER_OUTPUT": StateTracker._on_nav_output,
+    "NAMED_VALUE_FLOAT": StateTracker._on_named_value,
+    "STATUSTEXT": StateTracker._on_statustext,
+}

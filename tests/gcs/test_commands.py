@@ -1,0 +1,148 @@
+"""CommandTransaction (the command protocol as a pure state machine) with a fake clock, one test per path."""
+
+from __future__ import annotations
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.commands import CommandRequest, CommandTimeouts, CommandTransaction, TransactionState, command_label
+from gcs.errors import CommandDenied, CommandError, CommandTimeout, CommandUnsupported
+
+GCS_SYSID = 255
+VEHICLE = 1
+ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+
+def ack(result: int, command: int = ARM, *, src: int = VEHICLE, comp: int = 1, target: int = GCS_SYSID, progress=0):
+    """A COMMAND_ACK as received: packed and parsed, so source ids are real."""
+    codec = mavlink.MAVLink(None, srcSystem=src, srcComponent=comp)
+    msg = mavlink.MAVLink_command_ack_message(command, result, progress, 0, target, 0)
+    return codec.decode(bytearray(msg.pack(codec)))
+
+
+def transaction(**timeouts) -> CommandTransaction:
+    return CommandTransaction(
+        CommandRequest.of(ARM, 1), VEHICLE, 1, GCS_SYSID, CommandTimeouts(**timeouts) if timeouts else CommandTimeouts()
+    )
+
+
+def test_first_send_has_confirmation_zero_and_accept_ends_it():
+    tx = transaction()
+    (msg,) = tx.start(now=10.0)
+    assert (msg.command, msg.confirmation, msg.param1, msg.target_system) == (ARM, 0, 1.0, VEHICLE)
+    assert tx.on_message(ack(mavlink.MAV_RESULT_ACCEPTED), now=10.2) == []
+    assert tx.state is TransactionState.ACCEPTED
+    assert tx.result.command == "COMPONENT_ARM_DISARM"
+    assert tx.result.attempts == 1
+    assert tx.result.elapsed_s == pytest.approx(0.2)
+
+
+def test_retries_increment_confirmation_then_time_out_after_n_attempts():
+    tx = transaction(ack_timeout_s=0.5, attempts=3)
+    sent = tx.start(0.0)
+    assert tx.on_tick(0.49) == []  # not yet due
+    sent += tx.on_tick(0.5)
+    sent += tx.on_tick(1.0)
+    assert [m.confirmation for m in sent] == [0, 1, 2]
+    assert tx.on_tick(1.5) == []
+    assert tx.state is TransactionState.FAILED
+    assert isinstance(tx.error, CommandTimeout)
+    assert str(tx.error) == "COMPONENT_ARM_DISARM: no COMMAND_ACK after 3 attempts in 1.5 s"
+
+
+def test_ack_after_a_retry_counts_attempts():
+    tx = transaction(ack_timeout_s=0.5)
+    tx.start(0.0)
+    tx.on_tick(0.5)
+    tx.on_message(ack(mavlink.MAV_RESULT_ACCEPTED), 0.6)
+    assert tx.result.attempts == 2
+
+
+def test_in_progress_stops_resending_and_waits_for_final_ack():
+    tx = transaction(ack_timeout_s=0.5, in_progress_timeout_s=4.0)
+    tx.start(0.0)
+    tx.on_message(ack(mavlink.MAV_RESULT_IN_PROGRESS, progress=40), 0.1)
+    assert tx.state is TransactionState.IN_PROGRESS
+    assert tx.on_tick(0.6) == [] and tx.on_tick(3.9) == []  # no resend while the vehicle works
+    tx.on_message(ack(mavlink.MAV_RESULT_ACCEPTED), 4.0)
+    assert tx.state is TransactionState.ACCEPTED
+    assert tx.result.progress_pct == 40
+
+
+def test_in_progress_without_final_ack_times_out():
+    tx = transaction(in_progress_timeout_s=2.0)
+    tx.start(0.0)
+    tx.on_message(ack(mavlink.MAV_RESULT_IN_PROGRESS), 0.1)
+    tx.on_tick(2.2)
+    assert isinstance(tx.error, CommandTimeout)
+    assert "IN_PROGRESS, then no final COMMAND_ACK" in str(tx.error)
+
+
+@pytest.mark.parametrize(
+    ("result", "exc", "text"),
+    [
+        (mavlink.MAV_RESULT_DENIED, CommandDenied, "refused by vehicle: MAV_RESULT_DENIED"),
+        (mavlink.MAV_RESULT_TEMPORARILY_REJECTED, CommandDenied, "MAV_RESULT_TEMPORARILY_REJECTED"),
+        (mavlink.MAV_RESULT_FAILED, CommandDenied, "MAV_RESULT_FAILED"),
+        (mavlink.MAV_RESULT_UNSUPPORTED, CommandUnsupported, "MAV_RESULT_UNSUPPORTED"),
+    ],
+)
+def test_final_refusals_raise_named_errors(result, exc, text):
+    tx = transaction()
+    tx.start(0.0)
+    tx.on_message(ack(result), 0.1)
+    assert isinstance(tx.error, exc)
+    assert text in str(tx.error)
+    assert str(tx.error).startswith("COMPONENT_ARM_DISARM: ")
+    assert tx.error.result.startswith("MAV_RESULT_")
+
+
+@pytest.mark.parametrize(
+    "foreign",
+    [
+        ack(mavlink.MAV_RESULT_DENIED, command=mavlink.MAV_CMD_DO_SET_MODE),  # another command
+        ack(mavlink.MAV_RESULT_DENIED, src=2),  # another vehicle
+        ack(mavlink.MAV_RESULT_DENIED, comp=191),  # another component
+        ack(mavlink.MAV_RESULT_DENIED, target=42),  # addressed to another GCS
+    ],
+)
+def test_acks_not_for_us_are_ignored(foreign):
+    tx = transaction()
+    tx.start(0.0)
+    assert tx.on_message(foreign, 0.1) == []
+    assert tx.state is TransactionState.WAITING_ACK
+
+
+def test_ack_addressed_to_everyone_counts():
+    tx = transaction()
+    tx.start(0.0)
+    tx.on_message(ack(mavlink.MAV_RESULT_ACCEPTED, target=0), 0.1)
+    assert tx.state is TransactionState.ACCEPTED
+
+
+def test_cancel_fails_with_reason():
+    tx = transaction()
+    tx.start(0.0)
+    tx.cancel("link closed")
+    assert isinstance(tx.error, CommandError) and str(tx.error) == "COMPONENT_ARM_DISARM: link closed"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"ack_timeout_s": 0}, "ack_timeout_s must be a positive number, got 0"),
+        ({"ack_timeout_s": float("nan")}, "ack_timeout_s must be a positive number, got nan"),
+        ({"attempts": 0}, "attempts must be >= 1, got 0"),
+        ({"in_progress_timeout_s": -1}, "in_progress_timeout_s must be > 0, got -1"),
+    ],
+)
+def test_bad_timeouts_are_rejected_by_name(kwargs, text):
+    with pytest.raises(ValueError, match=text):
+        CommandTimeouts(**kwargs)
+
+
+def test_request_pads_params_and_rejects_too_many():
+    assert CommandRequest.of(ARM, 1).params == (1.0, 0, 0, 0, 0, 0, 0)
+    with pytest.raises(ValueError, match="COMPONENT_ARM_DISARM: COMMAND_LONG has 7 params, got 8"):
+        CommandRequest.of(ARM, *range(8))
+    assert command_label(99999) == "command 99999"
