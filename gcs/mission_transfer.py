@@ -1,0 +1,808 @@
+"""Mission upload, download, clear and set-current over MAVLink, client side, surviving a lossy radio link.
+
+Implements the ground-station side of the MAVLink mission protocol (mavlink.io/en/services/mission.html):
+
+- Upload: MISSION_COUNT -> the vehicle requests every item (MISSION_REQUEST_INT, or the deprecated
+  MISSION_REQUEST, in any order, repeated) -> MISSION_ITEM_INT (MISSION_ITEM when asked with MISSION_REQUEST)
+  -> the vehicle's MISSION_ACK. MISSION_COUNT is resent while no request comes back; the last item is resent when
+  the vehicle goes quiet; an error ACK names the item last requested and the MAV_MISSION_RESULT.
+- Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> one outstanding MISSION_REQUEST_INT at a time, the lowest
+  missing seq, re-requested on timeout; out-of-order and duplicate items are accepted; MISSION_ACK ACCEPTED ends
+  it. A vehicle that answers with MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST.
+- Clear: MISSION_CLEAR_ALL until a MISSION_ACK. Set current: MISSION_SET_CURRENT until MISSION_CURRENT shows it.
+
+The protocol logic lives in pure state machines (``UploadTransfer``, ``DownloadTransfer``, ``ClearTransfer``,
+``SetCurrentTransfer``): ``start(now)``, ``on_message(msg, now)``, ``on_tick(now)`` and ``cancel(now)`` each return
+the messages to send, and ``status`` / ``error`` / ``result`` say how it ended. They do no I/O and read no clock,
+so they are tested with a fake clock and a list as sender. ``MissionClient`` drives them over a
+``gcs.connection.Connection``: it is event driven (it wakes on every received message and on the next deadline),
+never holds the connection's send path, so an emergency stop sent from another thread is never queued behind a
+transfer.
+
+Timeouts follow the spec's defaults: 1.5 s per item exchange and 5 retries without progress; the wait for the
+final MISSION_ACK is longer (a vehicle may write the mission to storage first).
+
+What the vehicle holds after a failure is always stated (``MissionError.vehicle_state``): a vehicle replaces its
+mission only when an upload completes, so a failed or cancelled upload without an ACK leaves the previous mission
+in place -- except when every item was sent and only the ACK is missing, where the outcome is unknown until a
+download (``MissionClient.upload(verify=True)`` does that download and settles it).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import LOCAL_FRAMES, PLAIN_FRAME, MissionItem, command_name, validate_item
+from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout, mission_result_name
+
+MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+
+#: what the vehicle holds after a failure, in the words ``MissionError.vehicle_state`` uses
+KEEPS_PREVIOUS = "the vehicle keeps its previous mission"
+UNKNOWN_AFTER_ALL_SENT = (
+    "every item was sent but the vehicle's MISSION_ACK never arrived: it may hold the new mission or its previous "
+    "one (download to check)"
+)
+UNCHANGED = "the vehicle's mission is unchanged"
+CLEAR_UNKNOWN = "the vehicle did not confirm the clear: its mission may or may not be cleared (download to check)"
+DIFFERS = "the vehicle holds a mission that differs from the one sent"
+
+ProgressCallback = Callable[[int, int], None]  # (items done, items total)
+
+
+class MissionCancelled(MissionError):
+    """The caller cancelled a transfer; MAV_MISSION_OPERATION_CANCELLED was sent to the vehicle."""
+
+
+class MissionVerifyFailed(MissionError):
+    """The mission read back after an upload differs from the one sent (``item_seq`` is the first difference)."""
+
+
+@dataclass(frozen=True)
+class MissionTimeouts:
+    """Protocol timing (spec defaults). ``retries`` counts resends without progress before giving up.
+
+    Parameters
+    ----------
+    item_s : seconds to wait for the next message of an item exchange (request, item, ACK of a clear).
+    ack_s : seconds to wait for the final MISSION_ACK once every item of an upload was sent.
+    retries : resends of the same message without progress before the transfer fails.
+    """
+
+    item_s: float = 1.5
+    ack_s: float = 3.0
+    retries: int = 5
+
+    def __post_init__(self) -> None:
+        for name in ("item_s", "ack_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"MissionTimeouts.{name} must be a positive number of seconds, got {value!r}")
+        if not isinstance(self.retries, int) or isinstance(self.retries, bool) or self.retries < 0:
+            raise ValueError(f"MissionTimeouts.retries must be an integer >= 0, got {self.retries!r}")
+
+    def worst_case_s(self, items: int = 0) -> float:
+        """An upper bound on a transfer of ``items`` items that makes progress at every exchange."""
+        per_exchange = self.item_s * (self.retries + 1)
+        return per_exchange * (items + 2) + self.ack_s * (self.retries + 1)
+
+
+class TransferStatus(enum.Enum):
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+def _check_mission_type(mission_type: int) -> int:
+    if mission_type not in (MISSION, FENCE, RALLY):
+        raise ValueError(f"mission_type must be MAV_MISSION_TYPE_MISSION, _FENCE or _RALLY, got {mission_type!r}")
+    return mission_type
+
+
+def _type_matches(msg, mission_type: int) -> bool:
+    return getattr(msg, "mission_type", MISSION) == mission_type
+
+
+class _Transfer:
+    """Shared bookkeeping: status, the deadline of the current exchange and its retry counter."""
+
+    def __init__(self, target_system: int, target_component: int, timeouts: MissionTimeouts) -> None:
+        self.target_system = target_system
+        self.target_component = target_component
+        self.timeouts = timeouts
+        self.status = TransferStatus.RUNNING
+        self.error: MissionError | None = None
+        self.deadline: float | None = None
+        self.tries = 0  # resends of the current exchange without progress (sends = tries + 1)
+        self.resends = 0  # resends after a timeout, over the whole transfer
+
+    @property
+    def running(self) -> bool:
+        return self.status is TransferStatus.RUNNING
+
+    def start(self, now: float) -> list:
+        raise NotImplementedError
+
+    def on_message(self, msg, now: float) -> list:
+        raise NotImplementedError
+
+    def on_tick(self, now: float) -> list:
+        """Resend on timeout; fail after ``retries`` resends without progress."""
+        if not self.running or self.deadline is None or now < self.deadline:
+            return []
+        if self.tries >= self.timeouts.retries:
+            self._fail(self._timeout_error())
+            return []
+        self.tries += 1
+        self.resends += 1
+        self.deadline = now + self._wait_s()
+        return self._resend()
+
+    def cancel(self, now: float) -> list:
+        """Stop the transfer; returns MISSION_ACK OPERATION_CANCELLED when the vehicle is mid-transfer."""
+        if not self.running:
+            return []
+        self.status = TransferStatus.CANCELLED
+        self.error = MissionCancelled("transfer cancelled by the caller", vehicle_state=self._cancel_state())
+        return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
+
+    # --- hooks ----------------------------------------------------------------------------------------------
+    def _resend(self) -> list:
+        raise NotImplementedError
+
+    def _timeout_error(self) -> MissionError:
+        raise NotImplementedError
+
+    def _cancel_state(self) -> str:
+        return UNCHANGED
+
+    def _wait_s(self) -> float:
+        return self.timeouts.item_s
+
+    # --- helpers --------------------------------------------------------------------------------------------
+    def _ack(self, result: int) -> mavlink.MAVLink_mission_ack_message:
+        return mavlink.MAVLink_mission_ack_message(
+            self.target_system, self.target_component, result, getattr(self, "mission_type", MISSION)
+        )
+
+    def _fail(self, error: MissionError) -> None:
+        self.status = TransferStatus.FAILED
+        self.error = error
+        self.deadline = None
+
+    def _arm(self, now: float) -> None:
+        """Progress: a fresh exchange with its own timeout and retry budget."""
+        self.tries = 0
+        self.deadline = now + self._wait_s()
+
+
+class UploadTransfer(_Transfer):
+    """Client side of a mission upload; ``items`` are renumbered 0..n-1 in copies (the caller's stay untouched)."""
+
+    def __init__(
+        self,
+        items: Sequence[MissionItem],
+        *,
+        target_system: int,
+        target_component: int = 1,
+        mission_type: int = MISSION,
+        timeouts: MissionTimeouts = MissionTimeouts(),
+    ) -> None:
+        super().__init__(target_system, target_component, timeouts)
+        self.mission_type = _check_mission_type(mission_type)
+        self.items: tuple[MissionItem, ...] = tuple(
+            replace(item, seq=index, mission_type=mission_type) for index, item in enumerate(items)
+        )
+        self.sent: set[int] = set()
+        self.last_seq: int | None = None  # the item last requested (and sent)
+        self.last_int = True  # the form the vehicle last asked for
+        self.requests = 0
+        self.repeated_requests = 0
+        self.ack_result: int | None = None
+
+    @property
+    def count(self) -> int:
+        return len(self.items)
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        return len(self.sent), self.count
+
+    def start(self, now: float) -> list:
+        self.tries = 0
+        self.deadline = now + self._wait_s()
+        return [self._count_message()]
+
+    def on_message(self, msg, now: float) -> list:
+        if not self.running or not _type_matches(msg, self.mission_type):
+            return []
+        kind = msg.get_type()
+        if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            return self._on_request(msg.seq, kind == "MISSION_REQUEST_INT", now)
+        if kind == "MISSION_ACK":
+            self._on_ack(msg.type)
+        return []
+
+    def _on_request(self, seq: int, as_int: bool, now: float) -> list:
+        if not 0 <= seq < self.count:
+            return []  # a stray request (e.g. from an older, longer transfer): the vehicle will ask again
+        self.requests += 1
+        self.last_int = as_int
+        if seq == self.last_seq or seq in self.sent:
+            # The vehicle did not get our answer: answer again, but repeats alone are not progress.
+            self.repeated_requests += 1
+            self.tries += 1
+            if self.tries > self.timeouts.retries:
+                self._fail(self._stuck_error(seq))
+                return []
+            self.deadline = now + self._wait_s()
+        else:
+            self.sent.add(seq)
+            self._arm(now)
+        self.last_seq = seq
+        item = self.items[seq]
+        if as_int:
+            return [item.to_int_message(self.target_system, self.target_component)]
+        return [item.to_float_message(self.target_system, self.target_component)]
+
+    def _on_ack(self, result: int) -> None:
+        if result == mavlink.MAV_MISSION_ACCEPTED:
+            if len(self.sent) < self.count:
+                return  # a stale ACK of an earlier transfer (duplicated or delayed by the link): not ours
+            self.ack_result = result
+            self.status = TransferStatus.DONE
+            self.deadline = None
+            return
+        self.ack_result = result
+        name = mission_result_name(result)
+        if self.last_seq is None:
+            message = f"vehicle refused MISSION_COUNT {self.count}: {name}"
+        else:
+            item = self.items[self.last_seq]
+            message = f"vehicle rejected item {self.last_seq} ({command_name(item.command)}): {name}"
+        self._fail(MissionRejected(message, item_seq=self.last_seq, result=result, vehicle_state=KEEPS_PREVIOUS))
+
+    def _wait_s(self) -> float:
+        return self.timeouts.ack_s if self.count and len(self.sent) == self.count else self.timeouts.item_s
+
+    def _count_message(self) -> mavlink.MAVLink_mission_count_message:
+        return mavlink.MAVLink_mission_count_message(
+            self.target_system, self.target_component, self.count, self.mission_type
+        )
+
+    def _resend(self) -> list:
+        if self.last_seq is None:
+            return [self._count_message()]
+        item = self.items[self.last_seq]
+        if self.last_int:
+            return [item.to_int_message(self.target_system, self.target_component)]
+        return [item.to_float_message(self.target_system, self.target_component)]
+
+    def _timeout_error(self) -> MissionError:
+        sends = self.tries + 1
+        if self.last_seq is None:
+            return MissionTransferTimeout(
+                f"no MISSION_REQUEST for MISSION_COUNT {self.count} after {sends} sends "
+                f"{self.timeouts.item_s:g} s apart",
+                vehicle_state=KEEPS_PREVIOUS,
+            )
+        if len(self.sent) == self.count:
+            return MissionTransferTimeout(
+                f"no MISSION_ACK after all {self.count} items were sent ({sends} sends of item {self.last_seq})",
+                item_seq=self.last_seq,
+                vehicle_state=UNKNOWN_AFTER_ALL_SENT,
+            )
+        return MissionTransferTimeout(
+            f"vehicle stopped requesting items after item {self.last_seq} ({len(self.sent)} of {self.count} sent)",
+            item_seq=self.last_seq,
+            vehicle_state=KEEPS_PREVIOUS,
+        )
+
+    def _stuck_error(self, seq: int) -> MissionError:
+        return MissionTransferTimeout(
+            f"vehicle requested item {seq} {self.tries} times: our answers do not reach it",
+            item_seq=seq,
+            vehicle_state=KEEPS_PREVIOUS,
+        )
+
+    def _cancel_state(self) -> str:
+        return UNKNOWN_AFTER_ALL_SENT if self.count and len(self.sent) == self.count else KEEPS_PREVIOUS
+
+    @property
+    def ack_missing_only(self) -> bool:
+        """Failed only because the final ACK never came (the vehicle may well hold the new mission)."""
+        return (
+            self.status is TransferStatus.FAILED
+            and isinstance(self.error, MissionTransferTimeout)
+            and len(self.sent) == self.count
+            and self.ack_result is None
+        )
+
+
+@dataclass(frozen=True)
+class DownloadResult:
+    """Items read from the vehicle (seq order) and whether they came in the MISSION_ITEM_INT form."""
+
+    items: tuple[MissionItem, ...]
+    int_form: bool
+
+
+class DownloadTransfer(_Transfer):
+    """Client side of a mission download."""
+
+    #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST
+    INT_FALLBACK_AFTER = 2
+
+    def __init__(
+        self,
+        *,
+        target_system: int,
+        target_component: int = 1,
+        mission_type: int = MISSION,
+        timeouts: MissionTimeouts = MissionTimeouts(),
+    ) -> None:
+        super().__init__(target_system, target_component, timeouts)
+        self.mission_type = _check_mission_type(mission_type)
+        self.count: int | None = None
+        self.received: dict[int, MissionItem] = {}
+        self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
+        self.use_int = True
+        self.outstanding: int | None = None
+        self.duplicates = 0
+        self.result: DownloadResult | None = None
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        return len(self.received), self.count or 0
+
+    def start(self, now: float) -> list:
+        self._arm(now)
+        return [self._request_list()]
+
+    def _request_list(self) -> mavlink.MAVLink_mission_request_list_message:
+        return mavlink.MAVLink_mission_request_list_message(
+            self.target_system, self.target_component, self.mission_type
+        )
+
+    def _request(self, seq: int) -> list:
+        self.outstanding = seq
+        cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
+        return [cls(self.target_system, self.target_component, seq, self.mission_type)]
+
+    def on_message(self, msg, now: float) -> list:
+        if not self.running or not _type_matches(msg, self.mission_type):
+            return []
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT":
+            if self.count is not None:
+                return []  # a duplicate (or the answer to a resent REQUEST_LIST)
+            self.count = msg.count
+            self._arm(now)
+            return self._next(now)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return self._on_item(msg, now)
+        if kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+            name = mission_result_name(msg.type)
+            self._fail(MissionRejected(f"vehicle refused the download: {name}", result=msg.type,
+                                       item_seq=self.outstanding, vehicle_state=UNCHANGED))  # fmt: skip
+        return []
+
+    def _on_item(self, msg, now: float) -> list:
+        if self.count is None or not 0 <= msg.seq < self.count:
+            return []
+        as_int = msg.get_type() == "MISSION_ITEM_INT"
+        self.use_int = as_int  # answer in the form the vehicle speaks
+        if msg.seq in self.received:
+            self.duplicates += 1
+            return []
+        self.received[msg.seq] = MissionItem.from_message(msg)
+        if not as_int:
+            self.float_seqs.add(msg.seq)
+        self._arm(now)
+        if self.outstanding is not None and self.outstanding not in self.received:
+            return []  # an out-of-order item; the outstanding request is still awaited
+        return self._next(now)
+
+    def _next(self, now: float) -> list:
+        assert self.count is not None
+        missing = next((seq for seq in range(self.count) if seq not in self.received), None)
+        if missing is None:
+            items = tuple(self.received[seq] for seq in range(self.count))
+            self.result = DownloadResult(items=items, int_form=not self.float_seqs)
+            self.status = TransferStatus.DONE
+            self.deadline = None
+            return [self._ack(mavlink.MAV_MISSION_ACCEPTED)]
+        return self._request(missing)
+
+    def _resend(self) -> list:
+        if self.count is None:
+            return [self._request_list()]
+        if not self.received and self.use_int and self.tries >= self.INT_FALLBACK_AFTER:
+            self.use_int = False  # maybe the vehicle does not speak MISSION_REQUEST_INT
+        assert self.outstanding is not None
+        return self._request(self.outstanding)
+
+    def _timeout_error(self) -> MissionError:
+        if self.count is None:
+            return MissionTransferTimeout(
+                f"no MISSION_COUNT after {self.tries + 1} MISSION_REQUEST_LIST sends {self.timeouts.item_s:g} s apart",
+                vehicle_state=UNCHANGED,
+            )
+        return MissionTransferTimeout(
+            f"item {self.outstanding} never arrived after {self.tries + 1} requests "
+            f"({len(self.received)} of {self.count} received)",
+            item_seq=self.outstanding,
+            vehicle_state=UNCHANGED,
+        )
+
+
+class ClearTransfer(_Transfer):
+    """MISSION_CLEAR_ALL, resent until the vehicle's MISSION_ACK."""
+
+    def __init__(
+        self,
+        *,
+        target_system: int,
+        target_component: int = 1,
+        mission_type: int = MISSION,
+        timeouts: MissionTimeouts = MissionTimeouts(),
+    ) -> None:
+        super().__init__(target_system, target_component, timeouts)
+        self.mission_type = _check_mission_type(mission_type)
+
+    def start(self, now: float) -> list:
+        self._arm(now)
+        return self._resend()
+
+    def _resend(self) -> list:
+        return [mavlink.MAVLink_mission_clear_all_message(self.target_system, self.target_component, self.mission_type)]
+
+    def on_message(self, msg, now: float) -> list:
+        if not self.running or msg.get_type() != "MISSION_ACK" or not _type_matches(msg, self.mission_type):
+            return []
+        if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+            self.status = TransferStatus.DONE
+            self.deadline = None
+        else:
+            name = mission_result_name(msg.type)
+            self._fail(MissionRejected(f"vehicle refused MISSION_CLEAR_ALL: {name}", result=msg.type,
+                                       vehicle_state=KEEPS_PREVIOUS))  # fmt: skip
+        return []
+
+    def _timeout_error(self) -> MissionError:
+        return MissionTransferTimeout(f"no MISSION_ACK after {self.tries + 1} MISSION_CLEAR_ALL sends",
+                                      vehicle_state=CLEAR_UNKNOWN)  # fmt: skip
+
+    def cancel(self, now: float) -> list:
+        if self.running:
+            self.status = TransferStatus.CANCELLED
+            self.error = MissionCancelled("clear cancelled by the caller", vehicle_state=CLEAR_UNKNOWN)
+        return []
+
+
+class SetCurrentTransfer(_Transfer):
+    """MISSION_SET_CURRENT, resent until MISSION_CURRENT reports the requested seq."""
+
+    def __init__(
+        self, seq: int, *, target_system: int, target_component: int = 1, timeouts: MissionTimeouts = MissionTimeouts()
+    ) -> None:
+        if not isinstance(seq, int) or isinstance(seq, bool) or not 0 <= seq <= 0xFFFF:
+            raise ValueError(f"seq must be an integer in 0..65535, got {seq!r}")
+        super().__init__(target_system, target_component, timeouts)
+        self.seq = seq
+
+    def start(self, now: float) -> list:
+        self._arm(now)
+        return self._resend()
+
+    def _resend(self) -> list:
+        return [mavlink.MAVLink_mission_set_current_message(self.target_system, self.target_component, self.seq)]
+
+    def on_message(self, msg, now: float) -> list:
+        if self.running and msg.get_type() == "MISSION_CURRENT" and msg.seq == self.seq:
+            self.status = TransferStatus.DONE
+            self.deadline = None
+        return []
+
+    def _timeout_error(self) -> MissionError:
+        return MissionTransferTimeout(
+            f"MISSION_CURRENT never showed item {self.seq} after {self.tries + 1} MISSION_SET_CURRENT sends",
+            item_seq=self.seq,
+            vehicle_state="the vehicle's current item is unchanged",
+        )
+
+    def cancel(self, now: float) -> list:
+        if self.running:
+            self.status = TransferStatus.CANCELLED
+            self.error = MissionCancelled("set current cancelled by the caller", item_seq=self.seq)
+        return []
+
+
+# --- verification -------------------------------------------------------------------------------------------
+#: 1e-7 degree quantisation of MISSION_ITEM_INT, with a little room for the float64 -> int rounding
+INT_DEG_TOLERANCE = 1.5e-7
+
+
+@dataclass(frozen=True)
+class ItemMismatch:
+    seq: int
+    field: str
+    sent: float
+    received: float
+
+    def __str__(self) -> str:
+        return f"item {self.seq}: {self.field} sent {self.sent!r}, vehicle holds {self.received!r}"
+
+
+def _float32_equal(a: float, b: float) -> bool:
+    """Params and z travel as float32 in both wire forms; NaN (the spec's "unset") equals NaN."""
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return abs(a - b) <= max(abs(a), abs(b)) * 2.0**-23 + 1e-30
+
+
+def _coordinate_equal(sent: MissionItem, field: str, received: MissionItem, int_form: bool) -> bool:
+    """x/y: MISSION_ITEM_INT carries degrees * 1e7, local metres * 1e4, other frames raw integers."""
+    a, b = getattr(sent, field), getattr(received, field)
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    if not int_form:
+        return _float32_equal(a, b)
+    if sent.is_global:
+        return abs(a - b) <= INT_DEG_TOLERANCE
+    if sent.frame in LOCAL_FRAMES:
+        return abs(a - b) <= 0.6e-4
+    return abs(a - b) <= 0.5
+
+
+def compare_missions(
+    sent: Sequence[MissionItem], received: Sequence[MissionItem], *, int_form: bool = True, home_replaced: bool = True
+) -> list[ItemMismatch]:
+    """Differences between the mission sent and the one read back, allowing for what the wire does to it.
+
+    Allowed: 1e-7 degree quantisation of MISSION_ITEM_INT (float32 precision for the MISSION_ITEM form), *_INT
+    frames read back as their plain twins (ArduPilot), and item 0 of a MISSION replaced by the vehicle's home
+    (``home_replaced``: only its command is compared). ``current`` is not compared (the vehicle sets it).
+    """
+    mismatches: list[ItemMismatch] = []
+    if len(sent) != len(received):
+        return [ItemMismatch(min(len(sent), len(received)), "count", len(sent), len(received))]
+    for seq, (a, b) in enumerate(zip(sent, received, strict=True)):
+        if a.command != b.command:
+            mismatches.append(ItemMismatch(seq, "command", a.command, b.command))
+            continue
+        if seq == 0 and home_replaced:
+            continue
+        if PLAIN_FRAME.get(a.frame, a.frame) != PLAIN_FRAME.get(b.frame, b.frame):
+            mismatches.append(ItemMismatch(seq, "frame", a.frame, b.frame))
+        if a.autocontinue != b.autocontinue:
+            mismatches.append(ItemMismatch(seq, "autocontinue", a.autocontinue, b.autocontinue))
+        for name in ("param1", "param2", "param3", "param4", "z"):
+            if not _float32_equal(getattr(a, name), getattr(b, name)):
+                mismatches.append(ItemMismatch(seq, name, getattr(a, name), getattr(b, name)))
+        for name in ("x", "y"):
+            if not _coordinate_equal(a, name, b, int_form):
+                mismatches.append(ItemMismatch(seq, name, getattr(a, name), getattr(b, name)))
+    return mismatches
+
+
+# --- the client over a Connection ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class UploadReport:
+    """How an upload went. ``ack_received`` is False when only verification proved the vehicle took it."""
+
+    items: int
+    elapsed_s: float
+    verified: bool
+    ack_received: bool
+    int_form: bool  # the vehicle asked with MISSION_REQUEST_INT
+    requests: int
+    repeated_requests: int
+    resends: int  # our resends after a timeout (MISSION_COUNT or an item)
+
+
+_MISSION_TYPES = frozenset(
+    {"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
+     "MISSION_CURRENT"}
+)  # fmt: skip
+
+#: longest sleep of the drive loop, so a cancel event is noticed promptly
+_MAX_WAIT_S = 0.05
+
+
+class MissionClient:
+    """Mission transfers with one vehicle over a ``gcs.connection.Connection`` (one transfer at a time).
+
+    Examples
+    --------
+    >>> client = MissionClient(conn, target_system=1)          # doctest: +SKIP
+    >>> report = client.upload(plan.items)                       # doctest: +SKIP
+    >>> client.download()[1].x                                   # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        conn,
+        target_system: int,
+        target_component: int = 1,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        timeouts: MissionTimeouts = MissionTimeouts(),
+    ) -> None:
+        if not isinstance(target_system, int) or not 1 <= target_system <= 255:
+            raise ValueError(f"target_system must be 1..255, got {target_system!r}")
+        self.conn = conn
+        self.target_system = target_system
+        self.target_component = target_component
+        self.clock = clock
+        self.timeouts = timeouts
+        self._lock = threading.Lock()
+
+    # --- public operations ----------------------------------------------------------------------------------
+    def upload(
+        self,
+        items: Sequence[MissionItem],
+        mission_type: int = MISSION,
+        *,
+        verify: bool = True,
+        progress: ProgressCallback | None = None,
+        cancel: threading.Event | None = None,
+        check_items: bool = True,
+    ) -> UploadReport:
+        """Upload ``items`` (renumbered 0..n-1; for a MISSION item 0 is home) and, with ``verify``, read it back.
+
+        ``check_items`` refuses, before anything is sent, an item the vehicle would reject (``validate_item``).
+        Raises MissionRejected (item seq and MAV_MISSION_RESULT), MissionTransferTimeout, MissionCancelled or
+        MissionVerifyFailed; each says what the vehicle holds.
+        """
+        items = list(items)
+        if check_items:
+            for seq, item in enumerate(items):
+                result = validate_item(item)
+                if result != mavlink.MAV_MISSION_ACCEPTED:
+                    raise MissionRejected(
+                        f"item {seq} ({command_name(item.command)}) would be rejected: "
+                        f"{mission_result_name(result)}; nothing was sent",
+                        item_seq=seq, result=result, vehicle_state=KEEPS_PREVIOUS,
+                    )  # fmt: skip
+        with self._lock:
+            started = self.clock()
+            transfer = UploadTransfer(items, target_system=self.target_system, target_component=self.target_component,
+                                      mission_type=mission_type, timeouts=self.timeouts)  # fmt: skip
+            self._drive(transfer, cancel, progress)
+            ack_received = transfer.status is TransferStatus.DONE
+            if not ack_received and not (verify and transfer.ack_missing_only):
+                assert transfer.error is not None
+                raise transfer.error
+            if verify:
+                self._verify(transfer, cancel)
+            return UploadReport(
+                items=transfer.count, elapsed_s=self.clock() - started, verified=verify, ack_received=ack_received,
+                int_form=transfer.last_int, requests=transfer.requests,
+                repeated_requests=transfer.repeated_requests, resends=transfer.resends,
+            )  # fmt: skip
+
+    def download(
+        self,
+        mission_type: int = MISSION,
+        progress: ProgressCallback | None = None,
+        *,
+        cancel: threading.Event | None = None,
+    ) -> list[MissionItem]:
+        """Read the vehicle's mission (for a MISSION, item 0 is the vehicle's home on ArduPilot-like vehicles)."""
+        with self._lock:
+            return list(self._download(mission_type, progress, cancel).items)
+
+    def clear(self, mission_type: int = MISSION) -> None:
+        """Clear the vehicle's mission of ``mission_type`` (MISSION_CLEAR_ALL, confirmed by MISSION_ACK)."""
+        with self._lock:
+            self._run(ClearTransfer(target_system=self.target_system, target_component=self.target_component,
+                                      mission_type=mission_type, timeouts=self.timeouts), None, None)  # fmt: skip
+
+    def set_current(self, seq: int) -> None:
+        """Make ``seq`` the current item (MISSION_SET_CURRENT, confirmed by MISSION_CURRENT)."""
+        with self._lock:
+            self._run(SetCurrentTransfer(seq, target_system=self.target_system,
+                                           target_component=self.target_component, timeouts=self.timeouts),
+                        None, None)  # fmt: skip
+
+    # --- internals ------------------------------------------------------------------------------------------
+    def _download(self, mission_type: int, progress, cancel) -> DownloadResult:
+        transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
+                                    mission_type=mission_type, timeouts=self.timeouts)  # fmt: skip
+        self._run(transfer, cancel, progress)
+        assert transfer.result is not None
+        return transfer.result
+
+    def _verify(self, upload: UploadTransfer, cancel) -> None:
+        try:
+            readback = self._download(upload.mission_type, None, cancel)
+        except MissionError as exc:
+            state = UNKNOWN_AFTER_ALL_SENT if upload.status is not TransferStatus.DONE else "the vehicle accepted it"
+            raise type(exc)(f"upload done but verification download failed: {exc.reason}",
+                            item_seq=exc.item_seq, result=exc.result, vehicle_state=state) from exc  # fmt: skip
+        mismatches = compare_missions(upload.items, readback.items, int_form=readback.int_form,
+                                      home_replaced=upload.mission_type == MISSION)  # fmt: skip
+        if mismatches:
+            more = f" (and {len(mismatches) - 1} more)" if len(mismatches) > 1 else ""
+            raise MissionVerifyFailed(f"verification failed: {mismatches[0]}{more}", item_seq=mismatches[0].seq,
+                                      vehicle_state=DIFFERS)  # fmt: skip
+
+    def _accepts(self, msg) -> bool:
+        """Only messages from our vehicle, addressed to us (or broadcast)."""
+        if msg.get_srcSystem() != self.target_system:
+            return False
+        if self.target_component and msg.get_srcComponent() != self.target_component:
+            return False
+        target = getattr(msg, "target_system", 0)
+        ours = getattr(self.conn, "source_system", None)
+        return not (target and ours is not None and target != ours)
+
+    def _drive(self, transfer: _Transfer, cancel: threading.Event | None, progress: ProgressCallback | None) -> None:
+        """Run ``transfer`` to its end: wake on each message or deadline, send what it asks for."""
+        inbox: queue.SimpleQueue = queue.SimpleQueue()
+
+        def deliver(msg) -> None:
+            if self._accepts(msg):
+                inbox.put(msg)
+
+        unsubscribe = self.conn.subscribe(deliver, types=set(_MISSION_TYPES))
+        last_progress = None
+        try:
+            self._send(transfer.start(self.clock()))
+            while transfer.running:
+                if cancel is not None and cancel.is_set():
+                    self._send(transfer.cancel(self.clock()))
+                    break
+                wait = _MAX_WAIT_S if transfer.deadline is None else transfer.deadline - self.clock()
+                try:
+                    msg = inbox.get(timeout=min(max(wait, 0.0), _MAX_WAIT_S))
+                except queue.Empty:
+                    msg = None
+                now = self.clock()
+                out = transfer.on_message(msg, now) if msg is not None else []
+                out += transfer.on_tick(now)
+                self._send(out)
+                current = getattr(transfer, "progress", None)
+                if progress is not None and current is not None and current != last_progress:
+                    last_progress = current
+                    progress(*current)
+        finally:
+            unsubscribe()
+
+    def _run(self, transfer: _Transfer, cancel: threading.Event | None, progress: ProgressCallback | None) -> None:
+        self._drive(transfer, cancel, progress)
+        if transfer.error is not None:
+            raise transfer.error
+
+    def _send(self, messages: list) -> None:
+        for msg in messages:
+            self.conn.send(msg)
+
+
+__all__ = [
+    "ClearTransfer",
+    "DownloadResult",
+    "DownloadTransfer",
+    "ItemMismatch",
+    "MissionCancelled",
+    "MissionClient",
+    "MissionTimeouts",
+    "MissionVerifyFailed",
+    "SetCurrentTransfer",
+    "TransferStatus",
+    "UploadReport",
+    "UploadTransfer",
+    "compare_missions",
+]

@@ -1,0 +1,551 @@
+"""The mission-transfer state machines with a fake clock and a list as sender (MAVSDK mission-transfer test style),
+one test per retry / timeout / out-of-order / duplicate / rejection path, then MissionClient over an in-process
+loopback to the simulator's own vehicle-side MissionServer (sim.mission_server, an independent implementation)."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import replace
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout
+from gcs.mission_transfer import (
+    KEEPS_PREVIOUS,
+    UNCHANGED,
+    UNKNOWN_AFTER_ALL_SENT,
+    ClearTransfer,
+    DownloadTransfer,
+    MissionCancelled,
+    MissionClient,
+    MissionTimeouts,
+    MissionVerifyFailed,
+    SetCurrentTransfer,
+    TransferStatus,
+    UploadTransfer,
+    compare_missions,
+)
+from sim.mission_server import MissionServer, MissionStore
+
+VEHICLE = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+TIMEOUTS = MissionTimeouts(item_s=1.5, ack_s=3.0, retries=5)
+WP = mavlink.MAV_CMD_NAV_WAYPOINT
+
+
+def from_vehicle(msg):
+    """Give a constructed message the header of one received from system 1, component 1."""
+    msg.pack(VEHICLE)
+    return msg
+
+
+def request_int(seq, mission_type=0):
+    return from_vehicle(mavlink.MAVLink_mission_request_int_message(255, 190, seq, mission_type))
+
+
+def request_float(seq):
+    return from_vehicle(mavlink.MAVLink_mission_request_message(255, 190, seq, 0))
+
+
+def ack(result, mission_type=0):
+    return from_vehicle(mavlink.MAVLink_mission_ack_message(255, 190, result, mission_type))
+
+
+def count(n, mission_type=0):
+    return from_vehicle(mavlink.MAVLink_mission_count_message(255, 190, n, mission_type))
+
+
+def item_msg(item: MissionItem, *, as_int=True):
+    msg = item.to_int_message(255, 190) if as_int else item.to_float_message(255, 190)
+    return from_vehicle(msg)
+
+
+def mission(n: int) -> list[MissionItem]:
+    return [
+        MissionItem(seq=i, command=WP, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=45.1234567 + i * 1e-4,
+                    y=-122.7654321 - i * 1e-4, z=0.0)
+        for i in range(n)
+    ]  # fmt: skip
+
+
+def types(messages) -> list[str]:
+    return [m.get_type() for m in messages]
+
+
+def upload(n=3, **kw) -> UploadTransfer:
+    return UploadTransfer(mission(n), target_system=1, target_component=1, timeouts=TIMEOUTS, **kw)
+
+
+# --- timeouts value object ----------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"item_s": 0}, "MissionTimeouts.item_s must be a positive number of seconds, got 0"),
+        ({"ack_s": float("nan")}, "MissionTimeouts.ack_s must be a positive number of seconds, got nan"),
+        ({"retries": -1}, "MissionTimeouts.retries must be an integer >= 0, got -1"),
+        ({"retries": 2.5}, "MissionTimeouts.retries must be an integer >= 0, got 2.5"),
+    ],
+)
+def test_timeouts_reject_bad_values_by_name(kwargs, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        MissionTimeouts(**kwargs)
+
+
+def test_unknown_mission_type_is_refused():
+    with pytest.raises(ValueError, match="mission_type must be"):
+        UploadTransfer(mission(1), target_system=1, mission_type=7)
+
+
+# --- upload -------------------------------------------------------------------------------------------------
+def test_upload_happy_path_answers_each_request_with_mission_item_int():
+    t = upload(3)
+    out = t.start(0.0)
+    assert types(out) == ["MISSION_COUNT"] and out[0].count == 3 and out[0].target_system == 1
+    for seq in range(3):
+        sent = t.on_message(request_int(seq), 0.1 * seq)
+        assert types(sent) == ["MISSION_ITEM_INT"] and sent[0].seq == seq
+        assert sent[0].x == round((45.1234567 + seq * 1e-4) * 1e7)
+    assert t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.5) == []
+    assert t.status is TransferStatus.DONE and t.error is None and t.resends == 0
+
+
+def test_upload_answers_deprecated_mission_request_with_mission_item():
+    t = upload(2)
+    t.start(0.0)
+    sent = t.on_message(request_float(0), 0.1)
+    assert types(sent) == ["MISSION_ITEM"] and math.isclose(sent[0].x, 45.1234567, abs_tol=1e-5)
+    assert types(t.on_message(request_int(1), 0.2)) == ["MISSION_ITEM_INT"]
+
+
+def test_upload_answers_out_of_order_and_repeated_requests():
+    t = upload(4)
+    t.start(0.0)
+    order = [0, 2, 1, 2, 3, 3]
+    answered = [t.on_message(request_int(seq), 0.1)[0].seq for seq in order]
+    assert answered == order
+    assert t.repeated_requests == 2 and t.requests == 6
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.2)
+    assert t.status is TransferStatus.DONE
+
+
+def test_upload_resends_count_then_fails_keeping_previous_mission():
+    t = upload(3)
+    sends = t.start(0.0)
+    now = 0.0
+    while t.running and now < 60:
+        now += 0.5
+        sends += t.on_tick(now)
+    assert types(sends) == ["MISSION_COUNT"] * 6  # first + 5 retries
+    assert t.status is TransferStatus.FAILED and isinstance(t.error, MissionTransferTimeout)
+    assert now == pytest.approx(1.5 * 6)
+    assert str(t.error) == (
+        "no MISSION_REQUEST for MISSION_COUNT 3 after 6 sends 1.5 s apart; the vehicle keeps its previous mission"
+    )
+    assert t.error.vehicle_state == KEEPS_PREVIOUS and t.error.item_seq is None
+
+
+def test_upload_count_resend_followed_by_request_recovers():
+    t = upload(1)
+    t.start(0.0)
+    assert types(t.on_tick(1.6)) == ["MISSION_COUNT"]
+    assert types(t.on_message(request_int(0), 1.7)) == ["MISSION_ITEM_INT"]
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 1.8)
+    assert t.status is TransferStatus.DONE and t.resends == 1
+
+
+def test_upload_resends_last_item_when_vehicle_goes_quiet_then_fails_naming_it():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    t.on_message(request_int(1), 0.2)
+    assert t.on_tick(1.0) == []  # not yet
+    resent = t.on_tick(1.8)
+    assert types(resent) == ["MISSION_ITEM_INT"] and resent[0].seq == 1
+    now = 1.8
+    while t.running:
+        now += 1.5
+        t.on_tick(now)
+    assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 1
+    assert "vehicle stopped requesting items after item 1 (2 of 3 sent)" in str(t.error)
+    assert t.error.vehicle_state == KEEPS_PREVIOUS
+
+
+def test_upload_without_final_ack_says_outcome_unknown():
+    t = upload(2)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    t.on_message(request_int(1), 0.2)
+    assert t.on_tick(0.2 + 1.6) == []  # the final ACK gets the longer ack_s
+    now = 0.2
+    while t.running:
+        now += 3.0
+        t.on_tick(now)
+    assert t.ack_missing_only and t.error.vehicle_state == UNKNOWN_AFTER_ALL_SENT
+    assert "no MISSION_ACK after all 2 items were sent" in str(t.error)
+
+
+def test_upload_error_ack_names_last_requested_item_and_result():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    t.on_message(request_int(1), 0.2)
+    t.on_message(ack(mavlink.MAV_MISSION_INVALID_PARAM5_X), 0.3)
+    assert t.status is TransferStatus.FAILED and isinstance(t.error, MissionRejected)
+    assert t.error.item_seq == 1 and t.error.result == "MAV_MISSION_INVALID_PARAM5_X"
+    assert str(t.error) == (
+        "vehicle rejected item 1 (NAV_WAYPOINT): MAV_MISSION_INVALID_PARAM5_X; the vehicle keeps its previous mission"
+    )
+
+
+def test_upload_refused_count_is_a_rejection_without_item():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(ack(mavlink.MAV_MISSION_NO_SPACE), 0.1)
+    assert isinstance(t.error, MissionRejected) and t.error.item_seq is None
+    assert str(t.error).startswith("vehicle refused MISSION_COUNT 3: MAV_MISSION_NO_SPACE")
+
+
+def test_upload_ignores_stale_accept_and_stray_messages():
+    t = upload(2)
+    t.start(0.0)
+    assert t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.1) == []  # an old ACK: not all items sent yet
+    assert t.on_message(request_int(5), 0.1) == []  # seq out of range
+    assert t.on_message(request_int(0, mission_type=mavlink.MAV_MISSION_TYPE_FENCE), 0.1) == []  # other type
+    assert t.running and t.requests == 0
+
+
+def test_upload_fails_when_vehicle_keeps_re_requesting_the_same_item():
+    t = upload(2)
+    t.start(0.0)
+    answers = [t.on_message(request_int(0), 0.1 * k) for k in range(8)]
+    assert sum(len(a) for a in answers) == 6  # first + 5 repeats answered
+    assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 0
+    assert "requested item 0 6 times" in str(t.error)
+
+
+def test_upload_cancel_sends_operation_cancelled():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    out = t.cancel(0.2)
+    assert types(out) == ["MISSION_ACK"] and out[0].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert t.status is TransferStatus.CANCELLED and isinstance(t.error, MissionCancelled)
+    assert t.error.vehicle_state == KEEPS_PREVIOUS
+    assert t.on_message(request_int(1), 0.3) == [] and t.cancel(0.4) == []
+
+
+def test_upload_copies_renumbered_items_and_leaves_callers_untouched():
+    items = [MissionItem(seq=7, command=WP, x=1.0, y=2.0), MissionItem(seq=7, command=WP, x=3.0, y=4.0)]
+    before = list(items)
+    t = UploadTransfer(items, target_system=1, mission_type=mavlink.MAV_MISSION_TYPE_RALLY)
+    t.start(0.0)
+    sent = t.on_message(request_int(1, mission_type=mavlink.MAV_MISSION_TYPE_RALLY), 0.1)
+    assert sent[0].seq == 1 and sent[0].mission_type == mavlink.MAV_MISSION_TYPE_RALLY
+    assert items == before and items[1].seq == 7
+
+
+def test_upload_of_empty_mission_finishes_on_ack():
+    t = upload(0)
+    assert t.start(0.0)[0].count == 0
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.1)
+    assert t.status is TransferStatus.DONE
+
+
+# --- download -----------------------------------------------------------------------------------------------
+def download() -> DownloadTransfer:
+    return DownloadTransfer(target_system=1, target_component=1, timeouts=TIMEOUTS)
+
+
+def test_download_happy_path_requests_each_item_and_acks():
+    items = mission(3)
+    t = download()
+    assert types(t.start(0.0)) == ["MISSION_REQUEST_LIST"]
+    out = t.on_message(count(3), 0.1)
+    for seq in range(3):
+        assert types(out) == ["MISSION_REQUEST_INT"] and out[0].seq == seq
+        out = t.on_message(item_msg(items[seq]), 0.2)
+    assert types(out) == ["MISSION_ACK"] and out[0].type == mavlink.MAV_MISSION_ACCEPTED
+    assert t.status is TransferStatus.DONE and t.result.int_form
+    assert [round(i.x, 7) for i in t.result.items] == [round(i.x, 7) for i in items]
+
+
+def test_download_resends_request_list_then_fails_cleanly():
+    t = download()
+    sends = t.start(0.0)
+    now = 0.0
+    while t.running:
+        now += 0.25
+        sends += t.on_tick(now)
+    assert types(sends) == ["MISSION_REQUEST_LIST"] * 6
+    assert str(t.error) == (
+        "no MISSION_COUNT after 6 MISSION_REQUEST_LIST sends 1.5 s apart; the vehicle's mission is unchanged"
+    )
+    assert t.error.vehicle_state == UNCHANGED
+
+
+def test_download_re_requests_a_missing_item_on_timeout():
+    items = mission(2)
+    t = download()
+    t.start(0.0)
+    t.on_message(count(2), 0.1)
+    t.on_message(item_msg(items[0]), 0.2)
+    again = t.on_tick(1.8)
+    assert types(again) == ["MISSION_REQUEST_INT"] and again[0].seq == 1
+    t.on_message(item_msg(items[1]), 1.9)
+    assert t.status is TransferStatus.DONE and t.resends == 1
+
+
+def test_download_accepts_out_of_order_and_duplicate_items():
+    items = mission(3)
+    t = download()
+    t.start(0.0)
+    t.on_message(count(3), 0.1)
+    assert t.on_message(item_msg(items[2]), 0.2) == []  # unsolicited, stored; still waiting for 0
+    assert t.on_message(item_msg(items[2]), 0.2) == []  # duplicate
+    assert t.on_message(item_msg(items[0]), 0.3)[0].seq == 1  # 2 is already here
+    assert types(t.on_message(item_msg(items[1]), 0.4)) == ["MISSION_ACK"]
+    assert t.duplicates == 1 and [i.seq for i in t.result.items] == [0, 1, 2]
+
+
+def test_download_ignores_duplicate_count():
+    t = download()
+    t.start(0.0)
+    t.on_message(count(2), 0.1)
+    assert t.on_message(count(9), 0.2) == [] and t.count == 2
+
+
+def test_download_switches_to_mission_request_when_vehicle_answers_with_mission_item():
+    items = mission(2)
+    t = download()
+    t.start(0.0)
+    t.on_message(count(2), 0.1)
+    out = t.on_message(item_msg(items[0], as_int=False), 0.2)
+    assert types(out) == ["MISSION_REQUEST"]
+    t.on_message(item_msg(items[1], as_int=False), 0.3)
+    assert t.status is TransferStatus.DONE and not t.result.int_form
+
+
+def test_download_falls_back_to_mission_request_when_int_form_is_unanswered():
+    t = download()
+    t.start(0.0)
+    t.on_message(count(1), 0.1)
+    sent = [t.on_tick(0.1 + 1.6 * k)[0].get_type() for k in range(1, 4)]
+    assert sent == ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_REQUEST"]
+
+
+def test_download_of_empty_list_acks_at_once():
+    t = download()
+    t.start(0.0)
+    assert types(t.on_message(count(0), 0.1)) == ["MISSION_ACK"] and t.result.items == ()
+
+
+def test_download_error_ack_is_a_rejection():
+    t = download()
+    t.start(0.0)
+    t.on_message(ack(mavlink.MAV_MISSION_UNSUPPORTED), 0.1)
+    assert isinstance(t.error, MissionRejected) and t.error.result == "MAV_MISSION_UNSUPPORTED"
+
+
+def test_download_item_timeout_names_the_item():
+    items = mission(3)
+    t = download()
+    t.start(0.0)
+    t.on_message(count(3), 0.1)
+    t.on_message(item_msg(items[0]), 0.2)
+    now = 0.2
+    while t.running:
+        now += 1.5
+        t.on_tick(now)
+    assert t.error.item_seq == 1 and "item 1 never arrived after 6 requests (1 of 3 received)" in str(t.error)
+
+
+# --- clear and set current ----------------------------------------------------------------------------------
+def test_clear_until_ack():
+    t = ClearTransfer(target_system=1, timeouts=TIMEOUTS)
+    assert types(t.start(0.0)) == ["MISSION_CLEAR_ALL"]
+    assert types(t.on_tick(1.6)) == ["MISSION_CLEAR_ALL"]
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 1.7)
+    assert t.status is TransferStatus.DONE
+
+
+def test_clear_timeout_and_rejection():
+    t = ClearTransfer(target_system=1, timeouts=MissionTimeouts(item_s=1.0, retries=1))
+    t.start(0.0)
+    t.on_tick(1.0)
+    t.on_tick(2.0)
+    assert isinstance(t.error, MissionTransferTimeout) and "may or may not be cleared" in str(t.error)
+    r = ClearTransfer(target_system=1)
+    r.start(0.0)
+    r.on_message(ack(mavlink.MAV_MISSION_DENIED), 0.1)
+    assert isinstance(r.error, MissionRejected) and "MAV_MISSION_DENIED" in str(r.error)
+
+
+def test_set_current_confirmed_by_mission_current():
+    t = SetCurrentTransfer(3, target_system=1, timeouts=TIMEOUTS)
+    assert t.start(0.0)[0].seq == 3
+    t.on_message(from_vehicle(mavlink.MAVLink_mission_current_message(2, 5)), 0.1)
+    assert t.running
+    t.on_message(from_vehicle(mavlink.MAVLink_mission_current_message(3, 5)), 0.2)
+    assert t.status is TransferStatus.DONE
+    with pytest.raises(ValueError, match="seq must be an integer in 0..65535, got -1"):
+        SetCurrentTransfer(-1, target_system=1)
+
+
+# --- verification -------------------------------------------------------------------------------------------
+def test_compare_allows_wire_quantisation_plain_frames_and_replaced_home():
+    sent = mission(3)
+    home = MissionItem(seq=0, command=WP, frame=mavlink.MAV_FRAME_GLOBAL, x=10.0, y=20.0)
+    plain = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    back = [home] + [replace(MissionItem.from_message(item_msg(i)), frame=plain) for i in sent[1:]]
+    assert compare_missions(sent, back) == []
+    moved = [*back[:2], replace(back[2], x=back[2].x + 3e-7)]
+    (diff,) = compare_missions(sent, moved)
+    assert diff.seq == 2 and diff.field == "x"
+    assert compare_missions(sent, back[:2])[0].field == "count"
+
+
+def test_compare_float_form_and_nan_params():
+    sent = [MissionItem(seq=0, command=WP), MissionItem(seq=1, command=WP, param1=float("nan"), x=45.1234567, y=9.5)]
+    back = [sent[0], MissionItem.from_message(item_msg(sent[1], as_int=False))]
+    assert compare_missions(sent, back, int_form=False) == []
+
+
+# --- MissionClient over an in-process loopback to the simulator's MissionServer --------------------------------
+class LoopbackLink:
+    """A Connection-shaped link whose far end is sim.mission_server.MissionServer in this process.
+
+    Messages go through the real MAVLink codec (pack, parse) both ways; ``drop`` lets a test lose a message.
+    """
+
+    def __init__(self) -> None:
+        self.source_system = 255
+        self._gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self._gcs.robust_parsing = True
+        self._veh = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self._subs: list = []
+        self.sent: list = []
+        self.drop = lambda msg: False
+        self.home = MissionItem(seq=0, command=WP, frame=mavlink.MAV_FRAME_GLOBAL, x=45.0, y=-122.0)
+        self.store = MissionStore()
+        self.server = MissionServer(self.store, clock=time.monotonic, send=lambda _link, m: self._to_gcs(m),
+                                    on_changed=lambda: None, home=lambda: self.home)  # fmt: skip
+
+    def send(self, msg) -> None:
+        self.sent.append(msg)
+        if self.drop(msg):
+            return
+        (parsed,) = self._veh.parse_buffer(msg.pack(self._gcs))
+        self.server.handle("gcs", parsed)
+
+    def _to_gcs(self, msg) -> None:
+        for parsed in self._gcs.parse_buffer(msg.pack(self._veh)) or []:
+            for callback, kinds in list(self._subs):
+                if kinds is None or parsed.get_type() in kinds:
+                    callback(parsed)
+
+    def subscribe(self, callback, types=None):
+        entry = (callback, types)
+        self._subs.append(entry)
+        return lambda: self._subs.remove(entry)
+
+
+FAST = MissionTimeouts(item_s=0.1, ack_s=0.2, retries=2)
+
+
+def test_client_upload_verifies_and_leaves_the_users_list_untouched():
+    link = LoopbackLink()
+    items = mission(20)
+    snapshot = list(items)
+    seen = []
+    report = MissionClient(link, 1, timeouts=FAST).upload(
+        items, progress=lambda done, total: seen.append((done, total))
+    )
+    assert report.verified and report.ack_received and report.int_form and report.items == 20
+    assert items == snapshot
+    assert seen[-1] == (20, 20)
+    stored = link.store.items()
+    assert len(stored) == 20 and abs(stored[5].x - items[5].x) < 1e-7
+    downloaded = MissionClient(link, 1, timeouts=FAST).download()
+    assert downloaded[0].x == 45.0  # home replaced by the vehicle's
+    assert downloaded[5].frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # *_INT returned plain
+
+
+def test_client_refuses_bad_item_before_sending_anything():
+    link = LoopbackLink()
+    bad = [*mission(2), MissionItem(seq=2, command=WP, frame=mavlink.MAV_FRAME_GLOBAL, x=91.0, y=0.0)]
+    with pytest.raises(
+        MissionRejected, match="item 2 \\(NAV_WAYPOINT\\) would be rejected: MAV_MISSION_INVALID_PARAM5_X"
+    ):
+        MissionClient(link, 1, timeouts=FAST).upload(bad)
+    assert link.sent == []
+
+
+def test_client_vehicle_rejection_keeps_previous_mission():
+    link = LoopbackLink()
+    client = MissionClient(link, 1, timeouts=FAST)
+    client.upload(mission(3))
+    bad = [*mission(4), MissionItem(seq=4, command=WP, frame=mavlink.MAV_FRAME_GLOBAL, x=0.0, y=200.0)]
+    with pytest.raises(MissionRejected) as info:
+        client.upload(bad, check_items=False)
+    assert info.value.item_seq == 4 and info.value.result == "MAV_MISSION_INVALID_PARAM6_Y"
+    assert len(client.download()) == 3
+
+
+def test_client_lost_final_ack_is_settled_by_verification():
+    link = LoopbackLink()
+    link.drop = lambda msg: False
+    original = link._to_gcs
+
+    def lose_acks(msg):
+        if msg.get_type() != "MISSION_ACK":
+            original(msg)
+
+    link._to_gcs = lose_acks
+    report = MissionClient(link, 1, timeouts=FAST).upload(mission(4))
+    assert report.verified and not report.ack_received
+    link._to_gcs = original
+
+
+def test_client_upload_timeout_when_nothing_answers():
+    link = LoopbackLink()
+    link.drop = lambda msg: True
+    with pytest.raises(MissionTransferTimeout, match="no MISSION_REQUEST for MISSION_COUNT 2 after 3 sends"):
+        MissionClient(link, 1, timeouts=FAST).upload(mission(2))
+
+
+def test_client_cancel_sends_operation_cancelled():
+    link = LoopbackLink()
+    cancel = threading.Event()
+    link.drop = lambda msg: msg.get_type() == "MISSION_ITEM_INT"  # the upload stalls at item 0
+    timer = threading.Timer(0.05, cancel.set)
+    timer.start()
+    with pytest.raises(MissionCancelled) as info:
+        MissionClient(link, 1, timeouts=MissionTimeouts(item_s=5.0)).upload(mission(3), cancel=cancel)
+    timer.join()
+    assert info.value.vehicle_state == KEEPS_PREVIOUS
+    assert link.sent[-1].get_type() == "MISSION_ACK"
+    assert link.sent[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert not link.server.upload_in_progress  # the vehicle ended its side too
+
+
+def test_client_verify_detects_a_vehicle_that_alters_items():
+    link = LoopbackLink()
+    real = link.server.download_item
+
+    def altered(mission_type, seq):
+        item = real(mission_type, seq)
+        return replace(item, param2=9.0) if seq == 2 else item
+
+    link.server.download_item = altered
+    with pytest.raises(MissionVerifyFailed, match="item 2: param2 sent 0.0, vehicle holds 9.0"):
+        MissionClient(link, 1, timeouts=FAST).upload(mission(3))
+
+
+def test_client_ignores_other_systems():
+    link = LoopbackLink()
+    client = MissionClient(link, 2, timeouts=FAST)  # vehicle 2 is not on this link; vehicle 1 answers
+    with pytest.raises(MissionError):
+        client.download()
