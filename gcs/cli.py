@@ -1,0 +1,234 @@
+"""``python -m gcs`` / ``usv-gcs``: the ground-control library from a terminal.
+
+::
+
+    usv-gcs [--connect URL] [--sysid N] [--signing-key FILE] [--tlog FILE] [--timeout S] COMMAND ...
+
+    status                         one state snapshot
+    watch [--count N] [--duration S] [--json]   state lines as telemetry arrives (bounded)
+    upload FILE                    upload and verify a .waypoints/.txt (QGC WPL 110) or .plan mission
+    download FILE                  download the vehicle's mission into FILE (format from the extension)
+    clear                          clear the vehicle's mission
+    arm | disarm [--force] | mode NAME | start | estop
+
+The default ``--connect udpin:127.0.0.1:14550`` listens where the simulator (and ArduPilot SITL) sends its shore
+link by default. Exit status 0 only on success; on failure one line ``COMMAND: reason`` on stderr and status 1
+(2 for bad usage, as argparse).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from gcs.connection import Connection
+from gcs.errors import GcsError
+from gcs.state import VehicleState
+from gcs.vehicle import Vehicle
+
+DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="usv-gcs", description="Ground control for a MAVLink boat.")
+    parser.add_argument(
+        "--connect",
+        default=DEFAULT_CONNECT,
+        metavar="CONNECTION",
+        help=f"pymavlink connection string (default {DEFAULT_CONNECT}: the simulator's shore link)",
+    )
+    parser.add_argument("--sysid", type=int, default=None, help="vehicle system id (default: the first heard)")
+    parser.add_argument("--signing-key", type=Path, metavar="FILE", help="MAVLink 2 signing key file")
+    parser.add_argument("--tlog", type=Path, metavar="FILE", help="record everything received into a .tlog")
+    parser.add_argument(
+        "--timeout",
+        type=_positive,
+        default=5.0,
+        metavar="S",
+        help="seconds to wait for the vehicle's HEARTBEAT (default 5)",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("status", help="print one state snapshot")
+    watch = sub.add_parser("watch", help="print state as telemetry arrives (bounded by --count/--duration)")
+    watch.add_argument("--count", type=_positive_int, default=None, help="stop after N lines")
+    watch.add_argument("--duration", type=_positive, default=None, metavar="S", help="stop after S seconds")
+    watch.add_argument("--interval", type=_positive, default=0.5, metavar="S", help="seconds between lines")
+    watch.add_argument("--json", action="store_true", help="one JSON object per line")
+    upload = sub.add_parser("upload", help="upload and verify a mission file")
+    upload.add_argument("file", type=Path)
+    download = sub.add_parser("download", help="download the mission into a file")
+    download.add_argument("file", type=Path)
+    sub.add_parser("clear", help="clear the mission")
+    sub.add_parser("arm", help="arm")
+    disarm = sub.add_parser("disarm", help="disarm")
+    disarm.add_argument("--force", action="store_true", help="force (ArduPilot 21196): even while moving")
+    mode = sub.add_parser("mode", help="set the flight mode (MANUAL, HOLD, AUTO, RTL, GUIDED, ...)")
+    mode.add_argument("name")
+    sub.add_parser("start", help="start the mission (MAV_CMD_MISSION_START)")
+    sub.add_parser("estop", help="emergency stop: forced disarm and HOLD")
+    return parser  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out = sys.stdout
+    try:
+        action = _ACTIONS[args.command]
+        prepared = _prepare(args)  # read files before touching the link: a bad file changes nothing
+        key = _signing_key(args.signing_key) if args.signing_key else None
+        with Connection(args.connect, signing_key=key, tlog_path=str(args.tlog) if args.tlog else None) as conn:
+            vehicle = Vehicle.wait(conn, args.sysid, args.timeout)
+            try:
+                return action(vehicle, args, prepared, out)
+            finally:
+                vehicle.close()
+    except (GcsError, ValueError, OSError) as exc:
+        print(f"{args.command}: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"{args.command}: interrupted", file=sys.stderr)
+        return EXIT_FAILED
+
+
+# --- actions: (vehicle, args, prepared, out) -> exit status ------------------------------------------------------
+def _status(vehicle: Vehicle, args, _prepared, out) -> int:
+    # wait (bounded) for the usual 1-2 Hz telemetry so the snapshot is not empty
+    deadline = time.monotonic() + min(args.timeout, 2.0)
+    while time.monotonic() < deadline and vehicle.state.position_age_s is None:
+        time.sleep(0.05)
+    out.write(format_state(vehicle.state) + "\n")
+    return EXIT_OK
+
+
+def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
+    count = args.count if args.count is not None else (None if args.duration else 10)
+    end = time.monotonic() + args.duration if args.duration else None
+    lines = 0
+    while (count is None or lines < count) and (end is None or time.monotonic() < end):
+        state = vehicle.state
+        out.write((json.dumps(state.to_dict()) if args.json else format_state(state)) + "\n")
+        out.flush()
+        lines += 1
+        time.sleep(args.interval if end is None else max(0.0, min(args.interval, end - time.monotonic())))
+    return EXIT_OK
+
+
+def _upload(vehicle: Vehicle, args, plan, out) -> int:
+    for warning in plan.warnings:
+        print(f"upload: warning: {warning}", file=sys.stderr)
+    report = vehicle.missions.upload(list(plan.items), verify=True)
+    out.write(f"uploaded {report.items} items to vehicle {vehicle.system_id} in {report.elapsed_s:.2f} s"
+              f"{', verified' if report.verified else ''}\n")  # fmt: skip
+    return EXIT_OK
+
+
+def _download(vehicle: Vehicle, args, _prepared, out) -> int:
+    from gcs.mission_files import plan_from_items, save_mission
+
+    items = vehicle.missions.download()
+    save_mission(plan_from_items(items, path=args.file), args.file)
+    out.write(f"downloaded {len(items)} items from vehicle {vehicle.system_id} into {args.file}\n")
+    return EXIT_OK
+
+
+def _clear(vehicle: Vehicle, _args, _prepared, out) -> int:
+    vehicle.missions.clear()
+    out.write(f"cleared the mission of vehicle {vehicle.system_id}\n")
+    return EXIT_OK
+
+
+def _command(call: Callable[[Vehicle, argparse.Namespace], object], done: str):
+    def action(vehicle: Vehicle, args, _prepared, out) -> int:
+        result = call(vehicle, args)
+        elapsed_ms = result.elapsed_s * 1000
+        out.write(f"{done.format(args=args)}: accepted after {result.attempts} sent, {elapsed_ms:.0f} ms\n")
+        return EXIT_OK
+
+    return action
+
+
+def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
+    report = vehicle.emergency_stop()
+    if report.complete:
+        out.write(report.summary() + "\n")
+        return EXIT_OK
+    print(f"estop: {report.summary()}", file=sys.stderr)
+    return EXIT_FAILED
+
+
+_ACTIONS = {
+    "status": _status,
+    "watch": _watch,
+    "upload": _upload,
+    "download": _download,
+    "clear": _clear,
+    "arm": _command(lambda v, a: v.arm(), "armed"),
+    "disarm": _command(lambda v, a: v.disarm(force=a.force), "disarmed"),
+    "mode": _command(lambda v, a: v.set_mode(a.name), "mode {args.name}"),
+    "start": _command(lambda v, a: v.start_mission(), "mission started"),
+    "estop": _estop,
+}
+
+
+# --- helpers ---------------------------------------------------------------------------------------------------
+def _prepare(args):
+    """What a command needs from disk, read and checked before the link opens (upload: the mission)."""
+    if args.command == "upload":
+        from gcs.mission_files import load_mission
+
+        return load_mission(args.file)
+    if args.command == "mode":
+        from gcs.modes import mode_from_name
+
+        mode_from_name(args.name)  # an unknown name fails here, with the list of valid ones
+    return None
+
+
+def _signing_key(path: Path) -> bytes:
+    from gcs.signing import load_signing_key
+
+    return load_signing_key(path)
+
+
+def format_state(s: VehicleState) -> str:
+    """One human line: 'sys 1 connected HOLD disarmed 47.397742,8.545594 hdg 90 1.5 m/s ...'."""
+
+    def num(value, fmt: str, unit: str = "") -> str:
+        return "-" if value is None else f"{value:{fmt}}{unit}"
+
+    armed = "-" if s.armed is None else ("ARMED" if s.armed else "disarmed")
+    pos = "-" if s.lat_deg is None else f"{s.lat_deg:.7f},{s.lon_deg:.7f}"
+    parts = [
+        f"sys {s.system_id}", s.link.value if s.link else "-", s.mode or "-", armed, pos,
+        f"hdg {num(s.heading_deg, '.0f')}", num(s.speed_m_s, '.2f', ' m/s'), f"wp {num(s.mission_seq, 'd')}",
+        f"xte {num(s.cross_track_error_m, '.2f', ' m')}", f"gps {s.gps_fix or '-'}",
+        f"bat {num(s.battery_voltage_v, '.1f', ' V')}",
+    ]  # fmt: skip
+    parts += [f"{v.name}={v.value:.3g}" for v in s.named_values]
+    if s.messages:
+        last = s.messages[-1]
+        parts.append(f"[{last.severity}] {last.text}")
+    return " ".join(parts)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
