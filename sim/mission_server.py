@@ -101,6 +101,7 @@ class MissionStore:
         """The stored items of ``mission_type`` (as uploaded, seq 0..n-1)."""
         return self._lists[check_mission_type(mission_type)]
 
+    @property
     def mission(self) -> tuple[MissionItem, ...]:
         """The MISSION list (item 0 = home slot)."""
         return self._lists[MISSION]

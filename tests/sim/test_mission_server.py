@@ -105,7 +105,7 @@ def test_upload_requests_each_item_from_the_uploader_and_acks_accepted():
     acks = [m for _, m in rig.sent if m.get_type() == "MISSION_ACK"]
     assert len(acks) == 1 and acks[0].type == mavlink.MAV_MISSION_ACCEPTED
     assert (acks[0].target_system, acks[0].target_component) == (GCS, GCS_COMP)
-    assert [round(i.x, 7) for i in rig.store.mission()] == [47.6, 47.61, 47.62]
+    assert [round(i.x, 7) for i in rig.store.mission] == [47.6, 47.61, 47.62]
     assert rig.store.version == 1 and rig.changes == 1
     assert rig.server.last_upload_end is UploadEnd.ACCEPTED
 
@@ -117,7 +117,7 @@ def test_deprecated_mission_item_switches_requests_to_mission_request():
     assert rig.last().get_type() == "MISSION_REQUEST" and rig.last().seq == 1
     rig.feed(waypoint(1, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT).to_float_message(1, 1))
     assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED
-    assert len(rig.store.mission()) == 2
+    assert len(rig.store.mission) == 2
 
 
 def test_duplicate_item_repeats_the_request_and_out_of_order_items_are_kept():
@@ -130,7 +130,7 @@ def test_duplicate_item_repeats_the_request_and_out_of_order_items_are_kept():
     assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == 1
     rig.feed(waypoint(1, 47.61).to_int_message(1, 1))
     assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED
-    assert [round(i.x, 7) for i in rig.store.mission()] == [47.6, 47.61, 47.62]
+    assert [round(i.x, 7) for i in rig.store.mission] == [47.6, 47.61, 47.62]
 
 
 def test_missing_item_is_rerequested_on_the_wall_clock_then_the_upload_is_cancelled():
@@ -177,12 +177,12 @@ def test_retry_counter_restarts_after_each_received_item():
 def test_bad_item_aborts_with_its_error_code_and_keeps_the_old_mission(item, result):
     rig = Rig()
     upload(rig, [waypoint(0), waypoint(1, 47.7)])
-    old = rig.store.mission()
+    old = rig.store.mission
     rig.feed(count(3))
     rig.feed(waypoint(0).to_int_message(1, 1))
     rig.feed(item.to_int_message(1, 1))
     assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == result
-    assert rig.store.mission() == old and rig.store.version == 1
+    assert rig.store.mission == old and rig.store.version == 1
     assert not rig.server.upload_in_progress
 
 
@@ -211,7 +211,7 @@ def test_new_count_from_the_same_peer_restarts_the_upload():
     rig.feed(count(3))
     rig.feed(waypoint(0).to_int_message(1, 1))
     upload(rig, [waypoint(0), waypoint(1)])
-    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED and len(rig.store.mission()) == 2
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED and len(rig.store.mission) == 2
 
 
 def test_peer_ack_cancels_its_upload_without_touching_the_store():
@@ -232,7 +232,7 @@ def test_count_zero_clears():
     assert rig.last().get_type() == "MISSION_CURRENT"
     acks = [m for _, m in rig.sent if m.get_type() == "MISSION_ACK"]
     assert acks[-1].type == mavlink.MAV_MISSION_ACCEPTED
-    assert rig.store.mission() == () and rig.store.version == 2
+    assert rig.store.mission == () and rig.store.version == 2
 
 
 def test_messages_for_another_system_are_ignored():
@@ -281,7 +281,7 @@ def test_fence_and_rally_are_stored_with_their_own_commands_only():
     rally = MissionItem(seq=0, command=mavlink.MAV_CMD_NAV_RALLY_POINT, frame=mavlink.MAV_FRAME_GLOBAL_INT, x=47.0)
     upload(rig, [rally], RALLY)
     assert rig.last().type == mavlink.MAV_MISSION_ACCEPTED and rig.last().mission_type == RALLY  # no MISSION_CURRENT
-    assert len(rig.store.items(RALLY)) == 1 and rig.store.mission() == ()
+    assert len(rig.store.items(RALLY)) == 1 and rig.store.mission == ()
     upload(rig, [waypoint(0)], FENCE)
     assert rig.last().type == mavlink.MAV_MISSION_UNSUPPORTED and rig.store.items(FENCE) == ()
     rig.feed(mavlink.MAVLink_mission_request_list_message(1, 1, RALLY))
@@ -307,7 +307,7 @@ def test_clear_all_types_and_clear_denied_during_anothers_upload():
     rig.feed(mavlink.MAVLink_mission_clear_all_message(1, 1, mavlink.MAV_MISSION_TYPE_ALL))
     acks = [m for _, m in rig.sent if m.get_type() == "MISSION_ACK"]
     assert acks[-1].type == mavlink.MAV_MISSION_ACCEPTED and acks[-1].mission_type == mavlink.MAV_MISSION_TYPE_ALL
-    assert rig.store.mission() == () and rig.changes == 2
+    assert rig.store.mission == () and rig.changes == 2
 
 
 def test_set_current_broadcasts_mission_current_and_rejects_bad_seq():

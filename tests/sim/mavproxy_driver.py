@@ -1,0 +1,152 @@
+"""Drive a real MAVProxy 1.8 process from a test, and read the QGC WPL 110 files it writes.
+
+How MAVProxy 1.8.75 is scripted here (found by reading its ``mavproxy.py``): ``--daemon`` and
+``--non-interactive`` only run the ``--cmd`` strings once at start-up, before any vehicle is connected, so they
+cannot wait for a transfer to finish. Without them MAVProxy's input loop reads its commands from stdin with
+``input()``, which works from a pipe: we write one command per line and wait, bounded, for the line MAVProxy
+prints when the command is done (``Saved 6 waypoints to ...``). ``--no-state`` keeps it from writing logs,
+``--default-modules`` loads only what the tests use (start-up is then about a second), and ``--out`` forwards
+everything MAVProxy receives from the vehicle to a UDP port where the test can watch the raw MAVLink.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
+MODULES = "wp,mode,arm,param,cmdlong,misc"
+
+
+class MavProxyError(AssertionError):
+    """MAVProxy did not print what was expected in time (the message carries its recent output)."""
+
+
+class MavProxy:
+    """One MAVProxy process with stdin/stdout pipes and a reader thread collecting its output lines."""
+
+    def __init__(self, master: str, workdir: Path, out: str | None = None, source_system: int = 255) -> None:
+        args = [str(MAVPROXY), "--master", master, "--no-state", "--default-modules", MODULES]
+        args += ["--source-system", str(source_system)]
+        if out is not None:
+            args += ["--out", out]
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        self._cursor = 0
+        self.proc = subprocess.Popen(
+            args, cwd=workdir, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        self._reader = threading.Thread(target=self._read, name="mavproxy-reader", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            with self._cond:
+                self.lines.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def command(self, text: str) -> None:
+        """Type one command line into MAVProxy."""
+        if self.proc.poll() is not None:
+            raise MavProxyError(f"MAVProxy exited ({self.proc.returncode}) before {text!r}:\n{self.tail()}")
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(text + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float) -> re.Match[str]:
+        """Wait for an output line (after the previous match) matching ``pattern``; return the match."""
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for index in range(self._cursor, len(self.lines)):
+                    match = regex.search(self.lines[index])
+                    if match:
+                        self._cursor = index + 1
+                        return match
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
+                    raise MavProxyError(f"no line matching {pattern!r} within {timeout_s} s:\n{self.tail()}")
+                self._cond.wait(min(remaining, 0.2))
+
+    def run(self, text: str, pattern: str, timeout_s: float = 10.0) -> re.Match[str]:
+        """``command(text)`` then ``expect(pattern)``."""
+        self.command(text)
+        return self.expect(pattern, timeout_s)
+
+    def tail(self, n: int = 40) -> str:
+        with self._cond:
+            return "\n".join(self.lines[-n:])
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Ask MAVProxy to exit, then terminate/kill it if it does not (bounded)."""
+        if self.proc.poll() is None:
+            with contextlib.suppress(BrokenPipeError, MavProxyError):
+                self.command("exit")
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.terminate()
+                try:
+                    self.proc.wait(timeout_s)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait(timeout_s)
+        self._reader.join(timeout_s)
+        for stream in (self.proc.stdin, self.proc.stdout):
+            if stream is not None:
+                stream.close()
+
+
+# --- QGC WPL 110 rows, for comparing what MAVProxy saved with the original file ---------------------------------
+@dataclass(frozen=True)
+class WplRow:
+    """One row of a QGC WPL 110 file: index, current, frame, command, param1..4, x (lat), y (lon), z, autocontinue."""
+
+    index: int
+    current: int
+    frame: int
+    command: int
+    params: tuple[float, float, float, float]
+    x: float
+    y: float
+    z: float
+    autocontinue: int
+
+
+def read_wpl(path: Path) -> list[WplRow]:
+    """Parse a QGC WPL 110 file; ValueError naming the file and line if a row is malformed."""
+    lines = path.read_text().splitlines()
+    if not lines or not lines[0].startswith("QGC WPL 110"):
+        raise ValueError(f"{path}:1: not a QGC WPL 110 file (first line {lines[:1]!r})")
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        fields = line.split()
+        if len(fields) != 12:
+            raise ValueError(f"{path}:{number}: expected 12 tab-separated fields, got {len(fields)}")
+        values = [float(f) for f in fields]
+        rows.append(
+            WplRow(
+                index=int(values[0]),
+                current=int(values[1]),
+                frame=int(values[2]),
+                command=int(values[3]),
+                params=(values[4], values[5], values[6], values[7]),
+                x=values[8],
+                y=values[9],
+                z=values[10],
+                autocontinue=int(values[11]),
+            )  # fmt: skip
+        )
+    return rows

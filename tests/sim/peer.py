@@ -1,0 +1,157 @@
+"""A scripted MAVLink peer for the simulator's system tests: a UDP socket, a pymavlink codec, a receive thread that
+records every message, an optional 1 Hz GCS heartbeat that can be stopped, and raw-byte sending for the bad-input
+tests. Everything that waits is bounded."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+Message = mavlink.MAVLink_message
+
+
+class PeerTimeout(AssertionError):
+    """The awaited message did not come in time (the message says what was awaited and what did come)."""
+
+
+@dataclass(frozen=True)
+class Received:
+    """One recorded message and the wall-clock instant (time.monotonic) it arrived."""
+
+    at_s: float
+    msg: Message
+
+
+class Peer:
+    """A UDP MAVLink endpoint on 127.0.0.1.
+
+    ``Peer(sim_port)`` talks to the simulator's ``udpin:127.0.0.1:PORT`` link from an ephemeral port;
+    ``Peer(bind_port=P)`` listens on P (for a ``udpout:127.0.0.1:P`` link, or MAVProxy's ``--out``) and sends to
+    whoever sent to it last.
+    """
+
+    def __init__(
+        self,
+        sim_port: int | None = None,
+        *,
+        bind_port: int = 0,
+        system: int = 255,
+        component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+    ) -> None:
+        self.address = ("127.0.0.1", sim_port) if sim_port is not None else None
+        self._listening = sim_port is None
+        self.system = system
+        self.component = component
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", bind_port))
+        self._sock.settimeout(0.1)
+        self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._cond = threading.Condition()
+        self.received: list[Received] = []
+        self._stop = threading.Event()
+        self._heartbeat_on = threading.Event()
+        self._send_lock = threading.Lock()
+        self._threads = [
+            threading.Thread(target=self._receive_loop, name="peer-rx", daemon=True),
+            threading.Thread(target=self._heartbeat_loop, name="peer-hb", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+
+    # --- sending ----------------------------------------------------------------------------------------------
+    def send(self, msg: Message) -> None:
+        with self._send_lock:
+            self.send_bytes(msg.pack(self.mav))
+
+    def send_bytes(self, data: bytes) -> None:
+        if self.address is None:
+            raise PeerTimeout("nothing has sent to this listening peer yet, so it has no address to send to")
+        self._sock.sendto(data, self.address)
+
+    def heartbeats(self, on: bool) -> None:
+        """Start (at once, then 1 Hz) or stop sending GCS HEARTBEATs."""
+        if on:
+            self._heartbeat_on.set()
+        else:
+            self._heartbeat_on.clear()
+
+    def _heartbeat_loop(self) -> None:
+        while not self._stop.is_set():
+            if self._heartbeat_on.wait(0.1):
+                self.send(
+                    mavlink.MAVLink_heartbeat_message(
+                        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+                    )
+                )
+                self._stop.wait(1.0)
+
+    # --- receiving --------------------------------------------------------------------------------------------
+    def _receive_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, source = self._sock.recvfrom(65536)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if self.address is None or self._listening:
+                self._listening, self.address = True, source
+            messages = self._parser.parse_buffer(data) or []
+            now = time.monotonic()
+            with self._cond:
+                self.received.extend(Received(now, m) for m in messages if m.get_type() != "BAD_DATA")
+                self._cond.notify_all()
+
+    def mark(self) -> int:
+        """An index into ``received``: ``wait(..., since=mark)`` only looks at messages after it."""
+        with self._cond:
+            return len(self.received)
+
+    def wait(
+        self,
+        msg_type: str,
+        predicate: Callable[[Message], bool] = lambda _m: True,
+        timeout_s: float = 5.0,
+        since: int = 0,
+    ) -> Received:
+        """The first message of ``msg_type`` at or after index ``since`` satisfying ``predicate``."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            index = since
+            while True:
+                while index < len(self.received):
+                    rec = self.received[index]
+                    index += 1
+                    if rec.msg.get_type() == msg_type and predicate(rec.msg):
+                        return rec
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    seen = sorted({r.msg.get_type() for r in self.received[since:]})
+                    raise PeerTimeout(f"no matching {msg_type} within {timeout_s} s; saw {seen}")
+                self._cond.wait(min(remaining, 0.2))
+
+    def request(self, msg: Message, reply_type: str, predicate=lambda _m: True, timeout_s: float = 5.0) -> Message:
+        """Send ``msg`` and wait for the first ``reply_type`` after it."""
+        since = self.mark()
+        self.send(msg)
+        return self.wait(reply_type, predicate, timeout_s, since).msg
+
+    def close(self) -> None:
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(2.0)
+        self._sock.close()
+
+    def __enter__(self) -> Peer:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
