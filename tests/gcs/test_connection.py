@@ -1,0 +1,219 @@
+"""Connection over real UDP on 127.0.0.1: heartbeat, link state, several vehicles, signing, tlog, concurrency."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import LINK_LOST_AFTER_S, Connection, LinkState
+from gcs.errors import LinkError, LinkTimeout
+from tests.gcs.udp_peer import UdpPeer
+from tests.harness import free_tcp_port, free_udp_port, wait_until
+
+KEY = bytes(range(32))
+
+
+@pytest.fixture
+def port():
+    return free_udp_port()
+
+
+@pytest.fixture
+def conn(port):
+    c = Connection(f"udpin:127.0.0.1:{port}", lost_after_s=0.6)
+    yield c
+    c.close()
+
+
+@pytest.fixture
+def peer(port):
+    p = UdpPeer(port, system_id=1)
+    yield p
+    p.close()
+
+
+def test_our_heartbeat_is_a_gcs_at_1hz(conn, peer):
+    assert wait_until(lambda: len(peer.of_type("HEARTBEAT")) >= 1, 2.0)
+    hb = peer.of_type("HEARTBEAT")[0]
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID)
+    assert (hb.get_srcSystem(), hb.get_srcComponent()) == (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
+    start = len(peer.of_type("HEARTBEAT"))
+    t0 = time.monotonic()
+    assert wait_until(lambda: len(peer.of_type("HEARTBEAT")) >= start + 2, 3.5)
+    assert 1.0 <= time.monotonic() - t0 <= 3.0  # two more beats take about two periods (not a speed test)
+
+
+def test_link_connected_lost_regained(conn, peer):
+    events: list[LinkState] = []
+    conn.subscribe_link(lambda link: events.append(link.state))
+    link = conn.wait_vehicle(1, timeout_s=2.0)
+    assert link.state is LinkState.CONNECTED
+    assert (link.autopilot, link.vehicle_type) == (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_SURFACE_BOAT)
+    peer.beating.clear()
+    assert wait_until(lambda: conn.link(1).state is LinkState.LOST, 2.0)
+    with pytest.raises(LinkTimeout, match="no HEARTBEAT from vehicle 1"):
+        conn.wait_vehicle(1, timeout_s=0.1)
+    peer.beating.set()
+    assert wait_until(lambda: conn.link(1).state is LinkState.REGAINED, 2.0)
+    assert events == [LinkState.CONNECTED, LinkState.LOST, LinkState.REGAINED]
+    assert conn.link(1).times_lost == 1
+
+
+def test_default_loss_time_is_the_heartbeat_protocols_five_seconds():
+    assert LINK_LOST_AFTER_S == 5.0
+
+
+def test_several_vehicles_by_system_id_on_one_port(conn, port):
+    boats = [UdpPeer(port, system_id=sysid) for sysid in (3, 7)]
+    try:
+        assert conn.wait_vehicle(7, 2.0).system_id == 7
+        assert wait_until(lambda: set(conn.vehicles()) == {3, 7}, 2.0)
+        # our heartbeat reaches both (udpin answers every peer it has heard)
+        assert wait_until(lambda: all(b.of_type("HEARTBEAT") for b in boats), 3.0)
+        boats[0].beating.clear()
+        assert wait_until(lambda: conn.link(3).state is LinkState.LOST, 2.0)
+        assert conn.link(7).state is LinkState.CONNECTED
+    finally:
+        for b in boats:
+            b.close()
+
+
+def test_companion_and_gcs_heartbeats_do_not_count_as_vehicles(conn, peer):
+    heard: set[int] = set()
+    conn.subscribe(lambda m: heard.add(m.get_srcSystem()), {"HEARTBEAT"})
+    companion = mavlink.MAVLink(peer, srcSystem=1, srcComponent=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
+    other_gcs = mavlink.MAVLink(peer, srcSystem=200, srcComponent=190)
+    for _ in range(3):
+        companion.send(companion.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
+                                                  0, 0, 0))  # fmt: skip
+        other_gcs.send(other_gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+    assert conn.wait_vehicle(1, 2.0)
+    assert wait_until(lambda: 200 in heard, 2.0)
+    assert set(conn.vehicles()) == {1}
+
+
+def test_subscribe_filters_types_and_unsubscribes(conn, peer):
+    seen: list[str] = []
+    unsubscribe = conn.subscribe(lambda m: seen.append(m.get_type()), {"STATUSTEXT"})
+    peer.send(peer.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, b"hello"))
+    assert wait_until(lambda: seen == ["STATUSTEXT"], 2.0)
+    assert conn.wait_vehicle(1, 2.0)  # heartbeats flowed but were filtered out
+    unsubscribe()
+    peer.send(peer.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, b"again"))
+    assert conn.wait_for(lambda m: m.text == "again", 2.0, {"STATUSTEXT"}) is not None
+    assert seen == ["STATUSTEXT"]
+
+
+def test_wait_for_times_out_with_none(conn, peer):
+    assert conn.wait_for(lambda m: False, 0.2) is None
+
+
+def test_a_failing_subscriber_does_not_stop_dispatch(conn, peer):
+    def broken(_msg):
+        raise RuntimeError("subscriber bug")
+
+    conn.subscribe(broken)
+    assert conn.wait_for(None, 2.0, {"HEARTBEAT"}) is not None
+    assert conn.wait_for(None, 2.0, {"HEARTBEAT"}) is not None
+
+
+def test_concurrent_sends_from_many_threads_arrive_intact(conn, peer):
+    assert wait_until(lambda: peer.of_type("HEARTBEAT"), 3.0)  # udpin knows the peer's address now
+    per_thread, threads = 150, 4
+
+    def spam(tid: int) -> None:
+        for i in range(per_thread):
+            conn.send(conn.mav.named_value_int_encode(0, f"t{tid}".encode(), i))
+
+    workers = [threading.Thread(target=spam, args=(t,)) for t in range(threads)]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join(10)
+    assert wait_until(lambda: len(peer.of_type("NAMED_VALUE_INT")) == per_thread * threads, 5.0)
+    assert peer.bad == 0
+    for t in range(threads):
+        values = [m.value for m in peer.of_type("NAMED_VALUE_INT") if m.name == f"t{t}"]
+        assert sorted(values) == list(range(per_thread))
+    seqs = [m.get_seq() for m in peer.received if m.get_srcSystem() == 255]
+    assert len(set(seqs)) == min(256, len(seqs))  # one shared sequence counter, no duplicates from races
+
+
+def test_signing_signs_outgoing_and_drops_unsigned_incoming(port):
+    conn = Connection(f"udpin:127.0.0.1:{port}", signing_key=KEY)
+    signed_boat = UdpPeer(port, system_id=1, signing_key=KEY)
+    unsigned_boat = UdpPeer(port, system_id=2)
+    try:
+        assert conn.wait_vehicle(1, 2.0)
+        # the signed peer only accepts our heartbeat if its signature verifies with the key
+        assert wait_until(lambda: signed_boat.of_type("HEARTBEAT"), 3.0)
+        assert signed_boat.of_type("HEARTBEAT")[0]._signed
+        assert conn.link(2) is None  # unsigned heartbeats were dropped
+        assert signed_boat.bad == 0
+    finally:
+        for c in (signed_boat, unsigned_boat, conn):
+            c.close()
+
+
+def test_wrong_key_is_refused_both_ways(port):
+    conn = Connection(f"udpin:127.0.0.1:{port}", signing_key=KEY)
+    boat = UdpPeer(port, system_id=1, signing_key=bytes(32))
+    try:
+        assert wait_until(lambda: boat.bad > 0, 3.0)  # our heartbeat fails its check
+        assert boat.of_type("HEARTBEAT") == []
+        assert conn.link(1) is None
+    finally:
+        boat.close()
+        conn.close()
+
+
+def test_tlog_records_everything_received(port, tmp_path):
+    path = tmp_path / "shore.tlog"
+    conn = Connection(f"udpin:127.0.0.1:{port}", tlog_path=str(path))
+    boat = UdpPeer(port, system_id=1)
+    try:
+        for i in range(5):
+            boat.send(boat.mav.named_value_float_encode(i, b"xte", i / 10))
+        assert wait_until(lambda: conn.messages_received >= 8, 3.0)
+    finally:
+        boat.close()
+        conn.close()
+    log = mavutil.mavlink_connection(str(path))
+    types = []
+    while (m := log.recv_match()) is not None:
+        types.append(m.get_type())
+    assert types.count("NAMED_VALUE_FLOAT") == 5
+    assert "HEARTBEAT" in types
+    assert len(types) == conn.messages_received
+
+
+def test_close_joins_threads_and_refuses_sends(port):
+    conn = Connection(f"udpin:127.0.0.1:{port}")
+    conn.close()
+    assert not conn._rx.is_alive() and not conn._hb.is_alive()
+    with pytest.raises(LinkError, match="is closed"):
+        conn.send(conn.mav.heartbeat_encode(0, 0, 0, 0, 0))
+    conn.close()  # twice is fine
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"source_system": 0}, "source_system must be 1..255, got 0"),
+        ({"lost_after_s": 0}, "lost_after_s must be > 0, got 0"),
+        ({"signing_key": b"short"}, "signing_key must be 32 bytes, got 5"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, text):
+    with pytest.raises(ValueError, match=text):
+        Connection("udpin:127.0.0.1:0", **kwargs)
+
+
+def test_unreachable_tcp_vehicle_is_a_link_error():
+    url = f"tcp:127.0.0.1:{free_tcp_port()}"
+    with pytest.raises(LinkError, match=f"cannot open MAVLink connection '{url}'"):
+        Connection(url)
