@@ -1,0 +1,301 @@
+"""Closed-loop simulation of the paper's path-following scenario on the NONLINEAR kinematics (pure functions).
+
+Plant (eq. 3 and 5, with the disturbance as it enters eq. 7, plus a cross current v_c beyond the paper):
+
+    r' = (-r + K delta) / T + d(t),    psi_bar' = r,    e' = U sin(psi_bar) + v_c,    s' = U cos(psi_bar)
+
+(s is the along-track distance, for plotting the trajectory). The rudder is held over each control interval
+(zero-order hold) and the plant is integrated with fixed-step RK4 sub-steps. Every controller sees the measured
+state at the sample instants only, never d: the MPC pilot runs the disturbance observer on measured r.
+
+The scenario of Fig. 6: K = 24.1592, T = 0.4073 s, U = 1.55 m/s, 0.08 s sampling, start (0, -45/57.3, 15),
+d = 2 sin(2 pi 0.1 t). We read the "frequency 0.1" as 0.1 Hz: it reproduces the behaviour DESIGN.md reports for the
+paper's settings (settling inside 0.5 m after about 60 s, overshoot to about -4.8 m, the observer cutting the RMS error
+about fourfold); read as 0.1 rad/s the observer-less MPC wanders up to 21 m off the path (11 m RMS after 60 s),
+nothing like Fig. 6, and the observer's benefit is some 40-fold instead (see ``paper_disturbance``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.baseline import LosPidConfig, LosPidController
+from autopilot.controller_config import ControllerConfig
+from autopilot.drift import DriftEstimator
+from autopilot.mpc import Mpc, MpcStatus
+from autopilot.nomoto import NomotoModel
+from autopilot.observer import DisturbanceObserver
+
+#: the paper's initial state (r, psi_bar, e) of Fig. 6
+PAPER_INITIAL_STATE = (0.0, -45.0 / 57.3, 15.0)
+
+
+@dataclass(frozen=True)
+class YawDisturbance:
+    """d(t) = bias + amplitude sin(frequency t), rad/s^2 in the yaw-rate equation."""
+
+    amplitude: float = 0.0
+    frequency_rad_s: float = 0.0
+    bias: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        return self.bias + self.amplitude * math.sin(self.frequency_rad_s * t)
+
+
+def paper_disturbance() -> YawDisturbance:
+    """The sinusoid of Fig. 6: amplitude 2, frequency 0.1 (read as Hz, see module docstring)."""
+    return YawDisturbance(amplitude=2.0, frequency_rad_s=2.0 * math.pi * 0.1)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A closed-loop run: plant, environment, initial state, duration.
+
+    Parameters
+    ----------
+    plant : the Nomoto boat simulated (the controller may use a different model)
+    disturbance : yaw disturbance d(t)
+    cross_current_m_s : steady drift of the cross-track error (a current across the path)
+    initial_state : (r, psi_bar, e) at t = 0
+    duration_s, sample_time_s : run length and control period
+    substeps : RK4 steps per control period
+    """
+
+    plant: NomotoModel
+    disturbance: YawDisturbance = field(default_factory=paper_disturbance)
+    cross_current_m_s: float = 0.0
+    initial_state: tuple[float, float, float] = PAPER_INITIAL_STATE
+    duration_s: float = 120.0
+    sample_time_s: float = 0.08
+    substeps: int = 4
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0.0):
+            raise ValueError(f"duration_s must be > 0, got {self.duration_s!r}")
+        if not (math.isfinite(self.sample_time_s) and 0.0 < self.sample_time_s <= self.duration_s):
+            raise ValueError(f"sample_time_s must be in (0, duration_s], got {self.sample_time_s!r}")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if len(self.initial_state) != 3 or not all(math.isfinite(v) for v in self.initial_state):
+            raise ValueError(f"initial_state must be 3 finite values (r, psi_bar, e), got {self.initial_state!r}")
+
+
+@dataclass(frozen=True)
+class PilotOutput:
+    """What a pilot decides at one sample."""
+
+    command_rad: float
+    disturbance_estimate: float = 0.0
+    drift_estimate_m_s: float = 0.0
+    fallback: bool = False
+
+
+class Pilot(Protocol):
+    """A controller in the loop: sees the measured state and the rudder applied over the last interval."""
+
+    name: str
+
+    def command(self, x: np.ndarray, previous_command: float, dt: float) -> PilotOutput: ...
+
+
+class MpcPilot:
+    """Disturbance observer (10) + optional lateral drift filter + MPC (eq. 22)."""
+
+    def __init__(self, model: NomotoModel, config: ControllerConfig, name: str | None = None) -> None:
+        self.name = name or config.name
+        self.config = config
+        self.mpc = Mpc(model, config)
+        self.observer = DisturbanceObserver(model, config.observer_convergence_s)
+        self.drift = DriftEstimator(config.drift_process_std, config.drift_measurement_std_m)
+        self.statuses: dict[MpcStatus, int] = dict.fromkeys(MpcStatus, 0)
+
+    def command(self, x: np.ndarray, previous_command: float, dt: float) -> PilotOutput:
+        r, psi, e = (float(v) for v in x)
+        d_hat = self.observer.update(r, previous_command, dt).disturbance if self.config.use_observer else 0.0
+        v_hat = self.drift.update(e, psi, self.mpc.model.U, dt).drift_m_s if self.config.use_drift else 0.0
+        result = self.mpc.step(x, d_hat, v_hat, previous_command)
+        self.statuses[result.status] += 1
+        return PilotOutput(result.command_rad, d_hat, v_hat, result.fallback)
+
+
+class LosPidPilot:
+    """Line of sight + PID heading baseline."""
+
+    def __init__(self, model: NomotoModel, config: LosPidConfig, name: str = "LOS + PID") -> None:
+        self.name = name
+        self.controller = LosPidController(model, config)
+
+    def command(self, x: np.ndarray, previous_command: float, dt: float) -> PilotOutput:
+        return PilotOutput(self.controller.step(float(x[0]), float(x[1]), float(x[2]), previous_command, dt))
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Time series of one run; arrays indexed by sample k (states at t_k, command applied over [t_k, t_k+1))."""
+
+    name: str
+    time_s: np.ndarray  # (N+1,)
+    states: np.ndarray  # (N+1, 3): r, psi_bar, e
+    along_track_m: np.ndarray  # (N+1,)
+    rudder_rad: np.ndarray  # (N,)
+    disturbance_true: np.ndarray  # (N,) d at t_k
+    disturbance_estimate: np.ndarray  # (N,)
+    drift_estimate_m_s: np.ndarray  # (N,)
+    fallbacks: int
+
+    @property
+    def cross_track_m(self) -> np.ndarray:
+        return self.states[:, 2]
+
+
+def plant_derivative(
+    plant: NomotoModel, state: np.ndarray, rudder: float, disturbance: float, cross_current: float
+) -> np.ndarray:
+    """Time derivative of (r, psi_bar, e, s) on the nonlinear kinematics."""
+    r, psi, _e, _s = state
+    return np.array(
+        [
+            (-r + plant.K * rudder) / plant.T + disturbance,
+            r,
+            plant.U * math.sin(psi) + cross_current,
+            plant.U * math.cos(psi),
+        ]
+    )
+
+
+def plant_step(
+    plant: NomotoModel,
+    state: np.ndarray,
+    rudder: float,
+    disturbance: Callable[[float], float],
+    cross_current: float,
+    t: float,
+    dt: float,
+    substeps: int,
+) -> np.ndarray:
+    """Integrate the plant over [t, t + dt] with the rudder held, RK4 with ``substeps`` steps."""
+    h = dt / substeps
+    y = np.array(state, dtype=float)
+    for i in range(substeps):
+        ti = t + i * h
+        k1 = plant_derivative(plant, y, rudder, disturbance(ti), cross_current)
+        k2 = plant_derivative(plant, y + 0.5 * h * k1, rudder, disturbance(ti + 0.5 * h), cross_current)
+        k3 = plant_derivative(plant, y + 0.5 * h * k2, rudder, disturbance(ti + 0.5 * h), cross_current)
+        k4 = plant_derivative(plant, y + h * k3, rudder, disturbance(ti + h), cross_current)
+        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y
+
+
+def simulate(scenario: Scenario, pilot: Pilot) -> SimulationResult:
+    """Run ``pilot`` against the scenario's plant and return the time series."""
+    dt = scenario.sample_time_s
+    n = int(round(scenario.duration_s / dt))
+    states = np.zeros((n + 1, 4))
+    states[0, :3] = scenario.initial_state
+    rudder = np.zeros(n)
+    d_true = np.zeros(n)
+    d_hat = np.zeros(n)
+    v_hat = np.zeros(n)
+    fallbacks = 0
+    previous = 0.0
+    for k in range(n):
+        t = k * dt
+        out = pilot.command(states[k, :3], previous, dt)
+        rudder[k] = out.command_rad
+        d_true[k] = scenario.disturbance(t)
+        d_hat[k] = out.disturbance_estimate
+        v_hat[k] = out.drift_estimate_m_s
+        fallbacks += int(out.fallback)
+        states[k + 1] = plant_step(
+            scenario.plant,
+            states[k],
+            out.command_rad,
+            scenario.disturbance,
+            scenario.cross_current_m_s,
+            t,
+            dt,
+            scenario.substeps,
+        )
+        states[k + 1, 1] = math.remainder(states[k + 1, 1], 2.0 * math.pi)  # keep psi_bar wrapped
+        previous = out.command_rad
+    return SimulationResult(
+        name=pilot.name,
+        time_s=np.arange(n + 1) * dt,
+        states=states[:, :3].copy(),
+        along_track_m=states[:, 3].copy(),
+        rudder_rad=rudder,
+        disturbance_true=d_true,
+        disturbance_estimate=d_hat,
+        drift_estimate_m_s=v_hat,
+        fallbacks=fallbacks,
+    )
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Path-following quality of one run.
+
+    Attributes
+    ----------
+    settling_time_s : first time after which |e| stays within the band for the rest of the run (inf: never)
+    first_entry_s : first time |e| is within the band
+    overshoot_m : largest excursion past the path on the side opposite the initial error (>= 0)
+    rms_after_settling_m, max_after_settling_m : |e| statistics after the settling time (nan if never settled)
+    rms_after_m, max_after_m : |e| statistics after ``after_s``
+    steady_error_m : mean |e| over the last 10 % of the run
+    rudder_rate_rms_deg_s : RMS of the rudder rate over the run
+    rudder_travel_deg_per_s : total rudder travel divided by the run length
+    """
+
+    settling_time_s: float
+    first_entry_s: float
+    overshoot_m: float
+    rms_after_settling_m: float
+    max_after_settling_m: float
+    rms_after_m: float
+    max_after_m: float
+    steady_error_m: float
+    rudder_rate_rms_deg_s: float
+    rudder_travel_deg_per_s: float
+
+
+def compute_metrics(result: SimulationResult, band_m: float = 0.5, after_s: float = 60.0) -> Metrics:
+    """Metrics of one run: settling inside ``band_m``, errors after settling and after ``after_s``."""
+    t, e = result.time_s, result.cross_track_m
+    outside = np.abs(e) > band_m
+    inside_idx = np.flatnonzero(~outside)
+    first_entry = float(t[inside_idx[0]]) if inside_idx.size else math.inf
+    if not outside[-1]:
+        last_out = np.flatnonzero(outside)
+        k_settle = int(last_out[-1]) + 1 if last_out.size else 0
+        settling = float(t[k_settle])
+        tail = np.abs(e[k_settle:])
+        rms_settled, max_settled = float(np.sqrt(np.mean(tail**2))), float(tail.max())
+    else:
+        settling, rms_settled, max_settled = math.inf, math.nan, math.nan
+    sign0 = math.copysign(1.0, e[0]) if e[0] != 0.0 else 1.0
+    overshoot = float(max(0.0, np.max(-sign0 * e)))
+    late = np.abs(e[t >= after_s])
+    rms_after = float(np.sqrt(np.mean(late**2))) if late.size else math.nan
+    max_after = float(late.max()) if late.size else math.nan
+    steady = float(np.mean(np.abs(e[-max(1, len(e) // 10) :])))
+    dt = float(t[1] - t[0])
+    rate = np.diff(np.concatenate([[0.0], result.rudder_rad])) / dt
+    duration = float(t[-1] - t[0])
+    return Metrics(
+        settling_time_s=settling,
+        first_entry_s=first_entry,
+        overshoot_m=overshoot,
+        rms_after_settling_m=rms_settled,
+        max_after_settling_m=max_settled,
+        rms_after_m=rms_after,
+        max_after_m=max_after,
+        steady_error_m=steady,
+        rudder_rate_rms_deg_s=float(np.degrees(np.sqrt(np.mean(rate**2)))),
+        rudder_travel_deg_per_s=float(np.degrees(np.sum(np.abs(rate)) * dt) / duration),
+    )

@@ -1,0 +1,365 @@
+"""Model predictive controller of section III-B (eq. 15-22) with the disturbance observer in the prediction.
+
+State x = [r, psi_bar, e] (yaw rate, heading error, cross-track error), output y = C x with C = I, input the
+rudder angle u. Over the prediction horizon Np the stacked outputs are (eq. 16)
+
+    Y = F x(k) + Phi U + T D  (+ S w)
+
+with U = [u(k) ... u(k+Nc-1)] the Nc free moves. After Nc the input is HELD at u(k+Nc-1) (the text's "u has
+reached the steady state"; eq. 15 as printed zeroes it, which doubles the disturbance feed-forward, DESIGN.md),
+so the last column of Phi sums A^(i-m) B over the held moves. D = d_hat [1 ... 1] is the observer's estimate held
+over the horizon, T its response; S w is the response to a lateral drift term (beyond the paper, see below).
+
+Cost (17)/(18), generalised (the D^T H D term does not depend on U and drops out):
+
+    J = (Y - Y_d)^T Q (Y - Y_d) + r_u sum_{i<Nc} (u_i - u_ss)^2 + r_du sum_{i<Nc} (u_i - u_{i-1})^2
+
+with u_{-1} the previous command. The paper's configuration is Y_d = 0, u_ss = 0, r_du = 0: then the
+minimiser is the closed form (19), U = (Phi^T Q Phi + R)^-1 Phi^T Q (Y_d - F x - T D).
+
+Offset-free target (beyond the paper). With an estimated yaw disturbance d_hat and lateral drift v_hat the
+equilibrium that keeps e = 0 is r = 0, psi_bar = psi_ss = -asin(v_hat / U), u_ss = -T d_hat / K. Aiming Y_d at
+(0, psi_ss, 0) with the drift term w = -U psi_ss in the linear prediction (so that the prediction is in equilibrium
+there) and penalising rudder *change* instead of rudder removes the steady offsets of the paper's controller.
+
+Constrained problem (20): |u_i| <= u_max and |u_i - u_{i-1}| <= rate_max * dt, solved with OSQP. Decision vector
+z = U (Nc entries); constraint rows: first Nc rows z (angle limits), next Nc rows M z (rudder changes, M the
+first-difference matrix with u_{-1} moved into the bounds). The QP is set up once; each step only updates q and the
+two bounds that depend on u_{-1}, warm-started.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from scipy.linalg import expm
+
+from autopilot.controller_config import ControllerConfig, SolverKind
+from autopilot.nomoto import NomotoModel
+
+#: parameter vector layout p = [r, psi_bar, e, d_hat, w, psi_ss, u_ss, u_prev]; q = G p (see MpcProblem)
+_P_R, _P_PSI, _P_E, _P_D, _P_W, _P_PSI_SS, _P_U_SS, _P_U_PREV = range(8)
+_N_PARAM = 8
+
+#: relative change of the cruise speed above which the prediction model is re-discretised
+SPEED_TOLERANCE = 0.05
+
+#: OSQP settings: tight enough that the unconstrained QP agrees with (19) to 1e-6; polishing is off because
+#: osqp 1.x prints "Polishing not needed" from C even when verbose is False
+DEFAULT_OSQP_SETTINGS: Mapping[str, object] = {
+    "verbose": False,
+    "warm_starting": True,
+    "polishing": False,
+    "eps_abs": 1e-7,
+    "eps_rel": 1e-7,
+    "max_iter": 4000,
+}
+
+
+class MpcStatus(Enum):
+    """How the command of one step was obtained."""
+
+    OPTIMAL = "optimal"  # solved (QP to tolerance, or closed form with no limit active)
+    SATURATED = "saturated"  # closed form, its first move clamped to the angle/rate limits
+    INACCURATE = "inaccurate"  # OSQP stopped at a looser tolerance; its solution, projected onto the limits
+    FAILED = "failed"  # OSQP failed (infeasible, iteration limit, NaN); the fallback command was used
+
+
+@dataclass(frozen=True)
+class MpcTarget:
+    """The equilibrium the MPC aims at (all zero in the paper's configuration)."""
+
+    heading_error_rad: float = 0.0
+    rudder_rad: float = 0.0
+    drift_term_m_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """Result of one MPC step.
+
+    Attributes
+    ----------
+    command_rad : the rudder to apply now, always within the angle and rate limits
+    status : how it was obtained (``MpcStatus``)
+    fallback : True when the solver failed and the safe fallback command was used
+    inputs_rad : the planned rudder sequence over Np (held after Nc), within the limits
+    predicted : predicted states x(k+1) ... x(k+Np), shape (Np, 3), columns (r, psi_bar, e)
+    target : the equilibrium aimed at
+    solver_status : the solver's own status text, for logs
+    iterations : solver iterations (0 for the closed form)
+    """
+
+    command_rad: float
+    status: MpcStatus
+    fallback: bool
+    inputs_rad: np.ndarray
+    predicted: np.ndarray
+    target: MpcTarget
+    solver_status: str
+    iterations: int
+
+
+def _zoh(model: NomotoModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact ZOH of (A, [B g g_e]) where g_e = [0 0 1]^T is the lateral drift input (eq. 14 plus drift)."""
+    a, b, g = model.continuous()
+    m = np.zeros((6, 6))
+    m[:3, :3] = a
+    m[:3, 3:4] = b
+    m[:3, 4:5] = g
+    m[2, 5] = 1.0
+    phi = expm(m * dt)
+    return phi[:3, :3], phi[:3, 3], phi[:3, 4], phi[:3, 5]
+
+
+@dataclass(frozen=True)
+class MpcProblem:
+    """Condensed prediction matrices and cost of eq. (16)-(18) for one model, horizon and weight set.
+
+    Built once per (model, config); the controller only forms q = G p each step.
+    """
+
+    model: NomotoModel
+    config: ControllerConfig
+    f: np.ndarray  # (3 Np, 3)
+    phi: np.ndarray  # (3 Np, Nc), inputs held after Nc
+    t_d: np.ndarray  # (3 Np,) response to d_hat held over the horizon: T @ [1 ... 1]
+    s_w: np.ndarray  # (3 Np,) response to a constant drift term
+    hessian: np.ndarray  # (Nc, Nc): Phi^T Q Phi + r_u I + r_du M^T M
+    g: np.ndarray  # (Nc, 8): q = g @ p
+    closed_form_gain: np.ndarray  # (Nc, 8): U = -hessian^-1 q
+    difference: np.ndarray  # (Nc, Nc): M, first differences with u_{-1} moved to the bounds
+
+    @classmethod
+    def build(cls, model: NomotoModel, config: ControllerConfig) -> MpcProblem:
+        np_, nc, dt = config.np_, config.nc, config.sample_time_s
+        a, b, gd, ge = _zoh(model, dt)
+        powers = [np.eye(3)]
+        for _ in range(np_):
+            powers.append(a @ powers[-1])
+        f = np.vstack([powers[i + 1] for i in range(np_)])
+        phi = np.zeros((3 * np_, nc))
+        t_d = np.zeros(3 * np_)
+        s_w = np.zeros(3 * np_)
+        for i in range(np_):  # block row i predicts x(k+i+1)
+            rows = slice(3 * i, 3 * i + 3)
+            for m in range(i + 1):  # input u(k+m) acts through A^(i-m)
+                column = min(m, nc - 1)  # held after Nc
+                phi[rows, column] += powers[i - m] @ b
+                t_d[rows] += powers[i - m] @ gd
+                s_w[rows] += powers[i - m] @ ge
+        weights = config.weights
+        q_bar = np.tile(config.q_diag, np_)
+        difference = np.eye(nc) - np.eye(nc, k=-1)
+        phi_q = phi.T * q_bar  # Phi^T Q (Q diagonal)
+        hessian = phi_q @ phi + weights.r_rudder * np.eye(nc) + weights.r_rate * difference.T @ difference
+        psi_rows = np.zeros(3 * np_)
+        psi_rows[1::3] = 1.0
+        e_first = np.zeros(nc)
+        e_first[0] = 1.0
+        g = np.zeros((nc, _N_PARAM))
+        g[:, _P_R : _P_E + 1] = phi_q @ f
+        g[:, _P_D] = phi_q @ t_d
+        g[:, _P_W] = phi_q @ s_w
+        g[:, _P_PSI_SS] = -phi_q @ psi_rows
+        g[:, _P_U_SS] = -weights.r_rudder * np.ones(nc)
+        g[:, _P_U_PREV] = -weights.r_rate * difference.T @ e_first
+        closed_form_gain = -np.linalg.solve(hessian, g)
+        return cls(model, config, f, phi, t_d, s_w, hessian, g, closed_form_gain, difference)
+
+    def predict(self, x: np.ndarray, inputs: np.ndarray, disturbance: float, drift_term: float) -> np.ndarray:
+        """Predicted states (Np, 3) for the Nc moves ``inputs`` (eq. 16)."""
+        y = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
+        return y.reshape(self.config.np_, 3)
+
+
+def project_moves(moves: np.ndarray, previous: float, limit: float, max_change: float) -> np.ndarray:
+    """Clamp a move sequence, in order, to |u_i| <= limit and |u_i - u_{i-1}| <= max_change (u_{-1} = previous).
+
+    The result is always feasible when |previous| <= limit."""
+    out = np.empty_like(moves)
+    last = previous
+    for i, u in enumerate(moves):
+        u = min(max(u, last - max_change), last + max_change)
+        last = min(max(u, -limit), limit)
+        out[i] = last
+    return out
+
+
+class Mpc:
+    """The paper's MPC with the observer's estimate in the prediction; closed form (19) or OSQP (20)-(21).
+
+    Parameters
+    ----------
+    model : Nomoto model the prediction uses
+    config : horizons, weights, limits, solver
+    osqp_settings : overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
+
+    Examples
+    --------
+    >>> from autopilot.config import HEU3_PAPER
+    >>> from autopilot.controller_config import PAPER
+    >>> mpc = Mpc(HEU3_PAPER, PAPER)
+    >>> result = mpc.step(np.array([0.0, -45 / 57.3, 15.0]))
+    >>> result.status, abs(result.command_rad) <= PAPER.rudder_limit_rad
+    (<MpcStatus.OPTIMAL: 'optimal'>, True)
+    """
+
+    def __init__(
+        self, model: NomotoModel, config: ControllerConfig, osqp_settings: Mapping[str, object] | None = None
+    ) -> None:
+        self.config = config
+        self._settings = {**DEFAULT_OSQP_SETTINGS, **(osqp_settings or {})}
+        self._problems: dict[float, MpcProblem] = {}
+        self.problem = self._problem_for(model)
+        self._limit = config.rudder_limit_rad
+        self._max_change = config.rudder_rate_limit_rad_s * config.sample_time_s
+        self._p = np.zeros(_N_PARAM)
+        self._solver: osqp.OSQP | None = None
+        if config.solver is SolverKind.OSQP:
+            self._setup_osqp()
+
+    @property
+    def model(self) -> NomotoModel:
+        return self.problem.model
+
+    def _problem_for(self, model: NomotoModel) -> MpcProblem:
+        problem = self._problems.get(model.U)
+        if problem is None or problem.model != model:
+            problem = MpcProblem.build(model, self.config)
+            self._problems[model.U] = problem
+        return problem
+
+    def _hessian_upper(self) -> sp.csc_matrix:
+        # full upper triangle kept as structural nonzeros so that update(Px=...) can change it later
+        nc = self.config.nc
+        rows, cols = np.triu_indices(nc)
+        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        rows, cols = rows[order], cols[order]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nc))])
+        return sp.csc_matrix((self.problem.hessian[rows, cols], rows, indptr), shape=(nc, nc))
+
+    def _setup_osqp(self) -> None:
+        nc = self.config.nc
+        self._p_upper = self._hessian_upper()
+        a = sp.vstack([sp.eye(nc), sp.csr_matrix(self.problem.difference)], format="csc")
+        self._lower = np.concatenate([-self._limit * np.ones(nc), -self._max_change * np.ones(nc)])
+        self._upper = -self._lower.copy()
+        self._solver = osqp.OSQP()
+        self._solver.setup(self._p_upper, np.zeros(nc), a, self._lower, self._upper, **self._settings)
+
+    def set_speed(self, speed_m_s: float) -> bool:
+        """Re-discretise for a new cruise speed if it changed by more than 5 %; returns True if it did."""
+        if not (math.isfinite(speed_m_s) and speed_m_s >= 0.0):
+            raise ValueError(f"speed must be a finite speed >= 0 m/s, got {speed_m_s!r}")
+        current = self.problem.model.U
+        if abs(speed_m_s - current) <= SPEED_TOLERANCE * max(current, 1e-3):
+            return False
+        model = NomotoModel(K=self.problem.model.K, T=self.problem.model.T, U=speed_m_s)
+        self.problem = self._problem_for(model)
+        if self._solver is not None:
+            self._solver.update(Px=self._hessian_upper().data)
+        return True
+
+    def target(self, disturbance: float, drift_m_s: float) -> MpcTarget:
+        """The offset-free equilibrium for the estimated yaw disturbance and lateral drift (zero when the
+        configuration does not use the drift estimate, as in the paper)."""
+        if not self.config.use_drift:
+            return MpcTarget()
+        model = self.problem.model
+        ratio = drift_m_s / model.U if model.U > 0.0 else 0.0
+        psi_ss = -math.asin(min(max(ratio, -0.9), 0.9))  # beyond ~64 degrees of crab the boat cannot hold e
+        u_ss = -model.T * disturbance / model.K if model.K != 0.0 else 0.0
+        return MpcTarget(heading_error_rad=psi_ss, rudder_rad=u_ss, drift_term_m_s=-model.U * psi_ss)
+
+    def step(
+        self, x: np.ndarray, disturbance: float = 0.0, drift_m_s: float = 0.0, previous_command: float = 0.0
+    ) -> MpcResult:
+        """One receding-horizon step (eq. 22).
+
+        Parameters
+        ----------
+        x : measured state [r (rad/s), psi_bar (rad, wrapped), e (m)]
+        disturbance : observer estimate d_hat (ignored unless ``config.use_observer``)
+        drift_m_s : lateral drift estimate v_hat (ignored unless ``config.use_drift``)
+        previous_command : the rudder applied during the last interval (rate limit and rudder-change cost)
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"state x must be 3 finite values (r, psi_bar, e), got {x!r}")
+        for name, value in (
+            ("disturbance", disturbance),
+            ("drift_m_s", drift_m_s),
+            ("previous_command", previous_command),
+        ):
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        d = disturbance if self.config.use_observer else 0.0
+        u_prev = min(max(previous_command, -self._limit), self._limit)
+        target = self.target(d, drift_m_s)
+        p = self._p
+        p[_P_R : _P_E + 1] = x
+        cap = self.config.cross_track_cap_m
+        if cap is not None:
+            p[_P_E] = min(max(x[2], -cap), cap)
+        p[_P_D] = d
+        p[_P_W] = target.drift_term_m_s
+        p[_P_PSI_SS] = target.heading_error_rad
+        p[_P_U_SS] = target.rudder_rad
+        p[_P_U_PREV] = u_prev
+        problem = self.problem
+        if self._solver is None:
+            moves = problem.closed_form_gain @ p
+            feasible = project_moves(moves, u_prev, self._limit, self._max_change)
+            status = MpcStatus.SATURATED if abs(feasible[0] - moves[0]) > 1e-12 else MpcStatus.OPTIMAL
+            return self._result(x, feasible, status, False, target, d, "closed form", 0)
+        q = problem.g @ p
+        self._lower[self.config.nc] = u_prev - self._max_change
+        self._upper[self.config.nc] = u_prev + self._max_change
+        self._solver.update(q=q, l=self._lower, u=self._upper)
+        res = self._solver.solve(raise_error=False)
+        status_val = res.info.status_val
+        moves = res.x
+        usable = moves is not None and np.all(np.isfinite(moves))
+        if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
+            status = MpcStatus.OPTIMAL
+        elif usable and status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+            status = MpcStatus.INACCURATE
+        else:
+            # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits
+            fallback = project_moves(problem.closed_form_gain @ p, u_prev, self._limit, self._max_change)
+            return self._result(x, fallback, MpcStatus.FAILED, True, target, d, res.info.status, res.info.iter)
+        feasible = project_moves(moves, u_prev, self._limit, self._max_change)  # removes tolerance-level excess
+        return self._result(x, feasible, status, False, target, d, res.info.status, res.info.iter)
+
+    def _result(
+        self,
+        x: np.ndarray,
+        moves: np.ndarray,
+        status: MpcStatus,
+        fallback: bool,
+        target: MpcTarget,
+        d: float,
+        solver_status: str,
+        iterations: int,
+    ) -> MpcResult:
+        problem = self.problem
+        np_, nc = self.config.np_, self.config.nc
+        inputs = np.concatenate([moves, np.full(np_ - nc, moves[-1])])
+        predicted = problem.predict(x, moves, d, target.drift_term_m_s)
+        return MpcResult(
+            command_rad=float(moves[0]),
+            status=status,
+            fallback=fallback,
+            inputs_rad=inputs,
+            predicted=predicted,
+            target=target,
+            solver_status=str(solver_status),
+            iterations=int(iterations),
+        )

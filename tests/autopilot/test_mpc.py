@@ -1,0 +1,182 @@
+"""MPC (eq. 15-22): prediction matrices, closed form vs OSQP, limits (property test), fallback, bad input."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, MpcWeights, SolverKind
+from autopilot.mpc import Mpc, MpcProblem, MpcStatus, project_moves
+
+LIMITED = RECOMMENDED.with_(rudder_limit_rad=math.radians(10.0), rudder_rate_limit_rad_s=math.radians(20.0))
+
+
+def test_prediction_matches_stepping_the_discrete_model_with_inputs_held():
+    cfg = ControllerConfig(name="t", np_=7, nc=3)
+    problem = MpcProblem.build(HEU3, cfg)
+    disc = HEU3.discretize(cfg.sample_time_s)
+    x0 = np.array([0.05, -0.3, 4.0])
+    moves = np.array([0.1, -0.05, 0.02])
+    d = 0.4
+    expected, x = [], x0
+    for i in range(cfg.np_):
+        x = disc.step(x, moves[min(i, cfg.nc - 1)], d)  # held after Nc, not zeroed
+        expected.append(x)
+    assert np.allclose(problem.predict(x0, moves, d, 0.0), np.array(expected), atol=1e-12)
+
+
+def test_drift_term_enters_the_cross_track_error_only():
+    problem = MpcProblem.build(HEU3, ControllerConfig(name="t", np_=5, nc=2))
+    pred = problem.predict(np.zeros(3), np.zeros(2), 0.0, 0.3)
+    assert np.allclose(pred[:, :2], 0.0)
+    assert np.allclose(pred[:, 2], 0.3 * 0.08 * np.arange(1, 6))
+
+
+@pytest.mark.parametrize("base", [PAPER, RECOMMENDED.with_(cross_track_cap_m=None)])
+@pytest.mark.parametrize("np_,nc", [(3, 1), (30, 10), (12, 12)])
+def test_closed_form_and_osqp_agree_when_no_constraint_is_active(base, np_, nc):
+    cfg = base.with_(np_=np_, nc=nc, rudder_limit_rad=1.5, rudder_rate_limit_rad_s=100.0)
+    qp = Mpc(HEU3_PAPER, cfg.with_(solver=SolverKind.OSQP))
+    cf = Mpc(HEU3_PAPER, cfg.with_(solver=SolverKind.CLOSED_FORM))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x = rng.normal([0.0, 0.0, 0.0], [0.005, 0.01, 0.05])
+        d, v, u_prev = rng.normal(0, 0.05), rng.normal(0, 0.05), rng.normal(0, 0.005)
+        a, b = qp.step(x, d, v, u_prev), cf.step(x, d, v, u_prev)
+        assert a.status is MpcStatus.OPTIMAL and b.status is MpcStatus.OPTIMAL
+        assert np.max(np.abs(b.inputs_rad)) < 1.0  # really unconstrained
+        assert a.command_rad == pytest.approx(b.command_rad, abs=1e-6)
+        assert np.allclose(a.inputs_rad, b.inputs_rad, atol=1e-6)
+
+
+def test_closed_form_is_equation_19_for_the_paper_configuration():
+    problem = MpcProblem.build(HEU3_PAPER, PAPER)
+    x, d = np.array([0.01, -0.2, 3.0]), 0.5
+    q_bar = np.diag(np.tile(PAPER.q_diag, PAPER.np_))
+    phi, f, t_d = problem.phi, problem.f, problem.t_d
+    u19 = np.linalg.solve(phi.T @ q_bar @ phi + 5.0 * np.eye(1), phi.T @ q_bar @ (-f @ x - t_d * d))
+    mpc = Mpc(HEU3_PAPER, PAPER.with_(solver=SolverKind.CLOSED_FORM, rudder_limit_rad=1.5))
+    assert mpc.step(x, d).command_rad == pytest.approx(float(u19[0]), abs=1e-12)
+
+
+states = st.tuples(st.floats(-3, 3), st.floats(-math.pi, math.pi), st.floats(-200, 200))
+
+
+@settings(max_examples=150, deadline=None)
+@given(states, st.floats(-5, 5), st.floats(-1, 1), st.floats(-1, 1))
+def test_qp_never_violates_limits(x, d, v, u_prev):
+    mpc = _limited_qp()
+    result = mpc.step(np.array(x), d, v, u_prev)
+    limit, max_change = LIMITED.rudder_limit_rad, LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s
+    prev = min(max(u_prev, -limit), limit)
+    assert np.all(np.abs(result.inputs_rad) <= limit + 1e-12)
+    changes = np.diff(np.concatenate([[prev], result.inputs_rad]))
+    assert np.all(np.abs(changes) <= max_change + 1e-12)
+    assert result.status in (MpcStatus.OPTIMAL, MpcStatus.INACCURATE, MpcStatus.FAILED)
+    assert result.fallback == (result.status is MpcStatus.FAILED)
+
+
+_QP_CACHE: dict[str, Mpc] = {}
+
+
+def _limited_qp() -> Mpc:
+    # one solver reused across examples, as in the companion: set up once, vectors updated
+    if "qp" not in _QP_CACHE:
+        _QP_CACHE["qp"] = Mpc(HEU3_PAPER, LIMITED)
+    return _QP_CACHE["qp"]
+
+
+def test_active_limits_are_honoured_and_optimal():
+    mpc = Mpc(HEU3_PAPER, LIMITED)
+    result = mpc.step(np.array([0.0, 0.0, 50.0]), previous_command=0.0)
+    assert result.status is MpcStatus.OPTIMAL
+    assert result.command_rad == pytest.approx(-LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s, abs=1e-6)
+
+
+def test_closed_form_saturates_and_says_so():
+    mpc = Mpc(HEU3_PAPER, LIMITED.with_(solver=SolverKind.CLOSED_FORM))
+    result = mpc.step(np.array([0.0, 0.0, 50.0]), previous_command=0.0)
+    assert result.status is MpcStatus.SATURATED
+    assert abs(result.command_rad) <= LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s + 1e-12
+
+
+def test_failed_solve_is_reported_and_falls_back_within_limits():
+    # one ADMM iteration cannot reach the tolerance: OSQP reports "maximum iterations reached"
+    mpc = Mpc(HEU3_PAPER, LIMITED, osqp_settings={"max_iter": 1, "check_termination": 1})
+    result = mpc.step(np.array([0.2, 0.5, -8.0]), disturbance=0.3, previous_command=0.05)
+    assert result.status is MpcStatus.FAILED and result.fallback
+    assert "maximum iterations" in result.solver_status
+    max_change = LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s
+    assert abs(result.command_rad - 0.05) <= max_change + 1e-12
+    assert np.all(np.abs(result.inputs_rad) <= LIMITED.rudder_limit_rad)
+    # the fallback is the unconstrained optimum projected onto the limits, not an arbitrary value
+    cf = Mpc(HEU3_PAPER, LIMITED.with_(solver=SolverKind.CLOSED_FORM))
+    assert result.command_rad == pytest.approx(cf.step(np.array([0.2, 0.5, -8.0]), 0.3, 0.0, 0.05).command_rad)
+
+
+def test_project_moves_is_feasible():
+    out = project_moves(np.array([1.0, -1.0, 0.0, 0.5]), previous=0.0, limit=0.3, max_change=0.2)
+    assert np.allclose(out, [0.2, 0.0, 0.0, 0.2])
+
+
+def test_offset_free_target():
+    mpc = Mpc(HEU3, RECOMMENDED)
+    target = mpc.target(disturbance=0.5, drift_m_s=0.2)
+    assert target.heading_error_rad == pytest.approx(-math.asin(0.2 / HEU3.U))
+    assert target.rudder_rad == pytest.approx(-HEU3.T * 0.5 / HEU3.K)
+    # in equilibrium at the target the continuous model has r' = 0 and e' = 0
+    assert HEU3.yaw_acceleration(0.0, target.rudder_rad, 0.5) == pytest.approx(0.0, abs=1e-12)
+    assert HEU3.U * math.sin(target.heading_error_rad) + 0.2 == pytest.approx(0.0, abs=1e-12)
+    assert Mpc(HEU3, PAPER).target(0.5, 0.2).heading_error_rad == 0.0  # the paper aims at zero
+
+
+def test_speed_change_rediscretises_and_keeps_solvers_consistent():
+    cfg = RECOMMENDED.with_(rudder_limit_rad=1.5, rudder_rate_limit_rad_s=100.0, cross_track_cap_m=None)
+    qp = Mpc(HEU3, cfg)
+    assert not qp.set_speed(HEU3.U * 1.02)  # within 5 %: keep the discretisation
+    assert qp.set_speed(3.0)
+    assert qp.model.U == 3.0
+    cf = Mpc(HEU3.__class__(K=HEU3.K, T=HEU3.T, U=3.0), cfg.with_(solver=SolverKind.CLOSED_FORM))
+    x = np.array([0.001, 0.01, 0.05])
+    assert qp.step(x).command_rad == pytest.approx(cf.step(x).command_rad, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "changes,message",
+    [
+        ({"np_": 0}, "prediction horizon np_ must be an integer >= 1"),
+        ({"np_": 3, "nc": 4}, "control horizon nc must be an integer with 1 <= nc <= np_ = 3"),
+        ({"sample_time_s": 0.0}, "sample_time_s must be > 0"),
+        ({"rudder_limit_rad": -0.1}, "rudder_limit_rad must be finite and > 0"),
+        ({"cross_track_cap_m": 0.0}, "cross_track_cap_m must be None or finite and > 0"),
+    ],
+)
+def test_bad_configuration(changes, message):
+    with pytest.raises(ValueError, match=message):
+        PAPER.with_(**changes)
+
+
+def test_bad_weights():
+    with pytest.raises(ValueError, match="q needs one weight per output"):
+        MpcWeights(q=(1.0, 2.0))
+    with pytest.raises(ValueError, match="weight r_rate must be finite and >= 0"):
+        MpcWeights(r_rate=-1.0)
+    with pytest.raises(ValueError, match="at least one of r_rudder and r_rate must be > 0"):
+        MpcWeights(r_rudder=0.0, r_rate=0.0)
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        ((np.zeros(2),), "state x must be 3 finite values"),
+        ((np.array([0.0, math.nan, 0.0]),), "state x must be 3 finite values"),
+        ((np.zeros(3), math.inf), "disturbance must be finite"),
+        ((np.zeros(3), 0.0, 0.0, math.nan), "previous_command must be finite"),
+    ],
+)
+def test_bad_step_input(args, message):
+    with pytest.raises(ValueError, match=message):
+        Mpc(HEU3, PAPER).step(*args)
