@@ -1,0 +1,254 @@
+"""The simulator's one typed configuration: vessel, environment, sensors, home, seed and physics step.
+
+Defaults are the HEU-3 boat of the paper (Table I, K and T from ``autopilot.config.HEU3``). Settings come from a TOML
+file (``sim/default.toml`` documents every key with its unit) and dotted command-line overrides such as
+``environment.current_speed_m_s=0.2``. Angles are in degrees in the file and on the command line (an edge, see
+DESIGN.md); the dataclasses keep the file's units and offer ``*_rad`` properties for the math.
+
+Every field carries its allowed range in its metadata; a wrong key, type or value raises ``ConfigError`` naming the
+key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from autopilot.config import HEU3, HEU3_BEAM_M, HEU3_INERTIA_KG_M2, HEU3_LENGTH_M, HEU3_MASS_KG
+
+DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
+
+VESSEL_MODELS = ("nomoto", "3dof")
+
+
+class ConfigError(ValueError):
+    """A configuration key, type or value is wrong; the message names the key and what is allowed."""
+
+
+def _num(default: float, lo: float, hi: float, unit: str, doc: str):
+    """A float field allowed in the closed range [lo, hi]."""
+    return field(default=default, metadata={"range": (lo, hi), "unit": unit, "doc": doc})
+
+
+def _check_fields(obj: Any, section: str) -> None:
+    """Validate every field of a config dataclass against its metadata (type and range)."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        key = f"{section}.{f.name}" if section else f.name
+        if "choices" in f.metadata:
+            if value not in f.metadata["choices"]:
+                raise ConfigError(f"{key} = {value!r} is not one of {', '.join(map(repr, f.metadata['choices']))}")
+            continue
+        if "range" not in f.metadata:
+            continue
+        lo, hi = f.metadata["range"]
+        if f.type in ("int", int):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"{key} = {value!r} must be an integer in [{lo}, {hi}]")
+        elif isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{key} = {value!r} must be a number in [{lo}, {hi}] {f.metadata['unit']}")
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ConfigError(f"{key} = {value!r} is out of range: allowed [{lo}, {hi}] {f.metadata['unit']}")
+
+
+@dataclass(frozen=True)
+class VesselConfig:
+    """The boat: which model, Nomoto K/T, speeds, actuators and 3-DOF maneuvering coefficients (HEU-3)."""
+
+    model: str = field(default="3dof", metadata={"choices": VESSEL_MODELS, "doc": "plant model"})
+    # Nomoto model (eq. 4), identified at cruise speed; K and T scale with speed as K ~ U, T ~ 1/U
+    K_1_s: float = _num(HEU3.K, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
+    T_s: float = _num(HEU3.T, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
+    cruise_speed_m_s: float = _num(HEU3.U, 0.1, 20.0, "m/s", "speed K and T belong to")
+    max_speed_m_s: float = _num(3.0, 0.2, 30.0, "m/s", "steady speed at full throttle in calm water")
+    # actuators
+    rudder_limit_deg: float = _num(35.0, 1.0, 60.0, "deg", "rudder angle limit (+/-)")
+    rudder_rate_deg_s: float = _num(40.0, 1.0, 1000.0, "deg/s", "rudder servo rate limit")
+    prop_time_constant_s: float = _num(0.5, 0.01, 10.0, "s", "propeller speed first-order time constant")
+    max_thrust_n: float = _num(60.0, 1.0, 10000.0, "N", "thrust at full forward throttle (reverse: half)")
+    # particulars (Table I)
+    length_m: float = _num(HEU3_LENGTH_M, 0.3, 100.0, "m", "length")
+    beam_m: float = _num(HEU3_BEAM_M, 0.1, 30.0, "m", "beam")
+    mass_kg: float = _num(HEU3_MASS_KG, 1.0, 1e6, "kg", "mass")
+    inertia_kg_m2: float = _num(HEU3_INERTIA_KG_M2, 0.01, 1e8, "kg m^2", "yaw moment of inertia Iz")
+    # 3-DOF maneuvering model (Fossen): added mass, hull damping at cruise speed, rudder. Chosen so that a
+    # rudder step at cruise identifies as K ~ 0.57 1/s, T ~ 0.43 s and a 15 deg turn is a ~20 m circle
+    added_mass_surge_kg: float = _num(5.0, 0.0, 1e6, "kg", "-X_udot")
+    added_mass_sway_kg: float = _num(45.0, 0.0, 1e6, "kg", "-Y_vdot")
+    added_inertia_yaw_kg_m2: float = _num(5.0, 0.0, 1e8, "kg m^2", "-N_rdot")
+    surge_linear_damping_n_s_m: float = _num(8.0, 0.0, 1e6, "N s/m", "-X_u")
+    sway_damping_n_s_m: float = _num(130.0, 0.0, 1e6, "N s/m", "-Y_v at cruise speed (scales with speed)")
+    sway_yaw_damping_n_s: float = _num(10.0, -1e6, 1e6, "N s", "-Y_r at cruise speed (scales with speed)")
+    yaw_sway_damping_n_s: float = _num(-20.0, -1e6, 1e6, "N s", "-N_v at cruise speed (scales with speed)")
+    yaw_damping_n_m_s: float = _num(60.0, 0.0, 1e6, "N m s", "-N_r at cruise speed (scales with speed)")
+    sway_quadratic_damping_n_s2_m2: float = _num(150.0, 0.0, 1e6, "N s^2/m^2", "-Y_|v|v cross-flow drag")
+    yaw_quadratic_damping_n_m_s2: float = _num(1.0, 0.0, 1e6, "N m s^2", "-N_|r|r")
+    rudder_area_m2: float = _num(0.005, 0.0001, 100.0, "m^2", "rudder area")
+    rudder_lift_slope_1_rad: float = _num(3.0, 0.1, 10.0, "1/rad", "rudder lift coefficient slope dC_L/dalpha")
+    rudder_x_m: float = _num(-1.0, -100.0, 0.0, "m", "rudder position aft of the centre of gravity")
+    prop_wash: float = _num(0.5, 0.0, 5.0, "-", "share of thrust-induced slipstream over the rudder")
+
+    def __post_init__(self) -> None:
+        _check_fields(self, "vessel")
+        if self.max_speed_m_s < self.cruise_speed_m_s:
+            raise ConfigError(
+                f"vessel.max_speed_m_s = {self.max_speed_m_s} must be >= vessel.cruise_speed_m_s = "
+                f"{self.cruise_speed_m_s}"
+            )
+
+    @property
+    def rudder_limit_rad(self) -> float:
+        return math.radians(self.rudder_limit_deg)
+
+    @property
+    def rudder_rate_rad_s(self) -> float:
+        return math.radians(self.rudder_rate_deg_s)
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig:
+    """Current, wind and waves: the disturbance d(t) of the paper, all seeded. Directions in degrees from North."""
+
+    current_speed_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
+    current_to_deg: float = _num(90.0, -360.0, 360.0, "deg", "direction the current flows TO (set)")
+    current_variation_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "amplitude of a slow sinusoidal speed variation")
+    current_period_s: float = _num(600.0, 1.0, 1e6, "s", "period of the current variation")
+    wind_speed_m_s: float = _num(0.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
+    wind_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the wind blows FROM")
+    gust_std_m_s: float = _num(0.0, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
+    gust_time_constant_s: float = _num(10.0, 0.1, 1e4, "s", "correlation time of the gusts")
+    wave_height_m: float = _num(0.0, 0.0, 5.0, "m", "significant wave height (slow drift force)")
+    wave_period_s: float = _num(3.0, 0.5, 30.0, "s", "peak wave period")
+    wave_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the waves come FROM")
+    wave_drift_time_constant_s: float = _num(30.0, 1.0, 1e4, "s", "correlation time of the slow drift force")
+    air_density_kg_m3: float = _num(1.225, 0.5, 2.0, "kg/m^3", "air density")
+    water_density_kg_m3: float = _num(1025.0, 990.0, 1050.0, "kg/m^3", "water density")
+    wind_area_front_m2: float = _num(0.15, 0.0, 1e4, "m^2", "projected area above water, head on")
+    wind_area_side_m2: float = _num(0.45, 0.0, 1e4, "m^2", "projected area above water, side on")
+
+    def __post_init__(self) -> None:
+        _check_fields(self, "environment")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Noise of the on-board sensors (white, seeded), standard deviations."""
+
+    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "GPS horizontal position noise (per axis)")
+    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "GPS ground speed noise")
+    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "compass heading noise")
+    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "gyro yaw rate noise")
+
+    def __post_init__(self) -> None:
+        _check_fields(self, "sensors")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything the physics needs: vessel, environment, sensors, home, seed, physics step."""
+
+    vessel: VesselConfig = field(default_factory=VesselConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    home_lat_deg: float = _num(45.7745, -89.0, 89.0, "deg", "home latitude (origin of the local frame)")
+    home_lon_deg: float = _num(126.6780, -180.0, 180.0, "deg", "home longitude")
+    home_alt_m: float = _num(0.0, -500.0, 9000.0, "m", "home altitude AMSL")
+    seed: int = field(default=1, metadata={"range": (0, 2**63 - 1), "unit": "", "doc": "random seed"})
+    physics_dt_s: float = _num(0.02, 0.001, 0.1, "s", "physics integration step (RK4)")
+
+    def __post_init__(self) -> None:
+        _check_fields(self, "")
+
+
+_SECTIONS: dict[str, type] = {"vessel": VesselConfig, "environment": EnvironmentConfig, "sensors": SensorConfig}
+
+
+def _parse_value(text: str) -> Any:
+    """A CLI value as TOML would read it (numbers, booleans, quoted strings); bare words stay strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    if len(parts) > 2 or not all(parts):
+        raise ConfigError(f"override key {key!r} must be 'section.name' or 'name'")
+    if len(parts) == 2:
+        section = tree.setdefault(parts[0], {})
+        if not isinstance(section, dict):
+            raise ConfigError(f"{parts[0]} is a value, not a section, in override {key!r}")
+        section[parts[1]] = value
+    else:
+        tree[parts[0]] = value
+
+
+def _build(cls: type, values: Mapping[str, Any], section: str) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    for name in values:
+        if name not in known:
+            where = f"{section}.{name}" if section else name
+            allowed = ", ".join(sorted(known))
+            raise ConfigError(f"unknown key {where!r}; allowed keys{' in ' + section if section else ''}: {allowed}")
+    kwargs = {}
+    for name, value in values.items():
+        if isinstance(known[name].type, str) and known[name].type == "float" and isinstance(value, int):
+            value = float(value) if not isinstance(value, bool) else value
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def config_from_dict(tree: Mapping[str, Any]) -> SimConfig:
+    """Build a ``SimConfig`` from a nested dict as TOML gives it; raises ``ConfigError`` on anything wrong."""
+    top: dict[str, Any] = {}
+    sections: dict[str, Any] = {}
+    for key, value in tree.items():
+        if key in _SECTIONS:
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{key} must be a table of settings, got {value!r}")
+            sections[key] = _build(_SECTIONS[key], value, key)
+        else:
+            top[key] = value
+    return _build(SimConfig, {**top, **sections}, "")
+
+
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> SimConfig:
+    """Read ``path`` (default: ``sim/default.toml``) and apply dotted ``key=value`` overrides.
+
+    >>> load_config(overrides=["environment.current_speed_m_s=0.2"]).environment.current_speed_m_s
+    0.2
+    """
+    path = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    try:
+        tree = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ConfigError(f"override {item!r} must look like 'section.key=value'")
+        _set_dotted(tree, key.strip(), _parse_value(text.strip()))
+    try:
+        return config_from_dict(tree)
+    except ConfigError as exc:
+        raise ConfigError(f"{path.name}: {exc}") from None
+    except TypeError as exc:  # should not happen: _build rejects unknown keys first
+        raise ConfigError(f"{path.name}: {exc}") from None
+
+
+def with_overrides(config: SimConfig, **sections: Mapping[str, Any]) -> SimConfig:
+    """Copy ``config`` with some fields of its sections replaced, e.g. ``vessel={"model": "nomoto"}``."""
+    changes: dict[str, Any] = {}
+    for name, values in sections.items():
+        if name in _SECTIONS:
+            changes[name] = replace(getattr(config, name), **values)
+        else:
+            changes[name] = values
+    return replace(config, **changes)

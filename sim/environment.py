@@ -1,0 +1,130 @@
+"""The sea around the boat: ocean current, wind with gusts, slow wave drift; together the paper's disturbance d(t).
+
+How each part acts on the boat (``Disturbance`` in ``sim.vessel``):
+
+- Current (set and drift) moves the hull over ground: it is added to the kinematics and changes no force, since
+  the hull's velocities are relative to the water. Speed ``U_c + A sin(2 pi t / P)`` towards ``current_to_deg``.
+  For the paper's error model (eq. 7) a cross current is a drift of the cross-track error e itself, which the
+  paper's yaw-only d(t) cannot represent (DESIGN.md).
+- Wind gives a body force and a yaw moment from the apparent wind (true wind minus the boat's velocity over
+  ground), with Isherwood-like coefficients (Fossen 2011, sec. 10.1):
+  ``X = -q A_F C_X cos g,  Y = -q A_L C_Y sin g,  N = -q A_L L C_N sin 2g``,  q = rho_a V_rw^2 / 2,
+  g = angle of the apparent wind off the bow (from which it comes, + = from starboard); the moment turns the bow
+  away from the wind. Gusts: a first-order
+  Gauss-Markov process ``b' = -b / tau + w`` (exact discrete form), standard deviation ``gust_std_m_s``.
+- Waves: only the slowly varying second-order drift force matters for path following (first-order motion
+  averages out over a wave period). Mean drift ``F = rho g Hs^2 / 8 * L_p * R``, ``L_p`` the projected length
+  facing the waves, ``R = min(1, (L_p / lambda)^2)`` the share of wave energy a hull this short reflects
+  (lambda = g Tp^2 / (2 pi)); it is modulated by a seeded Gauss-Markov factor ``1 + b`` (std 0.5), pushes the hull
+  towards where the waves go and turns it beam-on with a small moment.
+
+The paper's scalar d(t) (a yaw acceleration, eq. 6) is ``moment_yaw_n_m / (Iz - N_rdot)``.
+Every random number comes from the ``numpy.random.Generator`` given at construction: same seed, same sea.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.config import EnvironmentConfig, VesselConfig
+from sim.vessel import Disturbance, VesselState
+
+GRAVITY_M_S2 = 9.81
+_WIND_CX, _WIND_CY, _WIND_CN = 0.7, 0.9, 0.08
+_WAVE_MOMENT_ARM = 0.05  # of the length: small beam-on turning moment of the drift force
+_WAVE_DRIFT_STD = 0.5  # relative std of the slowly varying part of the drift force
+
+
+class GaussMarkov:
+    """First-order Gauss-Markov process with std ``sigma`` and correlation time ``tau`` (exact discretisation)."""
+
+    def __init__(self, sigma: float, tau: float, rng: np.random.Generator):
+        self.sigma, self.tau, self.value = sigma, tau, 0.0
+        self._rng = rng
+        self._buffer: list[float] = []
+        self._last_dt = -1.0
+        self._a = self._b = 0.0
+
+    def step(self, dt: float) -> float:
+        if self.sigma == 0.0:
+            return 0.0
+        if dt != self._last_dt:
+            self._a = math.exp(-dt / self.tau)
+            self._b = self.sigma * math.sqrt(1.0 - self._a * self._a)
+            self._last_dt = dt
+        if not self._buffer:  # draw normals in blocks: one numpy call per 1024 steps keeps the hot loop fast
+            self._buffer = self._rng.standard_normal(1024).tolist()
+        self.value = self._a * self.value + self._b * self._buffer.pop()
+        return self.value
+
+
+class Environment:
+    """Current, wind and waves evolving in simulated time; ``advance`` then ``loads`` each physics step."""
+
+    def __init__(self, cfg: EnvironmentConfig, vessel: VesselConfig, rng: np.random.Generator):
+        self.cfg = cfg
+        gust_rng, wave_rng = rng.spawn(2)
+        self.gust = GaussMarkov(cfg.gust_std_m_s, cfg.gust_time_constant_s, gust_rng)
+        drift_std = _WAVE_DRIFT_STD if cfg.wave_height_m > 0.0 else 0.0
+        self.wave_drift = GaussMarkov(drift_std, cfg.wave_drift_time_constant_s, wave_rng)
+        self.time_s = 0.0
+        self._length = vessel.length_m
+        self._beam = vessel.beam_m
+        to = math.radians(cfg.current_to_deg)
+        self._current_dir = (math.cos(to), math.sin(to))
+        wf = math.radians(cfg.wind_from_deg)
+        self._wind_to = (-math.cos(wf), -math.sin(wf))  # unit vector the wind blows towards
+        self._q_factor = 0.5 * cfg.air_density_kg_m3
+        self._wave_from = math.radians(cfg.wave_from_deg)
+        wavelength = GRAVITY_M_S2 * cfg.wave_period_s**2 / (2.0 * math.pi)
+        self._wave_lambda = wavelength
+        self._wave_pressure = cfg.water_density_kg_m3 * GRAVITY_M_S2 * cfg.wave_height_m**2 / 8.0
+
+    def advance(self, dt: float) -> None:
+        """Move the random processes and the clock on by ``dt`` seconds."""
+        self.gust.step(dt)
+        self.wave_drift.step(dt)
+        self.time_s += dt
+
+    def current_ne(self) -> tuple[float, float]:
+        c = self.cfg
+        speed = c.current_speed_m_s
+        if c.current_variation_m_s:
+            speed += c.current_variation_m_s * math.sin(2.0 * math.pi * self.time_s / c.current_period_s)
+        return speed * self._current_dir[0], speed * self._current_dir[1]
+
+    def wind_speed_m_s(self) -> float:
+        """True wind speed now (mean + gust, never negative)."""
+        return max(0.0, self.cfg.wind_speed_m_s + self.gust.value)
+
+    def loads(self, state: VesselState) -> Disturbance:
+        """The disturbance acting on a hull in ``state`` now (see module docstring)."""
+        cn, ce = self.current_ne()
+        psi = state.heading_rad
+        c, s = math.cos(psi), math.sin(psi)
+        fx = fy = fn = 0.0
+        w = self.wind_speed_m_s()
+        if w > 0.0:
+            # apparent wind = true wind - boat velocity over ground, in body axes
+            vn = state.u_m_s * c - state.v_m_s * s + cn
+            ve = state.u_m_s * s + state.v_m_s * c + ce
+            an, ae = w * self._wind_to[0] - vn, w * self._wind_to[1] - ve
+            ax, ay = an * c + ae * s, -an * s + ae * c  # body components of the air velocity
+            q = self._q_factor * (ax * ax + ay * ay)
+            g = math.atan2(-ay, -ax)  # direction the apparent wind comes from, off the bow
+            fx += -q * self.cfg.wind_area_front_m2 * _WIND_CX * math.cos(g)
+            fy += -q * self.cfg.wind_area_side_m2 * _WIND_CY * math.sin(g)
+            fn += -q * self.cfg.wind_area_side_m2 * self._length * _WIND_CN * math.sin(2.0 * g)
+        if self._wave_pressure > 0.0:
+            beta = self._wave_from - psi  # waves come from this angle off the bow
+            sb, cb = math.sin(beta), math.cos(beta)
+            projected = abs(self._length * sb) + abs(self._beam * cb)
+            reflect = min(1.0, (projected / self._wave_lambda) ** 2)
+            force = self._wave_pressure * projected * reflect * max(0.0, 1.0 + self.wave_drift.value)
+            fx += -force * cb
+            fy += -force * sb
+            fn += -force * _WAVE_MOMENT_ARM * self._length * math.sin(2.0 * beta)
+        return Disturbance(current_north_m_s=cn, current_east_m_s=ce, force_surge_n=fx, force_sway_n=fy,
+                           moment_yaw_n_m=fn)  # fmt: skip

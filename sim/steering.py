@@ -1,0 +1,114 @@
+"""Low-level controllers of the simulated flight controller, the way ArduPilot Rover structures them.
+
+- ``l1_lateral_acceleration``: the L1 guidance law (Park, Deyst, How 2004; ArduPilot ``AP_L1_Control``):
+  ``L1 = damping * period * V / pi``, ``a_lat = 4 damping^2 V^2 / L1 * sin(eta)``, with ``eta`` the angle between
+  the ground velocity and the line to a reference point on the track L1 ahead. Using the ground velocity (not the
+  heading) makes the boat crab into a cross current.
+- ``TurnRateController``: desired turn rate -> steering -1..1 as ``ATC_STR_RAT_FF/P/I/IMAX/MAX`` do, the
+  feed-forward scaled by cruise speed / speed because the boat's rudder gain grows with speed (Nomoto K ~ U).
+- ``SpeedController``: target speed -> throttle -1..1, cruise-throttle feed-forward + PI (``ATC_SPEED_P/I/IMAX``).
+Pure: they keep only their integrators.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class L1Result:
+    """Lateral acceleration demand (m/s^2, + = to starboard) and the geometry for NAV_CONTROLLER_OUTPUT."""
+
+    lateral_accel_m_s2: float
+    xtrack_error_m: float  # signed: + = boat is right (starboard side) of the track A -> B
+    nav_bearing_rad: float  # the bearing the L1 law steers towards
+    along_track_m: float  # distance travelled from A along A -> B
+
+
+def l1_lateral_acceleration(
+    pos: tuple[float, float],
+    vel: tuple[float, float],
+    a: tuple[float, float],
+    b: tuple[float, float],
+    period_s: float,
+    damping: float,
+) -> L1Result:
+    """L1 guidance along the segment A -> B (north, east metres), as ArduPilot's ``update_waypoint``."""
+    speed = max(math.hypot(vel[0], vel[1]), 0.1)
+    l1 = max(damping * period_s * speed / math.pi, 0.5)
+    k_l1 = 4.0 * damping * damping
+    abn, abe = b[0] - a[0], b[1] - a[1]
+    ab_len = math.hypot(abn, abe)
+    if ab_len < 1e-6:  # degenerate segment: go straight to B
+        abn, abe = b[0] - pos[0], b[1] - pos[1]
+        ab_len = max(math.hypot(abn, abe), 1e-6)
+    un, ue = abn / ab_len, abe / ab_len
+    dn, de = pos[0] - a[0], pos[1] - a[1]
+    xtrack = de * un - dn * ue  # + when right of the track
+    along = dn * un + de * ue
+    dist_a = math.hypot(dn, de)
+    course = math.atan2(vel[1], vel[0])
+    if dist_a > l1 and along / max(dist_a, 1.0) < -0.7071:
+        # far behind A: head for A first
+        nav_bearing = math.atan2(-de, -dn)
+        eta = nav_bearing - course
+    else:
+        xtrack_vel = vel[1] * un - vel[0] * ue
+        along_vel = vel[0] * un + vel[1] * ue
+        eta2 = math.atan2(-xtrack_vel, along_vel)
+        eta1 = math.asin(max(-0.7071, min(0.7071, -xtrack / l1)))  # at most 45 deg intercept
+        eta = eta1 + eta2
+        nav_bearing = math.atan2(ue, un) + eta1
+    eta = math.atan2(math.sin(eta), math.cos(eta))
+    eta = max(-math.pi / 2, min(math.pi / 2, eta))
+    accel = k_l1 * speed * speed / l1 * math.sin(eta)
+    nav_bearing = math.atan2(math.sin(nav_bearing), math.cos(nav_bearing))
+    return L1Result(accel, xtrack, nav_bearing, along)
+
+
+class TurnRateController:
+    """Turn rate (rad/s) -> steering -1..1, ArduPilot ``ATC_STR_RAT_*`` style (FF + PI, integrator clamp)."""
+
+    def __init__(self) -> None:
+        self.integrator = 0.0
+
+    def reset(self) -> None:
+        self.integrator = 0.0
+
+    def update(
+        self, desired_rad_s: float, measured_rad_s: float, speed_m_s: float, cruise_speed_m_s: float, gains, dt: float
+    ) -> float:
+        max_rate = math.radians(gains.str_rat_max_deg_s)
+        desired = max(-max_rate, min(max_rate, desired_rad_s))
+        scale = cruise_speed_m_s / max(abs(speed_m_s), 0.3 * cruise_speed_m_s)
+        error = desired - measured_rad_s
+        out_unlimited = gains.str_rat_ff * desired * scale + gains.str_rat_p * error + self.integrator
+        # integrate only while the output is not saturated in the same direction (anti-windup)
+        if dt > 0.0 and not (abs(out_unlimited) >= 1.0 and error * out_unlimited > 0.0):
+            lim = gains.str_rat_imax
+            self.integrator = max(-lim, min(lim, self.integrator + gains.str_rat_i * error * dt))
+        out = gains.str_rat_ff * desired * scale + gains.str_rat_p * error + self.integrator
+        return max(-1.0, min(1.0, out))
+
+
+class SpeedController:
+    """Target speed (m/s) -> throttle -1..1: cruise-throttle feed-forward + PI (``ATC_SPEED_*``)."""
+
+    def __init__(self) -> None:
+        self.integrator = 0.0
+
+    def reset(self) -> None:
+        self.integrator = 0.0
+
+    def update(self, target_m_s: float, speed_m_s: float, gains, dt: float) -> float:
+        if target_m_s == 0.0:
+            self.integrator = 0.0
+            return 0.0
+        ff = gains.cruise_throttle * target_m_s / gains.cruise_speed_m_s
+        error = target_m_s - speed_m_s
+        out_unlimited = ff + gains.speed_p * error + self.integrator
+        if dt > 0.0 and not (abs(out_unlimited) >= 1.0 and error * out_unlimited > 0.0):
+            lim = gains.speed_imax
+            self.integrator = max(-lim, min(lim, self.integrator + gains.speed_i * error * dt))
+        return max(-1.0, min(1.0, ff + gains.speed_p * error + self.integrator))

@@ -1,0 +1,68 @@
+"""The simulated world: one boat (``sim.vessel``) in one sea (``sim.environment``) seen by its sensors.
+
+``World.step(command, dt)`` advances simulated time by ``dt``, sub-stepping the physics at ``physics_dt_s``;
+``measure()`` gives the (noisy) sensor reading; ``disturbance()`` the true loads, for plots and for comparing with
+the companion's disturbance estimate. Pure: no I/O, no wall clock. The environment and the sensors draw from
+independent streams spawned from ``config.seed``, so the same seed gives an identical run and sensor noise
+settings do not change the sea.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.geo import LocalFrame
+from sim.config import SimConfig
+from sim.environment import Environment
+from sim.sensors import Measurement, Sensors
+from sim.vessel import ActuatorCommand, Disturbance, VesselState, make_model
+
+
+class World:
+    """Boat + sea + sensors on the simulated clock ``time_s`` (seconds since start)."""
+
+    def __init__(self, config: SimConfig, state: VesselState | None = None):
+        self.config = config
+        self.frame = LocalFrame(config.home_lat_deg, config.home_lon_deg)
+        env_rng, sensor_rng = np.random.default_rng(config.seed).spawn(2)
+        self.model = make_model(config.vessel, config.environment.water_density_kg_m3)
+        self.environment = Environment(config.environment, config.vessel, env_rng)
+        self.sensors = Sensors(config.sensors, self.frame, sensor_rng)
+        self.state = state if state is not None else VesselState()
+        self.command = ActuatorCommand()
+        self.time_s = 0.0
+        self._m33 = config.vessel.inertia_kg_m2 + config.vessel.added_inertia_yaw_kg_m2
+
+    def step(self, command: ActuatorCommand, dt: float) -> None:
+        """Hold ``command`` for ``dt`` seconds of simulated time (sub-stepped at ``physics_dt_s``)."""
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f"dt must be a non-negative number of seconds, got {dt!r}")
+        if not (math.isfinite(command.rudder_rad) and math.isfinite(command.throttle)):
+            raise ValueError(f"actuator command must be finite, got {command!r}")
+        self.command = command
+        n = max(1, math.ceil(dt / self.config.physics_dt_s - 1e-9)) if dt > 0.0 else 0
+        h = dt / n if n else 0.0
+        model_step, env = self.model.step, self.environment
+        state = self.state
+        for _ in range(n):
+            state = model_step(state, command, env.loads(state), h)
+            env.advance(h)
+        self.state = state
+        self.time_s += dt
+
+    def measure(self) -> Measurement:
+        return self.sensors.measure(self.time_s, self.state, self.command, self.environment.current_ne())
+
+    def disturbance(self) -> Disturbance:
+        """The true environmental loads on the boat now."""
+        return self.environment.loads(self.state)
+
+    def yaw_disturbance_rad_s2(self) -> float:
+        """The paper's d(t) (eq. 6): the yaw acceleration the environment's moment gives, rad/s^2."""
+        return self.disturbance().moment_yaw_n_m / self._m33
+
+    def set_state(self, state: VesselState) -> None:
+        """Put the boat somewhere (tests, resets); the sea and the clock go on."""
+        self.state = state
