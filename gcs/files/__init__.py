@@ -1,0 +1,1 @@
+"""Mission file formats: QGC WPL 110 (``waypoints``) and QGroundControl .plan (``plan``), over one model."""
