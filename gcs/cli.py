@@ -11,8 +11,9 @@
     clear                          clear the vehicle's mission
     arm | disarm [--force] | mode NAME | start | estop
 
-The default ``--connect udpin:127.0.0.1:14550`` listens where the simulator (and ArduPilot SITL) sends its shore
-link by default. Exit status 0 only on success; on failure one line ``COMMAND: reason`` on stderr and status 1
+The default ``--connect udpout:127.0.0.1:14550`` talks to the simulator's default shore link (``python -m sim``
+serves ``udpin:127.0.0.1:14550``, as SITL); for a radio use the serial device, for a vehicle that sends to us
+``udpin:0.0.0.0:14550``. Exit status 0 only on success; on failure one line ``COMMAND: reason`` on stderr and status 1
 (2 for bad usage, as argparse).
 """
 
@@ -30,7 +31,7 @@ from gcs.errors import GcsError
 from gcs.state import VehicleState
 from gcs.vehicle import Vehicle
 
-DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
+DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 

@@ -136,6 +136,7 @@ class Connection:
         self._subs: list[_Subscription] = []
         self._link_subs: list[LinkCallback] = []
         self._links: dict[int, VehicleLink] = {}
+        self._last_heartbeat: dict[int, Message] = {}
         self._links_changed = threading.Condition()
         self._closing = threading.Event()
         self.messages_received = 0
@@ -215,6 +216,11 @@ class Connection:
     def link(self, system_id: int) -> VehicleLink | None:
         with self._links_changed:
             return self._links.get(system_id)
+
+    def last_heartbeat(self, system_id: int) -> Message | None:
+        """The flight controller's latest HEARTBEAT (so a state tracker made later starts with mode and armed)."""
+        with self._links_changed:
+            return self._last_heartbeat.get(system_id)
 
     def wait_vehicle(self, system_id: int | None = None, timeout_s: float = 5.0) -> VehicleLink:
         """Wait for a flight controller's HEARTBEAT (of ``system_id``, or any); raise LinkTimeout if none comes."""
@@ -313,6 +319,7 @@ class Connection:
                 state, lost = old.state, old.times_lost
             new = VehicleLink(sysid, state, now, msg.autopilot, msg.type, lost)
             self._links[sysid] = new
+            self._last_heartbeat[sysid] = msg
             self._links_changed.notify_all()
         if old is None or old.state != state:
             self._notify_link(new)

@@ -130,6 +130,9 @@ class StateTracker:
         self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
         self._callbacks: list[Callable[[VehicleState], None]] = []
         self._unsubscribe = conn.subscribe(self.handle, TELEMETRY_TYPES)
+        heartbeat, link = conn.last_heartbeat(system_id), conn.link(system_id)
+        if heartbeat is not None and link is not None:  # heard before we subscribed: start from it
+            self._fold(heartbeat, link.last_heartbeat_s)
 
     def close(self) -> None:
         self._unsubscribe()
@@ -137,12 +140,14 @@ class StateTracker:
     # --- input ----------------------------------------------------------------------------------------------
     def handle(self, msg: Message) -> None:
         """Fold one message in (called by the connection's receive thread; public for tests)."""
+        self._fold(msg, self._clock())
+
+    def _fold(self, msg: Message, now: float) -> None:
         if msg.get_srcSystem() != self.system_id:
             return
         handler = _HANDLERS.get(msg.get_type())
         if handler is None:
             return
-        now = self._clock()
         with self._lock:
             changed = handler(self, msg, now)
         if changed and self._callbacks:
