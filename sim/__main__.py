@@ -1,0 +1,194 @@
+"""``python -m sim`` / ``usv-sim``: the simulated boat behind a simulated ArduPilot Rover flight controller.
+
+By default, like SITL, it serves the shore on ``udpin:127.0.0.1:14550`` and the companion on
+``udpin:127.0.0.1:14551``. It prints one ``usv-sim: link N ...`` line per link, then ``usv-sim: ready ...`` once it
+is answering; SIGINT/SIGTERM stop it cleanly. Bad arguments give one ``usv-sim: error: ...`` line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from sim.clock import Pacer, check_speedup
+from sim.config import ConfigError, load_config, with_overrides
+from sim.flight_controller import FlightController, Severity
+from sim.links import Router, open_links, parse_link
+from sim.navigator import Navigator
+from sim.params import ParamStore, default_params_path
+from sim.runner import CONTROL_DT_S, Runner
+from sim.telemetry import DEFAULT_MAX_WALL_HZ
+from sim.world import World
+
+PROG = "usv-sim"
+DEFAULT_LINKS = ("udpin:127.0.0.1:14550", "udpin:127.0.0.1:14551")
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A bad command line; the message is the one line printed."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints the whole usage otherwise)
+        raise UsageError(message)
+
+
+def _home(text: str) -> tuple[float, float]:
+    lat_text, sep, lon_text = text.partition(",")
+    try:
+        if not sep:
+            raise ValueError
+        lat, lon = float(lat_text), float(lon_text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--home {text!r}: expected LAT,LON in degrees, e.g. 45.7745,126.678"
+        ) from None
+    if not (-89.0 <= lat <= 89.0 and -180.0 <= lon <= 180.0):
+        raise argparse.ArgumentTypeError(f"--home {text!r}: latitude must be in [-89, 89], longitude in [-180, 180]")
+    return lat, lon
+
+
+def _speedup(text: str) -> float:
+    try:
+        return check_speedup(float(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--speedup {text!r}: {exc}") from None
+
+
+def _link(text: str):
+    try:
+        return parse_link(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    p.add_argument("--link", action="append", type=_link, metavar="CONNECTION",
+                   help="udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[,BAUD]; "
+                        f"repeatable (default: {' and '.join(DEFAULT_LINKS)})")  # fmt: skip
+    p.add_argument("--speedup", type=_speedup, default=1.0, help="simulated seconds per wall second (default 1)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the config's)")
+    p.add_argument("--config", type=Path, default=None, help="TOML config file (default: sim/default.toml)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override, e.g. environment.current_speed_m_s=0.2 (repeatable)",
+    )
+    p.add_argument("--home", type=_home, default=None, metavar="LAT,LON", help="home position (degrees)")
+    p.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help=f"parameter file, read at start and written on every change (default {default_params_path()})",
+    )
+    p.add_argument(
+        "--signing-key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key file (64 hex digits, or a passphrase whose SHA-256 is the key)",
+    )
+    p.add_argument(
+        "--max-stream-hz",
+        type=float,
+        default=DEFAULT_MAX_WALL_HZ,
+        help=f"cap on any one stream's rate in wall time, Hz (default {DEFAULT_MAX_WALL_HZ:g})",
+    )
+    p.add_argument(
+        "--stop-after",
+        type=float,
+        default=None,
+        metavar="SIM_SECONDS",
+        help="exit after this much simulated time (benchmarks)",
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except UsageError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_USAGE
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    if not args.max_stream_hz > 0:
+        raise UsageError(f"--max-stream-hz {args.max_stream_hz:g} must be > 0")
+    specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]
+    try:
+        config = load_config(args.config, args.set)
+        if args.seed is not None:
+            config = with_overrides(config, seed=args.seed)
+        if args.home is not None:
+            config = with_overrides(config, home_lat_deg=args.home[0], home_lon_deg=args.home[1])
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    key = None
+    if args.signing_key is not None:
+        from gcs.signing import load_signing_key  # the one rule for key files, shared with the shore side
+
+        try:
+            key = load_signing_key(args.signing_key)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+
+    warnings: list[str] = []
+    params = ParamStore(args.params or default_params_path(), warn=warnings.append)
+    for line in warnings:
+        print(f"{PROG}: warning: {line}", file=sys.stderr, flush=True)
+    system_id = params.get_int("SYSID_THISMAV")
+    try:
+        links = open_links(specs, system_id=system_id)
+    except OSError as exc:
+        print(f"{PROG}: error: {exc.strerror or exc}", file=sys.stderr, flush=True)
+        return 1
+    try:
+        if key is not None:
+            for link in links:
+                link.enable_signing(key)
+        world = World(config)
+        runner_box: list[Runner] = []
+        fc = FlightController(
+            world, Navigator(world.frame), params, send=lambda link, msg: runner_box[0].send(link, msg),
+            link_count=len(links), speedup=args.speedup, rudder_limit_rad=config.vessel.rudder_limit_rad,
+            max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m,
+        )  # fmt: skip
+        runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
+                        stop_after_s=args.stop_after)  # fmt: skip
+        runner_box.append(runner)
+        for line in warnings:
+            fc.statustext(Severity.WARNING, line)
+        stopping: list[int] = []
+
+        def _stop(signum, _frame) -> None:
+            stopping.append(signum)
+
+        signal.signal(signal.SIGINT, _stop)
+        signal.signal(signal.SIGTERM, _stop)
+        for link in links:
+            print(f"{PROG}: link {link.index} {link.name}" + (" signed" if link.signing else ""), flush=True)
+        print(f"{PROG}: ready sysid={system_id} speedup={args.speedup:g} seed={config.seed} "
+              f"home={config.home_lat_deg:.7f},{config.home_lon_deg:.7f} model={config.vessel.model}",
+              flush=True)  # fmt: skip
+        started = time.monotonic()
+        runner.run(lambda: bool(stopping))
+        wall = time.monotonic() - started
+        print(f"{PROG}: stopped after {fc.time_s:.1f} s simulated in {wall:.1f} s wall", flush=True)
+        return 0
+    finally:
+        for link in links:
+            link.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

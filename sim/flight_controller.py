@@ -1,0 +1,678 @@
+"""The simulated flight controller: an ArduPilot Rover (boat) as far as MAVLink can tell. No sockets here.
+
+The I/O loop (``sim.runner``) hands every received message that is for us to ``handle(link, msg)``, calls
+``step(dt)`` to advance the boat by one control period of simulated time, ``send_telemetry()`` for the streams that
+are due and ``tick()`` for the wall-clock timers. Everything we send goes out through ``send(link, msg)``
+(``link=None``: every link).
+
+Clocks (see ``sim.clock``): the boat, the telemetry timestamps and the stream rates use the *simulated* time
+``world.time_s``; the GCS failsafe (FS_TIMEOUT), the RC-override timeout (RC_OVERRIDE_TIME), the GUIDED target
+timeout and the mission-protocol retries measure a peer, so they use the *wall* clock ``wall()``.
+
+What ArduPilot does and we do too:
+
+- Commands (COMMAND_LONG and COMMAND_INT) addressed to us or broadcast are answered with COMMAND_ACK to the
+  sender's system/component on the link they came from. Arming runs pre-arm checks (unless ARMING_CHECK=0 or
+  forced with param2 = 21196) and explains a refusal in a ``PreArm:`` STATUSTEXT.
+- RC_CHANNELS_OVERRIDE (ch1 steering, ch3 throttle) and MANUAL_CONTROL (y steering, z throttle, both -1000..1000)
+  only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
+  system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
+- GCS failsafe: FS_GCS_ENABLE != 0, armed, in a mode that moves by itself, a GCS heartbeat seen once, and none for
+  FS_TIMEOUT s -> FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
+- GUIDED: an attitude (yaw-rate) target older than 1 s stops the boat; a position target is kept until reached.
+- Disarmed: rudder centred, no thrust.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.geo import check_lat_lon
+from autopilot.mission import MissionItem
+from sim import telemetry
+from sim.mission_server import MissionServer, MissionStore
+from sim.modes import FAILSAFE_MODES, SUPPORTED_MODES, Mode
+from sim.navigator import NavOutput, NavParams
+from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
+from sim.vessel import ActuatorCommand
+
+M = mavlink
+FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
+GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older than this stops the vehicle
+STATUSTEXT_CHUNK = 50
+NEUTRAL = ActuatorCommand(0.0, 0.0)
+Send = Callable[[int | None, mavlink.MAVLink_message], None]
+
+
+class Severity(enum.IntEnum):
+    EMERGENCY = M.MAV_SEVERITY_EMERGENCY
+    CRITICAL = M.MAV_SEVERITY_CRITICAL
+    WARNING = M.MAV_SEVERITY_WARNING
+    NOTICE = M.MAV_SEVERITY_NOTICE
+    INFO = M.MAV_SEVERITY_INFO
+
+
+@dataclass(frozen=True)
+class Reply:
+    """Where an answer goes: the link a request came in on and the requester's ids."""
+
+    link: int
+    system: int
+    component: int
+
+    @classmethod
+    def to(cls, link: int, msg: mavlink.MAVLink_message) -> Reply:
+        return cls(link, msg.get_srcSystem(), msg.get_srcComponent())
+
+
+@dataclass(frozen=True)
+class CommandRequest:
+    """COMMAND_LONG and COMMAND_INT in one shape; ``x``/``y`` are degrees for COMMAND_INT's 1e7 integers."""
+
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    frame: int | None  # None: came as COMMAND_LONG
+
+    @classmethod
+    def from_message(cls, msg: mavlink.MAVLink_message) -> CommandRequest:
+        p = (msg.param1, msg.param2, msg.param3, msg.param4)
+        if msg.get_type() == "COMMAND_INT":
+            scale = 1e-7 if msg.frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                          M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT) else 1.0  # fmt: skip
+            return cls(msg.command, (*p, msg.x * scale, msg.y * scale, msg.z), msg.frame)
+        return cls(msg.command, (*p, msg.param5, msg.param6, msg.param7), None)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A command's result and, if refused, why (sent as STATUSTEXT)."""
+
+    result: int
+    reason: str = ""
+
+
+ACCEPTED = Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+@dataclass
+class RcOverride:
+    steering: float = 0.0  # -1..1
+    throttle: float = 0.0  # -1..1
+    last_wall_s: float | None = None
+    channels: tuple[int, ...] = ()
+
+
+class FlightController:
+    """Modes, arming, commands, parameters, failsafes and telemetry around a ``World`` and a ``Navigator``.
+
+    Parameters
+    ----------
+    world: the physics (``sim.world.World``): ``time_s``, ``frame``, ``step(command, dt)``, ``measure()``.
+    navigator: ``sim.navigator.Navigator`` flying AUTO, GUIDED, RTL and LOITER.
+    params: the parameter table; its values feed the navigator and the failsafes.
+    send: ``send(link, msg)``; ``link=None`` sends on every link.
+    link_count: number of links (one telemetry schedule each).
+    speedup: simulated seconds per wall second (for the per-stream wall-rate cap).
+    wall: wall clock in seconds (monotonic), for peer timers.
+    boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
+    rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
+    """
+
+    def __init__(
+        self,
+        world,
+        navigator,
+        params: ParamStore,
+        *,
+        send: Send,
+        link_count: int,
+        speedup: float = 1.0,
+        wall: Callable[[], float] = time.monotonic,
+        boot_unix_s: float | None = None,
+        rudder_limit_rad: float = math.radians(35.0),
+        max_wall_hz: float = telemetry.DEFAULT_MAX_WALL_HZ,
+        home_alt_m: float = 0.0,
+    ) -> None:
+        self.world = world
+        self.navigator = navigator
+        self.params = params
+        self._send = send
+        self._wall = wall
+        self.boot_unix_s = time.time() if boot_unix_s is None else boot_unix_s
+        self.rudder_limit_rad = rudder_limit_rad
+        self.system_id = params.get_int("SYSID_THISMAV")
+        self.component_id = M.MAV_COMP_ID_AUTOPILOT1
+        self.mode = Mode.HOLD
+        self.armed = False
+        self.home_lat_deg, self.home_lon_deg = world.frame.lat0_deg, world.frame.lon0_deg
+        self.home_alt_m = home_alt_m
+        self.rc = RcOverride()
+        self.last_gcs_heartbeat_wall_s: float | None = None
+        self.failsafe_active = False
+        self._rc_timed_out = False
+        self._guided_attitude_wall_s: float | None = None
+        self._last_command = NEUTRAL
+        self._nav = None  # last NavOutput
+        self.measurement = world.measure()
+        self.schedules = [telemetry.StreamSchedule(speedup=speedup, max_wall_hz=max_wall_hz) for _ in range(link_count)]
+        for index in range(link_count):
+            self._apply_stream_params(index)
+        params.on_change(self._param_changed)
+        self.mission_store = MissionStore()
+        self.mission = MissionServer(
+            self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
+            on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
+        )  # fmt: skip
+        self._handlers: dict[str, Callable[[int, mavlink.MAVLink_message], None]] = {
+            "HEARTBEAT": self._on_heartbeat,
+            "COMMAND_LONG": self._on_command,
+            "COMMAND_INT": self._on_command,
+            "SET_MODE": self._on_set_mode,
+            "PARAM_REQUEST_LIST": self._on_param_request_list,
+            "PARAM_REQUEST_READ": self._on_param_request_read,
+            "PARAM_SET": self._on_param_set,
+            "REQUEST_DATA_STREAM": self._on_request_data_stream,
+            "RC_CHANNELS_OVERRIDE": self._on_rc_override,
+            "MANUAL_CONTROL": self._on_manual_control,
+            "SET_ATTITUDE_TARGET": self._on_set_attitude_target,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_set_position_target,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target,
+        }
+        self._commands: dict[int, Callable[[CommandRequest, Reply], Outcome]] = {
+            M.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            M.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
+            M.MAV_CMD_MISSION_START: self._cmd_mission_start,
+            M.MAV_CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
+            M.MAV_CMD_DO_SET_HOME: self._cmd_set_home,
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
+            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._cmd_set_mission_current,
+            M.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
+            M.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
+            M.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_request_capabilities,
+        }
+
+    # ============================================================ public API for the I/O loop
+    @property
+    def time_s(self) -> float:
+        return self.world.time_s
+
+    def handle(self, link: int, msg: mavlink.MAVLink_message) -> None:
+        """Act on one message that the router says is for us (or broadcast)."""
+        if self.mission.handle(link, msg):
+            return
+        handler = self._handlers.get(msg.get_type())
+        if handler is not None:
+            handler(link, msg)
+
+    def step(self, dt: float) -> None:
+        """Advance the boat by ``dt`` simulated seconds under the current mode's command."""
+        self.measurement = self.world.measure()
+        command = self._actuator_command()
+        self._last_command = command
+        self.world.step(command, dt)
+
+    def tick(self) -> None:
+        """Wall-clock timers: mission-protocol retries, GCS failsafe, RC-override timeout."""
+        self.mission.tick()
+        self._check_gcs_failsafe()
+        self._check_rc_timeout()
+
+    def send_telemetry(self) -> None:
+        """Every stream that is due, on each link."""
+        now = self.time_s
+        snapshot = None
+        for link, schedule in enumerate(self.schedules):
+            for msg_id in schedule.due(now):
+                snapshot = snapshot or self.snapshot()
+                self._send(link, telemetry.BUILDERS[msg_id](snapshot))
+
+    def next_telemetry_s(self) -> float:
+        return min((s.next_due_s() for s in self.schedules), default=math.inf)
+
+    def home_item(self) -> MissionItem:
+        return MissionItem(seq=0, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL,
+                           x=self.home_lat_deg, y=self.home_lon_deg, z=self.home_alt_m)  # fmt: skip
+
+    def snapshot(self) -> telemetry.Snapshot:
+        m = self.measurement
+        nav = self._nav
+        return telemetry.Snapshot(
+            time_s=self.time_s, unix_time_s=self.boot_unix_s + self.time_s, lat_deg=m.lat_deg, lon_deg=m.lon_deg,
+            alt_m=self.home_alt_m, north_m=m.north_m, east_m=m.east_m, heading_rad=m.heading_rad,
+            yaw_rate_rad_s=m.yaw_rate_rad_s, ground_speed_m_s=m.ground_speed_m_s, course_rad=m.course_rad,
+            rudder_norm=self._last_command.rudder_rad / self.rudder_limit_rad, throttle=self._last_command.throttle,
+            mode=self.mode, armed=self.armed, failsafe=self.failsafe_active,
+            mission_seq=self.mission_store.current_seq, mission_count=self.mission_store.download_count(0),
+            xtrack_error_m=nav.xtrack_error_m if nav else 0.0, nav_bearing_rad=nav.nav_bearing_rad if nav else 0.0,
+            target_bearing_rad=nav.target_bearing_rad if nav else 0.0, wp_dist_m=nav.wp_dist_m if nav else 0.0,
+            rc_channels=self.rc.channels,
+        )  # fmt: skip
+
+    def statustext(self, severity: Severity, text: str, link: int | None = None) -> None:
+        """STATUSTEXT, split into 50-character chunks with a shared id (MAVLink 2) when longer."""
+        chunks = [text[i : i + STATUSTEXT_CHUNK] for i in range(0, max(len(text), 1), STATUSTEXT_CHUNK)]
+        text_id = 0 if len(chunks) == 1 else (hash(text) & 0xFFFF) or 1
+        for seq, chunk in enumerate(chunks):
+            self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
+
+    # ============================================================ modes
+    def set_mode(self, mode: Mode, reason: str = "") -> Outcome:
+        """Enter ``mode``; Outcome FAILED with the reason if the simulator does not fly it."""
+        if mode not in SUPPORTED_MODES:
+            return Outcome(M.MAV_RESULT_FAILED, f"Mode change to {mode.name} failed: not supported here")
+        if mode is self.mode:
+            return ACCEPTED
+        self.mode = mode
+        self._enter(mode)
+        if reason:
+            self.statustext(Severity.INFO, f"Mode {mode.name} ({reason})")
+        self._send(None, telemetry.heartbeat(self.snapshot()))  # tell everybody at once, as ArduPilot does
+        return ACCEPTED
+
+    def _enter(self, mode: Mode) -> None:
+        """Start ``mode`` on the navigator (also on arming, so AUTO starts from the current item)."""
+        nav = self.navigator
+        self._guided_attitude_wall_s = None
+        if mode is Mode.AUTO:
+            nav.start_mission(self.mission_store.mission, self.mission_store.current_seq)
+        elif mode is Mode.RTL:
+            nav.rtl((self.home_lat_deg, self.home_lon_deg))
+        elif mode in (Mode.LOITER, Mode.GUIDED):  # Rover enters GUIDED holding where it is
+            nav.hold_position()
+        else:
+            nav.hold()
+
+    def _actuator_command(self) -> ActuatorCommand:
+        if not self.armed:
+            return NEUTRAL
+        if self.mode is Mode.MANUAL:
+            return ActuatorCommand(self.rc.steering * self.rudder_limit_rad, self.rc.throttle)
+        if self.mode is Mode.HOLD:
+            return NEUTRAL
+        attitude_at = self._guided_attitude_wall_s
+        if (
+            self.mode is Mode.GUIDED
+            and attitude_at is not None
+            and self._wall() - attitude_at > GUIDED_ATTITUDE_TIMEOUT_S
+        ):
+            self._guided_attitude_wall_s = None
+            self.navigator.hold()
+            self.statustext(Severity.WARNING, "GUIDED: attitude target timed out, stopping")
+        out = self.navigator.update(self.measurement, self.nav_params())
+        self._after_nav(out)
+        return out.command
+
+    def _after_nav(self, out: NavOutput) -> None:
+        """Report what the navigator did: reached items, the current item, its messages (as STATUSTEXT)."""
+        self._nav = out
+        for seq in out.reached:
+            self.mission.item_reached(seq)
+        for text in out.messages:
+            self.statustext(Severity.INFO, text)
+        if (
+            self.mode is Mode.AUTO
+            and out.current_seq != self.mission_store.current_seq
+            and 0 < out.current_seq < len(self.mission_store.mission)
+        ):
+            self.mission.set_current(out.current_seq)
+
+    def nav_params(self) -> NavParams:
+        """The navigator's tuning from the parameter table (one source of truth: the parameters)."""
+        p = self.params
+        return NavParams(
+            wp_radius_m=p["WP_RADIUS"], l1_period_s=p["NAVL1_PERIOD"], l1_damping=p["NAVL1_DAMPING"],
+            cruise_speed_m_s=p["WP_SPEED"] or p["CRUISE_SPEED"], cruise_throttle=p["CRUISE_THROTTLE"] / 100.0,
+            turn_max_g=p["TURN_MAX_G"], str_rat_ff=p["ATC_STR_RAT_FF"], str_rat_p=p["ATC_STR_RAT_P"],
+            str_rat_i=p["ATC_STR_RAT_I"], str_rat_imax=p["ATC_STR_RAT_IMAX"], str_rat_max_deg_s=p["ATC_STR_RAT_MAX"],
+            speed_p=p["ATC_SPEED_P"], speed_i=p["ATC_SPEED_I"], speed_imax=p["ATC_SPEED_IMAX"],
+            loiter_radius_m=p["LOIT_RADIUS"], rudder_limit_rad=self.rudder_limit_rad,
+        )  # fmt: skip
+
+    # ============================================================ message handlers
+    def _on_heartbeat(self, link: int, msg) -> None:
+        if msg.get_srcSystem() == self.params.get_int("SYSID_MYGCS"):
+            self._gcs_seen()
+
+    def _gcs_seen(self) -> None:
+        self.last_gcs_heartbeat_wall_s = self._wall()
+        if self.failsafe_active:
+            self.failsafe_active = False
+            self.statustext(Severity.INFO, "GCS Failsafe Cleared")
+
+    def _on_command(self, link: int, msg) -> None:
+        request = CommandRequest.from_message(msg)
+        reply = Reply.to(link, msg)
+        handler = self._commands.get(request.command)
+        if handler is None:
+            outcome = Outcome(M.MAV_RESULT_UNSUPPORTED)
+        else:
+            try:
+                outcome = handler(request, reply)
+            except ValueError as exc:  # bad arguments from the wire
+                outcome = Outcome(M.MAV_RESULT_DENIED, str(exc))
+        if outcome.reason:
+            self.statustext(Severity.WARNING, outcome.reason, link)
+        self._send(link, M.MAVLink_command_ack_message(request.command, outcome.result, 0, 0, reply.system,
+                                                       reply.component))  # fmt: skip
+
+    def _on_set_mode(self, link: int, msg) -> None:
+        """Legacy SET_MODE: ACKed with command = SET_MODE's message id, as ArduPilot does."""
+        if msg.target_system != self.system_id:
+            return
+        outcome = self._mode_request(msg.base_mode, msg.custom_mode)
+        if outcome.reason:
+            self.statustext(Severity.WARNING, outcome.reason, link)
+        self._send(link, M.MAVLink_command_ack_message(M.MAVLINK_MSG_ID_SET_MODE, outcome.result, 0, 0,
+                                                       msg.get_srcSystem(), msg.get_srcComponent()))  # fmt: skip
+
+    def _mode_request(self, base_mode: float, custom_mode: float) -> Outcome:
+        if not int(base_mode) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return Outcome(M.MAV_RESULT_DENIED, "Set mode refused: base_mode lacks CUSTOM_MODE_ENABLED")
+        try:
+            mode = Mode.from_number(custom_mode)
+        except ValueError as exc:
+            return Outcome(M.MAV_RESULT_FAILED, f"Mode change failed: {exc}")
+        return self.set_mode(mode)
+
+    # --- parameters
+    def _param_value(self, name: str, link: int | None) -> None:
+        definition = self.params.definition(name)
+        self._send(
+            link,
+            M.MAVLink_param_value_message(
+                name.encode(), self.params[name], definition.mav_type, len(self.params), self.params.index_of(name)
+            ),
+        )
+
+    def _on_param_request_list(self, link: int, msg) -> None:
+        for _index, definition, _value in self.params:
+            self._param_value(definition.name, link)
+
+    def _on_param_request_read(self, link: int, msg) -> None:
+        try:
+            if msg.param_index >= 0:
+                name = self.params.by_index(msg.param_index).name
+            else:
+                name = self.params.definition(param_id_text(msg.param_id)).name
+        except ParamError as exc:
+            self.statustext(Severity.WARNING, f"Param read: {exc}", link)
+            return
+        self._param_value(name, link)
+
+    def _on_param_set(self, link: int, msg) -> None:
+        name = param_id_text(msg.param_id)
+        try:
+            self.params.set(name, msg.param_value)
+        except ParamError as exc:
+            self.statustext(Severity.WARNING, f"Param set refused: {exc}", link)
+            if name in {d.name for _i, d, _v in self.params}:
+                self._param_value(name, link)  # the unchanged value, so the GCS knows
+            return
+        self._param_value(name, None)  # every link learns the new value, as ArduPilot broadcasts it
+
+    def _param_changed(self, name: str, value: float) -> None:
+        if name.startswith("SR") and name[2:3].isdigit():
+            link = int(name[2])
+            if link < len(self.schedules):
+                self.schedules[link].set_group_hz(name[4:], value)
+
+    def _apply_stream_params(self, link: int) -> None:
+        source = link if link < MAX_STREAM_LINKS else 0  # only SR0..SR3 exist; further links get link 0's rates
+        for group in STREAM_GROUPS:
+            self.schedules[link].set_group_hz(group, self.params[f"SR{source}_{group}"])
+
+    def _on_request_data_stream(self, link: int, msg) -> None:
+        groups = telemetry.DATA_STREAM_GROUPS.get(msg.req_stream_id)
+        if groups is None or link >= len(self.schedules):
+            return
+        rate = msg.req_message_rate if msg.start_stop else 0
+        for group in groups:
+            self.schedules[link].set_group_hz(group, rate)
+
+    # --- manual input
+    def _from_my_gcs(self, msg) -> bool:
+        return msg.get_srcSystem() == self.params.get_int("SYSID_MYGCS")
+
+    def _on_rc_override(self, link: int, msg) -> None:
+        if not self._from_my_gcs(msg) or msg.target_system not in (0, self.system_id):
+            return
+        self._gcs_seen()
+        steer, throttle = msg.chan1_raw, msg.chan3_raw
+        # 0 releases a channel, UINT16_MAX leaves it unchanged (MAVLink RC_CHANNELS_OVERRIDE)
+        if steer not in (0, 65535):
+            self.rc.steering = _pwm_to_norm(steer)
+        elif steer == 0:
+            self.rc.steering = 0.0
+        if throttle not in (0, 65535):
+            self.rc.throttle = _pwm_to_norm(throttle)
+        elif throttle == 0:
+            self.rc.throttle = 0.0
+        self.rc.channels = tuple(getattr(msg, f"chan{i}_raw") for i in range(1, 9))
+        self.rc.last_wall_s = self._wall()
+        self._rc_timed_out = False
+
+    def _on_manual_control(self, link: int, msg) -> None:
+        if not self._from_my_gcs(msg) or msg.target not in (0, self.system_id):
+            return
+        self._gcs_seen()
+        self.rc.steering = max(-1.0, min(1.0, msg.y / 1000.0))
+        self.rc.throttle = max(-1.0, min(1.0, msg.z / 1000.0))
+        self.rc.last_wall_s = self._wall()
+        self._rc_timed_out = False
+
+    # --- GUIDED targets
+    def _on_set_attitude_target(self, link: int, msg) -> None:
+        if msg.target_system != self.system_id or self.mode is not Mode.GUIDED:
+            return
+        ignore_rates = msg.type_mask & M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+        ignore_thrust = msg.type_mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+        yaw_rate = 0.0 if ignore_rates else msg.body_yaw_rate
+        thrust = 0.0 if ignore_thrust else max(-1.0, min(1.0, msg.thrust))
+        if not (math.isfinite(yaw_rate) and math.isfinite(thrust)):
+            return
+        self.navigator.turn_rate_command(yaw_rate, thrust)
+        self._guided_attitude_wall_s = self._wall()
+
+    def _on_set_position_target(self, link: int, msg) -> None:
+        if msg.target_system != self.system_id or self.mode is not Mode.GUIDED:
+            return
+        if msg.type_mask & M.POSITION_TARGET_TYPEMASK_X_IGNORE:
+            return  # velocity-only targets are not simulated
+        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+            lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
+        else:
+            north, east = msg.x, msg.y
+            if msg.coordinate_frame in (M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_OFFSET_NED,
+                                        M.MAV_FRAME_BODY_NED):  # fmt: skip
+                if msg.coordinate_frame != M.MAV_FRAME_LOCAL_OFFSET_NED:
+                    h = self.measurement.heading_rad
+                    north, east = north * math.cos(h) - east * math.sin(h), north * math.sin(h) + east * math.cos(h)
+                north, east = self.measurement.north_m + north, self.measurement.east_m + east
+            lat, lon = self.world.frame.to_wgs84(north, east)
+        try:
+            check_lat_lon(lat, lon)
+        except ValueError as exc:
+            self.statustext(Severity.WARNING, f"GUIDED target refused: {exc}", link)
+            return
+        self._guided_attitude_wall_s = None
+        self.navigator.goto(lat, lon)
+
+    # ============================================================ commands
+    def _cmd_arm_disarm(self, req: CommandRequest, reply: Reply) -> Outcome:
+        arm = req.params[0]
+        forced = int(req.params[1]) == FORCE_ARM_MAGIC
+        if arm == 0:
+            if self.armed:
+                self.armed = False
+                self.statustext(Severity.INFO, "Disarming motors" + (" (forced)" if forced else ""))
+            return ACCEPTED
+        if arm != 1:
+            return Outcome(M.MAV_RESULT_DENIED, f"Arm refused: param1 {arm:g} is neither 1 (arm) nor 0 (disarm)")
+        if self.armed:
+            return ACCEPTED
+        if not forced and self.params.get_int("ARMING_CHECK"):
+            failure = self._prearm_failure()
+            if failure:
+                return Outcome(M.MAV_RESULT_FAILED, f"PreArm: {failure}")
+        self.armed = True
+        self._enter(self.mode)  # start the mode afresh (AUTO from the current item, etc.)
+        self.statustext(Severity.INFO, "Arming motors" + (" (forced)" if forced else ""))
+        return ACCEPTED
+
+    def _prearm_failure(self) -> str:
+        if self.mode is Mode.MANUAL and abs(self.rc.throttle) > 0.05:
+            return "Throttle not neutral"
+        if self.mission.upload_in_progress:
+            return "Mission upload in progress"
+        return ""
+
+    def _cmd_set_mode(self, req: CommandRequest, reply: Reply) -> Outcome:
+        return self._mode_request(req.params[0], req.params[1])
+
+    def _cmd_mission_start(self, req: CommandRequest, reply: Reply) -> Outcome:
+        first = int(req.params[0])
+        count = len(self.mission_store.mission)
+        if count <= 1:
+            return Outcome(M.MAV_RESULT_FAILED, "Mission start failed: no mission loaded")
+        if req.params[1] and int(req.params[1]) < count - 1:  # ArduPilot ignores the last-item bound too
+            self.statustext(Severity.INFO, f"Mission start: last item {int(req.params[1])} ignored, flying to the end")
+        if first > 0:
+            if first >= count:
+                return Outcome(M.MAV_RESULT_DENIED, f"Mission start: first item {first} is not in 1..{count - 1}")
+            self.mission.set_current(first)
+        if self.mode is Mode.AUTO:  # already flying it: restart from the (new) current item
+            self._enter(Mode.AUTO)
+            return ACCEPTED
+        return self.set_mode(Mode.AUTO)
+
+    def _cmd_change_speed(self, req: CommandRequest, reply: Reply) -> Outcome:
+        speed = req.params[1]
+        if speed == -1 or math.isnan(speed):
+            return ACCEPTED  # -1: no change (MAVLink spec)
+        if not (math.isfinite(speed) and 0 <= speed <= 20):
+            return Outcome(M.MAV_RESULT_DENIED, f"Change speed refused: {speed:g} m/s is not in 0..20")
+        self.navigator.set_speed(speed)
+        return ACCEPTED
+
+    def _cmd_set_home(self, req: CommandRequest, reply: Reply) -> Outcome:
+        if req.params[0] == 1:
+            lat, lon = self.measurement.lat_deg, self.measurement.lon_deg
+        else:
+            lat, lon = req.params[4], req.params[5]
+            try:
+                check_lat_lon(lat, lon)
+            except ValueError as exc:
+                return Outcome(M.MAV_RESULT_DENIED, f"Set home refused: {exc}")
+            if lat == 0 and lon == 0:
+                return Outcome(M.MAV_RESULT_DENIED, "Set home refused: 0,0 is not a home")
+        self.home_lat_deg, self.home_lon_deg = lat, lon
+        self.statustext(Severity.INFO, f"Home set to {lat:.7f}, {lon:.7f}")
+        return ACCEPTED
+
+    def _cmd_rtl(self, req: CommandRequest, reply: Reply) -> Outcome:
+        return self.set_mode(Mode.RTL)
+
+    def _cmd_set_mission_current(self, req: CommandRequest, reply: Reply) -> Outcome:
+        seq = int(req.params[0])
+        count = len(self.mission_store.mission)
+        if not 0 <= seq < max(count, 1):
+            return Outcome(M.MAV_RESULT_DENIED, f"Set mission current: item {seq} is not in 0..{count - 1}")
+        self.mission.set_current(seq)
+        self._mission_current_set(seq)
+        return ACCEPTED
+
+    def _one_message(self, msg_id: int, param2: float = 0.0):
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return telemetry.autopilot_version(self.system_id)
+        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
+            return M.MAVLink_home_position_message(
+                int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)), int(self.home_alt_m * 1000),
+                0, 0, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, int(self.time_s * 1e6))  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_PARAM_VALUE:
+            return None
+        builder = telemetry.BUILDERS.get(msg_id)
+        return builder(self.snapshot()) if builder else None
+
+    def _cmd_request_message(self, req: CommandRequest, reply: Reply) -> Outcome:
+        msg_id = int(req.params[0])
+        msg = self._one_message(msg_id, req.params[1])
+        if msg is None:
+            return Outcome(M.MAV_RESULT_UNSUPPORTED)
+        self._send(reply.link, msg)
+        return ACCEPTED
+
+    def _cmd_request_capabilities(self, req: CommandRequest, reply: Reply) -> Outcome:
+        if req.params[0] != 1:
+            return ACCEPTED
+        self._send(reply.link, telemetry.autopilot_version(self.system_id))
+        return ACCEPTED
+
+    def _cmd_set_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
+        msg_id, interval_us = int(req.params[0]), req.params[1]
+        if msg_id not in telemetry.STREAMABLE:
+            return Outcome(M.MAV_RESULT_UNSUPPORTED)
+        if not math.isfinite(interval_us) or (interval_us < 0 and interval_us != -1):
+            return Outcome(M.MAV_RESULT_DENIED, f"Message interval {interval_us:g} us is not >= 0 or -1")
+        self.schedules[reply.link].set_interval(msg_id, interval_us)
+        return ACCEPTED
+
+    def _cmd_get_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
+        msg_id = int(req.params[0])
+        if msg_id not in telemetry.STREAMABLE:
+            return Outcome(M.MAV_RESULT_UNSUPPORTED)
+        interval = self.schedules[reply.link].interval_s(msg_id)
+        self._send(
+            reply.link, M.MAVLink_message_interval_message(msg_id, -1 if interval is None else int(interval * 1e6))
+        )
+        return ACCEPTED
+
+    # ============================================================ mission hooks
+    def _mission_changed(self) -> None:
+        if self.mode is Mode.AUTO:
+            self._enter(Mode.AUTO)
+
+    def _mission_current_set(self, seq: int) -> None:
+        if self.mode is Mode.AUTO and 0 <= seq < len(self.mission_store.mission):
+            self.navigator.set_current(seq)
+
+    # ============================================================ failsafes (wall clock: they watch peers)
+    def _check_gcs_failsafe(self) -> None:
+        enable = self.params.get_int("FS_GCS_ENABLE")
+        if not enable or self.last_gcs_heartbeat_wall_s is None or self.failsafe_active:
+            return
+        silent_s = self._wall() - self.last_gcs_heartbeat_wall_s
+        if silent_s <= self.params["FS_TIMEOUT"] or not self.armed or self.mode not in FAILSAFE_MODES:
+            return
+        self.failsafe_active = True
+        action = self.params.get_int("FS_ACTION")
+        if enable == 2 and self.mode is Mode.AUTO:
+            action = 0
+        target = {1: Mode.RTL, 2: Mode.HOLD, 3: Mode.RTL, 4: Mode.HOLD}.get(action)
+        what = f"switching to {target.name}" if target else "continuing"
+        self.statustext(Severity.CRITICAL, f"Failsafe: GCS heartbeat lost for {silent_s:.1f} s, {what}")
+        if target is not None:
+            self.set_mode(target)
+
+    def _check_rc_timeout(self) -> None:
+        timeout = self.params["RC_OVERRIDE_TIME"]
+        if self.rc.last_wall_s is None or self._rc_timed_out or timeout < 0:
+            return
+        if self._wall() - self.rc.last_wall_s > timeout:
+            self._rc_timed_out = True
+            self.rc = replace(self.rc, steering=0.0, throttle=0.0, channels=())
+            if self.mode is Mode.MANUAL and self.armed:
+                self.statustext(Severity.WARNING, "RC override timed out: steering and throttle neutral")
+
+
+def _pwm_to_norm(pwm_us: int) -> float:
+    return max(-1.0, min(1.0, (pwm_us - telemetry.PWM_TRIM) / (telemetry.PWM_MAX - telemetry.PWM_TRIM)))
+
+
+__all__ = ["FlightController", "Severity", "CommandRequest", "Outcome", "Reply", "NEUTRAL", "FORCE_ARM_MAGIC"]

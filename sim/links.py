@@ -1,0 +1,522 @@
+"""MAVLink links of the simulated flight controller: transports, per-link codec and signing.
+
+Connection strings are the ones pymavlink and MAVProxy users know:
+
+=========================  ===================================================================
+``udpin:HOST:PORT``        bind and serve whoever sends to us (replies go to every peer seen)
+``udpout:HOST:PORT``       send to HOST:PORT from an ephemeral port, receive the replies
+``tcpin:HOST:PORT``        listen, accept any number of clients
+``tcp:HOST:PORT``          connect to a TCP server (reconnects, bounded, if it goes away)
+``/dev/ttyX[,BAUD]``       serial device (pyserial), default 57600 baud
+=========================  ===================================================================
+
+Each ``Link`` has its own MAVLink codec (its own sequence numbers and, with a key, its own signing state, as
+ArduPilot keeps per channel), parses robustly (garbage, bad CRC, truncated frames and unknown ids are counted and
+dropped, never raised) and never blocks: sockets are non-blocking and the caller ``select``s on ``filenos()``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import errno
+import socket
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+#: ArduPilot accepts these unsigned even when signing is on (radio modems cannot sign)
+UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
+
+#: signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC (MAVLink 2 signing spec)
+_SIGNING_EPOCH_UNIX_S = 1420070400.0
+_MAX_READ_BYTES = 65536
+_MAX_UDP_PEERS = 8
+
+
+class LinkKind(enum.Enum):
+    UDP_IN = "udpin"
+    UDP_OUT = "udpout"
+    TCP_IN = "tcpin"
+    TCP_OUT = "tcp"
+    SERIAL = "serial"
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A parsed connection string."""
+
+    kind: LinkKind
+    text: str
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 57600
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def parse_link(text: str) -> LinkSpec:
+    """Parse a connection string; ValueError naming it and what is wrong."""
+    raw = text.strip()
+    if not raw:
+        raise ValueError(
+            "link '' is empty: expected udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT "
+            "or a serial device"
+        )
+    prefix, sep, rest = raw.partition(":")
+    kinds = {k.value: k for k in LinkKind if k is not LinkKind.SERIAL}
+    kinds["tcpout"] = LinkKind.TCP_OUT
+    if sep and prefix in kinds:
+        host, sep2, port_text = rest.rpartition(":")
+        if not sep2 or not host:
+            raise ValueError(f"link {text!r}: expected {prefix}:HOST:PORT")
+        try:
+            port = int(port_text)
+        except ValueError:
+            raise ValueError(f"link {text!r}: port {port_text!r} is not an integer") from None
+        if not 0 < port < 65536:
+            raise ValueError(f"link {text!r}: port {port} is not in 1..65535")
+        return LinkSpec(kinds[prefix], raw, host=host, port=port)
+    if raw.startswith("/dev/") or raw.upper().startswith("COM"):
+        device, _, baud_text = raw.partition(",")
+        baud = 57600
+        if baud_text:
+            try:
+                baud = int(baud_text)
+            except ValueError:
+                raise ValueError(f"link {text!r}: baud rate {baud_text!r} is not an integer") from None
+            if baud <= 0:
+                raise ValueError(f"link {text!r}: baud rate {baud} must be positive")
+        return LinkSpec(LinkKind.SERIAL, raw, device=device, baud=baud)
+    raise ValueError(f"link {text!r}: unknown kind {prefix!r}; expected udpin:, udpout:, tcpin:, tcp: or /dev/...")
+
+
+# --- transports --------------------------------------------------------------------------------------------
+class Transport:
+    """Non-blocking byte transport."""
+
+    def filenos(self) -> list[int]:
+        raise NotImplementedError
+
+    def read(self) -> list[bytes]:
+        """Every chunk available now (possibly none)."""
+        raise NotImplementedError
+
+    def write(self, data: bytes) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+
+class UdpServer(Transport):
+    """``udpin``: bound socket; replies go to every peer that has sent us something (at most 8, newest kept)."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._sock.bind((host, port))
+        self._sock.setblocking(False)
+        self.peers: list[tuple[str, int]] = []
+
+    def filenos(self) -> list[int]:
+        return [self._sock.fileno()]
+
+    def read(self) -> list[bytes]:
+        chunks = []
+        while True:
+            try:
+                data, addr = self._sock.recvfrom(_MAX_READ_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return chunks
+            except ConnectionRefusedError:  # ICMP from a peer that went away; the read is still fine next time
+                continue
+            if addr not in self.peers:
+                self.peers.append(addr)
+                del self.peers[:-_MAX_UDP_PEERS]
+            chunks.append(data)
+
+    def write(self, data: bytes) -> None:
+        for addr in list(self.peers):
+            try:
+                self._sock.sendto(data, addr)
+            except ConnectionRefusedError:
+                self.peers.remove(addr)
+            except (BlockingIOError, InterruptedError):
+                pass  # socket buffer full: drop, as a radio would
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def describe(self) -> str:
+        host, port = self._sock.getsockname()
+        return f"udpin:{host}:{port}"
+
+
+class UdpClient(Transport):
+    """``udpout``: send to a fixed address, receive the replies on our ephemeral port."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self._addr = (host, port)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+        self._sock.setblocking(False)
+
+    def filenos(self) -> list[int]:
+        return [self._sock.fileno()]
+
+    def read(self) -> list[bytes]:
+        chunks = []
+        while True:
+            try:
+                chunks.append(self._sock.recv(_MAX_READ_BYTES))
+            except (BlockingIOError, InterruptedError):
+                return chunks
+            except ConnectionRefusedError:  # nobody listening at the far end yet
+                continue
+
+    def write(self, data: bytes) -> None:
+        with contextlib.suppress(ConnectionRefusedError, BlockingIOError, InterruptedError):
+            self._sock.sendto(data, self._addr)
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def describe(self) -> str:
+        return f"udpout:{self._addr[0]}:{self._addr[1]}"
+
+
+def _stream_write(sock: socket.socket, data: bytes) -> bool:
+    """Write to a non-blocking stream socket; False if the peer is gone. Drops what does not fit at once."""
+    try:
+        sock.send(data)
+    except (BlockingIOError, InterruptedError):
+        pass
+    except OSError:
+        return False
+    return True
+
+
+def _stream_read(sock: socket.socket) -> tuple[list[bytes], bool]:
+    """(chunks, still_open)."""
+    chunks = []
+    while True:
+        try:
+            data = sock.recv(_MAX_READ_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return chunks, True
+        except OSError:
+            return chunks, False
+        if not data:
+            return chunks, False
+        chunks.append(data)
+
+
+class TcpServer(Transport):
+    """``tcpin``: listening socket; every accepted client gets all output, and all input is merged."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._listener.bind((host, port))
+        self._listener.listen(4)
+        self._listener.setblocking(False)
+        self._clients: list[socket.socket] = []
+
+    def filenos(self) -> list[int]:
+        return [self._listener.fileno()] + [c.fileno() for c in self._clients]
+
+    def read(self) -> list[bytes]:
+        while True:
+            try:
+                client, _ = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                break
+            client.setblocking(False)
+            client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._clients.append(client)
+        chunks: list[bytes] = []
+        for client in list(self._clients):
+            got, still_open = _stream_read(client)
+            chunks.extend(got)
+            if not still_open:
+                self._drop(client)
+        return chunks
+
+    def _drop(self, client: socket.socket) -> None:
+        self._clients.remove(client)
+        client.close()
+
+    def write(self, data: bytes) -> None:
+        for client in list(self._clients):
+            if not _stream_write(client, data):
+                self._drop(client)
+
+    def close(self) -> None:
+        for client in self._clients:
+            client.close()
+        self._listener.close()
+
+    def describe(self) -> str:
+        host, port = self._listener.getsockname()
+        return f"tcpin:{host}:{port}"
+
+
+class TcpClient(Transport):
+    """``tcp``: connect to a server; if it is not there (yet) or goes away, retry at most once a second."""
+
+    RETRY_S = 1.0
+
+    def __init__(self, host: str, port: int, wall: Callable[[], float] = time.monotonic) -> None:
+        self._addr = (host, port)
+        self._wall = wall
+        self._sock: socket.socket | None = None
+        self._next_try = 0.0
+        self._connect()
+
+    def _connect(self) -> None:
+        if self._sock is not None or self._wall() < self._next_try:
+            return
+        self._next_try = self._wall() + self.RETRY_S
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.setblocking(False)
+        err = sock.connect_ex(self._addr)
+        if err not in (0, errno.EINPROGRESS, errno.EWOULDBLOCK):
+            sock.close()
+            return
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._sock = sock
+
+    def filenos(self) -> list[int]:
+        return [] if self._sock is None else [self._sock.fileno()]
+
+    def read(self) -> list[bytes]:
+        self._connect()
+        if self._sock is None:
+            return []
+        chunks, still_open = _stream_read(self._sock)
+        if not still_open:
+            self._sock.close()
+            self._sock = None
+        return chunks
+
+    def write(self, data: bytes) -> None:
+        self._connect()
+        if self._sock is not None and not _stream_write(self._sock, data):
+            self._sock.close()
+            self._sock = None
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+
+    def describe(self) -> str:
+        return f"tcp:{self._addr[0]}:{self._addr[1]}"
+
+
+class SerialTransport(Transport):
+    """A serial device through pyserial (installed with MAVProxy), non-blocking."""
+
+    def __init__(self, device: str, baud: int) -> None:
+        import serial  # imported here: only serial links need it
+
+        self._port = serial.Serial(device, baud, timeout=0, write_timeout=0)
+
+    def filenos(self) -> list[int]:
+        return [self._port.fileno()]
+
+    def read(self) -> list[bytes]:
+        waiting = self._port.in_waiting
+        return [self._port.read(waiting)] if waiting else []
+
+    def write(self, data: bytes) -> None:
+        # pyserial raises its own timeout types when the buffer is full: drop the frame, as a radio would
+        with contextlib.suppress(Exception):
+            self._port.write(data)
+
+    def close(self) -> None:
+        self._port.close()
+
+    def describe(self) -> str:
+        return f"{self._port.port},{self._port.baudrate}"
+
+
+def open_transport(spec: LinkSpec) -> Transport:
+    """Open the transport for ``spec``; OSError (e.g. port in use) is re-raised naming the link."""
+    try:
+        if spec.kind is LinkKind.UDP_IN:
+            return UdpServer(spec.host, spec.port)
+        if spec.kind is LinkKind.UDP_OUT:
+            return UdpClient(spec.host, spec.port)
+        if spec.kind is LinkKind.TCP_IN:
+            return TcpServer(spec.host, spec.port)
+        if spec.kind is LinkKind.TCP_OUT:
+            return TcpClient(spec.host, spec.port)
+        return SerialTransport(spec.device, spec.baud)
+    except OSError as exc:
+        raise OSError(exc.errno, f"link {spec.text!r}: {exc.strerror or exc}") from exc
+
+
+# --- the link: transport + codec + signing ------------------------------------------------------------------
+@dataclass
+class LinkStats:
+    received: int = 0
+    sent: int = 0
+    forwarded: int = 0
+    bad_frames: int = 0
+    rejected_unsigned: int = 0
+
+
+def signing_timestamp(unix_time_s: float) -> int:
+    """MAVLink 2 signing timestamp (10 us units since 2015-01-01) for a Unix time."""
+    return int((unix_time_s - _SIGNING_EPOCH_UNIX_S) * 100_000)
+
+
+@dataclass
+class Link:
+    """One MAVLink channel: its transport, its codec (sequence, signing) and its counters.
+
+    ``receive()`` returns only good messages; frames that fail to parse (garbage, CRC, truncation, unknown id,
+    unsigned while signing is on) are counted in ``stats`` and dropped.
+    """
+
+    index: int
+    transport: Transport
+    source_system: int = 1
+    source_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+    stats: LinkStats = field(default_factory=LinkStats)
+
+    def __post_init__(self) -> None:
+        self.mav = mavlink.MAVLink(self, self.source_system, self.source_component)
+        self.mav.robust_parsing = True
+        self.name = self.transport.describe()
+
+    # the codec writes through us
+    def write(self, data: bytes) -> None:
+        self.transport.write(data)
+
+    def set_source_system(self, system_id: int) -> None:
+        self.mav.srcSystem = system_id
+
+    def enable_signing(self, key: bytes, unix_time_s: float | None = None) -> None:
+        """Sign everything we send; refuse unsigned input except radio status (as ArduPilot)."""
+        if len(key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        self.mav.signing.secret_key = key
+        self.mav.signing.sign_outgoing = True
+        self.mav.signing.link_id = self.index & 0xFF
+        self.mav.signing.timestamp = signing_timestamp(time.time() if unix_time_s is None else unix_time_s)
+        self.mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+
+    @property
+    def signing(self) -> bool:
+        return self.mav.signing.secret_key is not None
+
+    def feed(self, data: bytes) -> list[mavlink.MAVLink_message]:
+        """Parse ``data``; return the good messages."""
+        good = []
+        for msg in self.mav.parse_buffer(data) or ():
+            if isinstance(msg, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
+                if "signature" in getattr(msg, "reason", ""):
+                    self.stats.rejected_unsigned += 1
+                else:
+                    self.stats.bad_frames += 1
+                continue
+            good.append(msg)
+        self.stats.received += len(good)
+        return good
+
+    def receive(self) -> list[mavlink.MAVLink_message]:
+        messages: list[mavlink.MAVLink_message] = []
+        for chunk in self.transport.read():
+            messages.extend(self.feed(chunk))
+        return messages
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        self.mav.send(msg)
+        self.stats.sent += 1
+
+    def forward(self, msg: mavlink.MAVLink_message) -> None:
+        """Send another system's message on unchanged (its own sequence number and signature)."""
+        self.transport.write(bytes(msg.get_msgbuf()))
+        self.stats.forwarded += 1
+
+    def filenos(self) -> list[int]:
+        return self.transport.filenos()
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+def open_links(specs: Iterable[LinkSpec], system_id: int = 1) -> list[Link]:
+    """Open every link; on failure close the ones already open and re-raise."""
+    links: list[Link] = []
+    try:
+        for index, spec in enumerate(specs):
+            links.append(Link(index, open_transport(spec), source_system=system_id))
+    except Exception:
+        for link in links:
+            link.close()
+        raise
+    return links
+
+
+# --- routing, as ArduPilot's MAVLink_routing ----------------------------------------------------------------
+@dataclass(frozen=True)
+class RouteDecision:
+    """What to do with one received message: handle it here, and/or forward it to these links."""
+
+    local: bool
+    forward_to: tuple[int, ...]
+
+
+class Router:
+    """Learns which (system, component) is behind which link and decides where a message goes.
+
+    As ArduPilot: a message with no target, or target system 0, is handled here and forwarded to every other
+    link on which some system has been seen; a message for a known (system, component) goes to its link(s)
+    only; a message for our own system and component 0 (broadcast) or our component is handled here. Unlike
+    ArduPilot, a message for another component of our system (the companion, 191) is never handled here even
+    before that component has been heard: the flight controller must not answer for it. Nothing is sent back on
+    the link it came from, and our own (system, component) is never learned.
+    """
+
+    def __init__(self, system_id: int, component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1) -> None:
+        self.system_id = system_id
+        self.component_id = component_id
+        self._routes: dict[tuple[int, int], set[int]] = {}
+        self._links_with_routes: set[int] = set()
+
+    def learn(self, link: int, system: int, component: int) -> None:
+        if system == 0 or (system, component) == (self.system_id, self.component_id):
+            return
+        self._routes.setdefault((system, component), set()).add(link)
+        self._links_with_routes.add(link)
+
+    def known(self) -> dict[tuple[int, int], frozenset[int]]:
+        return {key: frozenset(links) for key, links in self._routes.items()}
+
+    def route(self, link: int, msg: mavlink.MAVLink_message) -> RouteDecision:
+        """Learn the sender of ``msg`` (received on ``link``) and decide where it goes."""
+        self.learn(link, msg.get_srcSystem(), msg.get_srcComponent())
+        target_system = getattr(msg, "target_system", 0)
+        target_component = getattr(msg, "target_component", 0)
+        if target_system == 0:
+            others = tuple(sorted(self._links_with_routes - {link}))
+            return RouteDecision(True, others)
+        local = bool(target_system == self.system_id and target_component in (0, self.component_id))
+        if target_system == self.system_id and target_component == self.component_id:
+            return RouteDecision(True, ())
+        forward: set[int] = set()
+        for (system, component), links in self._routes.items():
+            if system == target_system and (target_component == 0 or component == target_component):
+                forward |= links
+        forward.discard(link)
+        return RouteDecision(local, tuple(sorted(forward)))

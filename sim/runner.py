@@ -1,0 +1,109 @@
+"""The simulator's I/O loop: links in, routing, the flight controller, physics paced against the wall clock.
+
+One thread, no busy-spinning: each turn reads every link (non-blocking), routes and handles what arrived, steps
+the boat in control periods up to the simulated time that is due now (``sim.clock.Pacer``), sends the telemetry
+that fell due, runs the wall-clock timers, then sleeps in ``select`` on all link sockets until the next control
+period is due (at least ``MIN_SLEEP_S``, at most ``MAX_SLEEP_S``), so a message wakes it at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import select
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from sim.clock import Pacer
+from sim.flight_controller import FlightController
+from sim.links import Link, Router
+
+CONTROL_DT_S = 0.02  # the flight controller's control period in simulated time (50 Hz, as Rover's fast loop)
+MIN_SLEEP_S = 0.002
+MAX_SLEEP_S = 0.05
+MAX_STEPS_PER_TURN = 250  # bounded work per turn, so links are read even when the physics cannot keep up
+
+
+@dataclass
+class LoopStats:
+    turns: int = 0
+    steps: int = 0
+    handler_errors: int = 0
+
+
+class Runner:
+    """Drives ``fc`` over ``links`` until ``should_stop()`` or ``stop_after_s`` of simulated time."""
+
+    def __init__(
+        self,
+        fc: FlightController,
+        links: Sequence[Link],
+        router: Router,
+        pacer: Pacer,
+        *,
+        control_dt_s: float = CONTROL_DT_S,
+        stop_after_s: float | None = None,
+    ) -> None:
+        self.fc = fc
+        self.links = list(links)
+        self.router = router
+        self.pacer = pacer
+        self.control_dt_s = control_dt_s
+        self.stop_after_s = stop_after_s
+        self.stats = LoopStats()
+
+    def send(self, link: int | None, msg) -> None:
+        """The flight controller's ``send``: one link, or every link for ``None``."""
+        if link is None:
+            for each in self.links:
+                each.send(msg)
+        else:
+            self.links[link].send(msg)
+
+    def poll_links(self) -> None:
+        for link in self.links:
+            for msg in link.receive():
+                decision = self.router.route(link.index, msg)
+                for target in decision.forward_to:
+                    self.links[target].forward(msg)
+                if decision.local:
+                    self._handle(link.index, msg)
+
+    def _handle(self, link: int, msg) -> None:
+        """Hand ``msg`` to the flight controller; a bug triggered by one message must not stop the vehicle."""
+        try:
+            self.fc.handle(link, msg)
+        except Exception:  # noqa: BLE001 - logged with its traceback, the loop goes on
+            self.stats.handler_errors += 1
+            print(f"usv-sim: error handling {msg.get_type()} from {msg.get_srcSystem()}/{msg.get_srcComponent()}:\n"
+                  f"{traceback.format_exc()}", file=sys.stderr, flush=True)  # fmt: skip
+
+    def turn(self) -> float:
+        """One turn of the loop; returns how long to sleep (wall seconds)."""
+        self.stats.turns += 1
+        self.poll_links()
+        target = self.pacer.sim_target(self.fc.time_s)
+        steps = 0
+        while self.fc.time_s + self.control_dt_s <= target + 1e-9 and steps < MAX_STEPS_PER_TURN:
+            self.fc.step(self.control_dt_s)
+            self.fc.send_telemetry()
+            steps += 1
+        self.stats.steps += steps
+        self.fc.tick()
+        wait = self.pacer.wall_until(self.fc.time_s + self.control_dt_s)
+        return min(MAX_SLEEP_S, max(MIN_SLEEP_S, wait))
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
+        self.fc.send_telemetry()  # first heartbeat at once
+        while not should_stop():
+            if self.stop_after_s is not None and self.fc.time_s >= self.stop_after_s:
+                return
+            wait = self.turn()
+            fds = [fd for link in self.links for fd in link.filenos()]
+            if fds:
+                with contextlib.suppress(InterruptedError):  # a signal: the loop checks should_stop next
+                    select.select(fds, [], [], wait)
+            else:
+                time.sleep(wait)

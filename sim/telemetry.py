@@ -1,0 +1,293 @@
+"""Telemetry of the simulated flight controller: message builders and per-link stream schedules.
+
+Builders are pure: a ``Snapshot`` of the vehicle in, a pymavlink message out. Timestamps (``time_boot_ms``,
+``time_usec``) are *simulated* time since boot.
+
+Streams follow ArduPilot: messages are grouped as its ``SRn_*`` parameters group them (and as REQUEST_DATA_STREAM
+ids name them); a group rate in Hz applies to every message of the group, and MAV_CMD_SET_MESSAGE_INTERVAL
+overrides one message. Rates are in simulated time (a 4 Hz stream at speed-up 10 is 40 messages per wall second),
+but no stream is sent more often than ``max_wall_hz`` in wall time, so a high speed-up does not flood a 2-core CI
+box: the effective interval is ``max(interval_sim, speedup / max_wall_hz)`` simulated seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sim.modes import Mode
+
+M = mavlink
+DEFAULT_MAX_WALL_HZ = 50.0
+PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
+
+#: ArduPilot Rover's stream groups (GCS_Mavlink.cpp), restricted to the messages we produce
+STREAM_GROUP_MESSAGES: dict[str, tuple[int, ...]] = {
+    "RAW_SENS": (),
+    "EXT_STAT": (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
+                 M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
+    "RC_CHAN": (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, M.MAVLINK_MSG_ID_RC_CHANNELS),
+    "RAW_CTRL": (),
+    "POSITION": (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    "EXTRA1": (M.MAVLINK_MSG_ID_ATTITUDE,),
+    "EXTRA2": (M.MAVLINK_MSG_ID_VFR_HUD,),
+    "EXTRA3": (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS),
+}  # fmt: skip
+#: MAV_DATA_STREAM id -> groups (ALL = every group)
+DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
+    M.MAV_DATA_STREAM_ALL: tuple(STREAM_GROUP_MESSAGES),
+    M.MAV_DATA_STREAM_RAW_SENSORS: ("RAW_SENS",),
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: ("EXT_STAT",),
+    M.MAV_DATA_STREAM_RC_CHANNELS: ("RC_CHAN",),
+    M.MAV_DATA_STREAM_RAW_CONTROLLER: ("RAW_CTRL",),
+    M.MAV_DATA_STREAM_POSITION: ("POSITION",),
+    M.MAV_DATA_STREAM_EXTRA1: ("EXTRA1",),
+    M.MAV_DATA_STREAM_EXTRA2: ("EXTRA2",),
+    M.MAV_DATA_STREAM_EXTRA3: ("EXTRA3",),
+}
+GROUP_OF = {msg_id: group for group, ids in STREAM_GROUP_MESSAGES.items() for msg_id in ids}
+HEARTBEAT_INTERVAL_S = 1.0
+
+#: MAV_PROTOCOL_CAPABILITY bits we support (MAVSDK needs MISSION_INT, or every mission transfer fails)
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+FIRMWARE_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # "4.5.0 official", the Rover generation we mimic
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What telemetry needs to know about the vehicle at one instant (SI units, radians)."""
+
+    time_s: float  # simulated time since boot
+    unix_time_s: float  # wall-clock epoch of boot + simulated time
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    north_m: float
+    east_m: float
+    heading_rad: float
+    yaw_rate_rad_s: float
+    ground_speed_m_s: float
+    course_rad: float
+    rudder_norm: float  # commanded steering, -1..1
+    throttle: float  # commanded throttle, -1..1
+    mode: Mode
+    armed: bool
+    failsafe: bool
+    mission_seq: int
+    mission_count: int
+    xtrack_error_m: float = 0.0
+    nav_bearing_rad: float = 0.0
+    target_bearing_rad: float = 0.0
+    wp_dist_m: float = 0.0
+    rc_channels: tuple[int, ...] = ()
+
+
+def _ms(t: float) -> int:
+    return int(t * 1000.0) & 0xFFFFFFFF
+
+
+def _deg100(angle_rad: float) -> int:
+    return int(round(math.degrees(angle_rad) % 360.0 * 100.0)) % 36000
+
+
+def pwm(norm: float) -> int:
+    """-1..1 -> 1100..1900 us (1500 trim), clamped."""
+    return int(round(PWM_TRIM + max(-1.0, min(1.0, norm)) * (PWM_MAX - PWM_TRIM)))
+
+
+def heartbeat(s: Snapshot) -> mavlink.MAVLink_heartbeat_message:
+    base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if s.armed:
+        base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+    if s.mode is Mode.MANUAL:
+        base |= M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    elif s.mode in (Mode.AUTO, Mode.RTL):
+        base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
+    elif s.mode in (Mode.GUIDED, Mode.LOITER, Mode.HOLD):
+        base |= M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    state = M.MAV_STATE_CRITICAL if s.failsafe else M.MAV_STATE_ACTIVE if s.armed else M.MAV_STATE_STANDBY
+    return M.MAVLink_heartbeat_message(
+        M.MAV_TYPE_SURFACE_BOAT, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(s.mode), state, 3
+    )
+
+
+_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_GPS
+            | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+            | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_SENSOR_BATTERY)  # fmt: skip
+
+
+def sys_status(s: Snapshot) -> mavlink.MAVLink_sys_status_message:
+    return M.MAVLink_sys_status_message(
+        _SENSORS, _SENSORS, _SENSORS, 150, 12600, int(abs(s.throttle) * 500), 90, 0, 0, 0, 0, 0, 0
+    )
+
+
+def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
+    return M.MAVLink_gps_raw_int_message(
+        int(s.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
+        int(s.alt_m * 1000), 80, 120, int(round(s.ground_speed_m_s * 100)), _deg100(s.course_rad), 14,
+    )  # fmt: skip
+
+
+def _vel_ne(s: Snapshot) -> tuple[float, float]:
+    return s.ground_speed_m_s * math.cos(s.course_rad), s.ground_speed_m_s * math.sin(s.course_rad)
+
+
+def global_position_int(s: Snapshot) -> mavlink.MAVLink_global_position_int_message:
+    vn, ve = _vel_ne(s)
+    return M.MAVLink_global_position_int_message(
+        _ms(s.time_s), int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)), int(s.alt_m * 1000), 0,
+        int(round(vn * 100)), int(round(ve * 100)), 0, _deg100(s.heading_rad),
+    )  # fmt: skip
+
+
+def local_position_ned(s: Snapshot) -> mavlink.MAVLink_local_position_ned_message:
+    vn, ve = _vel_ne(s)
+    return M.MAVLink_local_position_ned_message(_ms(s.time_s), s.north_m, s.east_m, 0.0, vn, ve, 0.0)
+
+
+def attitude(s: Snapshot) -> mavlink.MAVLink_attitude_message:
+    yaw = math.atan2(math.sin(s.heading_rad), math.cos(s.heading_rad))
+    return M.MAVLink_attitude_message(_ms(s.time_s), 0.0, 0.0, yaw, 0.0, 0.0, s.yaw_rate_rad_s)
+
+
+def vfr_hud(s: Snapshot) -> mavlink.MAVLink_vfr_hud_message:
+    heading_deg = int(math.degrees(s.heading_rad) % 360.0) % 360
+    return M.MAVLink_vfr_hud_message(
+        s.ground_speed_m_s, s.ground_speed_m_s, heading_deg, int(round(abs(s.throttle) * 100)), s.alt_m, 0.0
+    )
+
+
+def servo_output_raw(s: Snapshot) -> mavlink.MAVLink_servo_output_raw_message:
+    """Steering on servo1, throttle on servo3 (Rover's default SERVOn_FUNCTION 26 and 70); disarmed = trim."""
+    steer = pwm(s.rudder_norm) if s.armed else PWM_TRIM
+    throttle = pwm(s.throttle) if s.armed else PWM_TRIM
+    return M.MAVLink_servo_output_raw_message(int(s.time_s * 1e6) & 0xFFFFFFFF, 0, steer, 0, throttle, 0, 0, 0, 0, 0)
+
+
+def rc_channels(s: Snapshot) -> mavlink.MAVLink_rc_channels_message:
+    chans = list(s.rc_channels[:18]) + [0] * (18 - len(s.rc_channels[:18]))
+    return M.MAVLink_rc_channels_message(_ms(s.time_s), len(s.rc_channels), *chans, 255)
+
+
+def mission_current(s: Snapshot) -> mavlink.MAVLink_mission_current_message:
+    return M.MAVLink_mission_current_message(s.mission_seq, s.mission_count)
+
+
+def nav_controller_output(s: Snapshot) -> mavlink.MAVLink_nav_controller_output_message:
+    return M.MAVLink_nav_controller_output_message(
+        0.0, 0.0, int(round(math.degrees(s.nav_bearing_rad))), int(round(math.degrees(s.target_bearing_rad))),
+        min(65535, int(round(max(0.0, s.wp_dist_m)))), 0.0, 0.0, s.xtrack_error_m,
+    )  # fmt: skip
+
+
+def system_time(s: Snapshot) -> mavlink.MAVLink_system_time_message:
+    return M.MAVLink_system_time_message(int(s.unix_time_s * 1e6), _ms(s.time_s))
+
+
+def battery_status(s: Snapshot) -> mavlink.MAVLink_battery_status_message:
+    cells = [4200, 4200, 4200] + [65535] * 7
+    return M.MAVLink_battery_status_message(
+        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, cells, int(abs(s.throttle) * 500), -1, -1, 90
+    )
+
+
+def autopilot_version(system_id: int) -> mavlink.MAVLink_autopilot_version_message:
+    return M.MAVLink_autopilot_version_message(
+        CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0x1209, 0x5BF0 + system_id, 0
+    )
+
+
+BUILDERS: dict[int, Callable[[Snapshot], mavlink.MAVLink_message]] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    M.MAVLINK_MSG_ID_ATTITUDE: attitude,
+    M.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
+    M.MAVLINK_MSG_ID_RC_CHANNELS: rc_channels,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+}
+STREAMABLE = frozenset(BUILDERS)
+
+
+@dataclass
+class StreamSchedule:
+    """Which messages one link gets and when (simulated seconds).
+
+    ``group_hz`` are the link's SRn_ rates; ``overrides`` hold SET_MESSAGE_INTERVAL intervals in seconds
+    (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden.
+    """
+
+    speedup: float = 1.0
+    max_wall_hz: float = DEFAULT_MAX_WALL_HZ
+    group_hz: dict[str, float] = field(default_factory=dict)
+    overrides: dict[int, float | None] = field(default_factory=dict)
+    _next_due: dict[int, float] = field(default_factory=dict)
+
+    def interval_s(self, msg_id: int) -> float | None:
+        """Requested interval in simulated seconds (``None``: not sent), before the wall-rate cap."""
+        if msg_id in self.overrides:
+            return self.overrides[msg_id]
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return HEARTBEAT_INTERVAL_S
+        hz = self.group_hz.get(GROUP_OF.get(msg_id, ""), 0.0)
+        return 1.0 / hz if hz > 0 else None
+
+    def effective_interval_s(self, msg_id: int) -> float | None:
+        interval = self.interval_s(msg_id)
+        if interval is None:
+            return None
+        return max(interval, self.speedup / self.max_wall_hz)
+
+    def set_group_hz(self, group: str, hz: float) -> None:
+        self.group_hz[group] = max(0.0, float(hz))
+        for msg_id in STREAM_GROUP_MESSAGES[group]:
+            self.overrides.pop(msg_id, None)  # REQUEST_DATA_STREAM resets per-message intervals, as ArduPilot
+            self._next_due.pop(msg_id, None)
+
+    def set_interval(self, msg_id: int, interval_us: float) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: >0 interval in us, -1 disable, 0 back to the default."""
+        if interval_us == 0:
+            self.overrides.pop(msg_id, None)
+        elif interval_us < 0:
+            self.overrides[msg_id] = None
+        else:
+            self.overrides[msg_id] = interval_us / 1e6
+        self._next_due.pop(msg_id, None)
+
+    def due(self, now_s: float) -> Iterator[int]:
+        """Message ids due at ``now_s``; each is rescheduled one interval on (no bursts after a stall)."""
+        for msg_id in BUILDERS:
+            interval = self.effective_interval_s(msg_id)
+            if interval is None:
+                continue
+            next_due = self._next_due.get(msg_id)
+            if next_due is None or now_s >= next_due:
+                self._next_due[msg_id] = now_s + interval if next_due is None or now_s - next_due > interval \
+                    else next_due + interval  # fmt: skip
+                yield msg_id
+
+    def next_due_s(self) -> float:
+        """Earliest scheduled time of any enabled stream (inf if none)."""
+        return min((t for m, t in self._next_due.items() if self.effective_interval_s(m) is not None),
+                   default=math.inf)  # fmt: skip
