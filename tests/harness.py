@@ -83,6 +83,10 @@ class SimProcess:
         with self._lock:
             return "".join(self._err)
 
+    def poll(self) -> int | None:
+        """The exit code, or None while the simulator runs (``Popen.poll``)."""
+        return self.process.poll()
+
     def wait_for_output(self, text: str, timeout_s: float) -> bool:
         """Wait (bounded) until ``text`` appears on stdout; False if it did not or the process ended first."""
         return wait_until(lambda: text in self.stdout or self.process.poll() is not None, timeout_s) and (
