@@ -14,6 +14,7 @@ from enum import Enum
 
 import numpy as np
 
+from autopilot.baseline import LosPidConfig
 from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 
 
@@ -129,4 +130,16 @@ RECOMMENDED = ControllerConfig(
     observer_convergence_s=0.3,
     use_drift=True,
     cross_track_cap_m=2.0,
+)
+
+#: The LOS + PID baseline, tuned by a grid search on the Fig. 6 scenario (lookahead 1.5-8 m, heading poles 1-8 rad/s,
+#: integral ratio 0.1-0.5): about one boat length of lookahead and the fastest heading loop that stays well damped
+#: at 0.08 s sampling (8 rad/s already oscillates).
+LOS_PID_BASELINE = LosPidConfig(
+    lookahead_m=2.0,
+    natural_frequency_rad_s=6.0,
+    damping=0.9,
+    integral_ratio=0.5,
+    rudder_limit_rad=RUDDER_LIMIT_RAD,
+    rudder_rate_limit_rad_s=RUDDER_RATE_LIMIT_RAD_S,
 )

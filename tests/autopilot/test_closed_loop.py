@@ -1,0 +1,146 @@
+"""Closed-loop simulation pieces: plant integration, metrics, scenario validation, the CLI as a real process."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from autopilot.closed_loop import (
+    MpcPilot,
+    Scenario,
+    SimulationResult,
+    YawDisturbance,
+    compute_metrics,
+    paper_disturbance,
+    plant_step,
+    simulate,
+)
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import PAPER, SolverKind
+
+
+def test_plant_matches_exact_yaw_rate_solution_and_nonlinear_kinematics():
+    # constant rudder, no disturbance: r(t) = K delta (1 - exp(-t/T)); straight ahead e' = U sin(psi_bar)
+    state = np.array([0.0, 0.3, 1.0, 0.0])
+    out = plant_step(HEU3, state, 0.1, YawDisturbance(), 0.0, 0.0, 0.5, substeps=50)
+    assert out[0] == pytest.approx(HEU3.K * 0.1 * (1 - math.exp(-0.5 / HEU3.T)), rel=1e-8)
+    straight = plant_step(HEU3, state, 0.0, YawDisturbance(), 0.2, 0.0, 2.0, substeps=4)
+    assert straight[2] == pytest.approx(1.0 + 2.0 * (HEU3.U * math.sin(0.3) + 0.2), rel=1e-12)
+    assert straight[3] == pytest.approx(2.0 * HEU3.U * math.cos(0.3), rel=1e-12)
+
+
+def test_paper_disturbance_is_two_sin_two_pi_0_1_t():
+    d = paper_disturbance()
+    assert d(2.5) == pytest.approx(2.0)  # quarter period of 10 s
+    assert d(5.0) == pytest.approx(0.0, abs=1e-12)
+
+
+def _synthetic(e: np.ndarray, dt: float = 1.0) -> SimulationResult:
+    n = len(e) - 1
+    states = np.zeros((n + 1, 3))
+    states[:, 2] = e
+    zeros = np.zeros(n)
+    return SimulationResult("s", np.arange(n + 1) * dt, states, np.zeros(n + 1), zeros, zeros, zeros, zeros, 0)
+
+
+def test_metrics_on_a_known_signal():
+    e = np.array([10.0, 4.0, 0.4, -2.0, 0.6, 0.3, -0.2, 0.1, 0.0, 0.0])
+    m = compute_metrics(_synthetic(e), band_m=0.5, after_s=5.0)
+    assert m.first_entry_s == 2.0
+    assert m.settling_time_s == 5.0  # last sample outside the band is t = 4
+    assert m.overshoot_m == 2.0
+    assert m.max_after_settling_m == pytest.approx(0.3)
+    assert m.rms_after_m == pytest.approx(math.sqrt((0.3**2 + 0.2**2 + 0.1**2) / 5))
+    assert m.rudder_rate_rms_deg_s == 0.0
+
+
+def test_metrics_never_settled():
+    m = compute_metrics(_synthetic(np.array([3.0, 2.0, 1.0])), band_m=0.5, after_s=0.0)
+    assert math.isinf(m.settling_time_s) and math.isinf(m.first_entry_s) and math.isnan(m.rms_after_settling_m)
+
+
+def test_closed_form_and_osqp_fly_the_same_paper_run():
+    # with the paper's weights no limit is active after the first seconds: both solvers give the same trajectory
+    scenario = Scenario(plant=HEU3_PAPER, duration_s=20.0)
+    a = simulate(scenario, MpcPilot(HEU3_PAPER, PAPER))
+    b = simulate(scenario, MpcPilot(HEU3_PAPER, PAPER.with_(solver=SolverKind.CLOSED_FORM)))
+    assert np.max(np.abs(a.cross_track_m - b.cross_track_m)) < 1e-4
+    assert a.fallbacks == 0
+
+
+def test_observer_in_the_loop_tracks_the_true_disturbance():
+    run = simulate(Scenario(plant=HEU3_PAPER, duration_s=30.0), MpcPilot(HEU3_PAPER, PAPER))
+    late = run.time_s[:-1] > 5.0
+    error = run.disturbance_estimate[late] - run.disturbance_true[late]
+    assert np.max(np.abs(error)) < 0.25  # amplitude 2; the lag of a 0.3 s observer at 0.63 rad/s plus the ZOH
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"duration_s": 0.0}, "duration_s must be > 0"),
+        ({"sample_time_s": -1.0}, "sample_time_s must be in"),
+        ({"substeps": 0}, "substeps must be an integer >= 1"),
+        ({"initial_state": (0.0, 1.0)}, "initial_state must be 3 finite values"),
+    ],
+)
+def test_bad_scenario(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Scenario(plant=HEU3, **kwargs)
+
+
+def test_cli_paper_writes_figure_and_tables(tmp_path):
+    out = tmp_path / "paper"
+    proc = subprocess.run(
+        [sys.executable, "-m", "autopilot", "paper", "--out", str(out), "--duration", "65"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "| recommended |" in proc.stdout
+    png = (out / "fig6.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
+    data = json.loads((out / "metrics.json").read_text())
+    assert [row["controller"] for row in data["rows"]] == [
+        "MPC + observer (paper)",
+        "MPC, no observer",
+        "LOS + PID",
+        "recommended",
+    ]
+    assert data["meta"]["scenario"]["duration_s"] == 65.0
+    csv_lines = (out / "metrics.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("controller,settling_s") and len(csv_lines) == 5
+    assert (out / "metrics.md").read_text().count("\n") == 6
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        ([], "the following arguments are required: command"),
+        (["paper"], "the following arguments are required: --out"),
+        (["paper", "--out", "x", "--duration", "abc"], "argument --duration: not a number: 'abc'"),
+        (["paper", "--out", "x", "--duration", "30"], "argument --duration: must be more than 60 s"),
+        (["fly"], "invalid choice: 'fly'"),
+    ],
+)
+def test_cli_bad_arguments(argv, message, capsys):
+    from autopilot.__main__ import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_out_is_a_file(tmp_path, capsys):
+    from autopilot.__main__ import main
+
+    target = tmp_path / "file"
+    target.write_text("keep me")
+    assert main(["paper", "--out", str(target), "--duration", "61"]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    assert target.read_text() == "keep me"
