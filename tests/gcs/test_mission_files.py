@@ -3,7 +3,11 @@ the broken files users make (each error names file, line and field)."""
 
 from __future__ import annotations
 
+import json
 import math
+import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,7 +16,7 @@ from hypothesis import strategies as st
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
+from autopilot.mission import PLAIN_FRAME, MissionItem
 from gcs.errors import GcsError, MissionFileError
 from gcs.mission_files import (
     MAX_MISSION_FILE_BYTES,
@@ -165,8 +169,6 @@ def test_written_waypoints_use_tabs_and_mavproxy_decimals():
 
 
 def test_written_plan_has_what_qgroundcontrol_requires():
-    import json
-
     document = json.loads(dump_plan(load_mission(SHARED / "missionplanner-square.waypoints")))
     assert document["fileType"] == "Plan" and document["version"] == 1
     assert document["geoFence"] == {"circles": [], "polygons": [], "version": 2}
@@ -428,3 +430,61 @@ def test_plan_invariants_are_checked():
 def test_file_errors_belong_to_the_gcs_family():
     with pytest.raises(GcsError):
         parse_waypoints("nonsense", "x")
+
+
+# --- interop with MAVSDK's importers (an independent C++ reader, run in its own process) ----------------------
+MAVSDK_IMPORT = Path(__file__).resolve().parent / "mavsdk_mission_import.py"
+
+
+def as_float32(value: float) -> float | str:
+    return "NaN" if math.isnan(value) else struct.unpack("<f", struct.pack("<f", value))[0]
+
+
+def wire_key(item: MissionItem) -> tuple:
+    """What reaches a vehicle in MISSION_ITEM_INT: plain frame, 1e-7 degree integers, float32 params."""
+    x, y = item.int_xy()
+    params = (item.param1, item.param2, item.param3, item.param4, item.z)
+    return (item.seq, PLAIN_FRAME.get(item.frame, item.frame), item.command, x, y, *map(as_float32, params))
+
+
+def mavsdk_wire_key(entry: dict) -> tuple:
+    params = [math.nan if entry[f] is None else entry[f] for f in ("param1", "param2", "param3", "param4", "z")]
+    frame = PLAIN_FRAME.get(entry["frame"], entry["frame"])
+    return (entry["seq"], frame, entry["command"], entry["x"], entry["y"], *map(as_float32, params))
+
+
+@pytest.fixture(scope="module")
+def mavsdk_imports(tmp_path_factory):
+    """Our .plan and .waypoints output for every shared file, imported by MAVSDK 4.1 as an ArduPilot GCS would."""
+    out = tmp_path_factory.mktemp("mavsdk")
+    ours, argv = {}, []
+    for name in SHARED_FILES:
+        plan = load_mission(SHARED / name)
+        ours[name] = plan
+        argv += ["qgc", str(save_mission(plan, out / f"{name}.plan"))]
+        argv += ["mp", str(save_mission(plan, out / f"{name}.waypoints"))]
+    done = subprocess.run(
+        [sys.executable, str(MAVSDK_IMPORT), *argv], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    results = {Path(r["file"]).name: r for r in map(json.loads, done.stdout.splitlines())}
+    return ours, results
+
+
+@pytest.mark.parametrize("name", SHARED_FILES)
+def test_mavsdk_reads_our_plan_files_as_we_do(mavsdk_imports, name):
+    ours, results = mavsdk_imports
+    result = results[f"{name}.plan"]
+    assert "error" not in result, result
+    # MAVSDK's ArduPilot import puts plannedHomePosition at seq 0, as we do (it marks item 1 current; we do not)
+    assert [mavsdk_wire_key(e) for e in result["items"]] == [wire_key(i) for i in ours[name].items]
+
+
+@pytest.mark.parametrize("name", SHARED_FILES)
+def test_mavsdk_reads_our_waypoints_rows_as_we_do(mavsdk_imports, name):
+    ours, results = mavsdk_imports
+    items = results[f"{name}.waypoints"]["items"]
+    # MAVSDK 4.1's Mission Planner import keeps row 0 AND puts another home in front of it; the rows match ours
+    assert len(items) == len(ours[name].items) + 1
+    shifted = [{**e, "seq": e["seq"] - 1} for e in items[1:]]
+    assert [mavsdk_wire_key(e) for e in shifted] == [wire_key(i) for i in ours[name].items]
