@@ -19,8 +19,10 @@ so they are tested with a fake clock and a list as sender. ``MissionClient`` dri
 never holds the connection's send path, so an emergency stop sent from another thread is never queued behind a
 transfer.
 
-Timeouts follow the spec's defaults: 1.5 s per item exchange and 5 retries without progress; the wait for the
-final MISSION_ACK is longer (a vehicle may write the mission to storage first).
+Timing (``MissionTimeouts``): an exchange fails after the spec's 1.5 s x (5 retries + 1) without progress, but
+resends as soon as a retransmission timeout measured on this link expires (RFC 6298 style, backed off on loss),
+so a 20 %-loss link costs little time and a dead link fails in bounded time. The final MISSION_ACK gets its own
+wait (``ack_s``).
 
 What the vehicle holds after a failure is always stated (``MissionError.vehicle_state``): a vehicle replaces its
 mission only when an upload completes, so a failed or cancelled upload without an ACK leaves the previous mission
@@ -70,31 +72,50 @@ class MissionVerifyFailed(MissionError):
 
 @dataclass(frozen=True)
 class MissionTimeouts:
-    """Protocol timing (spec defaults). ``retries`` counts resends without progress before giving up.
+    """Protocol timing. The spec's defaults (1.5 s per exchange, 5 retries) bound how long a transfer waits.
+
+    A transfer gives up after ``item_s * (retries + 1)`` seconds without progress -- as long as the spec's
+    ``retries`` resends ``item_s`` apart would take -- but resends sooner when the link is fast: the resend
+    interval is a retransmission timeout measured from the round trips of this transfer (RFC 6298 style: smoothed
+    RTT + 4 x its variation, backed off x2 on each loss, within ``min_resend_s``..``max_resend_s``). On a 20 %-loss
+    link that is many more attempts within the same bound, so long missions still get through, and a dead link
+    still fails in bounded time.
 
     Parameters
     ----------
-    item_s : seconds to wait for the next message of an item exchange (request, item, ACK of a clear).
-    ack_s : seconds to wait for the final MISSION_ACK once every item of an upload was sent.
-    retries : resends of the same message without progress before the transfer fails.
+    item_s : float
+        The spec's per-exchange timeout (s); ``item_s * (retries + 1)`` is the wait without progress.
+    ack_s : float
+        How long to wait (s) for the final MISSION_ACK once every item of an upload was sent.
+    retries : int
+        The spec's retry count.
+    min_resend_s, max_resend_s : float
+        Bounds of the adaptive resend interval (s); the first resend, before any round trip was measured, waits
+        ``max_resend_s``.
     """
 
     item_s: float = 1.5
     ack_s: float = 3.0
     retries: int = 5
+    min_resend_s: float = 0.05
+    max_resend_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("item_s", "ack_s"):
+        for name in ("item_s", "ack_s", "min_resend_s", "max_resend_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"MissionTimeouts.{name} must be a positive number of seconds, got {value!r}")
         if not isinstance(self.retries, int) or isinstance(self.retries, bool) or self.retries < 0:
             raise ValueError(f"MissionTimeouts.retries must be an integer >= 0, got {self.retries!r}")
+        if self.min_resend_s > self.max_resend_s:
+            raise ValueError(
+                f"MissionTimeouts.min_resend_s {self.min_resend_s!r} must not exceed max_resend_s {self.max_resend_s!r}"
+            )
 
-    def worst_case_s(self, items: int = 0) -> float:
-        """An upper bound on a transfer of ``items`` items that makes progress at every exchange."""
-        per_exchange = self.item_s * (self.retries + 1)
-        return per_exchange * (items + 2) + self.ack_s * (self.retries + 1)
+    @property
+    def give_up_s(self) -> float:
+        """Seconds without progress after which an exchange fails."""
+        return self.item_s * (self.retries + 1)
 
 
 class TransferStatus(enum.Enum):
@@ -115,7 +136,11 @@ def _type_matches(msg, mission_type: int) -> bool:
 
 
 class _Transfer:
-    """Shared bookkeeping: status, the deadline of the current exchange and its retry counter."""
+    """Shared bookkeeping: status, the resend timer (adaptive) and the give-up time of the current exchange.
+
+    ``deadline`` is when ``on_tick`` next has something to do (resend or give up); a driver sleeps until then or
+    until a message arrives.
+    """
 
     def __init__(self, target_system: int, target_component: int, timeouts: MissionTimeouts) -> None:
         self.target_system = target_system
@@ -124,8 +149,14 @@ class _Transfer:
         self.status = TransferStatus.RUNNING
         self.error: MissionError | None = None
         self.deadline: float | None = None
-        self.tries = 0  # resends of the current exchange without progress (sends = tries + 1)
+        self.tries = 0  # resends since the last progress (sends of the current exchange = tries + 1)
         self.resends = 0  # resends after a timeout, over the whole transfer
+        self.srtt_s: float | None = None  # smoothed round-trip time of this transfer
+        self._rttvar_s = 0.0
+        self._rto_s = timeouts.max_resend_s
+        self._last_send_s = 0.0
+        self._give_up_at = 0.0
+        self._exchange_started_s = 0.0
 
     @property
     def running(self) -> bool:
@@ -138,15 +169,16 @@ class _Transfer:
         raise NotImplementedError
 
     def on_tick(self, now: float) -> list:
-        """Resend on timeout; fail after ``retries`` resends without progress."""
+        """Resend when the resend timer expires; fail once the exchange made no progress for too long."""
         if not self.running or self.deadline is None or now < self.deadline:
             return []
-        if self.tries >= self.timeouts.retries:
-            self._fail(self._timeout_error())
+        if now >= self._give_up_at:
+            self._fail(self._timeout_error(now))
             return []
         self.tries += 1
         self.resends += 1
-        self.deadline = now + self._wait_s()
+        self._rto_s = min(self._rto_s * 2.0, self.timeouts.max_resend_s)  # back off while nothing comes back
+        self._sent(now)
         return self._resend()
 
     def cancel(self, now: float) -> list:
@@ -161,14 +193,50 @@ class _Transfer:
     def _resend(self) -> list:
         raise NotImplementedError
 
-    def _timeout_error(self) -> MissionError:
+    def _timeout_error(self, now: float) -> MissionError:
         raise NotImplementedError
 
     def _cancel_state(self) -> str:
         return UNCHANGED
 
-    def _wait_s(self) -> float:
-        return self.timeouts.item_s
+    def _give_up_s(self) -> float:
+        return self.timeouts.give_up_s
+
+    # --- timer helpers --------------------------------------------------------------------------------------
+    def _begin(self, now: float) -> None:
+        """The first message of the transfer was sent."""
+        self.tries = 0
+        self._exchange_started_s = now
+        self._give_up_at = now + self._give_up_s()
+        self._sent(now)
+
+    def _progress(self, now: float) -> None:
+        """The vehicle moved the transfer on: sample the round trip (only if nothing was resent: Karn's rule),
+        restart the give-up time and the resend timer."""
+        if self.tries == 0:
+            self._sample_rtt(now - self._last_send_s)
+        self.tries = 0
+        self._exchange_started_s = now
+        self._give_up_at = now + self._give_up_s()
+        self._sent(now)
+
+    def _sent(self, now: float) -> None:
+        """We sent something the vehicle must answer: the resend timer restarts."""
+        self._last_send_s = now
+        self.deadline = min(now + self._rto_s, self._give_up_at)
+
+    def _sample_rtt(self, rtt: float) -> None:
+        rtt = max(rtt, 0.0)
+        if self.srtt_s is None:
+            self.srtt_s, self._rttvar_s = rtt, rtt / 2.0
+        else:
+            self._rttvar_s = 0.75 * self._rttvar_s + 0.25 * abs(self.srtt_s - rtt)
+            self.srtt_s = 0.875 * self.srtt_s + 0.125 * rtt
+        rto = self.srtt_s + 4.0 * self._rttvar_s
+        self._rto_s = min(max(rto, self.timeouts.min_resend_s), self.timeouts.max_resend_s)
+
+    def _waited(self, now: float) -> str:
+        return f"{self.tries + 1} sends in {now - self._exchange_started_s:.1f} s"
 
     # --- helpers --------------------------------------------------------------------------------------------
     def _ack(self, result: int) -> mavlink.MAVLink_mission_ack_message:
@@ -181,10 +249,9 @@ class _Transfer:
         self.error = error
         self.deadline = None
 
-    def _arm(self, now: float) -> None:
-        """Progress: a fresh exchange with its own timeout and retry budget."""
-        self.tries = 0
-        self.deadline = now + self._wait_s()
+    def _finish(self) -> None:
+        self.status = TransferStatus.DONE
+        self.deadline = None
 
 
 class UploadTransfer(_Transfer):
@@ -220,8 +287,7 @@ class UploadTransfer(_Transfer):
         return len(self.sent), self.count
 
     def start(self, now: float) -> list:
-        self.tries = 0
-        self.deadline = now + self._wait_s()
+        self._begin(now)
         return [self._count_message()]
 
     def on_message(self, msg, now: float) -> list:
@@ -239,30 +305,22 @@ class UploadTransfer(_Transfer):
             return []  # a stray request (e.g. from an older, longer transfer): the vehicle will ask again
         self.requests += 1
         self.last_int = as_int
-        if seq == self.last_seq or seq in self.sent:
-            # The vehicle did not get our answer: answer again, but repeats alone are not progress.
+        self.last_seq = seq
+        if seq in self.sent:
+            # The vehicle did not get our answer: answer again; repeats alone are not progress.
             self.repeated_requests += 1
-            self.tries += 1
-            if self.tries > self.timeouts.retries:
-                self._fail(self._stuck_error(seq))
-                return []
-            self.deadline = now + self._wait_s()
+            self._sent(now)
         else:
             self.sent.add(seq)
-            self._arm(now)
-        self.last_seq = seq
-        item = self.items[seq]
-        if as_int:
-            return [item.to_int_message(self.target_system, self.target_component)]
-        return [item.to_float_message(self.target_system, self.target_component)]
+            self._progress(now)
+        return [self._item_message(seq)]
 
     def _on_ack(self, result: int) -> None:
         if result == mavlink.MAV_MISSION_ACCEPTED:
             if len(self.sent) < self.count:
                 return  # a stale ACK of an earlier transfer (duplicated or delayed by the link): not ours
             self.ack_result = result
-            self.status = TransferStatus.DONE
-            self.deadline = None
+            self._finish()
             return
         self.ack_result = result
         name = mission_result_name(result)
@@ -273,46 +331,44 @@ class UploadTransfer(_Transfer):
             message = f"vehicle rejected item {self.last_seq} ({command_name(item.command)}): {name}"
         self._fail(MissionRejected(message, item_seq=self.last_seq, result=result, vehicle_state=KEEPS_PREVIOUS))
 
-    def _wait_s(self) -> float:
-        return self.timeouts.ack_s if self.count and len(self.sent) == self.count else self.timeouts.item_s
+    def _give_up_s(self) -> float:
+        all_sent = self.count and len(self.sent) == self.count
+        return self.timeouts.ack_s if all_sent else self.timeouts.give_up_s
 
     def _count_message(self) -> mavlink.MAVLink_mission_count_message:
         return mavlink.MAVLink_mission_count_message(
             self.target_system, self.target_component, self.count, self.mission_type
         )
 
+    def _item_message(self, seq: int):
+        item = self.items[seq]
+        if self.last_int:
+            return item.to_int_message(self.target_system, self.target_component)
+        return item.to_float_message(self.target_system, self.target_component)
+
     def _resend(self) -> list:
+        """MISSION_COUNT until the first request; then the last item, which makes the vehicle repeat its request
+        (or its ACK) if that was what got lost."""
         if self.last_seq is None:
             return [self._count_message()]
-        item = self.items[self.last_seq]
-        if self.last_int:
-            return [item.to_int_message(self.target_system, self.target_component)]
-        return [item.to_float_message(self.target_system, self.target_component)]
+        return [self._item_message(self.last_seq)]
 
-    def _timeout_error(self) -> MissionError:
-        sends = self.tries + 1
+    def _timeout_error(self, now: float) -> MissionError:
+        waited = self._waited(now)
         if self.last_seq is None:
             return MissionTransferTimeout(
-                f"no MISSION_REQUEST for MISSION_COUNT {self.count} after {sends} sends "
-                f"{self.timeouts.item_s:g} s apart",
-                vehicle_state=KEEPS_PREVIOUS,
+                f"no MISSION_REQUEST for MISSION_COUNT {self.count} after {waited}", vehicle_state=KEEPS_PREVIOUS
             )
         if len(self.sent) == self.count:
             return MissionTransferTimeout(
-                f"no MISSION_ACK after all {self.count} items were sent ({sends} sends of item {self.last_seq})",
+                f"no MISSION_ACK after all {self.count} items were sent ({waited})",
                 item_seq=self.last_seq,
                 vehicle_state=UNKNOWN_AFTER_ALL_SENT,
             )
         return MissionTransferTimeout(
-            f"vehicle stopped requesting items after item {self.last_seq} ({len(self.sent)} of {self.count} sent)",
+            f"vehicle stopped requesting items after item {self.last_seq} "
+            f"({len(self.sent)} of {self.count} sent; {waited})",
             item_seq=self.last_seq,
-            vehicle_state=KEEPS_PREVIOUS,
-        )
-
-    def _stuck_error(self, seq: int) -> MissionError:
-        return MissionTransferTimeout(
-            f"vehicle requested item {seq} {self.tries} times: our answers do not reach it",
-            item_seq=seq,
             vehicle_state=KEEPS_PREVIOUS,
         )
 
@@ -367,7 +423,7 @@ class DownloadTransfer(_Transfer):
         return len(self.received), self.count or 0
 
     def start(self, now: float) -> list:
-        self._arm(now)
+        self._begin(now)
         return [self._request_list()]
 
     def _request_list(self) -> mavlink.MAVLink_mission_request_list_message:
@@ -388,8 +444,8 @@ class DownloadTransfer(_Transfer):
             if self.count is not None:
                 return []  # a duplicate (or the answer to a resent REQUEST_LIST)
             self.count = msg.count
-            self._arm(now)
-            return self._next(now)
+            self._progress(now)
+            return self._next()
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._on_item(msg, now)
         if kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
@@ -409,19 +465,18 @@ class DownloadTransfer(_Transfer):
         self.received[msg.seq] = MissionItem.from_message(msg)
         if not as_int:
             self.float_seqs.add(msg.seq)
-        self._arm(now)
+        self._progress(now)
         if self.outstanding is not None and self.outstanding not in self.received:
             return []  # an out-of-order item; the outstanding request is still awaited
-        return self._next(now)
+        return self._next()
 
-    def _next(self, now: float) -> list:
+    def _next(self) -> list:
         assert self.count is not None
         missing = next((seq for seq in range(self.count) if seq not in self.received), None)
         if missing is None:
             items = tuple(self.received[seq] for seq in range(self.count))
             self.result = DownloadResult(items=items, int_form=not self.float_seqs)
-            self.status = TransferStatus.DONE
-            self.deadline = None
+            self._finish()
             return [self._ack(mavlink.MAV_MISSION_ACCEPTED)]
         return self._request(missing)
 
@@ -433,14 +488,13 @@ class DownloadTransfer(_Transfer):
         assert self.outstanding is not None
         return self._request(self.outstanding)
 
-    def _timeout_error(self) -> MissionError:
+    def _timeout_error(self, now: float) -> MissionError:
         if self.count is None:
             return MissionTransferTimeout(
-                f"no MISSION_COUNT after {self.tries + 1} MISSION_REQUEST_LIST sends {self.timeouts.item_s:g} s apart",
-                vehicle_state=UNCHANGED,
+                f"no MISSION_COUNT after {self._waited(now)} of MISSION_REQUEST_LIST", vehicle_state=UNCHANGED
             )
         return MissionTransferTimeout(
-            f"item {self.outstanding} never arrived after {self.tries + 1} requests "
+            f"item {self.outstanding} never arrived after {self._waited(now)} of its request "
             f"({len(self.received)} of {self.count} received)",
             item_seq=self.outstanding,
             vehicle_state=UNCHANGED,
@@ -462,7 +516,7 @@ class ClearTransfer(_Transfer):
         self.mission_type = _check_mission_type(mission_type)
 
     def start(self, now: float) -> list:
-        self._arm(now)
+        self._begin(now)
         return self._resend()
 
     def _resend(self) -> list:
@@ -472,16 +526,15 @@ class ClearTransfer(_Transfer):
         if not self.running or msg.get_type() != "MISSION_ACK" or not _type_matches(msg, self.mission_type):
             return []
         if msg.type == mavlink.MAV_MISSION_ACCEPTED:
-            self.status = TransferStatus.DONE
-            self.deadline = None
+            self._finish()
         else:
             name = mission_result_name(msg.type)
             self._fail(MissionRejected(f"vehicle refused MISSION_CLEAR_ALL: {name}", result=msg.type,
                                        vehicle_state=KEEPS_PREVIOUS))  # fmt: skip
         return []
 
-    def _timeout_error(self) -> MissionError:
-        return MissionTransferTimeout(f"no MISSION_ACK after {self.tries + 1} MISSION_CLEAR_ALL sends",
+    def _timeout_error(self, now: float) -> MissionError:
+        return MissionTransferTimeout(f"no MISSION_ACK after {self._waited(now)} of MISSION_CLEAR_ALL",
                                       vehicle_state=CLEAR_UNKNOWN)  # fmt: skip
 
     def cancel(self, now: float) -> list:
@@ -503,7 +556,7 @@ class SetCurrentTransfer(_Transfer):
         self.seq = seq
 
     def start(self, now: float) -> list:
-        self._arm(now)
+        self._begin(now)
         return self._resend()
 
     def _resend(self) -> list:
@@ -511,13 +564,12 @@ class SetCurrentTransfer(_Transfer):
 
     def on_message(self, msg, now: float) -> list:
         if self.running and msg.get_type() == "MISSION_CURRENT" and msg.seq == self.seq:
-            self.status = TransferStatus.DONE
-            self.deadline = None
+            self._finish()
         return []
 
-    def _timeout_error(self) -> MissionError:
+    def _timeout_error(self, now: float) -> MissionError:
         return MissionTransferTimeout(
-            f"MISSION_CURRENT never showed item {self.seq} after {self.tries + 1} MISSION_SET_CURRENT sends",
+            f"MISSION_CURRENT never showed item {self.seq} after {self._waited(now)} of MISSION_SET_CURRENT",
             item_seq=self.seq,
             vehicle_state="the vehicle's current item is unchanged",
         )

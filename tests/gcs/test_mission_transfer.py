@@ -32,7 +32,7 @@ from gcs.mission_transfer import (
 from sim.mission_server import MissionServer, MissionStore
 
 VEHICLE = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-TIMEOUTS = MissionTimeouts(item_s=1.5, ack_s=3.0, retries=5)
+TIMEOUTS = MissionTimeouts()  # spec: 1.5 s x (5 + 1) without progress; resends 0.05..0.5 s apart
 WP = mavlink.MAV_CMD_NAV_WAYPOINT
 
 
@@ -87,6 +87,7 @@ def upload(n=3, **kw) -> UploadTransfer:
         ({"ack_s": float("nan")}, "MissionTimeouts.ack_s must be a positive number of seconds, got nan"),
         ({"retries": -1}, "MissionTimeouts.retries must be an integer >= 0, got -1"),
         ({"retries": 2.5}, "MissionTimeouts.retries must be an integer >= 0, got 2.5"),
+        ({"min_resend_s": 1.0}, "MissionTimeouts.min_resend_s 1.0 must not exceed max_resend_s 0.5"),
     ],
 )
 def test_timeouts_reject_bad_values_by_name(kwargs, message):
@@ -131,28 +132,58 @@ def test_upload_answers_out_of_order_and_repeated_requests():
     assert t.status is TransferStatus.DONE
 
 
-def test_upload_resends_count_then_fails_keeping_previous_mission():
+def run_until_done(t, now: float, step: float = 0.01, limit_s: float = 60.0) -> tuple[list, float]:
+    """Tick a transfer with nothing arriving until it ends; the messages it sent and the time it ended."""
+    sends = []
+    end = now + limit_s
+    while t.running and now < end:
+        now = round(now + step, 6)
+        sends += t.on_tick(now)
+    return sends, now
+
+
+def test_upload_resends_count_then_fails_within_the_spec_bound_keeping_previous_mission():
     t = upload(3)
     sends = t.start(0.0)
-    now = 0.0
-    while t.running and now < 60:
-        now += 0.5
-        sends += t.on_tick(now)
-    assert types(sends) == ["MISSION_COUNT"] * 6  # first + 5 retries
+    more, ended = run_until_done(t, 0.0)
+    sends += more
+    # no round trip measured yet: resends max_resend_s apart; gives up after 1.5 s x (5 + 1)
+    assert types(sends) == ["MISSION_COUNT"] * 18
     assert t.status is TransferStatus.FAILED and isinstance(t.error, MissionTransferTimeout)
-    assert now == pytest.approx(1.5 * 6)
+    assert ended == pytest.approx(9.0)
     assert str(t.error) == (
-        "no MISSION_REQUEST for MISSION_COUNT 3 after 6 sends 1.5 s apart; the vehicle keeps its previous mission"
+        "no MISSION_REQUEST for MISSION_COUNT 3 after 18 sends in 9.0 s; the vehicle keeps its previous mission"
     )
     assert t.error.vehicle_state == KEEPS_PREVIOUS and t.error.item_seq is None
+
+
+def test_resend_interval_adapts_to_the_measured_round_trip_and_backs_off():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.001)  # 1 ms round trip
+    t.on_message(request_int(1), 0.002)
+    assert t.srtt_s == pytest.approx(0.001)
+    sends = []
+    times = []
+    now = 0.002
+    while len(sends) < 5:
+        now = round(now + 0.001, 6)
+        out = t.on_tick(now)
+        if out:
+            sends += out
+            times.append(now)
+    assert [m.seq for m in sends] == [1] * 5
+    gaps = [b - a for a, b in zip([0.002, *times], times, strict=False)]
+    assert gaps == pytest.approx([0.05, 0.1, 0.2, 0.4, 0.5], abs=0.0015)  # min_resend_s, doubled on each loss, capped at max_resend_s
 
 
 def test_upload_count_resend_followed_by_request_recovers():
     t = upload(1)
     t.start(0.0)
-    assert types(t.on_tick(1.6)) == ["MISSION_COUNT"]
-    assert types(t.on_message(request_int(0), 1.7)) == ["MISSION_ITEM_INT"]
-    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 1.8)
+    assert t.on_tick(0.4) == []
+    assert types(t.on_tick(0.5)) == ["MISSION_COUNT"]
+    assert types(t.on_message(request_int(0), 0.6)) == ["MISSION_ITEM_INT"]
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.7)
     assert t.status is TransferStatus.DONE and t.resends == 1
 
 
@@ -160,16 +191,14 @@ def test_upload_resends_last_item_when_vehicle_goes_quiet_then_fails_naming_it()
     t = upload(3)
     t.start(0.0)
     t.on_message(request_int(0), 0.1)
-    t.on_message(request_int(1), 0.2)
-    assert t.on_tick(1.0) == []  # not yet
-    resent = t.on_tick(1.8)
+    t.on_message(request_int(1), 0.2)  # measured round trip 0.1 s: resend after srtt + 4 rttvar = 0.25 s
+    assert t.on_tick(0.44) == []
+    resent = t.on_tick(0.45)
     assert types(resent) == ["MISSION_ITEM_INT"] and resent[0].seq == 1
-    now = 1.8
-    while t.running:
-        now += 1.5
-        t.on_tick(now)
+    _, ended = run_until_done(t, 0.45)
+    assert ended == pytest.approx(0.2 + 9.0)
     assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 1
-    assert "vehicle stopped requesting items after item 1 (2 of 3 sent)" in str(t.error)
+    assert "vehicle stopped requesting items after item 1 (2 of 3 sent; " in str(t.error)
     assert t.error.vehicle_state == KEEPS_PREVIOUS
 
 
@@ -178,11 +207,8 @@ def test_upload_without_final_ack_says_outcome_unknown():
     t.start(0.0)
     t.on_message(request_int(0), 0.1)
     t.on_message(request_int(1), 0.2)
-    assert t.on_tick(0.2 + 1.6) == []  # the final ACK gets the longer ack_s
-    now = 0.2
-    while t.running:
-        now += 3.0
-        t.on_tick(now)
+    _, ended = run_until_done(t, 0.2)
+    assert ended == pytest.approx(0.2 + 3.0)  # ack_s after the last item went out
     assert t.ack_missing_only and t.error.vehicle_state == UNKNOWN_AFTER_ALL_SENT
     assert "no MISSION_ACK after all 2 items were sent" in str(t.error)
 
@@ -220,10 +246,15 @@ def test_upload_ignores_stale_accept_and_stray_messages():
 def test_upload_fails_when_vehicle_keeps_re_requesting_the_same_item():
     t = upload(2)
     t.start(0.0)
-    answers = [t.on_message(request_int(0), 0.1 * k) for k in range(8)]
-    assert sum(len(a) for a in answers) == 6  # first + 5 repeats answered
+    now = 0.0
+    while t.running and now < 20:
+        now = round(now + 0.5, 6)
+        assert types(t.on_message(request_int(0), now)) == ["MISSION_ITEM_INT"]  # every repeat is answered...
+        t.on_tick(now)
+    # ...but repeats are not progress: our answers never reach the vehicle, so the spec bound applies
+    assert now == pytest.approx(0.5 + 9.0)
     assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 0
-    assert "requested item 0 6 times" in str(t.error)
+    assert "after item 0 (1 of 2 sent;" in str(t.error)
 
 
 def test_upload_cancel_sends_operation_cancelled():
@@ -275,13 +306,11 @@ def test_download_happy_path_requests_each_item_and_acks():
 def test_download_resends_request_list_then_fails_cleanly():
     t = download()
     sends = t.start(0.0)
-    now = 0.0
-    while t.running:
-        now += 0.25
-        sends += t.on_tick(now)
-    assert types(sends) == ["MISSION_REQUEST_LIST"] * 6
+    more, ended = run_until_done(t, 0.0)
+    sends += more
+    assert types(sends) == ["MISSION_REQUEST_LIST"] * 18 and ended == pytest.approx(9.0)
     assert str(t.error) == (
-        "no MISSION_COUNT after 6 MISSION_REQUEST_LIST sends 1.5 s apart; the vehicle's mission is unchanged"
+        "no MISSION_COUNT after 18 sends in 9.0 s of MISSION_REQUEST_LIST; the vehicle's mission is unchanged"
     )
     assert t.error.vehicle_state == UNCHANGED
 
@@ -292,9 +321,10 @@ def test_download_re_requests_a_missing_item_on_timeout():
     t.start(0.0)
     t.on_message(count(2), 0.1)
     t.on_message(item_msg(items[0]), 0.2)
-    again = t.on_tick(1.8)
+    assert t.on_tick(0.44) == []
+    again = t.on_tick(0.45)
     assert types(again) == ["MISSION_REQUEST_INT"] and again[0].seq == 1
-    t.on_message(item_msg(items[1]), 1.9)
+    t.on_message(item_msg(items[1]), 0.5)
     assert t.status is TransferStatus.DONE and t.resends == 1
 
 
@@ -332,8 +362,8 @@ def test_download_falls_back_to_mission_request_when_int_form_is_unanswered():
     t = download()
     t.start(0.0)
     t.on_message(count(1), 0.1)
-    sent = [t.on_tick(0.1 + 1.6 * k)[0].get_type() for k in range(1, 4)]
-    assert sent == ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_REQUEST"]
+    sent, _ = run_until_done(t, 0.1, limit_s=2.0)
+    assert types(sent)[:3] == ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_REQUEST"]
 
 
 def test_download_of_empty_list_acks_at_once():
@@ -355,27 +385,25 @@ def test_download_item_timeout_names_the_item():
     t.start(0.0)
     t.on_message(count(3), 0.1)
     t.on_message(item_msg(items[0]), 0.2)
-    now = 0.2
-    while t.running:
-        now += 1.5
-        t.on_tick(now)
-    assert t.error.item_seq == 1 and "item 1 never arrived after 6 requests (1 of 3 received)" in str(t.error)
+    run_until_done(t, 0.2)
+    assert t.error.item_seq == 1 and "item 1 never arrived after " in str(t.error)
+    assert str(t.error).endswith("s of its request (1 of 3 received); the vehicle's mission is unchanged")
 
 
 # --- clear and set current ----------------------------------------------------------------------------------
 def test_clear_until_ack():
     t = ClearTransfer(target_system=1, timeouts=TIMEOUTS)
     assert types(t.start(0.0)) == ["MISSION_CLEAR_ALL"]
-    assert types(t.on_tick(1.6)) == ["MISSION_CLEAR_ALL"]
-    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 1.7)
+    assert types(t.on_tick(0.5)) == ["MISSION_CLEAR_ALL"]
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.6)
     assert t.status is TransferStatus.DONE
 
 
 def test_clear_timeout_and_rejection():
     t = ClearTransfer(target_system=1, timeouts=MissionTimeouts(item_s=1.0, retries=1))
     t.start(0.0)
-    t.on_tick(1.0)
-    t.on_tick(2.0)
+    sends, ended = run_until_done(t, 0.0)
+    assert len(sends) == 3 and ended == pytest.approx(2.0)
     assert isinstance(t.error, MissionTransferTimeout) and "may or may not be cleared" in str(t.error)
     r = ClearTransfer(target_system=1)
     r.start(0.0)
@@ -452,7 +480,7 @@ class LoopbackLink:
         return lambda: self._subs.remove(entry)
 
 
-FAST = MissionTimeouts(item_s=0.1, ack_s=0.2, retries=2)
+FAST = MissionTimeouts(item_s=0.1, ack_s=0.2, retries=2, max_resend_s=0.05)
 
 
 def test_client_upload_verifies_and_leaves_the_users_list_untouched():
@@ -512,7 +540,7 @@ def test_client_lost_final_ack_is_settled_by_verification():
 def test_client_upload_timeout_when_nothing_answers():
     link = LoopbackLink()
     link.drop = lambda msg: True
-    with pytest.raises(MissionTransferTimeout, match="no MISSION_REQUEST for MISSION_COUNT 2 after 3 sends"):
+    with pytest.raises(MissionTransferTimeout, match="no MISSION_REQUEST for MISSION_COUNT 2 after .* sends in 0.3 s"):
         MissionClient(link, 1, timeouts=FAST).upload(mission(2))
 
 
