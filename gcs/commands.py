@@ -15,6 +15,7 @@ from __future__ import annotations
 import enum
 import math
 import queue
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -232,8 +233,20 @@ class CommandSender:
             unsubscribe()
 
     def send(self, command: int, *params: float, timeouts: CommandTimeouts | None = None) -> CommandResult:
-        """One command; CommandResult if accepted, else raises CommandDenied / CommandUnsupported / CommandTimeout."""
-        (tx,) = self.run([CommandRequest.of(command, *params)], timeouts=timeouts)
+        """One command; CommandResult if accepted, else raises CommandDenied / CommandUnsupported / CommandTimeout.
+
+        A refusal carries the vehicle's own explanation when it sends one (ArduPilot and the simulator say why in a
+        STATUSTEXT of severity WARNING or worse, e.g. "Mission start failed: no mission loaded").
+        """
+        texts = _StatusTexts(self.conn, self.target_system)
+        try:
+            (tx,) = self.run([CommandRequest.of(command, *params)], timeouts=timeouts)
+            if isinstance(tx.error, CommandDenied):
+                reason = texts.reason(wait_s=_REASON_WAIT_S)
+                if reason:
+                    raise CommandDenied(tx.request.label, tx.error.result or "", reason)
+        finally:
+            texts.close()
         if tx.error is not None:
             raise tx.error
         assert tx.result is not None  # done and not failed means accepted
@@ -242,6 +255,41 @@ class CommandSender:
     def _send_all(self, messages: list[Message]) -> None:
         for msg in messages:
             self.conn.send(msg)
+
+
+#: how long to wait, after a refusal, for the STATUSTEXT that explains it (it may trail the ACK)
+_REASON_WAIT_S = 0.2
+
+
+class _StatusTexts:
+    """Collects the vehicle's warnings (STATUSTEXT severity <= WARNING), joining chunked texts by their id."""
+
+    def __init__(self, conn: Connection, system_id: int) -> None:
+        self._system_id = system_id
+        self._parts: list[tuple[int, int, str]] = []  # (id, chunk_seq, text)
+        self._arrived = threading.Event()
+        self._unsubscribe = conn.subscribe(self._on_text, {"STATUSTEXT"})
+
+    def _on_text(self, msg: Message) -> None:
+        if msg.get_srcSystem() == self._system_id and msg.severity <= mavlink.MAV_SEVERITY_WARNING:
+            text = msg.text.decode(errors="replace") if isinstance(msg.text, bytes) else msg.text
+            self._parts.append((getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0), text.rstrip("\x00")))
+            self._arrived.set()
+
+    def reason(self, wait_s: float) -> str:
+        self._arrived.wait(wait_s)
+        lines: dict[int, list[tuple[int, str]]] = {}
+        order: list[int] = []
+        for number, (text_id, chunk, text) in enumerate(self._parts):
+            key = text_id if text_id != 0 else -1 - number  # id 0: a complete text of its own
+            if key not in lines:
+                lines[key] = []
+                order.append(key)
+            lines[key].append((chunk, text))
+        return "; ".join("".join(t for _, t in sorted(lines[k])) for k in order)
+
+    def close(self) -> None:
+        self._unsubscribe()
 
 
 class Commands:

@@ -75,7 +75,7 @@ class EmergencyStop:
         self._sender = CommandSender(conn, target_system, target_component)
         self._timeouts = CommandTimeouts(
             ack_timeout_s=retry_interval_s,
-            attempts=max(1, int(timeout_s / retry_interval_s)),
+            attempts=max(1, math.floor(timeout_s / retry_interval_s + 1e-9)),  # a send every interval
             in_progress_timeout_s=timeout_s,
         )
 
