@@ -1,0 +1,90 @@
+"""Emergency stop against the simulator process over real UDP: forced disarm + HOLD acknowledged, also in the
+middle of a 500-item mission upload (acknowledged before the upload finishes), and a bounded report when the
+vehicle is gone."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from gcs.connection import Connection
+from gcs.estop import EmergencyStop
+from tests.gcs.sim_fixtures import sim_vehicle, square_mission
+from tests.harness import free_udp_port, wait_until
+
+
+@pytest.fixture(scope="module")
+def boat():
+    with sim_vehicle() as (vehicle, _sim):
+        yield vehicle
+
+
+def _armed_in_manual(boat) -> None:
+    boat.set_mode("MANUAL")
+    boat.arm()
+    assert boat.state.armed is True
+
+
+def test_estop_disarms_and_holds(boat):
+    _armed_in_manual(boat)
+    report = boat.emergency_stop()
+    assert report.ok and report.complete, report.summary()
+    assert report.disarm.answer == "MAV_RESULT_ACCEPTED" and report.hold.answer == "MAV_RESULT_ACCEPTED"
+    assert wait_until(lambda: (boat.state.armed, boat.state.mode) == (False, "HOLD"), 3.0)
+    assert "forced" in " ".join(m.text for m in boat.state.messages)  # the vehicle logged a forced disarm
+
+
+def test_estop_during_a_500_item_upload_is_acknowledged_before_the_upload_ends(boat):
+    _armed_in_manual(boat)
+    items = square_mission(500)
+    progress: list[int] = []
+    finished: dict[str, object] = {}
+
+    def upload() -> None:
+        finished["report"] = boat.missions.upload(items, progress=lambda done, _total: progress.append(done))
+        finished["at"] = time.monotonic()
+
+    uploader = threading.Thread(target=upload)
+    uploader.start()
+    try:
+        assert wait_until(lambda: progress and progress[-1] >= 20, 10.0), "upload did not start"
+        report = boat.emergency_stop()
+        acked_at = time.monotonic()
+        done_when_acked = progress[-1]
+    finally:
+        uploader.join(30.0)
+    assert report.complete, report.summary()
+    assert done_when_acked < 500, "the stop should land mid-upload"
+    assert "at" in finished, "upload did not finish"
+    assert acked_at < finished["at"]  # acknowledged first, while items were still going out
+    assert finished["report"].verified and finished["report"].items == 500  # the stop did not break the upload
+    assert wait_until(lambda: (boat.state.armed, boat.state.mode) == (False, "HOLD"), 3.0)
+
+
+def test_estop_without_a_vehicle_reports_what_was_not_acknowledged():
+    with Connection(f"udpout:127.0.0.1:{free_udp_port()}") as conn:
+        stop = EmergencyStop(conn, 1, retry_interval_s=0.05, timeout_s=0.3)
+        started = time.monotonic()
+        report = stop()
+        assert time.monotonic() - started < 2.0  # bounded (generous: not a speed test)
+    assert not report.ok and not report.complete
+    assert report.disarm.attempts == 6 and report.hold.attempts == 6
+    assert report.disarm.answer.startswith("no COMMAND_ACK after 6 attempts")
+    assert "forced disarm: no COMMAND_ACK" in report.summary()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"retry_interval_s": 0}, "retry_interval_s must be a positive number, got 0"),
+        ({"retry_interval_s": 0.5, "timeout_s": 0.1}, r"timeout_s must be >= retry_interval_s \(0.5\), got 0.1"),
+    ],
+)
+def test_bad_estop_settings_are_named(kwargs, text):
+    with (
+        Connection(f"udpout:127.0.0.1:{free_udp_port()}", heartbeat=False) as conn,
+        pytest.raises(ValueError, match=text),
+    ):
+        EmergencyStop(conn, 1, **kwargs)
