@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
+from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
-from gcs.files.model import Home, MissionFormat, MissionPlan
+from gcs.files.model import Home, MissionFormat, MissionPlan, home_of
 from gcs.files.plan import dump_plan, parse_plan
 from gcs.files.waypoints import dump_waypoints, parse_waypoints
 
@@ -60,6 +62,20 @@ def dump_mission(plan: MissionPlan, fmt: MissionFormat | None = None) -> str:
     """Mission text in ``fmt`` (the plan's own format when None)."""
     fmt = fmt or plan.format
     return dump_plan(plan) if fmt is MissionFormat.PLAN else dump_waypoints(plan)
+
+
+def plan_from_items(
+    items: Sequence[MissionItem], *, path: str | Path | None = None, fmt: MissionFormat | None = None
+) -> MissionPlan:
+    """A plan from items as a vehicle holds them (a download), ready for ``save_mission``.
+
+    Item 0 is taken as home when it is a positioned NAV_WAYPOINT, as ArduPilot returns it. ``fmt`` (default: from
+    the extension of ``path``, else QGC WPL) is only the plan's own format; ``save_mission`` still follows the
+    extension it is given. Items must be numbered 0, 1, 2, ... in order (ValueError otherwise).
+    """
+    items = tuple(items)
+    fmt = fmt or (format_for_path(path) if path is not None else None) or MissionFormat.WAYPOINTS
+    return MissionPlan(items=items, home=home_of(items[0]) if items else None, format=fmt)
 
 
 def load_mission(path: str | Path, *, max_bytes: int = MAX_MISSION_FILE_BYTES) -> MissionPlan:
@@ -126,6 +142,7 @@ __all__ = [
     "parse_mission",
     "parse_plan",
     "parse_waypoints",
+    "plan_from_items",
     "save_mission",
     "sniff_format",
 ]

@@ -75,6 +75,14 @@ def home_item(home: Home) -> MissionItem:
     )
 
 
+def home_of(first: MissionItem) -> Home | None:
+    """Item 0 is home when it is a positioned NAV_WAYPOINT: what Mission Planner, MAVProxy and QGC write in row 0
+    and what ArduPilot returns as item 0 on download."""
+    if first.seq == 0 and first.command == mavlink.MAV_CMD_NAV_WAYPOINT and first.is_global:
+        return Home(first.x, first.y, first.z)
+    return None
+
+
 class ItemField(enum.Enum):
     """The MAVLink fields of an item a file can get wrong (each format names them its own way)."""
 

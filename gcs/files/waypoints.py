@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
-from gcs.files.model import Home, ItemField, MissionFormat, MissionPlan, boat_warning, item_problem
+from gcs.files.model import ItemField, MissionFormat, MissionPlan, boat_warning, home_of, item_problem
 
 HEADER = "QGC WPL 110"
 COLUMNS = (
@@ -130,7 +130,7 @@ def parse_waypoints(text: str, source: str = "<string>") -> MissionPlan:
 
     if not items:
         raise MissionFileError(source, None, None, f"no mission items after the header {HEADER!r}")
-    home = _home_of(items[0])
+    home = home_of(items[0])
     for item in items[1:] if home is not None else items:
         if item.command == mavlink.MAV_CMD_DO_JUMP:
             target = item.param1
@@ -145,13 +145,6 @@ def parse_waypoints(text: str, source: str = "<string>") -> MissionPlan:
     if home is None:
         warnings.append(f"{source}:{line_of_seq[0]}: row 0 is not a home position; items are kept as numbered")
     return MissionPlan(items=tuple(items), home=home, format=MissionFormat.WAYPOINTS, warnings=tuple(warnings))
-
-
-def _home_of(row0: MissionItem) -> Home | None:
-    """Row 0 is home when it is a positioned NAV_WAYPOINT (what Mission Planner, MAVProxy and QGC write)."""
-    if row0.command == mavlink.MAV_CMD_NAV_WAYPOINT and row0.is_global:
-        return Home(row0.x, row0.y, row0.z)
-    return None
 
 
 def format_number(value: float, decimals: int) -> str:

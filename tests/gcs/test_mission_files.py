@@ -30,8 +30,10 @@ from gcs.mission_files import (
     parse_mission,
     parse_plan,
     parse_waypoints,
+    plan_from_items,
     save_mission,
 )
+from tests.gcs.sim_fixtures import sim_vehicle
 
 SHARED = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 BROKEN = Path(__file__).resolve().parent / "fixtures"
@@ -488,3 +490,28 @@ def test_mavsdk_reads_our_waypoints_rows_as_we_do(mavsdk_imports, name):
     assert len(items) == len(ours[name].items) + 1
     shifted = [{**e, "seq": e["seq"] - 1} for e in items[1:]]
     assert [mavsdk_wire_key(e) for e in shifted] == [wire_key(i) for i in ours[name].items]
+
+
+# --- through a vehicle: file -> upload -> download -> file, against the bundled simulator (real process, UDP) --
+def test_plan_from_items_takes_home_from_item_zero_and_format_from_path():
+    items = load_mission(SHARED / "qgc-ardurover.plan").items
+    plan = plan_from_items(items, path="x.plan")
+    assert plan.home == Home(-35.363261, 149.16523, 584.0) and plan.format is MissionFormat.PLAN
+    no_home = plan_from_items([MissionItem(seq=0, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=2)], path="x.txt")
+    assert no_home.home is None and no_home.format is MissionFormat.WAYPOINTS
+    assert plan_from_items([]).items == ()
+
+
+def test_shared_files_survive_upload_download_and_save_through_the_simulator(tmp_path):
+    with sim_vehicle() as (vehicle, _sim):
+        for name in SHARED_FILES:
+            original = load_mission(SHARED / name)
+            vehicle.missions.upload(list(original.items), verify=True)
+            downloaded = vehicle.missions.download()
+            # the vehicle keeps every item; item 0 becomes its own home (ArduPilot semantics)
+            assert [wire_key(i) for i in downloaded[1:]] == [wire_key(i) for i in original.items[1:]], name
+            for suffix in (".waypoints", ".plan"):
+                saved = load_mission(
+                    save_mission(plan_from_items(downloaded, path=f"x{suffix}"), tmp_path / f"d{suffix}")
+                )
+                assert [wire_key(i) for i in saved.items] == [wire_key(i) for i in downloaded], (name, suffix)
