@@ -146,3 +146,103 @@ def test_request_pads_params_and_rejects_too_many():
     with pytest.raises(ValueError, match="COMPONENT_ARM_DISARM: COMMAND_LONG has 7 params, got 8"):
         CommandRequest.of(ARM, *range(8))
     assert command_label(99999) == "command 99999"
+
+
+# --- over real UDP: retries seen by a silent peer, and every command against the simulator process ------------
+def test_retries_reach_the_vehicle_with_the_confirmation_counter_then_time_out():
+    from gcs.commands import CommandSender
+    from gcs.connection import Connection
+    from tests.gcs.udp_peer import UdpPeer
+    from tests.harness import free_udp_port, wait_until
+
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn:
+        silent = UdpPeer(port, system_id=1)  # beats, never acknowledges
+        try:
+            conn.wait_vehicle(1, 2.0)
+            sender = CommandSender(conn, 1, timeouts=CommandTimeouts(ack_timeout_s=0.1, attempts=3))
+            with pytest.raises(CommandTimeout, match="COMPONENT_ARM_DISARM: no COMMAND_ACK after 3 attempts"):
+                sender.send(ARM, 1)
+            assert wait_until(lambda: len(silent.of_type("COMMAND_LONG")) == 3, 1.0)
+            assert [m.confirmation for m in silent.of_type("COMMAND_LONG")] == [0, 1, 2]
+        finally:
+            silent.close()
+
+
+@pytest.fixture(scope="module")
+def boat():
+    from tests.gcs.sim_fixtures import sim_vehicle
+
+    with sim_vehicle() as (vehicle, _sim):
+        yield vehicle
+
+
+def test_set_mode_is_confirmed_by_heartbeat(boat):
+    result = boat.set_mode("MANUAL")
+    assert result.command == "DO_SET_MODE" and result.attempts == 1
+    assert boat.state.mode == "MANUAL"
+    boat.set_mode("hold")
+    assert boat.state.mode == "HOLD"
+
+
+def test_arm_and_disarm_are_confirmed_by_heartbeat(boat):
+    boat.set_mode("MANUAL")
+    boat.arm()
+    assert boat.state.armed is True
+    boat.disarm()
+    assert boat.state.armed is False
+    boat.arm()
+    boat.disarm(force=True)
+    assert boat.state.armed is False
+
+
+def test_refusals_name_the_result_and_the_vehicles_reason(boat):
+    from gcs.mission_transfer import MISSION
+
+    boat.missions.clear(MISSION)
+    before = boat.state.mode
+    with pytest.raises(CommandDenied, match=r"MISSION_START: refused by vehicle: MAV_RESULT_\w+ \(.*no mission"):
+        boat.start_mission()
+    with pytest.raises(CommandDenied, match=r"DO_SET_MODE: refused by vehicle: MAV_RESULT_\w+ \(.*FOLLOW"):
+        boat.set_mode("FOLLOW")
+    assert boat.state.mode == before
+
+
+def test_unknown_command_is_unsupported(boat):
+    with pytest.raises(CommandUnsupported, match="command 31999: unsupported"):
+        boat.commands.sender.send(31999)
+
+
+def test_mission_commands_after_an_upload(boat):
+    from tests.gcs.sim_fixtures import square_mission
+
+    boat.missions.upload(square_mission(6))
+    boat.set_current(3)
+    assert boat.state.mission_seq == 3
+    with pytest.raises(CommandDenied, match=r"DO_SET_MISSION_CURRENT: refused by vehicle"):
+        boat.set_current(40)
+    assert boat.change_speed(1.2).command == "DO_CHANGE_SPEED"
+    boat.set_mode("MANUAL")
+    boat.arm()
+    boat.start_mission()
+    from tests.harness import wait_until
+
+    assert wait_until(lambda: boat.state.mode == "AUTO", 3.0)
+    boat.rtl()
+    assert wait_until(lambda: boat.state.mode == "RTL", 3.0)
+    assert boat.emergency_stop().complete
+    assert wait_until(lambda: (boat.state.armed, boat.state.mode) == (False, "HOLD"), 3.0)
+
+
+@pytest.mark.parametrize(
+    ("call", "text"),
+    [
+        (lambda b: b.change_speed(0), "speed_m_s must be a positive number, got 0"),
+        (lambda b: b.change_speed(float("nan")), "speed_m_s must be a positive number, got nan"),
+        (lambda b: b.set_current(-1), "seq must be >= 0, got -1"),
+        (lambda b: b.set_mode("FLY"), "unknown mode 'FLY': Rover modes are MANUAL, ACRO"),
+    ],
+)
+def test_bad_arguments_fail_before_sending(boat, call, text):
+    with pytest.raises(ValueError, match=text):
+        call(boat)
