@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.geo import LocalFrame
 from autopilot.mission import Handling, MissionItem, command_name, rover_handling
+from autopilot.path import Segment, segment_errors
 from sim.sensors import Measurement
 from sim.steering import SpeedController, TurnRateController, l1_lateral_acceleration
 from sim.vessel import ActuatorCommand
@@ -36,14 +37,14 @@ class NavParams:
     """Navigator tuning, named after the ArduPilot Rover parameters they mirror (units in the names)."""
 
     wp_radius_m: float = 2.0  # WP_RADIUS
-    l1_period_s: float = 6.0  # NAVL1_PERIOD
+    l1_period_s: float = 10.0  # NAVL1_PERIOD
     l1_damping: float = 0.75  # NAVL1_DAMPING
     cruise_speed_m_s: float = 1.55  # WP_SPEED / CRUISE_SPEED
     cruise_throttle: float = 0.6  # CRUISE_THROTTLE (fraction): throttle that gives cruise speed
     speed_max_m_s: float = 30.0  # highest speed DO_CHANGE_SPEED may set
     turn_max_g: float = 0.3  # TURN_MAX_G: lateral acceleration limit
-    str_rat_ff: float = 3.0  # ATC_STR_RAT_FF: steering (-1..1) per rad/s of turn rate at cruise speed
-    str_rat_p: float = 1.0  # ATC_STR_RAT_P
+    str_rat_ff: float = 2.0  # ATC_STR_RAT_FF: steering (-1..1) per rad/s of turn rate at cruise speed
+    str_rat_p: float = 0.5  # ATC_STR_RAT_P
     str_rat_i: float = 0.5  # ATC_STR_RAT_I
     str_rat_imax: float = 0.5  # ATC_STR_RAT_IMAX
     str_rat_max_deg_s: float = 30.0  # ATC_STR_RAT_MAX
@@ -350,10 +351,10 @@ class Navigator:
         """Inside WP_RADIUS, or past the line through the target perpendicular to the leg (Rover's rule)."""
         if math.dist(self._pos, leg.target) <= p.wp_radius_m:
             return True
-        an, ae = leg.target[0] - leg.origin[0], leg.target[1] - leg.origin[1]
-        if an == 0.0 and ae == 0.0:
+        segment = Segment.between(leg.origin[0], leg.origin[1], leg.target[0], leg.target[1])
+        if segment.is_degenerate:
             return False
-        return (self._pos[0] - leg.target[0]) * an + (self._pos[1] - leg.target[1]) * ae > 0.0
+        return segment_errors(segment, self._pos[0], self._pos[1], 0.0).remaining_m < 0.0
 
     def _check_guided_arrival(self, meas: Measurement, p: NavParams) -> None:
         leg = self._leg
@@ -430,7 +431,8 @@ class Navigator:
                 point = self._pos
             return self._station_keep(meas, p, point, dt, out)
         origin, target = leg.origin, leg.target
-        l1 = l1_lateral_acceleration(self._pos, vel, origin, target, p.l1_period_s, p.l1_damping)
+        segment = Segment.between(origin[0], origin[1], target[0], target[1])
+        l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, segment, p.l1_period_s, p.l1_damping)
         max_acc = p.turn_max_g * GRAVITY_M_S2
         accel = max(-max_acc, min(max_acc, l1.lateral_accel_m_s2))
         rate = accel / max(speed, 0.3)

@@ -15,6 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from autopilot.angles import wrap_pi
+from autopilot.path import Segment, segment_errors
+
 
 @dataclass(frozen=True)
 class L1Result:
@@ -23,48 +26,45 @@ class L1Result:
     lateral_accel_m_s2: float
     xtrack_error_m: float  # signed: + = boat is right (starboard side) of the track A -> B
     nav_bearing_rad: float  # the bearing the L1 law steers towards
-    along_track_m: float  # distance travelled from A along A -> B
+    along_track_m: float  # distance travelled from the start along the leg
+    remaining_m: float  # along-track distance still to go (negative once past the end's perpendicular)
 
 
 def l1_lateral_acceleration(
     pos: tuple[float, float],
     vel: tuple[float, float],
-    a: tuple[float, float],
-    b: tuple[float, float],
+    heading_rad: float,
+    segment: Segment,
     period_s: float,
     damping: float,
 ) -> L1Result:
-    """L1 guidance along the segment A -> B (north, east metres), as ArduPilot's ``update_waypoint``."""
+    """L1 guidance along ``segment`` (North-East metres), as ArduPilot's ``update_waypoint``.
+
+    The cross-track and along-track errors are the Serret-Frenet ones of ``autopilot.path.segment_errors``.
+    """
     speed = max(math.hypot(vel[0], vel[1]), 0.1)
     l1 = max(damping * period_s * speed / math.pi, 0.5)
     k_l1 = 4.0 * damping * damping
-    abn, abe = b[0] - a[0], b[1] - a[1]
-    ab_len = math.hypot(abn, abe)
-    if ab_len < 1e-6:  # degenerate segment: go straight to B
-        abn, abe = b[0] - pos[0], b[1] - pos[1]
-        ab_len = max(math.hypot(abn, abe), 1e-6)
-    un, ue = abn / ab_len, abe / ab_len
-    dn, de = pos[0] - a[0], pos[1] - a[1]
-    xtrack = de * un - dn * ue  # + when right of the track
-    along = dn * un + de * ue
+    err = segment_errors(segment, pos[0], pos[1], heading_rad)
+    un, ue = math.cos(err.tangent_rad), math.sin(err.tangent_rad)
+    dn, de = pos[0] - segment.start_n, pos[1] - segment.start_e
     dist_a = math.hypot(dn, de)
     course = math.atan2(vel[1], vel[0])
-    if dist_a > l1 and along / max(dist_a, 1.0) < -0.7071:
-        # far behind A: head for A first
+    if not segment.is_degenerate and dist_a > l1 and err.along_track_m / max(dist_a, 1.0) < -0.7071:
+        # far behind the leg's start: head for it first
         nav_bearing = math.atan2(-de, -dn)
         eta = nav_bearing - course
     else:
-        xtrack_vel = vel[1] * un - vel[0] * ue
+        xtrack_vel = vel[1] * un - vel[0] * ue  # + when moving to the right of the track
         along_vel = vel[0] * un + vel[1] * ue
         eta2 = math.atan2(-xtrack_vel, along_vel)
-        eta1 = math.asin(max(-0.7071, min(0.7071, -xtrack / l1)))  # at most 45 deg intercept
+        eta1 = math.asin(max(-0.7071, min(0.7071, -err.cross_track_m / l1)))  # at most 45 deg intercept
         eta = eta1 + eta2
-        nav_bearing = math.atan2(ue, un) + eta1
+        nav_bearing = err.tangent_rad + eta1
     eta = math.atan2(math.sin(eta), math.cos(eta))
     eta = max(-math.pi / 2, min(math.pi / 2, eta))
     accel = k_l1 * speed * speed / l1 * math.sin(eta)
-    nav_bearing = math.atan2(math.sin(nav_bearing), math.cos(nav_bearing))
-    return L1Result(accel, xtrack, nav_bearing, along)
+    return L1Result(accel, err.cross_track_m, wrap_pi(nav_bearing), err.along_track_m, err.remaining_m)
 
 
 class TurnRateController:

@@ -1,0 +1,249 @@
+"""The simulator's AUTO navigator flying real missions in simulated time (pure: no MAVLink, no wall clock)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+from gcs.mission_files import load_mission
+from sim.config import SimConfig, with_overrides
+from sim.navigator import Activity, Navigator, NavOutput, NavParams
+from sim.world import World
+
+MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
+NAV_DT_S = 0.1
+
+
+def make_world(home: tuple[float, float], model: str = "3dof", **environment) -> World:
+    cfg = with_overrides(
+        SimConfig(), vessel={"model": model, "max_speed_m_s": 6.0, "max_thrust_n": 150.0},
+        environment=environment, home_lat_deg=home[0], home_lon_deg=home[1], physics_dt_s=0.05,
+    )  # fmt: skip
+    return World(cfg)
+
+
+def fly(world: World, nav: Navigator, max_time_s: float, params: NavParams | None = None) -> list[NavOutput]:
+    """Run navigator + world until the navigator reports finished or ``max_time_s`` passes; all outputs."""
+    outputs = []
+    while world.time_s < max_time_s:
+        out = nav.update(world.measure(), params)
+        outputs.append(out)
+        if out.finished:
+            break
+        world.step(out.command, NAV_DT_S)
+    return outputs
+
+
+def messages(outputs: list[NavOutput]) -> list[str]:
+    return [m for o in outputs for m in o.messages]
+
+
+def reached(outputs: list[NavOutput]) -> list[int]:
+    return [s for o in outputs for s in o.reached]
+
+
+def home_item(lat: float, lon: float) -> MissionItem:
+    return MissionItem(seq=0, command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL, x=lat, y=lon)
+
+
+def mission(world: World, *items: tuple) -> list[MissionItem]:
+    """Home plus items given as (command, north_m, east_m, param1, param2) relative to the world's home."""
+    out = [home_item(world.frame.lat0_deg, world.frame.lon0_deg)]
+    for seq, (cmd, n, e, p1, p2) in enumerate(items, start=1):
+        if n is None:
+            lat = lon = 0.0
+            frame = mavlink.MAV_FRAME_MISSION
+        else:
+            lat, lon = world.frame.to_wgs84(n, e)
+            frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        out.append(MissionItem(seq=seq, command=cmd, frame=frame, param1=p1, param2=p2, x=lat, y=lon))
+    return out
+
+
+WP = mavlink.MAV_CMD_NAV_WAYPOINT
+
+
+@pytest.mark.parametrize(
+    ("name", "max_time_s"),
+    [
+        ("missionplanner-square.waypoints", 900.0),
+        ("ardurover-drive-mission.txt", 600.0),
+        ("qgc-simple-square.plan", 900.0),
+        ("qgc-ardurover.plan", 6000.0),
+    ],
+)
+def test_flies_each_shared_mission_to_completion(name, max_time_s):
+    plan = load_mission(MISSIONS / name)
+    items = list(plan.items)
+    world = make_world((items[0].x, items[0].y), model="nomoto")
+    nav = Navigator(world.frame)
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, max_time_s)
+    assert outputs[-1].finished, f"{name}: not finished after {world.time_s:.0f} s; last: {messages(outputs)[-3:]}"
+    nav_items = [it.seq for it in items[1:] if it.command in (WP, mavlink.MAV_CMD_NAV_LOITER_TIME)]
+    if name == "qgc-simple-square.plan":
+        takeoff = [it.seq for it in items if it.command == mavlink.MAV_CMD_NAV_TAKEOFF]
+        assert any(f"Skipping NAV_TAKEOFF at item {takeoff[0]}" in m for m in messages(outputs))
+    if name == "qgc-ardurover.plan":  # its own DO_CHANGE_SPEED to 5 m/s and a 20 s LOITER_TIME
+        assert "Speed set to 5.0 m/s by item 3" in messages(outputs)
+        assert max(o.target_speed_m_s for o in outputs) == pytest.approx(5.0)
+        assert "Holding at item 4 for 20 s" in messages(outputs)
+    assert reached(outputs)[: len(nav_items)] == nav_items
+    last = messages(outputs)[-1]
+    if any(it.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH for it in items):
+        assert last == "Reached home"
+        assert math.hypot(world.state.north_m, world.state.east_m) < 5.0
+    else:
+        assert last == "Mission complete"
+        final = world.frame.to_ne(items[nav_items[-1]].x, items[nav_items[-1]].y)
+        assert math.dist(final, (world.state.north_m, world.state.east_m)) < 10.0
+
+
+def corner_then_leg(current_speed_m_s: float = 0.0, model: str = "3dof") -> tuple[list[float], list[float]]:
+    """Fly 40 m north, turn, then 300 m east with a current flowing north; cross-track errors of the east leg
+    (all of it, and the second half only)."""
+    world = make_world((45.0, 10.0), model=model, current_speed_m_s=current_speed_m_s, current_to_deg=0.0)
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 40.0, 0.0, 0, 0), (WP, 40.0, 300.0, 0, 0)), 1)
+    outputs = fly(world, nav, 600.0)
+    assert outputs[-1].finished
+    leg = [o for o in outputs if o.current_seq == 2 and not o.finished]
+    second_half = [o.xtrack_error_m for o in leg if o.wp_dist_m < 150.0]
+    assert len(second_half) > 100
+    return [o.xtrack_error_m for o in leg], second_half
+
+
+def rms(values: list[float]) -> float:
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+@pytest.mark.parametrize("model", ["nomoto", "3dof"])
+def test_straight_leg_in_calm_water_stays_on_the_line(model):
+    whole, second_half = corner_then_leg(model=model)
+    assert max(abs(e) for e in second_half) < 0.05
+    assert max(abs(e) for e in whole) < 6.0  # the 90 degree corner's overshoot
+
+
+def test_cross_current_pushes_the_boat_off_the_line_by_a_measured_amount():
+    # A 0.3 m/s current pushing north while the boat turns from north to east at 1.55 m/s carries it past the new
+    # leg: the overshoot grows from about 4.7 m to about 6.6 m (3-DOF model). L1 on the ground velocity then crabs
+    # into the current and has no steady offset; the transient is what the companion's MPC has to beat.
+    calm, _ = corner_then_leg(0.0)
+    current, steady = corner_then_leg(0.3)
+    assert min(current) < min(calm) - 1.0
+    assert rms(current) > 1.2 * rms(calm)
+    assert max(abs(e) for e in steady) < 0.1
+
+
+def test_unsupported_and_local_frame_items_are_skipped_or_used():
+    world = make_world((45.0, 10.0))
+    items = mission(world, (WP, 30.0, 0.0, 0, 0))
+    items.append(MissionItem(seq=2, command=mavlink.MAV_CMD_NAV_LAND, frame=mavlink.MAV_FRAME_GLOBAL, x=45.0, y=10.0))
+    items.append(MissionItem(seq=3, command=mavlink.MAV_CMD_DO_FENCE_ENABLE, frame=mavlink.MAV_FRAME_MISSION))
+    items.append(MissionItem(seq=4, command=WP, frame=mavlink.MAV_FRAME_LOCAL_NED, x=30.0, y=30.0))
+    items.append(MissionItem(seq=5, command=WP, frame=mavlink.MAV_FRAME_MISSION))
+    nav = Navigator(world.frame)
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 300.0)
+    said = messages(outputs)
+    assert "Skipping NAV_LAND at item 2: a boat cannot fly it" in said
+    assert "Skipping DO_FENCE_ENABLE at item 3: not a Rover command" in said
+    assert any(m.startswith("Skipping NAV_WAYPOINT at item 5: frame") for m in said)
+    assert reached(outputs) == [1, 4]
+    assert math.dist((world.state.north_m, world.state.east_m), (30.0, 30.0)) < 6.0
+    assert said[-1] == "Mission complete"
+
+
+def test_loiter_time_holds_then_goes_on():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (mavlink.MAV_CMD_NAV_LOITER_TIME, 30.0, 0.0, 25.0, 0), (WP, 30.0, 40.0, 0, 0)), 1)
+    outputs = fly(world, nav, 300.0)
+    t_arrive = next(i for i, o in enumerate(outputs) if 1 in o.reached) * NAV_DT_S
+    t_leave = next(i for i, o in enumerate(outputs) if o.current_seq == 2) * NAV_DT_S
+    assert t_leave - t_arrive == pytest.approx(25.0, abs=0.2)
+    holding = outputs[int(t_arrive / NAV_DT_S) + 50 : int(t_leave / NAV_DT_S) - 1]
+    assert all(o.wp_dist_m < 6.0 for o in holding)
+    assert outputs[-1].finished
+
+
+def test_do_jump_repeats_and_condition_delay_holds_back_do_items():
+    world = make_world((45.0, 10.0))
+    items = mission(
+        world,
+        (WP, 20.0, 0.0, 0, 0),  # 1
+        (mavlink.MAV_CMD_CONDITION_DELAY, None, None, 8.0, 0),  # 2: delays item 3
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, None, None, 1, 1.0),  # 3
+        (WP, 20.0, 20.0, 0, 0),  # 4
+        (mavlink.MAV_CMD_DO_JUMP, None, None, 1, 1),  # 5: once more from 1
+        (WP, 0.0, 20.0, 0, 0),  # 6
+    )
+    nav = Navigator(world.frame)
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 600.0)
+    assert reached(outputs) == [1, 4, 1, 4, 6]
+    # as in ArduPilot, the DO items after a NAV command run while it is flown: the delay counts from the start
+    t_speed = next(i for i, o in enumerate(outputs) if "Speed set to 1.0 m/s by item 3" in o.messages) * NAV_DT_S
+    assert t_speed == pytest.approx(8.0, abs=0.2)
+    assert outputs[-1].finished
+
+
+def test_rtl_item_goes_home_and_finishes():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 40.0, 0.0, 0, 0), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, None, None, 0, 0)))
+    outputs = fly(world, nav, 300.0)
+    assert outputs[-1].finished and outputs[-1].activity is Activity.STATION
+    assert messages(outputs)[-1] == "Reached home"
+    assert math.hypot(world.state.north_m, world.state.east_m) < 3.0
+
+
+def test_set_home_item_moves_where_rtl_goes():
+    world = make_world((45.0, 10.0))
+    new_home = world.frame.to_wgs84(0.0, 30.0)
+    items = mission(world, (WP, 30.0, 0.0, 0, 0), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, None, None, 0, 0))
+    items.insert(2, MissionItem(seq=2, command=mavlink.MAV_CMD_DO_SET_HOME, frame=mavlink.MAV_FRAME_GLOBAL,
+                                x=new_home[0], y=new_home[1]))  # fmt: skip
+    items = [it.with_seq(i) for i, it in enumerate(items)]
+    nav = Navigator(world.frame)
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 300.0)
+    assert nav.home == new_home
+    assert messages(outputs)[-1] == "Reached home"
+    assert math.dist((world.state.north_m, world.state.east_m), (0.0, 30.0)) < 5.0
+
+
+def test_guided_goto_rate_and_hold():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.goto(*world.frame.to_wgs84(-30.0, 10.0))
+    outputs = fly(world, nav, 120.0)
+    assert "Reached destination" in messages(outputs)
+    assert math.dist((world.state.north_m, world.state.east_m), (-30.0, 10.0)) < 6.0
+    nav.turn_rate_command(math.radians(5.0), 0.6)
+    fly(world, nav, world.time_s + 40.0)
+    assert world.state.r_rad_s == pytest.approx(math.radians(5.0), abs=math.radians(0.5))
+    nav.hold()
+    out = nav.update(world.measure())
+    assert (out.command.rudder_rad, out.command.throttle) == (0.0, 0.0)
+
+
+def test_set_current_restarts_from_an_item():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 30.0, 0.0, 0, 0), (WP, 30.0, 30.0, 0, 0), (WP, 0.0, 30.0, 0, 0)), 1)
+    nav.set_current(3)
+    outputs = fly(world, nav, 200.0)
+    assert reached(outputs) == [3]
+    with pytest.raises(ValueError, match="mission item 9 does not exist"):
+        nav.set_current(9)
+
+
+@pytest.mark.parametrize(("name", "value"), [("wp_radius_m", 0.0), ("l1_period_s", -1.0), ("speed_p", math.nan)])
+def test_bad_nav_params_are_named(name, value):
+    with pytest.raises(ValueError, match=f"NavParams.{name}"):
+        NavParams(**{name: value})
