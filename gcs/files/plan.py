@@ -124,9 +124,13 @@ class _Reader:
             return math.nan
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(obj, field, f"{_json_type(value)} where a number was expected")
-        if math.isinf(value):
-            raise self.fail(obj, field, f"{value!r} is not finite")
-        return float(value)
+        try:
+            number = float(value)  # a JSON integer can be too large for a float
+        except OverflowError:
+            number = math.inf
+        if math.isinf(number):
+            raise self.fail(obj, field, f"{str(value)[:20]} is not finite")
+        return number
 
 
 _TYPE_NAMES = {
@@ -252,6 +256,8 @@ def parse_plan(text: str, source: str = "<string>") -> MissionPlan:
         ) from None
     except RecursionError:
         raise MissionFileError(source, None, None, "JSON nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer literal over Python's 4300-digit limit
+        raise MissionFileError(source, None, None, f"JSON cannot be read: {exc}") from None
     reader = _Reader(source, [])
     if not isinstance(root, dict):
         raise reader.fail(None, None, f"top level is {_json_type(root)}: a .plan file is a JSON object")
