@@ -217,3 +217,42 @@ def test_unreachable_tcp_vehicle_is_a_link_error():
     url = f"tcp:127.0.0.1:{free_tcp_port()}"
     with pytest.raises(LinkError, match=f"cannot open MAVLink connection '{url}'"):
         Connection(url)
+
+
+# --- against the simulator process ----------------------------------------------------------------------------
+def test_link_lost_when_the_simulator_stops_and_regained_when_it_returns():
+    from tests.harness import start_sim
+
+    port = free_udp_port()
+    events: list[LinkState] = []
+    with Connection(f"udpout:127.0.0.1:{port}", lost_after_s=1.0) as conn:
+        conn.subscribe_link(lambda link: events.append(link.state))
+        with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0):
+            assert conn.wait_vehicle(1, 10.0).state is LinkState.CONNECTED
+        # the process is gone (SIGTERM, waited for)
+        assert wait_until(lambda: conn.link(1).state is LinkState.LOST, 3.0)
+        with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0):
+            # the new process hears our 1 Hz heartbeat on the same port and answers
+            assert wait_until(lambda: conn.link(1).state is LinkState.REGAINED, 10.0)
+    assert events == [LinkState.CONNECTED, LinkState.LOST, LinkState.REGAINED]
+
+
+def test_two_simulators_with_different_system_ids_on_one_port(tmp_path):
+    import json
+
+    from gcs.vehicle import Vehicle
+    from tests.harness import start_sim
+
+    params = tmp_path / "sysid2.json"
+    params.write_text(json.dumps({"version": 1, "params": {"SYSID_THISMAV": 2}}))
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn, start_sim([f"udpout:127.0.0.1:{port}"], speedup=5.0), \
+            start_sim([f"udpout:127.0.0.1:{port}"], speedup=5.0, params=params):  # fmt: skip
+        assert conn.wait_vehicle(1, 10.0) and conn.wait_vehicle(2, 10.0)
+        one, two = Vehicle(conn, 1), Vehicle(conn, 2)
+        two.set_mode("MANUAL")
+        two.arm()  # addressed to system 2 only
+        assert wait_until(lambda: two.state.armed is True and one.state.armed is False, 3.0)
+        assert one.state.mode == "HOLD" and two.state.mode == "MANUAL"
+        assert two.emergency_stop().complete
+        assert wait_until(lambda: two.state.armed is False, 3.0)
