@@ -1,0 +1,461 @@
+"""The flight controller's message handling, in-process: real World and Navigator, a fake wall clock, no sockets.
+
+Messages go through a real MAVLink codec (so they carry the sender's system/component ids as on the wire);
+what the flight controller sends is recorded per link.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+from sim.config import load_config
+from sim.flight_controller import FORCE_ARM_MAGIC, FlightController
+from sim.modes import Mode
+from sim.navigator import Navigator
+from sim.params import ParamStore
+from sim.world import World
+
+M = mavlink
+CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+GCS = (255, M.MAV_COMP_ID_MISSIONPLANNER)
+DT = 0.02
+
+
+class FakeWall:
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class Bench:
+    """A flight controller on two links with a recording ``send`` and a fake wall clock."""
+
+    def __init__(self, tmp_path, speedup: float = 1.0, **params: float) -> None:
+        self.wall = FakeWall()
+        self.sent: list[tuple[int | None, mavlink.MAVLink_message]] = []
+        self.params = ParamStore(tmp_path / "params.json")
+        for name, value in params.items():
+            self.params.set(name, value)
+        world = World(load_config())
+        self.fc = FlightController(
+            world, Navigator(world.frame), self.params, send=lambda link, msg: self.sent.append((link, msg)),
+            link_count=2, speedup=speedup, wall=self.wall, boot_unix_s=1.7e9,
+        )  # fmt: skip
+        self._codecs: dict[tuple[int, int], mavlink.MAVLink] = {}
+        self._parser = mavlink.MAVLink(None)
+
+    def deliver(self, msg: mavlink.MAVLink_message, src: tuple[int, int] = GCS, link: int = 0) -> None:
+        """Encode ``msg`` as ``src`` would, decode it as the vehicle does, hand it to the flight controller."""
+        codec = self._codecs.setdefault(src, mavlink.MAVLink(None, srcSystem=src[0], srcComponent=src[1]))
+        decoded = self._parser.parse_buffer(msg.pack(codec))
+        assert decoded and len(decoded) == 1
+        self.fc.handle(link, decoded[0])
+
+    def command(self, command: int, *params: float, src=GCS, link: int = 0) -> mavlink.MAVLink_message:
+        p = list(params) + [0.0] * (7 - len(params))
+        mark = len(self.sent)
+        self.deliver(M.MAVLink_command_long_message(1, 1, command, 0, *p), src, link)
+        acks = [(lk, m) for lk, m in self.sent[mark:] if m.get_type() == "COMMAND_ACK"]
+        assert len(acks) == 1, f"expected one COMMAND_ACK, got {acks}"
+        assert acks[0][0] == link, "the ACK goes back on the link the command came in on"
+        return acks[0][1]
+
+    def of_type(self, msg_type: str, since: int = 0) -> list[mavlink.MAVLink_message]:
+        return [m for _link, m in self.sent[since:] if m.get_type() == msg_type]
+
+    def texts(self, since: int = 0) -> list[str]:
+        """STATUSTEXTs, long ones joined from their MAVLink 2 chunks (same ``id``)."""
+        texts: list[str] = []
+        last_id = 0
+        for m in self.of_type("STATUSTEXT", since):
+            if m.id and m.id == last_id and m.chunk_seq > 0:
+                texts[-1] += m.text
+            else:
+                texts.append(m.text)
+            last_id = m.id
+        return texts
+
+    def run(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / DT))):
+            self.fc.step(DT)
+            self.fc.send_telemetry()
+            self.fc.tick()
+
+    def arm(self, mode: Mode) -> None:
+        assert self.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, mode).result == M.MAV_RESULT_ACCEPTED
+        assert self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+
+
+@pytest.fixture
+def bench(tmp_path) -> Bench:
+    return Bench(tmp_path)
+
+
+# --- arming and modes -------------------------------------------------------------------------------------------
+def test_arm_disarm_ack_goes_to_the_sender(bench):
+    ack = bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, src=(7, 42), link=1)
+    assert (ack.result, ack.target_system, ack.target_component) == (M.MAV_RESULT_ACCEPTED, 7, 42)
+    assert bench.fc.armed
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED  # already armed
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == M.MAV_RESULT_ACCEPTED
+    assert not bench.fc.armed
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == M.MAV_RESULT_ACCEPTED  # idempotent (e-stop)
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 3).result == M.MAV_RESULT_DENIED
+
+
+def test_prearm_check_refuses_with_a_reason_and_force_overrides(bench):
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.MANUAL).result == M.MAV_RESULT_ACCEPTED
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1500, 0, 1800, 0, 0, 0, 0, 0))
+    mark = len(bench.sent)
+    ack = bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == M.MAV_RESULT_FAILED and not bench.fc.armed
+    assert "PreArm: Throttle not neutral" in bench.texts(mark)
+    ack = bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM_MAGIC)
+    assert ack.result == M.MAV_RESULT_ACCEPTED and bench.fc.armed
+
+
+def test_prearm_checks_skipped_with_arming_check_0(tmp_path):
+    bench = Bench(tmp_path, ARMING_CHECK=0)
+    bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1500, 0, 1800, 0, 0, 0, 0, 0))
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+
+
+@pytest.mark.parametrize("mode", [Mode.MANUAL, Mode.HOLD, Mode.LOITER, Mode.AUTO, Mode.RTL, Mode.GUIDED])
+def test_supported_modes_are_entered_and_reported_in_the_heartbeat(bench, mode):
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, mode).result == M.MAV_RESULT_ACCEPTED
+    bench.run(1.0)
+    heartbeats = bench.of_type("HEARTBEAT", mark)
+    assert heartbeats and heartbeats[-1].custom_mode == mode and heartbeats[-1].base_mode & CUSTOM
+
+
+@pytest.mark.parametrize(("custom_mode", "text"), [(Mode.ACRO, "ACRO failed: not supported"), (2, "not a Rover mode")])
+def test_unsupported_or_unknown_mode_fails_with_a_reason(bench, custom_mode, text):
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, custom_mode).result == M.MAV_RESULT_FAILED
+    assert any(text in t for t in bench.texts(mark)) and bench.fc.mode is Mode.HOLD
+
+
+def test_legacy_set_mode_is_acked_with_its_message_id(bench):
+    bench.deliver(M.MAVLink_set_mode_message(1, CUSTOM, Mode.GUIDED))
+    ack = bench.of_type("COMMAND_ACK")[-1]
+    assert (ack.command, ack.result) == (M.MAVLINK_MSG_ID_SET_MODE, M.MAV_RESULT_ACCEPTED)
+    assert bench.fc.mode is Mode.GUIDED
+
+
+def test_disarmed_means_rudder_centred_and_no_thrust(bench):
+    bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1900, 0, 0, 0, 0, 0))
+    bench.run(1.0)
+    state = bench.fc.world.state
+    assert state.rudder_rad == 0.0 and state.prop == 0.0
+    servo = bench.of_type("SERVO_OUTPUT_RAW")[-1]
+    assert (servo.servo1_raw, servo.servo3_raw) == (1500, 1500)
+
+
+# --- manual control ----------------------------------------------------------------------------------------------
+def test_rc_override_only_from_sysid_mygcs_and_only_in_manual(bench):
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0), src=(42, 1))
+    bench.run(1.0)
+    assert bench.fc.world.state.rudder_rad == 0.0, "override from system 42 must be ignored (SYSID_MYGCS = 255)"
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0))
+    bench.run(2.0)
+    state = bench.fc.world.state
+    assert state.rudder_rad == pytest.approx(math.radians(35.0), abs=1e-6) and state.prop > 0.3
+    servo = bench.of_type("SERVO_OUTPUT_RAW")[-1]
+    assert servo.servo1_raw == 1900 and servo.servo3_raw == 1700
+
+
+def test_manual_control_y_steers_z_throttles(bench):
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_manual_control_message(1, 0, -500, 1000, 0, 0))
+    bench.run(2.0)
+    assert bench.fc.world.state.rudder_rad == pytest.approx(-math.radians(17.5), abs=1e-6)
+    assert bench.fc.world.state.prop > 0.5
+
+
+def test_stale_rc_override_goes_neutral_after_rc_override_time(bench):
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0))
+    bench.run(0.5)
+    assert bench.fc.rc.throttle > 0
+    bench.wall.now += 2.9
+    bench.fc.tick()
+    assert bench.fc.rc.throttle > 0, "still inside RC_OVERRIDE_TIME (3 s)"
+    mark = len(bench.sent)
+    bench.wall.now += 0.2
+    bench.fc.tick()
+    assert bench.fc.rc.throttle == 0 and bench.fc.rc.steering == 0
+    assert any("RC override timed out" in t for t in bench.texts(mark))
+
+
+# --- GUIDED ------------------------------------------------------------------------------------------------------
+def _attitude_target(yaw_rate: float, thrust: float) -> mavlink.MAVLink_message:
+    mask = M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    mask |= M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+    return M.MAVLink_set_attitude_target_message(0, 1, 1, mask, [1, 0, 0, 0], 0, 0, yaw_rate, thrust)
+
+
+def test_guided_attitude_target_turns_and_times_out_after_one_wall_second(bench):
+    bench.arm(Mode.GUIDED)
+    bench.deliver(_attitude_target(0.2, 0.6))
+    bench.run(3.0)
+    assert bench.fc.world.state.r_rad_s > 0.05 and bench.fc.world.state.prop > 0.3
+    mark = len(bench.sent)
+    bench.wall.now += 1.2  # no new target for more than 1 s of wall time
+    bench.run(3.0)
+    assert any("attitude target timed out" in t for t in bench.texts(mark))
+    assert bench.fc.world.state.prop < 0.05
+
+
+def test_guided_position_target_drives_to_the_point(bench):
+    bench.arm(Mode.GUIDED)
+    lat, lon = bench.fc.world.frame.to_wgs84(20.0, 0.0)
+    mask = 0b0000_1111_1111_1000  # position only
+    bench.deliver(M.MAVLink_set_position_target_global_int_message(
+        0, 1, 1, M.MAV_FRAME_GLOBAL_INT, mask, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    closest = math.inf
+    for _ in range(25):
+        bench.run(1.0)
+        closest = min(closest, math.hypot(bench.fc.measurement.north_m - 20.0, bench.fc.measurement.east_m))
+    assert closest < 3.0
+
+
+def test_guided_targets_ignored_outside_guided(bench):
+    bench.arm(Mode.HOLD)
+    bench.deliver(_attitude_target(0.3, 0.8))
+    bench.run(2.0)
+    assert bench.fc.world.state.prop == 0.0
+
+
+# --- AUTO --------------------------------------------------------------------------------------------------------
+def _mission(bench, points_ne) -> list[MissionItem]:
+    frame = bench.fc.world.frame
+    items = [bench.fc.home_item()]
+    for seq, (n, e) in enumerate(points_ne, start=1):
+        lat, lon = frame.to_wgs84(n, e)
+        items.append(MissionItem(seq=seq, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                 x=lat, y=lon))  # fmt: skip
+    bench.fc.mission_store.replace(M.MAV_MISSION_TYPE_MISSION, items)
+    return items
+
+
+def test_auto_flies_the_mission_reports_reached_items_and_current(bench):
+    _mission(bench, [(15.0, 0.0), (15.0, 15.0)])
+    mark = len(bench.sent)
+    bench.arm(Mode.AUTO)
+    bench.run(45.0)
+    reached = [m.seq for m in bench.of_type("MISSION_ITEM_REACHED", mark)]
+    assert reached[:2] == [1, 2]
+    assert 2 in [m.seq for m in bench.of_type("MISSION_CURRENT", mark)]
+    assert any("complete" in t.lower() for t in bench.texts(mark))
+    nav = bench.of_type("NAV_CONTROLLER_OUTPUT", mark)
+    assert nav and max(abs(n.xtrack_error) for n in nav) < 10.0
+
+
+def test_mission_start_and_set_current_check_the_item(bench):
+    assert bench.command(M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_FAILED  # no mission
+    _mission(bench, [(10.0, 0.0), (10.0, 10.0)])
+    assert bench.command(M.MAV_CMD_MISSION_START, 5, 0).result == M.MAV_RESULT_DENIED
+    assert bench.command(M.MAV_CMD_MISSION_START, 2, 0).result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.mode is Mode.AUTO and bench.fc.mission_store.current_seq == 2
+    assert bench.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 9).result == M.MAV_RESULT_DENIED
+    assert bench.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1).result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.mission_store.current_seq == 1
+
+
+# --- other commands ----------------------------------------------------------------------------------------------
+def test_set_home_current_position_and_explicit_with_bad_coordinates_refused(bench):
+    assert bench.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 45.0, 126.0).result == M.MAV_RESULT_ACCEPTED
+    assert (bench.fc.home_lat_deg, bench.fc.home_lon_deg) == (45.0, 126.0)
+    assert bench.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 95.0, 126.0).result == M.MAV_RESULT_DENIED
+    assert bench.command(M.MAV_CMD_DO_SET_HOME, 1).result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.home_lat_deg == pytest.approx(45.7745, abs=1e-4)
+    # COMMAND_INT carries the position as 1e7 integers
+    mark = len(bench.sent)
+    bench.deliver(M.MAVLink_command_int_message(1, 1, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
+                                                int(45.5e7), int(126.5e7), 0))  # fmt: skip
+    assert bench.of_type("COMMAND_ACK", mark)[0].result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.home_lat_deg == pytest.approx(45.5)
+    bench.deliver(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_HOME_POSITION,
+                                                 0, 0, 0, 0, 0, 0))  # fmt: skip
+    assert bench.of_type("HOME_POSITION")[-1].latitude == int(45.5e7)
+
+
+def test_change_speed_and_rtl(bench):
+    assert bench.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.5, -1).result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.navigator.target_speed_m_s == 2.5
+    assert bench.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1).result == M.MAV_RESULT_DENIED
+    assert bench.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == M.MAV_RESULT_ACCEPTED
+    assert bench.fc.mode is Mode.RTL
+
+
+def test_autopilot_version_capabilities(bench):
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == M.MAV_RESULT_ACCEPTED
+    caps = bench.of_type("AUTOPILOT_VERSION", mark)[0].capabilities
+    for name in ("MISSION_INT", "MAVLINK2", "PARAM_FLOAT", "SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_GLOBAL_INT",
+                 "COMMAND_INT"):  # fmt: skip
+        assert caps & getattr(M, f"MAV_PROTOCOL_CAPABILITY_{name}"), name
+    ack = bench.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack.result == M.MAV_RESULT_ACCEPTED and len(bench.of_type("AUTOPILOT_VERSION", mark)) == 2
+    assert bench.command(M.MAV_CMD_REQUEST_MESSAGE, 12345).result == M.MAV_RESULT_UNSUPPORTED
+
+
+def test_unsupported_command_is_answered_unsupported(bench):
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_UNSUPPORTED
+    assert bench.command(31999).result == M.MAV_RESULT_UNSUPPORTED  # not a MAVLink command at all
+
+
+# --- telemetry rates ---------------------------------------------------------------------------------------------
+def _count(bench, msg_type: str, link: int, seconds: float) -> int:
+    mark = len(bench.sent)
+    bench.run(seconds)
+    return sum(1 for lk, m in bench.sent[mark:] if lk == link and m.get_type() == msg_type)
+
+
+def test_default_rates_and_heartbeat_1_hz(bench):
+    assert _count(bench, "HEARTBEAT", 0, 10.0) in (10, 11)
+    for msg_type, hz in [("GLOBAL_POSITION_INT", 4), ("ATTITUDE", 4), ("SYS_STATUS", 2), ("SYSTEM_TIME", 1)]:
+        assert abs(_count(bench, msg_type, 0, 5.0) - 5 * hz) <= 1, msg_type
+
+
+def test_set_message_interval_and_request_data_stream_are_per_link(bench):
+    ack = bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 40_000, link=1)  # 25 Hz
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert abs(_count(bench, "ATTITUDE", 1, 2.0) - 50) <= 2
+    assert abs(_count(bench, "ATTITUDE", 0, 2.0) - 8) <= 1
+    bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1, link=1)
+    assert _count(bench, "ATTITUDE", 1, 1.0) == 0
+    bench.deliver(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_POSITION, 10, 1), link=0)
+    assert abs(_count(bench, "GLOBAL_POSITION_INT", 0, 2.0) - 20) <= 1
+    bench.deliver(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0), link=0)
+    assert _count(bench, "GLOBAL_POSITION_INT", 0, 1.0) == 0 and _count(bench, "HEARTBEAT", 0, 2.0) >= 1
+    assert bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 1000).result == M.MAV_RESULT_UNSUPPORTED
+
+
+def test_wall_rate_cap_at_high_speedup(tmp_path):
+    bench = Bench(tmp_path, speedup=100.0)
+    bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 10_000)  # 100 Hz simulated
+    # 100 Hz simulated at 100x would be 10 kHz in wall time; the cap is 50 Hz wall = one per 2 simulated seconds
+    assert _count(bench, "ATTITUDE", 0, 10.0) in (5, 6)
+
+
+def test_timestamps_are_simulated_time(bench):
+    bench.run(3.0)
+    att = bench.of_type("ATTITUDE")[-1]
+    st = bench.of_type("SYSTEM_TIME")[-1]
+    assert 2700 <= att.time_boot_ms <= 3000
+    assert st.time_unix_usec == pytest.approx((1.7e9 + st.time_boot_ms / 1000) * 1e6, abs=20_000)
+
+
+# --- parameters --------------------------------------------------------------------------------------------------
+def _param_set(bench, name: str, value: float) -> None:
+    bench.deliver(M.MAVLink_param_set_message(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
+
+
+def test_param_list_read_and_set(bench):
+    bench.deliver(M.MAVLink_param_request_list_message(1, 1))
+    values = bench.of_type("PARAM_VALUE")
+    assert len(values) == len(bench.params) and {v.param_index for v in values} == set(range(len(bench.params)))
+    assert all(v.param_count == len(bench.params) for v in values)
+    mark = len(bench.sent)
+    bench.deliver(M.MAVLink_param_request_read_message(1, 1, b"WP_RADIUS", -1))
+    (value,) = bench.of_type("PARAM_VALUE", mark)
+    assert (value.param_id, value.param_value) == ("WP_RADIUS", 2.0)
+    mark = len(bench.sent)
+    _param_set(bench, "WP_RADIUS", 3.5)
+    (echo,) = bench.of_type("PARAM_VALUE", mark)
+    assert echo.param_value == 3.5 and bench.sent[-1][0] is None, "accepted values are broadcast to every link"
+    assert bench.fc.nav_params().wp_radius_m == 3.5
+    assert ParamStore(bench.params.path)["WP_RADIUS"] == 3.5, "persisted"
+
+
+def test_param_set_out_of_range_or_unknown_is_refused_with_a_reason(bench):
+    mark = len(bench.sent)
+    _param_set(bench, "WP_RADIUS", 1000.0)
+    (echo,) = bench.of_type("PARAM_VALUE", mark)
+    assert echo.param_value == 2.0, "the unchanged value comes back"
+    assert any("WP_RADIUS" in t and "range" in t for t in bench.texts(mark))
+    mark = len(bench.sent)
+    _param_set(bench, "NO_SUCH_PARAM", 1.0)
+    assert not bench.of_type("PARAM_VALUE", mark)
+    assert any("unknown parameter 'NO_SUCH_PARAM'" in t for t in bench.texts(mark))
+
+
+def test_stream_rate_parameter_changes_its_link(bench):
+    _param_set(bench, "SR1_POSITION", 10)
+    assert abs(_count(bench, "GLOBAL_POSITION_INT", 1, 2.0) - 20) <= 1
+    assert abs(_count(bench, "GLOBAL_POSITION_INT", 0, 2.0) - 8) <= 1
+
+
+# --- failsafes ---------------------------------------------------------------------------------------------------
+def _heartbeat(bench, src=GCS) -> None:
+    bench.deliver(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3), src)
+
+
+@pytest.mark.parametrize(("action", "expected"), [(1, Mode.RTL), (2, Mode.HOLD)])
+def test_gcs_failsafe_after_fs_timeout(tmp_path, action, expected):
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=5, FS_ACTION=action)
+    _heartbeat(bench)
+    bench.arm(Mode.GUIDED)
+    bench.wall.now += 4.9
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.GUIDED
+    mark = len(bench.sent)
+    bench.wall.now += 0.2
+    bench.fc.tick()
+    assert bench.fc.mode is expected and bench.fc.failsafe_active
+    assert any("Failsafe" in t for t in bench.texts(mark))
+    assert bench.of_type("HEARTBEAT", mark)[-1].system_status == M.MAV_STATE_CRITICAL
+    _heartbeat(bench)
+    assert not bench.fc.failsafe_active
+
+
+def test_gcs_failsafe_needs_a_heartbeat_first_and_ignores_other_systems(tmp_path):
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=2)
+    bench.arm(Mode.GUIDED)
+    bench.wall.now += 60
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.GUIDED, "no GCS heartbeat ever seen: no failsafe"
+    _heartbeat(bench)
+    bench.wall.now += 1.5
+    _heartbeat(bench, src=(1, M.MAV_COMP_ID_ONBOARD_COMPUTER))  # the companion does not count as the GCS
+    bench.wall.now += 1.0
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.HOLD
+
+
+def test_gcs_failsafe_reset_by_rc_override_from_the_gcs_id(tmp_path):
+    """ArduPilot's trap (DESIGN.md): RC override from SYSID_MYGCS keeps the GCS failsafe from firing."""
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=2)
+    _heartbeat(bench)
+    bench.arm(Mode.GUIDED)
+    for _ in range(5):
+        bench.wall.now += 1.0
+        bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1500, 0, 1500, 0, 0, 0, 0, 0))
+        bench.fc.tick()
+    assert bench.fc.mode is Mode.GUIDED
+
+
+def test_gcs_failsafe_disabled_or_disarmed_does_nothing(tmp_path):
+    bench = Bench(tmp_path, FS_GCS_ENABLE=0)
+    _heartbeat(bench)
+    bench.arm(Mode.GUIDED)
+    bench.wall.now += 60
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.GUIDED
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1)
+    _heartbeat(bench)
+    bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.GUIDED)
+    bench.wall.now += 60
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.GUIDED and not bench.fc.failsafe_active
