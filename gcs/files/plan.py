@@ -335,6 +335,7 @@ def _warn_unread(reader: _Reader, root: _Object) -> None:
 # --- writing ------------------------------------------------------------------------------------------------
 def _json_number(value: float) -> float | int | None:
     """NaN as null (QGroundControl's convention); whole numbers as integers, as QGC writes them."""
+    value = float(value)  # items built in code may hold ints
     if math.isnan(value):
         return None
     return int(value) if value.is_integer() and abs(value) < 2**53 else value

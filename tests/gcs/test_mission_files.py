@@ -425,6 +425,16 @@ def test_save_is_atomic_and_keeps_the_old_file_on_failure(tmp_path):
         save_mission(plan, tmp_path / "no-such-dir" / "m.plan")
 
 
+def test_items_built_in_code_with_int_fields_are_written():
+    items = (
+        MissionItem(seq=0, command=16, frame=0, x=45, y=126, z=0),
+        MissionItem(seq=1, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=2, param1=1, param2=3),
+    )
+    plan = MissionPlan(items=items, home=Home(45, 126, 0))
+    for fmt in MissionFormat:
+        assert keys(parse_mission(dump_mission(plan, fmt), fmt=fmt)) == keys(plan)
+
+
 def test_plan_invariants_are_checked():
     with pytest.raises(ValueError, match=r"items\[1\] has seq 5"):
         MissionPlan(items=(MissionItem(seq=0, command=16), MissionItem(seq=5, command=16)))
