@@ -1,0 +1,141 @@
+"""sim.vessel: actuators in the plant, the Nomoto model against the paper's, the 3-DOF model's turning."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.identification import ManeuverLog, ZigzagController, fit_nomoto
+from sim.config import VesselConfig
+from sim.vessel import CALM, ActuatorCommand, Disturbance, VesselState, dynamics, make_model
+
+DT = 0.02
+MODELS = ["nomoto", "3dof"]
+
+
+def cruise_state(model) -> tuple[VesselState, float]:
+    throttle = model.steady_throttle(model.cfg.cruise_speed_m_s)
+    return VesselState(u_m_s=model.cfg.cruise_speed_m_s, prop=throttle), throttle
+
+
+def run(model, state, command, seconds, disturbance=CALM):
+    for _ in range(int(round(seconds / DT))):
+        state = dynamics(state, command, disturbance, DT, model)
+    return state
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_rudder_servo_limits_angle_and_rate_in_the_plant(name):
+    model = make_model(VesselConfig(model=name))
+    state = VesselState()
+    state = dynamics(state, ActuatorCommand(rudder_rad=1.5, throttle=0.0), CALM, 0.1, model)
+    assert state.rudder_rad == pytest.approx(math.radians(40.0) * 0.1)  # rate limit: 40 deg/s
+    state = run(model, state, ActuatorCommand(rudder_rad=1.5), 2.0)
+    assert state.rudder_rad == pytest.approx(math.radians(35.0))  # angle limit, commanded 86 deg
+    state = run(model, state, ActuatorCommand(rudder_rad=-1.5), 0.5)
+    assert state.rudder_rad == pytest.approx(math.radians(35.0 - 20.0))
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_propeller_lag_and_full_throttle_speed(name):
+    cfg = VesselConfig(model=name)
+    model = make_model(cfg)
+    state = dynamics(VesselState(), ActuatorCommand(0.0, 1.0), CALM, cfg.prop_time_constant_s, model)
+    assert state.prop == pytest.approx(1.0 - math.exp(-1.0))
+    state = run(model, state, ActuatorCommand(0.0, 2.0), 60.0)  # throttle clipped to 1
+    assert state.u_m_s == pytest.approx(cfg.max_speed_m_s, rel=1e-3)
+    assert abs(state.heading_rad) < 1e-12 and abs(state.v_m_s) < 1e-12
+    state = run(model, state, ActuatorCommand(0.0, model.steady_throttle(cfg.cruise_speed_m_s)), 60.0)
+    assert state.u_m_s == pytest.approx(cfg.cruise_speed_m_s, rel=1e-3)
+
+
+def test_nomoto_model_matches_the_papers_first_order_response():
+    cfg = VesselConfig(model="nomoto", rudder_rate_deg_s=1000.0)
+    model = make_model(cfg)
+    state, throttle = cruise_state(model)
+    delta = math.radians(5.0)
+    state = dynamics(state, ActuatorCommand(delta, throttle), CALM, DT, model)  # rudder is there within one step
+    t = cfg.T_s - DT
+    state = run(model, state, ActuatorCommand(delta, throttle), t)
+    steady = cfg.K_1_s * delta
+    assert state.r_rad_s == pytest.approx(steady * (1.0 - math.exp(-1.0)), rel=0.03)
+    state = run(model, state, ActuatorCommand(delta, throttle), 10 * cfg.T_s)
+    assert state.r_rad_s == pytest.approx(steady, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_turns_are_mirror_symmetric(name):
+    model = make_model(VesselConfig(model=name))
+    start, throttle = cruise_state(model)
+    right = run(model, start, ActuatorCommand(0.2, throttle), 20.0)
+    left = run(model, start, ActuatorCommand(-0.2, throttle), 20.0)
+    assert right.r_rad_s > 0.0
+    assert (left.north_m, left.east_m, left.r_rad_s) == pytest.approx((right.north_m, -right.east_m, -right.r_rad_s))
+
+
+def zigzag_log(model, seconds: float = 40.0) -> ManeuverLog:
+    """A +/-15 deg / 15 deg zigzag of the plant at cruise, sampled at 0.1 s (as the paper identified HEU-3)."""
+    state, throttle = cruise_state(model)
+    law = ZigzagController(course_rad=0.0)
+    rows = []
+    for k in range(int(seconds / 0.1)):
+        rows.append((k * 0.1, state.heading_rad, state.rudder_rad, state.r_rad_s))
+        command = ActuatorCommand(law.command(state.heading_rad), throttle)
+        for _ in range(5):
+            state = dynamics(state, command, CALM, DT, model)
+    arr = np.array(rows)
+    return ManeuverLog(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+
+def test_three_dof_model_identifies_near_the_physical_heu3_nomoto_indices():
+    result = fit_nomoto(zigzag_log(make_model(VesselConfig(model="3dof"))))
+    # HEU3 (physical reading of the paper): K = 0.42 1/s, T = 0.41 s; the 3-DOF boat is near, not equal
+    assert 0.35 < result.K < 0.7
+    assert 0.25 < result.T < 0.7
+
+
+def test_nomoto_zigzag_identifies_its_own_indices():
+    cfg = VesselConfig(model="nomoto")
+    result = fit_nomoto(zigzag_log(make_model(cfg)))
+    assert abs(result.K - cfg.K_1_s) < 0.05 * cfg.K_1_s
+    assert abs(result.T - cfg.T_s) < 0.15 * cfg.T_s
+
+
+def turning_diameter(model, rudder_deg: float) -> float:
+    state, throttle = cruise_state(model)
+    state = run(model, state, ActuatorCommand(math.radians(rudder_deg), throttle), 60.0)  # settle into the turn
+    north, east = [], []
+    for _ in range(int(60.0 / DT)):
+        state = dynamics(state, ActuatorCommand(math.radians(rudder_deg), throttle), CALM, DT, model)
+        north.append(state.north_m)
+        east.append(state.east_m)
+    return 0.5 * (max(north) - min(north) + max(east) - min(east))
+
+
+def test_three_dof_turning_circle_at_15_degrees_is_10_to_20_m_and_tighter_at_full_rudder():
+    model = make_model(VesselConfig(model="3dof"))
+    d15 = turning_diameter(model, 15.0)
+    assert 10.0 < d15 < 21.0  # Fig. 4 of the paper
+    assert turning_diameter(model, 35.0) < 0.6 * d15
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_current_moves_the_hull_over_ground_and_forces_push_it(name):
+    model = make_model(VesselConfig(model=name))
+    drift = run(
+        model, VesselState(), ActuatorCommand(), 10.0, Disturbance(current_north_m_s=0.2, current_east_m_s=-0.1)
+    )
+    assert (drift.north_m, drift.east_m) == pytest.approx((2.0, -1.0))
+    assert drift.u_m_s == 0.0 and drift.heading_rad == 0.0  # no force from the current itself
+    pushed = run(model, VesselState(), ActuatorCommand(), 10.0, Disturbance(force_sway_n=20.0, moment_yaw_n_m=1.0))
+    assert pushed.v_m_s > 0.05 and pushed.east_m > 0.5
+    assert pushed.r_rad_s > 0.0
+
+
+def test_impossible_surge_damping_is_a_config_error():
+    from sim.config import ConfigError
+
+    with pytest.raises(ConfigError, match="surge_linear_damping_n_s_m = 30.0 is too large"):
+        make_model(VesselConfig(surge_linear_damping_n_s_m=30.0))

@@ -1,0 +1,81 @@
+"""sim.world: sub-stepping, sensors, seeded reproducibility and the true disturbance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim.config import SimConfig, with_overrides
+from sim.vessel import ActuatorCommand, VesselState
+from sim.world import World
+
+ROUGH = {"current_speed_m_s": 0.3, "wind_speed_m_s": 6.0, "gust_std_m_s": 1.5, "wave_height_m": 0.3}
+NOISY = {"gps_noise_m": 1.0, "heading_noise_deg": 2.0, "yaw_rate_noise_deg_s": 0.5, "gps_speed_noise_m_s": 0.1}
+
+
+def run(world: World, seconds: float, dt: float = 0.1) -> list:
+    out = []
+    for k in range(int(round(seconds / dt))):
+        world.step(ActuatorCommand(rudder_rad=0.2 * math.sin(0.05 * k), throttle=0.6), dt)
+        out.append(world.measure())
+    return out
+
+
+@pytest.mark.parametrize("model", ["nomoto", "3dof"])
+def test_same_seed_gives_an_identical_run(model):
+    cfg = with_overrides(SimConfig(), vessel={"model": model}, environment=ROUGH, sensors=NOISY, seed=42)
+    a, b = World(cfg), World(cfg)
+    assert run(a, 60.0) == run(b, 60.0)
+    assert a.state == b.state
+    other = World(with_overrides(cfg, seed=43))
+    assert run(other, 60.0) != run(World(cfg), 60.0)
+
+
+def test_sensor_noise_does_not_change_the_sea():
+    quiet = World(with_overrides(SimConfig(), environment=ROUGH, seed=5))
+    noisy = World(with_overrides(SimConfig(), environment=ROUGH, sensors=NOISY, seed=5))
+    run(quiet, 30.0)
+    run(noisy, 30.0)
+    assert quiet.state == noisy.state
+
+
+def test_step_sub_steps_at_physics_dt_and_advances_the_clock():
+    cfg = SimConfig()
+    coarse, fine = World(cfg), World(cfg)
+    coarse.step(ActuatorCommand(0.1, 0.8), 1.0)
+    for _ in range(50):
+        fine.step(ActuatorCommand(0.1, 0.8), cfg.physics_dt_s)
+    assert coarse.time_s == pytest.approx(1.0) and fine.time_s == pytest.approx(1.0)
+    assert coarse.state.north_m == pytest.approx(fine.state.north_m, rel=1e-9)
+    with pytest.raises(ValueError, match="dt must be a non-negative"):
+        coarse.step(ActuatorCommand(), -0.1)
+    with pytest.raises(ValueError, match="actuator command must be finite"):
+        coarse.step(ActuatorCommand(rudder_rad=math.nan), 0.1)
+
+
+def test_measurement_is_the_truth_without_noise_and_noisy_with_it():
+    world = World(SimConfig())
+    world.set_state(VesselState(north_m=100.0, east_m=-50.0, heading_rad=1.0, u_m_s=1.5, r_rad_s=0.05))
+    m = world.measure()
+    assert world.frame.to_ne(m.lat_deg, m.lon_deg) == pytest.approx((100.0, -50.0), abs=1e-6)
+    assert (m.heading_rad, m.yaw_rate_rad_s, m.ground_speed_m_s) == pytest.approx((1.0, 0.05, 1.5))
+    assert m.course_rad == pytest.approx(1.0)
+    noisy = World(with_overrides(SimConfig(), sensors=NOISY))
+    samples = [noisy.measure() for _ in range(3000)]
+    assert np.std([s.north_m for s in samples]) == pytest.approx(1.0, rel=0.1)
+    assert np.std([s.heading_rad for s in samples]) == pytest.approx(math.radians(2.0), rel=0.1)
+    assert np.std([s.yaw_rate_rad_s for s in samples]) == pytest.approx(math.radians(0.5), rel=0.1)
+
+
+def test_current_shows_as_course_over_ground_and_disturbance_is_reported():
+    world = World(with_overrides(SimConfig(), environment={"current_speed_m_s": 0.5, "current_to_deg": 90.0}))
+    world.set_state(VesselState(u_m_s=1.0))
+    m = world.measure()
+    assert m.course_rad == pytest.approx(math.atan2(0.5, 1.0))
+    assert m.ground_speed_m_s == pytest.approx(math.hypot(1.0, 0.5))
+    d = world.disturbance()
+    assert (d.current_north_m_s, d.current_east_m_s) == pytest.approx((0.0, 0.5))
+    windy = World(with_overrides(SimConfig(), environment={"wind_speed_m_s": 8.0, "wind_from_deg": 45.0}))
+    assert windy.yaw_disturbance_rad_s2() < 0.0
