@@ -7,10 +7,12 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
 
 Message = mavlink.MAVLink_message
 
@@ -21,8 +23,9 @@ class PeerTimeout(AssertionError):
 
 @dataclass(frozen=True)
 class Received:
-    """One recorded message and the wall-clock instant (time.monotonic) it arrived."""
+    """One recorded message, its index in ``Peer.received`` and the wall-clock instant (time.monotonic) it came."""
 
+    index: int
     at_s: float
     msg: Message
 
@@ -59,6 +62,7 @@ class Peer:
         self._stop = threading.Event()
         self._heartbeat_on = threading.Event()
         self._send_lock = threading.Lock()
+        self.last_heartbeat_s: float | None = None  # time.monotonic() of our last HEARTBEAT
         self._threads = [
             threading.Thread(target=self._receive_loop, name="peer-rx", daemon=True),
             threading.Thread(target=self._heartbeat_loop, name="peer-hb", daemon=True),
@@ -91,6 +95,7 @@ class Peer:
                         mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
                     )
                 )
+                self.last_heartbeat_s = time.monotonic()
                 self._stop.wait(1.0)
 
     # --- receiving --------------------------------------------------------------------------------------------
@@ -107,7 +112,9 @@ class Peer:
             messages = self._parser.parse_buffer(data) or []
             now = time.monotonic()
             with self._cond:
-                self.received.extend(Received(now, m) for m in messages if m.get_type() != "BAD_DATA")
+                for m in messages:
+                    if m.get_type() != "BAD_DATA":
+                        self.received.append(Received(len(self.received), now, m))
                 self._cond.notify_all()
 
     def mark(self) -> int:
@@ -117,12 +124,14 @@ class Peer:
 
     def wait(
         self,
-        msg_type: str,
+        msg_type: str | tuple[str, ...],
         predicate: Callable[[Message], bool] = lambda _m: True,
         timeout_s: float = 5.0,
         since: int = 0,
     ) -> Received:
-        """The first message of ``msg_type`` at or after index ``since`` satisfying ``predicate``."""
+        """The first message of ``msg_type`` (one name or several) at or after index ``since`` satisfying
+        ``predicate``; PeerTimeout after ``timeout_s``."""
+        types = (msg_type,) if isinstance(msg_type, str) else msg_type
         deadline = time.monotonic() + timeout_s
         with self._cond:
             index = since
@@ -130,7 +139,7 @@ class Peer:
                 while index < len(self.received):
                     rec = self.received[index]
                     index += 1
-                    if rec.msg.get_type() == msg_type and predicate(rec.msg):
+                    if rec.msg.get_type() in types and predicate(rec.msg):
                         return rec
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -143,6 +152,34 @@ class Peer:
         since = self.mark()
         self.send(msg)
         return self.wait(reply_type, predicate, timeout_s, since).msg
+
+    # --- the mission protocol, as a plain ground station does it ------------------------------------------------
+    def upload_mission(self, items: Sequence[MissionItem], use_int: bool = True) -> Message:
+        """Upload ``items`` (MISSION type), answering each request (MISSION_REQUEST_INT or MISSION_REQUEST) with
+        MISSION_ITEM_INT, or with the deprecated MISSION_ITEM if not ``use_int``; return the final MISSION_ACK."""
+        since = self.mark()
+        self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION))
+        for _ in range(2 * len(items) + 1):  # the vehicle may re-request: bounded all the same
+            rec = self.wait(("MISSION_ACK", "MISSION_REQUEST_INT", "MISSION_REQUEST"), timeout_s=5, since=since)
+            if rec.msg.get_type() == "MISSION_ACK":
+                return rec.msg
+            since = rec.index + 1
+            item = items[rec.msg.seq]
+            self.send(item.to_int_message(1, 1) if use_int else item.to_float_message(1, 1))
+        raise PeerTimeout(f"no MISSION_ACK after answering {2 * len(items) + 1} requests")
+
+    def download_mission(self) -> list[MissionItem]:
+        """The vehicle's MISSION list, item by item with MISSION_REQUEST_INT."""
+        count = self.request(mavlink.MAVLink_mission_request_list_message(1, 1, 0), "MISSION_COUNT").count
+        items = []
+        for seq in range(count):
+            reply = self.request(
+                mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0),
+                "MISSION_ITEM_INT",
+                lambda m, s=seq: m.seq == s,
+            )
+            items.append(MissionItem.from_message(reply))
+        return items
 
     def close(self) -> None:
         self._stop.set()
