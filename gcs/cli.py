@@ -98,12 +98,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # --- actions: (vehicle, args, prepared, out) -> exit status ------------------------------------------------------
 def _status(vehicle: Vehicle, args, _prepared, out) -> int:
-    # wait (bounded) for the usual 1-2 Hz telemetry so the snapshot is not empty
+    # wait (bounded) for one round of the usual 1-4 Hz streams so the snapshot is not half empty
     deadline = time.monotonic() + min(args.timeout, 2.0)
-    while time.monotonic() < deadline and vehicle.state.position_age_s is None:
+    while time.monotonic() < deadline and not _has_basics(vehicle.state):
         time.sleep(0.05)
     out.write(format_state(vehicle.state) + "\n")
     return EXIT_OK
+
+
+def _has_basics(s: VehicleState) -> bool:
+    return None not in (s.position_age_s, s.heading_age_s, s.gps_age_s, s.battery_age_s)
 
 
 def _watch(vehicle: Vehicle, args, _prepared, out) -> int:

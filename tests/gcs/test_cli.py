@@ -1,0 +1,148 @@
+"""``python -m gcs`` as a real process against the simulator process over real UDP: every sub-command, exit
+status 0 only on success, one-line reasons on stderr."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from gcs.mission_files import load_mission
+from tests.harness import REPO_ROOT, free_udp_port, start_sim
+
+MISSIONS = REPO_ROOT / "tests" / "fixtures" / "missions"
+KEY_TEXT = "correct horse battery staple"  # a passphrase key file, as MAVProxy's `signing setup`
+
+
+def gcs(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "gcs", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout_s,
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def url():
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, home=(45.7745, 126.678)):
+        yield f"udpout:127.0.0.1:{port}"
+
+
+def ok(result: subprocess.CompletedProcess) -> str:
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def failed(result: subprocess.CompletedProcess, command: str) -> str:
+    assert result.returncode == 1, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"{command}: ")
+    return lines[0]
+
+
+def test_status_prints_one_line_of_state(url):
+    out = ok(gcs("--connect", url, "status"))
+    assert out.startswith("sys 1 connected HOLD disarmed 45.7745")
+    assert "gps 3D_FIX" in out
+
+
+def test_watch_is_bounded_and_speaks_json(url):
+    lines = ok(gcs("--connect", url, "watch", "--count", "3", "--interval", "0.1", "--json")).splitlines()
+    assert len(lines) == 3
+    states = [json.loads(line) for line in lines]
+    assert all(s["system_id"] == 1 and s["mode"] == "HOLD" for s in states)
+    assert states[-1]["lat_deg"] == pytest.approx(45.7745, abs=1e-4)
+
+
+def test_upload_download_clear_round_trip(url, tmp_path):
+    source = MISSIONS / "missionplanner-square.waypoints"
+    expected = load_mission(source)
+    out = ok(gcs("--connect", url, "upload", str(source)))
+    assert out.startswith(f"uploaded {len(expected.items)} items to vehicle 1") and "verified" in out
+    target = tmp_path / "back.plan"
+    ok(gcs("--connect", url, "download", str(target)))
+    back = load_mission(target)
+    assert len(back.items) == len(expected.items)
+    assert [(i.command, round(i.x, 6), round(i.y, 6)) for i in back.mission_items] == [
+        (i.command, round(i.x, 6), round(i.y, 6)) for i in expected.mission_items
+    ]
+    assert ok(gcs("--connect", url, "clear")).startswith("cleared the mission of vehicle 1")
+    ok(gcs("--connect", url, "download", str(tmp_path / "empty.waypoints")))
+    assert len(load_mission(tmp_path / "empty.waypoints").mission_items) == 0
+
+
+def test_mode_arm_disarm_estop(url):
+    assert ok(gcs("--connect", url, "mode", "MANUAL")).startswith("mode MANUAL: accepted")
+    assert ok(gcs("--connect", url, "arm")).startswith("armed: accepted")
+    assert ok(gcs("--connect", url, "disarm", "--force")).startswith("disarmed: accepted")
+    ok(gcs("--connect", url, "arm"))
+    out = ok(gcs("--connect", url, "estop"))
+    assert "forced disarm: acknowledged" in out and "HOLD: acknowledged" in out
+    assert "HOLD disarmed" in ok(gcs("--connect", url, "status"))
+
+
+def test_refused_start_exits_1_with_the_vehicles_reason(url):
+    ok(gcs("--connect", url, "clear"))
+    line = failed(gcs("--connect", url, "start"), "start")
+    assert "MISSION_START: refused by vehicle: MAV_RESULT_" in line and "no mission" in line
+
+
+def test_bad_mission_file_fails_before_anything_is_sent(url, tmp_path):
+    ok(gcs("--connect", url, "upload", str(MISSIONS / "missionplanner-square.waypoints")))
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text(
+        "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t45.0\t126.0\t0\t1\n1\t0\t3\t16\t0\t0\t0\t0\tnan\t126.0\t5\t1\n"
+    )
+    line = failed(gcs("--connect", url, "upload", str(bad)), "upload")
+    assert str(bad) in line and ":3:" in line  # names the file and the line
+    # the vehicle kept its previous mission
+    kept = tmp_path / "kept.waypoints"
+    ok(gcs("--connect", url, "download", str(kept)))
+    assert len(load_mission(kept).items) == len(load_mission(MISSIONS / "missionplanner-square.waypoints").items)
+
+
+def test_unknown_mode_lists_the_valid_ones(url):
+    line = failed(gcs("--connect", url, "mode", "FLY"), "mode")
+    assert "unknown mode 'FLY': Rover modes are MANUAL" in line
+
+
+def test_no_vehicle_is_a_one_line_timeout():
+    url = f"udpout:127.0.0.1:{free_udp_port()}"
+    line = failed(gcs("--connect", url, "--timeout", "0.5", "status"), "status")
+    assert line == f"status: no HEARTBEAT from any vehicle on {url} within 0.5 s"
+
+
+def test_bad_usage_exits_2():
+    assert gcs("watch", "--count", "0").returncode == 2
+    assert gcs("fly").returncode == 2
+
+
+def test_tlog_records_the_session(url, tmp_path):
+    tlog = tmp_path / "session.tlog"
+    ok(gcs("--connect", url, "--tlog", str(tlog), "watch", "--count", "2", "--interval", "0.2"))
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog))
+    types = set()
+    while (msg := log.recv_match()) is not None:
+        types.add(msg.get_type())
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT"} <= types
+
+
+def test_signed_vehicle_obeys_only_the_key(tmp_path):
+    key = tmp_path / "key.txt"
+    key.write_text(KEY_TEXT + "\n")
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, extra_args=["--signing-key", str(key)]):
+        url = f"udpout:127.0.0.1:{port}"
+        assert ok(gcs("--connect", url, "--signing-key", str(key), "mode", "MANUAL")).startswith("mode MANUAL")
+        line = failed(gcs("--connect", url, "mode", "HOLD"), "mode")  # unsigned: the vehicle ignores us
+        assert "no COMMAND_ACK after" in line or "no HEARTBEAT" in line
+        wrong = tmp_path / "wrong.txt"
+        wrong.write_text("another passphrase\n")
+        failed(gcs("--connect", url, "--signing-key", str(wrong), "--timeout", "1", "status"), "status")
+        missing = failed(gcs("--connect", url, "--signing-key", str(tmp_path / "nope.key"), "status"), "status")
+        assert "nope.key" in missing
