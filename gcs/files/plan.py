@@ -30,6 +30,7 @@ import json.decoder
 import json.scanner
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -248,8 +249,19 @@ def parse_plan(text: str, source: str = "<string>") -> MissionPlan:
     text = text.removeprefix("\ufeff")
     if not text.strip():
         raise MissionFileError(source, None, None, "file is empty: expected QGroundControl .plan JSON")
+    try:  # fast path: the C JSON parser, objects without line numbers
+        plan = _read_plan(_decode(text, source, json.loads), source)
+    except MissionFileError:
+        plan = None
+    if plan is None or plan.warnings:
+        # an error or warning names the line of its JSON object: read again keeping lines (pure Python, ~5x slower)
+        plan = _read_plan(_decode(text, source, _loads_with_lines), source)
+    return plan
+
+
+def _decode(text: str, source: str, loads: Callable[[str], Any]) -> Any:
     try:
-        root = _loads_with_lines(text)
+        return loads(text)
     except json.JSONDecodeError as exc:
         raise MissionFileError(
             source, exc.lineno, None, f"JSON syntax error at column {exc.colno}: {exc.msg}"
@@ -258,6 +270,9 @@ def parse_plan(text: str, source: str = "<string>") -> MissionPlan:
         raise MissionFileError(source, None, None, "JSON nested too deeply") from None
     except ValueError as exc:  # e.g. an integer literal over Python's 4300-digit limit
         raise MissionFileError(source, None, None, f"JSON cannot be read: {exc}") from None
+
+
+def _read_plan(root: Any, source: str) -> MissionPlan:
     reader = _Reader(source, [])
     if not isinstance(root, dict):
         raise reader.fail(None, None, f"top level is {_json_type(root)}: a .plan file is a JSON object")
