@@ -23,6 +23,7 @@ decimals would change a value; LF line ends by default (MAVProxy, QGroundControl
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -49,6 +50,7 @@ _COLUMN_OF_FIELD = {
     ItemField.Z: 10,
 }
 NEWLINES = ("\n", "\r\n")
+_LINE_END = re.compile(r"\r\n|\r|\n")
 
 
 def _column(index: int) -> str:
@@ -83,7 +85,7 @@ def _parse_row(fields: list[str], source: str, line: int) -> MissionItem:
 
 def parse_waypoints(text: str, source: str = "<string>") -> MissionPlan:
     """Read QGC WPL 110 text. ``source`` names the file in errors and warnings. Raises MissionFileError."""
-    lines = text.removeprefix("\ufeff").splitlines()
+    lines = _LINE_END.split(text.removeprefix("\ufeff"))  # not splitlines(): \f or \x1c must not shift line numbers
     if not any(line.strip() for line in lines):
         raise MissionFileError(
             source, None, None, f"file is empty: expected the header {HEADER!r} and one line per item"

@@ -115,7 +115,8 @@ def test_parse_dump_parse_keeps_every_item(name, fmt):
     same_format = fmt is original.format
     assert keys(again, with_current=same_format) == keys(original, with_current=same_format)
     assert again.home == original.home
-    assert dump_mission(again, fmt) == dump_mission(original, fmt) or not same_format
+    if same_format:  # and writing it again gives the same text
+        assert dump_mission(again, fmt) == dump_mission(original, fmt)
 
 
 @pytest.mark.parametrize("name", [n for n in SHARED_FILES if n.endswith(".plan")])
