@@ -307,3 +307,19 @@ def test_set_target_from_a_position_and_bounds():
         tracker.set_target(3)
     with pytest.raises(ValueError, match="acceptance_radius_m"):
         PathTracker(path, acceptance_radius_m=-1.0)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in FIXTURES.iterdir() if p.suffix != ".md"))
+def test_real_mission_files_are_followed_to_the_end(name):
+    """Every shared mission file (other ground stations wrote them) becomes a path a boat can sail to the end."""
+    from gcs.mission_files import load_mission  # the real parser; this is an integration test of both
+
+    plan = load_mission(FIXTURES / name)
+    path = WaypointPath.from_mission(plan.items)
+    seqs = [s for w in path.waypoints for s in w.sources]
+    assert seqs == sorted(seqs) and 0 not in seqs
+    tracker = PathTracker(path, acceptance_radius_m=3.0)
+    events, _, end = _sail(tracker, 0.0, 0.0, 0.0, speed=5.0, dt=0.5, max_steps=20000)
+    assert [ev.index for ev in events] == list(range(len(path)))
+    last = path.waypoints[-1]
+    assert math.hypot(end[0] - last.north_m, end[1] - last.east_m) <= 3.0
