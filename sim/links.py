@@ -97,7 +97,10 @@ def parse_link(text: str) -> LinkSpec:
 
 # --- transports --------------------------------------------------------------------------------------------
 class Transport:
-    """Non-blocking byte transport."""
+    """Non-blocking byte transport. ``datagram``: each read chunk holds whole frames (UDP), so a partial frame left
+    at the end of one is dropped instead of swallowing the start of the next."""
+
+    datagram = False
 
     def filenos(self) -> list[int]:
         raise NotImplementedError
@@ -118,6 +121,8 @@ class Transport:
 
 class UdpServer(Transport):
     """``udpin``: bound socket; replies go to every peer that has sent us something (at most 8, newest kept)."""
+
+    datagram = True
 
     def __init__(self, host: str, port: int) -> None:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -162,6 +167,8 @@ class UdpServer(Transport):
 
 class UdpClient(Transport):
     """``udpout``: send to a fixed address, receive the replies on our ephemeral port."""
+
+    datagram = True
 
     def __init__(self, host: str, port: int) -> None:
         self._addr = (host, port)
@@ -419,8 +426,8 @@ class Link:
     def signing(self) -> bool:
         return self.mav.signing.secret_key is not None
 
-    def feed(self, data: bytes) -> list[mavlink.MAVLink_message]:
-        """Parse ``data``; return the good messages."""
+    def feed(self, data: bytes, datagram: bool = False) -> list[mavlink.MAVLink_message]:
+        """Parse ``data``; return the good messages. ``datagram``: ``data`` is one UDP datagram (see Transport)."""
         good = []
         for msg in self.mav.parse_buffer(data) or ():
             if isinstance(msg, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
@@ -430,13 +437,17 @@ class Link:
                     self.stats.bad_frames += 1
                 continue
             good.append(msg)
+        if datagram and self.mav.buf_len() > 0:  # a truncated frame: forget it (pymavlink has no reset method)
+            self.stats.bad_frames += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         self.stats.received += len(good)
         return good
 
     def receive(self) -> list[mavlink.MAVLink_message]:
         messages: list[mavlink.MAVLink_message] = []
         for chunk in self.transport.read():
-            messages.extend(self.feed(chunk))
+            messages.extend(self.feed(chunk, self.transport.datagram))
         return messages
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
