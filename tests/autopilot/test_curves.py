@@ -29,8 +29,8 @@ sweep = st.floats(-4 * math.pi, 4 * math.pi).filter(lambda s: abs(s) > 1e-3)
 def test_arc_chord_error_is_bounded(r, start, sw, tol, cn, ce):
     points = sample_arc((cn, ce), r, start, sw, tol)
     assert len(points) == arc_pieces(r, sw, tol) + 1
-    assert points[0] == pytest.approx(point_on_circle((cn, ce), r, start))
-    assert points[-1] == pytest.approx(point_on_circle((cn, ce), r, start + sw))
+    assert points[0] == pytest.approx(point_on_circle((cn, ce), r, start), abs=1e-9 * (r + 1e3))
+    assert points[-1] == pytest.approx(point_on_circle((cn, ce), r, start + sw), abs=1e-9 * (r + 1e3))
     for k in range(41):  # the true arc stays within the tolerance of the polyline
         p = point_on_circle((cn, ce), r, start + sw * k / 40)
         assert _distance_to_polyline(p, points) <= tol + 1e-6 * r
