@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -88,3 +89,117 @@ def test_bad_arguments_give_one_line_and_exit_2(args, needle, tmp_path):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("usv-sim: error:") and needle in lines[0], result.stderr
+
+
+def _param_value(peer: Peer, name: str, value: float | None = None) -> mavlink.MAVLink_message:
+    if value is None:
+        request = M.MAVLink_param_request_read_message(1, 1, name.encode(), -1)
+    else:
+        request = M.MAVLink_param_set_message(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+    return peer.request(request, "PARAM_VALUE", lambda p: p.param_id == name, timeout_s=3.0)
+
+
+def test_parameters_persist_across_restarts_and_sysid_applies_at_start(tmp_path):
+    params = tmp_path / "params.json"
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, params=params), Peer(port) as gcs:
+        gcs.heartbeats(True)
+        assert _param_value(gcs, "WP_RADIUS", 4.5).param_value == 4.5
+        assert _param_value(gcs, "SYSID_THISMAV", 7).param_value == 7
+        refused = _param_value(gcs, "FS_TIMEOUT", -3)
+        assert refused.param_value == 5.0, "out of range: the unchanged value comes back"
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, params=params) as sim, Peer(port) as gcs:
+        assert "sysid=7" in sim.stdout
+        gcs.heartbeats(True)
+        hb = gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1, timeout_s=5.0).msg
+        assert hb.get_srcSystem() == 7
+        request = M.MAVLink_param_request_read_message(7, 1, b"WP_RADIUS", -1)
+        assert gcs.request(request, "PARAM_VALUE", timeout_s=3.0).param_value == 4.5
+
+
+def test_corrupt_params_file_warns_and_starts_with_defaults(tmp_path):
+    params = tmp_path / "params.json"
+    params.write_text("{ this is not json")
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, params=params) as sim, Peer(port) as gcs:
+        gcs.heartbeats(True)
+        assert _param_value(gcs, "WP_RADIUS").param_value == 2.0
+        assert "params.json.bad" in sim.stderr and "warning" in sim.stderr
+    assert (tmp_path / "params.json.bad").read_text() == "{ this is not json"
+
+
+def _signed(frame: bytes) -> bool:
+    return frame[0] == 0xFD and bool(frame[2] & M.MAVLINK_IFLAG_SIGNED)
+
+
+def test_signing_refuses_unsigned_commands_while_telemetry_flows_signed(tmp_path):
+    from gcs.signing import key_from_passphrase
+    from sim.links import signing_timestamp
+
+    key_file = tmp_path / "key.txt"
+    key_file.write_text("correct horse battery staple\n")
+    key = key_from_passphrase("correct horse battery staple")
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, extra_args=["--signing-key", str(key_file)]) as sim:
+        assert "signed" in sim.stdout
+        with Peer(port) as gcs:
+            gcs.heartbeats(True)  # unsigned: refused, but the link learns our address and telemetry flows
+            hb = gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1, timeout_s=5.0).msg
+            assert _signed(bytes(hb.get_msgbuf()))
+            verifier = mavlink.MAVLink(None)
+            verifier.signing.secret_key = key
+            (checked,) = verifier.parse_buffer(bytes(hb.get_msgbuf()))
+            assert checked.get_type() == "HEARTBEAT", "the signature verifies with the passphrase's key"
+
+            arm = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            mark = gcs.mark()
+            gcs.send(arm)
+            with pytest.raises(AssertionError, match="no matching COMMAND_ACK"):
+                gcs.wait("COMMAND_ACK", timeout_s=1.5, since=mark)
+            assert not _heartbeat(gcs, lambda h: True).base_mode & ARMED
+
+            gcs.mav.signing.secret_key = key
+            gcs.mav.signing.sign_outgoing = True
+            gcs.mav.signing.timestamp = signing_timestamp(time.time())
+            ack = gcs.request(arm, "COMMAND_ACK", timeout_s=3.0)
+            assert ack.result == M.MAV_RESULT_ACCEPTED
+
+
+def test_routing_between_shore_and_companion_links_and_garbage_is_survived():
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
+    with (
+        start_sim(links, speedup=5.0) as sim,
+        Peer(shore_port) as shore,
+        Peer(companion_port, system=1, component=M.MAV_COMP_ID_ONBOARD_COMPUTER) as companion,
+    ):
+        shore.heartbeats(True)
+        companion.heartbeats(True)
+        # broadcasts from one side reach the other, never echoed back
+        assert shore.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 191, timeout_s=5.0)
+        assert companion.wait("HEARTBEAT", lambda h: h.get_srcSystem() == 255, timeout_s=5.0)
+        companion.send(M.MAVLink_named_value_float_message(1234, b"xtrack", 0.75))
+        assert shore.wait("NAMED_VALUE_FLOAT", lambda m: m.name == "xtrack", timeout_s=3.0).msg.value == 0.75
+
+        # a command for the companion goes to the companion; the flight controller does not answer it
+        mark = shore.mark()
+        start = M.MAVLink_command_long_message(1, 191, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+        shore.send(start)
+        got = companion.wait("COMMAND_LONG", lambda c: c.command == M.MAV_CMD_MISSION_START, timeout_s=3.0).msg
+        assert got.get_srcSystem() == 255
+        companion.send(M.MAVLink_command_ack_message(M.MAV_CMD_MISSION_START, M.MAV_RESULT_ACCEPTED, 0, 0, 255, 190))
+        ack = shore.wait("COMMAND_ACK", timeout_s=3.0, since=mark).msg
+        assert ack.get_srcComponent() == 191
+        assert not [
+            r for r in shore.received[mark:] if r.msg.get_type() == "COMMAND_ACK" and r.msg.get_srcComponent() == 1
+        ]
+        assert not [r for r in companion.received if r.msg.get_srcComponent() == 191], "no echo"
+
+        # garbage, a bad CRC and a truncated frame: the simulator keeps running and answering
+        good = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0).pack(shore.mav)
+        bad_crc = bytearray(good)
+        bad_crc[-2] ^= 0x55
+        for junk in (b"\xfd\xff\x00garbage" * 20, bytes(bad_crc), good[:9], bytes(range(256))):
+            shore.send_bytes(junk)
+        assert _command(shore, M.MAV_CMD_REQUEST_MESSAGE, 148).result == M.MAV_RESULT_ACCEPTED
+        assert sim.poll() is None
