@@ -356,8 +356,22 @@ def fit_nomoto(
     if not sol.success:
         warnings.append(f"least_squares stopped: {sol.message}")
     b = float(p[4]) if fit_bias else 0.0
+    if log.yaw_rate_rad_s is not None:
+        warnings.extend(_check_yaw_rate(log, K, T, float(p[2]), b, hold))
     return IdentificationResult(K=K, T=T, method=Method.OUTPUT_ERROR_FIT, rms_residual_rad=rms, K_std=K_std,
                                 T_std=T_std, n_samples=n, rudder_bias_rad=b, warnings=tuple(warnings))  # fmt: skip
+
+
+def _check_yaw_rate(log: ManeuverLog, K: float, T: float, r0: float, bias: float, hold: RudderHold) -> list[str]:
+    """Compare the logged yaw rate with the fitted model's: a gyro in the wrong unit or sign shows as a gain."""
+    r_model = nomoto_response(log.time_s, log.rudder_rad, K, T, r0=r0, bias_rad=bias, hold=hold)[1]
+    power = float(r_model @ r_model)
+    if power == 0.0:
+        return []
+    gain = float(log.yaw_rate_rad_s @ r_model) / power
+    if abs(gain - 1.0) > 0.1:
+        return [f"the logged yaw rate is {gain:.2f} times the heading's rate of turn: check its unit and sign"]
+    return []
 
 
 def _rms_with_free_start(log: ManeuverLog, K: float, T: float) -> float:

@@ -212,3 +212,11 @@ def test_zigzag_controller_switches_at_the_heading_limits():
     swing = np.degrees(np.unwrap(log.heading_rad))
     assert 15.0 < swing.max() < 25.0 and -25.0 < swing.min() < -15.0  # overshoot past the 15 degree switch
     assert set(np.round(np.degrees(log.rudder_rad[log.time_s > 5.0]))) >= {-15.0, 15.0}
+
+
+@pytest.mark.parametrize("scale,flagged", [(1.0, False), (-1.0, True), (math.pi / 180.0, True)])
+def test_fit_flags_a_yaw_rate_in_the_wrong_sign_or_unit(scale, flagged):
+    log = simulate_zigzag(HEU3, seed=11)
+    scaled = ManeuverLog(log.time_s, log.heading_rad, log.rudder_rad, log.yaw_rate_rad_s * scale)
+    warnings = fit_nomoto(scaled).warnings
+    assert (len(warnings) == 1 and f"{scale:.2f} times" in warnings[0]) if flagged else warnings == ()
