@@ -1,0 +1,149 @@
+"""Command line for K/T identification: identify a boat from a maneuver log, or simulate one.
+
+    python -m autopilot.identify_cli identify zigzag.csv [--method fit|paper|turning-circle] [--turning turn.csv]
+    python -m autopilot.identify_cli maneuver zigzag --K 0.42 --T 0.41 --out zigzag.csv [--noise-deg 0.5]
+
+Logs are CSV with the columns ``time_s, heading_deg, rudder_deg`` and optionally ``yaw_rate_deg_s``
+(:func:`autopilot.identification.load_csv`). :func:`add_commands` registers the same two commands on another
+argparse parser (``python -m autopilot``). Exit status: 0 identified, 1 the data cannot identify the model,
+2 bad arguments or an unreadable file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+from autopilot.identification import (
+    IdentificationError,
+    IdentificationResult,
+    Method,
+    Unidentifiable,
+    fit_nomoto,
+    load_csv,
+    paper_method,
+    save_csv,
+    simulate_turning_circle,
+    simulate_zigzag,
+    turning_circle_gain,
+)
+from autopilot.nomoto import NomotoModel
+
+METHODS = {"fit": Method.OUTPUT_ERROR_FIT, "paper": Method.PAPER, "turning-circle": Method.TURNING_CIRCLE}
+
+
+def format_result(result: IdentificationResult) -> str:
+    """A few lines a person reads: the estimate with its standard error, the residual, the warnings."""
+    lines = [
+        f"method      {result.method.value}",
+        f"K           {result.K:.5g} 1/s  (std {result.K_std:.2g})",
+        f"T           {result.T:.5g} s  (std {result.T_std:.2g})",
+        f"rms heading {math.degrees(result.rms_residual_rad):.3f} deg over {result.n_samples} samples",
+    ]
+    if result.rudder_bias_rad:
+        lines.append(f"rudder bias {math.degrees(result.rudder_bias_rad):.3f} deg")
+    lines.extend(f"warning     {w}" for w in result.warnings)
+    return "\n".join(lines) + "\n"
+
+
+def _identify(args: argparse.Namespace) -> int:
+    try:
+        log = load_csv(args.log)
+        turning = load_csv(args.turning) if args.turning else None
+    except OSError as exc:
+        print(f"error: cannot read {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except IdentificationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    method = METHODS[args.method]
+    try:
+        if method is Method.PAPER:
+            result = paper_method(log, turning_log=turning)
+        elif method is Method.TURNING_CIRCLE:
+            result = turning_circle_gain(log)
+        else:
+            result = fit_nomoto(log, fit_bias=not args.no_bias)
+    except IdentificationError as exc:
+        print(f"cannot identify ({exc.reason.name}): {exc}", file=sys.stderr)
+        return 2 if exc.reason is Unidentifiable.BAD_DATA else 1
+    print(format_result(result), end="")
+    return 0
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _finite(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"must be zero or more, got {text!r}")
+    return value
+
+
+def _maneuver(args: argparse.Namespace) -> int:
+    try:
+        boat = NomotoModel(K=args.K, T=args.T, U=1.0)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    common = {"duration_s": args.duration, "dt": args.dt, "noise_deg": args.noise_deg, "seed": args.seed}
+    if args.kind == "zigzag":
+        log = simulate_zigzag(boat, rudder_deg=args.rudder_deg, switch_deg=args.rudder_deg, **common)
+    else:
+        log = simulate_turning_circle(boat, rudder_deg=args.rudder_deg, **common)
+    try:
+        save_csv(log, args.out)
+    except OSError as exc:
+        print(f"error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}: {len(log)} samples, {log.duration_s:g} s")
+    return 0
+
+
+def add_commands(commands: argparse._SubParsersAction) -> None:
+    """Register ``identify`` and ``maneuver`` on a sub-command parser."""
+    identify = commands.add_parser("identify", help="identify K and T from a maneuver log (CSV)")
+    identify.add_argument("log", help="CSV log: time_s, heading_deg, rudder_deg[, yaw_rate_deg_s]")
+    identify.add_argument("--method", choices=sorted(METHODS), default="fit", help="estimator (default: fit)")
+    identify.add_argument("--turning", help="turning-circle log for the paper method's K (eq. 26)")
+    identify.add_argument("--no-bias", action="store_true", help="do not fit a rudder bias")
+    identify.set_defaults(run=_identify)
+    maneuver = commands.add_parser("maneuver", help="simulate a zigzag or turning-circle log of a Nomoto boat")
+    maneuver.add_argument("kind", choices=["zigzag", "turning-circle"])
+    maneuver.add_argument("--K", type=float, required=True, help="rudder gain, 1/s")
+    maneuver.add_argument("--T", type=float, required=True, help="time constant, s")
+    maneuver.add_argument("--out", required=True, help="CSV file to write")
+    maneuver.add_argument("--rudder-deg", type=_positive, default=15.0, help="rudder angle (and zigzag switch)")
+    maneuver.add_argument("--duration", type=_positive, default=60.0, help="seconds (default 60)")
+    maneuver.add_argument("--dt", type=_positive, default=0.1, help="sample time, s (default 0.1)")
+    maneuver.add_argument("--noise-deg", type=_non_negative, default=0.5, help="heading noise, deg (default 0.5)")
+    maneuver.add_argument("--seed", type=int, default=0)
+    maneuver.set_defaults(run=_maneuver)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m autopilot.identify_cli", description=__doc__.splitlines()[0])
+    add_commands(parser.add_subparsers(dest="command", required=True, metavar="command"))
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
