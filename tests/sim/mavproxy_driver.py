@@ -22,6 +22,12 @@ from pathlib import Path
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 MODULES = "wp,mode,arm,param,cmdlong,misc"
+_NUM = r"-?[\d.]+(?:e[-+]?\d+)?|-?nan|-?inf"
+#: how ``wp list`` prints an item (mission_item_protocol.show_and_save): params with one decimal only
+_LIST_LINE = (
+    rf"(?P<cmd>\d+) (?P<frame>\d+) (?P<x>{_NUM}) (?P<y>{_NUM}) (?P<z>{_NUM}) p1=(?P<p1>{_NUM}) p2=(?P<p2>{_NUM}) "
+    rf"p3=(?P<p3>{_NUM}) p4=(?P<p4>{_NUM}) cur=(?P<cur>\d+) auto=(?P<auto>\d+)$"
+)
 
 
 class MavProxyError(AssertionError):
@@ -83,28 +89,46 @@ class MavProxy:
         self.command(text)
         return self.expect(pattern, timeout_s)
 
+    def list_mission(self, count: int, timeout_s: float = 10.0) -> list[WplRow]:
+        """``wp list``: MAVProxy downloads the mission and prints one line per item; return them as rows."""
+        self.run("wp list", rf"Requesting {count} waypoints", timeout_s)
+        rows = []
+        for index in range(count):
+            m = self.expect(_LIST_LINE, timeout_s)
+            rows.append(
+                WplRow(
+                    index=index,
+                    current=int(m["cur"]),
+                    frame=int(m["frame"]),
+                    command=int(m["cmd"]),
+                    params=(float(m["p1"]), float(m["p2"]), float(m["p3"]), float(m["p4"])),
+                    x=float(m["x"]),
+                    y=float(m["y"]),
+                    z=float(m["z"]),
+                    autocontinue=int(m["auto"]),
+                )  # fmt: skip
+            )
+        return rows
+
     def tail(self, n: int = 40) -> str:
         with self._cond:
             return "\n".join(self.lines[-n:])
 
-    def close(self, timeout_s: float = 5.0) -> None:
-        """Ask MAVProxy to exit, then terminate/kill it if it does not (bounded)."""
-        if self.proc.poll() is None:
-            with contextlib.suppress(BrokenPipeError, MavProxyError):
-                self.command("exit")
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.terminate()
-                try:
-                    self.proc.wait(timeout_s)
-                except subprocess.TimeoutExpired:
-                    self.proc.kill()
-                    self.proc.wait(timeout_s)
+    def close(self, timeout_s: float = 3.0) -> None:
+        """Stop MAVProxy (bounded): end of input on stdin makes its input loop set the stop event, and it exits
+        within a fraction of a second (its ``exit`` is not a command in 1.8.75, and it takes SIGTERM slowly);
+        SIGKILL if it has not gone after ``timeout_s``."""
+        if self.proc.stdin is not None:
+            with contextlib.suppress(BrokenPipeError):
+                self.proc.stdin.close()
+        try:
+            self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(timeout_s)
         self._reader.join(timeout_s)
-        for stream in (self.proc.stdin, self.proc.stdout):
-            if stream is not None:
-                stream.close()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
 
 
 # --- QGC WPL 110 rows, for comparing what MAVProxy saved with the original file ---------------------------------

@@ -1,0 +1,98 @@
+"""MAVProxy 1.8 (a real process, scripted through its stdin: see ``tests/sim/mavproxy_driver.py``) against the
+simulator over UDP on 127.0.0.1: for each QGC WPL 110 file written by another ground station it loads the file
+with ``wp load``, reads it back with ``wp list`` / ``wp save``, arms, switches to AUTO, and the boat flies the
+mission to its last item.
+
+What "the same file" means, as ArduPilot does it (DESIGN.md, interoperability facts): row 0 comes back as the
+vehicle's home, so its lat/lon must equal the file's (the simulator is started at the file's home) but its altitude
+is the vehicle's own and its ``current`` flag says which item is current; *_INT frames come back as their plain
+twins. Everything else equals the original item for item, coordinates within 1e-6 deg (MAVProxy writes 6 decimals).
+
+"Flies to the end" is seen by a second, independent listener: MAVProxy forwards (``--out``) everything it receives
+to a pymavlink socket, which must see MISSION_ITEM_REACHED for the last item; MAVProxy must print that MISSION_CURRENT
+reached it ("waypoint N") and the vehicle's "Mission complete".
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.geo import LocalFrame
+from autopilot.mission import PLAIN_FRAME
+from sim.modes import Mode
+from tests.harness import free_udp_port, start_sim
+from tests.sim.mavproxy_driver import MavProxy, WplRow, read_wpl
+from tests.sim.peer import Peer
+
+MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
+WPL_FILES = sorted(p for p in MISSIONS.iterdir() if p.suffix in {".txt", ".waypoints"})
+#: wall seconds a mission should take: the speed-up is chosen from the path length to hit this
+TARGET_WALL_S = 12.0
+MAX_SPEEDUP = 60.0
+CRUISE_M_S = 1.55
+
+
+def test_fixture_files_are_there():
+    # the shared missions are copied into the repo (tests/fixtures/missions); an empty glob must fail, not pass
+    assert {p.name for p in WPL_FILES} >= {"ardurover-drive-mission.txt", "missionplanner-square.waypoints"}
+
+
+def path_length_m(rows: list[WplRow]) -> float:
+    """Length of the polyline home -> every NAV item with a position, in metres."""
+    frame = LocalFrame(rows[0].x, rows[0].y)
+    points = [frame.to_ne(r.x, r.y) for r in rows if r.command < mavlink.MAV_CMD_NAV_LAST and (r.x or r.y)]
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+
+
+def assert_same_mission(original: list[WplRow], saved: list[WplRow], params_abs: float = 1e-6) -> None:
+    assert len(saved) == len(original), f"got {len(saved)} rows, the file has {len(original)}"
+    for want, got in zip(original, saved, strict=True):
+        where = f"row {want.index}"
+        assert got.index == want.index, where
+        assert got.command == want.command, where
+        assert got.frame == PLAIN_FRAME.get(want.frame, want.frame), where
+        assert got.autocontinue == want.autocontinue, where
+        assert got.params == pytest.approx(want.params, abs=params_abs), where
+        assert got.x == pytest.approx(want.x, abs=1e-6), where
+        assert got.y == pytest.approx(want.y, abs=1e-6), where
+        if want.index != 0:  # row 0 is the vehicle's home: its altitude is the vehicle's
+            assert got.z == pytest.approx(want.z, rel=1e-6, abs=1e-3), where
+            assert got.current == want.current, where
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("path", WPL_FILES, ids=lambda p: p.name)
+def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
+    rows = read_wpl(path)
+    last_seq = rows[-1].index
+    sim_seconds = path_length_m(rows) / CRUISE_M_S * 1.5 + 20.0
+    speedup = min(MAX_SPEEDUP, max(5.0, sim_seconds / TARGET_WALL_S))
+    sim_port, watch_port = free_udp_port(), free_udp_port()
+    with (
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=(rows[0].x, rows[0].y), speedup=speedup) as sim,
+        Peer(bind_port=watch_port) as watch,
+    ):
+        mp = MavProxy(f"udpout:127.0.0.1:{sim_port}", tmp_path, out=f"udpout:127.0.0.1:{watch_port}")
+        try:
+            mp.expect(r"online system 1", timeout_s=15)
+            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=15)
+            assert_same_mission(rows, mp.list_mission(len(rows)), params_abs=0.05)  # printed with 1 decimal
+            saved = tmp_path / "saved.txt"
+            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=15)
+            assert_same_mission(rows, read_wpl(saved))
+
+            mp.run("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED|ARMED", timeout_s=10)
+            mp.run("mode AUTO", r"AUTO>|Mode AUTO", timeout_s=10)
+            watch.wait("HEARTBEAT", lambda m: m.custom_mode == Mode.AUTO, timeout_s=10)
+            wall_budget_s = sim_seconds / speedup * 3 + 15
+            watch.wait("MISSION_ITEM_REACHED", lambda m: m.seq == last_seq, timeout_s=wall_budget_s)
+            # and MAVProxy itself saw MISSION_CURRENT reach the last item and the vehicle's STATUSTEXT
+            mp.expect(rf"\bwaypoint {last_seq}\b", timeout_s=5)
+            mp.expect(r"(?i)AP: mission complete", timeout_s=5)
+            assert sim.poll() is None, "the simulator exited during the mission"
+        finally:
+            mp.close()
