@@ -17,6 +17,9 @@ Three estimators, one result type (:class:`IdentificationResult`):
 - :func:`turning_circle_gain`: K = r_ss / delta from the steady part of a turning circle (T is not observable
   there and is reported as NaN with a warning).
 
+The heading is what every boat logs, so the estimators use it; a logged yaw rate (gyro) is optional and, when
+present, is checked against the fitted model (a warning names a gyro in the wrong unit or sign).
+
 Data that cannot identify the model raise :class:`IdentificationError` (a ValueError) carrying an
 :class:`Unidentifiable` reason: no result is returned for it, ever. The maneuvers themselves
 (:class:`ZigzagController`, :func:`simulate_zigzag`, :func:`simulate_turning_circle`) are here too, for the
@@ -86,7 +89,7 @@ class ManeuverLog:
             columns["yaw_rate_rad_s"] = self.yaw_rate_rad_s
         n = None
         for name, values in columns.items():
-            arr = np.asarray(values, dtype=float)
+            arr = np.array(values, dtype=float)  # a private, read-only copy: the log cannot change under a fit
             if arr.ndim != 1:
                 raise IdentificationError(Unidentifiable.BAD_DATA, f"{name} must be 1-D, got shape {arr.shape}")
             if n is not None and arr.size != n:
@@ -99,6 +102,7 @@ class ManeuverLog:
                 raise IdentificationError(
                     Unidentifiable.BAD_DATA, f"{name} is not finite at sample {bad[0]} ({float(arr[bad[0]])!r})"
                 )
+            arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         steps = np.diff(self.time_s)
         back = np.flatnonzero(steps <= 0.0)

@@ -33,6 +33,7 @@ import enum
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 from autopilot.angles import wrap_pi
 from autopilot.geo import LocalFrame, check_lat_lon
@@ -160,13 +161,13 @@ class WaypointPath:
     def __len__(self) -> int:
         return len(self.waypoints)
 
-    @property
+    @cached_property
     def segments(self) -> tuple[Segment, ...]:
         """The legs between consecutive waypoints (empty for a single waypoint)."""
         w = self.waypoints
         return tuple(Segment.between(a.north_m, a.east_m, b.north_m, b.east_m) for a, b in zip(w, w[1:], strict=False))
 
-    @property
+    @cached_property
     def length_m(self) -> float:
         return sum(s.length_m for s in self.segments)
 

@@ -4,7 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.geo import LocalFrame
@@ -256,6 +256,24 @@ def test_tracker_visits_every_waypoint_in_order():
     assert [ev.sources for ev in events] == [(11,), (12,), (13,), (14,)]
     assert tracker.finished and math.hypot(*end) <= 3.0
     assert max_e < 6.0  # the corners cut by pure pursuit, nothing worse
+
+
+waypoint_lists = st.lists(st.tuples(st.floats(-150, 150), st.floats(-150, 150)), min_size=1, max_size=7)
+
+
+@settings(max_examples=25, deadline=None)
+@given(waypoint_lists, st.floats(0.5, 5.0), st.floats(-math.pi, math.pi))
+def test_any_path_is_completed_waypoint_by_waypoint(points, radius, heading):
+    """Whatever the polyline (sharp reversals, short legs, repeats), a boat sailing it reaches every waypoint once,
+    in order, and ends near the last one: the passing-the-end rule cannot be starved."""
+    path = WaypointPath.from_ne(points, merge_distance_m=1.0)
+    tracker = PathTracker(path, acceptance_radius_m=radius)
+    events, _, end = _sail(tracker, 0.0, 0.0, heading, speed=2.0, dt=0.25, max_steps=20000)
+    assert [ev.index for ev in events] == list(range(len(path)))
+    last = path.waypoints[-1]
+    assert math.hypot(end[0] - last.north_m, end[1] - last.east_m) <= radius + 2.0 * 0.25 + 1e-9 or (
+        events[-1].reason is SwitchReason.PASSED_END
+    )
 
 
 def test_passing_the_end_switches_without_entering_the_radius():
