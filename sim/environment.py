@@ -80,6 +80,7 @@ class Environment:
         self._wave_from = math.radians(cfg.wave_from_deg)
         wavelength = GRAVITY_M_S2 * cfg.wave_period_s**2 / (2.0 * math.pi)
         self._wave_lambda = wavelength
+        self._windy = cfg.wind_speed_m_s > 0.0 or cfg.gust_std_m_s > 0.0
         self._wave_pressure = cfg.water_density_kg_m3 * GRAVITY_M_S2 * cfg.wave_height_m**2 / 8.0
 
     def advance(self, dt: float) -> None:
@@ -101,30 +102,33 @@ class Environment:
 
     def loads(self, state: VesselState) -> Disturbance:
         """The disturbance acting on a hull in ``state`` now (see module docstring)."""
+        return Disturbance(*self.loads_floats(state.heading_rad, state.u_m_s, state.v_m_s))
+
+    def loads_floats(self, psi: float, u: float, v: float) -> tuple[float, float, float, float, float]:
+        """``loads`` on plain floats for the hot loop: (current N, current E, force X, force Y, moment N)."""
         cn, ce = self.current_ne()
-        psi = state.heading_rad
-        c, s = math.cos(psi), math.sin(psi)
         fx = fy = fn = 0.0
-        w = self.wind_speed_m_s()
+        w = self.wind_speed_m_s() if self._windy else 0.0
+        if w > 0.0 or self._wave_pressure > 0.0:
+            c, s = math.cos(psi), math.sin(psi)
         if w > 0.0:
             # apparent wind = true wind - boat velocity over ground, in body axes
-            vn = state.u_m_s * c - state.v_m_s * s + cn
-            ve = state.u_m_s * s + state.v_m_s * c + ce
+            vn = u * c - v * s + cn
+            ve = u * s + v * c + ce
             an, ae = w * self._wind_to[0] - vn, w * self._wind_to[1] - ve
             ax, ay = an * c + ae * s, -an * s + ae * c  # body components of the air velocity
             q = self._q_factor * (ax * ax + ay * ay)
             g = math.atan2(-ay, -ax)  # direction the apparent wind comes from, off the bow
-            fx += -q * self.cfg.wind_area_front_m2 * _WIND_CX * math.cos(g)
-            fy += -q * self.cfg.wind_area_side_m2 * _WIND_CY * math.sin(g)
-            fn += -q * self.cfg.wind_area_side_m2 * self._length * _WIND_CN * math.sin(2.0 * g)
+            fx -= q * self.cfg.wind_area_front_m2 * _WIND_CX * math.cos(g)
+            fy -= q * self.cfg.wind_area_side_m2 * _WIND_CY * math.sin(g)
+            fn -= q * self.cfg.wind_area_side_m2 * self._length * _WIND_CN * math.sin(2.0 * g)
         if self._wave_pressure > 0.0:
             beta = self._wave_from - psi  # waves come from this angle off the bow
             sb, cb = math.sin(beta), math.cos(beta)
             projected = abs(self._length * sb) + abs(self._beam * cb)
             reflect = min(1.0, (projected / self._wave_lambda) ** 2)
             force = self._wave_pressure * projected * reflect * max(0.0, 1.0 + self.wave_drift.value)
-            fx += -force * cb
-            fy += -force * sb
-            fn += -force * _WAVE_MOMENT_ARM * self._length * math.sin(2.0 * beta)
-        return Disturbance(current_north_m_s=cn, current_east_m_s=ce, force_surge_n=fx, force_sway_n=fy,
-                           moment_yaw_n_m=fn)  # fmt: skip
+            fx -= force * cb
+            fy -= force * sb
+            fn -= force * _WAVE_MOMENT_ARM * self._length * math.sin(2.0 * beta)
+        return cn, ce, fx, fy, fn

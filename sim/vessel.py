@@ -38,6 +38,7 @@ All functions here are pure; the hot loop uses plain Python floats (no numpy for
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from sim.config import ConfigError, VesselConfig
@@ -47,7 +48,7 @@ _PROP_DIAMETER_M = 0.15  # HEU-3's propeller, for the slipstream speed behind it
 _MIN_SPEED_SCALE = 0.1  # speed-scaled damping and Nomoto gains never drop below 10 % of their cruise values
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ActuatorCommand:
     """What the flight controller asks of the actuators: rudder angle (rad, + = turn to starboard), throttle -1..1."""
 
@@ -55,7 +56,7 @@ class ActuatorCommand:
     throttle: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class VesselState:
     """Full plant state; velocities are relative to the water, positions over ground in the home frame."""
 
@@ -69,7 +70,7 @@ class VesselState:
     prop: float = 0.0  # propeller speed, fraction of full (-1..1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Disturbance:
     """Environmental loads at one instant: current over ground (m/s, NE) and body-frame force/moment of wind+waves."""
 
@@ -93,6 +94,7 @@ class _Model:
         self.rudder_rate = cfg.rudder_rate_rad_s
         self.tau_prop = cfg.prop_time_constant_s
         self.t_max = cfg.max_thrust_n
+        self._last_dt, self._prop_decay = -1.0, 0.0
         self.m11 = cfg.mass_kg + cfg.added_mass_surge_kg
         self.m22 = cfg.mass_kg + cfg.added_mass_sway_kg
         self.m33 = cfg.inertia_kg_m2 + cfg.added_inertia_yaw_kg_m2
@@ -118,41 +120,56 @@ class _Model:
 
     def step(self, state: VesselState, command: ActuatorCommand, disturbance: Disturbance, dt: float) -> VesselState:
         """Advance ``dt`` seconds: exact actuator laws, then RK4 for the hull with the mean actuator values."""
+        d = disturbance
+        return VesselState(
+            *self.integrate(
+                (state.north_m, state.east_m, state.heading_rad, state.u_m_s, state.v_m_s, state.r_rad_s,
+                 state.rudder_rad, state.prop),
+                command.rudder_rad, command.throttle,
+                (d.current_north_m_s, d.current_east_m_s, d.force_surge_n, d.force_sway_n, d.moment_yaw_n_m), dt,
+            )
+        )  # fmt: skip
+
+    def integrate(self, x: tuple, rudder_cmd: float, throttle: float, dist: tuple, dt: float) -> tuple:
+        """``step`` on plain float tuples (the hot loop): x = VesselState fields in order, dist = Disturbance's."""
+        north, east, psi, u, v, r, delta0, prop0 = x
+        cn, ce, fx, fy, fn = dist
         # rudder servo: angle limit on the command, rate limit on the motion (actual != commanded)
         lim = self.rudder_limit
-        target = min(lim, max(-lim, command.rudder_rad))
+        target = lim if rudder_cmd > lim else (-lim if rudder_cmd < -lim else rudder_cmd)
         max_move = self.rudder_rate * dt
-        delta1 = state.rudder_rad + min(max_move, max(-max_move, target - state.rudder_rad))
-        throttle = min(1.0, max(-1.0, command.throttle))
-        prop1 = throttle + (state.prop - throttle) * math.exp(-dt / self.tau_prop)
-        delta = 0.5 * (state.rudder_rad + delta1)
-        thrust = 0.5 * (self.thrust(state.prop) + self.thrust(prop1))
-
-        cn, ce = disturbance.current_north_m_s, disturbance.current_east_m_s
-        fx, fy, fn = disturbance.force_surge_n, disturbance.force_sway_n, disturbance.moment_yaw_n_m
+        move = target - delta0
+        delta1 = delta0 + (max_move if move > max_move else (-max_move if move < -max_move else move))
+        throttle = 1.0 if throttle > 1.0 else (-1.0 if throttle < -1.0 else throttle)
+        if dt != self._last_dt:
+            self._last_dt, self._prop_decay = dt, math.exp(-dt / self.tau_prop)
+        prop1 = throttle + (prop0 - throttle) * self._prop_decay
+        delta = 0.5 * (delta0 + delta1)
+        t0 = prop0 * prop0 if prop0 >= 0.0 else -0.5 * prop0 * prop0  # thrust(): reverse gives half
+        t1 = prop1 * prop1 if prop1 >= 0.0 else -0.5 * prop1 * prop1
+        thrust = 0.5 * self.t_max * (t0 + t1)
         f = self._hull
-        psi, u, v, r = state.heading_rad, state.u_m_s, state.v_m_s, state.r_rad_s
         h = 0.5 * dt
-        k1 = f(psi, u, v, r, delta, thrust, fx, fy, fn)
-        k2 = f(psi + h * k1[2], u + h * k1[3], v + h * k1[4], r + h * k1[5], delta, thrust, fx, fy, fn)
-        k3 = f(psi + h * k2[2], u + h * k2[3], v + h * k2[4], r + h * k2[5], delta, thrust, fx, fy, fn)
-        k4 = f(psi + dt * k3[2], u + dt * k3[3], v + dt * k3[4], r + dt * k3[5], delta, thrust, fx, fy, fn)
+        a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, delta, thrust, fx, fy, fn)
+        a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, delta, thrust, fx, fy, fn)
+        a3, b3, c3, d3, e3, g3 = f(psi + h * c2, u + h * d2, v + h * e2, r + h * g2, delta, thrust, fx, fy, fn)
+        a4, b4, c4, d4, e4, g4 = f(psi + dt * c3, u + dt * d3, v + dt * e3, r + dt * g3, delta, thrust, fx, fy, fn)
         w = dt / 6.0
-        d = [w * (a + 2.0 * b + 2.0 * c + e) for a, b, c, e in zip(k1, k2, k3, k4, strict=True)]
-        psi1 = psi + d[2]
-        return VesselState(
-            north_m=state.north_m + d[0] + cn * dt,
-            east_m=state.east_m + d[1] + ce * dt,
-            heading_rad=math.atan2(math.sin(psi1), math.cos(psi1)),
-            u_m_s=u + d[3],
-            v_m_s=v + d[4],
-            r_rad_s=r + d[5],
-            rudder_rad=delta1,
-            prop=prop1,
+        psi1 = psi + w * (c1 + 2.0 * (c2 + c3) + c4)
+        if psi1 > math.pi or psi1 <= -math.pi:
+            psi1 = math.atan2(math.sin(psi1), math.cos(psi1))
+        return (
+            north + w * (a1 + 2.0 * (a2 + a3) + a4) + cn * dt,
+            east + w * (b1 + 2.0 * (b2 + b3) + b4) + ce * dt,
+            psi1,
+            u + w * (d1 + 2.0 * (d2 + d3) + d4),
+            v + w * (e1 + 2.0 * (e2 + e3) + e4),
+            r + w * (g1 + 2.0 * (g2 + g3) + g4),
+            delta1,
+            prop1,
         )
 
-    def _hull(self, psi, u, v, r, delta, thrust, fx, fy, fn):  # pragma: no cover - overridden
-        raise NotImplementedError
+    _hull: Callable[..., tuple]  # set by each model: (psi, u, v, r, delta, thrust, fx, fy, fn) -> derivatives
 
 
 class NomotoModel(_Model):
@@ -164,14 +181,25 @@ class NomotoModel(_Model):
         self.yv = cfg.sway_damping_n_s_m
         self.yvv = cfg.sway_quadratic_damping_n_s2_m2
 
-    def _hull(self, psi, u, v, r, delta, thrust, fx, fy, fn):
-        c, s = math.cos(psi), math.sin(psi)
-        scale = max(abs(u) / self.u0, _MIN_SPEED_SCALE)
-        # K = K0 s, T = T0 / s:  r' = (K delta - r) / T + d
-        r_dot = (self.k0 * scale * delta - r) * scale / self.t0 + fn / self.m33
-        u_dot = (thrust - self.xu * u - self.xuu * abs(u) * u + fx) / self.m11
-        v_dot = (-self.yv * scale * v - self.yvv * abs(v) * v + fy) / self.m22
-        return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
+        self._hull = self._make_hull()
+
+    def _make_hull(self):
+        """The hull derivatives as a closure over local constants (the hot loop: no attribute lookups)."""
+        k0, t0, u0, m11, m22, m33 = self.k0, self.t0, self.u0, self.m11, self.m22, self.m33
+        xu, xuu, yv, yvv, cos, sin = self.xu, self.xuu, self.yv, self.yvv, math.cos, math.sin
+
+        def hull(psi, u, v, r, delta, thrust, fx, fy, fn):
+            c, s = cos(psi), sin(psi)
+            au = u if u >= 0.0 else -u
+            scale = au / u0 if au > _MIN_SPEED_SCALE * u0 else _MIN_SPEED_SCALE
+            av = v if v >= 0.0 else -v
+            # K = K0 s, T = T0 / s:  r' = (K delta - r) / T + d
+            r_dot = (k0 * scale * delta - r) * scale / t0 + fn / m33
+            u_dot = (thrust - xu * u - xuu * au * u + fx) / m11
+            v_dot = (-yv * scale * v - yvv * av * v + fy) / m22
+            return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
+
+        return hull
 
 
 class ThreeDofModel(_Model):
@@ -188,29 +216,39 @@ class ThreeDofModel(_Model):
         self.lift = 0.5 * water_density_kg_m3 * cfg.rudder_area_m2 * cfg.rudder_lift_slope_1_rad
         self.wash = cfg.prop_wash * 8.0 / (water_density_kg_m3 * math.pi * _PROP_DIAMETER_M**2)
 
-    def _hull(self, psi, u, v, r, delta, thrust, fx, fy, fn):
-        c, s = math.cos(psi), math.sin(psi)
-        scale = max(abs(u) / self.u0, _MIN_SPEED_SCALE)
-        # rudder: lifting foil in the hull flow plus part of the slipstream
-        ua = u if u > 0.0 else 0.0
-        vx2 = ua * ua + (self.wash * thrust if thrust > 0.0 else 0.0)
-        vr = v + self.xr * r
-        alpha = delta + math.atan2(vr, math.sqrt(vx2))
-        alpha = _STALL_RAD if alpha > _STALL_RAD else (-_STALL_RAD if alpha < -_STALL_RAD else alpha)
-        lift = self.lift * alpha * (vx2 + vr * vr)
-        cd, sd = math.cos(delta), math.sin(delta)
-        y_rud = -lift * cd
-        # M nu' = tau - C_RB nu - C_A nu - D nu
-        u_dot = (thrust - lift * sd + (self.m + self.ya) * v * r - self.xu * u - self.xuu * abs(u) * u + fx) / (
-            self.m11
-        )
-        v_dot = (
-            y_rud - (self.m + self.xa) * u * r - scale * (self.yv * v + self.yr * r) - self.yvv * abs(v) * v + fy
-        ) / self.m22
-        r_dot = (
-            self.xr * y_rud - (self.ya - self.xa) * u * v - scale * (self.nv * v + self.nr * r) - self.nrr * abs(r) * r
-        ) / self.m33 + fn / self.m33
-        return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
+        self._hull = self._make_hull()
+
+    def _make_hull(self):
+        """The hull derivatives as a closure over local constants (the hot loop: no attribute lookups)."""
+        u0, m11, m22, m33, xr, lift_k, wash = self.u0, self.m11, self.m22, self.m33, self.xr, self.lift, self.wash
+        m_ya, m_xa, munk = self.m + self.ya, self.m + self.xa, self.ya - self.xa
+        xu, xuu, yv, yr, nv, nr, yvv, nrr = self.xu, self.xuu, self.yv, self.yr, self.nv, self.nr, self.yvv, self.nrr
+        cos, sin, atan2, sqrt, stall = math.cos, math.sin, math.atan2, math.sqrt, _STALL_RAD
+        cache = [None, 0.0, 0.0]  # delta is constant within a step: its cos/sin once
+
+        def hull(psi, u, v, r, delta, thrust, fx, fy, fn):
+            c, s = cos(psi), sin(psi)
+            au = u if u >= 0.0 else -u
+            scale = au / u0 if au > _MIN_SPEED_SCALE * u0 else _MIN_SPEED_SCALE
+            # rudder: lifting foil in the hull flow plus part of the slipstream
+            ua = u if u > 0.0 else 0.0
+            vx2 = ua * ua + (wash * thrust if thrust > 0.0 else 0.0)
+            vr = v + xr * r
+            alpha = delta + atan2(vr, sqrt(vx2))
+            alpha = stall if alpha > stall else (-stall if alpha < -stall else alpha)
+            lift = lift_k * alpha * (vx2 + vr * vr)
+            if cache[0] != delta:
+                cache[0], cache[1], cache[2] = delta, cos(delta), sin(delta)
+            y_rud = -lift * cache[1]
+            av = v if v >= 0.0 else -v
+            ar = r if r >= 0.0 else -r
+            # M nu' = tau - C_RB nu - C_A nu - D nu
+            u_dot = (thrust - lift * cache[2] + m_ya * v * r - xu * u - xuu * au * u + fx) / m11
+            v_dot = (y_rud - m_xa * u * r - scale * (yv * v + yr * r) - yvv * av * v + fy) / m22
+            r_dot = (xr * y_rud - munk * u * v - scale * (nv * v + nr * r) - nrr * ar * r + fn) / m33
+            return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
+
+        return hull
 
 
 def make_model(cfg: VesselConfig, water_density_kg_m3: float = 1025.0) -> NomotoModel | ThreeDofModel:

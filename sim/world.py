@@ -44,12 +44,16 @@ class World:
         self.command = command
         n = max(1, math.ceil(dt / self.config.physics_dt_s - 1e-9)) if dt > 0.0 else 0
         h = dt / n if n else 0.0
-        model_step, env = self.model.step, self.environment
-        state = self.state
+        # the hot loop runs on plain float tuples; VesselState is built once per call
+        integrate, env = self.model.integrate, self.environment
+        loads, advance = env.loads_floats, env.advance
+        rudder, throttle = command.rudder_rad, command.throttle
+        s = self.state
+        x = (s.north_m, s.east_m, s.heading_rad, s.u_m_s, s.v_m_s, s.r_rad_s, s.rudder_rad, s.prop)
         for _ in range(n):
-            state = model_step(state, command, env.loads(state), h)
-            env.advance(h)
-        self.state = state
+            x = integrate(x, rudder, throttle, loads(x[2], x[3], x[4]), h)
+            advance(h)
+        self.state = VesselState(*x)
         self.time_s += dt
 
     def measure(self) -> Measurement:
