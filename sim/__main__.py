@@ -160,7 +160,7 @@ def _main(argv: Sequence[str] | None) -> int:
         runner_box: list[Runner] = []
         fc = FlightController(
             world, Navigator(world.frame), params, send=lambda link, msg: runner_box[0].send(link, msg),
-            link_count=len(links), speedup=args.speedup, rudder_limit_rad=config.vessel.rudder_limit_rad,
+            link_count=len(links), rudder_limit_rad=config.vessel.rudder_limit_rad,
             max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m,
         )  # fmt: skip
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,

@@ -118,8 +118,7 @@ class FlightController:
     params: the parameter table; its values feed the navigator and the failsafes.
     send: ``send(link, msg)``; ``link=None`` sends on every link.
     link_count: number of links (one telemetry schedule each).
-    speedup: simulated seconds per wall second (for the per-stream wall-rate cap).
-    wall: wall clock in seconds (monotonic), for peer timers.
+    wall: wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
     boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
     rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
     """
@@ -132,7 +131,6 @@ class FlightController:
         *,
         send: Send,
         link_count: int,
-        speedup: float = 1.0,
         wall: Callable[[], float] = time.monotonic,
         boot_unix_s: float | None = None,
         rudder_limit_rad: float = math.radians(35.0),
@@ -160,7 +158,7 @@ class FlightController:
         self._last_command = NEUTRAL
         self._nav = None  # last NavOutput
         self.measurement = world.measure()
-        self.schedules = [telemetry.StreamSchedule(speedup=speedup, max_wall_hz=max_wall_hz) for _ in range(link_count)]
+        self.schedules = [telemetry.StreamSchedule(max_wall_hz=max_wall_hz) for _ in range(link_count)]
         for index in range(link_count):
             self._apply_stream_params(index)
         params.on_change(self._param_changed)
@@ -226,15 +224,12 @@ class FlightController:
 
     def send_telemetry(self) -> None:
         """Every stream that is due, on each link."""
-        now = self.time_s
+        now, wall = self.time_s, self._wall()
         snapshot = None
         for link, schedule in enumerate(self.schedules):
-            for msg_id in schedule.due(now):
+            for msg_id in schedule.due(now, wall):
                 snapshot = snapshot or self.snapshot()
                 self._send(link, telemetry.BUILDERS[msg_id](snapshot))
-
-    def next_telemetry_s(self) -> float:
-        return min((s.next_due_s() for s in self.schedules), default=math.inf)
 
     def home_item(self) -> MissionItem:
         return MissionItem(seq=0, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL,

@@ -6,8 +6,8 @@ Builders are pure: a ``Snapshot`` of the vehicle in, a pymavlink message out. Ti
 Streams follow ArduPilot: messages are grouped as its ``SRn_*`` parameters group them (and as REQUEST_DATA_STREAM
 ids name them); a group rate in Hz applies to every message of the group, and MAV_CMD_SET_MESSAGE_INTERVAL
 overrides one message. Rates are in simulated time (a 4 Hz stream at speed-up 10 is 40 messages per wall second),
-but no stream is sent more often than ``max_wall_hz`` in wall time, so a high speed-up does not flood a 2-core CI
-box: the effective interval is ``max(interval_sim, speedup / max_wall_hz)`` simulated seconds.
+but no stream is sent more often than ``max_wall_hz`` (default 50) in wall time, so a high speed-up does not flood
+a 2-core CI box: at speed-up 20 a 12.5 Hz stream is 250 Hz wall, capped to 50 Hz wall = 2.5 Hz simulated.
 """
 
 from __future__ import annotations
@@ -232,32 +232,28 @@ STREAMABLE = frozenset(BUILDERS)
 
 @dataclass
 class StreamSchedule:
-    """Which messages one link gets and when (simulated seconds).
+    """Which messages one link gets and when (simulated seconds), capped in wall time.
 
     ``group_hz`` are the link's SRn_ rates; ``overrides`` hold SET_MESSAGE_INTERVAL intervals in seconds
-    (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden.
+    (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden. A message that is due in simulated
+    time is held back while less than ``1 / max_wall_hz`` wall seconds have passed since it was last sent; the cap
+    uses the wall clock itself, not the requested speed-up, so it stays right when the simulator cannot keep up.
     """
 
-    speedup: float = 1.0
     max_wall_hz: float = DEFAULT_MAX_WALL_HZ
     group_hz: dict[str, float] = field(default_factory=dict)
     overrides: dict[int, float | None] = field(default_factory=dict)
     _next_due: dict[int, float] = field(default_factory=dict)
+    _last_wall: dict[int, float] = field(default_factory=dict)
 
     def interval_s(self, msg_id: int) -> float | None:
-        """Requested interval in simulated seconds (``None``: not sent), before the wall-rate cap."""
+        """Requested interval in simulated seconds (``None``: not sent)."""
         if msg_id in self.overrides:
             return self.overrides[msg_id]
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return HEARTBEAT_INTERVAL_S
         hz = self.group_hz.get(GROUP_OF.get(msg_id, ""), 0.0)
         return 1.0 / hz if hz > 0 else None
-
-    def effective_interval_s(self, msg_id: int) -> float | None:
-        interval = self.interval_s(msg_id)
-        if interval is None:
-            return None
-        return max(interval, self.speedup / self.max_wall_hz)
 
     def set_group_hz(self, group: str, hz: float) -> None:
         self.group_hz[group] = max(0.0, float(hz))
@@ -275,19 +271,21 @@ class StreamSchedule:
             self.overrides[msg_id] = interval_us / 1e6
         self._next_due.pop(msg_id, None)
 
-    def due(self, now_s: float) -> Iterator[int]:
-        """Message ids due at ``now_s``; each is rescheduled one interval on (no bursts after a stall)."""
+    def due(self, now_s: float, wall_s: float) -> Iterator[int]:
+        """Message ids due at simulated ``now_s`` (and allowed by the wall-rate cap at ``wall_s``)."""
+        min_wall_gap = 1.0 / self.max_wall_hz
         for msg_id in BUILDERS:
-            interval = self.effective_interval_s(msg_id)
+            interval = self.interval_s(msg_id)
             if interval is None:
                 continue
             next_due = self._next_due.get(msg_id)
-            if next_due is None or now_s >= next_due:
-                self._next_due[msg_id] = now_s + interval if next_due is None or now_s - next_due > interval \
-                    else next_due + interval  # fmt: skip
-                yield msg_id
-
-    def next_due_s(self) -> float:
-        """Earliest scheduled time of any enabled stream (inf if none)."""
-        return min((t for m, t in self._next_due.items() if self.effective_interval_s(m) is not None),
-                   default=math.inf)  # fmt: skip
+            if next_due is not None and now_s < next_due:
+                continue
+            last_wall = self._last_wall.get(msg_id)
+            if last_wall is not None and wall_s - last_wall < min_wall_gap:
+                continue
+            # one interval on from when it was due, or from now after a stall (no bursts to catch up)
+            late = next_due is None or now_s - next_due > interval
+            self._next_due[msg_id] = now_s + interval if late else next_due + interval
+            self._last_wall[msg_id] = wall_s
+            yield msg_id

@@ -38,6 +38,7 @@ class Bench:
 
     def __init__(self, tmp_path, speedup: float = 1.0, **params: float) -> None:
         self.wall = FakeWall()
+        self.speedup = speedup
         self.sent: list[tuple[int | None, mavlink.MAVLink_message]] = []
         self.params = ParamStore(tmp_path / "params.json")
         for name, value in params.items():
@@ -45,7 +46,7 @@ class Bench:
         world = World(load_config())
         self.fc = FlightController(
             world, Navigator(world.frame), self.params, send=lambda link, msg: self.sent.append((link, msg)),
-            link_count=2, speedup=speedup, wall=self.wall, boot_unix_s=1.7e9,
+            link_count=2, wall=self.wall, boot_unix_s=1.7e9,
         )  # fmt: skip
         self._codecs: dict[tuple[int, int], mavlink.MAVLink] = {}
         self._parser = mavlink.MAVLink(None)
@@ -82,7 +83,9 @@ class Bench:
         return texts
 
     def run(self, seconds: float) -> None:
+        """Step the simulation; the fake wall clock advances ``1 / speedup`` as fast."""
         for _ in range(int(round(seconds / DT))):
+            self.wall.now += DT / self.speedup
             self.fc.step(DT)
             self.fc.send_telemetry()
             self.fc.tick()
@@ -185,9 +188,9 @@ def test_manual_control_y_steers_z_throttles(bench):
 def test_stale_rc_override_goes_neutral_after_rc_override_time(bench):
     bench.arm(Mode.MANUAL)
     bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0))
-    bench.run(0.5)
+    bench.run(0.5)  # 0.5 s of wall time too
     assert bench.fc.rc.throttle > 0
-    bench.wall.now += 2.9
+    bench.wall.now += 2.4
     bench.fc.tick()
     assert bench.fc.rc.throttle > 0, "still inside RC_OVERRIDE_TIME (3 s)"
     mark = len(bench.sent)
@@ -206,12 +209,12 @@ def _attitude_target(yaw_rate: float, thrust: float) -> mavlink.MAVLink_message:
 
 def test_guided_attitude_target_turns_and_times_out_after_one_wall_second(bench):
     bench.arm(Mode.GUIDED)
-    bench.deliver(_attitude_target(0.2, 0.6))
-    bench.run(3.0)
+    for _ in range(6):  # a companion re-sending its target every 0.5 s
+        bench.deliver(_attitude_target(0.2, 0.6))
+        bench.run(0.5)
     assert bench.fc.world.state.r_rad_s > 0.05 and bench.fc.world.state.prop > 0.3
     mark = len(bench.sent)
-    bench.wall.now += 1.2  # no new target for more than 1 s of wall time
-    bench.run(3.0)
+    bench.run(3.0)  # no new target for more than 1 s of wall time
     assert any("attitude target timed out" in t for t in bench.texts(mark))
     assert bench.fc.world.state.prop < 0.05
 
