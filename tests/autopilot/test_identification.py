@@ -220,3 +220,14 @@ def test_fit_flags_a_yaw_rate_in_the_wrong_sign_or_unit(scale, flagged):
     scaled = ManeuverLog(log.time_s, log.heading_rad, log.rudder_rad, log.yaw_rate_rad_s * scale)
     warnings = fit_nomoto(scaled).warnings
     assert (len(warnings) == 1 and f"{scale:.2f} times" in warnings[0]) if flagged else warnings == ()
+
+
+def test_fit_on_unevenly_sampled_log():
+    """Telemetry drops samples: the fit integrates each interval exactly, so a log with 30% of its samples lost
+    still gives K and T within 5%."""
+    log = simulate_zigzag(SLOW_BOAT, seed=12)
+    keep = np.sort(np.random.default_rng(12).choice(len(log), int(0.7 * len(log)), replace=False))
+    sparse = ManeuverLog(log.time_s[keep], log.heading_rad[keep], log.rudder_rad[keep])
+    result = fit_nomoto(sparse)
+    assert rel_error(result.K, SLOW_BOAT.K) < 0.05 and rel_error(result.T, SLOW_BOAT.T) < 0.05
+    assert result.n_samples == keep.size
