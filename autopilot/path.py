@@ -304,7 +304,6 @@ class SwitchReason(enum.Enum):
 
     ACCEPTANCE_RADIUS = "within the acceptance radius"
     PASSED_END = "passed the perpendicular at the segment's end"
-    SET_BY_CALLER = "set by the caller"
 
 
 @dataclass(frozen=True)
@@ -361,6 +360,11 @@ class PathTracker:
     def finished(self) -> bool:
         return self._finished
 
+    @property
+    def active_segment(self) -> Segment | None:
+        """The leg being followed (None until the first update fixes a go-to-point leg's start)."""
+        return self._segment
+
     def set_target(self, index: int, north_m: float | None = None, east_m: float | None = None) -> None:
         """Make waypoint ``index`` the target (MISSION_SET_CURRENT). For index 0, or when a position is given, the
         segment starts at that position (or at the next update's position); else at the previous waypoint."""
@@ -377,7 +381,8 @@ class PathTracker:
             self._segment = self._segments[index - 1]
 
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
-        """Errors to the active segment without advancing the state machine."""
+        """Errors to the active segment without advancing to the next waypoint. A go-to-point leg that has no start
+        yet starts here."""
         if self._segment is None:
             end = self.target
             self._segment = Segment.between(north_m, east_m, end.north_m, end.east_m)

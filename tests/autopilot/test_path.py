@@ -298,7 +298,9 @@ def test_several_waypoints_reached_in_one_step():
 def test_single_waypoint_is_go_to_point_then_station_keeping():
     path = WaypointPath.from_ne([(30.0, 40.0)])
     tracker = PathTracker(path, acceptance_radius_m=1.0)
+    assert tracker.active_segment is None  # the leg starts wherever the boat is at the first update
     first = tracker.update(0.0, 0.0, 0.0)
+    assert (tracker.active_segment.start_n, tracker.active_segment.start_e) == (0.0, 0.0)
     assert first.error.distance_to_end_m == pytest.approx(50.0)
     assert first.error.cross_track_m == pytest.approx(0.0)
     assert first.error.tangent_rad == pytest.approx(math.atan2(40.0, 30.0))
