@@ -11,7 +11,8 @@ What this implements
   at most ``max_retries`` times, then the upload ends with MISSION_ACK OPERATION_CANCELLED. The stored mission is
   replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
-  uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it.
+  uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
+  an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.
 - Download (vehicle -> GCS): MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST are
   answered statelessly, in any order and as often as asked, and no final MISSION_ACK is waited for (MAVProxy sends
   none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, and *_INT frames come
@@ -175,6 +176,16 @@ class _Upload:
         return next((seq for seq in range(self.count) if seq not in self.received), None)
 
 
+@dataclass(frozen=True)
+class _FinalAck:
+    """The ACK that ended the last upload, kept to answer the uploader again if that ACK was lost."""
+
+    peer: Peer
+    mission_type: int
+    result: int
+    at_s: float
+
+
 class MissionServer:
     """The vehicle's mission-protocol endpoint over any number of links.
 
@@ -221,6 +232,7 @@ class MissionServer:
         self.item_timeout_s = item_timeout_s
         self.max_retries = max_retries
         self._upload: _Upload | None = None
+        self._final_ack: _FinalAck | None = None
         self.last_upload_end: UploadEnd | None = None
         self._handlers = {
             "MISSION_COUNT": self._on_count,
@@ -303,6 +315,7 @@ class MissionServer:
             self.last_upload_end = UploadEnd.ACCEPTED
             self._changed(mission_type)
             return
+        self._final_ack = None
         self._upload = _Upload(peer, mission_type, msg.count)
         self._request(self._upload, 0)
 
@@ -310,7 +323,7 @@ class MissionServer:
         up = self._upload
         mission_type = getattr(msg, "mission_type", MISSION)
         if up is None or mission_type != up.mission_type:
-            log.debug("mission item %d from %s with no upload of type %d running: ignored", msg.seq, peer, mission_type)
+            self._repeat_final_ack(peer, mission_type, msg.seq)
             return
         if up.peer != peer:
             self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
@@ -357,7 +370,19 @@ class MissionServer:
     def _finish(self, up: _Upload, end: UploadEnd, result: int) -> None:
         self._upload = None
         self.last_upload_end = end
+        self._final_ack = _FinalAck(up.peer, up.mission_type, result, self._clock())
         self._ack(up.peer, result, up.mission_type)
+
+    def _repeat_final_ack(self, peer: Peer, mission_type: int, seq: int) -> None:
+        """An item after the upload ended: if the uploader sends it again soon, our final ACK was lost (the spec
+        has the GCS resend its last item then), so repeat that ACK; anything else is ignored."""
+        last = self._final_ack
+        window_s = self.item_timeout_s * (self.max_retries + 1)
+        recent = last is not None and self._clock() - last.at_s <= window_s
+        if recent and (last.peer, last.mission_type) == (peer, mission_type):
+            self._ack(peer, last.result, mission_type)
+            return
+        log.debug("mission item %d from %s with no upload of type %d running: ignored", seq, peer, mission_type)
 
     # --- download -----------------------------------------------------------------------------------------------
     def _on_request_list(self, peer: Peer, msg) -> None:

@@ -225,6 +225,21 @@ def test_peer_ack_cancels_its_upload_without_touching_the_store():
     assert rig.sent == [] and rig.store.version == 0
 
 
+def test_lost_final_ack_is_repeated_when_the_uploader_resends_its_last_item():
+    rig = Rig()
+    upload(rig, [waypoint(0), waypoint(1)])
+    rig.take()
+    rig.clock.t += DEFAULT_ITEM_TIMEOUT_S
+    rig.feed(waypoint(1).to_int_message(1, 1))  # the GCS never saw our ACK
+    (link, ack), *rest = rig.take()
+    assert link == "gcs" and ack.type == mavlink.MAV_MISSION_ACCEPTED and rest == []
+    assert rig.store.version == 1  # nothing was stored twice
+    rig.feed(waypoint(1).to_int_message(1, 1), link="other", src_system=254)  # not the uploader: ignored
+    rig.clock.t += 100
+    rig.feed(waypoint(1).to_int_message(1, 1))  # long after: ignored
+    assert rig.sent == []
+
+
 def test_count_zero_clears():
     rig = Rig()
     upload(rig, [waypoint(0), waypoint(1)])
