@@ -20,8 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class DriftEstimate:
@@ -63,53 +61,49 @@ class DriftEstimator:
         self.reset()
 
     def reset(self) -> None:
-        self._x = np.zeros(2)
-        self._p = np.diag([self.measurement_std_m**2, self.initial_drift_std_m_s**2])
+        # state (e, v) and covariance [[p00, p01], [p01, p11]] as plain floats: a 2x2 filter runs every control
+        # step, and numpy's per-call overhead would cost more than the arithmetic
+        self._e = 0.0
+        self._v = 0.0
+        self._p00 = self.measurement_std_m**2
+        self._p01 = 0.0
+        self._p11 = self.initial_drift_std_m_s**2
         self._last_sin: float | None = None
 
     @property
     def drift(self) -> float:
-        return float(self._x[1])
+        return self._v
 
     def update(self, cross_track_m: float, heading_error_rad: float, speed_m_s: float, dt: float) -> DriftEstimate:
         """Fuse the cross-track error and heading error measured now; ``dt`` is the time since the last call
         (ignored on the first call, which initialises e)."""
-        for name, value in (
-            ("cross_track_m", cross_track_m),
-            ("heading_error_rad", heading_error_rad),
-            ("speed_m_s", speed_m_s),
-        ):
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
+        if not (math.isfinite(cross_track_m) and math.isfinite(heading_error_rad) and math.isfinite(speed_m_s)):
+            raise ValueError(
+                "cross_track_m, heading_error_rad and speed_m_s must be finite, got "
+                f"{cross_track_m!r}, {heading_error_rad!r}, {speed_m_s!r}"
+            )
         s = math.sin(heading_error_rad)
         if self._last_sin is None:
-            self._x[0] = cross_track_m
+            self._e = float(cross_track_m)
             self._last_sin = s
             return self._estimate()
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be > 0 s between samples, got {dt!r}")
-        # predict: x = F x + known heading contribution; F = [[1, dt], [0, 1]]
-        x0, v0 = self._x
-        x_pred = np.array([x0 + dt * speed_m_s * 0.5 * (self._last_sin + s) + dt * v0, v0])
-        p = self._p
-        q2 = self.process_std**2
-        # covariance of the integrated random walk over dt (exact for white-noise acceleration of e)
-        qd = q2 * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-        p00 = p[0, 0] + 2.0 * dt * p[0, 1] + dt * dt * p[1, 1]
-        p01 = p[0, 1] + dt * p[1, 1]
-        p_pred = np.array([[p00, p01], [p01, p[1, 1]]]) + qd
+        # predict with F = [[1, dt], [0, 1]] plus the known heading contribution
+        e_pred = self._e + dt * speed_m_s * 0.5 * (self._last_sin + s) + dt * self._v
+        q2 = self.process_std**2  # covariance of the integrated random walk over dt
+        p00 = self._p00 + 2.0 * dt * self._p01 + dt * dt * self._p11 + q2 * dt**3 / 3.0
+        p01 = self._p01 + dt * self._p11 + q2 * dt * dt / 2.0
+        p11 = self._p11 + q2 * dt
         # update with the measured e
-        innovation = cross_track_m - x_pred[0]
-        s_cov = p_pred[0, 0] + self.measurement_std_m**2
-        gain = p_pred[:, 0] / s_cov
-        self._x = x_pred + gain * innovation
-        self._p = p_pred - np.outer(gain, p_pred[0, :])
+        innovation = cross_track_m - e_pred
+        s_cov = p00 + self.measurement_std_m**2
+        k0, k1 = p00 / s_cov, p01 / s_cov
+        self._e = e_pred + k0 * innovation
+        self._v = self._v + k1 * innovation
+        self._p00, self._p01, self._p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
         self._last_sin = s
         return self._estimate()
 
     def _estimate(self) -> DriftEstimate:
-        return DriftEstimate(
-            drift_m_s=float(self._x[1]),
-            cross_track_m=float(self._x[0]),
-            drift_std_m_s=float(math.sqrt(max(self._p[1, 1], 0.0))),
-        )
+        return DriftEstimate(drift_m_s=self._v, cross_track_m=self._e, drift_std_m_s=math.sqrt(max(self._p11, 0.0)))

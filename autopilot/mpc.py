@@ -32,8 +32,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
+from functools import cached_property
 
 import numpy as np
 import osqp
@@ -59,6 +60,7 @@ DEFAULT_OSQP_SETTINGS: Mapping[str, object] = {
     "eps_abs": 1e-7,
     "eps_rel": 1e-7,
     "max_iter": 4000,
+    "check_termination": 10,  # warm-started steps converge in a few iterations; the default 25 wastes them
 }
 
 
@@ -80,6 +82,10 @@ class MpcTarget:
     drift_term_m_s: float = 0.0
 
 
+#: the paper's target: everything driven to zero
+_NO_TARGET = MpcTarget()
+
+
 @dataclass(frozen=True)
 class MpcResult:
     """Result of one MPC step.
@@ -89,21 +95,34 @@ class MpcResult:
     command_rad : the rudder to apply now, always within the angle and rate limits
     status : how it was obtained (``MpcStatus``)
     fallback : True when the solver failed and the safe fallback command was used
-    inputs_rad : the planned rudder sequence over Np (held after Nc), within the limits
-    predicted : predicted states x(k+1) ... x(k+Np), shape (Np, 3), columns (r, psi_bar, e)
+    moves_rad : the Nc planned moves u(k) ... u(k+Nc-1), within the limits
     target : the equilibrium aimed at
     solver_status : the solver's own status text, for logs
     iterations : solver iterations (0 for the closed form)
+    inputs_rad : (property) the planned rudder over Np, held after Nc
+    predicted : (property) predicted states x(k+1) ... x(k+Np), shape (Np, 3), columns (r, psi_bar, e)
     """
 
     command_rad: float
     status: MpcStatus
     fallback: bool
-    inputs_rad: np.ndarray
-    predicted: np.ndarray
+    moves_rad: np.ndarray
     target: MpcTarget
     solver_status: str
     iterations: int
+    problem: MpcProblem = field(repr=False, compare=False)
+    state: np.ndarray = field(repr=False, compare=False)
+    disturbance: float = field(repr=False, compare=False)
+
+    @cached_property
+    def inputs_rad(self) -> np.ndarray:
+        np_, nc = self.problem.config.np_, self.problem.config.nc
+        return np.concatenate([self.moves_rad, np.full(np_ - nc, self.moves_rad[-1])])
+
+    @cached_property
+    def predicted(self) -> np.ndarray:
+        # computed on demand: the companion needs only the command every step
+        return self.problem.predict(self.state, self.moves_rad, self.disturbance, self.target.drift_term_m_s)
 
 
 def _zoh(model: NomotoModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -183,13 +202,54 @@ def project_moves(moves: np.ndarray, previous: float, limit: float, max_change: 
     """Clamp a move sequence, in order, to |u_i| <= limit and |u_i - u_{i-1}| <= max_change (u_{-1} = previous).
 
     The result is always feasible when |previous| <= limit."""
-    out = np.empty_like(moves)
+    out = []
     last = previous
-    for i, u in enumerate(moves):
-        u = min(max(u, last - max_change), last + max_change)
-        last = min(max(u, -limit), limit)
-        out[i] = last
-    return out
+    for u in moves.tolist():  # plain floats and ifs: this runs every step, numpy scalars and min/max are slow
+        low, high = last - max_change, last + max_change
+        if u < low:
+            u = low
+        elif u > high:
+            u = high
+        if u > limit:
+            u = limit
+        elif u < -limit:
+            u = -limit
+        out.append(u)
+        last = u
+    return np.array(out)
+
+
+class _OsqpHandle:
+    """OSQP set up once; per step only ``update(q, l, u)`` and ``solve``.
+
+    The osqp 1.x Python wrapper spends ~20 µs per step building namespaces and re-checking infinities around
+    the compiled solver; when the compiled object is reachable we call it directly (same data, same results)
+    and otherwise go through the public API.
+    """
+
+    def __init__(self, p_upper, a, lower, upper, settings: Mapping[str, object]) -> None:
+        self.public = osqp.OSQP()
+        self.public.setup(p_upper, np.zeros(p_upper.shape[0]), a, lower, upper, **settings)
+        core = getattr(self.public, "_solver", None)
+        self._core = core if all(hasattr(core, n) for n in ("update_data_vec", "solve", "info", "solution")) else None
+
+    def update_vectors(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        if self._core is not None:
+            self._core.update_data_vec(q=q, l=lower, u=upper)
+        else:
+            self.public.update(q=q, l=lower, u=upper)
+
+    def update_hessian(self, px: np.ndarray) -> None:
+        self.public.update(Px=px)
+
+    def solve(self) -> tuple[int, str, int, np.ndarray | None]:
+        """(status value, status text, iterations, x)."""
+        if self._core is not None:
+            self._core.solve()
+            info = self._core.info
+            return info.status_val, info.status, info.iter, self._core.solution.x
+        res = self.public.solve(raise_error=False)
+        return res.info.status_val, res.info.status, res.info.iter, res.x
 
 
 class Mpc:
@@ -221,7 +281,7 @@ class Mpc:
         self._limit = config.rudder_limit_rad
         self._max_change = config.rudder_rate_limit_rad_s * config.sample_time_s
         self._p = np.zeros(_N_PARAM)
-        self._solver: osqp.OSQP | None = None
+        self._solver: _OsqpHandle | None = None
         if config.solver is SolverKind.OSQP:
             self._setup_osqp()
 
@@ -251,8 +311,7 @@ class Mpc:
         a = sp.vstack([sp.eye(nc), sp.csr_matrix(self.problem.difference)], format="csc")
         self._lower = np.concatenate([-self._limit * np.ones(nc), -self._max_change * np.ones(nc)])
         self._upper = -self._lower.copy()
-        self._solver = osqp.OSQP()
-        self._solver.setup(self._p_upper, np.zeros(nc), a, self._lower, self._upper, **self._settings)
+        self._solver = _OsqpHandle(self._p_upper, a, self._lower, self._upper, self._settings)
 
     def set_speed(self, speed_m_s: float) -> bool:
         """Re-discretise for a new cruise speed if it changed by more than 5 %; returns True if it did."""
@@ -264,14 +323,14 @@ class Mpc:
         model = NomotoModel(K=self.problem.model.K, T=self.problem.model.T, U=speed_m_s)
         self.problem = self._problem_for(model)
         if self._solver is not None:
-            self._solver.update(Px=self._hessian_upper().data)
+            self._solver.update_hessian(self._hessian_upper().data)
         return True
 
     def target(self, disturbance: float, drift_m_s: float) -> MpcTarget:
         """The offset-free equilibrium for the estimated yaw disturbance and lateral drift (zero when the
         configuration does not use the drift estimate, as in the paper)."""
         if not self.config.use_drift:
-            return MpcTarget()
+            return _NO_TARGET
         model = self.problem.model
         ratio = drift_m_s / model.U if model.U > 0.0 else 0.0
         psi_ss = -math.asin(min(max(ratio, -0.9), 0.9))  # beyond ~64 degrees of crab the boat cannot hold e
@@ -291,15 +350,13 @@ class Mpc:
         previous_command : the rudder applied during the last interval (rate limit and rudder-change cost)
         """
         x = np.asarray(x, dtype=float)
-        if x.shape != (3,) or not np.all(np.isfinite(x)):
+        if x.shape != (3,) or not all(math.isfinite(v) for v in x.tolist()):
             raise ValueError(f"state x must be 3 finite values (r, psi_bar, e), got {x!r}")
-        for name, value in (
-            ("disturbance", disturbance),
-            ("drift_m_s", drift_m_s),
-            ("previous_command", previous_command),
-        ):
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
+        if not (math.isfinite(disturbance) and math.isfinite(drift_m_s) and math.isfinite(previous_command)):
+            raise ValueError(
+                "disturbance, drift_m_s and previous_command must be finite, got "
+                f"{disturbance!r}, {drift_m_s!r}, {previous_command!r}"
+            )
         d = disturbance if self.config.use_observer else 0.0
         u_prev = min(max(previous_command, -self._limit), self._limit)
         target = self.target(d, drift_m_s)
@@ -318,15 +375,13 @@ class Mpc:
             moves = problem.closed_form_gain @ p
             feasible = project_moves(moves, u_prev, self._limit, self._max_change)
             status = MpcStatus.SATURATED if abs(feasible[0] - moves[0]) > 1e-12 else MpcStatus.OPTIMAL
-            return self._result(x, feasible, status, False, target, d, "closed form", 0)
-        q = problem.g @ p
-        self._lower[self.config.nc] = u_prev - self._max_change
-        self._upper[self.config.nc] = u_prev + self._max_change
-        self._solver.update(q=q, l=self._lower, u=self._upper)
-        res = self._solver.solve(raise_error=False)
-        status_val = res.info.status_val
-        moves = res.x
-        usable = moves is not None and np.all(np.isfinite(moves))
+            return MpcResult(float(feasible[0]), status, False, feasible, target, "closed form", 0, problem, x, d)
+        nc = self.config.nc
+        self._lower[nc] = u_prev - self._max_change
+        self._upper[nc] = u_prev + self._max_change
+        self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
+        status_val, status_text, iterations, moves = self._solver.solve()
+        usable = moves is not None and all(math.isfinite(v) for v in moves.tolist())
         if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
             status = MpcStatus.OPTIMAL
         elif usable and status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
@@ -334,32 +389,8 @@ class Mpc:
         else:
             # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits
             fallback = project_moves(problem.closed_form_gain @ p, u_prev, self._limit, self._max_change)
-            return self._result(x, fallback, MpcStatus.FAILED, True, target, d, res.info.status, res.info.iter)
+            return MpcResult(
+                float(fallback[0]), MpcStatus.FAILED, True, fallback, target, status_text, iterations, problem, x, d
+            )
         feasible = project_moves(moves, u_prev, self._limit, self._max_change)  # removes tolerance-level excess
-        return self._result(x, feasible, status, False, target, d, res.info.status, res.info.iter)
-
-    def _result(
-        self,
-        x: np.ndarray,
-        moves: np.ndarray,
-        status: MpcStatus,
-        fallback: bool,
-        target: MpcTarget,
-        d: float,
-        solver_status: str,
-        iterations: int,
-    ) -> MpcResult:
-        problem = self.problem
-        np_, nc = self.config.np_, self.config.nc
-        inputs = np.concatenate([moves, np.full(np_ - nc, moves[-1])])
-        predicted = problem.predict(x, moves, d, target.drift_term_m_s)
-        return MpcResult(
-            command_rad=float(moves[0]),
-            status=status,
-            fallback=fallback,
-            inputs_rad=inputs,
-            predicted=predicted,
-            target=target,
-            solver_status=str(solver_status),
-            iterations=int(iterations),
-        )
+        return MpcResult(float(feasible[0]), status, False, feasible, target, status_text, iterations, problem, x, d)

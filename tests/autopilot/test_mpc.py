@@ -173,8 +173,8 @@ def test_bad_weights():
     [
         ((np.zeros(2),), "state x must be 3 finite values"),
         ((np.array([0.0, math.nan, 0.0]),), "state x must be 3 finite values"),
-        ((np.zeros(3), math.inf), "disturbance must be finite"),
-        ((np.zeros(3), 0.0, 0.0, math.nan), "previous_command must be finite"),
+        ((np.zeros(3), math.inf), "disturbance, drift_m_s and previous_command must be finite, got inf, 0.0, 0.0"),
+        ((np.zeros(3), 0.0, 0.0, math.nan), "previous_command must be finite, got 0.0, 0.0, nan"),
     ],
 )
 def test_bad_step_input(args, message):
