@@ -171,6 +171,16 @@ class WaypointPath:
     def length_m(self) -> float:
         return sum(s.length_m for s in self.segments)
 
+    def index_for_seq(self, seq: int) -> int:
+        """Index of the waypoint a vehicle steers to when mission item ``seq`` is current (MISSION_CURRENT /
+        MISSION_SET_CURRENT): the waypoint built from ``seq``, or the first one after it (for a DO item)."""
+        for index, waypoint in enumerate(self.waypoints):
+            if waypoint.sources[-1] >= seq:
+                return index
+        raise ValueError(
+            f"no waypoint at or after mission item {seq} (the last is item {self.waypoints[-1].sources[-1]})"
+        )
+
     @classmethod
     def from_ne(
         cls,

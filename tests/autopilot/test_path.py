@@ -209,6 +209,9 @@ def test_from_mission_picks_position_items_and_notes_skips():
     assert (path.waypoints[2].north_m, path.waypoints[2].east_m) == (40.0, 30.0)
     assert any("item 4" in n and "(0, 0)" in n for n in path.notes)
     assert any("item 7" in n and "frame" in n for n in path.notes)
+    assert [path.index_for_seq(seq) for seq in (1, 2, 3, 4, 5, 6)] == [0, 0, 1, 1, 1, 2]
+    with pytest.raises(ValueError, match="no waypoint at or after mission item 7 .the last is item 6."):
+        path.index_for_seq(7)
     with_home = WaypointPath.from_mission(items, include_home=True)
     assert with_home.waypoints[0].sources == (0,)
 
