@@ -102,6 +102,10 @@ class _Leg:
     hold_s: float | None = None  # LOITER_TIME: seconds to hold after arrival; inf for LOITER_UNLIM
     is_rtl: bool = False
     arrived_at_s: float | None = None
+    segment: Segment = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.segment = Segment.between(self.origin[0], self.origin[1], self.target[0], self.target[1])
 
 
 @dataclass
@@ -143,6 +147,7 @@ class Navigator:
         """Fly ``items`` (``items[0]`` is home) from ``current_seq`` on; the first update starts it."""
         self._items = list(items)
         self._jumps_done.clear()
+        self._speed_override = None  # AUTO starts at WP_SPEED, as Rover does
         self._finished = False
         self.activity = Activity.MISSION
         self._pending_start = max(1, int(current_seq))
@@ -351,10 +356,9 @@ class Navigator:
         """Inside WP_RADIUS, or past the line through the target perpendicular to the leg (Rover's rule)."""
         if math.dist(self._pos, leg.target) <= p.wp_radius_m:
             return True
-        segment = Segment.between(leg.origin[0], leg.origin[1], leg.target[0], leg.target[1])
-        if segment.is_degenerate:
+        if leg.segment.is_degenerate:
             return False
-        return segment_errors(segment, self._pos[0], self._pos[1], 0.0).remaining_m < 0.0
+        return segment_errors(leg.segment, self._pos[0], self._pos[1], 0.0).remaining_m < 0.0
 
     def _check_guided_arrival(self, meas: Measurement, p: NavParams) -> None:
         leg = self._leg
@@ -430,9 +434,8 @@ class Navigator:
             if point is None:
                 point = self._pos
             return self._station_keep(meas, p, point, dt, out)
-        origin, target = leg.origin, leg.target
-        segment = Segment.between(origin[0], origin[1], target[0], target[1])
-        l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, segment, p.l1_period_s, p.l1_damping)
+        target = leg.target
+        l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping)
         max_acc = p.turn_max_g * GRAVITY_M_S2
         accel = max(-max_acc, min(max_acc, l1.lateral_accel_m_s2))
         rate = accel / max(speed, 0.3)

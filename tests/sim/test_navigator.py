@@ -26,7 +26,9 @@ def make_world(home: tuple[float, float], model: str = "3dof", **environment) ->
     return World(cfg)
 
 
-def fly(world: World, nav: Navigator, max_time_s: float, params: NavParams | None = None) -> list[NavOutput]:
+def fly(
+    world: World, nav: Navigator, max_time_s: float, params: NavParams | None = None, nav_dt_s: float = NAV_DT_S
+) -> list[NavOutput]:
     """Run navigator + world until the navigator reports finished or ``max_time_s`` passes; all outputs."""
     outputs = []
     while world.time_s < max_time_s:
@@ -34,7 +36,7 @@ def fly(world: World, nav: Navigator, max_time_s: float, params: NavParams | Non
         outputs.append(out)
         if out.finished:
             break
-        world.step(out.command, NAV_DT_S)
+        world.step(out.command, nav_dt_s)
     return outputs
 
 
@@ -68,21 +70,21 @@ WP = mavlink.MAV_CMD_NAV_WAYPOINT
 
 
 @pytest.mark.parametrize(
-    ("name", "max_time_s"),
+    ("name", "max_time_s", "nav_dt_s"),
     [
-        ("missionplanner-square.waypoints", 900.0),
-        ("ardurover-drive-mission.txt", 600.0),
-        ("qgc-simple-square.plan", 900.0),
-        ("qgc-ardurover.plan", 6000.0),
+        ("missionplanner-square.waypoints", 900.0, NAV_DT_S),
+        ("ardurover-drive-mission.txt", 600.0, NAV_DT_S),
+        ("qgc-simple-square.plan", 900.0, NAV_DT_S),
+        ("qgc-ardurover.plan", 6000.0, 0.2),  # ~20 km, mostly at 5 m/s: navigate at 5 Hz to keep the test short
     ],
 )
-def test_flies_each_shared_mission_to_completion(name, max_time_s):
+def test_flies_each_shared_mission_to_completion(name, max_time_s, nav_dt_s):
     plan = load_mission(MISSIONS / name)
     items = list(plan.items)
     world = make_world((items[0].x, items[0].y), model="nomoto")
     nav = Navigator(world.frame)
     nav.start_mission(items, 1)
-    outputs = fly(world, nav, max_time_s)
+    outputs = fly(world, nav, max_time_s, nav_dt_s=nav_dt_s)
     assert outputs[-1].finished, f"{name}: not finished after {world.time_s:.0f} s; last: {messages(outputs)[-3:]}"
     nav_items = [it.seq for it in items[1:] if it.command in (WP, mavlink.MAV_CMD_NAV_LOITER_TIME)]
     if name == "qgc-simple-square.plan":
