@@ -108,6 +108,15 @@ def test_reversing_a_segment_flips_the_cross_track_sign(pts, n, e, psi):
     )
 
 
+@given(long_segment, coord, coord, angle, st.integers(-3, 3))
+def test_heading_error_ignores_whole_turns(pts, n, e, psi, turns):
+    seg = _segment(pts)
+    a = segment_errors(seg, n, e, psi).heading_error_rad
+    b = segment_errors(seg, n, e, psi + turns * 2 * math.pi).heading_error_rad
+    assert -math.pi < b <= math.pi
+    assert math.sin(a - b) == pytest.approx(0.0, abs=1e-9) and math.cos(a - b) == pytest.approx(1.0)
+
+
 def test_zero_length_segment_points_at_its_end():
     seg = Segment.between(5.0, 5.0, 5.0, 5.0)
     assert seg.is_degenerate
