@@ -280,9 +280,10 @@ def fit_nomoto(
 ) -> IdentificationResult:
     """Output-error least-squares fit of K, T (and initial yaw rate, initial heading, rudder bias) to the heading.
 
-    Raises IdentificationError unless the log has a rudder step, the model explains at least ``min_explained`` of
-    the heading's variance (else NOISE_ONLY), and both K and T have standard errors below ``max_relative_std`` of
-    their values (else ILL_CONDITIONED).
+    The rudder bias needs the rudder on both sides (a zigzag); in a turning circle it trades against K, so fit one
+    with ``fit_bias=False``. Raises IdentificationError unless the log has a rudder step, the model explains at
+    least ``min_explained`` of the heading's variance (else NOISE_ONLY), and both K and T have standard errors below
+    ``max_relative_std`` of their values (else ILL_CONDITIONED).
     """
     _check_length(log)
     _check_rudder_steps(log)

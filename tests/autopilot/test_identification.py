@@ -231,3 +231,19 @@ def test_fit_on_unevenly_sampled_log():
     result = fit_nomoto(sparse)
     assert rel_error(result.K, SLOW_BOAT.K) < 0.05 and rel_error(result.T, SLOW_BOAT.T) < 0.05
     assert result.n_samples == keep.size
+
+
+@pytest.mark.parametrize("boat", BOATS)
+def test_fit_on_a_turning_circle_needs_the_bias_fixed(boat):
+    """A turning circle has the rudder on one side only, so a rudder bias trades against K; with the bias fixed at
+    zero the step into the turn gives K and T, and with it free the fit is either still right or refused."""
+    log = simulate_turning_circle(boat, seed=1)
+    fixed = fit_nomoto(log, fit_bias=False)
+    assert rel_error(fixed.K, boat.K) < 0.05 and rel_error(fixed.T, boat.T) < 0.05
+    try:
+        free = fit_nomoto(log)
+    except IdentificationError as err:
+        assert err.reason is Unidentifiable.ILL_CONDITIONED
+    else:
+        assert rel_error(free.K, boat.K) < 0.05 and rel_error(free.T, boat.T) < 0.1
+        assert free.K_std > 10 * fixed.K_std  # the bias makes K far less certain
