@@ -147,37 +147,61 @@ class Peer:
                     raise PeerTimeout(f"no matching {msg_type} within {timeout_s} s; saw {seen}")
                 self._cond.wait(min(remaining, 0.2))
 
-    def request(self, msg: Message, reply_type: str, predicate=lambda _m: True, timeout_s: float = 5.0) -> Message:
-        """Send ``msg`` and wait for the first ``reply_type`` after it."""
-        since = self.mark()
-        self.send(msg)
-        return self.wait(reply_type, predicate, timeout_s, since).msg
-
     # --- the mission protocol, as a plain ground station does it ------------------------------------------------
-    def upload_mission(self, items: Sequence[MissionItem], use_int: bool = True) -> Message:
-        """Upload ``items`` (MISSION type), answering each request (MISSION_REQUEST_INT or MISSION_REQUEST) with
-        MISSION_ITEM_INT, or with the deprecated MISSION_ITEM if not ``use_int``; return the final MISSION_ACK."""
+    def request(
+        self, msg: Message, reply_type: str, predicate=lambda _m: True, timeout_s: float = 5.0, retries: int = 0
+    ) -> Message:
+        """Send ``msg`` and wait for the first ``reply_type`` after it; send it again up to ``retries`` times."""
+        for attempt in range(retries + 1):
+            since = self.mark()
+            self.send(msg)
+            try:
+                return self.wait(reply_type, predicate, timeout_s, since).msg
+            except PeerTimeout:
+                if attempt == retries:
+                    raise
+        raise AssertionError("unreachable")
+
+    def upload_mission(
+        self, items: Sequence[MissionItem], use_int: bool = True, retry_s: float = 1.5, retries: int = 5
+    ) -> Message:
+        """Upload ``items`` (MISSION type) and return the vehicle's final MISSION_ACK.
+
+        Each MISSION_REQUEST_INT / MISSION_REQUEST is answered with MISSION_ITEM_INT (or the deprecated
+        MISSION_ITEM if not ``use_int``). The vehicle drives the transfer; on a lossy link this side only repeats
+        MISSION_COUNT until the first request comes, and its last item when the ACK does not (spec behaviour).
+        """
+        count = mavlink.MAVLink_mission_count_message(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION)
         since = self.mark()
-        self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION))
-        for _ in range(2 * len(items) + 1):  # the vehicle may re-request: bounded all the same
-            rec = self.wait(("MISSION_ACK", "MISSION_REQUEST_INT", "MISSION_REQUEST"), timeout_s=5, since=since)
+        self.send(count)
+        last_sent, silent = count, 0
+        while True:
+            try:
+                rec = self.wait(
+                    ("MISSION_ACK", "MISSION_REQUEST_INT", "MISSION_REQUEST"), timeout_s=retry_s, since=since
+                )
+            except PeerTimeout:
+                silent += 1
+                if silent > retries:
+                    raise
+                self.send(last_sent)
+                continue
+            silent, since = 0, rec.index + 1
             if rec.msg.get_type() == "MISSION_ACK":
                 return rec.msg
-            since = rec.index + 1
             item = items[rec.msg.seq]
-            self.send(item.to_int_message(1, 1) if use_int else item.to_float_message(1, 1))
-        raise PeerTimeout(f"no MISSION_ACK after answering {2 * len(items) + 1} requests")
+            last_sent = item.to_int_message(1, 1) if use_int else item.to_float_message(1, 1)
+            self.send(last_sent)
 
-    def download_mission(self) -> list[MissionItem]:
-        """The vehicle's MISSION list, item by item with MISSION_REQUEST_INT."""
-        count = self.request(mavlink.MAVLink_mission_request_list_message(1, 1, 0), "MISSION_COUNT").count
+    def download_mission(self, timeout_s: float = 5.0, retries: int = 0) -> list[MissionItem]:
+        """The vehicle's MISSION list, item by item with MISSION_REQUEST_INT (each asked up to 1 + ``retries``
+        times)."""
+        request_list = mavlink.MAVLink_mission_request_list_message(1, 1, 0)
+        count = self.request(request_list, "MISSION_COUNT", timeout_s=timeout_s, retries=retries).count
         items = []
         for seq in range(count):
-            reply = self.request(
-                mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0),
-                "MISSION_ITEM_INT",
-                lambda m, s=seq: m.seq == s,
-            )
+            request = mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0)
+            reply = self.request(request, "MISSION_ITEM_INT", lambda m, s=seq: m.seq == s, timeout_s, retries)
             items.append(MissionItem.from_message(reply))
         return items
 

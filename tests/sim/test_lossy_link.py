@@ -1,0 +1,121 @@
+"""The mission protocol of the real simulator process over a bad radio link: a seeded UDP proxy
+(``tests/lossy_proxy.py``) between a ground station and the simulator drops, duplicates and reorders datagrams.
+
+- With 15 % loss each way (plus duplicates and reordering) an upload still completes, driven by the vehicle's
+  re-requests (wall clock, 1.5 s), and the download returns it identical.
+- When the link dies in the middle of an upload, the vehicle gives up after its retries, keeps the old mission, and
+  accepts the next upload (it is not stuck "in progress").
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.geo import LocalFrame
+from autopilot.mission import PLAIN_FRAME, MissionItem
+from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
+from tests.harness import free_udp_port, start_sim
+from tests.lossy_proxy import LinkImpairment, LossyProxy
+from tests.sim.peer import Peer
+
+HOME = (45.7745, 126.678)
+
+
+def on_grid(value_deg: float) -> float:
+    """A coordinate that MISSION_ITEM_INT carries exactly (1e-7 deg steps)."""
+    return round(value_deg * 1e7) / 1e7
+
+
+def mission(n_waypoints: int) -> list[MissionItem]:
+    frame = LocalFrame(*HOME)
+    home = MissionItem(
+        seq=0, command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]
+    )
+    items = [home]
+    for i in range(1, n_waypoints + 1):
+        lat, lon = frame.to_wgs84(20.0 * i, 15.0 * (i % 3))
+        frame_id = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if i % 2 else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        items.append(
+            MissionItem(
+                seq=i,
+                command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                frame=frame_id,
+                x=on_grid(lat),
+                y=on_grid(lon),
+                z=float(i),
+                param2=0.5 * i,
+            )  # fmt: skip
+        )
+    return items
+
+
+def as_downloaded(items: list[MissionItem]) -> list[MissionItem]:
+    """What a download returns for ``items`` (ArduPilot): home at 0 flagged current, plain frames."""
+    home = MissionItem(seq=0, command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL, current=1,
+                       x=on_grid(HOME[0]), y=on_grid(HOME[1]))  # fmt: skip
+    rest = [MissionItem(**{**vars(i), "frame": PLAIN_FRAME.get(i.frame, i.frame)}) for i in items[1:]]
+    return [home, *rest]
+
+
+def assert_same(downloaded: list[MissionItem], expected: list[MissionItem]) -> None:
+    assert len(downloaded) == len(expected)
+    for got, want in zip(downloaded, expected, strict=True):
+        # home altitude is the vehicle's own
+        assert (got.seq, got.command, got.frame, got.current, got.x, got.y) == (
+            want.seq, want.command, want.frame, want.current, want.x, want.y
+        )  # fmt: skip
+        if got.seq:
+            assert got == want
+
+
+@pytest.mark.timeout(60)
+def test_upload_and_download_survive_loss_duplicates_and_reordering():
+    sim_port, proxy_port = free_udp_port(), free_udp_port()
+    bad_radio = LinkImpairment(drop=0.15, duplicate=0.1, reorder=0.1, reorder_delay_s=0.05)
+    with (
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0) as sim,
+        LossyProxy(proxy_port, sim_port, bad_radio, seed=11) as proxy,
+        Peer(proxy_port) as gcs,
+    ):
+        gcs.heartbeats(True)
+        gcs.wait("HEARTBEAT", timeout_s=10)
+        items = mission(8)
+        ack = gcs.upload_mission(items)
+        assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+        assert_same(gcs.download_mission(timeout_s=0.5, retries=20), as_downloaded(items))
+        assert proxy.stats.to_forward.dropped > 0 and proxy.stats.to_listen.dropped > 0
+        assert sim.poll() is None
+
+
+@pytest.mark.timeout(60)
+def test_link_outage_mid_upload_times_out_on_the_vehicle_and_keeps_the_old_mission():
+    sim_port, proxy_port = free_udp_port(), free_udp_port()
+    with (
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0) as sim,
+        LossyProxy(proxy_port, sim_port, LinkImpairment(), seed=3) as proxy,
+        Peer(proxy_port) as gcs,
+    ):
+        gcs.heartbeats(True)
+        gcs.wait("HEARTBEAT", timeout_s=10)
+        old = mission(3)
+        assert gcs.upload_mission(old).type == mavlink.MAV_MISSION_ACCEPTED
+
+        new = mission(6)
+        since = gcs.mark()
+        gcs.send(mavlink.MAVLink_mission_count_message(1, 1, len(new), mavlink.MAV_MISSION_TYPE_MISSION))
+        for seq in (0, 1):
+            request = gcs.wait("MISSION_REQUEST_INT", lambda m, s=seq: m.seq == s, timeout_s=5, since=since).msg
+            gcs.send(new[request.seq].to_int_message(1, 1))
+        gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 2, timeout_s=5, since=since)
+        proxy.set_drop(1.0)  # the radio goes quiet
+        give_up_s = DEFAULT_ITEM_TIMEOUT_S * (DEFAULT_MAX_RETRIES + 1)
+        time.sleep(give_up_s + 1.0)
+        proxy.set_drop(0.0)
+
+        assert_same(gcs.download_mission(), as_downloaded(old))
+        assert gcs.upload_mission(new).type == mavlink.MAV_MISSION_ACCEPTED  # not DENIED: nothing is in progress
+        assert_same(gcs.download_mission(), as_downloaded(new))
+        assert sim.poll() is None
