@@ -156,7 +156,9 @@ class FlightController:
         self._rc_timed_out = False
         self._guided_attitude_wall_s: float | None = None
         self._last_command = NEUTRAL
-        self._nav = None  # last NavOutput
+        self._nav: NavOutput | None = None  # the last one
+        self._nav_params: NavParams | None = None
+        self._statustext_id = 0  # id shared by the chunks of one long STATUSTEXT
         self.measurement = world.measure()
         self.schedules = [telemetry.StreamSchedule(max_wall_hz=max_wall_hz) for _ in range(link_count)]
         for index in range(link_count):
@@ -253,7 +255,10 @@ class FlightController:
     def statustext(self, severity: Severity, text: str, link: int | None = None) -> None:
         """STATUSTEXT, split into 50-character chunks with a shared id (MAVLink 2) when longer."""
         chunks = [text[i : i + STATUSTEXT_CHUNK] for i in range(0, max(len(text), 1), STATUSTEXT_CHUNK)]
-        text_id = 0 if len(chunks) == 1 else (hash(text) & 0xFFFF) or 1
+        text_id = 0
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 0xFFFF + 1
+            text_id = self._statustext_id
         for seq, chunk in enumerate(chunks):
             self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
 
@@ -319,7 +324,13 @@ class FlightController:
             self.mission.set_current(out.current_seq)
 
     def nav_params(self) -> NavParams:
-        """The navigator's tuning from the parameter table (one source of truth: the parameters)."""
+        """The navigator's tuning from the parameter table (one source of truth: the parameters), cached until
+        a parameter changes."""
+        if self._nav_params is None:
+            self._nav_params = self._build_nav_params()
+        return self._nav_params
+
+    def _build_nav_params(self) -> NavParams:
         p = self.params
         return NavParams(
             wp_radius_m=p["WP_RADIUS"], l1_period_s=p["NAVL1_PERIOD"], l1_damping=p["NAVL1_DAMPING"],
@@ -413,6 +424,7 @@ class FlightController:
         self._param_value(name, None)  # every link learns the new value, as ArduPilot broadcasts it
 
     def _param_changed(self, name: str, value: float) -> None:
+        self._nav_params = None
         if name.startswith("SR") and name[2:3].isdigit():
             link = int(name[2])
             if link < len(self.schedules):

@@ -13,7 +13,7 @@ a 2-core CI box: at speed-up 20 a 12.5 Hz stream is 250 Hz wall, capped to 50 Hz
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -245,6 +245,10 @@ class StreamSchedule:
     overrides: dict[int, float | None] = field(default_factory=dict)
     _next_due: dict[int, float] = field(default_factory=dict)
     _last_wall: dict[int, float] = field(default_factory=dict)
+    # cheap early-outs for ``due`` (the loop asks 50 times per simulated second): nothing can be due before
+    # ``_earliest_sim`` (simulated) nor before ``_earliest_wall`` (wall); reset to -inf on every change
+    _earliest_sim: float = -math.inf
+    _earliest_wall: float = -math.inf
 
     def interval_s(self, msg_id: int) -> float | None:
         """Requested interval in simulated seconds (``None``: not sent)."""
@@ -260,6 +264,7 @@ class StreamSchedule:
         for msg_id in STREAM_GROUP_MESSAGES[group]:
             self.overrides.pop(msg_id, None)  # REQUEST_DATA_STREAM resets per-message intervals, as ArduPilot
             self._next_due.pop(msg_id, None)
+        self._earliest_sim = self._earliest_wall = -math.inf
 
     def set_interval(self, msg_id: int, interval_us: float) -> None:
         """MAV_CMD_SET_MESSAGE_INTERVAL: >0 interval in us, -1 disable, 0 back to the default."""
@@ -270,22 +275,29 @@ class StreamSchedule:
         else:
             self.overrides[msg_id] = interval_us / 1e6
         self._next_due.pop(msg_id, None)
+        self._earliest_sim = self._earliest_wall = -math.inf
 
-    def due(self, now_s: float, wall_s: float) -> Iterator[int]:
+    def due(self, now_s: float, wall_s: float) -> list[int]:
         """Message ids due at simulated ``now_s`` (and allowed by the wall-rate cap at ``wall_s``)."""
+        if now_s < self._earliest_sim or wall_s < self._earliest_wall:
+            return []
         min_wall_gap = 1.0 / self.max_wall_hz
+        earliest_sim = earliest_wall = math.inf
+        due: list[int] = []
         for msg_id in BUILDERS:
             interval = self.interval_s(msg_id)
             if interval is None:
                 continue
             next_due = self._next_due.get(msg_id)
-            if next_due is not None and now_s < next_due:
-                continue
             last_wall = self._last_wall.get(msg_id)
-            if last_wall is not None and wall_s - last_wall < min_wall_gap:
-                continue
-            # one interval on from when it was due, or from now after a stall (no bursts to catch up)
-            late = next_due is None or now_s - next_due > interval
-            self._next_due[msg_id] = now_s + interval if late else next_due + interval
-            self._last_wall[msg_id] = wall_s
-            yield msg_id
+            if (next_due is None or now_s >= next_due) and (last_wall is None or wall_s - last_wall >= min_wall_gap):
+                # one interval on from when it was due, or from now after a stall (no bursts to catch up)
+                late = next_due is None or now_s - next_due > interval
+                next_due = now_s + interval if late else next_due + interval
+                self._next_due[msg_id] = next_due
+                last_wall = self._last_wall[msg_id] = wall_s
+                due.append(msg_id)
+            earliest_sim = min(earliest_sim, next_due if next_due is not None else -math.inf)
+            earliest_wall = min(earliest_wall, last_wall + min_wall_gap if last_wall is not None else -math.inf)
+        self._earliest_sim, self._earliest_wall = earliest_sim, earliest_wall
+        return due
