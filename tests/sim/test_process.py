@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import signal
+import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.modes import Mode
-from tests.harness import REPO_ROOT, free_udp_port, start_sim
+from tests.harness import REPO_ROOT, free_tcp_port, free_udp_port, start_sim
 from tests.sim.peer import Peer
 
 M = mavlink
@@ -203,3 +206,32 @@ def test_routing_between_shore_and_companion_links_and_garbage_is_survived():
             shore.send_bytes(junk)
         assert _command(shore, M.MAV_CMD_REQUEST_MESSAGE, 148).result == M.MAV_RESULT_ACCEPTED
         assert sim.poll() is None
+
+
+def test_tcpin_and_udpout_links_and_clean_shutdown_on_sigint():
+    tcp_port, out_port = free_tcp_port(), free_udp_port()
+    links = [f"tcpin:127.0.0.1:{tcp_port}", f"udpout:127.0.0.1:{out_port}"]
+    with Peer(bind_port=out_port) as listener, start_sim(links, speedup=5.0) as sim:  # listener: udpout's far end
+        assert sim.links == links
+        assert listener.wait("HEARTBEAT", timeout_s=5.0).msg.type == M.MAV_TYPE_SURFACE_BOAT
+        assert _command(listener, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+
+        codec, parser = mavlink.MAVLink(None, 255, 190), mavlink.MAVLink(None)
+        with socket.create_connection(("127.0.0.1", tcp_port), timeout=5.0) as tcp:
+            tcp.sendall(M.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(codec))
+            deadline, heartbeat = time.monotonic() + 5.0, None
+            while heartbeat is None and time.monotonic() < deadline:
+                for msg in parser.parse_buffer(tcp.recv(4096)) or ():
+                    if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                        heartbeat = msg
+            assert heartbeat is not None and heartbeat.base_mode & ARMED
+
+        sim.process.send_signal(signal.SIGINT)
+        assert sim.process.wait(10.0) == 0
+        assert sim.wait_for_output("usv-sim: stopped after", 2.0)
+
+
+def test_usv_sim_entry_point_prints_help():
+    script = Path(sys.executable).with_name("usv-sim")
+    result = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0 and "--link" in result.stdout and "--signing-key" in result.stdout
