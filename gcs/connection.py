@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -36,6 +37,40 @@ HEARTBEAT_PERIOD_S = 1.0
 LINK_LOST_AFTER_S = 5.0
 _log = logging.getLogger(__name__)
 _SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
+
+
+#: live transports pymavlink opens for us; anything else is a serial device
+_NETWORK_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+#: SiK telemetry radios and ArduPilot's telemetry ports default to 57600 baud
+DEFAULT_BAUD = 57600
+
+
+def _open_transport(url: str, source_system: int, source_component: int):
+    """A pymavlink transport for a live link (never a log file, which mavutil would replay); LinkError if not."""
+    device, baud = url.strip(), DEFAULT_BAUD
+    if not device:
+        raise LinkError("empty connection string: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                        "tcpin:HOST:PORT or a serial device such as /dev/ttyUSB0,57600")  # fmt: skip
+    network = device.startswith(_NETWORK_PREFIXES)
+    if not network:
+        name, _, baud_text = device.partition(",")
+        if baud_text:
+            try:
+                baud = int(baud_text)
+            except ValueError:
+                raise LinkError(f"connection {url!r}: baud rate {baud_text!r} is not an integer") from None
+        device = name
+        if os.path.isfile(device) or not device.startswith(("/dev/", "COM")):
+            raise LinkError(
+                f"connection {url!r} is not a link: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                "tcpin:HOST:PORT or a serial device such as /dev/ttyUSB0,57600"
+            )
+    try:
+        return mavutil.mavlink_connection(
+            device, baud=baud, source_system=source_system, source_component=source_component, autoreconnect=True
+        )
+    except Exception as exc:  # pymavlink raises OSError, ValueError, serial errors...
+        raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from exc
 
 
 class LinkState(enum.Enum):
@@ -76,7 +111,7 @@ class Connection:
     ----------
     url:
         pymavlink connection string: ``udpin:127.0.0.1:14550``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``,
-        ``tcpin:127.0.0.1:PORT``, or a serial device (``/dev/ttyUSB0`` or ``/dev/ttyUSB0,57600``).
+        ``tcpin:127.0.0.1:PORT``, or a serial device (``/dev/ttyUSB0`` at 57600 baud, or ``/dev/ttyUSB0,115200``).
     source_system, source_component:
         Our ids (255 / MAV_COMP_ID_MISSIONPLANNER by convention for a ground station).
     signing_key:
@@ -116,12 +151,7 @@ class Connection:
         self.source_component = source_component
         self.lost_after_s = lost_after_s
         self._clock = clock
-        try:
-            self._transport = mavutil.mavlink_connection(
-                url, source_system=source_system, source_component=source_component, autoreconnect=True
-            )
-        except Exception as exc:  # pymavlink raises OSError, ValueError, serial errors...
-            raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from exc
+        self._transport = _open_transport(url, source_system, source_component)
         self._mav = mavlink.MAVLink(self._transport, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
         if signing_key is not None:

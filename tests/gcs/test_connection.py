@@ -256,3 +256,52 @@ def test_two_simulators_with_different_system_ids_on_one_port(tmp_path):
         assert one.state.mode == "HOLD" and two.state.mode == "MANUAL"
         assert two.emergency_stop().complete
         assert wait_until(lambda: two.state.armed is False, 3.0)
+
+
+@pytest.mark.parametrize(
+    ("url", "text"),
+    [
+        ("", "empty connection string"),
+        ("lake.tlog", "connection 'lake.tlog' is not a link: expected udpin:HOST:PORT"),
+        ("/dev/ttyS0,fast", "connection '/dev/ttyS0,fast': baud rate 'fast' is not an integer"),
+        ("/dev/tty-no-such-radio", "cannot open MAVLink connection '/dev/tty-no-such-radio'"),
+    ],
+)
+def test_bad_connection_strings_are_named(url, text):
+    with pytest.raises(LinkError, match=text):
+        Connection(url)
+
+
+def test_serial_link_over_a_pseudo_terminal():
+    import os
+    import select
+
+    master, slave = os.openpty()
+    try:
+        conn = Connection(f"{os.ttyname(slave)},57600")
+        try:
+            boat = mavlink.MAVLink(None, srcSystem=4, srcComponent=1)
+            hb = boat.heartbeat_encode(mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 4, 3)
+            os.write(master, hb.pack(boat))
+            assert conn.wait_vehicle(4, 3.0).system_id == 4
+            parser, got = mavlink.MAVLink(None), []
+            deadline = time.monotonic() + 3.0
+            while not got and time.monotonic() < deadline:  # our 1 Hz heartbeat comes out of the serial port
+                if select.select([master], [], [], 0.2)[0]:
+                    got = [m for m in parser.parse_buffer(os.read(master, 4096)) or [] if m.get_type() == "HEARTBEAT"]
+            assert got and got[0].type == mavlink.MAV_TYPE_GCS
+        finally:
+            conn.close()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_tcp_link_to_the_simulator():
+    from gcs.commands import Commands
+    from tests.harness import start_sim
+
+    port = free_tcp_port()
+    with start_sim([f"tcpin:127.0.0.1:{port}"], speedup=5.0), Connection(f"tcp:127.0.0.1:{port}") as conn:
+        assert conn.wait_vehicle(1, 10.0).state is LinkState.CONNECTED
+        assert Commands(conn, 1).set_mode("MANUAL").command == "DO_SET_MODE"
