@@ -6,10 +6,16 @@ work is timed (the plant integration is not). For each Np/Nc: the closed form (1
 angle and rate limits (set up once, vectors updated, warm-started), and the same constrained problem written the
 way a newcomer would with cvxpy (states as variables, problem rebuilt and solved every step), timed on fewer steps,
 as a ratio to our OSQP median. The cvxpy answers are also compared with ours.
+
+Times are given twice: wall clock (what a control loop sees, including preemption by other processes on a shared
+machine) and this thread's CPU time (the controller's own cost). The garbage collector is paused while timing, as
+a real-time loop would arrange (``gc.freeze()``, collecting while idle).
 """
 
 from __future__ import annotations
 
+import gc
+import os
 import time
 from dataclasses import dataclass
 
@@ -32,6 +38,8 @@ CVXPY_STEPS = 3000  # divided by Np: the newcomer's rebuild costs about a second
 class Timing:
     median_us: float
     p99_us: float
+    cpu_median_us: float
+    cpu_p99_us: float
     mpc_median_us: float
     steps: int
     fallbacks: int
@@ -52,29 +60,37 @@ def run_closed_loop(config: ControllerConfig, steps: int) -> Timing:
     dt = config.sample_time_s
     plant = np.array([*scenario.initial_state, 0.0])  # r, psi_bar, e, s; path runs north: north = s, east = e
     total = np.empty(steps)
+    cpu = np.empty(steps)
     mpc_only = np.empty(steps)
     commands, states = np.empty(steps), np.empty((steps, 3))
     dists, drifts, prevs = np.empty(steps), np.empty(steps), np.empty(steps)
     previous, fallbacks = 0.0, 0
-    clock = time.perf_counter_ns
-    for k in range(steps):
-        r, psi, e, s = plant
-        t0 = clock()
-        geometry = tracker.update(s, e, psi).error  # heading = psi_bar on a north-going path
-        d_hat = observer.update(r, previous, dt).disturbance
-        v_hat = drift.update(geometry.cross_track_m, geometry.heading_error_rad, model.U, dt).drift_m_s
-        x = np.array([r, geometry.heading_error_rad, geometry.cross_track_m])
-        t1 = clock()
-        result = mpc.step(x, d_hat, v_hat, previous)
-        t2 = clock()
-        total[k], mpc_only[k] = (t2 - t0) / 1e3, (t2 - t1) / 1e3
-        commands[k], states[k], dists[k], drifts[k], prevs[k] = result.command_rad, x, d_hat, v_hat, previous
-        fallbacks += int(result.fallback)
-        plant = plant_step(model, plant, result.command_rad, scenario.disturbance, 0.0, k * dt, dt, 2)
-        previous = result.command_rad
+    clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns  # wall clock, and this thread's CPU time
+    gc.collect()
+    gc.disable()  # as a real-time loop would run (gc.freeze, collect when idle): no collector pauses in p99
+    try:
+        for k in range(steps):
+            r, psi, e, s = plant.tolist()
+            c0, t0 = cpu_clock(), clock()
+            geometry = tracker.update(s, e, psi).error  # heading = psi_bar on a north-going path
+            d_hat = observer.update(r, previous, dt).disturbance
+            v_hat = drift.update(geometry.cross_track_m, geometry.heading_error_rad, model.U, dt).drift_m_s
+            x = np.array([r, geometry.heading_error_rad, geometry.cross_track_m])
+            t1 = clock()
+            result = mpc.step(x, d_hat, v_hat, previous)
+            t2, c2 = clock(), cpu_clock()
+            total[k], mpc_only[k], cpu[k] = (t2 - t0) / 1e3, (t2 - t1) / 1e3, (c2 - c0) / 1e3
+            commands[k], states[k], dists[k], drifts[k], prevs[k] = result.command_rad, x, d_hat, v_hat, previous
+            fallbacks += int(result.fallback)
+            plant = plant_step(model, plant, result.command_rad, scenario.disturbance, 0.0, k * dt, dt, 2)
+            previous = result.command_rad
+    finally:
+        gc.enable()
     return Timing(
         median_us=float(np.median(total)),
         p99_us=float(np.percentile(total, 99)),
+        cpu_median_us=float(np.median(cpu)),
+        cpu_p99_us=float(np.percentile(cpu, 99)),
         mpc_median_us=float(np.median(mpc_only)),
         steps=steps,
         fallbacks=fallbacks,
@@ -127,7 +143,9 @@ def cvxpy_newcomer(config: ControllerConfig, timing: Timing, steps: int) -> tupl
 
 
 def main() -> None:
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"control step = path geometry + observer + drift filter + MPC; {STEPS} closed-loop steps per row")
+    print(f"{os.cpu_count()} CPUs, load average {load} (p99 on a shared machine includes preemption by other work)")
     print(
         "| Np/Nc | solver | median µs | p99 µs | MPC alone median µs | fallbacks | cvxpy median µs | cvxpy / ours |"
         " max abs(u - u_cvxpy) (rad) |"
@@ -146,6 +164,7 @@ def main() -> None:
                 cvx, ratio, agree = f"{cvx_median:.0f}", f"{cvx_median / timing.median_us:.0f}x", f"{max_diff:.1e}"
             print(
                 f"| {np_}/{nc} | {solver.value} | {timing.median_us:.1f} | {timing.p99_us:.1f} | "
+                f"{timing.cpu_median_us:.1f} | {timing.cpu_p99_us:.1f} | "
                 f"{timing.mpc_median_us:.1f} | {timing.fallbacks} | {cvx} | {ratio} | {agree} |",
                 flush=True,
             )

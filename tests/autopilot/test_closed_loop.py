@@ -144,3 +144,22 @@ def test_cli_out_is_a_file(tmp_path, capsys):
     assert main(["paper", "--out", str(target), "--duration", "61"]) == 2
     assert "exists and is not a directory" in capsys.readouterr().err
     assert target.read_text() == "keep me"
+
+
+def test_recommended_holds_the_physical_boat_offset_free_despite_model_error():
+    # the companion's default boat (K in 1/s = 0.42), a cross current AND a constant yaw moment, and a controller
+    # whose model is 20 % off in K and 40 % off in T: the drift filter and the observer absorb all of it
+    from autopilot.controller_config import RECOMMENDED
+    from autopilot.nomoto import NomotoModel
+
+    scenario = Scenario(plant=HEU3, disturbance=YawDisturbance(bias=0.05), cross_current_m_s=0.2, duration_s=60.0)
+    believed = NomotoModel(K=0.8 * HEU3.K, T=1.4 * HEU3.T, U=HEU3.U)
+    run = simulate(scenario, MpcPilot(believed, RECOMMENDED))
+    m = compute_metrics(run, band_m=0.5, after_s=40.0)
+    assert m.settling_time_s < 20.0
+    assert m.overshoot_m < 0.5
+    assert m.max_after_m < 0.02
+    assert run.fallbacks == 0
+    assert np.max(np.abs(run.rudder_rad)) <= RECOMMENDED.rudder_limit_rad
+    assert np.max(np.abs(np.diff(run.rudder_rad))) <= RECOMMENDED.rudder_rate_limit_rad_s * 0.08 + 1e-12
+    assert run.drift_estimate_m_s[-1] == pytest.approx(0.2, abs=0.01)
