@@ -4,15 +4,19 @@ field types are those a link delivers."""
 
 from __future__ import annotations
 
+import random
 from dataclasses import replace
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
 from sim.mission_server import (
     ALL_LINKS,
     DEFAULT_ITEM_TIMEOUT_S,
+    DEFAULT_MAX_RETRIES,
     FENCE,
     MISSION,
     RALLY,
@@ -359,3 +363,70 @@ def test_store_rejects_bad_arguments_by_name():
         store.replace(MISSION, [waypoint(0), waypoint(1)])
     with pytest.raises(ValueError, match="item_timeout_s"):
         MissionServer(store, clock=FakeClock(), send=print, on_changed=print, home=lambda: HOME, item_timeout_s=0)
+
+
+# --- property: any lossy channel ends in the new mission or the old one, never a mix ---------------------------
+@settings(max_examples=60, deadline=None)
+@given(
+    n_items=st.integers(min_value=1, max_value=12),
+    drop=st.floats(min_value=0.0, max_value=0.6),
+    duplicate=st.floats(min_value=0.0, max_value=0.3),
+    seed=st.integers(min_value=0, max_value=2**32 - 1),
+)
+def test_upload_over_a_lossy_channel_is_all_or_nothing(n_items, drop, duplicate, seed):
+    rng = random.Random(seed)
+    rig = Rig()
+    old = [waypoint(0), waypoint(1, 10.0)]
+    upload(rig, old)
+    stored_old = rig.store.mission
+    new = [waypoint(seq, 20.0 + seq) for seq in range(n_items)]
+
+    def channel(msgs):
+        """What survives the radio: each message dropped, or delivered once or twice."""
+        out = []
+        for msg in msgs:
+            if rng.random() < drop:
+                continue
+            out.extend([msg] * (2 if rng.random() < duplicate else 1))
+        return out
+
+    # a spec-following GCS: repeat COUNT until the first request, the last item when no ACK comes (1.5 s, 5 times)
+    rig.take()
+    to_vehicle = channel([count(n_items)])
+    last_sent, silent_s, retries, gcs_ack = count(n_items), 0.0, 0, None
+    for _ in range(2000):  # 0.1 s steps: bounded
+        for msg in to_vehicle:
+            rig.feed(msg)
+        to_vehicle = []
+        rig.clock.t += 0.1
+        rig.server.tick()
+        replies = channel([m for _, m in rig.take()])
+        silent_s = 0.0 if replies else silent_s + 0.1
+        for reply in replies:
+            if reply.get_type() == "MISSION_ACK":
+                gcs_ack = reply
+            elif reply.get_type() == "MISSION_REQUEST_INT" and gcs_ack is None:
+                last_sent = new[reply.seq].to_int_message(1, 1)
+                to_vehicle.append(last_sent)
+        if gcs_ack is not None:
+            break
+        if silent_s >= 1.5:
+            if retries == 5:
+                break
+            retries, silent_s = retries + 1, 0.0
+            to_vehicle = channel([last_sent])
+    for _ in range(DEFAULT_MAX_RETRIES + 1):  # let any vehicle-side transfer run out of retries
+        rig.clock.t += DEFAULT_ITEM_TIMEOUT_S
+        rig.server.tick()
+    assert not rig.server.upload_in_progress
+    stored = rig.store.mission
+    assert stored in (stored_old, tuple(replace(i, current=0) for i in new))
+    assert rig.store.version in (1, 2)
+    if drop == 0.0:
+        assert gcs_ack is not None and gcs_ack.type == mavlink.MAV_MISSION_ACCEPTED
+    if gcs_ack is not None:
+        assert gcs_ack.type in (mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+    if gcs_ack is not None and gcs_ack.type == mavlink.MAV_MISSION_ACCEPTED:
+        assert [round(i.x, 6) for i in stored] == [round(i.x, 6) for i in new]
+    if stored != stored_old:
+        assert rig.server.last_upload_end is UploadEnd.ACCEPTED
