@@ -9,7 +9,9 @@ largest distance between the true curve and its polyline. Every function here bo
   so theta = 2 acos(1 - tol/R) pieces are enough (:func:`arc_pieces`, :func:`sample_arc`, :func:`sample_circle`);
 - any smooth parametric curve is split adaptively until the curve's distance from each chord is within the
   bound at probe points inside every piece (:func:`sample_curve`);
-- :func:`fillet_corners` rounds a waypoint polyline's corners with tangent arcs of a turning radius.
+- :func:`fillet_corners` rounds a waypoint polyline's corners with tangent arcs of a turning radius, and
+  :func:`fillet_path` does it to a :class:`~autopilot.path.WaypointPath`, keeping which mission item each corner
+  came from.
 
 All points are (north_m, east_m) tuples; arcs turn clockwise (to starboard) for a positive sweep, as compass
 angles do. The results go straight into :meth:`autopilot.path.WaypointPath.from_ne`.
@@ -19,6 +21,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+
+from autopilot.path import DEFAULT_MERGE_DISTANCE_M, Waypoint, WaypointPath
 
 Point = tuple[float, float]
 
@@ -120,6 +124,34 @@ def sample_curve(
     return points
 
 
+def _check_radius(radius_m: float) -> None:
+    if not (math.isfinite(radius_m) and radius_m > 0.0):
+        raise ValueError(f"radius_m must be a positive distance, got {radius_m!r}")
+
+
+def corner_arc(a: Point, p: Point, b: Point, radius_m: float, max_chord_error_m: float) -> list[Point]:
+    """The points replacing corner ``p`` of the legs a -> p -> b: a tangent arc of ``radius_m`` (reduced so that
+    it uses at most half of either leg), or ``[p]`` where the legs run straight on, reverse, or have no length."""
+    len1 = math.hypot(p[0] - a[0], p[1] - a[1])
+    len2 = math.hypot(b[0] - p[0], b[1] - p[1])
+    if len1 == 0.0 or len2 == 0.0:
+        return [p]
+    u1 = ((p[0] - a[0]) / len1, (p[1] - a[1]) / len1)
+    u2 = ((b[0] - p[0]) / len2, (b[1] - p[1]) / len2)
+    cross = u1[0] * u2[1] - u1[1] * u2[0]  # > 0: a turn to starboard (clockwise)
+    phi = math.atan2(abs(cross), u1[0] * u2[0] + u1[1] * u2[1])
+    if phi < 1e-9 or phi > math.pi - 1e-6:
+        return [p]
+    tan_half = math.tan(phi / 2.0)
+    radius = min(radius_m, 0.5 * min(len1, len2) / tan_half)
+    d = radius * tan_half
+    t1 = (p[0] - u1[0] * d, p[1] - u1[1] * d)
+    side = 1.0 if cross > 0.0 else -1.0
+    center = (t1[0] - side * u1[1] * radius, t1[1] + side * u1[0] * radius)  # right normal is (-u_e, u_n)
+    start = math.atan2(t1[1] - center[1], t1[0] - center[0])
+    return sample_arc(center, radius, start, side * phi, max_chord_error_m)
+
+
 def fillet_corners(points: Sequence[Point], radius_m: float, max_chord_error_m: float = 0.1) -> list[Point]:
     """Round each interior corner of a polyline with a tangent arc of ``radius_m`` (a boat's turning circle).
 
@@ -128,32 +160,44 @@ def fillet_corners(points: Sequence[Point], radius_m: float, max_chord_error_m: 
     reversals stay sharp. Repeated points should be merged first (WaypointPath does).
     """
     _check_tolerance(max_chord_error_m)
-    if not (math.isfinite(radius_m) and radius_m > 0.0):
-        raise ValueError(f"radius_m must be a positive distance, got {radius_m!r}")
+    _check_radius(radius_m)
     pts = [(float(n), float(e)) for n, e in points]
     if len(pts) < 3:
         return pts
     out = [pts[0]]
     for a, p, b in zip(pts, pts[1:], pts[2:], strict=False):
-        len1 = math.hypot(p[0] - a[0], p[1] - a[1])
-        len2 = math.hypot(b[0] - p[0], b[1] - p[1])
-        if len1 == 0.0 or len2 == 0.0:
-            out.append(p)
-            continue
-        u1 = ((p[0] - a[0]) / len1, (p[1] - a[1]) / len1)
-        u2 = ((b[0] - p[0]) / len2, (b[1] - p[1]) / len2)
-        cross = u1[0] * u2[1] - u1[1] * u2[0]  # > 0: a turn to starboard (clockwise)
-        phi = math.atan2(abs(cross), u1[0] * u2[0] + u1[1] * u2[1])
-        if phi < 1e-9 or phi > math.pi - 1e-6:
-            out.append(p)
-            continue
-        tan_half = math.tan(phi / 2.0)
-        radius = min(radius_m, 0.5 * min(len1, len2) / tan_half)
-        d = radius * tan_half
-        t1 = (p[0] - u1[0] * d, p[1] - u1[1] * d)
-        side = 1.0 if cross > 0.0 else -1.0
-        center = (t1[0] - side * u1[1] * radius, t1[1] + side * u1[0] * radius)  # right normal is (-u_e, u_n)
-        start = math.atan2(t1[1] - center[1], t1[0] - center[0])
-        out.extend(sample_arc(center, radius, start, side * phi, max_chord_error_m))
+        out.extend(corner_arc(a, p, b, radius_m, max_chord_error_m))
     out.append(pts[-1])
     return out
+
+
+def fillet_path(path: WaypointPath, radius_m: float, max_chord_error_m: float = 0.1) -> WaypointPath:
+    """``path`` with its corners rounded (see :func:`fillet_corners`), keeping the mission bookkeeping.
+
+    Each arc's last point carries the corner waypoint's ``sources``, so the tracker reports the corner's mission
+    item as reached when the turn is done; the other arc points have empty ``sources`` (intermediate vertices,
+    whose :class:`~autopilot.path.WaypointReached` events callers ignore).
+    """
+    _check_tolerance(max_chord_error_m)
+    _check_radius(radius_m)
+    w = path.waypoints
+    if len(w) < 3:
+        return path
+    out = [w[0]]
+
+    def add(n: float, e: float, sources: tuple[int, ...]) -> None:
+        last = out[-1]  # arcs shrunk to half a leg meet there: one vertex, not a zero-length leg
+        if math.hypot(n - last.north_m, e - last.east_m) <= DEFAULT_MERGE_DISTANCE_M:
+            out[-1] = Waypoint(last.north_m, last.east_m, last.sources + sources)
+        else:
+            out.append(Waypoint(n, e, sources))
+
+    for a, p, b in zip(w, w[1:], w[2:], strict=False):
+        arc = corner_arc((a.north_m, a.east_m), (p.north_m, p.east_m), (b.north_m, b.east_m), radius_m,
+                         max_chord_error_m)  # fmt: skip
+        for n, e in arc[:-1]:
+            add(n, e, ())
+        add(*arc[-1], p.sources)
+    add(w[-1].north_m, w[-1].east_m, w[-1].sources)
+    notes = (*path.notes, f"corners rounded with radius {radius_m:g} m (chord error <= {max_chord_error_m:g} m)")
+    return WaypointPath(tuple(out), notes, path.frame)

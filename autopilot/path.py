@@ -404,9 +404,9 @@ class PathTracker:
         events: list[WaypointReached] = []
         last = len(self.path) - 1
         while not self._finished:  # bounded: each pass advances the target or finishes
-            if error.distance_to_end_m <= self.acceptance_radius_m:
-                reason = SwitchReason.ACCEPTANCE_RADIUS
-            elif error.remaining_m <= 0.0 and not self._segment.is_degenerate:
+            if error.distance_to_end_m <= self.acceptance_radius_m or self._segment.is_degenerate:
+                reason = SwitchReason.ACCEPTANCE_RADIUS  # a zero-length leg began at its end: nothing to follow
+            elif error.remaining_m <= 0.0:
                 reason = SwitchReason.PASSED_END
             else:
                 break

@@ -7,7 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.curves import arc_pieces, fillet_corners, point_on_circle, sample_arc, sample_circle, sample_curve
+from autopilot.curves import (
+    arc_pieces,
+    fillet_corners,
+    fillet_path,
+    point_on_circle,
+    sample_arc,
+    sample_circle,
+    sample_curve,
+)
 from autopilot.path import PathTracker, WaypointPath, segment_errors
 
 
@@ -114,3 +122,43 @@ def test_tracking_a_segmented_arc_keeps_the_true_radius():
         assert step.error.cross_track_m == pytest.approx(-1.0, abs=tol + 1e-6)  # outside a right turn = left
         assert abs(step.error.heading_error_rad) < math.pi / len(points) + 1e-9
     assert segment_errors(path.segments[0], 0.0, 0.0, 0.0).along_track_m == pytest.approx(0.0)
+
+
+def test_filleted_mission_path_keeps_its_items_and_cuts_the_corner_error():
+    """A square mission with rounded corners: every mission item is still reported reached, in order, and a boat
+    that can turn on a 10 m circle keeps much closer to the path than on the sharp corners."""
+    square = WaypointPath.from_ne([(0, 0), (60, 0), (60, 60), (0, 60), (0, 0)], sources=[1, 2, 3, 4, 5])
+    rounded = fillet_path(square, radius_m=10.0, max_chord_error_m=0.05)
+    assert rounded.notes[-1] == "corners rounded with radius 10 m (chord error <= 0.05 m)"
+    assert [w.sources for w in rounded.waypoints if w.sources] == [(1,), (2,), (3,), (4,), (5,)]
+    assert rounded.length_m == pytest.approx(4 * 60 - 3 * (20 - 10 * math.pi / 2), rel=1e-3)
+
+    def sail(path):
+        tracker = PathTracker(path, acceptance_radius_m=0.5, start_index=1)
+        n, e, psi, dt, worst, reached = 0.0, 0.0, 0.0, 0.1, 0.0, []
+        for _ in range(5000):
+            step = tracker.update(n, e, psi)
+            reached += [s for ev in step.events for s in ev.sources]
+            if step.finished:
+                return worst, reached
+            worst = max(worst, abs(step.error.cross_track_m))
+            aim = step.error.tangent_rad - math.atan2(step.error.cross_track_m, 3.0)
+            psi += max(-0.15 * dt, min(0.15 * dt, math.remainder(aim - psi, 2 * math.pi)))  # 10 m circle at 1.5
+            n, e = n + 1.5 * dt * math.cos(psi), e + 1.5 * dt * math.sin(psi)
+        raise AssertionError("did not finish")
+
+    sharp_error, sharp_items = sail(square)
+    round_error, round_items = sail(rounded)
+    assert sharp_items == round_items == [2, 3, 4, 5]
+    assert round_error < 1.0 and sharp_error > 4 * round_error, (round_error, sharp_error)
+
+
+def test_fillet_path_merges_arcs_that_meet():
+    tight = WaypointPath.from_ne([(0, 0), (10, 0), (10, 10), (0, 10)], sources=[7, 8, 9, 10])
+    rounded = fillet_path(tight, radius_m=100.0)  # both arcs shrink to meet at the middle of the 10 m leg
+    assert all(not s.is_degenerate for s in rounded.segments)
+    assert [w.sources for w in rounded.waypoints if w.sources] == [(7,), (8,), (9,), (10,)]
+    assert (
+        fillet_path(WaypointPath.from_ne([(0, 0), (5, 5)]), 3.0).waypoints
+        == WaypointPath.from_ne([(0, 0), (5, 5)]).waypoints
+    )
