@@ -180,3 +180,30 @@ def test_bad_weights():
 def test_bad_step_input(args, message):
     with pytest.raises(ValueError, match=message):
         Mpc(HEU3, PAPER).step(*args)
+
+
+def test_inaccurate_solve_is_reported_and_used_within_limits():
+    # 15 iterations at a loose tolerance: OSQP stops with "solved inaccurate"; the solution is used, projected
+    cfg = RECOMMENDED.with_(rudder_limit_rad=0.17)
+    settings = {"max_iter": 15, "check_termination": 1, "eps_abs": 1e-4, "eps_rel": 1e-4}
+    result = Mpc(HEU3_PAPER, cfg, osqp_settings=settings).step(np.array([0.2, 0.5, -1.0]), 0.3, 0.0, 0.05)
+    assert result.status is MpcStatus.INACCURATE and not result.fallback
+    assert result.solver_status == "solved inaccurate"
+    assert abs(result.command_rad) <= 0.17
+    assert abs(result.command_rad - 0.05) <= cfg.rudder_rate_limit_rad_s * cfg.sample_time_s + 1e-12
+
+
+def test_unknown_osqp_setting_is_rejected_by_name():
+    with pytest.raises((TypeError, ValueError), match="not_a_setting"):
+        Mpc(HEU3, PAPER, osqp_settings={"not_a_setting": 1})
+
+
+def test_docstring_examples():
+    import doctest
+
+    import autopilot.mpc
+    import autopilot.observer
+
+    for module in (autopilot.mpc, autopilot.observer):
+        failures, tried = doctest.testmod(module)
+        assert tried > 0 and failures == 0, module.__name__
