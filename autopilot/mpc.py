@@ -22,6 +22,10 @@ equilibrium that keeps e = 0 is r = 0, psi_bar = psi_ss = -asin(v_hat / U), u_ss
 (0, psi_ss, 0) with the drift term w = -U psi_ss in the linear prediction (so that the prediction is in equilibrium
 there) and penalising rudder *change* instead of rudder removes the steady offsets of the paper's controller.
 
+Far from the path. The linear prediction knows no sin(psi_bar): with a long horizon and a large e it plans heading
+changes of radians and the boat spins on the nonlinear kinematics. With ``cross_track_cap_m`` set (RECOMMENDED) the
+MPC sees e clipped to +/- the cap, so it closes in at a bounded intercept angle, as line-of-sight guidance does.
+
 Constrained problem (20): |u_i| <= u_max and |u_i - u_{i-1}| <= rate_max * dt, solved with OSQP. Decision vector
 z = U (Nc entries); constraint rows: first Nc rows z (angle limits), next Nc rows M z (rudder changes, M the
 first-difference matrix with u_{-1} moved into the bounds). The QP is set up once; each step only updates q and the
