@@ -3,12 +3,15 @@
 For each plant model (Nomoto, 3-DOF), in calm water and in a rough sea (current, gusty wind, wave drift, sensor
 noise), the boat is driven through a slow rudder sweep at cruise throttle for 600 simulated seconds at the default
 physics step (RK4 at 0.02 s, sub-stepped inside ``World.step`` called at 10 Hz), and ``measure()`` is called at
-10 Hz like the flight controller does. No MAVLink, no navigator. Best of three runs on this machine.
+10 Hz like the flight controller does. No MAVLink, no navigator. Best of three runs on this machine, as
+simulated seconds per wall-clock second and per CPU second of this process (the machine is shared: the load
+average is printed, and the CPU column is what one free core would give).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 
 from sim.config import SimConfig, with_overrides
@@ -21,30 +24,33 @@ ROUGH = {"current_speed_m_s": 0.3, "wind_speed_m_s": 6.0, "gust_std_m_s": 1.5, "
 NOISY = {"gps_noise_m": 1.0, "heading_noise_deg": 1.0, "yaw_rate_noise_deg_s": 0.5}
 
 
-def speed(model: str, rough: bool, physics_dt_s: float = 0.02) -> float:
-    """Simulated seconds per wall-clock second (best of three)."""
+def speed(model: str, rough: bool, physics_dt_s: float = 0.02) -> tuple[float, float]:
+    """Simulated seconds per wall-clock second and per CPU second (best of three each)."""
     cfg = with_overrides(
         SimConfig(), vessel={"model": model}, environment=ROUGH if rough else {}, sensors=NOISY if rough else {},
         physics_dt_s=physics_dt_s,
     )  # fmt: skip
-    best = math.inf
+    best_wall = best_cpu = math.inf
     for _ in range(3):
         world = World(cfg)
         steps = int(SIM_SECONDS / CALL_DT_S)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for k in range(steps):
             world.step(ActuatorCommand(rudder_rad=0.3 * math.sin(0.01 * k), throttle=0.6), CALL_DT_S)
             world.measure()
-        best = min(best, time.perf_counter() - t0)
-    return SIM_SECONDS / best
+        best_wall = min(best_wall, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return SIM_SECONDS / best_wall, SIM_SECONDS / max(best_cpu, 1e-9)
 
 
 def main() -> None:
-    print(f"{'model':<8} {'sea':<6} {'physics dt':>10} {'sim s / wall s':>15}")
+    print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print(f"{'model':<8} {'sea':<6} {'physics dt':>10} {'sim s / wall s':>15} {'sim s / CPU s':>14}")
     for model in ("nomoto", "3dof"):
         for rough in (False, True):
-            for dt in (0.02, 0.01):
-                print(f"{model:<8} {'rough' if rough else 'calm':<6} {dt:>9.2f}s {speed(model, rough, dt):>14.0f}x")
+            for dt in (0.02, 0.01, 0.05):
+                wall, cpu = speed(model, rough, dt)
+                print(f"{model:<8} {'rough' if rough else 'calm':<6} {dt:>9.2f}s {wall:>14.0f}x {cpu:>13.0f}x")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """The simulated world: one boat (``sim.vessel``) in one sea (``sim.environment``) seen by its sensors.
 
-``World.step(command, dt)`` advances simulated time by ``dt``, sub-stepping the physics at ``physics_dt_s``;
+``World.step(command, dt)`` advances simulated time by ``dt``, sub-stepping the physics at ``physics_dt_s`` (the
+environment's loads are refreshed every ``ENV_LOADS_DT_S``);
 ``measure()`` gives the (noisy) sensor reading; ``disturbance()`` the true loads, for plots and for comparing with
 the companion's disturbance estimate. Pure: no I/O, no wall clock. The environment and the sensors draw from
 independent streams spawned from ``config.seed``, so the same seed gives an identical run and sensor noise
@@ -19,6 +20,11 @@ from sim.environment import Environment
 from sim.sensors import Measurement, Sensors
 from sim.vessel import ActuatorCommand, Disturbance, VesselState, make_model
 
+#: the environment's loads (current, wind, wave drift) are re-evaluated at this period and held in between: gusts
+#: and drift forces have correlation times of seconds, the boat turns at most a few degrees in 0.1 s, and it makes
+#: the physics about a third faster in a rough sea
+ENV_LOADS_DT_S = 0.1
+
 
 class World:
     """Boat + sea + sensors on the simulated clock ``time_s`` (seconds since start)."""
@@ -34,6 +40,9 @@ class World:
         self.command = ActuatorCommand()
         self.time_s = 0.0
         self._m33 = config.vessel.inertia_kg_m2 + config.vessel.added_inertia_yaw_kg_m2
+        self._loads_every = max(1, round(ENV_LOADS_DT_S / config.physics_dt_s))
+        self._loads_countdown = 0
+        self._loads = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def step(self, command: ActuatorCommand, dt: float) -> None:
         """Hold ``command`` for ``dt`` seconds of simulated time (sub-stepped at ``physics_dt_s``)."""
@@ -50,9 +59,15 @@ class World:
         rudder, throttle = command.rudder_rad, command.throttle
         s = self.state
         x = (s.north_m, s.east_m, s.heading_rad, s.u_m_s, s.v_m_s, s.r_rad_s, s.rudder_rad, s.prop)
+        countdown, dist, every = self._loads_countdown, self._loads, self._loads_every
         for _ in range(n):
-            x = integrate(x, rudder, throttle, loads(x[2], x[3], x[4]), h)
+            if countdown <= 0:  # refresh the environment's loads every ENV_LOADS_DT_S (they vary slowly)
+                dist = loads(x[2], x[3], x[4])
+                countdown = every
+            x = integrate(x, rudder, throttle, dist, h)
             advance(h)
+            countdown -= 1
+        self._loads_countdown, self._loads = countdown, dist
         self.state = VesselState(*x)
         self.time_s += dt
 
