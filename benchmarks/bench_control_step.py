@@ -147,10 +147,10 @@ def main() -> None:
     print(f"control step = path geometry + observer + drift filter + MPC; {STEPS} closed-loop steps per row")
     print(f"{os.cpu_count()} CPUs, load average {load} (p99 on a shared machine includes preemption by other work)")
     print(
-        "| Np/Nc | solver | median µs | p99 µs | MPC alone median µs | fallbacks | cvxpy median µs | cvxpy / ours |"
-        " max abs(u - u_cvxpy) (rad) |"
+        "| Np/Nc | solver | median µs | p99 µs | CPU median µs | CPU p99 µs | MPC alone median µs | fallbacks |"
+        " cvxpy median µs | cvxpy / ours | max abs(u - u_cvxpy) (rad) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for np_, nc in HORIZONS:
         base = RECOMMENDED.with_(np_=np_, nc=nc)
         for solver in (SolverKind.CLOSED_FORM, SolverKind.OSQP):
