@@ -97,7 +97,7 @@ class MissionTimeouts:
     item_s: float = 1.5
     ack_s: float = 3.0
     retries: int = 5
-    min_resend_s: float = 0.05
+    min_resend_s: float = 0.02
     max_resend_s: float = 0.5
 
     def __post_init__(self) -> None:
@@ -215,6 +215,7 @@ class _Transfer:
         restart the give-up time and the resend timer."""
         if self.tries == 0:
             self._sample_rtt(now - self._last_send_s)
+        self._rto_s = self._computed_rto()  # a loss backs off only its own exchange
         self.tries = 0
         self._exchange_started_s = now
         self._give_up_at = now + self._give_up_s()
@@ -232,8 +233,12 @@ class _Transfer:
         else:
             self._rttvar_s = 0.75 * self._rttvar_s + 0.25 * abs(self.srtt_s - rtt)
             self.srtt_s = 0.875 * self.srtt_s + 0.125 * rtt
+
+    def _computed_rto(self) -> float:
+        if self.srtt_s is None:
+            return self.timeouts.max_resend_s
         rto = self.srtt_s + 4.0 * self._rttvar_s
-        self._rto_s = min(max(rto, self.timeouts.min_resend_s), self.timeouts.max_resend_s)
+        return min(max(rto, self.timeouts.min_resend_s), self.timeouts.max_resend_s)
 
     def _waited(self, now: float) -> str:
         return f"{self.tries + 1} sends in {now - self._exchange_started_s:.1f} s"
@@ -276,7 +281,11 @@ class UploadTransfer(_Transfer):
         self.last_int = True  # the form the vehicle last asked for
         self.requests = 0
         self.repeated_requests = 0
+        self.ignored_repeats = 0
+        self.restarts = 0
+        self._restarted = False  # in the current exchange
         self.ack_result: int | None = None
+        self._answered_at: dict[int, float] = {}
 
     @property
     def count(self) -> int:
@@ -307,12 +316,20 @@ class UploadTransfer(_Transfer):
         self.last_int = as_int
         self.last_seq = seq
         if seq in self.sent:
-            # The vehicle did not get our answer: answer again; repeats alone are not progress.
+            # A repeat: the vehicle missed our answer -- or the link duplicated a message and the vehicle asks
+            # again for each copy. Answering every copy would let duplicates multiply (each extra answer is a
+            # duplicate item that draws another request), so an item answered moments ago is not sent again;
+            # if that answer was lost, the resend timer sends it.
             self.repeated_requests += 1
+            if now - self._answered_at[seq] < self.timeouts.min_resend_s:
+                self.ignored_repeats += 1
+                return []
             self._sent(now)
         else:
             self.sent.add(seq)
+            self._restarted = False
             self._progress(now)
+        self._answered_at[seq] = now
         return [self._item_message(seq)]
 
     def _on_ack(self, result: int) -> None:
@@ -348,9 +365,23 @@ class UploadTransfer(_Transfer):
 
     def _resend(self) -> list:
         """MISSION_COUNT until the first request; then the last item, which makes the vehicle repeat its request
-        (or its ACK) if that was what got lost."""
+        (or its ACK) if that was what got lost.
+
+        A vehicle that stays silent for half the give-up time mid-upload may have dropped the upload (some end it
+        on any MISSION_ACK from the uploader, and a late, reordered ACK of an earlier download is one): MISSION_COUNT
+        is sent once more, which by the spec restarts the transfer, and the restart counts as progress.
+        """
         if self.last_seq is None:
             return [self._count_message()]
+        stalled = self._last_send_s - self._exchange_started_s >= self._give_up_s() / 2
+        if stalled and not self._restarted and len(self.sent) < self.count:
+            self._restarted = True
+            self.restarts += 1
+            self._exchange_started_s = self._last_send_s
+            self._give_up_at = self._last_send_s + self._give_up_s()
+            self._sent(self._last_send_s)
+            return [self._count_message()]
+        self._answered_at[self.last_seq] = self._last_send_s
         return [self._item_message(self.last_seq)]
 
     def _timeout_error(self, now: float) -> MissionError:
@@ -662,6 +693,7 @@ class UploadReport:
     requests: int
     repeated_requests: int
     resends: int  # our resends after a timeout (MISSION_COUNT or an item)
+    restarts: int = 0  # MISSION_COUNT sent again after the vehicle went silent mid-upload
 
 
 _MISSION_TYPES = frozenset(
@@ -742,7 +774,7 @@ class MissionClient:
             return UploadReport(
                 items=transfer.count, elapsed_s=self.clock() - started, verified=verify, ack_received=ack_received,
                 int_form=transfer.last_int, requests=transfer.requests,
-                repeated_requests=transfer.repeated_requests, resends=transfer.resends,
+                repeated_requests=transfer.repeated_requests, resends=transfer.resends, restarts=transfer.restarts,
             )  # fmt: skip
 
     def download(

@@ -125,7 +125,7 @@ def test_upload_answers_out_of_order_and_repeated_requests():
     t = upload(4)
     t.start(0.0)
     order = [0, 2, 1, 2, 3, 3]
-    answered = [t.on_message(request_int(seq), 0.1)[0].seq for seq in order]
+    answered = [t.on_message(request_int(seq), 0.1 * k)[0].seq for k, seq in enumerate(order)]
     assert answered == order
     assert t.repeated_requests == 2 and t.requests == 6
     t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.2)
@@ -140,6 +140,18 @@ def run_until_done(t, now: float, step: float = 0.01, limit_s: float = 60.0) -> 
         now = round(now + step, 6)
         sends += t.on_tick(now)
     return sends, now
+
+
+def test_upload_does_not_answer_a_repeat_that_a_duplicated_message_caused():
+    """A link that duplicates our item makes the vehicle request the next one twice at once; answering both would
+    snowball (each extra answer is a duplicate item that draws one more request)."""
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    assert types(t.on_message(request_int(1), 0.2)) == ["MISSION_ITEM_INT"]
+    assert t.on_message(request_int(1), 0.201) == []  # the copy's request, 1 ms later
+    assert t.ignored_repeats == 1
+    assert types(t.on_message(request_int(1), 0.3)) == ["MISSION_ITEM_INT"]  # a real re-request is answered
 
 
 def test_upload_resends_count_then_fails_within_the_spec_bound_keeping_previous_mission():
@@ -174,7 +186,9 @@ def test_resend_interval_adapts_to_the_measured_round_trip_and_backs_off():
             times.append(now)
     assert [m.seq for m in sends] == [1] * 5
     gaps = [b - a for a, b in zip([0.002, *times], times, strict=False)]
-    assert gaps == pytest.approx([0.05, 0.1, 0.2, 0.4, 0.5], abs=0.0015)  # min_resend_s, doubled on each loss, capped at max_resend_s
+    assert gaps == pytest.approx(
+        [0.02, 0.04, 0.08, 0.16, 0.32], abs=0.0015
+    )  # min_resend_s, doubled on each loss (max_resend_s caps it later)
 
 
 def test_upload_count_resend_followed_by_request_recovers():
@@ -195,11 +209,29 @@ def test_upload_resends_last_item_when_vehicle_goes_quiet_then_fails_naming_it()
     assert t.on_tick(0.44) == []
     resent = t.on_tick(0.45)
     assert types(resent) == ["MISSION_ITEM_INT"] and resent[0].seq == 1
-    _, ended = run_until_done(t, 0.45)
-    assert ended == pytest.approx(0.2 + 9.0)
+    sends, ended = run_until_done(t, 0.45)
+    # silent for half the give-up time: one MISSION_COUNT to restart the upload, then the full bound again
+    assert types(sends).count("MISSION_COUNT") == 1 and t.restarts == 1
+    assert 0.2 + 4.5 + 9.0 <= ended <= 0.2 + 5.0 + 9.0
     assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 1
     assert "vehicle stopped requesting items after item 1 (2 of 3 sent; " in str(t.error)
     assert t.error.vehicle_state == KEEPS_PREVIOUS
+
+
+def test_upload_restarted_after_a_stall_completes():
+    t = upload(3)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.1)
+    t.on_message(request_int(1), 0.2)
+    sends = []
+    now = 0.2
+    while "MISSION_COUNT" not in types(sends):
+        now = round(now + 0.01, 6)
+        sends += t.on_tick(now)
+    for seq in range(3):  # the vehicle starts over; repeats are answered
+        assert t.on_message(request_int(seq), now + 0.1 * (seq + 1))[0].seq == seq
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), now + 0.5)
+    assert t.status is TransferStatus.DONE
 
 
 def test_upload_without_final_ack_says_outcome_unknown():
