@@ -140,7 +140,7 @@ class Navigator:
         self._pending_messages: list[str] = []
         self._pending_reached: list[int] = []
         self._pending_start: int | None = None
-        self._default_params = params or NavParams()
+        self._params = params or NavParams()  # the last update's parameters (the flight controller's table)
 
     # --- commands from the flight controller ---------------------------------------------------------------
     def start_mission(self, items: Sequence[MissionItem], current_seq: int = 1) -> None:
@@ -174,8 +174,9 @@ class Navigator:
         self._leg = None
 
     def hold_position(self) -> None:
-        """Keep station where the boat is now (LOITER-like)."""
-        self._station = self._pos
+        """Keep station where the boat is now (LOITER-like); before any update: where the first update finds it."""
+        self._station = self._pos if self._last_time is not None else None
+        self._leg = None
         self.activity = Activity.STATION
 
     def rtl(self, home: tuple[float, float] | None = None) -> None:
@@ -203,12 +204,12 @@ class Navigator:
 
     @property
     def target_speed_m_s(self) -> float:
-        return self._speed_override if self._speed_override is not None else self._default_params.cruise_speed_m_s
+        return self._speed_override if self._speed_override is not None else self._params.cruise_speed_m_s
 
     # --- the step ----------------------------------------------------------------------------------------------
     def update(self, meas: Measurement, params: NavParams | None = None) -> NavOutput:
         """One navigation step on a fresh measurement (dt from the measurement's simulated timestamps)."""
-        p = params or self._default_params
+        p = self._params = params or self._params
         dt = 0.0 if self._last_time is None else max(0.0, meas.time_s - self._last_time)
         self._last_time = meas.time_s
         self._pos = self.frame.to_ne(meas.lat_deg, meas.lon_deg)
@@ -323,7 +324,7 @@ class Navigator:
         cmd = item.command
         if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0.0:
-                speed = min(item.param2, self._default_params.speed_max_m_s)
+                speed = min(item.param2, self._params.speed_max_m_s)
                 self._speed_override = speed
                 self._say(f"Speed set to {speed:.1f} m/s by item {item.seq}")
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
@@ -430,9 +431,9 @@ class Navigator:
         leg = self._leg
         holding = leg is None or leg.arrived_at_s is not None
         if holding:
+            if leg is None and self._station is None:
+                self._station = self._pos
             point = self._station if leg is None else leg.target
-            if point is None:
-                point = self._pos
             return self._station_keep(meas, p, point, dt, out)
         target = leg.target
         l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping)

@@ -249,3 +249,23 @@ def test_set_current_restarts_from_an_item():
 def test_bad_nav_params_are_named(name, value):
     with pytest.raises(ValueError, match=f"NavParams.{name}"):
         NavParams(**{name: value})
+
+
+def test_hold_position_keeps_station_in_a_current():
+    world = make_world((45.0, 10.0), current_speed_m_s=0.2, current_to_deg=45.0)
+    nav = Navigator(world.frame)
+    nav.hold_position()  # before any update: holds where the first update finds the boat
+    outputs = fly(world, nav, 180.0)
+    dist = [o.wp_dist_m for o in outputs]
+    assert max(dist[600:]) < 10.0  # measured: about 6.5 m (it drifts out of LOIT_RADIUS, turns, drives back)
+    assert outputs[-1].activity is Activity.STATION
+    assert any(o.command.throttle > 0.0 for o in outputs)  # it had to drive back against the current
+
+
+def test_cruise_speed_comes_from_the_params_given_to_update():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 200.0, 0.0, 0, 0)), 1)
+    outputs = fly(world, nav, 60.0, params=NavParams(cruise_speed_m_s=2.5, cruise_throttle=0.8))
+    assert outputs[-1].target_speed_m_s == 2.5
+    assert world.measure().ground_speed_m_s == pytest.approx(2.5, abs=0.1)
