@@ -13,6 +13,9 @@ What this implements
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
   an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.
+- Partial upload (MISSION_WRITE_PARTIAL_LIST start..end, as MAVProxy's ``wp update`` / ``wp changealt`` use it):
+  the same exchange for those items only; they replace that slice of the stored list, end may be one past the
+  last item (appended), as ArduPilot; another range -> MAV_MISSION_ERROR.
 - Download (vehicle -> GCS): MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST are
   answered statelessly, in any order and as often as asked, and no final MISSION_ACK is waited for (MAVProxy sends
   none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, and *_INT frames come
@@ -163,17 +166,24 @@ class Peer:
 
 @dataclass
 class _Upload:
+    """One upload in progress: items ``first .. first + count - 1`` (first > 0 only for a partial write)."""
+
     peer: Peer
     mission_type: int
     count: int
+    first: int = 0
+    partial: bool = False  # MISSION_WRITE_PARTIAL_LIST: the items replace a slice of the stored list
     received: dict[int, MissionItem] = field(default_factory=dict)
     use_int: bool = True  # switches to MISSION_REQUEST once the peer sends a MISSION_ITEM
     requested_seq: int = 0
     last_request_s: float = 0.0
     retries: int = 0
 
+    def seqs(self) -> range:
+        return range(self.first, self.first + self.count)
+
     def next_missing(self) -> int | None:
-        return next((seq for seq in range(self.count) if seq not in self.received), None)
+        return next((seq for seq in self.seqs() if seq not in self.received), None)
 
 
 @dataclass(frozen=True)
@@ -236,6 +246,7 @@ class MissionServer:
         self.last_upload_end: UploadEnd | None = None
         self._handlers = {
             "MISSION_COUNT": self._on_count,
+            "MISSION_WRITE_PARTIAL_LIST": self._on_write_partial_list,
             "MISSION_ITEM_INT": self._on_item,
             "MISSION_ITEM": self._on_item,
             "MISSION_REQUEST_LIST": self._on_request_list,
@@ -296,15 +307,7 @@ class MissionServer:
     # --- upload -------------------------------------------------------------------------------------------------
     def _on_count(self, peer: Peer, msg) -> None:
         mission_type = getattr(msg, "mission_type", MISSION)
-        up = self._upload
-        if up is not None and up.peer != peer:
-            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
-            return
-        if up is not None:  # the same peer starts over (spec: a new COUNT restarts the transfer)
-            self._upload = None
-            self.last_upload_end = UploadEnd.SUPERSEDED
-        if mission_type not in STORED_TYPES:
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if not self._may_start(peer, mission_type):
             return
         if msg.count > self.store.max_items:
             self._ack(peer, mavlink.MAV_MISSION_NO_SPACE, mission_type)
@@ -315,9 +318,41 @@ class MissionServer:
             self.last_upload_end = UploadEnd.ACCEPTED
             self._changed(mission_type)
             return
+        self._start(_Upload(peer, mission_type, msg.count))
+
+    def _on_write_partial_list(self, peer: Peer, msg) -> None:
+        """MISSION_WRITE_PARTIAL_LIST: replace stored items start..end (inclusive). As ArduPilot: start must be a
+        stored item and end may be one past the last (that item is appended; MAVProxy's ``wp changealt N`` sends
+        end = N + 1); -1 as end means "to the last item"."""
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if not self._may_start(peer, mission_type):
+            return
+        stored = self.store.download_count(mission_type)
+        end = stored - 1 if msg.end_index == -1 else msg.end_index
+        if not (0 <= msg.start_index <= end <= stored and msg.start_index < stored):
+            log.info("partial write %d..%d from %s outside 0..%d", msg.start_index, msg.end_index, peer, stored - 1)
+            self._ack(peer, mavlink.MAV_MISSION_ERROR, mission_type)
+            return
+        self._start(_Upload(peer, mission_type, end - msg.start_index + 1, first=msg.start_index, partial=True))
+
+    def _may_start(self, peer: Peer, mission_type: int) -> bool:
+        """Refuse a second uploader (DENIED) and unknown types (UNSUPPORTED); the same uploader starts over."""
+        up = self._upload
+        if up is not None and up.peer != peer:
+            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
+            return False
+        if up is not None:  # the same peer starts over (spec: a new COUNT restarts the transfer)
+            self._upload = None
+            self.last_upload_end = UploadEnd.SUPERSEDED
+        if mission_type not in STORED_TYPES:
+            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return False
+        return True
+
+    def _start(self, up: _Upload) -> None:
         self._final_ack = None
-        self._upload = _Upload(peer, mission_type, msg.count)
-        self._request(self._upload, 0)
+        self._upload = up
+        self._request(up, up.first)
 
     def _on_item(self, peer: Peer, msg) -> None:
         up = self._upload
@@ -330,7 +365,7 @@ class MissionServer:
             return
         if msg.get_type() == "MISSION_ITEM":
             up.use_int = False
-        if not 0 <= msg.seq < up.count:
+        if msg.seq not in up.seqs():
             self._finish(up, UploadEnd.REJECTED, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
         if msg.seq in up.received:  # a duplicate: the peer may have missed our request, so repeat it
@@ -345,13 +380,23 @@ class MissionServer:
         up.received[msg.seq] = item  # out-of-order items are kept: the missing ones are requested next
         missing = up.next_missing()
         if missing is None:
-            items = [up.received[seq] for seq in range(up.count)]
+            items = [up.received[seq] for seq in up.seqs()]
+            if up.partial:
+                stored = list(self._stored_for_partial(up.mission_type))
+                items = stored[: up.first] + items + stored[up.first + up.count :]
             self.store.replace(up.mission_type, items)
             self._finish(up, UploadEnd.ACCEPTED, mavlink.MAV_MISSION_ACCEPTED)
             self._changed(up.mission_type)
         else:
             up.retries = 0
             self._request(up, missing)
+
+    def _stored_for_partial(self, mission_type: int) -> tuple[MissionItem, ...]:
+        """The list a partial write edits: for MISSION an empty list still has its home slot (item 0)."""
+        items = self.store.items(mission_type)
+        if mission_type == MISSION and not items:
+            return (replace(self._home(), seq=0, mission_type=MISSION),)
+        return items
 
     def _on_ack(self, peer: Peer, msg) -> None:
         up = self._upload

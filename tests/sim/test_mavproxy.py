@@ -1,6 +1,7 @@
 """MAVProxy 1.8 (a real process, scripted through its stdin: see ``tests/sim/mavproxy_driver.py``) against the
 simulator over UDP on 127.0.0.1: for each QGC WPL 110 file written by another ground station it loads the file
-with ``wp load``, reads it back with ``wp list`` / ``wp save``, arms, switches to AUTO, and the boat flies the
+with ``wp load``, reads it back with ``wp list`` / ``wp save``, edits one item in place (``wp changealt``, a
+partial write), arms, switches to AUTO, and the boat flies the
 mission to its last item.
 
 What "the same file" means, as ArduPilot does it (DESIGN.md, interoperability facts): row 0 comes back as the
@@ -16,6 +17,7 @@ reached it ("waypoint N") and the vehicle's "Mission complete".
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -84,6 +86,11 @@ def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
             saved = tmp_path / "saved.txt"
             mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=15)
             assert_same_mission(rows, read_wpl(saved))
+
+            # one item edited in place: MAVProxy sends MISSION_WRITE_PARTIAL_LIST (items 2..3) and re-sends them
+            mp.run("wp changealt 2 33.5", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=10)
+            edited = [replace(r, z=33.5) if r.index == 2 else r for r in rows]
+            assert_same_mission(edited, mp.list_mission(len(rows)), params_abs=0.05)
 
             mp.run("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED|ARMED", timeout_s=10)
             mp.run("mode AUTO", r"AUTO>|Mode AUTO", timeout_s=10)

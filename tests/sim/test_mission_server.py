@@ -260,6 +260,41 @@ def test_messages_for_another_system_are_ignored():
     assert rig.sent == []
 
 
+def partial(start: int, end: int, mission_type: int = MISSION):
+    return mavlink.MAVLink_mission_write_partial_list_message(1, 1, start, end, mission_type)
+
+
+def test_partial_write_replaces_only_its_slice():
+    rig = Rig()
+    upload(rig, [waypoint(seq, 40.0 + seq) for seq in range(4)])
+    rig.take()
+    rig.feed(partial(1, 2))
+    for seq in (1, 2):
+        assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == seq
+        rig.feed(waypoint(seq, 50.0 + seq).to_int_message(1, 1))
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED
+    assert [round(i.x, 6) for i in rig.store.mission] == [40.0, 51.0, 52.0, 43.0]
+    assert rig.store.version == 2 and rig.changes == 2
+
+
+def test_partial_write_to_the_end_and_bad_ranges():
+    rig = Rig()
+    upload(rig, [waypoint(seq, 40.0 + seq) for seq in range(3)])
+    rig.feed(partial(2, -1))
+    assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == 2
+    rig.feed(waypoint(1, 60.0).to_int_message(1, 1))  # outside the slice being written
+    assert rig.last_ack().type == mavlink.MAV_MISSION_INVALID_SEQUENCE
+    for start, end in [(2, 1), (0, 4), (3, 3), (-2, 1)]:
+        rig.feed(partial(start, end))
+        assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_ERROR, (start, end)
+    assert [round(i.x, 6) for i in rig.store.mission] == [40.0, 41.0, 42.0] and not rig.server.upload_in_progress
+    rig.feed(partial(2, 3))  # one past the end appends, as ArduPilot
+    rig.feed(waypoint(2, 62.0).to_int_message(1, 1))
+    rig.feed(waypoint(3, 63.0).to_int_message(1, 1))
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED
+    assert [round(i.x, 6) for i in rig.store.mission] == [40.0, 41.0, 62.0, 63.0]
+
+
 # --- download -------------------------------------------------------------------------------------------------
 def test_download_returns_home_as_item_0_and_plain_frames_in_any_order():
     rig = Rig()
