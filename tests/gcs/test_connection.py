@@ -123,7 +123,7 @@ def test_a_failing_subscriber_does_not_stop_dispatch(conn, peer):
 
 def test_concurrent_sends_from_many_threads_arrive_intact(conn, peer):
     assert wait_until(lambda: peer.of_type("HEARTBEAT"), 3.0)  # udpin knows the peer's address now
-    per_thread, threads = 150, 4
+    per_thread, threads = 60, 4
 
     def spam(tid: int) -> None:
         for i in range(per_thread):

@@ -17,6 +17,7 @@ class UdpPeer:
 
     def __init__(self, port: int, system_id: int = 1, *, signing_key: bytes | None = None, beat_s: float = 0.2):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts must not overflow the buffer
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
         self.dest = ("127.0.0.1", port)
