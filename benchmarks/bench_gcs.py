@@ -1,0 +1,124 @@
+"""Ground-control link figures against the simulator process over real UDP on 127.0.0.1.
+
+1. Mission upload + verifying download of 100 and 500 items, on loopback and through the lossy proxy
+   (20% of datagrams dropped in each direction, 2% duplicated, 2% reordered; seeded).
+2. Emergency stop latency (call -> both COMMAND_ACKs, and call -> forced-disarm ACK) while the simulator streams
+   its telemetry and a state tracker folds it in.
+
+Aims from the issue: 500 items under 2 s on loopback; stop under 50 ms. Wall-clock figures on this machine (2 shared
+cores), so they vary with load; the median is the figure to read.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+from gcs.connection import Connection
+from gcs.estop import EmergencyStop
+from gcs.mission_transfer import MissionClient
+from gcs.state import StateTracker
+from tests.harness import free_udp_port, start_sim
+from tests.lossy_proxy import LinkImpairment, LossyProxy
+
+HOME = (45.7745, 126.678)
+SIZES = (100, 500)
+REPEATS = {"loopback": 5, "20% loss": 2}
+LOSS = LinkImpairment(drop=0.2, duplicate=0.02, reorder=0.02)
+STOPS = 200
+
+
+def mission(count: int) -> list[MissionItem]:
+    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1])]
+    for seq in range(1, count):
+        items.append(
+            MissionItem(
+                seq, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                x=HOME[0] + 1e-5 * (seq % 97), y=HOME[1] + 1e-5 * (seq // 97),
+            )
+        )  # fmt: skip
+    return items
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    index = min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))
+    return ordered[index]
+
+
+def bench_uploads(url: str, link_name: str) -> list[str]:
+    rows = []
+    with Connection(url) as conn:
+        conn.wait_vehicle(1, 10.0)
+        client = MissionClient(conn, 1)
+        for size in SIZES:
+            items = mission(size)
+            times, resends, ok = [], [], 0
+            for _ in range(REPEATS[link_name]):
+                started = time.monotonic()
+                report = client.upload(items, verify=True)
+                times.append(time.monotonic() - started)
+                resends.append(report.resends)
+                ok += report.verified
+            rows.append(
+                f"| {link_name:<9} | {size:>5} | {ok}/{len(times)} | {statistics.median(times):8.2f} | "
+                f"{max(times):8.2f} | {statistics.median(resends):7.0f} |"
+            )
+    return rows
+
+
+def bench_estop(url: str) -> list[str]:
+    full, disarm = [], []
+    with Connection(url) as conn:
+        conn.wait_vehicle(1, 10.0)
+        tracker = StateTracker(conn, 1)  # telemetry is being folded in while we stop
+        stop = EmergencyStop(conn, 1)
+        for _ in range(STOPS):
+            started = time.monotonic()
+            report = stop()
+            full.append(time.monotonic() - started)
+            if not report.complete:
+                raise RuntimeError(report.summary())
+            disarm.append(report.disarm.latency_s or float("nan"))
+            time.sleep(0.005)
+        streamed = conn.messages_received
+        tracker.close()
+    rows = []
+    for name, values in (("disarm + HOLD ACKed", full), ("forced disarm ACKed", disarm)):
+        ms = [v * 1000 for v in values]
+        rows.append(f"| {name:<19} | {len(ms):>5} | {statistics.median(ms):9.2f} | {percentile(ms, 99):7.2f} | "
+                    f"{max(ms):7.2f} |")  # fmt: skip
+    rows.append(f"(telemetry messages received during the stops: {streamed})")
+    return rows
+
+
+def main() -> None:
+    sim_port, proxy_port = free_udp_port(), free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{sim_port}"], speedup=1.0, home=HOME):
+        print(__doc__.split("\n\n")[0].strip())
+        print()
+        print("| link      | items | ok  | median s |    max s | resends |")
+        print("|-----------|-------|-----|----------|----------|---------|")
+        for row in bench_uploads(f"udpout:127.0.0.1:{sim_port}", "loopback"):
+            print(row, flush=True)
+        with LossyProxy(proxy_port, sim_port, LOSS, seed=7, lifetime_s=600.0) as proxy:
+            for row in bench_uploads(f"udpout:127.0.0.1:{proxy_port}", "20% loss"):
+                print(row, flush=True)
+            stats = proxy.stats
+        a, b = stats.to_forward, stats.to_listen
+        print(
+            f"(proxy: shore->boat {a.dropped}/{a.received} dropped, {a.duplicated} duplicated, {a.reordered} reordered;"
+            f" boat->shore {b.dropped}/{b.received} dropped, {b.duplicated} duplicated, {b.reordered} reordered)"
+        )
+        print()
+        print("| emergency stop      | stops | median ms |  p99 ms |  max ms |")
+        print("|---------------------|-------|-----------|---------|---------|")
+        for row in bench_estop(f"udpout:127.0.0.1:{sim_port}"):
+            print(row, flush=True)
+
+
+if __name__ == "__main__":
+    main()
