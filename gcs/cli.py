@@ -56,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("status", help="print one state snapshot")
     watch = sub.add_parser("watch", help="print state as telemetry arrives (bounded by --count/--duration)")
-    watch.add_argument("--count", type=_positive_int, default=None, help="stop after N lines")
+    watch.add_argument(
+        "--count", type=_positive_int, default=None, help="stop after N lines (default 10 without --duration)"
+    )
     watch.add_argument("--duration", type=_positive, default=None, metavar="S", help="stop after S seconds")
     watch.add_argument("--interval", type=_positive, default=0.5, metavar="S", help="seconds between lines")
     watch.add_argument("--json", action="store_true", help="one JSON object per line")

@@ -337,17 +337,37 @@ class Commands:
         return self.sender.send(mavlink.MAV_CMD_MISSION_START, first_item, last_item)
 
     def set_current(self, seq: int) -> CommandResult:
-        """MAV_CMD_DO_SET_MISSION_CURRENT; then wait for MISSION_CURRENT to show ``seq``."""
+        """MAV_CMD_DO_SET_MISSION_CURRENT; then wait for MISSION_CURRENT to show ``seq``.
+
+        A vehicle too old for the command (MAV_RESULT_UNSUPPORTED) gets the MISSION_SET_CURRENT message instead,
+        re-sent until MISSION_CURRENT confirms it.
+        """
         if seq < 0:
             raise ValueError(f"seq must be >= 0, got {seq}")
-        result = self.sender.send(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq)
-        got = self.conn.wait_for(
-            lambda m: m.get_srcSystem() == self.target_system and m.seq == seq, self.confirm_timeout_s,
-            {"MISSION_CURRENT"},
-        )  # fmt: skip
-        if got is None:
+        try:
+            result = self.sender.send(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq)
+        except CommandUnsupported:
+            return self._set_current_by_message(seq)
+        if self._wait_mission_current(seq, self.confirm_timeout_s) is None:
             raise CommandError(result.command, f"acknowledged but MISSION_CURRENT did not show item {seq}")
         return result
+
+    def _set_current_by_message(self, seq: int) -> CommandResult:
+        timeouts = self.sender.timeouts
+        started = time.monotonic()
+        for attempt in range(1, timeouts.attempts + 1):
+            self.conn.send(
+                mavlink.MAVLink_mission_set_current_message(self.target_system, self.sender.target_component, seq)
+            )
+            if self._wait_mission_current(seq, timeouts.ack_timeout_s) is not None:
+                return CommandResult("MISSION_SET_CURRENT", attempt, time.monotonic() - started)
+        raise CommandTimeout("MISSION_SET_CURRENT", timeouts.attempts, time.monotonic() - started,
+                             f"MISSION_CURRENT never showed item {seq}")  # fmt: skip
+
+    def _wait_mission_current(self, seq: int, timeout_s: float) -> Message | None:
+        return self.conn.wait_for(
+            lambda m: m.get_srcSystem() == self.target_system and m.seq == seq, timeout_s, {"MISSION_CURRENT"}
+        )
 
     def change_speed(self, speed_m_s: float) -> CommandResult:
         """MAV_CMD_DO_CHANGE_SPEED, ground speed (type 1), throttle unchanged (-1)."""

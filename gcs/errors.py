@@ -9,7 +9,7 @@
     ├── CommandError                  a COMMAND_LONG that did not succeed (carries the command name)
     │   ├── CommandDenied             the vehicle answered with a MAV_RESULT other than ACCEPTED (name in message)
     │   ├── CommandTimeout            no final COMMAND_ACK after every retry
-    │   └── CommandUnsupported        MAV_RESULT_UNSUPPORTED, or a mode/command this vehicle does not know
+    │   └── CommandUnsupported        the vehicle answered MAV_RESULT_UNSUPPORTED
     ├── MissionError                  a mission transfer that failed (item, MAV_MISSION_RESULT name, vehicle state)
     │   ├── MissionTransferTimeout    the vehicle stopped answering during the transfer
     │   └── MissionRejected           the vehicle answered with a MISSION_ACK other than ACCEPTED
@@ -89,7 +89,7 @@ class CommandTimeout(CommandError):
 
 
 class CommandUnsupported(CommandError):
-    """The vehicle does not support the command (MAV_RESULT_UNSUPPORTED), or the request names no such thing."""
+    """The vehicle does not support the command (it answered MAV_RESULT_UNSUPPORTED)."""
 
     def __init__(self, command: str, detail: str) -> None:
         super().__init__(command, f"unsupported: {detail}", result="MAV_RESULT_UNSUPPORTED")

@@ -246,3 +246,28 @@ def test_mission_commands_after_an_upload(boat):
 def test_bad_arguments_fail_before_sending(boat, call, text):
     with pytest.raises(ValueError, match=text):
         call(boat)
+
+
+def test_set_current_falls_back_to_the_message_on_an_old_vehicle():
+    """A vehicle without MAV_CMD_DO_SET_MISSION_CURRENT (UNSUPPORTED) is sent MISSION_SET_CURRENT."""
+    from gcs.commands import Commands
+    from gcs.connection import Connection
+    from tests.gcs.udp_peer import UdpPeer
+    from tests.harness import free_udp_port
+
+    def old_vehicle(peer, msg):
+        if msg.get_type() == "COMMAND_LONG":
+            peer.send(peer.mav.command_ack_encode(msg.command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0, 255, 190))
+        elif msg.get_type() == "MISSION_SET_CURRENT":
+            peer.send(peer.mav.mission_current_encode(msg.seq))
+
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn:
+        peer = UdpPeer(port, system_id=1, on_message=old_vehicle)
+        try:
+            conn.wait_vehicle(1, 2.0)
+            result = Commands(conn, 1).set_current(2)
+            assert result.command == "MISSION_SET_CURRENT"
+            assert [m.seq for m in peer.of_type("MISSION_SET_CURRENT")][:1] == [2]
+        finally:
+            peer.close()

@@ -15,7 +15,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 class UdpPeer:
     """Sends to ``port`` on 127.0.0.1 from its own socket; records what comes back."""
 
-    def __init__(self, port: int, system_id: int = 1, *, signing_key: bytes | None = None, beat_s: float = 0.2):
+    def __init__(
+        self, port: int, system_id: int = 1, *, signing_key: bytes | None = None, beat_s: float = 0.2, on_message=None
+    ):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts must not overflow the buffer
         self.sock.bind(("127.0.0.1", 0))
@@ -32,6 +34,7 @@ class UdpPeer:
         self.beating = threading.Event()
         self.beating.set()
         self.beat_s = beat_s
+        self.on_message = on_message  # called with (peer, msg) for each message received, to script answers
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._threads = [
@@ -79,3 +82,5 @@ class UdpPeer:
                     self.bad += 1
                 else:
                     self.received.append(msg)
+                    if self.on_message is not None:
+                        self.on_message(self, msg)
