@@ -48,6 +48,10 @@ GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older
 STATUSTEXT_CHUNK = 50
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
+_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                   M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})  # fmt: skip
+_LOCAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_NED,
+                                  M.MAV_FRAME_BODY_OFFSET_NED})  # fmt: skip
 
 
 class Severity(enum.IntEnum):
@@ -488,19 +492,27 @@ class FlightController:
         self._guided_attitude_wall_s = self._wall()
 
     def _on_set_position_target(self, link: int, msg) -> None:
+        """GUIDED position target; local frames as ArduPilot Rover reads them (BODY_* = offset in the boat's axes,
+        LOCAL_OFFSET_NED = offset north/east, LOCAL_NED = from the origin, which is home at start)."""
         if msg.target_system != self.system_id or self.mode is not Mode.GUIDED:
             return
         if msg.type_mask & M.POSITION_TARGET_TYPEMASK_X_IGNORE:
             return  # velocity-only targets are not simulated
+        frame = msg.coordinate_frame
         if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+            if frame not in _GLOBAL_TARGET_FRAMES:
+                self.statustext(Severity.WARNING, f"GUIDED target refused: frame {frame} is not a global frame", link)
+                return
             lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
         else:
+            if frame not in _LOCAL_TARGET_FRAMES:
+                self.statustext(Severity.WARNING, f"GUIDED target refused: frame {frame} is not a local frame", link)
+                return
             north, east = msg.x, msg.y
-            if msg.coordinate_frame in (M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_OFFSET_NED,
-                                        M.MAV_FRAME_BODY_NED):  # fmt: skip
-                if msg.coordinate_frame != M.MAV_FRAME_LOCAL_OFFSET_NED:
-                    h = self.measurement.heading_rad
-                    north, east = north * math.cos(h) - east * math.sin(h), north * math.sin(h) + east * math.cos(h)
+            if frame in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED):
+                h = self.measurement.heading_rad
+                north, east = north * math.cos(h) - east * math.sin(h), north * math.sin(h) + east * math.cos(h)
+            if frame != M.MAV_FRAME_LOCAL_NED:
                 north, east = self.measurement.north_m + north, self.measurement.east_m + east
             lat, lon = self.world.frame.to_wgs84(north, east)
         try:

@@ -232,6 +232,27 @@ def test_guided_position_target_drives_to_the_point(bench):
     assert closest < 3.0
 
 
+@pytest.mark.parametrize("frame", [M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_LOCAL_NED])
+def test_guided_local_position_target(bench, frame):
+    bench.arm(Mode.GUIDED)  # the boat starts at the origin heading north: body y = east = local y here
+    mask = 0b0000_1111_1111_1000
+    bench.deliver(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, frame, mask, 0.0, 15.0, 0, 0, 0, 0, 0, 0, 0,
+                                                                  0, 0))  # fmt: skip
+    closest = math.inf
+    for _ in range(25):
+        bench.run(1.0)
+        closest = min(closest, math.hypot(bench.fc.measurement.north_m, bench.fc.measurement.east_m - 15.0))
+    assert closest < 3.0
+
+
+def test_guided_target_in_a_wrong_frame_is_refused(bench):
+    bench.arm(Mode.GUIDED)
+    mark = len(bench.sent)
+    bench.deliver(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_GLOBAL, 0b111111111000,
+                                                                  10, 10, 0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    assert any("not a local frame" in t for t in bench.texts(mark))
+
+
 def test_guided_targets_ignored_outside_guided(bench):
     bench.arm(Mode.HOLD)
     bench.deliver(_attitude_target(0.3, 0.8))
