@@ -1,6 +1,7 @@
 """MAVSDK 4.1 (its wheel embeds the C++ core; no mavsdk_server) as a ground station against the simulator over
 UDP on 127.0.0.1: it connects, reads telemetry (position, armed, flight mode), uploads a mission with mission_raw,
-downloads it back identical, arms and disarms. asyncio, every await bounded.
+downloads it back identical, arms and disarms; and each QGC .plan fixture, imported by MAVSDK's own importer,
+round-trips the same way. asyncio, every await bounded.
 
 "Identical" as ArduPilot does it (DESIGN.md): item 0 comes back as the vehicle's home and *_INT frames as their
 plain twins (6 -> 3); every other field, and the integer coordinates, are unchanged.
@@ -9,6 +10,9 @@ plain twins (6 -> 3); every other field, and the integer coordinates, are unchan
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import math
+from pathlib import Path
 
 import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
@@ -21,6 +25,7 @@ from autopilot.mission import PLAIN_FRAME
 from tests.harness import free_udp_port, start_sim
 
 HOME = (47.660459, -122.103167)
+PLANS = sorted((Path(__file__).resolve().parents[1] / "fixtures" / "missions").glob("*.plan"))
 STEP_S = 10.0  # bound for each MAVSDK call
 
 
@@ -45,9 +50,32 @@ def mission_items() -> list[MissionItem]:
     ]
 
 
-def fields(item: MissionItem) -> tuple:
-    return (item.seq, item.frame, item.command, item.autocontinue, item.param1, item.param2, item.param3,
-            item.param4, item.x, item.y, item.z, item.mission_type)  # fmt: skip
+def fields(item: MissionItem, frame: int | None = None) -> tuple:
+    """What must survive the round trip (``current`` is the vehicle's to set), NaN params made comparable."""
+    values = (item.seq, item.frame if frame is None else frame, item.command, item.autocontinue, item.param1,
+              item.param2, item.param3, item.param4, item.x, item.y, item.z, item.mission_type)  # fmt: skip
+    return tuple("nan" if isinstance(v, float) and math.isnan(v) else v for v in values)
+
+
+def assert_round_trip(uploaded: list[MissionItem], downloaded: list[MissionItem]) -> None:
+    """Item 0 is the vehicle's home; the others come back unchanged but for plain frames (ArduPilot)."""
+    assert len(downloaded) == len(uploaded)
+    home = downloaded[0]
+    assert (home.frame, home.command) == (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT)
+    assert (home.x, home.y) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
+    for sent, got in zip(uploaded[1:], downloaded[1:], strict=True):
+        assert fields(got) == fields(sent, PLAIN_FRAME.get(sent.frame, sent.frame)), f"item {sent.seq}"
+
+
+@contextlib.asynccontextmanager
+async def connected(sim_port: int):
+    """A MAVSDK ground station connected to the simulator; yields its autopilot System."""
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await asyncio.wait_for(sdk.add_any_connection(f"udpout://127.0.0.1:{sim_port}"), STEP_S)
+        system = await sdk.first_autopilot(timeout_s=STEP_S)
+        assert system is not None, "MAVSDK found no autopilot"
+        yield system
 
 
 async def first(generator, predicate=lambda _v: True, timeout_s: float = STEP_S):
@@ -66,11 +94,7 @@ async def first(generator, predicate=lambda _v: True, timeout_s: float = STEP_S)
 
 
 async def fly(sim_port: int) -> None:
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as sdk:
-        await asyncio.wait_for(sdk.add_any_connection(f"udpout://127.0.0.1:{sim_port}"), STEP_S)
-        system = await sdk.first_autopilot(timeout_s=STEP_S)
-        assert system is not None, "MAVSDK found no autopilot"
+    async with connected(sim_port) as system:
         telemetry, action, mission = TelemetryAsync(system), ActionAsync(system), MissionRawAsync(system)
 
         position = await first(telemetry.subscribe_position(), lambda p: abs(p.latitude_deg) > 1.0)
@@ -81,15 +105,7 @@ async def fly(sim_port: int) -> None:
 
         items = mission_items()
         await asyncio.wait_for(mission.upload_mission(items), STEP_S)
-        downloaded = await asyncio.wait_for(mission.download_mission(), STEP_S)
-        assert len(downloaded) == len(items)
-        home = downloaded[0]
-        assert (home.frame, home.command) == (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT)
-        assert (home.x, home.y) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
-        for sent, got in zip(items[1:], downloaded[1:], strict=True):
-            want = fields(sent)
-            want = (*want[:1], PLAIN_FRAME.get(sent.frame, sent.frame), *want[2:])
-            assert fields(got) == want, f"item {sent.seq}"
+        assert_round_trip(items, await asyncio.wait_for(mission.download_mission(), STEP_S))
 
         await asyncio.wait_for(action.arm(), STEP_S)
         assert await first(telemetry.subscribe_armed(), lambda armed: armed) is True
@@ -102,4 +118,25 @@ def test_mavsdk_connects_reads_telemetry_round_trips_a_mission_and_arms():
     sim_port = free_udp_port()
     with start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=1.0) as sim:
         asyncio.run(fly(sim_port))
+        assert sim.poll() is None, "the simulator exited"
+
+
+async def round_trip_plans(sim_port: int) -> None:
+    async with connected(sim_port) as system:
+        mission = MissionRawAsync(system)
+        for plan in PLANS:
+            imported = await asyncio.wait_for(mission.import_qgroundcontrol_mission(str(plan)), STEP_S)
+            items = list(imported.mission_items)
+            assert len(items) > 2, plan.name
+            await asyncio.wait_for(mission.upload_mission(items), STEP_S)
+            assert_round_trip(items, await asyncio.wait_for(mission.download_mission(), STEP_S))
+
+
+@pytest.mark.timeout(60)
+def test_mavsdk_imports_each_qgc_plan_and_round_trips_it():
+    """QGC .plan files (frames 0/2/3, LOITER_TIME, RTL, TAKEOFF, null params) through MAVSDK's own importer."""
+    assert {p.name for p in PLANS} >= {"qgc-ardurover.plan", "qgc-simple-square.plan"}
+    sim_port = free_udp_port()
+    with start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=1.0) as sim:
+        asyncio.run(round_trip_plans(sim_port))
         assert sim.poll() is None, "the simulator exited"
