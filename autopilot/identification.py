@@ -542,25 +542,29 @@ def _simulate(
     model: NomotoModel, rudder_law, *, duration_s: float, dt: float, lead_in_s: float, noise_deg: float,
     yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
 ) -> ManeuverLog:  # fmt: skip
-    """Integrate T r' + r = K delta exactly with a rate-limited rudder (updated ``substeps`` times per sample)."""
+    """Integrate the boat with the exact ZOH model of ``NomotoModel.discretize`` (its r and heading-error rows; the
+    heading error is the heading on a path of tangent 0) at ``substeps`` steps per sample, the rudder rate limited
+    and updated every substep."""
     if not (dt > 0.0 and duration_s > dt):
         raise ValueError(f"need 0 < dt < duration_s, got dt={dt!r}, duration_s={duration_s!r}")
+    if substeps < 1:
+        raise ValueError(f"substeps must be at least 1, got {substeps!r}")
     rng = np.random.default_rng(seed)
     n = int(round(duration_s / dt)) + 1
     h = dt / substeps
-    a = math.exp(-h / model.T)
-    psi = r = delta = 0.0
+    step = model.discretize(h)
+    (a_rr, _, _), (a_pr, a_pp, _), _ = step.a.tolist()  # plain floats: r and heading only, numpy is slow here
+    b_r, b_p, _ = step.b[:, 0].tolist()
+    r = psi = delta = 0.0
+    max_move = rudder_rate_rad_s * h
     out = np.empty((n, 4))
     for k in range(n):
         t = k * dt
         out[k] = (t, psi, delta, r)
-        for _ in range(substeps):
-            target = 0.0 if t < lead_in_s else rudder_law(psi)
-            delta += max(-rudder_rate_rad_s * h, min(rudder_rate_rad_s * h, target - delta))
-            u = model.K * delta
-            psi += u * h + (r - u) * model.T * (1.0 - a)
-            r = a * r + (1.0 - a) * u
-            t += h
+        for j in range(substeps):
+            target = 0.0 if t + j * h < lead_in_s else rudder_law(psi)
+            delta += max(-max_move, min(max_move, target - delta))
+            r, psi = a_rr * r + b_r * delta, a_pr * r + a_pp * psi + b_p * delta
     noisy = out[:, 1] + rng.normal(0.0, math.radians(noise_deg), n)
     heading = np.mod(noisy + math.pi, 2.0 * math.pi) - math.pi  # logged wrapped, as a compass gives it
     rate = out[:, 3] + rng.normal(0.0, math.radians(yaw_rate_noise_deg_s), n)
