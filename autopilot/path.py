@@ -399,7 +399,12 @@ class PathTracker:
         return segment_errors(self._segment, north_m, east_m, heading_rad)
 
     def update(self, north_m: float, east_m: float, heading_rad: float) -> TrackStep:
-        """Advance past every waypoint the vessel has reached, then return the errors to the active segment."""
+        """Advance past every waypoint the vessel has reached, then return the errors to the active segment.
+
+        Raises ValueError for a non-finite position or heading (a lost GPS fix must not steer the boat)."""
+        if not (math.isfinite(north_m) and math.isfinite(east_m) and math.isfinite(heading_rad)):
+            raise ValueError(f"vessel state must be finite: north {north_m!r} m, east {east_m!r} m, "
+                             f"heading {heading_rad!r} rad")  # fmt: skip
         error = self.errors(north_m, east_m, heading_rad)
         events: list[WaypointReached] = []
         last = len(self.path) - 1

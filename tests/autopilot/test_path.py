@@ -337,6 +337,10 @@ def test_set_target_from_a_position_and_bounds():
     assert err.tangent_rad == pytest.approx(math.pi / 4)
     with pytest.raises(ValueError, match="waypoint index 3 is outside the path's 0..2"):
         tracker.set_target(3)
+    with pytest.raises(ValueError, match="vessel state must be finite: north nan m"):
+        tracker.update(math.nan, 0.0, 0.0)
+    with pytest.raises(ValueError, match="heading inf rad"):
+        tracker.update(0.0, 0.0, math.inf)
     with pytest.raises(ValueError, match="acceptance_radius_m"):
         PathTracker(path, acceptance_radius_m=-1.0)
 
