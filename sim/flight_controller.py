@@ -244,6 +244,7 @@ class FlightController:
     def snapshot(self) -> telemetry.Snapshot:
         m = self.measurement
         nav = self._nav
+        home_ne = self.world.frame.to_ne(self.home_lat_deg, self.home_lon_deg)
         return telemetry.Snapshot(
             time_s=self.time_s, unix_time_s=self.boot_unix_s + self.time_s, lat_deg=m.lat_deg, lon_deg=m.lon_deg,
             alt_m=self.home_alt_m, north_m=m.north_m, east_m=m.east_m, heading_rad=m.heading_rad,
@@ -253,7 +254,8 @@ class FlightController:
             mission_seq=self.mission_store.current_seq, mission_count=self.mission_store.download_count(0),
             xtrack_error_m=nav.xtrack_error_m if nav else 0.0, nav_bearing_rad=nav.nav_bearing_rad if nav else 0.0,
             target_bearing_rad=nav.target_bearing_rad if nav else 0.0, wp_dist_m=nav.wp_dist_m if nav else 0.0,
-            rc_channels=self.rc.channels,
+            rc_channels=self.rc.channels, home_lat_deg=self.home_lat_deg, home_lon_deg=self.home_lon_deg,
+            home_north_m=home_ne[0], home_east_m=home_ne[1],
         )  # fmt: skip
 
     def statustext(self, severity: Severity, text: str, link: int | None = None) -> None:
@@ -593,6 +595,7 @@ class FlightController:
                 return Outcome(M.MAV_RESULT_DENIED, "Set home refused: 0,0 is not a home")
         self.home_lat_deg, self.home_lon_deg = lat, lon
         self.statustext(Severity.INFO, f"Home set to {lat:.7f}, {lon:.7f}")
+        self._send(None, telemetry.home_position(self.snapshot()))  # every link learns the new home
         return ACCEPTED
 
     def _cmd_rtl(self, req: CommandRequest, reply: Reply) -> Outcome:
@@ -607,21 +610,16 @@ class FlightController:
         self._mission_current_set(seq)
         return ACCEPTED
 
-    def _one_message(self, msg_id: int, param2: float = 0.0):
+    def _one_message(self, msg_id: int) -> mavlink.MAVLink_message | None:
+        """The message REQUEST_MESSAGE asks for, or None if we cannot produce it."""
         if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return telemetry.autopilot_version(self.system_id)
-        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
-            return M.MAVLink_home_position_message(
-                int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)), int(self.home_alt_m * 1000),
-                0, 0, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, int(self.time_s * 1e6))  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_PARAM_VALUE:
-            return None
         builder = telemetry.BUILDERS.get(msg_id)
         return builder(self.snapshot()) if builder else None
 
     def _cmd_request_message(self, req: CommandRequest, reply: Reply) -> Outcome:
         msg_id = int(req.params[0])
-        msg = self._one_message(msg_id, req.params[1])
+        msg = self._one_message(msg_id)
         if msg is None:
             return Outcome(M.MAV_RESULT_UNSUPPORTED)
         self._send(reply.link, msg)

@@ -94,6 +94,10 @@ class Snapshot:
     target_bearing_rad: float = 0.0
     wp_dist_m: float = 0.0
     rc_channels: tuple[int, ...] = ()
+    home_lat_deg: float = 0.0
+    home_lon_deg: float = 0.0
+    home_north_m: float = 0.0
+    home_east_m: float = 0.0
 
 
 def _ms(t: float) -> int:
@@ -206,6 +210,14 @@ def battery_status(s: Snapshot) -> mavlink.MAVLink_battery_status_message:
     )
 
 
+def home_position(s: Snapshot) -> mavlink.MAVLink_home_position_message:
+    """Home; x/y are its place in the local frame (the origin is the start-up home)."""
+    return M.MAVLink_home_position_message(
+        int(round(s.home_lat_deg * 1e7)), int(round(s.home_lon_deg * 1e7)), int(s.alt_m * 1000),
+        s.home_north_m, s.home_east_m, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(s.time_s * 1e6),
+    )  # fmt: skip
+
+
 def autopilot_version(system_id: int) -> mavlink.MAVLink_autopilot_version_message:
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0x1209, 0x5BF0 + system_id, 0
@@ -226,6 +238,7 @@ BUILDERS: dict[int, Callable[[Snapshot], mavlink.MAVLink_message]] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    M.MAVLINK_MSG_ID_HOME_POSITION: home_position,  # in no group: sent on change, on request, or by interval
 }
 STREAMABLE = frozenset(BUILDERS)
 

@@ -300,6 +300,8 @@ def test_mission_start_and_set_current_check_the_item(bench):
 def test_set_home_current_position_and_explicit_with_bad_coordinates_refused(bench):
     assert bench.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 45.0, 126.0).result == M.MAV_RESULT_ACCEPTED
     assert (bench.fc.home_lat_deg, bench.fc.home_lon_deg) == (45.0, 126.0)
+    home = [(link, m) for link, m in bench.sent if m.get_type() == "HOME_POSITION"]
+    assert home[-1][0] is None and home[-1][1].latitude == 450000000, "the new home goes to every link"
     assert bench.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 95.0, 126.0).result == M.MAV_RESULT_DENIED
     assert bench.command(M.MAV_CMD_DO_SET_HOME, 1).result == M.MAV_RESULT_ACCEPTED
     assert bench.fc.home_lat_deg == pytest.approx(45.7745, abs=1e-4)

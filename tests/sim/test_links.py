@@ -205,3 +205,35 @@ def test_tcp_server_accepts_clients_and_notices_them_leave():
         assert len(server.filenos()) == 1, "a closed client is dropped"
     finally:
         server.close()
+
+
+def test_serial_link_on_a_pseudo_terminal():
+    import os
+    import tty
+
+    from sim.links import SerialTransport
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    os.set_blocking(master, False)
+
+    def read_master() -> bytes:
+        try:
+            return os.read(master, 4096)
+        except BlockingIOError:
+            return b""
+
+    transport = SerialTransport(os.ttyname(slave), 57600)
+    try:
+        link = Link(0, transport)
+        link.send(HEARTBEAT)
+        parser = mavlink.MAVLink(None)
+        assert wait_until(lambda: bool(parser.parse_buffer(read_master())), 2.0)
+        os.write(master, _wire(HEARTBEAT))
+        got: list = []
+        assert wait_until(lambda: got.extend(link.receive()) or bool(got), 2.0)
+        assert got[0].get_type() == "HEARTBEAT" and got[0].get_srcSystem() == 255
+    finally:
+        transport.close()
+        os.close(master)
+        os.close(slave)
