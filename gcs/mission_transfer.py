@@ -6,9 +6,10 @@ Implements the ground-station side of the MAVLink mission protocol (mavlink.io/e
   MISSION_REQUEST, in any order, repeated) -> MISSION_ITEM_INT (MISSION_ITEM when asked with MISSION_REQUEST)
   -> the vehicle's MISSION_ACK. MISSION_COUNT is resent while no request comes back; the last item is resent when
   the vehicle goes quiet; an error ACK names the item last requested and the MAV_MISSION_RESULT.
-- Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> one outstanding MISSION_REQUEST_INT at a time, the lowest
-  missing seq, re-requested on timeout; out-of-order and duplicate items are accepted; MISSION_ACK ACCEPTED ends
-  it. A vehicle that answers with MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST.
+- Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT for the lowest missing seqs (one at a
+  time as the spec has it, or a small window of them so that losses overlap), re-requested on timeout;
+  out-of-order and duplicate items are accepted; MISSION_ACK ACCEPTED ends it. A vehicle that answers with
+  MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST.
 - Clear: MISSION_CLEAR_ALL until a MISSION_ACK. Set current: MISSION_SET_CURRENT until MISSION_CURRENT shows it.
 
 The protocol logic lives in pure state machines (``UploadTransfer``, ``DownloadTransfer``, ``ClearTransfer``,
@@ -426,7 +427,12 @@ class DownloadResult:
 
 
 class DownloadTransfer(_Transfer):
-    """Client side of a mission download."""
+    """Client side of a mission download.
+
+    ``window`` is how many item requests may be outstanding at once. 1 is the spec's one-at-a-time exchange;
+    more lets the losses of a bad link overlap instead of adding up (vehicles answer each MISSION_REQUEST_INT on
+    its own: ArduPilot, the simulator and MAVSDK do), always asking for the lowest missing items.
+    """
 
     #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST
     INT_FALLBACK_AFTER = 2
@@ -438,14 +444,19 @@ class DownloadTransfer(_Transfer):
         target_component: int = 1,
         mission_type: int = MISSION,
         timeouts: MissionTimeouts = MissionTimeouts(),
+        window: int = 1,
     ) -> None:
+        if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
+            raise ValueError(f"window must be an integer in 1..64, got {window!r}")
         super().__init__(target_system, target_component, timeouts)
         self.mission_type = _check_mission_type(mission_type)
+        self.window = window
         self.count: int | None = None
         self.received: dict[int, MissionItem] = {}
         self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
         self.use_int = True
-        self.outstanding: int | None = None
+        self.outstanding: set[int] = set()  # requested, not yet received
+        self._next_new = 0  # lowest seq never requested
         self.duplicates = 0
         self.result: DownloadResult | None = None
 
@@ -462,10 +473,14 @@ class DownloadTransfer(_Transfer):
             self.target_system, self.target_component, self.mission_type
         )
 
-    def _request(self, seq: int) -> list:
-        self.outstanding = seq
+    def _request(self, seq: int):
+        self.outstanding.add(seq)
         cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
-        return [cls(self.target_system, self.target_component, seq, self.mission_type)]
+        return cls(self.target_system, self.target_component, seq, self.mission_type)
+
+    @property
+    def first_missing(self) -> int | None:
+        return min(self.outstanding) if self.outstanding else None
 
     def on_message(self, msg, now: float) -> list:
         if not self.running or not _type_matches(msg, self.mission_type):
@@ -482,7 +497,7 @@ class DownloadTransfer(_Transfer):
         if kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
             name = mission_result_name(msg.type)
             self._fail(MissionRejected(f"vehicle refused the download: {name}", result=msg.type,
-                                       item_seq=self.outstanding, vehicle_state=UNCHANGED))  # fmt: skip
+                                       item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
         return []
 
     def _on_item(self, msg, now: float) -> list:
@@ -494,30 +509,34 @@ class DownloadTransfer(_Transfer):
             self.duplicates += 1
             return []
         self.received[msg.seq] = MissionItem.from_message(msg)
+        self.outstanding.discard(msg.seq)
         if not as_int:
             self.float_seqs.add(msg.seq)
         self._progress(now)
-        if self.outstanding is not None and self.outstanding not in self.received:
-            return []  # an out-of-order item; the outstanding request is still awaited
-        return self._next()
+        return self._next()  # an unrequested (out-of-order) item just frees no window slot
 
     def _next(self) -> list:
+        """Finish when every item is here; else top the window up with the lowest items never requested."""
         assert self.count is not None
-        missing = next((seq for seq in range(self.count) if seq not in self.received), None)
-        if missing is None:
+        if len(self.received) == self.count:
             items = tuple(self.received[seq] for seq in range(self.count))
             self.result = DownloadResult(items=items, int_form=not self.float_seqs)
             self._finish()
             return [self._ack(mavlink.MAV_MISSION_ACCEPTED)]
-        return self._request(missing)
+        requests = []
+        while len(self.outstanding) < self.window and self._next_new < self.count:
+            if self._next_new not in self.received:
+                requests.append(self._request(self._next_new))
+            self._next_new += 1
+        return requests
 
     def _resend(self) -> list:
+        """Ask again for every outstanding item (a window's worth at most)."""
         if self.count is None:
             return [self._request_list()]
         if not self.received and self.use_int and self.tries >= self.INT_FALLBACK_AFTER:
             self.use_int = False  # maybe the vehicle does not speak MISSION_REQUEST_INT
-        assert self.outstanding is not None
-        return self._request(self.outstanding)
+        return [self._request(seq) for seq in sorted(self.outstanding)]
 
     def _timeout_error(self, now: float) -> MissionError:
         if self.count is None:
@@ -525,9 +544,9 @@ class DownloadTransfer(_Transfer):
                 f"no MISSION_COUNT after {self._waited(now)} of MISSION_REQUEST_LIST", vehicle_state=UNCHANGED
             )
         return MissionTransferTimeout(
-            f"item {self.outstanding} never arrived after {self._waited(now)} of its request "
+            f"item {self.first_missing} never arrived after {self._waited(now)} of its request "
             f"({len(self.received)} of {self.count} received)",
-            item_seq=self.outstanding,
+            item_seq=self.first_missing,
             vehicle_state=UNCHANGED,
         )
 
@@ -701,6 +720,9 @@ _MISSION_TYPES = frozenset(
      "MISSION_CURRENT"}
 )  # fmt: skip
 
+#: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
+DEFAULT_DOWNLOAD_WINDOW = 8
+
 #: longest sleep of the drive loop, so a cancel event is noticed promptly
 _MAX_WAIT_S = 0.05
 
@@ -723,9 +745,13 @@ class MissionClient:
         *,
         clock: Callable[[], float] = time.monotonic,
         timeouts: MissionTimeouts = MissionTimeouts(),
+        download_window: int = DEFAULT_DOWNLOAD_WINDOW,
     ) -> None:
         if not isinstance(target_system, int) or not 1 <= target_system <= 255:
             raise ValueError(f"target_system must be 1..255, got {target_system!r}")
+        if not isinstance(download_window, int) or not 1 <= download_window <= 64:
+            raise ValueError(f"download_window must be an integer in 1..64, got {download_window!r}")
+        self.download_window = download_window
         self.conn = conn
         self.target_system = target_system
         self.target_component = target_component
@@ -804,7 +830,8 @@ class MissionClient:
     # --- internals ------------------------------------------------------------------------------------------
     def _download(self, mission_type: int, progress, cancel) -> DownloadResult:
         transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
-                                    mission_type=mission_type, timeouts=self.timeouts)  # fmt: skip
+                                    mission_type=mission_type, timeouts=self.timeouts,
+                                    window=self.download_window)  # fmt: skip
         self._run(transfer, cancel, progress)
         assert transfer.result is not None
         return transfer.result

@@ -372,6 +372,27 @@ def test_download_accepts_out_of_order_and_duplicate_items():
     assert t.duplicates == 1 and [i.seq for i in t.result.items] == [0, 1, 2]
 
 
+def test_download_window_keeps_several_requests_in_flight_and_re_requests_only_the_missing():
+    items = mission(6)
+    t = DownloadTransfer(target_system=1, timeouts=TIMEOUTS, window=3)
+    t.start(0.0)
+    assert [m.seq for m in t.on_message(count(6), 0.1)] == [0, 1, 2]
+    assert [m.seq for m in t.on_message(item_msg(items[1]), 0.11)] == [3]  # item 0 (or its request) was lost
+    assert [m.seq for m in t.on_message(item_msg(items[2]), 0.12)] == [4]
+    again = t.on_tick(0.5)
+    assert [m.seq for m in again] == [0, 3, 4] and types(again) == ["MISSION_REQUEST_INT"] * 3
+    assert [m.seq for m in t.on_message(item_msg(items[4]), 0.6)] == [5]  # a slot is free again
+    assert t.on_message(item_msg(items[0]), 0.6) == [] and t.on_message(item_msg(items[3]), 0.6) == []
+    assert types(t.on_message(item_msg(items[5]), 0.61)) == ["MISSION_ACK"] and t.status is TransferStatus.DONE
+    assert [i.seq for i in t.result.items] == list(range(6))
+
+
+@pytest.mark.parametrize("window", [0, 65, 2.0, True])
+def test_download_window_must_be_1_to_64(window):
+    with pytest.raises(ValueError, match="window must be an integer in 1..64, got "):
+        DownloadTransfer(target_system=1, window=window)
+
+
 def test_download_ignores_duplicate_count():
     t = download()
     t.start(0.0)
