@@ -237,3 +237,34 @@ def test_serial_link_on_a_pseudo_terminal():
         transport.close()
         os.close(master)
         os.close(slave)
+
+
+def _read_until(transport, expected: bytes, timeout_s: float = 2.0) -> bool:
+    got: list[bytes] = []
+    return wait_until(lambda: got.extend(transport.read()) or b"".join(got) == expected, timeout_s)
+
+
+def test_tcp_client_connects_and_reconnects_after_the_server_restarts():
+    from sim.links import TcpClient
+
+    port = free_tcp_port()
+    clock = [0.0]
+    client = TcpClient("127.0.0.1", port, wall=lambda: clock[0])  # nobody listening yet: no socket, no error
+    try:
+        client.write(b"lost")
+        for _round in range(2):
+            listener = socket.create_server(("127.0.0.1", port))
+            listener.settimeout(2.0)
+            clock[0] += TcpClient.RETRY_S + 0.1  # the retry interval has passed
+            client.write(b"")  # write and read both (re)connect
+            conn, _ = listener.accept()
+            conn.settimeout(2.0)
+            client.write(b"ping")
+            assert conn.recv(10) == b"ping"
+            conn.sendall(b"pong")
+            assert _read_until(client, b"pong")
+            conn.close()
+            listener.close()
+            assert wait_until(lambda: client.read() == [] and not client.filenos(), 2.0), "server gone: dropped"
+    finally:
+        client.close()
