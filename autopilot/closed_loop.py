@@ -53,6 +53,34 @@ def paper_disturbance() -> YawDisturbance:
 
 
 @dataclass(frozen=True)
+class SensorNoise:
+    """White Gaussian noise on what the controller measures (the plant itself is not affected), seeded.
+
+    Parameters
+    ----------
+    yaw_rate_std_rad_s : gyro noise on r
+    heading_std_rad : compass/GNSS heading noise on psi_bar
+    cross_track_std_m : position noise on e
+    seed : random seed (runs are reproducible)
+    """
+
+    yaw_rate_std_rad_s: float = 0.0
+    heading_std_rad: float = 0.0
+    cross_track_std_m: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("yaw_rate_std_rad_s", "heading_std_rad", "cross_track_std_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.array([self.yaw_rate_std_rad_s, self.heading_std_rad, self.cross_track_std_m])
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A closed-loop run: plant, environment, initial state, duration.
 
@@ -64,6 +92,7 @@ class Scenario:
     initial_state : (r, psi_bar, e) at t = 0
     duration_s, sample_time_s : run length and control period
     substeps : RK4 steps per control period
+    noise : measurement noise seen by the controller (none by default, as in the paper)
     """
 
     plant: NomotoModel
@@ -73,6 +102,7 @@ class Scenario:
     duration_s: float = 120.0
     sample_time_s: float = 0.08
     substeps: int = 4
+    noise: SensorNoise = field(default_factory=SensorNoise)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0.0):
@@ -203,9 +233,13 @@ def simulate(scenario: Scenario, pilot: Pilot) -> SimulationResult:
     v_hat = np.zeros(n)
     fallbacks = 0
     previous = 0.0
+    rng = np.random.default_rng(scenario.noise.seed)
+    noise = rng.normal(size=(n, 3)) * scenario.noise.std
     for k in range(n):
         t = k * dt
-        out = pilot.command(states[k, :3], previous, dt)
+        measured = states[k, :3] + noise[k]
+        measured[1] = math.remainder(measured[1], 2.0 * math.pi)
+        out = pilot.command(measured, previous, dt)
         rudder[k] = out.command_rad
         d_true[k] = scenario.disturbance(t)
         d_hat[k] = out.disturbance_estimate

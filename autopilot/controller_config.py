@@ -126,7 +126,7 @@ RECOMMENDED = ControllerConfig(
     name="recommended",
     np_=30,
     nc=10,
-    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=5.0),
+    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=20.0),
     observer_convergence_s=0.3,
     use_drift=True,
     cross_track_cap_m=2.0,

@@ -1,8 +1,9 @@
 """The paper's Fig. 6 study: four controllers side by side on the nonlinear kinematics, figure and metrics tables.
 
 Controllers: the paper's MPC with its disturbance observer, the same MPC without the observer, the LOS + PID
-baseline, and the project's recommended configuration. Scenarios: Fig. 6 (literal K, sinusoidal yaw disturbance)
-and, beyond the paper, a steady 0.2 m/s cross current and a constant yaw disturbance.
+baseline, and the project's recommended configuration. Scenarios: Fig. 6 (literal K, sinusoidal yaw disturbance,
+perfect measurements as in the paper), the same with noisy sensors, and, beyond the paper, a steady 0.2 m/s cross
+current and a constant yaw disturbance.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from autopilot.closed_loop import (
     MpcPilot,
     Pilot,
     Scenario,
+    SensorNoise,
     SimulationResult,
     YawDisturbance,
     compute_metrics,
@@ -37,6 +39,8 @@ BAND_M = 0.5
 #: beyond-the-paper scenarios
 CROSS_CURRENT_M_S = 0.2
 CONSTANT_YAW_DISTURBANCE = 1.0
+#: sensor noise of the noisy Fig. 6 variant: a MEMS gyro, a GNSS compass, RTK-class position
+NOISE = SensorNoise(yaw_rate_std_rad_s=math.radians(0.5), heading_std_rad=math.radians(0.5), cross_track_std_m=0.05)
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,11 @@ def fig6_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) ->
     return Scenario(plant=plant, duration_s=duration_s)
 
 
+def noisy_fig6_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
+    """Fig. 6 with the controller measuring through noisy sensors (``NOISE``, seeded)."""
+    return Scenario(plant=plant, duration_s=duration_s, noise=NOISE)
+
+
 def cross_current_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
     """Fig. 6's start, no yaw disturbance, a steady current pushing the boat across the path."""
     return Scenario(
@@ -78,6 +87,7 @@ class StudyRow:
 
     controller: str
     fig6: Metrics
+    noisy_fig6: Metrics
     cross_current_steady_m: float
     constant_yaw_steady_m: float
 
@@ -94,6 +104,7 @@ def run_study(duration_s: float = 120.0) -> PaperStudy:
     rows, runs = [], {}
     for entry in controllers():
         fig6 = simulate(fig6_scenario(duration_s), entry.make(HEU3_PAPER))
+        noisy = simulate(noisy_fig6_scenario(duration_s), entry.make(HEU3_PAPER))
         current = simulate(cross_current_scenario(duration_s), entry.make(HEU3_PAPER))
         constant = simulate(constant_yaw_scenario(duration_s), entry.make(HEU3_PAPER))
         runs[entry.name] = fig6
@@ -101,6 +112,7 @@ def run_study(duration_s: float = 120.0) -> PaperStudy:
             StudyRow(
                 controller=entry.name,
                 fig6=compute_metrics(fig6, BAND_M, AFTER_S),
+                noisy_fig6=compute_metrics(noisy, BAND_M, AFTER_S),
                 cross_current_steady_m=compute_metrics(current, BAND_M, AFTER_S).steady_error_m,
                 constant_yaw_steady_m=compute_metrics(constant, BAND_M, AFTER_S).steady_error_m,
             )
@@ -119,6 +131,8 @@ _COLUMNS = [
     ("max_after_60s_m", "max after 60 s (m)", "{:.3f}"),
     ("rudder_rate_rms_deg_s", "rudder rate RMS (deg/s)", "{:.2f}"),
     ("rudder_travel_deg_per_s", "rudder travel (deg/s)", "{:.2f}"),
+    ("noisy_rms_after_60s_m", "noisy sensors: RMS after 60 s (m)", "{:.3f}"),
+    ("noisy_rudder_rate_rms_deg_s", "noisy sensors: rudder rate RMS (deg/s)", "{:.1f}"),
     ("cross_current_steady_m", "steady e, 0.2 m/s current (m)", "{:.3f}"),
     ("constant_yaw_steady_m", "steady e, constant yaw dist. (m)", "{:.3f}"),
 ]
@@ -141,6 +155,8 @@ def table_records(study: PaperStudy) -> list[dict[str, float | str]]:
                 "max_after_60s_m": m.max_after_m,
                 "rudder_rate_rms_deg_s": m.rudder_rate_rms_deg_s,
                 "rudder_travel_deg_per_s": m.rudder_travel_deg_per_s,
+                "noisy_rms_after_60s_m": row.noisy_fig6.rms_after_m,
+                "noisy_rudder_rate_rms_deg_s": row.noisy_fig6.rudder_rate_rms_deg_s,
                 "cross_current_steady_m": row.cross_current_steady_m,
                 "constant_yaw_steady_m": row.constant_yaw_steady_m,
             }
@@ -187,6 +203,7 @@ def write_outputs(study: PaperStudy, out_dir: Path, figure: bool = True) -> list
         "after_s": AFTER_S,
         "cross_current_m_s": CROSS_CURRENT_M_S,
         "constant_yaw_disturbance": CONSTANT_YAW_DISTURBANCE,
+        "noise": asdict(NOISE),
     }
     paths[1].write_text(
         json.dumps({"meta": meta, "rows": [{k: _json_value(v) for k, v in r.items()} for r in records]}, indent=2)

@@ -163,3 +163,23 @@ def test_recommended_holds_the_physical_boat_offset_free_despite_model_error():
     assert np.max(np.abs(run.rudder_rad)) <= RECOMMENDED.rudder_limit_rad
     assert np.max(np.abs(np.diff(run.rudder_rad))) <= RECOMMENDED.rudder_rate_limit_rad_s * 0.08 + 1e-12
     assert run.drift_estimate_m_s[-1] == pytest.approx(0.2, abs=0.01)
+
+
+def test_sensor_noise_is_seeded_and_reaches_only_the_controller():
+    from autopilot.closed_loop import SensorNoise
+
+    noise = SensorNoise(yaw_rate_std_rad_s=0.01, heading_std_rad=0.01, cross_track_std_m=0.05, seed=4)
+    scenario = Scenario(plant=HEU3_PAPER, duration_s=15.0, noise=noise)
+    a = simulate(scenario, MpcPilot(HEU3_PAPER, PAPER))
+    b = simulate(scenario, MpcPilot(HEU3_PAPER, PAPER))
+    clean = simulate(Scenario(plant=HEU3_PAPER, duration_s=15.0), MpcPilot(HEU3_PAPER, PAPER))
+    assert np.array_equal(a.states, b.states)  # reproducible
+    assert not np.array_equal(a.rudder_rad, clean.rudder_rad)  # the controller saw the noise
+    assert np.all(np.diff(a.along_track_m) > 0.0)  # and the boat still sails on
+
+
+def test_bad_sensor_noise():
+    from autopilot.closed_loop import SensorNoise
+
+    with pytest.raises(ValueError, match="cross_track_std_m must be finite and >= 0"):
+        SensorNoise(cross_track_std_m=-0.1)
