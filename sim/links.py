@@ -143,6 +143,8 @@ class UdpServer(Transport):
                 return chunks
             except ConnectionRefusedError:  # ICMP from a peer that went away; the read is still fine next time
                 continue
+            except OSError:  # any other socket error: nothing more to read this turn
+                return chunks
             if addr not in self.peers:
                 self.peers.append(addr)
                 del self.peers[:-_MAX_UDP_PEERS]
@@ -154,8 +156,8 @@ class UdpServer(Transport):
                 self._sock.sendto(data, addr)
             except ConnectionRefusedError:
                 self.peers.remove(addr)
-            except (BlockingIOError, InterruptedError):
-                pass  # socket buffer full: drop, as a radio would
+            except OSError:
+                pass  # buffer full, network unreachable...: drop the frame, as a radio would
 
     def close(self) -> None:
         self._sock.close()
@@ -188,9 +190,11 @@ class UdpClient(Transport):
                 return chunks
             except ConnectionRefusedError:  # nobody listening at the far end yet
                 continue
+            except OSError:
+                return chunks
 
     def write(self, data: bytes) -> None:
-        with contextlib.suppress(ConnectionRefusedError, BlockingIOError, InterruptedError):
+        with contextlib.suppress(OSError):  # nobody listening, buffer full, unreachable: drop, as a radio would
             self._sock.sendto(data, self._addr)
 
     def close(self) -> None:
