@@ -157,3 +157,21 @@ def test_too_many_items_is_no_space_and_an_item_past_the_count_is_invalid_sequen
     ack = peer.request(waypoint(5, *HOME).to_int_message(1, 1), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_INVALID_SEQUENCE
     assert_alive(peer)
+
+
+def test_set_current_out_of_range_is_refused_and_clear_all_leaves_only_home(peer):
+    assert peer.upload_mission(GOOD).type == mavlink.MAV_MISSION_ACCEPTED
+    current = peer.request(
+        mavlink.MAVLink_mission_set_current_message(1, 1, 2), "MISSION_CURRENT", lambda m: m.seq == 2
+    )
+    assert current.total == len(GOOD)
+    since = peer.mark()
+    peer.send(mavlink.MAVLink_mission_set_current_message(1, 1, 9))
+    text = peer.wait("STATUSTEXT", lambda m: "out of range" in m.text, timeout_s=5, since=since)
+    assert text.msg.severity == mavlink.MAV_SEVERITY_WARNING
+    assert peer.wait("MISSION_CURRENT", timeout_s=5, since=text.index).msg.seq == 2
+    ack = peer.request(mavlink.MAVLink_mission_clear_all_message(1, 1, mavlink.MAV_MISSION_TYPE_ALL), "MISSION_ACK")
+    assert (ack.type, ack.mission_type) == (mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_ALL)
+    (home,) = peer.download_mission()
+    assert (home.x, home.y) == pytest.approx(HOME, abs=1e-7)
+    assert_alive(peer)
