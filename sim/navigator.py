@@ -30,6 +30,7 @@ from sim.vessel import ActuatorCommand
 
 GRAVITY_M_S2 = 9.81
 _MAX_JUMP_SEARCH = 1000  # bound on DO_JUMP chains while looking for the next NAV command
+_REVERSE_THROTTLE = 0.5  # station keeping: most astern throttle when the point is behind
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class NavParams:
     speed_i: float = 0.2  # ATC_SPEED_I
     speed_imax: float = 0.5  # ATC_SPEED_IMAX
     loiter_radius_m: float = 2.0  # LOIT_RADIUS: hold position within this distance
+    stop_decel_m_s2: float = 0.25  # approach deceleration before a point the boat stops at (loiter, RTL, last)
     rudder_limit_rad: float = math.radians(35.0)  # full steering output
 
     def __post_init__(self) -> None:
@@ -102,10 +104,16 @@ class _Leg:
     hold_s: float | None = None  # LOITER_TIME: seconds to hold after arrival; inf for LOITER_UNLIM
     is_rtl: bool = False
     arrived_at_s: float | None = None
+    last: bool = False  # no NAV command follows: the mission ends here
     segment: Segment = field(init=False)
 
     def __post_init__(self) -> None:
         self.segment = Segment.between(self.origin[0], self.origin[1], self.target[0], self.target[1])
+
+    @property
+    def stops(self) -> bool:
+        """Whether the boat stops at the target (hold, loiter, RTL, mission end) instead of driving on."""
+        return self.hold_s is not None or self.is_rtl or self.last
 
 
 @dataclass
@@ -253,6 +261,7 @@ class Navigator:
                     self._leg = leg
                     self._current_seq = index
                     self._do = _DoQueue(indices=self._following_do_items(index))
+                    leg.last = self._is_last_nav(index)
                     return
             elif handling in (Handling.DO, Handling.CONDITION):
                 self._do_item(item, meas)  # DO items before the first NAV command run at once
@@ -272,6 +281,15 @@ class Navigator:
             self._jumps_done[index] = done + 1
             return target
         return index + 1
+
+    def _is_last_nav(self, nav_index: int) -> bool:
+        """No NAV command (and no DO_JUMP that could lead to one) after ``nav_index``."""
+        for item in self._items[nav_index + 1 :]:
+            if item.command == mavlink.MAV_CMD_DO_JUMP or rover_handling(item.command) in (
+                Handling.WAYPOINT, Handling.LOITER, Handling.RTL,
+            ):  # fmt: skip
+                return False
+        return True
 
     def _following_do_items(self, nav_index: int) -> list[int]:
         out = []
@@ -441,6 +459,9 @@ class Navigator:
         accel = max(-max_acc, min(max_acc, l1.lateral_accel_m_s2))
         rate = accel / max(speed, 0.3)
         steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
+        if leg.stops:  # slow down to stop at the point rather than coast past it
+            braking = math.sqrt(2.0 * p.stop_decel_m_s2 * math.dist(self._pos, target))
+            target_speed = min(target_speed, max(0.3, braking))
         throttle = self._speed.update(target_speed, speed, p, dt)
         out.update(
             command=ActuatorCommand(steer * p.rudder_limit_rad, throttle),
@@ -466,9 +487,17 @@ class Navigator:
         # speed grows with the distance outside the radius, up to cruise
         target_speed = min(p.cruise_speed_m_s, 0.3 * (dist - p.loiter_radius_m) + 0.3)
         heading_error = math.atan2(math.sin(bearing - meas.heading_rad), math.cos(bearing - meas.heading_rad))
-        rate = 1.0 * heading_error
-        steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
-        throttle = self._speed.update(target_speed * max(0.0, math.cos(heading_error)) + 0.1, meas.surge_m_s, p, dt)
+        if abs(heading_error) > math.pi / 2:
+            # the point is behind: back towards it, as Rover's loiter may (a rudder without slipstream barely
+            # steers astern, so keep it centred and let the heading be)
+            self._turn.reset()
+            self._speed.reset()
+            rate, steer = 0.0, 0.0
+            throttle = -_REVERSE_THROTTLE * min(1.0, (dist - p.loiter_radius_m) / p.loiter_radius_m + 0.3)
+        else:
+            rate = 1.0 * heading_error
+            steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
+            throttle = max(0.0, self._speed.update(target_speed * math.cos(heading_error), meas.surge_m_s, p, dt))
         out.update(command=ActuatorCommand(steer * p.rudder_limit_rad, throttle), target_speed_m_s=target_speed,
                    desired_turn_rate_rad_s=rate)  # fmt: skip
         return out

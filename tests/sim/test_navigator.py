@@ -257,7 +257,7 @@ def test_hold_position_keeps_station_in_a_current():
     nav.hold_position()  # before any update: holds where the first update finds the boat
     outputs = fly(world, nav, 180.0)
     dist = [o.wp_dist_m for o in outputs]
-    assert max(dist[600:]) < 10.0  # measured: about 6.5 m (it drifts out of LOIT_RADIUS, turns, drives back)
+    assert max(dist[600:]) < 6.0  # measured: about 5 m (it drifts out of LOIT_RADIUS and backs or drives in)
     assert outputs[-1].activity is Activity.STATION
     assert any(o.command.throttle > 0.0 for o in outputs)  # it had to drive back against the current
 
@@ -269,3 +269,21 @@ def test_cruise_speed_comes_from_the_params_given_to_update():
     outputs = fly(world, nav, 60.0, params=NavParams(cruise_speed_m_s=2.5, cruise_throttle=0.8))
     assert outputs[-1].target_speed_m_s == 2.5
     assert world.measure().ground_speed_m_s == pytest.approx(2.5, abs=0.1)
+
+
+def test_loiter_unlimited_holds_for_ever_and_speed_minus_one_changes_nothing():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    items = mission(
+        world,
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, None, None, 1, -1.0),
+        (mavlink.MAV_CMD_NAV_LOITER_UNLIM, 25.0, 0.0, 0, 0),
+        (WP, 0.0, 0.0, 0, 0),
+    )
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 150.0)
+    assert not any(o.finished for o in outputs)
+    assert reached(outputs) == [2]
+    assert "Loitering at item 2" in messages(outputs)
+    assert not any(m.startswith("Speed set") for m in messages(outputs))
+    assert outputs[-1].current_seq == 2 and outputs[-1].wp_dist_m < 6.0
