@@ -33,6 +33,7 @@ download (``MissionClient.upload(verify=True)`` does that download and settles i
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import math
 import queue
@@ -175,7 +176,7 @@ class _Transfer:
             return []
         if now >= self._give_up_at:
             self._fail(self._timeout_error(now))
-            return []
+            return self._on_give_up()
         self.tries += 1
         self.resends += 1
         self._rto_s = min(self._rto_s * 2.0, self.timeouts.max_resend_s)  # back off while nothing comes back
@@ -199,6 +200,10 @@ class _Transfer:
 
     def _cancel_state(self) -> str:
         return UNCHANGED
+
+    def _on_give_up(self) -> list:
+        """Messages to send once the transfer timed out (none by default)."""
+        return []
 
     def _give_up_s(self) -> float:
         return self.timeouts.give_up_s
@@ -406,6 +411,11 @@ class UploadTransfer(_Transfer):
 
     def _cancel_state(self) -> str:
         return UNKNOWN_AFTER_ALL_SENT if self.count and len(self.sent) == self.count else KEEPS_PREVIOUS
+
+    def _on_give_up(self) -> list:
+        """Best effort: tell the vehicle we stopped, so if the link comes back it does not wait for us (and
+        refuse other uploaders) until its own timeout."""
+        return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
 
     @property
     def ack_missing_only(self) -> bool:
@@ -777,6 +787,13 @@ class MissionClient:
         MissionVerifyFailed; each says what the vehicle holds.
         """
         items = list(items)
+        for seq, item in enumerate(items):
+            if not (math.isfinite(item.x) and math.isfinite(item.y)):  # MISSION_ITEM_INT has no NaN
+                raise MissionRejected(
+                    f"item {seq} ({command_name(item.command)}): x/y must be finite numbers, got {item.x!r}, "
+                    f"{item.y!r} (MISSION_ITEM_INT cannot carry NaN); nothing was sent",
+                    item_seq=seq, vehicle_state=KEEPS_PREVIOUS,
+                )  # fmt: skip
         if check_items:
             for seq, item in enumerate(items):
                 result = validate_item(item)
@@ -856,9 +873,11 @@ class MissionClient:
             return False
         if self.target_component and msg.get_srcComponent() != self.target_component:
             return False
-        target = getattr(msg, "target_system", 0)
-        ours = getattr(self.conn, "source_system", None)
-        return not (target and ours is not None and target != ours)
+        for field, ours in (("target_system", "source_system"), ("target_component", "source_component")):
+            target, own_id = getattr(msg, field, 0), getattr(self.conn, ours, None)
+            if target and own_id is not None and target != own_id:
+                return False  # addressed to another ground station
+        return True
 
     def _drive(self, transfer: _Transfer, cancel: threading.Event | None, progress: ProgressCallback | None) -> None:
         """Run ``transfer`` to its end: wake on each message or deadline, send what it asks for."""
@@ -889,6 +908,11 @@ class MissionClient:
                 if progress is not None and current is not None and current != last_progress:
                     last_progress = current
                     progress(*current)
+        except BaseException:
+            # A progress callback that raised, or Ctrl-C: do not leave the vehicle waiting mid-transfer.
+            with contextlib.suppress(Exception):
+                self._send(transfer.cancel(self.clock()))
+            raise
         finally:
             unsubscribe()
 

@@ -160,7 +160,8 @@ def test_upload_resends_count_then_fails_within_the_spec_bound_keeping_previous_
     more, ended = run_until_done(t, 0.0)
     sends += more
     # no round trip measured yet: resends max_resend_s apart; gives up after 1.5 s x (5 + 1)
-    assert types(sends) == ["MISSION_COUNT"] * 18
+    assert types(sends) == ["MISSION_COUNT"] * 18 + ["MISSION_ACK"]  # and a best-effort OPERATION_CANCELLED
+    assert sends[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert t.status is TransferStatus.FAILED and isinstance(t.error, MissionTransferTimeout)
     assert ended == pytest.approx(9.0)
     assert str(t.error) == (
@@ -562,6 +563,27 @@ def test_client_refuses_bad_item_before_sending_anything():
     ):
         MissionClient(link, 1, timeouts=FAST).upload(bad)
     assert link.sent == []
+
+
+def test_client_refuses_nan_coordinates_before_sending_anything():
+    link = LoopbackLink()
+    bad = [*mission(1), MissionItem(seq=1, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, x=float("nan"))]
+    with pytest.raises(MissionRejected, match=r"item 1 \(DO_CHANGE_SPEED\): x/y must be finite numbers, got nan"):
+        MissionClient(link, 1, timeouts=FAST).upload(bad, check_items=False)
+    assert link.sent == []
+
+
+def test_client_cancels_the_vehicle_side_when_a_progress_callback_raises():
+    link = LoopbackLink()
+
+    def broken(done: int, total: int) -> None:
+        if done == 2:
+            raise RuntimeError("progress bar crashed")
+
+    with pytest.raises(RuntimeError, match="progress bar crashed"):
+        MissionClient(link, 1, timeouts=FAST).upload(mission(5), progress=broken)
+    assert link.sent[-1].get_type() == "MISSION_ACK" and link.sent[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert not link.server.upload_in_progress and link.store.items() == ()
 
 
 def test_client_vehicle_rejection_keeps_previous_mission():
