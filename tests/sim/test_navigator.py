@@ -257,7 +257,7 @@ def test_hold_position_keeps_station_in_a_current():
     nav.hold_position()  # before any update: holds where the first update finds the boat
     outputs = fly(world, nav, 180.0)
     dist = [o.wp_dist_m for o in outputs]
-    assert max(dist[600:]) < 6.0  # measured: about 5 m (it drifts out of LOIT_RADIUS and backs or drives in)
+    assert max(dist[600:]) < 6.0  # measured: about 3.8 m (drifts out of LOIT_RADIUS, backs or drives in)
     assert outputs[-1].activity is Activity.STATION
     assert any(o.command.throttle > 0.0 for o in outputs)  # it had to drive back against the current
 

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from autopilot.identification import ManeuverLog, ZigzagController, fit_nomoto
 from sim.config import VesselConfig
@@ -139,3 +141,24 @@ def test_impossible_surge_damping_is_a_config_error():
 
     with pytest.raises(ConfigError, match="surge_linear_damping_n_s_m = 30.0 is too large"):
         make_model(VesselConfig(surge_linear_damping_n_s_m=30.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    name=st.sampled_from(MODELS),
+    rudders=st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=30),
+    throttle=st.floats(-2.0, 2.0),
+    dt=st.floats(0.001, 0.1),
+)
+def test_actuator_limits_and_wrapped_heading_hold_for_any_command(name, rudders, throttle, dt):
+    cfg = VesselConfig(model=name)
+    model = make_model(cfg)
+    state, _ = cruise_state(model)
+    for rudder in rudders:
+        before = state.rudder_rad
+        state = dynamics(state, ActuatorCommand(rudder, throttle), CALM, dt, model)
+        assert abs(state.rudder_rad) <= cfg.rudder_limit_rad + 1e-12
+        assert abs(state.rudder_rad - before) <= cfg.rudder_rate_rad_s * dt + 1e-12
+        assert -1.0 <= state.prop <= 1.0
+        assert -math.pi < state.heading_rad <= math.pi
+        assert all(math.isfinite(v) for v in (state.north_m, state.east_m, state.u_m_s, state.v_m_s, state.r_rad_s))
