@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 
 @dataclass(frozen=True)
@@ -61,6 +60,8 @@ class NomotoModel:
         m[:n, :n] = a
         m[:n, n : n + 1] = b
         m[:n, n + 1 : n + 2] = g
+        from scipy.linalg import expm  # imported here: scipy.linalg costs ~1 s, and the simulator never needs it
+
         phi = expm(m * dt)
         return DiscreteModel(a=phi[:n, :n], b=phi[:n, n : n + 1], g=phi[:n, n + 1 : n + 2], dt=dt)
 
