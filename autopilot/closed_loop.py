@@ -144,8 +144,12 @@ class MpcPilot:
         self.drift = DriftEstimator(config.drift_process_std, config.drift_measurement_std_m)
         self.statuses: dict[MpcStatus, int] = dict.fromkeys(MpcStatus, 0)
 
-    def command(self, x: np.ndarray, previous_command: float, dt: float) -> PilotOutput:
+    def command(self, x: np.ndarray, previous_command: float, dt: float, speed_m_s: float | None = None) -> PilotOutput:
+        """One control step on a fresh measurement: ``dt`` is the time since the previous one (may vary), and a
+        measured ``speed_m_s`` re-discretises the MPC when it differs from the model's U by more than 5 %."""
         r, psi, e = (float(v) for v in x)
+        if speed_m_s is not None:
+            self.mpc.set_speed(speed_m_s)
         d_hat = self.observer.update(r, previous_command, dt).disturbance if self.config.use_observer else 0.0
         v_hat = self.drift.update(e, psi, self.mpc.model.U, dt).drift_m_s if self.config.use_drift else 0.0
         result = self.mpc.step(x, d_hat, v_hat, previous_command)

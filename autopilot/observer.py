@@ -25,6 +25,11 @@ where d_k is recovered from the measured yaw rate through the exact ZOH solution
 
 So the observer uses only measured r and the applied rudder, never d; dt may change from sample to sample
 (the flight controller's timestamps), and a constant d is recovered exactly once the filter has converged.
+
+Noise. d_k differentiates r: white gyro noise of standard deviation s_r gives d_k a standard deviation of
+s_r sqrt(1 + phi^2) / ((1 - phi) T), which the filter reduces by sqrt((1 - a) / (1 + a)). A shorter convergence
+time follows a varying disturbance more closely but passes more gyro noise to the rudder (through u_ss = -T d/K
+in the offset-free target); ``ObserverEstimate.measured`` exposes d_k for checking a tuning on logged data.
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ from autopilot.closed_loop import (
 )
 from autopilot.config import HEU3, HEU3_PAPER
 from autopilot.controller_config import PAPER, SolverKind
+from autopilot.mpc import MpcStatus
 
 
 def test_plant_matches_exact_yaw_rate_solution_and_nonlinear_kinematics():
@@ -183,3 +184,20 @@ def test_bad_sensor_noise():
 
     with pytest.raises(ValueError, match="cross_track_std_m must be finite and >= 0"):
         SensorNoise(cross_track_std_m=-0.1)
+
+
+def test_mpc_pilot_takes_irregular_dt_and_a_measured_speed():
+    from autopilot.controller_config import RECOMMENDED
+
+    pilot = MpcPilot(HEU3, RECOMMENDED)
+    rng = np.random.default_rng(2)
+    x, previous = np.array([0.0, -0.3, 5.0]), 0.0
+    for _ in range(50):
+        dt = float(rng.uniform(0.05, 0.2))  # telemetry does not arrive on a fixed clock
+        out = pilot.command(x, previous, dt, speed_m_s=2.0)
+        assert (
+            abs(out.command_rad - previous) <= RECOMMENDED.rudder_rate_limit_rad_s * RECOMMENDED.sample_time_s + 1e-12
+        )
+        previous = out.command_rad
+    assert pilot.mpc.model.U == 2.0  # re-discretised for the measured speed
+    assert pilot.statuses[MpcStatus.FAILED] == 0
