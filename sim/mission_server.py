@@ -18,8 +18,9 @@ What this implements
   last item (appended), as ArduPilot; another range -> MAV_MISSION_ERROR.
 - Download (vehicle -> GCS): MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST are
   answered statelessly, in any order and as often as asked, and no final MISSION_ACK is waited for (MAVProxy sends
-  none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, and *_INT frames come
-  back as their plain twins (``PLAIN_FRAME``, 6 -> 3). The MISSION list always has at least the home item.
+  none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, *_INT frames come back
+  as their plain twins (``PLAIN_FRAME``, 6 -> 3), the MISSION list always has at least the home item, and a list
+  that is being uploaded cannot be read meanwhile (DENIED).
 - MISSION_CLEAR_ALL (also MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT -> MISSION_CURRENT to every link,
   ``item_reached`` -> MISSION_ITEM_REACHED to every link.
 - mission_type: MISSION, FENCE and RALLY are all stored (FENCE and RALLY as simple lists whose items must be the
@@ -430,10 +431,20 @@ class MissionServer:
         log.debug("mission item %d from %s with no upload of type %d running: ignored", seq, peer, mission_type)
 
     # --- download -----------------------------------------------------------------------------------------------
-    def _on_request_list(self, peer: Peer, msg) -> None:
-        mission_type = getattr(msg, "mission_type", MISSION)
+    def _download_refused(self, peer: Peer, mission_type: int) -> bool:
+        """ACK an error and return True if this list cannot be read now: unknown type, or (as ArduPilot) an
+        upload of it is running, so a reader would see a list that is about to change."""
         if mission_type not in STORED_TYPES:
             self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return True
+        if self._upload is not None and self._upload.mission_type == mission_type:
+            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
+            return True
+        return False
+
+    def _on_request_list(self, peer: Peer, msg) -> None:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if self._download_refused(peer, mission_type):
             return
         count = self.store.download_count(mission_type)
         self._send(
@@ -442,8 +453,7 @@ class MissionServer:
 
     def _on_request(self, peer: Peer, msg) -> None:
         mission_type = getattr(msg, "mission_type", MISSION)
-        if mission_type not in STORED_TYPES:
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if self._download_refused(peer, mission_type):
             return
         if not 0 <= msg.seq < self.store.download_count(mission_type):
             self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
