@@ -404,17 +404,33 @@ def central_differences(log: ManeuverLog) -> tuple[np.ndarray, np.ndarray]:
     return rate, accel
 
 
+def heading_noise_std(log: ManeuverLog) -> float:
+    """Heading measurement noise (rad, one sigma) estimated from the data alone.
+
+    The fourth difference psi(k+2) - 4 psi(k+1) + 6 psi(k) - 4 psi(k-1) + psi(k-2) removes the smooth motion and
+    multiplies white noise variance by 70; its median absolute value (robust to the few samples at rudder steps)
+    / 0.6745 / sqrt(70) estimates sigma.
+    """
+    phi = _unwrapped(log)
+    if phi.size < 5:
+        raise IdentificationError(Unidentifiable.TOO_SHORT, f"{phi.size} samples, at least 5 are needed")
+    d4 = phi[4:] - 4.0 * phi[3:-1] + 6.0 * phi[2:-2] - 4.0 * phi[1:-3] + phi[:-4]
+    return float(np.median(np.abs(d4)) / 0.6745 / math.sqrt(70.0))
+
+
 def paper_method(
     log: ManeuverLog, *, turning_log: ManeuverLog | None = None, min_rudder_rad: float = math.radians(5.0),
-    min_yaw_accel_rad_s2: float = 0.02, max_relative_std: float = 0.5,
+    min_yaw_accel_rad_s2: float = 0.02, max_relative_std: float = 0.5, max_model_error_rad: float = math.radians(1.0),
 ) -> IdentificationResult:  # fmt: skip
     """The paper's per-sample estimate (eq. 23-27), averaged.
 
     K = psi'/delta (eq. 26) is averaged over the samples of ``turning_log`` (the turning test; default ``log``)
     with |delta| >= ``min_rudder_rad``; with that K, T = (K delta - psi')/psi'' (eq. 27) is averaged over the
     samples of ``log`` with |psi''| >= ``min_yaw_accel_rad_s2``. (Eq. 27 with the per-sample K of eq. 26 would be
-    identically zero, so K must come first.) Refuses a result that is not positive and finite, or whose standard
-    error exceeds ``max_relative_std`` of it.
+    identically zero, so K must come first.) Refuses a result that is not positive and finite, whose standard
+    error exceeds ``max_relative_std`` of it, or whose model, re-simulated on ``log``, misses the heading by more
+    than ``max_model_error_rad`` beyond the heading noise (:func:`heading_noise_std`). The last check matters: the
+    noise in the denominator psi'' biases T towards zero while the scatter still looks moderate.
     """
     _check_length(log)
     k_log = log if turning_log is None else turning_log
@@ -451,9 +467,19 @@ def paper_method(
                 f"eq. 23-27 give {name} = {value:.4g} with standard error {std:.3g} (the per-sample values scatter; "
                 "heading noise is amplified by 1/h^2 in psi'')",
             )
+    rms = _rms_with_free_start(log, K, T)
+    noise = heading_noise_std(log)
+    model_error = math.sqrt(max(rms * rms - noise * noise, 0.0))
+    if model_error > max_model_error_rad:
+        raise IdentificationError(
+            Unidentifiable.ILL_CONDITIONED,
+            f"eq. 23-27 give K = {K:.4g}, T = {T:.4g}, whose model misses the heading by "
+            f"{math.degrees(model_error):.2f} deg RMS beyond its {math.degrees(noise):.2f} deg noise (limit "
+            f"{math.degrees(max_model_error_rad):.2f} deg): the heading noise divided by h^2 in psi'' swamps eq. 27",
+        )
     warnings = ("eq. 25 as printed is a third difference; psi'' from the second difference of eq. 24",)
-    return IdentificationResult(K=K, T=T, method=Method.PAPER, rms_residual_rad=_rms_with_free_start(log, K, T),
-                                K_std=K_std, T_std=T_std, n_samples=len(log), warnings=warnings)  # fmt: skip
+    return IdentificationResult(K=K, T=T, method=Method.PAPER, rms_residual_rad=rms, K_std=K_std, T_std=T_std,
+                                n_samples=len(log), warnings=warnings)  # fmt: skip
 
 
 # --- steady turning circle ------------------------------------------------------------------------------------

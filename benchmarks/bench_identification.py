@@ -2,11 +2,14 @@
 
 Simulated +/-15 degree zigzags (60 s, 10 Hz, rate-limited rudder) and 15 degree turning circles of two known
 Nomoto boats, several seeds per row. Errors are mean absolute relative errors over the seeds; "refused" counts the
-logs an estimator declined (IdentificationError) instead of answering. The fit time is wall time per fit.
+logs an estimator declined (IdentificationError) instead of answering; the last column is what the paper's
+averages come to with its plausibility checks switched off (and how many gave T <= 0). The fit time is wall time
+per fit.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -37,11 +40,11 @@ def _errors(results, boat):
 
 def main() -> None:
     header = ("boat", "noise deg", "fit K err %", "fit T err %", "fit refused", "fit ms",
-              "paper K err %", "paper T err %", "paper refused")  # fmt: skip
+              "paper K err %", "paper T err %", "paper refused", "unchecked paper T err %")  # fmt: skip
     rows = []
     for name, boat in BOATS:
         for noise in NOISE_DEG:
-            fits, papers, fit_refused, paper_refused, fit_time = [], [], 0, 0, 0.0
+            fits, papers, unchecked, fit_refused, paper_refused, fit_time = [], [], [], 0, 0, 0.0
             for seed in SEEDS:
                 zigzag = simulate_zigzag(boat, noise_deg=noise, yaw_rate_noise_deg_s=0.0, seed=seed)
                 turning = simulate_turning_circle(boat, noise_deg=noise, yaw_rate_noise_deg_s=0.0, seed=seed)
@@ -55,9 +58,14 @@ def main() -> None:
                     papers.append(paper_method(zigzag, turning_log=turning))
                 except IdentificationError:
                     paper_refused += 1
+                # what the averages come to with the plausibility checks off (T <= 0 is still refused)
+                with contextlib.suppress(IdentificationError):
+                    unchecked.append(paper_method(zigzag, turning_log=turning, max_relative_std=math.inf,
+                                                  max_model_error_rad=math.inf))  # fmt: skip
             n = len(SEEDS)
             rows.append((name, f"{noise:g}", *_errors(fits, boat), f"{fit_refused}/{n}", f"{1e3 * fit_time / n:.0f}",
-                         *_errors(papers, boat), f"{paper_refused}/{n}"))  # fmt: skip
+                         *_errors(papers, boat), f"{paper_refused}/{n}",
+                         f"{_errors(unchecked, boat)[1]} ({n - len(unchecked)} T<=0)"))  # fmt: skip
     widths = [max(len(str(c)) for c in col) for col in zip(header, *rows, strict=True)]
     for row in (header, *rows):
         print("  ".join(f"{c:>{w}}" if i else f"{c:<{w}}" for i, (c, w) in enumerate(zip(row, widths, strict=True))))

@@ -14,6 +14,7 @@ from autopilot.identification import (
     Unidentifiable,
     ZigzagController,
     fit_nomoto,
+    heading_noise_std,
     identify,
     load_csv,
     nomoto_response,
@@ -65,13 +66,17 @@ def test_paper_method_is_refused_under_noise_and_worse_than_the_fit_at_low_noise
     with pytest.raises(IdentificationError, match="eq. 23-27 give T") as err:
         paper_method(noisy, turning_log=turning)
     assert err.value.reason is Unidentifiable.ILL_CONDITIONED
-    # with almost clean data it returns numbers, and they are further off than the fit's
+    # even 0.02 deg of noise biases eq. 27's T towards zero; the re-simulated model gives it away
     quiet = {"noise_deg": 0.02, "yaw_rate_noise_deg_s": 0.0, "seed": 5}
-    paper = paper_method(simulate_zigzag(HEU3, **quiet), turning_log=simulate_turning_circle(HEU3, **quiet))
-    fit = fit_nomoto(simulate_zigzag(HEU3, **quiet))
+    zigzag, turning = simulate_zigzag(HEU3, **quiet), simulate_turning_circle(HEU3, **quiet)
+    with pytest.raises(IdentificationError, match="misses the heading by .* beyond its 0.02 deg noise") as err:
+        paper_method(zigzag, turning_log=turning)
+    assert err.value.reason is Unidentifiable.ILL_CONDITIONED
+    paper = paper_method(zigzag, turning_log=turning, max_model_error_rad=math.inf)  # the numbers it would give
+    fit = fit_nomoto(zigzag)
     assert paper.method is Method.PAPER and paper.K > 0 and paper.T > 0
-    assert abs(paper.T / HEU3.T - 1) > 3 * abs(fit.T / HEU3.T - 1)
-    assert paper.rms_residual_rad > fit.rms_residual_rad
+    assert rel_error(paper.T, HEU3.T) > 0.5 > 0.02 > rel_error(fit.T, HEU3.T)
+    assert paper.rms_residual_rad > 10 * fit.rms_residual_rad
 
 
 def test_paper_method_on_clean_data_is_close():
@@ -80,6 +85,13 @@ def test_paper_method_on_clean_data_is_close():
     assert rel_error(result.K, HEU3.K) < 0.02
     assert rel_error(result.T, HEU3.T) < 0.06
     assert "third difference" in result.warnings[0]
+    assert math.degrees(result.rms_residual_rad) < 0.2
+
+
+@pytest.mark.parametrize("noise_deg", [0.0, 0.1, 0.5, 2.0])
+def test_heading_noise_is_estimated_from_the_data(noise_deg):
+    log = simulate_zigzag(SLOW_BOAT, noise_deg=noise_deg, seed=13)
+    assert math.degrees(heading_noise_std(log)) == pytest.approx(noise_deg, rel=0.15, abs=0.005)
 
 
 @pytest.mark.parametrize("boat", BOATS)
