@@ -24,13 +24,16 @@ sway only from external force:  (m - Y_vdot) v' = -Y_v v - Y_|v|v |v| v + Y_ext 
     M nu' + C_RB(nu) nu + C_A(nu) nu + D(nu) nu = tau_rudder + tau_prop + tau_ext
     M = diag(m - X_udot, m - Y_vdot, Iz - N_rdot)
     C_RB nu = [-m v r, m u r, 0],   C_A nu = [Y_vdot v r, -X_udot u r, (X_udot - Y_vdot) u v]   (Munk moment)
-    D nu = s [X_u u, Y_v v + Y_r r, N_v v + N_r r] + [X_|u|u |u| u, Y_|v|v |v| v, N_|r|r |r| r],  s = max(|u|/U0, 0.1)
+    D nu = [X_u u, s (Y_v v + Y_r r), s (N_v v + N_r r)] + [X_|u|u |u| u, Y_|v|v |v| v, N_|r|r |r| r]
+    with s = max(|u| / U0, 0.1): the hull's linear sway/yaw derivatives grow with speed, as lift on a hull does
 
 The rudder is a lifting foil at x_r (< 0, aft) in the hull flow plus part of the propeller slipstream:
 V_x^2 = max(u, 0)^2 + w 8 thrust / (rho pi D_p^2),  v_r = v + x_r r,  alpha = delta + atan2(v_r, V_x),
 L = 1/2 rho A_r C_L(alpha) (V_x^2 + v_r^2) with C_L = C_La alpha (stalls at 35 deg),
 tau_rudder = [-L sin delta, -L cos delta, -x_r L cos delta]: positive rudder turns to starboard (r > 0), as the
-Nomoto model's K > 0 does.
+Nomoto model's K > 0 does. With the defaults (``sim/default.toml``) a +/-15 deg zigzag at cruise identifies as
+K = 0.52 1/s, T = 0.46 s (``autopilot.identification.fit_nomoto``), near the physical HEU-3 reading K = 0.42 1/s,
+T = 0.41 s, and the steady 15 deg turning circle is 20 m across (Fig. 4), 7.7 m at full rudder.
 
 All functions here are pure; the hot loop uses plain Python floats (no numpy for 3-vectors) for speed.
 """
@@ -44,7 +47,7 @@ from dataclasses import dataclass
 from sim.config import ConfigError, VesselConfig
 
 _STALL_RAD = math.radians(35.0)
-_PROP_DIAMETER_M = 0.15  # HEU-3's propeller, for the slipstream speed behind it
+_PROP_DIAMETER_M = 0.15  # assumed propeller diameter (the paper gives none), for the slipstream speed
 _MIN_SPEED_SCALE = 0.1  # speed-scaled damping and Nomoto gains never drop below 10 % of their cruise values
 
 
