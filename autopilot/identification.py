@@ -12,8 +12,9 @@ Three estimators, one result type (:class:`IdentificationResult`):
 - :func:`paper_method`: the paper's per-sample estimate. Central differences give psi' (eq. 23) and psi''
   (eq. 24; eq. 25 as printed is a third difference, so the second difference of eq. 24 is used). K = psi'/delta
   (eq. 26) holds in a steady turn, T = (K delta - psi')/psi'' (eq. 27) needs a non-zero yaw acceleration, and both
-  are averaged. Samples with small |delta| or |psi''| are skipped. Heading noise is divided by h^2 in psi'', so with
-  realistic noise this estimate is poor (DESIGN.md); it is offered for comparison.
+  are averaged. Samples with small |delta| or |psi''| are skipped. Heading noise is divided by h^2 in psi'', which
+  biases T towards zero: already at 0.1 degree of noise T comes out about 95% low (benchmarks/bench_identification),
+  so an estimate whose re-simulated model misses the measured heading is refused. Offered for comparison.
 - :func:`turning_circle_gain`: K = r_ss / delta from the steady part of a turning circle (T is not observable
   there and is reported as NaN with a warning).
 
