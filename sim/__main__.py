@@ -8,6 +8,7 @@ is answering; SIGINT/SIGTERM stop it cleanly. Bad arguments give one ``usv-sim: 
 from __future__ import annotations
 
 import argparse
+import functools
 import signal
 import sys
 import time
@@ -20,7 +21,7 @@ from sim.flight_controller import FlightController, Severity
 from sim.links import Router, open_links, parse_link
 from sim.navigator import Navigator
 from sim.params import ParamStore, default_params_path
-from sim.runner import CONTROL_DT_S, Runner
+from sim.runner import CONTROL_DT_S, Runner, send_on
 from sim.telemetry import DEFAULT_MAX_WALL_HZ
 from sim.world import World
 
@@ -157,15 +158,13 @@ def _main(argv: Sequence[str] | None) -> int:
             for link in links:
                 link.enable_signing(key)
         world = World(config)
-        runner_box: list[Runner] = []
         fc = FlightController(
-            world, Navigator(world.frame), params, send=lambda link, msg: runner_box[0].send(link, msg),
+            world, Navigator(world.frame), params, send=functools.partial(send_on, links),
             link_count=len(links), rudder_limit_rad=config.vessel.rudder_limit_rad,
             max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m,
         )  # fmt: skip
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
                         stop_after_s=args.stop_after)  # fmt: skip
-        runner_box.append(runner)
         for line in warnings:
             fc.statustext(Severity.WARNING, line)
         stopping: list[int] = []

@@ -26,6 +26,12 @@ MAX_SLEEP_S = 0.05
 MAX_STEPS_PER_TURN = 250  # bounded work per turn, so links are read even when the physics cannot keep up
 
 
+def send_on(links: Sequence[Link], link: int | None, msg) -> None:
+    """The flight controller's ``send``: on ``links[link]``, or on every link for ``None``."""
+    for each in links if link is None else (links[link],):
+        each.send(msg)
+
+
 @dataclass
 class LoopStats:
     turns: int = 0
@@ -53,14 +59,6 @@ class Runner:
         self.control_dt_s = control_dt_s
         self.stop_after_s = stop_after_s
         self.stats = LoopStats()
-
-    def send(self, link: int | None, msg) -> None:
-        """The flight controller's ``send``: one link, or every link for ``None``."""
-        if link is None:
-            for each in self.links:
-                each.send(msg)
-        else:
-            self.links[link].send(msg)
 
     def poll_links(self) -> None:
         for link in self.links:
