@@ -9,8 +9,8 @@ is zero per segment, so (eq. 2-3)
 
 Sign convention, derived from e' = U sin(psi_bar). Headings are compass angles in the North-East plane
 (clockwise from north), so psi_bar > 0 means the bow points to the right (starboard) of the path direction and
-the boat drifts to the right, where e must grow. Hence **e > 0 means the vessel is right of the track** (looking
-along the path), e < 0 left of it:
+the boat moves to the right of the track, where e must grow. Hence **e > 0 means the vessel is right of the
+track** (looking along the path), e < 0 left of it:
 
     e = -(n - n0) sin(psi_SF) + (east - e0) cos(psi_SF)     s = (n - n0) cos(psi_SF) + (east - e0) sin(psi_SF)
 
@@ -25,6 +25,9 @@ Layers:
 - :class:`PathTracker` is the small state machine that owns the active target waypoint and switches to the next
   one by acceptance radius or by passing the perpendicular at the segment's end, reporting each switch as a
   :class:`WaypointReached` event (callers send MISSION_ITEM_REACHED / MISSION_SET_CURRENT from it).
+
+Curved paths are polylines from :mod:`autopilot.curves` (arcs, parametric curves, rounded corners) with a bounded
+chord error, so kappa = 0 holds per segment as eq. (2) assumes.
 """
 
 from __future__ import annotations
@@ -318,7 +321,8 @@ class SwitchReason(enum.Enum):
 
 @dataclass(frozen=True)
 class WaypointReached:
-    """The target waypoint ``index`` (with its ``sources``: mission seq numbers) was reached."""
+    """The target waypoint ``index`` (with its ``sources``: mission seq numbers) was reached. Empty ``sources``
+    mark an intermediate vertex (a curve sample from :mod:`autopilot.curves`): no mission item to report."""
 
     index: int
     sources: tuple[int, ...]
