@@ -7,9 +7,10 @@ What this implements
 - Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
   MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
   system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
-  with ``autopilot.mission.validate_item``. A missing item is re-requested every ``item_timeout_s`` (wall clock),
-  at most ``max_retries`` times, then the upload ends with MISSION_ACK OPERATION_CANCELLED. The stored mission is
-  replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
+  with ``autopilot.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
+  item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
+  with MISSION_ACK OPERATION_CANCELLED. The stored mission is replaced only when the last item has arrived
+  (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
   an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -374,6 +376,8 @@ class MissionServer:
             return
         item = MissionItem.from_message(msg)
         result = validate_for_type(item, up.mission_type)
+        if result == mavlink.MAV_MISSION_ACCEPTED:
+            result = self._check_jump(up, item)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             log.info("mission item %d from %s rejected: %s", msg.seq, peer, _result_name(result))
             self._finish(up, UploadEnd.REJECTED, result)
@@ -391,6 +395,19 @@ class MissionServer:
         else:
             up.retries = 0
             self._request(up, missing)
+
+    def _check_jump(self, up: _Upload, item: MissionItem) -> int:
+        """DO_JUMP must target an item of the mission being built, not home (ArduPilot answers MAV_MISSION_ERROR)."""
+        if item.command != mavlink.MAV_CMD_DO_JUMP:
+            return mavlink.MAV_MISSION_ACCEPTED
+        size = up.first + up.count
+        if up.partial:
+            size = max(size, len(self._stored_for_partial(up.mission_type)))
+        target = item.param1
+        if not (math.isfinite(target) and target == int(target) and 1 <= target < size):
+            log.info("DO_JUMP item %d targets %r, outside 1..%d", item.seq, target, size - 1)
+            return mavlink.MAV_MISSION_ERROR
+        return mavlink.MAV_MISSION_ACCEPTED
 
     def _stored_for_partial(self, mission_type: int) -> tuple[MissionItem, ...]:
         """The list a partial write edits: for MISSION an empty list still has its home slot (item 0)."""

@@ -190,6 +190,24 @@ def test_bad_item_aborts_with_its_error_code_and_keeps_the_old_mission(item, res
     assert not rig.server.upload_in_progress
 
 
+@pytest.mark.parametrize("target", [0.0, 3.0, 1.5, float("nan")])
+def test_do_jump_outside_the_mission_is_an_error(target):
+    rig = Rig()
+    jump = MissionItem(seq=2, command=mavlink.MAV_CMD_DO_JUMP, frame=mavlink.MAV_FRAME_MISSION, param1=target)
+    rig.feed(count(3))
+    rig.feed(waypoint(0).to_int_message(1, 1))
+    rig.feed(waypoint(1).to_int_message(1, 1))
+    rig.feed(jump.to_int_message(1, 1))
+    assert rig.last().type == mavlink.MAV_MISSION_ERROR and rig.store.version == 0
+
+
+def test_do_jump_inside_the_mission_is_accepted():
+    rig = Rig()
+    jump = MissionItem(seq=2, command=mavlink.MAV_CMD_DO_JUMP, frame=mavlink.MAV_FRAME_MISSION, param1=1, param2=3)
+    upload(rig, [waypoint(0), waypoint(1), jump])
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED and rig.store.mission[2].param1 == 1
+
+
 def test_too_many_items_is_no_space():
     rig = Rig()
     rig.store.max_items = 10
