@@ -96,7 +96,7 @@ def test_bad_scenario(kwargs, message):
 def test_cli_paper_writes_figure_and_tables(tmp_path):
     out = tmp_path / "paper"
     proc = subprocess.run(
-        [sys.executable, "-m", "autopilot", "paper", "--out", str(out), "--duration", "65"],
+        [sys.executable, "-m", "autopilot", "paper", "--out", str(out), "--duration", "61"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -112,7 +112,7 @@ def test_cli_paper_writes_figure_and_tables(tmp_path):
         "LOS + PID",
         "recommended",
     ]
-    assert data["meta"]["scenario"]["duration_s"] == 65.0
+    assert data["meta"]["scenario"]["duration_s"] == 61.0
     csv_lines = (out / "metrics.csv").read_text().splitlines()
     assert csv_lines[0].startswith("controller,settling_s") and len(csv_lines) == 5
     assert (out / "metrics.md").read_text().count("\n") == 6
