@@ -320,8 +320,11 @@ class FlightController:
         self._nav = out
         for seq in out.reached:
             self.mission.item_reached(seq)
-        for text in out.messages:
-            self.statustext(Severity.INFO, text)
+        for text in out.messages:  # the navigator's messages carry no severity; its refusals start like these
+            warn = text.startswith(("Skipping", "Mission stopped"))
+            self.statustext(Severity.WARNING if warn else Severity.INFO, text)
+        if self.navigator.home != (self.home_lat_deg, self.home_lon_deg):  # a DO_SET_HOME mission item
+            self._set_home(*self.navigator.home)
         if (
             self.mode is Mode.AUTO
             and out.current_seq != self.mission_store.current_seq
@@ -593,10 +596,14 @@ class FlightController:
                 return Outcome(M.MAV_RESULT_DENIED, f"Set home refused: {exc}")
             if lat == 0 and lon == 0:
                 return Outcome(M.MAV_RESULT_DENIED, "Set home refused: 0,0 is not a home")
-        self.home_lat_deg, self.home_lon_deg = lat, lon
+        self._set_home(lat, lon)
         self.statustext(Severity.INFO, f"Home set to {lat:.7f}, {lon:.7f}")
-        self._send(None, telemetry.home_position(self.snapshot()))  # every link learns the new home
         return ACCEPTED
+
+    def _set_home(self, lat: float, lon: float) -> None:
+        self.home_lat_deg, self.home_lon_deg = lat, lon
+        self.navigator.home = (lat, lon)
+        self._send(None, telemetry.home_position(self.snapshot()))  # every link learns the new home
 
     def _cmd_rtl(self, req: CommandRequest, reply: Reply) -> Outcome:
         return self.set_mode(Mode.RTL)

@@ -285,6 +285,17 @@ def test_auto_flies_the_mission_reports_reached_items_and_current(bench):
     assert nav and max(abs(n.xtrack_error) for n in nav) < 10.0
 
 
+def test_do_set_home_mission_item_moves_home(bench):
+    items = _mission(bench, [(10.0, 0.0)])
+    lat, lon = bench.fc.world.frame.to_wgs84(50.0, 50.0)
+    items.append(MissionItem(seq=2, command=M.MAV_CMD_DO_SET_HOME, frame=M.MAV_FRAME_GLOBAL, x=lat, y=lon))
+    bench.fc.mission_store.replace(M.MAV_MISSION_TYPE_MISSION, items)
+    bench.arm(Mode.AUTO)
+    bench.run(20.0)
+    assert (bench.fc.home_lat_deg, bench.fc.home_lon_deg) == pytest.approx((lat, lon))
+    assert bench.of_type("HOME_POSITION")[-1].latitude == int(round(lat * 1e7))
+
+
 def test_mission_start_and_set_current_check_the_item(bench):
     assert bench.command(M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_FAILED  # no mission
     _mission(bench, [(10.0, 0.0), (10.0, 10.0)])
@@ -444,6 +455,18 @@ def test_gcs_failsafe_after_fs_timeout(tmp_path, action, expected):
     assert bench.of_type("HEARTBEAT", mark)[-1].system_status == M.MAV_STATE_CRITICAL
     _heartbeat(bench)
     assert not bench.fc.failsafe_active
+
+
+def test_gcs_failsafe_enable_2_continues_the_mission_in_auto(tmp_path):
+    bench = Bench(tmp_path, FS_GCS_ENABLE=2, FS_TIMEOUT=2, FS_ACTION=1)
+    _mission(bench, [(30.0, 0.0)])
+    _heartbeat(bench)
+    bench.arm(Mode.AUTO)
+    bench.wall.now += 2.5
+    mark = len(bench.sent)
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.AUTO and bench.fc.failsafe_active
+    assert any("continuing" in t for t in bench.texts(mark))
 
 
 def test_gcs_failsafe_needs_a_heartbeat_first_and_ignores_other_systems(tmp_path):
