@@ -287,3 +287,21 @@ def test_loiter_unlimited_holds_for_ever_and_speed_minus_one_changes_nothing():
     assert "Loitering at item 2" in messages(outputs)
     assert not any(m.startswith("Speed set") for m in messages(outputs))
     assert outputs[-1].current_seq == 2 and outputs[-1].wp_dist_m < 6.0
+
+
+def test_rough_sea_and_noisy_sensors_still_fly_the_mission():
+    world = make_world(
+        (45.0, 10.0), current_speed_m_s=0.2, current_to_deg=30.0, wind_speed_m_s=6.0, gust_std_m_s=1.5,
+        wind_from_deg=200.0, wave_height_m=0.3, wave_from_deg=210.0,
+    )  # fmt: skip
+    noise = {"gps_noise_m": 0.5, "heading_noise_deg": 1.0, "yaw_rate_noise_deg_s": 0.3, "gps_speed_noise_m_s": 0.05}
+    world = World(with_overrides(world.config, sensors=noise))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 150.0, 0.0, 0, 0), (WP, 150.0, 150.0, 0, 0), (WP, 0.0, 0.0, 0, 0)), 1)
+    outputs = fly(world, nav, 600.0)
+    assert outputs[-1].finished and reached(outputs) == [1, 2, 3]
+    turns = [i for i, o in enumerate(outputs) if o.reached]
+    straight = [o.xtrack_error_m for i, o in enumerate(outputs) if o.wp_dist_m > 20.0 and o.current_seq > 1
+                and not any(0 <= i - t < 300 for t in turns)]  # fmt: skip
+    assert len(straight) > 300
+    assert rms(straight) < 1.0  # measured 0.6 m: gusts, wave drift and GPS noise
