@@ -79,14 +79,24 @@ def test_qp_never_violates_limits(x, d, v, u_prev):
     assert result.fallback == (result.status is MpcStatus.FAILED)
 
 
-_QP_CACHE: dict[str, Mpc] = {}
+_QP_CACHE: dict[SolverKind, Mpc] = {}
 
 
-def _limited_qp() -> Mpc:
+def _limited_qp(solver: SolverKind = SolverKind.OSQP) -> Mpc:
     # one solver reused across examples, as in the companion: set up once, vectors updated
-    if "qp" not in _QP_CACHE:
-        _QP_CACHE["qp"] = Mpc(HEU3_PAPER, LIMITED)
-    return _QP_CACHE["qp"]
+    if solver not in _QP_CACHE:
+        _QP_CACHE[solver] = Mpc(HEU3_PAPER, LIMITED.with_(solver=solver))
+    return _QP_CACHE[solver]
+
+
+@settings(max_examples=100, deadline=None)
+@given(states, st.floats(-5, 5), st.floats(-1, 1), st.floats(-1, 1))
+def test_closed_form_never_violates_limits(x, d, v, u_prev):
+    result = _limited_qp(SolverKind.CLOSED_FORM).step(np.array(x), d, v, u_prev)
+    limit, max_change = LIMITED.rudder_limit_rad, LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s
+    changes = np.diff(np.concatenate([[min(max(u_prev, -limit), limit)], result.inputs_rad]))
+    assert np.all(np.abs(result.inputs_rad) <= limit) and np.all(np.abs(changes) <= max_change + 1e-12)
+    assert result.status in (MpcStatus.OPTIMAL, MpcStatus.SATURATED) and not result.fallback
 
 
 def test_active_limits_are_honoured_and_optimal():
