@@ -11,6 +11,7 @@ key, the value and what is allowed.
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -193,8 +194,12 @@ def _build(cls: type, values: Mapping[str, Any], section: str) -> Any:
     for name in values:
         if name not in known:
             where = f"{section}.{name}" if section else name
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             allowed = ", ".join(sorted(known))
-            raise ConfigError(f"unknown key {where!r}; allowed keys{' in ' + section if section else ''}: {allowed}")
+            raise ConfigError(
+                f"unknown key {where!r}{hint}; allowed keys{' in ' + section if section else ''}: {allowed}"
+            )
     kwargs = {}
     for name, value in values.items():
         if isinstance(known[name].type, str) and known[name].type == "float" and isinstance(value, int):
@@ -230,17 +235,20 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-    for item in overrides:
+    try:
+        config = config_from_dict(tree)
+    except ConfigError as exc:
+        raise ConfigError(f"{path.name}: {exc}") from None
+    for item in overrides:  # one at a time, so that an error names the override that caused it
         key, sep, text = item.partition("=")
         if not sep:
             raise ConfigError(f"override {item!r} must look like 'section.key=value'")
         _set_dotted(tree, key.strip(), _parse_value(text.strip()))
-    try:
-        return config_from_dict(tree)
-    except ConfigError as exc:
-        raise ConfigError(f"{path.name}: {exc}") from None
-    except TypeError as exc:  # should not happen: _build rejects unknown keys first
-        raise ConfigError(f"{path.name}: {exc}") from None
+        try:
+            config = config_from_dict(tree)
+        except ConfigError as exc:
+            raise ConfigError(f"override {item!r}: {exc}") from None
+    return config
 
 
 def with_overrides(config: SimConfig, **sections: Mapping[str, Any]) -> SimConfig:

@@ -54,7 +54,8 @@ def test_file_and_overrides(tmp_path):
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("vessel.colour=red", "unknown key 'vessel.colour'; allowed keys in vessel:"),
+        ("vessel.colour=red", "override 'vessel.colour=red': unknown key 'vessel.colour'; allowed keys in vessel:"),
+        ("vessel.rudder_limit=30", "unknown key 'vessel.rudder_limit' (did you mean 'rudder_limit_deg'?)"),
         ("boat.K_1_s=1", "unknown key 'boat'"),
         (
             "environment.current_speed_m_s=-1",
