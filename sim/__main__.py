@@ -104,6 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"cap on any one stream's rate in wall time, Hz (default {DEFAULT_MAX_WALL_HZ:g})",
     )
     p.add_argument(
+        "--truth-hz",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="also send the true disturbance (NAMED_VALUE_FLOAT SIM_D rad/s^2, SIM_CUR_N, SIM_CUR_E m/s) at this "
+        "simulated rate, for checking an observer (default 0: off)",
+    )
+    p.add_argument(
         "--stop-after",
         type=float,
         default=None,
@@ -125,6 +133,8 @@ def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if not args.max_stream_hz > 0:
         raise UsageError(f"--max-stream-hz {args.max_stream_hz:g} must be > 0")
+    if not 0 <= args.truth_hz <= 1000:
+        raise UsageError(f"--truth-hz {args.truth_hz:g} must be in 0..1000")
     specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]
     try:
         config = load_config(args.config, args.set)
@@ -161,7 +171,7 @@ def _main(argv: Sequence[str] | None) -> int:
         fc = FlightController(
             world, Navigator(world.frame), params, send=functools.partial(send_on, links),
             link_count=len(links), rudder_limit_rad=config.vessel.rudder_limit_rad,
-            max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m,
+            max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m, truth_hz=args.truth_hz,
         )  # fmt: skip
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
                         stop_after_s=args.stop_after)  # fmt: skip

@@ -125,6 +125,10 @@ class FlightController:
     wall: wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
     boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
     rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
+    max_wall_hz: no stream faster than this in wall time.
+    home_alt_m: altitude reported for the boat and home.
+    truth_hz: if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
+        rate (within the wall cap) on every link; 0 (the default, as on a real boat) sends nothing.
     """
 
     def __init__(
@@ -140,6 +144,7 @@ class FlightController:
         rudder_limit_rad: float = math.radians(35.0),
         max_wall_hz: float = telemetry.DEFAULT_MAX_WALL_HZ,
         home_alt_m: float = 0.0,
+        truth_hz: float = 0.0,
     ) -> None:
         self.world = world
         self.navigator = navigator
@@ -163,6 +168,7 @@ class FlightController:
         self._nav: NavOutput | None = None  # the last one
         self._nav_params: NavParams | None = None
         self._statustext_id = 0  # id shared by the chunks of one long STATUSTEXT
+        self._truth = telemetry.Periodic(1.0 / truth_hz, 1.0 / max_wall_hz) if truth_hz > 0 else None
         self.measurement = world.measure()
         self.schedules = [telemetry.StreamSchedule(max_wall_hz=max_wall_hz) for _ in range(link_count)]
         for index in range(link_count):
@@ -236,6 +242,11 @@ class FlightController:
             for msg_id in schedule.due(now, wall):
                 snapshot = snapshot or self.snapshot()
                 self._send(link, telemetry.BUILDERS[msg_id](snapshot))
+        if self._truth is not None and self._truth.due(now, wall):
+            env = self.world.environment.current_ne()
+            truth = telemetry.Truth(now, self.world.yaw_disturbance_rad_s2(), env[0], env[1])
+            for msg in telemetry.truth_values(truth):
+                self._send(None, msg)
 
     def home_item(self) -> MissionItem:
         return MissionItem(seq=0, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL,

@@ -218,6 +218,46 @@ def home_position(s: Snapshot) -> mavlink.MAVLink_home_position_message:
     )  # fmt: skip
 
 
+@dataclass(frozen=True)
+class Truth:
+    """What only a simulator knows, for checking a disturbance observer: the paper's d(t) and the current."""
+
+    time_s: float
+    yaw_disturbance_rad_s2: float
+    current_north_m_s: float
+    current_east_m_s: float
+
+
+@dataclass
+class Periodic:
+    """One extra stream: due every ``interval_s`` simulated seconds, at most every ``min_wall_gap_s`` of wall."""
+
+    interval_s: float
+    min_wall_gap_s: float
+    _next_s: float | None = None
+    _last_wall_s: float | None = None
+
+    def due(self, now_s: float, wall_s: float) -> bool:
+        if self._next_s is not None and now_s < self._next_s:
+            return False
+        if self._last_wall_s is not None and wall_s - self._last_wall_s < self.min_wall_gap_s:
+            return False
+        late = self._next_s is None or now_s - self._next_s > self.interval_s
+        self._next_s = now_s + self.interval_s if late else self._next_s + self.interval_s
+        self._last_wall_s = wall_s
+        return True
+
+
+#: NAMED_VALUE_FLOAT names of the truth stream (``python -m sim --truth-hz``), at most 10 characters
+TRUTH_NAMES = ("SIM_D", "SIM_CUR_N", "SIM_CUR_E")
+
+
+def truth_values(t: Truth) -> list[mavlink.MAVLink_named_value_float_message]:
+    values = (t.yaw_disturbance_rad_s2, t.current_north_m_s, t.current_east_m_s)
+    return [M.MAVLink_named_value_float_message(_ms(t.time_s), name.encode(), value)
+            for name, value in zip(TRUTH_NAMES, values, strict=True)]  # fmt: skip
+
+
 def autopilot_version(system_id: int) -> mavlink.MAVLink_autopilot_version_message:
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0x1209, 0x5BF0 + system_id, 0

@@ -36,17 +36,19 @@ class FakeWall:
 class Bench:
     """A flight controller on two links with a recording ``send`` and a fake wall clock."""
 
-    def __init__(self, tmp_path, speedup: float = 1.0, **params: float) -> None:
+    def __init__(
+        self, tmp_path, speedup: float = 1.0, truth_hz: float = 0.0, config: tuple[str, ...] = (), **params: float
+    ) -> None:
         self.wall = FakeWall()
         self.speedup = speedup
         self.sent: list[tuple[int | None, mavlink.MAVLink_message]] = []
         self.params = ParamStore(tmp_path / "params.json")
         for name, value in params.items():
             self.params.set(name, value)
-        world = World(load_config())
+        world = World(load_config(overrides=config))
         self.fc = FlightController(
             world, Navigator(world.frame), self.params, send=lambda link, msg: self.sent.append((link, msg)),
-            link_count=2, wall=self.wall, boot_unix_s=1.7e9,
+            link_count=2, wall=self.wall, boot_unix_s=1.7e9, truth_hz=truth_hz,
         )  # fmt: skip
         self._codecs: dict[tuple[int, int], mavlink.MAVLink] = {}
         self._parser = mavlink.MAVLink(None)
@@ -384,6 +386,19 @@ def test_wall_rate_cap_at_high_speedup(tmp_path):
     bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 10_000)  # 100 Hz simulated
     # 100 Hz simulated at 100x would be 10 kHz in wall time; the cap is 50 Hz wall = one per 2 simulated seconds
     assert _count(bench, "ATTITUDE", 0, 10.0) in (5, 6)
+
+
+def test_truth_stream_is_off_by_default_and_reports_the_true_disturbance(tmp_path):
+    quiet = Bench(tmp_path)
+    quiet.run(2.0)
+    assert not quiet.of_type("NAMED_VALUE_FLOAT")
+    bench = Bench(tmp_path, truth_hz=2.0, config=("environment.current_speed_m_s=0.3", "environment.wind_speed_m_s=5"))
+    bench.run(5.0)
+    values = bench.of_type("NAMED_VALUE_FLOAT")
+    assert [v.name for v in values[:3]] == ["SIM_D", "SIM_CUR_N", "SIM_CUR_E"] and abs(len(values) - 30) <= 3
+    assert values[-2].value == pytest.approx(bench.fc.world.environment.current_ne()[0], abs=1e-3)
+    assert math.hypot(values[-2].value, values[-1].value) == pytest.approx(0.3, abs=1e-3)
+    assert values[-3].value == pytest.approx(bench.fc.world.yaw_disturbance_rad_s2(), abs=0.05)
 
 
 def test_timestamps_are_simulated_time(bench):
