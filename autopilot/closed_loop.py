@@ -280,7 +280,8 @@ class Metrics:
 
     Attributes
     ----------
-    settling_time_s : first time after which |e| stays within the band for the rest of the run (inf: never)
+    settling_time_s : first time after which |e| stays within the band for the rest of the run, which must last at
+        least ``min_dwell_s`` (inf: never; a run that merely ends inside the band has not settled)
     first_entry_s : first time |e| is within the band
     overshoot_m : largest excursion past the path on the side opposite the initial error (>= 0)
     rms_after_settling_m, max_after_settling_m : |e| statistics after the settling time (nan if never settled)
@@ -302,15 +303,18 @@ class Metrics:
     rudder_travel_deg_per_s: float
 
 
-def compute_metrics(result: SimulationResult, band_m: float = 0.5, after_s: float = 60.0) -> Metrics:
-    """Metrics of one run: settling inside ``band_m``, errors after settling and after ``after_s``."""
+def compute_metrics(
+    result: SimulationResult, band_m: float = 0.5, after_s: float = 60.0, min_dwell_s: float = 10.0
+) -> Metrics:
+    """Metrics of one run: settling inside ``band_m`` (for at least ``min_dwell_s`` until the end), errors after
+    settling and after ``after_s``."""
     t, e = result.time_s, result.cross_track_m
     outside = np.abs(e) > band_m
     inside_idx = np.flatnonzero(~outside)
     first_entry = float(t[inside_idx[0]]) if inside_idx.size else math.inf
-    if not outside[-1]:
-        last_out = np.flatnonzero(outside)
-        k_settle = int(last_out[-1]) + 1 if last_out.size else 0
+    last_out = np.flatnonzero(outside)
+    k_settle = int(last_out[-1]) + 1 if last_out.size else 0
+    if k_settle < len(t) and t[-1] - t[k_settle] >= min_dwell_s:
         settling = float(t[k_settle])
         tail = np.abs(e[k_settle:])
         rms_settled, max_settled = float(np.sqrt(np.mean(tail**2))), float(tail.max())

@@ -49,13 +49,19 @@ def _synthetic(e: np.ndarray, dt: float = 1.0) -> SimulationResult:
 
 def test_metrics_on_a_known_signal():
     e = np.array([10.0, 4.0, 0.4, -2.0, 0.6, 0.3, -0.2, 0.1, 0.0, 0.0])
-    m = compute_metrics(_synthetic(e), band_m=0.5, after_s=5.0)
+    m = compute_metrics(_synthetic(e), band_m=0.5, after_s=5.0, min_dwell_s=3.0)
     assert m.first_entry_s == 2.0
     assert m.settling_time_s == 5.0  # last sample outside the band is t = 4
     assert m.overshoot_m == 2.0
     assert m.max_after_settling_m == pytest.approx(0.3)
     assert m.rms_after_m == pytest.approx(math.sqrt((0.3**2 + 0.2**2 + 0.1**2) / 5))
     assert m.rudder_rate_rms_deg_s == 0.0
+
+
+def test_metrics_a_run_that_just_ends_inside_the_band_has_not_settled():
+    e = np.array([3.0, 2.0, 1.0, 0.4, 0.3])
+    assert math.isinf(compute_metrics(_synthetic(e), band_m=0.5, after_s=0.0, min_dwell_s=2.0).settling_time_s)
+    assert compute_metrics(_synthetic(e), band_m=0.5, after_s=0.0, min_dwell_s=1.0).settling_time_s == 3.0
 
 
 def test_metrics_never_settled():
