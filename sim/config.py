@@ -100,6 +100,12 @@ class VesselConfig:
                 f"vessel.max_speed_m_s = {self.max_speed_m_s} must be >= vessel.cruise_speed_m_s = "
                 f"{self.cruise_speed_m_s}"
             )
+        if self.surge_linear_damping_n_s_m * self.max_speed_m_s >= self.max_thrust_n:
+            raise ConfigError(
+                f"vessel.surge_linear_damping_n_s_m = {self.surge_linear_damping_n_s_m} is too large: at "
+                f"max_speed_m_s = {self.max_speed_m_s} its drag exceeds max_thrust_n = {self.max_thrust_n}; "
+                f"lower it below {self.max_thrust_n / self.max_speed_m_s:.3g}"
+            )
 
     @property
     def rudder_limit_rad(self) -> float:

@@ -44,7 +44,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from sim.config import ConfigError, VesselConfig
+from sim.config import VesselConfig
 
 _STALL_RAD = math.radians(35.0)
 _PROP_DIAMETER_M = 0.15  # assumed propeller diameter (the paper gives none), for the slipstream speed
@@ -102,14 +102,9 @@ class _Model:
         self.m22 = cfg.mass_kg + cfg.added_mass_sway_kg
         self.m33 = cfg.inertia_kg_m2 + cfg.added_inertia_yaw_kg_m2
         self.xu = cfg.surge_linear_damping_n_s_m
-        # quadratic surge drag so that full thrust balances the drag at max speed
+        # quadratic surge drag so that full thrust balances the drag at max speed (> 0: VesselConfig checks it)
         umax = cfg.max_speed_m_s
         self.xuu = (self.t_max - self.xu * umax) / (umax * umax)
-        if self.xuu <= 0.0:
-            raise ConfigError(
-                f"vessel.surge_linear_damping_n_s_m = {self.xu} is too large: at max_speed_m_s = {umax} its drag "
-                f"exceeds max_thrust_n = {self.t_max}; lower it below {self.t_max / umax:.3g}"
-            )
 
     def thrust(self, prop: float) -> float:
         t = self.t_max * prop * abs(prop)

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.identification import ManeuverLog, ZigzagController, fit_nomoto
-from sim.config import VesselConfig
+from sim.config import ConfigError, VesselConfig
 from sim.vessel import CALM, ActuatorCommand, Disturbance, VesselState, dynamics, make_model
 
 DT = 0.02
@@ -137,10 +137,8 @@ def test_current_moves_the_hull_over_ground_and_forces_push_it(name):
 
 
 def test_impossible_surge_damping_is_a_config_error():
-    from sim.config import ConfigError
-
     with pytest.raises(ConfigError, match="surge_linear_damping_n_s_m = 30.0 is too large"):
-        make_model(VesselConfig(surge_linear_damping_n_s_m=30.0))
+        VesselConfig(surge_linear_damping_n_s_m=30.0)
 
 
 @settings(max_examples=60, deadline=None)
