@@ -20,8 +20,8 @@ What this implements
 - Download (vehicle -> GCS): MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST are
   answered statelessly, in any order and as often as asked, and no final MISSION_ACK is waited for (MAVProxy sends
   none after ``wp list``). As ArduPilot: item 0 of the MISSION list is the current home, *_INT frames come back
-  as their plain twins (``PLAIN_FRAME``, 6 -> 3), the MISSION list always has at least the home item, and a list
-  that is being uploaded cannot be read meanwhile (DENIED).
+  as their plain twins (``PLAIN_FRAME``, 6 -> 3), and the MISSION list always has at least the home item. A list that
+  is being uploaded can still be read (the old one, whole); ArduPilot answers DENIED there.
 - MISSION_CLEAR_ALL (also MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT -> MISSION_CURRENT to every link,
   ``item_reached`` -> MISSION_ITEM_REACHED to every link.
 - mission_type: MISSION, FENCE and RALLY are all stored (FENCE and RALLY as simple lists whose items must be the
@@ -449,13 +449,12 @@ class MissionServer:
 
     # --- download -----------------------------------------------------------------------------------------------
     def _download_refused(self, peer: Peer, mission_type: int) -> bool:
-        """ACK an error and return True if this list cannot be read now: unknown type, or (as ArduPilot) an
-        upload of it is running, so a reader would see a list that is about to change."""
+        """ACK UNSUPPORTED and return True for a list type we do not keep.
+
+        Unlike ArduPilot, a list that is being uploaded can still be read: the upload replaces it atomically at the
+        end, so a reader meanwhile sees the old list whole (ArduPilot edits in place and so answers DENIED)."""
         if mission_type not in STORED_TYPES:
             self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
-            return True
-        if self._upload is not None and self._upload.mission_type == mission_type:
-            self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
             return True
         return False
 

@@ -338,16 +338,16 @@ def test_float_request_gets_a_float_item_and_bad_seq_is_invalid_sequence():
     assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_INVALID_SEQUENCE
 
 
-def test_download_is_denied_while_that_list_is_being_uploaded():
+def test_download_during_an_upload_reads_the_old_list_whole():
     rig = Rig()
-    upload(rig, [waypoint(0), waypoint(1)])
+    upload(rig, [waypoint(0), waypoint(1, 47.61)])
     rig.feed(count(3), link="other", src_system=254)
+    rig.feed(waypoint(0, 10.0).to_int_message(1, 1), link="other", src_system=254)
     rig.feed(mavlink.MAVLink_mission_request_list_message(1, 1, MISSION))
-    assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_DENIED
+    assert rig.last().get_type() == "MISSION_COUNT" and rig.last().count == 2
     rig.feed(mavlink.MAVLink_mission_request_int_message(1, 1, 1, MISSION))
-    assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_DENIED
-    rig.feed(mavlink.MAVLink_mission_request_list_message(1, 1, RALLY))  # another list is readable
-    assert rig.last().get_type() == "MISSION_COUNT" and rig.last().count == 0
+    assert MissionItem.from_message(rig.last()).x == pytest.approx(47.61, abs=1e-7)
+    assert rig.server.upload_in_progress
 
 
 def test_empty_mission_downloads_as_home_only():
