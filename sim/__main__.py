@@ -18,9 +18,10 @@ from pathlib import Path
 from sim.clock import Pacer, check_speedup
 from sim.config import ConfigError, load_config, with_overrides
 from sim.flight_controller import FlightController, Severity
-from sim.links import Router, open_links, parse_link
+from sim.links import open_links, parse_link
 from sim.navigator import Navigator
 from sim.params import ParamStore, default_params_path
+from sim.routing import Router
 from sim.runner import CONTROL_DT_S, Runner, send_on
 from sim.telemetry import DEFAULT_MAX_WALL_HZ
 from sim.world import World

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 from sim.clock import Pacer
 from sim.flight_controller import FlightController
-from sim.links import Link, Router
+from sim.links import Link
+from sim.routing import Router
 
 CONTROL_DT_S = 0.02  # the flight controller's control period in simulated time (50 Hz, as Rover's fast loop)
 MIN_SLEEP_S = 0.002
