@@ -103,3 +103,36 @@ def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
             assert sim.poll() is None, "the simulator exited during the mission"
         finally:
             mp.close()
+
+
+#: MISSION_ITEM carries lat/lon as float32: one rounding, at most half a float32 step (3.8e-6 deg at |lon| > 64)
+FLOAT32_DEG = 4e-6
+
+
+@pytest.mark.timeout(60)
+def test_mavproxy_with_the_deprecated_mission_item_wire_form(tmp_path: Path):
+    """``set wp_use_mission_int 0``: MAVProxy uploads MISSION_ITEM and downloads with MISSION_REQUEST, so the
+    simulator must switch to MISSION_REQUEST and answer with MISSION_ITEM (float32 coordinates)."""
+    path = MISSIONS / "ardurover-drive-mission.txt"
+    rows = read_wpl(path)
+    sim_port, watch_port = free_udp_port(), free_udp_port()
+    with (
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=(rows[0].x, rows[0].y), speedup=5.0),
+        Peer(bind_port=watch_port) as watch,
+    ):
+        mp = MavProxy(f"udpout:127.0.0.1:{sim_port}", tmp_path, out=f"udpout:127.0.0.1:{watch_port}")
+        try:
+            mp.expect(r"online system 1", timeout_s=15)
+            mp.command("set wp_use_mission_int 0")
+            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=15)
+            saved = tmp_path / "saved.txt"
+            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=15)
+            got = read_wpl(saved)
+            for want, back in zip(rows, got, strict=True):
+                assert (back.x, back.y) == pytest.approx((want.x, want.y), abs=FLOAT32_DEG), f"row {want.index}"
+            assert_same_mission([replace(r, x=0.0, y=0.0) for r in rows], [replace(r, x=0.0, y=0.0) for r in got])
+        finally:
+            mp.close()
+        # what the vehicle sent was the deprecated form, not MISSION_ITEM_INT
+        types = {r.msg.get_type() for r in watch.received}
+        assert "MISSION_ITEM" in types and "MISSION_REQUEST" in types and "MISSION_ITEM_INT" not in types
