@@ -113,15 +113,18 @@ class MissionStore:
         """The MISSION list (item 0 = home slot)."""
         return self._lists[MISSION]
 
-    def replace(self, mission_type: int, items: Sequence[MissionItem]) -> None:
-        """Replace a whole list at once; items are renumbered 0..n-1 and tagged with ``mission_type``."""
+    def replace(self, mission_type: int, items: Sequence[MissionItem], *, keep_current: bool = False) -> None:
+        """Replace a whole list at once; items are renumbered 0..n-1 and tagged with ``mission_type``.
+
+        A new MISSION list starts at item 0, unless ``keep_current`` (an edit of some items, as a partial write is)
+        and the current item still exists."""
         check_mission_type(mission_type)
         if len(items) > self.max_items:
             raise MissionStoreError(f"{len(items)} items exceed max_items={self.max_items}")
         self._lists[mission_type] = tuple(
             replace(item, seq=seq, mission_type=mission_type, current=0) for seq, item in enumerate(items)
         )
-        if mission_type == MISSION:
+        if mission_type == MISSION and not (keep_current and self.current_seq < len(items)):
             self.current_seq = 0
         self.version += 1
 
@@ -336,6 +339,9 @@ class MissionServer:
             log.info("partial write %d..%d from %s outside 0..%d", msg.start_index, msg.end_index, peer, stored - 1)
             self._ack(peer, mavlink.MAV_MISSION_ERROR, mission_type)
             return
+        if end >= self.store.max_items:  # appending one past the end of a full list
+            self._ack(peer, mavlink.MAV_MISSION_NO_SPACE, mission_type)
+            return
         self._start(_Upload(peer, mission_type, end - msg.start_index + 1, first=msg.start_index, partial=True))
 
     def _may_start(self, peer: Peer, mission_type: int) -> bool:
@@ -389,7 +395,7 @@ class MissionServer:
             if up.partial:
                 stored = list(self._stored_for_partial(up.mission_type))
                 items = stored[: up.first] + items + stored[up.first + up.count :]
-            self.store.replace(up.mission_type, items)
+            self.store.replace(up.mission_type, items, keep_current=up.partial)
             self._finish(up, UploadEnd.ACCEPTED, mavlink.MAV_MISSION_ACCEPTED)
             self._changed(up.mission_type)
         else:

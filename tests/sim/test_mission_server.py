@@ -295,6 +295,25 @@ def test_partial_write_replaces_only_its_slice():
     assert rig.store.version == 2 and rig.changes == 2
 
 
+def test_partial_write_keeps_the_current_item_and_a_full_upload_restarts_it():
+    rig = Rig()
+    upload(rig, [waypoint(seq, 40.0 + seq) for seq in range(4)])
+    rig.server.set_current(3)
+    rig.feed(partial(1, 1))
+    rig.feed(waypoint(1, 51.0).to_int_message(1, 1))
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED and rig.store.current_seq == 3
+    upload(rig, [waypoint(seq) for seq in range(4)])
+    assert rig.store.current_seq == 0
+
+
+def test_partial_append_to_a_full_list_is_no_space():
+    rig = Rig()
+    rig.store.max_items = 3
+    upload(rig, [waypoint(seq) for seq in range(3)])
+    rig.feed(partial(2, 3))
+    assert rig.last().type == mavlink.MAV_MISSION_NO_SPACE and not rig.server.upload_in_progress
+
+
 def test_partial_write_to_the_end_and_bad_ranges():
     rig = Rig()
     upload(rig, [waypoint(seq, 40.0 + seq) for seq in range(3)])
