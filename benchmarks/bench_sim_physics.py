@@ -14,7 +14,9 @@ import math
 import os
 import time
 
+from autopilot.mission import MissionItem
 from sim.config import SimConfig, with_overrides
+from sim.navigator import Navigator
 from sim.vessel import ActuatorCommand
 from sim.world import World
 
@@ -43,6 +45,26 @@ def speed(model: str, rough: bool, physics_dt_s: float = 0.02) -> tuple[float, f
     return SIM_SECONDS / best_wall, SIM_SECONDS / max(best_cpu, 1e-9)
 
 
+def navigator_us() -> float:
+    """Mean microseconds per ``Navigator.update`` while flying a long square (AUTO, 3-DOF, calm)."""
+    world = World(SimConfig())
+    items = [MissionItem(seq=0, command=16, frame=0, x=world.frame.lat0_deg, y=world.frame.lon0_deg)]
+    for seq, (n, e) in enumerate([(200.0, 0.0), (200.0, 200.0), (0.0, 200.0), (0.0, 0.0)] * 5, start=1):
+        lat, lon = world.frame.to_wgs84(n, e)
+        items.append(MissionItem(seq=seq, command=16, frame=3, x=lat, y=lon))
+    nav = Navigator(world.frame)
+    nav.start_mission(items, 1)
+    spent, calls = 0.0, 0
+    for _ in range(int(SIM_SECONDS / CALL_DT_S)):
+        meas = world.measure()
+        t0 = time.perf_counter()
+        out = nav.update(meas)
+        spent += time.perf_counter() - t0
+        calls += 1
+        world.step(out.command, CALL_DT_S)
+    return 1e6 * spent / calls
+
+
 def main() -> None:
     print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print(f"{'model':<8} {'sea':<6} {'physics dt':>10} {'sim s / wall s':>15} {'sim s / CPU s':>14}")
@@ -51,6 +73,7 @@ def main() -> None:
             for dt in (0.02, 0.01, 0.05):
                 wall, cpu = speed(model, rough, dt)
                 print(f"{model:<8} {'rough' if rough else 'calm':<6} {dt:>9.2f}s {wall:>14.0f}x {cpu:>13.0f}x")
+    print(f"navigator: {navigator_us():.0f} us per update (AUTO, L1 + turn-rate + speed controllers)")
 
 
 if __name__ == "__main__":
