@@ -514,3 +514,51 @@ def test_upload_over_a_lossy_channel_is_all_or_nothing(n_items, drop, duplicate,
         assert [round(i.x, 6) for i in stored] == [round(i.x, 6) for i in new]
     if stored != stored_old:
         assert rig.server.last_upload_end is UploadEnd.ACCEPTED
+
+
+# --- property: no sequence of mission messages, however wrong, makes the server raise or break the store -------
+_U16, _I16, _I32 = st.integers(0, 2**16 - 1), st.integers(-(2**15), 2**15 - 1), st.integers(-(2**31), 2**31 - 1)
+_F = st.floats(allow_nan=True, allow_infinity=True, width=32)
+_TYPE = st.sampled_from([MISSION, FENCE, RALLY, mavlink.MAV_MISSION_TYPE_ALL, 7])
+_SEQ = st.one_of(st.integers(0, 6), _U16)
+_MESSAGES = st.one_of(
+    st.builds(lambda n, t: mavlink.MAVLink_mission_count_message(1, 1, n, t), _SEQ, _TYPE),
+    st.builds(lambda a, b, t: mavlink.MAVLink_mission_write_partial_list_message(1, 1, a, b, t), _I16, _I16, _TYPE),
+    st.builds(
+        lambda seq, frame, cmd, p1, x, y, z, t: mavlink.MAVLink_mission_item_int_message(
+            1, 1, seq, frame, cmd, 0, 1, p1, 0, 0, 0, x, y, z, t
+        ),
+        _SEQ, st.integers(0, 255), st.sampled_from([16, 177, 178, 20, 5100, 5001, 12345]), _F, _I32, _I32, _F, _TYPE,
+    ),
+    st.builds(
+        lambda seq, frame, x, y, t: mavlink.MAVLink_mission_item_message(
+            1, 1, seq, frame, 16, 0, 1, 0, 0, 0, 0, x, y, 0, t
+        ),
+        _SEQ, st.integers(0, 255), _F, _F, _TYPE,
+    ),
+    st.builds(lambda t: mavlink.MAVLink_mission_request_list_message(1, 1, t), _TYPE),
+    st.builds(lambda s, t: mavlink.MAVLink_mission_request_int_message(1, 1, s, t), _SEQ, _TYPE),
+    st.builds(lambda s, t: mavlink.MAVLink_mission_request_message(1, 1, s, t), _SEQ, _TYPE),
+    st.builds(lambda t: mavlink.MAVLink_mission_clear_all_message(1, 1, t), _TYPE),
+    st.builds(lambda s: mavlink.MAVLink_mission_set_current_message(1, 1, s), _SEQ),
+    st.builds(lambda r, t: mavlink.MAVLink_mission_ack_message(1, 1, r, t), st.integers(0, 15), _TYPE),
+)  # fmt: skip
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(_MESSAGES, st.sampled_from([(255, "gcs"), (254, "other")]), st.floats(0, 3)), max_size=40))
+def test_any_sequence_of_mission_messages_keeps_the_store_consistent(steps):
+    rig = Rig()
+    rig.store.max_items = 8
+    for msg, (system, link), dt in steps:
+        rig.feed(msg, link=link, src_system=system)
+        rig.clock.t += dt
+        rig.server.tick()
+    for mission_type in (MISSION, FENCE, RALLY):
+        items = rig.store.items(mission_type)
+        assert len(items) <= rig.store.max_items
+        assert [i.seq for i in items] == list(range(len(items)))
+        assert all(i.mission_type == mission_type for i in items)
+    assert 0 <= rig.store.current_seq < rig.store.download_count(MISSION)
+    for _, sent in rig.sent:
+        sent.pack(mavlink.MAVLink(None))  # everything we answered is a valid MAVLink message
