@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.identification import ManeuverLog, ZigzagController, fit_nomoto
-from sim.config import ConfigError, VesselConfig
+from autopilot.identification import fit_nomoto
+from sim.config import ConfigError, SimConfig, VesselConfig, with_overrides
+from sim.maneuvers import turning_circle, zigzag
 from sim.vessel import CALM, ActuatorCommand, Disturbance, VesselState, dynamics, make_model
 
 DT = 0.02
@@ -77,50 +77,32 @@ def test_turns_are_mirror_symmetric(name):
     assert (left.north_m, left.east_m, left.r_rad_s) == pytest.approx((right.north_m, -right.east_m, -right.r_rad_s))
 
 
-def zigzag_log(model, seconds: float = 40.0) -> ManeuverLog:
-    """A +/-15 deg / 15 deg zigzag of the plant at cruise, sampled at 0.1 s (as the paper identified HEU-3)."""
-    state, throttle = cruise_state(model)
-    law = ZigzagController(course_rad=0.0)
-    rows = []
-    for k in range(int(seconds / 0.1)):
-        rows.append((k * 0.1, state.heading_rad, state.rudder_rad, state.r_rad_s))
-        command = ActuatorCommand(law.command(state.heading_rad), throttle)
-        for _ in range(5):
-            state = dynamics(state, command, CALM, DT, model)
-    arr = np.array(rows)
-    return ManeuverLog(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
-
-
 def test_three_dof_model_identifies_near_the_physical_heu3_nomoto_indices():
-    result = fit_nomoto(zigzag_log(make_model(VesselConfig(model="3dof"))))
+    result = fit_nomoto(zigzag(SimConfig()))
     # HEU3 (physical reading of the paper): K = 0.42 1/s, T = 0.41 s; the 3-DOF boat is near, not equal
-    assert 0.35 < result.K < 0.7
-    assert 0.25 < result.T < 0.7
+    assert 0.35 < result.K < 0.7  # measured 0.52
+    assert 0.25 < result.T < 0.7  # measured 0.46
 
 
-def test_nomoto_zigzag_identifies_its_own_indices():
-    cfg = VesselConfig(model="nomoto")
-    result = fit_nomoto(zigzag_log(make_model(cfg)))
+def test_nomoto_zigzag_identifies_its_own_indices_even_with_sensor_noise():
+    noisy = with_overrides(SimConfig(), vessel={"model": "nomoto"}, sensors={"heading_noise_deg": 0.5,
+                                                                              "yaw_rate_noise_deg_s": 0.2})  # fmt: skip
+    result = fit_nomoto(zigzag(noisy, duration_s=60.0))
+    cfg = noisy.vessel
     assert abs(result.K - cfg.K_1_s) < 0.05 * cfg.K_1_s
-    assert abs(result.T - cfg.T_s) < 0.15 * cfg.T_s
-
-
-def turning_diameter(model, rudder_deg: float) -> float:
-    state, throttle = cruise_state(model)
-    state = run(model, state, ActuatorCommand(math.radians(rudder_deg), throttle), 60.0)  # settle into the turn
-    north, east = [], []
-    for _ in range(int(60.0 / DT)):
-        state = dynamics(state, ActuatorCommand(math.radians(rudder_deg), throttle), CALM, DT, model)
-        north.append(state.north_m)
-        east.append(state.east_m)
-    return 0.5 * (max(north) - min(north) + max(east) - min(east))
+    assert abs(result.T - cfg.T_s) < 0.2 * cfg.T_s
 
 
 def test_three_dof_turning_circle_at_15_degrees_is_10_to_20_m_and_tighter_at_full_rudder():
-    model = make_model(VesselConfig(model="3dof"))
-    d15 = turning_diameter(model, 15.0)
-    assert 10.0 < d15 < 21.0  # Fig. 4 of the paper
-    assert turning_diameter(model, 35.0) < 0.6 * d15
+    d15 = turning_circle(SimConfig(), rudder_deg=15.0)
+    assert 10.0 < d15.diameter_m < 21.0  # Fig. 4 of the paper; measured 20.0 m
+    assert d15.speed_m_s < 1.55  # speed lost in the turn
+    assert d15.diameter_m == pytest.approx(2.0 * d15.speed_m_s / d15.yaw_rate_rad_s, rel=0.05)
+    assert turning_circle(SimConfig(), rudder_deg=35.0).diameter_m < 0.6 * d15.diameter_m
+    nomoto = turning_circle(with_overrides(SimConfig(), vessel={"model": "nomoto"}), rudder_deg=15.0)
+    assert nomoto.diameter_m == pytest.approx(2.0 * 1.55 / (0.4217 * math.radians(15.0)), rel=0.05)  # 28 m
+    with pytest.raises(ValueError, match="not a full circle"):
+        turning_circle(SimConfig(), rudder_deg=0.0, max_record_s=20.0)
 
 
 @pytest.mark.parametrize("name", MODELS)
