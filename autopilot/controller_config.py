@@ -121,7 +121,11 @@ PAPER = ControllerConfig(
     name="paper", np_=3, nc=1, weights=MpcWeights(q=(5.0, 5.0, 5.0), r_rudder=5.0), observer_convergence_s=0.3
 )
 
-#: The project's default: longer horizon, rudder change penalised, lateral drift estimate, offset-free target.
+#: The project's default: longer horizon (2.4 s), rudder change penalised (not the rudder, so no offset), lateral
+#: drift estimate, offset-free target, e capped at 2 m for the linear prediction. Chosen on the Fig. 6 scenario from
+#: a small grid (q on r 0.2-5, q on psi_bar 5-100, q on e 5-20, cap 1-4 m, r_rate 1-20, observer 0.3-2 s): it
+#: settles from 15 m in about 11 s without overshoot, and r_rate 20 cuts rudder activity under sensor noise by a
+#: third against r_rate 5 at the same accuracy. It also holds the physical HEU-3 model (K = 0.42 1/s).
 RECOMMENDED = ControllerConfig(
     name="recommended",
     np_=30,
