@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import math
 import random
-import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
 from tests.harness import free_udp_port, start_sim
-from tests.sim.peer import Peer, PeerTimeout
+from tests.sim.peer import Peer
 
 HOME = (45.7745, 126.678)
 pytestmark = pytest.mark.timeout(60)
@@ -37,21 +36,12 @@ def peer(sim_port):
         yield p
 
 
-def assert_alive(peer: Peer, within_s: float = 5.0) -> float:
-    """Still heartbeating and still answering a parameter read (asked every 0.5 s for up to ``within_s``);
-    return how long the answer took."""
+def assert_alive(peer: Peer) -> None:
+    """Still heartbeating, and the very next request (one datagram, asked once) is answered."""
     since = peer.mark()
     peer.wait("HEARTBEAT", timeout_s=5, since=since)
-    start = time.monotonic()
-    while True:
-        try:
-            value = peer.request(param_read("FS_TIMEOUT"), "PARAM_VALUE", lambda m: m.param_id == "FS_TIMEOUT", 0.5)
-        except PeerTimeout:
-            if time.monotonic() - start > within_s:
-                raise
-            continue
-        assert value.param_value == pytest.approx(5.0)
-        return time.monotonic() - start
+    value = peer.request(param_read("FS_TIMEOUT"), "PARAM_VALUE", lambda m: m.param_id == "FS_TIMEOUT", timeout_s=3)
+    assert value.param_value == pytest.approx(5.0)
 
 
 def param_read(name: str):
@@ -78,8 +68,8 @@ def garbage(peer: Peer) -> dict[str, bytes]:
         "unknown-id-v2": bytes([0xFD, 4, 0, 0, 7, 255, 190, 0xDE, 0xBC, 0x0A, 1, 2, 3, 4, 0x55, 0xAA]),
         "unknown-id-v1": bytes([0xFE, 3, 9, 255, 190, 0xF1, 0xAA, 0xBB, 0xCC, 0x55, 0xAA]),
         "empty": b"",
-        # 64 start markers, each announcing a 253-byte signed frame: a byte-stream parser waits for ~280 bytes
-        # before it can resynchronise, so here the link may take a few seconds of traffic to recover
+        # 64 start markers, each announcing a 253-byte signed frame: a parser that treated UDP as one byte stream
+        # would swallow the next datagrams waiting for them; a frame cannot span datagrams, so it must not
         "start-markers": b"\xfd" * 64,
     }
 
@@ -87,7 +77,7 @@ def garbage(peer: Peer) -> dict[str, bytes]:
 @pytest.mark.parametrize("kind", GARBAGE_KINDS)
 def test_garbage_is_dropped_and_the_simulator_keeps_answering(peer, kind):
     peer.send_bytes(garbage(peer)[kind])
-    assert_alive(peer, within_s=5.0 if kind != "start-markers" else 15.0)
+    assert_alive(peer)
 
 
 def test_valid_frame_behind_noise_in_one_datagram_is_still_found(peer):
