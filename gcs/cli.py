@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -33,6 +34,7 @@ from gcs.vehicle import Vehicle
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+_CANCEL_JOIN_S = 10.0  # a cancelled upload sends its CANCELLED ACK and returns at once; bounded anyway
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -128,7 +130,31 @@ def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
 def _upload(vehicle: Vehicle, args, plan, out) -> int:
     for warning in plan.warnings:
         print(f"upload: warning: {warning}", file=sys.stderr)
-    report = vehicle.missions.upload(list(plan.items), verify=True)
+    # The transfer runs in a worker so that Ctrl-C cancels it by the protocol (MISSION_ACK CANCELLED) and the
+    # error then says what the vehicle holds, instead of leaving the vehicle waiting for items.
+    cancel, done = threading.Event(), threading.Event()
+    outcome: dict[str, object] = {}
+
+    def work() -> None:
+        try:
+            outcome["report"] = vehicle.missions.upload(list(plan.items), verify=True, cancel=cancel)
+        except BaseException as exc:  # handed to the main thread, raised there
+            outcome["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="upload", daemon=True).start()
+    try:
+        while not done.wait(0.1):  # an Event, not Thread.join: a Ctrl-C inside join() can break the join
+            pass
+    except KeyboardInterrupt:
+        cancel.set()
+        done.wait(_CANCEL_JOIN_S)
+    if "error" in outcome:
+        raise outcome["error"]  # type: ignore[misc]
+    if "report" not in outcome:
+        raise KeyboardInterrupt
+    report = outcome["report"]
     out.write(f"uploaded {report.items} items to vehicle {vehicle.system_id} in {report.elapsed_s:.2f} s"
               f"{', verified' if report.verified else ''}\n")  # fmt: skip
     return EXIT_OK
