@@ -32,8 +32,17 @@ def _run_paper(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
         return 2
+    try:  # fail before the study, not after it
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"error: cannot create --out {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     study = run_study(duration_s=args.duration)
-    paths = write_outputs(study, out, figure=not args.no_figure)
+    try:
+        paths = write_outputs(study, out, figure=not args.no_figure)
+    except OSError as exc:
+        print(f"error: cannot write the results to --out {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(markdown_table(study), end="")
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

@@ -207,3 +207,13 @@ def test_mpc_pilot_takes_irregular_dt_and_a_measured_speed():
         previous = out.command_rad
     assert pilot.mpc.model.U == 2.0  # re-discretised for the measured speed
     assert pilot.statuses[MpcStatus.FAILED] == 0
+
+
+def test_cli_out_cannot_be_created(tmp_path, capsys):
+    from autopilot.__main__ import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me")
+    assert main(["paper", "--out", str(blocker / "sub"), "--duration", "61"]) == 2
+    assert f"cannot create --out {blocker / 'sub'}: Not a directory" in capsys.readouterr().err
+    assert blocker.read_text() == "keep me"
