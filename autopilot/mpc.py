@@ -54,6 +54,8 @@ _N_PARAM = 8
 
 #: relative change of the cruise speed above which the prediction model is re-discretised
 SPEED_TOLERANCE = 0.05
+#: discretisations kept for speeds seen before (oldest dropped first)
+_PROBLEM_CACHE_SIZE = 16
 
 #: OSQP settings: tight enough that the unconstrained QP agrees with (19) to 1e-6; polishing is off because
 #: osqp 1.x prints "Polishing not needed" from C even when verbose is False
@@ -297,6 +299,8 @@ class Mpc:
         problem = self._problems.get(model.U)
         if problem is None or problem.model != model:
             problem = MpcProblem.build(model, self.config)
+            if len(self._problems) >= _PROBLEM_CACHE_SIZE:  # bounded: a long mission sees many speeds
+                del self._problems[next(iter(self._problems))]
             self._problems[model.U] = problem
         return problem
 
