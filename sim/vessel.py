@@ -16,7 +16,8 @@ Surge (both models):  (m - X_udot) u' = thrust + X_rudder + [coupling] - X_u u -
 with X_|u|u chosen so that full throttle gives ``max_speed_m_s`` in calm water.
 
 ``NomotoModel`` (paper eq. 4-6):  r' = (K delta - r) / T + d,  d = N_ext / (Iz - N_rdot) (a yaw acceleration, the
-paper's d(t));  K and T scale with speed as K = K0 U/U0, T = T0 U0/U (constant non-dimensional K', T');
+paper's d(t));  K and T scale with speed as K = K0 U/U0, T = T0 U0/U (constant non-dimensional K', T'),
+both floored at 10 % of U0 (K stays at its floor astern, where the rudder has no flow, as in the 3-DOF model);
 sway only from external force:  (m - Y_vdot) v' = -Y_v v - Y_|v|v |v| v + Y_ext (leeway).
 
 ``ThreeDofModel`` (Fossen 2011, ch. 6-7, CG at the origin, diagonal added mass):
@@ -191,8 +192,9 @@ class NomotoModel(_Model):
             au = u if u >= 0.0 else -u
             scale = au / u0 if au > _MIN_SPEED_SCALE * u0 else _MIN_SPEED_SCALE
             av = v if v >= 0.0 else -v
-            # K = K0 s, T = T0 / s:  r' = (K delta - r) / T + d
-            r_dot = (k0 * scale * delta - r) * scale / t0 + fn / m33
+            # K = K0 s, T = T0 / s:  r' = (K delta - r) / T + d; astern the rudder has no flow: K stays at its floor
+            k = k0 * (scale if u > 0.0 else _MIN_SPEED_SCALE)
+            r_dot = (k * delta - r) * scale / t0 + fn / m33
             u_dot = (thrust - xu * u - xuu * au * u + fx) / m11
             v_dot = (-yv * scale * v - yvv * av * v + fy) / m22
             return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
