@@ -60,6 +60,7 @@ UNKNOWN_AFTER_ALL_SENT = (
 UNCHANGED = "the vehicle's mission is unchanged"
 CLEAR_UNKNOWN = "the vehicle did not confirm the clear: its mission may or may not be cleared (download to check)"
 DIFFERS = "the vehicle holds a mission that differs from the one sent"
+CURRENT_UNCHANGED = "the vehicle's current item is unchanged"
 
 ProgressCallback = Callable[[int, int], None]  # (items done, items total)
 
@@ -468,6 +469,7 @@ class DownloadTransfer(_Transfer):
         self.outstanding: set[int] = set()  # requested, not yet received
         self._next_new = 0  # lowest seq never requested
         self.duplicates = 0
+        self.stale_acks = 0
         self.result: DownloadResult | None = None
 
     @property
@@ -504,7 +506,11 @@ class DownloadTransfer(_Transfer):
             return self._next()
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._on_item(msg, now)
-        if kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+        if kind == "MISSION_ACK" and msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+            # We only ever request seqs below the count: this answers a late request of an earlier download of a
+            # longer list (duplicated or delayed by the link), not ours.
+            self.stale_acks += 1
+        elif kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
             name = mission_result_name(msg.type)
             self._fail(MissionRejected(f"vehicle refused the download: {name}", result=msg.type,
                                        item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
@@ -623,15 +629,20 @@ class SetCurrentTransfer(_Transfer):
         return [mavlink.MAVLink_mission_set_current_message(self.target_system, self.target_component, self.seq)]
 
     def on_message(self, msg, now: float) -> list:
-        if self.running and msg.get_type() == "MISSION_CURRENT" and msg.seq == self.seq:
+        if not self.running or msg.get_type() != "MISSION_CURRENT":
+            return []
+        if msg.seq == self.seq:
             self._finish()
+        elif 0 < getattr(msg, "total", 0) <= self.seq:  # MAVLink 2 extension: the vehicle's mission size
+            message = f"item {self.seq} is not in the vehicle's mission of {msg.total} items"
+            self._fail(MissionRejected(message, item_seq=self.seq, vehicle_state=CURRENT_UNCHANGED))
         return []
 
     def _timeout_error(self, now: float) -> MissionError:
         return MissionTransferTimeout(
             f"MISSION_CURRENT never showed item {self.seq} after {self._waited(now)} of MISSION_SET_CURRENT",
             item_seq=self.seq,
-            vehicle_state="the vehicle's current item is unchanged",
+            vehicle_state=CURRENT_UNCHANGED,
         )
 
     def cancel(self, now: float) -> list:
@@ -831,11 +842,21 @@ class MissionClient:
         with self._lock:
             return list(self._download(mission_type, progress, cancel).items)
 
-    def clear(self, mission_type: int = MISSION) -> None:
-        """Clear the vehicle's mission of ``mission_type`` (MISSION_CLEAR_ALL, confirmed by MISSION_ACK)."""
+    def clear(self, mission_type: int = MISSION, *, verify: bool = True) -> None:
+        """Clear the vehicle's mission of ``mission_type`` (MISSION_CLEAR_ALL, confirmed by MISSION_ACK).
+
+        With ``verify`` the list is read back: a late copy of an earlier ACK cannot pass for the clear's. A
+        MISSION list may keep item 0, the vehicle's home (ArduPilot does).
+        """
         with self._lock:
             self._run(ClearTransfer(target_system=self.target_system, target_component=self.target_component,
-                                      mission_type=mission_type, timeouts=self.timeouts), None, None)  # fmt: skip
+                                    mission_type=mission_type, timeouts=self.timeouts), None, None)  # fmt: skip
+            if not verify:
+                return
+            left = len(self._download(mission_type, None, None).items)
+            if left > (1 if mission_type == MISSION else 0):
+                raise MissionVerifyFailed(f"the vehicle still holds {left} items after MISSION_CLEAR_ALL",
+                                          vehicle_state=DIFFERS)  # fmt: skip
 
     def set_current(self, seq: int) -> None:
         """Make ``seq`` the current item (MISSION_SET_CURRENT, confirmed by MISSION_CURRENT)."""

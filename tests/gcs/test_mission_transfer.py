@@ -433,6 +433,17 @@ def test_download_error_ack_is_a_rejection():
     assert isinstance(t.error, MissionRejected) and t.error.result == "MAV_MISSION_UNSUPPORTED"
 
 
+def test_download_ignores_invalid_sequence_ack_meant_for_an_earlier_longer_download():
+    items = mission(2)
+    t = download()
+    t.start(0.0)
+    t.on_message(count(2), 0.1)
+    assert t.on_message(ack(mavlink.MAV_MISSION_INVALID_SEQUENCE), 0.15) == [] and t.running and t.stale_acks == 1
+    t.on_message(item_msg(items[0]), 0.2)
+    t.on_message(item_msg(items[1]), 0.3)
+    assert t.status is TransferStatus.DONE
+
+
 def test_download_item_timeout_names_the_item():
     items = mission(3)
     t = download()
@@ -474,6 +485,33 @@ def test_set_current_confirmed_by_mission_current():
     assert t.status is TransferStatus.DONE
     with pytest.raises(ValueError, match="seq must be an integer in 0..65535, got -1"):
         SetCurrentTransfer(-1, target_system=1)
+
+
+def test_set_current_beyond_the_vehicles_mission_is_refused():
+    t = SetCurrentTransfer(9, target_system=1, timeouts=TIMEOUTS)
+    t.start(0.0)
+    t.on_message(from_vehicle(mavlink.MAVLink_mission_current_message(2, 5)), 0.1)
+    assert isinstance(t.error, MissionRejected) and t.error.item_seq == 9
+    assert str(t.error) == "item 9 is not in the vehicle's mission of 5 items; the vehicle's current item is unchanged"
+
+
+def test_client_clear_is_verified_by_reading_back():
+    link = LoopbackLink()
+    client = MissionClient(link, 1, timeouts=FAST)
+    client.upload(mission(4))
+    client.clear()
+    assert [i.seq for i in client.download()] == [0]  # only the vehicle's home
+    client.upload(mission(4))
+
+    def lose_clear_but_deliver_a_late_ack(msg) -> bool:
+        if msg.get_type() != "MISSION_CLEAR_ALL":
+            return False
+        link._to_gcs(mavlink.MAVLink_mission_ack_message(255, 190, mavlink.MAV_MISSION_ACCEPTED, 0))  # an old copy
+        return True
+
+    link.drop = lose_clear_but_deliver_a_late_ack
+    with pytest.raises(MissionVerifyFailed, match="the vehicle still holds 4 items after MISSION_CLEAR_ALL"):
+        client.clear()
 
 
 # --- verification -------------------------------------------------------------------------------------------
