@@ -1,6 +1,7 @@
 """GCS failsafe over real UDP on 127.0.0.1: with FS_GCS_ENABLE=1, losing the ground station's HEARTBEAT during an
 AUTO mission makes the simulator take FS_ACTION (HOLD or RTL) once FS_TIMEOUT has passed, seen in its HEARTBEAT
-custom_mode and announced by STATUSTEXT.
+custom_mode and announced by STATUSTEXT; when the GCS comes back the failsafe clears and the mode stays. With
+FS_GCS_ENABLE=2 the loss is announced and the AUTO mission goes on.
 
 FS_TIMEOUT is a wall-clock timer (it watches a peer that lives in wall time, sim/clock.py), so the test measures it
 in wall time even though the boat runs at a speed-up. The mode must change not before FS_TIMEOUT after our
@@ -9,6 +10,9 @@ last HEARTBEAT and not much after it (the late bound allows a loaded 2-core CI b
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -16,7 +20,7 @@ from autopilot.geo import LocalFrame
 from autopilot.mission import MissionItem
 from sim.modes import Mode
 from tests.harness import free_udp_port, start_sim
-from tests.sim.peer import Peer
+from tests.sim.peer import Peer, PeerTimeout
 
 HOME = (45.7745, 126.678)
 FS_TIMEOUT_S = 2.0
@@ -53,17 +57,14 @@ def long_mission() -> list[MissionItem]:
     ]
 
 
-@pytest.mark.timeout(60)
-@pytest.mark.parametrize(("fs_action", "expected"), [(2, Mode.HOLD), (1, Mode.RTL)], ids=["hold", "rtl"])
-def test_gcs_heartbeat_loss_in_auto_triggers_fs_action_within_fs_timeout(tmp_path, fs_action, expected):
+@contextlib.contextmanager
+def auto_mission(fs_enable: int, fs_action: int) -> Iterator[Peer]:
+    """A simulator flying a long AUTO mission for a heartbeating GCS (yielded) with these failsafe parameters."""
     port = free_udp_port()
-    with (
-        start_sim(links=[f"udpin:127.0.0.1:{port}"], home=HOME, speedup=5.0) as sim,
-        Peer(port) as gcs,
-    ):
+    with start_sim(links=[f"udpin:127.0.0.1:{port}"], home=HOME, speedup=5.0) as sim, Peer(port) as gcs:
         gcs.heartbeats(True)
         gcs.wait("HEARTBEAT", timeout_s=10)
-        set_param(gcs, "FS_GCS_ENABLE", 1)
+        set_param(gcs, "FS_GCS_ENABLE", fs_enable)
         set_param(gcs, "FS_TIMEOUT", FS_TIMEOUT_S)
         set_param(gcs, "FS_ACTION", fs_action)
         assert gcs.upload_mission(long_mission()).type == mavlink.MAV_MISSION_ACCEPTED
@@ -72,9 +73,16 @@ def test_gcs_heartbeat_loss_in_auto_triggers_fs_action_within_fs_timeout(tmp_pat
         since = gcs.mark()
         gcs.wait("HEARTBEAT", lambda m: m.custom_mode == Mode.AUTO, timeout_s=5, since=since)
         # with the GCS heartbeating, AUTO holds for longer than FS_TIMEOUT
-        with pytest.raises(AssertionError):
+        with pytest.raises(PeerTimeout):
             gcs.wait("HEARTBEAT", lambda m: m.custom_mode != Mode.AUTO, timeout_s=FS_TIMEOUT_S + 1.0, since=since)
+        yield gcs
+        assert sim.poll() is None, "the simulator exited"
 
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize(("fs_action", "expected"), [(2, Mode.HOLD), (1, Mode.RTL)], ids=["hold", "rtl"])
+def test_gcs_heartbeat_loss_in_auto_triggers_fs_action_within_fs_timeout(fs_action, expected):
+    with auto_mission(fs_enable=1, fs_action=fs_action) as gcs:
         gcs.heartbeats(False)
         since = gcs.mark()
         assert gcs.last_heartbeat_s is not None
@@ -85,4 +93,22 @@ def test_gcs_heartbeat_loss_in_auto_triggers_fs_action_within_fs_timeout(tmp_pat
         text = gcs.wait("STATUSTEXT", lambda m: "failsafe" in m.text.lower(), timeout_s=3, since=since)
         assert text.msg.severity <= mavlink.MAV_SEVERITY_WARNING
         assert changed.msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # the failsafe changes mode, not arming
-        assert sim.poll() is None
+
+        # the GCS comes back: the failsafe clears, and (as ArduPilot) the vehicle stays in the failsafe mode
+        since = gcs.mark()
+        gcs.heartbeats(True)
+        gcs.wait("STATUSTEXT", lambda m: "failsafe cleared" in m.text.lower(), timeout_s=5, since=since)
+        with pytest.raises(PeerTimeout):
+            gcs.wait("HEARTBEAT", lambda m: m.custom_mode != expected, timeout_s=1.5, since=since)
+
+
+@pytest.mark.timeout(60)
+def test_fs_gcs_enable_2_continues_the_auto_mission():
+    """FS_GCS_ENABLE=2 is Rover's "failsafe, but carry on in AUTO": the loss is reported, the mode stays."""
+    with auto_mission(fs_enable=2, fs_action=2) as gcs:
+        gcs.heartbeats(False)
+        since = gcs.mark()
+        text = gcs.wait("STATUSTEXT", lambda m: "failsafe" in m.text.lower(), timeout_s=FS_TIMEOUT_S + 5.0, since=since)
+        assert text.at_s - gcs.last_heartbeat_s >= FS_TIMEOUT_S - EARLY_SLACK_S
+        with pytest.raises(PeerTimeout):
+            gcs.wait("HEARTBEAT", lambda m: m.custom_mode != Mode.AUTO, timeout_s=1.5, since=since)
