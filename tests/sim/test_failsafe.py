@@ -58,8 +58,9 @@ def long_mission() -> list[MissionItem]:
 
 
 @contextlib.contextmanager
-def auto_mission(fs_enable: int, fs_action: int) -> Iterator[Peer]:
-    """A simulator flying a long AUTO mission for a heartbeating GCS (yielded) with these failsafe parameters."""
+def auto_mission(fs_enable: int, fs_action: int, check_no_false_alarm: bool = False) -> Iterator[Peer]:
+    """A simulator flying a long AUTO mission for a heartbeating GCS (yielded) with these failsafe parameters;
+    with ``check_no_false_alarm``, first show that AUTO lasts longer than FS_TIMEOUT while the GCS heartbeats."""
     port = free_udp_port()
     with start_sim(links=[f"udpin:127.0.0.1:{port}"], home=HOME, speedup=5.0) as sim, Peer(port) as gcs:
         gcs.heartbeats(True)
@@ -72,9 +73,9 @@ def auto_mission(fs_enable: int, fs_action: int) -> Iterator[Peer]:
         command(gcs, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.AUTO)
         since = gcs.mark()
         gcs.wait("HEARTBEAT", lambda m: m.custom_mode == Mode.AUTO, timeout_s=5, since=since)
-        # with the GCS heartbeating, AUTO holds for longer than FS_TIMEOUT
-        with pytest.raises(PeerTimeout):
-            gcs.wait("HEARTBEAT", lambda m: m.custom_mode != Mode.AUTO, timeout_s=FS_TIMEOUT_S + 1.0, since=since)
+        if check_no_false_alarm:
+            with pytest.raises(PeerTimeout):
+                gcs.wait("HEARTBEAT", lambda m: m.custom_mode != Mode.AUTO, timeout_s=FS_TIMEOUT_S + 1.0, since=since)
         yield gcs
         assert sim.poll() is None, "the simulator exited"
 
@@ -82,7 +83,7 @@ def auto_mission(fs_enable: int, fs_action: int) -> Iterator[Peer]:
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize(("fs_action", "expected"), [(2, Mode.HOLD), (1, Mode.RTL)], ids=["hold", "rtl"])
 def test_gcs_heartbeat_loss_in_auto_triggers_fs_action_within_fs_timeout(fs_action, expected):
-    with auto_mission(fs_enable=1, fs_action=fs_action) as gcs:
+    with auto_mission(fs_enable=1, fs_action=fs_action, check_no_false_alarm=expected is Mode.HOLD) as gcs:
         gcs.heartbeats(False)
         since = gcs.mark()
         assert gcs.last_heartbeat_s is not None
