@@ -271,3 +271,54 @@ def test_set_current_falls_back_to_the_message_on_an_old_vehicle():
             assert [m.seq for m in peer.of_type("MISSION_SET_CURRENT")][:1] == [2]
         finally:
             peer.close()
+
+
+# --- interoperability: MAVSDK's ActionServer as an independent vehicle ----------------------------------------
+@pytest.fixture
+def mavsdk_vehicle(request):
+    """Start tests/gcs/mavsdk_action_vehicle.py (its own process); yields our udpout URL to it."""
+    import select
+    import subprocess
+    import sys
+
+    from tests.harness import REPO_ROOT, free_udp_port
+
+    port = free_udp_port()
+    args = [sys.executable, str(REPO_ROOT / "tests" / "gcs" / "mavsdk_action_vehicle.py"),
+            "--connect", f"udpin://127.0.0.1:{port}", *getattr(request, "param", [])]  # fmt: skip
+    process = subprocess.Popen(
+        args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
+    try:
+        ready = select.select([process.stdout], [], [], 15.0)[0] and process.stdout.readline().strip() == "READY"
+        assert ready, "MAVSDK vehicle did not start"
+        yield f"udpout:127.0.0.1:{port}"
+    finally:
+        process.stdin.close()  # it exits when stdin closes
+        try:
+            process.wait(10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
+
+
+def test_arm_and_disarm_a_mavsdk_vehicle(mavsdk_vehicle):
+    from gcs.commands import Commands
+    from gcs.connection import Connection
+
+    with Connection(mavsdk_vehicle) as conn:
+        link = conn.wait_vehicle(None, 10.0)
+        commands = Commands(conn, link.system_id)
+        assert commands.arm().command == "COMPONENT_ARM_DISARM"  # ACK and an armed HEARTBEAT from MAVSDK
+        assert commands.disarm(force=True).attempts == 1
+
+
+@pytest.mark.parametrize("mavsdk_vehicle", [["--refuse-arming"]], indirect=True)
+def test_a_mavsdk_vehicle_refusing_to_arm_is_a_named_denial(mavsdk_vehicle):
+    from gcs.commands import Commands
+    from gcs.connection import Connection
+
+    with Connection(mavsdk_vehicle) as conn:
+        link = conn.wait_vehicle(None, 10.0)
+        with pytest.raises(CommandDenied, match="COMPONENT_ARM_DISARM: refused by vehicle: MAV_RESULT_TEMPORARILY_REJ"):
+            Commands(conn, link.system_id).arm()
