@@ -136,6 +136,9 @@ class EnvironmentConfig:
     water_density_kg_m3: float = _num(1025.0, 990.0, 1050.0, "kg/m^3", "water density")
     wind_area_front_m2: float = _num(0.15, 0.0, 1e4, "m^2", "projected area above water, head on")
     wind_area_side_m2: float = _num(0.45, 0.0, 1e4, "m^2", "projected area above water, side on")
+    # the paper's own test disturbance (Fig. 6): a yaw acceleration d(t) = A sin(w t) added to r' (eq. 6)
+    yaw_sine_amplitude_rad_s2: float = _num(0.0, 0.0, 100.0, "rad/s^2", "A of the paper's sinusoidal d(t)")
+    yaw_sine_frequency_rad_s: float = _num(0.1, 0.0, 100.0, "rad/s", "w of the paper's sinusoidal d(t)")
 
     def __post_init__(self) -> None:
         _check_fields(self, "environment")

@@ -18,7 +18,9 @@ How each part acts on the boat (``Disturbance`` in ``sim.vessel``):
   (lambda = g Tp^2 / (2 pi)); it is modulated by a seeded Gauss-Markov factor ``1 + b`` (std 0.5), pushes the hull
   towards where the waves go and turns it beam-on with a small moment.
 
-The paper's scalar d(t) (a yaw acceleration, eq. 6) is ``moment_yaw_n_m / (Iz - N_rdot)``.
+The paper's scalar d(t) (a yaw acceleration, eq. 6) is ``moment_yaw_n_m / (Iz - N_rdot)``. The paper's own test
+disturbance, ``d(t) = A sin(w t)`` (Fig. 6: A = 2, w = 0.1), can be added directly as a yaw moment
+``(Iz - N_rdot) A sin(w t)`` with ``yaw_sine_amplitude_rad_s2`` and ``yaw_sine_frequency_rad_s``.
 Every random number comes from the ``numpy.random.Generator`` given at construction: same seed, same sea.
 """
 
@@ -71,6 +73,7 @@ class Environment:
         self.wave_drift = GaussMarkov(drift_std, cfg.wave_drift_time_constant_s, wave_rng)
         self.time_s = 0.0
         self._length = vessel.length_m
+        self._m33 = vessel.inertia_kg_m2 + vessel.added_inertia_yaw_kg_m2
         self._beam = vessel.beam_m
         to = math.radians(cfg.current_to_deg)
         self._current_dir = (math.cos(to), math.sin(to))
@@ -131,4 +134,7 @@ class Environment:
             fx -= force * cb
             fy -= force * sb
             fn -= force * _WAVE_MOMENT_ARM * self._length * math.sin(2.0 * beta)
+        if self.cfg.yaw_sine_amplitude_rad_s2:
+            c = self.cfg
+            fn += self._m33 * c.yaw_sine_amplitude_rad_s2 * math.sin(c.yaw_sine_frequency_rad_s * self.time_s)
         return cn, ce, fx, fy, fn

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from sim.config import EnvironmentConfig, VesselConfig
+from sim.config import EnvironmentConfig, SimConfig, VesselConfig, with_overrides
 from sim.environment import Environment, GaussMarkov
-from sim.vessel import VesselState
+from sim.vessel import ActuatorCommand, VesselState
+from sim.world import World
 
 
 def env(seed: int = 1, **kw) -> Environment:
@@ -75,3 +76,12 @@ def test_same_seed_same_sea_other_seed_other_sea():
     c = series(env(seed=12, **kw), 60.0)
     assert a == b
     assert a != c
+
+
+def test_the_papers_sinusoidal_yaw_disturbance_enters_as_a_yaw_acceleration():
+    cfg = with_overrides(SimConfig(), environment={"yaw_sine_amplitude_rad_s2": 0.2, "yaw_sine_frequency_rad_s": 0.1})
+    world = World(cfg)
+    world.step(ActuatorCommand(), 5.0)
+    assert world.yaw_disturbance_rad_s2() == pytest.approx(0.2 * math.sin(0.5))
+    world.step(ActuatorCommand(), 3.0)
+    assert world.state.r_rad_s > 0.1  # it turns a boat left alone
