@@ -112,7 +112,8 @@ FLOAT32_DEG = 4e-6
 @pytest.mark.timeout(60)
 def test_mavproxy_with_the_deprecated_mission_item_wire_form(tmp_path: Path):
     """``set wp_use_mission_int 0``: MAVProxy uploads MISSION_ITEM and downloads with MISSION_REQUEST, so the
-    simulator must switch to MISSION_REQUEST and answer with MISSION_ITEM (float32 coordinates)."""
+    simulator must switch to MISSION_REQUEST and answer with MISSION_ITEM (float32 coordinates). Then ``wp set``
+    and ``wp clear`` from the MAVProxy prompt."""
     path = MISSIONS / "ardurover-drive-mission.txt"
     rows = read_wpl(path)
     sim_port, watch_port = free_udp_port(), free_udp_port()
@@ -131,6 +132,13 @@ def test_mavproxy_with_the_deprecated_mission_item_wire_form(tmp_path: Path):
             for want, back in zip(rows, got, strict=True):
                 assert (back.x, back.y) == pytest.approx((want.x, want.y), abs=FLOAT32_DEG), f"row {want.index}"
             assert_same_mission([replace(r, x=0.0, y=0.0) for r in rows], [replace(r, x=0.0, y=0.0) for r in got])
+
+            # set the current item and clear, as a user at the MAVProxy prompt would
+            mp.run("wp set 5", r"\bwaypoint 5\b", timeout_s=10)
+            mp.run("wp clear", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=10)
+            (home,) = mp.list_mission(1)
+            assert home.command == rows[0].command
+            assert (home.x, home.y) == pytest.approx((rows[0].x, rows[0].y), abs=FLOAT32_DEG)
         finally:
             mp.close()
         # what the vehicle sent was the deprecated form, not MISSION_ITEM_INT
