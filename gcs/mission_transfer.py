@@ -39,6 +39,7 @@ import math
 import queue
 import threading
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -748,8 +749,21 @@ DEFAULT_DOWNLOAD_WINDOW = 8
 _MAX_WAIT_S = 0.05
 
 
+_LOCKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCKS_GUARD = threading.Lock()
+
+
+def _transfer_lock(conn, target_system: int) -> threading.Lock:
+    """One lock per (connection, vehicle): a vehicle serves one transfer per ground station at a time, so every
+    MissionClient of that pair shares it (a second transfer waits instead of confusing the first)."""
+    with _LOCKS_GUARD:
+        per_conn = _LOCKS.setdefault(conn, {})
+        return per_conn.setdefault(target_system, threading.Lock())
+
+
 class MissionClient:
-    """Mission transfers with one vehicle over a ``gcs.connection.Connection`` (one transfer at a time).
+    """Mission transfers with one vehicle over a ``gcs.connection.Connection`` (one transfer at a time per
+    connection and vehicle, shared by every client of that pair; calls from other threads wait).
 
     Examples
     --------
@@ -778,7 +792,7 @@ class MissionClient:
         self.target_component = target_component
         self.clock = clock
         self.timeouts = timeouts
-        self._lock = threading.Lock()
+        self._lock = _transfer_lock(conn, target_system)
 
     # --- public operations ----------------------------------------------------------------------------------
     def upload(

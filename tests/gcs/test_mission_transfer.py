@@ -685,6 +685,22 @@ def test_client_verify_detects_a_vehicle_that_alters_items():
         MissionClient(link, 1, timeouts=FAST).upload(mission(3))
 
 
+def test_two_clients_of_one_vehicle_take_turns():
+    link = LoopbackLink()
+    first, second = MissionClient(link, 1, timeouts=FAST), MissionClient(link, 1, timeouts=FAST)
+    results = []
+    threads = [
+        threading.Thread(target=lambda c=c, n=n: results.append(c.upload(mission(n)).items))
+        for c, n in ((first, 30), (second, 40))
+    ]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(10)
+    assert sorted(results) == [30, 40]  # neither upload was refused or confused by the other
+    assert len(link.store.items()) in (30, 40)
+
+
 def test_client_ignores_other_systems():
     link = LoopbackLink()
     client = MissionClient(link, 2, timeouts=FAST)  # vehicle 2 is not on this link; vehicle 1 answers
