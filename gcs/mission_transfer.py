@@ -5,12 +5,16 @@ Implements the ground-station side of the MAVLink mission protocol (mavlink.io/e
 - Upload: MISSION_COUNT -> the vehicle requests every item (MISSION_REQUEST_INT, or the deprecated
   MISSION_REQUEST, in any order, repeated) -> MISSION_ITEM_INT (MISSION_ITEM when asked with MISSION_REQUEST)
   -> the vehicle's MISSION_ACK. MISSION_COUNT is resent while no request comes back; the last item is resent when
-  the vehicle goes quiet; an error ACK names the item last requested and the MAV_MISSION_RESULT.
+  the vehicle goes quiet, and MISSION_COUNT once more (a restart) if it stays quiet for half the give-up time; a
+  repeat request arriving moments after our answer (a link duplicate) is not answered twice, which would snowball;
+  an error ACK names the item last requested and the MAV_MISSION_RESULT. The protocol has no transfer id, so a late
+  item of an earlier upload could pass for one of this upload: the verifying download is what catches that.
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT for the lowest missing seqs (one at a
   time as the spec has it, or a small window of them so that losses overlap), re-requested on timeout;
   out-of-order and duplicate items are accepted; MISSION_ACK ACCEPTED ends it. A vehicle that answers with
   MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST.
-- Clear: MISSION_CLEAR_ALL until a MISSION_ACK. Set current: MISSION_SET_CURRENT until MISSION_CURRENT shows it.
+- Clear: MISSION_CLEAR_ALL until a MISSION_ACK, then read back. Set current: MISSION_SET_CURRENT until
+  MISSION_CURRENT shows it (refused at once if MISSION_CURRENT.total says the item does not exist).
 
 The protocol logic lives in pure state machines (``UploadTransfer``, ``DownloadTransfer``, ``ClearTransfer``,
 ``SetCurrentTransfer``): ``start(now)``, ``on_message(msg, now)``, ``on_tick(now)`` and ``cancel(now)`` each return
