@@ -135,6 +135,7 @@ class Navigator:
         self._items: list[MissionItem] = []
         self._leg: _Leg | None = None
         self._do = _DoQueue()
+        self._do_range: frozenset[int] = frozenset()
         self._jumps_done: dict[int, int] = {}
         self._current_seq = 0
         self._finished = False
@@ -245,6 +246,8 @@ class Navigator:
         """Run DO items and resolve jumps from ``start`` until a NAV command is found; that becomes the leg."""
         index, steps = start, 0
         origin = self._leg.target if self._leg is not None else self._pos
+        # the DO items after the NAV command just flown were run (or dropped) while it was active, not again here
+        already = self._do_range if self._leg is not None else frozenset()
         while index < len(self._items):
             steps += 1
             if steps > _MAX_JUMP_SEARCH:
@@ -254,6 +257,10 @@ class Navigator:
             handling = rover_handling(item.command)
             if item.command == mavlink.MAV_CMD_DO_JUMP:
                 index = self._jump(item, index)
+                already = frozenset()  # items reached through a jump run again
+                continue
+            if index in already:
+                index += 1
                 continue
             if handling in (Handling.WAYPOINT, Handling.LOITER, Handling.RTL):
                 leg = self._make_leg(item, index, origin)
@@ -261,6 +268,7 @@ class Navigator:
                     self._leg = leg
                     self._current_seq = index
                     self._do = _DoQueue(indices=self._following_do_items(index))
+                    self._do_range = frozenset(self._do.indices)
                     leg.last = self._is_last_nav(index)
                     return
             elif handling in (Handling.DO, Handling.CONDITION):
@@ -292,13 +300,12 @@ class Navigator:
         return True
 
     def _following_do_items(self, nav_index: int) -> list[int]:
+        """The DO/CONDITION items after ``nav_index``, up to the next NAV command (skipped ones included) or jump."""
         out = []
         for i in range(nav_index + 1, len(self._items)):
-            handling = rover_handling(self._items[i].command)
-            if handling in (Handling.WAYPOINT, Handling.LOITER, Handling.RTL):
-                break
-            if self._items[i].command == mavlink.MAV_CMD_DO_JUMP:
-                break  # resolved during the next NAV search
+            cmd = self._items[i].command
+            if cmd < mavlink.MAV_CMD_NAV_LAST or cmd == mavlink.MAV_CMD_DO_JUMP:
+                break  # a NAV command, or a jump resolved during the next NAV search
             out.append(i)
         return out
 
@@ -355,8 +362,10 @@ class Navigator:
             self._do.wait_until_s = meas.time_s + max(0.0, item.param1)
         elif cmd == mavlink.MAV_CMD_CONDITION_DISTANCE:
             self._do.wait_within_m = max(0.0, item.param1)
-        else:  # servo, relay, reverse: nothing to move on this boat
+        elif rover_handling(cmd) is Handling.DO:  # servo, relay, reverse: nothing to move on this boat
             self._say(f"{command_name(cmd)} at item {item.seq} done (no such actuator on this boat)")
+        else:
+            self._say(f"Skipping {command_name(cmd)} at item {item.seq}: not a Rover command")
 
     def _run_do_queue(self, meas: Measurement) -> None:
         q = self._do

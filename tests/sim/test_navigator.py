@@ -147,14 +147,16 @@ def test_unsupported_and_local_frame_items_are_skipped_or_used():
     items.append(MissionItem(seq=2, command=mavlink.MAV_CMD_NAV_LAND, frame=mavlink.MAV_FRAME_GLOBAL, x=45.0, y=10.0))
     items.append(MissionItem(seq=3, command=mavlink.MAV_CMD_DO_FENCE_ENABLE, frame=mavlink.MAV_FRAME_MISSION))
     items.append(MissionItem(seq=4, command=WP, frame=mavlink.MAV_FRAME_LOCAL_NED, x=30.0, y=30.0))
-    items.append(MissionItem(seq=5, command=WP, frame=mavlink.MAV_FRAME_MISSION))
+    items.append(MissionItem(seq=5, command=mavlink.MAV_CMD_DO_FENCE_ENABLE, frame=mavlink.MAV_FRAME_MISSION))
+    items.append(MissionItem(seq=6, command=WP, frame=mavlink.MAV_FRAME_MISSION))
     nav = Navigator(world.frame)
     nav.start_mission(items, 1)
     outputs = fly(world, nav, 300.0)
     said = messages(outputs)
-    assert "Skipping NAV_LAND at item 2: a boat cannot fly it" in said
-    assert "Skipping DO_FENCE_ENABLE at item 3: not a Rover command" in said
-    assert any(m.startswith("Skipping NAV_WAYPOINT at item 5: frame") for m in said)
+    assert said.count("Skipping NAV_LAND at item 2: a boat cannot fly it") == 1
+    assert said.count("Skipping DO_FENCE_ENABLE at item 3: not a Rover command") == 1
+    assert said.count("Skipping DO_FENCE_ENABLE at item 5: not a Rover command") == 1  # a DO after a waypoint
+    assert any(m.startswith("Skipping NAV_WAYPOINT at item 6: frame") for m in said)
     assert reached(outputs) == [1, 4]
     assert math.dist((world.state.north_m, world.state.east_m), (30.0, 30.0)) < 6.0
     assert said[-1] == "Mission complete"
@@ -188,6 +190,7 @@ def test_do_jump_repeats_and_condition_delay_holds_back_do_items():
     nav.start_mission(items, 1)
     outputs = fly(world, nav, 600.0)
     assert reached(outputs) == [1, 4, 1, 4, 6]
+    assert messages(outputs).count("Speed set to 1.0 m/s by item 3") == 2  # once per pass, not again after item 1
     # as in ArduPilot, the DO items after a NAV command run while it is flown: the delay counts from the start
     t_speed = next(i for i, o in enumerate(outputs) if "Speed set to 1.0 m/s by item 3" in o.messages) * NAV_DT_S
     assert t_speed == pytest.approx(8.0, abs=0.2)
