@@ -36,6 +36,7 @@ HEARTBEAT_PERIOD_S = 1.0
 #: The heartbeat protocol's disconnection time on RF links: five missed 1 Hz heartbeats.
 LINK_LOST_AFTER_S = 5.0
 _log = logging.getLogger(__name__)
+_READ_BYTES = 65536
 _SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
@@ -302,7 +303,7 @@ class Connection:
             try:
                 if not self._transport.select(0.1):
                     continue
-                data = self._transport.recv()
+                data = self._transport.recv(_READ_BYTES)  # all that is waiting (TCP would read ~8 bytes)
             except (OSError, ValueError):
                 if self._closing.is_set():
                     return

@@ -103,8 +103,10 @@ def test_subscribe_filters_types_and_unsubscribes(conn, peer):
     assert wait_until(lambda: seen == ["STATUSTEXT"], 2.0)
     assert conn.wait_vehicle(1, 2.0)  # heartbeats flowed but were filtered out
     unsubscribe()
+    later: list[str] = []
+    conn.subscribe(lambda m: later.append(m.text), {"STATUSTEXT"})  # before sending: nothing can slip past
     peer.send(peer.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, b"again"))
-    assert conn.wait_for(lambda m: m.text == "again", 2.0, {"STATUSTEXT"}) is not None
+    assert wait_until(lambda: later == ["again"], 2.0)
     assert seen == ["STATUSTEXT"]
 
 
