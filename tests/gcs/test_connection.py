@@ -307,3 +307,15 @@ def test_tcp_link_to_the_simulator():
     with start_sim([f"tcpin:127.0.0.1:{port}"], speedup=5.0), Connection(f"tcp:127.0.0.1:{port}") as conn:
         assert conn.wait_vehicle(1, 10.0).state is LinkState.CONNECTED
         assert Commands(conn, 1).set_mode("MANUAL").command == "DO_SET_MODE"
+
+
+def test_vehicle_facade_waits_for_its_system_id(conn, peer):
+    from gcs.vehicle import Vehicle
+
+    boat = Vehicle.wait(conn, timeout_s=2.0)  # the first flight controller heard
+    assert boat.system_id == 1 and boat.state.mode == "HOLD" and boat.state.link is LinkState.CONNECTED
+    boat.close()
+    with pytest.raises(LinkTimeout, match="no HEARTBEAT from vehicle 9 on udpin:127.0.0.1:"):
+        Vehicle.wait(conn, 9, timeout_s=0.2)
+    with pytest.raises(ValueError, match="system_id must be 1..255, got 0"):
+        Vehicle(conn, 0)
