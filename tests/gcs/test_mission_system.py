@@ -5,6 +5,7 @@ autopilot (its own process)."""
 from __future__ import annotations
 
 import contextlib
+import copy
 import socket
 import subprocess
 import sys
@@ -157,17 +158,33 @@ def test_upload_and_download_complete_and_verify_through_20_percent_loss(lossy, 
     conn, proxy = lossy
     client = MissionClient(conn, 1)
     items = waypoints(120)
+    before = copy.deepcopy(proxy.stats)
     proxy.impairment = LOSSY
     report = client.upload(items)
     held = client.download()
     proxy.impairment = LinkImpairment()
     assert report.verified and report.items == 120
     assert compare_missions(items, held) == []
-    stats = proxy.stats
-    lost = stats.to_forward.dropped + stats.to_listen.dropped
-    assert lost > 20 and stats.to_listen.duplicated > 0 and stats.to_listen.reordered > 0
+    now = proxy.stats
+    lost = now.to_forward.dropped + now.to_listen.dropped - before.to_forward.dropped - before.to_listen.dropped
+    assert lost > 50
+    assert (
+        now.to_listen.duplicated > before.to_listen.duplicated and now.to_listen.reordered > before.to_listen.reordered
+    )
     assert report.resends + report.repeated_requests > 0  # the loss was felt and recovered from
     assert_holds(sim, items)  # and the direct link sees the same mission
+
+
+def test_500_item_download_completes_through_20_percent_loss(lossy, sim):
+    conn, proxy = lossy
+    items = waypoints(500)
+    sim.upload(items)  # over the direct link
+    dropped_before = proxy.stats.to_listen.dropped + proxy.stats.to_forward.dropped
+    proxy.impairment = LOSSY
+    held = MissionClient(conn, 1).download()
+    proxy.impairment = LinkImpairment()
+    assert compare_missions(items, held) == []
+    assert proxy.stats.to_listen.dropped + proxy.stats.to_forward.dropped - dropped_before > 100
 
 
 @pytest.mark.parametrize("operation", ["upload", "download"])
