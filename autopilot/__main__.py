@@ -1,7 +1,9 @@
 """Command line of the companion autopilot: ``python -m autopilot <command>``.
 
 Commands:
-  paper   run the paper's Fig. 6 study and write the figure and metrics tables
+  paper      run the paper's Fig. 6 study and write the figure and metrics tables
+  identify   identify K and T from a turning-circle or zigzag log (CSV)
+  maneuver   simulate a zigzag or turning-circle log of a Nomoto boat
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from autopilot.identify_cli import add_commands as add_identification_commands
 from autopilot.paper import AFTER_S
 
 
@@ -56,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--duration", type=_duration, default=120.0, help="simulated seconds (default 120)")
     paper.add_argument("--no-figure", action="store_true", help="write only the tables")
     paper.set_defaults(run=_run_paper)
+    add_identification_commands(commands)
     return parser
 
 

@@ -9,16 +9,16 @@ from autopilot.config import HEU3
 from autopilot.identify_cli import main
 
 
-def test_maneuver_then_identify_in_a_real_process(tmp_path):
+def test_maneuver_then_identify_through_python_m_autopilot(tmp_path):
     log = tmp_path / "zigzag.csv"
     made = subprocess.run(
-        [sys.executable, "-m", "autopilot.identify_cli", "maneuver", "zigzag", "--K", str(HEU3.K), "--T", str(HEU3.T),
+        [sys.executable, "-m", "autopilot", "maneuver", "zigzag", "--K", str(HEU3.K), "--T", str(HEU3.T),
          "--out", str(log), "--seed", "3"],
         capture_output=True, text=True, timeout=60, check=False,
     )  # fmt: skip
     assert made.returncode == 0, made.stderr
     assert "601 samples" in made.stdout
-    found = subprocess.run([sys.executable, "-m", "autopilot.identify_cli", "identify", str(log)],
+    found = subprocess.run([sys.executable, "-m", "autopilot", "identify", str(log)],
                            capture_output=True, text=True, timeout=60, check=False)  # fmt: skip
     assert found.returncode == 0, found.stderr
     fields = {line[:12].strip(): line[12:] for line in found.stdout.splitlines()}
