@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.geo import check_lat_lon
-from autopilot.mission import MissionItem
+from autopilot.mission import MissionItem, command_name
 from sim import telemetry
 from sim.mission_server import MissionServer, MissionStore
 from sim.modes import FAILSAFE_MODES, SUPPORTED_MODES, Mode
@@ -46,6 +46,7 @@ M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
 GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older than this stops the vehicle
 STATUSTEXT_CHUNK = 50
+MAX_GUIDED_RANGE_M = 100_000.0  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
 _GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
@@ -381,8 +382,8 @@ class FlightController:
         else:
             try:
                 outcome = handler(request, reply)
-            except ValueError as exc:  # bad arguments from the wire
-                outcome = Outcome(M.MAV_RESULT_DENIED, str(exc))
+            except (ValueError, OverflowError) as exc:  # bad arguments from the wire (NaN, inf, out of range)
+                outcome = Outcome(M.MAV_RESULT_DENIED, f"{command_name(request.command)} refused: {exc}")
         if outcome.reason:
             self.statustext(Severity.WARNING, outcome.reason, link)
         self._send(link, M.MAVLink_command_ack_message(request.command, outcome.result, 0, 0, reply.system,
@@ -530,6 +531,10 @@ class FlightController:
                 north, east = north * math.cos(h) - east * math.sin(h), north * math.sin(h) + east * math.cos(h)
             if frame != M.MAV_FRAME_LOCAL_NED:
                 north, east = self.measurement.north_m + north, self.measurement.east_m + east
+            if not math.hypot(north, east) <= MAX_GUIDED_RANGE_M:  # also catches NaN and inf
+                text = f"GUIDED target refused: ({north:g}, {east:g}) m is not within {MAX_GUIDED_RANGE_M:g} m of home"
+                self.statustext(Severity.WARNING, text, link)
+                return
             lat, lon = self.world.frame.to_wgs84(north, east)
         try:
             check_lat_lon(lat, lon)

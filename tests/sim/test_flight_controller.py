@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
@@ -42,7 +44,7 @@ class Bench:
         self.wall = FakeWall()
         self.speedup = speedup
         self.sent: list[tuple[int | None, mavlink.MAVLink_message]] = []
-        self.params = ParamStore(tmp_path / "params.json")
+        self.params = ParamStore(tmp_path / "params.json" if tmp_path is not None else None)
         for name, value in params.items():
             self.params.set(name, value)
         world = World(load_config(overrides=config))
@@ -347,6 +349,46 @@ def test_autopilot_version_capabilities(bench):
     ack = bench.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert ack.result == M.MAV_RESULT_ACCEPTED and len(bench.of_type("AUTOPILOT_VERSION", mark)) == 2
     assert bench.command(M.MAV_CMD_REQUEST_MESSAGE, 12345).result == M.MAV_RESULT_UNSUPPORTED
+
+
+_HANDLED = (
+    M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_MISSION_START, M.MAV_CMD_DO_CHANGE_SPEED,
+    M.MAV_CMD_DO_SET_HOME, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_SET_MISSION_CURRENT, M.MAV_CMD_REQUEST_MESSAGE,
+    M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+)  # fmt: skip
+_RESULTS = {M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_FAILED, M.MAV_RESULT_UNSUPPORTED}
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    command=st.sampled_from(_HANDLED),
+    params=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=7, max_size=7),
+)
+def test_any_parameters_get_exactly_one_ack_and_never_raise(command, params):
+    bench = Bench(None)  # parameters in memory only
+    ack = bench.command(command, *params)
+    assert ack.command == command and ack.result in _RESULTS
+    bench.run(0.1)  # and the boat still steps
+
+
+_ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    yaw_rate=_ANY_FLOAT, thrust=_ANY_FLOAT, x=_ANY_FLOAT, y=_ANY_FLOAT,
+    frame=st.sampled_from([M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_MISSION]),
+)  # fmt: skip
+def test_guided_targets_with_any_numbers_keep_the_boat_finite(yaw_rate, thrust, x, y, frame):
+    bench = Bench(None)
+    bench.arm(Mode.GUIDED)
+    bench.deliver(_attitude_target(yaw_rate, thrust))
+    bench.run(0.2)
+    bench.deliver(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, frame, 0b111111111000, x, y, 0, 0, 0, 0,
+                                                                  0, 0, 0, 0, 0))  # fmt: skip
+    bench.run(0.2)
+    state = bench.fc.world.state
+    assert all(math.isfinite(v) for v in (state.north_m, state.east_m, state.heading_rad, state.rudder_rad))
 
 
 def test_unsupported_command_is_answered_unsupported(bench):
