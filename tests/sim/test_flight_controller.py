@@ -391,6 +391,28 @@ def test_guided_targets_with_any_numbers_keep_the_boat_finite(yaw_rate, thrust, 
     assert all(math.isfinite(v) for v in (state.north_m, state.east_m, state.heading_rad, state.rudder_rad))
 
 
+_U16 = st.integers(0, 65535)
+_I16 = st.integers(-32768, 32767)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    param_name=st.text(alphabet="ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789", max_size=16), param_value=_ANY_FLOAT,
+    rc=st.lists(_U16, min_size=8, max_size=8), manual=st.lists(_I16, min_size=4, max_size=4),
+    stream_id=st.integers(0, 255), stream_rate=_U16, mode=st.integers(0, 255),
+)  # fmt: skip
+def test_other_messages_with_any_values_never_raise(param_name, param_value, rc, manual, stream_id, stream_rate, mode):
+    bench = Bench(None)
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_param_set_message(1, 1, param_name.encode(), param_value, M.MAV_PARAM_TYPE_REAL32))
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, *rc))
+    bench.deliver(M.MAVLink_manual_control_message(1, *manual, 0))
+    bench.deliver(M.MAVLink_request_data_stream_message(1, 1, stream_id, stream_rate, 1))
+    bench.deliver(M.MAVLink_set_mode_message(1, CUSTOM, mode))
+    bench.run(0.2)
+    assert math.isfinite(bench.fc.world.state.rudder_rad) and abs(bench.fc.world.state.rudder_rad) <= math.radians(35)
+
+
 def test_unsupported_command_is_answered_unsupported(bench):
     assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_UNSUPPORTED
     assert bench.command(31999).result == M.MAV_RESULT_UNSUPPORTED  # not a MAVLink command at all
