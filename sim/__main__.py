@@ -155,9 +155,12 @@ def _main(argv: Sequence[str] | None) -> int:
             raise UsageError(str(exc)) from None
 
     warnings: list[str] = []
-    params = ParamStore(args.params or default_params_path(), warn=warnings.append)
-    for line in warnings:
+
+    def warn(line: str) -> None:
+        warnings.append(line)
         print(f"{PROG}: warning: {line}", file=sys.stderr, flush=True)
+
+    params = ParamStore(args.params or default_params_path(), warn=warn)
     system_id = params.get_int("SYSID_THISMAV")
     try:
         links = open_links(specs, system_id=system_id)

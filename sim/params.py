@@ -186,15 +186,21 @@ class ParamStore:
         return stored
 
     # --- persistence -----------------------------------------------------------------------------------
-    def save(self) -> None:
-        """Write all non-default values atomically (temp file + rename)."""
+    def save(self) -> bool:
+        """Write all non-default values atomically (temp file + rename); False (and a warning) if it cannot be
+        written -- the values stay set in memory, as a vehicle whose storage failed keeps flying."""
         if self.path is None:
-            return
+            return True
         changed = {p.name: self._values[p.name] for p in PARAM_TABLE if self._values[p.name] != p.default}
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps({"version": FILE_VERSION, "params": changed}, indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, self.path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp.write_text(json.dumps({"version": FILE_VERSION, "params": changed}, indent=1, sort_keys=True) + "\n")
+            os.replace(tmp, self.path)
+        except OSError as exc:
+            self._warn(f"params file {self.path} could not be written ({exc.strerror or exc}); changes kept in memory")
+            return False
+        return True
 
     def _load(self, path: Path) -> None:
         if not path.exists():
@@ -207,8 +213,12 @@ class ParamStore:
                 raise ValueError(f"version {data.get('version')!r} is not {FILE_VERSION}")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             backup = path.with_name(path.name + ".bad")
-            os.replace(path, backup)
-            self._warn(f"params file {path} is unreadable ({exc}); using defaults, kept it as {backup}")
+            try:
+                os.replace(path, backup)
+                kept = f"kept it as {backup}"
+            except OSError as move_exc:
+                kept = f"could not move it aside ({move_exc.strerror or move_exc})"
+            self._warn(f"params file {path} is unreadable ({exc}); using defaults, {kept}")
             return
         for name, value in data["params"].items():
             if not isinstance(name, str) or not _NAME_RE.match(name) or name not in _BY_NAME:

@@ -83,3 +83,12 @@ def test_index_lookup_and_param_id_text():
     with pytest.raises(ParamError, match="parameter index 9999"):
         store.by_index(9999)
     assert param_id_text(b"WP_RADIUS\x00\x00\x00") == "WP_RADIUS" and param_id_text("FS_ACTION") == "FS_ACTION"
+
+
+def test_an_unwritable_file_keeps_values_in_memory_with_a_warning(tmp_path):
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("a file where the state directory should be")
+    warnings: list[str] = []
+    store = ParamStore(blocker / "params.json", warn=warnings.append)
+    assert store.set("WP_RADIUS", 5.0) == 5.0 and store["WP_RADIUS"] == 5.0
+    assert len(warnings) == 1 and "could not be written" in warnings[0]
