@@ -69,6 +69,10 @@ CURRENT_UNCHANGED = "the vehicle's current item is unchanged"
 
 ProgressCallback = Callable[[int, int], None]  # (items done, items total)
 
+#: resend-interval growth per unanswered resend. Gentler than TCP's 2: on a lossy radio with 20 % loss each way a
+#: resend fails 36 % of the time, and doubling makes the expected wait per loss more than twice the base interval.
+BACKOFF = 1.5
+
 
 class MissionCancelled(MissionError):
     """The caller cancelled a transfer; MAV_MISSION_OPERATION_CANCELLED was sent to the vehicle."""
@@ -85,7 +89,7 @@ class MissionTimeouts:
     A transfer gives up after ``item_s * (retries + 1)`` seconds without progress -- as long as the spec's
     ``retries`` resends ``item_s`` apart would take -- but resends sooner when the link is fast: the resend
     interval is a retransmission timeout measured from the round trips of this transfer (RFC 6298 style: smoothed
-    RTT + 4 x its variation, backed off x2 on each loss, within ``min_resend_s``..``max_resend_s``). On a 20 %-loss
+    RTT + 4 x its variation, backed off x1.5 on each loss, within ``min_resend_s``..``max_resend_s``). On a 20 %-loss
     link that is many more attempts within the same bound, so long missions still get through, and a dead link
     still fails in bounded time.
 
@@ -105,7 +109,7 @@ class MissionTimeouts:
     item_s: float = 1.5
     ack_s: float = 3.0
     retries: int = 5
-    min_resend_s: float = 0.02
+    min_resend_s: float = 0.01
     max_resend_s: float = 0.5
 
     def __post_init__(self) -> None:
@@ -185,7 +189,7 @@ class _Transfer:
             return self._on_give_up()
         self.tries += 1
         self.resends += 1
-        self._rto_s = min(self._rto_s * 2.0, self.timeouts.max_resend_s)  # back off while nothing comes back
+        self._rto_s = min(self._rto_s * BACKOFF, self.timeouts.max_resend_s)  # back off while nothing comes back
         self._sent(now)
         return self._resend()
 

@@ -188,8 +188,8 @@ def test_resend_interval_adapts_to_the_measured_round_trip_and_backs_off():
     assert [m.seq for m in sends] == [1] * 5
     gaps = [b - a for a, b in zip([0.002, *times], times, strict=False)]
     assert gaps == pytest.approx(
-        [0.02, 0.04, 0.08, 0.16, 0.32], abs=0.0015
-    )  # min_resend_s, doubled on each loss (max_resend_s caps it later)
+        [0.01, 0.015, 0.0225, 0.03375, 0.050625], abs=0.0015
+    )  # min_resend_s, x1.5 on each loss (max_resend_s caps it later)
 
 
 def test_upload_count_resend_followed_by_request_recovers():
