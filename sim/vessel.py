@@ -148,11 +148,12 @@ class _Model:
         t1 = prop1 * prop1 if prop1 >= 0.0 else -0.5 * prop1 * prop1
         thrust = 0.5 * self.t_max * (t0 + t1)
         f = self._hull
+        k = self._prepare(delta, thrust, fx, fy, fn)  # what stays constant over the step, computed once
         h = 0.5 * dt
-        a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, delta, thrust, fx, fy, fn)
-        a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, delta, thrust, fx, fy, fn)
-        a3, b3, c3, d3, e3, g3 = f(psi + h * c2, u + h * d2, v + h * e2, r + h * g2, delta, thrust, fx, fy, fn)
-        a4, b4, c4, d4, e4, g4 = f(psi + dt * c3, u + dt * d3, v + dt * e3, r + dt * g3, delta, thrust, fx, fy, fn)
+        a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, k)
+        a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, k)
+        a3, b3, c3, d3, e3, g3 = f(psi + h * c2, u + h * d2, v + h * e2, r + h * g2, k)
+        a4, b4, c4, d4, e4, g4 = f(psi + dt * c3, u + dt * d3, v + dt * e3, r + dt * g3, k)
         w = dt / 6.0
         psi1 = psi + w * (c1 + 2.0 * (c2 + c3) + c4)
         if psi1 > math.pi or psi1 <= -math.pi:
@@ -168,7 +169,9 @@ class _Model:
             prop1,
         )
 
-    _hull: Callable[..., tuple]  # set by each model: (psi, u, v, r, delta, thrust, fx, fy, fn) -> derivatives
+    # set by each model: _prepare(delta, thrust, fx, fy, fn) -> step constants k; _hull(psi, u, v, r, k) -> derivatives
+    _prepare: Callable[..., tuple]
+    _hull: Callable[..., tuple]
 
 
 class NomotoModel(_Model):
@@ -187,7 +190,10 @@ class NomotoModel(_Model):
         k0, t0, u0, m11, m22, m33 = self.k0, self.t0, self.u0, self.m11, self.m22, self.m33
         xu, xuu, yv, yvv, cos, sin = self.xu, self.xuu, self.yv, self.yvv, math.cos, math.sin
 
-        def hull(psi, u, v, r, delta, thrust, fx, fy, fn):
+        self._prepare = lambda delta, thrust, fx, fy, fn: (delta, thrust, fx, fy, fn)
+
+        def hull(psi, u, v, r, k):
+            delta, thrust, fx, fy, fn = k
             c, s = cos(psi), sin(psi)
             au = u if u >= 0.0 else -u
             scale = au / u0 if au > _MIN_SPEED_SCALE * u0 else _MIN_SPEED_SCALE
@@ -224,26 +230,30 @@ class ThreeDofModel(_Model):
         m_ya, m_xa, munk = self.m + self.ya, self.m + self.xa, self.ya - self.xa
         xu, xuu, yv, yr, nv, nr, yvv, nrr = self.xu, self.xuu, self.yv, self.yr, self.nv, self.nr, self.yvv, self.nrr
         cos, sin, atan2, sqrt, stall = math.cos, math.sin, math.atan2, math.sqrt, _STALL_RAD
-        cache = [None, 0.0, 0.0]  # delta is constant within a step: its cos/sin once
 
-        def hull(psi, u, v, r, delta, thrust, fx, fy, fn):
+        def prepare(delta, thrust, fx, fy, fn):
+            wash_v2 = wash * thrust if thrust > 0.0 else 0.0  # slipstream's share of the rudder inflow, squared
+            return (delta, cos(delta), sin(delta), thrust, wash_v2, fx, fy, fn)
+
+        self._prepare = prepare
+
+        def hull(psi, u, v, r, k):
+            delta, cd, sd, thrust, wash_v2, fx, fy, fn = k
             c, s = cos(psi), sin(psi)
             au = u if u >= 0.0 else -u
             scale = au / u0 if au > _MIN_SPEED_SCALE * u0 else _MIN_SPEED_SCALE
             # rudder: lifting foil in the hull flow plus part of the slipstream
             ua = u if u > 0.0 else 0.0
-            vx2 = ua * ua + (wash * thrust if thrust > 0.0 else 0.0)
+            vx2 = ua * ua + wash_v2
             vr = v + xr * r
             alpha = delta + atan2(vr, sqrt(vx2))
             alpha = stall if alpha > stall else (-stall if alpha < -stall else alpha)
             lift = lift_k * alpha * (vx2 + vr * vr)
-            if cache[0] != delta:
-                cache[0], cache[1], cache[2] = delta, cos(delta), sin(delta)
-            y_rud = -lift * cache[1]
+            y_rud = -lift * cd
             av = v if v >= 0.0 else -v
             ar = r if r >= 0.0 else -r
             # M nu' = tau - C_RB nu - C_A nu - D nu
-            u_dot = (thrust - lift * cache[2] + m_ya * v * r - xu * u - xuu * au * u + fx) / m11
+            u_dot = (thrust - lift * sd + m_ya * v * r - xu * u - xuu * au * u + fx) / m11
             v_dot = (y_rud - m_xa * u * r - scale * (yv * v + yr * r) - yvv * av * v + fy) / m22
             r_dot = (xr * y_rud - munk * u * v - scale * (nv * v + nr * r) - nrr * ar * r + fn) / m33
             return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
