@@ -750,6 +750,9 @@ _MISSION_TYPES = frozenset(
      "MISSION_CURRENT"}
 )  # fmt: skip
 
+#: MISSION_COUNT.count is a uint16
+MAX_ITEMS = 0xFFFF
+
 #: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
 DEFAULT_DOWNLOAD_WINDOW = 8
 
@@ -820,6 +823,10 @@ class MissionClient:
         MissionVerifyFailed; each says what the vehicle holds.
         """
         items = list(items)
+        if len(items) > MAX_ITEMS:
+            raise MissionRejected(f"{len(items)} items is more than MISSION_COUNT can carry ({MAX_ITEMS}); "
+                                  "nothing was sent", result=mavlink.MAV_MISSION_NO_SPACE,
+                                  vehicle_state=KEEPS_PREVIOUS)  # fmt: skip
         for seq, item in enumerate(items):
             if not (math.isfinite(item.x) and math.isfinite(item.y)):  # MISSION_ITEM_INT has no NaN
                 raise MissionRejected(

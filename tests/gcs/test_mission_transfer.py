@@ -593,6 +593,21 @@ def test_client_upload_verifies_and_leaves_the_users_list_untouched():
     assert downloaded[5].frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # *_INT returned plain
 
 
+def test_client_rally_points_round_trip_without_home_substitution():
+    link = LoopbackLink()
+    client = MissionClient(link, 1, timeouts=FAST)
+    rally = [
+        MissionItem(seq=i, command=mavlink.MAV_CMD_NAV_RALLY_POINT, x=45.01 + i * 1e-3, y=-122.01, z=10.0)
+        for i in range(3)
+    ]
+    report = client.upload(rally, mavlink.MAV_MISSION_TYPE_RALLY)
+    assert report.verified
+    held = client.download(mavlink.MAV_MISSION_TYPE_RALLY)
+    assert [round(i.x, 7) for i in held] == [45.01, 45.011, 45.012]  # item 0 is a rally point, not home
+    assert all(i.mission_type == mavlink.MAV_MISSION_TYPE_RALLY for i in held)
+    assert len(client.download()) == 1  # the MISSION list is untouched (home only)
+
+
 def test_client_refuses_bad_item_before_sending_anything():
     link = LoopbackLink()
     bad = [*mission(2), MissionItem(seq=2, command=WP, frame=mavlink.MAV_FRAME_GLOBAL, x=91.0, y=0.0)]
@@ -622,6 +637,13 @@ def test_client_cancels_the_vehicle_side_when_a_progress_callback_raises():
         MissionClient(link, 1, timeouts=FAST).upload(mission(5), progress=broken)
     assert link.sent[-1].get_type() == "MISSION_ACK" and link.sent[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert not link.server.upload_in_progress and link.store.items() == ()
+
+
+def test_client_refuses_more_items_than_mission_count_can_carry():
+    link = LoopbackLink()
+    with pytest.raises(MissionRejected, match="65536 items is more than MISSION_COUNT can carry"):
+        MissionClient(link, 1).upload([MissionItem(seq=0, command=WP)] * 65536)
+    assert link.sent == []
 
 
 def test_client_vehicle_rejection_keeps_previous_mission():
