@@ -12,6 +12,7 @@ cores), so they vary with load; the median is the figure to read.
 from __future__ import annotations
 
 import statistics
+import threading
 import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -29,6 +30,7 @@ SIZES = (100, 500)
 REPEATS = {"loopback": 5, "20% loss": 2}
 LOSS = LinkImpairment(drop=0.2, duplicate=0.02, reorder=0.02)
 STOPS = 200
+STOPS_DURING_UPLOAD = 20
 
 
 def mission(count: int) -> list[MissionItem]:
@@ -86,13 +88,45 @@ def bench_estop(url: str) -> list[str]:
             time.sleep(0.005)
         streamed = conn.messages_received
         tracker.close()
+    during = stops_during_uploads(url)
     rows = []
-    for name, values in (("disarm + HOLD ACKed", full), ("forced disarm ACKed", disarm)):
+    for name, values in (
+        ("disarm + HOLD ACKed", full),
+        ("forced disarm ACKed", disarm),
+        ("mid 500-item upload", during),
+    ):
         ms = [v * 1000 for v in values]
-        rows.append(f"| {name:<19} | {len(ms):>5} | {statistics.median(ms):9.2f} | {percentile(ms, 99):7.2f} | "
+        rows.append(f"| {name:<20} | {len(ms):>5} | {statistics.median(ms):9.2f} | {percentile(ms, 99):7.2f} | "
                     f"{max(ms):7.2f} |")  # fmt: skip
     rows.append(f"(telemetry messages received during the stops: {streamed})")
     return rows
+
+
+def _recorder(done: list[int]):
+    return lambda items_done, _total: done.append(items_done)
+
+
+def stops_during_uploads(url: str) -> list[float]:
+    """Stop latency (call -> both ACKs) with a 500-item upload in flight on the same link, each time mid-way."""
+    latencies = []
+    items = mission(500)
+    with Connection(url) as conn:
+        conn.wait_vehicle(1, 10.0)
+        client, stop = MissionClient(conn, 1), EmergencyStop(conn, 1)
+        for _ in range(STOPS_DURING_UPLOAD):
+            progress: list[int] = []
+            uploader = threading.Thread(target=client.upload, args=(items,), kwargs={"progress": _recorder(progress)})
+            uploader.start()
+            deadline = time.monotonic() + 10.0
+            while (not progress or progress[-1] < 100) and time.monotonic() < deadline:
+                time.sleep(0.002)
+            started = time.monotonic()
+            report = stop()
+            latencies.append(time.monotonic() - started)
+            uploader.join(30.0)
+            if not report.complete or progress[-1] < 100:
+                raise RuntimeError(f"stop during upload: {report.summary()}, upload progress {progress[-1:]}")
+    return latencies
 
 
 def main() -> None:
@@ -114,8 +148,8 @@ def main() -> None:
             f" boat->shore {b.dropped}/{b.received} dropped, {b.duplicated} duplicated, {b.reordered} reordered)"
         )
         print()
-        print("| emergency stop      | stops | median ms |  p99 ms |  max ms |")
-        print("|---------------------|-------|-----------|---------|---------|")
+        print("| emergency stop       | stops | median ms |  p99 ms |  max ms |")
+        print("|----------------------|-------|-----------|---------|---------|")
         for row in bench_estop(f"udpout:127.0.0.1:{sim_port}"):
             print(row, flush=True)
 
