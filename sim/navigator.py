@@ -94,6 +94,19 @@ class NavOutput:
     activity: Activity = Activity.IDLE
 
 
+@dataclass(frozen=True, slots=True)
+class _Guidance:
+    """What one control step decided: the command and the geometry it was computed from."""
+
+    command: ActuatorCommand
+    nav_bearing_rad: float
+    target_bearing_rad: float
+    xtrack_error_m: float = 0.0
+    wp_dist_m: float = 0.0
+    target_speed_m_s: float = 0.0
+    desired_turn_rate_rad_s: float = 0.0
+
+
 @dataclass
 class _Leg:
     """The active NAV target: from ``origin`` to ``target`` (north, east), what to do on arrival."""
@@ -232,11 +245,15 @@ class Navigator:
         elif self.activity in (Activity.GOTO, Activity.RTL) and self._leg is not None:
             self._check_guided_arrival(meas, p)
 
-        out = self._control(meas, p, vel, dt)
+        g = self._control(meas, p, vel, dt)
         messages, self._pending_messages = tuple(self._pending_messages), []
         reached, self._pending_reached = tuple(self._pending_reached), []
-        return NavOutput(**{**out, "messages": messages, "reached": reached, "current_seq": self._current_seq,
-                            "finished": self._finished, "activity": self.activity})  # fmt: skip
+        return NavOutput(
+            command=g.command, current_seq=self._current_seq, reached=reached, messages=messages,
+            xtrack_error_m=g.xtrack_error_m, nav_bearing_rad=g.nav_bearing_rad, target_bearing_rad=g.target_bearing_rad,
+            wp_dist_m=g.wp_dist_m, finished=self._finished, target_speed_m_s=g.target_speed_m_s,
+            desired_turn_rate_rad_s=g.desired_turn_rate_rad_s, activity=self.activity,
+        )  # fmt: skip
 
     # --- mission sequencing --------------------------------------------------------------------------------------
     def _say(self, text: str) -> None:
@@ -438,30 +455,24 @@ class Navigator:
             self._say("Mission complete")
 
     # --- guidance and control ------------------------------------------------------------------------------------
-    def _control(self, meas: Measurement, p: NavParams, vel: tuple[float, float], dt: float) -> dict:
+    def _control(self, meas: Measurement, p: NavParams, vel: tuple[float, float], dt: float) -> _Guidance:
         speed = meas.ground_speed_m_s
         target_speed = min(self.target_speed_m_s, p.speed_max_m_s)
-        out = {"xtrack_error_m": 0.0, "nav_bearing_rad": meas.heading_rad, "target_bearing_rad": meas.heading_rad,
-               "wp_dist_m": 0.0, "target_speed_m_s": 0.0, "desired_turn_rate_rad_s": 0.0}  # fmt: skip
         act = self.activity
         if act is Activity.IDLE:
             self._turn.reset()
             self._speed.reset()
-            out["command"] = ActuatorCommand(0.0, 0.0)
-            return out
+            return _Guidance(ActuatorCommand(0.0, 0.0), meas.heading_rad, meas.heading_rad)
         if act is Activity.RATE:
             rate, throttle = self._rate_target
             steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
-            out["command"] = ActuatorCommand(steer * p.rudder_limit_rad, throttle)
-            out["desired_turn_rate_rad_s"] = rate
-            return out
+            command = ActuatorCommand(steer * p.rudder_limit_rad, throttle)
+            return _Guidance(command, meas.heading_rad, meas.heading_rad, desired_turn_rate_rad_s=rate)
         leg = self._leg
-        holding = leg is None or leg.arrived_at_s is not None
-        if holding:
+        if leg is None or leg.arrived_at_s is not None:
             if leg is None and self._station is None:
                 self._station = self._pos
-            point = self._station if leg is None else leg.target
-            return self._station_keep(meas, p, point, dt, out)
+            return self._station_keep(meas, p, self._station if leg is None else leg.target, dt)
         target = leg.target
         l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping)
         max_acc = p.turn_max_g * GRAVITY_M_S2
@@ -472,27 +483,24 @@ class Navigator:
             braking = math.sqrt(2.0 * p.stop_decel_m_s2 * math.dist(self._pos, target))
             target_speed = min(target_speed, max(0.3, braking))
         throttle = self._speed.update(target_speed, speed, p, dt)
-        out.update(
+        return _Guidance(
             command=ActuatorCommand(steer * p.rudder_limit_rad, throttle),
-            xtrack_error_m=l1.xtrack_error_m,
             nav_bearing_rad=l1.nav_bearing_rad,
             target_bearing_rad=math.atan2(target[1] - self._pos[1], target[0] - self._pos[0]),
+            xtrack_error_m=l1.xtrack_error_m,
             wp_dist_m=math.dist(self._pos, target),
             target_speed_m_s=target_speed,
             desired_turn_rate_rad_s=rate,
         )
-        return out
 
-    def _station_keep(self, meas: Measurement, p: NavParams, point: tuple[float, float], dt: float, out: dict) -> dict:
+    def _station_keep(self, meas: Measurement, p: NavParams, point: tuple[float, float], dt: float) -> _Guidance:
         """Hold a point like Rover's loiter for boats: drive back slowly when drifted beyond the loiter radius."""
         dn, de = point[0] - self._pos[0], point[1] - self._pos[1]
         dist = math.hypot(dn, de)
         bearing = math.atan2(de, dn)
-        out.update(target_bearing_rad=bearing, nav_bearing_rad=bearing, wp_dist_m=dist)
         if dist <= p.loiter_radius_m:
             self._speed.reset()
-            out["command"] = ActuatorCommand(0.0, 0.0)
-            return out
+            return _Guidance(ActuatorCommand(0.0, 0.0), bearing, bearing, wp_dist_m=dist)
         # speed grows with the distance outside the radius, up to cruise
         target_speed = min(p.cruise_speed_m_s, 0.3 * (dist - p.loiter_radius_m) + 0.3)
         heading_error = math.atan2(math.sin(bearing - meas.heading_rad), math.cos(bearing - meas.heading_rad))
@@ -507,6 +515,6 @@ class Navigator:
             rate = 1.0 * heading_error
             steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
             throttle = max(0.0, self._speed.update(target_speed * math.cos(heading_error), meas.surge_m_s, p, dt))
-        out.update(command=ActuatorCommand(steer * p.rudder_limit_rad, throttle), target_speed_m_s=target_speed,
-                   desired_turn_rate_rad_s=rate)  # fmt: skip
-        return out
+        command = ActuatorCommand(steer * p.rudder_limit_rad, throttle)
+        return _Guidance(command, bearing, bearing, wp_dist_m=dist, target_speed_m_s=target_speed,
+                         desired_turn_rate_rad_s=rate)  # fmt: skip

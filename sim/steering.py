@@ -14,9 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from autopilot.angles import wrap_pi
 from autopilot.path import Segment, segment_errors
+
+if TYPE_CHECKING:  # the gains live in the navigator's parameters
+    from sim.navigator import NavParams
 
 
 @dataclass(frozen=True)
@@ -77,7 +81,13 @@ class TurnRateController:
         self.integrator = 0.0
 
     def update(
-        self, desired_rad_s: float, measured_rad_s: float, speed_m_s: float, cruise_speed_m_s: float, gains, dt: float
+        self,
+        desired_rad_s: float,
+        measured_rad_s: float,
+        speed_m_s: float,
+        cruise_speed_m_s: float,
+        gains: NavParams,
+        dt: float,
     ) -> float:
         max_rate = math.radians(gains.str_rat_max_deg_s)
         desired = max(-max_rate, min(max_rate, desired_rad_s))
@@ -101,7 +111,7 @@ class SpeedController:
     def reset(self) -> None:
         self.integrator = 0.0
 
-    def update(self, target_m_s: float, speed_m_s: float, gains, dt: float) -> float:
+    def update(self, target_m_s: float, speed_m_s: float, gains: NavParams, dt: float) -> float:
         if target_m_s == 0.0:
             self.integrator = 0.0
             return 0.0
