@@ -9,9 +9,11 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
+from autopilot.path import Segment
 from gcs.mission_files import load_mission
 from sim.config import SimConfig, with_overrides
 from sim.navigator import Activity, Navigator, NavOutput, NavParams
+from sim.steering import TurnRateController, l1_lateral_acceleration
 from sim.world import World
 
 MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
@@ -308,3 +310,41 @@ def test_rough_sea_and_noisy_sensors_still_fly_the_mission():
                 and not any(0 <= i - t < 300 for t in turns)]  # fmt: skip
     assert len(straight) > 300
     assert rms(straight) < 1.0  # measured 0.6 m: gusts, wave drift and GPS noise
+
+
+@pytest.mark.parametrize(
+    ("pos", "vel", "sign"),
+    [
+        ((50.0, 3.0), (1.5, 0.0), -1.0),  # right of a northbound leg, moving along it: turn left (port)
+        ((50.0, -3.0), (1.5, 0.0), 1.0),  # left of it: turn right
+        ((50.0, 0.0), (1.5, 0.0), 0.0),  # on it: straight on
+        ((50.0, 0.0), (1.5, 0.3), -1.0),  # on it but drifting right: turn left
+    ],
+)
+def test_l1_steers_back_to_the_leg(pos, vel, sign):
+    leg = Segment.between(0.0, 0.0, 100.0, 0.0)
+    result = l1_lateral_acceleration(pos, vel, 0.0, leg, period_s=10.0, damping=0.75)
+    if sign == 0.0:
+        assert abs(result.lateral_accel_m_s2) < 1e-12
+    else:
+        assert result.lateral_accel_m_s2 * sign > 0.0
+    assert result.xtrack_error_m == pytest.approx(pos[1])
+    assert result.remaining_m == pytest.approx(100.0 - pos[0])
+
+
+def test_l1_heads_for_the_leg_start_when_far_behind_it():
+    leg = Segment.between(0.0, 0.0, 100.0, 0.0)
+    result = l1_lateral_acceleration((-50.0, 20.0), (0.0, 1.5), 0.0, leg, period_s=10.0, damping=0.75)
+    assert result.nav_bearing_rad == pytest.approx(math.atan2(-20.0, 50.0))
+    assert result.lateral_accel_m_s2 < 0.0  # moving east with the start behind to the north-west: turn to port
+
+
+def test_turn_rate_controller_integrator_is_clamped_and_does_not_wind_up():
+    ctrl = TurnRateController()
+    params = NavParams()
+    for _ in range(1000):  # the boat never turns: the demand saturates
+        out = ctrl.update(0.3, 0.0, 1.55, 1.55, params, 0.1)
+    assert out == 1.0
+    assert abs(ctrl.integrator) <= params.str_rat_imax
+    ctrl.reset()
+    assert ctrl.update(0.0, 0.0, 1.55, 1.55, params, 0.1) == 0.0
