@@ -14,21 +14,21 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
 from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout
-from gcs.mission_transfer import (
+from gcs.mission_compare import compare_missions
+from gcs.mission_protocol import (
     KEEPS_PREVIOUS,
     UNCHANGED,
     UNKNOWN_AFTER_ALL_SENT,
     ClearTransfer,
     DownloadTransfer,
     MissionCancelled,
-    MissionClient,
     MissionTimeouts,
     MissionVerifyFailed,
     SetCurrentTransfer,
     TransferStatus,
     UploadTransfer,
-    compare_missions,
 )
+from gcs.mission_transfer import MissionClient
 from sim.mission_server import MissionServer, MissionStore
 
 VEHICLE = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
