@@ -287,6 +287,8 @@ class FlightController:
             return Outcome(M.MAV_RESULT_FAILED, f"Mode change to {mode.name} failed: not supported here")
         if mode is self.mode:
             return ACCEPTED
+        if mode is Mode.AUTO and len(self.mission_store.mission) <= 1:  # Rover's ModeAuto::_enter refuses too
+            return Outcome(M.MAV_RESULT_FAILED, "No Mission. Can't set AUTO.")
         self.mode = mode
         self._enter(mode)
         if reason:

@@ -136,6 +136,7 @@ def test_prearm_checks_skipped_with_arming_check_0(tmp_path):
 
 @pytest.mark.parametrize("mode", [Mode.MANUAL, Mode.HOLD, Mode.LOITER, Mode.AUTO, Mode.RTL, Mode.GUIDED])
 def test_supported_modes_are_entered_and_reported_in_the_heartbeat(bench, mode):
+    _mission(bench, [(10.0, 0.0)])
     mark = len(bench.sent)
     assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, mode).result == M.MAV_RESULT_ACCEPTED
     bench.run(1.0)
@@ -148,6 +149,12 @@ def test_unsupported_or_unknown_mode_fails_with_a_reason(bench, custom_mode, tex
     mark = len(bench.sent)
     assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, custom_mode).result == M.MAV_RESULT_FAILED
     assert any(text in t for t in bench.texts(mark)) and bench.fc.mode is Mode.HOLD
+
+
+def test_auto_without_a_mission_is_refused_as_rover_does(bench):
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.AUTO).result == M.MAV_RESULT_FAILED
+    assert "No Mission. Can't set AUTO." in bench.texts(mark) and bench.fc.mode is Mode.HOLD
 
 
 def test_legacy_set_mode_is_acked_with_its_message_id(bench):
