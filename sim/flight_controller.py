@@ -19,7 +19,13 @@ What ArduPilot does and we do too:
   system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
 - GCS failsafe: FS_GCS_ENABLE != 0, armed, in a mode that moves by itself, a GCS heartbeat seen once, and none for
   FS_TIMEOUT s -> FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
-- GUIDED: an attitude (yaw-rate) target older than 1 s stops the boat; a position target is kept until reached.
+- Modes: MANUAL, HOLD, LOITER (keep station here), AUTO (the navigator flies the mission from the mission store,
+  reports MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT, holds station at the end and stays in AUTO; refused
+  without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
+- GUIDED: an attitude (yaw-rate) target older than 1 s (wall) stops the boat; a position target is kept until
+  reached. Local frames as Rover reads them (BODY_* offsets in the boat's axes).
+- Parameters: list/read/set with PARAM_VALUE (float-cast values, index/count); refused sets answer with the
+  unchanged value and a STATUSTEXT naming the parameter and range. SYSID_THISMAV applies at the next start.
 - Disarmed: rudder centred, no thrust.
 """
 
