@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONNECTION",
         help=f"pymavlink connection string (default {DEFAULT_CONNECT}: the simulator's shore link)",
     )
-    parser.add_argument("--sysid", type=int, default=None, help="vehicle system id (default: the first heard)")
+    parser.add_argument("--sysid", type=_system_id, default=None, help="vehicle system id (default: the first heard)")
     parser.add_argument("--signing-key", type=Path, metavar="FILE", help="MAVLink 2 signing key file")
     parser.add_argument("--tlog", type=Path, metavar="FILE", help="record everything received into a .tlog")
     parser.add_argument(
@@ -257,6 +257,13 @@ def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _system_id(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"a MAVLink system id is 1..255, got {text}")
     return value
 
 

@@ -116,6 +116,8 @@ def test_no_vehicle_is_a_one_line_timeout():
 def test_bad_usage_exits_2():
     assert gcs("watch", "--count", "0").returncode == 2
     assert gcs("fly").returncode == 2
+    bad_sysid = gcs("--sysid", "0", "status")
+    assert bad_sysid.returncode == 2 and "a MAVLink system id is 1..255, got 0" in bad_sysid.stderr
 
 
 def test_tlog_records_the_session(url, tmp_path):
