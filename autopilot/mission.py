@@ -80,6 +80,9 @@ class MissionItem:
             scale = 1e4
         else:
             scale = 1.0
+        for name, value in (("x", self.x), ("y", self.y)):
+            if not math.isfinite(value):
+                raise ValueError(f"mission item {self.seq}: {name} is {value!r}, which MISSION_ITEM_INT cannot carry")
         return int(round(self.x * scale)), int(round(self.y * scale))
 
     def to_int_message(self, target_system: int, target_component: int) -> mavlink.MAVLink_mission_item_int_message:

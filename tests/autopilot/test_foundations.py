@@ -92,3 +92,10 @@ def test_zoh_matches_fine_euler_integration():
 def test_nomoto_rejects_bad_parameters(kwargs):
     with pytest.raises(ValueError):
         NomotoModel(**kwargs)
+
+
+def test_int_form_refuses_non_finite_coordinates_by_name():
+    item = MissionItem(seq=4, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=mavlink.MAV_FRAME_MISSION, x=float("nan"))
+    with pytest.raises(ValueError, match="mission item 4: x is nan"):
+        item.to_int_message(1, 1)
+    assert item.to_float_message(1, 1).x != item.to_float_message(1, 1).x  # the float form carries NaN
