@@ -37,6 +37,7 @@ HEARTBEAT_PERIOD_S = 1.0
 LINK_LOST_AFTER_S = 5.0
 _log = logging.getLogger(__name__)
 _READ_BYTES = 65536
+_RECONNECT_S = 0.5  # between attempts to reach a TCP server that went away
 _SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
@@ -67,11 +68,39 @@ def _open_transport(url: str, source_system: int, source_component: int):
                 "tcpin:HOST:PORT or a serial device such as /dev/ttyUSB0,57600"
             )
     try:
-        return mavutil.mavlink_connection(
-            device, baud=baud, source_system=source_system, source_component=source_component, autoreconnect=True
-        )
+        transport = mavutil.mavlink_connection(
+            device, baud=baud, source_system=source_system, source_component=source_component, autoreconnect=True,
+            retries=0,  # TCP: one attempt, a clear error at once (pymavlink would print and sleep between tries)
+        )  # fmt: skip
     except Exception as exc:  # pymavlink raises OSError, ValueError, serial errors...
         raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from exc
+    if isinstance(transport, mavutil.mavtcp):
+        _quiet_tcp_reconnect(transport)
+    return transport
+
+
+def _quiet_tcp_reconnect(transport) -> None:
+    """Make a pymavlink TCP client reconnect without printing to stdout and keep ``fd`` on the new socket.
+
+    pymavlink prints "EOF on TCP socket" / "Attempting reconnect" (which would corrupt ``watch --json`` output)
+    and leaves ``fd`` on the closed socket, so ``select`` never wakes again. Here a lost server is retried once per
+    call (the heartbeat's write and the receive loop call it about once a second) until it is back.
+    """
+
+    lock = threading.Lock()  # the heartbeat's write and the receive loop may both try
+
+    def reconnect() -> None:
+        with lock:
+            if transport.port is not None:
+                transport.port.close()
+                transport.port = None
+            transport.do_connect()  # one attempt (retries 0): OSError while the vehicle is away
+            transport.fd = transport.port.fileno()
+
+    transport.retries = 0
+    transport.reconnect = reconnect
+    transport.handle_eof = reconnect
+    transport.handle_disconnect = reconnect
 
 
 class LinkState(enum.Enum):
@@ -277,7 +306,8 @@ class Connection:
             if thread is not threading.current_thread():
                 thread.join(timeout_s)
         try:
-            self._transport.close()
+            if getattr(self._transport, "port", None) is not None or not isinstance(self._transport, mavutil.mavtcp):
+                self._transport.close()
         finally:
             if self._tlog is not None:
                 self._tlog.close()
@@ -299,7 +329,14 @@ class Connection:
             signing.allow_unsigned_callback = lambda _mav, _msg_id: True
 
     def _receive_loop(self) -> None:
+        tcp = isinstance(self._transport, mavutil.mavtcp)
         while not self._closing.is_set():
+            if tcp and self._transport.port is None:  # the server went away: its fd is closed, select cannot wait
+                try:
+                    self._transport.reconnect()
+                except OSError:
+                    self._closing.wait(_RECONNECT_S)
+                    continue
             try:
                 if not self._transport.select(0.1):
                     continue

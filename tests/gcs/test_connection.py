@@ -299,14 +299,29 @@ def test_serial_link_over_a_pseudo_terminal():
         os.close(slave)
 
 
-def test_tcp_link_to_the_simulator():
+def test_tcp_link_to_the_simulator_survives_a_server_restart():
     from gcs.commands import Commands
     from tests.harness import start_sim
 
     port = free_tcp_port()
-    with start_sim([f"tcpin:127.0.0.1:{port}"], speedup=5.0), Connection(f"tcp:127.0.0.1:{port}") as conn:
-        assert conn.wait_vehicle(1, 10.0).state is LinkState.CONNECTED
-        assert Commands(conn, 1).set_mode("MANUAL").command == "DO_SET_MODE"
+    with start_sim([f"tcpin:127.0.0.1:{port}"], speedup=5.0):
+        conn = Connection(f"tcp:127.0.0.1:{port}", lost_after_s=1.0)
+        try:
+            assert conn.wait_vehicle(1, 10.0).state is LinkState.CONNECTED
+            assert Commands(conn, 1).set_mode("MANUAL").command == "DO_SET_MODE"
+        except BaseException:
+            conn.close()
+            raise
+    try:
+        assert wait_until(lambda: conn.link(1).state is LinkState.LOST, 5.0)
+        cpu_before = time.process_time()
+        time.sleep(1.0)  # the server is away: reconnect attempts must not spin
+        assert time.process_time() - cpu_before < 0.5
+        with start_sim([f"tcpin:127.0.0.1:{port}"], speedup=5.0):
+            assert wait_until(lambda: conn.link(1).state is LinkState.REGAINED, 10.0)
+            assert Commands(conn, 1).set_mode("HOLD").command == "DO_SET_MODE"
+    finally:
+        conn.close()
 
 
 def test_vehicle_facade_waits_for_its_system_id(conn, peer):
