@@ -88,3 +88,19 @@ def test_bad_estop_settings_are_named(kwargs, text):
         pytest.raises(ValueError, match=text),
     ):
         EmergencyStop(conn, 1, **kwargs)
+
+
+def test_estop_through_a_radio_losing_half_the_packets_is_still_acknowledged():
+    from tests.gcs.sim_fixtures import HOME
+    from tests.harness import start_sim
+    from tests.lossy_proxy import LinkImpairment, LossyProxy
+
+    sim_port, proxy_port = free_udp_port(), free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{sim_port}"], speedup=5.0, home=HOME), LossyProxy(
+        proxy_port, sim_port, LinkImpairment(drop=0.5, duplicate=0.05, reorder=0.05), seed=11, lifetime_s=60
+    ), Connection(f"udpout:127.0.0.1:{proxy_port}") as conn:  # fmt: skip
+        conn.wait_vehicle(1, 10.0)
+        reports = [EmergencyStop(conn, 1)() for _ in range(5)]
+    assert all(r.complete for r in reports), [r.summary() for r in reports if not r.complete]
+    # at 50 % loss each way, a round trip fails 3 times in 4: the retries did the work
+    assert sum(r.disarm.attempts + r.hold.attempts for r in reports) > 2 * len(reports)

@@ -195,5 +195,16 @@ def test_state_from_the_simulator_process():
             assert s.armed is False
             assert (s.lat_deg, s.lon_deg) == pytest.approx((45.7745, 126.678), abs=1e-4)
             assert s.position_age_s < 2.0
+
+            async def three_updates() -> list[VehicleState]:
+                stream = tracker.updates(min_interval_s=0.05)
+                try:
+                    return [await asyncio.wait_for(anext(stream), 3.0) for _ in range(3)]
+                finally:
+                    await stream.aclose()
+
+            streamed = asyncio.run(three_updates())
+            assert [u.time_s for u in streamed] == sorted(u.time_s for u in streamed)
+            assert all(u.lat_deg is not None and u.mode == "HOLD" for u in streamed)
         finally:
             conn.close()
