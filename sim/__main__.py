@@ -2,16 +2,20 @@
 
 By default, like SITL, it serves the shore on ``udpin:127.0.0.1:14550`` and the companion on
 ``udpin:127.0.0.1:14551``. It prints one ``usv-sim: link N ...`` line per link, then ``usv-sim: ready ...`` once it
-is answering; SIGINT/SIGTERM stop it cleanly. Bad arguments give one ``usv-sim: error: ...`` line and exit 2.
+is answering; SIGINT/SIGTERM stop it cleanly. Bad arguments give one ``usv-sim: error: ...`` line and exit 2; a
+link that cannot be opened exits 1; an exception in the physics or the navigator stops the run with a STATUSTEXT
+and an error line saying when and in which mode, then its traceback, and exit 3.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import math
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,13 +26,14 @@ from sim.links import open_links, parse_link
 from sim.navigator import Navigator
 from sim.params import ParamStore, default_params_path
 from sim.routing import Router
-from sim.runner import CONTROL_DT_S, Runner, send_on
-from sim.telemetry import DEFAULT_MAX_WALL_HZ
+from sim.runner import CONTROL_DT_S, Runner, SimulationError, send_on
+from sim.telemetry import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
 from sim.world import World
 
 PROG = "usv-sim"
 DEFAULT_LINKS = ("udpin:127.0.0.1:14550", "udpin:127.0.0.1:14551")
 EXIT_USAGE = 2
+EXIT_SIMULATION = 3  # the physics or the navigator raised mid-run (exit 1: a link could not be opened)
 
 
 class UsageError(Exception):
@@ -62,6 +67,23 @@ def _speedup(text: str) -> float:
         raise argparse.ArgumentTypeError(f"--speedup {text!r}: {exc}") from None
 
 
+def _params_file(text: str) -> Path:
+    path = Path(text)
+    if not path.name or path.is_dir():
+        raise argparse.ArgumentTypeError(f"--params {text!r} is a directory; give a file name, e.g. {text}/params.json")
+    return path
+
+
+def _sim_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"--stop-after {text!r}: expected simulated seconds >= 0")
+    return value
+
+
 def _link(text: str):
     try:
         return parse_link(text)
@@ -87,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON", help="home position (degrees)")
     p.add_argument(
         "--params",
-        type=Path,
+        type=_params_file,
         default=None,
         help=f"parameter file, read at start and written on every change (default {default_params_path()})",
     )
@@ -102,7 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-stream-hz",
         type=float,
         default=DEFAULT_MAX_WALL_HZ,
-        help=f"cap on any one stream's rate in wall time, Hz (default {DEFAULT_MAX_WALL_HZ:g})",
+        help=f"cap on any one group (SRn_) stream's rate in wall time, Hz (default {DEFAULT_MAX_WALL_HZ:g})",
+    )
+    p.add_argument(
+        "--max-requested-hz",
+        type=float,
+        default=DEFAULT_MAX_REQUESTED_WALL_HZ,
+        help="cap in wall time on a stream a peer set with MAV_CMD_SET_MESSAGE_INTERVAL, Hz (default "
+        f"{DEFAULT_MAX_REQUESTED_WALL_HZ:g}: a companion's 12.5 Hz keeps its simulated rate up to speed-up 80)",
     )
     p.add_argument(
         "--truth-hz",
@@ -114,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--stop-after",
-        type=float,
+        type=_sim_seconds,
         default=None,
         metavar="SIM_SECONDS",
         help="exit after this much simulated time (benchmarks)",
@@ -132,8 +161,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if not args.max_stream_hz > 0:
-        raise UsageError(f"--max-stream-hz {args.max_stream_hz:g} must be > 0")
+    for flag, value in (("--max-stream-hz", args.max_stream_hz), ("--max-requested-hz", args.max_requested_hz)):
+        if not 0 < value <= 100_000:  # also refuses nan
+            raise UsageError(f"{flag} {value:g} must be in (0, 100000]")
     if not 0 <= args.truth_hz <= 1000:
         raise UsageError(f"--truth-hz {args.truth_hz:g} must be in 0..1000")
     specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]
@@ -175,7 +205,8 @@ def _main(argv: Sequence[str] | None) -> int:
         fc = FlightController(
             world, Navigator(world.frame), params, send=functools.partial(send_on, links),
             link_count=len(links), rudder_limit_rad=config.vessel.rudder_limit_rad,
-            max_wall_hz=args.max_stream_hz, home_alt_m=config.home_alt_m, truth_hz=args.truth_hz,
+            max_wall_hz=args.max_stream_hz, max_requested_wall_hz=args.max_requested_hz,
+            home_alt_m=config.home_alt_m, truth_hz=args.truth_hz,
         )  # fmt: skip
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
                         stop_after_s=args.stop_after)  # fmt: skip
@@ -194,7 +225,13 @@ def _main(argv: Sequence[str] | None) -> int:
               f"home={config.home_lat_deg:.7f},{config.home_lon_deg:.7f} model={config.vessel.model}",
               flush=True)  # fmt: skip
         started = time.monotonic()
-        runner.run(lambda: bool(stopping))
+        try:
+            runner.run(lambda: bool(stopping))
+        except SimulationError as exc:
+            fc.statustext(Severity.EMERGENCY, f"usv-sim {exc}")  # every ground station learns why it went silent
+            print(f"{PROG}: error: {exc}\n{PROG}: traceback of the cause:\n"
+                  f"{''.join(traceback.format_exception(exc.__cause__))}", file=sys.stderr, flush=True)  # fmt: skip
+            return EXIT_SIMULATION
         wall = time.monotonic() - started
         print(f"{PROG}: stopped after {fc.time_s:.1f} s simulated in {wall:.1f} s wall", flush=True)
         return 0

@@ -132,7 +132,9 @@ class FlightController:
     wall: wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
     boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
     rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
-    max_wall_hz: no stream faster than this in wall time.
+    max_wall_hz: no group (SRn_) stream faster than this in wall time.
+    max_requested_wall_hz: no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
+        ``sim.telemetry``: a controller that asked for a rate gets it in simulated time at high speed-ups).
     home_alt_m: altitude reported for the boat and home.
     truth_hz: if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
         rate (within the wall cap) on every link; 0 (the default, as on a real boat) sends nothing.
@@ -150,6 +152,7 @@ class FlightController:
         boot_unix_s: float | None = None,
         rudder_limit_rad: float = math.radians(35.0),
         max_wall_hz: float = telemetry.DEFAULT_MAX_WALL_HZ,
+        max_requested_wall_hz: float = telemetry.DEFAULT_MAX_REQUESTED_WALL_HZ,
         home_alt_m: float = 0.0,
         truth_hz: float = 0.0,
     ) -> None:
@@ -177,7 +180,10 @@ class FlightController:
         self._statustext_id = 0  # id shared by the chunks of one long STATUSTEXT
         self._truth = telemetry.Periodic(1.0 / truth_hz, 1.0 / max_wall_hz) if truth_hz > 0 else None
         self.measurement = world.measure()
-        self.schedules = [telemetry.StreamSchedule(max_wall_hz=max_wall_hz) for _ in range(link_count)]
+        self.schedules = [
+            telemetry.StreamSchedule(max_wall_hz=max_wall_hz, max_requested_wall_hz=max_requested_wall_hz)
+            for _ in range(link_count)
+        ]
         for index in range(link_count):
             self._apply_stream_params(index)
         params.on_change(self._param_changed)

@@ -33,6 +33,14 @@ def send_on(links: Sequence[Link], link: int | None, msg) -> None:
         each.send(msg)
 
 
+class SimulationError(RuntimeError):
+    """The boat's step (physics or navigator) raised: the run cannot go on honestly, so it stops.
+
+    A simulator that CI flies missions on must not keep heartbeating with a frozen boat; the message says when and
+    in what state it happened, and ``__cause__`` carries the original exception and its traceback.
+    """
+
+
 @dataclass
 class LoopStats:
     turns: int = 0
@@ -86,7 +94,15 @@ class Runner:
         target = self.pacer.sim_target(self.fc.time_s)
         steps = 0
         while self.fc.time_s + self.control_dt_s <= target + 1e-9 and steps < MAX_STEPS_PER_TURN:
-            self.fc.step(self.control_dt_s)
+            try:
+                self.fc.step(self.control_dt_s)
+            except Exception as exc:
+                fc = self.fc
+                raise SimulationError(
+                    f"simulation stopped at {fc.time_s:.2f} s simulated (mode {fc.mode.name}, "
+                    f"{'armed' if fc.armed else 'disarmed'}, mission item {fc.mission_store.current_seq}): "
+                    f"the boat's step raised {type(exc).__name__}: {exc}"
+                ) from exc
             self.fc.send_telemetry()
             steps += 1
         self.stats.steps += steps

@@ -5,9 +5,17 @@ Builders are pure: a ``Snapshot`` of the vehicle in, a pymavlink message out. Ti
 
 Streams follow ArduPilot: messages are grouped as its ``SRn_*`` parameters group them (and as REQUEST_DATA_STREAM
 ids name them); a group rate in Hz applies to every message of the group, and MAV_CMD_SET_MESSAGE_INTERVAL
-overrides one message. Rates are in simulated time (a 4 Hz stream at speed-up 10 is 40 messages per wall second),
-but no stream is sent more often than ``max_wall_hz`` (default 50) in wall time, so a high speed-up does not flood
-a 2-core CI box: at speed-up 20 a 12.5 Hz stream is 250 Hz wall, capped to 50 Hz wall = 2.5 Hz simulated.
+overrides one message. Rates are in simulated time (a 4 Hz stream at speed-up 10 is 40 messages per wall second).
+
+Two wall-clock caps keep a high speed-up from flooding a 2-core CI box without starving a controller:
+
+- group streams (SRn_ parameters, REQUEST_DATA_STREAM), which every ground station gets whether it reads them or
+  not, are sent at most ``max_wall_hz`` (default 50) times per wall second each: at speed-up 20 a 4 Hz group is
+  80 Hz wall, capped to 50 Hz wall = 2.5 Hz simulated;
+- a message a peer asked for by MAV_CMD_SET_MESSAGE_INTERVAL keeps its simulated rate up to
+  ``max_requested_wall_hz`` (default 1000) per wall second. A companion that runs its controller on fresh
+  ATTITUDE / GLOBAL_POSITION_INT every 0.08 s of simulated time asks for 12.5 Hz and gets 12.5 Hz simulated up to
+  speed-up 80 (250 wall Hz per stream at speed-up 20); only the link that asked pays for it.
 """
 
 from __future__ import annotations
@@ -21,7 +29,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim.modes import Mode
 
 M = mavlink
-DEFAULT_MAX_WALL_HZ = 50.0
+DEFAULT_MAX_WALL_HZ = 50.0  # group streams
+DEFAULT_MAX_REQUESTED_WALL_HZ = 1000.0  # streams asked for by MAV_CMD_SET_MESSAGE_INTERVAL
 PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
 
 #: ArduPilot Rover's stream groups (GCS_Mavlink.cpp), restricted to the messages we produce
@@ -289,11 +298,13 @@ class StreamSchedule:
 
     ``group_hz`` are the link's SRn_ rates; ``overrides`` hold SET_MESSAGE_INTERVAL intervals in seconds
     (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden. A message that is due in simulated
-    time is held back while less than ``1 / max_wall_hz`` wall seconds have passed since it was last sent; the cap
-    uses the wall clock itself, not the requested speed-up, so it stays right when the simulator cannot keep up.
+    time is held back while less than ``1 / max_wall_hz`` wall seconds (``1 / max_requested_wall_hz`` for a
+    message with a SET_MESSAGE_INTERVAL interval) have passed since it was last sent; the caps use the wall clock
+    itself, not the requested speed-up, so they stay right when the simulator cannot keep up.
     """
 
     max_wall_hz: float = DEFAULT_MAX_WALL_HZ
+    max_requested_wall_hz: float = DEFAULT_MAX_REQUESTED_WALL_HZ
     group_hz: dict[str, float] = field(default_factory=dict)
     overrides: dict[int, float | None] = field(default_factory=dict)
     _next_due: dict[int, float] = field(default_factory=dict)
@@ -334,13 +345,14 @@ class StreamSchedule:
         """Message ids due at simulated ``now_s`` (and allowed by the wall-rate cap at ``wall_s``)."""
         if now_s < self._earliest_sim or wall_s < self._earliest_wall:
             return []
-        min_wall_gap = 1.0 / self.max_wall_hz
+        group_gap, requested_gap = 1.0 / self.max_wall_hz, 1.0 / self.max_requested_wall_hz
         earliest_sim = earliest_wall = math.inf
         due: list[int] = []
         for msg_id in BUILDERS:
             interval = self.interval_s(msg_id)
             if interval is None:
                 continue
+            min_wall_gap = requested_gap if msg_id in self.overrides else group_gap
             next_due = self._next_due.get(msg_id)
             last_wall = self._last_wall.get(msg_id)
             if (next_due is None or now_s >= next_due) and (last_wall is None or wall_s - last_wall >= min_wall_gap):

@@ -6,6 +6,7 @@ what the flight controller sends is recorded per link.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -452,11 +453,28 @@ def test_set_message_interval_and_request_data_stream_are_per_link(bench):
     assert bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 1000).result == M.MAV_RESULT_UNSUPPORTED
 
 
-def test_wall_rate_cap_at_high_speedup(tmp_path):
+def test_group_streams_are_capped_in_wall_time_at_high_speedup(tmp_path):
     bench = Bench(tmp_path, speedup=100.0)
-    bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 10_000)  # 100 Hz simulated
-    # 100 Hz simulated at 100x would be 10 kHz in wall time; the cap is 50 Hz wall = one per 2 simulated seconds
+    bench.deliver(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_EXTRA1, 50, 1))  # ATTITUDE 50 Hz
+    # 50 Hz simulated at 100x would be 5 kHz in wall time; the group cap is 50 Hz wall = one per 2 simulated seconds
     assert _count(bench, "ATTITUDE", 0, 10.0) in (5, 6)
+
+
+def test_a_requested_interval_keeps_its_simulated_rate_at_high_speedup(tmp_path):
+    """The companion's case: fresh ATTITUDE and GLOBAL_POSITION_INT every 0.08 s of simulated time at 20x."""
+    bench = Bench(tmp_path, speedup=20.0)
+    for msg_id in (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT):
+        assert bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 80_000, link=1).result == M.MAV_RESULT_ACCEPTED
+    assert abs(_count(bench, "ATTITUDE", 1, 4.0) - 50) <= 1  # 12.5 Hz simulated = 250 Hz wall, under the cap
+    assert abs(_count(bench, "GLOBAL_POSITION_INT", 1, 4.0) - 50) <= 1
+    assert _count(bench, "GLOBAL_POSITION_INT", 0, 4.0) <= 9  # the link that did not ask: its 4 Hz group, capped
+    stamps = [m.time_boot_ms for link, m in bench.sent[-400:] if link == 1 and m.get_type() == "ATTITUDE"]
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {80}  # every 0.08 s simulated, none skipped
+    fast = Bench(tmp_path, speedup=100.0)
+    fast.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 10_000)  # 100 Hz simulated
+    # 10 kHz in wall time at 100x; requested streams are capped at 1000 Hz wall = 10 Hz simulated (a step of the
+    # fake wall is 0.2 ms, so the float sum sometimes needs a sixth step to reach the 1 ms gap)
+    assert 80 <= _count(fast, "ATTITUDE", 0, 10.0) <= 101
 
 
 def test_truth_stream_is_off_by_default_and_reports_the_true_disturbance(tmp_path):

@@ -1,0 +1,72 @@
+"""The I/O loop's error paths and the CLI's checks of its own flags, in-process (``sim.__main__.main(argv)``).
+
+A bug in the physics or the navigator stops the run loudly and clearly: a STATUSTEXT on every link, one error line
+naming the simulated time, mode and exception, the cause's traceback, and exit code 3.
+"""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+import sim.__main__ as cli
+from sim.world import World
+from tests.harness import free_udp_port
+
+
+class BrokenWorld(World):
+    """A world whose physics raise after 0.5 s of simulated time."""
+
+    def step(self, command, dt):
+        if self.time_s >= 0.5:
+            raise ZeroDivisionError("hull resistance divided by zero")
+        super().step(command, dt)
+
+
+def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(cli, "World", BrokenWorld)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(0.2)
+        code = cli.main(["--link", f"udpout:127.0.0.1:{gcs.getsockname()[1]}", "--speedup", "50",
+                         "--params", str(tmp_path / "p.json"), "--stop-after", "5"])  # fmt: skip
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        texts = []
+        try:
+            while True:
+                for msg in parser.parse_buffer(gcs.recv(65536)) or []:
+                    if msg.get_type() == "STATUSTEXT":
+                        texts.append((msg.severity, msg.text))
+        except TimeoutError:
+            pass
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_SIMULATION == 3
+    first = err.splitlines()[0]
+    assert first.startswith("usv-sim: error: simulation stopped at 0.5") and "mode HOLD, disarmed" in first, err
+    assert "ZeroDivisionError: hull resistance divided by zero" in first
+    assert "traceback of the cause" in err and "in step" in err
+    assert any(sev == mavlink.MAV_SEVERITY_EMERGENCY and "simulation stopped" in text for sev, text in texts), texts
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--max-requested-hz", "nan"], "--max-requested-hz nan"),
+        (["--max-stream-hz", "0"], "--max-stream-hz 0"),
+        (["--truth-hz", "-1"], "--truth-hz -1"),
+        (["--stop-after", "nan"], "--stop-after 'nan'"),
+        (["--stop-after", "-1"], "--stop-after '-1'"),
+        (["--params", "/"], "is a directory"),
+        (["--seed", "abc"], "--seed"),
+        (["--config", "/no/such/config.toml"], "/no/such/config.toml"),
+        (["--signing-key", "/no/such/key"], "/no/such/key"),
+        (["--set", "environment.current_speed_m_s=fast"], "current_speed_m_s"),
+    ],
+)
+def test_bad_flags_give_one_error_line_naming_the_flag_and_exit_2(args, needle, capsys):
+    assert cli.main(["--link", f"udpin:127.0.0.1:{free_udp_port()}", *args]) == cli.EXIT_USAGE
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("usv-sim: error:") and needle in lines[0], lines
