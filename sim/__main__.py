@@ -23,6 +23,7 @@ from sim.clock import Pacer, check_speedup
 from sim.config import ConfigError, load_config, with_overrides
 from sim.flight_controller import FlightController, Severity
 from sim.links import open_links, parse_link
+from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
 from sim.navigator import Navigator
 from sim.params import ParamStore, default_params_path
 from sim.routing import Router
@@ -84,6 +85,16 @@ def _sim_seconds(text: str) -> float:
     return value
 
 
+def _mission_timeout(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.05 <= value <= 60:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"--mission-timeout {text!r}: expected wall seconds in [0.05, 60]")
+    return value
+
+
 def _link(text: str):
     try:
         return parse_link(text)
@@ -132,6 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_MAX_REQUESTED_WALL_HZ,
         help="cap in wall time on a stream a peer set with MAV_CMD_SET_MESSAGE_INTERVAL, Hz (default "
         f"{DEFAULT_MAX_REQUESTED_WALL_HZ:g}: a companion's 12.5 Hz keeps its simulated rate up to speed-up 80)",
+    )
+    p.add_argument(
+        "--mission-timeout",
+        type=_mission_timeout,
+        default=DEFAULT_ITEM_TIMEOUT_S,
+        metavar="WALL_SECONDS",
+        help=f"re-request a missing mission upload item after this long, {DEFAULT_MAX_RETRIES} times, then cancel "
+        f"(default {DEFAULT_ITEM_TIMEOUT_S:g}, the spec's; wall clock, as the uploader lives in wall time)",
     )
     p.add_argument(
         "--truth-hz",
@@ -207,6 +226,7 @@ def _main(argv: Sequence[str] | None) -> int:
             link_count=len(links), rudder_limit_rad=config.vessel.rudder_limit_rad,
             max_wall_hz=args.max_stream_hz, max_requested_wall_hz=args.max_requested_hz,
             home_alt_m=config.home_alt_m, truth_hz=args.truth_hz,
+            mission_item_timeout_s=args.mission_timeout,
         )  # fmt: skip
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
                         stop_after_s=args.stop_after)  # fmt: skip

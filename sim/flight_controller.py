@@ -42,7 +42,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.geo import check_lat_lon
 from autopilot.mission import MissionItem, command_name
 from sim import telemetry
-from sim.mission_server import MissionServer, MissionStore
+from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
 from sim.modes import FAILSAFE_MODES, SUPPORTED_MODES, Mode
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
@@ -136,6 +136,7 @@ class FlightController:
     max_requested_wall_hz: no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
         ``sim.telemetry``: a controller that asked for a rate gets it in simulated time at high speed-ups).
     home_alt_m: altitude reported for the boat and home.
+    mission_item_timeout_s: wall seconds before a missing upload item is requested again (spec default 1.5).
     truth_hz: if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
         rate (within the wall cap) on every link; 0 (the default, as on a real boat) sends nothing.
     """
@@ -155,6 +156,7 @@ class FlightController:
         max_requested_wall_hz: float = telemetry.DEFAULT_MAX_REQUESTED_WALL_HZ,
         home_alt_m: float = 0.0,
         truth_hz: float = 0.0,
+        mission_item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
     ) -> None:
         self.world = world
         self.navigator = navigator
@@ -191,6 +193,7 @@ class FlightController:
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
             on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
+            item_timeout_s=mission_item_timeout_s,
         )  # fmt: skip
         self._handlers: dict[str, Callable[[int, mavlink.MAVLink_message], None]] = {
             "HEARTBEAT": self._on_heartbeat,

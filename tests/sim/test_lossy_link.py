@@ -2,13 +2,15 @@
 (``tests/lossy_proxy.py``) between a ground station and the simulator drops, duplicates and reorders datagrams.
 
 - With 15 % loss each way (plus duplicates and reordering) an upload still completes, driven by the vehicle's
-  re-requests (wall clock, 1.5 s), and the download returns it identical.
-- When the link dies in the middle of an upload, the vehicle gives up after its retries, keeps the old mission, and
-  accepts the next upload (it is not stuck "in progress").
+  re-requests (wall clock, ``--mission-timeout``), and the download returns it identical.
+- When the uploader goes silent in the middle of an upload, the vehicle re-requests the missing item on its timer
+  (``--mission-timeout``, shortened here), gives up with OPERATION_CANCELLED after its retries, keeps the old
+  mission, and accepts the next upload (it is not stuck "in progress").
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import pytest
@@ -16,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.geo import LocalFrame
 from autopilot.mission import PLAIN_FRAME, MissionItem
-from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
+from sim.mission_server import DEFAULT_MAX_RETRIES
 from tests.harness import free_udp_port, start_sim
 from tests.lossy_proxy import LinkImpairment, LossyProxy
 from tests.sim.peer import Peer
@@ -76,10 +78,11 @@ def test_upload_and_download_survive_loss_duplicates_and_reordering():
     sim_port, proxy_port = free_udp_port(), free_udp_port()
     bad_radio = LinkImpairment(drop=0.15, duplicate=0.1, reorder=0.1, reorder_delay_s=0.05)
     with (
-        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0) as sim,
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0,
+                  extra_args=("--mission-timeout", "0.5")) as sim,  # the spec's 1.5 s only makes the test slower
         LossyProxy(proxy_port, sim_port, bad_radio, seed=11) as proxy,
         Peer(proxy_port) as gcs,
-    ):
+    ):  # fmt: skip
         gcs.heartbeats(True)
         gcs.wait("HEARTBEAT", timeout_s=10)
         items = mission(8)
@@ -92,12 +95,14 @@ def test_upload_and_download_survive_loss_duplicates_and_reordering():
 
 @pytest.mark.timeout(60)
 def test_link_outage_mid_upload_times_out_on_the_vehicle_and_keeps_the_old_mission():
+    item_timeout_s = 0.3  # --mission-timeout: the spec's 1.5 s would make this test wait 9 s
     sim_port, proxy_port = free_udp_port(), free_udp_port()
     with (
-        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0) as sim,
+        start_sim(links=[f"udpin:127.0.0.1:{sim_port}"], home=HOME, speedup=5.0,
+                  extra_args=("--mission-timeout", f"{item_timeout_s:g}")) as sim,
         LossyProxy(proxy_port, sim_port, LinkImpairment(), seed=3) as proxy,
         Peer(proxy_port) as gcs,
-    ):
+    ):  # fmt: skip
         gcs.heartbeats(True)
         gcs.wait("HEARTBEAT", timeout_s=10)
         old = mission(3)
@@ -109,13 +114,19 @@ def test_link_outage_mid_upload_times_out_on_the_vehicle_and_keeps_the_old_missi
         for seq in (0, 1):
             request = gcs.wait("MISSION_REQUEST_INT", lambda m, s=seq: m.seq == s, timeout_s=5, since=since).msg
             gcs.send(new[request.seq].to_int_message(1, 1))
-        gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 2, timeout_s=5, since=since)
-        proxy.set_drop(1.0)  # the radio goes quiet
-        give_up_s = DEFAULT_ITEM_TIMEOUT_S * (DEFAULT_MAX_RETRIES + 1)
-        time.sleep(give_up_s + 1.0)
-        proxy.set_drop(0.0)
+        first = gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 2, timeout_s=5, since=since)
+        # the uploader goes silent: the vehicle asks again every item timeout, max_retries times, then cancels
+        ack = gcs.wait("MISSION_ACK", timeout_s=item_timeout_s * (DEFAULT_MAX_RETRIES + 1) + 5, since=first.index)
+        assert ack.msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+        asks = [r for r in gcs.received[first.index : ack.index] if r.msg.get_type() == "MISSION_REQUEST_INT"]
+        assert [r.msg.seq for r in asks] == [2] * (DEFAULT_MAX_RETRIES + 1)
+        gaps = [b.at_s - a.at_s for a, b in itertools.pairwise([*asks, ack])]
+        assert min(gaps) >= item_timeout_s * 0.9, gaps  # re-requested on the timer, not at once
 
-        assert_same(gcs.download_mission(), as_downloaded(old))
+        proxy.set_drop(1.0)  # then the radio goes quiet too, briefly
+        time.sleep(0.5)
+        proxy.set_drop(0.0)
+        assert_same(gcs.download_mission(retries=3), as_downloaded(old))
         assert gcs.upload_mission(new).type == mavlink.MAV_MISSION_ACCEPTED  # not DENIED: nothing is in progress
         assert_same(gcs.download_mission(), as_downloaded(new))
         assert sim.poll() is None

@@ -60,6 +60,7 @@ def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monke
         (["--stop-after", "nan"], "--stop-after 'nan'"),
         (["--stop-after", "-1"], "--stop-after '-1'"),
         (["--params", "/"], "is a directory"),
+        (["--mission-timeout", "0"], "--mission-timeout '0'"),
         (["--seed", "abc"], "--seed"),
         (["--config", "/no/such/config.toml"], "/no/such/config.toml"),
         (["--signing-key", "/no/such/key"], "/no/such/key"),
