@@ -29,7 +29,13 @@ MPC sees e clipped to +/- the cap, so it closes in at a bounded intercept angle,
 Constrained problem (20): |u_i| <= u_max and |u_i - u_{i-1}| <= rate_max * dt, solved with OSQP. Decision vector
 z = U (Nc entries); constraint rows: first Nc rows z (angle limits), next Nc rows M z (rudder changes, M the
 first-difference matrix with u_{-1} moved into the bounds). The QP is set up once; each step only updates q and the
-two bounds that depend on u_{-1}, warm-started.
+two bounds that depend on u_{-1}, warm-started. Those two bounds use the time since the previous command when
+the caller gives it (telemetry-triggered steps are irregular); the prediction keeps the configured sample time.
+
+Never outside the limits. Every returned plan is projected, move by move, onto the angle and rate limits: the QP's
+answer (which differs from its projection only at solver tolerance; more than ``PROJECTION_TOLERANCE_RAD`` is
+reported INACCURATE), the closed form's (SATURATED when clamped) and the fallback after a failed solve (FAILED:
+the unconstrained optimum (19), projected).
 """
 
 from __future__ import annotations
@@ -43,14 +49,21 @@ from functools import cached_property
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.linalg import expm
 
+from autopilot.angles import wrap_pi
 from autopilot.controller_config import ControllerConfig, SolverKind
 from autopilot.nomoto import NomotoModel
 
 #: parameter vector layout p = [r, psi_bar, e, d_hat, w, psi_ss, u_ss, u_prev]; q = G p (see MpcProblem)
 _P_R, _P_PSI, _P_E, _P_D, _P_W, _P_PSI_SS, _P_U_SS, _P_U_PREV = range(8)
 _N_PARAM = 8
+
+#: an OSQP answer that the projection onto the limits moves by more than this (rad) is reported INACCURATE, not
+#: OPTIMAL: at eps 1e-7 a solved QP is within ~1e-7 of its bounds, so more means a wrong or stale problem
+PROJECTION_TOLERANCE_RAD = 1e-5
+#: largest crab angle the offset-free target asks for (|v_hat| / U is clipped to sin of it); beyond ~64 degrees of
+#: crab the boat makes too little headway to hold the path anyway
+MAX_CRAB_RATIO = 0.9
 
 #: relative change of the cruise speed above which the prediction model is re-discretised
 SPEED_TOLERANCE = 0.05
@@ -106,7 +119,9 @@ class MpcResult:
     solver_status : the solver's own status text, for logs
     iterations : solver iterations (0 for the closed form)
     inputs_rad : (property) the planned rudder over Np, held after Nc
-    predicted : (property) predicted states x(k+1) ... x(k+Np), shape (Np, 3), columns (r, psi_bar, e)
+    predicted : (property) the MPC's own prediction x(k+1) ... x(k+Np) (eq. 16), shape (Np, 3), columns
+        (r, psi_bar, e), from ``state``
+    state : the state the prediction starts from: psi_bar wrapped, e clipped to ``cross_track_cap_m``
     """
 
     command_rad: float
@@ -132,15 +147,11 @@ class MpcResult:
 
 
 def _zoh(model: NomotoModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact ZOH of (A, [B g g_e]) where g_e = [0 0 1]^T is the lateral drift input (eq. 14 plus drift)."""
-    a, b, g = model.continuous()
-    m = np.zeros((6, 6))
-    m[:3, :3] = a
-    m[:3, 3:4] = b
-    m[:3, 4:5] = g
-    m[2, 5] = 1.0
-    phi = expm(m * dt)
-    return phi[:3, :3], phi[:3, 3], phi[:3, 4], phi[:3, 5]
+    """Exact ZOH (eq. 14) of the error model with its disturbance input, plus the lateral drift input g_e = [0 0 1]^T.
+
+    The third column of A is zero (nothing depends on e), so A g_e = 0 and the drift column is exactly dt g_e."""
+    disc = model.discretize(dt)
+    return disc.a, disc.b[:, 0], disc.g[:, 0], np.array([0.0, 0.0, dt])
 
 
 @dataclass(frozen=True)
@@ -204,14 +215,19 @@ class MpcProblem:
         return y.reshape(self.config.np_, 3)
 
 
-def project_moves(moves: np.ndarray, previous: float, limit: float, max_change: float) -> np.ndarray:
-    """Clamp a move sequence, in order, to |u_i| <= limit and |u_i - u_{i-1}| <= max_change (u_{-1} = previous).
+def project_moves(
+    moves: np.ndarray, previous: float, limit: float, max_change: float, first_max_change: float | None = None
+) -> np.ndarray:
+    """Clamp a move sequence, in order, to |u_i| <= limit and |u_i - u_{i-1}| <= max_change (u_{-1} = previous);
+    the first move by ``first_max_change`` if given (the time since the previous command is not a sample time).
 
     The result is always feasible when |previous| <= limit."""
     out = []
     last = previous
+    change = max_change if first_max_change is None else first_max_change
     for u in moves.tolist():  # plain floats and ifs: this runs every step, numpy scalars and min/max are slow
-        low, high = last - max_change, last + max_change
+        low, high = last - change, last + change
+        change = max_change
         if u < low:
             u = low
         elif u > high:
@@ -228,16 +244,25 @@ def project_moves(moves: np.ndarray, previous: float, limit: float, max_change: 
 class _OsqpHandle:
     """OSQP set up once; per step only ``update(q, l, u)`` and ``solve``.
 
-    The osqp 1.x Python wrapper spends ~20 µs per step building namespaces and re-checking infinities around
-    the compiled solver; when the compiled object is reachable we call it directly (same data, same results)
-    and otherwise go through the public API.
+    The osqp 1.x Python wrapper spends 20-40 µs per step (a third of a 30/10 step) building result namespaces,
+    re-clipping bounds to OSQP_INFTY and caching data for derivatives around the compiled solver. Our bounds are
+    finite and we take no derivatives, so when the compiled object (``OSQP._solver``, private) is there with the
+    methods osqp 1.x gives it, we call it directly; otherwise, or with ``private_api=False``, the public API.
+    Both paths are tested to give the same answers (tests/autopilot/test_mpc.py).
     """
 
-    def __init__(self, p_upper, a, lower, upper, settings: Mapping[str, object]) -> None:
+    _CORE_METHODS = ("update_data_vec", "solve", "info", "solution")
+
+    def __init__(self, p_upper, a, lower, upper, settings: Mapping[str, object], private_api: bool = True) -> None:
         self.public = osqp.OSQP()
         self.public.setup(p_upper, np.zeros(p_upper.shape[0]), a, lower, upper, **settings)
-        core = getattr(self.public, "_solver", None)
-        self._core = core if all(hasattr(core, n) for n in ("update_data_vec", "solve", "info", "solution")) else None
+        core = getattr(self.public, "_solver", None) if private_api else None
+        usable = osqp.__version__.split(".")[0] == "1" and all(hasattr(core, n) for n in self._CORE_METHODS)
+        self._core = core if usable else None
+
+    @property
+    def uses_private_api(self) -> bool:
+        return self._core is not None
 
     def update_vectors(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         if self._core is not None:
@@ -266,6 +291,7 @@ class Mpc:
     model : Nomoto model the prediction uses
     config : horizons, weights, limits, solver
     osqp_settings : overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
+    private_api : let the OSQP handle call the compiled solver directly when it can (see ``_OsqpHandle``)
 
     Examples
     --------
@@ -278,12 +304,18 @@ class Mpc:
     """
 
     def __init__(
-        self, model: NomotoModel, config: ControllerConfig, osqp_settings: Mapping[str, object] | None = None
+        self,
+        model: NomotoModel,
+        config: ControllerConfig,
+        osqp_settings: Mapping[str, object] | None = None,
+        *,
+        private_api: bool = True,
     ) -> None:
         self.config = config
         self._settings = {**DEFAULT_OSQP_SETTINGS, **(osqp_settings or {})}
         self._problems: dict[float, MpcProblem] = {}
         self.problem = self._problem_for(model)
+        self._private_api = private_api
         self._limit = config.rudder_limit_rad
         self._max_change = config.rudder_rate_limit_rad_s * config.sample_time_s
         self._p = np.zeros(_N_PARAM)
@@ -319,7 +351,12 @@ class Mpc:
         a = sp.vstack([sp.eye(nc), sp.csr_matrix(self.problem.difference)], format="csc")
         self._lower = np.concatenate([-self._limit * np.ones(nc), -self._max_change * np.ones(nc)])
         self._upper = -self._lower.copy()
-        self._solver = _OsqpHandle(self._p_upper, a, self._lower, self._upper, self._settings)
+        self._solver = _OsqpHandle(self._p_upper, a, self._lower, self._upper, self._settings, self._private_api)
+
+    @property
+    def uses_private_osqp_api(self) -> bool:
+        """True when OSQP is driven through its compiled object (faster), False for the public API or no QP."""
+        return self._solver is not None and self._solver.uses_private_api
 
     def set_speed(self, speed_m_s: float) -> bool:
         """Re-discretise for a new cruise speed if it changed by more than 5 %; returns True if it did."""
@@ -341,21 +378,29 @@ class Mpc:
             return _NO_TARGET
         model = self.problem.model
         ratio = drift_m_s / model.U if model.U > 0.0 else 0.0
-        psi_ss = -math.asin(min(max(ratio, -0.9), 0.9))  # beyond ~64 degrees of crab the boat cannot hold e
+        psi_ss = -math.asin(min(max(ratio, -MAX_CRAB_RATIO), MAX_CRAB_RATIO))
         u_ss = -model.T * disturbance / model.K if model.K != 0.0 else 0.0
         return MpcTarget(heading_error_rad=psi_ss, rudder_rad=u_ss, drift_term_m_s=-model.U * psi_ss)
 
     def step(
-        self, x: np.ndarray, disturbance: float = 0.0, drift_m_s: float = 0.0, previous_command: float = 0.0
+        self,
+        x: np.ndarray,
+        disturbance: float = 0.0,
+        drift_m_s: float = 0.0,
+        previous_command: float = 0.0,
+        dt: float | None = None,
     ) -> MpcResult:
         """One receding-horizon step (eq. 22).
 
         Parameters
         ----------
-        x : measured state [r (rad/s), psi_bar (rad, wrapped), e (m)]
+        x : measured state [r (rad/s), psi_bar (rad), e (m)]; psi_bar is wrapped to (-pi, pi] here
         disturbance : observer estimate d_hat (ignored unless ``config.use_observer``)
         drift_m_s : lateral drift estimate v_hat (ignored unless ``config.use_drift``)
         previous_command : the rudder applied during the last interval (rate limit and rudder-change cost)
+        dt : seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
+            irregularly): the first move may change the rudder by at most rate limit * dt. The prediction keeps its
+            configured sample time.
         """
         x = np.asarray(x, dtype=float)
         if x.shape != (3,) or not all(math.isfinite(v) for v in x.tolist()):
@@ -365,11 +410,19 @@ class Mpc:
                 "disturbance, drift_m_s and previous_command must be finite, got "
                 f"{disturbance!r}, {drift_m_s!r}, {previous_command!r}"
             )
+        if dt is None:
+            first_change = self._max_change
+        elif math.isfinite(dt) and dt > 0.0:
+            first_change = self.config.rudder_rate_limit_rad_s * dt
+        else:
+            raise ValueError(f"dt must be > 0 s since the previous command, got {dt!r}")
         d = disturbance if self.config.use_observer else 0.0
         u_prev = min(max(previous_command, -self._limit), self._limit)
         target = self.target(d, drift_m_s)
         p = self._p
-        p[_P_R : _P_E + 1] = x
+        p[_P_R] = x[0]
+        p[_P_PSI] = wrap_pi(x[1])  # a heading error of 350 degrees is -10 degrees
+        p[_P_E] = x[2]
         cap = self.config.cross_track_cap_m
         if cap is not None:
             p[_P_E] = min(max(x[2], -cap), cap)
@@ -379,14 +432,16 @@ class Mpc:
         p[_P_U_SS] = target.rudder_rad
         p[_P_U_PREV] = u_prev
         problem = self.problem
+        x = p[_P_R : _P_E + 1].copy()  # what the prediction starts from (wrapped, e capped), for ``predicted``
+        limit, max_change = self._limit, self._max_change
         if self._solver is None:
             moves = problem.closed_form_gain @ p
-            feasible = project_moves(moves, u_prev, self._limit, self._max_change)
+            feasible = project_moves(moves, u_prev, limit, max_change, first_change)
             status = MpcStatus.SATURATED if abs(feasible[0] - moves[0]) > 1e-12 else MpcStatus.OPTIMAL
             return MpcResult(float(feasible[0]), status, False, feasible, target, "closed form", 0, problem, x, d)
         nc = self.config.nc
-        self._lower[nc] = u_prev - self._max_change
-        self._upper[nc] = u_prev + self._max_change
+        self._lower[nc] = u_prev - first_change
+        self._upper[nc] = u_prev + first_change
         self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
         status_val, status_text, iterations, moves = self._solver.solve()
         usable = moves is not None and all(math.isfinite(v) for v in moves.tolist())
@@ -396,9 +451,12 @@ class Mpc:
             status = MpcStatus.INACCURATE
         else:
             # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits
-            fallback = project_moves(problem.closed_form_gain @ p, u_prev, self._limit, self._max_change)
+            fallback = project_moves(problem.closed_form_gain @ p, u_prev, limit, max_change, first_change)
             return MpcResult(
                 float(fallback[0]), MpcStatus.FAILED, True, fallback, target, status_text, iterations, problem, x, d
             )
-        feasible = project_moves(moves, u_prev, self._limit, self._max_change)  # removes tolerance-level excess
+        feasible = project_moves(moves, u_prev, limit, max_change, first_change)  # removes tolerance-level excess
+        if status is MpcStatus.OPTIMAL and float(np.max(np.abs(feasible - moves))) > PROJECTION_TOLERANCE_RAD:
+            status = MpcStatus.INACCURATE  # "solved", yet outside its own bounds: say so, do not hide it
+            status_text = f"{status_text}, moved {float(np.max(np.abs(feasible - moves))):.2g} rad onto the limits"
         return MpcResult(float(feasible[0]), status, False, feasible, target, status_text, iterations, problem, x, d)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from autopilot.config import HEU3, HEU3_PAPER
@@ -217,3 +217,142 @@ def test_docstring_examples():
     for module in (autopilot.mpc, autopilot.observer):
         failures, tried = doctest.testmod(module)
         assert tried > 0 and failures == 0, module.__name__
+
+
+def _cost(mpc: Mpc, x: np.ndarray, d: float, v: float, u_prev: float, moves: np.ndarray) -> float:
+    """Cost (17), generalised, evaluated from the prediction (eq. 16) and the weights alone."""
+    cfg, problem = mpc.config, mpc.problem
+    target = mpc.target(d, v)
+    y_d = np.array([0.0, target.heading_error_rad, 0.0])
+    pred = problem.predict(x, moves, d, target.drift_term_m_s)
+    changes = np.diff(np.concatenate([[u_prev], moves]))
+    w = cfg.weights
+    return float(
+        np.sum(cfg.q_diag * (pred - y_d) ** 2)
+        + w.r_rudder * np.sum((moves - target.rudder_rad) ** 2)
+        + w.r_rate * np.sum(changes**2)
+    )
+
+
+def _reference_solve(mpc: Mpc, x: np.ndarray, d: float, v: float, u_prev: float) -> tuple[np.ndarray, float]:
+    """The constrained optimum by SLSQP on the cost written from the prediction: (moves, cost)."""
+    from scipy.optimize import minimize
+
+    cfg = mpc.config
+    limit, max_change = cfg.rudder_limit_rad, cfg.rudder_rate_limit_rad_s * cfg.sample_time_s
+
+    def margins(u):  # >= 0 inside the angle and rate limits, written without abs (smooth)
+        du = np.diff(np.concatenate([[u_prev], u]))
+        return np.concatenate([limit - u, limit + u, max_change - du, max_change + du])
+
+    start = np.full(cfg.nc, u_prev)
+    scale = _cost(mpc, x, d, v, u_prev, start)  # SLSQP wants a cost of order 1
+    ref = minimize(
+        lambda u: _cost(mpc, x, d, v, u_prev, u) / scale, start, method="SLSQP",
+        constraints=[{"type": "ineq", "fun": margins}], options={"ftol": 1e-15, "maxiter": 1000},
+    )  # fmt: skip
+    assert np.all(margins(ref.x) >= -1e-9)  # SLSQP may stop with "positive directional derivative" at the optimum
+    return ref.x, ref.fun * scale
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_qp_is_the_constrained_optimum_when_limits_are_active(seed):
+    # OSQP must find the moves an independent solver finds with the limits as constraints; projecting a wrongly
+    # bounded QP's answer onto the limits would be feasible, but not optimal
+    cfg = LIMITED.with_(np_=12, nc=4, cross_track_cap_m=None)
+    mpc = Mpc(HEU3_PAPER, cfg)
+    limit, max_change = cfg.rudder_limit_rad, cfg.rudder_rate_limit_rad_s * cfg.sample_time_s
+    rng = np.random.default_rng(seed)
+    active = 0
+    for _ in range(8):
+        x = rng.normal(0.0, [0.1, 0.5, 3.0])
+        d, v, u_prev = rng.normal(0, 0.3), rng.normal(0, 0.2), rng.uniform(-limit, limit)
+        result = mpc.step(x, d, v, u_prev)
+        assert result.status is MpcStatus.OPTIMAL
+        ref_moves, ref_cost = _reference_solve(mpc, x, d, v, u_prev)
+        assert _cost(mpc, x, d, v, u_prev, result.moves_rad) <= ref_cost * (1 + 1e-6) + 1e-9
+        assert np.allclose(result.moves_rad, ref_moves, atol=1e-4)
+        changes = np.diff(np.concatenate([[u_prev], ref_moves]))
+        active += int(np.any(np.abs(ref_moves) > limit - 1e-6) or np.any(np.abs(changes) > max_change - 1e-6))
+    assert active >= 4  # the limits really were active in most draws
+
+
+_FAILING: dict[str, Mpc] = {}
+
+
+@settings(max_examples=60, deadline=None)
+@given(states, st.floats(-5, 5), st.floats(-1, 1), st.floats(-1, 1), st.floats(0.001, 1.0))
+def test_fallback_never_violates_limits(x, d, v, u_prev, dt):
+    # every solve fails here (a solver answering "primal infeasible" with NaNs): the fallback must respect the limits
+    if "mpc" not in _FAILING:
+        import osqp
+
+        mpc = Mpc(HEU3_PAPER, LIMITED)
+        nan = np.full(LIMITED.nc, math.nan)
+        mpc._solver.solve = lambda: (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE, "primal infeasible", 3, nan)
+        _FAILING["mpc"] = mpc
+    result = _FAILING["mpc"].step(np.array(x), d, v, u_prev, dt=dt)
+    assert result.status is MpcStatus.FAILED and result.fallback and result.solver_status == "primal infeasible"
+    limit, max_change = LIMITED.rudder_limit_rad, LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s
+    prev = min(max(u_prev, -limit), limit)
+    assert np.all(np.abs(result.moves_rad) <= limit)
+    assert abs(result.command_rad - prev) <= LIMITED.rudder_rate_limit_rad_s * dt + 1e-12
+    assert np.all(np.abs(np.diff(result.moves_rad)) <= max_change + 1e-12)
+
+
+@pytest.mark.parametrize("solver", list(SolverKind))
+@pytest.mark.parametrize("dt", [0.02, 0.08, 0.3])
+def test_first_move_is_rate_limited_by_the_time_since_the_previous_command(solver, dt):
+    mpc = Mpc(HEU3_PAPER, RECOMMENDED.with_(solver=solver))
+    result = mpc.step(np.array([0.0, 0.0, 50.0]), previous_command=0.1, dt=dt)
+    assert result.command_rad == pytest.approx(0.1 - RECOMMENDED.rudder_rate_limit_rad_s * dt, abs=1e-6)
+    later = np.abs(np.diff(result.moves_rad))
+    assert np.all(later <= RECOMMENDED.rudder_rate_limit_rad_s * RECOMMENDED.sample_time_s + 1e-9)
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.1, math.nan])
+def test_bad_dt_is_refused(dt):
+    with pytest.raises(ValueError, match="dt must be > 0 s since the previous command"):
+        Mpc(HEU3, PAPER).step(np.zeros(3), dt=dt)
+
+
+@settings(max_examples=60, deadline=None)
+@given(states, st.integers(-3, 3))
+def test_heading_error_is_wrapped_whole_turns_do_not_matter(x, turns):
+    assume(abs(x[1]) < math.pi - 1e-6)  # at +/-pi (pointing backwards) either turn is right, and rounding picks one
+    mpc = _limited_qp(SolverKind.CLOSED_FORM)
+    shifted = np.array([x[0], x[1] + 2.0 * math.pi * turns, x[2]])
+    assert mpc.step(shifted, 0.1, 0.0, 0.0).command_rad == pytest.approx(
+        mpc.step(np.array(x), 0.1, 0.0, 0.0).command_rad, abs=1e-9
+    )
+
+
+def test_private_and_public_osqp_paths_give_the_same_commands():
+    fast = Mpc(HEU3_PAPER, LIMITED)
+    public = Mpc(HEU3_PAPER, LIMITED, private_api=False)
+    assert fast.uses_private_osqp_api and not public.uses_private_osqp_api
+    assert not Mpc(HEU3_PAPER, LIMITED.with_(solver=SolverKind.CLOSED_FORM)).uses_private_osqp_api
+    rng = np.random.default_rng(3)
+    previous = 0.0
+    for _ in range(40):  # a sequence, so that warm starts matter as in the loop
+        x = rng.normal(0.0, [0.05, 0.3, 2.0])
+        a, b = fast.step(x, 0.2, 0.05, previous), public.step(x, 0.2, 0.05, previous)
+        assert (a.status, a.iterations, a.solver_status) == (b.status, b.iterations, b.solver_status)
+        assert np.allclose(a.moves_rad, b.moves_rad, atol=1e-12, rtol=0.0)
+        previous = a.command_rad
+
+
+@pytest.mark.parametrize("version,methods", [("2.0.0", None), (None, ("update_data_vec", "solve_fast"))])
+def test_an_osqp_with_another_private_solver_goes_through_the_public_api(monkeypatch, version, methods):
+    import osqp
+
+    import autopilot.mpc
+
+    if version is not None:  # a future osqp, whose compiled object may have changed meaning
+        monkeypatch.setattr(osqp, "__version__", version)
+    if methods is not None:  # a compiled object without the methods we call
+        monkeypatch.setattr(autopilot.mpc._OsqpHandle, "_CORE_METHODS", methods)
+    mpc = Mpc(HEU3_PAPER, LIMITED)
+    assert not mpc.uses_private_osqp_api
+    x = np.array([0.01, 0.2, -3.0])
+    assert mpc.step(x, 0.1).command_rad == pytest.approx(Mpc(HEU3_PAPER, LIMITED).step(x, 0.1).command_rad, abs=1e-12)
