@@ -12,8 +12,11 @@
     │   └── CommandUnsupported        the vehicle answered MAV_RESULT_UNSUPPORTED
     ├── MissionError                  a mission transfer that failed (item, MAV_MISSION_RESULT name, vehicle state)
     │   ├── MissionTransferTimeout    the vehicle stopped answering during the transfer
-    │   └── MissionRejected           the vehicle answered with a MISSION_ACK other than ACCEPTED
-    └── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
+    │   ├── MissionRejected           the vehicle answered with a MISSION_ACK other than ACCEPTED
+    │   ├── MissionCancelled          the caller cancelled; MAV_MISSION_OPERATION_CANCELLED was sent
+    │   └── MissionVerifyFailed       the mission read back after an upload (or clear) differs from the one sent
+    ├── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
+    └── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError)
 
 Every message names what was wrong; raw MAV_RESULT / MAV_MISSION_RESULT integers never reach users, only their
 names from the MAVLink enums.
@@ -125,6 +128,14 @@ class MissionRejected(MissionError):
     """The vehicle answered with a MISSION_ACK other than MAV_MISSION_ACCEPTED."""
 
 
+class MissionCancelled(MissionError):
+    """The caller cancelled a transfer; MAV_MISSION_OPERATION_CANCELLED was sent to the vehicle."""
+
+
+class MissionVerifyFailed(MissionError):
+    """The mission read back after an upload differs from the one sent (``item_seq`` is the first difference)."""
+
+
 # --- files --------------------------------------------------------------------------------------------------
 class MissionFileError(GcsError):
     """A mission file cannot be read or written. Message: ``file:line: field: reason`` (parts omitted if unknown)."""
@@ -139,6 +150,16 @@ class MissionFileError(GcsError):
         super().__init__(text)
 
 
+# --- signing ------------------------------------------------------------------------------------------------
+class SigningKeyError(GcsError, ValueError):
+    """A signing key file that cannot be used. The message names the file and what is wrong."""
+
+    def __init__(self, source: str, reason: str) -> None:
+        self.source = str(source)
+        self.reason = reason
+        super().__init__(f"{self.source}: {reason}")
+
+
 __all__ = [
     "CommandDenied",
     "CommandError",
@@ -148,10 +169,13 @@ __all__ = [
     "LinkError",
     "LinkLost",
     "LinkTimeout",
+    "MissionCancelled",
     "MissionError",
     "MissionFileError",
     "MissionRejected",
     "MissionTransferTimeout",
+    "MissionVerifyFailed",
+    "SigningKeyError",
     "mav_result_name",
     "mission_result_name",
 ]

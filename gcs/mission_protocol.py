@@ -44,7 +44,14 @@ from dataclasses import dataclass, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem, command_name
-from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout, mission_result_name
+from gcs.errors import (  # MissionCancelled, MissionVerifyFailed: importable from here as before
+    MissionCancelled,
+    MissionError,
+    MissionRejected,
+    MissionTransferTimeout,
+    MissionVerifyFailed,
+    mission_result_name,
+)
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -64,14 +71,6 @@ CURRENT_UNCHANGED = "the vehicle's current item is unchanged"
 #: resend-interval growth per unanswered resend. Gentler than TCP's 2: on a lossy radio with 20 % loss each way a
 #: resend fails 36 % of the time, and doubling makes the expected wait per loss more than twice the base interval.
 BACKOFF = 1.5
-
-
-class MissionCancelled(MissionError):
-    """The caller cancelled a transfer; MAV_MISSION_OPERATION_CANCELLED was sent to the vehicle."""
-
-
-class MissionVerifyFailed(MissionError):
-    """The mission read back after an upload differs from the one sent (``item_seq`` is the first difference)."""
 
 
 @dataclass(frozen=True)

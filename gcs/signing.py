@@ -17,7 +17,7 @@ import hashlib
 import string
 from pathlib import Path
 
-from gcs.errors import GcsError
+from gcs.errors import SigningKeyError  # defined with the family; importable from here as before
 
 KEY_LENGTH_BYTES = 32
 KEY_HEX_DIGITS = 2 * KEY_LENGTH_BYTES
@@ -26,15 +26,6 @@ MAX_KEY_FILE_BYTES = 4096
 #: this many hex digits (and nothing else) reads as a mistyped key, not as a passphrase
 _HEX_LOOKALIKE_DIGITS = 32
 _HEX = frozenset(string.hexdigits)
-
-
-class SigningKeyError(GcsError, ValueError):
-    """A signing key file that cannot be used. The message names the file and what is wrong."""
-
-    def __init__(self, source: str, reason: str) -> None:
-        self.source = str(source)
-        self.reason = reason
-        super().__init__(f"{self.source}: {reason}")
 
 
 def key_from_passphrase(passphrase: str) -> bytes:
