@@ -52,6 +52,8 @@ M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
 GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older than this stops the vehicle
 STATUSTEXT_CHUNK = 50
+PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
+PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
 MAX_GUIDED_RANGE_M = 100_000.0  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
@@ -109,6 +111,14 @@ class Outcome:
 
 
 ACCEPTED = Outcome(M.MAV_RESULT_ACCEPTED)
+
+
+@dataclass
+class _ParamList:
+    """How far the answer to one link's PARAM_REQUEST_LIST has got."""
+
+    next_index: int = 0
+    last_wall_s: float | None = None
 
 
 @dataclass
@@ -180,6 +190,7 @@ class FlightController:
         self._nav: NavOutput | None = None  # the last one
         self._nav_params: NavParams | None = None
         self._statustext_id = 0  # id shared by the chunks of one long STATUSTEXT
+        self._param_lists: dict[int, _ParamList] = {}  # link -> the PARAM_REQUEST_LIST answer still being sent
         self._truth = telemetry.Periodic(1.0 / truth_hz, 1.0 / max_wall_hz) if truth_hz > 0 else None
         self.measurement = world.measure()
         self.schedules = [
@@ -245,8 +256,9 @@ class FlightController:
         self.world.step(command, dt)
 
     def tick(self) -> None:
-        """Wall-clock timers: mission-protocol retries, GCS failsafe, RC-override timeout."""
+        """Wall-clock timers: mission-protocol retries, parameter-list streaming, GCS failsafe, RC-override timeout."""
         self.mission.tick()
+        self._send_param_lists()
         self._check_gcs_failsafe()
         self._check_rc_timeout()
 
@@ -436,8 +448,24 @@ class FlightController:
         )
 
     def _on_param_request_list(self, link: int, msg) -> None:
-        for _index, definition, _value in self.params:
-            self._param_value(definition.name, link)
+        """Stream the whole table to the requester's link, PARAM_LIST_BURST at a time from ``tick`` (as ArduPilot
+        sends parameters as the link has room, not in one burst); a new request restarts it from index 0."""
+        if msg.target_system not in (0, self.system_id):
+            return
+        self._param_lists[link] = _ParamList()
+        self._send_param_lists()
+
+    def _send_param_lists(self) -> None:
+        now = self._wall()
+        for link, pending in list(self._param_lists.items()):
+            if pending.last_wall_s is not None and now - pending.last_wall_s < PARAM_LIST_GAP_S:
+                continue
+            end = min(pending.next_index + PARAM_LIST_BURST, len(self.params))
+            for index in range(pending.next_index, end):
+                self._param_value(self.params.by_index(index).name, link)
+            pending.next_index, pending.last_wall_s = end, now
+            if end >= len(self.params):
+                del self._param_lists[link]
 
     def _on_param_request_read(self, link: int, msg) -> None:
         try:

@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem
 from sim.config import load_config
-from sim.flight_controller import FORCE_ARM_MAGIC, FlightController
+from sim.flight_controller import FORCE_ARM_MAGIC, PARAM_LIST_BURST, FlightController
 from sim.modes import Mode
 from sim.navigator import Navigator
 from sim.params import ParamStore
@@ -503,11 +503,19 @@ def _param_set(bench, name: str, value: float) -> None:
     bench.deliver(M.MAVLink_param_set_message(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
 
 
-def test_param_list_read_and_set(bench):
-    bench.deliver(M.MAVLink_param_request_list_message(1, 1))
-    values = bench.of_type("PARAM_VALUE")
-    assert len(values) == len(bench.params) and {v.param_index for v in values} == set(range(len(bench.params)))
-    assert all(v.param_count == len(bench.params) for v in values)
+def test_param_list_is_streamed_in_paced_bursts_then_read_and_set(bench):
+    bench.deliver(M.MAVLink_param_request_list_message(1, 1), link=1)
+    assert len(bench.of_type("PARAM_VALUE")) == PARAM_LIST_BURST, "the first burst at once, not the whole table"
+    bench.run(0.2)  # 0.2 s of wall too
+    values = [m for link, m in bench.sent if m.get_type() == "PARAM_VALUE" and link == 1]
+    assert [v.param_index for v in values] == list(range(len(bench.params))), "each once, in order, to the asker"
+    assert all(v.param_count == len(bench.params) for v in values) and len(bench.of_type("PARAM_VALUE")) == len(values)
+    bench.deliver(M.MAVLink_param_request_list_message(1, 1), link=1)
+    bench.run(0.06)
+    bench.deliver(M.MAVLink_param_request_list_message(1, 1), link=1)  # a GCS that asks again starts over
+    mark = len(bench.sent)
+    bench.run(0.2)
+    assert [v.param_index for v in bench.of_type("PARAM_VALUE", mark)] == list(range(PARAM_LIST_BURST, len(values)))
     mark = len(bench.sent)
     bench.deliver(M.MAVLink_param_request_read_message(1, 1, b"WP_RADIUS", -1))
     (value,) = bench.of_type("PARAM_VALUE", mark)
