@@ -1,11 +1,12 @@
 """Simulated seconds per wall second for the simulator's physics alone (``sim.world.World.step``).
 
 For each plant model (Nomoto, 3-DOF), in calm water and in a rough sea (current, gusty wind, wave drift, sensor
-noise), the boat is driven through a slow rudder sweep at cruise throttle for 600 simulated seconds at the default
-physics step (RK4 at 0.02 s, sub-stepped inside ``World.step`` called at 10 Hz), and ``measure()`` is called at
-10 Hz like the flight controller does. No MAVLink, no navigator. Best of three runs on this machine, as
-simulated seconds per wall-clock second and per CPU second of this process (the machine is shared: the load
-average is printed, and the CPU column is what one free core would give).
+noise), the boat is driven through a slow rudder sweep at cruise throttle for 600 simulated seconds, at the default
+physics step (RK4 at 0.05 s; tests/sim/test_world.py shows it within 2 cm of a 0.002 s reference) and at 0.02 and
+0.01 s, sub-stepped inside ``World.step`` called at 10 Hz, and ``measure()`` is called at 10 Hz. No MAVLink, no
+navigator. Best of three runs on this machine, as simulated seconds per wall-clock second and per CPU second of
+this process (the machine is shared: the load average is printed, and the CPU column is what one free core would
+give). The MAVLink simulator steps the world at its 50 Hz control period, i.e. one 0.02 s physics step per call.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ ROUGH = {"current_speed_m_s": 0.3, "wind_speed_m_s": 6.0, "gust_std_m_s": 1.5, "
 NOISY = {"gps_noise_m": 1.0, "heading_noise_deg": 1.0, "yaw_rate_noise_deg_s": 0.5}
 
 
-def speed(model: str, rough: bool, physics_dt_s: float = 0.02) -> tuple[float, float]:
+def speed(model: str, rough: bool, physics_dt_s: float = SimConfig().physics_dt_s) -> tuple[float, float]:
     """Simulated seconds per wall-clock second and per CPU second (best of three each)."""
     cfg = with_overrides(
         SimConfig(), vessel={"model": model}, environment=ROUGH if rough else {}, sensors=NOISY if rough else {},
@@ -70,9 +71,11 @@ def main() -> None:
     print(f"{'model':<8} {'sea':<6} {'physics dt':>10} {'sim s / wall s':>15} {'sim s / CPU s':>14}")
     for model in ("nomoto", "3dof"):
         for rough in (False, True):
-            for dt in (0.02, 0.01, 0.05):
+            for dt in (SimConfig().physics_dt_s, 0.02, 0.01):
                 wall, cpu = speed(model, rough, dt)
-                print(f"{model:<8} {'rough' if rough else 'calm':<6} {dt:>9.2f}s {wall:>14.0f}x {cpu:>13.0f}x")
+                mark = "*" if dt == SimConfig().physics_dt_s else " "
+                print(f"{model:<8} {'rough' if rough else 'calm':<6} {dt:>8.2f}s{mark} {wall:>14.0f}x {cpu:>13.0f}x")
+    print("* the default physics step")
     print(f"navigator: {navigator_us():.0f} us per update (AUTO, L1 + turn-rate + speed controllers)")
 
 

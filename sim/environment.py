@@ -11,7 +11,8 @@ How each part acts on the boat (``Disturbance`` in ``sim.vessel``):
   ``X = -q A_F C_X cos g,  Y = -q A_L C_Y sin g,  N = -q A_L L C_N sin 2g``,  q = rho_a V_rw^2 / 2,
   g = angle of the apparent wind off the bow (from which it comes, + = from starboard); the moment turns the bow
   away from the wind. Gusts: a first-order
-  Gauss-Markov process ``b' = -b / tau + w`` (exact discrete form), standard deviation ``gust_std_m_s``.
+  Gauss-Markov process ``b' = -b / tau + w`` (exact discrete form), standard deviation ``gust_std_m_s``,
+  sampled every ``SAMPLE_DT_S`` of simulated time whatever the caller's step, so a seed fixes the sea.
 - Waves: only the slowly varying second-order drift force matters for path following (first-order motion
   averages out over a wave period). Mean drift ``F = rho g Hs^2 / 8 * L_p * R``, ``L_p`` the projected length
   facing the waves, ``R = min(1, (L_p / lambda)^2)`` the share of wave energy a hull this short reflects
@@ -37,6 +38,10 @@ GRAVITY_M_S2 = 9.81
 _WIND_CX, _WIND_CY, _WIND_CN = 0.7, 0.9, 0.08
 _WAVE_MOMENT_ARM = 0.05  # of the length: small beam-on turning moment of the drift force
 _WAVE_DRIFT_STD = 0.5  # relative std of the slowly varying part of the drift force
+#: the random processes (gusts, wave drift) are sampled on this fixed grid of simulated time and held in between,
+#: so the sea's realisation depends on the seed alone, not on how callers step the simulation; their correlation
+#: times are seconds, so 0.1 s resolves them
+SAMPLE_DT_S = 0.1
 
 
 class GaussMarkov:
@@ -72,6 +77,7 @@ class Environment:
         drift_std = _WAVE_DRIFT_STD if cfg.wave_height_m > 0.0 else 0.0
         self.wave_drift = GaussMarkov(drift_std, cfg.wave_drift_time_constant_s, wave_rng)
         self.time_s = 0.0
+        self._samples = 0  # random-process samples taken, at SAMPLE_DT_S, 2 SAMPLE_DT_S, ...
         self._length = vessel.length_m
         self._m33 = vessel.inertia_kg_m2 + vessel.added_inertia_yaw_kg_m2
         self._beam = vessel.beam_m
@@ -87,10 +93,13 @@ class Environment:
         self._wave_pressure = cfg.water_density_kg_m3 * GRAVITY_M_S2 * cfg.wave_height_m**2 / 8.0
 
     def advance(self, dt: float) -> None:
-        """Move the random processes and the clock on by ``dt`` seconds."""
-        self.gust.step(dt)
-        self.wave_drift.step(dt)
+        """Move the clock on by ``dt`` seconds, and the random processes over the sample times it passes."""
         self.time_s += dt
+        # a tolerance of 1 us so that ten steps of 0.01 s reach the sample at 0.1 s despite rounding
+        while (self._samples + 1) * SAMPLE_DT_S <= self.time_s + 1e-6:
+            self._samples += 1
+            self.gust.step(SAMPLE_DT_S)
+            self.wave_drift.step(SAMPLE_DT_S)
 
     def current_ne(self) -> tuple[float, float]:
         c = self.cfg

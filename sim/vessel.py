@@ -98,7 +98,6 @@ class _Model:
         self.rudder_rate = cfg.rudder_rate_rad_s
         self.tau_prop = cfg.prop_time_constant_s
         self.t_max = cfg.max_thrust_n
-        self._last_dt, self._prop_decay = -1.0, 0.0
         self.m11 = cfg.mass_kg + cfg.added_mass_surge_kg
         self.m22 = cfg.mass_kg + cfg.added_mass_sway_kg
         self.m33 = cfg.inertia_kg_m2 + cfg.added_inertia_yaw_kg_m2
@@ -129,49 +128,60 @@ class _Model:
             )
         )  # fmt: skip
 
-    def integrate(self, x: tuple, rudder_cmd: float, throttle: float, dist: tuple, dt: float) -> tuple:
-        """``step`` on plain float tuples (the hot loop): x = VesselState fields in order, dist = Disturbance's."""
-        north, east, psi, u, v, r, delta0, prop0 = x
-        cn, ce, fx, fy, fn = dist
-        # rudder servo: angle limit on the command, rate limit on the motion (actual != commanded)
-        lim = self.rudder_limit
-        target = lim if rudder_cmd > lim else (-lim if rudder_cmd < -lim else rudder_cmd)
-        max_move = self.rudder_rate * dt
-        move = target - delta0
-        delta1 = delta0 + (max_move if move > max_move else (-max_move if move < -max_move else move))
-        throttle = 1.0 if throttle > 1.0 else (-1.0 if throttle < -1.0 else throttle)
-        if dt != self._last_dt:
-            self._last_dt, self._prop_decay = dt, math.exp(-dt / self.tau_prop)
-        prop1 = throttle + (prop0 - throttle) * self._prop_decay
-        delta = 0.5 * (delta0 + delta1)
-        t0 = prop0 * prop0 if prop0 >= 0.0 else -0.5 * prop0 * prop0  # thrust(): reverse gives half
-        t1 = prop1 * prop1 if prop1 >= 0.0 else -0.5 * prop1 * prop1
-        thrust = 0.5 * self.t_max * (t0 + t1)
-        f = self._hull
-        k = self._prepare(delta, thrust, fx, fy, fn)  # what stays constant over the step, computed once
-        h = 0.5 * dt
-        a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, k)
-        a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, k)
-        a3, b3, c3, d3, e3, g3 = f(psi + h * c2, u + h * d2, v + h * e2, r + h * g2, k)
-        a4, b4, c4, d4, e4, g4 = f(psi + dt * c3, u + dt * d3, v + dt * e3, r + dt * g3, k)
-        w = dt / 6.0
-        psi1 = psi + w * (c1 + 2.0 * (c2 + c3) + c4)
-        if psi1 > math.pi or psi1 <= -math.pi:
-            psi1 = math.atan2(math.sin(psi1), math.cos(psi1))
-        return (
-            north + w * (a1 + 2.0 * (a2 + a3) + a4) + cn * dt,
-            east + w * (b1 + 2.0 * (b2 + b3) + b4) + ce * dt,
-            psi1,
-            u + w * (d1 + 2.0 * (d2 + d3) + d4),
-            v + w * (e1 + 2.0 * (e2 + e3) + e4),
-            r + w * (g1 + 2.0 * (g2 + g3) + g4),
-            delta1,
-            prop1,
-        )
+    def _make_integrate(self) -> Callable[..., tuple]:
+        """The RK4 step as a closure over local constants (the hot loop: no attribute lookups, no objects built).
+
+        Called by each model's ``__init__`` once ``_prepare`` and ``_hull`` are set.
+        """
+        lim, rate, tau, t_max = self.rudder_limit, self.rudder_rate, self.tau_prop, self.t_max
+        prepare, f = self._prepare, self._hull
+        exp, pi, atan2, sin, cos = math.exp, math.pi, math.atan2, math.sin, math.cos
+        decay_cache = [-1.0, 0.0]  # (dt, exp(-dt / T_prop)): World steps at one dt, so exp runs once
+
+        def integrate(x: tuple, rudder_cmd: float, throttle: float, dist: tuple, dt: float) -> tuple:
+            north, east, psi, u, v, r, delta0, prop0 = x
+            cn, ce, fx, fy, fn = dist
+            # rudder servo: angle limit on the command, rate limit on the motion (actual != commanded)
+            target = lim if rudder_cmd > lim else (-lim if rudder_cmd < -lim else rudder_cmd)
+            max_move = rate * dt
+            move = target - delta0
+            delta1 = delta0 + (max_move if move > max_move else (-max_move if move < -max_move else move))
+            throttle = 1.0 if throttle > 1.0 else (-1.0 if throttle < -1.0 else throttle)
+            if dt != decay_cache[0]:
+                decay_cache[0], decay_cache[1] = dt, exp(-dt / tau)
+            prop1 = throttle + (prop0 - throttle) * decay_cache[1]
+            t0 = prop0 * prop0 if prop0 >= 0.0 else -0.5 * prop0 * prop0  # thrust(): reverse gives half
+            t1 = prop1 * prop1 if prop1 >= 0.0 else -0.5 * prop1 * prop1
+            # the hull sees the actuators' mean over the step; what stays constant over the step is computed once
+            k = prepare(0.5 * (delta0 + delta1), 0.5 * t_max * (t0 + t1), fx, fy, fn)
+            h = 0.5 * dt
+            a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, k)
+            a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, k)
+            a3, b3, c3, d3, e3, g3 = f(psi + h * c2, u + h * d2, v + h * e2, r + h * g2, k)
+            a4, b4, c4, d4, e4, g4 = f(psi + dt * c3, u + dt * d3, v + dt * e3, r + dt * g3, k)
+            w = dt / 6.0
+            psi1 = psi + w * (c1 + 2.0 * (c2 + c3) + c4)
+            if psi1 > pi or psi1 <= -pi:
+                psi1 = atan2(sin(psi1), cos(psi1))
+            return (
+                north + w * (a1 + 2.0 * (a2 + a3) + a4) + cn * dt,
+                east + w * (b1 + 2.0 * (b2 + b3) + b4) + ce * dt,
+                psi1,
+                u + w * (d1 + 2.0 * (d2 + d3) + d4),
+                v + w * (e1 + 2.0 * (e2 + e3) + e4),
+                r + w * (g1 + 2.0 * (g2 + g3) + g4),
+                delta1,
+                prop1,
+            )
+
+        return integrate
 
     # set by each model: _prepare(delta, thrust, fx, fy, fn) -> step constants k; _hull(psi, u, v, r, k) -> derivatives
     _prepare: Callable[..., tuple]
     _hull: Callable[..., tuple]
+    #: ``step`` on plain float tuples, the hot loop: ``integrate(x, rudder_cmd, throttle, dist, dt) -> x``, with x the
+    #: VesselState fields in order and dist the Disturbance's (set by each model from ``_make_integrate``)
+    integrate: Callable[..., tuple]
 
 
 class NomotoModel(_Model):
@@ -184,6 +194,7 @@ class NomotoModel(_Model):
         self.yvv = cfg.sway_quadratic_damping_n_s2_m2
 
         self._hull = self._make_hull()
+        self.integrate = self._make_integrate()
 
     def _make_hull(self):
         """The hull derivatives as a closure over local constants (the hot loop: no attribute lookups)."""
@@ -223,6 +234,7 @@ class ThreeDofModel(_Model):
         self.wash = cfg.prop_wash * 8.0 / (water_density_kg_m3 * math.pi * _PROP_DIAMETER_M**2)
 
         self._hull = self._make_hull()
+        self.integrate = self._make_integrate()
 
     def _make_hull(self):
         """The hull derivatives as a closure over local constants (the hot loop: no attribute lookups)."""

@@ -16,14 +16,14 @@ import numpy as np
 
 from autopilot.geo import LocalFrame
 from sim.config import SimConfig
-from sim.environment import Environment
+from sim.environment import SAMPLE_DT_S, Environment
 from sim.sensors import Measurement, Sensors
 from sim.vessel import ActuatorCommand, Disturbance, VesselState, make_model
 
 #: the environment's loads (current, wind, wave drift) are re-evaluated at this period and held in between: gusts
-#: and drift forces have correlation times of seconds, the boat turns at most a few degrees in 0.1 s, and it makes
-#: the physics about a third faster in a rough sea
-ENV_LOADS_DT_S = 0.1
+#: and drift forces have correlation times of seconds (and are sampled at this period, ``SAMPLE_DT_S``), the boat
+#: turns at most a few degrees in 0.1 s, and it makes the physics about a third faster in a rough sea
+ENV_LOADS_DT_S = SAMPLE_DT_S
 
 
 class World:
@@ -40,8 +40,7 @@ class World:
         self.command = ActuatorCommand()
         self.time_s = 0.0
         self._m33 = config.vessel.inertia_kg_m2 + config.vessel.added_inertia_yaw_kg_m2
-        self._loads_every = max(1, round(ENV_LOADS_DT_S / config.physics_dt_s))
-        self._loads_countdown = 0
+        self._since_loads_s = math.inf  # simulated time since the loads were last evaluated: due at the first step
         self._loads = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def step(self, command: ActuatorCommand, dt: float) -> None:
@@ -53,21 +52,29 @@ class World:
         self.command = command
         n = max(1, math.ceil(dt / self.config.physics_dt_s - 1e-9)) if dt > 0.0 else 0
         h = dt / n if n else 0.0
-        # the hot loop runs on plain float tuples; VesselState is built once per call
+        # the hot loop runs on plain float tuples; VesselState is built once per call. The environment only matters
+        # when loads are evaluated, so it is advanced in one go just before that, and at the end so that its clock
+        # equals ``time_s`` between calls (its random processes are sampled on their own fixed time grid).
         integrate, env = self.model.integrate, self.environment
         loads, advance = env.loads_floats, env.advance
         rudder, throttle = command.rudder_rad, command.throttle
         s = self.state
         x = (s.north_m, s.east_m, s.heading_rad, s.u_m_s, s.v_m_s, s.r_rad_s, s.rudder_rad, s.prop)
-        countdown, dist, every = self._loads_countdown, self._loads, self._loads_every
+        since, dist, refresh = self._since_loads_s, self._loads, ENV_LOADS_DT_S - 1e-9
+        pending = 0.0  # simulated time the environment has not been advanced over yet
         for _ in range(n):
-            if countdown <= 0:  # refresh the environment's loads every ENV_LOADS_DT_S (they vary slowly)
+            if since >= refresh:  # refresh the environment's loads every ENV_LOADS_DT_S (they vary slowly)
+                if pending:
+                    advance(pending)
+                    pending = 0.0
                 dist = loads(x[2], x[3], x[4])
-                countdown = every
+                since = 0.0
             x = integrate(x, rudder, throttle, dist, h)
-            advance(h)
-            countdown -= 1
-        self._loads_countdown, self._loads = countdown, dist
+            pending += h
+            since += h
+        if pending:
+            advance(pending)
+        self._since_loads_s, self._loads = since, dist
         self.state = VesselState(*x)
         self.time_s += dt
 

@@ -92,3 +92,13 @@ def test_direct_construction_is_validated_too():
         VesselConfig(rudder_limit_deg=90.0)
     cfg = with_overrides(SimConfig(), vessel={"model": "nomoto"}, seed=5)
     assert (cfg.vessel.model, cfg.seed) == ("nomoto", 5)
+
+
+def test_with_overrides_is_validated_and_names_the_key():
+    with pytest.raises(ConfigError, match="unknown key 'vessel.colour'"):
+        with_overrides(SimConfig(), vessel={"colour": "red"})
+    with pytest.raises(ConfigError, match="unknown key 'physics_dt'"):
+        with_overrides(SimConfig(), physics_dt=0.1)
+    with pytest.raises(ConfigError, match=r"environment.wind_speed_m_s = 99.0 is out of range"):
+        with_overrides(SimConfig(), environment={"wind_speed_m_s": 99})
+    assert with_overrides(SimConfig(), vessel={"max_speed_m_s": 4}).vessel.max_speed_m_s == 4.0

@@ -45,7 +45,7 @@ def test_step_sub_steps_at_physics_dt_and_advances_the_clock():
     cfg = SimConfig()
     coarse, fine = World(cfg), World(cfg)
     coarse.step(ActuatorCommand(0.1, 0.8), 1.0)
-    for _ in range(50):
+    for _ in range(round(1.0 / cfg.physics_dt_s)):
         fine.step(ActuatorCommand(0.1, 0.8), cfg.physics_dt_s)
     assert coarse.time_s == pytest.approx(1.0) and fine.time_s == pytest.approx(1.0)
     assert coarse.state.north_m == pytest.approx(fine.state.north_m, rel=1e-9)
@@ -79,3 +79,40 @@ def test_current_shows_as_course_over_ground_and_disturbance_is_reported():
     assert (d.current_north_m_s, d.current_east_m_s) == pytest.approx((0.0, 0.5))
     windy = World(with_overrides(SimConfig(), environment={"wind_speed_m_s": 8.0, "wind_from_deg": 45.0}))
     assert windy.yaw_disturbance_rad_s2() < 0.0
+
+
+@pytest.mark.parametrize("model", ["nomoto", "3dof"])
+def test_default_physics_step_is_within_centimetres_of_a_fine_reference(model):
+    """The default RK4 step (0.05 s, chosen for speed: benchmarks/bench_sim_physics.py) against a 0.002 s reference.
+
+    A full-rudder +/-30 deg zigzag with varying throttle in a rough sea for 60 s; the sea is the same realisation at
+    every step size (loads sampled every ENV_LOADS_DT_S), so the difference is the integration error alone.
+    """
+
+    def final_state(physics_dt_s: float) -> VesselState:
+        cfg = with_overrides(SimConfig(), vessel={"model": model}, environment=ROUGH, physics_dt_s=physics_dt_s)
+        world = World(cfg)
+        for k in range(600):
+            rudder = math.radians(30.0) * (1.0 if (k // 60) % 2 == 0 else -1.0)
+            world.step(ActuatorCommand(rudder, 0.6 + 0.4 * math.sin(0.02 * k)), 0.1)
+        return world.state
+
+    assert SimConfig().physics_dt_s == 0.05
+    ref, default = final_state(0.002), final_state(SimConfig().physics_dt_s)
+    assert math.hypot(ref.north_m, ref.east_m) > 30.0  # it went somewhere
+    assert math.hypot(default.north_m - ref.north_m, default.east_m - ref.east_m) < 0.02
+    assert abs(default.heading_rad - ref.heading_rad) < math.radians(0.01)
+    assert abs(default.u_m_s - ref.u_m_s) < 1e-3
+
+
+def test_the_sea_is_the_same_whatever_the_step_sizes():
+    """Loads are sampled on simulated time, not per call or per physics step: same seed, same sea."""
+    cfg = with_overrides(SimConfig(), environment=ROUGH, seed=9)
+    a, b = World(cfg), World(with_overrides(cfg, physics_dt_s=0.01))
+    for _ in range(100):
+        a.step(ActuatorCommand(0.1, 0.6), 0.1)
+        for _ in range(5):
+            b.step(ActuatorCommand(0.1, 0.6), 0.02)
+        assert b.environment.gust.value == a.environment.gust.value
+        assert b.environment.time_s == pytest.approx(a.time_s)
+    assert b.environment.wave_drift.value == a.environment.wave_drift.value
