@@ -117,12 +117,17 @@ class Scenario:
 
 @dataclass(frozen=True)
 class PilotOutput:
-    """What a pilot decides at one sample."""
+    """What a pilot decides at one sample.
+
+    ``status`` is how the MPC got the command (None for a pilot without one): a companion reports INACCURATE and
+    FAILED steps to the operator; ``fallback`` is True when the solver failed and the safe fallback was used.
+    """
 
     command_rad: float
     disturbance_estimate: float = 0.0
     drift_estimate_m_s: float = 0.0
     fallback: bool = False
+    status: MpcStatus | None = None
 
 
 class Pilot(Protocol):
@@ -134,7 +139,14 @@ class Pilot(Protocol):
 
 
 class MpcPilot:
-    """Disturbance observer (10) + optional lateral drift filter + MPC (eq. 22)."""
+    """Disturbance observer (10) + optional lateral drift filter + MPC (eq. 22), one :meth:`command` per fresh
+    measurement.
+
+    For a companion process: call :meth:`command` on every new telemetry sample with the time since the previous
+    one (the flight controller's timestamps; it may vary) and the measured speed; call :meth:`new_segment` when the
+    path tracker switches to another leg (the cross-track error jumps, and the drift estimated across the old leg
+    means nothing across the new one), and :meth:`reset` when control is (re-)engaged after a pause.
+    """
 
     def __init__(self, model: NomotoModel, config: ControllerConfig, name: str | None = None) -> None:
         self.name = name or config.name
@@ -144,17 +156,42 @@ class MpcPilot:
         self.drift = DriftEstimator(config.drift_process_std, config.drift_measurement_std_m)
         self.statuses: dict[MpcStatus, int] = dict.fromkeys(MpcStatus, 0)
 
+    def reset(self) -> None:
+        """Forget all estimates and the previous sample (engaging again after a pause): the next :meth:`command`
+        only initialises the observer and the drift filter."""
+        self.observer.reset()
+        self.drift.reset()
+        self.statuses = dict.fromkeys(MpcStatus, 0)
+
+    def new_segment(self) -> None:
+        """The path switched to another leg: restart the drift filter (its cross-track error and drift are relative
+        to the old leg). The yaw-disturbance estimate does not depend on the path and is kept."""
+        self.drift.reset()
+
     def command(self, x: np.ndarray, previous_command: float, dt: float, speed_m_s: float | None = None) -> PilotOutput:
-        """One control step on a fresh measurement: ``dt`` is the time since the previous one (may vary), and a
-        measured ``speed_m_s`` re-discretises the MPC when it differs from the model's U by more than 5 %."""
+        """One control step on a fresh measurement.
+
+        Parameters
+        ----------
+        x : measured (r rad/s, psi_bar rad, e m), e.g. from :class:`autopilot.path.PathTracker` errors
+        previous_command : the rudder applied since the previous measurement (rad)
+        dt : seconds since the previous measurement (> 0; ignored by the estimators on the first call after a reset).
+            It bounds the rudder change of this step (rate limit * dt); the prediction keeps the configured sample
+            time.
+        speed_m_s : measured speed over ground along the path; the MPC is re-discretised when it differs from the
+            model's U by more than 5 %, and the drift filter uses it as it is
+        """
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be > 0 s since the previous measurement, got {dt!r}")
         r, psi, e = (float(v) for v in x)
         if speed_m_s is not None:
             self.mpc.set_speed(speed_m_s)
+        speed = self.mpc.model.U if speed_m_s is None else speed_m_s
         d_hat = self.observer.update(r, previous_command, dt).disturbance if self.config.use_observer else 0.0
-        v_hat = self.drift.update(e, psi, self.mpc.model.U, dt).drift_m_s if self.config.use_drift else 0.0
-        result = self.mpc.step(x, d_hat, v_hat, previous_command)
+        v_hat = self.drift.update(e, psi, speed, dt).drift_m_s if self.config.use_drift else 0.0
+        result = self.mpc.step(x, d_hat, v_hat, previous_command, dt)
         self.statuses[result.status] += 1
-        return PilotOutput(result.command_rad, d_hat, v_hat, result.fallback)
+        return PilotOutput(result.command_rad, d_hat, v_hat, result.fallback, result.status)
 
 
 class LosPidPilot:

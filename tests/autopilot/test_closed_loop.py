@@ -199,14 +199,75 @@ def test_mpc_pilot_takes_irregular_dt_and_a_measured_speed():
     rng = np.random.default_rng(2)
     x, previous = np.array([0.0, -0.3, 5.0]), 0.0
     for _ in range(50):
-        dt = float(rng.uniform(0.05, 0.2))  # telemetry does not arrive on a fixed clock
+        dt = float(rng.uniform(0.02, 0.3))  # telemetry does not arrive on a fixed clock
         out = pilot.command(x, previous, dt, speed_m_s=2.0)
-        assert (
-            abs(out.command_rad - previous) <= RECOMMENDED.rudder_rate_limit_rad_s * RECOMMENDED.sample_time_s + 1e-12
-        )
+        assert abs(out.command_rad - previous) <= RECOMMENDED.rudder_rate_limit_rad_s * dt + 1e-12  # the servo's rate
+        assert out.status is MpcStatus.OPTIMAL
         previous = out.command_rad
     assert pilot.mpc.model.U == 2.0  # re-discretised for the measured speed
-    assert pilot.statuses[MpcStatus.FAILED] == 0
+    assert pilot.statuses[MpcStatus.OPTIMAL] == 50
+
+
+def test_mpc_pilot_reset_and_new_segment():
+    from autopilot.controller_config import RECOMMENDED
+
+    pilot = MpcPilot(HEU3, RECOMMENDED)
+    for k in range(30):  # drifting 0.1 m/s to the right while pointing along the path
+        pilot.command(np.array([0.0, 0.0, 0.1 * 0.1 * k]), 0.0, 0.1)
+    assert pilot.drift.drift > 0.05 and pilot.statuses[MpcStatus.OPTIMAL] == 30
+    pilot.observer.update(0.01, 0.0, 0.1)
+    estimate = pilot.observer.estimate
+    pilot.new_segment()  # the cross-track error now jumps to another leg's: drift restarts, d_hat stays
+    assert pilot.drift.drift == 0.0 and pilot.observer.estimate == estimate
+    out = pilot.command(np.array([0.0, 1.2, -20.0]), 0.0, 0.1)
+    assert out.drift_estimate_m_s == 0.0  # the jump did not become a drift
+    pilot.reset()
+    assert pilot.observer.estimate == 0.0 and sum(pilot.statuses.values()) == 0
+    with pytest.raises(ValueError, match="dt must be > 0 s since the previous measurement, got 0.0"):
+        pilot.command(np.zeros(3), 0.0, 0.0)
+
+
+def test_mpc_pilot_follows_a_waypoint_path_with_irregular_telemetry_and_a_speed_change():
+    # what the companion will do: PathTracker errors -> MpcPilot, once per telemetry sample, dt 0.05-0.15 s, the boat
+    # speeding up from 1.55 to 2.2 m/s on the second leg. Plant: the physical HEU-3 in North-East coordinates
+    # (plant_step on a north-going path integrates (r, psi, east, north)).
+    from autopilot.controller_config import RECOMMENDED
+    from autopilot.nomoto import NomotoModel
+    from autopilot.path import PathTracker, WaypointPath
+
+    path = WaypointPath.from_ne([(0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)])
+    tracker = PathTracker(path, acceptance_radius_m=3.0, start_index=1)
+    pilot = MpcPilot(HEU3, RECOMMENDED)
+    rng = np.random.default_rng(5)
+    state = np.array([0.0, 0.3, 4.0, -5.0])  # r, psi, east, north: 4 m off the first leg
+    t, previous, speed = 0.0, 0.0, HEU3.U
+    errors: list[tuple[int, float, float, float]] = []  # (leg, time on the leg, |e|, |drift estimate|)
+    leg_start = 0.0
+    for _ in range(3000):  # bounded: about 180 m at 1.5-2.2 m/s needs ~1000 samples
+        step = tracker.update(state[3], state[2], state[1])
+        if step.events:
+            pilot.new_segment()
+            leg_start = t
+        if step.finished:
+            break
+        if step.target_index >= 2:
+            speed = 2.2
+        x = np.array([state[0], step.error.heading_error_rad, step.error.cross_track_m])
+        dt = float(rng.uniform(0.05, 0.15))
+        out = pilot.command(x, previous, dt, speed_m_s=speed)
+        assert out.status is MpcStatus.OPTIMAL
+        assert abs(out.command_rad - previous) <= RECOMMENDED.rudder_rate_limit_rad_s * dt + 1e-12
+        errors.append((step.target_index, t - leg_start, abs(step.error.cross_track_m), abs(out.drift_estimate_m_s)))
+        plant = NomotoModel(K=HEU3.K, T=HEU3.T, U=speed)
+        state = plant_step(plant, state, out.command_rad, YawDisturbance(), 0.0, t, dt, 2)
+        t, previous = t + dt, out.command_rad
+    assert tracker.finished, f"stopped at waypoint {tracker.target_index} after {t:.0f} s"
+    assert pilot.mpc.model.U == 2.2
+    for leg in (1, 2, 3):  # 90 degree corners at 2.2 m/s overshoot ~7 m (no turn anticipation), settled by 15 s
+        settled = [e for i, s_leg, e, _ in errors if i == leg and s_leg > 15.0]
+        assert settled and max(settled) < 0.3, f"leg {leg}: max |e| {max(settled, default=math.nan):.2f} m"
+        # no current: the drift estimate stays small (without new_segment the corner's jump in e reads as 0.06 m/s)
+        assert max(v for i, s_leg, _, v in errors if i == leg and s_leg > 5.0) < 0.03
 
 
 def test_cli_out_cannot_be_created(tmp_path, capsys):
