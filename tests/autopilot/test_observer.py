@@ -52,6 +52,8 @@ def test_irregular_sample_times_still_exact():
         est = obs.update(r[k], 0.05, times[k] - times[k - 1] if k else 0.0)
         if k:
             assert est.measured == pytest.approx(-0.3, abs=1e-9)  # every interval recovers d exactly
+            # and the filter is exact in continuous time: e1(t) = e1(0) exp(-l1 t) (eq. 12) whatever the steps
+            assert est.disturbance == pytest.approx(-0.3 * (1.0 - math.exp(-obs.gain * (times[k] - times[0]))))
     assert obs.estimate == pytest.approx(-0.3, abs=1e-6)
 
 
@@ -124,3 +126,27 @@ def test_drift_filter_recovers_cross_current_and_ignores_heading_motion():
 def test_bad_drift_filter_settings(kwargs, message):
     with pytest.raises(ValueError, match=message):
         DriftEstimator(**kwargs)
+
+
+def test_drift_filter_is_the_kalman_filter_of_its_model():
+    # the hand-written 2x2 filter against the textbook matrix form of the same model, on irregular steps
+    dt_all = np.random.default_rng(4).uniform(0.02, 0.3, 60)
+    q, r_std, p_v, speed = 0.03, 0.1, 0.5, 1.5
+    est = DriftEstimator(process_std=q, measurement_std_m=r_std, initial_drift_std_m_s=p_v)
+    e_meas = 2.0 + 0.15 * np.cumsum(dt_all) + 0.05 * np.sin(np.arange(60))
+    psi = 0.2 * np.cos(0.3 * np.arange(61))
+    est.update(2.0, psi[0], speed, 0.0)
+    x, cov = np.array([2.0, 0.0]), np.diag([r_std**2, p_v**2])
+    h = np.array([[1.0, 0.0]])
+    for k, dt in enumerate(dt_all):
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        qd = q**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])  # integrated random walk
+        x = f @ x + np.array([dt * speed * 0.5 * (math.sin(psi[k]) + math.sin(psi[k + 1])), 0.0])
+        cov = f @ cov @ f.T + qd
+        gain = cov @ h.T / (h @ cov @ h.T + r_std**2)
+        x = x + (gain * (e_meas[k] - x[0])).ravel()
+        cov = (np.eye(2) - gain @ h) @ cov
+        out = est.update(float(e_meas[k]), float(psi[k + 1]), speed, float(dt))
+        assert out.cross_track_m == pytest.approx(x[0], abs=1e-12)
+        assert out.drift_m_s == pytest.approx(x[1], abs=1e-12)
+        assert out.drift_std_m_s == pytest.approx(math.sqrt(cov[1, 1]), rel=1e-9)
