@@ -1,6 +1,9 @@
 """Is the mission read back from a vehicle the one that was sent? Allowing for what the wire and an ArduPilot-style
 vehicle do to it: 1e-7 degree quantisation of MISSION_ITEM_INT, float32 in MISSION_ITEM, *_INT frames returned as
 their plain twins, item 0 of a MISSION replaced by home. Pure functions, used to verify uploads.
+
+``item_key`` is the exact comparison (no tolerance; NaN, the spec's "unset" param, equals NaN), for missions that
+did not cross the wire: a file read back after writing, a plan converted between formats.
 """
 
 from __future__ import annotations
@@ -24,6 +27,19 @@ class ItemMismatch:
 
     def __str__(self) -> str:
         return f"item {self.seq}: {self.field} sent {self.sent!r}, vehicle holds {self.received!r}"
+
+
+#: the fields ``item_key`` compares, in MissionItem order
+KEY_FIELDS = ("seq", "command", "frame", "current", "autocontinue", "param1", "param2", "param3", "param4", "x", "y",
+              "z")  # fmt: skip
+
+
+def item_key(item: MissionItem, *, with_current: bool = True) -> tuple:
+    """Every field of ``item`` as a tuple that compares exactly, NaN equal to NaN (``MissionItem ==`` is not, since
+    NaN != NaN). ``with_current=False`` leaves out the ``current`` flag (formats that do not carry it)."""
+    fields = KEY_FIELDS if with_current else tuple(f for f in KEY_FIELDS if f != "current")
+    values = (getattr(item, name) for name in fields)
+    return tuple("NaN" if isinstance(v, float) and math.isnan(v) else v for v in values)
 
 
 def _float32_equal(a: float, b: float) -> bool:
@@ -78,4 +94,4 @@ def compare_missions(
     return mismatches
 
 
-__all__ = ["INT_DEG_TOLERANCE", "ItemMismatch", "compare_missions"]
+__all__ = ["INT_DEG_TOLERANCE", "KEY_FIELDS", "ItemMismatch", "compare_missions", "item_key"]

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import PLAIN_FRAME, MissionItem
 from gcs.errors import GcsError, MissionFileError
+from gcs.mission_compare import item_key
 from gcs.mission_files import (
     MAX_MISSION_FILE_BYTES,
     Home,
@@ -38,13 +39,7 @@ from tests.gcs.sim_fixtures import sim_vehicle
 SHARED = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 BROKEN = Path(__file__).resolve().parent / "fixtures"
 SHARED_FILES = sorted(p.name for p in SHARED.iterdir() if p.suffix in {".txt", ".waypoints", ".plan"})
-FIELDS = ("seq", "command", "frame", "current", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z")
-
-
-def key(item: MissionItem, *, with_current: bool = True) -> tuple:
-    """An item's fields, NaN made comparable (NaN != NaN would fail every equality with a null param)."""
-    values = tuple("NaN" if isinstance(v, float) and math.isnan(v) else v for v in (getattr(item, f) for f in FIELDS))
-    return values if with_current else values[:3] + values[4:]
+key = item_key  # exact, NaN == NaN: the one comparison, from gcs.mission_compare
 
 
 def keys(plan: MissionPlan, *, with_current: bool = True) -> list[tuple]:
