@@ -136,6 +136,15 @@ def load_csv(path: str | Path) -> ManeuverLog:
     Errors name the file, line and column (IdentificationError, BAD_DATA).
     """
     path = Path(path)
+    try:
+        return _read_csv(path)
+    except UnicodeDecodeError as exc:
+        raise IdentificationError(
+            Unidentifiable.BAD_DATA, f"{path}: not a text CSV file (byte {exc.start} is not UTF-8)"
+        ) from None
+
+
+def _read_csv(path: Path) -> ManeuverLog:
     with path.open(newline="") as handle:
         reader = csv.DictReader(handle)
         header = [h.strip() for h in (reader.fieldnames or [])]

@@ -32,6 +32,8 @@ from autopilot.identification import (
 from autopilot.nomoto import NomotoModel
 
 METHODS = {"fit": Method.OUTPUT_ERROR_FIT, "paper": Method.PAPER, "turning-circle": Method.TURNING_CIRCLE}
+#: a simulated log longer than this is refused (about 30 MB of CSV): a typo in --duration or --dt, not a test
+MAX_MANEUVER_SAMPLES = 1_000_000
 
 
 def format_result(result: IdentificationResult) -> str:
@@ -97,11 +99,39 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _rudder_angle(text: str) -> float:
+    value = _positive(text)
+    if value >= 90.0:
+        raise argparse.ArgumentTypeError(f"must be below 90 degrees, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be zero or more, got {text!r}")
+    return value
+
+
 def _maneuver(args: argparse.Namespace) -> int:
     try:
         boat = NomotoModel(K=args.K, T=args.T, U=1.0)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    samples = args.duration / args.dt
+    if samples < 2.0:
+        print(f"error: --duration {args.duration:g} s must be longer than --dt {args.dt:g} s", file=sys.stderr)
+        return 2
+    if samples > MAX_MANEUVER_SAMPLES:
+        print(
+            f"error: --duration {args.duration:g} s at --dt {args.dt:g} s is {samples:.3g} samples, "
+            f"at most {MAX_MANEUVER_SAMPLES:,} are written",
+            file=sys.stderr,
+        )
         return 2
     common = {"duration_s": args.duration, "dt": args.dt, "noise_deg": args.noise_deg, "seed": args.seed}
     if args.kind == "zigzag":
@@ -127,14 +157,14 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     identify.set_defaults(run=_identify)
     maneuver = commands.add_parser("maneuver", help="simulate a zigzag or turning-circle log of a Nomoto boat")
     maneuver.add_argument("kind", choices=["zigzag", "turning-circle"])
-    maneuver.add_argument("--K", type=float, required=True, help="rudder gain, 1/s")
-    maneuver.add_argument("--T", type=float, required=True, help="time constant, s")
+    maneuver.add_argument("--K", type=_finite, required=True, help="rudder gain, 1/s")
+    maneuver.add_argument("--T", type=_positive, required=True, help="time constant, s")
     maneuver.add_argument("--out", required=True, help="CSV file to write")
-    maneuver.add_argument("--rudder-deg", type=_positive, default=15.0, help="rudder angle (and zigzag switch)")
+    maneuver.add_argument("--rudder-deg", type=_rudder_angle, default=15.0, help="rudder angle (and zigzag switch)")
     maneuver.add_argument("--duration", type=_positive, default=60.0, help="seconds (default 60)")
     maneuver.add_argument("--dt", type=_positive, default=0.1, help="sample time, s (default 0.1)")
     maneuver.add_argument("--noise-deg", type=_non_negative, default=0.5, help="heading noise, deg (default 0.5)")
-    maneuver.add_argument("--seed", type=int, default=0)
+    maneuver.add_argument("--seed", type=_seed, default=0, help="noise seed, an integer >= 0 (default 0)")
     maneuver.set_defaults(run=_maneuver)
 
 

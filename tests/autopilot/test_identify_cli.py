@@ -49,10 +49,25 @@ def test_unidentifiable_and_unreadable_logs(tmp_path, capsys):
     assert "broken.csv:3: heading_deg: 'zero' is not a number" in capsys.readouterr().err
     assert main(["identify", str(tmp_path / "missing.csv")]) == 2
     assert "cannot read" in capsys.readouterr().err
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(b"time_s,heading_deg,rudder_deg\n\xf0\x28\x8c\x28\n")
+    assert main(["identify", str(binary)]) == 2
+    assert "binary.csv: not a text CSV file (byte 30 is not UTF-8)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["maneuver", "zigzag", "--K", "1", "--T", "-1", "--out", "x.csv"], "T must be a positive time constant"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "-1", "--out", "x.csv"], "argument --T: must be positive, got '-1'"),
+    (["maneuver", "zigzag", "--K", "nan", "--T", "1", "--out", "x.csv"], "argument --K: must be finite, got 'nan'"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--duration", "0.05"],
+     "--duration 0.05 s must be longer than --dt 0.1 s"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--duration", "1e9"],
+     "--duration 1e+09 s at --dt 0.1 s is 1e+10 samples, at most 1,000,000 are written"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--seed", "-1"],
+     "argument --seed: must be zero or more, got '-1'"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--seed", "1.5"],
+     "argument --seed: not an integer: '1.5'"),
+    (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--rudder-deg", "120"],
+     "argument --rudder-deg: must be below 90 degrees, got '120'"),
     (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--dt", "0"], "--dt: must be positive"),
     (["maneuver", "zigzag", "--K", "1", "--T", "1", "--out", "x.csv", "--noise-deg", "nan"], "must be finite"),
 ])  # fmt: skip
