@@ -276,30 +276,13 @@ def test_set_current_falls_back_to_the_message_on_an_old_vehicle():
 # --- interoperability: MAVSDK's ActionServer as an independent vehicle ----------------------------------------
 @pytest.fixture
 def mavsdk_vehicle(request):
-    """Start tests/gcs/mavsdk_action_vehicle.py (its own process); yields our udpout URL to it."""
-    import select
-    import subprocess
-    import sys
-
-    from tests.harness import REPO_ROOT, free_udp_port
+    """tests/gcs/mavsdk_vehicle.py in its own process; yields our udpout URL to it."""
+    from tests.gcs.mavsdk_vehicle import spawn
+    from tests.harness import free_udp_port
 
     port = free_udp_port()
-    args = [sys.executable, str(REPO_ROOT / "tests" / "gcs" / "mavsdk_action_vehicle.py"),
-            "--connect", f"udpin://127.0.0.1:{port}", *getattr(request, "param", [])]  # fmt: skip
-    process = subprocess.Popen(
-        args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
-    )
-    try:
-        ready = select.select([process.stdout], [], [], 15.0)[0] and process.stdout.readline().strip() == "READY"
-        assert ready, "MAVSDK vehicle did not start"
+    with spawn(port, *getattr(request, "param", []), lifetime_s=30.0):
         yield f"udpout:127.0.0.1:{port}"
-    finally:
-        process.stdin.close()  # it exits when stdin closes
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
 
 
 def test_arm_and_disarm_a_mavsdk_vehicle(mavsdk_vehicle):

@@ -7,8 +7,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import socket
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -29,6 +27,7 @@ from gcs.mission_transfer import (
     MissionTimeouts,
     compare_missions,
 )
+from tests.gcs.mavsdk_vehicle import spawn
 from tests.harness import free_udp_port, start_sim, wait_until
 from tests.lossy_proxy import LinkImpairment, LossyProxy
 
@@ -229,21 +228,8 @@ def test_link_outage_mid_upload_leaves_nothing_half_uploaded(lossy, sim):
 @pytest.fixture(scope="module")
 def mavsdk():
     port = free_udp_port()
-    script = Path(__file__).with_name("mavsdk_autopilot.py")
-    command = [sys.executable, str(script), "--connect", f"udpin://127.0.0.1:{port}", "--lifetime", "120"]
-    process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                               text=True)  # fmt: skip
-    try:
-        assert process.stdout.readline().strip() == "READY"
-        with connected(port) as conn:
-            yield MissionClient(conn, 1), process
-    finally:
-        process.stdin.close()  # the autopilot exits when its stdin closes
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
+    with spawn(port) as process, connected(port) as conn:
+        yield MissionClient(conn, 1), process
 
 
 @pytest.mark.parametrize("name", SHARED_FILES)
