@@ -13,7 +13,8 @@ What ArduPilot does and we do too:
 
 - Commands (COMMAND_LONG and COMMAND_INT) addressed to us or broadcast are answered with COMMAND_ACK to the
   sender's system/component on the link they came from. Arming runs pre-arm checks (unless ARMING_CHECK=0 or
-  forced with param2 = 21196) and explains a refusal in a ``PreArm:`` STATUSTEXT.
+  forced with param2 = 21196) and explains a refusal in a ``PreArm:`` STATUSTEXT: not in RTL (Rover's "Mode not
+  armable"), a finite position, throttle neutral in MANUAL, no GCS failsafe active, no mission upload running.
 - RC_CHANNELS_OVERRIDE (ch1 steering, ch3 throttle) and MANUAL_CONTROL (y steering, z throttle, both -1000..1000)
   only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
   system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
@@ -43,7 +44,7 @@ from autopilot.geo import check_lat_lon
 from autopilot.mission import MissionItem, command_name
 from sim import telemetry
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
-from sim.modes import FAILSAFE_MODES, SUPPORTED_MODES, Mode
+from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, Mode
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
@@ -612,11 +613,16 @@ class FlightController:
         return ACCEPTED
 
     def _prearm_failure(self) -> str:
-        if self.mode is Mode.MANUAL and abs(self.rc.throttle) > 0.05:
-            return "Throttle not neutral"
-        if self.mission.upload_in_progress:
-            return "Mission upload in progress"
-        return ""
+        """The first failing pre-arm check's text (Rover's wording where Rover has the check), or ""."""
+        m = self.measurement
+        checks = (
+            (self.mode not in ARMABLE_MODES, "Mode not armable"),  # Rover: RTL and SmartRTL refuse arming
+            (not all(map(math.isfinite, (m.lat_deg, m.lon_deg, m.heading_rad))), "Need Position Estimate"),
+            (self.mode is Mode.MANUAL and abs(self.rc.throttle) > 0.05, "Throttle not neutral"),
+            (self.failsafe_active, "GCS failsafe active"),
+            (self.mission.upload_in_progress, "Mission upload in progress"),
+        )
+        return next((text for failed, text in checks if failed), "")
 
     def _cmd_set_mode(self, req: CommandRequest, reply: Reply) -> Outcome:
         return self._mode_request(req.params[0], req.params[1])

@@ -41,3 +41,6 @@ SUPPORTED_MODES = frozenset({Mode.MANUAL, Mode.HOLD, Mode.LOITER, Mode.AUTO, Mod
 
 #: modes in which the GCS failsafe acts (those that move by themselves; RTL and HOLD are already safe)
 FAILSAFE_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER})
+
+#: modes Rover arms in (``Mode::allows_arming``: RTL and SmartRTL refuse, "Mode not armable")
+ARMABLE_MODES = SUPPORTED_MODES - {Mode.RTL}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import pytest
 from hypothesis import given, settings
@@ -126,6 +127,20 @@ def test_prearm_check_refuses_with_a_reason_and_force_overrides(bench):
     assert "PreArm: Throttle not neutral" in bench.texts(mark)
     ack = bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM_MAGIC)
     assert ack.result == M.MAV_RESULT_ACCEPTED and bench.fc.armed
+
+
+def test_prearm_refuses_in_rtl_and_during_a_mission_upload(bench):
+    assert bench.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == M.MAV_RESULT_ACCEPTED
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_FAILED and not bench.fc.armed
+    assert "PreArm: Mode not armable" in bench.texts(mark)
+    bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.HOLD)
+    bench.deliver(M.MAVLink_mission_count_message(1, 1, 3, M.MAV_MISSION_TYPE_MISSION))  # upload starts
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_FAILED and not bench.fc.armed
+    assert "PreArm: Mission upload in progress" in bench.texts(mark)
+    bench.deliver(M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_OPERATION_CANCELLED))  # the GCS gives up
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
 
 
 def test_prearm_checks_skipped_with_arming_check_0(tmp_path):
@@ -295,6 +310,62 @@ def test_auto_flies_the_mission_reports_reached_items_and_current(bench):
     assert any("complete" in t.lower() for t in bench.texts(mark))
     nav = bench.of_type("NAV_CONTROLLER_OUTPUT", mark)
     assert nav and max(abs(n.xtrack_error) for n in nav) < 10.0
+
+
+def _requested(bench, msg_id: int) -> mavlink.MAVLink_message:
+    """The message as MAV_CMD_REQUEST_MESSAGE returns it now (built from the same snapshot as the streams)."""
+    assert bench.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id).result == M.MAV_RESULT_ACCEPTED
+    return next(m for _link, m in reversed(bench.sent) if m.get_msgId() == msg_id)
+
+
+def test_telemetry_fields_carry_the_boats_state_in_wire_units(tmp_path):
+    bench = Bench(tmp_path, RC_OVERRIDE_TIME=-1)
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1700, 0, 1800, 0, 0, 0, 0, 0))
+    bench.run(6.0)  # turning to starboard under way: every field non-trivial
+    m, fc = bench.fc.measurement, bench.fc
+    vn, ve = m.ground_speed_m_s * math.cos(m.course_rad), m.ground_speed_m_s * math.sin(m.course_rad)
+    assert m.ground_speed_m_s > 0.5 and m.yaw_rate_rad_s > 0.05 and abs(vn) > 0.1 and abs(ve) > 0.1
+    time_ms = int(fc.time_s * 1000)
+    gpi = _requested(bench, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    assert (gpi.lat, gpi.lon, gpi.time_boot_ms) == (round(m.lat_deg * 1e7), round(m.lon_deg * 1e7), time_ms)
+    heading_cdeg = round(math.degrees(m.heading_rad) % 360 * 100)
+    assert (gpi.vx, gpi.vy, gpi.hdg) == (round(vn * 100), round(ve * 100), heading_cdeg)
+    gps = _requested(bench, M.MAVLINK_MSG_ID_GPS_RAW_INT)
+    assert (gps.lat, gps.lon, gps.fix_type) == (gpi.lat, gpi.lon, M.GPS_FIX_TYPE_3D_FIX)
+    assert (gps.vel, gps.cog) == (round(m.ground_speed_m_s * 100), round(math.degrees(m.course_rad) % 360 * 100))
+    local = _requested(bench, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+    assert (local.x, local.y, local.vx, local.vy) == pytest.approx((m.north_m, m.east_m, vn, ve), abs=1e-4)
+    att = _requested(bench, M.MAVLINK_MSG_ID_ATTITUDE)
+    assert att.time_boot_ms == time_ms
+    assert (att.yaw, att.yawspeed) == pytest.approx((m.heading_rad, m.yaw_rate_rad_s), abs=1e-6)
+    hud = _requested(bench, M.MAVLINK_MSG_ID_VFR_HUD)
+    assert (hud.groundspeed, hud.heading, hud.throttle) == (
+        pytest.approx(m.ground_speed_m_s, abs=1e-4), int(math.degrees(m.heading_rad) % 360), 75
+    )
+    servo = _requested(bench, M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
+    assert (servo.servo1_raw, servo.servo3_raw) == (1700, 1800)
+    hb = _requested(bench, M.MAVLINK_MSG_ID_HEARTBEAT)
+    assert (hb.type, hb.autopilot, hb.custom_mode) == (M.MAV_TYPE_SURFACE_BOAT, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0)
+    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == M.MAV_STATE_ACTIVE
+
+
+def test_nav_controller_output_and_mission_current_follow_the_navigator(bench):
+    _mission(bench, [(40.0, 0.0), (40.0, 40.0)])
+    bench.arm(Mode.AUTO)
+    bench.run(1.0)  # the first leg starts where the boat is
+    bench.fc.world.state = replace(bench.fc.world.state, east_m=6.0)  # pushed 6 m off it
+    bench.run(0.1)
+    nav_out = bench.fc._nav
+    assert abs(nav_out.xtrack_error_m) > 3.0
+    nav = _requested(bench, M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT)
+    assert nav.xtrack_error == pytest.approx(nav_out.xtrack_error_m, abs=1e-4)
+    assert (nav.wp_dist, nav.nav_bearing, nav.target_bearing) == (
+        round(nav_out.wp_dist_m), round(math.degrees(nav_out.nav_bearing_rad)),
+        round(math.degrees(nav_out.target_bearing_rad)),
+    )  # fmt: skip
+    current = _requested(bench, M.MAVLINK_MSG_ID_MISSION_CURRENT)
+    assert (current.seq, current.total) == (1, 3)
 
 
 def test_do_set_home_mission_item_moves_home(bench):
