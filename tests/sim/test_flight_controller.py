@@ -341,7 +341,9 @@ def test_telemetry_fields_carry_the_boats_state_in_wire_units(tmp_path):
     assert (att.yaw, att.yawspeed) == pytest.approx((m.heading_rad, m.yaw_rate_rad_s), abs=1e-6)
     hud = _requested(bench, M.MAVLINK_MSG_ID_VFR_HUD)
     assert (hud.groundspeed, hud.heading, hud.throttle) == (
-        pytest.approx(m.ground_speed_m_s, abs=1e-4), int(math.degrees(m.heading_rad) % 360), 75
+        pytest.approx(m.ground_speed_m_s, abs=1e-4),
+        int(math.degrees(m.heading_rad) % 360),
+        75,
     )
     servo = _requested(bench, M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
     assert (servo.servo1_raw, servo.servo3_raw) == (1700, 1800)
