@@ -14,6 +14,7 @@ from gcs.mission_files import load_mission
 from sim.config import SimConfig, with_overrides
 from sim.navigator import Activity, Navigator, NavOutput, NavParams
 from sim.steering import TurnRateController, l1_lateral_acceleration
+from sim.vessel import VesselState
 from sim.world import World
 
 MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
@@ -348,3 +349,43 @@ def test_turn_rate_controller_integrator_is_clamped_and_does_not_wind_up():
     assert abs(ctrl.integrator) <= params.str_rat_imax
     ctrl.reset()
     assert ctrl.update(0.0, 0.0, 1.55, 1.55, params, 0.1) == 0.0
+
+
+def test_home_has_one_source_of_truth_that_set_home_items_and_rtl_share():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    new_home = world.frame.to_wgs84(20.0, 0.0)
+    items = mission(world, (WP, 10.0, 0.0, 0, 0))
+    items.append(MissionItem(seq=2, command=mavlink.MAV_CMD_DO_SET_HOME, frame=mavlink.MAV_FRAME_GLOBAL, x=95.0, y=1.0))
+    items.append(MissionItem(seq=3, command=mavlink.MAV_CMD_DO_SET_HOME, frame=mavlink.MAV_FRAME_GLOBAL,
+                             x=new_home[0], y=new_home[1]))  # fmt: skip
+    items.append(MissionItem(seq=4, command=WP, frame=mavlink.MAV_FRAME_LOCAL_NED, x=0.0, y=15.0))  # from home
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 200.0)
+    said = messages(outputs)
+    assert "Skipping DO_SET_HOME at item 2: bad position 95.0, 1.0 (frame 0)" in said
+    assert nav.home == new_home
+    assert [o.home_changed for o in outputs].count(True) == 1  # the flight controller announces HOME_POSITION once
+    assert reached(outputs) == [1, 4]
+    assert math.dist((world.state.north_m, world.state.east_m), (20.0, 15.0)) < 5.0  # local item relative to new home
+    nav.rtl()  # no argument: the navigator's home
+    fly(world, nav, world.time_s + 120.0)
+    assert math.dist((world.state.north_m, world.state.east_m), (20.0, 0.0)) < 4.0
+    with pytest.raises(ValueError, match="latitude 91"):
+        nav.set_home(91.0, 0.0)
+    with pytest.raises(ValueError, match="longitude nan"):
+        nav.home = (0.0, math.nan)
+    assert nav.home == new_home
+
+
+def test_nav_controller_output_sign_follows_ardupilot():
+    """NavOutput.xtrack_error_m is autopilot.path's + = right; NAV_CONTROLLER_OUTPUT carries ArduPilot's + = left."""
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 100.0, 0.0, 0, 0)), 1)
+    nav.update(world.measure())  # the leg runs north from where the boat is, (0, 0)
+    world.set_state(VesselState(east_m=5.0, u_m_s=1.5))  # 5 m east of it: right of the track
+    out = nav.update(world.measure())
+    assert out.xtrack_error_m == pytest.approx(5.0)
+    assert out.mavlink_xtrack_error_m == pytest.approx(-5.0)
+    assert out.command.rudder_rad < 0.0  # steers back to port
