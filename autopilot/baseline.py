@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.angles import wrap_pi
+from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 from autopilot.nomoto import NomotoModel
 
 
@@ -40,8 +41,8 @@ class LosPidConfig:
     natural_frequency_rad_s: float
     damping: float = 0.9
     integral_ratio: float = 0.1
-    rudder_limit_rad: float = math.radians(35.0)
-    rudder_rate_limit_rad_s: float = math.radians(40.0)
+    rudder_limit_rad: float = RUDDER_LIMIT_RAD
+    rudder_rate_limit_rad_s: float = RUDDER_RATE_LIMIT_RAD_S
 
     def __post_init__(self) -> None:
         for name in (

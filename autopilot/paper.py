@@ -120,48 +120,43 @@ def run_study(duration_s: float = 120.0) -> PaperStudy:
     return PaperStudy(rows=rows, runs=runs, duration_s=duration_s)
 
 
+@dataclass(frozen=True)
+class Column:
+    """One column of the metrics tables: JSON/CSV key, markdown title, number format (None: text), its value."""
+
+    key: str
+    title: str
+    fmt: str | None
+    value: Callable[[StudyRow], float | str]
+
+
+#: one list for the markdown, JSON and CSV tables
 _COLUMNS = [
-    ("controller", "controller", None),
-    ("settling_s", "settles in 0.5 m at (s)", "{:.1f}"),
-    ("first_entry_s", "first within 0.5 m (s)", "{:.1f}"),
-    ("overshoot_m", "overshoot (m)", "{:.2f}"),
-    ("rms_after_settling_m", "RMS after settling (m)", "{:.3f}"),
-    ("max_after_settling_m", "max after settling (m)", "{:.3f}"),
-    ("rms_after_60s_m", "RMS after 60 s (m)", "{:.3f}"),
-    ("max_after_60s_m", "max after 60 s (m)", "{:.3f}"),
-    ("rudder_rate_rms_deg_s", "rudder rate RMS (deg/s)", "{:.2f}"),
-    ("rudder_travel_deg_per_s", "rudder travel (deg/s)", "{:.2f}"),
-    ("noisy_rms_after_60s_m", "noisy sensors: RMS after 60 s (m)", "{:.3f}"),
-    ("noisy_rudder_rate_rms_deg_s", "noisy sensors: rudder rate RMS (deg/s)", "{:.1f}"),
-    ("cross_current_steady_m", "steady e, 0.2 m/s current (m)", "{:.3f}"),
-    ("constant_yaw_steady_m", "steady e, constant yaw dist. (m)", "{:.3f}"),
+    Column("controller", "controller", None, lambda r: r.controller),
+    Column("settling_s", "settles in 0.5 m at (s)", "{:.1f}", lambda r: r.fig6.settling_time_s),
+    Column("first_entry_s", "first within 0.5 m (s)", "{:.1f}", lambda r: r.fig6.first_entry_s),
+    Column("overshoot_m", "overshoot (m)", "{:.2f}", lambda r: r.fig6.overshoot_m),
+    Column("rms_after_settling_m", "RMS after settling (m)", "{:.3f}", lambda r: r.fig6.rms_after_settling_m),
+    Column("max_after_settling_m", "max after settling (m)", "{:.3f}", lambda r: r.fig6.max_after_settling_m),
+    Column("rms_after_60s_m", "RMS after 60 s (m)", "{:.3f}", lambda r: r.fig6.rms_after_m),
+    Column("max_after_60s_m", "max after 60 s (m)", "{:.3f}", lambda r: r.fig6.max_after_m),
+    Column("rudder_rate_rms_deg_s", "rudder rate RMS (deg/s)", "{:.2f}", lambda r: r.fig6.rudder_rate_rms_deg_s),
+    Column("rudder_travel_deg_per_s", "rudder travel (deg/s)", "{:.2f}", lambda r: r.fig6.rudder_travel_deg_per_s),
+    Column("noisy_rms_after_60s_m", "noisy sensors: RMS after 60 s (m)", "{:.3f}", lambda r: r.noisy_fig6.rms_after_m),
+    Column(
+        "noisy_rudder_rate_rms_deg_s",
+        "noisy sensors: rudder rate RMS (deg/s)",
+        "{:.1f}",
+        lambda r: r.noisy_fig6.rudder_rate_rms_deg_s,
+    ),
+    Column("cross_current_steady_m", "steady e, 0.2 m/s current (m)", "{:.3f}", lambda r: r.cross_current_steady_m),
+    Column("constant_yaw_steady_m", "steady e, constant yaw dist. (m)", "{:.3f}", lambda r: r.constant_yaw_steady_m),
 ]
 
 
 def table_records(study: PaperStudy) -> list[dict[str, float | str]]:
     """One flat record per controller (the JSON/CSV rows); inf means "never", nan "not applicable"."""
-    records = []
-    for row in study.rows:
-        m = row.fig6
-        records.append(
-            {
-                "controller": row.controller,
-                "settling_s": m.settling_time_s,
-                "first_entry_s": m.first_entry_s,
-                "overshoot_m": m.overshoot_m,
-                "rms_after_settling_m": m.rms_after_settling_m,
-                "max_after_settling_m": m.max_after_settling_m,
-                "rms_after_60s_m": m.rms_after_m,
-                "max_after_60s_m": m.max_after_m,
-                "rudder_rate_rms_deg_s": m.rudder_rate_rms_deg_s,
-                "rudder_travel_deg_per_s": m.rudder_travel_deg_per_s,
-                "noisy_rms_after_60s_m": row.noisy_fig6.rms_after_m,
-                "noisy_rudder_rate_rms_deg_s": row.noisy_fig6.rudder_rate_rms_deg_s,
-                "cross_current_steady_m": row.cross_current_steady_m,
-                "constant_yaw_steady_m": row.constant_yaw_steady_m,
-            }
-        )
-    return records
+    return [{c.key: c.value(row) for c in _COLUMNS} for row in study.rows]
 
 
 def _cell(value: float | str, fmt: str | None) -> str:
@@ -176,11 +171,11 @@ def _cell(value: float | str, fmt: str | None) -> str:
 
 def markdown_table(study: PaperStudy) -> str:
     """The metrics as a markdown table (Fig. 6 scenario, plus the two steady-error scenarios)."""
-    header = "| " + " | ".join(title for _, title, _ in _COLUMNS) + " |"
+    header = "| " + " | ".join(c.title for c in _COLUMNS) + " |"
     rule = "| " + " | ".join("---" for _ in _COLUMNS) + " |"
     lines = [header, rule]
     for record in table_records(study):
-        lines.append("| " + " | ".join(_cell(record[key], fmt) for key, _, fmt in _COLUMNS) + " |")
+        lines.append("| " + " | ".join(_cell(record[c.key], c.fmt) for c in _COLUMNS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -209,7 +204,7 @@ def write_outputs(study: PaperStudy, out_dir: Path, figure: bool = True) -> list
         json.dumps({"meta": meta, "rows": [{k: _json_value(v) for k, v in r.items()} for r in records]}, indent=2)
     )
     with paths[2].open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=[key for key, _, _ in _COLUMNS])
+        writer = csv.DictWriter(handle, fieldnames=[c.key for c in _COLUMNS])
         writer.writeheader()
         writer.writerows(records)
     if figure:
