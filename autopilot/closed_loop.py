@@ -179,7 +179,7 @@ class MpcPilot:
             It bounds the rudder change of this step (rate limit * dt); the prediction keeps the configured sample
             time.
         speed_m_s : measured speed over ground along the path; the MPC is re-discretised when it differs from the
-            model's U by more than 5 %, and the drift filter uses it as it is
+            model's U by more than ``config.speed_tolerance``, and the drift filter uses it as it is
         """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be > 0 s since the previous measurement, got {dt!r}")

@@ -69,6 +69,8 @@ class ControllerConfig:
     cross_track_cap_m : if set, the cross-track error the MPC sees is clipped to +/- this value. The linear
         prediction knows no sin(psi_bar): far from the path a long horizon asks for heading changes of radians and
         the boat spins. Capping e is the MPC's analogue of the atan in line-of-sight guidance.
+    speed_tolerance : relative change of the measured speed beyond which the prediction is re-discretised for it
+        (``Mpc.set_speed``); smaller changes keep the current matrices
     """
 
     name: str
@@ -85,6 +87,7 @@ class ControllerConfig:
     drift_process_std: float = 0.02
     drift_measurement_std_m: float = 0.05
     cross_track_cap_m: float | None = None
+    speed_tolerance: float = 0.05
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0.0):
@@ -101,6 +104,8 @@ class ControllerConfig:
             math.isfinite(self.cross_track_cap_m) and self.cross_track_cap_m > 0.0
         ):
             raise ValueError(f"cross_track_cap_m must be None or finite and > 0, got {self.cross_track_cap_m!r}")
+        if not (math.isfinite(self.speed_tolerance) and 0.0 <= self.speed_tolerance < 1.0):
+            raise ValueError(f"speed_tolerance must be a fraction in [0, 1), got {self.speed_tolerance!r}")
         for name in ("drift_process_std", "drift_measurement_std_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):

@@ -65,8 +65,6 @@ PROJECTION_TOLERANCE_RAD = 1e-5
 #: crab the boat makes too little headway to hold the path anyway
 MAX_CRAB_RATIO = 0.9
 
-#: relative change of the cruise speed above which the prediction model is re-discretised
-SPEED_TOLERANCE = 0.05
 #: discretisations kept for speeds seen before (oldest dropped first)
 _PROBLEM_CACHE_SIZE = 16
 
@@ -359,11 +357,12 @@ class Mpc:
         return self._solver is not None and self._solver.uses_private_api
 
     def set_speed(self, speed_m_s: float) -> bool:
-        """Re-discretise for a new cruise speed if it changed by more than 5 %; returns True if it did."""
+        """Re-discretise for a new cruise speed if it changed by more than ``config.speed_tolerance`` (relative);
+        returns True if it did."""
         if not (math.isfinite(speed_m_s) and speed_m_s >= 0.0):
             raise ValueError(f"speed must be a finite speed >= 0 m/s, got {speed_m_s!r}")
         current = self.problem.model.U
-        if abs(speed_m_s - current) <= SPEED_TOLERANCE * max(current, 1e-3):
+        if abs(speed_m_s - current) <= self.config.speed_tolerance * max(current, 1e-3):
             return False
         model = NomotoModel(K=self.problem.model.K, T=self.problem.model.T, U=speed_m_s)
         self.problem = self._problem_for(model)

@@ -147,6 +147,7 @@ def test_speed_change_rediscretises_and_keeps_solvers_consistent():
     cfg = RECOMMENDED.with_(rudder_limit_rad=1.5, rudder_rate_limit_rad_s=100.0, cross_track_cap_m=None)
     qp = Mpc(HEU3, cfg)
     assert not qp.set_speed(HEU3.U * 1.02)  # within 5 %: keep the discretisation
+    assert Mpc(HEU3, cfg.with_(speed_tolerance=0.01)).set_speed(HEU3.U * 1.02)  # unless the config says 1 %
     assert qp.set_speed(3.0)
     assert qp.model.U == 3.0
     cf = Mpc(HEU3.__class__(K=HEU3.K, T=HEU3.T, U=3.0), cfg.with_(solver=SolverKind.CLOSED_FORM))
@@ -162,6 +163,7 @@ def test_speed_change_rediscretises_and_keeps_solvers_consistent():
         ({"sample_time_s": 0.0}, "sample_time_s must be > 0"),
         ({"rudder_limit_rad": -0.1}, "rudder_limit_rad must be finite and > 0"),
         ({"cross_track_cap_m": 0.0}, "cross_track_cap_m must be None or finite and > 0"),
+        ({"speed_tolerance": 1.0}, r"speed_tolerance must be a fraction in \[0, 1\), got 1.0"),
     ],
 )
 def test_bad_configuration(changes, message):
