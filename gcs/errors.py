@@ -15,6 +15,9 @@
     │   ├── MissionRejected           the vehicle answered with a MISSION_ACK other than ACCEPTED
     │   ├── MissionCancelled          the caller cancelled; MAV_MISSION_OPERATION_CANCELLED was sent
     │   └── MissionVerifyFailed       the mission read back after an upload (or clear) differs from the one sent
+    ├── ParamError                    a parameter read, set or fetch that did not succeed (names the parameter)
+    │   ├── ParamTimeout              no PARAM_VALUE after every retry
+    │   └── ParamRejected             the vehicle answered a PARAM_SET holding another value (``value``)
     ├── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
     └── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError)
 
@@ -136,6 +139,28 @@ class MissionVerifyFailed(MissionError):
     """The mission read back after an upload differs from the one sent (``item_seq`` is the first difference)."""
 
 
+# --- parameters ---------------------------------------------------------------------------------------------
+class ParamError(GcsError):
+    """A parameter operation failed. ``name`` is the parameter (None for a whole-table fetch)."""
+
+    def __init__(self, name: str | None, message: str) -> None:
+        self.name = name
+        self.reason = message
+        super().__init__(f"{name}: {message}" if name else message)
+
+
+class ParamTimeout(ParamError):
+    """No PARAM_VALUE answered the request after every retry."""
+
+
+class ParamRejected(ParamError):
+    """The vehicle answered a PARAM_SET holding another value than the one sent; ``value`` is what it holds."""
+
+    def __init__(self, name: str, message: str, *, value: float) -> None:
+        self.value = value
+        super().__init__(name, message)
+
+
 # --- files --------------------------------------------------------------------------------------------------
 class MissionFileError(GcsError):
     """A mission file cannot be read or written. Message: ``file:line: field: reason`` (parts omitted if unknown)."""
@@ -175,6 +200,9 @@ __all__ = [
     "MissionRejected",
     "MissionTransferTimeout",
     "MissionVerifyFailed",
+    "ParamError",
+    "ParamRejected",
+    "ParamTimeout",
     "SigningKeyError",
     "mav_result_name",
     "mission_result_name",

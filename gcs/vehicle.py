@@ -8,9 +8,10 @@
         boat.arm(); boat.start_mission()
         print(boat.state.mode, boat.state.cross_track_error_m)
         report = boat.emergency_stop()                # forced disarm + HOLD, bounded retries
+        boat.params.set("WP_SPEED", 2.0)              # confirmed by the vehicle's PARAM_VALUE
 
-Each capability lives in its own module (``state``, ``commands``, ``estop``, ``mission_transfer``); this class
-only ties them to one target.
+Each capability lives in its own module (``state``, ``commands``, ``estop``, ``mission_transfer``, ``params``);
+this class only ties them to one target.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from gcs.state import StateTracker, VehicleState
 
 if TYPE_CHECKING:
     from gcs.mission_transfer import MissionClient
+    from gcs.params import ParamClient
 
 
 class Vehicle:
@@ -66,6 +68,12 @@ class Vehicle:
         from gcs.mission_transfer import MissionClient
 
         return MissionClient(self.conn, self.system_id, self.component_id)
+
+    @cached_property
+    def params(self) -> ParamClient:
+        from gcs.params import ParamClient
+
+        return ParamClient(self.conn, self.system_id, self.component_id)
 
     def arm(self) -> CommandResult:
         return self.commands.arm()
