@@ -16,7 +16,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from sim.clock import Pacer, check_speedup
@@ -75,24 +75,20 @@ def _params_file(text: str) -> Path:
     return path
 
 
-def _sim_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"--stop-after {text!r}: expected simulated seconds >= 0")
-    return value
+def _number(flag: str, low: float, high: float, unit: str, *, low_open: bool = False) -> Callable[[str], float]:
+    """An argparse type: a float in [low, high] (``(low, high]`` with ``low_open``), else an error naming ``flag``."""
+    bounds = f"{'(' if low_open else '['}{low:g}, {high:g}]"
 
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (low < value <= high if low_open else low <= value <= high):  # also refuses nan
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected {unit} in {bounds}")
+        return value
 
-def _mission_timeout(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0.05 <= value <= 60:  # also refuses nan
-        raise argparse.ArgumentTypeError(f"--mission-timeout {text!r}: expected wall seconds in [0.05, 60]")
-    return value
+    return parse
 
 
 def _link(text: str):
@@ -133,20 +129,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--max-stream-hz",
-        type=float,
+        type=_number("--max-stream-hz", 0.0, 100_000.0, "wall Hz", low_open=True),
         default=DEFAULT_MAX_WALL_HZ,
         help=f"cap on any one group (SRn_) stream's rate in wall time, Hz (default {DEFAULT_MAX_WALL_HZ:g})",
     )
     p.add_argument(
         "--max-requested-hz",
-        type=float,
+        type=_number("--max-requested-hz", 0.0, 100_000.0, "wall Hz", low_open=True),
         default=DEFAULT_MAX_REQUESTED_WALL_HZ,
         help="cap in wall time on a stream a peer set with MAV_CMD_SET_MESSAGE_INTERVAL, Hz (default "
         f"{DEFAULT_MAX_REQUESTED_WALL_HZ:g}: a companion's 12.5 Hz keeps its simulated rate up to speed-up 80)",
     )
     p.add_argument(
         "--mission-timeout",
-        type=_mission_timeout,
+        type=_number("--mission-timeout", 0.05, 60.0, "wall seconds"),
         default=DEFAULT_ITEM_TIMEOUT_S,
         metavar="WALL_SECONDS",
         help=f"re-request a missing mission upload item after this long, {DEFAULT_MAX_RETRIES} times, then cancel "
@@ -154,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--truth-hz",
-        type=float,
+        type=_number("--truth-hz", 0.0, 1000.0, "simulated Hz"),
         default=0.0,
         metavar="HZ",
         help="also send the true disturbance (NAMED_VALUE_FLOAT SIM_D rad/s^2, SIM_CUR_N, SIM_CUR_E m/s) at this "
@@ -162,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--stop-after",
-        type=_sim_seconds,
+        type=_number("--stop-after", 0.0, math.inf, "simulated seconds"),
         default=None,
         metavar="SIM_SECONDS",
         help="exit after this much simulated time (benchmarks)",
@@ -180,11 +176,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    for flag, value in (("--max-stream-hz", args.max_stream_hz), ("--max-requested-hz", args.max_requested_hz)):
-        if not 0 < value <= 100_000:  # also refuses nan
-            raise UsageError(f"{flag} {value:g} must be in (0, 100000]")
-    if not 0 <= args.truth_hz <= 1000:
-        raise UsageError(f"--truth-hz {args.truth_hz:g} must be in 0..1000")
     specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]
     try:
         config = load_config(args.config, args.set)

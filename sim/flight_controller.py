@@ -44,7 +44,7 @@ from autopilot.geo import check_lat_lon
 from autopilot.mission import MissionItem, command_name
 from sim import telemetry
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
-from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, Mode
+from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
@@ -433,7 +433,7 @@ class FlightController:
         if not int(base_mode) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return Outcome(M.MAV_RESULT_DENIED, "Set mode refused: base_mode lacks CUSTOM_MODE_ENABLED")
         try:
-            mode = Mode.from_number(custom_mode)
+            mode = mode_from_number(custom_mode)
         except ValueError as exc:
             return Outcome(M.MAV_RESULT_FAILED, f"Mode change failed: {exc}")
         return self.set_mode(mode)

@@ -1,39 +1,22 @@
-"""Flight modes of the simulated flight controller: ArduPilot Rover's custom mode numbers as an Enum.
+"""Flight modes of the simulated flight controller: ArduPilot Rover's custom mode numbers.
 
 The numbers are Rover's ``custom_mode`` values (ArduPilot ``Rover/mode.h``), which ground stations decode from
-HEARTBEAT when ``autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA`` and ``type`` is a ground rover or surface boat.
+HEARTBEAT when ``autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA`` and ``type`` is a ground rover or surface boat. The one
+table of them is ``gcs.modes.RoverMode`` (the shore side decodes exactly what the simulator sends); ``Mode`` is
+that enum, and this module adds what only the vehicle needs: which modes it flies, arms in and fails safe from.
 """
 
 from __future__ import annotations
 
-import enum
+from gcs.modes import RoverMode as Mode
 
 
-class Mode(enum.IntEnum):
-    """Rover custom modes (``HEARTBEAT.custom_mode``)."""
-
-    MANUAL = 0
-    ACRO = 1
-    STEERING = 3
-    HOLD = 4
-    LOITER = 5
-    FOLLOW = 6
-    SIMPLE = 7
-    DOCK = 8
-    CIRCLE = 9
-    AUTO = 10
-    RTL = 11
-    SMART_RTL = 12
-    GUIDED = 15
-    INITIALISING = 16
-
-    @classmethod
-    def from_number(cls, number: int | float) -> Mode:
-        """The mode with Rover number ``number``; ValueError naming it if Rover has no such mode."""
-        try:
-            return cls(int(number))
-        except (ValueError, OverflowError):
-            raise ValueError(f"custom mode {number!r} is not a Rover mode") from None
+def mode_from_number(number: int | float) -> Mode:
+    """The mode with Rover number ``number``; ValueError naming it if Rover has no such mode."""
+    try:
+        return Mode(int(number))
+    except (ValueError, OverflowError):
+        raise ValueError(f"custom mode {number!r} is not a Rover mode") from None
 
 
 #: modes the simulator actually flies; the rest of Rover's numbers are known (decoded, named) but refused
@@ -44,3 +27,5 @@ FAILSAFE_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER})
 
 #: modes Rover arms in (``Mode::allows_arming``: RTL and SmartRTL refuse, "Mode not armable")
 ARMABLE_MODES = SUPPORTED_MODES - {Mode.RTL}
+
+__all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES"]

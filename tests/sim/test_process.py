@@ -73,25 +73,15 @@ def test_heartbeat_position_arm_and_modes():
         assert sim.process.poll() is None
 
 
-@pytest.mark.parametrize(
-    ("args", "needle"),
-    [
-        (["--speedup", "0"], "--speedup"),
-        (["--link", "udpin:127.0.0.1:notaport"], "notaport"),
-        (["--link", "carrier-pigeon:1"], "unknown kind"),
-        (["--home", "95,10"], "--home"),
-        (["--set", "vessel.no_such_key=1"], "no_such_key"),
-        (["--frobnicate"], "--frobnicate"),
-    ],
-)
-def test_bad_arguments_give_one_line_and_exit_2(args, needle, tmp_path):
+def test_bad_arguments_give_one_line_and_exit_2(tmp_path):
+    """The real process; every flag's own check is in test_runner (in-process, the same ``main``)."""
     result = subprocess.run(
-        [sys.executable, "-m", "sim", "--params", str(tmp_path / "p.json"), *args],
+        [sys.executable, "-m", "sim", "--params", str(tmp_path / "p.json"), "--speedup", "0"],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=30,
     )  # fmt: skip
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("usv-sim: error:") and needle in lines[0], result.stderr
+    assert len(lines) == 1 and lines[0].startswith("usv-sim: error:") and "--speedup" in lines[0], result.stderr
 
 
 def _param_value(peer: Peer, name: str, value: float | None = None) -> mavlink.MAVLink_message:

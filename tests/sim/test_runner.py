@@ -54,9 +54,15 @@ def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monke
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--max-requested-hz", "nan"], "--max-requested-hz nan"),
-        (["--max-stream-hz", "0"], "--max-stream-hz 0"),
-        (["--truth-hz", "-1"], "--truth-hz -1"),
+        (["--speedup", "0"], "--speedup"),
+        (["--link", "udpin:127.0.0.1:notaport"], "notaport"),
+        (["--link", "carrier-pigeon:1"], "unknown kind"),
+        (["--home", "95,10"], "--home"),
+        (["--set", "vessel.no_such_key=1"], "no_such_key"),
+        (["--frobnicate"], "--frobnicate"),
+        (["--max-requested-hz", "nan"], "--max-requested-hz 'nan': expected wall Hz in (0, 100000]"),
+        (["--max-stream-hz", "0"], "--max-stream-hz '0'"),
+        (["--truth-hz", "-1"], "--truth-hz '-1'"),
         (["--stop-after", "nan"], "--stop-after 'nan'"),
         (["--stop-after", "-1"], "--stop-after '-1'"),
         (["--params", "/"], "is a directory"),
