@@ -85,7 +85,7 @@ class MpcStatus(Enum):
     """How the command of one step was obtained."""
 
     OPTIMAL = "optimal"  # solved (QP to tolerance, or closed form with no limit active)
-    SATURATED = "saturated"  # closed form, its first move clamped to the angle/rate limits
+    SATURATED = "saturated"  # closed form, its plan clamped to the angle/rate limits
     INACCURATE = "inaccurate"  # OSQP stopped at a looser tolerance; its solution, projected onto the limits
     FAILED = "failed"  # OSQP failed (infeasible, iteration limit, NaN); the fallback command was used
 
@@ -220,12 +220,23 @@ def project_moves(
     the first move by ``first_max_change`` if given (the time since the previous command is not a sample time).
 
     The result is always feasible when |previous| <= limit."""
+    first = max_change if first_max_change is None else first_max_change
+    return np.array(_project(moves.tolist(), previous, limit, max_change, first)[0])
+
+
+def _project(
+    moves: list[float], previous: float, limit: float, max_change: float, first_max_change: float
+) -> tuple[list[float], float]:
+    """``project_moves`` on plain floats, with the largest distance any move was shifted by (this runs every step:
+    numpy scalars and min/max calls cost more than the arithmetic)."""
     out = []
     last = previous
-    change = max_change if first_max_change is None else first_max_change
-    for u in moves.tolist():  # plain floats and ifs: this runs every step, numpy scalars and min/max are slow
+    change = first_max_change
+    shifted = 0.0
+    for raw in moves:
         low, high = last - change, last + change
         change = max_change
+        u = raw
         if u < low:
             u = low
         elif u > high:
@@ -234,9 +245,11 @@ def project_moves(
             u = limit
         elif u < -limit:
             u = -limit
+        if u != raw:
+            shifted = max(shifted, abs(u - raw))
         out.append(u)
         last = u
-    return np.array(out)
+    return out, shifted
 
 
 class _OsqpHandle:
@@ -402,7 +415,8 @@ class Mpc:
             configured sample time.
         """
         x = np.asarray(x, dtype=float)
-        if x.shape != (3,) or not all(math.isfinite(v) for v in x.tolist()):
+        values = x.tolist() if x.shape == (3,) else []
+        if len(values) != 3 or not math.isfinite(sum(values)):  # a nan or inf makes the sum one
             raise ValueError(f"state x must be 3 finite values (r, psi_bar, e), got {x!r}")
         if not (math.isfinite(disturbance) and math.isfinite(drift_m_s) and math.isfinite(previous_command)):
             raise ValueError(
@@ -418,32 +432,29 @@ class Mpc:
         d = disturbance if self.config.use_observer else 0.0
         u_prev = min(max(previous_command, -self._limit), self._limit)
         target = self.target(d, drift_m_s)
-        p = self._p
-        p[_P_R] = x[0]
-        p[_P_PSI] = wrap_pi(x[1])  # a heading error of 350 degrees is -10 degrees
-        p[_P_E] = x[2]
+        r, psi, e = values
+        psi = wrap_pi(psi)  # a heading error of 350 degrees is -10 degrees
         cap = self.config.cross_track_cap_m
         if cap is not None:
-            p[_P_E] = min(max(x[2], -cap), cap)
-        p[_P_D] = d
-        p[_P_W] = target.drift_term_m_s
-        p[_P_PSI_SS] = target.heading_error_rad
-        p[_P_U_SS] = target.rudder_rad
-        p[_P_U_PREV] = u_prev
+            e = min(max(e, -cap), cap)
+        p = self._p  # layout: see _P_* above
+        p[:] = (r, psi, e, d, target.drift_term_m_s, target.heading_error_rad, target.rudder_rad, u_prev)
         problem = self.problem
         x = p[_P_R : _P_E + 1].copy()  # what the prediction starts from (wrapped, e capped), for ``predicted``
         limit, max_change = self._limit, self._max_change
         if self._solver is None:
             moves = problem.closed_form_gain @ p
-            feasible = project_moves(moves, u_prev, limit, max_change, first_change)
-            status = MpcStatus.SATURATED if abs(feasible[0] - moves[0]) > 1e-12 else MpcStatus.OPTIMAL
-            return MpcResult(float(feasible[0]), status, False, feasible, target, "closed form", 0, problem, x, d)
+            projected, shifted = _project(moves.tolist(), u_prev, limit, max_change, first_change)
+            status = MpcStatus.SATURATED if shifted > 1e-12 else MpcStatus.OPTIMAL
+            feasible = np.array(projected)
+            return MpcResult(projected[0], status, False, feasible, target, "closed form", 0, problem, x, d)
         nc = self.config.nc
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
         self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
         status_val, status_text, iterations, moves = self._solver.solve()
-        usable = moves is not None and all(math.isfinite(v) for v in moves.tolist())
+        moves_list = [] if moves is None else moves.tolist()
+        usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
         if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
             status = MpcStatus.OPTIMAL
         elif usable and status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
@@ -454,8 +465,9 @@ class Mpc:
             return MpcResult(
                 float(fallback[0]), MpcStatus.FAILED, True, fallback, target, status_text, iterations, problem, x, d
             )
-        feasible = project_moves(moves, u_prev, limit, max_change, first_change)  # removes tolerance-level excess
-        if status is MpcStatus.OPTIMAL and float(np.max(np.abs(feasible - moves))) > PROJECTION_TOLERANCE_RAD:
+        projected, shifted = _project(moves_list, u_prev, limit, max_change, first_change)  # tolerance-level
+        if status is MpcStatus.OPTIMAL and shifted > PROJECTION_TOLERANCE_RAD:
             status = MpcStatus.INACCURATE  # "solved", yet outside its own bounds: say so, do not hide it
-            status_text = f"{status_text}, moved {float(np.max(np.abs(feasible - moves))):.2g} rad onto the limits"
-        return MpcResult(float(feasible[0]), status, False, feasible, target, status_text, iterations, problem, x, d)
+            status_text = f"{status_text}, moved {shifted:.2g} rad onto the limits"
+        feasible = np.array(projected)
+        return MpcResult(projected[0], status, False, feasible, target, status_text, iterations, problem, x, d)

@@ -5,7 +5,9 @@ so the QP sees realistic states, with the rudder-rate limit active during the fi
 work is timed (the plant integration is not). For each Np/Nc: the closed form (19) (saturated), OSQP with rudder
 angle and rate limits (set up once, vectors updated, warm-started), and the same constrained problem written the
 way a newcomer would with cvxpy (states as variables, problem rebuilt and solved every step), timed on fewer steps,
-as a ratio to our OSQP median. The cvxpy answers are also compared with ours.
+as a ratio to our OSQP median. The cvxpy answers are also compared with ours. "public API" repeats the OSQP run
+with the osqp wrapper's public ``update``/``solve`` instead of its compiled object (``autopilot.mpc._OsqpHandle``),
+to show what the private shortcut buys.
 
 Times are given twice: wall clock (what a control loop sees, including preemption by other processes on a shared
 machine) and this thread's CPU time (the controller's own cost). The garbage collector is paused while timing, as
@@ -50,13 +52,13 @@ class Timing:
     previous: np.ndarray
 
 
-def run_closed_loop(config: ControllerConfig, steps: int) -> Timing:
+def run_closed_loop(config: ControllerConfig, steps: int, private_api: bool = True) -> Timing:
     model = HEU3_PAPER
     scenario = Scenario(plant=model, duration_s=steps * config.sample_time_s)
     tracker = PathTracker(WaypointPath.from_ne([(0.0, 0.0), (2000.0, 0.0)]), start_index=1)
     observer = DisturbanceObserver(model, config.observer_convergence_s)
     drift = DriftEstimator(config.drift_process_std, config.drift_measurement_std_m)
-    mpc = Mpc(model, config)
+    mpc = Mpc(model, config, private_api=private_api)
     dt = config.sample_time_s
     plant = np.array([*scenario.initial_state, 0.0])  # r, psi_bar, e, s; path runs north: north = s, east = e
     total = np.empty(steps)
@@ -77,7 +79,7 @@ def run_closed_loop(config: ControllerConfig, steps: int) -> Timing:
             v_hat = drift.update(geometry.cross_track_m, geometry.heading_error_rad, model.U, dt).drift_m_s
             x = np.array([r, geometry.heading_error_rad, geometry.cross_track_m])
             t1 = clock()
-            result = mpc.step(x, d_hat, v_hat, previous)
+            result = mpc.step(x, d_hat, v_hat, previous, dt)
             t2, c2 = clock(), cpu_clock()
             total[k], mpc_only[k], cpu[k] = (t2 - t0) / 1e3, (t2 - t1) / 1e3, (c2 - c0) / 1e3
             commands[k], states[k], dists[k], drifts[k], prevs[k] = result.command_rad, x, d_hat, v_hat, previous
@@ -148,24 +150,23 @@ def main() -> None:
     print(f"{os.cpu_count()} CPUs, load average {load} (p99 on a shared machine includes preemption by other work)")
     print(
         "| Np/Nc | solver | median µs | p99 µs | CPU median µs | CPU p99 µs | MPC alone median µs | fallbacks |"
-        " cvxpy median µs | cvxpy / ours | max abs(u - u_cvxpy) (rad) |"
+        " public API median µs | cvxpy median µs | cvxpy / ours | max abs(u - u_cvxpy) (rad) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for np_, nc in HORIZONS:
         base = RECOMMENDED.with_(np_=np_, nc=nc)
         for solver in (SolverKind.CLOSED_FORM, SolverKind.OSQP):
             config = base.with_(solver=solver)
             timing = run_closed_loop(config, STEPS)
-            cvx = "-"
-            ratio = "-"
-            agree = "-"
+            public = cvx = ratio = agree = "-"
             if solver is SolverKind.OSQP:
+                public = f"{run_closed_loop(config, STEPS, private_api=False).median_us:.1f}"
                 cvx_median, max_diff = cvxpy_newcomer(config, timing, min(150, CVXPY_STEPS // np_))
                 cvx, ratio, agree = f"{cvx_median:.0f}", f"{cvx_median / timing.median_us:.0f}x", f"{max_diff:.1e}"
             print(
                 f"| {np_}/{nc} | {solver.value} | {timing.median_us:.1f} | {timing.p99_us:.1f} | "
                 f"{timing.cpu_median_us:.1f} | {timing.cpu_p99_us:.1f} | "
-                f"{timing.mpc_median_us:.1f} | {timing.fallbacks} | {cvx} | {ratio} | {agree} |",
+                f"{timing.mpc_median_us:.1f} | {timing.fallbacks} | {public} | {cvx} | {ratio} | {agree} |",
                 flush=True,
             )
 
