@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import threading
 import time
@@ -37,16 +38,34 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 _CANCEL_JOIN_S = 10.0  # a cancelled upload sends its CANCELLED ACK and returns at once; bounded anyway
 
 
+_EPILOG = """\
+exit status: 0 success; 1 failure, with one line 'COMMAND: reason' on stderr; 2 bad usage.
+
+examples:
+  usv-gcs status                                  the simulator on its default shore link
+  usv-gcs --connect /dev/ttyUSB0,57600 watch --duration 10
+  usv-gcs --connect udpin:0.0.0.0:14550 upload lake.waypoints
+  usv-gcs --sysid 2 --signing-key boat.key estop
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="usv-gcs", description="Ground control for a MAVLink boat.")
+    from gcs.modes import RoverMode
+
+    formatter = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(prog="usv-gcs", description="Ground control for a MAVLink boat (ArduPilot Rover "
+                                     "or the bundled simulator).", epilog=_EPILOG, formatter_class=formatter)
     parser.add_argument(
         "--connect",
         default=DEFAULT_CONNECT,
         metavar="CONNECTION",
-        help=f"pymavlink connection string (default {DEFAULT_CONNECT}: the simulator's shore link)",
+        help=f"pymavlink connection string: udpin:/udpout:HOST:PORT, tcp:HOST:PORT, or a serial DEVICE[,BAUD] "
+        f"(default {DEFAULT_CONNECT}: the simulator's shore link)",
     )
-    parser.add_argument("--sysid", type=_system_id, default=None, help="vehicle system id (default: the first heard)")
-    parser.add_argument("--signing-key", type=Path, metavar="FILE", help="MAVLink 2 signing key file")
+    parser.add_argument("--sysid", type=_system_id, default=None, metavar="N",
+                        help="vehicle system id 1..255 (default: the first vehicle heard)")
+    parser.add_argument("--signing-key", type=Path, metavar="FILE",
+                        help="MAVLink 2 signing key file (64 hex digits, or a passphrase as MAVProxy's)")
     parser.add_argument("--tlog", type=Path, metavar="FILE", help="record everything received into a .tlog")
     parser.add_argument(
         "--timeout",
@@ -56,26 +75,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds to wait for the vehicle's HEARTBEAT (default 5)",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    sub.add_parser("status", help="print one state snapshot")
-    watch = sub.add_parser("watch", help="print state as telemetry arrives (bounded by --count/--duration)")
-    watch.add_argument(
-        "--count", type=_positive_int, default=None, help="stop after N lines (default 10 without --duration)"
-    )
+
+    def command(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
+
+    command("status", "print one state snapshot")
+    watch = command("watch", "print state lines as telemetry arrives (bounded by --count/--duration)")
+    watch.add_argument("--count", type=_positive_int, default=None, metavar="N",
+                       help="stop after N lines (default 10 without --duration)")
     watch.add_argument("--duration", type=_positive, default=None, metavar="S", help="stop after S seconds")
-    watch.add_argument("--interval", type=_positive, default=0.5, metavar="S", help="seconds between lines")
+    watch.add_argument("--interval", type=_positive, default=0.5, metavar="S",
+                       help="seconds between lines (default 0.5)")
     watch.add_argument("--json", action="store_true", help="one JSON object per line")
-    upload = sub.add_parser("upload", help="upload and verify a mission file")
-    upload.add_argument("file", type=Path)
-    download = sub.add_parser("download", help="download the mission into a file")
-    download.add_argument("file", type=Path)
-    sub.add_parser("clear", help="clear the mission")
-    sub.add_parser("arm", help="arm")
-    disarm = sub.add_parser("disarm", help="disarm")
-    disarm.add_argument("--force", action="store_true", help="force (ArduPilot 21196): even while moving")
-    mode = sub.add_parser("mode", help="set the flight mode (MANUAL, HOLD, AUTO, RTL, GUIDED, ...)")
-    mode.add_argument("name")
-    sub.add_parser("start", help="start the mission (MAV_CMD_MISSION_START)")
-    sub.add_parser("estop", help="emergency stop: forced disarm and HOLD")
+    upload = command("upload", "upload a mission file and verify it by reading it back")
+    upload.add_argument("file", type=Path, metavar="FILE", help="QGC WPL 110 (.waypoints/.txt) or QGC .plan")
+    download = command("download", "download the vehicle's mission into a file")
+    download.add_argument("file", type=Path, metavar="FILE", help="format from the extension: .plan, else QGC WPL 110")
+    command("clear", "clear the vehicle's mission (verified by reading back)")
+    command("arm", "arm (confirmed by the vehicle's HEARTBEAT)")
+    disarm = command("disarm", "disarm (confirmed by the vehicle's HEARTBEAT)")
+    disarm.add_argument("--force", action="store_true", help="force (ArduPilot's 21196): even while moving")
+    modes = ", ".join(m.name for m in RoverMode if m is not RoverMode.INITIALISING)
+    mode = command("mode", "set the flight mode (confirmed by the vehicle's HEARTBEAT)")
+    mode.add_argument("name", metavar="NAME", help=f"a Rover mode: {modes}")
+    command("start", "start the mission (MAV_CMD_MISSION_START)")
+    command("estop", "emergency stop: forced disarm and HOLD, repeated until acknowledged")
     return parser  # fmt: skip
 
 
@@ -97,6 +121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"{args.command}: interrupted", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as exc:  # a bug, not a user error: still one line and status 1, never a traceback
+        print(f"{args.command}: internal error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
 
 
@@ -253,22 +280,29 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def _number(text: str, kind: type) -> float | int:
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: {text!r}") from None
+
+
 def _positive(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    value = _number(text, float)
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
 def _system_id(text: str) -> int:
-    value = int(text)
+    value = _number(text, int)
     if not 1 <= value <= 255:
         raise argparse.ArgumentTypeError(f"a MAVLink system id is 1..255, got {text}")
     return value
 
 
 def _positive_int(text: str) -> int:
-    value = int(text)
+    value = _number(text, int)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
     return value

@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from gcs import cli
 from gcs.mission_files import load_mission
 from tests.harness import REPO_ROOT, free_udp_port, start_sim, wait_until
 
@@ -114,10 +115,49 @@ def test_no_vehicle_is_a_one_line_timeout():
 
 
 def test_bad_usage_exits_2():
-    assert gcs("watch", "--count", "0").returncode == 2
-    assert gcs("fly").returncode == 2
-    bad_sysid = gcs("--sysid", "0", "status")
-    assert bad_sysid.returncode == 2 and "a MAVLink system id is 1..255, got 0" in bad_sysid.stderr
+    assert gcs("fly").returncode == 2  # the real process, once; the flag checks below run in-process
+
+
+@pytest.mark.parametrize(
+    ("argv", "text"),
+    [
+        (["watch", "--count", "0"], "argument --count: must be >= 1, got 0"),
+        (["--sysid", "0", "status"], "argument --sysid: a MAVLink system id is 1..255, got 0"),
+        (["--sysid", "x", "status"], "argument --sysid: not an integer: 'x'"),
+        (["--timeout", "x", "status"], "argument --timeout: not a number: 'x'"),
+        (["--timeout", "inf", "status"], "argument --timeout: must be a finite number > 0, got inf"),
+        (["--timeout", "nan", "status"], "argument --timeout: must be a finite number > 0, got nan"),
+        (["upload"], "the following arguments are required: FILE"),
+        (["mode"], "the following arguments are required: NAME"),
+        ([], "the following arguments are required: COMMAND"),
+    ],
+)
+def test_bad_flags_exit_2_naming_the_argument(argv, text, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == 2 and text in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [None, *cli._ACTIONS])
+def test_every_help_describes_its_command(command, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--help"] if command is None else [command, "--help"])
+    text = capsys.readouterr().out
+    assert info.value.code == 0
+    if command is None:
+        assert all(name in text for name in cli._ACTIONS) and "exit status: 0 success; 1 failure" in text
+    else:
+        description = text.split("\n\n")[1]
+        assert description.endswith(".") and len(description) > 12, text  # a sentence, not just the usage line
+
+
+def test_an_unexpected_error_is_still_one_line_and_status_1(monkeypatch, capsys):
+    def broken(_args):
+        raise RuntimeError("something\nunforeseen")
+
+    monkeypatch.setattr(cli, "_prepare", broken)
+    assert cli.main(["status"]) == 1
+    assert capsys.readouterr().err == "status: internal error: RuntimeError: something unforeseen\n"
 
 
 def test_tlog_records_the_session(url, tmp_path):
