@@ -44,7 +44,7 @@ from autopilot.geo import check_lat_lon
 from autopilot.mission import MissionItem, command_name
 from sim import telemetry
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
-from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, Mode, mode_from_number
+from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
@@ -518,16 +518,8 @@ class FlightController:
         if not self._from_my_gcs(msg) or msg.target_system not in (0, self.system_id):
             return
         self._gcs_seen()
-        steer, throttle = msg.chan1_raw, msg.chan3_raw
-        # 0 releases a channel, UINT16_MAX leaves it unchanged (MAVLink RC_CHANNELS_OVERRIDE)
-        if steer not in (0, 65535):
-            self.rc.steering = _pwm_to_norm(steer)
-        elif steer == 0:
-            self.rc.steering = 0.0
-        if throttle not in (0, 65535):
-            self.rc.throttle = _pwm_to_norm(throttle)
-        elif throttle == 0:
-            self.rc.throttle = 0.0
+        self.rc.steering = _override_channel(msg.chan1_raw, self.rc.steering)
+        self.rc.throttle = _override_channel(msg.chan3_raw, self.rc.throttle)
         self.rc.channels = tuple(getattr(msg, f"chan{i}_raw") for i in range(1, 9))
         self.rc.last_wall_s = self._wall()
         self._rc_timed_out = False
@@ -735,17 +727,17 @@ class FlightController:
 
     # ============================================================ failsafes (wall clock: they watch peers)
     def _check_gcs_failsafe(self) -> None:
-        enable = self.params.get_int("FS_GCS_ENABLE")
-        if not enable or self.last_gcs_heartbeat_wall_s is None or self.failsafe_active:
+        enable = FsGcsEnable(self.params.get_int("FS_GCS_ENABLE"))
+        if enable is FsGcsEnable.DISABLED or self.last_gcs_heartbeat_wall_s is None or self.failsafe_active:
             return
         silent_s = self._wall() - self.last_gcs_heartbeat_wall_s
         if silent_s <= self.params["FS_TIMEOUT"] or not self.armed or self.mode not in FAILSAFE_MODES:
             return
         self.failsafe_active = True
-        action = self.params.get_int("FS_ACTION")
-        if enable == 2 and self.mode is Mode.AUTO:
-            action = 0
-        target = {1: Mode.RTL, 2: Mode.HOLD, 3: Mode.RTL, 4: Mode.HOLD}.get(action)
+        action = FsAction(self.params.get_int("FS_ACTION"))  # the parameter's range is FsAction's
+        if enable == FsGcsEnable.ENABLED_CONTINUE_IN_AUTO and self.mode is Mode.AUTO:
+            action = FsAction.NOTHING
+        target = action.target
         what = f"switching to {target.name}" if target else "continuing"
         self.statustext(Severity.CRITICAL, f"Failsafe: GCS heartbeat lost for {silent_s:.1f} s, {what}")
         if target is not None:
@@ -760,6 +752,16 @@ class FlightController:
             self.rc = replace(self.rc, steering=0.0, throttle=0.0, channels=())
             if self.mode is Mode.MANUAL and self.armed:
                 self.statustext(Severity.WARNING, "RC override timed out: steering and throttle neutral")
+
+
+RC_RELEASE, RC_IGNORE = 0, 0xFFFF  # RC_CHANNELS_OVERRIDE chan1..8: 0 releases the channel, UINT16_MAX leaves it
+
+
+def _override_channel(raw: int, current: float) -> float:
+    """One RC_CHANNELS_OVERRIDE channel as -1..1: released -> neutral, ignored -> unchanged, else its PWM."""
+    if raw == RC_RELEASE:
+        return 0.0
+    return current if raw == RC_IGNORE else _pwm_to_norm(raw)
 
 
 def _pwm_to_norm(pwm_us: int) -> float:

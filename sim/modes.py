@@ -8,6 +8,8 @@ that enum, and this module adds what only the vehicle needs: which modes it flie
 
 from __future__ import annotations
 
+import enum
+
 from gcs.modes import RoverMode as Mode
 
 
@@ -28,4 +30,30 @@ FAILSAFE_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER})
 #: modes Rover arms in (``Mode::allows_arming``: RTL and SmartRTL refuse, "Mode not armable")
 ARMABLE_MODES = SUPPORTED_MODES - {Mode.RTL}
 
-__all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES"]
+
+class FsGcsEnable(enum.IntEnum):
+    """FS_GCS_ENABLE (Rover)."""
+
+    DISABLED = 0
+    ENABLED = 1
+    ENABLED_CONTINUE_IN_AUTO = 2
+
+
+class FsAction(enum.IntEnum):
+    """FS_ACTION (Rover) and the mode each one ends in here (no SmartRTL: its fallbacks)."""
+
+    NOTHING = 0
+    RTL = 1
+    HOLD = 2
+    SMARTRTL_OR_RTL = 3
+    SMARTRTL_OR_HOLD = 4
+
+    @property
+    def target(self) -> Mode | None:
+        return _FS_TARGET[self]
+
+
+_FS_TARGET = {FsAction.NOTHING: None, FsAction.RTL: Mode.RTL, FsAction.HOLD: Mode.HOLD,
+              FsAction.SMARTRTL_OR_RTL: Mode.RTL, FsAction.SMARTRTL_OR_HOLD: Mode.HOLD}  # fmt: skip
+
+__all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES", "FsAction", "FsGcsEnable"]

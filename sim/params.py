@@ -21,6 +21,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.modes import FsAction, FsGcsEnable
 from sim.navigator import NavParams
 
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
@@ -82,10 +83,22 @@ def _table() -> tuple[ParamDef, ...]:
         ParamDef("SYSID_THISMAV", 1, 1, 255, INT16, "MAVLink system id of this vehicle"),
         ParamDef("SYSID_MYGCS", 255, 1, 255, INT16, "system id whose RC override / MANUAL_CONTROL is accepted"),
         ParamDef("ARMING_CHECK", 1, 0, 1, INT8, "1: run pre-arm checks, 0: skip them"),
-        ParamDef("FS_GCS_ENABLE", 0, 0, 2, INT8, "GCS heartbeat failsafe: 0 off, 1 on, 2 on but continue in AUTO"),
+        ParamDef(
+            "FS_GCS_ENABLE",
+            FsGcsEnable.DISABLED,
+            min(FsGcsEnable),
+            max(FsGcsEnable),
+            INT8,
+            "GCS heartbeat failsafe: 0 off, 1 on, 2 on but continue in AUTO",
+        ),
         ParamDef("FS_TIMEOUT", 5.0, 1.0, 100.0, REAL32, "seconds without a GCS heartbeat before the failsafe acts"),
         ParamDef(
-            "FS_ACTION", 2, 0, 4, INT8, "failsafe action: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL->RTL, 4 SmartRTL->HOLD"
+            "FS_ACTION",
+            FsAction.HOLD,
+            min(FsAction),
+            max(FsAction),
+            INT8,
+            "failsafe action: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL->RTL, 4 SmartRTL->HOLD",
         ),
         ParamDef("RC_OVERRIDE_TIME", 3.0, -1.0, 120.0, REAL32, "seconds an RC override stays valid (-1: forever)"),
         ParamDef("WP_RADIUS", _NAV.wp_radius_m, 0.1, 100.0, REAL32, "waypoint acceptance radius, m"),

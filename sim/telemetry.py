@@ -73,6 +73,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
+USB_VENDOR_ID, USB_PRODUCT_ID_BASE = 0x1209, 0x5BF0  # pid.codes test ids: no real board claims them
 FIRMWARE_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # "4.5.0 official", the Rover generation we mimic
 
 
@@ -143,16 +144,32 @@ _SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M
             | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_SENSOR_BATTERY)  # fmt: skip
 
 
+# a healthy boat's constant readings (the simulator has no battery or GPS-quality model)
+LOAD_PERMILLE = 150  # SYS_STATUS.load, 0.1 %
+BATTERY_MV = 12600  # a full 3S pack
+BATTERY_REMAINING_PCT = 90
+CURRENT_AT_FULL_THROTTLE_CA = 500  # 5 A at full throttle, in 10 mA units
+GPS_HDOP_X100, GPS_VDOP_X100, GPS_SATELLITES = 80, 120, 14
+BATTERY_TEMPERATURE_CDEG = 2500
+UINT16_UNUSED = 0xFFFF
+
+
+def _current_ca(s: Snapshot) -> int:
+    return int(abs(s.throttle) * CURRENT_AT_FULL_THROTTLE_CA)
+
+
 def sys_status(s: Snapshot) -> mavlink.MAVLink_sys_status_message:
     return M.MAVLink_sys_status_message(
-        _SENSORS, _SENSORS, _SENSORS, 150, 12600, int(abs(s.throttle) * 500), 90, 0, 0, 0, 0, 0, 0
-    )
+        _SENSORS, _SENSORS, _SENSORS, LOAD_PERMILLE, BATTERY_MV, _current_ca(s), BATTERY_REMAINING_PCT,
+        0, 0, 0, 0, 0, 0,
+    )  # fmt: skip
 
 
 def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
     return M.MAVLink_gps_raw_int_message(
         int(s.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
-        int(s.alt_m * 1000), 80, 120, int(round(s.ground_speed_m_s * 100)), _deg100(s.course_rad), 14,
+        int(s.alt_m * 1000), GPS_HDOP_X100, GPS_VDOP_X100, int(round(s.ground_speed_m_s * 100)),
+        _deg100(s.course_rad), GPS_SATELLITES,
     )  # fmt: skip
 
 
@@ -213,10 +230,11 @@ def system_time(s: Snapshot) -> mavlink.MAVLink_system_time_message:
 
 
 def battery_status(s: Snapshot) -> mavlink.MAVLink_battery_status_message:
-    cells = [4200, 4200, 4200] + [65535] * 7
+    cells = [BATTERY_MV // 3] * 3 + [UINT16_UNUSED] * 7  # three cells; the rest "not present"
     return M.MAVLink_battery_status_message(
-        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, cells, int(abs(s.throttle) * 500), -1, -1, 90
-    )
+        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, BATTERY_TEMPERATURE_CDEG, cells, _current_ca(s),
+        -1, -1, BATTERY_REMAINING_PCT,
+    )  # fmt: skip
 
 
 def home_position(s: Snapshot) -> mavlink.MAVLink_home_position_message:
@@ -269,7 +287,17 @@ def truth_values(t: Truth) -> list[mavlink.MAVLink_named_value_float_message]:
 
 def autopilot_version(system_id: int) -> mavlink.MAVLink_autopilot_version_message:
     return M.MAVLink_autopilot_version_message(
-        CAPABILITIES, FIRMWARE_VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0x1209, 0x5BF0 + system_id, 0
+        CAPABILITIES,
+        FIRMWARE_VERSION,
+        0,
+        0,
+        0,
+        b"\0" * 8,
+        b"\0" * 8,
+        b"\0" * 8,
+        USB_VENDOR_ID,
+        USB_PRODUCT_ID_BASE + system_id,
+        0,
     )
 
 
