@@ -428,6 +428,17 @@ def heading_noise_std(log: ManeuverLog) -> float:
     return float(np.median(np.abs(d4)) / 0.6745 / math.sqrt(70.0))
 
 
+def _enough(use: np.ndarray, what: str) -> np.ndarray:
+    """``use`` if it selects at least MIN_SAMPLES samples, else NO_EXCITATION naming ``what`` was too rare."""
+    if use.sum() < MIN_SAMPLES:
+        raise IdentificationError(Unidentifiable.NO_EXCITATION, f"only {int(use.sum())} samples with {what}")
+    return use
+
+
+def _mean_and_std_error(samples: np.ndarray) -> tuple[float, float]:
+    return float(np.mean(samples)), float(np.std(samples) / math.sqrt(samples.size))
+
+
 def paper_method(
     log: ManeuverLog, *, turning_log: ManeuverLog | None = None, min_rudder_rad: float = math.radians(5.0),
     min_yaw_accel_rad_s2: float = 0.02, max_relative_std: float = 0.5, max_model_error_rad: float = math.radians(1.0),
@@ -447,27 +458,13 @@ def paper_method(
     _check_length(k_log)
     k_rate, _ = central_differences(k_log)
     k_delta = k_log.rudder_rad[1:-1]
-    use = np.abs(k_delta) >= min_rudder_rad
-    if use.sum() < MIN_SAMPLES:
-        raise IdentificationError(
-            Unidentifiable.NO_EXCITATION,
-            f"only {int(use.sum())} samples with |rudder| >= {math.degrees(min_rudder_rad):.1f} deg for eq. 26",
-        )
-    k_samples = k_rate[use] / k_delta[use]
-    K = float(np.mean(k_samples))
-    K_std = float(np.std(k_samples) / math.sqrt(k_samples.size))
+    use = _enough(np.abs(k_delta) >= min_rudder_rad, f"|rudder| >= {math.degrees(min_rudder_rad):.1f} deg for eq. 26")
+    K, K_std = _mean_and_std_error(k_rate[use] / k_delta[use])
 
     rate, accel = central_differences(log)
     delta = log.rudder_rad[1:-1]
-    use = np.abs(accel) >= min_yaw_accel_rad_s2
-    if use.sum() < MIN_SAMPLES:
-        raise IdentificationError(
-            Unidentifiable.NO_EXCITATION,
-            f"only {int(use.sum())} samples with |psi''| >= {min_yaw_accel_rad_s2} rad/s^2 for eq. 27",
-        )
-    t_samples = (K * delta[use] - rate[use]) / accel[use]
-    T = float(np.mean(t_samples))
-    T_std = float(np.std(t_samples) / math.sqrt(t_samples.size))
+    use = _enough(np.abs(accel) >= min_yaw_accel_rad_s2, f"|psi''| >= {min_yaw_accel_rad_s2} rad/s^2 for eq. 27")
+    T, T_std = _mean_and_std_error((K * delta[use] - rate[use]) / accel[use])
     for name, value, std in (("K", K, K_std), ("T", T, T_std)):
         if not (math.isfinite(value) and value > 0.0):
             raise IdentificationError(Unidentifiable.ILL_CONDITIONED, f"eq. 23-27 give {name} = {value:.4g}")
