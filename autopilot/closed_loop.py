@@ -145,7 +145,10 @@ class MpcPilot:
     For a companion process: call :meth:`command` on every new telemetry sample with the time since the previous
     one (the flight controller's timestamps; it may vary) and the measured speed; call :meth:`new_segment` when the
     path tracker switches to another leg (the cross-track error jumps, and the drift estimated across the old leg
-    means nothing across the new one), and :meth:`reset` when control is (re-)engaged after a pause.
+    means nothing across the new one), and :meth:`reset` when control is (re-)engaged after a pause or after a
+    telemetry gap long enough that the rudder and disturbance can no longer be taken as constant over it (the
+    observer's exact discretisation assumes both held over each interval). A sample with the same timestamp as the
+    previous one (dt = 0) is refused with a ValueError: skip it.
     """
 
     def __init__(self, model: NomotoModel, config: ControllerConfig, name: str | None = None) -> None:
