@@ -16,8 +16,9 @@ NAMED_VALUE_FLOAT     named_values by name (what the companion publishes: xte, d
 STATUSTEXT            messages, the last ``max_messages`` with severity names
 ====================  =================================================================================
 
-``snapshot()`` returns a ``VehicleState``; ``subscribe(callback)`` calls back on every change (receive thread);
-``updates()`` is an async iterator of snapshots (rate limited), made for a WebSocket stream.
+``snapshot()`` returns a ``VehicleState``; ``subscribe(callback)`` calls back on every change of telemetry or link
+state (connection threads); ``updates()`` is an async iterator of snapshots (rate limited), made for a WebSocket
+stream: a link that goes LOST yields a snapshot saying so even though no telemetry arrives.
 """
 
 from __future__ import annotations
@@ -130,12 +131,15 @@ class StateTracker:
         self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
         self._callbacks: list[Callable[[VehicleState], None]] = []
         self._unsubscribe = conn.subscribe(self.handle, TELEMETRY_TYPES)
+        # a lost link brings no telemetry at all: without this, a stream would go silent instead of saying LOST
+        self._unsubscribe_link = conn.subscribe_link(self._on_link)
         heartbeat, link = conn.last_heartbeat(system_id), conn.link(system_id)
         if heartbeat is not None and link is not None:  # heard before we subscribed: start from it
             self._fold(heartbeat, link.last_heartbeat_s)
 
     def close(self) -> None:
         self._unsubscribe()
+        self._unsubscribe_link()
 
     # --- input ----------------------------------------------------------------------------------------------
     def handle(self, msg: Message) -> None:
@@ -150,9 +154,18 @@ class StateTracker:
             return
         with self._lock:
             changed = handler(self, msg, now)
-        if changed and self._callbacks:
+        if changed:
+            self._notify()
+
+    def _on_link(self, link) -> None:
+        if link.system_id == self.system_id:
+            self._notify()
+
+    def _notify(self) -> None:
+        callbacks = self._callbacks  # copy-on-write list: iterate without the lock
+        if callbacks:
             snap = self.snapshot()
-            for callback in self._callbacks:
+            for callback in callbacks:
                 callback(snap)
 
     def _set(self, group: str, now: float, **values) -> bool:
@@ -229,16 +242,24 @@ class StateTracker:
         )  # fmt: skip
 
     def subscribe(self, callback: Callable[[VehicleState], None]) -> Callable[[], None]:
-        """``callback(snapshot)`` on every change, from the receive thread (keep it quick)."""
-        self._callbacks = [*self._callbacks, callback]
+        """``callback(snapshot)`` on every change of telemetry or link state (CONNECTED / LOST / REGAINED), from the
+        connection's threads (keep it quick). Thread-safe; returns the unsubscribe function."""
+        with self._lock:
+            self._callbacks = [*self._callbacks, callback]
 
         def unsubscribe() -> None:
-            self._callbacks = [c for c in self._callbacks if c is not callback]
+            with self._lock:
+                self._callbacks = [c for c in self._callbacks if c is not callback]
 
         return unsubscribe
 
     async def updates(self, min_interval_s: float = 0.2) -> AsyncIterator[VehicleState]:
-        """Snapshots as they change, at most one per ``min_interval_s``; the first one at once."""
+        """Snapshots as they change (telemetry or link state), at most one per ``min_interval_s``; the first at once.
+
+        For an asyncio app (a WebSocket per client): ``async for state in tracker.updates(): await ws.send_json(
+        state.to_dict())``; closing the generator unsubscribes. The Vehicle's blocking calls (commands, missions,
+        params) belong in ``await asyncio.to_thread(...)``; ``emergency_stop`` too -- it never waits for a transfer.
+        """
         loop = asyncio.get_running_loop()
         changed = asyncio.Event()
         pending = threading.Event()  # coalesces many telemetry messages into one wake-up

@@ -208,3 +208,32 @@ def test_state_from_the_simulator_process():
             assert all(u.lat_deg is not None and u.mode == "HOLD" for u in streamed)
         finally:
             conn.close()
+
+
+def test_async_updates_say_when_the_link_is_lost_although_no_telemetry_comes():
+    from tests.gcs.udp_peer import UdpPeer
+
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}", lost_after_s=0.6) as conn:
+        peer = UdpPeer(port, system_id=1)  # a vehicle that only beats: silence when it stops
+        try:
+            conn.wait_vehicle(1, 2.0)
+            tracker = StateTracker(conn, 1)
+
+            async def until_lost() -> list[LinkState | None]:
+                links = []
+                stream = tracker.updates(min_interval_s=0.01)
+                try:
+                    links.append((await anext(stream)).link)
+                    peer.beating.clear()
+                    while links[-1] is not LinkState.LOST:
+                        links.append((await asyncio.wait_for(anext(stream), 3.0)).link)
+                finally:
+                    await stream.aclose()
+                return links
+
+            links = asyncio.run(until_lost())
+            tracker.close()
+        finally:
+            peer.close()
+    assert links[0] is LinkState.CONNECTED and links[-1] is LinkState.LOST
