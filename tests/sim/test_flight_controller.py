@@ -204,6 +204,25 @@ def test_rc_override_only_from_sysid_mygcs_and_only_in_manual(bench):
     assert servo.servo1_raw == 1900 and servo.servo3_raw == 1700
 
 
+def test_rc_override_and_manual_control_steer_nothing_outside_manual(tmp_path):
+    bench = Bench(tmp_path, RC_OVERRIDE_TIME=-1)
+    bench.arm(Mode.HOLD)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1900, 0, 0, 0, 0, 0))
+    bench.deliver(M.MAVLink_manual_control_message(1, 0, 1000, 1000, 0, 0))
+    bench.run(1.0)
+    assert (bench.fc.world.state.rudder_rad, bench.fc.world.state.prop) == (0.0, 0.0)
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, Mode.MANUAL).result == M.MAV_RESULT_ACCEPTED
+    bench.run(1.0)
+    assert bench.fc.world.state.rudder_rad > 0.1, "the same input steers once in MANUAL"
+
+
+def test_manual_control_only_from_sysid_mygcs(bench):
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_manual_control_message(1, 0, 1000, 1000, 0, 0), src=(42, 1))
+    bench.run(1.0)
+    assert (bench.fc.world.state.rudder_rad, bench.fc.world.state.prop) == (0.0, 0.0)
+
+
 def test_manual_control_y_steers_z_throttles(bench):
     bench.arm(Mode.MANUAL)
     bench.deliver(M.MAVLink_manual_control_message(1, 0, -500, 1000, 0, 0))
