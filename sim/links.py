@@ -413,9 +413,6 @@ class Link:
     def write(self, data: bytes) -> None:
         self.transport.write(data)
 
-    def set_source_system(self, system_id: int) -> None:
-        self.mav.srcSystem = system_id
-
     def enable_signing(self, key: bytes, unix_time_s: float | None = None) -> None:
         """Sign everything we send; refuse unsigned input except radio status (as ArduPilot)."""
         if len(key) != 32:
