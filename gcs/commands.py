@@ -38,19 +38,26 @@ def command_label(command: int) -> str:
 
 @dataclass(frozen=True)
 class CommandTimeouts:
-    """Retry policy. Defaults as MAVSDK's command sender: 0.5 s per try; we allow 5 tries (lossy radios)."""
+    """Retry policy. Defaults as MAVSDK's command sender: 0.5 s per try; we allow 5 tries (lossy radios).
+
+    ``confirm_timeout_s``: after the ACK, how long to wait for the vehicle to show the result (the HEARTBEAT in the
+    new mode or arm state, MISSION_CURRENT at the new item); HEARTBEAT comes at 1 Hz, so more than a second.
+    """
 
     ack_timeout_s: float = 0.5
     attempts: int = 5
     in_progress_timeout_s: float = 5.0  # after IN_PROGRESS, how long to wait for the next ACK
+    confirm_timeout_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not (self.ack_timeout_s > 0 and math.isfinite(self.ack_timeout_s)):
             raise ValueError(f"ack_timeout_s must be a positive number, got {self.ack_timeout_s}")
         if self.attempts < 1:
             raise ValueError(f"attempts must be >= 1, got {self.attempts}")
-        if not self.in_progress_timeout_s > 0:
-            raise ValueError(f"in_progress_timeout_s must be > 0, got {self.in_progress_timeout_s}")
+        for name in ("in_progress_timeout_s", "confirm_timeout_s"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a positive number, got {value}")
 
 
 @dataclass(frozen=True)
@@ -302,12 +309,12 @@ class Commands:
         target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         *,
         timeouts: CommandTimeouts = CommandTimeouts(),
-        confirm_timeout_s: float = 3.0,
+        confirm_timeout_s: float | None = None,  # overrides timeouts.confirm_timeout_s (kept for old callers)
     ) -> None:
         self.conn = conn
         self.target_system = target_system
         self.sender = CommandSender(conn, target_system, target_component, timeouts=timeouts)
-        self.confirm_timeout_s = confirm_timeout_s
+        self.confirm_timeout_s = timeouts.confirm_timeout_s if confirm_timeout_s is None else confirm_timeout_s
 
     def arm(self) -> CommandResult:
         result = self.sender.send(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)

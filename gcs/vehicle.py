@@ -28,8 +28,9 @@ from gcs.modes import RoverMode
 from gcs.state import StateTracker, VehicleState
 
 if TYPE_CHECKING:
+    from gcs.mission_protocol import MissionTimeouts
     from gcs.mission_transfer import MissionClient
-    from gcs.params import ParamClient
+    from gcs.params import ParamClient, ParamTimeouts
 
 
 class Vehicle:
@@ -42,8 +43,11 @@ class Vehicle:
         component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         *,
         command_timeouts: CommandTimeouts | None = None,
+        mission_timeouts: MissionTimeouts | None = None,
+        param_timeouts: ParamTimeouts | None = None,
         estop_timeout_s: float = 3.0,
     ) -> None:
+        """The timing of each capability is one value object (defaults: the protocols' values); None = default."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"system_id must be 1..255, got {system_id}")
         self.conn = conn
@@ -52,6 +56,8 @@ class Vehicle:
         self.tracker = StateTracker(conn, system_id)
         self.commands = Commands(conn, system_id, component_id, timeouts=command_timeouts or CommandTimeouts())
         self._estop = EmergencyStop(conn, system_id, component_id, timeout_s=estop_timeout_s)
+        self._mission_timeouts = mission_timeouts
+        self._param_timeouts = param_timeouts
 
     @classmethod
     def wait(cls, conn: Connection, system_id: int | None = None, timeout_s: float = 5.0, **kwargs) -> Vehicle:
@@ -67,13 +73,15 @@ class Vehicle:
     def missions(self) -> MissionClient:
         from gcs.mission_transfer import MissionClient
 
-        return MissionClient(self.conn, self.system_id, self.component_id)
+        timeouts = {} if self._mission_timeouts is None else {"timeouts": self._mission_timeouts}
+        return MissionClient(self.conn, self.system_id, self.component_id, **timeouts)
 
     @cached_property
     def params(self) -> ParamClient:
         from gcs.params import ParamClient
 
-        return ParamClient(self.conn, self.system_id, self.component_id)
+        timeouts = {} if self._param_timeouts is None else {"timeouts": self._param_timeouts}
+        return ParamClient(self.conn, self.system_id, self.component_id, **timeouts)
 
     def arm(self) -> CommandResult:
         return self.commands.arm()

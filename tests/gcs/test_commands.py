@@ -133,7 +133,8 @@ def test_cancel_fails_with_reason():
         ({"ack_timeout_s": 0}, "ack_timeout_s must be a positive number, got 0"),
         ({"ack_timeout_s": float("nan")}, "ack_timeout_s must be a positive number, got nan"),
         ({"attempts": 0}, "attempts must be >= 1, got 0"),
-        ({"in_progress_timeout_s": -1}, "in_progress_timeout_s must be > 0, got -1"),
+        ({"in_progress_timeout_s": -1}, "in_progress_timeout_s must be a positive number, got -1"),
+        ({"confirm_timeout_s": float("inf")}, "confirm_timeout_s must be a positive number, got inf"),
     ],
 )
 def test_bad_timeouts_are_rejected_by_name(kwargs, text):

@@ -208,3 +208,19 @@ def test_fetch_all_and_set_through_a_20_percent_loss_radio():
     assert len(table) == table["CRUISE_SPEED"].count
     assert held.value == 1.25
     assert dropped > 5  # the loss was real: some PARAM_VALUEs had to be asked for again
+
+
+def test_vehicle_passes_each_capabilitys_timeouts_on(boat):
+    from gcs.commands import CommandTimeouts
+    from gcs.mission_protocol import MissionTimeouts
+    from gcs.vehicle import Vehicle
+
+    commands, missions, params = CommandTimeouts(confirm_timeout_s=1.5), MissionTimeouts(item_s=0.7), FAST
+    other = Vehicle(boat.conn, boat.system_id, command_timeouts=commands, mission_timeouts=missions,
+                    param_timeouts=params)  # fmt: skip
+    try:
+        assert other.commands.sender.timeouts is commands and other.commands.confirm_timeout_s == 1.5
+        assert other.missions.timeouts is missions and other.params.timeouts is params
+        assert other.params.get("WP_RADIUS") > 0
+    finally:
+        other.close()
