@@ -30,6 +30,7 @@ from autopilot.drift import DriftEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
+from autopilot.path import TrackStep
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
 PAPER_INITIAL_STATE = (0.0, -45.0 / 57.3, 15.0)
@@ -142,13 +143,14 @@ class MpcPilot:
     """Disturbance observer (10) + optional lateral drift filter + MPC (eq. 22), one :meth:`command` per fresh
     measurement.
 
-    For a companion process: call :meth:`command` on every new telemetry sample with the time since the previous
-    one (the flight controller's timestamps; it may vary) and the measured speed; call :meth:`new_segment` when the
-    path tracker switches to another leg (the cross-track error jumps, and the drift estimated across the old leg
-    means nothing across the new one), and :meth:`reset` when control is (re-)engaged after a pause or after a
-    telemetry gap long enough that the rudder and disturbance can no longer be taken as constant over it (the
-    observer's exact discretisation assumes both held over each interval). A sample with the same timestamp as the
-    previous one (dt = 0) is refused with a ValueError: skip it.
+    For a companion process: on every new telemetry sample, ``PathTracker.update`` and then :meth:`track` with the
+    time since the previous sample (the flight controller's timestamps; it may vary) and the measured speed.
+    :meth:`track` calls :meth:`new_segment` when the tracker switched to another leg (the cross-track error jumps,
+    and the drift estimated across the old leg means nothing across the new one); call it yourself if you use
+    :meth:`command` directly. Call :meth:`reset` when control is (re-)engaged after a pause or after a telemetry gap
+    long enough that the rudder and disturbance can no longer be taken as constant over it (the observer's exact
+    discretisation assumes both held over each interval). A sample with the same timestamp as the previous one
+    (dt = 0) is refused with a ValueError: skip it.
     """
 
     def __init__(self, model: NomotoModel, config: ControllerConfig, name: str | None = None) -> None:
@@ -170,6 +172,22 @@ class MpcPilot:
         """The path switched to another leg: restart the drift filter (its cross-track error and drift are relative
         to the old leg). The yaw-disturbance estimate does not depend on the path and is kept."""
         self.drift.reset()
+
+    def track(
+        self,
+        step: TrackStep,
+        yaw_rate_rad_s: float,
+        previous_command: float,
+        dt: float,
+        speed_m_s: float | None = None,
+    ) -> PilotOutput:
+        """:meth:`command` on the errors of one :meth:`autopilot.path.PathTracker.update`, calling :meth:`new_segment`
+        first when that update switched waypoints (the companion's loop: tracker.update, then pilot.track)."""
+        if step.events:
+            self.new_segment()
+        error = step.error
+        x = np.array([yaw_rate_rad_s, error.heading_error_rad, error.cross_track_m])
+        return self.command(x, previous_command, dt, speed_m_s)
 
     def command(self, x: np.ndarray, previous_command: float, dt: float, speed_m_s: float | None = None) -> PilotOutput:
         """One control step on a fresh measurement.

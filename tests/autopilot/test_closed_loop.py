@@ -246,15 +246,13 @@ def test_mpc_pilot_follows_a_waypoint_path_with_irregular_telemetry_and_a_speed_
     for _ in range(3000):  # bounded: about 180 m at 1.5-2.2 m/s needs ~1000 samples
         step = tracker.update(state[3], state[2], state[1])
         if step.events:
-            pilot.new_segment()
             leg_start = t
         if step.finished:
             break
         if step.target_index >= 2:
             speed = 2.2
-        x = np.array([state[0], step.error.heading_error_rad, step.error.cross_track_m])
         dt = float(rng.uniform(0.05, 0.15))
-        out = pilot.command(x, previous, dt, speed_m_s=speed)
+        out = pilot.track(step, state[0], previous, dt, speed_m_s=speed)  # restarts the drift filter on a switch
         assert out.status is MpcStatus.OPTIMAL
         assert abs(out.command_rad - previous) <= RECOMMENDED.rudder_rate_limit_rad_s * dt + 1e-12
         errors.append((step.target_index, t - leg_start, abs(step.error.cross_track_m), abs(out.drift_estimate_m_s)))
