@@ -2,7 +2,8 @@
 
 1. Mission upload + verifying download of 100 and 500 items, on loopback and through the lossy proxy
    (20% of datagrams dropped in each direction, 2% duplicated, 2% reordered; seeded).
-2. Emergency stop latency (call -> both COMMAND_ACKs, and call -> forced-disarm ACK) while the simulator streams
+2. Fetching the whole parameter table (PARAM_REQUEST_LIST, missing values re-requested), same two links.
+3. Emergency stop latency (call -> both COMMAND_ACKs, and call -> forced-disarm ACK) while the simulator streams
    its telemetry and a state tracker folds it in.
 
 Aims from the issue: 500 items under 2 s on loopback; stop under 50 ms. Wall-clock figures on this machine (2 shared
@@ -15,34 +16,20 @@ import statistics
 import threading
 import time
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from autopilot.mission import MissionItem
 from gcs.connection import Connection
 from gcs.estop import EmergencyStop
 from gcs.mission_transfer import MissionClient
+from gcs.params import ParamClient
 from gcs.state import StateTracker
+from tests.gcs.sim_fixtures import HOME, square_mission
 from tests.harness import free_udp_port, start_sim
 from tests.lossy_proxy import LinkImpairment, LossyProxy
 
-HOME = (45.7745, 126.678)
 SIZES = (100, 500)
 REPEATS = {"loopback": 5, "20% loss": 2}
 LOSS = LinkImpairment(drop=0.2, duplicate=0.02, reorder=0.02)
 STOPS = 200
 STOPS_DURING_UPLOAD = 20
-
-
-def mission(count: int) -> list[MissionItem]:
-    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1])]
-    for seq in range(1, count):
-        items.append(
-            MissionItem(
-                seq, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                x=HOME[0] + 1e-5 * (seq % 97), y=HOME[1] + 1e-5 * (seq // 97),
-            )
-        )  # fmt: skip
-    return items
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -57,7 +44,7 @@ def bench_uploads(url: str, link_name: str) -> list[str]:
         conn.wait_vehicle(1, 10.0)
         client = MissionClient(conn, 1)
         for size in SIZES:
-            items = mission(size)
+            items = square_mission(size)
             times, resends, ok = [], [], 0
             for _ in range(REPEATS[link_name]):
                 started = time.monotonic()
@@ -109,24 +96,44 @@ def _recorder(done: list[int]):
 def stops_during_uploads(url: str) -> list[float]:
     """Stop latency (call -> both ACKs) with a 500-item upload in flight on the same link, each time mid-way."""
     latencies = []
-    items = mission(500)
+    items = square_mission(500)
     with Connection(url) as conn:
         conn.wait_vehicle(1, 10.0)
         client, stop = MissionClient(conn, 1), EmergencyStop(conn, 1)
         for _ in range(STOPS_DURING_UPLOAD):
             progress: list[int] = []
-            uploader = threading.Thread(target=client.upload, args=(items,), kwargs={"progress": _recorder(progress)})
+            ended: list[float] = []
+
+            def upload(progress=progress, ended=ended) -> None:
+                client.upload(items, progress=_recorder(progress))
+                ended.append(time.monotonic())
+
+            uploader = threading.Thread(target=upload)
             uploader.start()
             deadline = time.monotonic() + 10.0
             while (not progress or progress[-1] < 100) and time.monotonic() < deadline:
                 time.sleep(0.002)
             started = time.monotonic()
             report = stop()
-            latencies.append(time.monotonic() - started)
+            acked = time.monotonic()
+            latencies.append(acked - started)
             uploader.join(30.0)
-            if not report.complete or progress[-1] < 100:
-                raise RuntimeError(f"stop during upload: {report.summary()}, upload progress {progress[-1:]}")
+            if not report.complete or not ended or ended[0] <= acked:
+                raise RuntimeError(f"stop during upload: {report.summary()}; acknowledged after the upload ended or "
+                                   f"the upload failed (progress {progress[-1:]})")
     return latencies
+
+
+def bench_params(url: str, link_name: str, repeats: int = 3) -> str:
+    with Connection(url) as conn:
+        conn.wait_vehicle(1, 10.0)
+        client = ParamClient(conn, 1)
+        times, count = [], 0
+        for _ in range(repeats):
+            started = time.monotonic()
+            count = len(client.fetch_all())
+            times.append(time.monotonic() - started)
+    return f"| {link_name:<9} | {count:>6} | {statistics.median(times):8.2f} | {max(times):8.2f} |"
 
 
 def main() -> None:
@@ -142,11 +149,17 @@ def main() -> None:
             for row in bench_uploads(f"udpout:127.0.0.1:{proxy_port}", "20% loss"):
                 print(row, flush=True)
             stats = proxy.stats
+            params_lossy = bench_params(f"udpout:127.0.0.1:{proxy_port}", "20% loss")
         a, b = stats.to_forward, stats.to_listen
         print(
             f"(proxy: shore->boat {a.dropped}/{a.received} dropped, {a.duplicated} duplicated, {a.reordered} reordered;"
             f" boat->shore {b.dropped}/{b.received} dropped, {b.duplicated} duplicated, {b.reordered} reordered)"
         )
+        print()
+        print("| link      | params | median s |    max s |")
+        print("|-----------|--------|----------|----------|")
+        print(bench_params(f"udpout:127.0.0.1:{sim_port}", "loopback"))
+        print(params_lossy)
         print()
         print("| emergency stop       | stops | median ms |  p99 ms |  max ms |")
         print("|----------------------|-------|-----------|---------|---------|")
