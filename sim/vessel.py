@@ -88,6 +88,11 @@ class Disturbance:
 CALM = Disturbance()
 
 
+def thrust_share(prop: float) -> float:
+    """Thrust as a fraction of full forward thrust for propeller speed ``prop`` (-1..1): n|n|, half of it astern."""
+    return prop * prop if prop >= 0.0 else -0.5 * prop * prop
+
+
 class _Model:
     """Shared parts: actuators, surge, kinematics, RK4. Subclasses give the sway/yaw derivatives."""
 
@@ -105,10 +110,6 @@ class _Model:
         # quadratic surge drag so that full thrust balances the drag at max speed (> 0: VesselConfig checks it)
         umax = cfg.max_speed_m_s
         self.xuu = (self.t_max - self.xu * umax) / (umax * umax)
-
-    def thrust(self, prop: float) -> float:
-        t = self.t_max * prop * abs(prop)
-        return t if prop >= 0.0 else 0.5 * t
 
     def steady_throttle(self, speed_m_s: float) -> float:
         """Throttle that holds ``speed_m_s`` straight ahead in calm water (a feed-forward for speed controllers)."""
@@ -134,7 +135,7 @@ class _Model:
         Called by each model's ``__init__`` once ``_prepare`` and ``_hull`` are set.
         """
         lim, rate, tau, t_max = self.rudder_limit, self.rudder_rate, self.tau_prop, self.t_max
-        prepare, f = self._prepare, self._hull
+        prepare, f, share = self._prepare, self._hull, thrust_share
         exp, pi, atan2, sin, cos = math.exp, math.pi, math.atan2, math.sin, math.cos
         decay_cache = [-1.0, 0.0]  # (dt, exp(-dt / T_prop)): World steps at one dt, so exp runs once
 
@@ -150,10 +151,8 @@ class _Model:
             if dt != decay_cache[0]:
                 decay_cache[0], decay_cache[1] = dt, exp(-dt / tau)
             prop1 = throttle + (prop0 - throttle) * decay_cache[1]
-            t0 = prop0 * prop0 if prop0 >= 0.0 else -0.5 * prop0 * prop0  # thrust(): reverse gives half
-            t1 = prop1 * prop1 if prop1 >= 0.0 else -0.5 * prop1 * prop1
             # the hull sees the actuators' mean over the step; what stays constant over the step is computed once
-            k = prepare(0.5 * (delta0 + delta1), 0.5 * t_max * (t0 + t1), fx, fy, fn)
+            k = prepare(0.5 * (delta0 + delta1), 0.5 * t_max * (share(prop0) + share(prop1)), fx, fy, fn)
             h = 0.5 * dt
             a1, b1, c1, d1, e1, g1 = f(psi, u, v, r, k)
             a2, b2, c2, d2, e2, g2 = f(psi + h * c1, u + h * d1, v + h * e1, r + h * g1, k)

@@ -85,3 +85,33 @@ def test_the_papers_sinusoidal_yaw_disturbance_enters_as_a_yaw_acceleration():
     assert world.yaw_disturbance_rad_s2() == pytest.approx(0.2 * math.sin(0.5))
     world.step(ActuatorCommand(), 3.0)
     assert world.state.r_rad_s > 0.1  # it turns a boat left alone
+
+
+def test_wave_drift_pushes_head_seas_back_and_turns_the_hull_beam_on():
+    head = series(env(seed=2, wave_height_m=0.3, wave_from_deg=0.0), 60.0)
+    assert np.mean([d.force_surge_n for d in head]) < 0.0  # waves from ahead push astern
+    assert max(abs(d.force_sway_n) for d in head) < 1e-9
+    bow = series(env(seed=2, wave_height_m=0.3, wave_from_deg=45.0), 60.0)
+    quarter = series(env(seed=2, wave_height_m=0.3, wave_from_deg=135.0), 60.0)
+    assert all(d.moment_yaw_n_m < 0.0 for d in bow)  # turn to port, bringing the waves abeam
+    assert all(d.moment_yaw_n_m > 0.0 for d in quarter)  # turn to starboard, the same
+
+
+def test_wave_drift_varies_slowly_around_its_mean_and_gusts_vary_the_wind():
+    waves = env(seed=4, wave_height_m=0.3, wave_from_deg=90.0, wave_drift_time_constant_s=30.0)
+    gusty = env(seed=4, wind_speed_m_s=6.0, gust_std_m_s=1.5, gust_time_constant_s=5.0)
+    drift, wind = [], []
+    for _ in range(20000):  # 2000 s
+        waves.advance(0.1)
+        gusty.advance(0.1)
+        drift.append(waves.loads(VesselState(heading_rad=math.radians(30.0))).force_sway_n)
+        wind.append(gusty.wind_speed_m_s())
+    assert np.std(drift) / abs(np.mean(drift)) == pytest.approx(0.5, abs=0.2)  # the drift factor's std
+    assert np.mean(wind) == pytest.approx(6.0, abs=0.3) and np.std(wind) == pytest.approx(1.5, rel=0.2)
+
+
+def test_apparent_wind_is_relative_to_the_moving_water_too():
+    """A boat carried by a 2 m/s current in a 2 m/s wind blowing the same way feels no wind."""
+    e = env(wind_speed_m_s=2.0, wind_from_deg=180.0, current_speed_m_s=2.0, current_to_deg=0.0)
+    d = e.loads(VesselState())
+    assert abs(d.force_surge_n) < 1e-9 and abs(d.force_sway_n) < 1e-9

@@ -142,3 +142,61 @@ def test_actuator_limits_and_wrapped_heading_hold_for_any_command(name, rudders,
         assert -1.0 <= state.prop <= 1.0
         assert -math.pi < state.heading_rad <= math.pi
         assert all(math.isfinite(v) for v in (state.north_m, state.east_m, state.u_m_s, state.v_m_s, state.r_rad_s))
+
+
+def derivatives(model, state: VesselState, command: ActuatorCommand, h: float = 1e-6) -> tuple[float, float, float]:
+    """(u', v', r') of the plant at ``state`` by a tiny step (the actuators stay where they are)."""
+    after = dynamics(state, command, CALM, h, model)
+    return (after.u_m_s - state.u_m_s) / h, (after.v_m_s - state.v_m_s) / h, (after.r_rad_s - state.r_rad_s) / h
+
+
+def test_three_dof_rudder_is_a_lifting_foil_in_the_local_inflow():
+    """The module docstring's rudder: alpha = delta + atan2(v + x_r r, u), L = 1/2 rho A C_La alpha (u^2 + v_r^2),
+    tau = [-L sin delta, -L cos delta, -x_r L cos delta], with the hull terms of the 3-DOF equations."""
+    cfg = VesselConfig()
+    model = make_model(cfg)
+    u, v, r, delta = 1.5, 0.1, 0.2, math.radians(20.0)
+    state = VesselState(u_m_s=u, v_m_s=v, r_rad_s=r, rudder_rad=delta)  # prop 0: no thrust, no slipstream
+    vr = v + cfg.rudder_x_m * r
+    alpha = delta + math.atan2(vr, u)
+    lift = 0.5 * 1025.0 * cfg.rudder_area_m2 * cfg.rudder_lift_slope_1_rad * alpha * (u * u + vr * vr)
+    m, xa, ya = cfg.mass_kg, cfg.added_mass_surge_kg, cfg.added_mass_sway_kg
+    s = u / cfg.cruise_speed_m_s
+    xuu = (cfg.max_thrust_n - cfg.surge_linear_damping_n_s_m * cfg.max_speed_m_s) / cfg.max_speed_m_s**2
+    u_dot = (-lift * math.sin(delta) + (m + ya) * v * r - cfg.surge_linear_damping_n_s_m * u - xuu * u * u) / (m + xa)
+    y_rud = -lift * math.cos(delta)
+    v_dot = (
+        y_rud - (m + xa) * u * r - s * (cfg.sway_damping_n_s_m * v + cfg.sway_yaw_damping_n_s * r)
+        - cfg.sway_quadratic_damping_n_s2_m2 * v * v
+    ) / (m + ya)  # fmt: skip
+    r_dot = (
+        cfg.rudder_x_m * y_rud - (ya - xa) * u * v - s * (cfg.yaw_sway_damping_n_s * v + cfg.yaw_damping_n_m_s * r)
+        - cfg.yaw_quadratic_damping_n_m_s2 * r * r
+    ) / (cfg.inertia_kg_m2 + cfg.added_inertia_yaw_kg_m2)  # fmt: skip
+    assert derivatives(model, state, ActuatorCommand(delta, 0.0)) == pytest.approx((u_dot, v_dot, r_dot), rel=1e-4)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_astern_the_propeller_gives_half_thrust(name):
+    cfg = VesselConfig(model=name)
+    model = make_model(cfg)
+    u_dot, _, _ = derivatives(model, VesselState(prop=-1.0), ActuatorCommand(0.0, -1.0))
+    assert u_dot == pytest.approx(-0.5 * cfg.max_thrust_n / (cfg.mass_kg + cfg.added_mass_surge_kg), rel=1e-4)
+
+
+def test_nomoto_gain_grows_and_time_constant_shrinks_with_speed_and_astern_the_gain_is_at_its_floor():
+    """K = K0 U / U0 and T = T0 U0 / U (constant K', T'); astern the rudder has no flow, K stays at 10 % of K0."""
+    cfg = VesselConfig(model="nomoto", rudder_rate_deg_s=1000.0)
+    model = make_model(cfg)
+    delta = math.radians(3.0)
+    fast = run(model, VesselState(u_m_s=cfg.max_speed_m_s, prop=1.0), ActuatorCommand(delta, 1.0), 20.0)
+    assert fast.u_m_s == pytest.approx(cfg.max_speed_m_s, rel=1e-3)
+    assert fast.r_rad_s == pytest.approx(cfg.K_1_s * fast.u_m_s / cfg.cruise_speed_m_s * delta, rel=1e-3)
+    # the time constant: one T after a rudder step at speed U the rate is at 1 - 1/e of its steady value
+    start = VesselState(u_m_s=cfg.max_speed_m_s, prop=1.0, rudder_rad=delta)
+    t_fast = cfg.T_s * cfg.cruise_speed_m_s / cfg.max_speed_m_s
+    one_t = run(model, start, ActuatorCommand(delta, 1.0), round(t_fast / DT) * DT)
+    assert one_t.r_rad_s == pytest.approx(fast.r_rad_s * (1.0 - math.exp(-1.0)), rel=0.03)
+    astern = run(model, VesselState(prop=-1.0), ActuatorCommand(delta, -1.0), 60.0)
+    assert astern.u_m_s < -0.5
+    assert astern.r_rad_s == pytest.approx(0.1 * cfg.K_1_s * delta, rel=1e-3)

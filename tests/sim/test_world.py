@@ -116,3 +116,26 @@ def test_the_sea_is_the_same_whatever_the_step_sizes():
         assert b.environment.gust.value == a.environment.gust.value
         assert b.environment.time_s == pytest.approx(a.time_s)
     assert b.environment.wave_drift.value == a.environment.wave_drift.value
+
+
+def test_sensor_noise_on_each_axis_is_independent_and_heading_stays_wrapped():
+    world = World(with_overrides(SimConfig(), sensors=NOISY))
+    world.set_state(VesselState(heading_rad=math.pi - 1e-3, u_m_s=1.0))
+    samples = [world.measure() for _ in range(3000)]
+    north = np.array([s.north_m for s in samples])
+    east = np.array([s.east_m for s in samples])
+    assert np.std(east) == pytest.approx(1.0, rel=0.1)
+    assert abs(np.corrcoef(north, east)[0, 1]) < 0.1
+    assert all(-math.pi < s.heading_rad <= math.pi for s in samples)
+    assert sum(s.heading_rad < 0.0 for s in samples) > 100  # noise across +/-pi wraps to the other side
+    assert np.std([s.vel_north_m_s for s in samples]) == pytest.approx(0.1, rel=0.1)  # GPS speed noise
+
+
+def test_the_sea_acts_on_the_boat_at_its_heading():
+    """A stopped boat heading east in a north wind is blown south (beam on), not backwards."""
+    world = World(with_overrides(SimConfig(), environment={"wind_speed_m_s": 10.0, "wind_from_deg": 0.0}))
+    world.set_state(VesselState(heading_rad=math.pi / 2))
+    for _ in range(200):
+        world.step(ActuatorCommand(), 0.1)
+    assert world.state.north_m < -0.5
+    assert abs(world.state.east_m) < 0.2 * abs(world.state.north_m)
