@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from autopilot.config import HEU3, HEU3_PAPER
 from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, MpcWeights, SolverKind
 from autopilot.mpc import Mpc, MpcProblem, MpcStatus, project_moves
+from autopilot.nomoto import NomotoModel
 
 LIMITED = RECOMMENDED.with_(rudder_limit_rad=math.radians(10.0), rudder_rate_limit_rad_s=math.radians(20.0))
 
@@ -358,3 +359,23 @@ def test_an_osqp_with_another_private_solver_goes_through_the_public_api(monkeyp
     assert not mpc.uses_private_osqp_api
     x = np.array([0.01, 0.2, -3.0])
     assert mpc.step(x, 0.1).command_rad == pytest.approx(Mpc(HEU3_PAPER, LIMITED).step(x, 0.1).command_rad, abs=1e-12)
+
+
+def test_updated_qp_equals_a_fresh_one():
+    # set up once, then only vectors (and the Hessian values on a speed change) updated: after a long run the
+    # solver must answer as one built from scratch for the same problem (qpmpc's test_update_constraint_vector)
+    cfg = RECOMMENDED.with_(np_=20, nc=6, rudder_rate_limit_rad_s=math.radians(20.0))
+    used = Mpc(HEU3, cfg)
+    solver = used._solver
+    rng = np.random.default_rng(11)
+    previous = 0.0
+    for k in range(200):
+        if k == 100:
+            assert used.set_speed(2.5)
+        previous = used.step(rng.normal(0.0, [0.05, 0.4, 3.0]), 0.1, 0.05, previous).command_rad
+    assert used._solver is solver  # never set up again
+    fresh = Mpc(NomotoModel(K=HEU3.K, T=HEU3.T, U=2.5), cfg)
+    for x in ([0.02, -0.6, 6.0], [0.01, -0.1, 0.5]):  # the rate limit active, and not
+        a, b = used.step(np.array(x), 0.2, 0.1, previous), fresh.step(np.array(x), 0.2, 0.1, previous)
+        assert a.status is b.status is MpcStatus.OPTIMAL
+        assert np.allclose(a.moves_rad, b.moves_rad, atol=1e-6)
