@@ -379,3 +379,16 @@ def test_updated_qp_equals_a_fresh_one():
         a, b = used.step(np.array(x), 0.2, 0.1, previous), fresh.step(np.array(x), 0.2, 0.1, previous)
         assert a.status is b.status is MpcStatus.OPTIMAL
         assert np.allclose(a.moves_rad, b.moves_rad, atol=1e-6)
+
+
+def test_a_solved_qp_outside_the_limits_is_reported_inaccurate_and_projected():
+    # a QP whose bounds went wrong (here: widened behind the controller's back) "solves", but its answer breaks the
+    # real limits: the step says so instead of passing the projection off as optimal
+    mpc = Mpc(HEU3_PAPER, LIMITED)
+    update = mpc._solver.update_vectors
+    mpc._solver.update_vectors = lambda q, lower, upper: update(q, lower - 1.0, upper + 1.0)
+    result = mpc.step(np.array([0.0, 0.0, 50.0]), previous_command=0.0)
+    assert result.status is MpcStatus.INACCURATE and not result.fallback
+    assert "rad onto the limits" in result.solver_status
+    max_change = LIMITED.rudder_rate_limit_rad_s * LIMITED.sample_time_s
+    assert result.command_rad == pytest.approx(-max_change)
