@@ -7,6 +7,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from autopilot.closed_loop import (
     MpcPilot,
@@ -276,3 +278,23 @@ def test_cli_out_cannot_be_created(tmp_path, capsys):
     assert main(["paper", "--out", str(blocker / "sub"), "--duration", "61"]) == 2
     assert f"cannot create --out {blocker / 'sub'}: Not a directory" in capsys.readouterr().err
     assert blocker.read_text() == "keep me"
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(-1.0, 1.0), st.floats(-math.pi + 1e-6, math.pi - 1e-6), st.floats(-100, 100), st.integers(-3, 3),
+    st.floats(-0.6, 0.6),
+)  # fmt: skip
+def test_baseline_and_drift_filter_ignore_whole_turns_of_heading_error(r, psi, e, turns, previous):
+    from autopilot.baseline import LosPidController
+    from autopilot.controller_config import LOS_PID_BASELINE
+    from autopilot.drift import DriftEstimator
+
+    shifted = psi + 2.0 * math.pi * turns
+    a, b = LosPidController(HEU3, LOS_PID_BASELINE), LosPidController(HEU3, LOS_PID_BASELINE)
+    assert a.step(r, shifted, e, previous, 0.08) == pytest.approx(b.step(r, psi, e, previous, 0.08), abs=1e-9)
+    f, g = DriftEstimator(0.02, 0.05), DriftEstimator(0.02, 0.05)
+    for filt, heading in ((f, shifted), (g, psi)):
+        filt.update(e, 0.0, 1.5, 0.1)
+        filt.update(e + 0.1, heading, 1.5, 0.1)
+    assert f.drift == pytest.approx(g.drift, abs=1e-9)
