@@ -111,7 +111,12 @@ class Snapshot:
 
 
 def _ms(t: float) -> int:
-    return int(t * 1000.0) & 0xFFFFFFFF
+    """Simulated seconds as a uint32 millisecond stamp, rounded: 0.22 s of 0.02 s steps is 0.21999..., not 219 ms."""
+    return round(t * 1000.0) & 0xFFFFFFFF
+
+
+def _us(t: float) -> int:
+    return round(t * 1e6)
 
 
 def _deg100(angle_rad: float) -> int:
@@ -152,6 +157,8 @@ CURRENT_AT_FULL_THROTTLE_CA = 500  # 5 A at full throttle, in 10 mA units
 GPS_HDOP_X100, GPS_VDOP_X100, GPS_SATELLITES = 80, 120, 14
 BATTERY_TEMPERATURE_CDEG = 2500
 UINT16_UNUSED = 0xFFFF
+WALL_BURST = 4.0  # sends a stream may save up under its wall cap (see StreamSchedule)
+DUE_SLACK_S = 1e-6  # simulated time is a float sum of control steps; a due time on a step must not slip a step
 
 
 def _current_ca(s: Snapshot) -> int:
@@ -167,7 +174,7 @@ def sys_status(s: Snapshot) -> mavlink.MAVLink_sys_status_message:
 
 def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
     return M.MAVLink_gps_raw_int_message(
-        int(s.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
+        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
         int(s.alt_m * 1000), GPS_HDOP_X100, GPS_VDOP_X100, int(round(s.ground_speed_m_s * 100)),
         _deg100(s.course_rad), GPS_SATELLITES,
     )  # fmt: skip
@@ -206,7 +213,7 @@ def servo_output_raw(s: Snapshot) -> mavlink.MAVLink_servo_output_raw_message:
     """Steering on servo1, throttle on servo3 (Rover's default SERVOn_FUNCTION 26 and 70); disarmed = trim."""
     steer = pwm(s.rudder_norm) if s.armed else PWM_TRIM
     throttle = pwm(s.throttle) if s.armed else PWM_TRIM
-    return M.MAVLink_servo_output_raw_message(int(s.time_s * 1e6) & 0xFFFFFFFF, 0, steer, 0, throttle, 0, 0, 0, 0, 0)
+    return M.MAVLink_servo_output_raw_message(_us(s.time_s) & 0xFFFFFFFF, 0, steer, 0, throttle, 0, 0, 0, 0, 0)
 
 
 def rc_channels(s: Snapshot) -> mavlink.MAVLink_rc_channels_message:
@@ -241,7 +248,7 @@ def home_position(s: Snapshot) -> mavlink.MAVLink_home_position_message:
     """Home; x/y are its place in the local frame (the origin is the start-up home)."""
     return M.MAVLink_home_position_message(
         int(round(s.home_lat_deg * 1e7)), int(round(s.home_lon_deg * 1e7)), int(s.alt_m * 1000),
-        s.home_north_m, s.home_east_m, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(s.time_s * 1e6),
+        s.home_north_m, s.home_east_m, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(s.time_s),
     )  # fmt: skip
 
 
@@ -265,6 +272,7 @@ class Periodic:
     _last_wall_s: float | None = None
 
     def due(self, now_s: float, wall_s: float) -> bool:
+        now_s += DUE_SLACK_S
         if self._next_s is not None and now_s < self._next_s:
             return False
         if self._last_wall_s is not None and wall_s - self._last_wall_s < self.min_wall_gap_s:
@@ -325,10 +333,14 @@ class StreamSchedule:
     """Which messages one link gets and when (simulated seconds), capped in wall time.
 
     ``group_hz`` are the link's SRn_ rates; ``overrides`` hold SET_MESSAGE_INTERVAL intervals in seconds
-    (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden. A message that is due in simulated
-    time is held back while less than ``1 / max_wall_hz`` wall seconds (``1 / max_requested_wall_hz`` for a
-    message with a SET_MESSAGE_INTERVAL interval) have passed since it was last sent; the caps use the wall clock
-    itself, not the requested speed-up, so they stay right when the simulator cannot keep up.
+    (``None`` = disabled). HEARTBEAT is always on at 1 Hz unless overridden.
+
+    The wall cap is a token bucket per message: it earns ``max_wall_hz`` sends per wall second
+    (``max_requested_wall_hz`` for a message with a SET_MESSAGE_INTERVAL interval), holds at most
+    ``WALL_BURST`` of them, and a message due in simulated time waits for a token. A bucket, not a minimum gap,
+    because the loop steps the boat in bursts (several control steps in one turn, at one wall instant): with a gap
+    the second sample of a burst would be held a step and every stream at 20x would jitter by a step. The caps use
+    the wall clock itself, not the requested speed-up, so they stay right when the simulator cannot keep up.
     """
 
     max_wall_hz: float = DEFAULT_MAX_WALL_HZ
@@ -336,7 +348,7 @@ class StreamSchedule:
     group_hz: dict[str, float] = field(default_factory=dict)
     overrides: dict[int, float | None] = field(default_factory=dict)
     _next_due: dict[int, float] = field(default_factory=dict)
-    _last_wall: dict[int, float] = field(default_factory=dict)
+    _tokens: dict[int, tuple[float, float]] = field(default_factory=dict)  # msg id -> (tokens, wall s) at last send
     # cheap early-outs for ``due`` (the loop asks 50 times per simulated second): nothing can be due before
     # ``_earliest_sim`` (simulated) nor before ``_earliest_wall`` (wall); reset to -inf on every change
     _earliest_sim: float = -math.inf
@@ -371,6 +383,7 @@ class StreamSchedule:
 
     def due(self, now_s: float, wall_s: float) -> list[int]:
         """Message ids due at simulated ``now_s`` (and allowed by the wall-rate cap at ``wall_s``)."""
+        now_s += DUE_SLACK_S  # a message due at 0.36 s is due at the step whose float sum is 0.35999...
         if now_s < self._earliest_sim or wall_s < self._earliest_wall:
             return []
         group_gap, requested_gap = 1.0 / self.max_wall_hz, 1.0 / self.max_requested_wall_hz
@@ -380,17 +393,19 @@ class StreamSchedule:
             interval = self.interval_s(msg_id)
             if interval is None:
                 continue
-            min_wall_gap = requested_gap if msg_id in self.overrides else group_gap
+            gap = requested_gap if msg_id in self.overrides else group_gap  # wall seconds per token
             next_due = self._next_due.get(msg_id)
-            last_wall = self._last_wall.get(msg_id)
-            if (next_due is None or now_s >= next_due) and (last_wall is None or wall_s - last_wall >= min_wall_gap):
+            tokens, at = self._tokens.get(msg_id, (WALL_BURST, -math.inf))
+            tokens = min(WALL_BURST, tokens + (wall_s - at) / gap)
+            if (next_due is None or now_s >= next_due) and tokens >= 1.0:
                 # one interval on from when it was due, or from now after a stall (no bursts to catch up)
                 late = next_due is None or now_s - next_due > interval
                 next_due = now_s + interval if late else next_due + interval
                 self._next_due[msg_id] = next_due
-                last_wall = self._last_wall[msg_id] = wall_s
+                self._tokens[msg_id] = (tokens - 1.0, wall_s)
                 due.append(msg_id)
             earliest_sim = min(earliest_sim, next_due if next_due is not None else -math.inf)
-            earliest_wall = min(earliest_wall, last_wall + min_wall_gap if last_wall is not None else -math.inf)
+            stored, at = self._tokens.get(msg_id, (WALL_BURST, -math.inf))
+            earliest_wall = min(earliest_wall, at + (1.0 - stored) * gap if stored < 1.0 else -math.inf)
         self._earliest_sim, self._earliest_wall = earliest_sim, earliest_wall
         return due

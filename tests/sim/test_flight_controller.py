@@ -21,6 +21,7 @@ from sim.flight_controller import FORCE_ARM_MAGIC, PARAM_LIST_BURST, FlightContr
 from sim.modes import Mode
 from sim.navigator import Navigator
 from sim.params import ParamStore
+from sim.telemetry import WALL_BURST
 from sim.world import World
 
 M = mavlink
@@ -345,7 +346,7 @@ def test_telemetry_fields_carry_the_boats_state_in_wire_units(tmp_path):
     m, fc = bench.fc.measurement, bench.fc
     vn, ve = m.ground_speed_m_s * math.cos(m.course_rad), m.ground_speed_m_s * math.sin(m.course_rad)
     assert m.ground_speed_m_s > 0.5 and m.yaw_rate_rad_s > 0.05 and abs(vn) > 0.1 and abs(ve) > 0.1
-    time_ms = int(fc.time_s * 1000)
+    time_ms = round(fc.time_s * 1000)
     gpi = _requested(bench, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
     assert (gpi.lat, gpi.lon, gpi.time_boot_ms) == (round(m.lat_deg * 1e7), round(m.lon_deg * 1e7), time_ms)
     heading_cdeg = round(math.degrees(m.heading_rad) % 360 * 100)
@@ -548,8 +549,10 @@ def test_set_message_interval_and_request_data_stream_are_per_link(bench):
 def test_group_streams_are_capped_in_wall_time_at_high_speedup(tmp_path):
     bench = Bench(tmp_path, speedup=100.0)
     bench.deliver(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_EXTRA1, 50, 1))  # ATTITUDE 50 Hz
-    # 50 Hz simulated at 100x would be 5 kHz in wall time; the group cap is 50 Hz wall = one per 2 simulated seconds
-    assert _count(bench, "ATTITUDE", 0, 10.0) in (5, 6)
+    # 50 Hz simulated at 100x would be 5 kHz in wall time; the group cap is 50 Hz wall = one per 2 simulated seconds,
+    # plus the WALL_BURST sends a stream may have saved up
+    assert 5 <= _count(bench, "ATTITUDE", 0, 10.0) <= 6 + WALL_BURST
+    assert 50 <= _count(bench, "ATTITUDE", 0, 100.0) <= 51, "over a longer run: the cap itself"
 
 
 def test_a_requested_interval_keeps_its_simulated_rate_at_high_speedup(tmp_path):
@@ -559,14 +562,14 @@ def test_a_requested_interval_keeps_its_simulated_rate_at_high_speedup(tmp_path)
         assert bench.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 80_000, link=1).result == M.MAV_RESULT_ACCEPTED
     assert abs(_count(bench, "ATTITUDE", 1, 4.0) - 50) <= 1  # 12.5 Hz simulated = 250 Hz wall, under the cap
     assert abs(_count(bench, "GLOBAL_POSITION_INT", 1, 4.0) - 50) <= 1
-    assert _count(bench, "GLOBAL_POSITION_INT", 0, 4.0) <= 9  # the link that did not ask: its 4 Hz group, capped
+    # the link that did not ask: its 4 Hz group (80 Hz wall) capped at 50 Hz wall, plus a saved-up burst
+    assert _count(bench, "GLOBAL_POSITION_INT", 0, 4.0) <= 10 + WALL_BURST
     stamps = [m.time_boot_ms for link, m in bench.sent[-400:] if link == 1 and m.get_type() == "ATTITUDE"]
     assert {b - a for a, b in itertools.pairwise(stamps)} == {80}  # every 0.08 s simulated, none skipped
     fast = Bench(tmp_path, speedup=100.0)
     fast.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 10_000)  # 100 Hz simulated
-    # 10 kHz in wall time at 100x; requested streams are capped at 1000 Hz wall = 10 Hz simulated (a step of the
-    # fake wall is 0.2 ms, so the float sum sometimes needs a sixth step to reach the 1 ms gap)
-    assert 80 <= _count(fast, "ATTITUDE", 0, 10.0) <= 101
+    # 10 kHz in wall time at 100x; requested streams are capped at 1000 Hz wall = 10 Hz simulated, plus a burst
+    assert 80 <= _count(fast, "ATTITUDE", 0, 10.0) <= 101 + WALL_BURST
 
 
 def test_truth_stream_is_off_by_default_and_reports_the_true_disturbance(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import signal
 import socket
 import subprocess
@@ -195,6 +196,33 @@ def test_routing_between_shore_and_companion_links_and_garbage_is_survived():
         for junk in (b"\xfd\xff\x00garbage" * 20, bytes(bad_crc), good[:9], bytes(range(256))):
             shore.send_bytes(junk)
         assert _command(shore, M.MAV_CMD_REQUEST_MESSAGE, 148).result == M.MAV_RESULT_ACCEPTED
+        assert sim.poll() is None
+
+
+def test_a_companion_gets_every_requested_sample_at_20x_over_udp():
+    """The next issue's companion runs its MPC on each fresh ATTITUDE / GLOBAL_POSITION_INT, every 0.08 s of
+    simulated time, at 20x: 250 messages a wall second per stream, above the 50 Hz wall cap of group streams."""
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
+    with (
+        start_sim(links, speedup=20.0) as sim,
+        Peer(shore_port) as shore,
+        Peer(companion_port, system=1, component=M.MAV_COMP_ID_ONBOARD_COMPUTER) as companion,
+    ):
+        shore.heartbeats(True)
+        for msg_id in (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT):
+            assert _command(companion, M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 80_000).result == M.MAV_RESULT_ACCEPTED
+        mark, shore_mark = companion.mark(), shore.mark()
+        time.sleep(2.0)
+        for msg_type in ("ATTITUDE", "GLOBAL_POSITION_INT"):
+            stamps = [r.msg.time_boot_ms for r in companion.received[mark:] if r.msg.get_type() == msg_type]
+            gaps = [b - a for a, b in itertools.pairwise(stamps)]
+            off = [gap for gap in gaps if gap != 80]
+            # none skipped; a loop stall on a busy CI box may make a rare sample one control step (20 ms) late
+            assert len(stamps) > 100 and all(gap % 20 == 0 and 60 <= gap <= 100 for gap in off), (msg_type, off)
+            assert len(off) <= 0.05 * len(gaps), (msg_type, off)
+        shore_att = [r for r in shore.received[shore_mark:] if r.msg.get_type() == "ATTITUDE"]
+        assert len(shore_att) <= 2.0 * 50 * 1.2, "the shore's group stream stays under its 50 Hz wall cap"
         assert sim.poll() is None
 
 
