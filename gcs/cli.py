@@ -10,6 +10,7 @@
     download FILE                  download the vehicle's mission into FILE (format from the extension)
     clear                          clear the vehicle's mission
     arm | disarm [--force] | mode NAME | start | estop
+    param [NAME [VALUE]]           list all parameters ("NAME value" lines), read one, or set one
 
 The default ``--connect udpout:127.0.0.1:14550`` talks to the simulator's default shore link (``python -m sim``
 serves ``udpin:127.0.0.1:14550``, as SITL); for a radio use the serial device, for a vehicle that sends to us
@@ -46,6 +47,7 @@ examples:
   usv-gcs --connect /dev/ttyUSB0,57600 watch --duration 10
   usv-gcs --connect udpin:0.0.0.0:14550 upload lake.waypoints
   usv-gcs --sysid 2 --signing-key boat.key estop
+  usv-gcs param WP_SPEED 2.5
 """
 
 
@@ -100,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("name", metavar="NAME", help=f"a Rover mode: {modes}")
     command("start", "start the mission (MAV_CMD_MISSION_START)")
     command("estop", "emergency stop: forced disarm and HOLD, repeated until acknowledged")
+    param = command("param", "list the vehicle's parameters, read one, or set one (confirmed by the vehicle)")
+    param.add_argument("name", metavar="NAME", nargs="?", help="a parameter name (none: list them all)")
+    param.add_argument("value", metavar="VALUE", nargs="?", type=_finite, help="the value to set")
     return parser  # fmt: skip
 
 
@@ -221,6 +226,18 @@ def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
     return EXIT_FAILED
 
 
+def _param(vehicle: Vehicle, args, _prepared, out) -> int:
+    if args.name is None:
+        for value in vehicle.params.fetch_all().values():
+            out.write(f"{value.name} {value.value:g}\n")
+    elif args.value is None:
+        out.write(f"{args.name} {vehicle.params.get(args.name):g}\n")
+    else:
+        held = vehicle.params.set(args.name, args.value)
+        out.write(f"{held.name} {held.value:g}\n")
+    return EXIT_OK
+
+
 _ACTIONS = {
     "status": _status,
     "watch": _watch,
@@ -232,6 +249,7 @@ _ACTIONS = {
     "mode": _command(lambda v, a: v.set_mode(a.name), "mode {args.name}"),
     "start": _command(lambda v, a: v.start_mission(), "mission started"),
     "estop": _estop,
+    "param": _param,
 }
 
 
@@ -242,6 +260,10 @@ def _prepare(args):
         from gcs.mission_files import load_mission
 
         return load_mission(args.file)
+    if args.command == "param" and args.name is not None:
+        from gcs.params import check_name
+
+        check_name(args.name)  # a name MAVLink cannot carry fails before the link opens
     if args.command == "mode":
         from gcs.modes import mode_from_name
 
@@ -291,6 +313,13 @@ def _positive(text: str) -> float:
     value = _number(text, float)
     if not (value > 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _finite(text: str) -> float:
+    value = _number(text, float)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     return value
 
 

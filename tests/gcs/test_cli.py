@@ -83,6 +83,15 @@ def test_mode_arm_disarm_estop(url):
     assert "forced disarm: acknowledged" in out and "HOLD: acknowledged" in out
 
 
+def test_param_list_get_set_and_refusal(url):
+    table = dict(line.split(" ") for line in ok(gcs("--connect", url, "param")).splitlines())
+    assert "WP_SPEED" in table and "FS_GCS_ENABLE" in table and len(table) > 30
+    assert ok(gcs("--connect", url, "param", "WP_SPEED", "2.5")) == "WP_SPEED 2.5\n"
+    assert ok(gcs("--connect", url, "param", "WP_SPEED")) == "WP_SPEED 2.5\n"
+    line = failed(gcs("--connect", url, "param", "WP_SPEED", "99"), "param")
+    assert line.startswith("param: WP_SPEED: vehicle kept 2.5 instead of 99")
+
+
 def test_refused_start_exits_1_with_the_vehicles_reason(url):
     ok(gcs("--connect", url, "clear"))
     line = failed(gcs("--connect", url, "start"), "start")
@@ -129,6 +138,7 @@ def test_bad_usage_exits_2():
         (["--timeout", "nan", "status"], "argument --timeout: must be a finite number > 0, got nan"),
         (["upload"], "the following arguments are required: FILE"),
         (["mode"], "the following arguments are required: NAME"),
+        (["param", "WP_SPEED", "inf"], "argument VALUE: must be a finite number, got inf"),
         ([], "the following arguments are required: COMMAND"),
     ],
 )
