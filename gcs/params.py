@@ -134,12 +134,13 @@ class _ParamTransaction:
         )
 
 
-class ParamRead(_ParamTransaction):
-    """PARAM_REQUEST_READ by name until its PARAM_VALUE arrives (``result``)."""
+class _OneParam(_ParamTransaction):
+    """One request about one parameter, resent every ``resend_s`` until a PARAM_VALUE answers it."""
 
-    def __init__(
-        self, name: str, *, target_system: int, target_component: int = 1, timeouts: ParamTimeouts = ParamTimeouts()
-    ) -> None:
+    request_type = ""  # the message's name, for the timeout text
+    unanswered = ""  # what a timeout means, for its text
+
+    def __init__(self, name: str, target_system: int, target_component: int, timeouts: ParamTimeouts) -> None:
         super().__init__(target_system, target_component, timeouts)
         self.name = check_name(name)
         self.result: ParamValue | None = None
@@ -148,40 +149,58 @@ class ParamRead(_ParamTransaction):
         self._started_s = now
         return self._send(now)
 
-    def on_message(self, msg, now: float) -> list:
-        if self.done or msg.get_type() != "PARAM_VALUE" or not self._from_target(msg):
-            return []
-        if param_name(msg.param_id) == self.name:
-            self.result = ParamValue.from_message(msg)
-            self._finish()
-        return []
-
     def on_tick(self, now: float) -> list:
         if self.done or self.deadline is None or now < self.deadline:
             return []
         if self.sends >= self.timeouts.attempts:
-            self._finish(
-                ParamTimeout(
-                    self.name,
-                    f"no PARAM_VALUE after {self.sends} PARAM_REQUEST_READ in "
-                    f"{now - self._started_s:.1f} s (does the vehicle have it?)",
-                )
-            )
+            waited = f"{self.sends} {self.request_type} in {now - self._started_s:.1f} s"
+            self._finish(ParamTimeout(self.name, f"no PARAM_VALUE after {waited}{self.unanswered}"))
             return []
         return self._send(now)
 
     def _send(self, now: float) -> list:
         self.sends += 1
         self.deadline = now + self.timeouts.resend_s
-        return [
-            mavlink.MAVLink_param_request_read_message(
-                self.target_system, self.target_component, self.name.encode("ascii"), -1
-            )
-        ]
+        return [self._request()]
+
+    def _request(self):
+        raise NotImplementedError
+
+    def _answer(self, msg) -> ParamValue | None:
+        """The PARAM_VALUE for our name from our vehicle, or None."""
+        if msg.get_type() != "PARAM_VALUE" or not self._from_target(msg) or param_name(msg.param_id) != self.name:
+            return None
+        return ParamValue.from_message(msg)
 
 
-class ParamSet(_ParamTransaction):
+class ParamRead(_OneParam):
+    """PARAM_REQUEST_READ by name until its PARAM_VALUE arrives (``result``)."""
+
+    request_type = "PARAM_REQUEST_READ"
+    unanswered = " (does the vehicle have it?)"
+
+    def __init__(
+        self, name: str, *, target_system: int, target_component: int = 1, timeouts: ParamTimeouts = ParamTimeouts()
+    ) -> None:
+        super().__init__(name, target_system, target_component, timeouts)
+
+    def on_message(self, msg, now: float) -> list:
+        if not self.done and (answer := self._answer(msg)) is not None:
+            self.result = answer
+            self._finish()
+        return []
+
+    def _request(self):
+        return mavlink.MAVLink_param_request_read_message(
+            self.target_system, self.target_component, self.name.encode("ascii"), -1
+        )
+
+
+class ParamSet(_OneParam):
     """PARAM_SET until the vehicle's PARAM_VALUE for the name arrives; accepted when it holds the value sent."""
+
+    request_type = "PARAM_SET"
+    unanswered = ": the value is unknown"
 
     def __init__(
         self,
@@ -193,60 +212,32 @@ class ParamSet(_ParamTransaction):
         target_component: int = 1,
         timeouts: ParamTimeouts = ParamTimeouts(),
     ) -> None:
-        super().__init__(target_system, target_component, timeouts)
-        self.name = check_name(name)
+        super().__init__(name, target_system, target_component, timeouts)
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise ValueError(f"{name}: value must be a finite number, got {value!r}")
         self.value = float(value)
         self.param_type = param_type
-        self.result: ParamValue | None = None
         self.reason: str | None = None  # the vehicle's STATUSTEXT about this parameter, if any
 
-    def start(self, now: float) -> list:
-        self._started_s = now
-        return self._send(now)
-
     def on_message(self, msg, now: float) -> list:
-        if self.done or not self._from_target(msg):
+        if self.done:
             return []
-        if msg.get_type() == "STATUSTEXT" and self.name in msg.text:
+        if msg.get_type() == "STATUSTEXT" and self._from_target(msg) and self.name in msg.text:
             self.reason = msg.text
-        elif msg.get_type() == "PARAM_VALUE" and param_name(msg.param_id) == self.name:
-            held = ParamValue.from_message(msg)
+        elif (held := self._answer(msg)) is not None:
             self.result = held
             if _float32(held.value) == _float32(self.value):
                 self._finish()
             else:
                 why = f": {self.reason}" if self.reason else ""
-                self._finish(
-                    ParamRejected(
-                        self.name, f"vehicle kept {held.value:g} instead of {self.value:g}{why}", value=held.value
-                    )
-                )
+                text = f"vehicle kept {held.value:g} instead of {self.value:g}{why}"
+                self._finish(ParamRejected(self.name, text, value=held.value))
         return []
 
-    def on_tick(self, now: float) -> list:
-        if self.done or self.deadline is None or now < self.deadline:
-            return []
-        if self.sends >= self.timeouts.attempts:
-            self._finish(
-                ParamTimeout(
-                    self.name,
-                    f"no PARAM_VALUE after {self.sends} PARAM_SET in "
-                    f"{now - self._started_s:.1f} s: the value is unknown",
-                )
-            )
-            return []
-        return self._send(now)
-
-    def _send(self, now: float) -> list:
-        self.sends += 1
-        self.deadline = now + self.timeouts.resend_s
-        return [
-            mavlink.MAVLink_param_set_message(
-                self.target_system, self.target_component, self.name.encode("ascii"), self.value, self.param_type
-            )
-        ]
+    def _request(self):
+        return mavlink.MAVLink_param_set_message(
+            self.target_system, self.target_component, self.name.encode("ascii"), self.value, self.param_type
+        )
 
 
 class ParamFetch(_ParamTransaction):

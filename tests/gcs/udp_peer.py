@@ -1,7 +1,9 @@
 """A minimal MAVLink peer on real UDP for connection-level tests: it beats like a flight controller and records.
 
 Only the link layer is exercised with it (heartbeat, link state, several system ids, signing, tlog, concurrent
-sends); commands, missions and the emergency stop are tested against the simulator process.
+sends); commands, missions and the emergency stop are tested against the simulator process. It plays the vehicle
+side (autopilot HEARTBEAT, signing, scripted answers), which is why it is not ``tests/sim/peer.Peer``: that one
+plays a ground station talking to the simulator.
 """
 
 from __future__ import annotations
