@@ -12,9 +12,7 @@ the MAV_MISSION_RESULT and what the vehicle now holds. The names of ``gcs.missio
 
 from __future__ import annotations
 
-import contextlib
 import math
-import queue
 import threading
 import time
 import weakref
@@ -24,6 +22,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import MissionItem, command_name, validate_item
+from gcs.driver import ProgressCallback, drive
 from gcs.errors import MissionError, MissionRejected, mission_result_name
 from gcs.mission_compare import INT_DEG_TOLERANCE, ItemMismatch, compare_missions
 from gcs.mission_protocol import (
@@ -49,8 +48,6 @@ from gcs.mission_protocol import (
     TransferStatus,
     UploadTransfer,
 )
-
-ProgressCallback = Callable[[int, int], None]  # (items done, items total)
 
 
 @dataclass(frozen=True)
@@ -78,10 +75,6 @@ MAX_ITEMS = 0xFFFF
 
 #: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
 DEFAULT_DOWNLOAD_WINDOW = 8
-
-#: longest sleep of the drive loop, so a cancel event is noticed promptly
-_MAX_WAIT_S = 0.05
-
 
 _LOCKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LOCKS_GUARD = threading.Lock()
@@ -254,49 +247,13 @@ class MissionClient:
 
     def _drive(self, transfer: Transfer, cancel: threading.Event | None, progress: ProgressCallback | None) -> None:
         """Run ``transfer`` to its end: wake on each message or deadline, send what it asks for."""
-        inbox: queue.SimpleQueue = queue.SimpleQueue()
-
-        def deliver(msg) -> None:
-            if self._accepts(msg):
-                inbox.put(msg)
-
-        unsubscribe = self.conn.subscribe(deliver, types=set(_MISSION_TYPES))
-        last_progress = None
-        try:
-            self._send(transfer.start(self.clock()))
-            while transfer.running:
-                if cancel is not None and cancel.is_set():
-                    self._send(transfer.cancel(self.clock()))
-                    break
-                wait = _MAX_WAIT_S if transfer.deadline is None else transfer.deadline - self.clock()
-                try:
-                    msg = inbox.get(timeout=min(max(wait, 0.0), _MAX_WAIT_S))
-                except queue.Empty:
-                    msg = None
-                now = self.clock()
-                out = transfer.on_message(msg, now) if msg is not None else []
-                out += transfer.on_tick(now)
-                self._send(out)
-                current = getattr(transfer, "progress", None)
-                if progress is not None and current is not None and current != last_progress:
-                    last_progress = current
-                    progress(*current)
-        except BaseException:
-            # A progress callback that raised, or Ctrl-C: do not leave the vehicle waiting mid-transfer.
-            with contextlib.suppress(Exception):
-                self._send(transfer.cancel(self.clock()))
-            raise
-        finally:
-            unsubscribe()
+        drive(self.conn, transfer, types=_MISSION_TYPES, accept=self._accepts, clock=self.clock, progress=progress,
+              cancel=cancel)  # fmt: skip
 
     def _run(self, transfer: Transfer, cancel: threading.Event | None, progress: ProgressCallback | None) -> None:
         self._drive(transfer, cancel, progress)
         if transfer.error is not None:
             raise transfer.error
-
-    def _send(self, messages: list) -> None:
-        for msg in messages:
-            self.conn.send(msg)
 
 
 __all__ = [

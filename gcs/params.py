@@ -22,7 +22,6 @@ emergency stop is never queued behind it.
 from __future__ import annotations
 
 import math
-import queue
 import struct
 import time
 from collections.abc import Callable
@@ -30,15 +29,13 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.driver import ProgressCallback, drive
 from gcs.errors import ParamError, ParamRejected, ParamTimeout
 
 #: MAVLink's limit on a parameter name (PARAM_VALUE.param_id is char[16])
 MAX_NAME_LENGTH = 16
 
 _TYPES = frozenset({"PARAM_VALUE", "STATUSTEXT"})
-_MAX_WAIT_S = 0.05  # longest sleep of the drive loop
-
-ProgressCallback = Callable[[int, int], None]  # (values received, param_count)
 
 
 @dataclass(frozen=True)
@@ -125,10 +122,20 @@ class _ParamTransaction:
     def done(self) -> bool:
         return self._done
 
+    @property
+    def running(self) -> bool:
+        return not self._done
+
+    def cancel(self, now: float) -> list:
+        """Stop waiting (nothing to tell the vehicle: the parameter protocol has no transaction to end)."""
+        if not self._done:
+            self._finish(ParamError(getattr(self, "name", None), "cancelled by the caller"))
+        return []
+
     def _finish(self, error: ParamError | None = None) -> None:
         self._done, self.error, self.deadline = True, error, None
 
-    def _from_target(self, msg) -> bool:
+    def from_target(self, msg) -> bool:
         return msg.get_srcSystem() == self.target_system and (
             self.target_component == 0 or msg.get_srcComponent() == self.target_component
         )
@@ -168,7 +175,7 @@ class _OneParam(_ParamTransaction):
 
     def _answer(self, msg) -> ParamValue | None:
         """The PARAM_VALUE for our name from our vehicle, or None."""
-        if msg.get_type() != "PARAM_VALUE" or not self._from_target(msg) or param_name(msg.param_id) != self.name:
+        if msg.get_type() != "PARAM_VALUE" or not self.from_target(msg) or param_name(msg.param_id) != self.name:
             return None
         return ParamValue.from_message(msg)
 
@@ -222,7 +229,7 @@ class ParamSet(_OneParam):
     def on_message(self, msg, now: float) -> list:
         if self.done:
             return []
-        if msg.get_type() == "STATUSTEXT" and self._from_target(msg) and self.name in msg.text:
+        if msg.get_type() == "STATUSTEXT" and self.from_target(msg) and self.name in msg.text:
             self.reason = msg.text
         elif (held := self._answer(msg)) is not None:
             self.result = held
@@ -272,7 +279,7 @@ class ParamFetch(_ParamTransaction):
         return [mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)]
 
     def on_message(self, msg, now: float) -> list:
-        if self.done or msg.get_type() != "PARAM_VALUE" or not self._from_target(msg):
+        if self.done or msg.get_type() != "PARAM_VALUE" or not self.from_target(msg):
             return []
         value = ParamValue.from_message(msg)
         if self.count is None and value.count > 0:
@@ -367,36 +374,17 @@ class ParamClient:
         }
 
     def _run(self, tx, progress: ProgressCallback | None = None):
-        inbox: queue.SimpleQueue = queue.SimpleQueue()
-        unsubscribe = self.conn.subscribe(inbox.put, set(_TYPES))  # before the first send: no answer lost
-        last = None
-        try:
-            self._send(tx.start(self.clock()))
-            while not tx.done:
-                wait = _MAX_WAIT_S if tx.deadline is None else tx.deadline - self.clock()
-                try:
-                    msg = inbox.get(timeout=min(max(wait, 0.0), _MAX_WAIT_S))
-                except queue.Empty:
-                    msg = None
-                now = self.clock()
-                if msg is not None:
-                    if msg.get_type() == "PARAM_VALUE" and tx._from_target(msg):
-                        self._types[param_name(msg.param_id)] = msg.param_type
-                    self._send(tx.on_message(msg, now))
-                self._send(tx.on_tick(now))
-                current = getattr(tx, "progress", None)
-                if progress is not None and current is not None and current != last:
-                    last = current
-                    progress(*current)
-        finally:
-            unsubscribe()
+        def accept(msg) -> bool:
+            if not tx.from_target(msg):
+                return False
+            if msg.get_type() == "PARAM_VALUE":
+                self._types[param_name(msg.param_id)] = msg.param_type
+            return True
+
+        drive(self.conn, tx, types=_TYPES, accept=accept, clock=self.clock, progress=progress)
         if tx.error is not None:
             raise tx.error
         return tx
-
-    def _send(self, messages: list) -> None:
-        for msg in messages:
-            self.conn.send(msg)
 
 
 __all__ = [
