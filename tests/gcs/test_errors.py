@@ -8,6 +8,8 @@ import inspect
 import pkgutil
 import re
 
+import pytest
+
 import gcs
 import gcs.errors as errors
 
@@ -62,3 +64,17 @@ def test_old_import_paths_give_the_family_classes():
     assert MissionVerifyFailed is errors.MissionVerifyFailed
     assert SigningKeyError is errors.SigningKeyError
     assert issubclass(SigningKeyError, ValueError)  # callers that caught ValueError before still do
+
+
+def test_public_names_of_the_package():
+    """The names the web app and scripts import from ``gcs`` (httpx's test_exported_members): each resolves to the
+    object of its capability module, and every exception of the family is among them."""
+    for name in gcs.__all__:
+        obj = getattr(gcs, name)
+        assert getattr(obj, "__name__", name) == name
+    assert {n for n in errors.__all__ if n[0].isupper()} <= set(gcs.__all__)
+    wanted = {"Connection", "Vehicle", "VehicleState", "StateTracker", "MissionClient", "EmergencyStop", "ParamClient"}
+    assert wanted <= set(gcs.__all__)
+    assert gcs.Vehicle is importlib.import_module("gcs.vehicle").Vehicle
+    with pytest.raises(AttributeError, match="module 'gcs' has no attribute 'Nope'"):
+        _ = gcs.Nope
