@@ -180,7 +180,7 @@ class FlightController:
         self.component_id = M.MAV_COMP_ID_AUTOPILOT1
         self.mode = Mode.HOLD
         self.armed = False
-        self.home_lat_deg, self.home_lon_deg = world.frame.lat0_deg, world.frame.lon0_deg
+        self._announced_home = navigator.home  # what HOME_POSITION last told the links
         self.home_alt_m = home_alt_m
         self.rc = RcOverride()
         self.last_gcs_heartbeat_wall_s: float | None = None
@@ -241,6 +241,14 @@ class FlightController:
     def time_s(self) -> float:
         return self.world.time_s
 
+    @property
+    def home_lat_deg(self) -> float:
+        return self.navigator.home[0]  # the navigator's home is the one source of truth (RTL, local items)
+
+    @property
+    def home_lon_deg(self) -> float:
+        return self.navigator.home[1]
+
     def handle(self, link: int, msg: mavlink.MAVLink_message) -> None:
         """Act on one message that the router says is for us (or broadcast)."""
         if self.mission.handle(link, msg):
@@ -292,7 +300,8 @@ class FlightController:
             rudder_norm=self._last_command.rudder_rad / self.rudder_limit_rad, throttle=self._last_command.throttle,
             mode=self.mode, armed=self.armed, failsafe=self.failsafe_active,
             mission_seq=self.mission_store.current_seq, mission_count=self.mission_store.download_count(0),
-            xtrack_error_m=nav.xtrack_error_m if nav else 0.0, nav_bearing_rad=nav.nav_bearing_rad if nav else 0.0,
+            xtrack_error_m=nav.mavlink_xtrack_error_m if nav else 0.0,
+            nav_bearing_rad=nav.nav_bearing_rad if nav else 0.0,
             target_bearing_rad=nav.target_bearing_rad if nav else 0.0, wp_dist_m=nav.wp_dist_m if nav else 0.0,
             rc_channels=self.rc.channels, home_lat_deg=self.home_lat_deg, home_lon_deg=self.home_lon_deg,
             home_north_m=home_ne[0], home_east_m=home_ne[1],
@@ -365,8 +374,8 @@ class FlightController:
         for text in out.messages:  # the navigator's messages carry no severity; its refusals start like these
             warn = text.startswith(("Skipping", "Mission stopped"))
             self.statustext(Severity.WARNING if warn else Severity.INFO, text)
-        if self.navigator.home != (self.home_lat_deg, self.home_lon_deg):  # a DO_SET_HOME mission item
-            self._set_home(*self.navigator.home)
+        if out.home_changed and self.navigator.home != self._announced_home:  # a DO_SET_HOME mission item
+            self._announce_home()
         if (
             self.mode is Mode.AUTO
             and out.current_seq != self.mission_store.current_seq
@@ -660,8 +669,11 @@ class FlightController:
         return ACCEPTED
 
     def _set_home(self, lat: float, lon: float) -> None:
-        self.home_lat_deg, self.home_lon_deg = lat, lon
         self.navigator.home = (lat, lon)
+        self._announce_home()
+
+    def _announce_home(self) -> None:
+        self._announced_home = self.navigator.home
         self._send(None, telemetry.home_position(self.snapshot()))  # every link learns the new home
 
     def _cmd_rtl(self, req: CommandRequest, reply: Reply) -> Outcome:

@@ -99,7 +99,7 @@ class Snapshot:
     failsafe: bool
     mission_seq: int
     mission_count: int
-    xtrack_error_m: float = 0.0
+    xtrack_error_m: float = 0.0  # ArduPilot's sign: + = left of the track
     nav_bearing_rad: float = 0.0
     target_bearing_rad: float = 0.0
     wp_dist_m: float = 0.0

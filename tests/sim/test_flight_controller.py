@@ -381,7 +381,8 @@ def test_nav_controller_output_and_mission_current_follow_the_navigator(bench):
     nav_out = bench.fc._nav
     assert abs(nav_out.xtrack_error_m) > 3.0
     nav = _requested(bench, M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT)
-    assert nav.xtrack_error == pytest.approx(nav_out.xtrack_error_m, abs=1e-4)
+    assert nav.xtrack_error == pytest.approx(nav_out.mavlink_xtrack_error_m, abs=1e-4)
+    assert nav.xtrack_error < -3.0, "east of a northbound leg is right of it: negative, as ArduPilot reports it"
     assert (nav.wp_dist, nav.nav_bearing, nav.target_bearing) == (
         round(nav_out.wp_dist_m), round(math.degrees(nav_out.nav_bearing_rad)),
         round(math.degrees(nav_out.target_bearing_rad)),
