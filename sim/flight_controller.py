@@ -25,8 +25,13 @@ What ArduPilot does and we do too:
   without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
 - GUIDED: an attitude (yaw-rate) target older than 1 s (wall) stops the boat; a position target is kept until
   reached. Local frames as Rover reads them (BODY_* offsets in the boat's axes).
-- Parameters: list/read/set with PARAM_VALUE (float-cast values, index/count); refused sets answer with the
-  unchanged value and a STATUSTEXT naming the parameter and range. SYSID_THISMAV applies at the next start.
+- Parameters: list/read/set with PARAM_VALUE (float-cast values, index/count); the list goes to the asking link in
+  paced bursts (PARAM_LIST_BURST per PARAM_LIST_GAP_S wall) from ``tick``, as ArduPilot streams it; refused sets
+  answer with the unchanged value and a STATUSTEXT naming the parameter and range. SYSID_THISMAV applies at the
+  next start.
+- Telemetry: group streams (SRn_, REQUEST_DATA_STREAM) capped at ``max_wall_hz`` wall; a stream a peer set with
+  SET_MESSAGE_INTERVAL keeps its simulated rate up to ``max_requested_wall_hz`` (``sim.telemetry``).
+  NAV_CONTROLLER_OUTPUT.xtrack_error has ArduPilot's sign (+ = left of the track).
 - Disarmed: rudder centred, no thrust.
 """
 
