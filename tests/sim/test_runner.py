@@ -12,6 +12,13 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import sim.__main__ as cli
+from sim.clock import Pacer
+from sim.config import load_config
+from sim.flight_controller import FlightController
+from sim.navigator import Navigator
+from sim.params import ParamStore
+from sim.routing import Router
+from sim.runner import Runner
 from sim.world import World
 from tests.harness import free_udp_port
 
@@ -49,6 +56,27 @@ def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monke
     assert "ZeroDivisionError: hull resistance divided by zero" in first
     assert "traceback of the cause" in err and "in step" in err
     assert any(sev == mavlink.MAV_SEVERITY_EMERGENCY and "simulation stopped" in text for sev, text in texts), texts
+
+
+def test_a_message_handler_bug_is_logged_with_its_sender_and_the_loop_goes_on(tmp_path, capsys):
+    """Unlike a bug in the boat's step, a bug triggered by one received message only costs that message."""
+    world = World(load_config())
+    fc = FlightController(world, Navigator(world.frame), ParamStore(tmp_path / "p.json"), send=lambda *_: None,
+                          link_count=1)  # fmt: skip
+    runner = Runner(fc, [], Router(1), Pacer(10.0))
+
+    def broken(link, msg):
+        raise KeyError("no such thing")
+
+    fc.handle = broken
+    codec = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    msg = mavlink.MAVLink(None).parse_buffer(mavlink.MAVLink_param_request_list_message(1, 1).pack(codec))[0]
+    runner._handle(0, msg)
+    assert runner.stats.handler_errors == 1
+    err = capsys.readouterr().err
+    assert "usv-sim: error handling PARAM_REQUEST_LIST from 255/190" in err and "KeyError: 'no such thing'" in err
+    runner.turn()  # and the loop still turns
+    assert runner.stats.turns == 1
 
 
 @pytest.mark.parametrize(
