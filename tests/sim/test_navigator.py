@@ -371,11 +371,14 @@ def test_home_has_one_source_of_truth_that_set_home_items_and_rtl_share():
     nav.rtl()  # no argument: the navigator's home
     fly(world, nav, world.time_s + 120.0)
     assert math.dist((world.state.north_m, world.state.east_m), (20.0, 0.0)) < 4.0
+    other = world.frame.to_wgs84(0.0, -10.0)
+    nav.rtl(other)  # the flight controller's form: moves the one home, then goes there
+    assert nav.home == other and nav.update(world.measure()).home_changed
     with pytest.raises(ValueError, match="latitude 91"):
         nav.set_home(91.0, 0.0)
     with pytest.raises(ValueError, match="longitude nan"):
         nav.home = (0.0, math.nan)
-    assert nav.home == new_home
+    assert nav.home == other
 
 
 def test_nav_controller_output_sign_follows_ardupilot():
@@ -389,3 +392,102 @@ def test_nav_controller_output_sign_follows_ardupilot():
     assert out.xtrack_error_m == pytest.approx(5.0)
     assert out.mavlink_xtrack_error_m == pytest.approx(-5.0)
     assert out.command.rudder_rad < 0.0  # steers back to port
+
+
+def test_l1_uses_the_course_over_ground_not_the_heading():
+    """Crabbing (heading east, moving north) with the leg start to the north-north-east: turn to starboard."""
+    leg = Segment.between(0.0, 0.0, 100.0, 0.0)
+    result = l1_lateral_acceleration((-50.0, -20.0), (1.5, 0.0), math.pi / 2, leg, period_s=10.0, damping=0.75)
+    assert result.lateral_accel_m_s2 > 0.0
+
+
+def test_turn_rate_feed_forward_scales_with_speed_and_the_demand_is_limited():
+    params = NavParams()
+    ctrl = TurnRateController()
+    at_cruise = ctrl.update(0.1, 0.1, 1.55, 1.55, params, 0.0)  # no error: feed-forward alone
+    assert at_cruise == pytest.approx(params.str_rat_ff * 0.1)
+    assert ctrl.update(0.1, 0.1, 3.1, 1.55, params, 0.0) == pytest.approx(at_cruise / 2.0)  # rudder bites harder
+    soft = NavParams(str_rat_ff=1.0)  # so that the output does not saturate at the limit
+    limit = math.radians(soft.str_rat_max_deg_s)
+    assert ctrl.update(5.0, limit, 1.55, 1.55, soft, 0.0) == pytest.approx(soft.str_rat_ff * limit)
+
+
+def test_waypoint_hold_time_and_condition_distance():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    items = mission(
+        world,
+        (WP, 30.0, 0.0, 10.0, 0),  # 1: hold 10 s
+        (WP, 30.0, 60.0, 0, 0),  # 2
+        (mavlink.MAV_CMD_CONDITION_DISTANCE, None, None, 20.0, 0),  # 3: item 4 waits until within 20 m of item 2
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, None, None, 1, 1.0),  # 4
+    )
+    nav.start_mission(items, 1)
+    outputs = fly(world, nav, 300.0)
+    t_arrive = next(i for i, o in enumerate(outputs) if 1 in o.reached) * NAV_DT_S
+    t_leave = next(i for i, o in enumerate(outputs) if o.current_seq == 2) * NAV_DT_S
+    assert t_leave - t_arrive == pytest.approx(10.0, abs=0.2)
+    assert "Holding at item 1 for 10 s" in messages(outputs)
+    at_speed = next(o for o in outputs if "Speed set to 1.0 m/s by item 4" in o.messages)
+    assert 17.0 < at_speed.wp_dist_m <= 20.0
+    assert outputs[-1].finished
+
+
+def test_positions_here_local_enu_and_offset_items():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    items = mission(world, (WP, 20.0, 0.0, 0, 0))
+    here = MissionItem(seq=2, command=WP, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=0.0, y=0.0)  # "here"
+    enu = MissionItem(seq=3, command=WP, frame=mavlink.MAV_FRAME_LOCAL_ENU, x=10.0, y=40.0)  # 10 m E, 40 m N of home
+    offset = MissionItem(seq=4, command=WP, frame=mavlink.MAV_FRAME_LOCAL_OFFSET_NED, x=0.0, y=-25.0)  # 25 m W of boat
+    nav.start_mission([*items, here, enu, offset], 1)
+    outputs = fly(world, nav, 300.0)
+    assert reached(outputs) == [1, 2, 3, 4]
+    t1, t2 = (next(i for i, o in enumerate(outputs) if s in o.reached) for s in (1, 2))
+    assert t2 - t1 <= 1  # "here" is reached at the next step
+    at_3 = next(i for i, o in enumerate(outputs) if 3 in o.reached)
+    end = (world.state.north_m, world.state.east_m)
+    assert at_3 > t2
+    assert end[0] == pytest.approx(40.0, abs=5.0) and end[1] == pytest.approx(10.0 - 25.0, abs=5.0)
+
+
+def test_do_change_speed_is_capped_and_set_home_here_uses_the_boats_position():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    items = mission(
+        world, (mavlink.MAV_CMD_DO_CHANGE_SPEED, None, None, 1, 5.0), (WP, 30.0, 0.0, 0, 0), (WP, 30.0, 30.0, 0, 0)
+    )
+    # DO items run while the NAV command before them is flown: this one from the arrival at item 2 on
+    items.append(MissionItem(seq=4, command=mavlink.MAV_CMD_DO_SET_HOME, frame=mavlink.MAV_FRAME_MISSION, param1=1.0))
+    nav.set_speed(2.5)
+    nav.start_mission(items, 1)
+    assert nav.target_speed_m_s == NavParams().cruise_speed_m_s  # AUTO starts at WP_SPEED
+    outputs = fly(world, nav, 200.0, params=NavParams(speed_max_m_s=2.0))
+    assert "Speed set to 2.0 m/s by item 1" in messages(outputs)
+    assert math.dist(world.frame.to_ne(*nav.home), (30.0, 0.0)) < 3.0  # home moved to where the boat was
+
+
+def test_jump_loop_without_a_waypoint_stops_the_mission():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    nav.start_mission(mission(world, (WP, 20.0, 0.0, 0, 0), (mavlink.MAV_CMD_DO_JUMP, None, None, 2, -1)), 1)
+    outputs = fly(world, nav, 120.0)
+    said = messages(outputs)
+    assert said[-2:] == ["Mission stopped: DO_JUMP loop without a waypoint at item 2", "Mission complete"]
+    assert outputs[-1].finished
+
+
+def test_the_boat_slows_to_stop_at_the_last_waypoint_and_lateral_acceleration_is_limited():
+    world = make_world((45.0, 10.0))
+    nav = Navigator(world.frame)
+    params = NavParams(turn_max_g=0.02)
+    nav.start_mission(mission(world, (WP, 0.0, 60.0, 0, 0)), 1)  # due east, the boat heads north: a hard turn
+    limit, out = params.turn_max_g * 9.81, None
+    while world.time_s < 200.0 and not (out and out.finished):
+        meas = world.measure()
+        out = nav.update(meas, params)
+        if out.activity is Activity.MISSION:  # on the leg (station keeping at the end steers by heading)
+            assert abs(out.desired_turn_rate_rad_s) * max(0.3, meas.ground_speed_m_s) <= limit + 1e-9
+        world.step(out.command, NAV_DT_S)
+    assert out.finished
+    assert world.measure().ground_speed_m_s < 1.3  # braked: it does not run past at 1.55 m/s
