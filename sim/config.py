@@ -92,6 +92,8 @@ class VesselConfig:
     rudder_lift_slope_1_rad: float = _num(3.0, 0.1, 10.0, "1/rad", "rudder lift coefficient slope dC_L/dalpha")
     rudder_x_m: float = _num(-1.0, -100.0, 0.0, "m", "rudder position aft of the centre of gravity")
     prop_wash: float = _num(0.5, 0.0, 5.0, "-", "share of thrust-induced slipstream over the rudder")
+    prop_diameter_m: float = _num(0.15, 0.01, 10.0, "m", "propeller diameter (assumed), for the slipstream speed")
+    rudder_stall_deg: float = _num(35.0, 5.0, 90.0, "deg", "angle of attack where the rudder's lift stops growing")
 
     def __post_init__(self) -> None:
         _check_fields(self, "vessel")

@@ -30,7 +30,7 @@ sway only from external force:  (m - Y_vdot) v' = -Y_v v - Y_|v|v |v| v + Y_ext 
 
 The rudder is a lifting foil at x_r (< 0, aft) in the hull flow plus part of the propeller slipstream:
 V_x^2 = max(u, 0)^2 + w 8 thrust / (rho pi D_p^2),  v_r = v + x_r r,  alpha = delta + atan2(v_r, V_x),
-L = 1/2 rho A_r C_L(alpha) (V_x^2 + v_r^2) with C_L = C_La alpha (stalls at 35 deg),
+L = 1/2 rho A_r C_L(alpha) (V_x^2 + v_r^2) with C_L = C_La alpha, held beyond the stall angle (35 deg),
 tau_rudder = [-L sin delta, -L cos delta, -x_r L cos delta]: positive rudder turns to starboard (r > 0), as the
 Nomoto model's K > 0 does. With the defaults (``sim/default.toml``) a +/-15 deg zigzag at cruise identifies as
 K = 0.52 1/s, T = 0.46 s (``autopilot.identification.fit_nomoto``), near the physical HEU-3 reading K = 0.42 1/s,
@@ -47,8 +47,6 @@ from dataclasses import dataclass
 
 from sim.config import VesselConfig
 
-_STALL_RAD = math.radians(35.0)
-_PROP_DIAMETER_M = 0.15  # assumed propeller diameter (the paper gives none), for the slipstream speed
 _MIN_SPEED_SCALE = 0.1  # speed-scaled damping and Nomoto gains never drop below 10 % of their cruise values
 
 
@@ -230,7 +228,8 @@ class ThreeDofModel(_Model):
         self.yvv, self.nrr = cfg.sway_quadratic_damping_n_s2_m2, cfg.yaw_quadratic_damping_n_m_s2
         self.xr = cfg.rudder_x_m
         self.lift = 0.5 * water_density_kg_m3 * cfg.rudder_area_m2 * cfg.rudder_lift_slope_1_rad
-        self.wash = cfg.prop_wash * 8.0 / (water_density_kg_m3 * math.pi * _PROP_DIAMETER_M**2)
+        self.wash = cfg.prop_wash * 8.0 / (water_density_kg_m3 * math.pi * cfg.prop_diameter_m**2)
+        self.stall = math.radians(cfg.rudder_stall_deg)
 
         self._hull = self._make_hull()
         self.integrate = self._make_integrate()
@@ -240,7 +239,7 @@ class ThreeDofModel(_Model):
         u0, m11, m22, m33, xr, lift_k, wash = self.u0, self.m11, self.m22, self.m33, self.xr, self.lift, self.wash
         m_ya, m_xa, munk = self.m + self.ya, self.m + self.xa, self.ya - self.xa
         xu, xuu, yv, yr, nv, nr, yvv, nrr = self.xu, self.xuu, self.yv, self.yr, self.nv, self.nr, self.yvv, self.nrr
-        cos, sin, atan2, sqrt, stall = math.cos, math.sin, math.atan2, math.sqrt, _STALL_RAD
+        cos, sin, atan2, sqrt, stall = math.cos, math.sin, math.atan2, math.sqrt, self.stall
 
         def prepare(delta, thrust, fx, fy, fn):
             wash_v2 = wash * thrust if thrust > 0.0 else 0.0  # slipstream's share of the rudder inflow, squared

@@ -150,15 +150,17 @@ def derivatives(model, state: VesselState, command: ActuatorCommand, h: float = 
     return (after.u_m_s - state.u_m_s) / h, (after.v_m_s - state.v_m_s) / h, (after.r_rad_s - state.r_rad_s) / h
 
 
-def test_three_dof_rudder_is_a_lifting_foil_in_the_local_inflow():
+@pytest.mark.parametrize(("u", "v", "r", "delta_deg"), [(1.5, 0.1, 0.2, 20.0), (1.0, 0.5, 0.0, 35.0)])
+def test_three_dof_rudder_is_a_lifting_foil_in_the_local_inflow(u, v, r, delta_deg):
     """The module docstring's rudder: alpha = delta + atan2(v + x_r r, u), L = 1/2 rho A C_La alpha (u^2 + v_r^2),
-    tau = [-L sin delta, -L cos delta, -x_r L cos delta], with the hull terms of the 3-DOF equations."""
+    tau = [-L sin delta, -L cos delta, -x_r L cos delta], with the hull terms of the 3-DOF equations; the second
+    case is beyond the stall angle, where the lift coefficient is held."""
     cfg = VesselConfig()
     model = make_model(cfg)
-    u, v, r, delta = 1.5, 0.1, 0.2, math.radians(20.0)
+    delta = math.radians(delta_deg)
     state = VesselState(u_m_s=u, v_m_s=v, r_rad_s=r, rudder_rad=delta)  # prop 0: no thrust, no slipstream
     vr = v + cfg.rudder_x_m * r
-    alpha = delta + math.atan2(vr, u)
+    alpha = min(delta + math.atan2(vr, u), math.radians(cfg.rudder_stall_deg))
     lift = 0.5 * 1025.0 * cfg.rudder_area_m2 * cfg.rudder_lift_slope_1_rad * alpha * (u * u + vr * vr)
     m, xa, ya = cfg.mass_kg, cfg.added_mass_surge_kg, cfg.added_mass_sway_kg
     s = u / cfg.cruise_speed_m_s
