@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.connection import Connection, Message
 from gcs.errors import CommandDenied, CommandError, CommandTimeout, CommandUnsupported
 from gcs.modes import RoverMode, mode_from_name, mode_name
+from gcs.statustext import StatusTextJoiner
 
 #: ArduPilot's magic param2 for MAV_CMD_COMPONENT_ARM_DISARM: disarm even while moving / failing checks
 FORCE_ARM_DISARM = 21196.0
@@ -269,31 +270,25 @@ _REASON_WAIT_S = 0.2
 
 
 class _StatusTexts:
-    """Collects the vehicle's warnings (STATUSTEXT severity <= WARNING), joining chunked texts by their id."""
+    """Collects the vehicle's warnings (STATUSTEXT severity <= WARNING), chunked texts joined."""
 
     def __init__(self, conn: Connection, system_id: int) -> None:
         self._system_id = system_id
-        self._parts: list[tuple[int, int, str]] = []  # (id, chunk_seq, text)
+        self._joiner = StatusTextJoiner()
+        self._lines: list[str] = []
         self._arrived = threading.Event()
         self._unsubscribe = conn.subscribe(self._on_text, {"STATUSTEXT"})
 
     def _on_text(self, msg: Message) -> None:
         if msg.get_srcSystem() == self._system_id and msg.severity <= mavlink.MAV_SEVERITY_WARNING:
-            text = msg.text.decode(errors="replace") if isinstance(msg.text, bytes) else msg.text
-            self._parts.append((getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0), text.rstrip("\x00")))
-            self._arrived.set()
+            line = self._joiner.feed(msg)
+            if line is not None:
+                self._lines.append(line)
+                self._arrived.set()
 
     def reason(self, wait_s: float) -> str:
         self._arrived.wait(wait_s)
-        lines: dict[int, list[tuple[int, str]]] = {}
-        order: list[int] = []
-        for number, (text_id, chunk, text) in enumerate(self._parts):
-            key = text_id if text_id != 0 else -1 - number  # id 0: a complete text of its own
-            if key not in lines:
-                lines[key] = []
-                order.append(key)
-            lines[key].append((chunk, text))
-        return "; ".join("".join(t for _, t in sorted(lines[k])) for k in order)
+        return "; ".join(self._lines)
 
     def close(self) -> None:
         self._unsubscribe()

@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.driver import ProgressCallback, drive
 from gcs.errors import ParamError, ParamRejected, ParamTimeout
+from gcs.statustext import StatusTextJoiner
 
 #: MAVLink's limit on a parameter name (PARAM_VALUE.param_id is char[16])
 MAX_NAME_LENGTH = 16
@@ -225,12 +226,15 @@ class ParamSet(_OneParam):
         self.value = float(value)
         self.param_type = param_type
         self.reason: str | None = None  # the vehicle's STATUSTEXT about this parameter, if any
+        self._joiner = StatusTextJoiner()
 
     def on_message(self, msg, now: float) -> list:
         if self.done:
             return []
-        if msg.get_type() == "STATUSTEXT" and self.from_target(msg) and self.name in msg.text:
-            self.reason = msg.text
+        if msg.get_type() == "STATUSTEXT" and self.from_target(msg):
+            line = self._joiner.feed(msg)
+            if line is not None and self.name in line:
+                self.reason = line
         elif (held := self._answer(msg)) is not None:
             self.result = held
             if _float32(held.value) == _float32(self.value):

@@ -13,7 +13,7 @@ GPS_RAW_INT           gps_fix (GPS_FIX_TYPE name without prefix), satellites
 MISSION_CURRENT       mission_seq
 NAV_CONTROLLER_OUTPUT cross_track_error_m, wp_dist_m
 NAMED_VALUE_FLOAT     named_values by name (what the companion publishes: xte, disturbance, rudder...)
-STATUSTEXT            messages, the last ``max_messages`` with severity names
+STATUSTEXT            messages, the last ``max_messages`` with severity names (chunked texts joined)
 ====================  =================================================================================
 
 ``snapshot()`` returns a ``VehicleState``; ``subscribe(callback)`` calls back on every change of telemetry or link
@@ -35,6 +35,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message
 from gcs.modes import mode_name
+from gcs.statustext import StatusTextJoiner
 
 TELEMETRY_TYPES = frozenset(
     {
@@ -129,6 +130,7 @@ class StateTracker:
         self._groups: dict[str, _Timed] = {}
         self._named: dict[str, tuple[float, int, float]] = {}  # name -> (value, component, at_s)
         self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
+        self._joiner = StatusTextJoiner()
         self._callbacks: list[Callable[[VehicleState], None]] = []
         self._unsubscribe = conn.subscribe(self.handle, TELEMETRY_TYPES)
         # a lost link brings no telemetry at all: without this, a stream would go silent instead of saying LOST
@@ -222,7 +224,10 @@ class StateTracker:
     def _on_statustext(self, msg: Message, now: float) -> bool:
         entry = mavlink.enums["MAV_SEVERITY"].get(msg.severity)
         severity = entry.name.removeprefix("MAV_SEVERITY_") if entry is not None else f"severity {msg.severity}"
-        self._texts.append((severity, _text(msg.text), msg.get_srcComponent(), now))
+        line = self._joiner.feed(msg)
+        if line is None:
+            return False  # a chunk of a longer text: wait for the rest
+        self._texts.append((severity, line, msg.get_srcComponent(), now))
         return True
 
     # --- output ---------------------------------------------------------------------------------------------
