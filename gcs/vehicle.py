@@ -111,3 +111,9 @@ class Vehicle:
     def close(self) -> None:
         """Stop tracking state (the connection stays open: it may serve other vehicles)."""
         self.tracker.close()
+
+    def __enter__(self) -> Vehicle:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()

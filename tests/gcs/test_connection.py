@@ -327,9 +327,9 @@ def test_tcp_link_to_the_simulator_survives_a_server_restart():
 def test_vehicle_facade_waits_for_its_system_id(conn, peer):
     from gcs.vehicle import Vehicle
 
-    boat = Vehicle.wait(conn, timeout_s=2.0)  # the first flight controller heard
-    assert boat.system_id == 1 and boat.state.mode == "HOLD" and boat.state.link is LinkState.CONNECTED
-    boat.close()
+    with Vehicle.wait(conn, timeout_s=2.0) as boat:  # the first flight controller heard
+        assert boat.system_id == 1 and boat.state.mode == "HOLD" and boat.state.link is LinkState.CONNECTED
+    assert boat.tracker.handle not in [s.callback for s in conn._subs]  # the block closed its state tracking
     with pytest.raises(LinkTimeout, match="no HEARTBEAT from vehicle 9 on udpin:127.0.0.1:"):
         Vehicle.wait(conn, 9, timeout_s=0.2)
     with pytest.raises(ValueError, match="system_id must be 1..255, got 0"):
