@@ -26,6 +26,7 @@ from sim.vessel import ActuatorCommand
 
 GRAVITY_M_S2 = 9.81
 _REVERSE_THROTTLE = 0.5  # station keeping: most astern throttle when the point is behind
+_REVERSE_MIN_SHARE = 0.3  # station keeping astern: share of _REVERSE_THROTTLE just outside the loiter radius
 _MIN_GUIDANCE_SPEED_M_S = 0.3  # speeds below this are treated as this in rate = a_lat / V and when braking
 _STATION_SPEED_GAIN_1_S = 0.3  # station keeping: target speed per metre outside the loiter radius
 _STATION_HEADING_GAIN_1_S = 1.0  # station keeping: desired turn rate per radian of heading error
@@ -328,7 +329,8 @@ class Navigator:
             self._turn.reset()
             self._speed.reset()
             rate, steer = 0.0, 0.0
-            throttle = -_REVERSE_THROTTLE * min(1.0, (dist - p.loiter_radius_m) / p.loiter_radius_m + 0.3)
+            outside = (dist - p.loiter_radius_m) / p.loiter_radius_m
+            throttle = -_REVERSE_THROTTLE * min(1.0, outside + _REVERSE_MIN_SHARE)
         else:
             rate = _STATION_HEADING_GAIN_1_S * heading_error
             steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)

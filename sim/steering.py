@@ -22,6 +22,11 @@ from autopilot.path import Segment, segment_errors
 if TYPE_CHECKING:  # the gains live in the navigator's parameters
     from sim.navigator import NavParams
 
+_MIN_GROUND_SPEED_M_S = 0.1  # L1 works with at least this speed (ArduPilot's floor), so a stopped boat still steers
+_MIN_L1_M = 0.5  # shortest L1 distance
+_CAPTURE_SIN = 0.7071  # sin(45 deg): the largest track intercept angle, and "far behind the start" (135 deg)
+_FF_MIN_SPEED_SHARE = 0.3  # the turn-rate feed-forward's speed scaling stops growing below 30 % of cruise speed
+
 
 @dataclass(frozen=True)
 class L1Result:
@@ -46,15 +51,15 @@ def l1_lateral_acceleration(
 
     The cross-track and along-track errors are the Serret-Frenet ones of ``autopilot.path.segment_errors``.
     """
-    speed = max(math.hypot(vel[0], vel[1]), 0.1)
-    l1 = max(damping * period_s * speed / math.pi, 0.5)
+    speed = max(math.hypot(vel[0], vel[1]), _MIN_GROUND_SPEED_M_S)
+    l1 = max(damping * period_s * speed / math.pi, _MIN_L1_M)
     k_l1 = 4.0 * damping * damping
     err = segment_errors(segment, pos[0], pos[1], heading_rad)
     un, ue = math.cos(err.tangent_rad), math.sin(err.tangent_rad)
     dn, de = pos[0] - segment.start_n, pos[1] - segment.start_e
     dist_a = math.hypot(dn, de)
     course = math.atan2(vel[1], vel[0])
-    if not segment.is_degenerate and dist_a > l1 and err.along_track_m / max(dist_a, 1.0) < -0.7071:
+    if not segment.is_degenerate and dist_a > l1 and err.along_track_m / max(dist_a, 1.0) < -_CAPTURE_SIN:
         # far behind the leg's start: head for it first
         nav_bearing = math.atan2(-de, -dn)
         eta = nav_bearing - course
@@ -62,7 +67,7 @@ def l1_lateral_acceleration(
         xtrack_vel = vel[1] * un - vel[0] * ue  # + when moving to the right of the track
         along_vel = vel[0] * un + vel[1] * ue
         eta2 = math.atan2(-xtrack_vel, along_vel)
-        eta1 = math.asin(max(-0.7071, min(0.7071, -err.cross_track_m / l1)))  # at most 45 deg intercept
+        eta1 = math.asin(max(-_CAPTURE_SIN, min(_CAPTURE_SIN, -err.cross_track_m / l1)))  # at most 45 deg intercept
         eta = eta1 + eta2
         nav_bearing = err.tangent_rad + eta1
     eta = math.atan2(math.sin(eta), math.cos(eta))
@@ -91,7 +96,7 @@ class TurnRateController:
     ) -> float:
         max_rate = math.radians(gains.str_rat_max_deg_s)
         desired = max(-max_rate, min(max_rate, desired_rad_s))
-        scale = cruise_speed_m_s / max(abs(speed_m_s), 0.3 * cruise_speed_m_s)
+        scale = cruise_speed_m_s / max(abs(speed_m_s), _FF_MIN_SPEED_SHARE * cruise_speed_m_s)
         error = desired - measured_rad_s
         out_unlimited = gains.str_rat_ff * desired * scale + gains.str_rat_p * error + self.integrator
         # integrate only while the output is not saturated in the same direction (anti-windup)
