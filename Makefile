@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv paper test lint bench clean
+.PHONY: venv paper fly sim test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -16,6 +16,12 @@ venv: $(STAMP)
 
 paper: $(STAMP)
 	$(BIN)/python -m autopilot paper --out out/paper
+
+fly: $(STAMP)
+	$(BIN)/python examples/fly_mission.py
+
+sim: $(STAMP)
+	$(BIN)/python -m sim --speedup 1
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -7,7 +7,7 @@ import socket
 from pathlib import Path
 
 # The simulator as a real process lives in the library (examples and benchmarks use it too).
-from sim.process import READY_PREFIX, SimProcess, SimStartError, start_sim, wait_until
+from sim.process import READY_PREFIX, SimProcess, SimStartError, free_udp_port, start_sim, wait_until
 
 __all__ = [
     "READY_PREFIX", "REPO_ROOT", "SimProcess", "SimStartError", "free_tcp_port", "free_udp_port", "start_sim",
@@ -15,13 +15,6 @@ __all__ = [
 ]  # fmt: skip
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def free_tcp_port() -> int:
