@@ -128,6 +128,14 @@ Callback = Callable[[Message], None]
 LinkCallback = Callable[[VehicleLink], None]
 
 
+def text_field(value: str | bytes) -> str:
+    """A MAVLink char[N] field (STATUSTEXT.text, PARAM_VALUE.param_id, NAMED_VALUE_FLOAT.name) as a string: bytes
+    decoded, cut at the first NUL (a full-length field has none)."""
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", errors="replace")
+    return value.split("\x00", 1)[0]
+
+
 @dataclass
 class _Subscription:
     callback: Callback

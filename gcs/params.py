@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.connection import text_field
 from gcs.driver import ProgressCallback, drive
 from gcs.errors import ParamError, ParamRejected, ParamTimeout
 from gcs.statustext import StatusTextJoiner
@@ -88,9 +89,7 @@ class ParamValue:
 
 def param_name(param_id: str | bytes) -> str:
     """PARAM_VALUE.param_id as text (NUL padding removed)."""
-    if isinstance(param_id, bytes):
-        param_id = param_id.decode("ascii", errors="replace")
-    return param_id.split("\0", 1)[0]
+    return text_field(param_id)
 
 
 def check_name(name: str) -> str:

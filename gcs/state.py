@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import Connection, LinkState, Message
+from gcs.connection import Connection, LinkState, Message, text_field
 from gcs.modes import mode_name
 from gcs.statustext import StatusTextJoiner
 
@@ -218,7 +218,7 @@ class StateTracker:
         return self._set("nav", now, cross_track_error_m=float(msg.xtrack_error), wp_dist_m=float(msg.wp_dist))
 
     def _on_named_value(self, msg: Message, now: float) -> bool:
-        self._named[_text(msg.name)] = (float(msg.value), msg.get_srcComponent(), now)
+        self._named[text_field(msg.name)] = (float(msg.value), msg.get_srcComponent(), now)
         return True
 
     def _on_statustext(self, msg: Message, now: float) -> bool:
@@ -285,12 +285,6 @@ class StateTracker:
                 await asyncio.sleep(min_interval_s)
         finally:
             unsubscribe()
-
-
-def _text(value: str | bytes) -> str:
-    if isinstance(value, bytes):
-        value = value.decode("utf-8", errors="replace")
-    return value.rstrip("\x00")
 
 
 _HANDLERS: dict[str, Callable[[StateTracker, Message, float], bool]] = {

@@ -9,15 +9,10 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
+from gcs.connection import text_field
+
 #: characters in one STATUSTEXT.text
 CHUNK_CHARS = 50
-
-
-def statustext_text(value: str | bytes) -> str:
-    """STATUSTEXT.text as a string, NUL padding removed."""
-    if isinstance(value, bytes):
-        value = value.decode("utf-8", errors="replace")
-    return value.split("\x00", 1)[0]
 
 
 class StatusTextJoiner:
@@ -33,7 +28,7 @@ class StatusTextJoiner:
         self._last: dict[tuple[int, int, int], int] = {}  # chunk_seq of the final (short) chunk, once seen
 
     def feed(self, msg) -> str | None:
-        text = statustext_text(msg.text)
+        text = text_field(msg.text)
         text_id = getattr(msg, "id", 0)
         if not text_id:
             return text
@@ -53,4 +48,4 @@ class StatusTextJoiner:
         return None
 
 
-__all__ = ["CHUNK_CHARS", "StatusTextJoiner", "statustext_text"]
+__all__ = ["CHUNK_CHARS", "StatusTextJoiner"]
