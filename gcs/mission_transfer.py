@@ -121,6 +121,12 @@ class MissionClient:
         self.timeouts = timeouts
         self._lock = _transfer_lock(conn, target_system)
 
+    @property
+    def busy(self) -> bool:
+        """A transfer with this vehicle over this connection is running (a new call would wait for it): lets an
+        app answer "busy" at once instead of blocking."""
+        return self._lock.locked()
+
     # --- public operations ----------------------------------------------------------------------------------
     def upload(
         self,

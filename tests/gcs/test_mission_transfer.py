@@ -710,16 +710,19 @@ def test_client_verify_detects_a_vehicle_that_alters_items():
 def test_two_clients_of_one_vehicle_take_turns():
     link = LoopbackLink()
     first, second = MissionClient(link, 1, timeouts=FAST), MissionClient(link, 1, timeouts=FAST)
-    results = []
-    threads = [
-        threading.Thread(target=lambda c=c, n=n: results.append(c.upload(mission(n)).items))
-        for c, n in ((first, 30), (second, 40))
-    ]
+    results, busy_seen = [], []
+
+    def upload(client, n):
+        results.append(client.upload(mission(n), progress=lambda *_: busy_seen.append(second.busy)).items)
+
+    assert not first.busy
+    threads = [threading.Thread(target=upload, args=(c, n)) for c, n in ((first, 30), (second, 40))]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join(10)
     assert sorted(results) == [30, 40]  # neither upload was refused or confused by the other
+    assert busy_seen and all(busy_seen) and not first.busy  # shared: busy for every client of the vehicle
     assert len(link.store.items()) in (30, 40)
 
 
