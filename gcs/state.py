@@ -272,7 +272,10 @@ class StateTracker:
         def on_change(_snap: VehicleState) -> None:
             if not pending.is_set():
                 pending.set()
-                loop.call_soon_threadsafe(changed.set)
+                try:
+                    loop.call_soon_threadsafe(changed.set)
+                except RuntimeError:  # the loop was closed under a stream never closed: stop feeding it
+                    unsubscribe()
 
         unsubscribe = self.subscribe(on_change)
         try:

@@ -237,3 +237,12 @@ def test_async_updates_say_when_the_link_is_lost_although_no_telemetry_comes():
         finally:
             peer.close()
     assert links[0] is LinkState.CONNECTED and links[-1] is LinkState.LOST
+
+
+def test_a_stream_whose_event_loop_closed_unsubscribes_itself(tracker):
+    loop = asyncio.new_event_loop()
+    stream = tracker.updates()
+    loop.run_until_complete(anext(stream))
+    loop.close()  # without closing the stream first (an app that crashed)
+    tracker.handle(received(heartbeat(RoverMode.HOLD, armed=False)))  # must not raise in the receive thread
+    assert tracker._callbacks == []
