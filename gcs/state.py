@@ -11,7 +11,7 @@ ATTITUDE              heading_deg from yaw (rad) when nothing better has come
 SYS_STATUS            battery_voltage_v (mV), battery_remaining_pct
 GPS_RAW_INT           gps_fix (GPS_FIX_TYPE name without prefix), satellites
 MISSION_CURRENT       mission_seq
-NAV_CONTROLLER_OUTPUT cross_track_error_m, wp_dist_m
+NAV_CONTROLLER_OUTPUT cross_track_error_m (ArduPilot's sign: + = left of the track), wp_dist_m
 NAMED_VALUE_FLOAT     named_values by name (what the companion publishes: xte, disturbance, rudder...)
 STATUSTEXT            messages, the last ``max_messages`` with severity names (chunked texts joined)
 ====================  =================================================================================
@@ -94,7 +94,7 @@ class VehicleState:
     gps_age_s: float | None = None
     mission_seq: int | None = None
     mission_age_s: float | None = None
-    cross_track_error_m: float | None = None
+    cross_track_error_m: float | None = None  # as NAV_CONTROLLER_OUTPUT: ArduPilot's sign, + = left of track
     wp_dist_m: float | None = None
     nav_age_s: float | None = None
     named_values: tuple[NamedValue, ...] = ()
