@@ -169,7 +169,9 @@ class Transfer:
         return self.status is TransferStatus.RUNNING
 
     def start(self, now: float) -> list:
-        raise NotImplementedError
+        """Begin the exchange; the messages to send first (by default the one ``_resend`` repeats)."""
+        self._begin(now)
+        return self._resend()
 
     def on_message(self, msg, now: float) -> list:
         raise NotImplementedError
@@ -584,10 +586,6 @@ class ClearTransfer(Transfer):
         super().__init__(target_system, target_component, timeouts)
         self.mission_type = _check_mission_type(mission_type)
 
-    def start(self, now: float) -> list:
-        self._begin(now)
-        return self._resend()
-
     def _resend(self) -> list:
         return [mavlink.MAVLink_mission_clear_all_message(self.target_system, self.target_component, self.mission_type)]
 
@@ -623,10 +621,6 @@ class SetCurrentTransfer(Transfer):
             raise ValueError(f"seq must be an integer in 0..65535, got {seq!r}")
         super().__init__(target_system, target_component, timeouts)
         self.seq = seq
-
-    def start(self, now: float) -> list:
-        self._begin(now)
-        return self._resend()
 
     def _resend(self) -> list:
         return [mavlink.MAVLink_mission_set_current_message(self.target_system, self.target_component, self.seq)]
