@@ -12,6 +12,7 @@ cores), so they vary with load; the median is the figure to read.
 
 from __future__ import annotations
 
+import random
 import statistics
 import threading
 import time
@@ -30,6 +31,7 @@ REPEATS = {"loopback": 5, "20% loss": 2}
 LOSS = LinkImpairment(drop=0.2, duplicate=0.02, reorder=0.02)
 STOPS = 200
 STOPS_DURING_UPLOAD = 20
+STOPS_CONFIRMED = 10  # each waits for a 1 Hz HEARTBEAT
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -64,7 +66,7 @@ def bench_estop(url: str) -> list[str]:
     with Connection(url) as conn:
         conn.wait_vehicle(1, 10.0)
         tracker = StateTracker(conn, 1)  # telemetry is being folded in while we stop
-        stop = EmergencyStop(conn, 1)
+        stop = EmergencyStop(conn, 1, confirm_timeout_s=0)  # call -> ACK; the HEARTBEAT check is timed below
         for _ in range(STOPS):
             started = time.monotonic()
             report = stop()
@@ -73,6 +75,16 @@ def bench_estop(url: str) -> list[str]:
                 raise RuntimeError(report.summary())
             disarm.append(report.disarm.latency_s or float("nan"))
             time.sleep(0.005)
+        confirmed = []
+        confirming = EmergencyStop(conn, 1)
+        phases = random.Random(3)
+        for _ in range(STOPS_CONFIRMED):
+            time.sleep(phases.uniform(0.0, 1.0))  # not phase-locked to the 1 Hz HEARTBEAT
+            started = time.monotonic()
+            report = confirming()
+            if report.disarm_confirmed is not True:
+                raise RuntimeError(report.summary())
+            confirmed.append(time.monotonic() - started)
         streamed = conn.messages_received
         tracker.close()
     during = stops_during_uploads(url)
@@ -81,6 +93,7 @@ def bench_estop(url: str) -> list[str]:
         ("disarm + HOLD ACKed", full),
         ("forced disarm ACKed", disarm),
         ("mid 500-item upload", during),
+        ("HEARTBEAT disarmed", confirmed),
     ):
         ms = [v * 1000 for v in values]
         rows.append(f"| {name:<20} | {len(ms):>5} | {statistics.median(ms):9.2f} | {percentile(ms, 99):7.2f} | "
@@ -99,7 +112,7 @@ def stops_during_uploads(url: str) -> list[float]:
     items = square_mission(500)
     with Connection(url) as conn:
         conn.wait_vehicle(1, 10.0)
-        client, stop = MissionClient(conn, 1), EmergencyStop(conn, 1)
+        client, stop = MissionClient(conn, 1), EmergencyStop(conn, 1, confirm_timeout_s=0)
         for _ in range(STOPS_DURING_UPLOAD):
             progress: list[int] = []
             ended: list[float] = []

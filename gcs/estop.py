@@ -6,8 +6,13 @@ force value: disarm even while moving) and MAV_CMD_DO_SET_MODE HOLD. Each is re-
 has passed. It goes straight to ``Connection.send`` (no queue), so a mission transfer in flight on the same link
 never delays it, and it needs nothing from the companion.
 
-The result says what was acknowledged; it does not raise, because a partial stop (disarmed, HOLD refused) is
-still information the operator needs.
+An ACK alone is not trusted: MAVLink commands carry no transaction id, so a COMMAND_ACK for another
+COMPONENT_ARM_DISARM in flight (an ``arm()`` sent a moment before) looks the same. After the ACK the stop
+therefore waits (``confirm_timeout_s``) for the flight controller's own HEARTBEAT to show it disarmed, and sends
+the forced disarm again for every HEARTBEAT that still shows it armed.
+
+The result says what was acknowledged and confirmed; it does not raise, because a partial stop (disarmed, HOLD
+refused) is still information the operator needs.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.commands import FORCE_ARM_DISARM, CommandRequest, CommandSender, CommandTimeouts, CommandTransaction
 from gcs.connection import Connection
 from gcs.modes import RoverMode
+
+FORCED_DISARM = CommandRequest.of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_DISARM)
 
 
 @dataclass(frozen=True)
@@ -39,21 +46,29 @@ class EstopReport:
     disarm: StopPart
     hold: StopPart
     elapsed_s: float
+    #: True: a HEARTBEAT after the ACK shows the vehicle disarmed; False: its HEARTBEATs kept showing it armed;
+    #: None: not asked for (confirm_timeout_s = 0), or no HEARTBEAT came in time
+    disarm_confirmed: bool | None = None
 
     @property
     def ok(self) -> bool:
-        """True when the forced disarm was acknowledged (HOLD is the second line of defence)."""
-        return self.disarm.accepted
+        """True when the forced disarm was acknowledged and no HEARTBEAT contradicts it (HOLD is the second line)."""
+        return self.disarm.accepted and self.disarm_confirmed is not False
 
     @property
     def complete(self) -> bool:
-        return self.disarm.accepted and self.hold.accepted
+        return self.ok and self.hold.accepted
 
     def summary(self) -> str:
         def part(p: StopPart) -> str:
             return f"{p.command}: {'acknowledged' if p.accepted else p.answer} ({p.attempts} sent)"
 
-        return f"emergency stop: {part(self.disarm)}; {part(self.hold)}; {self.elapsed_s * 1000:.0f} ms"
+        confirmed = {
+            True: "; HEARTBEAT shows disarmed",
+            False: "; but the vehicle's HEARTBEAT still shows it ARMED",
+            None: "",
+        }[self.disarm_confirmed]
+        return f"emergency stop: {part(self.disarm)}{confirmed}; {part(self.hold)}; {self.elapsed_s * 1000:.0f} ms"
 
 
 class EmergencyStop:
@@ -67,11 +82,19 @@ class EmergencyStop:
         *,
         retry_interval_s: float = 0.1,
         timeout_s: float = 3.0,
+        confirm_timeout_s: float = 2.5,
     ) -> None:
+        """``confirm_timeout_s``: how long after the ACK to wait for a HEARTBEAT showing disarmed (HEARTBEAT is
+        1 Hz, so more than a second; 0 = trust the ACK alone)."""
         if not (retry_interval_s > 0 and math.isfinite(retry_interval_s)):
             raise ValueError(f"retry_interval_s must be a positive number, got {retry_interval_s}")
         if not timeout_s >= retry_interval_s:
             raise ValueError(f"timeout_s must be >= retry_interval_s ({retry_interval_s}), got {timeout_s}")
+        if not (confirm_timeout_s >= 0 and math.isfinite(confirm_timeout_s)):
+            raise ValueError(f"confirm_timeout_s must be a number >= 0, got {confirm_timeout_s}")
+        self._conn = conn
+        self._target_system = target_system
+        self._confirm_timeout_s = confirm_timeout_s
         self._sender = CommandSender(conn, target_system, target_component)
         self._timeouts = CommandTimeouts(
             ack_timeout_s=retry_interval_s,
@@ -83,14 +106,35 @@ class EmergencyStop:
         start = time.monotonic()
         disarm, hold = self._sender.run(
             [
-                CommandRequest.of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_DISARM),
+                FORCED_DISARM,
                 CommandRequest.of(
                     mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.HOLD.value
                 ),
             ],
             timeouts=self._timeouts,
         )
-        return EstopReport(_part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start)
+        confirmed = None
+        if disarm.result is not None and self._confirm_timeout_s > 0:
+            confirmed = self._confirm_disarmed(time.monotonic() + self._confirm_timeout_s)
+        return EstopReport(
+            _part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start, disarm_confirmed=confirmed
+        )
+
+    def _confirm_disarmed(self, deadline: float) -> bool | None:
+        """Wait for the flight controller's HEARTBEAT to show it disarmed; insist on each one that shows it armed."""
+        confirmed = None
+        while (left := deadline - time.monotonic()) > 0:
+            beat = self._conn.wait_for(self._from_flight_controller, left, {"HEARTBEAT"})
+            if beat is None:
+                break
+            if not beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                return True
+            confirmed = False  # armed after an ACK: that ACK may have been another command's
+            self._sender.run([FORCED_DISARM], timeouts=self._timeouts)
+        return confirmed
+
+    def _from_flight_controller(self, msg) -> bool:
+        return msg.get_srcSystem() == self._target_system and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
 
 
 def _part(tx: CommandTransaction, label: str) -> StopPart:

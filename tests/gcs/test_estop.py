@@ -8,10 +8,12 @@ import threading
 import time
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection
 from gcs.estop import EmergencyStop
 from tests.gcs.sim_fixtures import sim_vehicle, square_mission
+from tests.gcs.udp_peer import UdpPeer
 from tests.harness import free_udp_port, wait_until
 
 
@@ -32,6 +34,7 @@ def test_estop_disarms_and_holds(boat):
     report = boat.emergency_stop()
     assert report.ok and report.complete, report.summary()
     assert report.disarm.answer == "MAV_RESULT_ACCEPTED" and report.hold.answer == "MAV_RESULT_ACCEPTED"
+    assert report.disarm_confirmed is True and "HEARTBEAT shows disarmed" in report.summary()
     assert wait_until(lambda: (boat.state.armed, boat.state.mode) == (False, "HOLD"), 3.0)
     assert "forced" in " ".join(m.text for m in boat.state.messages)  # the vehicle logged a forced disarm
 
@@ -39,23 +42,27 @@ def test_estop_disarms_and_holds(boat):
 def test_estop_during_a_500_item_upload_is_acknowledged_before_the_upload_ends(boat):
     _armed_in_manual(boat)
     items = square_mission(500)
-    progress: list[int] = []
+    progress: list[tuple[float, int]] = []  # (when, items sent)
     finished: dict[str, object] = {}
 
     def upload() -> None:
-        finished["report"] = boat.missions.upload(items, progress=lambda done, _total: progress.append(done))
+        def on_progress(done: int, _total: int) -> None:
+            progress.append((time.monotonic(), done))
+
+        finished["report"] = boat.missions.upload(items, progress=on_progress)
         finished["at"] = time.monotonic()
 
     uploader = threading.Thread(target=upload)
     uploader.start()
     try:
-        assert wait_until(lambda: progress and progress[-1] >= 20, 10.0), "upload did not start"
-        report = boat.emergency_stop()
-        acked_at = time.monotonic()
-        done_when_acked = progress[-1]
+        assert wait_until(lambda: progress and progress[-1][1] >= 20, 10.0), "upload did not start"
+        stop_sent_at = time.monotonic()
+        report = boat.emergency_stop()  # returns once a HEARTBEAT confirms, later than the ACKs
     finally:
         uploader.join(30.0)
     assert report.complete, report.summary()
+    acked_at = stop_sent_at + max(report.disarm.latency_s, report.hold.latency_s)
+    done_when_acked = next(done for at, done in reversed(progress) if at <= acked_at)
     assert done_when_acked < 500, "the stop should land mid-upload"
     assert "at" in finished, "upload did not finish"
     assert acked_at < finished["at"]  # acknowledged first, while items were still going out
@@ -70,9 +77,51 @@ def test_estop_without_a_vehicle_reports_what_was_not_acknowledged():
         report = stop()
         assert time.monotonic() - started < 2.0  # bounded (generous: not a speed test)
     assert not report.ok and not report.complete
+    assert report.disarm_confirmed is None  # nothing was acknowledged, so nothing to confirm
     assert report.disarm.attempts == 6 and report.hold.attempts == 6
     assert report.disarm.answer.startswith("no COMMAND_ACK after 6 attempts")
     assert "forced disarm: no COMMAND_ACK" in report.summary()
+
+
+def _acks_everything(peer, msg) -> None:
+    """A vehicle that says ACCEPTED to every command (the ACK a stop may mistake for its own)."""
+    if msg.get_type() == "COMMAND_LONG":
+        peer.send(mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 255, 190))
+
+
+def test_an_ack_the_heartbeat_contradicts_is_not_trusted_and_the_disarm_is_sent_again():
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn:
+        peer = UdpPeer(port, system_id=1, on_message=_acks_everything)
+        peer.base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # ...but stays armed
+        try:
+            conn.wait_vehicle(1, 2.0)
+            report = EmergencyStop(conn, 1, confirm_timeout_s=1.0)()
+            disarms = [m for m in peer.of_type("COMMAND_LONG") if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
+        finally:
+            peer.close()
+    assert report.disarm.accepted and report.disarm_confirmed is False
+    assert not report.ok and not report.complete
+    assert "HEARTBEAT still shows it ARMED" in report.summary()
+    assert len(disarms) >= 3 and all(m.param1 == 0 and m.param2 == 21196 for m in disarms)  # insisted, forced
+
+
+def test_a_heartbeat_that_shows_disarmed_confirms_the_stop():
+    def disarm_when_told(peer, msg) -> None:
+        if msg.get_type() == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            peer.base_mode &= ~mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        _acks_everything(peer, msg)
+
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn:
+        peer = UdpPeer(port, system_id=1, on_message=disarm_when_told)
+        peer.base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        try:
+            conn.wait_vehicle(1, 2.0)
+            report = EmergencyStop(conn, 1, confirm_timeout_s=1.0)()
+        finally:
+            peer.close()
+    assert report.complete and report.disarm_confirmed is True, report.summary()
 
 
 @pytest.mark.parametrize(
@@ -80,6 +129,7 @@ def test_estop_without_a_vehicle_reports_what_was_not_acknowledged():
     [
         ({"retry_interval_s": 0}, "retry_interval_s must be a positive number, got 0"),
         ({"retry_interval_s": 0.5, "timeout_s": 0.1}, r"timeout_s must be >= retry_interval_s \(0.5\), got 0.1"),
+        ({"confirm_timeout_s": -1}, "confirm_timeout_s must be a number >= 0, got -1"),
     ],
 )
 def test_bad_estop_settings_are_named(kwargs, text):

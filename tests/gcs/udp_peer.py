@@ -36,6 +36,7 @@ class UdpPeer:
         self.beating = threading.Event()
         self.beating.set()
         self.beat_s = beat_s
+        self.base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # | MAV_MODE_FLAG_SAFETY_ARMED to beat armed
         self.on_message = on_message  # called with (peer, msg) for each message received, to script answers
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -56,7 +57,7 @@ class UdpPeer:
     def heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(
             mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, mavlink.MAV_STATE_STANDBY,
+            self.base_mode, 4, mavlink.MAV_STATE_STANDBY,
         ))  # fmt: skip
 
     def of_type(self, msg_type: str) -> list:
