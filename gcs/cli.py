@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     mode = command("mode", "set the flight mode (confirmed by the vehicle's HEARTBEAT)")
     mode.add_argument("name", metavar="NAME", help=f"a Rover mode: {modes}")
     command("start", "start the mission (MAV_CMD_MISSION_START)")
-    command("estop", "emergency stop: forced disarm and HOLD, repeated until acknowledged, disarm confirmed by HEARTBEAT")
+    command("estop", "emergency stop: forced disarm + HOLD, repeated until ACKed, disarm confirmed by HEARTBEAT")
     param = command("param", "list the vehicle's parameters, read one, or set one (confirmed by the vehicle)")
     param.add_argument("name", metavar="NAME", nargs="?", help="a parameter name (none: list them all)")
     param.add_argument("value", metavar="VALUE", nargs="?", type=_finite, help="the value to set")
