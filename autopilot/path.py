@@ -23,7 +23,8 @@ Layers:
 - :class:`WaypointPath` is a validated list of North-East waypoints (from metres, WGS84 or mission items),
   with repeated waypoints merged and a note saying so;
 - :class:`PathTracker` is the small state machine that owns the active target waypoint and switches to the next
-  one by acceptance radius or by passing the perpendicular at the segment's end, reporting each switch as a
+  one by acceptance radius, by passing the perpendicular at the segment's end or (optionally) at the wheel-over
+  point before a course change (:func:`wheel_over_distance`), reporting each switch as a
   :class:`WaypointReached` event (callers send MISSION_ITEM_REACHED / MISSION_SET_CURRENT from it).
 
 Curved paths are polylines from :mod:`autopilot.curves` (arcs, parametric curves, rounded corners) with a bounded
@@ -317,6 +318,27 @@ class SwitchReason(enum.Enum):
 
     ACCEPTANCE_RADIUS = "within the acceptance radius"
     PASSED_END = "passed the perpendicular at the segment's end"
+    WHEEL_OVER = "reached the wheel-over point before the course change"
+
+
+def wheel_over_distance(turn_radius_m: float, active: Segment, following: Segment) -> float:
+    """Along-track distance before the end of ``active`` at which to start turning onto ``following``.
+
+    A boat that turns on a circle of radius R from one straight leg onto the next, course change
+    delta_chi = psi_SF(next) - psi_SF(active), is tangent to both legs when the circle's tangent points lie
+    R tan(|delta_chi| / 2) before and after the corner (the classic wheel-over distance of a fillet, the same
+    geometry as :func:`autopilot.curves.corner_arc`). Switching legs there lets the controller's turn follow the
+    fillet instead of starting at the corner and overshooting the new leg by about R (1 - cos delta_chi) plus the
+    rudder's lag. The distance is capped at half the shorter leg (tan grows without bound towards a reversal, and
+    the turn must not begin before the active leg's midpoint nor need more than half of the next one). It is 0 for
+    R = 0 or when either leg is degenerate (no tangent to turn onto).
+    """
+    if turn_radius_m <= 0.0 or active.is_degenerate or following.is_degenerate:
+        return 0.0
+    course_change = abs(wrap_pi(following.tangent_rad - active.tangent_rad))
+    cap = 0.5 * min(active.length_m, following.length_m)
+    # at a reversal (course_change = pi) tan overflows to a huge number: the cap applies
+    return min(turn_radius_m * math.tan(0.5 * min(course_change, math.pi - 1e-9)), cap)
 
 
 @dataclass(frozen=True)
@@ -348,13 +370,32 @@ class PathTracker:
     when the vessel is within ``acceptance_radius_m`` of it or has passed the perpendicular through it (along-track
     beyond the segment's length). After the last waypoint the tracker is ``finished`` and keeps reporting errors to
     the last segment (station keeping at the end point).
+
+    Turn anticipation: with ``turn_radius_m`` R > 0 (about the boat's turning circle at the rudder the controller
+    uses in a turn, U / (K delta) for a Nomoto model), an intermediate target is also reached when the along-track
+    distance still to go falls to the wheel-over distance R tan(|delta_chi| / 2) of the course change delta_chi onto
+    the next leg, capped at half the shorter leg (:func:`wheel_over_distance`), reported with
+    :attr:`SwitchReason.WHEEL_OVER`. Without it a boat turns only at the corner and overshoots the next leg by about
+    its turning radius. The last waypoint has no next leg and is still reached by radius or by passing it.
+    ``turn_radius_m = 0`` (the default) switches exactly as without anticipation.
     """
 
-    def __init__(self, path: WaypointPath, acceptance_radius_m: float = 2.0, *, start_index: int = 0) -> None:
+    def __init__(
+        self,
+        path: WaypointPath,
+        acceptance_radius_m: float = 2.0,
+        *,
+        start_index: int = 0,
+        turn_radius_m: float = 0.0,
+    ) -> None:
         if not (math.isfinite(acceptance_radius_m) and acceptance_radius_m >= 0.0):
             raise ValueError(f"acceptance_radius_m must be a finite distance >= 0, got {acceptance_radius_m!r}")
+        if not (math.isfinite(turn_radius_m) and turn_radius_m >= 0.0):
+            raise ValueError(f"turn_radius_m must be a finite distance >= 0 (0 = no turn anticipation), "
+                             f"got {turn_radius_m!r}")  # fmt: skip
         self.path = path
         self.acceptance_radius_m = float(acceptance_radius_m)
+        self.turn_radius_m = float(turn_radius_m)
         self._segments = path.segments
         self._finished = False
         self._segment: Segment | None = None
@@ -394,6 +435,10 @@ class PathTracker:
         else:
             self._segment = self._segments[index - 1]
 
+    def _wheel_over_m(self) -> float:
+        """Wheel-over distance from the active leg onto the one after the target (the target is not the last)."""
+        return wheel_over_distance(self.turn_radius_m, self._segment, self._segments[self._target])
+
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
         """Errors to the active segment without advancing to the next waypoint. A go-to-point leg that has no start
         yet starts here."""
@@ -417,6 +462,8 @@ class PathTracker:
                 reason = SwitchReason.ACCEPTANCE_RADIUS  # a zero-length leg began at its end: nothing to follow
             elif error.remaining_m <= 0.0:
                 reason = SwitchReason.PASSED_END
+            elif self._target < last and error.remaining_m <= self._wheel_over_m():
+                reason = SwitchReason.WHEEL_OVER
             else:
                 break
             events.append(WaypointReached(self._target, self.target.sources, reason))

@@ -270,6 +270,53 @@ def test_mpc_pilot_follows_a_waypoint_path_with_irregular_telemetry_and_a_speed_
         assert max(v for i, s_leg, _, v in errors if i == leg and s_leg > 5.0) < 0.03
 
 
+def _corner_overshoots(turn_radius_m: float) -> tuple[list[float], list[str], float]:
+    """MpcPilot (recommended) + PathTracker on the physical HEU-3 at 2.2 m/s round a north-east-south path with two
+    90 degree starboard corners. Returns per corner the largest excursion past the new leg (to its left, e < 0),
+    the switch reasons, and the largest |e| more than 15 s after a switch."""
+    from autopilot.controller_config import RECOMMENDED
+    from autopilot.nomoto import NomotoModel
+    from autopilot.path import PathTracker, WaypointPath
+
+    path = WaypointPath.from_ne([(0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)])
+    tracker = PathTracker(path, acceptance_radius_m=3.0, start_index=1, turn_radius_m=turn_radius_m)
+    pilot = MpcPilot(HEU3, RECOMMENDED)
+    plant = NomotoModel(K=HEU3.K, T=HEU3.T, U=2.2)
+    state, t, previous, dt = np.zeros(4), 0.0, 0.0, 0.1  # r, psi, east, north: on the first leg
+    overshoot, reasons, switched, settled = {2: 0.0, 3: 0.0}, [], 0.0, 0.0
+    for _ in range(1500):  # bounded: 180 m at 2.2 m/s is ~820 samples
+        step = tracker.update(state[3], state[2], state[1])
+        reasons += [ev.reason.name for ev in step.events]
+        if step.finished:
+            break
+        switched = t if step.events else switched
+        if t - switched > 15.0:
+            settled = max(settled, abs(step.error.cross_track_m))
+        if step.target_index in overshoot:
+            overshoot[step.target_index] = max(overshoot[step.target_index], -step.error.cross_track_m)
+        out = pilot.track(step, state[0], previous, dt, speed_m_s=2.2)
+        state = plant_step(plant, state, out.command_rad, YawDisturbance(), 0.0, t, dt, 2)
+        t, previous = t + dt, out.command_rad
+    assert tracker.finished, f"stopped at waypoint {tracker.target_index} after {t:.0f} s"
+    return [overshoot[2], overshoot[3]], reasons, settled
+
+
+def test_turn_anticipation_cuts_the_corner_overshoot_of_mpc_and_path_tracker():
+    # the turning circle at the MPC's full rudder (it saturates in a 90 degree corner): R = U / (K delta_max) = 8.5 m
+    from autopilot.controller_config import RECOMMENDED
+
+    radius = 2.2 / (HEU3.K * RECOMMENDED.rudder_limit_rad)
+    assert 8.0 < radius < 9.0
+    before, reasons_before, _ = _corner_overshoots(0.0)
+    after, reasons_after, settled = _corner_overshoots(radius)
+    assert reasons_before == ["ACCEPTANCE_RADIUS"] * 3
+    assert reasons_after == ["WHEEL_OVER", "WHEEL_OVER", "ACCEPTANCE_RADIUS"]  # the final waypoint is not anticipated
+    for corner, (b, a) in enumerate(zip(before, after, strict=True), start=1):
+        assert b > 6.0, f"corner {corner}: {b:.2f} m without anticipation"  # measured 7.5 m
+        assert a < 0.35 * b, f"corner {corner}: {b:.2f} m -> {a:.2f} m"  # measured 1.8 m
+    assert settled < 0.3  # and it still settles on every leg
+
+
 def test_cli_out_cannot_be_created(tmp_path, capsys):
     from autopilot.__main__ import main
 

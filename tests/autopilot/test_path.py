@@ -15,6 +15,7 @@ from autopilot.path import (
     SwitchReason,
     WaypointPath,
     segment_errors,
+    wheel_over_distance,
 )
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
@@ -359,3 +360,114 @@ def test_real_mission_files_are_followed_to_the_end(name):
     assert [ev.index for ev in events] == list(range(len(path)))
     last = path.waypoints[-1]
     assert math.hypot(end[0] - last.north_m, end[1] - last.east_m) <= 3.0
+
+
+# --- turn anticipation (wheel-over point) ----------------------------------------------------------------------
+
+
+def _reference_events(path: WaypointPath, radius: float, positions) -> list[tuple[int, int, SwitchReason]]:
+    """The switching rule as it was before turn anticipation (radius, or past the end's perpendicular), written
+    out independently as an oracle: (sample number, waypoint index, reason) for a tracker started at index 1."""
+    target, events = 1, []
+    for k, (n, e) in enumerate(positions):
+        while target < len(path):
+            segment = path.segments[target - 1]
+            err = segment_errors(segment, n, e, 0.0)
+            if err.distance_to_end_m <= radius or segment.is_degenerate:
+                reason = SwitchReason.ACCEPTANCE_RADIUS
+            elif err.remaining_m <= 0.0:
+                reason = SwitchReason.PASSED_END
+            else:
+                break
+            events.append((k, target, reason))
+            target += 1
+    return events
+
+
+def _tracker_events(tracker: PathTracker, positions) -> list[tuple[int, int, SwitchReason]]:
+    return [(k, ev.index, ev.reason) for k, (n, e) in enumerate(positions) for ev in tracker.update(n, e, 0.0).events]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=2, max_size=6),
+    st.floats(0.0, 5.0),
+    st.lists(st.tuples(st.floats(-120, 120), st.floats(-120, 120)), min_size=1, max_size=40),
+)
+def test_zero_turn_radius_switches_exactly_as_without_anticipation(points, radius, positions):
+    path = WaypointPath.from_ne(points)
+    if len(path) < 2:
+        return  # all points merged: no leg to start on
+    expected = _reference_events(path, radius, positions)
+    assert _tracker_events(PathTracker(path, radius, start_index=1, turn_radius_m=0.0), positions) == expected
+    assert _tracker_events(PathTracker(path, radius, start_index=1), positions) == expected  # the default
+
+
+def _switch_remaining(tracker: PathTracker, heading_rad: float = 0.0, step_m: float = 0.01) -> tuple[float, object]:
+    """Move north along the x-axis leg in small steps; return the distance to go on it at the first switch."""
+    for k in range(20000):
+        north = k * step_m
+        step = tracker.update(north, 0.0, heading_rad)
+        if step.events:
+            return tracker.path.segments[0].length_m - north, step
+    raise AssertionError("no switch")
+
+
+@pytest.mark.parametrize("turn_deg", [90.0, 30.0, -30.0, -90.0])
+def test_switch_happens_at_the_wheel_over_distance(turn_deg):
+    chi = math.radians(turn_deg)
+    corner = (100.0, 0.0)
+    path = WaypointPath.from_ne([(0.0, 0.0), corner, (100.0 + 100.0 * math.cos(chi), 100.0 * math.sin(chi))])
+    tracker = PathTracker(path, acceptance_radius_m=0.5, start_index=1, turn_radius_m=10.0)
+    remaining, step = _switch_remaining(tracker)
+    expected = 10.0 * math.tan(abs(chi) / 2.0)  # 10 m for 90 deg, 2.68 m for 30 deg
+    assert remaining == pytest.approx(expected, abs=0.011)
+    assert [(ev.index, ev.reason) for ev in step.events] == [(1, SwitchReason.WHEEL_OVER)]
+    assert step.target_index == 2 and not step.finished
+    assert step.error.tangent_rad == pytest.approx(chi)  # the errors are to the next leg already
+    # the same corner without anticipation switches only at the acceptance radius
+    plain = PathTracker(path, acceptance_radius_m=0.5, start_index=1)
+    remaining, step = _switch_remaining(plain)
+    assert remaining == pytest.approx(0.5, abs=0.011) and step.events[0].reason is SwitchReason.ACCEPTANCE_RADIUS
+
+
+def test_wheel_over_distance_is_capped_at_half_the_shorter_leg():
+    def seg(n0, e0, n1, e1):
+        return Segment.between(n0, e0, n1, e1)
+
+    north = seg(0.0, 0.0, 100.0, 0.0)
+    assert wheel_over_distance(10.0, north, seg(100.0, 0.0, 100.0, 100.0)) == pytest.approx(10.0)
+    assert wheel_over_distance(10.0, north, seg(100.0, 0.0, 100.0, 8.0)) == pytest.approx(4.0)  # short next leg
+    assert wheel_over_distance(10.0, seg(94.0, 0.0, 100.0, 0.0), seg(100.0, 0.0, 100.0, 50.0)) == pytest.approx(3.0)
+    assert wheel_over_distance(10.0, north, seg(100.0, 0.0, 0.0, 0.0)) == pytest.approx(50.0)  # reversal: the cap
+    assert wheel_over_distance(10.0, north, seg(100.0, 0.0, 200.0, 0.0)) == pytest.approx(0.0)  # straight on
+    assert wheel_over_distance(10.0, north, seg(100.0, 0.0, 100.0, 0.0)) == 0.0  # no next tangent
+    assert wheel_over_distance(0.0, north, seg(100.0, 0.0, 100.0, 100.0)) == 0.0
+    # the tracker applies the cap too: a 90 deg corner onto an 8 m leg turns 4 m early, not 10 m
+    path = WaypointPath.from_ne([(0.0, 0.0), (100.0, 0.0), (100.0, 8.0), (0.0, 8.0)])
+    remaining, step = _switch_remaining(PathTracker(path, acceptance_radius_m=0.5, start_index=1, turn_radius_m=10.0))
+    assert remaining == pytest.approx(4.0, abs=0.011) and step.events[0].reason is SwitchReason.WHEEL_OVER
+
+
+def test_no_wheel_over_at_the_last_waypoint():
+    path = WaypointPath.from_ne([(-100.0, 0.0), (0.0, 0.0), (100.0, 0.0)])  # straight, then the end
+    tracker = PathTracker(path, acceptance_radius_m=1.0, start_index=2, turn_radius_m=50.0)
+    remaining, step = _switch_remaining(tracker)
+    assert remaining == pytest.approx(1.0, abs=0.011)
+    assert [(ev.index, ev.reason) for ev in step.events] == [(2, SwitchReason.ACCEPTANCE_RADIUS)] and step.finished
+    # a 90 deg path: the corner is anticipated, the final waypoint is not
+    square = WaypointPath.from_ne([(0.0, 0.0), (50.0, 0.0), (50.0, 50.0)])
+    tracker = PathTracker(square, acceptance_radius_m=0.5, start_index=1, turn_radius_m=10.0)
+    legs = [(0.01 * k, 0.0) for k in range(4501)] + [(50.0, 0.01 * k) for k in range(5001)]  # up leg 1, along leg 2
+    events = []
+    for n, e in legs:
+        events += [(ev.index, ev.reason, round(n, 1), round(e, 1)) for ev in tracker.update(n, e, 0.0).events]
+    assert events == [(1, SwitchReason.WHEEL_OVER, 40.0, 0.0), (2, SwitchReason.ACCEPTANCE_RADIUS, 50.0, 49.5)]
+    assert tracker.finished
+
+
+@pytest.mark.parametrize("value", [-1.0, -1e-9, math.nan, math.inf, -math.inf])
+def test_bad_turn_radius_is_refused(value):
+    path = WaypointPath.from_ne([(0.0, 0.0), (10.0, 0.0), (10.0, 10.0)])
+    with pytest.raises(ValueError, match=r"turn_radius_m must be a finite distance >= 0 .* got " + str(value)):
+        PathTracker(path, turn_radius_m=value)
