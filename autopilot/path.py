@@ -40,8 +40,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from autopilot.angles import wrap_pi
-from autopilot.geo import LocalFrame, check_lat_lon
-from autopilot.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, mavlink, rover_handling
+from usvcore.geo import LocalFrame, check_lat_lon
+from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, mavlink, rover_handling
 
 #: segments shorter than this have no usable tangent (metres)
 MIN_SEGMENT_LENGTH_M = 1e-6

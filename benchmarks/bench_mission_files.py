@@ -16,11 +16,11 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
 from gcs.files.model import Home, MissionFormat, MissionPlan
 from gcs.mission_files import MAX_MISSION_FILE_BYTES, dump_mission, load_mission, parse_mission
 from gcs.tlog import TlogWriter, read_tlog
+from usvcore.mission import MissionItem
 
 SIZES = (100, 500, 5000)
 REPEATS = 5

@@ -12,8 +12,8 @@ import time
 import numpy as np
 
 from autopilot.curves import fillet_corners, sample_circle
-from autopilot.geo import LocalFrame
 from autopilot.path import PathTracker, WaypointPath, segment_errors
+from usvcore.geo import LocalFrame
 
 STEPS = 5000
 DT = 0.08

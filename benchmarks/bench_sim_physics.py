@@ -15,11 +15,11 @@ import math
 import os
 import time
 
-from autopilot.mission import MissionItem
 from sim.config import SimConfig, with_overrides
 from sim.navigator import Navigator
 from sim.vessel import ActuatorCommand
 from sim.world import World
+from usvcore.mission import MissionItem
 
 SIM_SECONDS = 600.0
 CALL_DT_S = 0.1

@@ -12,7 +12,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from autopilot.mission import LOCAL_FRAMES, PLAIN_FRAME, MissionItem
+from usvcore.mission import LOCAL_FRAMES, PLAIN_FRAME, MissionItem
 
 #: 1e-7 degree quantisation of MISSION_ITEM_INT, with a little room for the float64 -> int rounding
 INT_DEG_TOLERANCE = 1.5e-7

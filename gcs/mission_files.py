@@ -21,11 +21,11 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
 from gcs.files.model import Home, MissionFormat, MissionPlan, home_of
 from gcs.files.plan import dump_plan, parse_plan
 from gcs.files.waypoints import dump_waypoints, parse_waypoints
+from usvcore.mission import MissionItem
 
 MAX_MISSION_FILE_BYTES = 10_000_000
 WAYPOINTS_SUFFIXES = frozenset({".waypoints", ".txt", ".mission"})

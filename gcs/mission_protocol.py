@@ -43,7 +43,6 @@ from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem, command_name
 from gcs.errors import (  # MissionCancelled, MissionVerifyFailed: importable from here as before
     MissionCancelled,
     MissionError,
@@ -52,6 +51,7 @@ from gcs.errors import (  # MissionCancelled, MissionVerifyFailed: importable fr
     MissionVerifyFailed,
     mission_result_name,
 )
+from usvcore.mission import MissionItem, command_name
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE

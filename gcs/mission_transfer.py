@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem, command_name, validate_item
 from gcs.driver import ProgressCallback, drive
 from gcs.errors import MissionError, MissionRejected, mission_result_name
 from gcs.mission_compare import INT_DEG_TOLERANCE, ItemMismatch, compare_missions
@@ -48,6 +47,7 @@ from gcs.mission_protocol import (
     TransferStatus,
     UploadTransfer,
 )
+from usvcore.mission import MissionItem, command_name, validate_item
 
 
 @dataclass(frozen=True)

@@ -45,14 +45,14 @@ from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import check_lat_lon
-from autopilot.mission import MissionItem, command_name
 from sim import telemetry
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
 from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
+from usvcore.geo import check_lat_lon
+from usvcore.mission import MissionItem, command_name
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)

@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import LocalFrame, check_lat_lon
-from autopilot.mission import Handling, MissionItem, command_name, rover_handling
 from autopilot.path import Segment, segment_errors
 from sim.sensors import Measurement
+from usvcore.geo import LocalFrame, check_lat_lon
+from usvcore.mission import Handling, MissionItem, command_name, rover_handling
 
 if TYPE_CHECKING:
     from sim.navigator import NavParams

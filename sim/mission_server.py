@@ -7,7 +7,7 @@ What this implements
 - Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
   MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
   system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
-  with ``autopilot.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
+  with ``usvcore.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
   with MISSION_ACK OPERATION_CANCELLED. The stored mission is replaced only when the last item has arrived
   (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import PLAIN_FRAME, MissionItem, validate_item
+from usvcore.mission import PLAIN_FRAME, MissionItem, validate_item
 
 log = logging.getLogger(__name__)
 

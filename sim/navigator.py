@@ -17,12 +17,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from autopilot.geo import LocalFrame, check_lat_lon
-from autopilot.mission import MissionItem
 from sim.mission_sequencer import Leg, MissionSequencer, arrived
 from sim.sensors import Measurement
 from sim.steering import SpeedController, TurnRateController, l1_lateral_acceleration
 from sim.vessel import ActuatorCommand
+from usvcore.geo import LocalFrame, check_lat_lon
+from usvcore.mission import MissionItem
 
 GRAVITY_M_S2 = 9.81
 _REVERSE_THROTTLE = 0.5  # station keeping: most astern throttle when the point is behind

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.geo import LocalFrame
 from sim.config import SensorConfig
 from sim.vessel import ActuatorCommand, VesselState
+from usvcore.geo import LocalFrame
 
 
 @dataclass(frozen=True)

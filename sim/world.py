@@ -14,11 +14,11 @@ import math
 
 import numpy as np
 
-from autopilot.geo import LocalFrame
 from sim.config import SimConfig
 from sim.environment import SAMPLE_DT_S, Environment
 from sim.sensors import Measurement, Sensors
 from sim.vessel import ActuatorCommand, Disturbance, VesselState, make_model
+from usvcore.geo import LocalFrame
 
 #: the environment's loads (current, wind, wave drift) are re-evaluated at this period and held in between: gusts
 #: and drift forces have correlation times of seconds (and are sampled at this period, ``SAMPLE_DT_S``), the boat

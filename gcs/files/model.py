@@ -13,8 +13,8 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import check_lat_lon
-from autopilot.mission import Handling, MissionItem, command_name, rover_handling, validate_item
+from usvcore.geo import check_lat_lon
+from usvcore.mission import Handling, MissionItem, command_name, rover_handling, validate_item
 
 
 class MissionFormat(enum.Enum):
@@ -126,7 +126,7 @@ _NUMERIC_ATTRIBUTE = {
 
 
 def item_problem(item: MissionItem) -> ItemProblem | None:
-    """Why a vehicle would refuse ``item`` on upload (``autopilot.mission.validate_item``), in words; None if fine."""
+    """Why a vehicle would refuse ``item`` on upload (``usvcore.mission.validate_item``), in words; None if fine."""
     result = validate_item(item)
     if result == mavlink.MAV_MISSION_ACCEPTED:
         return None

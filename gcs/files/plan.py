@@ -36,10 +36,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import check_lat_lon
-from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
 from gcs.files.model import Home, ItemField, MissionFormat, MissionPlan, boat_warning, home_item, item_problem
+from usvcore.geo import check_lat_lon
+from usvcore.mission import MissionItem
 
 PLAN_FILE_VERSION = 1
 MISSION_VERSION = 2

@@ -28,9 +28,9 @@ from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from gcs.errors import MissionFileError
 from gcs.files.model import ItemField, MissionFormat, MissionPlan, boat_warning, home_of, item_problem
+from usvcore.mission import MissionItem
 
 HEADER = "QGC WPL 110"
 COLUMNS = (

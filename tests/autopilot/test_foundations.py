@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 
 from autopilot.angles import wrap_pi
 from autopilot.config import HEU3
-from autopilot.geo import LocalFrame
-from autopilot.mission import MissionItem, mavlink, validate_item
 from autopilot.nomoto import NomotoModel
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem, mavlink, validate_item
 
 
 @given(st.floats(-1e4, 1e4, allow_nan=False))

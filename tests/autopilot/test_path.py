@@ -7,8 +7,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.geo import LocalFrame
-from autopilot.mission import MissionItem, mavlink
 from autopilot.path import (
     PathTracker,
     Segment,
@@ -17,6 +15,8 @@ from autopilot.path import (
     segment_errors,
     wheel_over_distance,
 )
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem, mavlink
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 

@@ -7,10 +7,10 @@ from collections.abc import Iterator
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from gcs.connection import Connection
 from gcs.vehicle import Vehicle
 from tests.harness import free_udp_port, start_sim
+from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
 SPEEDUP = 5.0

@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import PLAIN_FRAME, MissionItem
 from gcs.errors import GcsError, MissionFileError
 from gcs.mission_compare import item_key
 from gcs.mission_files import (
@@ -35,6 +34,7 @@ from gcs.mission_files import (
     save_mission,
 )
 from tests.gcs.sim_fixtures import sim_vehicle
+from usvcore.mission import PLAIN_FRAME, MissionItem
 
 SHARED = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 BROKEN = Path(__file__).resolve().parent / "fixtures"

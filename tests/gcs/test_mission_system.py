@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from gcs.connection import Connection
 from gcs.errors import MissionRejected, MissionTransferTimeout
 from gcs.mission_files import load_mission
@@ -30,6 +29,7 @@ from gcs.mission_transfer import (
 from tests.gcs.mavsdk_vehicle import spawn
 from tests.harness import free_udp_port, start_sim, wait_until
 from tests.lossy_proxy import LinkImpairment, LossyProxy
+from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
 SHARED = Path(__file__).resolve().parents[1] / "fixtures" / "missions"

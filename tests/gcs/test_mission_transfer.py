@@ -12,7 +12,6 @@ from dataclasses import replace
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout
 from gcs.mission_compare import compare_missions
 from gcs.mission_protocol import (
@@ -30,6 +29,7 @@ from gcs.mission_protocol import (
 )
 from gcs.mission_transfer import MissionClient
 from sim.mission_server import MissionServer, MissionStore
+from usvcore.mission import MissionItem
 
 VEHICLE = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 TIMEOUTS = MissionTimeouts()  # spec: 1.5 s x (5 + 1) without progress; resends 0.05..0.5 s apart

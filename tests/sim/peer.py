@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
+from usvcore.mission import MissionItem
 
 Message = mavlink.MAVLink_message
 

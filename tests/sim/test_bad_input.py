@@ -12,9 +12,9 @@ import random
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from tests.harness import free_udp_port, start_sim
 from tests.sim.peer import Peer
+from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
 pytestmark = pytest.mark.timeout(60)

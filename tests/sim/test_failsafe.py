@@ -16,11 +16,11 @@ from collections.abc import Iterator
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import LocalFrame
-from autopilot.mission import MissionItem
 from sim.modes import Mode
 from tests.harness import free_udp_port, start_sim
 from tests.sim.peer import Peer, PeerTimeout
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
 FS_TIMEOUT_S = 2.0

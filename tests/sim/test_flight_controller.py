@@ -15,7 +15,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from sim.config import load_config
 from sim.flight_controller import FORCE_ARM_MAGIC, PARAM_LIST_BURST, FlightController
 from sim.modes import Mode
@@ -23,6 +22,7 @@ from sim.navigator import Navigator
 from sim.params import ParamStore
 from sim.telemetry import WALL_BURST
 from sim.world import World
+from usvcore.mission import MissionItem
 
 M = mavlink
 CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

@@ -16,12 +16,12 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import LocalFrame
-from autopilot.mission import PLAIN_FRAME, MissionItem
 from sim.mission_server import DEFAULT_MAX_RETRIES
 from tests.harness import free_udp_port, start_sim
 from tests.lossy_proxy import LinkImpairment, LossyProxy
 from tests.sim.peer import Peer
+from usvcore.geo import LocalFrame
+from usvcore.mission import PLAIN_FRAME, MissionItem
 
 HOME = (45.7745, 126.678)
 

@@ -23,12 +23,12 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.geo import LocalFrame
-from autopilot.mission import PLAIN_FRAME
 from sim.modes import Mode
 from tests.harness import free_udp_port, start_sim
 from tests.sim.mavproxy_driver import MavProxy, WplRow, read_wpl
 from tests.sim.peer import Peer
+from usvcore.geo import LocalFrame
+from usvcore.mission import PLAIN_FRAME
 
 MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 WPL_FILES = sorted(p for p in MISSIONS.iterdir() if p.suffix in {".txt", ".waypoints"})

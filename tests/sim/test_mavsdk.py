@@ -21,8 +21,8 @@ from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import PLAIN_FRAME
 from tests.harness import free_udp_port, start_sim
+from usvcore.mission import PLAIN_FRAME
 
 HOME = (47.660459, -122.103167)
 PLANS = sorted((Path(__file__).resolve().parents[1] / "fixtures" / "missions").glob("*.plan"))

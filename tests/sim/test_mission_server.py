@@ -12,7 +12,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
 from sim.mission_server import (
     ALL_LINKS,
     DEFAULT_ITEM_TIMEOUT_S,
@@ -25,6 +24,7 @@ from sim.mission_server import (
     MissionStoreError,
     UploadEnd,
 )
+from usvcore.mission import MissionItem
 
 GCS = 255  # the uploader's system id
 GCS_COMP = mavlink.MAV_COMP_ID_MISSIONPLANNER

@@ -7,7 +7,7 @@ from geographiclib.geodesic import Geodesic
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.geo import LocalFrame
+from usvcore.geo import LocalFrame
 
 GEOD = Geodesic.WGS84
 
