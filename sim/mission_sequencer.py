@@ -29,7 +29,7 @@ from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import Handling, MissionItem, command_name, rover_handling
 
 if TYPE_CHECKING:
-    from sim.navigator import NavParams
+    from sim.nav_params import NavParams
 
 MAX_JUMP_SEARCH = 1000  # bound on DO_JUMP chains while looking for the next NAV command
 _NAV_HANDLING = (Handling.WAYPOINT, Handling.LOITER, Handling.RTL)

@@ -8,6 +8,9 @@ The navigator holds the modes (``Activity``), the vehicle's home (the one source
 and local-frame items all use ``Navigator.home``) and the guidance: L1 along the active leg (``sim.steering``), then
 a turn-rate controller on the rudder and a speed controller on the throttle, or station keeping at a point. Which
 leg is active in AUTO is decided by ``sim.mission_sequencer.MissionSequencer`` (ArduPilot's ``AP_Mission`` rules).
+A target behind the boat (AUTO, GUIDED or RTL) gets a full-rate turn the shorter way, to starboard when exactly
+astern, held until the target is ahead (``sim.steering.decide_side``). The tuning is ``sim.nav_params.NavParams``
+(importable from here too).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sim.mission_sequencer import Leg, MissionSequencer, arrived
+from sim.nav_params import NavParams
 from sim.sensors import Measurement
 from sim.steering import SpeedController, TurnRateController, l1_lateral_acceleration
 from sim.vessel import ActuatorCommand
@@ -30,38 +34,6 @@ _REVERSE_MIN_SHARE = 0.3  # station keeping astern: share of _REVERSE_THROTTLE j
 _MIN_GUIDANCE_SPEED_M_S = 0.3  # speeds below this are treated as this in rate = a_lat / V and when braking
 _STATION_SPEED_GAIN_1_S = 0.3  # station keeping: target speed per metre outside the loiter radius
 _STATION_HEADING_GAIN_1_S = 1.0  # station keeping: desired turn rate per radian of heading error
-
-
-@dataclass(frozen=True)
-class NavParams:
-    """Navigator tuning, named after the ArduPilot Rover parameters they mirror (units in the names)."""
-
-    wp_radius_m: float = 2.0  # WP_RADIUS
-    l1_period_s: float = 10.0  # NAVL1_PERIOD
-    l1_damping: float = 0.75  # NAVL1_DAMPING
-    cruise_speed_m_s: float = 1.55  # WP_SPEED / CRUISE_SPEED
-    cruise_throttle: float = 0.6  # CRUISE_THROTTLE (fraction): throttle that gives cruise speed
-    speed_max_m_s: float = 30.0  # highest speed DO_CHANGE_SPEED may set
-    turn_max_g: float = 0.3  # TURN_MAX_G: lateral acceleration limit
-    str_rat_ff: float = 2.0  # ATC_STR_RAT_FF: steering (-1..1) per rad/s of turn rate at cruise speed
-    str_rat_p: float = 0.5  # ATC_STR_RAT_P
-    str_rat_i: float = 0.5  # ATC_STR_RAT_I
-    str_rat_imax: float = 0.5  # ATC_STR_RAT_IMAX
-    str_rat_max_deg_s: float = 30.0  # ATC_STR_RAT_MAX
-    speed_p: float = 0.3  # ATC_SPEED_P (throttle per m/s)
-    speed_i: float = 0.2  # ATC_SPEED_I
-    speed_imax: float = 0.5  # ATC_SPEED_IMAX
-    loiter_radius_m: float = 2.0  # LOIT_RADIUS: hold position within this distance
-    stop_decel_m_s2: float = 0.25  # approach deceleration before a point the boat stops at (loiter, RTL, last)
-    rudder_limit_rad: float = math.radians(35.0)  # full steering output
-
-    def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"NavParams.{name} = {value!r} must be a finite number >= 0")
-        for name in ("wp_radius_m", "l1_period_s", "l1_damping", "cruise_speed_m_s", "rudder_limit_rad"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"NavParams.{name} = {getattr(self, name)!r} must be > 0")
 
 
 class Activity(enum.Enum):
@@ -133,6 +105,7 @@ class Navigator:
         self._rate_target = (0.0, 0.0)
         self._turn = TurnRateController()
         self._speed = SpeedController()
+        self._last_eta = 0.0  # the L1 law's previous eta (its turn decision); 0 while it is not steering
         self._last_time: float | None = None
         self._pos = (0.0, 0.0)
         self._pending_messages: list[str] = []
@@ -276,6 +249,7 @@ class Navigator:
         speed = meas.ground_speed_m_s
         target_speed = min(self.target_speed_m_s, p.speed_max_m_s)
         act = self.activity
+        self._last_eta, last_eta = 0.0, self._last_eta  # set again below only while L1 steers
         if act is Activity.IDLE:
             self._turn.reset()
             self._speed.reset()
@@ -291,7 +265,10 @@ class Navigator:
                 self._station = self._pos
             return self._station_keep(meas, p, self._station if leg is None else leg.target, dt)
         target = leg.target
-        l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping)
+        l1 = l1_lateral_acceleration(
+            self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping, last_eta_rad=last_eta
+        )
+        self._last_eta = l1.eta_rad
         max_acc = p.turn_max_g * GRAVITY_M_S2
         accel = max(-max_acc, min(max_acc, l1.lateral_accel_m_s2))
         rate = accel / max(speed, _MIN_GUIDANCE_SPEED_M_S)

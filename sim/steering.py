@@ -3,7 +3,13 @@
 - ``l1_lateral_acceleration``: the L1 guidance law (Park, Deyst, How 2004; ArduPilot ``AP_L1_Control``):
   ``L1 = damping * period * V / pi``, ``a_lat = 4 damping^2 V^2 / L1 * sin(eta)``, with ``eta`` the angle between
   the ground velocity and the line to a reference point on the track L1 ahead. Using the ground velocity (not the
-  heading) makes the boat crab into a cross current.
+  heading) makes the boat crab into a cross current. As ArduPilot's ``AP_L1_Control``: ``eta`` is bounded to
+  +/-90 deg before ``sin`` (a target behind commands the full turn, not none); below 0.1 m/s the velocity is taken
+  along the heading (a boat at rest still knows which way it points); and while the target is behind (more than
+  120 deg off the bow) and ``|eta|`` stays beyond 162 deg, a change of sign of ``eta`` is ignored, so the turn the
+  boat started is finished rather than reversed every step (the sway of a 3-DOF hull swings the course the "wrong"
+  way for a moment when the rudder goes over). Exactly astern (``|eta|`` within ``ASTERN_TIE_RAD`` of 180 deg,
+  which noise-free sensors give) the boat turns to starboard, always.
 - ``TurnRateController``: desired turn rate -> steering -1..1 as ``ATC_STR_RAT_FF/P/I/IMAX/MAX`` do, the
   feed-forward scaled by cruise speed / speed because the boat's rudder gain grows with speed (Nomoto K ~ U).
 - ``SpeedController``: target speed -> throttle -1..1, cruise-throttle feed-forward + PI (``ATC_SPEED_P/I/IMAX``).
@@ -20,12 +26,17 @@ from autopilot.angles import wrap_pi
 from autopilot.path import Segment, segment_errors
 
 if TYPE_CHECKING:  # the gains live in the navigator's parameters
-    from sim.navigator import NavParams
+    from sim.nav_params import NavParams
 
 _MIN_GROUND_SPEED_M_S = 0.1  # L1 works with at least this speed (ArduPilot's floor), so a stopped boat still steers
 _MIN_L1_M = 0.5  # shortest L1 distance
 _CAPTURE_SIN = 0.7071  # sin(45 deg): the largest track intercept angle, and "far behind the start" (135 deg)
 _FF_MIN_SPEED_SHARE = 0.3  # the turn-rate feed-forward's speed scaling stops growing below 30 % of cruise speed
+_ETA_LIMIT_RAD = math.pi / 2  # the angle the L1 law acts on is bounded to +/-90 deg (ArduPilot)
+_INDECISION_ETA_RAD = 0.9 * math.pi  # beyond 162 deg a change of sign of eta is indecision, not a new decision
+_INDECISION_BEARING_RAD = math.radians(120.0)  # ... while the target is this far or more off the bow
+#: |eta| this close to 180 deg counts as exactly astern: the side is then starboard, not the sign of a rounding error
+ASTERN_TIE_RAD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -37,6 +48,7 @@ class L1Result:
     nav_bearing_rad: float  # the bearing the L1 law steers towards
     along_track_m: float  # distance travelled from the start along the leg
     remaining_m: float  # along-track distance still to go (negative once past the end's perpendicular)
+    eta_rad: float = 0.0  # the angle to the L1 point, before the +/-90 deg bound: pass it back as ``last_eta_rad``
 
 
 def l1_lateral_acceleration(
@@ -46,12 +58,18 @@ def l1_lateral_acceleration(
     segment: Segment,
     period_s: float,
     damping: float,
+    last_eta_rad: float = 0.0,
 ) -> L1Result:
     """L1 guidance along ``segment`` (North-East metres), as ArduPilot's ``update_waypoint``.
 
     The cross-track and along-track errors are the Serret-Frenet ones of ``autopilot.path.segment_errors``.
+    ``last_eta_rad`` is the previous step's ``L1Result.eta_rad`` (0 when the law was not running): it keeps a turn
+    away from a target behind going the way it started (see the module docstring).
     """
-    speed = max(math.hypot(vel[0], vel[1]), _MIN_GROUND_SPEED_M_S)
+    speed = math.hypot(vel[0], vel[1])
+    if speed < _MIN_GROUND_SPEED_M_S:  # too slow for the GPS course to mean anything: use the heading
+        speed = _MIN_GROUND_SPEED_M_S
+        vel = (speed * math.cos(heading_rad), speed * math.sin(heading_rad))
     l1 = max(damping * period_s * speed / math.pi, _MIN_L1_M)
     k_l1 = 4.0 * damping * damping
     err = segment_errors(segment, pos[0], pos[1], heading_rad)
@@ -70,10 +88,30 @@ def l1_lateral_acceleration(
         eta1 = math.asin(max(-_CAPTURE_SIN, min(_CAPTURE_SIN, -err.cross_track_m / l1)))  # at most 45 deg intercept
         eta = eta1 + eta2
         nav_bearing = err.tangent_rad + eta1
-    eta = math.atan2(math.sin(eta), math.cos(eta))
-    eta = max(-math.pi / 2, min(math.pi / 2, eta))
-    accel = k_l1 * speed * speed / l1 * math.sin(eta)
-    return L1Result(accel, err.cross_track_m, wrap_pi(nav_bearing), err.along_track_m, err.remaining_m)
+    eta = decide_side(wrap_pi(eta), last_eta_rad, wrap_pi(err.bearing_to_end_rad - heading_rad))
+    bounded = max(-_ETA_LIMIT_RAD, min(_ETA_LIMIT_RAD, eta))
+    accel = k_l1 * speed * speed / l1 * math.sin(bounded)
+    return L1Result(accel, err.cross_track_m, wrap_pi(nav_bearing), err.along_track_m, err.remaining_m, eta)
+
+
+def decide_side(eta_rad: float, last_eta_rad: float, target_off_bow_rad: float) -> float:
+    """Which way to turn: ``eta_rad`` (wrapped), or ``last_eta_rad`` where ``eta_rad`` merely flipped sign behind.
+
+    ArduPilot's ``_prevent_indecision``: when ``eta`` and the previous step's ``eta`` are both beyond 162 deg with
+    opposite signs and the target is more than 120 deg off the bow, the previous decision stands. A tie (``eta``
+    within ``ASTERN_TIE_RAD`` of 180 deg, the target exactly astern) is starboard (+pi) unless that rule keeps a
+    port turn already under way.
+    """
+    if math.pi - abs(eta_rad) < ASTERN_TIE_RAD:
+        eta_rad = math.pi
+    if (
+        abs(eta_rad) > _INDECISION_ETA_RAD
+        and abs(last_eta_rad) > _INDECISION_ETA_RAD
+        and abs(target_off_bow_rad) > _INDECISION_BEARING_RAD
+        and eta_rad * last_eta_rad < 0.0
+    ):
+        return last_eta_rad
+    return eta_rad
 
 
 class TurnRateController:
