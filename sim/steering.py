@@ -9,7 +9,9 @@
   120 deg off the bow) and ``|eta|`` stays beyond 162 deg, a change of sign of ``eta`` is ignored, so the turn the
   boat started is finished rather than reversed every step (the sway of a 3-DOF hull swings the course the "wrong"
   way for a moment when the rudder goes over). Exactly astern (``|eta|`` within ``ASTERN_TIE_RAD`` of 180 deg,
-  which noise-free sensors give) the boat turns to starboard, always.
+  which noise-free sensors give) the boat turns towards the side of the bow the target is on (a boat at rest in a
+  current has its course along the current, not its bow), and to starboard when it is exactly astern of the bow
+  too: always the same side, not the sign of a rounding error.
 - ``TurnRateController``: desired turn rate -> steering -1..1 as ``ATC_STR_RAT_FF/P/I/IMAX/MAX`` do, the
   feed-forward scaled by cruise speed / speed because the boat's rudder gain grows with speed (Nomoto K ~ U).
 - ``SpeedController``: target speed -> throttle -1..1, cruise-throttle feed-forward + PI (``ATC_SPEED_P/I/IMAX``).
@@ -88,22 +90,26 @@ def l1_lateral_acceleration(
         eta1 = math.asin(max(-_CAPTURE_SIN, min(_CAPTURE_SIN, -err.cross_track_m / l1)))  # at most 45 deg intercept
         eta = eta1 + eta2
         nav_bearing = err.tangent_rad + eta1
-    eta = decide_side(wrap_pi(eta), last_eta_rad, wrap_pi(err.bearing_to_end_rad - heading_rad))
+    off_bow = wrap_pi(nav_bearing - heading_rad), wrap_pi(err.bearing_to_end_rad - heading_rad)
+    eta = decide_side(wrap_pi(eta), last_eta_rad, *off_bow)
     bounded = max(-_ETA_LIMIT_RAD, min(_ETA_LIMIT_RAD, eta))
     accel = k_l1 * speed * speed / l1 * math.sin(bounded)
     return L1Result(accel, err.cross_track_m, wrap_pi(nav_bearing), err.along_track_m, err.remaining_m, eta)
 
 
-def decide_side(eta_rad: float, last_eta_rad: float, target_off_bow_rad: float) -> float:
+def decide_side(eta_rad: float, last_eta_rad: float, nav_off_bow_rad: float, target_off_bow_rad: float) -> float:
     """Which way to turn: ``eta_rad`` (wrapped), or ``last_eta_rad`` where ``eta_rad`` merely flipped sign behind.
 
     ArduPilot's ``_prevent_indecision``: when ``eta`` and the previous step's ``eta`` are both beyond 162 deg with
-    opposite signs and the target is more than 120 deg off the bow, the previous decision stands. A tie (``eta``
-    within ``ASTERN_TIE_RAD`` of 180 deg, the target exactly astern) is starboard (+pi) unless that rule keeps a
-    port turn already under way.
+    opposite signs and the target (``target_off_bow_rad``, its bearing minus the heading) is more than 120 deg off
+    the bow, the previous decision stands. A tie (``eta`` within ``ASTERN_TIE_RAD`` of 180 deg: the L1 point
+    exactly behind the course over ground) goes to the side the L1 point is on off the bow (``nav_off_bow_rad``,
+    which differs from ``eta`` when a current sets the course), and to starboard (+pi) when that is a tie too;
+    the rule above may still keep a turn already under way.
     """
     if math.pi - abs(eta_rad) < ASTERN_TIE_RAD:
-        eta_rad = math.pi
+        port = -math.pi < nav_off_bow_rad < 0.0 and math.pi - abs(nav_off_bow_rad) >= ASTERN_TIE_RAD
+        eta_rad = -math.pi if port else math.pi
     if (
         abs(eta_rad) > _INDECISION_ETA_RAD
         and abs(last_eta_rad) > _INDECISION_ETA_RAD
