@@ -9,7 +9,7 @@ and local-frame items all use ``Navigator.home``) and the guidance: L1 along the
 a turn-rate controller on the rudder and a speed controller on the throttle, or station keeping at a point. Which
 leg is active in AUTO is decided by ``sim.mission_sequencer.MissionSequencer`` (ArduPilot's ``AP_Mission`` rules).
 A target behind the boat (AUTO, GUIDED or RTL) gets a full-rate turn the shorter way, to starboard when exactly
-astern, held until the target is ahead (``sim.steering.decide_side``). The tuning is ``sim.nav_params.NavParams``
+astern, and the turn is not reversed half-way (``sim.steering.decide_side``). The tuning is ``sim.nav_params.NavParams``
 (importable from here too).
 """
 

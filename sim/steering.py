@@ -37,7 +37,8 @@ _FF_MIN_SPEED_SHARE = 0.3  # the turn-rate feed-forward's speed scaling stops gr
 _ETA_LIMIT_RAD = math.pi / 2  # the angle the L1 law acts on is bounded to +/-90 deg (ArduPilot)
 _INDECISION_ETA_RAD = 0.9 * math.pi  # beyond 162 deg a change of sign of eta is indecision, not a new decision
 _INDECISION_BEARING_RAD = math.radians(120.0)  # ... while the target is this far or more off the bow
-#: |eta| this close to 180 deg counts as exactly astern: the side is then starboard, not the sign of a rounding error
+#: |eta| this close to 180 deg counts as exactly astern: the side is then chosen (``decide_side``), not left to the
+#: sign of a rounding error
 ASTERN_TIE_RAD = 1e-9
 
 
@@ -108,7 +109,7 @@ def decide_side(eta_rad: float, last_eta_rad: float, nav_off_bow_rad: float, tar
     the rule above may still keep a turn already under way.
     """
     if math.pi - abs(eta_rad) < ASTERN_TIE_RAD:
-        port = -math.pi < nav_off_bow_rad < 0.0 and math.pi - abs(nav_off_bow_rad) >= ASTERN_TIE_RAD
+        port = nav_off_bow_rad < 0.0 and math.pi - abs(nav_off_bow_rad) >= ASTERN_TIE_RAD
         eta_rad = -math.pi if port else math.pi
     if (
         abs(eta_rad) > _INDECISION_ETA_RAD
