@@ -50,7 +50,7 @@ _LAZY = {
 __all__ = sorted([*_LAZY, *(name for name in _errors.__all__ if name[0].isupper())])
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
     elif name in __all__:

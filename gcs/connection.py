@@ -26,6 +26,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any, TypeAlias
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -47,7 +48,7 @@ _NETWORK_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 DEFAULT_BAUD = 57600
 
 
-def _open_transport(url: str, source_system: int, source_component: int):
+def _open_transport(url: str, source_system: int, source_component: int) -> Any:
     """A pymavlink transport for a live link (never a log file, which mavutil would replay); LinkError if not."""
     device, baud = url.strip(), DEFAULT_BAUD
     if not device:
@@ -79,7 +80,7 @@ def _open_transport(url: str, source_system: int, source_component: int):
     return transport
 
 
-def _quiet_tcp_reconnect(transport) -> None:
+def _quiet_tcp_reconnect(transport: Any) -> None:
     """Make a pymavlink TCP client reconnect without printing to stdout and keep ``fd`` on the new socket.
 
     pymavlink prints "EOF on TCP socket" / "Attempting reconnect" (which would corrupt ``watch --json`` output)
@@ -95,7 +96,8 @@ def _quiet_tcp_reconnect(transport) -> None:
                 transport.port.close()
                 transport.port = None
             transport.do_connect()  # one attempt (retries 0): OSError while the vehicle is away
-            transport.fd = transport.port.fileno()
+            port: Any = transport.port  # do_connect set it (or raised)
+            transport.fd = port.fileno()
 
     transport.retries = 0
     transport.reconnect = reconnect
@@ -123,7 +125,7 @@ class VehicleLink:
     times_lost: int
 
 
-Message = mavlink.MAVLink_message
+Message: TypeAlias = mavlink.MAVLink_message  # Any to mypy: pymavlink ships no types
 Callback = Callable[[Message], None]
 LinkCallback = Callable[[VehicleLink], None]
 
@@ -323,7 +325,7 @@ class Connection:
     def __enter__(self) -> Connection:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
     # --- internals ------------------------------------------------------------------------------------------

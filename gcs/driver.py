@@ -15,6 +15,10 @@ import contextlib
 import queue
 import threading
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from gcs.connection import Connection, Message
 
 #: longest sleep of the loop, so a cancel event is noticed promptly
 MAX_WAIT_S = 0.05
@@ -22,9 +26,23 @@ MAX_WAIT_S = 0.05
 ProgressCallback = Callable[[int, int], None]  # (done, total)
 
 
+class Machine(Protocol):
+    """What ``drive`` runs (the module docstring says what each member means)."""
+
+    deadline: float | None
+
+    @property
+    def running(self) -> bool: ...
+
+    def start(self, now: float) -> list[Message]: ...
+    def on_message(self, msg: Message, now: float) -> list[Message]: ...
+    def on_tick(self, now: float) -> list[Message]: ...
+    def cancel(self, now: float) -> list[Message]: ...
+
+
 def drive(
-    conn,
-    machine,
+    conn: Connection,
+    machine: Machine,
     *,
     types: Iterable[str],
     accept: Callable[[object], bool],
@@ -33,13 +51,13 @@ def drive(
     cancel: threading.Event | None = None,
 ) -> None:
     """Run ``machine`` until it stops running; messages of ``types`` for which ``accept`` holds are fed to it."""
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Message] = queue.SimpleQueue()
 
-    def deliver(msg) -> None:
+    def deliver(msg: Message) -> None:
         if accept(msg):
             inbox.put(msg)
 
-    def send(messages: list) -> None:
+    def send(messages: list[Message]) -> None:
         for msg in messages:
             conn.send(msg)
 
@@ -73,4 +91,4 @@ def drive(
         unsubscribe()
 
 
-__all__ = ["MAX_WAIT_S", "ProgressCallback", "drive"]
+__all__ = ["MAX_WAIT_S", "Machine", "ProgressCallback", "drive"]

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.commands import FORCE_ARM_DISARM, CommandRequest, CommandSender, CommandTimeouts, CommandTransaction
-from gcs.connection import Connection
+from gcs.connection import Connection, Message
 from gcs.modes import RoverMode
 
 FORCED_DISARM = CommandRequest.of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_DISARM)
@@ -133,7 +133,7 @@ class EmergencyStop:
             self._sender.run([FORCED_DISARM], timeouts=self._timeouts)
         return confirmed
 
-    def _from_flight_controller(self, msg) -> bool:
+    def _from_flight_controller(self, msg: Message) -> bool:
         return msg.get_srcSystem() == self._target_system and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
 
 

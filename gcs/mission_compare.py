@@ -34,7 +34,7 @@ KEY_FIELDS = ("seq", "command", "frame", "current", "autocontinue", "param1", "p
               "z")  # fmt: skip
 
 
-def item_key(item: MissionItem, *, with_current: bool = True) -> tuple:
+def item_key(item: MissionItem, *, with_current: bool = True) -> tuple[object, ...]:
     """Every field of ``item`` as a tuple that compares exactly, NaN equal to NaN (``MissionItem ==`` is not, since
     NaN != NaN). ``with_current=False`` leaves out the ``current`` flag (formats that do not carry it)."""
     fields = KEY_FIELDS if with_current else tuple(f for f in KEY_FIELDS if f != "current")

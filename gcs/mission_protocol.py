@@ -40,6 +40,7 @@ import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -52,6 +53,9 @@ from gcs.errors import (  # MissionCancelled, MissionVerifyFailed: importable fr
     mission_result_name,
 )
 from usvcore.mission import MissionItem, command_name
+
+if TYPE_CHECKING:
+    from gcs.connection import Message
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -137,7 +141,7 @@ def _check_mission_type(mission_type: int) -> int:
     return mission_type
 
 
-def _type_matches(msg, mission_type: int) -> bool:
+def _type_matches(msg: Message, mission_type: int) -> bool:
     return getattr(msg, "mission_type", MISSION) == mission_type
 
 
@@ -168,15 +172,15 @@ class Transfer:
     def running(self) -> bool:
         return self.status is TransferStatus.RUNNING
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         """Begin the exchange; the messages to send first (by default the one ``_resend`` repeats)."""
         self._begin(now)
         return self._resend()
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         raise NotImplementedError
 
-    def on_tick(self, now: float) -> list:
+    def on_tick(self, now: float) -> list[Message]:
         """Resend when the resend timer expires; fail once the exchange made no progress for too long."""
         if not self.running or self.deadline is None or now < self.deadline:
             return []
@@ -189,7 +193,7 @@ class Transfer:
         self._sent(now)
         return self._resend()
 
-    def cancel(self, now: float) -> list:
+    def cancel(self, now: float) -> list[Message]:
         """Stop the transfer; returns MISSION_ACK OPERATION_CANCELLED when the vehicle is mid-transfer."""
         if not self.running:
             return []
@@ -198,7 +202,7 @@ class Transfer:
         return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
 
     # --- hooks ----------------------------------------------------------------------------------------------
-    def _resend(self) -> list:
+    def _resend(self) -> list[Message]:
         raise NotImplementedError
 
     def _timeout_error(self, now: float) -> MissionError:
@@ -207,7 +211,7 @@ class Transfer:
     def _cancel_state(self) -> str:
         return UNCHANGED
 
-    def _on_give_up(self) -> list:
+    def _on_give_up(self) -> list[Message]:
         """Messages to send once the transfer timed out (none by default)."""
         return []
 
@@ -307,11 +311,11 @@ class UploadTransfer(Transfer):
     def progress(self) -> tuple[int, int]:
         return len(self.sent), self.count
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._begin(now)
         return [self._count_message()]
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.running or not _type_matches(msg, self.mission_type):
             return []
         kind = msg.get_type()
@@ -321,7 +325,7 @@ class UploadTransfer(Transfer):
             self._on_ack(msg.type)
         return []
 
-    def _on_request(self, seq: int, as_int: bool, now: float) -> list:
+    def _on_request(self, seq: int, as_int: bool, now: float) -> list[Message]:
         if not 0 <= seq < self.count:
             return []  # a stray request (e.g. from an older, longer transfer): the vehicle will ask again
         self.requests += 1
@@ -369,13 +373,13 @@ class UploadTransfer(Transfer):
             self.target_system, self.target_component, self.count, self.mission_type
         )
 
-    def _item_message(self, seq: int):
+    def _item_message(self, seq: int) -> Message:
         item = self.items[seq]
         if self.last_int:
             return item.to_int_message(self.target_system, self.target_component)
         return item.to_float_message(self.target_system, self.target_component)
 
-    def _resend(self) -> list:
+    def _resend(self) -> list[Message]:
         """MISSION_COUNT until the first request; then the last item, which makes the vehicle repeat its request
         (or its ACK) if that was what got lost.
 
@@ -418,7 +422,7 @@ class UploadTransfer(Transfer):
     def _cancel_state(self) -> str:
         return UNKNOWN_AFTER_ALL_SENT if self.count and len(self.sent) == self.count else KEEPS_PREVIOUS
 
-    def _on_give_up(self) -> list:
+    def _on_give_up(self) -> list[Message]:
         """Best effort: tell the vehicle we stopped, so if the link comes back it does not wait for us (and
         refuse other uploaders) until its own timeout."""
         return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
@@ -481,7 +485,7 @@ class DownloadTransfer(Transfer):
     def progress(self) -> tuple[int, int]:
         return len(self.received), self.count or 0
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._begin(now)
         return [self._request_list()]
 
@@ -490,7 +494,7 @@ class DownloadTransfer(Transfer):
             self.target_system, self.target_component, self.mission_type
         )
 
-    def _request(self, seq: int):
+    def _request(self, seq: int) -> Message:
         self.outstanding.add(seq)
         cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
         return cls(self.target_system, self.target_component, seq, self.mission_type)
@@ -499,7 +503,7 @@ class DownloadTransfer(Transfer):
     def first_missing(self) -> int | None:
         return min(self.outstanding) if self.outstanding else None
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.running or not _type_matches(msg, self.mission_type):
             return []
         kind = msg.get_type()
@@ -521,7 +525,7 @@ class DownloadTransfer(Transfer):
                                        item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
         return []
 
-    def _on_item(self, msg, now: float) -> list:
+    def _on_item(self, msg: Message, now: float) -> list[Message]:
         if self.count is None or not 0 <= msg.seq < self.count:
             return []
         as_int = msg.get_type() == "MISSION_ITEM_INT"
@@ -536,7 +540,7 @@ class DownloadTransfer(Transfer):
         self._progress(now)
         return self._next()  # an unrequested (out-of-order) item just frees no window slot
 
-    def _next(self) -> list:
+    def _next(self) -> list[Message]:
         """Finish when every item is here; else top the window up with the lowest items never requested."""
         assert self.count is not None
         if len(self.received) == self.count:
@@ -551,7 +555,7 @@ class DownloadTransfer(Transfer):
             self._next_new += 1
         return requests
 
-    def _resend(self) -> list:
+    def _resend(self) -> list[Message]:
         """Ask again for every outstanding item (a window's worth at most)."""
         if self.count is None:
             return [self._request_list()]
@@ -586,10 +590,10 @@ class ClearTransfer(Transfer):
         super().__init__(target_system, target_component, timeouts)
         self.mission_type = _check_mission_type(mission_type)
 
-    def _resend(self) -> list:
+    def _resend(self) -> list[Message]:
         return [mavlink.MAVLink_mission_clear_all_message(self.target_system, self.target_component, self.mission_type)]
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.running or msg.get_type() != "MISSION_ACK" or not _type_matches(msg, self.mission_type):
             return []
         if msg.type == mavlink.MAV_MISSION_ACCEPTED:
@@ -604,7 +608,7 @@ class ClearTransfer(Transfer):
         return MissionTransferTimeout(f"no MISSION_ACK after {self._waited(now)} of MISSION_CLEAR_ALL",
                                       vehicle_state=CLEAR_UNKNOWN)  # fmt: skip
 
-    def cancel(self, now: float) -> list:
+    def cancel(self, now: float) -> list[Message]:
         if self.running:
             self.status = TransferStatus.CANCELLED
             self.error = MissionCancelled("clear cancelled by the caller", vehicle_state=CLEAR_UNKNOWN)
@@ -622,10 +626,10 @@ class SetCurrentTransfer(Transfer):
         super().__init__(target_system, target_component, timeouts)
         self.seq = seq
 
-    def _resend(self) -> list:
+    def _resend(self) -> list[Message]:
         return [mavlink.MAVLink_mission_set_current_message(self.target_system, self.target_component, self.seq)]
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.running or msg.get_type() != "MISSION_CURRENT":
             return []
         if msg.seq == self.seq:
@@ -642,7 +646,7 @@ class SetCurrentTransfer(Transfer):
             vehicle_state=CURRENT_UNCHANGED,
         )
 
-    def cancel(self, now: float) -> list:
+    def cancel(self, now: float) -> list[Message]:
         if self.running:
             self.status = TransferStatus.CANCELLED
             self.error = MissionCancelled("set current cancelled by the caller", item_seq=self.seq)

@@ -18,6 +18,7 @@ import time
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -49,6 +50,9 @@ from gcs.mission_protocol import (
 )
 from usvcore.mission import MissionItem, command_name, validate_item
 
+if TYPE_CHECKING:
+    from gcs.connection import Connection, Message
+
 
 @dataclass(frozen=True)
 class UploadReport:
@@ -76,11 +80,11 @@ MAX_ITEMS = 0xFFFF
 #: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
 DEFAULT_DOWNLOAD_WINDOW = 8
 
-_LOCKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCKS: weakref.WeakKeyDictionary[Connection, dict[int, threading.Lock]] = weakref.WeakKeyDictionary()
 _LOCKS_GUARD = threading.Lock()
 
 
-def _transfer_lock(conn, target_system: int) -> threading.Lock:
+def _transfer_lock(conn: Connection, target_system: int) -> threading.Lock:
     """One lock per (connection, vehicle): a vehicle serves one transfer per ground station at a time, so every
     MissionClient of that pair shares it (a second transfer waits instead of confusing the first)."""
     with _LOCKS_GUARD:
@@ -101,7 +105,7 @@ class MissionClient:
 
     def __init__(
         self,
-        conn,
+        conn: Connection,
         target_system: int,
         target_component: int = 1,
         *,
@@ -217,7 +221,9 @@ class MissionClient:
                         None, None)  # fmt: skip
 
     # --- internals ------------------------------------------------------------------------------------------
-    def _download(self, mission_type: int, progress, cancel) -> DownloadResult:
+    def _download(
+        self, mission_type: int, progress: ProgressCallback | None, cancel: threading.Event | None
+    ) -> DownloadResult:
         transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
                                     mission_type=mission_type, timeouts=self.timeouts,
                                     window=self.download_window)  # fmt: skip
@@ -225,7 +231,7 @@ class MissionClient:
         assert transfer.result is not None
         return transfer.result
 
-    def _verify(self, upload: UploadTransfer, cancel) -> None:
+    def _verify(self, upload: UploadTransfer, cancel: threading.Event | None) -> None:
         try:
             readback = self._download(upload.mission_type, None, cancel)
         except MissionError as exc:
@@ -239,7 +245,7 @@ class MissionClient:
             raise MissionVerifyFailed(f"verification failed: {mismatches[0]}{more}", item_seq=mismatches[0].seq,
                                       vehicle_state=DIFFERS)  # fmt: skip
 
-    def _accepts(self, msg) -> bool:
+    def _accepts(self, msg: Message) -> bool:
         """Only messages from our vehicle, addressed to us (or broadcast)."""
         if msg.get_srcSystem() != self.target_system:
             return False

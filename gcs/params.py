@@ -26,10 +26,11 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import text_field
+from gcs.connection import Connection, Message, text_field
 from gcs.driver import ProgressCallback, drive
 from gcs.errors import ParamError, ParamRejected, ParamTimeout
 from gcs.statustext import StatusTextJoiner
@@ -77,7 +78,7 @@ class ParamValue:
     count: int
 
     @classmethod
-    def from_message(cls, msg) -> ParamValue:
+    def from_message(cls, msg: Message) -> ParamValue:
         entry = mavlink.enums["MAV_PARAM_TYPE"].get(msg.param_type)
         type_name = entry.name if entry is not None else f"MAV_PARAM_TYPE {msg.param_type}"
         return cls(param_name(msg.param_id), float(msg.param_value), type_name, msg.param_index, msg.param_count)
@@ -126,7 +127,7 @@ class _ParamTransaction:
     def running(self) -> bool:
         return not self._done
 
-    def cancel(self, now: float) -> list:
+    def cancel(self, now: float) -> list[Message]:
         """Stop waiting (nothing to tell the vehicle: the parameter protocol has no transaction to end)."""
         if not self._done:
             self._finish(ParamError(getattr(self, "name", None), "cancelled by the caller"))
@@ -135,7 +136,7 @@ class _ParamTransaction:
     def _finish(self, error: ParamError | None = None) -> None:
         self._done, self.error, self.deadline = True, error, None
 
-    def from_target(self, msg) -> bool:
+    def from_target(self, msg: Message) -> bool:
         return msg.get_srcSystem() == self.target_system and (
             self.target_component == 0 or msg.get_srcComponent() == self.target_component
         )
@@ -152,11 +153,11 @@ class _OneParam(_ParamTransaction):
         self.name = check_name(name)
         self.result: ParamValue | None = None
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._started_s = now
         return self._send(now)
 
-    def on_tick(self, now: float) -> list:
+    def on_tick(self, now: float) -> list[Message]:
         if self.done or self.deadline is None or now < self.deadline:
             return []
         if self.sends >= self.timeouts.attempts:
@@ -165,15 +166,15 @@ class _OneParam(_ParamTransaction):
             return []
         return self._send(now)
 
-    def _send(self, now: float) -> list:
+    def _send(self, now: float) -> list[Message]:
         self.sends += 1
         self.deadline = now + self.timeouts.resend_s
         return [self._request()]
 
-    def _request(self):
+    def _request(self) -> Message:
         raise NotImplementedError
 
-    def _answer(self, msg) -> ParamValue | None:
+    def _answer(self, msg: Message) -> ParamValue | None:
         """The PARAM_VALUE for our name from our vehicle, or None."""
         if msg.get_type() != "PARAM_VALUE" or not self.from_target(msg) or param_name(msg.param_id) != self.name:
             return None
@@ -191,13 +192,13 @@ class ParamRead(_OneParam):
     ) -> None:
         super().__init__(name, target_system, target_component, timeouts)
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.done and (answer := self._answer(msg)) is not None:
             self.result = answer
             self._finish()
         return []
 
-    def _request(self):
+    def _request(self) -> Message:
         return mavlink.MAVLink_param_request_read_message(
             self.target_system, self.target_component, self.name.encode("ascii"), -1
         )
@@ -227,7 +228,7 @@ class ParamSet(_OneParam):
         self.reason: str | None = None  # the vehicle's STATUSTEXT about this parameter, if any
         self._joiner = StatusTextJoiner()
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if self.done:
             return []
         if msg.get_type() == "STATUSTEXT" and self.from_target(msg):
@@ -244,7 +245,7 @@ class ParamSet(_OneParam):
                 self._finish(ParamRejected(self.name, text, value=held.value))
         return []
 
-    def _request(self):
+    def _request(self) -> Message:
         return mavlink.MAVLink_param_set_message(
             self.target_system, self.target_component, self.name.encode("ascii"), self.value, self.param_type
         )
@@ -275,13 +276,13 @@ class ParamFetch(_ParamTransaction):
     def missing(self) -> list[int]:
         return [] if self.count is None else [i for i in range(self.count) if i not in self.values]
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._started_s = self._last_progress_s = now
         self.sends = 1
         self.deadline = now + min(self.timeouts.resend_s, self.timeouts.give_up_s)
         return [mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)]
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if self.done or msg.get_type() != "PARAM_VALUE" or not self.from_target(msg):
             return []
         value = ParamValue.from_message(msg)
@@ -300,7 +301,7 @@ class ParamFetch(_ParamTransaction):
             self._finish()
         return []
 
-    def on_tick(self, now: float) -> list:
+    def on_tick(self, now: float) -> list[Message]:
         if self.done or self.deadline is None or now < self.deadline:
             return []
         if now - self._last_progress_s >= self.timeouts.give_up_s:
@@ -325,12 +326,15 @@ class ParamFetch(_ParamTransaction):
         ]
 
 
+_Tx = TypeVar("_Tx", ParamRead, ParamSet, ParamFetch)  # each a gcs.driver.Machine
+
+
 class ParamClient:
     """Parameters of one vehicle over ``conn``. Calls block until done (bounded by ``timeouts``); thread-safe."""
 
     def __init__(
         self,
-        conn,
+        conn: Connection,
         target_system: int,
         target_component: int = 1,
         *,
@@ -369,15 +373,15 @@ class ParamClient:
         assert tx.result is not None
         return tx.result
 
-    def _target(self) -> dict:
+    def _target(self) -> dict[str, Any]:
         return {
             "target_system": self.target_system,
             "target_component": self.target_component,
             "timeouts": self.timeouts,
         }
 
-    def _run(self, tx, progress: ProgressCallback | None = None):
-        def accept(msg) -> bool:
+    def _run(self, tx: _Tx, progress: ProgressCallback | None = None) -> _Tx:
+        def accept(msg: Message) -> bool:
             if not tx.from_target(msg):
                 return False
             if msg.get_type() == "PARAM_VALUE":

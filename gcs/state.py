@@ -30,10 +30,11 @@ import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import Connection, LinkState, Message, text_field
+from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
 from gcs.modes import mode_name
 from gcs.statustext import StatusTextJoiner
 
@@ -104,7 +105,7 @@ class VehicleState:
         """The latest NAMED_VALUE_FLOAT called ``name``."""
         return next((v for v in self.named_values if v.name == name), None)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (enums as their values)."""
         out = asdict(self)
         out["link"] = self.link.value if self.link is not None else None
@@ -113,7 +114,7 @@ class VehicleState:
 
 @dataclass
 class _Timed:
-    value: dict
+    value: dict[str, Any]
     at_s: float
 
 
@@ -159,7 +160,7 @@ class StateTracker:
         if changed:
             self._notify()
 
-    def _on_link(self, link) -> None:
+    def _on_link(self, link: VehicleLink) -> None:
         if link.system_id == self.system_id:
             self._notify()
 
@@ -170,7 +171,7 @@ class StateTracker:
             for callback in callbacks:
                 callback(snap)
 
-    def _set(self, group: str, now: float, **values) -> bool:
+    def _set(self, group: str, now: float, **values: Any) -> bool:
         self._groups[group] = _Timed(values, now)
         return True
 
@@ -234,7 +235,7 @@ class StateTracker:
     def snapshot(self) -> VehicleState:
         now = self._clock()
         with self._lock:
-            fields: dict = {}
+            fields: dict[str, Any] = {}
             for group, timed in self._groups.items():
                 fields.update({k: v for k, v in timed.value.items() if k != "source"})
                 fields[f"{group}_age_s"] = now - timed.at_s

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-from gcs.connection import text_field
+from gcs.connection import Message, text_field
 
 #: characters in one STATUSTEXT.text
 CHUNK_CHARS = 50
@@ -27,7 +27,7 @@ class StatusTextJoiner:
         self._pending: OrderedDict[tuple[int, int, int], dict[int, str]] = OrderedDict()
         self._last: dict[tuple[int, int, int], int] = {}  # chunk_seq of the final (short) chunk, once seen
 
-    def feed(self, msg) -> str | None:
+    def feed(self, msg: Message) -> str | None:
         text = text_field(msg.text)
         text_id = getattr(msg, "id", 0)
         if not text_id:

@@ -17,7 +17,7 @@ this class only ties them to one target.
 from __future__ import annotations
 
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -60,7 +60,7 @@ class Vehicle:
         self._param_timeouts = param_timeouts
 
     @classmethod
-    def wait(cls, conn: Connection, system_id: int | None = None, timeout_s: float = 5.0, **kwargs) -> Vehicle:
+    def wait(cls, conn: Connection, system_id: int | None = None, timeout_s: float = 5.0, **kwargs: Any) -> Vehicle:
         """The vehicle ``system_id`` (or the first heard) once its HEARTBEAT arrives; LinkTimeout otherwise."""
         link = conn.wait_vehicle(system_id, timeout_s)
         return cls(conn, link.system_id, **kwargs)
@@ -73,14 +73,14 @@ class Vehicle:
     def missions(self) -> MissionClient:
         from gcs.mission_transfer import MissionClient
 
-        timeouts = {} if self._mission_timeouts is None else {"timeouts": self._mission_timeouts}
+        timeouts: dict[str, Any] = {} if self._mission_timeouts is None else {"timeouts": self._mission_timeouts}
         return MissionClient(self.conn, self.system_id, self.component_id, **timeouts)
 
     @cached_property
     def params(self) -> ParamClient:
         from gcs.params import ParamClient
 
-        timeouts = {} if self._param_timeouts is None else {"timeouts": self._param_timeouts}
+        timeouts: dict[str, Any] = {} if self._param_timeouts is None else {"timeouts": self._param_timeouts}
         return ParamClient(self.conn, self.system_id, self.component_id, **timeouts)
 
     def arm(self) -> CommandResult:
@@ -115,5 +115,5 @@ class Vehicle:
     def __enter__(self) -> Vehicle:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()

@@ -73,8 +73,13 @@ _FIRMWARE_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic"}
 
 
 # --- JSON with line numbers ---------------------------------------------------------------------------------
-class _Object(dict):
-    """A JSON object that knows the 1-based line of its opening brace."""
+#: what the reader takes for a JSON object
+JsonObject = dict[str, Any]
+
+
+class _Object(dict[str, Any]):
+    """A JSON object that knows the 1-based line of its opening brace (``_Reader`` takes any dict: parsed from
+    text every object is an ``_Object``, built in code it may be a plain dict)."""
 
     line: int = 1
 
@@ -84,15 +89,16 @@ def _loads_with_lines(text: str) -> Any:
     newlines = [m.start() for m in re.finditer("\n", text)]
     decoder = json.JSONDecoder()
 
-    def parse_object(s_and_end, *args):
+    def parse_object(s_and_end: tuple[str, int], *args: Any) -> tuple[_Object, int]:
         start = s_and_end[1] - 1  # index of "{"
-        pairs, end = json.decoder.JSONObject(s_and_end, *args)
+        # JSONObject and py_make_scanner are the stdlib's pure-Python decoder hooks, absent from typeshed
+        pairs, end = json.decoder.JSONObject(s_and_end, *args)  # type: ignore[attr-defined]
         obj = _Object(pairs)
         obj.line = bisect.bisect_right(newlines, start) + 1
         return obj, end
 
-    decoder.parse_object = parse_object  # type: ignore[assignment]
-    decoder.scan_once = json.scanner.py_make_scanner(decoder)  # type: ignore[assignment]
+    decoder.parse_object = parse_object  # type: ignore[attr-defined]  # the hook the scanner reads, not in typeshed
+    decoder.scan_once = json.scanner.py_make_scanner(decoder)  # type: ignore[attr-defined]  # as above
     return decoder.decode(text)
 
 
@@ -109,7 +115,7 @@ class _Reader:
         line = getattr(obj, "line", None)
         self.warnings.append(f"{self.source}:{line}: {text}" if line else f"{self.source}: {text}")
 
-    def get(self, obj: _Object, key: str, path: str, kind: type | tuple[type, ...], *, required: bool = True) -> Any:
+    def get(self, obj: JsonObject, key: str, path: str, kind: type | tuple[type, ...], *, required: bool = True) -> Any:
         if key not in obj:
             if required:
                 raise self.fail(obj, f"{path}{key}", "missing")
@@ -120,7 +126,7 @@ class _Reader:
             raise self.fail(obj, f"{path}{key}", f"{_json_type(value)} where {_kind_name(kind)} was expected")
         return value
 
-    def number(self, obj: _Object, value: Any, field: str, *, nullable: bool) -> float:
+    def number(self, obj: JsonObject, value: Any, field: str, *, nullable: bool) -> float:
         if value is None and nullable:
             return math.nan
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -164,7 +170,7 @@ class _FileItem:
     item: MissionItem
     jump_id: int | None
     path: str
-    obj: _Object
+    obj: JsonObject
 
 
 def _simple_item(reader: _Reader, obj: Any, path: str, seq: int) -> _FileItem:
@@ -189,13 +195,14 @@ def _simple_item(reader: _Reader, obj: Any, path: str, seq: int) -> _FileItem:
             field = f"params[{_PARAM_OF_FIELD[problem.field]}]"
         raise reader.fail(obj, f"{path}.{field}", problem.reason)
     altitude = obj.get("Altitude")
-    is_number = isinstance(altitude, int | float) and not isinstance(altitude, bool)
-    if is_number and not math.isnan(item.z) and not math.isclose(altitude, item.z, abs_tol=1e-3):
+    if isinstance(altitude, bool) or not isinstance(altitude, int | float):
+        altitude = None  # not a number: nothing to compare
+    if altitude is not None and not math.isnan(item.z) and not math.isclose(altitude, item.z, abs_tol=1e-3):
         reader.warn(obj, f"{path}: Altitude {altitude:g} differs from params[6] {item.z:g}; params[6] is uploaded")
     return _FileItem(item, jump_id, path, obj)
 
 
-def _complex_items(reader: _Reader, obj: _Object, path: str, first_seq: int) -> list[_FileItem]:
+def _complex_items(reader: _Reader, obj: JsonObject, path: str, first_seq: int) -> list[_FileItem]:
     kind = obj.get("complexItemType", "?")
     transect = obj.get("TransectStyleComplexItem")
     inner = transect.get("Items") if isinstance(transect, dict) else None
@@ -336,7 +343,7 @@ def _read_plan(root: Any, source: str) -> MissionPlan:
     )
 
 
-def _warn_unread(reader: _Reader, root: _Object) -> None:
+def _warn_unread(reader: _Reader, root: JsonObject) -> None:
     for key, lists in (("geoFence", ("polygons", "circles")), ("rallyPoints", ("points",))):
         section = root.get(key)
         if not isinstance(section, dict):

@@ -9,12 +9,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TypeAlias
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from usvcore.mission import MissionItem
 
-Message = mavlink.MAVLink_message
+Message: TypeAlias = mavlink.MAVLink_message  # Any to mypy: pymavlink ships no types
 
 
 class PeerTimeout(AssertionError):
