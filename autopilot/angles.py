@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 import math
+from typing import overload
 
 import numpy as np
 
 
-def wrap_pi(angle):
+@overload
+def wrap_pi(angle: float) -> float: ...
+@overload
+def wrap_pi(angle: np.ndarray) -> np.ndarray: ...
+
+
+def wrap_pi(angle: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle (float or numpy array, radians) to (-pi, pi]."""
     if isinstance(angle, np.ndarray):
-        wrapped = np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
-        return np.where(wrapped == -np.pi, np.pi, wrapped)
+        shifted = np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
+        return np.where(shifted == -np.pi, np.pi, shifted)
     wrapped = math.fmod(angle + math.pi, 2.0 * math.pi)
     if wrapped <= 0.0:
         wrapped += 2.0 * math.pi

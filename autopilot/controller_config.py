@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
@@ -115,7 +116,7 @@ class ControllerConfig:
     def q_diag(self) -> np.ndarray:
         return np.asarray(self.weights.q, dtype=float)
 
-    def with_(self, **changes) -> ControllerConfig:
+    def with_(self, **changes: Any) -> ControllerConfig:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 

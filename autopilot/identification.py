@@ -32,8 +32,10 @@ from __future__ import annotations
 import csv
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
@@ -157,6 +159,10 @@ def _read_csv(path: Path) -> ManeuverLog:
             row = {(k or "").strip(): v for k, v in row.items()}
             for c in wanted:
                 text = row.get(c)
+                if text is None:  # a row with fewer fields than the header
+                    raise IdentificationError(
+                        Unidentifiable.BAD_DATA, f"{path}:{reader.line_num}: {c}: missing (the row is short)"
+                    )
                 try:
                     data[c].append(float(text))
                 except (TypeError, ValueError):
@@ -337,7 +343,9 @@ def fit_nomoto(
     def residual(p: np.ndarray) -> np.ndarray:
         K, log_T, r0, psi0 = p[:4]
         b = p[4] if fit_bias else 0.0
-        return nomoto_response(t, delta, K, math.exp(log_T), r0=r0, psi0=psi0, bias_rad=b, hold=hold)[0] - psi_meas
+        psi: np.ndarray = nomoto_response(t, delta, K, math.exp(log_T), r0=r0, psi0=psi0, bias_rad=b, hold=hold)[0]
+        error: np.ndarray = psi - psi_meas
+        return error
 
     p0 = np.array([K0, math.log(T0), r00, psi00] + ([b0] if fit_bias else []))
     sol = least_squares(residual, p0, x_scale="jac", method="lm")
@@ -538,10 +546,11 @@ def turning_circle_gain(
     )  # fmt: skip
 
 
-def identify(log: ManeuverLog, method: Method = Method.OUTPUT_ERROR_FIT, **options) -> IdentificationResult:
+def identify(log: ManeuverLog, method: Method = Method.OUTPUT_ERROR_FIT, **options: Any) -> IdentificationResult:
     """Identify with ``method`` (default: the output-error fit); ``options`` go to that estimator."""
-    estimators = {Method.OUTPUT_ERROR_FIT: fit_nomoto, Method.PAPER: paper_method,
-                  Method.TURNING_CIRCLE: turning_circle_gain}  # fmt: skip
+    estimators: dict[Method, Callable[..., IdentificationResult]] = {
+        Method.OUTPUT_ERROR_FIT: fit_nomoto, Method.PAPER: paper_method, Method.TURNING_CIRCLE: turning_circle_gain,
+    }  # fmt: skip
     return estimators[Method(method)](log, **options)
 
 
@@ -572,8 +581,8 @@ class ZigzagController:
 
 
 def _simulate(
-    model: NomotoModel, rudder_law, *, duration_s: float, dt: float, lead_in_s: float, noise_deg: float,
-    yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
+    model: NomotoModel, rudder_law: Callable[[float], float], *, duration_s: float, dt: float, lead_in_s: float,
+    noise_deg: float, yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
 ) -> ManeuverLog:  # fmt: skip
     """Integrate the boat with the exact ZOH model of ``NomotoModel.discretize`` (its r and heading-error rows; the
     heading error is the heading on a path of tangent 0) at ``substeps`` steps per sample, the rudder rate limited

@@ -147,7 +147,7 @@ def _maneuver(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_commands(commands: argparse._SubParsersAction) -> None:
+def add_commands(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``identify`` and ``maneuver`` on a sub-command parser."""
     identify = commands.add_parser("identify", help="identify K and T from a maneuver log (CSV)")
     identify.add_argument("log", help="CSV log: time_s, heading_deg, rudder_deg[, yaw_rate_deg_s]")
@@ -172,7 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m autopilot.identify_cli", description=__doc__.splitlines()[0])
     add_commands(parser.add_subparsers(dest="command", required=True, metavar="command"))
     args = parser.parse_args(argv)
-    return args.run(args)
+    code: int = args.run(args)
+    return code
 
 
 if __name__ == "__main__":

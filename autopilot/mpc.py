@@ -209,7 +209,7 @@ class MpcProblem:
 
     def predict(self, x: np.ndarray, inputs: np.ndarray, disturbance: float, drift_term: float) -> np.ndarray:
         """Predicted states (Np, 3) for the Nc moves ``inputs`` (eq. 16)."""
-        y = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
+        y: np.ndarray = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
         return y.reshape(self.config.np_, 3)
 
 
@@ -264,7 +264,10 @@ class _OsqpHandle:
 
     _CORE_METHODS = ("update_data_vec", "solve", "info", "solution")
 
-    def __init__(self, p_upper, a, lower, upper, settings: Mapping[str, object], private_api: bool = True) -> None:
+    def __init__(
+        self, p_upper: sp.csc_matrix, a: sp.csc_matrix, lower: np.ndarray, upper: np.ndarray,
+        settings: Mapping[str, object], private_api: bool = True,
+    ) -> None:  # fmt: skip
         self.public = osqp.OSQP()
         self.public.setup(p_upper, np.zeros(p_upper.shape[0]), a, lower, upper, **settings)
         core = getattr(self.public, "_solver", None) if private_api else None
@@ -452,8 +455,8 @@ class Mpc:
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
         self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
-        status_val, status_text, iterations, moves = self._solver.solve()
-        moves_list = [] if moves is None else moves.tolist()
+        status_val, status_text, iterations, solution = self._solver.solve()
+        moves_list = [] if solution is None else solution.tolist()
         usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
         if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
             status = MpcStatus.OPTIMAL

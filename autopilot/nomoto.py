@@ -76,4 +76,5 @@ class DiscreteModel:
     dt: float
 
     def step(self, x: np.ndarray, u: float, d: float = 0.0) -> np.ndarray:
-        return self.a @ x + self.b[:, 0] * u + self.g[:, 0] * d
+        x_next: np.ndarray = self.a @ x + self.b[:, 0] * u + self.g[:, 0] * d
+        return x_next

@@ -179,7 +179,7 @@ def markdown_table(study: PaperStudy) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_value(value):
+def _json_value(value: object) -> object:
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else "inf"
     return value

@@ -39,9 +39,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from autopilot.angles import wrap_pi
 from usvcore.geo import LocalFrame, check_lat_lon
-from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, mavlink, rover_handling
+from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, rover_handling
 
 #: segments shorter than this have no usable tangent (metres)
 MIN_SEGMENT_LENGTH_M = 1e-6
@@ -304,6 +306,7 @@ class WaypointPath:
                     check_lat_lon(item.x, item.y)
                 except ValueError as exc:
                     raise ValueError(f"mission item {item.seq}: {exc}") from None
+                assert frame is not None  # set above whenever an item is global
                 points.append(frame.to_ne(item.x, item.y))
             elif item.frame == mavlink.MAV_FRAME_LOCAL_NED:
                 points.append((item.x, item.y))
@@ -437,6 +440,7 @@ class PathTracker:
 
     def _wheel_over_m(self) -> float:
         """Wheel-over distance from the active leg onto the one after the target (the target is not the last)."""
+        assert self._segment is not None  # update() called errors(), which fixes the leg's start
         return wheel_over_distance(self.turn_radius_m, self._segment, self._segments[self._target])
 
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
@@ -458,6 +462,7 @@ class PathTracker:
         events: list[WaypointReached] = []
         last = len(self.path) - 1
         while not self._finished:  # bounded: each pass advances the target or finishes
+            assert self._segment is not None  # errors() fixed the leg's start
             if error.distance_to_end_m <= self.acceptance_radius_m or self._segment.is_degenerate:
                 reason = SwitchReason.ACCEPTANCE_RADIUS  # a zero-length leg began at its end: nothing to follow
             elif error.remaining_m <= 0.0:

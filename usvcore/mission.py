@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -101,7 +102,7 @@ class MissionItem:
         )  # fmt: skip
 
     @classmethod
-    def from_message(cls, msg) -> MissionItem:
+    def from_message(cls, msg: Any) -> MissionItem:
         """Build from a received MISSION_ITEM_INT or MISSION_ITEM message."""
         x, y = float(msg.x), float(msg.y)
         if msg.get_type() == "MISSION_ITEM_INT":

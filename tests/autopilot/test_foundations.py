@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.angles import wrap_pi
 from autopilot.config import HEU3
 from autopilot.nomoto import NomotoModel
 from usvcore.geo import LocalFrame
-from usvcore.mission import MissionItem, mavlink, validate_item
+from usvcore.mission import MissionItem, validate_item
 
 
 @given(st.floats(-1e4, 1e4, allow_nan=False))

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.path import (
     PathTracker,
@@ -16,7 +17,7 @@ from autopilot.path import (
     wheel_over_distance,
 )
 from usvcore.geo import LocalFrame
-from usvcore.mission import MissionItem, mavlink
+from usvcore.mission import MissionItem
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 
