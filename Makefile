@@ -4,12 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv paper fly sim test lint bench clean
+.PHONY: venv paper fly sim test lint typecheck docs bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
-	$(BIN)/pip install -e '.[test,bench]'
+	$(BIN)/pip install -e '.[test,bench,docs]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -26,11 +26,19 @@ sim: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-test: $(STAMP) lint
+# mypy over the folders [tool.mypy] files lists in pyproject.toml (every package, tests, benchmarks, examples)
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+# the reference manual, built from the docstrings into out/docs (open out/docs/index.html)
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict --site-dir out/docs
+
+test: $(STAMP) lint typecheck docs
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache
+	rm -rf $(VENV) out .pytest_cache .ruff_cache .mypy_cache

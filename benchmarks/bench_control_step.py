@@ -140,6 +140,8 @@ def cvxpy_newcomer(config: ControllerConfig, timing: Timing, steps: int) -> tupl
         problem = cp.Problem(cp.Minimize(cost), constraints)
         problem.solve(solver=cp.OSQP, eps_abs=1e-7, eps_rel=1e-7)
         times.append((time.perf_counter_ns() - start) / 1e3)
+        if u.value is None:
+            raise RuntimeError(f"cvxpy found no solution at step {k}: {problem.status}")
         diffs.append(abs(float(u.value[0]) - timing.commands[k]))
     return float(np.median(times)), float(max(diffs))
 

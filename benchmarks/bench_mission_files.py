@@ -7,6 +7,7 @@ runs on this machine (wall clock, single thread).
 
 from __future__ import annotations
 
+import functools
 import io
 import statistics
 import tempfile
@@ -61,8 +62,8 @@ def main() -> None:
         plan = mission(count)
         for fmt in MissionFormat:
             text = dump_mission(plan, fmt)
-            parse = median_ms(lambda t=text, f=fmt: parse_mission(t, fmt=f))
-            write = median_ms(lambda p=plan, f=fmt: dump_mission(p, f))
+            parse = median_ms(functools.partial(parse_mission, text, fmt=fmt))
+            write = median_ms(functools.partial(dump_mission, plan, fmt))
             print(
                 f"| {count} | {fmt.value} | {len(text.encode()) / 1e3:.0f} kB | {parse:.1f} | {write:.1f} |"
                 f" {parse * 1e3 / count:.0f} |"

@@ -16,8 +16,54 @@ the exceptions in ``gcs.errors``; ``tests/gcs/test_errors.py`` guards this list.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
 
 from gcs import errors as _errors
+
+if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__getattr__`` loads them on first use)
+    from gcs.commands import CommandResult as CommandResult
+    from gcs.commands import CommandTimeouts as CommandTimeouts
+    from gcs.connection import Connection as Connection
+    from gcs.connection import LinkState as LinkState
+    from gcs.connection import VehicleLink as VehicleLink
+    from gcs.errors import CommandDenied as CommandDenied
+    from gcs.errors import CommandError as CommandError
+    from gcs.errors import CommandTimeout as CommandTimeout
+    from gcs.errors import CommandUnsupported as CommandUnsupported
+    from gcs.errors import GcsError as GcsError
+    from gcs.errors import LinkError as LinkError
+    from gcs.errors import LinkLost as LinkLost
+    from gcs.errors import LinkTimeout as LinkTimeout
+    from gcs.errors import MissionCancelled as MissionCancelled
+    from gcs.errors import MissionError as MissionError
+    from gcs.errors import MissionFileError as MissionFileError
+    from gcs.errors import MissionRejected as MissionRejected
+    from gcs.errors import MissionTransferTimeout as MissionTransferTimeout
+    from gcs.errors import MissionVerifyFailed as MissionVerifyFailed
+    from gcs.errors import ParamError as ParamError
+    from gcs.errors import ParamRejected as ParamRejected
+    from gcs.errors import ParamTimeout as ParamTimeout
+    from gcs.errors import SigningKeyError as SigningKeyError
+    from gcs.estop import EmergencyStop as EmergencyStop
+    from gcs.estop import EstopReport as EstopReport
+    from gcs.mission_files import MissionPlan as MissionPlan
+    from gcs.mission_files import dump_mission as dump_mission
+    from gcs.mission_files import load_mission as load_mission
+    from gcs.mission_files import parse_mission as parse_mission
+    from gcs.mission_files import save_mission as save_mission
+    from gcs.mission_transfer import MissionClient as MissionClient
+    from gcs.mission_transfer import MissionTimeouts as MissionTimeouts
+    from gcs.mission_transfer import UploadReport as UploadReport
+    from gcs.modes import RoverMode as RoverMode
+    from gcs.params import ParamClient as ParamClient
+    from gcs.params import ParamTimeouts as ParamTimeouts
+    from gcs.params import ParamValue as ParamValue
+    from gcs.signing import load_signing_key as load_signing_key
+    from gcs.state import StateTracker as StateTracker
+    from gcs.state import VehicleState as VehicleState
+    from gcs.tlog import TlogWriter as TlogWriter
+    from gcs.tlog import read_tlog as read_tlog
+    from gcs.vehicle import Vehicle as Vehicle
 
 _LAZY = {
     "Connection": "gcs.connection",

@@ -28,11 +28,21 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO, TypeVar
 
 from gcs.connection import Connection
 from gcs.errors import GcsError
 from gcs.state import VehicleState
 from gcs.vehicle import Vehicle
+
+if TYPE_CHECKING:
+    from gcs.commands import CommandResult
+    from gcs.mission_files import MissionPlan
+    from gcs.mission_transfer import UploadReport
+
+#: an action: (vehicle, args, what _prepare read, stdout) -> exit status
+Action = Callable[[Vehicle, argparse.Namespace, Any, TextIO], int]
+_N = TypeVar("_N", int, float)
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -133,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 # --- actions: (vehicle, args, prepared, out) -> exit status ------------------------------------------------------
-def _status(vehicle: Vehicle, args, _prepared, out) -> int:
+def _status(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     # wait (bounded) for one round of the usual 1-4 Hz streams so the snapshot is not half empty
     deadline = time.monotonic() + min(args.timeout, 2.0)
     while time.monotonic() < deadline and not _has_basics(vehicle.state):
@@ -146,7 +156,7 @@ def _has_basics(s: VehicleState) -> bool:
     return None not in (s.position_age_s, s.heading_age_s, s.gps_age_s, s.battery_age_s)
 
 
-def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
+def _watch(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     count = args.count if args.count is not None else (None if args.duration else 10)
     end = time.monotonic() + args.duration if args.duration else None
     lines = 0
@@ -159,13 +169,13 @@ def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
     return EXIT_OK
 
 
-def _upload(vehicle: Vehicle, args, plan, out) -> int:
+def _upload(vehicle: Vehicle, args: argparse.Namespace, plan: MissionPlan, out: TextIO) -> int:
     for warning in plan.warnings:
         print(f"upload: warning: {warning}", file=sys.stderr)
     # The transfer runs in a worker so that Ctrl-C cancels it by the protocol (MISSION_ACK CANCELLED) and the
     # error then says what the vehicle holds, instead of leaving the vehicle waiting for items.
     cancel, done = threading.Event(), threading.Event()
-    outcome: dict[str, object] = {}
+    outcome: dict[str, Any] = {}
 
     def work() -> None:
         try:
@@ -183,16 +193,16 @@ def _upload(vehicle: Vehicle, args, plan, out) -> int:
         cancel.set()
         done.wait(_CANCEL_JOIN_S)
     if "error" in outcome:
-        raise outcome["error"]  # type: ignore[misc]
+        raise outcome["error"]
     if "report" not in outcome:
         raise KeyboardInterrupt
-    report = outcome["report"]
+    report: UploadReport = outcome["report"]
     out.write(f"uploaded {report.items} items to vehicle {vehicle.system_id} in {report.elapsed_s:.2f} s"
               f"{', verified' if report.verified else ''}\n")  # fmt: skip
     return EXIT_OK
 
 
-def _download(vehicle: Vehicle, args, _prepared, out) -> int:
+def _download(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     from gcs.mission_files import plan_from_items, save_mission
 
     items = vehicle.missions.download()
@@ -201,14 +211,14 @@ def _download(vehicle: Vehicle, args, _prepared, out) -> int:
     return EXIT_OK
 
 
-def _clear(vehicle: Vehicle, _args, _prepared, out) -> int:
+def _clear(vehicle: Vehicle, _args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     vehicle.missions.clear()
     out.write(f"cleared the mission of vehicle {vehicle.system_id}\n")
     return EXIT_OK
 
 
-def _command(call: Callable[[Vehicle, argparse.Namespace], object], done: str):
-    def action(vehicle: Vehicle, args, _prepared, out) -> int:
+def _command(call: Callable[[Vehicle, argparse.Namespace], CommandResult], done: str) -> Action:
+    def action(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
         result = call(vehicle, args)
         elapsed_ms = result.elapsed_s * 1000
         out.write(f"{done.format(args=args)}: accepted after {result.attempts} sent, {elapsed_ms:.0f} ms\n")
@@ -217,7 +227,7 @@ def _command(call: Callable[[Vehicle, argparse.Namespace], object], done: str):
     return action
 
 
-def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
+def _estop(vehicle: Vehicle, _args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     report = vehicle.emergency_stop()
     if report.complete:
         out.write(report.summary() + "\n")
@@ -226,7 +236,7 @@ def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
     return EXIT_FAILED
 
 
-def _param(vehicle: Vehicle, args, _prepared, out) -> int:
+def _param(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     if args.name is None:
         for value in vehicle.params.fetch_all().values():
             out.write(f"{value.name} {value.value:g}\n")
@@ -238,7 +248,7 @@ def _param(vehicle: Vehicle, args, _prepared, out) -> int:
     return EXIT_OK
 
 
-_ACTIONS = {
+_ACTIONS: dict[str, Action] = {
     "status": _status,
     "watch": _watch,
     "upload": _upload,
@@ -254,7 +264,7 @@ _ACTIONS = {
 
 
 # --- helpers ---------------------------------------------------------------------------------------------------
-def _prepare(args):
+def _prepare(args: argparse.Namespace) -> MissionPlan | None:
     """What a command needs from disk, read and checked before the link opens (upload: the mission)."""
     if args.command == "upload":
         from gcs.mission_files import load_mission
@@ -280,7 +290,7 @@ def _signing_key(path: Path) -> bytes:
 def format_state(s: VehicleState) -> str:
     """One human line: 'sys 1 connected HOLD disarmed 47.397742,8.545594 hdg 90 1.5 m/s ...'."""
 
-    def num(value, fmt: str, unit: str = "") -> str:
+    def num(value: float | None, fmt: str, unit: str = "") -> str:
         return "-" if value is None else f"{value:{fmt}}{unit}"
 
     armed = "-" if s.armed is None else ("ARMED" if s.armed else "disarmed")
@@ -302,7 +312,7 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _number(text: str, kind: type) -> float | int:
+def _number(text: str, kind: Callable[[str], _N]) -> _N:
     try:
         return kind(text)
     except ValueError:

@@ -90,7 +90,7 @@ class CommandRequest:
         if len(params) > 7:
             raise ValueError(f"{command_label(command)}: COMMAND_LONG has 7 params, got {len(params)}")
         padded = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
-        return cls(command, padded)  # type: ignore[arg-type]
+        return cls(command, padded)  # type: ignore[arg-type]  # 7 floats: mypy cannot count a padded tuple
 
     @property
     def label(self) -> str:

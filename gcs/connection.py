@@ -302,8 +302,9 @@ class Connection:
             return None
 
         with self._links_changed:
-            if self._links_changed.wait_for(heard, timeout_s):
-                return heard()  # type: ignore[return-value]
+            link = self._links_changed.wait_for(heard, timeout_s)  # the predicate's last answer
+            if link is not None:
+                return link
         who = "any vehicle" if system_id is None else f"vehicle {system_id}"
         raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s")
 

@@ -34,18 +34,22 @@ def _enum_name(enum: str, value: int | str | None) -> str | None:
     """'MAV_RESULT_DENIED' for (MAV_RESULT, 2); a string is passed through; None stays None."""
     if value is None or isinstance(value, str):
         return value
+    return _name_of(enum, value)
+
+
+def _name_of(enum: str, value: int) -> str:
     entry = mavlink.enums[enum].get(int(value))
     return entry.name if entry is not None else f"{enum} {int(value)}"
 
 
 def mav_result_name(result: int) -> str:
     """The MAV_RESULT enum name for ``result`` (e.g. 'MAV_RESULT_DENIED')."""
-    return _enum_name("MAV_RESULT", result)  # type: ignore[return-value]
+    return _name_of("MAV_RESULT", result)
 
 
 def mission_result_name(result: int) -> str:
     """The MAV_MISSION_RESULT enum name for ``result`` (e.g. 'MAV_MISSION_INVALID_PARAM5_X')."""
-    return _enum_name("MAV_MISSION_RESULT", result)  # type: ignore[return-value]
+    return _name_of("MAV_MISSION_RESULT", result)
 
 
 class GcsError(Exception):

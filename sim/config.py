@@ -264,8 +264,9 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     return config
 
 
-def with_overrides(config: SimConfig, **sections: Mapping[str, Any]) -> SimConfig:
-    """Copy ``config`` with some fields of its sections replaced, e.g. ``vessel={"model": "nomoto"}``.
+def with_overrides(config: SimConfig, **sections: Any) -> SimConfig:
+    """Copy ``config`` with some fields of its sections replaced, e.g. ``vessel={"model": "nomoto"}``, or top-level
+    fields (``physics_dt_s=0.02``).
 
     Validated like a file: an unknown key or a bad value raises ``ConfigError`` naming it.
     """

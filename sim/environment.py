@@ -144,6 +144,6 @@ class Environment:
             fy -= force * sb
             fn -= force * _WAVE_MOMENT_ARM * self._length * math.sin(2.0 * beta)
         if self.cfg.yaw_sine_amplitude_rad_s2:
-            c = self.cfg
-            fn += self._m33 * c.yaw_sine_amplitude_rad_s2 * math.sin(c.yaw_sine_frequency_rad_s * self.time_s)
+            cfg = self.cfg
+            fn += self._m33 * cfg.yaw_sine_amplitude_rad_s2 * math.sin(cfg.yaw_sine_frequency_rad_s * self.time_s)
         return cn, ce, fx, fy, fn

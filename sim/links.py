@@ -135,7 +135,7 @@ class UdpServer(Transport):
         return [self._sock.fileno()]
 
     def read(self) -> list[bytes]:
-        chunks = []
+        chunks: list[bytes] = []
         while True:
             try:
                 data, addr = self._sock.recvfrom(_MAX_READ_BYTES)
@@ -217,7 +217,7 @@ def _stream_write(sock: socket.socket, data: bytes) -> bool:
 
 def _stream_read(sock: socket.socket) -> tuple[list[bytes], bool]:
     """(chunks, still_open)."""
-    chunks = []
+    chunks: list[bytes] = []
     while True:
         try:
             data = sock.recv(_MAX_READ_BYTES)

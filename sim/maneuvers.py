@@ -67,7 +67,10 @@ def turning_circle(
     world, throttle = cruising_world(config)
     command = ActuatorCommand(math.radians(rudder_deg), throttle)
     world.step(command, settle_s)
-    north, east, rates, speeds = [], [], [], []
+    north: list[float] = []
+    east: list[float] = []
+    rates: list[float] = []
+    speeds: list[float] = []
     turned, heading = 0.0, world.state.heading_rad
     while turned < 2.0 * math.pi:
         if len(north) * SAMPLE_DT_S >= max_record_s:

@@ -38,6 +38,7 @@ import logging
 import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -222,7 +223,7 @@ class MissionServer:
         store: MissionStore,
         *,
         clock: Callable[[], float],
-        send: Callable[[LinkId, object], None],
+        send: Callable[[Any, object], None],  # (a LinkId as given with the peer's message, message)
         on_changed: Callable[[], None],
         home: Callable[[], MissionItem],
         broadcast: Callable[[object], None] | None = None,
@@ -447,8 +448,8 @@ class MissionServer:
         has the GCS resend its last item then), so repeat that ACK; anything else is ignored."""
         last = self._final_ack
         window_s = self.item_timeout_s * (self.max_retries + 1)
-        recent = last is not None and self._clock() - last.at_s <= window_s
-        if recent and (last.peer, last.mission_type) == (peer, mission_type):
+        same = last is not None and (last.peer, last.mission_type) == (peer, mission_type)
+        if last is not None and same and self._clock() - last.at_s <= window_s:
             self._ack(peer, last.result, mission_type)
             return
         log.debug("mission item %d from %s with no upload of type %d running: ignored", seq, peer, mission_type)

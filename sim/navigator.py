@@ -248,7 +248,7 @@ class Navigator:
         if self.activity is Activity.MISSION:
             self._mission.update(meas, p)
         elif self.activity in (Activity.GOTO, Activity.RTL) and self._leg is not None:
-            self._check_guided_arrival(meas, p)
+            self._check_guided_arrival(self._leg, meas, p)
 
         g = self._control(meas, p, vel, dt)
         messages, self._pending_messages = tuple(self._pending_messages), []
@@ -261,8 +261,7 @@ class Navigator:
             desired_turn_rate_rad_s=g.desired_turn_rate_rad_s, activity=self.activity, home_changed=home_changed,
         )  # fmt: skip
 
-    def _check_guided_arrival(self, meas: Measurement, p: NavParams) -> None:
-        leg = self._leg
+    def _check_guided_arrival(self, leg: Leg, meas: Measurement, p: NavParams) -> None:
         if leg.arrived_at_s is None and arrived(leg, self._pos, p.wp_radius_m):
             leg.arrived_at_s = meas.time_s
             if leg.is_rtl:
@@ -287,9 +286,11 @@ class Navigator:
             return _Guidance(command, meas.heading_rad, meas.heading_rad, desired_turn_rate_rad_s=rate)
         leg = self._mission.leg if act is Activity.MISSION else self._leg
         if leg is None or leg.arrived_at_s is not None:
-            if leg is None and self._station is None:
+            if leg is not None:
+                return self._station_keep(meas, p, leg.target, dt)
+            if self._station is None:
                 self._station = self._pos
-            return self._station_keep(meas, p, self._station if leg is None else leg.target, dt)
+            return self._station_keep(meas, p, self._station, dt)
         target = leg.target
         l1 = l1_lateral_acceleration(self._pos, vel, meas.heading_rad, leg.segment, p.l1_period_s, p.l1_damping)
         max_acc = p.turn_max_g * GRAVITY_M_S2

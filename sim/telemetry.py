@@ -277,8 +277,9 @@ class Periodic:
             return False
         if self._last_wall_s is not None and wall_s - self._last_wall_s < self.min_wall_gap_s:
             return False
-        late = self._next_s is None or now_s - self._next_s > self.interval_s
-        self._next_s = now_s + self.interval_s if late else self._next_s + self.interval_s
+        last_due = self._next_s
+        late = last_due is None or now_s - last_due > self.interval_s
+        self._next_s = now_s + self.interval_s if late or last_due is None else last_due + self.interval_s
         self._last_wall_s = wall_s
         return True
 
@@ -400,7 +401,7 @@ class StreamSchedule:
             if (next_due is None or now_s >= next_due) and tokens >= 1.0:
                 # one interval on from when it was due, or from now after a stall (no bursts to catch up)
                 late = next_due is None or now_s - next_due > interval
-                next_due = now_s + interval if late else next_due + interval
+                next_due = now_s + interval if late or next_due is None else next_due + interval
                 self._next_due[msg_id] = next_due
                 self._tokens[msg_id] = (tokens - 1.0, wall_s)
                 due.append(msg_id)

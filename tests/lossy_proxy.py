@@ -135,6 +135,7 @@ class LossyProxy:
                 if self._held:
                     wait = min(wait, max(0.0, self._held[0][0] - time.monotonic()))
                 for key, _ in selector.select(wait):
+                    assert isinstance(key.fileobj, socket.socket)  # only sockets are registered
                     self._receive(key.fileobj)
                 self._release_due()
 

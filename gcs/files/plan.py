@@ -91,14 +91,14 @@ def _loads_with_lines(text: str) -> Any:
 
     def parse_object(s_and_end: tuple[str, int], *args: Any) -> tuple[_Object, int]:
         start = s_and_end[1] - 1  # index of "{"
-        # JSONObject and py_make_scanner are the stdlib's pure-Python decoder hooks, absent from typeshed
-        pairs, end = json.decoder.JSONObject(s_and_end, *args)  # type: ignore[attr-defined]
+        pairs, end = json.decoder.JSONObject(s_and_end, *args)  # type: ignore[attr-defined]  # stdlib, not in typeshed
         obj = _Object(pairs)
         obj.line = bisect.bisect_right(newlines, start) + 1
         return obj, end
 
-    decoder.parse_object = parse_object  # type: ignore[attr-defined]  # the hook the scanner reads, not in typeshed
-    decoder.scan_once = json.scanner.py_make_scanner(decoder)  # type: ignore[attr-defined]  # as above
+    # the pure-Python scanner's hooks (JSONObject, parse_object, py_make_scanner) are stdlib but not in typeshed
+    decoder.parse_object = parse_object  # type: ignore[attr-defined]  # see above
+    decoder.scan_once = json.scanner.py_make_scanner(decoder)  # type: ignore[attr-defined]  # see above
     return decoder.decode(text)
 
 

@@ -192,6 +192,9 @@ def test_csv_round_trip_and_errors(tmp_path):
     bad.write_text("time_s,heading_deg\n0,1\n")
     with pytest.raises(IdentificationError, match="bad.csv:1: missing column.s. rudder_deg"):
         load_csv(bad)
+    bad.write_text("time_s,heading_deg,rudder_deg\n0,1,2\n0.1,1\n")  # a short row (found by mypy: float(None))
+    with pytest.raises(IdentificationError, match=r"bad.csv:3: rudder_deg: missing \(the row is short\)"):
+        load_csv(bad)
 
 
 def test_response_matches_the_discrete_model_and_handles_uneven_sampling():

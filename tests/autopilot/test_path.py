@@ -13,6 +13,7 @@ from autopilot.path import (
     Segment,
     SwitchReason,
     WaypointPath,
+    WaypointReached,
     segment_errors,
     wheel_over_distance,
 )
@@ -246,7 +247,8 @@ def test_from_mission_rejects_unusable_missions(items, message):
 
 def _sail(tracker: PathTracker, n: float, e: float, psi: float, *, speed=1.5, dt=0.2, max_steps=20000):
     """Pure-pursuit boat (turn-rate limited) following the tracker; returns the events and max |e|."""
-    events, max_e = [], 0.0
+    events: list[WaypointReached] = []
+    max_e = 0.0
     for _ in range(max_steps):
         step = tracker.update(n, e, psi)
         events.extend(step.events)

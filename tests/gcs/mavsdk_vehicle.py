@@ -31,6 +31,7 @@ def spawn(port: int, *options: str, lifetime_s: float = 120.0) -> Iterator[subpr
     process = subprocess.Popen(
         command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
     )
+    assert process.stdout is not None and process.stdin is not None  # both PIPE
     try:
         ready = select.select([process.stdout], [], [], READY_TIMEOUT_S)[0] and process.stdout.readline() == "READY\n"
         assert ready, f"MAVSDK vehicle did not start within {READY_TIMEOUT_S} s"
@@ -73,7 +74,11 @@ def main(argv: list[str] | None = None) -> int:
     print("READY", flush=True)
 
     stdin_closed = threading.Event()
-    threading.Thread(target=lambda: (sys.stdin.read(), stdin_closed.set()), daemon=True).start()
+    def wait_for_stdin_eof() -> None:
+        sys.stdin.read()
+        stdin_closed.set()
+
+    threading.Thread(target=wait_for_stdin_eof, daemon=True).start()
     stdin_closed.wait(args.lifetime)
     action.destroy()
     missions.destroy()

@@ -292,7 +292,7 @@ def plan_text(items: str, home: str = "[47.39, 8.54, 488]", extra: str = "") -> 
     )
 
 
-def simple(params: str = "[0, 0, 0, null, 47.4, 8.55, 0]", command: int = 16, jump_id: int = 1, **more) -> str:
+def simple(params: str = "[0, 0, 0, null, 47.4, 8.55, 0]", command: int | str = 16, jump_id: int = 1, **more) -> str:
     extra = "".join(f', "{k}": {v}' for k, v in more.items())
     return (
         f'{{"type": "SimpleItem", "autoContinue": true, "command": {command}, "frame": 3, '

@@ -140,7 +140,10 @@ def test_fetch_that_stalls_says_how_many_are_missing():
         (lambda: check_name("A" * 17), "parameter name 'AAAAAAAAAAAAAAAAA' must be 1..16 printable ASCII characters"),
         (lambda: check_name("WP_SPÉED"), "must be 1..16 printable ASCII"),
         (lambda: ParamSet("WP_SPEED", float("nan"), target_system=1), "WP_SPEED: value must be a finite"),
-        (lambda: ParamSet("WP_SPEED", "2", target_system=1), "WP_SPEED: value must be a finite number, got '2'"),
+        (
+            lambda: ParamSet("WP_SPEED", "2", target_system=1),  # type: ignore[arg-type]  # a str on purpose
+            "WP_SPEED: value must be a finite number, got '2'",
+        ),
         (lambda: ParamTimeouts(resend_s=0), r"ParamTimeouts.resend_s must be a positive number of seconds, got 0"),
         (lambda: ParamTimeouts(attempts=0), r"ParamTimeouts.attempts must be an integer >= 1, got 0"),
     ],

@@ -143,14 +143,14 @@ def test_companion_named_values_and_statustext_with_ages(tracker, clock):
     assert [(m.severity, m.text) for m in s.messages] == [("WARNING", "w2"), ("WARNING", "w3"), ("WARNING", "w4")]
 
 
-def test_snapshot_is_frozen_and_json_ready(tracker):
+def test_snapshot_is_frozen_and_json_ready(tracker: StateTracker) -> None:
     import dataclasses
     import json
 
     tracker.handle(received(heartbeat(RoverMode.HOLD, armed=False)))
     s = tracker.snapshot()
     with pytest.raises(dataclasses.FrozenInstanceError):
-        s.mode = "AUTO"  # type: ignore[misc]
+        s.mode = "AUTO"  # type: ignore[misc]  # assigning to the frozen snapshot is what is tested
     data = json.loads(json.dumps(s.to_dict()))
     assert data["mode"] == "HOLD" and data["system_id"] == 1
 

@@ -9,6 +9,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.connection import Message
 from gcs.tlog import TlogWriter, read_tlog, tlog_record
 from tests.harness import free_udp_port, wait_until
 
@@ -25,7 +26,7 @@ def received(*messages) -> list:
     """Encode with one MAVLink instance and decode with another, as a link delivers them (raw bytes kept)."""
     sender = mavlink.MAVLink(io.BytesIO(), srcSystem=1, srcComponent=1)
     parser = mavlink.MAVLink(io.BytesIO())
-    out = []
+    out: list[Message] = []
     for msg in messages:
         out.extend(parser.parse_buffer(msg.pack(sender)) or [])
     return out

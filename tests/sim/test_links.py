@@ -242,7 +242,12 @@ def test_serial_link_on_a_pseudo_terminal():
 
 def _read_until(transport, expected: bytes, timeout_s: float = 2.0) -> bool:
     got: list[bytes] = []
-    return wait_until(lambda: got.extend(transport.read()) or b"".join(got) == expected, timeout_s)
+
+    def complete() -> bool:
+        got.extend(transport.read())
+        return b"".join(got) == expected
+
+    return wait_until(complete, timeout_s)
 
 
 def test_tcp_client_connects_and_reconnects_after_the_server_restarts():
