@@ -31,10 +31,14 @@ class LosPidConfig:
 
     Parameters
     ----------
-    lookahead_m : LOS lookahead distance Delta
-    natural_frequency_rad_s, damping : closed-loop heading poles wn, zeta
-    integral_ratio : ki = kp * wn * integral_ratio
-    rudder_limit_rad, rudder_rate_limit_rad_s : actuator limits
+    lookahead_m
+        LOS lookahead distance Delta
+    natural_frequency_rad_s, damping
+        closed-loop heading poles wn, zeta
+    integral_ratio
+        ki = kp * wn * integral_ratio
+    rudder_limit_rad, rudder_rate_limit_rad_s
+        actuator limits
     """
 
     lookahead_m: float

@@ -59,10 +59,14 @@ class SensorNoise:
 
     Parameters
     ----------
-    yaw_rate_std_rad_s : gyro noise on r
-    heading_std_rad : compass/GNSS heading noise on psi_bar
-    cross_track_std_m : position noise on e
-    seed : random seed (runs are reproducible)
+    yaw_rate_std_rad_s
+        gyro noise on r
+    heading_std_rad
+        compass/GNSS heading noise on psi_bar
+    cross_track_std_m
+        position noise on e
+    seed
+        random seed (runs are reproducible)
     """
 
     yaw_rate_std_rad_s: float = 0.0
@@ -87,13 +91,20 @@ class Scenario:
 
     Parameters
     ----------
-    plant : the Nomoto boat simulated (the controller may use a different model)
-    disturbance : yaw disturbance d(t)
-    cross_current_m_s : steady drift of the cross-track error (a current across the path)
-    initial_state : (r, psi_bar, e) at t = 0
-    duration_s, sample_time_s : run length and control period
-    substeps : RK4 steps per control period
-    noise : measurement noise seen by the controller (none by default, as in the paper)
+    plant
+        the Nomoto boat simulated (the controller may use a different model)
+    disturbance
+        yaw disturbance d(t)
+    cross_current_m_s
+        steady drift of the cross-track error (a current across the path)
+    initial_state
+        (r, psi_bar, e) at t = 0
+    duration_s, sample_time_s
+        run length and control period
+    substeps
+        RK4 steps per control period
+    noise
+        measurement noise seen by the controller (none by default, as in the paper)
     """
 
     plant: NomotoModel
@@ -194,12 +205,16 @@ class MpcPilot:
 
         Parameters
         ----------
-        x : measured (r rad/s, psi_bar rad, e m), e.g. from :class:`autopilot.path.PathTracker` errors
-        previous_command : the rudder applied since the previous measurement (rad)
-        dt : seconds since the previous measurement (> 0; ignored by the estimators on the first call after a reset).
+        x
+            measured (r rad/s, psi_bar rad, e m), e.g. from :class:`autopilot.path.PathTracker` errors
+        previous_command
+            the rudder applied since the previous measurement (rad)
+        dt
+            seconds since the previous measurement (> 0; ignored by the estimators on the first call after a reset).
             It bounds the rudder change of this step (rate limit * dt); the prediction keeps the configured sample
             time.
-        speed_m_s : measured speed over ground along the path; the MPC is re-discretised when it differs from the
+        speed_m_s
+            measured speed over ground along the path; the MPC is re-discretised when it differs from the
             model's U by more than ``config.speed_tolerance``, and the drift filter uses it as it is
         """
         if not (math.isfinite(dt) and dt > 0.0):
@@ -338,15 +353,27 @@ class Metrics:
 
     Attributes
     ----------
-    settling_time_s : first time after which |e| stays within the band for the rest of the run, which must last at
+    settling_time_s
+        first time after which |e| stays within the band for the rest of the run, which must last at
         least ``min_dwell_s`` (inf: never; a run that merely ends inside the band has not settled)
-    first_entry_s : first time |e| is within the band
-    overshoot_m : largest excursion past the path on the side opposite the initial error (>= 0)
-    rms_after_settling_m, max_after_settling_m : |e| statistics after the settling time (nan if never settled)
-    rms_after_m, max_after_m : |e| statistics after ``after_s``
-    steady_error_m : mean |e| over the last 10 % of the run
-    rudder_rate_rms_deg_s : RMS of the rudder rate over the run
-    rudder_travel_deg_per_s : total rudder travel divided by the run length
+    first_entry_s
+        first time |e| is within the band
+    overshoot_m
+        largest excursion past the path on the side opposite the initial error (>= 0)
+    rms_after_settling_m
+        RMS of |e| after the settling time (nan if never settled)
+    max_after_settling_m
+        largest |e| after the settling time (nan if never settled)
+    rms_after_m
+        RMS of |e| after ``after_s``
+    max_after_m
+        largest |e| after ``after_s``
+    steady_error_m
+        mean |e| over the last 10 % of the run
+    rudder_rate_rms_deg_s
+        RMS of the rudder rate over the run
+    rudder_travel_deg_per_s
+        total rudder travel divided by the run length
     """
 
     settling_time_s: float

@@ -32,9 +32,12 @@ class MpcWeights:
 
     Parameters
     ----------
-    q : per-output weights on (r, psi_bar, e), the diagonal of Q (C = I)
-    r_rudder : R of eq. (17), on the rudder angle (minus its offset-free target, if one is used)
-    r_rate : weight on the rudder change u(k+i) - u(k+i-1) (not in the paper; penalises activity, not offset)
+    q
+        per-output weights on (r, psi_bar, e), the diagonal of Q (C = I)
+    r_rudder
+        R of eq. (17), on the rudder angle (minus its offset-free target, if one is used)
+    r_rate
+        weight on the rudder change u(k+i) - u(k+i-1) (not in the paper; penalises activity, not offset)
     """
 
     q: tuple[float, float, float] = (5.0, 5.0, 5.0)
@@ -57,20 +60,32 @@ class ControllerConfig:
 
     Parameters
     ----------
-    name : label for tables and figures
-    sample_time_s : MPC discretisation step (the paper: 0.08 s)
-    np_, nc : prediction and control horizon, 1 <= nc <= np_ (eq. 15); inputs are held after nc
-    weights : cost weights
-    rudder_limit_rad, rudder_rate_limit_rad_s : actuator limits enforced by the QP and by every fallback
-    solver : closed form (19) or OSQP
-    observer_convergence_s : time for the disturbance-observer error to fall to 2 % (sets l1, eq. 12)
-    use_observer : feed the observer's estimate into the prediction (the T·D term of eq. 16)
-    use_drift : estimate the lateral drift of the cross-track error and aim at the offset-free target
-    drift_process_std, drift_measurement_std_m : drift Kalman filter tuning (m/s per sqrt(s), m)
-    cross_track_cap_m : if set, the cross-track error the MPC sees is clipped to +/- this value. The linear
+    name
+        label for tables and figures
+    sample_time_s
+        MPC discretisation step (the paper: 0.08 s)
+    np_, nc
+        prediction and control horizon, 1 <= nc <= np_ (eq. 15); inputs are held after nc
+    weights
+        cost weights
+    rudder_limit_rad, rudder_rate_limit_rad_s
+        actuator limits enforced by the QP and by every fallback
+    solver
+        closed form (19) or OSQP
+    observer_convergence_s
+        time for the disturbance-observer error to fall to 2 % (sets l1, eq. 12)
+    use_observer
+        feed the observer's estimate into the prediction (the T·D term of eq. 16)
+    use_drift
+        estimate the lateral drift of the cross-track error and aim at the offset-free target
+    drift_process_std, drift_measurement_std_m
+        drift Kalman filter tuning (m/s per sqrt(s), m)
+    cross_track_cap_m
+        if set, the cross-track error the MPC sees is clipped to +/- this value. The linear
         prediction knows no sin(psi_bar): far from the path a long horizon asks for heading changes of radians and
         the boat spins. Capping e is the MPC's analogue of the atan in line-of-sight guidance.
-    speed_tolerance : relative change of the measured speed beyond which the prediction is re-discretised for it
+    speed_tolerance
+        relative change of the measured speed beyond which the prediction is re-discretised for it
         (``Mpc.set_speed``); smaller changes keep the current matrices
     """
 

@@ -27,9 +27,12 @@ class DriftEstimate:
 
     Attributes
     ----------
-    drift_m_s : v_hat, estimated lateral drift of the cross-track error (m/s, positive increases e)
-    cross_track_m : filtered cross-track error (m)
-    drift_std_m_s : standard deviation of v_hat from the filter covariance
+    drift_m_s
+        v_hat, estimated lateral drift of the cross-track error (m/s, positive increases e)
+    cross_track_m
+        filtered cross-track error (m)
+    drift_std_m_s
+        standard deviation of v_hat from the filter covariance
     """
 
     drift_m_s: float
@@ -42,9 +45,12 @@ class DriftEstimator:
 
     Parameters
     ----------
-    process_std : q, random-walk intensity of the drift, m/s per sqrt(s)
-    measurement_std_m : standard deviation of the cross-track error measurement, m
-    initial_drift_std_m_s : prior standard deviation of v
+    process_std
+        q, random-walk intensity of the drift, m/s per sqrt(s)
+    measurement_std_m
+        standard deviation of the cross-track error measurement, m
+    initial_drift_std_m_s
+        prior standard deviation of v
     """
 
     def __init__(self, process_std: float, measurement_std_m: float, initial_drift_std_m_s: float = 0.5) -> None:

@@ -109,17 +109,27 @@ class MpcResult:
 
     Attributes
     ----------
-    command_rad : the rudder to apply now, always within the angle and rate limits
-    status : how it was obtained (``MpcStatus``)
-    fallback : True when the solver failed and the safe fallback command was used
-    moves_rad : the Nc planned moves u(k) ... u(k+Nc-1), within the limits
-    target : the equilibrium aimed at
-    solver_status : the solver's own status text, for logs
-    iterations : solver iterations (0 for the closed form)
-    inputs_rad : (property) the planned rudder over Np, held after Nc
-    predicted : (property) the MPC's own prediction x(k+1) ... x(k+Np) (eq. 16), shape (Np, 3), columns
+    command_rad
+        the rudder to apply now, always within the angle and rate limits
+    status
+        how it was obtained (``MpcStatus``)
+    fallback
+        True when the solver failed and the safe fallback command was used
+    moves_rad
+        the Nc planned moves u(k) ... u(k+Nc-1), within the limits
+    target
+        the equilibrium aimed at
+    solver_status
+        the solver's own status text, for logs
+    iterations
+        solver iterations (0 for the closed form)
+    inputs_rad
+        (property) the planned rudder over Np, held after Nc
+    predicted
+        (property) the MPC's own prediction x(k+1) ... x(k+Np) (eq. 16), shape (Np, 3), columns
         (r, psi_bar, e), from ``state``
-    state : the state the prediction starts from: psi_bar wrapped, e clipped to ``cross_track_cap_m``
+    state
+        the state the prediction starts from: psi_bar wrapped, e clipped to ``cross_track_cap_m``
     """
 
     command_rad: float
@@ -302,10 +312,14 @@ class Mpc:
 
     Parameters
     ----------
-    model : Nomoto model the prediction uses
-    config : horizons, weights, limits, solver
-    osqp_settings : overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
-    private_api : let the OSQP handle call the compiled solver directly when it can (see ``_OsqpHandle``)
+    model
+        Nomoto model the prediction uses
+    config
+        horizons, weights, limits, solver
+    osqp_settings
+        overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
+    private_api
+        let the OSQP handle call the compiled solver directly when it can (see ``_OsqpHandle``)
 
     Examples
     --------
@@ -409,11 +423,16 @@ class Mpc:
 
         Parameters
         ----------
-        x : measured state [r (rad/s), psi_bar (rad), e (m)]; psi_bar is wrapped to (-pi, pi] here
-        disturbance : observer estimate d_hat (ignored unless ``config.use_observer``)
-        drift_m_s : lateral drift estimate v_hat (ignored unless ``config.use_drift``)
-        previous_command : the rudder applied during the last interval (rate limit and rudder-change cost)
-        dt : seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
+        x
+            measured state [r (rad/s), psi_bar (rad), e (m)]; psi_bar is wrapped to (-pi, pi] here
+        disturbance
+            observer estimate d_hat (ignored unless ``config.use_observer``)
+        drift_m_s
+            lateral drift estimate v_hat (ignored unless ``config.use_drift``)
+        previous_command
+            the rudder applied during the last interval (rate limit and rudder-change cost)
+        dt
+            seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
             irregularly): the first move may change the rudder by at most rate limit * dt. The prediction keeps its
             configured sample time.
         """

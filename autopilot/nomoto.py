@@ -22,9 +22,12 @@ class NomotoModel:
 
     Parameters
     ----------
-    K : rudder gain, 1/s (yaw rate per radian of rudder at steady state)
-    T : time constant, s (> 0)
-    U : cruise speed, m/s (>= 0)
+    K
+        rudder gain, 1/s (yaw rate per radian of rudder at steady state)
+    T
+        time constant, s (> 0)
+    U
+        cruise speed, m/s (>= 0)
     """
 
     K: float

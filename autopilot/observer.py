@@ -56,8 +56,10 @@ class ObserverEstimate:
 
     Attributes
     ----------
-    disturbance : d_hat, the estimated yaw disturbance in rad/s^2 (the d of eq. 7)
-    measured : d_k, the disturbance recovered from this interval's yaw-rate change (before filtering)
+    disturbance
+        d_hat, the estimated yaw disturbance in rad/s^2 (the d of eq. 7)
+    measured
+        d_k, the disturbance recovered from this interval's yaw-rate change (before filtering)
     """
 
     disturbance: float
@@ -69,9 +71,12 @@ class DisturbanceObserver:
 
     Parameters
     ----------
-    model : the Nomoto model (K, T) the controller uses
-    convergence_time_s : time for the estimation error to fall to 2 % (sets l1)
-    initial_estimate : d_hat before the first update
+    model
+        the Nomoto model (K, T) the controller uses
+    convergence_time_s
+        time for the estimation error to fall to 2 % (sets l1)
+    initial_estimate
+        d_hat before the first update
 
     Examples
     --------

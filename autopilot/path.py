@@ -87,13 +87,20 @@ class PathError:
 
     Attributes
     ----------
-    cross_track_m : e, signed; positive right of the track (see the module docstring)
-    heading_error_rad : psi_bar = psi - psi_SF, wrapped
-    along_track_m : s, distance from the segment start along its tangent (negative before the start)
-    remaining_m : length - s, along-track distance still to go (negative once past the end's perpendicular)
-    distance_to_end_m : straight-line distance to the segment's end waypoint
-    tangent_rad : psi_SF, the path direction (compass angle)
-    bearing_to_end_rad : compass bearing from the vessel to the end waypoint
+    cross_track_m
+        e, signed; positive right of the track (see the module docstring)
+    heading_error_rad
+        psi_bar = psi - psi_SF, wrapped
+    along_track_m
+        s, distance from the segment start along its tangent (negative before the start)
+    remaining_m
+        length - s, along-track distance still to go (negative once past the end's perpendicular)
+    distance_to_end_m
+        straight-line distance to the segment's end waypoint
+    tangent_rad
+        psi_SF, the path direction (compass angle)
+    bearing_to_end_rad
+        compass bearing from the vessel to the end waypoint
     """
 
     cross_track_m: float

@@ -140,20 +140,33 @@ class FlightController:
 
     Parameters
     ----------
-    world: the physics (``sim.world.World``): ``time_s``, ``frame``, ``step(command, dt)``, ``measure()``.
-    navigator: ``sim.navigator.Navigator`` flying AUTO, GUIDED, RTL and LOITER.
-    params: the parameter table; its values feed the navigator and the failsafes.
-    send: ``send(link, msg)``; ``link=None`` sends on every link.
-    link_count: number of links (one telemetry schedule each).
-    wall: wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
-    boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
-    rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
-    max_wall_hz: no group (SRn_) stream faster than this in wall time.
-    max_requested_wall_hz: no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
+    world
+        the physics (``sim.world.World``): ``time_s``, ``frame``, ``step(command, dt)``, ``measure()``.
+    navigator
+        ``sim.navigator.Navigator`` flying AUTO, GUIDED, RTL and LOITER.
+    params
+        the parameter table; its values feed the navigator and the failsafes.
+    send
+        ``send(link, msg)``; ``link=None`` sends on every link.
+    link_count
+        number of links (one telemetry schedule each).
+    wall
+        wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
+    boot_unix_s
+        the Unix time the simulated clock starts at (SYSTEM_TIME).
+    rudder_limit_rad
+        full steering deflection (-1..1 steering maps onto +/- this).
+    max_wall_hz
+        no group (SRn_) stream faster than this in wall time.
+    max_requested_wall_hz
+        no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
         ``sim.telemetry``: a controller that asked for a rate gets it in simulated time at high speed-ups).
-    home_alt_m: altitude reported for the boat and home.
-    mission_item_timeout_s: wall seconds before a missing upload item is requested again (spec default 1.5).
-    truth_hz: if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
+    home_alt_m
+        altitude reported for the boat and home.
+    mission_item_timeout_s
+        wall seconds before a missing upload item is requested again (spec default 1.5).
+    truth_hz
+        if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
         rate (within the wall cap) on every link; 0 (the default, as on a real boat) sends nothing.
     """
 

@@ -208,14 +208,22 @@ class MissionServer:
 
     Parameters
     ----------
-    store: where the lists live (shared with the flight controller).
-    clock: wall clock in seconds (``time.monotonic``), for the upload re-request timer.
-    send: ``send(link_id, msg)`` queues a pymavlink message on one link (the caller sets the source ids).
-    on_changed: called after any stored list changed (upload accepted, clear); read ``store.version``.
-    home: returns the current home as a MissionItem; it becomes item 0 on download.
-    broadcast: ``broadcast(msg)`` to every link; default ``send(ALL_LINKS, msg)``.
-    on_current: called with the new seq when a GCS sets the current item (MISSION_SET_CURRENT).
-    system_id, component_id: messages addressed to another system/component are ignored (0 = broadcast).
+    store
+        where the lists live (shared with the flight controller).
+    clock
+        wall clock in seconds (``time.monotonic``), for the upload re-request timer.
+    send
+        ``send(link_id, msg)`` queues a pymavlink message on one link (the caller sets the source ids).
+    on_changed
+        called after any stored list changed (upload accepted, clear); read ``store.version``.
+    home
+        returns the current home as a MissionItem; it becomes item 0 on download.
+    broadcast
+        ``broadcast(msg)`` to every link; default ``send(ALL_LINKS, msg)``.
+    on_current
+        called with the new seq when a GCS sets the current item (MISSION_SET_CURRENT).
+    system_id, component_id
+        messages addressed to another system/component are ignored (0 = broadcast).
     """
 
     def __init__(
