@@ -30,9 +30,10 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-# the reference manual, built from the docstrings into out/docs (open out/docs/index.html)
+# the reference manual, built from the docstrings into out/docs (mkdocs.yml; open out/docs/index.html), warnings
+# as errors
 docs: $(STAMP)
-	$(BIN)/mkdocs build --strict --site-dir out/docs
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 test: $(STAMP) lint typecheck docs
 	$(BIN)/python -m pytest

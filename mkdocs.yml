@@ -17,8 +17,8 @@ theme:
     - content.code.copy
 
 plugins:
-  - search
-  - offline
+  - search  # works when served (python -m http.server -d out/docs); Material's offline plugin would load a script
+            # from the network for file:// browsing, so it is not used
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -30,7 +30,7 @@ plugins:
             show_submodules: true  # a new module of a package appears on its page with no change here
             members_order: source
             filters: ["!^_"]
-            show_root_heading: true
+            show_root_heading: false  # the page title names the package; its docstring opens the page
             show_root_full_path: true
             show_source: false
             show_if_no_docstring: false
@@ -46,6 +46,8 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+  - pymdownx.snippets:
+      check_paths: true  # a missing included file fails the build
 
 nav:
   - Home: index.md
