@@ -23,12 +23,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING
 
 from pymavlink import mavutil
-
-if TYPE_CHECKING:
-    from gcs.connection import Message
 
 _TIMESTAMP = struct.Struct(">Q")
 _LINK_BITS = 0x3
@@ -76,7 +72,7 @@ class TlogWriter:
         self.messages_written = 0
 
     # --- writing ------------------------------------------------------------------------------------------
-    def write(self, msg: Message, time_s: float | None = None, link_id: int = 0) -> None:
+    def write(self, msg: mavutil.mavlink.MAVLink_message, time_s: float | None = None, link_id: int = 0) -> None:
         """Log one received message (a pymavlink message with its raw bytes). BAD_DATA is not logged."""
         if msg.get_type() == "BAD_DATA":
             return  # not a MAVLink packet: pymavlink's own writer skips these too
