@@ -109,17 +109,27 @@ class MpcResult:
 
     Attributes
     ----------
-    command_rad : the rudder to apply now, always within the angle and rate limits
-    status : how it was obtained (``MpcStatus``)
-    fallback : True when the solver failed and the safe fallback command was used
-    moves_rad : the Nc planned moves u(k) ... u(k+Nc-1), within the limits
-    target : the equilibrium aimed at
-    solver_status : the solver's own status text, for logs
-    iterations : solver iterations (0 for the closed form)
-    inputs_rad : (property) the planned rudder over Np, held after Nc
-    predicted : (property) the MPC's own prediction x(k+1) ... x(k+Np) (eq. 16), shape (Np, 3), columns
+    command_rad
+        the rudder to apply now, always within the angle and rate limits
+    status
+        how it was obtained (``MpcStatus``)
+    fallback
+        True when the solver failed and the safe fallback command was used
+    moves_rad
+        the Nc planned moves u(k) ... u(k+Nc-1), within the limits
+    target
+        the equilibrium aimed at
+    solver_status
+        the solver's own status text, for logs
+    iterations
+        solver iterations (0 for the closed form)
+    inputs_rad
+        (property) the planned rudder over Np, held after Nc
+    predicted
+        (property) the MPC's own prediction x(k+1) ... x(k+Np) (eq. 16), shape (Np, 3), columns
         (r, psi_bar, e), from ``state``
-    state : the state the prediction starts from: psi_bar wrapped, e clipped to ``cross_track_cap_m``
+    state
+        the state the prediction starts from: psi_bar wrapped, e clipped to ``cross_track_cap_m``
     """
 
     command_rad: float
@@ -209,7 +219,7 @@ class MpcProblem:
 
     def predict(self, x: np.ndarray, inputs: np.ndarray, disturbance: float, drift_term: float) -> np.ndarray:
         """Predicted states (Np, 3) for the Nc moves ``inputs`` (eq. 16)."""
-        y = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
+        y: np.ndarray = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
         return y.reshape(self.config.np_, 3)
 
 
@@ -264,7 +274,10 @@ class _OsqpHandle:
 
     _CORE_METHODS = ("update_data_vec", "solve", "info", "solution")
 
-    def __init__(self, p_upper, a, lower, upper, settings: Mapping[str, object], private_api: bool = True) -> None:
+    def __init__(
+        self, p_upper: sp.csc_matrix, a: sp.csc_matrix, lower: np.ndarray, upper: np.ndarray,
+        settings: Mapping[str, object], private_api: bool = True,
+    ) -> None:  # fmt: skip
         self.public = osqp.OSQP()
         self.public.setup(p_upper, np.zeros(p_upper.shape[0]), a, lower, upper, **settings)
         core = getattr(self.public, "_solver", None) if private_api else None
@@ -299,10 +312,14 @@ class Mpc:
 
     Parameters
     ----------
-    model : Nomoto model the prediction uses
-    config : horizons, weights, limits, solver
-    osqp_settings : overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
-    private_api : let the OSQP handle call the compiled solver directly when it can (see ``_OsqpHandle``)
+    model
+        Nomoto model the prediction uses
+    config
+        horizons, weights, limits, solver
+    osqp_settings
+        overrides of ``DEFAULT_OSQP_SETTINGS`` (unknown names are rejected by OSQP)
+    private_api
+        let the OSQP handle call the compiled solver directly when it can (see ``_OsqpHandle``)
 
     Examples
     --------
@@ -406,11 +423,16 @@ class Mpc:
 
         Parameters
         ----------
-        x : measured state [r (rad/s), psi_bar (rad), e (m)]; psi_bar is wrapped to (-pi, pi] here
-        disturbance : observer estimate d_hat (ignored unless ``config.use_observer``)
-        drift_m_s : lateral drift estimate v_hat (ignored unless ``config.use_drift``)
-        previous_command : the rudder applied during the last interval (rate limit and rudder-change cost)
-        dt : seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
+        x
+            measured state [r (rad/s), psi_bar (rad), e (m)]; psi_bar is wrapped to (-pi, pi] here
+        disturbance
+            observer estimate d_hat (ignored unless ``config.use_observer``)
+        drift_m_s
+            lateral drift estimate v_hat (ignored unless ``config.use_drift``)
+        previous_command
+            the rudder applied during the last interval (rate limit and rudder-change cost)
+        dt
+            seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
             irregularly): the first move may change the rudder by at most rate limit * dt. The prediction keeps its
             configured sample time.
         """
@@ -452,8 +474,8 @@ class Mpc:
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
         self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
-        status_val, status_text, iterations, moves = self._solver.solve()
-        moves_list = [] if moves is None else moves.tolist()
+        status_val, status_text, iterations, solution = self._solver.solve()
+        moves_list = [] if solution is None else solution.tolist()
         usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
         if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
             status = MpcStatus.OPTIMAL

@@ -22,9 +22,12 @@ class NomotoModel:
 
     Parameters
     ----------
-    K : rudder gain, 1/s (yaw rate per radian of rudder at steady state)
-    T : time constant, s (> 0)
-    U : cruise speed, m/s (>= 0)
+    K
+        rudder gain, 1/s (yaw rate per radian of rudder at steady state)
+    T
+        time constant, s (> 0)
+    U
+        cruise speed, m/s (>= 0)
     """
 
     K: float
@@ -76,4 +79,5 @@ class DiscreteModel:
     dt: float
 
     def step(self, x: np.ndarray, u: float, d: float = 0.0) -> np.ndarray:
-        return self.a @ x + self.b[:, 0] * u + self.g[:, 0] * d
+        x_next: np.ndarray = self.a @ x + self.b[:, 0] * u + self.g[:, 0] * d
+        return x_next

@@ -72,7 +72,7 @@ class TlogWriter:
         self.messages_written = 0
 
     # --- writing ------------------------------------------------------------------------------------------
-    def write(self, msg, time_s: float | None = None, link_id: int = 0) -> None:
+    def write(self, msg: mavutil.mavlink.MAVLink_message, time_s: float | None = None, link_id: int = 0) -> None:
         """Log one received message (a pymavlink message with its raw bytes). BAD_DATA is not logged."""
         if msg.get_type() == "BAD_DATA":
             return  # not a MAVLink packet: pymavlink's own writer skips these too
