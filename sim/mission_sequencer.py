@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.path import Segment, segment_errors
 from sim.sensors import Measurement
 from usvcore.geo import LocalFrame, check_lat_lon
-from usvcore.mission import Handling, MissionItem, command_name, rover_handling
+from usvcore.mission import Handling, MissionItem, check_item, command_name, normalise_item, rover_handling
 
 if TYPE_CHECKING:
     from sim.navigator import NavParams
@@ -110,6 +110,7 @@ class MissionSequencer:
         self.frame = frame
         self._host = host
         self.items: list[MissionItem] = []
+        self._refused: dict[int, str] = {}  # seq -> why ``check_item`` refuses it (never flown; skipped with a message)
         self.leg: Leg | None = None
         self.current_seq = 0
         self._do = _DoQueue()
@@ -118,8 +119,18 @@ class MissionSequencer:
         self._pending_start: int | None = None
 
     def start(self, items: Sequence[MissionItem], current_seq: int = 1) -> None:
-        """Fly ``items`` (``items[0]`` is home) from ``current_seq`` on; the next update starts it."""
-        self.items = list(items)
+        """Fly ``items`` (``items[0]`` is home) from ``current_seq`` on; the next update starts it.
+
+        Items are flown as ``usvcore.mission.normalise_item`` gives them (NaN that means "default" replaced by it);
+        an item the mission server would have refused is skipped with a message naming it and the field."""
+        self.items, self._refused = [], {}
+        for index, item in enumerate(items):
+            check = check_item(item)
+            if check.ok:
+                self.items.append(normalise_item(item))
+            else:
+                self.items.append(item)
+                self._refused[index] = check.reason
         self._jumps_done.clear()
         self._pending_start = max(1, int(current_seq))
         self.leg = None
@@ -155,6 +166,11 @@ class MissionSequencer:
                 break
             item = self.items[index]
             handling = rover_handling(item.command)
+            if index in self._refused:  # never acted on (a DO_JUMP with a NaN count, a NaN position...)
+                if index not in already:
+                    say(f"Skipping {self._refused[index]}")
+                index += 1
+                continue
             if item.command == mavlink.MAV_CMD_DO_JUMP:
                 index = self._jump(item, index)
                 already = frozenset()  # items reached through a jump run again
@@ -287,7 +303,11 @@ class MissionSequencer:
                 if math.dist(self._host.position_ne, self.leg.target) > q.wait_within_m:
                     return
                 q.wait_within_m = None
-            self._do_item(self.items[q.indices.pop(0)], meas, params)
+            index = q.indices.pop(0)
+            if index in self._refused:
+                self._host.say(f"Skipping {self._refused[index]}")
+                continue
+            self._do_item(self.items[index], meas, params)
 
     # --- arrival and the end ------------------------------------------------------------------------------------
     def _check_arrival(self, meas: Measurement, params: NavParams) -> None:

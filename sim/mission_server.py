@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from usvcore.mission import PLAIN_FRAME, MissionItem, validate_item
+from usvcore.mission import PLAIN_FRAME, ItemCheck, MissionItem, check_item, command_name
 
 log = logging.getLogger(__name__)
 
@@ -82,13 +82,15 @@ def check_mission_type(mission_type: int) -> int:
     return mission_type
 
 
-def validate_for_type(item: MissionItem, mission_type: int) -> int:
-    """``validate_item`` plus the mission-type rule: FENCE/RALLY lists only take their own commands."""
+def check_for_type(item: MissionItem, mission_type: int) -> ItemCheck:
+    """``check_item`` (the command's parameter descriptions) plus the mission-type rule: FENCE/RALLY lists only
+    take their own commands."""
     if mission_type == FENCE and item.command not in _FENCE_COMMANDS:
-        return mavlink.MAV_MISSION_UNSUPPORTED
+        return ItemCheck(mavlink.MAV_MISSION_UNSUPPORTED, "command", f"item {item.seq}: not a fence command")
     if mission_type == RALLY and item.command not in _RALLY_COMMANDS:
-        return mavlink.MAV_MISSION_UNSUPPORTED
-    return validate_item(item)
+        return ItemCheck(mavlink.MAV_MISSION_UNSUPPORTED, "command", f"item {item.seq}: not a rally point")
+    return check_item(item)
+
 
 
 @dataclass
@@ -381,12 +383,13 @@ class MissionServer:
             self._request(up, up.requested_seq)
             return
         item = MissionItem.from_message(msg)
-        result = validate_for_type(item, up.mission_type)
-        if result == mavlink.MAV_MISSION_ACCEPTED:
-            result = self._check_jump(up, item)
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            log.info("mission item %d from %s rejected: %s", msg.seq, peer, _result_name(result))
-            self._finish(up, UploadEnd.REJECTED, result)
+        check = check_for_type(item, up.mission_type)
+        if check.ok:
+            check = self._check_jump(up, item)
+        if not check.ok:
+            log.info("mission item %d from %s rejected: %s: %s", msg.seq, peer, check.result_name, check.reason)
+            self._send(peer.link_id, _statustext(mavlink.MAV_SEVERITY_WARNING, _refusal_text(item, check)))
+            self._finish(up, UploadEnd.REJECTED, check.result)
             return
         up.received[msg.seq] = item  # out-of-order items are kept: the missing ones are requested next
         missing = up.next_missing()
@@ -402,18 +405,18 @@ class MissionServer:
             up.retries = 0
             self._request(up, missing)
 
-    def _check_jump(self, up: _Upload, item: MissionItem) -> int:
+    def _check_jump(self, up: _Upload, item: MissionItem) -> ItemCheck:
         """DO_JUMP must target an item of the mission being built, not home (ArduPilot answers MAV_MISSION_ERROR)."""
         if item.command != mavlink.MAV_CMD_DO_JUMP:
-            return mavlink.MAV_MISSION_ACCEPTED
+            return ItemCheck(mavlink.MAV_MISSION_ACCEPTED)
         size = up.first + up.count
         if up.partial:
             size = max(size, len(self._stored_for_partial(up.mission_type)))
         target = item.param1
         if not (math.isfinite(target) and target == int(target) and 1 <= target < size):
-            log.info("DO_JUMP item %d targets %r, outside 1..%d", item.seq, target, size - 1)
-            return mavlink.MAV_MISSION_ERROR
-        return mavlink.MAV_MISSION_ACCEPTED
+            text = f"item {item.seq} DO_JUMP: param1 target {target!r} is outside 1..{size - 1}"
+            return ItemCheck(mavlink.MAV_MISSION_ERROR, "param1", text)
+        return ItemCheck(mavlink.MAV_MISSION_ACCEPTED)
 
     def _stored_for_partial(self, mission_type: int) -> tuple[MissionItem, ...]:
         """The list a partial write edits: for MISSION an empty list still has its home slot (item 0)."""
@@ -528,6 +531,12 @@ class MissionServer:
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
         return target_system in (0, self.system_id) and target_component in (0, self.component_id)
+
+
+def _refusal_text(item: MissionItem, check: ItemCheck) -> str:
+    """A STATUSTEXT-sized (50 characters) line naming the refused item and field, e.g. "Mission item 3 DO_JUMP:
+    bad param2"; the full reason is in the log."""
+    return f"Mission item {item.seq} {command_name(item.command)}: bad {check.field}"[:50]
 
 
 def _statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:

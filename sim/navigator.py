@@ -59,7 +59,8 @@ class NavParams:
         for name, value in self.__dict__.items():
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"NavParams.{name} = {value!r} must be a finite number >= 0")
-        for name in ("wp_radius_m", "l1_period_s", "l1_damping", "cruise_speed_m_s", "rudder_limit_rad"):
+        for name in ("wp_radius_m", "l1_period_s", "l1_damping", "cruise_speed_m_s", "rudder_limit_rad",
+                     "loiter_radius_m"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"NavParams.{name} = {getattr(self, name)!r} must be > 0")
 

@@ -1,7 +1,8 @@
 """Parameters of the simulated flight controller, as ArduPilot Rover names them.
 
 A fixed table (name, default, allowed range, MAVLink type, meaning); values are set through the MAVLink parameter
-protocol (PARAM_SET) or loaded from a JSON file, and only inside their range. The file is written after every
+protocol (PARAM_SET) or loaded from a JSON file, and only inside their range. Every range is one the vehicle can
+fly with at both ends (a zero that would divide, or a speed of 0 where motion needs one, is outside it). The file is written after every
 accepted change and read at start. A file that is not valid JSON, or not the expected shape, is moved aside to
 ``<file>.bad`` with a warning and the defaults are used: a corrupt file never stops the simulator.
 
@@ -35,6 +36,10 @@ STREAM_GROUPS = ("RAW_SENS", "EXT_STAT", "RC_CHAN", "RAW_CTRL", "POSITION", "EXT
 STREAM_DEFAULT_HZ = {"RAW_SENS": 0, "EXT_STAT": 2, "RC_CHAN": 2, "RAW_CTRL": 0, "POSITION": 4,
                      "EXTRA1": 4, "EXTRA2": 4, "EXTRA3": 1}  # fmt: skip
 MAX_STREAM_LINKS = 4
+#: Lowest values the navigator can fly with: these two divide (steering feed-forward, station keeping), so 0 is
+#: refused on PARAM_SET as any out-of-range value is (the unchanged value and a STATUSTEXT with the range).
+MIN_CRUISE_SPEED_M_S = 0.1
+MIN_LOITER_RADIUS_M = 0.5
 
 
 class ParamError(ValueError):
@@ -104,17 +109,21 @@ def _table() -> tuple[ParamDef, ...]:
         ParamDef("WP_RADIUS", _NAV.wp_radius_m, 0.1, 100.0, REAL32, "waypoint acceptance radius, m"),
         ParamDef("WP_SPEED", 0.0, 0.0, 20.0, REAL32, "AUTO speed, m/s (0: CRUISE_SPEED)"),
         ParamDef("RTL_SPEED", 0.0, 0.0, 20.0, REAL32, "RTL speed, m/s (0: WP_SPEED)"),
-        ParamDef("CRUISE_SPEED", _NAV.cruise_speed_m_s, 0.0, 20.0, REAL32, "cruise speed, m/s (HEU-3: 1.55)"),
-        ParamDef("CRUISE_THROTTLE", _NAV.cruise_throttle * 100, 0.0, 100.0, REAL32, "throttle at cruise speed, %"),
+        ParamDef("CRUISE_SPEED", _NAV.cruise_speed_m_s, MIN_CRUISE_SPEED_M_S, 20.0, REAL32,
+                 "cruise speed, m/s (HEU-3: 1.55); > 0: AUTO, GUIDED and the controllers scale by it"),
+        ParamDef("CRUISE_THROTTLE", _NAV.cruise_throttle * 100, 1.0, 100.0, REAL32,
+                 "throttle at cruise speed, % (> 0: no throttle cannot give a cruise speed)"),
         ParamDef("NAVL1_PERIOD", _NAV.l1_period_s, 1.0, 60.0, REAL32, "L1 navigation period, s"),
         ParamDef("NAVL1_DAMPING", _NAV.l1_damping, 0.6, 1.0, REAL32, "L1 navigation damping ratio"),
         ParamDef("TURN_MAX_G", _NAV.turn_max_g, 0.1, 10.0, REAL32, "lateral acceleration limit, g"),
-        ParamDef("LOIT_RADIUS", _NAV.loiter_radius_m, 0.0, 100.0, REAL32, "loiter radius, m"),
+        ParamDef("LOIT_RADIUS", _NAV.loiter_radius_m, MIN_LOITER_RADIUS_M, 100.0, REAL32,
+                 "loiter radius, m (> 0: station keeping scales its astern throttle by it)"),
         ParamDef("ATC_STR_RAT_FF", _NAV.str_rat_ff, 0.0, 10.0, REAL32, "turn-rate controller feed-forward"),
         ParamDef("ATC_STR_RAT_P", _NAV.str_rat_p, 0.0, 10.0, REAL32, "turn-rate controller P gain"),
         ParamDef("ATC_STR_RAT_I", _NAV.str_rat_i, 0.0, 10.0, REAL32, "turn-rate controller I gain"),
         ParamDef("ATC_STR_RAT_IMAX", _NAV.str_rat_imax, 0.0, 1.0, REAL32, "turn-rate controller I limit"),
-        ParamDef("ATC_STR_RAT_MAX", _NAV.str_rat_max_deg_s, 0.0, 1000.0, REAL32, "turn-rate limit, deg/s"),
+        ParamDef("ATC_STR_RAT_MAX", _NAV.str_rat_max_deg_s, 1.0, 1000.0, REAL32,
+                 "turn-rate limit, deg/s (> 0: a limit of 0 would never let the boat turn)"),
         ParamDef("ATC_SPEED_P", _NAV.speed_p, 0.0, 10.0, REAL32, "speed controller P gain"),
         ParamDef("ATC_SPEED_I", _NAV.speed_i, 0.0, 10.0, REAL32, "speed controller I gain"),
         ParamDef("ATC_SPEED_IMAX", _NAV.speed_imax, 0.0, 1.0, REAL32, "speed controller I limit"),

@@ -14,7 +14,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from usvcore.geo import check_lat_lon
-from usvcore.mission import Handling, MissionItem, command_name, rover_handling, validate_item
+from usvcore.mission import Handling, MissionItem, check_item, command_name, rover_handling
 
 
 class MissionFormat(enum.Enum):
@@ -103,49 +103,31 @@ class ItemProblem:
     reason: str
 
 
-_RESULT_FIELD = {
-    mavlink.MAV_MISSION_UNSUPPORTED_FRAME: ItemField.FRAME,
-    mavlink.MAV_MISSION_UNSUPPORTED: ItemField.COMMAND,
-    mavlink.MAV_MISSION_INVALID_PARAM1: ItemField.PARAM1,
-    mavlink.MAV_MISSION_INVALID_PARAM2: ItemField.PARAM2,
-    mavlink.MAV_MISSION_INVALID_PARAM3: ItemField.PARAM3,
-    mavlink.MAV_MISSION_INVALID_PARAM4: ItemField.PARAM4,
-    mavlink.MAV_MISSION_INVALID_PARAM5_X: ItemField.X,
-    mavlink.MAV_MISSION_INVALID_PARAM6_Y: ItemField.Y,
-    mavlink.MAV_MISSION_INVALID_PARAM7: ItemField.Z,
-}
-
-
-_NUMERIC_ATTRIBUTE = {
-    ItemField.PARAM1: "param1",
-    ItemField.PARAM2: "param2",
-    ItemField.PARAM3: "param3",
-    ItemField.PARAM4: "param4",
-    ItemField.Z: "z",
+_FIELD_OF = {
+    "frame": ItemField.FRAME,
+    "command": ItemField.COMMAND,
+    "param1": ItemField.PARAM1,
+    "param2": ItemField.PARAM2,
+    "param3": ItemField.PARAM3,
+    "param4": ItemField.PARAM4,
+    "x": ItemField.X,
+    "y": ItemField.Y,
+    "z": ItemField.Z,
 }
 
 
 def item_problem(item: MissionItem) -> ItemProblem | None:
-    """Why a vehicle would refuse ``item`` on upload (``usvcore.mission.validate_item``), in words; None if fine."""
-    result = validate_item(item)
-    if result == mavlink.MAV_MISSION_ACCEPTED:
+    """Why a vehicle would refuse ``item`` on upload (``usvcore.mission.check_item``), in words; None if fine."""
+    check = check_item(item)
+    if check.ok:
         return None
-    field = _RESULT_FIELD.get(result)
-    if field is None:  # a result validate_item gained later: still name it
-        return ItemProblem(ItemField.COMMAND, mavlink.enums["MAV_MISSION_RESULT"][result].name)
-    if field is ItemField.FRAME:
-        reason = f"unknown MAV_FRAME {item.frame}"
-    elif field is ItemField.COMMAND:
-        reason = f"unknown command id {item.command} (not a MAVLink MAV_CMD): it cannot be uploaded"
-    elif field in (ItemField.X, ItemField.Y):
+    field = _FIELD_OF.get(check.field or "", ItemField.COMMAND)
+    if field in (ItemField.X, ItemField.Y) and item.is_global:
         try:
             check_lat_lon(item.x, item.y)
-            reason = "out of range"
         except ValueError as exc:
-            reason = f"{exc} on {command_name(item.command)}"
-    else:
-        value = getattr(item, _NUMERIC_ATTRIBUTE[field])
-        reason = f"{value!r} is not finite"
+            return ItemProblem(field, f"{exc} on {command_name(item.command)}")
+    reason = check.reason.split(": ", 1)[1] if ": " in check.reason else check.reason  # the file names the item
     return ItemProblem(field, reason)
 
 

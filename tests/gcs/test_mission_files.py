@@ -184,10 +184,11 @@ def test_written_plan_has_what_qgroundcontrol_requires():
 lat_e7 = st.integers(-900_000_000, 900_000_000)
 lon_e7 = st.integers(-1_800_000_000, 1_800_000_000)
 float32 = st.floats(width=32, allow_infinity=False, allow_nan=True)
+hold_s = st.floats(0.0, 65535.0, width=32) | st.just(math.nan)  # NAV_WAYPOINT param1's range (usvcore.mission)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(lat_e7, lon_e7, float32, float32, st.sampled_from([0, 3])), min_size=1, max_size=6))
+@given(st.lists(st.tuples(lat_e7, lon_e7, hold_s, float32, st.sampled_from([0, 3])), min_size=1, max_size=6))
 def test_mission_item_int_positions_and_float32_params_round_trip_exactly(rows):
     """What a vehicle sends (1e-7 degree integers, float32 params) survives both formats bit for bit."""
     home = Home(rows[0][0] / 1e7, rows[0][1] / 1e7, 10.0)

@@ -190,15 +190,21 @@ def test_bad_item_aborts_with_its_error_code_and_keeps_the_old_mission(item, res
     assert not rig.server.upload_in_progress
 
 
-@pytest.mark.parametrize("target", [0.0, 3.0, 1.5, float("nan")])
-def test_do_jump_outside_the_mission_is_an_error(target):
+@pytest.mark.parametrize(
+    ("target", "result"),
+    [(0.0, mavlink.MAV_MISSION_ERROR), (3.0, mavlink.MAV_MISSION_ERROR),
+     (1.5, mavlink.MAV_MISSION_INVALID_PARAM1), (float("nan"), mavlink.MAV_MISSION_INVALID_PARAM1)],
+)  # fmt: skip
+def test_do_jump_outside_the_mission_is_an_error(target, result):
+    """A whole target outside the mission is MAV_MISSION_ERROR (ArduPilot); one that is no item number at all
+    (1.5, NaN) is refused naming param1, as its description in ``usvcore.mission`` says."""
     rig = Rig()
     jump = MissionItem(seq=2, command=mavlink.MAV_CMD_DO_JUMP, frame=mavlink.MAV_FRAME_MISSION, param1=target)
     rig.feed(count(3))
     rig.feed(waypoint(0).to_int_message(1, 1))
     rig.feed(waypoint(1).to_int_message(1, 1))
     rig.feed(jump.to_int_message(1, 1))
-    assert rig.last().type == mavlink.MAV_MISSION_ERROR and rig.store.version == 0
+    assert rig.last().type == result and rig.store.version == 0
 
 
 def test_do_jump_inside_the_mission_is_accepted():

@@ -363,7 +363,7 @@ def test_home_has_one_source_of_truth_that_set_home_items_and_rtl_share():
     nav.start_mission(items, 1)
     outputs = fly(world, nav, 200.0)
     said = messages(outputs)
-    assert "Skipping DO_SET_HOME at item 2: bad position 95.0, 1.0 (frame 0)" in said
+    assert "Skipping item 2 DO_SET_HOME: x (latitude) 95 is outside -90 .. 90 deg" in said
     assert nav.home == new_home
     assert [o.home_changed for o in outputs].count(True) == 1  # the flight controller announces HOME_POSITION once
     assert reached(outputs) == [1, 4]
