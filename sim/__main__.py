@@ -245,6 +245,10 @@ def _main(argv: Sequence[str] | None) -> int:
             return EXIT_SIMULATION
         wall = time.monotonic() - started
         print(f"{PROG}: stopped after {fc.time_s:.1f} s simulated in {wall:.1f} s wall", flush=True)
+        if runner.stats.step_errors:  # the vehicle was made safe and kept answering, but the run had a bug
+            print(f"{PROG}: error: the boat's step failed {runner.stats.step_errors} times (see STEP ERROR above)",
+                  file=sys.stderr, flush=True)
+            return EXIT_SIMULATION
         return 0
     finally:
         for link in links:

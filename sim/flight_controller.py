@@ -322,6 +322,33 @@ class FlightController:
         for seq, chunk in enumerate(chunks):
             self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
 
+    # ============================================================ a bug in the step
+    def fail_safe(self, reason: str) -> None:
+        """The step raised (a bug): disarm and HOLD at once and say so on every link; the vehicle keeps answering.
+
+        Called by the I/O loop; ``reason`` is the exception in one line."""
+        self.armed = False
+        self.rc = replace(self.rc, steering=0.0, throttle=0.0)
+        self._guided_attitude_wall_s = None
+        self._last_command = NEUTRAL
+        if self.mode is not Mode.HOLD:
+            self.mode = Mode.HOLD
+        self.navigator.hold()
+        self.statustext(Severity.CRITICAL, f"Internal error, disarmed in HOLD: {reason}")
+        self._send(None, telemetry.heartbeat(self.snapshot()))
+
+    def describe_state(self) -> str:
+        """One line of what the step worked on, for the error report: time, mode, arming, mission item (and the
+        item itself), position, heading, speed, the navigator's activity and tuning."""
+        m = self.measurement
+        seq = self.mission_store.current_seq
+        mission = self.mission_store.mission
+        item = mission[seq] if 0 <= seq < len(mission) else None
+        return (f"t={self.time_s:.2f} s simulated, mode {self.mode.name}, {'armed' if self.armed else 'disarmed'}, "
+                f"mission item {seq} of {len(mission)} ({item}), lat/lon {m.lat_deg!r},{m.lon_deg!r}, heading "
+                f"{m.heading_rad!r} rad, speed {m.ground_speed_m_s!r} m/s, activity "
+                f"{self.navigator.activity.name}, nav params {self._nav_params}")  # fmt: skip
+
     # ============================================================ modes
     def set_mode(self, mode: Mode, reason: str = "") -> Outcome:
         """Enter ``mode``; Outcome FAILED with the reason if the simulator does not fly it."""

@@ -37,10 +37,17 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float, interval_s: floa
 
 READY_PREFIX = "usv-sim: ready"
 LINK_PREFIX = "usv-sim: link "
+#: the first line of every report of a failed step on stderr (``sim.runner``): the vehicle was made safe and kept
+#: answering, but there is a bug, so ``start_sim`` fails the block that saw it
+STEP_ERROR_PREFIX = "usv-sim: STEP ERROR"
 
 
 class SimStartError(RuntimeError):
     """``python -m sim`` exited or stayed silent before printing its ready line (message has its output)."""
+
+
+class SimStepError(AssertionError):
+    """The simulator reported a failed step (a bug) while the block ran; the message holds its stderr."""
 
 
 class SimProcess:
@@ -113,12 +120,15 @@ def start_sim(
     home: tuple[float, float] | None = None,
     params: str | Path | None = None,
     ready_timeout_s: float = 30.0,
+    allow_step_errors: bool = False,
 ) -> Iterator[SimProcess]:
     """Run ``python -m sim`` with these links until the block ends; yields once it printed its ready line.
 
     Parameters are kept in a fresh temporary file unless ``params`` names one (pass the same file to two runs
     to test persistence). Raises SimStartError with the simulator's output if it exits or is not ready within
-    ``ready_timeout_s`` wall seconds. On exit the process is terminated (SIGTERM, then SIGKILL) and waited for.
+    ``ready_timeout_s`` wall seconds. On exit the process is terminated (SIGTERM, then SIGKILL) and waited for;
+    then, unless ``allow_step_errors``, SimStepError if the simulator reported a failed step: it makes the boat safe
+    and keeps answering, so only its log shows the bug, and CI must still fail on it.
     """
     with tempfile.TemporaryDirectory(prefix="usv-sim-test-") as state_dir:
         command = [sys.executable, "-m", "sim", "--speedup", f"{speedup:g}", "--seed", str(seed)]
@@ -144,3 +154,5 @@ def start_sim(
             yield sim
         finally:
             sim.stop()
+        if not allow_step_errors and STEP_ERROR_PREFIX in sim.stderr:
+            raise SimStepError(f"{' '.join(command)} reported a failed step:\n{sim.stderr}")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from sim.clock import Pacer
 from sim.flight_controller import FlightController
 from sim.links import Link
+from sim.process import STEP_ERROR_PREFIX  # tests look for it in the log
 from sim.routing import Router
 
 CONTROL_DT_S = 0.02  # the flight controller's control period in simulated time (50 Hz, as Rover's fast loop)
@@ -33,11 +34,16 @@ def send_on(links: Sequence[Link], link: int | None, msg) -> None:
         each.send(msg)
 
 
-class SimulationError(RuntimeError):
-    """The boat's step (physics or navigator) raised: the run cannot go on honestly, so it stops.
+MAX_STEP_TRACEBACKS = 3  # full reports for the first failures; later ones are counted in one line each
+#: this many failed steps in a row, with the boat already disarmed in HOLD, means the physics itself is broken:
+#: the run stops (a frozen boat must not go on heartbeating as if all were well)
+MAX_CONSECUTIVE_STEP_ERRORS = 10
 
-    A simulator that CI flies missions on must not keep heartbeating with a frozen boat; the message says when and
-    in what state it happened, and ``__cause__`` carries the original exception and its traceback.
+
+class SimulationError(RuntimeError):
+    """The boat's step keeps raising even in the safe state (disarmed, HOLD): the run cannot go on honestly.
+
+    The message says when and in what state; ``__cause__`` carries the last exception and its traceback.
     """
 
 
@@ -46,6 +52,8 @@ class LoopStats:
     turns: int = 0
     steps: int = 0
     handler_errors: int = 0
+    step_errors: int = 0
+    consecutive_step_errors: int = 0
 
 
 class Runner:
@@ -87,6 +95,28 @@ class Runner:
             print(f"usv-sim: error handling {msg.get_type()} from {msg.get_srcSystem()}/{msg.get_srcComponent()}:\n"
                   f"{traceback.format_exc()}", file=sys.stderr, flush=True)  # fmt: skip
 
+    def _step_failed(self, exc: Exception) -> None:
+        """A bug in the boat's step (physics or navigator): log it with the state that caused it, then disarm and
+        HOLD with a STATUSTEXT (``FlightController.fail_safe``), so a ground station sees what happened and the
+        boat is not left uncontrolled. The exit status of the run then says it failed (``usv-sim`` exits 3)."""
+        self.stats.step_errors += 1
+        n = self.stats.step_errors
+        if n <= MAX_STEP_TRACEBACKS:
+            print(f"{STEP_ERROR_PREFIX} #{n}: the boat's step raised {type(exc).__name__}: {exc}\n"
+                  f"state: {self.fc.describe_state()}\n{traceback.format_exc()}", file=sys.stderr, flush=True)
+        else:
+            print(f"{STEP_ERROR_PREFIX} #{n}: {type(exc).__name__}: {exc} (see the first report)", file=sys.stderr,
+                  flush=True)  # fmt: skip
+        self.stats.consecutive_step_errors += 1
+        if self.stats.consecutive_step_errors >= MAX_CONSECUTIVE_STEP_ERRORS:
+            fc = self.fc
+            raise SimulationError(
+                f"simulation stopped at {fc.time_s:.2f} s simulated (mode {fc.mode.name}, "
+                f"{'armed' if fc.armed else 'disarmed'}, mission item {fc.mission_store.current_seq}): the boat's "
+                f"step raised {type(exc).__name__}: {exc} {n} times, {MAX_CONSECUTIVE_STEP_ERRORS} in a row"
+            ) from exc
+        self.fc.fail_safe(f"{type(exc).__name__}: {exc}")
+
     def turn(self) -> float:
         """One turn of the loop; returns how long to sleep (wall seconds)."""
         self.stats.turns += 1
@@ -96,13 +126,10 @@ class Runner:
         while self.fc.time_s + self.control_dt_s <= target + 1e-9 and steps < MAX_STEPS_PER_TURN:
             try:
                 self.fc.step(self.control_dt_s)
-            except Exception as exc:
-                fc = self.fc
-                raise SimulationError(
-                    f"simulation stopped at {fc.time_s:.2f} s simulated (mode {fc.mode.name}, "
-                    f"{'armed' if fc.armed else 'disarmed'}, mission item {fc.mission_store.current_seq}): "
-                    f"the boat's step raised {type(exc).__name__}: {exc}"
-                ) from exc
+            except Exception as exc:  # noqa: BLE001 - a bug: reported, the boat made safe, the vehicle answers on
+                self._step_failed(exc)
+                break  # the rest of this turn's steps would only fail the same way
+            self.stats.consecutive_step_errors = 0
             self.fc.send_telemetry()
             steps += 1
         self.stats.steps += steps

@@ -1,7 +1,8 @@
 """The I/O loop's error paths and the CLI's checks of its own flags, in-process (``sim.__main__.main(argv)``).
 
-A bug in the physics or the navigator stops the run loudly and clearly: a STATUSTEXT on every link, one error line
-naming the simulated time, mode and exception, the cause's traceback, and exit code 3.
+A bug in the physics or the navigator is reported on stderr with the state that caused it, and the boat is disarmed
+in HOLD with a STATUSTEXT on every link while the vehicle keeps answering; the run's exit code is then 3. Physics
+that keep failing in that safe state stop the run, naming the simulated time, mode and exception.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import sim.__main__ as cli
 from sim.clock import Pacer
 from sim.config import load_config
 from sim.flight_controller import FlightController
-from sim.navigator import Navigator
+from sim.modes import Mode
+from sim.navigator import Activity, Navigator
 from sim.params import ParamStore
 from sim.routing import Router
 from sim.runner import Runner
@@ -32,13 +34,12 @@ class BrokenWorld(World):
         super().step(command, dt)
 
 
-def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(cli, "World", BrokenWorld)
+def _run_cli_collecting_statustext(argv: list[str]) -> tuple[int, list[tuple[int, str]]]:
+    """``usv-sim`` in-process with one udpout link to a socket here; the exit code and every STATUSTEXT sent."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
         gcs.bind(("127.0.0.1", 0))
         gcs.settimeout(0.2)
-        code = cli.main(["--link", f"udpout:127.0.0.1:{gcs.getsockname()[1]}", "--speedup", "50",
-                         "--params", str(tmp_path / "p.json"), "--stop-after", "5"])  # fmt: skip
+        code = cli.main(["--link", f"udpout:127.0.0.1:{gcs.getsockname()[1]}", *argv])
         parser = mavlink.MAVLink(None)
         parser.robust_parsing = True
         texts = []
@@ -49,13 +50,55 @@ def test_an_exception_in_the_boat_step_stops_the_run_and_says_when_and_why(monke
                         texts.append((msg.severity, msg.text))
         except TimeoutError:
             pass
+    return code, texts
+
+
+def test_physics_that_keep_raising_stop_the_run_and_say_when_and_why(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(cli, "World", BrokenWorld)
+    code, texts = _run_cli_collecting_statustext(
+        ["--speedup", "50", "--params", str(tmp_path / "p.json"), "--stop-after", "5"]
+    )
     err = capsys.readouterr().err
     assert code == cli.EXIT_SIMULATION == 3
     first = err.splitlines()[0]
-    assert first.startswith("usv-sim: error: simulation stopped at 0.5") and "mode HOLD, disarmed" in first, err
-    assert "ZeroDivisionError: hull resistance divided by zero" in first
-    assert "traceback of the cause" in err and "in step" in err
+    assert first.startswith("usv-sim: STEP ERROR #1: the boat's step raised ZeroDivisionError"), err
+    assert "state: t=0.50 s simulated, mode HOLD, disarmed" in err and "in step" in err
+    stop = next(line for line in err.splitlines() if line.startswith("usv-sim: error: simulation stopped at 0.5"))
+    assert "mode HOLD, disarmed" in stop and "hull resistance divided by zero" in stop
+    assert "traceback of the cause" in err
+    assert any(sev == mavlink.MAV_SEVERITY_CRITICAL and "Internal error, disarmed in HOLD" in text
+               for sev, text in texts), texts  # fmt: skip
     assert any(sev == mavlink.MAV_SEVERITY_EMERGENCY and "simulation stopped" in text for sev, text in texts), texts
+
+
+class BrokenNavigator(Navigator):
+    """A navigator with a bug that shows once the boat is armed and moving."""
+
+    def update(self, meas, params=None):
+        if self.activity is Activity.STATION:
+            raise ZeroDivisionError("a guidance gain divided by zero")
+        return super().update(meas, params)
+
+
+def test_a_navigator_bug_disarms_in_hold_says_so_and_the_vehicle_keeps_running(tmp_path, capsys):
+    """The step fails once: the report names the state, the boat is disarmed in HOLD with a STATUSTEXT, the loop
+    goes on stepping (the simulated time advances) and answering."""
+    world = World(load_config())
+    sent: list = []
+    fc = FlightController(world, BrokenNavigator(world.frame), ParamStore(tmp_path / "p.json"),
+                          send=lambda link, msg: sent.append(msg), link_count=1)  # fmt: skip
+    runner = Runner(fc, [], Router(1), Pacer(1000.0))
+    assert fc.set_mode(Mode.GUIDED).result == mavlink.MAV_RESULT_ACCEPTED
+    fc.armed = True
+    for _ in range(20):
+        runner.turn()
+    assert runner.stats.step_errors == 1 and not fc.armed and fc.mode is Mode.HOLD
+    assert fc.time_s > 0.5  # kept stepping after the failure
+    err = capsys.readouterr().err
+    assert err.startswith("usv-sim: STEP ERROR #1: the boat's step raised ZeroDivisionError: a guidance gain")
+    assert "mode GUIDED, armed" in err and "activity STATION" in err
+    text = "".join(m.text for m in sent if m.get_type() == "STATUSTEXT")  # chunks of 50 characters
+    assert "Internal error, disarmed in HOLD: ZeroDivisionError: a guidance gain divided by zero" in text
 
 
 def test_a_message_handler_bug_is_logged_with_its_sender_and_the_loop_goes_on(tmp_path, capsys):
