@@ -63,7 +63,9 @@ PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s
 MAX_GUIDED_RANGE_M = 100_000.0  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
-_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+#: SET_POSITION_TARGET_GLOBAL_INT frames ArduPilot Rover accepts: 0/3/10 and their *_INT twins 5/6/11
+_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                                   M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})  # fmt: skip
 _LOCAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_NED,
                                   M.MAV_FRAME_BODY_OFFSET_NED})  # fmt: skip

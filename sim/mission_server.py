@@ -9,7 +9,8 @@ What this implements
   system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
   with ``usvcore.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
-  with MISSION_ACK OPERATION_CANCELLED. The stored mission is replaced only when the last item has arrived
+  with MISSION_ACK OPERATION_CANCELLED; so it does too once the uploader has sent nothing for ``upload_timeout_s``
+  (3 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The stored mission is replaced only when the last item has arrived
   (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
@@ -53,6 +54,10 @@ ALL_LINKS: LinkId = None
 DEFAULT_ITEM_TIMEOUT_S = 1.5
 DEFAULT_MAX_RETRIES = 5
 DEFAULT_MAX_ITEMS = 2000
+#: an upload whose uploader has sent nothing for this long (wall) is cancelled, whatever retries are left: a
+#: MISSION_COUNT followed by silence must not hold off other uploaders and arming for long (ArduPilot also times
+#: a stalled upload out after a few seconds)
+DEFAULT_UPLOAD_TIMEOUT_S = 3.0
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -185,6 +190,7 @@ class _Upload:
     use_int: bool = True  # switches to MISSION_REQUEST once the peer sends a MISSION_ITEM
     requested_seq: int = 0
     last_request_s: float = 0.0
+    last_heard_s: float = 0.0  # when the uploader last sent us anything for this upload
     retries: int = 0
 
     def seqs(self) -> range:
@@ -233,9 +239,12 @@ class MissionServer:
         component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         max_retries: int = DEFAULT_MAX_RETRIES,
+        upload_timeout_s: float = DEFAULT_UPLOAD_TIMEOUT_S,
     ) -> None:
         if not item_timeout_s > 0:
             raise ValueError(f"item_timeout_s {item_timeout_s!r} must be > 0")
+        if not (math.isfinite(upload_timeout_s) and upload_timeout_s > 0):
+            raise ValueError(f"upload_timeout_s {upload_timeout_s!r} must be a finite number > 0")
         if max_retries < 0:
             raise ValueError(f"max_retries {max_retries!r} must be >= 0")
         self.store = store
@@ -249,6 +258,7 @@ class MissionServer:
         self.component_id = component_id
         self.item_timeout_s = item_timeout_s
         self.max_retries = max_retries
+        self.upload_timeout_s = upload_timeout_s
         self._upload: _Upload | None = None
         self._final_ack: _FinalAck | None = None
         self.last_upload_end: UploadEnd | None = None
@@ -279,12 +289,18 @@ class MissionServer:
         return True
 
     def tick(self) -> None:
-        """Re-request a missing upload item after ``item_timeout_s`` of silence; give up after ``max_retries``."""
+        """Re-request a missing upload item after ``item_timeout_s`` of silence; give up after ``max_retries``, or
+        once the uploader has been silent for ``upload_timeout_s``."""
         up = self._upload
-        if up is None or self._clock() - up.last_request_s < self.item_timeout_s:
+        if up is None:
             return
-        if up.retries >= self.max_retries:
-            log.warning("mission upload from %s timed out waiting for item %d", up.peer, up.requested_seq)
+        now = self._clock()
+        silent = now - up.last_heard_s >= self.upload_timeout_s
+        if not silent and now - up.last_request_s < self.item_timeout_s:
+            return
+        if silent or up.retries >= self.max_retries:
+            log.warning("mission upload from %s timed out waiting for item %d (silent %.1f s)", up.peer,
+                        up.requested_seq, now - up.last_heard_s)  # fmt: skip
             self._finish(up, UploadEnd.TIMED_OUT, mavlink.MAV_MISSION_OPERATION_CANCELLED)
             return
         up.retries += 1
@@ -361,6 +377,7 @@ class MissionServer:
         return True
 
     def _start(self, up: _Upload) -> None:
+        up.last_heard_s = self._clock()
         self._final_ack = None
         self._upload = up
         self._request(up, up.first)
@@ -374,6 +391,7 @@ class MissionServer:
         if up.peer != peer:
             self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
             return
+        up.last_heard_s = self._clock()
         if msg.get_type() == "MISSION_ITEM":
             up.use_int = False
         if msg.seq not in up.seqs():

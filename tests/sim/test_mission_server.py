@@ -16,6 +16,7 @@ from sim.mission_server import (
     ALL_LINKS,
     DEFAULT_ITEM_TIMEOUT_S,
     DEFAULT_MAX_RETRIES,
+    DEFAULT_UPLOAD_TIMEOUT_S,
     FENCE,
     MISSION,
     RALLY,
@@ -138,7 +139,7 @@ def test_duplicate_item_repeats_the_request_and_out_of_order_items_are_kept():
 
 
 def test_missing_item_is_rerequested_on_the_wall_clock_then_the_upload_is_cancelled():
-    rig = Rig(max_retries=2)
+    rig = Rig(max_retries=2, upload_timeout_s=60.0)  # the retry budget runs out first here
     rig.feed(count(2))
     rig.take()
     rig.clock.t += DEFAULT_ITEM_TIMEOUT_S * 0.9
@@ -154,6 +155,37 @@ def test_missing_item_is_rerequested_on_the_wall_clock_then_the_upload_is_cancel
     assert rig.last().type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert not rig.server.upload_in_progress and rig.server.last_upload_end is UploadEnd.TIMED_OUT
     assert rig.store.version == 0
+
+
+def test_count_then_silence_is_cancelled_after_the_upload_timeout_and_frees_the_vehicle():
+    """Regression (issue 8): a MISSION_COUNT and then nothing held off other uploaders (DENIED) for the whole
+    retry budget, 9 s; now the upload is cancelled once the uploader has been silent for upload_timeout_s."""
+    rig = Rig(upload_timeout_s=DEFAULT_UPLOAD_TIMEOUT_S)
+    rig.feed(count(3))
+    rig.feed(count(2), link="other", src_system=GCS - 1)
+    assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_DENIED
+    steps = 0
+    while rig.server.upload_in_progress and steps < 100:
+        rig.clock.t += 0.1
+        rig.server.tick()
+        steps += 1
+    assert rig.server.last_upload_end is UploadEnd.TIMED_OUT
+    assert rig.clock.t == pytest.approx(DEFAULT_UPLOAD_TIMEOUT_S, abs=0.11) < DEFAULT_ITEM_TIMEOUT_S * (
+        DEFAULT_MAX_RETRIES + 1
+    )
+    assert rig.last().type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    rig.feed(count(2), link="other", src_system=GCS - 1)  # another uploader may start now
+    assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.server.upload_in_progress
+
+
+def test_an_uploader_that_keeps_sending_is_not_timed_out():
+    rig = Rig(upload_timeout_s=1.0, item_timeout_s=0.5)
+    rig.feed(count(4))
+    for seq in range(4):
+        rig.clock.t += 0.9
+        rig.server.tick()
+        rig.feed(waypoint(seq).to_int_message(1, 1))
+    assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED and len(rig.store.mission) == 4
 
 
 def test_retry_counter_restarts_after_each_received_item():
