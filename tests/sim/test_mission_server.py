@@ -161,6 +161,7 @@ def test_count_then_silence_is_cancelled_after_the_upload_timeout_and_frees_the_
     """Regression (issue 8): a MISSION_COUNT and then nothing held off other uploaders (DENIED) for the whole
     retry budget, 9 s; now the upload is cancelled once the uploader has been silent for upload_timeout_s."""
     rig = Rig(upload_timeout_s=DEFAULT_UPLOAD_TIMEOUT_S)
+    start = rig.clock.t
     rig.feed(count(3))
     rig.feed(count(2), link="other", src_system=GCS - 1)
     assert rig.last().get_type() == "MISSION_ACK" and rig.last().type == mavlink.MAV_MISSION_DENIED
@@ -170,8 +171,8 @@ def test_count_then_silence_is_cancelled_after_the_upload_timeout_and_frees_the_
         rig.server.tick()
         steps += 1
     assert rig.server.last_upload_end is UploadEnd.TIMED_OUT
-    assert rig.clock.t == pytest.approx(DEFAULT_UPLOAD_TIMEOUT_S, abs=0.11)
-    assert rig.clock.t < DEFAULT_ITEM_TIMEOUT_S * (DEFAULT_MAX_RETRIES + 1)
+    assert rig.clock.t - start == pytest.approx(DEFAULT_UPLOAD_TIMEOUT_S, abs=0.11)
+    assert rig.clock.t - start < DEFAULT_ITEM_TIMEOUT_S * (DEFAULT_MAX_RETRIES + 1)
     assert rig.last().type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     rig.feed(count(2), link="other", src_system=GCS - 1)  # another uploader may start now
     assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.server.upload_in_progress
