@@ -10,7 +10,8 @@
     download FILE                  download the vehicle's mission into FILE (format from the extension)
     clear                          clear the vehicle's mission
     arm | disarm [--force] | mode NAME | start | estop
-    param [NAME [VALUE]]           list all parameters ("NAME value" lines), read one, or set one
+    param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
+                                   read one, or set one
 
 The default ``--connect udpout:127.0.0.1:14550`` talks to the simulator's default shore link (``python -m sim``
 serves ``udpin:127.0.0.1:14550``, as SITL); for a radio use the serial device, for a vehicle that sends to us
@@ -30,12 +31,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from gcs.connection import Connection
-from gcs.errors import GcsError
+from gcs.errors import CommandTimeout, GcsError, MissionTransferTimeout, ParamTimeout
 from gcs.state import VehicleState
 from gcs.vehicle import Vehicle
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+_UNANSWERED = (CommandTimeout, MissionTransferTimeout, ParamTimeout)
 _CANCEL_JOIN_S = 10.0  # a cancelled upload sends its CANCELLED ACK and returns at once; bounded anyway
 
 
@@ -105,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     param = command("param", "list the vehicle's parameters, read one, or set one (confirmed by the vehicle)")
     param.add_argument("name", metavar="NAME", nargs="?", help="a parameter name (none: list them all)")
     param.add_argument("value", metavar="VALUE", nargs="?", type=_finite, help="the value to set")
+    param.add_argument("--max-time", type=_positive, default=60.0, metavar="S",
+                       help="listing: give up after S seconds however the vehicle keeps it busy (default 60)")
     return parser  # fmt: skip
 
 
@@ -119,6 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             vehicle = Vehicle.wait(conn, args.sysid, args.timeout)
             try:
                 return action(vehicle, args, prepared, out)
+            except _UNANSWERED as exc:  # the vehicle went quiet on us: say so when signing is the likely cause
+                hint = conn.signing_hint()
+                if hint and "signing" not in str(exc):
+                    raise GcsError(f"{_one_line(exc)}; signing is the likely cause: {hint}") from exc
+                raise
             finally:
                 vehicle.close()
     except (GcsError, ValueError, OSError) as exc:
@@ -152,7 +161,7 @@ def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
     lines = 0
     while (count is None or lines < count) and (end is None or time.monotonic() < end):
         state = vehicle.state
-        out.write((json.dumps(state.to_dict()) if args.json else format_state(state)) + "\n")
+        out.write((json.dumps(state.to_dict(), allow_nan=False) if args.json else format_state(state)) + "\n")
         out.flush()
         lines += 1
         time.sleep(args.interval if end is None else max(0.0, min(args.interval, end - time.monotonic())))
@@ -227,14 +236,28 @@ def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
 
 
 def _param(vehicle: Vehicle, args, _prepared, out) -> int:
+    from dataclasses import replace
+
+    from gcs.state import printable
+
+    params = vehicle.params
     if args.name is None:
-        for value in vehicle.params.fetch_all().values():
-            out.write(f"{value.name} {value.value:g}\n")
+        params.timeouts = replace(params.timeouts, fetch_total_s=args.max_time)
+        values = list(params.fetch_all().values())
     elif args.value is None:
-        out.write(f"{args.name} {vehicle.params.get(args.name):g}\n")
+        values = [params.read(args.name)]
     else:
-        held = vehicle.params.set(args.name, args.value)
-        out.write(f"{held.name} {held.value:g}\n")
+        values = [params.set(args.name, args.value)]
+    bad = 0
+    for value in values:  # a value the vehicle sent is checked before it is shown
+        if value.problem is None:
+            out.write(f"{value.name} {value.value:g}\n")
+        else:
+            bad += 1
+            print(f"param: {printable(value.name)} (index {value.index}): {value.problem}: not shown", file=sys.stderr)
+    if bad:
+        print(f"param: {bad} of {len(values)} values from vehicle {vehicle.system_id} are invalid", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 
@@ -291,7 +314,7 @@ def format_state(s: VehicleState) -> str:
         f"xte {num(s.cross_track_error_m, '.2f', ' m')}", f"gps {s.gps_fix or '-'}",
         f"bat {num(s.battery_voltage_v, '.1f', ' V')}",
     ]  # fmt: skip
-    parts += [f"{v.name}={v.value:.3g}" for v in s.named_values]
+    parts += [f"{v.name}={num(v.value, '.3g')}" for v in s.named_values]
     if s.messages:
         last = s.messages[-1]
         parts.append(f"[{last.severity}] {last.text}")

@@ -54,7 +54,9 @@ def _open_transport(url: str, source_system: int, source_component: int):
         raise LinkError("empty connection string: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
                         "tcpin:HOST:PORT or a serial device such as /dev/ttyUSB0,57600")  # fmt: skip
     network = device.startswith(_NETWORK_PREFIXES)
-    if not network:
+    if network:
+        _check_address(url, device)
+    else:
         name, _, baud_text = device.partition(",")
         if baud_text:
             try:
@@ -77,6 +79,21 @@ def _open_transport(url: str, source_system: int, source_component: int):
     if isinstance(transport, mavutil.mavtcp):
         _quiet_tcp_reconnect(transport)
     return transport
+
+
+def _check_address(url: str, device: str) -> None:
+    """``KIND:HOST:PORT`` with a port of 1..65535; LinkError naming what is wrong (pymavlink would fail later, in a
+    thread, with a traceback)."""
+    _kind, _, address = device.partition(":")
+    host, sep, port_text = address.rpartition(":")
+    if not sep or not host:
+        raise LinkError(f"connection {url!r}: expected {_kind}:HOST:PORT, e.g. {_kind}:127.0.0.1:14550")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise LinkError(f"connection {url!r}: port {port_text!r} is not a number") from None
+    if not 1 <= port <= 65535:
+        raise LinkError(f"connection {url!r}: port {port} is outside 1..65535")
 
 
 def _quiet_tcp_reconnect(transport) -> None:
@@ -303,7 +320,29 @@ class Connection:
             if self._links_changed.wait_for(heard, timeout_s):
                 return heard()  # type: ignore[return-value]
         who = "any vehicle" if system_id is None else f"vehicle {system_id}"
-        raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s")
+        hint = self.signing_hint()
+        raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s"
+                          + (f"; signing is the likely cause: {hint}" if hint else ""))  # fmt: skip
+
+    def signing_hint(self) -> str | None:
+        """Why a silent vehicle is likely silent because of MAVLink 2 signing, in words; None if signing looks fine.
+
+        From the codec's counters: signed frames heard while this link has no key (the vehicle then ignores our
+        unsigned messages), signatures that do not match our key (a wrong key), or unsigned frames dropped because
+        this link signs and the vehicle does not."""
+        sig = self._mav.signing
+        if sig.secret_key is None:
+            if sig.sig_count:
+                return (f"the vehicle signs its messages ({sig.sig_count} signed frames heard) and this link has no "
+                        "signing key, so the vehicle likely ignores ours: give the vehicle's key (--signing-key)")
+            return None
+        if sig.badsig_count and not sig.goodsig_count:
+            return (f"{sig.badsig_count} frames from the vehicle carry a signature that does not match our signing "
+                    "key: the key is likely wrong")
+        if sig.reject_count and not sig.goodsig_count:
+            return (f"{sig.reject_count} unsigned frames were dropped because this link signs: the vehicle likely "
+                    "has no signing set up (or another key)")
+        return None
 
     def close(self, timeout_s: float = 2.0) -> None:
         """Stop both threads (joined, bounded by ``timeout_s``), close the transport and the tlog."""
@@ -433,7 +472,7 @@ class Connection:
             if send_heartbeat and now >= next_beat and self._rx.is_alive():
                 next_beat = now + HEARTBEAT_PERIOD_S
                 # a closing link or a transport that is down: the next beat tries again
-                with contextlib.suppress(OSError, LinkError):
+                with contextlib.suppress(OSError, LinkError, ValueError, OverflowError):
                     self.send(self._mav.heartbeat_encode(
                         mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
                     ))  # fmt: skip

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gcs.errors import MissionFileError
-from gcs.files.model import Home, MissionFormat, MissionPlan, home_of
+from gcs.files.model import Home, MissionFormat, MissionPlan, home_of, item_problem
 from gcs.files.plan import dump_plan, parse_plan
 from gcs.files.waypoints import dump_waypoints, parse_waypoints
 from usvcore.mission import MissionItem
@@ -109,9 +109,24 @@ def _too_large(size: int, limit: int) -> str:
 
 
 def save_mission(plan: MissionPlan, path: str | Path, fmt: MissionFormat | None = None) -> Path:
-    """Write ``plan`` to ``path`` in ``fmt`` (default: from the extension, else the plan's format), atomically."""
+    """Write ``plan`` to ``path`` in ``fmt`` (default: from the extension, else the plan's format), atomically.
+
+    Never writes a file that ``load_mission`` (and so an upload) would refuse: an item a vehicle cannot act on
+    (``usvcore.mission.check_item``; e.g. what a faulty vehicle sent on a download) raises MissionFileError naming
+    the item and field, and the text is read back before it is written. Nothing is written then.
+    """
     path = Path(path)
-    text = dump_mission(plan, fmt or format_for_path(path) or plan.format)
+    for item in plan.items:
+        problem = item_problem(item)
+        if problem is not None:
+            raise MissionFileError(str(path), None, f"item {item.seq} {problem.field.value}",
+                                   f"{problem.reason}; nothing written")  # fmt: skip
+    chosen = fmt or format_for_path(path) or plan.format
+    text = dump_mission(plan, chosen)
+    try:
+        parse_mission(text, str(path), chosen)
+    except MissionFileError as exc:
+        raise MissionFileError(str(path), None, None, f"would not read back ({exc.reason}); nothing written") from exc
     directory = path.parent if str(path.parent) else Path(".")
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)

@@ -36,6 +36,8 @@ from gcs.statustext import StatusTextJoiner
 
 #: MAVLink's limit on a parameter name (PARAM_VALUE.param_id is char[16])
 MAX_NAME_LENGTH = 16
+#: more parameters than any autopilot has (ArduPilot: under 2000); a larger param_count is refused, not fetched
+MAX_PARAM_COUNT = 10_000
 
 _TYPES = frozenset({"PARAM_VALUE", "STATUSTEXT"})
 
@@ -50,9 +52,10 @@ class ParamTimeouts:
     attempts: int = 5
     quiet_s: float = 0.2
     window: int = 8  # missing indices re-requested at once during a fetch
+    fetch_total_s: float = 60.0  # a whole-table fetch ends by then, however the vehicle keeps it busy
 
     def __post_init__(self) -> None:
-        for name in ("resend_s", "quiet_s"):
+        for name in ("resend_s", "quiet_s", "fetch_total_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ParamTimeouts.{name} must be a positive number of seconds, got {value!r}")
@@ -85,6 +88,16 @@ class ParamValue:
     @property
     def is_integer(self) -> bool:
         return "INT" in self.type
+
+    @property
+    def problem(self) -> str | None:
+        """Why this value from the vehicle must not be shown or written as a value (NaN, infinite, a name MAVLink
+        cannot carry); None if it is fine."""
+        if not math.isfinite(self.value):
+            return f"value {self.value!r} is not a finite number"
+        if not self.name or not (self.name.isascii() and self.name.isprintable()):
+            return f"name {self.name!r} is not 1..{MAX_NAME_LENGTH} printable ASCII characters"
+        return None
 
 
 def param_name(param_id: str | bytes) -> str:
@@ -254,7 +267,8 @@ class ParamFetch(_ParamTransaction):
     """The whole table: PARAM_REQUEST_LIST, then PARAM_REQUEST_READ by index for what the stream missed.
 
     ``values`` maps index -> ParamValue as they arrive; ``result`` (name -> ParamValue, in index order) once every
-    index of ``count`` is in.
+    index of ``count`` is in. Bounded whatever the vehicle does: a count above ``MAX_PARAM_COUNT`` is refused at
+    once, and the fetch ends with ParamTimeout after ``timeouts.fetch_total_s`` even while new values keep coming.
     """
 
     def __init__(
@@ -285,6 +299,10 @@ class ParamFetch(_ParamTransaction):
         if self.done or msg.get_type() != "PARAM_VALUE" or not self.from_target(msg):
             return []
         value = ParamValue.from_message(msg)
+        if self.count is None and value.count > MAX_PARAM_COUNT:
+            self._finish(ParamError(None, f"the vehicle announces {value.count} parameters, more than the "
+                                    f"{MAX_PARAM_COUNT} any autopilot has: not fetching them"))  # fmt: skip
+            return []
         if self.count is None and value.count > 0:
             self.count = value.count
         if self.count is None or value.count != self.count or not 0 <= value.index < self.count:
@@ -301,7 +319,14 @@ class ParamFetch(_ParamTransaction):
         return []
 
     def on_tick(self, now: float) -> list:
-        if self.done or self.deadline is None or now < self.deadline:
+        if self.done:
+            return []
+        if now - self._started_s >= self.timeouts.fetch_total_s:
+            got = f"{len(self.values)} of {self.count}" if self.count is not None else "no"
+            self._finish(ParamTimeout(None, f"fetched {got} parameters in {now - self._started_s:.1f} s, the "
+                                      f"overall bound (fetch_total_s): gave up"))  # fmt: skip
+            return []
+        if self.deadline is None or now < self.deadline:
             return []
         if now - self._last_progress_s >= self.timeouts.give_up_s:
             if self.count is None:
@@ -313,7 +338,8 @@ class ParamFetch(_ParamTransaction):
                 )
             self._finish(ParamTimeout(None, reason))
             return []
-        self.deadline = min(now + self.timeouts.resend_s, self._last_progress_s + self.timeouts.give_up_s)
+        self.deadline = min(now + self.timeouts.resend_s, self._last_progress_s + self.timeouts.give_up_s,
+                            self._started_s + self.timeouts.fetch_total_s)  # fmt: skip
         self.sends += 1
         if self.count is None:
             return [mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)]
@@ -392,6 +418,7 @@ class ParamClient:
 
 __all__ = [
     "MAX_NAME_LENGTH",
+    "MAX_PARAM_COUNT",
     "ParamClient",
     "ParamFetch",
     "ParamRead",

@@ -45,12 +45,46 @@ TELEMETRY_TYPES = frozenset(
 )  # fmt: skip
 
 
+#: most NAMED_VALUE_FLOAT names kept (a vehicle sending ever new names must not grow the state without end)
+MAX_NAMED_VALUES = 64
+
+
+def _finite(value: float) -> float | None:
+    """A float from the vehicle, or None when it is NaN or infinite (never shown, written or sent as JSON)."""
+    number = float(value)
+    return number if math.isfinite(number) else None
+
+
+def _lat_lon(lat: float, lon: float) -> tuple[float | None, float | None]:
+    """A position from the vehicle, or (None, None) when it is no WGS84 position (|lat| > 90, |lon| > 180)."""
+    if -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0:
+        return lat, lon
+    return None, None
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (terminal escapes from a hostile vehicle) shown as escapes."""
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+
+
+def _json_safe(value):
+    """``value`` with every non-finite float replaced by None, recursively (strict JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
 @dataclass(frozen=True)
 class NamedValue:
-    """A NAMED_VALUE_FLOAT (e.g. the companion's cross-track error) and how old it is."""
+    """A NAMED_VALUE_FLOAT (e.g. the companion's cross-track error) and how old it is; ``value`` None when the
+    vehicle sent NaN or an infinity."""
 
     name: str
-    value: float
+    value: float | None
     component: int
     age_s: float
 
@@ -105,10 +139,10 @@ class VehicleState:
         return next((v for v in self.named_values if v.name == name), None)
 
     def to_dict(self) -> dict:
-        """JSON-ready dict (enums as their values)."""
+        """Strict-JSON-ready dict (enums as their values; any non-finite number as None, never NaN / Infinity)."""
         out = asdict(self)
         out["link"] = self.link.value if self.link is not None else None
-        return out
+        return _json_safe(out)
 
 
 @dataclass
@@ -183,7 +217,8 @@ class StateTracker:
         )  # fmt: skip
 
     def _on_global_position(self, msg: Message, now: float) -> bool:
-        self._set("position", now, lat_deg=msg.lat / 1e7, lon_deg=msg.lon / 1e7, alt_m=msg.relative_alt / 1000.0)
+        lat, lon = _lat_lon(msg.lat / 1e7, msg.lon / 1e7)
+        self._set("position", now, lat_deg=lat, lon_deg=lon, alt_m=msg.relative_alt / 1000.0)
         if msg.hdg != 65535:  # UINT16_MAX: unknown
             self._set("heading", now, heading_deg=msg.hdg / 100.0)
         if "speed" not in self._groups or self._groups["speed"].value.get("source") != "VFR_HUD":
@@ -191,14 +226,16 @@ class StateTracker:
         return True
 
     def _on_vfr_hud(self, msg: Message, now: float) -> bool:
-        self._set("speed", now, speed_m_s=float(msg.groundspeed), source="VFR_HUD")
+        self._set("speed", now, speed_m_s=_finite(msg.groundspeed), source="VFR_HUD")
         return self._set("heading", now, heading_deg=float(msg.heading % 360))
 
     def _on_attitude(self, msg: Message, now: float) -> bool:
         old = self._groups.get("heading")
         if old is not None and now - old.at_s < 2.0 and old.value.get("source") != "ATTITUDE":
             return False  # a position-derived heading is fresh: keep it
-        return self._set("heading", now, heading_deg=math.degrees(msg.yaw) % 360.0, source="ATTITUDE")
+        yaw = _finite(msg.yaw)
+        return self._set("heading", now, heading_deg=None if yaw is None else math.degrees(yaw) % 360.0,
+                         source="ATTITUDE")  # fmt: skip
 
     def _on_sys_status(self, msg: Message, now: float) -> bool:
         voltage = None if msg.voltage_battery == 65535 else msg.voltage_battery / 1000.0
@@ -215,10 +252,13 @@ class StateTracker:
         return self._set("mission", now, mission_seq=int(msg.seq))
 
     def _on_nav_output(self, msg: Message, now: float) -> bool:
-        return self._set("nav", now, cross_track_error_m=float(msg.xtrack_error), wp_dist_m=float(msg.wp_dist))
+        return self._set("nav", now, cross_track_error_m=_finite(msg.xtrack_error), wp_dist_m=float(msg.wp_dist))
 
     def _on_named_value(self, msg: Message, now: float) -> bool:
-        self._named[text_field(msg.name)] = (float(msg.value), msg.get_srcComponent(), now)
+        name = printable(text_field(msg.name))
+        if name not in self._named and len(self._named) >= MAX_NAMED_VALUES:
+            del self._named[min(self._named, key=lambda n: self._named[n][2])]  # a flood of names: drop the oldest
+        self._named[name] = (_finite(msg.value), msg.get_srcComponent(), now)
         return True
 
     def _on_statustext(self, msg: Message, now: float) -> bool:
@@ -227,7 +267,7 @@ class StateTracker:
         line = self._joiner.feed(msg)
         if line is None:
             return False  # a chunk of a longer text: wait for the rest
-        self._texts.append((severity, line, msg.get_srcComponent(), now))
+        self._texts.append((severity, printable(line), msg.get_srcComponent(), now))
         return True
 
     # --- output ---------------------------------------------------------------------------------------------

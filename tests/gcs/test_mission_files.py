@@ -414,8 +414,8 @@ def test_save_is_atomic_and_keeps_the_old_file_on_failure(tmp_path):
     before = path.read_text()
     assert path.stat().st_mode & 0o777 == 0o644
     bad = MissionPlan(items=(MissionItem(seq=0, command=16, frame=0, x=1.0, y=2.0, z=float("inf")),))
-    with pytest.raises(ValueError):  # inf cannot be written as JSON: nothing replaces the good file
-        save_mission(bad, path)
+    with pytest.raises(MissionFileError, match="item 0 z / altitude: .* inf, not a finite number; nothing written"):
+        save_mission(bad, path)  # an item the reader would refuse: nothing replaces the good file
     assert path.read_text() == before
     assert [p.name for p in tmp_path.iterdir()] == ["mission.plan"]
     with pytest.raises(MissionFileError, match="cannot write"):
