@@ -95,6 +95,9 @@ class MissionTimeouts:
     min_resend_s, max_resend_s : float
         Bounds of the adaptive resend interval (s); the first resend, before any round trip was measured, waits
         ``max_resend_s``.
+    total_s : float
+        Overall bound on one transfer (s), however the vehicle keeps it going (e.g. a vehicle that announces
+        65,535 items and answers every request): it then fails with MissionTransferTimeout.
     """
 
     item_s: float = 1.5
@@ -102,9 +105,10 @@ class MissionTimeouts:
     retries: int = 5
     min_resend_s: float = 0.01
     max_resend_s: float = 0.5
+    total_s: float = 300.0
 
     def __post_init__(self) -> None:
-        for name in ("item_s", "ack_s", "min_resend_s", "max_resend_s"):
+        for name in ("item_s", "ack_s", "min_resend_s", "max_resend_s", "total_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"MissionTimeouts.{name} must be a positive number of seconds, got {value!r}")
@@ -163,6 +167,7 @@ class Transfer:
         self._last_send_s = 0.0
         self._give_up_at = 0.0
         self._exchange_started_s = 0.0
+        self._transfer_started_s: float | None = None
 
     @property
     def running(self) -> bool:
@@ -177,8 +182,18 @@ class Transfer:
         raise NotImplementedError
 
     def on_tick(self, now: float) -> list:
-        """Resend when the resend timer expires; fail once the exchange made no progress for too long."""
-        if not self.running or self.deadline is None or now < self.deadline:
+        """Resend when the resend timer expires; fail once the exchange made no progress for too long, or the
+        whole transfer has taken ``timeouts.total_s``."""
+        if not self.running:
+            return []
+        if self._transfer_started_s is not None and now - self._transfer_started_s >= self.timeouts.total_s:
+            done, total = getattr(self, "progress", (0, 0))
+            self._fail(MissionTransferTimeout(
+                f"transfer not finished after {now - self._transfer_started_s:.1f} s, the overall bound (total_s): "
+                f"{done} of {total} items done", vehicle_state=self._cancel_state(),
+            ))  # fmt: skip
+            return self.cancel_messages()
+        if self.deadline is None or now < self.deadline:
             return []
         if now >= self._give_up_at:
             self._fail(self._timeout_error(now))
@@ -195,6 +210,10 @@ class Transfer:
             return []
         self.status = TransferStatus.CANCELLED
         self.error = MissionCancelled("transfer cancelled by the caller", vehicle_state=self._cancel_state())
+        return self.cancel_messages()
+
+    def cancel_messages(self) -> list:
+        """What tells the vehicle this transfer is over (MISSION_ACK OPERATION_CANCELLED)."""
         return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
 
     # --- hooks ----------------------------------------------------------------------------------------------
@@ -217,6 +236,8 @@ class Transfer:
     # --- timer helpers --------------------------------------------------------------------------------------
     def _begin(self, now: float) -> None:
         """The first message of the transfer was sent."""
+        if self._transfer_started_s is None:
+            self._transfer_started_s = now
         self.tries = 0
         self._exchange_started_s = now
         self._give_up_at = now + self._give_up_s()
@@ -610,6 +631,9 @@ class ClearTransfer(Transfer):
             self.error = MissionCancelled("clear cancelled by the caller", vehicle_state=CLEAR_UNKNOWN)
         return []
 
+    def cancel_messages(self) -> list:
+        return []  # a clear is one message: nothing to end on the vehicle
+
 
 class SetCurrentTransfer(Transfer):
     """MISSION_SET_CURRENT, resent until MISSION_CURRENT reports the requested seq."""
@@ -646,6 +670,9 @@ class SetCurrentTransfer(Transfer):
         if self.running:
             self.status = TransferStatus.CANCELLED
             self.error = MissionCancelled("set current cancelled by the caller", item_seq=self.seq)
+        return []
+
+    def cancel_messages(self) -> list:
         return []
 
 
