@@ -147,8 +147,18 @@ def _status(vehicle: Vehicle, args, _prepared, out) -> int:
     deadline = time.monotonic() + min(args.timeout, 2.0)
     while time.monotonic() < deadline and not _has_basics(vehicle.state):
         time.sleep(0.05)
-    out.write(format_state(vehicle.state) + "\n")
-    return EXIT_OK
+    state = vehicle.state
+    out.write(format_state(state) + "\n")
+    return _invalid_values(state)
+
+
+def _invalid_values(state: VehicleState) -> int:
+    """EXIT_FAILED, with a line on stderr, when the vehicle sent values that are not values (shown as '-')."""
+    if not state.invalid:
+        return EXIT_OK
+    print(f"state: vehicle {state.system_id} sent invalid values, shown as '-': "
+          f"{'; '.join(state.invalid)}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _has_basics(s: VehicleState) -> bool:
@@ -165,7 +175,7 @@ def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
         out.flush()
         lines += 1
         time.sleep(args.interval if end is None else max(0.0, min(args.interval, end - time.monotonic())))
-    return EXIT_OK
+    return _invalid_values(vehicle.state)
 
 
 def _upload(vehicle: Vehicle, args, plan, out) -> int:

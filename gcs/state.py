@@ -49,17 +49,6 @@ TELEMETRY_TYPES = frozenset(
 MAX_NAMED_VALUES = 64
 
 
-def _finite(value: float) -> float | None:
-    """A float from the vehicle, or None when it is NaN or infinite (never shown, written or sent as JSON)."""
-    number = float(value)
-    return number if math.isfinite(number) else None
-
-
-def _lat_lon(lat: float, lon: float) -> tuple[float | None, float | None]:
-    """A position from the vehicle, or (None, None) when it is no WGS84 position (|lat| > 90, |lon| > 180)."""
-    if -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0:
-        return lat, lon
-    return None, None
 
 
 def printable(text: str) -> str:
@@ -133,6 +122,8 @@ class VehicleState:
     nav_age_s: float | None = None
     named_values: tuple[NamedValue, ...] = ()
     messages: tuple[StatusText, ...] = ()
+    #: values the vehicle sent that are not values (NaN, infinite, |lat| > 90...), dropped: "MESSAGE field value"
+    invalid: tuple[str, ...] = ()
 
     def named(self, name: str) -> NamedValue | None:
         """The latest NAMED_VALUE_FLOAT called ``name``."""
@@ -164,6 +155,7 @@ class StateTracker:
         self._groups: dict[str, _Timed] = {}
         self._named: dict[str, tuple[float, int, float]] = {}  # name -> (value, component, at_s)
         self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
+        self._invalid: dict[str, str] = {}  # "MESSAGE field" -> the last value dropped, as text
         self._joiner = StatusTextJoiner()
         self._callbacks: list[Callable[[VehicleState], None]] = []
         self._unsubscribe = conn.subscribe(self.handle, TELEMETRY_TYPES)
@@ -208,6 +200,25 @@ class StateTracker:
         self._groups[group] = _Timed(values, now)
         return True
 
+    def _finite(self, msg: Message, field: str) -> float | None:
+        """``msg.field`` as a float, or None (and noted in ``invalid``) when it is NaN or infinite."""
+        number = float(getattr(msg, field))
+        if math.isfinite(number):
+            return number
+        self._note_invalid(f"{msg.get_type()} {field}", repr(number))
+        return None
+
+    def _lat_lon(self, msg: Message, lat: float, lon: float) -> tuple[float | None, float | None]:
+        """A position from the vehicle, or (None, None) (noted in ``invalid``) when it is no WGS84 position."""
+        if -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0:
+            return lat, lon
+        self._note_invalid(f"{msg.get_type()} lat/lon", f"{lat:g},{lon:g}")
+        return None, None
+
+    def _note_invalid(self, what: str, value: str) -> None:
+        if what in self._invalid or len(self._invalid) < MAX_NAMED_VALUES:
+            self._invalid[what] = value
+
     def _on_heartbeat(self, msg: Message, now: float) -> bool:
         if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             return False  # a companion's or gimbal's heartbeat says nothing about the vehicle's mode
@@ -217,7 +228,7 @@ class StateTracker:
         )  # fmt: skip
 
     def _on_global_position(self, msg: Message, now: float) -> bool:
-        lat, lon = _lat_lon(msg.lat / 1e7, msg.lon / 1e7)
+        lat, lon = self._lat_lon(msg, msg.lat / 1e7, msg.lon / 1e7)
         self._set("position", now, lat_deg=lat, lon_deg=lon, alt_m=msg.relative_alt / 1000.0)
         if msg.hdg != 65535:  # UINT16_MAX: unknown
             self._set("heading", now, heading_deg=msg.hdg / 100.0)
@@ -226,14 +237,14 @@ class StateTracker:
         return True
 
     def _on_vfr_hud(self, msg: Message, now: float) -> bool:
-        self._set("speed", now, speed_m_s=_finite(msg.groundspeed), source="VFR_HUD")
+        self._set("speed", now, speed_m_s=self._finite(msg, "groundspeed"), source="VFR_HUD")
         return self._set("heading", now, heading_deg=float(msg.heading % 360))
 
     def _on_attitude(self, msg: Message, now: float) -> bool:
         old = self._groups.get("heading")
         if old is not None and now - old.at_s < 2.0 and old.value.get("source") != "ATTITUDE":
             return False  # a position-derived heading is fresh: keep it
-        yaw = _finite(msg.yaw)
+        yaw = self._finite(msg, "yaw")
         return self._set("heading", now, heading_deg=None if yaw is None else math.degrees(yaw) % 360.0,
                          source="ATTITUDE")  # fmt: skip
 
@@ -252,13 +263,13 @@ class StateTracker:
         return self._set("mission", now, mission_seq=int(msg.seq))
 
     def _on_nav_output(self, msg: Message, now: float) -> bool:
-        return self._set("nav", now, cross_track_error_m=_finite(msg.xtrack_error), wp_dist_m=float(msg.wp_dist))
+        return self._set("nav", now, cross_track_error_m=self._finite(msg, "xtrack_error"), wp_dist_m=float(msg.wp_dist))
 
     def _on_named_value(self, msg: Message, now: float) -> bool:
         name = printable(text_field(msg.name))
         if name not in self._named and len(self._named) >= MAX_NAMED_VALUES:
             del self._named[min(self._named, key=lambda n: self._named[n][2])]  # a flood of names: drop the oldest
-        self._named[name] = (_finite(msg.value), msg.get_srcComponent(), now)
+        self._named[name] = (self._finite(msg, "value"), msg.get_srcComponent(), now)
         return True
 
     def _on_statustext(self, msg: Message, now: float) -> bool:
@@ -280,10 +291,11 @@ class StateTracker:
                 fields[f"{group}_age_s"] = now - timed.at_s
             named = tuple(NamedValue(n, v, c, now - t) for n, (v, c, t) in sorted(self._named.items()))
             texts = tuple(StatusText(s, x, c, now - t) for s, x, c, t in self._texts)
+            invalid = tuple(f"{what} {value}" for what, value in sorted(self._invalid.items()))
         link = self.conn.link(self.system_id)
         return VehicleState(
             system_id=self.system_id, time_s=now, link=link.state if link is not None else None,
-            named_values=named, messages=texts, **fields,
+            named_values=named, messages=texts, invalid=invalid, **fields,
         )  # fmt: skip
 
     def subscribe(self, callback: Callable[[VehicleState], None]) -> Callable[[], None]:
