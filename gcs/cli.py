@@ -13,6 +13,13 @@
     param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
                                    read one, or set one
 
+Every command ends within a bound, whatever the vehicle sends: the HEARTBEAT wait (``--timeout``), a command's ACK
+(5 tries of 0.5 s; 30 s overall while the vehicle answers IN_PROGRESS), a mission transfer (9 s without progress,
+300 s overall), a parameter read or set (2.5 s), the parameter list (``param --max-time``, 60 s), the emergency stop
+(3 s, then 2.5 s for the HEARTBEAT). Values from the vehicle are checked before they are shown or written: NaN,
+infinities and impossible positions are shown as ``-`` (``null`` in JSON) and make the command exit 1; ``download``
+refuses to write a mission its own ``upload`` would refuse, naming the item and field.
+
 The default ``--connect udpout:127.0.0.1:14550`` talks to the simulator's default shore link (``python -m sim``
 serves ``udpin:127.0.0.1:14550``, as SITL); for a radio use the serial device, for a vehicle that sends to us
 ``udpin:0.0.0.0:14550``. Exit status 0 only on success; on failure one line ``COMMAND: reason`` on stderr and status 1

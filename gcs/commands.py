@@ -49,13 +49,14 @@ class CommandTimeouts:
     attempts: int = 5
     in_progress_timeout_s: float = 5.0  # after IN_PROGRESS, how long to wait for the next ACK
     confirm_timeout_s: float = 3.0
+    total_timeout_s: float = 30.0  # overall bound, even while the vehicle keeps answering IN_PROGRESS
 
     def __post_init__(self) -> None:
         if not (self.ack_timeout_s > 0 and math.isfinite(self.ack_timeout_s)):
             raise ValueError(f"ack_timeout_s must be a positive number, got {self.ack_timeout_s}")
         if self.attempts < 1:
             raise ValueError(f"attempts must be >= 1, got {self.attempts}")
-        for name in ("in_progress_timeout_s", "confirm_timeout_s"):
+        for name in ("in_progress_timeout_s", "confirm_timeout_s", "total_timeout_s"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a positive number, got {value}")
@@ -144,7 +145,8 @@ class CommandTransaction:
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             self.state = TransactionState.IN_PROGRESS
             self.progress_pct = int(msg.progress) if getattr(msg, "progress", 255) <= 100 else None
-            self.next_deadline = now + self.timeouts.in_progress_timeout_s
+            self.next_deadline = min(now + self.timeouts.in_progress_timeout_s,
+                                     self._started_s + self.timeouts.total_timeout_s)  # fmt: skip
             return []
         if msg.result == mavlink.MAV_RESULT_ACCEPTED:
             self.state = TransactionState.ACCEPTED
@@ -158,6 +160,12 @@ class CommandTransaction:
 
     def on_tick(self, now: float) -> list[Message]:
         if self.done or now < self.next_deadline:
+            return []
+        if now - self._started_s >= self.timeouts.total_timeout_s:
+            self._fail(CommandTimeout(
+                self.request.label, self.attempts, now - self._started_s,
+                f"no final COMMAND_ACK within the overall bound of {self.timeouts.total_timeout_s:.1f} s",
+            ))  # fmt: skip
             return []
         if self.state is TransactionState.IN_PROGRESS:
             self._fail(CommandTimeout(

@@ -100,6 +100,7 @@ class EmergencyStop:
             ack_timeout_s=retry_interval_s,
             attempts=max(1, math.floor(timeout_s / retry_interval_s + 1e-9)),  # a send every interval
             in_progress_timeout_s=timeout_s,
+            total_timeout_s=timeout_s,  # an estop is bounded by its own timeout, IN_PROGRESS or not
         )
 
     def __call__(self) -> EstopReport:
