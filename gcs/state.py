@@ -263,7 +263,8 @@ class StateTracker:
         return self._set("mission", now, mission_seq=int(msg.seq))
 
     def _on_nav_output(self, msg: Message, now: float) -> bool:
-        return self._set("nav", now, cross_track_error_m=self._finite(msg, "xtrack_error"), wp_dist_m=float(msg.wp_dist))
+        xte = self._finite(msg, "xtrack_error")
+        return self._set("nav", now, cross_track_error_m=xte, wp_dist_m=float(msg.wp_dist))
 
     def _on_named_value(self, msg: Message, now: float) -> bool:
         name = printable(text_field(msg.name))

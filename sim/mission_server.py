@@ -7,11 +7,13 @@ What this implements
 - Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
   MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
   system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
-  with ``usvcore.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
+  with ``usvcore.mission.check_item`` (each command's parameter descriptions: a refusal names the field,
+  MAV_MISSION_INVALID_PARAM1..7, with a STATUSTEXT; a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
   with MISSION_ACK OPERATION_CANCELLED; so it does too once the uploader has sent nothing for ``upload_timeout_s``
-  (3 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The stored mission is replaced only when the last item has arrived
-  (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
+  (3 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The
+  stored mission is replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves
+  the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
   an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.

@@ -2,9 +2,10 @@
 
 A fixed table (name, default, allowed range, MAVLink type, meaning); values are set through the MAVLink parameter
 protocol (PARAM_SET) or loaded from a JSON file, and only inside their range. Every range is one the vehicle can
-fly with at both ends (a zero that would divide, or a speed of 0 where motion needs one, is outside it). The file is written after every
-accepted change and read at start. A file that is not valid JSON, or not the expected shape, is moved aside to
-``<file>.bad`` with a warning and the defaults are used: a corrupt file never stops the simulator.
+fly with at both ends (a zero that would divide, or a speed of 0 where motion needs one, is outside it). The
+file is written after every accepted change and read at start. A file that is not valid JSON, or not the expected
+shape, is moved aside to ``<file>.bad`` with a warning and the defaults are used: a corrupt file never stops the
+simulator.
 
 Values travel in PARAM_VALUE as floats cast from the value (``MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT``, as
 ArduPilot), with the declared ``MAV_PARAM_TYPE``.
