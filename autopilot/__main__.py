@@ -15,10 +15,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from autopilot.identify_cli import add_commands as add_identification_commands
-from autopilot.paper import AFTER_S
 
 
 def _duration(text: str) -> float:
+    from autopilot.paper import AFTER_S  # the study's modules (OSQP, scipy) only when the paper command runs
+
     try:
         value = float(text)
     except ValueError:

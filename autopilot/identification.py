@@ -36,8 +36,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares, minimize_scalar
-from scipy.signal import lfilter
 
 from autopilot.config import RUDDER_RATE_LIMIT_RAD_S
 from autopilot.nomoto import NomotoModel
@@ -229,6 +227,8 @@ def nomoto_response(
     A linear hold matters: a rate-limited rudder read at 10 Hz, treated as a step, looks half a sample early, which
     biases a 0.4 s time constant by about 15%. Uniform sampling uses a linear filter, otherwise a loop.
     """
+    from scipy.signal import lfilter  # imported here: scipy.signal costs seconds, and a CLI's --help needs none
+
     h = np.diff(time_s)
     u_all = K * (rudder_rad + bias_rad)
     u = u_all[:-1]
@@ -295,6 +295,8 @@ def fit_nomoto(
     least ``min_explained`` of the heading's variance (else NOISE_ONLY), and both K and T have standard errors below
     ``max_relative_std`` of their values (else ILL_CONDITIONED).
     """
+    from scipy.optimize import least_squares, minimize_scalar  # imported here, as in nomoto_response
+
     _check_length(log)
     _check_rudder_steps(log)
     t, delta, psi_meas = log.time_s, log.rudder_rad, _unwrapped(log)

@@ -36,11 +36,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gcs.connection import Connection
 from gcs.errors import CommandTimeout, GcsError, MissionTransferTimeout, ParamTimeout
-from gcs.state import VehicleState
-from gcs.vehicle import Vehicle
+
+if TYPE_CHECKING:  # the link (pymavlink's mavutil, numpy) is imported once a command runs: --help stays quick
+    from gcs.state import VehicleState
+    from gcs.vehicle import Vehicle
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -126,6 +128,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         action = _ACTIONS[args.command]
         prepared = _prepare(args)  # read files before touching the link: a bad file changes nothing
         key = _signing_key(args.signing_key) if args.signing_key else None
+        from gcs.connection import Connection
+        from gcs.vehicle import Vehicle
+
         with Connection(args.connect, signing_key=key, tlog_path=str(args.tlog) if args.tlog else None) as conn:
             vehicle = Vehicle.wait(conn, args.sysid, args.timeout)
             try:

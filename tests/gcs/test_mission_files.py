@@ -230,6 +230,9 @@ def test_we_read_what_pymavlink_mavwp_writes(name, tmp_path):
         ("nan-latitude.waypoints", 3, "column 9 X/LAT", "latitude nan is not a number in [-90, 90]"),
         ("out-of-range.waypoints", 4, "column 10 Y/LON", "longitude 237.898142 is not a number in [-180, 180]"),
         ("unknown-command.waypoints", 3, "column 4 COMMAND", "unknown command id 12345"),
+        # issue 8 regressions: accepted before, and the simulator then crashed on them in AUTO
+        ("do-jump-nan-repeat.waypoints", 4, "column 6 PARAM2", "param2 (repeat count (-1: for ever)) is NaN"),
+        ("local-ned-nan.waypoints", 3, "column 9 X/LAT", "x (position in the item's local frame) is NaN"),
         ("syntax-error.plan", 12, None, "JSON syntax error at column 13: Expecting ',' delimiter"),
         ("null-latitude.plan", 12, "mission.items[1].params[4]", "latitude nan is not a number"),
         ("complex-unsupported.plan", 12, "mission.items[1]", "ComplexItem 'fw_landing_pattern' is not supported"),
