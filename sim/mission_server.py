@@ -11,7 +11,7 @@ What this implements
   MAV_MISSION_INVALID_PARAM1..7, with a STATUSTEXT; a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
   with MISSION_ACK OPERATION_CANCELLED; so it does too once the uploader has sent nothing for ``upload_timeout_s``
-  (3 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The
+  (5 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The
   stored mission is replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves
   the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
@@ -59,7 +59,7 @@ DEFAULT_MAX_ITEMS = 2000
 #: an upload whose uploader has sent nothing for this long (wall) is cancelled, whatever retries are left: a
 #: MISSION_COUNT followed by silence must not hold off other uploaders and arming for long (ArduPilot also times
 #: a stalled upload out after a few seconds)
-DEFAULT_UPLOAD_TIMEOUT_S = 3.0
+DEFAULT_UPLOAD_TIMEOUT_S = 5.0
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE

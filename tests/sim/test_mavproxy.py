@@ -36,6 +36,10 @@ WPL_FILES = sorted(p for p in MISSIONS.iterdir() if p.suffix in {".txt", ".waypo
 TARGET_WALL_S = 12.0
 MAX_SPEEDUP = 60.0
 CRUISE_M_S = 1.55
+#: bound on each wait for a MAVProxy line or a vehicle message: every wait is a condition (it returns as soon as the
+#: line comes, a second or so on an idle machine), and the bound is sized for a machine whose cores are all busy,
+#: where MAVProxy and the simulator (both Python) each get a fraction of a core
+STEP_S = 60.0
 
 
 def test_fixture_files_are_there():
@@ -66,7 +70,7 @@ def assert_same_mission(original: list[WplRow], saved: list[WplRow], params_abs:
             assert got.current == want.current, where
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(600)
 @pytest.mark.parametrize("path", WPL_FILES, ids=lambda p: p.name)
 def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
     rows = read_wpl(path)
@@ -80,26 +84,27 @@ def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
     ):
         mp = MavProxy(f"udpout:127.0.0.1:{sim_port}", tmp_path, out=f"udpout:127.0.0.1:{watch_port}")
         try:
-            mp.expect(r"online system 1", timeout_s=15)
-            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=15)
-            assert_same_mission(rows, mp.list_mission(len(rows)), params_abs=0.05)  # printed with 1 decimal
+            mp.expect(r"online system 1", timeout_s=STEP_S)
+            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=STEP_S)
+            listed = mp.list_mission(len(rows), timeout_s=STEP_S)
+            assert_same_mission(rows, listed, params_abs=0.05)  # printed with 1 decimal
             saved = tmp_path / "saved.txt"
-            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=15)
+            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=STEP_S)
             assert_same_mission(rows, read_wpl(saved))
 
             # one item edited in place: MAVProxy sends MISSION_WRITE_PARTIAL_LIST (items 2..3) and re-sends them
-            mp.run("wp changealt 2 33.5", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=10)
+            mp.run("wp changealt 2 33.5", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=STEP_S)
             edited = [replace(r, z=33.5) if r.index == 2 else r for r in rows]
-            assert_same_mission(edited, mp.list_mission(len(rows)), params_abs=0.05)
+            assert_same_mission(edited, mp.list_mission(len(rows), timeout_s=STEP_S), params_abs=0.05)
 
-            mp.run("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED|ARMED", timeout_s=10)
-            mp.run("mode AUTO", r"AUTO>|Mode AUTO", timeout_s=10)
-            watch.wait("HEARTBEAT", lambda m: m.custom_mode == Mode.AUTO, timeout_s=10)
-            wall_budget_s = sim_seconds / speedup * 3 + 15
+            mp.run("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED|ARMED", timeout_s=STEP_S)
+            mp.run("mode AUTO", r"AUTO>|Mode AUTO", timeout_s=STEP_S)
+            watch.wait("HEARTBEAT", lambda m: m.custom_mode == Mode.AUTO, timeout_s=STEP_S)
+            wall_budget_s = sim_seconds / speedup * 6 + STEP_S  # a loaded machine cannot keep the speed-up
             watch.wait("MISSION_ITEM_REACHED", lambda m: m.seq == last_seq, timeout_s=wall_budget_s)
             # and MAVProxy itself saw MISSION_CURRENT reach the last item and the vehicle's STATUSTEXT
-            mp.expect(rf"\bwaypoint {last_seq}\b", timeout_s=5)
-            mp.expect(r"(?i)AP: mission complete", timeout_s=5)
+            mp.expect(rf"\bwaypoint {last_seq}\b", timeout_s=STEP_S)
+            mp.expect(r"(?i)AP: mission complete", timeout_s=STEP_S)
             assert sim.poll() is None, "the simulator exited during the mission"
         finally:
             mp.close()
@@ -109,7 +114,7 @@ def test_mavproxy_loads_lists_and_flies_the_mission(path: Path, tmp_path: Path):
 FLOAT32_DEG = 4e-6
 
 
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(600)
 def test_mavproxy_with_the_deprecated_mission_item_wire_form(tmp_path: Path):
     """``set wp_use_mission_int 0``: MAVProxy uploads MISSION_ITEM and downloads with MISSION_REQUEST, so the
     simulator must switch to MISSION_REQUEST and answer with MISSION_ITEM (float32 coordinates). Then ``wp set``
@@ -123,20 +128,20 @@ def test_mavproxy_with_the_deprecated_mission_item_wire_form(tmp_path: Path):
     ):
         mp = MavProxy(f"udpout:127.0.0.1:{sim_port}", tmp_path, out=f"udpout:127.0.0.1:{watch_port}")
         try:
-            mp.expect(r"online system 1", timeout_s=15)
+            mp.expect(r"online system 1", timeout_s=STEP_S)
             mp.command("set wp_use_mission_int 0")
-            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=15)
+            mp.run(f"wp load {path}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=STEP_S)
             saved = tmp_path / "saved.txt"
-            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=15)
+            mp.run(f"wp save {saved}", rf"Saved {len(rows)} waypoints to ", timeout_s=STEP_S)
             got = read_wpl(saved)
             for want, back in zip(rows, got, strict=True):
                 assert (back.x, back.y) == pytest.approx((want.x, want.y), abs=FLOAT32_DEG), f"row {want.index}"
             assert_same_mission([replace(r, x=0.0, y=0.0) for r in rows], [replace(r, x=0.0, y=0.0) for r in got])
 
             # set the current item and clear, as a user at the MAVProxy prompt would
-            mp.run("wp set 5", r"\bwaypoint 5\b", timeout_s=10)
-            mp.run("wp clear", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=10)
-            (home,) = mp.list_mission(1)
+            mp.run("wp set 5", r"\bwaypoint 5\b", timeout_s=STEP_S)
+            mp.run("wp clear", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=STEP_S)
+            (home,) = mp.list_mission(1, timeout_s=STEP_S)
             assert home.command == rows[0].command
             assert (home.x, home.y) == pytest.approx((rows[0].x, rows[0].y), abs=FLOAT32_DEG)
         finally:
