@@ -190,7 +190,11 @@ def test_signed_vehicle_obeys_only_the_key(tmp_path):
         url = f"udpout:127.0.0.1:{port}"
         assert ok(gcs("--connect", url, "--signing-key", str(key), "mode", "MANUAL")).startswith("mode MANUAL")
         line = failed(gcs("--connect", url, "mode", "HOLD"), "mode")  # unsigned: the vehicle ignores us
-        assert "no COMMAND_ACK after" in line or "no HEARTBEAT" in line
+        assert "no COMMAND_ACK after" in line and "signing is the likely cause" in line, line
+        other = tmp_path / "other.txt"
+        other.write_text("another passphrase\n")
+        line = failed(gcs("--connect", url, "--signing-key", str(other), "status"), "status")  # a wrong key
+        assert "no HEARTBEAT" in line and "the key is likely wrong" in line, line
         missing = failed(gcs("--connect", url, "--signing-key", str(tmp_path / "nope.key"), "status"), "status")
         assert "nope.key" in missing
 

@@ -306,3 +306,16 @@ def test_a_mavsdk_vehicle_refusing_to_arm_is_a_named_denial(mavsdk_vehicle):
         link = conn.wait_vehicle(None, 10.0)
         with pytest.raises(CommandDenied, match="COMPONENT_ARM_DISARM: refused by vehicle: MAV_RESULT_TEMPORARILY_REJ"):
             Commands(conn, link.system_id).arm()
+
+
+def test_endless_in_progress_ends_at_the_overall_bound():
+    """A vehicle that answers IN_PROGRESS for ever (issue 8) cannot keep a command waiting past total_timeout_s."""
+    tx = transaction(total_timeout_s=8.0)
+    tx.start(0.0)
+    now = 0.0
+    while not tx.done and now < 60.0:
+        now += 0.5
+        tx.on_message(ack(mavlink.MAV_RESULT_IN_PROGRESS), now)
+        tx.on_tick(now)
+    assert isinstance(tx.error, CommandTimeout) and now == pytest.approx(8.0)
+    assert "no final COMMAND_ACK within the overall bound of 8.0 s" in str(tx.error)

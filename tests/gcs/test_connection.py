@@ -215,6 +215,47 @@ def test_bad_arguments_are_named(kwargs, text):
         Connection("udpin:127.0.0.1:0", **kwargs)
 
 
+@pytest.mark.parametrize(
+    ("url", "text"),
+    [
+        ("udpout:127.0.0.1:99999", "port 99999 is outside 1..65535"),
+        ("udpin:127.0.0.1:0", "port 0 is outside 1..65535"),
+        ("udpout:127.0.0.1:http", "port 'http' is not a number"),
+        ("tcp:localhost", "expected tcp:HOST:PORT"),
+    ],
+)
+def test_a_bad_port_is_a_clear_link_error_at_open(url, text):
+    """Regression (issue 8): port 99999 gave a traceback from the heartbeat thread instead of an error."""
+    with pytest.raises(LinkError, match=text):
+        Connection(url)
+
+
+def test_signing_mismatches_are_named_as_the_likely_cause(port):
+    """An unsigned link hearing a signing vehicle, and a link whose key does not match, say so (issue 8)."""
+    plain = Connection(f"udpin:127.0.0.1:{port}")
+    boat = UdpPeer(port, system_id=1, signing_key=KEY)
+    try:
+        assert wait_until(lambda: plain.link(1) is not None, 3.0)  # unsigned links accept signed frames
+        hint = plain.signing_hint()
+        assert hint is not None and "the vehicle signs its messages" in hint and "--signing-key" in hint
+    finally:
+        boat.close()
+        plain.close()
+    wrong = Connection(f"udpin:127.0.0.1:{port}", signing_key=bytes(32))
+    boat = UdpPeer(port, system_id=1, signing_key=KEY)
+    try:
+        with pytest.raises(LinkTimeout, match="signing is the likely cause: .* does not match our signing key"):
+            wrong.wait_vehicle(1, timeout_s=1.5)
+    finally:
+        boat.close()
+        wrong.close()
+    quiet = Connection(f"udpin:127.0.0.1:{port}")
+    try:
+        assert quiet.signing_hint() is None
+    finally:
+        quiet.close()
+
+
 def test_unreachable_tcp_vehicle_is_a_link_error():
     url = f"tcp:127.0.0.1:{free_tcp_port()}"
     with pytest.raises(LinkError, match=f"cannot open MAVLink connection '{url}'"):

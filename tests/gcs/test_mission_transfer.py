@@ -731,3 +731,19 @@ def test_client_ignores_other_systems():
     client = MissionClient(link, 2, timeouts=FAST)  # vehicle 2 is not on this link; vehicle 1 answers
     with pytest.raises(MissionError):
         client.download()
+
+
+def test_a_download_that_never_ends_fails_at_the_overall_bound():
+    """A vehicle that announces 65,535 items and answers every request slowly (issue 8): the download ends after
+    MissionTimeouts.total_s, saying how far it got, and tells the vehicle it is over."""
+    t = DownloadTransfer(target_system=1, timeouts=MissionTimeouts(total_s=20.0))
+    t.start(0.0)
+    now = 0.1
+    out = t.on_message(count(65535), now)
+    while t.running and now < 100.0:
+        seq = out[-1].seq if out else 0
+        now += 0.5
+        out = t.on_message(item_msg(mission(seq + 1)[seq]), now) + t.on_tick(now)
+    assert isinstance(t.error, MissionTransferTimeout) and now == pytest.approx(20.0, abs=0.6)
+    assert "the overall bound (total_s)" in str(t.error) and "of 65535 items done" in str(t.error)
+    assert types(out)[-1:] == ["MISSION_ACK"] and out[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED

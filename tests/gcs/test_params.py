@@ -224,3 +224,37 @@ def test_vehicle_passes_each_capabilitys_timeouts_on(boat):
         assert other.params.get("WP_RADIUS") > 0
     finally:
         other.close()
+
+
+# --- a hostile vehicle cannot keep a fetch going (issue 8) -------------------------------------------------------
+def test_fetch_refuses_an_announced_count_no_autopilot_has():
+    tx = ParamFetch(target_system=1, timeouts=FAST)
+    tx.start(0.0)
+    tx.on_message(value("P0", 1.0, index=0, count=65535), 0.1)
+    assert tx.done and isinstance(tx.error, ParamError)
+    assert "announces 65535 parameters, more than the 10000 any autopilot has" in str(tx.error)
+
+
+def test_fetch_of_endless_new_values_ends_at_its_overall_bound():
+    timeouts = ParamTimeouts(resend_s=0.5, attempts=3, quiet_s=0.2, window=2, fetch_total_s=5.0)
+    tx = ParamFetch(target_system=1, timeouts=timeouts)
+    tx.start(0.0)
+    now, index = 0.0, 0
+    while tx.running and now < 60.0:  # a new value every 10 ms: progress for ever, never complete
+        now += 0.01
+        tx.on_message(value(f"P{index}", 1.0, index=index, count=9000), now)
+        tx.on_tick(now)
+        index += 1
+    assert isinstance(tx.error, ParamTimeout) and now == pytest.approx(5.0, abs=0.02)
+    assert "of 9000 parameters in 5.0 s, the overall bound (fetch_total_s): gave up" in str(tx.error)
+
+
+def test_a_nan_value_from_the_vehicle_is_marked_invalid():
+    tx = ParamRead("WP_SPEED", target_system=1, timeouts=FAST)
+    tx.start(0.0)
+    tx.on_message(value("WP_SPEED", float("nan")), 0.1)
+    assert tx.result.problem == "value nan is not a finite number"
+    good = ParamRead("WP_SPEED", target_system=1, timeouts=FAST)
+    good.start(0.0)
+    good.on_message(value("WP_SPEED", 2.0), 0.1)
+    assert good.result.problem is None

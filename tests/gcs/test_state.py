@@ -246,3 +246,21 @@ def test_a_stream_whose_event_loop_closed_unsubscribes_itself(tracker):
     loop.close()  # without closing the stream first (an app that crashed)
     tracker.handle(received(heartbeat(RoverMode.HOLD, armed=False)))  # must not raise in the receive thread
     assert tracker._callbacks == []
+
+
+def test_values_that_are_not_values_are_dropped_noted_and_json_stays_strict(tracker):
+    """Issue 8: inf / NaN / a latitude of 214.7 were shown and sent as JSON (NaN, Infinity)."""
+    import json
+    import math
+
+    tracker.handle(received(mavlink.MAVLink_global_position_int_message(0, 2**31 - 1, 0, 0, 0, 0, 0, 0, 9000)))
+    tracker.handle(received(mavlink.MAVLink_vfr_hud_message(math.inf, math.inf, 90, 50, 0.0, 0.0)))
+    tracker.handle(received(mavlink.MAVLink_attitude_message(0, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0)))
+    tracker.handle(received(mavlink.MAVLink_named_value_float_message(0, b"\x1b[2Jxte", -math.inf)))
+    tracker.handle(received(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"\x1b[31mred")))
+    state = tracker.snapshot()
+    assert state.lat_deg is None and state.lon_deg is None and state.speed_m_s is None
+    assert state.named_values[0].value is None and state.named_values[0].name == "\\x1b[2Jxte"
+    assert state.messages[-1].text == "\\x1b[31mred"
+    assert "GLOBAL_POSITION_INT lat/lon 214.748,0" in state.invalid and "VFR_HUD groundspeed inf" in state.invalid
+    json.dumps(state.to_dict(), allow_nan=False)  # strict JSON: raises on NaN / Infinity

@@ -279,6 +279,22 @@ def test_guided_position_target_drives_to_the_point(bench):
     assert closest < 3.0
 
 
+@pytest.mark.parametrize("frame", [M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT])
+def test_guided_global_target_in_the_frames_rover_accepts(bench, frame):
+    """Regression (issue 8): frames 0, 3 and 10, which ArduPilot Rover accepts, were refused."""
+    bench.arm(Mode.GUIDED)
+    lat, lon = bench.fc.world.frame.to_wgs84(0.0, 15.0)
+    mark = len(bench.sent)
+    bench.deliver(M.MAVLink_set_position_target_global_int_message(
+        0, 1, 1, frame, 0b0000_1111_1111_1000, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    assert not any("refused" in t for t in bench.texts(mark))
+    closest = math.inf
+    for _ in range(25):
+        bench.run(1.0)
+        closest = min(closest, math.hypot(bench.fc.measurement.north_m, bench.fc.measurement.east_m - 15.0))
+    assert closest < 3.0
+
+
 @pytest.mark.parametrize("frame", [M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_LOCAL_NED])
 def test_guided_local_position_target(bench, frame):
     bench.arm(Mode.GUIDED)  # the boat starts at the origin heading north: body y = east = local y here
