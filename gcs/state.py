@@ -153,7 +153,7 @@ class StateTracker:
         self._clock = clock
         self._lock = threading.Lock()
         self._groups: dict[str, _Timed] = {}
-        self._named: dict[str, tuple[float, int, float]] = {}  # name -> (value, component, at_s)
+        self._named: dict[str, tuple[float | None, int, float]] = {}  # name -> (value, component, at_s)
         self._texts: deque[tuple[str, str, int, float]] = deque(maxlen=max_messages)
         self._invalid: dict[str, str] = {}  # "MESSAGE field" -> the last value dropped, as text
         self._joiner = StatusTextJoiner()

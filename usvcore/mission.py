@@ -331,8 +331,9 @@ def normalise_item(item: MissionItem) -> MissionItem:
     if not check.ok:
         raise ValueError(check.reason)
     spec = command_spec(item.command)
-    values = {name: spec.spec(name, item.frame).effective(getattr(item, name)) for name in FIELDS}
-    return replace(item, **values)
+    values: dict[str, float] = {name: spec.spec(name, item.frame).effective(getattr(item, name)) for name in FIELDS}
+    return replace(item, param1=values["param1"], param2=values["param2"], param3=values["param3"],
+                   param4=values["param4"], x=values["x"], y=values["y"], z=values["z"])  # fmt: skip
 
 
 class Handling(enum.Enum):
