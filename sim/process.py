@@ -109,6 +109,13 @@ class SimProcess:
         return self.process.returncode
 
 
+def check_no_step_errors(sim: SimProcess) -> None:
+    """SimStepError (with the simulator's stderr) if it reported a failed step: the vehicle made itself safe and
+    went on answering, so only the log shows the bug."""
+    if STEP_ERROR_PREFIX in sim.stderr:
+        raise SimStepError(f"{' '.join(sim.command)} reported a failed step:\n{sim.stderr}")
+
+
 @contextlib.contextmanager
 def start_sim(
     links: Sequence[str],
@@ -154,5 +161,5 @@ def start_sim(
             yield sim
         finally:
             sim.stop()
-        if not allow_step_errors and STEP_ERROR_PREFIX in sim.stderr:
-            raise SimStepError(f"{' '.join(command)} reported a failed step:\n{sim.stderr}")
+        if not allow_step_errors:
+            check_no_step_errors(sim)

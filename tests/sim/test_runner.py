@@ -148,3 +148,23 @@ def test_bad_flags_give_one_error_line_naming_the_flag_and_exit_2(args, needle, 
     assert cli.main(["--link", f"udpin:127.0.0.1:{free_udp_port()}", *args]) == cli.EXIT_USAGE
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("usv-sim: error:") and needle in lines[0], lines
+
+
+def test_a_reported_step_error_fails_the_test_that_ran_the_simulator():
+    """The simulator survives a bug in its step, so CI must learn of it from the log: ``start_sim`` checks it."""
+    import subprocess
+    import sys
+
+    from sim.process import STEP_ERROR_PREFIX, SimProcess, SimStepError, check_no_step_errors
+
+    code = f"import sys; print({STEP_ERROR_PREFIX + ' #1: ZeroDivisionError'!r}, file=sys.stderr)"
+    command = [sys.executable, "-c", code]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = SimProcess(process, command)
+    sim.stop()
+    with pytest.raises(SimStepError, match="reported a failed step"):
+        check_no_step_errors(sim)
+    clean = [sys.executable, "-c", "pass"]
+    quiet = SimProcess(subprocess.Popen(clean, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), clean)
+    quiet.stop()
+    check_no_step_errors(quiet)  # nothing reported: no error
