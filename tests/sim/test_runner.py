@@ -161,10 +161,12 @@ def test_a_reported_step_error_fails_the_test_that_ran_the_simulator():
     command = [sys.executable, "-c", code]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     sim = SimProcess(process, command)
+    process.wait(60)  # it has printed and exited; stop() then only joins the pipe readers
     sim.stop()
     with pytest.raises(SimStepError, match="reported a failed step"):
         check_no_step_errors(sim)
     clean = [sys.executable, "-c", "pass"]
     quiet = SimProcess(subprocess.Popen(clean, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), clean)
+    quiet.process.wait(60)
     quiet.stop()
     check_no_step_errors(quiet)  # nothing reported: no error
