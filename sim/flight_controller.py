@@ -46,13 +46,13 @@ from dataclasses import dataclass, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
-from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
+from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_UPLOAD_TIMEOUT_S, MissionServer, MissionStore
 from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
 from usvcore.geo import check_lat_lon
-from usvcore.mission import MissionItem, command_name
+from usvcore.mission import GLOBAL_FRAMES, MissionItem, command_name
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
@@ -104,8 +104,7 @@ class CommandRequest:
     def from_message(cls, msg: mavlink.MAVLink_message) -> CommandRequest:
         p = (msg.param1, msg.param2, msg.param3, msg.param4)
         if msg.get_type() == "COMMAND_INT":
-            scale = 1e-7 if msg.frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                          M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT) else 1.0  # fmt: skip
+            scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1.0  # terrain frames 10 / 11 too
             return cls(msg.command, (*p, msg.x * scale, msg.y * scale, msg.z), msg.frame)
         return cls(msg.command, (*p, msg.param5, msg.param6, msg.param7), None)
 
@@ -212,7 +211,8 @@ class FlightController:
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
             on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
-            item_timeout_s=mission_item_timeout_s,
+            item_timeout_s=mission_item_timeout_s,  # a slow --mission-timeout still leaves room for one re-request:
+            upload_timeout_s=max(DEFAULT_UPLOAD_TIMEOUT_S, 2 * mission_item_timeout_s),
         )  # fmt: skip
         self._handlers: dict[str, Callable[[int, mavlink.MAVLink_message], None]] = {
             "HEARTBEAT": self._on_heartbeat,

@@ -55,6 +55,7 @@ class ParamDef:
     maximum: float
     mav_type: int = REAL32
     doc: str = ""
+    range_reason: str = ""  # why the range ends where it does, said when a value outside it is refused
 
     def __post_init__(self) -> None:
         if len(self.name) > 16:
@@ -75,8 +76,9 @@ class ParamDef:
                 raise ParamError(f"{self.name}: {value!r} is not an integer")
             number = float(round(number))
         if not self.minimum <= number <= self.maximum:
+            why = f" ({self.range_reason})" if self.range_reason else ""
             raise ParamError(
-                f"{self.name}: {value:g} is outside the allowed range [{self.minimum:g}, {self.maximum:g}]"
+                f"{self.name}: {value:g} is outside the allowed range [{self.minimum:g}, {self.maximum:g}]{why}"
             )
         return number
 
@@ -111,20 +113,20 @@ def _table() -> tuple[ParamDef, ...]:
         ParamDef("WP_SPEED", 0.0, 0.0, 20.0, REAL32, "AUTO speed, m/s (0: CRUISE_SPEED)"),
         ParamDef("RTL_SPEED", 0.0, 0.0, 20.0, REAL32, "RTL speed, m/s (0: WP_SPEED)"),
         ParamDef("CRUISE_SPEED", _NAV.cruise_speed_m_s, MIN_CRUISE_SPEED_M_S, 20.0, REAL32,
-                 "cruise speed, m/s (HEU-3: 1.55); > 0: AUTO, GUIDED and the controllers scale by it"),
+                 "cruise speed, m/s (HEU-3: 1.55)", "AUTO and GUIDED need a speed; the steering scales by it"),
         ParamDef("CRUISE_THROTTLE", _NAV.cruise_throttle * 100, 1.0, 100.0, REAL32,
-                 "throttle at cruise speed, % (> 0: no throttle cannot give a cruise speed)"),
+                 "throttle at cruise speed, %", "no throttle cannot give a cruise speed"),
         ParamDef("NAVL1_PERIOD", _NAV.l1_period_s, 1.0, 60.0, REAL32, "L1 navigation period, s"),
         ParamDef("NAVL1_DAMPING", _NAV.l1_damping, 0.6, 1.0, REAL32, "L1 navigation damping ratio"),
         ParamDef("TURN_MAX_G", _NAV.turn_max_g, 0.1, 10.0, REAL32, "lateral acceleration limit, g"),
         ParamDef("LOIT_RADIUS", _NAV.loiter_radius_m, MIN_LOITER_RADIUS_M, 100.0, REAL32,
-                 "loiter radius, m (> 0: station keeping scales its astern throttle by it)"),
+                 "loiter radius, m", "station keeping scales its astern throttle by it"),
         ParamDef("ATC_STR_RAT_FF", _NAV.str_rat_ff, 0.0, 10.0, REAL32, "turn-rate controller feed-forward"),
         ParamDef("ATC_STR_RAT_P", _NAV.str_rat_p, 0.0, 10.0, REAL32, "turn-rate controller P gain"),
         ParamDef("ATC_STR_RAT_I", _NAV.str_rat_i, 0.0, 10.0, REAL32, "turn-rate controller I gain"),
         ParamDef("ATC_STR_RAT_IMAX", _NAV.str_rat_imax, 0.0, 1.0, REAL32, "turn-rate controller I limit"),
         ParamDef("ATC_STR_RAT_MAX", _NAV.str_rat_max_deg_s, 1.0, 1000.0, REAL32,
-                 "turn-rate limit, deg/s (> 0: a limit of 0 would never let the boat turn)"),
+                 "turn-rate limit, deg/s", "a limit of 0 would never let the boat turn"),
         ParamDef("ATC_SPEED_P", _NAV.speed_p, 0.0, 10.0, REAL32, "speed controller P gain"),
         ParamDef("ATC_SPEED_I", _NAV.speed_i, 0.0, 10.0, REAL32, "speed controller I gain"),
         ParamDef("ATC_SPEED_IMAX", _NAV.speed_imax, 0.0, 1.0, REAL32, "speed controller I limit"),

@@ -4,6 +4,12 @@ One thread, no busy-spinning: each turn reads every link (non-blocking), routes 
 the boat in control periods up to the simulated time that is due now (``sim.clock.Pacer``), sends the telemetry
 that fell due, runs the wall-clock timers, then sleeps in ``select`` on all link sockets until the next control
 period is due (at least ``MIN_SLEEP_S``, at most ``MAX_SLEEP_S``), so a message wakes it at once.
+
+A bug never leaves the boat uncontrolled or the vehicle silent: a message handler that raises costs that message
+(logged with its sender); a step that raises is logged with the state that caused it (``STEP_ERROR_PREFIX``), the
+boat is disarmed in HOLD with a STATUSTEXT (``FlightController.fail_safe``) and the loop goes on answering; the run
+then exits 3, and ``sim.process.start_sim`` fails the test that saw it. Only physics that keep failing in that safe
+state stop the run (``SimulationError``).
 """
 
 from __future__ import annotations
