@@ -47,7 +47,7 @@ from gcs.mission_protocol import (
     TransferStatus,
     UploadTransfer,
 )
-from usvcore.mission import MissionItem, command_name, validate_item
+from usvcore.mission import MissionItem, check_item, command_name
 
 
 @dataclass(frozen=True)
@@ -158,12 +158,13 @@ class MissionClient:
                 )  # fmt: skip
         if check_items:
             for seq, item in enumerate(items):
-                result = validate_item(item)
-                if result != mavlink.MAV_MISSION_ACCEPTED:
+                check = check_item(item)
+                if not check.ok:
+                    reason = check.reason.split(": ", 1)[-1]  # check_item names the item by its own seq
                     raise MissionRejected(
                         f"item {seq} ({command_name(item.command)}) would be rejected: "
-                        f"{mission_result_name(result)}; nothing was sent",
-                        item_seq=seq, result=result, vehicle_state=KEEPS_PREVIOUS,
+                        f"{mission_result_name(check.result)} ({reason}); nothing was sent",
+                        item_seq=seq, result=check.result, vehicle_state=KEEPS_PREVIOUS,
                     )  # fmt: skip
         with self._lock:
             started = self.clock()
