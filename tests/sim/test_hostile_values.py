@@ -245,8 +245,11 @@ def test_regression_do_jump_with_a_nan_repeat_count_is_refused_naming_param2(sim
     """It was accepted, and the simulator exited ("cannot convert float NaN to integer") when AUTO reached it."""
     _process, peer = sim
     jump = MissionItem(4, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, param1=1, param2=math.nan)
+    since = peer.mark()
     ack = peer.upload_mission([*GOOD, jump])
     assert ack.type == M.MAV_MISSION_INVALID_PARAM2
+    said = peer.wait("STATUSTEXT", lambda m: "Mission item 4" in m.text, timeout_s=10, since=since).msg.text
+    assert said == "Mission item 4 DO_JUMP: bad param2"  # a ground station that shows STATUSTEXT learns which
     assert_alive_and_sound(sim)
 
 
