@@ -130,7 +130,7 @@ FIELD_RESULT = {
 }
 #: Furthest a local-frame position may be from its origin (also the simulator's GUIDED bound): beyond is a mistake.
 MAX_LOCAL_OFFSET_M = 100_000.0
-#: Longest hold / delay: ArduPilot stores these times in 16 bits of seconds.
+#: Longest hold / delay accepted: 65,535 s (18 h), what a 16-bit field of seconds holds; longer is a mistake.
 MAX_HOLD_S = 65_535.0
 
 
