@@ -52,7 +52,7 @@ from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
 from usvcore.geo import check_lat_lon
-from usvcore.mission import GLOBAL_FRAMES, MissionItem, command_name
+from usvcore.mission import GLOBAL_FRAMES, MAX_LOCAL_OFFSET_M, MissionItem, command_name
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
@@ -60,7 +60,7 @@ GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older
 STATUSTEXT_CHUNK = 50
 PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
 PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
-MAX_GUIDED_RANGE_M = 100_000.0  # a local-frame GUIDED target further than this from home is a mistake
+MAX_GUIDED_RANGE_M = MAX_LOCAL_OFFSET_M  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
 #: SET_POSITION_TARGET_GLOBAL_INT frames ArduPilot Rover accepts: 0/3/10 and their *_INT twins 5/6/11

@@ -4,6 +4,12 @@ library and the companion.
 One ``MissionItem`` holds what both wire forms (MISSION_ITEM_INT and the deprecated MISSION_ITEM) carry. ``x``
 and ``y`` are latitude and longitude in degrees for global frames, metres for local frames, and the raw
 param5/param6 otherwise; ``z`` is altitude (a boat ignores it) or param7.
+
+What each field of each command means is described once, here (``COMMAND_SPECS``: meaning, unit, the range a
+vehicle can act on, whether NaN means the default and which): the mission file readers, the simulator's mission
+server and sequencer, and the companion all use it. ``check_item`` is the vehicle's upload check (a refusal names the
+field with the MAV_MISSION_RESULT ArduPilot uses for it, MAV_MISSION_INVALID_PARAM1..7); ``normalise_item`` is the
+item as a vehicle acts on it (NaN that means "default" replaced by that default).
 """
 
 from __future__ import annotations
