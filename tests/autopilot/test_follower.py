@@ -1,0 +1,153 @@
+"""autopilot.follower: the companion's control step (estimator + tracker + MPC) on a Nomoto boat in North-East
+coordinates, with noisy, partial, irregular samples as a flight controller reports them."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.closed_loop import YawDisturbance, plant_step
+from autopilot.config import HEU3
+from autopilot.controller_config import RECOMMENDED
+from autopilot.follower import FollowerStep, NavSample, PathFollower, turning_radius_m
+from autopilot.mpc import MpcStatus
+from autopilot.path import WaypointPath
+from autopilot.sensors import GNSS, IDEAL, SensorModel
+
+SQUARE = [(0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)]
+
+
+def path_distance(path: WaypointPath, north: float, east: float) -> float:
+    """Distance from a point to the polyline."""
+    best = math.inf
+    for seg in path.segments:
+        dn, de = north - seg.start_n, east - seg.start_e
+        s = min(max(dn * seg.cos_t + de * seg.sin_t, 0.0), seg.length_m)
+        best = min(best, math.hypot(dn - s * seg.cos_t, de - s * seg.sin_t))
+    return best
+
+
+def fly(
+    follower: PathFollower,
+    sensors: SensorModel,
+    *,
+    seed: int = 1,
+    start=(0.0, 0.3, 4.0, -5.0),
+    cross_current_east_m_s: float = 0.0,
+    gyro_bias_rad_s: float = 0.0,
+    max_steps: int = 4000,
+    drop_probability: float = 0.0,
+) -> tuple[list[FollowerStep], np.ndarray]:
+    """Fly the follower on the physical HEU-3 (Nomoto, plant_step's (r, psi, east, north) layout) until it finishes.
+    Samples every 0.05-0.15 s; position and velocity only at the sensor's GNSS rate; each field dropped with
+    ``drop_probability``. Returns the steps and rows (t, north, east, command, distance to the path)."""
+    rng = np.random.default_rng(seed)
+    state = np.array(start, dtype=float)
+    t, previous, next_fix = 0.0, 0.0, 0.0
+    steps, rows = [], []
+    for _ in range(max_steps):
+        r, psi, east, north = state.tolist()
+        fix = t >= next_fix
+        if fix:
+            next_fix = t + 1.0 / sensors.gnss_rate_hz
+
+        def keep(value):
+            return None if rng.random() < drop_probability else value
+
+        vn = HEU3.U * math.cos(psi)
+        ve = HEU3.U * math.sin(psi) + cross_current_east_m_s
+        pos = (north + rng.normal() * sensors.position_white_m, east + rng.normal() * sensors.position_white_m)
+        sample = NavSample(
+            t,
+            *(keep(pos) or (None, None) if fix else (None, None)),
+            *(keep((vn + rng.normal() * sensors.velocity_std_m_s, ve + rng.normal() * sensors.velocity_std_m_s))
+              or (None, None) if fix else (None, None)),
+            keep(math.remainder(psi + rng.normal() * sensors.heading_std_rad, 2 * math.pi)),
+            keep(r + gyro_bias_rad_s + rng.normal() * sensors.gyro_std_rad_s),
+        )  # fmt: skip
+        step = follower.step(sample, previous)
+        steps.append(step)
+        rows.append((t, north, east, step.command, path_distance(follower.path, north, east)))
+        if step.finished:
+            break
+        dt = float(rng.uniform(0.05, 0.15))
+        state = plant_step(HEU3, state, step.command, YawDisturbance(), 0.0, t, dt, 2)
+        state[2] += cross_current_east_m_s * dt
+        t, previous = t + dt, step.command
+    return steps, np.array(rows)
+
+
+def test_follower_flies_a_square_with_gnss_noise_and_partial_samples():
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS, start_index=1, acceptance_radius_m=3.0)
+    steps, rows = fly(follower, GNSS, drop_probability=0.2)
+    assert follower.finished
+    assert all(s.status in (MpcStatus.OPTIMAL, MpcStatus.INACCURATE) for s in steps[5:])
+    commands = rows[:, 3]
+    assert np.max(np.abs(commands)) <= RECOMMENDED.rudder_limit_rad + 1e-12
+    dts = np.diff(rows[:, 0])
+    assert np.all(np.abs(np.diff(commands)) <= RECOMMENDED.rudder_rate_limit_rad_s * dts + 1e-9)
+    late = rows[rows[:, 0] > 20.0, 4]
+    assert np.sqrt(np.mean(late**2)) < 1.0, np.sqrt(np.mean(late**2))
+    reached = [ev.index for s in steps for ev in s.events]
+    assert reached == [1, 2, 3]
+
+
+def test_waits_for_a_position_and_a_heading_before_steering():
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, start_index=1)
+    first = follower.step(NavSample(1.0, heading_rad=0.1, yaw_rate_rad_s=0.0), 0.0)
+    assert first.fallback and first.command == 0.0 and not first.estimate.initialised
+    second = follower.step(NavSample(1.1, north_m=1.0, east_m=2.0, heading_rad=0.1), 0.0)
+    assert second.estimate.initialised and not second.fallback
+    assert second.estimate.cross_track_m == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"time_s": math.nan}, "NavSample.time_s must be a finite number, got nan"),
+        ({"time_s": 1.0, "north_m": math.inf, "east_m": 0.0}, "NavSample.north_m must be a finite number, got inf"),
+        ({"time_s": 1.0, "heading_rad": math.nan}, "NavSample.heading_rad must be a finite number"),
+        ({"time_s": 1.0, "yaw_rate_rad_s": "fast"}, "NavSample.yaw_rate_rad_s must be a finite number"),
+        ({"time_s": 1.0, "north_m": 1.0}, "north_m and NavSample.east_m must come together"),
+        ({"time_s": 1.0, "velocity_east_m_s": 1.0}, "velocity_north_m_s and NavSample.velocity_east_m_s"),
+    ],
+)
+def test_bad_samples_are_refused_naming_the_field(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        NavSample(**kwargs)
+
+
+def test_a_sample_not_newer_than_the_previous_is_refused():
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, start_index=1)
+    follower.step(NavSample(2.0, north_m=0.0, east_m=0.0, heading_rad=0.0), 0.0)
+    with pytest.raises(ValueError, match="NavSample.time_s 2.0 s is not newer than the previous sample's 2.0 s"):
+        follower.step(NavSample(2.0, heading_rad=0.0), 0.0)
+    with pytest.raises(ValueError, match="applied_command must be a finite number, got nan"):
+        follower.step(NavSample(3.0, heading_rad=0.0), math.nan)
+    follower.step(NavSample(2.1, heading_rad=0.0), 0.0)  # still usable
+
+
+def test_set_target_set_speed_and_reset():
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, IDEAL, start_index=1)
+    follower.step(NavSample(0.0, north_m=10.0, east_m=1.0, heading_rad=0.0), 0.0)
+    follower.set_target(3)  # DO_JUMP: from here to the last waypoint
+    step = follower.step(NavSample(0.1, north_m=10.0, east_m=1.0, heading_rad=0.0), 0.0)
+    assert step.target_index == 3 and follower.target_index == 3
+    assert abs(step.estimate.cross_track_m) < 0.05  # the new leg starts where the boat is
+    follower.set_speed(2.5)
+    assert follower.speed_m_s == 2.5 and follower.mpc.model.U == 2.5
+    with pytest.raises(ValueError, match="speed must be a finite speed > 0 m/s"):
+        follower.set_speed(-1.0)
+    follower.reset()
+    assert not follower.step(NavSample(0.05, heading_rad=0.0), 0.0).estimate.initialised
+
+
+def test_default_turning_radius_is_the_models_below_full_rudder():
+    radius = turning_radius_m(HEU3, RECOMMENDED)
+    assert radius == pytest.approx(HEU3.U / (HEU3.K * 0.6 * RECOMMENDED.rudder_limit_rad))
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED)
+    assert follower.turn_radius_m == pytest.approx(radius)
+    with pytest.raises(ValueError, match="turn_radius_m must be a finite distance >= 0"):
+        PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, turn_radius_m=-1.0)
