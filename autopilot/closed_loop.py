@@ -27,10 +27,12 @@ import numpy as np
 from autopilot.baseline import LosPidConfig, LosPidController
 from autopilot.controller_config import ControllerConfig
 from autopilot.drift import DriftEstimator
+from autopilot.estimator import NavEstimate, PathEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
 from autopilot.path import TrackStep
+from autopilot.sensors import DEFAULT_SENSORS, SensorModel
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
 PAPER_INITIAL_STATE = (0.0, -45.0 / 57.3, 15.0)
@@ -129,6 +131,7 @@ class PilotOutput:
     drift_estimate_m_s: float = 0.0
     fallback: bool = False
     status: MpcStatus | None = None
+    estimate: NavEstimate | None = None  # the Kalman filter's state, when the configuration uses it
 
 
 class Pilot(Protocol):
@@ -140,38 +143,58 @@ class Pilot(Protocol):
 
 
 class MpcPilot:
-    """Disturbance observer (10) + optional lateral drift filter + MPC (eq. 22), one :meth:`command` per fresh
-    measurement.
+    """State estimation + MPC (eq. 22), one :meth:`command` per fresh measurement.
 
-    For a companion process: on every new telemetry sample, ``PathTracker.update`` and then :meth:`track` with the
-    time since the previous sample (the flight controller's timestamps; it may vary) and the measured speed.
-    :meth:`track` calls :meth:`new_segment` when the tracker switched to another leg (the cross-track error jumps,
-    and the drift estimated across the old leg means nothing across the new one); call it yourself if you use
-    :meth:`command` directly. Call :meth:`reset` when control is (re-)engaged after a pause or after a telemetry gap
-    long enough that the rudder and disturbance can no longer be taken as constant over it (the observer's exact
-    discretisation assumes both held over each interval). A sample with the same timestamp as the previous one
-    (dt = 0) is refused with a ValueError: skip it.
+    With ``config.estimator`` set (RECOMMENDED) the measurement goes through the Kalman filter of
+    :mod:`autopilot.estimator` (noise from ``sensors``, default the ordinary-GNSS preset) and the MPC sees only its
+    estimate: filtered (r, psi_bar, e), yaw disturbance and lateral drift. Without it (the paper's configuration)
+    the disturbance observer (10) and the lateral drift filter run on the raw measurement, as in Fig. 6.
+
+    For a companion process use :class:`autopilot.follower.PathFollower`, which takes samples as the flight
+    controller reports them. Here: on every new sample, ``PathTracker.update`` and then :meth:`track` with the
+    time since the previous sample (it may vary) and the measured speed. :meth:`track` calls :meth:`new_segment`
+    when the tracker switched to another leg; call it yourself if you use :meth:`command` directly. Call
+    :meth:`reset` when control is (re-)engaged after a pause or a long telemetry gap. A sample with the same
+    timestamp as the previous one (dt = 0) is refused with a ValueError: skip it.
     """
 
-    def __init__(self, model: NomotoModel, config: ControllerConfig, name: str | None = None) -> None:
+    def __init__(
+        self, model: NomotoModel, config: ControllerConfig, name: str | None = None, sensors: SensorModel | None = None
+    ) -> None:
         self.name = name or config.name
         self.config = config
         self.mpc = Mpc(model, config)
         self.observer = DisturbanceObserver(model, config.observer_convergence_s)
         self.drift = DriftEstimator(config.drift_process_std, config.drift_measurement_std_m)
+        self.sensors = sensors if sensors is not None else DEFAULT_SENSORS
+        self.estimator: PathEstimator | None = None
+        if config.estimator is not None:
+            self.estimator = PathEstimator(
+                model, self.sensors, config.estimator,
+                rudder_limit_rad=config.rudder_limit_rad, rudder_rate_limit_rad_s=config.rudder_rate_limit_rad_s,
+            )  # fmt: skip
         self.statuses: dict[MpcStatus, int] = dict.fromkeys(MpcStatus, 0)
+        self._time_s = 0.0
+        self._tangent: float | None = None
+        self._pending_rotation: float | None = None
 
     def reset(self) -> None:
         """Forget all estimates and the previous sample (engaging again after a pause): the next :meth:`command`
-        only initialises the observer and the drift filter."""
+        only initialises the estimators."""
         self.observer.reset()
         self.drift.reset()
+        if self.estimator is not None:
+            self.estimator.reset()
         self.statuses = dict.fromkeys(MpcStatus, 0)
+        self._tangent = None
+        self._pending_rotation = None
 
-    def new_segment(self) -> None:
-        """The path switched to another leg: restart the drift filter (its cross-track error and drift are relative
-        to the old leg). The yaw-disturbance estimate does not depend on the path and is kept."""
+    def new_segment(self, rotation_rad: float = 0.0) -> None:
+        """The path switched to another leg, whose tangent is ``rotation_rad`` from the old one: the Kalman filter
+        re-expresses its state on it at the next :meth:`command` (drift rotated, r, d and gyro bias kept); the
+        paper's drift filter restarts. The yaw-disturbance estimate does not depend on the path and is kept."""
         self.drift.reset()
+        self._pending_rotation = float(rotation_rad)
 
     def track(
         self,
@@ -183,9 +206,11 @@ class MpcPilot:
     ) -> PilotOutput:
         """:meth:`command` on the errors of one :meth:`autopilot.path.PathTracker.update`, calling :meth:`new_segment`
         first when that update switched waypoints (the companion's loop: tracker.update, then pilot.track)."""
-        if step.events:
-            self.new_segment()
         error = step.error
+        if step.events:
+            old = self._tangent if self._tangent is not None else error.tangent_rad
+            self.new_segment(math.remainder(error.tangent_rad - old, 2.0 * math.pi))
+        self._tangent = error.tangent_rad
         x = np.array([yaw_rate_rad_s, error.heading_error_rad, error.cross_track_m])
         return self.command(x, previous_command, dt, speed_m_s)
 
@@ -200,19 +225,52 @@ class MpcPilot:
             It bounds the rudder change of this step (rate limit * dt); the prediction keeps the configured sample
             time.
         speed_m_s : measured speed over ground along the path; the MPC is re-discretised when it differs from the
-            model's U by more than ``config.speed_tolerance``, and the drift filter uses it as it is
+            model's U by more than ``config.speed_tolerance``, and the estimators use it as it is
         """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be > 0 s since the previous measurement, got {dt!r}")
         r, psi, e = (float(v) for v in x)
+        if not (math.isfinite(r) and math.isfinite(psi) and math.isfinite(e)):
+            raise ValueError(f"measured state x must be 3 finite values (r, psi_bar, e), got {x!r}")
+        if not math.isfinite(previous_command):
+            raise ValueError(f"previous_command must be finite, got {previous_command!r}")
         if speed_m_s is not None:
             self.mpc.set_speed(speed_m_s)
         speed = self.mpc.model.U if speed_m_s is None else speed_m_s
+        if self.estimator is not None:
+            return self._command_estimated(r, psi, e, previous_command, dt, speed)
         d_hat = self.observer.update(r, previous_command, dt).disturbance if self.config.use_observer else 0.0
         v_hat = self.drift.update(e, psi, speed, dt).drift_m_s if self.config.use_drift else 0.0
         result = self.mpc.step(x, d_hat, v_hat, previous_command, dt)
         self.statuses[result.status] += 1
         return PilotOutput(result.command_rad, d_hat, v_hat, result.fallback, result.status)
+
+    def _command_estimated(
+        self, r: float, psi: float, e: float, previous_command: float, dt: float, speed: float
+    ) -> PilotOutput:
+        est = self.estimator
+        assert est is not None
+        est.set_speed(speed)
+        if not est.initialised:
+            self._time_s = 0.0
+            est.initialise(0.0, e, psi, r, previous_command)
+        else:
+            self._time_s += dt
+            est.predict(self._time_s, previous_command)
+            if self._pending_rotation is not None:  # re-express the prediction on the new leg
+                rotation = self._pending_rotation
+                est.reframe(e, float(est.x[1]) - rotation, rotation, self.sensors.position_std_m**2)
+            est.update_cross_track(e)
+            est.update_heading_error(psi)
+            est.update_yaw_rate(r)
+        self._pending_rotation = None
+        estimate = est.estimate()
+        x_hat = np.array([estimate.yaw_rate_rad_s, estimate.heading_error_rad, estimate.cross_track_m])
+        d_hat = estimate.disturbance if self.config.use_observer else 0.0
+        v_hat = estimate.drift_m_s if self.config.use_drift else 0.0
+        result = self.mpc.step(x_hat, d_hat, v_hat, previous_command, dt)
+        self.statuses[result.status] += 1
+        return PilotOutput(result.command_rad, d_hat, v_hat, result.fallback, result.status, estimate)
 
 
 class LosPidPilot:

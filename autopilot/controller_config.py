@@ -16,6 +16,7 @@ import numpy as np
 
 from autopilot.baseline import LosPidConfig
 from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
+from autopilot.estimator import EstimatorTuning
 
 
 class SolverKind(Enum):
@@ -71,6 +72,9 @@ class ControllerConfig:
         the boat spins. Capping e is the MPC's analogue of the atan in line-of-sight guidance.
     speed_tolerance : relative change of the measured speed beyond which the prediction is re-discretised for it
         (``Mpc.set_speed``); smaller changes keep the current matrices
+    estimator : if set, the Kalman filter of ``autopilot.estimator`` (with this tuning) is what the MPC sees: the
+        filtered (r, psi_bar, e), its yaw disturbance and lateral drift, instead of the raw measurement with the
+        observer (10) and the drift filter (None: the paper's arrangement, kept to reproduce Fig. 6)
     """
 
     name: str
@@ -88,6 +92,7 @@ class ControllerConfig:
     drift_measurement_std_m: float = 0.05
     cross_track_cap_m: float | None = None
     speed_tolerance: float = 0.05
+    estimator: EstimatorTuning | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0.0):
@@ -139,6 +144,7 @@ RECOMMENDED = ControllerConfig(
     observer_convergence_s=0.3,
     use_drift=True,
     cross_track_cap_m=2.0,
+    estimator=EstimatorTuning(),
 )
 
 #: The LOS + PID baseline, tuned by a grid search on the Fig. 6 scenario (lookahead 1.5-8 m, heading poles 1-8 rad/s,

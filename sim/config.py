@@ -20,10 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.config import HEU3, HEU3_BEAM_M, HEU3_INERTIA_KG_M2, HEU3_LENGTH_M, HEU3_MASS_KG
+from autopilot.sensors import SENSOR_PRESETS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
 
 VESSEL_MODELS = ("nomoto", "3dof")
+SENSOR_PRESET_NAMES = tuple(SENSOR_PRESETS)
 
 
 class ConfigError(ValueError):
@@ -148,12 +150,15 @@ class EnvironmentConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Noise of the on-board sensors (white, seeded), standard deviations."""
+    """The on-board sensors as the flight controller reports them: a preset of ``autopilot.sensors`` (Gauss-Markov
+    plus white position error, GNSS update rate, heading noise, gyro noise and bias; the companion's estimator
+    knows the same presets), plus optional extra white noise on top of it (standard deviations)."""
 
-    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "GPS horizontal position noise (per axis)")
-    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "GPS ground speed noise")
-    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "compass heading noise")
-    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "gyro yaw rate noise")
+    preset: str = field(default="gnss", metadata={"choices": SENSOR_PRESET_NAMES, "doc": "sensor-noise preset"})
+    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "extra white GPS position noise (per axis)")
+    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
+    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
+    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
 
     def __post_init__(self) -> None:
         _check_fields(self, "sensors")

@@ -1,8 +1,16 @@
-"""On-board sensors: GPS position and velocity, compass heading, gyro yaw rate, with seeded white noise.
+"""On-board sensors as a flight controller reports them: GNSS position and velocity, heading, gyro yaw rate, seeded.
 
 ``Measurement`` is what the flight controller knows about the boat (and puts into GLOBAL_POSITION_INT, ATTITUDE,
-VFR_HUD, GPS_RAW_INT ...). Noise is zero-mean Gaussian with the standard deviations of ``SensorConfig``; with all of
-them zero the measurement is the true state.
+VFR_HUD, GPS_RAW_INT ...). The noise follows a preset of :mod:`autopilot.sensors` (the companion's estimator knows
+the same presets), per axis:
+
+    position = true + b_p + w_p,   b_p(t + h) = a b_p(t) + sigma_gm sqrt(1 - a^2) xi,   a = exp(-h / tau_p)
+
+a first-order Gauss-Markov wander b_p (the EKF's smoothing and lag, multipath) and a white part w_p drawn anew at
+each GNSS update and held until the next (the EKF's output moves with the boat between fixes, its error jumps at a
+fix); the velocity error likewise. Heading carries white noise at every reading; the gyro white noise plus a bias
+(drawn once from the preset's turn-on spread, then a random walk). ``SensorConfig``'s extra white standard
+deviations are added on top. With the ``ideal`` preset and no extra noise the measurement is the true state.
 """
 
 from __future__ import annotations
@@ -12,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.sensors import sensor_preset
 from sim.config import SensorConfig
 from sim.vessel import ActuatorCommand, VesselState
 from usvcore.geo import LocalFrame
@@ -39,15 +48,67 @@ class Measurement:
 
 
 class Sensors:
-    """Turns the true state into a noisy ``Measurement``; all noise from one seeded Generator."""
+    """Turns the true state into a noisy ``Measurement``; all noise from one seeded Generator.
+
+    The noise processes advance with the simulated time between readings (several readings at one instant see
+    the same errors except the heading's and gyro's white parts)."""
 
     def __init__(self, cfg: SensorConfig, frame: LocalFrame, rng: np.random.Generator):
         self.cfg = cfg
         self.frame = frame
         self._rng = rng
-        self._heading_std = math.radians(cfg.heading_noise_deg)
-        self._rate_std = math.radians(cfg.yaw_rate_noise_deg_s)
-        self._noisy = any((cfg.gps_noise_m, cfg.gps_speed_noise_m_s, cfg.heading_noise_deg, cfg.yaw_rate_noise_deg_s))
+        model = sensor_preset(cfg.preset)
+        self.model = model
+        self._white_pos = math.hypot(model.position_white_m, cfg.gps_noise_m)
+        self._white_vel = math.hypot(model.velocity_std_m_s, cfg.gps_speed_noise_m_s)
+        self._heading_std = math.hypot(model.heading_std_rad, math.radians(cfg.heading_noise_deg))
+        self._rate_std = math.hypot(model.gyro_std_rad_s, math.radians(cfg.yaw_rate_noise_deg_s))
+        self._wander = model.position_wander_m
+        self._wander_time = model.position_wander_time_s
+        self._bias_walk = model.gyro_bias_walk_rad_s_sqrt_s
+        self._fix_period = 1.0 / model.gnss_rate_hz
+        self._noisy = any((self._white_pos, self._white_vel, self._heading_std, self._rate_std, self._wander,
+                           model.gyro_bias_rad_s, self._bias_walk))  # fmt: skip
+        # state of the noise processes: wander (n, e), held white fix errors (pos n, e, vel n, e), gyro bias
+        self._time: float | None = None
+        self._next_fix = -math.inf
+        self._wander_ne = [0.0, 0.0]
+        self._fix = [0.0, 0.0, 0.0, 0.0]
+        self._bias = 0.0
+        if self._noisy:
+            if self._wander:
+                self._wander_ne = [self._wander * float(v) for v in rng.standard_normal(2)]
+            self._bias = model.gyro_bias_rad_s * float(rng.standard_normal())
+
+    @property
+    def gyro_bias_rad_s(self) -> float:
+        """The gyro's bias now (for comparing with the companion's estimate)."""
+        return self._bias
+
+    @property
+    def position_error_ne_m(self) -> tuple[float, float]:
+        """The reported position's error now (wander plus the held white part), north and east."""
+        return self._wander_ne[0] + self._fix[0], self._wander_ne[1] + self._fix[1]
+
+    def _advance(self, time_s: float) -> None:
+        rng = self._rng
+        h = 0.0 if self._time is None else max(0.0, time_s - self._time)
+        self._time = time_s
+        if h > 0.0:
+            if self._wander:
+                a = math.exp(-h / self._wander_time)
+                k = self._wander * math.sqrt(1.0 - a * a)
+                n = rng.standard_normal(2)
+                self._wander_ne = [a * self._wander_ne[0] + k * float(n[0]), a * self._wander_ne[1] + k * float(n[1])]
+            if self._bias_walk:
+                self._bias += self._bias_walk * math.sqrt(h) * float(rng.standard_normal())
+        if time_s >= self._next_fix:  # a new GNSS fix: new white errors, held until the next one
+            n = rng.standard_normal(4)
+            wp, wv = self._white_pos, self._white_vel
+            self._fix = [wp * float(n[0]), wp * float(n[1]), wv * float(n[2]), wv * float(n[3])]
+            # fixes on the receiver's own grid (a late reading does not shift it)
+            period = self._fix_period
+            self._next_fix = (math.floor(time_s / period + 1e-9) + 1.0) * period
 
     def measure(
         self, time_s: float, state: VesselState, command: ActuatorCommand, current_ne: tuple[float, float]
@@ -58,13 +119,16 @@ class Sensors:
         ve = state.u_m_s * s + state.v_m_s * c + current_ne[1]
         north, east, heading, rate = state.north_m, state.east_m, psi, state.r_rad_s
         if self._noisy:
-            n = self._rng.standard_normal(6)
-            north += self.cfg.gps_noise_m * n[0]
-            east += self.cfg.gps_noise_m * n[1]
-            vn += self.cfg.gps_speed_noise_m_s * n[2]
-            ve += self.cfg.gps_speed_noise_m_s * n[3]
-            heading = math.atan2(math.sin(psi + self._heading_std * n[4]), math.cos(psi + self._heading_std * n[4]))
-            rate += self._rate_std * n[5]
+            self._advance(time_s)
+            fix, wander = self._fix, self._wander_ne
+            north += wander[0] + fix[0]
+            east += wander[1] + fix[1]
+            vn += fix[2]
+            ve += fix[3]
+            n = self._rng.standard_normal(2)
+            noisy_heading = psi + self._heading_std * float(n[0])
+            heading = math.atan2(math.sin(noisy_heading), math.cos(noisy_heading))
+            rate += self._bias + self._rate_std * float(n[1])
         lat, lon = self.frame.to_wgs84(north, east)
         return Measurement(
             time_s=time_s, lat_deg=lat, lon_deg=lon, north_m=north, east_m=east, heading_rad=heading,

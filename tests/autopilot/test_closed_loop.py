@@ -214,19 +214,32 @@ def test_mpc_pilot_reset_and_new_segment():
     from autopilot.controller_config import RECOMMENDED
 
     pilot = MpcPilot(HEU3, RECOMMENDED)
-    for k in range(30):  # drifting 0.1 m/s to the right while pointing along the path
-        pilot.command(np.array([0.0, 0.0, 0.1 * 0.1 * k]), 0.0, 0.1)
-    assert pilot.drift.drift > 0.05 and pilot.statuses[MpcStatus.OPTIMAL] == 30
-    pilot.observer.update(0.01, 0.0, 0.1)
-    estimate = pilot.observer.estimate
-    pilot.new_segment()  # the cross-track error now jumps to another leg's: drift restarts, d_hat stays
-    assert pilot.drift.drift == 0.0 and pilot.observer.estimate == estimate
-    out = pilot.command(np.array([0.0, 1.2, -20.0]), 0.0, 0.1)
-    assert out.drift_estimate_m_s == 0.0  # the jump did not become a drift
+    assert pilot.estimator is not None  # the recommended MPC sees the Kalman filter's estimate, not the measurement
+    for k in range(100):  # drifting 0.1 m/s to the right while pointing along the path
+        out = pilot.command(np.array([0.0, 0.0, 0.1 * 0.1 * k]), 0.0, 0.1)
+    assert out.drift_estimate_m_s > 0.05 and pilot.statuses[MpcStatus.OPTIMAL] == 100
+    assert out.estimate is not None and out.estimate.drift_m_s == out.drift_estimate_m_s
+    disturbance = out.estimate.disturbance
+    pilot.new_segment(math.pi / 2)  # a 90 degree starboard corner: the state is re-expressed on the new leg
+    out = pilot.command(np.array([0.0, -math.pi / 2, -20.0]), 0.0, 0.1)
+    assert abs(out.drift_estimate_m_s) < 0.02  # the drift across the old leg is along the new one
+    assert out.estimate.cross_track_m == pytest.approx(-20.0, abs=0.5)  # the jump did not become a drift
+    assert out.estimate.heading_error_rad == pytest.approx(-math.pi / 2, abs=0.05)
+    assert out.estimate.disturbance == pytest.approx(disturbance, abs=0.05)
     pilot.reset()
-    assert pilot.observer.estimate == 0.0 and sum(pilot.statuses.values()) == 0
+    assert sum(pilot.statuses.values()) == 0 and not pilot.estimator.initialised
     with pytest.raises(ValueError, match="dt must be > 0 s since the previous measurement, got 0.0"):
         pilot.command(np.zeros(3), 0.0, 0.0)
+
+
+def test_paper_configuration_keeps_the_observer_and_drift_filter_on_the_raw_measurement():
+    pilot = MpcPilot(HEU3_PAPER, PAPER)
+    assert pilot.estimator is None
+    for k in range(30):
+        out = pilot.command(np.array([0.01, 0.0, 0.0]), 0.0, 0.08)
+    assert out.estimate is None and out.disturbance_estimate == pilot.observer.estimate
+    pilot.new_segment()
+    assert pilot.drift.drift == 0.0
 
 
 def test_mpc_pilot_follows_a_waypoint_path_with_irregular_telemetry_and_a_speed_change():

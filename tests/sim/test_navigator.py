@@ -22,9 +22,11 @@ NAV_DT_S = 0.1
 
 
 def make_world(home: tuple[float, float], model: str = "3dof", **environment) -> World:
+    """A world with ideal sensors (these tests measure the navigator's own geometry; noisy sensors are tested apart)."""
     cfg = with_overrides(
         SimConfig(), vessel={"model": model, "max_speed_m_s": 6.0, "max_thrust_n": 150.0},
-        environment=environment, home_lat_deg=home[0], home_lon_deg=home[1], physics_dt_s=0.05,
+        environment=environment, sensors={"preset": "ideal"}, home_lat_deg=home[0], home_lon_deg=home[1],
+        physics_dt_s=0.05,
     )  # fmt: skip
     return World(cfg)
 

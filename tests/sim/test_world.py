@@ -12,7 +12,17 @@ from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
 ROUGH = {"current_speed_m_s": 0.3, "wind_speed_m_s": 6.0, "gust_std_m_s": 1.5, "wave_height_m": 0.3}
-NOISY = {"gps_noise_m": 1.0, "heading_noise_deg": 2.0, "yaw_rate_noise_deg_s": 0.5, "gps_speed_noise_m_s": 0.1}
+#: white noise only: the ideal preset plus extra white noise
+NOISY = {"preset": "ideal", "gps_noise_m": 1.0, "heading_noise_deg": 2.0, "yaw_rate_noise_deg_s": 0.5,
+         "gps_speed_noise_m_s": 0.1}  # fmt: skip
+IDEAL = {"preset": "ideal"}
+
+
+def readings(world: World, n: int, period_s: float = 0.1) -> list:
+    """``n`` sensor readings of the world's present state, ``period_s`` apart on the sensors' clock (each one a new
+    GNSS fix: the ideal preset's rate is 50 Hz)."""
+    current = world.environment.current_ne()
+    return [world.sensors.measure(k * period_s, world.state, world.command, current) for k in range(n)]
 
 
 def run(world: World, seconds: float, dt: float = 0.1) -> list:
@@ -56,21 +66,22 @@ def test_step_sub_steps_at_physics_dt_and_advances_the_clock():
 
 
 def test_measurement_is_the_truth_without_noise_and_noisy_with_it():
-    world = World(SimConfig())
+    world = World(with_overrides(SimConfig(), sensors=IDEAL))
     world.set_state(VesselState(north_m=100.0, east_m=-50.0, heading_rad=1.0, u_m_s=1.5, r_rad_s=0.05))
     m = world.measure()
     assert world.frame.to_ne(m.lat_deg, m.lon_deg) == pytest.approx((100.0, -50.0), abs=1e-6)
     assert (m.heading_rad, m.yaw_rate_rad_s, m.ground_speed_m_s) == pytest.approx((1.0, 0.05, 1.5))
     assert m.course_rad == pytest.approx(1.0)
     noisy = World(with_overrides(SimConfig(), sensors=NOISY))
-    samples = [noisy.measure() for _ in range(3000)]
+    samples = readings(noisy, 3000)
     assert np.std([s.north_m for s in samples]) == pytest.approx(1.0, rel=0.1)
     assert np.std([s.heading_rad for s in samples]) == pytest.approx(math.radians(2.0), rel=0.1)
     assert np.std([s.yaw_rate_rad_s for s in samples]) == pytest.approx(math.radians(0.5), rel=0.1)
 
 
 def test_current_shows_as_course_over_ground_and_disturbance_is_reported():
-    world = World(with_overrides(SimConfig(), environment={"current_speed_m_s": 0.5, "current_to_deg": 90.0}))
+    world = World(with_overrides(SimConfig(), environment={"current_speed_m_s": 0.5, "current_to_deg": 90.0},
+                                 sensors=IDEAL))  # fmt: skip
     world.set_state(VesselState(u_m_s=1.0))
     m = world.measure()
     assert m.course_rad == pytest.approx(math.atan2(0.5, 1.0))
@@ -121,7 +132,7 @@ def test_the_sea_is_the_same_whatever_the_step_sizes():
 def test_sensor_noise_on_each_axis_is_independent_and_heading_stays_wrapped():
     world = World(with_overrides(SimConfig(), sensors=NOISY))
     world.set_state(VesselState(heading_rad=math.pi - 1e-3, u_m_s=1.0))
-    samples = [world.measure() for _ in range(3000)]
+    samples = readings(world, 3000)
     north = np.array([s.north_m for s in samples])
     east = np.array([s.east_m for s in samples])
     assert np.std(east) == pytest.approx(1.0, rel=0.1)
