@@ -10,9 +10,20 @@ the heading tracking error with derivative on the measured yaw rate (no derivati
 
     delta = -(kp (psi_bar - psi_bar_d) + ki integral(psi_bar - psi_bar_d) + kd r)
 
-tuned by pole placement on the Nomoto model T r' + r = K delta: kp = T wn^2 / K, kd = (2 zeta wn T - 1) / K,
-ki = kp wn / 10, with anti-windup (the integrator is frozen while the rudder is saturated). The command is clamped
-to the same rudder angle and rate limits as the MPC.
+tuned by pole placement on the Nomoto model T r' + r = K delta: kp = T wn^2 / K, kd = max(2 zeta wn T - 1, 0) / K,
+ki = kp wn * integral_ratio, with anti-windup (the integrator is frozen while the rudder is saturated). The command
+is clamped to the same rudder angle and rate limits as the MPC.
+
+Gains that follow the boat. A heading loop faster than the rudder can move is not a controller but a relay: with
+the proportional gain kp = T wn^2 / K, a heading error of psi_typ asks for kp psi_typ of rudder, which must stay
+within the angle limit, and moving it within about 1 / wn must stay within the servo rate rho:
+
+    wn <= sqrt(K delta_max / (T psi_typ)),     wn^3 <= rho K / (T psi_typ)
+
+So the configured wn is an upper bound, lowered to what the boat's K, T and the servo allow (the literal-K boat keeps
+6 rad/s; the physical one, K 57 times smaller, gets about 1.6 rad/s instead of chattering at full rudder). The
+line-of-sight loop must stay slower than the heading loop (U / Delta <= wn / 3), so the lookahead grows with it:
+Delta = max(lookahead_m, 3 U / wn).
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ class LosPidConfig:
     natural_frequency_rad_s, damping : closed-loop heading poles wn, zeta
     integral_ratio : ki = kp * wn * integral_ratio
     rudder_limit_rad, rudder_rate_limit_rad_s : actuator limits
+    typical_heading_error_rad : psi_typ of the bandwidth bounds (module docstring)
     """
 
     lookahead_m: float
@@ -43,6 +55,7 @@ class LosPidConfig:
     integral_ratio: float = 0.1
     rudder_limit_rad: float = RUDDER_LIMIT_RAD
     rudder_rate_limit_rad_s: float = RUDDER_RATE_LIMIT_RAD_S
+    typical_heading_error_rad: float = math.radians(10.0)
 
     def __post_init__(self) -> None:
         for name in (
@@ -51,6 +64,7 @@ class LosPidConfig:
             "damping",
             "rudder_limit_rad",
             "rudder_rate_limit_rad_s",
+            "typical_heading_error_rad",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -59,21 +73,32 @@ class LosPidConfig:
             raise ValueError(f"integral_ratio must be finite and >= 0, got {self.integral_ratio!r}")
 
 
+def heading_bandwidth(model: NomotoModel, config: LosPidConfig) -> float:
+    """wn: the configured natural frequency, lowered to what the rudder's angle and rate limits allow on this boat
+    (module docstring)."""
+    if model.K == 0.0:
+        raise ValueError("the Nomoto gain K must be non-zero to tune the heading PID")
+    k, t, psi = abs(model.K), model.T, config.typical_heading_error_rad
+    by_angle = math.sqrt(k * config.rudder_limit_rad / (t * psi))
+    by_rate = (config.rudder_rate_limit_rad_s * k / (t * psi)) ** (1.0 / 3.0)
+    return min(config.natural_frequency_rad_s, by_angle, by_rate)
+
+
 @dataclass(frozen=True)
 class PidGains:
     kp: float
     ki: float
     kd: float
+    natural_frequency_rad_s: float = math.nan  # the wn the gains were placed for
 
     @classmethod
     def for_model(cls, model: NomotoModel, config: LosPidConfig) -> PidGains:
-        """Pole placement on the Nomoto heading model (see module docstring)."""
-        if model.K == 0.0:
-            raise ValueError("the Nomoto gain K must be non-zero to tune the heading PID")
-        wn, zeta, t, k = config.natural_frequency_rad_s, config.damping, model.T, model.K
+        """Pole placement on the Nomoto heading model at :func:`heading_bandwidth` (see module docstring)."""
+        wn = heading_bandwidth(model, config)
+        zeta, t, k = config.damping, model.T, model.K
         kp = t * wn * wn / k
-        kd = (2.0 * zeta * wn * t - 1.0) / k
-        return cls(kp=kp, ki=kp * wn * config.integral_ratio, kd=kd)
+        kd = max(2.0 * zeta * wn * t - 1.0, 0.0) / k
+        return cls(kp=kp, ki=kp * wn * config.integral_ratio, kd=kd, natural_frequency_rad_s=wn)
 
 
 class LosPidController:
@@ -82,13 +107,14 @@ class LosPidController:
     def __init__(self, model: NomotoModel, config: LosPidConfig) -> None:
         self.config = config
         self.gains = PidGains.for_model(model, config)
+        self.lookahead_m = max(config.lookahead_m, 3.0 * model.U / self.gains.natural_frequency_rad_s)
         self._integral = 0.0
 
     def reset(self) -> None:
         self._integral = 0.0
 
     def desired_heading_error(self, cross_track_m: float) -> float:
-        return -math.atan2(cross_track_m, self.config.lookahead_m)
+        return -math.atan2(cross_track_m, self.lookahead_m)
 
     def step(
         self, yaw_rate: float, heading_error: float, cross_track_m: float, previous_command: float, dt: float

@@ -169,8 +169,9 @@ class MpcPilot:
         self.sensors = sensors if sensors is not None else DEFAULT_SENSORS
         self.estimator: PathEstimator | None = None
         if config.estimator is not None:
+            # the kinematics simulated here have no sway (course = heading) and no velocity is measured: no sideslip
             self.estimator = PathEstimator(
-                model, self.sensors, config.estimator,
+                model, self.sensors, config.estimator.with_(sideslip_std_m_s=0.0),
                 rudder_limit_rad=config.rudder_limit_rad, rudder_rate_limit_rad_s=config.rudder_rate_limit_rad_s,
             )  # fmt: skip
         self.statuses: dict[MpcStatus, int] = dict.fromkeys(MpcStatus, 0)

@@ -2,16 +2,21 @@
 
 State (relative to the reference the boat follows: a straight leg or the turn's arc, see ``autopilot.reference``)
 
-    x = [e, psi_bar, r, v, d, b]
+    x = [e, psi_bar, r, v, d, b, s]
 
 cross-track error e (m, + = right), heading error psi_bar (rad), yaw rate r (rad/s), lateral drift v (m/s, + moves
-the boat right: current, leeway), yaw disturbance d (rad/s^2, the d of eq. 7) and gyro bias b (rad/s).
+the boat right: current, leeway), yaw disturbance d (rad/s^2, the d of eq. 7), gyro bias b (rad/s) and the hull's
+sideslip s (m/s): a real hull's velocity does not point along its heading while it yaws (sway lags the bow), so
+the course over ground and the heading differ by a quickly varying amount that a slowly varying drift must not
+absorb (it would feed the MPC's crab-angle target and close a loop through the rudder).
 
 Model: the paper's error model (eq. 1-7) with the Serret-Frenet curvature term and the drift of ``autopilot.drift``,
 
-    e' = U sin(psi_bar) + v,   psi_bar' = r - kappa U,   r' = (K delta - r) / T + d,   v' = w_v,  d' = w_d,  b' = w_b
+    e' = U sin(psi_bar) + v + s,   psi_bar' = r - kappa U,   r' = (K delta - r) / T + d,
+    v' = w_v,  d' = w_d,  b' = w_b,  s' = -s / tau_s + w_s
 
-with kappa the reference's curvature (eq. 1; 0 on a straight leg) and the random walks w_v, w_d, w_b. Over an
+with kappa the reference's curvature (eq. 1; 0 on a straight leg), the random walks w_v, w_d, w_b and the
+sideslip a first-order Gauss-Markov process (correlation time tau_s, about the sway time constant). Over an
 interval dt with the rudder delta and d held (zero-order hold, as in eq. 14) the yaw channel is integrated exactly,
 
     r+ = phi r + (1 - phi) w,   psi_bar+ = psi_bar + a r + c w - kappa U dt,   phi = exp(-dt/T), a = T (1 - phi),
@@ -19,7 +24,8 @@ interval dt with the rudder delta and d held (zero-order hold, as in eq. 14) the
 
 and e to first order in the heading change over the interval (exact for psi_bar constant):
 
-    e+ = e + v dt + U [sin(psi_bar) dt + cos(psi_bar) (T c r + (dt^2/2 - T c) w - kappa U dt^2 / 2)].
+    e+ = e + v dt + s tau_s (1 - exp(-dt/tau_s)) + U [sin(psi_bar) dt + cos(psi_bar) (T c r + (dt^2/2 - T c) w
+         - kappa U dt^2 / 2)].
 
 Long gaps are integrated in steps of at most ``MAX_PREDICT_STEP_S``. The rudder delta is the servo's mean position
 over the interval: it moves from where it was towards the command at most at the rudder rate limit (the servo the
@@ -30,7 +36,7 @@ Measurements (each optional: a sample may carry any subset, at irregular times):
     cross-track e_m = e + n_e          (position through the reference's geometry)
     heading     psi_m = psi_bar + n_h  (ATTITUDE.yaw minus the reference's tangent)
     gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
-    lateral ground velocity  v_m = U sin(psi_bar) + v + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
+    lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
 
 fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``. The yaw
 disturbance's random walk is tuned in rudder-equivalent units (d = K / T delta_eq), so one tuning fits boats whose K
@@ -44,7 +50,7 @@ the new reference's normal; the unknown along-track part adds variance), r, d an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,8 +59,8 @@ from autopilot.nomoto import NomotoModel
 from autopilot.sensors import SensorModel
 
 #: state layout
-E, PSI, R, V, D, B = range(6)
-N_STATES = 6
+E, PSI, R, V, D, B, S = range(7)
+N_STATES = 7
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
 #: measurement variances never go below these (a perfect sensor still leaves the filter well-conditioned)
@@ -73,6 +79,8 @@ class EstimatorTuning:
     cross_track_model_std : white lateral velocity the model misses (sway in turns), m/s per sqrt(Hz)
     initial_drift_std_m_s, initial_rudder_equivalent_std_rad : prior standard deviations of v and d (d in
         rudder-equivalent units)
+    sideslip_std_m_s, sideslip_time_s : stationary standard deviation and correlation time of the sideslip s; a
+        standard deviation of 0 removes it (a plant whose course is its heading, such as the paper's kinematics)
     """
 
     drift_walk_m_s_sqrt_s: float = 0.03
@@ -81,11 +89,19 @@ class EstimatorTuning:
     cross_track_model_std: float = 0.02
     initial_drift_std_m_s: float = 0.3
     initial_rudder_equivalent_std_rad: float = 0.05
+    sideslip_std_m_s: float = 0.1
+    sideslip_time_s: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
-                raise ValueError(f"estimator tuning {name} must be finite and > 0, got {value!r}")
+            bad = isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+            if bad or value < 0.0 or (value == 0.0 and name != "sideslip_std_m_s"):
+                allowed = ">= 0" if name == "sideslip_std_m_s" else "> 0"
+                raise ValueError(f"estimator tuning {name} must be finite and {allowed}, got {value!r}")
+
+    def with_(self, **changes: float) -> EstimatorTuning:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -101,8 +117,9 @@ class NavEstimate:
     drift_m_s : lateral drift v
     disturbance : yaw disturbance d (rad/s^2, units of autopilot.observer)
     gyro_bias_rad_s : b
-    covariance : (6, 6) covariance of (e, psi_bar, r, v, d, b)
+    covariance : (7, 7) covariance of (e, psi_bar, r, v, d, b, s)
     initialised : False until a sample with position and heading arrived (the values are then zeros)
+    sideslip_m_s : s, the lateral velocity of the hull's sideslip
     """
 
     time_s: float
@@ -114,16 +131,18 @@ class NavEstimate:
     gyro_bias_rad_s: float
     covariance: np.ndarray
     initialised: bool = True
+    sideslip_m_s: float = 0.0
 
     @property
     def std(self) -> np.ndarray:
-        """Standard deviations of (e, psi_bar, r, v, d, b)."""
+        """Standard deviations of (e, psi_bar, r, v, d, b, s)."""
         return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
 
     @property
     def state(self) -> np.ndarray:
+        """(e, psi_bar, r, v, d, b, s), the covariance's order."""
         return np.array([self.cross_track_m, self.heading_error_rad, self.yaw_rate_rad_s, self.drift_m_s,
-                         self.disturbance, self.gyro_bias_rad_s])  # fmt: skip
+                         self.disturbance, self.gyro_bias_rad_s, self.sideslip_m_s])  # fmt: skip
 
 
 def servo_mean(position: float, command: float, rate_limit: float, dt: float) -> tuple[float, float]:
@@ -184,6 +203,7 @@ class PathEstimator:
             t.drift_walk_m_s_sqrt_s**2,
             (d_scale * t.rudder_equivalent_walk_rad_sqrt_s) ** 2,
             max(s.gyro_bias_walk_rad_s_sqrt_s, 1e-6) ** 2,
+            0.0,  # the sideslip's noise enters through its exact discretisation
         ])  # fmt: skip
         self._p0 = np.diag([
             self._r_e,
@@ -192,6 +212,7 @@ class PathEstimator:
             t.initial_drift_std_m_s**2,
             (d_scale * t.initial_rudder_equivalent_std_rad) ** 2,
             max(s.gyro_bias_rad_s, 1e-4) ** 2,
+            t.sideslip_std_m_s**2,
         ])  # fmt: skip
 
     def reset(self) -> None:
@@ -247,15 +268,19 @@ class PathEstimator:
     def _predict_step(self, dt: float, rudder: float, kappa: float) -> None:
         k, t = self.model.K, self.model.T
         u = self._speed
-        e, psi, r, v, d, _b = self.x.tolist()
+        e, psi, r, v, d, _b, slip = self.x.tolist()
         phi = math.exp(-dt / t)
         a = t * (1.0 - phi)
         c = dt - a
         w = k * rudder + t * d
         cos_p, sin_p = math.cos(psi), math.sin(psi)
         heading_change = t * c * r + (0.5 * dt * dt - t * c) * w - 0.5 * kappa * u * dt * dt
+        tau_s = self.tuning.sideslip_time_s
+        decay = math.exp(-dt / tau_s)
+        slip_integral = tau_s * (1.0 - decay)
         x = self.x
-        x[E] = e + v * dt + u * (sin_p * dt + cos_p * heading_change)
+        x[E] = e + v * dt + slip * slip_integral + u * (sin_p * dt + cos_p * heading_change)
+        x[S] = decay * slip
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
         f = np.eye(N_STATES)
@@ -267,7 +292,10 @@ class PathEstimator:
         f[PSI, D] = c * t
         f[R, R] = phi
         f[R, D] = (1.0 - phi) * t
+        f[E, S] = slip_integral
+        f[S, S] = decay
         q = np.diag(self._qc * dt)
+        q[S, S] = self.tuning.sideslip_std_m_s**2 * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
         # the (unknown) along-track part
         if kappa != 0.0:
@@ -287,10 +315,11 @@ class PathEstimator:
         self.x[PSI] = wrap_pi(self.x[PSI])
         return innovation * innovation / s
 
-    def update_cross_track(self, cross_track_m: float) -> float:
+    def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
+        """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
         h = np.zeros(N_STATES)
         h[E] = 1.0
-        return self._update(h, cross_track_m - self.x[E], self._r_e)
+        return self._update(h, cross_track_m - self.x[E], self._r_e * variance_scale)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
         h = np.zeros(N_STATES)
@@ -303,13 +332,16 @@ class PathEstimator:
         h[B] = 1.0
         return self._update(h, gyro_rad_s - self.x[R] - self.x[B], self._r_r)
 
-    def update_lateral_velocity(self, lateral_velocity_m_s: float) -> float:
-        """Ground velocity across the reference (+ = to the right), from the GNSS velocity."""
+    def update_lateral_velocity(self, lateral_velocity_m_s: float, variance_scale: float = 1.0) -> float:
+        """Ground velocity across the reference (+ = to the right), from the GNSS velocity; ``variance_scale`` as
+        for :meth:`update_cross_track`."""
         u, psi = self._speed, self.x[PSI]
         h = np.zeros(N_STATES)
         h[PSI] = u * math.cos(psi)
         h[V] = 1.0
-        return self._update(h, lateral_velocity_m_s - u * math.sin(psi) - self.x[V], self._r_vel)
+        h[S] = 1.0
+        innovation = lateral_velocity_m_s - u * math.sin(psi) - self.x[V] - self.x[S]
+        return self._update(h, innovation, self._r_vel * variance_scale)
 
     # -- reference changes -----------------------------------------------------------------------------------------
 
@@ -351,4 +383,5 @@ class PathEstimator:
             gyro_bias_rad_s=float(x[B]),
             covariance=self.P.copy(),
             initialised=self.initialised,
+            sideslip_m_s=float(x[S]),
         )

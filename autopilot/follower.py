@@ -25,7 +25,8 @@ from autopilot.controller_config import ControllerConfig
 from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
-from autopilot.path import PathTracker, Segment, WaypointPath, WaypointReached, segment_errors
+from autopilot.path import PathTracker, Segment, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
+from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from autopilot.sensors import DEFAULT_SENSORS, SensorModel
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
@@ -87,6 +88,15 @@ class FollowerStep:
     finished: bool
 
 
+def _fix_share(time_s: float, previous_s: float | None, rate_hz: float) -> float:
+    """How many times over a measurement's variance counts when samples come faster than the GNSS updates (the
+    flight controller repeats a fix's error until the next one): 1 / (rate * interval), at least 1."""
+    if previous_s is None:
+        return 1.0
+    interval = time_s - previous_s
+    return max(1.0, 1.0 / (rate_hz * interval)) if interval > 0.0 else 1.0
+
+
 def turning_radius_m(model: NomotoModel, config: ControllerConfig, fraction: float = TURN_RUDDER_FRACTION) -> float:
     """Steady turning radius U / (K delta) of the Nomoto model at ``fraction`` of the rudder limit."""
     rate = abs(model.K) * fraction * config.rudder_limit_rad
@@ -106,7 +116,7 @@ class PathFollower:
     turn_radius_m : turning radius for the wheel-over point; None: the model's at ``TURN_RUDDER_FRACTION`` of the
         rudder limit; 0: no turn anticipation
     acceptance_radius_m, start_index : as for :class:`autopilot.path.PathTracker`
-    tuning : the estimator's process noise (default ``EstimatorTuning()``)
+    tuning : the estimator's process noise (default: the controller's ``estimator``, else ``EstimatorTuning()``)
     """
 
     def __init__(
@@ -134,6 +144,8 @@ class PathFollower:
         self.turn_radius_m = float(turn_radius_m)
         self.tracker = PathTracker(path, acceptance_radius_m, start_index=start_index, turn_radius_m=turn_radius_m)
         self.mpc = Mpc(model, controller)
+        if tuning is None:
+            tuning = controller.estimator if controller.estimator is not None else EstimatorTuning()
         self.estimator = PathEstimator(
             model, sensors, tuning,
             rudder_limit_rad=controller.rudder_limit_rad, rudder_rate_limit_rad_s=controller.rudder_rate_limit_rad_s,
@@ -152,7 +164,12 @@ class PathFollower:
         self._speed_measured = False
         self._last_time: float | None = None
         self._last_position: tuple[float, float] | None = None
-        self._segment: Segment | None = None
+        self._piece: Piece | None = None
+        self._fillet: tuple[Segment, Arc, Segment] | None = None
+        self._ref: ReferenceError | None = None  # the boat on the reference at the last position
+        self._ref_time = 0.0
+        self._last_position_time: float | None = None
+        self._last_velocity_time: float | None = None
 
     @property
     def target_index(self) -> int:
@@ -167,14 +184,22 @@ class PathFollower:
         """The speed U the model uses now."""
         return self._speed
 
+    @property
+    def reference(self) -> Piece | None:
+        """The piece of the reference (a leg or a turn's fillet) the estimate is expressed on."""
+        return self._piece
+
     def set_target(self, index: int) -> None:
         """DO_JUMP / the operator changed the current item: steer from where the boat is to waypoint ``index``."""
         position = self._last_position
+        self._fillet = None
         if position is None:
             self.tracker.set_target(index)
-        else:
-            self.tracker.set_target(index, position[0], position[1])
-            self._switch_reference(position)
+            return
+        self.tracker.set_target(index, position[0], position[1])
+        segment = self.tracker.active_segment
+        if segment is not None:
+            self._switch_reference(Line(segment), position)
 
     def set_speed(self, speed_m_s: float) -> None:
         """DO_CHANGE_SPEED: the speed U of the model until the measured ground speed takes over again."""
@@ -190,33 +215,67 @@ class PathFollower:
         self.estimator.set_speed(speed)
         self.mpc.set_speed(speed)
 
-    # -- the step --------------------------------------------------------------------------------------------------
+    # -- the reference -------------------------------------------------------------------------------------------
 
-    def _estimated_pose(self, position: tuple[float, float]) -> tuple[float, float, float]:
-        """(north, east, heading) of the estimate on the current segment, at the measured along-track position."""
-        seg = self._segment
-        x = self.estimator.x
-        if seg is None or seg.is_degenerate:
-            return position[0], position[1], float(x[1])
-        along = (position[0] - seg.start_n) * seg.cos_t + (position[1] - seg.start_e) * seg.sin_t
-        e_hat = float(x[0])
-        north = seg.start_n + along * seg.cos_t - e_hat * seg.sin_t
-        east = seg.start_e + along * seg.sin_t + e_hat * seg.cos_t
-        return north, east, wrap_pi(seg.tangent_rad + float(x[1]))
+    def _select_piece(self, position: tuple[float, float]) -> Piece | None:
+        """The piece of the reference the boat at ``position`` is on: inside a planned turn its fillet (or the leg
+        before or after it), else the tracker's leg."""
+        if self._fillet is not None:
+            before, arc, after = self._fillet
+            progress = arc.errors(position[0], position[1], 0.0).progress_m
+            if progress < 0.0:
+                return Line(before)
+            if progress < arc.length_m:
+                return arc
+            self._fillet = None
+        segment = self.tracker.active_segment
+        return Line(segment) if segment is not None else None
 
-    def _switch_reference(self, position: tuple[float, float]) -> None:
-        """The tracker's segment changed: re-express the estimate on it."""
-        new = self.tracker.errors(position[0], position[1], 0.0)  # also fixes a go-to-point leg's start
-        new_segment = self.tracker.active_segment
-        old = self._segment
-        if old is None or not self.estimator.initialised:
-            self._segment = new_segment
+    def _switch_reference(self, piece: Piece, position: tuple[float, float]) -> None:
+        """Express the estimate on ``piece`` from now on: the estimated pose's errors to it (not a reset)."""
+        old = self._piece
+        self._piece = piece
+        if old is None or not self.estimator.initialised or old == piece:
             return
-        north, east, heading = self._estimated_pose(position)
-        self._segment = new_segment
-        err = segment_errors(new_segment, north, east, heading) if new_segment is not None else new
-        rotation = wrap_pi(err.tangent_rad - old.tangent_rad)
-        self.estimator.reframe(err.cross_track_m, err.heading_error_rad, rotation, self.sensors.position_std_m**2)
+        x = self.estimator.x
+        old_tangent = old.errors(position[0], position[1], 0.0).tangent_rad
+        north, east = old.pose(position[0], position[1], float(x[0]))
+        heading = wrap_pi(old_tangent + float(x[1]))
+        new = piece.errors(north, east, heading)
+        rotation = wrap_pi(new.tangent_rad - old_tangent)
+        self.estimator.reframe(new.cross_track_m, new.heading_error_rad, rotation, self.sensors.position_std_m**2)
+
+    def _curvature_preview(self, time_s: float) -> list[float] | None:
+        """kappa over the MPC's horizon from where the boat is on the reference (None: straight ahead)."""
+        ref, piece = self._ref, self._piece
+        if ref is None or piece is None:
+            return None
+        cfg = self.controller
+        travelled = self._speed * (time_s - self._ref_time)  # since the last position
+        if isinstance(piece, Arc):
+            ahead = curvature_ahead(0.0, piece, ref.remaining_m - travelled, self._speed, cfg.sample_time_s, cfg.np_)
+            return ahead if any(ahead) else None
+        arc: Arc | None = None
+        distance = math.inf
+        if self._fillet is not None:  # before the fillet's start on the old leg
+            arc = self._fillet[1]
+            distance = -arc.errors(*self._last_position_or_nan(), 0.0).progress_m - travelled
+        else:
+            target, last = self.tracker.target_index, len(self.path) - 1
+            segment = self.tracker.active_segment
+            if segment is not None and target < last and self.turn_radius_m > 0.0:
+                following = self.path.segments[target]
+                arc = fillet(segment, following, self.turn_radius_m)
+                if arc is not None:
+                    distance = ref.remaining_m - wheel_over_distance(self.turn_radius_m, segment, following) - travelled
+        if arc is None or distance * 1.0 > self._speed * cfg.sample_time_s * cfg.np_:
+            return None
+        return curvature_ahead(distance, arc, arc.length_m, self._speed, cfg.sample_time_s, cfg.np_)
+
+    def _last_position_or_nan(self) -> tuple[float, float]:
+        return self._last_position if self._last_position is not None else (math.nan, math.nan)
+
+    # -- the step --------------------------------------------------------------------------------------------------
 
     def step(self, sample: NavSample, applied_command: float) -> FollowerStep:
         """One control step on a fresh sample. ``applied_command`` is what the actuator held since the previous
@@ -237,43 +296,67 @@ class PathFollower:
             )
         previous_time = self._last_time
         self._last_time = sample.time_s
+        command = float(applied_command)
         est = self.estimator
-        if sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None:
+        has_velocity = sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
+        if has_velocity:
             self._measure_speed(sample, previous_time)
         if est.initialised:
-            est.predict(sample.time_s, float(applied_command))
+            kappa = self._piece.curvature_1_m if self._piece is not None else 0.0
+            est.predict(sample.time_s, command, kappa)
         position = None
         events: tuple[WaypointReached, ...] = ()
         if sample.north_m is not None and sample.east_m is not None:
             position = (float(sample.north_m), float(sample.east_m))
             self._last_position = position
+            before = self.tracker.active_segment
             heading = sample.heading_rad if sample.heading_rad is not None else 0.0
-            track = self.tracker.update(position[0], position[1], heading)
-            events = track.events
-            if self.tracker.active_segment is not self._segment:
-                self._switch_reference(position)
-        seg = self._segment
+            events = self.tracker.update(position[0], position[1], heading).events
+            if events:
+                self._fillet = None
+                after = self.tracker.active_segment
+                if len(events) == 1 and events[0].reason is SwitchReason.WHEEL_OVER and before is not None:
+                    assert after is not None
+                    arc = fillet(before, after, self.turn_radius_m)
+                    self._fillet = (before, arc, after) if arc is not None else None
+            piece = self._select_piece(position)
+            if piece is not None and piece != self._piece:
+                self._switch_reference(piece, position)
+        piece = self._piece
+        if piece is None or position is None and not est.initialised:
+            return self._waiting(sample.time_s, events)
+        ref = piece.errors(*position, 0.0) if position is not None else self._ref
+        if position is not None:
+            self._ref, self._ref_time = ref, sample.time_s
+        assert ref is not None
+        tangent = ref.tangent_rad
         if not est.initialised:
-            if position is None or sample.heading_rad is None or seg is None:
+            if sample.heading_rad is None or position is None:
                 return self._waiting(sample.time_s, events)
-            err = segment_errors(seg, position[0], position[1], sample.heading_rad)
-            est.initialise(sample.time_s, err.cross_track_m, err.heading_error_rad, sample.yaw_rate_rad_s,
-                           float(applied_command))  # fmt: skip
+            est.initialise(sample.time_s, ref.cross_track_m, wrap_pi(sample.heading_rad - tangent),
+                           sample.yaw_rate_rad_s, command)  # fmt: skip
+            self._last_position_time = sample.time_s
         else:
-            assert seg is not None  # initialised implies a segment
+            rate_hz = self.sensors.gnss_rate_hz
             if position is not None:
-                est.update_cross_track(segment_errors(seg, position[0], position[1], 0.0).cross_track_m)
+                est.update_cross_track(ref.cross_track_m, _fix_share(sample.time_s, self._last_position_time, rate_hz))
+                self._last_position_time = sample.time_s
             if sample.heading_rad is not None:
-                est.update_heading_error(wrap_pi(sample.heading_rad - seg.tangent_rad))
+                est.update_heading_error(wrap_pi(sample.heading_rad - tangent))
             if sample.yaw_rate_rad_s is not None:
                 est.update_yaw_rate(sample.yaw_rate_rad_s)
-            if sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None:
-                lateral = -sample.velocity_north_m_s * seg.sin_t + sample.velocity_east_m_s * seg.cos_t
-                est.update_lateral_velocity(lateral)
+            if has_velocity:
+                assert sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
+                lateral = -sample.velocity_north_m_s * math.sin(tangent) + sample.velocity_east_m_s * math.cos(tangent)
+                est.update_lateral_velocity(lateral, _fix_share(sample.time_s, self._last_velocity_time, rate_hz))
+        if has_velocity:
+            self._last_velocity_time = sample.time_s
         estimate = est.estimate()
         dt = sample.time_s - previous_time if previous_time is not None else self.controller.sample_time_s
         x = np.array([estimate.yaw_rate_rad_s, estimate.heading_error_rad, estimate.cross_track_m])
-        result = self.mpc.step(x, estimate.disturbance, estimate.drift_m_s, float(applied_command), dt)
+        preview = self._curvature_preview(sample.time_s)
+        result = self.mpc.step(x, estimate.disturbance, estimate.drift_m_s, command, dt,
+                               curvature=None if preview is None else np.array(preview))  # fmt: skip
         self.statuses[result.status] += 1
         return FollowerStep(result.command_rad, result.status, result.fallback, estimate, events,
                             self.tracker.target_index, self.tracker.finished)  # fmt: skip

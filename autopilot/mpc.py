@@ -22,6 +22,13 @@ equilibrium that keeps e = 0 is r = 0, psi_bar = psi_ss = -asin(v_hat / U), u_ss
 (0, psi_ss, 0) with the drift term w = -U psi_ss in the linear prediction (so that the prediction is in equilibrium
 there) and penalising rudder *change* instead of rudder removes the steady offsets of the paper's controller.
 
+Curvature (eq. 1's kappa term, beyond the paper's straight line). Along a curved reference the heading error
+moves by psi_bar' = r - kappa U (the tangent turns under the boat) and holding the path needs r = kappa U. With the
+reference's curvature kappa_i over each prediction step given (``Mpc.step(..., curvature=...)``, from the turn the
+path follower plans: ``autopilot.reference``), the prediction gains K_kappa kappa (the response of (r, psi_bar, e) to
+psi_bar' = -kappa U, exactly discretised: psi_bar += -kappa U dt, e += -kappa U^2 dt^2 / 2 per step) and the yaw-rate
+target of step i is kappa_i U: the turn is planned over the horizon, not discovered after the tangent turned.
+
 Far from the path. The linear prediction knows no sin(psi_bar): with a long horizon and a large e it plans heading
 changes of radians and the boat spins on the nonlinear kinematics. With ``cross_track_cap_m`` set (RECOMMENDED) the
 MPC sees e clipped to +/- the cap, so it closes in at a bounded intercept angle, as line-of-sight guidance does.
@@ -132,6 +139,7 @@ class MpcResult:
     problem: MpcProblem = field(repr=False, compare=False)
     state: np.ndarray = field(repr=False, compare=False)
     disturbance: float = field(repr=False, compare=False)
+    curvature: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @cached_property
     def inputs_rad(self) -> np.ndarray:
@@ -141,7 +149,9 @@ class MpcResult:
     @cached_property
     def predicted(self) -> np.ndarray:
         # computed on demand: the companion needs only the command every step
-        return self.problem.predict(self.state, self.moves_rad, self.disturbance, self.target.drift_term_m_s)
+        return self.problem.predict(
+            self.state, self.moves_rad, self.disturbance, self.target.drift_term_m_s, self.curvature
+        )
 
 
 def _zoh(model: NomotoModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -169,6 +179,9 @@ class MpcProblem:
     g: np.ndarray  # (Nc, 8): q = g @ p
     closed_form_gain: np.ndarray  # (Nc, 8): U = -hessian^-1 q
     difference: np.ndarray  # (Nc, Nc): M, first differences with u_{-1} moved to the bounds
+    k_kappa: np.ndarray  # (3 Np, Np): response to the reference curvature kappa_j held over step j
+    g_kappa: np.ndarray  # (Nc, Np): q += g_kappa @ kappa (prediction and yaw-rate target kappa U)
+    closed_form_kappa_gain: np.ndarray  # (Nc, Np): U += closed_form_kappa_gain @ kappa
 
     @classmethod
     def build(cls, model: NomotoModel, config: ControllerConfig) -> MpcProblem:
@@ -205,11 +218,31 @@ class MpcProblem:
         g[:, _P_U_SS] = -weights.r_rudder * np.ones(nc)
         g[:, _P_U_PREV] = -weights.r_rate * difference.T @ e_first
         closed_form_gain = -np.linalg.solve(hessian, g)
-        return cls(model, config, f, phi, t_d, s_w, hessian, g, closed_form_gain, difference)
+        u = model.U
+        gk = np.array([0.0, -u * dt, -0.5 * u * u * dt * dt])  # one step of psi_bar' = -kappa U, per unit kappa
+        k_kappa = np.zeros((3 * np_, np_))
+        for i in range(np_):
+            for j in range(i + 1):
+                k_kappa[3 * i : 3 * i + 3, j] = powers[i - j] @ gk
+        r_target = np.zeros((3 * np_, np_))
+        r_target[0::3, :] = np.eye(np_) * u  # the yaw rate that holds the curve: kappa_i U
+        g_kappa = phi_q @ (k_kappa - r_target)
+        closed_form_kappa_gain = -np.linalg.solve(hessian, g_kappa)
+        return cls(model, config, f, phi, t_d, s_w, hessian, g, closed_form_gain, difference, k_kappa, g_kappa,
+                   closed_form_kappa_gain)  # fmt: skip
 
-    def predict(self, x: np.ndarray, inputs: np.ndarray, disturbance: float, drift_term: float) -> np.ndarray:
-        """Predicted states (Np, 3) for the Nc moves ``inputs`` (eq. 16)."""
+    def predict(
+        self,
+        x: np.ndarray,
+        inputs: np.ndarray,
+        disturbance: float,
+        drift_term: float,
+        curvature: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Predicted states (Np, 3) for the Nc moves ``inputs`` (eq. 16), along a reference of ``curvature``."""
         y = self.f @ x + self.phi @ inputs + self.t_d * disturbance + self.s_w * drift_term
+        if curvature is not None:
+            y = y + self.k_kappa @ curvature
         return y.reshape(self.config.np_, 3)
 
 
@@ -401,6 +434,7 @@ class Mpc:
         drift_m_s: float = 0.0,
         previous_command: float = 0.0,
         dt: float | None = None,
+        curvature: np.ndarray | None = None,
     ) -> MpcResult:
         """One receding-horizon step (eq. 22).
 
@@ -413,6 +447,8 @@ class Mpc:
         dt : seconds since ``previous_command`` was given, if not the configured sample time (telemetry arrives
             irregularly): the first move may change the rudder by at most rate limit * dt. The prediction keeps its
             configured sample time.
+        curvature : the reference's curvature kappa (1/m, + = turning to starboard) over each of the Np prediction
+            steps, or None for a straight reference (module docstring, "Curvature")
         """
         x = np.asarray(x, dtype=float)
         values = x.tolist() if x.shape == (3,) else []
@@ -429,6 +465,14 @@ class Mpc:
             first_change = self.config.rudder_rate_limit_rad_s * dt
         else:
             raise ValueError(f"dt must be > 0 s since the previous command, got {dt!r}")
+        kappa = None
+        if curvature is not None:
+            kappa = np.asarray(curvature, dtype=float)
+            if kappa.shape != (self.config.np_,) or not math.isfinite(float(kappa.sum())):
+                raise ValueError(f"curvature must be {self.config.np_} finite values (one per prediction step), "
+                                 f"got {curvature!r}")  # fmt: skip
+            if not kappa.any():
+                kappa = None
         d = disturbance if self.config.use_observer else 0.0
         u_prev = min(max(previous_command, -self._limit), self._limit)
         target = self.target(d, drift_m_s)
@@ -444,14 +488,19 @@ class Mpc:
         limit, max_change = self._limit, self._max_change
         if self._solver is None:
             moves = problem.closed_form_gain @ p
+            if kappa is not None:
+                moves = moves + problem.closed_form_kappa_gain @ kappa
             projected, shifted = _project(moves.tolist(), u_prev, limit, max_change, first_change)
             status = MpcStatus.SATURATED if shifted > 1e-12 else MpcStatus.OPTIMAL
             feasible = np.array(projected)
-            return MpcResult(projected[0], status, False, feasible, target, "closed form", 0, problem, x, d)
+            return MpcResult(projected[0], status, False, feasible, target, "closed form", 0, problem, x, d, kappa)
         nc = self.config.nc
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
-        self._solver.update_vectors(problem.g @ p, self._lower, self._upper)
+        q = problem.g @ p
+        if kappa is not None:
+            q = q + problem.g_kappa @ kappa
+        self._solver.update_vectors(q, self._lower, self._upper)
         status_val, status_text, iterations, moves = self._solver.solve()
         moves_list = [] if moves is None else moves.tolist()
         usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
@@ -461,13 +510,17 @@ class Mpc:
             status = MpcStatus.INACCURATE
         else:
             # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits
-            fallback = project_moves(problem.closed_form_gain @ p, u_prev, limit, max_change, first_change)
+            unconstrained = problem.closed_form_gain @ p
+            if kappa is not None:
+                unconstrained = unconstrained + problem.closed_form_kappa_gain @ kappa
+            fallback = project_moves(unconstrained, u_prev, limit, max_change, first_change)
             return MpcResult(
-                float(fallback[0]), MpcStatus.FAILED, True, fallback, target, status_text, iterations, problem, x, d
-            )
+                float(fallback[0]), MpcStatus.FAILED, True, fallback, target, status_text, iterations, problem, x, d,
+                kappa,
+            )  # fmt: skip
         projected, shifted = _project(moves_list, u_prev, limit, max_change, first_change)  # tolerance-level
         if status is MpcStatus.OPTIMAL and shifted > PROJECTION_TOLERANCE_RAD:
             status = MpcStatus.INACCURATE  # "solved", yet outside its own bounds: say so, do not hide it
             status_text = f"{status_text}, moved {shifted:.2g} rad onto the limits"
         feasible = np.array(projected)
-        return MpcResult(projected[0], status, False, feasible, target, status_text, iterations, problem, x, d)
+        return MpcResult(projected[0], status, False, feasible, target, status_text, iterations, problem, x, d, kappa)
