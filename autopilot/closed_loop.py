@@ -27,12 +27,12 @@ import numpy as np
 from autopilot.baseline import LosPidConfig, LosPidController
 from autopilot.controller_config import ControllerConfig
 from autopilot.drift import DriftEstimator
-from autopilot.estimator import NavEstimate, PathEstimator
+from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
 from autopilot.path import TrackStep
-from autopilot.sensors import DEFAULT_SENSORS, SensorModel
+from autopilot.sensors import DEFAULT_SENSORS, IDEAL, SensorModel
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
 PAPER_INITIAL_STATE = (0.0, -45.0 / 57.3, 15.0)
@@ -81,6 +81,14 @@ class SensorNoise:
     @property
     def std(self) -> np.ndarray:
         return np.array([self.yaw_rate_std_rad_s, self.heading_std_rad, self.cross_track_std_m])
+
+
+def sensor_model(noise: SensorNoise, sample_time_s: float) -> SensorModel:
+    """The estimator's noise model for a scenario's white measurement noise at every sample (``IDEAL`` for none)."""
+    if not (noise.cross_track_std_m or noise.heading_std_rad or noise.yaw_rate_std_rad_s):
+        return IDEAL
+    return SensorModel(name="scenario", position_white_m=noise.cross_track_std_m, heading_std_rad=noise.heading_std_rad,
+                       gyro_std_rad_s=noise.yaw_rate_std_rad_s, gnss_rate_hz=1.0 / sample_time_s)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -275,14 +283,40 @@ class MpcPilot:
 
 
 class LosPidPilot:
-    """Line of sight + PID heading baseline."""
+    """Line of sight + PID heading baseline, on the raw measurement or, with ``sensors`` given, on the estimate of
+    the same Kalman filter as the recommended MPC (a fair comparison of the control laws under noise)."""
 
-    def __init__(self, model: NomotoModel, config: LosPidConfig, name: str = "LOS + PID") -> None:
+    def __init__(
+        self, model: NomotoModel, config: LosPidConfig, name: str = "LOS + PID", sensors: SensorModel | None = None
+    ) -> None:
         self.name = name
         self.controller = LosPidController(model, config)
+        self.estimator: PathEstimator | None = None
+        if sensors is not None:
+            self.estimator = PathEstimator(
+                model, sensors, EstimatorTuning(sideslip_std_m_s=0.0),
+                rudder_limit_rad=config.rudder_limit_rad, rudder_rate_limit_rad_s=config.rudder_rate_limit_rad_s,
+            )  # fmt: skip
+        self._time_s = 0.0
 
     def command(self, x: np.ndarray, previous_command: float, dt: float) -> PilotOutput:
-        return PilotOutput(self.controller.step(float(x[0]), float(x[1]), float(x[2]), previous_command, dt))
+        r, psi, e = float(x[0]), float(x[1]), float(x[2])
+        est = self.estimator
+        if est is None:
+            return PilotOutput(self.controller.step(r, psi, e, previous_command, dt))
+        if not est.initialised:
+            self._time_s = 0.0
+            est.initialise(0.0, e, psi, r, previous_command)
+        else:
+            self._time_s += dt
+            est.predict(self._time_s, previous_command)
+            est.update_cross_track(e)
+            est.update_heading_error(psi)
+            est.update_yaw_rate(r)
+        hat = est.estimate()
+        command = self.controller.step(hat.yaw_rate_rad_s, hat.heading_error_rad, hat.cross_track_m, previous_command,
+                                       dt)  # fmt: skip
+        return PilotOutput(command, hat.disturbance, hat.drift_m_s, estimate=hat)
 
 
 @dataclass(frozen=True)

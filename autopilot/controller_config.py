@@ -131,16 +131,19 @@ PAPER = ControllerConfig(
     name="paper", np_=3, nc=1, weights=MpcWeights(q=(5.0, 5.0, 5.0), r_rudder=5.0), observer_convergence_s=0.3
 )
 
-#: The project's default: longer horizon (2.4 s), rudder change penalised (not the rudder, so no offset), lateral
-#: drift estimate, offset-free target, e capped at 2 m for the linear prediction. Chosen on the Fig. 6 scenario from
-#: a small grid (q on r 0.2-5, q on psi_bar 5-100, q on e 5-20, cap 1-4 m, r_rate 1-20, observer 0.3-2 s): it
-#: settles from 15 m in about 11 s without overshoot, and r_rate 20 cuts rudder activity under sensor noise by a
-#: third against r_rate 5 at the same accuracy. It also holds the physical HEU-3 model (K = 0.42 1/s).
+#: The project's default: longer horizon (2.4 s), rudder change penalised (not the rudder, so no offset), the
+#: Kalman filter of autopilot.estimator between the measurements and the MPC (lateral drift, yaw disturbance, gyro
+#: bias), offset-free target, e capped at 2 m for the linear prediction. Chosen on the Fig. 6 scenario from a small
+#: grid (q on r 0.2-5, q on psi_bar 5-100, q on e 5-20, cap 1-4 m, r_rate 1-20, observer 0.3-2 s): it settles from
+#: 15 m in about 11 s without overshoot. r_rate was raised from 20 to 40 with the estimator (grid 20-100 on the
+#: noisy Fig. 6 scenario and the 3-DOF lawnmower): the physical-K boat's rudder travel under 0.5 m / 1 deg /
+#: 0.5 deg/s noise falls from 310 to 260 deg/min at the same accuracy. It also holds the physical HEU-3 model
+#: (K = 0.42 1/s).
 RECOMMENDED = ControllerConfig(
     name="recommended",
     np_=30,
     nc=10,
-    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=20.0),
+    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=40.0),
     observer_convergence_s=0.3,
     use_drift=True,
     cross_track_cap_m=2.0,

@@ -71,6 +71,12 @@ _MIN_STD = {"e": 1e-3, "psi": 1e-4, "r": 1e-4, "vel": 1e-3}
 class EstimatorTuning:
     """Process noise and priors of the filter (the measurement noise comes from the sensor model).
 
+    The defaults were chosen on the paper's scenario with 0.5 m / 1 deg / 0.5 deg/s white noise (literal and
+    physical K) and on the 3-DOF boat's lawnmower with an ordinary GNSS and a 0.2 m/s current (drift walk
+    0.001-0.03, rudder-equivalent walk 0.01-0.05, sideslip 0.1-0.2 m/s): a slow drift walk is what keeps the
+    position noise out of the crab-angle target; the lateral ground velocity still finds a new current in about
+    20 s and re-learns it within seconds after a corner (its across-track part is unknown there).
+
     Parameters
     ----------
     drift_walk_m_s_sqrt_s : random walk of the lateral drift v
@@ -83,13 +89,13 @@ class EstimatorTuning:
         standard deviation of 0 removes it (a plant whose course is its heading, such as the paper's kinematics)
     """
 
-    drift_walk_m_s_sqrt_s: float = 0.03
-    rudder_equivalent_walk_rad_sqrt_s: float = 0.03
+    drift_walk_m_s_sqrt_s: float = 0.001
+    rudder_equivalent_walk_rad_sqrt_s: float = 0.02
     yaw_rate_model_std: float = 0.002
-    cross_track_model_std: float = 0.02
+    cross_track_model_std: float = 0.01
     initial_drift_std_m_s: float = 0.3
     initial_rudder_equivalent_std_rad: float = 0.05
-    sideslip_std_m_s: float = 0.1
+    sideslip_std_m_s: float = 0.2
     sideslip_time_s: float = 1.0
 
     def __post_init__(self) -> None:

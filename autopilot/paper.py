@@ -1,9 +1,14 @@
-"""The paper's Fig. 6 study: four controllers side by side on the nonlinear kinematics, figure and metrics tables.
+"""The paper's Fig. 6 study: five controllers side by side on the nonlinear kinematics, figure and metrics tables.
 
 Controllers: the paper's MPC with its disturbance observer, the same MPC without the observer, the LOS + PID
-baseline, and the project's recommended configuration. Scenarios: Fig. 6 (literal K, sinusoidal yaw disturbance,
-perfect measurements as in the paper), the same with noisy sensors, and, beyond the paper, a steady 0.2 m/s cross
-current and a constant yaw disturbance.
+baseline (on the raw measurements, and on the recommended configuration's Kalman filter estimate, the fair
+comparison under noise), and the project's recommended configuration (whose MPC sees that estimate). Scenarios:
+Fig. 6 (literal K, sinusoidal yaw disturbance) and, beyond the paper, a steady 0.2 m/s cross current and a constant
+yaw disturbance. Cases (one table row per controller and case): perfect measurements as in the paper; white noise of
+0.5 m on the cross-track error, 1 deg on the heading and 0.5 deg/s on the gyro at every 0.08 s sample (an ordinary
+GNSS without filtering); the same noise on the physical-K boat (K = 0.42 1/s), whose disturbances are scaled by its
+K so that they ask for the same rudder as on the literal-K boat. Each controller's estimator is told the case's
+noise (``autopilot.closed_loop.sensor_model``).
 """
 
 from __future__ import annotations
@@ -27,10 +32,12 @@ from autopilot.closed_loop import (
     SimulationResult,
     YawDisturbance,
     compute_metrics,
+    paper_disturbance,
+    sensor_model,
     simulate,
 )
-from autopilot.config import HEU3_PAPER
-from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
 from autopilot.nomoto import NomotoModel
 
 #: metrics "after" this time, and the band the cross-track error must settle in
@@ -39,55 +46,103 @@ BAND_M = 0.5
 #: beyond-the-paper scenarios
 CROSS_CURRENT_M_S = 0.2
 CONSTANT_YAW_DISTURBANCE = 1.0
-#: sensor noise of the noisy Fig. 6 variant: a MEMS gyro, a GNSS compass, RTK-class position
-NOISE = SensorNoise(yaw_rate_std_rad_s=math.radians(0.5), heading_std_rad=math.radians(0.5), cross_track_std_m=0.05)
+#: the noisy case: white noise at every sample on (r, psi_bar, e), an ordinary GNSS and MEMS gyro without filtering
+NOISE = SensorNoise(yaw_rate_std_rad_s=math.radians(0.5), heading_std_rad=math.radians(1.0), cross_track_std_m=0.5)
+
+
+@dataclass(frozen=True)
+class Case:
+    """Measurements and boat of one set of table rows."""
+
+    name: str
+    plant: NomotoModel
+    noise: SensorNoise
+
+
+#: the table's cases: the paper's (ideal), noisy on the literal-K boat, noisy on the physical-K boat
+CASES = (
+    Case("ideal", HEU3_PAPER, SensorNoise()),
+    Case("noisy", HEU3_PAPER, NOISE),
+    Case("noisy, physical K", HEU3, NOISE),
+)
 
 
 @dataclass(frozen=True)
 class ControllerEntry:
     name: str
-    make: Callable[[NomotoModel], Pilot]
+    make: Callable[[NomotoModel, SensorNoise], Pilot]
 
 
 def controllers() -> list[ControllerEntry]:
-    """The four controllers compared, built for the model the controller believes in."""
+    """The five controllers compared, built for the model the controller believes in and the noise it is told."""
+
+    def mpc(name: str, config: ControllerConfig) -> ControllerEntry:
+        def make(model: NomotoModel, noise: SensorNoise) -> Pilot:
+            return MpcPilot(model, config, name, sensors=sensor_model(noise, config.sample_time_s))
+
+        return ControllerEntry(name, make)
+
     return [
-        ControllerEntry("MPC + observer (paper)", lambda m: MpcPilot(m, PAPER, "MPC + observer (paper)")),
-        ControllerEntry("MPC, no observer", lambda m: MpcPilot(m, PAPER.with_(use_observer=False), "MPC, no observer")),
-        ControllerEntry("LOS + PID", lambda m: LosPidPilot(m, LOS_PID_BASELINE)),
-        ControllerEntry("recommended", lambda m: MpcPilot(m, RECOMMENDED, "recommended")),
+        mpc("MPC + observer (paper)", PAPER),
+        mpc("MPC, no observer", PAPER.with_(use_observer=False)),
+        ControllerEntry("LOS + PID", lambda m, noise: LosPidPilot(m, LOS_PID_BASELINE)),
+        ControllerEntry(
+            "LOS + PID on the estimate",
+            lambda m, noise: LosPidPilot(m, LOS_PID_BASELINE, "LOS + PID on the estimate",
+                                         sensors=sensor_model(noise, RECOMMENDED.sample_time_s)),
+        ),  # fmt: skip
+        mpc("recommended", RECOMMENDED),
     ]
 
 
-def fig6_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
-    """Fig. 6: literal K, T, U, 0.08 s, start (0, -45/57.3, 15), d = 2 sin(2 pi 0.1 t)."""
-    return Scenario(plant=plant, duration_s=duration_s)
+def scaled(disturbance: YawDisturbance, plant: NomotoModel) -> YawDisturbance:
+    """A yaw disturbance of the literal-K boat scaled to ``plant``'s K: the same rudder counters it (d T / K)."""
+    ratio = plant.K / HEU3_PAPER.K
+    return YawDisturbance(disturbance.amplitude * ratio, disturbance.frequency_rad_s, disturbance.bias * ratio)
+
+
+def fig6_scenario(
+    duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER, noise: SensorNoise | None = None
+) -> Scenario:
+    """Fig. 6: literal K, T, U, 0.08 s, start (0, -45/57.3, 15), d = 2 sin(2 pi 0.1 t) (scaled to another K)."""
+    return Scenario(plant=plant, duration_s=duration_s, disturbance=scaled(paper_disturbance(), plant),
+                    noise=noise if noise is not None else SensorNoise())  # fmt: skip
 
 
 def noisy_fig6_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
     """Fig. 6 with the controller measuring through noisy sensors (``NOISE``, seeded)."""
-    return Scenario(plant=plant, duration_s=duration_s, noise=NOISE)
+    return fig6_scenario(duration_s, plant, NOISE)
 
 
-def cross_current_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
+def cross_current_scenario(
+    duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER, noise: SensorNoise | None = None
+) -> Scenario:
     """Fig. 6's start, no yaw disturbance, a steady current pushing the boat across the path."""
     return Scenario(
-        plant=plant, duration_s=duration_s, disturbance=YawDisturbance(), cross_current_m_s=CROSS_CURRENT_M_S
+        plant=plant,
+        duration_s=duration_s,
+        disturbance=YawDisturbance(),
+        cross_current_m_s=CROSS_CURRENT_M_S,
+        noise=noise if noise is not None else SensorNoise(),
     )
 
 
-def constant_yaw_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
-    """Fig. 6's start with a constant yaw disturbance (e.g. a steady wind moment)."""
-    return Scenario(plant=plant, duration_s=duration_s, disturbance=YawDisturbance(bias=CONSTANT_YAW_DISTURBANCE))
+def constant_yaw_scenario(
+    duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER, noise: SensorNoise | None = None
+) -> Scenario:
+    """Fig. 6's start with a constant yaw disturbance (e.g. a steady wind moment; scaled to another K)."""
+    return Scenario(plant=plant, duration_s=duration_s,
+                    disturbance=scaled(YawDisturbance(bias=CONSTANT_YAW_DISTURBANCE), plant),
+                    noise=noise if noise is not None else SensorNoise())  # fmt: skip
 
 
 @dataclass(frozen=True)
 class StudyRow:
-    """One controller's results."""
+    """One controller's results in one case."""
 
     controller: str
+    case: str
     fig6: Metrics
-    noisy_fig6: Metrics
     cross_current_steady_m: float
     constant_yaw_steady_m: float
 
@@ -95,28 +150,34 @@ class StudyRow:
 @dataclass(frozen=True)
 class PaperStudy:
     rows: list[StudyRow]
-    runs: dict[str, SimulationResult]  # Fig. 6 runs by controller name
+    runs: dict[str, SimulationResult]  # Fig. 6 runs (ideal case) by controller name
     duration_s: float
 
 
-def run_study(duration_s: float = 120.0) -> PaperStudy:
-    """Run every controller on the three scenarios (the controllers use the plant's own model)."""
+def run_study(duration_s: float = 120.0, cases: tuple[Case, ...] = CASES) -> PaperStudy:
+    """Run every controller on the three scenarios in every case (the controllers use the plant's own model)."""
     rows, runs = [], {}
-    for entry in controllers():
-        fig6 = simulate(fig6_scenario(duration_s), entry.make(HEU3_PAPER))
-        noisy = simulate(noisy_fig6_scenario(duration_s), entry.make(HEU3_PAPER))
-        current = simulate(cross_current_scenario(duration_s), entry.make(HEU3_PAPER))
-        constant = simulate(constant_yaw_scenario(duration_s), entry.make(HEU3_PAPER))
-        runs[entry.name] = fig6
-        rows.append(
-            StudyRow(
-                controller=entry.name,
-                fig6=compute_metrics(fig6, BAND_M, AFTER_S),
-                noisy_fig6=compute_metrics(noisy, BAND_M, AFTER_S),
-                cross_current_steady_m=compute_metrics(current, BAND_M, AFTER_S).steady_error_m,
-                constant_yaw_steady_m=compute_metrics(constant, BAND_M, AFTER_S).steady_error_m,
+    for case in cases:
+        for entry in controllers():
+            plant, noise = case.plant, case.noise
+
+            def pilot(entry: ControllerEntry = entry, plant: NomotoModel = plant, noise: SensorNoise = noise) -> Pilot:
+                return entry.make(plant, noise)
+
+            fig6 = simulate(fig6_scenario(duration_s, plant, noise), pilot())
+            current = simulate(cross_current_scenario(duration_s, plant, noise), pilot())
+            constant = simulate(constant_yaw_scenario(duration_s, plant, noise), pilot())
+            if case is cases[0]:
+                runs[entry.name] = fig6
+            rows.append(
+                StudyRow(
+                    controller=entry.name,
+                    case=case.name,
+                    fig6=compute_metrics(fig6, BAND_M, AFTER_S),
+                    cross_current_steady_m=compute_metrics(current, BAND_M, AFTER_S).steady_error_m,
+                    constant_yaw_steady_m=compute_metrics(constant, BAND_M, AFTER_S).steady_error_m,
+                )
             )
-        )
     return PaperStudy(rows=rows, runs=runs, duration_s=duration_s)
 
 
@@ -133,6 +194,7 @@ class Column:
 #: one list for the markdown, JSON and CSV tables
 _COLUMNS = [
     Column("controller", "controller", None, lambda r: r.controller),
+    Column("case", "case", None, lambda r: r.case),
     Column("settling_s", "settles in 0.5 m at (s)", "{:.1f}", lambda r: r.fig6.settling_time_s),
     Column("first_entry_s", "first within 0.5 m (s)", "{:.1f}", lambda r: r.fig6.first_entry_s),
     Column("overshoot_m", "overshoot (m)", "{:.2f}", lambda r: r.fig6.overshoot_m),
@@ -141,13 +203,11 @@ _COLUMNS = [
     Column("rms_after_60s_m", "RMS after 60 s (m)", "{:.3f}", lambda r: r.fig6.rms_after_m),
     Column("max_after_60s_m", "max after 60 s (m)", "{:.3f}", lambda r: r.fig6.max_after_m),
     Column("rudder_rate_rms_deg_s", "rudder rate RMS (deg/s)", "{:.2f}", lambda r: r.fig6.rudder_rate_rms_deg_s),
-    Column("rudder_travel_deg_per_s", "rudder travel (deg/s)", "{:.2f}", lambda r: r.fig6.rudder_travel_deg_per_s),
-    Column("noisy_rms_after_60s_m", "noisy sensors: RMS after 60 s (m)", "{:.3f}", lambda r: r.noisy_fig6.rms_after_m),
     Column(
-        "noisy_rudder_rate_rms_deg_s",
-        "noisy sensors: rudder rate RMS (deg/s)",
-        "{:.1f}",
-        lambda r: r.noisy_fig6.rudder_rate_rms_deg_s,
+        "rudder_travel_deg_per_min",
+        "rudder travel (deg/min)",
+        "{:.0f}",
+        lambda r: 60.0 * r.fig6.rudder_travel_deg_per_s,
     ),
     Column("cross_current_steady_m", "steady e, 0.2 m/s current (m)", "{:.3f}", lambda r: r.cross_current_steady_m),
     Column("constant_yaw_steady_m", "steady e, constant yaw dist. (m)", "{:.3f}", lambda r: r.constant_yaw_steady_m),
@@ -198,7 +258,7 @@ def write_outputs(study: PaperStudy, out_dir: Path, figure: bool = True) -> list
         "after_s": AFTER_S,
         "cross_current_m_s": CROSS_CURRENT_M_S,
         "constant_yaw_disturbance": CONSTANT_YAW_DISTURBANCE,
-        "noise": asdict(NOISE),
+        "cases": [{"name": c.name, "plant": asdict(c.plant), "noise": asdict(c.noise)} for c in CASES],
     }
     paths[1].write_text(
         json.dumps({"meta": meta, "rows": [{k: _json_value(v) for k, v in r.items()} for r in records]}, indent=2)

@@ -114,16 +114,15 @@ def test_cli_paper_writes_figure_and_tables(tmp_path):
     png = (out / "fig6.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
     data = json.loads((out / "metrics.json").read_text())
-    assert [row["controller"] for row in data["rows"]] == [
-        "MPC + observer (paper)",
-        "MPC, no observer",
-        "LOS + PID",
-        "recommended",
-    ]
+    controllers = ["MPC + observer (paper)", "MPC, no observer", "LOS + PID", "LOS + PID on the estimate"]
+    controllers.append("recommended")
+    cases = ["ideal", "noisy", "noisy, physical K"]
+    assert [(row["controller"], row["case"]) for row in data["rows"]] == [(c, k) for k in cases for c in controllers]
     assert data["meta"]["scenario"]["duration_s"] == 61.0
+    assert [c["name"] for c in data["meta"]["cases"]] == cases
     csv_lines = (out / "metrics.csv").read_text().splitlines()
-    assert csv_lines[0].startswith("controller,settling_s") and len(csv_lines) == 5
-    assert (out / "metrics.md").read_text().count("\n") == 6
+    assert csv_lines[0].startswith("controller,case,settling_s") and len(csv_lines) == 16
+    assert (out / "metrics.md").read_text().count("\n") == 17
 
 
 @pytest.mark.parametrize(
@@ -235,7 +234,7 @@ def test_mpc_pilot_reset_and_new_segment():
 def test_paper_configuration_keeps_the_observer_and_drift_filter_on_the_raw_measurement():
     pilot = MpcPilot(HEU3_PAPER, PAPER)
     assert pilot.estimator is None
-    for k in range(30):
+    for _ in range(30):
         out = pilot.command(np.array([0.01, 0.0, 0.0]), 0.0, 0.08)
     assert out.estimate is None and out.disturbance_estimate == pilot.observer.estimate
     pilot.new_segment()
