@@ -27,17 +27,24 @@ from sim.world import World
 TELEMETRY_PERIOD_S = 0.1
 
 
-def path_distance_m(path: WaypointPath, north_m: float, east_m: float) -> float:
-    """Distance from a point to the path's polyline (its nearest leg)."""
-    best = math.inf
+def nearest_leg(path: WaypointPath, north_m: float, east_m: float) -> tuple[float, float]:
+    """(distance from a point to the path's polyline, the direction of its nearest leg)."""
+    best, course = math.inf, 0.0
     for seg in path.segments:
         dn, de = north_m - seg.start_n, east_m - seg.start_e
         s = min(max(dn * seg.cos_t + de * seg.sin_t, 0.0), seg.length_m)
-        best = min(best, math.hypot(dn - s * seg.cos_t, de - s * seg.sin_t))
+        distance = math.hypot(dn - s * seg.cos_t, de - s * seg.sin_t)
+        if distance < best:
+            best, course = distance, seg.tangent_rad
     if not path.segments:
         w = path.waypoints[0]
         best = math.hypot(north_m - w.north_m, east_m - w.east_m)
-    return best
+    return best, course
+
+
+def path_distance_m(path: WaypointPath, north_m: float, east_m: float) -> float:
+    """Distance from a point to the path's polyline (its nearest leg)."""
+    return nearest_leg(path, north_m, east_m)[0]
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,7 @@ class PathRun:
     command: np.ndarray
     distance_m: np.ndarray
     reference_error_m: np.ndarray
+    course_rad: np.ndarray  # direction of the nearest leg
     finished: bool
     steps: tuple[FollowerStep, ...]
     reached: tuple[int, ...]
@@ -73,6 +81,14 @@ class PathRun:
         """Total travel of the rudder command per minute."""
         duration = float(self.time_s[-1] - self.time_s[0]) if self.time_s.size > 1 else math.nan
         return float(np.degrees(np.sum(np.abs(np.diff(self.command))))) / duration * 60.0
+
+    @property
+    def max_heading_departure_rad(self) -> float:
+        """Largest departure of the heading from the nearest leg's direction, counted through whole turns: a boat that
+        loops in a circle departs by more than pi (2 pi per loop), one that wags or turns a corner by less."""
+        departure = np.unwrap(self.heading_rad) - np.unwrap(self.course_rad)
+        departure -= 2.0 * math.pi * round(float(departure[0]) / (2.0 * math.pi))
+        return float(np.max(np.abs(departure)))
 
     @property
     def turned_rad(self) -> float:
@@ -119,13 +135,13 @@ def _run(
         s = world.state
         piece = follower.reference if follower is not None else None
         ref_error = piece.errors(s.north_m, s.east_m, s.heading_rad).cross_track_m if piece is not None else math.nan
-        rows.append((world.time_s, s.north_m, s.east_m, s.heading_rad, command,
-                     path_distance_m(path, s.north_m, s.east_m), ref_error))  # fmt: skip
+        distance, course = nearest_leg(path, s.north_m, s.east_m)
+        rows.append((world.time_s, s.north_m, s.east_m, s.heading_rad, command, distance, ref_error, course))
         if finished:
             break
         world.step(ActuatorCommand(command, throttle), period_s)
     a = np.array(rows)
-    return PathRun(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6], finished, tuple(steps),
+    return PathRun(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6], a[:, 7], finished, tuple(steps),
                    tuple(reached))  # fmt: skip
 
 

@@ -1,0 +1,197 @@
+"""autopilot.estimator: the Kalman filter between the measurements and the MPC; the issue's "must hold" claims on
+the paper's scenario with noise, the filter's consistency with its own covariance, drift and gyro-bias recovery."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from autopilot.closed_loop import MpcPilot, YawDisturbance, compute_metrics, plant_step, sensor_model, simulate
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import RECOMMENDED
+from autopilot.estimator import PSI, B, D, E, EstimatorTuning, PathEstimator, R, V, servo_mean
+from autopilot.follower import PathFollower
+from autopilot.paper import NOISE, fig6_scenario
+from autopilot.path import WaypointPath
+from autopilot.sensors import GNSS, SENSOR_PRESETS, SensorModel, sensor_preset
+from tests.autopilot.test_follower import fly
+
+
+def _paper_run(plant, noise, seed=0):
+    scenario = fig6_scenario(120.0, plant, noise)
+    scenario = type(scenario)(**{**scenario.__dict__, "noise": type(noise)(**{**noise.__dict__, "seed": seed})})
+    pilot = MpcPilot(plant, RECOMMENDED, sensors=sensor_model(noise, RECOMMENDED.sample_time_s))
+    run = simulate(scenario, pilot)
+    assert run.fallbacks == 0
+    return compute_metrics(run, band_m=0.5, after_s=60.0)
+
+
+@pytest.mark.parametrize("plant", [HEU3_PAPER, HEU3], ids=["literal K", "physical K"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_noisy_paper_scenario_is_accurate_and_the_rudder_smooth(plant, seed):
+    # 0.5 m on the cross-track error, 1 deg on the heading, 0.5 deg/s on the gyro, white at every 0.08 s sample;
+    # before the estimator: 0.22 m (literal) and 0.38 m (physical) RMS with about 2,000 deg/min of rudder travel
+    m = _paper_run(plant, NOISE, seed)
+    assert m.rms_after_m <= 0.10, f"RMS after 60 s {m.rms_after_m:.3f} m"  # measured 0.06-0.07 m
+    assert 60.0 * m.rudder_travel_deg_per_s <= 300.0, f"{60.0 * m.rudder_travel_deg_per_s:.0f} deg/min"  # 150-260
+
+
+def test_without_noise_no_worse_than_before_the_estimator():
+    from autopilot.closed_loop import SensorNoise
+
+    m = _paper_run(HEU3_PAPER, SensorNoise())
+    assert m.rms_after_m <= 0.007  # measured 0.006 m (0.0067 m before)
+    assert m.overshoot_m < 0.05 and m.settling_time_s < 12.0
+
+
+# -- consistency: normalised estimation error squared (NEES) ----------------------------------------------------
+
+NEES_SENSORS = SensorModel(
+    "nees", position_white_m=0.5, velocity_std_m_s=0.05, heading_std_rad=math.radians(1.0),
+    gyro_std_rad_s=math.radians(0.5), gyro_bias_rad_s=math.radians(0.5), gyro_bias_walk_rad_s_sqrt_s=math.radians(0.01),
+    gnss_rate_hz=12.5,
+)  # fmt: skip
+NEES_TUNING = EstimatorTuning(sideslip_std_m_s=0.0)  # the truth below has no sideslip
+CHECK_TIMES_S = (10.0, 20.0, 30.0, 40.0)
+
+
+def _nees_run(seed: int) -> list[float]:
+    """One Monte-Carlo run: a truth that follows the filter's own process model (random walks of the drift, the yaw
+    disturbance and the gyro bias at the tuning's intensities), steered by a PD law on the estimate through a
+    rate-limited servo; returns the NEES of (e, psi_bar, r, v, d, b) at ``CHECK_TIMES_S``."""
+    rng = np.random.default_rng(seed)
+    model, tuning, sensors = HEU3, NEES_TUNING, NEES_SENSORS
+    k, t, u = model.K, model.T, model.U
+    est = PathEstimator(model, sensors, tuning, rudder_limit_rad=0.6, rudder_rate_limit_rad_s=0.7)
+    q_d = k / t * tuning.rudder_equivalent_walk_rad_sqrt_s
+    truth = np.array([2.0, 0.1, 0.0, tuning.initial_drift_std_m_s * rng.normal(),
+                      k / t * tuning.initial_rudder_equivalent_std_rad * rng.normal(),
+                      sensors.gyro_bias_rad_s * rng.normal()])  # fmt: skip
+    dt, sub = 0.08, 8
+    h = dt / sub
+
+    def measure(x):
+        return (x[E] + sensors.position_white_m * rng.normal(), x[PSI] + sensors.heading_std_rad * rng.normal(),
+                x[R] + x[B] + sensors.gyro_std_rad_s * rng.normal(),
+                u * math.sin(x[PSI]) + x[V] + sensors.velocity_std_m_s * rng.normal())  # fmt: skip
+
+    e_m, psi_m, r_m, _ = measure(truth)
+    est.initialise(0.0, e_m, psi_m, r_m)
+    servo, command, out = 0.0, 0.0, []
+    for step in range(1, int(round(CHECK_TIMES_S[-1] / dt)) + 1):
+        for _ in range(sub):  # the truth, finely integrated, with its servo and random walks
+            servo += min(max(command - servo, -0.7 * h), 0.7 * h)
+            e, psi, r, v, d, b = truth
+            truth = truth + h * np.array([u * math.sin(psi) + v, r, (k * servo - r) / t + d, 0.0, 0.0, 0.0])
+            truth += math.sqrt(h) * rng.normal(size=6) * np.array([
+                tuning.cross_track_model_std, 0.0, tuning.yaw_rate_model_std, tuning.drift_walk_m_s_sqrt_s, q_d,
+                sensors.gyro_bias_walk_rad_s_sqrt_s])  # fmt: skip
+        time_s = step * dt
+        est.predict(time_s, command)
+        e_m, psi_m, r_m, lat_m = measure(truth)
+        est.update_cross_track(e_m)
+        est.update_heading_error(psi_m)
+        est.update_yaw_rate(r_m)
+        est.update_lateral_velocity(lat_m)
+        x = est.x
+        command = min(max(-(2.0 * x[PSI] + 0.2 * x[E] + 1.0 * x[R] + t * x[D] / k), -0.6), 0.6)
+        if any(abs(time_s - c) < 1e-9 for c in CHECK_TIMES_S):
+            error = (truth - x[:6]).copy()
+            error[PSI] = math.remainder(error[PSI], 2.0 * math.pi)
+            out.append(float(error @ np.linalg.solve(est.P[:6, :6], error)))
+    return out
+
+
+def test_estimation_errors_are_consistent_with_the_covariance():
+    runs = 40
+    nees = np.array([_nees_run(seed) for seed in range(runs)])  # (runs, checkpoints)
+    average = nees.mean(axis=0)
+    low, high = chi2.ppf([0.005, 0.995], 6 * runs) / runs  # 99 % two-sided bounds of the average over the runs
+    assert np.all((average >= low) & (average <= high)), f"ANEES {np.round(average, 2)} outside [{low:.2f}, {high:.2f}]"
+
+
+# -- drift and gyro bias ----------------------------------------------------------------------------------------
+
+
+def test_follower_recovers_a_constant_drift_and_a_gyro_bias():
+    path = WaypointPath.from_ne([(0.0, 0.0), (400.0, 0.0)])
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS.with_(position_wander_m=0.0), start_index=1)
+    bias = math.radians(0.8)
+    steps, rows = fly(follower, GNSS.with_(position_wander_m=0.0), start=(0.0, 0.0, 0.0, 0.0),
+                      cross_current_east_m_s=0.2, gyro_bias_rad_s=bias, seed=3)  # fmt: skip
+    late = [s for s, row in zip(steps, rows, strict=True) if row[0] > 60.0]
+    assert len(late) > 100
+    drift = np.array([s.estimate.drift_m_s + s.estimate.sideslip_m_s for s in late])
+    assert np.mean(drift) == pytest.approx(0.2, abs=0.02)
+    assert np.mean([s.estimate.gyro_bias_rad_s for s in late]) == pytest.approx(bias, abs=math.radians(0.1))
+    assert np.sqrt(np.mean(rows[rows[:, 0] > 60.0, 4] ** 2)) < 0.35  # and it holds the line against the current
+
+
+def test_the_paper_pilot_recovers_drift_and_disturbance_without_velocity():
+    # only (r, psi_bar, e) measured (the paper's sensors): the drift shows through e' = U sin(psi_bar) + v
+    from autopilot.closed_loop import Scenario, SensorNoise
+
+    scenario = Scenario(plant=HEU3, disturbance=YawDisturbance(bias=0.03), cross_current_m_s=0.2, duration_s=90.0,
+                        noise=SensorNoise(math.radians(0.3), math.radians(0.5), 0.1, seed=2))  # fmt: skip
+    pilot = MpcPilot(HEU3, RECOMMENDED, sensors=sensor_model(scenario.noise, 0.08))
+    run = simulate(scenario, pilot)
+    assert np.mean(run.drift_estimate_m_s[-200:]) == pytest.approx(0.2, abs=0.02)
+    assert np.mean(run.disturbance_estimate[-200:]) == pytest.approx(0.03, abs=0.01)
+
+
+# -- pieces -----------------------------------------------------------------------------------------------------
+
+
+def test_prediction_integrates_the_yaw_channel_exactly():
+    est = PathEstimator(HEU3, GNSS, EstimatorTuning(sideslip_std_m_s=0.0))
+    est.initialise(0.0, 1.0, 0.0, 0.0)
+    est.predict(0.8, 0.1)  # servo rate unlimited here: the rudder steps to 0.1
+    state = plant_step(HEU3, np.array([0.0, 0.0, 1.0, 0.0]), 0.1, YawDisturbance(), 0.0, 0.0, 0.8, 400)
+    assert est.x[R] == pytest.approx(state[0], rel=1e-9)
+    assert est.x[PSI] == pytest.approx(state[1], rel=1e-9)
+    assert est.x[E] == pytest.approx(state[2], abs=1e-4)  # first order in the heading change over 0.1 s steps
+
+
+def test_servo_mean_follows_the_rate_limit():
+    assert servo_mean(0.0, 0.3, 1.0, 0.1) == pytest.approx((0.05, 0.1))  # still moving: ramps
+    assert servo_mean(0.0, 0.05, 1.0, 0.1) == pytest.approx((0.0375, 0.05))  # arrives after 0.05 s, then holds
+    assert servo_mean(0.2, 0.2, 1.0, 0.1) == pytest.approx((0.2, 0.2))
+
+
+def test_reframe_rotates_the_drift_and_keeps_the_covariance_symmetric_positive():
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 0.5, 0.1, 0.0)
+    est.x[V] = 0.2
+    est.reframe(-3.0, -1.4, math.pi / 2, GNSS.position_std_m**2)
+    assert est.x[E] == -3.0 and est.x[PSI] == pytest.approx(-1.4) and abs(est.x[V]) < 1e-12
+    assert np.allclose(est.P, est.P.T) and np.all(np.linalg.eigvalsh(est.P) > -1e-12)
+    assert est.P[V, V] >= EstimatorTuning().initial_drift_std_m_s ** 2  # the new across-track drift is unknown
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"drift_walk_m_s_sqrt_s": 0.0}, "estimator tuning drift_walk_m_s_sqrt_s must be finite and > 0, got 0.0"),
+        ({"sideslip_std_m_s": -1.0}, "estimator tuning sideslip_std_m_s must be finite and >= 0, got -1.0"),
+        ({"sideslip_time_s": math.nan}, "estimator tuning sideslip_time_s must be finite and > 0, got nan"),
+    ],
+)
+def test_bad_tuning(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        EstimatorTuning(**kwargs)
+
+
+def test_presets_and_bad_sensor_models():
+    assert list(SENSOR_PRESETS) == ["ideal", "rtk", "gnss", "phone"]
+    assert sensor_preset("gnss") is GNSS and SENSOR_PRESETS["ideal"].is_ideal and not GNSS.is_ideal
+    stds = [SENSOR_PRESETS[n].position_std_m for n in ("rtk", "gnss", "phone")]
+    assert stds == sorted(stds)  # better receivers, smaller errors
+    with pytest.raises(ValueError, match="unknown sensor preset 'survey'; known: ideal, rtk, gnss, phone"):
+        sensor_preset("survey")
+    with pytest.raises(ValueError, match="sensor model 'x': heading_std_rad must be a finite number >= 0, got -1"):
+        SensorModel("x", heading_std_rad=-1)
+    with pytest.raises(ValueError, match="sensor model 'x': gnss_rate_hz must be > 0"):
+        SensorModel("x", gnss_rate_hz=0.0)
+    with pytest.raises(RuntimeError, match="predict before the estimator was initialised"):
+        PathEstimator(HEU3, GNSS).predict(1.0, 0.0)

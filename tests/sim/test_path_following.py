@@ -1,0 +1,79 @@
+"""The companion's control step flown on the simulated 3-DOF boat with current and sensor noise (sim.path_following):
+the issue's lawnmower claims, against the LOS + PID baseline."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.baseline import LosPidController
+from autopilot.controller_config import LOS_PID_BASELINE, RECOMMENDED
+from autopilot.follower import PathFollower
+from autopilot.identification import fit_nomoto
+from autopilot.path import WaypointPath
+from autopilot.sensors import sensor_preset
+from sim.config import SimConfig, with_overrides
+from sim.maneuvers import turning_circle, zigzag
+from sim.path_following import fly_baseline, fly_follower, nearest_leg
+
+#: a lawnmower: four 80 m legs 25 m apart, six 90 degree corners
+LAWNMOWER = WaypointPath.from_ne(
+    [(0.0, 0.0), (80.0, 0.0), (80.0, 25.0), (0.0, 25.0), (0.0, 50.0), (80.0, 50.0), (80.0, 75.0), (0.0, 75.0)]
+)
+SEA = {"current_speed_m_s": 0.2, "current_to_deg": 45.0}
+
+
+@pytest.fixture(scope="module")
+def identified():
+    """K and T from the +/-15 deg zigzag, the turning radius from a turning circle at the planned rudder (60 % of
+    the limit), both on the calm boat with perfect sensors, as a crew would identify it."""
+    calm = with_overrides(SimConfig(), sensors={"preset": "ideal"})
+    model = fit_nomoto(zigzag(calm)).model(calm.vessel.cruise_speed_m_s)
+    radius = turning_circle(calm, rudder_deg=0.6 * calm.vessel.rudder_limit_deg).diameter_m / 2.0
+    return model, radius
+
+
+def world(preset: str, seed: int, **sea):
+    return with_overrides(SimConfig(), sensors={"preset": preset}, environment={**SEA, **sea}, seed=seed)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_lawnmower_with_current_and_gnss_noise(identified, seed):
+    model, radius = identified
+    follower = PathFollower(LAWNMOWER, model, RECOMMENDED, sensor_preset("gnss"), radius, start_index=1)
+    run = fly_follower(world("gnss", seed), follower)
+    assert run.finished and run.reached == (1, 2, 3, 4, 5, 6, 7)
+    assert run.rms_m() <= 1.8, f"RMS {run.rms_m():.2f} m"  # measured 0.8-1.2 m (the GNSS wander is 0.8 m)
+    assert run.max_m() <= 5.5, f"max {run.max_m():.2f} m"  # measured 3.0-3.4 m
+    assert np.max(np.abs(run.command)) <= RECOMMENDED.rudder_limit_rad + 1e-12
+    assert np.max(np.abs(np.diff(run.command))) <= RECOMMENDED.rudder_rate_limit_rad_s * 0.1 + 1e-9
+    assert run.max_heading_departure_rad < math.pi
+    assert all(s.status.name in ("OPTIMAL", "INACCURATE") for s in run.steps[1:])
+
+
+def test_corners_are_planned_the_boat_flies_the_fillet(identified):
+    # with perfect sensors and no current the boat holds the planned turn within decimetres; without the wheel-over
+    # point it overshoots each corner's new leg by metres
+    model, radius = identified
+    planned = fly_follower(world("ideal", 1, current_speed_m_s=0.0),
+                           PathFollower(LAWNMOWER, model, RECOMMENDED, sensor_preset("ideal"), radius, start_index=1))
+    unplanned = fly_follower(world("ideal", 1, current_speed_m_s=0.0),
+                             PathFollower(LAWNMOWER, model, RECOMMENDED, sensor_preset("ideal"), 0.0, start_index=1))  # fmt: skip
+    assert planned.finished and unplanned.finished
+    assert np.nanmax(np.abs(planned.reference_error_m)) < 0.5  # measured 0.33 m
+    # the fillet cuts the corner by R (sqrt(2) - 1) / sqrt(2) at most: it never goes outside
+    assert planned.max_m() < radius * (math.sqrt(2.0) - 1.0) / math.sqrt(2.0) + 0.3
+    assert unplanned.max_m() > 4.0  # measured 5.4 m
+
+
+def test_baseline_completes_the_lawnmower_without_looping(identified):
+    model, _ = identified
+    run = fly_baseline(world("gnss", 1), LAWNMOWER, LosPidController(model, LOS_PID_BASELINE))
+    assert run.finished and run.reached == (1, 2, 3, 4, 5, 6, 7)
+    assert run.max_heading_departure_rad < math.pi  # no full turn anywhere
+    assert np.max(np.abs(np.diff(run.command))) <= LOS_PID_BASELINE.rudder_rate_limit_rad_s * 0.1 + 1e-9
+
+
+def test_nearest_leg():
+    assert nearest_leg(LAWNMOWER, 40.0, -3.0) == pytest.approx((3.0, 0.0))
+    assert nearest_leg(LAWNMOWER, 40.0, 24.0) == pytest.approx((1.0, math.pi))
