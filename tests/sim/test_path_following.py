@@ -55,10 +55,10 @@ def test_corners_are_planned_the_boat_flies_the_fillet(identified):
     # with perfect sensors and no current the boat holds the planned turn within decimetres; without the wheel-over
     # point it overshoots each corner's new leg by metres
     model, radius = identified
-    planned = fly_follower(world("ideal", 1, current_speed_m_s=0.0),
-                           PathFollower(LAWNMOWER, model, RECOMMENDED, sensor_preset("ideal"), radius, start_index=1))
-    unplanned = fly_follower(world("ideal", 1, current_speed_m_s=0.0),
-                             PathFollower(LAWNMOWER, model, RECOMMENDED, sensor_preset("ideal"), 0.0, start_index=1))  # fmt: skip
+    calm = world("ideal", 1, current_speed_m_s=0.0)
+    ideal = sensor_preset("ideal")
+    planned = fly_follower(calm, PathFollower(LAWNMOWER, model, RECOMMENDED, ideal, radius, start_index=1))
+    unplanned = fly_follower(calm, PathFollower(LAWNMOWER, model, RECOMMENDED, ideal, 0.0, start_index=1))
     assert planned.finished and unplanned.finished
     assert np.nanmax(np.abs(planned.reference_error_m)) < 0.5  # measured 0.33 m
     # the fillet cuts the corner by R (sqrt(2) - 1) / sqrt(2) at most: it never goes outside
