@@ -306,48 +306,54 @@ class PathEstimator:
         # the (unknown) along-track part
         if kappa != 0.0:
             q[V, V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
-        self.P = f @ self.P @ f.T + q
+        p = f @ self.P @ f.T + q
+        self.P = 0.5 * (p + p.T)
 
     # -- measurement updates ---------------------------------------------------------------------------------------
 
-    def _update(self, h: np.ndarray, innovation: float, variance: float) -> float:
-        """Scalar Kalman update; returns the normalised innovation squared."""
-        ph = self.P @ h
-        s = float(h @ ph) + variance
+    def _update(self, ph: np.ndarray, hph: float, innovation: float, variance: float) -> float:
+        """Scalar Kalman update given P h (``ph``) and h^T P h (``hph``); returns the normalised innovation squared.
+
+        The covariance update P - k (P h)^T is the short form (one outer product: this runs four times a sample);
+        :meth:`estimate` and :meth:`predict` keep P symmetric.
+        """
+        s = hph + variance
         gain = ph / s
         self.x += gain * innovation
-        i_kh = np.eye(N_STATES) - np.outer(gain, h)
-        self.P = i_kh @ self.P @ i_kh.T + variance * np.outer(gain, gain)  # Joseph form: stays symmetric positive
-        self.x[PSI] = wrap_pi(self.x[PSI])
+        self.P -= np.outer(gain, ph)
+        psi = self.x[PSI]
+        if not -math.pi < psi <= math.pi:
+            self.x[PSI] = wrap_pi(float(psi))
         return innovation * innovation / s
+
+    def _update_unit(self, index: int, innovation: float, variance: float) -> float:
+        """An update whose h selects one state."""
+        ph = self.P[:, index].copy()
+        return self._update(ph, float(ph[index]), innovation, variance)
 
     def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
         """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
-        h = np.zeros(N_STATES)
-        h[E] = 1.0
-        return self._update(h, cross_track_m - self.x[E], self._r_e * variance_scale)
+        return self._update_unit(E, cross_track_m - float(self.x[E]), self._r_e * variance_scale)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
-        h = np.zeros(N_STATES)
-        h[PSI] = 1.0
-        return self._update(h, wrap_pi(heading_error_rad - self.x[PSI]), self._r_psi)
+        return self._update_unit(PSI, wrap_pi(heading_error_rad - float(self.x[PSI])), self._r_psi)
 
     def update_yaw_rate(self, gyro_rad_s: float) -> float:
-        h = np.zeros(N_STATES)
-        h[R] = 1.0
-        h[B] = 1.0
-        return self._update(h, gyro_rad_s - self.x[R] - self.x[B], self._r_r)
+        """Fuse a gyro reading (r + b)."""
+        p = self.P
+        ph = p[:, R] + p[:, B]
+        return self._update(ph, float(ph[R] + ph[B]), gyro_rad_s - float(self.x[R] + self.x[B]), self._r_r)
 
     def update_lateral_velocity(self, lateral_velocity_m_s: float, variance_scale: float = 1.0) -> float:
         """Ground velocity across the reference (+ = to the right), from the GNSS velocity; ``variance_scale`` as
         for :meth:`update_cross_track`."""
-        u, psi = self._speed, self.x[PSI]
-        h = np.zeros(N_STATES)
-        h[PSI] = u * math.cos(psi)
-        h[V] = 1.0
-        h[S] = 1.0
-        innovation = lateral_velocity_m_s - u * math.sin(psi) - self.x[V] - self.x[S]
-        return self._update(h, innovation, self._r_vel * variance_scale)
+        u, psi = self._speed, float(self.x[PSI])
+        c = u * math.cos(psi)
+        p = self.P
+        ph = c * p[:, PSI] + p[:, V] + p[:, S]
+        hph = float(c * ph[PSI] + ph[V] + ph[S])
+        innovation = lateral_velocity_m_s - u * math.sin(psi) - float(self.x[V] + self.x[S])
+        return self._update(ph, hph, innovation, self._r_vel * variance_scale)
 
     # -- reference changes -----------------------------------------------------------------------------------------
 

@@ -34,6 +34,8 @@ from autopilot.sensors import DEFAULT_SENSORS, SensorModel
 TURN_RUDDER_FRACTION = 0.6
 #: time constant of the low-pass filter on the measured ground speed that sets U (s)
 SPEED_FILTER_TIME_S = 2.0
+#: relative step of the speed grid the MPC is discretised on (its ``speed_tolerance`` is 5 %)
+SPEED_STEP = 0.05
 #: U never goes below this share of the configured speed (a boat stopped by a wave still has a model)
 MIN_SPEED_FRACTION = 0.2
 
@@ -213,7 +215,10 @@ class PathFollower:
         speed = max(speed, MIN_SPEED_FRACTION * self._set_speed)
         self._speed = speed
         self.estimator.set_speed(speed)
-        self.mpc.set_speed(speed)
+        # the MPC gets the speed on a grid of SPEED_STEP around the set speed: its discretisations are cached per
+        # speed, and a speed that wanders (a current along some legs, waves) must not rebuild them every few steps
+        steps = round(math.log(speed / self._set_speed) / math.log1p(SPEED_STEP))
+        self.mpc.set_speed(self._set_speed * (1.0 + SPEED_STEP) ** steps)
 
     # -- the reference -------------------------------------------------------------------------------------------
 
