@@ -61,6 +61,8 @@ from autopilot.sensors import SensorModel
 #: state layout
 E, PSI, R, V, D, B, S = range(7)
 N_STATES = 7
+_DIAG = np.arange(N_STATES)
+_outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
 #: measurement variances never go below these (a perfect sensor still leaves the filter well-conditioned)
@@ -211,6 +213,8 @@ class PathEstimator:
             max(s.gyro_bias_walk_rad_s_sqrt_s, 1e-6) ** 2,
             0.0,  # the sideslip's noise enters through its exact discretisation
         ])  # fmt: skip
+        self._slip_var = t.sideslip_std_m_s**2
+        self._f = np.eye(N_STATES)
         self._p0 = np.diag([
             self._r_e,
             self._r_psi,
@@ -289,7 +293,7 @@ class PathEstimator:
         x[S] = decay * slip
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
-        f = np.eye(N_STATES)
+        f = self._f  # the identity plus the entries set here, which every step overwrites
         f[E, PSI] = u * (cos_p * dt - sin_p * heading_change)
         f[E, R] = u * cos_p * t * c
         f[E, V] = dt
@@ -300,13 +304,14 @@ class PathEstimator:
         f[R, D] = (1.0 - phi) * t
         f[E, S] = slip_integral
         f[S, S] = decay
-        q = np.diag(self._qc * dt)
-        q[S, S] = self.tuning.sideslip_std_m_s**2 * (1.0 - decay * decay)
+        q = self._qc * dt
+        q[S] = self._slip_var * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
         # the (unknown) along-track part
         if kappa != 0.0:
-            q[V, V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
-        p = f @ self.P @ f.T + q
+            q[V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
+        p = f @ self.P @ f.T
+        p[_DIAG, _DIAG] += q
         self.P = 0.5 * (p + p.T)
 
     # -- measurement updates ---------------------------------------------------------------------------------------
@@ -320,7 +325,7 @@ class PathEstimator:
         s = hph + variance
         gain = ph / s
         self.x += gain * innovation
-        self.P -= np.outer(gain, ph)
+        self.P -= _outer(gain, ph)
         psi = self.x[PSI]
         if not -math.pi < psi <= math.pi:
             self.x[PSI] = wrap_pi(float(psi))

@@ -54,16 +54,19 @@ class NavSample:
     yaw_rate_rad_s: float | None = None  # ATTITUDE.yawspeed (gyro)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if value is None and f.name != "time_s":
+        for name in _SAMPLE_FIELDS:
+            value = getattr(self, name)
+            if value is None and name != "time_s":
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"NavSample.{f.name} must be a finite number, got {value!r}")
+                raise ValueError(f"NavSample.{name} must be a finite number, got {value!r}")
         if (self.north_m is None) != (self.east_m is None):
             raise ValueError("NavSample.north_m and NavSample.east_m must come together (one position)")
         if (self.velocity_north_m_s is None) != (self.velocity_east_m_s is None):
             raise ValueError("NavSample.velocity_north_m_s and NavSample.velocity_east_m_s must come together")
+
+
+_SAMPLE_FIELDS = tuple(f.name for f in fields(NavSample))
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,9 @@ class PathFollower:
         self._ref_time = 0.0
         self._last_position_time: float | None = None
         self._last_velocity_time: float | None = None
+        self._turn_cache: tuple[object, Arc | None, float] = (None, None, 0.0)
+        self._lines: dict[int, Line] = {}
+        self._mpc_speed = self.mpc.model.U
 
     @property
     def target_index(self) -> int:
@@ -201,7 +207,7 @@ class PathFollower:
         self.tracker.set_target(index, position[0], position[1])
         segment = self.tracker.active_segment
         if segment is not None:
-            self._switch_reference(Line(segment), position)
+            self._switch_reference(self._line(segment), position)
 
     def set_speed(self, speed_m_s: float) -> None:
         """DO_CHANGE_SPEED: the speed U of the model until the measured ground speed takes over again."""
@@ -218,7 +224,10 @@ class PathFollower:
         # the MPC gets the speed on a grid of SPEED_STEP around the set speed: its discretisations are cached per
         # speed, and a speed that wanders (a current along some legs, waves) must not rebuild them every few steps
         steps = round(math.log(speed / self._set_speed) / math.log1p(SPEED_STEP))
-        self.mpc.set_speed(self._set_speed * (1.0 + SPEED_STEP) ** steps)
+        gridded = self._set_speed * (1.0 + SPEED_STEP) ** steps
+        if gridded != self._mpc_speed:
+            self.mpc.set_speed(gridded)
+            self._mpc_speed = gridded
 
     # -- the reference -------------------------------------------------------------------------------------------
 
@@ -229,12 +238,21 @@ class PathFollower:
             before, arc, after = self._fillet
             progress = arc.errors(position[0], position[1], 0.0).progress_m
             if progress < 0.0:
-                return Line(before)
+                return self._line(before)
             if progress < arc.length_m:
                 return arc
             self._fillet = None
         segment = self.tracker.active_segment
-        return Line(segment) if segment is not None else None
+        return self._line(segment) if segment is not None else None
+
+    def _line(self, segment: Segment) -> Line:
+        """The reference piece of a leg, one object per leg while it is followed (compared by identity each step)."""
+        cached = self._lines.get(id(segment))
+        if cached is None or cached.segment is not segment:
+            if len(self._lines) > 8:
+                self._lines.clear()
+            cached = self._lines[id(segment)] = Line(segment)
+        return cached
 
     def _switch_reference(self, piece: Piece, position: tuple[float, float]) -> None:
         """Express the estimate on ``piece`` from now on: the estimated pose's errors to it (not a reset)."""
@@ -269,13 +287,21 @@ class PathFollower:
             target, last = self.tracker.target_index, len(self.path) - 1
             segment = self.tracker.active_segment
             if segment is not None and target < last and self.turn_radius_m > 0.0:
-                following = self.path.segments[target]
-                arc = fillet(segment, following, self.turn_radius_m)
+                arc, wheel_over = self._next_turn(segment, self.path.segments[target])
                 if arc is not None:
-                    distance = ref.remaining_m - wheel_over_distance(self.turn_radius_m, segment, following) - travelled
-        if arc is None or distance * 1.0 > self._speed * cfg.sample_time_s * cfg.np_:
+                    distance = ref.remaining_m - wheel_over - travelled
+        if arc is None or distance > self._speed * cfg.sample_time_s * cfg.np_:
             return None
         return curvature_ahead(distance, arc, arc.length_m, self._speed, cfg.sample_time_s, cfg.np_)
+
+    def _next_turn(self, segment: Segment, following: Segment) -> tuple[Arc | None, float]:
+        """The fillet onto ``following`` and its wheel-over distance (cached: the same pair comes every step)."""
+        key, arc, wheel_over = self._turn_cache
+        if not (isinstance(key, tuple) and key[0] is segment and key[1] is following):
+            arc = fillet(segment, following, self.turn_radius_m)
+            wheel_over = wheel_over_distance(self.turn_radius_m, segment, following)
+            self._turn_cache = ((segment, following), arc, wheel_over)
+        return arc, wheel_over
 
     def _last_position_or_nan(self) -> tuple[float, float]:
         return self._last_position if self._last_position is not None else (math.nan, math.nan)
@@ -325,7 +351,7 @@ class PathFollower:
                     arc = fillet(before, after, self.turn_radius_m)
                     self._fillet = (before, arc, after) if arc is not None else None
             piece = self._select_piece(position)
-            if piece is not None and piece != self._piece:
+            if piece is not None and piece is not self._piece:
                 self._switch_reference(piece, position)
         piece = self._piece
         if piece is None or position is None and not est.initialised:

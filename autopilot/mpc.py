@@ -471,8 +471,6 @@ class Mpc:
             if kappa.shape != (self.config.np_,) or not math.isfinite(float(kappa.sum())):
                 raise ValueError(f"curvature must be {self.config.np_} finite values (one per prediction step), "
                                  f"got {curvature!r}")  # fmt: skip
-            if not kappa.any():
-                kappa = None
         d = disturbance if self.config.use_observer else 0.0
         u_prev = min(max(previous_command, -self._limit), self._limit)
         target = self.target(d, drift_m_s)

@@ -88,8 +88,9 @@ def controllers() -> list[ControllerEntry]:
         ControllerEntry("LOS + PID", lambda m, noise: LosPidPilot(m, LOS_PID_BASELINE)),
         ControllerEntry(
             "LOS + PID on the estimate",
-            lambda m, noise: LosPidPilot(m, LOS_PID_BASELINE, "LOS + PID on the estimate",
-                                         sensors=sensor_model(noise, RECOMMENDED.sample_time_s)),
+            lambda m, noise: LosPidPilot(
+                m, LOS_PID_BASELINE, "LOS + PID on the estimate", sensors=sensor_model(noise, RECOMMENDED.sample_time_s)
+            ),
         ),  # fmt: skip
         mpc("recommended", RECOMMENDED),
     ]

@@ -124,7 +124,9 @@ def _run(
     world = World(config)
     world.set_state(start_state(config, path, world))
     throttle = world.model.steady_throttle(config.vessel.cruise_speed_m_s)
-    rows, steps, reached = [], [], []
+    rows: list[tuple[float, ...]] = []
+    steps: list[FollowerStep] = []
+    reached: list[int] = []
     command, finished = 0.0, False
     for _ in range(int(math.ceil(max_time_s / period_s))):  # bounded
         sample = sample_of(world.measure(), path, world)
