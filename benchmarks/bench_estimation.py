@@ -33,7 +33,7 @@ from autopilot.nomoto import NomotoModel
 from autopilot.paper import NOISE, fig6_scenario
 from autopilot.path import WaypointPath
 from autopilot.sensors import SENSOR_PRESETS
-from sim.config import SimConfig, with_overrides
+from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.maneuvers import turning_circle, zigzag
 from sim.path_following import PathRun, fly_baseline, fly_follower
 
@@ -65,7 +65,7 @@ def paper_table() -> None:
 
 
 def identified() -> tuple[NomotoModel, float]:
-    calm = with_overrides(SimConfig(), sensors={"preset": "ideal"})
+    calm = with_overrides(SimConfig(), environment=CALM_SEA, sensors={"preset": "ideal"})
     model = fit_nomoto(zigzag(calm)).model(calm.vessel.cruise_speed_m_s)
     radius = turning_circle(calm, rudder_deg=0.6 * calm.vessel.rudder_limit_deg).diameter_m / 2.0
     return model, radius

@@ -122,17 +122,20 @@ class VesselConfig:
 
 @dataclass(frozen=True)
 class EnvironmentConfig:
-    """Current, wind and waves: the disturbance d(t) of the paper, all seeded. Directions in degrees from North."""
+    """Current, wind and waves: the disturbance d(t) of the paper, all seeded. Directions in degrees from North.
 
-    current_speed_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
+    The defaults are a light sea for flying missions (0.1 m/s current, 3 m/s wind with 0.5 m/s gusts, 0.1 m waves);
+    ``CALM_SEA`` zeroes them for tests of one effect at a time."""
+
+    current_speed_m_s: float = _num(0.1, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
     current_to_deg: float = _num(90.0, -360.0, 360.0, "deg", "direction the current flows TO (set)")
     current_variation_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "amplitude of a slow sinusoidal speed variation")
     current_period_s: float = _num(600.0, 1.0, 1e6, "s", "period of the current variation")
-    wind_speed_m_s: float = _num(0.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
+    wind_speed_m_s: float = _num(3.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
     wind_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the wind blows FROM")
-    gust_std_m_s: float = _num(0.0, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
+    gust_std_m_s: float = _num(0.5, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
     gust_time_constant_s: float = _num(10.0, 0.1, 1e4, "s", "correlation time of the gusts")
-    wave_height_m: float = _num(0.0, 0.0, 5.0, "m", "significant wave height (slow drift force)")
+    wave_height_m: float = _num(0.1, 0.0, 5.0, "m", "significant wave height (slow drift force)")
     wave_period_s: float = _num(3.0, 0.5, 30.0, "s", "peak wave period")
     wave_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the waves come FROM")
     wave_drift_time_constant_s: float = _num(30.0, 1.0, 1e4, "s", "correlation time of the slow drift force")
@@ -146,6 +149,15 @@ class EnvironmentConfig:
 
     def __post_init__(self) -> None:
         _check_fields(self, "environment")
+
+
+#: overrides of EnvironmentConfig for calm water (no current, wind or waves)
+CALM_SEA: dict[str, float] = {
+    "current_speed_m_s": 0.0,
+    "wind_speed_m_s": 0.0,
+    "gust_std_m_s": 0.0,
+    "wave_height_m": 0.0,
+}
 
 
 @dataclass(frozen=True)

@@ -7,14 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from sim.config import EnvironmentConfig, SimConfig, VesselConfig, with_overrides
+from sim.config import CALM_SEA, EnvironmentConfig, SimConfig, VesselConfig, with_overrides
 from sim.environment import Environment, GaussMarkov
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
 
 def env(seed: int = 1, **kw) -> Environment:
-    return Environment(EnvironmentConfig(**kw), VesselConfig(), np.random.default_rng(seed))
+    """An environment with only the given loads (calm water otherwise: the defaults are a light sea)."""
+    return Environment(EnvironmentConfig(**{**CALM_SEA, **kw}), VesselConfig(), np.random.default_rng(seed))
 
 
 def series(e: Environment, seconds: float, dt: float = 0.1) -> list:
@@ -79,7 +80,8 @@ def test_same_seed_same_sea_other_seed_other_sea():
 
 
 def test_the_papers_sinusoidal_yaw_disturbance_enters_as_a_yaw_acceleration():
-    cfg = with_overrides(SimConfig(), environment={"yaw_sine_amplitude_rad_s2": 0.2, "yaw_sine_frequency_rad_s": 0.1})
+    sine = {"yaw_sine_amplitude_rad_s2": 0.2, "yaw_sine_frequency_rad_s": 0.1}
+    cfg = with_overrides(SimConfig(), environment={**CALM_SEA, **sine})
     world = World(cfg)
     world.step(ActuatorCommand(), 5.0)
     assert world.yaw_disturbance_rad_s2() == pytest.approx(0.2 * math.sin(0.5))

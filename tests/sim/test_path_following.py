@@ -12,7 +12,7 @@ from autopilot.follower import PathFollower
 from autopilot.identification import fit_nomoto
 from autopilot.path import WaypointPath
 from autopilot.sensors import sensor_preset
-from sim.config import SimConfig, with_overrides
+from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.maneuvers import turning_circle, zigzag
 from sim.path_following import fly_baseline, fly_follower, nearest_leg
 
@@ -20,6 +20,7 @@ from sim.path_following import fly_baseline, fly_follower, nearest_leg
 LAWNMOWER = WaypointPath.from_ne(
     [(0.0, 0.0), (80.0, 0.0), (80.0, 25.0), (0.0, 25.0), (0.0, 50.0), (80.0, 50.0), (80.0, 75.0), (0.0, 75.0)]
 )
+#: a 0.2 m/s current on top of the default light sea (3 m/s wind, 0.5 m/s gusts, 0.1 m waves)
 SEA = {"current_speed_m_s": 0.2, "current_to_deg": 45.0}
 
 
@@ -27,7 +28,7 @@ SEA = {"current_speed_m_s": 0.2, "current_to_deg": 45.0}
 def identified():
     """K and T from the +/-15 deg zigzag, the turning radius from a turning circle at the planned rudder (60 % of
     the limit), both on the calm boat with perfect sensors, as a crew would identify it."""
-    calm = with_overrides(SimConfig(), sensors={"preset": "ideal"})
+    calm = with_overrides(SimConfig(), environment=CALM_SEA, sensors={"preset": "ideal"})
     model = fit_nomoto(zigzag(calm)).model(calm.vessel.cruise_speed_m_s)
     radius = turning_circle(calm, rudder_deg=0.6 * calm.vessel.rudder_limit_deg).diameter_m / 2.0
     return model, radius
@@ -55,7 +56,7 @@ def test_corners_are_planned_the_boat_flies_the_fillet(identified):
     # with perfect sensors and no current the boat holds the planned turn within decimetres; without the wheel-over
     # point it overshoots each corner's new leg by metres
     model, radius = identified
-    calm = world("ideal", 1, current_speed_m_s=0.0)
+    calm = world("ideal", 1, **CALM_SEA)
     ideal = sensor_preset("ideal")
     planned = fly_follower(calm, PathFollower(LAWNMOWER, model, RECOMMENDED, ideal, radius, start_index=1))
     unplanned = fly_follower(calm, PathFollower(LAWNMOWER, model, RECOMMENDED, ideal, 0.0, start_index=1))

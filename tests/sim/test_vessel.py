@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.identification import fit_nomoto
-from sim.config import ConfigError, SimConfig, VesselConfig, with_overrides
+from sim.config import CALM_SEA, ConfigError, SimConfig, VesselConfig, with_overrides
 from sim.maneuvers import turning_circle, zigzag
 from sim.vessel import CALM, ActuatorCommand, Disturbance, VesselState, dynamics, make_model
 
@@ -77,15 +77,19 @@ def test_turns_are_mirror_symmetric(name):
     assert (left.north_m, left.east_m, left.r_rad_s) == pytest.approx((right.north_m, -right.east_m, -right.r_rad_s))
 
 
+#: the boat alone: calm water and perfect sensors (the defaults are a light sea and an ordinary GNSS)
+CALM_WATER = with_overrides(SimConfig(), environment=CALM_SEA, sensors={"preset": "ideal"})
+
+
 def test_three_dof_model_identifies_near_the_physical_heu3_nomoto_indices():
-    result = fit_nomoto(zigzag(SimConfig()))
+    result = fit_nomoto(zigzag(CALM_WATER))
     # HEU3 (physical reading of the paper): K = 0.42 1/s, T = 0.41 s; the 3-DOF boat is near, not equal
     assert 0.35 < result.K < 0.7  # measured 0.52
     assert 0.25 < result.T < 0.7  # measured 0.46
 
 
 def test_nomoto_zigzag_identifies_its_own_indices_even_with_sensor_noise():
-    noisy = with_overrides(SimConfig(), vessel={"model": "nomoto"}, sensors={"heading_noise_deg": 0.5,
+    noisy = with_overrides(CALM_WATER, vessel={"model": "nomoto"}, sensors={"heading_noise_deg": 0.5,
                                                                               "yaw_rate_noise_deg_s": 0.2})  # fmt: skip
     result = fit_nomoto(zigzag(noisy, duration_s=60.0))
     cfg = noisy.vessel
@@ -94,15 +98,15 @@ def test_nomoto_zigzag_identifies_its_own_indices_even_with_sensor_noise():
 
 
 def test_three_dof_turning_circle_at_15_degrees_is_10_to_20_m_and_tighter_at_full_rudder():
-    d15 = turning_circle(SimConfig(), rudder_deg=15.0)
+    d15 = turning_circle(CALM_WATER, rudder_deg=15.0)
     assert 10.0 < d15.diameter_m < 21.0  # Fig. 4 of the paper; measured 20.0 m
     assert d15.speed_m_s < 1.55  # speed lost in the turn
     assert d15.diameter_m == pytest.approx(2.0 * d15.speed_m_s / d15.yaw_rate_rad_s, rel=0.05)
-    assert turning_circle(SimConfig(), rudder_deg=35.0).diameter_m < 0.6 * d15.diameter_m
-    nomoto = turning_circle(with_overrides(SimConfig(), vessel={"model": "nomoto"}), rudder_deg=15.0)
+    assert turning_circle(CALM_WATER, rudder_deg=35.0).diameter_m < 0.6 * d15.diameter_m
+    nomoto = turning_circle(with_overrides(CALM_WATER, vessel={"model": "nomoto"}), rudder_deg=15.0)
     assert nomoto.diameter_m == pytest.approx(2.0 * 1.55 / (0.4217 * math.radians(15.0)), rel=0.05)  # 28 m
     with pytest.raises(ValueError, match="not a full circle"):
-        turning_circle(SimConfig(), rudder_deg=0.0, max_record_s=20.0)
+        turning_circle(CALM_WATER, rudder_deg=0.0, max_record_s=20.0)
 
 
 @pytest.mark.parametrize("name", MODELS)

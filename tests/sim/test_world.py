@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.config import SimConfig, with_overrides
+from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
@@ -66,7 +66,7 @@ def test_step_sub_steps_at_physics_dt_and_advances_the_clock():
 
 
 def test_measurement_is_the_truth_without_noise_and_noisy_with_it():
-    world = World(with_overrides(SimConfig(), sensors=IDEAL))
+    world = World(with_overrides(SimConfig(), sensors=IDEAL, environment=CALM_SEA))
     world.set_state(VesselState(north_m=100.0, east_m=-50.0, heading_rad=1.0, u_m_s=1.5, r_rad_s=0.05))
     m = world.measure()
     assert world.frame.to_ne(m.lat_deg, m.lon_deg) == pytest.approx((100.0, -50.0), abs=1e-6)
@@ -80,15 +80,15 @@ def test_measurement_is_the_truth_without_noise_and_noisy_with_it():
 
 
 def test_current_shows_as_course_over_ground_and_disturbance_is_reported():
-    world = World(with_overrides(SimConfig(), environment={"current_speed_m_s": 0.5, "current_to_deg": 90.0},
-                                 sensors=IDEAL))  # fmt: skip
+    current = {**CALM_SEA, "current_speed_m_s": 0.5, "current_to_deg": 90.0}
+    world = World(with_overrides(SimConfig(), environment=current, sensors=IDEAL))
     world.set_state(VesselState(u_m_s=1.0))
     m = world.measure()
     assert m.course_rad == pytest.approx(math.atan2(0.5, 1.0))
     assert m.ground_speed_m_s == pytest.approx(math.hypot(1.0, 0.5))
     d = world.disturbance()
     assert (d.current_north_m_s, d.current_east_m_s) == pytest.approx((0.0, 0.5))
-    windy = World(with_overrides(SimConfig(), environment={"wind_speed_m_s": 8.0, "wind_from_deg": 45.0}))
+    windy = World(with_overrides(SimConfig(), environment={**CALM_SEA, "wind_speed_m_s": 8.0, "wind_from_deg": 45.0}))
     assert windy.yaw_disturbance_rad_s2() < 0.0
 
 
@@ -144,7 +144,7 @@ def test_sensor_noise_on_each_axis_is_independent_and_heading_stays_wrapped():
 
 def test_the_sea_acts_on_the_boat_at_its_heading():
     """A stopped boat heading east in a north wind is blown south (beam on), not backwards."""
-    world = World(with_overrides(SimConfig(), environment={"wind_speed_m_s": 10.0, "wind_from_deg": 0.0}))
+    world = World(with_overrides(SimConfig(), environment={**CALM_SEA, "wind_speed_m_s": 10.0, "wind_from_deg": 0.0}))
     world.set_state(VesselState(heading_rad=math.pi / 2))
     for _ in range(200):
         world.step(ActuatorCommand(), 0.1)
