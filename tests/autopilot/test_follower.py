@@ -151,3 +151,27 @@ def test_default_turning_radius_is_the_models_below_full_rudder():
     assert follower.turn_radius_m == pytest.approx(radius)
     with pytest.raises(ValueError, match="turn_radius_m must be a finite distance >= 0"):
         PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, turn_radius_m=-1.0)
+
+
+def test_from_the_first_item_the_boat_goes_to_waypoint_0_first_and_flies_on():
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS, acceptance_radius_m=3.0)  # start_index 0: go there first
+    steps, rows = fly(follower, GNSS, start=(0.0, 2.0, 10.0, -20.0), seed=4)
+    assert follower.finished
+    assert [ev.index for s in steps for ev in s.events] == [0, 1, 2, 3]
+    reached_0 = next(i for i, s in enumerate(steps) if s.events)
+    after = rows[reached_0 + 150 :, 4]  # 15 s after waypoint 0, on the square
+    assert np.sqrt(np.mean(after**2)) < 1.0
+
+
+def test_yaw_rate_back_end_commands_a_turn_rate_within_its_limits():
+    # the flight controller's closed rate loop r' = (K u - r) / T with u a yaw-rate command: K = 1, T its lag
+    from autopilot.nomoto import NomotoModel
+
+    rate_loop = NomotoModel(K=1.0, T=0.6, U=HEU3.U)
+    config = RECOMMENDED.with_(rudder_limit_rad=math.radians(20.0), rudder_rate_limit_rad_s=math.radians(40.0))
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), rate_loop, config, GNSS, start_index=1)
+    step = follower.step(NavSample(0.0, -5.0, 3.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    assert step.command < 0.0  # right of the first leg: turn to port
+    assert abs(step.command) <= config.rudder_rate_limit_rad_s * config.sample_time_s + 1e-12
+    assert follower.turn_radius_m == pytest.approx(HEU3.U / (0.6 * math.radians(20.0)))
