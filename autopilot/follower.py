@@ -27,7 +27,7 @@ from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, Segment, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
-from autopilot.sensors import DEFAULT_SENSORS, SensorModel
+from autopilot.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
 #: limit (U / (K delta)): the turn is planned below full rudder, so the controller has margin to correct it
@@ -117,7 +117,7 @@ class PathFollower:
     model : the Nomoto model (K, T, U) of the plant the command drives: the boat's rudder for the steering
         back-end, the flight controller's closed rate loop r' = (K u - r) / T for the yaw-rate back-end
     controller : MPC horizons, weights, limits (the rate limit is the servo's, also used by the estimator)
-    sensors : measurement noise (default: the ordinary-GNSS preset)
+    sensors : measurement noise, a model or a preset's name (``autopilot.sensors``; default: the ordinary-GNSS preset)
     turn_radius_m : turning radius for the wheel-over point; None: the model's at ``TURN_RUDDER_FRACTION`` of the
         rudder limit; 0: no turn anticipation
     acceptance_radius_m, start_index : as for :class:`autopilot.path.PathTracker`
@@ -129,13 +129,15 @@ class PathFollower:
         path: WaypointPath,
         model: NomotoModel,
         controller: ControllerConfig,
-        sensors: SensorModel = DEFAULT_SENSORS,
+        sensors: SensorModel | str = DEFAULT_SENSORS,
         turn_radius_m: float | None = None,
         *,
         acceptance_radius_m: float = 2.0,
         start_index: int = 0,
         tuning: EstimatorTuning | None = None,
     ) -> None:
+        if isinstance(sensors, str):
+            sensors = sensor_preset(sensors)
         if turn_radius_m is None:
             turn_radius_m = turning_radius_m(model, controller)
         if not (math.isfinite(turn_radius_m) and turn_radius_m >= 0.0):

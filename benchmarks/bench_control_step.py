@@ -1,5 +1,8 @@
 """Microseconds per control step: path geometry + disturbance observer + drift filter + MPC.
 
+(The companion's whole step with the Kalman filter, ``autopilot.follower.PathFollower.step``, is timed by
+``bench_estimation``; this one keeps the paper's estimators to compare the solvers.)
+
 The loop is closed on the paper's Fig. 6 scenario (nonlinear kinematics, literal K) along a straight 2 km path,
 so the QP sees realistic states, with the rudder-rate limit active during the first turn. Only the controller's
 work is timed (the plant integration is not). For each Np/Nc: the closed form (19) (saturated), OSQP with rudder

@@ -149,6 +149,9 @@ def test_default_turning_radius_is_the_models_below_full_rudder():
     assert radius == pytest.approx(HEU3.U / (HEU3.K * 0.6 * RECOMMENDED.rudder_limit_rad))
     follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED)
     assert follower.turn_radius_m == pytest.approx(radius)
+    assert PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, "rtk").sensors.name == "rtk"
+    with pytest.raises(ValueError, match="unknown sensor preset 'lidar'"):
+        PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, "lidar")
     with pytest.raises(ValueError, match="turn_radius_m must be a finite distance >= 0"):
         PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, turn_radius_m=-1.0)
 
