@@ -178,3 +178,20 @@ def test_yaw_rate_back_end_commands_a_turn_rate_within_its_limits():
     assert step.command < 0.0  # right of the first leg: turn to port
     assert abs(step.command) <= config.rudder_rate_limit_rad_s * config.sample_time_s + 1e-12
     assert follower.turn_radius_m == pytest.approx(HEU3.U / (0.6 * math.radians(20.0)))
+
+
+def test_the_estimate_is_carried_across_corners_not_reset():
+    # with turn anticipation the reference passes leg -> fillet -> leg tangentially: the estimate stays continuous
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS, start_index=1, acceptance_radius_m=3.0)
+    bias = math.radians(0.5)
+    steps, _ = fly(follower, GNSS, start=(0.0, 0.0, 0.0, 0.0), gyro_bias_rad_s=bias, seed=6)
+    switches = [i for i, s in enumerate(steps) if s.events]
+    assert len(switches) == 3
+    for i in switches[:2]:  # the two anticipated corners
+        before, after = steps[i - 1].estimate, steps[i].estimate
+        assert abs(after.cross_track_m - before.cross_track_m) < 0.5
+        assert abs(after.heading_error_rad - before.heading_error_rad) < math.radians(10.0)
+        assert abs(after.gyro_bias_rad_s - before.gyro_bias_rad_s) < math.radians(0.05)
+        assert abs(after.disturbance - before.disturbance) < 0.02
+    assert steps[-1].estimate.gyro_bias_rad_s == pytest.approx(bias, abs=math.radians(0.15))
