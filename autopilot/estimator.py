@@ -61,7 +61,11 @@ from autopilot.sensors import SensorModel
 #: state layout
 E, PSI, R, V, D, B, S = range(7)
 N_STATES = 7
-_DIAG = np.arange(N_STATES)
+#: flat indices into the transition matrix F of its non-identity entries, in the order _predict_step sets them
+_F_ENTRIES = np.array([(E, PSI), (E, R), (E, V), (E, D), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S)]) @ [
+    N_STATES,
+    1,
+]
 _outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
@@ -293,17 +297,19 @@ class PathEstimator:
         x[S] = decay * slip
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
-        f = self._f  # the identity plus the entries set here, which every step overwrites
-        f[E, PSI] = u * (cos_p * dt - sin_p * heading_change)
-        f[E, R] = u * cos_p * t * c
-        f[E, V] = dt
-        f[E, D] = u * cos_p * (0.5 * dt * dt - t * c) * t
-        f[PSI, R] = a
-        f[PSI, D] = c * t
-        f[R, R] = phi
-        f[R, D] = (1.0 - phi) * t
-        f[E, S] = slip_integral
-        f[S, S] = decay
+        f = self._f  # the identity plus the entries of _F_ENTRIES, which every step overwrites
+        f.flat[_F_ENTRIES] = (
+            u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
+            u * cos_p * t * c,  # de+/dr
+            dt,  # de+/dv
+            u * cos_p * (0.5 * dt * dt - t * c) * t,  # de+/dd
+            slip_integral,  # de+/ds
+            a,  # dpsi+/dr
+            c * t,  # dpsi+/dd
+            phi,  # dr+/dr
+            (1.0 - phi) * t,  # dr+/dd
+            decay,  # ds+/ds
+        )
         q = self._qc * dt
         q[S] = self._slip_var * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
@@ -311,7 +317,7 @@ class PathEstimator:
         if kappa != 0.0:
             q[V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
         p = f @ self.P @ f.T
-        p[_DIAG, _DIAG] += q
+        p.flat[:: N_STATES + 1] += q
         self.P = 0.5 * (p + p.T)
 
     # -- measurement updates ---------------------------------------------------------------------------------------

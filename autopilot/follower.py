@@ -34,6 +34,9 @@ from autopilot.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 TURN_RUDDER_FRACTION = 0.6
 #: time constant of the low-pass filter on the measured ground speed that sets U (s)
 SPEED_FILTER_TIME_S = 2.0
+#: after a telemetry gap longer than this (s) the estimate starts again from the next sample's measurements instead
+#: of being predicted over it (the rudder and the disturbance cannot be taken as held for that long)
+MAX_SAMPLE_GAP_S = 5.0
 #: relative step of the speed grid the MPC is discretised on (its ``speed_tolerance`` is 5 %)
 SPEED_STEP = 0.05
 #: U never goes below this share of the configured speed (a boat stopped by a wave still has a model)
@@ -334,6 +337,8 @@ class PathFollower:
         has_velocity = sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
         if has_velocity:
             self._measure_speed(sample, previous_time)
+        if est.initialised and previous_time is not None and sample.time_s - previous_time > MAX_SAMPLE_GAP_S:
+            est.reset()  # too long to predict over: start again from this sample's measurements
         if est.initialised:
             kappa = self._piece.curvature_1_m if self._piece is not None else 0.0
             est.predict(sample.time_s, command, kappa)

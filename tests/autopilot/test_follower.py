@@ -195,3 +195,12 @@ def test_the_estimate_is_carried_across_corners_not_reset():
         assert abs(after.gyro_bias_rad_s - before.gyro_bias_rad_s) < math.radians(0.05)
         assert abs(after.disturbance - before.disturbance) < 0.02
     assert steps[-1].estimate.gyro_bias_rad_s == pytest.approx(bias, abs=math.radians(0.15))
+
+
+def test_after_a_long_telemetry_gap_the_estimate_starts_again():
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, GNSS, start_index=1)
+    follower.step(NavSample(0.0, 0.0, 1.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    follower.step(NavSample(0.1, 0.15, 1.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    late = follower.step(NavSample(3600.0, 10.0, -2.0, 1.5, 0.0, 0.1, 0.0), 0.0)  # an hour later, elsewhere
+    assert late.estimate.initialised and late.estimate.cross_track_m == pytest.approx(-2.0)
+    assert late.estimate.heading_error_rad == pytest.approx(0.1)
