@@ -1,0 +1,430 @@
+"""Path-frame state estimator: an extended Kalman filter between the flight controller's measurements and the MPC.
+
+State (relative to the reference the boat follows: a straight leg or the turn's arc, see ``autopilot.reference``)
+
+    x = [e, psi_bar, r, v, d, b, s]
+
+cross-track error e (m, + = right), heading error psi_bar (rad), yaw rate r (rad/s), lateral drift v (m/s, + moves
+the boat right: current, leeway), yaw disturbance d (rad/s^2, the d of eq. 7), gyro bias b (rad/s) and the hull's
+sideslip s (m/s): a real hull's velocity does not point along its heading while it yaws (sway lags the bow), so
+the course over ground and the heading differ by a quickly varying amount that a slowly varying drift must not
+absorb (it would feed the MPC's crab-angle target and close a loop through the rudder).
+
+Model: the paper's error model (eq. 1-7) with the Serret-Frenet curvature term and the drift of ``autopilot.drift``,
+
+    e' = U sin(psi_bar) + v + s,   psi_bar' = r - kappa U,   r' = (K delta - r) / T + d,
+    v' = w_v,  d' = w_d,  b' = w_b,  s' = -s / tau_s + w_s
+
+with kappa the reference's curvature (eq. 1; 0 on a straight leg), the random walks w_v, w_d, w_b and the
+sideslip a first-order Gauss-Markov process (correlation time tau_s, about the sway time constant). Over an
+interval dt with the rudder delta and d held (zero-order hold, as in eq. 14) the yaw channel is integrated exactly,
+
+    r+ = phi r + (1 - phi) w,   psi_bar+ = psi_bar + a r + c w - kappa U dt,   phi = exp(-dt/T), a = T (1 - phi),
+    c = dt - a,  w = K delta + T d,
+
+and e to first order in the heading change over the interval (exact for psi_bar constant):
+
+    e+ = e + v dt + s tau_s (1 - exp(-dt/tau_s)) + U [sin(psi_bar) dt + cos(psi_bar) (T c r + (dt^2/2 - T c) w
+         - kappa U dt^2 / 2)].
+
+Long gaps are integrated in steps of at most ``MAX_PREDICT_STEP_S``. The rudder delta is the servo's mean position
+over the interval: it moves from where it was towards the command at most at the rudder rate limit (the servo the
+MPC's constraints describe), so a step in the command is not taken as an instant step in the rudder.
+
+Measurements (each optional: a sample may carry any subset, at irregular times):
+
+    cross-track e_m = e + n_e          (position through the reference's geometry)
+    heading     psi_m = psi_bar + n_h  (ATTITUDE.yaw minus the reference's tangent)
+    gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
+    lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
+
+fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``. The yaw
+disturbance's random walk is tuned in rudder-equivalent units (d = K / T delta_eq), so one tuning fits boats whose K
+differs a hundredfold (the paper's literal K and the physical one).
+
+Segment switches: the state is re-expressed on the new reference (:meth:`PathEstimator.reframe`), not reset: e and
+psi_bar become the errors of the same estimated pose to the new reference, the drift is rotated (its component along
+the new reference's normal; the unknown along-track part adds variance), r, d and b carry over.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from autopilot.angles import wrap_pi
+from autopilot.nomoto import NomotoModel
+from autopilot.sensors import SensorModel
+
+#: state layout
+E, PSI, R, V, D, B, S = range(7)
+N_STATES = 7
+#: flat indices into the transition matrix F of its non-identity entries, in the order _predict_step sets them
+_F_ENTRIES = np.array([(E, PSI), (E, R), (E, V), (E, D), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S)]) @ [
+    N_STATES,
+    1,
+]
+_outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
+#: longest interval integrated in one prediction step (s)
+MAX_PREDICT_STEP_S = 0.1
+#: measurement variances never go below these (a perfect sensor still leaves the filter well-conditioned)
+_MIN_STD = {"e": 1e-3, "psi": 1e-4, "r": 1e-4, "vel": 1e-3}
+
+
+@dataclass(frozen=True)
+class EstimatorTuning:
+    """Process noise and priors of the filter (the measurement noise comes from the sensor model).
+
+    The defaults were chosen on the paper's scenario with 0.5 m / 1 deg / 0.5 deg/s white noise (literal and
+    physical K) and on the 3-DOF boat's lawnmower with an ordinary GNSS and a 0.2 m/s current (drift walk
+    0.001-0.03, rudder-equivalent walk 0.01-0.05, sideslip 0.1-0.2 m/s): a slow drift walk is what keeps the
+    position noise out of the crab-angle target; the lateral ground velocity still finds a new current in about
+    20 s and re-learns it within seconds after a corner (its across-track part is unknown there).
+
+    Parameters
+    ----------
+    drift_walk_m_s_sqrt_s
+        random walk of the lateral drift v
+    rudder_equivalent_walk_rad_sqrt_s
+        random walk of the yaw disturbance in rudder-equivalent units (d T / K)
+    yaw_rate_model_std
+        white yaw acceleration the Nomoto model misses, rad/s^2 per sqrt(Hz)
+    cross_track_model_std
+        white lateral velocity the model misses (sway in turns), m/s per sqrt(Hz)
+    initial_drift_std_m_s, initial_rudder_equivalent_std_rad
+        prior standard deviations of v and d (d in
+        rudder-equivalent units)
+    sideslip_std_m_s, sideslip_time_s
+        stationary standard deviation and correlation time of the sideslip s; a
+        standard deviation of 0 removes it (a plant whose course is its heading, such as the paper's kinematics)
+    """
+
+    drift_walk_m_s_sqrt_s: float = 0.001
+    rudder_equivalent_walk_rad_sqrt_s: float = 0.02
+    yaw_rate_model_std: float = 0.002
+    cross_track_model_std: float = 0.01
+    initial_drift_std_m_s: float = 0.3
+    initial_rudder_equivalent_std_rad: float = 0.05
+    sideslip_std_m_s: float = 0.2
+    sideslip_time_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            bad = isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+            if bad or value < 0.0 or (value == 0.0 and name != "sideslip_std_m_s"):
+                allowed = ">= 0" if name == "sideslip_std_m_s" else "> 0"
+                raise ValueError(f"estimator tuning {name} must be finite and {allowed}, got {value!r}")
+
+    def with_(self, **changes: float) -> EstimatorTuning:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class NavEstimate:
+    """What the estimator believes now (relative to the reference being followed).
+
+    Attributes
+    ----------
+    time_s
+        the sample time the estimate is for
+    cross_track_m
+        e (+ = right of the reference, autopilot.path's sign)
+    heading_error_rad
+        psi_bar, wrapped
+    yaw_rate_rad_s
+        r, gyro bias removed
+    drift_m_s
+        lateral drift v
+    disturbance
+        yaw disturbance d (rad/s^2, units of autopilot.observer)
+    gyro_bias_rad_s
+        b
+    covariance
+        (7, 7) covariance of (e, psi_bar, r, v, d, b, s)
+    initialised
+        False until a sample with position and heading arrived (the values are then zeros)
+    sideslip_m_s
+        s, the lateral velocity of the hull's sideslip
+    """
+
+    time_s: float
+    cross_track_m: float
+    heading_error_rad: float
+    yaw_rate_rad_s: float
+    drift_m_s: float
+    disturbance: float
+    gyro_bias_rad_s: float
+    covariance: np.ndarray
+    initialised: bool = True
+    sideslip_m_s: float = 0.0
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard deviations of (e, psi_bar, r, v, d, b, s)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    @property
+    def state(self) -> np.ndarray:
+        """(e, psi_bar, r, v, d, b, s), the covariance's order."""
+        return np.array([self.cross_track_m, self.heading_error_rad, self.yaw_rate_rad_s, self.drift_m_s,
+                         self.disturbance, self.gyro_bias_rad_s, self.sideslip_m_s])  # fmt: skip
+
+
+def servo_mean(position: float, command: float, rate_limit: float, dt: float) -> tuple[float, float]:
+    """(mean position over dt, position at the end) of a servo moving from ``position`` towards ``command`` at
+    most at ``rate_limit``."""
+    move = command - position
+    reach = abs(move) / rate_limit if rate_limit > 0.0 else 0.0
+    if reach >= dt:  # still moving at the end
+        step = math.copysign(rate_limit * dt, move)
+        return position + 0.5 * step, position + step
+    # arrives after ``reach`` seconds, then holds
+    mean = (reach * (position + 0.5 * move) + (dt - reach) * command) / dt
+    return mean, command
+
+
+class PathEstimator:
+    """Extended Kalman filter on (e, psi_bar, r, v, d, b); see the module docstring.
+
+    Parameters
+    ----------
+    model
+        the Nomoto model (K, T, U) the controller uses; :meth:`set_speed` changes U
+    sensors
+        noise of the measurements
+    tuning
+        process noise and priors
+    rudder_limit_rad, rudder_rate_limit_rad_s
+        the servo (the applied command is clipped and rate limited)
+    """
+
+    def __init__(
+        self,
+        model: NomotoModel,
+        sensors: SensorModel,
+        tuning: EstimatorTuning | None = None,
+        *,
+        rudder_limit_rad: float = math.inf,
+        rudder_rate_limit_rad_s: float = math.inf,
+    ) -> None:
+        if model.K == 0.0:
+            raise ValueError("the Nomoto gain K must be non-zero for the estimator")
+        self.model = model
+        self.sensors = sensors
+        self.tuning = tuning or EstimatorTuning()
+        self.rudder_limit_rad = float(rudder_limit_rad)
+        self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
+        self._speed = model.U
+        self._set_noise()
+        self.reset()
+
+    def _set_noise(self) -> None:
+        s, t, m = self.sensors, self.tuning, self.model
+        self._r_e = max(s.position_std_m, _MIN_STD["e"]) ** 2
+        self._r_psi = max(s.heading_std_rad, _MIN_STD["psi"]) ** 2
+        self._r_r = max(s.gyro_std_rad_s, _MIN_STD["r"]) ** 2
+        self._r_vel = max(s.velocity_std_m_s, _MIN_STD["vel"]) ** 2
+        d_scale = abs(m.K) / m.T  # d per rad of rudder-equivalent
+        self._qc = np.array([
+            t.cross_track_model_std**2,
+            0.0,
+            t.yaw_rate_model_std**2,
+            t.drift_walk_m_s_sqrt_s**2,
+            (d_scale * t.rudder_equivalent_walk_rad_sqrt_s) ** 2,
+            max(s.gyro_bias_walk_rad_s_sqrt_s, 1e-6) ** 2,
+            0.0,  # the sideslip's noise enters through its exact discretisation
+        ])  # fmt: skip
+        self._slip_var = t.sideslip_std_m_s**2
+        self._f = np.eye(N_STATES)
+        self._p0 = np.diag([
+            self._r_e,
+            self._r_psi,
+            self._r_r + s.gyro_bias_rad_s**2 + 0.01,
+            t.initial_drift_std_m_s**2,
+            (d_scale * t.initial_rudder_equivalent_std_rad) ** 2,
+            max(s.gyro_bias_rad_s, 1e-4) ** 2,
+            t.sideslip_std_m_s**2,
+        ])  # fmt: skip
+
+    def reset(self) -> None:
+        """Forget everything: the next sample with a cross-track error and a heading error initialises."""
+        self.x = np.zeros(N_STATES)
+        self.P = self._p0.copy()
+        self.initialised = False
+        self.time_s: float | None = None
+        self._servo: float | None = None
+
+    @property
+    def speed_m_s(self) -> float:
+        return self._speed
+
+    def set_speed(self, speed_m_s: float) -> None:
+        """The speed through the water U used by the kinematics (>= 0)."""
+        if not (math.isfinite(speed_m_s) and speed_m_s >= 0.0):
+            raise ValueError(f"speed must be a finite speed >= 0 m/s, got {speed_m_s!r}")
+        self._speed = float(speed_m_s)
+
+    def initialise(self, time_s: float, cross_track_m: float, heading_error_rad: float,
+                   yaw_rate_rad_s: float | None = None, command: float = 0.0) -> None:  # fmt: skip
+        """Start from a first measurement (bias and disturbance unknown, drift zero)."""
+        self.x = np.zeros(N_STATES)
+        self.P = self._p0.copy()
+        self.x[E] = cross_track_m
+        self.x[PSI] = wrap_pi(heading_error_rad)
+        if yaw_rate_rad_s is not None:
+            self.x[R] = yaw_rate_rad_s
+        self.time_s = float(time_s)
+        self._servo = min(max(command, -self.rudder_limit_rad), self.rudder_limit_rad)
+        self.initialised = True
+
+    # -- prediction ------------------------------------------------------------------------------------------------
+
+    def predict(self, time_s: float, command: float, curvature_1_m: float = 0.0) -> None:
+        """Propagate to ``time_s`` with ``command`` (the actuator's command since the previous sample) held."""
+        if not self.initialised or self.time_s is None:
+            raise RuntimeError("predict before the estimator was initialised")
+        dt_total = time_s - self.time_s
+        if not (math.isfinite(dt_total) and dt_total > 0.0):
+            raise ValueError(f"sample time must be after the previous one ({self.time_s!r} s), got {time_s!r}")
+        command = min(max(command, -self.rudder_limit_rad), self.rudder_limit_rad)
+        steps = max(1, math.ceil(dt_total / MAX_PREDICT_STEP_S - 1e-9))
+        dt = dt_total / steps
+        servo = command if self._servo is None else self._servo
+        for _ in range(steps):
+            mean, servo = servo_mean(servo, command, self.rudder_rate_limit_rad_s, dt)
+            self._predict_step(dt, mean, curvature_1_m)
+        self._servo = servo
+        self.time_s = float(time_s)
+
+    def _predict_step(self, dt: float, rudder: float, kappa: float) -> None:
+        k, t = self.model.K, self.model.T
+        u = self._speed
+        e, psi, r, v, d, _b, slip = self.x.tolist()
+        phi = math.exp(-dt / t)
+        a = t * (1.0 - phi)
+        c = dt - a
+        w = k * rudder + t * d
+        cos_p, sin_p = math.cos(psi), math.sin(psi)
+        heading_change = t * c * r + (0.5 * dt * dt - t * c) * w - 0.5 * kappa * u * dt * dt
+        tau_s = self.tuning.sideslip_time_s
+        decay = math.exp(-dt / tau_s)
+        slip_integral = tau_s * (1.0 - decay)
+        x = self.x
+        x[E] = e + v * dt + slip * slip_integral + u * (sin_p * dt + cos_p * heading_change)
+        x[S] = decay * slip
+        x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
+        x[R] = phi * r + (1.0 - phi) * w
+        f = self._f  # the identity plus the entries of _F_ENTRIES, which every step overwrites
+        f.flat[_F_ENTRIES] = (
+            u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
+            u * cos_p * t * c,  # de+/dr
+            dt,  # de+/dv
+            u * cos_p * (0.5 * dt * dt - t * c) * t,  # de+/dd
+            slip_integral,  # de+/ds
+            a,  # dpsi+/dr
+            c * t,  # dpsi+/dd
+            phi,  # dr+/dr
+            (1.0 - phi) * t,  # dr+/dd
+            decay,  # ds+/ds
+        )
+        q = self._qc * dt
+        q[S] = self._slip_var * (1.0 - decay * decay)
+        # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
+        # the (unknown) along-track part
+        if kappa != 0.0:
+            q[V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
+        p = f @ self.P @ f.T
+        p.flat[:: N_STATES + 1] += q
+        self.P = 0.5 * (p + p.T)
+
+    # -- measurement updates ---------------------------------------------------------------------------------------
+
+    def _update(self, ph: np.ndarray, hph: float, innovation: float, variance: float) -> float:
+        """Scalar Kalman update given P h (``ph``) and h^T P h (``hph``); returns the normalised innovation squared.
+
+        The covariance update P - k (P h)^T is the short form (one outer product: this runs four times a sample);
+        :meth:`estimate` and :meth:`predict` keep P symmetric.
+        """
+        s = hph + variance
+        gain = ph / s
+        self.x += gain * innovation
+        self.P -= _outer(gain, ph)
+        psi = self.x[PSI]
+        if not -math.pi < psi <= math.pi:
+            self.x[PSI] = wrap_pi(float(psi))
+        return innovation * innovation / s
+
+    def _update_unit(self, index: int, innovation: float, variance: float) -> float:
+        """An update whose h selects one state."""
+        ph = self.P[:, index].copy()
+        return self._update(ph, float(ph[index]), innovation, variance)
+
+    def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
+        """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
+        return self._update_unit(E, cross_track_m - float(self.x[E]), self._r_e * variance_scale)
+
+    def update_heading_error(self, heading_error_rad: float) -> float:
+        return self._update_unit(PSI, wrap_pi(heading_error_rad - float(self.x[PSI])), self._r_psi)
+
+    def update_yaw_rate(self, gyro_rad_s: float) -> float:
+        """Fuse a gyro reading (r + b)."""
+        p = self.P
+        ph = p[:, R] + p[:, B]
+        return self._update(ph, float(ph[R] + ph[B]), gyro_rad_s - float(self.x[R] + self.x[B]), self._r_r)
+
+    def update_lateral_velocity(self, lateral_velocity_m_s: float, variance_scale: float = 1.0) -> float:
+        """Ground velocity across the reference (+ = to the right), from the GNSS velocity; ``variance_scale`` as
+        for :meth:`update_cross_track`."""
+        u, psi = self._speed, float(self.x[PSI])
+        c = u * math.cos(psi)
+        p = self.P
+        ph = c * p[:, PSI] + p[:, V] + p[:, S]
+        hph = float(c * ph[PSI] + ph[V] + ph[S])
+        innovation = lateral_velocity_m_s - u * math.sin(psi) - float(self.x[V] + self.x[S])
+        return self._update(ph, hph, innovation, self._r_vel * variance_scale)
+
+    # -- reference changes -----------------------------------------------------------------------------------------
+
+    def reframe(self, cross_track_m: float, heading_error_rad: float, rotation_rad: float,
+                along_track_variance_m2: float) -> None:  # fmt: skip
+        """Re-express the state on a new reference whose tangent is ``rotation_rad`` from the old one (new minus old).
+
+        ``cross_track_m`` and ``heading_error_rad`` are the estimated pose's errors to the new reference (computed by
+        the caller's geometry). The old e's variance and the along-track position's variance mix by the rotation; the
+        drift keeps its component across the new reference (the along-track part is unknown: its prior variance is
+        added), r, d and b carry over unchanged.
+        """
+        if not self.initialised:
+            return
+        c, s = math.cos(rotation_rad), math.sin(rotation_rad)
+        x, p = self.x, self.P
+        x[E] = cross_track_m
+        x[PSI] = wrap_pi(heading_error_rad)
+        x[V] = c * x[V]
+        t = np.eye(N_STATES)
+        t[E, E] = c
+        t[V, V] = c
+        p = t @ p @ t.T
+        p[E, E] += s * s * along_track_variance_m2
+        p[V, V] += s * s * self.tuning.initial_drift_std_m_s**2
+        self.P = p
+
+    # -- output ----------------------------------------------------------------------------------------------------
+
+    def estimate(self) -> NavEstimate:
+        x = self.x
+        return NavEstimate(
+            time_s=self.time_s if self.time_s is not None else math.nan,
+            cross_track_m=float(x[E]),
+            heading_error_rad=float(x[PSI]),
+            yaw_rate_rad_s=float(x[R]),
+            drift_m_s=float(x[V]),
+            disturbance=float(x[D]),
+            gyro_bias_rad_s=float(x[B]),
+            covariance=self.P.copy(),
+            initialised=self.initialised,
+            sideslip_m_s=float(x[S]),
+        )
