@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.path import Segment
 from gcs.mission_files import load_mission
-from sim.config import SimConfig, with_overrides
+from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.navigator import Activity, Navigator, NavOutput, NavParams
 from sim.steering import TurnRateController, l1_lateral_acceleration
 from sim.vessel import VesselState
@@ -22,10 +22,11 @@ NAV_DT_S = 0.1
 
 
 def make_world(home: tuple[float, float], model: str = "3dof", **environment) -> World:
-    """A world with ideal sensors (these tests measure the navigator's own geometry; noisy sensors are tested apart)."""
+    """A world with ideal sensors in a calm sea plus ``environment`` (these tests measure the navigator's own geometry;
+    noisy sensors and the default light sea are tested apart)."""
     cfg = with_overrides(
         SimConfig(), vessel={"model": model, "max_speed_m_s": 6.0, "max_thrust_n": 150.0},
-        environment=environment, sensors={"preset": "ideal"}, home_lat_deg=home[0], home_lon_deg=home[1],
+        environment={**CALM_SEA, **environment}, sensors={"preset": "ideal"}, home_lat_deg=home[0], home_lon_deg=home[1],
         physics_dt_s=0.05,
     )  # fmt: skip
     return World(cfg)
