@@ -26,8 +26,8 @@ def make_world(home: tuple[float, float], model: str = "3dof", **environment) ->
     noisy sensors and the default light sea are tested apart)."""
     cfg = with_overrides(
         SimConfig(), vessel={"model": model, "max_speed_m_s": 6.0, "max_thrust_n": 150.0},
-        environment={**CALM_SEA, **environment}, sensors={"preset": "ideal"}, home_lat_deg=home[0], home_lon_deg=home[1],
-        physics_dt_s=0.05,
+        environment={**CALM_SEA, **environment}, sensors={"preset": "ideal"},
+        home_lat_deg=home[0], home_lon_deg=home[1], physics_dt_s=0.05,
     )  # fmt: skip
     return World(cfg)
 
