@@ -1,0 +1,69 @@
+"""``python -m web`` / ``usv-shore``: run the shore app.
+
+    python -m web --vehicle udpout:127.0.0.1:14550 [--vehicle ...] [--host 127.0.0.1] [--port 8000]
+                  [--db usv-shore.sqlite3] [--config shore.toml]
+
+Exit status 2 for bad flags or settings (the message names them), 1 when the database or a link cannot be opened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from web.settings import SettingsError, load_settings
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="usv-shore", description="The shore app: plan, upload, watch and stop "
+                                     "boats from a browser.")  # fmt: skip
+    parser.add_argument("--vehicle", action="append", metavar="CONNECTION",
+                        help="MAVLink link to one or more boats, e.g. udpout:127.0.0.1:14550 or /dev/ttyUSB0,57600 "
+                             "(repeatable; boats are told apart by system id)")  # fmt: skip
+    parser.add_argument("--host", help="address to listen on (default 127.0.0.1; any other needs a password set)")
+    parser.add_argument("--port", type=int, help="TCP port (default 8000)")
+    parser.add_argument("--db", type=Path, help="SQLite database file (default usv-shore.sqlite3)")
+    parser.add_argument("--config", type=Path, help="TOML settings file (keys as in web/settings.py)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port, db=args.db)
+    except SettingsError as exc:
+        parser.error(str(exc))
+    from web.db import DatabaseError, open_database
+
+    if not settings.loopback:
+        try:
+            factory = open_database(settings.db)
+        except DatabaseError as exc:
+            print(f"usv-shore: {exc}", file=sys.stderr)
+            return 1
+        from web.auth import user_count
+
+        with factory() as db:
+            has_users = user_count(db) > 0
+        factory.kw["bind"].dispose()
+        if settings.admin_password is None and not has_users:
+            parser.error(f"--host {settings.host}: refusing to listen beyond loopback without a password: set "
+                         "admin_password in the config (or USV_SHORE_ADMIN_PASSWORD), or create the admin on "
+                         "127.0.0.1 first")  # fmt: skip
+    import uvicorn
+
+    from web.app import create_app
+
+    try:
+        app = create_app(settings)
+        uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets")
+    except Exception as exc:  # a link or the database that cannot be opened at start
+        print(f"usv-shore: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,153 @@
+"""Login, logout, who am I, first-run setup, users (admin) and API tokens."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Request, Response
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+
+from web import auth, models
+from web.deps import Admin, Ctx, Db, Viewer
+
+router = APIRouter(prefix="/api/auth", tags=["auth"])
+Username = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
+Password = Field(min_length=8, max_length=256)
+
+
+class Login(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str = Field(min_length=1, max_length=64)
+    password: str = Field(min_length=1, max_length=256)
+
+
+class Setup(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    token: str = Field(min_length=1, max_length=200)
+    username: str = Username
+    password: str = Password
+
+
+class Me(BaseModel):
+    username: str
+    role: str
+    csrf_token: str | None
+
+
+class NewUser(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str = Username
+    password: str = Password
+    role: Literal["viewer", "operator", "admin"]
+
+
+class UserOut(BaseModel):
+    id: int
+    username: str
+    role: str
+    created_at: datetime
+
+
+class NewToken(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(min_length=1, max_length=64)
+
+
+class TokenOut(BaseModel):
+    id: int
+    name: str
+    created_at: datetime
+    revoked: bool
+    token: str | None = None  # only in the answer that made it
+
+
+def _client(request: Request) -> str:
+    return f"ip:{request.client.host if request.client else 'unknown'}"
+
+
+def _open_session(ctx, db, user: models.User, response: Response) -> Me:  # type: ignore[no-untyped-def]
+    token, csrf = auth.new_session(db, user, ctx.settings.session_ttl_s)
+    response.set_cookie(auth.SESSION_COOKIE, token, max_age=int(ctx.settings.session_ttl_s), httponly=True,
+                        samesite="strict", secure=ctx.settings.secure_cookies, path="/")  # fmt: skip
+    return Me(username=user.username, role=user.role, csrf_token=csrf)
+
+
+@router.post("/login", responses={401: {"description": "wrong user name or password"}, 429: {}})
+def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
+    keys = (f"user:{body.username}", _client(request))
+    wait = ctx.limiter.retry_after_s(*keys)
+    if wait > 0:
+        raise HTTPException(429, f"too many failed logins: try again in {wait:.0f} s",
+                            headers={"Retry-After": str(int(wait) + 1)})  # fmt: skip
+    user = auth.authenticate(db, body.username, body.password)
+    if user is None:
+        ctx.limiter.failed(*keys)
+        raise HTTPException(401, "username or password: wrong (or the account is disabled)")
+    ctx.limiter.succeeded(f"user:{body.username}")
+    return _open_session(ctx, db, user, response)
+
+
+@router.post("/logout", status_code=204)
+def logout(request: Request, response: Response, ctx: Ctx, db: Db, _who: Viewer) -> None:
+    cookie = request.cookies.get(auth.SESSION_COOKIE)
+    if cookie:
+        auth.end_session(db, cookie)
+        ctx.auth_cache.forget(cookie)
+    response.delete_cookie(auth.SESSION_COOKIE, path="/")
+
+
+@router.get("/me")
+def me(who: Viewer) -> Me:
+    return Me(username=who.username, role=who.role, csrf_token=who.csrf_token)
+
+
+@router.get("/status")
+def status(ctx: Ctx, db: Db) -> dict[str, bool]:
+    """Whether the app still waits for its first admin (the page then shows the setup form)."""
+    return {"needs_setup": auth.user_count(db) == 0}
+
+
+@router.post("/setup", responses={403: {"description": "wrong or used first-run token"}})
+def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
+    if auth.user_count(db) > 0 or not ctx.first_run.redeem(body.token):
+        raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
+    user = auth.create_user(db, body.username, body.password, "admin")
+    return _open_session(ctx, db, user, response)
+
+
+@router.get("/users")
+def list_users(db: Db, _who: Admin) -> list[UserOut]:
+    return [UserOut(id=u.id, username=u.username, role=u.role, created_at=u.created_at)
+            for u in db.scalars(select(models.User).order_by(models.User.id))]  # fmt: skip
+
+
+@router.post("/users", status_code=201, responses={409: {"description": "user name taken"}})
+def add_user(body: NewUser, db: Db, _who: Admin) -> UserOut:
+    if db.scalar(select(models.User).where(models.User.username == body.username)) is not None:
+        raise HTTPException(409, f"username: {body.username!r} already exists")
+    user = auth.create_user(db, body.username, body.password, body.role)
+    return UserOut(id=user.id, username=user.username, role=user.role, created_at=user.created_at)
+
+
+@router.get("/tokens")
+def list_tokens(db: Db, who: Viewer) -> list[TokenOut]:
+    rows = db.scalars(select(models.ApiToken).where(models.ApiToken.user_id == who.user_id))
+    return [TokenOut(id=t.id, name=t.name, created_at=t.created_at, revoked=t.revoked) for t in rows]
+
+
+@router.post("/tokens", status_code=201)
+def add_token(body: NewToken, db: Db, who: Viewer) -> TokenOut:
+    """An API token acting as you (your role); the token is shown in this answer only."""
+    row, token = auth.new_api_token(db, who.user_id, body.name)
+    return TokenOut(id=row.id, name=row.name, created_at=row.created_at, revoked=False, token=token)
+
+
+@router.delete("/tokens/{token_id}", status_code=204, responses={404: {}})
+def revoke_token(token_id: int, ctx: Ctx, db: Db, who: Viewer) -> None:
+    row = db.get(models.ApiToken, token_id)
+    if row is None or row.user_id != who.user_id:
+        raise HTTPException(404, f"token_id: no token {token_id} of yours")
+    row.revoked = True
+    ctx.auth_cache.clear()  # the cache holds digests only: forget them all

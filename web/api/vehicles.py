@@ -1,0 +1,255 @@
+"""Vehicles: list and state, mission upload (a job with progress) / download / compare, commands, emergency stop.
+
+Every command is logged (``web.api.commands.CommandRecorder``) before it is sent and completed with the answer.
+Blocking calls run in the fleet's own thread pool (``asyncio.wrap_future``), never on the event loop. The emergency
+stop does not use that pool, the database or anything else that could be busy: the endpoint pokes the boat's stop
+thread (``web.stop``), which sends at once, then waits for the forced disarm's COMMAND_ACK without holding anything.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+import time
+from collections.abc import Callable
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Path
+from pydantic import BaseModel, ConfigDict, Field
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.commands import CommandSender
+from gcs.errors import CommandDenied, GcsError
+from gcs.mission_compare import compare_missions
+from gcs.modes import RoverMode, mode_from_name
+from usvcore.mission import MissionItem
+from web.api.missions import get_version
+from web.command_log import CommandRecorder
+from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
+from web.fleet import COMPANION_COMPONENT, BoatEntry, UploadJob
+from web.missions import MissionDocument, from_items, to_items
+
+router = APIRouter(prefix="/api", tags=["vehicles"])
+SystemId = Path(ge=1, le=255, description="the vehicle's MAVLink system id")
+#: how long the stop endpoint waits for the forced disarm's ACK before answering "sent, not yet acknowledged"
+STOP_ANSWER_WAIT_S = 3.5
+
+
+class Command(enum.StrEnum):
+    arm = "arm"
+    disarm = "disarm"
+    start_auto = "start_auto"  # the flight controller's own follower: AUTO, then arm
+    hold = "hold"
+    resume = "resume"  # back to AUTO
+    rtl = "rtl"
+    set_mode = "set_mode"
+    companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191
+    companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
+
+
+class CommandBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mode: str | None = Field(None, max_length=20, description="for set_mode: a Rover mode name, e.g. MANUAL")
+
+
+class CommandAnswer(BaseModel):
+    command: str
+    ok: bool
+    answer: str
+    latency_ms: float | None
+
+
+class UploadRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mission_id: int = Field(ge=1)
+    version: int | None = Field(None, ge=1)
+
+
+def _item_dict(item: MissionItem) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return {k: (None if isinstance(v, float) and v != v else v) for k, v in asdict(item).items()}
+
+
+@router.get("/vehicles")
+def list_vehicles(ctx: Ctx, _who: Viewer) -> list[dict[str, Any]]:
+    return [boat.view(ctx.settings.stale_after_s) for _sid, boat in sorted(ctx.fleet.boats.items())]
+
+
+@router.get("/vehicles/{system_id}", responses={404: {}})
+def vehicle_state(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
+    return ctx.fleet.boat(system_id).view(ctx.settings.stale_after_s)
+
+
+async def _blocking(ctx: AppContext, call: Callable[[], Any]) -> Any:
+    return await asyncio.wrap_future(ctx.fleet.pool.submit(call))
+
+
+def _recorder(ctx: AppContext) -> CommandRecorder:
+    return ctx.recorder
+
+
+async def _logged(ctx: AppContext, who: str, boat: BoatEntry, name: str, detail: str,
+                  call: Callable[[], Any]) -> CommandAnswer:  # fmt: skip
+    recorder = _recorder(ctx)
+    row = await _blocking(ctx, lambda: recorder.begin(who, boat.system_id, name, detail))
+    started = time.monotonic()
+    try:
+        result = await _blocking(ctx, call)
+    except (GcsError, ValueError) as exc:
+        latency, reason = (time.monotonic() - started) * 1000.0, str(exc)
+        await _blocking(ctx, lambda: recorder.end(row, False, reason, latency))
+        raise
+    latency = (time.monotonic() - started) * 1000.0
+    answer = "MAV_RESULT_ACCEPTED" + (f" ({result})" if isinstance(result, str) else "")
+    await _blocking(ctx, lambda: recorder.end(row, True, answer, latency))
+    return CommandAnswer(command=name, ok=True, answer=answer, latency_ms=latency)
+
+
+def _companion_call(boat: BoatEntry, command: int, *params: float) -> str:
+    comp = boat.companion_view()
+    if not comp["present"]:
+        raise CommandDenied(mavlink.enums["MAV_CMD"][command].name.removeprefix("MAV_CMD_"), "MAV_RESULT_DENIED",
+                            f"companion absent: no HEARTBEAT from component {COMPANION_COMPONENT} of vehicle "
+                            f"{boat.system_id}")  # fmt: skip
+    sender = CommandSender(boat.conn, boat.system_id, COMPANION_COMPONENT)
+    sender.send(command, *params)
+    return "companion acknowledged"
+
+
+def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> tuple[str, Callable[[], Any]]:
+    v = boat.vehicle
+    if command is Command.set_mode:
+        if body is None or not body.mode:
+            raise ValueError("mode: set_mode needs a mode name, e.g. {\"mode\": \"MANUAL\"}")
+        mode = mode_from_name(body.mode)  # ValueError listing the names
+        return mode.name, lambda: v.set_mode(mode)
+
+    def start_auto() -> str:
+        v.set_mode(RoverMode.AUTO)
+        if not v.state.armed:
+            v.arm()
+        return "AUTO, armed"
+
+    plans: dict[Command, tuple[str, Callable[[], Any]]] = {
+        Command.arm: ("", v.arm),
+        Command.disarm: ("", v.disarm),
+        Command.start_auto: ("AUTO then arm", start_auto),
+        Command.hold: ("HOLD", lambda: v.set_mode(RoverMode.HOLD)),
+        Command.resume: ("AUTO", lambda: v.set_mode(RoverMode.AUTO)),
+        Command.rtl: ("RTL", v.rtl),
+        Command.companion_start: ("MISSION_START to component 191",
+                                  lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
+        Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",
+                                 lambda: _companion_call(boat, mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 0)),
+    }  # fmt: skip
+    return plans[command]
+
+
+@router.post("/vehicles/{system_id}/commands/{command}",
+             responses={404: {}, 409: {"description": "refused by the vehicle (reason)"}, 504: {}})  # fmt: skip
+async def send_command(ctx: Ctx, who: Operator, command: Command, body: CommandBody | None = None,
+                       system_id: int = SystemId) -> CommandAnswer:  # fmt: skip
+    boat = ctx.fleet.boat(system_id)
+    detail, call = _plan(boat, command, body)
+    return await _logged(ctx, who.username, boat, command.value, detail, call)
+
+
+@router.post("/vehicles/{system_id}/upload", status_code=202, responses={404: {}, 409: {"description": "busy"}})
+def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id: int = SystemId) -> dict[str, Any]:
+    """Upload a saved mission version (latest if none given) in the background; watch ``GET .../upload``."""
+    boat = ctx.fleet.boat(system_id)
+    row = get_version(db, body.mission_id, body.version)
+    items = to_items(MissionDocument.model_validate(row.document))  # ValueError (no waypoint) -> 422
+    recorder = _recorder(ctx)
+    detail = f"mission {row.mission_id} v{row.version} ({row.name}), {len(items)} items"
+    log_row = recorder.begin(who.username, system_id, "upload", detail)
+
+    def ended(job: UploadJob) -> None:
+        answer = (f"verified, {job.total} items in {job.report.elapsed_s:.1f} s" if job.report is not None
+                  else job.error or "failed")  # fmt: skip
+        recorder.end(log_row, job.state == "done", answer)
+
+    try:
+        job = ctx.fleet.start_upload(boat, items, row.mission_id, row.version, who.username, ended)
+    except Exception as exc:
+        recorder.end(log_row, False, str(exc))
+        raise
+    return job.to_dict()
+
+
+@router.get("/vehicles/{system_id}/upload", responses={404: {"description": "no vehicle, or no upload yet"}})
+def upload_status(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
+    boat = ctx.fleet.boat(system_id)
+    if boat.upload is None:
+        raise HTTPException(404, f"system_id: no upload to vehicle {system_id} since the app started")
+    return boat.upload.to_dict()
+
+
+@router.get("/vehicles/{system_id}/mission", responses={404: {}, 409: {}, 502: {}})
+async def download_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
+    """What the vehicle holds (item 0 is its home), as items and as an editor document."""
+    boat = ctx.fleet.boat(system_id)
+    _refuse_if_busy(boat)
+    items = await _blocking(ctx, boat.vehicle.missions.download)
+    doc, warnings = from_items(items, has_home=bool(items))
+    return {"items": [_item_dict(i) for i in items], "document": doc.model_dump(), "warnings": warnings}
+
+
+@router.get("/vehicles/{system_id}/mission/compare", responses={404: {}, 409: {}, 502: {}})
+async def compare_mission(ctx: Ctx, db: Db, _who: Viewer, mission_id: int, version: int | None = None,
+                          system_id: int = SystemId) -> dict[str, Any]:  # fmt: skip
+    """Does the vehicle hold this saved mission version? (allowing for what the wire does to it)"""
+    boat = ctx.fleet.boat(system_id)
+    row = get_version(db, mission_id, version)
+    sent = to_items(MissionDocument.model_validate(row.document))
+    _refuse_if_busy(boat)
+    held = await _blocking(ctx, boat.vehicle.missions.download)
+    mismatches = compare_missions(sent, held)
+    return {"match": not mismatches, "mission_id": mission_id, "version": row.version, "vehicle_items": len(held),
+            "mission_items": len(sent), "differences": [str(m) for m in mismatches[:20]]}  # fmt: skip
+
+
+def _refuse_if_busy(boat: BoatEntry) -> None:
+    if boat.vehicle.missions.busy:
+        from web.fleet import Busy
+
+        raise Busy(f"vehicle {boat.system_id}: a mission transfer is running; try again when it ends")
+
+
+async def _stop_one(boat: BoatEntry, username: str) -> dict[str, Any]:
+    attempt = boat.stop.trigger(username)
+    loop = asyncio.get_running_loop()
+    waiter = loop.create_future()
+
+    def wake() -> None:
+        attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
+        loop.call_soon_threadsafe(lambda: waiter.done() or waiter.set_result(None))
+
+    import threading
+
+    threading.Thread(target=wake, daemon=True, name="estop answer").start()
+    await waiter
+    return attempt.to_dict()
+
+
+@router.post("/vehicles/{system_id}/estop", responses={404: {}})
+async def emergency_stop(ctx: Ctx, who: StopOperator, system_id: int = SystemId) -> dict[str, Any]:
+    """Forced disarm + HOLD now. Answers when the vehicle acknowledged the disarm (or after 3.5 s without);
+    the HEARTBEAT-confirmed disarm follows in the live view and ``GET .../estop``."""
+    return await _stop_one(ctx.fleet.boat(system_id), who.username)
+
+
+@router.post("/estop")
+async def emergency_stop_all(ctx: Ctx, who: StopOperator) -> list[dict[str, Any]]:
+    """EMERGENCY STOP of every vehicle at once (the page's big button)."""
+    boats = [boat for _sid, boat in sorted(ctx.fleet.boats.items())]
+    return list(await asyncio.gather(*(_stop_one(boat, who.username) for boat in boats)))
+
+
+@router.get("/vehicles/{system_id}/estop", responses={404: {"description": "no vehicle, or never stopped"}})
+def estop_status(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
+    boat = ctx.fleet.boat(system_id)
+    if boat.stop.last is None:
+        raise HTTPException(404, f"system_id: vehicle {system_id} has not been stopped since the app started")
+    return boat.stop.last.to_dict()

@@ -1,0 +1,226 @@
+"""Users, sessions, API tokens, CSRF and login rate limiting.
+
+* Passwords are hashed with argon2id (``argon2-cffi``'s defaults: memory-hard), never stored or logged in clear.
+* A login makes a session: a random token in an HttpOnly, SameSite=Strict cookie; only its SHA-256 is stored, with
+  an expiry (``session_ttl_s``). Each session has a CSRF token the page sends back in ``X-CSRF-Token`` on every
+  request that changes something; a request authenticated by the cookie without it is refused.
+* API tokens (``Authorization: Bearer ...``) for scripts: also stored as SHA-256 only, shown once when made; they
+  need no CSRF token (a browser never sends them by itself).
+* Roles: ``viewer`` watches; ``operator`` also commands vehicles and edits missions; ``admin`` also manages users.
+* Logins are limited per user name and per client address (``login_attempts_per_minute`` failures, then 429).
+* First admin: ``admin_user`` / ``admin_password`` from the settings, or, when neither is set and there is no user
+  yet, a first-run token printed once on the console, exchanged at ``POST /api/auth/setup`` for the admin account.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+
+from argon2 import PasswordHasher
+from argon2.exceptions import InvalidHashError, VerificationError
+from sqlalchemy import select
+from sqlalchemy.orm import Session as DbSession
+
+from web import models
+
+ROLES = ("viewer", "operator", "admin")
+_RANK = {role: rank for rank, role in enumerate(ROLES)}
+SESSION_COOKIE = "usv_session"
+CSRF_HEADER = "X-CSRF-Token"
+_hasher = PasswordHasher()
+
+
+def now_utc() -> datetime:
+    return datetime.now(UTC).replace(tzinfo=None)  # stored naive, always UTC
+
+
+def digest(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def hash_password(password: str) -> str:
+    return _hasher.hash(password)
+
+
+def check_password(password_hash: str, password: str) -> bool:
+    try:
+        return _hasher.verify(password_hash, password)
+    except (VerificationError, InvalidHashError):
+        return False
+
+
+def role_at_least(role: str, needed: str) -> bool:
+    return _RANK.get(role, -1) >= _RANK[needed]
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is asking: the user, their role, and whether the request came with the session cookie (needs CSRF)."""
+
+    user_id: int
+    username: str
+    role: str
+    via_cookie: bool
+    csrf_token: str | None = None
+
+
+def create_user(db: DbSession, username: str, password: str, role: str) -> models.User:
+    if role not in ROLES:
+        raise ValueError(f"role: must be one of {', '.join(ROLES)}, got {role!r}")
+    user = models.User(username=username, password_hash=hash_password(password), role=role, created_at=now_utc(),
+                       disabled=False)  # fmt: skip
+    db.add(user)
+    db.flush()
+    return user
+
+
+def user_count(db: DbSession) -> int:
+    return len(db.scalars(select(models.User.id)).all())
+
+
+def authenticate(db: DbSession, username: str, password: str) -> models.User | None:
+    user = db.scalar(select(models.User).where(models.User.username == username))
+    if user is None:
+        _hasher.hash(password)  # same work as a real check: no timing hint that the name does not exist
+        return None
+    if user.disabled or not check_password(user.password_hash, password):
+        return None
+    return user
+
+
+def new_session(db: DbSession, user: models.User, ttl_s: float) -> tuple[str, str]:
+    """A session for ``user``: (cookie token, CSRF token)."""
+    token, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(24)
+    now = now_utc()
+    db.add(models.Session(token_hash=digest(token), csrf_token=csrf, user_id=user.id, created_at=now,
+                          expires_at=now + timedelta(seconds=ttl_s)))  # fmt: skip
+    return token, csrf
+
+
+def session_principal(db: DbSession, token: str) -> Principal | None:
+    row = db.scalar(select(models.Session).where(models.Session.token_hash == digest(token)))
+    if row is None or row.expires_at <= now_utc():
+        return None
+    user = db.get(models.User, row.user_id)
+    if user is None or user.disabled:
+        return None
+    return Principal(user.id, user.username, user.role, via_cookie=True, csrf_token=row.csrf_token)
+
+
+def end_session(db: DbSession, token: str) -> None:
+    row = db.scalar(select(models.Session).where(models.Session.token_hash == digest(token)))
+    if row is not None:
+        db.delete(row)
+
+
+def new_api_token(db: DbSession, user_id: int, name: str) -> tuple[models.ApiToken, str]:
+    token = "usv_" + secrets.token_urlsafe(32)
+    row = models.ApiToken(name=name, token_hash=digest(token), user_id=user_id, created_at=now_utc(), revoked=False)
+    db.add(row)
+    db.flush()
+    return row, token
+
+
+def token_principal(db: DbSession, token: str) -> Principal | None:
+    row = db.scalar(select(models.ApiToken).where(models.ApiToken.token_hash == digest(token)))
+    if row is None or row.revoked:
+        return None
+    user = db.get(models.User, row.user_id)
+    if user is None or user.disabled:
+        return None
+    return Principal(user.id, user.username, user.role, via_cookie=False)
+
+
+class LoginLimiter:
+    """At most ``per_minute`` failed logins per key (user name, client address) in any 60 s window."""
+
+    def __init__(self, per_minute: int, clock=time.monotonic) -> None:  # type: ignore[no-untyped-def]
+        self.per_minute = per_minute
+        self._clock = clock
+        self._failures: dict[str, deque[float]] = {}
+        self._lock = threading.Lock()
+
+    def retry_after_s(self, *keys: str) -> float:
+        """0 when a login may be tried now, else seconds until one may."""
+        now = self._clock()
+        wait = 0.0
+        with self._lock:
+            for key in keys:
+                window = self._failures.get(key)
+                if window is None:
+                    continue
+                while window and window[0] <= now - 60.0:
+                    window.popleft()
+                if len(window) >= self.per_minute:
+                    wait = max(wait, window[0] + 60.0 - now)
+        return wait
+
+    def failed(self, *keys: str) -> None:
+        now = self._clock()
+        with self._lock:
+            for key in keys:
+                self._failures.setdefault(key, deque()).append(now)
+
+    def succeeded(self, *keys: str) -> None:
+        with self._lock:
+            for key in keys:
+                self._failures.pop(key, None)
+
+
+class PrincipalCache:
+    """Who each recently seen credential (digest of a session cookie or API token) is, held in memory for
+    ``ttl_s``, so the emergency stop can authenticate without the database or a thread pool."""
+
+    def __init__(self, ttl_s: float = 60.0) -> None:
+        self.ttl_s = ttl_s
+        self._entries: dict[str, tuple[Principal, float]] = {}
+        self._lock = threading.Lock()
+
+    def put(self, credential: str, who: Principal) -> None:
+        with self._lock:
+            if len(self._entries) > 10_000:
+                self._entries.clear()
+            self._entries[digest(credential)] = (who, time.monotonic() + self.ttl_s)
+
+    def get(self, credential: str) -> Principal | None:
+        with self._lock:
+            entry = self._entries.get(digest(credential))
+        if entry is None or entry[1] < time.monotonic():
+            return None
+        return entry[0]
+
+    def forget(self, credential: str) -> None:
+        with self._lock:
+            self._entries.pop(digest(credential), None)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+
+class FirstRun:
+    """The one-time setup token, made when the app starts with no user and no admin password configured."""
+
+    def __init__(self) -> None:
+        self.token: str | None = None
+
+    def issue(self) -> str:
+        self.token = secrets.token_urlsafe(18)
+        return self.token
+
+    def redeem(self, token: str) -> bool:
+        ok = self.token is not None and secrets.compare_digest(self.token, token)
+        if ok:
+            self.token = None
+        return ok
+
+
+__all__ = ["CSRF_HEADER", "ROLES", "SESSION_COOKIE", "FirstRun", "LoginLimiter", "Principal", "PrincipalCache",
+           "authenticate", "create_user", "end_session", "new_api_token", "new_session", "role_at_least", "session_principal",
+           "token_principal", "user_count"]  # fmt: skip

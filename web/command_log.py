@@ -1,0 +1,41 @@
+"""Writing the command log: a row before each command goes out, completed with the vehicle's answer."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from web import models
+from web.auth import now_utc
+
+
+class CommandRecorder:
+    """Writes log rows from any thread: ``begin`` before the command goes out, ``end`` with the answer."""
+
+    def __init__(self, factory: sessionmaker[Session], on_change: Callable[[], None] = lambda: None) -> None:
+        self._factory = factory
+        self._on_change = on_change
+
+    def begin(self, username: str, system_id: int, command: str, detail: str = "") -> int:
+        with self._factory() as db, db.begin():
+            row = models.CommandLog(at=now_utc(), username=username, system_id=system_id, command=command,
+                                    detail=detail, ok=None, answer="sent", latency_ms=None)  # fmt: skip
+            db.add(row)
+            db.flush()
+            row_id = row.id
+        self._on_change()
+        return row_id
+
+    def end(self, row_id: int, ok: bool, answer: str, latency_ms: float | None = None) -> None:
+        with self._factory() as db, db.begin():
+            row = db.get(models.CommandLog, row_id)
+            if row is not None:
+                row.ok, row.answer, row.latency_ms = ok, answer, latency_ms
+        self._on_change()
+
+    def record(self, username: str, system_id: int, command: str, detail: str, ok: bool | None, answer: str,
+               latency_ms: float | None = None) -> None:  # fmt: skip
+        row_id = self.begin(username, system_id, command, detail)
+        if ok is not None:
+            self.end(row_id, ok, answer, latency_ms)

@@ -1,0 +1,145 @@
+"""FastAPI dependencies as ``Annotated`` aliases: the database session, who is asking (and may they), the fleet.
+
+``Db`` is a session whose work commits when the request succeeds and rolls back entirely when it fails (so a
+request that fails half-way leaves nothing half-written). ``Viewer`` / ``Operator`` / ``Admin`` authenticate
+(session cookie or ``Authorization: Bearer`` API token) and check the role; a cookie-authenticated request that
+changes something must carry the session's CSRF token in ``X-CSRF-Token``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request
+from sqlalchemy.orm import Session, sessionmaker
+
+from web import auth
+from web.command_log import CommandRecorder
+from web.fleet import Fleet
+from web.live import LiveHub
+from web.settings import Settings
+
+_SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+
+
+@dataclass
+class AppContext:
+    """What the app holds while it runs (``app.state.ctx``)."""
+
+    settings: Settings
+    db: sessionmaker[Session]
+    fleet: Fleet
+    hub: LiveHub
+    limiter: auth.LoginLimiter
+    first_run: auth.FirstRun
+    recorder: CommandRecorder
+    auth_cache: auth.PrincipalCache
+
+
+async def get_ctx(request: Request) -> AppContext:
+    """async: resolved on the event loop, never in the thread pool (the stop endpoint depends on it)."""
+    return _ctx(request)
+
+
+def _ctx(request: Request) -> AppContext:
+    return request.app.state.ctx
+
+
+Ctx = Annotated[AppContext, Depends(get_ctx)]
+
+
+def get_db(ctx: Ctx) -> Iterator[Session]:
+    with ctx.db() as session, session.begin():
+        yield session
+
+
+Db = Annotated[Session, Depends(get_db)]
+
+
+def credential(request: Request) -> tuple[str, bool] | None:
+    """(the credential, whether it is the session cookie), or None when the request carries none."""
+    header = request.headers.get("authorization", "")
+    if header:
+        scheme, _, token = header.partition(" ")
+        if scheme.lower() != "bearer" or not token.strip():
+            raise HTTPException(401, "Authorization: expected 'Bearer <API token>'")
+        return token.strip(), False
+    cookie = request.cookies.get(auth.SESSION_COOKIE)
+    return (cookie, True) if cookie else None
+
+
+def principal_from(request: Request, db: Session) -> auth.Principal | None:
+    found = credential(request)
+    if found is None:
+        return None
+    token, is_cookie = found
+    who = auth.session_principal(db, token) if is_cookie else auth.token_principal(db, token)
+    if who is None and not is_cookie:
+        raise HTTPException(401, "Authorization: unknown or revoked API token")
+    if who is not None:
+        _ctx(request).auth_cache.put(token, who)
+    return who
+
+
+def check(request: Request, who: auth.Principal | None, role: str) -> auth.Principal:
+    if who is None:
+        raise HTTPException(401, "not logged in (or the session expired): log in, or send an API token")
+    if who.via_cookie and request.method not in _SAFE_METHODS:
+        sent = request.headers.get(auth.CSRF_HEADER)
+        if not sent or sent != who.csrf_token:
+            raise HTTPException(403, f"{auth.CSRF_HEADER}: missing or wrong CSRF token for this session")
+    if not auth.role_at_least(who.role, role):
+        raise HTTPException(403, f"role: {who.username} is {who.role}; this needs {role}")
+    return who
+
+
+def _require(role: str):  # type: ignore[no-untyped-def]
+    def dependency(request: Request, db: Db) -> auth.Principal:
+        return check(request, principal_from(request, db), role)
+
+    return dependency
+
+
+async def stop_operator(request: Request) -> auth.Principal:
+    """An operator, for the emergency stop: from the in-memory cache when the credential was seen in the last
+    minute (no database, no thread pool: nothing that could be busy); else checked against the database in a
+    thread of its own."""
+    found = credential(request)
+    if found is None:
+        return check(request, None, "operator")
+    who = _ctx(request).auth_cache.get(found[0])
+    if who is None:
+        loop = asyncio.get_running_loop()
+        future: asyncio.Future[auth.Principal | None] = loop.create_future()
+
+        def lookup() -> None:
+            try:
+                with _ctx(request).db() as db:
+                    result: object = principal_from(request, db)
+            except HTTPException as exc:
+                result = exc
+            loop.call_soon_threadsafe(lambda: future.done() or future.set_result(result))  # type: ignore[arg-type]
+
+        threading.Thread(target=lookup, daemon=True, name="estop auth").start()
+        outcome = await future
+        if isinstance(outcome, HTTPException):
+            raise outcome
+        who = outcome
+    return check(request, who, "operator")
+
+
+Viewer = Annotated[auth.Principal, Depends(_require("viewer"))]
+Operator = Annotated[auth.Principal, Depends(_require("operator"))]
+Admin = Annotated[auth.Principal, Depends(_require("admin"))]
+StopOperator = Annotated[auth.Principal, Depends(stop_operator)]
+
+
+async def get_fleet(ctx: Ctx) -> Fleet:
+    return ctx.fleet
+
+
+FleetDep = Annotated[Fleet, Depends(get_fleet)]

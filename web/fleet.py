@@ -1,0 +1,291 @@
+"""The boats the shore app drives: one ``gcs.Connection`` per ``--vehicle`` link, one ``BoatEntry`` per system id
+heard on it (its ``gcs.Vehicle``, its stop thread, its companion's state, its upload job, its plot history).
+
+Threads: MAVLink callbacks (receive thread) only store numbers and raise a flag; blocking work (commands, mission
+transfers) runs in this module's own thread pool or upload threads, never on the event loop and never in the pool
+the database calls use; the emergency stop has a thread per boat (``web.stop``).
+
+What the live view shows beyond ``gcs.state.VehicleState``:
+
+* the companion (component 191, the seam's contract): present while its HEARTBEAT is younger than
+  ``companion_lost_after_s``; engaged when that HEARTBEAT's ``system_status`` is MAV_STATE_ACTIVE; back-end from
+  ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``xte_m``, ``hdg_err_d``, ``yaw_dist``,
+  ``drift_m_s``, ``cmd_d``) and its last "companion: " STATUSTEXT (a refusal's reason);
+* the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
+  full deflection, (pwm - 1500) / 400 * 100 (the simulator's and ArduPilot's default 1100..1900 us range).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
+from gcs.mission_transfer import UploadReport
+from gcs.vehicle import Vehicle
+from usvcore.mission import MissionItem
+
+COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+COMPANION_BACKENDS = {1: "steering", 2: "yaw-rate"}
+COMPANION_VALUES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
+PWM_TRIM_US, PWM_HALF_RANGE_US = 1500, 400
+HISTORY_HZ = 5.0
+#: data streams asked of each flight controller (REQUEST_DATA_STREAM) at ``telemetry_hz``
+_STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1, mavlink.MAV_DATA_STREAM_EXTRA2,
+            mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink.MAV_DATA_STREAM_RC_CHANNELS)  # fmt: skip
+
+
+class VehicleNotFound(LookupError):
+    """No boat with that system id has been heard."""
+
+
+class Busy(RuntimeError):
+    """The boat is already doing what was asked for (a mission transfer running)."""
+
+
+@dataclass
+class UploadJob:
+    """A mission upload running (or done) in its own thread; ``sent``/``total`` are items acknowledged so far."""
+
+    id: int
+    system_id: int
+    mission_id: int
+    version: int
+    username: str
+    total: int
+    items: list[MissionItem]
+    sent: int = 0
+    state: str = "running"  # running / done / failed
+    error: str | None = None
+    started_at: float = field(default_factory=time.time)
+    finished_at: float | None = None
+    report: UploadReport | None = None
+
+    def to_dict(self) -> dict:
+        return {
+            "id": self.id, "system_id": self.system_id, "mission_id": self.mission_id, "version": self.version,
+            "username": self.username, "total": self.total, "sent": self.sent, "state": self.state,
+            "error": self.error, "started_at": self.started_at, "finished_at": self.finished_at,
+            "verified": None if self.report is None else self.report.verified,
+            "elapsed_s": None if self.report is None else self.report.elapsed_s,
+        }  # fmt: skip
+
+
+@dataclass
+class Companion:
+    last_heartbeat_mono: float | None = None
+    system_status: int | None = None
+    custom_mode: int | None = None
+    last_text: str | None = None
+    last_text_at: float | None = None
+
+
+class BoatEntry:
+    """One boat: its Vehicle, companion state, rudder, upload job, history; ``stop`` is attached by the app."""
+
+    def __init__(self, conn: Connection, system_id: int, fleet: Fleet) -> None:
+        self.conn = conn
+        self.system_id = system_id
+        self.vehicle = Vehicle(conn, system_id)
+        self.fleet = fleet
+        self.companion = Companion()
+        self.rudder_pct: float | None = None
+        self.rudder_at: float | None = None
+        self.last_rx_wall: float | None = None
+        self.upload: UploadJob | None = None
+        self.history: deque[list[float | None]] = deque(maxlen=max(10, int(fleet.history_s * HISTORY_HZ)))
+        self._last_sample = 0.0
+        self.stop: Any = None  # web.stop.StopWorker, attached by the app
+        self._unsubscribe = conn.subscribe(self._on_message)
+
+    def close(self) -> None:
+        self._unsubscribe()
+        if self.stop is not None:
+            self.stop.close()
+        self.vehicle.close()
+
+    def _on_message(self, msg: Message) -> None:  # receive thread: quick
+        if msg.get_srcSystem() != self.system_id:
+            return
+        kind = msg.get_type()
+        component = msg.get_srcComponent()
+        if component == COMPANION_COMPONENT:
+            if kind == "HEARTBEAT":
+                self.companion.last_heartbeat_mono = time.monotonic()
+                self.companion.system_status = int(msg.system_status)
+                self.companion.custom_mode = int(msg.custom_mode)
+            elif kind == "STATUSTEXT":
+                text = text_field(msg.text)
+                if text.startswith("companion:"):
+                    self.companion.last_text, self.companion.last_text_at = text, time.time()
+        elif kind == "SERVO_OUTPUT_RAW":
+            pwm = int(msg.servo1_raw)
+            if 800 <= pwm <= 2200:  # 0 / 65535: output not set
+                self.rudder_pct = max(-100.0, min(100.0, (pwm - PWM_TRIM_US) / PWM_HALF_RANGE_US * 100.0))
+                self.rudder_at = time.monotonic()
+        self.last_rx_wall = time.time()
+        self.fleet.notify()
+
+    def companion_view(self) -> dict:
+        c = self.companion
+        now = time.monotonic()
+        age = None if c.last_heartbeat_mono is None else now - c.last_heartbeat_mono
+        present = age is not None and age < self.fleet.companion_lost_after_s
+        state = self.vehicle.state
+        values = {}
+        for name in COMPANION_VALUES:
+            nv = state.named(name)
+            if nv is not None and nv.component == COMPANION_COMPONENT:
+                values[name] = {"value": nv.value, "age_s": nv.age_s}
+        return {
+            "present": present, "heartbeat_age_s": age,
+            "engaged": present and c.system_status == mavlink.MAV_STATE_ACTIVE,
+            "backend": COMPANION_BACKENDS.get(c.custom_mode or 0) if present else None,
+            "values": values, "last_text": c.last_text, "last_text_at": c.last_text_at,
+        }  # fmt: skip
+
+    def view(self, stale_after_s: float) -> dict:
+        """Everything the page shows about this boat, JSON-ready."""
+        state = self.vehicle.state
+        out = state.to_dict()
+        out["messages"] = [m for m in out["messages"][-8:]]
+        out.pop("named_values", None)
+        comp = self.companion_view()
+        rudder_age = None if self.rudder_at is None else time.monotonic() - self.rudder_at
+        ages = [a for a in (state.heartbeat_age_s, state.position_age_s) if a is not None]
+        alarms = []
+        if state.link is LinkState.LOST:
+            alarms.append("LINK LOST: no HEARTBEAT from the flight controller")
+        elif not ages or max(ages) > stale_after_s:
+            worst = max(ages) if ages else None
+            alarms.append("TELEMETRY STALE" + (f": newest position {worst:.1f} s old" if worst is not None else ""))
+        out.update(
+            companion=comp, rudder_pct=self.rudder_pct, rudder_age_s=rudder_age, rx_wall=self.last_rx_wall,
+            alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
+            estop=None if self.stop is None or self.stop.last is None else self.stop.last.to_dict(),
+            mission_busy=self.vehicle.missions.busy,
+        )  # fmt: skip
+        return out
+
+    def sample(self, now_wall: float) -> list[float | None] | None:
+        """Append one history row (at most HISTORY_HZ): [t, lat, lon, xte_fc, xte_companion, rudder_pct,
+        companion_cmd, yaw_dist]; the row, or None when it is not time yet."""
+        if now_wall - self._last_sample < 1.0 / HISTORY_HZ:
+            return None
+        self._last_sample = now_wall
+        state = self.vehicle.state
+        comp = self.companion_view()["values"]
+
+        def val(name: str) -> float | None:
+            entry = comp.get(name)
+            return None if entry is None or entry["age_s"] > self.fleet.stale_after_s else entry["value"]
+
+        fresh_rudder = self.rudder_at is not None and time.monotonic() - self.rudder_at < self.fleet.stale_after_s
+        row = [now_wall, state.lat_deg, state.lon_deg, state.cross_track_error_m, val("xte_m"),
+               self.rudder_pct if fresh_rudder else None, val("cmd_d"), val("yaw_dist")]  # fmt: skip
+        self.history.append(row)
+        return row
+
+
+class Fleet:
+    """Every link and every boat heard on them."""
+
+    def __init__(
+        self, links: list[str], *, telemetry_hz: int = 5, history_s: float = 300.0, stale_after_s: float = 3.0,
+        companion_lost_after_s: float = 3.0, on_new_boat: Callable[[BoatEntry], None] | None = None,
+    ) -> None:  # fmt: skip
+        self.telemetry_hz = telemetry_hz
+        self.history_s = history_s
+        self.stale_after_s = stale_after_s
+        self.companion_lost_after_s = companion_lost_after_s
+        self._on_new_boat = on_new_boat
+        self.boats: dict[int, BoatEntry] = {}
+        self._lock = threading.Lock()
+        self._listeners: list[Callable[[], None]] = []
+        self.pool = ThreadPoolExecutor(max_workers=16, thread_name_prefix="vehicle-command")
+        self._job_ids = 0
+        self.connections: list[Connection] = []
+        for url in links:
+            self.connections.append(Connection(url))  # LinkError naming the connection if it cannot open
+        for conn in self.connections:
+            conn.subscribe_link(lambda link, conn=conn: self._on_link(conn, link))
+            for link in conn.vehicles().values():
+                self._on_link(conn, link)
+
+    def _on_link(self, conn: Connection, link: VehicleLink) -> None:
+        with self._lock:
+            if link.system_id in self.boats:
+                if link.state is LinkState.REGAINED:
+                    self._request_streams(conn, link.system_id)
+                return
+            boat = BoatEntry(conn, link.system_id, self)
+            self.boats[link.system_id] = boat
+        if self._on_new_boat is not None:
+            self._on_new_boat(boat)
+        self._request_streams(conn, link.system_id)
+        self.notify()
+
+    def _request_streams(self, conn: Connection, system_id: int) -> None:
+        for stream in _STREAMS:
+            conn.send(mavlink.MAVLink_request_data_stream_message(system_id, 1, stream, self.telemetry_hz, 1))
+
+    def boat(self, system_id: int) -> BoatEntry:
+        boat = self.boats.get(system_id)
+        if boat is None:
+            known = ", ".join(str(s) for s in sorted(self.boats)) or "none heard yet"
+            raise VehicleNotFound(f"system_id: no vehicle {system_id} (known: {known})")
+        return boat
+
+    def add_listener(self, callback: Callable[[], None]) -> None:
+        self._listeners.append(callback)
+
+    def notify(self) -> None:
+        for callback in self._listeners:
+            callback()
+
+    def start_upload(self, boat: BoatEntry, items: list[MissionItem], mission_id: int, version: int,
+                     username: str, on_end: Callable[[UploadJob], None]) -> UploadJob:  # fmt: skip
+        """Start uploading ``items`` in a thread of its own; Busy if a transfer with the boat is running."""
+        with self._lock:
+            if (boat.upload is not None and boat.upload.state == "running") or boat.vehicle.missions.busy:
+                raise Busy(f"vehicle {boat.system_id}: a mission transfer is already running; wait for it to end")
+            self._job_ids += 1
+            job = UploadJob(self._job_ids, boat.system_id, mission_id, version, username, len(items), items)
+            boat.upload = job
+
+        def progress(done: int, total: int) -> None:
+            job.sent, job.total = done, total
+            self.notify()
+
+        def run() -> None:
+            try:
+                job.report = boat.vehicle.missions.upload(items, progress=progress)
+                job.sent, job.state = job.total, "done"
+            except Exception as exc:  # MissionError and a closed link alike: the job ends and says why
+                job.state, job.error = "failed", str(exc) or type(exc).__name__
+            finally:
+                job.finished_at = time.time()
+                try:
+                    on_end(job)
+                finally:
+                    self.notify()
+
+        threading.Thread(target=run, name=f"upload vehicle {boat.system_id}", daemon=True).start()
+        return job
+
+    def close(self) -> None:
+        for boat in list(self.boats.values()):
+            boat.close()
+        for conn in self.connections:
+            conn.close()
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+__all__ = ["COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "UploadJob", "VehicleNotFound"]

@@ -1,0 +1,122 @@
+"""A mission as the shore app edits it, and its conversions to the vehicle's items and to mission files.
+
+The document is what the map editor holds: an optional home and the waypoints, each with an optional speed for the
+leg that ends at it. On the wire it becomes (``to_items``): item 0 home (the first waypoint when no home is set, as
+ArduPilot replaces it anyway), then for each waypoint a MAV_CMD_DO_CHANGE_SPEED when its leg's speed differs from the
+one before, then the MAV_CMD_NAV_WAYPOINT. Files are read and written by ``gcs.mission_files``; an imported item the
+editor cannot keep (a DO_JUMP, a loiter...) is named in the import's warnings, never silently dropped.
+Pure functions: no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.files.model import Home, MissionFormat, MissionPlan
+from gcs.mission_files import dump_mission, parse_mission
+from usvcore.mission import MissionItem, command_name
+
+#: the most waypoints a document may hold (MISSION_COUNT is a uint16; a boat mission has tens)
+MAX_WAYPOINTS = 2000
+MAX_SPEED_M_S = 50.0
+
+
+class Position(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    lat: float = Field(ge=-90.0, le=90.0, description="latitude, WGS84 degrees")
+    lon: float = Field(ge=-180.0, le=180.0, description="longitude, WGS84 degrees")
+
+
+class Waypoint(Position):
+    speed_m_s: float | None = Field(
+        None, gt=0.0, le=MAX_SPEED_M_S, description="speed over ground on the leg ending here (None: unchanged)"
+    )
+
+
+class MissionDocument(BaseModel):
+    """What a saved mission version holds."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    home: Position | None = None
+    waypoints: list[Waypoint] = Field(default_factory=list, max_length=MAX_WAYPOINTS)
+
+    @field_validator("waypoints")
+    @classmethod
+    def _finite(cls, value: list[Waypoint]) -> list[Waypoint]:
+        for index, wp in enumerate(value):
+            if not (math.isfinite(wp.lat) and math.isfinite(wp.lon)):
+                raise ValueError(f"waypoints[{index}]: lat/lon must be finite numbers")
+        return value
+
+
+def to_items(doc: MissionDocument) -> list[MissionItem]:
+    """The items a vehicle is sent for ``doc`` (home first). ValueError if the document has no waypoint."""
+    if not doc.waypoints:
+        raise ValueError("waypoints: the mission has no waypoint; add at least one before uploading")
+    home = doc.home or doc.waypoints[0]
+    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, x=home.lat, y=home.lon)]
+    speed: float | None = None
+    for wp in doc.waypoints:
+        if wp.speed_m_s is not None and wp.speed_m_s != speed:
+            speed = wp.speed_m_s
+            items.append(MissionItem(len(items), mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION,
+                                     param1=1.0, param2=speed, param3=-1.0))  # fmt: skip
+        items.append(MissionItem(len(items), mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 x=wp.lat, y=wp.lon))  # fmt: skip
+    return items
+
+
+def to_plan(doc: MissionDocument, fmt: MissionFormat) -> MissionPlan:
+    items = to_items(doc)
+    home = Home(items[0].x, items[0].y, 0.0)
+    return MissionPlan(items=tuple(items), home=home, format=fmt)
+
+
+def export_text(doc: MissionDocument, fmt: MissionFormat) -> str:
+    """The document as a QGC WPL 110 or .plan file."""
+    return dump_mission(to_plan(doc, fmt), fmt)
+
+
+def from_items(items: list[MissionItem] | tuple[MissionItem, ...], has_home: bool) -> tuple[MissionDocument, list[str]]:
+    """A document from mission items (an imported file, a download); warnings name each item not kept."""
+    warnings: list[str] = []
+    home: Position | None = None
+    body = list(items)
+    if has_home and body:
+        first = body.pop(0)
+        home = Position(lat=first.x, lon=first.y)
+    waypoints: list[Waypoint] = []
+    speed: float | None = None
+    for item in body:
+        if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            if math.isfinite(item.param2) and 0 < item.param2 <= MAX_SPEED_M_S:
+                speed = item.param2
+            else:
+                warnings.append(f"item {item.seq} DO_CHANGE_SPEED: speed {item.param2!r} not kept (not 0..50 m/s)")
+        elif item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.is_global:
+            try:
+                waypoints.append(Waypoint(lat=item.x, lon=item.y, speed_m_s=speed))
+            except ValueError:
+                warnings.append(f"item {item.seq} NAV_WAYPOINT: position {item.x!r}, {item.y!r} out of range, not kept")
+                continue
+            speed = None
+        else:
+            warnings.append(f"item {item.seq} {command_name(item.command)}: not kept (the editor keeps waypoints "
+                            "and leg speeds only)")  # fmt: skip
+    return MissionDocument(home=home, waypoints=waypoints), warnings
+
+
+def import_text(text: str, source: str) -> tuple[MissionDocument, list[str]]:
+    """Parse a mission file's text (format from its content; MissionFileError naming line and field if bad)."""
+    plan = parse_mission(text, source)
+    doc, warnings = from_items(plan.items, plan.home is not None)
+    return doc, [*plan.warnings, *warnings]
+
+
+__all__ = ["MAX_WAYPOINTS", "MissionDocument", "Position", "Waypoint", "export_text", "from_items", "import_text",
+           "to_items", "to_plan"]  # fmt: skip

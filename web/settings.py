@@ -1,0 +1,118 @@
+"""The shore app's settings: one typed object, from defaults, a TOML file, environment variables and the command line.
+
+Precedence (highest first): command-line flags (``python -m web --port ...``), environment variables
+``USV_SHORE_<NAME>`` (e.g. ``USV_SHORE_ADMIN_PASSWORD``; lists as JSON, ``USV_SHORE_VEHICLES='["udpout:..."]'``),
+the TOML file (``--config FILE``, keys as the field names below, top level), then the defaults. Every value is
+checked where it enters: a bad key or value is a ``SettingsError`` naming it.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, ValidationError, field_validator
+from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+
+ENV_PREFIX = "USV_SHORE_"
+
+
+class SettingsError(ValueError):
+    """A setting that cannot be used; the message names the key (and the file) and why."""
+
+
+class Settings(BaseSettings):
+    """Everything the shore app can be told. Times in seconds, rates in Hz."""
+
+    model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, extra="forbid", frozen=True)
+
+    vehicles: list[str] = Field(default_factory=list, description="MAVLink connection strings, one per link")
+    host: str = Field("127.0.0.1", description="address to listen on")
+    port: int = Field(8000, ge=0, le=65535)
+    db: Path = Field(Path("usv-shore.sqlite3"), description="SQLite database file")
+    admin_user: str = Field("admin", min_length=1, max_length=64)
+    admin_password: str | None = Field(None, min_length=8, max_length=256, description="first admin's password")
+    session_ttl_s: float = Field(12 * 3600.0, gt=0, le=30 * 24 * 3600)
+    login_attempts_per_minute: int = Field(5, ge=1, le=1000)
+    stream_hz: float = Field(10.0, ge=5.0, le=50.0, description="WebSocket push rate")
+    history_s: float = Field(300.0, gt=0, le=3600.0, description="plot and track history kept for catch-up")
+    stale_after_s: float = Field(3.0, gt=0, le=60.0, description="telemetry older than this raises the alarm")
+    telemetry_hz: int = Field(5, ge=1, le=50, description="stream rate asked of each flight controller")
+    companion_lost_after_s: float = Field(3.0, gt=0, le=60.0)
+    tile_url: str | None = Field(None, description="map tiles, e.g. /tiles/{z}/{x}/{y}.png or an http URL")
+    tiles_dir: Path | None = Field(None, description="local XYZ tile directory served at /tiles")
+    max_mission_waypoints: int = Field(2000, ge=1, le=65000)
+    secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
+
+    @field_validator("vehicles")
+    @classmethod
+    def _vehicles_not_blank(cls, value: list[str]) -> list[str]:
+        for index, url in enumerate(value):
+            if not url.strip():
+                raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
+        return value
+
+    @property
+    def loopback(self) -> bool:
+        """The listening address is reachable from this machine only."""
+        if self.host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return init_settings, env_settings  # the TOML file comes in as init values below; no .env, no secrets dir
+
+
+def load_settings(config: Path | None = None, **overrides: Any) -> Settings:
+    """Settings from ``config`` (TOML), the environment and ``overrides`` (None values ignored), checked.
+
+    Environment variables override the file; ``overrides`` (the command line) override both.
+    """
+    values: dict[str, Any] = {}
+    source = "settings"
+    if config is not None:
+        source = str(config)
+        try:
+            values = tomllib.loads(Path(config).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise SettingsError(f"{config}: config file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SettingsError(f"{config}: cannot read: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise SettingsError(f"{config}: not valid TOML: {exc}") from None
+    env_keys = {name for name in Settings.model_fields if _env_name(name) in _environ()}
+    values = {k: v for k, v in values.items() if k not in env_keys}  # the environment wins over the file
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return Settings(**values)
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in err['loc']) or 'settings'}: {err['msg']}" for err in exc.errors()
+        )
+        raise SettingsError(f"{source}: {problems}") from None
+
+
+def _env_name(field: str) -> str:
+    return f"{ENV_PREFIX}{field}".upper()
+
+
+def _environ() -> dict[str, str]:
+    import os
+
+    return {k.upper(): v for k, v in os.environ.items()}
+
+
+__all__ = ["ENV_PREFIX", "Settings", "SettingsError", "load_settings"]

@@ -1,0 +1,134 @@
+"""The emergency stop of one vehicle, owned by a thread of its own so it never queues behind anything.
+
+``StopWorker.trigger()`` only sets a ``threading.Event`` and returns the attempt at once; the worker thread, which
+does nothing else, wakes and runs ``gcs.estop.EmergencyStop`` (forced disarm + HOLD straight onto the connection's
+socket, retried until acknowledged, then the HEARTBEAT check). No event loop, thread pool, database or mission
+transfer is on that path. The forced disarm's COMMAND_ACK is watched from the connection's receive thread, so an
+attempt knows when the vehicle acknowledged (``acked``) before the HEARTBEAT confirmation ends the stop; callers wait
+on ``acked_event`` / ``done_event`` (from any thread) or read ``to_dict()``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import Connection, Message
+from gcs.estop import EmergencyStop, EstopReport
+
+_ids = itertools.count(1)
+
+
+@dataclass
+class StopAttempt:
+    """One press of EMERGENCY STOP on one vehicle."""
+
+    system_id: int
+    username: str
+    id: int = field(default_factory=lambda: next(_ids))
+    requested_at: float = field(default_factory=time.time)  # wall clock, for display
+    requested_mono: float = field(default_factory=time.monotonic)
+    ack_latency_s: float | None = None  # request -> the forced disarm's COMMAND_ACK ACCEPTED
+    report: EstopReport | None = None
+    error: str | None = None  # the stop could not be sent at all (link closed)
+    acked_event: threading.Event = field(default_factory=threading.Event)
+    done_event: threading.Event = field(default_factory=threading.Event)
+
+    @property
+    def acked(self) -> bool:
+        return self.ack_latency_s is not None
+
+    def to_dict(self) -> dict:
+        report = self.report
+        return {
+            "id": self.id,
+            "system_id": self.system_id,
+            "username": self.username,
+            "requested_at": self.requested_at,
+            "acked": self.acked,
+            "ack_latency_ms": None if self.ack_latency_s is None else self.ack_latency_s * 1000.0,
+            "done": self.done_event.is_set(),
+            "disarm_confirmed": None if report is None else report.disarm_confirmed,
+            "hold_accepted": None if report is None else report.hold.accepted,
+            "ok": None if report is None else report.ok,
+            "summary": self.error or ("sent, waiting for the vehicle" if report is None else report.summary()),
+        }
+
+
+class StopWorker:
+    """The stop thread of vehicle ``system_id`` on ``conn``. ``on_done(attempt)`` is called from that thread after
+    each stop (to log it); it must not raise."""
+
+    def __init__(
+        self, conn: Connection, system_id: int, on_done: Callable[[StopAttempt], None], *, timeout_s: float = 3.0
+    ) -> None:
+        self._conn = conn
+        self.system_id = system_id
+        self._stop = EmergencyStop(conn, system_id, timeout_s=timeout_s)
+        self._on_done = on_done
+        self._wake = threading.Event()
+        self._closing = threading.Event()
+        self._lock = threading.Lock()
+        self._pending: StopAttempt | None = None
+        self._running: StopAttempt | None = None
+        self.last: StopAttempt | None = None
+        self._unsubscribe = conn.subscribe(self._on_ack, {"COMMAND_ACK"})
+        self._thread = threading.Thread(target=self._loop, name=f"estop vehicle {system_id}", daemon=True)
+        self._thread.start()
+
+    def trigger(self, username: str) -> StopAttempt:
+        """Start a stop now (or join the one already starting); never blocks."""
+        with self._lock:
+            if self._pending is None:
+                self._pending = StopAttempt(self.system_id, username)
+                self.last = self._pending
+            attempt = self._pending
+        self._wake.set()
+        return attempt
+
+    def close(self) -> None:
+        self._closing.set()
+        self._wake.set()
+        self._unsubscribe()
+        self._thread.join(5.0)
+
+    def _on_ack(self, msg: Message) -> None:  # receive thread: quick
+        attempt = self._running
+        if (attempt is None or attempt.acked or msg.get_srcSystem() != self.system_id
+                or msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM or msg.result != mavlink.MAV_RESULT_ACCEPTED):
+            return  # fmt: skip
+        attempt.ack_latency_s = time.monotonic() - attempt.requested_mono
+        attempt.acked_event.set()
+
+    def _loop(self) -> None:
+        while True:
+            self._wake.wait()
+            if self._closing.is_set():
+                return
+            with self._lock:
+                self._wake.clear()
+                attempt, self._pending = self._pending, None
+                self._running = attempt
+            if attempt is None:
+                continue
+            try:
+                attempt.report = self._stop()
+            except Exception as exc:  # a closed link: the attempt must still end, saying why
+                attempt.report = None
+                attempt.error = f"{type(exc).__name__}: {exc}"
+            finally:
+                if attempt.report is not None and attempt.report.disarm.accepted and not attempt.acked:
+                    attempt.ack_latency_s = attempt.report.disarm.latency_s
+                    attempt.acked_event.set()
+                self._running = None
+                attempt.done_event.set()
+                attempt.acked_event.set()  # waiters wake; ``acked`` tells whether it was
+            try:
+                self._on_done(attempt)
+            except Exception:  # logging must never stop the stop thread
+                pass
