@@ -221,6 +221,8 @@ class FirstRun:
         return ok
 
 
-__all__ = ["CSRF_HEADER", "ROLES", "SESSION_COOKIE", "FirstRun", "LoginLimiter", "Principal", "PrincipalCache",
-           "authenticate", "create_user", "end_session", "new_api_token", "new_session", "role_at_least", "session_principal",
-           "token_principal", "user_count"]  # fmt: skip
+__all__ = [
+    "CSRF_HEADER", "ROLES", "SESSION_COOKIE", "FirstRun", "LoginLimiter", "Principal", "PrincipalCache",
+    "authenticate", "create_user", "end_session", "new_api_token", "new_session", "role_at_least",
+    "session_principal", "token_principal", "user_count",
+]  # fmt: skip

@@ -8,8 +8,6 @@ changes something must carry the session's CSRF token in ``X-CSRF-Token``.
 
 from __future__ import annotations
 
-import asyncio
-import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Annotated
@@ -22,6 +20,7 @@ from web.command_log import CommandRecorder
 from web.fleet import Fleet
 from web.live import LiveHub
 from web.settings import Settings
+from web.threads import in_own_thread
 
 _SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
@@ -113,22 +112,12 @@ async def stop_operator(request: Request) -> auth.Principal:
         return check(request, None, "operator")
     who = _ctx(request).auth_cache.get(found[0])
     if who is None:
-        loop = asyncio.get_running_loop()
-        future: asyncio.Future[auth.Principal | None] = loop.create_future()
 
-        def lookup() -> None:
-            try:
-                with _ctx(request).db() as db:
-                    result: object = principal_from(request, db)
-            except HTTPException as exc:
-                result = exc
-            loop.call_soon_threadsafe(lambda: future.done() or future.set_result(result))  # type: ignore[arg-type]
+        def lookup() -> auth.Principal | None:
+            with _ctx(request).db() as db:
+                return principal_from(request, db)
 
-        threading.Thread(target=lookup, daemon=True, name="estop auth").start()
-        outcome = await future
-        if isinstance(outcome, HTTPException):
-            raise outcome
-        who = outcome
+        who = await in_own_thread(lookup, "estop auth")
     return check(request, who, "operator")
 
 

@@ -17,6 +17,7 @@ What the live view shows beyond ``gcs.state.VehicleState``:
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections import deque
@@ -215,7 +216,7 @@ class Fleet:
         for url in links:
             self.connections.append(Connection(url))  # LinkError naming the connection if it cannot open
         for conn in self.connections:
-            conn.subscribe_link(lambda link, conn=conn: self._on_link(conn, link))
+            conn.subscribe_link(functools.partial(self._on_link, conn))
             for link in conn.vehicles().values():
                 self._on_link(conn, link)
 

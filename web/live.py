@@ -79,10 +79,8 @@ class LiveHub:
         if self._loop is None or self._changed is None or self._pending.is_set():
             return
         self._pending.set()
-        try:
+        with contextlib.suppress(RuntimeError):  # loop closed at shutdown
             self._loop.call_soon_threadsafe(self._changed.set)
-        except RuntimeError:  # loop closed at shutdown
-            pass
 
     def hello(self) -> str:
         return json.dumps({"type": "hello", "columns": HISTORY_COLUMNS, "history": {

@@ -10,6 +10,7 @@ on ``acked_event`` / ``done_event`` (from any thread) or read ``to_dict()``.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import threading
 import time
@@ -128,7 +129,5 @@ class StopWorker:
                 self._running = None
                 attempt.done_event.set()
                 attempt.acked_event.set()  # waiters wake; ``acked`` tells whether it was
-            try:
+            with contextlib.suppress(Exception):  # logging must never stop the stop thread
                 self._on_done(attempt)
-            except Exception:  # logging must never stop the stop thread
-                pass

@@ -28,6 +28,7 @@ from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
 from web.fleet import COMPANION_COMPONENT, BoatEntry, UploadJob
 from web.missions import MissionDocument, from_items, to_items
+from web.threads import in_own_thread
 
 router = APIRouter(prefix="/api", tags=["vehicles"])
 SystemId = Path(ge=1, le=255, description="the vehicle's MAVLink system id")
@@ -218,18 +219,8 @@ def _refuse_if_busy(boat: BoatEntry) -> None:
 
 
 async def _stop_one(boat: BoatEntry, username: str) -> dict[str, Any]:
-    attempt = boat.stop.trigger(username)
-    loop = asyncio.get_running_loop()
-    waiter = loop.create_future()
-
-    def wake() -> None:
-        attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
-        loop.call_soon_threadsafe(lambda: waiter.done() or waiter.set_result(None))
-
-    import threading
-
-    threading.Thread(target=wake, daemon=True, name="estop answer").start()
-    await waiter
+    attempt = boat.stop.trigger(username)  # sent from the boat's stop thread now; the rest only waits for the ACK
+    await in_own_thread(lambda: attempt.acked_event.wait(STOP_ANSWER_WAIT_S), "estop answer")
     return attempt.to_dict()
 
 
