@@ -8,6 +8,7 @@ import contextlib
 import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import TextIO
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
@@ -27,7 +28,7 @@ from web.stop import StopAttempt, StopWorker
 STATIC = Path(__file__).resolve().parent / "static"
 
 
-def ensure_admin(ctx: AppContext, out=sys.stderr) -> None:  # type: ignore[no-untyped-def]
+def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
     """The first admin: from the settings when a password is set, else a first-run token printed once."""
     with transaction(ctx.db) as db:
         if auth.user_count(db) > 0:
@@ -37,7 +38,7 @@ def ensure_admin(ctx: AppContext, out=sys.stderr) -> None:  # type: ignore[no-un
             return
     token = ctx.first_run.issue()
     print(f"usv-shore: no user yet. First-run token (shown once): {token}\n"
-          "usv-shore: open the page and create the admin account with it.", file=out, flush=True)  # fmt: skip
+          "usv-shore: open the page and create the admin account with it.", file=out or sys.stderr, flush=True)  # fmt: skip
 
 
 def create_app(settings: Settings) -> FastAPI:

@@ -1,0 +1,42 @@
+"""Fixtures: the app in-process (FastAPI TestClient) on a fresh SQLite file, logged in as each role."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from web.app import create_app
+from web.settings import load_settings
+
+PASSWORD = "test-password-1"
+
+
+def make_client(db: Path, vehicles: list[str] | None = None, **settings) -> TestClient:
+    values = {"db": db, "vehicles": vehicles or [], "admin_password": PASSWORD, **settings}
+    return TestClient(create_app(load_settings(**values)))
+
+
+def log_in(client: TestClient, username: str = "admin", password: str = PASSWORD) -> dict[str, str]:
+    """Log ``client`` in (cookie) and return the CSRF header for it."""
+    r = client.post("/api/auth/login", json={"username": username, "password": password})
+    assert r.status_code == 200, r.text
+    return {"X-CSRF-Token": r.json()["csrf_token"]}
+
+
+@pytest.fixture
+def client(tmp_path: Path) -> Iterator[TestClient]:
+    with make_client(tmp_path / "shore.sqlite3") as c:
+        yield c
+
+
+@pytest.fixture
+def admin(client: TestClient) -> dict[str, str]:
+    return log_in(client)
+
+
+def add_user(client: TestClient, csrf: dict[str, str], username: str, role: str) -> None:
+    r = client.post("/api/auth/users", json={"username": username, "password": PASSWORD, "role": role}, headers=csrf)
+    assert r.status_code == 201, r.text

@@ -1,0 +1,130 @@
+"""The shore app as a real process (``python -m web``), and Debian's Chromium driven by Playwright, for the tests."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+
+from sim.process import wait_until
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
+ADMIN_PASSWORD = "shore-test-password"
+SCREENSHOTS = Path(__file__).resolve().parents[2] / "out" / "screenshots"
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ShoreProcess:
+    """A running ``python -m web``; ``url``, ``output`` (stdout + stderr so far), ``kill()`` (SIGKILL)."""
+
+    def __init__(self, process: subprocess.Popen, url: str) -> None:
+        self.process = process
+        self.url = url
+        self._lines: list[str] = []
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
+
+    def _pump(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self._lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self._lines)
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+        self.process.wait(10)
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(10)
+
+
+@contextlib.contextmanager
+def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, password: str | None = ADMIN_PASSWORD,
+                extra: list[str] | None = None, ready_timeout_s: float = 60.0) -> Iterator[ShoreProcess]:  # fmt: skip
+    port = port or free_tcp_port()
+    command = [sys.executable, "-m", "web", "--port", str(port), "--db", str(db)]
+    for url in vehicles:
+        command += ["--vehicle", url]
+    command += extra or []
+    env = {k: v for k, v in os.environ.items() if not k.startswith("USV_SHORE_")}
+    env["PYTHONUNBUFFERED"] = "1"
+    if password is not None:
+        env["USV_SHORE_ADMIN_PASSWORD"] = password
+    process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True, bufsize=1, env=env)  # fmt: skip
+    shore = ShoreProcess(process, f"http://127.0.0.1:{port}")
+
+    def ready() -> bool:
+        if process.poll() is not None:
+            return True
+        try:
+            return httpx.get(f"{shore.url}/api/auth/status", timeout=2.0).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    try:
+        if not wait_until(ready, ready_timeout_s, 0.2) or process.poll() is not None:
+            raise RuntimeError(f"{' '.join(command)} did not start: exit {process.poll()}\n{shore.output}")
+        yield shore
+    finally:
+        shore.stop()
+
+
+def login(base_url: str, username: str = "admin", password: str = ADMIN_PASSWORD) -> httpx.Client:
+    """An httpx client logged in by cookie, with the CSRF header set."""
+    client = httpx.Client(base_url=base_url, timeout=30.0)
+    r = client.post("/api/auth/login", json={"username": username, "password": password})
+    r.raise_for_status()
+    client.headers["X-CSRF-Token"] = r.json()["csrf_token"]
+    return client
+
+
+@contextlib.contextmanager
+def chromium() -> Iterator[object]:
+    """A Playwright Chromium (Debian's, never downloaded) with a fresh profile; yields the browser."""
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory(prefix="usv-chromium-") as profile, sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS, viewport={"width": 1400, "height": 900}
+        )
+        try:
+            yield context
+        finally:
+            context.close()
+
+
+def wait_for(predicate, timeout_s: float, what: str, interval_s: float = 0.1) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(interval_s)
+    if not predicate():
+        raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")

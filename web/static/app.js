@@ -1,0 +1,407 @@
+/* usv-shore page: login, live view over one WebSocket, map + mission editor, plots, commands, emergency stop.
+   Plain browser JavaScript, no build step. Everything the page does goes through the REST API or /api/live. */
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const S = {
+  me: null, csrf: null, config: null, ws: null, wsBackoff: 500, frames: 0, lastFrameAt: 0,
+  vehicles: {}, selected: null, columns: [], history: {}, logRevision: -1,
+  mission: { id: null, version: null, name: "", home: null, waypoints: [] }, addMode: false, follow: true,
+  map: null, boatMarkers: {}, track: null, line: null, wpLayer: null, gridLayer: null, gridOrigin: null,
+  plots: {}, plotDirty: false, audio: null, alarmOn: false,
+};
+window.shore = S; // read by the browser tests
+
+// ---------------------------------------------------------------- REST
+async function api(method, path, body, isForm) {
+  const headers = {};
+  if (S.csrf && method !== "GET") headers["X-CSRF-Token"] = S.csrf;
+  let payload;
+  if (isForm) payload = body;
+  else if (body !== undefined) { headers["Content-Type"] = "application/json"; payload = JSON.stringify(body); }
+  const r = await fetch(path, { method, headers, body: payload, credentials: "same-origin" });
+  const text = await r.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch (e) { data = text; }
+  if (!r.ok) {
+    let detail = data && data.detail !== undefined ? data.detail : text || r.statusText;
+    if (Array.isArray(detail)) detail = detail.map((d) => `${(d.loc || []).join(".")}: ${d.msg}`).join("; ");
+    const err = new Error(`${r.status}: ${detail}`); err.status = r.status; throw err;
+  }
+  return data;
+}
+function say(el, text, bad) { el.textContent = text; el.classList.toggle("bad", !!bad); }
+
+// ---------------------------------------------------------------- login
+async function boot() {
+  try {
+    const me = await api("GET", "/api/auth/me");
+    return loggedIn(me);
+  } catch (e) { /* not logged in */ }
+  const status = await api("GET", "/api/auth/status");
+  $("login").hidden = false;
+  $("setup-form").hidden = !status.needs_setup;
+  $("login-form").hidden = status.needs_setup;
+}
+$("login-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault(); unlockAudio();
+  try {
+    loggedIn(await api("POST", "/api/auth/login", { username: $("login-user").value, password: $("login-pass").value }));
+  } catch (e) { say($("login-error"), e.message, true); }
+});
+$("setup-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault(); unlockAudio();
+  try {
+    loggedIn(await api("POST", "/api/auth/setup", { token: $("setup-token").value.trim(), username: $("setup-user").value,
+      password: $("setup-pass").value }));
+  } catch (e) { say($("setup-error"), e.message, true); }
+});
+$("logout").addEventListener("click", async () => { try { await api("POST", "/api/auth/logout"); } finally { location.reload(); } });
+
+async function loggedIn(me) {
+  S.me = me; S.csrf = me.csrf_token;
+  $("login").hidden = true; $("app").hidden = false;
+  $("who-name").textContent = `${me.username} (${me.role})`;
+  S.config = await api("GET", "/api/config");
+  initMap(); initPlots(); connect(); refreshMissionList(); refreshLog();
+}
+
+// ---------------------------------------------------------------- emergency stop
+async function emergencyStop() {
+  const el = $("estop-status");
+  say(el, "STOP SENT…", true);
+  try {
+    const attempts = await api("POST", "/api/estop");
+    if (!attempts.length) say(el, "no vehicle known to stop", true);
+    else say(el, attempts.map((a) => `#${a.system_id}: ${a.acked ? `ACK ${a.ack_latency_ms.toFixed(0)} ms` : "NO ACK yet"}`).join(" · "), !attempts.every((a) => a.acked));
+  } catch (e) { say(el, `STOP FAILED: ${e.message}`, true); }
+}
+$("estop").addEventListener("click", emergencyStop);
+document.addEventListener("keydown", (ev) => {
+  if (!S.me) return;
+  const typing = ["INPUT", "TEXTAREA", "SELECT"].includes(document.activeElement && document.activeElement.tagName);
+  if (ev.key === "Escape" || (ev.code === "Space" && !typing)) { ev.preventDefault(); emergencyStop(); }
+});
+function estopText(v) {
+  const e = v.estop; if (!e) return "";
+  const ack = e.acked ? `ACK ${e.ack_latency_ms.toFixed(0)} ms` : (e.done ? "NO ACK" : "sent…");
+  const hb = e.disarm_confirmed === true ? "HEARTBEAT: DISARMED" : e.disarm_confirmed === false ? "HEARTBEAT: STILL ARMED" : (e.done ? "no HEARTBEAT check" : "waiting for HEARTBEAT");
+  return `#${v.system_id} stop: ${ack} · ${hb}`;
+}
+
+// ---------------------------------------------------------------- live WebSocket
+function connect() {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  const ws = new WebSocket(`${proto}://${location.host}/api/live`);
+  S.ws = ws;
+  ws.onopen = () => { S.wsBackoff = 500; };
+  ws.onmessage = (ev) => onFrame(JSON.parse(ev.data));
+  ws.onclose = () => {
+    setLink("DISCONNECTED from the shore app: reconnecting…", "bad");
+    setTimeout(connect, S.wsBackoff); S.wsBackoff = Math.min(S.wsBackoff * 2, 5000);
+  };
+}
+function setLink(text, cls) { const el = $("link-status"); el.textContent = text; el.className = `pill ${cls}`; }
+
+function onFrame(f) {
+  S.frames += 1; S.lastFrameAt = Date.now();
+  if (f.type === "hello") {
+    S.columns = f.columns; S.history = {};
+    for (const [sid, rows] of Object.entries(f.history)) S.history[sid] = rows;
+  } else {
+    for (const [sid, row] of Object.entries(f.rows || {})) {
+      const h = S.history[sid] || (S.history[sid] = []);
+      h.push(row);
+      const keep = (S.config.history_s || 300) * 5 + 10;
+      if (h.length > keep) h.splice(0, h.length - keep);
+    }
+  }
+  S.vehicles = {};
+  for (const v of f.vehicles) S.vehicles[v.system_id] = v;
+  if (S.selected === null || !S.vehicles[S.selected]) S.selected = f.vehicles.length ? f.vehicles[0].system_id : null;
+  setLink(`live ${f.stream_hz} Hz`, "ok");
+  if (f.log_revision !== S.logRevision) { S.logRevision = f.log_revision; refreshLog(); }
+  render(); S.plotDirty = true;
+}
+setInterval(() => { // the shore app itself went quiet: that is an alarm too
+  if (S.me && S.lastFrameAt && Date.now() - S.lastFrameAt > 2000) setLink("NO DATA from the shore app", "bad");
+  renderAlarm();
+}, 500);
+
+// ---------------------------------------------------------------- rendering
+function fmt(x, digits, unit) { return x === null || x === undefined ? "—" : `${Number(x).toFixed(digits)}${unit || ""}`; }
+function render() {
+  const chips = $("vehicles"); chips.innerHTML = "";
+  for (const v of Object.values(S.vehicles)) {
+    const b = document.createElement("button");
+    b.className = `vchip${v.system_id === S.selected ? " sel" : ""}${v.alarms.length ? " lost" : ""}`;
+    b.textContent = `Boat ${v.system_id} · ${v.link || "?"}`;
+    b.onclick = () => { S.selected = v.system_id; render(); };
+    chips.appendChild(b);
+  }
+  say($("estop-status"), Object.values(S.vehicles).map(estopText).filter(Boolean).join(" | ") || $("estop-status").textContent,
+    Object.values(S.vehicles).some((v) => v.estop && v.estop.disarm_confirmed !== true));
+  const v = S.vehicles[S.selected];
+  const t = $("telemetry");
+  if (!v) { t.innerHTML = "<div class='k'>vehicles</div><div class='v bad'>none heard yet</div>"; updateMapVehicles(); return; }
+  const c = v.companion;
+  const val = (n) => (c.values[n] ? c.values[n].value : null);
+  const rows = [
+    ["mode", v.mode || "—"], ["armed", v.armed === null ? "—" : v.armed ? "ARMED" : "disarmed"],
+    ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
+    ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
+    ["waypoint", v.mission_seq === null ? "—" : `${v.mission_seq}`], ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
+    ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
+    ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
+  ];
+  t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link === "lost") ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
+  $("companion").innerHTML = c.present
+    ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
+    : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
+  $("messages").innerHTML = (v.messages || []).slice(-5).map((m) => `${m.severity}: ${escapeHtml(m.text)}`).join("<br>");
+  const up = v.upload;
+  if (up) {
+    $("upload-bar").style.width = `${up.total ? (100 * up.sent) / up.total : 0}%`;
+    $("upload-text").textContent = up.state === "running" ? `uploading ${up.sent}/${up.total}` : up.state === "done" ? `uploaded ${up.total} items, verified` : `upload failed: ${up.error}`;
+  }
+  updateMapVehicles();
+}
+function escapeHtml(s) { return String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]); }
+function renderAlarm() {
+  const alarms = [];
+  for (const v of Object.values(S.vehicles)) for (const a of v.alarms) alarms.push(`Boat ${v.system_id}: ${a}`);
+  if (S.me && S.lastFrameAt && Date.now() - S.lastFrameAt > 2000) alarms.push("NO DATA from the shore app");
+  const el = $("alarm");
+  el.hidden = !alarms.length; el.textContent = alarms.join(" · ");
+  S.alarmOn = alarms.length > 0;
+}
+
+// ---------------------------------------------------------------- alarm sound
+function unlockAudio() {
+  if (S.audio) return;
+  try { S.audio = new (window.AudioContext || window.webkitAudioContext)(); } catch (e) { S.audio = null; }
+}
+setInterval(() => {
+  if (!S.alarmOn || !S.audio) return;
+  const o = S.audio.createOscillator(), g = S.audio.createGain();
+  o.type = "square"; o.frequency.value = 880; g.gain.value = 0.6;
+  o.connect(g); g.connect(S.audio.destination); o.start(); o.stop(S.audio.currentTime + 0.25);
+}, 700);
+
+// ---------------------------------------------------------------- commands
+for (const b of document.querySelectorAll("button[data-cmd]")) {
+  b.addEventListener("click", async () => {
+    const el = $("cmd-answer");
+    if (S.selected === null) return say(el, "no vehicle selected", true);
+    say(el, `${b.dataset.cmd}: sent…`);
+    try {
+      const a = await api("POST", `/api/vehicles/${S.selected}/commands/${b.dataset.cmd}`);
+      say(el, `${a.command}: ${a.answer} (${a.latency_ms.toFixed(0)} ms)`);
+    } catch (e) { say(el, `${b.dataset.cmd}: ${e.message}`, true); }
+  });
+}
+for (const tab of document.querySelectorAll(".tab")) {
+  tab.addEventListener("click", () => {
+    for (const t of document.querySelectorAll(".tab")) t.classList.toggle("active", t === tab);
+    for (const p of document.querySelectorAll(".tabpane")) p.hidden = p.id !== `tab-${tab.dataset.tab}`;
+  });
+}
+async function refreshLog() {
+  if (!S.me) return;
+  try {
+    const rows = await api("GET", "/api/commands?limit=50");
+    $("log-table").querySelector("tbody").innerHTML = rows.map((r) => `<tr><td>${r.at.replace("T", " ").slice(0, 19)}</td><td>${escapeHtml(r.username)}</td><td>${r.system_id}</td><td>${escapeHtml(r.command)} ${escapeHtml(r.detail)}</td><td class="${r.ok === true ? "ok" : r.ok === false ? "bad" : ""}">${escapeHtml(r.answer)}</td></tr>`).join("");
+  } catch (e) { /* shown on the next frame */ }
+}
+
+// ---------------------------------------------------------------- map
+const M_PER_DEG = 111320;
+function initMap() {
+  const map = L.map("map", { zoomControl: true, attributionControl: false, maxZoom: 22 }).setView([0, 0], 3);
+  S.map = map;
+  if (S.config.tile_url) L.tileLayer(S.config.tile_url, { maxZoom: 22, maxNativeZoom: 19 }).addTo(map);
+  L.control.scale({ metric: true, imperial: false, maxWidth: 200 }).addTo(map);
+  const North = L.Control.extend({ onAdd() { const d = L.DomUtil.create("div", "north"); d.innerHTML = "N ↑"; d.title = "north is up"; return d; } });
+  new North({ position: "topright" }).addTo(map);
+  S.gridLayer = L.layerGroup().addTo(map);
+  S.track = L.polyline([], { color: "#e00000", weight: 3 }).addTo(map);
+  S.wpLayer = L.layerGroup().addTo(map);
+  map.on("moveend zoomend", drawGrid);
+  map.on("click", (ev) => {
+    if (!S.addMode) return;
+    S.mission.waypoints.push({ lat: ev.latlng.lat, lon: ev.latlng.lng, speed_m_s: null });
+    missionChanged(true);
+  });
+  map.on("dragstart", () => { S.follow = false; $("follow").setAttribute("aria-pressed", "false"); });
+}
+$("add-mode").addEventListener("click", () => { S.addMode = !S.addMode; $("add-mode").setAttribute("aria-pressed", String(S.addMode)); });
+$("follow").addEventListener("click", () => { S.follow = !S.follow; $("follow").setAttribute("aria-pressed", String(S.follow)); });
+
+function drawGrid() {
+  const map = S.map; if (!map || !S.gridOrigin) return;
+  S.gridLayer.clearLayers();
+  const b = map.getBounds(), o = S.gridOrigin, cos = Math.cos((o[0] * Math.PI) / 180);
+  const widthM = (b.getEast() - b.getWest()) * M_PER_DEG * cos;
+  const steps = [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000, 50000];
+  const step = steps.find((s) => widthM / s <= 10) || 100000;
+  const n0 = Math.floor(((b.getSouth() - o[0]) * M_PER_DEG) / step), n1 = Math.ceil(((b.getNorth() - o[0]) * M_PER_DEG) / step);
+  const e0 = Math.floor(((b.getWest() - o[1]) * M_PER_DEG * cos) / step), e1 = Math.ceil(((b.getEast() - o[1]) * M_PER_DEG * cos) / step);
+  if ((n1 - n0) * (e1 - e0) > 2000) return;
+  const style = { color: "#3a6b8c", weight: 1, opacity: 0.7, interactive: false };
+  for (let i = n0; i <= n1; i++) {
+    const lat = o[0] + (i * step) / M_PER_DEG;
+    S.gridLayer.addLayer(L.polyline([[lat, b.getWest()], [lat, b.getEast()]], { ...style, weight: i === 0 ? 2 : 1 }));
+    S.gridLayer.addLayer(L.marker([lat, b.getWest()], { interactive: false, icon: L.divIcon({ className: "grid-label", html: `${i * step} m N`, iconSize: [80, 14], iconAnchor: [-4, 14] }) }));
+  }
+  for (let j = e0; j <= e1; j++) {
+    const lon = o[1] + (j * step) / (M_PER_DEG * cos);
+    S.gridLayer.addLayer(L.polyline([[b.getSouth(), lon], [b.getNorth(), lon]], { ...style, weight: j === 0 ? 2 : 1 }));
+    S.gridLayer.addLayer(L.marker([b.getSouth(), lon], { interactive: false, icon: L.divIcon({ className: "grid-label", html: `${j * step} m E`, iconSize: [80, 14], iconAnchor: [-2, 16] }) }));
+  }
+}
+function setOrigin(lat, lon, zoom) {
+  if (S.gridOrigin) return;
+  S.gridOrigin = [lat, lon];
+  S.map.setView([lat, lon], zoom || 17);
+  drawGrid();
+}
+
+function updateMapVehicles() {
+  if (!S.map) return;
+  for (const v of Object.values(S.vehicles)) {
+    if (v.lat_deg === null) continue;
+    setOrigin(v.lat_deg, v.lon_deg, 17);
+    let m = S.boatMarkers[v.system_id];
+    const html = `<div style="transform: rotate(${(v.heading_deg || 0) - 90}deg)">➤</div>`;
+    if (!m) {
+      m = S.boatMarkers[v.system_id] = L.marker([v.lat_deg, v.lon_deg], { interactive: false, zIndexOffset: 1000,
+        icon: L.divIcon({ className: "boat-icon", html, iconSize: [34, 34], iconAnchor: [17, 17] }) }).addTo(S.map);
+    } else {
+      m.setLatLng([v.lat_deg, v.lon_deg]);
+      m.getElement() && (m.getElement().innerHTML = html);
+    }
+    if (S.follow && v.system_id === S.selected && !S.map.getBounds().pad(-0.2).contains([v.lat_deg, v.lon_deg])) S.map.panTo([v.lat_deg, v.lon_deg]);
+  }
+  const h = S.history[S.selected] || [];
+  S.track.setLatLngs(h.filter((r) => r[1] !== null).map((r) => [r[1], r[2]]));
+}
+
+// ---------------------------------------------------------------- mission editor (map + table)
+function missionChanged(rebuildLine) {
+  const wps = S.mission.waypoints;
+  if (wps.length) setOrigin(wps[0].lat, wps[0].lon, 17);
+  if (rebuildLine) {
+    if (S.line) S.map.removeLayer(S.line);
+    S.line = L.polyline(wps.map((w) => [w.lat, w.lon]), { color: "#000", weight: 4, dashArray: "8 6" }).addTo(S.map);
+    if (wps.length >= 2 && S.line.pm) {
+      S.line.pm.enable({ allowSelfIntersection: true, draggable: false, removeVertexOn: "contextmenu" });
+      S.line.on("pm:markerdragend", (e) => { const i = e.indexPath[0]; const ll = S.line.getLatLngs()[i]; Object.assign(wps[i], { lat: ll.lat, lon: ll.lng }); missionChanged(false); });
+      S.line.on("pm:vertexadded", (e) => { wps.splice(e.indexPath[0], 0, { lat: e.latlng.lat, lon: e.latlng.lng, speed_m_s: null }); missionChanged(false); });
+      S.line.on("pm:vertexremoved", (e) => { wps.splice(e.indexPath[0], 1); missionChanged(false); });
+    }
+  }
+  S.wpLayer.clearLayers();
+  wps.forEach((w, i) => S.wpLayer.addLayer(L.marker([w.lat, w.lon], { interactive: false,
+    icon: L.divIcon({ className: "wp-icon", html: `${i + 1}`, iconSize: [30, 30], iconAnchor: [15, -8] }) })));
+  const body = $("wp-table").querySelector("tbody");
+  body.innerHTML = "";
+  wps.forEach((w, i) => {
+    const tr = document.createElement("tr");
+    tr.innerHTML = `<td>${i + 1}</td><td>${w.lat.toFixed(6)}, ${w.lon.toFixed(6)}</td><td><input type="number" min="0.1" max="50" step="0.1" value="${w.speed_m_s ?? ""}" aria-label="speed of leg ${i + 1}"></td><td><button class="small" aria-label="delete waypoint ${i + 1}">Delete</button></td>`;
+    tr.querySelector("input").addEventListener("change", (ev) => { const x = ev.target.value; w.speed_m_s = x === "" ? null : Number(x); });
+    tr.querySelector("button").addEventListener("click", () => { wps.splice(i, 1); missionChanged(true); });
+    body.appendChild(tr);
+  });
+  $("mission-meta").textContent = S.mission.id ? `mission ${S.mission.id}, version ${S.mission.version} · ${wps.length} waypoints` : `new mission · ${wps.length} waypoints (not saved)`;
+}
+function loadMission(m) {
+  S.mission = { id: m.id, version: m.version, name: m.name, home: m.document.home, waypoints: m.document.waypoints.map((w) => ({ ...w })) };
+  $("mission-name").value = m.name;
+  missionChanged(true);
+}
+async function refreshMissionList(selectId) {
+  const list = await api("GET", "/api/missions");
+  const sel = $("mission-list");
+  sel.innerHTML = `<option value="">— saved missions (${list.length}) —</option>` + list.map((m) => `<option value="${m.id}">${escapeHtml(m.name)} (v${m.version}, ${m.waypoints} wp)</option>`).join("");
+  if (selectId) sel.value = String(selectId);
+}
+$("mission-list").addEventListener("change", async (ev) => {
+  if (!ev.target.value) return;
+  try { loadMission(await api("GET", `/api/missions/${ev.target.value}`)); say($("mission-answer"), ""); } catch (e) { say($("mission-answer"), e.message, true); }
+});
+$("mission-new").addEventListener("click", () => { S.mission = { id: null, version: null, name: "", home: null, waypoints: [] }; $("mission-name").value = ""; $("mission-list").value = ""; missionChanged(true); });
+$("mission-save").addEventListener("click", async () => {
+  const el = $("mission-answer");
+  const body = { name: $("mission-name").value.trim() || "unnamed", document: { home: S.mission.home, waypoints: S.mission.waypoints } };
+  try {
+    const m = S.mission.id ? await api("PUT", `/api/missions/${S.mission.id}?base_version=${S.mission.version}`, body) : await api("POST", "/api/missions", body);
+    loadMission(m); await refreshMissionList(m.id);
+    say(el, `saved: mission ${m.id} version ${m.version}`);
+  } catch (e) { say(el, `not saved: ${e.message}`, true); }
+});
+$("mission-upload").addEventListener("click", async () => {
+  const el = $("mission-answer");
+  if (!S.mission.id) return say(el, "save the mission first", true);
+  if (S.selected === null) return say(el, "no vehicle", true);
+  try { await api("POST", `/api/vehicles/${S.selected}/upload`, { mission_id: S.mission.id, version: S.mission.version }); say(el, "upload started"); } catch (e) { say(el, e.message, true); }
+});
+$("mission-download").addEventListener("click", async () => {
+  const el = $("mission-answer");
+  try {
+    const r = await api("GET", `/api/vehicles/${S.selected}/mission`);
+    S.mission = { id: null, version: null, name: `from boat ${S.selected}`, home: r.document.home, waypoints: r.document.waypoints };
+    $("mission-name").value = S.mission.name; missionChanged(true);
+    say(el, `downloaded ${r.items.length} items${r.warnings.length ? ` (${r.warnings.join("; ")})` : ""}`);
+  } catch (e) { say(el, e.message, true); }
+});
+$("mission-compare").addEventListener("click", async () => {
+  const el = $("mission-answer");
+  if (!S.mission.id) return say(el, "save the mission first", true);
+  try {
+    const r = await api("GET", `/api/vehicles/${S.selected}/mission/compare?mission_id=${S.mission.id}&version=${S.mission.version}`);
+    say(el, r.match ? `MATCH: boat ${S.selected} holds mission ${r.mission_id} v${r.version}` : `DIFFERENT: ${r.differences.join("; ")}`, !r.match);
+  } catch (e) { say(el, e.message, true); }
+});
+$("mission-import").addEventListener("change", async (ev) => {
+  const el = $("mission-answer"); const file = ev.target.files[0]; if (!file) return;
+  const form = new FormData(); form.append("file", file);
+  try {
+    const m = await api("POST", "/api/missions/import", form, true);
+    loadMission(m); await refreshMissionList(m.id);
+    say(el, `imported as mission ${m.id}${m.warnings.length ? `; ${m.warnings.join("; ")}` : ""}`);
+  } catch (e) { say(el, e.message, true); }
+  ev.target.value = "";
+});
+for (const [id, fmtName] of [["mission-export-wpl", "waypoints"], ["mission-export-plan", "plan"]]) {
+  $(id).addEventListener("click", () => {
+    if (!S.mission.id) return say($("mission-answer"), "save the mission first", true);
+    location.href = `/api/missions/${S.mission.id}/export?format=${fmtName}&version=${S.mission.version}`;
+  });
+}
+
+// ---------------------------------------------------------------- plots
+function initPlots() {
+  const mk = (id, title, series) => {
+    const el = $(id);
+    const opts = { title, width: Math.max(200, el.clientWidth), height: 180, scales: { x: { time: true } },
+      series: [{}, ...series.map(([label, stroke]) => ({ label, stroke, width: 2, spanGaps: false }))],
+      axes: [{ stroke: "#000", grid: { stroke: "#ccc" } }, { stroke: "#000", grid: { stroke: "#ccc" } }], legend: { show: true } };
+    S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], el);
+  };
+  mk("plot-xte", "cross-track error (m)", [["flight controller", "#0044cc"], ["MPC companion", "#e00000"]]);
+  mk("plot-rudder", "rudder (% / companion cmd)", [["servo %", "#000"], ["companion cmd", "#e00000"]]);
+  mk("plot-dist", "disturbance estimate", [["yaw_dist", "#7a2bb5"]]);
+  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 180 }); });
+}
+setInterval(() => {
+  if (!S.plotDirty || S.selected === null) return;
+  S.plotDirty = false;
+  const h = S.history[S.selected] || [];
+  const col = (i) => h.map((r) => r[i]);
+  const t = col(0);
+  S.plots["plot-xte"].setData([t, col(3), col(4)]);
+  S.plots["plot-rudder"].setData([t, col(5), col(6)]);
+  S.plots["plot-dist"].setData([t, col(7)]);
+}, 250);
+
+boot();
