@@ -56,7 +56,9 @@ def get_db(ctx: Ctx) -> Iterator[Session]:
         yield session
 
 
-Db = Annotated[Session, Depends(get_db)]
+#: scope "function": committed when the endpoint returns, before the answer is sent (a client acting on the answer
+#: at once finds the row)
+Db = Annotated[Session, Depends(get_db, scope="function")]
 
 
 def credential(request: Request) -> tuple[str, bool] | None:

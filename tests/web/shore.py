@@ -106,18 +106,23 @@ def login(base_url: str, username: str = "admin", password: str = ADMIN_PASSWORD
 
 
 @contextlib.contextmanager
-def chromium() -> Iterator[object]:
-    """A Playwright Chromium (Debian's, never downloaded) with a fresh profile; yields the browser."""
+def chromium(count: int = 1) -> Iterator:  # type: ignore[type-arg]
+    """Playwright Chromium (Debian's, never downloaded), each with a fresh profile: yields one browser context, or a
+    list of ``count`` of them (separate browsers: separate cookies, separate WebSockets)."""
     from playwright.sync_api import sync_playwright
 
-    with tempfile.TemporaryDirectory(prefix="usv-chromium-") as profile, sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS, viewport={"width": 1400, "height": 900}
-        )
-        try:
-            yield context
-        finally:
-            context.close()
+    with contextlib.ExitStack() as stack:
+        pw = stack.enter_context(sync_playwright())
+        contexts = []
+        for _ in range(count):
+            profile = stack.enter_context(tempfile.TemporaryDirectory(prefix="usv-chromium-"))
+            context = pw.chromium.launch_persistent_context(
+                profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
+                viewport={"width": 1400, "height": 900},
+            )  # fmt: skip
+            stack.callback(context.close)
+            contexts.append(context)
+        yield contexts[0] if count == 1 else contexts
 
 
 def wait_for(predicate, timeout_s: float, what: str, interval_s: float = 0.1) -> None:  # type: ignore[no-untyped-def]

@@ -1,0 +1,162 @@
+"""The page in Debian's Chromium (Playwright, no browser download) against real processes: ``python -m sim`` and
+``python -m web``. The main flow: log in, build a mission by clicking on the map, save, upload, start in AUTO (the
+flight controller's own follower), see the boat move and the plots grow, EMERGENCY STOP, see it disarmed; the main
+page's screenshot is kept in out/screenshots/shore.png. Then two browsers at once, and a browser that reconnects."""
+
+from __future__ import annotations
+
+import math
+from contextlib import closing
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from sim.process import free_udp_port, start_sim
+from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, SCREENSHOTS, chromium, login, start_shore, wait_for
+
+pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
+HOME = (45.7745, 126.678)
+SPEEDUP = 3.0
+
+
+def log_in(page, url: str) -> None:
+    page.goto(url)
+    page.fill("#login-user", "admin")
+    page.fill("#login-pass", ADMIN_PASSWORD)
+    page.click("#login-form button[type=submit]")
+    page.wait_for_function("window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null", timeout=60_000)
+
+
+def boat(page) -> dict:
+    return page.evaluate("window.shore.vehicles[1]")
+
+
+def distance_m(a: dict, b: dict) -> float:
+    dn = (a["lat_deg"] - b["lat_deg"]) * 111_320.0
+    de = (a["lon_deg"] - b["lon_deg"]) * 111_320.0 * math.cos(math.radians(a["lat_deg"]))
+    return math.hypot(dn, de)
+
+
+def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, chromium() as browser:
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        log_in(page, shore.url)
+        assert page.is_visible("#estop")
+
+        # build a mission by clicking on the map
+        page.click("[data-tab=mission]")
+        page.click("#add-mode")
+        box = page.locator("#map").bounding_box()
+        for fx, fy in [(0.55, 0.35), (0.7, 0.2), (0.85, 0.35)]:
+            page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
+        page.wait_for_function("window.shore.mission.waypoints.length === 3")
+        page.fill("#wp-table tbody tr:nth-child(1) input", "2")
+        page.dispatch_event("#wp-table tbody tr:nth-child(1) input", "change")
+        page.fill("#mission-name", "clicked mission")
+        page.click("#mission-save")
+        page.wait_for_function("document.getElementById('mission-answer').textContent.startsWith('saved')")
+        with closing(login(shore.url)) as api:
+            (saved,) = api.get("/api/missions").json()
+            assert saved["name"] == "clicked mission" and saved["waypoints"] == 3
+            doc = api.get(f"/api/missions/{saved['id']}").json()["document"]
+            assert doc["waypoints"][0]["speed_m_s"] == 2.0
+
+        # upload with progress, then compare with what the boat holds
+        page.click("#mission-upload")
+        page.wait_for_function("document.getElementById('upload-text').textContent.includes('verified')",
+                               timeout=60_000)  # fmt: skip
+        page.click("#mission-compare")
+        page.wait_for_function("document.getElementById('mission-answer').textContent.startsWith('MATCH')",
+                               timeout=30_000)  # fmt: skip
+
+        # start with the flight controller's own follower; the boat moves, the plots grow
+        page.click("[data-tab=vehicle]")
+        start = boat(page)
+        rows_before = page.evaluate("(window.shore.history['1'] || []).length")
+        page.click("button[data-cmd=start_auto]")
+        page.wait_for_function("window.shore.vehicles[1].mode === 'AUTO' && window.shore.vehicles[1].armed === true",
+                               timeout=30_000)  # fmt: skip
+        wait_for(lambda: distance_m(boat(page), start) > 8.0, 90.0, "the boat to move 8 m")
+        wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].length") > rows_before + 25, 60.0,
+                 "the plots to grow by 25 points")  # fmt: skip
+        xte = page.evaluate("window.shore.plots['plot-xte'].data[1].filter(x => x !== null).length")
+        rudder = page.evaluate("window.shore.plots['plot-rudder'].data[1].filter(x => x !== null && x !== 0).length")
+        assert xte > 10 and rudder > 0
+        assert page.evaluate("window.shore.track.getLatLngs().length") > 10
+        marker = page.evaluate("(() => { const m = window.shore.boatMarkers[1].getLatLng(); return [m.lat, m.lng]; })()")
+        assert marker == pytest.approx([boat(page)["lat_deg"], boat(page)["lon_deg"]], abs=2e-4)
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / "shore.png"))
+        assert (SCREENSHOTS / "shore.png").stat().st_size > 10_000
+
+        # one tap: EMERGENCY STOP, no dialog; the page shows the ACK and the HEARTBEAT-confirmed disarm
+        page.on("dialog", lambda d: errors.append(f"unexpected dialog {d.message}"))
+        page.click("#estop")
+        page.wait_for_function("document.getElementById('estop-status').textContent.includes('ACK')", timeout=10_000)
+        page.wait_for_function("document.getElementById('estop-status').textContent.includes('HEARTBEAT: DISARMED')",
+                               timeout=15_000)  # fmt: skip
+        assert boat(page)["armed"] is False
+        page.wait_for_function("window.shore.vehicles[1].mode === 'HOLD'", timeout=10_000)
+        page.click("[data-tab=log]")
+        page.wait_for_function("document.getElementById('log-table').textContent.includes('estop')", timeout=10_000)
+        log_text = page.inner_text("#log-table")
+        assert "upload" in log_text and "start_auto" in log_text
+        assert not errors, errors
+
+
+def test_two_browsers_same_state_keyboard_stop_and_reconnect_catches_up(tmp_path: Path):
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+            chromium(2) as (first, second):  # fmt: skip
+        a, b = first.new_page(), second.new_page()
+        log_in(a, shore.url)
+        log_in(b, shore.url)
+
+        # a command from A shows in B: the mode, and the command log row
+        a.click("button[data-cmd=arm]")
+        a.wait_for_function("document.getElementById('cmd-answer').textContent.startsWith('arm: MAV_RESULT_ACCEPTED')",
+                            timeout=30_000)  # fmt: skip
+        b.wait_for_function("window.shore.vehicles[1].armed === true", timeout=15_000)
+        b.click("[data-tab=log]")
+        b.wait_for_function("document.getElementById('log-table').textContent.includes('arm')", timeout=15_000)
+
+        # a mission saved in A is listed in B
+        with closing(login(shore.url)) as api:
+            r = api.post("/api/missions", json={"name": "shared", "document": {"home": None, "waypoints": [
+                {"lat": HOME[0] + 5e-4, "lon": HOME[1], "speed_m_s": None}]}})  # fmt: skip
+            assert r.status_code == 201
+        b.click("[data-tab=mission]")
+        b.click("#mission-new")
+        b.evaluate("refreshMissionList()")
+        b.wait_for_function("document.getElementById('mission-list').textContent.includes('shared')")
+
+        # both see the same live state
+        for page in (a, b):
+            page.wait_for_function("window.shore.frames > 20")
+        sa, sb = boat(a), boat(b)
+        assert (sa["mode"], sa["armed"], sa["system_id"]) == (sb["mode"], sb["armed"], sb["system_id"])
+
+        # B drops its WebSocket for 3 s; on reconnect its history covers the gap (catch-up from the server)
+        b.evaluate("window.shore.ws.onclose = null; window.shore.ws.close()")
+        gap_start = time.time()
+        time.sleep(3.0)
+        gap_end = time.time()
+        b.evaluate("connect()")
+        b.wait_for_function(f"(window.shore.history['1'] || []).some(r => r[0] > {gap_start + 0.5} && r[0] < "
+                            f"{gap_end - 0.5})", timeout=15_000)  # fmt: skip
+        rows_a = a.evaluate("window.shore.history['1'].length")
+        rows_b = b.evaluate("window.shore.history['1'].length")
+        assert abs(rows_a - rows_b) <= 10
+
+        # the keyboard shortcut stops the boat (no click, no dialog)
+        a.keyboard.press("Escape")
+        a.wait_for_function("document.getElementById('estop-status').textContent.includes('HEARTBEAT: DISARMED')",
+                            timeout=15_000)  # fmt: skip
+        b.wait_for_function("window.shore.vehicles[1].armed === false", timeout=15_000)
