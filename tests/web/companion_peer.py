@@ -1,0 +1,103 @@
+"""A tiny scripted companion for the shore app's tests: speaks the companion's MAVLink contract (seam.md) on the
+simulator's companion link, as component 191 of the flight controller's system.
+
+HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID) at 1 Hz with system_status STANDBY / ACTIVE and
+custom_mode 1 (steering); MAV_CMD_MISSION_START addressed to it is refused (DENIED + STATUSTEXT "companion: not
+engaged: vehicle not armed") while the flight controller's HEARTBEAT shows it disarmed, accepted otherwise;
+MAV_CMD_DO_PAUSE_CONTINUE 0 disengages. While engaged it sends NAMED_VALUE_FLOAT xte_m, hdg_err_d, yaw_dist,
+drift_m_s and cmd_d at 4 Hz. It does not steer: it only lets the shore side's display be tested before the real
+companion (issue 9) exists.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+class CompanionPeer:
+    def __init__(self, port: int, system_id: int = 1) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.dest = ("127.0.0.1", port)
+        self.system_id = system_id
+        self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=COMPONENT)
+        self.mav.robust_parsing = True
+        self.engaged = False
+        self.fc_armed = False
+        self.commands: list[int] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._rx, daemon=True), threading.Thread(target=self._tx, daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def write(self, buf: bytes) -> None:
+        self.sock.sendto(buf, self.dest)
+
+    def send(self, msg) -> None:  # type: ignore[no-untyped-def]
+        with self._lock:
+            self.mav.send(msg)
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(2.0)
+        self.sock.close()
+
+    def _tx(self) -> None:
+        next_beat = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_beat:
+                status = mavlink.MAV_STATE_ACTIVE if self.engaged else mavlink.MAV_STATE_STANDBY
+                self.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                                            mavlink.MAV_AUTOPILOT_INVALID, 0, 1, status, 3))
+                next_beat = now + 1.0
+            if self.engaged:
+                ms = int(now * 1000) & 0xFFFFFFFF
+                for name, value in (("xte_m", 0.42), ("hdg_err_d", -3.0), ("yaw_dist", 0.012), ("drift_m_s", 0.1),
+                                    ("cmd_d", 7.5)):  # fmt: skip
+                    self.send(mavlink.MAVLink_named_value_float_message(ms, name.encode(), value))
+            self._stop.wait(0.25)
+
+    def _rx(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.sock.recv(65536)
+            except (TimeoutError, OSError):
+                continue
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except mavlink.MAVError:
+                continue
+            for msg in msgs:
+                self._handle(msg)
+
+    def _handle(self, msg) -> None:  # type: ignore[no-untyped-def]
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == 1:
+            self.fc_armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif kind == "COMMAND_LONG" and msg.target_system == self.system_id and msg.target_component == COMPONENT:
+            self.commands.append(msg.command)
+            result = mavlink.MAV_RESULT_ACCEPTED
+            if msg.command == mavlink.MAV_CMD_MISSION_START:
+                if not self.fc_armed:
+                    result = mavlink.MAV_RESULT_DENIED
+                    self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING,
+                                                                 b"companion: not engaged: vehicle not armed"))
+                else:
+                    self.engaged = True
+                    self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"companion: engaged"))
+            elif msg.command == mavlink.MAV_CMD_DO_PAUSE_CONTINUE and msg.param1 == 0:
+                self.engaged = False
+            else:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+            self.send(mavlink.MAVLink_command_ack_message(msg.command, result, 255, 0, msg.get_srcSystem(),
+                                                          msg.get_srcComponent()))
