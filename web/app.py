@@ -37,8 +37,9 @@ def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
             auth.create_user(db, ctx.settings.admin_user, ctx.settings.admin_password, "admin")
             return
     token = ctx.first_run.issue()
-    print(f"usv-shore: no user yet. First-run token (shown once): {token}\n"
-          "usv-shore: open the page and create the admin account with it.", file=out or sys.stderr, flush=True)  # fmt: skip
+    message = (f"usv-shore: no user yet. First-run token (shown once): {token}\n"
+               "usv-shore: open the page and create the admin account with it.")
+    print(message, file=out or sys.stderr, flush=True)
 
 
 def create_app(settings: Settings) -> FastAPI:

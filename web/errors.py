@@ -9,7 +9,7 @@ gcs MissionFileError                    422  the file's line and field
 gcs MissionError                        502  a transfer that failed (item, MAV_MISSION_RESULT, what it holds)
 web VehicleNotFound                     404  no such system id
 web Busy                                409  a mission transfer is running
-ValueError (bad value in a body)        422  the field
+ValueError, OverflowError (bad value)   422  the field
 SQLAlchemy OperationalError             503  the database cannot be written (disk full...): nothing changed
 =====================================  ====  =================================================================
 """
@@ -42,6 +42,7 @@ _STATUS: tuple[tuple[type[Exception], int], ...] = (
     (MissionFileError, 422),
     (MissionError, 502),
     (ValueError, 422),
+    (OverflowError, 422),
 )
 
 

@@ -1,6 +1,7 @@
 """Vehicle endpoints of the app (in-process) against the simulator process over real UDP: live state, upload with
 progress, download, compare, commands with the command log, the emergency stop (also mid-upload), the companion
-absent / refused / engaged through its MAVLink contract (a scripted companion peer on the simulator's companion link)."""
+absent / refused / engaged through its MAVLink contract (a scripted companion peer on the simulator's companion
+link)."""
 
 from __future__ import annotations
 

@@ -6,9 +6,9 @@ page's screenshot is kept in out/screenshots/shore.png. Then two browsers at onc
 from __future__ import annotations
 
 import math
-from contextlib import closing
 import os
 import time
+from contextlib import closing
 from pathlib import Path
 
 import pytest
@@ -89,7 +89,8 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         rudder = page.evaluate("window.shore.plots['plot-rudder'].data[1].filter(x => x !== null && x !== 0).length")
         assert xte > 10 and rudder > 0
         assert page.evaluate("window.shore.track.getLatLngs().length") > 10
-        marker = page.evaluate("(() => { const m = window.shore.boatMarkers[1].getLatLng(); return [m.lat, m.lng]; })()")
+        marker = page.evaluate("(() => { const m = window.shore.boatMarkers[1].getLatLng(); "
+                               "return [m.lat, m.lng]; })()")
         assert marker == pytest.approx([boat(page)["lat_deg"], boat(page)["lon_deg"]], abs=2e-4)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(SCREENSHOTS / "shore.png"))

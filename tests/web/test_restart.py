@@ -29,33 +29,32 @@ def integrity(db: Path) -> str:
 def test_killed_mid_edit_keeps_every_answered_version(tmp_path: Path):
     db = tmp_path / "shore.sqlite3"
     answered: dict[int, list[int]] = {}  # mission id -> versions the app said it saved
-    with start_shore(db, []) as shore:
-        with closing(login(shore.url)) as api:
-            ids = [api.post("/api/missions", json={"name": f"m{k}", "document": doc(0)}).json()["id"] for k in range(3)]
-            for mid in ids:
-                answered[mid] = [1]
-            stop = threading.Event()
+    with start_shore(db, []) as shore, closing(login(shore.url)) as api:
+        ids = [api.post("/api/missions", json={"name": f"m{k}", "document": doc(0)}).json()["id"] for k in range(3)]
+        for mid in ids:
+            answered[mid] = [1]
+        stop = threading.Event()
 
-            def edit(mid: int) -> None:
-                with closing(login(shore.url)) as mine:
-                    n = 1
-                    while not stop.is_set():
-                        n += 1
-                        try:
-                            r = mine.put(f"/api/missions/{mid}", json={"name": f"m{mid} v{n}", "document": doc(n)})
-                        except httpx.HTTPError:
-                            return  # the app is gone
-                        if r.status_code == 200:
-                            answered[mid].append(r.json()["version"])
+        def edit(mid: int) -> None:
+            with closing(login(shore.url)) as mine:
+                n = 1
+                while not stop.is_set():
+                    n += 1
+                    try:
+                        r = mine.put(f"/api/missions/{mid}", json={"name": f"m{mid} v{n}", "document": doc(n)})
+                    except httpx.HTTPError:
+                        return  # the app is gone
+                    if r.status_code == 200:
+                        answered[mid].append(r.json()["version"])
 
-            editors = [threading.Thread(target=edit, args=(mid,)) for mid in ids]
-            for t in editors:
-                t.start()
-            wait_for(lambda: sum(len(v) for v in answered.values()) > 30, 60.0, "30 saved versions")
-            shore.kill()  # SIGKILL while the editors are writing
-            stop.set()
-            for t in editors:
-                t.join(30)
+        editors = [threading.Thread(target=edit, args=(mid,)) for mid in ids]
+        for t in editors:
+            t.start()
+        wait_for(lambda: sum(len(v) for v in answered.values()) > 30, 60.0, "30 saved versions")
+        shore.kill()  # SIGKILL while the editors are writing
+        stop.set()
+        for t in editors:
+            t.join(30)
     assert integrity(db) == "ok"
     with start_shore(db, []) as again, closing(login(again.url)) as api:
         for mid, versions in answered.items():

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import APIRouter, HTTPException, Path, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
@@ -145,7 +145,7 @@ def add_token(body: NewToken, db: Db, who: Viewer) -> TokenOut:
 
 
 @router.delete("/tokens/{token_id}", status_code=204, responses={404: {}})
-def revoke_token(token_id: int, ctx: Ctx, db: Db, who: Viewer) -> None:
+def revoke_token(ctx: Ctx, db: Db, who: Viewer, token_id: int = Path(ge=1, le=2**31 - 1)) -> None:
     row = db.get(models.ApiToken, token_id)
     if row is None or row.user_id != who.user_id:
         raise HTTPException(404, f"token_id: no token {token_id} of yours")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, UploadFile
+from fastapi import APIRouter, HTTPException, Path, Query, UploadFile
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import func, select
@@ -20,6 +20,9 @@ from web.missions import MissionDocument, export_text, import_text
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
 Name = Field(min_length=1, max_length=200)
+MAX_ID = 2**31 - 1  # SQLite integers are 64-bit; ids and versions never come near this
+MissionId = Path(ge=1, le=MAX_ID, description="a saved mission's id")
+VersionQuery = Query(None, ge=1, le=MAX_ID, description="a version of the mission (default: the latest)")
 
 
 class MissionIn(BaseModel):
@@ -117,13 +120,14 @@ def create_mission(body: MissionIn, db: Db, who: Operator) -> MissionOut:
 
 
 @router.get("/{mission_id}", responses={404: {}})
-def read_mission(mission_id: int, db: Db, _who: Viewer, version: int | None = None) -> MissionOut:
+def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId, version: int | None = VersionQuery) -> MissionOut:
     return _out(get_version(db, mission_id, version))
 
 
 @router.put("/{mission_id}", responses={404: {}, 409: {"description": "base_version is not the latest"}})
 def save_mission(
-    mission_id: int, body: MissionIn, db: Db, who: Operator, base_version: int | None = None
+    body: MissionIn, db: Db, who: Operator, mission_id: int = MissionId,
+    base_version: int | None = Query(None, ge=1, le=MAX_ID, description="refuse (409) unless this is the latest"),
 ) -> MissionOut:
     """Save a new version (the earlier ones stay). ``base_version``: refuse if someone saved since (409)."""
     latest = latest_version(db, mission_id)
@@ -137,7 +141,7 @@ def save_mission(
 
 
 @router.delete("/{mission_id}", status_code=204, responses={404: {}})
-def delete_mission(mission_id: int, db: Db, _who: Operator) -> None:
+def delete_mission(db: Db, _who: Operator, mission_id: int = MissionId) -> None:
     """Hide the mission from the list (its versions stay in the database)."""
     latest_version(db, mission_id)
     mission = db.get(models.Mission, mission_id)
@@ -146,7 +150,7 @@ def delete_mission(mission_id: int, db: Db, _who: Operator) -> None:
 
 
 @router.get("/{mission_id}/versions", responses={404: {}})
-def list_versions(mission_id: int, db: Db, _who: Viewer) -> list[VersionSummary]:
+def list_versions(db: Db, _who: Viewer, mission_id: int = MissionId) -> list[VersionSummary]:
     latest_version(db, mission_id)
     rows = db.scalars(select(models.MissionVersion).where(models.MissionVersion.mission_id == mission_id)
                       .order_by(models.MissionVersion.version))  # fmt: skip
@@ -155,7 +159,8 @@ def list_versions(mission_id: int, db: Db, _who: Viewer) -> list[VersionSummary]
 
 
 @router.post("/import", status_code=201, responses={413: {}, 422: {"description": "the file's line and field"}})
-def import_mission(file: UploadFile, db: Db, who: Operator, name: str | None = None) -> MissionOut:
+def import_mission(file: UploadFile, db: Db, who: Operator,
+                   name: str | None = Query(None, min_length=1, max_length=200)) -> MissionOut:
     """A QGC WPL 110 (.waypoints/.txt) or QGroundControl .plan file becomes a new mission; ``warnings`` name any
     item the editor does not keep."""
     data = file.file.read(MAX_MISSION_FILE_BYTES + 1)
@@ -175,8 +180,9 @@ def import_mission(file: UploadFile, db: Db, who: Operator, name: str | None = N
 
 
 @router.get("/{mission_id}/export", response_class=PlainTextResponse, responses={404: {}, 422: {}})
-def export_mission(mission_id: int, db: Db, _who: Viewer, format: Literal["waypoints", "plan"] = "waypoints",
-                   version: int | None = None) -> PlainTextResponse:  # fmt: skip
+def export_mission(db: Db, _who: Viewer, mission_id: int = MissionId,
+                   format: Literal["waypoints", "plan"] = "waypoints",
+                   version: int | None = VersionQuery) -> PlainTextResponse:  # fmt: skip
     row = get_version(db, mission_id, version)
     fmt = MissionFormat.PLAN if format == "plan" else MissionFormat.WAYPOINTS
     text = export_text(MissionDocument.model_validate(row.document), fmt)

@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Path
+from fastapi import APIRouter, HTTPException, Path, Query
 from pydantic import BaseModel, ConfigDict, Field
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -23,7 +23,7 @@ from gcs.errors import CommandDenied, GcsError
 from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
 from usvcore.mission import MissionItem
-from web.api.missions import get_version
+from web.api.missions import MAX_ID, VersionQuery, get_version
 from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
 from web.fleet import COMPANION_COMPONENT, BoatEntry, UploadJob
@@ -62,8 +62,8 @@ class CommandAnswer(BaseModel):
 
 class UploadRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    mission_id: int = Field(ge=1)
-    version: int | None = Field(None, ge=1)
+    mission_id: int = Field(ge=1, le=MAX_ID)
+    version: int | None = Field(None, ge=1, le=MAX_ID)
 
 
 def _item_dict(item: MissionItem) -> dict[str, Any]:
@@ -198,7 +198,8 @@ async def download_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) ->
 
 
 @router.get("/vehicles/{system_id}/mission/compare", responses={404: {}, 409: {}, 502: {}})
-async def compare_mission(ctx: Ctx, db: Db, _who: Viewer, mission_id: int, version: int | None = None,
+async def compare_mission(ctx: Ctx, db: Db, _who: Viewer, mission_id: int = Query(ge=1, le=MAX_ID),
+                          version: int | None = VersionQuery,
                           system_id: int = SystemId) -> dict[str, Any]:  # fmt: skip
     """Does the vehicle hold this saved mission version? (allowing for what the wire does to it)"""
     boat = ctx.fleet.boat(system_id)
