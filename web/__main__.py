@@ -54,14 +54,17 @@ def main(argv: list[str] | None = None) -> int:
                          "127.0.0.1 first")  # fmt: skip
     import uvicorn
 
-    from web.app import create_app
+    from gcs.errors import LinkError
+    from web.app import create_app, open_fleet
 
     try:
-        app = create_app(settings)
-        uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets")
-    except Exception as exc:  # a link or the database that cannot be opened at start
+        open_database(settings.db).kw["bind"].dispose()  # a bad file is reported here, not as a start-up traceback
+        fleet = open_fleet(settings)
+    except (DatabaseError, LinkError) as exc:
         print(f"usv-shore: {exc}", file=sys.stderr)
         return 1
+    uvicorn.run(create_app(settings, fleet), host=settings.host, port=settings.port, log_level="warning",
+                ws="websockets-sansio")
     return 0
 
 

@@ -42,7 +42,17 @@ def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
     print(message, file=out or sys.stderr, flush=True)
 
 
-def create_app(settings: Settings) -> FastAPI:
+def open_fleet(settings: Settings) -> Fleet:
+    """Every ``--vehicle`` link opened (LinkError naming the one that cannot be)."""
+    return Fleet(settings.vehicles, telemetry_hz=settings.telemetry_hz, history_s=settings.history_s,
+                 stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s)
+
+
+def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
+    """The app; ``fleet`` (its links already open, as ``python -m web`` does to report a bad link before listening)
+    is made at start when not given."""
+    given_fleet = fleet
+
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         db = open_database(settings.db)
@@ -58,9 +68,8 @@ def create_app(settings: Settings) -> FastAPI:
         def new_boat(boat: BoatEntry) -> None:
             boat.stop = StopWorker(boat.conn, boat.system_id, log_stop)
 
-        fleet = Fleet(settings.vehicles, telemetry_hz=settings.telemetry_hz, history_s=settings.history_s,
-                      stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s,
-                      on_new_boat=new_boat)  # fmt: skip
+        fleet = given_fleet or open_fleet(settings)
+        fleet.set_new_boat_handler(new_boat)
         hub = LiveHub(fleet, stream_hz=settings.stream_hz, stale_after_s=settings.stale_after_s)
         recorder = CommandRecorder(db, hub.touch)
         recorder_holder.append(recorder)

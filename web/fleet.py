@@ -220,6 +220,13 @@ class Fleet:
             for link in conn.vehicles().values():
                 self._on_link(conn, link)
 
+    def set_new_boat_handler(self, callback: Callable[[BoatEntry], None]) -> None:
+        """``callback(boat)`` for each boat heard from now on, and at once for those already heard."""
+        with self._lock:
+            self._on_new_boat = callback
+            for boat in self.boats.values():
+                callback(boat)
+
     def _on_link(self, conn: Connection, link: VehicleLink) -> None:
         with self._lock:
             if link.system_id in self.boats:
@@ -227,9 +234,9 @@ class Fleet:
                     self._request_streams(conn, link.system_id)
                 return
             boat = BoatEntry(conn, link.system_id, self)
+            if self._on_new_boat is not None:
+                self._on_new_boat(boat)  # its stop thread exists before anyone can find the boat
             self.boats[link.system_id] = boat
-        if self._on_new_boat is not None:
-            self._on_new_boat(boat)
         self._request_streams(conn, link.system_id)
         self.notify()
 
