@@ -137,3 +137,26 @@ def test_first_run_token_printed_once_makes_the_admin(tmp_path: Path, capsys):
 def test_import_needs_operator(client: TestClient):
     r = client.post("/api/missions/import", files={"file": ("a.waypoints", io.BytesIO(b"QGC WPL 110\n"))})
     assert r.status_code == 401
+
+
+def test_offline_tiles_directory_is_served_and_announced(tmp_path: Path):
+    tiles = tmp_path / "tiles" / "17" / "1"
+    tiles.mkdir(parents=True)
+    (tiles / "2.png").write_bytes(b"\x89PNG fake tile")
+    with make_client(tmp_path / "t.sqlite3", tiles_dir=tmp_path / "tiles") as c:
+        log_in(c)
+        assert c.get("/api/config").json()["tile_url"] == "/tiles/{z}/{x}/{y}.png"
+        assert c.get("/tiles/17/1/2.png").content == b"\x89PNG fake tile"
+    with make_client(tmp_path / "u.sqlite3") as c:
+        log_in(c)
+        assert c.get("/api/config").json()["tile_url"] is None  # no tiles: the metric grid alone, nothing fetched
+
+
+def test_page_and_vendored_libraries_are_served_with_no_outside_url(client: TestClient):
+    page = client.get("/")
+    assert page.status_code == 200 and "EMERGENCY STOP" in page.text
+    for path in ("/static/app.js", "/static/vendor/leaflet/leaflet.js", "/static/vendor/uplot/uPlot.iife.min.js",
+                 "/static/vendor/leaflet-geoman/leaflet-geoman.min.js", "/static/vendor/VENDORED.md"):  # fmt: skip
+        assert client.get(path).status_code == 200, path
+    assert "http://" not in page.text and "https://" not in page.text
+    assert "://" not in client.get("/static/app.js").text.replace("${proto}://", "")

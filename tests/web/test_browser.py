@@ -45,7 +45,9 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, chromium() as browser:
         page = browser.new_page()
         errors: list[str] = []
+        requested: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.on("request", lambda request: requested.append(request.url))
         log_in(page, shore.url)
         assert page.is_visible("#estop")
 
@@ -109,6 +111,8 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         log_text = page.inner_text("#log-table")
         assert "upload" in log_text and "start_auto" in log_text
         assert not errors, errors
+        foreign = [u for u in requested if not u.startswith((shore.url, shore.url.replace("http", "ws")))]
+        assert not foreign, foreign  # nothing fetched from anywhere but the app (no CDN, no tiles by default)
 
 
 def test_two_browsers_same_state_keyboard_stop_and_reconnect_catches_up(tmp_path: Path):

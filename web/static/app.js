@@ -150,7 +150,7 @@ function render() {
     ["mode", v.mode || "—"], ["armed", v.armed === null ? "—" : v.armed ? "ARMED" : "disarmed"],
     ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
     ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
-    ["waypoint", v.mission_seq === null ? "—" : `${v.mission_seq}`], ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
+    ["mission item", v.mission_seq === null ? "—" : `${v.mission_seq}`], ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
     ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
     ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
   ];
@@ -383,7 +383,7 @@ for (const [id, fmtName] of [["mission-export-wpl", "waypoints"], ["mission-expo
 function initPlots() {
   const mk = (id, title, series) => {
     const el = $(id);
-    const opts = { title, width: Math.max(200, el.clientWidth), height: 180, scales: { x: { time: true } },
+    const opts = { title, width: Math.max(200, el.clientWidth), height: 150, scales: { x: { time: true } },
       series: [{}, ...series.map(([label, stroke]) => ({ label, stroke, width: 2, spanGaps: false }))],
       axes: [{ stroke: "#000", grid: { stroke: "#ccc" } }, { stroke: "#000", grid: { stroke: "#ccc" } }], legend: { show: true } };
     S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], el);
@@ -391,7 +391,7 @@ function initPlots() {
   mk("plot-xte", "cross-track error (m)", [["flight controller", "#0044cc"], ["MPC companion", "#e00000"]]);
   mk("plot-rudder", "rudder (% / companion cmd)", [["servo %", "#000"], ["companion cmd", "#e00000"]]);
   mk("plot-dist", "disturbance estimate", [["yaw_dist", "#7a2bb5"]]);
-  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 180 }); });
+  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 150 }); });
 }
 setInterval(() => {
   if (!S.plotDirty || S.selected === null) return;
