@@ -55,9 +55,21 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         page.click("[data-tab=mission]")
         page.click("#add-mode")
         box = page.locator("#map").bounding_box()
-        for fx, fy in [(0.55, 0.35), (0.7, 0.2), (0.85, 0.35)]:
+        for fx, fy in [(0.55, 0.35), (0.7, 0.2), (0.85, 0.35), (0.9, 0.9)]:
             page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
+        page.wait_for_function("window.shore.mission.waypoints.length === 4")
+        page.click("#wp-table tbody tr:nth-child(4) button")  # delete the last one (a finger's way)
         page.wait_for_function("window.shore.mission.waypoints.length === 3")
+        page.click("#add-mode")  # editing mode off: drag waypoint 2 by its vertex handle (Leaflet-Geoman)
+        before = page.evaluate("window.shore.mission.waypoints[1]")
+        handle = page.locator(".leaflet-marker-icon.marker-icon:not(.marker-icon-middle)").nth(1).bounding_box()
+        x, y = handle["x"] + handle["width"] / 2, handle["y"] + handle["height"] / 2
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + 30, y + 40, steps=5)
+        page.mouse.up()
+        page.wait_for_function(f"window.shore.mission.waypoints[1].lat < {before['lat']}")
+        assert page.evaluate("window.shore.mission.waypoints[1].lon") > before["lon"]
         page.fill("#wp-table tbody tr:nth-child(1) input", "2")
         page.dispatch_event("#wp-table tbody tr:nth-child(1) input", "change")
         page.fill("#mission-name", "clicked mission")

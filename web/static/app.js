@@ -383,7 +383,7 @@ for (const [id, fmtName] of [["mission-export-wpl", "waypoints"], ["mission-expo
 function initPlots() {
   const mk = (id, title, series) => {
     const el = $(id);
-    const opts = { title, width: Math.max(200, el.clientWidth), height: 150, scales: { x: { time: true } },
+    const opts = { title, width: Math.max(200, el.clientWidth), height: 120, scales: { x: { time: true } },
       series: [{}, ...series.map(([label, stroke]) => ({ label, stroke, width: 2, spanGaps: false }))],
       axes: [{ stroke: "#000", grid: { stroke: "#ccc" } }, { stroke: "#000", grid: { stroke: "#ccc" } }], legend: { show: true } };
     S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], el);
@@ -391,7 +391,7 @@ function initPlots() {
   mk("plot-xte", "cross-track error (m)", [["flight controller", "#0044cc"], ["MPC companion", "#e00000"]]);
   mk("plot-rudder", "rudder (% / companion cmd)", [["servo %", "#000"], ["companion cmd", "#e00000"]]);
   mk("plot-dist", "disturbance estimate", [["yaw_dist", "#7a2bb5"]]);
-  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 150 }); });
+  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 120 }); });
 }
 setInterval(() => {
   if (!S.plotDirty || S.selected === null) return;
