@@ -98,15 +98,17 @@ def test_upload_bad_input(rig):
 
 def test_second_upload_while_one_runs_is_409_and_estop_mid_upload_is_acknowledged(rig):
     client, csrf, _peer = rig
-    big = mission(client, csrf, 600)
+    big = mission(client, csrf, 1500)
     assert client.post("/api/vehicles/1/upload", json={"mission_id": big["id"]}, headers=csrf).status_code == 202
     wait_for(lambda: client.get("/api/vehicles/1/upload").json()["sent"] >= 20, 30.0, "the upload to be under way")
     r = client.post("/api/vehicles/1/upload", json={"mission_id": big["id"]}, headers=csrf)
     assert r.status_code == 409 and "already running" in r.json()["detail"]
     r = client.post("/api/vehicles/1/estop", headers=csrf)
     assert r.status_code == 200 and r.json()["acked"] is True
-    assert client.get("/api/vehicles/1/upload").json()["state"] == "running"  # acknowledged before the upload ended
-    assert wait_upload(client)["state"] == "done"
+    acked_at = r.json()["requested_at"] + r.json()["ack_latency_ms"] / 1000.0
+    job = wait_upload(client)
+    assert job["state"] == "done"
+    assert acked_at < job["finished_at"]  # acknowledged while the upload was still running
 
 
 def test_commands_are_answered_and_logged_with_who_and_answer(rig):

@@ -71,7 +71,9 @@ def test_stop_is_not_held_up_by_a_stuck_websocket_or_an_upload(tmp_path: Path):
         wait_for(lambda: api.get("/api/vehicles/1/upload").json()["sent"] >= 30, 30.0, "the upload under way")
         answer = api.post("/api/vehicles/1/estop").json()
         assert answer["acked"] is True
-        assert api.get("/api/vehicles/1/upload").json()["state"] == "running"
+        acked_at = answer["requested_at"] + answer["ack_latency_ms"] / 1000.0
+        wait_for(lambda: api.get("/api/vehicles/1/upload").json()["state"] != "running", 120.0, "the upload's end")
+        assert acked_at < api.get("/api/vehicles/1/upload").json()["finished_at"]
         wait_for(lambda: api.get("/api/vehicles/1/estop").json()["disarm_confirmed"] is True, 10.0, "disarmed")
         with closing(login(shore.url)) as other:  # the app still serves everyone else
             assert other.get("/api/vehicles/1").json()["armed"] is False
