@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv paper fly sim test lint bench clean
+.PHONY: venv paper fly sim shore test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,6 +22,9 @@ fly: $(STAMP)
 
 sim: $(STAMP)
 	$(BIN)/python -m sim --speedup 1
+
+shore: $(STAMP)
+	$(BIN)/python -m web --vehicle udpout:127.0.0.1:14550
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -86,7 +86,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
             fleet.close()
             db.kw["bind"].dispose()
 
-    app = FastAPI(title="usv-shore", version="0.1.0", lifespan=lifespan,
+    # no /docs or /redoc: FastAPI's pages load their scripts from a CDN; the schema itself is at /openapi.json
+    app = FastAPI(title="usv-shore", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
                   description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
     errors.install(app)
     for module in (auth_api, missions, vehicles, commands, live):

@@ -160,3 +160,5 @@ def test_page_and_vendored_libraries_are_served_with_no_outside_url(client: Test
         assert client.get(path).status_code == 200, path
     assert "http://" not in page.text and "https://" not in page.text
     assert "://" not in client.get("/static/app.js").text.replace("${proto}://", "")
+    assert client.get("/docs").status_code == 404  # FastAPI's docs page would load scripts from a CDN
+    assert client.get("/openapi.json").json()["info"]["title"] == "usv-shore"

@@ -177,3 +177,35 @@ def test_command_log_query_bad_input(client: TestClient, admin):
     assert client.get("/api/commands?limit=0").status_code == 422
     assert client.get("/api/commands?system_id=999").status_code == 422
     assert client.get("/api/commands").json() == []
+
+
+def test_full_disk_is_a_clear_503_and_loses_nothing(client: TestClient, admin):
+    """SQLite's own "database or disk is full" (the file may not grow: max_page_count pinned at its size)."""
+    from sqlalchemy import event
+
+    kept = create(client, admin, name="kept")
+    engine = client.app.state.ctx.db.kw["bind"]
+
+    def pin(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
+        cur = dbapi_conn.cursor()
+        pages = cur.execute("PRAGMA page_count").fetchone()[0]
+        cur.execute(f"PRAGMA max_page_count = {pages}")
+        cur.close()
+
+    event.listen(engine, "connect", pin)
+    engine.dispose()  # every connection from now on is pinned
+    try:
+        wps = [{"lat": 45.0 + i * 1e-5, "lon": 126.0, "speed_m_s": None} for i in range(2000)]
+        big = {"name": "too big for the disk", "document": {"home": None, "waypoints": wps}}
+        r = client.post("/api/missions", json=big, headers=admin)
+        assert r.status_code == 503, r.text
+        assert "database" in r.json()["detail"] and "nothing was changed" in r.json()["detail"]
+        r = client.put(f"/api/missions/{kept['id']}", json=big, headers=admin)
+        assert r.status_code == 503
+    finally:
+        event.remove(engine, "connect", pin)
+        engine.dispose()
+    assert [m["name"] for m in client.get("/api/missions").json()] == ["kept"]
+    assert client.get(f"/api/missions/{kept['id']}").json()["version"] == 1
+    assert client.get(f"/api/missions/{kept['id']}").json()["document"] == DOC
+    assert client.post("/api/missions", json={"name": "after", "document": DOC}, headers=admin).status_code == 201
