@@ -127,9 +127,9 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         assert not foreign, foreign  # nothing fetched from anywhere but the app (no CDN, no tiles by default)
 
 
-def test_two_browsers_same_state_keyboard_stop_and_reconnect_catches_up(tmp_path: Path):
+def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp_path: Path):
     port = free_udp_port()
-    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as sim, \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
             chromium(2) as (first, second):  # fmt: skip
         a, b = first.new_page(), second.new_page()
@@ -177,3 +177,11 @@ def test_two_browsers_same_state_keyboard_stop_and_reconnect_catches_up(tmp_path
         a.wait_for_function("document.getElementById('estop-status').textContent.includes('HEARTBEAT: DISARMED')",
                             timeout=15_000)  # fmt: skip
         b.wait_for_function("window.shore.vehicles[1].armed === false", timeout=15_000)
+
+        # the boat goes silent: both pages raise the alarm (banner; a tone where audio is allowed)
+        assert a.is_hidden("#alarm")
+        sim.process.kill()
+        for page in (a, b):
+            page.wait_for_function("!document.getElementById('alarm').hidden && "
+                                   "document.getElementById('alarm').textContent.includes('LINK LOST')",
+                                   timeout=30_000)  # fmt: skip
