@@ -28,6 +28,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_free(host: str, port: int, name: str) -> None:
+    """OSError naming the setting when ``port`` cannot be listened on."""
+    import socket
+
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise OSError(f"{name} {port}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -59,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         open_database(settings.db).kw["bind"].dispose()  # a bad file is reported here, not as a start-up traceback
+        _check_free(settings.host, settings.stop_listen_port, "stop_port")
         fleet = open_fleet(settings)
-    except (DatabaseError, LinkError) as exc:
+    except (DatabaseError, LinkError, OSError) as exc:
         print(f"usv-shore: {exc}", file=sys.stderr)
         return 1
     uvicorn.run(create_app(settings, fleet), host=settings.host, port=settings.port, log_level="warning",

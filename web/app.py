@@ -24,6 +24,7 @@ from web.fleet import BoatEntry, Fleet
 from web.live import LiveHub
 from web.settings import Settings
 from web.stop import StopAttempt, StopWorker
+from web.stop_server import StopServer
 
 STATIC = Path(__file__).resolve().parent / "static"
 
@@ -78,10 +79,14 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                          recorder=recorder, auth_cache=auth.PrincipalCache())
         app.state.ctx = ctx
         ensure_admin(ctx)
+        stop_server = StopServer(ctx, settings.host, settings.stop_listen_port, settings.port)
+        stop_server.start()
+        app.state.stop_port = stop_server.port
         hub.start()
         try:
             yield
         finally:
+            stop_server.close()
             await hub.stop()
             fleet.close()
             db.kw["bind"].dispose()

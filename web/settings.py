@@ -31,6 +31,8 @@ class Settings(BaseSettings):
     vehicles: list[str] = Field(default_factory=list, description="MAVLink connection strings, one per link")
     host: str = Field("127.0.0.1", description="address to listen on")
     port: int = Field(8000, ge=0, le=65535)
+    stop_port: int | None = Field(None, ge=0, le=65535,
+                                  description="the emergency stop's own listener (default port + 1; 0: any free)")
     db: Path = Field(Path("usv-shore.sqlite3"), description="SQLite database file")
     admin_user: str = Field("admin", min_length=1, max_length=64)
     admin_password: str | None = Field(None, min_length=8, max_length=256, description="first admin's password")
@@ -53,6 +55,12 @@ class Settings(BaseSettings):
             if not url.strip():
                 raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
         return value
+
+    @property
+    def stop_listen_port(self) -> int:
+        if self.stop_port is not None:
+            return self.stop_port
+        return 0 if self.port in (0, 65535) else self.port + 1
 
     @property
     def loopback(self) -> bool:

@@ -15,7 +15,7 @@ PASSWORD = "test-password-1"
 
 
 def make_client(db: Path, vehicles: list[str] | None = None, **settings) -> TestClient:
-    values = {"db": db, "vehicles": vehicles or [], "admin_password": PASSWORD, **settings}
+    values = {"db": db, "vehicles": vehicles or [], "admin_password": PASSWORD, "stop_port": 0, **settings}
     return TestClient(create_app(load_settings(**values)))
 
 

@@ -36,6 +36,7 @@ class ShoreProcess:
     def __init__(self, process: subprocess.Popen, url: str) -> None:
         self.process = process
         self.url = url
+        self.stop_url = ""  # the emergency stop's own listener
         self._lines: list[str] = []
         self._reader = threading.Thread(target=self._pump, daemon=True)
         self._reader.start()
@@ -74,11 +75,13 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
     command += extra or []
     env = {k: v for k, v in os.environ.items() if not k.startswith("USV_SHORE_")}
     env["PYTHONUNBUFFERED"] = "1"
+    env["USV_SHORE_STOP_PORT"] = str(free_tcp_port())  # the stop's own listener, on a port of its own
     if password is not None:
         env["USV_SHORE_ADMIN_PASSWORD"] = password
     process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True, bufsize=1, env=env)  # fmt: skip
     shore = ShoreProcess(process, f"http://127.0.0.1:{port}")
+    shore.stop_url = f"http://127.0.0.1:{env['USV_SHORE_STOP_PORT']}"
 
     def ready() -> bool:
         if process.poll() is not None:

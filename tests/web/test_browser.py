@@ -123,7 +123,9 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         log_text = page.inner_text("#log-table")
         assert "upload" in log_text and "start_auto" in log_text
         assert not errors, errors
-        foreign = [u for u in requested if not u.startswith((shore.url, shore.url.replace("http", "ws")))]
+        assert any(u.startswith(shore.stop_url) for u in requested)  # the stop also went to its own listener
+        ours = (shore.url, shore.url.replace("http", "ws"), shore.stop_url)
+        foreign = [u for u in requested if not u.startswith(ours)]
         assert not foreign, foreign  # nothing fetched from anywhere but the app (no CDN, no tiles by default)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from starlette.websockets import WebSocketState
 
 from web import auth
@@ -16,11 +16,12 @@ router = APIRouter(prefix="/api", tags=["live"])
 
 
 @router.get("/config")
-def client_config(ctx: Ctx, _who: Viewer) -> dict[str, object]:
+def client_config(request: Request, ctx: Ctx, _who: Viewer) -> dict[str, object]:
+    """What the page needs: tiles, rates, and the emergency stop's own listener (``web.stop_server``)."""
     s = ctx.settings
     tile_url = s.tile_url or ("/tiles/{z}/{x}/{y}.png" if s.tiles_dir is not None else None)
     return {"tile_url": tile_url, "stream_hz": s.stream_hz, "stale_after_s": s.stale_after_s,
-            "history_s": s.history_s}  # fmt: skip
+            "history_s": s.history_s, "stop_port": getattr(request.app.state, "stop_port", None)}  # fmt: skip
 
 
 @router.websocket("/live")

@@ -71,10 +71,18 @@ async function emergencyStop() {
   const el = $("estop-status");
   say(el, "STOP SENT…", true);
   try {
-    const attempts = await api("POST", "/api/estop");
+    // sent to both listeners at once: the app's, and the stop's own (web/stop_server.py, threads of its own, so a
+    // busy app cannot hold it up); the first answer is shown, the other joins the same stop
+    const both = [api("POST", "/api/estop")];
+    if (S.config && S.config.stop_port) {
+      both.push(fetch(`${location.protocol}//${location.hostname}:${S.config.stop_port}/api/estop`, {
+        method: "POST", credentials: "include", headers: { "X-CSRF-Token": S.csrf } })
+        .then((r) => (r.ok ? r.json() : Promise.reject(new Error(`stop listener: ${r.status}`)))));
+    }
+    const attempts = await Promise.any(both);
     if (!attempts.length) say(el, "no vehicle known to stop", true);
     else say(el, attempts.map((a) => `#${a.system_id}: ${a.acked ? `ACK ${a.ack_latency_ms.toFixed(0)} ms` : "NO ACK yet"}`).join(" · "), !attempts.every((a) => a.acked));
-  } catch (e) { say(el, `STOP FAILED: ${e.message}`, true); }
+  } catch (e) { say(el, `STOP FAILED: ${(e.errors || [e]).map((x) => x.message).join("; ")}`, true); }
 }
 $("estop").addEventListener("click", emergencyStop);
 document.addEventListener("keydown", (ev) => {

@@ -1,0 +1,96 @@
+"""The emergency stop's own listener (``web.stop_server``): it answers with the vehicle's ACK while the app's event
+loop is blocked, and it checks credentials, CSRF, role and origin like the app does."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+
+from sim.process import free_udp_port, start_sim
+from tests.web.conftest import add_user, log_in, make_client
+from tests.web.shore import wait_for
+
+HOME = (45.7745, 126.678)
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory) -> Iterator[tuple[TestClient, dict, str, str]]:
+    port = free_udp_port()
+    db = Path(tmp_path_factory.mktemp("stop")) / "shore.sqlite3"
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=5.0, home=HOME) as _sim, \
+            make_client(db, [f"udpout:127.0.0.1:{port}"], port=8123) as client:  # fmt: skip
+        csrf = log_in(client)
+        wait_for(lambda: client.get("/api/vehicles").json() != [], 30.0, "the simulator")
+        token = client.post("/api/auth/tokens", json={"name": "t"}, headers=csrf).json()["token"]
+        yield client, csrf, f"http://127.0.0.1:{client.app.state.stop_port}", token
+
+
+def test_stop_answers_while_the_event_loop_is_blocked(rig):
+    client, csrf, stop_url, token = rig
+    client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
+    assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    blocked_until: list[float] = []
+
+    async def hog() -> None:  # runs on the app's event loop and holds it, as a runaway handler would
+        blocked_until.append(time.time() + 4.0)
+        time.sleep(4.0)
+
+    hogger = threading.Thread(target=lambda: client.portal.call(hog))
+    hogger.start()
+    wait_for(lambda: bool(blocked_until), 10.0, "the loop to be blocked")
+    r = httpx.post(f"{stop_url}/api/vehicles/1/estop", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    answered_at = time.time()
+    hogger.join(20)
+    assert r.status_code == 200, r.text
+    assert r.json()["acked"] is True
+    assert answered_at < blocked_until[0]  # the app's loop was still blocked when the stop was acknowledged
+    wait_for(lambda: client.get("/api/vehicles/1").json()["armed"] is False, 10.0, "disarmed")
+
+
+def test_stop_all_and_the_answer_shape(rig):
+    _client, _csrf, stop_url, token = rig
+    r = httpx.post(f"{stop_url}/api/estop", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    assert r.status_code == 200
+    (attempt,) = r.json()
+    assert attempt["system_id"] == 1 and attempt["acked"] is True and "ack_latency_ms" in attempt
+
+
+def test_credentials_csrf_role_and_paths(rig):
+    client, csrf, stop_url, _token = rig
+    r = httpx.post(f"{stop_url}/api/estop", timeout=10)
+    assert r.status_code == 401 and "not logged in" in r.json()["detail"]
+    r = httpx.post(f"{stop_url}/api/estop", headers={"Authorization": "Bearer usv_nope"}, timeout=10)
+    assert r.status_code == 401
+    cookie = {"usv_session": client.cookies.get("usv_session")}
+    r = httpx.post(f"{stop_url}/api/estop", cookies=cookie, timeout=10)
+    assert r.status_code == 403 and "X-CSRF-Token" in r.json()["detail"]
+    r = httpx.post(f"{stop_url}/api/estop", cookies=cookie, headers=csrf, timeout=10)
+    assert r.status_code == 200
+    add_user(client, csrf, "watch", "viewer")
+    viewer = TestClient(client.app)
+    vcsrf = log_in(viewer, "watch")
+    r = httpx.post(f"{stop_url}/api/estop", cookies={"usv_session": viewer.cookies.get("usv_session")},
+                   headers=vcsrf, timeout=10)  # fmt: skip
+    assert r.status_code == 403 and "role" in r.json()["detail"]
+    r = httpx.post(f"{stop_url}/api/vehicles/9/estop", cookies=cookie, headers=csrf, timeout=10)
+    assert r.status_code == 404 and "no vehicle 9" in r.json()["detail"]
+    r = httpx.post(f"{stop_url}/api/missions", cookies=cookie, headers=csrf, timeout=10)
+    assert r.status_code == 404 and "path" in r.json()["detail"]
+    assert httpx.get(f"{stop_url}/api/estop", timeout=10).status_code == 405
+
+
+def test_cross_origin_only_from_the_apps_own_page(rig):
+    _client, _csrf, stop_url, _token = rig
+    ask = {"Access-Control-Request-Method": "POST", "Access-Control-Request-Headers": "x-csrf-token"}
+    r = httpx.options(f"{stop_url}/api/estop", headers={**ask, "Origin": "http://127.0.0.1:8123"}, timeout=10)
+    assert r.status_code == 204
+    assert r.headers["access-control-allow-origin"] == "http://127.0.0.1:8123"
+    assert r.headers["access-control-allow-credentials"] == "true"
+    r = httpx.options(f"{stop_url}/api/estop", headers={**ask, "Origin": "http://evil.example:8124"}, timeout=10)
+    assert r.status_code == 403 and "access-control-allow-origin" not in r.headers

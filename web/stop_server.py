@@ -1,0 +1,162 @@
+"""A second, tiny HTTP listener that does only the emergency stop, in threads of its own (``http.server``), so a
+stop never waits for the app's event loop: not for a stuck WebSocket, not for a busy loop, not for the thread pool.
+
+It listens on ``stop_port`` (the app's port + 1 unless set) on the same address and answers exactly
+``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
+may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
+the session's CSRF token; or ``Authorization: Bearer``), checked from the in-memory cache the main app fills, else
+against the database in this handler's own thread; operators only. The page sends every stop to both listeners at
+once and shows the first answer (the stop is idempotent: a second request joins the attempt under way).
+
+Cross-origin rules: the page's origin is the main app's (other port), so the browser asks first (CORS preflight);
+only the main app's own origin (same host name, the main port) is allowed, with credentials.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+from http import HTTPStatus
+from http.cookies import SimpleCookie
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+from web import auth
+from web.deps import AppContext
+
+STOP_ANSWER_WAIT_S = 3.5
+_VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
+
+
+class StopServer:
+    """The stop listener of one app; ``port`` is where it listens (the OS picks one when asked for 0)."""
+
+    def __init__(self, ctx: AppContext, host: str, port: int, main_port: int) -> None:
+        self.ctx = ctx
+        self.main_port = main_port
+        handler = type("Handler", (_Handler,), {"server_ctx": self})
+        self.httpd = ThreadingHTTPServer((host, port), handler)
+        self.httpd.daemon_threads = True
+        self.port = self.httpd.server_address[1]
+        self._thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.2},
+                                        name="estop listener", daemon=True)  # fmt: skip
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self._thread.join(5.0)
+
+    def allowed_origin(self, origin: str | None) -> bool:
+        """Only the main app's page (same host name, the main port) may call from a browser."""
+        if not origin:
+            return False
+        match = re.fullmatch(r"https?://([^/:]+|\[[^\]]+\]):(\d+)", origin)
+        return match is not None and int(match.group(2)) == self.main_port
+
+    def who(self, headers: Any) -> tuple[auth.Principal | None, str]:
+        """(principal, why not) for a request's headers."""
+        header = headers.get("Authorization", "")
+        cookie_header = headers.get("Cookie", "")
+        token, is_cookie = None, False
+        if header:
+            scheme, _, value = header.partition(" ")
+            if scheme.lower() != "bearer" or not value.strip():
+                return None, "Authorization: expected 'Bearer <API token>'"
+            token = value.strip()
+        elif cookie_header:
+            jar: SimpleCookie = SimpleCookie()
+            jar.load(cookie_header)
+            if auth.SESSION_COOKIE in jar:
+                token, is_cookie = jar[auth.SESSION_COOKIE].value, True
+        if token is None:
+            return None, "not logged in (or the session expired): log in, or send an API token"
+        principal = self.ctx.auth_cache.get(token)
+        if principal is None:
+            with self.ctx.db() as db:
+                principal = auth.session_principal(db, token) if is_cookie else auth.token_principal(db, token)
+            if principal is None:
+                return None, "not logged in (or the session expired): log in, or send an API token"
+            self.ctx.auth_cache.put(token, principal)
+        if principal.via_cookie and headers.get(auth.CSRF_HEADER) != principal.csrf_token:
+            return None, f"{auth.CSRF_HEADER}: missing or wrong CSRF token for this session"
+        if not auth.role_at_least(principal.role, "operator"):
+            return None, f"role: {principal.username} is {principal.role}; this needs operator"
+        return principal, ""
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server_ctx: StopServer
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, format: str, *args: Any) -> None:  # quiet, as the main app's uvicorn runs
+        return
+
+    def _cors(self) -> dict[str, str]:
+        origin = self.headers.get("Origin")
+        if not self.server_ctx.allowed_origin(origin):
+            return {}
+        return {"Access-Control-Allow-Origin": origin or "", "Access-Control-Allow-Credentials": "true",
+                "Access-Control-Allow-Methods": "POST", "Vary": "Origin",
+                "Access-Control-Allow-Headers": f"{auth.CSRF_HEADER}, Authorization, Content-Type"}  # fmt: skip
+
+    def _answer(self, status: int, body: Any, extra: dict[str, str] | None = None) -> None:
+        data = json.dumps(body).encode()
+        self.send_response(status)
+        for key, value in {**self._cors(), **(extra or {})}.items():
+            self.send_header(key, value)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.send_header("Cache-Control", "no-store")
+        self.end_headers()
+        self.wfile.write(data)
+
+    def do_OPTIONS(self) -> None:  # noqa: N802 (http.server's naming)
+        if not self._cors():
+            self._answer(HTTPStatus.FORBIDDEN, {"detail": "Origin: only the shore app's own page may call this"})
+            return
+        self.send_response(HTTPStatus.NO_CONTENT)
+        for key, value in self._cors().items():
+            self.send_header(key, value)
+        self.send_header("Access-Control-Max-Age", "600")
+        self.send_header("Content-Length", "0")
+        self.end_headers()
+
+    def do_GET(self) -> None:  # noqa: N802
+        self._answer(HTTPStatus.METHOD_NOT_ALLOWED, {"detail": "method: this listener only takes POST .../estop"},
+                     {"Allow": "POST"})  # fmt: skip
+
+    def do_POST(self) -> None:  # noqa: N802
+        length = int(self.headers.get("Content-Length") or 0)
+        if length:
+            self.rfile.read(min(length, 65536))
+        path = self.path.split("?", 1)[0]
+        fleet = self.server_ctx.ctx.fleet
+        match = _VEHICLE_PATH.match(path)
+        if path != "/api/estop" and match is None:
+            self._answer(HTTPStatus.NOT_FOUND, {"detail": f"path: {path} is not a stop (POST /api/estop or "
+                                                          "/api/vehicles/{system_id}/estop)"})  # fmt: skip
+            return
+        principal, why = self.server_ctx.who(self.headers)
+        if principal is None:
+            status = HTTPStatus.FORBIDDEN if why.startswith(("role", auth.CSRF_HEADER)) else HTTPStatus.UNAUTHORIZED
+            self._answer(status, {"detail": why})
+            return
+        if match is not None:
+            system_id = int(match.group(1))
+            boat = fleet.boats.get(system_id)
+            if boat is None:
+                known = ", ".join(str(s) for s in sorted(fleet.boats)) or "none heard yet"
+                self._answer(HTTPStatus.NOT_FOUND, {"detail": f"system_id: no vehicle {system_id} (known: {known})"})
+                return
+            attempt = boat.stop.trigger(principal.username)
+            attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
+            self._answer(HTTPStatus.OK, attempt.to_dict())
+            return
+        attempts = [boat.stop.trigger(principal.username) for _sid, boat in sorted(fleet.boats.items())]
+        for attempt in attempts:
+            attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
+        self._answer(HTTPStatus.OK, [attempt.to_dict() for attempt in attempts])
