@@ -6,7 +6,7 @@
    second per client and the app's CPU (utime + stime from /proc, % of one core).
 2. Emergency stop: ``POST /api/vehicles/1/estop`` -> its answer, which comes when the forced disarm's COMMAND_ACK
    arrived (client-side round trip, and the app's own request -> ACK time), alone and with 50 clients streaming and
-   a 500-waypoint upload running.
+   a 500-waypoint upload running; through the app's endpoint and through the stop's own listener (``stop_port``).
 
 Aims from the issue: lag under 50 ms median with 50 clients; stop under 100 ms median. Wall-clock figures on this
 machine (2 cores shared with other work): read the median; the benchmark client itself (50 sockets in one asyncio
@@ -77,9 +77,9 @@ async def stream_clients(url: str, token: str, count: int, seconds: float) -> tu
     return lags, frames
 
 
-def stop_once(api: httpx.Client) -> tuple[float, float | None]:
+def stop_once(api: httpx.Client, post: httpx.Client) -> tuple[float, float | None]:
     started = time.perf_counter()
-    r = api.post("/api/vehicles/1/estop")
+    r = post.post("/api/vehicles/1/estop")
     rtt = time.perf_counter() - started
     r.raise_for_status()
     attempt = r.json()
@@ -89,10 +89,11 @@ def stop_once(api: httpx.Client) -> tuple[float, float | None]:
     return rtt, attempt["ack_latency_ms"]
 
 
-def stops(api: httpx.Client, count: int) -> tuple[list[float], list[float]]:
+def stops(api: httpx.Client, post: httpx.Client, count: int) -> tuple[list[float], list[float]]:
+    """``count`` stops sent through ``post`` (the app, or the stop's own listener), each waited to its end."""
     rtts, acks = [], []
     for _ in range(count):
-        rtt, ack = stop_once(api)
+        rtt, ack = stop_once(api, post)
         rtts.append(rtt * 1000.0)
         if ack is not None:
             acks.append(ack)
@@ -143,7 +144,9 @@ def main() -> None:
                 print(f"| {label} | {len(rtts)} | {statistics.median(rtts):.1f} | {percentile(rtts, 99):.1f} | "
                       f"{statistics.median(acks):.1f} | {percentile(acks, 99):.1f} |")  # fmt: skip
 
-            row("alone", *stops(api, STOPS))
+            listener = httpx.Client(base_url=shore.stop_url, headers={"Authorization": f"Bearer {token}"}, timeout=30)
+            row("alone, app endpoint", *stops(api, api, STOPS))
+            row("alone, stop listener", *stops(api, listener, STOPS))
             wps = [{"lat": HOME[0] + 1e-5 * i, "lon": HOME[1], "speed_m_s": None} for i in range(500)]
             mission_id = api.post("/api/missions", json={"name": "bench", "document": {"home": None,
                                                                                        "waypoints": wps}}).json()["id"]
@@ -156,10 +159,12 @@ def main() -> None:
             streamer.start()
             uploader.start()
             time.sleep(2.0)
-            rtts, acks = stops(api, STOPS)
+            loaded_app = stops(api, api, STOPS)
+            loaded_listener = stops(api, listener, STOPS)
             busy = api.get("/api/vehicles/1/upload").json()
             stop_streaming.set()
-            row(f"50 clients + 500-item uploads ({uploads[0]} started)", rtts, acks)
+            row(f"50 clients + 500-item uploads ({uploads[0]} started), app endpoint", *loaded_app)
+            row("same load, stop listener", *loaded_listener)
             print(f"(last upload at the end: {busy['state']}, {busy['sent']}/{busy['total']} items)")
             uploader.join(30)
             streamer.join(60)
