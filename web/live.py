@@ -57,6 +57,7 @@ class LiveHub:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._pending = threading.Event()
         self._task: asyncio.Task | None = None
+        self._stopping = False
 
     def start(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -65,10 +66,13 @@ class LiveHub:
         self._task = asyncio.create_task(self._run(), name="live broadcaster")
 
     async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
+        """End the broadcaster. Cancelled again until it ends: Python 3.11's ``asyncio.wait_for`` can swallow a
+        cancellation that arrives as the event it waits on is set (telemetry sets it many times a second)."""
+        self._stopping = True
+        task = self._task
+        while task is not None and not task.done():
+            task.cancel()
+            await asyncio.wait({task}, timeout=0.5)
 
     def touch(self) -> None:
         """Something the page shows changed outside telemetry (command log): push a frame soon (any thread)."""
@@ -106,7 +110,7 @@ class LiveHub:
         assert self._changed is not None
         period, min_gap = 1.0 / self.stream_hz, 1.0 / MAX_PUSH_HZ
         last = 0.0
-        while True:
+        while not self._stopping:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._changed.wait(), timeout=max(0.0, period - (time.monotonic() - last)))
             self._changed.clear()
