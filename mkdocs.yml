@@ -61,4 +61,5 @@ nav:
       - autopilot: api/autopilot.md
       - gcs: api/gcs.md
       - sim: api/sim.md
+      - web: api/web.md
   - Changelog: changelog.md

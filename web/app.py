@@ -1,0 +1,108 @@
+"""``create_app(settings)``: the shore app. At start it opens and migrates the database, makes sure there is a
+first admin (from the settings, or a first-run token printed once), opens every ``--vehicle`` link, and starts the
+live broadcaster; each boat heard gets its emergency-stop thread."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import TextIO
+
+from fastapi import FastAPI
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from web import auth, errors
+from web.api import auth as auth_api
+from web.api import commands, live, missions, vehicles
+from web.command_log import CommandRecorder
+from web.db import open_database, transaction
+from web.deps import AppContext
+from web.fleet import BoatEntry, Fleet
+from web.live import LiveHub
+from web.settings import Settings
+from web.stop import StopAttempt, StopWorker
+from web.stop_server import StopServer
+
+STATIC = Path(__file__).resolve().parent / "static"
+
+
+def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
+    """The first admin: from the settings when a password is set, else a first-run token printed once."""
+    with transaction(ctx.db) as db:
+        if auth.user_count(db) > 0:
+            return
+        if ctx.settings.admin_password is not None:
+            auth.create_user(db, ctx.settings.admin_user, ctx.settings.admin_password, "admin")
+            return
+    token = ctx.first_run.issue()
+    message = (f"usv-shore: no user yet. First-run token (shown once): {token}\n"
+               "usv-shore: open the page and create the admin account with it.")
+    print(message, file=out or sys.stderr, flush=True)
+
+
+def open_fleet(settings: Settings) -> Fleet:
+    """Every ``--vehicle`` link opened (LinkError naming the one that cannot be)."""
+    return Fleet(settings.vehicles, telemetry_hz=settings.telemetry_hz, history_s=settings.history_s,
+                 stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s)
+
+
+def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
+    """The app; ``fleet`` (its links already open, as ``python -m web`` does to report a bad link before listening)
+    is made at start when not given."""
+    given_fleet = fleet
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        db = open_database(settings.db)
+        recorder_holder: list[CommandRecorder] = []
+
+        def log_stop(attempt: StopAttempt) -> None:
+            r = attempt.report
+            ok = r is not None and r.ok
+            latency = None if attempt.ack_latency_s is None else attempt.ack_latency_s * 1000.0
+            recorder_holder[0].record(attempt.username, attempt.system_id, "estop", "forced disarm + HOLD", ok,
+                                      attempt.to_dict()["summary"], latency)  # fmt: skip
+
+        def new_boat(boat: BoatEntry) -> None:
+            boat.stop = StopWorker(boat.conn, boat.system_id, log_stop)
+
+        fleet = given_fleet or open_fleet(settings)
+        fleet.set_new_boat_handler(new_boat)
+        hub = LiveHub(fleet, stream_hz=settings.stream_hz, stale_after_s=settings.stale_after_s)
+        recorder = CommandRecorder(db, hub.touch)
+        recorder_holder.append(recorder)
+        ctx = AppContext(settings=settings, db=db, fleet=fleet, hub=hub,
+                         limiter=auth.LoginLimiter(settings.login_attempts_per_minute), first_run=auth.FirstRun(),
+                         recorder=recorder, auth_cache=auth.PrincipalCache())
+        app.state.ctx = ctx
+        ensure_admin(ctx)
+        stop_server = StopServer(ctx, settings.host, settings.stop_listen_port, settings.port)
+        stop_server.start()
+        app.state.stop_port = stop_server.port
+        hub.start()
+        try:
+            yield
+        finally:
+            stop_server.close()
+            await hub.stop()
+            fleet.close()
+            db.kw["bind"].dispose()
+
+    # no /docs or /redoc: FastAPI's pages load their scripts from a CDN; the schema itself is at /openapi.json
+    app = FastAPI(title="usv-shore", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
+                  description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
+    errors.install(app)
+    for module in (auth_api, missions, vehicles, commands, live):
+        app.include_router(module.router)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    if settings.tiles_dir is not None:
+        app.mount("/tiles", StaticFiles(directory=settings.tiles_dir, check_dir=False), name="tiles")
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-cache"})
+
+    return app
