@@ -4,6 +4,9 @@ Commands:
   paper      run the paper's Fig. 6 study and write the figure and metrics tables
   identify   identify K and T from a turning-circle or zigzag log (CSV)
   maneuver   simulate a zigzag or turning-circle log of a Nomoto boat
+  run        the companion autopilot: follow the flight controller's mission with the MPC when engaged
+  identify-vehicle   turning circle + zigzag on a vehicle over MAVLink, identify K and T, write a config
+  plot       draw a companion engagement log
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from autopilot.companion.cli import add_commands as add_companion_commands
 from autopilot.identify_cli import add_commands as add_identification_commands
 from autopilot.paper import AFTER_S
 
@@ -60,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--no-figure", action="store_true", help="write only the tables")
     paper.set_defaults(run=_run_paper)
     add_identification_commands(commands)
+    add_companion_commands(commands)
     return parser
 
 

@@ -161,6 +161,12 @@ class Connection:
         Send our own 1 Hz HEARTBEAT.
     lost_after_s:
         Seconds without a vehicle HEARTBEAT before its link is LOST (the heartbeat protocol's 5 s by default).
+    heartbeat_type:
+        MAV_TYPE of our HEARTBEAT: MAV_TYPE_GCS for a ground station, MAV_TYPE_ONBOARD_CONTROLLER for a companion.
+    heartbeat_status:
+        Called before each HEARTBEAT for its ``(system_status, custom_mode)`` (MAV_STATE, and a mode number of the
+        component's own); None sends (MAV_STATE_ACTIVE, 0). A component whose state changes (a companion engaged or
+        not) says so in every beat.
     """
 
     def __init__(
@@ -175,6 +181,8 @@ class Connection:
         lost_after_s: float = LINK_LOST_AFTER_S,
         accept_unsigned: bool = False,
         clock: Callable[[], float] = time.monotonic,
+        heartbeat_type: int = mavlink.MAV_TYPE_GCS,
+        heartbeat_status: Callable[[], tuple[int, int]] | None = None,
     ) -> None:
         if not 1 <= source_system <= 255:
             raise ValueError(f"source_system must be 1..255, got {source_system}")
@@ -188,6 +196,8 @@ class Connection:
         self.source_system = source_system
         self.source_component = source_component
         self.lost_after_s = lost_after_s
+        self.heartbeat_type = heartbeat_type
+        self._heartbeat_status = heartbeat_status
         self._clock = clock
         self._transport = _open_transport(url, source_system, source_component)
         self._mav = mavlink.MAVLink(self._transport, srcSystem=source_system, srcComponent=source_component)
@@ -221,12 +231,26 @@ class Connection:
         """The codec, to build messages: ``conn.mav.command_long_encode(...)`` (send them with ``send``)."""
         return self._mav
 
-    def send(self, msg: Message) -> None:
-        """Encode (sign when a key is set) and send one message. Thread-safe; never waits for other traffic."""
+    def send(self, msg: Message, *, source_system: int | None = None) -> None:
+        """Encode (sign when a key is set) and send one message. Thread-safe; never waits for other traffic.
+
+        ``source_system`` sends this one message under another system id (a companion's RC override must come
+        from the flight controller's GCS id, SYSID_MYGCS); the link's own id is kept for everything else.
+        """
         if self._closing.is_set():
             raise LinkError(f"connection {self.url} is closed")
+        if source_system is not None and not 1 <= source_system <= 255:
+            raise ValueError(f"source_system must be 1..255, got {source_system}")
         with self._send_lock:  # held only for one encode + one socket write
-            self._mav.send(msg)
+            if source_system is None:
+                self._mav.send(msg)
+                return
+            own = self._mav.srcSystem
+            self._mav.srcSystem = source_system
+            try:
+                self._mav.send(msg)
+            finally:
+                self._mav.srcSystem = own
 
     def subscribe(self, callback: Callback, types: Iterable[str] | None = None) -> Callable[[], None]:
         """Call ``callback(msg)`` from the receive thread for every message (of ``types``, if given).
@@ -380,8 +404,10 @@ class Connection:
                     _log.exception("subscriber %r failed on %s", sub.callback, msg_type)
 
     def _on_heartbeat(self, msg: Message) -> None:
-        # Only flight controllers define a vehicle's link; GCSs and companions send MAV_AUTOPILOT_INVALID.
-        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.get_srcSystem() == self.source_system:
+        # Only flight controllers define a vehicle's link; GCSs and companions send MAV_AUTOPILOT_INVALID. A companion
+        # shares its flight controller's system id, so only our own (system, component) is ourselves.
+        own = (self.source_system, self.source_component)
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or (msg.get_srcSystem(), msg.get_srcComponent()) == own:
             return
         sysid = msg.get_srcSystem()
         now = self._clock()
@@ -424,6 +450,20 @@ class Connection:
             except Exception:
                 _log.exception("link subscriber %r failed", callback)
 
+    def _heartbeat_message(self) -> Message:
+        status, custom_mode = mavlink.MAV_STATE_ACTIVE, 0
+        if self._heartbeat_status is not None:
+            try:
+                status, custom_mode = self._heartbeat_status()
+            except Exception:  # a broken callback must not silence the heartbeat
+                _log.exception("heartbeat_status %r failed", self._heartbeat_status)
+                status = mavlink.MAV_STATE_CRITICAL
+        return self._mav.heartbeat_encode(self.heartbeat_type, mavlink.MAV_AUTOPILOT_INVALID, 0, custom_mode, status)
+
+    def send_heartbeat(self) -> None:
+        """Send our HEARTBEAT now (besides the 1 Hz beat): a component whose state changed says so at once."""
+        self.send(self._heartbeat_message())
+
     def _heartbeat_loop(self, send_heartbeat: bool) -> None:
         next_beat = self._clock()
         while not self._closing.is_set():
@@ -434,8 +474,6 @@ class Connection:
                 next_beat = now + HEARTBEAT_PERIOD_S
                 # a closing link or a transport that is down: the next beat tries again
                 with contextlib.suppress(OSError, LinkError):
-                    self.send(self._mav.heartbeat_encode(
-                        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-                    ))  # fmt: skip
+                    self.send(self._heartbeat_message())
             self._check_links()
             self._closing.wait(0.2)  # link checks 5x per second; LOST is reported within 0.2 s of the limit

@@ -23,8 +23,10 @@ What ArduPilot does and we do too:
 - Modes: MANUAL, HOLD, LOITER (keep station here), AUTO (the navigator flies the mission from the mission store,
   reports MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT, holds station at the end and stays in AUTO; refused
   without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
-- GUIDED: an attitude (yaw-rate) target older than 1 s (wall) stops the boat; a position target is kept until
-  reached. Local frames as Rover reads them (BODY_* offsets in the boat's axes).
+- GUIDED: SET_ATTITUDE_TARGET's body yaw rate is a turn-rate target and its thrust a fraction of the default
+  speed (WP_SPEED, else CRUISE_SPEED); such a target older than 3 s (wall) stops the boat ("target not received
+  last 3secs, stopping", as Rover's mode_guided); a position target is kept until reached. Local frames as Rover
+  reads them (BODY_* offsets in the boat's axes).
 - Parameters: list/read/set with PARAM_VALUE (float-cast values, index/count); the list goes to the asking link in
   paced bursts (PARAM_LIST_BURST per PARAM_LIST_GAP_S wall) from ``tick``, as ArduPilot streams it; refused sets
   answer with the unchanged value and a STATUSTEXT naming the parameter and range. SYSID_THISMAV applies at the
@@ -56,7 +58,8 @@ from usvcore.mission import MissionItem, command_name
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
-GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older than this stops the vehicle
+#: ArduPilot Rover (mode_guided.cpp): a heading/speed or turn-rate/speed target not refreshed for 3 s stops the vehicle
+GUIDED_ATTITUDE_TIMEOUT_S = 3.0
 STATUSTEXT_CHUNK = 50
 PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
 PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
@@ -366,7 +369,7 @@ class FlightController:
         ):
             self._guided_attitude_wall_s = None
             self.navigator.hold()
-            self.statustext(Severity.WARNING, "GUIDED: attitude target timed out, stopping")
+            self.statustext(Severity.WARNING, "target not received last 3secs, stopping")
         out = self.navigator.update(self.measurement, self.nav_params())
         self._after_nav(out)
         return out.command

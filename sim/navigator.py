@@ -204,9 +204,11 @@ class Navigator:
         if math.isfinite(speed_m_s) and speed_m_s > 0.0:
             self._speed_override = speed_m_s
 
-    def turn_rate_command(self, yaw_rate_rad_s: float, throttle: float) -> None:
-        """GUIDED SET_ATTITUDE_TARGET: follow a body yaw rate with a throttle (-1..1)."""
-        self._rate_target = (float(yaw_rate_rad_s), max(-1.0, min(1.0, float(throttle))))
+    def turn_rate_command(self, yaw_rate_rad_s: float, thrust: float) -> None:
+        """GUIDED SET_ATTITUDE_TARGET: follow a body yaw rate at ``thrust`` (-1..1) times the default speed, as Rover's
+        ``handle_set_attitude_target`` reads it (target speed = thrust * WP_SPEED, CRUISE_SPEED when that is 0), the
+        speed held by the speed controller like any other target speed."""
+        self._rate_target = (float(yaw_rate_rad_s), max(-1.0, min(1.0, float(thrust))))
         self.activity = Activity.RATE
 
     @property
@@ -281,10 +283,13 @@ class Navigator:
             self._speed.reset()
             return _Guidance(ActuatorCommand(0.0, 0.0), meas.heading_rad, meas.heading_rad)
         if act is Activity.RATE:
-            rate, throttle = self._rate_target
+            rate, thrust = self._rate_target
+            rate_speed = thrust * p.cruise_speed_m_s
             steer = self._turn.update(rate, meas.yaw_rate_rad_s, meas.surge_m_s, p.cruise_speed_m_s, p, dt)
+            throttle = self._speed.update(rate_speed, meas.surge_m_s, p, dt)
             command = ActuatorCommand(steer * p.rudder_limit_rad, throttle)
-            return _Guidance(command, meas.heading_rad, meas.heading_rad, desired_turn_rate_rad_s=rate)
+            return _Guidance(command, meas.heading_rad, meas.heading_rad, target_speed_m_s=rate_speed,
+                             desired_turn_rate_rad_s=rate)  # fmt: skip
         leg = self._mission.leg if act is Activity.MISSION else self._leg
         if leg is None or leg.arrived_at_s is not None:
             if leg is None and self._station is None:

@@ -254,16 +254,30 @@ def _attitude_target(yaw_rate: float, thrust: float) -> mavlink.MAVLink_message:
     return M.MAVLink_set_attitude_target_message(0, 1, 1, mask, [1, 0, 0, 0], 0, 0, yaw_rate, thrust)
 
 
-def test_guided_attitude_target_turns_and_times_out_after_one_wall_second(bench):
+def test_guided_attitude_target_turns_and_times_out_after_three_wall_seconds(bench):
     bench.arm(Mode.GUIDED)
     for _ in range(6):  # a companion re-sending its target every 0.5 s
         bench.deliver(_attitude_target(0.2, 0.6))
         bench.run(0.5)
     assert bench.fc.world.state.r_rad_s > 0.05 and bench.fc.world.state.prop > 0.3
     mark = len(bench.sent)
-    bench.run(3.0)  # no new target for more than 1 s of wall time
-    assert any("attitude target timed out" in t for t in bench.texts(mark))
+    bench.run(2.5)  # ArduPilot's GUIDED target timeout is 3 s: still steering
+    assert not any("target not received" in t for t in bench.texts(mark))
+    assert bench.fc.world.state.prop > 0.3
+    bench.run(1.0)  # now more than 3 s without a new target
+    assert any("target not received last 3secs, stopping" in t for t in bench.texts(mark))
+    bench.run(3.0)
     assert bench.fc.world.state.prop < 0.05
+
+
+def test_guided_attitude_thrust_is_a_fraction_of_the_default_speed(bench):
+    """ArduPilot Rover: target speed = thrust * WP_SPEED (CRUISE_SPEED when 0), held by the speed controller."""
+    bench.arm(Mode.GUIDED)
+    cruise = bench.fc.params["CRUISE_SPEED"]
+    for _ in range(60):
+        bench.deliver(_attitude_target(0.0, 0.5))
+        bench.run(0.5)
+    assert bench.fc.measurement.ground_speed_m_s == pytest.approx(0.5 * cruise, rel=0.1)
 
 
 def test_guided_position_target_drives_to_the_point(bench):

@@ -1,0 +1,14 @@
+"""The companion autopilot: the process on the boat's companion computer that follows the flight controller's mission
+with the disturbance observer and MPC (``python -m autopilot run``).
+
+Modules, pure ones first:
+
+- ``config``: the one typed configuration (TOML + ``--set``);
+- ``mission_plan``: a downloaded mission -> the path (DO_CHANGE_SPEED, DO_JUMP, skipped items);
+- ``engage``: the one guard in front of every engagement, with its reasons;
+- ``backends``: rudder as RC override (``steering``) or GUIDED yaw rate (``yaw-rate``): commands -> MAVLink;
+- ``steer``: the control step (``autopilot.follower``'s PathFollower);
+- ``link``: the MAVLink side, on ``gcs`` (Connection, MissionClient, commands);
+- ``companion``: the engage / control / failsafe loop; ``log``: a CSV per engagement; ``plot``;
+- ``identify``: ``identify-vehicle``; ``cli``: the ``run``, ``plot`` and ``identify-vehicle`` commands.
+"""

@@ -1,0 +1,122 @@
+"""The companion's commands under ``python -m autopilot`` / ``usv-autopilot``: ``run``, ``identify-vehicle``, ``plot``.
+
+``run`` prints ``usv-autopilot: ready ...`` once it listens, one line per event (engaged, disengaged and why), and
+stops cleanly on SIGINT / SIGTERM. Bad arguments or a bad config give one ``error:`` line and exit 2; a link that
+cannot be opened exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from autopilot.companion.config import BACKENDS, CompanionConfig, ConfigError, load_config
+
+PROG = "usv-autopilot"
+
+
+def _print(text: str) -> None:
+    print(f"{PROG}: {text}", flush=True)
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fc", required=True, metavar="CONNECTION",
+                        help="flight controller: udpout:127.0.0.1:14551 (the bundled simulator), udpin:HOST:PORT, "
+                             "tcp:HOST:PORT or a serial device /dev/ttyAMA0,921600")  # fmt: skip
+    parser.add_argument("--backend", choices=BACKENDS, help="actuation back-end (default: the config's, steering)")
+    parser.add_argument("--config", metavar="FILE", help="companion config (TOML), e.g. one identify-vehicle wrote")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set controller.preset=paper (repeatable)")  # fmt: skip
+
+
+def config_from_args(args: argparse.Namespace) -> CompanionConfig:
+    overrides = list(args.set)
+    if args.backend:
+        overrides.append(f'backend="{args.backend}"')
+    if getattr(args, "log_dir", None):
+        overrides.append(f"log_dir={_toml_string(args.log_dir)}")
+    return load_config(args.config, overrides)
+
+
+def _toml_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _run(args: argparse.Namespace) -> int:
+    from autopilot.companion.companion import Companion
+    from gcs.errors import LinkError
+
+    try:
+        config = config_from_args(args)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        companion = Companion(config, args.fc, say=_print)
+    except LinkError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    with companion:
+        _print(f"ready: component 191 of system {config.fc_system_id} on {args.fc}, back-end {config.backend}, "
+               f"controller {companion.controller.name}, logs in {config.log_dir}")  # fmt: skip
+        stop.wait()
+    _print("stopped")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from autopilot.companion.plot import plot_log
+
+    try:
+        out = plot_log(args.log, args.out)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+def _identify_vehicle(args: argparse.Namespace) -> int:
+    from autopilot.companion.identify import run_identification
+
+    try:
+        config = config_from_args(args)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return run_identification(config, args.fc, Path(args.out), log_dir=Path(args.log_dir or config.log_dir),
+                              max_time_s=args.max_time, max_distance_m=args.max_distance, say=_print)  # fmt: skip
+
+
+def add_commands(commands: Any) -> None:
+    run = commands.add_parser("run", help="the companion autopilot: follow the flight controller's mission with the "
+                                          "MPC + disturbance observer when engaged")  # fmt: skip
+    add_config_arguments(run)
+    run.add_argument("--log-dir", metavar="DIR", help="one CSV per engagement (default: the config's log_dir)")
+    run.set_defaults(run=_run)
+
+    ident = commands.add_parser(
+        "identify-vehicle",
+        help="turning circle + zigzag on the vehicle (armed, in the back-end's mode), identify K and T, write a config",
+    )
+    add_config_arguments(ident)
+    ident.add_argument("--out", required=True, metavar="CONFIG.toml", help="the config to write (for run --config)")
+    ident.add_argument("--log-dir", metavar="DIR", help="where the maneuver logs go (default: the config's log_dir)")
+    ident.add_argument("--max-time", type=float, default=240.0, metavar="S",
+                       help="abort after this much flight-controller time (default 240 s)")  # fmt: skip
+    ident.add_argument("--max-distance", type=float, default=150.0, metavar="M",
+                       help="abort when this far from the start (default 150 m)")  # fmt: skip
+    ident.set_defaults(run=_identify_vehicle)
+
+    plot = commands.add_parser("plot", help="draw an engagement log: track on the mission, cross-track error, "
+                                            "command, disturbance estimate")  # fmt: skip
+    plot.add_argument("log", help="an engagement-*.csv from run's log directory")
+    plot.add_argument("--out", required=True, metavar="FILE.png")
+    plot.set_defaults(run=_plot)

@@ -1,0 +1,117 @@
+"""One CSV per engagement: every control step (time, position, errors, estimates, command, solver status, latency),
+with a JSON sidecar holding the path and the settings it was flown with (``plot`` draws both).
+
+Files are ``<log_dir>/engagement-<UTC date-time>-<n>.csv`` and ``.json``; rows are flushed as they are written, so a
+companion that dies mid-mission leaves a readable log.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+COLUMNS = (
+    "wall_time_s", "fc_time_s", "north_m", "east_m", "heading_deg", "yaw_rate_deg_s", "speed_m_s", "target_index",
+    "target_seq", "cross_track_m", "heading_error_deg", "disturbance", "drift_m_s", "command", "status", "fallback",
+    "latency_ms",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One logged control step (SI units except where the column name says degrees; ``command`` in the back-end's
+    unit: rudder degrees or yaw-rate degrees per second)."""
+
+    wall_time_s: float
+    fc_time_s: float
+    north_m: float
+    east_m: float
+    heading_deg: float
+    yaw_rate_deg_s: float
+    speed_m_s: float
+    target_index: int
+    target_seq: int
+    cross_track_m: float
+    heading_error_deg: float
+    disturbance: float
+    drift_m_s: float
+    command: float
+    status: str
+    fallback: bool
+    latency_ms: float
+
+    def row(self) -> list[Any]:
+        out: list[Any] = []
+        for name in COLUMNS:
+            value = getattr(self, name)
+            out.append(f"{value:.6g}" if isinstance(value, float) else int(value) if isinstance(value, bool) else value)
+        return out
+
+
+class EngagementLog:
+    """Open for one engagement, ``write`` each step, ``close`` at the end (idempotent)."""
+
+    def __init__(self, log_dir: str | Path, meta: dict[str, Any]) -> None:
+        directory = Path(log_dir)
+        directory.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        n = 0
+        while (directory / f"engagement-{stamp}-{n}.csv").exists():
+            n += 1
+        self.path = directory / f"engagement-{stamp}-{n}.csv"
+        self.meta_path = self.path.with_suffix(".json")
+        self.meta_path.write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+        self._file: IO[str] | None = self.path.open("w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(COLUMNS)
+        self.rows = 0
+
+    def write(self, record: StepRecord) -> None:
+        if self._file is None:
+            return
+        self._writer.writerow(record.row())
+        self._file.flush()
+        self.rows += 1
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def read_log(path: str | Path) -> tuple[dict[str, list[float | str]], dict[str, Any]]:
+    """The columns of a log (numbers as floats, ``status`` as text) and its sidecar's metadata ({} if missing).
+
+    Raises ValueError naming the file and line for a file that is not a companion log."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read log {str(path)!r}: {exc.strerror or exc}") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or tuple(rows[0]) != COLUMNS:
+        raise ValueError(f"{path}: line 1: not a companion log (expected the header {','.join(COLUMNS)})")
+    columns: dict[str, list[float | str]] = {name: [] for name in COLUMNS}
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(COLUMNS):
+            raise ValueError(f"{path}: line {number}: {len(row)} fields, expected {len(COLUMNS)}")
+        for name, value in zip(COLUMNS, row, strict=True):
+            if name == "status":
+                columns[name].append(value)
+                continue
+            try:
+                columns[name].append(float(value))
+            except ValueError:
+                raise ValueError(f"{path}: line {number}: {name} {value!r} is not a number") from None
+    meta_path = path.with_suffix(".json")
+    meta: dict[str, Any] = {}
+    if meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{meta_path}: not readable JSON: {exc}") from None
+    return columns, meta
