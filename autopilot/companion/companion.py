@@ -27,7 +27,6 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import enum
-import inspect
 import math
 import queue
 import threading
@@ -52,7 +51,7 @@ from autopilot.companion.link import (
 )
 from autopilot.companion.log import EngagementLog, StepRecord
 from autopilot.companion.mission_plan import MissionPlan, MissionPlanError, plan_mission
-from autopilot.companion.steer import NavSample, PathFollower
+from autopilot.companion.steer import NavSample, PathFollower, sensor_preset
 from autopilot.mpc import MpcStatus
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
@@ -443,10 +442,10 @@ class Companion:
         return None
 
     def _make_follower(self, plan: MissionPlan) -> Any:
-        kwargs: dict[str, Any] = {"turn_radius_m": self.config.guidance.turn_radius_m or None}
-        if "acceptance_radius_m" in inspect.signature(PathFollower).parameters:
-            kwargs["acceptance_radius_m"] = self.config.guidance.acceptance_radius_m
-        return PathFollower(plan.path, self.model, self.controller, **kwargs)
+        guidance = self.config.guidance
+        radius = guidance.turn_radius_m if guidance.anticipate_turns else 0.0
+        return PathFollower(plan.path, self.model, self.controller, sensor_preset(self.config.sensors),
+                            radius, acceptance_radius_m=guidance.acceptance_radius_m)  # fmt: skip
 
     def _start(self, plan: MissionPlan, items: list[MissionItem]) -> None:
         self._plan, self._items = plan, items
@@ -603,7 +602,8 @@ class Companion:
             self.stats.commands_sent += 1
             assert self.stats.latencies_ms is not None
             self.stats.latencies_ms.append(latency_ms)
-        if step.fallback or step.status is MpcStatus.FAILED:
+        initialised = getattr(step.estimate, "initialised", True)
+        if initialised and (step.fallback or step.status is MpcStatus.FAILED):
             self.stats.fallbacks += 1
             self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
         est = step.estimate

@@ -26,6 +26,7 @@ from typing import Any
 from autopilot.config import HEU3, RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, MpcWeights
 from autopilot.nomoto import NomotoModel
+from autopilot.sensors import SENSOR_PRESETS
 
 BACKENDS = ("steering", "yaw-rate")
 PRESETS = ("recommended", "paper")
@@ -145,7 +146,9 @@ class GuidanceConfig:
     """Waypoint switching (autopilot.path.PathTracker)."""
 
     acceptance_radius_m: float = _num(2.0, 0.0, 1000.0, "m", "a waypoint is reached within this distance")
-    turn_radius_m: float = _num(0.0, 0.0, 1000.0, "m", "turn anticipation radius (0 = switch at the corner)")
+    anticipate_turns: bool = _flag(True, "switch legs at the wheel-over point before a corner")
+    turn_radius_m: float | None = _optional(None, 0.1, 1000.0, "m",
+                                            "turning radius for the wheel-over point (unset: the model's)")  # fmt: skip
 
     def __post_init__(self) -> None:
         _check(self, "guidance")
@@ -174,6 +177,7 @@ class CompanionConfig:
     fc_system_id: int = _int(1, 1, 255, "the flight controller's system id (the companion uses it too, as 191)")
     cruise_speed_m_s: float = _num(HEU3.U, 0.1, 20.0, "m/s", "speed U of the model until DO_CHANGE_SPEED / telemetry")
     log_dir: str = field(default="companion-logs", metadata={"doc": "one CSV per engagement goes here"})
+    sensors: str = _choice("gnss", tuple(SENSOR_PRESETS), "sensor-noise preset of the estimator (autopilot.sensors)")
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     yaw_rate: YawRateConfig = field(default_factory=YawRateConfig)
     controller: ControlConfig = field(default_factory=ControlConfig)

@@ -1,11 +1,9 @@
-"""The one place the companion gets its control step from: the seam ``autopilot.follower`` (NavSample, PathFollower,
-FollowerStep), or, until that module exists, ``autopilot.companion.interim_follower`` with the same names."""
+"""The one place the companion gets its control step from: the estimator's seam ``autopilot.follower`` (NavSample,
+PathFollower, FollowerStep; the MPC never sees a raw measurement) and its sensor-noise presets."""
 
 from __future__ import annotations
 
-try:
-    from autopilot.follower import FollowerStep, NavSample, PathFollower
-except ImportError:  # the estimator's seam has not landed: the stand-in with the same names
-    from autopilot.companion.interim_follower import FollowerStep, NavSample, PathFollower  # type: ignore[assignment]
+from autopilot.follower import FollowerStep, NavSample, PathFollower
+from autopilot.sensors import SENSOR_PRESETS, SensorModel, sensor_preset
 
-__all__ = ["FollowerStep", "NavSample", "PathFollower"]
+__all__ = ["SENSOR_PRESETS", "FollowerStep", "NavSample", "PathFollower", "SensorModel", "sensor_preset"]

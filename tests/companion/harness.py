@@ -1,0 +1,175 @@
+"""The companion's system-test rig: the simulator and the companion as real processes on 127.0.0.1, a shore
+connection (the gcs library, as the shore app uses it), and optionally a recording proxy on the companion's link.
+
+::
+
+    shore (this test, gcs) ──udp──► sim shore link        sim companion link ◄──udp── [RecordingProxy] ◄── companion
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from autopilot.companion.process import CompanionProcess, start_companion
+from gcs import Connection, Vehicle, load_mission
+from gcs.commands import CommandResult, CommandSender, CommandTimeouts
+from gcs.errors import CommandDenied
+from gcs.statustext import StatusTextJoiner
+from sim.process import SimProcess, free_udp_port, start_sim, wait_until
+from tests.harness import REPO_ROOT
+from tests.lossy_proxy import LossyProxy
+
+MISSIONS = REPO_ROOT / "tests" / "fixtures" / "missions"
+MISSION_FILES = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".plan", ".waypoints", ".txt"))
+#: the sea of the "must hold" tests: a steady 0.2 m/s cross current and waves, on the 3-DOF boat
+SEA = ("environment.current_speed_m_s=0.2", "environment.wave_height_m=0.3", "vessel.model=\"3dof\"")
+COMPANION = M.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+@dataclass
+class Recorded:
+    """One MAVLink message seen by the proxy: wall time, direction ('up': companion -> flight controller)."""
+
+    at_s: float
+    direction: str
+    msg: M.MAVLink_message
+
+
+class RecordingProxy(LossyProxy):
+    """A lossless ``LossyProxy`` that decodes and keeps every message passing, both ways, and can inject datagrams
+    towards the companion as if the flight controller had sent them."""
+
+    def __init__(self, listen_port: int, forward_port: int, lifetime_s: float = 600.0) -> None:
+        super().__init__(listen_port, forward_port, lifetime_s=lifetime_s)
+        self.records: list[Recorded] = []
+        self._parsers = {"up": M.MAVLink(None), "down": M.MAVLink(None)}
+        for parser in self._parsers.values():
+            parser.robust_parsing = True
+        self._record_lock = threading.Lock()
+
+    def _pass(self, data, out, to, stats) -> None:  # noqa: ANN001 - LossyProxy's signature
+        direction = "up" if stats is self.stats.to_forward else "down"
+        now = time.monotonic()
+        try:
+            messages = self._parsers[direction].parse_buffer(data) or []
+        except M.MAVError:
+            messages = []
+        with self._record_lock:
+            self.records.extend(Recorded(now, direction, m) for m in messages if m.get_type() != "BAD_DATA")
+        super()._pass(data, out, to, stats)
+
+    def inject_down(self, data: bytes) -> None:
+        """Send raw bytes to the companion from the proxy's side (as the flight controller's link would)."""
+        if self._peer_a is not None:
+            self._sendto(self._listen, self._peer_a, data)
+
+    def sent(self, types: Sequence[str], since_s: float = 0.0) -> list[Recorded]:
+        with self._record_lock:
+            return [r for r in self.records if r.direction == "up" and r.at_s >= since_s
+                    and r.msg.get_type() in types]  # fmt: skip
+
+
+@dataclass
+class Rig:
+    sim: SimProcess
+    companion: CompanionProcess
+    conn: Connection
+    vehicle: Vehicle
+    log_dir: Path
+    companion_port: int
+    proxy: RecordingProxy | None
+    texts: list[tuple[float, int, str]] = field(default_factory=list)
+    positions: list[tuple[int, float, float]] = field(default_factory=list)  # (time_boot_ms, lat, lon)
+
+    def companion_texts(self) -> list[str]:
+        return [t for _, c, t in list(self.texts) if c == COMPANION]
+
+    def wait_text(self, fragment: str, timeout_s: float, *, after: int = 0) -> bool:
+        return wait_until(lambda: any(fragment in t for t in self.companion_texts()[after:]), timeout_s)
+
+    def companion_heartbeat(self, timeout_s: float = 5.0) -> M.MAVLink_message | None:
+        return self.conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, timeout_s, {"HEARTBEAT"})
+
+    def engage(self, timeout_s: float = 30.0) -> CommandResult:
+        """MAV_CMD_MISSION_START to the companion, retried while it answers TEMPORARILY_REJECTED (it has not yet
+        heard the shore or a fresh position)."""
+        sender = CommandSender(self.conn, self.vehicle.system_id, COMPANION, timeouts=CommandTimeouts(attempts=8))
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                return sender.send(M.MAV_CMD_MISSION_START, 0, 0)
+            except CommandDenied as exc:
+                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.3)
+
+    def command(self, command: int, *params: float) -> CommandResult:
+        return CommandSender(self.conn, self.vehicle.system_id, COMPANION).send(command, *params)
+
+    def fly_to_end(self, timeout_s: float) -> None:
+        """Wait for the companion's "mission complete" and the flight controller in HOLD."""
+        done = wait_until(lambda: any("disengaged: mission complete" in t for t in self.companion_texts()), timeout_s,
+                          interval_s=0.2)  # fmt: skip
+        assert done, f"mission not complete in {timeout_s} s; companion said {self.companion_texts()[-8:]}\n" \
+                     f"{self.companion.output[-3000:]}"  # fmt: skip
+        assert wait_until(lambda: self.vehicle.state.mode == "HOLD", 10.0), f"mode {self.vehicle.state.mode}"
+
+
+def mission_home(name: str) -> tuple[float, float]:
+    items = load_mission(MISSIONS / name).items
+    return items[0].x, items[0].y
+
+
+@contextlib.contextmanager
+def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 20.0, sea: Sequence[str] = SEA,
+        sim_args: Sequence[str] = (), overrides: Sequence[str] = (), config: Path | None = None, proxy: bool = False,
+        arm: bool = True, seed: int = 3, home: tuple[float, float] | None = None) -> Iterator[Rig]:  # fmt: skip
+    """Simulator + companion + shore; uploads ``mission``, sets the back-end's mode and arms (unless ``arm`` is
+    False), and waits until the shore hears the companion."""
+    shore_port, sim_companion_port = free_udp_port(), free_udp_port()
+    if home is None:
+        home = mission_home(mission) if mission else (45.7745, 126.678)
+    extra = [arg for item in sea for arg in ("--set", item)] + list(sim_args)
+    log_dir = tmp_path / "logs"
+    with contextlib.ExitStack() as stack:
+        sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{sim_companion_port}"],
+                                            speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
+        recorder = None
+        companion_port = sim_companion_port
+        if proxy:
+            companion_port = free_udp_port()
+            recorder = stack.enter_context(RecordingProxy(companion_port, sim_companion_port))
+        conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore_port}"))
+        vehicle = Vehicle.wait(conn, timeout_s=20)
+        stack.callback(vehicle.close)
+        companion = stack.enter_context(start_companion(
+            f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config, overrides=overrides
+        ))  # fmt: skip
+        r = Rig(sim, companion, conn, vehicle, log_dir, companion_port, recorder)
+        joiner = StatusTextJoiner()
+
+        def on_text(msg: M.MAVLink_message) -> None:
+            line = joiner.feed(msg)
+            if line is not None:
+                r.texts.append((time.monotonic(), msg.get_srcComponent(), line))
+
+        def on_position(msg: M.MAVLink_message) -> None:
+            if msg.get_srcComponent() == M.MAV_COMP_ID_AUTOPILOT1:
+                r.positions.append((msg.time_boot_ms, msg.lat / 1e7, msg.lon / 1e7))
+
+        conn.subscribe(on_text, {"STATUSTEXT"})
+        conn.subscribe(on_position, {"GLOBAL_POSITION_INT"})
+        if mission is not None:
+            vehicle.missions.upload(load_mission(MISSIONS / mission).items)
+        if arm:
+            vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
+            vehicle.arm()
+        assert r.companion_heartbeat(20.0) is not None, f"no companion HEARTBEAT\n{companion.output}"
+        yield r

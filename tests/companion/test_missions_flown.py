@@ -1,0 +1,36 @@
+"""Every mission file from other ground stations is flown to its end by the companion, with each back-end, on the
+3-DOF boat in a 0.2 m/s current with waves, the simulator at speed-up (real processes on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.companion.log import read_log
+from tests.companion.harness import MISSION_FILES, rig
+
+#: simulated seconds per wall second; the long QGC mission (a 3 km square, 17 km) is flown faster
+SPEEDUP = {"qgc-ardurover.plan": 60.0}
+
+
+@pytest.mark.parametrize("backend", ["steering", "yaw-rate"])
+@pytest.mark.parametrize("mission", MISSION_FILES)
+def test_mission_is_flown_to_the_end(tmp_path, mission, backend):
+    speedup = SPEEDUP.get(mission, 30.0)
+    with rig(tmp_path, mission=mission, backend=backend, speedup=speedup) as r:
+        r.engage()
+        assert r.wait_text("engaged", 10.0)
+        r.fly_to_end(timeout_s=600.0)
+        texts = r.companion_texts()
+        assert not any("disengaged" in t and "mission complete" not in t for t in texts), texts
+        logs = sorted(r.log_dir.glob("engagement-*.csv"))
+        assert len(logs) == 1
+        columns, meta = read_log(logs[0])
+        assert meta["backend"] == backend
+        seqs = [int(s) for s in columns["target_seq"]]
+        last_seq = meta["path"][-1][2][-1]
+        assert seqs[-1] == last_seq, "the companion steered to the last waypoint"
+        assert all(math.isfinite(float(v)) for v in columns["command"])
+        # the flight controller's current item followed the companion's progress (every ground station sees it)
+        assert r.vehicle.state.mission_seq == last_seq
