@@ -128,7 +128,7 @@ def start_sim(
         if config is not None:
             command += ["--config", str(config)]
         if home is not None:
-            command += ["--home", f"{home[0]!r},{home[1]!r}"]
+            command += [f"--home={home[0]!r},{home[1]!r}"]  # "=": a southern latitude starts with "-"
         command += list(extra_args)
         process = subprocess.Popen(
             command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

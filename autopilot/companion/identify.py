@@ -297,8 +297,8 @@ def run_identification(config: CompanionConfig, url: str, out: Path, *, log_dir:
             shore = config.timeouts.shore_heartbeat_s if vehicle.backend is Backend.STEERING else None
             refusal = engage_refusal(vehicle.backend, vehicle.view(), shore_max_age_s=shore,
                                      position_max_age_s=config.timeouts.telemetry_stale_s)  # fmt: skip
-            if refusal is None:
-                break
+            if refusal is None or (vehicle.heartbeat is not None and refusal.result == M.MAV_RESULT_DENIED):
+                break  # ready, or the operator has not set the vehicle up (not armed, wrong mode): say so now
             time.sleep(0.2)
         if refusal is not None:
             say(f"error: not started: {refusal.reason}")

@@ -10,15 +10,17 @@ import pytest
 from autopilot.companion.log import read_log
 from tests.companion.harness import MISSION_FILES, rig
 
-#: simulated seconds per wall second; the long QGC mission (a 3 km square, 17 km) is flown faster
-SPEEDUP = {"qgc-ardurover.plan": 60.0}
+#: simulated seconds per wall second, and the control period: the QGC SITL mission is a 3 km square (17 km, an hour
+#: and a half at the boat's 3 m/s), flown at 100x with a 0.2 s control period (500 steps per wall second)
+SPEEDUP = {"qgc-ardurover.plan": (100.0, 0.2)}
 
 
 @pytest.mark.parametrize("backend", ["steering", "yaw-rate"])
 @pytest.mark.parametrize("mission", MISSION_FILES)
-def test_mission_is_flown_to_the_end(tmp_path, mission, backend):
-    speedup = SPEEDUP.get(mission, 30.0)
-    with rig(tmp_path, mission=mission, backend=backend, speedup=speedup) as r:
+def test_mission_is_flown_to_the_end(tmp_path, mission, backend, identified):
+    speedup, period = SPEEDUP.get(mission, (40.0, 0.08))
+    with rig(tmp_path, mission=mission, backend=backend, speedup=speedup, config=identified[backend],
+             overrides=[f"controller.sample_time_s={period}"]) as r:  # fmt: skip
         r.engage()
         assert r.wait_text("engaged", 10.0)
         r.fly_to_end(timeout_s=600.0)
