@@ -336,7 +336,7 @@ class Companion:
             if self.engaged:
                 self._disengage("flight controller heartbeat lost")
         elif kind == "reboot":
-            self._say("flight controller rebooted")
+            self._say(f"flight controller {self.config.fc_system_id} rebooted: asking for its streams again")
             if self.engaged:
                 self._disengage("flight controller rebooted")
             self._helper.submit(self._prepare_fc)

@@ -1,0 +1,157 @@
+"""The companion's safety with real processes: the flight controller killed mid-mission and restarted, hostile
+telemetry, junk frames, a mission with items a boat cannot fly, bad commands."""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from autopilot.companion.log import read_log
+from autopilot.companion.process import start_companion
+from gcs import Connection, Vehicle, load_mission
+from gcs.errors import CommandDenied
+from sim.process import free_udp_port, start_sim, wait_until
+from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, mission_home, rig
+from usvcore.mission import MissionItem
+
+SQUARE = "missionplanner-square.waypoints"
+COMMANDS = ("RC_CHANNELS_OVERRIDE", "SET_ATTITUDE_TARGET")
+
+
+def test_flight_controller_killed_then_restarted(tmp_path):
+    """Killed: the companion stops commanding within its telemetry timeout and says so; restarted on the same
+    port: it reconnects by itself, waits in STANDBY, and engages again when asked."""
+    shore, sim_port, companion_port = free_udp_port(), free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{sim_port}"]
+    home = mission_home(SQUARE)
+    items = load_mission(MISSIONS / SQUARE).items
+    params = tmp_path / "params.json"
+
+    def fly(conn: Connection) -> Vehicle:
+        vehicle = Vehicle.wait(conn, timeout_s=20)
+        vehicle.missions.upload(items)
+        vehicle.set_mode("GUIDED")
+        vehicle.arm()
+        return vehicle
+
+    def engage(conn: Connection) -> None:
+        from gcs.commands import CommandSender
+
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                CommandSender(conn, 1, COMPANION).send(M.MAV_CMD_MISSION_START, 0, 0)
+                return
+            except CommandDenied as exc:
+                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.3)
+
+    companion_url = f"udpout:127.0.0.1:{companion_port}"
+    with RecordingProxy(companion_port, sim_port) as proxy, \
+            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path) as comp:  # fmt: skip
+        with start_sim(links, speedup=10, home=home, params=params) as sim, \
+                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+            vehicle = fly(conn)
+            engage(conn)
+            assert wait_until(lambda: len(proxy.sent(COMMANDS)) > 30, 15.0), "steering"
+            vehicle.close()
+            sim.process.kill()  # no goodbye: as a crashed or unplugged flight controller
+            killed = time.monotonic()
+        assert comp.wait_for_output("disengaged: telemetry stale", 10.0), comp.output
+        late = proxy.sent(COMMANDS, since_s=killed + 0.5 + 0.5)  # telemetry_stale_s 0.5, plus scheduling slack
+        assert late == [], f"{len(late)} commands after the flight controller died"
+        mark = len(comp.output)
+        with start_sim(links, speedup=10, home=home, params=params) as _sim, \
+                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+            assert comp.wait_for_output("flight controller 1", 20.0, after=mark), comp.output[mark:]
+            beat = conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, 10.0, {"HEARTBEAT"})
+            assert beat is not None and beat.system_status == M.MAV_STATE_STANDBY
+            vehicle = fly(conn)
+            engage(conn)
+            assert comp.wait_for_output("engaged:", 10.0, after=mark)
+            assert wait_until(lambda: len(proxy.sent(COMMANDS, since_s=time.monotonic() - 1.0)) > 5, 15.0), \
+                "steering again after the restart"  # fmt: skip
+            vehicle.close()
+
+
+def _bad_mission(home: tuple[float, float]) -> list[MissionItem]:
+    """Home, then items a boat cannot fly between good waypoints, and a DO_JUMP."""
+    from usvcore.geo import LocalFrame
+
+    frame = LocalFrame(*home)
+
+    def wp(seq: int, north: float, east: float) -> MissionItem:
+        lat, lon = frame.to_wgs84(north, east)
+        return MissionItem(seq, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=lat, y=lon)
+
+    return [
+        MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=home[0], y=home[1]),
+        MissionItem(1, M.MAV_CMD_NAV_TAKEOFF, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, z=10.0),
+        wp(2, 40.0, 0.0),
+        MissionItem(3, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=0.0, y=0.0),  # "here"
+        MissionItem(4, M.MAV_CMD_DO_SET_SERVO, M.MAV_FRAME_MISSION, param1=5, param2=1500),
+        wp(5, 40.0, 40.0),
+        MissionItem(6, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, param1=2, param2=1),  # the loop once more
+        wp(7, 0.0, 40.0),
+    ]
+
+
+def _forged(seq: list[int], msg: M.MAVLink_message) -> bytes:
+    mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
+    mav.seq = seq[0] % 256
+    seq[0] += 1
+    return msg.pack(mav)
+
+
+def test_hostile_telemetry_junk_frames_and_a_mission_with_bad_items(tmp_path):
+    home = mission_home(SQUARE)
+    with rig(tmp_path, mission=None, backend="yaw-rate", home=home, proxy=True, speedup=10) as r:
+        r.vehicle.missions.upload(_bad_mission(home))
+        # bad commands to the companion: refused, the companion keeps running
+        try:
+            r.command(M.MAV_CMD_MISSION_START, math.nan, 0)
+        except CommandDenied as exc:
+            assert "first/last item" in str(exc)
+        else:
+            raise AssertionError("MISSION_START with a NaN first item was accepted")
+        r.engage()
+        assert r.wait_text("engaged (yaw-rate", 10.0)
+        texts = "\n".join(r.companion_texts())
+        assert "item 1 (NAV_TAKEOFF): a boat cannot fly it: skipped" in texts
+        assert "item 3 (NAV_WAYPOINT): position 0, 0" in texts
+        assert "item 4 (DO_SET_SERVO): not run by the companion" in texts
+        assert r.proxy is not None
+        rng = random.Random(7)
+        seq = [0]
+        start = time.monotonic()
+        while time.monotonic() - start < 4.0:  # hostile input while it steers
+            stamp = r.positions[-1][0] if r.positions else 0
+            for msg in (
+                M.MAVLink_attitude_message(stamp + 1, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0),
+                M.MAVLink_attitude_message(stamp + 1, 0.0, 0.0, 1.0, 0.0, 0.0, 1e9),
+                M.MAVLink_attitude_message(stamp + 1, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0),
+                M.MAVLink_global_position_int_message(stamp + 1, 950_000_000, 0, 0, 0, 0, 0, 0, 0),
+                M.MAVLink_global_position_int_message(stamp + 1, 0, 0, 0, 0, 32000, 32000, 0, 0),
+            ):
+                r.proxy.inject_down(_forged(seq, msg))
+            r.proxy.inject_down(bytes(rng.getrandbits(8) for _ in range(600)))  # junk
+            r.proxy.inject_down(b"\xfd\x09" + bytes(rng.getrandbits(8) for _ in range(40)))  # a broken v2 frame
+            time.sleep(0.05)
+        r.fly_to_end(timeout_s=240.0)
+        assert r.companion.process.poll() is None, "still running"
+        texts = "\n".join(r.companion_texts())
+        assert "ignored: ATTITUDE.yaw nan is not a heading" in texts or "ignored: ATTITUDE.yawspeed" in texts
+        (log,) = r.log_dir.glob("engagement-*.csv")
+        columns, _meta = read_log(log)
+        for name in ("north_m", "east_m", "heading_deg", "yaw_rate_deg_s", "command", "cross_track_m"):
+            assert all(math.isfinite(v) for v in columns[name]), name
+        assert max(abs(v) for v in columns["yaw_rate_deg_s"]) < 200.0, "no injected yaw rate was steered on"
+        assert max(abs(v) for v in columns["north_m"]) < 200.0, "no injected position was steered on"
+        # the DO_JUMP was followed: items 2 and 5 twice
+        seqs = [int(s) for s in columns["target_seq"]]
+        runs = [s for i, s in enumerate(seqs) if i == 0 or s != seqs[i - 1]]
+        assert runs == [2, 5, 2, 5, 7], runs
