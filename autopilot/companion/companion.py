@@ -575,8 +575,9 @@ class Companion:
             return
         plan, follower = self._plan, self._follower
         north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
-        sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=s.vn,
-                           velocity_east_m_s=s.ve, heading_rad=s.heading_rad,
+        velocity = (s.vn, s.ve) if self.config.guidance.ground_velocity else (None, None)
+        sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=velocity[0],
+                           velocity_east_m_s=velocity[1], heading_rad=s.heading_rad,
                            yaw_rate_rad_s=s.yaw_rate_rad_s)  # fmt: skip
         speed = plan.speeds_m_s[follower.target_index] or self.config.cruise_speed_m_s
         if speed != self._speed_target:
