@@ -18,8 +18,8 @@ What ArduPilot does and we do too:
 - RC_CHANNELS_OVERRIDE (ch1 steering, ch3 throttle) and MANUAL_CONTROL (y steering, z throttle, both -1000..1000)
   only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
   system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
-- GCS failsafe: FS_GCS_ENABLE != 0, armed, in a mode that moves by itself, a GCS heartbeat seen once, and none for
-  FS_TIMEOUT s -> FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
+- GCS failsafe: FS_GCS_ENABLE != 0, armed, in any mode but RTL and HOLD (MANUAL too), a GCS heartbeat seen once,
+  and none for FS_TIMEOUT s -> RC overrides cleared (Rover's ``RC_Channels::clear_overrides``), FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
 - Modes: MANUAL, HOLD, LOITER (keep station here), AUTO (the navigator flies the mission from the mission store,
   reports MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT, holds station at the end and stays in AUTO; refused
   without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
@@ -754,6 +754,7 @@ class FlightController:
         if silent_s <= self.params["FS_TIMEOUT"] or not self.armed or self.mode not in FAILSAFE_MODES:
             return
         self.failsafe_active = True
+        self.rc = RcOverride()  # Rover clears RC overrides on a failsafe
         action = FsAction(self.params.get_int("FS_ACTION"))  # the parameter's range is FsAction's
         if enable == FsGcsEnable.ENABLED_CONTINUE_IN_AUTO and self.mode is Mode.AUTO:
             action = FsAction.NOTHING

@@ -24,8 +24,9 @@ def mode_from_number(number: int | float) -> Mode:
 #: modes the simulator actually flies; the rest of Rover's numbers are known (decoded, named) but refused
 SUPPORTED_MODES = frozenset({Mode.MANUAL, Mode.HOLD, Mode.LOITER, Mode.AUTO, Mode.RTL, Mode.GUIDED})
 
-#: modes in which the GCS failsafe acts (those that move by themselves; RTL and HOLD are already safe)
-FAILSAFE_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER})
+#: modes in which the GCS failsafe acts: every mode but RTL and HOLD, which are already safe (Rover's
+#: ``failsafe_trigger``; MANUAL included: a boat driven by RC override from a ground station stops when it goes silent)
+FAILSAFE_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.MANUAL})
 
 #: modes Rover arms in (``Mode::allows_arming``: RTL and SmartRTL refuse, "Mode not armable")
 ARMABLE_MODES = SUPPORTED_MODES - {Mode.RTL}

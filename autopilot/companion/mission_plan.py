@@ -163,10 +163,10 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
     path = WaypointPath.from_ne(points, sources=sources, frame=frame)
     # from_ne merges repeated consecutive waypoints: keep the speed of the first of each merged group
     merged_speeds: list[float | None] = []
-    position = 0
+    first = 0
     for waypoint in path.waypoints:
-        merged_speeds.append(speeds[position])
-        position += len(waypoint.sources)
+        merged_speeds.append(speeds[first])
+        first += len(waypoint.sources)
     return MissionPlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from autopilot.companion.process import CompanionProcess, start_companion
+from benchmarks.companion_flights import identify_vehicle  # noqa: F401 - re-exported for the tests
 from gcs import Connection, Vehicle, load_mission
 from gcs.commands import CommandResult, CommandSender, CommandTimeouts
 from gcs.errors import CommandDenied
@@ -174,25 +175,3 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
         assert r.companion_heartbeat(20.0) is not None, f"no companion HEARTBEAT\n{companion.output}"
         yield r
 
-
-def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,
-                     extra_sim: Sequence[str] = ()) -> tuple[int, str]:  # fmt: skip
-    """Run ``python -m autopilot identify-vehicle`` on a fresh simulator (calm water), the vehicle armed and in the
-    back-end's mode by the "operator" (this shore connection); returns its exit code and output."""
-    import subprocess
-    import sys
-
-    shore_port, companion_port = free_udp_port(), free_udp_port()
-    sim_args = ["--set", f'vessel.model="{vessel_model}"', *extra_sim]
-    with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"], speedup=speedup,
-                   extra_args=sim_args) as _sim, Connection(f"udpout:127.0.0.1:{shore_port}") as conn:  # fmt: skip
-        vehicle = Vehicle.wait(conn, timeout_s=20)
-        vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
-        vehicle.arm()
-        done = subprocess.run(
-            [sys.executable, "-m", "autopilot", "identify-vehicle", "--fc", f"udpout:127.0.0.1:{companion_port}",
-             "--backend", backend, "--out", str(out), "--log-dir", str(out.parent / "identify-logs")],
-            capture_output=True, text=True, timeout=400,
-        )  # fmt: skip
-        vehicle.close()
-    return done.returncode, done.stdout + done.stderr

@@ -6,7 +6,7 @@ prints the figures."""
 
 from __future__ import annotations
 
-from tests.companion.ratio import fly_auto, fly_companion
+from benchmarks.companion_flights import fly_auto, fly_companion
 
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 

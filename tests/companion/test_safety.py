@@ -155,3 +155,31 @@ def test_hostile_telemetry_junk_frames_and_a_mission_with_bad_items(tmp_path):
         seqs = [int(s) for s in columns["target_seq"]]
         runs = [s for i, s in enumerate(seqs) if i == 0 or s != seqs[i - 1]]
         assert runs == [2, 5, 2, 5, 7], runs
+
+
+def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
+    """The shore-link trap (DESIGN.md): the steering back-end's RC override comes from SYSID_MYGCS and would feed
+    the flight controller's GCS failsafe. When the shore's own HEARTBEAT stops, the companion stops overriding and
+    says so, and the flight controller's failsafe fires (FS_GCS_ENABLE 1, FS_ACTION 2: HOLD)."""
+    with rig(tmp_path, mission=SQUARE, backend="steering", proxy=True, speedup=10) as r:
+        r.vehicle.params.set("FS_GCS_ENABLE", 1)
+        r.vehicle.params.set("FS_ACTION", 2)
+        r.engage()
+        assert r.proxy is not None
+        assert wait_until(lambda: len(r.proxy.sent(COMMANDS)) > 20, 10.0), "steering"
+        r.vehicle.close()
+        r.conn.close()  # the shore app dies: no more HEARTBEAT from SYSID_MYGCS
+        died = time.monotonic()
+
+        def companion_said(fragment: str) -> bool:
+            return any(fragment in (x.msg.text if isinstance(x.msg.text, str) else x.msg.text.decode())
+                       for x in r.proxy.sent(("STATUSTEXT",), since_s=died))  # fmt: skip
+
+        assert wait_until(lambda: companion_said("shore heartbeat lost"), 10.0), r.companion.output
+        failsafe = wait_until(lambda: any(
+            x.direction == "down" and x.at_s >= died and x.msg.get_type() == "HEARTBEAT"
+            and x.msg.get_srcComponent() == 1 and x.msg.custom_mode == 4 for x in list(r.proxy.records)), 15.0)  # fmt: skip
+        assert failsafe, "the flight controller's GCS failsafe put it in HOLD"
+        stopped = max(x.at_s for x in r.proxy.sent(("STATUSTEXT",), since_s=died))
+        late = [x for x in r.proxy.sent(("RC_CHANNELS_OVERRIDE",), since_s=stopped + 0.05) if x.msg.chan1_raw != 0]
+        assert late == [], "no override after the companion stopped"

@@ -717,6 +717,20 @@ def test_gcs_failsafe_reset_by_rc_override_from_the_gcs_id(tmp_path):
     assert bench.fc.mode is Mode.GUIDED
 
 
+def test_gcs_failsafe_acts_in_manual_and_clears_rc_overrides(tmp_path):
+    """Rover's failsafe_trigger acts in every mode but RTL and HOLD, and clears the RC overrides."""
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=2, FS_ACTION=2)
+    _heartbeat(bench)
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0))
+    bench.run(0.5)
+    assert bench.fc.rc.throttle > 0.3
+    bench.wall.now += 2.5  # neither heartbeat nor override from the GCS id since
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.HOLD and bench.fc.failsafe_active
+    assert (bench.fc.rc.steering, bench.fc.rc.throttle) == (0.0, 0.0)
+
+
 def test_gcs_failsafe_disabled_or_disarmed_does_nothing(tmp_path):
     bench = Bench(tmp_path, FS_GCS_ENABLE=0)
     _heartbeat(bench)

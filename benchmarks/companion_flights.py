@@ -1,0 +1,166 @@
+"""Flights for the companion's ratio test (tests/companion/test_ratio.py) and its benchmark (bench_companion): the
+same mission, seed and sea flown by the simulator's own AUTO follower, by the companion's MPC + observer, and by the
+MPC without the observer, each a real simulator (and companion) process on 127.0.0.1.
+
+The mission is a lawnmower of 150 m legs across a steady 0.2 m/s current (the current flows east, the long legs run
+north and south), with waves; cross-track errors come from the flight controller's GLOBAL_POSITION_INT as the shore
+receives it (10 Hz), measured the same way for every controller (``autopilot.companion.metrics``).
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from autopilot.companion.metrics import TrackErrors, track_errors
+from autopilot.companion.mission_plan import plan_mission
+from autopilot.companion.process import start_companion
+from gcs import Connection, Vehicle
+from gcs.commands import CommandSender
+from gcs.errors import CommandDenied
+from gcs.statustext import StatusTextJoiner
+from sim.process import free_udp_port, start_sim, wait_until
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem
+
+HOME = (45.7745, 126.678)
+#: east current (to 90 deg) across the north-south legs, waves from the north
+RATIO_SEA = ("environment.current_speed_m_s=0.2", "environment.current_to_deg=90.0", "environment.wave_height_m=0.3",
+             'vessel.model="3dof"')  # fmt: skip
+LEGS_NE = ((0.0, 0.0), (150.0, 0.0), (150.0, 30.0), (0.0, 30.0), (0.0, 60.0), (150.0, 60.0))
+SPEEDUP = 20.0
+SEED = 11
+
+
+def lawnmower() -> list[MissionItem]:
+    frame = LocalFrame(*HOME)
+    items = [MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1])]
+    for seq, (north, east) in enumerate(LEGS_NE[1:], start=1):
+        lat, lon = frame.to_wgs84(north, east)
+        items.append(MissionItem(seq, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=lat, y=lon))
+    return items
+
+
+@dataclass(frozen=True)
+class Flight:
+    name: str
+    errors: TrackErrors
+    wall_s: float
+
+
+def errors_of(positions: Sequence[tuple[int, float, float]]) -> TrackErrors:
+    """Errors on the mission's legs (waypoint 1 on; the approach from wherever the boat drifted to before it was
+    started is not part of the mission)."""
+    plan = plan_mission(lawnmower(), 1)
+    ne = [plan.frame.to_ne(lat, lon) for _t, lat, lon in positions]
+    first = plan.path.waypoints[0]
+    reached = next((k for k, (n, e) in enumerate(ne) if math.hypot(n - first.north_m, e - first.east_m) < 15.0), None)
+    assert reached is not None, "the boat never reached the mission's first waypoint"
+    return track_errors(plan.path, ne[reached:], settle_m=30.0, corner_m=10.0)
+
+
+def _stream_positions(conn: Connection) -> None:
+    CommandSender(conn, 1, 1).send(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)
+
+
+def fly_auto(speedup: float = SPEEDUP, seed: int = SEED) -> Flight:
+    """The simulator's own L1 follower (AUTO) on the mission."""
+    shore, other = free_udp_port(), free_udp_port()
+    extra = [a for item in RATIO_SEA for a in ("--set", item)]
+    positions: list[tuple[int, float, float]] = []
+    with start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{other}"], speedup=speedup, seed=seed, home=HOME,
+                   extra_args=extra) as _sim, Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+        vehicle = Vehicle.wait(conn, timeout_s=20)
+        conn.subscribe(lambda m: positions.append((m.time_boot_ms, m.lat / 1e7, m.lon / 1e7))
+                       if m.get_srcComponent() == 1 else None, {"GLOBAL_POSITION_INT"})  # fmt: skip
+        _stream_positions(conn)
+        vehicle.missions.upload(lawnmower())
+        vehicle.set_mode("AUTO")
+        start = time.monotonic()
+        vehicle.arm()
+        last = len(LEGS_NE) - 1
+        done = wait_until(lambda: vehicle.state.mission_seq == last and (vehicle.state.wp_dist_m or 99) < 3.0, 400.0,
+                          interval_s=0.2)  # fmt: skip
+        wall = time.monotonic() - start
+        vehicle.close()
+    assert done, "AUTO did not finish the mission"
+    return Flight("AUTO (simulator's L1)", errors_of(positions), wall)
+
+
+def engage(conn: Connection, timeout_s: float = 30.0) -> None:
+    """MISSION_START to the companion (component 191), retried while it answers TEMPORARILY_REJECTED."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            CommandSender(conn, 1, M.MAV_COMP_ID_ONBOARD_COMPUTER).send(M.MAV_CMD_MISSION_START, 0, 0)
+            return
+        except CommandDenied as exc:
+            if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
+
+
+def fly_companion(name: str, backend: str, config: Path | None, overrides: Sequence[str] = (),
+                  speedup: float = SPEEDUP, seed: int = SEED, log_dir: Path | None = None) -> Flight:  # fmt: skip
+    """The companion engaged on the mission (the vehicle armed in the back-end's mode); errors from the shore's
+    positions. ``log_dir`` keeps the engagement's CSV."""
+    shore, companion_port = free_udp_port(), free_udp_port()
+    extra = [a for item in RATIO_SEA for a in ("--set", item)]
+    positions: list[tuple[int, float, float]] = []
+    texts: list[str] = []
+    joiner = StatusTextJoiner()
+
+    def on_text(msg: M.MAVLink_message) -> None:
+        line = joiner.feed(msg)
+        if line is not None and msg.get_srcComponent() == M.MAV_COMP_ID_ONBOARD_COMPUTER:
+            texts.append(line)
+
+    with tempfile.TemporaryDirectory(prefix="usv-flight-") as tmp, \
+            start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{companion_port}"], speedup=speedup, seed=seed,
+                      home=HOME, extra_args=extra) as _sim, \
+            Connection(f"udpout:127.0.0.1:{shore}") as conn, \
+            start_companion(f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir or Path(tmp),
+                            config=config, overrides=overrides) as _companion:  # fmt: skip
+        vehicle = Vehicle.wait(conn, timeout_s=20)
+        conn.subscribe(lambda m: positions.append((m.time_boot_ms, m.lat / 1e7, m.lon / 1e7))
+                       if m.get_srcComponent() == 1 else None, {"GLOBAL_POSITION_INT"})  # fmt: skip
+        conn.subscribe(on_text, {"STATUSTEXT"})
+        _stream_positions(conn)
+        vehicle.missions.upload(lawnmower())
+        vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
+        vehicle.arm()
+        start = time.monotonic()
+        engage(conn)
+        done = wait_until(lambda: any("disengaged" in t for t in texts), 400.0, interval_s=0.2)
+        wall = time.monotonic() - start
+        vehicle.close()
+    assert done and any("mission complete" in t for t in texts), f"{name}: the companion said {texts}"
+    return Flight(name, errors_of(positions), wall)
+
+
+def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,
+                     extra_sim: Sequence[str] = ()) -> tuple[int, str]:  # fmt: skip
+    """Run ``python -m autopilot identify-vehicle`` on a fresh simulator (calm water), the vehicle armed and in the
+    back-end's mode by the "operator" (a shore connection); returns its exit code and output."""
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    sim_args = ["--set", f'vessel.model="{vessel_model}"', *extra_sim]
+    with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"], speedup=speedup,
+                   extra_args=sim_args) as _sim, Connection(f"udpout:127.0.0.1:{shore_port}") as conn:  # fmt: skip
+        vehicle = Vehicle.wait(conn, timeout_s=20)
+        vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
+        vehicle.arm()
+        done = subprocess.run(
+            [sys.executable, "-m", "autopilot", "identify-vehicle", "--fc", f"udpout:127.0.0.1:{companion_port}",
+             "--backend", backend, "--out", str(out), "--log-dir", str(out.parent / "identify-logs")],
+            capture_output=True, text=True, timeout=400,
+        )  # fmt: skip
+        vehicle.close()
+    return done.returncode, done.stdout + done.stderr
