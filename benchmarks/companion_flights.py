@@ -4,7 +4,8 @@ MPC without the observer, each a real simulator (and companion) process on 127.0
 
 The mission is a lawnmower of 150 m legs across a steady 0.2 m/s current (the current flows east, the long legs run
 north and south), with waves; cross-track errors come from the flight controller's GLOBAL_POSITION_INT as the shore
-receives it (10 Hz), measured the same way for every controller (``autopilot.companion.metrics``).
+receives it, measured the same way for every controller (``autopilot.companion.metrics``) on the simulator's true
+position (its truth stream), not on the noisy one the controllers see.
 """
 
 from __future__ import annotations
@@ -32,9 +33,13 @@ from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
-#: east current (to 90 deg) across the north-south legs, waves from the north
+#: east current (to 90 deg) across the north-south legs, waves from the north, and the white part of the
+#: estimator's ordinary-GNSS preset (autopilot.sensors.GNSS) on the simulator's sensors
 RATIO_SEA = ("environment.current_speed_m_s=0.2", "environment.current_to_deg=90.0", "environment.wave_height_m=0.3",
-             'vessel.model="3dof"')  # fmt: skip
+             'vessel.model="3dof"', "sensors.gps_noise_m=0.3", "sensors.gps_speed_noise_m_s=0.05",
+             "sensors.heading_noise_deg=1.0", "sensors.yaw_rate_noise_deg_s=0.3")  # fmt: skip
+#: the simulator's true position (SIM_N, SIM_E), what the errors are measured on (simulated Hz; capped by the wall rate)
+TRUTH_HZ = 5.0
 LEGS_NE = ((0.0, 0.0), (150.0, 0.0), (150.0, 30.0), (0.0, 30.0), (0.0, 60.0), (150.0, 60.0))
 SPEEDUP = 20.0
 SEED = 11
@@ -56,32 +61,42 @@ class Flight:
     wall_s: float
 
 
-def errors_of(positions: Sequence[tuple[int, float, float]]) -> TrackErrors:
+class TruePositions:
+    """Collects the simulator's truth stream (SIM_N, SIM_E: North-East metres from home) from a connection."""
+
+    def __init__(self, conn: Connection) -> None:
+        self.points: list[tuple[float, float]] = []
+        self._north: float | None = None
+        conn.subscribe(self._on_value, {"NAMED_VALUE_FLOAT"})
+
+    def _on_value(self, msg: M.MAVLink_message) -> None:
+        name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
+        name = name.split("\x00", 1)[0]
+        if name == "SIM_N":
+            self._north = float(msg.value)
+        elif name == "SIM_E" and self._north is not None:
+            self.points.append((self._north, float(msg.value)))
+            self._north = None
+
+
+def errors_of(ne: Sequence[tuple[float, float]]) -> TrackErrors:
     """Errors on the mission's legs (waypoint 1 on; the approach from wherever the boat drifted to before it was
-    started is not part of the mission)."""
+    started is not part of the mission). ``ne``: true positions from home (the mission's frame is home's)."""
     plan = plan_mission(lawnmower(), 1)
-    ne = [plan.frame.to_ne(lat, lon) for _t, lat, lon in positions]
     first = plan.path.waypoints[0]
     reached = next((k for k, (n, e) in enumerate(ne) if math.hypot(n - first.north_m, e - first.east_m) < 15.0), None)
     assert reached is not None, "the boat never reached the mission's first waypoint"
     return track_errors(plan.path, ne[reached:], settle_m=30.0, corner_m=10.0)
 
 
-def _stream_positions(conn: Connection) -> None:
-    CommandSender(conn, 1, 1).send(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)
-
-
 def fly_auto(speedup: float = SPEEDUP, seed: int = SEED) -> Flight:
     """The simulator's own L1 follower (AUTO) on the mission."""
     shore, other = free_udp_port(), free_udp_port()
-    extra = [a for item in RATIO_SEA for a in ("--set", item)]
-    positions: list[tuple[int, float, float]] = []
+    extra = [a for item in RATIO_SEA for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
     with start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{other}"], speedup=speedup, seed=seed, home=HOME,
                    extra_args=extra) as _sim, Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
         vehicle = Vehicle.wait(conn, timeout_s=20)
-        conn.subscribe(lambda m: positions.append((m.time_boot_ms, m.lat / 1e7, m.lon / 1e7))
-                       if m.get_srcComponent() == 1 else None, {"GLOBAL_POSITION_INT"})  # fmt: skip
-        _stream_positions(conn)
+        truth = TruePositions(conn)
         vehicle.missions.upload(lawnmower())
         vehicle.set_mode("AUTO")
         start = time.monotonic()
@@ -92,7 +107,7 @@ def fly_auto(speedup: float = SPEEDUP, seed: int = SEED) -> Flight:
         wall = time.monotonic() - start
         vehicle.close()
     assert done, "AUTO did not finish the mission"
-    return Flight("AUTO (simulator's L1)", errors_of(positions), wall)
+    return Flight("AUTO (simulator's L1)", errors_of(truth.points), wall)
 
 
 def engage(conn: Connection, timeout_s: float = 30.0) -> None:
@@ -113,8 +128,7 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
     """The companion engaged on the mission (the vehicle armed in the back-end's mode); errors from the shore's
     positions. ``log_dir`` keeps the engagement's CSV."""
     shore, companion_port = free_udp_port(), free_udp_port()
-    extra = [a for item in RATIO_SEA for a in ("--set", item)]
-    positions: list[tuple[int, float, float]] = []
+    extra = [a for item in RATIO_SEA for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
     texts: list[str] = []
     joiner = StatusTextJoiner()
 
@@ -130,10 +144,8 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
             start_companion(f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir or Path(tmp),
                             config=config, overrides=overrides) as _companion:  # fmt: skip
         vehicle = Vehicle.wait(conn, timeout_s=20)
-        conn.subscribe(lambda m: positions.append((m.time_boot_ms, m.lat / 1e7, m.lon / 1e7))
-                       if m.get_srcComponent() == 1 else None, {"GLOBAL_POSITION_INT"})  # fmt: skip
+        truth = TruePositions(conn)
         conn.subscribe(on_text, {"STATUSTEXT"})
-        _stream_positions(conn)
         vehicle.missions.upload(lawnmower())
         vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
         vehicle.arm()
@@ -143,7 +155,7 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
         wall = time.monotonic() - start
         vehicle.close()
     assert done and any("mission complete" in t for t in texts), f"{name}: the companion said {texts}"
-    return Flight(name, errors_of(positions), wall)
+    return Flight(name, errors_of(truth.points), wall)
 
 
 def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,

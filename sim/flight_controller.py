@@ -19,7 +19,8 @@ What ArduPilot does and we do too:
   only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
   system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
 - GCS failsafe: FS_GCS_ENABLE != 0, armed, in any mode but RTL and HOLD (MANUAL too), a GCS heartbeat seen once,
-  and none for FS_TIMEOUT s -> RC overrides cleared (Rover's ``RC_Channels::clear_overrides``), FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
+  and none for FS_TIMEOUT s -> RC overrides cleared (Rover's ``RC_Channels::clear_overrides``), FS_ACTION (1 RTL,
+  2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
 - Modes: MANUAL, HOLD, LOITER (keep station here), AUTO (the navigator flies the mission from the mission store,
   reports MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT, holds station at the end and stays in AUTO; refused
   without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
@@ -289,7 +290,9 @@ class FlightController:
                 self._send(link, telemetry.BUILDERS[msg_id](snapshot))
         if self._truth is not None and self._truth.due(now, wall):
             env = self.world.environment.current_ne()
-            truth = telemetry.Truth(now, self.world.yaw_disturbance_rad_s2(), env[0], env[1])
+            state = self.world.state
+            truth = telemetry.Truth(now, self.world.yaw_disturbance_rad_s2(), env[0], env[1], state.north_m,
+                                    state.east_m)  # fmt: skip
             for msg in telemetry.truth_values(truth):
                 self._send(None, msg)
 

@@ -254,12 +254,15 @@ def home_position(s: Snapshot) -> mavlink.MAVLink_home_position_message:
 
 @dataclass(frozen=True)
 class Truth:
-    """What only a simulator knows, for checking a disturbance observer: the paper's d(t) and the current."""
+    """What only a simulator knows, for checking a disturbance observer and measuring a track under sensor noise:
+    the paper's d(t), the current, and the boat's true position (North-East metres from home)."""
 
     time_s: float
     yaw_disturbance_rad_s2: float
     current_north_m_s: float
     current_east_m_s: float
+    north_m: float = 0.0
+    east_m: float = 0.0
 
 
 @dataclass
@@ -284,11 +287,11 @@ class Periodic:
 
 
 #: NAMED_VALUE_FLOAT names of the truth stream (``python -m sim --truth-hz``), at most 10 characters
-TRUTH_NAMES = ("SIM_D", "SIM_CUR_N", "SIM_CUR_E")
+TRUTH_NAMES = ("SIM_D", "SIM_CUR_N", "SIM_CUR_E", "SIM_N", "SIM_E")
 
 
 def truth_values(t: Truth) -> list[mavlink.MAVLink_named_value_float_message]:
-    values = (t.yaw_disturbance_rad_s2, t.current_north_m_s, t.current_east_m_s)
+    values = (t.yaw_disturbance_rad_s2, t.current_north_m_s, t.current_east_m_s, t.north_m, t.east_m)
     return [M.MAVLink_named_value_float_message(_ms(t.time_s), name.encode(), value)
             for name, value in zip(TRUTH_NAMES, values, strict=True)]  # fmt: skip
 

@@ -176,9 +176,11 @@ def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
                        for x in r.proxy.sent(("STATUSTEXT",), since_s=died))  # fmt: skip
 
         assert wait_until(lambda: companion_said("shore heartbeat lost"), 10.0), r.companion.output
-        failsafe = wait_until(lambda: any(
-            x.direction == "down" and x.at_s >= died and x.msg.get_type() == "HEARTBEAT"
-            and x.msg.get_srcComponent() == 1 and x.msg.custom_mode == 4 for x in list(r.proxy.records)), 15.0)  # fmt: skip
+        def in_hold() -> bool:
+            return any(x.direction == "down" and x.at_s >= died and x.msg.get_type() == "HEARTBEAT"
+                       and x.msg.get_srcComponent() == 1 and x.msg.custom_mode == 4 for x in list(r.proxy.records))
+
+        failsafe = wait_until(in_hold, 15.0)
         assert failsafe, "the flight controller's GCS failsafe put it in HOLD"
         stopped = max(x.at_s for x in r.proxy.sent(("STATUSTEXT",), since_s=died))
         late = [x for x in r.proxy.sent(("RC_CHANNELS_OVERRIDE",), since_s=stopped + 0.05) if x.msg.chan1_raw != 0]

@@ -594,10 +594,15 @@ def test_truth_stream_is_off_by_default_and_reports_the_true_disturbance(tmp_pat
     bench = Bench(tmp_path, truth_hz=2.0, config=("environment.current_speed_m_s=0.3", "environment.wind_speed_m_s=5"))
     bench.run(5.0)
     values = bench.of_type("NAMED_VALUE_FLOAT")
-    assert [v.name for v in values[:3]] == ["SIM_D", "SIM_CUR_N", "SIM_CUR_E"] and abs(len(values) - 30) <= 3
-    assert values[-2].value == pytest.approx(bench.fc.world.environment.current_ne()[0], abs=1e-3)
-    assert math.hypot(values[-2].value, values[-1].value) == pytest.approx(0.3, abs=1e-3)
-    assert values[-3].value == pytest.approx(bench.fc.world.yaw_disturbance_rad_s2(), abs=0.05)
+    names = ["SIM_D", "SIM_CUR_N", "SIM_CUR_E", "SIM_N", "SIM_E"]
+    assert [v.name for v in values[:5]] == names and abs(len(values) - 50) <= 5
+    latest = {v.name: v.value for v in values}
+    assert latest["SIM_CUR_N"] == pytest.approx(bench.fc.world.environment.current_ne()[0], abs=1e-3)
+    assert math.hypot(latest["SIM_CUR_N"], latest["SIM_CUR_E"]) == pytest.approx(0.3, abs=1e-3)
+    assert latest["SIM_D"] == pytest.approx(bench.fc.world.yaw_disturbance_rad_s2(), abs=0.05)
+    state = bench.fc.world.state  # the true position, whatever the sensors' noise
+    assert (latest["SIM_N"], latest["SIM_E"]) == (pytest.approx(state.north_m, abs=0.2),
+                                                  pytest.approx(state.east_m, abs=0.2))  # fmt: skip
 
 
 def test_timestamps_are_simulated_time(bench):
