@@ -25,7 +25,8 @@ from autopilot.controller_config import ControllerConfig
 from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
-from autopilot.path import PathTracker, Segment, WaypointPath, WaypointReached, segment_errors
+from autopilot.path import PathTracker, Segment, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
+from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from autopilot.sensors import DEFAULT_SENSORS, SensorModel
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
@@ -33,6 +34,8 @@ from autopilot.sensors import DEFAULT_SENSORS, SensorModel
 TURN_RUDDER_FRACTION = 0.6
 #: time constant of the low-pass filter on the measured ground speed that sets U (s)
 SPEED_FILTER_TIME_S = 2.0
+#: relative step of the speed grid the MPC is discretised on (its ``speed_tolerance`` is 5 %)
+SPEED_STEP = 0.05
 #: U never goes below this share of the configured speed (a boat stopped by a wave still has a model)
 MIN_SPEED_FRACTION = 0.2
 
@@ -51,16 +54,19 @@ class NavSample:
     yaw_rate_rad_s: float | None = None  # ATTITUDE.yawspeed (gyro)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if value is None and f.name != "time_s":
+        for name in _SAMPLE_FIELDS:
+            value = getattr(self, name)
+            if value is None and name != "time_s":
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"NavSample.{f.name} must be a finite number, got {value!r}")
+                raise ValueError(f"NavSample.{name} must be a finite number, got {value!r}")
         if (self.north_m is None) != (self.east_m is None):
             raise ValueError("NavSample.north_m and NavSample.east_m must come together (one position)")
         if (self.velocity_north_m_s is None) != (self.velocity_east_m_s is None):
             raise ValueError("NavSample.velocity_north_m_s and NavSample.velocity_east_m_s must come together")
+
+
+_SAMPLE_FIELDS = tuple(f.name for f in fields(NavSample))
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,15 @@ class FollowerStep:
     finished: bool
 
 
+def _fix_share(time_s: float, previous_s: float | None, rate_hz: float) -> float:
+    """How many times over a measurement's variance counts when samples come faster than the GNSS updates (the
+    flight controller repeats a fix's error until the next one): 1 / (rate * interval), at least 1."""
+    if previous_s is None:
+        return 1.0
+    interval = time_s - previous_s
+    return max(1.0, 1.0 / (rate_hz * interval)) if interval > 0.0 else 1.0
+
+
 def turning_radius_m(model: NomotoModel, config: ControllerConfig, fraction: float = TURN_RUDDER_FRACTION) -> float:
     """Steady turning radius U / (K delta) of the Nomoto model at ``fraction`` of the rudder limit."""
     rate = abs(model.K) * fraction * config.rudder_limit_rad
@@ -106,7 +121,7 @@ class PathFollower:
     turn_radius_m : turning radius for the wheel-over point; None: the model's at ``TURN_RUDDER_FRACTION`` of the
         rudder limit; 0: no turn anticipation
     acceptance_radius_m, start_index : as for :class:`autopilot.path.PathTracker`
-    tuning : the estimator's process noise (default ``EstimatorTuning()``)
+    tuning : the estimator's process noise (default: the controller's ``estimator``, else ``EstimatorTuning()``)
     """
 
     def __init__(
@@ -134,6 +149,8 @@ class PathFollower:
         self.turn_radius_m = float(turn_radius_m)
         self.tracker = PathTracker(path, acceptance_radius_m, start_index=start_index, turn_radius_m=turn_radius_m)
         self.mpc = Mpc(model, controller)
+        if tuning is None:
+            tuning = controller.estimator if controller.estimator is not None else EstimatorTuning()
         self.estimator = PathEstimator(
             model, sensors, tuning,
             rudder_limit_rad=controller.rudder_limit_rad, rudder_rate_limit_rad_s=controller.rudder_rate_limit_rad_s,
@@ -152,7 +169,15 @@ class PathFollower:
         self._speed_measured = False
         self._last_time: float | None = None
         self._last_position: tuple[float, float] | None = None
-        self._segment: Segment | None = None
+        self._piece: Piece | None = None
+        self._fillet: tuple[Segment, Arc, Segment] | None = None
+        self._ref: ReferenceError | None = None  # the boat on the reference at the last position
+        self._ref_time = 0.0
+        self._last_position_time: float | None = None
+        self._last_velocity_time: float | None = None
+        self._turn_cache: tuple[object, Arc | None, float] = (None, None, 0.0)
+        self._lines: dict[int, Line] = {}
+        self._mpc_speed = self.mpc.model.U
 
     @property
     def target_index(self) -> int:
@@ -167,14 +192,22 @@ class PathFollower:
         """The speed U the model uses now."""
         return self._speed
 
+    @property
+    def reference(self) -> Piece | None:
+        """The piece of the reference (a leg or a turn's fillet) the estimate is expressed on."""
+        return self._piece
+
     def set_target(self, index: int) -> None:
         """DO_JUMP / the operator changed the current item: steer from where the boat is to waypoint ``index``."""
         position = self._last_position
+        self._fillet = None
         if position is None:
             self.tracker.set_target(index)
-        else:
-            self.tracker.set_target(index, position[0], position[1])
-            self._switch_reference(position)
+            return
+        self.tracker.set_target(index, position[0], position[1])
+        segment = self.tracker.active_segment
+        if segment is not None:
+            self._switch_reference(self._line(segment), position)
 
     def set_speed(self, speed_m_s: float) -> None:
         """DO_CHANGE_SPEED: the speed U of the model until the measured ground speed takes over again."""
@@ -188,35 +221,92 @@ class PathFollower:
         speed = max(speed, MIN_SPEED_FRACTION * self._set_speed)
         self._speed = speed
         self.estimator.set_speed(speed)
-        self.mpc.set_speed(speed)
+        # the MPC gets the speed on a grid of SPEED_STEP around the set speed: its discretisations are cached per
+        # speed, and a speed that wanders (a current along some legs, waves) must not rebuild them every few steps
+        steps = round(math.log(speed / self._set_speed) / math.log1p(SPEED_STEP))
+        gridded = self._set_speed * (1.0 + SPEED_STEP) ** steps
+        if gridded != self._mpc_speed:
+            self.mpc.set_speed(gridded)
+            self._mpc_speed = gridded
+
+    # -- the reference -------------------------------------------------------------------------------------------
+
+    def _select_piece(self, position: tuple[float, float]) -> Piece | None:
+        """The piece of the reference the boat at ``position`` is on: inside a planned turn its fillet (or the leg
+        before or after it), else the tracker's leg."""
+        if self._fillet is not None:
+            before, arc, after = self._fillet
+            progress = arc.errors(position[0], position[1], 0.0).progress_m
+            if progress < 0.0:
+                return self._line(before)
+            if progress < arc.length_m:
+                return arc
+            self._fillet = None
+        segment = self.tracker.active_segment
+        return self._line(segment) if segment is not None else None
+
+    def _line(self, segment: Segment) -> Line:
+        """The reference piece of a leg, one object per leg while it is followed (compared by identity each step)."""
+        cached = self._lines.get(id(segment))
+        if cached is None or cached.segment is not segment:
+            if len(self._lines) > 8:
+                self._lines.clear()
+            cached = self._lines[id(segment)] = Line(segment)
+        return cached
+
+    def _switch_reference(self, piece: Piece, position: tuple[float, float]) -> None:
+        """Express the estimate on ``piece`` from now on: the estimated pose's errors to it (not a reset)."""
+        old = self._piece
+        self._piece = piece
+        if old is None or not self.estimator.initialised or old == piece:
+            return
+        x = self.estimator.x
+        old_tangent = old.errors(position[0], position[1], 0.0).tangent_rad
+        north, east = old.pose(position[0], position[1], float(x[0]))
+        heading = wrap_pi(old_tangent + float(x[1]))
+        new = piece.errors(north, east, heading)
+        rotation = wrap_pi(new.tangent_rad - old_tangent)
+        self.estimator.reframe(new.cross_track_m, new.heading_error_rad, rotation, self.sensors.position_std_m**2)
+
+    def _curvature_preview(self, time_s: float) -> list[float] | None:
+        """kappa over the MPC's horizon from where the boat is on the reference (None: straight ahead)."""
+        ref, piece = self._ref, self._piece
+        if ref is None or piece is None:
+            return None
+        cfg = self.controller
+        travelled = self._speed * (time_s - self._ref_time)  # since the last position
+        if isinstance(piece, Arc):
+            ahead = curvature_ahead(0.0, piece, ref.remaining_m - travelled, self._speed, cfg.sample_time_s, cfg.np_)
+            return ahead if any(ahead) else None
+        arc: Arc | None = None
+        distance = math.inf
+        if self._fillet is not None:  # before the fillet's start on the old leg
+            arc = self._fillet[1]
+            distance = -arc.errors(*self._last_position_or_nan(), 0.0).progress_m - travelled
+        else:
+            target, last = self.tracker.target_index, len(self.path) - 1
+            segment = self.tracker.active_segment
+            if segment is not None and target < last and self.turn_radius_m > 0.0:
+                arc, wheel_over = self._next_turn(segment, self.path.segments[target])
+                if arc is not None:
+                    distance = ref.remaining_m - wheel_over - travelled
+        if arc is None or distance > self._speed * cfg.sample_time_s * cfg.np_:
+            return None
+        return curvature_ahead(distance, arc, arc.length_m, self._speed, cfg.sample_time_s, cfg.np_)
+
+    def _next_turn(self, segment: Segment, following: Segment) -> tuple[Arc | None, float]:
+        """The fillet onto ``following`` and its wheel-over distance (cached: the same pair comes every step)."""
+        key, arc, wheel_over = self._turn_cache
+        if not (isinstance(key, tuple) and key[0] is segment and key[1] is following):
+            arc = fillet(segment, following, self.turn_radius_m)
+            wheel_over = wheel_over_distance(self.turn_radius_m, segment, following)
+            self._turn_cache = ((segment, following), arc, wheel_over)
+        return arc, wheel_over
+
+    def _last_position_or_nan(self) -> tuple[float, float]:
+        return self._last_position if self._last_position is not None else (math.nan, math.nan)
 
     # -- the step --------------------------------------------------------------------------------------------------
-
-    def _estimated_pose(self, position: tuple[float, float]) -> tuple[float, float, float]:
-        """(north, east, heading) of the estimate on the current segment, at the measured along-track position."""
-        seg = self._segment
-        x = self.estimator.x
-        if seg is None or seg.is_degenerate:
-            return position[0], position[1], float(x[1])
-        along = (position[0] - seg.start_n) * seg.cos_t + (position[1] - seg.start_e) * seg.sin_t
-        e_hat = float(x[0])
-        north = seg.start_n + along * seg.cos_t - e_hat * seg.sin_t
-        east = seg.start_e + along * seg.sin_t + e_hat * seg.cos_t
-        return north, east, wrap_pi(seg.tangent_rad + float(x[1]))
-
-    def _switch_reference(self, position: tuple[float, float]) -> None:
-        """The tracker's segment changed: re-express the estimate on it."""
-        new = self.tracker.errors(position[0], position[1], 0.0)  # also fixes a go-to-point leg's start
-        new_segment = self.tracker.active_segment
-        old = self._segment
-        if old is None or not self.estimator.initialised:
-            self._segment = new_segment
-            return
-        north, east, heading = self._estimated_pose(position)
-        self._segment = new_segment
-        err = segment_errors(new_segment, north, east, heading) if new_segment is not None else new
-        rotation = wrap_pi(err.tangent_rad - old.tangent_rad)
-        self.estimator.reframe(err.cross_track_m, err.heading_error_rad, rotation, self.sensors.position_std_m**2)
 
     def step(self, sample: NavSample, applied_command: float) -> FollowerStep:
         """One control step on a fresh sample. ``applied_command`` is what the actuator held since the previous
@@ -237,43 +327,67 @@ class PathFollower:
             )
         previous_time = self._last_time
         self._last_time = sample.time_s
+        command = float(applied_command)
         est = self.estimator
-        if sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None:
+        has_velocity = sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
+        if has_velocity:
             self._measure_speed(sample, previous_time)
         if est.initialised:
-            est.predict(sample.time_s, float(applied_command))
+            kappa = self._piece.curvature_1_m if self._piece is not None else 0.0
+            est.predict(sample.time_s, command, kappa)
         position = None
         events: tuple[WaypointReached, ...] = ()
         if sample.north_m is not None and sample.east_m is not None:
             position = (float(sample.north_m), float(sample.east_m))
             self._last_position = position
+            before = self.tracker.active_segment
             heading = sample.heading_rad if sample.heading_rad is not None else 0.0
-            track = self.tracker.update(position[0], position[1], heading)
-            events = track.events
-            if self.tracker.active_segment is not self._segment:
-                self._switch_reference(position)
-        seg = self._segment
+            events = self.tracker.update(position[0], position[1], heading).events
+            if events:
+                self._fillet = None
+                after = self.tracker.active_segment
+                if len(events) == 1 and events[0].reason is SwitchReason.WHEEL_OVER and before is not None:
+                    assert after is not None
+                    arc = fillet(before, after, self.turn_radius_m)
+                    self._fillet = (before, arc, after) if arc is not None else None
+            piece = self._select_piece(position)
+            if piece is not None and piece is not self._piece:
+                self._switch_reference(piece, position)
+        piece = self._piece
+        if piece is None or position is None and not est.initialised:
+            return self._waiting(sample.time_s, events)
+        ref = piece.errors(*position, 0.0) if position is not None else self._ref
+        if position is not None:
+            self._ref, self._ref_time = ref, sample.time_s
+        assert ref is not None
+        tangent = ref.tangent_rad
         if not est.initialised:
-            if position is None or sample.heading_rad is None or seg is None:
+            if sample.heading_rad is None or position is None:
                 return self._waiting(sample.time_s, events)
-            err = segment_errors(seg, position[0], position[1], sample.heading_rad)
-            est.initialise(sample.time_s, err.cross_track_m, err.heading_error_rad, sample.yaw_rate_rad_s,
-                           float(applied_command))  # fmt: skip
+            est.initialise(sample.time_s, ref.cross_track_m, wrap_pi(sample.heading_rad - tangent),
+                           sample.yaw_rate_rad_s, command)  # fmt: skip
+            self._last_position_time = sample.time_s
         else:
-            assert seg is not None  # initialised implies a segment
+            rate_hz = self.sensors.gnss_rate_hz
             if position is not None:
-                est.update_cross_track(segment_errors(seg, position[0], position[1], 0.0).cross_track_m)
+                est.update_cross_track(ref.cross_track_m, _fix_share(sample.time_s, self._last_position_time, rate_hz))
+                self._last_position_time = sample.time_s
             if sample.heading_rad is not None:
-                est.update_heading_error(wrap_pi(sample.heading_rad - seg.tangent_rad))
+                est.update_heading_error(wrap_pi(sample.heading_rad - tangent))
             if sample.yaw_rate_rad_s is not None:
                 est.update_yaw_rate(sample.yaw_rate_rad_s)
-            if sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None:
-                lateral = -sample.velocity_north_m_s * seg.sin_t + sample.velocity_east_m_s * seg.cos_t
-                est.update_lateral_velocity(lateral)
+            if has_velocity:
+                assert sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
+                lateral = -sample.velocity_north_m_s * math.sin(tangent) + sample.velocity_east_m_s * math.cos(tangent)
+                est.update_lateral_velocity(lateral, _fix_share(sample.time_s, self._last_velocity_time, rate_hz))
+        if has_velocity:
+            self._last_velocity_time = sample.time_s
         estimate = est.estimate()
         dt = sample.time_s - previous_time if previous_time is not None else self.controller.sample_time_s
         x = np.array([estimate.yaw_rate_rad_s, estimate.heading_error_rad, estimate.cross_track_m])
-        result = self.mpc.step(x, estimate.disturbance, estimate.drift_m_s, float(applied_command), dt)
+        preview = self._curvature_preview(sample.time_s)
+        result = self.mpc.step(x, estimate.disturbance, estimate.drift_m_s, command, dt,
+                               curvature=None if preview is None else np.array(preview))  # fmt: skip
         self.statuses[result.status] += 1
         return FollowerStep(result.command_rad, result.status, result.fallback, estimate, events,
                             self.tracker.target_index, self.tracker.finished)  # fmt: skip

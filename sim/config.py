@@ -20,10 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.config import HEU3, HEU3_BEAM_M, HEU3_INERTIA_KG_M2, HEU3_LENGTH_M, HEU3_MASS_KG
+from autopilot.sensors import SENSOR_PRESETS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
 
 VESSEL_MODELS = ("nomoto", "3dof")
+SENSOR_PRESET_NAMES = tuple(SENSOR_PRESETS)
 
 
 class ConfigError(ValueError):
@@ -120,17 +122,20 @@ class VesselConfig:
 
 @dataclass(frozen=True)
 class EnvironmentConfig:
-    """Current, wind and waves: the disturbance d(t) of the paper, all seeded. Directions in degrees from North."""
+    """Current, wind and waves: the disturbance d(t) of the paper, all seeded. Directions in degrees from North.
 
-    current_speed_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
+    The defaults are a light sea for flying missions (0.1 m/s current, 3 m/s wind with 0.5 m/s gusts, 0.1 m waves);
+    ``CALM_SEA`` zeroes them for tests of one effect at a time."""
+
+    current_speed_m_s: float = _num(0.1, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
     current_to_deg: float = _num(90.0, -360.0, 360.0, "deg", "direction the current flows TO (set)")
     current_variation_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "amplitude of a slow sinusoidal speed variation")
     current_period_s: float = _num(600.0, 1.0, 1e6, "s", "period of the current variation")
-    wind_speed_m_s: float = _num(0.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
+    wind_speed_m_s: float = _num(3.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
     wind_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the wind blows FROM")
-    gust_std_m_s: float = _num(0.0, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
+    gust_std_m_s: float = _num(0.5, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
     gust_time_constant_s: float = _num(10.0, 0.1, 1e4, "s", "correlation time of the gusts")
-    wave_height_m: float = _num(0.0, 0.0, 5.0, "m", "significant wave height (slow drift force)")
+    wave_height_m: float = _num(0.1, 0.0, 5.0, "m", "significant wave height (slow drift force)")
     wave_period_s: float = _num(3.0, 0.5, 30.0, "s", "peak wave period")
     wave_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the waves come FROM")
     wave_drift_time_constant_s: float = _num(30.0, 1.0, 1e4, "s", "correlation time of the slow drift force")
@@ -146,14 +151,26 @@ class EnvironmentConfig:
         _check_fields(self, "environment")
 
 
+#: overrides of EnvironmentConfig for calm water (no current, wind or waves)
+CALM_SEA: dict[str, float] = {
+    "current_speed_m_s": 0.0,
+    "wind_speed_m_s": 0.0,
+    "gust_std_m_s": 0.0,
+    "wave_height_m": 0.0,
+}
+
+
 @dataclass(frozen=True)
 class SensorConfig:
-    """Noise of the on-board sensors (white, seeded), standard deviations."""
+    """The on-board sensors as the flight controller reports them: a preset of ``autopilot.sensors`` (Gauss-Markov
+    plus white position error, GNSS update rate, heading noise, gyro noise and bias; the companion's estimator
+    knows the same presets), plus optional extra white noise on top of it (standard deviations)."""
 
-    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "GPS horizontal position noise (per axis)")
-    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "GPS ground speed noise")
-    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "compass heading noise")
-    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "gyro yaw rate noise")
+    preset: str = field(default="gnss", metadata={"choices": SENSOR_PRESET_NAMES, "doc": "sensor-noise preset"})
+    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "extra white GPS position noise (per axis)")
+    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
+    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
+    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
 
     def __post_init__(self) -> None:
         _check_fields(self, "sensors")
