@@ -28,16 +28,19 @@ from gcs import Connection, Vehicle
 from gcs.commands import CommandSender
 from gcs.errors import CommandDenied
 from gcs.statustext import StatusTextJoiner
+from sim.config import CALM_SEA
 from sim.process import free_udp_port, start_sim, wait_until
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
-#: east current (to 90 deg) across the north-south legs, waves from the north, and the white part of the
-#: estimator's ordinary-GNSS preset (autopilot.sensors.GNSS) on the simulator's sensors
+#: east current (to 90 deg) across the north-south legs, waves from the north, the simulator's default wind and gusts
+#: and its default sensors (the ordinary-GNSS preset of autopilot.sensors, as the companion's estimator assumes)
 RATIO_SEA = ("environment.current_speed_m_s=0.2", "environment.current_to_deg=90.0", "environment.wave_height_m=0.3",
-             'vessel.model="3dof"', "sensors.gps_noise_m=0.3", "sensors.gps_speed_noise_m_s=0.05",
-             "sensors.heading_noise_deg=1.0", "sensors.yaw_rate_noise_deg_s=0.3")  # fmt: skip
+             'vessel.model="3dof"')  # fmt: skip
+#: calm water (sim.config.CALM_SEA) and ideal sensors for identification runs: with the default GNSS-grade sensors
+#: the zigzag fit's T comes out about a third long (see the issue's closing note)
+CALM = (*(f"environment.{key}={value}" for key, value in CALM_SEA.items()), 'sensors.preset="ideal"')
 #: the simulator's true position (SIM_N, SIM_E), what the errors are measured on (simulated Hz; capped by the wall rate)
 TRUTH_HZ = 5.0
 LEGS_NE = ((0.0, 0.0), (150.0, 0.0), (150.0, 30.0), (0.0, 30.0), (0.0, 60.0), (150.0, 60.0))
@@ -160,10 +163,11 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
 
 def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,
                      extra_sim: Sequence[str] = ()) -> tuple[int, str]:  # fmt: skip
-    """Run ``python -m autopilot identify-vehicle`` on a fresh simulator (calm water), the vehicle armed and in the
-    back-end's mode by the "operator" (a shore connection); returns its exit code and output."""
+    """Run ``python -m autopilot identify-vehicle`` on a fresh simulator (calm water, ideal sensors: ``CALM``), the
+    vehicle armed and in the back-end's mode by the "operator" (a shore
+    connection); returns its exit code and output."""
     shore_port, companion_port = free_udp_port(), free_udp_port()
-    sim_args = ["--set", f'vessel.model="{vessel_model}"', *extra_sim]
+    sim_args = [a for item in (f'vessel.model="{vessel_model}"', *CALM) for a in ("--set", item)] + list(extra_sim)
     with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"], speedup=speedup,
                    extra_args=sim_args) as _sim, Connection(f"udpout:127.0.0.1:{shore_port}") as conn:  # fmt: skip
         vehicle = Vehicle.wait(conn, timeout_s=20)

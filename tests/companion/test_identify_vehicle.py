@@ -14,7 +14,7 @@ from tests.companion.harness import identify_vehicle
 
 def test_identify_vehicle_recovers_the_nomoto_boats_k_and_t(tmp_path):
     out = tmp_path / "nomoto.toml"
-    code, output = identify_vehicle(out, backend="steering", vessel_model="nomoto")
+    code, output = identify_vehicle(out, backend="steering", vessel_model="nomoto")  # calm water, ideal sensors
     assert code == 0, output
     config = load_config(out)
     speed = config.cruise_speed_m_s
