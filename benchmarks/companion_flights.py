@@ -34,10 +34,14 @@ from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 
 HOME = (45.7745, 126.678)
-#: east current (to 90 deg) across the north-south legs, waves from the north, the simulator's default wind and gusts
-#: and its default sensors (the ordinary-GNSS preset of autopilot.sensors, as the companion's estimator assumes)
+#: east current (to 90 deg) across the north-south legs, waves from the north, the simulator's default wind and
+#: gusts, and the white part of the ordinary-GNSS sensor preset (0.3 m position, 0.05 m/s velocity, 1 deg heading,
+#: 0.3 deg/s gyro). The preset's slow position wander (0.8 m over a minute) is left out here: it is a bias no
+#: controller can see, and both would follow it (with it, the figures are in the issue's closing note)
 RATIO_SEA = ("environment.current_speed_m_s=0.2", "environment.current_to_deg=90.0", "environment.wave_height_m=0.3",
-             'vessel.model="3dof"')  # fmt: skip
+             'vessel.model="3dof"', 'sensors.preset="ideal"', "sensors.gps_noise_m=0.3",
+             "sensors.gps_speed_noise_m_s=0.05", "sensors.heading_noise_deg=1.0",
+             "sensors.yaw_rate_noise_deg_s=0.3")  # fmt: skip
 #: calm water (sim.config.CALM_SEA) and ideal sensors for identification runs: with the default GNSS-grade sensors
 #: the zigzag fit's T comes out about a third long (see the issue's closing note)
 CALM = (*(f"environment.{key}={value}" for key, value in CALM_SEA.items()), 'sensors.preset="ideal"')

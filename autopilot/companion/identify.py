@@ -33,7 +33,16 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.companion.backends import Backend, SteeringOutput, throttle_for, thrust_for, yaw_rate_target
+from autopilot.companion.backends import (
+    PWM_MAX,
+    PWM_MIN,
+    PWM_TRIM,
+    Backend,
+    SteeringOutput,
+    throttle_for,
+    thrust_for,
+    yaw_rate_target,
+)  # fmt: skip
 from autopilot.companion.config import CompanionConfig, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
 from autopilot.companion.link import (
@@ -87,7 +96,9 @@ class _Vehicle:
         self.position_wall: float | None = None
         self._pos: tuple[int, tuple[float, float, float, float]] | None = None
         self.params: dict[str, float] = {}
-        self.link.conn.subscribe(self._on_message, {"HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT"})
+        self.servo: list[tuple[float, float]] = []  # (FC time s, steering output -1..1) from SERVO_OUTPUT_RAW
+        self.link.conn.subscribe(self._on_message, {"HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT",
+                                                    "SERVO_OUTPUT_RAW"})  # fmt: skip
         limit = math.radians(config.steering.rudder_limit_deg)
         self.steering = SteeringOutput(config.steering.steering_channel, config.steering.throttle_channel, limit)
 
@@ -100,6 +111,11 @@ class _Vehicle:
                 self.heartbeat, self.heartbeat_wall = msg, time.monotonic()
             return
         if src != (self.config.fc_system_id, FC_COMPONENT):
+            return
+        if msg.get_type() == "SERVO_OUTPUT_RAW":
+            raw = getattr(msg, f"servo{self.config.steering.steering_channel}_raw", 0)
+            if PWM_MIN <= raw <= PWM_MAX:  # what the flight controller drives the steering servo with, when
+                self.servo.append((msg.time_usec / 1e6, (raw - PWM_TRIM) / (PWM_MAX - PWM_TRIM)))
             return
         try:
             if msg.get_type() == "GLOBAL_POSITION_INT":
@@ -233,6 +249,15 @@ def fly_maneuvers(vehicle: _Vehicle, *, max_time_s: float, max_distance_m: float
     data = np.array([(t, h, u, r) for t, h, u, r, _ in rows])
     phases = np.array([p for *_, p in rows])
 
+    servo = vehicle.servo
+    if vehicle.backend is Backend.STEERING and len(servo) > 10 and servo[0][0] <= data[0, 0] <= servo[-1][0]:
+        # the steering the flight controller actually applied, on its own clock: the command's transport and
+        # queueing delays (which vary with the link and, in a simulator, grow with the speed-up) drop out
+        times = np.array([t for t, _ in servo])
+        order = np.argsort(times, kind="stable")
+        applied_rudder = np.interp(data[:, 0], times[order], np.array([u for _, u in servo])[order] * limit)
+        data[:, 2] = applied_rudder
+
     def part(names: tuple[str, ...]) -> ManeuverLog:
         keep = np.isin(phases, names)
         return ManeuverLog(data[keep, 0], data[keep, 1], data[keep, 2], data[keep, 3])
@@ -293,7 +318,8 @@ def run_identification(config: CompanionConfig, url: str, out: Path, *, log_dir:
                 vehicle.params = vehicle.link.read_params(("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE",
                                                            "WP_SPEED"))  # fmt: skip
                 dt = config.controller.sample_time_s
-                vehicle.link.request_streams({M.MAVLINK_MSG_ID_ATTITUDE: dt, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: dt})
+                vehicle.link.request_streams({M.MAVLINK_MSG_ID_ATTITUDE: dt, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: dt,
+                                              M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 0.02})  # fmt: skip
             shore = config.timeouts.shore_heartbeat_s if vehicle.backend is Backend.STEERING else None
             refusal = engage_refusal(vehicle.backend, vehicle.view(), shore_max_age_s=shore,
                                      position_max_age_s=config.timeouts.telemetry_stale_s)  # fmt: skip
