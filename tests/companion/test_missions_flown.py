@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 
@@ -13,10 +14,19 @@ from tests.companion.harness import MISSION_FILES, rig
 #: simulated seconds per wall second, and the control period: the QGC SITL mission is a 3 km square (17 km, an hour
 #: and a half at the boat's 3 m/s), flown at 100x with a 0.2 s control period (500 steps per wall second)
 SPEEDUP = {"qgc-ardurover.plan": (100.0, 0.2)}
+#: that mission takes about two minutes of wall time per back-end: run with USV_LONG_MISSIONS=1
+LONG = {"qgc-ardurover.plan"}
+
+
+def _missions() -> list:
+    long_ok = bool(os.environ.get("USV_LONG_MISSIONS"))
+    return [pytest.param(name, marks=[pytest.mark.timeout(900), pytest.mark.skipif(
+        not long_ok, reason="a 17 km mission (~2 min per back-end at 100x): set USV_LONG_MISSIONS=1")])
+        if name in LONG else name for name in MISSION_FILES]  # fmt: skip
 
 
 @pytest.mark.parametrize("backend", ["steering", "yaw-rate"])
-@pytest.mark.parametrize("mission", MISSION_FILES)
+@pytest.mark.parametrize("mission", _missions())
 def test_mission_is_flown_to_the_end(tmp_path, mission, backend, identified):
     speedup, period = SPEEDUP.get(mission, (40.0, 0.08))
     with rig(tmp_path, mission=mission, backend=backend, speedup=speedup, config=identified[backend],
