@@ -147,8 +147,8 @@ class GuidanceConfig:
 
     acceptance_radius_m: float = _num(2.0, 0.0, 1000.0, "m", "a waypoint is reached within this distance")
     anticipate_turns: bool = _flag(True, "switch legs at the wheel-over point before a corner")
-    ground_velocity: bool = _flag(False, "give the estimator the velocity over ground (GLOBAL_POSITION_INT vx, vy); "
-                                  "off: a 3-DOF boat's sideslip in turns is read as drift and the loop limit-cycles")
+    ground_velocity: bool = _flag(True, "give the estimator the velocity over ground (GLOBAL_POSITION_INT vx, vy); "
+                                  "off: position, heading and gyro only")
     turn_radius_m: float | None = _optional(None, 0.1, 1000.0, "m",
                                             "turning radius for the wheel-over point (unset: the model's)")  # fmt: skip
 
