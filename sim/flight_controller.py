@@ -18,13 +18,16 @@ What ArduPilot does and we do too:
 - RC_CHANNELS_OVERRIDE (ch1 steering, ch3 throttle) and MANUAL_CONTROL (y steering, z throttle, both -1000..1000)
   only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
   system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
-- GCS failsafe: FS_GCS_ENABLE != 0, armed, in a mode that moves by itself, a GCS heartbeat seen once, and none for
-  FS_TIMEOUT s -> FS_ACTION (1 RTL, 2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
+- GCS failsafe: FS_GCS_ENABLE != 0, armed, in any mode but RTL and HOLD (MANUAL too), a GCS heartbeat seen once,
+  and none for FS_TIMEOUT s -> RC overrides cleared (Rover's ``RC_Channels::clear_overrides``), FS_ACTION (1 RTL,
+  2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).
 - Modes: MANUAL, HOLD, LOITER (keep station here), AUTO (the navigator flies the mission from the mission store,
   reports MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT, holds station at the end and stays in AUTO; refused
   without a mission), GUIDED (entered holding station), RTL. Rover's other mode numbers are known but refused.
-- GUIDED: an attitude (yaw-rate) target older than 1 s (wall) stops the boat; a position target is kept until
-  reached. Local frames as Rover reads them (BODY_* offsets in the boat's axes).
+- GUIDED: SET_ATTITUDE_TARGET's body yaw rate is a turn-rate target and its thrust a fraction of the default
+  speed (WP_SPEED, else CRUISE_SPEED); such a target older than 3 s (wall) stops the boat ("target not received
+  last 3secs, stopping", as Rover's mode_guided); a position target is kept until reached. Local frames as Rover
+  reads them (BODY_* offsets in the boat's axes).
 - Parameters: list/read/set with PARAM_VALUE (float-cast values, index/count); the list goes to the asking link in
   paced bursts (PARAM_LIST_BURST per PARAM_LIST_GAP_S wall) from ``tick``, as ArduPilot streams it; refused sets
   answer with the unchanged value and a STATUSTEXT naming the parameter and range. SYSID_THISMAV applies at the
@@ -56,7 +59,8 @@ from usvcore.mission import GLOBAL_FRAMES, MAX_LOCAL_OFFSET_M, MissionItem, comm
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
-GUIDED_ATTITUDE_TIMEOUT_S = 1.0  # ArduPilot Rover: a rate/attitude target older than this stops the vehicle
+#: ArduPilot Rover (mode_guided.cpp): a heading/speed or turn-rate/speed target not refreshed for 3 s stops the vehicle
+GUIDED_ATTITUDE_TIMEOUT_S = 3.0
 STATUSTEXT_CHUNK = 50
 PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
 PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
@@ -301,7 +305,9 @@ class FlightController:
                 self._send(link, telemetry.BUILDERS[msg_id](snapshot))
         if self._truth is not None and self._truth.due(now, wall):
             env = self.world.environment.current_ne()
-            truth = telemetry.Truth(now, self.world.yaw_disturbance_rad_s2(), env[0], env[1])
+            state = self.world.state
+            truth = telemetry.Truth(now, self.world.yaw_disturbance_rad_s2(), env[0], env[1], state.north_m,
+                                    state.east_m)  # fmt: skip
             for msg in telemetry.truth_values(truth):
                 self._send(None, msg)
 
@@ -408,7 +414,7 @@ class FlightController:
         ):
             self._guided_attitude_wall_s = None
             self.navigator.hold()
-            self.statustext(Severity.WARNING, "GUIDED: attitude target timed out, stopping")
+            self.statustext(Severity.WARNING, "target not received last 3secs, stopping")
         out = self.navigator.update(self.measurement, self.nav_params())
         self._after_nav(out)
         return out.command
@@ -793,6 +799,7 @@ class FlightController:
         if silent_s <= self.params["FS_TIMEOUT"] or not self.armed or self.mode not in FAILSAFE_MODES:
             return
         self.failsafe_active = True
+        self.rc = RcOverride()  # Rover clears RC overrides on a failsafe
         action = FsAction(self.params.get_int("FS_ACTION"))  # the parameter's range is FsAction's
         if enable == FsGcsEnable.ENABLED_CONTINUE_IN_AUTO and self.mode is Mode.AUTO:
             action = FsAction.NOTHING

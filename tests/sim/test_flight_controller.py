@@ -254,16 +254,30 @@ def _attitude_target(yaw_rate: float, thrust: float) -> mavlink.MAVLink_message:
     return M.MAVLink_set_attitude_target_message(0, 1, 1, mask, [1, 0, 0, 0], 0, 0, yaw_rate, thrust)
 
 
-def test_guided_attitude_target_turns_and_times_out_after_one_wall_second(bench):
+def test_guided_attitude_target_turns_and_times_out_after_three_wall_seconds(bench):
     bench.arm(Mode.GUIDED)
     for _ in range(6):  # a companion re-sending its target every 0.5 s
         bench.deliver(_attitude_target(0.2, 0.6))
         bench.run(0.5)
     assert bench.fc.world.state.r_rad_s > 0.05 and bench.fc.world.state.prop > 0.3
     mark = len(bench.sent)
-    bench.run(3.0)  # no new target for more than 1 s of wall time
-    assert any("attitude target timed out" in t for t in bench.texts(mark))
+    bench.run(2.5)  # ArduPilot's GUIDED target timeout is 3 s: still steering
+    assert not any("target not received" in t for t in bench.texts(mark))
+    assert bench.fc.world.state.prop > 0.3
+    bench.run(1.0)  # now more than 3 s without a new target
+    assert any("target not received last 3secs, stopping" in t for t in bench.texts(mark))
+    bench.run(3.0)
     assert bench.fc.world.state.prop < 0.05
+
+
+def test_guided_attitude_thrust_is_a_fraction_of_the_default_speed(bench):
+    """ArduPilot Rover: target speed = thrust * WP_SPEED (CRUISE_SPEED when 0), held by the speed controller."""
+    bench.arm(Mode.GUIDED)
+    cruise = bench.fc.params["CRUISE_SPEED"]
+    for _ in range(60):
+        bench.deliver(_attitude_target(0.0, 0.5))
+        bench.run(0.5)
+    assert bench.fc.measurement.ground_speed_m_s == pytest.approx(0.5 * cruise, rel=0.1)
 
 
 def test_guided_position_target_drives_to_the_point(bench):
@@ -596,10 +610,15 @@ def test_truth_stream_is_off_by_default_and_reports_the_true_disturbance(tmp_pat
     bench = Bench(tmp_path, truth_hz=2.0, config=("environment.current_speed_m_s=0.3", "environment.wind_speed_m_s=5"))
     bench.run(5.0)
     values = bench.of_type("NAMED_VALUE_FLOAT")
-    assert [v.name for v in values[:3]] == ["SIM_D", "SIM_CUR_N", "SIM_CUR_E"] and abs(len(values) - 30) <= 3
-    assert values[-2].value == pytest.approx(bench.fc.world.environment.current_ne()[0], abs=1e-3)
-    assert math.hypot(values[-2].value, values[-1].value) == pytest.approx(0.3, abs=1e-3)
-    assert values[-3].value == pytest.approx(bench.fc.world.yaw_disturbance_rad_s2(), abs=0.05)
+    names = ["SIM_D", "SIM_CUR_N", "SIM_CUR_E", "SIM_N", "SIM_E"]
+    assert [v.name for v in values[:5]] == names and abs(len(values) - 50) <= 5
+    latest = {v.name: v.value for v in values}
+    assert latest["SIM_CUR_N"] == pytest.approx(bench.fc.world.environment.current_ne()[0], abs=1e-3)
+    assert math.hypot(latest["SIM_CUR_N"], latest["SIM_CUR_E"]) == pytest.approx(0.3, abs=1e-3)
+    assert latest["SIM_D"] == pytest.approx(bench.fc.world.yaw_disturbance_rad_s2(), abs=0.05)
+    state = bench.fc.world.state  # the true position, whatever the sensors' noise
+    assert (latest["SIM_N"], latest["SIM_E"]) == (pytest.approx(state.north_m, abs=0.2),
+                                                  pytest.approx(state.east_m, abs=0.2))  # fmt: skip
 
 
 def test_timestamps_are_simulated_time(bench):
@@ -717,6 +736,20 @@ def test_gcs_failsafe_reset_by_rc_override_from_the_gcs_id(tmp_path):
         bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1500, 0, 1500, 0, 0, 0, 0, 0))
         bench.fc.tick()
     assert bench.fc.mode is Mode.GUIDED
+
+
+def test_gcs_failsafe_acts_in_manual_and_clears_rc_overrides(tmp_path):
+    """Rover's failsafe_trigger acts in every mode but RTL and HOLD, and clears the RC overrides."""
+    bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=2, FS_ACTION=2)
+    _heartbeat(bench)
+    bench.arm(Mode.MANUAL)
+    bench.deliver(M.MAVLink_rc_channels_override_message(1, 1, 1900, 0, 1700, 0, 0, 0, 0, 0))
+    bench.run(0.5)
+    assert bench.fc.rc.throttle > 0.3
+    bench.wall.now += 2.5  # neither heartbeat nor override from the GCS id since
+    bench.fc.tick()
+    assert bench.fc.mode is Mode.HOLD and bench.fc.failsafe_active
+    assert (bench.fc.rc.steering, bench.fc.rc.throttle) == (0.0, 0.0)
 
 
 def test_gcs_failsafe_disabled_or_disarmed_does_nothing(tmp_path):
