@@ -5,6 +5,9 @@ By default, like SITL, it serves the shore on ``udpin:127.0.0.1:14550`` and the 
 is answering; SIGINT/SIGTERM stop it cleanly. Bad arguments give one ``usv-sim: error: ...`` line and exit 2; a
 link that cannot be opened exits 1; an exception in the physics or the navigator stops the run with a STATUSTEXT
 and an error line saying when and in which mode, then its traceback, and exit 3.
+
+``python -m sim campaign SPEC.toml --out DIR ...`` runs a campaign of many closed-loop runs instead
+(``sim.campaign.cli``).
 """
 
 from __future__ import annotations
@@ -167,6 +170,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["campaign"]:  # ``python -m sim campaign SPEC --out DIR``: many runs (sim.campaign)
+        from sim.campaign.cli import main as campaign_main
+
+        return campaign_main(args[1:])
     try:
         return _main(argv)
     except UsageError as exc:

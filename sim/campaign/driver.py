@@ -1,0 +1,209 @@
+"""Executing a campaign: serially in this process, or one Ray task per run, with resume and a progress bar.
+
+Both executors write every finished run to the journal as it comes back (``sim.campaign.results``), so a
+campaign stopped at any point and started again with the same spec and ``--out`` does only the runs not yet
+recorded: every run exactly once. On Ray, at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted at a
+time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
+order). A task that Ray itself loses (its worker died, after Ray's retries) is recorded as a failed run with the
+error, like a run whose code raised.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from sim.campaign.results import (
+    Journal,
+    ordered_rows,
+    prepare_out,
+    read_journal,
+    write_plots,
+    write_rows,
+    write_summary,
+)
+from sim.campaign.run import execute, failed_row
+from sim.campaign.spec import CampaignSpec, RunSpec
+
+IN_FLIGHT_PER_CPU = 4
+RAY_INSTALL_HINT = "pip install 'usv-mpc[campaign]' (or: pip install ray pyarrow)"
+LOCAL_NODE = "local"
+
+
+class RayMissing(RuntimeError):
+    """Ray is not installed; the message says how to install it."""
+
+
+class Progress:
+    """Runs done, failed, rate and time left, on one line (redrawn on a terminal, a line every few seconds else)."""
+
+    def __init__(self, total: int, already: int, stream: TextIO | None, *, interval_s: float = 5.0) -> None:
+        self.total, self.already, self.stream = total, already, stream
+        self.done = self.failed = 0
+        self.started = time.monotonic()
+        self._last = -math.inf
+        self._interval = interval_s
+        self._tty = bool(stream is not None and hasattr(stream, "isatty") and stream.isatty())
+
+    def line(self) -> str:
+        count = self.already + self.done
+        elapsed = time.monotonic() - self.started
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        left = (self.total - count) / rate if rate > 0 else math.inf
+        width = 24
+        filled = int(width * count / self.total) if self.total else width
+        eta = "--:--" if not math.isfinite(left) else f"{int(left // 60):d}:{int(left % 60):02d}"
+        failed = f", {self.failed} failed" if self.failed else ""
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {count}/{self.total} runs{failed}, "
+                f"{rate * 60:.0f} runs/min, {eta} left")  # fmt: skip
+
+    def update(self, ok: bool) -> None:
+        self.done += 1
+        self.failed += 0 if ok else 1
+        self._draw(final=False)
+
+    def _draw(self, final: bool) -> None:
+        if self.stream is None:
+            return
+        now = time.monotonic()
+        if self._tty:
+            self.stream.write("\r" + self.line() + ("\n" if final else ""))
+        elif final or now - self._last >= self._interval:
+            self.stream.write(self.line() + "\n")
+        else:
+            return
+        self._last = now
+        self.stream.flush()
+
+    def finish(self) -> None:
+        self._draw(final=True)
+
+
+@dataclass(frozen=True)
+class CampaignReport:
+    """What a call of ``run_campaign`` did."""
+
+    total: int
+    skipped: int  # already in the journal (resumed)
+    ran: int
+    failed: int  # of all recorded runs
+    wall_s: float
+    nodes: tuple[str, ...]  # nodes that ran this call's runs
+    files: tuple[Path, ...]
+
+
+def _serial(pending: Sequence[RunSpec], record: Callable[[dict[str, Any], str, float], None]) -> None:
+    for run in pending:
+        started = time.perf_counter()
+        row = execute(run)
+        record(row, LOCAL_NODE, time.perf_counter() - started)
+
+
+def _task(run: RunSpec) -> tuple[dict[str, Any], str, float]:
+    """Body of one Ray task: the run, the id of the node that ran it and the run's wall time."""
+    import ray
+
+    started = time.perf_counter()
+    row = execute(run)
+    return row, ray.get_runtime_context().get_node_id(), time.perf_counter() - started
+
+
+def import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise RayMissing(f"Ray is not installed: {RAY_INSTALL_HINT}; or run without Ray: --serial") from None
+    return ray
+
+
+def init_ray(address: str | None, num_cpus: int | None) -> Any:
+    """``ray.init`` on the local cores (``num_cpus``, default all), or joining the cluster at ``address``."""
+    ray = import_ray()
+    if address:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+    return ray
+
+
+def _ray(pending: Sequence[RunSpec], record: Callable[[dict[str, Any], str, float], None], ray: Any) -> None:
+    remote = ray.remote(num_cpus=1, max_retries=2)(_task)
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    window = IN_FLIGHT_PER_CPU * cpus
+    queue = list(pending)
+    queue.reverse()  # pop() from the end submits in campaign order
+    in_flight: dict[Any, RunSpec] = {}
+    while queue or in_flight:  # bounded: every pass submits or takes back at least one task, or waits 1 s
+        while queue and len(in_flight) < window:
+            run = queue.pop()
+            in_flight[remote.remote(run)] = run
+        ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=1.0)
+        for ref in ready:
+            run = in_flight.pop(ref)
+            try:
+                row, node, wall = ray.get(ref)
+            except Exception as exc:  # the task was lost (worker died after Ray's retries): record it failed
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                row, node, wall = failed_row(run, f"Ray lost the task: {type(exc).__name__}: {first}"), "?", math.nan
+            record(row, node, wall)
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out: Path,
+    *,
+    use_ray: bool = True,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    fmt: str = "parquet",
+    plots: bool = True,
+    progress: TextIO | None = sys.stderr,
+    ray_module: Any = None,
+) -> CampaignReport:
+    """Run every run of ``spec`` not yet recorded in ``out``, then write rows, summary and plots.
+
+    ``ray_module``: an already initialised ``ray`` (benchmarks reuse one cluster); else ``init_ray`` is called
+    (and ``ray.shutdown`` at the end) when ``use_ray``.
+    """
+    prepare_out(out, spec)
+    done = read_journal(out)
+    pending = [r for r in spec.runs if r.run_id not in done]
+    bar = Progress(len(spec.runs), len(spec.runs) - len(pending), progress)
+    nodes: set[str] = set()
+    journal = Journal(out)
+
+    def record(row: dict[str, Any], node: str, wall: float) -> None:
+        journal.write(row, node, wall)
+        nodes.add(node)
+        bar.update(row["status"] == "ok")
+
+    started = time.monotonic()
+    own_ray = False
+    try:
+        if not pending:
+            pass
+        elif use_ray:
+            ray = ray_module
+            if ray is None:
+                ray, own_ray = init_ray(address, num_cpus), True
+            _ray(pending, record, ray)
+        else:
+            _serial(pending, record)
+    finally:
+        journal.close()
+        bar.finish()
+        if own_ray:
+            ray.shutdown()
+    wall = time.monotonic() - started
+    rows = ordered_rows(spec, read_journal(out))
+    files = [write_rows(out, rows, fmt), write_summary(out, spec, rows)]
+    if plots and rows:
+        files += write_plots(out, spec, rows)
+    failed = sum(1 for r in rows if r["status"] != "ok")
+    return CampaignReport(len(spec.runs), len(spec.runs) - len(pending), len(pending), failed, wall,
+                          tuple(sorted(nodes)), tuple(files))  # fmt: skip

@@ -1,0 +1,119 @@
+"""The pure run function: one ``RunSpec`` -> one result row (a flat dict of plain values).
+
+``execute`` never raises for a problem of the run itself: it returns a row with ``status = "failed"``, the error
+and the seed, so a campaign records it and goes on. In-process (``run_in_process``) the boat (``sim.world``: the
+Nomoto or 3-DOF model in its seeded sea, with its sensors) is stepped directly by the controller from
+``sim.campaign.controllers``, no MAVLink: the same spec row and seed give bit-identical numbers on any worker.
+At SITL fidelity (``sim.campaign.sitl``) the simulator runs as a process over MAVLink at a speed-up.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import traceback
+from typing import Any
+
+import numpy as np
+
+from autopilot.nomoto import NomotoModel
+from autopilot.path import WaypointPath
+from sim.campaign.controllers import BoatContext, build_steering
+from sim.campaign.metrics import METRIC_COLUMNS, score
+from sim.campaign.spec import SEA_KEYS, RunSpec
+from sim.config import SimConfig, load_config, with_overrides
+from sim.vessel import ActuatorCommand, VesselState
+from sim.world import World
+from usvcore.geo import LocalFrame
+
+_DURATION_MARGIN_S = 60.0
+
+
+@functools.lru_cache(maxsize=1)
+def _base_config() -> SimConfig:
+    return load_config()
+
+
+def sim_config(run: RunSpec) -> SimConfig:
+    """The simulator configuration of a run: ``sim/default.toml`` with the run's boat, sea, seed and home."""
+    sections: dict[str, dict[str, Any]] = {"environment": {}, "sensors": {}}
+    for key, value in run.sea:
+        section = SEA_KEYS[key][0]
+        if section in sections:
+            sections[section][key] = value
+    lat, lon = run.mission.home
+    return with_overrides(_base_config(), vessel={"model": run.boat}, environment=sections["environment"],
+                          sensors=sections["sensors"], seed=run.seed, home_lat_deg=lat,
+                          home_lon_deg=lon)  # fmt: skip
+
+
+def mission_path(run: RunSpec) -> WaypointPath:
+    """The mission's path from home, in the simulator's North-East frame around home."""
+    return WaypointPath.from_mission(run.mission.items, LocalFrame(*run.mission.home), include_home=True)
+
+
+def max_duration_s(run: RunSpec, path: WaypointPath, cruise_m_s: float) -> float:
+    """The run's simulated-time limit: the spec's, else twice the path at cruise speed plus a minute."""
+    if run.max_duration_s is not None:
+        return run.max_duration_s
+    return 2.0 * path.length_m / cruise_m_s + _DURATION_MARGIN_S
+
+
+def controller_model(run: RunSpec, config: SimConfig) -> NomotoModel:
+    """The controllers' Nomoto model: the boat's nominal K, T at cruise speed, times the run's mismatch factors."""
+    v = config.vessel
+    return NomotoModel(K=v.K_1_s * run.sea_value("K_factor", 1.0), T=v.T_s * run.sea_value("T_factor", 1.0),
+                       U=v.cruise_speed_m_s)  # fmt: skip
+
+
+def run_in_process(run: RunSpec) -> dict[str, Any]:
+    """Fly the run's mission in-process and score the true trajectory (``sim.campaign.metrics``)."""
+    config = sim_config(run)
+    path = mission_path(run)
+    waypoints = np.array([(w.north_m, w.east_m) for w in path.waypoints])
+    first = path.segments[0] if path.segments else None
+    heading = first.tangent_rad if first is not None else 0.0
+    world = World(config)
+    throttle = world.model.steady_throttle(config.vessel.cruise_speed_m_s)
+    world.set_state(VesselState(heading_rad=heading, u_m_s=config.vessel.cruise_speed_m_s, prop=throttle))
+    ctx = BoatContext(path=path, mission_items=run.mission.items, frame=world.frame,
+                      model=controller_model(run, config), cruise_throttle=throttle,
+                      rudder_limit_rad=config.vessel.rudder_limit_rad)  # fmt: skip
+    steering = build_steering(run.controller, ctx)
+    dt = steering.control_dt_s
+    steps = math.ceil(max_duration_s(run, path, config.vessel.cruise_speed_m_s) / dt)
+    times, positions, rudders = [], [], []
+    completed = False
+    for _ in range(steps + 1):  # bounded by the duration limit
+        meas = world.measure()
+        decision = steering.steer(meas)
+        s = world.state
+        times.append(world.time_s)
+        positions.append((s.north_m, s.east_m))
+        rudders.append(s.rudder_rad)
+        if decision.finished:
+            completed = True
+            break
+        world.step(ActuatorCommand(decision.rudder_rad, decision.throttle), dt)
+    return score(np.array(times), np.array(positions), np.array(rudders), waypoints, completed=completed,
+                 corner_radius_m=run.corner_radius_m, settle_band_m=run.settle_band_m)  # fmt: skip
+
+
+def failed_row(run: RunSpec, error: str) -> dict[str, Any]:
+    """The row of a run that did not finish: what was run (with its seed), the error, no metrics."""
+    return {**run.describe(), "status": "failed", "error": error, **dict.fromkeys(METRIC_COLUMNS, math.nan)}
+
+
+def execute(run: RunSpec) -> dict[str, Any]:
+    """Run one spec row; a failure becomes a ``status = "failed"`` row naming the error (never raises)."""
+    try:
+        if run.fidelity == "sitl":
+            from sim.campaign.sitl import run_sitl
+
+            metrics = run_sitl(run)
+        else:
+            metrics = run_in_process(run)
+    except Exception as exc:  # every failure of one run is recorded, not raised
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return failed_row(run, f"{type(exc).__name__}: {exc} (at {where.filename.rsplit('/', 1)[-1]}:{where.lineno})")
+    return {**run.describe(), "status": "ok", "error": "", **metrics}
