@@ -26,11 +26,14 @@ def polyline_distances(points: np.ndarray, waypoints: np.ndarray) -> tuple[np.nd
     """Distance of every point (K, 2) to the polyline through ``waypoints`` (M, 2), and the nearest leg's index."""
     a, b = waypoints[:-1], waypoints[1:]
     ab = b - a  # (L, 2)
-    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-    ap = points[:, None, :] - a[None, :, :]  # (K, L, 2)
-    s = np.clip(np.einsum("kli,li->kl", ap, ab) / length2, 0.0, 1.0)
-    nearest = a[None, :, :] + s[..., None] * ab[None, :, :]
-    dist = np.linalg.norm(points[:, None, :] - nearest, axis=2)  # (K, L)
+    # element-wise products only (no einsum or BLAS, whose rounding may depend on memory alignment or threads):
+    # the same trajectory gives bit-identical metrics in any process
+    length2 = np.maximum(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-12)
+    dn = points[:, None, 0] - a[None, :, 0]  # (K, L)
+    de = points[:, None, 1] - a[None, :, 1]
+    s = np.clip((dn * ab[None, :, 0] + de * ab[None, :, 1]) / length2, 0.0, 1.0)
+    rn, re = dn - s * ab[None, :, 0], de - s * ab[None, :, 1]
+    dist = np.sqrt(rn * rn + re * re)  # (K, L)
     leg = np.argmin(dist, axis=1)
     return dist[np.arange(len(points)), leg], leg
 
@@ -74,7 +77,9 @@ def score(
     xte, leg = polyline_distances(north_east, waypoints)
     inner = waypoints[1:-1]
     if inner.size:
-        near = np.linalg.norm(north_east[:, None, :] - inner[None, :, :], axis=2).min(axis=1)
+        dn = north_east[:, None, 0] - inner[None, :, 0]
+        de = north_east[:, None, 1] - inner[None, :, 1]
+        near = np.sqrt(dn * dn + de * de).min(axis=1)
         corner = near <= corner_radius_m
     else:
         corner = np.zeros(len(xte), dtype=bool)
