@@ -127,7 +127,8 @@ def init_ray(address: str | None, num_cpus: int | None) -> Any:
     if address:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     else:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        # "local": always a new cluster of this machine's cores, never one a file in /tmp/ray points at
+        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
     return ray
 
 

@@ -1,0 +1,283 @@
+"""Campaigns (sim.campaign): spec checks, bit-identical serial vs Ray (local and a real two-node cluster), resume
+after a kill, failed runs kept, SITL fidelity against in-process.
+
+Ray runs inside a loopback-only network namespace (``sim.campaign.loopback``; DESIGN.md "Ray on these machines"):
+CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.campaign.driver import run_campaign
+from sim.campaign.loopback import loopback_command, loopback_missing
+from sim.campaign.metrics import polyline_distances, score
+from sim.campaign.results import JOURNAL, read_journal
+from sim.campaign.run import execute
+from sim.campaign.spec import CampaignSpec, SpecError, load_spec
+from sim.process import wait_until
+
+REPO = Path(__file__).resolve().parents[2]
+CLUSTER_HELPER = Path(__file__).with_name("campaign_cluster.py")
+
+#: 24 short in-process runs: 4 controllers x 2 currents x 3 seeds, a gusty wind from a direction drawn per seed
+SMALL = """
+[campaign]
+name = "small"
+seeds = 3
+controllers = ["mpc-recommended", "mpc-paper", "los-pid", "auto"]
+max_duration_s = 120
+
+[[mission]]
+name = "short"
+lawnmower = { legs = 2, length_m = 30.0, spacing_m = 20.0 }
+
+[sea]
+current_speed_m_s = [0.0, 0.3]
+wind_speed_m_s = 5.0
+gust_std_m_s = 1.0
+wind_from_deg = { uniform = [0.0, 360.0] }
+gps_noise_m = 0.2
+heading_noise_deg = 0.5
+"""
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+
+
+def _in_loopback(argv: list[str], timeout_s: float) -> subprocess.CompletedProcess:
+    missing = loopback_missing()
+    assert missing is None, f"Ray tests need a loopback-only namespace: {missing}"
+    return subprocess.run(loopback_command(argv), stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=timeout_s, env=_env(), cwd=REPO)  # fmt: skip
+
+
+def _campaign_cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "sim", "campaign", *args]
+
+
+def _rows(out: Path) -> dict[str, str]:
+    """Journal rows by run id, as canonical JSON (compares NaN and inf too, bit for bit via repr)."""
+    return {k: json.dumps(e["row"], sort_keys=True) for k, e in read_journal(out).items()}
+
+
+@pytest.fixture(scope="module")
+def small_spec(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+@pytest.fixture(scope="module")
+def serial(small_spec, tmp_path_factory) -> tuple[CampaignSpec, dict[str, str]]:
+    spec = load_spec(small_spec)
+    out = tmp_path_factory.mktemp("serial")
+    report = run_campaign(spec, out, use_ray=False, fmt="csv", plots=False, progress=None)
+    assert report.ran == len(spec.runs) == 24 and report.failed == 0
+    return spec, _rows(out)
+
+
+def test_serial_campaign_rows_make_sense(serial):
+    spec, rows = serial
+    parsed = {k: json.loads(v) for k, v in rows.items()}
+    assert set(parsed) == {r.run_id for r in spec.runs}
+    # every controller of a seed and grid point met the same drawn sea; other seeds drew other winds
+    winds = collections.defaultdict(set)
+    for row in parsed.values():
+        winds[(row["seed"], row["sea_index"])].add(row["wind_from_deg"])
+    assert all(len(v) == 1 for v in winds.values())
+    assert len({next(iter(v)) for v in winds.values()}) == 6
+    recommended = [r for r in parsed.values() if r["controller"] == "mpc-recommended"]
+    assert all(r["completed"] for r in recommended)
+    assert all(0.0 < r["xte_rms_straight_m"] < 2.0 for r in recommended)
+
+
+def test_ray_gives_bit_identical_results_to_serial(serial, small_spec, tmp_path):
+    spec, expected = serial
+    out = tmp_path / "ray"
+    done = _in_loopback(_campaign_cli(str(small_spec), "--out", str(out), "--num-cpus", "2"), timeout_s=240)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "24 runs (0 already done, 24 run now, 0 failed)" in done.stdout
+    assert "24/24 runs" in done.stderr  # the progress bar
+    assert _rows(out) == expected
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["run_id"] for r in table] == [r.run_id for r in spec.runs]  # campaign order, whatever came back first
+    for row in table:
+        want = json.loads(expected[row["run_id"]])
+        assert json.dumps(row, sort_keys=True) == json.dumps(want, sort_keys=True)
+    summary = (out / "summary.md").read_text()
+    assert "| current_speed_m_s=0.3 | mpc-recommended | 3 | 3/3 |" in summary
+
+
+def test_two_node_ray_cluster_runs_tasks_on_both_nodes(serial, small_spec, tmp_path):
+    _spec, expected = serial
+    out = tmp_path / "cluster"
+    done = _in_loopback([sys.executable, str(CLUSTER_HELPER), str(small_spec), str(out)], timeout_s=400)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert len(result["nodes"]) == 2, result
+    assert result.get("exit") == 0, result
+    assert result["stopped"] == [True, True]
+    used = collections.Counter(e["node"] for e in read_journal(out).values())
+    assert set(used) == set(result["nodes"]), used  # tasks ran on both nodes
+    assert _rows(out) == expected  # and gave the same numbers as in this process
+
+
+def test_killed_campaign_resumes_with_every_run_exactly_once(serial, small_spec, tmp_path):
+    spec, expected = serial
+    out = tmp_path / "resumed"
+    first = subprocess.Popen(_campaign_cli(str(small_spec), "--out", str(out), "--serial", "--quiet"),
+                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             env=_env(), cwd=REPO, start_new_session=True)  # fmt: skip
+    journal = out / JOURNAL
+
+    def lines() -> int:
+        return journal.read_bytes().count(b"\n") if journal.exists() else 0
+
+    try:
+        assert wait_until(lambda: lines() >= 4 or first.poll() is not None, timeout_s=120)
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait(30)
+    recorded = lines()
+    assert 4 <= recorded < len(spec.runs), f"{recorded} runs were recorded before the kill"
+    with journal.open("a") as f:  # what a kill in the middle of a write leaves
+        f.write('{"row": {"run_id": "short/nomoto/sea001/auto/seed3", "xte')
+    done = _in_loopback(_campaign_cli(str(small_spec), "--out", str(out), "--num-cpus", "2", "--no-plots"),
+                        timeout_s=240)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"({recorded} already done, {len(spec.runs) - recorded} run now, 0 failed)" in done.stdout
+    ids = [json.loads(line)["row"]["run_id"] for line in journal.read_text().splitlines()]
+    assert collections.Counter(ids) == collections.Counter(r.run_id for r in spec.runs)  # each exactly once
+    assert _rows(out) == expected
+
+
+def test_a_failed_run_is_recorded_with_its_error_and_seed(small_spec, tmp_path):
+    spec = load_spec(small_spec)
+    broken = dataclasses.replace(spec.runs[1], run_id="broken", controller="no-such-controller")
+    campaign = dataclasses.replace(spec, runs=(spec.runs[0], broken))
+    report = run_campaign(campaign, tmp_path, use_ray=False, fmt="csv", plots=False, progress=None)
+    assert (report.ran, report.failed) == (2, 1)
+    row = read_journal(tmp_path)["broken"]["row"]
+    assert row["status"] == "failed" and row["seed"] == broken.seed
+    assert row["error"].startswith("KeyError: 'no-such-controller'")
+    assert math.isnan(row["xte_rms_straight_m"])
+    assert "`broken` (seed 1): KeyError" in (tmp_path / "summary.md").read_text()
+    assert "broken" in (tmp_path / "results.csv").read_text()
+
+
+def test_sitl_fidelity_flies_the_auto_follower_like_in_process(tmp_path):
+    path = tmp_path / "sitl.toml"
+    path.write_text(textwrap.dedent("""
+        [campaign]
+        seeds = [4]
+        controllers = ["auto"]
+        sitl_speedup = 20
+        [[mission]]
+        name = "short"
+        lawnmower = { legs = 2, length_m = 30.0, spacing_m = 20.0 }
+        [sea]
+        current_speed_m_s = 0.2
+    """))
+    sitl = execute(load_spec(path, "sitl").runs[0])
+    local = execute(load_spec(path).runs[0])
+    assert sitl["status"] == "ok", sitl["error"]
+    assert sitl["completed"] and local["completed"]
+    assert abs(sitl["sim_time_s"] - local["sim_time_s"]) < 5.0  # measured: within 1 s
+    for key in ("xte_rms_straight_m", "xte_max_straight_m", "xte_max_corner_m"):
+        assert abs(sitl[key] - local[key]) < 0.15 * local[key] + 0.1, (key, sitl[key], local[key])
+
+
+#: (text in SMALL, its replacement, what the error must say)
+BAD_SPECS = [
+    ('controllers = ["mpc-recommended", "mpc-paper", "los-pid", "auto"]', 'controllers = ["mpc-magic"]',
+     "campaign.controllers names unknown 'mpc-magic'"),
+    ("wind_speed_m_s = 5.0", "wave_height_m = -0.5", "sea.wave_height_m = -0.5 is out of range: allowed [0, 5] m"),
+    ("current_speed_m_s = [0.0, 0.3]", "current_speed_m_s = []", "sea.current_speed_m_s = [] is an empty grid"),
+    ("wind_speed_m_s = 5.0", "wave_hieght_m = 0.1", "unknown key sea.'wave_hieght_m' (did you mean 'wave_height_m'?)"),
+    ("wind_from_deg = { uniform = [0.0, 360.0] }", "wind_from_deg = { uniform = [10, 5] }",
+     "sea.wind_from_deg.uniform = [10, 5]: the upper bound is below the lower"),
+    ("wind_speed_m_s = 5.0", "K_factor = [1.0, 0.0]", "sea.K_factor[1] = 0.0 is out of range: allowed [0.1, 10] -"),
+    ("seeds = 3", "seeds = 0", "campaign.seeds = 0 must be a count in [1, 100000]"),
+    ("seeds = 3", "seeds = [1, 1]", "campaign.seeds = [1, 1] repeats a seed"),
+    ("seeds = 3", 'seeds = 3\nboats = ["catamaran"]', "campaign.boats names unknown 'catamaran'"),
+    ("seeds = 3", "seeds = 3\nspeed = 3", "unknown key campaign.'speed'"),
+    ("[sea]", '[[mission]]\nfile = "nowhere.plan"\n\n[sea]', "mission[1].file = 'nowhere.plan': "),
+    ("[sea]", "[[mission]]\nlawnmower = { legs = 0 }\n\n[sea]",
+     "mission[1].lawnmower.legs = 0 is out of range: allowed [1, 100]"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("old", "new", "message"), BAD_SPECS)
+def test_a_bad_spec_is_refused_naming_the_key(tmp_path, old, new, message):
+    assert old in SMALL
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL.replace(old, new, 1))
+    with pytest.raises(SpecError) as info:
+        load_spec(path)
+    assert str(info.value).startswith(f"{path}: ")
+    assert message in str(info.value)
+
+
+def test_mpc_is_refused_at_sitl_fidelity_and_the_cli_says_why(small_spec, tmp_path, capsys):
+    from sim.__main__ import main
+
+    with pytest.raises(SpecError, match="names 'mpc-recommended': cannot run at SITL fidelity: the MPC companion"):
+        load_spec(small_spec, "sitl")
+    assert main(["campaign", str(small_spec), "--out", str(tmp_path), "--fidelity", "sitl"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usv-sim campaign: error: ") and "only 'auto' flies over MAVLink" in err
+    assert main(["campaign", str(small_spec)]) == 2
+    assert "the following arguments are required: --out" in capsys.readouterr().err
+
+
+def test_a_changed_spec_does_not_mix_into_an_old_output(small_spec, tmp_path, capsys):
+    from sim.campaign.cli import main
+
+    one = tmp_path / "one.toml"
+    one.write_text(SMALL.replace("seeds = 3", "seeds = [5]").replace('"mpc-paper", ', ""))
+    assert main([str(one), "--out", str(tmp_path / "out"), "--serial", "--quiet", "--no-plots"]) == 0
+    assert main([str(small_spec), "--out", str(tmp_path / "out"), "--serial", "--quiet"]) == 2
+    assert "holds another campaign ('small', 6 runs, fidelity in-process)" in capsys.readouterr().err
+
+
+def test_without_ray_the_command_says_how_to_install_it(small_spec, tmp_path):
+    code = ("import sys; sys.modules['ray'] = None; from sim.__main__ import main; "
+            f"sys.exit(main(['campaign', {str(small_spec)!r}, '--out', {str(tmp_path)!r}, '--format', 'csv']))")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=_env())
+    assert done.returncode == 2
+    assert "Ray is not installed: pip install 'usv-mpc[campaign]'" in done.stderr
+    assert "--serial" in done.stderr
+
+
+def test_cross_track_metrics_on_a_known_trajectory():
+    waypoints = np.array([[0.0, 0.0], [50.0, 0.0], [50.0, 40.0]])
+    points = np.array([[10.0, 1.0], [25.0, -2.0], [60.0, 20.0], [49.0, 39.0], [55.0, -5.0]])
+    dist, leg = polyline_distances(points, waypoints)
+    np.testing.assert_allclose(dist, [1.0, 2.0, 10.0, 1.0, math.hypot(5.0, 5.0)])
+    assert list(leg) == [0, 0, 1, 1, 0]
+    t = np.arange(8) * 1.0
+    track = np.array([[0.0, 0.0], [10.0, 0.2], [20.0, 3.0], [30.0, 0.1], [49.0, 4.0], [50.0, 15.0], [50.3, 25.0],
+                      [50.1, 35.0]])  # fmt: skip
+    m = score(t, track, np.radians([0.0, 10.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0]), waypoints, completed=True,
+              corner_radius_m=5.0, settle_band_m=0.5)  # fmt: skip
+    straight = np.array([0.0, 0.2, 3.0, 0.1, 0.0, 0.3, 0.1])  # every sample but the one at the corner
+    assert m["xte_rms_straight_m"] == pytest.approx(math.sqrt(np.mean(straight**2)))
+    assert m["xte_max_straight_m"] == 3.0 and m["xte_max_corner_m"] == pytest.approx(1.0)
+    assert m["settling_mean_s"] == 0.0  # the leg after the corner stays within 0.5 m
+    assert m["rudder_travel_deg_s"] == pytest.approx(60.0 / 7.0)
