@@ -92,6 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr, flush=True)  # fmt: skip
         return EXIT_INTERRUPTED
     print(f"{PROG}: {report.total} runs ({report.skipped} already done, {report.ran} run now, {report.failed} "
-          f"failed) in {report.wall_s:.1f} s on {len(report.nodes)} node(s); results: "
+          f"failed) in {report.wall_s:.1f} s (+{report.startup_s:.1f} s starting Ray) on {len(report.nodes)} node(s); "
+          f"results: "
           f"{', '.join(str(f) for f in report.files)}", flush=True)  # fmt: skip
     return 0

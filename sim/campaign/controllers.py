@@ -27,7 +27,7 @@ from autopilot.closed_loop import LosPidPilot, MpcPilot
 from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, WaypointPath
-from sim.navigator import NavParams, Navigator
+from sim.navigator import Navigator, NavParams
 from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement
 
@@ -151,7 +151,8 @@ def check_fidelity(name: str, fidelity: str) -> str | None:
     """None if controller ``name`` can run at ``fidelity``, else the reason it cannot."""
     if fidelity == "sitl" and not CONTROLLERS[name].sitl:
         return ("cannot run at SITL fidelity: the MPC companion process (python -m autopilot run) is not "
-                "available in this version; only 'auto' flies over MAVLink. Use --fidelity in-process for it")  # fmt: skip
+                "available in this version; only 'auto' flies over MAVLink. "
+                "Use --fidelity in-process for it")  # fmt: skip
     return None
 
 

@@ -92,7 +92,8 @@ class CampaignReport:
     skipped: int  # already in the journal (resumed)
     ran: int
     failed: int  # of all recorded runs
-    wall_s: float
+    wall_s: float  # running the runs (after Ray started)
+    startup_s: float  # starting or joining Ray (0 serially)
     nodes: tuple[str, ...]  # nodes that ran this call's runs
     files: tuple[Path, ...]
 
@@ -184,6 +185,7 @@ def run_campaign(
         bar.update(row["status"] == "ok")
 
     started = time.monotonic()
+    startup = 0.0
     own_ray = False
     try:
         if not pending:
@@ -192,6 +194,8 @@ def run_campaign(
             ray = ray_module
             if ray is None:
                 ray, own_ray = init_ray(address, num_cpus), True
+            startup = time.monotonic() - started
+            bar.started = started = time.monotonic()
             _ray(pending, record, ray)
         else:
             _serial(pending, record)
@@ -206,5 +210,5 @@ def run_campaign(
     if plots and rows:
         files += write_plots(out, spec, rows)
     failed = sum(1 for r in rows if r["status"] != "ok")
-    return CampaignReport(len(spec.runs), len(spec.runs) - len(pending), len(pending), failed, wall,
+    return CampaignReport(len(spec.runs), len(spec.runs) - len(pending), len(pending), failed, wall, startup,
                           tuple(sorted(nodes)), tuple(files))  # fmt: skip

@@ -42,9 +42,9 @@ def sim_config(run: RunSpec) -> SimConfig:
         if section in sections:
             sections[section][key] = value
     lat, lon = run.mission.home
+    top: dict[str, Any] = {"seed": run.seed, "home_lat_deg": lat, "home_lon_deg": lon}
     return with_overrides(_base_config(), vessel={"model": run.boat}, environment=sections["environment"],
-                          sensors=sections["sensors"], seed=run.seed, home_lat_deg=lat,
-                          home_lon_deg=lon)  # fmt: skip
+                          sensors=sections["sensors"], **top)  # fmt: skip
 
 
 def mission_path(run: RunSpec) -> WaypointPath:

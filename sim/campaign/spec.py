@@ -428,5 +428,6 @@ def spec_from_dict(tree: Mapping[str, Any], *, where: str, base: Path, fidelity:
                     for controller in controllers:
                         run_id = f"{mission.name}/{boat}/sea{sea_index:03d}/{controller}/seed{seed}"
                         runs.append(RunSpec(run_id, len(runs), name, fidelity, mission, boat, controller, seed,
-                                            sea_index, label, sea_items, max_duration, corner, band, speedup))  # fmt: skip
+                                            sea_index, label, sea_items, max_duration, corner, band,
+                                            speedup))  # fmt: skip
     return CampaignSpec(name, path or Path(where), fidelity, tuple(runs), tuple(a.key for a in axes))

@@ -9,6 +9,7 @@ tail, the node ids the cluster had.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -37,10 +38,8 @@ def start(args: list[str], log: Path) -> subprocess.Popen:
 
 
 def _signal_group(proc: subprocess.Popen, sig: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, sig)
-    except ProcessLookupError:
-        pass
 
 
 def stop(procs: list[subprocess.Popen]) -> None:
@@ -49,10 +48,8 @@ def stop(procs: list[subprocess.Popen]) -> None:
         _signal_group(proc, signal.SIGTERM)
     deadline = time.monotonic() + STOP_TIMEOUT_S
     for proc in procs:
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             proc.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
     for proc in procs:
         _signal_group(proc, signal.SIGKILL)  # anything of the group still left
         proc.wait(STOP_TIMEOUT_S)

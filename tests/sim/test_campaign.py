@@ -257,8 +257,8 @@ def test_a_changed_spec_does_not_mix_into_an_old_output(small_spec, tmp_path, ca
 
 
 def test_without_ray_the_command_says_how_to_install_it(small_spec, tmp_path):
-    code = ("import sys; sys.modules['ray'] = None; from sim.__main__ import main; "
-            f"sys.exit(main(['campaign', {str(small_spec)!r}, '--out', {str(tmp_path)!r}, '--format', 'csv']))")  # fmt: skip
+    argv = ["campaign", str(small_spec), "--out", str(tmp_path), "--format", "csv"]
+    code = f"import sys; sys.modules['ray'] = None; from sim.__main__ import main; sys.exit(main({argv!r}))"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=_env())
     assert done.returncode == 2
     assert "Ray is not installed: pip install 'usv-mpc[campaign]'" in done.stderr
