@@ -22,6 +22,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.campaign.metrics import score
+from sim.campaign.scenario import max_duration_s, mission_path, sim_config
 from sim.campaign.spec import SEA_KEYS, RunSpec
 
 SAMPLE_HZ = 10.0
@@ -64,7 +65,6 @@ def run_sitl(run: RunSpec) -> dict[str, Any]:
     """Fly the run on ``python -m sim`` with its AUTO follower; the metric columns (``sim.campaign.metrics``)."""
     from gcs.connection import Connection
     from gcs.vehicle import Vehicle
-    from sim.campaign.run import max_duration_s, mission_path, sim_config
     from sim.process import free_udp_port, start_sim
 
     if run.controller != "auto":
