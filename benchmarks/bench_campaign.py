@@ -57,15 +57,18 @@ def _serial(spec_path: Path, out: Path, fidelity: str = "in-process") -> float:
     return time.perf_counter() - started
 
 
-def _per_controller_speed(out: Path) -> dict[str, float]:
+def _per_controller_speed(out: Path) -> dict[str, tuple[float, float]]:
+    """Per controller: simulated seconds per wall second and per CPU second of its runs."""
     sim_s: dict[str, float] = defaultdict(float)
     wall_s: dict[str, float] = defaultdict(float)
+    cpu_s: dict[str, float] = defaultdict(float)
     for entry in read_journal(out).values():
         row = entry["row"]
         if row["status"] == "ok":
             sim_s[row["controller"]] += row["sim_time_s"]
             wall_s[row["controller"]] += entry["wall_s"]
-    return {c: sim_s[c] / wall_s[c] for c in sim_s}
+            cpu_s[row["controller"]] += entry["cpu_s"]
+    return {c: (sim_s[c] / wall_s[c], sim_s[c] / cpu_s[c]) for c in sim_s}
 
 
 def _task_overhead(out: Path, wall_s: float, cpus: int) -> float:
@@ -113,7 +116,7 @@ def main() -> None:
     print("\n| fidelity | campaign | runs | serial runs/min | Ray runs/min (all cores) | Ray / serial "
           "| Ray start (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    speeds: dict[str, float] = {}
+    speeds: dict[str, tuple[float, float]] = {}
     overheads: list[tuple[str, float]] = []
     for fidelity, name in (("in-process", "sea_sweep"), ("sitl", "sitl_auto")):
         spec_path = EXAMPLES / f"{name}.toml"
@@ -126,10 +129,10 @@ def main() -> None:
         print(f"| {fidelity} | {name}.toml | {n} | {60 * n / serial_s:.0f} | {60 * n / ray_s:.0f} | "
               f"{serial_s / ray_s:.2f}x | {start_s:.1f} |", flush=True)  # fmt: skip
 
-    print("\nin-process speed of one run (simulated s per wall s of the run, serial, mean over its runs):")
-    print("| controller | x real time |\n| --- | --- |")
-    for controller, x in sorted(speeds.items(), key=lambda kv: -kv[1]):
-        print(f"| {controller} | {x:.0f}x |")
+    print("\nin-process speed of one run (simulated s per wall s and per CPU s of its runs, serial; the CPU column is")
+    print("what one free core gives):\n| controller | x real time (wall) | x real time (CPU) |\n| --- | --- | --- |")
+    for controller, (wall_x, cpu_x) in sorted(speeds.items(), key=lambda kv: -kv[1][1]):
+        print(f"| {controller} | {wall_x:.0f}x | {cpu_x:.0f}x |")
 
     inner = [sys.executable, "-c", "import json, benchmarks.bench_campaign as b; print(json.dumps(b._noop_overhead()))"]
     done = subprocess.run(loopback_command(inner), capture_output=True, text=True, timeout=600, env=_env(), cwd=REPO)

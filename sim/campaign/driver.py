@@ -98,20 +98,28 @@ class CampaignReport:
     files: tuple[Path, ...]
 
 
-def _serial(pending: Sequence[RunSpec], record: Callable[[dict[str, Any], str, float], None]) -> None:
+Record = Callable[[dict[str, Any], str, float, float], None]  # row, node, wall s, CPU s
+
+
+def _timed(run: RunSpec) -> tuple[dict[str, Any], float, float]:
+    """The run's row, wall seconds and CPU seconds of this process."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    row = execute(run)
+    return row, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _serial(pending: Sequence[RunSpec], record: Record) -> None:
     for run in pending:
-        started = time.perf_counter()
-        row = execute(run)
-        record(row, LOCAL_NODE, time.perf_counter() - started)
+        row, wall, cpu = _timed(run)
+        record(row, LOCAL_NODE, wall, cpu)
 
 
-def _task(run: RunSpec) -> tuple[dict[str, Any], str, float]:
-    """Body of one Ray task: the run, the id of the node that ran it and the run's wall time."""
+def _task(run: RunSpec) -> tuple[dict[str, Any], str, float, float]:
+    """Body of one Ray task: the run, the id of the node that ran it, the run's wall and CPU seconds."""
     import ray
 
-    started = time.perf_counter()
-    row = execute(run)
-    return row, ray.get_runtime_context().get_node_id(), time.perf_counter() - started
+    row, wall, cpu = _timed(run)
+    return row, ray.get_runtime_context().get_node_id(), wall, cpu
 
 
 def import_ray() -> Any:
@@ -133,7 +141,7 @@ def init_ray(address: str | None, num_cpus: int | None) -> Any:
     return ray
 
 
-def _ray(pending: Sequence[RunSpec], record: Callable[[dict[str, Any], str, float], None], ray: Any) -> None:
+def _ray(pending: Sequence[RunSpec], record: Record, ray: Any) -> None:
     remote = ray.remote(num_cpus=1, max_retries=2)(_task)
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
     window = IN_FLIGHT_PER_CPU * cpus
@@ -148,11 +156,12 @@ def _ray(pending: Sequence[RunSpec], record: Callable[[dict[str, Any], str, floa
         for ref in ready:
             run = in_flight.pop(ref)
             try:
-                row, node, wall = ray.get(ref)
+                row, node, wall, cpu = ray.get(ref)
             except Exception as exc:  # the task was lost (worker died after Ray's retries): record it failed
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                row, node, wall = failed_row(run, f"Ray lost the task: {type(exc).__name__}: {first}"), "?", math.nan
-            record(row, node, wall)
+                row, node = failed_row(run, f"Ray lost the task: {type(exc).__name__}: {first}"), "?"
+                wall = cpu = math.nan
+            record(row, node, wall, cpu)
 
 
 def run_campaign(
@@ -179,8 +188,8 @@ def run_campaign(
     nodes: set[str] = set()
     journal = Journal(out)
 
-    def record(row: dict[str, Any], node: str, wall: float) -> None:
-        journal.write(row, node, wall)
+    def record(row: dict[str, Any], node: str, wall: float, cpu: float) -> None:
+        journal.write(row, node, wall, cpu)
         nodes.add(node)
         bar.update(row["status"] == "ok")
 

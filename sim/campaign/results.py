@@ -5,9 +5,9 @@ Layout of ``--out DIR``:
 - ``campaign.json``: the campaign's name, fidelity, run count and fingerprint (``CampaignSpec.fingerprint``); a
   directory holding another campaign is refused rather than mixed.
 - ``runs.jsonl``: one JSON line per finished run, appended and flushed as each run comes back: ``{"row": {...},
-  "node": ..., "wall_s": ...}``. ``row`` is what the run function returned (floats written with ``repr``, so they
-  read back bit-identical; NaN and inf as JSON's common extension). A line cut short by a kill is dropped on
-  reading and the run is done again.
+  "node": ..., "wall_s": ..., "cpu_s": ...}`` (the node that ran it, the run's wall and CPU seconds). ``row`` is
+  what the run function returned (floats written with ``repr``, so they read back bit-identical; NaN and inf as
+  JSON's common extension). A line cut short by a kill is dropped on reading and the run is done again.
 - ``results.parquet`` (or ``results.csv``): every row in campaign order, written at the end.
 - ``summary.md``: per controller and sea state, mean over seeds of each metric, completion and failures.
 - ``xte_boxplot.png``: cross-track error on straight legs per controller, one panel per sea state;
@@ -94,8 +94,8 @@ class Journal:
                     f.truncate(keep)
         self._file: TextIO = path.open("a", encoding="utf-8")
 
-    def write(self, row: dict[str, Any], node: str, wall_s: float) -> None:
-        self._file.write(json.dumps({"row": row, "node": node, "wall_s": wall_s}) + "\n")
+    def write(self, row: dict[str, Any], node: str, wall_s: float, cpu_s: float) -> None:
+        self._file.write(json.dumps({"row": row, "node": node, "wall_s": wall_s, "cpu_s": cpu_s}) + "\n")
         self._file.flush()
         os.fsync(self._file.fileno())
 
