@@ -281,3 +281,13 @@ def test_cross_track_metrics_on_a_known_trajectory():
     assert m["xte_max_straight_m"] == 3.0 and m["xte_max_corner_m"] == pytest.approx(1.0)
     assert m["settling_mean_s"] == 0.0  # the leg after the corner stays within 0.5 m
     assert m["rudder_travel_deg_s"] == pytest.approx(60.0 / 7.0)
+
+
+EXAMPLE_SPECS = [("sea_sweep", "in-process", 36), ("comparison", "in-process", 210), ("sitl_auto", "sitl", 4)]
+
+
+@pytest.mark.parametrize(("name", "fidelity", "runs"), EXAMPLE_SPECS)
+def test_the_example_campaigns_are_valid(name, fidelity, runs):
+    spec = load_spec(REPO / "examples" / "campaigns" / f"{name}.toml", fidelity)
+    assert len(spec.runs) == runs
+    assert len({r.run_id for r in spec.runs}) == runs
