@@ -10,8 +10,11 @@ The pilots' Nomoto model is the boat's nominal K and T (``vessel.K_1_s``, ``vess
 ``K_factor`` and ``T_factor``; the PathTracker anticipates turns at the model's full-rudder turning radius
 U / (K delta_max) (the wheel-over point), as a companion would.
 
-At SITL fidelity only "auto" can run: the companion process that would fly the MPC pilots over MAVLink is not in
-this tree yet, so ``check_fidelity`` refuses them with that reason.
+At SITL fidelity "auto" is the simulator's follower flying AUTO, and the MPC controllers are the companion process
+(``python -m autopilot run``, steering back-end: rudder as RC override in MANUAL) with the same preset and observer
+setting (``ControllerKind.companion``: its ``--set`` overrides). The companion steers with its path follower
+(``autopilot.follower``: the estimator in front of the same MPC), so SITL and in-process MPC runs differ by that
+estimator as well as by MAVLink. LOS + PID exists only in-process; ``check_fidelity`` refuses it at SITL.
 """
 
 from __future__ import annotations
@@ -123,24 +126,33 @@ def _los_pid(ctx: BoatContext) -> Steering:
     return PathPilotSteering(LosPidPilot(ctx.model, cfg), ctx, PAPER.sample_time_s, cfg.rudder_limit_rad)
 
 
+def _companion(preset: str, *, observer: bool) -> tuple[str, ...]:
+    return (f'controller.preset="{preset}"', f"controller.use_observer={'true' if observer else 'false'}")
+
+
 @dataclass(frozen=True)
 class ControllerKind:
     """A named controller: how to build it in-process, and whether it can fly at SITL fidelity."""
 
     description: str
     build: Callable[[BoatContext], Steering]
-    sitl: bool = False
+    sitl: bool = False  # flies at SITL fidelity
+    companion: tuple[str, ...] | None = None  # at SITL: the companion's --set overrides (None: AUTO, no companion)
 
 
 CONTROLLERS: dict[str, ControllerKind] = {
-    "mpc-paper": ControllerKind("MPC + observer, the paper's Np 3 / Nc 1", _mpc(PAPER)),
+    "mpc-paper": ControllerKind("MPC + observer, the paper's Np 3 / Nc 1", _mpc(PAPER), True,
+                                _companion("paper", observer=True)),
     "mpc-paper-no-observer": ControllerKind(
-        "MPC without observer, the paper's horizons", _mpc(PAPER.with_(name="paper, no observer", use_observer=False))
+        "MPC without observer, the paper's horizons", _mpc(PAPER.with_(name="paper, no observer", use_observer=False)),
+        True, _companion("paper", observer=False),
     ),
-    "mpc-recommended": ControllerKind("MPC + observer + drift estimate (recommended)", _mpc(RECOMMENDED)),
+    "mpc-recommended": ControllerKind("MPC + observer + drift estimate (recommended)", _mpc(RECOMMENDED), True,
+                                      _companion("recommended", observer=True)),
     "mpc-recommended-no-observer": ControllerKind(
         "recommended MPC without the yaw observer",
-        _mpc(RECOMMENDED.with_(name="recommended, no observer", use_observer=False)),
+        _mpc(RECOMMENDED.with_(name="recommended, no observer", use_observer=False)), True,
+        _companion("recommended", observer=False),
     ),
     "los-pid": ControllerKind("line of sight + PID heading (baseline)", _los_pid),
     "auto": ControllerKind("the simulator's AUTO follower (L1)", AutoSteering, sitl=True),
@@ -150,9 +162,9 @@ CONTROLLERS: dict[str, ControllerKind] = {
 def check_fidelity(name: str, fidelity: str) -> str | None:
     """None if controller ``name`` can run at ``fidelity``, else the reason it cannot."""
     if fidelity == "sitl" and not CONTROLLERS[name].sitl:
-        return ("cannot run at SITL fidelity: the MPC companion process (python -m autopilot run) is not "
-                "available in this version; only 'auto' flies over MAVLink. "
-                "Use --fidelity in-process for it")  # fmt: skip
+        sitl = ", ".join(repr(n) for n, k in CONTROLLERS.items() if k.sitl)
+        return (f"cannot run at SITL fidelity: it exists only in-process (over MAVLink fly {sitl}); "
+                "use --fidelity in-process for it")  # fmt: skip
     return None
 
 

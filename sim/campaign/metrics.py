@@ -6,7 +6,8 @@ waypoint is "at a corner", any other "on a straight leg"; each group gets RMS, m
 Settling, per leg after a corner: the time from leaving the corner zone until the XTE is inside ``settle_band_m``
 for the rest of that leg's straight part (0 if it never left the band, inf if it never settled).
 Rudder activity: the RMS rudder angle and the rudder travel per second (sum |d delta| / duration, which does not
-depend on how often the rudder was sampled).
+depend on how often the rudder was sampled). ``start_offset_m``: how far from home (the path's start) the first
+sample is.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 METRIC_COLUMNS = (
     "completed", "sim_time_s", "xte_rms_straight_m", "xte_max_straight_m", "xte_p95_straight_m",
     "xte_rms_corner_m", "xte_max_corner_m", "xte_p95_corner_m", "settling_mean_s", "settling_max_s",
-    "rudder_rms_deg", "rudder_travel_deg_s", "samples",
+    "rudder_rms_deg", "rudder_travel_deg_s", "samples", "start_offset_m",
 )  # fmt: skip
 
 
@@ -102,4 +103,5 @@ def score(
         "rudder_rms_deg": float(np.degrees(np.sqrt(np.mean(rudder_rad**2)))),
         "rudder_travel_deg_s": travel,
         "samples": len(time_s),
+        "start_offset_m": float(math.hypot(*north_east[0])),
     }

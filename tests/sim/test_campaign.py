@@ -234,16 +234,35 @@ def test_a_bad_spec_is_refused_naming_the_key(tmp_path, old, new, message):
     assert message in str(info.value)
 
 
-def test_mpc_is_refused_at_sitl_fidelity_and_the_cli_says_why(small_spec, tmp_path, capsys):
+def test_los_pid_is_refused_at_sitl_fidelity_and_the_cli_says_why(small_spec, tmp_path, capsys):
     from sim.__main__ import main
 
-    with pytest.raises(SpecError, match="names 'mpc-recommended': cannot run at SITL fidelity: the MPC companion"):
+    with pytest.raises(SpecError, match="names 'los-pid': cannot run at SITL fidelity: it exists only in-process"):
         load_spec(small_spec, "sitl")
     assert main(["campaign", str(small_spec), "--out", str(tmp_path), "--fidelity", "sitl"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("usv-sim campaign: error: ") and "only 'auto' flies over MAVLink" in err
+    assert err.startswith("usv-sim campaign: error: ") and "use --fidelity in-process for it" in err
     assert main(["campaign", str(small_spec)]) == 2
     assert "the following arguments are required: --out" in capsys.readouterr().err
+
+
+def test_sitl_fidelity_flies_an_mpc_controller_with_the_companion_process(tmp_path):
+    path = tmp_path / "sitl.toml"
+    path.write_text(textwrap.dedent("""
+        [campaign]
+        seeds = [4]
+        controllers = ["mpc-recommended"]
+        sitl_speedup = 20
+        [[mission]]
+        name = "short"
+        lawnmower = { legs = 2, length_m = 30.0, spacing_m = 20.0 }
+        [sea]
+        current_speed_m_s = 0.2
+    """))
+    row = execute(load_spec(path, "sitl").runs[0])
+    assert row["status"] == "ok", row["error"]
+    assert row["completed"]  # the companion said "disengaged: mission complete"
+    assert row["xte_max_corner_m"] < 10.0 and row["rudder_travel_deg_s"] > 0.0
 
 
 def test_a_changed_spec_does_not_mix_into_an_old_output(small_spec, tmp_path, capsys):
