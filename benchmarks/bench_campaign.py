@@ -3,7 +3,8 @@
 1. In-process fidelity, ``examples/campaigns/sea_sweep.toml`` (36 runs): serially in this process, then on Ray
    with all local cores (``python -m sim campaign``), and each controller's speed as simulated seconds per wall
    second of its runs (the run's own time, from the journal).
-2. SITL fidelity, ``examples/campaigns/sitl_auto.toml`` (4 runs of ``python -m sim`` at 20x): serially and on Ray.
+2. SITL fidelity, ``examples/campaigns/sitl.toml`` (8 runs of ``python -m sim`` at 20x, AUTO and the MPC
+   companion): serially and on Ray.
 3. Ray's overhead per task: no-op tasks on a local Ray (throughput of 2,000 and the round trip of one), and per
    campaign task (wall time x CPUs - the runs' own time, per run).
 4. ``examples/campaigns/comparison.toml`` (210 runs) on Ray: its summary is the README's comparison table.
@@ -118,7 +119,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- |")
     speeds: dict[str, tuple[float, float]] = {}
     overheads: list[tuple[str, float]] = []
-    for fidelity, name in (("in-process", "sea_sweep"), ("sitl", "sitl_auto")):
+    for fidelity, name in (("in-process", "sea_sweep"), ("sitl", "sitl")):
         spec_path = EXAMPLES / f"{name}.toml"
         n = len(load_spec(spec_path, fidelity).runs)
         serial_s = _serial(spec_path, tmp / f"{name}-serial", fidelity)

@@ -302,7 +302,7 @@ def test_cross_track_metrics_on_a_known_trajectory():
     assert m["rudder_travel_deg_s"] == pytest.approx(60.0 / 7.0)
 
 
-EXAMPLE_SPECS = [("sea_sweep", "in-process", 36), ("comparison", "in-process", 210), ("sitl_auto", "sitl", 4)]
+EXAMPLE_SPECS = [("sea_sweep", "in-process", 36), ("comparison", "in-process", 210), ("sitl", "sitl", 8)]
 
 
 @pytest.mark.parametrize(("name", "fidelity", "runs"), EXAMPLE_SPECS)
