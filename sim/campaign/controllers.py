@@ -33,6 +33,8 @@ from autopilot.path import PathTracker, WaypointPath
 from sim.navigator import Navigator, NavParams
 from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem
 
 FIDELITIES = ("in-process", "sitl")
 #: waypoint acceptance radius of the path-tracking pilots: the simulator's WP_RADIUS default, as AUTO uses
@@ -62,8 +64,8 @@ class BoatContext:
     """What a controller may know about the boat and its mission."""
 
     path: WaypointPath  # home first, in the simulator's North-East frame
-    mission_items: tuple  # MissionItem, item 0 home (for the AUTO follower)
-    frame: object  # usvcore.geo.LocalFrame of the simulator
+    mission_items: tuple[MissionItem, ...]  # item 0 home (for the AUTO follower)
+    frame: LocalFrame  # the simulator's North-East frame around home
     model: NomotoModel  # the controller's (possibly mismatched) model of the boat
     cruise_throttle: float  # throttle that holds cruise speed in calm water
     rudder_limit_rad: float  # the boat's rudder limit
@@ -106,7 +108,7 @@ class AutoSteering:
 
     def __init__(self, ctx: BoatContext):
         self.params = NavParams(rudder_limit_rad=ctx.rudder_limit_rad)
-        self.navigator = Navigator(ctx.frame, self.params)  # type: ignore[arg-type]
+        self.navigator = Navigator(ctx.frame, self.params)
         self.navigator.start_mission(list(ctx.mission_items), 1)
 
     def steer(self, meas: Measurement) -> SteerStep:
