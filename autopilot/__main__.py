@@ -19,10 +19,11 @@ from pathlib import Path
 
 from autopilot.companion.cli import add_commands as add_companion_commands
 from autopilot.identify_cli import add_commands as add_identification_commands
-from autopilot.paper import AFTER_S
 
 
 def _duration(text: str) -> float:
+    from autopilot.paper import AFTER_S  # the study's modules (OSQP, scipy) only when the paper command runs
+
     try:
         value = float(text)
     except ValueError:
@@ -70,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.run(args)
+    code: int = args.run(args)
+    return code
 
 
 if __name__ == "__main__":

@@ -11,11 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
 from autopilot.baseline import LosPidConfig
 from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
+from autopilot.estimator import EstimatorTuning
 
 
 class SolverKind(Enum):
@@ -31,9 +33,12 @@ class MpcWeights:
 
     Parameters
     ----------
-    q : per-output weights on (r, psi_bar, e), the diagonal of Q (C = I)
-    r_rudder : R of eq. (17), on the rudder angle (minus its offset-free target, if one is used)
-    r_rate : weight on the rudder change u(k+i) - u(k+i-1) (not in the paper; penalises activity, not offset)
+    q
+        per-output weights on (r, psi_bar, e), the diagonal of Q (C = I)
+    r_rudder
+        R of eq. (17), on the rudder angle (minus its offset-free target, if one is used)
+    r_rate
+        weight on the rudder change u(k+i) - u(k+i-1) (not in the paper; penalises activity, not offset)
     """
 
     q: tuple[float, float, float] = (5.0, 5.0, 5.0)
@@ -56,21 +61,36 @@ class ControllerConfig:
 
     Parameters
     ----------
-    name : label for tables and figures
-    sample_time_s : MPC discretisation step (the paper: 0.08 s)
-    np_, nc : prediction and control horizon, 1 <= nc <= np_ (eq. 15); inputs are held after nc
-    weights : cost weights
-    rudder_limit_rad, rudder_rate_limit_rad_s : actuator limits enforced by the QP and by every fallback
-    solver : closed form (19) or OSQP
-    observer_convergence_s : time for the disturbance-observer error to fall to 2 % (sets l1, eq. 12)
-    use_observer : feed the observer's estimate into the prediction (the T·D term of eq. 16)
-    use_drift : estimate the lateral drift of the cross-track error and aim at the offset-free target
-    drift_process_std, drift_measurement_std_m : drift Kalman filter tuning (m/s per sqrt(s), m)
-    cross_track_cap_m : if set, the cross-track error the MPC sees is clipped to +/- this value. The linear
+    name
+        label for tables and figures
+    sample_time_s
+        MPC discretisation step (the paper: 0.08 s)
+    np_, nc
+        prediction and control horizon, 1 <= nc <= np_ (eq. 15); inputs are held after nc
+    weights
+        cost weights
+    rudder_limit_rad, rudder_rate_limit_rad_s
+        actuator limits enforced by the QP and by every fallback
+    solver
+        closed form (19) or OSQP
+    observer_convergence_s
+        time for the disturbance-observer error to fall to 2 % (sets l1, eq. 12)
+    use_observer
+        feed the observer's estimate into the prediction (the T·D term of eq. 16)
+    use_drift
+        estimate the lateral drift of the cross-track error and aim at the offset-free target
+    drift_process_std, drift_measurement_std_m
+        drift Kalman filter tuning (m/s per sqrt(s), m)
+    cross_track_cap_m
+        if set, the cross-track error the MPC sees is clipped to +/- this value. The linear
         prediction knows no sin(psi_bar): far from the path a long horizon asks for heading changes of radians and
         the boat spins. Capping e is the MPC's analogue of the atan in line-of-sight guidance.
-    speed_tolerance : relative change of the measured speed beyond which the prediction is re-discretised for it
+    speed_tolerance
+        relative change of the measured speed beyond which the prediction is re-discretised for it
         (``Mpc.set_speed``); smaller changes keep the current matrices
+    estimator : if set, the Kalman filter of ``autopilot.estimator`` (with this tuning) is what the MPC sees: the
+        filtered (r, psi_bar, e), its yaw disturbance and lateral drift, instead of the raw measurement with the
+        observer (10) and the drift filter (None: the paper's arrangement, kept to reproduce Fig. 6)
     """
 
     name: str
@@ -88,6 +108,7 @@ class ControllerConfig:
     drift_measurement_std_m: float = 0.05
     cross_track_cap_m: float | None = None
     speed_tolerance: float = 0.05
+    estimator: EstimatorTuning | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0.0):
@@ -115,7 +136,7 @@ class ControllerConfig:
     def q_diag(self) -> np.ndarray:
         return np.asarray(self.weights.q, dtype=float)
 
-    def with_(self, **changes) -> ControllerConfig:
+    def with_(self, **changes: Any) -> ControllerConfig:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
@@ -126,19 +147,23 @@ PAPER = ControllerConfig(
     name="paper", np_=3, nc=1, weights=MpcWeights(q=(5.0, 5.0, 5.0), r_rudder=5.0), observer_convergence_s=0.3
 )
 
-#: The project's default: longer horizon (2.4 s), rudder change penalised (not the rudder, so no offset), lateral
-#: drift estimate, offset-free target, e capped at 2 m for the linear prediction. Chosen on the Fig. 6 scenario from
-#: a small grid (q on r 0.2-5, q on psi_bar 5-100, q on e 5-20, cap 1-4 m, r_rate 1-20, observer 0.3-2 s): it
-#: settles from 15 m in about 11 s without overshoot, and r_rate 20 cuts rudder activity under sensor noise by a
-#: third against r_rate 5 at the same accuracy. It also holds the physical HEU-3 model (K = 0.42 1/s).
+#: The project's default: longer horizon (2.4 s), rudder change penalised (not the rudder, so no offset), the
+#: Kalman filter of autopilot.estimator between the measurements and the MPC (lateral drift, yaw disturbance, gyro
+#: bias), offset-free target, e capped at 2 m for the linear prediction. Chosen on the Fig. 6 scenario from a small
+#: grid (q on r 0.2-5, q on psi_bar 5-100, q on e 5-20, cap 1-4 m, r_rate 1-20, observer 0.3-2 s): it settles from
+#: 15 m in about 11 s without overshoot. r_rate was raised from 20 to 40 with the estimator (grid 20-100 on the
+#: noisy Fig. 6 scenario and the 3-DOF lawnmower): the physical-K boat's rudder travel under 0.5 m / 1 deg /
+#: 0.5 deg/s noise falls from 310 to 260 deg/min at the same accuracy. It also holds the physical HEU-3 model
+#: (K = 0.42 1/s).
 RECOMMENDED = ControllerConfig(
     name="recommended",
     np_=30,
     nc=10,
-    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=20.0),
+    weights=MpcWeights(q=(1.0, 5.0, 5.0), r_rudder=0.0, r_rate=40.0),
     observer_convergence_s=0.3,
     use_drift=True,
     cross_track_cap_m=2.0,
+    estimator=EstimatorTuning(),
 )
 
 #: The LOS + PID baseline, tuned by a grid search on the Fig. 6 scenario (lookahead 1.5-8 m, heading poles 1-8 rad/s,

@@ -32,12 +32,12 @@ from __future__ import annotations
 import csv
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares, minimize_scalar
-from scipy.signal import lfilter
 
 from autopilot.config import RUDDER_RATE_LIMIT_RAD_S
 from autopilot.nomoto import NomotoModel
@@ -157,6 +157,10 @@ def _read_csv(path: Path) -> ManeuverLog:
             row = {(k or "").strip(): v for k, v in row.items()}
             for c in wanted:
                 text = row.get(c)
+                if text is None:  # a row with fewer fields than the header
+                    raise IdentificationError(
+                        Unidentifiable.BAD_DATA, f"{path}:{reader.line_num}: {c}: missing (the row is short)"
+                    )
                 try:
                     data[c].append(float(text))
                 except (TypeError, ValueError):
@@ -229,6 +233,8 @@ def nomoto_response(
     A linear hold matters: a rate-limited rudder read at 10 Hz, treated as a step, looks half a sample early, which
     biases a 0.4 s time constant by about 15%. Uniform sampling uses a linear filter, otherwise a loop.
     """
+    from scipy.signal import lfilter  # imported here: scipy.signal costs seconds, and a CLI's --help needs none
+
     h = np.diff(time_s)
     u_all = K * (rudder_rad + bias_rad)
     u = u_all[:-1]
@@ -295,6 +301,8 @@ def fit_nomoto(
     least ``min_explained`` of the heading's variance (else NOISE_ONLY), and both K and T have standard errors below
     ``max_relative_std`` of their values (else ILL_CONDITIONED).
     """
+    from scipy.optimize import least_squares, minimize_scalar  # imported here, as in nomoto_response
+
     _check_length(log)
     _check_rudder_steps(log)
     t, delta, psi_meas = log.time_s, log.rudder_rad, _unwrapped(log)
@@ -337,7 +345,9 @@ def fit_nomoto(
     def residual(p: np.ndarray) -> np.ndarray:
         K, log_T, r0, psi0 = p[:4]
         b = p[4] if fit_bias else 0.0
-        return nomoto_response(t, delta, K, math.exp(log_T), r0=r0, psi0=psi0, bias_rad=b, hold=hold)[0] - psi_meas
+        psi: np.ndarray = nomoto_response(t, delta, K, math.exp(log_T), r0=r0, psi0=psi0, bias_rad=b, hold=hold)[0]
+        error: np.ndarray = psi - psi_meas
+        return error
 
     p0 = np.array([K0, math.log(T0), r00, psi00] + ([b0] if fit_bias else []))
     sol = least_squares(residual, p0, x_scale="jac", method="lm")
@@ -538,10 +548,11 @@ def turning_circle_gain(
     )  # fmt: skip
 
 
-def identify(log: ManeuverLog, method: Method = Method.OUTPUT_ERROR_FIT, **options) -> IdentificationResult:
+def identify(log: ManeuverLog, method: Method = Method.OUTPUT_ERROR_FIT, **options: Any) -> IdentificationResult:
     """Identify with ``method`` (default: the output-error fit); ``options`` go to that estimator."""
-    estimators = {Method.OUTPUT_ERROR_FIT: fit_nomoto, Method.PAPER: paper_method,
-                  Method.TURNING_CIRCLE: turning_circle_gain}  # fmt: skip
+    estimators: dict[Method, Callable[..., IdentificationResult]] = {
+        Method.OUTPUT_ERROR_FIT: fit_nomoto, Method.PAPER: paper_method, Method.TURNING_CIRCLE: turning_circle_gain,
+    }  # fmt: skip
     return estimators[Method(method)](log, **options)
 
 
@@ -572,8 +583,8 @@ class ZigzagController:
 
 
 def _simulate(
-    model: NomotoModel, rudder_law, *, duration_s: float, dt: float, lead_in_s: float, noise_deg: float,
-    yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
+    model: NomotoModel, rudder_law: Callable[[float], float], *, duration_s: float, dt: float, lead_in_s: float,
+    noise_deg: float, yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
 ) -> ManeuverLog:  # fmt: skip
     """Integrate the boat with the exact ZOH model of ``NomotoModel.discretize`` (its r and heading-error rows; the
     heading error is the heading on a path of tangent 0) at ``substeps`` steps per sample, the rudder rate limited

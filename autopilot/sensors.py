@@ -34,16 +34,26 @@ class SensorModel:
 
     Parameters
     ----------
-    name : label for tables
-    position_white_m : white position error per axis (each GNSS update)
-    position_wander_m : stationary standard deviation of the Gauss-Markov position error per axis
-    position_wander_time_s : its correlation time
-    velocity_std_m_s : white velocity error per axis (each GNSS update)
-    heading_std_rad : white heading error
-    gyro_std_rad_s : white yaw-rate error per sample
-    gyro_bias_rad_s : standard deviation of the gyro's turn-on bias
-    gyro_bias_walk_rad_s_sqrt_s : random walk of the bias, rad/s per sqrt(s)
-    gnss_rate_hz : position/velocity update rate (heading and gyro come with every sample)
+    name
+        label for tables
+    position_white_m
+        white position error per axis (each GNSS update)
+    position_wander_m
+        stationary standard deviation of the Gauss-Markov position error per axis
+    position_wander_time_s
+        its correlation time
+    velocity_std_m_s
+        white velocity error per axis (each GNSS update)
+    heading_std_rad
+        white heading error
+    gyro_std_rad_s
+        white yaw-rate error per sample
+    gyro_bias_rad_s
+        standard deviation of the gyro's turn-on bias
+    gyro_bias_walk_rad_s_sqrt_s
+        random walk of the bias, rad/s per sqrt(s)
+    gnss_rate_hz
+        position/velocity update rate (heading and gyro come with every sample)
     """
 
     name: str
@@ -82,7 +92,7 @@ class SensorModel:
 
     def with_(self, **changes: float | str) -> SensorModel:
         """A copy with some fields changed (validated again)."""
-        return replace(self, **changes)  # type: ignore[arg-type]
+        return replace(self, **changes)  # type: ignore[arg-type]  # replace() types **changes per field; ours is a dict
 
 
 IDEAL = SensorModel(name="ideal", gnss_rate_hz=50.0)

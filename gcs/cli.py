@@ -10,7 +10,15 @@
     download FILE                  download the vehicle's mission into FILE (format from the extension)
     clear                          clear the vehicle's mission
     arm | disarm [--force] | mode NAME | start | estop
-    param [NAME [VALUE]]           list all parameters ("NAME value" lines), read one, or set one
+    param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
+                                   read one, or set one
+
+Every command ends within a bound, whatever the vehicle sends: the HEARTBEAT wait (``--timeout``), a command's ACK
+(5 tries of 0.5 s; 30 s overall while the vehicle answers IN_PROGRESS), a mission transfer (9 s without progress,
+300 s overall), a parameter read or set (2.5 s), the parameter list (``param --max-time``, 60 s), the emergency stop
+(3 s, then 2.5 s for the HEARTBEAT). Values from the vehicle are checked before they are shown or written: NaN,
+infinities and impossible positions are shown as ``-`` (``null`` in JSON) and make the command exit 1; ``download``
+refuses to write a mission its own ``upload`` would refuse, naming the item and field.
 
 The default ``--connect udpout:127.0.0.1:14550`` talks to the simulator's default shore link (``python -m sim``
 serves ``udpin:127.0.0.1:14550``, as SITL); for a radio use the serial device, for a vehicle that sends to us
@@ -28,14 +36,24 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO, TypeVar
 
-from gcs.connection import Connection
-from gcs.errors import GcsError
-from gcs.state import VehicleState
-from gcs.vehicle import Vehicle
+from gcs.errors import CommandTimeout, GcsError, MissionTransferTimeout, ParamTimeout
+
+if TYPE_CHECKING:  # the link (pymavlink's mavutil, numpy) is imported once a command runs: --help stays quick
+    from gcs.commands import CommandResult
+    from gcs.mission_files import MissionPlan
+    from gcs.mission_transfer import UploadReport
+    from gcs.state import VehicleState
+    from gcs.vehicle import Vehicle
+
+#: an action: (vehicle, args, what _prepare read, stdout) -> exit status
+Action = Callable[["Vehicle", argparse.Namespace, Any, TextIO], int]
+_N = TypeVar("_N", int, float)
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+_UNANSWERED = (CommandTimeout, MissionTransferTimeout, ParamTimeout)
 _CANCEL_JOIN_S = 10.0  # a cancelled upload sends its CANCELLED ACK and returns at once; bounded anyway
 
 
@@ -105,6 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     param = command("param", "list the vehicle's parameters, read one, or set one (confirmed by the vehicle)")
     param.add_argument("name", metavar="NAME", nargs="?", help="a parameter name (none: list them all)")
     param.add_argument("value", metavar="VALUE", nargs="?", type=_finite, help="the value to set")
+    param.add_argument("--max-time", type=_positive, default=60.0, metavar="S",
+                       help="listing: give up after S seconds however the vehicle keeps it busy (default 60)")
     return parser  # fmt: skip
 
 
@@ -115,10 +135,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         action = _ACTIONS[args.command]
         prepared = _prepare(args)  # read files before touching the link: a bad file changes nothing
         key = _signing_key(args.signing_key) if args.signing_key else None
+        from gcs.connection import Connection
+        from gcs.vehicle import Vehicle
+
         with Connection(args.connect, signing_key=key, tlog_path=str(args.tlog) if args.tlog else None) as conn:
             vehicle = Vehicle.wait(conn, args.sysid, args.timeout)
             try:
                 return action(vehicle, args, prepared, out)
+            except _UNANSWERED as exc:  # the vehicle went quiet on us: say so when signing is the likely cause
+                hint = conn.signing_hint()
+                if hint and "signing" not in str(exc):
+                    raise GcsError(f"{_one_line(exc)}; signing is the likely cause: {hint}") from exc
+                raise
             finally:
                 vehicle.close()
     except (GcsError, ValueError, OSError) as exc:
@@ -133,39 +161,49 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 # --- actions: (vehicle, args, prepared, out) -> exit status ------------------------------------------------------
-def _status(vehicle: Vehicle, args, _prepared, out) -> int:
+def _status(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     # wait (bounded) for one round of the usual 1-4 Hz streams so the snapshot is not half empty
     deadline = time.monotonic() + min(args.timeout, 2.0)
     while time.monotonic() < deadline and not _has_basics(vehicle.state):
         time.sleep(0.05)
-    out.write(format_state(vehicle.state) + "\n")
-    return EXIT_OK
+    state = vehicle.state
+    out.write(format_state(state) + "\n")
+    return _invalid_values(state)
+
+
+def _invalid_values(state: VehicleState) -> int:
+    """EXIT_FAILED, with a line on stderr, when the vehicle sent values that are not values (shown as '-')."""
+    if not state.invalid:
+        return EXIT_OK
+    print(f"state: vehicle {state.system_id} sent invalid values, shown as '-': "
+          f"{'; '.join(state.invalid)}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _has_basics(s: VehicleState) -> bool:
     return None not in (s.position_age_s, s.heading_age_s, s.gps_age_s, s.battery_age_s)
 
 
-def _watch(vehicle: Vehicle, args, _prepared, out) -> int:
+def _watch(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     count = args.count if args.count is not None else (None if args.duration else 10)
     end = time.monotonic() + args.duration if args.duration else None
     lines = 0
     while (count is None or lines < count) and (end is None or time.monotonic() < end):
         state = vehicle.state
-        out.write((json.dumps(state.to_dict()) if args.json else format_state(state)) + "\n")
+        out.write((json.dumps(state.to_dict(), allow_nan=False) if args.json else format_state(state)) + "\n")
         out.flush()
         lines += 1
         time.sleep(args.interval if end is None else max(0.0, min(args.interval, end - time.monotonic())))
-    return EXIT_OK
+    return _invalid_values(vehicle.state)
 
 
-def _upload(vehicle: Vehicle, args, plan, out) -> int:
+def _upload(vehicle: Vehicle, args: argparse.Namespace, plan: MissionPlan, out: TextIO) -> int:
     for warning in plan.warnings:
         print(f"upload: warning: {warning}", file=sys.stderr)
     # The transfer runs in a worker so that Ctrl-C cancels it by the protocol (MISSION_ACK CANCELLED) and the
     # error then says what the vehicle holds, instead of leaving the vehicle waiting for items.
     cancel, done = threading.Event(), threading.Event()
-    outcome: dict[str, object] = {}
+    outcome: dict[str, Any] = {}
 
     def work() -> None:
         try:
@@ -183,16 +221,16 @@ def _upload(vehicle: Vehicle, args, plan, out) -> int:
         cancel.set()
         done.wait(_CANCEL_JOIN_S)
     if "error" in outcome:
-        raise outcome["error"]  # type: ignore[misc]
+        raise outcome["error"]
     if "report" not in outcome:
         raise KeyboardInterrupt
-    report = outcome["report"]
+    report: UploadReport = outcome["report"]
     out.write(f"uploaded {report.items} items to vehicle {vehicle.system_id} in {report.elapsed_s:.2f} s"
               f"{', verified' if report.verified else ''}\n")  # fmt: skip
     return EXIT_OK
 
 
-def _download(vehicle: Vehicle, args, _prepared, out) -> int:
+def _download(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     from gcs.mission_files import plan_from_items, save_mission
 
     items = vehicle.missions.download()
@@ -201,14 +239,14 @@ def _download(vehicle: Vehicle, args, _prepared, out) -> int:
     return EXIT_OK
 
 
-def _clear(vehicle: Vehicle, _args, _prepared, out) -> int:
+def _clear(vehicle: Vehicle, _args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     vehicle.missions.clear()
     out.write(f"cleared the mission of vehicle {vehicle.system_id}\n")
     return EXIT_OK
 
 
-def _command(call: Callable[[Vehicle, argparse.Namespace], object], done: str):
-    def action(vehicle: Vehicle, args, _prepared, out) -> int:
+def _command(call: Callable[[Vehicle, argparse.Namespace], CommandResult], done: str) -> Action:
+    def action(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
         result = call(vehicle, args)
         elapsed_ms = result.elapsed_s * 1000
         out.write(f"{done.format(args=args)}: accepted after {result.attempts} sent, {elapsed_ms:.0f} ms\n")
@@ -217,7 +255,7 @@ def _command(call: Callable[[Vehicle, argparse.Namespace], object], done: str):
     return action
 
 
-def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
+def _estop(vehicle: Vehicle, _args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
     report = vehicle.emergency_stop()
     if report.complete:
         out.write(report.summary() + "\n")
@@ -226,19 +264,33 @@ def _estop(vehicle: Vehicle, _args, _prepared, out) -> int:
     return EXIT_FAILED
 
 
-def _param(vehicle: Vehicle, args, _prepared, out) -> int:
+def _param(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
+    from dataclasses import replace
+
+    from gcs.state import printable
+
+    params = vehicle.params
     if args.name is None:
-        for value in vehicle.params.fetch_all().values():
-            out.write(f"{value.name} {value.value:g}\n")
+        params.timeouts = replace(params.timeouts, fetch_total_s=args.max_time)
+        values = list(params.fetch_all().values())
     elif args.value is None:
-        out.write(f"{args.name} {vehicle.params.get(args.name):g}\n")
+        values = [params.read(args.name)]
     else:
-        held = vehicle.params.set(args.name, args.value)
-        out.write(f"{held.name} {held.value:g}\n")
+        values = [params.set(args.name, args.value)]
+    bad = 0
+    for value in values:  # a value the vehicle sent is checked before it is shown
+        if value.problem is None:
+            out.write(f"{value.name} {value.value:g}\n")
+        else:
+            bad += 1
+            print(f"param: {printable(value.name)} (index {value.index}): {value.problem}: not shown", file=sys.stderr)
+    if bad:
+        print(f"param: {bad} of {len(values)} values from vehicle {vehicle.system_id} are invalid", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 
-_ACTIONS = {
+_ACTIONS: dict[str, Action] = {
     "status": _status,
     "watch": _watch,
     "upload": _upload,
@@ -254,7 +306,7 @@ _ACTIONS = {
 
 
 # --- helpers ---------------------------------------------------------------------------------------------------
-def _prepare(args):
+def _prepare(args: argparse.Namespace) -> MissionPlan | None:
     """What a command needs from disk, read and checked before the link opens (upload: the mission)."""
     if args.command == "upload":
         from gcs.mission_files import load_mission
@@ -280,7 +332,7 @@ def _signing_key(path: Path) -> bytes:
 def format_state(s: VehicleState) -> str:
     """One human line: 'sys 1 connected HOLD disarmed 47.397742,8.545594 hdg 90 1.5 m/s ...'."""
 
-    def num(value, fmt: str, unit: str = "") -> str:
+    def num(value: float | None, fmt: str, unit: str = "") -> str:
         return "-" if value is None else f"{value:{fmt}}{unit}"
 
     armed = "-" if s.armed is None else ("ARMED" if s.armed else "disarmed")
@@ -291,7 +343,7 @@ def format_state(s: VehicleState) -> str:
         f"xte {num(s.cross_track_error_m, '.2f', ' m')}", f"gps {s.gps_fix or '-'}",
         f"bat {num(s.battery_voltage_v, '.1f', ' V')}",
     ]  # fmt: skip
-    parts += [f"{v.name}={v.value:.3g}" for v in s.named_values]
+    parts += [f"{v.name}={num(v.value, '.3g')}" for v in s.named_values]
     if s.messages:
         last = s.messages[-1]
         parts.append(f"[{last.severity}] {last.text}")
@@ -302,7 +354,7 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _number(text: str, kind: type) -> float | int:
+def _number(text: str, kind: Callable[[str], _N]) -> _N:
     try:
         return kind(text)
     except ValueError:

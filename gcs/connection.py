@@ -26,6 +26,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any, TypeAlias
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -47,14 +48,16 @@ _NETWORK_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 DEFAULT_BAUD = 57600
 
 
-def _open_transport(url: str, source_system: int, source_component: int):
+def _open_transport(url: str, source_system: int, source_component: int) -> Any:
     """A pymavlink transport for a live link (never a log file, which mavutil would replay); LinkError if not."""
     device, baud = url.strip(), DEFAULT_BAUD
     if not device:
         raise LinkError("empty connection string: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
                         "tcpin:HOST:PORT or a serial device such as /dev/ttyUSB0,57600")  # fmt: skip
     network = device.startswith(_NETWORK_PREFIXES)
-    if not network:
+    if network:
+        _check_address(url, device)
+    else:
         name, _, baud_text = device.partition(",")
         if baud_text:
             try:
@@ -79,7 +82,22 @@ def _open_transport(url: str, source_system: int, source_component: int):
     return transport
 
 
-def _quiet_tcp_reconnect(transport) -> None:
+def _check_address(url: str, device: str) -> None:
+    """``KIND:HOST:PORT`` with a port of 1..65535; LinkError naming what is wrong (pymavlink would fail later, in a
+    thread, with a traceback)."""
+    _kind, _, address = device.partition(":")
+    host, sep, port_text = address.rpartition(":")
+    if not sep or not host:
+        raise LinkError(f"connection {url!r}: expected {_kind}:HOST:PORT, e.g. {_kind}:127.0.0.1:14550")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise LinkError(f"connection {url!r}: port {port_text!r} is not a number") from None
+    if not 1 <= port <= 65535:
+        raise LinkError(f"connection {url!r}: port {port} is outside 1..65535")
+
+
+def _quiet_tcp_reconnect(transport: Any) -> None:
     """Make a pymavlink TCP client reconnect without printing to stdout and keep ``fd`` on the new socket.
 
     pymavlink prints "EOF on TCP socket" / "Attempting reconnect" (which would corrupt ``watch --json`` output)
@@ -95,7 +113,8 @@ def _quiet_tcp_reconnect(transport) -> None:
                 transport.port.close()
                 transport.port = None
             transport.do_connect()  # one attempt (retries 0): OSError while the vehicle is away
-            transport.fd = transport.port.fileno()
+            port: Any = transport.port  # do_connect set it (or raised)
+            transport.fd = port.fileno()
 
     transport.retries = 0
     transport.reconnect = reconnect
@@ -123,7 +142,7 @@ class VehicleLink:
     times_lost: int
 
 
-Message = mavlink.MAVLink_message
+Message: TypeAlias = mavlink.MAVLink_message  # Any to mypy: pymavlink ships no types
 Callback = Callable[[Message], None]
 LinkCallback = Callable[[VehicleLink], None]
 
@@ -324,10 +343,33 @@ class Connection:
             return None
 
         with self._links_changed:
-            if self._links_changed.wait_for(heard, timeout_s):
-                return heard()  # type: ignore[return-value]
+            link = self._links_changed.wait_for(heard, timeout_s)  # the predicate's last answer
+            if link is not None:
+                return link
         who = "any vehicle" if system_id is None else f"vehicle {system_id}"
-        raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s")
+        hint = self.signing_hint()
+        raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s"
+                          + (f"; signing is the likely cause: {hint}" if hint else ""))  # fmt: skip
+
+    def signing_hint(self) -> str | None:
+        """Why a silent vehicle is likely silent because of MAVLink 2 signing, in words; None if signing looks fine.
+
+        From the codec's counters: signed frames heard while this link has no key (the vehicle then ignores our
+        unsigned messages), signatures that do not match our key (a wrong key), or unsigned frames dropped because
+        this link signs and the vehicle does not."""
+        sig = self._mav.signing
+        if sig.secret_key is None:
+            if sig.sig_count:
+                return (f"the vehicle signs its messages ({sig.sig_count} signed frames heard) and this link has no "
+                        "signing key, so the vehicle likely ignores ours: give the vehicle's key (--signing-key)")
+            return None
+        if sig.badsig_count and not sig.goodsig_count:
+            return (f"{sig.badsig_count} frames from the vehicle carry a signature that does not match our signing "
+                    "key: the key is likely wrong")
+        if sig.reject_count and not sig.goodsig_count:
+            return (f"{sig.reject_count} unsigned frames were dropped because this link signs: the vehicle likely "
+                    "has no signing set up (or another key)")
+        return None
 
     def close(self, timeout_s: float = 2.0) -> None:
         """Stop both threads (joined, bounded by ``timeout_s``), close the transport and the tlog."""
@@ -347,7 +389,7 @@ class Connection:
     def __enter__(self) -> Connection:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
     # --- internals ------------------------------------------------------------------------------------------
@@ -473,7 +515,7 @@ class Connection:
             if send_heartbeat and now >= next_beat and self._rx.is_alive():
                 next_beat = now + HEARTBEAT_PERIOD_S
                 # a closing link or a transport that is down: the next beat tries again
-                with contextlib.suppress(OSError, LinkError):
+                with contextlib.suppress(OSError, LinkError, ValueError, OverflowError):
                     self.send(self._heartbeat_message())
             self._check_links()
             self._closing.wait(0.2)  # link checks 5x per second; LOST is reported within 0.2 s of the limit

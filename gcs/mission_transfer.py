@@ -18,6 +18,7 @@ import time
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -47,7 +48,10 @@ from gcs.mission_protocol import (
     TransferStatus,
     UploadTransfer,
 )
-from usvcore.mission import MissionItem, command_name, validate_item
+from usvcore.mission import MissionItem, check_item, command_name
+
+if TYPE_CHECKING:
+    from gcs.connection import Connection, Message
 
 
 @dataclass(frozen=True)
@@ -76,11 +80,11 @@ MAX_ITEMS = 0xFFFF
 #: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
 DEFAULT_DOWNLOAD_WINDOW = 8
 
-_LOCKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOCKS: weakref.WeakKeyDictionary[Connection, dict[int, threading.Lock]] = weakref.WeakKeyDictionary()
 _LOCKS_GUARD = threading.Lock()
 
 
-def _transfer_lock(conn, target_system: int) -> threading.Lock:
+def _transfer_lock(conn: Connection, target_system: int) -> threading.Lock:
     """One lock per (connection, vehicle): a vehicle serves one transfer per ground station at a time, so every
     MissionClient of that pair shares it (a second transfer waits instead of confusing the first)."""
     with _LOCKS_GUARD:
@@ -101,7 +105,7 @@ class MissionClient:
 
     def __init__(
         self,
-        conn,
+        conn: Connection,
         target_system: int,
         target_component: int = 1,
         *,
@@ -158,12 +162,13 @@ class MissionClient:
                 )  # fmt: skip
         if check_items:
             for seq, item in enumerate(items):
-                result = validate_item(item)
-                if result != mavlink.MAV_MISSION_ACCEPTED:
+                check = check_item(item)
+                if not check.ok:
+                    reason = check.reason.split(": ", 1)[-1]  # check_item names the item by its own seq
                     raise MissionRejected(
                         f"item {seq} ({command_name(item.command)}) would be rejected: "
-                        f"{mission_result_name(result)}; nothing was sent",
-                        item_seq=seq, result=result, vehicle_state=KEEPS_PREVIOUS,
+                        f"{mission_result_name(check.result)} ({reason}); nothing was sent",
+                        item_seq=seq, result=check.result, vehicle_state=KEEPS_PREVIOUS,
                     )  # fmt: skip
         with self._lock:
             started = self.clock()
@@ -217,7 +222,9 @@ class MissionClient:
                         None, None)  # fmt: skip
 
     # --- internals ------------------------------------------------------------------------------------------
-    def _download(self, mission_type: int, progress, cancel) -> DownloadResult:
+    def _download(
+        self, mission_type: int, progress: ProgressCallback | None, cancel: threading.Event | None
+    ) -> DownloadResult:
         transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
                                     mission_type=mission_type, timeouts=self.timeouts,
                                     window=self.download_window)  # fmt: skip
@@ -225,7 +232,7 @@ class MissionClient:
         assert transfer.result is not None
         return transfer.result
 
-    def _verify(self, upload: UploadTransfer, cancel) -> None:
+    def _verify(self, upload: UploadTransfer, cancel: threading.Event | None) -> None:
         try:
             readback = self._download(upload.mission_type, None, cancel)
         except MissionError as exc:
@@ -239,7 +246,7 @@ class MissionClient:
             raise MissionVerifyFailed(f"verification failed: {mismatches[0]}{more}", item_seq=mismatches[0].seq,
                                       vehicle_state=DIFFERS)  # fmt: skip
 
-    def _accepts(self, msg) -> bool:
+    def _accepts(self, msg: Message) -> bool:
         """Only messages from our vehicle, addressed to us (or broadcast)."""
         if msg.get_srcSystem() != self.target_system:
             return False

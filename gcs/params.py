@@ -26,16 +26,19 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import text_field
+from gcs.connection import Connection, Message, text_field
 from gcs.driver import ProgressCallback, drive
 from gcs.errors import ParamError, ParamRejected, ParamTimeout
 from gcs.statustext import StatusTextJoiner
 
 #: MAVLink's limit on a parameter name (PARAM_VALUE.param_id is char[16])
 MAX_NAME_LENGTH = 16
+#: more parameters than any autopilot has (ArduPilot: under 2000); a larger param_count is refused, not fetched
+MAX_PARAM_COUNT = 10_000
 
 _TYPES = frozenset({"PARAM_VALUE", "STATUSTEXT"})
 
@@ -50,9 +53,10 @@ class ParamTimeouts:
     attempts: int = 5
     quiet_s: float = 0.2
     window: int = 8  # missing indices re-requested at once during a fetch
+    fetch_total_s: float = 60.0  # a whole-table fetch ends by then, however the vehicle keeps it busy
 
     def __post_init__(self) -> None:
-        for name in ("resend_s", "quiet_s"):
+        for name in ("resend_s", "quiet_s", "fetch_total_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ParamTimeouts.{name} must be a positive number of seconds, got {value!r}")
@@ -77,7 +81,7 @@ class ParamValue:
     count: int
 
     @classmethod
-    def from_message(cls, msg) -> ParamValue:
+    def from_message(cls, msg: Message) -> ParamValue:
         entry = mavlink.enums["MAV_PARAM_TYPE"].get(msg.param_type)
         type_name = entry.name if entry is not None else f"MAV_PARAM_TYPE {msg.param_type}"
         return cls(param_name(msg.param_id), float(msg.param_value), type_name, msg.param_index, msg.param_count)
@@ -85,6 +89,16 @@ class ParamValue:
     @property
     def is_integer(self) -> bool:
         return "INT" in self.type
+
+    @property
+    def problem(self) -> str | None:
+        """Why this value from the vehicle must not be shown or written as a value (NaN, infinite, a name MAVLink
+        cannot carry); None if it is fine."""
+        if not math.isfinite(self.value):
+            return f"value {self.value!r} is not a finite number"
+        if not self.name or not (self.name.isascii() and self.name.isprintable()):
+            return f"name {self.name!r} is not 1..{MAX_NAME_LENGTH} printable ASCII characters"
+        return None
 
 
 def param_name(param_id: str | bytes) -> str:
@@ -126,7 +140,7 @@ class _ParamTransaction:
     def running(self) -> bool:
         return not self._done
 
-    def cancel(self, now: float) -> list:
+    def cancel(self, now: float) -> list[Message]:
         """Stop waiting (nothing to tell the vehicle: the parameter protocol has no transaction to end)."""
         if not self._done:
             self._finish(ParamError(getattr(self, "name", None), "cancelled by the caller"))
@@ -135,7 +149,7 @@ class _ParamTransaction:
     def _finish(self, error: ParamError | None = None) -> None:
         self._done, self.error, self.deadline = True, error, None
 
-    def from_target(self, msg) -> bool:
+    def from_target(self, msg: Message) -> bool:
         return msg.get_srcSystem() == self.target_system and (
             self.target_component == 0 or msg.get_srcComponent() == self.target_component
         )
@@ -152,11 +166,11 @@ class _OneParam(_ParamTransaction):
         self.name = check_name(name)
         self.result: ParamValue | None = None
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._started_s = now
         return self._send(now)
 
-    def on_tick(self, now: float) -> list:
+    def on_tick(self, now: float) -> list[Message]:
         if self.done or self.deadline is None or now < self.deadline:
             return []
         if self.sends >= self.timeouts.attempts:
@@ -165,15 +179,15 @@ class _OneParam(_ParamTransaction):
             return []
         return self._send(now)
 
-    def _send(self, now: float) -> list:
+    def _send(self, now: float) -> list[Message]:
         self.sends += 1
         self.deadline = now + self.timeouts.resend_s
         return [self._request()]
 
-    def _request(self):
+    def _request(self) -> Message:
         raise NotImplementedError
 
-    def _answer(self, msg) -> ParamValue | None:
+    def _answer(self, msg: Message) -> ParamValue | None:
         """The PARAM_VALUE for our name from our vehicle, or None."""
         if msg.get_type() != "PARAM_VALUE" or not self.from_target(msg) or param_name(msg.param_id) != self.name:
             return None
@@ -191,13 +205,13 @@ class ParamRead(_OneParam):
     ) -> None:
         super().__init__(name, target_system, target_component, timeouts)
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.done and (answer := self._answer(msg)) is not None:
             self.result = answer
             self._finish()
         return []
 
-    def _request(self):
+    def _request(self) -> Message:
         return mavlink.MAVLink_param_request_read_message(
             self.target_system, self.target_component, self.name.encode("ascii"), -1
         )
@@ -227,7 +241,7 @@ class ParamSet(_OneParam):
         self.reason: str | None = None  # the vehicle's STATUSTEXT about this parameter, if any
         self._joiner = StatusTextJoiner()
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if self.done:
             return []
         if msg.get_type() == "STATUSTEXT" and self.from_target(msg):
@@ -244,7 +258,7 @@ class ParamSet(_OneParam):
                 self._finish(ParamRejected(self.name, text, value=held.value))
         return []
 
-    def _request(self):
+    def _request(self) -> Message:
         return mavlink.MAVLink_param_set_message(
             self.target_system, self.target_component, self.name.encode("ascii"), self.value, self.param_type
         )
@@ -254,7 +268,8 @@ class ParamFetch(_ParamTransaction):
     """The whole table: PARAM_REQUEST_LIST, then PARAM_REQUEST_READ by index for what the stream missed.
 
     ``values`` maps index -> ParamValue as they arrive; ``result`` (name -> ParamValue, in index order) once every
-    index of ``count`` is in.
+    index of ``count`` is in. Bounded whatever the vehicle does: a count above ``MAX_PARAM_COUNT`` is refused at
+    once, and the fetch ends with ParamTimeout after ``timeouts.fetch_total_s`` even while new values keep coming.
     """
 
     def __init__(
@@ -275,16 +290,20 @@ class ParamFetch(_ParamTransaction):
     def missing(self) -> list[int]:
         return [] if self.count is None else [i for i in range(self.count) if i not in self.values]
 
-    def start(self, now: float) -> list:
+    def start(self, now: float) -> list[Message]:
         self._started_s = self._last_progress_s = now
         self.sends = 1
         self.deadline = now + min(self.timeouts.resend_s, self.timeouts.give_up_s)
         return [mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)]
 
-    def on_message(self, msg, now: float) -> list:
+    def on_message(self, msg: Message, now: float) -> list[Message]:
         if self.done or msg.get_type() != "PARAM_VALUE" or not self.from_target(msg):
             return []
         value = ParamValue.from_message(msg)
+        if self.count is None and value.count > MAX_PARAM_COUNT:
+            self._finish(ParamError(None, f"the vehicle announces {value.count} parameters, more than the "
+                                    f"{MAX_PARAM_COUNT} any autopilot has: not fetching them"))  # fmt: skip
+            return []
         if self.count is None and value.count > 0:
             self.count = value.count
         if self.count is None or value.count != self.count or not 0 <= value.index < self.count:
@@ -300,8 +319,15 @@ class ParamFetch(_ParamTransaction):
             self._finish()
         return []
 
-    def on_tick(self, now: float) -> list:
-        if self.done or self.deadline is None or now < self.deadline:
+    def on_tick(self, now: float) -> list[Message]:
+        if self.done:
+            return []
+        if now - self._started_s >= self.timeouts.fetch_total_s:
+            got = f"{len(self.values)} of {self.count}" if self.count is not None else "no"
+            self._finish(ParamTimeout(None, f"fetched {got} parameters in {now - self._started_s:.1f} s, the "
+                                      f"overall bound (fetch_total_s): gave up"))  # fmt: skip
+            return []
+        if self.deadline is None or now < self.deadline:
             return []
         if now - self._last_progress_s >= self.timeouts.give_up_s:
             if self.count is None:
@@ -313,7 +339,8 @@ class ParamFetch(_ParamTransaction):
                 )
             self._finish(ParamTimeout(None, reason))
             return []
-        self.deadline = min(now + self.timeouts.resend_s, self._last_progress_s + self.timeouts.give_up_s)
+        self.deadline = min(now + self.timeouts.resend_s, self._last_progress_s + self.timeouts.give_up_s,
+                            self._started_s + self.timeouts.fetch_total_s)  # fmt: skip
         self.sends += 1
         if self.count is None:
             return [mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)]
@@ -325,12 +352,15 @@ class ParamFetch(_ParamTransaction):
         ]
 
 
+_Tx = TypeVar("_Tx", ParamRead, ParamSet, ParamFetch)  # each a gcs.driver.Machine
+
+
 class ParamClient:
     """Parameters of one vehicle over ``conn``. Calls block until done (bounded by ``timeouts``); thread-safe."""
 
     def __init__(
         self,
-        conn,
+        conn: Connection,
         target_system: int,
         target_component: int = 1,
         *,
@@ -369,15 +399,15 @@ class ParamClient:
         assert tx.result is not None
         return tx.result
 
-    def _target(self) -> dict:
+    def _target(self) -> dict[str, Any]:
         return {
             "target_system": self.target_system,
             "target_component": self.target_component,
             "timeouts": self.timeouts,
         }
 
-    def _run(self, tx, progress: ProgressCallback | None = None):
-        def accept(msg) -> bool:
+    def _run(self, tx: _Tx, progress: ProgressCallback | None = None) -> _Tx:
+        def accept(msg: Message) -> bool:
             if not tx.from_target(msg):
                 return False
             if msg.get_type() == "PARAM_VALUE":
@@ -392,6 +422,7 @@ class ParamClient:
 
 __all__ = [
     "MAX_NAME_LENGTH",
+    "MAX_PARAM_COUNT",
     "ParamClient",
     "ParamFetch",
     "ParamRead",

@@ -48,13 +48,13 @@ from dataclasses import dataclass, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
-from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, MissionServer, MissionStore
+from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_UPLOAD_TIMEOUT_S, MissionServer, MissionStore
 from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
 from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
 from sim.vessel import ActuatorCommand
 from usvcore.geo import check_lat_lon
-from usvcore.mission import MissionItem, command_name
+from usvcore.mission import GLOBAL_FRAMES, MAX_LOCAL_OFFSET_M, MissionItem, command_name
 
 M = mavlink
 FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
@@ -63,10 +63,12 @@ GUIDED_ATTITUDE_TIMEOUT_S = 3.0
 STATUSTEXT_CHUNK = 50
 PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
 PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
-MAX_GUIDED_RANGE_M = 100_000.0  # a local-frame GUIDED target further than this from home is a mistake
+MAX_GUIDED_RANGE_M = MAX_LOCAL_OFFSET_M  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
-_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+#: SET_POSITION_TARGET_GLOBAL_INT frames ArduPilot Rover accepts: 0/3/10 and their *_INT twins 5/6/11
+_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                                   M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})  # fmt: skip
 _LOCAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_NED,
                                   M.MAV_FRAME_BODY_OFFSET_NED})  # fmt: skip
@@ -105,8 +107,7 @@ class CommandRequest:
     def from_message(cls, msg: mavlink.MAVLink_message) -> CommandRequest:
         p = (msg.param1, msg.param2, msg.param3, msg.param4)
         if msg.get_type() == "COMMAND_INT":
-            scale = 1e-7 if msg.frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                          M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT) else 1.0  # fmt: skip
+            scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1.0  # terrain frames 10 / 11 too
             return cls(msg.command, (*p, msg.x * scale, msg.y * scale, msg.z), msg.frame)
         return cls(msg.command, (*p, msg.param5, msg.param6, msg.param7), None)
 
@@ -143,20 +144,33 @@ class FlightController:
 
     Parameters
     ----------
-    world: the physics (``sim.world.World``): ``time_s``, ``frame``, ``step(command, dt)``, ``measure()``.
-    navigator: ``sim.navigator.Navigator`` flying AUTO, GUIDED, RTL and LOITER.
-    params: the parameter table; its values feed the navigator and the failsafes.
-    send: ``send(link, msg)``; ``link=None`` sends on every link.
-    link_count: number of links (one telemetry schedule each).
-    wall: wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
-    boot_unix_s: the Unix time the simulated clock starts at (SYSTEM_TIME).
-    rudder_limit_rad: full steering deflection (-1..1 steering maps onto +/- this).
-    max_wall_hz: no group (SRn_) stream faster than this in wall time.
-    max_requested_wall_hz: no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
+    world
+        the physics (``sim.world.World``): ``time_s``, ``frame``, ``step(command, dt)``, ``measure()``.
+    navigator
+        ``sim.navigator.Navigator`` flying AUTO, GUIDED, RTL and LOITER.
+    params
+        the parameter table; its values feed the navigator and the failsafes.
+    send
+        ``send(link, msg)``; ``link=None`` sends on every link.
+    link_count
+        number of links (one telemetry schedule each).
+    wall
+        wall clock in seconds (monotonic), for peer timers and the per-stream wall-rate cap.
+    boot_unix_s
+        the Unix time the simulated clock starts at (SYSTEM_TIME).
+    rudder_limit_rad
+        full steering deflection (-1..1 steering maps onto +/- this).
+    max_wall_hz
+        no group (SRn_) stream faster than this in wall time.
+    max_requested_wall_hz
+        no stream set by SET_MESSAGE_INTERVAL faster than this in wall time (see
         ``sim.telemetry``: a controller that asked for a rate gets it in simulated time at high speed-ups).
-    home_alt_m: altitude reported for the boat and home.
-    mission_item_timeout_s: wall seconds before a missing upload item is requested again (spec default 1.5).
-    truth_hz: if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
+    home_alt_m
+        altitude reported for the boat and home.
+    mission_item_timeout_s
+        wall seconds before a missing upload item is requested again (spec default 1.5).
+    truth_hz
+        if > 0, the true disturbance (``telemetry.TRUTH_NAMES``) as NAMED_VALUE_FLOAT at this simulated
         rate (within the wall cap) on every link; 0 (the default, as on a real boat) sends nothing.
     """
 
@@ -213,7 +227,8 @@ class FlightController:
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
             on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
-            item_timeout_s=mission_item_timeout_s,
+            item_timeout_s=mission_item_timeout_s,  # a slow --mission-timeout still leaves room for one re-request:
+            upload_timeout_s=max(DEFAULT_UPLOAD_TIMEOUT_S, 2 * mission_item_timeout_s),
         )  # fmt: skip
         self._handlers: dict[str, Callable[[int, mavlink.MAVLink_message], None]] = {
             "HEARTBEAT": self._on_heartbeat,
@@ -324,6 +339,33 @@ class FlightController:
             text_id = self._statustext_id
         for seq, chunk in enumerate(chunks):
             self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
+
+    # ============================================================ a bug in the step
+    def fail_safe(self, reason: str) -> None:
+        """The step raised (a bug): disarm and HOLD at once and say so on every link; the vehicle keeps answering.
+
+        Called by the I/O loop; ``reason`` is the exception in one line."""
+        self.armed = False
+        self.rc = replace(self.rc, steering=0.0, throttle=0.0)
+        self._guided_attitude_wall_s = None
+        self._last_command = NEUTRAL
+        if self.mode is not Mode.HOLD:
+            self.mode = Mode.HOLD
+        self.navigator.hold()
+        self.statustext(Severity.CRITICAL, f"Internal error, disarmed in HOLD: {reason}")
+        self._send(None, telemetry.heartbeat(self.snapshot()))
+
+    def describe_state(self) -> str:
+        """One line of what the step worked on, for the error report: time, mode, arming, mission item (and the
+        item itself), position, heading, speed, the navigator's activity and tuning."""
+        m = self.measurement
+        seq = self.mission_store.current_seq
+        mission = self.mission_store.mission
+        item = mission[seq] if 0 <= seq < len(mission) else None
+        return (f"t={self.time_s:.2f} s simulated, mode {self.mode.name}, {'armed' if self.armed else 'disarmed'}, "
+                f"mission item {seq} of {len(mission)} ({item}), lat/lon {m.lat_deg!r},{m.lon_deg!r}, heading "
+                f"{m.heading_rad!r} rad, speed {m.ground_speed_m_s!r} m/s, activity "
+                f"{self.navigator.activity.name}, nav params {self._nav_params}")  # fmt: skip
 
     # ============================================================ modes
     def set_mode(self, mode: Mode, reason: str = "") -> Outcome:

@@ -7,10 +7,13 @@ What this implements
 - Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
   MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
   system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
-  with ``usvcore.mission.validate_item`` (and a DO_JUMP must target an item 1..count-1, else ERROR). A missing
+  with ``usvcore.mission.check_item`` (each command's parameter descriptions: a refusal names the field,
+  MAV_MISSION_INVALID_PARAM1..7, with a STATUSTEXT; a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
-  with MISSION_ACK OPERATION_CANCELLED. The stored mission is replaced only when the last item has arrived
-  (MISSION_ACK ACCEPTED): a failed upload leaves the old mission.
+  with MISSION_ACK OPERATION_CANCELLED; so it does too once the uploader has sent nothing for ``upload_timeout_s``
+  (5 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The
+  stored mission is replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves
+  the old mission.
   COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
   an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.
@@ -38,10 +41,11 @@ import logging
 import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from usvcore.mission import PLAIN_FRAME, MissionItem, validate_item
+from usvcore.mission import PLAIN_FRAME, ItemCheck, MissionItem, check_item, command_name
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +57,10 @@ ALL_LINKS: LinkId = None
 DEFAULT_ITEM_TIMEOUT_S = 1.5
 DEFAULT_MAX_RETRIES = 5
 DEFAULT_MAX_ITEMS = 2000
+#: an upload whose uploader has sent nothing for this long (wall) is cancelled, whatever retries are left: a
+#: MISSION_COUNT followed by silence must not hold off other uploaders and arming for long (ArduPilot also times
+#: a stalled upload out after a few seconds)
+DEFAULT_UPLOAD_TIMEOUT_S = 5.0
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -82,13 +90,15 @@ def check_mission_type(mission_type: int) -> int:
     return mission_type
 
 
-def validate_for_type(item: MissionItem, mission_type: int) -> int:
-    """``validate_item`` plus the mission-type rule: FENCE/RALLY lists only take their own commands."""
+def check_for_type(item: MissionItem, mission_type: int) -> ItemCheck:
+    """``check_item`` (the command's parameter descriptions) plus the mission-type rule: FENCE/RALLY lists only
+    take their own commands."""
     if mission_type == FENCE and item.command not in _FENCE_COMMANDS:
-        return mavlink.MAV_MISSION_UNSUPPORTED
+        return ItemCheck(mavlink.MAV_MISSION_UNSUPPORTED, "command", f"item {item.seq}: not a fence command")
     if mission_type == RALLY and item.command not in _RALLY_COMMANDS:
-        return mavlink.MAV_MISSION_UNSUPPORTED
-    return validate_item(item)
+        return ItemCheck(mavlink.MAV_MISSION_UNSUPPORTED, "command", f"item {item.seq}: not a rally point")
+    return check_item(item)
+
 
 
 @dataclass
@@ -183,6 +193,7 @@ class _Upload:
     use_int: bool = True  # switches to MISSION_REQUEST once the peer sends a MISSION_ITEM
     requested_seq: int = 0
     last_request_s: float = 0.0
+    last_heard_s: float = 0.0  # when the uploader last sent us anything for this upload
     retries: int = 0
 
     def seqs(self) -> range:
@@ -207,14 +218,22 @@ class MissionServer:
 
     Parameters
     ----------
-    store: where the lists live (shared with the flight controller).
-    clock: wall clock in seconds (``time.monotonic``), for the upload re-request timer.
-    send: ``send(link_id, msg)`` queues a pymavlink message on one link (the caller sets the source ids).
-    on_changed: called after any stored list changed (upload accepted, clear); read ``store.version``.
-    home: returns the current home as a MissionItem; it becomes item 0 on download.
-    broadcast: ``broadcast(msg)`` to every link; default ``send(ALL_LINKS, msg)``.
-    on_current: called with the new seq when a GCS sets the current item (MISSION_SET_CURRENT).
-    system_id, component_id: messages addressed to another system/component are ignored (0 = broadcast).
+    store
+        where the lists live (shared with the flight controller).
+    clock
+        wall clock in seconds (``time.monotonic``), for the upload re-request timer.
+    send
+        ``send(link_id, msg)`` queues a pymavlink message on one link (the caller sets the source ids).
+    on_changed
+        called after any stored list changed (upload accepted, clear); read ``store.version``.
+    home
+        returns the current home as a MissionItem; it becomes item 0 on download.
+    broadcast
+        ``broadcast(msg)`` to every link; default ``send(ALL_LINKS, msg)``.
+    on_current
+        called with the new seq when a GCS sets the current item (MISSION_SET_CURRENT).
+    system_id, component_id
+        messages addressed to another system/component are ignored (0 = broadcast).
     """
 
     def __init__(
@@ -222,7 +241,7 @@ class MissionServer:
         store: MissionStore,
         *,
         clock: Callable[[], float],
-        send: Callable[[LinkId, object], None],
+        send: Callable[[Any, object], None],  # (a LinkId as given with the peer's message, message)
         on_changed: Callable[[], None],
         home: Callable[[], MissionItem],
         broadcast: Callable[[object], None] | None = None,
@@ -231,9 +250,12 @@ class MissionServer:
         component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         max_retries: int = DEFAULT_MAX_RETRIES,
+        upload_timeout_s: float = DEFAULT_UPLOAD_TIMEOUT_S,
     ) -> None:
         if not item_timeout_s > 0:
             raise ValueError(f"item_timeout_s {item_timeout_s!r} must be > 0")
+        if not (math.isfinite(upload_timeout_s) and upload_timeout_s > 0):
+            raise ValueError(f"upload_timeout_s {upload_timeout_s!r} must be a finite number > 0")
         if max_retries < 0:
             raise ValueError(f"max_retries {max_retries!r} must be >= 0")
         self.store = store
@@ -247,6 +269,7 @@ class MissionServer:
         self.component_id = component_id
         self.item_timeout_s = item_timeout_s
         self.max_retries = max_retries
+        self.upload_timeout_s = upload_timeout_s
         self._upload: _Upload | None = None
         self._final_ack: _FinalAck | None = None
         self.last_upload_end: UploadEnd | None = None
@@ -277,12 +300,18 @@ class MissionServer:
         return True
 
     def tick(self) -> None:
-        """Re-request a missing upload item after ``item_timeout_s`` of silence; give up after ``max_retries``."""
+        """Re-request a missing upload item after ``item_timeout_s`` of silence; give up after ``max_retries``, or
+        once the uploader has been silent for ``upload_timeout_s``."""
         up = self._upload
-        if up is None or self._clock() - up.last_request_s < self.item_timeout_s:
+        if up is None:
             return
-        if up.retries >= self.max_retries:
-            log.warning("mission upload from %s timed out waiting for item %d", up.peer, up.requested_seq)
+        now = self._clock()
+        silent = now - up.last_heard_s >= self.upload_timeout_s
+        if not silent and now - up.last_request_s < self.item_timeout_s:
+            return
+        if silent or up.retries >= self.max_retries:
+            log.warning("mission upload from %s timed out waiting for item %d (silent %.1f s)", up.peer,
+                        up.requested_seq, now - up.last_heard_s)  # fmt: skip
             self._finish(up, UploadEnd.TIMED_OUT, mavlink.MAV_MISSION_OPERATION_CANCELLED)
             return
         up.retries += 1
@@ -359,6 +388,7 @@ class MissionServer:
         return True
 
     def _start(self, up: _Upload) -> None:
+        up.last_heard_s = self._clock()
         self._final_ack = None
         self._upload = up
         self._request(up, up.first)
@@ -372,6 +402,7 @@ class MissionServer:
         if up.peer != peer:
             self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
             return
+        up.last_heard_s = self._clock()
         if msg.get_type() == "MISSION_ITEM":
             up.use_int = False
         if msg.seq not in up.seqs():
@@ -381,12 +412,13 @@ class MissionServer:
             self._request(up, up.requested_seq)
             return
         item = MissionItem.from_message(msg)
-        result = validate_for_type(item, up.mission_type)
-        if result == mavlink.MAV_MISSION_ACCEPTED:
-            result = self._check_jump(up, item)
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            log.info("mission item %d from %s rejected: %s", msg.seq, peer, _result_name(result))
-            self._finish(up, UploadEnd.REJECTED, result)
+        check = check_for_type(item, up.mission_type)
+        if check.ok:
+            check = self._check_jump(up, item)
+        if not check.ok:
+            log.info("mission item %d from %s rejected: %s: %s", msg.seq, peer, check.result_name, check.reason)
+            self._send(peer.link_id, _statustext(mavlink.MAV_SEVERITY_WARNING, _refusal_text(item, check)))
+            self._finish(up, UploadEnd.REJECTED, check.result)
             return
         up.received[msg.seq] = item  # out-of-order items are kept: the missing ones are requested next
         missing = up.next_missing()
@@ -402,18 +434,18 @@ class MissionServer:
             up.retries = 0
             self._request(up, missing)
 
-    def _check_jump(self, up: _Upload, item: MissionItem) -> int:
+    def _check_jump(self, up: _Upload, item: MissionItem) -> ItemCheck:
         """DO_JUMP must target an item of the mission being built, not home (ArduPilot answers MAV_MISSION_ERROR)."""
         if item.command != mavlink.MAV_CMD_DO_JUMP:
-            return mavlink.MAV_MISSION_ACCEPTED
+            return ItemCheck(mavlink.MAV_MISSION_ACCEPTED)
         size = up.first + up.count
         if up.partial:
             size = max(size, len(self._stored_for_partial(up.mission_type)))
         target = item.param1
         if not (math.isfinite(target) and target == int(target) and 1 <= target < size):
-            log.info("DO_JUMP item %d targets %r, outside 1..%d", item.seq, target, size - 1)
-            return mavlink.MAV_MISSION_ERROR
-        return mavlink.MAV_MISSION_ACCEPTED
+            text = f"item {item.seq} DO_JUMP: param1 target {target!r} is outside 1..{size - 1}"
+            return ItemCheck(mavlink.MAV_MISSION_ERROR, "param1", text)
+        return ItemCheck(mavlink.MAV_MISSION_ACCEPTED)
 
     def _stored_for_partial(self, mission_type: int) -> tuple[MissionItem, ...]:
         """The list a partial write edits: for MISSION an empty list still has its home slot (item 0)."""
@@ -447,8 +479,8 @@ class MissionServer:
         has the GCS resend its last item then), so repeat that ACK; anything else is ignored."""
         last = self._final_ack
         window_s = self.item_timeout_s * (self.max_retries + 1)
-        recent = last is not None and self._clock() - last.at_s <= window_s
-        if recent and (last.peer, last.mission_type) == (peer, mission_type):
+        same = last is not None and (last.peer, last.mission_type) == (peer, mission_type)
+        if last is not None and same and self._clock() - last.at_s <= window_s:
             self._ack(peer, last.result, mission_type)
             return
         log.debug("mission item %d from %s with no upload of type %d running: ignored", seq, peer, mission_type)
@@ -528,6 +560,12 @@ class MissionServer:
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
         return target_system in (0, self.system_id) and target_component in (0, self.component_id)
+
+
+def _refusal_text(item: MissionItem, check: ItemCheck) -> str:
+    """A STATUSTEXT-sized (50 characters) line naming the refused item and field, e.g. "Mission item 3 DO_JUMP:
+    bad param2"; the full reason is in the log."""
+    return f"Mission item {item.seq} {command_name(item.command)}: bad {check.field}"[:50]
 
 
 def _statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:

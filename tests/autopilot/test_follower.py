@@ -57,14 +57,21 @@ def fly(
         vn = HEU3.U * math.cos(psi)
         ve = HEU3.U * math.sin(psi) + cross_current_east_m_s
         pos = (north + rng.normal() * sensors.position_white_m, east + rng.normal() * sensors.position_white_m)
+        fixed = keep(pos) if fix else None
+        velocity = (
+            keep((vn + rng.normal() * sensors.velocity_std_m_s, ve + rng.normal() * sensors.velocity_std_m_s))
+            if fix
+            else None
+        )
         sample = NavSample(
             t,
-            *(keep(pos) or (None, None) if fix else (None, None)),
-            *(keep((vn + rng.normal() * sensors.velocity_std_m_s, ve + rng.normal() * sensors.velocity_std_m_s))
-              or (None, None) if fix else (None, None)),
-            keep(math.remainder(psi + rng.normal() * sensors.heading_std_rad, 2 * math.pi)),
-            keep(r + gyro_bias_rad_s + rng.normal() * sensors.gyro_std_rad_s),
-        )  # fmt: skip
+            north_m=fixed[0] if fixed else None,
+            east_m=fixed[1] if fixed else None,
+            velocity_north_m_s=velocity[0] if velocity else None,
+            velocity_east_m_s=velocity[1] if velocity else None,
+            heading_rad=keep(math.remainder(psi + rng.normal() * sensors.heading_std_rad, 2 * math.pi)),
+            yaw_rate_rad_s=keep(r + gyro_bias_rad_s + rng.normal() * sensors.gyro_std_rad_s),
+        )
         step = follower.step(sample, previous)
         steps.append(step)
         rows.append((t, north, east, step.command, path_distance(follower.path, north, east)))
@@ -149,5 +156,58 @@ def test_default_turning_radius_is_the_models_below_full_rudder():
     assert radius == pytest.approx(HEU3.U / (HEU3.K * 0.6 * RECOMMENDED.rudder_limit_rad))
     follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED)
     assert follower.turn_radius_m == pytest.approx(radius)
+    assert PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, "rtk").sensors.name == "rtk"
+    with pytest.raises(ValueError, match="unknown sensor preset 'lidar'"):
+        PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, "lidar")
     with pytest.raises(ValueError, match="turn_radius_m must be a finite distance >= 0"):
         PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, turn_radius_m=-1.0)
+
+
+def test_from_the_first_item_the_boat_goes_to_waypoint_0_first_and_flies_on():
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS, acceptance_radius_m=3.0)  # start_index 0: go there first
+    steps, rows = fly(follower, GNSS, start=(0.0, 2.0, 10.0, -20.0), seed=4)
+    assert follower.finished
+    assert [ev.index for s in steps for ev in s.events] == [0, 1, 2, 3]
+    reached_0 = next(i for i, s in enumerate(steps) if s.events)
+    after = rows[reached_0 + 150 :, 4]  # 15 s after waypoint 0, on the square
+    assert np.sqrt(np.mean(after**2)) < 1.0
+
+
+def test_yaw_rate_back_end_commands_a_turn_rate_within_its_limits():
+    # the flight controller's closed rate loop r' = (K u - r) / T with u a yaw-rate command: K = 1, T its lag
+    from autopilot.nomoto import NomotoModel
+
+    rate_loop = NomotoModel(K=1.0, T=0.6, U=HEU3.U)
+    config = RECOMMENDED.with_(rudder_limit_rad=math.radians(20.0), rudder_rate_limit_rad_s=math.radians(40.0))
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), rate_loop, config, GNSS, start_index=1)
+    step = follower.step(NavSample(0.0, -5.0, 3.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    assert step.command < 0.0  # right of the first leg: turn to port
+    assert abs(step.command) <= config.rudder_rate_limit_rad_s * config.sample_time_s + 1e-12
+    assert follower.turn_radius_m == pytest.approx(HEU3.U / (0.6 * math.radians(20.0)))
+
+
+def test_the_estimate_is_carried_across_corners_not_reset():
+    # with turn anticipation the reference passes leg -> fillet -> leg tangentially: the estimate stays continuous
+    path = WaypointPath.from_ne(SQUARE)
+    follower = PathFollower(path, HEU3, RECOMMENDED, GNSS, start_index=1, acceptance_radius_m=3.0)
+    bias = math.radians(0.5)
+    steps, _ = fly(follower, GNSS, start=(0.0, 0.0, 0.0, 0.0), gyro_bias_rad_s=bias, seed=6)
+    switches = [i for i, s in enumerate(steps) if s.events]
+    assert len(switches) == 3
+    for i in switches[:2]:  # the two anticipated corners
+        before, after = steps[i - 1].estimate, steps[i].estimate
+        assert abs(after.cross_track_m - before.cross_track_m) < 0.5
+        assert abs(after.heading_error_rad - before.heading_error_rad) < math.radians(10.0)
+        assert abs(after.gyro_bias_rad_s - before.gyro_bias_rad_s) < math.radians(0.05)
+        assert abs(after.disturbance - before.disturbance) < 0.02
+    assert steps[-1].estimate.gyro_bias_rad_s == pytest.approx(bias, abs=math.radians(0.15))
+
+
+def test_after_a_long_telemetry_gap_the_estimate_starts_again():
+    follower = PathFollower(WaypointPath.from_ne(SQUARE), HEU3, RECOMMENDED, GNSS, start_index=1)
+    follower.step(NavSample(0.0, 0.0, 1.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    follower.step(NavSample(0.1, 0.15, 1.0, 1.5, 0.0, 0.0, 0.0), 0.0)
+    late = follower.step(NavSample(3600.0, 10.0, -2.0, 1.5, 0.0, 0.1, 0.0), 0.0)  # an hour later, elsewhere
+    assert late.estimate.initialised and late.estimate.cross_track_m == pytest.approx(-2.0)
+    assert late.estimate.heading_error_rad == pytest.approx(0.1)

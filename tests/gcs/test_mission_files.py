@@ -184,10 +184,11 @@ def test_written_plan_has_what_qgroundcontrol_requires():
 lat_e7 = st.integers(-900_000_000, 900_000_000)
 lon_e7 = st.integers(-1_800_000_000, 1_800_000_000)
 float32 = st.floats(width=32, allow_infinity=False, allow_nan=True)
+hold_s = st.floats(0.0, 65535.0, width=32) | st.just(math.nan)  # NAV_WAYPOINT param1's range (usvcore.mission)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(lat_e7, lon_e7, float32, float32, st.sampled_from([0, 3])), min_size=1, max_size=6))
+@given(st.lists(st.tuples(lat_e7, lon_e7, hold_s, float32, st.sampled_from([0, 3])), min_size=1, max_size=6))
 def test_mission_item_int_positions_and_float32_params_round_trip_exactly(rows):
     """What a vehicle sends (1e-7 degree integers, float32 params) survives both formats bit for bit."""
     home = Home(rows[0][0] / 1e7, rows[0][1] / 1e7, 10.0)
@@ -229,6 +230,9 @@ def test_we_read_what_pymavlink_mavwp_writes(name, tmp_path):
         ("nan-latitude.waypoints", 3, "column 9 X/LAT", "latitude nan is not a number in [-90, 90]"),
         ("out-of-range.waypoints", 4, "column 10 Y/LON", "longitude 237.898142 is not a number in [-180, 180]"),
         ("unknown-command.waypoints", 3, "column 4 COMMAND", "unknown command id 12345"),
+        # issue 8 regressions: accepted before, and the simulator then crashed on them in AUTO
+        ("do-jump-nan-repeat.waypoints", 4, "column 6 PARAM2", "param2 (repeat count (-1: for ever)) is NaN"),
+        ("local-ned-nan.waypoints", 3, "column 9 X/LAT", "x (position in the item's local frame) is NaN"),
         ("syntax-error.plan", 12, None, "JSON syntax error at column 13: Expecting ',' delimiter"),
         ("null-latitude.plan", 12, "mission.items[1].params[4]", "latitude nan is not a number"),
         ("complex-unsupported.plan", 12, "mission.items[1]", "ComplexItem 'fw_landing_pattern' is not supported"),
@@ -292,7 +296,7 @@ def plan_text(items: str, home: str = "[47.39, 8.54, 488]", extra: str = "") -> 
     )
 
 
-def simple(params: str = "[0, 0, 0, null, 47.4, 8.55, 0]", command: int = 16, jump_id: int = 1, **more) -> str:
+def simple(params: str = "[0, 0, 0, null, 47.4, 8.55, 0]", command: int | str = 16, jump_id: int = 1, **more) -> str:
     extra = "".join(f', "{k}": {v}' for k, v in more.items())
     return (
         f'{{"type": "SimpleItem", "autoContinue": true, "command": {command}, "frame": 3, '
@@ -413,8 +417,8 @@ def test_save_is_atomic_and_keeps_the_old_file_on_failure(tmp_path):
     before = path.read_text()
     assert path.stat().st_mode & 0o777 == 0o644
     bad = MissionPlan(items=(MissionItem(seq=0, command=16, frame=0, x=1.0, y=2.0, z=float("inf")),))
-    with pytest.raises(ValueError):  # inf cannot be written as JSON: nothing replaces the good file
-        save_mission(bad, path)
+    with pytest.raises(MissionFileError, match="item 0 z / altitude: .* inf, not a finite number; nothing written"):
+        save_mission(bad, path)  # an item the reader would refuse: nothing replaces the good file
     assert path.read_text() == before
     assert [p.name for p in tmp_path.iterdir()] == ["mission.plan"]
     with pytest.raises(MissionFileError, match="cannot write"):
