@@ -276,7 +276,8 @@ def config_from_dict(tree: Mapping[str, Any]) -> CompanionConfig:
             top[key] = _build(_SECTIONS[key], value, key)
         else:
             top[key] = value
-    return _build(CompanionConfig, top, "")
+    config: CompanionConfig = _build(CompanionConfig, top, "")
+    return config
 
 
 def _parse_value(text: str) -> Any:

@@ -69,10 +69,14 @@ class FcLink:
 
     Parameters
     ----------
-    url : pymavlink connection string (``udpout:127.0.0.1:14551``, ``/dev/ttyAMA0,921600``...)
-    system_id : the flight controller's system id (ours too)
-    heartbeat_status : ``() -> (MAV_STATE, custom_mode)`` for every HEARTBEAT
-    lost_after_s : no flight-controller HEARTBEAT for this long: its link is LOST
+    url
+        pymavlink connection string (``udpout:127.0.0.1:14551``, ``/dev/ttyAMA0,921600``...)
+    system_id
+        the flight controller's system id (ours too)
+    heartbeat_status
+        ``() -> (MAV_STATE, custom_mode)`` for every HEARTBEAT
+    lost_after_s
+        no flight-controller HEARTBEAT for this long: its link is LOST
     """
 
     def __init__(self, url: str, system_id: int, heartbeat_status: Callable[[], tuple[int, int]],

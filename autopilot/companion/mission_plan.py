@@ -23,9 +23,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from autopilot.path import WaypointPath
 from usvcore.geo import LocalFrame, check_lat_lon
-from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, mavlink, rover_handling, validate_item
+from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, rover_handling, validate_item
 
 #: an unrolled path longer than this is cut (a DO_JUMP repeated for ever would never end)
 MAX_WAYPOINTS = 2000
@@ -43,11 +45,16 @@ class MissionPlan:
 
     Attributes
     ----------
-    path : the waypoints from the current item on (``sources`` = mission seq numbers)
-    speeds_m_s : per waypoint of ``path``, the speed set by the last DO_CHANGE_SPEED before it (None: cruise)
-    notes : what was skipped or changed, one line each (sent as STATUSTEXT)
-    frame : the North-East frame of positions
-    start_seq : the item the walk started from
+    path
+        the waypoints from the current item on (``sources`` = mission seq numbers)
+    speeds_m_s
+        per waypoint of ``path``, the speed set by the last DO_CHANGE_SPEED before it (None: cruise)
+    notes
+        what was skipped or changed, one line each (sent as STATUSTEXT)
+    frame
+        the North-East frame of positions
+    start_seq
+        the item the walk started from
     """
 
     path: WaypointPath
@@ -163,10 +170,10 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
     path = WaypointPath.from_ne(points, sources=sources, frame=frame)
     # from_ne merges repeated consecutive waypoints: keep the speed of the first of each merged group
     merged_speeds: list[float | None] = []
-    position = 0
+    first = 0
     for waypoint in path.waypoints:
-        merged_speeds.append(speeds[position])
-        position += len(waypoint.sources)
+        merged_speeds.append(speeds[first])
+        first += len(waypoint.sources)
     return MissionPlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq)
 
 

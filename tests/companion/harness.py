@@ -141,11 +141,12 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
     with contextlib.ExitStack() as stack:
         sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{sim_companion_port}"],
                                             speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
-        recorder = None
+        recorder: RecordingProxy | None = None
         companion_port = sim_companion_port
         if proxy:
             companion_port = free_udp_port()
-            recorder = stack.enter_context(RecordingProxy(companion_port, sim_companion_port))
+            recorder = RecordingProxy(companion_port, sim_companion_port)
+            stack.enter_context(recorder)
         conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore_port}"))
         vehicle = Vehicle.wait(conn, timeout_s=20)
         stack.callback(vehicle.close)
