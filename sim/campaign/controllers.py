@@ -1,20 +1,26 @@
 """Every controller a campaign can compare, built in this one place (add or swap one here, e.g. a path follower).
 
 In-process, a controller is a ``Steering``: given the boat's sensor reading it returns the rudder and throttle to
-hold until the next reading, and says when the mission is done. The MPC and LOS + PID pilots
-(``autopilot.closed_loop``) steer along the mission's path through ``autopilot.path.PathTracker`` at the MPC's
-sample time, at the throttle that holds cruise speed in calm water; "auto" is the simulator's own AUTO follower
-(``sim.navigator.Navigator``: L1 guidance, turn-rate and speed loops) at the flight controller's 50 Hz.
+hold until the next reading, and says when the mission is done. The MPC controllers are what the companion flies:
+``autopilot.follower.PathFollower`` (the state estimator in front of the tracker and the MPC: the MPC never sees a
+raw measurement), fed every MPC sample time with the reading as a ``NavSample`` (position, velocity over ground,
+heading, gyro), with the estimator's noise model from the run's sensor preset (``[sea] preset``, else
+``sim/default.toml``'s ``sensors.preset``), the companion's wheel-over radius (the model's at
+``autopilot.follower.TURN_RUDDER_FRACTION`` of the rudder limit) and acceptance radius, at the throttle that holds
+cruise speed in calm water. LOS + PID (``autopilot.closed_loop.LosPidPilot``) steers on the estimate of the same
+Kalman filter (same preset) through ``autopilot.path.PathTracker``; "los-pid-raw" is the same law on the raw
+reading. "auto" is the simulator's own AUTO follower (``sim.navigator.Navigator``: L1 guidance, turn-rate and speed
+loops) at the flight controller's 50 Hz, on the raw reading as a flight controller's navigator uses it.
 
 The pilots' Nomoto model is the boat's nominal K and T (``vessel.K_1_s``, ``vessel.T_s``) times the campaign's
-``K_factor`` and ``T_factor``; the PathTracker anticipates turns at the model's full-rudder turning radius
-U / (K delta_max) (the wheel-over point), as a companion would.
+``K_factor`` and ``T_factor``, at cruise speed; the follower re-discretises the MPC only on a 5 % speed grid of the
+low-passed ground speed, its discretisations cached per grid speed (``autopilot.follower``).
 
 At SITL fidelity "auto" is the simulator's follower flying AUTO, and the MPC controllers are the companion process
-(``python -m autopilot run``, steering back-end: rudder as RC override in MANUAL) with the same preset and observer
-setting (``ControllerKind.companion``: its ``--set`` overrides). The companion steers with its path follower
-(``autopilot.follower``: the estimator in front of the same MPC), so SITL and in-process MPC runs differ by that
-estimator as well as by MAVLink. LOS + PID exists only in-process; ``check_fidelity`` refuses it at SITL.
+(``python -m autopilot run``, steering back-end: rudder as RC override in MANUAL) with the same preset, observer
+setting and sensor preset (``ControllerKind.companion``: its ``--set`` overrides), so the two fidelities fly the
+same control step and differ by MAVLink and the telemetry rate. LOS + PID exists only in-process;
+``check_fidelity`` refuses it at SITL.
 """
 
 from __future__ import annotations
@@ -26,10 +32,12 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.closed_loop import LosPidPilot, MpcPilot
+from autopilot.closed_loop import LosPidPilot
 from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
+from autopilot.follower import NavSample, PathFollower
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, WaypointPath
+from autopilot.sensors import sensor_preset
 from sim.navigator import Navigator, NavParams
 from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement
@@ -39,7 +47,6 @@ from usvcore.mission import MissionItem
 FIDELITIES = ("in-process", "sitl")
 #: waypoint acceptance radius of the path-tracking pilots: the simulator's WP_RADIUS default, as AUTO uses
 ACCEPTANCE_RADIUS_M = NavParams().wp_radius_m
-_MIN_MODEL_SPEED_M_S = 0.3  # the MPC's model is never re-discretised for a slower speed than this
 
 
 @dataclass(frozen=True)
@@ -69,12 +76,33 @@ class BoatContext:
     model: NomotoModel  # the controller's (possibly mismatched) model of the boat
     cruise_throttle: float  # throttle that holds cruise speed in calm water
     rudder_limit_rad: float  # the boat's rudder limit
+    sensors: str = "gnss"  # the sensor preset (autopilot.sensors) the estimators assume: the run's
 
 
-class PathPilotSteering:
-    """An ``autopilot.closed_loop`` pilot steering along the path (PathTracker errors, fresh sample each step)."""
+class FollowerSteering:
+    """The companion's control step (``autopilot.follower.PathFollower``) on the boat's readings."""
 
-    def __init__(self, pilot: MpcPilot | LosPidPilot, ctx: BoatContext, dt_s: float, rudder_limit_rad: float):
+    def __init__(self, follower: PathFollower, ctx: BoatContext, dt_s: float):
+        self.follower = follower
+        self.control_dt_s = dt_s
+        self.throttle = ctx.cruise_throttle
+        self.previous = 0.0
+
+    def steer(self, meas: Measurement) -> SteerStep:
+        sample = NavSample(time_s=meas.time_s, north_m=meas.north_m, east_m=meas.east_m,
+                           velocity_north_m_s=meas.vel_north_m_s, velocity_east_m_s=meas.vel_east_m_s,
+                           heading_rad=meas.heading_rad, yaw_rate_rad_s=meas.yaw_rate_rad_s)  # fmt: skip
+        step = self.follower.step(sample, self.previous)
+        if step.finished:
+            return SteerStep(0.0, 0.0, finished=True)
+        self.previous = step.command
+        return SteerStep(step.command, self.throttle)
+
+
+class LosPidSteering:
+    """LOS + PID along the path (PathTracker errors, fresh reading each step), on the estimate or the raw reading."""
+
+    def __init__(self, pilot: LosPidPilot, ctx: BoatContext, dt_s: float, rudder_limit_rad: float):
         self.pilot = pilot
         self.control_dt_s = dt_s
         radius = ctx.model.U / (ctx.model.K * rudder_limit_rad)
@@ -87,16 +115,11 @@ class PathPilotSteering:
         step = self.tracker.update(meas.north_m, meas.east_m, meas.heading_rad)
         if step.finished:
             return SteerStep(0.0, 0.0, finished=True)
-        dt = self.control_dt_s
-        if isinstance(self.pilot, MpcPilot):
-            speed = max(_MIN_MODEL_SPEED_M_S, meas.ground_speed_m_s)
-            out = self.pilot.track(step, meas.yaw_rate_rad_s, self.previous, dt, speed_m_s=speed)
-        else:
-            if step.events:
-                self.pilot.controller.reset()
-            e = step.error
-            x = np.array([meas.yaw_rate_rad_s, e.heading_error_rad, e.cross_track_m])
-            out = self.pilot.command(x, self.previous, dt)
+        if step.events:
+            self.pilot.controller.reset()
+        e = step.error
+        x = np.array([meas.yaw_rate_rad_s, e.heading_error_rad, e.cross_track_m])
+        out = self.pilot.command(x, self.previous, self.control_dt_s)
         self.previous = out.command_rad
         return SteerStep(out.command_rad, self.throttle)
 
@@ -118,14 +141,22 @@ class AutoSteering:
 
 def _mpc(config: ControllerConfig) -> Callable[[BoatContext], Steering]:
     def build(ctx: BoatContext) -> Steering:
-        return PathPilotSteering(MpcPilot(ctx.model, config), ctx, config.sample_time_s, config.rudder_limit_rad)
+        # as the companion builds it (autopilot.companion: turn radius unset, its acceptance radius)
+        follower = PathFollower(ctx.path, ctx.model, config, ctx.sensors, None,
+                                acceptance_radius_m=ACCEPTANCE_RADIUS_M, start_index=1)  # fmt: skip
+        return FollowerSteering(follower, ctx, config.sample_time_s)
 
     return build
 
 
-def _los_pid(ctx: BoatContext) -> Steering:
-    cfg = LOS_PID_BASELINE
-    return PathPilotSteering(LosPidPilot(ctx.model, cfg), ctx, PAPER.sample_time_s, cfg.rudder_limit_rad)
+def _los_pid(*, estimated: bool) -> Callable[[BoatContext], Steering]:
+    def build(ctx: BoatContext) -> Steering:
+        cfg = LOS_PID_BASELINE
+        sensors = sensor_preset(ctx.sensors) if estimated else None
+        return LosPidSteering(LosPidPilot(ctx.model, cfg, sensors=sensors), ctx, PAPER.sample_time_s,
+                              cfg.rudder_limit_rad)  # fmt: skip
+
+    return build
 
 
 def _companion(preset: str, *, observer: bool) -> tuple[str, ...]:
@@ -156,7 +187,8 @@ CONTROLLERS: dict[str, ControllerKind] = {
         _mpc(RECOMMENDED.with_(name="recommended, no observer", use_observer=False)), True,
         _companion("recommended", observer=False),
     ),
-    "los-pid": ControllerKind("line of sight + PID heading (baseline)", _los_pid),
+    "los-pid": ControllerKind("line of sight + PID heading (baseline), on the estimate", _los_pid(estimated=True)),
+    "los-pid-raw": ControllerKind("line of sight + PID heading on the raw reading", _los_pid(estimated=False)),
     "auto": ControllerKind("the simulator's AUTO follower (L1)", AutoSteering, sitl=True),
 }
 

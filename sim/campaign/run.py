@@ -35,7 +35,7 @@ def run_in_process(run: RunSpec) -> dict[str, Any]:
     world.set_state(VesselState(heading_rad=heading, u_m_s=config.vessel.cruise_speed_m_s, prop=throttle))
     ctx = BoatContext(path=path, mission_items=run.mission.items, frame=world.frame,
                       model=controller_model(run, config), cruise_throttle=throttle,
-                      rudder_limit_rad=config.vessel.rudder_limit_rad)  # fmt: skip
+                      rudder_limit_rad=config.vessel.rudder_limit_rad, sensors=config.sensors.preset)  # fmt: skip
     steering = build_steering(run.controller, ctx)
     dt = steering.control_dt_s
     steps = math.ceil(max_duration_s(run, path, config.vessel.cruise_speed_m_s) / dt)

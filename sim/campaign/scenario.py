@@ -10,7 +10,7 @@ from typing import Any
 
 from autopilot.nomoto import NomotoModel
 from autopilot.path import WaypointPath
-from sim.campaign.spec import SEA_KEYS, RunSpec
+from sim.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
 from sim.config import SimConfig, load_config, with_overrides
 from usvcore.geo import LocalFrame
 
@@ -26,7 +26,7 @@ def sim_config(run: RunSpec) -> SimConfig:
     """The simulator configuration of a run: ``sim/default.toml`` with the run's boat, sea, seed and home."""
     sections: dict[str, dict[str, Any]] = {"environment": {}, "sensors": {}}
     for key, value in run.sea:
-        section = SEA_KEYS[key][0]
+        section = SEA_CHOICE_KEYS[key][0] if key in SEA_CHOICE_KEYS else SEA_KEYS[key][0]
         if section in sections:
             sections[section][key] = value
     lat, lon = run.mission.home

@@ -33,7 +33,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim.campaign.controllers import CONTROLLERS, check_fidelity
 from sim.campaign.metrics import score
 from sim.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
-from sim.campaign.spec import SEA_KEYS, RunSpec
+from sim.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
 
 SAMPLE_HZ = 10.0
 _PWM_TRIM, _PWM_HALF_SPAN = 1500.0, 400.0
@@ -45,9 +45,10 @@ def sim_arguments(run: RunSpec) -> list[str]:
     """``python -m sim`` overrides of the run's boat and sea (the simulator checks them again)."""
     args = ["--set", f"vessel.model={run.boat}"]
     for key, value in run.sea:
-        section = SEA_KEYS[key][0]
+        section = SEA_CHOICE_KEYS[key][0] if key in SEA_CHOICE_KEYS else SEA_KEYS[key][0]
         if section in ("environment", "sensors"):
-            args += ["--set", f"{section}.{key}={value!r}"]
+            text = f'"{value}"' if isinstance(value, str) else repr(value)  # a TOML value
+            args += ["--set", f"{section}.{key}={text}"]
     return args
 
 
@@ -128,7 +129,8 @@ def run_sitl(run: RunSpec) -> dict[str, Any]:
 
             model = controller_model(run, config)
             log_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="campaign-companion-"))
-            overrides = [*kind.companion, f"steering.K_1_s={model.K!r}", f"steering.T_s={model.T!r}"]
+            overrides = [*kind.companion, f"steering.K_1_s={model.K!r}", f"steering.T_s={model.T!r}",
+                         f'sensors="{config.sensors.preset}"']
             companion = stack.enter_context(start_companion(f"udpout:127.0.0.1:{companion_port}", backend="steering",
                                                             log_dir=log_dir, overrides=overrides))  # fmt: skip
         sim = stack.enter_context(start_sim(links, speedup=run.sitl_speedup, seed=run.seed, home=run.mission.home,

@@ -25,7 +25,8 @@ A campaign is a TOML file (``examples/campaigns/`` has one)::
     wind_speed_m_s = 5.0
 
 The sea grid is the product of every list; each (mission, boat, grid point, seed, controller) is one run. Sea keys
-are the simulator's ``environment`` and ``sensors`` settings (same names, units and ranges as ``sim/default.toml``)
+are the simulator's ``environment`` and ``sensors`` settings (same names, units and ranges as ``sim/default.toml``;
+``preset``, the sensor-noise preset, takes a name or a list of names, which the controllers' estimators assume too)
 plus ``K_factor`` and ``T_factor``: the controller's model of the boat is (K_factor K, T_factor T), the mismatch a
 real identification leaves. Distributions (``uniform = [lo, hi]``, ``normal = [mean, std]``, the latter clipped to
 the key's range) are drawn from ``SeedSequence([seed, grid point, key])``: every controller meets the same sea.
@@ -51,7 +52,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.campaign.controllers import CONTROLLERS, FIDELITIES, check_fidelity
-from sim.config import VESSEL_MODELS, EnvironmentConfig, SensorConfig
+from sim.config import SENSOR_PRESET_NAMES, VESSEL_MODELS, EnvironmentConfig, SensorConfig
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 
@@ -85,6 +86,11 @@ def _sea_ranges() -> dict[str, tuple[str, float, float, str]]:
 
 
 SEA_KEYS = _sea_ranges()
+#: ``[sea]`` keys that take a name, not a number: (config section, allowed names)
+SEA_CHOICE_KEYS: dict[str, tuple[str, tuple[str, ...]]] = {"preset": ("sensors", SENSOR_PRESET_NAMES)}
+
+#: a resolved ``[sea]`` value: a number, or a name for a ``SEA_CHOICE_KEYS`` key
+SeaValue = float | str
 
 
 @dataclass(frozen=True)
@@ -117,14 +123,18 @@ class RunSpec:
     seed: int
     sea_index: int
     sea_label: str
-    sea: tuple[tuple[str, float], ...]
+    sea: tuple[tuple[str, SeaValue], ...]
     max_duration_s: float | None
     corner_radius_m: float
     settle_band_m: float
     sitl_speedup: float = 20.0
 
     def sea_value(self, key: str, default: float) -> float:
-        return dict(self.sea).get(key, default)
+        """The run's value of a numeric ``[sea]`` key (``default`` when the spec does not set it)."""
+        value = dict(self.sea).get(key, default)
+        if isinstance(value, str):
+            raise TypeError(f"sea key {key!r} holds a name ({value!r}), not a number")
+        return value
 
     def describe(self) -> dict[str, Any]:
         """The columns of a result row that say what was run."""
@@ -207,13 +217,30 @@ class _Axis:
     """One ``[sea]`` key: grid values, or a distribution (kind, a, b) drawn per run."""
 
     key: str
-    values: tuple[float, ...] = ()
+    values: tuple[SeaValue, ...] = ()
     distribution: tuple[str, float, float] | None = None
 
 
+def _choice_axis(where: str, key: str, value: Any) -> _Axis:
+    names = SEA_CHOICE_KEYS[key][1]
+    full = f"sea.{key}"
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise _fail(where, full, "= [] is an empty grid: give at least one name")
+    for i, v in enumerate(values):
+        if not isinstance(v, str) or v not in names:
+            at = f"{full}[{i}]" if isinstance(value, list) else full
+            raise _fail(where, at, f"= {v!r} is not one of {', '.join(names)}")
+    if len(set(values)) != len(values):
+        raise _fail(where, full, f"= {value!r} repeats a name")
+    return _Axis(key, values=tuple(values))
+
+
 def _sea_axis(where: str, key: str, value: Any) -> _Axis:
+    if key in SEA_CHOICE_KEYS:
+        return _choice_axis(where, key, value)
     if key not in SEA_KEYS:
-        raise _unknown(where, "sea.", key, list(SEA_KEYS))
+        raise _unknown(where, "sea.", key, [*SEA_KEYS, *SEA_CHOICE_KEYS])
     _section, lo, hi, unit = SEA_KEYS[key]
     full = f"sea.{key}"
     if isinstance(value, Mapping):
@@ -329,8 +356,8 @@ _CAMPAIGN_KEYS = ("name", "seeds", "boats", "controllers", "max_duration_s", "co
 _TOP_KEYS = ("campaign", "mission", "sea")
 
 
-def _label(value: float) -> str:
-    return f"{value:g}"
+def _label(value: SeaValue) -> str:
+    return value if isinstance(value, str) else f"{value:g}"
 
 
 def _draw(axis: _Axis, seed: int, sea_index: int, key_index: int) -> float:
@@ -420,7 +447,7 @@ def spec_from_dict(tree: Mapping[str, Any], *, where: str, base: Path, fidelity:
                 fixed = dict(zip((a.key for a in grid_axes), point, strict=True))
                 label = ", ".join(f"{k}={_label(fixed[k])}" for k in varied) or "all"
                 for seed in seeds:
-                    values = dict(fixed)
+                    values: dict[str, SeaValue] = dict(fixed)
                     for key_index, axis in enumerate(axes):
                         if axis.distribution is not None:
                             values[axis.key] = _draw(axis, seed, sea_index, key_index)

@@ -220,6 +220,10 @@ BAD_SPECS = [
     ("[sea]", '[[mission]]\nfile = "nowhere.plan"\n\n[sea]', "mission[1].file = 'nowhere.plan': "),
     ("[sea]", "[[mission]]\nlawnmower = { legs = 0 }\n\n[sea]",
      "mission[1].lawnmower.legs = 0 is out of range: allowed [1, 100]"),
+    ("wind_speed_m_s = 5.0", 'preset = "gps"', "sea.preset = 'gps' is not one of ideal, rtk, gnss, phone"),
+    ("wind_speed_m_s = 5.0", 'preset = ["rtk", 2]', "sea.preset[1] = 2 is not one of ideal, rtk, gnss, phone"),
+    ("wind_speed_m_s = 5.0", "preset = []", "sea.preset = [] is an empty grid"),
+    ("wind_speed_m_s = 5.0", 'preset = { uniform = ["rtk", "phone"] }', "sea.preset = {'uniform': ['rtk', 'phone']}"),
 ]  # fmt: skip
 
 
@@ -310,3 +314,88 @@ def test_the_example_campaigns_are_valid(name, fidelity, runs):
     spec = load_spec(REPO / "examples" / "campaigns" / f"{name}.toml", fidelity)
     assert len(spec.runs) == runs
     assert len({r.run_id for r in spec.runs}) == runs
+
+
+def _spec_with(tmp_path: Path, sea: str, controllers: str = '["mpc-recommended"]') -> CampaignSpec:
+    path = tmp_path / "one.toml"
+    path.write_text(textwrap.dedent(f"""
+        [campaign]
+        seeds = [3]
+        boats = ["3dof"]
+        controllers = {controllers}
+        max_duration_s = 150
+        [[mission]]
+        name = "short"
+        lawnmower = {{ legs = 2, length_m = 40.0, spacing_m = 20.0 }}
+        [sea]
+    """) + textwrap.dedent(sea))
+    return load_spec(path)
+
+
+def _context(run):
+    from sim.campaign.controllers import BoatContext
+    from sim.campaign.scenario import controller_model, mission_path, sim_config
+
+    config = sim_config(run)
+    return BoatContext(path=mission_path(run), mission_items=run.mission.items, frame=None, model=controller_model(
+        run, config), cruise_throttle=0.5, rudder_limit_rad=config.vessel.rudder_limit_rad,
+        sensors=config.sensors.preset)  # fmt: skip
+
+
+def test_in_process_controllers_steer_on_the_estimate_with_the_runs_sensor_preset(tmp_path):
+    from autopilot.follower import PathFollower
+    from autopilot.sensors import sensor_preset
+    from sim.campaign.controllers import build_steering
+    from sim.campaign.scenario import sim_config
+    from sim.campaign.sitl import sim_arguments
+
+    spec = _spec_with(tmp_path, 'preset = ["rtk", "phone"]\n', '["mpc-paper", "los-pid", "los-pid-raw"]')
+    assert [r.sea_label for r in spec.runs] == ["preset=rtk"] * 3 + ["preset=phone"] * 3
+    for run in spec.runs:
+        preset = dict(run.sea)["preset"]
+        assert sim_config(run).sensors.preset == preset  # the simulated sensors are the preset's
+        assert ["--set", f'sensors.preset="{preset}"'] == sim_arguments(run)[2:4]  # and at SITL fidelity
+        steering = build_steering(run.controller, _context(run))
+        if run.controller == "mpc-paper":  # the companion's control step, with the preset's noise model
+            follower = steering.follower
+            assert isinstance(follower, PathFollower) and follower.sensors == sensor_preset(preset)
+        elif run.controller == "los-pid":  # the baseline on the same estimator
+            assert steering.pilot.estimator is not None
+            assert steering.pilot.estimator.sensors == sensor_preset(preset)
+        else:
+            assert steering.pilot.estimator is None  # raw, as named
+    rows = [execute(r) for r in spec.runs if r.controller == "mpc-paper"]
+    assert all(r["status"] == "ok" and r["preset"] in ("rtk", "phone") for r in rows), rows
+
+
+def test_noisy_ground_speed_does_not_rebuild_the_mpc_every_few_steps(tmp_path, monkeypatch):
+    """GPS speed noise and waves move the measured speed past the MPC's 5 % tolerance many times a minute; the
+    follower low-passes it and discretises only on its 5 % speed grid, each grid speed once (cached)."""
+    import autopilot.mpc as mpc
+
+    built: list[float] = []
+    build = mpc.MpcProblem.build.__func__
+
+    def counted(cls, model, config):
+        built.append(model.U)
+        return build(cls, model, config)
+
+    monkeypatch.setattr(mpc.MpcProblem, "build", classmethod(counted))
+    spec = _spec_with(tmp_path, """
+        current_speed_m_s = 0.3
+        wave_height_m = 0.5
+        gust_std_m_s = 1.5
+        wind_speed_m_s = 6.0
+        gps_speed_noise_m_s = 0.15
+    """)
+    row = execute(spec.runs[0])
+    assert row["status"] == "ok", row["error"]
+    assert row["completed"]
+    from autopilot.controller_config import RECOMMENDED
+
+    steps = row["sim_time_s"] / RECOMMENDED.sample_time_s
+    cruise = _context(spec.runs[0]).model.U
+    assert len(built) == len(set(built)), built  # each discretisation once
+    grid = [math.log(u / cruise) / math.log(1.05) for u in built]
+    assert all(abs(k - round(k)) < 1e-6 for k in grid), built  # on the follower's 5 % grid
+    assert len(built) <= 15 and len(built) < steps / 50, (len(built), steps)
