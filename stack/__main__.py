@@ -1,0 +1,166 @@
+"""``python -m stack``: the whole system in one command (``make run``).
+
+Commands (default ``up``):
+  up        the simulator (or nothing, for a real FC), the companion and the shore app, wired together
+  boat      the boat side alone: the simulator or a real FC's companion (on the boat's computer)
+  shore     the shore app alone (on the shore laptop)
+  check-fc  read the flight controller's parameters and say what is wrong for this deployment
+
+Options: ``--config FILE`` (default deploy/sim.toml), ``--set section.key=value`` (repeatable). The launcher
+waits until each part answers, prints the shore app's address and the first-run login, and on Ctrl-C or SIGTERM
+stops every part (process groups, newest first) and exits 0. A part that cannot start, does not answer in time or
+exits stops the rest: exit 1 with its last output. A bad command line or config: one ``stack: error:`` line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+
+from stack.config import ConfigError, DeployConfig, load_config
+from stack.parts import GROUPS, PartUnavailable, plan
+from stack.supervisor import PartFailed, Stack
+
+PROG = "stack"
+EXIT_FAILED, EXIT_USAGE = 1, 2
+COMMANDS = (*GROUPS, "check-fc")
+#: lines of the shore app's output that tell a first user how to log in (repeated in the ready banner)
+_LOGIN_LINE = re.compile(r"first[- ]run|token|password|log ?in", re.IGNORECASE)
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=f"python -m {PROG}", description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n")[1])  # fmt: skip
+    p.add_argument("command", nargs="?", default="up", choices=COMMANDS, help="what to run (default up)")
+    p.add_argument("--config", type=Path, default=None, help="deployment TOML (default deploy/sim.toml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override, e.g. shore.port=8080 or sim.speedup=10 (repeatable)")  # fmt: skip
+    p.add_argument("--fc", default=None, metavar="CONNECTION",
+                   help="check-fc: the flight controller to read (default: vehicle.shore of the config)")
+    p.add_argument("--timeout", type=float, default=10.0, help="check-fc: seconds to wait for the FC (default 10)")
+    return p
+
+
+class _Echo:
+    """Lines from every part's output threads, printed whole and in order of arrival."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+
+    def __call__(self, line: str) -> None:
+        with self._lock:
+            print(line, flush=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        config = load_config(args.config, args.set)
+        if args.command == "check-fc":
+            return _check_fc(config, args.fc, args.timeout)
+        return _run(config, args.command)
+    except (UsageError, ConfigError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_USAGE
+
+
+def _check_fc(config: DeployConfig, url: str | None, timeout_s: float) -> int:
+    from stack.check_fc import FcUnreadable, check_fc
+    from stack.config import check_connection
+    from stack.fc_rules import Expectations, Severity, has_errors
+
+    if not 0 < timeout_s <= 600:
+        raise UsageError(f"--timeout {timeout_s!r}: expected seconds in (0, 600]")
+    url = check_connection("--fc", url) if url is not None else config.vehicle.shore
+    expect = Expectations(config.vehicle.system_id, config.vehicle.gcs_system_id, config.companion.backend)
+    print(f"{PROG}: reading the parameters of vehicle {expect.system_id} on {url} "
+          f"(companion back-end {expect.backend})", flush=True)  # fmt: skip
+    try:
+        findings = check_fc(url, expect, timeout_s)
+    except FcUnreadable as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_FAILED
+    for finding in findings:
+        print(finding, flush=True)
+    errors = sum(f.severity is Severity.ERROR for f in findings)
+    warnings = sum(f.severity is Severity.WARNING for f in findings)
+    print(f"{PROG}: {errors} error(s), {warnings} warning(s)", flush=True)
+    return EXIT_FAILED if has_errors(findings) else 0
+
+
+def _run(config: DeployConfig, group: str) -> int:
+    echo = _Echo()
+    try:
+        specs = plan(config, group)
+    except PartUnavailable as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_FAILED
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, on_signal)
+    stack = Stack(echo)
+    try:
+        try:
+            stack.start(specs, config.stack.ready_timeout_s, stop)
+        except PartFailed as exc:
+            if stop.is_set():
+                echo(f"{PROG}: stopped while starting")
+                return 0
+            print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+            return EXIT_FAILED
+        echo(_banner(config, stack))
+        while not stop.wait(0.2):
+            gone = stack.exited()
+            if gone is not None:
+                print(f"{PROG}: error: {gone.name} exited with code {gone.poll()}; stopping the rest\n{gone.tail()}",
+                      file=sys.stderr, flush=True)  # fmt: skip
+                return EXIT_FAILED
+        echo(f"{PROG}: stopping")
+        return 0
+    finally:
+        codes = stack.stop()
+        if codes:
+            echo(f"{PROG}: stopped " + ", ".join(f"{name} (exit {code})" for name, code in codes.items()))
+
+
+def _banner(config: DeployConfig, stack: Stack) -> str:
+    names = [part.name for part in stack.parts]
+    lines = [f"{PROG}: ready"]
+    if "shore" in names:
+        lines.append(f"  shore app   {config.shore_url}   <- open this in a browser")
+        login = [line for line in stack.part("shore").output().splitlines() if _LOGIN_LINE.search(line)]
+        for line in login or ["log in as the shore app printed above"]:
+            lines.append(f"  login       {line.strip()}")
+    v = config.vehicle
+    if "sim" in names:
+        s = config.sim
+        lines.append(f"  vehicle     simulator, system {v.system_id}, {s.model} boat, speed-up {s.speedup:g}")
+    else:
+        lines.append(f"  vehicle     flight controller, system {v.system_id}")
+    lines.append(f"  links       shore app -> {v.shore}, companion -> {v.companion}")
+    if "companion" in names:
+        lines.append(f"  companion   {config.companion.backend} back-end; engage it from the shore app")
+    lines.append("  Ctrl-C stops everything")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,328 @@
+"""The deployment config: which parts run, where the vehicle is, the boat model, the controller, the shore app.
+
+One TOML file (``deploy/sim.toml`` for the bundled simulator, ``deploy/rover.example.toml`` for a real ArduPilot
+Rover boat) with dotted ``--set section.key=value`` overrides on the command line. Every key not given takes the
+default below, which is the bundled simulator on 127.0.0.1, so an empty file is a working deployment.
+
+The vehicle's addresses are written once, as the clients see them (``vehicle.shore`` for the shore app,
+``vehicle.companion`` for the companion); when the simulator runs it listens on exactly those addresses
+(``udpout:H:P`` -> ``udpin:H:P``, ``tcp:H:P`` -> ``tcpin:H:P``), so the two sides cannot disagree.
+
+A wrong key, type or value raises ``ConfigError`` naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+#: the deployment file ``python -m stack`` reads without ``--config`` (the bundled simulator)
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "deploy" / "sim.toml"
+BACKENDS = ("yaw-rate", "steering")
+SIM_MODELS = ("3dof", "nomoto")
+#: a value of a pass-through table (``companion.settings``, ``sim.settings``, ``sim.params``)
+Scalar = bool | int | float | str
+_NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:\s]+):(\d{1,5})$")
+_SERIAL = re.compile(r"^(/dev/[\w./-]+|COM\d+)(,(\d{3,7}))?$")
+_PARAM_NAME = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+_SETTING_KEY = re.compile(r"^[a-z_][a-z0-9_]*(\.[a-z_][a-z0-9_]*)*$", re.IGNORECASE)
+
+
+class ConfigError(ValueError):
+    """A deployment-config key, type or value is wrong; the message names the key and what is allowed."""
+
+
+def check_connection(key: str, text: object) -> str:
+    """``text`` if it is a pymavlink connection string (udpin/udpout/tcp/tcpin:HOST:PORT or a serial device with
+    an optional ``,BAUD``); ConfigError naming ``key`` otherwise."""
+    if not isinstance(text, str):
+        raise ConfigError(f"{key} = {text!r} must be a connection string such as 'udpout:127.0.0.1:14550'")
+    network = _NETWORK.match(text)
+    if network:
+        if not 1 <= int(network[3]) <= 65535:
+            raise ConfigError(f"{key} = {text!r}: port {network[3]} is not in 1..65535")
+        return text
+    if _SERIAL.match(text):
+        return text
+    raise ConfigError(
+        f"{key} = {text!r} is not a connection: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+        "tcpin:HOST:PORT, or a serial device such as /dev/ttyUSB0,57600"
+    )
+
+
+def listening_twin(key: str, connection: str) -> str:
+    """The address the simulator must listen on for a client that connects with ``connection``."""
+    network = _NETWORK.match(connection)
+    if network and network[1] in ("udpout", "udp", "tcp"):
+        kind = "tcpin" if network[1] == "tcp" else "udpin"
+        return f"{kind}:{network[2]}:{network[3]}"
+    raise ConfigError(
+        f"{key} = {connection!r}: with sim.enabled the simulator listens where the client connects, so this must "
+        "be udpout:HOST:PORT or tcp:HOST:PORT (a serial device or a listening address is for a real vehicle)"
+    )
+
+
+def _spec(kind: str, doc: str, **extra: Any) -> dict[str, Any]:
+    return {"kind": kind, "doc": doc, **extra}
+
+
+@dataclass(frozen=True)
+class StackSettings:
+    """Where the launcher keeps what the parts write, and how long it waits for each to answer."""
+
+    state_dir: str = field(default="out/stack", metadata=_spec("path", "sim parameters, shore database, logs"))
+    ready_timeout_s: float = field(default=90.0, metadata=_spec("num", "wall seconds a part may take to answer",
+                                                                range=(1.0, 3600.0)))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """The bundled simulator (``python -m sim``); ``enabled = false`` for a real flight controller."""
+
+    enabled: bool = field(default=True, metadata=_spec("bool", "start the simulator"))
+    model: str = field(default="3dof", metadata=_spec("choice", "boat model", choices=SIM_MODELS))
+    speedup: float = field(default=1.0, metadata=_spec("num", "simulated seconds per wall second",
+                                                       range=(0.1, 1000.0)))  # fmt: skip
+    seed: int = field(default=1, metadata=_spec("int", "random seed", range=(0, 2**63 - 1)))
+    home: tuple[float, float] | None = field(default=None, metadata=_spec("latlon", "[lat, lon] in degrees"))
+    #: simulator config overrides (``python -m sim --set KEY=VALUE``), e.g. environment.current_speed_m_s
+    settings: Mapping[str, Scalar] = field(default_factory=dict, metadata=_spec("settings", "sim --set"))
+    #: flight-controller parameters written into the simulator's parameter file at every start
+    params: Mapping[str, Scalar] = field(
+        default_factory=lambda: {"FS_GCS_ENABLE": 1, "FS_ACTION": 2, "FS_TIMEOUT": 5.0},
+        metadata=_spec("params", "FC parameters"),
+    )
+
+
+@dataclass(frozen=True)
+class VehicleSettings:
+    """The flight controller as each client reaches it."""
+
+    system_id: int = field(default=1, metadata=_spec("int", "the FC's SYSID_THISMAV", range=(1, 255)))
+    shore: str = field(default="udpout:127.0.0.1:14550", metadata=_spec("conn", "shore app -> FC (telemetry radio)"))
+    companion: str = field(default="udpout:127.0.0.1:14551", metadata=_spec("conn", "companion -> FC"))
+    gcs_system_id: int = field(default=255, metadata=_spec("int", "the shore app's system id = FC's SYSID_MYGCS",
+                                                           range=(1, 255)))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CompanionSettings:
+    """The MPC companion (``python -m autopilot run``)."""
+
+    enabled: bool = field(default=True, metadata=_spec("bool", "start the companion"))
+    backend: str = field(default="yaw-rate", metadata=_spec("choice", "actuation back-end", choices=BACKENDS))
+    config: str = field(default="", metadata=_spec("path", "companion TOML (boat model, controller); '' = defaults"))
+    #: companion config overrides (``python -m autopilot run --set KEY=VALUE``): boat model, controller, timeouts
+    settings: Mapping[str, Scalar] = field(default_factory=dict, metadata=_spec("settings", "companion --set"))
+
+
+@dataclass(frozen=True)
+class ShoreSettings:
+    """The shore app (``python -m web``)."""
+
+    enabled: bool = field(default=True, metadata=_spec("bool", "start the shore app"))
+    host: str = field(default="127.0.0.1", metadata=_spec("host", "address the app listens on"))
+    port: int = field(default=8000, metadata=_spec("int", "HTTP port", range=(1, 65535)))
+    config: str = field(default="", metadata=_spec("path", "shore app settings file; '' = defaults"))
+    db: str = field(default="", metadata=_spec("path", "SQLite file; '' = STATE_DIR/shore.db"))
+
+
+@dataclass(frozen=True)
+class DeployConfig:
+    stack: StackSettings = field(default_factory=StackSettings)
+    sim: SimSettings = field(default_factory=SimSettings)
+    vehicle: VehicleSettings = field(default_factory=VehicleSettings)
+    companion: CompanionSettings = field(default_factory=CompanionSettings)
+    shore: ShoreSettings = field(default_factory=ShoreSettings)
+
+    def __post_init__(self) -> None:
+        if self.sim.enabled:  # the simulator must be able to listen where the clients connect
+            listening_twin("vehicle.shore", self.vehicle.shore)
+            listening_twin("vehicle.companion", self.vehicle.companion)
+            if self.vehicle.shore == self.vehicle.companion:
+                raise ConfigError("vehicle.shore and vehicle.companion must be different addresses")
+            if self.vehicle.system_id != 1:
+                raise ConfigError(f"vehicle.system_id = {self.vehicle.system_id}: the simulator is system 1 "
+                                  "(sim.enabled = true)")  # fmt: skip
+        gcs_id = self.sim.params.get("SYSID_MYGCS")
+        if self.sim.enabled and gcs_id is not None and gcs_id != self.vehicle.gcs_system_id:
+            raise ConfigError(f"sim.params.SYSID_MYGCS = {gcs_id!r} differs from vehicle.gcs_system_id = "
+                              f"{self.vehicle.gcs_system_id}: the FC would ignore the shore app")  # fmt: skip
+
+    @property
+    def state_dir(self) -> Path:
+        return Path(self.stack.state_dir)
+
+    @property
+    def shore_db(self) -> Path:
+        return Path(self.shore.db) if self.shore.db else self.state_dir / "shore.db"
+
+    @property
+    def shore_url(self) -> str:
+        host = self.shore.host if self.shore.host not in ("0.0.0.0", "::") else "127.0.0.1"
+        return f"http://{host}:{self.shore.port}"
+
+
+_SECTIONS: dict[str, type] = {
+    "stack": StackSettings,
+    "sim": SimSettings,
+    "vehicle": VehicleSettings,
+    "companion": CompanionSettings,
+    "shore": ShoreSettings,
+}
+
+
+def _check_value(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
+    """``value`` as the field stores it, or ConfigError naming ``key``."""
+    kind = meta["kind"]
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} = {value!r} must be true or false")
+        return value
+    if kind in ("int", "num"):
+        lo, hi = meta["range"]
+        is_number = isinstance(value, int | float) and not isinstance(value, bool)
+        if kind == "int" and not (is_number and isinstance(value, int)):
+            raise ConfigError(f"{key} = {value!r} must be an integer in [{lo}, {hi}]")
+        if not is_number or not (math.isfinite(value) and lo <= value <= hi):
+            raise ConfigError(f"{key} = {value!r} must be a number in [{lo:g}, {hi:g}]")
+        return float(value) if kind == "num" else value
+    if kind == "choice":
+        if value not in meta["choices"]:
+            raise ConfigError(f"{key} = {value!r} is not one of {', '.join(map(repr, meta['choices']))}")
+        return value
+    if kind == "conn":
+        return check_connection(key, value)
+    if kind in ("path", "host"):
+        if not isinstance(value, str) or "\x00" in value or (kind == "host" and not re.fullmatch(r"[\w.:-]+", value)):
+            raise ConfigError(f"{key} = {value!r} must be a {'host name or address' if kind == 'host' else 'path'}")
+        return value
+    if kind == "latlon":
+        if value is None:
+            return None
+        ok = isinstance(value, list | tuple) and len(value) == 2
+        ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+        if not ok or not (-89.0 <= value[0] <= 89.0 and -180.0 <= value[1] <= 180.0):
+            raise ConfigError(f"{key} = {value!r} must be [LAT, LON] with LAT in [-89, 89], LON in [-180, 180]")
+        return (float(value[0]), float(value[1]))
+    if kind in ("settings", "params"):
+        return _check_table(key, value, params=kind == "params")
+    raise AssertionError(f"unknown field kind {kind!r}")  # pragma: no cover - a programming error
+
+
+def _check_table(key: str, value: Any, *, params: bool) -> dict[str, Scalar]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key} must be a table of NAME = value")
+    table: dict[str, Scalar] = {}
+    for name, item in _flatten(value).items():
+        where = f"{key}.{name}"
+        if params and not _PARAM_NAME.match(name):
+            raise ConfigError(f"{where}: {name!r} is not a parameter name (A-Z, 0-9, _; at most 16 characters)")
+        if not params and not _SETTING_KEY.match(name):
+            raise ConfigError(f"{where}: {name!r} is not a dotted setting name")
+        if params and (isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item)):
+            raise ConfigError(f"{where} = {item!r} must be a finite number")
+        if not isinstance(item, bool | int | float | str) or (isinstance(item, float) and not math.isfinite(item)):
+            raise ConfigError(f"{where} = {item!r} must be a number, a boolean or a string")
+        table[name] = item
+    return table
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for name, item in tree.items():
+        dotted = f"{prefix}{name}"
+        if isinstance(item, Mapping):
+            flat.update(_flatten(item, dotted + "."))
+        else:
+            flat[dotted] = item
+    return flat
+
+
+def _build_section(cls: type, values: Any, section: str) -> Any:
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{section} must be a table ([{section}]), got {values!r}")
+    known = {f.name: f for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f" (did you mean {section}.{close[0]}?)" if close else f"; known: {', '.join(known)}"
+            raise ConfigError(f"unknown key {section}.{name}{hint}")
+        kwargs[name] = _check_value(f"{section}.{name}", value, known[name].metadata)
+    return cls(**kwargs)
+
+
+def config_from_dict(tree: Mapping[str, Any]) -> DeployConfig:
+    """A validated DeployConfig from a parsed TOML tree (missing keys take their defaults)."""
+    for name in tree:
+        if name not in _SECTIONS:
+            close = difflib.get_close_matches(name, _SECTIONS, n=1)
+            hint = f" (did you mean [{close[0]}]?)" if close else f"; sections: {', '.join(_SECTIONS)}"
+            raise ConfigError(f"unknown section [{name}]{hint}")
+    sections = {name: _build_section(cls, tree.get(name, {}), name) for name, cls in _SECTIONS.items()}
+    return DeployConfig(**sections)
+
+
+def _parse_value(text: str) -> Any:
+    """A command-line value as TOML reads it (numbers, booleans, quoted strings, arrays); bare words are text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ConfigError(f"override key {key!r} must be 'section.name' (e.g. shore.port)")
+    node = tree
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"{part} is a value, not a table, in override {key!r}")
+        node = child
+    node[parts[-1]] = value
+
+
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> DeployConfig:
+    """Read ``path`` (default ``deploy/sim.toml``) and apply ``section.key=value`` overrides, one at a time so
+    an error names the override that caused it.
+
+    >>> load_config(overrides=["shore.port=8123"]).shore.port
+    8123
+    """
+    path = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    try:
+        tree = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read deployment config {str(path)!r}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"deployment config {str(path)!r} is not valid TOML: {exc}") from None
+    try:
+        config = config_from_dict(tree)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ConfigError(f"override {item!r} must look like 'section.key=value' (e.g. shore.port=8080)")
+        _set_dotted(tree, key.strip(), _parse_value(text.strip()))
+        try:
+            config = config_from_dict(tree)
+        except ConfigError as exc:
+            raise ConfigError(f"override {item!r}: {exc}") from None
+    return config
+
+
+__all__ = [
+    "BACKENDS", "CompanionSettings", "ConfigError", "DEFAULT_CONFIG_PATH", "DeployConfig", "ShoreSettings",
+    "SimSettings", "StackSettings", "VehicleSettings", "check_connection", "config_from_dict", "listening_twin",
+    "load_config",
+]  # fmt: skip

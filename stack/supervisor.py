@@ -1,0 +1,238 @@
+"""Run the parts of the stack as child processes: start each in its own process group, wait (bounded) until it
+answers, relay its output with its name in front, and stop them all, newest first, leaving no process behind.
+
+Each child is the leader of a new session (``start_new_session``), so a Ctrl-C in the terminal reaches only the
+launcher, which then stops the parts in order: SIGTERM to the whole group, a bounded wait, SIGKILL to the group for
+whatever is still there (grandchildren included). Ports are released when the processes are gone, which ``stop``
+waits for.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
+from collections import deque
+from collections.abc import Callable
+from typing import IO
+
+from stack.parts import AliveReady, HeartbeatReady, HttpReady, OutputReady, PartSpec, PROBE_SYSTEM_ID
+
+_TAIL_LINES = 40
+_POLL_S = 0.1
+Echo = Callable[[str], None]
+
+
+class PartFailed(RuntimeError):
+    """A part exited or did not answer in time; the message names it, says why and ends with its last output."""
+
+
+class Part:
+    """One running child process of the stack (see ``start``)."""
+
+    def __init__(self, spec: PartSpec, process: subprocess.Popen, echo: Echo) -> None:
+        self.spec = spec
+        self.process = process
+        self.started_s = time.monotonic()
+        self._echo = echo
+        self._lock = threading.Lock()
+        self._lines: list[str] = []
+        self._tail: deque[str] = deque(maxlen=_TAIL_LINES)
+        self._readers = [threading.Thread(target=self._pump, args=(stream,), daemon=True)
+                         for stream in (process.stdout, process.stderr) if stream is not None]  # fmt: skip
+        for reader in self._readers:
+            reader.start()
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def _pump(self, stream: IO[str]) -> None:
+        for raw in stream:
+            line = raw.rstrip("\n")
+            with self._lock:
+                self._lines.append(line)
+                self._tail.append(line)
+            self._echo(f"[{self.name}] {line}")
+
+    def output(self) -> str:
+        """Everything the part printed so far (stdout and stderr, interleaved as read)."""
+        with self._lock:
+            return "\n".join(self._lines)
+
+    def tail(self) -> str:
+        with self._lock:
+            return "\n".join(self._tail)
+
+    def poll(self) -> int | None:
+        return self.process.poll()
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGTERM to the part's process group, wait (bounded), SIGKILL to the group; return the exit code."""
+        _signal_group(self.process.pid, signal.SIGTERM)
+        try:
+            self.process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            _signal_group(self.process.pid, signal.SIGKILL)
+            self.process.wait(timeout_s)
+        _signal_group(self.process.pid, signal.SIGKILL)  # anything the part left behind in its group
+        for reader in self._readers:
+            reader.join(timeout_s)
+        return self.process.returncode
+
+    def kill(self) -> None:
+        """SIGKILL the whole group at once (a crash, for the tests of what the others do then)."""
+        _signal_group(self.process.pid, signal.SIGKILL)
+        self.process.wait(10.0)
+
+
+def _signal_group(pgid: int, signum: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pgid, signum)
+
+
+def start(spec: PartSpec, echo: Echo, env: dict[str, str] | None = None) -> Part:
+    """Write the spec's files and start it in a new session, output piped and relayed through ``echo``."""
+    for path, text in spec.files:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    process = subprocess.Popen(
+        spec.command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        bufsize=1, start_new_session=True, env={**(env or os.environ), "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    return Part(spec, process, echo)
+
+
+def wait_ready(part: Part, timeout_s: float, stop: threading.Event | None = None) -> None:
+    """Return once ``part`` answers as its spec says; PartFailed if it exits, stays silent past ``timeout_s`` or
+    ``stop`` is set first."""
+    stop = stop or threading.Event()
+    probe = _Probe(part)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if probe.ready():
+                return
+            code = part.poll()
+            if code is not None:
+                raise PartFailed(f"{part.name} exited with code {code} before it answered "
+                                 f"({' '.join(part.spec.argv)})\n{part.tail()}")  # fmt: skip
+            if stop.is_set():
+                raise PartFailed(f"stopped while waiting for {part.name}")
+            if time.monotonic() >= deadline:
+                raise PartFailed(f"{part.name} did not answer within {timeout_s:g} s (waited for "
+                                 f"{part.spec.ready.describe()})\n{part.tail()}")  # fmt: skip
+            stop.wait(_POLL_S)
+    finally:
+        probe.close()
+
+
+class _Probe:
+    """The check of one readiness rule; holds a MAVLink connection for a HEARTBEAT rule while it waits."""
+
+    def __init__(self, part: Part) -> None:
+        self.part = part
+        self.rule = part.spec.ready
+        self._conn = None
+        self._heard = threading.Event()
+        if isinstance(self.rule, HeartbeatReady):
+            from gcs.connection import Connection
+
+            rule = self.rule
+            self._conn = Connection(rule.url, source_system=PROBE_SYSTEM_ID)
+
+            def on_heartbeat(msg) -> None:
+                if (msg.get_srcSystem(), msg.get_srcComponent(), msg.type) == (
+                    rule.system_id, rule.component_id, rule.mav_type
+                ):  # fmt: skip
+                    self._heard.set()
+
+            self._conn.subscribe(on_heartbeat, types=["HEARTBEAT"])
+
+    def ready(self) -> bool:
+        rule = self.rule
+        if isinstance(rule, OutputReady):
+            return rule.text in self.part.output()
+        if isinstance(rule, HeartbeatReady):
+            return self._heard.is_set()
+        if isinstance(rule, HttpReady):
+            return http_answers(rule.url)
+        if isinstance(rule, AliveReady):
+            return time.monotonic() - self.part.started_s >= rule.seconds and self.part.poll() is None
+        raise AssertionError(f"unknown readiness rule {rule!r}")  # pragma: no cover
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+
+
+def http_answers(url: str, timeout_s: float = 2.0) -> bool:
+    """Whether ``url`` answers HTTP with a status below 500 (a 401 or 404 is an answer)."""
+    try:
+        with urllib.request.urlopen(url, timeout=timeout_s) as response:
+            return response.status < 500
+    except urllib.error.HTTPError as exc:
+        return exc.code < 500
+    except (OSError, ValueError):
+        return False
+
+
+class Stack:
+    """Parts started in order and stopped in reverse; a context manager that always stops what it started."""
+
+    def __init__(self, echo: Echo = print, env: dict[str, str] | None = None) -> None:
+        self.parts: list[Part] = []
+        self._echo = echo
+        self._env = env
+
+    def start(self, specs: list[PartSpec], timeout_s: float, stop: threading.Event | None = None) -> None:
+        """Start each spec and wait until it answers before the next; PartFailed (after stopping the ones
+        started) if one does not."""
+        try:
+            for spec in specs:
+                self._echo(f"stack: starting {spec.name}: python {' '.join(spec.argv)}")
+                part = start(spec, self._echo, self._env)
+                self.parts.append(part)
+                wait_ready(part, timeout_s, stop)
+                self._echo(f"stack: {spec.name} is up (pid {part.pid})")
+        except BaseException:
+            self.stop()
+            raise
+
+    def part(self, name: str) -> Part:
+        for part in self.parts:
+            if part.name == name:
+                return part
+        raise KeyError(f"no part {name!r} in this stack (have {', '.join(p.name for p in self.parts)})")
+
+    def exited(self) -> Part | None:
+        """The first part that is no longer running, or None."""
+        return next((part for part in self.parts if part.poll() is not None), None)
+
+    def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop every part, newest first; their exit codes by name."""
+        codes: dict[str, int] = {}
+        while self.parts:
+            part = self.parts.pop()
+            codes[part.name] = part.stop(timeout_s)
+        return codes
+
+    def __enter__(self) -> Stack:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+
+__all__ = ["Part", "PartFailed", "Stack", "http_answers", "start", "wait_ready"]
