@@ -281,7 +281,7 @@ def _parse_value(text: str) -> Any:
 def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
     if len(parts) < 2 or not all(parts):
-        raise ConfigError(f"override key {key!r} must be 'section.name' (e.g. shore.port)")
+        raise ConfigError(f"override key {key!r} must be 'section.name' (e.g. shore.port=8080)")
     node = tree
     for part in parts[:-1]:
         child = node.setdefault(part, {})
@@ -313,8 +313,8 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         key, sep, text = item.partition("=")
         if not sep:
             raise ConfigError(f"override {item!r} must look like 'section.key=value' (e.g. shore.port=8080)")
-        _set_dotted(tree, key.strip(), _parse_value(text.strip()))
         try:
+            _set_dotted(tree, key.strip(), _parse_value(text.strip()))
             config = config_from_dict(tree)
         except ConfigError as exc:
             raise ConfigError(f"override {item!r}: {exc}") from None

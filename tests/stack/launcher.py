@@ -1,0 +1,103 @@
+"""``python -m stack`` as a real process for the tests: free ports, a temporary state directory, output read by a
+thread so the pipe never fills, and a bounded stop."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+from sim.process import free_udp_port, wait_until
+from tests.harness import free_tcp_port
+
+
+def free_ports_overrides(state_dir: Path) -> list[str]:
+    """``--set`` overrides putting every part on free loopback ports and its files under ``state_dir``."""
+    return [
+        f"stack.state_dir={state_dir}",
+        f"vehicle.shore=udpout:127.0.0.1:{free_udp_port()}",
+        f"vehicle.companion=udpout:127.0.0.1:{free_udp_port()}",
+        f"shore.port={free_tcp_port()}",
+    ]
+
+
+class Launcher:
+    def __init__(self, *args: str, cwd: Path | None = None) -> None:
+        self.args = args
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "stack", *args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, bufsize=1, cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )  # fmt: skip
+        self._lines: list[str] = []
+        self._lock = threading.Lock()
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
+
+    def _pump(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            with self._lock:
+                self._lines.append(line)
+
+    @property
+    def output(self) -> str:
+        with self._lock:
+            return "".join(self._lines)
+
+    def wait_for(self, text: str, timeout_s: float = 120.0) -> bool:
+        return wait_until(lambda: text in self.output or self.process.poll() is not None, timeout_s, 0.1) and (
+            text in self.output
+        )
+
+    def pids(self) -> dict[str, int]:
+        """The parts' process ids, from the launcher's 'NAME is up (pid N)' lines."""
+        return {name: int(pid) for name, pid in re.findall(r"stack: (\w+) is up \(pid (\d+)\)", self.output)}
+
+    def signal(self, signum: int = signal.SIGINT, timeout_s: float = 60.0) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(signum)
+        try:
+            return self.process.wait(timeout_s)
+        finally:
+            self._reader.join(timeout_s)
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.signal(signal.SIGTERM)
+        for pid in self.pids().values():  # never leave a part behind, even when a test failed
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+
+def process_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def udp_port_free(connection: str) -> bool:
+    host, port = connection.rsplit(":", 2)[1:]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((host, int(port)))
+        except OSError:
+            return False
+    return True
+
+
+def tcp_port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True

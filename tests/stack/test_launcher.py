@@ -1,0 +1,58 @@
+"""``python -m stack`` as a user runs it: parts started in order and answering, then stopped cleanly on Ctrl-C or
+SIGTERM, with no process left and no port held; a part that cannot start is named."""
+
+from __future__ import annotations
+
+import signal
+
+import pytest
+
+from tests.stack.launcher import Launcher, free_ports_overrides, process_gone, udp_port_free
+
+
+def sets(overrides: list[str]) -> list[str]:
+    args: list[str] = []
+    for item in overrides:
+        args += ["--set", item]
+    return args
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_boat_side_alone_starts_the_simulator_and_stops_it_cleanly(tmp_path, signum):
+    overrides = free_ports_overrides(tmp_path) + ["companion.enabled=false", "sim.speedup=5"]
+    launcher = Launcher("boat", *sets(overrides))
+    try:
+        assert launcher.wait_for("stack: ready"), launcher.output
+        assert "vehicle     simulator, system 1, 3dof boat, speed-up 5" in launcher.output
+        assert (tmp_path / "sim-params.json").read_text().count("FS_GCS_ENABLE") == 1
+        pids = launcher.pids()
+        assert set(pids) == {"sim"}
+        code = launcher.signal(signum)
+        assert code == 0, launcher.output
+        assert "stack: stopped sim (exit 0)" in launcher.output and "usv-sim: stopped after" in launcher.output
+        assert process_gone(pids["sim"])
+        shore = next(o.split("=", 1)[1] for o in overrides if o.startswith("vehicle.shore="))
+        companion = next(o.split("=", 1)[1] for o in overrides if o.startswith("vehicle.companion="))
+        assert udp_port_free(shore) and udp_port_free(companion)
+    finally:
+        launcher.close()
+
+
+def test_a_part_that_fails_to_start_stops_the_stack_with_its_reason(tmp_path):
+    overrides = free_ports_overrides(tmp_path) + ["companion.enabled=false", "sim.settings.vessel.mass_kg=-1"]
+    launcher = Launcher("boat", *sets(overrides))
+    try:
+        code = launcher.process.wait(120)
+        assert code == 1, launcher.output
+        assert "stack: error: sim exited with code 2 before it answered" in launcher.output
+        assert "vessel.mass_kg" in launcher.output  # the simulator's own error line, relayed
+    finally:
+        launcher.close()
+
+
+def test_bad_config_is_one_line_and_exit_2(tmp_path):
+    launcher = Launcher("--set", "shore.port=99999")
+    assert launcher.process.wait(60) == 2
+    launcher.close()
+    assert launcher.output.strip() == ("stack: error: override 'shore.port=99999': shore.port = 99999 must be a "
+                                       "number in [1, 65535]")  # fmt: skip
