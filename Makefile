@@ -1,18 +1,31 @@
-# The two commands a new user needs: `make paper` (main job) and `make test`.
+# The two commands a new user needs: `make run` (the whole system) and `make test`.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# `make run` installs only what the stack itself needs (no test or benchmark extras: no MAVProxy, vtk, OpenCV)
+RUN_STAMP := $(VENV)/.installed-run
+# extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
+RUN_ARGS ?=
 
-.PHONY: venv paper fly sim test lint bench clean
+.PHONY: venv run paper fly sim test lint bench clean
 
-$(STAMP): pyproject.toml
+$(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
+
+$(RUN_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(BIN)/pip install -e .
+	touch $(RUN_STAMP)
+
+$(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(BIN)/pip install -e '.[test,bench]'
-	touch $(STAMP)
+	touch $(STAMP) $(RUN_STAMP)
 
 venv: $(STAMP)
+
+run: $(RUN_STAMP)
+	$(BIN)/python -m stack $(RUN_ARGS)
 
 paper: $(STAMP)
 	$(BIN)/python -m autopilot paper --out out/paper

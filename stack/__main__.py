@@ -30,7 +30,9 @@ PROG = "stack"
 EXIT_FAILED, EXIT_USAGE = 1, 2
 COMMANDS = (*GROUPS, "check-fc")
 #: lines of the shore app's output that tell a first user how to log in (repeated in the ready banner)
-_LOGIN_LINE = re.compile(r"first[- ]run|token|password|log ?in", re.IGNORECASE)
+_LOGIN_LINE = re.compile(r"first[- ]run|admin account", re.IGNORECASE)
+#: what the banner says when the shore app printed no first-run token (its database already has a user)
+_KNOWN_USERS = "log in with an account made earlier (the first run prints a one-time token for the admin)"
 
 
 class UsageError(Exception):
@@ -147,7 +149,7 @@ def _banner(config: DeployConfig, stack: Stack) -> str:
     if "shore" in names:
         lines.append(f"  shore app   {config.shore_url}   <- open this in a browser")
         login = [line for line in stack.part("shore").output().splitlines() if _LOGIN_LINE.search(line)]
-        for line in login or ["log in as the shore app printed above"]:
+        for line in login or [_KNOWN_USERS]:
             lines.append(f"  login       {line.strip()}")
     v = config.vehicle
     if "sim" in names:

@@ -21,7 +21,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import IO
 
-from stack.parts import AliveReady, HeartbeatReady, HttpReady, OutputReady, PartSpec, PROBE_SYSTEM_ID
+from stack.parts import PROBE_SYSTEM_ID, AliveReady, HeartbeatReady, HttpReady, OutputReady, PartSpec
 
 _TAIL_LINES = 40
 _POLL_S = 0.1

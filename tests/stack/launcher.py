@@ -3,6 +3,7 @@ thread so the pipe never fills, and a bounded stop."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -70,10 +71,8 @@ class Launcher:
         if self.process.poll() is None:
             self.signal(signal.SIGTERM)
         for pid in self.pids().values():  # never leave a part behind, even when a test failed
-            try:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
 
 
 def process_gone(pid: int) -> bool:

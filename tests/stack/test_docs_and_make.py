@@ -1,0 +1,43 @@
+"""The README's picture is what its script draws, and ``make run`` installs only the stack and runs the launcher."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+from tests.harness import REPO_ROOT
+
+
+def test_architecture_svg_is_the_scripts_drawing_and_well_formed():
+    spec = importlib.util.spec_from_file_location("architecture", REPO_ROOT / "docs" / "architecture.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    drawn = module.draw()
+    assert (REPO_ROOT / "docs" / "architecture.svg").read_text(encoding="utf-8") == drawn, (
+        "docs/architecture.svg is stale: run python docs/architecture.py")
+    root = ET.fromstring(drawn)
+    texts = " ".join(t.text or "" for t in root.iter("{http://www.w3.org/2000/svg}text"))
+    for part in ("shore app", "flight controller", "companion", "browser", "EMERGENCY STOP"):
+        assert part in texts
+
+
+def make_dry_run(target: str, tmp_path) -> list[str]:
+    done = subprocess.run(["make", "-n", target, f"VENV={tmp_path / 'venv'}"], cwd=REPO_ROOT, capture_output=True,
+                          text=True, timeout=60, check=True)  # fmt: skip
+    return done.stdout.splitlines()
+
+
+def test_make_run_installs_only_the_stack_and_starts_the_launcher(tmp_path):
+    run = make_dry_run("run", tmp_path)
+    installs = [line for line in run if " install " in line and "--upgrade pip" not in line]
+    assert installs == [f"{tmp_path / 'venv'}/bin/pip install -e ."], run
+    assert run[-1].strip() == f"{tmp_path / 'venv'}/bin/python -m stack"
+    test = make_dry_run("test", tmp_path)
+    assert any("install -e '.[test,bench]'" in line for line in test) and test[-1].endswith("-m pytest")
