@@ -138,9 +138,9 @@ def _run(config: DeployConfig, group: str) -> int:
         echo(f"{PROG}: stopping")
         return 0
     finally:
-        codes = stack.stop()
-        if codes:
-            echo(f"{PROG}: stopped " + ", ".join(f"{name} (exit {code})" for name, code in codes.items()))
+        stack.stop()
+        if stack.stopped:
+            echo(f"{PROG}: stopped " + ", ".join(f"{name} (exit {code})" for name, code in stack.stopped.items()))
 
 
 def _banner(config: DeployConfig, stack: Stack) -> str:

@@ -25,6 +25,7 @@ from stack.parts import PROBE_SYSTEM_ID, AliveReady, HeartbeatReady, HttpReady, 
 
 _TAIL_LINES = 40
 _POLL_S = 0.1
+_HTTP_POLL_S = 0.5  # an HTTP probe is a request the app logs: not more often than this
 Echo = Callable[[str], None]
 
 
@@ -68,6 +69,11 @@ class Part:
         """Everything the part printed so far (stdout and stderr, interleaved as read)."""
         with self._lock:
             return "\n".join(self._lines)
+
+    def drain(self, timeout_s: float = 5.0) -> None:
+        """Wait (bounded) until the output of an exited part is read to its end."""
+        for reader in self._readers:
+            reader.join(timeout_s)
 
     def tail(self) -> str:
         with self._lock:
@@ -122,12 +128,13 @@ def wait_ready(part: Part, timeout_s: float, stop: threading.Event | None = None
     try:
         deadline = time.monotonic() + timeout_s
         while True:
-            if probe.ready():
-                return
             code = part.poll()
             if code is not None:
+                part.drain()
                 raise PartFailed(f"{part.name} exited with code {code} before it answered "
                                  f"({' '.join(part.spec.argv)})\n{part.tail()}")  # fmt: skip
+            if probe.ready():
+                return
             if stop.is_set():
                 raise PartFailed(f"stopped while waiting for {part.name}")
             if time.monotonic() >= deadline:
@@ -146,6 +153,7 @@ class _Probe:
         self.rule = part.spec.ready
         self._conn = None
         self._heard = threading.Event()
+        self._next_http_s = 0.0
         if isinstance(self.rule, HeartbeatReady):
             from gcs.connection import Connection
 
@@ -167,7 +175,13 @@ class _Probe:
         if isinstance(rule, HeartbeatReady):
             return self._heard.is_set()
         if isinstance(rule, HttpReady):
-            return http_answers(rule.url)
+            if time.monotonic() < self._next_http_s:
+                return False
+            self._next_http_s = time.monotonic() + _HTTP_POLL_S
+            status = http_status(rule.url)
+            if status is not None and status >= 500:  # it is up (uvicorn binds after start-up) but broken
+                raise PartFailed(f"{self.part.name} answers {rule.url} with HTTP {status}\n{self.part.tail()}")
+            return status is not None
         if isinstance(rule, AliveReady):
             return time.monotonic() - self.part.started_s >= rule.seconds and self.part.poll() is None
         raise AssertionError(f"unknown readiness rule {rule!r}")  # pragma: no cover
@@ -177,15 +191,15 @@ class _Probe:
             self._conn.close()
 
 
-def http_answers(url: str, timeout_s: float = 2.0) -> bool:
-    """Whether ``url`` answers HTTP with a status below 500 (a 401 or 404 is an answer)."""
+def http_status(url: str, timeout_s: float = 2.0) -> int | None:
+    """The HTTP status ``url`` answers with, or None when nothing answers there (yet)."""
     try:
         with urllib.request.urlopen(url, timeout=timeout_s) as response:
-            return response.status < 500
+            return int(response.status)
     except urllib.error.HTTPError as exc:
-        return exc.code < 500
+        return int(exc.code)
     except (OSError, ValueError):
-        return False
+        return None
 
 
 class Stack:
@@ -193,6 +207,7 @@ class Stack:
 
     def __init__(self, echo: Echo = print, env: dict[str, str] | None = None) -> None:
         self.parts: list[Part] = []
+        self.stopped: dict[str, int] = {}  # exit codes of the parts stopped so far, by name
         self._echo = echo
         self._env = env
 
@@ -226,6 +241,7 @@ class Stack:
         while self.parts:
             part = self.parts.pop()
             codes[part.name] = part.stop(timeout_s)
+        self.stopped.update(codes)
         return codes
 
     def __enter__(self) -> Stack:
@@ -235,4 +251,4 @@ class Stack:
         self.stop()
 
 
-__all__ = ["Part", "PartFailed", "Stack", "http_answers", "start", "wait_ready"]
+__all__ = ["Part", "PartFailed", "Stack", "http_status", "start", "wait_ready"]

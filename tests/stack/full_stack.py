@@ -1,0 +1,190 @@
+"""The whole stack for the system tests: the launcher's own parts table and supervisor (``stack.parts``,
+``stack.supervisor``) on free loopback ports, the shore app driven over HTTP as its page drives it (first-run
+setup, session cookie, CSRF header), and an independent MAVLink observer of the flight controller."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import math
+import re
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from gcs.connection import Connection
+from sim.process import wait_until
+from stack.config import DeployConfig, load_config
+from stack.parts import PROBE_SYSTEM_ID, plan
+from stack.supervisor import Stack
+from tests.stack.launcher import free_ports_overrides
+from usvcore.geo import LocalFrame
+
+#: the simulator's default home (sim/default.toml); missions are laid out around it
+HOME = (45.7745, 126.678)
+#: the sea of the must-hold tests: a steady cross current and waves
+SEA = ["sim.settings.environment.current_speed_m_s=0.2", "sim.settings.environment.current_to_deg=90.0",
+       "sim.settings.environment.wave_height_m=0.3", "sim.settings.environment.wave_from_deg=200.0"]  # fmt: skip
+ADMIN, PASSWORD = "skipper", "correct horse battery"
+
+COMPANION_MISSING = importlib.util.find_spec("autopilot.companion") is None
+SHORE_MISSING = importlib.util.find_spec("web.__main__") is None
+
+
+def deploy_config(state_dir: Path, *overrides: str, speedup: float = 10.0) -> DeployConfig:
+    return load_config(overrides=[*free_ports_overrides(state_dir), f"sim.speedup={speedup}", "sim.seed=3", *SEA,
+                                  "sim.params.FS_TIMEOUT=2", *overrides])  # fmt: skip
+
+
+@contextlib.contextmanager
+def running(config: DeployConfig, group: str = "up", echo: Callable[[str], None] | None = None) -> Iterator[Stack]:
+    lines: list[str] = []
+    stack = Stack(echo or lines.append)
+    with stack:
+        stack.start(plan(config, group), timeout_s=120.0)
+        yield stack
+
+
+def first_run_token(output: str) -> str:
+    found = re.search(r"First-run token \(shown once\): (\S+)", output)
+    assert found, f"the shore app printed no first-run token:\n{output}"
+    return found[1]
+
+
+def square(frame: LocalFrame, side_m: float, legs: int = 4, start_m: tuple[float, float] = (0.0, 0.0),
+           speed_m_s: float | None = None) -> dict[str, Any]:  # fmt: skip
+    """A mission document (the shore app's editor format): ``legs`` legs around a square of ``side_m``."""
+    corners = [(0.0, side_m), (side_m, side_m), (side_m, 0.0), (0.0, 0.0)]
+    points = [start_m] + [(start_m[0] + n, start_m[1] + e) for n, e in (corners * 3)[:legs]]
+    waypoints = []
+    for north, east in points:
+        lat, lon = frame.to_wgs84(north, east)
+        waypoints.append({"lat": lat, "lon": lon, "speed_m_s": speed_m_s})
+    lat, lon = frame.to_wgs84(*start_m)
+    return {"home": {"lat": lat, "lon": lon}, "waypoints": waypoints}
+
+
+class Shore:
+    """The shore app's HTTP API as its page uses it."""
+
+    def __init__(self, base_url: str) -> None:
+        self.http = httpx.Client(base_url=base_url, timeout=30.0)
+        self.csrf: str | None = None
+
+    def close(self) -> None:
+        self.http.close()
+
+    def _headers(self) -> dict[str, str]:
+        return {"X-CSRF-Token": self.csrf} if self.csrf else {}
+
+    def get(self, path: str, **kwargs: Any) -> Any:
+        response = self.http.get(path, **kwargs)
+        assert response.status_code == 200, f"GET {path}: {response.status_code} {response.text}"
+        return response.json()
+
+    def post(self, path: str, json: Any = None, expect: tuple[int, ...] = (200, 201, 202)) -> Any:
+        response = self.http.post(path, json=json, headers=self._headers())
+        assert response.status_code in expect, f"POST {path}: {response.status_code} {response.text}"
+        return response.json() if response.content else None
+
+    def setup_admin(self, token: str) -> None:
+        me = self.post("/api/auth/setup", {"token": token, "username": ADMIN, "password": PASSWORD})
+        self.csrf = me["csrf_token"]
+
+    def login(self) -> None:
+        me = self.post("/api/auth/login", {"username": ADMIN, "password": PASSWORD})
+        self.csrf = me["csrf_token"]
+
+    def vehicle(self, system_id: int = 1) -> dict[str, Any]:
+        return self.get(f"/api/vehicles/{system_id}")
+
+    def wait_vehicle(self, predicate: Callable[[dict[str, Any]], bool], timeout_s: float, what: str) -> dict:
+        seen: list[dict] = []
+
+        def check() -> bool:
+            response = self.http.get("/api/vehicles/1")
+            if response.status_code != 200:
+                return False
+            seen.append(response.json())
+            return predicate(seen[-1])
+
+        assert wait_until(check, timeout_s, 0.2), f"{what}: not within {timeout_s:g} s; last state {seen[-1:]}"
+        return seen[-1]
+
+    def command(self, name: str, body: Any = None) -> dict[str, Any]:
+        return self.post(f"/api/vehicles/1/commands/{name}", body)
+
+    def save_and_upload(self, name: str, document: dict[str, Any]) -> int:
+        mission = self.post("/api/missions", {"name": name, "document": document})
+        self.post("/api/vehicles/1/upload", {"mission_id": mission["id"]})
+        done = wait_until(lambda: self.get("/api/vehicles/1/upload")["state"] != "running", 60.0, 0.2)
+        job = self.get("/api/vehicles/1/upload")
+        assert done and job["state"] == "done" and job["verified"], job
+        return mission["id"]
+
+    def engage(self) -> None:
+        """As an operator does: GUIDED, arm, then start the companion (MISSION_START to component 191)."""
+        self.wait_vehicle(lambda v: v["companion"]["present"] and v["lat_deg"] is not None, 60.0,
+                          "companion heard and position known")  # fmt: skip
+        self.command("set_mode", {"mode": "GUIDED"})
+        self.command("arm")
+        self.command("companion_start")
+        self.wait_vehicle(lambda v: v["companion"]["engaged"], 30.0, "companion engaged")
+
+
+class Observer:
+    """An independent MAVLink listener on the FC's shore address (system PROBE_SYSTEM_ID: feeds no failsafe)."""
+
+    def __init__(self, url: str) -> None:
+        self.conn = Connection(url, source_system=PROBE_SYSTEM_ID)
+        self._lock = threading.Lock()
+        self.modes: list[tuple[float, int, bool]] = []  # (wall, custom_mode, armed)
+        self.texts: list[str] = []
+        self.speeds: list[tuple[float, float]] = []  # (wall, ground speed m/s)
+        self.xte: list[tuple[float, float]] = []  # companion's xte_m (wall, m)
+        self.companion_active: list[tuple[float, bool]] = []
+        self.conn.subscribe(self._on, types=["HEARTBEAT", "STATUSTEXT", "GLOBAL_POSITION_INT", "NAMED_VALUE_FLOAT"])
+
+    def _on(self, msg: Any) -> None:
+        now = time.monotonic()
+        kind = msg.get_type()
+        with self._lock:
+            if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                self.modes.append((now, msg.custom_mode, bool(msg.base_mode & 128)))
+            elif kind == "HEARTBEAT" and msg.get_srcComponent() == 191:
+                self.companion_active.append((now, msg.system_status == 4))
+            elif kind == "STATUSTEXT":
+                text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+                self.texts.append(text.rstrip("\x00"))
+            elif kind == "GLOBAL_POSITION_INT":
+                self.speeds.append((now, math.hypot(msg.vx, msg.vy) / 100.0))
+            elif kind == "NAMED_VALUE_FLOAT" and msg.get_srcComponent() == 191:
+                name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
+                if name.rstrip("\x00") == "xte_m":
+                    self.xte.append((now, msg.value))
+
+    def snapshot(self) -> dict[str, list]:
+        with self._lock:
+            return {"modes": list(self.modes), "texts": list(self.texts), "speeds": list(self.speeds),
+                    "xte": list(self.xte), "companion_active": list(self.companion_active)}  # fmt: skip
+
+    def wait(self, predicate: Callable[[dict[str, list]], bool], timeout_s: float, what: str) -> dict[str, list]:
+        assert wait_until(lambda: predicate(self.snapshot()), timeout_s, 0.1), (
+            f"{what}: not within {timeout_s:g} s; last modes {self.snapshot()['modes'][-3:]}, "
+            f"texts {self.snapshot()['texts'][-8:]}")
+        return self.snapshot()
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def speed_after(snapshot: dict[str, list], since_wall: float) -> list[float]:
+    return [speed for at, speed in snapshot["speeds"] if at >= since_wall]
+
+
+__all__ = ["ADMIN", "COMPANION_MISSING", "HOME", "Observer", "PASSWORD", "SEA", "SHORE_MISSING", "Shore",
+           "deploy_config", "first_run_token", "running", "speed_after", "square"]  # fmt: skip
