@@ -140,7 +140,18 @@ def _run(config: DeployConfig, group: str) -> int:
     finally:
         stack.stop()
         if stack.stopped:
-            echo(f"{PROG}: stopped " + ", ".join(f"{name} (exit {code})" for name, code in stack.stopped.items()))
+            echo(f"{PROG}: stopped " + ", ".join(f"{name} ({describe_exit(code)})"
+                                                  for name, code in stack.stopped.items()))  # fmt: skip
+
+
+def describe_exit(code: int) -> str:
+    """``exit N``, or the signal that ended the process (uvicorn re-raises the SIGTERM it shut down on)."""
+    if code >= 0:
+        return f"exit {code}"
+    try:
+        return signal.Signals(-code).name
+    except ValueError:
+        return f"signal {-code}"
 
 
 def _banner(config: DeployConfig, stack: Stack) -> str:

@@ -231,6 +231,16 @@ class Stack:
                 return part
         raise KeyError(f"no part {name!r} in this stack (have {', '.join(p.name for p in self.parts)})")
 
+    def restart(self, name: str, timeout_s: float, stop: threading.Event | None = None) -> Part:
+        """Stop part ``name`` if it still runs, start it again from its spec and wait until it answers."""
+        old = self.part(name)
+        old.stop()
+        part = start(old.spec, self._echo, self._env)
+        self.parts[self.parts.index(old)] = part
+        wait_ready(part, timeout_s, stop)
+        self._echo(f"stack: {name} is up again (pid {part.pid})")
+        return part
+
     def exited(self) -> Part | None:
         """The first part that is no longer running, or None."""
         return next((part for part in self.parts if part.poll() is not None), None)

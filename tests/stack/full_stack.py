@@ -5,7 +5,6 @@ setup, session cookie, CSRF header), and an independent MAVLink observer of the 
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import math
 import re
 import threading
@@ -31,8 +30,6 @@ SEA = ["sim.settings.environment.current_speed_m_s=0.2", "sim.settings.environme
        "sim.settings.environment.wave_height_m=0.3", "sim.settings.environment.wave_from_deg=200.0"]  # fmt: skip
 ADMIN, PASSWORD = "skipper", "correct horse battery"
 
-COMPANION_MISSING = importlib.util.find_spec("autopilot.companion") is None
-SHORE_MISSING = importlib.util.find_spec("web.__main__") is None
 
 
 def deploy_config(state_dir: Path, *overrides: str, speedup: float = 10.0) -> DeployConfig:
@@ -58,7 +55,7 @@ def first_run_token(output: str) -> str:
 def square(frame: LocalFrame, side_m: float, legs: int = 4, start_m: tuple[float, float] = (0.0, 0.0),
            speed_m_s: float | None = None) -> dict[str, Any]:  # fmt: skip
     """A mission document (the shore app's editor format): ``legs`` legs around a square of ``side_m``."""
-    corners = [(0.0, side_m), (side_m, side_m), (side_m, 0.0), (0.0, 0.0)]
+    corners = [(side_m, 0.0), (side_m, side_m), (0.0, side_m), (0.0, 0.0)]  # north first: the way the boat faces
     points = [start_m] + [(start_m[0] + n, start_m[1] + e) for n, e in (corners * 3)[:legs]]
     waypoints = []
     for north, east in points:
@@ -147,7 +144,10 @@ class Observer:
         self.speeds: list[tuple[float, float]] = []  # (wall, ground speed m/s)
         self.xte: list[tuple[float, float]] = []  # companion's xte_m (wall, m)
         self.companion_active: list[tuple[float, bool]] = []
-        self.conn.subscribe(self._on, types=["HEARTBEAT", "STATUSTEXT", "GLOBAL_POSITION_INT", "NAMED_VALUE_FLOAT"])
+        self.track: list[tuple[float, float, float, int]] = []  # (wall, lat, lon, current mission item)
+        self._current = -1
+        self.conn.subscribe(self._on, types=["HEARTBEAT", "STATUSTEXT", "GLOBAL_POSITION_INT", "NAMED_VALUE_FLOAT",
+                                             "MISSION_CURRENT"])  # fmt: skip
 
     def _on(self, msg: Any) -> None:
         now = time.monotonic()
@@ -162,6 +162,9 @@ class Observer:
                 self.texts.append(text.rstrip("\x00"))
             elif kind == "GLOBAL_POSITION_INT":
                 self.speeds.append((now, math.hypot(msg.vx, msg.vy) / 100.0))
+                self.track.append((now, msg.lat / 1e7, msg.lon / 1e7, self._current))
+            elif kind == "MISSION_CURRENT":
+                self._current = msg.seq
             elif kind == "NAMED_VALUE_FLOAT" and msg.get_srcComponent() == 191:
                 name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
                 if name.rstrip("\x00") == "xte_m":
@@ -170,7 +173,8 @@ class Observer:
     def snapshot(self) -> dict[str, list]:
         with self._lock:
             return {"modes": list(self.modes), "texts": list(self.texts), "speeds": list(self.speeds),
-                    "xte": list(self.xte), "companion_active": list(self.companion_active)}  # fmt: skip
+                    "xte": list(self.xte), "companion_active": list(self.companion_active),
+                    "track": list(self.track)}  # fmt: skip
 
     def wait(self, predicate: Callable[[dict[str, list]], bool], timeout_s: float, what: str) -> dict[str, list]:
         assert wait_until(lambda: predicate(self.snapshot()), timeout_s, 0.1), (
@@ -182,9 +186,30 @@ class Observer:
         self.conn.close()
 
 
-def speed_after(snapshot: dict[str, list], since_wall: float) -> list[float]:
-    return [speed for at, speed in snapshot["speeds"] if at >= since_wall]
+def leg_errors(track: list[tuple[float, float, float, int]], document: dict[str, Any], frame: LocalFrame,
+               settle_m: float) -> dict[int, list[float]]:
+    """Cross-track errors (m, + = right) of the observed track on each straight leg of ``document`` (no speed
+    items: mission item k is waypoint k - 1), leaving out the first ``settle_m`` of each leg (the turn onto it) and
+    the approach to the first waypoint. Independent of the companion: GLOBAL_POSITION_INT against the geometry."""
+    points = [frame.to_ne(wp["lat"], wp["lon"]) for wp in document["waypoints"]]
+    errors: dict[int, list[float]] = {}
+    for _at, lat, lon, item in track:
+        if not 2 <= item <= len(points):
+            continue
+        (n0, e0), (n1, e1) = points[item - 2], points[item - 1]
+        north, east = frame.to_ne(lat, lon)
+        length = math.hypot(n1 - n0, e1 - e0)
+        along = ((north - n0) * (n1 - n0) + (east - e0) * (e1 - e0)) / length
+        if settle_m <= along <= length:
+            errors.setdefault(item, []).append(((east - e0) * (n1 - n0) - (north - n0) * (e1 - e0)) / length)
+    return errors
 
 
-__all__ = ["ADMIN", "COMPANION_MISSING", "HOME", "Observer", "PASSWORD", "SEA", "SHORE_MISSING", "Shore",
-           "deploy_config", "first_run_token", "running", "speed_after", "square"]  # fmt: skip
+def mean_speed(snapshot: dict[str, list], since_wall: float, until_wall: float = math.inf) -> float | None:
+    """The mean ground speed (m/s) the FC reported between two time.monotonic() instants, None if too few."""
+    speeds = [speed for at, speed in snapshot["speeds"] if since_wall <= at <= until_wall]
+    return sum(speeds) / len(speeds) if len(speeds) >= 3 else None
+
+
+__all__ = ["ADMIN", "HOME", "Observer", "leg_errors", "PASSWORD", "SEA", "Shore",
+           "deploy_config", "first_run_token", "running", "mean_speed", "square"]  # fmt: skip

@@ -3,11 +3,14 @@ SIGTERM, with no process left and no port held; a part that cannot start is name
 
 from __future__ import annotations
 
+import re
 import signal
 
+import httpx
 import pytest
 
-from tests.stack.launcher import Launcher, free_ports_overrides, process_gone, udp_port_free
+from tests.stack.full_stack import Shore
+from tests.stack.launcher import Launcher, free_ports_overrides, process_gone, tcp_port_free, udp_port_free
 
 
 def sets(overrides: list[str]) -> list[str]:
@@ -56,3 +59,38 @@ def test_bad_config_is_one_line_and_exit_2(tmp_path):
     launcher.close()
     assert launcher.output.strip() == ("stack: error: override 'shore.port=99999': shore.port = 99999 must be a "
                                        "number in [1, 65535]")  # fmt: skip
+
+
+def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_connected(tmp_path):
+    """What `make run` runs (python -m stack with deploy/sim.toml), on free ports: the printed address answers,
+    the printed first-run token logs in, the vehicle and the companion are connected; Ctrl-C leaves nothing."""
+    overrides = free_ports_overrides(tmp_path)
+    launcher = Launcher(*sets(overrides))
+    try:
+        assert launcher.wait_for("Ctrl-C stops everything", timeout_s=180.0), launcher.output
+        url = re.search(r"shore app   (http://127\.0\.0\.1:\d+)   <- open this in a browser", launcher.output)
+        token = re.search(r"login       usv-shore: no user yet\. First-run token \(shown once\): (\S+)",
+                          launcher.output)  # fmt: skip
+        assert url and token, launcher.output
+        page = httpx.get(url[1] + "/", timeout=30.0)
+        assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+        shore = Shore(url[1])
+        try:
+            shore.setup_admin(token[1])
+            state = shore.wait_vehicle(lambda v: v["link"] == "connected" and v["lat_deg"] is not None and
+                                       v["companion"]["present"], 60.0, "vehicle and companion connected")  # fmt: skip
+            assert state["system_id"] == 1 and state["companion"]["backend"] == "yaw-rate"
+        finally:
+            shore.close()
+        pids = launcher.pids()
+        assert set(pids) == {"sim", "companion", "shore"}
+        assert launcher.signal(signal.SIGINT) == 0, launcher.output
+        # uvicorn shuts down on SIGTERM, then re-raises it: SIGTERM is the shore app's clean exit
+        assert re.search(r"stack: stopped shore \((exit 0|SIGTERM)\), companion \(exit 0\), sim \(exit 0\)",
+                         launcher.output), launcher.output
+        assert all(process_gone(pid) for pid in pids.values())
+        ports = dict(item.split("=", 1) for item in overrides)
+        assert udp_port_free(ports["vehicle.shore"]) and udp_port_free(ports["vehicle.companion"])
+        assert tcp_port_free(int(ports["shore.port"]))
+    finally:
+        launcher.close()
