@@ -60,17 +60,7 @@ class HttpReady:
         return f"an HTTP answer from {self.url}"
 
 
-@dataclass(frozen=True)
-class AliveReady:
-    """Ready once the process has stayed up ``seconds`` (when nothing better can be watched, e.g. a real FC)."""
-
-    seconds: float
-
-    def describe(self) -> str:
-        return f"{self.seconds:g} s running"
-
-
-Readiness = OutputReady | HeartbeatReady | HttpReady | AliveReady
+Readiness = OutputReady | HeartbeatReady | HttpReady
 
 
 @dataclass(frozen=True)
@@ -83,6 +73,7 @@ class PartSpec:
     module: str  # must be importable, else the part is missing from this checkout
     provided_by: str  # what brings it, for the missing-part message
     files: tuple[tuple[Path, str], ...] = ()  # files written before the start (path, text)
+    dirs: tuple[Path, ...] = ()  # directories made before the start
 
     @property
     def command(self) -> list[str]:
@@ -146,10 +137,11 @@ def companion_spec(config: DeployConfig) -> PartSpec:
     if config.sim.enabled:  # the simulator also serves the shore address: hear the companion there
         ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, COMPANION_COMPONENT_ID,
                                           COMPANION_MAV_TYPE)  # fmt: skip
-    else:  # on the boat the shore link is the radio's far end: nothing to listen to but the process itself
-        ready = AliveReady(5.0)
+    else:  # on the boat the shore link is the radio's far end: the companion's own word that it listens
+        ready = OutputReady("usv-autopilot: ready")
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
-                    "the companion autopilot (issue 9, autopilot/companion/)")  # fmt: skip
+                    "the companion autopilot (issue 9, autopilot/companion/)",
+                    dirs=(config.state_dir / "companion",))  # fmt: skip
 
 
 def shore_spec(config: DeployConfig) -> PartSpec:
@@ -159,7 +151,7 @@ def shore_spec(config: DeployConfig) -> PartSpec:
     if s.config:
         argv += ["--config", s.config]
     return PartSpec("shore", tuple(argv), HttpReady(config.shore_url + "/"), "web.__main__",
-                    "the shore app (issue 10, web/)")  # fmt: skip
+                    "the shore app (issue 10, web/)", dirs=(config.shore_db.parent,))  # fmt: skip
 
 
 _BUILDERS = {"sim": sim_spec, "companion": companion_spec, "shore": shore_spec}
@@ -184,7 +176,7 @@ def plan(config: DeployConfig, group: str) -> list[PartSpec]:
 
 
 __all__ = [
-    "AliveReady", "COMPANION_COMPONENT_ID", "GROUPS", "HeartbeatReady", "HttpReady", "OutputReady", "PART_ORDER",
+    "COMPANION_COMPONENT_ID", "GROUPS", "HeartbeatReady", "HttpReady", "OutputReady", "PART_ORDER",
     "PartSpec", "PartUnavailable", "PROBE_SYSTEM_ID", "Readiness", "companion_spec", "plan", "shore_spec",
     "sim_spec",
 ]  # fmt: skip

@@ -21,7 +21,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import IO
 
-from stack.parts import PROBE_SYSTEM_ID, AliveReady, HeartbeatReady, HttpReady, OutputReady, PartSpec
+from stack.parts import PROBE_SYSTEM_ID, HeartbeatReady, HttpReady, OutputReady, PartSpec
 
 _TAIL_LINES = 40
 _POLL_S = 0.1
@@ -107,12 +107,18 @@ def _signal_group(pgid: int, signum: int) -> None:
 
 
 def start(spec: PartSpec, echo: Echo, env: dict[str, str] | None = None) -> Part:
-    """Write the spec's files and start it in a new session, output piped and relayed through ``echo``."""
-    for path, text in spec.files:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
+    """Make the spec's directories, write its files and start it in a new session, output piped and relayed
+    through ``echo``."""
+    try:
+        for directory in spec.dirs:
+            directory.mkdir(parents=True, exist_ok=True)
+        for path, text in spec.files:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.name + ".tmp")
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, path)
+    except OSError as exc:
+        raise PartFailed(f"{spec.name}: cannot prepare {exc.filename}: {exc.strerror or exc}") from None
     process = subprocess.Popen(
         spec.command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         bufsize=1, start_new_session=True, env={**(env or os.environ), "PYTHONUNBUFFERED": "1"},
@@ -182,8 +188,6 @@ class _Probe:
             if status is not None and status >= 500:  # it is up (uvicorn binds after start-up) but broken
                 raise PartFailed(f"{self.part.name} answers {rule.url} with HTTP {status}\n{self.part.tail()}")
             return status is not None
-        if isinstance(rule, AliveReady):
-            return time.monotonic() - self.part.started_s >= rule.seconds and self.part.poll() is None
         raise AssertionError(f"unknown readiness rule {rule!r}")  # pragma: no cover
 
     def close(self) -> None:

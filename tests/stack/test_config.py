@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from stack.config import DEFAULT_CONFIG_PATH, ConfigError, DeployConfig, listening_twin, load_config
-from stack.parts import PartUnavailable, companion_spec, plan, shore_spec, sim_spec
+from stack.parts import OutputReady, PartUnavailable, companion_spec, plan, shore_spec, sim_spec
 
 DEPLOY = DEFAULT_CONFIG_PATH.parent
 
@@ -97,7 +97,7 @@ def test_bad_files_name_the_file_and_the_key(tmp_path: Path):
 
 def test_a_real_fc_is_not_listened_for_by_the_companion_probe():
     config = load_config(DEPLOY / "rover.example.toml")
-    assert type(companion_spec(config).ready).__name__ == "AliveReady"
+    assert companion_spec(config).ready == OutputReady("usv-autopilot: ready")
     assert listening_twin("x", "udpout:10.0.0.1:5") == "udpin:10.0.0.1:5"
     with pytest.raises(ConfigError, match="udpout:HOST:PORT or tcp:HOST:PORT"):
         listening_twin("x", "udpin:0.0.0.0:14550")

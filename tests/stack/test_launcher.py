@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import re
 import signal
+import subprocess
+import sys
 
 import httpx
 import pytest
 
+from sim.process import free_udp_port, start_sim
+from tests.harness import REPO_ROOT, free_tcp_port
 from tests.stack.full_stack import Shore
 from tests.stack.launcher import Launcher, free_ports_overrides, process_gone, tcp_port_free, udp_port_free
 
@@ -28,6 +32,9 @@ def test_boat_side_alone_starts_the_simulator_and_stops_it_cleanly(tmp_path, sig
         assert launcher.wait_for("stack: ready"), launcher.output
         assert "vehicle     simulator, system 1, 3dof boat, speed-up 5" in launcher.output
         assert (tmp_path / "sim-params.json").read_text().count("FS_GCS_ENABLE") == 1
+        check = subprocess.run([sys.executable, "-m", "stack", "check-fc", *sets(overrides)], capture_output=True,
+                               text=True, timeout=60, stdin=subprocess.DEVNULL, check=False)  # fmt: skip
+        assert check.returncode == 0 and "0 error(s)" in check.stdout, check.stdout + check.stderr  # as deployed
         pids = launcher.pids()
         assert set(pids) == {"sim"}
         code = launcher.signal(signum)
@@ -51,6 +58,15 @@ def test_a_part_that_fails_to_start_stops_the_stack_with_its_reason(tmp_path):
         assert "vessel.mass_kg" in launcher.output  # the simulator's own error line, relayed
     finally:
         launcher.close()
+
+
+def test_a_state_directory_that_cannot_be_made_is_named(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    launcher = Launcher("shore", *sets(free_ports_overrides(blocker / "state")))
+    assert launcher.process.wait(60) == 1
+    launcher.close()
+    assert f"stack: error: shore: cannot prepare {blocker / 'state'}: Not a directory" in launcher.output
 
 
 def test_bad_config_is_one_line_and_exit_2(tmp_path):
@@ -94,3 +110,35 @@ def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_co
         assert tcp_port_free(int(ports["shore.port"]))
     finally:
         launcher.close()
+
+
+def test_boat_and_shore_sides_started_apart_against_a_flight_controller(tmp_path):
+    """The real-boat deployment (deploy/rover.example.toml), its addresses pointed at a simulator started on its
+    own: `stack boat` starts only the companion, `stack shore` only the shore app, and they meet through the FC."""
+    fc_shore, fc_companion = free_udp_port(), free_udp_port()
+    rover = str(REPO_ROOT / "deploy" / "rover.example.toml")
+    port = free_tcp_port()
+    with start_sim([f"udpin:127.0.0.1:{fc_shore}", f"udpin:127.0.0.1:{fc_companion}"], speedup=5.0):
+        boat = Launcher("boat", "--config", rover, *sets([f"stack.state_dir={tmp_path / 'boat'}",
+                                                          f"vehicle.companion=udpout:127.0.0.1:{fc_companion}"]))
+        shore_side = Launcher("shore", "--config", rover, *sets([
+            f"stack.state_dir={tmp_path / 'shore'}", f"vehicle.shore=udpout:127.0.0.1:{fc_shore}",
+            "shore.host=127.0.0.1", f"shore.port={port}"]))  # fmt: skip
+        try:
+            assert boat.wait_for("Ctrl-C stops everything", 120.0), boat.output
+            assert shore_side.wait_for("Ctrl-C stops everything", 120.0), shore_side.output
+            assert set(boat.pids()) == {"companion"} and set(shore_side.pids()) == {"shore"}
+            assert "vehicle     flight controller, system 1" in boat.output
+            token = re.search(r"First-run token \(shown once\): (\S+)", shore_side.output)
+            assert token, shore_side.output
+            shore = Shore(f"http://127.0.0.1:{port}")
+            try:
+                shore.setup_admin(token[1])
+                shore.wait_vehicle(lambda v: v["link"] == "connected" and v["companion"]["present"], 60.0,
+                                   "the shore app sees the boat and its companion")  # fmt: skip
+            finally:
+                shore.close()
+            assert boat.signal(signal.SIGTERM) == 0 and shore_side.signal(signal.SIGTERM) == 0
+        finally:
+            boat.close()
+            shore_side.close()
