@@ -123,11 +123,12 @@ class Shore:
         assert done and job["state"] == "done" and job["verified"], job
         return mission["id"]
 
-    def engage(self) -> None:
-        """As an operator does: GUIDED, arm, then start the companion (MISSION_START to component 191)."""
+    def engage(self, mode: str = "GUIDED") -> None:
+        """As an operator does: the back-end's mode (GUIDED for yaw-rate, MANUAL for steering), arm, then start
+        the companion (MISSION_START to component 191)."""
         self.wait_vehicle(lambda v: v["companion"]["present"] and v["lat_deg"] is not None, 60.0,
                           "companion heard and position known")  # fmt: skip
-        self.command("set_mode", {"mode": "GUIDED"})
+        self.command("set_mode", {"mode": mode})
         self.command("arm")
         self.command("companion_start")
         self.wait_vehicle(lambda v: v["companion"]["engaged"], 30.0, "companion engaged")

@@ -35,7 +35,7 @@ SQUARE = square(FRAME, 60.0, legs=4, start_m=(10.0, 0.0))
 SETTLE_M = 20.0
 #: straight-leg bounds after settling, every leg (measured 0.10-0.30 m RMS, 0.2-0.8 m max on an idle machine)
 MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.6, 1.5
-HOLD, GUIDED = 4, 15  # Rover custom modes
+MANUAL, HOLD, GUIDED = 0, 4, 15  # Rover custom modes
 #: a boat that has stopped: mean speed over ground over the last wall second (10 s simulated), m/s; the current
 #: and the waves alone drift it at 0.2-0.4, the cruise speed is 1.55
 STOPPED_M_S = 0.5
@@ -56,8 +56,9 @@ class Running:
 
 
 @pytest.fixture
-def system(tmp_path) -> Iterator[Running]:
-    config = deploy_config(tmp_path)
+def system(tmp_path, request) -> Iterator[Running]:
+    """The running stack; ``indirect`` parametrisation gives extra deployment overrides."""
+    config = deploy_config(tmp_path, *getattr(request, "param", ()))
     output: list[str] = []
     with running(config, echo=output.append) as stack:
         observer = Observer(config.vehicle.shore)
@@ -72,7 +73,7 @@ def system(tmp_path) -> Iterator[Running]:
 
 def fly(system: Running, document: dict, name: str = "square") -> int:
     mission_id = system.shore.save_and_upload(name, document)
-    system.shore.engage()
+    system.shore.engage("MANUAL" if system.config.companion.backend == "steering" else "GUIDED")
     return mission_id
 
 
@@ -154,3 +155,18 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
                                       "the restarted app sees the boat")  # fmt: skip
     assert wait_until(lambda: system.shore.vehicle()["companion"]["present"], 15.0)
     assert state["armed"] is True
+
+
+@pytest.mark.parametrize("system", [["companion.backend=steering"]], indirect=True)
+def test_killing_the_shore_app_with_the_steering_backend_the_companion_lets_go_and_the_boat_stops(system):
+    """MANUAL + RC override under the GCS id: the companion watches the shore app's HEARTBEAT itself, so a dead shore
+    app is not hidden behind the companion's overrides (DESIGN.md's trap): it releases them (rudder centred,
+    throttle cut) and the boat stops."""
+    fly(system, SQUARE)
+    underway(system, 3)
+    system.stack.part("shore").kill()
+    seen = system.observer.wait(lambda s: any("shore heartbeat lost" in t for t in s["texts"]), 30.0,
+                                "the companion saw the shore app die")  # fmt: skip
+    system.observer.wait(lambda s: not s["companion_active"][-1][1], 15.0, "companion disengaged")
+    seen = system.observer.wait(stopped, 60.0, "the boat stopped")
+    assert seen["modes"][-1][1:] == (MANUAL, True)  # the sticks went neutral; nobody changed mode or disarmed
