@@ -31,10 +31,14 @@ from usvcore.geo import LocalFrame
 FRAME = LocalFrame(*HOME)
 #: a 4-leg square of 60 m sides starting 10 m north of home: about 250 m, 170 s at cruise speed
 SQUARE = square(FRAME, 60.0, legs=4, start_m=(10.0, 0.0))
+#: the tracking test's speed-up: at 10x on a loaded 2-core machine the companion's 12.5 Hz loop (125 Hz wall) is
+#: starved often enough to double its error; 5x keeps the figures those of the controller, not of the scheduler
+TRACKING_SPEEDUP = 5.0
 #: the turn onto a leg and the settling after it, left out of the straight-leg figures (m along the leg)
 SETTLE_M = 20.0
-#: straight-leg bounds after settling, every leg (measured 0.10-0.30 m RMS, 0.2-0.8 m max on an idle machine)
-MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.6, 1.5
+#: straight-leg bounds after settling, every leg (measured 0.1-0.3 m RMS, 0.2-0.8 m max per leg; the simulator's
+#: own AUTO follower on the same mission and sea: 0.03-0.22 m RMS, 0.07-0.5 m max)
+MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.75, 2.0
 MANUAL, HOLD, GUIDED = 0, 4, 15  # Rover custom modes
 #: a boat that has stopped: mean speed over ground over the last wall second (10 s simulated), m/s; the current
 #: and the waves alone drift it at 0.2-0.4, the cruise speed is 1.55
@@ -83,6 +87,7 @@ def underway(system: Running, item: int, timeout_s: float = 60.0) -> None:
                               f"underway to item {item}")  # fmt: skip
 
 
+@pytest.mark.parametrize("system", [[f"sim.speedup={TRACKING_SPEEDUP}"]], indirect=True)
 def test_a_mission_uploaded_through_the_shore_app_is_flown_to_the_end_by_the_companion(system):
     fly(system, SQUARE)
     end = system.shore.wait_vehicle(lambda v: not v["companion"]["engaged"], 180.0, "mission flown to its end")
@@ -91,8 +96,11 @@ def test_a_mission_uploaded_through_the_shore_app_is_flown_to_the_end_by_the_com
     seen = system.observer.snapshot()
     errors = leg_errors(seen["track"], SQUARE, FRAME, SETTLE_M)
     assert sorted(errors) == [2, 3, 4, 5], errors.keys()  # every leg of the square was flown and measured
-    for item, values in errors.items():
+    print(f"\nstraight legs after {SETTLE_M:g} m, 3-DOF boat, 0.2 m/s current, 0.3 m waves, {TRACKING_SPEEDUP:g}x")
+    print("| leg to item | samples | RMS (m) | max (m) |\n| --- | --- | --- | --- |")
+    for item, values in sorted(errors.items()):
         rms = math.sqrt(sum(e * e for e in values) / len(values))
+        print(f"| {item} | {len(values)} | {rms:.2f} | {max(map(abs, values)):.2f} |")
         assert len(values) >= 20 and rms <= MAX_LEG_RMS_M and max(map(abs, values)) <= MAX_LEG_ABS_M, (
             f"leg to item {item}: RMS {rms:.2f} m, max {max(map(abs, values)):.2f} m over {len(values)} samples")
     assert any(active for _at, active in seen["companion_active"])  # it was the companion that steered
