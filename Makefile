@@ -8,7 +8,7 @@ RUN_STAMP := $(VENV)/.installed-run
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
 
-.PHONY: venv run paper fly sim test lint bench clean
+.PHONY: venv paper fly sim test lint bench clean
 
 $(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
@@ -24,6 +24,7 @@ $(STAMP): pyproject.toml | $(VENV)/bin/python
 
 venv: $(STAMP)
 
+.PHONY: run
 run: $(RUN_STAMP)
 	$(BIN)/python -m stack $(RUN_ARGS)
 
