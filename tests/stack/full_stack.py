@@ -32,9 +32,14 @@ ADMIN, PASSWORD = "skipper", "correct horse battery"
 
 
 
+#: the companion's stale-telemetry guard (0.5 s wall by default) trips on a 2-core CI machine running eight test
+#: jobs, where a process can wait that long for a core; the tests are about the stack, not the scheduler
+CI_STALE_S = "companion.settings.timeouts.telemetry_stale_s=2.0"
+
+
 def deploy_config(state_dir: Path, *overrides: str, speedup: float = 10.0) -> DeployConfig:
     return load_config(overrides=[*free_ports_overrides(state_dir), f"sim.speedup={speedup}", "sim.seed=3", *SEA,
-                                  "sim.params.FS_TIMEOUT=2", *overrides])  # fmt: skip
+                                  "sim.params.FS_TIMEOUT=2", CI_STALE_S, *overrides])  # fmt: skip
 
 
 @contextlib.contextmanager

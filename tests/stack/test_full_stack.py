@@ -6,6 +6,7 @@ checks what the boat did."""
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -149,9 +150,13 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
     assert fs["FS_GCS_ENABLE"] == 1 and fs["FS_ACTION"] == 2  # the deployment's failsafe: Hold
     seen = system.observer.wait(lambda s: any(t.startswith("Failsafe: GCS heartbeat lost") for t in s["texts"]),
                                 30.0, "GCS failsafe")  # fmt: skip
+    said = next(t for t in seen["texts"] if t.startswith("Failsafe: GCS heartbeat lost"))
+    silent = re.match(r"Failsafe: GCS heartbeat lost for ([\d.]+) s", said)
+    assert silent and float(silent[1]) >= fs["FS_TIMEOUT"], said  # the shore app's silence, nothing else, set it off
     seen = system.observer.wait(lambda s: s["modes"] and s["modes"][-1][1] == HOLD, 10.0, "HOLD")
     held_at = next(at for at, mode, _armed in seen["modes"] if at > killed and mode == HOLD)
-    assert held_at - killed >= fs["FS_TIMEOUT"] - 0.5  # not before the timeout: the companion did not mask it
+    # not masked: no companion traffic fed the FC's GCS timer (one heartbeat period + the timeout + slack)
+    assert held_at - killed <= fs["FS_TIMEOUT"] + 1.0 + 2.0
     system.observer.wait(lambda s: not s["companion_active"][-1][1], 15.0, "companion disengaged on the mode change")
     system.stack.restart("shore", timeout_s=120.0)
     system.shore.login()
