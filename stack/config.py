@@ -298,17 +298,25 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     >>> load_config(overrides=["shore.port=8123"]).shore.port
     8123
     """
-    path = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    if path is None and not DEFAULT_CONFIG_PATH.exists():
+        # installed from a wheel, without deploy/: sim.toml holds exactly the defaults (tests/stack/test_config.py)
+        source, text = "<defaults>", ""
+    else:
+        chosen = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+        source = str(chosen)
+        try:
+            text = chosen.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise ConfigError(f"cannot read deployment config {source!r}: {why}") from None
     try:
-        tree = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read deployment config {str(path)!r}: {exc.strerror or exc}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"deployment config {str(path)!r} is not valid TOML: {exc}") from None
+        tree = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"deployment config {source!r} is not valid TOML: {exc}") from None
     try:
         config = config_from_dict(tree)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise ConfigError(f"{source}: {exc}") from None
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep:

@@ -113,3 +113,11 @@ def test_a_part_missing_from_the_checkout_is_named_with_what_provides_it(monkeyp
     assert shore_spec(config).argv[1] == "web"
     with pytest.raises(PartUnavailable, match="every part of 'shore' is disabled"):
         plan(load_config(overrides=["shore.enabled=false"]), "shore")
+
+
+def test_without_the_deploy_folder_the_defaults_are_the_bundled_simulator(monkeypatch, tmp_path):
+    monkeypatch.setattr("stack.config.DEFAULT_CONFIG_PATH", tmp_path / "absent.toml")
+    assert load_config() == DeployConfig()
+    assert load_config(overrides=["shore.port=8123"]).shore.port == 8123
+    with pytest.raises(ConfigError, match="cannot read deployment config"):
+        load_config(tmp_path / "absent.toml")  # a file asked for by name must exist
