@@ -40,7 +40,7 @@ SETTLE_M = 20.0
 #: straight-leg bounds after settling, every leg (measured 0.1-0.3 m RMS, 0.2-0.8 m max per leg; the simulator's
 #: own AUTO follower on the same mission and sea: 0.03-0.22 m RMS, 0.07-0.5 m max)
 MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.75, 2.0
-MANUAL, HOLD, GUIDED = 0, 4, 15  # Rover custom modes
+HOLD, GUIDED = 4, 15  # Rover custom modes
 #: a boat that has stopped: mean speed over ground over the last wall second (10 s simulated), m/s; the current
 #: and the waves alone drift it at 0.2-0.4, the cruise speed is 1.55
 STOPPED_M_S = 0.5
@@ -171,15 +171,17 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
 
 
 @pytest.mark.parametrize("system", [["companion.backend=steering"]], indirect=True)
-def test_killing_the_shore_app_with_the_steering_backend_the_companion_lets_go_and_the_boat_stops(system):
-    """MANUAL + RC override under the GCS id: the companion watches the shore app's HEARTBEAT itself, so a dead shore
-    app is not hidden behind the companion's overrides (DESIGN.md's trap): it releases them (rudder centred,
-    throttle cut) and the boat stops."""
+def test_killing_the_shore_app_with_the_steering_backend_the_failsafe_still_sees_it(system):
+    """MANUAL + RC override under the GCS id (DESIGN.md's trap): the companion watches the shore app's HEARTBEAT
+    itself and lets go when it stops, so its overrides do not hide the dead link: the FC's GCS failsafe holds the
+    boat as set, and the boat stops."""
     fly(system, SQUARE)
     underway(system, 3)
     system.stack.part("shore").kill()
-    seen = system.observer.wait(lambda s: any("shore heartbeat lost" in t for t in s["texts"]), 30.0,
-                                "the companion saw the shore app die")  # fmt: skip
+    fs = system.config.sim.params
+    system.observer.wait(lambda s: any(t.startswith("Failsafe: GCS heartbeat lost") for t in s["texts"]), 30.0,
+                         "GCS failsafe in MANUAL")  # fmt: skip
+    system.observer.wait(lambda s: s["modes"] and s["modes"][-1][1] == HOLD, 10.0, "HOLD (FS_ACTION 2)")
     system.observer.wait(lambda s: not s["companion_active"][-1][1], 15.0, "companion disengaged")
     seen = system.observer.wait(stopped, 60.0, "the boat stopped")
-    assert seen["modes"][-1][1:] == (MANUAL, True)  # the sticks went neutral; nobody changed mode or disarmed
+    assert fs["FS_ACTION"] == 2 and seen["modes"][-1][1:] == (HOLD, True)
