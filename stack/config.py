@@ -91,6 +91,9 @@ class SimSettings:
                                                        range=(0.1, 1000.0)))  # fmt: skip
     seed: int = field(default=1, metadata=_spec("int", "random seed", range=(0, 2**63 - 1)))
     home: tuple[float, float] | None = field(default=None, metadata=_spec("latlon", "[lat, lon] in degrees"))
+    truth_hz: float = field(default=0.0, metadata=_spec("num", "also send the true position and disturbance "
+                                                               "(NAMED_VALUE_FLOAT SIM_*), simulated Hz; 0 off",
+                                                        range=(0.0, 1000.0)))  # fmt: skip
     #: simulator config overrides (``python -m sim --set KEY=VALUE``), e.g. environment.current_speed_m_s
     settings: Mapping[str, Scalar] = field(default_factory=dict, metadata=_spec("settings", "sim --set"))
     #: flight-controller parameters written into the simulator's parameter file at every start

@@ -119,7 +119,9 @@ def sim_spec(config: DeployConfig) -> PartSpec:
             "--link", listening_twin("vehicle.companion", config.vehicle.companion),
             "--set", f"vessel.model={toml_value(sim.model)}"]  # fmt: skip
     if sim.home is not None:
-        argv += ["--home", f"{sim.home[0]!r},{sim.home[1]!r}"]
+        argv += [f"--home={sim.home[0]!r},{sim.home[1]!r}"]  # one word: a southern latitude is not an option
+    if sim.truth_hz > 0:
+        argv += ["--truth-hz", f"{sim.truth_hz:g}"]
     argv += _set_args(dict(sim.settings))
     params = {"SYSID_MYGCS": config.vehicle.gcs_system_id, **sim.params}
     params_text = json.dumps({"version": 1, "params": params}, indent=1, sort_keys=True) + "\n"

@@ -15,6 +15,7 @@ from typing import Any
 
 import httpx
 
+from benchmarks.companion_flights import RATIO_SEA
 from gcs.connection import Connection
 from sim.process import wait_until
 from stack.config import DeployConfig, load_config
@@ -25,9 +26,10 @@ from usvcore.geo import LocalFrame
 
 #: the simulator's default home (sim/default.toml); missions are laid out around it
 HOME = (45.7745, 126.678)
-#: the sea of the must-hold tests: a steady cross current and waves
-SEA = ["sim.settings.environment.current_speed_m_s=0.2", "sim.settings.environment.current_to_deg=90.0",
-       "sim.settings.environment.wave_height_m=0.3", "sim.settings.environment.wave_from_deg=200.0"]  # fmt: skip
+#: the sea of the must-hold tests: the companion issue's ratio sea (0.2 m/s cross current, 0.3 m waves, the default
+#: wind and gusts, the white part of the ordinary-GNSS sensors; benchmarks/companion_flights.py), so the straight-leg
+#: bounds are measured as there, on the simulator's true position
+SEA = [f"sim.settings.{item}" for item in RATIO_SEA if not item.startswith("vessel.model")]
 ADMIN, PASSWORD = "skipper", "correct horse battery"
 
 
@@ -151,7 +153,10 @@ class Observer:
         self.xte: list[tuple[float, float]] = []  # companion's xte_m (wall, m)
         self.companion_active: list[tuple[float, bool]] = []
         self.track: list[tuple[float, float, float, int]] = []  # (wall, lat, lon, current mission item)
+        #: the simulator's true position (sim.truth_hz): (wall, north m, east m from home, current mission item)
+        self.truth: list[tuple[float, float, float, int]] = []
         self._current = -1
+        self._truth_north: float | None = None
         self.conn.subscribe(self._on, types=["HEARTBEAT", "STATUSTEXT", "GLOBAL_POSITION_INT", "NAMED_VALUE_FLOAT",
                                              "MISSION_CURRENT"])  # fmt: skip
 
@@ -171,16 +176,20 @@ class Observer:
                 self.track.append((now, msg.lat / 1e7, msg.lon / 1e7, self._current))
             elif kind == "MISSION_CURRENT":
                 self._current = msg.seq
-            elif kind == "NAMED_VALUE_FLOAT" and msg.get_srcComponent() == 191:
-                name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
-                if name.rstrip("\x00") == "xte_m":
+            elif kind == "NAMED_VALUE_FLOAT":
+                name = (msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")).rstrip("\x00")
+                if msg.get_srcComponent() == 191 and name == "xte_m":
                     self.xte.append((now, msg.value))
+                elif msg.get_srcComponent() == 1 and name == "SIM_N":
+                    self._truth_north = msg.value
+                elif msg.get_srcComponent() == 1 and name == "SIM_E" and self._truth_north is not None:
+                    self.truth.append((now, self._truth_north, msg.value, self._current))
 
     def snapshot(self) -> dict[str, list]:
         with self._lock:
             return {"modes": list(self.modes), "texts": list(self.texts), "speeds": list(self.speeds),
                     "xte": list(self.xte), "companion_active": list(self.companion_active),
-                    "track": list(self.track)}  # fmt: skip
+                    "track": list(self.track), "truth": list(self.truth)}  # fmt: skip
 
     def wait(self, predicate: Callable[[dict[str, list]], bool], timeout_s: float, what: str) -> dict[str, list]:
         assert wait_until(lambda: predicate(self.snapshot()), timeout_s, 0.1), (
@@ -192,18 +201,18 @@ class Observer:
         self.conn.close()
 
 
-def leg_errors(track: list[tuple[float, float, float, int]], document: dict[str, Any], frame: LocalFrame,
+def leg_errors(truth: list[tuple[float, float, float, int]], document: dict[str, Any], frame: LocalFrame,
                settle_m: float) -> dict[int, list[float]]:
-    """Cross-track errors (m, + = right) of the observed track on each straight leg of ``document`` (no speed
-    items: mission item k is waypoint k - 1), leaving out the first ``settle_m`` of each leg (the turn onto it) and
-    the approach to the first waypoint. Independent of the companion: GLOBAL_POSITION_INT against the geometry."""
+    """Cross-track errors (m, + = right) of the boat's true track (``Observer.truth``: north, east from home) on
+    each straight leg of ``document`` (no speed items: mission item k is waypoint k - 1), leaving out the first
+    ``settle_m`` of each leg (the turn onto it) and the approach to the first waypoint. Independent of the
+    companion and of the GNSS noise: the simulator's true position against the geometry."""
     points = [frame.to_ne(wp["lat"], wp["lon"]) for wp in document["waypoints"]]
     errors: dict[int, list[float]] = {}
-    for _at, lat, lon, item in track:
+    for _at, north, east, item in truth:
         if not 2 <= item <= len(points):
             continue
         (n0, e0), (n1, e1) = points[item - 2], points[item - 1]
-        north, east = frame.to_ne(lat, lon)
         length = math.hypot(n1 - n0, e1 - e0)
         along = ((north - n0) * (n1 - n0) + (east - e0) * (e1 - e0)) / length
         if settle_m <= along <= length:

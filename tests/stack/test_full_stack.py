@@ -37,9 +37,9 @@ SQUARE = square(FRAME, 60.0, legs=4, start_m=(10.0, 0.0))
 TRACKING_SPEEDUP = 5.0
 #: the turn onto a leg and the settling after it, left out of the straight-leg figures (m along the leg)
 SETTLE_M = 20.0
-#: straight-leg bounds after settling, every leg (measured 0.1-0.3 m RMS, 0.2-0.8 m max per leg; the simulator's
-#: own AUTO follower on the same mission and sea: 0.03-0.22 m RMS, 0.07-0.5 m max)
-MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.75, 2.0
+#: straight-leg bounds after settling, every leg, on the simulator's true position (measured 0.05-0.12 m RMS,
+#: 0.08-0.19 m max per leg on a loaded machine; the bounds leave room for a starved scheduler)
+MAX_LEG_RMS_M, MAX_LEG_ABS_M = 0.4, 1.0
 HOLD, GUIDED = 4, 15  # Rover custom modes
 #: a boat that has stopped: mean speed over ground over the last wall second (10 s simulated), m/s; the current
 #: and the waves alone drift it at 0.2-0.4, the cruise speed is 1.55
@@ -88,16 +88,17 @@ def underway(system: Running, item: int, timeout_s: float = 60.0) -> None:
                               f"underway to item {item}")  # fmt: skip
 
 
-@pytest.mark.parametrize("system", [[f"sim.speedup={TRACKING_SPEEDUP}"]], indirect=True)
+@pytest.mark.parametrize("system", [[f"sim.speedup={TRACKING_SPEEDUP}", "sim.truth_hz=10"]], indirect=True)
 def test_a_mission_uploaded_through_the_shore_app_is_flown_to_the_end_by_the_companion(system):
     fly(system, SQUARE)
     end = system.shore.wait_vehicle(lambda v: not v["companion"]["engaged"], 180.0, "mission flown to its end")
     assert end["companion"]["last_text"] == "companion: disengaged: mission complete, HOLD"
     assert end["mode"] == "HOLD" and end["mission_seq"] == len(SQUARE["waypoints"])
     seen = system.observer.snapshot()
-    errors = leg_errors(seen["track"], SQUARE, FRAME, SETTLE_M)
+    errors = leg_errors(seen["truth"], SQUARE, FRAME, SETTLE_M)
     assert sorted(errors) == [2, 3, 4, 5], errors.keys()  # every leg of the square was flown and measured
-    print(f"\nstraight legs after {SETTLE_M:g} m, 3-DOF boat, 0.2 m/s current, 0.3 m waves, {TRACKING_SPEEDUP:g}x")
+    print(f"\nstraight legs after {SETTLE_M:g} m (true position), 3-DOF boat, 0.2 m/s cross current, 0.3 m waves, "
+          f"3 m/s wind with gusts, white GNSS noise, {TRACKING_SPEEDUP:g}x")
     print("| leg to item | samples | RMS (m) | max (m) |\n| --- | --- | --- | --- |")
     for item, values in sorted(errors.items()):
         rms = math.sqrt(sum(e * e for e in values) / len(values))
