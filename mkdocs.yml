@@ -62,4 +62,5 @@ nav:
       - gcs: api/gcs.md
       - sim: api/sim.md
       - web: api/web.md
+      - stack: api/stack.md
   - Changelog: changelog.md
