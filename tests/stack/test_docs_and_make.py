@@ -40,4 +40,4 @@ def test_make_run_installs_only_the_stack_and_starts_the_launcher(tmp_path):
     assert installs == [f"{tmp_path / 'venv'}/bin/pip install -e ."], run
     assert run[-1].strip() == f"{tmp_path / 'venv'}/bin/python -m stack"
     test = make_dry_run("test", tmp_path)
-    assert any("install -e '.[test,bench]'" in line for line in test) and test[-1].endswith("-m pytest")
+    assert any("install -e '.[test,bench,docs]'" in line for line in test) and test[-1].endswith("-m pytest")
