@@ -10,5 +10,7 @@ Modules, pure ones first:
 - ``steer``: the control step (``autopilot.follower``'s PathFollower);
 - ``link``: the MAVLink side, on ``gcs`` (Connection, MissionClient, commands);
 - ``companion``: the engage / control / failsafe loop; ``log``: a CSV per engagement; ``plot``;
-- ``identify``: ``identify-vehicle``; ``cli``: the ``run``, ``plot`` and ``identify-vehicle`` commands.
+- ``identify``: ``identify-vehicle``; ``cli``: the ``run``, ``plot`` and ``identify-vehicle`` commands;
+- ``metrics``: cross-track error of a flown track on straight legs and at corners; ``process``: the companion as a
+  child process (tests, benchmarks).
 """

@@ -1,6 +1,7 @@
 """The companion's one typed configuration: back-end, boat model, controller, guidance, timeouts, logs.
 
-A TOML file (every key optional; ``autopilot/companion/default.toml`` documents them all with units) and dotted
+A TOML file (every key optional; the fields below document them with units and ranges, ``to_toml`` writes them all)
+and dotted
 ``--set section.key=value`` overrides build one frozen :class:`CompanionConfig`. Angles are degrees in the file
 (an edge, DESIGN.md); the dataclasses offer radians for the math. A wrong key, type or value raises
 :class:`ConfigError` naming the key, the value and what is allowed, so ``run`` refuses to start rather than fly a
