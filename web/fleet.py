@@ -30,11 +30,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
 from gcs.mission_transfer import UploadReport
+from gcs.modes import RoverMode
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
 
 COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 COMPANION_BACKENDS = {1: "steering", 2: "yaw-rate"}
+#: the flight-controller mode each companion back-end needs before it engages (the companion's MAVLink contract)
+BACKEND_FC_MODE = {"steering": RoverMode.MANUAL, "yaw-rate": RoverMode.GUIDED}
 COMPANION_VALUES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
 PWM_TRIM_US, PWM_HALF_RANGE_US = 1500, 400
 HISTORY_HZ = 5.0
@@ -296,4 +299,4 @@ class Fleet:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
-__all__ = ["COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "UploadJob", "VehicleNotFound"]
+__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "UploadJob", "VehicleNotFound"]

@@ -2,9 +2,12 @@
 simulator's companion link, as component 191 of the flight controller's system.
 
 HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID) at 1 Hz with system_status STANDBY / ACTIVE and
-custom_mode 1 (steering); MAV_CMD_MISSION_START addressed to it is refused (DENIED + STATUSTEXT "companion: not
-engaged: vehicle not armed") while the flight controller's HEARTBEAT shows it disarmed, accepted otherwise;
-MAV_CMD_DO_PAUSE_CONTINUE 0 disengages. While engaged it sends NAMED_VALUE_FLOAT xte_m, hdg_err_d, yaw_dist,
+custom_mode ``backend`` (1 steering, needing MANUAL; 2 yaw-rate, needing GUIDED; anything else to test a bad
+field); MAV_CMD_MISSION_START addressed to it is refused (DENIED + STATUSTEXT "companion: not engaged: vehicle not
+armed", or "...: mode HOLD, needs GUIDED") while the flight controller's HEARTBEAT shows it disarmed or in another
+mode than its back-end needs, or with the reason in ``refuse`` when a test sets one, accepted otherwise;
+MAV_CMD_DO_PAUSE_CONTINUE 0 disengages, and so do a disarm or a mode change of the flight controller. ``silent``
+stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m, hdg_err_d, yaw_dist,
 drift_m_s and cmd_d at 4 Hz. It does not steer: it only lets the shore side's display be tested before the real
 companion (issue 9) exists.
 """
@@ -17,11 +20,15 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.modes import RoverMode, mode_name
+
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+STEERING, YAW_RATE = 1, 2
+NEEDS = {STEERING: RoverMode.MANUAL, YAW_RATE: RoverMode.GUIDED}
 
 
 class CompanionPeer:
-    def __init__(self, port: int, system_id: int = 1) -> None:
+    def __init__(self, port: int, system_id: int = 1, backend: int = STEERING) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
@@ -30,7 +37,11 @@ class CompanionPeer:
         self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=COMPONENT)
         self.mav.robust_parsing = True
         self.engaged = False
+        self.backend = backend  # may be changed while running: the next HEARTBEAT says so
         self.fc_armed = False
+        self.fc_mode: int | None = None
+        self.refuse: str | None = None
+        self.silent = False
         self.commands: list[int] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -42,6 +53,8 @@ class CompanionPeer:
         self.sock.sendto(buf, self.dest)
 
     def send(self, msg) -> None:
+        if self.silent:
+            return
         with self._lock:
             self.mav.send(msg)
 
@@ -58,7 +71,8 @@ class CompanionPeer:
             if now >= next_beat:
                 status = mavlink.MAV_STATE_ACTIVE if self.engaged else mavlink.MAV_STATE_STANDBY
                 self.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-                                                            mavlink.MAV_AUTOPILOT_INVALID, 0, 1, status, 3))
+                                                            mavlink.MAV_AUTOPILOT_INVALID, 0, self.backend, status,
+                                                            3))
                 next_beat = now + 1.0
             if self.engaged:
                 ms = int(now * 1000) & 0xFFFFFFFF
@@ -84,14 +98,27 @@ class CompanionPeer:
         kind = msg.get_type()
         if kind == "HEARTBEAT" and msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == 1:
             self.fc_armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.fc_mode = int(msg.custom_mode)
+            needs = NEEDS.get(self.backend)
+            if self.engaged and (not self.fc_armed or (needs is not None and self.fc_mode != needs)):
+                self.engaged = False
+                self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"companion: disengaged"))
         elif kind == "COMMAND_LONG" and msg.target_system == self.system_id and msg.target_component == COMPONENT:
             self.commands.append(msg.command)
             result = mavlink.MAV_RESULT_ACCEPTED
             if msg.command == mavlink.MAV_CMD_MISSION_START:
+                needs = NEEDS.get(self.backend)
+                reason = None
                 if not self.fc_armed:
+                    reason = "vehicle not armed"
+                elif needs is not None and self.fc_mode != needs:
+                    reason = f"mode {mode_name(self.fc_mode or 0)}, needs {needs.name}"
+                elif self.refuse is not None:
+                    reason = self.refuse
+                if reason is not None:
                     result = mavlink.MAV_RESULT_DENIED
                     self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING,
-                                                                 b"companion: not engaged: vehicle not armed"))
+                                                                 f"companion: not engaged: {reason}".encode()))
                 else:
                     self.engaged = True
                     self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"companion: engaged"))

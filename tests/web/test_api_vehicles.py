@@ -1,7 +1,7 @@
 """Vehicle endpoints of the app (in-process) against the simulator process over real UDP: live state, upload with
 progress, download, compare, commands with the command log, the emergency stop (also mid-upload), the companion
 absent / refused / engaged through its MAVLink contract (a scripted companion peer on the simulator's companion
-link)."""
+link), and "Start MPC" (start_mpc: the back-end's mode, arm, engage; a refusal at any step stops it)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
+from gcs.modes import mode_from_name
 from sim.process import free_udp_port, start_sim
-from tests.web.companion_peer import CompanionPeer
+from tests.web.companion_peer import STEERING, YAW_RATE, CompanionPeer
 from tests.web.conftest import add_user, log_in, make_client
 from tests.web.shore import wait_for
 
@@ -149,6 +150,102 @@ def test_companion_refusal_reason_then_engaged_with_its_values(rig):
     assert comp["backend"] == "steering" and comp["values"]["xte_m"]["value"] == pytest.approx(0.42)
     assert client.post("/api/vehicles/1/commands/companion_stop", headers=csrf).status_code == 200
     wait_for(lambda: not vehicle(client)["companion"]["engaged"], 10.0, "standby")
+    client.post("/api/vehicles/1/estop", headers=csrf)
+
+
+def disarmed_in_hold(client: TestClient, csrf, peer: CompanionPeer) -> None:
+    """The boat disarmed in HOLD, the companion standing by (and having seen both): a start from scratch."""
+    client.post("/api/vehicles/1/commands/disarm", headers=csrf)
+    assert client.post("/api/vehicles/1/commands/hold", headers=csrf).status_code == 200
+    wait_for(lambda: not vehicle(client)["armed"] and vehicle(client)["mode"] == "HOLD", 10.0, "disarmed in HOLD")
+    wait_for(lambda: not peer.fc_armed and not peer.engaged, 10.0, "the companion to see it")
+
+
+def start_mpc_rows(client: TestClient) -> list[dict]:
+    rows = client.get("/api/commands?limit=10").json()
+    return [r for r in rows if r["command"] == "start_mpc"]
+
+
+@pytest.mark.parametrize(("backend", "name", "mode"), [(YAW_RATE, "yaw-rate", "GUIDED"), (STEERING, "steering",
+                                                                                          "MANUAL")])  # fmt: skip
+def test_start_mpc_sets_the_backends_mode_arms_and_engages(rig, backend, name, mode):
+    client, csrf, peer = rig
+    disarmed_in_hold(client, csrf, peer)
+    first_row = client.get("/api/commands?limit=1").json()[0]["id"]
+    peer.backend = backend
+    wait_for(lambda: vehicle(client)["companion"]["backend"] == name, 10.0, f"the companion's {name} HEARTBEAT")
+    r = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
+    assert r.status_code == 200, r.text
+    assert r.json()["ok"] and f"needs {mode}" in r.json()["answer"]
+    assert peer.engaged and peer.fc_mode == mode_from_name(mode) and peer.fc_armed
+    v = vehicle(client)
+    assert v["mode"] == mode and v["armed"] is True
+    wait_for(lambda: vehicle(client)["companion"]["engaged"], 10.0, "engaged in the companion's HEARTBEAT")
+    rows = [row for row in start_mpc_rows(client) if row["id"] > first_row][::-1]
+    assert [row["detail"] for row in rows] == [
+        "step 1/4: companion back-end (component 191's HEARTBEAT)", f"step 2/4: mode {mode}", "step 3/4: arm",
+        "step 4/4: MISSION_START to component 191"]  # fmt: skip
+    assert all(row["ok"] is True for row in rows) and rows[0]["answer"] == f"{name}, needs {mode}"
+    assert rows[3]["answer"].startswith("MAV_RESULT_ACCEPTED")
+    # already armed and in that mode: a second start does not arm again, and is still one tap
+    again = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
+    assert again.status_code == 200 and "arm: not sent: already armed" in again.json()["answer"]
+    client.post("/api/vehicles/1/estop", headers=csrf)
+    wait_for(lambda: not peer.engaged, 10.0, "the companion to disengage on the disarm")
+    peer.backend = STEERING
+    wait_for(lambda: vehicle(client)["companion"]["backend"] == "steering", 10.0, "the steering HEARTBEAT again")
+
+
+def test_start_mpc_companion_absent_is_409_and_nothing_is_armed(rig):
+    client, csrf, peer = rig
+    disarmed_in_hold(client, csrf, peer)
+    sent_before = len(peer.commands)
+    peer.silent = True
+    try:
+        wait_for(lambda: not vehicle(client)["companion"]["present"], 15.0, "the companion to be seen gone")
+        r = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
+        assert r.status_code == 409
+        assert "companion absent" in r.json()["detail"] and "component 191" in r.json()["detail"]
+        v = vehicle(client)
+        assert v["armed"] is False and v["mode"] == "HOLD"
+        (row,) = start_mpc_rows(client)[:1]
+        assert row["ok"] is False and "companion absent" in row["answer"]
+        assert row["detail"] == "companion back-end (component 191's HEARTBEAT)"
+    finally:
+        peer.silent = False
+    wait_for(lambda: vehicle(client)["companion"]["present"], 15.0, "the companion back")
+    assert len(peer.commands) == sent_before  # nothing reached it
+    assert vehicle(client)["armed"] is False
+
+
+def test_start_mpc_unknown_backend_is_409_naming_the_field(rig):
+    client, csrf, peer = rig
+    disarmed_in_hold(client, csrf, peer)
+    peer.backend = 7
+    try:
+        wait_for(lambda: vehicle(client)["companion"]["backend"] is None, 10.0, "the unknown back-end's HEARTBEAT")
+        r = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
+        assert r.status_code == 409 and "custom_mode is 7" in r.json()["detail"]
+        assert vehicle(client)["armed"] is False
+    finally:
+        peer.backend = STEERING
+    wait_for(lambda: vehicle(client)["companion"]["backend"] == "steering", 10.0, "the steering HEARTBEAT again")
+
+
+def test_start_mpc_companion_refusal_stops_there_with_its_reason(rig):
+    client, csrf, peer = rig
+    disarmed_in_hold(client, csrf, peer)
+    peer.refuse = "no mission"
+    try:
+        r = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
+        assert r.status_code == 409 and "companion: not engaged: no mission" in r.json()["detail"]
+    finally:
+        peer.refuse = None
+    last, *earlier = start_mpc_rows(client)
+    assert last["detail"] == "step 4/4: MISSION_START to component 191" and last["ok"] is False
+    assert "no mission" in last["answer"]
+    assert [row["ok"] for row in earlier[:3]] == [True, True, True]
+    assert not peer.engaged and not vehicle(client)["companion"]["engaged"]
     client.post("/api/vehicles/1/estop", headers=csrf)
 
 

@@ -1,6 +1,8 @@
 """Vehicles: list and state, mission upload (a job with progress) / download / compare, commands, emergency stop.
 
-Every command is logged (``web.api.commands.CommandRecorder``) before it is sent and completed with the answer.
+Every command is logged (``web.command_log.CommandRecorder``) before it is sent and completed with the answer; the
+sequences (``start_auto``: AUTO, arm; ``start_mpc``: the companion back-end's mode, arm, MISSION_START to 191) are a
+row per step, and the first refusal ends them.
 Blocking calls run in the fleet's own thread pool (``asyncio.wrap_future``), never on the event loop. The emergency
 stop does not use that pool, the database or anything else that could be busy: the endpoint pokes the boat's stop
 thread (``web.stop``), which sends at once, then waits for the forced disarm's COMMAND_ACK without holding anything.
@@ -10,8 +12,10 @@ from __future__ import annotations
 
 import asyncio
 import enum
+import functools
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Path, Query
@@ -22,11 +26,12 @@ from gcs.commands import CommandSender
 from gcs.errors import CommandDenied, GcsError
 from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
+from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
 from web.api.missions import MAX_ID, VersionQuery, get_version
 from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
-from web.fleet import COMPANION_COMPONENT, BoatEntry, UploadJob
+from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry, UploadJob
 from web.missions import MissionDocument, from_items, to_items
 from web.threads import in_own_thread
 
@@ -44,7 +49,8 @@ class Command(enum.StrEnum):
     resume = "resume"  # back to AUTO
     rtl = "rtl"
     set_mode = "set_mode"
-    companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191
+    start_mpc = "start_mpc"  # the MPC companion: the mode its back-end needs, arm, then companion_start
+    companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191 alone
     companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
 
 
@@ -90,52 +96,114 @@ def _recorder(ctx: AppContext) -> CommandRecorder:
     return ctx.recorder
 
 
-async def _logged(ctx: AppContext, who: str, boat: BoatEntry, name: str, detail: str,
-                  call: Callable[[], Any]) -> CommandAnswer:  # fmt: skip
-    recorder = _recorder(ctx)
-    row = await _blocking(ctx, lambda: recorder.begin(who, boat.system_id, name, detail))
-    started = time.monotonic()
-    try:
-        result = await _blocking(ctx, call)
-    except (GcsError, ValueError) as exc:
-        latency, reason = (time.monotonic() - started) * 1000.0, str(exc)
-        await _blocking(ctx, lambda: recorder.end(row, False, reason, latency))
-        raise
-    latency = (time.monotonic() - started) * 1000.0
-    answer = "MAV_RESULT_ACCEPTED" + (f" ({result})" if isinstance(result, str) else "")
-    await _blocking(ctx, lambda: recorder.end(row, True, answer, latency))
-    return CommandAnswer(command=name, ok=True, answer=answer, latency_ms=latency)
+class Note(str):
+    """A step's result that is no vehicle's acknowledgement (a reading, a step not needed): logged as it is."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One command of a sequence: ``label`` names it in the log and the answer; ``call`` sends it and waits for
+    the answer (raising the vehicle's refusal), returning a ``Note``, a string shown after the ACK, or anything."""
+
+    label: str
+    call: Callable[[], Any]
+
+
+def _answer(result: Any) -> str:
+    if isinstance(result, Note):
+        return str(result)
+    return "MAV_RESULT_ACCEPTED" + (f" ({result})" if isinstance(result, str) else "")
+
+
+def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str, steps: list[Step]) -> CommandAnswer:
+    """Run ``steps`` in order (blocking: call it in the fleet's pool), each one a row of the command log (command
+    ``name``, the step in its detail) written before it is sent and completed with its answer. The first refusal
+    ends the sequence: its row records the reason and the error is raised (so the HTTP answer carries it)."""
+    answers: list[str] = []
+    total_ms = 0.0
+    for number, step in enumerate(steps, start=1):
+        detail = step.label if len(steps) == 1 else f"step {number}/{len(steps)}: {step.label}"
+        row = recorder.begin(who, boat.system_id, name, detail)
+        started = time.monotonic()
+        try:
+            result = step.call()
+        except (GcsError, ValueError) as exc:
+            recorder.end(row, False, str(exc), (time.monotonic() - started) * 1000.0)
+            raise
+        latency = (time.monotonic() - started) * 1000.0
+        total_ms += latency
+        answer = _answer(result)
+        recorder.end(row, True, answer, latency)
+        answers.append(answer if len(steps) == 1 else f"{step.label}: {answer}")
+    return CommandAnswer(command=name, ok=True, answer="; ".join(answers), latency_ms=total_ms)
 
 
 def _companion_call(boat: BoatEntry, command: int, *params: float) -> str:
-    comp = boat.companion_view()
-    if not comp["present"]:
-        raise CommandDenied(mavlink.enums["MAV_CMD"][command].name.removeprefix("MAV_CMD_"), "MAV_RESULT_DENIED",
-                            f"companion absent: no HEARTBEAT from component {COMPANION_COMPONENT} of vehicle "
-                            f"{boat.system_id}")  # fmt: skip
+    _require_companion(boat, mavlink.enums["MAV_CMD"][command].name.removeprefix("MAV_CMD_"))
     sender = CommandSender(boat.conn, boat.system_id, COMPANION_COMPONENT)
     sender.send(command, *params)
     return "companion acknowledged"
 
 
-def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> tuple[str, Callable[[], Any]]:
+def _require_companion(boat: BoatEntry, command: str) -> dict[str, Any]:
+    """The companion's view; CommandDenied ("companion absent") when its HEARTBEAT is missing or too old."""
+    comp = boat.companion_view()
+    if not comp["present"]:
+        raise CommandDenied(command, "MAV_RESULT_DENIED", f"companion absent: no HEARTBEAT from component "
+                            f"{COMPANION_COMPONENT} of vehicle {boat.system_id}")  # fmt: skip
+    return comp
+
+
+def _raise(error: Exception) -> None:
+    raise error
+
+
+def _mode_then_arm(v: Vehicle, mode: RoverMode) -> list[Step]:
+    """The flight controller into ``mode`` (confirmed by its HEARTBEAT), then armed (not sent when it already is):
+    the start shared by the flight controller's own AUTO and the MPC companion."""
+
+    def arm() -> Any:
+        return Note("not sent: already armed") if v.state.armed else v.arm()
+
+    return [Step(f"mode {mode.name}", lambda: v.set_mode(mode)), Step("arm", arm)]
+
+
+def _start_mpc(boat: BoatEntry) -> list[Step]:
+    """Start with the MPC companion in one go: its back-end (from its HEARTBEAT's custom_mode) says which mode the
+    flight controller needs (``BACKEND_FC_MODE``); that mode, arm, then MISSION_START to component 191. A companion
+    that is absent, or reports a back-end this app does not know, is refused before anything is sent."""
+    label = "companion back-end (component 191's HEARTBEAT)"
+    try:
+        comp = _require_companion(boat, "start_mpc")
+        backend = comp["backend"]
+        if backend not in BACKEND_FC_MODE:
+            known = ", ".join(f"{number} {name}" for number, name in COMPANION_BACKENDS.items())
+            raise CommandDenied("start_mpc", "MAV_RESULT_DENIED", f"companion back-end unknown: its HEARTBEAT "
+                                f"custom_mode is {boat.companion.custom_mode} (known: {known})")  # fmt: skip
+    except CommandDenied as refusal:
+        return [Step(label, functools.partial(_raise, refusal))]  # logged as refused; nothing sent, nothing armed
+    mode = BACKEND_FC_MODE[backend]
+    return [
+        Step(label, lambda: Note(f"{backend}, needs {mode.name}")),
+        *_mode_then_arm(boat.vehicle, mode),
+        Step("MISSION_START to component 191", lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
+    ]
+
+
+def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> list[Step]:
     v = boat.vehicle
     if command is Command.set_mode:
         if body is None or not body.mode:
             raise ValueError("mode: set_mode needs a mode name, e.g. {\"mode\": \"MANUAL\"}")
         mode = mode_from_name(body.mode)  # ValueError listing the names
-        return mode.name, lambda: v.set_mode(mode)
-
-    def start_auto() -> str:
-        v.set_mode(RoverMode.AUTO)
-        if not v.state.armed:
-            v.arm()
-        return "AUTO, armed"
-
+        return [Step(mode.name, lambda: v.set_mode(mode))]
+    if command is Command.start_auto:
+        return _mode_then_arm(v, RoverMode.AUTO)
+    if command is Command.start_mpc:
+        return _start_mpc(boat)
     plans: dict[Command, tuple[str, Callable[[], Any]]] = {
         Command.arm: ("", v.arm),
         Command.disarm: ("", v.disarm),
-        Command.start_auto: ("AUTO then arm", start_auto),
         Command.hold: ("HOLD", lambda: v.set_mode(RoverMode.HOLD)),
         Command.resume: ("AUTO", lambda: v.set_mode(RoverMode.AUTO)),
         Command.rtl: ("RTL", v.rtl),
@@ -144,7 +212,7 @@ def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> tuple[
         Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",
                                  lambda: _companion_call(boat, mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 0)),
     }  # fmt: skip
-    return plans[command]
+    return [Step(*plans[command])]
 
 
 @router.post("/vehicles/{system_id}/commands/{command}",
@@ -152,8 +220,9 @@ def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> tuple[
 async def send_command(ctx: Ctx, who: Operator, command: Command, body: CommandBody | None = None,
                        system_id: int = SystemId) -> CommandAnswer:  # fmt: skip
     boat = ctx.fleet.boat(system_id)
-    detail, call = _plan(boat, command, body)
-    return await _logged(ctx, who.username, boat, command.value, detail, call)
+    steps = _plan(boat, command, body)  # a refusal before anything is sent (bad mode name, companion absent) raises
+    recorder = _recorder(ctx)
+    return await _blocking(ctx, lambda: _run_logged(recorder, who.username, boat, command.value, steps))
 
 
 @router.post("/vehicles/{system_id}/upload", status_code=202, responses={404: {}, 409: {"description": "busy"}})

@@ -197,17 +197,17 @@ setInterval(() => {
 }, 700);
 
 // ---------------------------------------------------------------- commands
-for (const b of document.querySelectorAll("button[data-cmd]")) {
-  b.addEventListener("click", async () => {
-    const el = $("cmd-answer");
-    if (S.selected === null) return say(el, "no vehicle selected", true);
-    say(el, `${b.dataset.cmd}: sent…`);
-    try {
-      const a = await api("POST", `/api/vehicles/${S.selected}/commands/${b.dataset.cmd}`);
-      say(el, `${a.command}: ${a.answer} (${a.latency_ms.toFixed(0)} ms)`);
-    } catch (e) { say(el, `${b.dataset.cmd}: ${e.message}`, true); }
-  });
+async function sendCommand(cmd, body) {
+  const el = $("cmd-answer");
+  if (S.selected === null) return say(el, "no vehicle selected", true);
+  say(el, `${cmd}: sent…`);
+  try {
+    const a = await api("POST", `/api/vehicles/${S.selected}/commands/${cmd}`, body);
+    say(el, `${a.command}: ${a.answer} (${a.latency_ms.toFixed(0)} ms)`);
+  } catch (e) { say(el, `${cmd}: ${e.message}`, true); }
 }
+for (const b of document.querySelectorAll("button[data-cmd]")) b.addEventListener("click", () => sendCommand(b.dataset.cmd));
+$("mode-set").addEventListener("click", () => sendCommand("set_mode", { mode: $("mode-select").value }));
 for (const tab of document.querySelectorAll(".tab")) {
   tab.addEventListener("click", () => {
     for (const t of document.querySelectorAll(".tab")) t.classList.toggle("active", t === tab);
