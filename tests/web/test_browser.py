@@ -1,7 +1,8 @@
 """The page in Debian's Chromium (Playwright, no browser download) against real processes: ``python -m sim`` and
 ``python -m web``. The main flow: log in, build a mission by clicking on the map, save, upload, start in AUTO (the
 flight controller's own follower), see the boat move and the plots grow, EMERGENCY STOP, see it disarmed; the main
-page's screenshot is kept in out/screenshots/shore.png. Then two browsers at once, and a browser that reconnects."""
+page's screenshot is kept in out/screenshots/shore.png. Then two browsers at once, and a browser that reconnects;
+and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-end: GUIDED, armed, engaged)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from sim.process import free_udp_port, start_sim
+from tests.web.companion_peer import YAW_RATE, CompanionPeer
 from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, SCREENSHOTS, chromium, login, start_shore, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -187,3 +189,58 @@ def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp
             page.wait_for_function("!document.getElementById('alarm').hidden && "
                                    "document.getElementById('alarm').textContent.includes('LINK LOST')",
                                    timeout=30_000)  # fmt: skip
+
+
+def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
+    with start_sim(links, speedup=SPEEDUP, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
+            chromium() as browser:  # fmt: skip
+        peer = CompanionPeer(companion_port, backend=YAW_RATE)
+        try:
+            page = browser.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            log_in(page, shore.url)
+
+            # the operator's mode selector, through the set-mode API
+            page.select_option("#mode-select", "LOITER")
+            page.click("#mode-set")
+            page.wait_for_function("window.shore.vehicles[1].mode === 'LOITER'", timeout=30_000)
+            page.wait_for_function("document.getElementById('cmd-answer').textContent.startsWith('set_mode: "
+                                   "MAV_RESULT_ACCEPTED')", timeout=10_000)  # fmt: skip
+
+            # one tap: the yaw-rate back-end's GUIDED, armed, engaged
+            page.wait_for_function("window.shore.vehicles[1].companion.backend === 'yaw-rate'", timeout=30_000)
+            assert "standby" in page.inner_text("#companion")
+            page.click("button[data-cmd=start_mpc]")
+            page.wait_for_function("!document.getElementById('cmd-answer').textContent.endsWith('sent…')",
+                                   timeout=30_000)  # fmt: skip
+            answer = page.inner_text("#cmd-answer")
+            assert answer.startswith("start_mpc: ") and "yaw-rate, needs GUIDED" in answer, answer
+            assert "arm: MAV_RESULT_ACCEPTED" in answer and "(companion acknowledged)" in answer, answer
+            page.wait_for_function("window.shore.vehicles[1].companion.engaged === true", timeout=15_000)
+            page.wait_for_function("document.getElementById('companion').textContent.includes('ENGAGED')",
+                                   timeout=10_000)  # fmt: skip
+            v = boat(page)
+            assert (v["mode"], v["armed"]) == ("GUIDED", True) and peer.engaged
+            page.click("[data-tab=log]")
+            page.wait_for_function("document.getElementById('log-table').textContent.includes('MISSION_START')",
+                                   timeout=10_000)  # fmt: skip
+            log_text = page.inner_text("#log-table")
+            assert "step 2/4: mode GUIDED" in log_text and "step 3/4: arm" in log_text
+
+            # a refusal shows its reason: the companion gone
+            page.click("[data-tab=vehicle]")
+            page.click("#estop")
+            page.wait_for_function("window.shore.vehicles[1].armed === false", timeout=15_000)
+            peer.silent = True
+            page.wait_for_function("window.shore.vehicles[1].companion.present === false", timeout=15_000)
+            page.click("button[data-cmd=start_mpc]")
+            page.wait_for_function("document.getElementById('cmd-answer').textContent.includes('companion absent')",
+                                   timeout=10_000)  # fmt: skip
+            assert boat(page)["armed"] is False
+            assert not errors, errors
+        finally:
+            peer.close()
