@@ -29,8 +29,9 @@ def test_architecture_svg_is_the_scripts_drawing_and_well_formed():
 
 
 def make_dry_run(target: str, tmp_path) -> list[str]:
-    done = subprocess.run(["make", "-n", target, f"VENV={tmp_path / 'venv'}"], cwd=REPO_ROOT, capture_output=True,
-                          text=True, timeout=60, check=True)  # fmt: skip
+    # --no-print-directory: under `make test` (MAKELEVEL > 0) make would add "Entering/Leaving directory" lines
+    done = subprocess.run(["make", "--no-print-directory", "-n", target, f"VENV={tmp_path / 'venv'}"],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=60, check=True)  # fmt: skip
     return done.stdout.splitlines()
 
 
