@@ -11,7 +11,6 @@ key, the value and what is allowed.
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -21,6 +20,16 @@ from typing import Any
 
 from autopilot.config import HEU3, HEU3_BEAM_M, HEU3_INERTIA_KG_M2, HEU3_LENGTH_M, HEU3_MASS_KG
 from autopilot.sensors import SENSOR_PRESETS
+from usvcore.typed_config import (
+    ConfigError,
+    build,
+    build_tree,
+    check_fields,
+    choice,
+    integer,
+    load_with_overrides,
+    number,
+)
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
 
@@ -28,41 +37,15 @@ VESSEL_MODELS = ("nomoto", "3dof")
 SENSOR_PRESET_NAMES = tuple(SENSOR_PRESETS)
 
 
-class ConfigError(ValueError):
-    """A configuration key, type or value is wrong; the message names the key and what is allowed."""
-
-
-def _num(default: float, lo: float, hi: float, unit: str, doc: str):
-    """A float field allowed in the closed range [lo, hi]."""
-    return field(default=default, metadata={"range": (lo, hi), "unit": unit, "doc": doc})
-
-
-def _check_fields(obj: Any, section: str) -> None:
-    """Validate every field of a config dataclass against its metadata (type and range)."""
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        key = f"{section}.{f.name}" if section else f.name
-        if "choices" in f.metadata:
-            if value not in f.metadata["choices"]:
-                raise ConfigError(f"{key} = {value!r} is not one of {', '.join(map(repr, f.metadata['choices']))}")
-            continue
-        if "range" not in f.metadata:
-            continue
-        lo, hi = f.metadata["range"]
-        if f.type in ("int", int):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"{key} = {value!r} must be an integer in [{lo}, {hi}]")
-        elif isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{key} = {value!r} must be a number in [{lo}, {hi}] {f.metadata['unit']}")
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ConfigError(f"{key} = {value!r} is out of range: allowed [{lo}, {hi}] {f.metadata['unit']}")
+def _num(default: float, lo: float, hi: float, unit: str, doc: str) -> Any:
+    return number(default, lo, hi, unit, doc)
 
 
 @dataclass(frozen=True)
 class VesselConfig:
     """The boat: which model, Nomoto K/T, speeds, actuators and 3-DOF maneuvering coefficients (HEU-3)."""
 
-    model: str = field(default="3dof", metadata={"choices": VESSEL_MODELS, "doc": "plant model"})
+    model: str = choice("3dof", VESSEL_MODELS, "plant model")
     # Nomoto model (eq. 4), identified at cruise speed; K and T scale with speed as K ~ U, T ~ 1/U
     K_1_s: float = _num(HEU3.K, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
     T_s: float = _num(HEU3.T, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
@@ -98,7 +81,7 @@ class VesselConfig:
     rudder_stall_deg: float = _num(35.0, 5.0, 90.0, "deg", "angle of attack where the rudder's lift stops growing")
 
     def __post_init__(self) -> None:
-        _check_fields(self, "vessel")
+        check_fields(self, "vessel")
         if self.max_speed_m_s < self.cruise_speed_m_s:
             raise ConfigError(
                 f"vessel.max_speed_m_s = {self.max_speed_m_s} must be >= vessel.cruise_speed_m_s = "
@@ -148,7 +131,7 @@ class EnvironmentConfig:
     yaw_sine_frequency_rad_s: float = _num(0.1, 0.0, 100.0, "rad/s", "w of the paper's sinusoidal d(t)")
 
     def __post_init__(self) -> None:
-        _check_fields(self, "environment")
+        check_fields(self, "environment")
 
 
 #: overrides of EnvironmentConfig for calm water (no current, wind or waves)
@@ -166,14 +149,14 @@ class SensorConfig:
     plus white position error, GNSS update rate, heading noise, gyro noise and bias; the companion's estimator
     knows the same presets), plus optional extra white noise on top of it (standard deviations)."""
 
-    preset: str = field(default="gnss", metadata={"choices": SENSOR_PRESET_NAMES, "doc": "sensor-noise preset"})
+    preset: str = choice("gnss", SENSOR_PRESET_NAMES, "sensor-noise preset")
     gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "extra white GPS position noise (per axis)")
     gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
     heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
     yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
 
     def __post_init__(self) -> None:
-        _check_fields(self, "sensors")
+        check_fields(self, "sensors")
 
 
 @dataclass(frozen=True)
@@ -186,70 +169,21 @@ class SimConfig:
     home_lat_deg: float = _num(45.7745, -89.0, 89.0, "deg", "home latitude (origin of the local frame)")
     home_lon_deg: float = _num(126.6780, -180.0, 180.0, "deg", "home longitude")
     home_alt_m: float = _num(0.0, -500.0, 9000.0, "m", "home altitude AMSL")
-    seed: int = field(default=1, metadata={"range": (0, 2**63 - 1), "unit": "", "doc": "random seed"})
+    seed: int = integer(1, 0, 2**63 - 1, "random seed")
     physics_dt_s: float = _num(
         0.05, 0.001, 0.1, "s", "RK4 step; 0.05 is within 2 cm of a 0.002 s reference after a 2 min zigzag"
     )
 
     def __post_init__(self) -> None:
-        _check_fields(self, "")
+        check_fields(self, "")
 
 
 _SECTIONS: dict[str, type] = {"vessel": VesselConfig, "environment": EnvironmentConfig, "sensors": SensorConfig}
 
 
-def _parse_value(text: str) -> Any:
-    """A CLI value as TOML would read it (numbers, booleans, quoted strings); bare words stay strings."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
-    parts = key.split(".")
-    if len(parts) > 2 or not all(parts):
-        raise ConfigError(f"override key {key!r} must be 'section.name' or 'name'")
-    if len(parts) == 2:
-        section = tree.setdefault(parts[0], {})
-        if not isinstance(section, dict):
-            raise ConfigError(f"{parts[0]} is a value, not a section, in override {key!r}")
-        section[parts[1]] = value
-    else:
-        tree[parts[0]] = value
-
-
-def _build(cls: type, values: Mapping[str, Any], section: str) -> Any:
-    known = {f.name: f for f in fields(cls)}
-    for name in values:
-        if name not in known:
-            where = f"{section}.{name}" if section else name
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            allowed = ", ".join(sorted(known))
-            raise ConfigError(
-                f"unknown key {where!r}{hint}; allowed keys{' in ' + section if section else ''}: {allowed}"
-            )
-    kwargs = {}
-    for name, value in values.items():
-        if isinstance(known[name].type, str) and known[name].type == "float" and isinstance(value, int):
-            value = float(value) if not isinstance(value, bool) else value
-        kwargs[name] = value
-    return cls(**kwargs)
-
-
 def config_from_dict(tree: Mapping[str, Any]) -> SimConfig:
     """Build a ``SimConfig`` from a nested dict as TOML gives it; raises ``ConfigError`` on anything wrong."""
-    top: dict[str, Any] = {}
-    sections: dict[str, Any] = {}
-    for key, value in tree.items():
-        if key in _SECTIONS:
-            if not isinstance(value, Mapping):
-                raise ConfigError(f"{key} must be a table of settings, got {value!r}")
-            sections[key] = _build(_SECTIONS[key], value, key)
-        else:
-            top[key] = value
-    return _build(SimConfig, {**top, **sections}, "")
+    return build_tree(SimConfig, tree, _SECTIONS)
 
 
 def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> SimConfig:
@@ -265,20 +199,7 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-    try:
-        config = config_from_dict(tree)
-    except ConfigError as exc:
-        raise ConfigError(f"{path.name}: {exc}") from None
-    for item in overrides:  # one at a time, so that an error names the override that caused it
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise ConfigError(f"override {item!r} must look like 'section.key=value'")
-        _set_dotted(tree, key.strip(), _parse_value(text.strip()))
-        try:
-            config = config_from_dict(tree)
-        except ConfigError as exc:
-            raise ConfigError(f"override {item!r}: {exc}") from None
-    return config
+    return load_with_overrides(tree, path.name, overrides, config_from_dict)
 
 
 def with_overrides(config: SimConfig, **sections: Any) -> SimConfig:
@@ -294,7 +215,7 @@ def with_overrides(config: SimConfig, **sections: Any) -> SimConfig:
     changes: dict[str, Any] = {}
     for name, values in sections.items():
         if name in _SECTIONS and isinstance(values, Mapping):
-            changes[name] = _build(_SECTIONS[name], {**current(getattr(config, name)), **values}, name)
+            changes[name] = build(_SECTIONS[name], {**current(getattr(config, name)), **values}, name)
         else:
             changes[name] = values
-    return _build(SimConfig, {**current(config), **changes}, "")
+    return build(SimConfig, {**current(config), **changes}, "")
