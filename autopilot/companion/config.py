@@ -52,7 +52,8 @@ class SteeringConfig:
     rudder_rate_deg_s: float = number(math.degrees(RUDDER_RATE_LIMIT_RAD_S), 1.0, 1000.0, "deg/s", "rudder rate limit")
     steering_channel: int = integer(1, 1, 8, "RC channel of steering (RCMAP_ROLL; ArduPilot Rover: 1)")
     throttle_channel: int = integer(3, 1, 8, "RC channel of throttle (RCMAP_THROTTLE; ArduPilot Rover: 3)")
-    speed_gain: float = number(0.3, 0.0, 10.0, "1/(m/s)", "throttle per m/s of speed error (feed-forward from CRUISE_*)")
+    speed_gain: float = number(0.3, 0.0, 10.0, "1/(m/s)",
+                               "throttle per m/s of speed error (feed-forward from CRUISE_*)")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self, "steering")
@@ -105,10 +106,10 @@ class GuidanceConfig:
     acceptance_radius_m: float = number(2.0, 0.0, 1000.0, "m", "a waypoint is reached within this distance")
     anticipate_turns: bool = flag(True, "switch legs at the wheel-over point before a corner")
     ground_velocity: bool = flag(True, "give the estimator the velocity over ground (GLOBAL_POSITION_INT vx, vy); "
-                                  "off: position, heading and gyro only")
+                                 "off: position, heading and gyro only")
     turn_radius_m: float | None = number(None, 0.1, 1000.0, "m",
-                                            "turning radius for the wheel-over point (unset: the model's)",
-                                            optional=True)  # fmt: skip
+                                         "turning radius for the wheel-over point (unset: the model's)",
+                                         optional=True)  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self, "guidance")
@@ -121,9 +122,10 @@ class TimeoutConfig:
     telemetry_stale_s: float = number(0.5, 0.05, 10.0, "s", "no fresh position/attitude for this long: stop commanding")
     fc_heartbeat_s: float = number(3.0, 0.5, 30.0, "s", "no flight-controller HEARTBEAT for this long: disengage")
     shore_heartbeat_s: float = number(3.0, 0.5, 60.0, "s",
-                                    "steering: no shore (SYSID_MYGCS) HEARTBEAT for this long: stop overriding, so the "
-                                    "flight controller's GCS failsafe sees the dead shore link")  # fmt: skip
-    mission_check_s: float = number(5.0, 0.5, 600.0, "s", "while engaged, re-read the mission this often to see changes")
+                                      "steering: no shore (SYSID_MYGCS) HEARTBEAT for this long: stop overriding, so the "
+                                      "flight controller's GCS failsafe sees the dead shore link")  # fmt: skip
+    mission_check_s: float = number(5.0, 0.5, 600.0, "s",
+                                    "while engaged, re-read the mission this often to see changes")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self, "timeouts")
