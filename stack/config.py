@@ -17,10 +17,12 @@ import difflib
 import math
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from usvcore.typed_config import ConfigError, build_tree, choice, custom, flag, integer, load_with_overrides, number
 
 #: the deployment file ``python -m stack`` reads without ``--config`` (the bundled simulator)
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "deploy" / "sim.toml"
@@ -32,10 +34,6 @@ _NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:\s]+):(\d{1,5
 _SERIAL = re.compile(r"^(/dev/[\w./-]+|COM\d+)(,(\d{3,7}))?$")
 _PARAM_NAME = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
 _SETTING_KEY = re.compile(r"^[a-z_][a-z0-9_]*(\.[a-z_][a-z0-9_]*)*$", re.IGNORECASE)
-
-
-class ConfigError(ValueError):
-    """A deployment-config key, type or value is wrong; the message names the key and what is allowed."""
 
 
 def check_connection(key: str, text: object) -> str:
@@ -68,38 +66,59 @@ def listening_twin(key: str, connection: str) -> str:
     )
 
 
-def _spec(kind: str, doc: str, **extra: Any) -> dict[str, Any]:
-    return {"kind": kind, "doc": doc, **extra}
+def _text(kind: str) -> Callable[[str, Any], str]:
+    """The check of a ``path`` or ``host`` field: a string (a host: name or address characters only)."""
+
+    def check(key: str, value: Any) -> str:
+        if not isinstance(value, str) or "\x00" in value or (kind == "host" and not re.fullmatch(r"[\w.:-]+", value)):
+            raise ConfigError(f"{key} = {value!r} must be a {'host name or address' if kind == 'host' else 'path'}")
+        return value
+
+    return check
+
+
+def _check_latlon(key: str, value: Any) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    ok = isinstance(value, list | tuple) and len(value) == 2
+    ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    if not ok or not (-89.0 <= value[0] <= 89.0 and -180.0 <= value[1] <= 180.0):
+        raise ConfigError(f"{key} = {value!r} must be [LAT, LON] with LAT in [-89, 89], LON in [-180, 180]")
+    return (float(value[0]), float(value[1]))
+
+
+def _path(default: str, doc: str) -> Any:
+    return custom(_text("path"), doc, default=default)
+
+
+def _table(doc: str, *, params: bool, default_factory: Callable[[], Mapping[str, Scalar]] = dict) -> Any:
+    return custom(lambda key, value: _check_table(key, value, params=params), doc, default_factory=default_factory)
 
 
 @dataclass(frozen=True)
 class StackSettings:
     """Where the launcher keeps what the parts write, and how long it waits for each to answer."""
 
-    state_dir: str = field(default="out/stack", metadata=_spec("path", "sim parameters, shore database, logs"))
-    ready_timeout_s: float = field(default=90.0, metadata=_spec("num", "wall seconds a part may take to answer",
-                                                                range=(1.0, 3600.0)))  # fmt: skip
+    state_dir: str = _path("out/stack", "sim parameters, shore database, logs")
+    ready_timeout_s: float = number(90.0, 1.0, 3600.0, "s", "wall seconds a part may take to answer")
 
 
 @dataclass(frozen=True)
 class SimSettings:
     """The bundled simulator (``python -m sim``); ``enabled = false`` for a real flight controller."""
 
-    enabled: bool = field(default=True, metadata=_spec("bool", "start the simulator"))
-    model: str = field(default="3dof", metadata=_spec("choice", "boat model", choices=SIM_MODELS))
-    speedup: float = field(default=1.0, metadata=_spec("num", "simulated seconds per wall second",
-                                                       range=(0.1, 1000.0)))  # fmt: skip
-    seed: int = field(default=1, metadata=_spec("int", "random seed", range=(0, 2**63 - 1)))
-    home: tuple[float, float] | None = field(default=None, metadata=_spec("latlon", "[lat, lon] in degrees"))
-    truth_hz: float = field(default=0.0, metadata=_spec("num", "also send the true position and disturbance "
-                                                               "(NAMED_VALUE_FLOAT SIM_*), simulated Hz; 0 off",
-                                                        range=(0.0, 1000.0)))  # fmt: skip
+    enabled: bool = flag(True, "start the simulator")
+    model: str = choice("3dof", SIM_MODELS, "boat model")
+    speedup: float = number(1.0, 0.1, 1000.0, "x", "simulated seconds per wall second")
+    seed: int = integer(1, 0, 2**63 - 1, "random seed")
+    home: tuple[float, float] | None = custom(_check_latlon, "[lat, lon] in degrees", default=None)
+    truth_hz: float = number(0.0, 0.0, 1000.0, "Hz", "also send the true position and disturbance "
+                             "(NAMED_VALUE_FLOAT SIM_*), simulated Hz; 0 off")  # fmt: skip
     #: simulator config overrides (``python -m sim --set KEY=VALUE``), e.g. environment.current_speed_m_s
-    settings: Mapping[str, Scalar] = field(default_factory=dict, metadata=_spec("settings", "sim --set"))
+    settings: Mapping[str, Scalar] = _table("sim --set", params=False)
     #: flight-controller parameters written into the simulator's parameter file at every start
-    params: Mapping[str, Scalar] = field(
-        default_factory=lambda: {"FS_GCS_ENABLE": 1, "FS_ACTION": 2, "FS_TIMEOUT": 5.0},
-        metadata=_spec("params", "FC parameters"),
+    params: Mapping[str, Scalar] = _table(
+        "FC parameters", params=True, default_factory=lambda: {"FS_GCS_ENABLE": 1, "FS_ACTION": 2, "FS_TIMEOUT": 5.0}
     )
 
 
@@ -107,33 +126,32 @@ class SimSettings:
 class VehicleSettings:
     """The flight controller as each client reaches it."""
 
-    system_id: int = field(default=1, metadata=_spec("int", "the FC's SYSID_THISMAV", range=(1, 255)))
-    shore: str = field(default="udpout:127.0.0.1:14550", metadata=_spec("conn", "shore app -> FC (telemetry radio)"))
-    companion: str = field(default="udpout:127.0.0.1:14551", metadata=_spec("conn", "companion -> FC"))
-    gcs_system_id: int = field(default=255, metadata=_spec("int", "the shore app's system id = FC's SYSID_MYGCS",
-                                                           range=(1, 255)))  # fmt: skip
+    system_id: int = integer(1, 1, 255, "the FC's SYSID_THISMAV")
+    shore: str = custom(check_connection, "shore app -> FC (telemetry radio)", default="udpout:127.0.0.1:14550")
+    companion: str = custom(check_connection, "companion -> FC", default="udpout:127.0.0.1:14551")
+    gcs_system_id: int = integer(255, 1, 255, "the shore app's system id = FC's SYSID_MYGCS")
 
 
 @dataclass(frozen=True)
 class CompanionSettings:
     """The MPC companion (``python -m autopilot run``)."""
 
-    enabled: bool = field(default=True, metadata=_spec("bool", "start the companion"))
-    backend: str = field(default="yaw-rate", metadata=_spec("choice", "actuation back-end", choices=BACKENDS))
-    config: str = field(default="", metadata=_spec("path", "companion TOML (boat model, controller); '' = defaults"))
+    enabled: bool = flag(True, "start the companion")
+    backend: str = choice("yaw-rate", BACKENDS, "actuation back-end")
+    config: str = _path("", "companion TOML (boat model, controller); '' = defaults")
     #: companion config overrides (``python -m autopilot run --set KEY=VALUE``): boat model, controller, timeouts
-    settings: Mapping[str, Scalar] = field(default_factory=dict, metadata=_spec("settings", "companion --set"))
+    settings: Mapping[str, Scalar] = _table("companion --set", params=False)
 
 
 @dataclass(frozen=True)
 class ShoreSettings:
     """The shore app (``python -m web``)."""
 
-    enabled: bool = field(default=True, metadata=_spec("bool", "start the shore app"))
-    host: str = field(default="127.0.0.1", metadata=_spec("host", "address the app listens on"))
-    port: int = field(default=8000, metadata=_spec("int", "HTTP port", range=(1, 65535)))
-    config: str = field(default="", metadata=_spec("path", "shore app settings file; '' = defaults"))
-    db: str = field(default="", metadata=_spec("path", "SQLite file; '' = STATE_DIR/shore.db"))
+    enabled: bool = flag(True, "start the shore app")
+    host: str = custom(_text("host"), "address the app listens on", default="127.0.0.1")
+    port: int = integer(8000, 1, 65535, "HTTP port")
+    config: str = _path("", "shore app settings file; '' = defaults")
+    db: str = _path("", "SQLite file; '' = STATE_DIR/shore.db")
 
 
 @dataclass(frozen=True)
@@ -181,44 +199,6 @@ _SECTIONS: dict[str, type] = {
 }
 
 
-def _check_value(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
-    """``value`` as the field stores it, or ConfigError naming ``key``."""
-    kind = meta["kind"]
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key} = {value!r} must be true or false")
-        return value
-    if kind in ("int", "num"):
-        lo, hi = meta["range"]
-        is_number = isinstance(value, int | float) and not isinstance(value, bool)
-        if kind == "int" and not (is_number and isinstance(value, int)):
-            raise ConfigError(f"{key} = {value!r} must be an integer in [{lo}, {hi}]")
-        if not is_number or not (math.isfinite(value) and lo <= value <= hi):
-            raise ConfigError(f"{key} = {value!r} must be a number in [{lo:g}, {hi:g}]")
-        return float(value) if kind == "num" else value
-    if kind == "choice":
-        if value not in meta["choices"]:
-            raise ConfigError(f"{key} = {value!r} is not one of {', '.join(map(repr, meta['choices']))}")
-        return value
-    if kind == "conn":
-        return check_connection(key, value)
-    if kind in ("path", "host"):
-        if not isinstance(value, str) or "\x00" in value or (kind == "host" and not re.fullmatch(r"[\w.:-]+", value)):
-            raise ConfigError(f"{key} = {value!r} must be a {'host name or address' if kind == 'host' else 'path'}")
-        return value
-    if kind == "latlon":
-        if value is None:
-            return None
-        ok = isinstance(value, list | tuple) and len(value) == 2
-        ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-        if not ok or not (-89.0 <= value[0] <= 89.0 and -180.0 <= value[1] <= 180.0):
-            raise ConfigError(f"{key} = {value!r} must be [LAT, LON] with LAT in [-89, 89], LON in [-180, 180]")
-        return (float(value[0]), float(value[1]))
-    if kind in ("settings", "params"):
-        return _check_table(key, value, params=kind == "params")
-    raise AssertionError(f"unknown field kind {kind!r}")  # pragma: no cover - a programming error
-
-
 def _check_table(key: str, value: Any, *, params: bool) -> dict[str, Scalar]:
     if not isinstance(value, Mapping):
         raise ConfigError(f"{key} must be a table of NAME = value")
@@ -248,20 +228,6 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def _build_section(cls: type, values: Any, section: str) -> Any:
-    if not isinstance(values, Mapping):
-        raise ConfigError(f"{section} must be a table ([{section}]), got {values!r}")
-    known = {f.name: f for f in fields(cls)}
-    kwargs: dict[str, Any] = {}
-    for name, value in values.items():
-        if name not in known:
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f" (did you mean {section}.{close[0]}?)" if close else f"; known: {', '.join(known)}"
-            raise ConfigError(f"unknown key {section}.{name}{hint}")
-        kwargs[name] = _check_value(f"{section}.{name}", value, known[name].metadata)
-    return cls(**kwargs)
-
-
 def config_from_dict(tree: Mapping[str, Any]) -> DeployConfig:
     """A validated DeployConfig from a parsed TOML tree (missing keys take their defaults)."""
     for name in tree:
@@ -269,29 +235,7 @@ def config_from_dict(tree: Mapping[str, Any]) -> DeployConfig:
             close = difflib.get_close_matches(name, _SECTIONS, n=1)
             hint = f" (did you mean [{close[0]}]?)" if close else f"; sections: {', '.join(_SECTIONS)}"
             raise ConfigError(f"unknown section [{name}]{hint}")
-    sections = {name: _build_section(cls, tree.get(name, {}), name) for name, cls in _SECTIONS.items()}
-    return DeployConfig(**sections)
-
-
-def _parse_value(text: str) -> Any:
-    """A command-line value as TOML reads it (numbers, booleans, quoted strings, arrays); bare words are text."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
-    parts = key.split(".")
-    if len(parts) < 2 or not all(parts):
-        raise ConfigError(f"override key {key!r} must be 'section.name' (e.g. shore.port=8080)")
-    node = tree
-    for part in parts[:-1]:
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise ConfigError(f"{part} is a value, not a table, in override {key!r}")
-        node = child
-    node[parts[-1]] = value
+    return build_tree(DeployConfig, tree, _SECTIONS)
 
 
 def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> DeployConfig:
@@ -316,20 +260,8 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         tree = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"deployment config {source!r} is not valid TOML: {exc}") from None
-    try:
-        config = config_from_dict(tree)
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from None
-    for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise ConfigError(f"override {item!r} must look like 'section.key=value' (e.g. shore.port=8080)")
-        try:
-            _set_dotted(tree, key.strip(), _parse_value(text.strip()))
-            config = config_from_dict(tree)
-        except ConfigError as exc:
-            raise ConfigError(f"override {item!r}: {exc}") from None
-    return config
+    return load_with_overrides(tree, source, overrides, config_from_dict, top_level=False, nested=True,
+                               example="shore.port=8080")  # fmt: skip
 
 
 __all__ = [

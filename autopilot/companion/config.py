@@ -122,8 +122,8 @@ class TimeoutConfig:
     telemetry_stale_s: float = number(0.5, 0.05, 10.0, "s", "no fresh position/attitude for this long: stop commanding")
     fc_heartbeat_s: float = number(3.0, 0.5, 30.0, "s", "no flight-controller HEARTBEAT for this long: disengage")
     shore_heartbeat_s: float = number(3.0, 0.5, 60.0, "s",
-                                      "steering: no shore (SYSID_MYGCS) HEARTBEAT for this long: stop overriding, so the "
-                                      "flight controller's GCS failsafe sees the dead shore link")  # fmt: skip
+                                      "steering: no shore (SYSID_MYGCS) HEARTBEAT for this long: stop overriding, so "
+                                      "the flight controller's GCS failsafe sees the dead shore link")  # fmt: skip
     mission_check_s: float = number(5.0, 0.5, 600.0, "s",
                                     "while engaged, re-read the mission this often to see changes")  # fmt: skip
 
