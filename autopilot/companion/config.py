@@ -28,7 +28,9 @@ from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, Mp
 from autopilot.nomoto import NomotoModel
 from autopilot.sensors import SENSOR_PRESETS
 from usvcore.typed_config import (
-    ConfigError,
+    ConfigError as ConfigError,  # re-exported: callers catch autopilot.companion.config.ConfigError
+)
+from usvcore.typed_config import (
     build_tree,
     check_fields,
     choice,
