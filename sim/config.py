@@ -37,48 +37,44 @@ VESSEL_MODELS = ("nomoto", "3dof")
 SENSOR_PRESET_NAMES = tuple(SENSOR_PRESETS)
 
 
-def _num(default: float, lo: float, hi: float, unit: str, doc: str) -> Any:
-    return number(default, lo, hi, unit, doc)
-
-
 @dataclass(frozen=True)
 class VesselConfig:
     """The boat: which model, Nomoto K/T, speeds, actuators and 3-DOF maneuvering coefficients (HEU-3)."""
 
     model: str = choice("3dof", VESSEL_MODELS, "plant model")
     # Nomoto model (eq. 4), identified at cruise speed; K and T scale with speed as K ~ U, T ~ 1/U
-    K_1_s: float = _num(HEU3.K, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
-    T_s: float = _num(HEU3.T, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
-    cruise_speed_m_s: float = _num(HEU3.U, 0.1, 20.0, "m/s", "speed K and T belong to")
-    max_speed_m_s: float = _num(3.0, 0.2, 30.0, "m/s", "steady speed at full throttle in calm water")
+    K_1_s: float = number(HEU3.K, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
+    T_s: float = number(HEU3.T, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
+    cruise_speed_m_s: float = number(HEU3.U, 0.1, 20.0, "m/s", "speed K and T belong to")
+    max_speed_m_s: float = number(3.0, 0.2, 30.0, "m/s", "steady speed at full throttle in calm water")
     # actuators
-    rudder_limit_deg: float = _num(35.0, 1.0, 60.0, "deg", "rudder angle limit (+/-)")
-    rudder_rate_deg_s: float = _num(40.0, 1.0, 1000.0, "deg/s", "rudder servo rate limit")
-    prop_time_constant_s: float = _num(0.5, 0.01, 10.0, "s", "propeller speed first-order time constant")
-    max_thrust_n: float = _num(60.0, 1.0, 10000.0, "N", "thrust at full forward throttle (reverse: half)")
+    rudder_limit_deg: float = number(35.0, 1.0, 60.0, "deg", "rudder angle limit (+/-)")
+    rudder_rate_deg_s: float = number(40.0, 1.0, 1000.0, "deg/s", "rudder servo rate limit")
+    prop_time_constant_s: float = number(0.5, 0.01, 10.0, "s", "propeller speed first-order time constant")
+    max_thrust_n: float = number(60.0, 1.0, 10000.0, "N", "thrust at full forward throttle (reverse: half)")
     # particulars (Table I)
-    length_m: float = _num(HEU3_LENGTH_M, 0.3, 100.0, "m", "length")
-    beam_m: float = _num(HEU3_BEAM_M, 0.1, 30.0, "m", "beam")
-    mass_kg: float = _num(HEU3_MASS_KG, 1.0, 1e6, "kg", "mass")
-    inertia_kg_m2: float = _num(HEU3_INERTIA_KG_M2, 0.01, 1e8, "kg m^2", "yaw moment of inertia Iz")
+    length_m: float = number(HEU3_LENGTH_M, 0.3, 100.0, "m", "length")
+    beam_m: float = number(HEU3_BEAM_M, 0.1, 30.0, "m", "beam")
+    mass_kg: float = number(HEU3_MASS_KG, 1.0, 1e6, "kg", "mass")
+    inertia_kg_m2: float = number(HEU3_INERTIA_KG_M2, 0.01, 1e8, "kg m^2", "yaw moment of inertia Iz")
     # 3-DOF maneuvering model (Fossen): added mass, hull damping at cruise speed, rudder. Chosen so that a
     # +/-15 deg zigzag at cruise identifies as K = 0.52 1/s, T = 0.46 s and a 15 deg turn is a 20 m circle
-    added_mass_surge_kg: float = _num(5.0, 0.0, 1e6, "kg", "-X_udot")
-    added_mass_sway_kg: float = _num(45.0, 0.0, 1e6, "kg", "-Y_vdot")
-    added_inertia_yaw_kg_m2: float = _num(5.0, 0.0, 1e8, "kg m^2", "-N_rdot")
-    surge_linear_damping_n_s_m: float = _num(8.0, 0.0, 1e6, "N s/m", "-X_u")
-    sway_damping_n_s_m: float = _num(130.0, 0.0, 1e6, "N s/m", "-Y_v at cruise speed (scales with speed)")
-    sway_yaw_damping_n_s: float = _num(10.0, -1e6, 1e6, "N s", "-Y_r at cruise speed (scales with speed)")
-    yaw_sway_damping_n_s: float = _num(-20.0, -1e6, 1e6, "N s", "-N_v at cruise speed (scales with speed)")
-    yaw_damping_n_m_s: float = _num(60.0, 0.0, 1e6, "N m s", "-N_r at cruise speed (scales with speed)")
-    sway_quadratic_damping_n_s2_m2: float = _num(150.0, 0.0, 1e6, "N s^2/m^2", "-Y_|v|v cross-flow drag")
-    yaw_quadratic_damping_n_m_s2: float = _num(1.0, 0.0, 1e6, "N m s^2", "-N_|r|r")
-    rudder_area_m2: float = _num(0.005, 0.0001, 100.0, "m^2", "rudder area")
-    rudder_lift_slope_1_rad: float = _num(3.0, 0.1, 10.0, "1/rad", "rudder lift coefficient slope dC_L/dalpha")
-    rudder_x_m: float = _num(-1.0, -100.0, 0.0, "m", "rudder position aft of the centre of gravity")
-    prop_wash: float = _num(0.5, 0.0, 5.0, "-", "share of thrust-induced slipstream over the rudder")
-    prop_diameter_m: float = _num(0.15, 0.01, 10.0, "m", "propeller diameter (assumed), for the slipstream speed")
-    rudder_stall_deg: float = _num(35.0, 5.0, 90.0, "deg", "angle of attack where the rudder's lift stops growing")
+    added_mass_surge_kg: float = number(5.0, 0.0, 1e6, "kg", "-X_udot")
+    added_mass_sway_kg: float = number(45.0, 0.0, 1e6, "kg", "-Y_vdot")
+    added_inertia_yaw_kg_m2: float = number(5.0, 0.0, 1e8, "kg m^2", "-N_rdot")
+    surge_linear_damping_n_s_m: float = number(8.0, 0.0, 1e6, "N s/m", "-X_u")
+    sway_damping_n_s_m: float = number(130.0, 0.0, 1e6, "N s/m", "-Y_v at cruise speed (scales with speed)")
+    sway_yaw_damping_n_s: float = number(10.0, -1e6, 1e6, "N s", "-Y_r at cruise speed (scales with speed)")
+    yaw_sway_damping_n_s: float = number(-20.0, -1e6, 1e6, "N s", "-N_v at cruise speed (scales with speed)")
+    yaw_damping_n_m_s: float = number(60.0, 0.0, 1e6, "N m s", "-N_r at cruise speed (scales with speed)")
+    sway_quadratic_damping_n_s2_m2: float = number(150.0, 0.0, 1e6, "N s^2/m^2", "-Y_|v|v cross-flow drag")
+    yaw_quadratic_damping_n_m_s2: float = number(1.0, 0.0, 1e6, "N m s^2", "-N_|r|r")
+    rudder_area_m2: float = number(0.005, 0.0001, 100.0, "m^2", "rudder area")
+    rudder_lift_slope_1_rad: float = number(3.0, 0.1, 10.0, "1/rad", "rudder lift coefficient slope dC_L/dalpha")
+    rudder_x_m: float = number(-1.0, -100.0, 0.0, "m", "rudder position aft of the centre of gravity")
+    prop_wash: float = number(0.5, 0.0, 5.0, "-", "share of thrust-induced slipstream over the rudder")
+    prop_diameter_m: float = number(0.15, 0.01, 10.0, "m", "propeller diameter (assumed), for the slipstream speed")
+    rudder_stall_deg: float = number(35.0, 5.0, 90.0, "deg", "angle of attack where the rudder's lift stops growing")
 
     def __post_init__(self) -> None:
         check_fields(self, "vessel")
@@ -110,25 +106,25 @@ class EnvironmentConfig:
     The defaults are a light sea for flying missions (0.1 m/s current, 3 m/s wind with 0.5 m/s gusts, 0.1 m waves);
     ``CALM_SEA`` zeroes them for tests of one effect at a time."""
 
-    current_speed_m_s: float = _num(0.1, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
-    current_to_deg: float = _num(90.0, -360.0, 360.0, "deg", "direction the current flows TO (set)")
-    current_variation_m_s: float = _num(0.0, 0.0, 5.0, "m/s", "amplitude of a slow sinusoidal speed variation")
-    current_period_s: float = _num(600.0, 1.0, 1e6, "s", "period of the current variation")
-    wind_speed_m_s: float = _num(3.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
-    wind_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the wind blows FROM")
-    gust_std_m_s: float = _num(0.5, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
-    gust_time_constant_s: float = _num(10.0, 0.1, 1e4, "s", "correlation time of the gusts")
-    wave_height_m: float = _num(0.1, 0.0, 5.0, "m", "significant wave height (slow drift force)")
-    wave_period_s: float = _num(3.0, 0.5, 30.0, "s", "peak wave period")
-    wave_from_deg: float = _num(0.0, -360.0, 360.0, "deg", "direction the waves come FROM")
-    wave_drift_time_constant_s: float = _num(30.0, 1.0, 1e4, "s", "correlation time of the slow drift force")
-    air_density_kg_m3: float = _num(1.225, 0.5, 2.0, "kg/m^3", "air density")
-    water_density_kg_m3: float = _num(1025.0, 990.0, 1050.0, "kg/m^3", "water density")
-    wind_area_front_m2: float = _num(0.15, 0.0, 1e4, "m^2", "projected area above water, head on")
-    wind_area_side_m2: float = _num(0.45, 0.0, 1e4, "m^2", "projected area above water, side on")
+    current_speed_m_s: float = number(0.1, 0.0, 5.0, "m/s", "mean ocean current speed (drift)")
+    current_to_deg: float = number(90.0, -360.0, 360.0, "deg", "direction the current flows TO (set)")
+    current_variation_m_s: float = number(0.0, 0.0, 5.0, "m/s", "amplitude of a slow sinusoidal speed variation")
+    current_period_s: float = number(600.0, 1.0, 1e6, "s", "period of the current variation")
+    wind_speed_m_s: float = number(3.0, 0.0, 40.0, "m/s", "mean wind speed at 10 m")
+    wind_from_deg: float = number(0.0, -360.0, 360.0, "deg", "direction the wind blows FROM")
+    gust_std_m_s: float = number(0.5, 0.0, 20.0, "m/s", "standard deviation of the gust speed (Gauss-Markov)")
+    gust_time_constant_s: float = number(10.0, 0.1, 1e4, "s", "correlation time of the gusts")
+    wave_height_m: float = number(0.1, 0.0, 5.0, "m", "significant wave height (slow drift force)")
+    wave_period_s: float = number(3.0, 0.5, 30.0, "s", "peak wave period")
+    wave_from_deg: float = number(0.0, -360.0, 360.0, "deg", "direction the waves come FROM")
+    wave_drift_time_constant_s: float = number(30.0, 1.0, 1e4, "s", "correlation time of the slow drift force")
+    air_density_kg_m3: float = number(1.225, 0.5, 2.0, "kg/m^3", "air density")
+    water_density_kg_m3: float = number(1025.0, 990.0, 1050.0, "kg/m^3", "water density")
+    wind_area_front_m2: float = number(0.15, 0.0, 1e4, "m^2", "projected area above water, head on")
+    wind_area_side_m2: float = number(0.45, 0.0, 1e4, "m^2", "projected area above water, side on")
     # the paper's own test disturbance (Fig. 6): a yaw acceleration d(t) = A sin(w t) added to r' (eq. 6)
-    yaw_sine_amplitude_rad_s2: float = _num(0.0, 0.0, 100.0, "rad/s^2", "A of the paper's sinusoidal d(t)")
-    yaw_sine_frequency_rad_s: float = _num(0.1, 0.0, 100.0, "rad/s", "w of the paper's sinusoidal d(t)")
+    yaw_sine_amplitude_rad_s2: float = number(0.0, 0.0, 100.0, "rad/s^2", "A of the paper's sinusoidal d(t)")
+    yaw_sine_frequency_rad_s: float = number(0.1, 0.0, 100.0, "rad/s", "w of the paper's sinusoidal d(t)")
 
     def __post_init__(self) -> None:
         check_fields(self, "environment")
@@ -150,10 +146,10 @@ class SensorConfig:
     knows the same presets), plus optional extra white noise on top of it (standard deviations)."""
 
     preset: str = choice("gnss", SENSOR_PRESET_NAMES, "sensor-noise preset")
-    gps_noise_m: float = _num(0.0, 0.0, 100.0, "m", "extra white GPS position noise (per axis)")
-    gps_speed_noise_m_s: float = _num(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
-    heading_noise_deg: float = _num(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
-    yaw_rate_noise_deg_s: float = _num(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
+    gps_noise_m: float = number(0.0, 0.0, 100.0, "m", "extra white GPS position noise (per axis)")
+    gps_speed_noise_m_s: float = number(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
+    heading_noise_deg: float = number(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
+    yaw_rate_noise_deg_s: float = number(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
 
     def __post_init__(self) -> None:
         check_fields(self, "sensors")
@@ -166,11 +162,11 @@ class SimConfig:
     vessel: VesselConfig = field(default_factory=VesselConfig)
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
-    home_lat_deg: float = _num(45.7745, -89.0, 89.0, "deg", "home latitude (origin of the local frame)")
-    home_lon_deg: float = _num(126.6780, -180.0, 180.0, "deg", "home longitude")
-    home_alt_m: float = _num(0.0, -500.0, 9000.0, "m", "home altitude AMSL")
+    home_lat_deg: float = number(45.7745, -89.0, 89.0, "deg", "home latitude (origin of the local frame)")
+    home_lon_deg: float = number(126.6780, -180.0, 180.0, "deg", "home longitude")
+    home_alt_m: float = number(0.0, -500.0, 9000.0, "m", "home altitude AMSL")
     seed: int = integer(1, 0, 2**63 - 1, "random seed")
-    physics_dt_s: float = _num(
+    physics_dt_s: float = number(
         0.05, 0.001, 0.1, "s", "RK4 step; 0.05 is within 2 cm of a 0.002 s reference after a 2 min zigzag"
     )
 

@@ -192,7 +192,7 @@ def build(cls: type[T], values: Mapping[str, Any], section: str, aliases: Mappin
         TOML names that differ from field names (``{"np": "np_"}``).
     """
     aliases = aliases or {}
-    known: dict[str, Field[Any]] = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+    known: dict[str, Field[Any]] = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]  # T is any dataclass
     shown = sorted({next((a for a, n in aliases.items() if n == name), name) for name in known})
     for name in values:
         if aliases.get(name, name) not in known:
