@@ -1,5 +1,7 @@
 """What every package of the project shares and nothing else: mission items as the MAVLink mission protocol
-carries them (``usvcore.mission``) and the WGS84 <-> local North-East tangent plane (``usvcore.geo``).
+carries them (``usvcore.mission``), the WGS84 <-> local North-East tangent plane (``usvcore.geo``) and the typed
+TOML configuration with ``--set section.key=value`` overrides that the simulator, the companion and the stack
+declare their settings with (``usvcore.typed_config``).
 
 It imports no other package of the project, so the controller (``autopilot``), the ground-control library
 (``gcs``), the simulator (``sim``), the companion and the shore app can all build on it without an import circle.
