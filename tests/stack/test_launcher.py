@@ -73,8 +73,8 @@ def test_bad_config_is_one_line_and_exit_2(tmp_path):
     launcher = Launcher("--set", "shore.port=99999")
     assert launcher.process.wait(60) == 2
     launcher.close()
-    assert launcher.output.strip() == ("stack: error: override 'shore.port=99999': shore.port = 99999 must be a "
-                                       "number in [1, 65535]")  # fmt: skip
+    assert launcher.output.strip() == ("stack: error: override 'shore.port=99999': shore.port = 99999 is out of "
+                                       "range: allowed [1, 65535]")  # fmt: skip
 
 
 def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_connected(tmp_path):
