@@ -12,10 +12,11 @@ import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+
+from usvcore.child_process import ChildProcess
 
 
 def free_udp_port() -> int:
@@ -50,63 +51,26 @@ class SimStepError(AssertionError):
     """The simulator reported a failed step (a bug) while the block ran; the message holds its stderr."""
 
 
-class SimProcess:
+class SimProcess(ChildProcess):
     """A running ``python -m sim``: ``.process`` (Popen), ``.links`` (as the simulator printed them),
     ``.stdout`` / ``.stderr`` (text so far; read by background threads so the pipes never fill)."""
 
-    def __init__(self, process: subprocess.Popen, command: list[str]) -> None:
-        self.process = process
+    def __init__(self, process: subprocess.Popen[str], command: list[str]) -> None:
         self.command = command
         self.links: list[str] = []
-        self._out: list[str] = []
-        self._err: list[str] = []
-        self._lock = threading.Lock()
-        self._readers = [
-            threading.Thread(target=self._pump, args=(process.stdout, self._out), daemon=True),
-            threading.Thread(target=self._pump, args=(process.stderr, self._err), daemon=True),
-        ]
-        for reader in self._readers:
-            reader.start()
+        super().__init__(process, on_line=self._note_link)
 
-    def _pump(self, stream, sink: list[str]) -> None:
-        for line in stream:
-            with self._lock:
-                sink.append(line)
-                if sink is self._out and line.startswith(LINK_PREFIX):
-                    self.links.append(line[len(LINK_PREFIX) :].split(" ", 1)[1].strip())
+    def _note_link(self, line: str, stream: str) -> None:
+        if stream == "stdout" and line.startswith(LINK_PREFIX):
+            self.links.append(line[len(LINK_PREFIX) :].split(" ", 1)[1].strip())
 
     @property
     def stdout(self) -> str:
-        with self._lock:
-            return "".join(self._out)
+        return self.output
 
     @property
     def stderr(self) -> str:
-        with self._lock:
-            return "".join(self._err)
-
-    def poll(self) -> int | None:
-        """The exit code, or None while the simulator runs (``Popen.poll``)."""
-        return self.process.poll()
-
-    def wait_for_output(self, text: str, timeout_s: float) -> bool:
-        """Wait (bounded) until ``text`` appears on stdout; False if it did not or the process ended first."""
-        return wait_until(lambda: text in self.stdout or self.process.poll() is not None, timeout_s) and (
-            text in self.stdout
-        )
-
-    def stop(self, timeout_s: float = 10.0) -> int:
-        """SIGTERM, wait (bounded), SIGKILL if it did not stop; return the exit code."""
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout_s)
-        for reader in self._readers:
-            reader.join(timeout_s)
-        return self.process.returncode
+        return self.errors
 
 
 def check_no_step_errors(sim: SimProcess) -> None:

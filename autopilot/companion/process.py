@@ -7,10 +7,10 @@ import contextlib
 import os
 import subprocess
 import sys
-import threading
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+
+from usvcore.child_process import ChildProcess
 
 READY_PREFIX = "usv-autopilot: ready"
 
@@ -19,54 +19,12 @@ class CompanionStartError(RuntimeError):
     """``python -m autopilot run`` exited or stayed silent before its ready line (the message has its output)."""
 
 
-class CompanionProcess:
+class CompanionProcess(ChildProcess):
     """A running companion: ``.process`` (Popen), ``.output`` (stdout and stderr so far, read by a thread)."""
 
     def __init__(self, process: subprocess.Popen[str], command: list[str]) -> None:
-        self.process = process
         self.command = command
-        self._lines: list[str] = []
-        self._lock = threading.Lock()
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
-
-    def _pump(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            with self._lock:
-                self._lines.append(line)
-
-    @property
-    def output(self) -> str:
-        with self._lock:
-            return "".join(self._lines)
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
-
-    def wait_for_output(self, text: str, timeout_s: float, *, after: int = 0) -> bool:
-        """Wait (bounded) until ``text`` appears in the output after character ``after``; False on timeout or exit."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if text in self.output[after:]:
-                return True
-            if self.process.poll() is not None:
-                time.sleep(0.1)  # let the reader drain the last lines
-                return text in self.output[after:]
-            time.sleep(0.02)
-        return text in self.output[after:]
-
-    def stop(self, timeout_s: float = 10.0) -> int:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout_s)
-        self._reader.join(timeout_s)
-        return self.process.returncode
+        super().__init__(process)
 
 
 @contextlib.contextmanager

@@ -15,10 +15,10 @@ import contextlib
 import re
 import subprocess
 import sys
-import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from usvcore.child_process import ChildProcess
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 MODULES = "wp,mode,arm,param,cmdlong,misc"
@@ -42,23 +42,16 @@ class MavProxy:
         args += ["--source-system", str(source_system)]
         if out is not None:
             args += ["--out", out]
-        self.lines: list[str] = []
-        self._cond = threading.Condition()
         self._cursor = 0
         self.proc = subprocess.Popen(
             args, cwd=workdir, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
-        self._reader = threading.Thread(target=self._read, name="mavproxy-reader", daemon=True)
-        self._reader.start()
+        self._child = ChildProcess(self.proc)
 
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            with self._cond:
-                self.lines.append(line.rstrip("\n"))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
+    @property
+    def lines(self) -> list[str]:
+        """MAVProxy's output lines so far, without their newlines."""
+        return [line.rstrip("\n") for line in self._child.lines()]
 
     def command(self, text: str) -> None:
         """Type one command line into MAVProxy."""
@@ -71,18 +64,20 @@ class MavProxy:
     def expect(self, pattern: str, timeout_s: float) -> re.Match[str]:
         """Wait for an output line (after the previous match) matching ``pattern``; return the match."""
         regex = re.compile(pattern)
-        deadline = time.monotonic() + timeout_s
-        with self._cond:
-            while True:
-                for index in range(self._cursor, len(self.lines)):
-                    match = regex.search(self.lines[index])
-                    if match:
-                        self._cursor = index + 1
-                        return match
-                remaining = deadline - time.monotonic()
-                if remaining <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
-                    raise MavProxyError(f"no line matching {pattern!r} within {timeout_s} s:\n{self.tail()}")
-                self._cond.wait(min(remaining, 0.2))
+        found: list[re.Match[str]] = []
+
+        def matched(lines: list[str]) -> bool:
+            for index in range(self._cursor, len(lines)):
+                match = regex.search(lines[index].rstrip("\n"))
+                if match:
+                    self._cursor = index + 1
+                    found.append(match)
+                    return True
+            return False
+
+        if not self._child.wait_until(matched, timeout_s):
+            raise MavProxyError(f"no line matching {pattern!r} within {timeout_s} s:\n{self.tail()}")
+        return found[0]
 
     def run(self, text: str, pattern: str, timeout_s: float = 10.0) -> re.Match[str]:
         """``command(text)`` then ``expect(pattern)``."""
@@ -111,8 +106,7 @@ class MavProxy:
         return rows
 
     def tail(self, n: int = 40) -> str:
-        with self._cond:
-            return "\n".join(self.lines[-n:])
+        return "\n".join(self.lines[-n:])
 
     def close(self, timeout_s: float = 3.0) -> None:
         """Stop MAVProxy (bounded): end of input on stdin makes its input loop set the stop event, and it exits
@@ -124,9 +118,8 @@ class MavProxy:
         try:
             self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait(timeout_s)
-        self._reader.join(timeout_s)
+            self._child.kill(timeout_s)
+        self._child.join_readers(timeout_s)
         if self.proc.stdout is not None:
             self.proc.stdout.close()
 

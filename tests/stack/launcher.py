@@ -10,11 +10,11 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
-from sim.process import free_udp_port, wait_until
+from sim.process import free_udp_port
 from tests.harness import free_tcp_port
+from usvcore.child_process import ChildProcess
 
 
 def free_ports_overrides(state_dir: Path) -> list[str]:
@@ -27,45 +27,29 @@ def free_ports_overrides(state_dir: Path) -> list[str]:
     ]
 
 
-class Launcher:
+class Launcher(ChildProcess):
+    """``python -m stack ARGS`` running (stdout and stderr together in ``output``)."""
+
     def __init__(self, *args: str, cwd: Path | None = None) -> None:
         self.args = args
-        self.process = subprocess.Popen(
+        super().__init__(subprocess.Popen(
             [sys.executable, "-m", "stack", *args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, bufsize=1, cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )  # fmt: skip
-        self._lines: list[str] = []
-        self._lock = threading.Lock()
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
-
-    def _pump(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            with self._lock:
-                self._lines.append(line)
-
-    @property
-    def output(self) -> str:
-        with self._lock:
-            return "".join(self._lines)
+        ))  # fmt: skip
 
     def wait_for(self, text: str, timeout_s: float = 120.0) -> bool:
-        return wait_until(lambda: text in self.output or self.process.poll() is not None, timeout_s, 0.1) and (
-            text in self.output
-        )
+        return self.wait_for_output(text, timeout_s)
 
     def pids(self) -> dict[str, int]:
         """The parts' process ids, from the launcher's 'NAME is up (pid N)' lines."""
         return {name: int(pid) for name, pid in re.findall(r"stack: (\w+) is up \(pid (\d+)\)", self.output)}
 
     def signal(self, signum: int = signal.SIGINT, timeout_s: float = 60.0) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(signum)
+        self.send_signal(signum)
         try:
             return self.process.wait(timeout_s)
         finally:
-            self._reader.join(timeout_s)
+            self.join_readers(timeout_s)
 
     def close(self) -> None:
         if self.process.poll() is None:

@@ -8,7 +8,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import httpx
 
 from sim.process import wait_until
+from usvcore.child_process import ChildProcess
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -30,39 +30,13 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-class ShoreProcess:
+class ShoreProcess(ChildProcess):
     """A running ``python -m web``; ``url``, ``output`` (stdout + stderr so far), ``kill()`` (SIGKILL)."""
 
-    def __init__(self, process: subprocess.Popen, url: str) -> None:
-        self.process = process
+    def __init__(self, process: subprocess.Popen[str], url: str) -> None:
         self.url = url
         self.stop_url = ""  # the emergency stop's own listener
-        self._lines: list[str] = []
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
-
-    def _pump(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self._lines.append(line)
-
-    @property
-    def output(self) -> str:
-        return "".join(self._lines)
-
-    def kill(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-        self.process.wait(10)
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(10)
+        super().__init__(process)
 
 
 @contextlib.contextmanager
