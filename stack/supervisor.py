@@ -9,19 +9,16 @@ waits for.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
 import subprocess
 import threading
 import time
 import urllib.error
 import urllib.request
-from collections import deque
 from collections.abc import Callable
-from typing import IO
 
 from stack.parts import PROBE_SYSTEM_ID, HeartbeatReady, HttpReady, OutputReady, PartSpec
+from usvcore.child_process import ChildProcess
 
 _TAIL_LINES = 40
 _POLL_S = 0.1
@@ -34,20 +31,14 @@ class PartFailed(RuntimeError):
 
 
 class Part:
-    """One running child process of the stack (see ``start``)."""
+    """One running child process of the stack (see ``start``), in a process group of its own."""
 
-    def __init__(self, spec: PartSpec, process: subprocess.Popen, echo: Echo) -> None:
+    def __init__(self, spec: PartSpec, process: subprocess.Popen[str], echo: Echo) -> None:
         self.spec = spec
         self.process = process
         self.started_s = time.monotonic()
         self._echo = echo
-        self._lock = threading.Lock()
-        self._lines: list[str] = []
-        self._tail: deque[str] = deque(maxlen=_TAIL_LINES)
-        self._readers = [threading.Thread(target=self._pump, args=(stream,), daemon=True)
-                         for stream in (process.stdout, process.stderr) if stream is not None]  # fmt: skip
-        for reader in self._readers:
-            reader.start()
+        self._child = ChildProcess(process, group=True, on_line=self._relay)
 
     @property
     def name(self) -> str:
@@ -57,53 +48,31 @@ class Part:
     def pid(self) -> int:
         return self.process.pid
 
-    def _pump(self, stream: IO[str]) -> None:
-        for raw in stream:
-            line = raw.rstrip("\n")
-            with self._lock:
-                self._lines.append(line)
-                self._tail.append(line)
-            self._echo(f"[{self.name}] {line}")
+    def _relay(self, line: str, stream: str) -> None:
+        text = line.rstrip("\n")
+        self._echo(f"[{self.name}] {text}")
 
     def output(self) -> str:
         """Everything the part printed so far (stdout and stderr, interleaved as read)."""
-        with self._lock:
-            return "\n".join(self._lines)
+        return "\n".join(line.rstrip("\n") for line in self._child.lines("all"))
 
     def drain(self, timeout_s: float = 5.0) -> None:
         """Wait (bounded) until the output of an exited part is read to its end."""
-        for reader in self._readers:
-            reader.join(timeout_s)
+        self._child.join_readers(timeout_s)
 
     def tail(self) -> str:
-        with self._lock:
-            return "\n".join(self._tail)
+        return "\n".join(line.rstrip("\n") for line in self._child.lines("all")[-_TAIL_LINES:])
 
     def poll(self) -> int | None:
         return self.process.poll()
 
     def stop(self, timeout_s: float = 10.0) -> int:
         """SIGTERM to the part's process group, wait (bounded), SIGKILL to the group; return the exit code."""
-        _signal_group(self.process.pid, signal.SIGTERM)
-        try:
-            self.process.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            _signal_group(self.process.pid, signal.SIGKILL)
-            self.process.wait(timeout_s)
-        _signal_group(self.process.pid, signal.SIGKILL)  # anything the part left behind in its group
-        for reader in self._readers:
-            reader.join(timeout_s)
-        return self.process.returncode
+        return self._child.stop(timeout_s)
 
     def kill(self) -> None:
         """SIGKILL the whole group at once (a crash, for the tests of what the others do then)."""
-        _signal_group(self.process.pid, signal.SIGKILL)
-        self.process.wait(10.0)
-
-
-def _signal_group(pgid: int, signum: int) -> None:
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, signum)
+        self._child.kill(10.0)
 
 
 def start(spec: PartSpec, echo: Echo, env: dict[str, str] | None = None) -> Part:

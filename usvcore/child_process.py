@@ -52,7 +52,7 @@ class ChildProcess:
         self.process = process
         self._group = group
         self._on_line = on_line
-        self._lines: dict[str, list[str]] = {"stdout": [], "stderr": []}
+        self._lines: dict[str, list[str]] = {"stdout": [], "stderr": [], "all": []}
         self._changed = threading.Condition()
         self._readers = [
             threading.Thread(target=self._pump, args=(stream, name), name=f"child-{process.pid}-{name}", daemon=True)
@@ -67,6 +67,7 @@ class ChildProcess:
             for line in stream:
                 with self._changed:
                     self._lines[name].append(line)
+                    self._lines["all"].append(line)
                     self._changed.notify_all()
                 if self._on_line is not None:
                     self._on_line(line, name)
@@ -94,7 +95,10 @@ class ChildProcess:
             return "".join(self._lines["stderr"])
 
     def lines(self, stream: str = "stdout") -> list[str]:
-        """A copy of the lines read so far from ``stream`` (``"stdout"`` or ``"stderr"``), newlines included."""
+        """A copy of the lines read so far from ``stream``, newlines included: ``"stdout"``, ``"stderr"`` or ``"all"``
+        (both, interleaved in the order they were read)."""
+        if stream not in self._lines:
+            raise ValueError(f"stream must be one of {', '.join(self._lines)}, not {stream!r}")
         with self._changed:
             return list(self._lines[stream])
 

@@ -10,6 +10,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from sim.process import wait_until
 from usvcore.child_process import ChildProcess
 
@@ -110,3 +112,12 @@ def test_kill_and_stop_of_an_exited_child_answer_its_code():
     assert child.process.wait(60) == 5
     assert child.kill() == 5
     assert child.stop() == 5
+
+
+def test_all_lines_interleave_both_streams_and_a_wrong_stream_name_is_a_clear_error():
+    child = ChildProcess(_start("import sys\nprint('out')\nprint('err', file=sys.stderr)"))
+    assert child.process.wait(60) == 0
+    child.join_readers(60)
+    assert sorted(child.lines("all")) == ["err\n", "out\n"]
+    with pytest.raises(ValueError, match="stdout, stderr, all, not 'stdin'"):
+        child.lines("stdin")
