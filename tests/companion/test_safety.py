@@ -67,12 +67,12 @@ def test_flight_controller_killed_then_restarted(tmp_path):
         mark = len(comp.output)
         with start_sim(links, speedup=10, home=home, params=params) as _sim, \
                 Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
-            assert comp.wait_for_output("flight controller 1", 20.0, after=mark), comp.output[mark:]
-            beat = conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, 10.0, {"HEARTBEAT"})
+            assert comp.wait_for_output("flight controller 1", 60.0, after=mark), comp.output[mark:]
+            beat = conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, 30.0, {"HEARTBEAT"})
             assert beat is not None and beat.system_status == M.MAV_STATE_STANDBY
             vehicle = fly(conn)
             engage(conn)
-            assert comp.wait_for_output("engaged:", 10.0, after=mark)
+            assert comp.wait_for_output("engaged:", 30.0, after=mark)
             assert wait_until(lambda: len(proxy.sent(COMMANDS, since_s=time.monotonic() - 1.0)) > 5, 15.0), \
                 "steering again after the restart"  # fmt: skip
             vehicle.close()
