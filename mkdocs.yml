@@ -52,6 +52,7 @@ markdown_extensions:
 nav:
   - Home: index.md
   - User guide:
+      - Run the whole system: guide/stack.md
       - Fly a mission on the simulator: guide/simulator.md
       - Upload a mission from the command line: guide/upload.md
       - Identify a boat: guide/identify.md
