@@ -33,7 +33,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -108,7 +108,7 @@ class CompanionStats:
     refused_telemetry: int = 0
     engagements: int = 0
     fallbacks: int = 0
-    latencies_ms: deque[float] | None = None
+    latencies_ms: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))  # the latest steps
 
 
 class Companion:
@@ -121,7 +121,7 @@ class Companion:
         self.controller = config.controller_config()
         self.model = config.model()
         self._say = say  # local log lines (stdout of the process)
-        self.stats = CompanionStats(latencies_ms=deque(maxlen=100_000))
+        self.stats = CompanionStats()
         self.state = EngageState.STANDBY
         self._events: queue.Queue[tuple[str, Any]] = queue.Queue()
         self._stopping = threading.Event()
@@ -601,9 +601,8 @@ class Companion:
         if sent:
             self._applied = command
             self.stats.commands_sent += 1
-            assert self.stats.latencies_ms is not None
             self.stats.latencies_ms.append(latency_ms)
-        initialised = getattr(step.estimate, "initialised", True)
+        initialised = step.estimate.initialised
         if initialised and (step.fallback or step.status is MpcStatus.FAILED):
             self.stats.fallbacks += 1
             self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
