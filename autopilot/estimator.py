@@ -53,6 +53,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autopilot.angles import wrap_pi
 from autopilot.nomoto import NomotoModel
@@ -157,12 +158,12 @@ class NavEstimate:
     drift_m_s: float
     disturbance: float
     gyro_bias_rad_s: float
-    covariance: np.ndarray
+    covariance: NDArray[np.float64]
     initialised: bool = True
     sideslip_m_s: float = 0.0
 
     @property
-    def std(self) -> np.ndarray:
+    def std(self) -> NDArray[np.float64]:
         """Standard deviations of (e, psi_bar, r, v, d, b, s)."""
         return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
 
