@@ -1,25 +1,44 @@
 # The two commands a new user needs: `make run` (the whole system) and `make test`.
+#
+# Every install comes from uv.lock (docs/dependencies.md): the same version of every direct and transitive
+# dependency on every machine until someone re-locks on purpose with `make lock`. uv itself is pinned here and
+# lives in its own small venv (.uv/), so syncing .venv exactly to the lock never removes the tool doing it.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+UV_VERSION := 0.13.15
+UV_DIR := .uv
+UV := $(UV_DIR)/bin/uv
+# the interpreter is the machine's (never a downloaded one); the project venv is $(VENV)
+export UV_PYTHON_DOWNLOADS := never
+export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 STAMP := $(VENV)/.installed
 # `make run` installs only what the stack itself needs (no test or benchmark extras: no MAVProxy, vtk, OpenCV)
 RUN_STAMP := $(VENV)/.installed-run
+EXTRAS := --extra test --extra bench --extra docs
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
+# the newest versions pyproject.toml allows, for `make test-latest`, and the oldest, for `make test-lowest`
+LATEST := .venv-latest
+LOWEST := .venv-lowest
+# a fast subset of the suite: the pure libraries, the file readers, the API in-process, one flight through gcs
+FAST_TESTS := tests/usvcore tests/autopilot tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py \
+	tests/web/test_api_auth.py tests/web/test_api_missions.py tests/sim/test_config.py tests/test_cli_imports.py
 
-.PHONY: venv run paper fly sim shore test lint typecheck docs bench clean
+.PHONY: venv run paper fly sim shore test lint typecheck docs bench lock test-latest test-lowest clean
 
-$(VENV)/bin/python:
-	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --upgrade pip
+$(UV):
+	$(PY) -m venv $(UV_DIR)
+	$(UV_DIR)/bin/pip install --quiet uv==$(UV_VERSION)
 
-$(RUN_STAMP): pyproject.toml | $(VENV)/bin/python
-	$(BIN)/pip install -e .
+# --locked: refuse (and say so) when pyproject.toml changed without a re-lock; --inexact: keep the test extras
+# when they are there already
+$(RUN_STAMP): pyproject.toml uv.lock | $(UV)
+	$(UV) sync --locked --inexact --python $(PY)
 	touch $(RUN_STAMP)
 
-$(STAMP): pyproject.toml | $(VENV)/bin/python
-	$(BIN)/pip install -e '.[test,bench,docs]'
+$(STAMP): pyproject.toml uv.lock | $(UV)
+	$(UV) sync --locked --python $(PY) $(EXTRAS)
 	touch $(STAMP) $(RUN_STAMP)
 
 venv: $(STAMP)
@@ -57,5 +76,30 @@ test: $(STAMP) lint typecheck docs
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 
+# re-lock every dependency to the newest version pyproject.toml allows (then run make test and commit uv.lock)
+lock: | $(UV)
+	$(UV) lock --upgrade
+
+# an early warning: a fresh venv with the newest allowed versions (not the lock), the packages that moved against
+# the lock, then lint, typecheck and the fast tests with them. It may fail: the list above the failure says what moved.
+test-latest: | $(UV)
+	rm -rf $(LATEST)
+	$(UV) venv --quiet --python $(PY) $(LATEST)
+	VIRTUAL_ENV=$(abspath $(LATEST)) $(UV) pip install --quiet --upgrade -e '.[test,bench,docs]'
+	$(UV) export --frozen --quiet --no-hashes --no-emit-project --no-header $(EXTRAS) -o $(LATEST)/locked.txt
+	VIRTUAL_ENV=$(abspath $(LATEST)) $(UV) pip freeze > $(LATEST)/installed.txt
+	$(LATEST)/bin/python tools/lock_drift.py $(LATEST)/locked.txt $(LATEST)/installed.txt
+	$(LATEST)/bin/ruff check .
+	$(LATEST)/bin/mypy
+	$(LATEST)/bin/python -m pytest -q $(FAST_TESTS)
+
+# the lower bounds in pyproject.toml are honest: every direct dependency at the oldest version it allows (their own
+# dependencies as new as those allow), then the fast tests. Lint and typecheck are judged at the locked versions.
+test-lowest: | $(UV)
+	rm -rf $(LOWEST)
+	$(UV) venv --quiet --python $(PY) $(LOWEST)
+	VIRTUAL_ENV=$(abspath $(LOWEST)) $(UV) pip install --quiet --resolution lowest-direct -e '.[test,bench,docs]'
+	$(LOWEST)/bin/python -m pytest -q $(FAST_TESTS)
+
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache .mypy_cache
+	rm -rf $(VENV) $(LATEST) $(LOWEST) $(UV_DIR) out .pytest_cache .ruff_cache .mypy_cache
