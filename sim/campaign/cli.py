@@ -3,8 +3,9 @@
 Runs every run of the campaign file on Ray (all local cores by default, or the cluster at ``--address``), or in
 this process with ``--serial``; started again with the same ``--out`` it resumes. Prints a progress bar on stderr
 and, at the end, where the results are. Exit status: 0 when every run finished (failed runs are recorded in the
-results, and counted on the last line), 2 for a bad command line, spec or output directory, or a missing Ray,
-130 when interrupted (finished runs are kept: run the same command to continue).
+results, and counted on the last line), 2 for a bad command line, spec or output directory, a missing Ray, or a
+cluster that refused this machine's Ray token (the message says where the token goes), 130 when interrupted
+(finished runs are kept: run the same command to continue).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sim.campaign.controllers import FIDELITIES
-from sim.campaign.driver import RayMissing, run_campaign
+from sim.campaign.driver import RayUnavailable, run_campaign
 from sim.campaign.results import FORMATS, OutputError
 from sim.campaign.spec import SpecError, load_spec
 
@@ -84,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         report = run_campaign(spec, args.out, use_ray=not args.serial, address=args.address, num_cpus=args.num_cpus,
                               fmt=fmt, plots=not args.no_plots,
                               progress=None if args.quiet else sys.stderr)  # fmt: skip
-    except (_UsageError, SpecError, OutputError, RayMissing) as exc:
+    except (_UsageError, SpecError, OutputError, RayUnavailable) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_USAGE
     except KeyboardInterrupt:

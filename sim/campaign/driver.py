@@ -10,7 +10,9 @@ error, like a run whose code raised.
 
 from __future__ import annotations
 
+import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from sim.campaign.ray_token import refused_message
 from sim.campaign.results import (
     Journal,
     ordered_rows,
@@ -35,8 +38,16 @@ RAY_INSTALL_HINT = "pip install 'usv-mpc[campaign]' (or: pip install ray pyarrow
 LOCAL_NODE = "local"
 
 
-class RayMissing(RuntimeError):
+class RayUnavailable(RuntimeError):
+    """Ray cannot run this campaign as asked; the message (one line) says what to do."""
+
+
+class RayMissing(RayUnavailable):
     """Ray is not installed; the message says how to install it."""
+
+
+class RayTokenRefused(RayUnavailable):
+    """The cluster refused this machine's authentication token (or it has none); the message says what to do."""
 
 
 class Progress:
@@ -131,13 +142,21 @@ def import_ray() -> Any:
 
 
 def init_ray(address: str | None, num_cpus: int | None) -> Any:
-    """``ray.init`` on the local cores (``num_cpus``, default all), or joining the cluster at ``address``."""
+    """``ray.init`` on the local cores (``num_cpus``, default all), or joining the cluster at ``address``.
+
+    A local cluster uses this machine's token (Ray >= 2.61 creates ``~/.ray/auth_token`` when there is none); a
+    cluster at ``address`` needs the head's token: refused, ``RayTokenRefused`` says what to do.
+    """
     ray = import_ray()
-    if address:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    else:
-        # "local": always a new cluster of this machine's cores, never one a file in /tmp/ray points at
-        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+    quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.WARNING}
+    try:
+        if address:
+            ray.init(address=address, **quiet)
+        else:
+            # "local": always a new cluster of this machine's cores, never one a file in /tmp/ray points at
+            ray.init(address="local", num_cpus=num_cpus, **quiet)
+    except ray.exceptions.AuthenticationError:
+        raise RayTokenRefused(refused_message(address, os.environ, Path.home())) from None
     return ray
 
 
@@ -184,33 +203,34 @@ def run_campaign(
     prepare_out(out, spec)
     done = read_journal(out)
     pending = [r for r in spec.runs if r.run_id not in done]
-    bar = Progress(len(spec.runs), len(spec.runs) - len(pending), progress)
-    nodes: set[str] = set()
-    journal = Journal(out)
-
-    def record(row: dict[str, Any], node: str, wall: float, cpu: float) -> None:
-        journal.write(row, node, wall, cpu)
-        nodes.add(node)
-        bar.update(row["status"] == "ok")
-
     started = time.monotonic()
     startup = 0.0
-    own_ray = False
+    ray, own_ray = ray_module, False
+    if pending and use_ray:
+        if ray is None:  # before the bar and the journal: a missing Ray or a refused token prints its error only
+            ray, own_ray = init_ray(address, num_cpus), True
+        startup = time.monotonic() - started
+        started = time.monotonic()
+    nodes: set[str] = set()
     try:
-        if not pending:
-            pass
-        elif use_ray:
-            ray = ray_module
-            if ray is None:
-                ray, own_ray = init_ray(address, num_cpus), True
-            startup = time.monotonic() - started
-            bar.started = started = time.monotonic()
-            _ray(pending, record, ray)
-        else:
-            _serial(pending, record)
+        bar = Progress(len(spec.runs), len(spec.runs) - len(pending), progress)
+        bar.started = started
+        journal = Journal(out)
+
+        def record(row: dict[str, Any], node: str, wall: float, cpu: float) -> None:
+            journal.write(row, node, wall, cpu)
+            nodes.add(node)
+            bar.update(row["status"] == "ok")
+
+        try:
+            if pending and use_ray:
+                _ray(pending, record, ray)
+            elif pending:
+                _serial(pending, record)
+        finally:
+            journal.close()
+            bar.finish()
     finally:
-        journal.close()
-        bar.finish()
         if own_ray:
             ray.shutdown()
     wall = time.monotonic() - started

@@ -1,10 +1,13 @@
 """Inside a loopback-only namespace: a two-node Ray cluster runs a campaign through ``python -m sim campaign``.
 
-``python tests/sim/campaign_cluster.py SPEC OUT`` (run by tests/sim/test_campaign.py through
-``sim.campaign.loopback``): starts a head node and a second node with ``ray start --block``, each in its own process
-group, waits (bounded) until both are alive, runs the campaign with ``--address``, stops each node by its process
-group (SIGTERM, then SIGKILL after a bounded wait) and prints one JSON line: the campaign's exit code, its stderr
-tail, the node ids the cluster had.
+``python tests/sim/campaign_cluster.py SPEC OUT REFUSED_OUT`` (run by tests/sim/test_campaign.py through
+``sim.campaign.loopback``): makes a token with ``ray get-auth-token --generate`` in the head's own temporary HOME,
+copies it to the second node's HOME and to a file the driver's ``RAY_AUTH_TOKEN_PATH`` names (three machines, as
+far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and a second node with
+``ray start --block``, each in its own process group, waits (bounded) until both are alive, runs the campaign with
+``--address``, then the campaign again from a driver with no token and from one with a wrong token (into
+REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one JSON
+line: each campaign's exit code and stderr tail, the node ids the cluster had.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -19,6 +23,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
 
 RAY = str(Path(sys.executable).with_name("ray"))
 START_TIMEOUT_S = 90.0
@@ -31,10 +37,44 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def start(args: list[str], log: Path) -> subprocess.Popen:
+def machine_env(home: Path, **token: str) -> dict[str, str]:
+    """This process's environment as a machine whose home is ``home``, with no Ray token setting but ``token``."""
+    env = {k: v for k, v in os.environ.items() if k not in (TOKEN_ENV, TOKEN_PATH_ENV, MODE_ENV)}
+    return {**env, "HOME": str(home), **token}
+
+
+def fresh_home(root: Path, name: str) -> Path:
+    home = root / name
+    home.mkdir()
+    return home
+
+
+def generate_token(home: Path) -> str:
+    """``ray get-auth-token --generate`` on the head machine: prints the token it wrote to ~/.ray/auth_token."""
+    done = subprocess.run([RAY, "get-auth-token", "--generate"], env=machine_env(home), stdin=subprocess.DEVNULL,
+                          capture_output=True, text=True, timeout=60, check=True)  # fmt: skip
+    token = done.stdout.strip()
+    assert token and (home / ".ray" / "auth_token").read_text().strip() == token, done
+    return token
+
+
+def write_token(path: Path, token: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(token)
+    path.chmod(0o600)
+    return path
+
+
+def start(args: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen:
     out = log.open("w")
     return subprocess.Popen([RAY, "start", *args, "--block"], stdin=subprocess.DEVNULL, stdout=out,
-                            stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+                            stderr=subprocess.STDOUT, start_new_session=True, env=env)  # fmt: skip
+
+
+def campaign(args: list[str], env: dict[str, str]) -> dict:
+    done = subprocess.run([sys.executable, "-m", "sim", "campaign", *args], stdin=subprocess.DEVNULL,
+                          capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
+    return {"exit": done.returncode, "stderr": done.stderr[-2000:], "stdout": done.stdout[-2000:]}
 
 
 def _signal_group(proc: subprocess.Popen, sig: int) -> None:
@@ -72,29 +112,37 @@ def alive_nodes(address: str) -> list[str]:
 
 
 def main() -> int:
-    spec, out = sys.argv[1], sys.argv[2]
+    spec, out, refused_out = sys.argv[1], sys.argv[2], sys.argv[3]
     port = free_tcp_port()
     address = f"127.0.0.1:{port}"
     logs = Path(tempfile.mkdtemp(prefix="campaign-cluster-"))
+    head_home, second_home, driver_home, bare_home = (fresh_home(logs, n) for n in ("head", "second", "driver", "bare"))
+    token = generate_token(head_home)
+    write_token(second_home / ".ray" / "auth_token", token)  # copied to the second machine
+    driver = machine_env(driver_home, **{TOKEN_PATH_ENV: str(write_token(logs / "driver-token", token))})
+    os.environ.clear()
+    os.environ.update(driver)  # this process joins the cluster too (alive_nodes), as the driver machine
     common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
-    head = start(["--head", "--port", str(port), "--include-dashboard=false", *common], logs / "head.log")
+    head = start(["--head", "--port", str(port), "--include-dashboard=false", *common], logs / "head.log",
+                 machine_env(head_home))  # fmt: skip
     nodes: list[str] = []
     result: dict = {"address": address}
     second = None
     try:
-        second = start(["--address", address, *common], logs / "second.log")
+        second = start(["--address", address, *common], logs / "second.log", machine_env(second_home))
         nodes = alive_nodes(address)
         result["nodes"] = nodes
         if len(nodes) < 2:
             result["error"] = f"only {len(nodes)} node(s) alive; head log: {(logs / 'head.log').read_text()[-800:]}"
         else:
-            campaign = subprocess.run(
-                [sys.executable, "-m", "sim", "campaign", spec, "--out", out, "--address", address, "--no-plots"],
-                stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300,
-            )  # fmt: skip
-            result["exit"] = campaign.returncode
-            result["stderr"] = campaign.stderr[-2000:]
-            result["stdout"] = campaign.stdout[-2000:]
+            result.update(campaign([spec, "--out", out, "--address", address, "--no-plots"], driver))
+            wrong = write_token(logs / "wrong-token", secrets.token_hex(32))
+            join = ["--address", address, "--no-plots"]
+            result["no_token"] = campaign([spec, "--out", f"{refused_out}/none", *join], machine_env(bare_home))
+            result["wrong_token"] = campaign([spec, "--out", f"{refused_out}/wrong", *join],
+                                             machine_env(bare_home, **{TOKEN_PATH_ENV: str(wrong)}))  # fmt: skip
+            result["wrong_token_path"] = str(wrong)
+            result["bare_home"] = sorted(p.name for p in bare_home.iterdir())  # a refused driver wrote no token
     finally:
         stop([p for p in (second, head) if p is not None])
         result["stopped"] = [p.poll() is not None for p in (head, second) if p is not None]

@@ -2,7 +2,9 @@
 after a kill, failed runs kept, SITL fidelity against in-process.
 
 Ray runs inside a loopback-only network namespace (``sim.campaign.loopback``; DESIGN.md "Ray on these machines"):
-CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not.
+CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not. Every test here runs with a
+temporary HOME and no Ray token variables (a local ``ray.init`` writes ~/.ray/auth_token): the two-node cluster makes
+its own token, so no test depends on another or on the user's ~/.ray.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -24,6 +27,7 @@ import pytest
 from sim.campaign.driver import run_campaign
 from sim.campaign.loopback import loopback_command, loopback_missing
 from sim.campaign.metrics import polyline_distances, score
+from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
 from sim.campaign.results import JOURNAL, read_journal
 from sim.campaign.run import execute
 from sim.campaign.spec import CampaignSpec, SpecError, load_spec
@@ -52,6 +56,16 @@ wind_from_deg = { uniform = [0.0, 360.0] }
 gps_noise_m = 0.2
 heading_noise_deg = 0.5
 """
+
+
+@pytest.fixture(scope="module", autouse=True)
+def own_home(tmp_path_factory):
+    """A temporary HOME without Ray token settings for this module and every process it starts."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HOME", str(tmp_path_factory.mktemp("home")))
+        for name in (TOKEN_ENV, TOKEN_PATH_ENV, MODE_ENV):
+            mp.delenv(name, raising=False)
+        yield
 
 
 def _env() -> dict[str, str]:
@@ -124,18 +138,49 @@ def test_ray_gives_bit_identical_results_to_serial(serial, small_spec, tmp_path)
     assert "| current_speed_m_s=0.3 | mpc-recommended | 3 | 3/3 |" in summary
 
 
-def test_two_node_ray_cluster_runs_tasks_on_both_nodes(serial, small_spec, tmp_path):
-    _spec, expected = serial
-    out = tmp_path / "cluster"
-    done = _in_loopback([sys.executable, str(CLUSTER_HELPER), str(small_spec), str(out)], timeout_s=400)
+@pytest.fixture(scope="module")
+def cluster(serial, small_spec, tmp_path_factory) -> tuple[dict, Path]:
+    """One run of the two-node helper (a cluster with its own token): its JSON result and the good campaign's out."""
+    out, refused = tmp_path_factory.mktemp("cluster") / "out", tmp_path_factory.mktemp("refused")
+    done = _in_loopback([sys.executable, str(CLUSTER_HELPER), str(small_spec), str(out), str(refused)],
+                        timeout_s=500)  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert len(result["nodes"]) == 2, result
-    assert result.get("exit") == 0, result
     assert result["stopped"] == [True, True]
+    return result, out
+
+
+def test_two_node_ray_cluster_runs_tasks_on_both_nodes(serial, cluster):
+    _spec, expected = serial
+    result, out = cluster
+    assert result.get("exit") == 0, result
     used = collections.Counter(e["node"] for e in read_journal(out).values())
     assert set(used) == set(result["nodes"]), used  # tasks ran on both nodes
     assert _rows(out) == expected  # and gave the same numbers as in this process
+
+
+RAY_NATIVE_LOG = re.compile(r"^\[\d{4}-\d\d-\d\d [\d:,]+ [DIWE] \d+ \d+\] \S+\.cc:\d+: ")  # Ray's C++ log lines
+
+
+@pytest.mark.parametrize("case", ["no_token", "wrong_token"])
+def test_two_node_cluster_refuses_a_driver_without_its_token_in_one_line(cluster, case):
+    result, _out = cluster
+    refused = result[case]
+    assert refused["exit"] == 2, refused
+    assert "Traceback" not in refused["stderr"], refused["stderr"]
+    ours = [line for line in refused["stderr"].splitlines() if not RAY_NATIVE_LOG.match(line)]
+    assert len(ours) == 1, refused["stderr"]  # nothing else: no progress bar, no Python log or traceback
+    address = result["address"]
+    if case == "no_token":
+        assert f"the Ray cluster at {address} needs its authentication token, and " in ours[0]
+        assert "/.ray/auth_token has none" in ours[0]
+    else:
+        assert f"refused this machine's token, from {result['wrong_token_path']} (RAY_AUTH_TOKEN_PATH)" in ours[0]
+    assert ours[0].startswith("usv-sim campaign: error: the Ray cluster at ")
+    assert "run `ray get-auth-token` on the head node and put its output in ~/.ray/auth_token" in ours[0]
+    assert "RAY_AUTH_TOKEN_PATH" in ours[0]
+    assert result["bare_home"] == []  # a refused driver made no token of its own
 
 
 def test_killed_campaign_resumes_with_every_run_exactly_once(serial, small_spec, tmp_path):
