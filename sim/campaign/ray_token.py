@@ -41,8 +41,8 @@ def refused_message(address: str | None, environ: Mapping[str, str], home: Path)
     """One line: why Ray refused the token (``address`` None: a local cluster) and what to do."""
     where, present = token_source(environ, home)
     if address is None:  # a local cluster makes ~/.ray/auth_token itself; only a named file that is not there fails
-        return (f"Ray could not read its authentication token from {where}: put a token there "
-                f"(`ray get-auth-token --generate` makes one), or unset {TOKEN_PATH_ENV}")  # fmt: skip
+        return (f"Ray could not read its authentication token from {where}: put a token in that file, or unset "
+                f"{TOKEN_PATH_ENV} (a local campaign then makes ~/{DEFAULT_TOKEN} itself)")  # fmt: skip
     if present:
         problem = f"the Ray cluster at {address} refused this machine's token, from {where}"
     else:

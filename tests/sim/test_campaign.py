@@ -333,6 +333,19 @@ def test_without_ray_the_command_says_how_to_install_it(small_spec, tmp_path):
     assert "--serial" in done.stderr
 
 
+def test_a_local_campaign_with_an_unreadable_token_file_says_so_in_one_line(small_spec, tmp_path):
+    missing = tmp_path / "no-such-token"
+    argv = _campaign_cli(str(small_spec), "--out", str(tmp_path / "out"), "--format", "csv")
+    done = subprocess.run(argv, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120,
+                          env={**_env(), TOKEN_PATH_ENV: str(missing)}, cwd=REPO)  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    ours = [line for line in done.stderr.splitlines() if not RAY_NATIVE_LOG.match(line)]
+    assert ours == [f"usv-sim campaign: error: Ray could not read its authentication token from {missing} "
+                    f"(RAY_AUTH_TOKEN_PATH): put a token in that file, or unset RAY_AUTH_TOKEN_PATH (a local campaign "
+                    f"then makes ~/.ray/auth_token itself)"], done.stderr  # fmt: skip
+
+
 def test_cross_track_metrics_on_a_known_trajectory():
     waypoints = np.array([[0.0, 0.0], [50.0, 0.0], [50.0, 40.0]])
     points = np.array([[10.0, 1.0], [25.0, -2.0], [60.0, 20.0], [49.0, 39.0], [55.0, -5.0]])
