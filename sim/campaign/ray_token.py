@@ -43,7 +43,9 @@ def refused_message(address: str | None, environ: Mapping[str, str], home: Path)
     if address is None:  # a local cluster makes ~/.ray/auth_token itself; only a named file that is not there fails
         return (f"Ray could not read its authentication token from {where}: put a token in that file, or unset "
                 f"{TOKEN_PATH_ENV} (a local campaign then makes ~/{DEFAULT_TOKEN} itself)")  # fmt: skip
-    if present:
+    if environ.get(MODE_ENV) == "disabled":
+        problem = f"the Ray cluster at {address} refused this machine, where {MODE_ENV}=disabled sends no token"
+    elif present:
         problem = f"the Ray cluster at {address} refused this machine's token, from {where}"
     else:
         problem = f"the Ray cluster at {address} needs its authentication token, and {where} has none"

@@ -27,7 +27,7 @@ import pytest
 from sim.campaign.driver import run_campaign
 from sim.campaign.loopback import loopback_command, loopback_missing
 from sim.campaign.metrics import polyline_distances, score
-from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
+from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV, refused_message, token_source
 from sim.campaign.results import JOURNAL, read_journal
 from sim.campaign.run import execute
 from sim.campaign.spec import CampaignSpec, SpecError, load_spec
@@ -331,6 +331,22 @@ def test_without_ray_the_command_says_how_to_install_it(small_spec, tmp_path):
     assert done.returncode == 2
     assert "Ray is not installed: pip install 'usv-mpc[campaign]'" in done.stderr
     assert "--serial" in done.stderr
+
+
+def test_the_token_source_is_named_in_ray_s_order(tmp_path):
+    default = tmp_path / ".ray" / "auth_token"
+    assert token_source({}, tmp_path) == (str(default), False)
+    default.parent.mkdir()
+    default.write_text("abc\n")
+    assert token_source({}, tmp_path) == (str(default), True)
+    empty = tmp_path / "empty"
+    empty.write_text("\n")
+    assert token_source({TOKEN_PATH_ENV: str(empty)}, tmp_path) == (f"{empty} (RAY_AUTH_TOKEN_PATH)", False)
+    assert token_source({TOKEN_ENV: "t", TOKEN_PATH_ENV: str(empty)}, tmp_path) == ("the RAY_AUTH_TOKEN variable", True)
+    assert "needs its authentication token, and" in refused_message("h:1", {TOKEN_PATH_ENV: str(empty)}, tmp_path)
+    assert "refused this machine's token, from the RAY_AUTH_TOKEN variable" in refused_message("h:1", {TOKEN_ENV: "t"},
+                                                                                               tmp_path)  # fmt: skip
+    assert f"{MODE_ENV}=disabled sends no token" in refused_message("h:1", {MODE_ENV: "disabled"}, tmp_path)
 
 
 def test_a_local_campaign_with_an_unreadable_token_file_says_so_in_one_line(small_spec, tmp_path):
