@@ -44,8 +44,9 @@ def refused_message(address: str | None, environ: Mapping[str, str], home: Path)
         return (f"Ray could not read its authentication token from {where}: put a token in that file, or unset "
                 f"{TOKEN_PATH_ENV} (a local campaign then makes ~/{DEFAULT_TOKEN} itself)")  # fmt: skip
     if environ.get(MODE_ENV) == "disabled":
-        problem = f"the Ray cluster at {address} refused this machine, where {MODE_ENV}=disabled sends no token"
-    elif present:
+        return (f"the Ray cluster at {address} refused this machine, where {MODE_ENV}=disabled sends no token: unset "
+                f"{MODE_ENV}, then {FIX}")  # fmt: skip
+    if present:
         problem = f"the Ray cluster at {address} refused this machine's token, from {where}"
     else:
         problem = f"the Ray cluster at {address} needs its authentication token, and {where} has none"
