@@ -35,6 +35,10 @@ MAX_WAYPOINTS = 2000
 MAX_WALK_STEPS = 20000
 
 
+#: skipped-item notes named in a "nothing to follow" refusal (one STATUSTEXT: ArduPilot's chunking keeps it whole)
+MAX_NOTES_IN_REFUSAL = 3
+
+
 class MissionPlanError(ValueError):
     """The mission cannot be flown at all (no waypoint with a position from the current item on)."""
 
@@ -166,7 +170,12 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
     if len(points) >= max_waypoints and seq < len(items):
         notes.append(f"the mission unrolls past {max_waypoints} waypoints (a DO_JUMP for ever?): cut there")
     if not points:
-        raise MissionPlanError(f"no waypoint with a position from item {start_seq} on: nothing to follow")
+        # the notes say why each item was dropped (too far from home, no position...): the refusal carries them, as
+        # "nothing to follow" alone hides the cause from the crew
+        shown = notes[:MAX_NOTES_IN_REFUSAL]
+        more = f"; and {len(notes) - len(shown)} more" if len(notes) > len(shown) else ""
+        why = f" ({'; '.join(shown)}{more})" if shown else ""
+        raise MissionPlanError(f"no waypoint with a position from item {start_seq} on: nothing to follow{why}")
     path = WaypointPath.from_ne(points, sources=sources, frame=frame)
     # from_ne merges repeated consecutive waypoints: keep the speed of the first of each merged group
     merged_speeds: list[float | None] = []

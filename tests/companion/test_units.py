@@ -158,6 +158,15 @@ def test_plan_starts_at_the_current_item_and_refuses_what_cannot_be_flown():
         plan_mission([home(), wp(5, 1, 1)], 1)
 
 
+def test_a_mission_with_nothing_to_follow_says_what_was_skipped_and_why():
+    far = [home(), wp(1, 150_000, 0), wp(2, 150_000, 100), wp(3, 150_100, 100), wp(4, 150_100, 0)]
+    with pytest.raises(MissionPlanError) as info:
+        plan_mission(far, 1)
+    text = str(info.value)
+    assert "nothing to follow (item 1 (NAV_WAYPOINT): 150 km from home: skipped;" in text
+    assert "item 3 (NAV_WAYPOINT)" in text and "; and 1 more)" in text
+
+
 # --- the engage guard ---------------------------------------------------------------------------------------------
 READY = FcView(heartbeat_fresh=True, armed=True, mode="MANUAL", position_age_s=0.1, mission_items=4,
                shore_heartbeat_age_s=0.5)  # fmt: skip
