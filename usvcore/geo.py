@@ -36,6 +36,21 @@ def _ecef(lat_deg: float, lon_deg: float) -> tuple[float, float, float]:
     return n * math.cos(lat) * math.cos(lon), n * math.cos(lat) * math.sin(lon), n * (1.0 - WGS84_E2) * s
 
 
+#: the mean Earth radius (IUGG), m: turns the ECEF chord into an arc in ``distance_m``
+MEAN_EARTH_RADIUS_M = 6371008.8
+
+
+def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
+    """Ground distance (m) between two WGS84 points at any range: the Earth-centred chord between them turned into
+    an arc of the mean radius. Within 0.5 % of the geodesic everywhere (the ellipsoid's flattening), and at short
+    range the chord itself; enough to tell a mission 6,000 km away from one 5 km away, not for navigation."""
+    check_lat_lon(lat1_deg, lon1_deg)
+    check_lat_lon(lat2_deg, lon2_deg)
+    a, b = _ecef(lat1_deg, lon1_deg), _ecef(lat2_deg, lon2_deg)
+    chord = math.dist(a, b)
+    return 2.0 * MEAN_EARTH_RADIUS_M * math.asin(min(1.0, chord / (2.0 * MEAN_EARTH_RADIUS_M)))
+
+
 @dataclass(frozen=True)
 class LocalFrame:
     """North-East frame (metres), the plane tangent to the ellipsoid at ``(lat0_deg, lon0_deg)``."""

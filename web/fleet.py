@@ -10,7 +10,8 @@ What the live view shows beyond ``gcs.state.VehicleState``:
 * the companion (component 191, the seam's contract): present while its HEARTBEAT is younger than
   ``companion_lost_after_s``; engaged when that HEARTBEAT's ``system_status`` is MAV_STATE_ACTIVE; back-end from
   ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``xte_m``, ``hdg_err_d``, ``yaw_dist``,
-  ``drift_m_s``, ``cmd_d``) and its last "companion: " STATUSTEXT (a refusal's reason);
+  ``drift_m_s``, ``cmd_d``) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items
+  it skipped);
 * the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
   full deflection, (pwm - 1500) / 400 * 100 (the simulator's and ArduPilot's default 1100..1900 us range).
 """
@@ -28,9 +29,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
+from gcs.connection import Connection, LinkState, Message, VehicleLink
 from gcs.mission_transfer import UploadReport
 from gcs.modes import RoverMode
+from gcs.statustext import StatusTextJoiner
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
 
@@ -82,6 +84,10 @@ class UploadJob:
         }  # fmt: skip
 
 
+#: "companion: " STATUSTEXTs kept per boat (the page shows the newest few)
+COMPANION_TEXTS_KEPT = 20
+
+
 @dataclass
 class Companion:
     last_heartbeat_mono: float | None = None
@@ -89,6 +95,7 @@ class Companion:
     custom_mode: int | None = None
     last_text: str | None = None
     last_text_at: float | None = None
+    texts: deque[tuple[float, str]] = field(default_factory=lambda: deque(maxlen=COMPANION_TEXTS_KEPT))
 
 
 class BoatEntry:
@@ -107,6 +114,8 @@ class BoatEntry:
         self.history: deque[list[float | None]] = deque(maxlen=max(10, int(fleet.history_s * HISTORY_HZ)))
         self._last_sample = 0.0
         self.stop: Any = None  # web.stop.StopWorker, attached by the app
+        self._joiner = StatusTextJoiner()
+        self._text_lock = threading.Condition()
         self._unsubscribe = conn.subscribe(self._on_message)
 
     def close(self) -> None:
@@ -126,9 +135,12 @@ class BoatEntry:
                 self.companion.system_status = int(msg.system_status)
                 self.companion.custom_mode = int(msg.custom_mode)
             elif kind == "STATUSTEXT":
-                text = text_field(msg.text)
-                if text.startswith("companion:"):
-                    self.companion.last_text, self.companion.last_text_at = text, time.time()
+                text = self._joiner.feed(msg)  # a long refusal comes in 50-character chunks
+                if text is not None and text.startswith("companion:"):
+                    with self._text_lock:
+                        self.companion.last_text, self.companion.last_text_at = text, time.time()
+                        self.companion.texts.append((self.companion.last_text_at, text))
+                        self._text_lock.notify_all()
         elif kind == "SERVO_OUTPUT_RAW":
             pwm = int(msg.servo1_raw)
             if 800 <= pwm <= 2200:  # 0 / 65535: output not set
@@ -136,6 +148,18 @@ class BoatEntry:
                 self.rudder_at = time.monotonic()
         self.last_rx_wall = time.time()
         self.fleet.notify()
+
+    def companion_texts_since(self, since_wall: float, wait_s: float) -> list[str]:
+        """The companion's STATUSTEXTs received at ``since_wall`` or later, waiting up to ``wait_s`` for a first one
+        (blocking: call it from a worker thread)."""
+        deadline = time.monotonic() + wait_s
+        with self._text_lock:
+            while True:
+                texts = [text for at, text in self.companion.texts if at >= since_wall]
+                left = deadline - time.monotonic()
+                if texts or left <= 0:
+                    return texts
+                self._text_lock.wait(left)
 
     def companion_view(self) -> dict:
         c = self.companion
@@ -153,6 +177,7 @@ class BoatEntry:
             "engaged": present and c.system_status == mavlink.MAV_STATE_ACTIVE,
             "backend": COMPANION_BACKENDS.get(c.custom_mode or 0) if present else None,
             "values": values, "last_text": c.last_text, "last_text_at": c.last_text_at,
+            "texts": [{"at": at, "text": text} for at, text in list(c.texts)[-5:]],
         }  # fmt: skip
 
     def view(self, stale_after_s: float) -> dict:

@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 ENV_PREFIX = "USV_SHORE_"
@@ -46,6 +46,13 @@ class Settings(BaseSettings):
     tile_url: str | None = Field(None, description="map tiles, e.g. /tiles/{z}/{x}/{y}.png or an http URL")
     tiles_dir: Path | None = Field(None, description="local XYZ tile directory served at /tiles")
     max_mission_waypoints: int = Field(2000, ge=1, le=65000)
+    # the sanity checks before an upload (web.mission_checks): over a limit the upload is refused, nothing is sent
+    max_distance_from_vehicle_m: float = Field(5000.0, gt=0, le=2.1e7,
+                                               description="the boat to the mission's first waypoint, at most")
+    max_leg_m: float = Field(10_000.0, gt=0, le=2.1e7, description="the longest leg between two waypoints")
+    max_total_length_m: float = Field(100_000.0, gt=0, le=1e9, description="the mission's length, waypoint 1 on")
+    min_speed_m_s: float = Field(0.2, gt=0, le=50.0, description="the slowest leg speed a mission may set")
+    max_speed_m_s: float = Field(10.0, gt=0, le=50.0, description="the fastest leg speed a mission may set")
     secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
 
     @field_validator("vehicles")
@@ -55,6 +62,12 @@ class Settings(BaseSettings):
             if not url.strip():
                 raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
         return value
+
+    @model_validator(mode="after")
+    def _speed_range(self) -> Settings:
+        if self.min_speed_m_s > self.max_speed_m_s:
+            raise ValueError(f"min_speed_m_s {self.min_speed_m_s:g} is above max_speed_m_s {self.max_speed_m_s:g}")
+        return self
 
     @property
     def stop_listen_port(self) -> int:

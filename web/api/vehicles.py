@@ -2,7 +2,8 @@
 
 Every command is logged (``web.command_log.CommandRecorder``) before it is sent and completed with the answer; the
 sequences (``start_auto``: AUTO, arm; ``start_mpc``: the companion back-end's mode, arm, MISSION_START to 191) are a
-row per step, and the first refusal ends them.
+row per step and transactions: the first refusal ends them and what ran is undone (a boat they armed ends disarmed
+in HOLD, rows "undo: ..."), the answer saying both; a companion's refusal carries its own STATUSTEXT reason.
 Blocking calls run in the fleet's own thread pool (``asyncio.wrap_future``), never on the event loop. The emergency
 stop does not use that pool, the database or anything else that could be busy: the endpoint pokes the boat's stop
 thread (``web.stop``), which sends at once, then waits for the forced disarm's COMMAND_ACK without holding anything.
@@ -28,9 +29,11 @@ from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
+from web import mission_checks
 from web.api.missions import MAX_ID, VersionQuery, get_version
 from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
+from web.errors import status_for
 from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry, UploadJob
 from web.missions import MissionDocument, from_items, to_items
 from web.threads import in_own_thread
@@ -109,16 +112,60 @@ class Step:
     call: Callable[[], Any]
 
 
+@dataclass(frozen=True)
+class Rollback:
+    """How a one-tap start that failed part-way is undone, from the boat's state before it began: a boat this
+    sequence armed ends disarmed (forced: it may be moving) in HOLD; one that was armed already goes back to the mode
+    it was in (or HOLD when that is not known). ``arm_at``/``mode_at`` are the indexes of those steps."""
+
+    vehicle: Vehicle
+    was_armed: bool
+    was_mode: RoverMode | None
+    mode_at: int
+    arm_at: int
+
+    def steps(self, failed_at: int) -> tuple[list[Step], str]:
+        """The steps that undo what ran before step ``failed_at`` (that one included when it is the arm: an arm
+        whose ACK was lost may have armed), and what they achieve, for the answer."""
+        v = self.vehicle
+        if failed_at >= self.arm_at and not self.was_armed:
+            return [Step("disarm (forced)", lambda: v.disarm(force=True)),
+                    Step("mode HOLD", lambda: v.set_mode(RoverMode.HOLD))], "disarmed and set HOLD"  # fmt: skip
+        if failed_at > self.mode_at:
+            back = self.was_mode or RoverMode.HOLD
+            return [Step(f"mode {back.name}", lambda: v.set_mode(back))], f"mode set back to {back.name}"
+        return [], ""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The steps of a command, and (for a one-tap sequence) how a failure part-way is undone."""
+
+    steps: list[Step]
+    rollback: Rollback | None = None
+
+
+class SequenceFailed(Exception):
+    """A step failed (and what ran before it was undone): the message says both; ``status`` is the failed step's
+    HTTP status (409 for a refusal, 504 for no answer...)."""
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status
+
+
 def _answer(result: Any) -> str:
     if isinstance(result, Note):
         return str(result)
     return "MAV_RESULT_ACCEPTED" + (f" ({result})" if isinstance(result, str) else "")
 
 
-def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str, steps: list[Step]) -> CommandAnswer:
-    """Run ``steps`` in order (blocking: call it in the fleet's pool), each one a row of the command log (command
-    ``name``, the step in its detail) written before it is sent and completed with its answer. The first refusal
-    ends the sequence: its row records the reason and the error is raised (so the HTTP answer carries it)."""
+def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str, plan: Plan) -> CommandAnswer:
+    """Run the plan's steps in order (blocking: call it in the fleet's pool), each one a row of the command log
+    (command ``name``, the step in its detail) written before it is sent and completed with its answer. The first
+    refusal ends the sequence: its row records the reason, the plan's rollback undoes what ran before (rows of their
+    own, "undo: ..."), and SequenceFailed says both (so the HTTP answer carries them)."""
+    steps = plan.steps
     answers: list[str] = []
     total_ms = 0.0
     for number, step in enumerate(steps, start=1):
@@ -129,7 +176,10 @@ def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str,
             result = step.call()
         except (GcsError, ValueError) as exc:
             recorder.end(row, False, str(exc), (time.monotonic() - started) * 1000.0)
-            raise
+            if plan.rollback is None:
+                raise
+            undone = _undo(recorder, who, boat, name, plan.rollback, number - 1)
+            raise SequenceFailed(f"{exc}{'; ' + undone if undone else ''}", status_for(exc)) from exc
         latency = (time.monotonic() - started) * 1000.0
         total_ms += latency
         answer = _answer(result)
@@ -138,10 +188,48 @@ def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str,
     return CommandAnswer(command=name, ok=True, answer="; ".join(answers), latency_ms=total_ms)
 
 
+def _undo(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str, rollback: Rollback, failed_at: int) -> str:
+    """Run the rollback's steps (each logged "undo: ..."; one failing does not stop the next) and say what they did,
+    or that the boat may still be armed."""
+    steps, achieved = rollback.steps(failed_at)
+    failures = []
+    for step in steps:
+        row = recorder.begin(who, boat.system_id, name, f"undo: {step.label}")
+        started = time.monotonic()
+        try:
+            answer = _answer(step.call())
+        except (GcsError, ValueError) as exc:
+            recorder.end(row, False, str(exc), (time.monotonic() - started) * 1000.0)
+            failures.append(f"{step.label}: {exc}")
+            continue
+        recorder.end(row, True, answer, (time.monotonic() - started) * 1000.0)
+    if not failures:
+        return achieved
+    armed = boat.vehicle.state.armed
+    warning = " and the boat is still ARMED" if armed else "" if armed is False else " and the boat may be ARMED"
+    return f"undo failed ({'; '.join(failures)}){warning}"
+
+
+#: how long a companion's refusal waits for its "companion: ..." STATUSTEXT when the ACK came without it
+COMPANION_REASON_WAIT_S = 1.5
+
+
 def _companion_call(boat: BoatEntry, command: int, *params: float) -> str:
-    _require_companion(boat, mavlink.enums["MAV_CMD"][command].name.removeprefix("MAV_CMD_"))
+    name = mavlink.enums["MAV_CMD"][command].name.removeprefix("MAV_CMD_")
+    _require_companion(boat, name)
     sender = CommandSender(boat.conn, boat.system_id, COMPANION_COMPONENT)
-    sender.send(command, *params)
+    since = time.time()
+    try:
+        sender.send(command, *params)
+    except CommandDenied as refusal:
+        if "companion:" in str(refusal):
+            raise
+        # the STATUSTEXT that says why trailed the ACK past the sender's short wait: the companion's own words,
+        # never a bare MAV_RESULT
+        texts = boat.companion_texts_since(since, COMPANION_REASON_WAIT_S)
+        if not texts:
+            raise
+        raise CommandDenied(name, refusal.result or "MAV_RESULT_DENIED", "; ".join(texts)) from None
     return "companion acknowledged"
 
 
@@ -158,20 +246,28 @@ def _raise(error: Exception) -> None:
     raise error
 
 
-def _mode_then_arm(v: Vehicle, mode: RoverMode) -> list[Step]:
+def _mode_then_arm(v: Vehicle, mode: RoverMode, first: int = 0) -> tuple[list[Step], Rollback]:
     """The flight controller into ``mode`` (confirmed by its HEARTBEAT), then armed (not sent when it already is):
-    the start shared by the flight controller's own AUTO and the MPC companion."""
+    the start shared by the flight controller's own AUTO and the MPC companion; ``first`` is the mode step's index
+    in the whole sequence, for the rollback (from the boat's state now, before anything is sent)."""
+    state = v.state
 
     def arm() -> Any:
         return Note("not sent: already armed") if v.state.armed else v.arm()
 
-    return [Step(f"mode {mode.name}", lambda: v.set_mode(mode)), Step("arm", arm)]
+    try:
+        was_mode: RoverMode | None = mode_from_name(state.mode) if state.mode else None
+    except ValueError:
+        was_mode = None
+    rollback = Rollback(v, was_armed=bool(state.armed), was_mode=was_mode, mode_at=first, arm_at=first + 1)
+    return [Step(f"mode {mode.name}", lambda: v.set_mode(mode)), Step("arm", arm)], rollback
 
 
-def _start_mpc(boat: BoatEntry) -> list[Step]:
+def _start_mpc(boat: BoatEntry) -> Plan:
     """Start with the MPC companion in one go: its back-end (from its HEARTBEAT's custom_mode) says which mode the
     flight controller needs (``BACKEND_FC_MODE``); that mode, arm, then MISSION_START to component 191. A companion
-    that is absent, or reports a back-end this app does not know, is refused before anything is sent."""
+    that is absent, or reports a back-end this app does not know, is refused before anything is sent; a step that
+    fails later is undone (``Rollback``: a boat armed by it ends disarmed in HOLD)."""
     label = "companion back-end (component 191's HEARTBEAT)"
     try:
         comp = _require_companion(boat, "start_mpc")
@@ -181,24 +277,25 @@ def _start_mpc(boat: BoatEntry) -> list[Step]:
             raise CommandDenied("start_mpc", "MAV_RESULT_DENIED", f"companion back-end unknown: its HEARTBEAT "
                                 f"custom_mode is {boat.companion.custom_mode} (known: {known})")  # fmt: skip
     except CommandDenied as refusal:
-        return [Step(label, functools.partial(_raise, refusal))]  # logged as refused; nothing sent, nothing armed
+        return Plan([Step(label, functools.partial(_raise, refusal))])  # logged as refused; nothing sent or armed
     mode = BACKEND_FC_MODE[backend]
-    return [
+    start, rollback = _mode_then_arm(boat.vehicle, mode, first=1)
+    return Plan([
         Step(label, lambda: Note(f"{backend}, needs {mode.name}")),
-        *_mode_then_arm(boat.vehicle, mode),
+        *start,
         Step("MISSION_START to component 191", lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
-    ]
+    ], rollback)  # fmt: skip
 
 
-def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> list[Step]:
+def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> Plan:
     v = boat.vehicle
     if command is Command.set_mode:
         if body is None or not body.mode:
             raise ValueError("mode: set_mode needs a mode name, e.g. {\"mode\": \"MANUAL\"}")
         mode = mode_from_name(body.mode)  # ValueError listing the names
-        return [Step(mode.name, lambda: v.set_mode(mode))]
+        return Plan([Step(mode.name, lambda: v.set_mode(mode))])
     if command is Command.start_auto:
-        return _mode_then_arm(v, RoverMode.AUTO)
+        return Plan(*_mode_then_arm(v, RoverMode.AUTO))
     if command is Command.start_mpc:
         return _start_mpc(boat)
     plans: dict[Command, tuple[str, Callable[[], Any]]] = {
@@ -212,7 +309,7 @@ def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> list[S
         Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",
                                  lambda: _companion_call(boat, mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 0)),
     }  # fmt: skip
-    return [Step(*plans[command])]
+    return Plan([Step(*plans[command])])
 
 
 @router.post("/vehicles/{system_id}/commands/{command}",
@@ -220,12 +317,17 @@ def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> list[S
 async def send_command(ctx: Ctx, who: Operator, command: Command, body: CommandBody | None = None,
                        system_id: int = SystemId) -> CommandAnswer:  # fmt: skip
     boat = ctx.fleet.boat(system_id)
-    steps = _plan(boat, command, body)  # a refusal before anything is sent (bad mode name, companion absent) raises
+    plan = _plan(boat, command, body)  # a refusal before anything is sent (bad mode name, companion absent) raises
     recorder = _recorder(ctx)
-    return await _blocking(ctx, lambda: _run_logged(recorder, who.username, boat, command.value, steps))
+    try:
+        return await _blocking(ctx, lambda: _run_logged(recorder, who.username, boat, command.value, plan))
+    except SequenceFailed as failed:
+        raise HTTPException(failed.status, str(failed)) from None
 
 
-@router.post("/vehicles/{system_id}/upload", status_code=202, responses={404: {}, 409: {"description": "busy"}})
+@router.post("/vehicles/{system_id}/upload", status_code=202,
+             responses={404: {}, 409: {"description": "busy, or no position"},
+                        422: {"description": "a sanity check over its limit"}})  # fmt: skip
 def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id: int = SystemId) -> dict[str, Any]:
     """Upload a saved mission version (latest if none given) in the background; watch ``GET .../upload``."""
     boat = ctx.fleet.boat(system_id)
@@ -233,6 +335,8 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id
     items = to_items(MissionDocument.model_validate(row.document))  # ValueError (no waypoint) -> 422
     recorder = _recorder(ctx)
     detail = f"mission {row.mission_id} v{row.version} ({row.name}), {len(items)} items"
+    figures = _checked(ctx, boat, items, lambda problem: recorder.record(
+        who.username, system_id, "upload", detail, False, f"refused before sending: {problem}"))  # fmt: skip
     log_row = recorder.begin(who.username, system_id, "upload", detail)
 
     def ended(job: UploadJob) -> None:
@@ -245,7 +349,27 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id
     except Exception as exc:
         recorder.end(log_row, False, str(exc))
         raise
-    return job.to_dict()
+    return {**job.to_dict(), "checks": figures.to_dict()}
+
+
+def _checked(ctx: AppContext, boat: BoatEntry, items: list[MissionItem],
+             refused: Callable[[str], None]) -> mission_checks.Figures:  # fmt: skip
+    """The sanity checks (``web.mission_checks``) against the settings' limits: 422 naming every value over its
+    limit (logged by ``refused``), and 409 when the boat has sent no position to measure from; nothing is sent."""
+    s = ctx.settings
+    limits = mission_checks.Limits(s.max_distance_from_vehicle_m, s.max_leg_m, s.max_total_length_m,
+                                   s.min_speed_m_s, s.max_speed_m_s)  # fmt: skip
+    state = boat.vehicle.state
+    if state.lat_deg is None or state.lon_deg is None:
+        problem = f"vehicle {boat.system_id} has sent no position yet: its distance to the mission cannot be checked"
+        refused(problem)
+        raise HTTPException(409, f"system_id: {problem}; nothing was sent")
+    figures = mission_checks.measure(items, (state.lat_deg, state.lon_deg))
+    found = mission_checks.problems(figures, limits)
+    if found:
+        refused("; ".join(found))
+        raise HTTPException(422, f"mission: {'; '.join(found)}; nothing was sent, the boat keeps its mission")
+    return figures
 
 
 @router.get("/vehicles/{system_id}/upload", responses={404: {"description": "no vehicle, or no upload yet"}})
