@@ -18,6 +18,7 @@ What the live view shows beyond ``gcs.state.VehicleState``:
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import threading
 import time
@@ -88,6 +89,24 @@ class UploadJob:
 COMPANION_TEXTS_KEPT = 20
 
 
+@dataclass(frozen=True)
+class HeldMission:
+    """The mission the boat holds, as last read from it (item 0 its home): on connect, after every verified upload
+    and on each download asked for; ``error`` says why the last read failed (the items are then the older ones)."""
+
+    revision: int
+    items: tuple[MissionItem, ...] | None
+    read_at: float | None  # wall time of the read the items come from
+    why: str  # what the read followed: "connect", "upload 3 verified", "download"
+    error: str | None = None
+    error_at: float | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """For the live view: small (the waypoints come from ``GET .../mission/held``)."""
+        return {"revision": self.revision, "items": None if self.items is None else len(self.items),
+                "read_at": self.read_at, "why": self.why, "error": self.error, "error_at": self.error_at}  # fmt: skip
+
+
 @dataclass
 class Companion:
     last_heartbeat_mono: float | None = None
@@ -115,6 +134,8 @@ class BoatEntry:
         self._last_sample = 0.0
         self.stop: Any = None  # web.stop.StopWorker, attached by the app
         self._joiner = StatusTextJoiner()
+        self.held = HeldMission(0, None, None, "not read yet")
+        self._held_lock = threading.Lock()
         self._text_lock = threading.Condition()
         self._unsubscribe = conn.subscribe(self._on_message)
 
@@ -147,6 +168,25 @@ class BoatEntry:
                 self.rudder_pct = max(-100.0, min(100.0, (pwm - PWM_TRIM_US) / PWM_HALF_RANGE_US * 100.0))
                 self.rudder_at = time.monotonic()
         self.last_rx_wall = time.time()
+        self.fleet.notify()
+
+    def read_mission(self, why: str) -> list[MissionItem]:
+        """Download what the boat holds (blocking: a worker thread) and keep it as ``held``; a failure is kept as the
+        held copy's ``error`` (the older items stay, marked by their time) and raised."""
+        try:
+            items = self.vehicle.missions.download()
+        except Exception as exc:
+            with self._held_lock:
+                h = self.held
+                self.held = HeldMission(h.revision + 1, h.items, h.read_at, h.why, f"{why}: {exc}", time.time())
+            self.fleet.notify()
+            raise
+        self.keep_mission(items, why)
+        return items
+
+    def keep_mission(self, items: list[MissionItem], why: str) -> None:
+        with self._held_lock:
+            self.held = HeldMission(self.held.revision + 1, tuple(items), time.time(), why)
         self.fleet.notify()
 
     def companion_texts_since(self, since_wall: float, wait_s: float) -> list[str]:
@@ -199,7 +239,7 @@ class BoatEntry:
             companion=comp, rudder_pct=self.rudder_pct, rudder_age_s=rudder_age, rx_wall=self.last_rx_wall,
             alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
             estop=None if self.stop is None or self.stop.last is None else self.stop.last.to_dict(),
-            mission_busy=self.vehicle.missions.busy,
+            mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(),
         )  # fmt: skip
         return out
 
@@ -260,13 +300,25 @@ class Fleet:
             if link.system_id in self.boats:
                 if link.state is LinkState.REGAINED:
                     self._request_streams(conn, link.system_id)
+                    self._read_mission(self.boats[link.system_id], "link regained")  # it may have rebooted
                 return
             boat = BoatEntry(conn, link.system_id, self)
             if self._on_new_boat is not None:
                 self._on_new_boat(boat)  # its stop thread exists before anyone can find the boat
             self.boats[link.system_id] = boat
         self._request_streams(conn, link.system_id)
+        self._read_mission(boat, "connect")
         self.notify()
+
+    def _read_mission(self, boat: BoatEntry, why: str) -> None:
+        """Read the boat's mission in the pool; a failure is kept in ``boat.held`` (the page shows it)."""
+
+        def read() -> None:
+            with contextlib.suppress(Exception):
+                boat.read_mission(why)
+
+        with contextlib.suppress(RuntimeError):  # the pool shut down: the app is closing
+            self.pool.submit(read)
 
     def _request_streams(self, conn: Connection, system_id: int) -> None:
         for stream in _STREAMS:
@@ -303,9 +355,14 @@ class Fleet:
         def run() -> None:
             try:
                 job.report = boat.vehicle.missions.upload(items, progress=progress)
-                job.sent, job.state = job.total, "done"
+                job.sent = job.total
+                # what the boat holds now, read back from it before the job is done (the page draws that copy)
+                with contextlib.suppress(Exception):  # kept as the held copy's error; the upload itself went well
+                    boat.read_mission(f"upload {job.id} verified")
+                job.state = "done"
             except Exception as exc:  # MissionError and a closed link alike: the job ends and says why
                 job.state, job.error = "failed", str(exc) or type(exc).__name__
+                self._read_mission(boat, f"upload {job.id} failed")  # it may have changed it: what is there now?
             finally:
                 job.finished_at = time.time()
                 try:
@@ -324,4 +381,5 @@ class Fleet:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
-__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "UploadJob", "VehicleNotFound"]
+__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",
+           "VehicleNotFound"]  # fmt: skip

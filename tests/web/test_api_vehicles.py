@@ -239,14 +239,18 @@ def test_start_mpc_companion_refusal_stops_there_with_its_reason(rig):
     try:
         r = client.post("/api/vehicles/1/commands/start_mpc", headers=csrf)
         assert r.status_code == 409 and "companion: not engaged: no mission" in r.json()["detail"]
+        assert r.json()["detail"].endswith("; disarmed and set HOLD")
     finally:
         peer.refuse = None
-    last, *earlier = start_mpc_rows(client)
+    hold, disarm, last, *earlier = start_mpc_rows(client)
     assert last["detail"] == "step 4/4: MISSION_START to component 191" and last["ok"] is False
     assert "no mission" in last["answer"]
     assert [row["ok"] for row in earlier[:3]] == [True, True, True]
+    assert (disarm["detail"], disarm["ok"], hold["detail"], hold["ok"]) == (
+        "undo: disarm (forced)", True, "undo: mode HOLD", True)  # fmt: skip
     assert not peer.engaged and not vehicle(client)["companion"]["engaged"]
-    client.post("/api/vehicles/1/estop", headers=csrf)
+    v = vehicle(client)
+    assert v["armed"] is False and v["mode"] == "HOLD"  # the arm undone: never left armed in GUIDED
 
 
 def test_estop_alone_acknowledged_then_heartbeat_confirmed(rig):

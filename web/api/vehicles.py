@@ -382,12 +382,30 @@ def upload_status(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str
 
 @router.get("/vehicles/{system_id}/mission", responses={404: {}, 409: {}, 502: {}})
 async def download_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
-    """What the vehicle holds (item 0 is its home), as items and as an editor document."""
+    """What the vehicle holds (item 0 is its home), read from it now, as items and as an editor document (kept as
+    the held copy too, ``GET .../mission/held``)."""
     boat = ctx.fleet.boat(system_id)
     _refuse_if_busy(boat)
-    items = await _blocking(ctx, boat.vehicle.missions.download)
+    items = await _blocking(ctx, lambda: boat.read_mission("download"))
     doc, warnings = from_items(items, has_home=bool(items))
     return {"items": [_item_dict(i) for i in items], "document": doc.model_dump(), "warnings": warnings}
+
+
+@router.get("/vehicles/{system_id}/mission/held", responses={404: {}})
+def held_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> dict[str, Any]:
+    """The mission the boat holds as last read from it (on connect, after every verified upload, on a download),
+    without asking the boat: its items, as an editor document, when it was read (``read_at``, wall time) and why,
+    and ``error`` if the latest read failed. ``items`` is None when it could never be read."""
+    boat = ctx.fleet.boat(system_id)
+    held = boat.held
+    out: dict[str, Any] = {**held.summary(), "items": None, "document": None, "warnings": [], "checks": None}
+    if held.items is not None:
+        doc, warnings = from_items(held.items, has_home=bool(held.items))
+        state = boat.vehicle.state
+        position = None if state.lat_deg is None or state.lon_deg is None else (state.lat_deg, state.lon_deg)
+        out.update(items=[_item_dict(i) for i in held.items], document=doc.model_dump(), warnings=warnings,
+                   checks=mission_checks.measure(held.items, position).to_dict() if len(held.items) > 1 else None)
+    return out
 
 
 @router.get("/vehicles/{system_id}/mission/compare", responses={404: {}, 409: {}, 502: {}})
