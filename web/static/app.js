@@ -9,6 +9,7 @@ const S = {
   mission: { id: null, version: null, name: "", home: null, waypoints: [] }, addMode: false, follow: true,
   map: null, boatMarkers: {}, track: null, line: null, wpLayer: null, gridLayer: null, gridOrigin: null,
   plots: {}, plotDirty: false, audio: null, alarmOn: false,
+  held: {}, heldLayer: null, heldFetching: {}, // the mission each boat holds (GET .../mission/held), by system id
 };
 window.shore = S; // read by the browser tests
 
@@ -158,7 +159,8 @@ function render() {
     ["mode", v.mode || "—"], ["armed", v.armed === null ? "—" : v.armed ? "ARMED" : "disarmed"],
     ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
     ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
-    ["mission item", v.mission_seq === null ? "—" : `${v.mission_seq}`], ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
+    ...targetRows(v),
+    c.engaged ? ["cross-track (MPC)", fmt(val("xte_m"), 2, " m")] : ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
     ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
     ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
   ];
@@ -166,6 +168,8 @@ function render() {
   $("companion").innerHTML = c.present
     ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
     : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
+  $("companion-texts").innerHTML = (c.texts || []).slice(-4).map((x) => `${new Date(x.at * 1000).toLocaleTimeString()} ${escapeHtml(x.text)}`).join("<br>");
+  renderHeld(v);
   $("messages").innerHTML = (v.messages || []).slice(-5).map((m) => `${m.severity}: ${escapeHtml(m.text)}`).join("<br>");
   const up = v.upload;
   if (up) {
@@ -294,7 +298,81 @@ function updateMapVehicles() {
   S.track.setLatLngs(h.filter((r) => r[1] !== null).map((r) => [r[1], r[2]]));
 }
 
+// ---------------------------------------------------------------- the mission the boat holds ("on the boat")
+const NAV_WAYPOINT = 16;
+function distM(a, b) { // short-range metres (the target is near the boat); the server checks long ranges
+  const cos = Math.cos((a[0] * Math.PI) / 180);
+  return Math.hypot((b[0] - a[0]) * M_PER_DEG, (b[1] - a[1]) * M_PER_DEG * cos);
+}
+async function fetchHeld(sid, revision) {
+  if (S.heldFetching[sid] === revision) return;
+  S.heldFetching[sid] = revision;
+  try { S.held[sid] = await api("GET", `/api/vehicles/${sid}/mission/held`); } catch (e) { S.heldFetching[sid] = null; return; }
+  if (sid === S.selected) { drawHeld(); render(); }
+}
+function renderHeld(v) {
+  const mh = v.mission_held;
+  const held = S.held[v.system_id];
+  if (mh && (!held || held.revision !== mh.revision)) fetchHeld(v.system_id, mh.revision);
+  const el = $("held-mission");
+  if (!mh || !held) { el.textContent = "mission on the boat: not read yet"; return; }
+  const wps = held.document ? held.document.waypoints.length : 0;
+  const when = held.read_at ? `read ${new Date(held.read_at * 1000).toLocaleTimeString()} (${held.why})` : "never read";
+  const checks = held.checks ? ` · ${fmt(held.checks.total_length_m, 0, " m")} long` : "";
+  el.innerHTML = `<b>Mission on the boat:</b> ${held.items === null ? "unknown" : `${wps} waypoints${checks}`} · ${escapeHtml(when)}`
+    + (held.error ? `<br><span class="error">last read failed: ${escapeHtml(held.error)}</span>` : "");
+  if (S.heldLayer && S.heldLayer._sid !== S.selected) drawHeld();
+}
+function targetRows(v) {
+  const held = S.held[v.system_id];
+  const items = held && held.items ? held.items : [];
+  const navs = items.filter((i) => i.seq >= 1 && i.command === NAV_WAYPOINT);
+  const target = items.find((i) => i.seq === v.mission_seq && i.seq >= 1 && i.command === NAV_WAYPOINT);
+  const home = held && held.document && held.document.home;
+  const rows = [["home", home ? `${home.lat.toFixed(6)}, ${home.lon.toFixed(6)}` : "—"]];
+  if (!target || v.lat_deg === null) {
+    rows.push(["target", v.mission_seq === null ? "—" : `item ${v.mission_seq}`], ["progress", navs.length ? `— of ${navs.length} waypoints` : "no mission"]);
+    return rows;
+  }
+  const number = navs.indexOf(target) + 1;
+  const d = distM([v.lat_deg, v.lon_deg], [target.x, target.y]);
+  const eta = v.speed_m_s > 0.2 ? d / v.speed_m_s : null;
+  rows.push(["target", `waypoint ${number} (item ${target.seq})`], ["to target", `${fmt(d, 0, " m")} · ${eta === null ? "—" : `${Math.round(eta)} s`}`],
+    ["progress", `waypoint ${number} of ${navs.length}`]);
+  return rows;
+}
+function drawHeld() {
+  if (!S.map) return;
+  if (S.heldLayer) S.map.removeLayer(S.heldLayer);
+  const held = S.held[S.selected];
+  S.heldLayer = L.layerGroup().addTo(S.map); S.heldLayer._sid = S.selected;
+  if (!held || !held.document) return;
+  const wps = held.document.waypoints;
+  // on the boat: solid blue under the editor's dashed black line
+  S.heldLayer.addLayer(L.polyline(wps.map((w) => [w.lat, w.lon]), { color: "#0044cc", weight: 6, opacity: 0.8, interactive: false }));
+  wps.forEach((w, i) => S.heldLayer.addLayer(L.circleMarker([w.lat, w.lon], { radius: 6, color: "#0044cc", fillColor: "#fff", fillOpacity: 1, weight: 3, interactive: false })
+    .bindTooltip(`on the boat: ${i + 1}`, { permanent: false })));
+  if (held.document.home) {
+    const h = held.document.home;
+    S.heldLayer.addLayer(L.marker([h.lat, h.lon], { interactive: false, icon: L.divIcon({ className: "home-icon", html: "H", iconSize: [26, 26], iconAnchor: [13, 13] }) }));
+  }
+  if (wps.length) setOrigin(wps[0].lat, wps[0].lon, 17);
+}
+$("held-to-editor").addEventListener("click", () => {
+  const held = S.held[S.selected];
+  if (!held || !held.document) return say($("mission-answer"), "no mission read from the boat yet", true);
+  S.mission = { id: null, version: null, name: `from boat ${S.selected}`, home: held.document.home, waypoints: held.document.waypoints.map((w) => ({ ...w })) };
+  $("mission-name").value = S.mission.name; missionChanged(true); panToMission();
+});
+
 // ---------------------------------------------------------------- mission editor (map + table)
+function panToMission() { // an imported or loaded mission may be far from where the map looks: show it
+  const pts = S.mission.waypoints.map((w) => [w.lat, w.lon]);
+  if (!S.map || !pts.length) return;
+  S.follow = false; $("follow").setAttribute("aria-pressed", "false");
+  if (pts.length === 1) S.map.setView(pts[0], Math.max(S.map.getZoom(), 16));
+  else S.map.fitBounds(L.latLngBounds(pts).pad(0.15));
+}
 function missionChanged(rebuildLine) {
   const wps = S.mission.waypoints;
   if (wps.length) setOrigin(wps[0].lat, wps[0].lon, 17);
@@ -325,7 +403,7 @@ function missionChanged(rebuildLine) {
 function loadMission(m) {
   S.mission = { id: m.id, version: m.version, name: m.name, home: m.document.home, waypoints: m.document.waypoints.map((w) => ({ ...w })) };
   $("mission-name").value = m.name;
-  missionChanged(true);
+  missionChanged(true); panToMission();
 }
 async function refreshMissionList(selectId) {
   const list = await api("GET", "/api/missions");
@@ -351,14 +429,18 @@ $("mission-upload").addEventListener("click", async () => {
   const el = $("mission-answer");
   if (!S.mission.id) return say(el, "save the mission first", true);
   if (S.selected === null) return say(el, "no vehicle", true);
-  try { await api("POST", `/api/vehicles/${S.selected}/upload`, { mission_id: S.mission.id, version: S.mission.version }); say(el, "upload started"); } catch (e) { say(el, e.message, true); }
+  try {
+    const job = await api("POST", `/api/vehicles/${S.selected}/upload`, { mission_id: S.mission.id, version: S.mission.version });
+    const c = job.checks;
+    say(el, `upload started: ${c.waypoints} waypoints, ${fmt(c.distance_from_vehicle_m, 0, " m")} from the boat, longest leg ${fmt(c.longest_leg_m, 0, " m")}, ${fmt(c.total_length_m, 0, " m")} in all`);
+  } catch (e) { say(el, e.message, true); }
 });
 $("mission-download").addEventListener("click", async () => {
   const el = $("mission-answer");
   try {
     const r = await api("GET", `/api/vehicles/${S.selected}/mission`);
     S.mission = { id: null, version: null, name: `from boat ${S.selected}`, home: r.document.home, waypoints: r.document.waypoints };
-    $("mission-name").value = S.mission.name; missionChanged(true);
+    $("mission-name").value = S.mission.name; missionChanged(true); panToMission();
     say(el, `downloaded ${r.items.length} items${r.warnings.length ? ` (${r.warnings.join("; ")})` : ""}`);
   } catch (e) { say(el, e.message, true); }
 });
