@@ -10,13 +10,15 @@ What the live view shows beyond ``gcs.state.VehicleState``:
 * the companion (component 191, the seam's contract): present while its HEARTBEAT is younger than
   ``companion_lost_after_s``; engaged when that HEARTBEAT's ``system_status`` is MAV_STATE_ACTIVE; back-end from
   ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``xte_m``, ``hdg_err_d``, ``yaw_dist``,
-  ``drift_m_s``, ``cmd_d``) and its last "companion: " STATUSTEXT (a refusal's reason);
+  ``drift_m_s``, ``cmd_d``) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items
+  it skipped);
 * the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
   full deflection, (pwm - 1500) / 400 * 100 (the simulator's and ArduPilot's default 1100..1900 us range).
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import threading
 import time
@@ -28,9 +30,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
+from gcs.connection import Connection, LinkState, Message, VehicleLink
 from gcs.mission_transfer import UploadReport
 from gcs.modes import RoverMode
+from gcs.statustext import StatusTextJoiner
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
 
@@ -82,6 +85,28 @@ class UploadJob:
         }  # fmt: skip
 
 
+#: "companion: " STATUSTEXTs kept per boat (the page shows the newest few)
+COMPANION_TEXTS_KEPT = 20
+
+
+@dataclass(frozen=True)
+class HeldMission:
+    """The mission the boat holds, as last read from it (item 0 its home): on connect, after every verified upload
+    and on each download asked for; ``error`` says why the last read failed (the items are then the older ones)."""
+
+    revision: int
+    items: tuple[MissionItem, ...] | None
+    read_at: float | None  # wall time of the read the items come from
+    why: str  # what the read followed: "connect", "upload 3 verified", "download"
+    error: str | None = None
+    error_at: float | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """For the live view: small (the waypoints come from ``GET .../mission/held``)."""
+        return {"revision": self.revision, "items": None if self.items is None else len(self.items),
+                "read_at": self.read_at, "why": self.why, "error": self.error, "error_at": self.error_at}  # fmt: skip
+
+
 @dataclass
 class Companion:
     last_heartbeat_mono: float | None = None
@@ -89,6 +114,7 @@ class Companion:
     custom_mode: int | None = None
     last_text: str | None = None
     last_text_at: float | None = None
+    texts: deque[tuple[float, str]] = field(default_factory=lambda: deque(maxlen=COMPANION_TEXTS_KEPT))
 
 
 class BoatEntry:
@@ -107,6 +133,10 @@ class BoatEntry:
         self.history: deque[list[float | None]] = deque(maxlen=max(10, int(fleet.history_s * HISTORY_HZ)))
         self._last_sample = 0.0
         self.stop: Any = None  # web.stop.StopWorker, attached by the app
+        self._joiner = StatusTextJoiner()
+        self.held = HeldMission(0, None, None, "not read yet")
+        self._held_lock = threading.Lock()
+        self._text_lock = threading.Condition()
         self._unsubscribe = conn.subscribe(self._on_message)
 
     def close(self) -> None:
@@ -126,9 +156,12 @@ class BoatEntry:
                 self.companion.system_status = int(msg.system_status)
                 self.companion.custom_mode = int(msg.custom_mode)
             elif kind == "STATUSTEXT":
-                text = text_field(msg.text)
-                if text.startswith("companion:"):
-                    self.companion.last_text, self.companion.last_text_at = text, time.time()
+                text = self._joiner.feed(msg)  # a long refusal comes in 50-character chunks
+                if text is not None and text.startswith("companion:"):
+                    with self._text_lock:
+                        self.companion.last_text, self.companion.last_text_at = text, time.time()
+                        self.companion.texts.append((self.companion.last_text_at, text))
+                        self._text_lock.notify_all()
         elif kind == "SERVO_OUTPUT_RAW":
             pwm = int(msg.servo1_raw)
             if 800 <= pwm <= 2200:  # 0 / 65535: output not set
@@ -136,6 +169,37 @@ class BoatEntry:
                 self.rudder_at = time.monotonic()
         self.last_rx_wall = time.time()
         self.fleet.notify()
+
+    def read_mission(self, why: str) -> list[MissionItem]:
+        """Download what the boat holds (blocking: a worker thread) and keep it as ``held``; a failure is kept as the
+        held copy's ``error`` (the older items stay, marked by their time) and raised."""
+        try:
+            items = self.vehicle.missions.download()
+        except Exception as exc:
+            with self._held_lock:
+                h = self.held
+                self.held = HeldMission(h.revision + 1, h.items, h.read_at, h.why, f"{why}: {exc}", time.time())
+            self.fleet.notify()
+            raise
+        self.keep_mission(items, why)
+        return items
+
+    def keep_mission(self, items: list[MissionItem], why: str) -> None:
+        with self._held_lock:
+            self.held = HeldMission(self.held.revision + 1, tuple(items), time.time(), why)
+        self.fleet.notify()
+
+    def companion_texts_since(self, since_wall: float, wait_s: float) -> list[str]:
+        """The companion's STATUSTEXTs received at ``since_wall`` or later, waiting up to ``wait_s`` for a first one
+        (blocking: call it from a worker thread)."""
+        deadline = time.monotonic() + wait_s
+        with self._text_lock:
+            while True:
+                texts = [text for at, text in self.companion.texts if at >= since_wall]
+                left = deadline - time.monotonic()
+                if texts or left <= 0:
+                    return texts
+                self._text_lock.wait(left)
 
     def companion_view(self) -> dict:
         c = self.companion
@@ -153,6 +217,7 @@ class BoatEntry:
             "engaged": present and c.system_status == mavlink.MAV_STATE_ACTIVE,
             "backend": COMPANION_BACKENDS.get(c.custom_mode or 0) if present else None,
             "values": values, "last_text": c.last_text, "last_text_at": c.last_text_at,
+            "texts": [{"at": at, "text": text} for at, text in list(c.texts)[-5:]],
         }  # fmt: skip
 
     def view(self, stale_after_s: float) -> dict:
@@ -174,7 +239,7 @@ class BoatEntry:
             companion=comp, rudder_pct=self.rudder_pct, rudder_age_s=rudder_age, rx_wall=self.last_rx_wall,
             alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
             estop=None if self.stop is None or self.stop.last is None else self.stop.last.to_dict(),
-            mission_busy=self.vehicle.missions.busy,
+            mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(),
         )  # fmt: skip
         return out
 
@@ -235,13 +300,25 @@ class Fleet:
             if link.system_id in self.boats:
                 if link.state is LinkState.REGAINED:
                     self._request_streams(conn, link.system_id)
+                    self._read_mission(self.boats[link.system_id], "link regained")  # it may have rebooted
                 return
             boat = BoatEntry(conn, link.system_id, self)
             if self._on_new_boat is not None:
                 self._on_new_boat(boat)  # its stop thread exists before anyone can find the boat
             self.boats[link.system_id] = boat
         self._request_streams(conn, link.system_id)
+        self._read_mission(boat, "connect")
         self.notify()
+
+    def _read_mission(self, boat: BoatEntry, why: str) -> None:
+        """Read the boat's mission in the pool; a failure is kept in ``boat.held`` (the page shows it)."""
+
+        def read() -> None:
+            with contextlib.suppress(Exception):
+                boat.read_mission(why)
+
+        with contextlib.suppress(RuntimeError):  # the pool shut down: the app is closing
+            self.pool.submit(read)
 
     def _request_streams(self, conn: Connection, system_id: int) -> None:
         for stream in _STREAMS:
@@ -278,9 +355,14 @@ class Fleet:
         def run() -> None:
             try:
                 job.report = boat.vehicle.missions.upload(items, progress=progress)
-                job.sent, job.state = job.total, "done"
+                job.sent = job.total
+                # what the boat holds now, read back from it before the job is done (the page draws that copy)
+                with contextlib.suppress(Exception):  # kept as the held copy's error; the upload itself went well
+                    boat.read_mission(f"upload {job.id} verified")
+                job.state = "done"
             except Exception as exc:  # MissionError and a closed link alike: the job ends and says why
                 job.state, job.error = "failed", str(exc) or type(exc).__name__
+                self._read_mission(boat, f"upload {job.id} failed")  # it may have changed it: what is there now?
             finally:
                 job.finished_at = time.time()
                 try:
@@ -299,4 +381,5 @@ class Fleet:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
-__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "UploadJob", "VehicleNotFound"]
+__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",
+           "VehicleNotFound"]  # fmt: skip
