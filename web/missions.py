@@ -19,21 +19,24 @@ from gcs.files.model import Home, MissionFormat, MissionPlan
 from gcs.mission_files import dump_mission, parse_mission
 from usvcore.mission import MissionItem, command_name
 
-#: the most waypoints a document may hold (MISSION_COUNT is a uint16; a boat mission has tens)
-MAX_WAYPOINTS = 2000
+#: the most waypoints a document can hold: its items (home, each waypoint and speed change, at most 2n + 1) fit
+#: MISSION_COUNT's uint16. The settings' ``max_mission_waypoints`` (at most this) is what the routes allow.
+MAX_WAYPOINTS = 32000
 MAX_SPEED_M_S = 50.0
 
 
 class Position(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    lat: float = Field(ge=-90.0, le=90.0, description="latitude, WGS84 degrees")
-    lon: float = Field(ge=-180.0, le=180.0, description="longitude, WGS84 degrees")
+    # strict: a JSON number only ("45.5" and true are refused, not converted)
+    lat: float = Field(ge=-90.0, le=90.0, strict=True, description="latitude, WGS84 degrees")
+    lon: float = Field(ge=-180.0, le=180.0, strict=True, description="longitude, WGS84 degrees")
 
 
 class Waypoint(Position):
     speed_m_s: float | None = Field(
-        None, gt=0.0, le=MAX_SPEED_M_S, description="speed over ground on the leg ending here (None: unchanged)"
+        None, gt=0.0, le=MAX_SPEED_M_S, strict=True,
+        description="speed over ground on the leg ending here (None: unchanged)",
     )
 
 

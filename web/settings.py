@@ -45,8 +45,16 @@ class Settings(BaseSettings):
     companion_lost_after_s: float = Field(3.0, gt=0, le=60.0)
     tile_url: str | None = Field(None, description="map tiles, e.g. /tiles/{z}/{x}/{y}.png or an http URL")
     tiles_dir: Path | None = Field(None, description="local XYZ tile directory served at /tiles")
-    max_mission_waypoints: int = Field(2000, ge=1, le=65000)
+    max_mission_waypoints: int = Field(2000, ge=1, le=32000, description="waypoints a saved mission may hold (the "
+                                       "vehicle gets up to 2n + 1 items: home and a speed change per leg)")
     secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
+    # request and connection limits (web.limits, web.__main__): nothing a client sends may hold up the app or the stop
+    max_body_bytes: int = Field(64 * 1024, ge=1024, le=10_000_000,
+                                description="request body limit of every route not named below (logins, commands)")
+    max_mission_body_bytes: int = Field(2_000_000, ge=1024, le=100_000_000,
+                                        description="body limit of a mission saved as JSON (POST/PUT /api/missions)")
+    max_import_bytes: int = Field(10_500_000, ge=1024, le=100_000_000,
+                                  description="body limit of a mission file import (multipart: the file, framing)")
 
     @field_validator("vehicles")
     @classmethod

@@ -26,6 +26,7 @@ from web import auth
 from web.deps import AppContext
 
 STOP_ANSWER_WAIT_S = 3.5
+MAX_BODY_BYTES = 64 * 1024  # a stop has no body; a longer one is refused, never split into a second request
 _VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
 
 
@@ -91,6 +92,7 @@ class StopServer:
 class _Handler(BaseHTTPRequestHandler):
     server_ctx: StopServer
     protocol_version = "HTTP/1.1"
+    timeout = 30.0  # seconds a connection may stay silent mid-request or idle (http.server's socket timeout)
 
     def log_message(self, format: str, *args: Any) -> None:  # quiet, as the main app's uvicorn runs
         return
@@ -129,10 +131,29 @@ class _Handler(BaseHTTPRequestHandler):
         self._answer(HTTPStatus.METHOD_NOT_ALLOWED, {"detail": "method: this listener only takes POST .../estop"},
                      {"Allow": "POST"})  # fmt: skip
 
+    def _read_body(self) -> bool:
+        """Read the whole body (a stop needs none; at most ``MAX_BODY_BYTES``). False, the connection answered 413
+        or 400 and closed, when it is longer, chunked or its length unreadable: what is left is never read as a
+        next request."""
+        declared = self.headers.get_all("Content-Length") or []
+        chunked = "transfer-encoding" in (key.lower() for key in self.headers)
+        length = declared[0].strip() if len(declared) == 1 else ""
+        if not chunked and not declared:
+            return True
+        if chunked or not length.isdigit():
+            status, why = HTTPStatus.BAD_REQUEST, "Content-Length: one plain byte count expected (no chunked body)"
+        elif int(length) > MAX_BODY_BYTES:
+            status, why = HTTPStatus.REQUEST_ENTITY_TOO_LARGE, f"body: over the stop's limit of {MAX_BODY_BYTES} bytes"
+        else:
+            self.rfile.read(int(length))
+            return True
+        self.close_connection = True
+        self._answer(status, {"detail": why}, {"Connection": "close"})
+        return False
+
     def do_POST(self) -> None:  # noqa: N802
-        length = int(self.headers.get("Content-Length") or 0)
-        if length:
-            self.rfile.read(min(length, 65536))
+        if not self._read_body():
+            return
         path = self.path.split("?", 1)[0]
         fleet = self.server_ctx.ctx.fleet
         match = _VEHICLE_PATH.match(path)

@@ -15,7 +15,7 @@ from gcs.files.model import MissionFormat
 from gcs.mission_files import MAX_MISSION_FILE_BYTES
 from web import models
 from web.auth import now_utc
-from web.deps import Db, Operator, Viewer
+from web.deps import AppContext, Ctx, Db, Operator, Viewer
 from web.missions import MissionDocument, export_text, import_text
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
@@ -93,6 +93,14 @@ def _add_version(db: Session, mission_id: int, version: int, body: MissionIn, wh
     return row
 
 
+def check_size(ctx: AppContext, doc: MissionDocument) -> None:
+    """422 when ``doc`` holds more waypoints than the settings' ``max_mission_waypoints``."""
+    most = ctx.settings.max_mission_waypoints
+    if len(doc.waypoints) > most:
+        raise HTTPException(422, f"document.waypoints: {len(doc.waypoints)} waypoints, over the limit of {most} "
+                                 "(max_mission_waypoints)")  # fmt: skip
+
+
 def _create(db: Session, body: MissionIn, who: str) -> models.MissionVersion:
     mission = models.Mission(name=body.name, created_at=now_utc(), deleted=False)
     db.add(mission)
@@ -115,7 +123,8 @@ def list_missions(db: Db, _who: Viewer) -> list[MissionSummary]:
 
 
 @router.post("", status_code=201)
-def create_mission(body: MissionIn, db: Db, who: Operator) -> MissionOut:
+def create_mission(body: MissionIn, ctx: Ctx, db: Db, who: Operator) -> MissionOut:
+    check_size(ctx, body.document)
     return _out(_create(db, body, who.username))
 
 
@@ -126,10 +135,11 @@ def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId, version: int
 
 @router.put("/{mission_id}", responses={404: {}, 409: {"description": "base_version is not the latest"}})
 def save_mission(
-    body: MissionIn, db: Db, who: Operator, mission_id: int = MissionId,
+    body: MissionIn, ctx: Ctx, db: Db, who: Operator, mission_id: int = MissionId,
     base_version: int | None = Query(None, ge=1, le=MAX_ID, description="refuse (409) unless this is the latest"),
 ) -> MissionOut:
     """Save a new version (the earlier ones stay). ``base_version``: refuse if someone saved since (409)."""
+    check_size(ctx, body.document)
     latest = latest_version(db, mission_id)
     if base_version is not None and base_version != latest.version:
         raise HTTPException(409, f"base_version: mission {mission_id} is at version {latest.version} now, not "
@@ -159,7 +169,7 @@ def list_versions(db: Db, _who: Viewer, mission_id: int = MissionId) -> list[Ver
 
 
 @router.post("/import", status_code=201, responses={413: {}, 422: {"description": "the file's line and field"}})
-def import_mission(file: UploadFile, db: Db, who: Operator,
+def import_mission(file: UploadFile, ctx: Ctx, db: Db, who: Operator,
                    name: str | None = Query(None, min_length=1, max_length=200)) -> MissionOut:
     """A QGC WPL 110 (.waypoints/.txt) or QGroundControl .plan file becomes a new mission; ``warnings`` name any
     item the editor does not keep."""
@@ -174,6 +184,7 @@ def import_mission(file: UploadFile, db: Db, who: Operator,
     doc, warnings = import_text(text, source)
     if not doc.waypoints:
         raise HTTPException(422, f"file: {source}: no waypoint the editor can keep; {'; '.join(warnings)}")
+    check_size(ctx, doc)
     title = (name or source.rsplit("/", 1)[-1].rsplit(".", 1)[0] or "imported")[:200]
     body = MissionIn(name=title, document=doc, note=f"imported from {source}")
     return _out(_create(db, body, who.username), warnings)
