@@ -65,8 +65,6 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--host {settings.host}: refusing to listen beyond loopback without a password: set "
                          "admin_password in the config (or USV_SHORE_ADMIN_PASSWORD), or create the admin on "
                          "127.0.0.1 first")  # fmt: skip
-    import uvicorn
-
     from gcs.errors import LinkError
     from web.app import create_app, open_fleet
 
@@ -77,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     except (DatabaseError, LinkError, OSError) as exc:
         print(f"usv-shore: {exc}", file=sys.stderr)
         return 1
-    uvicorn.run(create_app(settings, fleet), host=settings.host, port=settings.port, log_level="warning",
-                ws="websockets-sansio")
+    from web.server import serve
+
+    serve(create_app(settings, fleet), settings)
     return 0
 
 

@@ -55,6 +55,11 @@ class Settings(BaseSettings):
                                         description="body limit of a mission saved as JSON (POST/PUT /api/missions)")
     max_import_bytes: int = Field(10_500_000, ge=1024, le=100_000_000,
                                   description="body limit of a mission file import (multipart: the file, framing)")
+    max_connections: int = Field(512, ge=16, le=100_000, description="HTTP and WebSocket connections open at once")
+    header_timeout_s: float = Field(10.0, gt=0, le=300.0,
+                                    description="a connection must send a whole request head this soon, else closed")
+    keep_alive_s: int = Field(5, ge=1, le=300, description="an idle connection between requests is closed after")
+    max_header_bytes: int = Field(16 * 1024, ge=4096, le=1_000_000, description="the longest request head")
 
     @field_validator("vehicles")
     @classmethod

@@ -41,7 +41,9 @@ class ShoreProcess(ChildProcess):
 
 @contextlib.contextmanager
 def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, password: str | None = ADMIN_PASSWORD,
-                extra: list[str] | None = None, ready_timeout_s: float = 60.0) -> Iterator[ShoreProcess]:  # fmt: skip
+                extra: list[str] | None = None, ready_timeout_s: float = 60.0,
+                fd_limit: tuple[int, int] | None = None) -> Iterator[ShoreProcess]:  # fmt: skip
+    """``fd_limit``: (soft, hard) RLIMIT_NOFILE for the app, as ``ulimit -n`` would set."""
     port = port or free_tcp_port()
     command = [sys.executable, "-m", "web", "--port", str(port), "--db", str(db)]
     for url in vehicles:
@@ -52,8 +54,15 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
     env["USV_SHORE_STOP_PORT"] = str(free_tcp_port())  # the stop's own listener, on a port of its own
     if password is not None:
         env["USV_SHORE_ADMIN_PASSWORD"] = password
+
+    def limit_fds() -> None:
+        if fd_limit is not None:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_NOFILE, fd_limit)
+
     process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, bufsize=1, env=env)  # fmt: skip
+                               text=True, bufsize=1, env=env, preexec_fn=limit_fds if fd_limit else None)  # fmt: skip
     shore = ShoreProcess(process, f"http://127.0.0.1:{port}")
     shore.stop_url = f"http://127.0.0.1:{env['USV_SHORE_STOP_PORT']}"
 
