@@ -7,7 +7,8 @@
 * API tokens (``Authorization: Bearer ...``) for scripts: also stored as SHA-256 only, shown once when made; they
   need no CSRF token (a browser never sends them by itself).
 * Roles: ``viewer`` watches; ``operator`` also commands vehicles and edits missions; ``admin`` also manages users.
-* Logins are limited per user name and per client address (``login_attempts_per_minute`` failures, then 429).
+* Logins are limited per (user name, client address), with back-off, and per address (``LoginLimiter``); at most
+  ``ARGON2_CONCURRENCY`` password checks (64 MiB each) run at once.
 * First admin: ``admin_user`` / ``admin_password`` from the settings, or, when neither is set and there is no user
   yet, a first-run token printed once on the console, exchanged at ``POST /api/auth/setup`` for the admin account.
 """
@@ -34,6 +35,9 @@ _RANK = {role: rank for rank, role in enumerate(ROLES)}
 SESSION_COOKIE = "usv_session"
 CSRF_HEADER = "X-CSRF-Token"
 _hasher = PasswordHasher()
+#: password checks (argon2id: 64 MiB and tens of ms each) running at once; more wait their turn
+ARGON2_CONCURRENCY = 2
+_argon2_slots = threading.BoundedSemaphore(ARGON2_CONCURRENCY)
 
 
 def now_utc() -> datetime:
@@ -45,12 +49,14 @@ def digest(token: str) -> str:
 
 
 def hash_password(password: str) -> str:
-    return _hasher.hash(password)
+    with _argon2_slots:
+        return _hasher.hash(password)
 
 
 def check_password(password_hash: str, password: str) -> bool:
     try:
-        return _hasher.verify(password_hash, password)
+        with _argon2_slots:
+            return _hasher.verify(password_hash, password)
     except (VerificationError, InvalidHashError):
         return False
 
@@ -87,7 +93,7 @@ def user_count(db: DbSession) -> int:
 def authenticate(db: DbSession, username: str, password: str) -> models.User | None:
     user = db.scalar(select(models.User).where(models.User.username == username))
     if user is None:
-        _hasher.hash(password)  # same work as a real check: no timing hint that the name does not exist
+        hash_password(password)  # same work as a real check: no timing hint that the name does not exist
         return None
     if user.disabled or not check_password(user.password_hash, password):
         return None
@@ -138,39 +144,74 @@ def token_principal(db: DbSession, token: str) -> Principal | None:
 
 
 class LoginLimiter:
-    """At most ``per_minute`` failed logins per key (user name, client address) in any 60 s window."""
+    """Failed logins limited per (user name, client address), with back-off, and per address over all names.
+
+    ``attempt`` records the attempt *before* the password is checked, under one lock, so concurrent attempts cannot
+    all pass the check: at most ``per_minute`` per (user, address) and ``4 * per_minute`` per address in any 60 s
+    window. A (user, address) that reaches its limit is locked out for 60 s, doubled at each lockout in a row (at
+    most ``MAX_LOCKOUT_S``); a success clears it. Wrong passwords from one address never lock the user out from
+    another address.
+    """
+
+    WINDOW_S = 60.0
+    MAX_LOCKOUT_S = 900.0
+    MAX_KEYS = 100_000
 
     def __init__(self, per_minute: int, clock=time.monotonic) -> None:
         self.per_minute = per_minute
         self._clock = clock
-        self._failures: dict[str, deque[float]] = {}
+        self._attempts: dict[str, deque[float]] = {}
+        self._locked_until: dict[str, float] = {}
+        self._lockouts: dict[str, int] = {}  # lockouts in a row, for the back-off
         self._lock = threading.Lock()
 
-    def retry_after_s(self, *keys: str) -> float:
-        """0 when a login may be tried now, else seconds until one may."""
-        now = self._clock()
-        wait = 0.0
-        with self._lock:
-            for key in keys:
-                window = self._failures.get(key)
-                if window is None:
-                    continue
-                while window and window[0] <= now - 60.0:
-                    window.popleft()
-                if len(window) >= self.per_minute:
-                    wait = max(wait, window[0] + 60.0 - now)
-        return wait
-
-    def failed(self, *keys: str) -> None:
+    def attempt(self, username: str, address: str) -> float:
+        """0 and the attempt is recorded (as failed until ``succeeded``), or the seconds to wait before another."""
+        pair, per_address = f"{address} {username}", address
         now = self._clock()
         with self._lock:
-            for key in keys:
-                self._failures.setdefault(key, deque()).append(now)
+            if len(self._attempts) > self.MAX_KEYS:
+                self._forget_old(now)
+            wait = self._locked_until.get(pair, 0.0) - now
+            for key, most in ((pair, self.per_minute), (per_address, 4 * self.per_minute)):
+                window = self._window(key, now)
+                if len(window) >= most:
+                    wait = max(wait, window[0] + self.WINDOW_S - now)
+                    if key == pair and self._locked_until.get(pair, 0.0) <= now:
+                        strikes = self._lockouts.get(pair, 0)
+                        self._lockouts[pair] = strikes + 1
+                        lockout = min(self.WINDOW_S * 2**strikes, self.MAX_LOCKOUT_S)
+                        self._locked_until[pair] = now + lockout
+                        wait = max(wait, lockout)
+            if wait > 0:
+                return wait
+            self._attempts.setdefault(pair, deque()).append(now)
+            self._attempts.setdefault(per_address, deque()).append(now)
+            return 0.0
 
-    def succeeded(self, *keys: str) -> None:
+    def succeeded(self, username: str, address: str) -> None:
+        """The recorded attempt was right: the (user, address) starts afresh; the address's count loses it."""
+        pair = f"{address} {username}"
         with self._lock:
-            for key in keys:
-                self._failures.pop(key, None)
+            self._attempts.pop(pair, None)
+            self._locked_until.pop(pair, None)
+            self._lockouts.pop(pair, None)
+            window = self._attempts.get(address)
+            if window:
+                window.pop()
+
+    def _window(self, key: str, now: float) -> deque[float]:
+        window = self._attempts.setdefault(key, deque())
+        while window and window[0] <= now - self.WINDOW_S:
+            window.popleft()
+        return window
+
+    def _forget_old(self, now: float) -> None:
+        for key in [k for k, w in self._attempts.items() if not w or w[-1] <= now - self.WINDOW_S]:
+            if self._locked_until.get(key, 0.0) <= now:
+                self._attempts.pop(key, None)
+                self._locked_until.pop(key, None)
+                self._lockouts.pop(key, None)
 
 
 class PrincipalCache:

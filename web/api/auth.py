@@ -64,7 +64,7 @@ class TokenOut(BaseModel):
 
 
 def _client(request: Request) -> str:
-    return f"ip:{request.client.host if request.client else 'unknown'}"
+    return request.client.host if request.client else "unknown"
 
 
 def _open_session(ctx, db, user: models.User, response: Response) -> Me:
@@ -76,16 +76,15 @@ def _open_session(ctx, db, user: models.User, response: Response) -> Me:
 
 @router.post("/login", responses={401: {"description": "wrong user name or password"}, 429: {}})
 def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
-    keys = (f"user:{body.username}", _client(request))
-    wait = ctx.limiter.retry_after_s(*keys)
+    address = _client(request)
+    wait = ctx.limiter.attempt(body.username, address)  # recorded before the password is checked
     if wait > 0:
-        raise HTTPException(429, f"too many failed logins: try again in {wait:.0f} s",
+        raise HTTPException(429, f"too many failed logins from {address}: try again in {wait:.0f} s",
                             headers={"Retry-After": str(int(wait) + 1)})  # fmt: skip
     user = auth.authenticate(db, body.username, body.password)
     if user is None:
-        ctx.limiter.failed(*keys)
         raise HTTPException(401, "username or password: wrong (or the account is disabled)")
-    ctx.limiter.succeeded(f"user:{body.username}")
+    ctx.limiter.succeeded(body.username, address)
     return _open_session(ctx, db, user, response)
 
 
