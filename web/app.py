@@ -21,6 +21,7 @@ from web.command_log import CommandRecorder
 from web.db import open_database, transaction
 from web.deps import AppContext
 from web.fleet import BoatEntry, Fleet
+from web.headers import SecurityHeaders
 from web.limits import BodyLimit, body_limit_for
 from web.live import LiveHub
 from web.settings import Settings
@@ -97,6 +98,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                   description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
+    app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
     for module in (auth_api, missions, vehicles, commands, live):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")

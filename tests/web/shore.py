@@ -92,9 +92,12 @@ def login(base_url: str, username: str = "admin", password: str = ADMIN_PASSWORD
 
 
 @contextlib.contextmanager
-def chromium(count: int = 1) -> Iterator:
+def chromium(count: int = 1, *, bypass_csp: bool = True) -> Iterator:
     """Playwright Chromium (Debian's, never downloaded), each with a fresh profile: yields one browser context, or a
-    list of ``count`` of them (separate browsers: separate cookies, separate WebSockets)."""
+    list of ``count`` of them (separate browsers: separate cookies, separate WebSockets).
+
+    ``bypass_csp``: Playwright's ``wait_for_function`` compiles its predicate with eval, which the page's
+    Content-Security-Policy forbids; the test of the policy itself (``test_limits``) runs with it in force."""
     from playwright.sync_api import sync_playwright
 
     with contextlib.ExitStack() as stack:
@@ -104,7 +107,7 @@ def chromium(count: int = 1) -> Iterator:
             profile = stack.enter_context(tempfile.TemporaryDirectory(prefix="usv-chromium-"))
             context = pw.chromium.launch_persistent_context(
                 profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
-                viewport={"width": 1400, "height": 900},
+                viewport={"width": 1400, "height": 900}, bypass_csp=bypass_csp,
             )  # fmt: skip
             stack.callback(context.close)
             contexts.append(context)

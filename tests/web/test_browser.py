@@ -244,3 +244,22 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
             assert not errors, errors
         finally:
             peer.close()
+
+
+def test_the_page_works_under_its_content_security_policy(tmp_path: Path):
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+            chromium(bypass_csp=False) as browser:  # fmt: skip
+        page = browser.new_page()
+        page.add_init_script("window.__violations = []; document.addEventListener('securitypolicyviolation', "
+                             "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")
+        page.goto(shore.url)
+        page.fill("#login-user", "admin")
+        page.fill("#login-pass", ADMIN_PASSWORD)
+        page.click("#login-form button[type=submit]")
+        wait_for(lambda: page.evaluate("!!(window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null)"),
+                 60.0, "live state over the WebSocket")  # fmt: skip
+        page.click("#estop")
+        wait_for(lambda: "ACK" in page.inner_text("#estop-status"), 30.0, "the stop's answer on the page")
+        assert page.evaluate("window.__violations") == []

@@ -69,6 +69,7 @@ def test_a_declared_50_mb_body_is_refused_before_it_is_read(shore):
     assert _status(answer) == 413, answer
     assert b"connection: close" in answer.lower()
     assert b"limit of 2000000 bytes" in answer
+    assert b"frame-ancestors 'none'" in answer and b"x-frame-options: DENY" in answer  # on the 413 too
     with socket.create_connection(_address(shore.url), timeout=20) as sock:
         sock.sendall(b"POST /api/missions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
                      b"Content-Length: 50000000\r\n\r\n")  # fmt: skip
@@ -174,3 +175,17 @@ def test_stop_listener_refuses_a_long_body_and_never_reads_its_tail_as_a_request
                      b"%x\r\n%s\r\n0\r\n\r\n" % (len(smuggled), smuggled))  # fmt: skip
         answer = _read_answer(sock)
     assert _status(answer) == 400 and answer.count(b"HTTP/1.1 ") == 1, answer
+
+
+def test_every_answer_carries_the_security_headers(shore):
+    answers = [httpx.get(f"{shore.url}{path}", timeout=10) for path in ("/", "/static/app.js", "/api/auth/status",
+                                                                          "/api/nowhere", "/api/auth/me")]
+    assert [r.status_code for r in answers] == [200, 200, 200, 404, 401]
+    for r in answers:
+        csp = r.headers["content-security-policy"]
+        assert "frame-ancestors 'none'" in csp and "script-src 'self';" in csp
+        assert "unsafe-inline" not in csp.split("script-src", 1)[1].split(";", 1)[0]
+        assert f"http://127.0.0.1:{shore.stop_url.rsplit(':', 1)[1]}" in csp  # the page may call its stop listener
+        assert r.headers["x-frame-options"] == "DENY"
+        assert r.headers["x-content-type-options"] == "nosniff"
+        assert r.headers["referrer-policy"] == "no-referrer"
