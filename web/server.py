@@ -52,7 +52,7 @@ class BoundedH11Protocol(H11Protocol):
     max_connections = 512
     header_timeout_s = 10.0
 
-    def connection_made(self, transport: Any) -> None:  # type: ignore[override]
+    def connection_made(self, transport: Any) -> None:
         super().connection_made(transport)
         if len(self.connections) > self.max_connections:
             transport.abort()  # over the budget: its descriptor is freed at once
