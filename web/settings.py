@@ -45,7 +45,8 @@ class Settings(BaseSettings):
     companion_lost_after_s: float = Field(3.0, gt=0, le=60.0)
     tile_url: str | None = Field(None, description="map tiles, e.g. /tiles/{z}/{x}/{y}.png or an http URL")
     tiles_dir: Path | None = Field(None, description="local XYZ tile directory served at /tiles")
-    max_mission_waypoints: int = Field(2000, ge=1, le=65000)
+    max_mission_waypoints: int = Field(2000, ge=1, le=32000, description="waypoints a saved mission may hold (the "
+                                       "vehicle gets up to 2n + 1 items: home and a speed change per leg)")
     # the sanity checks before an upload (web.mission_checks): over a limit the upload is refused, nothing is sent
     max_distance_from_vehicle_m: float = Field(5000.0, gt=0, le=2.1e7,
                                                description="the boat to the mission's first waypoint, at most")
@@ -54,6 +55,18 @@ class Settings(BaseSettings):
     min_speed_m_s: float = Field(0.2, gt=0, le=50.0, description="the slowest leg speed a mission may set")
     max_speed_m_s: float = Field(10.0, gt=0, le=50.0, description="the fastest leg speed a mission may set")
     secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
+    # request and connection limits (web.limits, web.__main__): nothing a client sends may hold up the app or the stop
+    max_body_bytes: int = Field(64 * 1024, ge=1024, le=10_000_000,
+                                description="request body limit of every route not named below (logins, commands)")
+    max_mission_body_bytes: int = Field(2_000_000, ge=1024, le=100_000_000,
+                                        description="body limit of a mission saved as JSON (POST/PUT /api/missions)")
+    max_import_bytes: int = Field(10_500_000, ge=1024, le=100_000_000,
+                                  description="body limit of a mission file import (multipart: the file, framing)")
+    max_connections: int = Field(512, ge=16, le=100_000, description="HTTP and WebSocket connections open at once")
+    header_timeout_s: float = Field(10.0, gt=0, le=300.0,
+                                    description="a connection must send a whole request head this soon, else closed")
+    keep_alive_s: int = Field(5, ge=1, le=300, description="an idle connection between requests is closed after")
+    max_header_bytes: int = Field(16 * 1024, ge=4096, le=1_000_000, description="the longest request head")
 
     @field_validator("vehicles")
     @classmethod
