@@ -25,6 +25,8 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.process import free_udp_port
+
 M = mavlink
 REPO = Path(__file__).resolve().parent.parent
 SIM_SECONDS = 300.0
@@ -81,12 +83,6 @@ class Client:
             self.counts.update(m.get_type() for m in msgs)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @dataclass(frozen=True)
 class Row:
     achieved_speedup: float
@@ -99,7 +95,7 @@ class Row:
 def run(speedup: float, max_stream_hz: float = 50.0, companion_hz: float | None = None) -> Row:
     """One run; with ``companion_hz`` the companion asks ATTITUDE and GLOBAL_POSITION_INT at that simulated rate
     by SET_MESSAGE_INTERVAL (the next issue's MPC runs on every fresh sample)."""
-    ports = [_free_port(), _free_port()]
+    ports = [free_udp_port(), free_udp_port()]
     with tempfile.TemporaryDirectory() as state:
         cmd = [sys.executable, "-m", "sim", "--speedup", f"{speedup:g}", "--stop-after", f"{SIM_SECONDS:g}",
                "--max-stream-hz", f"{max_stream_hz:g}", "--params", str(Path(state) / "params.json")]  # fmt: skip

@@ -18,12 +18,30 @@ from pathlib import Path
 
 from usvcore.child_process import ChildProcess
 
+_handed_out: set[int] = set()  # ports this process was given: never the same one twice, whatever the protocol
+
+
+def _free_port(kind: socket.SocketKind) -> int:
+    """A port on 127.0.0.1 the kernel says is free now and this process has not been given before (the kernel may
+    hand a just-released port out again; two parts of one test must never get the same one)."""
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, kind) as s:
+            s.bind(("127.0.0.1", 0))
+            port: int = s.getsockname()[1]
+        if port not in _handed_out:
+            _handed_out.add(port)
+            return port
+    raise OSError("no free loopback port found in 100 tries")
+
 
 def free_udp_port() -> int:
     """A UDP port on 127.0.0.1 that nothing is bound to right now (for a ``udpin:127.0.0.1:PORT`` link)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return _free_port(socket.SOCK_DGRAM)
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now (for a server a test starts)."""
+    return _free_port(socket.SOCK_STREAM)
 
 
 def wait_until(predicate: Callable[[], bool], timeout_s: float, interval_s: float = 0.05) -> bool:

@@ -150,6 +150,7 @@ class ShoreSettings:
     enabled: bool = flag(True, "start the shore app")
     host: str = custom(_text("host"), "address the app listens on", default="127.0.0.1")
     port: int = integer(8000, 1, 65535, "HTTP port")
+    stop_port: int = integer(8001, 1, 65535, "the emergency stop's own listener (a port of its own)")
     config: str = _path("", "shore app settings file; '' = defaults")
     db: str = _path("", "SQLite file; '' = STATE_DIR/shore.db")
 
@@ -171,6 +172,9 @@ class DeployConfig:
             if self.vehicle.system_id != 1:
                 raise ConfigError(f"vehicle.system_id = {self.vehicle.system_id}: the simulator is system 1 "
                                   "(sim.enabled = true)")  # fmt: skip
+        if self.shore.stop_port == self.shore.port:
+            raise ConfigError(f"shore.stop_port = shore.port = {self.shore.port}: the stop listener needs a port of "
+                              "its own")  # fmt: skip
         gcs_id = self.sim.params.get("SYSID_MYGCS")
         if self.sim.enabled and gcs_id is not None and gcs_id != self.vehicle.gcs_system_id:
             raise ConfigError(f"sim.params.SYSID_MYGCS = {gcs_id!r} differs from vehicle.gcs_system_id = "

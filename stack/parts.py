@@ -149,6 +149,7 @@ def companion_spec(config: DeployConfig) -> PartSpec:
 def shore_spec(config: DeployConfig) -> PartSpec:
     s = config.shore
     argv = ["-m", "web", "--vehicle", config.vehicle.shore, "--host", s.host, "--port", str(s.port),
+            "--stop-port", str(s.stop_port),
             "--db", str(config.shore_db)]  # fmt: skip
     if s.config:
         argv += ["--config", s.config]

@@ -3,11 +3,10 @@
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 # The simulator as a real process lives in the library (examples and benchmarks use it too).
-from sim.process import READY_PREFIX, SimProcess, SimStartError, free_udp_port, start_sim, wait_until
+from sim.process import READY_PREFIX, SimProcess, SimStartError, free_tcp_port, free_udp_port, start_sim, wait_until
 
 __all__ = [
     "READY_PREFIX", "REPO_ROOT", "SimProcess", "SimStartError", "free_tcp_port", "free_udp_port", "start_sim",
@@ -16,8 +15,3 @@ __all__ = [
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]

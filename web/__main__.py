@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "(repeatable; boats are told apart by system id)")  # fmt: skip
     parser.add_argument("--host", help="address to listen on (default 127.0.0.1; any other needs a password set)")
     parser.add_argument("--port", type=int, help="TCP port (default 8000)")
+    parser.add_argument("--stop-port", type=int, help="the emergency stop's own TCP port (default: --port + 1)")
     parser.add_argument("--db", type=Path, help="SQLite database file (default usv-shore.sqlite3)")
     parser.add_argument("--config", type=Path, help="TOML settings file (keys as in web/settings.py)")
     return parser
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port, db=args.db)
+        settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port,
+                                 stop_port=args.stop_port, db=args.db)
     except SettingsError as exc:
         parser.error(str(exc))
     from web.db import DatabaseError, open_database

@@ -17,7 +17,6 @@ import json
 import os
 import secrets
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -25,16 +24,11 @@ import time
 from pathlib import Path
 
 from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
+from sim.process import free_tcp_port
 
 RAY = str(Path(sys.executable).with_name("ray"))
 START_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 40.0  # a node drains for up to 30 s after SIGTERM
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def machine_env(home: Path, **token: str) -> dict[str, str]:

@@ -24,6 +24,7 @@ def free_ports_overrides(state_dir: Path) -> list[str]:
         f"vehicle.shore=udpout:127.0.0.1:{free_udp_port()}",
         f"vehicle.companion=udpout:127.0.0.1:{free_udp_port()}",
         f"shore.port={free_tcp_port()}",
+        f"shore.stop_port={free_tcp_port()}",  # picked, never derived from shore.port
     ]
 
 

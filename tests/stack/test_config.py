@@ -58,6 +58,7 @@ def test_sim_settings_and_params_reach_the_simulator(tmp_path):
         ("shore.port=0", "shore.port = 0 is out of range: allowed [1, 65535]"),
         ("shore.port=abc", "shore.port = 'abc' must be an integer"),
         ("shore.prt=1", "unknown key 'shore.prt' (did you mean 'port'?); allowed keys in shore: config, db, enabled"),
+        ("shore.stop_port=8000", "shore.stop_port = shore.port = 8000: the stop listener needs a port of its own"),
         ("companion.backend=rudder", "companion.backend = 'rudder' is not one of 'yaw-rate', 'steering'"),
         ("vehicle.shore=udp:nowhere", "vehicle.shore = 'udp:nowhere' is not a connection"),
         ("vehicle.shore=udpout:127.0.0.1:70000", "port 70000 is not in 1..65535"),

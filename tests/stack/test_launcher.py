@@ -107,7 +107,7 @@ def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_co
         assert all(process_gone(pid) for pid in pids.values())
         ports = dict(item.split("=", 1) for item in overrides)
         assert udp_port_free(ports["vehicle.shore"]) and udp_port_free(ports["vehicle.companion"])
-        assert tcp_port_free(int(ports["shore.port"]))
+        assert tcp_port_free(int(ports["shore.port"])) and tcp_port_free(int(ports["shore.stop_port"]))
     finally:
         launcher.close()
 
@@ -123,7 +123,7 @@ def test_boat_and_shore_sides_started_apart_against_a_flight_controller(tmp_path
                                                           f"vehicle.companion=udpout:127.0.0.1:{fc_companion}"]))
         shore_side = Launcher("shore", "--config", rover, *sets([
             f"stack.state_dir={tmp_path / 'shore'}", f"vehicle.shore=udpout:127.0.0.1:{fc_shore}",
-            "shore.host=127.0.0.1", f"shore.port={port}"]))  # fmt: skip
+            "shore.host=127.0.0.1", f"shore.port={port}", f"shore.stop_port={free_tcp_port()}"]))  # fmt: skip
         try:
             assert boat.wait_for("Ctrl-C stops everything", 120.0), boat.output
             assert shore_side.wait_for("Ctrl-C stops everything", 120.0), shore_side.output

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -14,7 +13,7 @@ from pathlib import Path
 
 import httpx
 
-from sim.process import wait_until
+from sim.process import free_tcp_port, wait_until
 from usvcore.child_process import ChildProcess
 
 CHROMIUM = "/usr/bin/chromium"
@@ -22,12 +21,6 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
 ADMIN_PASSWORD = "shore-test-password"
 SCREENSHOTS = Path(__file__).resolve().parents[2] / "out" / "screenshots"
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class ShoreProcess(ChildProcess):
