@@ -57,6 +57,7 @@ nav:
       - Upload a mission from the command line: guide/upload.md
       - Identify a boat: guide/identify.md
       - Point it at a real ArduPilot boat: guide/ardupilot.md
+      - Installs, the lock and version checks: guide/dependencies.md
   - API reference:
       - usvcore: api/usvcore.md
       - autopilot: api/autopilot.md
