@@ -4,6 +4,7 @@ status 0 only on success, one-line reasons on stderr."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -46,7 +47,10 @@ def failed(result: subprocess.CompletedProcess, command: str) -> str:
 
 def test_status_prints_one_line_of_state(url):
     out = ok(gcs("--connect", url, "status"))
-    assert out.startswith("sys 1 connected HOLD disarmed 45.7745")
+    # the boat drifts in HOLD in the simulator's default current and wind: its position is near home, not at it
+    line = re.match(r"sys 1 connected HOLD disarmed (-?\d+\.\d{7}),(-?\d+\.\d{7}) ", out)
+    assert line, out
+    assert float(line[1]) == pytest.approx(45.7745, abs=5e-4) and float(line[2]) == pytest.approx(126.678, abs=5e-4)
     assert "gps 3D_FIX" in out
 
 

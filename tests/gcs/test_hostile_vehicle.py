@@ -22,8 +22,9 @@ from tests.harness import REPO_ROOT, free_udp_port
 
 pytestmark = pytest.mark.timeout(180)
 SHARED = REPO_ROOT / "tests" / "fixtures" / "missions"
-#: process start-up (imports) and scheduling on a loaded machine, on top of each command's own bound
-SLACK_S = 30.0
+#: process start-up (imports) and scheduling on a loaded machine, on top of each command's own bound: the 14
+#: commands start at once, so on two busy cores the last one may get its first CPU second late
+SLACK_S = 90.0
 
 
 @dataclass
