@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.commands import CommandSender
-from gcs.errors import CommandDenied, GcsError
+from gcs.errors import CommandDenied
 from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
 from gcs.vehicle import Vehicle
@@ -174,8 +174,8 @@ def _run_logged(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str,
         started = time.monotonic()
         try:
             result = step.call()
-        except (GcsError, ValueError) as exc:
-            recorder.end(row, False, str(exc), (time.monotonic() - started) * 1000.0)
+        except Exception as exc:  # a refusal, or a bug: either way a sequence that armed the boat is undone
+            recorder.end(row, False, str(exc) or type(exc).__name__, (time.monotonic() - started) * 1000.0)
             if plan.rollback is None:
                 raise
             undone = _undo(recorder, who, boat, name, plan.rollback, number - 1)
@@ -198,8 +198,8 @@ def _undo(recorder: CommandRecorder, who: str, boat: BoatEntry, name: str, rollb
         started = time.monotonic()
         try:
             answer = _answer(step.call())
-        except (GcsError, ValueError) as exc:
-            recorder.end(row, False, str(exc), (time.monotonic() - started) * 1000.0)
+        except Exception as exc:  # go on with the next undo step whatever this one raised
+            recorder.end(row, False, str(exc) or type(exc).__name__, (time.monotonic() - started) * 1000.0)
             failures.append(f"{step.label}: {exc}")
             continue
         recorder.end(row, True, answer, (time.monotonic() - started) * 1000.0)
