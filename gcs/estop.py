@@ -9,7 +9,10 @@ never delays it, and it needs nothing from the companion.
 An ACK alone is not trusted: MAVLink commands carry no transaction id, so a COMMAND_ACK for another
 COMPONENT_ARM_DISARM in flight (an ``arm()`` sent a moment before) looks the same. After the ACK the stop
 therefore waits (``confirm_timeout_s``) for the flight controller's own HEARTBEAT to show it disarmed, and sends
-the forced disarm again for every HEARTBEAT that still shows it armed.
+the forced disarm again for every HEARTBEAT that still shows it armed. It does not wait for the 1 Hz one: right
+after the ACK it asks for a HEARTBEAT now (MAV_CMD_REQUEST_MESSAGE, param1 0; ArduPilot and the simulator answer
+it), again every ``request_interval_s`` while none comes; a flight controller that ignores it is confirmed by its
+next periodic HEARTBEAT, as before.
 
 The result says what was acknowledged and confirmed; it does not raise, because a partial stop (disarmed, HOLD
 refused) is still information the operator needs.
@@ -18,6 +21,7 @@ refused) is still information the operator needs.
 from __future__ import annotations
 
 import math
+import queue
 import time
 from dataclasses import dataclass
 
@@ -49,6 +53,10 @@ class EstopReport:
     #: True: a HEARTBEAT after the ACK shows the vehicle disarmed; False: its HEARTBEATs kept showing it armed;
     #: None: not asked for (confirm_timeout_s = 0), or no HEARTBEAT came in time
     disarm_confirmed: bool | None = None
+    #: the disarm's ACK -> the HEARTBEAT that showed it disarmed (None when none did)
+    confirm_latency_s: float | None = None
+    #: MAV_CMD_REQUEST_MESSAGE (HEARTBEAT) sent to confirm; 0 when no confirmation was asked for
+    heartbeat_requests: int = 0
 
     @property
     def ok(self) -> bool:
@@ -63,8 +71,9 @@ class EstopReport:
         def part(p: StopPart) -> str:
             return f"{p.command}: {'acknowledged' if p.accepted else p.answer} ({p.attempts} sent)"
 
+        after = "" if self.confirm_latency_s is None else f" {self.confirm_latency_s * 1000:.0f} ms after the ACK"
         confirmed = {
-            True: "; HEARTBEAT shows disarmed",
+            True: f"; HEARTBEAT shows disarmed{after}",
             False: "; but the vehicle's HEARTBEAT still shows it ARMED",
             None: "",
         }[self.disarm_confirmed]
@@ -83,15 +92,20 @@ class EmergencyStop:
         retry_interval_s: float = 0.1,
         timeout_s: float = 3.0,
         confirm_timeout_s: float = 2.5,
+        request_interval_s: float = 0.25,
     ) -> None:
-        """``confirm_timeout_s``: how long after the ACK to wait for a HEARTBEAT showing disarmed (HEARTBEAT is
-        1 Hz, so more than a second; 0 = trust the ACK alone)."""
+        """``confirm_timeout_s``: how long after the ACK to wait for a HEARTBEAT showing disarmed (more than a
+        second, so the periodic 1 Hz HEARTBEAT still confirms when the request goes unanswered; 0 = trust the ACK
+        alone). ``request_interval_s``: how long to wait for the requested HEARTBEAT before asking again."""
         if not (retry_interval_s > 0 and math.isfinite(retry_interval_s)):
             raise ValueError(f"retry_interval_s must be a positive number, got {retry_interval_s}")
         if not timeout_s >= retry_interval_s:
             raise ValueError(f"timeout_s must be >= retry_interval_s ({retry_interval_s}), got {timeout_s}")
         if not (confirm_timeout_s >= 0 and math.isfinite(confirm_timeout_s)):
             raise ValueError(f"confirm_timeout_s must be a number >= 0, got {confirm_timeout_s}")
+        if not (request_interval_s > 0 and math.isfinite(request_interval_s)):
+            raise ValueError(f"request_interval_s must be a positive number, got {request_interval_s}")
+        self._request_interval_s = request_interval_s
         self._conn = conn
         self._target_system = target_system
         self._confirm_timeout_s = confirm_timeout_s
@@ -114,28 +128,63 @@ class EmergencyStop:
             ],
             timeouts=self._timeouts,
         )
-        confirmed = None
+        confirm = _Confirmation()
         if disarm.result is not None and self._confirm_timeout_s > 0:
-            confirmed = self._confirm_disarmed(time.monotonic() + self._confirm_timeout_s)
+            confirm = self._confirm_disarmed(time.monotonic() + self._confirm_timeout_s)
         return EstopReport(
-            _part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start, disarm_confirmed=confirmed
-        )
+            _part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start,
+            disarm_confirmed=confirm.confirmed, confirm_latency_s=confirm.latency_s, heartbeat_requests=confirm.requests,
+        )  # fmt: skip
 
-    def _confirm_disarmed(self, deadline: float) -> bool | None:
-        """Wait for the flight controller's HEARTBEAT to show it disarmed; insist on each one that shows it armed."""
-        confirmed = None
-        while (left := deadline - time.monotonic()) > 0:
-            beat = self._conn.wait_for(self._from_flight_controller, left, {"HEARTBEAT"})
-            if beat is None:
-                break
-            if not beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-                return True
-            confirmed = False  # armed after an ACK: that ACK may have been another command's
-            self._sender.run([FORCED_DISARM], timeouts=self._timeouts)
-        return confirmed
+    def _confirm_disarmed(self, deadline: float) -> _Confirmation:
+        """Ask for the flight controller's HEARTBEAT and wait for one showing it disarmed; insist (forced disarm
+        again) on each one that shows it armed."""
+        result = _Confirmation()
+        acked = time.monotonic()
+        beats: queue.SimpleQueue[Message] = queue.SimpleQueue()
+        unsubscribe = self._conn.subscribe(beats.put, {"HEARTBEAT"})  # before the request: its answer is not lost
+        try:
+            while (left := deadline - time.monotonic()) > 0:
+                self._conn.send(mavlink.MAVLink_command_long_message(
+                    self._target_system, self._sender.target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                    mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0,
+                ))  # fmt: skip  (its ACK is not awaited: the HEARTBEAT is the answer that matters)
+                result.requests += 1
+                beat = self._next_beat(beats, min(left, self._request_interval_s))
+                if beat is None:
+                    continue  # unanswered (lost, or a flight controller that ignores it): ask again
+                if not beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                    result.confirmed, result.latency_s = True, time.monotonic() - acked
+                    return result
+                result.confirmed = False  # armed after an ACK: that ACK may have been another command's
+                self._sender.run([FORCED_DISARM], timeouts=self._timeouts)
+        finally:
+            unsubscribe()
+        return result
 
-    def _from_flight_controller(self, msg: Message) -> bool:
-        return msg.get_srcSystem() == self._target_system and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+    def _next_beat(self, beats: queue.SimpleQueue[Message], timeout_s: float) -> Message | None:
+        """The next HEARTBEAT from the flight controller within ``timeout_s``, or None."""
+        until = time.monotonic() + timeout_s
+        while (left := until - time.monotonic()) > 0:
+            try:
+                beat = beats.get(timeout=left)
+            except queue.Empty:
+                return None
+            if is_flight_controller_heartbeat(beat, self._target_system):
+                return beat
+        return None
+
+
+@dataclass
+class _Confirmation:
+    confirmed: bool | None = None
+    latency_s: float | None = None
+    requests: int = 0
+
+
+def is_flight_controller_heartbeat(msg: Message, system_id: int) -> bool:
+    """A HEARTBEAT of vehicle ``system_id``'s flight controller (not its companion's or a gimbal's)."""
+    return msg.get_srcSystem() == system_id and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
 
 
 def _part(tx: CommandTransaction, label: str) -> StopPart:

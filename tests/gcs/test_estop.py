@@ -154,3 +154,34 @@ def test_estop_through_a_radio_losing_half_the_packets_is_still_acknowledged():
     assert all(r.complete for r in reports), [r.summary() for r in reports if not r.complete]
     # at 50 % loss each way, a round trip fails 3 times in 4: the retries did the work
     assert sum(r.disarm.attempts + r.hold.attempts for r in reports) > 2 * len(reports)
+
+
+def test_the_confirmation_comes_from_the_heartbeat_asked_for_not_the_periodic_one():
+    """A flight controller whose periodic HEARTBEAT is 30 s apart: only the one the stop asks for (REQUEST_MESSAGE,
+    param1 0) can confirm the disarm within the 2.5 s the stop waits."""
+
+    def vehicle(peer, msg) -> None:
+        if msg.get_type() != "COMMAND_LONG":
+            return
+        if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            peer.base_mode &= ~mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE and msg.param1 == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            peer.heartbeat()  # the answer first, then the ACK, as ArduPilot and the simulator do
+        _acks_everything(peer, msg)
+
+    port = free_udp_port()
+    with Connection(f"udpin:127.0.0.1:{port}") as conn:
+        peer = UdpPeer(port, system_id=1, on_message=vehicle, beat_s=30.0)
+        peer.base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        try:
+            peer.heartbeat()  # one HEARTBEAT so the link knows the vehicle; the next periodic one is 30 s away
+            conn.wait_vehicle(1, 5.0)
+            report = EmergencyStop(conn, 1)()
+            requests = [m for m in peer.of_type("COMMAND_LONG") if m.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
+        finally:
+            peer.close()
+    assert report.complete and report.disarm_confirmed is True, report.summary()
+    assert requests and all(m.param1 == mavlink.MAVLINK_MSG_ID_HEARTBEAT for m in requests)
+    assert report.heartbeat_requests == len(requests)
+    assert report.confirm_latency_s is not None and report.confirm_latency_s < 2.5
+    assert "ms after the ACK" in report.summary()
