@@ -133,7 +133,8 @@ class EmergencyStop:
             confirm = self._confirm_disarmed(time.monotonic() + self._confirm_timeout_s)
         return EstopReport(
             _part(disarm, "forced disarm"), _part(hold, "HOLD"), time.monotonic() - start,
-            disarm_confirmed=confirm.confirmed, confirm_latency_s=confirm.latency_s, heartbeat_requests=confirm.requests,
+            disarm_confirmed=confirm.confirmed, confirm_latency_s=confirm.latency_s,
+            heartbeat_requests=confirm.requests,
         )  # fmt: skip
 
     def _confirm_disarmed(self, deadline: float) -> _Confirmation:

@@ -1,7 +1,7 @@
 """The shore app (FastAPI): plan, upload, watch and stop boats from a browser. ``python -m web`` / ``usv-shore``.
 
 Modules: ``settings`` (one typed Settings: TOML + ``USV_SHORE_*`` + flags), ``app`` (``create_app``), ``deps``
-(dependency aliases: Db, Viewer/Operator/Admin, StopOperator), ``errors`` (gcs and other errors -> HTTP, once),
+(dependency aliases: Db, Viewer/Operator/Admin, StopAnyone), ``errors`` (gcs and other errors -> HTTP, once),
 ``api/`` (a router per resource: auth, missions, vehicles, commands, live), ``db`` + ``models`` + ``migrations/``
 (SQLite in WAL mode through SQLAlchemy 2, Alembic at start), ``auth`` (argon2, sessions, CSRF, rate limit, API
 tokens), ``missions`` (the editor's document <-> mission items and files, pure), ``fleet`` (links, boats, companion

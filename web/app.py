@@ -63,7 +63,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
             r = attempt.report
             ok = r is not None and r.ok
             latency = None if attempt.ack_latency_s is None else attempt.ack_latency_s * 1000.0
-            recorder_holder[0].record(attempt.username, attempt.system_id, "estop", "forced disarm + HOLD", ok,
+            detail = f"forced disarm + HOLD (press {attempt.press_id[:8]}, by a {attempt.role or 'user'})"
+            recorder_holder[0].record(attempt.username, attempt.system_id, "estop", detail, ok,
                                       attempt.to_dict()["summary"], latency)  # fmt: skip
 
         def new_boat(boat: BoatEntry) -> None:

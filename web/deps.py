@@ -23,6 +23,8 @@ from web.settings import Settings
 from web.threads import in_own_thread
 
 _SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+#: the role the emergency stop needs, in the app and in its own listener: the lowest, anyone signed in
+STOP_ROLE = "viewer"
 
 
 @dataclass
@@ -105,13 +107,14 @@ def _require(role: str):
     return dependency
 
 
-async def stop_operator(request: Request) -> auth.Principal:
-    """An operator, for the emergency stop: from the in-memory cache when the credential was seen in the last
-    minute (no database, no thread pool: nothing that could be busy); else checked against the database in a
-    thread of its own."""
+async def stop_anyone(request: Request) -> auth.Principal:
+    """Anyone signed in, whatever the role, for the emergency stop (stopping is never the unsafe action for a
+    boat; the log says who): from the in-memory cache when the credential was seen in the last minute (no
+    database, no thread pool: nothing that could be busy); else checked against the database in a thread of its
+    own. A cookie still needs the session's CSRF token (a stop forged by another site is still forged)."""
     found = credential(request)
     if found is None:
-        return check(request, None, "operator")
+        return check(request, None, STOP_ROLE)
     who = _ctx(request).auth_cache.get(found[0])
     if who is None:
 
@@ -120,13 +123,13 @@ async def stop_operator(request: Request) -> auth.Principal:
                 return principal_from(request, db)
 
         who = await in_own_thread(lookup, "estop auth")
-    return check(request, who, "operator")
+    return check(request, who, STOP_ROLE)
 
 
 Viewer = Annotated[auth.Principal, Depends(_require("viewer"))]
 Operator = Annotated[auth.Principal, Depends(_require("operator"))]
 Admin = Annotated[auth.Principal, Depends(_require("admin"))]
-StopOperator = Annotated[auth.Principal, Depends(stop_operator)]
+StopAnyone = Annotated[auth.Principal, Depends(stop_anyone)]
 
 
 async def get_fleet(ctx: Ctx) -> Fleet:

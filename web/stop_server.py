@@ -5,8 +5,9 @@ It listens on ``stop_port`` (the app's port + 1 unless set) on the same address 
 ``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
 may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
 the session's CSRF token; or ``Authorization: Bearer``), checked from the in-memory cache the main app fills, else
-against the database in this handler's own thread; operators only. The page sends every stop to both listeners at
-once and shows the first answer (the stop is idempotent: a second request joins the attempt under way).
+against the database in this handler's own thread; anyone signed in, whatever the role (as the app's own stop). The
+page sends every press to both listeners at once with the same press id in a JSON body (``{"press_id": ...}``) and
+shows the first answer; both answers are the one attempt that press started (``web.stop``).
 
 Cross-origin rules: the page's origin is the main app's (other port), so the browser asks first (CORS preflight);
 only the main app's own origin (same host name, the main port) is allowed, with credentials.
@@ -23,9 +24,11 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 from web import auth
-from web.deps import AppContext
+from web.deps import STOP_ROLE, AppContext
+from web.stop import check_press_id
 
 STOP_ANSWER_WAIT_S = 3.5
+MAX_BODY_BYTES = 4096  # a press id in JSON needs less than a hundred
 _VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
 
 
@@ -83,8 +86,8 @@ class StopServer:
             self.ctx.auth_cache.put(token, principal)
         if principal.via_cookie and headers.get(auth.CSRF_HEADER) != principal.csrf_token:
             return None, f"{auth.CSRF_HEADER}: missing or wrong CSRF token for this session"
-        if not auth.role_at_least(principal.role, "operator"):
-            return None, f"role: {principal.username} is {principal.role}; this needs operator"
+        if not auth.role_at_least(principal.role, STOP_ROLE):
+            return None, f"role: {principal.username} is {principal.role}; this needs {STOP_ROLE}"
         return principal, ""
 
 
@@ -129,10 +132,36 @@ class _Handler(BaseHTTPRequestHandler):
         self._answer(HTTPStatus.METHOD_NOT_ALLOWED, {"detail": "method: this listener only takes POST .../estop"},
                      {"Allow": "POST"})  # fmt: skip
 
+    def _press_id(self) -> tuple[str | None, HTTPStatus, str]:
+        """(the press id from the JSON body, None when none is sent; the refusal's status and reason, or "")."""
+        try:
+            length = int(self.headers.get("Content-Length") or 0)
+        except ValueError:
+            return None, HTTPStatus.BAD_REQUEST, "Content-Length: not a number"
+        if not 0 <= length <= MAX_BODY_BYTES:
+            return None, HTTPStatus.REQUEST_ENTITY_TOO_LARGE, (f"body: {length} bytes; a stop takes at most "
+                                                              f"{MAX_BODY_BYTES}")  # fmt: skip
+        if length == 0:
+            return None, HTTPStatus.OK, ""
+        try:
+            body = json.loads(self.rfile.read(length))
+        except (ValueError, UnicodeDecodeError):
+            return None, HTTPStatus.BAD_REQUEST, 'body: not JSON (expected {"press_id": "<uuid>"})'
+        if not isinstance(body, dict) or set(body) - {"press_id"}:
+            return None, HTTPStatus.UNPROCESSABLE_ENTITY, "body: expected a JSON object with only press_id"
+        if body.get("press_id") is None:
+            return None, HTTPStatus.OK, ""
+        try:
+            return check_press_id(body["press_id"]), HTTPStatus.OK, ""
+        except ValueError as exc:
+            return None, HTTPStatus.UNPROCESSABLE_ENTITY, str(exc)
+
     def do_POST(self) -> None:  # noqa: N802
-        length = int(self.headers.get("Content-Length") or 0)
-        if length:
-            self.rfile.read(min(length, 65536))
+        press_id, status, refused = self._press_id()
+        if refused:
+            self.close_connection = True  # the body may be unread: the connection cannot be reused
+            self._answer(status, {"detail": refused})
+            return
         path = self.path.split("?", 1)[0]
         fleet = self.server_ctx.ctx.fleet
         match = _VEHICLE_PATH.match(path)
@@ -152,11 +181,12 @@ class _Handler(BaseHTTPRequestHandler):
                 known = ", ".join(str(s) for s in sorted(fleet.boats)) or "none heard yet"
                 self._answer(HTTPStatus.NOT_FOUND, {"detail": f"system_id: no vehicle {system_id} (known: {known})"})
                 return
-            attempt = boat.stop.trigger(principal.username)
+            attempt = boat.stop.trigger(principal.username, press_id, principal.role)
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
             self._answer(HTTPStatus.OK, attempt.to_dict())
             return
-        attempts = [boat.stop.trigger(principal.username) for _sid, boat in sorted(fleet.boats.items())]
+        attempts = [boat.stop.trigger(principal.username, press_id, principal.role)
+                    for _sid, boat in sorted(fleet.boats.items())]  # fmt: skip
         for attempt in attempts:
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
         self._answer(HTTPStatus.OK, [attempt.to_dict() for attempt in attempts])

@@ -266,14 +266,37 @@ def test_estop_alone_acknowledged_then_heartbeat_confirmed(rig):
     assert row["ok"] is True and "HEARTBEAT shows disarmed" in row["answer"]
 
 
-def test_estop_without_csrf_or_as_viewer_is_refused(rig):
+def test_a_viewers_stop_stops_the_boat_and_the_log_says_who(rig):
     client, csrf, _peer = rig
-    assert client.post("/api/vehicles/1/estop").status_code == 403
+    assert client.post("/api/vehicles/1/estop").status_code == 403  # a cookie still needs its CSRF token
     add_user(client, csrf, "deckhand", "viewer")
     viewer = TestClient(client.app)
     vcsrf = log_in(viewer, "deckhand")
-    r = viewer.post("/api/vehicles/1/estop", headers=vcsrf)
-    assert r.status_code == 403 and "role" in r.json()["detail"]
+    assert viewer.post("/api/vehicles/1/commands/arm", headers=vcsrf).status_code == 403  # arming is not a viewer's
+    client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
+    assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    wait_for(lambda: vehicle(client)["armed"] is True, 10.0, "armed")
+    r = viewer.post("/api/vehicles/1/estop", json={"press_id": "viewer-press-0001"}, headers=vcsrf)
+    assert r.status_code == 200, r.text
+    attempt = r.json()
+    assert attempt["acked"] and (attempt["username"], attempt["role"]) == ("deckhand", "viewer")
+    assert attempt["press_id"] == "viewer-press-0001"
+    wait_for(lambda: vehicle(client)["armed"] is False, 10.0, "the viewer's stop to disarm the boat")
+    wait_for(lambda: client.get("/api/vehicles/1/estop").json()["done"], 10.0, "the stop to finish")
+    assert client.get("/api/vehicles/1/estop").json()["disarm_confirmed"] is True
+
+    def row() -> dict | None:
+        return next((r for r in client.get("/api/commands?limit=20").json() if "viewer-p" in r["detail"]), None)
+
+    wait_for(lambda: row() is not None, 10.0, "the stop's log row")
+    logged = row()
+    assert logged is not None and logged["username"] == "deckhand" and "by a viewer" in logged["detail"]
+
+
+def test_a_press_id_that_is_not_one_is_refused_by_name(rig):
+    client, csrf, _peer = rig
+    r = client.post("/api/vehicles/1/estop", json={"press_id": "x"}, headers=csrf)
+    assert r.status_code == 422 and "press_id" in r.text
 
 
 def test_live_websocket_hello_then_frames_at_5_hz_or_more(rig):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 import time
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -53,6 +54,46 @@ def test_stop_answers_while_the_event_loop_is_blocked(rig):
     wait_for(lambda: client.get("/api/vehicles/1").json()["armed"] is False, 10.0, "disarmed")
 
 
+def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
+    """The page sends each press to the app and to the stop listener; however late the second request comes, it
+    gets the attempt the first one started, and the log has one row for the press."""
+    client, csrf, stop_url, _token = rig
+    cookie = {"usv_session": client.cookies.get("usv_session")}
+    client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
+    assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    press = uuid.uuid4().hex
+    first = client.post("/api/estop", json={"press_id": press}, headers=csrf)
+    wait_for(lambda: client.get("/api/vehicles/1/estop").json()["done"], 10.0, "the first stop to finish")
+    second = httpx.post(f"{stop_url}/api/estop", json={"press_id": press}, cookies=cookie, headers=csrf, timeout=10)
+    assert first.status_code == second.status_code == 200, (first.text, second.text)
+    (a,), (b,) = first.json(), second.json()
+    assert a["id"] == b["id"] and a["press_id"] == b["press_id"] == press
+    assert client.get("/api/vehicles/1/estop").json()["id"] == a["id"]  # no second attempt behind it
+
+    def rows() -> list[dict]:
+        return [r for r in client.get("/api/commands?limit=50").json() if press[:8] in r["detail"]]
+
+    wait_for(lambda: len(rows()) >= 1, 10.0, "the press's log row")
+    assert len(rows()) == 1  # written when its one attempt ended (there is no other attempt to log)
+
+    # at the same instant, from two threads: still one attempt
+    client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
+    assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    press = uuid.uuid4().hex
+    answers: list[dict] = []
+    senders = [
+        threading.Thread(target=lambda: answers.append(client.post(
+            "/api/estop", json={"press_id": press}, headers=csrf).json()[0])),
+        threading.Thread(target=lambda: answers.append(httpx.post(
+            f"{stop_url}/api/estop", json={"press_id": press}, cookies=cookie, headers=csrf, timeout=10).json()[0])),
+    ]  # fmt: skip
+    for t in senders:
+        t.start()
+    for t in senders:
+        t.join(20)
+    assert len(answers) == 2 and answers[0]["id"] == answers[1]["id"], answers
+
+
 def test_stop_all_and_the_answer_shape(rig):
     _client, _csrf, stop_url, token = rig
     r = httpx.post(f"{stop_url}/api/estop", headers={"Authorization": f"Bearer {token}"}, timeout=10)
@@ -77,7 +118,11 @@ def test_credentials_csrf_role_and_paths(rig):
     vcsrf = log_in(viewer, "watch")
     r = httpx.post(f"{stop_url}/api/estop", cookies={"usv_session": viewer.cookies.get("usv_session")},
                    headers=vcsrf, timeout=10)  # fmt: skip
-    assert r.status_code == 403 and "role" in r.json()["detail"]
+    assert r.status_code == 200 and r.json()[0]["username"] == "watch"  # anyone signed in may stop a boat
+    for body, status, text in [("{", 400, "not JSON"), ('{"press_id": "no"}', 422, "press_id"),
+                               ('{"other": 1}', 422, "only press_id"), ("x" * 5000, 413, "at most 4096")]:  # fmt: skip
+        r = httpx.post(f"{stop_url}/api/estop", cookies=cookie, headers=csrf, content=body, timeout=10)
+        assert r.status_code == status and text in r.json()["detail"], (body[:20], r.status_code, r.text)
     r = httpx.post(f"{stop_url}/api/vehicles/9/estop", cookies=cookie, headers=csrf, timeout=10)
     assert r.status_code == 404 and "no vehicle 9" in r.json()["detail"]
     r = httpx.post(f"{stop_url}/api/missions", cookies=cookie, headers=csrf, timeout=10)

@@ -28,11 +28,13 @@ from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
+from web import auth
 from web.api.missions import MAX_ID, VersionQuery, get_version
 from web.command_log import CommandRecorder
-from web.deps import AppContext, Ctx, Db, Operator, StopOperator, Viewer
+from web.deps import AppContext, Ctx, Db, Operator, StopAnyone, Viewer
 from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry, UploadJob
 from web.missions import MissionDocument, from_items, to_items
+from web.stop import PRESS_ID_PATTERN
 from web.threads import in_own_thread
 
 router = APIRouter(prefix="/api", tags=["vehicles"])
@@ -288,24 +290,34 @@ def _refuse_if_busy(boat: BoatEntry) -> None:
         raise Busy(f"vehicle {boat.system_id}: a mission transfer is running; try again when it ends")
 
 
-async def _stop_one(boat: BoatEntry, username: str) -> dict[str, Any]:
-    attempt = boat.stop.trigger(username)  # sent from the boat's stop thread now; the rest only waits for the ACK
+class StopBody(BaseModel):
+    """One press of EMERGENCY STOP: the page sends the same ``press_id`` to this app and to the stop listener, and
+    both get the one attempt it started (without one, every request is a press of its own)."""
+
+    model_config = ConfigDict(extra="forbid")
+    press_id: str | None = Field(None, pattern=PRESS_ID_PATTERN, description="made by the page: a random UUID")
+
+
+async def _stop_one(boat: BoatEntry, who: auth.Principal, press_id: str | None) -> dict[str, Any]:
+    attempt = boat.stop.trigger(who.username, press_id, who.role)  # sent from the boat's stop thread now
     await in_own_thread(lambda: attempt.acked_event.wait(STOP_ANSWER_WAIT_S), "estop answer")
     return attempt.to_dict()
 
 
 @router.post("/vehicles/{system_id}/estop", responses={404: {}})
-async def emergency_stop(ctx: Ctx, who: StopOperator, system_id: int = SystemId) -> dict[str, Any]:
-    """Forced disarm + HOLD now. Answers when the vehicle acknowledged the disarm (or after 3.5 s without);
-    the HEARTBEAT-confirmed disarm follows in the live view and ``GET .../estop``."""
-    return await _stop_one(ctx.fleet.boat(system_id), who.username)
+async def emergency_stop(ctx: Ctx, who: StopAnyone, body: StopBody | None = None,
+                         system_id: int = SystemId) -> dict[str, Any]:  # fmt: skip
+    """Forced disarm + HOLD now, by anyone signed in. Answers when the vehicle acknowledged the disarm (or after
+    3.5 s without); the HEARTBEAT-confirmed disarm follows in the live view and ``GET .../estop``."""
+    return await _stop_one(ctx.fleet.boat(system_id), who, body.press_id if body else None)
 
 
 @router.post("/estop")
-async def emergency_stop_all(ctx: Ctx, who: StopOperator) -> list[dict[str, Any]]:
-    """EMERGENCY STOP of every vehicle at once (the page's big button)."""
+async def emergency_stop_all(ctx: Ctx, who: StopAnyone, body: StopBody | None = None) -> list[dict[str, Any]]:
+    """EMERGENCY STOP of every vehicle at once (the page's big button), by anyone signed in."""
     boats = [boat for _sid, boat in sorted(ctx.fleet.boats.items())]
-    return list(await asyncio.gather(*(_stop_one(boat, who.username) for boat in boats)))
+    press_id = body.press_id if body else None
+    return list(await asyncio.gather(*(_stop_one(boat, who, press_id) for boat in boats)))
 
 
 @router.get("/vehicles/{system_id}/estop", responses={404: {"description": "no vehicle, or never stopped"}})
