@@ -65,21 +65,23 @@ def test_logout_ends_the_session(client: TestClient, admin):
     assert client.get("/api/auth/me").status_code == 401
 
 
-def test_viewer_watches_but_cannot_command_or_edit(client: TestClient, admin):
+def test_viewer_watches_and_may_stop_but_cannot_command_or_edit(client: TestClient, admin):
     add_user(client, admin, "watcher", "viewer")
     csrf = log_in(client, "watcher")
     assert client.get("/api/missions").status_code == 200
     for method, path, body in [
         ("POST", "/api/missions", {"name": "m", "document": DOC}),
         ("POST", "/api/vehicles/1/commands/arm", None),
-        ("POST", "/api/vehicles/1/estop", None),
-        ("POST", "/api/estop", None),
         ("POST", "/api/vehicles/1/upload", {"mission_id": 1}),
         ("POST", "/api/auth/users", {"username": "x", "password": PASSWORD, "role": "admin"}),
     ]:
         r = client.request(method, path, json=body, headers=csrf)
         assert r.status_code == 403, (path, r.text)
         assert "role" in r.json()["detail"]
+    # stopping is never the unsafe action: a viewer's stop is taken (no boat here: an empty list, a 404 by name)
+    assert client.post("/api/estop", headers=csrf).json() == []
+    r = client.post("/api/vehicles/1/estop", headers=csrf)
+    assert r.status_code == 404 and "no vehicle 1" in r.json()["detail"]
 
 
 def test_operator_commands_but_does_not_manage_users(client: TestClient, admin):

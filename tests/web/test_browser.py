@@ -2,7 +2,10 @@
 ``python -m web``. The main flow: log in, build a mission by clicking on the map, save, upload, start in AUTO (the
 flight controller's own follower), see the boat move and the plots grow, EMERGENCY STOP, see it disarmed; the main
 page's screenshot is kept in out/screenshots/shore.png. Then two browsers at once, and a browser that reconnects;
-and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-end: GUIDED, armed, engaged)."""
+and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-end: GUIDED, armed, engaged). The stop
+status belongs to one press: a viewer's stop stops the boat (one attempt, one log row across both listeners), the
+status gives way when the boat is armed again, a new page shows an old stop as past, a failed stop stays; the stop
+confirmation's screenshot is kept in out/screenshots/stop-confirmed.png."""
 
 from __future__ import annotations
 
@@ -23,10 +26,10 @@ HOME = (45.7745, 126.678)
 SPEEDUP = 3.0
 
 
-def log_in(page, url: str) -> None:
+def log_in(page, url: str, username: str = "admin", password: str = ADMIN_PASSWORD) -> None:
     page.goto(url)
-    page.fill("#login-user", "admin")
-    page.fill("#login-pass", ADMIN_PASSWORD)
+    page.fill("#login-user", username)
+    page.fill("#login-pass", password)
     page.click("#login-form button[type=submit]")
     page.wait_for_function("window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null", timeout=60_000)
 
@@ -244,3 +247,96 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
             assert not errors, errors
         finally:
             peer.close()
+
+
+STOP_STATUS = "document.getElementById('estop-status')"
+#: records every moment the stop status says DISARMED while the page shows the boat ARMED (must never happen)
+WATCH_DISARMED_UNDER_ARMED = f"""(() => {{
+  window.violations = [];
+  const el = {STOP_STATUS};
+  new MutationObserver(() => {{
+    const v = window.shore.vehicles[1];
+    if (v && v.armed === true && el.textContent.includes('DISARMED')) window.violations.push(el.textContent);
+  }}).observe(el, {{ childList: true, characterData: true, subtree: true }});
+}})()"""
+
+
+def status(page) -> dict:
+    return page.evaluate(f"(() => {{ const el = {STOP_STATUS}; return {{ text: el.textContent, "
+                         "state: el.dataset.state, press: el.dataset.press }; })()")  # fmt: skip
+
+
+def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_failure_stays(tmp_path: Path):
+    port = free_udp_port()
+    viewer_password = "tide-watch-3141-deck"
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+            chromium(2) as (watch_browser, admin_browser), closing(login(shore.url)) as api:  # fmt: skip
+        r = api.post("/api/auth/users", json={"username": "watch", "password": viewer_password, "role": "viewer"})
+        assert r.status_code == 201, r.text
+        api.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"})
+        assert api.post("/api/vehicles/1/commands/arm").status_code == 200
+        page = watch_browser.new_page()
+        errors: list[str] = []
+        requested: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.on("request", lambda request: requested.append(request.url))
+        log_in(page, shore.url, "watch", viewer_password)
+        page.evaluate(WATCH_DISARMED_UNDER_ARMED)
+        page.wait_for_function("window.shore.vehicles[1].armed === true", timeout=15_000)
+
+        # a viewer's press stops the boat; the status is that press's: who, ACK, the HEARTBEAT-confirmed disarm
+        page.click("#estop")
+        page.wait_for_function(f"{STOP_STATUS}.textContent.includes('HEARTBEAT: DISARMED')", timeout=15_000)
+        shown = status(page)
+        assert shown["state"] == "current" and "by watch" in shown["text"] and "ACK" in shown["text"], shown
+        v = boat(page)
+        assert v["armed"] is False and v["estop"]["press_id"] == shown["press"] == page.evaluate("window.shore.press.id")
+        assert v["estop"]["heartbeat_requests"] >= 1 and v["estop"]["confirm_latency_ms"] is not None
+        print(f"stop: ACK {v['estop']['ack_latency_ms']:.0f} ms, HEARTBEAT-confirmed "
+              f"{v['estop']['confirm_latency_ms']:.0f} ms after it")  # fmt: skip
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / "stop-confirmed.png"))
+        assert (SCREENSHOTS / "stop-confirmed.png").stat().st_size > 10_000
+        assert any(u.startswith(shore.stop_url) for u in requested)  # the press went to both listeners...
+
+        def press_rows() -> list[dict]:
+            return [row for row in api.get("/api/commands?limit=50").json()
+                    if row["command"] == "estop" and shown["press"][:8] in row["detail"]]  # fmt: skip
+
+        wait_for(lambda: bool(press_rows()), 10.0, "the press's log row")
+        (row,) = press_rows()  # ...and is one stop: one log row
+        assert row["username"] == "watch" and "by a viewer" in row["detail"] and row["ok"] is True
+
+        # a new page shows that stop as past, with its age, never as the current state
+        other = admin_browser.new_page()
+        other.on("pageerror", lambda exc: errors.append(str(exc)))
+        log_in(other, shore.url)
+        other.evaluate(WATCH_DISARMED_UNDER_ARMED)
+        other.wait_for_function(f"{STOP_STATUS}.textContent !== ''", timeout=15_000)
+        old = status(other)
+        assert old["state"] == "past" and old["text"].startswith("last stop") and " ago" in old["text"], old
+
+        # armed again: the stop status gives way on both pages
+        api.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"})
+        assert api.post("/api/vehicles/1/commands/arm").status_code == 200
+        for p in (page, other):
+            p.wait_for_function(f"window.shore.vehicles[1].armed === true && {STOP_STATUS}.textContent === ''",
+                                timeout=15_000)  # fmt: skip
+            frames = p.evaluate("window.shore.frames")
+            p.wait_for_function(f"window.shore.frames > {frames + 10}", timeout=15_000)
+            assert status(p)["text"] == "", status(p)
+
+        # a stop that fails (the session is gone: both listeners refuse) stays on the page, frame after frame
+        watch_browser.clear_cookies()
+        page.click("#estop")
+        page.wait_for_function(f"{STOP_STATUS}.textContent.startsWith('STOP FAILED')", timeout=15_000)
+        frames = page.evaluate("window.shore.frames")
+        page.wait_for_function(f"window.shore.frames > {frames + 10}", timeout=15_000)
+        failed = status(page)
+        assert failed["state"] == "failed" and "401" in failed["text"], failed
+        assert boat(page)["armed"] is True  # true: nothing stopped the boat
+        for p in (page, other):
+            assert p.evaluate("window.violations") == [], p.evaluate("window.violations")
+        assert not errors, errors
+        api.post("/api/estop")

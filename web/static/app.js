@@ -8,7 +8,7 @@ const S = {
   vehicles: {}, selected: null, columns: [], history: {}, logRevision: -1,
   mission: { id: null, version: null, name: "", home: null, waypoints: [] }, addMode: false, follow: true,
   map: null, boatMarkers: {}, track: null, line: null, wpLayer: null, gridLayer: null, gridOrigin: null,
-  plots: {}, plotDirty: false, audio: null, alarmOn: false,
+  plots: {}, plotDirty: false, audio: null, alarmOn: false, press: null, loadedAt: Date.now(),
 };
 window.shore = S; // read by the browser tests
 
@@ -67,22 +67,34 @@ async function loggedIn(me) {
 }
 
 // ---------------------------------------------------------------- emergency stop
+// One press is one stop: its id goes to both listeners at once (the app's, and the stop's own, web/stop_server.py:
+// threads of its own, so a busy app cannot hold it up); both answer with the one attempt the press started. The status
+// line belongs to one press: this page's until the next action (a refusal stays), or the boat's last stop from
+// anywhere (who, its age). It gives way once the boat is ARMED again after that stop; a stop from before this page
+// loaded, or older than STOP_CURRENT_S and not this page's, shows as past; it looks stale when its data is.
+const STOP_CURRENT_S = 30;
+function pressId() {
+  const bytes = new Uint8Array(16); crypto.getRandomValues(bytes); // randomUUID needs a secure context; this does not
+  return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+}
 async function emergencyStop() {
-  const el = $("estop-status");
-  say(el, "STOP SENT…", true);
+  const press = S.press = { id: pressId(), error: null, attempts: null };
+  renderStop();
+  const body = { press_id: press.id };
   try {
-    // sent to both listeners at once: the app's, and the stop's own (web/stop_server.py, threads of its own, so a
-    // busy app cannot hold it up); the first answer is shown, the other joins the same stop
-    const both = [api("POST", "/api/estop")];
+    const both = [api("POST", "/api/estop", body)];
     if (S.config && S.config.stop_port) {
       both.push(fetch(`${location.protocol}//${location.hostname}:${S.config.stop_port}/api/estop`, {
-        method: "POST", credentials: "include", headers: { "X-CSRF-Token": S.csrf } })
+        method: "POST", credentials: "include", body: JSON.stringify(body),
+        headers: { "X-CSRF-Token": S.csrf, "Content-Type": "application/json" } })
         .then((r) => (r.ok ? r.json() : Promise.reject(new Error(`stop listener: ${r.status}`)))));
     }
     const attempts = await Promise.any(both);
-    if (!attempts.length) say(el, "no vehicle known to stop", true);
-    else say(el, attempts.map((a) => `#${a.system_id}: ${a.acked ? `ACK ${a.ack_latency_ms.toFixed(0)} ms` : "NO ACK yet"}`).join(" · "), !attempts.every((a) => a.acked));
-  } catch (e) { say(el, `STOP FAILED: ${(e.errors || [e]).map((x) => x.message).join("; ")}`, true); }
+    const at = Date.now();
+    press.attempts = attempts.map((a) => ({ ...a, seenAt: at }));
+    if (!attempts.length) press.error = "no vehicle known to stop";
+  } catch (e) { press.error = (e.errors || [e]).map((x) => x.message).join("; "); }
+  renderStop();
 }
 $("estop").addEventListener("click", emergencyStop);
 document.addEventListener("keydown", (ev) => {
@@ -90,11 +102,44 @@ document.addEventListener("keydown", (ev) => {
   const typing = ["INPUT", "TEXTAREA", "SELECT"].includes(document.activeElement && document.activeElement.tagName);
   if (ev.key === "Escape" || (ev.code === "Space" && !typing)) { ev.preventDefault(); emergencyStop(); }
 });
-function estopText(v) {
-  const e = v.estop; if (!e) return "";
+function ago(s) { return s < 90 ? `${Math.max(0, s).toFixed(0)} s ago` : s < 5400 ? `${(s / 60).toFixed(0)} min ago` : `${(s / 3600).toFixed(1)} h ago`; }
+function stopLine(v, press) {
+  // the newest stop of this boat: the live view's, or the answer to this page's press when that is newer
+  const answered = press && press.attempts ? press.attempts.find((a) => a.system_id === v.system_id) : null;
+  const e = answered && (!v.estop || answered.id > v.estop.id) ? answered : v.estop;
+  if (!e) return null;
+  if (e.rearmed_at !== null || (v.armed === true && e.disarm_confirmed === true)) return null; // armed again since
+  const seenAt = e === v.estop ? S.lastFrameAt : e.seenAt; // when age_s was true, on this page's clock
+  const age = e.age_s + (Date.now() - seenAt) / 1000;
+  const mine = !!press && (e.press_id === press.id || (press.attempts || []).some((a) => a.id === e.id));
   const ack = e.acked ? `ACK ${e.ack_latency_ms.toFixed(0)} ms` : (e.done ? "NO ACK" : "sent…");
-  const hb = e.disarm_confirmed === true ? "HEARTBEAT: DISARMED" : e.disarm_confirmed === false ? "HEARTBEAT: STILL ARMED" : (e.done ? "no HEARTBEAT check" : "waiting for HEARTBEAT");
-  return `#${v.system_id} stop: ${ack} · ${hb}`;
+  const hb = e.disarm_confirmed === true ? `HEARTBEAT: DISARMED${e.confirm_latency_ms === null ? "" : ` (+${e.confirm_latency_ms.toFixed(0)} ms)`}`
+    : e.disarm_confirmed === false ? "HEARTBEAT: STILL ARMED" : (e.done ? "HEARTBEAT: not seen" : "waiting for HEARTBEAT");
+  const when = new Date(e.requested_at * 1000).toLocaleTimeString();
+  const pressedBeforeThisPage = seenAt - e.age_s * 1000 < S.loadedAt;
+  const past = !mine && (pressedBeforeThisPage || age > STOP_CURRENT_S);
+  const text = `${past ? "last stop" : "STOP"} #${v.system_id} ${when} by ${e.username} (${ago(age)}): ${ack} · ${hb}`;
+  return { text, press: e.press_id, past, bad: !(e.acked && e.disarm_confirmed === true), stale: v.alarms.length > 0 };
+}
+function renderStop() {
+  const el = $("estop-status"), press = S.press;
+  let text = "", state = "", bad = false, stale = false, pressShown = "";
+  if (press && press.error) [text, state, bad] = [`STOP FAILED: ${press.error}`, "failed", true]; // until the next action
+  else if (press && !press.attempts) [text, state, bad] = ["STOP SENT…", "sent", true];
+  else {
+    const lines = Object.values(S.vehicles).map((v) => stopLine(v, press)).filter(Boolean);
+    text = lines.map((l) => l.text).join(" | ");
+    state = !lines.length ? "" : lines.every((l) => l.past) ? "past" : "current";
+    bad = lines.some((l) => l.bad && !l.past); stale = lines.some((l) => l.stale);
+    pressShown = lines.length ? lines[0].press : "";
+  }
+  const quiet = S.lastFrameAt && Date.now() - S.lastFrameAt > 2000;
+  if (text && state !== "failed" && state !== "sent" && (stale || quiet)) {
+    text += quiet ? ` (stale: no data for ${((Date.now() - S.lastFrameAt) / 1000).toFixed(0)} s)` : " (stale: telemetry)";
+    stale = true;
+  }
+  el.textContent = text; el.dataset.state = state; el.dataset.press = pressShown;
+  el.classList.toggle("bad", bad); el.classList.toggle("past", state === "past"); el.classList.toggle("stale", stale);
 }
 
 // ---------------------------------------------------------------- live WebSocket
@@ -133,7 +178,7 @@ function onFrame(f) {
 }
 setInterval(() => { // the shore app itself went quiet: that is an alarm too
   if (S.me && S.lastFrameAt && Date.now() - S.lastFrameAt > 2000) setLink("NO DATA from the shore app", "bad");
-  renderAlarm();
+  renderAlarm(); renderStop(); // ages tick, and a status with no data behind it turns stale
 }, 500);
 
 // ---------------------------------------------------------------- rendering
@@ -147,8 +192,7 @@ function render() {
     b.onclick = () => { S.selected = v.system_id; render(); };
     chips.appendChild(b);
   }
-  say($("estop-status"), Object.values(S.vehicles).map(estopText).filter(Boolean).join(" | ") || $("estop-status").textContent,
-    Object.values(S.vehicles).some((v) => v.estop && v.estop.disarm_confirmed !== true));
+  renderStop();
   const v = S.vehicles[S.selected];
   const t = $("telemetry");
   if (!v) { t.innerHTML = "<div class='k'>vehicles</div><div class='v bad'>none heard yet</div>"; updateMapVehicles(); return; }
@@ -200,6 +244,7 @@ setInterval(() => {
 async function sendCommand(cmd, body) {
   const el = $("cmd-answer");
   if (S.selected === null) return say(el, "no vehicle selected", true);
+  if (S.press && S.press.error) { S.press = null; renderStop(); } // a refused stop stays until the next action
   say(el, `${cmd}: sent…`);
   try {
     const a = await api("POST", `/api/vehicles/${S.selected}/commands/${cmd}`, body);
