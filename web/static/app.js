@@ -115,10 +115,10 @@ function stopLine(v, press) {
   const ack = e.acked ? `ACK ${e.ack_latency_ms.toFixed(0)} ms` : (e.done ? "NO ACK" : "sent…");
   const hb = e.disarm_confirmed === true ? `HEARTBEAT: DISARMED${e.confirm_latency_ms === null ? "" : ` (+${e.confirm_latency_ms.toFixed(0)} ms)`}`
     : e.disarm_confirmed === false ? "HEARTBEAT: STILL ARMED" : (e.done ? "HEARTBEAT: not seen" : "waiting for HEARTBEAT");
-  const when = new Date(e.requested_at * 1000).toLocaleTimeString();
+  const when = new Date(e.requested_at * 1000).toLocaleTimeString([], { hour12: false });
   const pressedBeforeThisPage = seenAt - e.age_s * 1000 < S.loadedAt;
   const past = !mine && (pressedBeforeThisPage || age > STOP_CURRENT_S);
-  const text = `${past ? "last stop" : "STOP"} #${v.system_id} ${when} by ${e.username} (${ago(age)}): ${ack} · ${hb}`;
+  const text = `${past ? "last stop" : "STOP"} #${v.system_id} by ${e.username} at ${when} (${ago(age)})\n${ack} · ${hb}`;
   return { text, press: e.press_id, past, bad: !(e.acked && e.disarm_confirmed === true), stale: v.alarms.length > 0 };
 }
 function renderStop() {
@@ -128,7 +128,7 @@ function renderStop() {
   else if (press && !press.attempts) [text, state, bad] = ["STOP SENT…", "sent", true];
   else {
     const lines = Object.values(S.vehicles).map((v) => stopLine(v, press)).filter(Boolean);
-    text = lines.map((l) => l.text).join(" | ");
+    text = lines.map((l) => l.text).join("\n");
     state = !lines.length ? "" : lines.every((l) => l.past) ? "past" : "current";
     bad = lines.some((l) => l.bad && !l.past); stale = lines.some((l) => l.stale);
     pressShown = lines.length ? lines[0].press : "";
