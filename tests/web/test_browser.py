@@ -291,7 +291,8 @@ def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_fa
         shown = status(page)
         assert shown["state"] == "current" and "by watch" in shown["text"] and "ACK" in shown["text"], shown
         v = boat(page)
-        assert v["armed"] is False and v["estop"]["press_id"] == shown["press"] == page.evaluate("window.shore.press.id")
+        assert v["armed"] is False
+        assert v["estop"]["press_id"] == shown["press"] == page.evaluate("window.shore.press.id")
         assert v["estop"]["heartbeat_requests"] >= 1 and v["estop"]["confirm_latency_ms"] is not None
         print(f"stop: ACK {v['estop']['ack_latency_ms']:.0f} ms, HEARTBEAT-confirmed "
               f"{v['estop']['confirm_latency_ms']:.0f} ms after it")  # fmt: skip
