@@ -192,6 +192,10 @@ def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp
             page.wait_for_function("!document.getElementById('alarm').hidden && "
                                    "document.getElementById('alarm').textContent.includes('LINK LOST')",
                                    timeout=30_000)  # fmt: skip
+        # ...and the stop status, no longer backed by live telemetry, looks stale
+        a.wait_for_function("document.getElementById('estop-status').classList.contains('stale') && "
+                            "document.getElementById('estop-status').textContent.includes('(stale')",
+                            timeout=15_000)  # fmt: skip
 
 
 def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):

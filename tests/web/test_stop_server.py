@@ -75,10 +75,13 @@ def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
 
     wait_for(lambda: len(rows()) >= 1, 10.0, "the press's log row")
     assert len(rows()) == 1  # written when its one attempt ended (there is no other attempt to log)
+    assert client.get("/api/vehicles/1/estop").json()["rearmed_at"] is None
 
     # at the same instant, from two threads: still one attempt
     client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
     assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    wait_for(lambda: client.get("/api/vehicles/1/estop").json()["rearmed_at"] is not None, 10.0,
+             "the first stop to be marked past by the armed HEARTBEAT")  # fmt: skip
     press = uuid.uuid4().hex
     answers: list[dict] = []
     senders = [
@@ -92,6 +95,8 @@ def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
     for t in senders:
         t.join(20)
     assert len(answers) == 2 and answers[0]["id"] == answers[1]["id"], answers
+    # the first stop was past once the boat was armed again after it; this one is not (yet)
+    assert answers[0]["id"] > a["id"] and answers[0]["rearmed_at"] is None
 
 
 def test_stop_all_and_the_answer_shape(rig):
