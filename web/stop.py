@@ -10,7 +10,7 @@ on ``acked_event`` / ``done_event`` (from any thread) or read ``to_dict()``.
 One press is one stop: the page sends each press to the app and to the stop listener with the same press id (made
 by the page); ``trigger`` returns the attempt that press already started, so both answers are the same attempt and
 the log has one row. The attempt also watches the flight controller's HEARTBEAT after it: once the boat showed
-disarmed and is ARMED again, the attempt is ``rearmed`` (past: the page stops showing it as the boat's state).
+disarmed and is ARMED again, its ``rearmed_at`` is set (past: the page stops showing it as the boat's state).
 """
 
 from __future__ import annotations
