@@ -15,12 +15,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from autopilot.companion.log import read_log
 from autopilot.companion.metrics import TrackErrors, track_errors
 from autopilot.companion.mission_plan import plan_mission
 from autopilot.companion.process import start_companion
@@ -61,11 +62,36 @@ def lawnmower() -> list[MissionItem]:
     return items
 
 
+#: a companion whose command leaves this long after its telemetry, in simulated time, flew on a starved machine
+#: (half the 0.08 s control step): its errors measure the machine, not the controller
+STARVED_DELAY_S = 0.04
+
+
 @dataclass(frozen=True)
 class Flight:
     name: str
     errors: TrackErrors
     wall_s: float
+    #: the companion's telemetry -> command delay, 95th percentile, in simulated seconds (0 for AUTO: in the FC)
+    delay_p95_sim_s: float = 0.0
+
+    @property
+    def starved(self) -> bool:
+        return self.delay_p95_sim_s > STARVED_DELAY_S
+
+
+def command_delay_p95_sim_s(log_dir: Path) -> float:
+    """The 95th percentile of the engagement log's step latency (wall ms) in simulated seconds: times the rate at
+    which the flight controller's clock ran against the wall during the engagement."""
+    log = sorted(log_dir.glob("engagement-*.csv"))[-1]  # the newest: this flight's
+    columns, _meta = read_log(log)
+    wall = [float(v) for v in columns["wall_time_s"]]
+    fc = [float(v) for v in columns["fc_time_s"]]
+    latencies = sorted(float(v) for v in columns["latency_ms"])
+    if len(latencies) < 2 or wall[-1] <= wall[0]:
+        return math.inf
+    rate = (fc[-1] - fc[0]) / (wall[-1] - wall[0])
+    return latencies[int(0.95 * (len(latencies) - 1))] / 1000.0 * rate
 
 
 class TruePositions:
@@ -161,8 +187,19 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
         done = wait_until(lambda: any("disengaged" in t for t in texts), 400.0, interval_s=0.2)
         wall = time.monotonic() - start
         vehicle.close()
-    assert done and any("mission complete" in t for t in texts), f"{name}: the companion said {texts}"
-    return Flight(name, errors_of(truth.points), wall)
+        assert done and any("mission complete" in t for t in texts), f"{name}: the companion said {texts}"
+        delay = command_delay_p95_sim_s(log_dir or Path(tmp))
+    return Flight(name, errors_of(truth.points), wall, delay)
+
+
+def fly_fed(fly: Callable[[float], Flight], speedups: Sequence[float] = (SPEEDUP, SPEEDUP / 4)) -> Flight:
+    """``fly(speedup)`` at the first speed-up whose flight was not starved (``Flight.starved``): a loaded machine
+    flies again slower, so the errors measure the controller. The last flight is returned whatever it was."""
+    for speedup in speedups:
+        flight = fly(speedup)
+        if not flight.starved:
+            return flight
+    return flight
 
 
 def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,

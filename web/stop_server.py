@@ -5,8 +5,9 @@ It listens on ``stop_port`` (the app's port + 1 unless set) on the same address 
 ``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
 may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
 the session's CSRF token; or ``Authorization: Bearer``), checked from the in-memory cache the main app fills, else
-against the database in this handler's own thread; operators only. The page sends every stop to both listeners at
-once and shows the first answer (the stop is idempotent: a second request joins the attempt under way).
+against the database in this handler's own thread; anyone signed in, whatever the role (as the app's own stop). The
+page sends every press to both listeners at once with the same press id in a JSON body (``{"press_id": ...}``) and
+shows the first answer; both answers are the one attempt that press started (``web.stop``).
 
 Cross-origin rules: the page's origin is the main app's (other port), so the browser asks first (CORS preflight);
 only the main app's own origin (same host name, the main port) is allowed, with credentials.
@@ -23,10 +24,11 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 from web import auth
-from web.deps import AppContext
+from web.deps import STOP_ROLE, AppContext
+from web.stop import check_press_id
 
 STOP_ANSWER_WAIT_S = 3.5
-MAX_BODY_BYTES = 64 * 1024  # a stop has no body; a longer one is refused, never split into a second request
+MAX_BODY_BYTES = 4096  # a press id in JSON needs less than a hundred; longer is refused, never split in two
 _VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
 
 
@@ -84,8 +86,8 @@ class StopServer:
             self.ctx.auth_cache.put(token, principal)
         if principal.via_cookie and headers.get(auth.CSRF_HEADER) != principal.csrf_token:
             return None, f"{auth.CSRF_HEADER}: missing or wrong CSRF token for this session"
-        if not auth.role_at_least(principal.role, "operator"):
-            return None, f"role: {principal.username} is {principal.role}; this needs operator"
+        if not auth.role_at_least(principal.role, STOP_ROLE):
+            return None, f"role: {principal.username} is {principal.role}; this needs {STOP_ROLE}"
         return principal, ""
 
 
@@ -131,28 +133,50 @@ class _Handler(BaseHTTPRequestHandler):
         self._answer(HTTPStatus.METHOD_NOT_ALLOWED, {"detail": "method: this listener only takes POST .../estop"},
                      {"Allow": "POST"})  # fmt: skip
 
-    def _read_body(self) -> bool:
-        """Read the whole body (a stop needs none; at most ``MAX_BODY_BYTES``). False, the connection answered 413
-        or 400 and closed, when it is longer, chunked or its length unreadable: what is left is never read as a
-        next request."""
+    def _read_body(self) -> bytes | None:
+        """The whole body (b"" when none is sent; at most ``MAX_BODY_BYTES``), or None when it is longer, chunked or
+        its length unreadable: then the connection is answered 413 or 400 and closed, so what is left of it is never
+        read as a next request."""
         declared = self.headers.get_all("Content-Length") or []
         chunked = "transfer-encoding" in (key.lower() for key in self.headers)
         length = declared[0].strip() if len(declared) == 1 else ""
         if not chunked and not declared:
-            return True
+            return b""
         if chunked or not length.isdigit():
             status, why = HTTPStatus.BAD_REQUEST, "Content-Length: one plain byte count expected (no chunked body)"
         elif int(length) > MAX_BODY_BYTES:
             status, why = HTTPStatus.REQUEST_ENTITY_TOO_LARGE, f"body: over the stop's limit of {MAX_BODY_BYTES} bytes"
         else:
-            self.rfile.read(int(length))
-            return True
+            return self.rfile.read(int(length))
         self.close_connection = True
         self._answer(status, {"detail": why}, {"Connection": "close"})
-        return False
+        return None
+
+    @staticmethod
+    def _press_id(body: bytes) -> tuple[str | None, HTTPStatus, str]:
+        """(the press id from the JSON body, None when none is sent; the refusal's status and reason, or "")."""
+        if not body:
+            return None, HTTPStatus.OK, ""
+        try:
+            data = json.loads(body)
+        except (ValueError, UnicodeDecodeError):
+            return None, HTTPStatus.BAD_REQUEST, 'body: not JSON (expected {"press_id": "<uuid>"})'
+        if not isinstance(data, dict) or set(data) - {"press_id"}:
+            return None, HTTPStatus.UNPROCESSABLE_ENTITY, "body: expected a JSON object with only press_id"
+        if data.get("press_id") is None:
+            return None, HTTPStatus.OK, ""
+        try:
+            return check_press_id(data["press_id"]), HTTPStatus.OK, ""
+        except ValueError as exc:
+            return None, HTTPStatus.UNPROCESSABLE_ENTITY, str(exc)
 
     def do_POST(self) -> None:  # noqa: N802
-        if not self._read_body():
+        body = self._read_body()
+        if body is None:
+            return
+        press_id, status, refused = self._press_id(body)
+        if refused:
+            self._answer(status, {"detail": refused})
             return
         path = self.path.split("?", 1)[0]
         fleet = self.server_ctx.ctx.fleet
@@ -173,11 +197,12 @@ class _Handler(BaseHTTPRequestHandler):
                 known = ", ".join(str(s) for s in sorted(fleet.boats)) or "none heard yet"
                 self._answer(HTTPStatus.NOT_FOUND, {"detail": f"system_id: no vehicle {system_id} (known: {known})"})
                 return
-            attempt = boat.stop.trigger(principal.username)
+            attempt = boat.stop.trigger(principal.username, press_id, principal.role)
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
             self._answer(HTTPStatus.OK, attempt.to_dict())
             return
-        attempts = [boat.stop.trigger(principal.username) for _sid, boat in sorted(fleet.boats.items())]
+        attempts = [boat.stop.trigger(principal.username, press_id, principal.role)
+                    for _sid, boat in sorted(fleet.boats.items())]  # fmt: skip
         for attempt in attempts:
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
         self._answer(HTTPStatus.OK, [attempt.to_dict() for attempt in attempts])

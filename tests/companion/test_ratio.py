@@ -10,16 +10,20 @@ are asserted, not times; ``python -m benchmarks companion`` prints the figures."
 
 from __future__ import annotations
 
-from benchmarks.companion_flights import fly_auto, fly_companion
+from benchmarks.companion_flights import fly_auto, fly_companion, fly_fed
 
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 
 
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
     auto = fly_auto()
-    mpc = fly_companion("MPC + observer", "steering", identified["steering"])
-    bare = fly_companion("MPC, no observer", "steering", identified["steering"], NO_OBSERVER)
+    # a companion starved of CPU (its commands late in simulated time) flies again at a quarter of the speed-up
+    mpc = fly_fed(lambda speedup: fly_companion("MPC + observer", "steering", identified["steering"],
+                                                speedup=speedup))  # fmt: skip
+    bare = fly_fed(lambda speedup: fly_companion("MPC, no observer", "steering", identified["steering"], NO_OBSERVER,
+                                                 speedup=speedup))  # fmt: skip
     for flight in (auto, mpc, bare):
         assert flight.errors.straight_samples > 100, flight  # both long legs measured
+        assert not flight.starved, flight
     assert mpc.errors.straight_rms_m < auto.errors.straight_rms_m, (mpc, auto)
     assert mpc.errors.straight_rms_m <= 0.5 * bare.errors.straight_rms_m, (mpc, bare)
