@@ -16,7 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from web import auth, errors
 from web.api import auth as auth_api
-from web.api import commands, live, missions, vehicles
+from web.api import commands, live, logs, missions, vehicles
 from web.command_log import CommandRecorder
 from web.db import open_database, transaction
 from web.deps import AppContext
@@ -27,6 +27,7 @@ from web.live import LiveHub
 from web.settings import Settings
 from web.stop import StopAttempt, StopWorker
 from web.stop_server import StopServer
+from web.tlog_recorder import TlogRecorder
 
 STATIC = Path(__file__).resolve().parent / "static"
 
@@ -68,8 +69,13 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
             recorder_holder[0].record(attempt.username, attempt.system_id, "estop", "forced disarm + HOLD", ok,
                                       attempt.to_dict()["summary"], latency)  # fmt: skip
 
+        tlogs = TlogRecorder(settings.tlog_directory, rotate_bytes=settings.tlog_rotate_bytes,
+                             keep_bytes=settings.tlog_keep_bytes)  # fmt: skip
+        app.state.tlogs = tlogs
+
         def new_boat(boat: BoatEntry) -> None:
             boat.stop = StopWorker(boat.conn, boat.system_id, log_stop)
+            tlogs.attach(boat.conn, boat.system_id)  # every message it sends from now on, in its .tlog
 
         fleet = given_fleet or open_fleet(settings)
         fleet.set_new_boat_handler(new_boat)
@@ -91,6 +97,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
             stop_server.close()
             await hub.stop()
             fleet.close()
+            tlogs.close()  # after the links: what they received is written
             db.kw["bind"].dispose()
 
     # no /docs or /redoc: FastAPI's pages load their scripts from a CDN; the schema itself is at /openapi.json
@@ -99,7 +106,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
     app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
-    for module in (auth_api, missions, vehicles, commands, live):
+    for module in (auth_api, missions, vehicles, commands, live, logs):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     if settings.tiles_dir is not None:

@@ -68,6 +68,13 @@ class Settings(BaseSettings):
     keep_alive_s: int = Field(5, ge=1, le=300, description="an idle connection between requests is closed after")
     max_header_bytes: int = Field(16 * 1024, ge=4096, le=1_000_000, description="the longest request head")
 
+    # telemetry logs (web.tlog_recorder): every boat's link recorded as a .tlog, one file per boat and session
+    tlog_dir: Path | None = Field(None, description="where the .tlog files go (default: tlogs/ beside the database)")
+    tlog_rotate_bytes: int = Field(64 * 1024 * 1024, ge=16 * 1024, le=1 << 40,
+                                   description="a boat's log goes on in a new file past this size")
+    tlog_keep_bytes: int = Field(2 * 1024**3, ge=16 * 1024, le=1 << 50,
+                                 description="all logs together, at most: past it the oldest files are removed")
+
     @field_validator("vehicles")
     @classmethod
     def _vehicles_not_blank(cls, value: list[str]) -> list[str]:
@@ -81,6 +88,17 @@ class Settings(BaseSettings):
         if self.min_speed_m_s > self.max_speed_m_s:
             raise ValueError(f"min_speed_m_s {self.min_speed_m_s:g} is above max_speed_m_s {self.max_speed_m_s:g}")
         return self
+
+    @model_validator(mode="after")
+    def _tlog_limits(self) -> Settings:
+        if self.tlog_keep_bytes < self.tlog_rotate_bytes:
+            raise ValueError(f"tlog_keep_bytes {self.tlog_keep_bytes} is below tlog_rotate_bytes "
+                             f"{self.tlog_rotate_bytes}: the log being written could not be kept")  # fmt: skip
+        return self
+
+    @property
+    def tlog_directory(self) -> Path:
+        return self.tlog_dir if self.tlog_dir is not None else Path(self.db).parent / "tlogs"
 
     @property
     def stop_listen_port(self) -> int:

@@ -1,0 +1,89 @@
+"""A .tlog's track: the boat's GLOBAL_POSITION_INT fixes, in the order received, as GPX 1.1 or CSV.
+
+Positions are the flight controller's (the logged system id; any component), lat/lon in degrees from the message's
+1e-7 integers, altitude (MSL) in metres from millimetres, ground speed from the NED velocity (cm/s), heading from
+``hdg`` (cdeg; 65535 = unknown). A fix at exactly 0, 0 is the "no position yet" a flight controller sends before
+its GPS has one, and is left out. Times are the reception times the .tlog holds (UTC).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from xml.sax.saxutils import escape, quoteattr
+
+from gcs.tlog import read_tlog
+
+GPX_NS = "http://www.topografix.com/GPX/1/1"
+CREATOR = "usv-shore"
+CSV_COLUMNS = ("time_utc", "unix_s", "lat_deg", "lon_deg", "alt_m", "speed_m_s", "heading_deg")
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    speed_m_s: float
+    heading_deg: float | None
+
+
+def track(path: Path, system_id: int) -> Iterator[TrackPoint]:
+    """The positions ``system_id`` sent, from the .tlog at ``path`` (read with pymavlink, as MAVProxy does)."""
+    for entry in read_tlog(path):
+        msg = entry.message
+        if msg.get_type() != "GLOBAL_POSITION_INT" or msg.get_srcSystem() != system_id:  # type: ignore[attr-defined]
+            continue
+        if msg.lat == 0 and msg.lon == 0:  # type: ignore[attr-defined]
+            continue
+        lat, lon = msg.lat / 1e7, msg.lon / 1e7  # type: ignore[attr-defined]
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            continue  # corrupt: GPX could not hold it
+        hdg = msg.hdg  # type: ignore[attr-defined]
+        yield TrackPoint(
+            time_s=entry.time_s, lat_deg=lat, lon_deg=lon if lon < 180.0 else -180.0,
+            alt_m=msg.alt / 1000.0, speed_m_s=math.hypot(msg.vx, msg.vy) / 100.0,  # type: ignore[attr-defined]
+            heading_deg=None if hdg == 65535 else hdg / 100.0,
+        )  # fmt: skip
+
+
+def iso_time(time_s: float) -> str:
+    """xsd:dateTime in UTC to the millisecond: 2026-01-15T09:30:00.125Z."""
+    return datetime.fromtimestamp(time_s, UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def to_gpx(points: Iterable[TrackPoint], name: str) -> Iterator[str]:
+    """GPX 1.1: one track, one segment, a ``trkpt`` (lat, lon; ``ele``, ``time``) per position."""
+    yield '<?xml version="1.0" encoding="UTF-8"?>\n'
+    yield f'<gpx version="1.1" creator="{CREATOR}" xmlns="{GPX_NS}">\n'
+    yield f"<metadata><name>{escape(name)}</name></metadata>\n"
+    yield f"<trk><name>{escape(name)}</name><trkseg>\n"
+    for p in points:
+        yield (f"<trkpt lat={quoteattr(f'{p.lat_deg:.7f}')} lon={quoteattr(f'{p.lon_deg:.7f}')}>"
+               f"<ele>{p.alt_m:.3f}</ele><time>{iso_time(p.time_s)}</time></trkpt>\n")  # fmt: skip
+    yield "</trkseg></trk>\n</gpx>\n"
+
+
+def to_csv(points: Iterable[TrackPoint]) -> Iterator[str]:
+    """A header line (``CSV_COLUMNS``), then a row per position; an unknown heading is an empty cell."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for p in points:
+        writer.writerow((iso_time(p.time_s), f"{p.time_s:.6f}", f"{p.lat_deg:.7f}", f"{p.lon_deg:.7f}",
+                         f"{p.alt_m:.3f}", f"{p.speed_m_s:.2f}",
+                         "" if p.heading_deg is None else f"{p.heading_deg:.2f}"))  # fmt: skip
+        if buffer.tell() > 64 * 1024:
+            yield buffer.getvalue()
+            buffer.seek(0)
+            buffer.truncate()
+    yield buffer.getvalue()
+
+
+__all__ = ["CSV_COLUMNS", "GPX_NS", "TrackPoint", "iso_time", "to_csv", "to_gpx", "track"]
