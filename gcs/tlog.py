@@ -147,4 +147,57 @@ def read_tlog(path: str | Path) -> Iterator[TlogEntry]:
         log.close()
 
 
-__all__ = ["TlogEntry", "TlogWriter", "read_tlog", "tlog_record"]
+@dataclass(frozen=True)
+class TlogRecord:
+    """One record of a .tlog, not decoded: reception time (s since epoch), link id, the raw packet."""
+
+    time_s: float
+    link_id: int
+    raw: bytes
+
+    @property
+    def v2(self) -> bool:
+        return self.raw[0] == _V2_MAGIC
+
+    @property
+    def msg_id(self) -> int:
+        return int.from_bytes(self.raw[7:10], "little") if self.v2 else self.raw[5]
+
+    @property
+    def system_id(self) -> int:
+        return self.raw[5] if self.v2 else self.raw[3]
+
+    @property
+    def payload(self) -> bytes:
+        return self.raw[10 : 10 + self.raw[1]] if self.v2 else self.raw[6 : 6 + self.raw[1]]
+
+
+_V1_MAGIC, _V2_MAGIC = 0xFE, 0xFD
+_IFLAG_SIGNED = 0x01  # MAVLink 2 incompat flag: a 13-byte signature follows the CRC
+
+
+def iter_records(path: str | Path) -> Iterator[TlogRecord]:
+    """Walk a .tlog record by record from the packets' own lengths, decoding nothing (many times faster than
+    ``read_tlog`` when only a few message types are wanted; check CRCs by decoding those). Stops at the end, at a
+    record cut short (a file still being written, or killed mid-write), or at bytes that are not a MAVLink packet
+    (``read_tlog`` resynchronises past those; this does not)."""
+    with Path(path).open("rb") as f:
+        while True:
+            head = f.read(_TIMESTAMP.size + 3)
+            if len(head) < _TIMESTAMP.size + 3:
+                return
+            (usec,) = _TIMESTAMP.unpack_from(head)
+            magic, length, flags = head[8], head[9], head[10]
+            if magic == _V1_MAGIC:
+                total = length + 8
+            elif magic == _V2_MAGIC:
+                total = length + 12 + (13 if flags & _IFLAG_SIGNED else 0)
+            else:
+                return
+            rest = f.read(total - 3)
+            if len(rest) < total - 3:
+                return
+            yield TlogRecord((usec & ~_LINK_BITS) / 1e6, usec & _LINK_BITS, head[8:] + rest)
+
+
+__all__ = ["TlogEntry", "TlogRecord", "TlogWriter", "iter_records", "read_tlog", "tlog_record"]

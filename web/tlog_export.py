@@ -17,10 +17,13 @@ from datetime import UTC, datetime
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
-from gcs.tlog import read_tlog
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.tlog import iter_records
 
 GPX_NS = "http://www.topografix.com/GPX/1/1"
 CREATOR = "usv-shore"
+_GPI = mavlink.MAVLink_global_position_int_message
 CSV_COLUMNS = ("time_utc", "unix_s", "lat_deg", "lon_deg", "alt_m", "speed_m_s", "heading_deg")
 
 
@@ -35,22 +38,24 @@ class TrackPoint:
 
 
 def track(path: Path, system_id: int) -> Iterator[TrackPoint]:
-    """The positions ``system_id`` sent, from the .tlog at ``path`` (read with pymavlink, as MAVProxy does)."""
-    for entry in read_tlog(path):
-        msg = entry.message
-        if msg.get_type() != "GLOBAL_POSITION_INT" or msg.get_srcSystem() != system_id:  # type: ignore[attr-defined]
+    """The positions ``system_id`` sent, from the .tlog at ``path``: only GLOBAL_POSITION_INT is decoded (its
+    payload, MAVLink 2's trailing zeros restored), the rest skipped by length (``gcs.tlog.iter_records``)."""
+    size = _GPI.unpacker.size
+    for record in iter_records(path):
+        if record.msg_id != mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT or record.system_id != system_id:
             continue
-        if msg.lat == 0 and msg.lon == 0:  # type: ignore[attr-defined]
+        payload = record.payload
+        if len(payload) > size:
+            continue  # not the message this id means: corrupt
+        _ms, lat_e7, lon_e7, alt_mm, _rel, vx, vy, _vz, hdg = _GPI.unpacker.unpack(payload.ljust(size, b"\0"))
+        if lat_e7 == 0 and lon_e7 == 0:
             continue
-        lat, lon = msg.lat / 1e7, msg.lon / 1e7  # type: ignore[attr-defined]
+        lat, lon = lat_e7 / 1e7, lon_e7 / 1e7
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             continue  # corrupt: GPX could not hold it
-        hdg = msg.hdg  # type: ignore[attr-defined]
-        yield TrackPoint(
-            time_s=entry.time_s, lat_deg=lat, lon_deg=lon if lon < 180.0 else -180.0,
-            alt_m=msg.alt / 1000.0, speed_m_s=math.hypot(msg.vx, msg.vy) / 100.0,  # type: ignore[attr-defined]
-            heading_deg=None if hdg == 65535 else hdg / 100.0,
-        )  # fmt: skip
+        yield TrackPoint(time_s=record.time_s, lat_deg=lat, lon_deg=lon if lon < 180.0 else -180.0,
+                         alt_m=alt_mm / 1000.0, speed_m_s=math.hypot(vx, vy) / 100.0,
+                         heading_deg=None if hdg == 65535 else hdg / 100.0)  # fmt: skip
 
 
 def iso_time(time_s: float) -> str:

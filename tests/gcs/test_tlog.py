@@ -159,3 +159,28 @@ def test_logs_real_udp_traffic_including_signed_packets(tmp_path):
     finally:
         sender.close()
         receiver.close()
+
+
+def test_iter_records_walks_v1_v2_and_signed_packets_as_pymavlink_does_and_stops_at_a_cut_record(tmp_path):
+    from pymavlink.dialects.v10 import ardupilotmega as mavlink1
+
+    from gcs.tlog import iter_records
+
+    v2 = sample_messages()
+    signer = mavlink.MAVLink(io.BytesIO(), srcSystem=7, srcComponent=1)
+    signer.signing.secret_key, signer.signing.sign_outgoing = bytes(range(32)), True
+    signed = bytes(mavlink.MAVLink_heartbeat_message(10, 3, 0, 0, 4, 3).pack(signer))
+    v1 = bytes(mavlink1.MAVLink_heartbeat_message(10, 3, 0, 0, 4, 3).pack(mavlink1.MAVLink(io.BytesIO(), 9, 1)))
+    raws = [bytes(m.get_msgbuf()) for m in v2] + [signed, v1]
+    path = tmp_path / "mixed.tlog"
+    with TlogWriter(path) as log:
+        for i, raw in enumerate(raws):
+            log.write_raw(raw, time_s=1_700_000_000.0 + i)
+    records = list(iter_records(path))
+    assert [r.raw for r in records] == raws
+    assert [r.time_s for r in records] == [e.time_s for e in read_tlog(path)]
+    assert [r.msg_id for r in records] == [0, 33, 253, 73, 0, 0] and [r.system_id for r in records][-2:] == [7, 9]
+    assert records[1].payload.ljust(28, b"\0")[4:8] == (473977420).to_bytes(4, "little")
+    data = path.read_bytes()
+    path.write_bytes(data[:-5])  # killed mid-write: the cut record is left out, the rest read
+    assert [r.raw for r in iter_records(path)] == raws[:-1]
