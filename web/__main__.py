@@ -48,6 +48,14 @@ def main(argv: list[str] | None = None) -> int:
         settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port, db=args.db)
     except SettingsError as exc:
         parser.error(str(exc))
+    from web.tiles import TilesError, open_tiles
+
+    if settings.tiles is not None:
+        try:  # a missing or unreadable base map is reported at once (web.tiles imports nothing heavy)
+            open_tiles(settings.tiles).close()
+        except TilesError as exc:
+            print(f"usv-shore: {exc}", file=sys.stderr)
+            return 1
     from web.db import DatabaseError, open_database
 
     if not settings.loopback:

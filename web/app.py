@@ -16,7 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from web import auth, errors
 from web.api import auth as auth_api
-from web.api import commands, live, missions, vehicles
+from web.api import commands, live, missions, tiles, vehicles
 from web.command_log import CommandRecorder
 from web.db import open_database, transaction
 from web.deps import AppContext
@@ -27,6 +27,7 @@ from web.live import LiveHub
 from web.settings import Settings
 from web.stop import StopAttempt, StopWorker
 from web.stop_server import StopServer
+from web.tiles import open_tiles
 
 STATIC = Path(__file__).resolve().parent / "static"
 
@@ -55,6 +56,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     """The app; ``fleet`` (its links already open, as ``python -m web`` does to report a bad link before listening)
     is made at start when not given."""
     given_fleet = fleet
+    # the base map's file is opened here, before anything else: a bad one is a TilesError naming the setting
+    tile_reader = tiles.TileReader(open_tiles(settings.tiles)) if settings.tiles is not None else None
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -92,6 +95,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
             await hub.stop()
             fleet.close()
             db.kw["bind"].dispose()
+            if tile_reader is not None:
+                tile_reader.close()
 
     # no /docs or /redoc: FastAPI's pages load their scripts from a CDN; the schema itself is at /openapi.json
     app = FastAPI(title="usv-shore", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
@@ -99,11 +104,10 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
     app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
-    for module in (auth_api, missions, vehicles, commands, live):
+    app.state.tiles = tile_reader
+    for module in (auth_api, missions, vehicles, commands, live, tiles):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
-    if settings.tiles_dir is not None:
-        app.mount("/tiles", StaticFiles(directory=settings.tiles_dir, check_dir=False), name="tiles")
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:

@@ -44,7 +44,9 @@ class Settings(BaseSettings):
     telemetry_hz: int = Field(5, ge=1, le=50, description="stream rate asked of each flight controller")
     companion_lost_after_s: float = Field(3.0, gt=0, le=60.0)
     tile_url: str | None = Field(None, description="map tiles, e.g. /tiles/{z}/{x}/{y}.png or an http URL")
-    tiles_dir: Path | None = Field(None, description="local XYZ tile directory served at /tiles")
+    tiles: Path | None = Field(None, description="offline base map served at /tiles: an XYZ tile directory, an "
+                               ".mbtiles or a .pmtiles file (web.tiles)")
+    tiles_dir: Path | None = Field(None, description="the old name of tiles (kept working; read as tiles)")
     max_mission_waypoints: int = Field(2000, ge=1, le=32000, description="waypoints a saved mission may hold (the "
                                        "vehicle gets up to 2n + 1 items: home and a speed change per leg)")
     # the sanity checks before an upload (web.mission_checks): over a limit the upload is refused, nothing is sent
@@ -75,6 +77,17 @@ class Settings(BaseSettings):
             if not url.strip():
                 raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
         return value
+
+    @model_validator(mode="before")
+    @classmethod
+    def _tiles_dir_is_tiles(cls, values: Any) -> Any:
+        """``tiles_dir`` (the old name) is read as ``tiles``; the app uses ``tiles`` only."""
+        if not isinstance(values, dict) or values.get("tiles_dir") is None:
+            return values
+        old, new = values["tiles_dir"], values.get("tiles")
+        if new is not None and Path(str(new)) != Path(str(old)):
+            raise ValueError(f"tiles {new} and tiles_dir {old} differ: set tiles only (tiles_dir is its old name)")
+        return {**values, "tiles": old, "tiles_dir": None}
 
     @model_validator(mode="after")
     def _speed_range(self) -> Settings:

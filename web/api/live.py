@@ -19,7 +19,8 @@ router = APIRouter(prefix="/api", tags=["live"])
 def client_config(request: Request, ctx: Ctx, _who: Viewer) -> dict[str, object]:
     """What the page needs: tiles, rates, and the emergency stop's own listener (``web.stop_server``)."""
     s = ctx.settings
-    tile_url = s.tile_url or ("/tiles/{z}/{x}/{y}.png" if s.tiles_dir is not None else None)
+    reader = getattr(request.app.state, "tiles", None)
+    tile_url = s.tile_url or (reader.url if reader is not None else None)
     return {"tile_url": tile_url, "stream_hz": s.stream_hz, "stale_after_s": s.stale_after_s,
             "history_s": s.history_s, "stop_port": getattr(request.app.state, "stop_port", None)}  # fmt: skip
 
