@@ -240,11 +240,13 @@ function initMap() {
   S.wpLayer = L.layerGroup().addTo(map);
   map.on("moveend zoomend", drawGrid);
   map.on("click", (ev) => {
-    if (!S.addMode) return;
+    if (!S.addMode || (S.measure && S.measure.active)) return; // measuring: clicks measure (web/static/measure.js)
     S.mission.waypoints.push({ lat: ev.latlng.lat, lon: ev.latlng.lng, speed_m_s: null });
     missionChanged(true);
   });
   map.on("dragstart", () => { S.follow = false; $("follow").setAttribute("aria-pressed", "false"); });
+  import("/static/measure.js").then((m) => m.installMeasure(S));
+  import("/static/waypoint_coords.js").then((m) => m.installWaypointCoords(S, missionChanged));
 }
 $("add-mode").addEventListener("click", () => { S.addMode = !S.addMode; $("add-mode").setAttribute("aria-pressed", String(S.addMode)); });
 $("follow").addEventListener("click", () => { S.follow = !S.follow; $("follow").setAttribute("aria-pressed", String(S.follow)); });
@@ -393,9 +395,9 @@ function missionChanged(rebuildLine) {
   body.innerHTML = "";
   wps.forEach((w, i) => {
     const tr = document.createElement("tr");
-    tr.innerHTML = `<td>${i + 1}</td><td>${w.lat.toFixed(6)}, ${w.lon.toFixed(6)}</td><td><input type="number" min="0.1" max="50" step="0.1" value="${w.speed_m_s ?? ""}" aria-label="speed of leg ${i + 1}"></td><td><button class="small" aria-label="delete waypoint ${i + 1}">Delete</button></td>`;
+    tr.innerHTML = `<td>${i + 1}</td><td><button class="coord small" data-index="${i}" title="type the coordinates" aria-label="coordinates of waypoint ${i + 1}">${w.lat.toFixed(6)}, ${w.lon.toFixed(6)}</button></td><td><input type="number" min="0.1" max="50" step="0.1" value="${w.speed_m_s ?? ""}" aria-label="speed of leg ${i + 1}"></td><td><button class="small wp-delete" aria-label="delete waypoint ${i + 1}">Delete</button></td>`;
     tr.querySelector("input").addEventListener("change", (ev) => { const x = ev.target.value; w.speed_m_s = x === "" ? null : Number(x); });
-    tr.querySelector("button").addEventListener("click", () => { wps.splice(i, 1); missionChanged(true); });
+    tr.querySelector("button.wp-delete").addEventListener("click", () => { wps.splice(i, 1); missionChanged(true); });
     body.appendChild(tr);
   });
   $("mission-meta").textContent = S.mission.id ? `mission ${S.mission.id}, version ${S.mission.version} · ${wps.length} waypoints` : `new mission · ${wps.length} waypoints (not saved)`;
