@@ -192,8 +192,12 @@ def decode_header(raw: bytes) -> Header:
         raise PMTilesFormatError("not a PMTiles archive (no 'PMTiles' magic)")
     if fields[1] != 3:
         raise PMTilesFormatError(f"PMTiles version {fields[1]}; only version 3 is read")
-    return Header(*fields[2:13], clustered=bool(fields[13]), internal_compression=fields[14],
-                  tile_compression=fields[15], tile_type=fields[16], min_zoom=fields[17], max_zoom=fields[18])
+    (root_offset, root_length, metadata_offset, metadata_length, leaf_offset, leaf_length, data_offset, data_length,
+     addressed, entries, contents) = fields[2:13]
+    return Header(root_offset, root_length, metadata_offset, metadata_length, leaf_offset, leaf_length, data_offset,
+                  data_length, addressed, entries, contents, clustered=bool(fields[13]),
+                  internal_compression=fields[14], tile_compression=fields[15], tile_type=fields[16],
+                  min_zoom=fields[17], max_zoom=fields[18])
 
 
 def read_varint(buf: bytes, pos: int) -> tuple[int, int]:

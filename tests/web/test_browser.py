@@ -60,7 +60,7 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         for fx, fy in [(0.55, 0.35), (0.7, 0.2), (0.85, 0.35), (0.9, 0.9)]:
             page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
         page.wait_for_function("window.shore.mission.waypoints.length === 4")
-        page.click("#wp-table tbody tr:nth-child(4) button")  # delete the last one (a finger's way)
+        page.click("#wp-table tbody tr:nth-child(4) button.wp-delete")  # delete the last one (a finger's way)
         page.wait_for_function("window.shore.mission.waypoints.length === 3")
         page.click("#add-mode")  # editing mode off: drag waypoint 2 by its vertex handle (Leaflet-Geoman)
         before = page.evaluate("window.shore.mission.waypoints[1]")

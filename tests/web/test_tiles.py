@@ -14,11 +14,26 @@ from hypothesis import strategies as st
 
 from tests.web.conftest import log_in, make_client
 from tests.web.shore import start_shore
-from tests.web.tile_files import (colour_of, encode_directory, hilbert_tile_id, png, row_colour, write_mbtiles,
-                                  write_pmtiles)  # fmt: skip
+from tests.web.tile_files import (
+    colour_of,
+    encode_directory,
+    hilbert_tile_id,
+    png,
+    row_colour,
+    write_mbtiles,
+    write_pmtiles,
+)
 from web.settings import SettingsError, load_settings
-from web.tiles import (PMTiles, PMTilesFormatError, TilesError, decode_directory, find_entry, open_tiles,
-                       tile_id_to_zxy, zxy_to_tile_id)  # fmt: skip
+from web.tiles import (
+    PMTiles,
+    PMTilesFormatError,
+    TilesError,
+    decode_directory,
+    find_entry,
+    open_tiles,
+    tile_id_to_zxy,
+    zxy_to_tile_id,
+)
 
 
 # ---------------------------------------------------------------- pure PMTiles decoding
@@ -116,8 +131,8 @@ def test_a_bad_tiles_file_stops_the_app_at_start_naming_the_setting(tmp_path: Pa
     r = subprocess.run([sys.executable, "-m", "web", "--config", str(config), "--db", str(tmp_path / "s.sqlite3"),
                         "--port", "0"], capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode == 1, r.stderr
-    why = {"missing": "no such file", "garbage": "not a readable MBTiles file", "vector": "format 'pbf' is not a raster",
-           "suffix": "not a tile directory, .mbtiles or .pmtiles"}[what]  # fmt: skip
+    why = {"missing": "no such file", "garbage": "not a readable MBTiles file",
+           "vector": "format 'pbf' is not a raster", "suffix": "not a tile directory, .mbtiles or .pmtiles"}[what]
     assert f"usv-shore: tiles {path}: {why}" in r.stderr and "USV_SHORE_TILES" in r.stderr, r.stderr
 
 
@@ -130,29 +145,29 @@ def test_mbtiles_rows_are_flipped_through_a_real_app_process(tmp_path: Path):
     write_mbtiles(path, stored)
     config = tmp_path / "shore.toml"
     config.write_text(f'tiles = "{path}"\n')
-    with start_shore(tmp_path / "s.sqlite3", [], extra=["--config", str(config)]) as shore:
-        with httpx.Client(base_url=shore.url, timeout=30.0) as web:
-            for z, x, y in [(0, 0, 0), (1, 0, 0), (1, 1, 1), (2, 3, 0), (3, 2, 6), (3, 7, 7)]:
-                r = web.get(f"/tiles/{z}/{x}/{y}.png")
-                assert r.status_code == 200 and r.headers["content-type"] == "image/png", (z, x, y, r.text)
-                assert colour_of(r.content) == row_colour(z, 2**z - 1 - y), (z, x, y)  # XYZ y 0 is TMS row 2^z-1
-                assert r.headers["cache-control"].startswith("public, max-age=") and r.headers["etag"]
-            assert colour_of(web.get("/tiles/4/3/3.png").content) == row_colour(4, 12)
-            etag = web.get("/tiles/3/2/6.png").headers["etag"]
-            again = web.get("/tiles/3/2/6.png", headers={"If-None-Match": etag})
-            assert again.status_code == 304 and not again.content
-            other = web.get("/tiles/3/2/5.png", headers={"If-None-Match": etag})
-            assert other.status_code == 200  # a different tile, a different ETag
-            for unknown in ("/tiles/4/0/0.png", "/tiles/5/1/1.png", "/tiles/1/2/0.png", "/tiles/1/0/2.png",
-                            "/tiles/0/0/0.jpg", "/tiles/0/0/zero.png", "/tiles/99/0/0.png"):  # fmt: skip
-                assert web.get(unknown).status_code == 404, unknown
-            assert web.get("/tiles/a/0/0.png").status_code == 422
-            assert web.get("/tiles/0/-1/0.png").status_code == 422
-            csp = web.get("/tiles/0/0/0.png").headers["content-security-policy"]
-            assert "img-src 'self'" in csp  # the page may show the app's own /tiles
-            login = web.post("/api/auth/login", json={"username": "admin", "password": "shore-test-password"})
-            assert login.status_code == 200
-            assert web.get("/api/config").json()["tile_url"] == "/tiles/{z}/{x}/{y}.png"
+    with start_shore(tmp_path / "s.sqlite3", [], extra=["--config", str(config)]) as shore, \
+            httpx.Client(base_url=shore.url, timeout=30.0) as web:  # fmt: skip
+        for z, x, y in [(0, 0, 0), (1, 0, 0), (1, 1, 1), (2, 3, 0), (3, 2, 6), (3, 7, 7)]:
+            r = web.get(f"/tiles/{z}/{x}/{y}.png")
+            assert r.status_code == 200 and r.headers["content-type"] == "image/png", (z, x, y, r.text)
+            assert colour_of(r.content) == row_colour(z, 2**z - 1 - y), (z, x, y)  # XYZ y 0 is TMS row 2^z-1
+            assert r.headers["cache-control"].startswith("public, max-age=") and r.headers["etag"]
+        assert colour_of(web.get("/tiles/4/3/3.png").content) == row_colour(4, 12)
+        etag = web.get("/tiles/3/2/6.png").headers["etag"]
+        again = web.get("/tiles/3/2/6.png", headers={"If-None-Match": etag})
+        assert again.status_code == 304 and not again.content
+        other = web.get("/tiles/3/2/5.png", headers={"If-None-Match": etag})
+        assert other.status_code == 200  # a different tile, a different ETag
+        for unknown in ("/tiles/4/0/0.png", "/tiles/5/1/1.png", "/tiles/1/2/0.png", "/tiles/1/0/2.png",
+                        "/tiles/0/0/0.jpg", "/tiles/0/0/zero.png", "/tiles/99/0/0.png"):  # fmt: skip
+            assert web.get(unknown).status_code == 404, unknown
+        assert web.get("/tiles/a/0/0.png").status_code == 422
+        assert web.get("/tiles/0/-1/0.png").status_code == 422
+        csp = web.get("/tiles/0/0/0.png").headers["content-security-policy"]
+        assert "img-src 'self'" in csp  # the page may show the app's own /tiles
+        login = web.post("/api/auth/login", json={"username": "admin", "password": "shore-test-password"})
+        assert login.status_code == 200
+        assert web.get("/api/config").json()["tile_url"] == "/tiles/{z}/{x}/{y}.png"
 
 
 def test_pmtiles_jpeg_archive_served_and_announced(tmp_path: Path):
@@ -170,7 +185,8 @@ def test_xyz_directory_by_either_name(tmp_path: Path):
     (tmp_path / "xyz" / "2" / "1").mkdir(parents=True)
     (tmp_path / "xyz" / "2" / "1" / "3.webp").write_bytes(b"RIFF webp tile")
     for name in ("tiles", "tiles_dir"):
-        with make_client(tmp_path / f"{name}.sqlite3", **{name: tmp_path / "xyz"}) as c:
+        setting: dict[str, object] = {name: tmp_path / "xyz"}
+        with make_client(tmp_path / f"{name}.sqlite3", None, **setting) as c:
             r = c.get("/tiles/2/1/3.webp")
             assert (r.status_code, r.headers["content-type"], r.content) == (200, "image/webp", b"RIFF webp tile")
             assert c.get("/tiles/2/1/2.webp").status_code == 404 and c.get("/tiles/2/1/3.png").status_code == 404
