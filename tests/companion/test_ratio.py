@@ -10,11 +10,14 @@ are asserted, not times; ``python -m benchmarks companion`` prints the figures."
 
 from __future__ import annotations
 
+import pytest
+
 from benchmarks.companion_flights import fly_auto, fly_companion, fly_fed
 
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 
 
+@pytest.mark.timeout(1200)  # three flights, and again at a quarter of the speed-up on a loaded machine
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
     auto = fly_auto()
     # a companion starved of CPU (its commands late in simulated time) flies again at a quarter of the speed-up
