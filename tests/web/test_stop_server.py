@@ -125,7 +125,7 @@ def test_credentials_csrf_role_and_paths(rig):
                    headers=vcsrf, timeout=10)  # fmt: skip
     assert r.status_code == 200 and r.json()[0]["username"] == "watch"  # anyone signed in may stop a boat
     for body, status, text in [("{", 400, "not JSON"), ('{"press_id": "no"}', 422, "press_id"),
-                               ('{"other": 1}', 422, "only press_id"), ("x" * 5000, 413, "at most 4096")]:  # fmt: skip
+                               ('{"other": 1}', 422, "only press_id"), ("x" * 5000, 413, "limit of 4096 bytes")]:  # fmt: skip
         r = httpx.post(f"{stop_url}/api/estop", cookies=cookie, headers=csrf, content=body, timeout=10)
         assert r.status_code == status and text in r.json()["detail"], (body[:20], r.status_code, r.text)
     r = httpx.post(f"{stop_url}/api/vehicles/9/estop", cookies=cookie, headers=csrf, timeout=10)
