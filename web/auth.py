@@ -86,6 +86,26 @@ def create_user(db: DbSession, username: str, password: str, role: str) -> model
     return user
 
 
+def end_credentials(db: DbSession, user_id: int, *, keep_session: str | None = None, tokens: bool = True) -> int:
+    """End the user's sessions (but ``keep_session``, a cookie token) and, with ``tokens``, revoke their API tokens;
+    the number of sessions ended. The caller also clears the ``PrincipalCache``."""
+    kept = digest(keep_session) if keep_session else None
+    ended = 0
+    for row in db.scalars(select(models.Session).where(models.Session.user_id == user_id)):
+        if row.token_hash != kept:
+            db.delete(row)
+            ended += 1
+    if tokens:
+        for token in db.scalars(select(models.ApiToken).where(models.ApiToken.user_id == user_id)):
+            token.revoked = True
+    return ended
+
+
+def enabled_admins(db: DbSession) -> int:
+    return len(db.scalars(select(models.User.id).where(models.User.role == "admin", models.User.disabled.is_(False)))
+               .all())  # fmt: skip
+
+
 def user_count(db: DbSession) -> int:
     return len(db.scalars(select(models.User.id)).all())
 
@@ -255,6 +275,10 @@ class FirstRun:
         self.token = secrets.token_urlsafe(18)
         return self.token
 
+    def matches(self, token: str) -> bool:
+        """The token is the one issued and not used yet (it stays unused)."""
+        return self.token is not None and secrets.compare_digest(self.token, token)
+
     def redeem(self, token: str) -> bool:
         ok = self.token is not None and secrets.compare_digest(self.token, token)
         if ok:
@@ -264,6 +288,7 @@ class FirstRun:
 
 __all__ = [
     "CSRF_HEADER", "ROLES", "SESSION_COOKIE", "FirstRun", "LoginLimiter", "Principal", "PrincipalCache",
-    "authenticate", "create_user", "end_session", "new_api_token", "new_session", "role_at_least",
+    "authenticate", "create_user", "enabled_admins", "end_credentials", "end_session", "new_api_token",
+    "new_session", "role_at_least",
     "session_principal", "token_principal", "user_count",
 ]  # fmt: skip

@@ -16,6 +16,8 @@ from typing import Any
 from pydantic import Field, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
+from web import passwords
+
 ENV_PREFIX = "USV_SHORE_"
 
 
@@ -35,7 +37,8 @@ class Settings(BaseSettings):
                                   description="the emergency stop's own listener (default port + 1; 0: any free)")
     db: Path = Field(Path("usv-shore.sqlite3"), description="SQLite database file")
     admin_user: str = Field("admin", min_length=1, max_length=64)
-    admin_password: str | None = Field(None, min_length=8, max_length=256, description="first admin's password")
+    admin_password: str | None = Field(None, max_length=256,
+                                       description="first admin's password (the rule of web.passwords applies)")
     session_ttl_s: float = Field(12 * 3600.0, gt=0, le=30 * 24 * 3600)
     login_attempts_per_minute: int = Field(5, ge=1, le=1000)
     stream_hz: float = Field(10.0, ge=5.0, le=50.0, description="WebSocket push rate")
@@ -75,6 +78,12 @@ class Settings(BaseSettings):
             if not url.strip():
                 raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
         return value
+
+    @model_validator(mode="after")
+    def _admin_password_rule(self) -> Settings:
+        if self.admin_password is not None and (broken := passwords.problem(self.admin_user, self.admin_password)):
+            raise ValueError(f"admin_{broken}")
+        return self
 
     @model_validator(mode="after")
     def _speed_range(self) -> Settings:

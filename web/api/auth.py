@@ -9,12 +9,15 @@ from fastapi import APIRouter, HTTPException, Path, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
-from web import auth, models
+from web import auth, models, passwords
 from web.deps import Admin, Ctx, Db, Viewer
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
-Username = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
-Password = Field(min_length=8, max_length=256)
+_USERNAME_PATTERN = r"^[A-Za-z0-9_.@-]+$"
+Username = Field(min_length=1, max_length=64, pattern=_USERNAME_PATTERN)
+UserPath = Path(min_length=1, max_length=64, pattern=_USERNAME_PATTERN)
+Password = Field(min_length=1, max_length=256, description=f"at least {passwords.MIN_LENGTH} characters, not common, "
+                 "not containing the user name (web.passwords)")
 
 
 class Login(BaseModel):
@@ -47,7 +50,27 @@ class UserOut(BaseModel):
     id: int
     username: str
     role: str
+    disabled: bool
     created_at: datetime
+
+    @classmethod
+    def of(cls, user: models.User) -> UserOut:
+        return cls(id=user.id, username=user.username, role=user.role, disabled=user.disabled,
+                   created_at=user.created_at)  # fmt: skip
+
+
+class UserChange(BaseModel):
+    """What an admin changes of a user: the role, enabled or disabled (a disabled user's sessions and API tokens
+    end; they cannot log in until enabled again)."""
+
+    model_config = ConfigDict(extra="forbid")
+    role: Literal["viewer", "operator", "admin"] | None = None
+    disabled: bool | None = None
+
+
+class NewPassword(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    password: str = Password
 
 
 class NewToken(BaseModel):
@@ -61,6 +84,19 @@ class TokenOut(BaseModel):
     created_at: datetime
     revoked: bool
     token: str | None = None  # only in the answer that made it
+
+
+def _check_password(username: str, password: str) -> None:
+    broken = passwords.problem(username, password)
+    if broken:
+        raise HTTPException(422, broken)
+
+
+def _user(db, username: str) -> models.User:
+    user = db.scalar(select(models.User).where(models.User.username == username))
+    if user is None:
+        raise HTTPException(404, f"username: no user {username!r}")
+    return user
 
 
 def _client(request: Request) -> str:
@@ -108,9 +144,13 @@ def status(ctx: Ctx, db: Db) -> dict[str, bool]:
     return {"needs_setup": auth.user_count(db) == 0}
 
 
-@router.post("/setup", responses={403: {"description": "wrong or used first-run token"}})
+@router.post("/setup", responses={403: {"description": "wrong or used first-run token"},
+                                  422: {"description": "the password rule broken, named"}})
 def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
-    if auth.user_count(db) > 0 or not ctx.first_run.redeem(body.token):
+    if auth.user_count(db) > 0 or not ctx.first_run.matches(body.token):
+        raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
+    _check_password(body.username, body.password)  # before the token is used: a refused password keeps it
+    if not ctx.first_run.redeem(body.token):  # another request used it meanwhile
         raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
     user = auth.create_user(db, body.username, body.password, "admin")
     return _open_session(ctx, db, user, response)
@@ -118,16 +158,47 @@ def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
 
 @router.get("/users")
 def list_users(db: Db, _who: Admin) -> list[UserOut]:
-    return [UserOut(id=u.id, username=u.username, role=u.role, created_at=u.created_at)
-            for u in db.scalars(select(models.User).order_by(models.User.id))]  # fmt: skip
+    return [UserOut.of(u) for u in db.scalars(select(models.User).order_by(models.User.id))]
 
 
-@router.post("/users", status_code=201, responses={409: {"description": "user name taken"}})
+@router.post("/users", status_code=201, responses={409: {"description": "user name taken"},
+                                                   422: {"description": "the password rule broken, named"}})
 def add_user(body: NewUser, db: Db, _who: Admin) -> UserOut:
     if db.scalar(select(models.User).where(models.User.username == body.username)) is not None:
         raise HTTPException(409, f"username: {body.username!r} already exists")
-    user = auth.create_user(db, body.username, body.password, body.role)
-    return UserOut(id=user.id, username=user.username, role=user.role, created_at=user.created_at)
+    _check_password(body.username, body.password)
+    return UserOut.of(auth.create_user(db, body.username, body.password, body.role))
+
+
+@router.patch("/users/{username}", responses={404: {}, 409: {"description": "would leave no enabled admin"}})
+def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str = UserPath) -> UserOut:
+    """Change a user's role, or disable / enable them. Disabling ends their sessions and revokes their API tokens
+    at once. The last enabled admin can be neither demoted nor disabled (nobody could manage users then)."""
+    user = _user(db, username)
+    was_admin = user.role == "admin" and not user.disabled
+    if body.role is not None:
+        user.role = body.role
+    if body.disabled is not None:
+        user.disabled = body.disabled
+    db.flush()
+    if was_admin and (user.role != "admin" or user.disabled) and auth.enabled_admins(db) == 0:
+        raise HTTPException(409, f"username: {username!r} is the last enabled admin: make another admin first")
+    if user.disabled:
+        auth.end_credentials(db, user.id)
+    ctx.auth_cache.clear()  # the stop's cache must not keep an old role or a disabled user
+    return UserOut.of(user)
+
+
+@router.post("/users/{username}/password", status_code=204,
+             responses={404: {}, 422: {"description": "the password rule broken, named"}})
+def reset_password(body: NewPassword, request: Request, ctx: Ctx, db: Db, _who: Admin,
+                   username: str = UserPath) -> None:  # fmt: skip
+    """Set a user's password (an admin's reset): their other sessions end, their API tokens stay."""
+    user = _user(db, username)
+    _check_password(user.username, body.password)
+    user.password_hash = auth.hash_password(body.password)
+    auth.end_credentials(db, user.id, keep_session=request.cookies.get(auth.SESSION_COOKIE), tokens=False)
+    ctx.auth_cache.clear()
 
 
 @router.get("/tokens")
