@@ -26,10 +26,25 @@ async function api(method, path, body, isForm) {
   try { data = text ? JSON.parse(text) : null; } catch (e) { data = text; }
   if (!r.ok) {
     let detail = data && data.detail !== undefined ? data.detail : text || r.statusText;
-    if (Array.isArray(detail)) detail = detail.map((d) => `${(d.loc || []).join(".")}: ${d.msg}`).join("; ");
-    const err = new Error(`${r.status}: ${detail}`); err.status = r.status; throw err;
+    const fields = Array.isArray(detail) ? detail.map((d) => fieldOf(d.loc || [])) : [];
+    if (Array.isArray(detail)) detail = detail.map((d, i) => `${fields[i].text}: ${d.msg}`).join("; ");
+    const err = new Error(`${r.status}: ${detail}`); err.status = r.status; err.fields = fields; throw err;
   }
   return data;
+}
+// a pydantic loc as the page names it: ["body", "document", "waypoints", 0, "speed_m_s"] is "waypoint 1: speed (m/s)"
+// (1-based, as the table counts), with the waypoint index and field kept to highlight them in the table
+const FIELD_NAMES = { speed_m_s: "speed (m/s)", lat: "latitude", lon: "longitude", home: "home", name: "name", waypoints: "waypoints" };
+function fieldOf(loc) {
+  const parts = loc[0] === "body" || loc[0] === "query" || loc[0] === "path" ? loc.slice(1) : loc.slice();
+  if (parts[0] === "document") parts.shift();
+  let waypoint = null; const words = [];
+  for (let i = 0; i < parts.length; i++) {
+    if (parts[i] === "waypoints" && Number.isInteger(parts[i + 1])) { waypoint = parts[i + 1]; words.push(`waypoint ${waypoint + 1}`); i++; }
+    else words.push(FIELD_NAMES[parts[i]] || String(parts[i]));
+  }
+  const field = parts.length ? parts[parts.length - 1] : null;
+  return { text: words.join(": ") || "request", waypoint, field };
 }
 function say(el, text, bad) { el.textContent = text; el.classList.toggle("bad", !!bad); }
 
@@ -63,6 +78,8 @@ async function loggedIn(me) {
   S.me = me; S.csrf = me.csrf_token;
   $("login").hidden = true; $("app").hidden = false;
   $("who-name").textContent = `${me.username} (${me.role})`;
+  document.body.classList.add("signed-in"); // shows the stop and "Log out" (hidden before login)
+  document.dispatchEvent(new CustomEvent("shore:login", { detail: me })); // users.js: the Users tab for admins
   S.config = await api("GET", "/api/config");
   initMap(); initPlots(); connect(); refreshMissionList(); refreshLog();
 }
@@ -151,6 +168,7 @@ function render() {
   say($("estop-status"), Object.values(S.vehicles).map(estopText).filter(Boolean).join(" | ") || $("estop-status").textContent,
     Object.values(S.vehicles).some((v) => v.estop && v.estop.disarm_confirmed !== true));
   const v = S.vehicles[S.selected];
+  showMode(v);
   const t = $("telemetry");
   if (!v) { t.innerHTML = "<div class='k'>vehicles</div><div class='v bad'>none heard yet</div>"; updateMapVehicles(); return; }
   const c = v.companion;
@@ -175,8 +193,21 @@ function render() {
   if (up) {
     $("upload-bar").style.width = `${up.total ? (100 * up.sent) / up.total : 0}%`;
     $("upload-text").textContent = up.state === "running" ? `uploading ${up.sent}/${up.total}` : up.state === "done" ? `uploaded ${up.total} items, verified` : `upload failed: ${up.error}`;
+    const job = S.uploadJob;
+    if (job && job.id === up.id && job.sid === v.system_id && up.state !== "running") {
+      S.uploadJob = null;
+      if (up.state === "done") say($("mission-answer"), `upload verified: boat ${v.system_id} holds mission ${up.mission_id} v${up.version} (${up.total} items; ${job.figures})`);
+      else say($("mission-answer"), `upload FAILED: ${up.error}`, true);
+    }
   }
   updateMapVehicles();
+}
+function showMode(v) { // the selector shows the boat's mode; a choice being made is left alone until the mode changes
+  const sel = $("mode-select");
+  const mode = v && v.mode;
+  if (!mode || (sel.dataset.shown === mode && sel.value !== "") || document.activeElement === sel) return;
+  if (![...sel.options].some((o) => o.value === mode)) sel.append(new Option(mode, mode));
+  sel.value = mode; sel.dataset.shown = mode;
 }
 function escapeHtml(s) { return String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]); }
 function renderAlarm() {
@@ -211,7 +242,10 @@ async function sendCommand(cmd, body) {
   } catch (e) { say(el, `${cmd}: ${e.message}`, true); }
 }
 for (const b of document.querySelectorAll("button[data-cmd]")) b.addEventListener("click", () => sendCommand(b.dataset.cmd));
-$("mode-set").addEventListener("click", () => sendCommand("set_mode", { mode: $("mode-select").value }));
+$("mode-set").addEventListener("click", async () => {
+  await sendCommand("set_mode", { mode: $("mode-select").value });
+  delete $("mode-select").dataset.shown; // whatever the answer: show the boat's mode again
+});
 for (const tab of document.querySelectorAll(".tab")) {
   tab.addEventListener("click", () => {
     for (const t of document.querySelectorAll(".tab")) t.classList.toggle("active", t === tab);
@@ -240,13 +274,17 @@ function initMap() {
   S.wpLayer = L.layerGroup().addTo(map);
   map.on("moveend zoomend", drawGrid);
   map.on("click", (ev) => {
-    if (!S.addMode) return;
+    if (!S.addMode) return hint("toggle + Add waypoints to add points");
     S.mission.waypoints.push({ lat: ev.latlng.lat, lon: ev.latlng.lng, speed_m_s: null });
     missionChanged(true);
   });
   map.on("dragstart", () => { S.follow = false; $("follow").setAttribute("aria-pressed", "false"); });
 }
-$("add-mode").addEventListener("click", () => { S.addMode = !S.addMode; $("add-mode").setAttribute("aria-pressed", String(S.addMode)); });
+$("add-mode").addEventListener("click", () => { S.addMode = !S.addMode; $("add-mode").setAttribute("aria-pressed", String(S.addMode)); if (S.addMode) $("map-hint").hidden = true; });
+function hint(text) {
+  const el = $("map-hint"); el.textContent = text; el.hidden = false;
+  clearTimeout(S.hintTimer); S.hintTimer = setTimeout(() => { el.hidden = true; }, 4000);
+}
 $("follow").addEventListener("click", () => { S.follow = !S.follow; $("follow").setAttribute("aria-pressed", String(S.follow)); });
 
 function drawGrid() {
@@ -388,7 +426,7 @@ function missionChanged(rebuildLine) {
   }
   S.wpLayer.clearLayers();
   wps.forEach((w, i) => S.wpLayer.addLayer(L.marker([w.lat, w.lon], { interactive: false,
-    icon: L.divIcon({ className: "wp-icon", html: `${i + 1}`, iconSize: [30, 30], iconAnchor: [15, -8] }) })));
+    icon: L.divIcon({ className: "wp-icon", html: `${i + 1}`, iconSize: [30, 30], iconAnchor: [15, 15] }) })));
   const body = $("wp-table").querySelector("tbody");
   body.innerHTML = "";
   wps.forEach((w, i) => {
@@ -399,6 +437,18 @@ function missionChanged(rebuildLine) {
     body.appendChild(tr);
   });
   $("mission-meta").textContent = S.mission.id ? `mission ${S.mission.id}, version ${S.mission.version} · ${wps.length} waypoints` : `new mission · ${wps.length} waypoints (not saved)`;
+}
+function markInvalid(fields) { // the waypoints (and their speed fields) a refusal named
+  const rows = $("wp-table").querySelectorAll("tbody tr");
+  rows.forEach((tr) => { tr.classList.remove("invalid"); tr.querySelectorAll(".invalid").forEach((x) => x.classList.remove("invalid")); });
+  for (const f of fields || []) {
+    const tr = f.waypoint === null ? null : rows[f.waypoint];
+    if (!tr) continue;
+    tr.classList.add("invalid");
+    const cellOf = { speed_m_s: "input", lat: "td:nth-child(2)", lon: "td:nth-child(2)" }[f.field];
+    const target = cellOf && tr.querySelector(cellOf);
+    if (target) { target.classList.add("invalid"); if (target.tagName === "INPUT") target.focus(); }
+  }
 }
 function loadMission(m) {
   S.mission = { id: m.id, version: m.version, name: m.name, home: m.document.home, waypoints: m.document.waypoints.map((w) => ({ ...w })) };
@@ -423,7 +473,7 @@ $("mission-save").addEventListener("click", async () => {
     const m = S.mission.id ? await api("PUT", `/api/missions/${S.mission.id}?base_version=${S.mission.version}`, body) : await api("POST", "/api/missions", body);
     loadMission(m); await refreshMissionList(m.id);
     say(el, `saved: mission ${m.id} version ${m.version}`);
-  } catch (e) { say(el, `not saved: ${e.message}`, true); }
+  } catch (e) { say(el, `not saved: ${e.message}`, true); markInvalid(e.fields); }
 });
 $("mission-upload").addEventListener("click", async () => {
   const el = $("mission-answer");
@@ -432,6 +482,7 @@ $("mission-upload").addEventListener("click", async () => {
   try {
     const job = await api("POST", `/api/vehicles/${S.selected}/upload`, { mission_id: S.mission.id, version: S.mission.version });
     const c = job.checks;
+    S.uploadJob = { id: job.id, sid: S.selected, figures: `${c.waypoints} waypoints, ${fmt(c.distance_from_vehicle_m, 0, " m")} from the boat` };
     say(el, `upload started: ${c.waypoints} waypoints, ${fmt(c.distance_from_vehicle_m, 0, " m")} from the boat, longest leg ${fmt(c.longest_leg_m, 0, " m")}, ${fmt(c.total_length_m, 0, " m")} in all`);
   } catch (e) { say(el, e.message, true); }
 });
@@ -470,18 +521,30 @@ for (const [id, fmtName] of [["mission-export-wpl", "waypoints"], ["mission-expo
 }
 
 // ---------------------------------------------------------------- plots
+// the y range: uPlot's own, and -1..1 with ticks while a series has no value yet (no companion)
+const yRange = (self, min, max) => (min === null || max === null ? [-1, 1] : uPlot.rangeNum(min, max, 0.1, true));
+const PLOT_HEIGHT = 230; // px of plot area (axes included, title and legend apart): readable on a laptop
 function initPlots() {
-  const mk = (id, title, series) => {
-    const el = $(id);
-    const opts = { title, width: Math.max(200, el.clientWidth), height: 120, scales: { x: { time: true } },
-      series: [{}, ...series.map(([label, stroke]) => ({ label, stroke, width: 2, spanGaps: false }))],
-      axes: [{ stroke: "#000", grid: { stroke: "#ccc" } }, { stroke: "#000", grid: { stroke: "#ccc" } }], legend: { show: true } };
-    S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], el);
+  const size = (id) => ({ width: Math.max(240, $(id).clientWidth - 4), height: PLOT_HEIGHT });
+  const mk = (id, title, unit, series) => {
+    const value = (digits, u) => (self, x) => (x === null || x === undefined ? "—" : `${x.toFixed(digits)}${u}`);
+    const opts = { title, ...size(id), scales: { x: { time: true }, y: { range: yRange } }, cursor: { drag: { x: false, y: false } },
+      series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
+        ...series.map(([label, stroke, digits, u]) => ({ label, stroke, width: 2, spanGaps: false, value: value(digits, u) }))],
+      axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 70, label: "time (local)", labelSize: 20,
+        values: (self, ticks) => ticks.map((t) => new Date(t * 1000).toLocaleTimeString([], { hour: "2-digit", minute: "2-digit", second: "2-digit" })) },
+      { stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 28, size: 60, label: unit, labelSize: 20 }],
+      legend: { show: true, live: true } };
+    S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], $(id));
   };
-  mk("plot-xte", "cross-track error (m)", [["flight controller", "#0044cc"], ["MPC companion", "#e00000"]]);
-  mk("plot-rudder", "rudder (% / companion cmd)", [["servo %", "#000"], ["companion cmd", "#e00000"]]);
-  mk("plot-dist", "disturbance estimate", [["yaw_dist", "#7a2bb5"]]);
-  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize({ width: Math.max(200, $(id).clientWidth), height: 120 }); });
+  mk("plot-xte", "cross-track error", "metres", [["flight controller", "#0044cc", 2, " m"], ["MPC companion", "#e00000", 2, " m"]]);
+  mk("plot-rudder", "rudder and companion command", "% / cmd_d", [["servo", "#000", 0, " %"], ["companion cmd_d", "#e00000", 1, ""]]);
+  mk("plot-dist", "disturbance estimate", "yaw_dist", [["yaw_dist", "#7a2bb5", 3, ""]]);
+  window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize(size(id)); });
+}
+function plotLatest(p) { // the legend shows the newest values while the pointer is not over the plot
+  const n = p.data[0].length;
+  if (n && p.cursor.idx === null || (n && p.cursor.left < 0)) p.setLegend({ idx: n - 1 });
 }
 setInterval(() => {
   if (!S.plotDirty || S.selected === null) return;
@@ -492,6 +555,7 @@ setInterval(() => {
   S.plots["plot-xte"].setData([t, col(3), col(4)]);
   S.plots["plot-rudder"].setData([t, col(5), col(6)]);
   S.plots["plot-dist"].setData([t, col(7)]);
+  for (const p of Object.values(S.plots)) plotLatest(p);
 }, 250);
 
 boot();
