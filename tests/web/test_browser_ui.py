@@ -114,8 +114,8 @@ def test_small_items_of_the_page(tmp_path: Path):
             page.click("#mission-save")
             page.wait_for_function("document.getElementById('mission-answer').textContent.startsWith('saved')")
             page.click("#mission-upload")
-            page.wait_for_function("document.getElementById('mission-answer').textContent.startsWith('upload verified')",
-                                   timeout=60_000)  # fmt: skip
+            page.wait_for_function("document.getElementById('mission-answer').textContent"
+                                   ".startsWith('upload verified')", timeout=60_000)  # fmt: skip
             assert "upload started" not in page.inner_text("#mission-answer")
 
             # a long STATUSTEXT (four chunks) shows whole
@@ -216,7 +216,8 @@ def test_users_tab_for_admins_only(tmp_path: Path):
         r = api.post("/api/auth/users", json={"username": "watcher", "password": CREW_PASSWORD, "role": "viewer"})
         assert r.status_code == 201, r.text
         page.click("#logout")  # the page reloads to its login form
-        page.wait_for_function("window.shore && !window.shore.me && !document.getElementById('login').hidden", timeout=15_000)
+        page.wait_for_function("window.shore && !window.shore.me && !document.getElementById('login').hidden",
+                               timeout=15_000)  # fmt: skip
         sign_in(page, None, "watcher", CREW_PASSWORD)
         page.wait_for_timeout(500)  # users.js had its chance to show the tab
         assert page.is_hidden("#users-tab")

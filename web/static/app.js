@@ -531,7 +531,7 @@ function initPlots() {
     const opts = { title, ...size(id), scales: { x: { time: true }, y: { range: yRange } }, cursor: { drag: { x: false, y: false } },
       series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
         ...series.map(([label, stroke, digits, u]) => ({ label, stroke, width: 2, spanGaps: false, value: value(digits, u) }))],
-      axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 70, label: "time (local)", labelSize: 20,
+      axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 95, label: "time (local)", labelSize: 20,
         values: (self, ticks) => ticks.map((t) => new Date(t * 1000).toLocaleTimeString([], { hour: "2-digit", minute: "2-digit", second: "2-digit" })) },
       { stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 28, size: 60, label: unit, labelSize: 20 }],
       legend: { show: true, live: true } };
