@@ -19,6 +19,7 @@ COLUMNS = (
     "target_seq", "cross_track_m", "heading_error_deg", "disturbance", "drift_m_s", "command", "status", "fallback",
     "latency_ms",
 )  # fmt: skip
+_TIME_COLUMNS = frozenset({"wall_time_s", "fc_time_s"})
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,11 @@ class StepRecord:
         out: list[Any] = []
         for name in COLUMNS:
             value = getattr(self, name)
-            out.append(f"{value:.6g}" if isinstance(value, float) else int(value) if isinstance(value, bool) else value)
+            if name in _TIME_COLUMNS:  # seconds since 1970 or since boot: six significant digits would lose them
+                out.append(f"{value:.6f}")
+            else:
+                out.append(f"{value:.6g}" if isinstance(value, float) else int(value) if isinstance(value, bool)
+                           else value)  # fmt: skip
         return out
 
 

@@ -271,12 +271,16 @@ def test_track_errors_split_straight_legs_and_corners():
 
 def test_engagement_log_round_trip_and_plot(tmp_path):
     log = EngagementLog(tmp_path, {"backend": "steering", "path": [[0, 0, [1]], [50, 0, [2]]]})
+    wall0, fc0 = 1_766_500_000.0, 250_000.0  # a wall clock (s since 1970) and a long-running FC's boot clock
     for k in range(30):
-        log.write(StepRecord(k * 0.1, k * 0.08, k * 1.0, 0.5, 0.0, 0.1, 1.5, 1, 2, 0.5, 1.0, 0.01, 0.02, 3.0,
-                             "optimal", False, 0.4))  # fmt: skip
+        log.write(StepRecord(wall0 + k * 0.01, fc0 + k * 0.08, k * 1.0, 0.5, 0.0, 0.1, 1.5, 1, 2, 0.5, 1.0, 0.01,
+                             0.02, 3.0, "optimal", False, 0.4))  # fmt: skip
     log.close()
     columns, meta = read_log(log.path)
     assert len(columns["north_m"]) == 30 and columns["status"][0] == "optimal" and meta["backend"] == "steering"
+    # the times keep their microseconds (six significant digits would make every row the same second)
+    assert columns["wall_time_s"][1] == pytest.approx(wall0 + 0.01, abs=1e-6)
+    assert columns["fc_time_s"][1] == pytest.approx(fc0 + 0.08, abs=1e-6)
     from autopilot.companion.plot import plot_log
 
     out = plot_log(log.path, tmp_path / "plot.png")
