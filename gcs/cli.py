@@ -12,6 +12,9 @@
     arm | disarm [--force] | mode NAME | start | estop
     param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
                                    read one, or set one
+    plan survey AREA.geojson --spacing M [--angle DEG] [--turn-radius M] [--exclude OTHER.geojson ...]
+         [--crosshatch] [--speed M_S] --out FILE.plan|FILE.waypoints
+                                   plan a survey offline (gcs.plan_cli; no vehicle; bad input exits 2)
 
 Every command ends within a bound, whatever the vehicle sends: the HEARTBEAT wait (``--timeout``), a command's ACK
 (5 tries of 0.5 s; 30 s overall while the vehicle answers IN_PROGRESS), a mission transfer (9 s without progress,
@@ -66,6 +69,7 @@ examples:
   usv-gcs --connect udpin:0.0.0.0:14550 upload lake.waypoints
   usv-gcs --sysid 2 --signing-key boat.key estop
   usv-gcs param WP_SPEED 2.5
+  usv-gcs plan survey lake.geojson --spacing 10 --turn-radius 5 --out lake.plan
 """
 
 
@@ -125,12 +129,19 @@ def build_parser() -> argparse.ArgumentParser:
     param.add_argument("value", metavar="VALUE", nargs="?", type=_finite, help="the value to set")
     param.add_argument("--max-time", type=_positive, default=60.0, metavar="S",
                        help="listing: give up after S seconds however the vehicle keeps it busy (default 60)")
+    from gcs.plan_cli import add_parser as add_plan
+
+    add_plan(sub)
     return parser  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     out = sys.stdout
+    if args.command == "plan":  # offline: no link
+        from gcs.plan_cli import run
+
+        return run(args, out, sys.stderr)
     try:
         action = _ACTIONS[args.command]
         prepared = _prepare(args)  # read files before touching the link: a bad file changes nothing

@@ -263,10 +263,13 @@ def plan_survey(area: Any, settings: SurveySettings, exclusions: Sequence[Any] =
     waypoints_ne: list[tuple[float, float]] = []
     lines_ne: list[tuple[tuple[float, float], tuple[float, float]]] = []
     warnings: list[str] = []
+    spans = []
     for pass_angle in angles:
+        first = len(waypoints_ne)
         _plan_pass(safe, pass_angle, settings, frame, waypoints_ne, warnings)
-    for pass_angle in angles:  # the straight survey lines of each pass, fillets taken off
-        _survey_lines(waypoints_ne, pass_angle, settings, lines_ne)
+        spans.append((pass_angle, first, len(waypoints_ne)))
+    for pass_angle, first, end in spans:  # the straight survey lines of each pass, fillets taken off
+        _survey_lines(waypoints_ne, pass_angle, settings, lines_ne, range(first, end - 1))
     flown, ok = flown_path(waypoints_ne, settings.turn_radius_m)
     if not warnings and not (ok and _Region(safe, 0.0).holds(flown)):  # each turn was checked; this is the joins
         raise SurveyError("turn_radius_m", f"{settings.turn_radius_m:g} m: the turn from one pass to the next does "
@@ -509,12 +512,13 @@ def _plan_pass(
 
 def _survey_lines(
     waypoints: list[tuple[float, float]], angle: float, settings: SurveySettings,
-    lines: list[tuple[tuple[float, float], tuple[float, float]]],
+    lines: list[tuple[tuple[float, float], tuple[float, float]]], legs: range,
 ) -> None:  # fmt: skip
-    """The legs of the pass at ``angle`` that run along its lines, each cut where the fillets leave it."""
+    """The ``legs`` (index of their first waypoint) that run along the lines at ``angle``, each cut where the
+    fillets leave it."""
     uv = [_to_uv_point(p, angle) for p in waypoints]
     trims = _wheel_over(waypoints, settings.turn_radius_m)
-    for i in range(len(uv) - 1):
+    for i in legs:
         (u0, v0), (u1, v1) = uv[i], uv[i + 1]
         if abs(v1 - v0) > 1e-6 or abs(u1 - u0) < 1e-6:
             continue
