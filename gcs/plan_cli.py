@@ -12,11 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import Any, TextIO
 
-if TYPE_CHECKING:  # shapely, numpy and pymavlink load when a plan is made: --help stays quick
-    from gcs.survey import SurveyError
-
+# gcs.survey (shapely, numpy) and the mission files (pymavlink) load when a plan is made: --help stays quick
 EXIT_OK, EXIT_USAGE = 0, 2
 #: the largest GeoJSON file read (a lake outline of 100,000 vertices is ~5 MB)
 MAX_GEOJSON_BYTES = 10_000_000

@@ -52,8 +52,9 @@ MAX_LINES = 5000
 #: largest area side (m): the local plane is exact to millimetres at this range (usvcore.geo)
 MAX_EXTENT_M = 50_000.0
 _ARC_STEP_RAD = math.radians(10.0)  # arc sampling for containment checks and the preview path
-_MAX_SHRINK_STEPS = 8  # how many times a turn is moved back along the lines before it is routed
-_CANDIDATES = 4  # unflown pieces tried after a turn that fits nowhere
+_MAX_SHRINK_STEPS = 16  # how many times a turn is moved back along the lines before it is routed
+_GRIDS_M = (0.0, 1e-3, 1e-2)  # overlays retried snapped to 1 mm, then 1 cm, where GEOS's exact one fails
+_CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
 
 
 class SurveyError(ValueError):
@@ -248,7 +249,7 @@ def plan_survey(area: Any, settings: SurveySettings, exclusions: Sequence[Any] =
                           f"{MAX_EXTENT_M / 1000:.0f} km a survey plans in one local frame")  # fmt: skip
     free = area_ne
     if exclusion_polys:
-        free = free.difference(shapely.union_all([_to_local(p, frame) for p in exclusion_polys]))
+        free = _overlay(shapely.difference, free, shapely.union_all([_to_local(p, frame) for p in exclusion_polys]))
     if free.is_empty or free.area < 1e-6 * area_ne.area:
         raise SurveyError("exclusions", "cover the whole area: no water is left to survey")
     safe = free.buffer(-settings.clearance_m, join_style="mitre") if settings.clearance_m > 0 else free
@@ -494,7 +495,9 @@ def _plan_pass(
     uv = _to_uv(safe, angle)
     parts = sorted(getattr(uv, "geoms", [uv]), key=lambda g: (g.bounds[1], g.bounds[0]))
     for part in parts:
-        pieces = [_Piece(*p) for p in _pieces(part, settings.spacing_m)]
+        # a piece shorter than the turns at its ends (a corner's tip) is left to its neighbours' swaths
+        shortest = max(2.0 * settings.turn_radius_m, 0.1 * settings.spacing_m)
+        pieces = [_Piece(*p) for p in _pieces(part, settings.spacing_m) if p[3] - p[2] >= shortest]
         if not pieces:
             continue
         region = _Region(part, settings.turn_radius_m, sorted({p.v for p in pieces}))
@@ -580,7 +583,7 @@ def _fit_turn(
 ) -> list[tuple[float, float]] | None:  # fmt: skip
     """The corners from the end of ``current`` to the start of ``nxt`` (inclusive), checked as the MPC flies them,
     moving the corners back along the lines step by step; None if none fits."""
-    step = max(0.5, 0.5 * radius, 0.05 * (current.hi - current.lo))
+    step = max(0.5, 0.25 * radius, 0.03 * min(current.hi - current.lo, nxt.hi - nxt.lo))
     s_dir, q_dir = (1.0 if forward else -1.0), (1.0 if q_forward else -1.0)
     end_u, start_u = current.end(forward)[0], nxt.start(q_forward)[0]
     far = nxt.end(q_forward)
@@ -651,11 +654,23 @@ def flown_path(points: Sequence[tuple[float, float]], radius: float) -> tuple[li
     return out, ok
 
 
+def _overlay(operation: Any, a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
+    """``operation(a, b)`` (shapely.intersection / difference), snapped to a grid when the exact overlay fails (a
+    swath edge running along an area edge can defeat GEOS's noding)."""
+    for grid in _GRIDS_M:
+        try:
+            return operation(shapely.make_valid(a), shapely.make_valid(b), grid_size=grid or None)
+        except shapely.errors.GEOSException:
+            if grid == _GRIDS_M[-1]:
+                raise
+    raise AssertionError("unreachable")
+
+
 def _coverage(free: BaseGeometry, flown: Sequence[tuple[float, float]], spacing: float) -> float:
     if len(flown) < 2:
         return 0.0
     swath = LineString(flown).buffer(0.5 * spacing, quad_segs=4)
-    return float(free.intersection(swath).area / free.area)
+    return float(_overlay(shapely.intersection, free, swath).area / free.area)
 
 
 # --- mission items -----------------------------------------------------------------------------------------------
