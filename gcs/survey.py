@@ -353,8 +353,10 @@ def _pieces(region: BaseGeometry, spacing: float) -> list[tuple[int, float, floa
     """(line index, v, u_lo, u_hi) of every piece of every line inside ``region`` (uv frame)."""
     umin, _, umax, _ = region.bounds
     offsets = _sweep_offsets(region, spacing)
-    lines = [LineString([(umin - 1.0, v), (umax + 1.0, v)]) for v in offsets]
-    clipped = shapely.intersection(np.array(lines, dtype=object), region)
+    vs = np.array(offsets)
+    ends = np.stack([np.stack([np.full_like(vs, umin - 1.0), vs], axis=1),
+                     np.stack([np.full_like(vs, umax + 1.0), vs], axis=1)], axis=1)  # fmt: skip
+    clipped = shapely.intersection(shapely.linestrings(ends), region)
     out: list[tuple[int, float, float, float]] = []
     for index, (v, geometry) in enumerate(zip(offsets, clipped, strict=True)):
         for part in getattr(geometry, "geoms", [geometry]):
@@ -366,9 +368,9 @@ def _pieces(region: BaseGeometry, spacing: float) -> list[tuple[int, float, floa
 
 def _fewest_turns_angle(region: BaseGeometry, settings: SurveySettings) -> float:
     """The line bearing (degrees, [0, 180)) giving the fewest line pieces; the fewest lines break ties. Tried: every
-    5 degrees and every edge of the convex hull (the narrowest width lies along one)."""
+    10 degrees and every edge of the convex hull (the narrowest width lies along one)."""
     hull = region.convex_hull.exterior.coords
-    candidates = {float(a) for a in range(0, 180, 5)}
+    candidates = {float(a) for a in range(0, 180, 10)}
     for (x0, y0), (x1, y1) in zip(hull, hull[1:], strict=False):
         if math.hypot(x1 - x0, y1 - y0) > 1e-6:
             candidates.add(round(math.degrees(math.atan2(x1 - x0, y1 - y0)) % 180.0, 6))
@@ -497,8 +499,13 @@ def _plan_pass(
     for part in parts:
         # a piece shorter than the turns at its ends (a corner's tip) is left to its neighbours' swaths
         shortest = max(2.0 * settings.turn_radius_m, 0.1 * settings.spacing_m)
-        pieces = [_Piece(*p) for p in _pieces(part, settings.spacing_m) if p[3] - p[2] >= shortest]
+        raw = _pieces(part, settings.spacing_m)
+        pieces = [_Piece(*p) for p in raw if p[3] - p[2] >= shortest]
         if not pieces:
+            if raw and settings.turn_radius_m > 0:
+                longest = max(p[3] - p[2] for p in raw)
+                raise SurveyError("turn_radius_m", f"{settings.turn_radius_m:g} m: the area cannot hold it: its "
+                                  f"longest line is {longest:.1f} m, and turning needs {shortest:.1f} m")  # fmt: skip
             continue
         region = _Region(part, settings.turn_radius_m, sorted({p.v for p in pieces}))
         corners = _order(pieces, region, settings, lambda u, v: _where(frame, _uv_to_en(u, v, angle)))
