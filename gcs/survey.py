@@ -14,10 +14,11 @@ How the plan is made, all in a North-East metre frame around the area (``usvcore
   on the way back).
 * Each turn is a set of waypoints, and is checked as the companion's MPC flies it: a circular fillet of the
   turning radius R at every corner, leaving the leg R tan(|course change| / 2) before the corner
-  (``autopilot.reference.fillet``, the same function the companion uses). A turn whose fillets would leave the
-  free water, or need a tighter circle than R because a leg is too short, is moved back along the lines (the
-  line ends shrink by steps) or routed around the obstacle (shortest path through the free water); a turn
-  that fits nowhere is refused, naming ``turn_radius_m`` and where.
+  (``autopilot.reference.fillet``, mirrored in ``corner_fillet``; a test holds them equal). A turn whose fillets
+  would leave the free water, or need a tighter circle than R because a leg is too short, is moved back along
+  the lines (the line ends shrink by steps), routed around the obstacle (shortest path through the free water)
+  or, between lines closer than 2 R, flown round a third line 2 R from both; a turn that fits nowhere is
+  refused, naming ``turn_radius_m`` and where.
 * The reported lines are the straight parts between fillets: where the boat is on the line (its lead-in and
   lead-out are the turns' fillets, planned inside the area). Coverage is the free water within spacing/2 of
   the flown path.
@@ -39,8 +40,6 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
-from autopilot.path import Segment
-from autopilot.reference import Arc, fillet
 from gcs.files.model import Home, MissionFormat, MissionPlan, home_item
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import MissionItem
@@ -472,8 +471,8 @@ class _Region:
                 neighbours = np.nonzero(self._visible[i])[0]
                 if reach[1][i]:
                     neighbours = np.append(neighbours, count + 1)
-            for j in neighbours:
-                j = int(j)
+            for neighbour in neighbours.tolist():
+                j = int(neighbour)
                 nd = d + float(np.hypot(*(points[j] - points[i])))
                 if nd < dist.get(j, math.inf):
                     dist[j] = nd
@@ -617,15 +616,44 @@ def _fit_turn(
 
 
 # --- the path as the MPC flies it ------------------------------------------------------------------------------
-def _arcs(points: Sequence[tuple[float, float]], radius: float) -> list[Arc | None]:
+@dataclass(frozen=True)
+class Fillet:
+    """The circle a boat turns on at one corner: centre (x, y), radius, side (+1 / -1) and sweep (rad)."""
+
+    center_x: float
+    center_y: float
+    radius_m: float
+    turn: float
+    sweep_rad: float
+
+
+def corner_fillet(p0: tuple[float, float], p1: tuple[float, float], p2: tuple[float, float],
+                  radius: float) -> Fillet | None:  # fmt: skip
+    """The fillet at corner ``p1`` of legs p0-p1-p2 as the companion flies it (``autopilot.reference.fillet`` with
+    ``autopilot.path.wheel_over_distance``, repeated here because the companion imports gcs, not the other way; a
+    test holds the two equal): it leaves the leg d = R tan(|course change| / 2) before the corner, d capped at
+    half the shorter leg (then the circle is tighter than R). None without a course change or a leg."""
+    (x0, y0), (x1, y1), (x2, y2) = p0, p1, p2
+    len_in, len_out = math.hypot(x1 - x0, y1 - y0), math.hypot(x2 - x1, y2 - y1)
+    if radius <= 0.0 or len_in < 1e-6 or len_out < 1e-6:
+        return None
+    t_in, t_out = math.atan2(y1 - y0, x1 - x0), math.atan2(y2 - y1, x2 - x1)
+    change = math.remainder(t_out - t_in, 2.0 * math.pi)
+    if abs(change) < 1e-6 or abs(change) > math.pi - 1e-6:
+        return None
+    d = min(radius * math.tan(0.5 * abs(change)), 0.5 * min(len_in, len_out))
+    turn = 1.0 if change > 0.0 else -1.0
+    r = d / math.tan(0.5 * abs(change))
+    cos_t, sin_t = (x1 - x0) / len_in, (y1 - y0) / len_in
+    sx, sy = x1 - d * cos_t, y1 - d * sin_t
+    return Fillet(sx - turn * r * sin_t, sy + turn * r * cos_t, r, turn, abs(change))
+
+
+def _arcs(points: Sequence[tuple[float, float]], radius: float) -> list[Fillet | None]:
     """The fillet at every interior corner (None at the ends and where the course does not change)."""
-    arcs: list[Arc | None] = [None] * len(points)
-    if radius <= 0.0:
-        return arcs
+    arcs: list[Fillet | None] = [None] * len(points)
     for i in range(1, len(points) - 1):
-        (x0, y0), (x1, y1), (x2, y2) = points[i - 1], points[i], points[i + 1]
-        # Segment is (north, east); any consistent axis pair gives the same circle: x as "north", y as "east"
-        arcs[i] = fillet(Segment.between(x0, y0, x1, y1), Segment.between(x1, y1, x2, y2), radius)
+        arcs[i] = corner_fillet(points[i - 1], points[i], points[i + 1], radius)
     return arcs
 
 
@@ -648,7 +676,7 @@ def flown_path(points: Sequence[tuple[float, float]], radius: float) -> tuple[li
         if arc.radius_m < radius * (1.0 - 1e-6):
             ok = False
         steps = max(2, math.ceil(arc.sweep_rad / _ARC_STEP_RAD))
-        cn, ce = arc.center_n, arc.center_e
+        cn, ce = arc.center_x, arc.center_y
         x1, y1 = points[i]
         d = arc.radius_m * math.tan(0.5 * arc.sweep_rad)
         x0, y0 = points[i - 1]
@@ -695,5 +723,5 @@ def _mission_items(waypoints: Sequence[LatLon], speed: float | None) -> tuple[Mi
     return tuple(items)
 
 
-__all__ = ["DEFAULT_SPEED_M_S", "SurveyError", "SurveyPlan", "SurveySettings", "flown_path", "parse_area",
-           "plan_survey"]  # fmt: skip
+__all__ = ["DEFAULT_SPEED_M_S", "Fillet", "SurveyError", "SurveyPlan", "SurveySettings", "corner_fillet",
+           "flown_path", "parse_area", "plan_survey"]  # fmt: skip

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry import LineString, Polygon
 
 from gcs.mission_files import load_mission
-from gcs.survey import SurveyError, SurveySettings, flown_path, plan_survey
+from gcs.survey import SurveyError, SurveySettings, corner_fillet, flown_path, plan_survey
 from tests.harness import REPO_ROOT
 from usvcore.geo import LocalFrame
 
@@ -254,3 +254,20 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, files, args, words):
     assert words in result.stderr, result.stderr
     assert result.stderr.startswith("plan survey: ") and result.stderr.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)  # nothing written, no temporary left
+
+
+@settings(max_examples=200, deadline=None)
+@given(points=st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=3, max_size=3),
+       radius=st.floats(0.0, 50.0))  # fmt: skip
+def test_the_planner_turns_on_the_companions_own_fillets(points, radius):
+    from autopilot.path import Segment
+    from autopilot.reference import fillet
+
+    p0, p1, p2 = points
+    ours = corner_fillet(p0, p1, p2, radius)
+    theirs = fillet(Segment.between(*p0, *p1), Segment.between(*p1, *p2), radius)
+    if theirs is None or ours is None:
+        assert theirs is None and ours is None or radius == 0.0
+        return
+    assert (ours.center_x, ours.center_y, ours.radius_m, ours.turn, ours.sweep_rad) == pytest.approx(
+        (theirs.center_n, theirs.center_e, theirs.radius_m, theirs.turn, theirs.sweep_rad), rel=1e-6, abs=1e-6)
