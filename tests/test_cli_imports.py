@@ -43,6 +43,7 @@ HEAVY = {"scipy.signal", "scipy.optimize", "osqp", "matplotlib", "mavsdk"}
         ("gcs.cli", "main", ["--help"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["upload", "--help"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["upload", "/no/such/mission.waypoints"], {"pymavlink.mavutil", "numpy"}),
+        ("gcs.cli", "main", ["plan", "survey", "--help"], {"pymavlink.mavutil", "numpy", "shapely"}),
     ],
 )
 def test_help_and_a_bad_file_import_only_what_they_need(module, entry, argv, also_absent):
