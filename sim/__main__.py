@@ -22,17 +22,17 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+# only what the parser needs: numpy, pymavlink's dialect and the simulator are imported once a run starts (_main),
+# so that --help and a bad flag answer at once (tests/test_cli_imports.py)
+from sim.cli_defaults import (
+    DEFAULT_ITEM_TIMEOUT_S,
+    DEFAULT_MAX_REQUESTED_WALL_HZ,
+    DEFAULT_MAX_RETRIES,
+    DEFAULT_MAX_WALL_HZ,
+    default_params_path,
+)
 from sim.clock import Pacer, check_speedup
-from sim.config import ConfigError, load_config, with_overrides
-from sim.flight_controller import FlightController, Severity
-from sim.links import open_links, parse_link
-from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
-from sim.navigator import Navigator
-from sim.params import ParamStore, default_params_path
-from sim.routing import Router
-from sim.runner import CONTROL_DT_S, Runner, SimulationError, send_on
-from sim.telemetry import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
-from sim.world import World
+from sim.link_spec import parse_link
 
 PROG = "usv-sim"
 DEFAULT_LINKS = ("udpin:127.0.0.1:14550", "udpin:127.0.0.1:14551")
@@ -184,6 +184,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    from sim.config import ConfigError, load_config, with_overrides
+    from sim.flight_controller import FlightController, Severity
+    from sim.links import open_links
+    from sim.navigator import Navigator
+    from sim.params import ParamStore
+    from sim.routing import Router
+    from sim.runner import CONTROL_DT_S, Runner, SimulationError, send_on
+    from sim.world import World
+
     specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]
     try:
         config = load_config(args.config, args.set)

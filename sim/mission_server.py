@@ -45,6 +45,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.cli_defaults import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
 from usvcore.mission import PLAIN_FRAME, ItemCheck, MissionItem, check_item, command_name
 
 log = logging.getLogger(__name__)
@@ -53,9 +54,6 @@ LinkId = Hashable
 #: ``send(ALL_LINKS, msg)`` is how the default ``broadcast`` reaches every link.
 ALL_LINKS: LinkId = None
 
-#: spec defaults for the item re-request timer and retry count
-DEFAULT_ITEM_TIMEOUT_S = 1.5
-DEFAULT_MAX_RETRIES = 5
 DEFAULT_MAX_ITEMS = 2000
 #: an upload whose uploader has sent nothing for this long (wall) is cancelled, whatever retries are left: a
 #: MISSION_COUNT followed by silence must not hold off other uploaders and arming for long (ArduPilot also times

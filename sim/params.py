@@ -144,12 +144,6 @@ _BY_NAME = {p.name: p for p in PARAM_TABLE}
 _NAME_RE = re.compile(r"^[A-Z0-9_]{1,16}$")
 
 
-def default_params_path() -> Path:
-    """``$XDG_STATE_HOME/usv-sim/params.json`` (``~/.local/state/...`` without XDG_STATE_HOME)."""
-    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
-    return Path(base) / "usv-sim" / "params.json"
-
-
 class ParamStore:
     """The current values, their persistence, and change listeners.
 

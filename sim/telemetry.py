@@ -26,11 +26,10 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.cli_defaults import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
 from sim.modes import Mode
 
 M = mavlink
-DEFAULT_MAX_WALL_HZ = 50.0  # group streams
-DEFAULT_MAX_REQUESTED_WALL_HZ = 1000.0  # streams asked for by MAV_CMD_SET_MESSAGE_INTERVAL
 PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
 
 #: ArduPilot Rover's stream groups (GCS_Mavlink.cpp), restricted to the messages we produce

@@ -1,6 +1,6 @@
 """The command-line tools answer ``--help`` and report a bad file without importing what only some commands need
 (scipy.signal / scipy.optimize for identification, OSQP and matplotlib for the paper study, pymavlink's mavutil and
-numpy for a link, mavsdk): checked on the import graph, in a fresh interpreter, not by timing (that is in
+numpy for a link, mavsdk; for ``python -m sim``, numpy, pymavlink's dialect and the simulator itself): checked on the import graph, in a fresh interpreter, not by timing (that is in
 ``benchmarks/bench_cli_startup.py``)."""
 
 from __future__ import annotations
@@ -32,7 +32,19 @@ def modules_after(module: str, entry: str, argv: list[str]) -> set[str]:
     return set(json.loads(out.stdout.splitlines()[-1]))
 
 
+def modules_of_command(argv: list[str]) -> set[str]:
+    """The modules ``python ARGV`` imports, as typed (``-m sim --help``), from ``-X importtime``'s report."""
+    out = subprocess.run([sys.executable, "-X", "importtime", *argv], cwd=REPO_ROOT, capture_output=True, text=True,
+                         timeout=120, check=False)  # fmt: skip
+    rows = [line.rpartition("|")[2].strip() for line in out.stderr.splitlines() if line.startswith("import time:")]
+    if len(rows) < 10 or "encodings" not in rows:
+        raise AssertionError(f"no import report from python {' '.join(argv)}: {out.stderr[-2000:]}")
+    return set(rows)
+
+
 HEAVY = {"scipy.signal", "scipy.optimize", "osqp", "matplotlib", "mavsdk"}
+#: what a run of the simulator needs and its --help must not load
+SIM_RUN = {"numpy", "pymavlink", "pymavlink.dialects.v20.ardupilotmega", "sim.world", "sim.flight_controller"}
 
 
 @pytest.mark.parametrize(
@@ -48,3 +60,23 @@ HEAVY = {"scipy.signal", "scipy.optimize", "osqp", "matplotlib", "mavsdk"}
 def test_help_and_a_bad_file_import_only_what_they_need(module, entry, argv, also_absent):
     loaded = modules_after(module, entry, argv)
     assert not (HEAVY | also_absent) & loaded, sorted((HEAVY | also_absent) & loaded)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["-m", "sim", "--help"],
+        ["-m", "sim", "--link", "nonsense"],  # a bad flag is reported before the simulator is loaded
+        ["-m", "sim", "--speedup", "-1"],
+    ],
+)
+def test_the_simulators_help_and_bad_flags_load_no_simulator(argv):
+    loaded = modules_of_command(argv)
+    assert "sim.__main__" in loaded or "sim.cli_defaults" in loaded, sorted(loaded)  # it ran the simulator's CLI
+    assert not (HEAVY | SIM_RUN) & loaded, sorted((HEAVY | SIM_RUN) & loaded)
+
+
+def test_the_import_report_sees_what_a_run_loads():
+    """The guard above can fail: the simulator's world, as a run imports it, shows up with all of SIM_RUN but itself."""
+    loaded = modules_of_command(["-c", "import sim.flight_controller, sim.world"])
+    assert SIM_RUN <= loaded, sorted(SIM_RUN - loaded)

@@ -9,7 +9,8 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.links import Link, LinkKind, TcpServer, UdpServer, parse_link, signing_timestamp
+from sim.link_spec import LinkKind, parse_link
+from sim.links import Link, TcpServer, UdpServer, signing_timestamp
 from sim.routing import Router
 from tests.harness import free_tcp_port, free_udp_port, wait_until
 

@@ -13,6 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import sim.__main__ as cli
+import sim.world
 from sim.clock import Pacer
 from sim.config import load_config
 from sim.flight_controller import FlightController
@@ -54,7 +55,7 @@ def _run_cli_collecting_statustext(argv: list[str]) -> tuple[int, list[tuple[int
 
 
 def test_physics_that_keep_raising_stop_the_run_and_say_when_and_why(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(cli, "World", BrokenWorld)
+    monkeypatch.setattr(sim.world, "World", BrokenWorld)  # the CLI imports the world when a run starts
     code, texts = _run_cli_collecting_statustext(
         ["--speedup", "50", "--params", str(tmp_path / "p.json"), "--stop-after", "5"]
     )

@@ -1,0 +1,21 @@
+"""The simulator's defaults that ``python -m sim --help`` shows, in a module that imports neither numpy nor pymavlink
+(so that ``--help`` and a bad flag answer at once). Their modules import them from here: one source of truth."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+#: cap on a group (SRn_) stream's rate in wall time (Hz), used by ``sim.telemetry``
+DEFAULT_MAX_WALL_HZ = 50.0
+#: cap on a stream asked for by MAV_CMD_SET_MESSAGE_INTERVAL (Hz), used by ``sim.telemetry``
+DEFAULT_MAX_REQUESTED_WALL_HZ = 1000.0
+#: spec defaults for the mission upload's item re-request timer and retry count (``sim.mission_server``)
+DEFAULT_ITEM_TIMEOUT_S = 1.5
+DEFAULT_MAX_RETRIES = 5
+
+
+def default_params_path() -> Path:
+    """``$XDG_STATE_HOME/usv-sim/params.json`` (``~/.local/state/...`` without XDG_STATE_HOME)."""
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    return Path(base) / "usv-sim" / "params.json"
