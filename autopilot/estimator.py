@@ -67,6 +67,7 @@ _F_ENTRIES = np.array([(E, PSI), (E, R), (E, V), (E, D), (E, S), (PSI, R), (PSI,
     N_STATES,
     1,
 ]
+_F_FLAT_INDICES = tuple(_F_ENTRIES.tolist())
 _outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
@@ -240,6 +241,7 @@ class PathEstimator:
         ])  # fmt: skip
         self._slip_var = t.sideslip_std_m_s**2
         self._f = np.eye(N_STATES)
+        self._f_flat = self._f.reshape(-1)  # a view
         self._p0 = np.diag([
             self._r_e,
             self._r_psi,
@@ -319,7 +321,7 @@ class PathEstimator:
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
         f = self._f  # the identity plus the entries of _F_ENTRIES, which every step overwrites
-        f.flat[_F_ENTRIES] = (
+        entries = (
             u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
             u * cos_p * t * c,  # de+/dr
             dt,  # de+/dv
@@ -331,6 +333,9 @@ class PathEstimator:
             (1.0 - phi) * t,  # dr+/dd
             decay,  # ds+/ds
         )
+        flat = self._f_flat  # item by item: a fancy-index assignment from a tuple costs twice as much
+        for index, value in zip(_F_FLAT_INDICES, entries, strict=True):
+            flat[index] = value
         q = self._qc * dt
         q[S] = self._slip_var * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
@@ -351,41 +356,64 @@ class PathEstimator:
         """
         s = hph + variance
         gain = ph / s
-        self.x += gain * innovation
-        self.P -= _outer(gain, ph)
-        psi = self.x[PSI]
+        x = self.x
+        x += gain * innovation
+        self.P -= _outer(gain, ph)  # ph may be a view of P: the outer product is formed before P changes
+        psi = x.item(PSI)
         if not -math.pi < psi <= math.pi:
-            self.x[PSI] = wrap_pi(float(psi))
+            x[PSI] = wrap_pi(psi)
         return innovation * innovation / s
 
     def _update_unit(self, index: int, innovation: float, variance: float) -> float:
         """An update whose h selects one state."""
-        ph = self.P[:, index].copy()
-        return self._update(ph, float(ph[index]), innovation, variance)
+        return self._update(self.P[:, index], self.P.item(index, index), innovation, variance)
 
     def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
         """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
-        return self._update_unit(E, cross_track_m - float(self.x[E]), self._r_e * variance_scale)
+        return self._update_unit(E, cross_track_m - self.x.item(E), self._r_e * variance_scale)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
-        return self._update_unit(PSI, wrap_pi(heading_error_rad - float(self.x[PSI])), self._r_psi)
+        return self._update_unit(PSI, wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
 
     def update_yaw_rate(self, gyro_rad_s: float) -> float:
         """Fuse a gyro reading (r + b)."""
         p = self.P
         ph = p[:, R] + p[:, B]
-        return self._update(ph, float(ph[R] + ph[B]), gyro_rad_s - float(self.x[R] + self.x[B]), self._r_r)
+        x = self.x
+        return self._update(ph, ph.item(R) + ph.item(B), gyro_rad_s - (x.item(R) + x.item(B)), self._r_r)
 
     def update_lateral_velocity(self, lateral_velocity_m_s: float, variance_scale: float = 1.0) -> float:
         """Ground velocity across the reference (+ = to the right), from the GNSS velocity; ``variance_scale`` as
         for :meth:`update_cross_track`."""
-        u, psi = self._speed, float(self.x[PSI])
+        x = self.x
+        u, psi = self._speed, x.item(PSI)
         c = u * math.cos(psi)
         p = self.P
         ph = c * p[:, PSI] + p[:, V] + p[:, S]
-        hph = float(c * ph[PSI] + ph[V] + ph[S])
-        innovation = lateral_velocity_m_s - u * math.sin(psi) - float(self.x[V] + self.x[S])
+        hph = c * ph.item(PSI) + ph.item(V) + ph.item(S)
+        innovation = lateral_velocity_m_s - u * math.sin(psi) - (x.item(V) + x.item(S))
         return self._update(ph, hph, innovation, self._r_vel * variance_scale)
+
+    def update_measurements(
+        self,
+        cross_track_m: float | None = None,
+        heading_error_rad: float | None = None,
+        gyro_rad_s: float | None = None,
+        lateral_velocity_m_s: float | None = None,
+        *,
+        cross_track_scale: float = 1.0,
+        lateral_velocity_scale: float = 1.0,
+    ) -> None:
+        """Fuse one sample's measurements (any may be None: not in this sample), in this order: cross-track error,
+        heading error, gyro, lateral ground velocity; the same as the four ``update_*`` calls one after another."""
+        if cross_track_m is not None:
+            self.update_cross_track(cross_track_m, cross_track_scale)
+        if heading_error_rad is not None:
+            self.update_heading_error(heading_error_rad)
+        if gyro_rad_s is not None:
+            self.update_yaw_rate(gyro_rad_s)
+        if lateral_velocity_m_s is not None:
+            self.update_lateral_velocity(lateral_velocity_m_s, lateral_velocity_scale)
 
     # -- reference changes -----------------------------------------------------------------------------------------
 
@@ -416,16 +444,6 @@ class PathEstimator:
     # -- output ----------------------------------------------------------------------------------------------------
 
     def estimate(self) -> NavEstimate:
-        x = self.x
-        return NavEstimate(
-            time_s=self.time_s if self.time_s is not None else math.nan,
-            cross_track_m=float(x[E]),
-            heading_error_rad=float(x[PSI]),
-            yaw_rate_rad_s=float(x[R]),
-            drift_m_s=float(x[V]),
-            disturbance=float(x[D]),
-            gyro_bias_rad_s=float(x[B]),
-            covariance=self.P.copy(),
-            initialised=self.initialised,
-            sideslip_m_s=float(x[S]),
-        )
+        e, psi, r, v, d, b, s = self.x.tolist()
+        time_s = self.time_s if self.time_s is not None else math.nan
+        return NavEstimate(time_s, e, psi, r, v, d, b, self.P.copy(), self.initialised, s)

@@ -7,7 +7,8 @@ at irregular times) goes through
    command the actuator held since the previous step;
 2. the path tracker (``autopilot.path.PathTracker``) on the measured position: waypoint switches, with the
    wheel-over point from the boat's turning radius; on a switch the estimate is re-expressed on the new reference;
-3. the measurement updates (cross-track error, heading error, gyro, lateral ground velocity);
+3. the measurement updates (cross-track error, heading error, gyro, lateral ground velocity), one call for the
+   sample's fields (``PathEstimator.update_measurements``);
 4. the MPC (``autopilot.mpc``) on the estimate: (r, psi_bar, e), the yaw disturbance and the lateral drift.
 
 The MPC never sees a raw measurement: the estimator is the one source of what it sees.
@@ -391,17 +392,20 @@ class PathFollower:
             self._last_position_time = sample.time_s
         else:
             rate_hz = self.sensors.gnss_rate_hz
+            cross_track = heading_error = lateral = None  # None: not in this sample
+            cross_track_scale = lateral_scale = 1.0
             if position is not None:
-                est.update_cross_track(ref.cross_track_m, _fix_share(sample.time_s, self._last_position_time, rate_hz))
+                cross_track = ref.cross_track_m
+                cross_track_scale = _fix_share(sample.time_s, self._last_position_time, rate_hz)
                 self._last_position_time = sample.time_s
             if sample.heading_rad is not None:
-                est.update_heading_error(wrap_pi(sample.heading_rad - tangent))
-            if sample.yaw_rate_rad_s is not None:
-                est.update_yaw_rate(sample.yaw_rate_rad_s)
+                heading_error = wrap_pi(sample.heading_rad - tangent)
             if has_velocity:
                 assert sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
                 lateral = -sample.velocity_north_m_s * math.sin(tangent) + sample.velocity_east_m_s * math.cos(tangent)
-                est.update_lateral_velocity(lateral, _fix_share(sample.time_s, self._last_velocity_time, rate_hz))
+                lateral_scale = _fix_share(sample.time_s, self._last_velocity_time, rate_hz)
+            est.update_measurements(cross_track, heading_error, sample.yaw_rate_rad_s, lateral,
+                                    cross_track_scale=cross_track_scale, lateral_velocity_scale=lateral_scale)  # fmt: skip
         if has_velocity:
             self._last_velocity_time = sample.time_s
         estimate = est.estimate()

@@ -11,7 +11,11 @@ Tables:
    identified on the simulated boat) and for the LOS + PID baseline on the raw measurements. Distances are the
    boat's true distance to the polyline; seeds 1-3.
 3. Microseconds per PathFollower.step (estimator + tracker + reference + MPC) replaying the samples of an
-   ordinary-GNSS lawnmower run, per horizon, wall clock and this thread's CPU time, the estimator alone beside it.
+   ordinary-GNSS lawnmower run, per horizon, wall clock and this thread's CPU time, the estimator alone beside it,
+   and the ratio to a reference MPC step timed in the same run, interleaved with the follower's steps (so both
+   see the same load): an independent OSQP MPC in the shape of OSQP's documented MPC example (states and inputs
+   as decision variables, the dynamics as equality constraints, the rudder angle and rate limits as bounds, the
+   initial state updated in ``l``/``u`` each step, the public API), on the same model, horizon and state.
 """
 
 from __future__ import annotations
@@ -22,11 +26,13 @@ import time
 from dataclasses import replace
 
 import numpy as np
+import osqp
+import scipy.sparse as sp
 
 from autopilot.baseline import LosPidController
 from autopilot.closed_loop import LosPidPilot, MpcPilot, Pilot, SensorNoise, compute_metrics, sensor_model, simulate
 from autopilot.config import HEU3, HEU3_PAPER
-from autopilot.controller_config import LOS_PID_BASELINE, RECOMMENDED
+from autopilot.controller_config import LOS_PID_BASELINE, RECOMMENDED, ControllerConfig
 from autopilot.follower import NavSample, PathFollower
 from autopilot.identification import fit_nomoto
 from autopilot.nomoto import NomotoModel
@@ -118,13 +124,60 @@ def recorded_samples(model: NomotoModel, radius: float) -> tuple[list[NavSample]
     return samples, [0.0, *run.command[:-1].tolist()]
 
 
+class ReferenceMpc:
+    """OSQP's documented MPC example (``docs/examples/mpc.rst``) on the error model (r, psi_bar, e): decision
+    vector z = (x_0 ... x_Np, u_0 ... u_Np-1), cost sum (x - x_r)' Q (x - x_r) + r_du (u_i - u_i-1)^2, dynamics
+    x_k+1 = A x_k + B u_k as equalities, |u| <= u_max and |u_i - u_i-1| <= rate dt as bounds, u held after Nc.
+    Each step updates the initial state's equality bounds and the first rate bound, then solves warm-started, with
+    the example's settings (OSQP's default tolerances; ours are 1e-7)."""
+
+    def __init__(self, model: NomotoModel, config: ControllerConfig) -> None:
+        np_, nc, dt = config.np_, config.nc, config.sample_time_s
+        disc = model.discretize(dt)
+        nx, n_states = 3, 3 * (np_ + 1)
+        self.n_states, self.np_ = n_states, np_
+        q = sp.diags(np.tile(config.q_diag, np_ + 1))
+        first_difference = sp.eye(np_) - sp.eye(np_, k=-1)
+        r = config.weights.r_rate * (first_difference.T @ first_difference)
+        p = sp.block_diag([q, r + 1e-6 * sp.eye(np_)], format="csc")
+        ax = sp.kron(sp.eye(np_ + 1), -sp.eye(nx)) + sp.kron(sp.eye(np_ + 1, k=-1), sp.csc_matrix(disc.a))
+        bu = sp.kron(sp.vstack([sp.csc_matrix((1, np_)), sp.eye(np_)]), sp.csc_matrix(disc.b))
+        dynamics = sp.hstack([ax, bu])
+        angle = sp.hstack([sp.csc_matrix((np_, n_states)), sp.eye(np_)])
+        rate = sp.hstack([sp.csc_matrix((np_, n_states)), first_difference])
+        hold = sp.hstack([sp.csc_matrix((np_ - nc, n_states + nc - 1)),
+                          -np.ones((np_ - nc, 1)), sp.eye(np_ - nc)])  # fmt: skip
+        a = sp.vstack([dynamics, angle, rate, hold], format="csc")
+        limit, change = config.rudder_limit_rad, config.rudder_rate_limit_rad_s * dt
+        self.lower = np.concatenate([np.zeros(n_states), -limit * np.ones(np_), -change * np.ones(np_),
+                                     np.zeros(np_ - nc)])  # fmt: skip
+        self.upper = np.concatenate([np.zeros(n_states), limit * np.ones(np_), change * np.ones(np_),
+                                     np.zeros(np_ - nc)])  # fmt: skip
+        self.rate_row = n_states + np_
+        self.change = change
+        self.solver = osqp.OSQP()
+        # the example's settings: OSQP's defaults, warm-started (no polishing: osqp 1.x prints from C otherwise)
+        self.solver.setup(p, np.zeros(n_states + np_), a, self.lower, self.upper, verbose=False, warm_starting=True,
+                          polishing=False)  # fmt: skip
+
+    def step(self, x0: np.ndarray, previous: float) -> float:
+        self.lower[:3] = self.upper[:3] = -x0
+        self.lower[self.rate_row] = previous - self.change
+        self.upper[self.rate_row] = previous + self.change
+        self.solver.update(l=self.lower, u=self.upper)
+        result = self.solver.solve(raise_error=False)
+        return float(result.x[self.n_states])
+
+
 def step_cost(model: NomotoModel, radius: float) -> None:
     samples, commands = recorded_samples(model, radius)
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"PathFollower.step replaying {len(samples)} samples of an ordinary-GNSS lawnmower run; {os.cpu_count()} "
-          f"CPUs, load average {load} (p99 on a shared machine includes preemption)")  # fmt: skip
-    print("| Np/Nc | median µs | p99 µs | CPU median µs | CPU p99 µs | estimator alone median µs |")
-    print("| --- | --- | --- | --- | --- | --- |")
+          f"CPUs, load average {load} (p99 on a shared machine includes preemption); reference = OSQP's MPC example "
+          "shape on the same model and horizon, timed interleaved with the step")  # fmt: skip
+    print("| Np/Nc | median µs | p99 µs | CPU median µs | CPU p99 µs | estimator alone median µs | "
+          "reference median µs | step / reference |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     for np_, nc in HORIZONS:
         config = RECOMMENDED.with_(np_=np_, nc=nc)
@@ -132,32 +185,50 @@ def step_cost(model: NomotoModel, radius: float) -> None:
         for speed in (model.U * 1.05**k for k in range(-3, 4)):  # the speeds this run visits, built before timing
             follower.mpc.set_speed(speed)
         follower.mpc.set_speed(model.U)
-        wall, cpu = np.empty(len(samples)), np.empty(len(samples))
+        reference = ReferenceMpc(model, config)
+        n = len(samples)
+        wall, cpu, ref_wall = np.empty(n), np.empty(n), np.empty(n)
         gc.collect()
         gc.disable()  # as a real-time loop would run (gc.freeze, collect while idle)
         try:
             for i, (sample, command) in enumerate(zip(samples, commands, strict=True)):
                 c0, t0 = cpu_clock(), clock()
-                follower.step(sample, command)
+                step = follower.step(sample, command)
                 wall[i], cpu[i] = (clock() - t0) / 1e3, (cpu_clock() - c0) / 1e3
+                est = step.estimate
+                x0 = np.array([est.yaw_rate_rad_s, est.heading_error_rad, min(max(est.cross_track_m, -2.0), 2.0)])
+                t0 = clock()
+                reference.step(x0, command)
+                ref_wall[i] = (clock() - t0) / 1e3
         finally:
             gc.enable()
-        estimator = follower.estimator
-        estimator.reset()
-        est_times = []
-        first = samples[0]
-        estimator.initialise(first.time_s, 0.0, 0.0)
-        for sample, command in zip(samples[1:], commands[1:], strict=True):
+        est_times = estimator_cost(follower, samples, commands)
+        median, ref_median = float(np.median(wall)), float(np.median(ref_wall))
+        print(f"| {np_}/{nc} | {median:.0f} | {np.percentile(wall, 99):.0f} | {np.median(cpu):.0f} | "
+              f"{np.percentile(cpu, 99):.0f} | {np.median(est_times):.1f} | {ref_median:.0f} | "
+              f"{median / ref_median:.2f}x |", flush=True)  # fmt: skip
+
+
+def estimator_cost(follower: PathFollower, samples: list[NavSample], commands: list[float]) -> np.ndarray:
+    """Microseconds per sample of the estimator alone: prediction, the four measurement updates, the estimate."""
+    clock = time.perf_counter_ns
+    estimator = follower.estimator
+    estimator.reset()
+    first = samples[0]
+    estimator.initialise(first.time_s, 0.0, 0.0)
+    times = np.empty(len(samples) - 1)
+    gc.disable()
+    try:
+        for i, (sample, command) in enumerate(zip(samples[1:], commands[1:], strict=True)):
             t0 = clock()
             estimator.predict(sample.time_s, command, 0.0)
-            estimator.update_cross_track(0.1)
-            estimator.update_heading_error(0.01)
-            estimator.update_yaw_rate(0.0)
-            estimator.update_lateral_velocity(0.05)
+            estimator.update_measurements(cross_track_m=0.1, heading_error_rad=0.01, gyro_rad_s=0.0,
+                                          lateral_velocity_m_s=0.05)  # fmt: skip
             estimator.estimate()
-            est_times.append((clock() - t0) / 1e3)
-        print(f"| {np_}/{nc} | {np.median(wall):.0f} | {np.percentile(wall, 99):.0f} | {np.median(cpu):.0f} | "
-              f"{np.percentile(cpu, 99):.0f} | {np.median(est_times):.0f} |", flush=True)  # fmt: skip
+            times[i] = (clock() - t0) / 1e3
+    finally:
+        gc.enable()
+    return times
 
 
 def main() -> None:
@@ -169,5 +240,12 @@ def main() -> None:
     step_cost(model, radius)
 
 
+def step_only() -> None:
+    """Only the step-cost table (``python -m benchmarks.bench_estimation step``)."""
+    step_cost(*identified())
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    step_only() if sys.argv[1:] == ["step"] else main()
