@@ -404,8 +404,10 @@ class PathFollower:
                 assert sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
                 lateral = -sample.velocity_north_m_s * math.sin(tangent) + sample.velocity_east_m_s * math.cos(tangent)
                 lateral_scale = _fix_share(sample.time_s, self._last_velocity_time, rate_hz)
-            est.update_measurements(cross_track, heading_error, sample.yaw_rate_rad_s, lateral,
-                                    cross_track_scale=cross_track_scale, lateral_velocity_scale=lateral_scale)  # fmt: skip
+            est.update_measurements(
+                cross_track, heading_error, sample.yaw_rate_rad_s, lateral,
+                cross_track_scale=cross_track_scale, lateral_velocity_scale=lateral_scale,
+            )  # fmt: skip
         if has_velocity:
             self._last_velocity_time = sample.time_s
         estimate = est.estimate()

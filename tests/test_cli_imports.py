@@ -1,7 +1,7 @@
 """The command-line tools answer ``--help`` and report a bad file without importing what only some commands need
 (scipy.signal / scipy.optimize for identification, OSQP and matplotlib for the paper study, pymavlink's mavutil and
-numpy for a link, mavsdk; for ``python -m sim``, numpy, pymavlink's dialect and the simulator itself): checked on the import graph, in a fresh interpreter, not by timing (that is in
-``benchmarks/bench_cli_startup.py``)."""
+numpy for a link, mavsdk; for ``python -m sim``: numpy, pymavlink's dialect and the simulator itself): checked on the
+import graph, in a fresh interpreter, not by timing (that is in ``benchmarks/bench_cli_startup.py``)."""
 
 from __future__ import annotations
 
@@ -77,6 +77,6 @@ def test_the_simulators_help_and_bad_flags_load_no_simulator(argv):
 
 
 def test_the_import_report_sees_what_a_run_loads():
-    """The guard above can fail: the simulator's world, as a run imports it, shows up with all of SIM_RUN but itself."""
+    """The guard above can fail: the simulator's world, imported as a run imports it, shows up with all of SIM_RUN."""
     loaded = modules_of_command(["-c", "import sim.flight_controller, sim.world"])
-    assert SIM_RUN <= loaded, sorted(SIM_RUN - loaded)
+    assert loaded >= SIM_RUN, sorted(SIM_RUN - loaded)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.controller_config import RECOMMENDED, SolverKind
-from autopilot.follower import MAX_SAMPLE_GAP_S, NavSample, PathFollower
+from autopilot.follower import MAX_SAMPLE_GAP_S, FollowerStep, NavSample, PathFollower
 from autopilot.mpc import MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.path import WaypointPath
@@ -61,8 +61,11 @@ def samples_to_array(samples: list[NavSample]) -> np.ndarray:
 
 
 def samples_from_array(rows: np.ndarray) -> list[NavSample]:
-    return [NavSample(**{f: None if math.isnan(v) else float(v) for f, v in zip(SAMPLE_FIELDS, row, strict=True)})
-            for row in rows]  # fmt: skip
+    samples = []
+    for row in rows.tolist():
+        time_s, *rest = row
+        samples.append(NavSample(time_s, *(None if math.isnan(v) else v for v in rest)))
+    return samples
 
 
 def replay(follower: PathFollower, samples: list[NavSample], applied: np.ndarray) -> dict[str, np.ndarray]:
@@ -109,7 +112,7 @@ class _Recorder:
     def wrap(self, follower: PathFollower) -> PathFollower:
         original = follower.step
 
-        def step(sample: NavSample, applied_command: float):  # type: ignore[no-untyped-def]
+        def step(sample: NavSample, applied_command: float) -> FollowerStep:
             self.samples.append(sample)
             self.applied.append(applied_command)
             return original(sample, applied_command)
@@ -147,7 +150,7 @@ def record() -> None:
             arrays[f"{run}/model"] = np.array([boat.K, boat.T, boat.U, radius_m])
         for key, value in answers.items():
             arrays[f"{run}/{key}"] = value
-    np.savez_compressed(FIXTURE, **arrays)
+    np.savez_compressed(FIXTURE, allow_pickle=False, **arrays)
     print(f"wrote {FIXTURE} ({FIXTURE.stat().st_size / 1e3:.0f} kB): "
           + ", ".join(f"{run} {len(inputs[run][0])} samples" for run in RUNS))  # fmt: skip
 
