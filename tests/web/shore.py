@@ -75,6 +75,28 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
         shore.stop()
 
 
+#: collects the page's Content-Security-Policy violations in ``window.__violations`` (runs before the page's own code)
+WATCH_CSP = ("window.__violations = []; document.addEventListener('securitypolicyviolation', "
+             "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")  # fmt: skip
+LIVE = "window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null"
+
+
+def sign_in(page, url: str | None, username: str = "admin", password: str = ADMIN_PASSWORD, *,
+            watch_csp: bool = False, wait_live: bool = True) -> None:  # fmt: skip
+    """Sign ``page`` in through the login form (``url`` None: the page is already open and shows it); then, with
+    ``wait_live``, wait for boat 1's position over the WebSocket. ``watch_csp``: record CSP violations first."""
+    if watch_csp:
+        page.add_init_script(WATCH_CSP)
+    if url is not None:
+        page.goto(url)
+    page.wait_for_selector("#login-form", state="visible")
+    page.fill("#login-user", username)
+    page.fill("#login-pass", password)
+    page.click("#login-form button[type=submit]")
+    if wait_live:
+        page.wait_for_function(LIVE, timeout=60_000)
+
+
 def login(base_url: str, username: str = "admin", password: str = ADMIN_PASSWORD) -> httpx.Client:
     """An httpx client logged in by cookie, with the CSRF header set."""
     client = httpx.Client(base_url=base_url, timeout=30.0)

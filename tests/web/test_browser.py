@@ -19,19 +19,11 @@ import pytest
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import YAW_RATE, CompanionPeer
-from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, SCREENSHOTS, chromium, login, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
 SPEEDUP = 3.0
-
-
-def log_in(page, url: str, username: str = "admin", password: str = ADMIN_PASSWORD) -> None:
-    page.goto(url)
-    page.fill("#login-user", username)
-    page.fill("#login-pass", password)
-    page.click("#login-form button[type=submit]")
-    page.wait_for_function("window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null", timeout=60_000)
 
 
 def boat(page) -> dict:
@@ -53,7 +45,7 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         requested: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.on("request", lambda request: requested.append(request.url))
-        log_in(page, shore.url)
+        sign_in(page, shore.url)
         assert page.is_visible("#estop")
 
         # build a mission by clicking on the map
@@ -140,8 +132,8 @@ def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
             chromium(2) as (first, second):  # fmt: skip
         a, b = first.new_page(), second.new_page()
-        log_in(a, shore.url)
-        log_in(b, shore.url)
+        sign_in(a, shore.url)
+        sign_in(b, shore.url)
 
         # a command from A shows in B: the mode, and the command log row
         a.click("button[data-cmd=arm]")
@@ -209,7 +201,7 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
             page = browser.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
-            log_in(page, shore.url)
+            sign_in(page, shore.url)
 
             # the operator's mode selector, through the set-mode API
             page.select_option("#mode-select", "LOITER")
@@ -259,14 +251,7 @@ def test_the_page_works_under_its_content_security_policy(tmp_path: Path):
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
             chromium(bypass_csp=False) as browser:  # fmt: skip
         page = browser.new_page()
-        page.add_init_script("window.__violations = []; document.addEventListener('securitypolicyviolation', "
-                             "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")
-        page.goto(shore.url)
-        page.fill("#login-user", "admin")
-        page.fill("#login-pass", ADMIN_PASSWORD)
-        page.click("#login-form button[type=submit]")
-        wait_for(lambda: page.evaluate("!!(window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null)"),
-                 60.0, "live state over the WebSocket")  # fmt: skip
+        sign_in(page, shore.url, watch_csp=True)
         page.click("#estop")
         wait_for(lambda: "ACK" in page.inner_text("#estop-status"), 30.0, "the stop's answer on the page")
         assert page.evaluate("window.__violations") == []
@@ -304,7 +289,7 @@ def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_fa
         requested: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.on("request", lambda request: requested.append(request.url))
-        log_in(page, shore.url, "watch", viewer_password)
+        sign_in(page, shore.url, "watch", viewer_password)
         page.evaluate(WATCH_DISARMED_UNDER_ARMED)
         page.wait_for_function("window.shore.vehicles[1].armed === true", timeout=15_000)
 
@@ -335,7 +320,7 @@ def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_fa
         # a new page shows that stop as past, with its age, never as the current state
         other = admin_browser.new_page()
         other.on("pageerror", lambda exc: errors.append(str(exc)))
-        log_in(other, shore.url)
+        sign_in(other, shore.url)
         other.evaluate(WATCH_DISARMED_UNDER_ARMED)
         other.wait_for_function(f"{STOP_STATUS}.textContent !== ''", timeout=15_000)
         old = status(other)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, chromium, login, start_shore, wait_for
+from tests.web.shore import CHROMIUM, chromium, login, sign_in, start_shore, wait_for
 from tests.web.tile_files import png, row_colour, write_mbtiles
 from usvcore.geo import distance_m
 
@@ -46,12 +46,7 @@ def test_base_map_measuring_tool_and_typed_coordinates(tmp_path: Path):
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.add_init_script("window.__violations = []; document.addEventListener('securitypolicyviolation', "
-                             "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")
-        page.goto(shore.url)
-        page.fill("#login-user", "admin")
-        page.fill("#login-pass", ADMIN_PASSWORD)
-        page.click("#login-form button[type=submit]")
+        sign_in(page, shore.url, watch_csp=True, wait_live=False)
         wait_for(lambda: page.evaluate("!!(window.shore.map && window.shore.measure)"), 60.0, "the map and its tools")
 
         # the base map: zoom 3 tiles from the MBTiles file, each the colour of its own TMS row

@@ -13,8 +13,8 @@ import httpx
 import pytest
 
 from sim.process import free_udp_port, start_sim
-from tests.web.shore import CHROMIUM, chromium, login, start_shore, wait_for
-from tests.web.test_browser import HOME, log_in
+from tests.web.shore import CHROMIUM, chromium, login, sign_in, start_shore, wait_for
+from tests.web.test_browser import HOME
 from usvcore.geo import LocalFrame
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -59,7 +59,7 @@ def test_two_browsers_and_a_reload_show_the_mission_on_the_boat(tmp_path: Path):
         a = first.new_page()
         errors: list[str] = []
         a.on("pageerror", lambda exc: errors.append(str(exc)))
-        log_in(a, shore.url)
+        sign_in(a, shore.url)
         shows_held(a, 4)
         telemetry = a.inner_text("#telemetry")
         assert "home" in telemetry and "progress" in telemetry and "of 4 waypoints" in telemetry, telemetry
@@ -68,7 +68,7 @@ def test_two_browsers_and_a_reload_show_the_mission_on_the_boat(tmp_path: Path):
         upload(api, save(api, "three", [(30, 10), (60, 10), (60, 50)]))
         shows_held(a, 3)
         b = second.new_page()
-        log_in(b, shore.url)
+        sign_in(b, shore.url)
         shows_held(b, 3)
         a.reload()  # still logged in (the session cookie): the page reads the held copy again
         a.wait_for_function("window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null", timeout=60_000)

@@ -10,7 +10,7 @@ import pytest
 from pymavlink import mavutil
 
 from sim.process import free_udp_port, start_sim
-from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, SCREENSHOTS, chromium, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, sign_in, start_shore, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
@@ -24,14 +24,7 @@ def test_logs_tab_lists_downloads_and_replays(tmp_path: Path):
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.add_init_script("window.__violations = []; document.addEventListener('securitypolicyviolation', "
-                             "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")
-        page.goto(shore.url)
-        page.fill("#login-user", "admin")
-        page.fill("#login-pass", ADMIN_PASSWORD)
-        page.click("#login-form button[type=submit]")
-        wait_for(lambda: page.evaluate("!!(window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null)"),
-                 60.0, "live state over the WebSocket")  # fmt: skip
+        sign_in(page, shore.url, watch_csp=True)
         page.click("[data-tab=logs]")
         rows = page.locator("#tlogs-table tbody tr")
         wait_for(lambda: rows.count() == 1 and "recording" in rows.first.inner_text(), 30.0, "the log listed")

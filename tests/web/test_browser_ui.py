@@ -17,23 +17,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import CompanionPeer
-from tests.web.shore import ADMIN_PASSWORD, CHROMIUM, SCREENSHOTS, chromium, login, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
 LONG_TEXT = ("companion: engaged (yaw-rate, MPC horizon 40 steps, the rate recommended): items 2..7, 6 waypoints; "
              "waypoint 3 skipped: 6100 m from home")  # fmt: skip
 CREW_PASSWORD = "harbour-lights-at-dusk"
-
-
-def sign_in(page, url: str | None, username: str = "admin", password: str = ADMIN_PASSWORD) -> None:
-    if url is not None:
-        page.goto(url)
-    page.wait_for_selector("#login-form", state="visible")
-    page.fill("#login-user", username)
-    page.fill("#login-pass", password)
-    page.click("#login-form button[type=submit]")
-    page.wait_for_function("window.shore.vehicles[1] && window.shore.vehicles[1].lat_deg !== null", timeout=60_000)
 
 
 def send_long_text(peer: CompanionPeer, text: str) -> None:
