@@ -15,6 +15,8 @@ Safety. Stale telemetry (``timeouts.telemetry_stale_s``), a lost flight-controll
 controller, a mode change, a disarm or a lost shore heartbeat (steering back-end) disengage: the rudder overrides are
 released (steering) or a zero yaw-rate target is sent while still in GUIDED (yaw-rate), and a STATUSTEXT says why.
 A failed solve steers with the controller's safe command and says so. A refused sample is never steered on.
+A companion that (re)starts, e.g. after its computer rebooted mid-mission, is disengaged and says so (STATUSTEXT)
+as soon as the FC's link is up; it engages only when asked.
 
 The shore-link trap (DESIGN.md): ArduPilot's GCS failsafe is fed by any traffic from SYSID_MYGCS, and the steering
 back-end's RC override must come from that id. So the companion watches the shore's own HEARTBEAT (SYSID_MYGCS)
@@ -330,6 +332,8 @@ class Companion:
             self._warn(key, text)
         elif kind == "fc_up":
             self._say(f"flight controller {self.config.fc_system_id} {value.value}")
+            if not self.engaged:
+                self._announce_standby(value)
             self._helper.submit(self._prepare_fc)
         elif kind == "fc_lost":
             self._say("flight controller heartbeat lost")
@@ -346,6 +350,15 @@ class Companion:
             self._on_mission_checked(value)
         elif kind == "hold_failed":
             self.link.statustext(f"mission complete, but HOLD was refused: {value}", M.MAV_SEVERITY_WARNING)
+
+    def _announce_standby(self, state: LinkState) -> None:
+        """Tell the crew, through the FC, that this companion is not steering: after a start (a reboot of the
+        companion computer mid-mission comes back here, never engaged) or when the FC's link comes back."""
+        why = "started" if state is LinkState.CONNECTED else "flight controller link back"
+        text = f"{why}, disengaged ({self.backend.value} back-end): engage from the shore app"
+        self._say(text)
+        with contextlib.suppress(GcsError):
+            self.link.statustext(text, M.MAV_SEVERITY_NOTICE)
 
     def _prepare_fc(self) -> None:
         """Helper thread: ask for the streams the controller needs and read the parameters it uses."""

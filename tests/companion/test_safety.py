@@ -185,3 +185,30 @@ def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
         stopped = max(x.at_s for x in r.proxy.sent(("STATUSTEXT",), since_s=died))
         late = [x for x in r.proxy.sent(("RC_CHANNELS_OVERRIDE",), since_s=stopped + 0.05) if x.msg.chan1_raw != 0]
         assert late == [], "no override after the companion stopped"
+
+
+def test_a_companion_rebooted_mid_mission_comes_back_disengaged_and_says_so(tmp_path):
+    """The companion computer reboots while it steers (the process SIGKILLed, then started again): the flight
+    controller's own GUIDED timeout stops the boat, and the new companion commands nothing, tells the shore through
+    the FC that it is disengaged, and beats STANDBY until the crew engages it again."""
+    with rig(tmp_path, mission=SQUARE, backend="yaw-rate", proxy=True, speedup=10) as r:
+        assert r.proxy is not None
+        r.engage()
+        assert wait_until(lambda: len(r.proxy.sent(COMMANDS)) > 20, 15.0), "steering"
+        r.companion.process.kill()  # no goodbye: power lost
+        r.companion.process.wait(10)
+        assert wait_until(lambda: any("target not received" in t for _, c, t in list(r.texts) if c == 1), 20.0), \
+            "the FC's GUIDED timeout stops the boat"  # fmt: skip
+        seen = len(r.companion_texts())
+        restarted = time.monotonic()
+        with start_companion(f"udpout:127.0.0.1:{r.companion_port}", backend="yaw-rate", log_dir=tmp_path / "again"):
+            assert r.wait_text("started, disengaged (yaw-rate back-end)", 30.0, after=seen), r.companion_texts()
+            beat = r.conn.wait_for(lambda m: m.get_srcComponent() == COMPANION and m.system_status ==
+                                   M.MAV_STATE_STANDBY, 10.0, {"HEARTBEAT"})  # fmt: skip
+            assert beat is not None, "the restarted companion beats STANDBY"
+            announced = time.monotonic()
+            assert not wait_until(lambda: len(r.proxy.sent(COMMANDS, since_s=restarted)) > 0, 3.0), \
+                "the restarted companion commands nothing until it is engaged"  # fmt: skip
+            assert r.vehicle.state.mode == "GUIDED" and r.vehicle.state.armed  # the FC holds; nothing else changed
+            r.engage()  # and it steers again when asked
+            assert wait_until(lambda: len(r.proxy.sent(COMMANDS, since_s=announced)) > 5, 15.0), "steering again"
