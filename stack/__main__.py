@@ -5,6 +5,7 @@ Commands (default ``up``):
   boat      the boat side alone: the simulator or a real FC's companion (on the boat's computer)
   shore     the shore app alone (on the shore laptop)
   check-fc  read the flight controller's parameters and say what is wrong for this deployment
+  install-service boat|shore  write the systemd unit that starts that side at boot (this venv, this config)
 
 Options: ``--config FILE`` (default deploy/sim.toml), ``--set section.key=value`` (repeatable). The launcher
 waits until each part answers, prints the shore app's address and the first-run login, and on Ctrl-C or SIGTERM
@@ -24,11 +25,12 @@ from pathlib import Path
 
 from stack.config import ConfigError, DeployConfig, load_config
 from stack.parts import GROUPS, PartUnavailable, plan
+from stack.service import EXIT_USAGE, UnitError
 from stack.supervisor import PartFailed, Stack
 
 PROG = "stack"
-EXIT_FAILED, EXIT_USAGE = 1, 2
-COMMANDS = (*GROUPS, "check-fc")
+EXIT_FAILED = 1
+COMMANDS = (*GROUPS, "check-fc", "install-service")
 #: lines of the shore app's output that tell a first user how to log in (repeated in the ready banner)
 _LOGIN_LINE = re.compile(r"first[- ]run|admin account", re.IGNORECASE)
 #: what the banner says when the shore app printed no first-run token (its database already has a user)
@@ -48,12 +50,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=f"python -m {PROG}", description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n")[1])  # fmt: skip
     p.add_argument("command", nargs="?", default="up", choices=COMMANDS, help="what to run (default up)")
+    p.add_argument("side", nargs="?", default=None, help="install-service: boat or shore")
     p.add_argument("--config", type=Path, default=None, help="deployment TOML (default deploy/sim.toml)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="config override, e.g. shore.port=8080 or sim.speedup=10 (repeatable)")  # fmt: skip
     p.add_argument("--fc", default=None, metavar="CONNECTION",
                    help="check-fc: the flight controller to read (default: vehicle.shore of the config)")
     p.add_argument("--timeout", type=float, default=10.0, help="check-fc: seconds to wait for the FC (default 10)")
+    p.add_argument("--user", default=None, help="install-service: the unprivileged user it runs as (default: you)")
+    p.add_argument("--out", type=Path, default=Path("."), help="install-service: where to write the unit (default .)")
     return p
 
 
@@ -71,11 +76,17 @@ class _Echo:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        if args.command == "install-service":
+            from stack.install_service import install_service
+
+            return install_service(args.side, args.config, args.set, args.user, args.out)
+        if args.side is not None or args.user is not None:
+            raise UsageError(f"unexpected {args.side or '--user'!r}: a side and --user are for install-service only")
         config = load_config(args.config, args.set)
         if args.command == "check-fc":
             return _check_fc(config, args.fc, args.timeout)
         return _run(config, args.command)
-    except (UsageError, ConfigError) as exc:
+    except (UsageError, ConfigError, UnitError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_USAGE
 

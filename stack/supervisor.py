@@ -23,6 +23,8 @@ from usvcore.child_process import ChildProcess
 _TAIL_LINES = 40
 _POLL_S = 0.1
 _HTTP_POLL_S = 0.5  # an HTTP probe is a request the app logs: not more often than this
+#: how long a part may take to stop after SIGTERM before its group is SIGKILLed (and again to flush its output)
+PART_STOP_TIMEOUT_S = 10.0
 Echo = Callable[[str], None]
 
 
@@ -66,7 +68,7 @@ class Part:
     def poll(self) -> int | None:
         return self.process.poll()
 
-    def stop(self, timeout_s: float = 10.0) -> int:
+    def stop(self, timeout_s: float = PART_STOP_TIMEOUT_S) -> int:
         """SIGTERM to the part's process group, wait (bounded), SIGKILL to the group; return the exit code."""
         return self._child.stop(timeout_s)
 
@@ -218,7 +220,7 @@ class Stack:
         """The first part that is no longer running, or None."""
         return next((part for part in self.parts if part.poll() is not None), None)
 
-    def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
+    def stop(self, timeout_s: float = PART_STOP_TIMEOUT_S) -> dict[str, int]:
         """Stop every part, newest first; their exit codes by name."""
         codes: dict[str, int] = {}
         while self.parts:
@@ -234,4 +236,4 @@ class Stack:
         self.stop()
 
 
-__all__ = ["Part", "PartFailed", "Stack", "http_status", "start", "wait_ready"]
+__all__ = ["PART_STOP_TIMEOUT_S", "Part", "PartFailed", "Stack", "http_status", "start", "wait_ready"]

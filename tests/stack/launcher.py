@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import pwd
 import re
 import signal
 import socket
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from sim.process import free_udp_port
 from tests.harness import free_tcp_port
@@ -29,13 +32,19 @@ def free_ports_overrides(state_dir: Path) -> list[str]:
 
 
 class Launcher(ChildProcess):
-    """``python -m stack ARGS`` running (stdout and stderr together in ``output``)."""
+    """``python -m stack ARGS`` running (stdout and stderr together in ``output``); or, with ``command``, that
+    whole command line (a service's ExecStart), as ``user`` (with its primary group and ``groups``) when given."""
 
-    def __init__(self, *args: str, cwd: Path | None = None) -> None:
+    def __init__(self, *args: str, cwd: Path | None = None, command: Sequence[str] | None = None,
+                 user: str | None = None, groups: Sequence[str] = ()) -> None:  # fmt: skip
         self.args = args
+        argv = list(command) if command is not None else [sys.executable, "-m", "stack", *args]
+        as_user: dict[str, Any] = {}
+        if user is not None:
+            as_user = {"user": user, "group": pwd.getpwnam(user).pw_gid, "extra_groups": list(groups)}
         super().__init__(subprocess.Popen(
-            [sys.executable, "-m", "stack", *args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True, bufsize=1, cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+            cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"}, **as_user,
         ))  # fmt: skip
 
     def wait_for(self, text: str, timeout_s: float = 120.0) -> bool:
