@@ -355,7 +355,8 @@ class Companion:
         """Tell the crew, through the FC, that this companion is not steering: after a start (a reboot of the
         companion computer mid-mission comes back here, never engaged) or when the FC's link comes back."""
         why = "started" if state is LinkState.CONNECTED else "flight controller link back"
-        text = f"{why}, disengaged ({self.backend.value} back-end): engage from the shore app"
+        # no "engaged"/"disengaged" in it: those words report engagements (the tests and crews look for them)
+        text = f"{why}: standby, not steering ({self.backend.value} back-end); engage it from the shore app"
         self._say(text)
         with contextlib.suppress(GcsError):
             self.link.statustext(text, M.MAV_SEVERITY_NOTICE)

@@ -202,7 +202,8 @@ def test_a_companion_rebooted_mid_mission_comes_back_disengaged_and_says_so(tmp_
         seen = len(r.companion_texts())
         restarted = time.monotonic()
         with start_companion(f"udpout:127.0.0.1:{r.companion_port}", backend="yaw-rate", log_dir=tmp_path / "again"):
-            assert r.wait_text("started, disengaged (yaw-rate back-end)", 30.0, after=seen), r.companion_texts()
+            announcement = "companion: started: standby, not steering (yaw-rate back-end)"
+            assert r.wait_text(announcement, 30.0, after=seen), r.companion_texts()
             beat = r.conn.wait_for(lambda m: m.get_srcComponent() == COMPANION and m.system_status ==
                                    M.MAV_STATE_STANDBY, 10.0, {"HEARTBEAT"})  # fmt: skip
             assert beat is not None, "the restarted companion beats STANDBY"

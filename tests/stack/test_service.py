@@ -272,7 +272,8 @@ def test_the_units_command_line_starts_the_boat_side_against_the_simulator(insta
         launcher = Launcher(command=command, cwd=cwd, user=runner if os.getuid() == 0 else None, groups=groups)
         try:
             assert launcher.wait_for("stack: ready", 120.0), launcher.output
-            assert wait_until(lambda: any("started, disengaged" in t for t in texts), 60.0), (texts, launcher.output)
+            said = wait_until(lambda: any("started: standby, not steering" in t for t in texts), 60.0)
+            assert said, (texts, launcher.output)
             logs = install_dir / "state" / "companion"
             assert logs.is_dir() and logs.stat().st_uid == pwd.getpwnam(runner).pw_uid
             code = launcher.signal(signal.SIGTERM, timeout_s=float(d["TimeoutStopSec"][0]))
