@@ -276,7 +276,7 @@ def status(page) -> dict:
 
 def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_failure_stays(tmp_path: Path):
     port = free_udp_port()
-    viewer_password = "tide-watch-3141-deck"
+    viewer_password = "tide-3141-deck-harbour"  # not containing the user name (the password rule)
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
             chromium(2) as (watch_browser, admin_browser), closing(login(shore.url)) as api:  # fmt: skip

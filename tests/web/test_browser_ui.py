@@ -117,7 +117,9 @@ def test_small_items_of_the_page(tmp_path: Path):
                                    timeout=15_000)  # fmt: skip
 
             # readable plots: laptop-sized, units on the axes, several ticks, legends with the newest values
-            wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].length") > 20, 60.0, "plot data")
+            # at least 10 s of data, so the time axis has room for its ticks whatever the machine's load
+            wait_for(lambda: page.evaluate("(d => d.length > 20 && d[d.length - 1] - d[0] >= 10)"
+                                           "(window.shore.plots['plot-xte'].data[0])"), 90.0, "10 s of plot data")
             plots = page.evaluate("""Object.entries(window.shore.plots).map(([id, p]) => ({ id, height: p.height,
                 label: p.axes[1].label, ticks: (p.axes[1]._splits || []).length,
                 xticks: (p.axes[0]._splits || []).length,
