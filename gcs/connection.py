@@ -32,6 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import LinkError, LinkTimeout
+from gcs.signing import SigningCodec, signing_timestamp
 
 HEARTBEAT_PERIOD_S = 1.0
 #: The heartbeat protocol's disconnection time on RF links: five missed 1 Hz heartbeats.
@@ -39,7 +40,6 @@ LINK_LOST_AFTER_S = 5.0
 _log = logging.getLogger(__name__)
 _READ_BYTES = 65536
 _RECONNECT_S = 0.5  # between attempts to reach a TCP server that went away
-_SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
 #: live transports pymavlink opens for us; anything else is a serial device
@@ -219,7 +219,7 @@ class Connection:
         self._heartbeat_status = heartbeat_status
         self._clock = clock
         self._transport = _open_transport(url, source_system, source_component)
-        self._mav = mavlink.MAVLink(self._transport, srcSystem=source_system, srcComponent=source_component)
+        self._mav = SigningCodec(self._transport, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
         if signing_key is not None:
             self._setup_signing(signing_key, accept_unsigned)
@@ -351,6 +351,11 @@ class Connection:
         raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:.1f} s"
                           + (f"; signing is the likely cause: {hint}" if hint else ""))  # fmt: skip
 
+    @property
+    def signing(self) -> bool:
+        """This link signs what it sends (and, unless made with ``accept_unsigned``, drops unsigned input)."""
+        return self._mav.signing.secret_key is not None
+
     def signing_hint(self) -> str | None:
         """Why a silent vehicle is likely silent because of MAVLink 2 signing, in words; None if signing looks fine.
 
@@ -398,7 +403,7 @@ class Connection:
         signing.secret_key = key
         signing.sign_outgoing = True
         signing.link_id = 0
-        signing.timestamp = int((max(time.time(), _SIGNING_EPOCH) - _SIGNING_EPOCH) * 100_000)
+        signing.timestamp = signing_timestamp(time.time())
         if accept_unsigned:
             signing.allow_unsigned_callback = lambda _mav, _msg_id: True
 

@@ -217,8 +217,9 @@ def _main(argv: Sequence[str] | None) -> int:
         return 1
     try:
         if key is not None:
+            streams: dict[tuple[int, int, int], int] = {}  # one replay table for every link, as ArduPilot keeps
             for link in links:
-                link.enable_signing(key)
+                link.enable_signing(key, streams=streams)
         world = World(config)
         fc = FlightController(
             world, Navigator(world.frame), params, send=functools.partial(send_on, links),

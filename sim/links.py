@@ -27,11 +27,11 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.signing import SigningCodec, signing_timestamp
+
 #: ArduPilot accepts these unsigned even when signing is on (radio modems cannot sign)
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
 
-#: signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC (MAVLink 2 signing spec)
-_SIGNING_EPOCH_UNIX_S = 1420070400.0
 _MAX_READ_BYTES = 65536
 _MAX_UDP_PEERS = 8
 
@@ -385,11 +385,6 @@ class LinkStats:
     rejected_unsigned: int = 0
 
 
-def signing_timestamp(unix_time_s: float) -> int:
-    """MAVLink 2 signing timestamp (10 us units since 2015-01-01) for a Unix time."""
-    return int((unix_time_s - _SIGNING_EPOCH_UNIX_S) * 100_000)
-
-
 @dataclass
 class Link:
     """One MAVLink channel: its transport, its codec (sequence, signing) and its counters.
@@ -405,7 +400,7 @@ class Link:
     stats: LinkStats = field(default_factory=LinkStats)
 
     def __post_init__(self) -> None:
-        self.mav = mavlink.MAVLink(self, self.source_system, self.source_component)
+        self.mav = SigningCodec(self, self.source_system, self.source_component)
         self.mav.robust_parsing = True
         self.name = self.transport.describe()
 
@@ -413,15 +408,27 @@ class Link:
     def write(self, data: bytes) -> None:
         self.transport.write(data)
 
-    def enable_signing(self, key: bytes, unix_time_s: float | None = None) -> None:
-        """Sign everything we send; refuse unsigned input except radio status (as ArduPilot)."""
+    def enable_signing(self, key: bytes, unix_time_s: float | None = None,
+                       streams: dict[tuple[int, int, int], int] | None = None) -> None:  # fmt: skip
+        """Sign everything we send; refuse unsigned input except radio status (as ArduPilot), and replays.
+
+        ``streams``: the last timestamp accepted per (link id, system, component), one dict for all the flight
+        controller's links (as ArduPilot keeps one table), so a frame recorded on one link is refused on another."""
         if len(key) != 32:
             raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        if streams is not None:
+            self.mav.signing.stream_timestamps = streams
         self.mav.signing.secret_key = key
         self.mav.signing.sign_outgoing = True
         self.mav.signing.link_id = self.index & 0xFF
         self.mav.signing.timestamp = signing_timestamp(time.time() if unix_time_s is None else unix_time_s)
         self.mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+
+    def disable_signing(self) -> None:
+        """Back to unsigned: send unsigned, accept anything."""
+        self.mav.signing.secret_key = None
+        self.mav.signing.sign_outgoing = False
+        self.mav.signing.allow_unsigned_callback = None
 
     @property
     def signing(self) -> bool:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from sim.clock import Pacer
-from sim.flight_controller import FlightController
+from sim.flight_controller import FlightController, Severity
 from sim.links import Link
 from sim.process import STEP_ERROR_PREFIX  # tests look for it in the log
 from sim.routing import Router
@@ -95,11 +95,30 @@ class Runner:
     def _handle(self, link: int, msg) -> None:
         """Hand ``msg`` to the flight controller; a bug triggered by one message must not stop the vehicle."""
         try:
+            if msg.get_type() == "SETUP_SIGNING":
+                self._setup_signing(msg)
+                return
             self.fc.handle(link, msg)
         except Exception:  # noqa: BLE001 - logged with its traceback, the loop goes on
             self.stats.handler_errors += 1
             print(f"usv-sim: error handling {msg.get_type()} from {msg.get_srcSystem()}/{msg.get_srcComponent()}:\n"
                   f"{traceback.format_exc()}", file=sys.stderr, flush=True)  # fmt: skip
+
+    def _setup_signing(self, msg) -> None:
+        """SETUP_SIGNING as ArduPilot takes it: refused while armed; the key (all zeros: none) set on every link at
+        once, with one replay table. Kept until the simulator stops (ArduPilot stores it); no ACK, as ArduPilot."""
+        if self.fc.armed:
+            self.fc.statustext(Severity.ERROR, "ERROR: Won't setup signing when armed")
+            return
+        key = bytes(msg.secret_key)
+        streams: dict[tuple[int, int, int], int] = {}
+        for link in self.links:
+            if any(key):
+                link.enable_signing(key, streams=streams)
+                link.mav.signing.timestamp = max(link.mav.signing.timestamp, int(msg.initial_timestamp))
+            else:
+                link.disable_signing()
+        self.fc.statustext(Severity.INFO, "signing key set" if any(key) else "signing disabled")
 
     def _step_failed(self, exc: Exception) -> None:
         """A bug in the boat's step (physics or navigator): log it with the state that caused it, then disarm and

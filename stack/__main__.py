@@ -5,6 +5,9 @@ Commands (default ``up``):
   boat      the boat side alone: the simulator or a real FC's companion (on the boat's computer)
   shore     the shore app alone (on the shore laptop)
   check-fc  read the flight controller's parameters and say what is wrong for this deployment
+            (--setup-signing: first install the deployment's MAVLink 2 signing key on it)
+  rotate-key  make a new signing key (a running simulator stack restarts with it; a real FC then needs
+            check-fc --setup-signing)
 
 Options: ``--config FILE`` (default deploy/sim.toml), ``--set section.key=value`` (repeatable). The launcher
 waits until each part answers, prints the shore app's address and the first-run login, and on Ctrl-C or SIGTERM
@@ -19,16 +22,21 @@ import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from gcs.signing import SigningKeyError
 from stack.config import ConfigError, DeployConfig, load_config
 from stack.parts import GROUPS, PartUnavailable, plan
+from stack.signing import UNSIGNED_WARNING, KeyWatch, SigningState, prepare, previous_path, rotate
 from stack.supervisor import PartFailed, Stack
 
 PROG = "stack"
 EXIT_FAILED, EXIT_USAGE = 1, 2
-COMMANDS = (*GROUPS, "check-fc")
+COMMANDS = (*GROUPS, "check-fc", "rotate-key")
+#: how often a running stack looks whether its signing key file was replaced (stack rotate-key)
+_KEY_CHECK_S = 1.0
 #: lines of the shore app's output that tell a first user how to log in (repeated in the ready banner)
 _LOGIN_LINE = re.compile(r"first[- ]run|admin account", re.IGNORECASE)
 #: what the banner says when the shore app printed no first-run token (its database already has a user)
@@ -54,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fc", default=None, metavar="CONNECTION",
                    help="check-fc: the flight controller to read (default: vehicle.shore of the config)")
     p.add_argument("--timeout", type=float, default=10.0, help="check-fc: seconds to wait for the FC (default 10)")
+    p.add_argument("--setup-signing", action="store_true",
+                   help="check-fc: install the deployment's signing key on the FC first (SETUP_SIGNING; disarmed)")
     return p
 
 
@@ -72,16 +82,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         config = load_config(args.config, args.set)
+        if args.setup_signing and args.command != "check-fc":
+            raise UsageError("--setup-signing goes with check-fc")
         if args.command == "check-fc":
-            return _check_fc(config, args.fc, args.timeout)
+            return _check_fc(config, args.fc, args.timeout, args.setup_signing)
+        if args.command == "rotate-key":
+            return _rotate_key(config)
         return _run(config, args.command)
     except (UsageError, ConfigError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_USAGE
+    except SigningKeyError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_FAILED
 
 
-def _check_fc(config: DeployConfig, url: str | None, timeout_s: float) -> int:
-    from stack.check_fc import FcUnreadable, check_fc
+def _rotate_key(config: DeployConfig) -> int:
+    old, new = rotate(config)
+    print(f"{PROG}: new signing key {new.path} (fingerprint {new.fingerprint}; the old one was "
+          f"{old or 'none'}, kept as {previous_path(new.path).name})", flush=True)  # fmt: skip
+    if config.sim.enabled:
+        print(f"{PROG}: a running simulator stack restarts with it within a few seconds; the next start uses it",
+              flush=True)  # fmt: skip
+    else:
+        print(f"{PROG}: the flight controller still holds the old key: run `python -m {PROG} check-fc "
+              "--setup-signing` with it disarmed, copy the new key file to the other machine, then restart the "
+              "stack on both", flush=True)  # fmt: skip
+    return 0
+
+
+def _check_fc(config: DeployConfig, url: str | None, timeout_s: float, setup: bool = False) -> int:
+    from gcs.signing import load_signing_key
+    from stack.check_fc import FcUnreadable, check_fc, setup_signing
     from stack.config import check_connection
     from stack.fc_rules import Expectations, Severity, has_errors
 
@@ -89,10 +121,26 @@ def _check_fc(config: DeployConfig, url: str | None, timeout_s: float) -> int:
         raise UsageError(f"--timeout {timeout_s!r}: expected seconds in (0, 600]")
     url = check_connection("--fc", url) if url is not None else config.vehicle.shore
     expect = Expectations(config.vehicle.system_id, config.vehicle.gcs_system_id, config.companion.backend)
-    print(f"{PROG}: reading the parameters of vehicle {expect.system_id} on {url} "
-          f"(companion back-end {expect.backend})", flush=True)  # fmt: skip
+    path = config.signing_key_path
+    if setup and path is None:
+        raise UsageError("--setup-signing: signing is off (stack.signing = false)")
+    state = prepare(config, may_make=setup) if path is not None and (setup or path.exists()) else None
+    for line in state.lines() if state is not None else ():
+        print(f"{PROG}: {line}", flush=True)
+    if path is not None and state is None:
+        print(f"{PROG}: no signing key yet ({path}): the stack's first run makes one", flush=True)
+    key = None if state is None else load_signing_key(state.path)
     try:
-        findings = check_fc(url, expect, timeout_s)
+        if setup and key is not None:
+            previous = previous_path(state.path) if state is not None else None
+            old = (load_signing_key(previous),) if previous is not None and previous.exists() else ()
+            print(f"{PROG}: installing the signing key on vehicle {expect.system_id} on {url} (SETUP_SIGNING)",
+                  flush=True)  # fmt: skip
+            print(f"{PROG}: {setup_signing(url, expect.system_id, key, old, timeout_s)}", flush=True)
+        print(f"{PROG}: reading the parameters of vehicle {expect.system_id} on {url} "
+              f"(companion back-end {expect.backend})", flush=True)  # fmt: skip
+        findings = check_fc(url, expect, timeout_s, signing_key=key,
+                            key_fingerprint=None if state is None else state.fingerprint)  # fmt: skip
     except FcUnreadable as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_FAILED
@@ -111,6 +159,13 @@ def _run(config: DeployConfig, group: str) -> int:
     except PartUnavailable as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_FAILED
+    # the shore laptop of a real boat must be given the boat's key: it would not speak to the FC with its own
+    signing = prepare(config, may_make=group != "shore" or config.sim.enabled)
+    if signing is None:
+        print(f"{PROG}: WARNING: {UNSIGNED_WARNING} (stack.signing = false)", file=sys.stderr, flush=True)
+    for line in signing.lines() if signing is not None else ():
+        echo(f"{PROG}: {line}")
+    watch = KeyWatch(signing.path) if signing is not None else None
     stop = threading.Event()
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -128,13 +183,23 @@ def _run(config: DeployConfig, group: str) -> int:
                 return 0
             print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
             return EXIT_FAILED
-        echo(_banner(config, stack))
+        echo(_banner(config, stack, signing))
+        next_key_check = time.monotonic() + _KEY_CHECK_S
         while not stop.wait(0.2):
             gone = stack.exited()
             if gone is not None:
                 print(f"{PROG}: error: {gone.name} exited with code {gone.poll()}; stopping the rest\n{gone.tail()}",
                       file=sys.stderr, flush=True)  # fmt: skip
                 return EXIT_FAILED
+            if watch is not None and time.monotonic() >= next_key_check:
+                next_key_check = time.monotonic() + _KEY_CHECK_S
+                changed = watch.changed()
+                if changed is not None:
+                    try:
+                        _key_changed(config, stack, changed, echo, stop)
+                    except PartFailed as exc:
+                        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+                        return EXIT_FAILED
         echo(f"{PROG}: stopping")
         return 0
     finally:
@@ -154,7 +219,22 @@ def describe_exit(code: int) -> str:
         return f"signal {-code}"
 
 
-def _banner(config: DeployConfig, stack: Stack) -> str:
+def _key_changed(config: DeployConfig, stack: Stack, state: SigningState, echo: _Echo,
+                 stop: threading.Event) -> None:  # fmt: skip
+    """The key file now holds another key (``stack rotate-key``): with the simulator, every part restarts with it
+    (they must change keys together); with a real FC the parts keep the key they hold, the FC having it too."""
+    if "sim" not in [part.name for part in stack.parts]:
+        echo(f"{PROG}: the signing key file changed (fingerprint {state.fingerprint}); the parts keep the old key "
+             f"until the FC has the new one: run `python -m {PROG} check-fc --setup-signing`, then restart")
+        return
+    echo(f"{PROG}: the signing key changed (fingerprint {state.fingerprint}): restarting every part with it")
+    specs = [part.spec for part in stack.parts]
+    stack.stop()
+    stack.start(specs, config.stack.ready_timeout_s, stop)  # PartFailed: the stack stops, as at the first start
+    echo(_banner(config, stack, state))
+
+
+def _banner(config: DeployConfig, stack: Stack, signing: SigningState | None = None) -> str:
     names = [part.name for part in stack.parts]
     lines = [f"{PROG}: ready"]
     if "shore" in names:
@@ -169,6 +249,10 @@ def _banner(config: DeployConfig, stack: Stack) -> str:
     else:
         lines.append(f"  vehicle     flight controller, system {v.system_id}")
     lines.append(f"  links       shore app -> {v.shore}, companion -> {v.companion}")
+    if signing is not None:
+        lines.append(f"  signing     MAVLink 2 signed, key fingerprint {signing.fingerprint} ({signing.path})")
+    else:
+        lines.append(f"  signing     OFF: {UNSIGNED_WARNING}")
     if "companion" in names:
         lines.append(f"  companion   {config.companion.backend} back-end; engage it from the shore app")
     lines.append("  Ctrl-C stops everything")

@@ -101,6 +101,8 @@ class StackSettings:
 
     state_dir: str = _path("out/stack", "sim parameters, shore database, logs")
     ready_timeout_s: float = number(90.0, 1.0, 3600.0, "s", "wall seconds a part may take to answer")
+    signing: bool = flag(True, "MAVLink 2 signing on every link the stack opens")
+    signing_key: str = _path("", "the signing key file; '' = STATE_DIR/mavlink-signing.key")
 
 
 @dataclass(frozen=True)
@@ -179,6 +181,13 @@ class DeployConfig:
     @property
     def state_dir(self) -> Path:
         return Path(self.stack.state_dir)
+
+    @property
+    def signing_key_path(self) -> Path | None:
+        """The MAVLink 2 signing key file every part is given; None when the links run unsigned."""
+        if not self.stack.signing:
+            return None
+        return Path(self.stack.signing_key) if self.stack.signing_key else self.state_dir / "mavlink-signing.key"
 
     @property
     def shore_db(self) -> Path:

@@ -59,6 +59,21 @@ class Expectations:
     backend: str  # "yaw-rate" or "steering"
 
 
+def signing_finding(fc_signs: bool, key_fingerprint: str | None) -> Finding:
+    """Whether the FC's frames carry signatures our key checks (``fc_signs``), against whether this deployment
+    signs (``key_fingerprint``, None when ``stack.signing = false``)."""
+    if key_fingerprint is None:
+        if fc_signs:
+            return Finding(Severity.WARNING, "signing", 1.0, "the FC signs but stack.signing = false")
+        return Finding(Severity.WARNING, "signing", 0.0, "MAVLink links UNSIGNED: anyone on the radio can command "
+                       "the boat (stack.signing = false)")  # fmt: skip
+    if fc_signs:
+        return Finding(Severity.OK, "signing", 1.0, f"the FC signs with this deployment's key ({key_fingerprint})")
+    return Finding(Severity.ERROR, "signing", 0.0, f"the FC's frames are not signed with this deployment's key "
+                   f"({key_fingerprint}): it has no key (it obeys anyone on the radio) or another one (it ignores "
+                   "the shore app); install the key with `python -m stack check-fc --setup-signing`")  # fmt: skip
+
+
 def check_params(params: Mapping[str, float], expect: Expectations) -> list[Finding]:
     """Every rule's finding for this parameter table (errors first)."""
     findings = [

@@ -45,6 +45,7 @@ class HeartbeatReady:
     system_id: int
     component_id: int
     mav_type: int
+    signing_key: Path | None = None  # the probe signs with it (a signing FC drops an unsigned listener's frames)
 
     def describe(self) -> str:
         return f"a HEARTBEAT from component {self.system_id}/{self.component_id} on {self.url}"
@@ -111,6 +112,12 @@ def _set_args(table: dict) -> list[str]:
     return args
 
 
+def _signing_args(config: DeployConfig) -> list[str]:
+    """``--signing-key FILE`` (a path: the key never appears on a command line) or nothing when unsigned."""
+    path = config.signing_key_path
+    return [] if path is None else ["--signing-key", str(path)]
+
+
 def sim_spec(config: DeployConfig) -> PartSpec:
     sim = config.sim
     params_path = config.state_dir / "sim-params.json"
@@ -123,6 +130,7 @@ def sim_spec(config: DeployConfig) -> PartSpec:
     if sim.truth_hz > 0:
         argv += ["--truth-hz", f"{sim.truth_hz:g}"]
     argv += _set_args(dict(sim.settings))
+    argv += _signing_args(config)
     params = {"SYSID_MYGCS": config.vehicle.gcs_system_id, **sim.params}
     params_text = json.dumps({"version": 1, "params": params}, indent=1, sort_keys=True) + "\n"
     return PartSpec("sim", tuple(argv), OutputReady("usv-sim: ready"), "sim.__main__", "the simulator (sim/)",
@@ -136,9 +144,10 @@ def companion_spec(config: DeployConfig) -> PartSpec:
     if c.config:
         argv += ["--config", c.config]
     argv += _set_args(dict(c.settings))
+    argv += _signing_args(config)
     if config.sim.enabled:  # the simulator also serves the shore address: hear the companion there
         ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, COMPANION_COMPONENT_ID,
-                                          COMPANION_MAV_TYPE)  # fmt: skip
+                                          COMPANION_MAV_TYPE, config.signing_key_path)  # fmt: skip
     else:  # on the boat the shore link is the radio's far end: the companion's own word that it listens
         ready = OutputReady("usv-autopilot: ready")
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
@@ -152,6 +161,7 @@ def shore_spec(config: DeployConfig) -> PartSpec:
             "--db", str(config.shore_db)]  # fmt: skip
     if s.config:
         argv += ["--config", s.config]
+    argv += _signing_args(config)
     return PartSpec("shore", tuple(argv), HttpReady(config.shore_url + "/"), "web.__main__",
                     "the shore app (issue 10, web/)", dirs=(config.shore_db.parent,))  # fmt: skip
 

@@ -131,9 +131,11 @@ class _Probe:
         self._next_http_s = 0.0
         if isinstance(self.rule, HeartbeatReady):
             from gcs.connection import Connection
+            from gcs.signing import load_signing_key
 
             rule = self.rule
-            self._conn = Connection(rule.url, source_system=PROBE_SYSTEM_ID)
+            key = None if rule.signing_key is None else load_signing_key(rule.signing_key)
+            self._conn = Connection(rule.url, source_system=PROBE_SYSTEM_ID, signing_key=key)
 
             def on_heartbeat(msg) -> None:
                 if (msg.get_srcSystem(), msg.get_srcComponent(), msg.type) == (

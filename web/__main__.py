@@ -25,6 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--port", type=int, help="TCP port (default 8000)")
     parser.add_argument("--db", type=Path, help="SQLite database file (default usv-shore.sqlite3)")
     parser.add_argument("--config", type=Path, help="TOML settings file (keys as in web/settings.py)")
+    parser.add_argument("--signing-key", type=Path, metavar="FILE",
+                        help="MAVLink 2 signing key file: sign every link, drop unsigned and replayed frames")
     return parser
 
 
@@ -45,9 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port, db=args.db)
+        settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port, db=args.db,
+                                 signing_key=args.signing_key)  # fmt: skip
     except SettingsError as exc:
         parser.error(str(exc))
+    if settings.signing_key is None:
+        print("usv-shore: warning: MAVLink links UNSIGNED: anyone on the radio can command the boat "
+              "(give --signing-key)", file=sys.stderr, flush=True)  # fmt: skip
     from web.db import DatabaseError, open_database
 
     if not settings.loopback:
@@ -65,13 +71,15 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--host {settings.host}: refusing to listen beyond loopback without a password: set "
                          "admin_password in the config (or USV_SHORE_ADMIN_PASSWORD), or create the admin on "
                          "127.0.0.1 first")  # fmt: skip
-    from gcs.errors import LinkError
+    from gcs.errors import LinkError, SigningKeyError
     from web.app import create_app, open_fleet
 
     try:
         open_database(settings.db).kw["bind"].dispose()  # a bad file is reported here, not as a start-up traceback
         _check_free(settings.host, settings.stop_listen_port, "stop_port")
         fleet = open_fleet(settings)
+    except SigningKeyError as exc:
+        parser.error(f"signing_key: {exc}")
     except (DatabaseError, LinkError, OSError) as exc:
         print(f"usv-shore: {exc}", file=sys.stderr)
         return 1

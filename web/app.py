@@ -46,9 +46,16 @@ def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
 
 
 def open_fleet(settings: Settings) -> Fleet:
-    """Every ``--vehicle`` link opened (LinkError naming the one that cannot be)."""
+    """Every ``--vehicle`` link opened (LinkError naming the one that cannot be), signed when ``signing_key`` is set
+    (SigningKeyError naming the file when it cannot be used)."""
+    key = None
+    if settings.signing_key is not None:
+        from gcs.signing import load_signing_key
+
+        key = load_signing_key(settings.signing_key)
     return Fleet(settings.vehicles, telemetry_hz=settings.telemetry_hz, history_s=settings.history_s,
-                 stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s)
+                 stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s,
+                 signing_key=key)  # fmt: skip
 
 
 def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:

@@ -129,6 +129,8 @@ class BoatEntry:
         self.rudder_pct: float | None = None
         self.rudder_at: float | None = None
         self.last_rx_wall: float | None = None
+        #: the flight controller's last HEARTBEAT carried a signature that checked out with our key
+        self.fc_signed: bool | None = None
         self.upload: UploadJob | None = None
         self.history: deque[list[float | None]] = deque(maxlen=max(10, int(fleet.history_s * HISTORY_HZ)))
         self._last_sample = 0.0
@@ -162,6 +164,8 @@ class BoatEntry:
                         self.companion.last_text, self.companion.last_text_at = text, time.time()
                         self.companion.texts.append((self.companion.last_text_at, text))
                         self._text_lock.notify_all()
+        elif kind == "HEARTBEAT" and component == mavlink.MAV_COMP_ID_AUTOPILOT1:
+            self.fc_signed = msg.get_signed()  # pymavlink sets it only for a signature checked with our key
         elif kind == "SERVO_OUTPUT_RAW":
             pwm = int(msg.servo1_raw)
             if 800 <= pwm <= 2200:  # 0 / 65535: output not set
@@ -240,6 +244,8 @@ class BoatEntry:
             alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
             estop=None if self.stop is None or self.stop.last is None else self.stop.last.to_dict(),
             mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(),
+            # what the frames carry: we sign ours, and the FC's last HEARTBEAT had a signature our key checks
+            signed=self.conn.signing and bool(self.fc_signed),
         )  # fmt: skip
         return out
 
@@ -269,6 +275,7 @@ class Fleet:
     def __init__(
         self, links: list[str], *, telemetry_hz: int = 5, history_s: float = 300.0, stale_after_s: float = 3.0,
         companion_lost_after_s: float = 3.0, on_new_boat: Callable[[BoatEntry], None] | None = None,
+        signing_key: bytes | None = None,
     ) -> None:  # fmt: skip
         self.telemetry_hz = telemetry_hz
         self.history_s = history_s
@@ -282,7 +289,8 @@ class Fleet:
         self._job_ids = 0
         self.connections: list[Connection] = []
         for url in links:
-            self.connections.append(Connection(url))  # LinkError naming the connection if it cannot open
+            # LinkError naming the connection if it cannot open; with a key, unsigned and replayed frames are dropped
+            self.connections.append(Connection(url, signing_key=signing_key))
         for conn in self.connections:
             conn.subscribe_link(functools.partial(self._on_link, conn))
             for link in conn.vehicles().values():

@@ -29,6 +29,8 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, extra="forbid", frozen=True)
 
     vehicles: list[str] = Field(default_factory=list, description="MAVLink connection strings, one per link")
+    signing_key: Path | None = Field(None, description="MAVLink 2 signing key file (64 hex digits or a passphrase): "
+                                     "every link signs and drops unsigned or replayed frames; none: unsigned")
     host: str = Field("127.0.0.1", description="address to listen on")
     port: int = Field(8000, ge=0, le=65535)
     stop_port: int | None = Field(None, ge=0, le=65535,

@@ -31,6 +31,18 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="companion config (TOML), e.g. one identify-vehicle wrote")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set controller.preset=paper (repeatable)")  # fmt: skip
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing key file (64 hex digits or a passphrase): sign everything, drop "
+                             "unsigned and replayed frames (default: unsigned)")  # fmt: skip
+
+
+def signing_key_from_args(args: argparse.Namespace) -> bytes | None:
+    """The key ``--signing-key`` names (None without it); SigningKeyError naming the file if it cannot be used."""
+    if not args.signing_key:
+        return None
+    from gcs.signing import load_signing_key
+
+    return load_signing_key(args.signing_key)
 
 
 def config_from_args(args: argparse.Namespace) -> CompanionConfig:
@@ -48,24 +60,26 @@ def _toml_string(text: str) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from autopilot.companion.companion import Companion
-    from gcs.errors import LinkError
+    from gcs.errors import LinkError, SigningKeyError
 
     try:
         config = config_from_args(args)
-    except ConfigError as exc:
+        key = signing_key_from_args(args)
+    except (ConfigError, SigningKeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        companion = Companion(config, args.fc, say=_print)
+        companion = Companion(config, args.fc, say=_print, signing_key=key)
     except LinkError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     with companion:
         _print(f"ready: component 191 of system {config.fc_system_id} on {args.fc}, back-end {config.backend}, "
-               f"controller {companion.controller.name}, logs in {config.log_dir}")  # fmt: skip
+               f"controller {companion.controller.name}, logs in {config.log_dir}, "
+               f"{'signed' if key is not None else 'UNSIGNED'}")  # fmt: skip
         stop.wait()
     _print("stopped")
     return 0
@@ -85,14 +99,17 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _identify_vehicle(args: argparse.Namespace) -> int:
     from autopilot.companion.identify import run_identification
+    from gcs.errors import SigningKeyError
 
     try:
         config = config_from_args(args)
-    except ConfigError as exc:
+        key = signing_key_from_args(args)
+    except (ConfigError, SigningKeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return run_identification(config, args.fc, Path(args.out), log_dir=Path(args.log_dir or config.log_dir),
-                              max_time_s=args.max_time, max_distance_m=args.max_distance, say=_print)  # fmt: skip
+                              max_time_s=args.max_time, max_distance_m=args.max_distance, say=_print,
+                              signing_key=key)  # fmt: skip
 
 
 def add_commands(commands: Any) -> None:

@@ -115,7 +115,7 @@ class Companion:
     """The companion autopilot on one flight-controller link. ``start()``, then ``close()``."""
 
     def __init__(self, config: CompanionConfig, fc_url: str, *, say: Callable[[str], None] = lambda _text: None,
-                 ) -> None:  # fmt: skip
+                 signing_key: bytes | None = None) -> None:  # fmt: skip
         self.config = config
         self.backend = Backend(config.backend)
         self.controller = config.controller_config()
@@ -153,7 +153,8 @@ class Companion:
         self._known_total: int | None = None
         self._steering = SteeringOutput(config.steering.steering_channel, config.steering.throttle_channel,
                                         math.radians(config.steering.rudder_limit_deg))  # fmt: skip
-        self.link = FcLink(fc_url, config.fc_system_id, self._heartbeat_status, config.timeouts.fc_heartbeat_s)
+        self.link = FcLink(fc_url, config.fc_system_id, self._heartbeat_status, config.timeouts.fc_heartbeat_s,
+                           signing_key=signing_key)  # fmt: skip
         self._worker = threading.Thread(target=self._work, name="companion-worker", daemon=True)
         self._unsubscribe = self.link.conn.subscribe(self._on_message)
         self._unsubscribe_link = self.link.conn.subscribe_link(self._on_link)

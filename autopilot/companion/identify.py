@@ -84,11 +84,11 @@ class Aborted(RuntimeError):
 class _Vehicle:
     """The identification's view of the vehicle: telemetry samples in a queue, commands out (one thread)."""
 
-    def __init__(self, config: CompanionConfig, url: str) -> None:
+    def __init__(self, config: CompanionConfig, url: str, signing_key: bytes | None = None) -> None:
         self.config = config
         self.backend = Backend(config.backend)
         self.link = FcLink(url, config.fc_system_id, lambda: (M.MAV_STATE_ACTIVE, self.backend.custom_mode),
-                           config.timeouts.fc_heartbeat_s)  # fmt: skip
+                           config.timeouts.fc_heartbeat_s, signing_key=signing_key)  # fmt: skip
         self.samples: queue.Queue[tuple[int, float, float, float, float, float]] = queue.Queue()
         self.heartbeat: Message | None = None
         self.heartbeat_wall: float | None = None
@@ -299,13 +299,14 @@ def fit_with_delay(log: ManeuverLog) -> tuple[IdentificationResult, float]:
 
 
 def run_identification(config: CompanionConfig, url: str, out: Path, *, log_dir: Path, max_time_s: float,
-                       max_distance_m: float, say: Callable[[str], None]) -> int:  # fmt: skip
+                       max_distance_m: float, say: Callable[[str], None],
+                       signing_key: bytes | None = None) -> int:  # fmt: skip
     """The ``identify-vehicle`` command; returns the exit code (0 written, 1 aborted or unidentifiable)."""
     if not (math.isfinite(max_time_s) and max_time_s > 0 and math.isfinite(max_distance_m) and max_distance_m > 0):
         say(f"error: --max-time {max_time_s!r} and --max-distance {max_distance_m!r} must be positive")
         return 2
     try:
-        vehicle = _Vehicle(config, url)
+        vehicle = _Vehicle(config, url, signing_key)
     except GcsError as exc:
         say(f"error: {exc}")
         return 1

@@ -77,14 +77,16 @@ class FcLink:
         ``() -> (MAV_STATE, custom_mode)`` for every HEARTBEAT
     lost_after_s
         no flight-controller HEARTBEAT for this long: its link is LOST
+    signing_key
+        MAVLink 2 signing key: everything sent is signed, unsigned and replayed frames are dropped
     """
 
     def __init__(self, url: str, system_id: int, heartbeat_status: Callable[[], tuple[int, int]],
-                 lost_after_s: float) -> None:  # fmt: skip
+                 lost_after_s: float, *, signing_key: bytes | None = None) -> None:  # fmt: skip
         self.system_id = system_id
         self.conn = Connection(url, source_system=system_id, source_component=COMPONENT_ID,
                                heartbeat_type=mavlink.MAV_TYPE_ONBOARD_CONTROLLER, heartbeat_status=heartbeat_status,
-                               lost_after_s=lost_after_s)  # fmt: skip
+                               lost_after_s=lost_after_s, signing_key=signing_key)  # fmt: skip
         timeouts = CommandTimeouts(ack_timeout_s=0.5, attempts=3, confirm_timeout_s=3.0)
         self.commands = Commands(self.conn, system_id, FC_COMPONENT, timeouts=timeouts)
         self.sender = CommandSender(self.conn, system_id, FC_COMPONENT, timeouts=timeouts)

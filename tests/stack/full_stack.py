@@ -19,7 +19,9 @@ from benchmarks.companion_flights import RATIO_SEA
 from gcs.connection import Connection
 from sim.process import wait_until
 from stack.config import DeployConfig, load_config
+from gcs.signing import load_signing_key
 from stack.parts import PROBE_SYSTEM_ID, plan
+from stack.signing import prepare as prepare_signing
 from stack.supervisor import Stack
 from tests.stack.launcher import free_ports_overrides
 from usvcore.geo import LocalFrame
@@ -46,7 +48,9 @@ def deploy_config(state_dir: Path, *overrides: str, speedup: float = 10.0) -> De
 
 @contextlib.contextmanager
 def running(config: DeployConfig, group: str = "up", echo: Callable[[str], None] | None = None) -> Iterator[Stack]:
+    """The stack as ``python -m stack`` starts it: the signing key made (or read) first, then the parts."""
     lines: list[str] = []
+    prepare_signing(config)
     stack = Stack(echo or lines.append)
     with stack:
         stack.start(plan(config, group), timeout_s=120.0)
@@ -142,10 +146,12 @@ class Shore:
 
 
 class Observer:
-    """An independent MAVLink listener on the FC's shore address (system PROBE_SYSTEM_ID: feeds no failsafe)."""
+    """An independent MAVLink listener on the FC's shore address (system PROBE_SYSTEM_ID: feeds no failsafe),
+    signing with the deployment's key when it has one (``key_file``)."""
 
-    def __init__(self, url: str) -> None:
-        self.conn = Connection(url, source_system=PROBE_SYSTEM_ID)
+    def __init__(self, url: str, key_file: Path | None = None) -> None:
+        key = None if key_file is None else load_signing_key(key_file)
+        self.conn = Connection(url, source_system=PROBE_SYSTEM_ID, signing_key=key)
         self._lock = threading.Lock()
         self.modes: list[tuple[float, int, bool]] = []  # (wall, custom_mode, armed)
         self.texts: list[str] = []

@@ -66,7 +66,7 @@ def system(tmp_path, request) -> Iterator[Running]:
     config = deploy_config(tmp_path, *getattr(request, "param", ()))
     output: list[str] = []
     with running(config, echo=output.append) as stack:
-        observer = Observer(config.vehicle.shore)
+        observer = Observer(config.vehicle.shore, config.signing_key_path)
         shore = Shore(config.shore_url)
         try:
             shore.setup_admin(first_run_token("\n".join(output)))

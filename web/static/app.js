@@ -157,7 +157,8 @@ function render() {
   const val = (n) => (c.values[n] ? c.values[n].value : null);
   const rows = [
     ["mode", v.mode || "—"], ["armed", v.armed === null ? "—" : v.armed ? "ARMED" : "disarmed"],
-    ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
+    ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`],
+    ["MAVLink", v.signed ? "<span class='pill ok'>signed</span>" : "<span class='pill bad'>UNSIGNED</span>"], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
     ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
     ...targetRows(v),
     c.engaged ? ["cross-track (MPC)", fmt(val("xte_m"), 2, " m")] : ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
