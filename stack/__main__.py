@@ -140,7 +140,8 @@ def _check_fc(config: DeployConfig, url: str | None, timeout_s: float, setup: bo
         print(f"{PROG}: reading the parameters of vehicle {expect.system_id} on {url} "
               f"(companion back-end {expect.backend})", flush=True)  # fmt: skip
         findings = check_fc(url, expect, timeout_s, signing_key=key,
-                            key_fingerprint=None if state is None else state.fingerprint)  # fmt: skip
+                            key_fingerprint=None if state is None else state.fingerprint,
+                            signing_on=path is not None)  # fmt: skip
     except FcUnreadable as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_FAILED

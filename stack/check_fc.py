@@ -65,12 +65,14 @@ def read_params(url: str, system_id: int, timeout_s: float = 10.0,
 
 
 def check_fc(url: str, expect: Expectations, timeout_s: float = 10.0, signing_key: bytes | None = None,
-             key_fingerprint: str | None = None) -> list[Finding]:  # fmt: skip
+             key_fingerprint: str | None = None, signing_on: bool = False) -> list[Finding]:  # fmt: skip
+    """The parameter rules' findings, and whether the FC signs with ``signing_key`` (``key_fingerprint``) when the
+    deployment signs (``signing_on``)."""
     from stack.fc_rules import signing_finding
 
     params, signed = read_params(url, expect.system_id, timeout_s, signing_key=signing_key)
     findings = check_params(params, expect)
-    findings.insert(0, signing_finding(signed, key_fingerprint if signing_key is not None else None))
+    findings.insert(0, signing_finding(signed, key_fingerprint if signing_key is not None else None, signing_on))
     return sorted(findings, key=lambda f: ("error", "warning", "ok").index(f.severity.value))
 
 

@@ -59,9 +59,12 @@ class Expectations:
     backend: str  # "yaw-rate" or "steering"
 
 
-def signing_finding(fc_signs: bool, key_fingerprint: str | None) -> Finding:
+def signing_finding(fc_signs: bool, key_fingerprint: str | None, signing_on: bool = True) -> Finding:
     """Whether the FC's frames carry signatures our key checks (``fc_signs``), against whether this deployment
-    signs (``key_fingerprint``, None when ``stack.signing = false``)."""
+    signs (``signing_on``) and with which key (``key_fingerprint``, None when it has none yet)."""
+    if signing_on and key_fingerprint is None:
+        return Finding(Severity.ERROR, "signing", 0.0, "stack.signing is on but there is no key yet: the stack's "
+                       "first run makes one, `check-fc --setup-signing` makes and installs it")  # fmt: skip
     if key_fingerprint is None:
         if fc_signs:
             return Finding(Severity.WARNING, "signing", 1.0, "the FC signs but stack.signing = false")

@@ -65,7 +65,9 @@ def prepare(config: DeployConfig, *, may_make: bool = True) -> SigningState | No
         try:
             key = write_new_key(path)
         except OSError as exc:
-            raise SigningKeyError(str(path), f"cannot make the signing key file: {exc.strerror or exc}") from None
+            where = f"{exc.filename}: " if exc.filename and str(exc.filename) != str(path) else ""
+            why = f"cannot make the signing key file ({where}{exc.strerror or exc})"
+            raise SigningKeyError(str(path), why) from None
         return SigningState(path, fingerprint(key), made=True)
     key = load_signing_key(path)
     try:

@@ -10,7 +10,17 @@ from MAVProxy.modules.mavproxy_signing import SigningModule
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import GcsError
-from gcs.signing import SigningKeyError, key_from_passphrase, load_signing_key, parse_signing_key
+from gcs.signing import (
+    KEY_FILE_MODE,
+    SigningCodec,
+    SigningKeyError,
+    fingerprint,
+    key_from_passphrase,
+    load_signing_key,
+    parse_signing_key,
+    signing_timestamp,
+    write_new_key,
+)
 
 KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
@@ -93,3 +103,66 @@ def test_binary_and_oversized_files_are_refused(tmp_path):
     big.write_text("x" * 10_000)
     with pytest.raises(SigningKeyError, match="not a signing key file"):
         load_signing_key(big)
+
+
+def _signed(key: bytes, timestamp: int, system: int = 1, link_id: int = 0) -> bytes:
+    sender = mavlink.MAVLink(io.BytesIO(), srcSystem=system, srcComponent=1)
+    sender.signing.secret_key, sender.signing.sign_outgoing = key, True
+    sender.signing.link_id, sender.signing.timestamp = link_id, timestamp
+    return bytes(sender.heartbeat_encode(mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
+                                         0).pack(sender))  # fmt: skip
+
+
+def _receiver(key: bytes, now: int) -> SigningCodec:
+    codec = SigningCodec(io.BytesIO(), srcSystem=255, srcComponent=190)
+    codec.robust_parsing = True
+    codec.signing.secret_key, codec.signing.timestamp = key, now
+    return codec
+
+
+def _heartbeats(codec: mavlink.MAVLink, frame: bytes) -> int:
+    return sum(m.get_type() == "HEARTBEAT" for m in codec.parse_buffer(frame) or [])
+
+
+def test_replayed_and_unsigned_frames_are_refused():
+    key = key_from_passphrase("boat-42")
+    now = signing_timestamp(1.8e9)
+    codec = _receiver(key, now)
+    first = _signed(key, now + 10)
+    assert _heartbeats(codec, first) == 1
+    assert _heartbeats(codec, first) == 0, "the same frame again is a replay"
+    assert _heartbeats(codec, _signed(key, now + 5)) == 0, "older than the stream's last frame"
+    assert _heartbeats(codec, _signed(key, now + 11)) == 1
+    unsigned = mavlink.MAVLink(io.BytesIO(), srcSystem=1, srcComponent=1)
+    assert _heartbeats(codec, bytes(unsigned.heartbeat_encode(10, 3, 0, 0, 0).pack(unsigned))) == 0
+    old_stream = _signed(key, now - 61 * 100_000, system=7)  # a recording over a minute old, of a stream not heard
+    assert _heartbeats(codec, old_stream) == 0
+
+
+def test_a_forged_frame_cannot_make_the_genuine_stream_look_replayed():
+    """pymavlink moves a stream's timestamp before checking the signature, so one forged frame dated far in the
+    future silences the genuine sender (its frames then look old); SigningCodec checks the signature first."""
+    key = key_from_passphrase("boat-42")
+    now = signing_timestamp(1.8e9)
+    forged = _signed(key_from_passphrase("attacker"), 2**47)
+    plain = mavlink.MAVLink(io.BytesIO(), srcSystem=255, srcComponent=190)
+    plain.robust_parsing = True
+    plain.signing.secret_key, plain.signing.timestamp = key, now
+    plain.parse_buffer(forged)
+    genuine = [m.get_type() for m in plain.parse_buffer(_signed(key, now + 1)) or []]
+    assert "HEARTBEAT" not in genuine, "pymavlink's own codec refuses the genuine frame after the forged one"
+    codec = _receiver(key, now)
+    assert _heartbeats(codec, forged) == 0
+    assert _heartbeats(codec, _signed(key, now + 1)) == 1
+
+
+def test_a_new_key_file_is_0600_random_and_named_by_a_fingerprint(tmp_path):
+    path = tmp_path / "state" / "mavlink-signing.key"
+    key = write_new_key(path)
+    assert oct(path.stat().st_mode & 0o777) == oct(KEY_FILE_MODE) == "0o600"
+    assert load_signing_key(path) == key and len(key) == 32
+    again = write_new_key(path)
+    assert again != key and load_signing_key(path) == again and oct(path.stat().st_mode & 0o777) == "0o600"
+    shown = fingerprint(again)
+    assert len(shown) == 19 and shown != fingerprint(key) and again.hex()[:8] not in shown
+    assert list(path.parent.iterdir()) == [path], "no temporary file left behind"

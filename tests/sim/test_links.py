@@ -126,6 +126,22 @@ def test_signing_rejects_unsigned_and_wrong_key_accepts_signed_and_signs_output(
         link.enable_signing(b"short")
 
 
+def test_a_frame_replayed_on_the_same_or_another_link_is_refused():
+    """One replay table for all the flight controller's links (as ArduPilot): a signed arm recorded on the shore
+    link is refused when sent again there or on the companion link."""
+    streams: dict[tuple[int, int, int], int] = {}
+    shore, companion = Link(0, _NullTransport()), Link(1, _NullTransport())
+    for link in (shore, companion):
+        link.enable_signing(KEY, streams=streams)
+    arm = _wire(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0),
+                system=42, key=KEY)  # fmt: skip
+    assert [m.get_type() for m in shore.feed(arm)] == ["COMMAND_LONG"]
+    assert shore.feed(arm) == [] and companion.feed(arm) == []
+    assert shore.stats.rejected_unsigned == 1 and companion.stats.rejected_unsigned == 1
+    newer = _wire(HEARTBEAT, system=42, key=KEY)  # the same stream, a later timestamp: fine
+    assert [m.get_type() for m in companion.feed(newer)] == ["HEARTBEAT"]
+
+
 def test_forward_keeps_the_original_frame():
     transport = _NullTransport()
     link = Link(1, transport)

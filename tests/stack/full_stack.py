@@ -17,9 +17,9 @@ import httpx
 
 from benchmarks.companion_flights import RATIO_SEA
 from gcs.connection import Connection
+from gcs.signing import load_signing_key
 from sim.process import wait_until
 from stack.config import DeployConfig, load_config
-from gcs.signing import load_signing_key
 from stack.parts import PROBE_SYSTEM_ID, plan
 from stack.signing import prepare as prepare_signing
 from stack.supervisor import Stack

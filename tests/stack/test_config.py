@@ -43,7 +43,8 @@ def test_the_simulator_listens_where_the_clients_connect():
 def test_sim_settings_and_params_reach_the_simulator(tmp_path):
     config = load_config(overrides=[f"stack.state_dir={tmp_path}", "sim.settings.environment.current_speed_m_s=0.2",
                                     "sim.params.FS_ACTION=1", "sim.model=nomoto", "sim.home=[47.66, -122.1]"])
-    assert sim_spec(load_config(overrides=["sim.truth_hz=10"])).argv[-2:] == ("--truth-hz", "10")
+    argv = sim_spec(load_config(overrides=["sim.truth_hz=10"])).argv
+    assert argv[argv.index("--truth-hz") + 1] == "10"
     spec = sim_spec(config)
     assert "environment.current_speed_m_s=0.2" in spec.argv and 'vessel.model="nomoto"' in spec.argv
     assert "--home=47.66,-122.1" in spec.argv and "--truth-hz" not in spec.argv

@@ -11,6 +11,7 @@ import sys
 import httpx
 import pytest
 
+from gcs.signing import write_new_key
 from sim.process import free_udp_port, start_sim
 from tests.harness import REPO_ROOT, free_tcp_port
 from tests.stack.full_stack import Shore
@@ -63,10 +64,15 @@ def test_a_part_that_fails_to_start_stops_the_stack_with_its_reason(tmp_path):
 def test_a_state_directory_that_cannot_be_made_is_named(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    launcher = Launcher("shore", *sets(free_ports_overrides(blocker / "state")))
+    launcher = Launcher("shore", *sets([*free_ports_overrides(blocker / "state"), "stack.signing=false"]))
     assert launcher.process.wait(60) == 1
     launcher.close()
     assert f"stack: error: shore: cannot prepare {blocker / 'state'}: Not a directory" in launcher.output
+    signed = Launcher("shore", *sets(free_ports_overrides(blocker / "state")))  # the key is made there first
+    assert signed.process.wait(60) == 1
+    signed.close()
+    assert (f"stack: error: {blocker / 'state' / 'mavlink-signing.key'}: cannot make the signing key file "
+            f"({blocker / 'state'}: Not a directory)") in signed.output
 
 
 def test_bad_config_is_one_line_and_exit_2(tmp_path):
@@ -114,16 +120,21 @@ def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_co
 
 def test_boat_and_shore_sides_started_apart_against_a_flight_controller(tmp_path):
     """The real-boat deployment (deploy/rover.example.toml), its addresses pointed at a simulator started on its
-    own: `stack boat` starts only the companion, `stack shore` only the shore app, and they meet through the FC."""
+    own with the deployment's signing key: `stack boat` starts only the companion, `stack shore` only the shore app,
+    each given the key file (as copied to both machines), and they meet through the FC, signed."""
     fc_shore, fc_companion = free_udp_port(), free_udp_port()
     rover = str(REPO_ROOT / "deploy" / "rover.example.toml")
     port = free_tcp_port()
-    with start_sim([f"udpin:127.0.0.1:{fc_shore}", f"udpin:127.0.0.1:{fc_companion}"], speedup=5.0):
+    key = tmp_path / "boat.key"
+    write_new_key(key)
+    with start_sim([f"udpin:127.0.0.1:{fc_shore}", f"udpin:127.0.0.1:{fc_companion}"], speedup=5.0,
+                   extra_args=["--signing-key", str(key)]):  # fmt: skip
         boat = Launcher("boat", "--config", rover, *sets([f"stack.state_dir={tmp_path / 'boat'}",
+                                                          f"stack.signing_key={key}",
                                                           f"vehicle.companion=udpout:127.0.0.1:{fc_companion}"]))
         shore_side = Launcher("shore", "--config", rover, *sets([
-            f"stack.state_dir={tmp_path / 'shore'}", f"vehicle.shore=udpout:127.0.0.1:{fc_shore}",
-            "shore.host=127.0.0.1", f"shore.port={port}"]))  # fmt: skip
+            f"stack.state_dir={tmp_path / 'shore'}", f"stack.signing_key={key}",
+            f"vehicle.shore=udpout:127.0.0.1:{fc_shore}", "shore.host=127.0.0.1", f"shore.port={port}"]))  # fmt: skip
         try:
             assert boat.wait_for("Ctrl-C stops everything", 120.0), boat.output
             assert shore_side.wait_for("Ctrl-C stops everything", 120.0), shore_side.output
@@ -134,8 +145,9 @@ def test_boat_and_shore_sides_started_apart_against_a_flight_controller(tmp_path
             shore = Shore(f"http://127.0.0.1:{port}")
             try:
                 shore.setup_admin(token[1])
-                shore.wait_vehicle(lambda v: v["link"] == "connected" and v["companion"]["present"], 60.0,
-                                   "the shore app sees the boat and its companion")  # fmt: skip
+                state = shore.wait_vehicle(lambda v: v["link"] == "connected" and v["companion"]["present"], 60.0,
+                                           "the shore app sees the boat and its companion")  # fmt: skip
+                assert state["signed"] is True
             finally:
                 shore.close()
             assert boat.signal(signal.SIGTERM) == 0 and shore_side.signal(signal.SIGTERM) == 0
