@@ -13,7 +13,7 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.connection import Connection
+from gcs.connection import Connection, Message
 from gcs.signing import fingerprint, load_signing_key, signing_timestamp
 from sim.process import free_udp_port, start_sim
 from stack.parts import PROBE_SYSTEM_ID
@@ -43,7 +43,7 @@ class Stranger:
         self.heard = M.MAVLink(None)  # no key: reads what comes back, signed or not
         self.heard.robust_parsing = True
 
-    def send(self, msg: M.MAVLink_message) -> bytes:
+    def send(self, msg: Message) -> bytes:
         frame = bytes(msg.pack(self.mav))
         self.raw(frame)
         return frame
@@ -51,9 +51,9 @@ class Stranger:
     def raw(self, frame: bytes) -> None:
         self.sock.sendto(frame, self.address)
 
-    def acks(self) -> list[M.MAVLink_message]:
+    def acks(self) -> list[Message]:
         """Every COMMAND_ACK sent back to us so far."""
-        found = []
+        found: list[Message] = []
         while True:
             try:
                 data = self.sock.recv(65536)

@@ -52,6 +52,8 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         page.on("request", lambda request: requested.append(request.url))
         log_in(page, shore.url)
         assert page.is_visible("#estop")
+        page.wait_for_function("document.querySelector('[data-field=MAVLink]')?.textContent === 'UNSIGNED'",
+                               timeout=15_000)  # this rig runs unsigned, and the page says so  # fmt: skip
 
         # build a mission by clicking on the map
         page.click("[data-tab=mission]")
@@ -244,6 +246,23 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
             assert not errors, errors
         finally:
             peer.close()
+
+
+def test_the_page_shows_a_signed_link(tmp_path: Path):
+    """The simulator and the app with one signing key: the boat's MAVLink badge says signed."""
+    from gcs.signing import write_new_key
+
+    key = tmp_path / "signing.key"
+    write_new_key(key)
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME, extra_args=["--signing-key", str(key)]), \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"],
+                        extra=["--signing-key", str(key)]) as shore, chromium() as browser:  # fmt: skip
+        page = browser.new_page()
+        log_in(page, shore.url)
+        page.wait_for_function("document.querySelector('[data-field=MAVLink] .pill.ok')?.textContent === 'signed'",
+                               timeout=30_000)  # fmt: skip
+        assert boat(page)["signed"] is True
 
 
 def test_the_page_works_under_its_content_security_policy(tmp_path: Path):
