@@ -32,7 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import LinkError, LinkTimeout
-from gcs.signing import SigningCodec, signing_timestamp
+from gcs.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 
 HEARTBEAT_PERIOD_S = 1.0
 #: The heartbeat protocol's disconnection time on RF links: five missed 1 Hz heartbeats.
@@ -173,7 +173,8 @@ class Connection:
         Our ids (255 / MAV_COMP_ID_MISSIONPLANNER by convention for a ground station).
     signing_key:
         32-byte MAVLink 2 signing key (``gcs.signing.load_signing_key``). Outgoing messages are signed; incoming
-        unsigned messages are dropped unless ``accept_unsigned``.
+        unsigned messages (but a radio's RADIO_STATUS), replays and other keys' are dropped unless
+        ``accept_unsigned``.
     tlog_path:
         Record every received message as a .tlog (``gcs.tlog.TlogWriter``).
     heartbeat:
@@ -406,6 +407,8 @@ class Connection:
         signing.timestamp = signing_timestamp(time.time())
         if accept_unsigned:
             signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        else:  # a telemetry radio's RADIO_STATUS is unsigned (it cannot sign); everything else must be
+            signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
 
     def _receive_loop(self) -> None:
         tcp = isinstance(self._transport, mavutil.mavtcp)

@@ -39,6 +39,8 @@ _HEX = frozenset(string.hexdigits)
 SIGNING_EPOCH_UNIX_S = 1420070400.0
 #: a stream not heard before is accepted when its timestamp is at most this far behind ours (one minute, the spec's)
 NEW_STREAM_WINDOW = 60 * 100_000
+#: accepted unsigned even when signing is on, as ArduPilot does: a telemetry radio's own link report (it cannot sign)
+UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
 #: the mode a key file is made with: the owner reads and writes it, nobody else
 KEY_FILE_MODE = 0o600
 
@@ -166,6 +168,7 @@ __all__ = [
     "KEY_LENGTH_BYTES",
     "SigningCodec",
     "SigningKeyError",
+    "UNSIGNED_ALLOWED",
     "fingerprint",
     "key_from_passphrase",
     "load_signing_key",

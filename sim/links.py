@@ -27,10 +27,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.signing import SigningCodec, signing_timestamp
-
-#: ArduPilot accepts these unsigned even when signing is on (radio modems cannot sign)
-UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
+from gcs.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 
 _MAX_READ_BYTES = 65536
 _MAX_UDP_PEERS = 8
