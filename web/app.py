@@ -16,7 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from web import auth, errors
 from web.api import auth as auth_api
-from web.api import commands, live, logs, missions, tiles, vehicles
+from web.api import commands, live, logs, missions, plans, tiles, vehicles
 from web.command_log import CommandRecorder
 from web.db import open_database, transaction
 from web.deps import AppContext
@@ -120,7 +120,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
     app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
     app.state.tiles = tile_reader
-    for module in (auth_api, missions, vehicles, commands, live, logs, tiles):
+    for module in (auth_api, missions, plans, vehicles, commands, live, logs, tiles):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 

@@ -11,6 +11,7 @@ route                            setting                     default
 ===============================  ==========================  ======================================
 POST /api/missions/import        ``max_import_bytes``        a 10 MB mission file and its multipart
 POST /api/missions, PUT .../{id} ``max_mission_body_bytes``  2 MB (2,000 waypoints take about 150 kB)
+POST /api/plans/survey           ``max_mission_body_bytes``  2 MB (its 20,000 vertices: about 800 kB)
 every other request              ``max_body_bytes``          64 KiB (logins, commands, uploads...)
 ===============================  ==========================  ======================================
 """
@@ -42,6 +43,7 @@ def body_limit_for(settings: Settings) -> LimitFor:
         ("POST", re.compile(r"/api/missions/import"), settings.max_import_bytes),
         ("POST", re.compile(r"/api/missions/?"), settings.max_mission_body_bytes),
         ("PUT", re.compile(r"/api/missions/\d+"), settings.max_mission_body_bytes),
+        ("POST", re.compile(r"/api/plans/survey"), settings.max_mission_body_bytes),
     )
 
     def limit_for(method: str, path: str) -> int:
