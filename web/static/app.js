@@ -321,6 +321,7 @@ function initMap() {
   map.on("moveend zoomend", drawGrid);
   map.on("click", (ev) => {
     if (S.measure && S.measure.active) return; // measuring: clicks measure (web/static/measure.js)
+    if (S.survey && S.survey.drawing) return; // drawing a survey area: clicks are its corners (web/static/survey.js)
     if (!S.addMode) return hint("toggle + Add waypoints to add points");
     S.mission.waypoints.push({ lat: ev.latlng.lat, lon: ev.latlng.lng, speed_m_s: null });
     missionChanged(true);
