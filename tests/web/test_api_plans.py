@@ -5,6 +5,7 @@ viewer may plan (nothing is stored)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import pytest
 from fastapi.testclient import TestClient
@@ -20,13 +21,13 @@ HOLE = [(30, 20), (70, 20), (70, 60), (30, 60)]  # in the U's base
 TOL_M = 0.05  # the planner's local frame and this one differ by millimetres
 
 
-def ring(points: list[tuple[float, float]]) -> list[list[float]]:
+def ring(points: Sequence[tuple[float, float]]) -> list[list[float]]:
     """(east, north) metres around FRAME -> a closed GeoJSON ring of [lon, lat]."""
     out = [[lon, lat] for lat, lon in (FRAME.to_wgs84(n, e) for e, n in points)]
     return out + [out[0]]
 
 
-def polygon(shell: list[tuple[float, float]], *holes: list[tuple[float, float]]) -> dict:
+def polygon(shell: Sequence[tuple[float, float]], *holes: Sequence[tuple[float, float]]) -> dict:
     return {"type": "Polygon", "coordinates": [ring(shell), *(ring(h) for h in holes)]}
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from shapely.geometry import Point, Polygon
 
-from tests.web.shore import CHROMIUM, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 from usvcore.geo import LocalFrame
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -55,7 +55,8 @@ def test_draw_preview_use_and_save_a_survey(tmp_path: Path):
         page.fill("#survey-spacing", "0")
         page.click("#survey-preview")
         wait_for(lambda: "not planned" in page.inner_text("#survey-answer"), 30.0, "the refusal")
-        assert "spacing_m" in page.inner_text("#survey-answer") and "greater than 0" in page.inner_text("#survey-answer")
+        refusal = page.inner_text("#survey-answer")
+        assert "spacing_m" in refusal and "greater than 0" in refusal, refusal
         assert "invalid" in (page.get_attribute("#survey-spacing", "class") or "")
         assert page.is_disabled("#survey-use")
 
@@ -76,6 +77,9 @@ def test_draw_preview_use_and_save_a_survey(tmp_path: Path):
         for w in plan["document"]["waypoints"]:
             n, e = frame.to_ne(w["lat"], w["lon"])
             assert area.buffer(0.05).covers(Point(e, n)), w
+
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / "survey.png"))
 
         # a setting changed: the preview is stale, and cannot be used until made again
         page.fill("#survey-spacing", "16")
