@@ -54,6 +54,7 @@ _ARC_STEP_RAD = math.radians(10.0)  # arc sampling for containment checks and th
 _MAX_SHRINK_STEPS = 16  # how many times a turn is moved back along the lines before it is routed
 _GRIDS_M = (0.0, 1e-3, 1e-2)  # overlays retried snapped to 1 mm, then 1 cm, where GEOS's exact one fails
 _CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
+_HULL_EDGES = 24  # hull edge directions tried for the fewest-turns angle (the longest ones)
 
 
 class SurveyError(ValueError):
@@ -367,10 +368,19 @@ def _pieces(region: BaseGeometry, spacing: float) -> list[tuple[int, float, floa
 
 def _fewest_turns_angle(region: BaseGeometry, settings: SurveySettings) -> float:
     """The line bearing (degrees, [0, 180)) giving the fewest line pieces; the fewest lines break ties. Tried: every
-    10 degrees and every edge of the convex hull (the narrowest width lies along one)."""
-    hull = region.convex_hull.exterior.coords
+    10 degrees, the minimum rotated rectangle's sides (the narrowest width) and the ``_HULL_EDGES`` longest edges of
+    the convex hull (each try clips every line against the area: a lake outline's thousands of hull edges would make
+    it quadratic)."""
+    hull = list(region.convex_hull.exterior.coords)
+    rect = region.minimum_rotated_rectangle
+    edges = list(zip(hull, hull[1:], strict=False))
+    edges.sort(key=lambda e: -math.dist(e[0], e[1]))
+    edges = edges[:_HULL_EDGES]
+    if isinstance(rect, Polygon):
+        corners = list(rect.exterior.coords)
+        edges += list(zip(corners, corners[1:], strict=False))
     candidates = {float(a) for a in range(0, 180, 10)}
-    for (x0, y0), (x1, y1) in zip(hull, hull[1:], strict=False):
+    for (x0, y0), (x1, y1) in edges:
         if math.hypot(x1 - x0, y1 - y0) > 1e-6:
             candidates.add(round(math.degrees(math.atan2(x1 - x0, y1 - y0)) % 180.0, 6))
     best: tuple[int, int, float] | None = None

@@ -7,9 +7,9 @@ takes) with the figures and the flown path for the preview. A survey the planner
 (``area.coordinates[0]``, ``spacing_m``, ``turn_radius_m``...). Nothing is stored: any signed-in user (a viewer too)
 may plan; saving the result is the missions API's, with its own role.
 
-Planning is CPU work of up to about a second: it runs in a thread of its own (``web.threads``), never on the event
-loop, and at most ``MAX_PLANS_AT_ONCE`` run at a time (more is a 503 to retry: the two cores also run the boats'
-links).
+Planning is CPU work (0.3 s for a 1 km² square, about 3 s for a 10,000-vertex outline): it runs in a thread of
+its own (``web.threads``), never on the event loop, and at most ``MAX_PLANS_AT_ONCE`` run at a time (more is a 503
+to retry: the two cores also run the boats' links).
 """
 
 from __future__ import annotations
