@@ -1,5 +1,5 @@
 """Take the README's screenshot of the shore app: ``PYTHONPATH=. python docs/screenshot.py`` writes
-``docs/shore-app.png``.
+``docs/shore-app.png`` (and the same picture as ``out/screenshots/vehicle-view-mpc.png``).
 
 It starts the whole stack the way the full-stack tests do (simulator with a 0.2 m/s cross current and waves at 5x,
 the MPC companion, the shore app, on free loopback ports), uploads a square mission through the shore app's API,
@@ -18,6 +18,7 @@ from tests.stack.full_stack import ADMIN, HOME, PASSWORD, Shore, deploy_config, 
 from usvcore.geo import LocalFrame
 
 OUT = Path(__file__).with_name("shore-app.png")
+KEPT = Path(__file__).resolve().parents[1] / "out" / "screenshots" / "vehicle-view-mpc.png"
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]  # fmt: skip
@@ -38,7 +39,7 @@ def main() -> int:
             shore.engage()
             shore.wait_vehicle(lambda v: (v["mission_seq"] or 0) >= 3, 120.0, "second leg")
             browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page = browser.new_page(viewport={"width": 1400, "height": 900}, bypass_csp=True)  # wait_for_function evals
             page.goto(config.shore_url)
             page.fill("#login-user", ADMIN)
             page.fill("#login-pass", PASSWORD)
@@ -47,6 +48,8 @@ def main() -> int:
                                    timeout=60_000)  # fmt: skip
             time.sleep(8.0)  # the track and the plots grow
             page.screenshot(path=str(OUT))
+            KEPT.parent.mkdir(parents=True, exist_ok=True)
+            KEPT.write_bytes(OUT.read_bytes())
             browser.close()
             shore.close()
     print(f"wrote {OUT}")
