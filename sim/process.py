@@ -8,30 +8,52 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import socket
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 from usvcore.child_process import ChildProcess
 
 _handed_out: set[int] = set()  # ports this process was given: never the same one twice, whatever the protocol
+#: where ports are picked: below Linux's ephemeral range (32768-60999), which the kernel never gives an outgoing
+#: socket, so nothing can take a picked port before the test's server binds it; above Ray's worker ports (to 19999)
+PICK_RANGE = (20_000, 32_768)
+_rng = random.Random()  # seeded by the OS: two processes pick different ports
+
+
+def pick_range(environ: Mapping[str, str] = os.environ) -> range:
+    """The ports this process picks from: all of ``PICK_RANGE``, or under ``pytest -n N`` (pytest-xdist: workers
+    gw0..gwN-1, inherited by their child processes) a slice of its own per worker, so workers never collide."""
+    lo, hi = PICK_RANGE
+    worker, count = environ.get("PYTEST_XDIST_WORKER", ""), environ.get("PYTEST_XDIST_WORKER_COUNT", "")
+    if worker.startswith("gw") and worker[2:].isdigit() and count.isdigit() and int(count) > 1:
+        span = (hi - lo) // int(count)
+        k = int(worker[2:]) % int(count)
+        return range(lo + k * span, lo + (k + 1) * span)
+    return range(lo, hi)
 
 
 def _free_port(kind: socket.SocketKind) -> int:
-    """A port on 127.0.0.1 the kernel says is free now and this process has not been given before (the kernel may
-    hand a just-released port out again; two parts of one test must never get the same one)."""
-    for _ in range(100):
+    """A port on 127.0.0.1 that nothing is bound to now and this process has not been given before (two parts of
+    one test must never get the same one), from ``pick_range()``."""
+    ports = pick_range()
+    for _ in range(500):
+        port = _rng.choice(ports)
+        if port in _handed_out:
+            continue
         with socket.socket(socket.AF_INET, kind) as s:
-            s.bind(("127.0.0.1", 0))
-            port: int = s.getsockname()[1]
-        if port not in _handed_out:
-            _handed_out.add(port)
-            return port
-    raise OSError("no free loopback port found in 100 tries")
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:  # in use (or in TIME_WAIT): another
+                continue
+        _handed_out.add(port)
+        return port
+    raise OSError(f"no free loopback port in {ports.start}-{ports.stop - 1} after 500 tries")
 
 
 def free_udp_port() -> int:

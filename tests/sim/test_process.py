@@ -257,3 +257,15 @@ def test_usv_sim_entry_point_prints_help():
     script = Path(sys.executable).with_name("usv-sim")
     result = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=30)
     assert result.returncode == 0 and "--link" in result.stdout and "--signing-key" in result.stdout
+
+
+def test_picked_ports_are_outside_the_ephemeral_range_distinct_and_per_worker():
+    from sim.process import PICK_RANGE, free_tcp_port, free_udp_port, pick_range
+
+    ports = [free_udp_port() for _ in range(50)] + [free_tcp_port() for _ in range(50)]
+    assert len(set(ports)) == len(ports)  # never the same port twice in one process, whatever the protocol
+    assert all(PICK_RANGE[0] <= p < PICK_RANGE[1] for p in ports)
+    slices = [pick_range({"PYTEST_XDIST_WORKER": f"gw{k}", "PYTEST_XDIST_WORKER_COUNT": "3"}) for k in range(3)]
+    assert all(not set(a) & set(b) for a in slices for b in slices if a is not b)  # workers never collide
+    assert slices[0].start == PICK_RANGE[0] and slices[-1].stop <= PICK_RANGE[1]
+    assert pick_range({"PYTEST_XDIST_WORKER": "gw0", "PYTEST_XDIST_WORKER_COUNT": "1"}) == range(*PICK_RANGE)
