@@ -18,6 +18,9 @@ RUN_STAMP := $(VENV)/.installed-run
 EXTRAS := --extra test --extra bench --extra docs
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
+# the suite on two workers (pytest-xdist), a file per worker at a time (module fixtures start once); ports picked by
+# the tests come from a slice of their own per worker (sim.process.pick_range). PYTEST_ARGS= runs it serially.
+PYTEST_ARGS ?= -n 2 --dist loadfile
 # the newest versions pyproject.toml allows, for `make test-latest`, and the oldest, for `make test-lowest`
 LATEST := .venv-latest
 LOWEST := .venv-lowest
@@ -71,7 +74,7 @@ docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 test: $(STAMP) lint typecheck docs
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
