@@ -25,7 +25,7 @@ PYTEST_ARGS ?= -n 2 --dist loadfile
 LATEST := .venv-latest
 LOWEST := .venv-lowest
 # a fast subset of the suite: the pure libraries, the file readers, the API in-process, one flight through gcs
-FAST_TESTS := tests/usvcore tests/autopilot tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py \
+FAST_TESTS := tests/usvcore tests/autopilot tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py tests/gcs/test_survey.py \
 	tests/web/test_api_auth.py tests/web/test_api_missions.py tests/sim/test_config.py tests/test_cli_imports.py
 
 .PHONY: venv run paper fly sim shore test lint typecheck docs bench lock test-latest test-lowest clean
