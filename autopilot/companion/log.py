@@ -14,12 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-COLUMNS = (
-    "wall_time_s", "fc_time_s", "north_m", "east_m", "heading_deg", "yaw_rate_deg_s", "speed_m_s", "target_index",
-    "target_seq", "cross_track_m", "heading_error_deg", "disturbance", "drift_m_s", "command", "status", "fallback",
-    "latency_ms",
-)  # fmt: skip
-_TIME_COLUMNS = frozenset({"wall_time_s", "fc_time_s"})
+from usvcore.engagement_log import COLUMNS, TIME_COLUMNS, Columns, parse_log, parse_meta
 
 
 @dataclass(frozen=True)
@@ -49,7 +44,7 @@ class StepRecord:
         out: list[Any] = []
         for name in COLUMNS:
             value = getattr(self, name)
-            if name in _TIME_COLUMNS:  # seconds since 1970 or since boot: six significant digits would lose them
+            if name in TIME_COLUMNS:  # seconds since 1970 or since boot: six significant digits would lose them
                 out.append(f"{value:.6f}")
             else:
                 out.append(f"{value:.6g}" if isinstance(value, float) else int(value) if isinstance(value, bool)
@@ -88,35 +83,25 @@ class EngagementLog:
             self._file = None
 
 
-def read_log(path: str | Path) -> tuple[dict[str, list[float | str]], dict[str, Any]]:
+def read_log(path: str | Path) -> tuple[Columns, dict[str, Any]]:
     """The columns of a log (numbers as floats, ``status`` as text) and its sidecar's metadata ({} if missing).
 
-    Raises ValueError naming the file and line for a file that is not a companion log."""
+    Raises ValueError naming the file and line for a file that is not a companion log (``usvcore.engagement_log``)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read log {str(path)!r}: {exc.strerror or exc}") from None
-    rows = list(csv.reader(text.splitlines()))
-    if not rows or tuple(rows[0]) != COLUMNS:
-        raise ValueError(f"{path}: line 1: not a companion log (expected the header {','.join(COLUMNS)})")
-    columns: dict[str, list[float | str]] = {name: [] for name in COLUMNS}
-    for number, row in enumerate(rows[1:], start=2):
-        if len(row) != len(COLUMNS):
-            raise ValueError(f"{path}: line {number}: {len(row)} fields, expected {len(COLUMNS)}")
-        for name, value in zip(COLUMNS, row, strict=True):
-            if name == "status":
-                columns[name].append(value)
-                continue
-            try:
-                columns[name].append(float(value))
-            except ValueError:
-                raise ValueError(f"{path}: line {number}: {name} {value!r} is not a number") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read log {str(path)!r}: {getattr(exc, 'strerror', None) or exc}") from None
+    columns = parse_log(text, str(path))
     meta_path = path.with_suffix(".json")
     meta: dict[str, Any] = {}
     if meta_path.exists():
         try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
+            meta_text = meta_path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
             raise ValueError(f"{meta_path}: not readable JSON: {exc}") from None
+        meta = parse_meta(meta_text, str(meta_path))
     return columns, meta
+
+
+__all__ = ["COLUMNS", "EngagementLog", "StepRecord", "read_log"]
