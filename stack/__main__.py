@@ -3,6 +3,8 @@
 Commands (default ``up``):
   up        the simulator (or nothing, for a real FC), the companion and the shore app, wired together
   boat      the boat side alone: the simulator or a real FC's companion (on the boat's computer)
+  boat logs push  send the companion's engagement logs not yet sent to the shore app (--shore URL, --token
+            TOKEN or $USV_SHORE_TOKEN: an operator's API token)
   shore     the shore app alone (on the shore laptop)
   check-fc  read the flight controller's parameters and say what is wrong for this deployment
             (--setup-signing: first install the deployment's MAVLink 2 signing key on it)
@@ -29,6 +31,7 @@ from pathlib import Path
 
 from gcs.signing import SigningKeyError
 from stack.config import ConfigError, DeployConfig, load_config
+from stack.logs_push import TOKEN_ENV
 from stack.parts import GROUPS, PartUnavailable, plan
 from stack.service import EXIT_USAGE, UnitError
 from stack.signing import UNSIGNED_WARNING, KeyWatch, SigningState, prepare, previous_path, rotate
@@ -58,13 +61,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=f"python -m {PROG}", description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n")[1])  # fmt: skip
     p.add_argument("command", nargs="?", default="up", choices=COMMANDS, help="what to run (default up)")
-    p.add_argument("side", nargs="?", default=None, help="install-service: boat or shore")
+    p.add_argument("side", nargs="?", default=None, help="install-service: boat or shore; boat: logs")
+    p.add_argument("action", nargs="?", default=None, help="boat logs: push")
     p.add_argument("--config", type=Path, default=None, help="deployment TOML (default deploy/sim.toml)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="config override, e.g. shore.port=8080 or sim.speedup=10 (repeatable)")  # fmt: skip
     p.add_argument("--fc", default=None, metavar="CONNECTION",
                    help="check-fc: the flight controller to read (default: vehicle.shore of the config)")
-    p.add_argument("--timeout", type=float, default=10.0, help="check-fc: seconds to wait for the FC (default 10)")
+    p.add_argument("--timeout", type=float, default=10.0,
+                   help="check-fc: seconds to wait for the FC; logs push: for each answer (default 10)")
+    p.add_argument("--shore", default=None, metavar="URL",
+                   help="logs push: the shore app (default: the config's, http://shore.host:shore.port)")
+    p.add_argument("--token", default=None, help=f"logs push: an operator's API token (default ${TOKEN_ENV})")
     p.add_argument("--setup-signing", action="store_true",
                    help="check-fc: install the deployment's signing key on the FC first (SETUP_SIGNING; disarmed)")
     p.add_argument("--user", default=None, help="install-service: the unprivileged user it runs as (default: you)")
@@ -90,6 +98,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from stack.install_service import install_service
 
             return install_service(args.side, args.config, args.set, args.user, args.out)
+        if args.command == "boat" and args.side == "logs":
+            return _logs_push(args)
+        if args.action is not None or args.shore is not None or args.token is not None:
+            raise UsageError("--shore, --token and a third word are for `boat logs push` only")
         if args.side is not None or args.user is not None:
             raise UsageError(f"unexpected {args.side or '--user'!r}: a side and --user are for install-service only")
         config = load_config(args.config, args.set)
@@ -106,6 +118,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SigningKeyError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_FAILED
+
+
+def _logs_push(args: argparse.Namespace) -> int:
+    import os
+    from urllib.parse import urlsplit
+
+    from stack.logs_push import PushStopped, push
+    from stack.parts import companion_log_dir
+
+    if args.action != "push":
+        raise UsageError(f"boat logs {args.action or ''}: expected `boat logs push`".replace("  ", " "))
+    config = load_config(args.config, args.set)
+    shore = args.shore or config.shore_url
+    if urlsplit(shore).scheme not in ("http", "https") or not urlsplit(shore).netloc:
+        raise UsageError(f"--shore {shore!r}: expected http://HOST:PORT")
+    token = args.token or os.environ.get(TOKEN_ENV, "")
+    if not token.strip():
+        raise UsageError(f"no API token: pass --token TOKEN or set {TOKEN_ENV} (an operator's, from the page)")
+    if not 0 < args.timeout <= 600:
+        raise UsageError(f"--timeout {args.timeout!r}: expected seconds in (0, 600]")
+    log_dir = companion_log_dir(config)
+
+    def say(line: str) -> None:
+        print(f"{PROG}: {line}", file=sys.stderr if line.startswith(("error", "warning")) else sys.stdout, flush=True)
+
+    try:
+        outcome = push(log_dir, shore, token.strip(), config.vehicle.system_id, args.timeout, say)
+    except PushStopped as exc:
+        say(f"error: {exc}")
+        return EXIT_FAILED
+    say(f"{outcome.sent} log(s) sent, {outcome.already} the shore had already, {outcome.failed} not sent "
+        f"({log_dir} -> {shore})")  # fmt: skip
+    return EXIT_FAILED if outcome.failed else 0
 
 
 def _rotate_key(config: DeployConfig) -> int:

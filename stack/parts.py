@@ -137,10 +137,15 @@ def sim_spec(config: DeployConfig) -> PartSpec:
                     files=((params_path, params_text),))  # fmt: skip
 
 
+def companion_log_dir(config: DeployConfig) -> Path:
+    """Where the stack's companion writes its engagement logs (``stack boat logs push`` sends them from there)."""
+    return config.state_dir / "companion"
+
+
 def companion_spec(config: DeployConfig) -> PartSpec:
     c = config.companion
     argv = ["-m", "autopilot", "run", "--fc", config.vehicle.companion, "--backend", c.backend,
-            "--log-dir", str(config.state_dir / "companion")]  # fmt: skip
+            "--log-dir", str(companion_log_dir(config))]  # fmt: skip
     if c.config:
         argv += ["--config", c.config]
     argv += _set_args(dict(c.settings))
@@ -152,7 +157,7 @@ def companion_spec(config: DeployConfig) -> PartSpec:
         ready = OutputReady("usv-autopilot: ready")
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
                     "the companion autopilot (issue 9, autopilot/companion/)",
-                    dirs=(config.state_dir / "companion",))  # fmt: skip
+                    dirs=(companion_log_dir(config),))  # fmt: skip
 
 
 def shore_spec(config: DeployConfig) -> PartSpec:

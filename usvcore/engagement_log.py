@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from typing import Any
 
 COLUMNS = (
@@ -53,4 +54,38 @@ def parse_meta(text: str, source: str) -> dict[str, Any]:
     return meta
 
 
-__all__ = ["COLUMNS", "TEXT_COLUMNS", "TIME_COLUMNS", "Columns", "parse_log", "parse_meta"]
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def route_of(meta: dict[str, Any], source: str) -> list[tuple[float, float]]:
+    """The path the engagement followed, (north, east) metres in the log's frame, from the sidecar's ``path``
+    ([[north, east, sources], ...]; [] when it has none). Raises ValueError naming the waypoint."""
+    path = meta.get("path", [])
+    if not isinstance(path, list):
+        raise ValueError(f"{source}: path: expected a list of [north_m, east_m, sources]")
+    out = []
+    for index, point in enumerate(path):
+        if not isinstance(point, list) or len(point) < 2 or not (_number(point[0]) and _number(point[1])):
+            raise ValueError(f"{source}: path[{index}]: expected [north_m, east_m, sources], got {point!r}")
+        out.append((float(point[0]), float(point[1])))
+    return out
+
+
+def frame_of(meta: dict[str, Any], source: str) -> tuple[float, float] | None:
+    """The sidecar's local frame origin [lat_deg, lon_deg] (None when it has none). Raises ValueError."""
+    frame = meta.get("frame")
+    if frame is None:
+        return None
+    if (not isinstance(frame, list) or len(frame) != 2 or not all(_number(v) for v in frame)
+            or not (-90 <= frame[0] <= 90 and -180 <= frame[1] <= 180)):  # fmt: skip
+        raise ValueError(f"{source}: frame: expected [lat_deg, lon_deg], got {frame!r}")
+    return float(frame[0]), float(frame[1])
+
+
+def path_length_m(route: list[tuple[float, float]]) -> float:
+    return sum(math.dist(a, b) for a, b in zip(route, route[1:], strict=False))
+
+
+__all__ = ["COLUMNS", "TEXT_COLUMNS", "TIME_COLUMNS", "Columns", "frame_of", "parse_log", "parse_meta",
+           "path_length_m", "route_of"]

@@ -16,8 +16,9 @@ from fastapi.staticfiles import StaticFiles
 
 from web import auth, errors
 from web.api import auth as auth_api
-from web.api import commands, live, logs, missions, tiles, vehicles
+from web.api import commands, companion_logs, live, logs, missions, tiles, vehicles
 from web.command_log import CommandRecorder
+from web.companion_logs import CompanionLogStore
 from web.db import open_database, transaction
 from web.deps import AppContext
 from web.fleet import BoatEntry, Fleet
@@ -83,6 +84,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
         tlogs = TlogRecorder(settings.tlog_directory, rotate_bytes=settings.tlog_rotate_bytes,
                              keep_bytes=settings.tlog_keep_bytes)  # fmt: skip
         app.state.tlogs = tlogs
+        app.state.companion_logs = CompanionLogStore(settings.companion_log_directory)
 
         def new_boat(boat: BoatEntry) -> None:
             boat.stop = StopWorker(boat.conn, boat.system_id, log_stop)
@@ -120,7 +122,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
     app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
     app.state.tiles = tile_reader
-    for module in (auth_api, missions, vehicles, commands, live, logs, tiles):
+    for module in (auth_api, missions, vehicles, commands, live, logs, companion_logs, tiles):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 

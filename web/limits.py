@@ -6,13 +6,14 @@ is answered 413 at once, the body never read; a body without one (chunked) is co
 the limit: the app's next read raises ``BodyTooLarge`` (a 413), so nothing past the limit is parsed or spooled to
 disk. Either way the 413 closes the connection (what is left of the body is never read).
 
-===============================  ==========================  ======================================
-route                            setting                     default
-===============================  ==========================  ======================================
-POST /api/missions/import        ``max_import_bytes``        a 10 MB mission file and its multipart
-POST /api/missions, PUT .../{id} ``max_mission_body_bytes``  2 MB (2,000 waypoints take about 150 kB)
-every other request              ``max_body_bytes``          64 KiB (logins, commands, uploads...)
-===============================  ==========================  ======================================
+===============================  ============================  ======================================
+route                            setting                       default
+===============================  ============================  ======================================
+POST /api/missions/import        ``max_import_bytes``          a 10 MB mission file and its multipart
+POST /api/missions, PUT .../{id} ``max_mission_body_bytes``    2 MB (2,000 waypoints take about 150 kB)
+POST /api/companion-logs         ``max_companion_log_bytes``   32 MB (a companion log: 10 h at 5 Hz)
+every other request              ``max_body_bytes``            64 KiB (logins, commands, uploads...)
+===============================  ============================  ======================================
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ def body_limit_for(settings: Settings) -> LimitFor:
         ("POST", re.compile(r"/api/missions/import"), settings.max_import_bytes),
         ("POST", re.compile(r"/api/missions/?"), settings.max_mission_body_bytes),
         ("PUT", re.compile(r"/api/missions/\d+"), settings.max_mission_body_bytes),
+        ("POST", re.compile(r"/api/companion-logs/?"), settings.max_companion_log_bytes),
     )
 
     def limit_for(method: str, path: str) -> int:

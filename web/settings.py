@@ -81,6 +81,11 @@ class Settings(BaseSettings):
                                    description="a boat's log goes on in a new file past this size")
     tlog_keep_bytes: int = Field(2 * 1024**3, ge=16 * 1024, le=1 << 50,
                                  description="all logs together, at most: past it the oldest files are removed")
+    # the companion's engagement logs uploaded by `stack boat logs push` (web.companion_logs)
+    companion_log_dir: Path | None = Field(None, description="where uploaded companion engagement logs go (default: "
+                                           "companion-logs/ beside the database)")
+    max_companion_log_bytes: int = Field(32_000_000, ge=16 * 1024, le=1_000_000_000,
+                                         description="body limit of a companion log upload (CSV, sidecar, multipart)")
 
     @field_validator("vehicles")
     @classmethod
@@ -123,6 +128,10 @@ class Settings(BaseSettings):
     @property
     def tlog_directory(self) -> Path:
         return self.tlog_dir if self.tlog_dir is not None else Path(self.db).parent / "tlogs"
+
+    @property
+    def companion_log_directory(self) -> Path:
+        return self.companion_log_dir if self.companion_log_dir is not None else Path(self.db).parent / "companion-logs"
 
     @property
     def stop_listen_port(self) -> int:

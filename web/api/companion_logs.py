@@ -1,0 +1,146 @@
+"""The companion's engagement logs on the shore: upload one (``stack boat logs push``), list them with the trip
+(.tlog) each was flown in, and read one's series for plotting (``web.companion_logs`` keeps them).
+
+The upload is multipart: ``csv`` (the log, its file name the companion's) and optionally ``sidecar`` (its JSON); the
+body limit is ``max_companion_log_bytes`` (``web.limits``). A bad log is a 422 naming the file and line.
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import UTC, datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request, Response, UploadFile
+from pydantic import BaseModel
+
+from usvcore.geo import LocalFrame
+from web.companion_logs import LOG_ID, CompanionLog, CompanionLogStore, LogConflict, overlapping
+from web.deps import Operator, Viewer
+
+router = APIRouter(prefix="/api/companion-logs", tags=["companion logs"])
+LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=60,
+             description="a companion log's id, as listed: sys<NNN>-engagement-<date>-<time>-<n>")  # fmt: skip
+#: the series a plot needs, by the name the answer gives them
+SERIES = ("wall_time_s", "cross_track_m", "command", "disturbance", "drift_m_s", "north_m", "east_m")
+
+
+class CompanionLogInfo(BaseModel):
+    id: str
+    system_id: int
+    name: str
+    start: datetime | None
+    end: datetime | None
+    rows: int
+    backend: str | None
+    path_length_m: float
+    size: int
+    tlog: str | None  # the trip's .tlog (GET /api/logs) that overlaps this log longest, same boat
+
+
+class Uploaded(CompanionLogInfo):
+    stored: bool  # False: the same log was already here
+
+
+class CompanionLogList(BaseModel):
+    directory: str
+    logs: list[CompanionLogInfo]
+
+
+class CompanionLogSeries(CompanionLogInfo):
+    command_unit: str | None
+    series: dict[str, list[float | None]]  # SERIES, one value per step (None: not a finite number)
+    track: list[tuple[float, float]]  # [lat, lon] of every step (empty without the sidecar's frame)
+    route: list[tuple[float, float]]  # [lat, lon] of the path's waypoints
+
+
+def get_store(request: Request) -> CompanionLogStore:
+    store = getattr(request.app.state, "companion_logs", None)
+    if store is None:
+        raise HTTPException(503, "companion logs: the store is not open")
+    return store
+
+
+Store = Annotated[CompanionLogStore, Depends(get_store)]
+
+
+def _trips(request: Request) -> list[tuple[str, int, float | None, float]]:
+    recorder = getattr(request.app.state, "tlogs", None)
+    if recorder is None:
+        return []
+    return [(t.id, t.system_id, t.start, t.end) for t in recorder.list_logs()]
+
+
+def _utc(time_s: float | None) -> datetime | None:
+    return None if time_s is None else datetime.fromtimestamp(time_s, UTC)
+
+
+def _info(log: CompanionLog, trips: list[tuple[str, int, float | None, float]]) -> dict[str, Any]:
+    return {"id": log.id, "system_id": log.system_id, "name": log.name, "start": _utc(log.start),
+            "end": _utc(log.end), "rows": log.rows, "backend": log.backend, "path_length_m": log.path_length_m,
+            "size": log.size, "tlog": overlapping(log, trips)}  # fmt: skip
+
+
+def _text(file: UploadFile, what: str) -> str:
+    try:
+        return file.file.read().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise HTTPException(422, f"{what}: {file.filename}: not UTF-8 text (byte {exc.start})") from None
+
+
+@router.post("", status_code=201, responses={200: {"description": "the same log was already here"},
+                                             409: {"description": "another log under that id"},
+                                             413: {}, 422: {"description": "the file's line and field"}})  # fmt: skip
+def upload(request: Request, response: Response, store: Store, csv: UploadFile, _who: Operator,
+           sidecar: UploadFile | None = None,
+           system_id: int = Query(ge=1, le=255, description="the boat (its FC's system id)")) -> Uploaded:  # fmt: skip
+    """Keep a companion log (checked with the companion's rules first); uploading it again changes nothing."""
+    name = (csv.filename or "").rsplit("/", 1)[-1]
+    if not name.endswith(".csv"):
+        raise HTTPException(422, f"csv: {name!r}: expected the companion's engagement-....csv file")
+    csv_text = _text(csv, "csv")
+    meta_text = None if sidecar is None else _text(sidecar, "sidecar")
+    try:
+        log, stored = store.save(system_id, name.removesuffix(".csv"), csv_text, meta_text)
+    except LogConflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    if not stored:
+        response.status_code = 200
+    return Uploaded(**_info(log, _trips(request)), stored=stored)
+
+
+@router.get("")
+def list_logs(request: Request, store: Store, _who: Viewer) -> CompanionLogList:
+    """Every companion log kept, newest first, each with its trip."""
+    trips = _trips(request)
+    return CompanionLogList(directory=str(store.directory),
+                            logs=[CompanionLogInfo(**_info(log, trips)) for log in reversed(store.list_logs())])
+
+
+def _finite(values: list[float | str]) -> list[float | None]:
+    return [v if isinstance(v, float) and math.isfinite(v) else None for v in values]
+
+
+@router.get("/{log_id}", responses={404: {"description": "no companion log with that id"}})
+def series(request: Request, store: Store, _who: Viewer, log_id: str = LogId) -> CompanionLogSeries:
+    """One log's series for plotting (time as wall seconds since the epoch), its track and route as lat/lon."""
+    found = store.find(log_id)
+    if found is None:
+        raise HTTPException(404, f"log_id: no companion log {log_id} (see GET /api/companion-logs)")
+    log, parsed = found
+    track: list[tuple[float, float]] = []
+    route: list[tuple[float, float]] = []
+    if parsed.frame is not None:
+        try:
+            frame = LocalFrame(*parsed.frame)
+            track = [frame.to_wgs84(float(n), float(e)) for n, e in
+                     zip(parsed.columns["north_m"], parsed.columns["east_m"], strict=True)]  # fmt: skip
+            route = [frame.to_wgs84(n, e) for n, e in parsed.route]
+        except ValueError:  # a point too far out for the frame (not a real boat's): no map, the plot stays
+            track, route = [], []
+    unit = parsed.meta.get("command_unit")
+    return CompanionLogSeries(**_info(log, _trips(request)), command_unit=unit if isinstance(unit, str) else None,
+                              series={name: _finite(parsed.columns[name]) for name in SERIES},
+                              track=track, route=route)  # fmt: skip
