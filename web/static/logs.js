@@ -1,12 +1,16 @@
 // Telemetry logs tab: the .tlog files the app recorded (GET /api/logs), each with its .tlog, GPX and CSV download,
-// and a replay of its track on the live map at 1-20x with a time slider. An ES module of its own: it uses only the
-// page's elements, Leaflet's global L and the live view's map (window.shore.map).
+// and a replay of its track on the live map at 1-20x with a time slider; below, the companion's engagement logs
+// sent from the boat (GET /api/companion-logs), each with its trip, one plotted (cross-track, command, disturbance
+// against time: uPlot) and drawn along its route on the map. An ES module of its own: it uses only the page's
+// elements, Leaflet's global L, uPlot's global uPlot and the live view's map (window.shore.map).
 
 const $ = (id) => document.getElementById(id);
 const esc = (s) => String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]);
 const REFRESH_MS = 5000;
 const R = { logs: [], timer: null, track: [], line: null, marker: null, playing: false, speed: 5, t: 0, last: 0, raf: 0 };
 window.shoreLogs = R; // read by the browser tests
+const C = { logs: [], shown: null, plots: {}, track: null, route: null };
+window.shoreCompanionLogs = C; // read by the browser tests
 
 function size(bytes) {
   if (bytes < 1024) return `${bytes} B`;
@@ -131,7 +135,85 @@ async function replay(id) {
   show();
 }
 
-$("tlogs-refresh").addEventListener("click", refresh);
+async function refreshCompanion() {
+  const status = $("clogs-status");
+  let r;
+  try {
+    r = await fetch("/api/companion-logs", { credentials: "same-origin" });
+  } catch (e) {
+    status.textContent = `cannot reach the app: ${e.message}`;
+    return;
+  }
+  if (!r.ok) {
+    const body = await r.json().catch(() => ({}));
+    status.textContent = `companion logs: ${r.status} ${body.detail || ""}`;
+    return;
+  }
+  const list = await r.json();
+  C.logs = list.logs;
+  status.textContent = `${list.logs.length} companion logs in ${list.directory}, as of ${new Date().toLocaleTimeString()}`;
+  $("clogs-table").querySelector("tbody").innerHTML = list.logs.map((log) => {
+    const trip = log.tlog ? `<button class="small clogs-trip" data-id="${esc(log.tlog)}" title="replay the trip ${esc(log.tlog)}">Replay trip</button>` : "none recorded";
+    return `<tr data-id="${esc(log.id)}"><td>${when(log.start)}</td><td>${log.system_id}</td>` +
+      `<td>${log.start ? duration(log.start, log.end) : ""}, ${log.rows} steps</td>` +
+      `<td>${esc(log.backend || "?")}, ${log.path_length_m.toFixed(0)} m</td><td>${trip}</td>` +
+      `<td><button class="small clogs-plot-button" data-id="${esc(log.id)}">Plot</button></td></tr>`;
+  }).join("");
+}
+
+function closeCompanion() {
+  for (const p of Object.values(C.plots)) p.destroy();
+  C.plots = {};
+  if (C.track) C.track.remove();
+  if (C.route) C.route.remove();
+  C.track = C.route = C.shown = null;
+  $("clogs-view").hidden = true;
+}
+
+function companionPlot(id, title, unit, label, stroke, times, values) {
+  const el = $(id);
+  const opts = { title, width: Math.max(240, el.clientWidth - 4), height: 160, scales: { x: { time: true } },
+    cursor: { drag: { x: false, y: false } },
+    series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
+      { label, stroke, width: 2, value: (self, x) => (x === null || x === undefined ? "—" : `${x.toFixed(3)} ${unit}`) }],
+    axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, space: 80 }, { stroke: "#000", grid: { stroke: "#ccc" }, size: 55, label: unit }] };
+  C.plots[id] = new uPlot(opts, [times, values], el);
+}
+
+async function plotCompanion(id) {
+  closeCompanion();
+  const status = $("clogs-status");
+  const r = await fetch(`/api/companion-logs/${encodeURIComponent(id)}`, { credentials: "same-origin" });
+  if (!r.ok) {
+    const body = await r.json().catch(() => ({}));
+    status.textContent = `companion log ${id}: ${r.status} ${body.detail || ""}`;
+    return;
+  }
+  const log = await r.json();
+  C.shown = log;
+  $("clogs-view").hidden = false;
+  $("clogs-title").textContent = `${log.id}: ${log.rows} steps, ${log.backend || "?"} back-end` +
+    (log.tlog ? `, trip ${log.tlog}` : ", no trip recorded");
+  const t = log.series.wall_time_s;
+  companionPlot("clogs-xte", "cross-track error", "m", "cross-track", "#e00000", t, log.series.cross_track_m);
+  companionPlot("clogs-cmd", "companion command", log.command_unit || "cmd", "command", "#000", t, log.series.command);
+  companionPlot("clogs-dist", "disturbance estimate", "dist", "disturbance", "#7a2bb5", t, log.series.disturbance);
+  const map = window.shore && window.shore.map;
+  if (!map || !log.track.length) return;
+  if (log.route.length) C.route = L.polyline(log.route, { color: "#0044cc", weight: 3, dashArray: "4 8" }).addTo(map);
+  C.track = L.polyline(log.track, { color: "#e00000", weight: 4 }).addTo(map);
+  if (window.shore.follow) $("follow").click(); // the live boat must not pull the map away from the log
+  map.fitBounds(C.track.getBounds().pad(0.2));
+}
+
+$("clogs-table").addEventListener("click", (e) => {
+  const plot = e.target.closest("button.clogs-plot-button");
+  if (plot) plotCompanion(plot.dataset.id);
+  const trip = e.target.closest("button.clogs-trip");
+  if (trip) replay(trip.dataset.id);
+});
+$("clogs-close").addEventListener("click", closeCompanion);
+$("tlogs-refresh").addEventListener("click", () => { refresh(); refreshCompanion(); });
 $("tlogs-table").addEventListener("click", (e) => {
   const button = e.target.closest("button.tlogs-replay");
   if (button) replay(button.dataset.id);
@@ -147,6 +229,7 @@ $("tlogs-slider").addEventListener("input", (e) => {
 for (const tab of document.querySelectorAll(".tab")) {
   tab.addEventListener("click", () => {
     clearInterval(R.timer); R.timer = null;
-    if (tab.dataset.tab === "logs") { refresh(); R.timer = setInterval(refresh, REFRESH_MS); }
+    const both = () => { refresh(); refreshCompanion(); };
+    if (tab.dataset.tab === "logs") { both(); R.timer = setInterval(both, REFRESH_MS); }
   });
 }
