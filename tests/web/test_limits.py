@@ -17,13 +17,14 @@ import pytest
 from tests.web.shore import ShoreProcess, login, start_shore
 
 MAX_WAYPOINTS = 5
+MAX_COMPANION_LOG = 100_000  # over the 64 KiB of the other routes
 
 
 @pytest.fixture(scope="module")
 def shore(tmp_path_factory) -> Iterator[ShoreProcess]:
     folder = Path(tmp_path_factory.mktemp("limits"))
     config = folder / "shore.toml"
-    config.write_text(f"max_mission_waypoints = {MAX_WAYPOINTS}\n")
+    config.write_text(f"max_mission_waypoints = {MAX_WAYPOINTS}\nmax_companion_log_bytes = {MAX_COMPANION_LOG}\n")
     with start_shore(folder / "shore.sqlite3", [], extra=["--config", str(config)]) as app:
         yield app
 
@@ -115,6 +116,22 @@ def test_a_multipart_import_is_capped_while_it_streams(shore):
             b"Content-Type: multipart/form-data; boundary=BOUNDARY\r\n")  # fmt: skip
     sent, answer = _stream_chunked(shore, head, 10_500_000)
     assert _status(answer) == 413, answer  # cut off at the cap, before the (unauthenticated) request is refused
+
+
+def test_a_companion_log_upload_has_its_own_limit(shore):
+    def declared(length: int) -> bytes:
+        with socket.create_connection(_address(shore.url), timeout=20) as sock:
+            sock.sendall(b"POST /api/companion-logs?system_id=1 HTTP/1.1\r\nHost: x\r\nConnection: close\r\n"
+                         b"Content-Type: multipart/form-data; boundary=B\r\nContent-Length: %d\r\n\r\n" % length)
+            if length <= MAX_COMPANION_LOG:
+                sock.sendall(b"x" * length)
+            return _read_answer(sock)
+
+    over = declared(MAX_COMPANION_LOG + 1)
+    assert _status(over) == 413 and f"limit of {MAX_COMPANION_LOG} bytes".encode() in over, over
+    under = declared(MAX_COMPANION_LOG)  # over every other route's 64 KiB: through the limit, read (not multipart)
+    assert _status(under) == 400 and b"multipart" in under, under
+    assert 64 * 1024 < MAX_COMPANION_LOG
 
 
 def test_validation_errors_name_the_field_but_never_echo_the_input(shore):
