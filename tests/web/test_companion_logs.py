@@ -12,6 +12,7 @@ import sys
 import time
 from contextlib import closing
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -23,7 +24,7 @@ from usvcore.geo import LocalFrame
 
 HOME = (45.7745, 126.678)
 ROOT = Path(__file__).resolve().parents[2]
-PATH = [[0.0, 0.0, [1]], [60.0, 0.0, [2]], [60.0, 40.0, [3]]]  # 100 m of path
+PATH: list[list[Any]] = [[0.0, 0.0, [1]], [60.0, 0.0, [2]], [60.0, 40.0, [3]]]  # 100 m of path
 
 
 def write_log(log_dir: Path, wall0: float, steps: int, system_backend: str = "yaw-rate") -> EngagementLog:

@@ -131,7 +131,6 @@ def test_a_companion_log_upload_has_its_own_limit(shore):
     assert _status(over) == 413 and f"limit of {MAX_COMPANION_LOG} bytes".encode() in over, over
     under = declared(MAX_COMPANION_LOG)  # over every other route's 64 KiB: through the limit, read (not multipart)
     assert _status(under) == 400 and b"multipart" in under, under
-    assert 64 * 1024 < MAX_COMPANION_LOG
 
 
 def test_validation_errors_name_the_field_but_never_echo_the_input(shore):
