@@ -128,7 +128,7 @@ def _logs_push(args: argparse.Namespace) -> int:
     from stack.parts import companion_log_dir
 
     if args.action != "push":
-        raise UsageError(f"boat logs {args.action or ''}: expected `boat logs push`".replace("  ", " "))
+        raise UsageError(f"{' '.join(['boat logs', *filter(None, [args.action])])}: expected `boat logs push`")
     config = load_config(args.config, args.set)
     shore = args.shore or config.shore_url
     if urlsplit(shore).scheme not in ("http", "https") or not urlsplit(shore).netloc:

@@ -106,6 +106,9 @@ def _send(url: str, token: str, body: bytes, kind: str, timeout_s: float) -> tup
         return exc.code, str(detail)
     except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
         reason = getattr(exc, "reason", exc)
+        if isinstance(reason, ConnectionResetError | BrokenPipeError):  # it answered, then cut the body off
+            return 0, (f"it closed the connection while the {len(body)} bytes went in (over its "
+                       "max_companion_log_bytes?)")  # fmt: skip
         raise PushStopped(f"no shore app answering at {url}: {reason} (is it running? --shore URL)") from None
 
 

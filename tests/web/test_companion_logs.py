@@ -24,6 +24,7 @@ from usvcore.geo import LocalFrame
 
 HOME = (45.7745, 126.678)
 ROOT = Path(__file__).resolve().parents[2]
+MAX_BYTES = 20_000  # the shore's limit of an upload in the push test: its small logs fit, a 400-step one not
 PATH: list[list[Any]] = [[0.0, 0.0, [1]], [60.0, 0.0, [2]], [60.0, 40.0, [3]]]  # 100 m of path
 
 
@@ -63,9 +64,11 @@ def test_push_lists_with_the_trip_serves_the_series_and_sends_only_what_is_new(t
     state = tmp_path / "boat"
     log_dir = state / "companion"
     port = free_udp_port()
+    settings = tmp_path / "shore.toml"
+    settings.write_text(f"max_companion_log_bytes = {MAX_BYTES}\n")
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=3.0, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            closing(login(shore.url)) as api:  # fmt: skip
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"],
+                        extra=["--config", str(settings)]) as shore, closing(login(shore.url)) as api:  # fmt: skip
         wait_for(lambda: [t for t in api.get("/api/logs").json()["logs"] if t["start"]], 60.0, "the trip's .tlog")
         (trip,) = api.get("/api/logs").json()["logs"]
         token = make_token(api)
@@ -119,10 +122,21 @@ def test_push_lists_with_the_trip_serves_the_series_and_sends_only_what_is_new(t
         assert refused.returncode == 1 and "0 log(s) sent, 0 the shore had already, 1 not sent" in refused.stdout
         assert f"{bad}: line 4: target_index 'x' is not a number: not sent" in refused.stderr
         assert len(api.get("/api/companion-logs").json()["logs"]) == 2
+        bad_bytes = bad.read_bytes()
+        bad.unlink()
+        big = write_log(log_dir, now - 3600.0, 400)
+        big.close()
+        assert big.path.stat().st_size > MAX_BYTES
+        too_big = push(state, shore.url, token)
+        assert too_big.returncode == 1 and "0 log(s) sent, 0 the shore had already, 1 not sent" in too_big.stdout
+        assert f"error: {big.path}: the shore app refused it (" in too_big.stderr, too_big.stderr
+        assert "413" in too_big.stderr or "max_companion_log_bytes" in too_big.stderr, too_big.stderr
+        big.path.unlink()
+        big.meta_path.unlink()
 
         # the app checks too, naming the file and line; a reader may not upload; an id never names a path
         r = httpx.post(f"{shore.url}/api/companion-logs", params={"system_id": 1},
-                       files={"csv": (bad.name, bad.read_bytes(), "text/csv")},
+                       files={"csv": (bad.name, bad_bytes, "text/csv")},
                        headers={"Authorization": f"Bearer {token}"})  # fmt: skip
         assert r.status_code == 422 and r.json()["detail"] == (f"{bad.stem}.csv: line 4: target_index 'x' is not "
                                                                "a number")  # fmt: skip
@@ -137,7 +151,6 @@ def test_push_lists_with_the_trip_serves_the_series_and_sends_only_what_is_new(t
         with closing(login(shore.url, "watcher", "harbour-pilot-2026")) as viewer:
             viewer_token = make_token(viewer, "viewer's")
             assert len(viewer.get("/api/companion-logs").json()["logs"]) == 2
-        bad.unlink()
         (log_dir / ".shore-uploads.json").unlink()  # forgotten: everything goes again, the shore keeps one copy
         denied = push(state, shore.url, viewer_token)
         assert denied.returncode == 1 and "refused the token (403" in denied.stderr
