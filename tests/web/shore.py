@@ -93,8 +93,8 @@ def sign_in(page, url: str | None, username: str = "admin", password: str = ADMI
     page.fill("#login-user", username)
     page.fill("#login-pass", password)
     page.click("#login-form button[type=submit]")
-    if wait_live:
-        page.wait_for_function(LIVE, timeout=60_000)
+    if wait_live:  # polled with evaluate: wait_for_function compiles with eval, which the page's CSP bars
+        wait_for(lambda: page.evaluate(LIVE), 60.0, "boat 1's position in the page")
 
 
 def login(base_url: str, username: str = "admin", password: str = ADMIN_PASSWORD) -> httpx.Client:

@@ -13,7 +13,7 @@ import httpx
 import pytest
 
 from sim.process import free_udp_port, start_sim
-from tests.web.shore import CHROMIUM, LIVE, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 from tests.web.test_companion_logs import HOME, make_token, write_log
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -38,8 +38,7 @@ def test_a_companion_log_is_listed_with_its_trip_plotted_and_drawn(tmp_path: Pat
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
-        sign_in(page, shore.url, watch_csp=True, wait_live=False)  # its wait_for_function needs eval: the CSP bars it
-        wait_for(lambda: page.evaluate(LIVE), 60.0, "the boat's position in the page")
+        sign_in(page, shore.url, watch_csp=True)
         page.click("[data-tab=logs]")
         row = page.locator(f'#clogs-table tbody tr[data-id="{log_id}"]')
         wait_for(lambda: row.count() == 1, 30.0, "the companion log listed")
