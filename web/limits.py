@@ -11,7 +11,7 @@ route                            setting                       default
 ===============================  ============================  ======================================
 POST /api/missions/import        ``max_import_bytes``          a 10 MB mission file and its multipart
 POST /api/missions, PUT .../{id} ``max_mission_body_bytes``    2 MB (2,000 waypoints take about 150 kB)
-POST /api/companion-logs         ``max_companion_log_bytes``   32 MB (a companion log: 10 h at 5 Hz)
+POST /api/companion-logs         ``max_companion_log_bytes``   32 MB (8 h of 0.08 s steps, 91 B each)
 every other request              ``max_body_bytes``            64 KiB (logins, commands, uploads...)
 ===============================  ============================  ======================================
 """
