@@ -642,6 +642,8 @@ def corner_fillet(p0: tuple[float, float], p1: tuple[float, float], p2: tuple[fl
     if abs(change) < 1e-6 or abs(change) > math.pi - 1e-6:
         return None
     d = min(radius * math.tan(0.5 * abs(change)), 0.5 * min(len_in, len_out))
+    if d <= 0.0:  # a radius so small the fillet vanishes (as autopilot.reference.fillet: no arc)
+        return None
     turn = 1.0 if change > 0.0 else -1.0
     r = d / math.tan(0.5 * abs(change))
     cos_t, sin_t = (x1 - x0) / len_in, (y1 - y0) / len_in
