@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
 
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from starlette.websockets import WebSocketState
 
 from web import auth
-from web.deps import Ctx, Viewer
+from web.deps import AppContext, Ctx, Viewer
 from web.live import Client
 
 router = APIRouter(prefix="/api", tags=["live"])
+#: how often an open WebSocket's credential is checked again: it is closed within this of a logout, a revoked token,
+#: an expired session or a disabled user
+CREDENTIAL_CHECK_S = 1.0
+#: the close code and reason when the credential ended (the page shows "signed out"; 4401 is "never signed in")
+CLOSE_SIGNED_OUT = 4001
+SIGNED_OUT_REASON = "signed out: the session or API token ended (logout, expiry, revocation or the user disabled)"
 
 
 @router.get("/config")
@@ -28,7 +35,8 @@ def client_config(request: Request, ctx: Ctx, _who: Viewer) -> dict[str, object]
 @router.websocket("/live")
 async def live(websocket: WebSocket) -> None:
     """Frames as JSON text: first ``{"type": "hello", "history": ...}``, then ``{"type": "state", ...}`` at
-    ``stream_hz`` or faster. Authenticated by the session cookie (same origin only) or ``?token=API_TOKEN``."""
+    ``stream_hz`` or faster. Authenticated by the session cookie (same origin only) or ``?token=API_TOKEN``, checked
+    again every ``CREDENTIAL_CHECK_S``: when it has ended the socket is closed with ``CLOSE_SIGNED_OUT``."""
     ctx = websocket.app.state.ctx
     token = websocket.query_params.get("token")
     cookie = websocket.cookies.get(auth.SESSION_COOKIE)
@@ -48,23 +56,41 @@ async def live(websocket: WebSocket) -> None:
     hub = ctx.hub
     hub.clients.add(client)
     receiver = asyncio.create_task(_drain(websocket))
+    next_check = time.monotonic() + CREDENTIAL_CHECK_S
+    frame_task: asyncio.Task[str] | None = None
     try:
         await websocket.send_text(hub.hello())
         while not receiver.done():
-            frame_task = asyncio.create_task(client.next())
-            done, _ = await asyncio.wait({frame_task, receiver}, return_when=asyncio.FIRST_COMPLETED)
-            if frame_task not in done:
-                frame_task.cancel()
+            if time.monotonic() >= next_check:
+                if not await asyncio.to_thread(_still_valid, ctx, token, cookie):
+                    await websocket.close(code=CLOSE_SIGNED_OUT, reason=SIGNED_OUT_REASON)
+                    break
+                next_check = time.monotonic() + CREDENTIAL_CHECK_S
+            frame_task = frame_task or asyncio.create_task(client.next())
+            done, _ = await asyncio.wait({frame_task, receiver}, return_when=asyncio.FIRST_COMPLETED,
+                                         timeout=max(0.0, next_check - time.monotonic()))  # fmt: skip
+            if receiver in done:
                 break
-            await websocket.send_text(frame_task.result())
+            if frame_task in done:
+                await websocket.send_text(frame_task.result())
+                frame_task = None
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
         hub.clients.discard(client)
         receiver.cancel()
+        if frame_task is not None:
+            frame_task.cancel()
         if websocket.client_state is WebSocketState.CONNECTED:
             with contextlib.suppress(Exception):
                 await websocket.close()
+
+
+def _still_valid(ctx: AppContext, token: str | None, cookie: str | None) -> bool:
+    """The credential the socket was opened with still names an enabled user (session unexpired, token unrevoked)."""
+    with ctx.db() as db:
+        who = auth.token_principal(db, token) if token else auth.session_principal(db, cookie or "")
+    return who is not None
 
 
 async def _drain(websocket: WebSocket) -> None:

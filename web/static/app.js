@@ -62,7 +62,9 @@ async function boot() {
 $("login-form").addEventListener("submit", async (ev) => {
   ev.preventDefault(); unlockAudio();
   try {
-    loggedIn(await api("POST", "/api/auth/login", { username: $("login-user").value, password: $("login-pass").value }));
+    const me = await api("POST", "/api/auth/login", { username: $("login-user").value, password: $("login-pass").value });
+    if (S.signedOut) return location.reload(); // signed in again after a sign-out: start the page afresh
+    loggedIn(me);
   } catch (e) { say($("login-error"), e.message, true); }
 });
 $("setup-form").addEventListener("submit", async (ev) => {
@@ -167,10 +169,18 @@ function connect() {
   S.ws = ws;
   ws.onopen = () => { S.wsBackoff = 500; };
   ws.onmessage = (ev) => onFrame(JSON.parse(ev.data));
-  ws.onclose = () => {
+  ws.onclose = (ev) => {
+    if (ev.code === 4001) return signedOut(ev.reason); // the credential ended (web/api/live.py): no stale data left up
     setLink("DISCONNECTED from the shore app: reconnecting…", "bad");
     setTimeout(connect, S.wsBackoff); S.wsBackoff = Math.min(S.wsBackoff * 2, 5000);
   };
+}
+function signedOut(reason) {
+  S.me = null; S.vehicles = {}; S.signedOut = true;
+  $("app").hidden = true; document.body.classList.remove("signed-in");
+  $("login").hidden = false; $("setup-form").hidden = true; $("login-form").hidden = false;
+  say($("login-error"), `Signed out: ${reason || "the session ended"}. Log in again.`, true);
+  setLink("signed out", "bad");
 }
 function setLink(text, cls) { const el = $("link-status"); el.textContent = text; el.className = `pill ${cls}`; }
 
