@@ -25,7 +25,7 @@ from datetime import UTC, datetime, timedelta
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import select
+from sqlalchemy import event, select
 from sqlalchemy.orm import Session as DbSession
 
 from web import models
@@ -74,6 +74,7 @@ class Principal:
     role: str
     via_cookie: bool
     csrf_token: str | None = None
+    expires_at: datetime | None = None  # the session's end (UTC, naive); None for an API token
 
 
 def create_user(db: DbSession, username: str, password: str, role: str) -> models.User:
@@ -136,7 +137,8 @@ def session_principal(db: DbSession, token: str) -> Principal | None:
     user = db.get(models.User, row.user_id)
     if user is None or user.disabled:
         return None
-    return Principal(user.id, user.username, user.role, via_cookie=True, csrf_token=row.csrf_token)
+    return Principal(user.id, user.username, user.role, via_cookie=True, csrf_token=row.csrf_token,
+                     expires_at=row.expires_at)  # fmt: skip
 
 
 def end_session(db: DbSession, token: str) -> None:
@@ -235,34 +237,54 @@ class LoginLimiter:
 
 
 class PrincipalCache:
-    """Who each recently seen credential (digest of a session cookie or API token) is, held in memory for
-    ``ttl_s``, so the emergency stop can authenticate without the database or a thread pool."""
+    """Who each recently seen credential (digest of a session cookie or API token, kept apart by kind) is, held in
+    memory for ``ttl_s`` but never past the session's own expiry, so the emergency stop can authenticate without the
+    database or a thread pool.
+
+    Ending a credential clears the cache at once and again when the change commits (``clear_after_commit``), and
+    ``put`` keeps nothing looked up before the last clear (``generation``): a lookup racing a logout, a revocation
+    or a disabled user cannot put the old answer back."""
 
     def __init__(self, ttl_s: float = 60.0) -> None:
         self.ttl_s = ttl_s
         self._entries: dict[str, tuple[Principal, float]] = {}
         self._lock = threading.Lock()
+        self.generation = 0  # counts clears; read it before a lookup, give it to ``put``
 
-    def put(self, credential: str, who: Principal) -> None:
+    @staticmethod
+    def _key(credential: str, via_cookie: bool) -> str:
+        return digest(("cookie " if via_cookie else "token ") + credential)
+
+    def put(self, credential: str, who: Principal, generation: int) -> None:
+        """Keep ``who`` for ``credential`` (its kind is ``who.via_cookie``), unless the cache was cleared since
+        ``generation`` was read."""
         with self._lock:
+            if generation != self.generation:
+                return
             if len(self._entries) > 10_000:
                 self._entries.clear()
-            self._entries[digest(credential)] = (who, time.monotonic() + self.ttl_s)
+            self._entries[self._key(credential, who.via_cookie)] = (who, time.monotonic() + self.ttl_s)
 
-    def get(self, credential: str) -> Principal | None:
+    def get(self, credential: str, via_cookie: bool) -> Principal | None:
+        """Who ``credential`` sent as a session cookie (``via_cookie``) or as an API token is, if known and current."""
         with self._lock:
-            entry = self._entries.get(digest(credential))
+            entry = self._entries.get(self._key(credential, via_cookie))
         if entry is None or entry[1] < time.monotonic():
             return None
-        return entry[0]
-
-    def forget(self, credential: str) -> None:
-        with self._lock:
-            self._entries.pop(digest(credential), None)
+        who = entry[0]
+        if who.expires_at is not None and who.expires_at <= now_utc():
+            return None
+        return who
 
     def clear(self) -> None:
         with self._lock:
             self._entries.clear()
+            self.generation += 1
+
+    def clear_after_commit(self, db: DbSession) -> None:
+        """Clear now and again once ``db``'s transaction commits (a lookup in between read the old rows)."""
+        self.clear()
+        event.listen(db, "after_commit", lambda _session: self.clear(), once=True)
 
 
 class FirstRun:

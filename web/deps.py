@@ -80,11 +80,12 @@ def principal_from(request: Request, db: Session) -> auth.Principal | None:
     if found is None:
         return None
     token, is_cookie = found
+    generation = _ctx(request).auth_cache.generation  # before the lookup: a clear meanwhile keeps it out
     who = auth.session_principal(db, token) if is_cookie else auth.token_principal(db, token)
     if who is None and not is_cookie:
         raise HTTPException(401, "Authorization: unknown or revoked API token")
     if who is not None:
-        _ctx(request).auth_cache.put(token, who)
+        _ctx(request).auth_cache.put(token, who, generation)
     return who
 
 
@@ -109,13 +110,14 @@ def _require(role: str):
 
 async def stop_anyone(request: Request) -> auth.Principal:
     """Anyone signed in, whatever the role, for the emergency stop (stopping is never the unsafe action for a
-    boat; the log says who): from the in-memory cache when the credential was seen in the last minute (no
-    database, no thread pool: nothing that could be busy); else checked against the database in a thread of its
-    own. A cookie still needs the session's CSRF token (a stop forged by another site is still forged)."""
+    boat; the log says who): from the in-memory cache when the credential (of the kind it is sent as) was seen in
+    the last minute and has not ended since (no database, no thread pool: nothing that could be busy); else checked
+    against the database in a thread of its own. A cookie still needs the session's CSRF token (a stop forged by
+    another site is still forged)."""
     found = credential(request)
     if found is None:
         return check(request, None, STOP_ROLE)
-    who = _ctx(request).auth_cache.get(found[0])
+    who = _ctx(request).auth_cache.get(*found)
     if who is None:
 
         def lookup() -> auth.Principal | None:

@@ -77,13 +77,14 @@ class StopServer:
                 token, is_cookie = jar[auth.SESSION_COOKIE].value, True
         if token is None:
             return None, "not logged in (or the session expired): log in, or send an API token"
-        principal = self.ctx.auth_cache.get(token)
+        principal = self.ctx.auth_cache.get(token, is_cookie)
         if principal is None:
+            generation = self.ctx.auth_cache.generation
             with self.ctx.db() as db:
                 principal = auth.session_principal(db, token) if is_cookie else auth.token_principal(db, token)
             if principal is None:
                 return None, "not logged in (or the session expired): log in, or send an API token"
-            self.ctx.auth_cache.put(token, principal)
+            self.ctx.auth_cache.put(token, principal, generation)
         if principal.via_cookie and headers.get(auth.CSRF_HEADER) != principal.csrf_token:
             return None, f"{auth.CSRF_HEADER}: missing or wrong CSRF token for this session"
         if not auth.role_at_least(principal.role, STOP_ROLE):

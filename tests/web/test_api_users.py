@@ -66,9 +66,9 @@ def test_disabled_user_is_refused_by_the_stop_cache_too(client: TestClient, admi
         csrf = log_in(mate, "mate")
         cookie = mate.cookies.get("usv_session")
         mate.get("/api/auth/me")
-        assert cookie and app_state(client).ctx.auth_cache.get(cookie) is not None
+        assert cookie and app_state(client).ctx.auth_cache.get(cookie, True) is not None
         assert client.patch("/api/auth/users/mate", json={"disabled": True}, headers=admin).status_code == 200
-        assert app_state(client).ctx.auth_cache.get(cookie) is None
+        assert app_state(client).ctx.auth_cache.get(cookie, True) is None
         assert mate.post("/api/estop", headers=csrf).status_code == 401
 
 

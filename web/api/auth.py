@@ -129,7 +129,7 @@ def logout(request: Request, response: Response, ctx: Ctx, db: Db, _who: Viewer)
     cookie = request.cookies.get(auth.SESSION_COOKIE)
     if cookie:
         auth.end_session(db, cookie)
-        ctx.auth_cache.forget(cookie)
+        ctx.auth_cache.clear_after_commit(db)
     response.delete_cookie(auth.SESSION_COOKIE, path="/")
 
 
@@ -185,7 +185,7 @@ def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str =
         raise HTTPException(409, f"username: {username!r} is the last enabled admin: make another admin first")
     if user.disabled:
         auth.end_credentials(db, user.id)
-    ctx.auth_cache.clear()  # the stop's cache must not keep an old role or a disabled user
+    ctx.auth_cache.clear_after_commit(db)  # the stop's cache must not keep an old role or a disabled user
     return UserOut.of(user)
 
 
@@ -198,7 +198,7 @@ def reset_password(body: NewPassword, request: Request, ctx: Ctx, db: Db, _who: 
     _check_password(user.username, body.password)
     user.password_hash = auth.hash_password(body.password)
     auth.end_credentials(db, user.id, keep_session=request.cookies.get(auth.SESSION_COOKIE), tokens=False)
-    ctx.auth_cache.clear()
+    ctx.auth_cache.clear_after_commit(db)
 
 
 @router.get("/tokens")
@@ -220,4 +220,4 @@ def revoke_token(ctx: Ctx, db: Db, who: Viewer, token_id: int = Path(ge=1, le=2*
     if row is None or row.user_id != who.user_id:
         raise HTTPException(404, f"token_id: no token {token_id} of yours")
     row.revoked = True
-    ctx.auth_cache.clear()  # the cache holds digests only: forget them all
+    ctx.auth_cache.clear_after_commit(db)  # the cache holds digests only: forget them all
