@@ -10,7 +10,8 @@ page sends every press to both listeners at once with the same press id in a JSO
 shows the first answer; both answers are the one attempt that press started (``web.stop``).
 
 Cross-origin rules: the page's origin is the main app's (other port), so the browser asks first (CORS preflight);
-only the main app's own origin (same host name, the main port) is allowed, with credentials.
+only the main app's own origin (its scheme, the host name the request was sent to, the main port) is allowed, with
+credentials.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from http import HTTPStatus
 from http.cookies import SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
+from urllib.parse import urlsplit
 
 from web import auth
 from web.deps import STOP_ROLE, AppContext
@@ -53,12 +55,20 @@ class StopServer:
         self.httpd.server_close()
         self._thread.join(5.0)
 
-    def allowed_origin(self, origin: str | None) -> bool:
-        """Only the main app's page (same host name, the main port) may call from a browser."""
-        if not origin:
+    def allowed_origin(self, origin: str | None, host: str | None) -> bool:
+        """Only the main app's page may call from a browser: the whole origin (scheme, host, port) must be the app's
+        own, the scheme the app is served by (https when ``secure_cookies`` says it is behind HTTPS, else http), the
+        host name this request was sent to (the page calls ``location.hostname``) and the main port."""
+        if not origin or not host:
             return False
-        match = re.fullmatch(r"https?://([^/:]+|\[[^\]]+\]):(\d+)", origin)
-        return match is not None and int(match.group(2)) == self.main_port
+        scheme = "https" if self.ctx.settings.secure_cookies else "http"
+        try:
+            sent, to = urlsplit(origin), urlsplit(f"//{host}")
+            port = sent.port or {"http": 80, "https": 443}.get(sent.scheme)
+        except ValueError:
+            return False
+        own = (scheme, to.hostname, self.main_port)
+        return origin == f"{sent.scheme}://{sent.netloc}" and (sent.scheme, sent.hostname, port) == own
 
     def who(self, headers: Any) -> tuple[auth.Principal | None, str]:
         """(principal, why not) for a request's headers."""
@@ -102,7 +112,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _cors(self) -> dict[str, str]:
         origin = self.headers.get("Origin")
-        if not self.server_ctx.allowed_origin(origin):
+        if not self.server_ctx.allowed_origin(origin, self.headers.get("Host")):
             return {}
         return {"Access-Control-Allow-Origin": origin or "", "Access-Control-Allow-Credentials": "true",
                 "Access-Control-Allow-Methods": "POST", "Vary": "Origin",

@@ -144,3 +144,10 @@ def test_cross_origin_only_from_the_apps_own_page(rig):
     assert r.headers["access-control-allow-credentials"] == "true"
     r = httpx.options(f"{stop_url}/api/estop", headers={**ask, "Origin": "http://evil.example:8124"}, timeout=10)
     assert r.status_code == 403 and "access-control-allow-origin" not in r.headers
+    # the whole origin counts, not the port alone: another host, scheme or name of this one on the app's port
+    for origin in ["http://evil.example:8123", "https://127.0.0.1:8123", "http://localhost:8123",
+                   "http://127.0.0.1:8123/x", "http://127.0.0.1", "null"]:  # fmt: skip
+        r = httpx.options(f"{stop_url}/api/estop", headers={**ask, "Origin": origin}, timeout=10)
+        assert r.status_code == 403 and "access-control-allow-origin" not in r.headers, origin
+        r = httpx.post(f"{stop_url}/api/estop", headers={"Origin": origin}, timeout=10)
+        assert "access-control-allow-origin" not in r.headers, origin
