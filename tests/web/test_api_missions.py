@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from urllib.parse import unquote
 
 import pytest
 from fastapi.testclient import TestClient
@@ -125,6 +126,22 @@ def test_import_then_export_keeps_the_waypoints(client: TestClient, admin, name)
         back = parse_mission(r.text, f"export.{fmt}")
         got = [c for i in back.mission_items if i.command == 16 for c in (i.x, i.y)]
         assert got == pytest.approx([c for i in nav for c in (i.x, i.y)])
+
+
+@pytest.mark.parametrize(("name", "ascii_name"), [("松花江 测量 1", "_______1"), ("松花江", "mission"),
+                                                ('lake "a"\r\nX-Evil: 1', "lake__a___X-Evil__1")])  # fmt: skip
+def test_any_mission_name_can_be_exported(client: TestClient, admin, name: str, ascii_name: str):
+    """A Chinese name (HTTP headers are Latin-1) goes in RFC 5987's filename*, with an ASCII filename beside it;
+    quotes and line breaks never reach the header as they are."""
+    m = create(client, admin, name=name)
+    for fmt in ("waypoints", "plan"):
+        r = client.get(f"/api/missions/{m['id']}/export?format={fmt}")
+        assert r.status_code == 200, r.text
+        value = r.headers["content-disposition"]
+        assert value.startswith(f'attachment; filename="{ascii_name}.{fmt}"; '), value
+        encoded = value.split("filename*=UTF-8''", 1)[1]
+        assert unquote(encoded) == name.replace('"', "_").replace("\r", "_").replace("\n", "_") + f".{fmt}"
+        assert "X-Evil" not in r.headers
 
 
 def test_import_names_items_it_does_not_keep(client: TestClient, admin):

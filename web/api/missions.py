@@ -16,6 +16,7 @@ from gcs.mission_files import MAX_MISSION_FILE_BYTES
 from web import models
 from web.auth import now_utc
 from web.deps import AppContext, Ctx, Db, Operator, Viewer
+from web.downloads import attachment
 from web.missions import MissionDocument, export_text, import_text
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
@@ -197,6 +198,5 @@ def export_mission(db: Db, _who: Viewer, mission_id: int = MissionId,
     row = get_version(db, mission_id, version)
     fmt = MissionFormat.PLAN if format == "plan" else MissionFormat.WAYPOINTS
     text = export_text(MissionDocument.model_validate(row.document), fmt)
-    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in row.name)[:60] or "mission"
     suffix = "plan" if format == "plan" else "waypoints"
-    return PlainTextResponse(text, headers={"Content-Disposition": f'attachment; filename="{safe}.{suffix}"'})
+    return PlainTextResponse(text, headers={"Content-Disposition": attachment(row.name, suffix, "mission")})
