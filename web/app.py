@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import AsyncIterator
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TextIO
 
@@ -42,9 +43,18 @@ def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
             auth.create_user(db, ctx.settings.admin_user, ctx.settings.admin_password, "admin")
             return
     token = ctx.first_run.issue()
+    ttl_s = ctx.first_run.ttl_s
+    until = (datetime.now(UTC) + timedelta(seconds=ttl_s)).strftime("%Y-%m-%d %H:%M UTC")
     message = (f"usv-shore: no user yet. First-run token (shown once): {token}\n"
-               "usv-shore: open the page and create the admin account with it.")
+               f"usv-shore: it expires in {_duration(ttl_s)} (at {until}; first_run_token_ttl_s): open the page and "
+               "create the admin account with it before then, or restart the app for a new one.")
     print(message, file=out or sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:g} h"
+    return f"{seconds / 60:g} min" if seconds >= 60 else f"{seconds:g} s"
 
 
 def open_fleet(settings: Settings) -> Fleet:
@@ -92,10 +102,12 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
         fleet.set_new_boat_handler(new_boat)
         hub = LiveHub(fleet, stream_hz=settings.stream_hz, stale_after_s=settings.stale_after_s)
         recorder = CommandRecorder(db, hub.touch)
+        recorder.close_interrupted()  # rows a killed process left "sent" would otherwise stay so for ever
         recorder_holder.append(recorder)
         ctx = AppContext(settings=settings, db=db, fleet=fleet, hub=hub,
-                         limiter=auth.LoginLimiter(settings.login_attempts_per_minute), first_run=auth.FirstRun(),
-                         recorder=recorder, auth_cache=auth.PrincipalCache())
+                         limiter=auth.LoginLimiter(settings.login_attempts_per_minute),
+                         first_run=auth.FirstRun(settings.first_run_token_ttl_s), recorder=recorder,
+                         auth_cache=auth.PrincipalCache())  # fmt: skip
         app.state.ctx = ctx
         ensure_admin(ctx)
         stop_server = StopServer(ctx, settings.host, settings.stop_listen_port, settings.port)

@@ -288,21 +288,31 @@ class PrincipalCache:
 
 
 class FirstRun:
-    """The one-time setup token, made when the app starts with no user and no admin password configured."""
+    """The one-time setup token, made when the app starts with no user and no admin password configured; it lasts
+    ``ttl_s`` (``first_run_token_ttl_s``), then only a restart makes a new one."""
 
-    def __init__(self) -> None:
+    def __init__(self, ttl_s: float = 24 * 3600.0, clock=time.monotonic) -> None:
+        self.ttl_s = ttl_s
+        self._clock = clock
         self.token: str | None = None
+        self._expires = 0.0
 
     def issue(self) -> str:
         self.token = secrets.token_urlsafe(18)
+        self._expires = self._clock() + self.ttl_s
         return self.token
 
+    @property
+    def expired(self) -> bool:
+        """A token was issued, is unused and its time is up."""
+        return self.token is not None and self._clock() >= self._expires
+
     def matches(self, token: str) -> bool:
-        """The token is the one issued and not used yet (it stays unused)."""
-        return self.token is not None and secrets.compare_digest(self.token, token)
+        """The token is the one issued, not used yet and not expired (it stays unused)."""
+        return self.token is not None and not self.expired and secrets.compare_digest(self.token, token)
 
     def redeem(self, token: str) -> bool:
-        ok = self.token is not None and secrets.compare_digest(self.token, token)
+        ok = self.matches(token)
         if ok:
             self.token = None
         return ok

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 
 from web import models
 from web.auth import now_utc
+
+SENT = "sent"  # a row's answer until the vehicle's comes
+INTERRUPTED = "interrupted (the app stopped)"
 
 
 class CommandRecorder:
@@ -20,7 +24,7 @@ class CommandRecorder:
     def begin(self, username: str, system_id: int, command: str, detail: str = "") -> int:
         with self._factory() as db, db.begin():
             row = models.CommandLog(at=now_utc(), username=username, system_id=system_id, command=command,
-                                    detail=detail, ok=None, answer="sent", latency_ms=None)  # fmt: skip
+                                    detail=detail, ok=None, answer=SENT, latency_ms=None)  # fmt: skip
             db.add(row)
             db.flush()
             row_id = row.id
@@ -33,6 +37,16 @@ class CommandRecorder:
             if row is not None:
                 row.ok, row.answer, row.latency_ms = ok, answer, latency_ms
         self._on_change()
+
+    def close_interrupted(self) -> int:
+        """At start, before anything is sent: rows a previous process left "sent" (killed before the answer, e.g.
+        mid-upload) are marked failed, "interrupted (the app stopped)"; their number."""
+        with self._factory() as db, db.begin():
+            result = db.execute(update(models.CommandLog).where(models.CommandLog.ok.is_(None),
+                                                                models.CommandLog.answer == SENT)
+                                .values(ok=False, answer=INTERRUPTED))  # fmt: skip
+            count = result.rowcount  # type: ignore[attr-defined]
+        return count
 
     def record(self, username: str, system_id: int, command: str, detail: str, ok: bool | None, answer: str,
                latency_ms: float | None = None) -> None:  # fmt: skip

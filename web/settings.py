@@ -41,6 +41,9 @@ class Settings(BaseSettings):
     admin_user: str = Field("admin", min_length=1, max_length=64)
     admin_password: str | None = Field(None, max_length=256,
                                        description="first admin's password (the rule of web.passwords applies)")
+    first_run_token_ttl_s: float = Field(24 * 3600.0, gt=0, le=30 * 24 * 3600,
+                                         description="the first-run token (no user yet) is refused after this; "
+                                         "restart the app for a new one")
     session_ttl_s: float = Field(12 * 3600.0, gt=0, le=30 * 24 * 3600)
     login_attempts_per_minute: int = Field(5, ge=1, le=1000)
     stream_hz: float = Field(10.0, ge=5.0, le=50.0, description="WebSocket push rate")

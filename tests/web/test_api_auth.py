@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import update
 
 from tests.web.conftest import PASSWORD, add_user, app_state, log_in, make_client
+from tests.web.shore import wait_for
 from web import models
 from web.auth import now_utc
 
@@ -134,6 +135,18 @@ def test_first_run_token_printed_once_makes_the_admin(tmp_path: Path, capsys):
         r = c.post("/api/auth/setup", json={"token": token, "username": "boss2", "password": PASSWORD})
         assert r.status_code == 403  # used
         assert c.get("/api/auth/status").json() == {"needs_setup": False}
+
+
+def test_first_run_token_expires_and_says_to_restart(tmp_path: Path, capsys):
+    with make_client(tmp_path / "first.sqlite3", admin_password=None, first_run_token_ttl_s=2.0) as c:
+        printed = capsys.readouterr().err
+        assert "it expires in 2 s" in printed and "restart the app for a new one" in printed
+        token = printed.split("(shown once): ", 1)[1].split()[0]
+        first_run = app_state(c).ctx.first_run
+        wait_for(lambda: first_run.expired, 30.0, "the first-run token's expiry")
+        r = c.post("/api/auth/setup", json={"token": token, "username": "boss", "password": PASSWORD})
+        assert r.status_code == 403 and "expired" in r.json()["detail"] and "restart the app" in r.json()["detail"]
+        assert c.get("/api/auth/status").json() == {"needs_setup": True}  # no admin was made
 
 
 def test_import_needs_operator(client: TestClient):

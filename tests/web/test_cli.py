@@ -88,4 +88,5 @@ def test_first_run_token_is_printed_when_no_password(tmp_path: Path):
     with start_shore(tmp_path / "a.sqlite3", [], password=None) as shore:
         assert httpx.get(f"{shore.url}/api/auth/status").json() == {"needs_setup": True}
         assert "First-run token (shown once):" in shore.output
+        assert "it expires in 24 h" in shore.output  # first_run_token_ttl_s, said where the token is printed
     assert ADMIN_PASSWORD not in shore.output

@@ -87,7 +87,9 @@ def test_killed_mid_upload_keeps_missions_and_command_log(tmp_path: Path):
             log = api.get("/api/commands").json()
             upload, hold = log[0], log[1]
             assert (hold["command"], hold["ok"]) == ("hold", True)
-            assert upload["command"] == "upload" and upload["ok"] is None and upload["answer"] == "sent"
+            # the killed process never heard the end: not left "sent" for ever
+            assert upload["command"] == "upload" and upload["ok"] is False
+            assert upload["answer"] == "interrupted (the app stopped)"
             # the app works again: the same mission uploads to the end
             wait_for(lambda: api.get("/api/vehicles").json() != [], 30.0, "the simulator again")
             assert api.post("/api/vehicles/1/upload", json={"mission_id": m["id"]}).status_code == 202

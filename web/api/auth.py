@@ -144,9 +144,12 @@ def status(ctx: Ctx, db: Db) -> dict[str, bool]:
     return {"needs_setup": auth.user_count(db) == 0}
 
 
-@router.post("/setup", responses={403: {"description": "wrong or used first-run token"},
+@router.post("/setup", responses={403: {"description": "wrong, used or expired first-run token"},
                                   422: {"description": "the password rule broken, named"}})
 def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
+    if auth.user_count(db) == 0 and ctx.first_run.expired:
+        raise HTTPException(403, "token: the first-run token has expired (first_run_token_ttl_s): restart the app "
+                                 "for a new one (it is printed at start)")  # fmt: skip
     if auth.user_count(db) > 0 or not ctx.first_run.matches(body.token):
         raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
     _check_password(body.username, body.password)  # before the token is used: a refused password keeps it
