@@ -14,6 +14,7 @@ from typing import TextIO
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
 from web import auth, errors
 from web.api import auth as auth_api
@@ -130,7 +131,9 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                   description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
-    app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
+    app.add_middleware(SecurityHeaders, settings=settings)  # added last but one: outside all but the proxy's
+    if settings.trusted_proxies:  # X-Forwarded-Proto/-For believed from these only (uvicorn's own is off: serve)
+        app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=settings.trusted_proxies)
     app.state.tiles = tile_reader
     for module in (auth_api, missions, vehicles, commands, live, logs, tiles):
         app.include_router(module.router)

@@ -116,6 +116,7 @@ def serve(app: Any, settings: Settings) -> None:
         logging.getLogger(name).addFilter(quiet)
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", ws="websockets-sansio",
                 http=protocol, limit_concurrency=budget, timeout_keep_alive=settings.keep_alive_s,
+                proxy_headers=False,  # uvicorn would trust loopback's X-Forwarded-*: the app's trusted_proxies do
                 h11_max_incomplete_event_size=settings.max_header_bytes)  # fmt: skip
 
 

@@ -65,6 +65,9 @@ class Settings(BaseSettings):
     min_speed_m_s: float = Field(0.2, gt=0, le=50.0, description="the slowest leg speed a mission may set")
     max_speed_m_s: float = Field(10.0, gt=0, le=50.0, description="the fastest leg speed a mission may set")
     secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
+    trusted_proxies: list[str] = Field(default_factory=list, description="reverse proxies (addresses or networks, "
+                                       "e.g. 127.0.0.1 or 10.0.0.0/8) whose X-Forwarded-Proto and X-Forwarded-For "
+                                       "are believed: https from one marks the cookie Secure; default none")
     # request and connection limits (web.limits, web.__main__): nothing a client sends may hold up the app or the stop
     max_body_bytes: int = Field(64 * 1024, ge=1024, le=10_000_000,
                                 description="request body limit of every route not named below (logins, commands)")
@@ -92,6 +95,17 @@ class Settings(BaseSettings):
             if not url.strip():
                 raise ValueError(f"vehicles[{index}] is empty: give a connection such as udpout:127.0.0.1:14550")
         return value
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _proxies_are_addresses(cls, value: list[str]) -> list[str]:
+        for index, entry in enumerate(value):
+            try:
+                ipaddress.ip_network(entry.strip(), strict=False)
+            except ValueError:
+                raise ValueError(f"trusted_proxies[{index}] {entry!r} is not an IP address or network "
+                                 "(e.g. 127.0.0.1, ::1 or 10.0.0.0/8)") from None  # fmt: skip
+        return [entry.strip() for entry in value]
 
     @model_validator(mode="before")
     @classmethod

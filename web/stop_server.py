@@ -57,18 +57,20 @@ class StopServer:
 
     def allowed_origin(self, origin: str | None, host: str | None) -> bool:
         """Only the main app's page may call from a browser: the whole origin (scheme, host, port) must be the app's
-        own, the scheme the app is served by (https when ``secure_cookies`` says it is behind HTTPS, else http), the
-        host name this request was sent to (the page calls ``location.hostname``) and the main port."""
+        own: the scheme the app is served by (https when ``secure_cookies`` says it is behind HTTPS, else http; either
+        behind ``trusted_proxies``), the host name this request was sent to (the page calls ``location.hostname``)
+        and the main port."""
         if not origin or not host:
             return False
-        scheme = "https" if self.ctx.settings.secure_cookies else "http"
+        settings = self.ctx.settings
+        schemes = {"https" if settings.secure_cookies else "http"} | ({"https"} if settings.trusted_proxies else set())
         try:
             sent, to = urlsplit(origin), urlsplit(f"//{host}")
             port = sent.port or {"http": 80, "https": 443}.get(sent.scheme)
         except ValueError:
             return False
-        own = (scheme, to.hostname, self.main_port)
-        return origin == f"{sent.scheme}://{sent.netloc}" and (sent.scheme, sent.hostname, port) == own
+        return (origin == f"{sent.scheme}://{sent.netloc}" and sent.scheme in schemes
+                and (sent.hostname, port) == (to.hostname, self.main_port))
 
     def who(self, headers: Any) -> tuple[auth.Principal | None, str]:
         """(principal, why not) for a request's headers."""

@@ -103,10 +103,13 @@ def _client(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-def _open_session(ctx, db, user: models.User, response: Response) -> Me:
+def _open_session(ctx, db, user: models.User, request: Request, response: Response) -> Me:
+    """The cookie is Secure with ``secure_cookies``, or when the request came over HTTPS: directly, or said so by
+    a trusted proxy's X-Forwarded-Proto (``trusted_proxies``: the app believes no other)."""
     token, csrf = auth.new_session(db, user, ctx.settings.session_ttl_s)
+    secure = ctx.settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(auth.SESSION_COOKIE, token, max_age=int(ctx.settings.session_ttl_s), httponly=True,
-                        samesite="strict", secure=ctx.settings.secure_cookies, path="/")  # fmt: skip
+                        samesite="strict", secure=secure, path="/")  # fmt: skip
     return Me(username=user.username, role=user.role, csrf_token=csrf)
 
 
@@ -121,7 +124,7 @@ def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -
     if user is None:
         raise HTTPException(401, "username or password: wrong (or the account is disabled)")
     ctx.limiter.succeeded(body.username, address)
-    return _open_session(ctx, db, user, response)
+    return _open_session(ctx, db, user, request, response)
 
 
 @router.post("/logout", status_code=204)
@@ -146,7 +149,7 @@ def status(ctx: Ctx, db: Db) -> dict[str, bool]:
 
 @router.post("/setup", responses={403: {"description": "wrong, used or expired first-run token"},
                                   422: {"description": "the password rule broken, named"}})
-def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
+def setup(body: Setup, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
     if auth.user_count(db) == 0 and ctx.first_run.expired:
         raise HTTPException(403, "token: the first-run token has expired (first_run_token_ttl_s): restart the app "
                                  "for a new one (it is printed at start)")  # fmt: skip
@@ -156,7 +159,7 @@ def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
     if not ctx.first_run.redeem(body.token):  # another request used it meanwhile
         raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
     user = auth.create_user(db, body.username, body.password, "admin")
-    return _open_session(ctx, db, user, response)
+    return _open_session(ctx, db, user, request, response)
 
 
 @router.get("/users")
