@@ -3,7 +3,8 @@ scripted companion): before login no stop button and no "Log out"; a plain click
 selector shows the boat's mode; waypoint badges sit on their points; a refused field reads "waypoint 1: speed (m/s)"
 and is highlighted; "upload started" gives way to "upload verified"; a long chunked STATUSTEXT shows whole; the
 plots are laptop-sized with units, ticks and legend values; the stop's status does not move the header; and the
-Users tab: an admin makes, changes, disables, enables and resets a user, a viewer has no such tab."""
+Users tab: an admin makes, changes, disables, enables and resets a user, a viewer has no such tab; a session ended
+elsewhere shows "signed out"."""
 
 from __future__ import annotations
 
@@ -214,3 +215,27 @@ def test_users_tab_for_admins_only(tmp_path: Path):
         page.wait_for_timeout(500)  # users.js had its chance to show the tab
         assert page.is_hidden("#users-tab")
         assert not errors, errors
+
+
+def test_the_page_shows_signed_out_when_its_session_ends_elsewhere(tmp_path: Path):
+    """The session ended from elsewhere (here the same session logged out by a script): the live WebSocket is closed
+    with "signed out" and the page takes down what it showed and asks to log in; logging in again starts it afresh."""
+    with start_shore(tmp_path / "shore.sqlite3", []) as shore, chromium() as browser:
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        sign_in(page, shore.url, wait_live=False)
+        page.wait_for_function("window.shore.frames > 1", timeout=60_000)
+        cookie = next(c["value"] for c in browser.cookies() if c["name"] == "usv_session")
+        csrf = page.evaluate("window.shore.csrf")
+        r = httpx.post(f"{shore.url}/api/auth/logout", cookies={"usv_session": cookie},
+                       headers={"X-CSRF-Token": csrf}, timeout=30)  # fmt: skip
+        assert r.status_code == 204
+        page.wait_for_selector("#login-form", state="visible", timeout=30_000)
+        assert page.is_hidden("#app")
+        assert "Signed out" in page.inner_text("#login-error")
+        assert page.inner_text("#link-status") == "signed out"
+        assert page.evaluate("window.shore.me") is None
+        sign_in(page, None, wait_live=False)
+        page.wait_for_function("window.shore.me !== null && window.shore.frames > 1", timeout=60_000)
+        assert page.is_visible("#app") and errors == []
