@@ -19,7 +19,7 @@ import pytest
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import YAW_RATE, CompanionPeer
-from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import CHROMIUM, LIVE, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
@@ -270,7 +270,9 @@ def test_the_page_works_under_its_content_security_policy(tmp_path: Path):
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
             chromium(bypass_csp=False) as browser:  # fmt: skip
         page = browser.new_page()
-        sign_in(page, shore.url, watch_csp=True)
+        # waited for here: wait_for_function compiles its predicate with eval, which the policy forbids
+        sign_in(page, shore.url, watch_csp=True, wait_live=False)
+        wait_for(lambda: page.evaluate(LIVE), 60.0, "boat 1's position over the WebSocket")
         page.click("#estop")
         wait_for(lambda: "ACK" in page.inner_text("#estop-status"), 30.0, "the stop's answer on the page")
         assert page.evaluate("window.__violations") == []
