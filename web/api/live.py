@@ -7,6 +7,7 @@ import contextlib
 import time
 
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.websockets import WebSocketState
 
 from web import auth
@@ -87,9 +88,13 @@ async def live(websocket: WebSocket) -> None:
 
 
 def _still_valid(ctx: AppContext, token: str | None, cookie: str | None) -> bool:
-    """The credential the socket was opened with still names an enabled user (session unexpired, token unrevoked)."""
-    with ctx.db() as db:
-        who = auth.token_principal(db, token) if token else auth.session_principal(db, cookie or "")
+    """The credential the socket was opened with still names an enabled user (session unexpired, token unrevoked).
+    A database that cannot answer just now ends nothing: the next check decides (the crew keeps its view)."""
+    try:
+        with ctx.db() as db:
+            who = auth.token_principal(db, token) if token else auth.session_principal(db, cookie or "")
+    except SQLAlchemyError:
+        return True
     return who is not None
 
 
