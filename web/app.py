@@ -7,12 +7,14 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import AsyncIterator
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import TextIO
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
 from web import auth, errors
 from web.api import auth as auth_api
@@ -43,9 +45,18 @@ def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
             auth.create_user(db, ctx.settings.admin_user, ctx.settings.admin_password, "admin")
             return
     token = ctx.first_run.issue()
+    ttl_s = ctx.first_run.ttl_s
+    until = (datetime.now(UTC) + timedelta(seconds=ttl_s)).strftime("%Y-%m-%d %H:%M UTC")
     message = (f"usv-shore: no user yet. First-run token (shown once): {token}\n"
-               "usv-shore: open the page and create the admin account with it.")
+               f"usv-shore: it expires in {_duration(ttl_s)} (at {until}; first_run_token_ttl_s): open the page and "
+               "create the admin account with it before then, or restart the app for a new one.")
     print(message, file=out or sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:g} h"
+    return f"{seconds / 60:g} min" if seconds >= 60 else f"{seconds:g} s"
 
 
 def open_fleet(settings: Settings) -> Fleet:
@@ -94,10 +105,12 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
         fleet.set_new_boat_handler(new_boat)
         hub = LiveHub(fleet, stream_hz=settings.stream_hz, stale_after_s=settings.stale_after_s)
         recorder = CommandRecorder(db, hub.touch)
+        recorder.close_interrupted()  # rows a killed process left "sent" would otherwise stay so for ever
         recorder_holder.append(recorder)
         ctx = AppContext(settings=settings, db=db, fleet=fleet, hub=hub,
-                         limiter=auth.LoginLimiter(settings.login_attempts_per_minute), first_run=auth.FirstRun(),
-                         recorder=recorder, auth_cache=auth.PrincipalCache())
+                         limiter=auth.LoginLimiter(settings.login_attempts_per_minute),
+                         first_run=auth.FirstRun(settings.first_run_token_ttl_s), recorder=recorder,
+                         auth_cache=auth.PrincipalCache())  # fmt: skip
         app.state.ctx = ctx
         ensure_admin(ctx)
         stop_server = StopServer(ctx, settings.host, settings.stop_listen_port, settings.port)
@@ -120,7 +133,9 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                   description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
-    app.add_middleware(SecurityHeaders, settings=settings)  # added last: outermost, on the 413s too
+    app.add_middleware(SecurityHeaders, settings=settings)  # added last but one: outside all but the proxy's
+    if settings.trusted_proxies:  # X-Forwarded-Proto/-For believed from these only (uvicorn's own is off: serve)
+        app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=settings.trusted_proxies)
     app.state.tiles = tile_reader
     for module in (auth_api, missions, vehicles, commands, live, logs, companion_logs, tiles):
         app.include_router(module.router)

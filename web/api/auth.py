@@ -103,10 +103,13 @@ def _client(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-def _open_session(ctx, db, user: models.User, response: Response) -> Me:
+def _open_session(ctx, db, user: models.User, request: Request, response: Response) -> Me:
+    """The cookie is Secure with ``secure_cookies``, or when the request came over HTTPS: directly, or said so by
+    a trusted proxy's X-Forwarded-Proto (``trusted_proxies``: the app believes no other)."""
     token, csrf = auth.new_session(db, user, ctx.settings.session_ttl_s)
+    secure = ctx.settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(auth.SESSION_COOKIE, token, max_age=int(ctx.settings.session_ttl_s), httponly=True,
-                        samesite="strict", secure=ctx.settings.secure_cookies, path="/")  # fmt: skip
+                        samesite="strict", secure=secure, path="/")  # fmt: skip
     return Me(username=user.username, role=user.role, csrf_token=csrf)
 
 
@@ -121,7 +124,7 @@ def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -
     if user is None:
         raise HTTPException(401, "username or password: wrong (or the account is disabled)")
     ctx.limiter.succeeded(body.username, address)
-    return _open_session(ctx, db, user, response)
+    return _open_session(ctx, db, user, request, response)
 
 
 @router.post("/logout", status_code=204)
@@ -129,7 +132,7 @@ def logout(request: Request, response: Response, ctx: Ctx, db: Db, _who: Viewer)
     cookie = request.cookies.get(auth.SESSION_COOKIE)
     if cookie:
         auth.end_session(db, cookie)
-        ctx.auth_cache.forget(cookie)
+        ctx.auth_cache.clear_after_commit(db)
     response.delete_cookie(auth.SESSION_COOKIE, path="/")
 
 
@@ -144,16 +147,19 @@ def status(ctx: Ctx, db: Db) -> dict[str, bool]:
     return {"needs_setup": auth.user_count(db) == 0}
 
 
-@router.post("/setup", responses={403: {"description": "wrong or used first-run token"},
+@router.post("/setup", responses={403: {"description": "wrong, used or expired first-run token"},
                                   422: {"description": "the password rule broken, named"}})
-def setup(body: Setup, response: Response, ctx: Ctx, db: Db) -> Me:
+def setup(body: Setup, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
+    if auth.user_count(db) == 0 and ctx.first_run.expired:
+        raise HTTPException(403, "token: the first-run token has expired (first_run_token_ttl_s): restart the app "
+                                 "for a new one (it is printed at start)")  # fmt: skip
     if auth.user_count(db) > 0 or not ctx.first_run.matches(body.token):
         raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
     _check_password(body.username, body.password)  # before the token is used: a refused password keeps it
     if not ctx.first_run.redeem(body.token):  # another request used it meanwhile
         raise HTTPException(403, "token: wrong or already used first-run token (it is printed once at start)")
     user = auth.create_user(db, body.username, body.password, "admin")
-    return _open_session(ctx, db, user, response)
+    return _open_session(ctx, db, user, request, response)
 
 
 @router.get("/users")
@@ -185,7 +191,7 @@ def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str =
         raise HTTPException(409, f"username: {username!r} is the last enabled admin: make another admin first")
     if user.disabled:
         auth.end_credentials(db, user.id)
-    ctx.auth_cache.clear()  # the stop's cache must not keep an old role or a disabled user
+    ctx.auth_cache.clear_after_commit(db)  # the stop's cache must not keep an old role or a disabled user
     return UserOut.of(user)
 
 
@@ -198,7 +204,7 @@ def reset_password(body: NewPassword, request: Request, ctx: Ctx, db: Db, _who: 
     _check_password(user.username, body.password)
     user.password_hash = auth.hash_password(body.password)
     auth.end_credentials(db, user.id, keep_session=request.cookies.get(auth.SESSION_COOKIE), tokens=False)
-    ctx.auth_cache.clear()
+    ctx.auth_cache.clear_after_commit(db)
 
 
 @router.get("/tokens")
@@ -220,4 +226,4 @@ def revoke_token(ctx: Ctx, db: Db, who: Viewer, token_id: int = Path(ge=1, le=2*
     if row is None or row.user_id != who.user_id:
         raise HTTPException(404, f"token_id: no token {token_id} of yours")
     row.revoked = True
-    ctx.auth_cache.clear()  # the cache holds digests only: forget them all
+    ctx.auth_cache.clear_after_commit(db)  # the cache holds digests only: forget them all
