@@ -75,6 +75,9 @@ CURRENT_UNCHANGED = "the vehicle's current item is unchanged"
 #: resend-interval growth per unanswered resend. Gentler than TCP's 2: on a lossy radio with 20 % loss each way a
 #: resend fails 36 % of the time, and doubling makes the expected wait per loss more than twice the base interval.
 BACKOFF = 1.5
+# The resend timer never falls below this many times the shortest round trip seen in the transfer: that is what
+# the link itself takes (latency + one frame each way), so a run of quick samples cannot drive it under the link.
+LINK_FLOOR_FACTOR = 1.5
 
 
 @dataclass(frozen=True)
@@ -167,6 +170,7 @@ class Transfer:
         self.resends = 0  # resends after a timeout, over the whole transfer
         self.srtt_s: float | None = None  # smoothed round-trip time of this transfer
         self._rttvar_s = 0.0
+        self.min_rtt_s: float | None = None  # shortest round trip of this transfer: the link's floor
         self._rto_s = timeouts.max_resend_s
         self._last_send_s = 0.0
         self._give_up_at = 0.0
@@ -247,10 +251,11 @@ class Transfer:
         self._give_up_at = now + self._give_up_s()
         self._sent(now)
 
-    def _progress(self, now: float) -> None:
+    def _progress(self, now: float, sample: bool = True) -> None:
         """The vehicle moved the transfer on: sample the round trip (only if nothing was resent: Karn's rule),
-        restart the give-up time and the resend timer."""
-        if self.tries == 0:
+        restart the give-up time and the resend timer. ``sample=False``: the caller sampled it (or could not) itself,
+        against the request the answer belongs to."""
+        if sample and self.tries == 0:
             self._sample_rtt(now - self._last_send_s)
         self._rto_s = self._computed_rto()  # a loss backs off only its own exchange
         self.tries = 0
@@ -265,6 +270,7 @@ class Transfer:
 
     def _sample_rtt(self, rtt: float) -> None:
         rtt = max(rtt, 0.0)
+        self.min_rtt_s = rtt if self.min_rtt_s is None else min(self.min_rtt_s, rtt)
         if self.srtt_s is None:
             self.srtt_s, self._rttvar_s = rtt, rtt / 2.0
         else:
@@ -275,7 +281,8 @@ class Transfer:
         if self.srtt_s is None:
             return self.timeouts.max_resend_s
         rto = self.srtt_s + 4.0 * self._rttvar_s
-        return min(max(rto, self.timeouts.min_resend_s), self.timeouts.max_resend_s)
+        floor = max(self.timeouts.min_resend_s, LINK_FLOOR_FACTOR * (self.min_rtt_s or 0.0))
+        return min(max(rto, floor), self.timeouts.max_resend_s)
 
     def _waited(self, now: float) -> str:
         return f"{self.tries + 1} sends in {now - self._exchange_started_s:.1f} s"
@@ -497,6 +504,10 @@ class DownloadTransfer(Transfer):
         self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
         self.use_int = True
         self.outstanding: set[int] = set()  # requested, not yet received
+        # when each item was (last) requested, and those requested more than once: with a window of requests in
+        # flight each answer is timed against its own request, and only if it was sent once (Karn's rule)
+        self._requested_at: dict[int, float] = {}
+        self._requested_again: set[int] = set()
         self._next_new = 0  # lowest seq never requested
         self.duplicates = 0
         self.stale_acks = 0
@@ -516,7 +527,11 @@ class DownloadTransfer(Transfer):
         )
 
     def _request(self, seq: int) -> Message:
+        """A request for ``seq``, sent now (``_last_send_s``: every caller restarted the resend timer first)."""
         self.outstanding.add(seq)
+        if seq in self._requested_at:
+            self._requested_again.add(seq)
+        self._requested_at[seq] = self._last_send_s
         cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
         return cls(self.target_system, self.target_component, seq, self.mission_type)
 
@@ -558,7 +573,10 @@ class DownloadTransfer(Transfer):
         self.outstanding.discard(msg.seq)
         if not as_int:
             self.float_seqs.add(msg.seq)
-        self._progress(now)
+        sent = self._requested_at.get(msg.seq)
+        if sent is not None and msg.seq not in self._requested_again:
+            self._sample_rtt(now - sent)
+        self._progress(now, sample=False)
         return self._next()  # an unrequested (out-of-order) item just frees no window slot
 
     def _next(self) -> list[Message]:

@@ -747,3 +747,44 @@ def test_a_download_that_never_ends_fails_at_the_overall_bound():
     assert isinstance(t.error, MissionTransferTimeout) and now == pytest.approx(20.0, abs=0.6)
     assert "the overall bound (total_s)" in str(t.error) and "of 65535 items done" in str(t.error)
     assert types(out)[-1:] == ["MISSION_ACK"] and out[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+
+
+def test_download_with_8_requests_in_flight_times_each_item_against_its_own_request():
+    """A slow radio link (120 ms each way, answers serialised 20 ms apart on the way back): the round-trip estimate
+    stays near the true one and the resend timer well above it, instead of collapsing to the gaps between answers
+    (each answer timed from the latest request sent)."""
+    n, one_way, per_answer = 100, 0.12, 0.02
+    items = mission(n)
+    t = DownloadTransfer(target_system=1, timeouts=TIMEOUTS, window=8)
+    in_flight: list[tuple[float, object]] = []  # (arrival time at the ground station, message)
+    link_free = 0.0  # when the downlink has sent the previous answer
+    true_rtts: list[float] = []
+
+    def send(out, now: float) -> None:
+        nonlocal link_free
+        for msg in out:
+            if msg.get_type() == "MISSION_REQUEST_LIST":
+                answer = count(n)
+            elif msg.get_type() == "MISSION_REQUEST_INT":
+                answer = item_msg(items[msg.seq])
+            else:
+                continue
+            link_free = max(now + one_way, link_free) + per_answer
+            arrival = link_free + one_way
+            true_rtts.append(arrival - now)
+            in_flight.append((arrival, answer))
+
+    now = 0.0
+    send(t.start(now), now)
+    for _ in range(10_000):
+        if not t.running or not in_flight:
+            break
+        in_flight.sort(key=lambda pair: pair[0])
+        now, msg = in_flight.pop(0)
+        send(t.on_message(msg, now) + t.on_tick(now), now)
+    assert t.status is TransferStatus.DONE and t.resends == 0
+    true_mean = sum(true_rtts) / len(true_rtts)
+    assert max(true_rtts) > 1.4 * min(true_rtts)  # a queue builds up: requests answered later than the first
+    assert t.srtt_s == pytest.approx(true_mean, rel=0.3)
+    assert t.min_rtt_s == pytest.approx(min(true_rtts), rel=0.01)
+    assert t._computed_rto() >= 1.5 * min(true_rtts)  # the floor tied to the link
