@@ -105,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--link", action="append", type=_link, metavar="CONNECTION",
                    help="udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT or /dev/ttyX[,BAUD]; "
+                        "add ,radio=sik[:NAME=VALUE,...] for a simulated SiK radio on it (sim.radio_model); "
                         f"repeatable (default: {' and '.join(DEFAULT_LINKS)})")  # fmt: skip
     p.add_argument("--speedup", type=_speedup, default=1.0, help="simulated seconds per wall second (default 1)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the config's)")
@@ -186,7 +187,7 @@ def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     from sim.config import ConfigError, load_config, with_overrides
     from sim.flight_controller import FlightController, Severity
-    from sim.links import open_links
+    from sim.links import RadioTransport, open_links
     from sim.navigator import Navigator
     from sim.params import ParamStore
     from sim.routing import Router
@@ -237,6 +238,9 @@ def _main(argv: Sequence[str] | None) -> int:
             home_alt_m=config.home_alt_m, truth_hz=args.truth_hz,
             mission_item_timeout_s=args.mission_timeout,
         )  # fmt: skip
+        for link in links:  # a simulated radio's signal fades with the boat's distance from home
+            if isinstance(link.transport, RadioTransport):
+                link.transport.distance_m = fc.distance_from_home_m
         runner = Runner(fc, links, Router(system_id), Pacer(args.speedup), control_dt_s=CONTROL_DT_S,
                         stop_after_s=args.stop_after)  # fmt: skip
         for line in warnings:

@@ -274,6 +274,12 @@ class FlightController:
     def home_lon_deg(self) -> float:
         return self.navigator.home[1]
 
+    def distance_from_home_m(self) -> float:
+        """The boat's true distance from home (what a telemetry radio's signal fades with)."""
+        home_n, home_e = self.world.frame.to_ne(self.home_lat_deg, self.home_lon_deg)
+        state = self.world.state
+        return math.hypot(state.north_m - home_n, state.east_m - home_e)
+
     def handle(self, link: int, msg: mavlink.MAVLink_message) -> None:
         """Act on one message that the router says is for us (or broadcast)."""
         if self.mission.handle(link, msg):

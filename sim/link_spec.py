@@ -1,11 +1,18 @@
 """Connection strings of the simulator's links (``udpin:HOST:PORT``, ``tcp:HOST:PORT``, ``/dev/ttyX,BAUD``, see
 ``sim.links``) parsed into a ``LinkSpec``, without pymavlink: the command line checks ``--link`` before anything heavy
-is imported."""
+is imported.
+
+Any link may end in ``,radio=sik`` or ``,radio=sik:NAME=VALUE,...`` (everything after ``radio=`` is the radio's, see
+``sim.radio_model.parse_radio``): the link then runs through a simulated SiK radio pair."""
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+
+from sim.radio_model import RadioParams, parse_radio
+
+RADIO_OPTION = "radio="
 
 
 class LinkKind(enum.Enum):
@@ -26,6 +33,7 @@ class LinkSpec:
     port: int = 0
     device: str = ""
     baud: int = 57600
+    radio: RadioParams | None = None  # a simulated radio on this link
 
     def __str__(self) -> str:
         return self.text
@@ -34,6 +42,17 @@ class LinkSpec:
 def parse_link(text: str) -> LinkSpec:
     """Parse a connection string; ValueError naming it and what is wrong."""
     raw = text.strip()
+    address, sep, radio_text = raw.partition("," + RADIO_OPTION)
+    if sep:
+        try:
+            radio = parse_radio(radio_text)
+        except ValueError as exc:
+            raise ValueError(f"link {text!r}: {exc}") from None
+        spec = parse_link(address)
+        return LinkSpec(spec.kind, raw, host=spec.host, port=spec.port, device=spec.device, baud=spec.baud,
+                        radio=radio)  # fmt: skip
+    if raw.startswith(RADIO_OPTION):
+        raise ValueError(f"link {text!r}: {RADIO_OPTION}... follows an address (udpin:HOST:PORT,radio=sik)")
     if not raw:
         raise ValueError(
             "link '' is empty: expected udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT "
@@ -46,6 +65,9 @@ def parse_link(text: str) -> LinkSpec:
         host, sep2, port_text = rest.rpartition(":")
         if not sep2 or not host:
             raise ValueError(f"link {text!r}: expected {prefix}:HOST:PORT")
+        if "," in port_text:
+            option = port_text.partition(",")[2]
+            raise ValueError(f"link {text!r}: unknown option {option!r}; the only option is radio=sik[:NAME=VALUE,...]")
         try:
             port = int(port_text)
         except ValueError:
@@ -55,6 +77,9 @@ def parse_link(text: str) -> LinkSpec:
         return LinkSpec(kinds[prefix], raw, host=host, port=port)
     if raw.startswith("/dev/") or raw.upper().startswith("COM"):
         device, _, baud_text = raw.partition(",")
+        if "," in baud_text:
+            option = baud_text.partition(",")[2]
+            raise ValueError(f"link {text!r}: unknown option {option!r}; the only option is radio=sik[:NAME=VALUE,...]")
         baud = 57600
         if baud_text:
             try:

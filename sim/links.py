@@ -8,6 +8,7 @@ Connection strings are the ones pymavlink and MAVProxy users know:
 ``tcpin:HOST:PORT``        listen, accept any number of clients
 ``tcp:HOST:PORT``          connect to a TCP server (reconnects, bounded, if it goes away)
 ``/dev/ttyX[,BAUD]``       serial device (pyserial), default 57600 baud
+``...,radio=sik[:OPTS]``   any of the above through a simulated SiK radio pair (``RadioTransport``)
 =========================  ===================================================================
 
 Each ``Link`` has its own MAVLink codec (its own sequence numbers and, with a key, its own signing state, as
@@ -28,9 +29,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 from sim.link_spec import LinkKind, LinkSpec
+from sim.radio_model import DOWN, UP, RadioParams, RadioStatus, SikRadioPair
 
 _MAX_READ_BYTES = 65536
 _MAX_UDP_PEERS = 8
+RADIO_SYSTEM_ID = 51  # SiK's RADIO_STATUS comes from system 51 ('3'), component 68 ('D')
+RADIO_COMPONENT_ID = 68
 
 
 # --- transports --------------------------------------------------------------------------------------------
@@ -297,8 +301,69 @@ class SerialTransport(Transport):
         return f"{self._port.port},{self._port.baudrate}"
 
 
+class RadioTransport(Transport):
+    """A transport behind a simulated SiK radio pair (``sim.radio_model``), on the wall clock (the peers' clock):
+    what the flight controller writes goes boat -> shore through the model, what the far side sends comes shore ->
+    boat, and the shore radio's RADIO_STATUS (unsigned, as a radio sends it) joins the stream toward the shore.
+    Frames come out when the loop next reads or writes (it turns at least every control period).
+    ``distance_m``: the boat's distance from home, which the signal fades with (set once the boat exists)."""
+
+    def __init__(self, inner: Transport, params: RadioParams, wall: Callable[[], float] = time.monotonic) -> None:
+        self.inner = inner
+        self.datagram = inner.datagram
+        self._wall = wall
+        self.distance_m: Callable[[], float] = lambda: 0.0
+        self.model = SikRadioPair(params, wall(), distance_m=lambda: self.distance_m())
+        self._status_codec = mavlink.MAVLink(None, srcSystem=RADIO_SYSTEM_ID, srcComponent=RADIO_COMPONENT_ID)
+        self._to_boat: list[bytes] = []
+
+    def filenos(self) -> list[int]:
+        return self.inner.filenos()
+
+    def read(self) -> list[bytes]:
+        now = self._wall()
+        for chunk in self.inner.read():
+            self.model.submit(UP, chunk, now)
+        self._deliver(now)
+        chunks, self._to_boat = self._to_boat, []
+        return chunks
+
+    def write(self, data: bytes) -> None:
+        now = self._wall()
+        self.model.submit(DOWN, data, now)
+        self._deliver(now)
+
+    def _deliver(self, now: float) -> None:
+        for delivery in self.model.poll(now):
+            if delivery.direction == UP:
+                self._to_boat.append(delivery.data)
+            elif delivery.status is not None:
+                self.inner.write(self._radio_status(delivery.status))
+            else:
+                self.inner.write(delivery.data)
+
+    def _radio_status(self, status: RadioStatus) -> bytes:
+        msg = mavlink.MAVLink_radio_status_message(status.rssi, status.remrssi, status.txbuf, status.noise,
+                                                   status.remnoise, status.rxerrors, status.fixed)  # fmt: skip
+        data = bytes(msg.pack(self._status_codec))
+        self._status_codec.seq = (self._status_codec.seq + 1) % 256
+        return data
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def describe(self) -> str:
+        return f"{self.inner.describe()},radio=sik"
+
+
 def open_transport(spec: LinkSpec) -> Transport:
-    """Open the transport for ``spec``; OSError (e.g. port in use) is re-raised naming the link."""
+    """Open the transport for ``spec`` (behind its radio, if it has one); OSError (e.g. port in use) is re-raised
+    naming the link."""
+    inner = _open_plain(spec)
+    return inner if spec.radio is None else RadioTransport(inner, spec.radio)
+
+
+def _open_plain(spec: LinkSpec) -> Transport:
     try:
         if spec.kind is LinkKind.UDP_IN:
             return UdpServer(spec.host, spec.port)
