@@ -186,6 +186,25 @@ def test_500_item_download_completes_through_20_percent_loss(lossy, sim):
     assert proxy.stats.to_listen.dropped + proxy.stats.to_forward.dropped - dropped_before > 100
 
 
+def test_100_items_up_and_back_over_a_sik_radio_with_latency_and_loss():
+    """A simulator whose only link is a SiK radio (sim.radio_model: 57.6 kbit/s serial, 252-byte packets, 2 KB
+    buffer, 120 ms more each way, 10 % packet loss in bursts) carrying its telemetry as well: the upload verifies and
+    a separate read-back returns the same mission. Bounded by the transfers' own limits (MissionTimeouts.total_s)."""
+    port = free_udp_port()
+    with (
+        start_sim([f"udpin:127.0.0.1:{port},radio=sik:latency_ms=120,loss=0.1,seed=3"], home=HOME) as process,
+        connected(port) as conn,
+    ):
+        assert process.links == [f"udpin:127.0.0.1:{port},radio=sik"]
+        client = MissionClient(conn, 1)
+        items = waypoints(100)
+        report = client.upload(items)
+        assert report.verified and report.items == 100
+        assert report.resends + report.repeated_requests > 0  # the radio did lose some of it
+        held = client.download()
+        assert compare_missions(items, held) == []
+
+
 @pytest.mark.parametrize("operation", ["upload", "download"])
 def test_dead_link_fails_cleanly_in_bounded_time_and_says_why(lossy, sim, operation):
     conn, proxy = lossy
