@@ -66,6 +66,21 @@ def listening_twin(key: str, connection: str) -> str:
     )
 
 
+def check_radio(key: str, value: object) -> str:
+    """``value`` if it is "" (no radio) or a simulated radio as ``python -m sim --link ...,radio=VALUE`` takes it
+    (``sik`` or ``sik:NAME=VALUE,...``, checked by the simulator's own parser); ConfigError naming ``key``."""
+    if not isinstance(value, str):
+        raise ConfigError(f"{key} = {value!r} must be a string: \"\" (no radio), \"sik\" or \"sik:NAME=VALUE,...\"")
+    if value:
+        from sim.radio_model import parse_radio  # only a simulated deployment needs it
+
+        try:
+            parse_radio(value)
+        except ValueError as exc:
+            raise ConfigError(f"{key} = {value!r}: {exc}") from None
+    return value
+
+
 def _text(kind: str) -> Callable[[str, Any], str]:
     """The check of a ``path`` or ``host`` field: a string (a host: name or address characters only)."""
 
@@ -116,6 +131,8 @@ class SimSettings:
     home: tuple[float, float] | None = custom(_check_latlon, "[lat, lon] in degrees", default=None)
     truth_hz: float = number(0.0, 0.0, 1000.0, "Hz", "also send the true position and disturbance "
                              "(NAMED_VALUE_FLOAT SIM_*), simulated Hz; 0 off")  # fmt: skip
+    shore_radio: str = custom(check_radio, "the shore link through a simulated SiK radio: '' off, 'sik' or "
+                              "'sik:loss=0.1,latency_ms=120' (sim/radio_model.py)", default="")  # fmt: skip
     #: simulator config overrides (``python -m sim --set KEY=VALUE``), e.g. environment.current_speed_m_s
     settings: Mapping[str, Scalar] = _table("sim --set", params=False)
     #: flight-controller parameters written into the simulator's parameter file at every start

@@ -121,8 +121,9 @@ def _signing_args(config: DeployConfig) -> list[str]:
 def sim_spec(config: DeployConfig) -> PartSpec:
     sim = config.sim
     params_path = config.state_dir / "sim-params.json"
+    radio = f",radio={sim.shore_radio}" if sim.shore_radio else ""  # the shore link through a simulated radio
     argv = ["-m", "sim", "--speedup", f"{sim.speedup:g}", "--seed", str(sim.seed), "--params", str(params_path),
-            "--link", listening_twin("vehicle.shore", config.vehicle.shore),
+            "--link", listening_twin("vehicle.shore", config.vehicle.shore) + radio,
             "--link", listening_twin("vehicle.companion", config.vehicle.companion),
             "--set", f"vessel.model={toml_value(sim.model)}"]  # fmt: skip
     if sim.home is not None:

@@ -53,6 +53,15 @@ def test_sim_settings_and_params_reach_the_simulator(tmp_path):
     assert '"FS_ACTION": 1' in text and '"SYSID_MYGCS": 255' in text and '"FS_GCS_ENABLE": 1' in text
 
 
+def test_the_shore_link_can_run_through_a_simulated_radio_and_does_not_by_default():
+    assert not any("radio=" in arg for arg in sim_spec(load_config()).argv)
+    config = load_config(overrides=['sim.shore_radio="sik:loss=0.1,latency_ms=120"'])
+    argv = sim_spec(config).argv
+    assert "udpin:127.0.0.1:14550,radio=sik:loss=0.1,latency_ms=120" in argv
+    assert "udpin:127.0.0.1:14551" in argv  # the companion keeps its own wire
+    assert shore_spec(config).argv[2:4] == ("--vehicle", "udpout:127.0.0.1:14550")
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
@@ -68,6 +77,9 @@ def test_sim_settings_and_params_reach_the_simulator(tmp_path):
         ("sim.speedup=nan", "sim.speedup = nan is out of range: allowed [0.1, 1000.0] x"),
         ("sim.enabled=1", "sim.enabled = 1 must be true or false"),
         ("sim.home=[95, 0]", "sim.home = [95, 0] must be [LAT, LON]"),
+        ("sim.shore_radio=sik:los=0.1", "sim.shore_radio = 'sik:los=0.1': radio 'sik:los=0.1': unknown option 'los'"),
+        ("sim.shore_radio=xbee", "sim.shore_radio = 'xbee': radio 'xbee': unknown radio model 'xbee'"),
+        ("sim.shore_radio=1", "sim.shore_radio = 1 must be a string"),
         ("sim.params.fs_action=1", "'fs_action' is not a parameter name"),
         ("sim.params.FS_ACTION=\"two\"", "sim.params.FS_ACTION = 'two' must be a finite number"),
         ("sim.params.SYSID_MYGCS=254", "differs from vehicle.gcs_system_id = 255"),
