@@ -222,3 +222,27 @@ def test_radio_transport_carries_frames_and_injects_unsigned_radio_status():
     finally:
         gcs.close()
         link.close()
+
+
+def test_signed_ground_station_hears_the_simulators_radio_status_unsigned(tmp_path):
+    """``python -m sim`` with signing on and its link through the radio: a signing Connection (which refuses
+    unsigned frames) still takes the radio's own RADIO_STATUS, as ArduPilot and ground stations do."""
+    from gcs.connection import Connection
+    from tests.harness import free_udp_port, start_sim
+
+    key_file = tmp_path / "key"
+    key_file.write_text(bytes(range(32)).hex() + "\n")
+    port = free_udp_port()
+    statuses: list = []
+    with start_sim([f"udpin:127.0.0.1:{port},radio=sik:status_s=0.5"], extra_args=["--signing-key", str(key_file)]):
+        conn = Connection(f"udpout:127.0.0.1:{port}", signing_key=bytes(range(32)))
+        try:
+            conn.subscribe(statuses.append, types=["RADIO_STATUS"])
+            conn.wait_vehicle(1, timeout_s=20.0)
+            assert wait_until(lambda: len(statuses) >= 2, timeout_s=20.0)
+        finally:
+            conn.close()
+    status = statuses[-1]
+    assert (status.get_srcSystem(), status.get_srcComponent()) == (RADIO_SYSTEM_ID, RADIO_COMPONENT_ID)
+    assert status.get_signed() is False and status.fixed == 0 and 0 <= status.txbuf <= 100
+    assert status.rssi > status.noise  # the boat is at home: a strong signal
