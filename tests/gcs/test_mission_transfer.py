@@ -788,3 +788,18 @@ def test_download_with_8_requests_in_flight_times_each_item_against_its_own_requ
     assert t.srtt_s == pytest.approx(true_mean, rel=0.3)
     assert t.min_rtt_s == pytest.approx(min(true_rtts), rel=0.01)
     assert t._computed_rto() >= 1.5 * min(true_rtts)  # the floor tied to the link
+
+
+def test_download_does_not_time_an_item_that_was_requested_twice():
+    """Karn's rule per item: an answer to a re-requested item could answer either request, so it is not a sample."""
+    items = mission(3)
+    t = DownloadTransfer(target_system=1, timeouts=TIMEOUTS, window=2)
+    t.start(0.0)
+    t.on_message(count(3), 0.2)  # a 0.2 s round trip
+    assert t.srtt_s == pytest.approx(0.2)
+    assert [m.seq for m in t.on_tick(0.2 + 0.5)] == [0, 1]  # nothing came back: both asked again
+    (request,) = t.on_message(item_msg(items[0]), 0.75)  # 50 ms after the second request, 550 ms after the first
+    assert request.seq == 2 and t.srtt_s == pytest.approx(0.2)  # ambiguous: not sampled
+    assert t.on_message(item_msg(items[1]), 0.76) == [] and t.srtt_s == pytest.approx(0.2)
+    t.on_message(item_msg(items[2]), 0.75 + 0.3)  # requested once: a sample of 0.3 s
+    assert t.status is TransferStatus.DONE and t.srtt_s == pytest.approx(0.875 * 0.2 + 0.125 * 0.3)
