@@ -44,6 +44,7 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.errors import ParamRejected as ParamRejected
     from gcs.errors import ParamTimeout as ParamTimeout
     from gcs.errors import SigningKeyError as SigningKeyError
+    from gcs.errors import SurveyError as SurveyError
     from gcs.estop import EmergencyStop as EmergencyStop
     from gcs.estop import EstopReport as EstopReport
     from gcs.mission_files import MissionPlan as MissionPlan

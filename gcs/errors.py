@@ -19,7 +19,8 @@
     │   ├── ParamTimeout              no PARAM_VALUE after every retry
     │   └── ParamRejected             the vehicle answered a PARAM_SET holding another value (``value``)
     ├── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
-    └── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError)
+    ├── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError)
+    └── SurveyError                   a survey that cannot be planned ("field: reason"; also a ValueError)
 
 Every message names what was wrong; raw MAV_RESULT / MAV_MISSION_RESULT integers never reach users, only their
 names from the MAVLink enums.
@@ -189,6 +190,16 @@ class SigningKeyError(GcsError, ValueError):
         super().__init__(f"{self.source}: {reason}")
 
 
+class SurveyError(GcsError, ValueError):
+    """A survey that cannot be planned (``gcs.survey``). ``field`` names the input at fault (``spacing_m``,
+    ``area.coordinates[0]``, ``turn_radius_m``, ``exclusions[1]`` ...); the message is ``"field: reason"``."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{field}: {reason}")
+
+
 __all__ = [
     "CommandDenied",
     "CommandError",
@@ -208,6 +219,7 @@ __all__ = [
     "ParamRejected",
     "ParamTimeout",
     "SigningKeyError",
+    "SurveyError",
     "mav_result_name",
     "mission_result_name",
 ]

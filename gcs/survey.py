@@ -40,6 +40,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
+from gcs.errors import SurveyError
 from gcs.files.model import Home, MissionFormat, MissionPlan, home_item
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import MissionItem
@@ -56,14 +57,6 @@ _GRIDS_M = (0.0, 1e-3, 1e-2)  # overlays retried snapped to 1 mm, then 1 cm, whe
 _CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
 
 
-class SurveyError(ValueError):
-    """A survey that cannot be planned. ``field`` names the input at fault (``spacing_m``, ``area.coordinates[0]``,
-    ``turn_radius_m``, ``exclusions[1]`` ...); the message is ``"field: reason"``."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        self.field = field
-        self.reason = reason
-        super().__init__(f"{field}: {reason}")
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,7 @@ def parse_radio(text: str) -> RadioParams:
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"radio {text!r}: {name}={value_text} is not in {lo:g}..{hi:g}")
         values[name] = value
-    return RadioParams(**values)  # type: ignore[arg-type]
+    return RadioParams(**values)  # type: ignore[arg-type]  # values holds floats, checked per field above
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ class CommandRecorder:
             result = db.execute(update(models.CommandLog).where(models.CommandLog.ok.is_(None),
                                                                 models.CommandLog.answer == SENT)
                                 .values(ok=False, answer=INTERRUPTED))  # fmt: skip
-            count = result.rowcount  # type: ignore[attr-defined]
+            count = result.rowcount  # type: ignore[attr-defined]  # an UPDATE's result has it (typed as Result)
         return count
 
     def record(self, username: str, system_id: int, command: str, detail: str, ok: bool | None, answer: str,

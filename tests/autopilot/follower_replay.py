@@ -117,7 +117,7 @@ class _Recorder:
             self.applied.append(applied_command)
             return original(sample, applied_command)
 
-        follower.step = step  # type: ignore[method-assign]
+        follower.step = step  # type: ignore[method-assign]  # recording wraps this one follower's step
         return follower
 
 

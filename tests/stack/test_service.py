@@ -162,8 +162,11 @@ def test_user() -> Iterator[str]:
 def install_dir(test_user) -> Iterator[Path]:
     """A directory outside /tmp (the service's /tmp is private) the test user can read, with a state directory
     it owns."""
-    (REPO_ROOT / "out").mkdir(exist_ok=True)
-    root = Path(tempfile.mkdtemp(prefix="service-", dir=REPO_ROOT / "out"))
+    base = REPO_ROOT / "out"
+    if str(base.resolve()).startswith(("/tmp/", "/var/tmp/")):  # a checkout under /tmp (a CI clone may be)
+        base = Path.home() / ".cache" / "usv-service-tests"
+    base.mkdir(parents=True, exist_ok=True)
+    root = Path(tempfile.mkdtemp(prefix="service-", dir=base))
     try:
         root.chmod(0o755)
         (root / "state").mkdir()

@@ -26,7 +26,8 @@ def test_same_longer_and_conflicting_uploads(tmp_path: Path):
     assert stored and longer.rows == 8 and [x.rows for x in store.list_logs()] == [8]
     with pytest.raises(LogConflict, match="stored with other content"):
         store.save(1, log.path.stem, short.replace("optimal", "fallback"), meta)
-    assert store.find(first.id) is not None and store.find(first.id)[0].rows == 8  # type: ignore[index]
+    found = store.find(first.id)
+    assert found is not None and found[0].rows == 8
     with pytest.raises(ValueError, match="not a companion log's name"):
         store.save(1, "../../etc/passwd", short, meta)
     with pytest.raises(ValueError, match="system_id: 0"):

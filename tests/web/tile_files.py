@@ -21,7 +21,7 @@ def png(rgb: tuple[int, int, int], size: int = 8) -> bytes:
 
 def colour_of(data: bytes) -> tuple[int, int, int]:
     with Image.open(io.BytesIO(data)) as image:
-        r, g, b = image.convert("RGB").getpixel((0, 0))  # type: ignore[misc]
+        r, g, b = image.convert("RGB").getpixel((0, 0))  # type: ignore[misc]  # Pillow types a pixel as float | tuple
         return (r, g, b)
 
 
