@@ -40,6 +40,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
+from gcs.errors import SurveyError
 from gcs.files.model import Home, MissionFormat, MissionPlan, home_item
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import MissionItem
@@ -57,14 +58,6 @@ _CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
 _HULL_EDGES = 24  # hull edge directions tried for the fewest-turns angle (the longest ones)
 
 
-class SurveyError(ValueError):
-    """A survey that cannot be planned. ``field`` names the input at fault (``spacing_m``, ``area.coordinates[0]``,
-    ``turn_radius_m``, ``exclusions[1]`` ...); the message is ``"field: reason"``."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        self.field = field
-        self.reason = reason
-        super().__init__(f"{field}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -652,6 +645,8 @@ def corner_fillet(p0: tuple[float, float], p1: tuple[float, float], p2: tuple[fl
     if abs(change) < 1e-6 or abs(change) > math.pi - 1e-6:
         return None
     d = min(radius * math.tan(0.5 * abs(change)), 0.5 * min(len_in, len_out))
+    if d <= 0.0:  # a radius so small the fillet vanishes (as autopilot.reference.fillet: no arc)
+        return None
     turn = 1.0 if change > 0.0 else -1.0
     r = d / math.tan(0.5 * abs(change))
     cos_t, sin_t = (x1 - x0) / len_in, (y1 - y0) / len_in

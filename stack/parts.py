@@ -121,8 +121,9 @@ def _signing_args(config: DeployConfig) -> list[str]:
 def sim_spec(config: DeployConfig) -> PartSpec:
     sim = config.sim
     params_path = config.state_dir / "sim-params.json"
+    radio = f",radio={sim.shore_radio}" if sim.shore_radio else ""  # the shore link through a simulated radio
     argv = ["-m", "sim", "--speedup", f"{sim.speedup:g}", "--seed", str(sim.seed), "--params", str(params_path),
-            "--link", listening_twin("vehicle.shore", config.vehicle.shore),
+            "--link", listening_twin("vehicle.shore", config.vehicle.shore) + radio,
             "--link", listening_twin("vehicle.companion", config.vehicle.companion),
             "--set", f"vessel.model={toml_value(sim.model)}"]  # fmt: skip
     if sim.home is not None:
@@ -137,10 +138,15 @@ def sim_spec(config: DeployConfig) -> PartSpec:
                     files=((params_path, params_text),))  # fmt: skip
 
 
+def companion_log_dir(config: DeployConfig) -> Path:
+    """Where the stack's companion writes its engagement logs (``stack boat logs push`` sends them from there)."""
+    return config.state_dir / "companion"
+
+
 def companion_spec(config: DeployConfig) -> PartSpec:
     c = config.companion
     argv = ["-m", "autopilot", "run", "--fc", config.vehicle.companion, "--backend", c.backend,
-            "--log-dir", str(config.state_dir / "companion")]  # fmt: skip
+            "--log-dir", str(companion_log_dir(config))]  # fmt: skip
     if c.config:
         argv += ["--config", c.config]
     argv += _set_args(dict(c.settings))
@@ -152,7 +158,7 @@ def companion_spec(config: DeployConfig) -> PartSpec:
         ready = OutputReady("usv-autopilot: ready")
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
                     "the companion autopilot (issue 9, autopilot/companion/)",
-                    dirs=(config.state_dir / "companion",))  # fmt: skip
+                    dirs=(companion_log_dir(config),))  # fmt: skip
 
 
 def shore_spec(config: DeployConfig) -> PartSpec:
