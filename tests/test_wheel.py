@@ -74,20 +74,15 @@ def _uv() -> str | None:
 def test_the_wheel_installs_with_the_locked_versions_and_runs_outside_the_checkout(wheel, tmp_path):
     uv = _uv()
     if uv is None:
-        pytest.skip("uv is not installed (needed to export the lock and install offline from its cache)")
-    env = {**os.environ, "UV_PYTHON_DOWNLOADS": "never", "UV_OFFLINE": "1"}
-    requirements = tmp_path / "requirements.txt"
-    subprocess.run([uv, "export", "--frozen", "--no-emit-project", "--no-dev", "-o", str(requirements)], check=True,
-                   cwd=REPO_ROOT, env=env, capture_output=True, timeout=120)  # fmt: skip
+        pytest.skip("uv is not installed (needed to install the lock offline from its cache)")
     venv = tmp_path / "venv"
-    subprocess.run([uv, "venv", "--python", sys.executable, str(venv)], check=True, env=env, capture_output=True,
-                   timeout=120)  # fmt: skip
-    python = venv / "bin" / "python"
-    result = subprocess.run([uv, "pip", "install", "--python", str(python), "--require-hashes", "-r",
-                             str(requirements)], env=env, capture_output=True, text=True, timeout=600, check=False)
-    if result.returncode != 0 and "offline" in result.stderr.lower():
-        pytest.skip(f"a locked package is not in uv's cache and the test stays offline: {result.stderr[-500:]}")
+    # the locked runtime set into a fresh venv, offline: uv sync reads the lock's file URLs and hashes, so the cache
+    # that make's own sync filled is enough (a requirements file would need the index pages too)
+    env = {**os.environ, "UV_PYTHON_DOWNLOADS": "never", "UV_OFFLINE": "1", "UV_PROJECT_ENVIRONMENT": str(venv)}
+    sync = [uv, "sync", "--locked", "--no-install-project", "--no-dev", "--python", sys.executable]
+    result = subprocess.run(sync, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-3000:]
+    python = venv / "bin" / "python"
     result = subprocess.run([uv, "pip", "install", "--python", str(python), "--no-deps", str(wheel)], env=env,
                             capture_output=True, text=True, timeout=300, check=False)  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]

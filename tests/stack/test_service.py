@@ -253,7 +253,8 @@ def test_the_units_command_line_starts_the_boat_side_against_the_simulator(insta
     runner = test_user if as_unit_user else pwd.getpwuid(os.getuid()).pw_name
     shore_port, companion_port = free_udp_port(), free_udp_port()
     config = install_dir / "boat.toml"
-    config.write_text(f'[stack]\nstate_dir = "state"\n[sim]\nenabled = false\n[vehicle]\n'
+    # the simulator this test starts is unsigned: so is this boat side (signing has its own tests)
+    config.write_text(f'[stack]\nstate_dir = "state"\nsigning = false\n[sim]\nenabled = false\n[vehicle]\n'
                       f'companion = "udpout:127.0.0.1:{companion_port}"\nshore = "udpout:127.0.0.1:{shore_port}"\n')
     config.chmod(0o644)
     written = stack_cli("install-service", "boat", "--user", test_user, "--config", str(config), "--out",
