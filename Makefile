@@ -18,10 +18,9 @@ RUN_STAMP := $(VENV)/.installed-run
 EXTRAS := --extra test --extra bench --extra docs
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
-# the suite on three workers (pytest-xdist; many tests wait on simulated time, so three keep two cores busy), a
-# file per worker at a time (module fixtures start once); the ports tests pick come from a slice of their own per
-# worker (sim.process.pick_range). PYTEST_ARGS= runs it serially.
-PYTEST_ARGS ?= -n 3 --dist loadfile
+# the suite on two workers (pytest-xdist), a file per worker at a time (module fixtures start once); ports picked by
+# the tests come from a slice of their own per worker (sim.process.pick_range). PYTEST_ARGS= runs it serially.
+PYTEST_ARGS ?= -n 2 --dist loadfile
 # the newest versions pyproject.toml allows, for `make test-latest`, and the oldest, for `make test-lowest`
 LATEST := .venv-latest
 LOWEST := .venv-lowest
