@@ -39,6 +39,7 @@ def gpx_schema() -> etree.XMLSchema:
 
 
 def read_back(path: Path) -> list:
+    """Every record pymavlink's own reader (MAVProxy's) finds, BAD_DATA included."""
     log = mavutil.mavlink_connection(str(path))
     out = []
     while (msg := log.recv_msg()) is not None:

@@ -12,25 +12,14 @@ from pathlib import Path
 
 import pytest
 from lxml import etree
-from pymavlink import mavutil
 
 from sim.process import free_udp_port, start_sim
 from tests.web.conftest import PASSWORD, add_user, app_state, log_in, make_client
 from tests.web.shore import login, start_shore, wait_for
-from tests.web.test_tlog_recorder import gpx_schema
+from tests.web.test_tlog_recorder import gpx_schema, read_back
 
 HOME = (45.7745, 126.678)
 GPX = {"g": "http://www.topografix.com/GPX/1/1"}
-
-
-def read_back(path: Path) -> list:
-    """Every record pymavlink's own reader (MAVProxy's) finds, BAD_DATA included."""
-    log = mavutil.mavlink_connection(str(path))
-    out = []
-    while (msg := log.recv_msg()) is not None:
-        out.append(msg)
-    log.close()
-    return out
 
 
 def metres(a: tuple[float, float], b: tuple[float, float]) -> float:
