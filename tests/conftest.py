@@ -1,0 +1,34 @@
+"""Suite-wide collection order: the files that take longest start first.
+
+``make test`` runs two workers with ``--dist loadfile`` (a file's tests share its module fixtures, often one
+simulator) and ``--no-loadscope-reorder``, so the workers take files in collection order. Started last, a
+two-minute file keeps one worker busy while the other idles; started first, the short files fill in around it.
+The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first; a file
+not named keeps its place after them. A stale list costs time, never correctness."""
+
+from __future__ import annotations
+
+import pytest
+
+#: longest first, from the per-file sums of a fresh-clone run on two cores
+SLOW_FILES = (
+    "tests/companion/test_ratio.py",
+    "tests/sim/test_campaign.py",
+    "tests/companion/test_missions_flown.py",
+    "tests/web/test_browser.py",
+    "tests/gcs/test_mission_system.py",
+    "tests/companion/test_identify_vehicle.py",
+    "tests/gcs/test_hostile_vehicle.py",
+    "tests/sim/test_hostile_values.py",
+    "tests/stack/test_full_stack.py",
+    "tests/web/test_fleet.py",
+    "tests/web/test_browser_ui.py",
+    "tests/companion/test_safety.py",
+    "tests/companion/test_engage.py",
+    "tests/web/test_schemathesis.py",
+)
+
+
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {path: k for k, path in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))  # stable: the rest keep order
