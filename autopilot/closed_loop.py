@@ -28,10 +28,11 @@ from autopilot.baseline import LosPidConfig, LosPidController
 from autopilot.controller_config import ControllerConfig
 from autopilot.drift import DriftEstimator
 from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
+from autopilot.follower import NavSample, PathFollower
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
-from autopilot.path import TrackStep
+from autopilot.path import TrackStep, WaypointPath
 from autopilot.sensors import DEFAULT_SENSORS, IDEAL, SensorModel
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
@@ -519,3 +520,50 @@ def compute_metrics(
         rudder_rate_rms_deg_s=float(np.degrees(np.sqrt(np.mean(rate**2)))),
         rudder_travel_deg_per_s=float(np.degrees(np.sum(np.abs(rate)) * dt) / duration),
     )
+
+
+def simulate_follower(
+    scenario: Scenario, follower: PathFollower, *, ground_velocity: bool = True, velocity_std_m_s: float = 0.05
+) -> SimulationResult:
+    """Run the companion's whole control step (:class:`autopilot.follower.PathFollower`) on the scenario's plant.
+
+    The path runs north through the origin, so the cross-track error e is the east position and psi_bar the
+    heading; each sample carries the position (e plus the scenario's position noise, the along-track position
+    exact), the heading and the gyro with the scenario's noise, and, with ``ground_velocity``, the velocity over
+    ground (U cos psi_bar, U sin psi_bar + current, white noise ``velocity_std_m_s`` per axis). ``follower`` must
+    follow a path along north through the origin (:func:`north_path`); the noise is seeded by the scenario."""
+    dt = scenario.sample_time_s
+    n = int(round(scenario.duration_s / dt))
+    states = np.zeros((n + 1, 4))
+    states[0, :3] = scenario.initial_state
+    rudder, d_true, d_hat, v_hat = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    rng = np.random.default_rng(scenario.noise.seed)
+    noise = rng.normal(size=(n, 3)) * scenario.noise.std
+    velocity_noise = rng.normal(size=(n, 2)) * velocity_std_m_s
+    u = scenario.plant.U
+    fallbacks, previous = 0, 0.0
+    for k in range(n):
+        t = k * dt
+        r, psi, e, along = states[k]
+        velocity: tuple[float | None, float | None] = (None, None)
+        if ground_velocity:
+            velocity = (u * math.cos(psi) + velocity_noise[k, 0],
+                        u * math.sin(psi) + scenario.cross_current_m_s + velocity_noise[k, 1])  # fmt: skip
+        sample = NavSample(t, along, e + noise[k, 2], velocity[0], velocity[1],
+                           math.remainder(psi + noise[k, 1], 2.0 * math.pi), r + noise[k, 0])  # fmt: skip
+        step = follower.step(sample, previous)
+        rudder[k] = step.command
+        d_true[k] = scenario.disturbance(t)
+        d_hat[k], v_hat[k] = step.estimate.disturbance, step.estimate.drift_m_s
+        fallbacks += int(step.fallback)
+        states[k + 1] = plant_step(scenario.plant, states[k], step.command, scenario.disturbance,
+                                   scenario.cross_current_m_s, t, dt, scenario.substeps)  # fmt: skip
+        states[k + 1, 1] = math.remainder(states[k + 1, 1], 2.0 * math.pi)
+        previous = step.command
+    return SimulationResult("follower", np.arange(n + 1) * dt, states[:, :3].copy(), states[:, 3].copy(), rudder,
+                            d_true, d_hat, v_hat, fallbacks)  # fmt: skip
+
+
+def north_path(length_m: float = 100_000.0) -> WaypointPath:
+    """A straight path along north through the origin, long enough for any scenario (for :func:`simulate_follower`)."""
+    return WaypointPath.from_ne([(-1000.0, 0.0), (length_m, 0.0)])

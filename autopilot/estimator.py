@@ -38,7 +38,11 @@ Measurements (each optional: a sample may carry any subset, at irregular times):
     gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
     lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
 
-fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``. The yaw
+fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``
+(:meth:`PathEstimator.set_sensors` changes it mid-run, the state kept: the fix the flight controller reports changed,
+see ``autopilot.gnss_quality``). Only the ground velocity observes the sideslip apart from the drift; without it
+(:meth:`PathEstimator.hold_sideslip`) the sideslip is held at zero with no variance instead of following the
+position noise. The yaw
 disturbance's random walk is tuned in rudder-equivalent units (d = K / T delta_eq), so one tuning fits boats whose K
 differs a hundredfold (the paper's literal K and the physical one).
 
@@ -220,8 +224,34 @@ class PathEstimator:
         self.rudder_limit_rad = float(rudder_limit_rad)
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
+        self._slip_held = False
         self._set_noise()
         self.reset()
+
+    def set_sensors(self, sensors: SensorModel) -> None:
+        """New measurement noise from now on (the fix changed: RTK lost under a bridge, back again): the state and
+        its covariance carry over, only the weight of the next measurements changes."""
+        if not isinstance(sensors, SensorModel):
+            raise TypeError(f"sensors must be a SensorModel, got {type(sensors).__name__}")
+        self.sensors = sensors
+        self._set_noise()
+
+    @property
+    def sideslip_held(self) -> bool:
+        return self._slip_held
+
+    def hold_sideslip(self, held: bool) -> None:
+        """Hold the sideslip at zero (True) while nothing observes it: without a ground velocity the position alone
+        cannot tell it from the drift and the heading, and a free sideslip state would follow the position noise
+        (and the rudder with it). Released (False), it starts again from its stationary prior."""
+        if held == self._slip_held:
+            return
+        self._slip_held = bool(held)
+        self.x[S] = 0.0
+        self.P[S, :] = 0.0
+        self.P[:, S] = 0.0
+        if not held:
+            self.P[S, S] = self._slip_var
 
     def _set_noise(self) -> None:
         s, t, m = self.sensors, self.tuning, self.model
@@ -256,9 +286,15 @@ class PathEstimator:
         """Forget everything: the next sample with a cross-track error and a heading error initialises."""
         self.x = np.zeros(N_STATES)
         self.P = self._p0.copy()
+        self._hold_prior()
         self.initialised = False
         self.time_s: float | None = None
         self._servo: float | None = None
+
+    def _hold_prior(self) -> None:
+        if self._slip_held:
+            self.P[S, :] = 0.0
+            self.P[:, S] = 0.0
 
     @property
     def speed_m_s(self) -> float:
@@ -275,6 +311,7 @@ class PathEstimator:
         """Start from a first measurement (bias and disturbance unknown, drift zero)."""
         self.x = np.zeros(N_STATES)
         self.P = self._p0.copy()
+        self._hold_prior()
         self.x[E] = cross_track_m
         self.x[PSI] = wrap_pi(heading_error_rad)
         if yaw_rate_rad_s is not None:
@@ -337,7 +374,7 @@ class PathEstimator:
         for index, value in zip(_F_FLAT_INDICES, entries, strict=True):
             flat[index] = value
         q = self._qc * dt
-        q[S] = self._slip_var * (1.0 - decay * decay)
+        q[S] = 0.0 if self._slip_held else self._slip_var * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
         # the (unknown) along-track part
         if kappa != 0.0:

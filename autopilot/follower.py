@@ -42,6 +42,8 @@ MAX_SAMPLE_GAP_S = 5.0
 SPEED_STEP = 0.05
 #: U never goes below this share of the configured speed (a boat stopped by a wave still has a model)
 MIN_SPEED_FRACTION = 0.2
+#: no ground velocity for this long (s): the estimator holds the sideslip, which only the velocity observes
+SIDESLIP_HOLD_AFTER_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -196,6 +198,7 @@ class PathFollower:
         self._ref_time = 0.0
         self._last_position_time: float | None = None
         self._last_velocity_time: float | None = None
+        self._velocity_seen_s: float | None = None  # the last sample with a ground velocity (or the first sample)
         self._turn_cache: tuple[object, Arc | None, float] = (None, None, 0.0)
         self._lines: dict[int, Line] = {}
         self._mpc_speed = self.mpc.model.U
@@ -229,6 +232,12 @@ class PathFollower:
         segment = self.tracker.active_segment
         if segment is not None:
             self._switch_reference(self._line(segment), position)
+
+    def set_sensors(self, sensors: SensorModel) -> None:
+        """The measurement noise from now on (``autopilot.gnss_quality``: the fix the flight controller reports
+        changed); the estimate carries over."""
+        self.sensors = sensors
+        self.estimator.set_sensors(sensors)
 
     def set_speed(self, speed_m_s: float) -> None:
         """DO_CHANGE_SPEED: the speed U of the model until the measured ground speed takes over again."""
@@ -353,6 +362,12 @@ class PathFollower:
         has_velocity = sample.velocity_north_m_s is not None and sample.velocity_east_m_s is not None
         if has_velocity:
             self._measure_speed(sample, previous_time)
+            self._velocity_seen_s = sample.time_s
+            est.hold_sideslip(False)
+        elif self._velocity_seen_s is None:
+            self._velocity_seen_s = sample.time_s  # counted from the first sample
+        elif sample.time_s - self._velocity_seen_s > SIDESLIP_HOLD_AFTER_S:
+            est.hold_sideslip(True)
         if est.initialised and previous_time is not None and sample.time_s - previous_time > MAX_SAMPLE_GAP_S:
             est.reset()  # too long to predict over: start again from this sample's measurements
         if est.initialised:

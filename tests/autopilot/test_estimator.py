@@ -195,3 +195,61 @@ def test_presets_and_bad_sensor_models():
         SensorModel("x", gnss_rate_hz=0.0)
     with pytest.raises(RuntimeError, match="predict before the estimator was initialised"):
         PathEstimator(HEU3, GNSS).predict(1.0, 0.0)
+
+
+# -- unobservable states are held ----------------------------------------------------------------------------------
+
+
+def _follower_run(plant, seed, ground_velocity):
+    from dataclasses import replace
+
+    from autopilot.closed_loop import north_path, simulate_follower
+
+    noise = replace(NOISE, seed=seed)
+    sensors = sensor_model(noise, RECOMMENDED.sample_time_s).with_(velocity_std_m_s=0.05)
+    follower = PathFollower(north_path(), plant, RECOMMENDED, sensors, 0.0, start_index=1)
+    run = simulate_follower(fig6_scenario(120.0, plant, noise), follower, ground_velocity=ground_velocity)
+    assert run.fallbacks == 0
+    assert follower.estimator.sideslip_held is not ground_velocity
+    return compute_metrics(run, band_m=0.5, after_s=60.0)
+
+
+@pytest.mark.parametrize("plant", [HEU3_PAPER, HEU3], ids=["literal K", "physical K"])
+def test_without_ground_velocity_the_sideslip_is_held_and_the_rudder_calm(plant):
+    # the companion's whole step on the noisy paper scenario, with and without the ground velocity in the samples;
+    # a free sideslip soaked up the position noise without it: 2.5x (literal) and 3.6x (physical) the rudder travel
+    with_velocity = _follower_run(plant, 0, ground_velocity=True)
+    without = _follower_run(plant, 0, ground_velocity=False)
+    travel_ratio = without.rudder_travel_deg_per_s / with_velocity.rudder_travel_deg_per_s
+    assert travel_ratio <= 1.2, f"rudder travel {travel_ratio:.2f}x with the ground velocity"  # 1.05 / 1.10
+    # the same accuracy: measured 0.062 / 0.040 m (literal) and 0.067 / 0.045 m (physical) RMS after 60 s
+    assert without.rms_after_m <= max(0.1, 1.6 * with_velocity.rms_after_m), (without, with_velocity)
+
+
+def test_holding_the_sideslip_zeroes_it_and_releasing_restores_its_prior():
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 1.0, 0.1)
+    est.hold_sideslip(True)
+    for k in range(1, 20):
+        est.predict(0.1 * k, 0.05)
+        est.update_measurements(1.0, 0.1, 0.0)
+    assert est.x[6] == 0.0 and not est.P[6].any() and not est.P[:, 6].any()
+    est.hold_sideslip(False)
+    assert est.P[6, 6] == pytest.approx(EstimatorTuning().sideslip_std_m_s**2)
+    est.update_lateral_velocity(0.3)
+    assert est.x[6] != 0.0
+
+
+def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
+    from autopilot.sensors import RTK
+
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 1.0, 0.1)
+    est.predict(0.1, 0.0)
+    x, p = est.x.copy(), est.P.copy()
+    est.set_sensors(RTK)
+    assert np.array_equal(est.x, x) and np.array_equal(est.P, p)
+    est.update_cross_track(2.0)
+    assert est.x[E] == pytest.approx(2.0, abs=0.05)  # a 2.8 cm fix outweighs the 0.85 m prior
+    with pytest.raises(TypeError, match="SensorModel"):
+        est.set_sensors("rtk")  # type: ignore[arg-type]
