@@ -225,16 +225,42 @@ class PathEstimator:
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
         self._slip_held = False
+        self._ramp: tuple[float, float, float, float] | None = None  # (start s, length s, from r_e, from r_vel)
+        self._target_r = (0.0, 0.0)
         self._set_noise()
         self.reset()
 
-    def set_sensors(self, sensors: SensorModel) -> None:
+    def set_sensors(self, sensors: SensorModel, ramp_s: float = 0.0) -> None:
         """New measurement noise from now on (the fix changed: RTK lost under a bridge, back again): the state and
-        its covariance carry over, only the weight of the next measurements changes."""
+        its covariance carry over, only the weight of the next measurements changes.
+
+        A better position or velocity noise is taken in over ``ramp_s`` seconds (geometrically, from the noise
+        before): a regained RTK fix moves the position by what the two fixes' errors differ by, and taken at once
+        that step goes straight to the rudder. A worse noise counts at once."""
         if not isinstance(sensors, SensorModel):
             raise TypeError(f"sensors must be a SensorModel, got {type(sensors).__name__}")
+        if not (math.isfinite(ramp_s) and ramp_s >= 0.0):
+            raise ValueError(f"ramp_s must be a finite time >= 0 s, got {ramp_s!r}")
+        before = (self._r_e, self._r_vel)
         self.sensors = sensors
         self._set_noise()
+        target = (self._r_e, self._r_vel)
+        if self._ramp is None and ramp_s > 0.0 and self.time_s is not None and before > target:
+            self._ramp = (self.time_s, ramp_s, max(before[0], target[0]), max(before[1], target[1]))
+        if self._ramp is not None:
+            self._target_r = target
+            self._apply_ramp()
+
+    def _apply_ramp(self) -> None:
+        """The position and velocity variances along the ramp of :meth:`set_sensors` at the estimator's time."""
+        assert self._ramp is not None
+        start, length, from_e, from_vel = self._ramp
+        target_e, target_vel = self._target_r
+        left = max(0.0, 1.0 - ((self.time_s or start) - start) / length)
+        self._r_e = target_e * (max(from_e, target_e) / target_e) ** left
+        self._r_vel = target_vel * (max(from_vel, target_vel) / target_vel) ** left
+        if left == 0.0:
+            self._ramp = None
 
     @property
     def sideslip_held(self) -> bool:
@@ -287,6 +313,9 @@ class PathEstimator:
         self.x = np.zeros(N_STATES)
         self.P = self._p0.copy()
         self._hold_prior()
+        if self._ramp is not None:  # a new start: the sensors' noise as it is
+            self._ramp = None
+            self._r_e, self._r_vel = self._target_r
         self.initialised = False
         self.time_s: float | None = None
         self._servo: float | None = None
@@ -338,6 +367,8 @@ class PathEstimator:
             self._predict_step(dt, mean, curvature_1_m)
         self._servo = servo
         self.time_s = float(time_s)
+        if self._ramp is not None:
+            self._apply_ramp()
 
     def _predict_step(self, dt: float, rudder: float, kappa: float) -> None:
         k, t = self.model.K, self.model.T

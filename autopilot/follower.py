@@ -42,6 +42,8 @@ MAX_SAMPLE_GAP_S = 5.0
 SPEED_STEP = 0.05
 #: U never goes below this share of the configured speed (a boat stopped by a wave still has a model)
 MIN_SPEED_FRACTION = 0.2
+#: a better position noise (a regained RTK fix) is taken in over this long (s): see PathEstimator.set_sensors
+SENSOR_RAMP_S = 10.0
 #: no ground velocity for this long (s): the estimator holds the sideslip, which only the velocity observes
 SIDESLIP_HOLD_AFTER_S = 1.0
 
@@ -235,9 +237,9 @@ class PathFollower:
 
     def set_sensors(self, sensors: SensorModel) -> None:
         """The measurement noise from now on (``autopilot.gnss_quality``: the fix the flight controller reports
-        changed); the estimate carries over."""
+        changed); the estimate carries over, a better noise is taken in over ``SENSOR_RAMP_S``."""
         self.sensors = sensors
-        self.estimator.set_sensors(sensors)
+        self.estimator.set_sensors(sensors, SENSOR_RAMP_S)
 
     def set_speed(self, speed_m_s: float) -> None:
         """DO_CHANGE_SPEED: the speed U of the model until the measured ground speed takes over again."""

@@ -26,6 +26,7 @@ from usvcore.typed_config import (
     build_tree,
     check_fields,
     choice,
+    custom,
     integer,
     load_with_overrides,
     number,
@@ -139,6 +140,42 @@ CALM_SEA: dict[str, float] = {
 }
 
 
+#: most entries in a sensor-grade schedule
+MAX_SCHEDULE_ENTRIES = 100
+
+
+def parse_sensor_schedule(key: str, text: object) -> tuple[tuple[float, str], ...]:
+    """``"60:gnss, 120:rtk"`` -> ((60.0, "gnss"), (120.0, "rtk")): from each time (simulated s) on, the grade named;
+    ConfigError names ``key`` and what is wrong (times must increase, names must be presets)."""
+    if not isinstance(text, str):
+        raise ConfigError(f"{key} = {text!r} must be text such as \"60:gnss, 120:rtk\" (time s:preset, ...)")
+    entries: list[tuple[float, str]] = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        time_text, sep, name = part.partition(":")
+        try:
+            time_s = float(time_text) if sep else math.nan
+        except ValueError:
+            time_s = math.nan
+        if not (math.isfinite(time_s) and time_s >= 0.0):
+            raise ConfigError(f"{key}: {part!r} must be time:preset with a time >= 0 s, e.g. 60:gnss")
+        if name.strip() not in SENSOR_PRESET_NAMES:
+            raise ConfigError(f"{key}: {name.strip()!r} is not one of {', '.join(SENSOR_PRESET_NAMES)}")
+        if entries and time_s <= entries[-1][0]:
+            raise ConfigError(f"{key}: times must increase ({time_s:g} s after {entries[-1][0]:g} s)")
+        entries.append((time_s, name.strip()))
+    if len(entries) > MAX_SCHEDULE_ENTRIES:
+        raise ConfigError(f"{key}: {len(entries)} entries, at most {MAX_SCHEDULE_ENTRIES}")
+    return tuple(entries)
+
+
+def _check_schedule(key: str, value: object) -> str:
+    parse_sensor_schedule(key, value)
+    assert isinstance(value, str)
+    return value
+
+
 @dataclass(frozen=True)
 class SensorConfig:
     """The on-board sensors as the flight controller reports them: a preset of ``autopilot.sensors`` (Gauss-Markov
@@ -150,6 +187,13 @@ class SensorConfig:
     gps_speed_noise_m_s: float = number(0.0, 0.0, 10.0, "m/s", "extra white GPS velocity noise (per axis)")
     heading_noise_deg: float = number(0.0, 0.0, 45.0, "deg", "extra white compass heading noise")
     yaw_rate_noise_deg_s: float = number(0.0, 0.0, 45.0, "deg/s", "extra white gyro yaw rate noise")
+    schedule: str = custom(_check_schedule, "grade changes mid-run, time s:preset, e.g. \"60:gnss, 120:rtk\" (RTK "
+                           "lost at 60 s, back at 120 s); empty: the preset throughout", default="")
+
+    @property
+    def grade_changes(self) -> tuple[tuple[float, str], ...]:
+        """The schedule parsed: (simulated time s, preset), times increasing."""
+        return parse_sensor_schedule("sensors.schedule", self.schedule)
 
     def __post_init__(self) -> None:
         check_fields(self, "sensors")

@@ -17,6 +17,7 @@ import numpy as np
 
 from autopilot.baseline import LosPidController
 from autopilot.follower import FollowerStep, NavSample, PathFollower
+from autopilot.gnss_quality import gnss_report, reported_sensors
 from autopilot.path import PathTracker, WaypointPath
 from sim.config import SimConfig
 from sim.sensors import Measurement
@@ -120,6 +121,7 @@ def _run(
     max_time_s: float,
     period_s: float,
     follower: PathFollower | None = None,
+    observe: Callable[[Measurement], None] | None = None,
 ) -> PathRun:
     world = World(config)
     world.set_state(start_state(config, path, world))
@@ -129,7 +131,10 @@ def _run(
     reached: list[int] = []
     command, finished = 0.0, False
     for _ in range(int(math.ceil(max_time_s / period_s))):  # bounded
-        sample = sample_of(world.measure(), path, world)
+        meas = world.measure()
+        if observe is not None:
+            observe(meas)
+        sample = sample_of(meas, path, world)
         command, step, finished, events = decide(sample, command)
         reached.extend(events)
         if step is not None:
@@ -153,14 +158,25 @@ def fly_follower(
     *,
     max_time_s: float = 600.0,
     period_s: float = TELEMETRY_PERIOD_S,
+    reported_noise: bool = False,
 ) -> PathRun:
-    """Fly ``follower`` along its path from the first waypoint until it finishes (or ``max_time_s``)."""
+    """Fly ``follower`` along its path from the first waypoint until it finishes (or ``max_time_s``). With
+    ``reported_noise`` the follower's measurement noise follows the receiver's report (GPS_RAW_INT's fields through
+    ``autopilot.gnss_quality``, the follower's own sensors as the fallback), as the companion's does."""
+    fallback = follower.sensors
+
+    def observe(meas: Measurement) -> None:
+        report = gnss_report(round(meas.time_s * 1e6), meas.fix_type, meas.h_acc_mm, meas.vel_acc_mm_s,
+                             meas.hdg_acc_deg_e5)  # fmt: skip
+        model = reported_sensors(report, fallback, meas.time_s)
+        if model != follower.sensors:
+            follower.set_sensors(model)
 
     def decide(sample: NavSample, previous: float) -> tuple[float, FollowerStep | None, bool, tuple[int, ...]]:
         step = follower.step(sample, previous)
         return step.command, step, step.finished, tuple(ev.index for ev in step.events)
 
-    return _run(config, follower.path, decide, max_time_s, period_s, follower)
+    return _run(config, follower.path, decide, max_time_s, period_s, follower, observe if reported_noise else None)
 
 
 def fly_baseline(

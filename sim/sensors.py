@@ -11,6 +11,12 @@ each GNSS update and held until the next (the EKF's output moves with the boat b
 fix); the velocity error likewise. Heading carries white noise at every reading; the gyro white noise plus a bias
 (drawn once from the preset's turn-on spread, then a random walk). ``SensorConfig``'s extra white standard
 deviations are added on top. With the ``ideal`` preset and no extra noise the measurement is the true state.
+
+The receiver reports its grade as ArduPilot's GPS_RAW_INT does (``autopilot.gnss_quality.sensor_accuracies``: fix
+type 6 for an RTK-grade fix, 3 otherwise, and the true accuracies, extra noise included). ``SensorConfig.schedule``
+changes the grade mid-run (RTK lost under a bridge): from its time on, the noise is the new grade's; the wander
+keeps its normalised value (``b_p / sigma_gm``), so the reported position jumps by what the two grades' wanders
+differ by, as a receiver's does when it loses or regains its RTK fix; the gyro (the IMU) keeps its noise and bias.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.sensors import sensor_preset
+from autopilot.gnss_quality import sensor_accuracies
+from autopilot.sensors import SensorModel, sensor_preset
 from sim.config import SensorConfig
 from sim.vessel import ActuatorCommand, VesselState
 from usvcore.geo import LocalFrame
@@ -45,6 +52,11 @@ class Measurement:
     rudder_rad: float  # actual rudder angle (servo feedback)
     throttle: float  # last commanded throttle, -1..1
     rudder_cmd_rad: float  # last commanded rudder angle
+    # the receiver's report (GPS_RAW_INT): fix type, accuracies in mm, mm/s, degE5 (0 = unknown)
+    fix_type: int = 3
+    h_acc_mm: int = 0
+    vel_acc_mm_s: int = 0
+    hdg_acc_deg_e5: int = 0
 
 
 class Sensors:
@@ -57,7 +69,23 @@ class Sensors:
         self.cfg = cfg
         self.frame = frame
         self._rng = rng
-        model = sensor_preset(cfg.preset)
+        self._schedule = list(cfg.grade_changes)
+        self._noisy = False
+        self._set_grade(sensor_preset(cfg.preset))
+        # state of the noise processes: wander (n, e), held white fix errors (pos n, e, vel n, e), gyro bias
+        self._time: float | None = None
+        self._next_fix = -math.inf
+        self._wander_ne = [0.0, 0.0]
+        self._fix = [0.0, 0.0, 0.0, 0.0]
+        self._bias = 0.0
+        if self._noisy or self._schedule:
+            if self._wander:
+                self._wander_ne = [self._wander * float(v) for v in rng.standard_normal(2)]
+            self._bias = self.model.gyro_bias_rad_s * float(rng.standard_normal())
+
+    def _set_grade(self, model: SensorModel) -> None:
+        """The noise levels of a grade (with the config's extra white noise on top); the processes' states stay."""
+        cfg = self.cfg
         self.model = model
         self._white_pos = math.hypot(model.position_white_m, cfg.gps_noise_m)
         self._white_vel = math.hypot(model.velocity_std_m_s, cfg.gps_speed_noise_m_s)
@@ -67,18 +95,25 @@ class Sensors:
         self._wander_time = model.position_wander_time_s
         self._bias_walk = model.gyro_bias_walk_rad_s_sqrt_s
         self._fix_period = 1.0 / model.gnss_rate_hz
-        self._noisy = any((self._white_pos, self._white_vel, self._heading_std, self._rate_std, self._wander,
-                           model.gyro_bias_rad_s, self._bias_walk))  # fmt: skip
-        # state of the noise processes: wander (n, e), held white fix errors (pos n, e, vel n, e), gyro bias
-        self._time: float | None = None
-        self._next_fix = -math.inf
-        self._wander_ne = [0.0, 0.0]
-        self._fix = [0.0, 0.0, 0.0, 0.0]
-        self._bias = 0.0
-        if self._noisy:
-            if self._wander:
-                self._wander_ne = [self._wander * float(v) for v in rng.standard_normal(2)]
-            self._bias = model.gyro_bias_rad_s * float(rng.standard_normal())
+        self._noisy = self._noisy or any((self._white_pos, self._white_vel, self._heading_std, self._rate_std,
+                                          self._wander, model.gyro_bias_rad_s, self._bias_walk))  # fmt: skip
+        reported = model.with_(position_white_m=self._white_pos, velocity_std_m_s=self._white_vel,
+                               heading_std_rad=self._heading_std)  # fmt: skip
+        self.fix_type, self.h_acc_mm, self.vel_acc_mm_s, self.hdg_acc_deg_e5 = sensor_accuracies(reported)
+
+    def _change_grade(self, time_s: float) -> None:
+        while self._schedule and time_s >= self._schedule[0][0]:
+            _, name = self._schedule.pop(0)
+            old_wander, imu = self._wander, self.model
+            # the receiver changes, not the IMU: the gyro keeps its noise and bias
+            self._set_grade(sensor_preset(name).with_(gyro_std_rad_s=imu.gyro_std_rad_s,
+                                                      gyro_bias_rad_s=imu.gyro_bias_rad_s,
+                                                      gyro_bias_walk_rad_s_sqrt_s=imu.gyro_bias_walk_rad_s_sqrt_s))
+            if old_wander > 0.0:  # the same normalised wander at the new grade's spread
+                self._wander_ne = [w * self._wander / old_wander for w in self._wander_ne]
+            elif self._wander:  # from a grade without wander: a stationary draw
+                self._wander_ne = [self._wander * float(v) for v in self._rng.standard_normal(2)]
+            self._next_fix = -math.inf  # the new grade's first fix now
 
     @property
     def gyro_bias_rad_s(self) -> float:
@@ -118,6 +153,8 @@ class Sensors:
         vn = state.u_m_s * c - state.v_m_s * s + current_ne[0]
         ve = state.u_m_s * s + state.v_m_s * c + current_ne[1]
         north, east, heading, rate = state.north_m, state.east_m, psi, state.r_rad_s
+        if self._schedule:
+            self._change_grade(time_s)
         if self._noisy:
             self._advance(time_s)
             fix, wander = self._fix, self._wander_ne
@@ -134,5 +171,6 @@ class Sensors:
             time_s=time_s, lat_deg=lat, lon_deg=lon, north_m=north, east_m=east, heading_rad=heading,
             yaw_rate_rad_s=rate, ground_speed_m_s=math.hypot(vn, ve), course_rad=math.atan2(ve, vn),
             vel_north_m_s=vn, vel_east_m_s=ve, surge_m_s=state.u_m_s, rudder_rad=state.rudder_rad,
-            throttle=command.throttle, rudder_cmd_rad=command.rudder_rad,
+            throttle=command.throttle, rudder_cmd_rad=command.rudder_rad, fix_type=self.fix_type,
+            h_acc_mm=self.h_acc_mm, vel_acc_mm_s=self.vel_acc_mm_s, hdg_acc_deg_e5=self.hdg_acc_deg_e5,
         )  # fmt: skip

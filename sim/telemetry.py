@@ -107,6 +107,11 @@ class Snapshot:
     home_lon_deg: float = 0.0
     home_north_m: float = 0.0
     home_east_m: float = 0.0
+    # the receiver's grade as GPS_RAW_INT reports it (sim.sensors): fix type, accuracies (0 = unknown)
+    gps_fix_type: int = M.GPS_FIX_TYPE_3D_FIX
+    gps_h_acc_mm: int = 0
+    gps_vel_acc_mm_s: int = 0
+    gps_hdg_acc_deg_e5: int = 0
 
 
 def _ms(t: float) -> int:
@@ -148,7 +153,7 @@ _SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M
             | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_SENSOR_BATTERY)  # fmt: skip
 
 
-# a healthy boat's constant readings (the simulator has no battery or GPS-quality model)
+# a healthy boat's constant readings (the simulator has no battery model; the GPS quality comes from sim.sensors)
 LOAD_PERMILLE = 150  # SYS_STATUS.load, 0.1 %
 BATTERY_MV = 12600  # a full 3S pack
 BATTERY_REMAINING_PCT = 90
@@ -172,10 +177,13 @@ def sys_status(s: Snapshot) -> mavlink.MAVLink_sys_status_message:
 
 
 def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
+    """The fix and its accuracies as ArduPilot's AP_GPS sends them (h_acc mm, vel_acc mm/s, hdg_acc degE5; the
+    simulator has no altitude error, so v_acc is 0 = unknown)."""
     return M.MAVLink_gps_raw_int_message(
-        _us(s.time_s), M.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
+        _us(s.time_s), s.gps_fix_type, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)),
         int(s.alt_m * 1000), GPS_HDOP_X100, GPS_VDOP_X100, int(round(s.ground_speed_m_s * 100)),
-        _deg100(s.course_rad), GPS_SATELLITES,
+        _deg100(s.course_rad), GPS_SATELLITES, int(s.alt_m * 1000), s.gps_h_acc_mm, 0, s.gps_vel_acc_mm_s,
+        s.gps_hdg_acc_deg_e5,
     )  # fmt: skip
 
 

@@ -49,11 +49,13 @@ from autopilot.companion.link import (
     FcLink,
     TelemetryError,
     attitude_fields,
+    gnss_fields,
     position_fields,
 )
 from autopilot.companion.log import EngagementLog, StepRecord
 from autopilot.companion.mission_plan import MissionPlan, MissionPlanError, plan_mission
 from autopilot.companion.steer import NavSample, PathFollower, sensor_preset
+from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
@@ -70,6 +72,10 @@ REBOOT_BACKSTEP_S = 1.0
 #: samples of ATTITUDE and GLOBAL_POSITION_INT further apart than this (FC time) are not merged into one
 MAX_FIELD_SKEW_S = 0.5
 FC_PARAMS = ("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
+#: the receivers' reports the estimator's noise is taken from (autopilot.gnss_quality)
+GNSS_MESSAGES = ("GPS_RAW_INT", "GPS2_RAW")
+#: GPS_RAW_INT is asked for at this interval (s, FC time) when the noise is taken from it
+GNSS_REPORT_INTERVAL_S = 0.5
 
 
 class EngageState(enum.Enum):
@@ -138,6 +144,8 @@ class Companion:
         self._last_fc_ms: int | None = None
         self._mission_current: tuple[int, int] | None = None
         self._fc_params: dict[str, float] = {}
+        self._gnss: dict[str, GnssReport] = {}  # the latest report per receiver (receive thread writes)
+        self._noise_grade: str | None = None  # the grade last announced (worker thread)
         self._warned: dict[str, float] = {}
         self._helper = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="companion-helper")
         # engagement state (worker thread only)
@@ -215,6 +223,8 @@ class Companion:
             return
         if kind in ("GLOBAL_POSITION_INT", "ATTITUDE"):
             self._on_telemetry(msg)
+        elif kind in GNSS_MESSAGES:
+            self._on_gnss(msg)
         elif kind == "MISSION_CURRENT":
             current = (int(msg.seq), int(msg.total))
             if current != self._mission_current:
@@ -239,6 +249,15 @@ class Companion:
     def _halt(self) -> None:
         with self._out_lock:
             self._output_enabled = False
+
+    def _on_gnss(self, msg: Message) -> None:
+        try:
+            report = gnss_fields(msg)
+        except TelemetryError as exc:
+            self.stats.refused_telemetry += 1
+            self._events.put(("warn", ("gnss", f"ignored: {exc}")))
+            return
+        self._gnss[report.source] = report  # one assignment: the worker reads whole reports
 
     def _on_telemetry(self, msg: Message) -> None:
         now = time.perf_counter()
@@ -365,10 +384,11 @@ class Companion:
     def _prepare_fc(self) -> None:
         """Helper thread: ask for the streams the controller needs and read the parameters it uses."""
         dt = self.controller.sample_time_s
-        failed = self.link.request_streams({
-            M.MAVLINK_MSG_ID_ATTITUDE: dt, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: dt,
-            M.MAVLINK_MSG_ID_MISSION_CURRENT: 0.5,
-        })  # fmt: skip
+        streams = {M.MAVLINK_MSG_ID_ATTITUDE: dt, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: dt,
+                   M.MAVLINK_MSG_ID_MISSION_CURRENT: 0.5}  # fmt: skip
+        if self.config.sensor_noise == "reported":
+            streams[M.MAVLINK_MSG_ID_GPS_RAW_INT] = GNSS_REPORT_INTERVAL_S
+        failed = self.link.request_streams(streams)
         if failed:
             self._events.put(("warn", ("streams", "stream request failed: " + "; ".join(failed))))
         self._fc_params = {**self._fc_params, **self.link.read_params(FC_PARAMS)}
@@ -466,6 +486,7 @@ class Companion:
         self._plan, self._items = plan, items
         self._known_total = self._mission_current[1] if self._mission_current is not None else None
         self._follower = self._make_follower(plan)
+        self._noise_grade = None
         self._applied = 0.0
         self._speed_target = None
         self._expected_seqs.clear()
@@ -594,6 +615,8 @@ class Companion:
         sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=velocity[0],
                            velocity_east_m_s=velocity[1], heading_rad=s.heading_rad,
                            yaw_rate_rad_s=s.yaw_rate_rad_s)  # fmt: skip
+        if self.config.sensor_noise == "reported":
+            self._follow_reported_noise(follower, sample.time_s)
         speed = plan.speeds_m_s[follower.target_index] or self.config.cruise_speed_m_s
         if speed != self._speed_target:
             follower.set_speed(speed)
@@ -641,6 +664,23 @@ class Companion:
             seq = plan.seq_of(step.target_index)
             self._expected_seqs.append(seq)
             self.link.set_current(seq)
+
+    def _follow_reported_noise(self, follower: PathFollower, time_s: float) -> None:
+        """The estimator's noise from the better receiver's latest report (the preset without one); a change of
+        grade (RTK lost, back again) is said once."""
+        report = better(self._gnss.get(GNSS_MESSAGES[0]), self._gnss.get(GNSS_MESSAGES[1]))
+        model = reported_sensors(report, sensor_preset(self.config.sensors), time_s)
+        if model == follower.sensors:
+            return
+        follower.set_sensors(model)
+        if model.name != self._noise_grade:
+            self._noise_grade = model.name
+            reported = report is not None and model is not sensor_preset(self.config.sensors)
+            source = f"{report.source} fix type {report.fix_type}" if reported and report else "no usable fix: preset"
+            text = f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})"
+            self._say(text)
+            with contextlib.suppress(GcsError):
+                self.link.statustext(text, M.MAV_SEVERITY_INFO)
 
     def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int) -> bool:
         with self._out_lock:

@@ -42,6 +42,8 @@ from usvcore.typed_config import (
 
 BACKENDS = ("steering", "yaw-rate")
 PRESETS = ("recommended", "paper")
+#: where the estimator's measurement noise comes from
+SENSOR_NOISE_SOURCES = ("reported", "preset")
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,11 @@ class CompanionConfig:
     fc_system_id: int = integer(1, 1, 255, "the flight controller's system id (the companion uses it too, as 191)")
     cruise_speed_m_s: float = number(HEU3.U, 0.1, 20.0, "m/s", "speed U of the model until DO_CHANGE_SPEED / telemetry")
     log_dir: str = field(default="companion-logs", metadata={"doc": "one CSV per engagement goes here"})
-    sensors: str = choice("gnss", tuple(SENSOR_PRESETS), "sensor-noise preset of the estimator (autopilot.sensors)")
+    sensors: str = choice("gnss", tuple(SENSOR_PRESETS), "sensor-noise preset of the estimator (autopilot.sensors); "
+                          "with sensor_noise = reported, the fallback when no fix is reported")
+    sensor_noise: str = choice("reported", SENSOR_NOISE_SOURCES,
+                               "reported: from the fix type and accuracies of GPS_RAW_INT / GPS2_RAW "
+                               "(autopilot.gnss_quality), the preset when none arrive; preset: the preset always")
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     yaw_rate: YawRateConfig = field(default_factory=YawRateConfig)
     controller: ControlConfig = field(default_factory=ControlConfig)

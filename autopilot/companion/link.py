@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.gnss_quality import GnssReport, GnssReportError, gnss_report
 from gcs.commands import Commands, CommandSender, CommandTimeouts
 from gcs.connection import Connection, Message
 from gcs.errors import GcsError
@@ -62,6 +63,16 @@ def attitude_fields(msg: Message) -> tuple[float, float]:
         raise TelemetryError(f"ATTITUDE.yawspeed {rate!r} rad/s is not a boat's yaw rate "
                              f"(|r| <= {MAX_YAW_RATE_RAD_S:g})")  # fmt: skip
     return math.remainder(yaw, 2.0 * math.pi), rate
+
+
+def gnss_fields(msg: Message) -> GnssReport:
+    """GPS_RAW_INT / GPS2_RAW -> the receiver's fix type and accuracies, checked (``autopilot.gnss_quality``)."""
+    kind = msg.get_type()
+    try:
+        return gnss_report(msg.time_usec, msg.fix_type, getattr(msg, "h_acc", 0), getattr(msg, "vel_acc", 0),
+                           getattr(msg, "hdg_acc", 0), source=kind)  # fmt: skip
+    except GnssReportError as exc:
+        raise TelemetryError(str(exc)) from None
 
 
 class FcLink:

@@ -252,4 +252,4 @@ def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
     est.update_cross_track(2.0)
     assert est.x[E] == pytest.approx(2.0, abs=0.05)  # a 2.8 cm fix outweighs the 0.85 m prior
     with pytest.raises(TypeError, match="SensorModel"):
-        est.set_sensors("rtk")  # type: ignore[arg-type]
+        est.set_sensors("rtk")

@@ -78,3 +78,28 @@ def test_baseline_completes_the_lawnmower_without_looping(identified):
 def test_nearest_leg():
     assert nearest_leg(LAWNMOWER, 40.0, -3.0) == pytest.approx((3.0, 0.0))
     assert nearest_leg(LAWNMOWER, 40.0, 24.0) == pytest.approx((1.0, math.pi))
+
+
+def test_a_fix_change_mid_run_is_followed_without_a_rudder_jump(identified):
+    # RTK lost at 60 s, back at 120 s (sim's sensors.schedule), the follower's noise from the receiver's report
+    # (GPS_RAW_INT's fields) with the ordinary-GNSS preset as its fallback, in a 0.2 m/s current; seed 2 is the worst
+    # of seeds 1-3 (its wander puts the boat 1.9 m off when the RTK fix comes back)
+    model, radius = identified
+    config = with_overrides(SimConfig(), sensors={"preset": "rtk", "schedule": "60:gnss, 120:rtk"}, environment=SEA,
+                            seed=2)  # fmt: skip
+    follower = PathFollower(WaypointPath.from_ne([(0.0, 0.0), (400.0, 0.0)]), model, RECOMMENDED,
+                            sensor_preset("gnss"), radius, start_index=1)  # fmt: skip
+    grades = []
+    set_sensors = follower.set_sensors
+    follower.set_sensors = lambda model: (grades.append(model.name), set_sensors(model))
+    run = fly_follower(config, follower, max_time_s=180.0, reported_noise=True)
+    assert grades == ["rtk (reported)", "gnss (reported)", "rtk (reported)"]
+    t = run.time_s[1:]
+    rate = np.abs(np.diff(run.command)) / np.diff(run.time_s)
+    limit = RECOMMENDED.rudder_rate_limit_rad_s
+    assert rate.max() <= limit * (1.0 + 1e-9)
+    # taken at once, the regained fix's 1.9 m step drove the rudder at its full 40 deg/s; ramped in: 9 deg/s
+    back = (t >= 118.0) & (t < 135.0)
+    assert rate[back].max() <= 0.4 * limit, f"{math.degrees(rate[back].max()):.1f} deg/s after the RTK fix is back"
+    steady = (t >= 135.0)
+    assert np.sqrt(np.mean(run.distance_m[1:][steady] ** 2)) < 0.15  # back to RTK accuracy (measured 0.07 m max)

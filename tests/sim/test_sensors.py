@@ -83,3 +83,51 @@ def test_bad_preset_is_refused_naming_the_choices():
         with_overrides(SimConfig(), sensors={"preset": "survey"})
     with pytest.raises(ConfigError, match="sensors.preset"):
         load_config(overrides=["sensors.preset=lidar"])
+
+
+# -- the receiver's report and grade changes ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("preset", "report"),
+    [("rtk", (6, 40, 28, 30000)), ("gnss", (3, 1208, 71, 0)), ("phone", (3, 4123, 424, 0)), ("ideal", (6, 1, 1, 1))],
+)
+def test_the_receiver_reports_its_grades_true_accuracies(preset, report):
+    m = readings(preset, 0.2)[-1]
+    assert (m.fix_type, m.h_acc_mm, m.vel_acc_mm_s, m.hdg_acc_deg_e5) == report
+
+
+def test_extra_noise_is_in_the_reported_accuracy():
+    m = readings("gnss", 0.2, gps_noise_m=2.0)[-1]
+    expected = math.sqrt(2.0) * math.hypot(0.3, 2.0, 0.8) * 1000.0
+    assert m.h_acc_mm == round(expected)
+
+
+def test_a_schedule_changes_the_grade_mid_run_and_back():
+    samples = readings("rtk", 300.0, seed=3, schedule="100:gnss, 200:rtk")
+    error = np.array([math.hypot(m.north_m - STILL.north_m, m.east_m - STILL.east_m) for m in samples])
+    fix = np.array([m.fix_type for m in samples])
+    t = np.arange(len(samples)) * 0.1
+    rtk = (t < 100.0) | (t >= 200.0)
+    assert set(fix[rtk]) == {6} and set(fix[~rtk]) == {3}
+    assert error[rtk].max() < 0.2  # 2 cm + 2 cm per axis
+    assert 0.3 < np.sqrt(np.mean(error[~rtk] ** 2)) < 3.0  # 0.85 m per axis
+    assert samples[-1].hdg_acc_deg_e5 == 30000 and samples[1500].hdg_acc_deg_e5 == 0
+
+
+def test_a_schedule_leaves_the_noise_as_it_was_until_its_first_change():
+    plain = readings("gnss", 20.0, seed=5)
+    scheduled_later = readings("gnss", 20.0, seed=5, schedule="500:rtk")
+    # a schedule draws the turn-on values the same way: the same seed gives the same noise until it changes grade
+    assert [m.north_m for m in plain] == [m.north_m for m in scheduled_later]
+
+
+@pytest.mark.parametrize(
+    ("schedule", "message"),
+    [("60gnss", "time:preset"), ("-1:gnss", "time:preset"), ("60:bogus", "'bogus' is not one of"),
+     ("60:gnss, 30:rtk", "times must increase"), (5, "must be text")],
+)  # fmt: skip
+def test_a_bad_schedule_is_refused_naming_it(schedule, message):
+    with pytest.raises(ConfigError, match="sensors.schedule") as info:
+        with_overrides(SimConfig(), sensors={"schedule": schedule})
+    assert message in str(info.value)
