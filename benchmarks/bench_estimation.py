@@ -10,7 +10,12 @@ Tables:
    telemetry), for the recommended follower (estimator + MPC with planned corners; K, T and the turning radius
    identified on the simulated boat) and for the LOS + PID baseline on the raw measurements. Distances are the
    boat's true distance to the polyline; seeds 1-3.
-3. Microseconds per PathFollower.step (estimator + tracker + reference + MPC) replaying the samples of an
+3. Without ground velocity (the sideslip held) against with it: the companion's whole step on the noisy Fig. 6
+   scenario (0.05 m/s velocity noise when it is given), seeds 0-4.
+4. A fix change mid-run (rtk -> gnss at 60 s -> rtk at 120 s, ``sensors.schedule``) on a 400 m straight in a
+   0.2 m/s current: the follower's noise from the receiver's report against the gnss and rtk presets, RMS of the
+   true distance per phase and the largest rudder rate within 15 s of each change, seeds 1-3.
+5. Microseconds per PathFollower.step (estimator + tracker + reference + MPC) replaying the samples of an
    ordinary-GNSS lawnmower run, per horizon, wall clock and this thread's CPU time, the estimator alone beside it,
    and the ratio to a reference MPC step timed in the same run, interleaved with the follower's steps (so both
    see the same load): an independent OSQP MPC in the shape of OSQP's documented MPC example (states and inputs
@@ -68,6 +73,54 @@ def paper_table() -> None:
             m = compute_metrics(simulate(fig6_scenario(120.0, plant, noise), pilot))
             print(f"| {boat} | {label} | {name} | {m.rms_after_m:.3f} | {m.max_after_m:.3f} | "
                   f"{60.0 * m.rudder_travel_deg_per_s:.0f} |", flush=True)  # fmt: skip
+
+
+def sideslip_table() -> None:
+    from autopilot.closed_loop import north_path, simulate_follower
+
+    print("Noisy Fig. 6 scenario through PathFollower, metrics after 60 s; mean over seeds 0-4")
+    print("| boat | ground velocity | RMS (m) | rudder travel (deg/min) | travel ratio |")
+    print("| --- | --- | --- | --- | --- |")
+    for boat, plant in (("literal K", HEU3_PAPER), ("physical K", HEU3)):
+        rows = {}
+        for velocity in (True, False):
+            rms, travel = [], []
+            for seed in range(5):
+                noise = replace(NOISE, seed=seed)
+                sensors = sensor_model(noise, RECOMMENDED.sample_time_s).with_(velocity_std_m_s=0.05)
+                follower = PathFollower(north_path(), plant, RECOMMENDED, sensors, 0.0, start_index=1)
+                m = compute_metrics(simulate_follower(fig6_scenario(120.0, plant, noise), follower,
+                                                      ground_velocity=velocity))  # fmt: skip
+                rms.append(m.rms_after_m)
+                travel.append(60.0 * m.rudder_travel_deg_per_s)
+            rows[velocity] = (float(np.mean(rms)), float(np.mean(travel)))
+        for velocity in (True, False):
+            rms_m, travel_m = rows[velocity]
+            print(f"| {boat} | {'yes' if velocity else 'no (sideslip held)'} | {rms_m:.3f} | {travel_m:.0f} | "
+                  f"{travel_m / rows[True][1]:.2f} |", flush=True)  # fmt: skip
+
+
+def fix_change_table(model: NomotoModel, radius: float) -> None:
+    straight = WaypointPath.from_ne([(0.0, 0.0), (400.0, 0.0)])
+    print("RTK lost at 60 s and regained at 120 s, 400 m straight, 0.2 m/s current; mean RMS over seeds 1-3, "
+          "max rudder rate over the seeds (limit 40 deg/s)")
+    print("| estimator noise | RMS 20-60 s rtk (m) | RMS 60-120 s gnss (m) | RMS 125-180 s rtk (m) | "
+          "max rate 55-75 s (deg/s) | max rate 115-135 s (deg/s) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for label, preset, reported in (("reported (GPS_RAW_INT)", "gnss", True), ("gnss preset", "gnss", False),
+                                    ("rtk preset", "rtk", False)):  # fmt: skip
+        phases, rates = [], []
+        for seed in SEEDS:
+            world = replace(with_overrides(SimConfig(), sensors={"preset": "rtk", "schedule": "60:gnss, 120:rtk"},
+                                           environment=SEA), seed=seed)  # fmt: skip
+            follower = PathFollower(straight, model, RECOMMENDED, SENSOR_PRESETS[preset], radius, start_index=1)
+            run = fly_follower(world, follower, max_time_s=180.0, reported_noise=reported)
+            t, d = run.time_s, run.distance_m
+            rate = np.degrees(np.abs(np.diff(run.command)) / np.diff(t))
+            phases.append([np.sqrt(np.mean(d[(t >= a) & (t < b)] ** 2)) for a, b in ((20, 60), (60, 120), (125, 180))])
+            rates.append([rate[(t[1:] >= a) & (t[1:] < b)].max() for a, b in ((55, 75), (115, 135))])
+        p, r = np.mean(phases, axis=0), np.max(rates, axis=0)
+        print(f"| {label} | {p[0]:.3f} | {p[1]:.2f} | {p[2]:.3f} | {r[0]:.1f} | {r[1]:.1f} |", flush=True)
 
 
 def identified() -> tuple[NomotoModel, float]:
@@ -234,8 +287,12 @@ def estimator_cost(follower: PathFollower, samples: list[NavSample], commands: l
 def main() -> None:
     paper_table()
     print()
+    sideslip_table()
+    print()
     model, radius = identified()
     lawnmower_table(model, radius)
+    print()
+    fix_change_table(model, radius)
     print()
     step_cost(model, radius)
 
@@ -248,4 +305,11 @@ def step_only() -> None:
 if __name__ == "__main__":
     import sys
 
-    step_only() if sys.argv[1:] == ["step"] else main()
+    if sys.argv[1:] == ["step"]:
+        step_only()
+    elif sys.argv[1:] == ["sensors"]:  # only tables 3 and 4
+        sideslip_table()
+        print()
+        fix_change_table(*identified())
+    else:
+        main()
