@@ -19,7 +19,8 @@ The model (:func:`reported_sensors`):
 
 With two receivers the better one counts (higher fix type, then the smaller ``h_acc``), as ArduPilot's
 ``GPS_AUTO_SWITCH`` = 1 makes the better one primary. Every field is checked where it enters
-(:func:`gnss_report`): a value no receiver reports is refused with the field named.
+(:func:`gnss_report`): a value no receiver reports is refused with the field named; without a 3-D fix the
+accuracies are not used (a receiver without a fix may report kilometres).
 """
 
 from __future__ import annotations
@@ -94,6 +95,10 @@ def gnss_report(time_usec: object, fix_type: object, h_acc_mm: object = 0, vel_a
     """The checked report of one GPS_RAW_INT / GPS2_RAW (its wire fields); GnssReportError names a bad field."""
     usec = _integer(source, "time_usec", time_usec, 2**64 - 1)
     fix = _integer(source, "fix_type", fix_type, MAX_FIX_TYPE)
+    if fix < FIX_3D:  # without a fix a receiver's accuracies may be anything (u-blox: kilometres): not used
+        for name, value in (("h_acc", h_acc_mm), ("vel_acc", vel_acc_mm_s), ("hdg_acc", hdg_acc_deg_e5)):
+            _integer(source, name, value, UINT32_UNKNOWN)
+        return GnssReport(usec / 1e6, fix, source=source)
     h_acc = _accuracy(source, "h_acc", h_acc_mm, 1e-3, MAX_H_ACC_M, "m")
     vel_acc = _accuracy(source, "vel_acc", vel_acc_mm_s, 1e-3, MAX_VEL_ACC_M_S, "m/s")
     hdg_acc = _accuracy(source, "hdg_acc", hdg_acc_deg_e5, math.radians(1e-5), MAX_HDG_ACC_RAD, "rad")

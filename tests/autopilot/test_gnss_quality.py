@@ -28,6 +28,14 @@ def test_fields_in_wire_units_become_si_and_zero_is_unknown():
     assert (unknown.h_acc_m, unknown.vel_acc_m_s, unknown.hdg_acc_rad, unknown.source) == (None, None, None, "GPS2_RAW")
 
 
+def test_without_a_fix_the_accuracies_are_not_used_nor_refused():
+    # a u-blox receiver without a fix reports an hAcc of kilometres: that is no fault
+    report = gnss_report(1, 1, 4_000_000, 100_000, 0)
+    assert (report.h_acc_m, report.vel_acc_m_s, report.usable) == (None, None, False)
+    with pytest.raises(GnssReportError, match="h_acc -1"):
+        gnss_report(1, 1, -1)
+
+
 @pytest.mark.parametrize(
     ("fields", "message"),
     [((1, 9), "fix_type 9 is out of range"), ((1, math.nan), "fix_type nan is not an integer"),
