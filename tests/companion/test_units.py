@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from autopilot.companion.backends import Backend, SteeringOutput, pwm, throttle_for, thrust_for, yaw_rate_target
 from autopilot.companion.config import CompanionConfig, ConfigError, load_config, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
-from autopilot.companion.link import TelemetryError, attitude_fields, position_fields
+from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
 from autopilot.companion.metrics import track_errors
 from autopilot.companion.mission_plan import MissionPlanError, plan_mission
@@ -257,6 +257,16 @@ def test_good_telemetry_converts_to_si():
     lat, lon, vn, ve = position_fields(M.MAVLink_global_position_int_message(0, 450000000, 100000000, 0, 0, 150, -20,
                                                                              0, 0))  # fmt: skip
     assert (lat, lon, vn, ve) == (45.0, 10.0, 1.5, -0.2)
+
+
+def test_both_receivers_reports_are_read_and_checked():
+    gps1 = gnss_fields(M.MAVLink_gps_raw_int_message(2_000_000, 6, 1, 1, 0, 80, 120, 0, 0, 14, 0, 28, 0, 20, 30000))
+    assert (gps1.source, gps1.time_s, gps1.fix_type) == ("GPS_RAW_INT", 2.0, 6) and gps1.h_acc_m == pytest.approx(0.028)
+    gps2 = gnss_fields(M.MAVLink_gps2_raw_message(3_000_000, 3, 1, 1, 0, 80, 120, 0, 0, 14, 0, 0, 0, 0, 1200, 0, 70))
+    assert (gps2.source, gps2.fix_type, gps2.hdg_acc_rad) == ("GPS2_RAW", 3, None)
+    assert gps2.h_acc_m == pytest.approx(1.2) and gps2.vel_acc_m_s == pytest.approx(0.07)
+    with pytest.raises(TelemetryError, match=r"GPS2_RAW.h_acc 5000000 is 5000 m"):
+        gnss_fields(M.MAVLink_gps2_raw_message(0, 4, 1, 1, 0, 80, 120, 0, 0, 14, 0, 0, 0, 0, 5_000_000, 0, 0))
 
 
 # --- metrics, logs, plot -------------------------------------------------------------------------------------------
