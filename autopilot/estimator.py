@@ -38,7 +38,11 @@ Measurements (each optional: a sample may carry any subset, at irregular times):
     gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
     lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
 
-fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``. The yaw
+fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``
+(:meth:`PathEstimator.set_sensors` changes it mid-run, the state kept: the fix the flight controller reports changed,
+see ``autopilot.gnss_quality``). Only the ground velocity observes the sideslip apart from the drift; without it
+(:meth:`PathEstimator.hold_sideslip`) the sideslip is held at zero with no variance instead of following the
+position noise. The yaw
 disturbance's random walk is tuned in rudder-equivalent units (d = K / T delta_eq), so one tuning fits boats whose K
 differs a hundredfold (the paper's literal K and the physical one).
 
@@ -220,8 +224,60 @@ class PathEstimator:
         self.rudder_limit_rad = float(rudder_limit_rad)
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
+        self._slip_held = False
+        self._ramp: tuple[float, float, float, float] | None = None  # (start s, length s, from r_e, from r_vel)
+        self._target_r = (0.0, 0.0)
         self._set_noise()
         self.reset()
+
+    def set_sensors(self, sensors: SensorModel, ramp_s: float = 0.0) -> None:
+        """New measurement noise from now on (the fix changed: RTK lost under a bridge, back again): the state and
+        its covariance carry over, only the weight of the next measurements changes.
+
+        A better position or velocity noise is taken in over ``ramp_s`` seconds (geometrically, from the noise
+        before): a regained RTK fix moves the position by what the two fixes' errors differ by, and taken at once
+        that step goes straight to the rudder. A worse noise counts at once."""
+        if not isinstance(sensors, SensorModel):
+            raise TypeError(f"sensors must be a SensorModel, got {type(sensors).__name__}")
+        if not (math.isfinite(ramp_s) and ramp_s >= 0.0):
+            raise ValueError(f"ramp_s must be a finite time >= 0 s, got {ramp_s!r}")
+        before = (self._r_e, self._r_vel)
+        self.sensors = sensors
+        self._set_noise()
+        target = (self._r_e, self._r_vel)
+        if self._ramp is None and ramp_s > 0.0 and self.time_s is not None and before > target:
+            self._ramp = (self.time_s, ramp_s, max(before[0], target[0]), max(before[1], target[1]))
+        if self._ramp is not None:
+            self._target_r = target
+            self._apply_ramp()
+
+    def _apply_ramp(self) -> None:
+        """The position and velocity variances along the ramp of :meth:`set_sensors` at the estimator's time."""
+        assert self._ramp is not None
+        start, length, from_e, from_vel = self._ramp
+        target_e, target_vel = self._target_r
+        left = max(0.0, 1.0 - ((self.time_s or start) - start) / length)
+        self._r_e = target_e * (max(from_e, target_e) / target_e) ** left
+        self._r_vel = target_vel * (max(from_vel, target_vel) / target_vel) ** left
+        if left == 0.0:
+            self._ramp = None
+
+    @property
+    def sideslip_held(self) -> bool:
+        return self._slip_held
+
+    def hold_sideslip(self, held: bool) -> None:
+        """Hold the sideslip at zero (True) while nothing observes it: without a ground velocity the position alone
+        cannot tell it from the drift and the heading, and a free sideslip state would follow the position noise
+        (and the rudder with it). Released (False), it starts again from its stationary prior."""
+        if held == self._slip_held:
+            return
+        self._slip_held = bool(held)
+        self.x[S] = 0.0
+        self.P[S, :] = 0.0
+        self.P[:, S] = 0.0
+        if not held:
+            self.P[S, S] = self._slip_var
 
     def _set_noise(self) -> None:
         s, t, m = self.sensors, self.tuning, self.model
@@ -256,9 +312,18 @@ class PathEstimator:
         """Forget everything: the next sample with a cross-track error and a heading error initialises."""
         self.x = np.zeros(N_STATES)
         self.P = self._p0.copy()
+        self._hold_prior()
+        if self._ramp is not None:  # a new start: the sensors' noise as it is
+            self._ramp = None
+            self._r_e, self._r_vel = self._target_r
         self.initialised = False
         self.time_s: float | None = None
         self._servo: float | None = None
+
+    def _hold_prior(self) -> None:
+        if self._slip_held:
+            self.P[S, :] = 0.0
+            self.P[:, S] = 0.0
 
     @property
     def speed_m_s(self) -> float:
@@ -275,6 +340,7 @@ class PathEstimator:
         """Start from a first measurement (bias and disturbance unknown, drift zero)."""
         self.x = np.zeros(N_STATES)
         self.P = self._p0.copy()
+        self._hold_prior()
         self.x[E] = cross_track_m
         self.x[PSI] = wrap_pi(heading_error_rad)
         if yaw_rate_rad_s is not None:
@@ -301,6 +367,8 @@ class PathEstimator:
             self._predict_step(dt, mean, curvature_1_m)
         self._servo = servo
         self.time_s = float(time_s)
+        if self._ramp is not None:
+            self._apply_ramp()
 
     def _predict_step(self, dt: float, rudder: float, kappa: float) -> None:
         k, t = self.model.K, self.model.T
@@ -337,7 +405,7 @@ class PathEstimator:
         for index, value in zip(_F_FLAT_INDICES, entries, strict=True):
             flat[index] = value
         q = self._qc * dt
-        q[S] = self._slip_var * (1.0 - decay * decay)
+        q[S] = 0.0 if self._slip_held else self._slip_var * (1.0 - decay * decay)
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
         # the (unknown) along-track part
         if kappa != 0.0:
