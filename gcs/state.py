@@ -57,6 +57,12 @@ def printable(text: str) -> str:
     return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
 
 
+def severity_name(severity: int) -> str:
+    """A STATUSTEXT's severity as its name without the prefix ('WARNING', 'INFO'), or 'severity N' if unknown."""
+    entry = mavlink.enums["MAV_SEVERITY"].get(severity)
+    return entry.name.removeprefix("MAV_SEVERITY_") if entry is not None else f"severity {severity}"
+
+
 def _json_safe(value: Any) -> Any:
     """``value`` with every non-finite float replaced by None, recursively (strict JSON has no NaN)."""
     if isinstance(value, float):
@@ -275,8 +281,7 @@ class StateTracker:
         return True
 
     def _on_statustext(self, msg: Message, now: float) -> bool:
-        entry = mavlink.enums["MAV_SEVERITY"].get(msg.severity)
-        severity = entry.name.removeprefix("MAV_SEVERITY_") if entry is not None else f"severity {msg.severity}"
+        severity = severity_name(msg.severity)
         line = self._joiner.feed(msg)
         if line is None:
             return False  # a chunk of a longer text: wait for the rest

@@ -49,6 +49,13 @@ _STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1, ma
             mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink.MAV_DATA_STREAM_RC_CHANNELS)  # fmt: skip
 
 
+def rudder_percent(pwm_us: int) -> float | None:
+    """SERVO_OUTPUT_RAW servo1 as percent of full deflection; None for an output not set (0, 65535)."""
+    if not 800 <= pwm_us <= 2200:
+        return None
+    return max(-100.0, min(100.0, (pwm_us - PWM_TRIM_US) / PWM_HALF_RANGE_US * 100.0))
+
+
 class VehicleNotFound(LookupError):
     """No boat with that system id has been heard."""
 
@@ -167,10 +174,9 @@ class BoatEntry:
         elif kind == "HEARTBEAT" and component == mavlink.MAV_COMP_ID_AUTOPILOT1:
             self.fc_signed = msg.get_signed()  # pymavlink sets it only for a signature checked with our key
         elif kind == "SERVO_OUTPUT_RAW":
-            pwm = int(msg.servo1_raw)
-            if 800 <= pwm <= 2200:  # 0 / 65535: output not set
-                self.rudder_pct = max(-100.0, min(100.0, (pwm - PWM_TRIM_US) / PWM_HALF_RANGE_US * 100.0))
-                self.rudder_at = time.monotonic()
+            rudder = rudder_percent(int(msg.servo1_raw))
+            if rudder is not None:
+                self.rudder_pct, self.rudder_at = rudder, time.monotonic()
         self.last_rx_wall = time.time()
         self.fleet.notify()
 

@@ -48,14 +48,22 @@ def track(path: Path, system_id: int) -> Iterator[TrackPoint]:
         if len(payload) > size:
             continue  # not the message this id means: corrupt
         _ms, lat_e7, lon_e7, alt_mm, _rel, vx, vy, _vz, hdg = _GPI.unpacker.unpack(payload.ljust(size, b"\0"))
-        if lat_e7 == 0 and lon_e7 == 0:
-            continue
-        lat, lon = lat_e7 / 1e7, lon_e7 / 1e7
-        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-            continue  # corrupt: GPX could not hold it
-        yield TrackPoint(time_s=record.time_s, lat_deg=lat, lon_deg=lon if lon < 180.0 else -180.0,
-                         alt_m=alt_mm / 1000.0, speed_m_s=math.hypot(vx, vy) / 100.0,
-                         heading_deg=None if hdg == 65535 else hdg / 100.0)  # fmt: skip
+        point = track_point(record.time_s, lat_e7, lon_e7, alt_mm, vx, vy, hdg)
+        if point is not None:
+            yield point
+
+
+def track_point(time_s: float, lat_e7: int, lon_e7: int, alt_mm: int, vx_cm_s: int, vy_cm_s: int,
+                hdg_cdeg: int) -> TrackPoint | None:  # fmt: skip
+    """A GLOBAL_POSITION_INT's fields as a point; None for the "no position yet" 0, 0 and for a corrupt fix."""
+    if lat_e7 == 0 and lon_e7 == 0:
+        return None
+    lat, lon = lat_e7 / 1e7, lon_e7 / 1e7
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        return None  # corrupt: GPX could not hold it
+    return TrackPoint(time_s=time_s, lat_deg=lat, lon_deg=lon if lon < 180.0 else -180.0, alt_m=alt_mm / 1000.0,
+                      speed_m_s=math.hypot(vx_cm_s, vy_cm_s) / 100.0,
+                      heading_deg=None if hdg_cdeg == 65535 else hdg_cdeg / 100.0)  # fmt: skip
 
 
 def iso_time(time_s: float) -> str:
@@ -91,4 +99,4 @@ def to_csv(points: Iterable[TrackPoint]) -> Iterator[str]:
     yield buffer.getvalue()
 
 
-__all__ = ["CSV_COLUMNS", "GPX_NS", "TrackPoint", "iso_time", "to_csv", "to_gpx", "track"]
+__all__ = ["CSV_COLUMNS", "GPX_NS", "TrackPoint", "iso_time", "to_csv", "to_gpx", "track", "track_point"]

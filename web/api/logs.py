@@ -20,9 +20,10 @@ from pydantic import BaseModel
 from sqlalchemy import select
 
 from web import models
-from web.deps import Db, Viewer
+from web.deps import Ctx, Db, Viewer
 from web.tlog_export import to_csv, to_gpx, track
 from web.tlog_recorder import LOG_ID, LogFile, TlogRecorder
+from web.tlog_replay import REPLAY_COLUMNS, replay
 
 router = APIRouter(prefix="/api/logs", tags=["logs"])
 LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=40,
@@ -51,6 +52,24 @@ class LogInfo(BaseModel):
     size: int
     recording: bool
     mission: LogMission | None
+
+
+class ReplayMessage(BaseModel):
+    t: float  # reception time, s since the epoch
+    severity: str
+    text: str
+    component: int
+
+
+class LogReplay(BaseModel):
+    id: str
+    system_id: int
+    columns: tuple[str, ...]  # of each row: web.live.HISTORY_COLUMNS (as the live view's history), speed, heading
+    interval_s: float  # between rows: the live view's 1 / 5 Hz, longer for a long log (decimated)
+    rows: list[list[float | None]]
+    messages: list[ReplayMessage]  # the boat's STATUSTEXTs in order
+    messages_left_out: int  # past the answer's limit
+    undecodable: int  # records pymavlink would not decode (skipped)
 
 
 class LogList(BaseModel):
@@ -172,3 +191,19 @@ def track_csv(recorder: Recorder, _who: Viewer, log_id: str = LogId) -> Response
     body = "".join(to_csv(_points(log)))
     return Response(body, media_type="text/csv; charset=utf-8",
                     headers={"content-disposition": f'attachment; filename="{log.id}.csv"'})  # fmt: skip
+
+
+@router.get("/{log_id}/replay.json", responses=NOT_FOUND)
+def replay_json(recorder: Recorder, ctx: Ctx, _who: Viewer, log_id: str = LogId) -> LogReplay:
+    """What the live view shows, replayed from the log: its plots' and track's rows (at most ``web.tlog_replay
+    .MAX_ROWS``, sampled sparser for a long log) and the boat's STATUSTEXTs (``web.tlog_replay``)."""
+    log = _find(recorder, log_id)
+    duration = 0.0 if log.start is None else log.end - log.start
+    try:
+        got = replay(log.path, log.system_id, duration_s=duration, stale_after_s=ctx.settings.stale_after_s)
+    except OSError:
+        raise HTTPException(404, f"log_id: log {log.id} was removed") from None
+    return LogReplay(id=log.id, system_id=log.system_id, columns=REPLAY_COLUMNS, interval_s=got.interval_s,
+                     rows=got.rows, messages=[ReplayMessage(t=m.time_s, severity=m.severity, text=m.text,
+                                                            component=m.component) for m in got.texts],
+                     messages_left_out=got.texts_left_out, undecodable=got.undecodable)  # fmt: skip

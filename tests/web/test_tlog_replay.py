@@ -1,0 +1,92 @@
+"""The replay of a .tlog alone (a file of real MAVLink packets): rows sampled as the live view samples them, the
+companion's values and the rudder going stale as they do live, STATUSTEXTs joined and in order, other boats and
+corrupt records left out, and a long log decimated to the row limit."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.tlog import tlog_record
+from web.live import HISTORY_COLUMNS
+from web.tlog_replay import REPLAY_COLUMNS, replay, sample_interval
+
+T0 = 1_765_500_000.0
+COMPANION = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+def packed(msg, system_id: int = 1, component: int = 1) -> bytes:
+    return bytes(msg.pack(mavlink.MAVLink(io.BytesIO(), srcSystem=system_id, srcComponent=component)))
+
+
+def fix(i: int) -> object:
+    return mavlink.MAVLink_global_position_int_message(i * 100, 457745000 + 10 * i, 1266780000, 12_000, 0, 300, 400,
+                                                       0, 9000)  # fmt: skip
+
+
+def text(severity: int, body: str, text_id: int = 0, seq: int = 0) -> object:
+    return mavlink.MAVLink_statustext_message(severity, body.encode(), text_id, seq)
+
+
+def write(path: Path, records: list[tuple[float, bytes]]) -> Path:
+    records = sorted(records, key=lambda r: r[0])  # a .tlog is in reception order
+    path.write_bytes(b"".join(tlog_record(raw, t) for t, raw in records))
+    return path
+
+
+def test_rows_values_staleness_and_texts(tmp_path: Path):
+    records: list[tuple[float, bytes]] = []
+    for i in range(100):  # 10 s at 10 Hz
+        t = T0 + i * 0.1
+        records.append((t, packed(fix(i))))
+        records.append((t, packed(mavlink.MAVLink_nav_controller_output_message(0, 0, 90, 90, 50, 0, 0, 0.5 + i))))
+        if i < 30:  # rudder and companion for the first 3 s only: stale 3 s later
+            records.append((t, packed(mavlink.MAVLink_servo_output_raw_message(0, 0, 1700, *[1500] * 7))))
+            for name, value in ((b"xte_m", -1.5), (b"cmd_d", 4.0), (b"yaw_dist", 0.25)):
+                named = mavlink.MAVLink_named_value_float_message(0, name, value)
+                records.append((t, packed(named, component=COMPANION)))
+        records.append((t, packed(mavlink.MAVLink_named_value_float_message(0, b"cmd_d", 99.0))))  # not the companion
+        records.append((t, packed(fix(i + 1000), system_id=2)))  # another boat
+    records.insert(10, (T0 + 0.25, packed(text(mavlink.MAV_SEVERITY_WARNING, "first"))))
+    long = "x" * 50 + "tail"
+    records.insert(40, (T0 + 1.05, packed(text(mavlink.MAV_SEVERITY_INFO, long[:50], text_id=7, seq=0))))
+    records.insert(41, (T0 + 1.06, packed(text(mavlink.MAV_SEVERITY_INFO, long[50:], text_id=7, seq=1))))
+    corrupt = bytearray(packed(text(mavlink.MAV_SEVERITY_CRITICAL, "corrupt")))
+    corrupt[-1] ^= 0xFF  # the CRC no longer matches
+    records.insert(60, (T0 + 1.5, bytes(corrupt)))
+    path = write(tmp_path / "a.tlog", records)
+
+    got = replay(path, 1, duration_s=10.0, stale_after_s=3.0)
+    assert REPLAY_COLUMNS[: len(HISTORY_COLUMNS)] == HISTORY_COLUMNS
+    assert got.interval_s == pytest.approx(0.2) and got.undecodable == 1
+    times = [r[0] for r in got.rows]
+    assert times == sorted(times) and 48 <= len(times) <= 51  # 10 s at 5 Hz
+    assert all(b - a >= 0.1 - 1e-3 for a, b in zip(times, times[1:], strict=False))
+    cols = {name: i for i, name in enumerate(REPLAY_COLUMNS)}
+    early = next(r for r in got.rows if r[0] >= T0 + 1.0)
+    assert early[cols["lat"]] == pytest.approx(45.7745 + 1e-6 * ((early[0] - T0) / 0.1), abs=2e-6)
+    assert early[cols["rudder_pct"]] == pytest.approx(50.0)  # (1700 - 1500) / 400
+    assert early[cols["xte_companion_m"]] == -1.5 and early[cols["companion_cmd"]] == 4.0
+    assert early[cols["yaw_dist"]] == 0.25 and early[cols["speed_m_s"]] == pytest.approx(5.0)
+    assert early[cols["heading_deg"]] == pytest.approx(90.0)
+    late = got.rows[-1]
+    # taken at the step's first message (its position): the latest NAV_CONTROLLER_OUTPUT is the step before's
+    assert late[0] > T0 + 9.5 and late[cols["xte_fc_m"]] == pytest.approx(0.5 + round((late[0] - T0) / 0.1) - 1)
+    assert late[cols["rudder_pct"]] is None and late[cols["companion_cmd"]] is None and late[cols["yaw_dist"]] is None
+    assert [(m.severity, m.text) for m in got.texts] == [("WARNING", "first"), ("INFO", long)]
+    assert got.texts[0].time_s == pytest.approx(T0 + 0.25) and got.texts[1].time_s == pytest.approx(T0 + 1.06)
+
+
+def test_a_long_log_is_decimated_to_the_row_limit_and_texts_are_bounded(tmp_path: Path):
+    records = [(T0 + i * 0.1, packed(fix(i))) for i in range(3000)]  # 300 s
+    records += [(T0 + 300.0 + i * 0.01, packed(text(mavlink.MAV_SEVERITY_INFO, f"t{i}"))) for i in range(30)]
+    path = write(tmp_path / "long.tlog", records)
+    got = replay(path, 1, duration_s=300.3, stale_after_s=3.0, max_rows=100, max_texts=20)
+    assert got.interval_s == pytest.approx(3.003) and len(got.rows) == 100
+    assert [m.text for m in got.texts] == [f"t{i}" for i in range(20)] and got.texts_left_out == 10
+    assert sample_interval(10.0, 10_000) == pytest.approx(0.2)  # a short log: the live view's own rate
+    with pytest.raises(ValueError, match="max_rows"):
+        sample_interval(10.0, 0)

@@ -1,0 +1,150 @@
+"""A .tlog replayed through the live view: the rows its plots and track are drawn from, sampled from the log as the
+live view samples the boat (``web.fleet.BoatEntry.sample``), and the boat's STATUSTEXTs in order with their times.
+
+A row is ``REPLAY_COLUMNS``: ``web.live.HISTORY_COLUMNS`` (time, position, the flight controller's and the
+companion's cross-track error, rudder, companion command, disturbance estimate) then ground speed and heading for
+the replay's marker. As in the live view, the companion's values (NAMED_VALUE_FLOAT of component 191) and the rudder
+(SERVO_OUTPUT_RAW servo1) are None once older than ``stale_after_s``; position and the flight controller's
+cross-track error (NAV_CONTROLLER_OUTPUT) are the latest heard. A row is taken at the first message at or after
+each sampling instant, every ``1 / HISTORY_HZ`` s, or sparser for a long log so that it gives at most ``max_rows``
+rows (decimation: the page gets a bounded answer whatever the trip's length).
+
+Messages are decoded with pymavlink (CRC checked; a record that does not decode is counted and skipped); only the
+logged boat's, only the types the view shows, picked by id before decoding (``gcs.tlog.iter_records``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import text_field
+from gcs.state import printable, severity_name
+from gcs.statustext import StatusTextJoiner
+from gcs.tlog import iter_records
+from web.fleet import COMPANION_COMPONENT, HISTORY_HZ, rudder_percent
+from web.live import HISTORY_COLUMNS
+from web.tlog_export import TrackPoint, track_point
+
+REPLAY_COLUMNS = (*HISTORY_COLUMNS, "speed_m_s", "heading_deg")
+MAX_ROWS = 10_000
+MAX_TEXTS = 2_000
+#: the companion's NAMED_VALUE_FLOATs the plots show, by their column
+_COMPANION_COLUMNS = {"xte_m": "xte_companion_m", "cmd_d": "companion_cmd", "yaw_dist": "yaw_dist"}
+_WANTED = frozenset({mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+                     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+                     mavlink.MAVLINK_MSG_ID_STATUSTEXT})  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ReplayText:
+    time_s: float  # reception time (s since the epoch)
+    severity: str  # 'WARNING', 'INFO', ...
+    text: str  # chunks joined, control characters escaped
+    component: int
+
+
+@dataclass
+class Replay:
+    interval_s: float  # between rows (at least 1 / HISTORY_HZ)
+    rows: list[list[float | None]] = field(default_factory=list)
+    texts: list[ReplayText] = field(default_factory=list)
+    texts_left_out: int = 0  # STATUSTEXTs past max_texts
+    undecodable: int = 0  # records of a wanted type that pymavlink would not decode (bad CRC, bad length)
+
+
+def sample_interval(duration_s: float, max_rows: int) -> float:
+    """The time between rows: the live view's, or longer for a log that would give more than ``max_rows``."""
+    if max_rows < 1:
+        raise ValueError(f"max_rows must be at least 1, got {max_rows}")
+    return max(1.0 / HISTORY_HZ, max(0.0, duration_s) / max_rows)
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+class _Sampler:
+    """The latest values heard, as the live view holds them, and the row they make at a time."""
+
+    def __init__(self, stale_after_s: float) -> None:
+        self.stale_after_s = stale_after_s
+        self.point: TrackPoint | None = None
+        self.xte_fc: float | None = None
+        self.timed: dict[str, tuple[float | None, float]] = {}  # column -> (value, time heard)
+
+    def fresh(self, column: str, now: float) -> float | None:
+        entry = self.timed.get(column)
+        return None if entry is None or now - entry[1] > self.stale_after_s else entry[0]
+
+    def row(self, now: float) -> list[float | None]:
+        p = self.point
+        return [now, None if p is None else p.lat_deg, None if p is None else p.lon_deg, self.xte_fc,
+                self.fresh("xte_companion_m", now), self.fresh("rudder_pct", now), self.fresh("companion_cmd", now),
+                self.fresh("yaw_dist", now), None if p is None else p.speed_m_s,
+                None if p is None else p.heading_deg]  # fmt: skip
+
+
+def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: float, max_rows: int = MAX_ROWS,
+           max_texts: int = MAX_TEXTS) -> Replay:  # fmt: skip
+    """The replay of the .tlog at ``path`` for ``system_id`` (``duration_s``: the log's length, for the sampling
+    interval). OSError if the file cannot be read."""
+    out = Replay(interval_s=sample_interval(duration_s, max_rows))
+    parser = mavlink.MAVLink(None)
+    joiner = StatusTextJoiner()
+    values = _Sampler(stale_after_s)
+    handlers: dict[str, Callable[[mavlink.MAVLink_message, float], None]] = {}
+
+    def position(msg: mavlink.MAVLink_message, now: float) -> None:
+        point = track_point(now, msg.lat, msg.lon, msg.alt, msg.vx, msg.vy, msg.hdg)
+        if point is not None:
+            values.point = point
+
+    def nav(msg: mavlink.MAVLink_message, now: float) -> None:
+        values.xte_fc = _finite(float(msg.xtrack_error))
+
+    def servo(msg: mavlink.MAVLink_message, now: float) -> None:
+        rudder = rudder_percent(int(msg.servo1_raw))
+        if rudder is not None:
+            values.timed["rudder_pct"] = (rudder, now)
+
+    def named(msg: mavlink.MAVLink_message, now: float) -> None:
+        column = _COMPANION_COLUMNS.get(text_field(msg.name))
+        if column is not None and msg.get_srcComponent() == COMPANION_COMPONENT:
+            values.timed[column] = (_finite(float(msg.value)), now)
+
+    def statustext(msg: mavlink.MAVLink_message, now: float) -> None:
+        line = joiner.feed(msg)
+        if line is None:
+            return  # a chunk of a longer text
+        if len(out.texts) >= max_texts:
+            out.texts_left_out += 1
+            return
+        out.texts.append(ReplayText(now, severity_name(msg.severity), printable(line), msg.get_srcComponent()))
+
+    handlers.update(GLOBAL_POSITION_INT=position, NAV_CONTROLLER_OUTPUT=nav, SERVO_OUTPUT_RAW=servo,
+                    NAMED_VALUE_FLOAT=named, STATUSTEXT=statustext)  # fmt: skip
+    next_row = -math.inf
+    for record in iter_records(path):
+        if record.system_id != system_id or record.msg_id not in _WANTED:
+            continue
+        try:
+            msg = parser.decode(bytearray(record.raw))
+        except (mavlink.MAVError, ValueError, TypeError, IndexError):
+            out.undecodable += 1
+            continue
+        now = record.time_s
+        handlers[msg.get_type()](msg, now)
+        if now >= next_row and len(out.rows) < max_rows:  # a log still growing: bounded too
+            out.rows.append(values.row(now))
+            next_row = now if next_row == -math.inf else next_row
+            while next_row <= now:  # instants on a grid from the first row: no drift (bounded: one per interval)
+                next_row += out.interval_s
+    return out
+
+
+__all__ = ["MAX_ROWS", "MAX_TEXTS", "REPLAY_COLUMNS", "Replay", "ReplayText", "replay", "sample_interval"]
