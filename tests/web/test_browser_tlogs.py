@@ -1,26 +1,106 @@
-"""The telemetry logs tab in Debian's Chromium, under the page's Content-Security-Policy: the app's log listed, its
-.tlog downloaded through the page's link (pymavlink reads it), and its track replayed on the map at 20x."""
+"""The telemetry logs tab in Debian's Chromium, under the page's Content-Security-Policy, after a flight on the
+simulator through the app (a mission in AUTO, then the scripted companion engaged in GUIDED): the app's log listed,
+its .tlog downloaded through the page's link (pymavlink reads it), and replayed at 20x through the live view: its
+track on the map, the live view's plots and messages list showing the log's values and STATUSTEXTs (the same as
+pymavlink reads from the downloaded file) up to the replay's time, the slider moving them, and the live boat back
+when the replay closes."""
 
 from __future__ import annotations
 
 import os
+import time
+from contextlib import closing
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 
+from gcs.state import printable
+from gcs.statustext import StatusTextJoiner
 from sim.process import free_udp_port, start_sim
-from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, sign_in, start_shore, wait_for
+from tests.web.companion_peer import YAW_RATE, CompanionPeer
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.test_tlogs import metres
+from web.fleet import rudder_percent
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
+COMPANION = 191
 
 
-def test_logs_tab_lists_downloads_and_replays(tmp_path: Path):
-    port = free_udp_port()
-    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=3.0, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+def fly(api, peer: CompanionPeer) -> None:
+    """A mission in AUTO for 15 m (the flight controller's cross-track error and rudder), then Start MPC with the
+    scripted companion (its cross-track, command and disturbance values) for 20 of them, then HOLD."""
+    wait_for(lambda: api.get("/api/vehicles/1").json().get("lat_deg") is not None, 30.0, "the simulator's position")
+    wps = [{"lat": HOME[0] + 3e-4, "lon": HOME[1], "speed_m_s": None},
+           {"lat": HOME[0] + 3e-4, "lon": HOME[1] + 4e-4, "speed_m_s": None}]  # fmt: skip
+    m = api.post("/api/missions", json={"name": "replay run", "document": {"home": None, "waypoints": wps}}).json()
+    assert api.post("/api/vehicles/1/upload", json={"mission_id": m["id"]}).status_code == 202
+    wait_for(lambda: api.get("/api/vehicles/1/upload").json()["state"] != "running", 60.0, "the upload")
+    start = api.get("/api/vehicles/1").json()
+    assert api.post("/api/vehicles/1/commands/start_auto").json()["ok"] is True
+
+    def moved() -> float:
+        v = api.get("/api/vehicles/1").json()
+        return metres((v["lat_deg"], v["lon_deg"]), (start["lat_deg"], start["lon_deg"]))
+
+    wait_for(lambda: moved() > 15.0, 120.0, "the boat to move 15 m")
+    wait_for(lambda: api.get("/api/vehicles/1").json()["companion"]["backend"] == "yaw-rate", 30.0, "the companion")
+    answer = api.post("/api/vehicles/1/commands/start_mpc", timeout=60.0).json()
+    assert answer["ok"] is True, answer
+    wait_for(lambda: "yaw_dist" in api.get("/api/vehicles/1").json()["companion"]["values"], 15.0, "its values")
+    wait_for(lambda: peer.steps >= 20, 30.0, "20 sets of companion values")
+    assert api.post("/api/vehicles/1/commands/hold").json()["ok"] is True
+
+
+def read_file(path: Path) -> tuple[dict[str, list[tuple[float, float]]], list[tuple[float, str, str]]]:
+    """What pymavlink reads from the .tlog: each plotted value's (time, value) in order, and the boat's STATUSTEXTs
+    (chunks joined) as (time, severity, text)."""
+    series: dict[str, list[tuple[float, float]]] = {"xte_fc": [], "rudder": [], "xte_m": [], "cmd_d": [],
+                                                    "yaw_dist": []}  # fmt: skip
+    texts = []
+    joiner = StatusTextJoiner()
+    log = mavutil.mavlink_connection(str(path))
+    while (msg := log.recv_msg()) is not None:
+        if msg.get_srcSystem() != 1:
+            continue
+        kind, t = msg.get_type(), msg._timestamp
+        if kind == "NAV_CONTROLLER_OUTPUT":
+            series["xte_fc"].append((t, msg.xtrack_error))
+        elif kind == "SERVO_OUTPUT_RAW" and rudder_percent(msg.servo1_raw) is not None:
+            series["rudder"].append((t, rudder_percent(msg.servo1_raw)))
+        elif kind == "NAMED_VALUE_FLOAT" and msg.get_srcComponent() == COMPANION and msg.name in series:
+            series[msg.name].append((t, msg.value))
+        elif kind == "STATUSTEXT" and (line := joiner.feed(msg)) is not None:
+            texts.append((t, mavutil.mavlink.enums["MAV_SEVERITY"][msg.severity].name[13:], printable(line)))
+    log.close()
+    return series, texts
+
+
+def heard(samples: list[tuple[float, float]], t: float, value: float | None) -> bool:
+    """``value`` is what the live view held at ``t``: the latest sample before ``t`` or one at ``t`` itself (the
+    row is taken between messages of the same instant); None when there was none."""
+    before = [v for at, v in samples if at < t - 1e-5]
+    same = [v for at, v in samples if abs(at - t) <= 1e-5]
+    if value is None:
+        return True  # gone stale or not yet heard: checked by the counts of values shown
+    return value in same or (bool(before) and abs(before[-1] - value) < 1e-4)
+
+
+def slide(page, value: str) -> None:
+    """Move the replay's slider as a hand would: its value (a JavaScript expression of the slider ``s``), then input."""
+    page.evaluate(f"(() => {{ const s = document.getElementById('tlogs-slider'); s.value = {value}; "
+                  "s.dispatchEvent(new Event('input')); })()")
+
+
+def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_path: Path):
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
+    with start_sim(links, speedup=3.0, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
+            closing(login(shore.url)) as api, closing(CompanionPeer(companion_port, backend=YAW_RATE)) as peer, \
             chromium(bypass_csp=False) as browser:  # fmt: skip
+        fly(api, peer)
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -32,32 +112,69 @@ def test_logs_tab_lists_downloads_and_replays(tmp_path: Path):
         assert log_id and rows.first.locator("td").nth(1).inner_text() == "1"
         assert page.locator(f'a[href="/api/logs/{log_id}/track.gpx"]').count() == 1
 
-        with page.expect_download() as download:
+        rows.first.locator("button.tlogs-replay").click()
+        page.wait_for_selector("#tlogs-replay:not([hidden])")
+        wait_for(lambda: page.evaluate("window.shore.replay !== null && window.shore.replay !== undefined"), 30.0,
+                 "the replay loaded")  # fmt: skip
+        with page.expect_download() as download:  # after the replay's answer: the file holds all it read
             rows.first.locator("a", has_text=".tlog").click()
         saved = tmp_path / "from-page.tlog"
         download.value.save_as(saved)
-        log = mavutil.mavlink_connection(str(saved))
-        types = set()
-        while (msg := log.recv_msg()) is not None:
-            types.add(msg.get_type())
-        log.close()
-        assert {"HEARTBEAT", "GLOBAL_POSITION_INT"} <= types and "BAD_DATA" not in types
+        series, texts = read_file(saved)
+        assert len(series["xte_fc"]) > 20 and len(series["yaw_dist"]) >= 20 and len(texts) >= 3
 
-        wait_for(lambda: page.evaluate("window.shore.vehicles[1].lat_deg !== null"), 10.0, "a position")
-        wait_for(lambda: _replay_points(page) >= 10, 60.0, "10 positions in the replayed track")
-        page.select_option("#tlogs-speed", "20")
-        start_t = page.evaluate("window.shoreLogs.t")
-        page.click("#tlogs-play")
-        wait_for(lambda: page.evaluate("window.shoreLogs.t") > start_t + 1.0, 30.0, "the replay to advance")
-        assert int(page.input_value("#tlogs-slider")) > 0
-        assert "UTC" in page.inner_text("#tlogs-at")
+        replay = page.evaluate("({rows: window.shoreLogs.rows.length, track: window.shoreLogs.track.length, "
+                               "messages: window.shoreLogs.messages, end: window.shoreLogs.end})")  # fmt: skip
+        assert replay["track"] >= 50 and replay["rows"] >= replay["track"]
+        # the STATUSTEXTs in order with their times, as pymavlink reads them (the file may have grown since)
+        got = [(m["t"], m["severity"], m["text"]) for m in replay["messages"]]
+        assert len(got) >= 3 and [x[1:] for x in got] == [x[1:] for x in texts[: len(got)]]
+        assert [x[0] for x in got] == pytest.approx([x[0] for x in texts[: len(got)]], abs=1e-5)
+        assert any(text.startswith("Arming motors") for _t, _s, text in got)
+        assert any(text == "companion: engaged" for _t, _s, text in got), got
+
+        # at the end of the replay, the live view's plots show the log's values (the window of history_s)
+        slide(page, "s.max")
+        wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].length") == page.evaluate(
+            "window.shore.replay.rows.length"), 10.0, "the plots fed from the replay")  # fmt: skip
+        xte = page.evaluate("window.shore.plots['plot-xte'].data")
+        rudder = page.evaluate("window.shore.plots['plot-rudder'].data")
+        dist = page.evaluate("window.shore.plots['plot-dist'].data")
+        assert xte[0] == sorted(xte[0]) and xte[0][-1] <= replay["end"] and len(xte[0]) >= 50
+        assert xte[0][-1] < time.time() - 1.0  # the log's times, not the live boat's
+        checks = {"xte_fc": xte[1], "xte_m": xte[2], "rudder": rudder[1], "cmd_d": rudder[2], "yaw_dist": dist[1]}
+        for name, values in checks.items():
+            shown = [(t, v) for t, v in zip(xte[0], values, strict=True) if v is not None]
+            assert len(shown) >= 10, (name, len(shown))
+            wrong = [(t, v) for t, v in shown if not heard(series[name], t, v)]
+            assert not wrong, (name, wrong[:5])
+        page.click("[data-tab=vehicle]")
+        messages = page.inner_text("#messages")
+        assert messages.startswith(f"REPLAY of {log_id}:") and got[-1][2] in messages
+        assert page.is_visible("#plots-replay") and "REPLAY" in page.inner_text("#plots-replay")
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOTS / "tlogs-tab.png"))
+        page.screenshot(path=str(SCREENSHOTS / "tlogs-replay.png"))
+
+        # the slider back to the first message after arming: the messages and plots stop there
+        arming = next(t for t, _s, text in got if text.startswith("Arming motors"))
+        start = page.evaluate("window.shoreLogs.start")
+        page.click("[data-tab=logs]")
+        slide(page, f"String(Math.round(({arming} - {start}) * 10) + 1)")
+        at = page.evaluate("window.shoreLogs.t")
+        shown = page.evaluate("window.shore.replay.messages.map((m) => m.text)")
+        assert shown == [text for t, _s, text in got if t <= at] and shown[-1].startswith("Arming motors")
+        wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") <= at, 10.0,
+                 "the plots cut at the replay's time")  # fmt: skip
+
+        # played at 20x, it advances; closed, the live view shows the live boat again
+        page.select_option("#tlogs-speed", "20")
+        page.click("#tlogs-play")
+        wait_for(lambda: page.evaluate("window.shoreLogs.t") > at + 1.0, 30.0, "the replay to advance")
+        assert "UTC" in page.inner_text("#tlogs-at")
+        page.click("#tlogs-close")
+        assert page.evaluate("window.shore.replay") is None and page.is_hidden("#plots-replay")
+        wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") > time.time() - 5.0,
+                 10.0, "the live plots back")  # fmt: skip
+        page.click("[data-tab=vehicle]")
+        wait_for(lambda: "REPLAY" not in page.inner_text("#messages"), 10.0, "the live messages back")
         assert page.evaluate("window.__violations") == [] and not errors, (errors, page.evaluate("window.__violations"))
-
-
-def _replay_points(page) -> int:
-    """Open the replay of the listed log (again) and count its positions: the log grows while the boat is heard."""
-    page.click("#tlogs-table tbody tr:first-child button.tlogs-replay")
-    page.wait_for_selector("#tlogs-replay:not([hidden])")
-    return page.evaluate("window.shoreLogs.track.length")

@@ -243,7 +243,7 @@ function render() {
     : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
   $("companion-texts").innerHTML = (c.texts || []).slice(-4).map((x) => `${new Date(x.at * 1000).toLocaleTimeString()} ${escapeHtml(x.text)}`).join("<br>");
   renderHeld(v);
-  $("messages").innerHTML = (v.messages || []).slice(-5).map((m) => `${m.severity}: ${escapeHtml(m.text)}`).join("<br>");
+  renderMessages();
   const up = v.upload;
   if (up) {
     $("upload-bar").style.width = `${up.total ? (100 * up.sent) / up.total : 0}%`;
@@ -256,6 +256,15 @@ function render() {
     }
   }
   updateMapVehicles();
+}
+// the selected boat's newest STATUSTEXTs; while a .tlog replays (web/static/logs.js sets S.replay), the replay's up to
+// its time, with their times, under a REPLAY heading
+function renderMessages() {
+  const r = S.replay, v = S.vehicles[S.selected];
+  const list = r ? r.messages : (v && v.messages) || [];
+  const at = (m) => (m.t === undefined ? "" : `${new Date(m.t * 1000).toLocaleTimeString()} `);
+  $("messages").innerHTML = (r ? `<b>REPLAY of ${escapeHtml(r.id)}:</b><br>` : "") +
+    list.slice(-5).map((m) => `${at(m)}${m.severity}: ${escapeHtml(m.text)}`).join("<br>");
 }
 function showMode(v) { // the selector shows the boat's mode; a choice being made is left alone until the mode changes
   const sel = $("mode-select");
@@ -606,10 +615,11 @@ function plotLatest(p) { // the legend shows the newest values while the pointer
   const n = p.data[0].length;
   if (n && p.cursor.idx === null || (n && p.cursor.left < 0)) p.setLegend({ idx: n - 1 });
 }
-setInterval(() => {
-  if (!S.plotDirty || S.selected === null) return;
+setInterval(() => { // the selected boat's history, or a replay's rows up to its time (S.replay: web/static/logs.js)
+  if (!S.plotDirty || (S.selected === null && !S.replay)) return;
   S.plotDirty = false;
-  const h = S.history[S.selected] || [];
+  const h = S.replay ? S.replay.rows : S.history[S.selected] || [];
+  renderMessages();
   const col = (i) => h.map((r) => r[i]);
   const t = col(0);
   S.plots["plot-xte"].setData([t, col(3), col(4)]);

@@ -1,13 +1,16 @@
 // Telemetry logs tab: the .tlog files the app recorded (GET /api/logs), each with its .tlog, GPX and CSV download,
-// and a replay of its track on the live map at 1-20x with a time slider; below, the companion's engagement logs
-// sent from the boat (GET /api/companion-logs), each with its trip, one plotted (cross-track, command, disturbance
-// against time: uPlot) and drawn along its route on the map. An ES module of its own: it uses only the page's
-// elements, Leaflet's global L, uPlot's global uPlot and the live view's map (window.shore.map).
+// and a replay at 1-20x with a time slider through the live view: its track and marker on the live map, and the live
+// view's plots and messages list fed from the log (GET /api/logs/{id}/replay.json) up to the replay's time, until the
+// replay closes and they show the live boat again (app.js reads window.shore.replay). Below, the companion's
+// engagement logs sent from the boat (GET /api/companion-logs), each with its trip, one plotted (cross-track, command,
+// disturbance against time, cross-track along the route: uPlot) and drawn along its route on the map. An ES module of
+// its own: it uses only the page's elements, Leaflet's global L, uPlot's global uPlot and the live view (window.shore).
 
 const $ = (id) => document.getElementById(id);
 const esc = (s) => String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]);
 const REFRESH_MS = 5000;
-const R = { logs: [], timer: null, track: [], line: null, marker: null, playing: false, speed: 5, t: 0, last: 0, raf: 0 };
+const R = { logs: [], timer: null, id: null, rows: [], messages: [], track: [], line: null, marker: null, playing: false,
+  speed: 5, t: 0, start: 0, end: 0, last: 0, raf: 0 };
 window.shoreLogs = R; // read by the browser tests
 const C = { logs: [], shown: null, plots: {}, track: null, route: null };
 window.shoreCompanionLogs = C; // read by the browser tests
@@ -58,46 +61,58 @@ async function refresh() {
   }).join("");
 }
 
-function parseCsv(text) {
-  const rows = text.trim().split("\n").slice(1);
-  return rows.map((row) => {
-    const c = row.split(",");
-    return { t: Number(c[1]), lat: Number(c[2]), lon: Number(c[3]), speed: Number(c[5]), hdg: c[6] === "" ? null : Number(c[6]) };
-  }).filter((p) => Number.isFinite(p.t) && Number.isFinite(p.lat) && Number.isFinite(p.lon));
-}
-
-function indexAt(t) { // last point at or before t (binary search)
-  let lo = 0, hi = R.track.length - 1;
+function upTo(list, t, time) { // how many of list (in time order) are at or before t (binary search)
+  let lo = 0, hi = list.length;
   while (lo < hi) {
-    const mid = (lo + hi + 1) >> 1;
-    if (R.track[mid].t <= t) lo = mid; else hi = mid - 1;
+    const mid = (lo + hi) >> 1;
+    if (time(list[mid]) <= t) lo = mid + 1; else hi = mid;
   }
   return lo;
 }
+const indexAt = (t) => Math.max(0, upTo(R.track, t, (p) => p.t) - 1); // the last position at or before t
+
+function feedLiveView() { // the live view's plots (its history window) and messages, as they were at the replay's time
+  const S = window.shore;
+  if (!S || !R.id) return;
+  const windowS = (S.config && S.config.history_s) || 300;
+  const time = (row) => row[0];
+  S.replay = { id: R.id, rows: R.rows.slice(upTo(R.rows, R.t - windowS, time), upTo(R.rows, R.t, time)),
+    messages: R.messages.slice(0, upTo(R.messages, R.t, (m) => m.t)) };
+  S.plotDirty = true;
+  const banner = $("plots-replay");
+  banner.hidden = false;
+  banner.textContent = `REPLAY at ${new Date(R.t * 1000).toLocaleTimeString()}: not the live boat`;
+  banner.title = `the plots show the log ${R.id}`;
+}
 
 function show() {
-  if (!R.track.length) return;
+  if (!R.id) return;
+  feedLiveView();
+  $("tlogs-slider").value = String(Math.round((R.t - R.start) * 10));
+  let where = "no position yet";
   const i = indexAt(R.t), p = R.track[i];
-  R.marker.setLatLng([p.lat, p.lon]);
-  $("tlogs-slider").value = String(Math.round((R.t - R.track[0].t) * 10));
-  const heading = p.hdg === null ? "" : `, heading ${p.hdg.toFixed(0)}°`;
-  $("tlogs-at").textContent = `${new Date(p.t * 1000).toISOString().replace("T", " ").slice(0, 23)} UTC: ` +
-    `${p.lat.toFixed(6)}, ${p.lon.toFixed(6)}, ${p.speed.toFixed(1)} m/s${heading} (point ${i + 1} of ${R.track.length})`;
+  if (p && p.t <= R.t) {
+    if (R.marker) R.marker.setLatLng([p.lat, p.lon]);
+    const heading = p.hdg === null ? "" : `, heading ${p.hdg.toFixed(0)}°`;
+    where = `${p.lat.toFixed(6)}, ${p.lon.toFixed(6)}, ${p.speed === null ? "—" : p.speed.toFixed(1)} m/s${heading} ` +
+      `(point ${i + 1} of ${R.track.length})`;
+  }
+  $("tlogs-at").textContent = `${new Date(R.t * 1000).toISOString().replace("T", " ").slice(0, 23)} UTC: ${where}, ` +
+    `${upTo(R.messages, R.t, (m) => m.t)} of ${R.messages.length} messages`;
 }
 
 function step(now) {
   if (!R.playing) return;
-  const end = R.track[R.track.length - 1].t;
-  R.t = Math.min(end, R.t + ((now - R.last) / 1000) * R.speed);
+  R.t = Math.min(R.end, R.t + ((now - R.last) / 1000) * R.speed);
   R.last = now;
   show();
-  if (R.t >= end) { pause(); return; }
+  if (R.t >= R.end) { pause(); return; }
   R.raf = requestAnimationFrame(step);
 }
 
 function play() {
-  if (!R.track.length) return;
-  if (R.t >= R.track[R.track.length - 1].t) R.t = R.track[0].t;
+  if (!R.id) return;
+  if (R.t >= R.end) R.t = R.start;
   R.playing = true; R.last = performance.now();
   $("tlogs-play").textContent = "Pause";
   R.raf = requestAnimationFrame(step);
@@ -108,30 +123,51 @@ function pause() {
   $("tlogs-play").textContent = "Play";
 }
 
-function closeReplay() {
+function closeReplay() { // the live view shows the live boat again
   pause();
   if (R.line) R.line.remove();
   if (R.marker) R.marker.remove();
-  R.line = R.marker = null; R.track = [];
-  $("tlogs-replay").hidden = true;
+  R.line = R.marker = R.id = null; R.track = []; R.rows = []; R.messages = [];
+  $("tlogs-replay").hidden = true; $("plots-replay").hidden = true;
+  if (window.shore) { window.shore.replay = null; window.shore.plotDirty = true; }
 }
 
 async function replay(id) {
   closeReplay();
-  const r = await fetch(`/api/logs/${encodeURIComponent(id)}/track.csv`, { credentials: "same-origin" });
-  if (!r.ok) { $("tlogs-status").textContent = `track of ${id}: ${r.status}`; return; }
-  R.track = parseCsv(await r.text());
+  let r;
+  try {
+    r = await fetch(`/api/logs/${encodeURIComponent(id)}/replay.json`, { credentials: "same-origin" });
+  } catch (e) {
+    $("tlogs-status").textContent = `replay of ${id}: cannot reach the app: ${e.message}`;
+    return;
+  }
+  if (!r.ok) {
+    const body = await r.json().catch(() => ({}));
+    $("tlogs-status").textContent = `replay of ${id}: ${r.status} ${body.detail || ""}`;
+    return;
+  }
+  const data = await r.json();
+  const col = Object.fromEntries(data.columns.map((name, i) => [name, i]));
+  R.id = id; R.rows = data.rows; R.messages = data.messages;
+  R.track = data.rows.filter((row) => row[col.lat] !== null).map((row) => ({ t: row[col.t], lat: row[col.lat],
+    lon: row[col.lon], speed: row[col.speed_m_s], hdg: row[col.heading_deg] }));
   $("tlogs-replay").hidden = false;
-  $("tlogs-replay-title").textContent = `Replay of ${id}: ${R.track.length} positions`;
+  const sparse = data.interval_s > 0.25 ? `, one row every ${data.interval_s.toFixed(1)} s (long log)` : "";
+  const left = data.messages_left_out ? ` (${data.messages_left_out} more not shown)` : "";
+  $("tlogs-replay-title").textContent = `Replay of ${id}: ${R.track.length} positions${sparse}, ` +
+    `${data.messages.length} messages${left}; the plots and the Vehicle tab's messages show the replay`;
+  if (!data.rows.length) { R.id = null; return; }
+  const t0 = data.rows[0][0], t1 = data.rows[data.rows.length - 1][0];
+  R.t = R.start = t0; R.end = t1;
+  $("tlogs-slider").max = String(Math.round((t1 - t0) * 10));
   const map = window.shore && window.shore.map;
-  if (!R.track.length || !map) return;
-  const latlngs = R.track.map((p) => [p.lat, p.lon]);
-  R.line = L.polyline(latlngs, { color: "#7b2cbf", weight: 4, dashArray: "6 6" }).addTo(map);
-  R.marker = L.circleMarker(latlngs[0], { radius: 9, color: "#7b2cbf", fillOpacity: 0.9 }).addTo(map);
-  if (window.shore.follow) $("follow").click(); // the live boat must not pull the map away from the replay
-  map.fitBounds(R.line.getBounds().pad(0.2));
-  $("tlogs-slider").max = String(Math.round((R.track[R.track.length - 1].t - R.track[0].t) * 10));
-  R.t = R.track[0].t;
+  if (R.track.length && map) {
+    const latlngs = R.track.map((p) => [p.lat, p.lon]);
+    R.line = L.polyline(latlngs, { color: "#7b2cbf", weight: 4, dashArray: "6 6" }).addTo(map);
+    R.marker = L.circleMarker(latlngs[0], { radius: 9, color: "#7b2cbf", fillOpacity: 0.9 }).addTo(map);
+    if (window.shore.follow) $("follow").click(); // the live boat must not pull the map away from the replay
+    map.fitBounds(R.line.getBounds().pad(0.2));
+  }
   show();
 }
 
@@ -222,8 +258,8 @@ $("tlogs-play").addEventListener("click", () => (R.playing ? pause() : play()));
 $("tlogs-close").addEventListener("click", closeReplay);
 $("tlogs-speed").addEventListener("change", (e) => { R.speed = Number(e.target.value); });
 $("tlogs-slider").addEventListener("input", (e) => {
-  if (!R.track.length) return;
-  R.t = R.track[0].t + Number(e.target.value) / 10;
+  if (!R.id) return;
+  R.t = R.start + Number(e.target.value) / 10;
   show();
 });
 for (const tab of document.querySelectorAll(".tab")) {
