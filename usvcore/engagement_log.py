@@ -87,5 +87,29 @@ def path_length_m(route: list[tuple[float, float]]) -> float:
     return sum(math.dist(a, b) for a, b in zip(route, route[1:], strict=False))
 
 
+def route_distance_m(route: list[tuple[float, float]], columns: Columns) -> list[float | None]:
+    """Each step's distance along ``route`` (m): the legs before the step's leg (the one ending at its
+    ``target_index``), then its position projected onto that leg, clamped to it; before the first waypoint (target
+    0), minus the distance still to go to it. None for a step whose target is not a waypoint of the route (or
+    whose position is not a finite number)."""
+    ahead = [0.0]
+    for a, b in zip(route, route[1:], strict=False):
+        ahead.append(ahead[-1] + math.dist(a, b))
+    out: list[float | None] = []
+    for north, east, target in zip(columns["north_m"], columns["east_m"], columns["target_index"], strict=True):
+        if not (_number(north) and _number(east) and _number(target)) or not 0 <= int(target) < len(route):
+            out.append(None)
+            continue
+        k, p = int(target), (float(north), float(east))
+        if k == 0:
+            out.append(-math.dist(p, route[0]))
+            continue
+        (an, ae), (bn, be) = route[k - 1], route[k]
+        length = ahead[k] - ahead[k - 1]
+        along = 0.0 if length == 0.0 else ((p[0] - an) * (bn - an) + (p[1] - ae) * (be - ae)) / length
+        out.append(ahead[k - 1] + min(max(along, 0.0), length))
+    return out
+
+
 __all__ = ["COLUMNS", "TEXT_COLUMNS", "TIME_COLUMNS", "Columns", "frame_of", "parse_log", "parse_meta",
-           "path_length_m", "route_of"]
+           "path_length_m", "route_distance_m", "route_of"]

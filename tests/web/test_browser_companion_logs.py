@@ -1,6 +1,7 @@
 """The companion logs in the Tlogs tab, in Debian's Chromium under the page's Content-Security-Policy: a log the
 companion's ``EngagementLog`` wrote, sent with an API token, is listed with its trip; its plot (cross-track,
-command, disturbance against time) appears and its track is drawn along its route on the map."""
+command, disturbance against time, and cross-track against the distance along its route) appears and its track is
+drawn along its route on the map."""
 
 from __future__ import annotations
 
@@ -50,6 +51,11 @@ def test_a_companion_log_is_listed_with_its_trip_plotted_and_drawn(tmp_path: Pat
             assert page.locator(f"#{plot} canvas").count() == 1
             assert page.evaluate(f"window.shoreCompanionLogs.plots['{plot}'].data[1].length") == 20
         assert "cross-track error" in page.inner_text("#clogs-xte")
+        # and along the route: the log's steps by their distance along its first leg (0.5 m a step), x in metres
+        along = page.evaluate("window.shoreCompanionLogs.plots['clogs-along'].data")
+        assert along[0] == pytest.approx([0.5 * k for k in range(20)])
+        assert along[1] == pytest.approx([1.0 + 0.01 * k for k in range(20)])
+        assert "along the route" in page.inner_text("#clogs-along")
         assert page.evaluate("window.shoreCompanionLogs.track.getLatLngs().length") == 20
         assert page.evaluate("window.shoreCompanionLogs.route.getLatLngs().length") == 3
         assert page.evaluate("window.shore.map.hasLayer(window.shoreCompanionLogs.track)")

@@ -99,6 +99,7 @@ def test_push_lists_with_the_trip_serves_the_series_and_sends_only_what_is_new(t
         assert series["command"] == pytest.approx([3.0 - 0.1 * k for k in range(20)], abs=1e-6)
         assert series["disturbance"] == pytest.approx([0.05] * 20) and series["drift_m_s"] == pytest.approx([0.1] * 20)
         assert series["north_m"][-1] == pytest.approx(9.5) and data["command_unit"] == "deg/s"
+        assert series["route_distance_m"] == pytest.approx([0.5 * k for k in range(20)])  # along the first leg
         frame = LocalFrame(*HOME)
         assert data["track"][-1] == pytest.approx(list(frame.to_wgs84(9.5, 1.19)), abs=1e-7)
         route = [v for n, e, _ in PATH for v in frame.to_wgs84(n, e)]

@@ -14,6 +14,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request, Response, UploadFile
 from pydantic import BaseModel
 
+from usvcore.engagement_log import route_distance_m
 from usvcore.geo import LocalFrame
 from web.companion_logs import LOG_ID, CompanionLog, CompanionLogStore, LogConflict, overlapping
 from web.deps import Operator, Viewer
@@ -49,7 +50,8 @@ class CompanionLogList(BaseModel):
 
 class CompanionLogSeries(CompanionLogInfo):
     command_unit: str | None
-    series: dict[str, list[float | None]]  # SERIES, one value per step (None: not a finite number)
+    series: dict[str, list[float | None]]  # SERIES, one value per step (None: not a finite number), and
+    # route_distance_m: each step's distance along the route (usvcore.engagement_log.route_distance_m; None without)
     track: list[tuple[float, float]]  # [lat, lon] of every step (empty without the sidecar's frame)
     route: list[tuple[float, float]]  # [lat, lon] of the path's waypoints
 
@@ -142,5 +144,6 @@ def series(request: Request, store: Store, _who: Viewer, log_id: str = LogId) ->
             track, route = [], []
     unit = parsed.meta.get("command_unit")
     return CompanionLogSeries(**_info(log, _trips(request)), command_unit=unit if isinstance(unit, str) else None,
-                              series={name: _finite(parsed.columns[name]) for name in SERIES},
+                              series={**{name: _finite(parsed.columns[name]) for name in SERIES},
+                                      "route_distance_m": route_distance_m(parsed.route, parsed.columns)},
                               track=track, route=route)  # fmt: skip

@@ -206,14 +206,23 @@ function closeCompanion() {
   $("clogs-view").hidden = true;
 }
 
-function companionPlot(id, title, unit, label, stroke, times, values) {
+const timeAxis = { label: "time", time: true, value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) };
+const routeAxis = { label: "along the route", time: false, unit: "m along the route",
+  value: (self, d) => (d === null || d === undefined ? "—" : `${d.toFixed(1)} m`) };
+
+function companionPlot(id, title, unit, label, stroke, xs, values, x = timeAxis) {
   const el = $(id);
-  const opts = { title, width: Math.max(240, el.clientWidth - 4), height: 160, scales: { x: { time: true } },
+  const opts = { title, width: Math.max(240, el.clientWidth - 4), height: 160, scales: { x: { time: x.time } },
     cursor: { drag: { x: false, y: false } },
-    series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
-      { label, stroke, width: 2, value: (self, x) => (x === null || x === undefined ? "—" : `${x.toFixed(3)} ${unit}`) }],
-    axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, space: 80 }, { stroke: "#000", grid: { stroke: "#ccc" }, size: 55, label: unit }] };
-  C.plots[id] = new uPlot(opts, [times, values], el);
+    series: [{ label: x.label, value: x.value },
+      { label, stroke, width: 2, value: (self, v) => (v === null || v === undefined ? "—" : `${v.toFixed(3)} ${unit}`) }],
+    axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, space: 80, label: x.unit }, { stroke: "#000", grid: { stroke: "#ccc" }, size: 55, label: unit }] };
+  C.plots[id] = new uPlot(opts, [xs, values], el);
+}
+
+function alongRoute(distance, values) { // (distance, value) of the steps that have one, by distance (uPlot's x ascends)
+  const pts = distance.map((d, i) => [d, values[i]]).filter(([d]) => d !== null).sort((a, b) => a[0] - b[0]);
+  return [pts.map((p) => p[0]), pts.map((p) => p[1])];
 }
 
 async function plotCompanion(id) {
@@ -234,6 +243,9 @@ async function plotCompanion(id) {
   companionPlot("clogs-xte", "cross-track error", "m", "cross-track", "#e00000", t, log.series.cross_track_m);
   companionPlot("clogs-cmd", "companion command", log.command_unit || "cmd", "command", "#000", t, log.series.command);
   companionPlot("clogs-dist", "disturbance estimate", "dist", "disturbance", "#7a2bb5", t, log.series.disturbance);
+  const [along, xte] = alongRoute(log.series.route_distance_m, log.series.cross_track_m);
+  $("clogs-along").hidden = !along.length; // a log without its sidecar has no route to be along
+  if (along.length) companionPlot("clogs-along", "cross-track error along the route", "m", "cross-track", "#e00000", along, xte, routeAxis);
   const map = window.shore && window.shore.map;
   if (!map || !log.track.length) return;
   if (log.route.length) C.route = L.polyline(log.route, { color: "#0044cc", weight: 3, dashArray: "4 8" }).addTo(map);
