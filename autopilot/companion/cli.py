@@ -86,10 +86,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from autopilot.companion.plot import plot_log
+    from autopilot.companion.plot import plot_trip
 
     try:
-        out = plot_log(args.log, args.out)
+        out = plot_trip(args.log, args.out)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -132,8 +132,10 @@ def add_commands(commands: Any) -> None:
                        help="abort when this far from the start (default 150 m)")  # fmt: skip
     ident.set_defaults(run=_identify_vehicle)
 
-    plot = commands.add_parser("plot", help="draw an engagement log: track on the mission, cross-track error, "
-                                            "command, disturbance estimate")  # fmt: skip
-    plot.add_argument("log", help="an engagement-*.csv from run's log directory")
+    plot = commands.add_parser("plot", help="draw an engagement log, or a whole trip's in one figure: track on the "
+                                            "mission, cross-track error, command, disturbance estimate")  # fmt: skip
+    plot.add_argument("log", nargs="+", metavar="LOG",
+                      help="engagement-*.csv files from run's log directory, or the directory: one trip, the time "
+                           "between engagements shaded")  # fmt: skip
     plot.add_argument("--out", required=True, metavar="FILE.png")
     plot.set_defaults(run=_plot)

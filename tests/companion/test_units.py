@@ -291,6 +291,24 @@ def test_engagement_log_round_trip_and_plot(tmp_path):
         read_log(bad)
 
 
+def test_a_trip_after_a_reboot_is_on_the_wall_clock_and_in_the_first_frame(tmp_path):
+    from autopilot.companion.plot import load_trip
+
+    frames = ([45.7745, 126.678], [45.7754, 126.678])  # the second 100 m north of the first
+    for k, (fc0, frame) in enumerate(((5000.0, frames[0]), (20.0, frames[1]))):  # the FC's clock restarted
+        log = EngagementLog(tmp_path / f"{k}", {"backend": "steering", "frame": frame, "path": [[0, 0, [1]]]})
+        for i in range(5):
+            log.write(StepRecord(1_766_500_000.0 + 60.0 * k + i, fc0 + i, 1.0 * i, 0.0, 0.0, 0.0, 1.5, 0, 1, 0.0,
+                                 0.0, 0.0, 0.0, 0.0, "optimal", False, 0.4))  # fmt: skip
+        log.close()
+    trip = load_trip([tmp_path / "1", tmp_path / "0"])
+    assert trip.clock == "wall_time_s" and trip.gaps == [(4.0, 60.0)]
+    second = trip.engagements[1]
+    north, east = LocalFrame(*frames[0]).to_ne(*frames[1])
+    assert second.north_m[0] == pytest.approx(north, abs=0.01) and second.east_m[0] == pytest.approx(east, abs=0.01)
+    assert second.path == [pytest.approx((north, east), abs=0.01)] and north == pytest.approx(100.0, abs=0.5)
+
+
 def test_cli_plot_and_config_errors(tmp_path, capsys):
     from autopilot.__main__ import main
 

@@ -67,8 +67,8 @@ def read_file(path: Path) -> tuple[dict[str, list[tuple[float, float]]], list[tu
         kind, t = msg.get_type(), msg._timestamp
         if kind == "NAV_CONTROLLER_OUTPUT":
             series["xte_fc"].append((t, msg.xtrack_error))
-        elif kind == "SERVO_OUTPUT_RAW" and rudder_percent(msg.servo1_raw) is not None:
-            series["rudder"].append((t, rudder_percent(msg.servo1_raw)))
+        elif kind == "SERVO_OUTPUT_RAW" and (rudder := rudder_percent(msg.servo1_raw)) is not None:
+            series["rudder"].append((t, rudder))
         elif kind == "NAMED_VALUE_FLOAT" and msg.get_srcComponent() == COMPANION and msg.name in series:
             series[msg.name].append((t, msg.value))
         elif kind == "STATUSTEXT" and (line := joiner.feed(msg)) is not None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -15,6 +16,27 @@ from web.live import HISTORY_COLUMNS
 from web.tlog_replay import REPLAY_COLUMNS, replay, sample_interval
 
 T0 = 1_765_500_000.0
+
+
+class Row(NamedTuple):
+    """A replay row by its columns (REPLAY_COLUMNS)."""
+
+    t: float
+    lat: float | None
+    lon: float | None
+    xte_fc_m: float | None
+    xte_companion_m: float | None
+    rudder_pct: float | None
+    companion_cmd: float | None
+    yaw_dist: float | None
+    speed_m_s: float | None
+    heading_deg: float | None
+
+
+def as_row(values: list[float | None]) -> Row:
+    t, *rest = values
+    assert t is not None  # every row has its time
+    return Row(t, *rest)
 COMPANION = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 
 
@@ -60,22 +82,21 @@ def test_rows_values_staleness_and_texts(tmp_path: Path):
     path = write(tmp_path / "a.tlog", records)
 
     got = replay(path, 1, duration_s=10.0, stale_after_s=3.0)
-    assert REPLAY_COLUMNS[: len(HISTORY_COLUMNS)] == HISTORY_COLUMNS
+    assert REPLAY_COLUMNS[: len(HISTORY_COLUMNS)] == HISTORY_COLUMNS and Row._fields == ("t", *REPLAY_COLUMNS[1:])
     assert got.interval_s == pytest.approx(0.2) and got.undecodable == 1
-    times = [r[0] for r in got.rows]
+    rows = [as_row(r) for r in got.rows]
+    times = [r.t for r in rows]
     assert times == sorted(times) and 48 <= len(times) <= 51  # 10 s at 5 Hz
     assert all(b - a >= 0.1 - 1e-3 for a, b in zip(times, times[1:], strict=False))
-    cols = {name: i for i, name in enumerate(REPLAY_COLUMNS)}
-    early = next(r for r in got.rows if r[0] >= T0 + 1.0)
-    assert early[cols["lat"]] == pytest.approx(45.7745 + 1e-6 * ((early[0] - T0) / 0.1), abs=2e-6)
-    assert early[cols["rudder_pct"]] == pytest.approx(50.0)  # (1700 - 1500) / 400
-    assert early[cols["xte_companion_m"]] == -1.5 and early[cols["companion_cmd"]] == 4.0
-    assert early[cols["yaw_dist"]] == 0.25 and early[cols["speed_m_s"]] == pytest.approx(5.0)
-    assert early[cols["heading_deg"]] == pytest.approx(90.0)
-    late = got.rows[-1]
+    early = next(r for r in rows if r.t >= T0 + 1.0)
+    assert early.lat == pytest.approx(45.7745 + 1e-6 * ((early.t - T0) / 0.1), abs=2e-6)
+    assert early.rudder_pct == pytest.approx(50.0)  # (1700 - 1500) / 400
+    assert early.xte_companion_m == -1.5 and early.companion_cmd == 4.0
+    assert early.yaw_dist == 0.25 and early.speed_m_s == pytest.approx(5.0) and early.heading_deg == pytest.approx(90.0)
+    late = rows[-1]
     # taken at the step's first message (its position): the latest NAV_CONTROLLER_OUTPUT is the step before's
-    assert late[0] > T0 + 9.5 and late[cols["xte_fc_m"]] == pytest.approx(0.5 + round((late[0] - T0) / 0.1) - 1)
-    assert late[cols["rudder_pct"]] is None and late[cols["companion_cmd"]] is None and late[cols["yaw_dist"]] is None
+    assert late.t > T0 + 9.5 and late.xte_fc_m == pytest.approx(0.5 + round((late.t - T0) / 0.1) - 1)
+    assert late.rudder_pct is None and late.companion_cmd is None and late.yaw_dist is None
     assert [(m.severity, m.text) for m in got.texts] == [("WARNING", "first"), ("INFO", long)]
     assert got.texts[0].time_s == pytest.approx(T0 + 0.25) and got.texts[1].time_s == pytest.approx(T0 + 1.06)
 
