@@ -1,8 +1,8 @@
 """Telemetry logs end to end: a flight on the real simulator (``python -m sim`` over UDP) through the app records a
 .tlog that pymavlink reads back (HEARTBEATs, positions in time order), listed with its mission, downloadable, with
-a GPX 1.1 track that passes the schema and a CSV of the same points; readers can read, nobody else; ids cannot
-name paths; and a real ``python -m web`` killed with SIGKILL leaves its log readable up to the last flush, the
-next session writing a new file."""
+a GPX 1.1 track that passes the schema, a CSV of the same points and a replay at those positions; readers can
+read, nobody else; ids cannot name paths; and a real ``python -m web`` killed with SIGKILL leaves its log readable
+up to the last flush, the next session writing a new file."""
 
 from __future__ import annotations
 
@@ -95,8 +95,24 @@ def test_a_flight_through_the_app_is_recorded_listed_downloaded_and_exported(tmp
         assert [float(row.split(",")[3]) for row in rows[1: len(fixes) + 1]] == pytest.approx(
             [f.lon / 1e7 for f in fixes], abs=1e-7)
 
+        # the replay's rows: at the live view's 5 Hz, each at the latest position pymavlink reads before it
+        replay = client.get(f"/api/logs/{log['id']}/replay.json")
+        assert replay.status_code == 200, replay.text
+        data = replay.json()
+        assert data["id"] == log["id"] and data["interval_s"] == pytest.approx(0.2) and data["undecodable"] == 0
+        lat, lon = data["columns"].index("lat"), data["columns"].index("lon")
+        rows = [r for r in data["rows"] if fixes[0]._timestamp <= r[0] <= fixes[-1]._timestamp]
+        span = fixes[-1]._timestamp - fixes[0]._timestamp
+        assert len(rows) >= 0.8 * 5.0 * span and [r[0] for r in rows] == sorted(r[0] for r in rows)
+        for row in rows:
+            latest = [f for f in fixes if f._timestamp <= row[0] + 1e-6][-1]
+            assert (row[lat], row[lon]) == pytest.approx((latest.lat / 1e7, latest.lon / 1e7), abs=1e-7), row
+        assert [m["text"] for m in data["messages"]][:1] and all(m["severity"] for m in data["messages"])
+
         # who may read, and ids that are not ids
         assert client.get("/api/logs/20260101T000000Z-abcdef-sys001-000").status_code == 404
+        assert client.get("/api/logs/20260101T000000Z-abcdef-sys001-000/replay.json").status_code == 404
+        assert client.get("/api/logs/..%2Fshore.sqlite3/replay.json").status_code in (404, 422)
         for bad in ("..%2F..%2Fshore.sqlite3", "..%2Fshore.sqlite3", "shore.sqlite3", f"{log['id']}.tlog",
                     f"{log['id']}%00"):  # fmt: skip
             r = client.get(f"/api/logs/{bad}")
@@ -107,6 +123,7 @@ def test_a_flight_through_the_app_is_recorded_listed_downloaded_and_exported(tmp
         client.cookies.clear()
         assert client.get("/api/logs").status_code == 401
         assert client.get(f"/api/logs/{log['id']}/track.gpx").status_code == 401
+        assert client.get(f"/api/logs/{log['id']}/replay.json").status_code == 401
         log_in(client, "watcher", PASSWORD)
         assert [x["id"] for x in client.get("/api/logs").json()["logs"]] == [log["id"]]
         assert client.get(f"/api/logs/{log['id']}").status_code == 200
