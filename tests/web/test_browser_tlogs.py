@@ -171,8 +171,10 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         page.click("#tlogs-play")
         wait_for(lambda: page.evaluate("window.shoreLogs.t") > at + 1.0, 30.0, "the replay to advance")
         assert "UTC" in page.inner_text("#tlogs-at")
+        assert page.evaluate("window.shore.follow") is False  # the map stays on the replay while it runs
         page.click("#tlogs-close")
         assert page.evaluate("window.shore.replay") is None and page.is_hidden("#plots-replay")
+        assert page.evaluate("window.shore.follow") is True and page.evaluate("window.shoreLogs.line") is None
         wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") > time.time() - 5.0,
                  10.0, "the live plots back")  # fmt: skip
         page.click("[data-tab=vehicle]")

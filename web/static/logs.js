@@ -10,7 +10,7 @@ const $ = (id) => document.getElementById(id);
 const esc = (s) => String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]);
 const REFRESH_MS = 5000;
 const R = { logs: [], timer: null, id: null, rows: [], messages: [], track: [], line: null, marker: null, playing: false,
-  speed: 5, t: 0, start: 0, end: 0, last: 0, raf: 0 };
+  speed: 5, t: 0, start: 0, end: 0, last: 0, raf: 0, unfollowed: false };
 window.shoreLogs = R; // read by the browser tests
 const C = { logs: [], shown: null, plots: {}, track: null, route: null };
 window.shoreCompanionLogs = C; // read by the browser tests
@@ -130,6 +130,8 @@ function closeReplay() { // the live view shows the live boat again
   R.line = R.marker = R.id = null; R.track = []; R.rows = []; R.messages = [];
   $("tlogs-replay").hidden = true; $("plots-replay").hidden = true;
   if (window.shore) { window.shore.replay = null; window.shore.plotDirty = true; }
+  if (R.unfollowed && window.shore && !window.shore.follow) $("follow").click(); // back to following the live boat
+  R.unfollowed = false;
 }
 
 async function replay(id) {
@@ -165,7 +167,8 @@ async function replay(id) {
     const latlngs = R.track.map((p) => [p.lat, p.lon]);
     R.line = L.polyline(latlngs, { color: "#7b2cbf", weight: 4, dashArray: "6 6" }).addTo(map);
     R.marker = L.circleMarker(latlngs[0], { radius: 9, color: "#7b2cbf", fillOpacity: 0.9 }).addTo(map);
-    if (window.shore.follow) $("follow").click(); // the live boat must not pull the map away from the replay
+    R.unfollowed = window.shore.follow; // the live boat must not pull the map away from the replay
+    if (R.unfollowed) $("follow").click();
     map.fitBounds(R.line.getBounds().pad(0.2));
   }
   show();
