@@ -168,6 +168,10 @@ class TlogRecord:
         return self.raw[5] if self.v2 else self.raw[3]
 
     @property
+    def component_id(self) -> int:
+        return self.raw[6] if self.v2 else self.raw[4]
+
+    @property
     def payload(self) -> bytes:
         return self.raw[10 : 10 + self.raw[1]] if self.v2 else self.raw[6 : 6 + self.raw[1]]
 

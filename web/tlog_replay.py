@@ -9,8 +9,10 @@ cross-track error (NAV_CONTROLLER_OUTPUT) are the latest heard. A row is taken a
 each sampling instant, every ``1 / HISTORY_HZ`` s, or sparser for a long log so that it gives at most ``max_rows``
 rows (decimation: the page gets a bounded answer whatever the trip's length).
 
-Messages are decoded with pymavlink (CRC checked; a record that does not decode is counted and skipped); only the
-logged boat's, only the types the view shows, picked by id before decoding (``gcs.tlog.iter_records``).
+Messages are decoded with pymavlink (CRC checked; a record that does not decode is counted and skipped, the value
+before it kept); only the logged boat's, only the kinds the view shows, picked by id (and a NAMED_VALUE_FLOAT by its
+sender and name) before decoding (``gcs.tlog.iter_records``). Every STATUSTEXT is decoded; of the values, only the
+newest of each before a row (the rest would be overwritten unread): a one-hour log replays in a few seconds.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.connection import text_field
 from gcs.state import printable, severity_name
 from gcs.statustext import StatusTextJoiner
-from gcs.tlog import iter_records
+from gcs.tlog import TlogRecord, iter_records
 from web.fleet import COMPANION_COMPONENT, HISTORY_HZ, rudder_percent
 from web.live import HISTORY_COLUMNS
 from web.tlog_export import TrackPoint, track_point
@@ -35,9 +37,12 @@ MAX_ROWS = 10_000
 MAX_TEXTS = 2_000
 #: the companion's NAMED_VALUE_FLOATs the plots show, by their column
 _COMPANION_COLUMNS = {"xte_m": "xte_companion_m", "cmd_d": "companion_cmd", "yaw_dist": "yaw_dist"}
-_WANTED = frozenset({mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
-                     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
-                     mavlink.MAVLINK_MSG_ID_STATUSTEXT})  # fmt: skip
+_COMPANION_NAMES = {name.encode(): column for name, column in _COMPANION_COLUMNS.items()}
+#: NAMED_VALUE_FLOAT's name in its payload, after time_boot_ms (uint32) and value (float)
+_NAME = slice(8, 18)
+#: the kinds of which only the newest before a row matters
+_LATEST = frozenset({mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+                     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -128,18 +133,37 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
 
     handlers.update(GLOBAL_POSITION_INT=position, NAV_CONTROLLER_OUTPUT=nav, SERVO_OUTPUT_RAW=servo,
                     NAMED_VALUE_FLOAT=named, STATUSTEXT=statustext)  # fmt: skip
-    next_row = -math.inf
-    for record in iter_records(path):
-        if record.system_id != system_id or record.msg_id not in _WANTED:
-            continue
+
+    def decode(record: TlogRecord) -> None:
         try:
             msg = parser.decode(bytearray(record.raw))
         except (mavlink.MAVError, ValueError, TypeError, IndexError):
             out.undecodable += 1
+            return
+        handlers[msg.get_type()](msg, record.time_s)
+
+    pending: dict[str | int, TlogRecord] = {}  # the newest record of each value not decoded yet
+    next_row = -math.inf
+    for record in iter_records(path):
+        if record.system_id != system_id:
+            continue
+        kind = record.msg_id
+        if kind == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
+            decode(record)  # every one: chunks are joined, each line is kept
+        elif kind == mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT:
+            column = _COMPANION_NAMES.get(record.payload[_NAME].rstrip(b"\0"))
+            if column is None or record.component_id != COMPANION_COMPONENT:
+                continue
+            pending[column] = record
+        elif kind in _LATEST:
+            pending[kind] = record
+        else:
             continue
         now = record.time_s
-        handlers[msg.get_type()](msg, now)
         if now >= next_row and len(out.rows) < max_rows:  # a log still growing: bounded too
+            for newest in pending.values():
+                decode(newest)
+            pending.clear()
             out.rows.append(values.row(now))
             next_row = now if next_row == -math.inf else next_row
             while next_row <= now:  # instants on a grid from the first row: no drift (bounded: one per interval)
