@@ -8,8 +8,8 @@ armed", or "...: mode HOLD, needs GUIDED") while the flight controller's HEARTBE
 mode than its back-end needs, or with the reason in ``refuse`` when a test sets one, accepted otherwise;
 MAV_CMD_DO_PAUSE_CONTINUE 0 disengages, and so do a disarm or a mode change of the flight controller. ``silent``
 stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m, hdg_err_d, yaw_dist,
-drift_m_s and cmd_d at 4 Hz (yaw_dist and cmd_d ramping with ``steps``, the sets sent). It does not steer: it only
-lets the shore side's display be tested before the real companion (issue 9) exists.
+drift_m_s and cmd_d at 4 Hz. It does not steer: it only lets the shore side's display be tested before the real
+companion (issue 9) exists.
 """
 
 from __future__ import annotations
@@ -43,7 +43,6 @@ class CompanionPeer:
         self.refuse: str | None = None
         self.silent = False
         self.commands: list[int] = []
-        self.steps = 0  # NAMED_VALUE_FLOAT sets sent while engaged
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._rx, daemon=True), threading.Thread(target=self._tx, daemon=True)]
@@ -77,11 +76,9 @@ class CompanionPeer:
                 next_beat = now + 1.0
             if self.engaged:
                 ms = int(now * 1000) & 0xFFFFFFFF
-                k = self.steps % 100  # the disturbance and the command ramp: a replay's plot shows which step it is
-                for name, value in (("xte_m", 0.42), ("hdg_err_d", -3.0), ("yaw_dist", 0.012 + 0.001 * k),
-                                    ("drift_m_s", 0.1), ("cmd_d", 7.5 - 0.1 * k)):  # fmt: skip
+                for name, value in (("xte_m", 0.42), ("hdg_err_d", -3.0), ("yaw_dist", 0.012), ("drift_m_s", 0.1),
+                                    ("cmd_d", 7.5)):  # fmt: skip
                     self.send(mavlink.MAVLink_named_value_float_message(ms, name.encode(), value))
-                self.steps += 1
             self._stop.wait(0.25)
 
     def _rx(self) -> None:

@@ -1,5 +1,6 @@
 """The telemetry logs tab in Debian's Chromium, under the page's Content-Security-Policy, after a flight on the
-simulator through the app (a mission in AUTO, then the scripted companion engaged in GUIDED): the app's log listed,
+simulator through the app (a mission in AUTO, then Start MPC: the real companion, ``python -m autopilot run``,
+engaged in GUIDED, flying the rest of it): the app's log listed,
 its .tlog downloaded through the page's link (pymavlink reads it), and replayed at 20x through the live view: its
 track on the map, the live view's plots and messages list showing the log's values and STATUSTEXTs (the same as
 pymavlink reads from the downloaded file) up to the replay's time, the slider moving them, and the live boat back
@@ -15,10 +16,10 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from autopilot.companion.process import start_companion
 from gcs.state import printable
 from gcs.statustext import StatusTextJoiner
 from sim.process import free_udp_port, start_sim
-from tests.web.companion_peer import YAW_RATE, CompanionPeer
 from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 from tests.web.test_tlogs import metres
 from web.fleet import rudder_percent
@@ -28,9 +29,9 @@ HOME = (45.7745, 126.678)
 COMPANION = 191
 
 
-def fly(api, peer: CompanionPeer) -> None:
-    """A mission in AUTO for 15 m (the flight controller's cross-track error and rudder), then Start MPC with the
-    scripted companion (its cross-track, command and disturbance values) for 20 of them, then HOLD."""
+def fly(api, companion_logs: Path) -> None:
+    """A mission in AUTO for 15 m (the flight controller's cross-track error and rudder), then Start MPC: the
+    companion (its cross-track, command and disturbance values) flies the rest and sets HOLD at the end."""
     wait_for(lambda: api.get("/api/vehicles/1").json().get("lat_deg") is not None, 30.0, "the simulator's position")
     wps = [{"lat": HOME[0] + 3e-4, "lon": HOME[1], "speed_m_s": None},
            {"lat": HOME[0] + 3e-4, "lon": HOME[1] + 4e-4, "speed_m_s": None}]  # fmt: skip
@@ -49,8 +50,17 @@ def fly(api, peer: CompanionPeer) -> None:
     answer = api.post("/api/vehicles/1/commands/start_mpc", timeout=60.0).json()
     assert answer["ok"] is True, answer
     wait_for(lambda: "yaw_dist" in api.get("/api/vehicles/1").json()["companion"]["values"], 15.0, "its values")
-    wait_for(lambda: peer.steps >= 20, 30.0, "20 sets of companion values")
-    assert api.post("/api/vehicles/1/commands/hold").json()["ok"] is True
+
+    def said() -> str:
+        return api.get("/api/vehicles/1").json()["companion"]["last_text"] or ""
+
+    wait_for(lambda: "mission complete" in said(), 120.0, "the companion to fly the mission to its end")
+    assert "disengaged" in said() and _steps(companion_logs) >= 25
+
+
+def _steps(log_dir: Path) -> int:
+    """The companion's control steps logged so far (a log being written may not have its header yet)."""
+    return sum(max(0, len(p.read_text().splitlines()) - 1) for p in log_dir.glob("engagement-*.csv"))
 
 
 def read_file(path: Path) -> tuple[dict[str, list[tuple[float, float]]], list[tuple[float, str, str]]]:
@@ -98,9 +108,10 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
     links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
     with start_sim(links, speedup=3.0, home=HOME) as _sim, \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
-            closing(login(shore.url)) as api, closing(CompanionPeer(companion_port, backend=YAW_RATE)) as peer, \
+            closing(login(shore.url)) as api, \
+            start_companion(f"udpout:127.0.0.1:{companion_port}", backend="yaw-rate", log_dir=tmp_path / "mpc"), \
             chromium(bypass_csp=False) as browser:  # fmt: skip
-        fly(api, peer)
+        fly(api, tmp_path / "mpc")
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -131,7 +142,7 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         assert len(got) >= 3 and [x[1:] for x in got] == [x[1:] for x in texts[: len(got)]]
         assert [x[0] for x in got] == pytest.approx([x[0] for x in texts[: len(got)]], abs=1e-5)
         assert any(text.startswith("Arming motors") for _t, _s, text in got)
-        assert any(text == "companion: engaged" for _t, _s, text in got), got
+        assert any(text.startswith("companion: engaged") for _t, _s, text in got), got
 
         # at the end of the replay, the live view's plots show the log's values (the window of history_s)
         slide(page, "s.max")
