@@ -1,10 +1,9 @@
 """The telemetry logs tab in Debian's Chromium, under the page's Content-Security-Policy, after a flight on the
 simulator through the app (a mission in AUTO, then Start MPC: the real companion, ``python -m autopilot run``,
-engaged in GUIDED, flying the rest of it): the app's log listed,
-its .tlog downloaded through the page's link (pymavlink reads it), and replayed at 20x through the live view: its
-track on the map, the live view's plots and messages list showing the log's values and STATUSTEXTs (the same as
-pymavlink reads from the downloaded file) up to the replay's time, the slider moving them, and the live boat back
-when the replay closes."""
+engaged in GUIDED, flying the rest of it): the app's log listed, its .tlog downloaded through the page's link
+(pymavlink reads it), and replayed at 20x through the live view: its track on the map, the live view's plots and
+messages list showing the log's values and STATUSTEXTs (the same as pymavlink reads from the downloaded file) up to
+the replay's time, the slider moving them, and the live boat back when the replay closes."""
 
 from __future__ import annotations
 
