@@ -396,4 +396,4 @@ class Fleet:
 
 
 __all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",
-           "VehicleNotFound"]  # fmt: skip
+           "VehicleNotFound", "rudder_percent"]  # fmt: skip

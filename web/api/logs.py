@@ -1,4 +1,5 @@
-"""Telemetry logs: list the .tlog files the app recorded (``web.tlog_recorder``), download one, export its track.
+"""Telemetry logs: list the .tlog files the app recorded (``web.tlog_recorder``), download one, export its track,
+replay it through the live view (``web.tlog_replay``).
 
 A log id is checked against the recorder's strict pattern where it enters (422 otherwise) and then looked up among
 the files listed (404 if none has it): no id can name a path. The file being written is served up to its last
