@@ -3,8 +3,10 @@
 ``make test`` runs two workers with ``--dist loadfile`` (a file's tests share its module fixtures, often one
 simulator) and ``--no-loadscope-reorder``, so the workers take files in collection order. Started last, a
 two-minute file keeps one worker busy while the other idles; started first, the short files fill in around it.
-The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first; a file
-not named keeps its place after them. A stale list costs time, never correctness."""
+The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first, except
+that the second file is one that mostly waits on a slow radio: the first two run side by side, and the ratio test
+flies again at a quarter of the speed-up when its companion is starved of CPU. A file not named keeps its place
+after them. A stale list costs time, never correctness."""
 
 from __future__ import annotations
 
@@ -13,10 +15,10 @@ import pytest
 #: longest first, from the per-file sums of a fresh-clone run on two cores
 SLOW_FILES = (
     "tests/companion/test_ratio.py",
+    "tests/gcs/test_mission_system.py",
     "tests/sim/test_campaign.py",
     "tests/companion/test_missions_flown.py",
     "tests/web/test_browser.py",
-    "tests/gcs/test_mission_system.py",
     "tests/companion/test_identify_vehicle.py",
     "tests/gcs/test_hostile_vehicle.py",
     "tests/sim/test_hostile_values.py",
