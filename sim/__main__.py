@@ -190,6 +190,7 @@ def _main(argv: Sequence[str] | None) -> int:
     from sim.links import RadioTransport, open_links
     from sim.navigator import Navigator
     from sim.params import ParamStore
+    from sim.radio_model import DIRECTIONS
     from sim.routing import Router
     from sim.runner import CONTROL_DT_S, Runner, SimulationError, send_on
     from sim.world import World
@@ -267,6 +268,11 @@ def _main(argv: Sequence[str] | None) -> int:
             return EXIT_SIMULATION
         wall = time.monotonic() - started
         print(f"{PROG}: stopped after {fc.time_s:.1f} s simulated in {wall:.1f} s wall", flush=True)
+        for link in links:  # what a simulated radio did to the frames: the true loss a ground station estimates
+            if isinstance(link.transport, RadioTransport):
+                model = link.transport.model
+                print(f"{PROG}: radio on link {link.index}: " + "; ".join(
+                    f"{d} {model.stats(d).summary()}" for d in DIRECTIONS), flush=True)  # fmt: skip
         if runner.stats.step_errors:  # the vehicle was made safe and kept answering, but the run had a bug
             print(f"{PROG}: error: the boat's step failed {runner.stats.step_errors} times (see STEP ERROR above)",
                   file=sys.stderr, flush=True)

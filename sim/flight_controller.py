@@ -35,6 +35,7 @@ What ArduPilot does and we do too:
 - Telemetry: group streams (SRn_, REQUEST_DATA_STREAM) capped at ``max_wall_hz`` wall; a stream a peer set with
   SET_MESSAGE_INTERVAL keeps its simulated rate up to ``max_requested_wall_hz`` (``sim.telemetry``).
   NAV_CONTROLLER_OUTPUT.xtrack_error has ArduPilot's sign (+ = left of the track).
+- TIMESYNC: a request (tc1 0) is answered with tc1 our clock (ns) and the peer's ts1, on the link it came on.
 - Disarmed: rudder centred, no thrust.
 """
 
@@ -246,6 +247,7 @@ class FlightController:
             "SET_ATTITUDE_TARGET": self._on_set_attitude_target,
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_set_position_target,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target,
+            "TIMESYNC": self._on_timesync,
         }
         self._commands: dict[int, Callable[[CommandRequest, Reply], Outcome]] = {
             M.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
@@ -466,6 +468,12 @@ class FlightController:
     def _on_heartbeat(self, link: int, msg) -> None:
         if msg.get_srcSystem() == self.params.get_int("SYSID_MYGCS"):
             self._gcs_seen()
+
+    def _on_timesync(self, link: int, msg) -> None:
+        """A peer's TIMESYNC request (tc1 0): answered on its link with our clock in tc1 and its ts1 echoed, as
+        ArduPilot's ``handle_timesync`` does; the peer times the round trip from its own ts1."""
+        if msg.tc1 == 0:
+            self._send(link, M.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1))
 
     def _gcs_seen(self) -> None:
         self.last_gcs_heartbeat_wall_s = self._wall()

@@ -138,6 +138,13 @@ class DirectionStats:
     lost_packets: int = 0
     delivered_bytes: int = 0
 
+    def summary(self) -> str:
+        """One line: ``frames=N lost=M (P %) dropped=D corrupted=C``; lost = dropped + corrupted of the frames
+        handed to the radio (``sim`` prints it per direction on exit)."""
+        frames, lost = self.accepted + self.dropped, self.dropped + self.corrupted
+        share = 100.0 * lost / frames if frames else 0.0
+        return f"frames={frames} lost={lost} ({share:.1f} %) dropped={self.dropped} corrupted={self.corrupted}"
+
 
 @dataclass
 class _Direction:

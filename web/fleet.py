@@ -31,11 +31,15 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink
+from gcs.link_monitor import LinkMonitor
 from gcs.mission_transfer import UploadReport
 from gcs.modes import RoverMode
 from gcs.statustext import StatusTextJoiner
+from gcs.stream_rates import StreamGovernor
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
+from web.link_gap import GapWatch
+from web.link_view import link_alarms, link_row, link_view
 
 COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 COMPANION_BACKENDS = {1: "steering", 2: "yaw-rate"}
@@ -44,9 +48,6 @@ BACKEND_FC_MODE = {"steering": RoverMode.MANUAL, "yaw-rate": RoverMode.GUIDED}
 COMPANION_VALUES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
 PWM_TRIM_US, PWM_HALF_RANGE_US = 1500, 400
 HISTORY_HZ = 5.0
-#: data streams asked of each flight controller (REQUEST_DATA_STREAM) at ``telemetry_hz``
-_STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1, mavlink.MAV_DATA_STREAM_EXTRA2,
-            mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, mavlink.MAV_DATA_STREAM_RC_CHANNELS)  # fmt: skip
 
 
 def rudder_percent(pwm_us: int) -> float | None:
@@ -132,6 +133,8 @@ class BoatEntry:
         self.system_id = system_id
         self.vehicle = Vehicle(conn, system_id)
         self.fleet = fleet
+        self.link_monitor = fleet.link_monitors[conn]
+        self.gaps = GapWatch(conn, system_id, fleet.notify)  # what happened while the link was down
         self.companion = Companion()
         self.rudder_pct: float | None = None
         self.rudder_at: float | None = None
@@ -150,6 +153,7 @@ class BoatEntry:
 
     def close(self) -> None:
         self._unsubscribe()
+        self.gaps.close()
         if self.stop is not None:
             self.stop.close()
         self.vehicle.close()
@@ -245,6 +249,8 @@ class BoatEntry:
         elif not ages or max(ages) > stale_after_s:
             worst = max(ages) if ages else None
             alarms.append("TELEMETRY STALE" + (f": newest position {worst:.1f} s old" if worst is not None else ""))
+        quality = self.link_monitor.quality(self.system_id)
+        alarms += link_alarms(quality, state.link is LinkState.LOST)
         out.update(
             companion=comp, rudder_pct=self.rudder_pct, rudder_age_s=rudder_age, rx_wall=self.last_rx_wall,
             alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
@@ -252,12 +258,13 @@ class BoatEntry:
             mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(),
             # what the frames carry: we sign ours, and the FC's last HEARTBEAT had a signature our key checks
             signed=self.conn.signing and bool(self.fc_signed),
+            link=link_view(out["link"], quality, self.fleet.stream_governors[self.conn].plan, self.gaps.report()),
         )  # fmt: skip
         return out
 
     def sample(self, now_wall: float) -> list[float | None] | None:
         """Append one history row (at most HISTORY_HZ): [t, lat, lon, xte_fc, xte_companion, rudder_pct,
-        companion_cmd, yaw_dist]; the row, or None when it is not time yet."""
+        companion_cmd, yaw_dist, *web.link_view.LINK_COLUMNS]; the row, or None when it is not time yet."""
         if now_wall - self._last_sample < 1.0 / HISTORY_HZ:
             return None
         self._last_sample = now_wall
@@ -270,7 +277,8 @@ class BoatEntry:
 
         fresh_rudder = self.rudder_at is not None and time.monotonic() - self.rudder_at < self.fleet.stale_after_s
         row = [now_wall, state.lat_deg, state.lon_deg, state.cross_track_error_m, val("xte_m"),
-               self.rudder_pct if fresh_rudder else None, val("cmd_d"), val("yaw_dist")]  # fmt: skip
+               self.rudder_pct if fresh_rudder else None, val("cmd_d"), val("yaw_dist"),
+               *link_row(self.link_monitor.quality(self.system_id))]  # fmt: skip
         self.history.append(row)
         return row
 
@@ -297,6 +305,11 @@ class Fleet:
         for url in links:
             # LinkError naming the connection if it cannot open; with a key, unsigned and replayed frames are dropped
             self.connections.append(Connection(url, signing_key=signing_key))
+        # loss, round trip and radio status of each link (gcs.link_monitor), before any boat is heard on it
+        self.link_monitors = {conn: LinkMonitor(conn) for conn in self.connections}
+        # the telemetry each flight controller is asked for, at ``telemetry_hz`` or what the link can carry
+        self.stream_governors = {conn: StreamGovernor(conn, self.link_monitors[conn], telemetry_hz)
+                                 for conn in self.connections}  # fmt: skip
         for conn in self.connections:
             conn.subscribe_link(functools.partial(self._on_link, conn))
             for link in conn.vehicles().values():
@@ -335,8 +348,7 @@ class Fleet:
             self.pool.submit(read)
 
     def _request_streams(self, conn: Connection, system_id: int) -> None:
-        for stream in _STREAMS:
-            conn.send(mavlink.MAVLink_request_data_stream_message(system_id, 1, stream, self.telemetry_hz, 1))
+        self.stream_governors[conn].add(system_id)
 
     def boat(self, system_id: int) -> BoatEntry:
         boat = self.boats.get(system_id)
@@ -390,6 +402,8 @@ class Fleet:
     def close(self) -> None:
         for boat in list(self.boats.values()):
             boat.close()
+        for monitor in self.link_monitors.values():
+            monitor.close()
         for conn in self.connections:
             conn.close()
         self.pool.shutdown(wait=False, cancel_futures=True)

@@ -18,9 +18,11 @@ import time
 from typing import Any
 
 from web.fleet import Fleet
+from web.link_view import LINK_COLUMNS
 
 MAX_PUSH_HZ = 25.0
-HISTORY_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist")
+HISTORY_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist",
+                   *LINK_COLUMNS)
 
 
 class Client:

@@ -165,7 +165,7 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
     assert system.shore.get(f"/api/missions/{mission_id}")["document"]["waypoints"] == SQUARE["waypoints"]
     log_after = system.shore.get("/api/commands")
     assert log_after[-len(log_before):] == log_before  # every entry as it was, newest first
-    state = system.shore.wait_vehicle(lambda v: v["link"] == "connected" and v["mode"] == "HOLD", 30.0,
+    state = system.shore.wait_vehicle(lambda v: v["link"]["state"] == "connected" and v["mode"] == "HOLD", 30.0,
                                       "the restarted app sees the boat")  # fmt: skip
     assert wait_until(lambda: system.shore.vehicle()["companion"]["present"], 15.0)
     assert state["armed"] is True

@@ -99,7 +99,7 @@ def test_the_readmes_first_command_serves_the_app_with_the_boat_and_companion_co
         shore = Shore(url[1])
         try:
             shore.setup_admin(token[1])
-            state = shore.wait_vehicle(lambda v: v["link"] == "connected" and v["lat_deg"] is not None and
+            state = shore.wait_vehicle(lambda v: v["link"]["state"] == "connected" and v["lat_deg"] is not None and
                                        v["companion"]["present"], 60.0, "vehicle and companion connected")  # fmt: skip
             assert state["system_id"] == 1 and state["companion"]["backend"] == "yaw-rate"
         finally:
@@ -146,8 +146,9 @@ def test_boat_and_shore_sides_started_apart_against_a_flight_controller(tmp_path
             shore = Shore(f"http://127.0.0.1:{port}")
             try:
                 shore.setup_admin(token[1])
-                state = shore.wait_vehicle(lambda v: v["link"] == "connected" and v["companion"]["present"], 60.0,
-                                           "the shore app sees the boat and its companion")  # fmt: skip
+                state = shore.wait_vehicle(
+                    lambda v: v["link"]["state"] == "connected" and v["companion"]["present"], 60.0,
+                    "the shore app sees the boat and its companion")  # fmt: skip
                 assert state["signed"] is True
             finally:
                 shore.close()

@@ -97,7 +97,7 @@ def test_with_the_stacks_defaults_a_strangers_arm_and_a_replay_do_nothing_and_th
         stranger, holder = Stranger(config.vehicle.shore), Stranger(config.vehicle.shore, key)
         try:
             shore.setup_admin(first_run_token("\n".join(output)))
-            state = shore.wait_vehicle(lambda v: v["link"] == "connected" and v["lat_deg"] is not None, 60.0,
+            state = shore.wait_vehicle(lambda v: v["link"]["state"] == "connected" and v["lat_deg"] is not None, 60.0,
                                        "the shore app hears the boat")  # fmt: skip
             assert state["signed"] is True and state["armed"] is False
 

@@ -59,7 +59,7 @@ def test_state_has_position_link_and_companion(rig):
     client, _csrf, _peer = rig
     wait_for(lambda: vehicle(client)["lat_deg"] is not None, 20.0, "a position")
     v = vehicle(client)
-    assert v["link"] == "connected" and v["alarms"] == []
+    assert v["link"]["state"] == "connected" and v["alarms"] == []
     assert v["signed"] is False, "this rig's simulator and app run unsigned (tests/stack/test_signing.py: signed)"
     assert v["lat_deg"] == pytest.approx(HOME[0], abs=1e-3)
     wait_for(lambda: vehicle(client)["companion"]["present"], 20.0, "the companion's HEARTBEAT")

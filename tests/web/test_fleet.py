@@ -38,9 +38,9 @@ def test_two_boats_lost_link_alarm_and_stop_all(tmp_path: Path):
 
         second.process.kill()  # boat 2 goes silent
         second.process.wait(10)
-        wait_for(lambda: api.get("/api/vehicles/2").json()["link"] == "lost", 20.0, "boat 2's link LOST")
+        wait_for(lambda: api.get("/api/vehicles/2").json()["link"]["state"] == "lost", 20.0, "boat 2's link LOST")
         assert any("LINK LOST" in a for a in api.get("/api/vehicles/2").json()["alarms"])
-        assert api.get("/api/vehicles/1").json()["link"] == "connected"
+        assert api.get("/api/vehicles/1").json()["link"]["state"] == "connected"
         assert api.get("/api/vehicles/1").json()["alarms"] == []
         answer = api.post("/api/vehicles/2/estop").json()  # still answers, saying it was not acknowledged
         assert answer["acked"] is False and answer["system_id"] == 2

@@ -50,7 +50,7 @@ class Command(enum.StrEnum):
     disarm = "disarm"
     start_auto = "start_auto"  # the flight controller's own follower: AUTO, then arm
     hold = "hold"
-    resume = "resume"  # back to AUTO
+    resume = "resume"  # back to AUTO from the item the boat holds
     rtl = "rtl"
     set_mode = "set_mode"
     start_mpc = "start_mpc"  # the MPC companion: the mode its back-end needs, arm, then companion_start
@@ -288,6 +288,19 @@ def _start_mpc(boat: BoatEntry) -> Plan:
     ], rollback)  # fmt: skip
 
 
+def _resume(boat: BoatEntry) -> Plan:
+    """Continue the mission from the item the boat holds (after a failsafe HOLD, a Hold): the item its
+    MISSION_CURRENT reports now, made current again (DO_SET_MISSION_CURRENT, confirmed by MISSION_CURRENT: ArduPilot
+    keeps it across HOLD, so this makes sure rather than moves it), then AUTO, which flies on from the current
+    item. With no item yet (0 is home) only AUTO."""
+    v = boat.vehicle
+    item = v.state.mission_seq
+    steps = [Step("AUTO", lambda: v.set_mode(RoverMode.AUTO))]
+    if item is not None and item > 0:
+        steps.insert(0, Step(f"current item {item} (where the boat holds)", lambda: v.set_current(item)))
+    return Plan(steps)
+
+
 def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> Plan:
     v = boat.vehicle
     if command is Command.set_mode:
@@ -299,11 +312,12 @@ def _plan(boat: BoatEntry, command: Command, body: CommandBody | None) -> Plan:
         return Plan(*_mode_then_arm(v, RoverMode.AUTO))
     if command is Command.start_mpc:
         return _start_mpc(boat)
+    if command is Command.resume:
+        return _resume(boat)
     plans: dict[Command, tuple[str, Callable[[], Any]]] = {
         Command.arm: ("", v.arm),
         Command.disarm: ("", v.disarm),
         Command.hold: ("HOLD", lambda: v.set_mode(RoverMode.HOLD)),
-        Command.resume: ("AUTO", lambda: v.set_mode(RoverMode.AUTO)),
         Command.rtl: ("RTL", v.rtl),
         Command.companion_start: ("MISSION_START to component 191",
                                   lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),

@@ -216,7 +216,7 @@ function render() {
   for (const v of Object.values(S.vehicles)) {
     const b = document.createElement("button");
     b.className = `vchip${v.system_id === S.selected ? " sel" : ""}${v.alarms.length ? " lost" : ""}`;
-    b.textContent = `Boat ${v.system_id} · ${v.link || "?"}`;
+    b.textContent = `Boat ${v.system_id} · ${(v.link && v.link.state) || "?"}`;
     b.onclick = () => { S.selected = v.system_id; render(); };
     chips.appendChild(b);
   }
@@ -229,7 +229,8 @@ function render() {
   const val = (n) => (c.values[n] ? c.values[n].value : null);
   const rows = [
     ["mode", v.mode || "—"], ["armed", v.armed === null ? "—" : v.armed ? "ARMED" : "disarmed"],
-    ["link", `${v.link || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`],
+    ["link", `${v.link.state || "—"} · ${fmt(v.heartbeat_age_s, 1, " s")}`],
+    ["link quality", linkText(v.link)],
     ["MAVLink", v.signed ? "<span class='pill ok'>signed</span>" : "<span class='pill bad'>UNSIGNED</span>"], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
     ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
     ...targetRows(v),
@@ -237,7 +238,7 @@ function render() {
     ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
     ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
   ];
-  t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link === "lost") ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
+  t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link.state === "lost") || (k === "link quality" && linkPoor(v)) ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
   $("companion").innerHTML = c.present
     ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
     : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
@@ -266,6 +267,13 @@ function renderMessages() {
   $("messages").innerHTML = (r ? `<b>REPLAY of ${escapeHtml(r.id)}:</b><br>` : "") +
     list.slice(-5).map((m) => `${at(m)}${m.severity}: ${escapeHtml(m.text)}`).join("<br>");
 }
+// the link's figures (web.link_view): loss from sequence numbers, TIMESYNC round trip, the SiK radio's status
+function linkText(l) {
+  const radio = l.rssi === null ? (l.radio_age_s === null ? "no radio status" : `radio status ${fmt(l.radio_age_s, 0, " s")} old`)
+    : `rssi ${l.rssi}/${l.remrssi} · fade ${fmt(l.fade_margin_db, 0, "")}/${fmt(l.remote_fade_margin_db, 0, " dB")} · txbuf ${l.txbuf} %`;
+  return `loss ${fmt(l.loss_percent, 0, " %")} · rtt ${fmt(l.latency_ms, 0, " ms")} · ${radio}`;
+}
+const linkPoor = (v) => v.alarms.some((a) => /^(LINK POOR|RADIO|LINK SLOW)/.test(a));
 function showMode(v) { // the selector shows the boat's mode; a choice being made is left alone until the mode changes
   const sel = $("mode-select");
   const mode = v && v.mode;
@@ -599,16 +607,22 @@ function initPlots() {
     const value = (digits, u) => (self, x) => (x === null || x === undefined ? "—" : `${x.toFixed(digits)}${u}`);
     const opts = { title, ...size(id), scales: { x: { time: true }, y: { range: yRange } }, cursor: { drag: { x: false, y: false } },
       series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
-        ...series.map(([label, stroke, digits, u]) => ({ label, stroke, width: 2, spanGaps: false, value: value(digits, u) }))],
+        ...series.map(([label, stroke, digits, u, scale]) => ({ label, stroke, width: 2, spanGaps: false, value: value(digits, u), scale: scale || "y" }))],
       axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 95, label: "time (local)", labelSize: 20,
         values: (self, ticks) => ticks.map((t) => new Date(t * 1000).toLocaleTimeString([], { hour: "2-digit", minute: "2-digit", second: "2-digit" })) },
       { stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 28, size: 60, label: unit, labelSize: 20 }],
       legend: { show: true, live: true } };
+    if (series.some((x) => x[4] === "ms")) { // a second scale on the right (the link plot's round trip)
+      opts.scales.ms = { range: yRange };
+      opts.axes.push({ scale: "ms", side: 1, stroke: "#000", grid: { show: false }, ticks: { stroke: "#000" }, size: 60 });
+    }
     S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], $(id));
   };
   mk("plot-xte", "cross-track error", "metres", [["flight controller", "#0044cc", 2, " m"], ["MPC companion", "#e00000", 2, " m"]]);
   mk("plot-rudder", "rudder and companion command", "% / cmd_d", [["servo", "#000", 0, " %"], ["companion cmd_d", "#e00000", 1, ""]]);
   mk("plot-dist", "disturbance estimate", "yaw_dist", [["yaw_dist", "#7a2bb5", 3, ""]]);
+  mk("plot-link", "link: frames lost, radio buffer free, round trip", "% (round trip: ms, right)", [["loss", "#e00000", 0, " %"],
+    ["radio txbuf free", "#0044cc", 0, " %"], ["round trip", "#000", 0, " ms", "ms"]]);
   window.addEventListener("resize", () => { for (const [id, p] of Object.entries(S.plots)) p.setSize(size(id)); });
 }
 function plotLatest(p) { // the legend shows the newest values while the pointer is not over the plot
@@ -620,11 +634,13 @@ setInterval(() => { // the selected boat's history, or a replay's rows up to its
   S.plotDirty = false;
   const h = S.replay ? S.replay.rows : S.history[S.selected] || [];
   renderMessages();
-  const col = (i) => h.map((r) => r[i]);
+  const col = (i) => h.map((r) => (r[i] === undefined ? null : r[i]));
+  const named = (name) => col(S.columns.indexOf(name));
   const t = col(0);
   S.plots["plot-xte"].setData([t, col(3), col(4)]);
   S.plots["plot-rudder"].setData([t, col(5), col(6)]);
   S.plots["plot-dist"].setData([t, col(7)]);
+  S.plots["plot-link"].setData([t, named("loss_pct"), named("txbuf"), named("latency_ms")]);
   for (const p of Object.values(S.plots)) plotLatest(p);
 }, 250);
 

@@ -1,0 +1,69 @@
+"""The crew's link figures through the real simulator behind its SiK radio model (sim.radio_model: 57.6 kbit/s
+serial, 252-byte packets, 2 KB buffer, 120 ms more each way, packet loss in bursts): the app's loss figure (from
+MAVLink sequence numbers) is within 10 points of the loss the radio really caused (the simulator prints it on exit),
+its round trip (TIMESYNC) covers the two 120 ms legs, the radio's RADIO_STATUS figures are shown, and the live
+WebSocket carries the same ``link`` object with history columns for the plot."""
+
+from __future__ import annotations
+
+import re
+import statistics
+import time
+from pathlib import Path
+
+import pytest
+
+from sim.process import free_udp_port, start_sim
+from tests.web.conftest import log_in, make_client
+from tests.web.shore import wait_for
+
+HOME = (45.7745, 126.678)
+LATENCY_MS = 120
+
+
+def true_down_loss(stdout: str) -> float:
+    """The share of frames the radio lost boat -> shore, from the simulator's exit line."""
+    found = re.search(r"radio on link 0: .*down frames=(\d+) lost=(\d+)", stdout)
+    assert found, f"no radio line in the simulator's output:\n{stdout}"
+    frames, lost = int(found[1]), int(found[2])
+    assert frames > 1000, f"too few frames to judge a loss figure: {found[0]}"
+    return 100.0 * lost / frames
+
+
+@pytest.mark.parametrize("loss", [0.15, 0.3])
+def test_the_pages_loss_figure_is_within_10_points_of_the_true_loss(tmp_path: Path, loss: float):
+    port = free_udp_port()
+    radio = f"radio=sik:latency_ms={LATENCY_MS},loss={loss},burst=3,seed=7"
+    figures: list[float] = []
+    with (
+        start_sim([f"udpin:127.0.0.1:{port},{radio}"], home=HOME) as sim,
+        make_client(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as client,
+    ):
+        log_in(client)
+
+        def link() -> dict:
+            r = client.get("/api/vehicles/1")
+            return r.json()["link"] if r.status_code == 200 else {}
+
+        wait_for(lambda: link().get("loss_percent") is not None and link().get("latency_ms") is not None,
+                 60.0, "loss and round-trip figures")  # fmt: skip
+        first = link()
+        assert first["state"] in ("connected", "regained")
+        assert first["rssi"] is not None and first["remrssi"] is not None and first["txbuf"] is not None
+        assert first["latency_ms"] >= 2 * LATENCY_MS  # TIMESYNC crosses the radio twice
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:  # the figure over 20 s (the app's window is 10 s)
+            figures.append(link()["loss_percent"])
+            time.sleep(1.0)
+        with client.websocket_connect("/api/live") as ws:
+            hello = ws.receive_json()
+            live = hello["vehicles"][0]["link"]
+            assert set(live) >= {"state", "loss_percent", "latency_ms", "rssi", "remrssi", "txbuf"}
+            assert hello["columns"][-5:] == ["loss_pct", "latency_ms", "rssi", "remrssi", "txbuf"]
+            rows = hello["history"]["1"]
+            assert any(row[-1] is not None for row in rows), "the plot history carries the radio's txbuf"
+    true = true_down_loss(sim.stdout)
+    measured = statistics.mean(f for f in figures if f is not None)
+    print(f"loss {loss}: the app said {measured:.1f} %, the radio lost {true:.1f} %, rtt {first['latency_ms']} ms")
+    assert abs(measured - true) <= 10.0, f"the app says {measured:.1f} % lost, the radio lost {true:.1f} %"
+    assert true > 5.0, f"the radio lost only {true:.1f} %: this run does not test the figure"
