@@ -245,6 +245,7 @@ function render() {
   $("companion-texts").innerHTML = (c.texts || []).slice(-4).map((x) => `${new Date(x.at * 1000).toLocaleTimeString()} ${escapeHtml(x.text)}`).join("<br>");
   renderHeld(v);
   renderMessages();
+  renderGap(v);
   const up = v.upload;
   if (up) {
     $("upload-bar").style.width = `${up.total ? (100 * up.sent) / up.total : 0}%`;
@@ -272,6 +273,21 @@ function linkText(l) {
   const radio = l.rssi === null ? (l.radio_age_s === null ? "no radio status" : `radio status ${fmt(l.radio_age_s, 0, " s")} old`)
     : `rssi ${l.rssi}/${l.remrssi} · fade ${fmt(l.fade_margin_db, 0, "")}/${fmt(l.remote_fade_margin_db, 0, " dB")} · txbuf ${l.txbuf} %`;
   return `loss ${fmt(l.loss_percent, 0, " %")} · rtt ${fmt(l.latency_ms, 0, " ms")} · ${radio}`;
+}
+// the last time the link was lost (web.link_gap): what got through meanwhile, and where Resume goes on from
+function renderGap(v) {
+  const el = $("link-gap"), g = v.link.gap;
+  el.hidden = !g;
+  if (!g) return;
+  const when = (t) => new Date(t * 1000).toLocaleTimeString();
+  const facts = (f) => `${f.mode || "?"}${f.armed ? " armed" : ""}, item ${f.mission_seq ?? "?"}`;
+  const head = g.open ? `<b class="error">LINK DOWN since ${when(g.started_at)} (${fmt(g.duration_s, 0, " s")})</b>`
+    : `<b>Link was down ${fmt(g.duration_s, 0, " s")}</b> (${when(g.started_at)} to ${when(g.ended_at)})`;
+  const what = `before: ${facts(g.before)}${g.open ? "" : ` · after: ${facts(g.after)}`}`;
+  const resume = !g.open && v.mode === "HOLD" && g.resume_item ? `<br><b>Resume</b> continues the mission from item ${g.resume_item}.` : "";
+  const texts = g.texts.map((x) => `${when(x.at)} ${x.severity}: ${escapeHtml(x.text)}`).join("<br>");
+  const items = g.mission_current.map((x) => `${when(x.at)} item ${x.seq}`).join(", ");
+  el.innerHTML = `${head}<br>${what}${resume}<br>${texts || "no text from the boat got through"}${items ? `<br>MISSION_CURRENT: ${items}` : ""}`;
 }
 const linkPoor = (v) => v.alarms.some((a) => /^(LINK POOR|RADIO|LINK SLOW)/.test(a));
 function showMode(v) { // the selector shows the boat's mode; a choice being made is left alone until the mode changes
