@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 from gcs.connection import Connection, Message
 from gcs.errors import LinkError
-from gcs.link_quality import LinkQuality, RadioReading, RoundTrip, SequenceLoss, quality
+from gcs.link_quality import ByteRate, LinkQuality, RadioReading, RoundTrip, SequenceLoss, quality
 
 _log = logging.getLogger(__name__)
 PING_S = 1.0
@@ -44,6 +44,7 @@ class LinkMonitor:
         self._lock = threading.Lock()
         self._loss: dict[int, SequenceLoss] = {}
         self._rtt: dict[int, RoundTrip] = {}
+        self._rx: dict[int, ByteRate] = {}
         self._radio: RadioReading | None = None
         self._radio_listeners: list[Callable[[RadioReading], object]] = []
         self._tick_listeners: list[Callable[[], None]] = []
@@ -60,7 +61,13 @@ class LinkMonitor:
         with self._lock:
             loss = self._loss.get(system_id) or SequenceLoss(self.window_s)
             rtt = self._rtt.get(system_id) or RoundTrip(self.window_s)
-            return quality(loss, rtt, self._radio, now)
+            return quality(loss, rtt, self._radio, now, rx=self._rx.get(system_id))
+
+    def rx_bytes_s(self) -> float:
+        """Bytes per second the link carried from every system on it (the radio's own status apart)."""
+        now = self._clock()
+        with self._lock:
+            return sum(rate.per_s(now) or 0.0 for rate in self._rx.values())
 
     @property
     def radio(self) -> RadioReading | None:
@@ -104,7 +111,9 @@ class LinkMonitor:
             if loss is None:
                 loss = self._loss[system] = SequenceLoss(self.window_s)
                 self._rtt[system] = RoundTrip(self.window_s)
+                self._rx[system] = ByteRate(self.window_s)
             loss.feed((system, msg.get_srcComponent()), msg.get_seq(), now)
+            self._rx[system].feed(len(msg.get_msgbuf()), now)
             if kind == "TIMESYNC" and msg.tc1 != 0:
                 self._rtt[system].answered(int(msg.ts1), now)
 

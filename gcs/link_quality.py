@@ -112,6 +112,37 @@ class SequenceLoss:
         return 100.0 * lost / (received + lost)
 
 
+class ByteRate:
+    """Bytes per second received over the last ``window_s`` (one-second buckets): what the link carries."""
+
+    def __init__(self, window_s: float = 10.0) -> None:
+        self.window_s = window_s
+        self._buckets: deque[list[int]] = deque()  # [second, bytes]
+        self._first: float | None = None
+
+    def feed(self, size: int, now: float) -> None:
+        second = int(now // 1.0)
+        if self._first is None:
+            self._first = now
+        if not self._buckets or self._buckets[-1][0] != second:
+            self._buckets.append([second, 0])
+        self._buckets[-1][1] += size
+        self._prune(now)
+
+    def _prune(self, now: float) -> None:
+        oldest = int(now // 1.0) - int(self.window_s) + 1
+        while self._buckets and self._buckets[0][0] < oldest:
+            self._buckets.popleft()
+
+    def per_s(self, now: float) -> float | None:
+        """Mean over the window (or over the time since the first byte, if shorter); None before any."""
+        self._prune(now)
+        if self._first is None:
+            return None
+        span = min(self.window_s, max(1.0, now - self._first))
+        return sum(b for _s, b in self._buckets) / span
+
+
 class RoundTrip:
     """TIMESYNC round trips: ``sent(ts1, now)`` for each request, ``answered(ts1, now)`` for each answer."""
 
@@ -178,6 +209,7 @@ class LinkQuality:
     radio_age_s: float | None = None  # of the last RADIO_STATUS, even when stale
     frames_received: int = 0
     frames_lost: int = 0
+    rx_bytes_s: float | None = None  # what the link carried from this system over the window
 
     def fade_margin_db(self) -> tuple[float | None, float | None]:
         """Signal over noise at the local and the remote radio, dB."""
@@ -206,13 +238,15 @@ class LinkQuality:
         out["fade_margin_db"], out["remote_fade_margin_db"] = local, remote
         if out["loss_percent"] is not None:
             out["loss_percent"] = round(float(self.loss_percent or 0.0), 1)
+        if out["rx_bytes_s"] is not None:
+            out["rx_bytes_s"] = round(float(self.rx_bytes_s or 0.0))
         if out["latency_ms"] is not None:
             out["latency_ms"] = round(float(self.latency_ms or 0.0), 1)
         return out
 
 
 def quality(loss: SequenceLoss, rtt: RoundTrip, radio: RadioReading | None, now: float,
-            radio_stale_s: float = 5.0) -> LinkQuality:  # fmt: skip
+            radio_stale_s: float = 5.0, rx: ByteRate | None = None) -> LinkQuality:  # fmt: skip
     """The figures at ``now``; the radio's are None once its last RADIO_STATUS is older than ``radio_stale_s``."""
     age = None if radio is None else now - radio.at
     fresh = radio if radio is not None and age is not None and age <= radio_stale_s else None
@@ -222,8 +256,9 @@ def quality(loss: SequenceLoss, rtt: RoundTrip, radio: RadioReading | None, now:
         noise=None if fresh is None else fresh.noise, remnoise=None if fresh is None else fresh.remnoise,
         txbuf=None if fresh is None else fresh.txbuf, rxerrors=None if fresh is None else fresh.rxerrors,
         radio_age_s=age, frames_received=loss.received, frames_lost=max(0, loss.lost),
+        rx_bytes_s=None if rx is None else rx.per_s(now),
     )  # fmt: skip
 
 
-__all__ = ["FADE_MARGIN_WARN_DB", "LATENCY_WARN_MS", "LOSS_WARN_PERCENT", "TXBUF_WARN_PERCENT", "LinkQuality",
-           "RadioReading", "RoundTrip", "SequenceLoss", "quality", "sik_dbm"]  # fmt: skip
+__all__ = ["FADE_MARGIN_WARN_DB", "LATENCY_WARN_MS", "LOSS_WARN_PERCENT", "TXBUF_WARN_PERCENT", "ByteRate",
+           "LinkQuality", "RadioReading", "RoundTrip", "SequenceLoss", "quality", "sik_dbm"]  # fmt: skip

@@ -9,6 +9,10 @@ Pure planning (``plan``, ``Backoff``) apart from the I/O (``StreamGovernor``):
 - **Cost.** Each group costs its messages' full MAVLink 2 frames (12 bytes of header and checksum, 13 more when
   signed) per Hz, for the messages ArduPilot Rover sends in that group (``GROUP_MESSAGES``): more than the
   simulator sends, so a real flight controller fits too.
+- **What arrives.** A flight controller may send more than the plan costs (more messages per group, or a simulator
+  run faster than real time, whose rates are in simulated seconds): the governor compares the bytes per second the
+  link carried (``LinkMonitor.rx_bytes_s``, measured over its window once a plan has been in force that long) with
+  the plan's cost, and plans against the budget divided by that excess.
 - **Plan.** Every group at ``wanted_hz x level`` (rounded: REQUEST_DATA_STREAM takes whole Hz), never below its
   floor (position 3 Hz, the rest 1 Hz), with the largest level in (0, 1] whose cost fits the budget.
 - **Back-off** on RADIO_STATUS txbuf (the local radio's free transmit buffer, %), as ArduPilot does on its side
@@ -63,6 +67,7 @@ RECOVER_AFTER_S = 3.0
 #: (the very reason to slow down) drops what we send
 PLAN_REPEATS = 5
 RECOVER_FACTOR = 1.5
+MAX_EXCESS = 50.0
 MIN_LEVEL = 0.05  # of a plan scaled to a budget (the floors hold the rates up anyway)
 BACKOFF_MIN_LEVEL = 0.2  # of the back-off: every group at its floor already, and a quick way back up
 
@@ -168,12 +173,23 @@ class StreamGovernor:
         self.plan = plan(self.wanted, None)
         self.changes = 0  # plans sent after the first
         self._repeats_left = 0
+        self.excess = 1.0  # what arrives / what the plan costs, measured (>= 1)
+        self._plan_since = clock()
         monitor.on_radio_status(lambda reading: self._backoff.update(reading.txbuf, reading.at))
         monitor.on_tick(self.tick)
 
     def _current(self) -> StreamPlan:
         radio = self.monitor.radio
-        budget = None if radio is None else budget_bytes_s(self.serial_baud)  # a radio link: SiK-sized
+        if radio is None:  # not a radio link: no budget
+            return plan(self.wanted, None, self._backoff.level, self.conn.signing)
+        now = self._clock()
+        with self._lock:
+            systems = max(1, len(self._systems))
+            in_force_s = now - self._plan_since
+        if in_force_s >= self.monitor.window_s + 2 * self.monitor.ping_s and self.plan.bytes_s > 0:
+            measured = self.monitor.rx_bytes_s() / (self.plan.bytes_s * systems)
+            self.excess = max(1.0, min(MAX_EXCESS, measured))
+        budget = budget_bytes_s(self.serial_baud) / self.excess / systems  # a radio link: SiK-sized
         return plan(self.wanted, budget, self._backoff.level, self.conn.signing)
 
     def add(self, system_id: int) -> None:
@@ -187,6 +203,7 @@ class StreamGovernor:
         with self._lock:
             if new.rates_hz != self.plan.rates_hz:
                 self.changes += 1
+                self._plan_since = self._clock()
                 self._repeats_left = PLAN_REPEATS
                 _log.info("stream rates for %s: %s", self.conn.url, new.to_dict())
             self.plan = new

@@ -9,6 +9,7 @@ import pytest
 
 from gcs.link_quality import (
     FADE_MARGIN_WARN_DB,
+    ByteRate,
     LinkQuality,
     RadioReading,
     RoundTrip,
@@ -151,3 +152,12 @@ def test_warnings_before_the_link_is_lost():
 
 def test_sik_units():
     assert sik_dbm(0) == -127.0 and sik_dbm(190) == pytest.approx(-27.0)
+
+
+def test_byte_rate_over_the_window():
+    rate = ByteRate(window_s=5.0)
+    assert rate.per_s(0.0) is None
+    for i in range(100):  # 1,000 bytes/s for 10 s
+        rate.feed(100, i * 0.1)
+    assert rate.per_s(9.95) == pytest.approx(1000.0, rel=0.15)
+    assert rate.per_s(30.0) == 0.0  # nothing in the window: the link carries nothing now

@@ -71,7 +71,12 @@ def test_failsafe_holds_the_gap_is_reported_and_resume_continues_from_the_held_i
         assert r.status_code == 200 and r.json()["ok"] is True, r.text
         assert v()["mode"] == "AUTO"
         seqs: list[int] = []
-        wait_for(lambda: seqs.append(v()["mission_seq"]) or seqs[-1] > held, 120.0, f"the boat past item {held}")
+
+        def past_held() -> bool:
+            seqs.append(v()["mission_seq"])
+            return seqs[-1] > held
+
+        wait_for(past_held, 120.0, f"the boat past item {held}")
         assert min(seqs) >= held, f"the mission went back from item {held}: {seqs}"
         log = client.get("/api/commands?limit=2").json()  # newest first: AUTO, then the held item made current
         assert [(row["command"], row["ok"]) for row in log] == [("resume", True), ("resume", True)]

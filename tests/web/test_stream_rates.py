@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim.process import free_udp_port, start_sim
 from tests.web.conftest import app_state, log_in, make_client
 from tests.web.shore import wait_for
+from web.fleet import Fleet
 
 HOME = (45.7745, 126.678)
 RADIO = "radio=sik:latency_ms=120,loss=0.1,burst=3,seed=11"
@@ -84,13 +85,36 @@ def test_a_filling_radio_buffer_slows_the_streams_and_they_recover(radio_rig):
         wait_for(lambda: gov.plan.level < 0.5, 30.0, "the app to slow the streams")
         page = client.get("/api/vehicles/1").json()
         assert page["link"]["streams"]["level"] < 1.0
-        slowed = [before]
+        seen: list[float] = []
+
+        def slower() -> bool:
+            seen.append(rate_hz(client, "ATTITUDE", 3.0))
+            return seen[-1] < before * 0.6
+
         # the request may wait behind the flood (it is sent again each second): the flight controller obeys it
-        wait_for(lambda: slowed.append(rate_hz(client, "ATTITUDE", 3.0)) or slowed[-1] < before * 0.6, 30.0,
-                 f"ATTITUDE slower than {before:.1f} Hz x 0.6 (seen {slowed})")  # fmt: skip
+        wait_for(slower, 30.0, f"ATTITUDE slower than 0.6 x {before:.1f} Hz")
     finally:
         stop.set()
         thread.join(5.0)
     assert gov.plan.rates_hz[mavlink.MAV_DATA_STREAM_POSITION] >= 3
     wait_for(lambda: gov.plan.rates_hz == full, 90.0, "the full rates back")
     wait_for(lambda: rate_hz(client, "ATTITUDE", 3.0) > before * 0.7, 30.0, "ATTITUDE at its full rate again")
+
+
+def test_a_boat_sending_faster_than_asked_is_asked_for_less_until_it_fits():
+    """A simulator at 5x sends its streams in simulated time, five times what the plan costs: measured against what
+    arrives, the plan comes down to the floors, and the frames the radio's full buffer was dropping come through."""
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port},{RADIO}"], speedup=5.0, home=HOME):
+        fleet = Fleet([f"udpout:127.0.0.1:{port}"])
+        try:
+            conn = fleet.connections[0]
+            gov, monitor = fleet.stream_governors[conn], fleet.link_monitors[conn]
+            wait_for(lambda: (monitor.quality(1).loss_percent or 0.0) > 25.0, 30.0, "the radio overrun")
+            wait_for(lambda: gov.excess > 2.0 and gov.plan.rates_hz[mavlink.MAV_DATA_STREAM_EXTRA1] == 1, 60.0,
+                     "the plan at its floors")  # fmt: skip
+            assert gov.plan.rates_hz[mavlink.MAV_DATA_STREAM_POSITION] == 3
+            wait_for(lambda: (monitor.quality(1).loss_percent or 100.0) < 15.0, 60.0, "the loss back to the radio's")
+            assert monitor.rx_bytes_s() < 57600 / 10 * 0.7
+        finally:
+            fleet.close()
