@@ -765,3 +765,13 @@ def test_gcs_failsafe_disabled_or_disarmed_does_nothing(tmp_path):
     bench.wall.now += 60
     bench.fc.tick()
     assert bench.fc.mode is Mode.GUIDED and not bench.fc.failsafe_active
+
+
+def test_timesync_requests_are_answered_on_their_link_with_their_ts1(bench):
+    mark = len(bench.sent)
+    bench.deliver(M.MAVLink_timesync_message(0, 123456789), link=1)
+    bench.deliver(M.MAVLink_timesync_message(5, 987), link=0)  # an answer (tc1 set) is not answered
+    answers = [(link, m) for link, m in bench.sent[mark:] if m.get_type() == "TIMESYNC"]
+    assert len(answers) == 1
+    link, msg = answers[0]
+    assert link == 1 and msg.ts1 == 123456789 and msg.tc1 > 0

@@ -12,7 +12,17 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.link_spec import parse_link
 from sim.links import RADIO_COMPONENT_ID, RADIO_SYSTEM_ID, Link, RadioTransport, UdpServer
-from sim.radio_model import DOWN, MIN_PACKET_BYTES, UP, RadioParams, SikRadioPair, parse_radio, signal_dbm, sik_raw
+from sim.radio_model import (
+    DOWN,
+    MIN_PACKET_BYTES,
+    UP,
+    DirectionStats,
+    RadioParams,
+    SikRadioPair,
+    parse_radio,
+    signal_dbm,
+    sik_raw,
+)
 from tests.harness import wait_until
 
 SERIAL_BYTES_S = 57600 / 10  # 8N1
@@ -246,3 +256,9 @@ def test_signed_ground_station_hears_the_simulators_radio_status_unsigned(tmp_pa
     assert (status.get_srcSystem(), status.get_srcComponent()) == (RADIO_SYSTEM_ID, RADIO_COMPONENT_ID)
     assert status.get_signed() is False and status.fixed == 0 and 0 <= status.txbuf <= 100
     assert status.rssi > status.noise  # the boat is at home: a strong signal
+
+
+def test_direction_stats_summary_counts_drops_and_corruption_as_lost():
+    stats = DirectionStats(accepted=90, dropped=10, delivered=80, corrupted=5)
+    assert stats.summary() == "frames=100 lost=15 (15.0 %) dropped=10 corrupted=5"
+    assert DirectionStats().summary() == "frames=0 lost=0 (0.0 %) dropped=0 corrupted=0"
