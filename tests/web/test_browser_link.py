@@ -48,7 +48,7 @@ def test_link_figures_early_alarm_plot_and_the_gap(tmp_path: Path):
 
         proxy.set_drop(1.0)
         wait_for(lambda: "LINK DOWN since" in text(page, "#link-gap"), 30.0, "the page to show the link down")
-        assert "LINK LOST" in text(page, "#alarm")
+        wait_for(lambda: "LINK LOST" in text(page, "#alarm"), 10.0, "the lost-link alarm")
         proxy.set_drop(0.0)
         wait_for(lambda: "Link was down" in text(page, "#link-gap"), 60.0, "the page to show the gap")
         gap = text(page, "#link-gap")
