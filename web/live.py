@@ -21,8 +21,9 @@ from web.fleet import Fleet
 from web.link_view import LINK_COLUMNS
 
 MAX_PUSH_HZ = 25.0
-HISTORY_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist",
-                   *LINK_COLUMNS)
+#: the plots' columns of a history row (a .tlog's replay has the same: web.tlog_replay), then the link's figures
+PLOT_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist")
+HISTORY_COLUMNS = (*PLOT_COLUMNS, *LINK_COLUMNS)
 
 
 class Client:

@@ -1,7 +1,7 @@
 """A .tlog replayed through the live view: the rows its plots and track are drawn from, sampled from the log as the
 live view samples the boat (``web.fleet.BoatEntry.sample``), and the boat's STATUSTEXTs in order with their times.
 
-A row is ``REPLAY_COLUMNS``: ``web.live.HISTORY_COLUMNS`` (time, position, the flight controller's and the
+A row is ``REPLAY_COLUMNS``: ``web.live.PLOT_COLUMNS`` (time, position, the flight controller's and the
 companion's cross-track error, rudder, companion command, disturbance estimate) then ground speed and heading for
 the replay's marker. As in the live view, the companion's values (NAMED_VALUE_FLOAT of component 191) and the rudder
 (SERVO_OUTPUT_RAW servo1) are None once older than ``stale_after_s``; position and the flight controller's
@@ -29,10 +29,10 @@ from gcs.state import printable, severity_name
 from gcs.statustext import StatusTextJoiner
 from gcs.tlog import TlogRecord, iter_records
 from web.fleet import COMPANION_COMPONENT, HISTORY_HZ, rudder_percent
-from web.live import HISTORY_COLUMNS
+from web.live import PLOT_COLUMNS
 from web.tlog_export import TrackPoint, track_point
 
-REPLAY_COLUMNS = (*HISTORY_COLUMNS, "speed_m_s", "heading_deg")
+REPLAY_COLUMNS = (*PLOT_COLUMNS, "speed_m_s", "heading_deg")
 MAX_ROWS = 10_000
 MAX_TEXTS = 2_000
 #: the companion's NAMED_VALUE_FLOATs the plots show, by their column

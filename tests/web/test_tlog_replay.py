@@ -12,7 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.tlog import tlog_record
-from web.live import HISTORY_COLUMNS
+from web.live import PLOT_COLUMNS
 from web.tlog_replay import REPLAY_COLUMNS, replay, sample_interval
 
 T0 = 1_765_500_000.0
@@ -82,7 +82,7 @@ def test_rows_values_staleness_and_texts(tmp_path: Path):
     path = write(tmp_path / "a.tlog", records)
 
     got = replay(path, 1, duration_s=10.0, stale_after_s=3.0)
-    assert REPLAY_COLUMNS[: len(HISTORY_COLUMNS)] == HISTORY_COLUMNS and Row._fields == ("t", *REPLAY_COLUMNS[1:])
+    assert REPLAY_COLUMNS[: len(PLOT_COLUMNS)] == PLOT_COLUMNS and Row._fields == ("t", *REPLAY_COLUMNS[1:])
     assert got.interval_s == pytest.approx(0.2) and got.undecodable == 1
     rows = [as_row(r) for r in got.rows]
     times = [r.t for r in rows]

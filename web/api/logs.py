@@ -65,7 +65,7 @@ class ReplayMessage(BaseModel):
 class LogReplay(BaseModel):
     id: str
     system_id: int
-    columns: tuple[str, ...]  # of each row: web.live.HISTORY_COLUMNS (as the live view's history), speed, heading
+    columns: tuple[str, ...]  # of each row: web.live.PLOT_COLUMNS (as the live view's history), speed, heading
     interval_s: float  # between rows: the live view's 1 / 5 Hz, longer for a long log (decimated)
     rows: list[list[float | None]]
     messages: list[ReplayMessage]  # the boat's STATUSTEXTs in order

@@ -651,7 +651,7 @@ setInterval(() => { // the selected boat's history, or a replay's rows up to its
   const h = S.replay ? S.replay.rows : S.history[S.selected] || [];
   renderMessages();
   const col = (i) => h.map((r) => (r[i] === undefined ? null : r[i]));
-  const named = (name) => col(S.columns.indexOf(name));
+  const named = (name) => (S.replay ? h.map(() => null) : col(S.columns.indexOf(name))); // a replay has no link figures
   const t = col(0);
   S.plots["plot-xte"].setData([t, col(3), col(4)]);
   S.plots["plot-rudder"].setData([t, col(5), col(6)]);
