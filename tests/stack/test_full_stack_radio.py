@@ -29,8 +29,10 @@ def test_a_mission_over_the_radio_with_link_figures_position_rate_and_a_confirme
         shore = Shore(config.shore_url)
         try:
             shore.setup_admin(first_run_token("\n".join(output)))
-            shore.wait_vehicle(lambda v: v["lat_deg"] is not None and v["link"]["txbuf"] is not None, 90.0,
-                               "the boat and its radio's status")  # fmt: skip
+            # the mission read on connect crosses the radio too: an upload waits for it (409 "already running")
+            shore.wait_vehicle(lambda v: v["lat_deg"] is not None and v["link"]["txbuf"] is not None
+                               and v["mission_held"]["read_at"] is not None and not v["mission_busy"], 120.0,
+                               "the boat, its radio's status and its mission read")  # fmt: skip
             uploaded = time.monotonic()
             shore.save_and_upload("radio square", SQUARE)
             upload_s = time.monotonic() - uploaded
