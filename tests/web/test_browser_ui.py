@@ -121,6 +121,9 @@ def test_small_items_of_the_page(tmp_path: Path):
             # at least 10 s of data, so the time axis has room for its ticks whatever the machine's load
             wait_for(lambda: page.evaluate("(d => d.length > 20 && d[d.length - 1] - d[0] >= 10)"
                                            "(window.shore.plots['plot-xte'].data[0])"), 90.0, "10 s of plot data")
+            # and drawn with them: a loaded machine may not have redrawn each plot since (ticks are the last draw's)
+            wait_for(lambda: page.evaluate("Object.values(window.shore.plots).every(p => (p.axes[0]._splits || [])"
+                                           ".length >= 2)"), 90.0, "every plot drawn with its time ticks")  # fmt: skip
             plots = page.evaluate("""Object.entries(window.shore.plots).map(([id, p]) => ({ id, height: p.height,
                 label: p.axes[1].label, ticks: (p.axes[1]._splits || []).length,
                 xticks: (p.axes[0]._splits || []).length,
