@@ -183,6 +183,13 @@ class Connection:
         Seconds without a vehicle HEARTBEAT before its link is LOST (the heartbeat protocol's 5 s by default).
     heartbeat_type:
         MAV_TYPE of our HEARTBEAT: MAV_TYPE_GCS for a ground station, MAV_TYPE_ONBOARD_CONTROLLER for a companion.
+    signing_link_id:
+        The link id our signed frames carry (0..255). Two senders signing with one key under the same system and
+        component ids need different link ids: each (link id, system, component) is a stream whose timestamps
+        must rise, so one sender's frames would look replayed behind the other's.
+    on_raw:
+        Called from the receive thread with every chunk of bytes as it came off the link, before it is parsed
+        (a router forwards them unchanged, signatures included: ``web.mavlink_router``); it must be quick.
     heartbeat_status:
         Called before each HEARTBEAT for its ``(system_status, custom_mode)`` (MAV_STATE, and a mode number of the
         component's own); None sends (MAV_STATE_ACTIVE, 0). A component whose state changes (a companion engaged or
@@ -203,11 +210,15 @@ class Connection:
         clock: Callable[[], float] = time.monotonic,
         heartbeat_type: int = mavlink.MAV_TYPE_GCS,
         heartbeat_status: Callable[[], tuple[int, int]] | None = None,
+        signing_link_id: int = 0,
+        on_raw: Callable[[bytes], None] | None = None,
     ) -> None:
         if not 1 <= source_system <= 255:
             raise ValueError(f"source_system must be 1..255, got {source_system}")
         if not 0 <= source_component <= 255:
             raise ValueError(f"source_component must be 0..255, got {source_component}")
+        if not 0 <= signing_link_id <= 255:
+            raise ValueError(f"signing_link_id must be 0..255, got {signing_link_id}")
         if lost_after_s <= 0:
             raise ValueError(f"lost_after_s must be > 0, got {lost_after_s}")
         if signing_key is not None and len(signing_key) != 32:
@@ -219,6 +230,8 @@ class Connection:
         self.heartbeat_type = heartbeat_type
         self._heartbeat_status = heartbeat_status
         self._clock = clock
+        self._signing_link_id = signing_link_id
+        self._on_raw = on_raw
         self._transport = _open_transport(url, source_system, source_component)
         self._mav = SigningCodec(self._transport, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
@@ -271,6 +284,13 @@ class Connection:
                 self._mav.send(msg)
             finally:
                 self._mav.srcSystem = own
+
+    def write_raw(self, data: bytes) -> None:
+        """Write bytes as they are (frames another program encoded and signed) onto the link. Thread-safe."""
+        if self._closing.is_set():
+            raise LinkError(f"connection {self.url} is closed")
+        with self._send_lock:
+            self._transport.write(data)
 
     def subscribe(self, callback: Callback, types: Iterable[str] | None = None) -> Callable[[], None]:
         """Call ``callback(msg)`` from the receive thread for every message (of ``types``, if given).
@@ -403,7 +423,7 @@ class Connection:
         signing = self._mav.signing
         signing.secret_key = key
         signing.sign_outgoing = True
-        signing.link_id = 0
+        signing.link_id = self._signing_link_id
         signing.timestamp = signing_timestamp(time.time())
         if accept_unsigned:
             signing.allow_unsigned_callback = lambda _mav, _msg_id: True
@@ -430,6 +450,11 @@ class Connection:
                 continue
             if not data:
                 continue
+            if self._on_raw is not None:
+                try:
+                    self._on_raw(bytes(data))
+                except Exception:  # a broken tap must not kill the link
+                    _log.exception("on_raw %r failed", self._on_raw)
             try:
                 messages = self._mav.parse_buffer(data) or []
             except mavlink.MAVError:

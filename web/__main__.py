@@ -82,14 +82,16 @@ def main(argv: list[str] | None = None) -> int:
                          "127.0.0.1 first")  # fmt: skip
     from gcs.errors import LinkError, SigningKeyError
     from web.app import create_app, open_fleet
+    from web.stop_supervisor import StopProcessError
 
     try:
         open_database(settings.db).kw["bind"].dispose()  # a bad file is reported here, not as a start-up traceback
-        _check_free(settings.host, settings.stop_listen_port, "stop_port")
+        if settings.stop_process:
+            _check_free(settings.host, settings.stop_listen_port, "stop_port")
         fleet = open_fleet(settings)
     except SigningKeyError as exc:
         parser.error(f"signing_key: {exc}")
-    except (DatabaseError, LinkError, OSError) as exc:
+    except (DatabaseError, LinkError, OSError, StopProcessError) as exc:
         print(f"usv-shore: {exc}", file=sys.stderr)
         return 1
     from web.server import serve

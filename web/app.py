@@ -1,6 +1,7 @@
 """``create_app(settings)``: the shore app. At start it opens and migrates the database, makes sure there is a
 first admin (from the settings, or a first-run token printed once), opens every ``--vehicle`` link, and starts the
-live broadcaster; each boat heard gets its emergency-stop thread."""
+live broadcaster; each boat heard gets its emergency-stop thread. The vehicle links go through the stop process
+(``web.stop_process``), which also answers the stop on its own port."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from web.limits import BodyLimit, body_limit_for
 from web.live import LiveHub
 from web.settings import Settings
 from web.stop import StopAttempt, StopWorker
-from web.stop_server import StopServer
+from web.stop_supervisor import StopProcess
 from web.tiles import open_tiles
 from web.tlog_recorder import TlogRecorder
 
@@ -61,15 +62,23 @@ def _duration(seconds: float) -> str:
 
 def open_fleet(settings: Settings) -> Fleet:
     """Every ``--vehicle`` link opened (LinkError naming the one that cannot be), signed when ``signing_key`` is set
-    (SigningKeyError naming the file when it cannot be used)."""
+    (SigningKeyError naming the file when it cannot be used). With ``stop_process`` (the default) the stop process
+    opens the links and the app reaches them through it (StopProcessError with its words when it cannot start)."""
     key = None
     if settings.signing_key is not None:
         from gcs.signing import load_signing_key
 
         key = load_signing_key(settings.signing_key)
-    return Fleet(settings.vehicles, telemetry_hz=settings.telemetry_hz, history_s=settings.history_s,
-                 stale_after_s=settings.stale_after_s, companion_lost_after_s=settings.companion_lost_after_s,
-                 signing_key=key)  # fmt: skip
+    stop = StopProcess(settings) if settings.stop_process else None
+    try:
+        return Fleet(stop.app_links if stop else settings.vehicles, telemetry_hz=settings.telemetry_hz,
+                     history_s=settings.history_s, stale_after_s=settings.stale_after_s,
+                     companion_lost_after_s=settings.companion_lost_after_s, signing_key=key,
+                     stop_process=stop)  # fmt: skip
+    except BaseException:
+        if stop is not None:
+            stop.close()
+        raise
 
 
 def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
@@ -113,14 +122,12 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                          auth_cache=auth.PrincipalCache())  # fmt: skip
         app.state.ctx = ctx
         ensure_admin(ctx)
-        stop_server = StopServer(ctx, settings.host, settings.stop_listen_port, settings.port)
-        stop_server.start()
-        app.state.stop_port = stop_server.port
+        # the page sends each press to the stop process's listener too (none without it)
+        app.state.stop_port = None if fleet.stop_process is None else fleet.stop_process.stop_port
         hub.start()
         try:
             yield
         finally:
-            stop_server.close()
             await hub.stop()
             fleet.close()
             tlogs.close()  # after the links: what they received is written

@@ -65,3 +65,20 @@ def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
     """A session whose work is committed at the end of the block, or rolled back entirely on any error."""
     with factory() as session, session.begin():
         yield session
+
+
+def open_read_only(path: Path) -> sessionmaker[Session]:
+    """A session factory on the existing database at ``path`` that cannot write (``PRAGMA query_only``): for the
+    stop process, which checks credentials against the app's database and changes nothing in it."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatabaseError(f"--db {path}: no database file (the app makes it before it starts the stop process)")
+    engine = make_engine(path)
+
+    @event.listens_for(engine, "connect")
+    def _read_only(dbapi_conn, _record) -> None:
+        cur = dbapi_conn.cursor()
+        cur.execute("PRAGMA query_only=ON")
+        cur.close()
+
+    return sessionmaker(engine, expire_on_commit=False)

@@ -20,11 +20,10 @@ from web.command_log import CommandRecorder
 from web.fleet import Fleet
 from web.live import LiveHub
 from web.settings import Settings
+from web.stop import STOP_ROLE
 from web.threads import in_own_thread
 
 _SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
-#: the role the emergency stop needs, in the app and in its own listener: the lowest, anyone signed in
-STOP_ROLE = "viewer"
 
 
 @dataclass

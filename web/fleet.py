@@ -26,7 +26,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -36,6 +36,9 @@ from gcs.modes import RoverMode
 from gcs.statustext import StatusTextJoiner
 from gcs.vehicle import Vehicle
 from usvcore.mission import MissionItem
+
+if TYPE_CHECKING:
+    from web.stop_supervisor import StopProcess
 
 COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 COMPANION_BACKENDS = {1: "steering", 2: "yaw-rate"}
@@ -234,6 +237,9 @@ class BoatEntry:
         rudder_age = None if self.rudder_at is None else time.monotonic() - self.rudder_at
         ages = [a for a in (state.heartbeat_age_s, state.position_age_s) if a is not None]
         alarms = []
+        down = self.fleet.stop_process_down()
+        if down is not None:
+            alarms.append(f"STOP PROCESS DOWN: {down}")
         if state.link is LinkState.LOST:
             alarms.append("LINK LOST: no HEARTBEAT from the flight controller")
         elif not ages or max(ages) > stale_after_s:
@@ -275,8 +281,10 @@ class Fleet:
     def __init__(
         self, links: list[str], *, telemetry_hz: int = 5, history_s: float = 300.0, stale_after_s: float = 3.0,
         companion_lost_after_s: float = 3.0, on_new_boat: Callable[[BoatEntry], None] | None = None,
-        signing_key: bytes | None = None,
+        signing_key: bytes | None = None, stop_process: StopProcess | None = None,
     ) -> None:  # fmt: skip
+        """``links`` are opened here; ``stop_process``, when they are its routed ports, is closed with the fleet."""
+        self.stop_process = stop_process
         self.telemetry_hz = telemetry_hz
         self.history_s = history_s
         self.stale_after_s = stale_after_s
@@ -387,6 +395,12 @@ class Fleet:
         for conn in self.connections:
             conn.close()
         self.pool.shutdown(wait=False, cancel_futures=True)
+        if self.stop_process is not None:
+            self.stop_process.close()
+
+    def stop_process_down(self) -> str | None:
+        """Why the stop process (and with it every link routed through it) is down, or None."""
+        return None if self.stop_process is None else self.stop_process.down
 
 
 __all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",

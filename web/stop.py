@@ -31,6 +31,8 @@ from gcs.connection import Connection, Message
 from gcs.estop import EmergencyStop, EstopReport, is_flight_controller_heartbeat
 
 _ids = itertools.count(1)
+#: the role the emergency stop needs, in the app and in the stop process: the lowest, anyone signed in
+STOP_ROLE = "viewer"
 #: a press id as the page makes it (a random UUID, or 32 hex digits): the one pattern both listeners check
 PRESS_ID_PATTERN = r"^[A-Za-z0-9_-]{8,64}$"
 #: presses remembered per boat to join a late second request of the same press (the stop listener's, the app's)

@@ -1,11 +1,11 @@
-"""A second, tiny HTTP listener that does only the emergency stop, in threads of its own (``http.server``), so a
-stop never waits for the app's event loop: not for a stuck WebSocket, not for a busy loop, not for the thread pool.
+"""The emergency stop's own HTTP listener, in the stop process (``web.stop_process``), in threads of its own
+(``http.server``), so a stop never waits for the app: not for its event loop, its descriptors or its connections.
 
 It listens on ``stop_port`` (the app's port + 1 unless set) on the same address and answers exactly
 ``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
 may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
-the session's CSRF token; or ``Authorization: Bearer``), checked from the in-memory cache the main app fills, else
-against the database in this handler's own thread; anyone signed in, whatever the role (as the app's own stop). The
+the session's CSRF token; or ``Authorization: Bearer``), checked from this process's in-memory cache, else
+against the database (its own connection, read-only) in this handler's own thread; anyone signed in, whatever the role (as the app's own stop). The
 page sends every press to both listeners at once with the same press id in a JSON body (``{"press_id": ...}``) and
 shows the first answer; both answers are the one attempt that press started (``web.stop``).
 
@@ -19,25 +19,40 @@ from __future__ import annotations
 import json
 import re
 import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from http import HTTPStatus
 from http.cookies import SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 from urllib.parse import urlsplit
 
+from sqlalchemy.orm import Session, sessionmaker
+
 from web import auth
-from web.deps import STOP_ROLE, AppContext
-from web.stop import check_press_id
+from web.settings import Settings
+from web.stop import STOP_ROLE, StopWorker, check_press_id
 
 STOP_ANSWER_WAIT_S = 3.5
 MAX_BODY_BYTES = 4096  # a press id in JSON needs less than a hundred; longer is refused, never split in two
 _VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
 
 
-class StopServer:
-    """The stop listener of one app; ``port`` is where it listens (the OS picks one when asked for 0)."""
+@dataclass
+class StopSource:
+    """What the listener needs: the app's settings (for the origin check), the database the credentials are checked
+    against, a cache of credentials seen, and the stop thread of each boat heard (by system id)."""
 
-    def __init__(self, ctx: AppContext, host: str, port: int, main_port: int) -> None:
+    settings: Settings
+    db: sessionmaker[Session]
+    auth_cache: auth.PrincipalCache
+    workers: Callable[[], Mapping[int, StopWorker]]
+
+
+class StopServer:
+    """The stop listener; ``port`` is where it listens (the OS picks one when asked for 0)."""
+
+    def __init__(self, ctx: StopSource, host: str, port: int, main_port: int) -> None:
         self.ctx = ctx
         self.main_port = main_port
         handler = type("Handler", (_Handler,), {"server_ctx": self})
@@ -192,7 +207,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._answer(status, {"detail": refused})
             return
         path = self.path.split("?", 1)[0]
-        fleet = self.server_ctx.ctx.fleet
+        workers = dict(self.server_ctx.ctx.workers())
         match = _VEHICLE_PATH.match(path)
         if path != "/api/estop" and match is None:
             self._answer(HTTPStatus.NOT_FOUND, {"detail": f"path: {path} is not a stop (POST /api/estop or "
@@ -205,17 +220,17 @@ class _Handler(BaseHTTPRequestHandler):
             return
         if match is not None:
             system_id = int(match.group(1))
-            boat = fleet.boats.get(system_id)
-            if boat is None:
-                known = ", ".join(str(s) for s in sorted(fleet.boats)) or "none heard yet"
+            worker = workers.get(system_id)
+            if worker is None:
+                known = ", ".join(str(s) for s in sorted(workers)) or "none heard yet"
                 self._answer(HTTPStatus.NOT_FOUND, {"detail": f"system_id: no vehicle {system_id} (known: {known})"})
                 return
-            attempt = boat.stop.trigger(principal.username, press_id, principal.role)
+            attempt = worker.trigger(principal.username, press_id, principal.role)
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
             self._answer(HTTPStatus.OK, attempt.to_dict())
             return
-        attempts = [boat.stop.trigger(principal.username, press_id, principal.role)
-                    for _sid, boat in sorted(fleet.boats.items())]  # fmt: skip
+        attempts = [worker.trigger(principal.username, press_id, principal.role)
+                    for _sid, worker in sorted(workers.items())]  # fmt: skip
         for attempt in attempts:
             attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
         self._answer(HTTPStatus.OK, [attempt.to_dict() for attempt in attempts])

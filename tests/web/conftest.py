@@ -17,7 +17,9 @@ PASSWORD = "test-password-1"
 
 
 def make_client(db: Path, vehicles: list[str] | None = None, **settings) -> TestClient:
-    values = {"db": db, "vehicles": vehicles or [], "admin_password": PASSWORD, "stop_port": 0, **settings}
+    # the stop process routes the links (and answers stop_port) when there are any: none to start for the others
+    values = {"db": db, "vehicles": vehicles or [], "admin_password": PASSWORD, "stop_port": 0,
+              "stop_process": bool(vehicles), **settings}
     return TestClient(create_app(load_settings(**values)))
 
 

@@ -1,5 +1,6 @@
-"""The emergency stop's own listener (``web.stop_server``): it answers with the vehicle's ACK while the app's event
-loop is blocked, and it checks credentials, CSRF, role and origin like the app does."""
+"""The emergency stop's own listener (``web.stop_server`` in the stop process, ``web.stop_process``): it answers with
+the vehicle's ACK while the app's event loop is blocked, and it checks credentials, CSRF, role and origin like the
+app does."""
 
 from __future__ import annotations
 
@@ -54,9 +55,10 @@ def test_stop_answers_while_the_event_loop_is_blocked(rig):
     wait_for(lambda: client.get("/api/vehicles/1").json()["armed"] is False, 10.0, "disarmed")
 
 
-def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
-    """The page sends each press to the app and to the stop listener; however late the second request comes, it
-    gets the attempt the first one started, and the log has one row for the press."""
+def test_one_press_sent_to_both_listeners_is_one_stop_per_process_and_one_log_row(rig):
+    """The page sends each press to the app and to the stop listener; each process stops the boat for it once
+    (however late the second request comes, or repeated, a process answers with the attempt it started for the
+    press), and the log has one row for the press."""
     client, csrf, stop_url, _token = rig
     cookie = {"usv_session": client.cookies.get("usv_session")}
     client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
@@ -67,8 +69,10 @@ def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
     second = httpx.post(f"{stop_url}/api/estop", json={"press_id": press}, cookies=cookie, headers=csrf, timeout=10)
     assert first.status_code == second.status_code == 200, (first.text, second.text)
     (a,), (b,) = first.json(), second.json()
-    assert a["id"] == b["id"] and a["press_id"] == b["press_id"] == press
-    assert client.get("/api/vehicles/1/estop").json()["id"] == a["id"]  # no second attempt behind it
+    assert a["press_id"] == b["press_id"] == press and a["acked"] and b["acked"]
+    again = httpx.post(f"{stop_url}/api/estop", json={"press_id": press}, cookies=cookie, headers=csrf, timeout=10)
+    assert again.json()[0]["id"] == b["id"]  # the stop process's one attempt for the press
+    assert client.get("/api/vehicles/1/estop").json()["id"] == a["id"]  # no second attempt behind it in the app
 
     def rows() -> list[dict]:
         return [r for r in client.get("/api/commands?limit=50").json() if press[:8] in r["detail"]]
@@ -77,7 +81,7 @@ def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
     assert len(rows()) == 1  # written when its one attempt ended (there is no other attempt to log)
     assert client.get("/api/vehicles/1/estop").json()["rearmed_at"] is None
 
-    # at the same instant, from two threads: still one attempt
+    # at the same instant, from two threads: one attempt in each process, for the same press
     client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
     assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
     wait_for(lambda: client.get("/api/vehicles/1/estop").json()["rearmed_at"] is not None, 10.0,
@@ -94,9 +98,10 @@ def test_one_press_sent_to_both_listeners_is_one_stop_and_one_log_row(rig):
         t.start()
     for t in senders:
         t.join(20)
-    assert len(answers) == 2 and answers[0]["id"] == answers[1]["id"], answers
+    assert len(answers) == 2 and answers[0]["press_id"] == answers[1]["press_id"] == press, answers
     # the first stop was past once the boat was armed again after it; this one is not (yet)
-    assert answers[0]["id"] > a["id"] and answers[0]["rearmed_at"] is None
+    ours = client.get("/api/vehicles/1/estop").json()
+    assert ours["press_id"] == press and ours["id"] > a["id"] and ours["rearmed_at"] is None
 
 
 def test_stop_all_and_the_answer_shape(rig):

@@ -87,8 +87,9 @@ async function loggedIn(me) {
 }
 
 // ---------------------------------------------------------------- emergency stop
-// One press is one stop: its id goes to both listeners at once (the app's, and the stop's own, web/stop_server.py:
-// threads of its own, so a busy app cannot hold it up); both answer with the one attempt the press started. The status
+// One press, one id, sent to both listeners at once: the app's, and the stop process's own (web/stop_process.py: a
+// process of its own, so a busy or dead app cannot hold it up); each stops the boat for that press and answers with
+// its attempt; the first answer is shown until the live view has the app's attempt of the same press. The status
 // line belongs to one press: this page's until the next action (a refusal stays), or the boat's last stop from
 // anywhere (who, its age). It gives way once the boat is ARMED again after that stop; a stop from before this page
 // loaded, or older than STOP_CURRENT_S and not this page's, shows as past; it looks stale when its data is.
@@ -124,14 +125,16 @@ document.addEventListener("keydown", (ev) => {
 });
 function ago(s) { return s < 90 ? `${Math.max(0, s).toFixed(0)} s ago` : s < 5400 ? `${(s / 60).toFixed(0)} min ago` : `${(s / 3600).toFixed(1)} h ago`; }
 function stopLine(v, press) {
-  // the newest stop of this boat: the live view's, or the answer to this page's press when that is newer
+  // the newest stop of this boat: the live view's (the app's attempt, kept current), or the answer to this page's
+  // press when the live view does not have that press yet (the stop process may answer first: its own attempt)
   const answered = press && press.attempts ? press.attempts.find((a) => a.system_id === v.system_id) : null;
-  const e = answered && (!v.estop || answered.id > v.estop.id) ? answered : v.estop;
+  const e = answered && (!v.estop || (v.estop.press_id !== answered.press_id && answered.requested_at >= v.estop.requested_at))
+    ? answered : v.estop;
   if (!e) return null;
   if (e.rearmed_at !== null || (v.armed === true && e.disarm_confirmed === true)) return null; // armed again since
   const seenAt = e === v.estop ? S.lastFrameAt : e.seenAt; // when age_s was true, on this page's clock
   const age = e.age_s + (Date.now() - seenAt) / 1000;
-  const mine = !!press && (e.press_id === press.id || (press.attempts || []).some((a) => a.id === e.id));
+  const mine = !!press && e.press_id === press.id; // attempt ids are per process: the press id is the one key
   const ack = e.acked ? `ACK ${e.ack_latency_ms.toFixed(0)} ms` : (e.done ? "NO ACK" : "sent…");
   const hb = e.disarm_confirmed === true ? `HEARTBEAT: DISARMED${e.confirm_latency_ms === null ? "" : ` (+${e.confirm_latency_ms.toFixed(0)} ms)`}`
     : e.disarm_confirmed === false ? "HEARTBEAT: STILL ARMED" : (e.done ? "HEARTBEAT: not seen" : "waiting for HEARTBEAT");
