@@ -37,8 +37,9 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535)
     stop_port: int | None = Field(None, ge=0, le=65535,
                                   description="the emergency stop's own listener (default port + 1; 0: any free)")
-    stop_process: bool = Field(True, description="route the vehicle links through the stop process (web.stop_process), "
-                               "which answers stop_port; false: the app opens the links itself and no stop listener runs")
+    stop_process: bool = Field(True, description="route the vehicle links through the stop process "
+                               "(web.stop_process), which answers stop_port; false: the app opens the links itself "
+                               "and no stop listener runs")
     db: Path = Field(Path("usv-shore.sqlite3"), description="SQLite database file")
     admin_user: str = Field("admin", min_length=1, max_length=64)
     admin_password: str | None = Field(None, max_length=256,

@@ -4,10 +4,11 @@
 It listens on ``stop_port`` (the app's port + 1 unless set) on the same address and answers exactly
 ``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
 may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
-the session's CSRF token; or ``Authorization: Bearer``), checked from this process's in-memory cache, else
-against the database (its own connection, read-only) in this handler's own thread; anyone signed in, whatever the role (as the app's own stop). The
-page sends every press to both listeners at once with the same press id in a JSON body (``{"press_id": ...}``) and
-shows the first answer; both answers are the one attempt that press started (``web.stop``).
+the session's CSRF token; or ``Authorization: Bearer``), checked from this process's in-memory cache, else against
+the database (its own read-only connection) in this handler's own thread; anyone signed in, whatever the role (as
+the app's own stop). The page sends every press to both listeners at once with the same press id in a JSON body
+(``{"press_id": ...}``) and shows the first answer; each process stops the boat once for a press (a repeated request
+gets the attempt it started, ``web.stop``), and the app's attempt is the one logged and shown in the live view.
 
 Cross-origin rules: the page's origin is the main app's (other port), so the browser asks first (CORS preflight);
 only the main app's own origin (its scheme, the host name the request was sent to, the main port) is allowed, with

@@ -24,12 +24,13 @@ SCREENSHOTS = Path(__file__).resolve().parents[2] / "out" / "screenshots"
 
 
 class ShoreProcess(ChildProcess):
-    """A running ``python -m web``; ``url``, ``output`` (stdout + stderr so far), ``kill()`` (SIGKILL)."""
+    """A running ``python -m web``, leading a process group of its own with its stop process; ``url``, ``output``
+    (stdout + stderr so far), ``kill()`` (SIGKILL to both; ``os.kill(shore.pid, ...)`` for the app alone)."""
 
     def __init__(self, process: subprocess.Popen[str], url: str) -> None:
         self.url = url
-        self.stop_url = ""  # the emergency stop's own listener
-        super().__init__(process)
+        self.stop_url = ""  # the emergency stop's own listener (the stop process's)
+        super().__init__(process, group=True)
 
 
 @contextlib.contextmanager
@@ -55,7 +56,8 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
             resource.setrlimit(resource.RLIMIT_NOFILE, fd_limit)
 
     process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, bufsize=1, env=env, preexec_fn=limit_fds if fd_limit else None)  # fmt: skip
+                               text=True, bufsize=1, env=env, preexec_fn=limit_fds if fd_limit else None,
+                               start_new_session=True)  # fmt: skip
     shore = ShoreProcess(process, f"http://127.0.0.1:{port}")
     shore.stop_url = f"http://127.0.0.1:{env['USV_SHORE_STOP_PORT']}"
 

@@ -1,0 +1,114 @@
+"""The stop process (``web.stop_process``) against real processes: a simulator, ``python -m web`` under
+``ulimit -n 1024`` and the stop process it starts. Under issue 20's whole load (a 100 MB body streaming to the app,
+1,100 idle sockets to its port, 100 concurrent logins, 50 WebSocket clients, a mission upload) every stop sent to the
+stop listener is answered and confirmed by the flight controller's HEARTBEAT (disarmed, HOLD); when the stop process
+dies the app says so and starts it again on the same ports; when the app dies the boat can still be stopped.
+How fast the stops are answered is ``benchmarks/bench_stop_process.py``'s to measure."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import signal
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+from sim.process import free_udp_port, start_sim
+from tests.web.shore import ADMIN_PASSWORD, ShoreProcess, login, start_shore, wait_for
+from tests.web.stop_load import BODY_LIMIT_CONFIG, Load, StopCycle, StopResult, describe
+
+HOME = (45.7745, 126.678)
+READY_PID = re.compile(r"usv-stop: ready pid=(\d+) ")
+
+
+@dataclass
+class Rig:
+    shore: ShoreProcess
+    api: httpx.Client
+    token: str
+    mission_id: int
+    cycle: StopCycle
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory) -> Iterator[Rig]:
+    folder = Path(tmp_path_factory.mktemp("stop-process"))
+    (folder / "shore.toml").write_text(BODY_LIMIT_CONFIG)
+    shore_port, arm_port = free_udp_port(), free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{arm_port}"], speedup=2.0, home=HOME), \
+            start_shore(folder / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"], fd_limit=(1024, 1024),
+                        extra=["--config", str(folder / "shore.toml")]) as shore, \
+            contextlib.closing(login(shore.url)) as api:  # fmt: skip
+        wait_for(lambda: api.get("/api/vehicles").json() != [], 60.0, "the simulator through the stop process")
+        token = api.post("/api/auth/tokens", json={"name": "load"}).json()["token"]
+        wps = [{"lat": HOME[0] + 1e-5 * i, "lon": HOME[1], "speed_m_s": None} for i in range(300)]
+        mission = api.post("/api/missions", json={"name": "load", "document": {"home": None, "waypoints": wps}})
+        assert mission.status_code == 201, mission.text
+        cycle = StopCycle(f"udpout:127.0.0.1:{arm_port}", shore.stop_url, token)
+        try:
+            yield Rig(shore, api, token, mission.json()["id"], cycle)
+        finally:
+            cycle.close()
+
+
+def _assert_stopped(result: StopResult) -> None:
+    a, f = result.answer, result.final
+    assert a["acked"] is True, a  # answered at the forced disarm's ACK
+    assert f["done"] and f["disarm_confirmed"] is True and f["hold_accepted"] is True, f
+    assert result.heartbeat_disarmed and result.heartbeat_hold, result
+
+
+def test_every_stop_is_answered_and_confirmed_under_the_whole_load(rig):
+    load = Load(rig.shore.url, rig.token, ADMIN_PASSWORD, rig.mission_id).start()
+    try:
+        wait_for(lambda: load.counts.idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 120.0,
+                 "the load to build up")  # fmt: skip
+        results = [rig.cycle.stop() for _ in range(6)]
+        counts = load.counts
+    finally:
+        load.close()
+    print(describe(results))
+    print(f"load meanwhile: {counts.summary()}")
+    for result in results:
+        _assert_stopped(result)
+    assert sum(r.armed_before for r in results) >= 1  # at least one stop stopped an armed boat
+    # the load was there: streamed, held open, logged in, streamed to, uploaded
+    assert counts.body_bytes > 50_000_000 and counts.idle_open >= 1000, counts.summary()
+    assert sum(counts.logins.values()) >= 100 and counts.ws_connects >= 1 and counts.uploads_started >= 1, \
+        counts.summary()  # fmt: skip
+    assert rig.shore.output.count("Too many open files") <= 2, rig.shore.output[-3000:]
+
+
+def _stop_pid(shore: ShoreProcess) -> int:
+    pids = READY_PID.findall(shore.output)
+    assert pids, shore.output[-3000:]
+    return int(pids[-1])
+
+
+def _alarms(api: httpx.Client) -> list[str]:
+    return api.get("/api/vehicles/1").json()["alarms"]
+
+
+def test_when_the_stop_process_dies_the_app_says_so_and_starts_it_again(rig):
+    wait_for(lambda: not _alarms(rig.api), 60.0, "the app's view without alarms after the load")
+    first = _stop_pid(rig.shore)
+    os.kill(first, signal.SIGKILL)
+    wait_for(lambda: any(a.startswith("STOP PROCESS DOWN") for a in _alarms(rig.api)), 30.0,
+             "the app to say the stop process is down")  # fmt: skip
+    wait_for(lambda: _stop_pid(rig.shore) != first and not _alarms(rig.api), 90.0,
+             "the stop process back, on the same ports, and the link with it")  # fmt: skip
+    _assert_stopped(rig.cycle.stop())  # the same stop_port answers again
+
+
+def test_when_the_app_dies_the_boat_can_still_be_stopped(rig):
+    stop_pid = _stop_pid(rig.shore)
+    os.kill(rig.shore.pid, signal.SIGKILL)  # the app alone: its stop process stays
+    rig.shore.process.wait(30)
+    assert Path(f"/proc/{stop_pid}").exists()
+    result = rig.cycle.stop()
+    _assert_stopped(result)
