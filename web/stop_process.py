@@ -14,8 +14,8 @@ connection (read-only).
   retried until acknowledged, then the HEARTBEAT check), behind ``web.stop_server``'s listener on ``stop_port``.
   Each stop is printed as a line (``usv-stop: stop ...``); the app logs the press it receives itself.
 
-It prints ``usv-stop: ready pid=N stop_port=N app_ports=P,...`` once it listens, and runs until SIGTERM or SIGINT. It does
-not end with the app: while the app hangs, or after it died, the boat can still be stopped.
+It prints ``usv-stop: ready pid=N stop_port=N app_ports=P,...`` once it listens, and runs until SIGTERM or SIGINT.
+It does not end with the app: while the app hangs, or after it died, the boat can still be stopped.
 """
 
 from __future__ import annotations
@@ -150,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: ending.set())
     server.start()
-    say(f"{READY} pid={os.getpid()} stop_port={server.port} app_ports={','.join(str(link.endpoint.port) for link in links)}")
+    app_ports = ",".join(str(link.endpoint.port) for link in links)
+    say(f"{READY} pid={os.getpid()} stop_port={server.port} app_ports={app_ports}")
     with contextlib.suppress(OSError, ValueError):  # a hung reader must never block a stop's log line
         os.set_blocking(sys.stdout.fileno(), False)
     while not ending.wait(1.0):

@@ -81,15 +81,24 @@ class Load:
         self.counts = LoadCounts()
         self._lock = threading.Lock()
         self._ending = threading.Event()
-        self._threads = [threading.Thread(target=self._bodies, name="load body", daemon=True),
-                         threading.Thread(target=self._idle, args=(idle,), name="load idle", daemon=True),
-                         threading.Thread(target=self._websockets, args=(clients,), name="load ws", daemon=True),
-                         threading.Thread(target=self._uploads, name="load upload", daemon=True)]  # fmt: skip
-        self._threads += [threading.Thread(target=self._logins, name=f"load login {i}", daemon=True)
-                          for i in range(logins)]  # fmt: skip
+        # first the ones whose connections then stay open (the flood that follows leaves new ones little room)
+        self._first = [threading.Thread(target=self._websockets, args=(clients,), name="load ws", daemon=True),
+                       threading.Thread(target=self._uploads, name="load upload", daemon=True)]  # fmt: skip
+        self._then = [threading.Thread(target=self._bodies, name="load body", daemon=True),
+                      threading.Thread(target=self._idle, args=(idle,), name="load idle", daemon=True)]  # fmt: skip
+        self._then += [threading.Thread(target=self._logins, name=f"load login {i}", daemon=True)
+                       for i in range(logins)]  # fmt: skip
+        self._threads = self._first + self._then
 
-    def start(self) -> Load:
-        for thread in self._threads:
+    def start(self, settle_s: float = 60.0) -> Load:
+        """Start the WebSocket clients and the uploads, wait (bounded) until an upload started and the clients
+        connected, then the rest."""
+        for thread in self._first:
+            thread.start()
+        deadline = time.monotonic() + settle_s
+        while time.monotonic() < deadline and not (self.counts.uploads_started and self.counts.ws_connects >= 40):
+            time.sleep(0.1)
+        for thread in self._then:
             thread.start()
         return self
 
@@ -209,9 +218,10 @@ class Load:
     # --- mission uploads
     def _uploads(self) -> None:
         headers = {"Authorization": f"Bearer {self.token}"}
-        while not self._ending.is_set():
-            try:
-                with httpx.Client(base_url=self.url, headers=headers, timeout=30) as api:
+        # one client, its connection kept alive by requests every 0.2 s (the app's keep-alive is longer)
+        with httpx.Client(base_url=self.url, headers=headers, timeout=30) as api:
+            while not self._ending.is_set():
+                try:
                     if api.post("/api/vehicles/1/upload", json={"mission_id": self.mission_id}).status_code == 202:
                         with self._lock:
                             self.counts.uploads_started += 1
@@ -219,9 +229,12 @@ class Load:
                     while not self._ending.is_set() and time.monotonic() < deadline and \
                             api.get("/api/vehicles/1/upload").json().get("state") == "running":  # fmt: skip
                         self._ending.wait(0.2)
-            except (httpx.HTTPError, ValueError):
-                pass
-            self._ending.wait(1.5)  # a window in which the boat can be armed (not while an upload runs)
+                    for _ in range(5):  # a window in which the boat can be armed (not while an upload runs)
+                        if self._ending.wait(0.3):
+                            break
+                        api.get("/api/vehicles/1/upload")
+                except (httpx.HTTPError, ValueError):
+                    self._ending.wait(0.5)
 
 
 @dataclass
@@ -239,7 +252,8 @@ class StopCycle:
 
     def __init__(self, arm_link: str, stop_url: str, token: str) -> None:
         self._beats: list[tuple[float, Message]] = []  # (wall time received, the FC's HEARTBEAT)
-        self.conn = Connection(arm_link, source_system=200, heartbeat=False)
+        # its own system id: its HEARTBEAT (which tells the simulator where it is) never feeds the GCS failsafe
+        self.conn = Connection(arm_link, source_system=200)
         self.conn.subscribe(self._on_heartbeat, {"HEARTBEAT"})
         self.vehicle = Vehicle(self.conn, 1)
         self.conn.wait_vehicle(1, timeout_s=30.0)

@@ -5,6 +5,7 @@ listener reachable and the log quiet; the soft descriptor limit is raised to the
 from __future__ import annotations
 
 import contextlib
+import re
 import socket
 import time
 from collections.abc import Iterator
@@ -91,6 +92,8 @@ def _status_ok(url: str) -> bool:
 
 def test_the_soft_descriptor_limit_is_raised_to_the_hard_one(tmp_path: Path):
     with start_shore(tmp_path / "shore.sqlite3", [], fd_limit=(256, 1024)) as app:
-        limits = Path(f"/proc/{app.pid}/limits").read_text()
-        (line,) = [x for x in limits.splitlines() if x.startswith("Max open files")]
-        assert line.split()[3:5] == ["1024", "1024"], line
+        (stop_pid,) = re.findall(r"usv-stop: ready pid=(\d+) ", app.output)  # the stop process, started by the app
+        for pid in (app.pid, int(stop_pid)):
+            limits = Path(f"/proc/{pid}/limits").read_text()
+            (line,) = [x for x in limits.splitlines() if x.startswith("Max open files")]
+            assert line.split()[3:5] == ["1024", "1024"], (pid, line)

@@ -35,9 +35,8 @@ class Rig:
     cycle: StopCycle
 
 
-@pytest.fixture(scope="module")
-def rig(tmp_path_factory) -> Iterator[Rig]:
-    folder = Path(tmp_path_factory.mktemp("stop-process"))
+@contextlib.contextmanager
+def _rig(folder: Path) -> Iterator[Rig]:
     (folder / "shore.toml").write_text(BODY_LIMIT_CONFIG)
     shore_port, arm_port = free_udp_port(), free_udp_port()
     with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{arm_port}"], speedup=2.0, home=HOME), \
@@ -56,6 +55,18 @@ def rig(tmp_path_factory) -> Iterator[Rig]:
             cycle.close()
 
 
+@pytest.fixture
+def loaded_rig(tmp_path: Path) -> Iterator[Rig]:
+    with _rig(tmp_path) as rig:
+        yield rig
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory) -> Iterator[Rig]:
+    with _rig(Path(tmp_path_factory.mktemp("stop-process"))) as rig:
+        yield rig
+
+
 def _assert_stopped(result: StopResult) -> None:
     a, f = result.answer, result.final
     assert a["acked"] is True, a  # answered at the forced disarm's ACK
@@ -63,7 +74,8 @@ def _assert_stopped(result: StopResult) -> None:
     assert result.heartbeat_disarmed and result.heartbeat_hold, result
 
 
-def test_every_stop_is_answered_and_confirmed_under_the_whole_load(rig):
+def test_every_stop_is_answered_and_confirmed_under_the_whole_load(loaded_rig):
+    rig = loaded_rig
     load = Load(rig.shore.url, rig.token, ADMIN_PASSWORD, rig.mission_id).start()
     try:
         wait_for(lambda: load.counts.idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 120.0,
@@ -90,18 +102,23 @@ def _stop_pid(shore: ShoreProcess) -> int:
     return int(pids[-1])
 
 
-def _alarms(api: httpx.Client) -> list[str]:
-    return api.get("/api/vehicles/1").json()["alarms"]
+def _alarms(api: httpx.Client) -> list[str] | None:
+    """The boat's alarms in the app's view; None while the app is too busy to say (it may still be reading a body)."""
+    try:
+        return api.get("/api/vehicles/1", timeout=5).json()["alarms"]
+    except httpx.HTTPError:
+        return None
 
 
 def test_when_the_stop_process_dies_the_app_says_so_and_starts_it_again(rig):
-    wait_for(lambda: not _alarms(rig.api), 60.0, "the app's view without alarms after the load")
+    wait_for(lambda: _alarms(rig.api) == [], 60.0, "the app's view without alarms")
     first = _stop_pid(rig.shore)
     os.kill(first, signal.SIGKILL)
-    wait_for(lambda: any(a.startswith("STOP PROCESS DOWN") for a in _alarms(rig.api)), 30.0,
+    wait_for(lambda: any(a.startswith("STOP PROCESS DOWN") for a in _alarms(rig.api) or []), 30.0,
              "the app to say the stop process is down")  # fmt: skip
-    wait_for(lambda: _stop_pid(rig.shore) != first and not _alarms(rig.api), 90.0,
-             "the stop process back, on the same ports, and the link with it")  # fmt: skip
+    seen: list[list[str] | None] = []
+    wait_for(lambda: _stop_pid(rig.shore) != first and seen.append(_alarms(rig.api)) is None and seen[-1] == [],
+             90.0, "the stop process back, on the same ports, and the link with it")  # fmt: skip
     _assert_stopped(rig.cycle.stop())  # the same stop_port answers again
 
 
