@@ -6,7 +6,8 @@ through a simulator link of the benchmark's own, then ``POST /api/vehicles/1/est
 the request to its answer (sent at the forced disarm's COMMAND_ACK), then that press's attempt read to its end
 (HEARTBEAT-confirmed disarm, HOLD acknowledged).
 
-Load (``tests/web/stop_load.py``): a 100 MB multipart body streaming to the app again and again, 1,100 idle sockets to
+Load (``tests/web/stop_load.py``, in a process of its own, so it does not share the timing client's interpreter
+lock): a 100 MB multipart body streaming to the app again and again, 1,100 idle sockets to
 its port, 100 concurrent logins, 50 WebSocket clients on ``/api/live``, a 300-waypoint mission upload again and again.
 
 Aim from the issue: a stop answered within 100 ms median and 300 ms p99 whatever the app is doing. Wall-clock figures
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import ADMIN_PASSWORD, login, start_shore, wait_for
-from tests.web.stop_load import BODY_LIMIT_CONFIG, Load, StopCycle, StopResult, percentile
+from tests.web.stop_load import BODY_LIMIT_CONFIG, LoadProcess, StopCycle, StopResult, percentile
 
 HOME = (45.7745, 126.678)
 STOPS_ALONE = 10
@@ -36,7 +37,7 @@ def row(label: str, results: list[StopResult]) -> None:
     confirmed = sum(bool(r.final["disarm_confirmed"]) and r.heartbeat_disarmed and r.heartbeat_hold for r in results)
     print(f"| {label} | {len(rtts)} ({sum(r.armed_before for r in results)} armed) | {confirmed} | "
           f"{statistics.median(rtts):.1f} | {percentile(rtts, 99):.1f} | {max(rtts):.1f} | "
-          f"{statistics.median(acks):.1f} |")  # fmt: skip
+          f"{statistics.median(acks):.1f} | {percentile(acks, 99):.1f} |")  # fmt: skip
 
 
 def main() -> None:
@@ -57,19 +58,19 @@ def main() -> None:
             try:
                 print("Emergency stop through the stop listener: request -> answer (at the forced disarm's ACK)")
                 print("| load | stops | HEARTBEAT-confirmed disarmed + HOLD | median ms | p99 ms | max ms | "
-                      "request -> ACK median ms |")  # fmt: skip
-                print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+                      "stop process's request -> ACK median ms | p99 ms |")  # fmt: skip
+                print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
                 row("none", [cycle.stop() for _ in range(STOPS_ALONE)])
-                load = Load(shore.url, token, ADMIN_PASSWORD, mission_id).start()
+                load = LoadProcess(shore.url, token, ADMIN_PASSWORD, mission_id).start()
                 try:
-                    wait_for(lambda: load.counts.idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 120.0,
+                    wait_for(lambda: load.refresh().idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 180.0,
                              "the load to build up")  # fmt: skip
                     started = time.monotonic()
                     loaded = [cycle.stop() for _ in range(STOPS_LOADED)]
                     seconds = time.monotonic() - started
-                    counts = load.counts
                 finally:
                     load.close()
+                counts = load.counts
                 row("100 MB body + 1,100 idle sockets (ulimit -n 1024) + 100 logins + 50 WebSockets + upload",
                     loaded)  # fmt: skip
                 print(f"(over {seconds:.0f} s of load: {counts.summary()})")

@@ -7,9 +7,10 @@ transfer is on that path. The forced disarm's COMMAND_ACK is watched from the co
 attempt knows when the vehicle acknowledged (``acked``) before the HEARTBEAT confirmation ends the stop; callers wait
 on ``acked_event`` / ``done_event`` (from any thread) or read ``to_dict()``.
 
-One press is one stop: the page sends each press to the app and to the stop listener with the same press id (made
-by the page); ``trigger`` returns the attempt that press already started, so both answers are the same attempt and
-the log has one row. The attempt also watches the flight controller's HEARTBEAT after it: once the boat showed
+One press is one stop in each process that runs this code: the page sends each press to the app and to the stop
+process's listener (``web.stop_process``) with the same press id (made by the page); ``trigger`` returns the attempt
+that press already started, so a repeated or late request of a press gets that attempt, and the app's log has one
+row for it. The attempt also watches the flight controller's HEARTBEAT after it: once the boat showed
 disarmed and is ARMED again, its ``rearmed_at`` is set (past: the page stops showing it as the boat's state).
 """
 

@@ -12,16 +12,20 @@ The load, all at once, each part in threads of its own until ``close()``:
 * ``clients`` WebSocket clients streaming ``/api/live``;
 * a mission upload through the app, again and again (a pause between two, in which the boat can be armed).
 
-``StopCycle`` arms the boat through a link of its own to the simulator (not through the app, which the load may
-hold up), sends one stop to the stop listener, and reads that press's attempt to its end (the stop listener gives a
-press's attempt back when asked again with its id) and the flight controller's next HEARTBEAT.
+``LoadProcess`` runs it in a process of its own. ``StopCycle`` arms the boat through a link of its own to the
+simulator (not through the app, which the load may hold up), sends one stop to the stop listener, and reads that
+press's attempt to its end (the stop listener gives a press's attempt back when asked again with its id) and the
+flight controller's next HEARTBEAT.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import errno
+import multiprocessing
+import queue
 import selectors
 import socket
 import statistics
@@ -29,6 +33,7 @@ import threading
 import time
 import uuid
 from dataclasses import dataclass, field
+from typing import Any
 
 import httpx
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -237,6 +242,50 @@ class Load:
                     self._ending.wait(0.5)
 
 
+class LoadProcess:
+    """``Load(*args, **kwargs)`` in a process of its own, so the stops are sent and timed by an interpreter the load
+    does not share; ``refresh()`` reads its newest counts."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._queue = context.Queue()
+        self._ending = context.Event()
+        self._process = context.Process(target=_run_load, args=(args, kwargs, self._queue, self._ending),
+                                        name="stop load", daemon=True)  # fmt: skip
+        self.counts = LoadCounts()
+
+    def start(self) -> LoadProcess:
+        self._process.start()
+        return self
+
+    def refresh(self) -> LoadCounts:
+        with contextlib.suppress(queue.Empty):
+            while True:
+                self.counts = LoadCounts(**self._queue.get_nowait())
+        return self.counts
+
+    def close(self) -> None:
+        self._ending.set()
+        deadline = time.monotonic() + 60.0
+        while self._process.is_alive() and time.monotonic() < deadline:
+            self.refresh()  # drained while it ends: a full queue would keep it from exiting
+            self._process.join(0.2)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join(10.0)
+        self.refresh()
+
+
+def _run_load(args: tuple, kwargs: dict, counts: Any, ending: Any) -> None:
+    load = Load(*args, **kwargs).start()
+    try:
+        while not ending.wait(0.5):
+            counts.put(dataclasses.asdict(load.counts))
+    finally:
+        load.close()
+        counts.put(dataclasses.asdict(load.counts))
+
+
 @dataclass
 class StopResult:
     rtt_ms: float  # the stop listener's HTTP round trip: sent -> answered (at the forced disarm's ACK)
@@ -317,4 +366,4 @@ def describe(results: list[StopResult]) -> str:
             f"{statistics.median(rtts):.1f} ms, p99 {percentile(rtts, 99):.1f} ms, max {max(rtts):.1f} ms")
 
 
-__all__ = ["BODY_LIMIT_CONFIG", "Load", "StopCycle", "StopResult", "describe", "percentile"]
+__all__ = ["BODY_LIMIT_CONFIG", "Load", "LoadProcess", "StopCycle", "StopResult", "describe", "percentile"]

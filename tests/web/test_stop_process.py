@@ -20,7 +20,7 @@ import pytest
 
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import ADMIN_PASSWORD, ShoreProcess, login, start_shore, wait_for
-from tests.web.stop_load import BODY_LIMIT_CONFIG, Load, StopCycle, StopResult, describe
+from tests.web.stop_load import BODY_LIMIT_CONFIG, LoadProcess, StopCycle, StopResult, describe
 
 HOME = (45.7745, 126.678)
 READY_PID = re.compile(r"usv-stop: ready pid=(\d+) ")
@@ -76,14 +76,14 @@ def _assert_stopped(result: StopResult) -> None:
 
 def test_every_stop_is_answered_and_confirmed_under_the_whole_load(loaded_rig):
     rig = loaded_rig
-    load = Load(rig.shore.url, rig.token, ADMIN_PASSWORD, rig.mission_id).start()
+    load = LoadProcess(rig.shore.url, rig.token, ADMIN_PASSWORD, rig.mission_id).start()
     try:
-        wait_for(lambda: load.counts.idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 120.0,
+        wait_for(lambda: load.refresh().idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 180.0,
                  "the load to build up")  # fmt: skip
         results = [rig.cycle.stop() for _ in range(6)]
-        counts = load.counts
     finally:
         load.close()
+    counts = load.counts
     print(describe(results))
     print(f"load meanwhile: {counts.summary()}")
     for result in results:
