@@ -2,8 +2,8 @@
 
 The shore app starts it (``web.stop_supervisor``) and gives it its settings as one JSON line on standard input
 (the same ``Settings``: one source of truth). Nothing the app does can delay a stop here: another process, with its
-own interpreter lock, connections, descriptors (the soft limit raised to the hard one at start) and database
-connection (read-only).
+own interpreter lock, connections, descriptors (the soft limit raised to the hard one at start), database
+connection (read-only) and, where the system allows, a higher CPU priority (``STOP_NICE``).
 
 * Router: it owns each ``--vehicle`` link (a radio on a serial port has one owner) with a ``gcs.Connection`` of its
   own, and routes every frame both ways, unchanged, between that link and a UDP port on 127.0.0.1 the app's own
@@ -14,8 +14,8 @@ connection (read-only).
   retried until acknowledged, then the HEARTBEAT check), behind ``web.stop_server``'s listener on ``stop_port``.
   Each stop is printed as a line (``usv-stop: stop ...``); the app logs the press it receives itself.
 
-It prints ``usv-stop: ready pid=N stop_port=N app_ports=P,...`` once it listens, and runs until SIGTERM or SIGINT.
-It does not end with the app: while the app hangs, or after it died, the boat can still be stopped.
+It prints ``usv-stop: ready pid=N stop_port=N app_ports=P,... nice=N`` once it listens, and runs until SIGTERM or
+SIGINT. It does not end with the app: while the app hangs, or after it died, the boat can still be stopped.
 """
 
 from __future__ import annotations
@@ -36,7 +36,19 @@ from web.stop import StopAttempt, StopWorker
 
 #: the signing link id of the stop process's own frames (the app's are 0): two streams, never taken for replays
 STOP_SIGNING_LINK_ID = 1
+#: the CPU priority (niceness) taken at start where the system allows (root, or CAP_SYS_NICE): on a loaded machine a
+#: stop then waits less for a processor behind the app's work; elsewhere the process keeps the one it was given
+STOP_NICE = -5
 READY = "usv-stop: ready"
+
+
+def raise_priority() -> int:
+    """Lower this process's niceness to ``STOP_NICE`` where allowed; the niceness in force. Called before any thread
+    starts: on Linux the niceness is per thread, and threads take their creator's."""
+    if os.getpriority(os.PRIO_PROCESS, 0) > STOP_NICE:
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, 0, STOP_NICE)
+    return os.getpriority(os.PRIO_PROCESS, 0)
 
 
 def say(text: str) -> None:
@@ -107,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    nice = raise_priority()
     args = build_parser().parse_args(argv)
     from web.server import raise_fd_limit
     from web.settings import SettingsError, load_settings
@@ -151,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signum, lambda *_: ending.set())
     server.start()
     app_ports = ",".join(str(link.endpoint.port) for link in links)
-    say(f"{READY} pid={os.getpid()} stop_port={server.port} app_ports={app_ports}")
+    say(f"{READY} pid={os.getpid()} stop_port={server.port} app_ports={app_ports} nice={nice}")
     with contextlib.suppress(OSError, ValueError):  # a hung reader must never block a stop's log line
         os.set_blocking(sys.stdout.fileno(), False)
     while not ending.wait(1.0):
