@@ -111,6 +111,7 @@ def _too_large(size: int, limit: int) -> str:
 def save_mission(plan: MissionPlan, path: str | Path, fmt: MissionFormat | None = None) -> Path:
     """Write ``plan`` to ``path`` in ``fmt`` (default: from the extension, else the plan's format), atomically.
 
+    A plan with a fence or rally points is only written as .plan (a QGC WPL file would silently lose them).
     Never writes a file that ``load_mission`` (and so an upload) would refuse: an item a vehicle cannot act on
     (``usvcore.mission.check_item``; e.g. what a faulty vehicle sent on a download) raises MissionFileError naming
     the item and field, and the text is read back before it is written. Nothing is written then.
@@ -122,6 +123,9 @@ def save_mission(plan: MissionPlan, path: str | Path, fmt: MissionFormat | None 
             raise MissionFileError(str(path), None, f"item {item.seq} {problem.field.value}",
                                    f"{problem.reason}; nothing written")  # fmt: skip
     chosen = fmt or format_for_path(path) or plan.format
+    if chosen is MissionFormat.WAYPOINTS and (plan.fence or plan.rally):
+        raise MissionFileError(str(path), None, None, "a QGC WPL file cannot hold the plan's geofence and rally "
+                               "points: save it as .plan; nothing written")  # fmt: skip
     text = dump_mission(plan, chosen)
     try:
         parse_mission(text, str(path), chosen)

@@ -8,11 +8,12 @@ QGroundControl uploads it to ArduPilot), the mission proper follows at seq 1, 2,
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from usvcore.fence import Fence, RallyPoint
 from usvcore.geo import check_lat_lon
 from usvcore.mission import Handling, MissionItem, check_item, command_name, rover_handling
 
@@ -37,6 +38,7 @@ class MissionPlan:
     ``items`` have seq 0, 1, 2, ... in order; when ``home`` is set, ``items[0]`` is the home item at that position.
     ``warnings`` say what a boat will do differently from what the file asks (one string each, naming the item).
     ``cruise_speed_m_s`` / ``hover_speed_m_s`` are the .plan defaults (None when the file gives none).
+    ``fence`` and ``rally`` are a .plan's ``geoFence`` and ``rallyPoints`` (a QGC WPL file has neither).
     """
 
     items: tuple[MissionItem, ...]
@@ -45,10 +47,13 @@ class MissionPlan:
     warnings: tuple[str, ...] = ()
     cruise_speed_m_s: float | None = None
     hover_speed_m_s: float | None = None
+    fence: Fence = field(default_factory=Fence)
+    rally: tuple[RallyPoint, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
         object.__setattr__(self, "warnings", tuple(self.warnings))
+        object.__setattr__(self, "rally", tuple(self.rally))
         for index, item in enumerate(self.items):
             if item.seq != index:
                 raise ValueError(f"items[{index}] has seq {item.seq}: items must be numbered 0, 1, 2, ... in order")

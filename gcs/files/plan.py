@@ -12,14 +12,15 @@ What is read, as QGroundControl reads it:
 * ``ComplexItem`` (survey, corridor scan): QGC stores the flight path it computed in
   ``TransectStyleComplexItem.Items``; those simple items are used, with a warning that the pattern itself (its
   polygon and camera settings) is not kept. A complex item without that list is refused, naming its index.
-* ``geoFence`` and ``rallyPoints`` are not missions: non-empty ones are reported in a warning and not kept.
+* ``geoFence`` (inclusion / exclusion polygons and circles) and ``rallyPoints`` become ``MissionPlan.fence`` and
+  ``.rally`` (``gcs.files.plan_fence``: what QGroundControl writes), checked as a vehicle would use them.
 
 Errors name the file, the line of the JSON object concerned (1-based) and the field path, for example
 ``mission.plan:42: mission.items[3].params[4]: latitude nan is not a number in [-90, 90] degrees``.
 
 Writing gives what QGroundControl accepts: fileType ``Plan``, version 1, ``geoFence`` and ``rallyPoints``
-(empty), mission version 2 with firmwareType 3 (ArduPilot), vehicleType 11 (MAV_TYPE_SURFACE_BOAT), cruise and
-hover speeds, plannedHomePosition, keys sorted and indented by 4 as QGC writes them.
+(the plan's, empty lists when it has none), mission version 2 with firmwareType 3 (ArduPilot), vehicleType 11
+(MAV_TYPE_SURFACE_BOAT), cruise and hover speeds, plannedHomePosition, keys sorted and indented by 4 as QGC writes them.
 """
 
 from __future__ import annotations
@@ -38,13 +39,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import MissionFileError
 from gcs.files.model import Home, ItemField, MissionFormat, MissionPlan, boat_warning, home_item, item_problem
+from gcs.files.plan_fence import dump_fence, dump_rally, read_fence, read_rally
 from usvcore.geo import check_lat_lon
 from usvcore.mission import MissionItem
 
 PLAN_FILE_VERSION = 1
 MISSION_VERSION = 2
-FENCE_VERSION = 2
-RALLY_VERSION = 2
 FIRMWARE_ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_SURFACE_BOAT = mavlink.MAV_TYPE_SURFACE_BOAT
 GROUND_STATION = "usv-gcs"
@@ -332,7 +332,7 @@ def _read_plan(root: Any, source: str) -> MissionPlan:
         warning = boat_warning(item)
         if warning is not None:
             reader.warn(fi.obj, f"{fi.path}: {warning}")
-    _warn_unread(reader, root)
+    fence, rally = read_fence(reader, root), read_rally(reader, root)
     return MissionPlan(
         items=tuple(items),
         home=home,
@@ -340,18 +340,9 @@ def _read_plan(root: Any, source: str) -> MissionPlan:
         warnings=tuple(reader.warnings),
         cruise_speed_m_s=None if cruise is None else float(cruise),
         hover_speed_m_s=None if hover is None else float(hover),
+        fence=fence,
+        rally=rally,
     )
-
-
-def _warn_unread(reader: _Reader, root: JsonObject) -> None:
-    for key, lists in (("geoFence", ("polygons", "circles")), ("rallyPoints", ("points",))):
-        section = root.get(key)
-        if not isinstance(section, dict):
-            continue
-        counts = {name: len(section[name]) for name in lists if isinstance(section.get(name), list) and section[name]}
-        if counts:
-            what = ", ".join(f"{name}: {n}" for name, n in counts.items())
-            reader.warn(section, f"{key} ({what}) is not read: only the mission is loaded")
 
 
 # --- writing ------------------------------------------------------------------------------------------------
@@ -395,7 +386,7 @@ def dump_plan(plan: MissionPlan) -> str:
         entries.append(entry)
     document = {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": FENCE_VERSION},
+        "geoFence": dump_fence(plan.fence),
         "groundStation": GROUND_STATION,
         "mission": {
             "cruiseSpeed": _json_number(plan.cruise_speed_m_s or DEFAULT_CRUISE_SPEED_M_S),
@@ -407,7 +398,7 @@ def dump_plan(plan: MissionPlan) -> str:
             "vehicleType": VEHICLE_SURFACE_BOAT,
             "version": MISSION_VERSION,
         },
-        "rallyPoints": {"points": [], "version": RALLY_VERSION},
+        "rallyPoints": dump_rally(plan.rally),
         "version": PLAN_FILE_VERSION,
     }
     return json.dumps(document, indent=4, sort_keys=True, allow_nan=False) + "\n"

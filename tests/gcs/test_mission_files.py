@@ -8,6 +8,7 @@ import math
 import struct
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,7 @@ from gcs.mission_files import (
     save_mission,
 )
 from tests.gcs.sim_fixtures import sim_vehicle
+from usvcore.fence import Fence
 from usvcore.mission import PLAIN_FRAME, MissionItem
 
 SHARED = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
@@ -133,10 +135,14 @@ def test_survey_complex_item_expands_and_jump_follows_dojumpid(tmp_path):
     assert jump.param1 == 3.0 and jump.param2 == 2.0  # doJumpId 11 is the survey's second item, seq 3
     assert (plan.items[3].x, plan.items[3].y) == (47.3910, 8.5450)
     assert any("ComplexItem 'survey' expanded into its 4 items (seq 2..5)" in w for w in plan.warnings)
-    assert any("geoFence (polygons: 1) is not read" in w for w in plan.warnings)
-    for suffix in (".plan", ".waypoints"):
-        back = load_mission(save_mission(plan, tmp_path / f"survey{suffix}"))
-        assert keys(back) == keys(plan)
+    assert plan.fence.polygons[0].vertices == ((47.39, 8.54), (47.40, 8.54), (47.40, 8.55))  # QGC's geoFence
+    back = load_mission(save_mission(plan, tmp_path / "survey.plan"))
+    assert keys(back) == keys(plan) and back.fence == plan.fence
+    with pytest.raises(MissionFileError, match="cannot hold the plan's geofence"):  # it would be lost
+        save_mission(plan, tmp_path / "survey.waypoints")
+    assert not (tmp_path / "survey.waypoints").exists()
+    back = load_mission(save_mission(replace(plan, fence=Fence()), tmp_path / "survey.waypoints"))
+    assert keys(back) == keys(plan)
 
 
 def test_crlf_bom_trailing_whitespace_spaces_and_comments_read_like_the_clean_file():
@@ -528,3 +534,66 @@ def test_shared_files_survive_upload_download_and_save_through_the_simulator(tmp
                     save_mission(plan_from_items(downloaded, path=f"x{suffix}"), tmp_path / f"d{suffix}")
                 )
                 assert [wire_key(i) for i in saved.items] == [wire_key(i) for i in downloaded], (name, suffix)
+
+
+# --- geoFence and rallyPoints ----------------------------------------------------------------------------------
+def test_plan_geofence_and_rally_points_are_read_and_written_as_qgc_does(tmp_path):
+    plan = load_mission(BROKEN / "fence-rally.plan")  # QGroundControl's layout, as its GeoFenceController saves
+    assert [p.inclusion for p in plan.fence.polygons] == [True]
+    assert plan.fence.polygons[0].vertices[2] == (45.7760, 126.6800)
+    (circle,) = plan.fence.circles
+    assert (circle.lat_deg, circle.lon_deg, circle.radius_m, circle.inclusion) == (45.7752, 126.6788, 15.5, False)
+    assert [(r.lat_deg, r.lon_deg, r.alt_m) for r in plan.rally] == [(45.7735, 126.6765, 5.0), (45.7755, 126.6795, 5.0)]
+    assert not plan.warnings
+    written = save_mission(plan, tmp_path / "back.plan")
+    document = json.loads(written.read_text())
+    assert document["geoFence"]["version"] == 2 and document["rallyPoints"]["version"] == 2
+    assert document["geoFence"]["circles"][0] == {"circle": {"center": [45.7752, 126.6788], "radius": 15.5},
+                                                  "inclusion": False, "version": 1}  # fmt: skip
+    assert document["geoFence"]["polygons"][0]["polygon"][0] == [45.773, 126.676]
+    assert document["rallyPoints"]["points"][1] == [45.7755, 126.6795, 5]
+    back = load_mission(written)
+    assert (back.fence, back.rally, keys(back)) == (plan.fence, plan.rally, keys(plan))
+
+
+def _fence_text(fence: str = '"polygons": [], "circles": []', rally: str = '"points": []') -> str:
+    original = (BROKEN / "fence-rally.plan").read_text()
+    document = json.loads(original)
+    document["geoFence"] = "@FENCE@"
+    document["rallyPoints"] = "@RALLY@"
+    text = json.dumps(document, indent=4)
+    return text.replace('"@FENCE@"', '{\n"version": 2,\n' + fence + "\n}").replace(
+        '"@RALLY@"', '{\n"version": 2,\n' + rally + "\n}"
+    )
+
+
+@pytest.mark.parametrize(
+    ("fence", "rally", "field", "words"),
+    [
+        ('"polygons": [{"inclusion": true, "version": 1,\n"polygon": [[45.77, 126.67], [45.78, 126.67]]}]',
+         '"points": []',
+         "geoFence.polygons[0].polygon", "2 vertices, a polygon needs at least 3"),
+        ('"polygons": [{"inclusion": true, "version": 1,\n"polygon": [[45.77, 126.67], [95, 126.6], [45.78, 126.6]]}]',
+         '"points": []', "geoFence.polygons[0].polygon[1]", "latitude 95"),
+        ('"polygons": [{"inclusion": true, "version": 1,\n"polygon": [[45.77, 126.67], [45.77], [45.78, 126.68]]}]',
+         '"points": []', "geoFence.polygons[0].polygon[1]", "[lat, lon]"),
+        ('"polygons": [{"version": 1,\n"polygon": [[45.77, 126.67], [45.77, 126.68], [45.78, 126.68]]}]',
+         '"points": []',
+         "geoFence.polygons[0].inclusion", "missing"),
+        ('"circles": [{"inclusion": false, "version": 1,\n"circle": {"center": [45.77, 126.67], "radius": 0}}]',
+         '"points": []', "geoFence.circles[0].circle.radius", "must be a number of metres > 0"),
+        ('"circles": [{"inclusion": false, "version": 1,\n"circle": {"center": [45.77, 226.67], "radius": 5}}]',
+         '"points": []', "geoFence.circles[0].circle.center", "longitude 226.67"),
+        ('"circles": []', '"points": [[45.77, 126.67, 0], [45.77, null, 0]]', "rallyPoints.points[1][1]",
+         "null where a number was expected"),
+        ('"circles": []', '"points": [[45.77, 126.67, 0], [-91, 126.0, 0]]', "rallyPoints.points[1]", "latitude -91"),
+    ],
+)  # fmt: skip
+def test_a_malformed_geofence_or_rally_list_is_refused_naming_line_and_field(tmp_path, fence, rally, field, words):
+    path = tmp_path / "bad.plan"
+    path.write_text(_fence_text(fence, rally))
+    with pytest.raises(MissionFileError) as caught:
+        load_mission(path)
+    assert caught.value.field == field, caught.value
+    assert words in caught.value.reason and caught.value.line is not None and caught.value.line > 1
+    assert str(caught.value).startswith(f"{path}:{caught.value.line}: {field}: ")

@@ -88,7 +88,7 @@ def test_mission_check_names_the_first_item_leaving_its_fence():
     mission = [wp(0, -80, 0), wp(1, -80, -60), wp(2, 50, -60), wp(3, 50, 60), wp(4, 300, 0)]
     problem = check_mission(mission, geometry)
     assert problem is not None and problem.seq == 3 and problem.leg_from == 2
-    assert "item 3 (NAV_WAYPOINT): the leg from item 2 leaves the fence (inclusion polygon 1)" == str(problem)
+    assert str(problem) == "item 3 (NAV_WAYPOINT): the leg from item 2 leaves the fence (inclusion polygon 1)"
     outside = check_mission([wp(0, -80, 0), wp(1, 300, 0)], FenceGeometry(Fence(polygons=(SQUARE,))))
     assert outside is not None and outside.seq == 1 and outside.leg_from is None and "outside the fence" in str(outside)
     speed = MissionItem(seq=1, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, param2=2.0)  # no position: skipped
