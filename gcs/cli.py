@@ -6,8 +6,10 @@
 
     status                         one state snapshot
     watch [--count N] [--duration S] [--json]   state lines as telemetry arrives (bounded)
-    upload FILE                    upload and verify a .waypoints/.txt (QGC WPL 110) or .plan mission
-    download FILE                  download the vehicle's mission into FILE (format from the extension)
+    upload FILE                    upload and verify a .waypoints/.txt (QGC WPL 110) or .plan mission (a .plan:
+                                   with its geofence and rally points; undone if any list fails)
+    download FILE | --out FILE     download the vehicle's mission into FILE (format from the extension; .plan:
+                                   with the vehicle's geofence and rally points)
     clear                          clear the vehicle's mission
     arm | disarm [--force] | mode NAME | start | estop
     param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
@@ -46,7 +48,7 @@ from gcs.errors import CommandTimeout, GcsError, MissionTransferTimeout, ParamTi
 if TYPE_CHECKING:  # the link (pymavlink's mavutil, numpy) is imported once a command runs: --help stays quick
     from gcs.commands import CommandResult
     from gcs.mission_files import MissionPlan
-    from gcs.mission_transfer import UploadReport
+    from gcs.plan_transfer import PlanUploadReport
     from gcs.state import VehicleState
     from gcs.vehicle import Vehicle
 
@@ -111,10 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
     watch.add_argument("--interval", type=_positive, default=0.5, metavar="S",
                        help="seconds between lines (default 0.5)")
     watch.add_argument("--json", action="store_true", help="one JSON object per line")
-    upload = command("upload", "upload a mission file and verify it by reading it back")
+    upload = command("upload", "upload a mission file (a .plan: with its geofence and rally points) and verify it")
     upload.add_argument("file", type=Path, metavar="FILE", help="QGC WPL 110 (.waypoints/.txt) or QGC .plan")
-    download = command("download", "download the vehicle's mission into a file")
-    download.add_argument("file", type=Path, metavar="FILE", help="format from the extension: .plan, else QGC WPL 110")
+    download = command("download", "download the vehicle's mission (.plan: and geofence, rally points) into a file")
+    download.add_argument("file", type=Path, metavar="FILE", nargs="?",
+                          help="format from the extension: .plan, else QGC WPL 110")
+    download.add_argument("--out", type=Path, metavar="FILE", help="the same as FILE")
     command("clear", "clear the vehicle's mission (verified by reading back)")
     command("arm", "arm (confirmed by the vehicle's HEARTBEAT)")
     disarm = command("disarm", "disarm (confirmed by the vehicle's HEARTBEAT)")
@@ -136,7 +140,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command == "download":
+        if (args.file is None) == (args.out is None):
+            parser.error("download: give the file once, as FILE or --out FILE")
+        args.file = args.file or args.out
     out = sys.stdout
     if args.command == "plan":  # offline: no link
         from gcs.plan_cli import run
@@ -213,12 +222,15 @@ def _upload(vehicle: Vehicle, args: argparse.Namespace, plan: MissionPlan, out: 
         print(f"upload: warning: {warning}", file=sys.stderr)
     # The transfer runs in a worker so that Ctrl-C cancels it by the protocol (MISSION_ACK CANCELLED) and the
     # error then says what the vehicle holds, instead of leaving the vehicle waiting for items.
+    from gcs.plan_transfer import upload_plan
+
     cancel, done = threading.Event(), threading.Event()
     outcome: dict[str, Any] = {}
+    started = time.monotonic()
 
     def work() -> None:
         try:
-            outcome["report"] = vehicle.missions.upload(list(plan.items), verify=True, cancel=cancel)
+            outcome["report"] = upload_plan(vehicle.missions, plan, cancel=cancel)
         except BaseException as exc:  # handed to the main thread, raised there
             outcome["error"] = exc
         finally:
@@ -235,18 +247,24 @@ def _upload(vehicle: Vehicle, args: argparse.Namespace, plan: MissionPlan, out: 
         raise outcome["error"]
     if "report" not in outcome:
         raise KeyboardInterrupt
-    report: UploadReport = outcome["report"]
-    out.write(f"uploaded {report.items} items to vehicle {vehicle.system_id} in {report.elapsed_s:.2f} s"
-              f"{', verified' if report.verified else ''}\n")  # fmt: skip
+    report: PlanUploadReport = outcome["report"]
+    lists = ((report.fence, "fence items"), (report.rally, "rally points"))
+    extra = "".join(f", {r.items} {what}" for r, what in lists if r is not None)
+    out.write(f"uploaded {report.mission.items} items to vehicle {vehicle.system_id} in "
+              f"{time.monotonic() - started:.2f} s{', verified' if report.mission.verified else ''}{extra}\n")
     return EXIT_OK
 
 
 def _download(vehicle: Vehicle, args: argparse.Namespace, _prepared: object, out: TextIO) -> int:
-    from gcs.mission_files import plan_from_items, save_mission
+    from gcs.files.model import MissionFormat
+    from gcs.mission_files import save_mission
+    from gcs.plan_transfer import download_plan
 
-    items = vehicle.missions.download()
-    save_mission(plan_from_items(items, path=args.file), args.file)
-    out.write(f"downloaded {len(items)} items from vehicle {vehicle.system_id} into {args.file}\n")
+    plan = download_plan(vehicle.missions, path=args.file)
+    save_mission(plan, args.file)
+    extra = f", {len(plan.fence.polygons)} fence polygons, {len(plan.fence.circles)} circles, {len(plan.rally)} " \
+            "rally points" if plan.format is MissionFormat.PLAN else ""  # fmt: skip
+    out.write(f"downloaded {len(plan.items)} items{extra} from vehicle {vehicle.system_id} into {args.file}\n")
     return EXIT_OK
 
 

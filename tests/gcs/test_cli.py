@@ -79,6 +79,32 @@ def test_upload_download_clear_round_trip(url, tmp_path):
     assert len(load_mission(tmp_path / "empty.waypoints").mission_items) == 0
 
 
+def test_plan_upload_sends_mission_fence_and_rally_and_download_out_writes_all_three(url, tmp_path):
+    source = REPO_ROOT / "tests" / "gcs" / "fixtures" / "fence-rally.plan"
+    expected = load_mission(source)
+    out = ok(gcs("--connect", url, "upload", str(source)))
+    assert out.startswith(f"uploaded {len(expected.items)} items to vehicle 1") and "verified" in out
+    assert out.rstrip().endswith(", 5 fence items, 2 rally points"), out
+    target = tmp_path / "back.plan"
+    out = ok(gcs("--connect", url, "download", "--out", str(target)))
+    assert "1 fence polygons, 1 circles, 2 rally points" in out
+    back = load_mission(target)
+    assert [p.inclusion for p in back.fence.polygons] == [True] and [c.radius_m for c in back.fence.circles] == [15.5]
+    assert [(round(r.lat_deg, 6), round(r.lon_deg, 6)) for r in back.rally] == [
+        (round(r.lat_deg, 6), round(r.lon_deg, 6)) for r in expected.rally
+    ]
+    assert len(back.items) == len(expected.items)
+
+
+def test_a_plan_with_a_malformed_fence_is_refused_before_anything_is_sent(url, tmp_path):
+    bad = tmp_path / "bad-fence.plan"
+    text = (REPO_ROOT / "tests" / "gcs" / "fixtures" / "fence-rally.plan").read_text()
+    bad.write_text(text.replace('"radius": 15.5', '"radius": -3'))
+    line = failed(gcs("--connect", url, "upload", str(bad)), "upload")
+    assert re.search(r"bad-fence\.plan:\d+: geoFence\.circles\[0\]\.circle\.radius: -3", line), line
+    assert gcs("--connect", url, "download").returncode == 2  # neither FILE nor --out
+
+
 def test_mode_arm_disarm_estop(url):
     assert ok(gcs("--connect", url, "mode", "MANUAL")).startswith("mode MANUAL: accepted")
     assert ok(gcs("--connect", url, "arm")).startswith("armed: accepted")
