@@ -37,7 +37,6 @@ class PlanUploadReport:
     rally: UploadReport | None = None
 
 
-
 def plan_lists(plan: MissionPlan) -> dict[int, list[MissionItem]]:
     """The lists a plan sends, by mission type (a .plan: all three; a QGC WPL file: the mission only).
     MissionRejected naming the list and field for a fence or rally list a vehicle could not use."""
@@ -54,9 +53,7 @@ def plan_lists(plan: MissionPlan) -> dict[int, list[MissionItem]]:
     return lists
 
 
-def upload_plan(
-    client: MissionClient, plan: MissionPlan, *, cancel: threading.Event | None = None
-) -> PlanUploadReport:
+def upload_plan(client: MissionClient, plan: MissionPlan, *, cancel: threading.Event | None = None) -> PlanUploadReport:
     """Send ``plan``'s lists (FENCE, RALLY, MISSION), each verified; on a failure put back what was replaced.
 
     Raises the failing list's MissionError, its message starting with the list's name and saying what the vehicle
@@ -72,8 +69,12 @@ def upload_plan(
         except MissionError as exc:
             held = _undo(client, [t for t in reports if t != MISSION], previous)
             name = LIST_NAMES[mission_type]
-            raise type(exc)(f"{name} upload failed: {exc.reason}", item_seq=exc.item_seq, result=exc.result,
-                            vehicle_state=f"{exc.vehicle_state}; {held}" if exc.vehicle_state else held) from exc
+            raise type(exc)(
+                f"{name} upload failed: {exc.reason}",
+                item_seq=exc.item_seq,
+                result=exc.result,
+                vehicle_state=f"{exc.vehicle_state}; {held}" if exc.vehicle_state else held,
+            ) from exc
     return PlanUploadReport(reports[MISSION], reports.get(FENCE), reports.get(RALLY))
 
 
