@@ -36,6 +36,9 @@ What ArduPilot does and we do too:
   SET_MESSAGE_INTERVAL keeps its simulated rate up to ``max_requested_wall_hz`` (``sim.telemetry``).
   NAV_CONTROLLER_OUTPUT.xtrack_error has ArduPilot's sign (+ = left of the track).
 - Disarmed: rudder centred, no thrust.
+- Geofence (``sim.geofence``): FENCE_ENABLE, FENCE_ACTION (Rover's values), FENCE_MARGIN; a new breach while armed
+  gives a CRITICAL STATUSTEXT naming the shape and takes the action. RTL (any RTL) goes to the nearest rally point,
+  else home.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ from dataclasses import dataclass, replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
+from sim.geofence import Geofence
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_UPLOAD_TIMEOUT_S, MissionServer, MissionStore
 from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
 from sim.navigator import NavOutput, NavParams
@@ -226,6 +230,7 @@ class FlightController:
             self._apply_stream_params(index)
         params.on_change(self._param_changed)
         self.mission_store = MissionStore()
+        self.geofence = Geofence()
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
             on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
@@ -291,6 +296,7 @@ class FlightController:
     def step(self, dt: float) -> None:
         """Advance the boat by ``dt`` simulated seconds under the current mode's command."""
         self.measurement = self.world.measure()
+        self._check_fence()
         command = self._actuator_command()
         self._last_command = command
         self.world.step(command, dt)
@@ -400,7 +406,9 @@ class FlightController:
         if mode is Mode.AUTO:
             nav.start_mission(self.mission_store.mission, self.mission_store.current_seq)
         elif mode is Mode.RTL:
-            nav.rtl((self.home_lat_deg, self.home_lon_deg))
+            m = self.measurement
+            self.geofence.refresh(self.mission_store)
+            nav.rtl(self.geofence.return_point((m.lat_deg, m.lon_deg), (self.home_lat_deg, self.home_lon_deg))[0])
         elif mode in (Mode.LOITER, Mode.GUIDED):  # Rover enters GUIDED holding where it is
             nav.hold_position()
         else:
@@ -815,6 +823,23 @@ class FlightController:
         self.statustext(Severity.CRITICAL, f"Failsafe: GCS heartbeat lost for {silent_s:.1f} s, {what}")
         if target is not None:
             self.set_mode(target)
+
+    def _check_fence(self) -> None:
+        """Rover's fence check (``sim.geofence``): a new breach while armed is reported and acted on."""
+        m, home = self.measurement, (self.home_lat_deg, self.home_lon_deg)
+        response = self.geofence.respond(
+            self.mission_store, self.time_s, (m.lat_deg, m.lon_deg), home, armed=self.armed,
+            enabled=bool(self.params.get_int("FENCE_ENABLE")), action=self.params.get_int("FENCE_ACTION"),
+            margin_m=self.params["FENCE_MARGIN"],
+        )  # fmt: skip
+        if response is None:
+            return
+        self.statustext(Severity.CRITICAL, response.text)
+        if response.disarm:
+            self.armed = False
+            self._send(None, telemetry.heartbeat(self.snapshot()))
+        elif response.mode is not None:
+            self.set_mode(response.mode, "fence breach")
 
     def _check_rc_timeout(self) -> None:
         timeout = self.params["RC_OVERRIDE_TIME"]

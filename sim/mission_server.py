@@ -28,7 +28,8 @@ What this implements
 - MISSION_CLEAR_ALL (also MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT -> MISSION_CURRENT to every link,
   ``item_reached`` -> MISSION_ITEM_REACHED to every link.
 - mission_type: MISSION, FENCE and RALLY are all stored (FENCE and RALLY as simple lists whose items must be the
-  fence / rally commands); any other type is refused with MAV_MISSION_UNSUPPORTED.
+  fence / rally commands; a complete FENCE list must also be a usable fence, ``usvcore.fence_items``: else
+  MAV_MISSION_INVALID and a STATUSTEXT); any other type is refused with MAV_MISSION_UNSUPPORTED.
 
 Clock: protocol timeouts measure a peer, and peers run on wall time, so ``clock`` must be a wall clock (e.g.
 ``time.monotonic``) even when the simulation runs faster than real time.
@@ -46,6 +47,8 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.cli_defaults import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_MAX_RETRIES
+from usvcore.fence import FenceError
+from usvcore.fence_items import fence_from_items
 from usvcore.mission import PLAIN_FRAME, ItemCheck, MissionItem, check_item, command_name
 
 log = logging.getLogger(__name__)
@@ -425,6 +428,12 @@ class MissionServer:
             if up.partial:
                 stored = list(self._stored_for_partial(up.mission_type))
                 items = stored[: up.first] + items + stored[up.first + up.count :]
+            problem = _whole_list_problem(up.mission_type, items)
+            if problem is not None:  # each item was fine, together they are no fence (ArduPilot checks that too)
+                log.info("fence list from %s rejected: %s", peer, problem)
+                self._send(peer.link_id, _statustext(mavlink.MAV_SEVERITY_WARNING, f"Fence rejected: {problem}"))
+                self._finish(up, UploadEnd.REJECTED, mavlink.MAV_MISSION_INVALID)
+                return
             self.store.replace(up.mission_type, items, keep_current=up.partial)
             self._finish(up, UploadEnd.ACCEPTED, mavlink.MAV_MISSION_ACCEPTED)
             self._changed(up.mission_type)
@@ -558,6 +567,17 @@ class MissionServer:
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
         return target_system in (0, self.system_id) and target_component in (0, self.component_id)
+
+
+def _whole_list_problem(mission_type: int, items: Sequence[MissionItem]) -> str | None:
+    """Why a complete FENCE list is no fence (a polygon's vertex count, crossing edges), or None."""
+    if mission_type != FENCE:
+        return None
+    try:
+        fence_from_items(items)
+    except FenceError as exc:
+        return str(exc)
+    return None
 
 
 def _refusal_text(item: MissionItem, check: ItemCheck) -> str:

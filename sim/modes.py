@@ -57,4 +57,27 @@ class FsAction(enum.IntEnum):
 _FS_TARGET = {FsAction.NOTHING: None, FsAction.RTL: Mode.RTL, FsAction.HOLD: Mode.HOLD,
               FsAction.SMARTRTL_OR_RTL: Mode.RTL, FsAction.SMARTRTL_OR_HOLD: Mode.HOLD}  # fmt: skip
 
-__all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES", "FsAction", "FsGcsEnable"]
+
+class FenceAction(enum.IntEnum):
+    """FENCE_ACTION (Rover's FailsafeAction values); what each does is described in ``sim.geofence``."""
+
+    REPORT = 0
+    RTL = 1
+    HOLD = 2
+    SMART_RTL = 3
+    SMART_RTL_OR_HOLD = 4
+    TERMINATE = 5
+    LOITER_OR_HOLD = 6
+
+    @property
+    def target(self) -> Mode | None:
+        """The mode this action switches to (None: report only, or TERMINATE, which disarms)."""
+        return _FENCE_TARGET[self]
+
+
+_FENCE_TARGET = {FenceAction.REPORT: None, FenceAction.RTL: Mode.RTL, FenceAction.HOLD: Mode.HOLD,
+           FenceAction.SMART_RTL: Mode.RTL, FenceAction.SMART_RTL_OR_HOLD: Mode.RTL, FenceAction.TERMINATE: None,
+           FenceAction.LOITER_OR_HOLD: Mode.LOITER}  # fmt: skip
+
+__all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES", "FsAction", "FsGcsEnable",
+           "FenceAction"]

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.modes import FsAction, FsGcsEnable
+from sim.modes import FenceAction, FsAction, FsGcsEnable
 from sim.navigator import NavParams
 
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
@@ -108,6 +108,10 @@ def _table() -> tuple[ParamDef, ...]:
             INT8,
             "failsafe action: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL->RTL, 4 SmartRTL->HOLD",
         ),
+        ParamDef("FENCE_ENABLE", 0, 0, 1, INT8, "geofence: 0 off, 1 on (the uploaded FENCE list)"),
+        ParamDef("FENCE_ACTION", FenceAction.RTL, min(FenceAction), max(FenceAction), INT8,
+                 "fence breach action: 0 report, 1 RTL, 2 HOLD, 3 SmartRTL, 4 SmartRTL/HOLD, 5 disarm, 6 LOITER/HOLD"),
+        ParamDef("FENCE_MARGIN", 2.0, 0.0, 100.0, REAL32, "distance to keep from the fence, m (closer is a breach)"),
         ParamDef("RC_OVERRIDE_TIME", 3.0, -1.0, 120.0, REAL32, "seconds an RC override stays valid (-1: forever)"),
         ParamDef("WP_RADIUS", _NAV.wp_radius_m, 0.1, 100.0, REAL32, "waypoint acceptance radius, m"),
         ParamDef("WP_SPEED", 0.0, 0.0, 20.0, REAL32, "AUTO speed, m/s (0: CRUISE_SPEED)"),

@@ -1,0 +1,181 @@
+"""The simulator enforces the uploaded fence as ArduPilot Rover does, one real simulator process per case over real
+UDP: with FENCE_ENABLE=1 a boat flying AUTO out of an inclusion circle gets a STATUSTEXT naming the breach and
+FENCE_ACTION's response (report only, RTL to the nearest rally point or home, HOLD, disarm, LOITER); a fence list
+that is no fence is refused on upload."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Iterator
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.connection import Connection
+from gcs.errors import MissionRejected
+from gcs.mission_protocol import FENCE, MISSION, RALLY
+from gcs.vehicle import Vehicle
+from sim.geofence import CHECK_PERIOD_S, Geofence
+from sim.mission_server import MissionStore
+from sim.modes import Mode
+from tests.harness import free_udp_port, start_sim, wait_until
+from usvcore.fence import Fence, FenceCircle, RallyPoint
+from usvcore.fence_items import fence_to_items, rally_to_items
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem
+
+HOME = (45.7745, 126.678)
+FRAME = LocalFrame(*HOME)
+FENCE_RADIUS_M = 40.0
+RALLY_EAST = RallyPoint(*FRAME.to_wgs84(0.0, 25.0))  # nearest to where the boat breaches (east)
+RALLY_SOUTH = RallyPoint(*FRAME.to_wgs84(-30.0, 0.0))
+#: simulated seconds run 5x faster than the wall clock; bounds below are wall seconds on a loaded 2-core box
+SPEEDUP = 5.0
+
+
+def mission_east() -> list[MissionItem]:
+    """Home, then a waypoint 300 m east: well out of the fence."""
+    lat, lon = FRAME.to_wgs84(0.0, 300.0)
+    return [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]),
+            MissionItem(1, mavlink.MAV_CMD_NAV_WAYPOINT, x=lat, y=lon)]  # fmt: skip
+
+
+def east_m(vehicle: Vehicle) -> float:
+    s = vehicle.state
+    return FRAME.to_ne(s.lat_deg, s.lon_deg)[1] if s.lat_deg is not None else math.nan
+
+
+def texts(vehicle: Vehicle) -> list[str]:
+    return [m.text for m in vehicle.state.messages]
+
+
+@contextlib.contextmanager
+def flying_out(action: int, rally: tuple[RallyPoint, ...] = (RALLY_EAST, RALLY_SOUTH)) -> Iterator[Vehicle]:
+    """A simulator with an inclusion circle round home, ``rally`` points and FENCE_ACTION ``action``, the boat armed in
+    AUTO heading out east; yields once the breach STATUSTEXT came."""
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as sim:
+        conn = Connection(f"udpout:127.0.0.1:{port}")
+        try:
+            vehicle = Vehicle.wait(conn, 1, timeout_s=15.0)
+            fence = Fence(circles=(FenceCircle(*HOME, FENCE_RADIUS_M),))
+            vehicle.missions.upload(fence_to_items(fence), FENCE)
+            vehicle.missions.upload(rally_to_items(rally), RALLY)
+            vehicle.missions.upload(mission_east(), MISSION)
+            for name, value in (("FENCE_ENABLE", 1), ("FENCE_ACTION", action), ("FENCE_MARGIN", 2.0)):
+                vehicle.params.set(name, value)
+            vehicle.arm()
+            vehicle.set_mode("AUTO")
+            assert wait_until(lambda: any(t.startswith("Fence breached") for t in texts(vehicle)), 60.0), texts(vehicle)
+            assert FENCE_RADIUS_M - 2.0 - 1.0 < east_m(vehicle) < FENCE_RADIUS_M + 5.0  # at the margin, not beyond
+            yield vehicle
+            vehicle.close()
+        finally:
+            conn.close()
+        assert sim.poll() is None
+
+
+def breach_text(vehicle: Vehicle) -> str:
+    return next(t for t in texts(vehicle) if t.startswith("Fence breached"))
+
+
+def test_report_only_names_the_breach_and_keeps_flying():
+    with flying_out(0) as vehicle:
+        assert breach_text(vehicle).startswith("Fence breached: inclusion circle 1 (within the margin), report only")
+        assert wait_until(lambda: east_m(vehicle) > FENCE_RADIUS_M + 20.0, 30.0)
+        assert vehicle.state.mode == "AUTO" and vehicle.state.armed
+        assert sum(t.startswith("Fence breached") for t in texts(vehicle)) == 1, texts(vehicle)  # only a new one
+
+
+@pytest.mark.parametrize("action", [1, 3, 4])  # RTL; SmartRTL and SmartRTL-or-HOLD return as RTL here
+def test_rtl_goes_to_the_nearest_rally_point(action):
+    with flying_out(action) as vehicle:
+        assert breach_text(vehicle).endswith("RTL to rally point 1")
+        assert wait_until(lambda: vehicle.state.mode == "RTL", 10.0)
+
+        def at_rally() -> bool:
+            s = vehicle.state
+            north, east = FRAME.to_ne(s.lat_deg, s.lon_deg)
+            return math.hypot(north, east - 25.0) < 5.0
+
+        assert wait_until(at_rally, 60.0), vehicle.state
+        assert vehicle.state.armed and vehicle.state.mode == "RTL"
+
+
+def test_rtl_without_rally_points_goes_home():
+    with flying_out(1, rally=()) as vehicle:
+        assert breach_text(vehicle).endswith("RTL to home")
+
+        def at_home() -> bool:
+            s = vehicle.state
+            return math.hypot(*FRAME.to_ne(s.lat_deg, s.lon_deg)) < 5.0
+
+        assert wait_until(at_home, 60.0), vehicle.state
+
+
+@pytest.mark.parametrize(("action", "mode"), [(2, "HOLD"), (6, "LOITER")])
+def test_hold_and_loiter_stop_the_boat_inside(action, mode):
+    with flying_out(action) as vehicle:
+        assert breach_text(vehicle).endswith(f"switching to {mode}")
+        assert wait_until(lambda: vehicle.state.mode == mode, 10.0)
+        assert wait_until(lambda: (vehicle.state.speed_m_s or 9.0) < 0.3, 30.0), vehicle.state
+        assert east_m(vehicle) < FENCE_RADIUS_M + 10.0 and vehicle.state.armed
+
+
+def test_terminate_disarms():
+    with flying_out(5) as vehicle:
+        assert breach_text(vehicle).endswith("disarming")
+        assert wait_until(lambda: vehicle.state.armed is False, 10.0)
+
+
+def test_a_fence_list_that_is_no_fence_is_refused_and_the_old_one_kept():
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME):
+        conn = Connection(f"udpout:127.0.0.1:{port}")
+        try:
+            vehicle = Vehicle.wait(conn, 1, timeout_s=15.0)
+            good = fence_to_items(Fence(circles=(FenceCircle(*HOME, FENCE_RADIUS_M),)))
+            vehicle.missions.upload(good, FENCE)
+            vertex = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+            corners = [FRAME.to_wgs84(0, 0), FRAME.to_wgs84(0, 50), FRAME.to_wgs84(50, 50)]
+            bad = [MissionItem(i, vertex, mavlink.MAV_FRAME_GLOBAL, param1=4.0, x=lat, y=lon,
+                               mission_type=FENCE) for i, (lat, lon) in enumerate(corners)]  # fmt: skip
+            with pytest.raises(MissionRejected) as caught:
+                vehicle.missions.upload(bad, FENCE)
+            assert caught.value.result == "MAV_MISSION_INVALID"
+            assert wait_until(lambda: any(t.startswith("Fence rejected: item 0") for t in texts(vehicle)), 10.0)
+            held = vehicle.missions.download(FENCE)
+            assert [i.command for i in held] == [mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION]
+            vehicle.close()
+        finally:
+            conn.close()
+
+
+# --- the decision itself (pure) ---------------------------------------------------------------------------------
+def _store_with_circle() -> MissionStore:
+    store = MissionStore()
+    store.replace(FENCE, fence_to_items(Fence(circles=(FenceCircle(*HOME, FENCE_RADIUS_M),))))
+    return store
+
+
+def test_far_outside_any_action_but_report_holds_and_disabled_does_nothing():
+    store, far = _store_with_circle(), FRAME.to_wgs84(0.0, FENCE_RADIUS_M + 150.0)
+    assert Geofence().respond(store, 0.0, far, HOME, armed=True, enabled=False, action=1, margin_m=2.0) is None
+    assert Geofence().respond(store, 0.0, far, HOME, armed=False, enabled=True, action=1, margin_m=2.0) is None
+    response = Geofence().respond(store, 0.0, far, HOME, armed=True, enabled=True, action=1, margin_m=2.0)
+    assert response is not None and response.mode is Mode.HOLD and "150.0 m outside" in response.text
+    report = Geofence().respond(store, 0.0, far, HOME, armed=True, enabled=True, action=0, margin_m=2.0)
+    assert report is not None and report.mode is None and not report.disarm
+
+
+def test_a_breach_clears_only_clearly_back_inside():
+    store, fence = _store_with_circle(), Geofence()
+    respond = lambda t, east: fence.respond(store, t, FRAME.to_wgs84(0.0, east), HOME, armed=True,  # noqa: E731
+                                            enabled=True, action=0, margin_m=2.0)  # fmt: skip
+    assert respond(0.0, FENCE_RADIUS_M - 1.0) is not None  # within the 2 m margin
+    assert respond(CHECK_PERIOD_S, FENCE_RADIUS_M - 2.5) is None  # inside the margin by less than the hysteresis
+    assert respond(2 * CHECK_PERIOD_S, FENCE_RADIUS_M - 1.0) is None  # the same breach, not a new one
+    assert respond(3 * CHECK_PERIOD_S, FENCE_RADIUS_M - 10.0) is None  # clearly back inside: cleared
+    assert respond(4 * CHECK_PERIOD_S, FENCE_RADIUS_M - 1.0) is not None  # a new breach
+    assert fence.breach_count == 2
