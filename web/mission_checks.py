@@ -1,6 +1,8 @@
 """Sanity checks on a mission before it goes to a boat: how far its first waypoint is from the boat, its longest leg,
-its total length and the leg speeds it sets, each against a limit from the settings. A check over its limit is a
-problem naming the value, the limit and the setting; the upload is refused and nothing is sent.
+its total length and the leg speeds it sets, each against a limit from the settings, and whether it stays inside its
+own geofence (``fence_problem``: every waypoint and every leg, not only the vertices, ``fence_margin_m`` from the
+line). A check that fails is a problem naming the value, the limit and the setting (or the waypoint and the fence
+shape); the upload is refused and nothing is sent.
 
 Pure functions on the mission items (as ``web.missions.to_items`` makes them: item 0 home, then NAV_WAYPOINTs and
 DO_CHANGE_SPEEDs) and the boat's position; distances from ``usvcore.geo.distance_m`` (any range).
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from usvcore.fence import Fence, FenceGeometry, check_mission
 from usvcore.geo import distance_m
 from usvcore.mission import MissionItem
 
@@ -86,4 +89,18 @@ def problems(figures: Figures, limits: Limits) -> list[str]:
     return found
 
 
-__all__ = ["Figures", "Limits", "length_text", "measure", "problems"]
+def fence_problem(items: Sequence[MissionItem], fence: Fence, margin_m: float) -> str | None:
+    """The first waypoint (or its leg) that leaves ``fence`` or comes within ``margin_m`` of its line, named as the
+    editor counts waypoints and as the vehicle numbers items; None when the mission stays inside (or has no fence)."""
+    problem = check_mission(items, FenceGeometry(fence), margin_m)
+    if problem is None:
+        return None
+    waypoint = sum(1 for i in items[1 : problem.seq + 1] if i.command == mavlink.MAV_CMD_NAV_WAYPOINT and i.is_global)
+    who = "home" if problem.seq == 0 else f"waypoint {waypoint} (item {problem.seq})"
+    margin = f" or comes within {margin_m:g} m of it (fence_margin_m)" if margin_m > 0 else ""
+    if problem.leg_from is None:
+        return f"fence: {who} is outside the mission's fence{margin}: {problem.shape}"
+    return f"fence: the leg to {who} leaves the mission's fence{margin}: {problem.shape}"
+
+
+__all__ = ["Figures", "Limits", "fence_problem", "length_text", "measure", "problems"]

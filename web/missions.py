@@ -1,7 +1,9 @@
 """A mission as the shore app edits it, and its conversions to the vehicle's items and to mission files.
 
 The document is what the map editor holds: an optional home and the waypoints, each with an optional speed for the
-leg that ends at it. On the wire it becomes (``to_items``): item 0 home (the first waypoint when no home is set, as
+leg that ends at it, and the mission's own geofence (inclusion / exclusion polygons and circles) and rally points
+(``to_fence``, ``to_rally``: the ``usvcore.fence`` shapes a .plan's ``geoFence`` and ``rallyPoints`` hold).
+On the wire it becomes (``to_items``): item 0 home (the first waypoint when no home is set, as
 ArduPilot replaces it anyway), then for each waypoint a MAV_CMD_DO_CHANGE_SPEED when its leg's speed differs from the
 one before, then the MAV_CMD_NAV_WAYPOINT. Files are read and written by ``gcs.mission_files``; an imported item the
 editor cannot keep (a DO_JUMP, a loiter...) is named in the import's warnings, never silently dropped.
@@ -12,17 +14,29 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.files.model import Home, MissionFormat, MissionPlan
 from gcs.mission_files import dump_mission, parse_mission
+from usvcore.fence import (
+    MAX_CIRCLE_RADIUS_M,
+    MAX_POLYGON_VERTICES,
+    Fence,
+    FenceCircle,
+    FencePolygon,
+    RallyPoint,
+    check_fence,
+)
 from usvcore.mission import MissionItem, command_name
 
 #: the most waypoints a document can hold: its items (home, each waypoint and speed change, at most 2n + 1) fit
 #: MISSION_COUNT's uint16. The settings' ``max_mission_waypoints`` (at most this) is what the routes allow.
 MAX_WAYPOINTS = 32000
 MAX_SPEED_M_S = 50.0
+#: fence shapes and rally points a document may hold (ArduPilot keeps a few dozen at most)
+MAX_FENCE_SHAPES = 100
+MAX_RALLY_POINTS = 100
 
 
 class Position(BaseModel):
@@ -40,6 +54,33 @@ class Waypoint(Position):
     )
 
 
+class FencePolygonDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    inclusion: bool = Field(True, strict=True, description="true: the boat stays inside; false: it stays out")
+    polygon: list[Position] = Field(min_length=3, max_length=MAX_POLYGON_VERTICES, description="vertices, in order")
+
+
+class FenceCircleDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    inclusion: bool = Field(True, strict=True, description="true: the boat stays inside; false: it stays out")
+    center: Position
+    radius_m: float = Field(gt=0.0, le=MAX_CIRCLE_RADIUS_M, strict=True, description="radius, m")
+
+
+class FenceDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    polygons: list[FencePolygonDoc] = Field(default_factory=list, max_length=MAX_FENCE_SHAPES)
+    circles: list[FenceCircleDoc] = Field(default_factory=list, max_length=MAX_FENCE_SHAPES)
+
+    @model_validator(mode="after")
+    def _usable(self) -> FenceDoc:
+        check_fence(to_fence_shapes(self))  # FenceError (a ValueError) names the shape: a self-crossing polygon
+        return self
+
+
 class MissionDocument(BaseModel):
     """What a saved mission version holds."""
 
@@ -47,6 +88,8 @@ class MissionDocument(BaseModel):
 
     home: Position | None = None
     waypoints: list[Waypoint] = Field(default_factory=list, max_length=MAX_WAYPOINTS)
+    fence: FenceDoc = Field(default_factory=FenceDoc, description="the mission's own geofence")
+    rally: list[Position] = Field(default_factory=list, max_length=MAX_RALLY_POINTS, description="rally points")
 
     @field_validator("waypoints")
     @classmethod
@@ -55,6 +98,32 @@ class MissionDocument(BaseModel):
             if not (math.isfinite(wp.lat) and math.isfinite(wp.lon)):
                 raise ValueError(f"waypoints[{index}]: lat/lon must be finite numbers")
         return value
+
+
+def to_fence_shapes(fence: FenceDoc) -> Fence:
+    return Fence(
+        polygons=tuple(FencePolygon(tuple((v.lat, v.lon) for v in p.polygon), p.inclusion) for p in fence.polygons),
+        circles=tuple(FenceCircle(c.center.lat, c.center.lon, c.radius_m, c.inclusion) for c in fence.circles),
+    )
+
+
+def to_fence(doc: MissionDocument) -> Fence:
+    """The document's geofence as ``usvcore.fence`` shapes (checked when the document was validated)."""
+    return to_fence_shapes(doc.fence)
+
+
+def to_rally(doc: MissionDocument) -> tuple[RallyPoint, ...]:
+    return tuple(RallyPoint(p.lat, p.lon) for p in doc.rally)
+
+
+def fence_doc(fence: Fence) -> FenceDoc:
+    """``fence`` as the document holds it."""
+    return FenceDoc(
+        polygons=[FencePolygonDoc(inclusion=p.inclusion, polygon=[Position(lat=a, lon=b) for a, b in p.vertices])
+                  for p in fence.polygons],
+        circles=[FenceCircleDoc(inclusion=c.inclusion, center=Position(lat=c.lat_deg, lon=c.lon_deg),
+                                radius_m=float(c.radius_m)) for c in fence.circles],
+    )  # fmt: skip
 
 
 def to_items(doc: MissionDocument) -> list[MissionItem]:
@@ -77,7 +146,7 @@ def to_items(doc: MissionDocument) -> list[MissionItem]:
 def to_plan(doc: MissionDocument, fmt: MissionFormat) -> MissionPlan:
     items = to_items(doc)
     home = Home(items[0].x, items[0].y, 0.0)
-    return MissionPlan(items=tuple(items), home=home, format=fmt)
+    return MissionPlan(items=tuple(items), home=home, format=fmt, fence=to_fence(doc), rally=to_rally(doc))
 
 
 def export_text(doc: MissionDocument, fmt: MissionFormat) -> str:
@@ -118,8 +187,10 @@ def import_text(text: str, source: str) -> tuple[MissionDocument, list[str]]:
     """Parse a mission file's text (format from its content; MissionFileError naming line and field if bad)."""
     plan = parse_mission(text, source)
     doc, warnings = from_items(plan.items, plan.home is not None)
+    rally = [Position(lat=p.lat_deg, lon=p.lon_deg) for p in plan.rally]
+    doc = doc.model_copy(update={"fence": fence_doc(plan.fence), "rally": rally})
     return doc, [*plan.warnings, *warnings]
 
 
-__all__ = ["MAX_WAYPOINTS", "MissionDocument", "Position", "Waypoint", "export_text", "from_items", "import_text",
-           "to_items", "to_plan"]  # fmt: skip
+__all__ = ["MAX_WAYPOINTS", "FenceDoc", "MissionDocument", "Position", "Waypoint", "export_text", "fence_doc",
+           "from_items", "import_text", "to_fence", "to_items", "to_plan", "to_rally"]  # fmt: skip

@@ -64,6 +64,8 @@ class Settings(BaseSettings):
     max_total_length_m: float = Field(100_000.0, gt=0, le=1e9, description="the mission's length, waypoint 1 on")
     min_speed_m_s: float = Field(0.2, gt=0, le=50.0, description="the slowest leg speed a mission may set")
     max_speed_m_s: float = Field(10.0, gt=0, le=50.0, description="the fastest leg speed a mission may set")
+    fence_margin_m: float = Field(2.0, ge=0, le=100.0, description="how close to its own fence a mission may come "
+                                  "(set it to the boats' FENCE_MARGIN): a leg nearer the line is refused")
     secure_cookies: bool = Field(False, description="mark cookies Secure (behind HTTPS)")
     trusted_proxies: list[str] = Field(default_factory=list, description="reverse proxies (addresses or networks, "
                                        "e.g. 127.0.0.1 or 10.0.0.0/8) whose X-Forwarded-Proto and X-Forwarded-For "

@@ -14,6 +14,8 @@ from tests.web.conftest import app_state
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 WP = [{"lat": 45.7750, "lon": 126.6780, "speed_m_s": 2.0}, {"lat": 45.7752, "lon": 126.6790, "speed_m_s": None}]
 DOC = {"home": {"lat": 45.7745, "lon": 126.678}, "waypoints": WP}
+#: DOC as the app returns it: no fence and no rally points (the defaults) spelled out
+SAVED = {**DOC, "fence": {"polygons": [], "circles": []}, "rally": []}
 
 
 def create(client: TestClient, csrf, name="lake", doc=DOC) -> dict:
@@ -25,7 +27,7 @@ def create(client: TestClient, csrf, name="lake", doc=DOC) -> dict:
 def test_create_read_list(client: TestClient, admin):
     m = create(client, admin)
     assert m["version"] == 1 and m["waypoints"] == 2 and m["updated_by"] == "admin"
-    assert client.get(f"/api/missions/{m['id']}").json()["document"] == DOC
+    assert client.get(f"/api/missions/{m['id']}").json()["document"] == SAVED
     assert [x["name"] for x in client.get("/api/missions").json()] == ["lake"]
 
 
@@ -37,7 +39,7 @@ def test_every_version_is_kept(client: TestClient, admin):
         assert r.status_code == 200 and r.json()["version"] == n
     versions = client.get(f"/api/missions/{m['id']}/versions").json()
     assert [v["version"] for v in versions] == [1, 2, 3, 4]
-    assert client.get(f"/api/missions/{m['id']}?version=1").json()["document"] == DOC
+    assert client.get(f"/api/missions/{m['id']}?version=1").json()["document"] == SAVED
     assert client.get(f"/api/missions/{m['id']}").json()["name"] == "lake v4"
 
 
@@ -225,5 +227,5 @@ def test_full_disk_is_a_clear_503_and_loses_nothing(client: TestClient, admin):
         engine.dispose()
     assert [m["name"] for m in client.get("/api/missions").json()] == ["kept"]
     assert client.get(f"/api/missions/{kept['id']}").json()["version"] == 1
-    assert client.get(f"/api/missions/{kept['id']}").json()["document"] == DOC
+    assert client.get(f"/api/missions/{kept['id']}").json()["document"] == SAVED
     assert client.post("/api/missions", json={"name": "after", "document": DOC}, headers=admin).status_code == 201

@@ -98,6 +98,24 @@ def test_upload_bad_input(rig):
     assert r.status_code == 422 and "mission_id" in r.text
 
 
+def test_a_mission_leaving_its_own_fence_is_refused_naming_the_waypoint_and_nothing_is_sent(rig):
+    client, csrf, _peer = rig
+    held_before = client.get("/api/vehicles/1/mission/held").json()
+    wps = [{"lat": HOME[0] + 2e-4, "lon": HOME[1]}, {"lat": HOME[0] + 2e-4, "lon": HOME[1] + 0.01}]  # ~780 m east
+    fence = {"circles": [{"center": {"lat": HOME[0], "lon": HOME[1]}, "radius_m": 300.0, "inclusion": True}]}
+    r = client.post("/api/missions", json={"name": "fenced", "document": {"home": None, "waypoints": wps,
+                                                                          "fence": fence}}, headers=csrf)  # fmt: skip
+    assert r.status_code == 201, r.text
+    assert r.json()["document"]["fence"]["circles"][0]["radius_m"] == 300.0
+    r = client.post("/api/vehicles/1/upload", json={"mission_id": r.json()["id"]}, headers=csrf)
+    assert r.status_code == 422
+    assert "fence: waypoint 2 (item 2) is outside the mission's fence" in r.json()["detail"], r.json()
+    assert "inclusion circle 1" in r.json()["detail"] and "nothing was sent" in r.json()["detail"]
+    log = client.get("/api/commands?limit=1").json()[0]
+    assert log["command"] == "upload" and log["ok"] is False and "refused before sending: fence" in log["answer"]
+    assert client.get("/api/vehicles/1/mission/held").json()["items"] == held_before["items"]
+
+
 def test_second_upload_while_one_runs_is_409_and_estop_mid_upload_is_acknowledged(rig):
     client, csrf, _peer = rig
     big = mission(client, csrf, 1500)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from usvcore.geo import LocalFrame, distance_m
-from web.mission_checks import Limits, length_text, measure, problems
-from web.missions import MissionDocument, to_items
+from web.mission_checks import Limits, fence_problem, length_text, measure, problems
+from web.missions import MissionDocument, to_fence, to_items
 
 HOME = (45.7745, 126.678)
 FRAME = LocalFrame(*HOME)
@@ -67,3 +69,48 @@ def test_distance_agrees_with_the_local_frame_nearby_and_is_symmetric():
     assert distance_m(0.0, 0.0, 0.0, 180.0) == pytest.approx(20_015_087, rel=0.005)  # half the equator
     with pytest.raises(ValueError, match="latitude"):
         distance_m(91.0, 0.0, 0.0, 0.0)
+
+
+# --- the mission against its own fence ----------------------------------------------------------------------------
+def _fenced(fence: dict, *north_east: tuple[float, float]) -> MissionDocument:
+    wps = [dict(zip(("lat", "lon"), FRAME.to_wgs84(n, e), strict=True)) for n, e in north_east]
+    return MissionDocument.model_validate({"home": None, "waypoints": wps, "fence": fence})
+
+
+def _square(half_m: float, inclusion: bool = True) -> dict:
+    corners = [FRAME.to_wgs84(n, e) for n, e in ((-half_m, -half_m), (-half_m, half_m), (half_m, half_m),
+                                                  (half_m, -half_m))]  # fmt: skip
+    return {"inclusion": inclusion, "polygon": [{"lat": a, "lon": b} for a, b in corners]}
+
+
+def test_a_mission_leaving_its_own_fence_is_refused_naming_the_waypoint():
+    circle = {"inclusion": False, "center": dict(zip(("lat", "lon"), FRAME.to_wgs84(0, 50), strict=True)),
+              "radius_m": 10.0}  # fmt: skip
+    fence = {"polygons": [_square(200.0)], "circles": [circle]}
+    inside = _fenced(fence, (100, 0), (100, 100), (-100, 100))
+    assert fence_problem(to_items(inside), to_fence(inside), 2.0) is None
+    # waypoints 1 and 2 are inside, but the leg between them runs through the exclusion circle
+    through = _fenced(fence, (0, 0), (0, 100), (100, 100))
+    assert fence_problem(to_items(through), to_fence(through), 2.0) == (
+        "fence: the leg to waypoint 2 (item 2) leaves the mission's fence or comes within 2 m of it "
+        "(fence_margin_m): exclusion circle 1")
+    out = _fenced(fence, (100, 0), (300, 0))
+    assert fence_problem(to_items(out), to_fence(out), 0.0) == (
+        "fence: waypoint 2 (item 2) is outside the mission's fence: inclusion polygon 1 (100.0 m outside)")
+    no_fence = _fenced({}, (100, 0), (5000, 0))
+    assert fence_problem(to_items(no_fence), to_fence(no_fence), 2.0) is None
+
+
+@pytest.mark.parametrize(
+    ("fence", "words"),
+    [
+        ({"polygons": [{"polygon": [{"lat": 45.0, "lon": 126.0}, {"lat": 45.001, "lon": 126.0}]}]}, "at least 3"),
+        ({"circles": [{"center": {"lat": 45.0, "lon": 126.0}, "radius_m": 0}]}, "radius_m"),
+        ({"polygons": [{"polygon": [{"lat": 45.0, "lon": 126.0}, {"lat": 45.001, "lon": 126.001},
+                                    {"lat": 45.0, "lon": 126.001}, {"lat": 45.001, "lon": 126.0}]}]},
+         "polygons[0].polygon: edge 0-1 crosses edge 2-3"),
+    ],
+)  # fmt: skip
+def test_a_bad_fence_in_a_document_is_refused_naming_the_field(fence, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        MissionDocument.model_validate({"home": None, "waypoints": [], "fence": fence})

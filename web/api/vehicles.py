@@ -28,6 +28,7 @@ from gcs.errors import CommandDenied
 from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
 from gcs.vehicle import Vehicle
+from usvcore.fence import Fence
 from usvcore.mission import MissionItem
 from web import auth, mission_checks
 from web.api.missions import MAX_ID, VersionQuery, get_version
@@ -35,7 +36,7 @@ from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopAnyone, Viewer
 from web.errors import status_for
 from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry, UploadJob
-from web.missions import MissionDocument, from_items, to_items
+from web.missions import MissionDocument, from_items, to_fence, to_items
 from web.stop import PRESS_ID_PATTERN
 from web.threads import in_own_thread
 
@@ -333,10 +334,11 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id
     """Upload a saved mission version (latest if none given) in the background; watch ``GET .../upload``."""
     boat = ctx.fleet.boat(system_id)
     row = get_version(db, body.mission_id, body.version)
-    items = to_items(MissionDocument.model_validate(row.document))  # ValueError (no waypoint) -> 422
+    doc = MissionDocument.model_validate(row.document)
+    items = to_items(doc)  # ValueError (no waypoint) -> 422
     recorder = _recorder(ctx)
     detail = f"mission {row.mission_id} v{row.version} ({row.name}), {len(items)} items"
-    figures = _checked(ctx, boat, items, lambda problem: recorder.record(
+    figures = _checked(ctx, boat, items, to_fence(doc), lambda problem: recorder.record(
         who.username, system_id, "upload", detail, False, f"refused before sending: {problem}"))  # fmt: skip
     log_row = recorder.begin(who.username, system_id, "upload", detail)
 
@@ -353,10 +355,11 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id
     return {**job.to_dict(), "checks": figures.to_dict()}
 
 
-def _checked(ctx: AppContext, boat: BoatEntry, items: list[MissionItem],
+def _checked(ctx: AppContext, boat: BoatEntry, items: list[MissionItem], fence: Fence,
              refused: Callable[[str], None]) -> mission_checks.Figures:  # fmt: skip
-    """The sanity checks (``web.mission_checks``) against the settings' limits: 422 naming every value over its
-    limit (logged by ``refused``), and 409 when the boat has sent no position to measure from; nothing is sent."""
+    """The sanity checks (``web.mission_checks``) against the settings' limits and the mission's own ``fence``: 422
+    naming every value over its limit and the first waypoint leaving the fence (logged by ``refused``), and 409 when
+    the boat has sent no position to measure from; nothing is sent."""
     s = ctx.settings
     limits = mission_checks.Limits(s.max_distance_from_vehicle_m, s.max_leg_m, s.max_total_length_m,
                                    s.min_speed_m_s, s.max_speed_m_s)  # fmt: skip
@@ -367,6 +370,9 @@ def _checked(ctx: AppContext, boat: BoatEntry, items: list[MissionItem],
         raise HTTPException(409, f"system_id: {problem}; nothing was sent")
     figures = mission_checks.measure(items, (state.lat_deg, state.lon_deg))
     found = mission_checks.problems(figures, limits)
+    outside = mission_checks.fence_problem(items, fence, s.fence_margin_m)
+    if outside is not None:
+        found.append(outside)
     if found:
         refused("; ".join(found))
         raise HTTPException(422, f"mission: {'; '.join(found)}; nothing was sent, the boat keeps its mission")

@@ -6,12 +6,18 @@ const $ = (id) => document.getElementById(id);
 const S = {
   me: null, csrf: null, config: null, ws: null, wsBackoff: 500, frames: 0, lastFrameAt: 0,
   vehicles: {}, selected: null, columns: [], history: {}, logRevision: -1,
-  mission: { id: null, version: null, name: "", home: null, waypoints: [] }, addMode: false, follow: true,
-  map: null, boatMarkers: {}, track: null, line: null, wpLayer: null, gridLayer: null, gridOrigin: null,
+  mission: newMission(), addMode: false, follow: true,
+  map: null, boatMarkers: {}, track: null, line: null, wpLayer: null, fenceLayer: null, gridLayer: null, gridOrigin: null,
   plots: {}, plotDirty: false, audio: null, alarmOn: false, press: null, loadedAt: Date.now(),
   held: {}, heldLayer: null, heldFetching: {}, // the mission each boat holds (GET .../mission/held), by system id
 };
 window.shore = S; // read by the browser tests
+// a mission as the editor holds it; its own geofence and rally points ride along unchanged through load, edit and save
+function newMission(d, extra) {
+  d = d || {};
+  return { id: null, version: null, name: "", ...extra, home: d.home || null, waypoints: (d.waypoints || []).map((w) => ({ ...w })),
+    fence: d.fence || { polygons: [], circles: [] }, rally: d.rally || [] };
+}
 
 // ---------------------------------------------------------------- REST
 async function api(method, path, body, isForm) {
@@ -328,6 +334,7 @@ function initMap() {
   S.gridLayer = L.layerGroup().addTo(map);
   S.track = L.polyline([], { color: "#e00000", weight: 3 }).addTo(map);
   S.wpLayer = L.layerGroup().addTo(map);
+  S.fenceLayer = L.layerGroup().addTo(map);
   map.on("moveend zoomend", drawGrid);
   map.on("click", (ev) => {
     if (S.measure && S.measure.active) return; // measuring: clicks measure (web/static/measure.js)
@@ -459,7 +466,7 @@ function drawHeld() {
 $("held-to-editor").addEventListener("click", () => {
   const held = S.held[S.selected];
   if (!held || !held.document) return say($("mission-answer"), "no mission read from the boat yet", true);
-  S.mission = { id: null, version: null, name: `from boat ${S.selected}`, home: held.document.home, waypoints: held.document.waypoints.map((w) => ({ ...w })) };
+  S.mission = newMission(held.document, { name: `from boat ${S.selected}` });
   $("mission-name").value = S.mission.name; missionChanged(true); panToMission();
 });
 
@@ -484,6 +491,7 @@ function missionChanged(rebuildLine) {
       S.line.on("pm:vertexremoved", (e) => { wps.splice(e.indexPath[0], 1); missionChanged(false); });
     }
   }
+  drawFence();
   S.wpLayer.clearLayers();
   wps.forEach((w, i) => S.wpLayer.addLayer(L.marker([w.lat, w.lon], { interactive: false,
     icon: L.divIcon({ className: "wp-icon", html: `${i + 1}`, iconSize: [30, 30], iconAnchor: [15, 15] }) })));
@@ -498,6 +506,16 @@ function missionChanged(rebuildLine) {
   });
   $("mission-meta").textContent = S.mission.id ? `mission ${S.mission.id}, version ${S.mission.version} · ${wps.length} waypoints` : `new mission · ${wps.length} waypoints (not saved)`;
 }
+function drawFence() { // the mission's own geofence (green: stay inside, red: stay out) and rally points (R)
+  S.fenceLayer.clearLayers();
+  const style = (inc) => ({ color: inc ? "#008a2e" : "#c00000", weight: 3, fillOpacity: inc ? 0.04 : 0.2, interactive: false });
+  for (const p of S.mission.fence.polygons) S.fenceLayer.addLayer(L.polygon(p.polygon.map((v) => [v.lat, v.lon]), { ...style(p.inclusion), className: `fence-${p.inclusion ? "in" : "out"}` }));
+  for (const c of S.mission.fence.circles) S.fenceLayer.addLayer(L.circle([c.center.lat, c.center.lon], { radius: c.radius_m, ...style(c.inclusion), className: `fence-${c.inclusion ? "in" : "out"}` }));
+  S.mission.rally.forEach((r, i) => S.fenceLayer.addLayer(L.marker([r.lat, r.lon], { interactive: false, title: `rally point ${i + 1}`,
+    icon: L.divIcon({ className: "rally-icon", html: "R", iconSize: [24, 24], iconAnchor: [12, 12] }) })));
+  const f = S.mission.fence, n = f.polygons.length + f.circles.length;
+  $("fence-meta").textContent = n || S.mission.rally.length ? `fence: ${f.polygons.length} polygons, ${f.circles.length} circles · ${S.mission.rally.length} rally points` : "no fence";
+}
 function markInvalid(fields) { // the waypoints (and their speed fields) a refusal named
   const rows = $("wp-table").querySelectorAll("tbody tr");
   rows.forEach((tr) => { tr.classList.remove("invalid"); tr.querySelectorAll(".invalid").forEach((x) => x.classList.remove("invalid")); });
@@ -511,7 +529,7 @@ function markInvalid(fields) { // the waypoints (and their speed fields) a refus
   }
 }
 function loadMission(m) {
-  S.mission = { id: m.id, version: m.version, name: m.name, home: m.document.home, waypoints: m.document.waypoints.map((w) => ({ ...w })) };
+  S.mission = newMission(m.document, { id: m.id, version: m.version, name: m.name });
   $("mission-name").value = m.name;
   missionChanged(true); panToMission();
 }
@@ -525,10 +543,10 @@ $("mission-list").addEventListener("change", async (ev) => {
   if (!ev.target.value) return;
   try { loadMission(await api("GET", `/api/missions/${ev.target.value}`)); say($("mission-answer"), ""); } catch (e) { say($("mission-answer"), e.message, true); }
 });
-$("mission-new").addEventListener("click", () => { S.mission = { id: null, version: null, name: "", home: null, waypoints: [] }; $("mission-name").value = ""; $("mission-list").value = ""; missionChanged(true); });
+$("mission-new").addEventListener("click", () => { S.mission = newMission(); $("mission-name").value = ""; $("mission-list").value = ""; missionChanged(true); });
 $("mission-save").addEventListener("click", async () => {
   const el = $("mission-answer");
-  const body = { name: $("mission-name").value.trim() || "unnamed", document: { home: S.mission.home, waypoints: S.mission.waypoints } };
+  const body = { name: $("mission-name").value.trim() || "unnamed", document: { home: S.mission.home, waypoints: S.mission.waypoints, fence: S.mission.fence, rally: S.mission.rally } };
   try {
     const m = S.mission.id ? await api("PUT", `/api/missions/${S.mission.id}?base_version=${S.mission.version}`, body) : await api("POST", "/api/missions", body);
     loadMission(m); await refreshMissionList(m.id);
@@ -550,7 +568,7 @@ $("mission-download").addEventListener("click", async () => {
   const el = $("mission-answer");
   try {
     const r = await api("GET", `/api/vehicles/${S.selected}/mission`);
-    S.mission = { id: null, version: null, name: `from boat ${S.selected}`, home: r.document.home, waypoints: r.document.waypoints };
+    S.mission = newMission(r.document, { name: `from boat ${S.selected}` });
     $("mission-name").value = S.mission.name; missionChanged(true); panToMission();
     say(el, `downloaded ${r.items.length} items${r.warnings.length ? ` (${r.warnings.join("; ")})` : ""}`);
   } catch (e) { say(el, e.message, true); }
