@@ -16,12 +16,13 @@ import threading
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from gcs.driver import ProgressCallback
 from gcs.errors import MissionError, MissionRejected
 from gcs.files.model import MissionFormat, MissionPlan
 from gcs.mission_files import plan_from_items
 from gcs.mission_protocol import FENCE, KEEPS_PREVIOUS, MISSION, RALLY
 from gcs.mission_transfer import MissionClient, UploadReport
-from usvcore.fence import FenceError
+from usvcore.fence import Fence, FenceError, RallyPoint
 from usvcore.fence_items import fence_from_items, fence_to_items, rally_from_items, rally_to_items
 from usvcore.mission import MissionItem
 
@@ -53,11 +54,18 @@ def plan_lists(plan: MissionPlan) -> dict[int, list[MissionItem]]:
     return lists
 
 
-def upload_plan(client: MissionClient, plan: MissionPlan, *, cancel: threading.Event | None = None) -> PlanUploadReport:
+def upload_plan(
+    client: MissionClient,
+    plan: MissionPlan,
+    *,
+    cancel: threading.Event | None = None,
+    progress: ProgressCallback | None = None,
+) -> PlanUploadReport:
     """Send ``plan``'s lists (FENCE, RALLY, MISSION), each verified; on a failure put back what was replaced.
 
     Raises the failing list's MissionError, its message starting with the list's name and saying what the vehicle
-    now holds (its previous fence and rally points, or, if putting them back failed too, which list is new)."""
+    now holds (its previous fence and rally points, or, if putting them back failed too, which list is new).
+    ``progress`` follows the mission's items (the fence and rally lists are short)."""
     lists = plan_lists(plan)
     previous = {t: client.download(t, cancel=cancel) for t in (FENCE, RALLY) if t in lists}
     reports: dict[int, UploadReport] = {}
@@ -65,7 +73,8 @@ def upload_plan(client: MissionClient, plan: MissionPlan, *, cancel: threading.E
         if mission_type not in lists:
             continue
         try:
-            reports[mission_type] = client.upload(lists[mission_type], mission_type, verify=True, cancel=cancel)
+            reports[mission_type] = client.upload(lists[mission_type], mission_type, verify=True, cancel=cancel,
+                                                  progress=progress if mission_type == MISSION else None)
         except MissionError as exc:
             held = _undo(client, [t for t in reports if t != MISSION], previous)
             name = LIST_NAMES[mission_type]
@@ -103,9 +112,16 @@ def download_plan(
     plan = plan_from_items(items, path=path)
     if plan.format is not MissionFormat.PLAN and path is not None:
         return plan
-    fence = fence_from_items(client.download(FENCE, cancel=cancel))
-    rally = rally_from_items(client.download(RALLY, cancel=cancel))
+    fence, rally = read_fence_and_rally(client, cancel=cancel)
     return replace(plan, format=MissionFormat.PLAN, fence=fence, rally=rally)
 
 
-__all__ = ["LIST_NAMES", "PlanUploadReport", "download_plan", "plan_lists", "upload_plan"]
+def read_fence_and_rally(
+    client: MissionClient, *, cancel: threading.Event | None = None
+) -> tuple[Fence, tuple[RallyPoint, ...]]:
+    """The vehicle's fence and rally points (MissionError; FenceError naming the item of a list that is unusable)."""
+    fence = fence_from_items(client.download(FENCE, cancel=cancel))
+    return fence, rally_from_items(client.download(RALLY, cancel=cancel))
+
+
+__all__ = ["LIST_NAMES", "PlanUploadReport", "download_plan", "plan_lists", "read_fence_and_rally", "upload_plan"]

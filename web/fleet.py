@@ -31,10 +31,13 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink
+from gcs.files.model import MissionPlan
 from gcs.mission_transfer import UploadReport
 from gcs.modes import RoverMode
+from gcs.plan_transfer import upload_plan
 from gcs.statustext import StatusTextJoiner
 from gcs.vehicle import Vehicle
+from usvcore.fence import Fence, RallyPoint
 from usvcore.mission import MissionItem
 
 COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
@@ -347,8 +350,11 @@ class Fleet:
             callback()
 
     def start_upload(self, boat: BoatEntry, items: list[MissionItem], mission_id: int, version: int,
-                     username: str, on_end: Callable[[UploadJob], None]) -> UploadJob:  # fmt: skip
-        """Start uploading ``items`` in a thread of its own; Busy if a transfer with the boat is running."""
+                     username: str, on_end: Callable[[UploadJob], None], fence: Fence | None = None,
+                     rally: tuple[RallyPoint, ...] = ()) -> UploadJob:  # fmt: skip
+        """Start uploading ``items`` in a thread of its own; Busy if a transfer with the boat is running. With a
+        ``fence`` or ``rally`` points, both lists go too (``gcs.plan_transfer.upload_plan``: put back if a later
+        list fails); without, the boat's own fence and rally points are left as they are."""
         with self._lock:
             if (boat.upload is not None and boat.upload.state == "running") or boat.vehicle.missions.busy:
                 raise Busy(f"vehicle {boat.system_id}: a mission transfer is already running; wait for it to end")
@@ -362,7 +368,8 @@ class Fleet:
 
         def run() -> None:
             try:
-                job.report = boat.vehicle.missions.upload(items, progress=progress)
+                plan = MissionPlan(items=tuple(items), fence=fence or Fence(), rally=rally)
+                job.report = upload_plan(boat.vehicle.missions, plan, progress=progress).mission
                 job.sent = job.total
                 # what the boat holds now, read back from it before the job is done (the page draws that copy)
                 with contextlib.suppress(Exception):  # kept as the held copy's error; the upload itself went well

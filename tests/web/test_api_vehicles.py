@@ -116,6 +116,28 @@ def test_a_mission_leaving_its_own_fence_is_refused_naming_the_waypoint_and_noth
     assert client.get("/api/vehicles/1/mission/held").json()["items"] == held_before["items"]
 
 
+def test_a_mission_inside_its_fence_goes_up_with_its_fence_and_rally_points_and_comes_back(rig):
+    client, csrf, _peer = rig
+    wps = [{"lat": HOME[0] + 2e-4, "lon": HOME[1]}, {"lat": HOME[0] + 2e-4, "lon": HOME[1] + 5e-4}]
+    square = [{"lat": HOME[0] + dn, "lon": HOME[1] + de} for dn, de in ((-2e-3, -2e-3), (-2e-3, 2e-3),
+                                                                         (2e-3, 2e-3), (2e-3, -2e-3))]  # fmt: skip
+    fence = {"polygons": [{"inclusion": True, "polygon": square}],
+             "circles": [{"center": {"lat": HOME[0] - 1e-3, "lon": HOME[1]}, "radius_m": 20.0, "inclusion": False}]}
+    rally = [{"lat": HOME[0] + 1e-3, "lon": HOME[1] + 1e-3}]
+    doc = {"home": None, "waypoints": wps, "fence": fence, "rally": rally}
+    m = client.post("/api/missions", json={"name": "fenced ok", "document": doc}, headers=csrf).json()
+    r = client.post("/api/vehicles/1/upload", json={"mission_id": m["id"]}, headers=csrf)
+    assert r.status_code == 202, r.text
+    job = wait_upload(client)
+    assert job["state"] == "done" and job["verified"], job
+    back = client.get("/api/vehicles/1/mission").json()["document"]
+    assert len(back["waypoints"]) == 2 and len(back["fence"]["polygons"][0]["polygon"]) == 4
+    assert back["fence"]["polygons"][0]["polygon"][2]["lat"] == pytest.approx(square[2]["lat"], abs=2e-7)
+    (circle,) = back["fence"]["circles"]
+    assert circle["radius_m"] == pytest.approx(20.0) and not circle["inclusion"]
+    assert back["rally"][0]["lon"] == pytest.approx(rally[0]["lon"], abs=2e-7)
+
+
 def test_second_upload_while_one_runs_is_409_and_estop_mid_upload_is_acknowledged(rig):
     client, csrf, _peer = rig
     big = mission(client, csrf, 1500)

@@ -27,8 +27,9 @@ from gcs.commands import CommandSender
 from gcs.errors import CommandDenied
 from gcs.mission_compare import compare_missions
 from gcs.modes import RoverMode, mode_from_name
+from gcs.plan_transfer import read_fence_and_rally
 from gcs.vehicle import Vehicle
-from usvcore.fence import Fence
+from usvcore.fence import Fence, FenceError
 from usvcore.mission import MissionItem
 from web import auth, mission_checks
 from web.api.missions import MAX_ID, VersionQuery, get_version
@@ -36,7 +37,7 @@ from web.command_log import CommandRecorder
 from web.deps import AppContext, Ctx, Db, Operator, StopAnyone, Viewer
 from web.errors import status_for
 from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry, UploadJob
-from web.missions import MissionDocument, from_items, to_fence, to_items
+from web.missions import MissionDocument, Position, fence_doc, from_items, to_fence, to_items, to_rally
 from web.stop import PRESS_ID_PATTERN
 from web.threads import in_own_thread
 
@@ -348,7 +349,8 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator, system_id
         recorder.end(log_row, job.state == "done", answer)
 
     try:
-        job = ctx.fleet.start_upload(boat, items, row.mission_id, row.version, who.username, ended)
+        job = ctx.fleet.start_upload(boat, items, row.mission_id, row.version, who.username, ended,
+                                     fence=to_fence(doc), rally=to_rally(doc))  # fmt: skip
     except Exception as exc:
         recorder.end(log_row, False, str(exc))
         raise
@@ -395,6 +397,12 @@ async def download_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) ->
     _refuse_if_busy(boat)
     items = await _blocking(ctx, lambda: boat.read_mission("download"))
     doc, warnings = from_items(items, has_home=bool(items))
+    try:  # its geofence and rally points too, into the document (the held copy keeps the mission only)
+        fence, rally = await _blocking(ctx, lambda: read_fence_and_rally(boat.vehicle.missions))
+        doc = doc.model_copy(update={"fence": fence_doc(fence), "rally": [Position(lat=r.lat_deg, lon=r.lon_deg)
+                                                                             for r in rally]})  # fmt: skip
+    except FenceError as exc:
+        warnings.append(f"the boat's geofence or rally points cannot be shown: {exc}")
     return {"items": [_item_dict(i) for i in items], "document": doc.model_dump(), "warnings": warnings}
 
 
