@@ -339,6 +339,7 @@ function initMap() {
   map.on("click", (ev) => {
     if (S.measure && S.measure.active) return; // measuring: clicks measure (web/static/measure.js)
     if (S.survey && S.survey.drawing) return; // drawing a survey area: clicks are its corners (web/static/survey.js)
+    if (S.fenceTool && S.fenceTool.drawing) return; // drawing the fence (web/static/fence_tool.js)
     if (!S.addMode) return hint("toggle + Add waypoints to add points");
     S.mission.waypoints.push({ lat: ev.latlng.lat, lon: ev.latlng.lng, speed_m_s: null });
     missionChanged(true);
@@ -346,6 +347,7 @@ function initMap() {
   map.on("dragstart", () => { S.follow = false; $("follow").setAttribute("aria-pressed", "false"); });
   import("/static/measure.js").then((m) => m.installMeasure(S));
   import("/static/waypoint_coords.js").then((m) => m.installWaypointCoords(S, missionChanged));
+  import("/static/fence_tool.js").then((m) => m.installFence(S, missionChanged));
 }
 $("add-mode").addEventListener("click", () => { S.addMode = !S.addMode; $("add-mode").setAttribute("aria-pressed", String(S.addMode)); if (S.addMode) $("map-hint").hidden = true; });
 function hint(text) {

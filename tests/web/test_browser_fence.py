@@ -1,0 +1,83 @@
+"""The geofence tool in Debian's Chromium (Playwright), under the page's own Content-Security-Policy, against real
+processes (``python -m sim``, ``python -m web``): a keep-in polygon and a rally point drawn by clicks on a loaded
+mission, drawn on the map, saved with the mission version; the upload is refused naming the waypoint outside the
+fence and the shape, and the boat's own mission is unchanged."""
+
+from __future__ import annotations
+
+import os
+from contextlib import closing
+from pathlib import Path
+
+import pytest
+
+from sim.process import free_udp_port, start_sim
+from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.test_browser import HOME
+from usvcore.geo import LocalFrame
+
+pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
+FRAME = LocalFrame(*HOME)
+
+
+def click_at(page, north: float, east: float) -> None:
+    """A click on the map at (north, east) metres from HOME."""
+    lat, lon = FRAME.to_wgs84(north, east)
+    point = page.evaluate(f"(() => {{ const p = window.shore.map.latLngToContainerPoint([{lat}, {lon}]); "
+                          "return [p.x, p.y]; })()")  # fmt: skip
+    box = page.locator("#map").bounding_box()
+    assert box is not None
+    page.mouse.click(box["x"] + point[0], box["y"] + point[1])
+
+
+def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_is_refused(tmp_path: Path):
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=3.0, home=HOME) as _sim, \
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+            chromium(bypass_csp=False) as browser, closing(login(shore.url)) as api:  # fmt: skip
+        wait_for(lambda: api.get("/api/vehicles").json() != [] and api.get("/api/vehicles/1").json()["lat_deg"]
+                 is not None, 60.0, "the boat's position")  # fmt: skip
+        held_before = api.get("/api/vehicles/1/mission/held").json()["items"]
+        waypoints = [dict(zip(("lat", "lon"), FRAME.to_wgs84(n, e), strict=True)) for n, e in ((30, 0), (30, 90))]
+        m = api.post("/api/missions", json={"name": "lake", "document": {"home": None, "waypoints": waypoints}}).json()
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        sign_in(page, shore.url, watch_csp=True)
+        wait_for(lambda: page.evaluate("!!(window.shore.map && window.shore.fenceTool)"), 60.0, "the fence tool")
+        page.click("[data-tab=mission]")
+        page.evaluate("refreshMissionList()")
+        wait_for(lambda: page.locator(f"#mission-list option[value='{m['id']}']").count() == 1, 10.0, "the list")
+        page.select_option("#mission-list", str(m["id"]))
+        wait_for(lambda: page.evaluate("window.shore.mission.id") == m["id"], 10.0, "the mission loaded")
+        page.evaluate(f"window.shore.map.setView([{HOME[0]}, {HOME[1]}], 18)")
+        page.click("#fence-tool summary")
+
+        page.click("#fence-draw-in")  # a keep-in square round waypoint 1 only: the leg to waypoint 2 leaves it
+        for i, (north, east) in enumerate(((0, -30), (0, 50), (60, 50), (60, -30))):
+            click_at(page, north, east)
+            wait_for(lambda n=i + 1: page.evaluate("window.shore.fenceTool.draft.length") == n, 10.0, f"corner {i + 1}")
+        page.click("#fence-finish")
+        wait_for(lambda: page.evaluate("window.shore.mission.fence.polygons.length") == 1, 10.0, "the polygon")
+        page.click("#fence-rally")
+        click_at(page, 10, 10)
+        wait_for(lambda: page.evaluate("window.shore.mission.rally.length") == 1, 10.0, "the rally point")
+        assert page.evaluate("window.shore.mission.waypoints.length") == 2  # drawing the fence added no waypoint
+        assert page.locator("path.fence-in").count() == 1 and page.locator(".rally-icon").count() == 1
+        assert "1 polygons, 0 circles · 1 rally points" in page.inner_text("#fence-meta")
+
+        page.click("#mission-save")
+        wait_for(lambda: "saved: mission" in page.inner_text("#mission-answer"), 20.0, "the save")
+        saved = api.get(f"/api/missions/{m['id']}").json()["document"]
+        assert len(saved["fence"]["polygons"][0]["polygon"]) == 4 and saved["fence"]["polygons"][0]["inclusion"]
+        assert len(saved["rally"]) == 1 and len(saved["waypoints"]) == 2
+
+        page.click("#mission-upload")
+        wait_for(lambda: "fence" in page.inner_text("#mission-answer"), 20.0, "the refusal")
+        refusal = page.inner_text("#mission-answer")
+        assert "fence: waypoint 2 (item 2) is outside the mission's fence" in refusal, refusal
+        assert "inclusion polygon 1 (40.0 m outside)" in refusal and "nothing was sent" in refusal
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / "fence.png"))
+        assert api.get("/api/vehicles/1/mission/held").json()["items"] == held_before
+        assert errors == [] and page.evaluate("window.__violations") == []
