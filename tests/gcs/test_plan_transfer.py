@@ -46,7 +46,7 @@ def assert_same_fence(a: Fence, b: Fence) -> None:
         assert all(abs(x - y) < 1.5e-7 for va, vb in zip(pa.vertices, pb.vertices, strict=True)
                    for x, y in zip(va, vb, strict=True))  # fmt: skip
     for ca, cb in zip(a.circles, b.circles, strict=True):
-        assert (ca.inclusion, ca.radius_m) == (cb.inclusion, pytest.approx(cb.radius_m))
+        assert ca.inclusion == cb.inclusion and ca.radius_m == pytest.approx(cb.radius_m)
         assert abs(ca.lat_deg - cb.lat_deg) < 1.5e-7 and abs(ca.lon_deg - cb.lon_deg) < 1.5e-7
 
 

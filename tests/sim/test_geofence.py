@@ -43,7 +43,9 @@ def mission_east() -> list[MissionItem]:
 
 def east_m(vehicle: Vehicle) -> float:
     s = vehicle.state
-    return FRAME.to_ne(s.lat_deg, s.lon_deg)[1] if s.lat_deg is not None else math.nan
+    if s.lat_deg is None or s.lon_deg is None:
+        return math.nan
+    return FRAME.to_ne(s.lat_deg, s.lon_deg)[1]
 
 
 def texts(vehicle: Vehicle) -> list[str]:
