@@ -237,5 +237,6 @@ def test_the_page_shows_signed_out_when_its_session_ends_elsewhere(tmp_path: Pat
         assert page.inner_text("#link-status") == "signed out"
         assert page.evaluate("window.shore.me") is None
         sign_in(page, None, wait_live=False)
-        page.wait_for_function("window.shore.me !== null && window.shore.frames > 1", timeout=60_000)
+        page.wait_for_function("window.shore && window.shore.me !== null && window.shore.frames > 1",  # reloads first
+                               timeout=60_000)
         assert page.is_visible("#app") and errors == []
