@@ -690,6 +690,9 @@ class FlightController:
             (self.mode is Mode.MANUAL and abs(self.rc.throttle) > 0.05, "Throttle not neutral"),
             (self.failsafe_active, "GCS failsafe active"),
             (self.mission.upload_in_progress, "Mission upload in progress"),
+            (bool(self.params.get_int("FENCE_ENABLE"))
+             and self.geofence.outside(self.mission_store, (m.lat_deg, m.lon_deg)) is not None,
+             "vehicle outside fence"),  # fmt: skip
         )
         return next((text for failed, text in checks if failed), "")
 

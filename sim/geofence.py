@@ -13,6 +13,7 @@ boat's position and acts on what comes back.
   retraces the path home; RTL goes straight, to the same place). More than 100 m outside the fence
   (``AC_FENCE_GIVE_UP_DISTANCE``) any action but report-only becomes HOLD, as Rover.
 - RTL goes to the nearest rally point when there is one, else home (``nearest_rally``).
+- With FENCE_ENABLE 1, arming outside the fence is refused ("vehicle outside fence", Rover's pre-arm check).
 """
 
 from __future__ import annotations
@@ -79,6 +80,13 @@ class Geofence:
         if new:
             self.breach_count += 1
         return breach if new else None
+
+    def outside(self, store, here: LatLon) -> Breach | None:
+        """The breach at ``here`` (no margin), whatever the latch: Rover's pre-arm "vehicle outside fence"."""
+        self.refresh(store)
+        if self.geometry is None or not all(map(math.isfinite, here)):
+            return None
+        return self.geometry.breach(*here)
 
     def return_point(self, here: LatLon, home: LatLon) -> tuple[LatLon, str]:
         """Where RTL goes from ``here``: the nearest rally point, else home; and its name for the crew."""

@@ -150,7 +150,11 @@ def to_plan(doc: MissionDocument, fmt: MissionFormat) -> MissionPlan:
 
 
 def export_text(doc: MissionDocument, fmt: MissionFormat) -> str:
-    """The document as a QGC WPL 110 or .plan file."""
+    """The document as a QGC WPL 110 or .plan file. ValueError (naming ``format``) for a QGC WPL file of a document
+    with a fence or rally points: that format cannot hold them, and they would be lost without a word."""
+    if fmt is MissionFormat.WAYPOINTS and (doc.fence.polygons or doc.fence.circles or doc.rally):
+        raise ValueError("format: a QGC WPL (.waypoints) file cannot hold the mission's geofence and rally points; "
+                         "export it as .plan")  # fmt: skip
     return dump_mission(to_plan(doc, fmt), fmt)
 
 

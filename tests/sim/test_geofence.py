@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection
-from gcs.errors import MissionRejected
+from gcs.errors import CommandDenied, MissionRejected
 from gcs.mission_protocol import FENCE, MISSION, RALLY
 from gcs.vehicle import Vehicle
 from sim.geofence import CHECK_PERIOD_S, Geofence
@@ -181,3 +181,21 @@ def test_a_breach_clears_only_clearly_back_inside():
     assert respond(3 * CHECK_PERIOD_S, FENCE_RADIUS_M - 10.0) is None  # clearly back inside: cleared
     assert respond(4 * CHECK_PERIOD_S, FENCE_RADIUS_M - 1.0) is not None  # a new breach
     assert fence.breach_count == 2
+
+
+def test_arming_outside_an_enabled_fence_is_refused_as_rover_does():
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME):
+        conn = Connection(f"udpout:127.0.0.1:{port}")
+        try:
+            vehicle = Vehicle.wait(conn, 1, timeout_s=15.0)
+            away = FRAME.to_wgs84(500.0, 0.0)  # a keep-in circle the boat is 450 m outside of
+            vehicle.missions.upload(fence_to_items(Fence(circles=(FenceCircle(*away, 50.0),))), FENCE)
+            vehicle.arm()  # FENCE_ENABLE 0 (Rover's default): the fence is not checked
+            vehicle.disarm()
+            vehicle.params.set("FENCE_ENABLE", 1)
+            with pytest.raises(CommandDenied, match="vehicle outside fence"):
+                vehicle.arm()
+            vehicle.close()
+        finally:
+            conn.close()

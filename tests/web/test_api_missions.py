@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -229,3 +230,15 @@ def test_full_disk_is_a_clear_503_and_loses_nothing(client: TestClient, admin):
     assert client.get(f"/api/missions/{kept['id']}").json()["version"] == 1
     assert client.get(f"/api/missions/{kept['id']}").json()["document"] == SAVED
     assert client.post("/api/missions", json={"name": "after", "document": DOC}, headers=admin).status_code == 201
+
+
+def test_a_fenced_mission_exports_as_plan_and_refuses_waypoints_naming_the_format(client: TestClient, admin):
+    fence = {"circles": [{"center": {"lat": 45.7745, "lon": 126.678}, "radius_m": 300.0}]}
+    m = create(client, admin, doc={**DOC, "fence": fence, "rally": [{"lat": 45.775, "lon": 126.678}]})
+    plan = client.get(f"/api/missions/{m['id']}/export?format=plan")
+    assert plan.status_code == 200
+    document = json.loads(plan.text)
+    assert document["geoFence"]["circles"][0]["circle"]["radius"] == 300
+    assert document["rallyPoints"]["points"] == [[45.775, 126.678, 0]]
+    r = client.get(f"/api/missions/{m['id']}/export?format=waypoints")
+    assert r.status_code == 422 and "format: a QGC WPL (.waypoints) file cannot hold" in r.json()["detail"]

@@ -596,6 +596,10 @@ $("mission-import").addEventListener("change", async (ev) => {
 for (const [id, fmtName] of [["mission-export-wpl", "waypoints"], ["mission-export-plan", "plan"]]) {
   $(id).addEventListener("click", () => {
     if (!S.mission.id) return say($("mission-answer"), "save the mission first", true);
+    const f = S.mission.fence;
+    if (fmtName === "waypoints" && (f.polygons.length || f.circles.length || S.mission.rally.length)) {
+      return say($("mission-answer"), "a .waypoints file cannot hold the geofence and rally points: Export .plan", true);
+    }
     location.href = `/api/missions/${S.mission.id}/export?format=${fmtName}&version=${S.mission.version}`;
   });
 }
