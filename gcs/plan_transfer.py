@@ -76,7 +76,10 @@ def upload_plan(
             reports[mission_type] = client.upload(lists[mission_type], mission_type, verify=True, cancel=cancel,
                                                   progress=progress if mission_type == MISSION else None)
         except MissionError as exc:
-            held = _undo(client, [t for t in reports if t != MISSION], previous)
+            replaced = [t for t in reports if t != MISSION]
+            if mission_type != MISSION and exc.vehicle_state != KEEPS_PREVIOUS:
+                replaced.append(mission_type)  # it may hold the new list (only the ACK was lost): put it back too
+            held = _undo(client, replaced, previous)
             name = LIST_NAMES[mission_type]
             raise type(exc)(
                 f"{name} upload failed: {exc.reason}",
