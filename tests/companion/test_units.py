@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from autopilot.companion.backends import Backend, SteeringOutput, pwm, throttle_for, thrust_for, yaw_rate_target
 from autopilot.companion.config import CompanionConfig, ConfigError, load_config, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
-from autopilot.companion.link import TelemetryError, attitude_fields, position_fields
+from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
 from autopilot.companion.metrics import track_errors
 from autopilot.companion.mission_plan import MissionPlanError, plan_mission
@@ -259,6 +259,16 @@ def test_good_telemetry_converts_to_si():
     assert (lat, lon, vn, ve) == (45.0, 10.0, 1.5, -0.2)
 
 
+def test_both_receivers_reports_are_read_and_checked():
+    gps1 = gnss_fields(M.MAVLink_gps_raw_int_message(2_000_000, 6, 1, 1, 0, 80, 120, 0, 0, 14, 0, 28, 0, 20, 30000))
+    assert (gps1.source, gps1.time_s, gps1.fix_type) == ("GPS_RAW_INT", 2.0, 6) and gps1.h_acc_m == pytest.approx(0.028)
+    gps2 = gnss_fields(M.MAVLink_gps2_raw_message(3_000_000, 3, 1, 1, 0, 80, 120, 0, 0, 14, 0, 0, 0, 0, 1200, 0, 70))
+    assert (gps2.source, gps2.fix_type, gps2.hdg_acc_rad) == ("GPS2_RAW", 3, None)
+    assert gps2.h_acc_m == pytest.approx(1.2) and gps2.vel_acc_m_s == pytest.approx(0.07)
+    with pytest.raises(TelemetryError, match=r"GPS2_RAW.h_acc 5000000 is 5000 m"):
+        gnss_fields(M.MAVLink_gps2_raw_message(0, 4, 1, 1, 0, 80, 120, 0, 0, 14, 0, 0, 0, 0, 5_000_000, 0, 0))
+
+
 # --- metrics, logs, plot -------------------------------------------------------------------------------------------
 def test_track_errors_split_straight_legs_and_corners():
     path = WaypointPath.from_ne([(0, 0), (100, 0), (100, 100)])
@@ -289,6 +299,24 @@ def test_engagement_log_round_trip_and_plot(tmp_path):
     bad.write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match="line 1: not a companion log"):
         read_log(bad)
+
+
+def test_a_trip_after_a_reboot_is_on_the_wall_clock_and_in_the_first_frame(tmp_path):
+    from autopilot.companion.plot import load_trip
+
+    frames = ([45.7745, 126.678], [45.7754, 126.678])  # the second 100 m north of the first
+    for k, (fc0, frame) in enumerate(((5000.0, frames[0]), (20.0, frames[1]))):  # the FC's clock restarted
+        log = EngagementLog(tmp_path / f"{k}", {"backend": "steering", "frame": frame, "path": [[0, 0, [1]]]})
+        for i in range(5):
+            log.write(StepRecord(1_766_500_000.0 + 60.0 * k + i, fc0 + i, 1.0 * i, 0.0, 0.0, 0.0, 1.5, 0, 1, 0.0,
+                                 0.0, 0.0, 0.0, 0.0, "optimal", False, 0.4))  # fmt: skip
+        log.close()
+    trip = load_trip([tmp_path / "1", tmp_path / "0"])
+    assert trip.clock == "wall_time_s" and trip.gaps == [(4.0, 60.0)]
+    second = trip.engagements[1]
+    north, east = LocalFrame(*frames[0]).to_ne(*frames[1])
+    assert second.north_m[0] == pytest.approx(north, abs=0.01) and second.east_m[0] == pytest.approx(east, abs=0.01)
+    assert second.path == [pytest.approx((north, east), abs=0.01)] and north == pytest.approx(100.0, abs=0.5)
 
 
 def test_cli_plot_and_config_errors(tmp_path, capsys):
