@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -14,6 +15,8 @@ from tests.web.conftest import app_state
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 WP = [{"lat": 45.7750, "lon": 126.6780, "speed_m_s": 2.0}, {"lat": 45.7752, "lon": 126.6790, "speed_m_s": None}]
 DOC = {"home": {"lat": 45.7745, "lon": 126.678}, "waypoints": WP}
+#: DOC as the app returns it: no fence and no rally points (the defaults) spelled out
+SAVED = {**DOC, "fence": {"polygons": [], "circles": []}, "rally": []}
 
 
 def create(client: TestClient, csrf, name="lake", doc=DOC) -> dict:
@@ -25,7 +28,7 @@ def create(client: TestClient, csrf, name="lake", doc=DOC) -> dict:
 def test_create_read_list(client: TestClient, admin):
     m = create(client, admin)
     assert m["version"] == 1 and m["waypoints"] == 2 and m["updated_by"] == "admin"
-    assert client.get(f"/api/missions/{m['id']}").json()["document"] == DOC
+    assert client.get(f"/api/missions/{m['id']}").json()["document"] == SAVED
     assert [x["name"] for x in client.get("/api/missions").json()] == ["lake"]
 
 
@@ -37,7 +40,7 @@ def test_every_version_is_kept(client: TestClient, admin):
         assert r.status_code == 200 and r.json()["version"] == n
     versions = client.get(f"/api/missions/{m['id']}/versions").json()
     assert [v["version"] for v in versions] == [1, 2, 3, 4]
-    assert client.get(f"/api/missions/{m['id']}?version=1").json()["document"] == DOC
+    assert client.get(f"/api/missions/{m['id']}?version=1").json()["document"] == SAVED
     assert client.get(f"/api/missions/{m['id']}").json()["name"] == "lake v4"
 
 
@@ -225,5 +228,17 @@ def test_full_disk_is_a_clear_503_and_loses_nothing(client: TestClient, admin):
         engine.dispose()
     assert [m["name"] for m in client.get("/api/missions").json()] == ["kept"]
     assert client.get(f"/api/missions/{kept['id']}").json()["version"] == 1
-    assert client.get(f"/api/missions/{kept['id']}").json()["document"] == DOC
+    assert client.get(f"/api/missions/{kept['id']}").json()["document"] == SAVED
     assert client.post("/api/missions", json={"name": "after", "document": DOC}, headers=admin).status_code == 201
+
+
+def test_a_fenced_mission_exports_as_plan_and_refuses_waypoints_naming_the_format(client: TestClient, admin):
+    fence = {"circles": [{"center": {"lat": 45.7745, "lon": 126.678}, "radius_m": 300.0}]}
+    m = create(client, admin, doc={**DOC, "fence": fence, "rally": [{"lat": 45.775, "lon": 126.678}]})
+    plan = client.get(f"/api/missions/{m['id']}/export?format=plan")
+    assert plan.status_code == 200
+    document = json.loads(plan.text)
+    assert document["geoFence"]["circles"][0]["circle"]["radius"] == 300
+    assert document["rallyPoints"]["points"] == [[45.775, 126.678, 0]]
+    r = client.get(f"/api/missions/{m['id']}/export?format=waypoints")
+    assert r.status_code == 422 and "format: a QGC WPL (.waypoints) file cannot hold" in r.json()["detail"]

@@ -31,7 +31,9 @@ def test_failsafe_holds_the_gap_is_reported_and_resume_continues_from_the_held_i
             r = client.get("/api/vehicles/1")
             return r.json() if r.status_code == 200 else {}
 
-        wait_for(lambda: v().get("lat_deg") is not None, 60.0, "the simulator's position")
+        # the mission read on connect runs first: an upload waits for it (409 "already running")
+        wait_for(lambda: v().get("lat_deg") is not None and (v().get("mission_held") or {}).get("read_at") is not None
+                 and not v().get("mission_busy"), 90.0, "the simulator's position and its mission read")  # fmt: skip
         boat = app_state(client).ctx.fleet.boat(1)
         assert boat.vehicle.params.set("FS_GCS_ENABLE", 1).value == 1  # Rover's GCS failsafe on; FS_ACTION 2 is HOLD
         # 15 m legs at real time (a simulator sped up would send its streams faster than a radio carries)
