@@ -42,6 +42,7 @@ from functools import cached_property
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.angles import wrap_pi
+from usvcore import fillet
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, rover_handling
 
@@ -343,12 +344,10 @@ def wheel_over_distance(turn_radius_m: float, active: Segment, following: Segmen
     the turn must not begin before the active leg's midpoint nor need more than half of the next one). It is 0 for
     R = 0 or when either leg is degenerate (no tangent to turn onto).
     """
-    if turn_radius_m <= 0.0 or active.is_degenerate or following.is_degenerate:
+    if active.is_degenerate or following.is_degenerate:
         return 0.0
-    course_change = abs(wrap_pi(following.tangent_rad - active.tangent_rad))
-    cap = 0.5 * min(active.length_m, following.length_m)
-    # at a reversal (course_change = pi) tan overflows to a huge number: the cap applies
-    return min(turn_radius_m * math.tan(0.5 * min(course_change, math.pi - 1e-9)), cap)
+    return fillet.wheel_over_distance(turn_radius_m, active.tangent_rad, following.tangent_rad, active.length_m,
+                                      following.length_m)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ import math
 from dataclasses import dataclass
 
 from autopilot.angles import wrap_pi
-from autopilot.path import Segment, segment_errors, wheel_over_distance
+from autopilot.path import Segment, segment_errors
+from usvcore.fillet import fillet_at
 
 
 @dataclass(frozen=True)
@@ -122,19 +123,15 @@ Piece = Line | Arc
 
 def fillet(active: Segment, following: Segment, turn_radius_m: float) -> Arc | None:
     """The circle tangent to ``active`` at its wheel-over point and to ``following`` as far after the corner (None
-    without a course change, without anticipation or with a degenerate leg)."""
-    d = wheel_over_distance(turn_radius_m, active, following)
-    change = wrap_pi(following.tangent_rad - active.tangent_rad)
-    if d <= 0.0 or abs(change) < 1e-6 or abs(change) > math.pi - 1e-6:
+    without a course change, without anticipation or with a degenerate leg): ``usvcore.fillet``, the geometry the
+    survey planner plans its turns with."""
+    if active.is_degenerate or following.is_degenerate:
         return None
-    turn = 1.0 if change > 0.0 else -1.0
-    radius = d / math.tan(0.5 * abs(change))
-    start_n = active.end_n - d * active.cos_t
-    start_e = active.end_e - d * active.sin_t
-    # the centre lies R' to the side of the turn: right of the leg is (-sin, cos) in (north, east)
-    center_n = start_n - turn * radius * active.sin_t
-    center_e = start_e + turn * radius * active.cos_t
-    return Arc(center_n, center_e, radius, turn, active.tangent_rad, abs(change))
+    arc = fillet_at(active.end_n, active.end_e, active.tangent_rad, following.tangent_rad, active.length_m,
+                    following.length_m, turn_radius_m)  # fmt: skip
+    if arc is None:
+        return None
+    return Arc(arc.center_x, arc.center_y, arc.radius_m, arc.turn, active.tangent_rad, arc.sweep_rad)
 
 
 def curvature_ahead(

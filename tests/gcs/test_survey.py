@@ -284,6 +284,8 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, files, args, words):
 @given(points=st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=3, max_size=3),
        radius=st.floats(0.0, 50.0))  # fmt: skip
 def test_the_planner_turns_on_the_companions_own_fillets(points, radius):
+    """One geometry (usvcore.fillet) behind both: the planner's corners and the follower's segments give one
+    circle (the follower's Segment tangents and lengths against the planner's points)."""
     from autopilot.path import Segment
     from autopilot.reference import fillet
 

@@ -1,0 +1,231 @@
+"""The survey's turns: the order the line pieces of a pass are flown in, and the turns joining them, each checked as
+the companion flies it (``usvcore.fillet``: a circle of the turning radius at every corner).
+
+Works in a pass's (u along the lines, v across) metre frame (``gcs.survey_lines``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point
+from shapely.geometry.base import BaseGeometry
+
+from gcs.errors import SurveyError
+from usvcore.fillet import Fillet, corner_fillet
+
+_ARC_STEP_RAD = math.radians(10.0)  # arc sampling for containment checks and the preview path
+_MAX_SHRINK_STEPS = 16  # how many times a turn is moved back along the lines before it is routed
+_CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
+
+
+@dataclass
+class Piece:
+    index: int
+    v: float
+    lo: float
+    hi: float
+    done: bool = False
+
+    def end(self, forward: bool) -> tuple[float, float]:
+        return (self.hi if forward else self.lo, self.v)
+
+    def start(self, forward: bool) -> tuple[float, float]:
+        return (self.lo if forward else self.hi, self.v)
+
+
+@dataclass
+class Region:
+    """The safe water of one pass in the uv frame, with what containment checks and routing need."""
+
+    polygon: BaseGeometry
+    radius: float
+    lanes: Sequence[float] = ()  # the pass's line offsets: where a turn too tight between two lines goes round
+    check: BaseGeometry = field(init=False)
+    _nodes: np.ndarray | None = field(default=None, init=False)
+    _visible: np.ndarray | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        size = max(1.0, math.dist(self.polygon.bounds[:2], self.polygon.bounds[2:]))
+        self.check = self.polygon.buffer(1e-7 * size + 1e-6)  # rounding: a path on the edge is inside
+        shapely.prepare(self.check)
+
+    def holds(self, coords: Sequence[tuple[float, float]]) -> bool:
+        if len(coords) < 2:
+            return len(coords) == 0 or bool(self.check.covers(Point(coords[0])))
+        return bool(self.check.covers(LineString(coords)))
+
+    def nodes(self) -> np.ndarray:
+        """Routing corners: vertices of the water shrunk by the turning radius (a fillet round them stays in)."""
+        if self._nodes is None:
+            inner = self.polygon.buffer(-self.radius, quad_segs=2) if self.radius > 0 else self.polygon
+            points = shapely.get_coordinates(shapely.boundary(inner)) if not inner.is_empty else np.zeros((0, 2))
+            self._nodes = np.unique(np.round(points, 6), axis=0) if len(points) else np.zeros((0, 2))
+            count = len(self._nodes)
+            segments = [LineString([self._nodes[i], self._nodes[j]]) for i in range(count) for j in range(i + 1, count)]
+            visible = np.zeros((count, count), dtype=bool)
+            if segments:
+                ok = shapely.covers(self.check, np.array(segments, dtype=object))
+                iu = np.triu_indices(count, 1)
+                visible[iu] = ok
+                visible |= visible.T
+            self._visible = visible
+        return self._nodes
+
+    def route(self, a: tuple[float, float], b: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """Shortest path a -> b through the water (its corners, a and b excluded), None if there is none."""
+        if self.holds([a, b]):
+            return []
+        nodes = self.nodes()
+        assert self._visible is not None
+        count = len(nodes)
+        if count == 0:
+            return None
+        ends = [a, b]
+        reach = [shapely.covers(self.check, np.array([LineString([p, q]) for q in nodes], dtype=object)) for p in ends]
+        # Dijkstra over: node i (0..count-1), a = count, b = count + 1
+        dist = {count: 0.0}
+        previous: dict[int, int] = {}
+        heap = [(0.0, count)]
+        points = np.vstack([nodes, np.array(ends)])
+        done: set[int] = set()
+        while heap:
+            d, i = heapq.heappop(heap)
+            if i in done:
+                continue
+            done.add(i)
+            if i == count + 1:
+                break
+            if i == count:
+                neighbours = np.nonzero(reach[0])[0]
+            else:
+                neighbours = np.nonzero(self._visible[i])[0]
+                if reach[1][i]:
+                    neighbours = np.append(neighbours, count + 1)
+            for neighbour in neighbours.tolist():
+                j = int(neighbour)
+                nd = d + float(np.hypot(*(points[j] - points[i])))
+                if nd < dist.get(j, math.inf):
+                    dist[j] = nd
+                    previous[j] = i
+                    heapq.heappush(heap, (nd, j))
+        if count + 1 not in previous:
+            return None
+        path: list[tuple[float, float]] = []
+        i = previous[count + 1]
+        while i != count:
+            path.append((float(points[i][0]), float(points[i][1])))
+            i = previous[i]
+        return path[::-1]
+
+
+def order_pieces(pieces: list[Piece], region: Region, radius: float, where: Any) -> list[tuple[float, float]]:
+    """The corners (uv) flying every piece: greedy nearest next piece, each turn checked as flown."""
+    current = pieces[0]
+    current.done = True
+    forward = True
+    corners: list[tuple[float, float]] = [current.start(forward)]
+    while True:
+        left = [p for p in pieces if not p.done]
+        if not left:
+            corners.append(current.end(forward))
+            return corners
+        end = current.end(forward)
+        options = []
+        for p in left:
+            for q_forward in (True, False):
+                start = p.start(q_forward)
+                distance = math.dist(end, start)
+                reversal = q_forward != forward
+                if reversal and abs(p.v - current.v) < 2.0 * radius - 1e-9:
+                    distance += 1e6  # a reversal closer than the turning circle: last resort
+                options.append((distance, p.index, p.lo, q_forward, p))
+        options.sort(key=lambda o: o[:4])
+        for _, _, _, q_forward, nxt in options[:_CANDIDATES]:
+            turn = fit_turn(corners[-1], current, forward, nxt, q_forward, region, radius)
+            if turn is not None:
+                corners.extend(turn)
+                current, forward = nxt, q_forward
+                current.done = True
+                break
+        else:
+            raise SurveyError("turn_radius_m", f"{radius:g} m: no turn of that radius fits inside the area after the "
+                              f"line ending near {where(*end)}")  # fmt: skip
+
+
+def fit_turn(
+    previous: tuple[float, float], current: Piece, forward: bool, nxt: Piece, q_forward: bool,
+    region: Region, radius: float,
+) -> list[tuple[float, float]] | None:  # fmt: skip
+    """The corners from the end of ``current`` to the start of ``nxt`` (inclusive), checked as the MPC flies them,
+    moving the corners back along the lines step by step; None if none fits."""
+    step = max(0.5, 0.25 * radius, 0.03 * min(current.hi - current.lo, nxt.hi - nxt.lo))
+    s_dir, q_dir = (1.0 if forward else -1.0), (1.0 if q_forward else -1.0)
+    end_u, start_u = current.end(forward)[0], nxt.start(q_forward)[0]
+    far = nxt.end(q_forward)
+    # lines closer than the turning circle: turn onto a third lane 2 R from both, fly it back, turn again
+    lanes = [v for v in region.lanes if min(abs(v - current.v), abs(v - nxt.v)) >= 2.0 * radius - 1e-9]
+    lanes = sorted(lanes, key=lambda v: abs(v - current.v) + abs(v - nxt.v))[:3]
+    for k in range(_MAX_SHRINK_STEPS + 1):
+        a = (end_u - s_dir * k * step, current.v)
+        b = (start_u + q_dir * k * step, nxt.v)
+        if s_dir * (a[0] - previous[0]) <= 1e-6 or q_dir * (far[0] - b[0]) <= 1e-6:
+            break  # moved back past the line's other end
+        middles: list[list[tuple[float, float]]] = []
+        routed = region.route(a, b)
+        if routed is not None:
+            middles.append(routed)
+        if radius > 0.0 and (forward == q_forward or abs(nxt.v - current.v) < 2.0 * radius):
+            middles.extend([[(a[0], v), (b[0], v)] for v in lanes])
+        for middle in middles:
+            window = [previous, a, *middle, b, far]
+            flown, ok = flown_path(window, radius)
+            if ok and region.holds(flown):
+                return [a, *middle, b]
+    return None
+
+
+def corner_arcs(points: Sequence[tuple[float, float]], radius: float) -> list[Fillet | None]:
+    """The fillet at every interior corner (None at the ends and where the course does not change)."""
+    arcs: list[Fillet | None] = [None] * len(points)
+    for i in range(1, len(points) - 1):
+        arcs[i] = corner_fillet(points[i - 1], points[i], points[i + 1], radius)
+    return arcs
+
+
+def wheel_over(points: Sequence[tuple[float, float]], radius: float) -> list[float]:
+    """How far before (and after) each corner its fillet leaves (joins) the legs: 0 where there is none."""
+    return [0.0 if arc is None else arc.radius_m * math.tan(0.5 * arc.sweep_rad) for arc in corner_arcs(points, radius)]
+
+
+def flown_path(points: Sequence[tuple[float, float]], radius: float) -> tuple[list[tuple[float, float]], bool]:
+    """The path a boat flying ``points`` with fillets of ``radius`` follows (sampled), and whether every fillet has
+    the full radius (False: a leg is too short for the turn, so the boat would need a tighter circle)."""
+    arcs = corner_arcs(points, radius)
+    out: list[tuple[float, float]] = [points[0]] if points else []
+    ok = True
+    for i in range(1, len(points)):
+        arc = arcs[i]
+        if arc is None:
+            out.append(points[i])
+            continue
+        if arc.radius_m < radius * (1.0 - 1e-6):
+            ok = False
+        steps = max(2, math.ceil(arc.sweep_rad / _ARC_STEP_RAD))
+        cn, ce = arc.center_x, arc.center_y
+        x1, y1 = points[i]
+        d = arc.radius_m * math.tan(0.5 * arc.sweep_rad)
+        x0, y0 = points[i - 1]
+        leg = math.hypot(x1 - x0, y1 - y0)
+        sx, sy = x1 - (x1 - x0) / leg * d, y1 - (y1 - y0) / leg * d
+        beta0 = math.atan2(sy - ce, sx - cn)
+        for k in range(steps + 1):
+            beta = beta0 + arc.turn * arc.sweep_rad * k / steps
+            out.append((cn + arc.radius_m * math.cos(beta), ce + arc.radius_m * math.sin(beta)))
+    return out, ok
