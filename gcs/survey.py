@@ -251,7 +251,7 @@ def _survey_lines(
             continue
         length = abs(u1 - u0)
         d0, d1 = trims[i], trims[i + 1]
-        if d0 + d1 >= length:
+        if d0 + d1 >= length - 1e-6 * max(1.0, length):  # a leg that is all turn (inside a bulb turn)
             continue
         a, b = waypoints[i], waypoints[i + 1]
         fa, fb = d0 / length, 1.0 - d1 / length

@@ -23,6 +23,8 @@ from usvcore.fillet import Fillet, corner_fillet
 _ARC_STEP_RAD = math.radians(10.0)  # arc sampling for containment checks and the preview path
 _MAX_SHRINK_STEPS = 16  # how many times a turn is moved back along the lines before it is routed
 _CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
+_MAX_FAILED_TURNS = 120  # turns tried in vain once backtracking, before a plan is refused (bounds the search)
+_BULB_STEP_RAD = math.radians(30.0)  # a bulb turn's arcs in corners: phi (30 or 60 degrees) and 90 are multiples
 
 
 @dataclass
@@ -125,38 +127,66 @@ class Region:
         return path[::-1]
 
 
+@dataclass
+class _Step:
+    """One piece in the flying order: how it is flown, where its turn in starts in the corners, the turns out of
+    it not tried yet (None: not listed yet)."""
+
+    piece: Piece
+    forward: bool
+    mark: int
+    options: list[tuple[bool, Piece]] | None = None
+
+
 def order_pieces(pieces: list[Piece], region: Region, radius: float, where: Any) -> list[tuple[float, float]]:
-    """The corners (uv) flying every piece: greedy nearest next piece, each turn checked as flown."""
-    current = pieces[0]
-    current.done = True
-    forward = True
-    corners: list[tuple[float, float]] = [current.start(forward)]
+    """The corners (uv) flying every piece: greedy nearest next piece, each turn checked as flown; where no turn
+    out of a piece fits (the tip of a narrow arm), the turns before it are undone and the next nearest tried
+    (``_MAX_FAILED_TURNS`` turns tried in vain at most, then refused)."""
+    first = pieces[0]
+    first.done = True
+    corners: list[tuple[float, float]] = [first.start(True)]
+    steps = [_Step(first, True, len(corners))]
+    failed = 0
+    stuck: tuple[float, float] | None = None  # where the first dead end was, for the message
     while True:
-        left = [p for p in pieces if not p.done]
-        if not left:
-            corners.append(current.end(forward))
-            return corners
-        end = current.end(forward)
-        options = []
-        for p in left:
-            for q_forward in (True, False):
-                start = p.start(q_forward)
-                distance = math.dist(end, start)
-                reversal = q_forward != forward
-                if reversal and abs(p.v - current.v) < 2.0 * radius - 1e-9:
-                    distance += 1e6  # a reversal closer than the turning circle: last resort
-                options.append((distance, p.index, p.lo, q_forward, p))
-        options.sort(key=lambda o: o[:4])
-        for _, _, _, q_forward, nxt in options[:_CANDIDATES]:
-            turn = fit_turn(corners[-1], current, forward, nxt, q_forward, region, radius)
+        step = steps[-1]
+        if step.options is None:
+            left = [p for p in pieces if not p.done]
+            if not left:
+                corners.append(step.piece.end(step.forward))
+                return corners
+            step.options = _next_options(step.piece, step.forward, left, radius)
+        while step.options:
+            q_forward, nxt = step.options.pop(0)
+            turn = fit_turn(corners[-1], step.piece, step.forward, nxt, q_forward, region, radius)
             if turn is not None:
+                steps.append(_Step(nxt, q_forward, len(corners)))
                 corners.extend(turn)
-                current, forward = nxt, q_forward
-                current.done = True
+                nxt.done = True
                 break
+            failed += stuck is not None
         else:
-            raise SurveyError("turn_radius_m", f"{radius:g} m: no turn of that radius fits inside the area after the "
-                              f"line ending near {where(*end)}")  # fmt: skip
+            stuck = stuck or step.piece.end(step.forward)
+            if len(steps) == 1 or failed > _MAX_FAILED_TURNS:
+                raise SurveyError("turn_radius_m", f"{radius:g} m: no turn of that radius fits inside the area after "
+                                  f"the line ending near {where(*stuck)}")  # fmt: skip
+            steps.pop()
+            step.piece.done = False
+            del corners[step.mark :]
+
+
+def _next_options(current: Piece, forward: bool, left: list[Piece], radius: float) -> list[tuple[bool, Piece]]:
+    """The ``_CANDIDATES`` nearest pieces to turn onto from the end of ``current``, each with its direction."""
+    end = current.end(forward)
+    options = []
+    for p in left:
+        for q_forward in (True, False):
+            distance = math.dist(end, p.start(q_forward))
+            if q_forward != forward and abs(p.v - current.v) < 2.0 * radius - 1e-9:
+                distance += 1e6  # a reversal closer than the turning circle (a bulb turn): last resort
+            options.append((distance, p.index, p.lo, q_forward, p))
+    options.sort(key=lambda o: o[:4])
+    return [(q_forward, p) for _, _, _, q_forward, p in options[:_CANDIDATES]]
 
 
 def fit_turn(
@@ -184,11 +214,69 @@ def fit_turn(
         if radius > 0.0 and (forward == q_forward or abs(nxt.v - current.v) < 2.0 * radius):
             middles.extend([[(a[0], v), (b[0], v)] for v in lanes])
         for middle in middles:
-            window = [previous, a, *middle, b, far]
-            flown, ok = flown_path(window, radius)
-            if ok and region.holds(flown):
-                return [a, *middle, b]
+            for turn in (candidate for candidate in ([a, *middle, b], with_bulbs(a, s_dir, middle, b, q_dir, radius))
+                         if candidate is not None):  # fmt: skip
+                flown, ok = flown_path([previous, *turn, far], radius)
+                if ok and region.holds(flown):
+                    return turn
     return None
+
+
+# --- bulb turns: a reversal onto a lane closer than two turning radii ------------------------------------------
+def with_bulbs(
+    a: tuple[float, float], s_dir: float, middle: list[tuple[float, float]], b: tuple[float, float], q_dir: float,
+    radius: float,
+) -> list[tuple[float, float]] | None:  # fmt: skip
+    """The turn a, *middle, b with each reversal onto a lane closer than 2 R (where the corners alone would need a
+    tighter circle) flown as a bulb turn; None when there is no such reversal. The boat heads along u by ``s_dir``
+    at ``a`` and by ``q_dir`` from ``b``."""
+    if radius <= 0.0:
+        return None
+    if not middle:
+        if s_dir * q_dir > 0.0 or abs(b[1] - a[1]) >= 2.0 * radius:
+            return None
+        turn_u = s_dir * min(s_dir * a[0], s_dir * b[0])  # the ends level, at the nearer one (the other is cut back)
+        return bulb(turn_u, a[1], s_dir, b[1], radius)
+    out: list[tuple[float, float]] = []
+    first, last = middle[0], middle[-1]
+    bulb_in = s_dir * (first[0] - a[0]) < 0.0 and abs(first[1] - a[1]) < 2.0 * radius
+    bulb_out = q_dir * (last[0] - b[0]) > 0.0 and abs(last[1] - b[1]) < 2.0 * radius
+    if not (bulb_in or bulb_out):
+        return None
+    out = bulb(a[0], a[1], s_dir, first[1], radius) if bulb_in else [a]
+    out += middle
+    out += bulb(b[0], last[1], -q_dir, b[1], radius) if bulb_out else [b]
+    return out
+
+
+def bulb(turn_u: float, v_from: float, heading: float, v_to: float, radius: float) -> list[tuple[float, float]]:
+    """The corners of a bulb turn (the light-bulb turn of agricultural and survey planners) from lane ``v_from``,
+    heading along u by ``heading`` (+1 / -1), back onto lane ``v_to`` (|v_to - v_from| < 2 R), both at ``turn_u``.
+
+    The boat turns away from the new lane by phi, round by 180 + 2 phi (with a straight across at its apex where
+    the lanes are further apart than the circles need) and back by phi, every arc of radius R: lanes w apart need
+    w >= 4 R cos(phi) - 2 R, so phi = 60 degrees holds any w from 0, 30 degrees from 1.46 R. Each arc is cut in
+    ``_BULB_STEP_RAD`` pieces, whose tangents meet at a corner R tan(step / 2) from both ends: flown with fillets
+    of R (``usvcore.fillet``) the corners give the arcs exactly."""
+    w = abs(v_to - v_from)
+    side = 1.0 if v_to >= v_from else -1.0
+    tau = side * heading  # + : the new lane is counter-clockwise (in u, v) of the heading
+    phi = math.radians(30.0) if w >= (4.0 * math.cos(math.radians(30.0)) - 2.0) * radius else math.radians(60.0)
+    straight = w - (4.0 * math.cos(phi) - 2.0) * radius
+    sweeps = [-tau * phi, tau * (phi + 0.5 * math.pi), tau * (phi + 0.5 * math.pi), -tau * phi]
+    half = radius * math.tan(0.5 * _BULB_STEP_RAD)
+    theta = 0.0 if heading > 0.0 else math.pi
+    u, v = turn_u, v_from
+    corners: list[tuple[float, float]] = []
+    for i, sweep in enumerate(sweeps):
+        if i == 2:  # the apex, heading across towards the new lane
+            u, v = u + straight * math.cos(theta), v + straight * math.sin(theta)
+        for _ in range(round(abs(sweep) / _BULB_STEP_RAD)):
+            u, v = u + half * math.cos(theta), v + half * math.sin(theta)
+            corners.append((u, v))
+            theta += math.copysign(_BULB_STEP_RAD, sweep)
+            u, v = u + half * math.cos(theta), v + half * math.sin(theta)
+    return corners
 
 
 def corner_arcs(points: Sequence[tuple[float, float]], radius: float) -> list[Fillet | None]:

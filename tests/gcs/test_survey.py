@@ -73,7 +73,7 @@ def areas(draw: st.DrawFn) -> tuple[list[tuple[float, float]], list[list[tuple[f
 
 
 #: found by hypothesis 6.100 (make test-lowest): a star whose arms are narrower than two turning radii (R =
-#: spacing) loses the line tips shorter than 2R, and coverage falls to 94.6 % (issue 19: the planner must cover these)
+#: spacing): the line tips shorter than 2R were lost and coverage fell to 94.6 %
 STAR_WITH_NARROW_ARMS = (
     [(0.0, 150.0), (310.08123862133135, 251.09883602888516), (346.41016151377545, 200.0), (276.3550764427566, 0.0),
      (129.9038105676658, -75.0), (200.0, -346.4101615137755), (0.0, -164.37631608804918),
@@ -93,9 +93,23 @@ def test_every_leg_and_turn_inside_and_the_area_covered(area, spacing, radius_sh
     check_survey_properties(area, spacing, radius_share, angle)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19: line tips shorter than 2 turning radii are dropped (94.6 %)")
 def test_a_star_with_arms_narrower_than_two_turning_radii_is_still_covered():
+    # lines closer than 2 R reverse on bulb turns; the greedy order's dead end in an arm's tip is backtracked
     check_survey_properties(STAR_WITH_NARROW_ARMS, 18.202697445361398, 1.0, None)
+
+
+def test_a_u_shaped_area_with_a_hole_at_lines_wider_than_the_turn_but_closer_than_its_circle():
+    """20 m lines at R = 5 m in a U with a pier: the lines by the inner edge are 10 m from it, so the way round
+    the U's inner corner starts with a reversal onto a lane 5 m over (once refused: no turn fitted); a bulb turn
+    flies it."""
+    pier = square(240, 150, 20)
+    plan = plan_survey(polygon(U_SHAPE, pier), SurveySettings(20.0, turn_radius_m=5.0))
+    check_inside(local(plan.path), Polygon(U_SHAPE), [Polygon(pier)])
+    assert plan.coverage >= 0.97
+    flown, full_radius = flown_path(local(plan.waypoints), 5.0)
+    assert full_radius
+    assert LineString(flown).length == pytest.approx(plan.length_m, rel=1e-3)
+    check_survey_properties((U_SHAPE, [pier]), 20.0, 0.25, None)
 
 
 def check_survey_properties(area, spacing, radius_share, angle) -> None:
