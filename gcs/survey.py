@@ -3,25 +3,28 @@
 Pure functions, no I/O: ``plan_survey(area, SurveySettings(...), exclusions=[...])`` takes GeoJSON objects (as
 ``json.load`` gives them) and returns a ``SurveyPlan`` or raises ``SurveyError`` naming the field at fault.
 
-How the plan is made, all in a North-East metre frame around the area (``usvcore.geo.LocalFrame``):
+How the plan is made, all in a North-East metre frame around the area (``usvcore.geo.LocalFrame``), one module
+for each step:
 
-* The free water is the area less its holes and the exclusion polygons (shapely). Lines at ``spacing_m`` run at
-  ``angle_deg`` (compass bearing; default: the angle giving the fewest line pieces, so the fewest turns), centred
-  across the area so no edge strip is wider than spacing/2, clipped to the free water: a concave area or an
-  exclusion splits a line into pieces.
-* The pieces are flown in a greedy boustrophedon order: from the end of one piece, the nearest unflown piece
-  whose start the boat can turn onto (a reversal needs the lines 2 R apart; closer lines are skipped and flown
-  on the way back).
-* Each turn is a set of waypoints, and is checked as the companion's MPC flies it: a circular fillet of the
-  turning radius R at every corner, leaving the leg R tan(|course change| / 2) before the corner
-  (``usvcore.fillet``, the geometry ``autopilot.reference.fillet`` flies). A turn whose fillets
-  would leave the free water, or need a tighter circle than R because a leg is too short, is moved back along
-  the lines (the line ends shrink by steps), routed around the obstacle (shortest path through the free water)
-  or, between lines closer than 2 R, flown round a third line 2 R from both; a turn that fits nowhere is
-  refused, naming ``turn_radius_m`` and where.
-* The reported lines are the straight parts between fillets: where the boat is on the line (its lead-in and
-  lead-out are the turns' fillets, planned inside the area). Coverage is the free water within spacing/2 of
-  the flown path.
+* ``gcs.survey_geojson``: the area and exclusions from GeoJSON, each fault named by its field path.
+* ``gcs.survey_lines``: the free water is the area less its holes and the exclusion polygons (shapely). Lines at
+  ``spacing_m`` run at ``angle_deg`` (compass bearing; default: the angle giving the fewest line pieces, so the
+  fewest turns), centred across the area so no edge strip is wider than spacing/2, clipped to the free water: a
+  concave area or an exclusion splits a line into pieces. Coverage is the free water within spacing/2 of the
+  flown path.
+* ``gcs.survey_turns``: the pieces are flown in a greedy boustrophedon order: from the end of one piece, the
+  nearest unflown piece whose start the boat can turn onto (a reversal onto a line closer than 2 R is a last
+  resort: such lines are skipped and flown on the way back); where no turn out of a piece fits (a narrow arm's
+  tip), the order backtracks. Each turn is a set of waypoints, checked as the companion's MPC flies it: a circular
+  fillet of the turning radius R at every corner, leaving the leg R tan(|course change| / 2) before the corner
+  (``usvcore.fillet``, the geometry ``autopilot.reference.fillet`` flies). A turn whose fillets would leave the
+  free water, or need a tighter circle than R because a leg is too short, is moved back along the lines (the line
+  ends shrink by steps), routed around the obstacle (shortest path through the free water), flown round a third
+  line 2 R from both, or, for a reversal onto a lane closer than 2 R, flown as a bulb turn (out, round and back
+  on circles of R); a turn that fits nowhere is refused, naming ``turn_radius_m`` and where.
+* Here: the passes (a crosshatch is a second one at right angles), the reported lines, the mission items. The
+  reported lines are the straight parts between fillets: where the boat is on the line (its lead-in and lead-out
+  are the turns' fillets, planned inside the area).
 """
 
 from __future__ import annotations
