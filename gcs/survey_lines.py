@@ -146,5 +146,10 @@ def overlay(operation: Any, a: BaseGeometry, b: BaseGeometry) -> BaseGeometry:
 def coverage(free: BaseGeometry, flown: Sequence[tuple[float, float]], spacing: float) -> float:
     if len(flown) < 2:
         return 0.0
+    """The share of ``free`` within spacing/2 of the path ``flown``."""
     swath = LineString(flown).buffer(0.5 * spacing, quad_segs=4)
+    if not swath.is_valid:  # GEOS can buffer a long self-crossing path into an invalid polygon (make_valid then
+        # drops parts of it): the union of the legs' buffers is the same swath, built from valid pieces
+        legs = shapely.linestrings(np.stack([np.asarray(flown[:-1]), np.asarray(flown[1:])], axis=1))
+        swath = shapely.union_all(shapely.buffer(legs, 0.5 * spacing, quad_segs=4))
     return float(overlay(shapely.intersection, free, swath).area / free.area)

@@ -84,6 +84,30 @@ STAR_WITH_NARROW_ARMS = (
 )  # fmt: skip
 
 
+#: found by hypothesis (random draws): GEOS buffered this R = 0 path into an invalid swath, and make_valid of it
+#: dropped a part: the planner reported 98.1 % covered where 99.3 % was
+INVALID_SWATH = (
+    [(38.63739333415945, 155.3922802019702), (213.28870745374326, 132.13978450590835),
+     (344.5847805844967, -158.96891581064986), (52.67265928546839, -293.5693484873827),
+     (-92.15735118957608, -158.31433996035372), (-315.8731479383431, -65.4078783939277),
+     (-67.68055767858138, 201.46936335135456)],
+    [[(-76.24964810872237, 66.60623802443101), (-65.13516023476416, 66.60623802443101),
+      (-65.13516023476416, 77.72072589838922), (-76.24964810872237, 77.72072589838922)],
+     [(-2.00001, 0.0), (21.017711375459456, 0.0), (21.017711375459456, 23.017721375459455),
+      (-2.00001, 23.017721375459455)]],
+)  # fmt: skip
+#: found by hypothesis (random draws): at a fixed 62.5 degrees and R = spacing, 94.95 % is covered (not yet fixed)
+SHORT_OF_95 = (
+    [(0.0, 150.0), (145.5054854238753, 85.89686617652468), (136.5172022882644, -100.8988100606397),
+     (72.04958763523148, -164.95107432688366), (-75.94411995236818, -157.6995900249487),
+     (-297.75813988657575, -17.24707334001219), (-163.7553225450161, 187.43304802242247)],
+    [[(13.919965955496707, -35.85795468050176), (26.12538162948169, -35.85795468050176),
+      (26.12538162948169, -23.65253900651678), (13.919965955496707, -23.65253900651678)],
+     [(-101.23543461972903, 3.6538568278806154), (-91.23543461972903, 3.6538568278806154),
+      (-91.23543461972903, 13.653856827880615), (-101.23543461972903, 13.653856827880615)]],
+)  # fmt: skip
+
+
 # derandomized: CI runs the same 40 areas every time (a new counterexample is found by running it with
 # derandomize=False, as make test-lowest's older hypothesis did, and kept below as a regression case)
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
@@ -96,6 +120,15 @@ def test_every_leg_and_turn_inside_and_the_area_covered(area, spacing, radius_sh
 def test_a_star_with_arms_narrower_than_two_turning_radii_is_still_covered():
     # lines closer than 2 R reverse on bulb turns; the greedy order's dead end in an arm's tip is backtracked
     check_survey_properties(STAR_WITH_NARROW_ARMS, 18.202697445361398, 1.0, None)
+
+
+def test_a_path_geos_buffers_into_an_invalid_swath_is_still_measured_right():
+    check_survey_properties(INVALID_SWATH, 23.968257948023894, 0.0, None)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 19: 94.95 % covered at a fixed angle of 62.5 degrees, R = spacing")
+def test_a_seven_cornered_area_at_a_fixed_angle_and_r_equal_to_the_spacing_is_covered():
+    check_survey_properties(SHORT_OF_95, 11.646764624436003, 1.0, 62.54316908805724)
 
 
 def test_a_u_shaped_area_with_a_hole_at_lines_wider_than_the_turn_but_closer_than_its_circle():
