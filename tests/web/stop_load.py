@@ -179,7 +179,8 @@ class Load:
         finally:
             for key in list(selector.get_map().values()):
                 with contextlib.suppress(OSError):
-                    key.fileobj.close()  # type: ignore[union-attr]
+                    if isinstance(key.fileobj, socket.socket):  # all of them: only sockets are registered
+                        key.fileobj.close()
             selector.close()
 
     # --- logins
