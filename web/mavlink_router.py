@@ -78,7 +78,8 @@ class AppEndpoint:
 
     def close(self) -> None:
         self._closing.set()
-        self._thread.join(2.0)
+        if self._thread.is_alive():  # closed before start when the vehicle link could not open
+            self._thread.join(2.0)
         self._sock.close()
 
 

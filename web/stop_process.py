@@ -152,7 +152,10 @@ def main(argv: list[str] | None = None) -> int:
             links.append(RoutedLink(url, port, key))
         fleet = StopFleet(links)
         stop_port = args.stop_port if args.stop_port is not None else settings.stop_listen_port
-        server = StopServer(StopSource(settings, db, auth.PrincipalCache(), fleet.workers), settings.host,
+        # no cached credentials here: the app's logout, revocation or disabled user clears only the app's own cache,
+        # so each stop reads its credential from the database (its own read-only connection; SQLite's WAL readers
+        # never wait for the app's writes)
+        server = StopServer(StopSource(settings, db, auth.PrincipalCache(ttl_s=0.0), fleet.workers), settings.host,
                             stop_port, settings.port)  # fmt: skip
     except (DatabaseError, LinkError, SigningKeyError, OSError) as exc:
         for link in links:

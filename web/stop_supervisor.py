@@ -74,6 +74,10 @@ class StopProcess:
             child.kill()
             child.join_readers(2.0)
             said = child.output.strip() or "nothing"
+            last = said.splitlines()[-1]
+            refusal = last.removeprefix(_REFUSAL) if last.startswith(_REFUSAL) else None
+            if refusal is not None and child.poll() in (1, 2):  # a bad link, database or key: said in one line
+                raise StopProcessError(refusal)
             raise StopProcessError(f"the stop process did not start (exit {child.poll()}): {said}")
         fields = dict(word.split("=", 1) for word in line.split()[2:])
         self.stop_port = int(fields["stop_port"])
@@ -107,6 +111,10 @@ class StopProcess:
         with self._lock:
             self._child.stop(timeout_s)
         self._watcher.join(timeout_s)
+
+
+#: how the stop process starts the one line that says why it refused to start (web.stop_process)
+_REFUSAL = "usv-stop: "
 
 
 def _relay(line: str, _stream: str) -> None:

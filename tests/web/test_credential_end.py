@@ -4,6 +4,7 @@ the live WebSocket is closed within about a second, and the emergency stop's cre
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from datetime import timedelta
 from pathlib import Path
 
@@ -61,14 +62,21 @@ def test_live_websocket_closes_when_its_credential_ends(client: TestClient, admi
 
 
 @pytest.fixture
-def stop_url(client: TestClient) -> str:
-    return f"http://127.0.0.1:{app_state(client).stop_port}"
+def stop_client(tmp_path: Path) -> Iterator[TestClient]:
+    """An app with its stop process (which answers stop_port), though it has no boats."""
+    with make_client(tmp_path / "shore.sqlite3", stop_process=True) as c:
+        yield c
+
+
+@pytest.fixture
+def stop_url(stop_client: TestClient) -> str:
+    return f"http://127.0.0.1:{app_state(stop_client).stop_port}"
 
 
 def test_stop_cache_refuses_an_expired_session(tmp_path: Path):
     """Both stop paths (the app's and its own listener) fill the cache on a stop; once the session's time is up
     neither may take it from the cache (it held it up to 60 s past the expiry before)."""
-    with make_client(tmp_path / "ttl.sqlite3", session_ttl_s=5.0) as client:
+    with make_client(tmp_path / "ttl.sqlite3", session_ttl_s=5.0, stop_process=True) as client:
         csrf = log_in(client)
         stop_url = f"http://127.0.0.1:{app_state(client).stop_port}"
         cookie = {"usv_session": client.cookies["usv_session"]}
@@ -83,7 +91,8 @@ def test_stop_cache_refuses_an_expired_session(tmp_path: Path):
         assert r.status_code == 401 and "expired" in r.json()["detail"]
 
 
-def test_stop_cache_refuses_a_revoked_token_and_a_logged_out_session(client: TestClient, admin, stop_url: str):
+def test_stop_cache_refuses_a_revoked_token_and_a_logged_out_session(stop_client: TestClient, stop_url: str):
+    client, admin = stop_client, log_in(stop_client)
     made = client.post("/api/auth/tokens", json={"name": "stop"}, headers=admin).json()
     bearer = {"Authorization": f"Bearer {made['token']}"}
     assert httpx.post(f"{stop_url}/api/estop", headers=bearer, timeout=10).status_code == 200
@@ -95,9 +104,10 @@ def test_stop_cache_refuses_a_revoked_token_and_a_logged_out_session(client: Tes
     assert httpx.post(f"{stop_url}/api/estop", cookies=cookie, headers=admin, timeout=10).status_code == 401
 
 
-def test_an_api_token_sent_as_the_session_cookie_is_no_session(client: TestClient, admin, stop_url: str):
+def test_an_api_token_sent_as_the_session_cookie_is_no_session(stop_client: TestClient, stop_url: str):
     """A token the cache knows (from a Bearer stop) sent as the cookie is not taken: a browser would send such a
     cookie by itself, so it would be a stop without CSRF."""
+    client, admin = stop_client, log_in(stop_client)
     token = client.post("/api/auth/tokens", json={"name": "t"}, headers=admin).json()["token"]
     bearer = {"Authorization": f"Bearer {token}"}
     assert httpx.post(f"{stop_url}/api/estop", headers=bearer, timeout=10).status_code == 200

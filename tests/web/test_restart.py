@@ -17,8 +17,10 @@ HOME = (45.7745, 126.678)
 
 
 def doc(n: int, count: int = 3) -> dict:
+    """A mission document as the app stores it (no fence, no rally points)."""
     return {"home": None, "waypoints": [{"lat": HOME[0] + 1e-5 * (n + i), "lon": HOME[1], "speed_m_s": None}
-                                        for i in range(count)]}  # fmt: skip
+                                        for i in range(count)],
+            "fence": {"polygons": [], "circles": []}, "rally": []}  # fmt: skip
 
 
 def integrity(db: Path) -> str:
