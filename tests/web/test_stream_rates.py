@@ -115,6 +115,7 @@ def test_a_boat_sending_faster_than_asked_is_asked_for_less_until_it_fits():
                      "the plan at its floors")  # fmt: skip
             assert gov.plan.rates_hz[mavlink.MAV_DATA_STREAM_POSITION] == 3
             wait_for(lambda: (monitor.quality(1).loss_percent or 100.0) < 15.0, 60.0, "the loss back to the radio's")
-            assert monitor.rx_bytes_s() < 57600 / 10 * 0.7
+            # what arrives is measured over a sliding window: it comes under the link's budget a little after the loss
+            wait_for(lambda: monitor.rx_bytes_s() < 57600 / 10 * 0.7, 30.0, "what arrives within 70 % of the link")
         finally:
             fleet.close()
