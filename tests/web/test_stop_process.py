@@ -20,7 +20,7 @@ import pytest
 
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import ADMIN_PASSWORD, ShoreProcess, login, start_shore, wait_for
-from tests.web.stop_load import BODY_LIMIT_CONFIG, LoadProcess, StopCycle, StopResult, describe
+from tests.web.stop_load import BODY_LIMIT_CONFIG, LoadCounts, LoadProcess, StopCycle, StopResult, describe
 
 HOME = (45.7745, 126.678)
 READY_PID = re.compile(r"usv-stop: ready pid=(\d+) ")
@@ -74,23 +74,33 @@ def _assert_stopped(result: StopResult) -> None:
     assert result.heartbeat_disarmed and result.heartbeat_hold, result
 
 
+def _activity(counts: LoadCounts) -> int:
+    """Everything the load did so far, as one count that grows while any part of it goes on."""
+    return (counts.body_bytes + counts.ws_frames + sum(counts.logins.values()) + counts.idle_reopened
+            + counts.uploads_started)  # fmt: skip
+
+
 def test_every_stop_is_answered_and_confirmed_under_the_whole_load(loaded_rig):
     rig = loaded_rig
     load = LoadProcess(rig.shore.url, rig.token, ADMIN_PASSWORD, rig.mission_id).start()
     try:
         wait_for(lambda: load.refresh().idle_open >= 1000 and load.counts.body_bytes > 10_000_000, 180.0,
                  "the load to build up")  # fmt: skip
+        before = load.counts
         results = [rig.cycle.stop() for _ in range(6)]
+        counts = load.refresh()
     finally:
         load.close()
-    counts = load.counts
     print(describe(results))
     print(f"load meanwhile: {counts.summary()}")
     for result in results:
         _assert_stopped(result)
     assert sum(r.armed_before for r in results) >= 1  # at least one stop stopped an armed boat
-    # the load was there: streamed, held open, logged in, streamed to, uploaded
-    assert counts.body_bytes > 50_000_000 and counts.idle_open >= 1000, counts.summary()
+    # the load was there through the stops: it kept coming (bytes, frames, logins or reopened sockets; which of them
+    # moves in a few seconds depends on what the app is busy with), the idle sockets stayed open (the app closes some
+    # on its timeout and the load opens them again), and over the test it logged in, streamed to and uploaded
+    assert _activity(counts) > _activity(before), f"before the stops: {before.summary()}; after: {counts.summary()}"
+    assert counts.idle_open >= 800, counts.summary()
     assert sum(counts.logins.values()) >= 100 and counts.ws_connects >= 1 and counts.uploads_started >= 1, \
         counts.summary()  # fmt: skip
     assert rig.shore.output.count("Too many open files") <= 2, rig.shore.output[-3000:]
