@@ -9,8 +9,8 @@ The public names, importable from ``gcs`` (loaded on first use, so ``python -m g
         boat.missions.upload(load_mission("lake.plan").items)
 
 Each name lives in one capability module (``gcs.connection``, ``gcs.vehicle``, ``gcs.state``, ``gcs.commands``,
-``gcs.estop``, ``gcs.mission_transfer``, ``gcs.params``, ``gcs.mission_files``, ``gcs.signing``, ``gcs.tlog``) and
-the exceptions in ``gcs.errors``; ``tests/gcs/test_errors.py`` guards this list.
+``gcs.estop``, ``gcs.mission_transfer``, ``gcs.mission_protocol``, ``gcs.params``, ``gcs.mission_files``,
+``gcs.signing``, ``gcs.tlog``) and the exceptions in ``gcs.errors``; ``tests/gcs/test_errors.py`` guards this list.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.mission_files import load_mission as load_mission
     from gcs.mission_files import parse_mission as parse_mission
     from gcs.mission_files import save_mission as save_mission
+    from gcs.mission_protocol import MissionTimeouts as MissionTimeouts
     from gcs.mission_transfer import MissionClient as MissionClient
-    from gcs.mission_transfer import MissionTimeouts as MissionTimeouts
     from gcs.mission_transfer import UploadReport as UploadReport
     from gcs.modes import RoverMode as RoverMode
     from gcs.params import ParamClient as ParamClient
@@ -78,7 +78,7 @@ _LAZY = {
     "EmergencyStop": "gcs.estop",
     "EstopReport": "gcs.estop",
     "MissionClient": "gcs.mission_transfer",
-    "MissionTimeouts": "gcs.mission_transfer",
+    "MissionTimeouts": "gcs.mission_protocol",
     "UploadReport": "gcs.mission_transfer",
     "ParamClient": "gcs.params",
     "ParamTimeouts": "gcs.params",

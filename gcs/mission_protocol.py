@@ -16,8 +16,9 @@ Implements the ground-station side of the MAVLink mission protocol (mavlink.io/e
 - Clear: MISSION_CLEAR_ALL until a MISSION_ACK (the client then reads back). Set current: MISSION_SET_CURRENT until
   MISSION_CURRENT shows it (refused at once if MISSION_CURRENT.total says the item does not exist).
 
-The protocol logic lives in pure state machines (``UploadTransfer``, ``DownloadTransfer``, ``ClearTransfer``,
-``SetCurrentTransfer``): ``start(now)``, ``on_message(msg, now)``, ``on_tick(now)`` and ``cancel(now)`` each return
+The protocol logic lives in pure state machines (``gcs.mission_upload.UploadTransfer``,
+``gcs.mission_download.DownloadTransfer``, and here ``ClearTransfer``, ``SetCurrentTransfer`` and their base
+``Transfer``): ``start(now)``, ``on_message(msg, now)``, ``on_tick(now)`` and ``cancel(now)`` each return
 the messages to send, and ``status`` / ``error`` / ``result`` say how it ended. They do no I/O and read no clock,
 so they are tested with a fake clock and a list as sender. ``gcs.mission_transfer.MissionClient`` drives them over
 a ``gcs.connection.Connection``.
@@ -38,21 +39,12 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import (  # MissionCancelled, MissionVerifyFailed: importable from here as before
-    MissionCancelled,
-    MissionError,
-    MissionRejected,
-    MissionTransferTimeout,
-    MissionVerifyFailed,
-    mission_result_name,
-)
-from usvcore.mission import MissionItem, command_name
+from gcs.errors import MissionCancelled, MissionError, MissionRejected, MissionTransferTimeout, mission_result_name
 
 if TYPE_CHECKING:
     from gcs.connection import Message
@@ -142,13 +134,13 @@ class TransferStatus(enum.Enum):
     CANCELLED = "cancelled"
 
 
-def _check_mission_type(mission_type: int) -> int:
+def check_mission_type(mission_type: int) -> int:
     if mission_type not in (MISSION, FENCE, RALLY):
         raise ValueError(f"mission_type must be MAV_MISSION_TYPE_MISSION, _FENCE or _RALLY, got {mission_type!r}")
     return mission_type
 
 
-def _type_matches(msg: Message, mission_type: int) -> bool:
+def type_matches(msg: Message, mission_type: int) -> bool:
     return getattr(msg, "mission_type", MISSION) == mission_type
 
 
@@ -303,318 +295,6 @@ class Transfer:
         self.deadline = None
 
 
-class UploadTransfer(Transfer):
-    """Client side of a mission upload; ``items`` are renumbered 0..n-1 in copies (the caller's stay untouched)."""
-
-    def __init__(
-        self,
-        items: Sequence[MissionItem],
-        *,
-        target_system: int,
-        target_component: int = 1,
-        mission_type: int = MISSION,
-        timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
-    ) -> None:
-        super().__init__(target_system, target_component, timeouts)
-        self.mission_type = _check_mission_type(mission_type)
-        self.items: tuple[MissionItem, ...] = tuple(
-            replace(item, seq=index, mission_type=mission_type) for index, item in enumerate(items)
-        )
-        self.sent: set[int] = set()
-        self.last_seq: int | None = None  # the item last requested (and sent)
-        self.last_int = True  # the form the vehicle last asked for
-        self.requests = 0
-        self.repeated_requests = 0
-        self.ignored_repeats = 0
-        self.restarts = 0
-        self._restarted = False  # in the current exchange
-        self.ack_result: int | None = None
-        self._answered_at: dict[int, float] = {}
-
-    @property
-    def count(self) -> int:
-        return len(self.items)
-
-    @property
-    def progress(self) -> tuple[int, int]:
-        return len(self.sent), self.count
-
-    def start(self, now: float) -> list[Message]:
-        self._begin(now)
-        return [self._count_message()]
-
-    def on_message(self, msg: Message, now: float) -> list[Message]:
-        if not self.running or not _type_matches(msg, self.mission_type):
-            return []
-        kind = msg.get_type()
-        if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            return self._on_request(msg.seq, kind == "MISSION_REQUEST_INT", now)
-        if kind == "MISSION_ACK":
-            self._on_ack(msg.type)
-        return []
-
-    def _on_request(self, seq: int, as_int: bool, now: float) -> list[Message]:
-        if not 0 <= seq < self.count:
-            return []  # a stray request (e.g. from an older, longer transfer): the vehicle will ask again
-        self.requests += 1
-        self.last_int = as_int
-        self.last_seq = seq
-        if seq in self.sent:
-            # A repeat: the vehicle missed our answer -- or the link duplicated a message and the vehicle asks
-            # again for each copy. Answering every copy would let duplicates multiply (each extra answer is a
-            # duplicate item that draws another request), so an item answered moments ago is not sent again;
-            # if that answer was lost, the resend timer sends it.
-            self.repeated_requests += 1
-            if now - self._answered_at[seq] < self.timeouts.min_resend_s:
-                self.ignored_repeats += 1
-                return []
-            self._sent(now)
-        else:
-            self.sent.add(seq)
-            self._restarted = False
-            self._progress(now)
-        self._answered_at[seq] = now
-        return [self._item_message(seq)]
-
-    def _on_ack(self, result: int) -> None:
-        if result == mavlink.MAV_MISSION_ACCEPTED:
-            if len(self.sent) < self.count:
-                return  # a stale ACK of an earlier transfer (duplicated or delayed by the link): not ours
-            self.ack_result = result
-            self._finish()
-            return
-        self.ack_result = result
-        name = mission_result_name(result)
-        if self.last_seq is None:
-            message = f"vehicle refused MISSION_COUNT {self.count}: {name}"
-        else:
-            item = self.items[self.last_seq]
-            message = f"vehicle rejected item {self.last_seq} ({command_name(item.command)}): {name}"
-        self._fail(MissionRejected(message, item_seq=self.last_seq, result=result, vehicle_state=KEEPS_PREVIOUS))
-
-    def _give_up_s(self) -> float:
-        all_sent = self.count and len(self.sent) == self.count
-        return self.timeouts.ack_s if all_sent else self.timeouts.give_up_s
-
-    def _count_message(self) -> mavlink.MAVLink_mission_count_message:
-        return mavlink.MAVLink_mission_count_message(
-            self.target_system, self.target_component, self.count, self.mission_type
-        )
-
-    def _item_message(self, seq: int) -> Message:
-        item = self.items[seq]
-        if self.last_int:
-            return item.to_int_message(self.target_system, self.target_component)
-        return item.to_float_message(self.target_system, self.target_component)
-
-    def _resend(self) -> list[Message]:
-        """MISSION_COUNT until the first request; then the last item, which makes the vehicle repeat its request
-        (or its ACK) if that was what got lost.
-
-        A vehicle that stays silent for half the give-up time mid-upload may have dropped the upload (some end it
-        on any MISSION_ACK from the uploader, and a late, reordered ACK of an earlier download is one): MISSION_COUNT
-        is sent once more, which by the spec restarts the transfer, and the restart counts as progress.
-        """
-        if self.last_seq is None:
-            return [self._count_message()]
-        stalled = self._last_send_s - self._exchange_started_s >= self._give_up_s() / 2
-        if stalled and not self._restarted and len(self.sent) < self.count:
-            self._restarted = True
-            self.restarts += 1
-            self._exchange_started_s = self._last_send_s
-            self._give_up_at = self._last_send_s + self._give_up_s()
-            self._sent(self._last_send_s)
-            return [self._count_message()]
-        self._answered_at[self.last_seq] = self._last_send_s
-        return [self._item_message(self.last_seq)]
-
-    def _timeout_error(self, now: float) -> MissionError:
-        waited = self._waited(now)
-        if self.last_seq is None:
-            return MissionTransferTimeout(
-                f"no MISSION_REQUEST for MISSION_COUNT {self.count} after {waited}", vehicle_state=KEEPS_PREVIOUS
-            )
-        if len(self.sent) == self.count:
-            return MissionTransferTimeout(
-                f"no MISSION_ACK after all {self.count} items were sent ({waited})",
-                item_seq=self.last_seq,
-                vehicle_state=UNKNOWN_AFTER_ALL_SENT,
-            )
-        return MissionTransferTimeout(
-            f"vehicle stopped requesting items after item {self.last_seq} "
-            f"({len(self.sent)} of {self.count} sent; {waited})",
-            item_seq=self.last_seq,
-            vehicle_state=KEEPS_PREVIOUS,
-        )
-
-    def _cancel_state(self) -> str:
-        return UNKNOWN_AFTER_ALL_SENT if self.count and len(self.sent) == self.count else KEEPS_PREVIOUS
-
-    def _on_give_up(self) -> list[Message]:
-        """Best effort: tell the vehicle we stopped, so if the link comes back it does not wait for us (and
-        refuse other uploaders) until its own timeout."""
-        return [self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)]
-
-    @property
-    def ack_missing_only(self) -> bool:
-        """Failed only because the final ACK never came (the vehicle may well hold the new mission)."""
-        return (
-            self.status is TransferStatus.FAILED
-            and isinstance(self.error, MissionTransferTimeout)
-            and len(self.sent) == self.count
-            and self.ack_result is None
-        )
-
-
-@dataclass(frozen=True)
-class DownloadResult:
-    """Items read from the vehicle (seq order) and whether they came in the MISSION_ITEM_INT form."""
-
-    items: tuple[MissionItem, ...]
-    int_form: bool
-
-
-class DownloadTransfer(Transfer):
-    """Client side of a mission download.
-
-    ``window`` is how many item requests may be outstanding at once. 1 is the spec's one-at-a-time exchange;
-    more lets the losses of a bad link overlap instead of adding up (vehicles answer each MISSION_REQUEST_INT on
-    its own: ArduPilot, the simulator and MAVSDK do), always asking for the lowest missing items.
-    """
-
-    #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST
-    INT_FALLBACK_AFTER = 2
-
-    def __init__(
-        self,
-        *,
-        target_system: int,
-        target_component: int = 1,
-        mission_type: int = MISSION,
-        timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
-        window: int = 1,
-    ) -> None:
-        if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
-            raise ValueError(f"window must be an integer in 1..64, got {window!r}")
-        super().__init__(target_system, target_component, timeouts)
-        self.mission_type = _check_mission_type(mission_type)
-        self.window = window
-        self.count: int | None = None
-        self.received: dict[int, MissionItem] = {}
-        self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
-        self.use_int = True
-        self.outstanding: set[int] = set()  # requested, not yet received
-        # when each item was (last) requested, and those requested more than once: with a window of requests in
-        # flight each answer is timed against its own request, and only if it was sent once (Karn's rule)
-        self._requested_at: dict[int, float] = {}
-        self._requested_again: set[int] = set()
-        self._next_new = 0  # lowest seq never requested
-        self.duplicates = 0
-        self.stale_acks = 0
-        self.result: DownloadResult | None = None
-
-    @property
-    def progress(self) -> tuple[int, int]:
-        return len(self.received), self.count or 0
-
-    def start(self, now: float) -> list[Message]:
-        self._begin(now)
-        return [self._request_list()]
-
-    def _request_list(self) -> mavlink.MAVLink_mission_request_list_message:
-        return mavlink.MAVLink_mission_request_list_message(
-            self.target_system, self.target_component, self.mission_type
-        )
-
-    def _request(self, seq: int) -> Message:
-        """A request for ``seq``, sent now (``_last_send_s``: every caller restarted the resend timer first)."""
-        self.outstanding.add(seq)
-        if seq in self._requested_at:
-            self._requested_again.add(seq)
-        self._requested_at[seq] = self._last_send_s
-        cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
-        return cls(self.target_system, self.target_component, seq, self.mission_type)
-
-    @property
-    def first_missing(self) -> int | None:
-        return min(self.outstanding) if self.outstanding else None
-
-    def on_message(self, msg: Message, now: float) -> list[Message]:
-        if not self.running or not _type_matches(msg, self.mission_type):
-            return []
-        kind = msg.get_type()
-        if kind == "MISSION_COUNT":
-            if self.count is not None:
-                return []  # a duplicate (or the answer to a resent REQUEST_LIST)
-            self.count = msg.count
-            self._progress(now)
-            return self._next()
-        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            return self._on_item(msg, now)
-        if kind == "MISSION_ACK" and msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
-            # We only ever request seqs below the count: this answers a late request of an earlier download of a
-            # longer list (duplicated or delayed by the link), not ours.
-            self.stale_acks += 1
-        elif kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
-            name = mission_result_name(msg.type)
-            self._fail(MissionRejected(f"vehicle refused the download: {name}", result=msg.type,
-                                       item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
-        return []
-
-    def _on_item(self, msg: Message, now: float) -> list[Message]:
-        if self.count is None or not 0 <= msg.seq < self.count:
-            return []
-        as_int = msg.get_type() == "MISSION_ITEM_INT"
-        self.use_int = as_int  # answer in the form the vehicle speaks
-        if msg.seq in self.received:
-            self.duplicates += 1
-            return []
-        self.received[msg.seq] = MissionItem.from_message(msg)
-        self.outstanding.discard(msg.seq)
-        if not as_int:
-            self.float_seqs.add(msg.seq)
-        sent = self._requested_at.get(msg.seq)
-        if sent is not None and msg.seq not in self._requested_again:
-            self._sample_rtt(now - sent)
-        self._progress(now, sample=False)
-        return self._next()  # an unrequested (out-of-order) item just frees no window slot
-
-    def _next(self) -> list[Message]:
-        """Finish when every item is here; else top the window up with the lowest items never requested."""
-        assert self.count is not None
-        if len(self.received) == self.count:
-            items = tuple(self.received[seq] for seq in range(self.count))
-            self.result = DownloadResult(items=items, int_form=not self.float_seqs)
-            self._finish()
-            return [self._ack(mavlink.MAV_MISSION_ACCEPTED)]
-        requests = []
-        while len(self.outstanding) < self.window and self._next_new < self.count:
-            if self._next_new not in self.received:
-                requests.append(self._request(self._next_new))
-            self._next_new += 1
-        return requests
-
-    def _resend(self) -> list[Message]:
-        """Ask again for every outstanding item (a window's worth at most)."""
-        if self.count is None:
-            return [self._request_list()]
-        if not self.received and self.use_int and self.tries >= self.INT_FALLBACK_AFTER:
-            self.use_int = False  # maybe the vehicle does not speak MISSION_REQUEST_INT
-        return [self._request(seq) for seq in sorted(self.outstanding)]
-
-    def _timeout_error(self, now: float) -> MissionError:
-        if self.count is None:
-            return MissionTransferTimeout(
-                f"no MISSION_COUNT after {self._waited(now)} of MISSION_REQUEST_LIST", vehicle_state=UNCHANGED
-            )
-        return MissionTransferTimeout(
-            f"item {self.first_missing} never arrived after {self._waited(now)} of its request "
-            f"({len(self.received)} of {self.count} received)",
-            item_seq=self.first_missing,
-            vehicle_state=UNCHANGED,
-        )
-
-
 class ClearTransfer(Transfer):
     """MISSION_CLEAR_ALL, resent until the vehicle's MISSION_ACK."""
 
@@ -627,13 +307,13 @@ class ClearTransfer(Transfer):
         timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
     ) -> None:
         super().__init__(target_system, target_component, timeouts)
-        self.mission_type = _check_mission_type(mission_type)
+        self.mission_type = check_mission_type(mission_type)
 
     def _resend(self) -> list[Message]:
         return [mavlink.MAVLink_mission_clear_all_message(self.target_system, self.target_component, self.mission_type)]
 
     def on_message(self, msg: Message, now: float) -> list[Message]:
-        if not self.running or msg.get_type() != "MISSION_ACK" or not _type_matches(msg, self.mission_type):
+        if not self.running or msg.get_type() != "MISSION_ACK" or not type_matches(msg, self.mission_type):
             return []
         if msg.type == mavlink.MAV_MISSION_ACCEPTED:
             self._finish()
@@ -711,13 +391,10 @@ __all__ = [
     "UNCHANGED",
     "UNKNOWN_AFTER_ALL_SENT",
     "ClearTransfer",
-    "DownloadResult",
-    "DownloadTransfer",
-    "MissionCancelled",
     "MissionTimeouts",
-    "MissionVerifyFailed",
     "SetCurrentTransfer",
     "Transfer",
     "TransferStatus",
-    "UploadTransfer",
+    "check_mission_type",
+    "type_matches",
 ]

@@ -1,13 +1,13 @@
 """Mission upload, download, clear and set-current with one vehicle over a MAVLink connection, surviving a lossy
 radio link: ``MissionClient``.
 
-It runs the pure state machines of ``gcs.mission_protocol`` over a ``gcs.connection.Connection``. It is event driven
+It runs the pure state machines of ``gcs.mission_protocol`` (upload and download in ``gcs.mission_upload`` and
+``gcs.mission_download``) over a ``gcs.connection.Connection``. It is event driven
 (it wakes on every received message and on the next deadline of the transfer, never sleeps a fixed time) and never
 holds the connection's send path, so an emergency stop sent from another thread is never queued behind a transfer.
 An upload is verified by reading the mission back and comparing it with ``gcs.mission_compare``; that read-back also
 settles an upload whose final MISSION_ACK was lost. Every failure is a ``gcs.errors.MissionError`` naming the item,
-the MAV_MISSION_RESULT and what the vehicle now holds. The names of ``gcs.mission_protocol`` and
-``gcs.mission_compare`` are re-exported here.
+the MAV_MISSION_RESULT and what the vehicle now holds.
 """
 
 from __future__ import annotations
@@ -23,31 +23,22 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.driver import ProgressCallback, drive
-from gcs.errors import MissionError, MissionRejected, mission_result_name
-from gcs.mission_compare import INT_DEG_TOLERANCE, ItemMismatch, compare_missions
+from gcs.errors import MissionError, MissionRejected, MissionVerifyFailed, mission_result_name
+from gcs.mission_compare import compare_missions
+from gcs.mission_download import DownloadResult, DownloadTransfer
 from gcs.mission_protocol import (
-    BACKOFF,
-    CLEAR_UNKNOWN,
-    CURRENT_UNCHANGED,
     DEFAULT_TIMEOUTS,
     DIFFERS,
-    FENCE,
     KEEPS_PREVIOUS,
     MISSION,
-    RALLY,
-    UNCHANGED,
     UNKNOWN_AFTER_ALL_SENT,
     ClearTransfer,
-    DownloadResult,
-    DownloadTransfer,
-    MissionCancelled,
     MissionTimeouts,
-    MissionVerifyFailed,
     SetCurrentTransfer,
     Transfer,
     TransferStatus,
-    UploadTransfer,
 )
+from gcs.mission_upload import UploadTransfer
 from usvcore.mission import MissionItem, check_item, command_name
 
 if TYPE_CHECKING:
@@ -269,33 +260,4 @@ class MissionClient:
             raise transfer.error
 
 
-__all__ = [
-    "BACKOFF",
-    "CLEAR_UNKNOWN",
-    "CURRENT_UNCHANGED",
-    "DEFAULT_DOWNLOAD_WINDOW",
-    "DEFAULT_TIMEOUTS",
-    "DIFFERS",
-    "FENCE",
-    "INT_DEG_TOLERANCE",
-    "KEEPS_PREVIOUS",
-    "MAX_ITEMS",
-    "MISSION",
-    "RALLY",
-    "UNCHANGED",
-    "UNKNOWN_AFTER_ALL_SENT",
-    "ClearTransfer",
-    "DownloadResult",
-    "DownloadTransfer",
-    "ItemMismatch",
-    "MissionCancelled",
-    "MissionClient",
-    "MissionTimeouts",
-    "MissionVerifyFailed",
-    "ProgressCallback",
-    "SetCurrentTransfer",
-    "TransferStatus",
-    "UploadReport",
-    "UploadTransfer",
-    "compare_missions",
-]
+__all__ = ["DEFAULT_DOWNLOAD_WINDOW", "MAX_ITEMS", "MissionClient", "UploadReport"]

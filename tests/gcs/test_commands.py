@@ -198,7 +198,7 @@ def test_arm_and_disarm_are_confirmed_by_heartbeat(boat):
 
 
 def test_refusals_name_the_result_and_the_vehicles_reason(boat):
-    from gcs.mission_transfer import MISSION
+    from gcs.mission_protocol import MISSION
 
     boat.missions.clear(MISSION)
     before = boat.state.mode

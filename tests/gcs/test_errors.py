@@ -55,15 +55,8 @@ def test_no_gcs_module_defines_its_own_exception():
     assert strays == []
 
 
-def test_old_import_paths_give_the_family_classes():
-    from gcs.mission_protocol import MissionCancelled, MissionVerifyFailed
-    from gcs.mission_transfer import MissionCancelled as Cancelled2
-    from gcs.signing import SigningKeyError
-
-    assert MissionCancelled is errors.MissionCancelled is Cancelled2
-    assert MissionVerifyFailed is errors.MissionVerifyFailed
-    assert SigningKeyError is errors.SigningKeyError
-    assert issubclass(SigningKeyError, ValueError)  # callers that caught ValueError before still do
+def test_signing_key_error_is_a_value_error():
+    assert issubclass(errors.SigningKeyError, ValueError)  # callers that caught ValueError before still do
 
 
 def test_public_names_of_the_package():

@@ -16,16 +16,11 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection
-from gcs.errors import MissionRejected, MissionTransferTimeout
+from gcs.errors import MissionCancelled, MissionRejected, MissionTransferTimeout
+from gcs.mission_compare import compare_missions
 from gcs.mission_files import load_mission
-from gcs.mission_transfer import (
-    KEEPS_PREVIOUS,
-    UNCHANGED,
-    MissionCancelled,
-    MissionClient,
-    MissionTimeouts,
-    compare_missions,
-)
+from gcs.mission_protocol import KEEPS_PREVIOUS, UNCHANGED, MissionTimeouts
+from gcs.mission_transfer import MissionClient
 from tests.gcs.mavsdk_vehicle import spawn
 from tests.harness import free_udp_port, start_sim, wait_until
 from tests.lossy_proxy import LinkImpairment, LossyProxy

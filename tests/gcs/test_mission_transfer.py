@@ -12,22 +12,20 @@ from dataclasses import replace
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout
+from gcs.errors import MissionCancelled, MissionError, MissionRejected, MissionTransferTimeout, MissionVerifyFailed
 from gcs.mission_compare import compare_missions
+from gcs.mission_download import DownloadTransfer
 from gcs.mission_protocol import (
     KEEPS_PREVIOUS,
     UNCHANGED,
     UNKNOWN_AFTER_ALL_SENT,
     ClearTransfer,
-    DownloadTransfer,
-    MissionCancelled,
     MissionTimeouts,
-    MissionVerifyFailed,
     SetCurrentTransfer,
     TransferStatus,
-    UploadTransfer,
 )
 from gcs.mission_transfer import MissionClient
+from gcs.mission_upload import UploadTransfer
 from sim.mission_server import MissionServer, MissionStore
 from usvcore.mission import MissionItem
 

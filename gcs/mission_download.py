@@ -1,0 +1,179 @@
+"""Mission download, the client side, as a pure state machine: ``DownloadTransfer`` (see ``gcs.mission_protocol``).
+
+MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT for the lowest missing seqs (one at a time, or a
+window of them), re-requested on timeout -> MISSION_ACK ACCEPTED; the result is a ``DownloadResult``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.errors import MissionError, MissionRejected, MissionTransferTimeout, mission_result_name
+from gcs.mission_protocol import (
+    DEFAULT_TIMEOUTS,
+    MISSION,
+    UNCHANGED,
+    MissionTimeouts,
+    Transfer,
+    check_mission_type,
+    type_matches,
+)
+from usvcore.mission import MissionItem
+
+if TYPE_CHECKING:
+    from gcs.connection import Message
+
+
+@dataclass(frozen=True)
+class DownloadResult:
+    """Items read from the vehicle (seq order) and whether they came in the MISSION_ITEM_INT form."""
+
+    items: tuple[MissionItem, ...]
+    int_form: bool
+
+
+class DownloadTransfer(Transfer):
+    """Client side of a mission download.
+
+    ``window`` is how many item requests may be outstanding at once. 1 is the spec's one-at-a-time exchange;
+    more lets the losses of a bad link overlap instead of adding up (vehicles answer each MISSION_REQUEST_INT on
+    its own: ArduPilot, the simulator and MAVSDK do), always asking for the lowest missing items.
+    """
+
+    #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST
+    INT_FALLBACK_AFTER = 2
+
+    def __init__(
+        self,
+        *,
+        target_system: int,
+        target_component: int = 1,
+        mission_type: int = MISSION,
+        timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
+        window: int = 1,
+    ) -> None:
+        if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
+            raise ValueError(f"window must be an integer in 1..64, got {window!r}")
+        super().__init__(target_system, target_component, timeouts)
+        self.mission_type = check_mission_type(mission_type)
+        self.window = window
+        self.count: int | None = None
+        self.received: dict[int, MissionItem] = {}
+        self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
+        self.use_int = True
+        self.outstanding: set[int] = set()  # requested, not yet received
+        # when each item was (last) requested, and those requested more than once: with a window of requests in
+        # flight each answer is timed against its own request, and only if it was sent once (Karn's rule)
+        self._requested_at: dict[int, float] = {}
+        self._requested_again: set[int] = set()
+        self._next_new = 0  # lowest seq never requested
+        self.duplicates = 0
+        self.stale_acks = 0
+        self.result: DownloadResult | None = None
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        return len(self.received), self.count or 0
+
+    def start(self, now: float) -> list[Message]:
+        self._begin(now)
+        return [self._request_list()]
+
+    def _request_list(self) -> mavlink.MAVLink_mission_request_list_message:
+        return mavlink.MAVLink_mission_request_list_message(
+            self.target_system, self.target_component, self.mission_type
+        )
+
+    def _request(self, seq: int) -> Message:
+        """A request for ``seq``, sent now (``_last_send_s``: every caller restarted the resend timer first)."""
+        self.outstanding.add(seq)
+        if seq in self._requested_at:
+            self._requested_again.add(seq)
+        self._requested_at[seq] = self._last_send_s
+        cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
+        return cls(self.target_system, self.target_component, seq, self.mission_type)
+
+    @property
+    def first_missing(self) -> int | None:
+        return min(self.outstanding) if self.outstanding else None
+
+    def on_message(self, msg: Message, now: float) -> list[Message]:
+        if not self.running or not type_matches(msg, self.mission_type):
+            return []
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT":
+            if self.count is not None:
+                return []  # a duplicate (or the answer to a resent REQUEST_LIST)
+            self.count = msg.count
+            self._progress(now)
+            return self._next()
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return self._on_item(msg, now)
+        if kind == "MISSION_ACK" and msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+            # We only ever request seqs below the count: this answers a late request of an earlier download of a
+            # longer list (duplicated or delayed by the link), not ours.
+            self.stale_acks += 1
+        elif kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+            name = mission_result_name(msg.type)
+            self._fail(MissionRejected(f"vehicle refused the download: {name}", result=msg.type,
+                                       item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
+        return []
+
+    def _on_item(self, msg: Message, now: float) -> list[Message]:
+        if self.count is None or not 0 <= msg.seq < self.count:
+            return []
+        as_int = msg.get_type() == "MISSION_ITEM_INT"
+        self.use_int = as_int  # answer in the form the vehicle speaks
+        if msg.seq in self.received:
+            self.duplicates += 1
+            return []
+        self.received[msg.seq] = MissionItem.from_message(msg)
+        self.outstanding.discard(msg.seq)
+        if not as_int:
+            self.float_seqs.add(msg.seq)
+        sent = self._requested_at.get(msg.seq)
+        if sent is not None and msg.seq not in self._requested_again:
+            self._sample_rtt(now - sent)
+        self._progress(now, sample=False)
+        return self._next()  # an unrequested (out-of-order) item just frees no window slot
+
+    def _next(self) -> list[Message]:
+        """Finish when every item is here; else top the window up with the lowest items never requested."""
+        assert self.count is not None
+        if len(self.received) == self.count:
+            items = tuple(self.received[seq] for seq in range(self.count))
+            self.result = DownloadResult(items=items, int_form=not self.float_seqs)
+            self._finish()
+            return [self._ack(mavlink.MAV_MISSION_ACCEPTED)]
+        requests = []
+        while len(self.outstanding) < self.window and self._next_new < self.count:
+            if self._next_new not in self.received:
+                requests.append(self._request(self._next_new))
+            self._next_new += 1
+        return requests
+
+    def _resend(self) -> list[Message]:
+        """Ask again for every outstanding item (a window's worth at most)."""
+        if self.count is None:
+            return [self._request_list()]
+        if not self.received and self.use_int and self.tries >= self.INT_FALLBACK_AFTER:
+            self.use_int = False  # maybe the vehicle does not speak MISSION_REQUEST_INT
+        return [self._request(seq) for seq in sorted(self.outstanding)]
+
+    def _timeout_error(self, now: float) -> MissionError:
+        if self.count is None:
+            return MissionTransferTimeout(
+                f"no MISSION_COUNT after {self._waited(now)} of MISSION_REQUEST_LIST", vehicle_state=UNCHANGED
+            )
+        return MissionTransferTimeout(
+            f"item {self.first_missing} never arrived after {self._waited(now)} of its request "
+            f"({len(self.received)} of {self.count} received)",
+            item_seq=self.first_missing,
+            vehicle_state=UNCHANGED,
+        )
+
+
+__all__ = ["DownloadResult", "DownloadTransfer"]
