@@ -21,25 +21,29 @@ Three estimators, one result type (:class:`IdentificationResult`):
 The heading is what every boat logs, so the estimators use it; a logged yaw rate (gyro) is optional and, when
 present, is checked against the fitted model (a warning names a gyro in the wrong unit or sign).
 
-Data that cannot identify the model raise :class:`IdentificationError` (a ValueError) carrying an
-:class:`Unidentifiable` reason: no result is returned for it, ever. The maneuvers themselves
-(:class:`ZigzagController`, :func:`simulate_zigzag`, :func:`simulate_turning_circle`) are here too, for the
-simulator, the documentation and the tests.
+The log and its CSV form are ``autopilot.maneuver_log``; data that cannot identify the model raise its
+``IdentificationError`` (a ValueError) carrying an ``Unidentifiable`` reason: no result is returned for it, ever.
+The maneuvers themselves (``ZigzagController``, ``simulate_zigzag``, ``simulate_turning_circle``) are
+``autopilot.maneuver_simulation``.
 """
 
 from __future__ import annotations
 
-import csv
 import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from autopilot.config import RUDDER_RATE_LIMIT_RAD_S
+# The "X as X" names are re-exported for sim/maneuvers.py and autopilot/companion/identify.py, which other
+# branches move: drop them once those import from autopilot.maneuver_log and autopilot.maneuver_simulation.
+from autopilot.maneuver_log import IdentificationError as IdentificationError
+from autopilot.maneuver_log import ManeuverLog as ManeuverLog
+from autopilot.maneuver_log import Unidentifiable
+from autopilot.maneuver_log import save_csv as save_csv
+from autopilot.maneuver_simulation import ZigzagController as ZigzagController
 from autopilot.nomoto import NomotoModel
 
 #: fewest samples any estimator accepts
@@ -48,141 +52,10 @@ MIN_SAMPLES = 20
 MIN_RUDDER_EXCITATION_RAD = math.radians(1.0)
 
 
-class Unidentifiable(enum.Enum):
-    """Why a log cannot identify K and T."""
-
-    BAD_DATA = "the log is malformed"
-    TOO_SHORT = "the log is too short"
-    NO_EXCITATION = "the rudder does not excite the yaw dynamics"
-    NOISE_ONLY = "the heading does not follow the rudder: the model explains nothing but noise"
-    ILL_CONDITIONED = "the data do not pin the parameters down"
-    NOT_STEADY = "the turn never reaches a steady yaw rate"
-
-
-class IdentificationError(ValueError):
-    """The log cannot identify the model; ``reason`` says which check failed, the message says why."""
-
-    def __init__(self, reason: Unidentifiable, detail: str) -> None:
-        super().__init__(f"{reason.value}: {detail}")
-        self.reason = reason
-        self.detail = detail
-
-
 class Method(enum.Enum):
     OUTPUT_ERROR_FIT = "output-error least-squares fit"
     PAPER = "paper eq. 23-27 (per-sample differences, averaged)"
     TURNING_CIRCLE = "steady turning circle, K = r_ss / delta"
-
-
-@dataclass(frozen=True, eq=False)
-class ManeuverLog:
-    """A maneuver record: sample times (s, strictly increasing), heading (rad, wrapped or not), rudder (rad) and
-    optionally the measured yaw rate (rad/s). Validated on construction (IdentificationError, BAD_DATA)."""
-
-    time_s: np.ndarray
-    heading_rad: np.ndarray
-    rudder_rad: np.ndarray
-    yaw_rate_rad_s: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        columns = {"time_s": self.time_s, "heading_rad": self.heading_rad, "rudder_rad": self.rudder_rad}
-        if self.yaw_rate_rad_s is not None:
-            columns["yaw_rate_rad_s"] = self.yaw_rate_rad_s
-        n = None
-        for name, values in columns.items():
-            arr = np.array(values, dtype=float)  # a private, read-only copy: the log cannot change under a fit
-            if arr.ndim != 1:
-                raise IdentificationError(Unidentifiable.BAD_DATA, f"{name} must be 1-D, got shape {arr.shape}")
-            if n is not None and arr.size != n:
-                raise IdentificationError(
-                    Unidentifiable.BAD_DATA, f"{name} has {arr.size} samples but time_s has {n}: lengths differ"
-                )
-            n = arr.size
-            bad = np.flatnonzero(~np.isfinite(arr))
-            if bad.size:
-                raise IdentificationError(
-                    Unidentifiable.BAD_DATA, f"{name} is not finite at sample {bad[0]} ({float(arr[bad[0]])!r})"
-                )
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        steps = np.diff(self.time_s)
-        back = np.flatnonzero(steps <= 0.0)
-        if back.size:
-            k = int(back[0])
-            raise IdentificationError(
-                Unidentifiable.BAD_DATA,
-                f"time_s must increase strictly: sample {k + 1} ({float(self.time_s[k + 1])!r} s) does not come "
-                f"after sample {k} ({float(self.time_s[k])!r} s)",
-            )
-
-    def __len__(self) -> int:
-        return int(self.time_s.size)
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.time_s[-1] - self.time_s[0]) if len(self) else 0.0
-
-    def slice(self, start: int, stop: int) -> ManeuverLog:
-        rate = None if self.yaw_rate_rad_s is None else self.yaw_rate_rad_s[start:stop]
-        return ManeuverLog(self.time_s[start:stop], self.heading_rad[start:stop], self.rudder_rad[start:stop], rate)
-
-
-CSV_COLUMNS = ("time_s", "heading_deg", "rudder_deg", "yaw_rate_deg_s")
-
-
-def load_csv(path: str | Path) -> ManeuverLog:
-    """Read a log with a header row naming ``time_s, heading_deg, rudder_deg`` and optionally ``yaw_rate_deg_s``.
-
-    Errors name the file, line and column (IdentificationError, BAD_DATA).
-    """
-    path = Path(path)
-    try:
-        return _read_csv(path)
-    except UnicodeDecodeError as exc:
-        raise IdentificationError(
-            Unidentifiable.BAD_DATA, f"{path}: not a text CSV file (byte {exc.start} is not UTF-8)"
-        ) from None
-
-
-def _read_csv(path: Path) -> ManeuverLog:
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in CSV_COLUMNS[:3] if c not in header]
-        if missing:
-            raise IdentificationError(Unidentifiable.BAD_DATA, f"{path}:1: missing column(s) {', '.join(missing)}")
-        wanted = [c for c in CSV_COLUMNS if c in header]
-        data: dict[str, list[float]] = {c: [] for c in wanted}
-        for row in reader:
-            row = {(k or "").strip(): v for k, v in row.items()}
-            for c in wanted:
-                text = row.get(c)
-                if text is None:  # a row with fewer fields than the header
-                    raise IdentificationError(
-                        Unidentifiable.BAD_DATA, f"{path}:{reader.line_num}: {c}: missing (the row is short)"
-                    )
-                try:
-                    data[c].append(float(text))
-                except (TypeError, ValueError):
-                    raise IdentificationError(
-                        Unidentifiable.BAD_DATA, f"{path}:{reader.line_num}: {c}: {text!r} is not a number"
-                    ) from None
-    rate = np.radians(data["yaw_rate_deg_s"]) if "yaw_rate_deg_s" in data else None
-    return ManeuverLog(np.asarray(data["time_s"]), np.radians(data["heading_deg"]), np.radians(data["rudder_deg"]),
-                       rate)  # fmt: skip
-
-
-def save_csv(log: ManeuverLog, path: str | Path) -> None:
-    """Write ``log`` in the format :func:`load_csv` reads (degrees at the edge)."""
-    columns = [log.time_s, np.degrees(log.heading_rad), np.degrees(log.rudder_rad)]
-    names = list(CSV_COLUMNS[:3])
-    if log.yaw_rate_rad_s is not None:
-        columns.append(np.degrees(log.yaw_rate_rad_s))
-        names.append(CSV_COLUMNS[3])
-    with Path(path).open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(names)
-        writer.writerows(zip(*(c.tolist() for c in columns), strict=True))
 
 
 @dataclass(frozen=True)
@@ -554,90 +427,3 @@ def identify(log: ManeuverLog, method: Method = Method.OUTPUT_ERROR_FIT, **optio
         Method.OUTPUT_ERROR_FIT: fit_nomoto, Method.PAPER: paper_method, Method.TURNING_CIRCLE: turning_circle_gain,
     }  # fmt: skip
     return estimators[Method(method)](log, **options)
-
-
-# --- maneuvers --------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class ZigzagController:
-    """The zigzag test's rudder law (Fig. 5): put ``rudder_rad`` over; when the heading has swung
-    ``switch_rad`` from ``course_rad`` to that side, put it over to the other side; repeat.
-
-    Plant-independent: the simulator drives any vessel model with :meth:`command`.
-    """
-
-    course_rad: float
-    rudder_rad: float = math.radians(15.0)
-    switch_rad: float = math.radians(15.0)
-    side: float = 1.0  # +1: starboard rudder first (heading increases for K > 0)
-
-    def command(self, heading_rad: float) -> float:
-        """Rudder command for the current heading (radians)."""
-        offset = math.remainder(heading_rad - self.course_rad, 2.0 * math.pi)
-        if self.side > 0 and offset >= self.switch_rad:
-            self.side = -1.0
-        elif self.side < 0 and offset <= -self.switch_rad:
-            self.side = 1.0
-        return self.side * self.rudder_rad
-
-
-def _simulate(
-    model: NomotoModel, rudder_law: Callable[[float], float], *, duration_s: float, dt: float, lead_in_s: float,
-    noise_deg: float, yaw_rate_noise_deg_s: float, rudder_rate_rad_s: float, seed: int, substeps: int,
-) -> ManeuverLog:  # fmt: skip
-    """Integrate the boat with the exact ZOH model of ``NomotoModel.discretize`` (its r and heading-error rows; the
-    heading error is the heading on a path of tangent 0) at ``substeps`` steps per sample, the rudder rate limited
-    and updated every substep."""
-    if not (dt > 0.0 and duration_s > dt):
-        raise ValueError(f"need 0 < dt < duration_s, got dt={dt!r}, duration_s={duration_s!r}")
-    if substeps < 1:
-        raise ValueError(f"substeps must be at least 1, got {substeps!r}")
-    rng = np.random.default_rng(seed)
-    n = int(round(duration_s / dt)) + 1
-    h = dt / substeps
-    step = model.discretize(h)
-    (a_rr, _, _), (a_pr, a_pp, _), _ = step.a.tolist()  # plain floats: r and heading only, numpy is slow here
-    b_r, b_p, _ = step.b[:, 0].tolist()
-    r = psi = delta = 0.0
-    max_move = rudder_rate_rad_s * h
-    out = np.empty((n, 4))
-    for k in range(n):
-        t = k * dt
-        out[k] = (t, psi, delta, r)
-        for j in range(substeps):
-            target = 0.0 if t + j * h < lead_in_s else rudder_law(psi)
-            delta += max(-max_move, min(max_move, target - delta))
-            r, psi = a_rr * r + b_r * delta, a_pr * r + a_pp * psi + b_p * delta
-    noisy = out[:, 1] + rng.normal(0.0, math.radians(noise_deg), n)
-    heading = np.mod(noisy + math.pi, 2.0 * math.pi) - math.pi  # logged wrapped, as a compass gives it
-    rate = out[:, 3] + rng.normal(0.0, math.radians(yaw_rate_noise_deg_s), n)
-    return ManeuverLog(out[:, 0], heading, out[:, 2], rate)
-
-
-def simulate_zigzag(
-    model: NomotoModel, *, rudder_deg: float = 15.0, switch_deg: float = 15.0, duration_s: float = 60.0,
-    dt: float = 0.1, lead_in_s: float = 2.0, noise_deg: float = 0.5, yaw_rate_noise_deg_s: float = 0.2,
-    rudder_rate_rad_s: float = RUDDER_RATE_LIMIT_RAD_S, seed: int = 0, substeps: int = 10,
-) -> ManeuverLog:  # fmt: skip
-    """A ±``rudder_deg`` / ±``switch_deg`` zigzag (Fig. 5) of a Nomoto boat, from straight running on course 0.
-
-    The rudder is rate limited (servo), the heading carries Gaussian noise of ``noise_deg`` and the yaw rate of
-    ``yaw_rate_noise_deg_s`` (seeded). The log records the actual rudder at each sample.
-    """
-    law = ZigzagController(0.0, math.radians(rudder_deg), math.radians(switch_deg))
-    return _simulate(model, law.command, duration_s=duration_s, dt=dt, lead_in_s=lead_in_s, noise_deg=noise_deg,
-                     yaw_rate_noise_deg_s=yaw_rate_noise_deg_s, rudder_rate_rad_s=rudder_rate_rad_s, seed=seed,
-                     substeps=substeps)  # fmt: skip
-
-
-def simulate_turning_circle(
-    model: NomotoModel, *, rudder_deg: float = 15.0, duration_s: float = 60.0, dt: float = 0.1,
-    lead_in_s: float = 2.0, noise_deg: float = 0.5, yaw_rate_noise_deg_s: float = 0.2,
-    rudder_rate_rad_s: float = RUDDER_RATE_LIMIT_RAD_S, seed: int = 0, substeps: int = 10,
-) -> ManeuverLog:  # fmt: skip
-    """A turning-circle test (Fig. 4): straight running, then the rudder put over to ``rudder_deg`` and held."""
-    rudder = math.radians(rudder_deg)
-    return _simulate(model, lambda _psi: rudder, duration_s=duration_s, dt=dt, lead_in_s=lead_in_s,
-                     noise_deg=noise_deg, yaw_rate_noise_deg_s=yaw_rate_noise_deg_s,
-                     rudder_rate_rad_s=rudder_rate_rad_s, seed=seed, substeps=substeps)  # fmt: skip

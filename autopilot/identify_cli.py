@@ -16,19 +16,9 @@ import math
 import sys
 from collections.abc import Sequence
 
-from autopilot.identification import (
-    IdentificationError,
-    IdentificationResult,
-    Method,
-    Unidentifiable,
-    fit_nomoto,
-    load_csv,
-    paper_method,
-    save_csv,
-    simulate_turning_circle,
-    simulate_zigzag,
-    turning_circle_gain,
-)
+from autopilot.identification import IdentificationResult, Method, fit_nomoto, paper_method, turning_circle_gain
+from autopilot.maneuver_log import IdentificationError, Unidentifiable, load_csv, save_csv
+from autopilot.maneuver_simulation import simulate_turning_circle, simulate_zigzag
 from autopilot.nomoto import NomotoModel
 
 METHODS = {"fit": Method.OUTPUT_ERROR_FIT, "paper": Method.PAPER, "turning-circle": Method.TURNING_CIRCLE}

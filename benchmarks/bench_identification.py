@@ -16,13 +16,9 @@ import time
 import numpy as np
 
 from autopilot.config import HEU3, RUDDER_RATE_LIMIT_RAD_S
-from autopilot.identification import (
-    IdentificationError,
-    fit_nomoto,
-    paper_method,
-    simulate_turning_circle,
-    simulate_zigzag,
-)
+from autopilot.identification import fit_nomoto, paper_method
+from autopilot.maneuver_log import IdentificationError
+from autopilot.maneuver_simulation import simulate_turning_circle, simulate_zigzag
 from autopilot.nomoto import NomotoModel
 
 BOATS = [("HEU-3 K=0.422 T=0.407", HEU3), ("K=0.2 T=3", NomotoModel(K=0.2, T=3.0, U=1.5))]

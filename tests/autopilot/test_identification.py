@@ -7,23 +7,17 @@ import pytest
 
 from autopilot.config import HEU3
 from autopilot.identification import (
-    IdentificationError,
-    ManeuverLog,
     Method,
     RudderHold,
-    Unidentifiable,
-    ZigzagController,
     fit_nomoto,
     heading_noise_std,
     identify,
-    load_csv,
     nomoto_response,
     paper_method,
-    save_csv,
-    simulate_turning_circle,
-    simulate_zigzag,
     turning_circle_gain,
 )
+from autopilot.maneuver_log import IdentificationError, ManeuverLog, Unidentifiable, load_csv, save_csv
+from autopilot.maneuver_simulation import ZigzagController, simulate_turning_circle, simulate_zigzag
 from autopilot.nomoto import NomotoModel
 
 SLOW_BOAT = NomotoModel(K=0.2, T=3.0, U=1.5)
