@@ -186,13 +186,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     from sim.config import ConfigError, load_config, with_overrides
-    from sim.flight_controller import FlightController, Severity
+    from sim.flight_controller import FlightController
     from sim.links import RadioTransport, open_links
     from sim.navigator import Navigator
     from sim.params import ParamStore
     from sim.radio_model import DIRECTIONS
     from sim.routing import Router
     from sim.runner import CONTROL_DT_S, Runner, SimulationError, send_on
+    from sim.statustext import Severity
     from sim.world import World
 
     specs = args.link or [parse_link(text) for text in DEFAULT_LINKS]

@@ -3,7 +3,9 @@
 The I/O loop (``sim.runner``) hands every received message that is for us to ``handle(link, msg)``, calls
 ``step(dt)`` to advance the boat by one control period of simulated time, ``send_telemetry()`` for the streams that
 are due and ``tick()`` for the wall-clock timers. Everything we send goes out through ``send(link, msg)``
-(``link=None``: every link).
+(``link=None``: every link). The commands are ``sim.command_handlers``, the parameter protocol
+``sim.param_protocol``, GUIDED target parsing ``sim.guided_targets``, RC override and MANUAL_CONTROL
+``sim.manual_input``, STATUSTEXT ``sim.statustext``; this module holds the modes, arming, failsafes and telemetry.
 
 Clocks (see ``sim.clock``): the boat, the telemetry timestamps and the stream rates use the *simulated* time
 ``world.time_s``; the GCS failsafe (FS_TIMEOUT), the RC-override timeout (RC_OVERRIDE_TIME), the GUIDED target
@@ -44,106 +46,30 @@ What ArduPilot does and we do too:
 
 from __future__ import annotations
 
-import enum
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
+from sim.command_handlers import ACCEPTED, CommandHandlers, CommandRequest, Outcome, Reply
 from sim.geofence import Geofence
+from sim.guided_targets import GUIDED_ATTITUDE_TIMEOUT_S, GuidedTargetRefused, attitude_target, position_target
+from sim.manual_input import RcOverride, apply_manual_control, apply_rc_override
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_UPLOAD_TIMEOUT_S, MissionServer, MissionStore
-from sim.modes import ARMABLE_MODES, FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
-from sim.navigator import NavOutput, NavParams
-from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamError, ParamStore, param_id_text
+from sim.modes import FAILSAFE_MODES, SUPPORTED_MODES, FsAction, FsGcsEnable, Mode, mode_from_number
+from sim.nav_params import NavParams
+from sim.navigator import NavOutput
+from sim.param_protocol import ParamProtocol
+from sim.params import MAX_STREAM_LINKS, STREAM_GROUPS, ParamStore
+from sim.statustext import Send, Severity, StatusTextSender
 from sim.vessel import ActuatorCommand
-from usvcore.geo import check_lat_lon
-from usvcore.mission import GLOBAL_FRAMES, MAX_LOCAL_OFFSET_M, MissionItem, command_name
+from usvcore.mission import MissionItem
 
 M = mavlink
-FORCE_ARM_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM that skips checks (ArduPilot)
-#: ArduPilot Rover (mode_guided.cpp): a heading/speed or turn-rate/speed target not refreshed for 3 s stops the vehicle
-GUIDED_ATTITUDE_TIMEOUT_S = 3.0
-STATUSTEXT_CHUNK = 50
-PARAM_LIST_BURST = 10  # PARAM_VALUEs per link per PARAM_LIST_GAP_S of wall time while a list is streamed
-PARAM_LIST_GAP_S = 0.01  # ~1000 values a wall second: the whole table in ~0.1 s without flooding a radio's buffer
-MAX_GUIDED_RANGE_M = MAX_LOCAL_OFFSET_M  # a local-frame GUIDED target further than this from home is a mistake
 NEUTRAL = ActuatorCommand(0.0, 0.0)
-Send = Callable[[int | None, mavlink.MAVLink_message], None]
-#: SET_POSITION_TARGET_GLOBAL_INT frames ArduPilot Rover accepts: 0/3/10 and their *_INT twins 5/6/11
-_GLOBAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                                   M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                   M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})  # fmt: skip
-_LOCAL_TARGET_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_NED,
-                                  M.MAV_FRAME_BODY_OFFSET_NED})  # fmt: skip
-
-
-class Severity(enum.IntEnum):
-    EMERGENCY = M.MAV_SEVERITY_EMERGENCY
-    CRITICAL = M.MAV_SEVERITY_CRITICAL
-    ERROR = M.MAV_SEVERITY_ERROR
-    WARNING = M.MAV_SEVERITY_WARNING
-    NOTICE = M.MAV_SEVERITY_NOTICE
-    INFO = M.MAV_SEVERITY_INFO
-
-
-@dataclass(frozen=True)
-class Reply:
-    """Where an answer goes: the link a request came in on and the requester's ids."""
-
-    link: int
-    system: int
-    component: int
-
-    @classmethod
-    def to(cls, link: int, msg: mavlink.MAVLink_message) -> Reply:
-        return cls(link, msg.get_srcSystem(), msg.get_srcComponent())
-
-
-@dataclass(frozen=True)
-class CommandRequest:
-    """COMMAND_LONG and COMMAND_INT in one shape; ``x``/``y`` are degrees for COMMAND_INT's 1e7 integers."""
-
-    command: int
-    params: tuple[float, float, float, float, float, float, float]
-    frame: int | None  # None: came as COMMAND_LONG
-
-    @classmethod
-    def from_message(cls, msg: mavlink.MAVLink_message) -> CommandRequest:
-        p = (msg.param1, msg.param2, msg.param3, msg.param4)
-        if msg.get_type() == "COMMAND_INT":
-            scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1.0  # terrain frames 10 / 11 too
-            return cls(msg.command, (*p, msg.x * scale, msg.y * scale, msg.z), msg.frame)
-        return cls(msg.command, (*p, msg.param5, msg.param6, msg.param7), None)
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """A command's result and, if refused, why (sent as STATUSTEXT)."""
-
-    result: int
-    reason: str = ""
-
-
-ACCEPTED = Outcome(M.MAV_RESULT_ACCEPTED)
-
-
-@dataclass
-class _ParamList:
-    """How far the answer to one link's PARAM_REQUEST_LIST has got."""
-
-    next_index: int = 0
-    last_wall_s: float | None = None
-
-
-@dataclass
-class RcOverride:
-    steering: float = 0.0  # -1..1
-    throttle: float = 0.0  # -1..1
-    last_wall_s: float | None = None
-    channels: tuple[int, ...] = ()
 
 
 class FlightController:
@@ -219,8 +145,10 @@ class FlightController:
         self._last_command = NEUTRAL
         self._nav: NavOutput | None = None  # the last one
         self._nav_params: NavParams | None = None
-        self._statustext_id = 0  # id shared by the chunks of one long STATUSTEXT
-        self._param_lists: dict[int, _ParamList] = {}  # link -> the PARAM_REQUEST_LIST answer still being sent
+        self._statustext = StatusTextSender(send)
+        self._param_protocol = ParamProtocol(params, send=send, wall=wall, system_id=self.system_id,
+                                             warn=lambda text, link: self.statustext(Severity.WARNING, text, link))
+        self._commands = CommandHandlers(self, send)
         self._truth = telemetry.Periodic(1.0 / truth_hz, 1.0 / max_wall_hz) if truth_hz > 0 else None
         self.measurement = world.measure()
         self.schedules = [
@@ -234,7 +162,7 @@ class FlightController:
         self.geofence = Geofence()
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
-            on_current=self._mission_current_set, system_id=self.system_id, component_id=self.component_id,
+            on_current=self.mission_current_set, system_id=self.system_id, component_id=self.component_id,
             item_timeout_s=mission_item_timeout_s,  # a slow --mission-timeout still leaves room for one re-request:
             upload_timeout_s=max(DEFAULT_UPLOAD_TIMEOUT_S, 2 * mission_item_timeout_s),
         )  # fmt: skip
@@ -243,9 +171,9 @@ class FlightController:
             "COMMAND_LONG": self._on_command,
             "COMMAND_INT": self._on_command,
             "SET_MODE": self._on_set_mode,
-            "PARAM_REQUEST_LIST": self._on_param_request_list,
-            "PARAM_REQUEST_READ": self._on_param_request_read,
-            "PARAM_SET": self._on_param_set,
+            "PARAM_REQUEST_LIST": self._param_protocol.on_request_list,
+            "PARAM_REQUEST_READ": self._param_protocol.on_request_read,
+            "PARAM_SET": self._param_protocol.on_set,
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
             "RC_CHANNELS_OVERRIDE": self._on_rc_override,
             "MANUAL_CONTROL": self._on_manual_control,
@@ -253,19 +181,6 @@ class FlightController:
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_set_position_target,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target,
             "TIMESYNC": self._on_timesync,
-        }
-        self._commands: dict[int, Callable[[CommandRequest, Reply], Outcome]] = {
-            M.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
-            M.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
-            M.MAV_CMD_MISSION_START: self._cmd_mission_start,
-            M.MAV_CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
-            M.MAV_CMD_DO_SET_HOME: self._cmd_set_home,
-            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
-            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._cmd_set_mission_current,
-            M.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
-            M.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
-            M.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
-            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_request_capabilities,
         }
 
     # ============================================================ public API for the I/O loop
@@ -306,7 +221,7 @@ class FlightController:
     def tick(self) -> None:
         """Wall-clock timers: mission-protocol retries, parameter-list streaming, GCS failsafe, RC-override timeout."""
         self.mission.tick()
-        self._send_param_lists()
+        self._param_protocol.tick()
         self._check_gcs_failsafe()
         self._check_rc_timeout()
 
@@ -351,13 +266,7 @@ class FlightController:
 
     def statustext(self, severity: Severity, text: str, link: int | None = None) -> None:
         """STATUSTEXT, split into 50-character chunks with a shared id (MAVLink 2) when longer."""
-        chunks = [text[i : i + STATUSTEXT_CHUNK] for i in range(0, max(len(text), 1), STATUSTEXT_CHUNK)]
-        text_id = 0
-        if len(chunks) > 1:
-            self._statustext_id = self._statustext_id % 0xFFFF + 1
-            text_id = self._statustext_id
-        for seq, chunk in enumerate(chunks):
-            self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
+        self._statustext.send(severity, text, link)
 
     # ============================================================ a bug in the step
     def fail_safe(self, reason: str) -> None:
@@ -396,13 +305,13 @@ class FlightController:
         if mode is Mode.AUTO and len(self.mission_store.mission) <= 1:  # Rover's ModeAuto::_enter refuses too
             return Outcome(M.MAV_RESULT_FAILED, "No Mission. Can't set AUTO.")
         self.mode = mode
-        self._enter(mode)
+        self.enter_mode(mode)
         if reason:
             self.statustext(Severity.INFO, f"Mode {mode.name} ({reason})")
         self._send(None, telemetry.heartbeat(self.snapshot()))  # tell everybody at once, as ArduPilot does
         return ACCEPTED
 
-    def _enter(self, mode: Mode) -> None:
+    def enter_mode(self, mode: Mode) -> None:
         """Start ``mode`` on the navigator (also on arming, so AUTO starts from the current item)."""
         nav = self.navigator
         self._guided_attitude_wall_s = None
@@ -446,7 +355,7 @@ class FlightController:
             warn = text.startswith(("Skipping", "Mission stopped"))
             self.statustext(Severity.WARNING if warn else Severity.INFO, text)
         if out.home_changed and self.navigator.home != self._announced_home:  # a DO_SET_HOME mission item
-            self._announce_home()
+            self.announce_home()
         if (
             self.mode is Mode.AUTO
             and out.current_seq != self.mission_store.current_seq
@@ -490,16 +399,11 @@ class FlightController:
             self.statustext(Severity.INFO, "GCS Failsafe Cleared")
 
     def _on_command(self, link: int, msg) -> None:
+        """COMMAND_LONG / COMMAND_INT: the handler's outcome (``sim.command_handlers``), its reason as a STATUSTEXT,
+        then the COMMAND_ACK to the sender on its link."""
         request = CommandRequest.from_message(msg)
         reply = Reply.to(link, msg)
-        handler = self._commands.get(request.command)
-        if handler is None:
-            outcome = Outcome(M.MAV_RESULT_UNSUPPORTED)
-        else:
-            try:
-                outcome = handler(request, reply)
-            except (ValueError, OverflowError) as exc:  # bad arguments from the wire (NaN, inf, out of range)
-                outcome = Outcome(M.MAV_RESULT_DENIED, f"{command_name(request.command)} refused: {exc}")
+        outcome = self._commands.handle(request, reply)
         if outcome.reason:
             self.statustext(Severity.WARNING, outcome.reason, link)
         self._send(link, M.MAVLink_command_ack_message(request.command, outcome.result, 0, 0, reply.system,
@@ -509,13 +413,13 @@ class FlightController:
         """Legacy SET_MODE: ACKed with command = SET_MODE's message id, as ArduPilot does."""
         if msg.target_system != self.system_id:
             return
-        outcome = self._mode_request(msg.base_mode, msg.custom_mode)
+        outcome = self.mode_request(msg.base_mode, msg.custom_mode)
         if outcome.reason:
             self.statustext(Severity.WARNING, outcome.reason, link)
         self._send(link, M.MAVLink_command_ack_message(M.MAVLINK_MSG_ID_SET_MODE, outcome.result, 0, 0,
                                                        msg.get_srcSystem(), msg.get_srcComponent()))  # fmt: skip
 
-    def _mode_request(self, base_mode: float, custom_mode: float) -> Outcome:
+    def mode_request(self, base_mode: float, custom_mode: float) -> Outcome:
         if not int(base_mode) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return Outcome(M.MAV_RESULT_DENIED, "Set mode refused: base_mode lacks CUSTOM_MODE_ENABLED")
         try:
@@ -523,58 +427,6 @@ class FlightController:
         except ValueError as exc:
             return Outcome(M.MAV_RESULT_FAILED, f"Mode change failed: {exc}")
         return self.set_mode(mode)
-
-    # --- parameters
-    def _param_value(self, name: str, link: int | None) -> None:
-        definition = self.params.definition(name)
-        self._send(
-            link,
-            M.MAVLink_param_value_message(
-                name.encode(), self.params[name], definition.mav_type, len(self.params), self.params.index_of(name)
-            ),
-        )
-
-    def _on_param_request_list(self, link: int, msg) -> None:
-        """Stream the whole table to the requester's link, PARAM_LIST_BURST at a time from ``tick`` (as ArduPilot
-        sends parameters as the link has room, not in one burst); a new request restarts it from index 0."""
-        if msg.target_system not in (0, self.system_id):
-            return
-        self._param_lists[link] = _ParamList()
-        self._send_param_lists()
-
-    def _send_param_lists(self) -> None:
-        now = self._wall()
-        for link, pending in list(self._param_lists.items()):
-            if pending.last_wall_s is not None and now - pending.last_wall_s < PARAM_LIST_GAP_S:
-                continue
-            end = min(pending.next_index + PARAM_LIST_BURST, len(self.params))
-            for index in range(pending.next_index, end):
-                self._param_value(self.params.by_index(index).name, link)
-            pending.next_index, pending.last_wall_s = end, now
-            if end >= len(self.params):
-                del self._param_lists[link]
-
-    def _on_param_request_read(self, link: int, msg) -> None:
-        try:
-            if msg.param_index >= 0:
-                name = self.params.by_index(msg.param_index).name
-            else:
-                name = self.params.definition(param_id_text(msg.param_id)).name
-        except ParamError as exc:
-            self.statustext(Severity.WARNING, f"Param read: {exc}", link)
-            return
-        self._param_value(name, link)
-
-    def _on_param_set(self, link: int, msg) -> None:
-        name = param_id_text(msg.param_id)
-        try:
-            self.params.set(name, msg.param_value)
-        except ParamError as exc:
-            self.statustext(Severity.WARNING, f"Param set refused: {exc}", link)
-            if name in {d.name for _i, d, _v in self.params}:
-                self._param_value(name, link)  # the unchanged value, so the GCS knows
-            return
-        self._param_value(name, None)  # every link learns the new value, as ArduPilot broadcasts it
 
     def _param_changed(self, name: str, value: float) -> None:
         self._nav_params = None
@@ -604,216 +456,49 @@ class FlightController:
         if not self._from_my_gcs(msg) or msg.target_system not in (0, self.system_id):
             return
         self._gcs_seen()
-        self.rc.steering = _override_channel(msg.chan1_raw, self.rc.steering)
-        self.rc.throttle = _override_channel(msg.chan3_raw, self.rc.throttle)
-        self.rc.channels = tuple(getattr(msg, f"chan{i}_raw") for i in range(1, 9))
-        self.rc.last_wall_s = self._wall()
+        apply_rc_override(self.rc, msg, self._wall())
         self._rc_timed_out = False
 
     def _on_manual_control(self, link: int, msg) -> None:
         if not self._from_my_gcs(msg) or msg.target not in (0, self.system_id):
             return
         self._gcs_seen()
-        self.rc.steering = max(-1.0, min(1.0, msg.y / 1000.0))
-        self.rc.throttle = max(-1.0, min(1.0, msg.z / 1000.0))
-        self.rc.last_wall_s = self._wall()
+        apply_manual_control(self.rc, msg, self._wall())
         self._rc_timed_out = False
 
-    # --- GUIDED targets
+    # --- GUIDED targets (``sim.guided_targets``)
     def _on_set_attitude_target(self, link: int, msg) -> None:
         if msg.target_system != self.system_id or self.mode is not Mode.GUIDED:
             return
-        ignore_rates = msg.type_mask & M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
-        ignore_thrust = msg.type_mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
-        yaw_rate = 0.0 if ignore_rates else msg.body_yaw_rate
-        thrust = 0.0 if ignore_thrust else max(-1.0, min(1.0, msg.thrust))
-        if not (math.isfinite(yaw_rate) and math.isfinite(thrust)):
+        target = attitude_target(msg)
+        if target is None:
             return
-        self.navigator.turn_rate_command(yaw_rate, thrust)
+        self.navigator.turn_rate_command(*target)
         self._guided_attitude_wall_s = self._wall()
 
     def _on_set_position_target(self, link: int, msg) -> None:
-        """GUIDED position target; local frames as ArduPilot Rover reads them (BODY_* = offset in the boat's axes,
-        LOCAL_OFFSET_NED = offset north/east, LOCAL_NED = from the origin, which is home at start)."""
         if msg.target_system != self.system_id or self.mode is not Mode.GUIDED:
             return
-        if msg.type_mask & M.POSITION_TARGET_TYPEMASK_X_IGNORE:
-            return  # velocity-only targets are not simulated
-        frame = msg.coordinate_frame
-        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
-            if frame not in _GLOBAL_TARGET_FRAMES:
-                self.statustext(Severity.WARNING, f"GUIDED target refused: frame {frame} is not a global frame", link)
-                return
-            lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
-        else:
-            if frame not in _LOCAL_TARGET_FRAMES:
-                self.statustext(Severity.WARNING, f"GUIDED target refused: frame {frame} is not a local frame", link)
-                return
-            north, east = msg.x, msg.y
-            if frame in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED):
-                h = self.measurement.heading_rad
-                north, east = north * math.cos(h) - east * math.sin(h), north * math.sin(h) + east * math.cos(h)
-            if frame != M.MAV_FRAME_LOCAL_NED:
-                north, east = self.measurement.north_m + north, self.measurement.east_m + east
-            if not math.hypot(north, east) <= MAX_GUIDED_RANGE_M:  # also catches NaN and inf
-                text = f"GUIDED target refused: ({north:g}, {east:g}) m is not within {MAX_GUIDED_RANGE_M:g} m of home"
-                self.statustext(Severity.WARNING, text, link)
-                return
-            lat, lon = self.world.frame.to_wgs84(north, east)
         try:
-            check_lat_lon(lat, lon)
-        except ValueError as exc:
+            target = position_target(msg, self.measurement, self.world.frame)
+        except GuidedTargetRefused as exc:
             self.statustext(Severity.WARNING, f"GUIDED target refused: {exc}", link)
             return
+        if target is None:
+            return
         self._guided_attitude_wall_s = None
-        self.navigator.goto(lat, lon)
+        self.navigator.goto(*target)
 
-    # ============================================================ commands
-    def _cmd_arm_disarm(self, req: CommandRequest, reply: Reply) -> Outcome:
-        arm = req.params[0]
-        forced = int(req.params[1]) == FORCE_ARM_MAGIC
-        if arm == 0:
-            if self.armed:
-                self.armed = False
-                self.statustext(Severity.INFO, "Disarming motors" + (" (forced)" if forced else ""))
-            return ACCEPTED
-        if arm != 1:
-            return Outcome(M.MAV_RESULT_DENIED, f"Arm refused: param1 {arm:g} is neither 1 (arm) nor 0 (disarm)")
-        if self.armed:
-            return ACCEPTED
-        if not forced and self.params.get_int("ARMING_CHECK"):
-            failure = self._prearm_failure()
-            if failure:
-                return Outcome(M.MAV_RESULT_FAILED, f"PreArm: {failure}")
-        self.armed = True
-        self._enter(self.mode)  # start the mode afresh (AUTO from the current item, etc.)
-        self.statustext(Severity.INFO, "Arming motors" + (" (forced)" if forced else ""))
-        return ACCEPTED
-
-    def _prearm_failure(self) -> str:
-        """The first failing pre-arm check's text (Rover's wording where Rover has the check), or ""."""
-        m = self.measurement
-        checks = (
-            (self.mode not in ARMABLE_MODES, "Mode not armable"),  # Rover: RTL and SmartRTL refuse arming
-            (not all(map(math.isfinite, (m.lat_deg, m.lon_deg, m.heading_rad))), "Need Position Estimate"),
-            (self.mode is Mode.MANUAL and abs(self.rc.throttle) > 0.05, "Throttle not neutral"),
-            (self.failsafe_active, "GCS failsafe active"),
-            (self.mission.upload_in_progress, "Mission upload in progress"),
-            (bool(self.params.get_int("FENCE_ENABLE"))
-             and self.geofence.outside(self.mission_store, (m.lat_deg, m.lon_deg)) is not None,
-             "vehicle outside fence"),  # fmt: skip
-        )
-        return next((text for failed, text in checks if failed), "")
-
-    def _cmd_set_mode(self, req: CommandRequest, reply: Reply) -> Outcome:
-        return self._mode_request(req.params[0], req.params[1])
-
-    def _cmd_mission_start(self, req: CommandRequest, reply: Reply) -> Outcome:
-        first = int(req.params[0])
-        count = len(self.mission_store.mission)
-        if count <= 1:
-            return Outcome(M.MAV_RESULT_FAILED, "Mission start failed: no mission loaded")
-        if req.params[1] and int(req.params[1]) < count - 1:  # ArduPilot ignores the last-item bound too
-            self.statustext(Severity.INFO, f"Mission start: last item {int(req.params[1])} ignored, flying to the end")
-        if first > 0:
-            if first >= count:
-                return Outcome(M.MAV_RESULT_DENIED, f"Mission start: first item {first} is not in 1..{count - 1}")
-            self.mission.set_current(first)
-        if self.mode is Mode.AUTO:  # already flying it: restart from the (new) current item
-            self._enter(Mode.AUTO)
-            return ACCEPTED
-        return self.set_mode(Mode.AUTO)
-
-    def _cmd_change_speed(self, req: CommandRequest, reply: Reply) -> Outcome:
-        speed = req.params[1]
-        if speed == -1 or math.isnan(speed):
-            return ACCEPTED  # -1: no change (MAVLink spec)
-        if not (math.isfinite(speed) and 0 <= speed <= 20):
-            return Outcome(M.MAV_RESULT_DENIED, f"Change speed refused: {speed:g} m/s is not in 0..20")
-        self.navigator.set_speed(speed)
-        return ACCEPTED
-
-    def _cmd_set_home(self, req: CommandRequest, reply: Reply) -> Outcome:
-        if req.params[0] == 1:
-            lat, lon = self.measurement.lat_deg, self.measurement.lon_deg
-        else:
-            lat, lon = req.params[4], req.params[5]
-            try:
-                check_lat_lon(lat, lon)
-            except ValueError as exc:
-                return Outcome(M.MAV_RESULT_DENIED, f"Set home refused: {exc}")
-            if lat == 0 and lon == 0:
-                return Outcome(M.MAV_RESULT_DENIED, "Set home refused: 0,0 is not a home")
-        self._set_home(lat, lon)
-        self.statustext(Severity.INFO, f"Home set to {lat:.7f}, {lon:.7f}")
-        return ACCEPTED
-
-    def _set_home(self, lat: float, lon: float) -> None:
-        self.navigator.home = (lat, lon)
-        self._announce_home()
-
-    def _announce_home(self) -> None:
+    # ============================================================ home and mission hooks
+    def announce_home(self) -> None:
         self._announced_home = self.navigator.home
         self._send(None, telemetry.home_position(self.snapshot()))  # every link learns the new home
 
-    def _cmd_rtl(self, req: CommandRequest, reply: Reply) -> Outcome:
-        return self.set_mode(Mode.RTL)
-
-    def _cmd_set_mission_current(self, req: CommandRequest, reply: Reply) -> Outcome:
-        seq = int(req.params[0])
-        count = len(self.mission_store.mission)
-        if not 0 <= seq < max(count, 1):
-            return Outcome(M.MAV_RESULT_DENIED, f"Set mission current: item {seq} is not in 0..{count - 1}")
-        self.mission.set_current(seq)
-        self._mission_current_set(seq)
-        return ACCEPTED
-
-    def _one_message(self, msg_id: int) -> mavlink.MAVLink_message | None:
-        """The message REQUEST_MESSAGE asks for, or None if we cannot produce it."""
-        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return telemetry.autopilot_version(self.system_id)
-        builder = telemetry.BUILDERS.get(msg_id)
-        return builder(self.snapshot()) if builder else None
-
-    def _cmd_request_message(self, req: CommandRequest, reply: Reply) -> Outcome:
-        msg_id = int(req.params[0])
-        msg = self._one_message(msg_id)
-        if msg is None:
-            return Outcome(M.MAV_RESULT_UNSUPPORTED)
-        self._send(reply.link, msg)
-        return ACCEPTED
-
-    def _cmd_request_capabilities(self, req: CommandRequest, reply: Reply) -> Outcome:
-        if req.params[0] != 1:
-            return ACCEPTED
-        self._send(reply.link, telemetry.autopilot_version(self.system_id))
-        return ACCEPTED
-
-    def _cmd_set_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
-        msg_id, interval_us = int(req.params[0]), req.params[1]
-        if msg_id not in telemetry.STREAMABLE:
-            return Outcome(M.MAV_RESULT_UNSUPPORTED)
-        if not math.isfinite(interval_us) or (interval_us < 0 and interval_us != -1):
-            return Outcome(M.MAV_RESULT_DENIED, f"Message interval {interval_us:g} us is not >= 0 or -1")
-        self.schedules[reply.link].set_interval(msg_id, interval_us)
-        return ACCEPTED
-
-    def _cmd_get_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
-        msg_id = int(req.params[0])
-        if msg_id not in telemetry.STREAMABLE:
-            return Outcome(M.MAV_RESULT_UNSUPPORTED)
-        interval = self.schedules[reply.link].interval_s(msg_id)
-        self._send(
-            reply.link, M.MAVLink_message_interval_message(msg_id, -1 if interval is None else int(interval * 1e6))
-        )
-        return ACCEPTED
-
-    # ============================================================ mission hooks
     def _mission_changed(self) -> None:
         if self.mode is Mode.AUTO:
-            self._enter(Mode.AUTO)
+            self.enter_mode(Mode.AUTO)
 
-    def _mission_current_set(self, seq: int) -> None:
+    def mission_current_set(self, seq: int) -> None:
         if self.mode is Mode.AUTO and 0 <= seq < len(self.mission_store.mission):
             self.navigator.set_current(seq)
 
@@ -864,18 +549,4 @@ class FlightController:
                 self.statustext(Severity.WARNING, "RC override timed out: steering and throttle neutral")
 
 
-RC_RELEASE, RC_IGNORE = 0, 0xFFFF  # RC_CHANNELS_OVERRIDE chan1..8: 0 releases the channel, UINT16_MAX leaves it
-
-
-def _override_channel(raw: int, current: float) -> float:
-    """One RC_CHANNELS_OVERRIDE channel as -1..1: released -> neutral, ignored -> unchanged, else its PWM."""
-    if raw == RC_RELEASE:
-        return 0.0
-    return current if raw == RC_IGNORE else _pwm_to_norm(raw)
-
-
-def _pwm_to_norm(pwm_us: int) -> float:
-    return max(-1.0, min(1.0, (pwm_us - telemetry.PWM_TRIM) / (telemetry.PWM_MAX - telemetry.PWM_TRIM)))
-
-
-__all__ = ["FlightController", "Severity", "CommandRequest", "Outcome", "Reply", "NEUTRAL", "FORCE_ARM_MAGIC"]
+__all__ = ["FlightController", "NEUTRAL"]

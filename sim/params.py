@@ -24,7 +24,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.modes import FenceAction, FsAction, FsGcsEnable
-from sim.navigator import NavParams
+from sim.nav_params import NavParams
 
 INT8 = mavlink.MAV_PARAM_TYPE_INT8
 INT16 = mavlink.MAV_PARAM_TYPE_INT16

@@ -15,10 +15,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim.command_handlers import FORCE_ARM_MAGIC
 from sim.config import load_config
-from sim.flight_controller import FORCE_ARM_MAGIC, PARAM_LIST_BURST, FlightController
+from sim.flight_controller import FlightController
 from sim.modes import Mode
 from sim.navigator import Navigator
+from sim.param_protocol import PARAM_LIST_BURST
 from sim.params import ParamStore
 from sim.telemetry import WALL_BURST
 from sim.world import World

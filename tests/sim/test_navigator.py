@@ -11,7 +11,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.path import Segment
 from gcs.mission_files import load_mission
 from sim.config import CALM_SEA, SimConfig, with_overrides
-from sim.navigator import Activity, Navigator, NavOutput, NavParams
+from sim.nav_params import NavParams
+from sim.navigator import Activity, Navigator, NavOutput
 from sim.steering import TurnRateController, l1_lateral_acceleration
 from sim.vessel import VesselState
 from sim.world import World

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from sim.navigator import NavParams
+from sim.nav_params import NavParams
 from sim.params import PARAM_TABLE, ParamError, ParamStore, param_id_text
 
 

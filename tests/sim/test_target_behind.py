@@ -19,7 +19,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.path import Segment
 from gcs.connection import Connection
 from gcs.vehicle import Vehicle
-from sim.navigator import Navigator, NavOutput, NavParams
+from sim.nav_params import NavParams
+from sim.navigator import Navigator, NavOutput
 from sim.steering import ASTERN_TIE_RAD, decide_side, l1_lateral_acceleration
 from sim.vessel import VesselState
 from tests.harness import free_udp_port, start_sim, wait_until
