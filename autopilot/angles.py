@@ -23,8 +23,3 @@ def wrap_pi(angle: float | np.ndarray) -> float | np.ndarray:
     if wrapped <= 0.0:
         wrapped += 2.0 * math.pi
     return wrapped - math.pi
-
-
-def wrap_2pi(angle: float) -> float:
-    """Wrap an angle to [0, 2 pi), the convention of compass headings."""
-    return angle % (2.0 * math.pi)

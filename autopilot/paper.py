@@ -110,11 +110,6 @@ def fig6_scenario(
                     noise=noise if noise is not None else SensorNoise())  # fmt: skip
 
 
-def noisy_fig6_scenario(duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER) -> Scenario:
-    """Fig. 6 with the controller measuring through noisy sensors (``NOISE``, seeded)."""
-    return fig6_scenario(duration_s, plant, NOISE)
-
-
 def cross_current_scenario(
     duration_s: float = 120.0, plant: NomotoModel = HEU3_PAPER, noise: SensorNoise | None = None
 ) -> Scenario:
