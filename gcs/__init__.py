@@ -10,7 +10,8 @@ The public names, importable from ``gcs`` (loaded on first use, so ``python -m g
 
 Each name lives in one capability module (``gcs.connection``, ``gcs.vehicle``, ``gcs.state``, ``gcs.commands``,
 ``gcs.estop``, ``gcs.mission_transfer``, ``gcs.mission_protocol``, ``gcs.params``, ``gcs.mission_files``,
-``gcs.signing``, ``gcs.tlog``) and the exceptions in ``gcs.errors``; ``tests/gcs/test_errors.py`` guards this list.
+``gcs.files.model``, ``gcs.signing``, ``gcs.tlog``) and the exceptions in ``gcs.errors``;
+``tests/gcs/test_errors.py`` guards this list.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.errors import SurveyError as SurveyError
     from gcs.estop import EmergencyStop as EmergencyStop
     from gcs.estop import EstopReport as EstopReport
-    from gcs.mission_files import MissionPlan as MissionPlan
+    from gcs.files.model import MissionPlan as MissionPlan
     from gcs.mission_files import dump_mission as dump_mission
     from gcs.mission_files import load_mission as load_mission
     from gcs.mission_files import parse_mission as parse_mission
@@ -84,7 +85,7 @@ _LAZY = {
     "ParamTimeouts": "gcs.params",
     "ParamValue": "gcs.params",
     "RoverMode": "gcs.modes",
-    "MissionPlan": "gcs.mission_files",
+    "MissionPlan": "gcs.files.model",
     "load_mission": "gcs.mission_files",
     "save_mission": "gcs.mission_files",
     "parse_mission": "gcs.mission_files",

@@ -47,7 +47,7 @@ from gcs.errors import CommandTimeout, GcsError, MissionTransferTimeout, ParamTi
 
 if TYPE_CHECKING:  # the link (pymavlink's mavutil, numpy) is imported once a command runs: --help stays quick
     from gcs.commands import CommandResult
-    from gcs.mission_files import MissionPlan
+    from gcs.files.model import MissionPlan
     from gcs.plan_transfer import PlanUploadReport
     from gcs.state import VehicleState
     from gcs.vehicle import Vehicle

@@ -312,12 +312,11 @@ class Commands:
         target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         *,
         timeouts: CommandTimeouts = CommandTimeouts(),
-        confirm_timeout_s: float | None = None,  # overrides timeouts.confirm_timeout_s (kept for old callers)
     ) -> None:
         self.conn = conn
         self.target_system = target_system
         self.sender = CommandSender(conn, target_system, target_component, timeouts=timeouts)
-        self.confirm_timeout_s = timeouts.confirm_timeout_s if confirm_timeout_s is None else confirm_timeout_s
+        self.confirm_timeout_s = timeouts.confirm_timeout_s
 
     def arm(self) -> CommandResult:
         result = self.sender.send(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)

@@ -1,6 +1,7 @@
 """Mission files on disk: QGC WPL 110 (.waypoints, .txt) and QGroundControl .plan, read and written.
 
-The parsers (``parse_waypoints``, ``parse_plan``) are pure: text in, ``MissionPlan`` or ``MissionFileError`` out.
+The parsers (``gcs.files.waypoints.parse_waypoints``, ``gcs.files.plan.parse_plan``) are pure: text in,
+``gcs.files.model.MissionPlan`` or ``MissionFileError`` out.
 This module adds the file handling around them:
 
 * ``load_mission(path)`` refuses a file over ``MAX_MISSION_FILE_BYTES`` (10 MB; a 500-item mission is ~50 kB)
@@ -22,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gcs.errors import MissionFileError
-from gcs.files.model import Home, MissionFormat, MissionPlan, home_of, item_problem
+from gcs.files.model import MissionFormat, MissionPlan, home_of, item_problem
 from gcs.files.plan import dump_plan, parse_plan
 from gcs.files.waypoints import dump_waypoints, parse_waypoints
 from usvcore.mission import MissionItem
@@ -149,18 +150,10 @@ def save_mission(plan: MissionPlan, path: str | Path, fmt: MissionFormat | None 
 
 __all__ = [
     "MAX_MISSION_FILE_BYTES",
-    "Home",
-    "MissionFileError",
-    "MissionFormat",
-    "MissionPlan",
     "dump_mission",
-    "dump_plan",
-    "dump_waypoints",
     "format_for_path",
     "load_mission",
     "parse_mission",
-    "parse_plan",
-    "parse_waypoints",
     "plan_from_items",
     "save_mission",
     "sniff_format",

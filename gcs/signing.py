@@ -26,7 +26,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import SigningKeyError  # defined with the family; importable from here as before
+from gcs.errors import SigningKeyError
 
 KEY_LENGTH_BYTES = 32
 KEY_HEX_DIGITS = 2 * KEY_LENGTH_BYTES
@@ -167,7 +167,6 @@ __all__ = [
     "KEY_FILE_MODE",
     "KEY_LENGTH_BYTES",
     "SigningCodec",
-    "SigningKeyError",
     "UNSIGNED_ALLOWED",
     "fingerprint",
     "key_from_passphrase",

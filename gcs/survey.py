@@ -44,7 +44,6 @@ from gcs.errors import SurveyError
 from gcs.files.model import Home, MissionFormat, MissionPlan, home_item
 from gcs.survey_geojson import parse_area
 from gcs.survey_lines import (
-    MAX_LINES,
     centre,
     coverage,
     fewest_turns_angle,
@@ -57,7 +56,6 @@ from gcs.survey_lines import (
     uv_to_en,
 )
 from gcs.survey_turns import Piece, Region, flown_path, order_pieces, wheel_over
-from usvcore.fillet import Fillet, corner_fillet
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 
@@ -284,5 +282,4 @@ def _mission_items(waypoints: Sequence[LatLon], speed: float | None) -> tuple[Mi
     return tuple(items)
 
 
-__all__ = ["DEFAULT_SPEED_M_S", "MAX_LINES", "Fillet", "SurveyError", "SurveyPlan", "SurveySettings",
-           "corner_fillet", "flown_path", "parse_area", "plan_survey"]  # fmt: skip
+__all__ = ["DEFAULT_SPEED_M_S", "SurveyError", "SurveyPlan", "SurveySettings", "plan_survey"]

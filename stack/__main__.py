@@ -29,7 +29,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from gcs.signing import SigningKeyError
+from gcs.errors import SigningKeyError
 from stack.config import ConfigError, DeployConfig, load_config
 from stack.logs_push import TOKEN_ENV
 from stack.parts import GROUPS, PartUnavailable, plan

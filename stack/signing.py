@@ -14,7 +14,8 @@ import stat
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.signing import KEY_FILE_MODE, SigningKeyError, fingerprint, load_signing_key, write_new_key
+from gcs.errors import SigningKeyError
+from gcs.signing import KEY_FILE_MODE, fingerprint, load_signing_key, write_new_key
 from stack.config import DeployConfig
 
 UNSIGNED_WARNING = "MAVLink links UNSIGNED: anyone on the radio can command the boat"

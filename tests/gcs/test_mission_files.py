@@ -18,19 +18,15 @@ from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import GcsError, MissionFileError
+from gcs.files.model import Home, MissionFormat, MissionPlan
+from gcs.files.plan import dump_plan, parse_plan
+from gcs.files.waypoints import dump_waypoints, parse_waypoints
 from gcs.mission_compare import item_key
 from gcs.mission_files import (
     MAX_MISSION_FILE_BYTES,
-    Home,
-    MissionFormat,
-    MissionPlan,
     dump_mission,
-    dump_plan,
-    dump_waypoints,
     load_mission,
     parse_mission,
-    parse_plan,
-    parse_waypoints,
     plan_from_items,
     save_mission,
 )

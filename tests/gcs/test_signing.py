@@ -9,11 +9,10 @@ import pytest
 from MAVProxy.modules.mavproxy_signing import SigningModule
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import GcsError
+from gcs.errors import GcsError, SigningKeyError
 from gcs.signing import (
     KEY_FILE_MODE,
     SigningCodec,
-    SigningKeyError,
     fingerprint,
     key_from_passphrase,
     load_signing_key,

@@ -17,8 +17,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from shapely.geometry import LineString, Polygon
 
 from gcs.mission_files import load_mission
-from gcs.survey import SurveyError, SurveySettings, corner_fillet, flown_path, plan_survey
+from gcs.survey import SurveyError, SurveySettings, plan_survey
+from gcs.survey_turns import flown_path
 from tests.harness import REPO_ROOT
+from usvcore.fillet import corner_fillet
 from usvcore.geo import LocalFrame
 
 FRAME = LocalFrame(47.66, -122.10)
