@@ -160,6 +160,7 @@ def test_download_item_timeout_names_the_item():
     assert t.error.item_seq == 1 and "item 1 never arrived after " in str(t.error)
     assert str(t.error).endswith("s of its request (1 of 3 received); the vehicle's mission is unchanged")
 
+
 def test_a_download_that_never_ends_fails_at_the_overall_bound():
     """A vehicle that announces 65,535 items and answers every request slowly (issue 8): the download ends after
     MissionTimeouts.total_s, saying how far it got, and tells the vehicle it is over."""
