@@ -43,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.companion.backends import Backend, SteeringOutput, throttle_for, thrust_for, yaw_rate_target
 from autopilot.companion.config import CompanionConfig, to_toml
 from autopilot.companion.engage import FcView, Refusal, engage_refusal
+from autopilot.companion.fc_clock import StampVerdict, judge_stamp
 from autopilot.companion.link import (
     COMPONENT_ID,
     FC_COMPONENT,
@@ -67,8 +68,6 @@ M = mavlink
 TELEMETRY_PERIOD_S = 0.25
 #: the same warning (bad telemetry, failed solves) at most this often (wall)
 WARNING_PERIOD_S = 2.0
-#: a flight controller whose time_boot_ms goes back by more than this has rebooted
-REBOOT_BACKSTEP_S = 1.0
 #: samples of ATTITUDE and GLOBAL_POSITION_INT further apart than this (FC time) are not merged into one
 MAX_FIELD_SKEW_S = 0.5
 FC_PARAMS = ("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
@@ -142,6 +141,7 @@ class Companion:
         self._position_wall: float | None = None
         self._shore_wall: float | None = None
         self._last_fc_ms: int | None = None
+        self._last_fc_wall = 0.0  # when _last_fc_ms was accepted (monotonic)
         self._mission_current: tuple[int, int] | None = None
         self._fc_params: dict[str, float] = {}
         self._gnss: dict[str, GnssReport] = {}  # the latest report per receiver (receive thread writes)
@@ -275,13 +275,14 @@ class Companion:
             return
         sample = None
         with self._rx_lock:
-            last = self._last_fc_ms
-            if last is not None and stamp < last - REBOOT_BACKSTEP_S * 1000:
+            wall = time.monotonic()
+            verdict = judge_stamp(stamp, self._last_fc_ms, wall - self._last_fc_wall)
+            if verdict is StampVerdict.LATE:
+                return  # a reordered message: older than what was already used
+            if verdict is StampVerdict.REBOOT:
                 self._events.put(("reboot", stamp))
                 self._pending = _Pending()
-            elif last is not None and stamp < last:
-                return  # late (reordered) message: older than what was already used
-            self._last_fc_ms = stamp  # newer, or the first after a reboot
+            self._last_fc_ms, self._last_fc_wall = stamp, wall
             p = self._pending
             if fields_pos is not None:
                 p.pos, p.pos_ms = fields_pos, stamp
@@ -406,13 +407,13 @@ class Companion:
     def _on_command(self, msg: Message) -> None:
         command = msg.command
         if command == M.MAV_CMD_MISSION_START:
-            refusal = self._engage(msg.param1, msg.param2)
+            refusal = self._engage(msg.param1, msg.param2, msg)
         elif command == M.MAV_CMD_DO_PAUSE_CONTINUE and msg.param1 == 0:
             if self.engaged:
                 self._disengage("stopped by request")
             refusal = None
         elif command == M.MAV_CMD_DO_PAUSE_CONTINUE and msg.param1 == 1:
-            refusal = self._engage(0.0, 0.0)
+            refusal = self._engage(0.0, 0.0, msg)
         else:
             self.link.ack(command, M.MAV_RESULT_UNSUPPORTED, msg)
             return
@@ -444,7 +445,10 @@ class Companion:
                               position_max_age_s=self.config.timeouts.telemetry_stale_s,
                               shore_max_age_s=shore)  # fmt: skip
 
-    def _engage(self, first_item: float, last_item: float) -> Refusal | None:
+    def _engage(self, first_item: float, last_item: float, request: Message) -> Refusal | None:
+        """Engage on ``request`` (MISSION_START or DO_PAUSE_CONTINUE 1); None if engaged, else why not. Before the
+        mission is read from the FC (round trips: seconds on a lossy radio) the sender hears IN_PROGRESS, so that it
+        waits for the final ACK instead of timing out and resending."""
         if self.engaged:
             return None  # a repeated MISSION_START (a lost ACK) changes nothing
         if first_item != 0 or last_item != 0:
@@ -453,6 +457,7 @@ class Companion:
         refusal = self._refusal(None)
         if refusal is not None:
             return refusal
+        self.link.ack(request.command, M.MAV_RESULT_IN_PROGRESS, request)
         try:
             items = self.link.download_mission()
         except GcsError as exc:

@@ -77,6 +77,20 @@ class RecordingProxy(LossyProxy):
                     and r.msg.get_type() in types]  # fmt: skip
 
 
+def engage(conn: Connection, system_id: int = 1, timeout_s: float = 30.0) -> CommandResult:
+    """MAV_CMD_MISSION_START to the companion, retried while it answers TEMPORARILY_REJECTED (it has not yet
+    heard the shore or a fresh position)."""
+    sender = CommandSender(conn, system_id, COMPANION, timeouts=CommandTimeouts(attempts=8))
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return sender.send(M.MAV_CMD_MISSION_START, 0, 0)
+        except CommandDenied as exc:
+            if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
+
+
 @dataclass
 class Rig:
     sim: SimProcess
@@ -99,17 +113,7 @@ class Rig:
         return self.conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, timeout_s, {"HEARTBEAT"})
 
     def engage(self, timeout_s: float = 30.0) -> CommandResult:
-        """MAV_CMD_MISSION_START to the companion, retried while it answers TEMPORARILY_REJECTED (it has not yet
-        heard the shore or a fresh position)."""
-        sender = CommandSender(self.conn, self.vehicle.system_id, COMPANION, timeouts=CommandTimeouts(attempts=8))
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                return sender.send(M.MAV_CMD_MISSION_START, 0, 0)
-            except CommandDenied as exc:
-                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
-                    raise
-                time.sleep(0.3)
+        return engage(self.conn, self.vehicle.system_id, timeout_s)
 
     def command(self, command: int, *params: float) -> CommandResult:
         return CommandSender(self.conn, self.vehicle.system_id, COMPANION).send(command, *params)

@@ -14,7 +14,7 @@ from autopilot.companion.process import start_companion
 from gcs import Connection, Vehicle, load_mission
 from gcs.errors import CommandDenied
 from sim.process import free_udp_port, start_sim, wait_until
-from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, mission_home, rig
+from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, engage, mission_home, rig
 from usvcore.mission import MissionItem
 
 SQUARE = "missionplanner-square.waypoints"
@@ -36,19 +36,6 @@ def test_flight_controller_killed_then_restarted(tmp_path):
         vehicle.set_mode("GUIDED")
         vehicle.arm()
         return vehicle
-
-    def engage(conn: Connection) -> None:
-        from gcs.commands import CommandSender
-
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                CommandSender(conn, 1, COMPANION).send(M.MAV_CMD_MISSION_START, 0, 0)
-                return
-            except CommandDenied as exc:
-                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
-                    raise
-                time.sleep(0.3)
 
     companion_url = f"udpout:127.0.0.1:{companion_port}"
     with RecordingProxy(companion_port, sim_port) as proxy, \
