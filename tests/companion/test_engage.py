@@ -24,9 +24,17 @@ def _is_release(msg) -> bool:
     return msg.get_type() == "RC_CHANNELS_OVERRIDE" and msg.chan1_raw == 0 and msg.chan3_raw == 0
 
 
-def _refused(r, reason: str) -> None:
-    with pytest.raises(CommandDenied) as info:
-        r.engage(timeout_s=15.0)
+def _refused(r, reason: str, *, until_not: str | None = None) -> None:
+    """Engaging is refused for ``reason``. ``until_not``: the reason of the refusal before the test changed the boat;
+    retried (bounded) while the companion still says it, as it may not yet have the FC's HEARTBEAT that the test's
+    own link already saw."""
+    deadline = time.monotonic() + 15.0
+    while True:
+        with pytest.raises(CommandDenied) as info:
+            r.engage(timeout_s=15.0)
+        if until_not is None or until_not not in str(info.value) or time.monotonic() > deadline:
+            break
+        time.sleep(0.3)
     assert reason in str(info.value)
     assert r.wait_text(f"companion: not engaged: {reason}", 5.0), r.companion_texts()
 
@@ -40,9 +48,9 @@ def test_refusals_then_a_mode_change_disengages_and_nothing_more_is_sent(tmp_pat
 
         _refused(r, "vehicle not armed")
         r.vehicle.arm()  # in HOLD
-        _refused(r, "mode HOLD, needs MANUAL")
+        _refused(r, "mode HOLD, needs MANUAL", until_not="vehicle not armed")
         r.vehicle.set_mode("MANUAL")
-        _refused(r, "no mission")
+        _refused(r, "no mission", until_not="mode HOLD")
         assert r.proxy is not None
         assert not [x for x in r.proxy.sent(COMMANDS) if not _is_release(x.msg)], "refused: nothing was commanded"
 
@@ -101,6 +109,8 @@ def test_engaging_from_mavproxy(tmp_path):
             while True:  # the first time the companion may lack a fresh position: retried as an operator would
                 mp.command("long MISSION_START 0 0")
                 line = mp.expect(r"Got COMMAND_ACK: MISSION_START: (\w+)", timeout_s=10)
+                if line.group(1) == "IN_PROGRESS":  # reading the mission from the flight controller: the final one
+                    line = mp.expect(r"Got COMMAND_ACK: MISSION_START: (\w+)", timeout_s=10)
                 if line.group(1) == "ACCEPTED" or time.monotonic() > deadline:
                     break
                 time.sleep(0.5)
