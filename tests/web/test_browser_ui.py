@@ -3,7 +3,8 @@ scripted companion): before login no stop button and no "Log out"; a plain click
 selector shows the boat's mode; waypoint badges sit on their points; a refused field reads "waypoint 1: speed (m/s)"
 and is highlighted; "upload started" gives way to "upload verified"; a long chunked STATUSTEXT shows whole; the
 plots are laptop-sized with units, ticks and legend values; the stop's status does not move the header; and the
-Users tab: an admin makes, changes, disables, enables and resets a user, a viewer has no such tab; a session ended
+Users tab: an admin makes, changes, disables, enables and resets a user, a viewer has no such tab and finds the
+controls the app would refuse them disabled (EMERGENCY STOP stays); a session ended
 elsewhere shows "signed out"."""
 
 from __future__ import annotations
@@ -217,6 +218,14 @@ def test_users_tab_for_admins_only(tmp_path: Path):
         sign_in(page, None, "watcher", CREW_PASSWORD)
         page.wait_for_timeout(500)  # users.js had its chance to show the tab
         assert page.is_hidden("#users-tab")
+        # ...and what the app would refuse a viewer is disabled and says why; the stop is not
+        page.wait_for_function("document.getElementById('mission-upload').disabled")
+        for control in ("button[data-cmd=arm]", "button[data-cmd=start_mpc]", "#mode-set", "#mode-select",
+                        "#mission-save", "#mission-upload", "#mission-import"):  # fmt: skip
+            assert page.is_disabled(control), control
+            assert "viewer" in (page.get_attribute(control, "title") or ""), control
+        assert page.is_enabled("#estop") and page.is_visible("#estop")
+        assert page.is_enabled("#mission-download")  # reading the boat's mission is a viewer's
         assert not errors, errors
 
 

@@ -87,9 +87,24 @@ async function loggedIn(me) {
   $("login").hidden = true; $("app").hidden = false;
   $("who-name").textContent = `${me.username} (${me.role})`;
   document.body.classList.add("signed-in"); // shows the stop and "Log out" (hidden before login)
+  if (me.role === "viewer") watchOnly();
   document.dispatchEvent(new CustomEvent("shore:login", { detail: me })); // users.js: the Users tab for admins
   S.config = await api("GET", "/api/config");
   initMap(); initPlots(); connect(); refreshMissionList(); refreshLog();
+}
+
+// A viewer watches (web/auth.py): the controls the app would refuse them (403) are disabled and say why, so that
+// a watch-only crew member never finds out at the moment a command matters. EMERGENCY STOP stays: anyone signed in
+// may stop the boat.
+const OPERATOR_ONLY = ["button[data-cmd]", "#mode-set", "#mode-select", "#mission-save", "#mission-upload",
+  "#mission-import"];
+function watchOnly() {
+  document.body.classList.add("viewer");
+  for (const el of document.querySelectorAll(OPERATOR_ONLY.join(","))) {
+    el.disabled = true;
+    el.title = "you are signed in as a viewer: an operator commands the boat and saves missions";
+  }
+  $("who-name").title = "viewer: watch only (EMERGENCY STOP works)";
 }
 
 // ---------------------------------------------------------------- emergency stop
