@@ -58,6 +58,11 @@ nav:
       - Identify a boat: guide/identify.md
       - Point it at a real ArduPilot boat: guide/ardupilot.md
       - Installs, the lock and version checks: guide/dependencies.md
+  - Design notes:
+      - Overview: design/index.md
+      - The paper as implemented: design/paper.md
+      - ArduPilot Rover facts: design/ardupilot.md
+      - Ray on these machines: design/ray.md
   - API reference:
       - usvcore: api/usvcore.md
       - autopilot: api/autopilot.md

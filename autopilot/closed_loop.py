@@ -9,10 +9,11 @@ Plant (eq. 3 and 5, with the disturbance as it enters eq. 7, plus a cross curren
 state at the sample instants only, never d: the MPC pilot runs the disturbance observer on measured r.
 
 The scenario of Fig. 6: K = 24.1592, T = 0.4073 s, U = 1.55 m/s, 0.08 s sampling, start (0, -45/57.3, 15),
-d = 2 sin(2 pi 0.1 t). We read the "frequency 0.1" as 0.1 Hz: it reproduces the behaviour DESIGN.md reports for the
-paper's settings (settling inside 0.5 m after about 60 s, overshoot to about -4.8 m, the observer cutting the RMS error
-about fourfold); read as 0.1 rad/s the observer-less MPC wanders up to 21 m off the path (11 m RMS after 60 s),
-nothing like Fig. 6, and the observer's benefit is some 40-fold instead (see ``paper_disturbance``).
+d = 2 sin(2 pi 0.1 t). We read the "frequency 0.1" as 0.1 Hz: it reproduces the paper's settings' behaviour
+(settling inside 0.5 m after about 60 s, overshoot to about -4.8 m, the observer cutting the RMS error about
+fourfold; docs/design/paper.md#the-disturbance-frequency); read as 0.1 rad/s the observer-less MPC wanders up to 21 m
+off the path (11 m RMS after 60 s), nothing like Fig. 6, and the observer's benefit is some 40-fold instead
+(see ``paper_disturbance``).
 """
 
 from __future__ import annotations

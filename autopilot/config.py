@@ -2,7 +2,7 @@
 
 ``HEU3_PAPER`` is the paper's identified model read literally (K = 24.1592, reproduces Fig. 6).
 ``HEU3`` is the physically sensible reading of the same identification (K in (deg/s)/rad -> 1/s), the default
-for the simulator and the companion (see shared/DESIGN.md, "Units of K").
+for the simulator and the companion (see docs/design/paper.md#units-of-k).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ HEU3_DRAFT_M = 0.56
 HEU3_MASS_KG = 67.0
 HEU3_INERTIA_KG_M2 = 5.4
 
-#: rudder limits the paper leaves open (DESIGN.md): +/-35 deg and a servo rate of a few tens of deg/s
+#: rudder limits the paper leaves open: +/-35 deg and a servo rate of a few tens of deg/s
+#: (docs/design/paper.md#rudder-limits)
 RUDDER_LIMIT_RAD = math.radians(35.0)
 RUDDER_RATE_LIMIT_RAD_S = math.radians(40.0)

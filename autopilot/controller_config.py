@@ -2,8 +2,8 @@
 
 ``PAPER`` is the paper's Fig. 6 controller (Np 3, Nc 1, Q = R = 5, all three states driven to zero, rudder
 angle penalised, observer only). ``RECOMMENDED`` is the project's default: a longer horizon, the rudder *change*
-penalised instead of the rudder itself, the lateral drift estimate and an offset-free target (DESIGN.md,
-"What the paper cannot do").
+penalised instead of the rudder itself, the lateral drift estimate and an offset-free target
+(docs/design/paper.md#what-the-paper-cannot-do).
 """
 
 from __future__ import annotations
@@ -142,7 +142,8 @@ class ControllerConfig:
 
 
 #: The paper's Fig. 6 controller: Np 3, Nc 1, Q = R = 5 on all three states, rudder penalised, observer only.
-#: The paper gives no observer gain; 0.3 s (l1 = 13 1/s, about four samples) reproduces DESIGN.md's numbers.
+#: The paper gives no observer gain; 0.3 s (l1 = 13 1/s, about four samples) reproduces Fig. 6
+#: (docs/design/paper.md#the-observer-eq-10-12).
 PAPER = ControllerConfig(
     name="paper", np_=3, nc=1, weights=MpcWeights(q=(5.0, 5.0, 5.0), r_rudder=5.0), observer_convergence_s=0.3
 )

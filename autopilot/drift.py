@@ -1,8 +1,8 @@
 """Lateral drift estimator: a two-state Kalman filter on the cross-track error and its drift (beyond the paper).
 
 The paper's disturbance enters only the yaw-rate equation, so a cross current (a drift of the cross-track
-error itself) is invisible to its observer and leaves a steady offset of about a metre (DESIGN.md). We extend the
-kinematics (3) with a slowly varying lateral drift v:
+error itself) is invisible to its observer and leaves a steady offset of about a metre
+(docs/design/paper.md#what-the-paper-cannot-do). We extend the kinematics (3) with a slowly varying lateral drift v:
 
     e' = U sin(psi_bar) + v,     v' = w (random walk, spectral density q^2).
 

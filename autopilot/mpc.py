@@ -6,7 +6,8 @@ rudder angle u. Over the prediction horizon Np the stacked outputs are (eq. 16)
     Y = F x(k) + Phi U + T D  (+ S w)
 
 with U = [u(k) ... u(k+Nc-1)] the Nc free moves. After Nc the input is HELD at u(k+Nc-1) (the text's "u has
-reached the steady state"; eq. 15 as printed zeroes it, which doubles the disturbance feed-forward, DESIGN.md),
+reached the steady state"; eq. 15 as printed zeroes it, which doubles the disturbance feed-forward:
+docs/design/paper.md#inputs-after-nc-are-held),
 so the last column of Phi sums A^(i-m) B over the held moves. D = d_hat [1 ... 1] is the observer's estimate held
 over the horizon, T its response; S w is the response to a lateral drift term (beyond the paper, see below).
 

@@ -3,7 +3,7 @@
 Defaults are the HEU-3 boat of the paper (Table I, K and T from ``autopilot.config.HEU3``). Settings come from a TOML
 file (``sim/default.toml`` documents every key with its unit) and dotted command-line overrides such as
 ``environment.current_speed_m_s=0.2``. Angles are in degrees in the file and on the command line (an edge, see
-DESIGN.md); the dataclasses keep the file's units and offer ``*_rad`` properties for the math.
+docs/index.md#conventions); the dataclasses keep the file's units and offer ``*_rad`` properties for the math.
 
 Every field carries its allowed range in its metadata; a wrong key, type or value raises ``ConfigError`` naming the
 key, the value and what is allowed.

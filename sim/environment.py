@@ -5,7 +5,7 @@ How each part acts on the boat (``Disturbance`` in ``sim.vessel``):
 - Current (set and drift) moves the hull over ground: it is added to the kinematics and changes no force, since
   the hull's velocities are relative to the water. Speed ``U_c + A sin(2 pi t / P)`` towards ``current_to_deg``.
   For the paper's error model (eq. 7) a cross current is a drift of the cross-track error e itself, which the
-  paper's yaw-only d(t) cannot represent (DESIGN.md).
+  paper's yaw-only d(t) cannot represent (docs/design/paper.md#what-the-paper-cannot-do).
 - Wind gives a body force and a yaw moment from the apparent wind (true wind minus the boat's velocity over
   ground), with Isherwood-like coefficients (Fossen 2011, sec. 10.1):
   ``X = -q A_F C_X cos g,  Y = -q A_L C_Y sin g,  N = -q A_L L C_N sin 2g``,  q = rho_a V_rw^2 / 2,

@@ -17,7 +17,7 @@ What ArduPilot does and we do too:
   armable"), a finite position, throttle neutral in MANUAL, no GCS failsafe active, no mission upload running.
 - RC_CHANNELS_OVERRIDE (ch1 steering, ch3 throttle) and MANUAL_CONTROL (y steering, z throttle, both -1000..1000)
   only from system SYSID_MYGCS, used only in MANUAL. Any HEARTBEAT, RC override or MANUAL_CONTROL from that
-  system resets the GCS-failsafe timer -- ArduPilot's trap that DESIGN.md warns about.
+  system resets the GCS-failsafe timer: ArduPilot's trap, docs/design/ardupilot.md#the-shore-link-trap.
 - GCS failsafe: FS_GCS_ENABLE != 0, armed, in any mode but RTL and HOLD (MANUAL too), a GCS heartbeat seen once,
   and none for FS_TIMEOUT s -> RC overrides cleared (Rover's ``RC_Channels::clear_overrides``), FS_ACTION (1 RTL,
   2 HOLD, 3 RTL (no SmartRTL here), 4 HOLD; FS_GCS_ENABLE 2 continues AUTO).

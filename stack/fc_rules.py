@@ -2,7 +2,7 @@
 
 Pure: parameter values (name -> number, as PARAM_VALUE carries them) and what the deployment expects in, a list of
 ``Finding`` out. ``stack.check_fc`` reads the table from a vehicle and prints the findings. The facts are
-ArduPilot Rover's (its parameter documentation; DESIGN.md "ArduPilot Rover facts"):
+ArduPilot Rover's (its parameter documentation; docs/design/ardupilot.md):
 
 - SYSID_MYGCS (``MAV_GCS_SYSID`` in newer firmware): the one system id whose HEARTBEATs feed the GCS failsafe
   and whose RC_CHANNELS_OVERRIDE / MANUAL_CONTROL are obeyed. It must be the shore app's id, or the failsafe

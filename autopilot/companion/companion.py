@@ -18,10 +18,11 @@ A failed solve steers with the controller's safe command and says so. A refused 
 A companion that (re)starts, e.g. after its computer rebooted mid-mission, is disengaged and says so (STATUSTEXT)
 as soon as the FC's link is up; it engages only when asked.
 
-The shore-link trap (DESIGN.md): ArduPilot's GCS failsafe is fed by any traffic from SYSID_MYGCS, and the steering
-back-end's RC override must come from that id. So the companion watches the shore's own HEARTBEAT (SYSID_MYGCS)
-and overrides only while it is fresh: when the shore dies, the overrides stop and the flight controller's failsafe
-sees the silence. The yaw-rate back-end sends from its own id and never feeds the failsafe.
+The shore-link trap (docs/design/ardupilot.md#the-shore-link-trap): ArduPilot's GCS failsafe is fed by
+any traffic from SYSID_MYGCS, and the steering back-end's RC override must come from that id. So the companion
+watches the shore's own HEARTBEAT (SYSID_MYGCS) and overrides only while it is fresh: when the shore dies, the
+overrides stop and the flight controller's failsafe sees the silence. The yaw-rate back-end sends from its own id
+and never feeds the failsafe.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 A TOML file (every key optional; the fields below document them with units and ranges, ``to_toml`` writes them all)
 and dotted
 ``--set section.key=value`` overrides build one frozen :class:`CompanionConfig`. Angles are degrees in the file
-(an edge, DESIGN.md); the dataclasses offer radians for the math. A wrong key, type or value raises
+(an edge: docs/index.md#conventions); the dataclasses offer radians for the math. A wrong key, type or value raises
 :class:`ConfigError` naming the key, the value and what is allowed, so ``run`` refuses to start rather than fly a
 half-read file.
 

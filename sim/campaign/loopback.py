@@ -1,7 +1,7 @@
 """Run a command in a network namespace that has only loopback, so that Ray's traffic stays on 127.0.0.1.
 
-Ray replaces 127.0.0.1 by the machine's interface address when it connects (DESIGN.md, "Ray on these
-machines"); inside ``unshare --net`` there is no other interface. The namespace also gets its own process ids
+Ray replaces 127.0.0.1 by the machine's interface address when it connects (docs/design/ray.md#loopback-only);
+inside ``unshare --net`` there is no other interface. The namespace also gets its own process ids
 (``--pid --fork --kill-child --mount-proc``): when the command ends or is killed, every process it left behind
 (Ray's raylets, workers, stores) ends with it. Needs root (or unprivileged user namespaces) and util-linux.
 """

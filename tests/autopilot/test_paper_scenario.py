@@ -27,7 +27,7 @@ def fig6():
 def test_paper_config_settles_at_about_60_s(fig6):
     m = fig6["paper"]
     assert m.settling_time_s == pytest.approx(60.0, rel=0.15)
-    # DESIGN.md: first within 0.5 m after about 12 s, overshoot to about -4.8 m
+    # docs/design/paper.md#fig-6-with-the-papers-settings: first within 0.5 m after about 12 s, overshoot about -4.8 m
     assert m.first_entry_s == pytest.approx(12.0, rel=0.15)
     assert m.overshoot_m == pytest.approx(4.8, rel=0.15)
 

@@ -158,7 +158,8 @@ def test_hostile_telemetry_junk_frames_and_a_mission_with_bad_items(tmp_path):
 
 
 def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
-    """The shore-link trap (DESIGN.md): the steering back-end's RC override comes from SYSID_MYGCS and would feed
+    """The shore-link trap (docs/design/ardupilot.md#the-shore-link-trap): the steering back-end's RC override comes
+    from SYSID_MYGCS and would feed
     the flight controller's GCS failsafe. When the shore's own HEARTBEAT stops, the companion stops overriding and
     says so, and the flight controller's failsafe fires (FS_GCS_ENABLE 1, FS_ACTION 2: HOLD)."""
     with rig(tmp_path, mission=SQUARE, backend="steering", proxy=True, speedup=10) as r:

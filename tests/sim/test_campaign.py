@@ -1,7 +1,7 @@
 """Campaigns (sim.campaign): spec checks, bit-identical serial vs Ray (local and a real two-node cluster), resume
 after a kill, failed runs kept, SITL fidelity against in-process.
 
-Ray runs inside a loopback-only network namespace (``sim.campaign.loopback``; DESIGN.md "Ray on these machines"):
+Ray runs inside a loopback-only network namespace (``sim.campaign.loopback``; docs/design/ray.md):
 CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not. Every test here runs with a
 temporary HOME and no Ray token variables (a local ``ray.init`` writes ~/.ray/auth_token): the two-node cluster makes
 its own token, so no test depends on another or on the user's ~/.ray.

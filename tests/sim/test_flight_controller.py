@@ -727,7 +727,7 @@ def test_gcs_failsafe_needs_a_heartbeat_first_and_ignores_other_systems(tmp_path
 
 
 def test_gcs_failsafe_reset_by_rc_override_from_the_gcs_id(tmp_path):
-    """ArduPilot's trap (DESIGN.md): RC override from SYSID_MYGCS keeps the GCS failsafe from firing."""
+    """RC override from SYSID_MYGCS keeps the GCS failsafe from firing: docs/design/ardupilot.md#the-shore-link-trap."""
     bench = Bench(tmp_path, FS_GCS_ENABLE=1, FS_TIMEOUT=2)
     _heartbeat(bench)
     bench.arm(Mode.GUIDED)

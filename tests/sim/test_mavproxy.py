@@ -4,7 +4,7 @@ with ``wp load``, reads it back with ``wp list`` / ``wp save``, edits one item i
 partial write), arms, switches to AUTO, and the boat flies the
 mission to its last item.
 
-What "the same file" means, as ArduPilot does it (DESIGN.md, interoperability facts): row 0 comes back as the
+What "the same file" means, as ArduPilot does it (docs/design/ardupilot.md#missions): row 0 comes back as the
 vehicle's home, so its lat/lon must equal the file's (the simulator is started at the file's home) but its altitude
 is the vehicle's own and its ``current`` flag says which item is current; *_INT frames come back as their plain
 twins. Everything else equals the original item for item, coordinates within 1e-6 deg (MAVProxy writes 6 decimals).

@@ -3,8 +3,8 @@ UDP on 127.0.0.1: it connects, reads telemetry (position, armed, flight mode), u
 downloads it back identical, arms and disarms; and each QGC .plan fixture, imported by MAVSDK's own importer,
 round-trips the same way. asyncio, every await bounded.
 
-"Identical" as ArduPilot does it (DESIGN.md): item 0 comes back as the vehicle's home and *_INT frames as their
-plain twins (6 -> 3); every other field, and the integer coordinates, are unchanged.
+"Identical" as ArduPilot does it (docs/design/ardupilot.md#missions): item 0 comes back as the vehicle's home
+and *_INT frames as their plain twins (6 -> 3); every other field, and the integer coordinates, are unchanged.
 """
 
 from __future__ import annotations

@@ -173,7 +173,8 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
 
 @pytest.mark.parametrize("system", [["companion.backend=steering"]], indirect=True)
 def test_killing_the_shore_app_with_the_steering_backend_the_failsafe_still_sees_it(system):
-    """MANUAL + RC override under the GCS id (DESIGN.md's trap): the companion watches the shore app's HEARTBEAT
+    """MANUAL + RC override under the GCS id (docs/design/ardupilot.md#the-shore-link-trap): the companion watches the
+    shore app's HEARTBEAT
     itself and lets go when it stops, so its overrides do not hide the dead link: the FC's GCS failsafe holds the
     boat as set, and the boat stops."""
     fly(system, SQUARE)
