@@ -1,7 +1,8 @@
 """The reference manual reads the docstrings as numpy style (mkdocs.yml). ``mkdocs build --strict`` (in ``make
 test``) fails on what mkdocstrings warns about; this test catches what it silently renders wrong: a Parameters or
 Attributes entry written ``name : description`` on one line (numpy reads the description as the type and leaves the
-description empty) or ``name: description``."""
+description empty) or ``name: description``. It also checks that every page and section of the manual that code,
+tests or the README cite (``docs/design/paper.md#units-of-k``) exists."""
 
 from __future__ import annotations
 
