@@ -59,7 +59,7 @@ _FENCE = re.compile(r"^\s*(```|~~~)")
 def _cited_from() -> list[Path]:
     found = []
     for root, dirs, files in os.walk(REPO_ROOT):
-        dirs[:] = [d for d in dirs if d not in _SKIP_DIRS]
+        dirs[:] = [d for d in dirs if d not in _SKIP_DIRS and not d.startswith(".")]  # .venv-latest, .venv-lowest...
         found += [Path(root, f) for f in files if f.endswith((".py", ".md", ".toml", ".yml"))]
     return sorted(found)
 
