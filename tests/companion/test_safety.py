@@ -14,7 +14,7 @@ from autopilot.companion.process import start_companion
 from gcs import Connection, Vehicle, load_mission
 from gcs.errors import CommandDenied
 from sim.process import free_udp_port, start_sim, wait_until
-from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, mission_home, rig
+from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, engage, mission_home, rig
 from usvcore.mission import MissionItem
 
 SQUARE = "missionplanner-square.waypoints"
@@ -36,19 +36,6 @@ def test_flight_controller_killed_then_restarted(tmp_path):
         vehicle.set_mode("GUIDED")
         vehicle.arm()
         return vehicle
-
-    def engage(conn: Connection) -> None:
-        from gcs.commands import CommandSender
-
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                CommandSender(conn, 1, COMPANION).send(M.MAV_CMD_MISSION_START, 0, 0)
-                return
-            except CommandDenied as exc:
-                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
-                    raise
-                time.sleep(0.3)
 
     companion_url = f"udpout:127.0.0.1:{companion_port}"
     with RecordingProxy(companion_port, sim_port) as proxy, \
@@ -158,7 +145,8 @@ def test_hostile_telemetry_junk_frames_and_a_mission_with_bad_items(tmp_path):
 
 
 def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
-    """The shore-link trap (DESIGN.md): the steering back-end's RC override comes from SYSID_MYGCS and would feed
+    """The shore-link trap (docs/design/ardupilot.md#the-shore-link-trap): the steering back-end's RC override comes
+    from SYSID_MYGCS and would feed
     the flight controller's GCS failsafe. When the shore's own HEARTBEAT stops, the companion stops overriding and
     says so, and the flight controller's failsafe fires (FS_GCS_ENABLE 1, FS_ACTION 2: HOLD)."""
     with rig(tmp_path, mission=SQUARE, backend="steering", proxy=True, speedup=10) as r:
