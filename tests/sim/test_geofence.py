@@ -70,7 +70,9 @@ def flying_out(action: int, rally: tuple[RallyPoint, ...] = (RALLY_EAST, RALLY_S
             vehicle.arm()
             vehicle.set_mode("AUTO")
             assert wait_until(lambda: any(t.startswith("Fence breached") for t in texts(vehicle)), 60.0), texts(vehicle)
-            assert FENCE_RADIUS_M - 2.0 - 1.0 < east_m(vehicle) < FENCE_RADIUS_M + 5.0  # at the margin, not beyond
+            # at the margin (2 m), not beyond; the position the shore holds may be up to a stream period (~1.5 m
+            # of travel) older than the breach
+            assert FENCE_RADIUS_M - 2.0 - 3.0 < east_m(vehicle) < FENCE_RADIUS_M + 5.0
             yield vehicle
             vehicle.close()
         finally:
