@@ -7,9 +7,11 @@ Modules, pure ones first:
 - ``mission_plan``: a downloaded mission -> the path (DO_CHANGE_SPEED, DO_JUMP, skipped items);
 - ``engage``: the one guard in front of every engagement, with its reasons;
 - ``backends``: rudder as RC override (``steering``) or GUIDED yaw rate (``yaw-rate``): commands -> MAVLink;
-- ``steer``: the control step (``autopilot.follower``'s PathFollower);
+- ``engagement``: the engagement state machine (typed events in, actions out: engage, re-plan, disengage, the
+  timeouts, what the crew is told); ``samples``: ATTITUDE + GLOBAL_POSITION_INT -> one sample, the reboot watch;
 - ``link``: the MAVLink side, on ``gcs`` (Connection, MissionClient, commands);
-- ``companion``: the engage / control / failsafe loop; ``log``: a CSV per engagement; ``plot``;
+- ``companion``: the runtime (threads, the link, the control step on ``autopilot.follower.PathFollower``, feeding
+  ``engagement``); ``log``: a CSV per engagement; ``plot``;
 - ``identify``: ``identify-vehicle``; ``cli``: the ``run``, ``plot`` and ``identify-vehicle`` commands;
 - ``metrics``: cross-track error of a flown track on straight legs and at corners; ``process``: the companion as a
   child process (tests, benchmarks).
