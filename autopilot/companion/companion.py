@@ -397,7 +397,7 @@ class Companion:
         )
         arrived = [self._arrived_wall.get(kind) for kind in TELEMETRY_MESSAGES]
         telemetry_age = None if None in arrived else now - min(t for t in arrived if t is not None)
-        return Observed(view, self._mission_current, telemetry_age)
+        return Observed(view, self._mission_current, telemetry_age, None if hb_wall is None else now - hb_wall)
 
     # --- the helper thread's requests (they report back as events) ----------------------------------------
     def _prepare_fc(self, *, read_params: bool) -> None:

@@ -12,8 +12,9 @@ The texts are the companion's contract with crews and tests: "engaged: ...", "en
 "started: standby, ...".
 
 A flight controller that reboots quickly (back within the heartbeat timeout) forgets the stream rates the companion
-asked for (ArduPilot drops SET_MESSAGE_INTERVAL rates on reboot, and a companion port's SRn rates may be 0): while
-its HEARTBEAT is fresh and no position or attitude has come for ``TELEMETRY_GAP_S``, the streams are asked for
+asked for (ArduPilot drops SET_MESSAGE_INTERVAL rates on reboot, and a companion port's SRn rates may be 0), and
+without telemetry the companion cannot see the reboot (a backstep of time_boot_ms): while the FC beats (a HEARTBEAT
+within ``FC_BEATING_S``) and no position or attitude has come for ``TELEMETRY_GAP_S``, the streams are asked for
 again (every ``TELEMETRY_GAP_S`` at most) and the crew is told once per gap.
 """
 
@@ -40,6 +41,8 @@ M = mavlink
 WARNING_PERIOD_S = 2.0
 #: heartbeat fresh but no ATTITUDE or GLOBAL_POSITION_INT for this long (wall): ask for the streams again
 TELEMETRY_GAP_S = 3.0
+#: a flight-controller HEARTBEAT (1 Hz, whatever the stream rates) within this long (wall): it is up, not dead
+FC_BEATING_S = 1.5
 
 
 class EngageState(enum.Enum):
@@ -53,12 +56,14 @@ class Observed:
     """The receive thread's view of the flight controller when an event is handled.
 
     ``fc.mission_items`` is None (the mission is downloaded by the engagement itself); ``telemetry_age_s`` is the
-    wall age of the older of the last ATTITUDE and the last GLOBAL_POSITION_INT (None: one of them never came).
+    wall age of the older of the last ATTITUDE and the last GLOBAL_POSITION_INT (None: one of them never came);
+    ``fc_heartbeat_age_s`` the wall age of the FC's last HEARTBEAT (None: none heard).
     """
 
     fc: FcView
     mission_current: tuple[int, int] | None = None  # (seq, total) of the last MISSION_CURRENT
     telemetry_age_s: float | None = None
+    fc_heartbeat_age_s: float | None = None
 
 
 # ============================================================ events
@@ -510,7 +515,7 @@ class Engagement:
         return actions
 
     def _watch_streams(self, now: float, seen: Observed) -> list[Action]:
-        """A fresh heartbeat but no position or attitude for TELEMETRY_GAP_S since the last ask: ask again."""
+        """The FC beats but no position or attitude for TELEMETRY_GAP_S since the last ask: ask again."""
         age = math.inf if seen.telemetry_age_s is None else seen.telemetry_age_s
         if age < TELEMETRY_GAP_S:
             self._gap_told = False  # the streams flow: a later gap is a new episode
@@ -518,6 +523,8 @@ class Engagement:
             self._streams_asked = None  # the link's return asks for them (FcLinkChanged)
             self._gap_told = False
             return []
+        if seen.fc_heartbeat_age_s is None or seen.fc_heartbeat_age_s > FC_BEATING_S:
+            return []  # silent altogether (dead, or a gap in the radio): not a matter of streams
         if self._streams_pending:
             return []
         if self._streams_asked is None:

@@ -71,8 +71,9 @@ def view(*, fresh: bool = True, armed: bool = True, mode: str = "GUIDED", positi
                   shore_heartbeat_age_s=shore_age_s)  # fmt: skip
 
 
-def seen(*, current: tuple[int, int] | None = (1, 5), telemetry_age_s: float | None = 0.1, **fc) -> Observed:
-    return Observed(view(**fc), current, telemetry_age_s)
+def seen(*, current: tuple[int, int] | None = (1, 5), telemetry_age_s: float | None = 0.1,
+         heartbeat_age_s: float | None = 0.5, **fc) -> Observed:  # fmt: skip
+    return Observed(view(**fc), current, telemetry_age_s, heartbeat_age_s)
 
 
 def machine(backend: Backend = Backend.YAW_RATE) -> Engagement:
@@ -325,6 +326,8 @@ def test_heartbeat_without_telemetry_asks_for_the_streams_again_and_says_so_once
 
 def test_no_request_without_a_fresh_heartbeat_nor_while_one_is_under_way():
     e = up(0.0)
+    assert e.handle(Tick(), 3.5, seen(telemetry_age_s=3.5, heartbeat_age_s=3.2)) == [], "the FC went silent altogether"
+    assert e.handle(Tick(), 3.6, seen(telemetry_age_s=None, heartbeat_age_s=None)) == []
     assert e.handle(Tick(), 10.0, seen(fresh=False, telemetry_age_s=None)) == [], "the link's return asks for them"
     assert e.handle(Tick(), 10.5, seen(telemetry_age_s=None)) == [], "heartbeat fresh again: watched from here"
     assert e.handle(Tick(), 13.6, seen(telemetry_age_s=None))[-1] == RequestStreams()
@@ -339,7 +342,7 @@ def test_flowing_telemetry_is_never_asked_for_again():
         assert e.handle(Tick(), float(t), seen(telemetry_age_s=0.2)) == []
 
 
-def test_a_gap_while_engaged_first_disengages_then_asks():
+def test_a_gap_while_engaged_disengages_and_asks_for_the_streams():
     e = engaged(now=10.0)
     e.handle(StreamsRequested(), 10.0, seen())
     actions = e.handle(Tick(), 13.5, seen(telemetry_age_s=3.5))

@@ -3,6 +3,7 @@ telemetry, junk frames, a mission with items a boat cannot fly, bad commands."""
 
 from __future__ import annotations
 
+import json
 import math
 import random
 import time
@@ -13,12 +14,36 @@ from autopilot.companion.log import read_log
 from autopilot.companion.process import start_companion
 from gcs import Connection, Vehicle, load_mission
 from gcs.errors import CommandDenied
+from sim.params import STREAM_GROUPS
 from sim.process import free_udp_port, start_sim, wait_until
 from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, mission_home, rig
 from usvcore.mission import MissionItem
 
 SQUARE = "missionplanner-square.waypoints"
 COMMANDS = ("RC_CHANNELS_OVERRIDE", "SET_ATTITUDE_TARGET")
+
+
+def fly(conn: Connection, items: list[MissionItem]) -> Vehicle:
+    vehicle = Vehicle.wait(conn, timeout_s=20)
+    vehicle.missions.upload(items)
+    vehicle.set_mode("GUIDED")
+    vehicle.arm()
+    return vehicle
+
+
+def engage(conn: Connection) -> None:
+    """MISSION_START to the companion, repeated while it is only TEMPORARILY_REJECTED (no fresh position yet)."""
+    from gcs.commands import CommandSender
+
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            CommandSender(conn, 1, COMPANION).send(M.MAV_CMD_MISSION_START, 0, 0)
+            return
+        except CommandDenied as exc:
+            if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
 
 
 def test_flight_controller_killed_then_restarted(tmp_path):
@@ -30,32 +55,12 @@ def test_flight_controller_killed_then_restarted(tmp_path):
     items = load_mission(MISSIONS / SQUARE).items
     params = tmp_path / "params.json"
 
-    def fly(conn: Connection) -> Vehicle:
-        vehicle = Vehicle.wait(conn, timeout_s=20)
-        vehicle.missions.upload(items)
-        vehicle.set_mode("GUIDED")
-        vehicle.arm()
-        return vehicle
-
-    def engage(conn: Connection) -> None:
-        from gcs.commands import CommandSender
-
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                CommandSender(conn, 1, COMPANION).send(M.MAV_CMD_MISSION_START, 0, 0)
-                return
-            except CommandDenied as exc:
-                if "TEMPORARILY_REJECTED" not in str(exc) or time.monotonic() > deadline:
-                    raise
-                time.sleep(0.3)
-
     companion_url = f"udpout:127.0.0.1:{companion_port}"
     with RecordingProxy(companion_port, sim_port) as proxy, \
             start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path) as comp:  # fmt: skip
         with start_sim(links, speedup=10, home=home, params=params) as sim, \
                 Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
-            vehicle = fly(conn)
+            vehicle = fly(conn, items)
             engage(conn)
             assert wait_until(lambda: len(proxy.sent(COMMANDS)) > 30, 15.0), "steering"
             vehicle.close()
@@ -70,12 +75,52 @@ def test_flight_controller_killed_then_restarted(tmp_path):
             assert comp.wait_for_output("flight controller 1", 60.0, after=mark), comp.output[mark:]
             beat = conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, 30.0, {"HEARTBEAT"})
             assert beat is not None and beat.system_status == M.MAV_STATE_STANDBY
-            vehicle = fly(conn)
+            vehicle = fly(conn, items)
             engage(conn)
             assert comp.wait_for_output("engaged:", 30.0, after=mark)
             assert wait_until(lambda: len(proxy.sent(COMMANDS, since_s=time.monotonic() - 1.0)) > 5, 15.0), \
                 "steering again after the restart"  # fmt: skip
             vehicle.close()
+
+
+def test_flight_controller_rebooted_quickly_without_streams(tmp_path):
+    """A flight controller back before its heartbeat times out, with the companion port's SR1_* rates 0 (and, as
+    ArduPilot after a reboot, no memory of SET_MESSAGE_INTERVAL): it beats but sends no telemetry, so no backstep of
+    time_boot_ms can show the reboot. The companion notices the silence, says so once, asks for the streams again,
+    and engages again when asked."""
+    shore, sim_port, companion_port = free_udp_port(), free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{sim_port}"]
+    home = mission_home(SQUARE)
+    items = load_mission(MISSIONS / SQUARE).items
+    params = tmp_path / "params.json"
+    params.write_text(json.dumps({"version": 1, "params": {f"SR1_{group}": 0 for group in STREAM_GROUPS}}))
+    companion_url = f"udpout:127.0.0.1:{companion_port}"
+    # a heartbeat timeout longer than the simulator's restart: the link never counts as lost, as after a quick reboot
+    with RecordingProxy(companion_port, sim_port) as proxy, \
+            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path,
+                            overrides=["timeouts.fc_heartbeat_s=30"]) as comp:  # fmt: skip
+        with start_sim(links, speedup=10, home=home, params=params) as sim, \
+                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+            vehicle = fly(conn, items)
+            engage(conn)  # the streams it asked for at the start flow (SR1_* are 0)
+            assert wait_until(lambda: len(proxy.sent(COMMANDS)) > 10, 15.0), "steering"
+            vehicle.close()
+            sim.process.kill()
+        assert comp.wait_for_output("disengaged: telemetry stale", 10.0), comp.output
+        mark = len(comp.output)
+        with start_sim(links, speedup=10, home=home, params=params) as _sim, \
+                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+            assert comp.wait_for_output("flight controller 1 heartbeat but no telemetry for ", 60.0, after=mark), \
+                comp.output[mark:]  # fmt: skip
+            vehicle = fly(conn, items)
+            engage(conn)
+            assert comp.wait_for_output("engaged:", 30.0, after=mark), comp.output[mark:]
+            assert wait_until(lambda: len(proxy.sent(COMMANDS, since_s=time.monotonic() - 1.0)) > 5, 15.0), \
+                "steering again after the reboot"  # fmt: skip
+            vehicle.close()
+        after = comp.output[mark:]
+        assert "flight controller heartbeat lost" not in after, "the link stayed up: the quick-reboot case"
+        assert after.count("heartbeat but no telemetry") == 1, after
 
 
 def _bad_mission(home: tuple[float, float]) -> list[MissionItem]:
