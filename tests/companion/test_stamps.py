@@ -1,10 +1,10 @@
-"""The flight controller's clock as the companion judges it (``autopilot.companion.fc_clock``), pure."""
+"""The flight controller's clock as the companion judges it (``autopilot.companion.samples``), pure."""
 
 from __future__ import annotations
 
 import pytest
 
-from autopilot.companion.fc_clock import REBOOT_BACKSTEP_S, REORDER_WINDOW_S, StampVerdict, judge_stamp
+from autopilot.companion.samples import REBOOT_BACKSTEP_S, REORDER_WINDOW_S, StampVerdict, judge_stamp
 
 
 def test_the_first_stamp_and_newer_ones_are_new():
@@ -27,3 +27,16 @@ def test_a_small_step_back_after_a_silence_is_a_reboot(back_ms):
     """A quick reboot whose new clock lands just below the old one: after a silence longer than any reordering, an
     older stamp is a new boot (these were dropped as late until the new clock passed the old, and nothing said so)."""
     assert judge_stamp(30_000 - back_ms, 30_000, REORDER_WINDOW_S + 0.5) is StampVerdict.REBOOT
+
+
+def test_the_merger_takes_a_quiet_reboot_as_one():
+    """The merger (``SampleMerger``) on the stamps of a flight controller that was silent for 2 s and came back with
+    a clock 300 ms below its old one: a reboot, used, and merging goes on from the new stamps."""
+    from autopilot.companion.samples import SampleMerger
+
+    merger, pos, att = SampleMerger(), (45.0, 10.0, 1.0, 0.5), (0.3, 0.01)
+    assert merger.add(30_000, 10.0, position=pos).used
+    assert not merger.add(29_900, 10.05, attitude=att).used, "soon after: a reordered datagram"
+    back = merger.add(29_700, 12.0, position=pos)
+    assert back.rebooted and back.used and merger.last_ms == 29_700
+    assert merger.add(29_720, 12.05, attitude=att).sample is not None
