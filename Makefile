@@ -51,7 +51,7 @@ run: $(RUN_STAMP)
 	$(BIN)/python -m stack $(RUN_ARGS)
 
 paper: $(RUN_STAMP)
-	$(BIN)/python -m autopilot paper --out out/paper
+	$(BIN)/python -m experiments paper --out out/paper
 
 fly: $(RUN_STAMP)
 	$(BIN)/python examples/fly_mission.py

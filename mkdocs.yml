@@ -63,6 +63,7 @@ nav:
       - autopilot: api/autopilot.md
       - gcs: api/gcs.md
       - sim: api/sim.md
+      - experiments: api/experiments.md
       - web: api/web.md
       - stack: api/stack.md
   - Changelog: changelog.md

@@ -1,16 +1,16 @@
 """Campaign throughput: runs per minute serially and on Ray, Ray's overhead per task, and the comparison table.
 
 1. In-process fidelity, ``examples/campaigns/sea_sweep.toml`` (36 runs): serially in this process, then on Ray
-   with all local cores (``python -m sim campaign``), and each controller's speed as simulated seconds per wall
-   second of its runs (the run's own time, from the journal).
+   with all local cores (``python -m experiments campaign``), and each controller's speed as simulated seconds per
+   wall second of its runs (the run's own time, from the journal).
 2. SITL fidelity, ``examples/campaigns/sitl.toml`` (8 runs of ``python -m sim`` at 20x, AUTO and the MPC
    companion): serially and on Ray.
 3. Ray's overhead per task: no-op tasks on a local Ray (throughput of 2,000 and the round trip of one), and per
    campaign task (wall time x CPUs - the runs' own time, per run).
 4. ``examples/campaigns/comparison.toml`` (210 runs) on Ray: its summary is the README's comparison table.
 
-Ray always runs inside a loopback-only network namespace (``sim.campaign.loopback``), as the tests do; "Ray start"
-(a new local cluster, seconds) is printed apart from the runs' time. The machine is shared: the load is printed.
+Ray always runs inside a loopback-only network namespace (``experiments.campaign.loopback``), as the tests do; "Ray
+start" (a new local cluster, seconds) is printed apart from the runs' time. The machine is shared: the load is printed.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from sim.campaign.driver import run_campaign
-from sim.campaign.loopback import loopback_command, loopback_missing
-from sim.campaign.results import read_journal
-from sim.campaign.spec import load_spec
+from experiments.campaign.driver import run_campaign
+from experiments.campaign.loopback import loopback_command, loopback_missing
+from experiments.campaign.results import read_journal
+from experiments.campaign.spec import load_spec
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "campaigns"
@@ -43,7 +43,8 @@ def _env() -> dict[str, str]:
 
 def _ray_cli(spec: Path, out: Path, *extra: str) -> tuple[float, float]:
     """Run the campaign on a local Ray in a loopback namespace; (runs' wall s, Ray start s)."""
-    argv = [sys.executable, "-m", "sim", "campaign", str(spec), "--out", str(out), "--quiet", "--no-plots", *extra]
+    argv = [sys.executable, "-m", "experiments", "campaign", str(spec), "--out", str(out), "--quiet", "--no-plots",
+            *extra]
     done = subprocess.run(loopback_command(argv), capture_output=True, text=True, timeout=3600, env=_env(), cwd=REPO)
     match = _DONE.search(done.stdout)
     if done.returncode != 0 or match is None:

@@ -34,6 +34,7 @@ def main() -> None:
             ("python -m gcs --help", ["-m", "gcs", "--help"]),
             ("python -m gcs upload BAD_FILE", ["-m", "gcs", "upload", str(bad)]),
             ("python -m sim --help", ["-m", "sim", "--help"]),
+            ("python -m experiments --help", ["-m", "experiments", "--help"]),
             ("python -c pass (interpreter alone)", ["-c", "pass"]),
         ]
         print(f"| command | median wall s ({REPEATS} runs) |")

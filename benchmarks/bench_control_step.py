@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.closed_loop import Scenario, plant_step
 from autopilot.config import HEU3_PAPER
 from autopilot.controller_config import RECOMMENDED, ControllerConfig, SolverKind
 from autopilot.drift import DriftEstimator
 from autopilot.mpc import Mpc
 from autopilot.observer import DisturbanceObserver
 from autopilot.path import PathTracker, WaypointPath
+from experiments.closed_loop import Scenario, plant_step
 
 HORIZONS = [(3, 1), (30, 10), (100, 30)]
 STEPS = 2500  # 200 s at 0.08 s

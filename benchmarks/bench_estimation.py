@@ -35,18 +35,18 @@ import osqp
 import scipy.sparse as sp
 
 from autopilot.baseline import LosPidController
-from autopilot.closed_loop import LosPidPilot, MpcPilot, Pilot, SensorNoise, compute_metrics, sensor_model, simulate
 from autopilot.config import HEU3, HEU3_PAPER
 from autopilot.controller_config import LOS_PID_BASELINE, RECOMMENDED, ControllerConfig
 from autopilot.follower import NavSample, PathFollower
 from autopilot.identification import fit_nomoto
 from autopilot.nomoto import NomotoModel
-from autopilot.paper import NOISE, fig6_scenario
 from autopilot.path import WaypointPath
 from autopilot.sensors import SENSOR_PRESETS
+from experiments.closed_loop import LosPidPilot, MpcPilot, Pilot, SensorNoise, compute_metrics, sensor_model, simulate
+from experiments.maneuvers import turning_circle, zigzag
+from experiments.paper import NOISE, fig6_scenario
+from experiments.path_following import PathRun, fly_baseline, fly_follower
 from sim.config import CALM_SEA, SimConfig, with_overrides
-from sim.maneuvers import turning_circle, zigzag
-from sim.path_following import PathRun, fly_baseline, fly_follower
 
 LAWNMOWER = WaypointPath.from_ne(
     [(0.0, 0.0), (80.0, 0.0), (80.0, 25.0), (0.0, 25.0), (0.0, 50.0), (80.0, 50.0), (80.0, 75.0), (0.0, 75.0)]
@@ -76,7 +76,7 @@ def paper_table() -> None:
 
 
 def sideslip_table() -> None:
-    from autopilot.closed_loop import north_path, simulate_follower
+    from experiments.closed_loop import north_path, simulate_follower
 
     print("Noisy Fig. 6 scenario through PathFollower, metrics after 60 s; mean over seeds 0-4")
     print("| boat | ground velocity | RMS (m) | rudder travel (deg/min) | travel ratio |")
@@ -158,7 +158,7 @@ def lawnmower_table(model: NomotoModel, radius: float) -> None:
 
 def recorded_samples(model: NomotoModel, radius: float) -> tuple[list[NavSample], list[float]]:
     """The samples and applied commands of one ordinary-GNSS lawnmower run, for replay."""
-    import sim.path_following as pf
+    import experiments.path_following as pf
 
     samples: list[NavSample] = []
     original = pf.sample_of

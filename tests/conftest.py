@@ -16,7 +16,7 @@ import pytest
 SLOW_FILES = (
     "tests/companion/test_ratio.py",
     "tests/gcs/test_mission_system.py",
-    "tests/sim/test_campaign.py",
+    "tests/experiments/test_campaign.py",
     "tests/companion/test_missions_flown.py",
     "tests/web/test_browser.py",
     "tests/companion/test_identify_vehicle.py",

@@ -52,6 +52,8 @@ SIM_RUN = {"numpy", "pymavlink", "pymavlink.dialects.v20.ardupilotmega", "sim.wo
     [
         ("autopilot.__main__", "main", ["--help"], set()),
         ("autopilot.__main__", "main", ["paper", "--help"], set()),
+        ("experiments.__main__", "main", ["--help"], {"numpy", "pymavlink"}),
+        ("experiments.__main__", "main", ["paper", "--help"], set()),
         ("gcs.cli", "main", ["--help"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["upload", "--help"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["upload", "/no/such/mission.waypoints"], {"pymavlink.mavutil", "numpy"}),

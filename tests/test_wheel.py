@@ -54,6 +54,7 @@ def test_the_wheel_carries_the_static_files_and_the_migrations(wheel):
     missing = [p for p in needed if p not in names]
     assert missing == [], f"not in {wheel.name} (pyproject.toml [tool.setuptools.package-data]): {missing}"
     assert "stack/__main__.py" in names and "autopilot/companion/companion.py" in names
+    assert {"experiments/__main__.py", "experiments/campaign/cli.py", "experiments/py.typed"} <= names
 
 
 def test_every_locked_runtime_dependency_has_a_raspberry_pi_wheel():
@@ -94,3 +95,6 @@ def test_the_wheel_installs_with_the_locked_versions_and_runs_outside_the_checko
     helped = subprocess.run([str(python), "-m", "stack", "install-service", "--help"], cwd=tmp_path,
                             capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
     assert helped.returncode == 0 and "install-service" in helped.stdout, helped.stdout + helped.stderr
+    helped = subprocess.run([str(python), "-m", "experiments", "--help"], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=120, check=False)  # fmt: skip
+    assert helped.returncode == 0 and "campaign" in helped.stdout and "paper" in helped.stdout, helped.stderr

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from autopilot.closed_loop import MpcPilot, YawDisturbance, compute_metrics, plant_step, sensor_model, simulate
 from autopilot.config import HEU3, HEU3_PAPER
 from autopilot.controller_config import RECOMMENDED
 from autopilot.estimator import PSI, B, D, E, EstimatorTuning, PathEstimator, R, V, servo_mean
 from autopilot.follower import PathFollower
-from autopilot.paper import NOISE, fig6_scenario
 from autopilot.path import WaypointPath
 from autopilot.sensors import GNSS, SENSOR_PRESETS, SensorModel, sensor_preset
+from experiments.closed_loop import MpcPilot, YawDisturbance, compute_metrics, plant_step, sensor_model, simulate
+from experiments.paper import NOISE, fig6_scenario
 from tests.autopilot.test_follower import fly
 
 
@@ -38,7 +38,7 @@ def test_noisy_paper_scenario_is_accurate_and_the_rudder_smooth(plant, seed):
 
 
 def test_without_noise_no_worse_than_before_the_estimator():
-    from autopilot.closed_loop import SensorNoise
+    from experiments.closed_loop import SensorNoise
 
     m = _paper_run(HEU3_PAPER, SensorNoise())
     assert m.rms_after_m <= 0.007  # measured 0.006 m (0.0067 m before)
@@ -130,7 +130,7 @@ def test_follower_recovers_a_constant_drift_and_a_gyro_bias():
 
 def test_the_paper_pilot_recovers_drift_and_disturbance_without_velocity():
     # only (r, psi_bar, e) measured (the paper's sensors): the drift shows through e' = U sin(psi_bar) + v
-    from autopilot.closed_loop import Scenario, SensorNoise
+    from experiments.closed_loop import Scenario, SensorNoise
 
     scenario = Scenario(plant=HEU3, disturbance=YawDisturbance(bias=0.03), cross_current_m_s=0.2, duration_s=90.0,
                         noise=SensorNoise(math.radians(0.3), math.radians(0.5), 0.1, seed=2))  # fmt: skip
@@ -203,7 +203,7 @@ def test_presets_and_bad_sensor_models():
 def _follower_run(plant, seed, ground_velocity):
     from dataclasses import replace
 
-    from autopilot.closed_loop import north_path, simulate_follower
+    from experiments.closed_loop import north_path, simulate_follower
 
     noise = replace(NOISE, seed=seed)
     sensors = sensor_model(noise, RECOMMENDED.sample_time_s).with_(velocity_std_m_s=0.05)

@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.closed_loop import YawDisturbance, plant_step
 from autopilot.config import HEU3
 from autopilot.controller_config import RECOMMENDED
 from autopilot.follower import FollowerStep, NavSample, PathFollower, turning_radius_m
 from autopilot.mpc import MpcStatus
 from autopilot.path import WaypointPath
 from autopilot.sensors import GNSS, IDEAL, SensorModel
+from experiments.closed_loop import YawDisturbance, plant_step
 
 SQUARE = [(0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)]
 

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.identification import fit_nomoto
+from experiments.maneuvers import turning_circle, zigzag
 from sim.config import CALM_SEA, ConfigError, SimConfig, VesselConfig, with_overrides
-from sim.maneuvers import turning_circle, zigzag
 from sim.vessel import CALM, ActuatorCommand, Disturbance, VesselState, dynamics, make_model
 
 DT = 0.02

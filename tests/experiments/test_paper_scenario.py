@@ -2,10 +2,10 @@
 
 import pytest
 
-from autopilot.closed_loop import LosPidPilot, MpcPilot, compute_metrics, simulate
 from autopilot.config import HEU3_PAPER
 from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED
-from autopilot.paper import constant_yaw_scenario, cross_current_scenario, fig6_scenario
+from experiments.closed_loop import LosPidPilot, MpcPilot, compute_metrics, simulate
+from experiments.paper import constant_yaw_scenario, cross_current_scenario, fig6_scenario
 
 
 def _fig6(pilot):

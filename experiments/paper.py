@@ -8,7 +8,7 @@ yaw disturbance. Cases (one table row per controller and case): perfect measurem
 0.5 m on the cross-track error, 1 deg on the heading and 0.5 deg/s on the gyro at every 0.08 s sample (an ordinary
 GNSS without filtering); the same noise on the physical-K boat (K = 0.42 1/s), whose disturbances are scaled by its
 K so that they ask for the same rudder as on the literal-K boat. Each controller's estimator is told the case's
-noise (``autopilot.closed_loop.sensor_model``).
+noise (``experiments.closed_loop.sensor_model``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.closed_loop import (
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
+from autopilot.nomoto import NomotoModel
+from experiments.closed_loop import (
     LosPidPilot,
     Metrics,
     MpcPilot,
@@ -36,9 +39,6 @@ from autopilot.closed_loop import (
     sensor_model,
     simulate,
 )
-from autopilot.config import HEU3, HEU3_PAPER
-from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
-from autopilot.nomoto import NomotoModel
 
 #: metrics "after" this time, and the band the cross-track error must settle in
 AFTER_S = 60.0

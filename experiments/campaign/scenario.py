@@ -1,6 +1,6 @@
 """What a run's spec row means for the simulator and the controllers: its sim config (``sim/default.toml``, read
 once per process, with the run's boat, sea, seed and home), its path, its time limit and the controllers' model of
-the boat. Shared by both fidelities (``sim.campaign.run``, ``sim.campaign.sitl``).
+the boat. Shared by both fidelities (``experiments.campaign.run``, ``experiments.campaign.sitl``).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any
 
 from autopilot.nomoto import NomotoModel
 from autopilot.path import WaypointPath
-from sim.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
+from experiments.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
 from sim.config import SimConfig, load_config, with_overrides
 from usvcore.geo import LocalFrame
 

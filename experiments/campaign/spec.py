@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.campaign.controllers import CONTROLLERS, FIDELITIES, check_fidelity
+from experiments.campaign.controllers import CONTROLLERS, FIDELITIES, check_fidelity
 from sim.config import SENSOR_PRESET_NAMES, VESSEL_MODELS, EnvironmentConfig, SensorConfig
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem

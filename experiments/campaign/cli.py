@@ -1,11 +1,12 @@
-"""``python -m sim campaign SPEC.toml --out DIR [--address HOST:PORT] [--fidelity in-process|sitl]``.
+"""``python -m experiments campaign SPEC.toml --out DIR [--address HOST:PORT] [--fidelity in-process|sitl]``.
 
 Runs every run of the campaign file on Ray (all local cores by default, or the cluster at ``--address``), or in
 this process with ``--serial``; started again with the same ``--out`` it resumes. Prints a progress bar on stderr
 and, at the end, where the results are. Exit status: 0 when every run finished (failed runs are recorded in the
 results, and counted on the last line), 2 for a bad command line, spec or output directory, a missing Ray, or a
 cluster that refused this machine's Ray token (the message says where the token goes), 130 when interrupted
-(finished runs are kept: run the same command to continue).
+(finished runs are kept: run the same command to continue). ``python -m sim campaign`` is an alias, kept for one
+release.
 """
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
-from sim.campaign.controllers import FIDELITIES
-from sim.campaign.driver import RayUnavailable, run_campaign
-from sim.campaign.results import FORMATS, OutputError
-from sim.campaign.spec import SpecError, load_spec
+from experiments.campaign.controllers import FIDELITIES
+from experiments.campaign.driver import RayUnavailable, run_campaign
+from experiments.campaign.results import FORMATS, OutputError
+from experiments.campaign.spec import SpecError, load_spec
 
-PROG = "usv-sim campaign"
+PROG = "python -m experiments campaign"
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
@@ -30,7 +32,7 @@ class _UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         raise _UsageError(message)
 
 
@@ -49,8 +51,8 @@ def _cpus(text: str) -> int:
     return int(text)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0].strip("`. "))
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
+    p = _Parser(prog=prog, description=__doc__.split("\n\n")[0].strip("`. "))
     p.add_argument("spec", type=Path, help="campaign file (TOML), e.g. examples/campaigns/sea_sweep.toml")
     p.add_argument("--out", type=Path, required=True, help="output directory (created; resumed if it holds this run)")
     p.add_argument("--address", type=_address, default=None, help="join the Ray cluster at HOST:PORT")
@@ -73,9 +75,11 @@ def _default_format() -> str:
     return "parquet"
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, *, prog: str = PROG) -> int:
+    """Run the campaign command; ``prog`` names it in usage and error lines (the ``usv-sim campaign`` alias
+    keeps its own)."""
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(prog).parse_args(argv)
         if args.serial and (args.address or args.num_cpus):
             raise _UsageError("--serial runs without Ray: it does not go with --address or --num-cpus")
         fmt = args.format or _default_format()
@@ -86,13 +90,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                               fmt=fmt, plots=not args.no_plots,
                               progress=None if args.quiet else sys.stderr)  # fmt: skip
     except (_UsageError, SpecError, OutputError, RayUnavailable) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; finished runs are kept in {args.out}: run the same command to continue",
+        print(f"{prog}: interrupted; finished runs are kept in {args.out}: run the same command to continue",
               file=sys.stderr, flush=True)  # fmt: skip
         return EXIT_INTERRUPTED
-    print(f"{PROG}: {report.total} runs ({report.skipped} already done, {report.ran} run now, {report.failed} "
+    print(f"{prog}: {report.total} runs ({report.skipped} already done, {report.ran} run now, {report.failed} "
           f"failed) in {report.wall_s:.1f} s (+{report.startup_s:.1f} s starting Ray) on {len(report.nodes)} node(s); "
           f"results: "
           f"{', '.join(str(f) for f in report.files)}", flush=True)  # fmt: skip

@@ -7,7 +7,7 @@ raw measurement), fed every MPC sample time with the reading as a ``NavSample`` 
 heading, gyro), with the estimator's noise model from the run's sensor preset (``[sea] preset``, else
 ``sim/default.toml``'s ``sensors.preset``), the companion's wheel-over radius (the model's at
 ``autopilot.follower.TURN_RUDDER_FRACTION`` of the rudder limit) and acceptance radius, at the throttle that holds
-cruise speed in calm water. LOS + PID (``autopilot.closed_loop.LosPidPilot``) steers on the estimate of the same
+cruise speed in calm water. LOS + PID (``experiments.closed_loop.LosPidPilot``) steers on the estimate of the same
 Kalman filter (same preset) through ``autopilot.path.PathTracker``; "los-pid-raw" is the same law on the raw
 reading. "auto" is the simulator's own AUTO follower (``sim.navigator.Navigator``: L1 guidance, turn-rate and speed
 loops) at the flight controller's 50 Hz, on the raw reading as a flight controller's navigator uses it.
@@ -32,12 +32,12 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.closed_loop import LosPidPilot
 from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
 from autopilot.follower import NavSample, PathFollower
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, WaypointPath
 from autopilot.sensors import sensor_preset
+from experiments.closed_loop import LosPidPilot
 from sim.navigator import Navigator, NavParams
 from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement

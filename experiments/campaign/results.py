@@ -24,7 +24,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from sim.campaign.spec import CampaignSpec
+from experiments.campaign.spec import CampaignSpec
 
 JOURNAL = "runs.jsonl"
 MANIFEST = "campaign.json"

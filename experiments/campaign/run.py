@@ -3,8 +3,8 @@
 ``execute`` never raises for a problem of the run itself: it returns a row with ``status = "failed"``, the error
 and the seed, so a campaign records it and goes on. In-process (``run_in_process``) the boat (``sim.world``: the
 Nomoto or 3-DOF model in its seeded sea, with its sensors) is stepped directly by the controller from
-``sim.campaign.controllers``, no MAVLink: the same spec row and seed give bit-identical numbers on any worker.
-At SITL fidelity (``sim.campaign.sitl``) the simulator runs as a process over MAVLink at a speed-up.
+``experiments.campaign.controllers``, no MAVLink: the same spec row and seed give bit-identical numbers on any worker.
+At SITL fidelity (``experiments.campaign.sitl``) the simulator runs as a process over MAVLink at a speed-up.
 """
 
 from __future__ import annotations
@@ -15,16 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from sim.campaign.controllers import BoatContext, build_steering
-from sim.campaign.metrics import METRIC_COLUMNS, score
-from sim.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
-from sim.campaign.spec import RunSpec
+from experiments.campaign.controllers import BoatContext, build_steering
+from experiments.campaign.metrics import METRIC_COLUMNS, score
+from experiments.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
+from experiments.campaign.spec import RunSpec
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
 
 def run_in_process(run: RunSpec) -> dict[str, Any]:
-    """Fly the run's mission in-process and score the true trajectory (``sim.campaign.metrics``)."""
+    """Fly the run's mission in-process and score the true trajectory (``experiments.campaign.metrics``)."""
     config = sim_config(run)
     path = mission_path(run)
     waypoints = np.array([(w.north_m, w.east_m) for w in path.waypoints])
@@ -65,7 +65,7 @@ def execute(run: RunSpec) -> dict[str, Any]:
     """Run one spec row; a failure becomes a ``status = "failed"`` row naming the error (never raises)."""
     try:
         if run.fidelity == "sitl":
-            from sim.campaign.sitl import run_sitl
+            from experiments.campaign.sitl import run_sitl
 
             metrics = run_sitl(run)
         else:

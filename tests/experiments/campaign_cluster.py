@@ -1,13 +1,13 @@
-"""Inside a loopback-only namespace: a two-node Ray cluster runs a campaign through ``python -m sim campaign``.
+"""Inside a loopback-only namespace: a two-node Ray cluster runs a campaign (``python -m experiments campaign``).
 
-``python tests/sim/campaign_cluster.py SPEC OUT REFUSED_OUT`` (run by tests/sim/test_campaign.py through
-``sim.campaign.loopback``): makes a token with ``ray get-auth-token --generate`` in the head's own temporary HOME,
-copies it to the second node's HOME and to a file the driver's ``RAY_AUTH_TOKEN_PATH`` names (three machines, as
-far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and a second node with
-``ray start --block``, each in its own process group, waits (bounded) until both are alive, runs the campaign with
-``--address``, then the campaign again from a driver with no token and from one with a wrong token (into
-REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one JSON
-line: each campaign's exit code and stderr tail, the node ids the cluster had.
+``python tests/experiments/campaign_cluster.py SPEC OUT REFUSED_OUT`` (run by tests/experiments/test_campaign.py
+through ``experiments.campaign.loopback``): makes a token with ``ray get-auth-token --generate`` in the head's own
+temporary HOME, copies it to the second node's HOME and to a file the driver's ``RAY_AUTH_TOKEN_PATH`` names (three
+machines, as far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and a second
+node with ``ray start --block``, each in its own process group, waits (bounded) until both are alive, runs the
+campaign with ``--address``, then the campaign again from a driver with no token and from one with a wrong token
+(into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one
+JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
+from experiments.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV
 from sim.process import free_tcp_port
 
 RAY = str(Path(sys.executable).with_name("ray"))
@@ -66,7 +66,7 @@ def start(args: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen:
 
 
 def campaign(args: list[str], env: dict[str, str]) -> dict:
-    done = subprocess.run([sys.executable, "-m", "sim", "campaign", *args], stdin=subprocess.DEVNULL,
+    done = subprocess.run([sys.executable, "-m", "experiments", "campaign", *args], stdin=subprocess.DEVNULL,
                           capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
     return {"exit": done.returncode, "stderr": done.stderr[-2000:], "stdout": done.stdout[-2000:]}
 

@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.campaign.controllers import CONTROLLERS, check_fidelity
-from sim.campaign.metrics import score
-from sim.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
-from sim.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
+from experiments.campaign.controllers import CONTROLLERS, check_fidelity
+from experiments.campaign.metrics import score
+from experiments.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
+from experiments.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
 
 SAMPLE_HZ = 10.0
 _PWM_TRIM, _PWM_HALF_SPAN = 1500.0, 400.0
@@ -105,7 +105,7 @@ def _engage(conn: Any, system_id: int) -> None:
 
 def run_sitl(run: RunSpec) -> dict[str, Any]:
     """Fly the run on ``python -m sim`` (AUTO, or the companion process for an MPC controller); the metric columns
-    (``sim.campaign.metrics``)."""
+    (``experiments.campaign.metrics``)."""
     from gcs.connection import Connection
     from gcs.vehicle import Vehicle
     from sim.process import free_udp_port, start_sim

@@ -1,10 +1,10 @@
-"""Campaigns (sim.campaign): spec checks, bit-identical serial vs Ray (local and a real two-node cluster), resume
-after a kill, failed runs kept, SITL fidelity against in-process.
+"""Campaigns (experiments.campaign): spec checks, bit-identical serial vs Ray (local and a real two-node cluster),
+resume after a kill, failed runs kept, SITL fidelity against in-process.
 
-Ray runs inside a loopback-only network namespace (``sim.campaign.loopback``; DESIGN.md "Ray on these machines"):
-CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not. Every test here runs with a
-temporary HOME and no Ray token variables (a local ``ray.init`` writes ~/.ray/auth_token): the two-node cluster makes
-its own token, so no test depends on another or on the user's ~/.ray.
+Ray runs inside a loopback-only network namespace (``experiments.campaign.loopback``; DESIGN.md "Ray on these
+machines"): CI runs as root, where ``unshare`` works; these tests fail (not skip) if it does not. Every test here runs
+with a temporary HOME and no Ray token variables (a local ``ray.init`` writes ~/.ray/auth_token): the two-node cluster
+makes its own token, so no test depends on another or on the user's ~/.ray.
 """
 
 from __future__ import annotations
@@ -24,13 +24,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.campaign.driver import run_campaign
-from sim.campaign.loopback import loopback_command, loopback_missing
-from sim.campaign.metrics import polyline_distances, score
-from sim.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV, refused_message, token_source
-from sim.campaign.results import JOURNAL, read_journal
-from sim.campaign.run import execute
-from sim.campaign.spec import CampaignSpec, SpecError, load_spec
+from experiments.campaign.driver import run_campaign
+from experiments.campaign.loopback import loopback_command, loopback_missing
+from experiments.campaign.metrics import polyline_distances, score
+from experiments.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV, refused_message, token_source
+from experiments.campaign.results import JOURNAL, read_journal
+from experiments.campaign.run import execute
+from experiments.campaign.spec import CampaignSpec, SpecError, load_spec
 from sim.process import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
@@ -80,7 +80,7 @@ def _in_loopback(argv: list[str], timeout_s: float) -> subprocess.CompletedProce
 
 
 def _campaign_cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "sim", "campaign", *args]
+    return [sys.executable, "-m", "experiments", "campaign", *args]
 
 
 def _rows(out: Path) -> dict[str, str]:
@@ -177,7 +177,7 @@ def test_two_node_cluster_refuses_a_driver_without_its_token_in_one_line(cluster
         assert "/.ray/auth_token has none" in ours[0]
     else:
         assert f"refused this machine's token, from {result['wrong_token_path']} (RAY_AUTH_TOKEN_PATH)" in ours[0]
-    assert ours[0].startswith("usv-sim campaign: error: the Ray cluster at ")
+    assert ours[0].startswith("python -m experiments campaign: error: the Ray cluster at ")
     assert "run `ray get-auth-token` on the head node and put its output in ~/.ray/auth_token" in ours[0]
     assert "RAY_AUTH_TOKEN_PATH" in ours[0]
     assert result["bare_home"] == []  # a refused driver made no token of its own
@@ -284,7 +284,7 @@ def test_a_bad_spec_is_refused_naming_the_key(tmp_path, old, new, message):
 
 
 def test_los_pid_is_refused_at_sitl_fidelity_and_the_cli_says_why(small_spec, tmp_path, capsys):
-    from sim.__main__ import main
+    from sim.__main__ import main  # through the alias ``python -m sim campaign``, which keeps its own name
 
     with pytest.raises(SpecError, match="names 'los-pid': cannot run at SITL fidelity: it exists only in-process"):
         load_spec(small_spec, "sitl")
@@ -315,7 +315,7 @@ def test_sitl_fidelity_flies_an_mpc_controller_with_the_companion_process(tmp_pa
 
 
 def test_a_changed_spec_does_not_mix_into_an_old_output(small_spec, tmp_path, capsys):
-    from sim.campaign.cli import main
+    from experiments.campaign.cli import main
 
     one = tmp_path / "one.toml"
     one.write_text(SMALL.replace("seeds = 3", "seeds = [5]").replace('"mpc-paper", ', ""))
@@ -326,7 +326,7 @@ def test_a_changed_spec_does_not_mix_into_an_old_output(small_spec, tmp_path, ca
 
 def test_without_ray_the_command_says_how_to_install_it(small_spec, tmp_path):
     argv = ["campaign", str(small_spec), "--out", str(tmp_path), "--format", "csv"]
-    code = f"import sys; sys.modules['ray'] = None; from sim.__main__ import main; sys.exit(main({argv!r}))"
+    code = f"import sys; sys.modules['ray'] = None; from experiments.__main__ import main; sys.exit(main({argv!r}))"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=_env())
     assert done.returncode == 2
     assert "Ray is not installed: pip install 'usv-mpc[campaign]'" in done.stderr
@@ -357,9 +357,9 @@ def test_a_local_campaign_with_an_unreadable_token_file_says_so_in_one_line(smal
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
     ours = [line for line in done.stderr.splitlines() if not RAY_NATIVE_LOG.match(line)]
-    assert ours == [f"usv-sim campaign: error: Ray could not read its authentication token from {missing} "
-                    f"(RAY_AUTH_TOKEN_PATH): put a token in that file, or unset RAY_AUTH_TOKEN_PATH (a local campaign "
-                    f"then makes ~/.ray/auth_token itself)"], done.stderr  # fmt: skip
+    assert ours == [f"python -m experiments campaign: error: Ray could not read its authentication token from "
+                    f"{missing} (RAY_AUTH_TOKEN_PATH): put a token in that file, or unset RAY_AUTH_TOKEN_PATH (a local "
+                    f"campaign then makes ~/.ray/auth_token itself)"], done.stderr  # fmt: skip
 
 
 def test_cross_track_metrics_on_a_known_trajectory():
@@ -407,8 +407,8 @@ def _spec_with(tmp_path: Path, sea: str, controllers: str = '["mpc-recommended"]
 
 
 def _context(run):
-    from sim.campaign.controllers import BoatContext
-    from sim.campaign.scenario import controller_model, mission_path, sim_config
+    from experiments.campaign.controllers import BoatContext
+    from experiments.campaign.scenario import controller_model, mission_path, sim_config
 
     config = sim_config(run)
     return BoatContext(path=mission_path(run), mission_items=run.mission.items, frame=None, model=controller_model(
@@ -419,9 +419,9 @@ def _context(run):
 def test_in_process_controllers_steer_on_the_estimate_with_the_runs_sensor_preset(tmp_path):
     from autopilot.follower import PathFollower
     from autopilot.sensors import sensor_preset
-    from sim.campaign.controllers import build_steering
-    from sim.campaign.scenario import sim_config
-    from sim.campaign.sitl import sim_arguments
+    from experiments.campaign.controllers import build_steering
+    from experiments.campaign.scenario import sim_config
+    from experiments.campaign.sitl import sim_arguments
 
     spec = _spec_with(tmp_path, 'preset = ["rtk", "phone"]\n', '["mpc-paper", "los-pid", "los-pid-raw"]')
     assert [r.sea_label for r in spec.runs] == ["preset=rtk"] * 3 + ["preset=phone"] * 3

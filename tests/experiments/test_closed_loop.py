@@ -10,7 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.closed_loop import (
+from autopilot.config import HEU3, HEU3_PAPER
+from autopilot.controller_config import PAPER, SolverKind
+from autopilot.mpc import MpcStatus
+from experiments.closed_loop import (
     MpcPilot,
     Scenario,
     SimulationResult,
@@ -20,9 +23,6 @@ from autopilot.closed_loop import (
     plant_step,
     simulate,
 )
-from autopilot.config import HEU3, HEU3_PAPER
-from autopilot.controller_config import PAPER, SolverKind
-from autopilot.mpc import MpcStatus
 
 
 def test_plant_matches_exact_yaw_rate_solution_and_nonlinear_kinematics():
@@ -104,7 +104,7 @@ def test_bad_scenario(kwargs, message):
 def test_cli_paper_writes_figure_and_tables(tmp_path):
     out = tmp_path / "paper"
     proc = subprocess.run(
-        [sys.executable, "-m", "autopilot", "paper", "--out", str(out), "--duration", "61"],
+        [sys.executable, "-m", "experiments", "paper", "--out", str(out), "--duration", "61"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -136,7 +136,7 @@ def test_cli_paper_writes_figure_and_tables(tmp_path):
     ],
 )
 def test_cli_bad_arguments(argv, message, capsys):
-    from autopilot.__main__ import main
+    from experiments.__main__ import main
 
     with pytest.raises(SystemExit) as exc:
         main(argv)
@@ -144,8 +144,23 @@ def test_cli_bad_arguments(argv, message, capsys):
     assert message in capsys.readouterr().err
 
 
-def test_cli_out_is_a_file(tmp_path, capsys):
+def test_python_m_autopilot_paper_is_an_alias_of_the_experiments_command(capsys):
     from autopilot.__main__ import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    assert "alias of python -m experiments paper" in " ".join(capsys.readouterr().out.split())
+    for argv, message in ((["paper"], "the following arguments are required: --out"),
+                          (["paper", "--out", "x", "--duration", "30"], "argument --duration: must be more than 60 s")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and message in err and "usage: python -m autopilot paper " in err, err
+
+
+def test_cli_out_is_a_file(tmp_path, capsys):
+    from experiments.__main__ import main
 
     target = tmp_path / "file"
     target.write_text("keep me")
@@ -174,7 +189,7 @@ def test_recommended_holds_the_physical_boat_offset_free_despite_model_error():
 
 
 def test_sensor_noise_is_seeded_and_reaches_only_the_controller():
-    from autopilot.closed_loop import SensorNoise
+    from experiments.closed_loop import SensorNoise
 
     noise = SensorNoise(yaw_rate_std_rad_s=0.01, heading_std_rad=0.01, cross_track_std_m=0.05, seed=4)
     scenario = Scenario(plant=HEU3_PAPER, duration_s=15.0, noise=noise)
@@ -187,7 +202,7 @@ def test_sensor_noise_is_seeded_and_reaches_only_the_controller():
 
 
 def test_bad_sensor_noise():
-    from autopilot.closed_loop import SensorNoise
+    from experiments.closed_loop import SensorNoise
 
     with pytest.raises(ValueError, match="cross_track_std_m must be finite and >= 0"):
         SensorNoise(cross_track_std_m=-0.1)
@@ -330,7 +345,7 @@ def test_turn_anticipation_cuts_the_corner_overshoot_of_mpc_and_path_tracker():
 
 
 def test_cli_out_cannot_be_created(tmp_path, capsys):
-    from autopilot.__main__ import main
+    from experiments.__main__ import main
 
     blocker = tmp_path / "file"
     blocker.write_text("keep me")

@@ -1,5 +1,5 @@
-"""The companion's control step flown on the simulated 3-DOF boat with current and sensor noise (sim.path_following):
-the issue's lawnmower claims, against the LOS + PID baseline."""
+"""The companion's control step flown on the simulated 3-DOF boat with current and sensor noise
+(experiments.path_following): the issue's lawnmower claims, against the LOS + PID baseline."""
 
 import math
 
@@ -12,9 +12,9 @@ from autopilot.follower import PathFollower
 from autopilot.identification import fit_nomoto
 from autopilot.path import WaypointPath
 from autopilot.sensors import sensor_preset
+from experiments.maneuvers import turning_circle, zigzag
+from experiments.path_following import fly_baseline, fly_follower, nearest_leg
 from sim.config import CALM_SEA, SimConfig, with_overrides
-from sim.maneuvers import turning_circle, zigzag
-from sim.path_following import fly_baseline, fly_follower, nearest_leg
 
 #: a lawnmower: four 80 m legs 25 m apart, six 90 degree corners
 LAWNMOWER = WaypointPath.from_ne(

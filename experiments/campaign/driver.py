@@ -1,6 +1,6 @@
 """Executing a campaign: serially in this process, or one Ray task per run, with resume and a progress bar.
 
-Both executors write every finished run to the journal as it comes back (``sim.campaign.results``), so a
+Both executors write every finished run to the journal as it comes back (``experiments.campaign.results``), so a
 campaign stopped at any point and started again with the same spec and ``--out`` does only the runs not yet
 recorded: every run exactly once. On Ray, at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted at a
 time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from sim.campaign.ray_token import refused_message
-from sim.campaign.results import (
+from experiments.campaign.ray_token import refused_message
+from experiments.campaign.results import (
     Journal,
     ordered_rows,
     prepare_out,
@@ -30,8 +30,8 @@ from sim.campaign.results import (
     write_rows,
     write_summary,
 )
-from sim.campaign.run import execute, failed_row
-from sim.campaign.spec import CampaignSpec, RunSpec
+from experiments.campaign.run import execute, failed_row
+from experiments.campaign.spec import CampaignSpec, RunSpec
 
 IN_FLIGHT_PER_CPU = 4
 RAY_INSTALL_HINT = "pip install 'usv-mpc[campaign]' (or: pip install ray pyarrow)"
