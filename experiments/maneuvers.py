@@ -14,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.identification import ManeuverLog, ZigzagController
+from experiments.world_loop import fly_world
 from sim.config import SimConfig
+from sim.sensors import Measurement
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
@@ -39,10 +41,12 @@ def zigzag(
     world, throttle = cruising_world(config)
     law = ZigzagController(0.0, math.radians(rudder_deg), math.radians(switch_deg))
     rows = []
-    for _ in range(int(round(duration_s / sample_dt_s))):
-        meas = world.measure()
+
+    def control(meas: Measurement) -> ActuatorCommand:
         rows.append((meas.time_s, meas.heading_rad, meas.rudder_rad, meas.yaw_rate_rad_s))
-        world.step(ActuatorCommand(law.command(meas.heading_rad), throttle), sample_dt_s)
+        return ActuatorCommand(law.command(meas.heading_rad), throttle)
+
+    fly_world(world, control, sample_dt_s, int(round(duration_s / sample_dt_s)))
     arr = np.array(rows)
     return ManeuverLog(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
 

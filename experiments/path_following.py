@@ -19,6 +19,7 @@ from autopilot.baseline import LosPidController
 from autopilot.follower import FollowerStep, NavSample, PathFollower
 from autopilot.gnss_quality import gnss_report, reported_sensors
 from autopilot.path import PathTracker, WaypointPath
+from experiments.world_loop import fly_world
 from sim.config import SimConfig
 from sim.sensors import Measurement
 from sim.vessel import ActuatorCommand, VesselState
@@ -129,13 +130,14 @@ def _run(
     rows: list[tuple[float, ...]] = []
     steps: list[FollowerStep] = []
     reached: list[int] = []
-    command, finished = 0.0, False
-    for _ in range(int(math.ceil(max_time_s / period_s))):  # bounded
-        meas = world.measure()
+    previous = [0.0]  # the command held over the last period
+
+    def control(meas: Measurement) -> ActuatorCommand | None:
         if observe is not None:
             observe(meas)
         sample = sample_of(meas, path, world)
-        command, step, finished, events = decide(sample, command)
+        command, step, finished, events = decide(sample, previous[0])
+        previous[0] = command
         reached.extend(events)
         if step is not None:
             steps.append(step)
@@ -144,9 +146,9 @@ def _run(
         ref_error = piece.errors(s.north_m, s.east_m, s.heading_rad).cross_track_m if piece is not None else math.nan
         distance, course = nearest_leg(path, s.north_m, s.east_m)
         rows.append((world.time_s, s.north_m, s.east_m, s.heading_rad, command, distance, ref_error, course))
-        if finished:
-            break
-        world.step(ActuatorCommand(command, throttle), period_s)
+        return None if finished else ActuatorCommand(command, throttle)
+
+    finished = fly_world(world, control, period_s, int(math.ceil(max_time_s / period_s)))
     a = np.array(rows)
     return PathRun(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6], a[:, 7], finished, tuple(steps),
                    tuple(reached))  # fmt: skip

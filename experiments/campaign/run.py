@@ -1,10 +1,11 @@
 """The pure run function: one ``RunSpec`` -> one result row (a flat dict of plain values).
 
-``execute`` never raises for a problem of the run itself: it returns a row with ``status = "failed"``, the error
-and the seed, so a campaign records it and goes on. In-process (``run_in_process``) the boat (``sim.world``: the
-Nomoto or 3-DOF model in its seeded sea, with its sensors) is stepped directly by the controller from
-``experiments.campaign.controllers``, no MAVLink: the same spec row and seed give bit-identical numbers on any worker.
-At SITL fidelity (``experiments.campaign.sitl``) the simulator runs as a process over MAVLink at a speed-up.
+``execute`` never raises for a problem of the run itself: it returns a row with ``status = "failed"``, the error and
+the seed, so a campaign records it and goes on. In-process (``run_in_process``) the boat (``sim.world``: the Nomoto
+or 3-DOF model in its seeded sea, with its sensors) is stepped directly by the controller from
+``experiments.campaign.controllers`` in the one in-process loop (``experiments.world_loop.fly_world``), no
+MAVLink: the same spec row and seed give bit-identical numbers on any worker. At SITL fidelity
+(``experiments.campaign.sitl``) the simulator runs as a process over MAVLink at a speed-up.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from experiments.campaign.controllers import BoatContext, build_steering
 from experiments.campaign.metrics import METRIC_COLUMNS, score
 from experiments.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
 from experiments.campaign.spec import RunSpec
+from experiments.world_loop import fly_world
+from sim.sensors import Measurement
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
 
@@ -40,18 +43,16 @@ def run_in_process(run: RunSpec) -> dict[str, Any]:
     dt = steering.control_dt_s
     steps = math.ceil(max_duration_s(run, path, config.vessel.cruise_speed_m_s) / dt)
     times, positions, rudders = [], [], []
-    completed = False
-    for _ in range(steps + 1):  # bounded by the duration limit
-        meas = world.measure()
+
+    def control(meas: Measurement) -> ActuatorCommand | None:
         decision = steering.steer(meas)
         s = world.state
         times.append(world.time_s)
         positions.append((s.north_m, s.east_m))
         rudders.append(s.rudder_rad)
-        if decision.finished:
-            completed = True
-            break
-        world.step(ActuatorCommand(decision.rudder_rad, decision.throttle), dt)
+        return None if decision.finished else ActuatorCommand(decision.rudder_rad, decision.throttle)
+
+    completed = fly_world(world, control, dt, steps + 1)  # bounded by the duration limit
     return score(np.array(times), np.array(positions), np.array(rudders), waypoints, completed=completed,
                  corner_radius_m=run.corner_radius_m, settle_band_m=run.settle_band_m)  # fmt: skip
 
