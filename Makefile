@@ -26,7 +26,8 @@ PYTEST_ARGS ?= -n 2 --dist loadfile --no-loadscope-reorder
 LATEST := .venv-latest
 LOWEST := .venv-lowest
 # a fast subset of the suite: the pure libraries, the file readers, the API in-process, one flight through gcs
-FAST_TESTS := tests/usvcore tests/autopilot tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py tests/gcs/test_survey.py \
+FAST_TESTS := tests/usvcore tests/autopilot tests/experiments/test_closed_loop.py tests/experiments/test_paper_scenario.py \
+	tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py tests/gcs/test_survey.py \
 	tests/web/test_api_auth.py tests/web/test_api_missions.py tests/sim/test_config.py tests/test_cli_imports.py
 
 .PHONY: venv run paper fly sim shore test lint typecheck docs bench lock test-latest test-lowest clean
