@@ -37,13 +37,7 @@ from typing import Any
 
 import numpy as np
 
-# The "X as X" names are re-exported for sim/maneuvers.py and autopilot/companion/identify.py, which other
-# branches move: drop them once those import from autopilot.maneuver_log and autopilot.maneuver_simulation.
-from autopilot.maneuver_log import IdentificationError as IdentificationError
-from autopilot.maneuver_log import ManeuverLog as ManeuverLog
-from autopilot.maneuver_log import Unidentifiable
-from autopilot.maneuver_log import save_csv as save_csv
-from autopilot.maneuver_simulation import ZigzagController as ZigzagController
+from autopilot.maneuver_log import IdentificationError, ManeuverLog, Unidentifiable
 from autopilot.nomoto import NomotoModel
 
 #: fewest samples any estimator accepts

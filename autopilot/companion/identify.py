@@ -52,16 +52,9 @@ from autopilot.companion.link import (
     attitude_fields,
     position_fields,
 )  # fmt: skip
-from autopilot.identification import (
-    IdentificationError,
-    IdentificationResult,
-    ManeuverLog,
-    RudderHold,
-    ZigzagController,
-    fit_nomoto,
-    save_csv,
-    turning_circle_gain,
-)  # fmt: skip
+from autopilot.identification import IdentificationResult, RudderHold, fit_nomoto, turning_circle_gain
+from autopilot.maneuver_log import IdentificationError, ManeuverLog, save_csv
+from autopilot.maneuver_simulation import ZigzagController
 from gcs.connection import Message
 from gcs.errors import GcsError
 from gcs.modes import mode_name
