@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.angles import wrap_pi
 from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 from autopilot.nomoto import NomotoModel
+from usvcore.angles import wrap_pi
 
 
 @dataclass(frozen=True)

@@ -59,9 +59,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from autopilot.angles import wrap_pi
 from autopilot.nomoto import NomotoModel
 from autopilot.sensors import SensorModel
+from usvcore.angles import wrap_pi
 
 #: state layout
 E, PSI, R, V, D, B, S = range(7)

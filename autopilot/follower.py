@@ -21,14 +21,15 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from autopilot.angles import wrap_pi
 from autopilot.controller_config import ControllerConfig
 from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
-from autopilot.path import PathTracker, Segment, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
+from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from autopilot.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
+from usvcore.angles import wrap_pi
+from usvcore.segment import Segment
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
 #: limit (U / (K delta)): the turn is planned below full rudder, so the controller has margin to correct it

@@ -57,9 +57,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from autopilot.angles import wrap_pi
 from autopilot.controller_config import ControllerConfig, SolverKind
 from autopilot.nomoto import NomotoModel
+from usvcore.angles import wrap_pi
 
 #: parameter vector layout p = [r, psi_bar, e, d_hat, w, psi_ss, u_ss, u_prev]; q = G p (see MpcProblem)
 _P_R, _P_PSI, _P_E, _P_D, _P_W, _P_PSI_SS, _P_U_SS, _P_U_PREV = range(8)

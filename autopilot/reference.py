@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.angles import wrap_pi
-from autopilot.path import Segment, segment_errors
+from usvcore.angles import wrap_pi
 from usvcore.fillet import fillet_at
+from usvcore.segment import Segment, segment_errors
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ import time
 import numpy as np
 
 from autopilot.curves import fillet_corners, sample_circle
-from autopilot.path import PathTracker, WaypointPath, segment_errors
+from autopilot.path import PathTracker, WaypointPath
 from usvcore.geo import LocalFrame
+from usvcore.segment import segment_errors
 
 STEPS = 5000
 DT = 0.08

@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.path import Segment, segment_errors
 from sim.sensors import Measurement
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import Handling, MissionItem, check_item, command_name, normalise_item, rover_handling
+from usvcore.segment import Segment, segment_errors
 
 if TYPE_CHECKING:
     from sim.nav_params import NavParams

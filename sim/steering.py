@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from autopilot.angles import wrap_pi
-from autopilot.path import Segment, segment_errors
+from usvcore.angles import wrap_pi
+from usvcore.segment import Segment, segment_errors
 
 if TYPE_CHECKING:  # the gains live in the navigator's parameters
     from sim.nav_params import NavParams
@@ -65,7 +65,7 @@ def l1_lateral_acceleration(
 ) -> L1Result:
     """L1 guidance along ``segment`` (North-East metres), as ArduPilot's ``update_waypoint``.
 
-    The cross-track and along-track errors are the Serret-Frenet ones of ``autopilot.path.segment_errors``.
+    The cross-track and along-track errors are the Serret-Frenet ones of ``usvcore.segment.segment_errors``.
     ``last_eta_rad`` is the previous step's ``L1Result.eta_rad`` (0 when the law was not running): it keeps a turn
     away from a target behind going the way it started (see the module docstring).
     """

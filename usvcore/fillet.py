@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: legs shorter than this have no direction to turn from or onto (autopilot.path.MIN_SEGMENT_LENGTH_M)
+#: legs shorter than this have no direction to turn from or onto (usvcore.segment.MIN_SEGMENT_LENGTH_M)
 MIN_LEG_M = 1e-6
 #: course changes within this of 0 or of a full reversal give no fillet (no circle is tangent to both legs)
 MIN_CHANGE_RAD = 1e-6

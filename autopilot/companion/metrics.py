@@ -15,8 +15,9 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from autopilot.angles import wrap_pi
-from autopilot.path import Segment, WaypointPath, segment_errors
+from autopilot.path import WaypointPath
+from usvcore.angles import wrap_pi
+from usvcore.segment import Segment, segment_errors
 
 CORNER_MIN_TURN_RAD = math.radians(20.0)
 

@@ -16,7 +16,8 @@ from autopilot.curves import (
     sample_circle,
     sample_curve,
 )
-from autopilot.path import PathTracker, WaypointPath, segment_errors
+from autopilot.path import PathTracker, WaypointPath
+from usvcore.segment import segment_errors
 
 
 def _distance_to_polyline(p, points):

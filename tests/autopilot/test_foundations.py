@@ -8,9 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.angles import wrap_pi
 from autopilot.config import HEU3
 from autopilot.nomoto import NomotoModel
+from usvcore.angles import wrap_pi
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem, validate_item
 

@@ -333,8 +333,8 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, files, args, words):
 def test_the_planner_turns_on_the_companions_own_fillets(points, radius):
     """One geometry (usvcore.fillet) behind both: the planner's corners and the follower's segments give one
     circle (the follower's Segment tangents and lengths against the planner's points)."""
-    from autopilot.path import Segment
     from autopilot.reference import fillet
+    from usvcore.segment import Segment
 
     p0, p1, p2 = points
     ours = corner_fillet(p0, p1, p2, radius)

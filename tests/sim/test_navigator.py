@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.path import Segment
 from gcs.mission_files import load_mission
 from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.navigator import Activity, Navigator, NavOutput, NavParams
@@ -16,6 +15,7 @@ from sim.steering import TurnRateController, l1_lateral_acceleration
 from sim.vessel import VesselState
 from sim.world import World
 from usvcore.mission import MissionItem
+from usvcore.segment import Segment
 
 MISSIONS = Path(__file__).resolve().parents[1] / "fixtures" / "missions"
 NAV_DT_S = 0.1

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.path import Segment
 from gcs.connection import Connection
 from gcs.vehicle import Vehicle
 from sim.navigator import Navigator, NavOutput, NavParams
@@ -26,6 +25,7 @@ from tests.harness import free_udp_port, start_sim, wait_until
 from tests.sim.test_navigator import WP, make_world, mission
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
+from usvcore.segment import Segment
 
 HOME = (45.0, 10.0)
 START_NORTH_M = 50.0  # the boat starts here, the target is home (the origin): due south, 50 m away
