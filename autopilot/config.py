@@ -1,4 +1,5 @@
-"""Named boat parameter sets: one source of truth for K, T, U and the boat's particulars.
+"""Named boat parameter sets of the controller: the HEU-3 Nomoto models built from ``usvcore.boats`` (the one source
+of K, T, U and the particulars, shared with the simulator), and the rudder limits the controller plans with.
 
 ``HEU3_PAPER`` is the paper's identified model read literally (K = 24.1592, reproduces Fig. 6).
 ``HEU3`` is the physically sensible reading of the same identification (K in (deg/s)/rad -> 1/s), the default
@@ -10,16 +11,10 @@ from __future__ import annotations
 import math
 
 from autopilot.nomoto import NomotoModel
+from usvcore.boats import HEU3_CRUISE_SPEED_M_S, HEU3_K_1_S, HEU3_PAPER_K_1_S, HEU3_T_S
 
-HEU3_PAPER = NomotoModel(K=24.1592, T=0.4073, U=1.55)
-HEU3 = NomotoModel(K=24.1592 * math.pi / 180.0, T=0.4073, U=1.55)
-
-#: HEU-3 principal particulars (Table I)
-HEU3_LENGTH_M = 2.20
-HEU3_BEAM_M = 0.67
-HEU3_DRAFT_M = 0.56
-HEU3_MASS_KG = 67.0
-HEU3_INERTIA_KG_M2 = 5.4
+HEU3_PAPER = NomotoModel(K=HEU3_PAPER_K_1_S, T=HEU3_T_S, U=HEU3_CRUISE_SPEED_M_S)
+HEU3 = NomotoModel(K=HEU3_K_1_S, T=HEU3_T_S, U=HEU3_CRUISE_SPEED_M_S)
 
 #: rudder limits the paper leaves open (DESIGN.md): +/-35 deg and a servo rate of a few tens of deg/s
 RUDDER_LIMIT_RAD = math.radians(35.0)

@@ -38,7 +38,7 @@ Measurements (each optional: a sample may carry any subset, at irregular times):
     gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
     lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
 
-fused one at a time (scalar updates, Joseph form) with noise from a ``autopilot.sensors.SensorModel``
+fused one at a time (scalar updates, Joseph form) with noise from a ``usvcore.sensors.SensorModel``
 (:meth:`PathEstimator.set_sensors` changes it mid-run, the state kept: the fix the flight controller reports changed,
 see ``autopilot.gnss_quality``). Only the ground velocity observes the sideslip apart from the drift; without it
 (:meth:`PathEstimator.hold_sideslip`) the sideslip is held at zero with no variance instead of following the
@@ -60,8 +60,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autopilot.nomoto import NomotoModel
-from autopilot.sensors import SensorModel
 from usvcore.angles import wrap_pi
+from usvcore.sensors import SensorModel
 
 #: state layout
 E, PSI, R, V, D, B, S = range(7)

@@ -27,9 +27,9 @@ from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
-from autopilot.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 from usvcore.angles import wrap_pi
 from usvcore.segment import Segment
+from usvcore.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
 #: limit (U / (K delta)): the turn is planned below full rudder, so the controller has margin to correct it
@@ -138,7 +138,7 @@ class PathFollower:
     controller
         MPC horizons, weights, limits (the rate limit is the servo's, also used by the estimator)
     sensors
-        measurement noise, a model or a preset's name (``autopilot.sensors``; default: the ordinary-GNSS preset)
+        measurement noise, a model or a preset's name (``usvcore.sensors``; default: the ordinary-GNSS preset)
     turn_radius_m
         turning radius for the wheel-over point; None: the model's at ``TURN_RUDDER_FRACTION`` of the
         rudder limit; 0: no turn anticipation

@@ -10,8 +10,9 @@ reported only when the receiver gives a heading.
 
 The model (:func:`reported_sensors`):
 
-- the fix type picks a grade (``GRADES``: the ``rtk`` preset for RTK fixed, ``rtk-float``, ``dgps``, ``gnss`` for
-  3-D), which gives the position and velocity noise, its white / wander split and the update rate;
+- the fix type picks a grade (``usvcore.gnss_grades.GRADES``: the ``rtk`` preset for RTK fixed, ``rtk-float``,
+  ``dgps``, ``gnss`` for 3-D), which gives the position and velocity noise, its white / wander split and the update
+  rate;
 - a known ``h_acc`` / ``vel_acc`` rescales them (the white and wander parts keep the grade's proportions);
 - heading and gyro come from the configured preset (the compass and the IMU do not change with the fix), and a
   known ``hdg_acc`` replaces the heading noise;
@@ -28,18 +29,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.sensors import GNSS, RTK, SensorModel
+from usvcore.gnss_grades import FIX_3D, GRADES, MAX_FIX_TYPE
+from usvcore.sensors import GNSS, SensorModel
 
-#: GPS_FIX_TYPE values
-FIX_3D, FIX_DGPS, FIX_RTK_FLOAT, FIX_RTK_FIXED = 3, 4, 5, 6
-#: the largest GPS_FIX_TYPE (PPP)
-MAX_FIX_TYPE = 8
-#: an RTK float solution (decimetres) and a DGPS / SBAS one (half a metre), between the rtk and gnss presets
-RTK_FLOAT = RTK.with_(name="rtk-float", position_white_m=0.1, position_wander_m=0.2, velocity_std_m_s=0.03)
-DGPS = GNSS.with_(name="dgps", position_white_m=0.2, position_wander_m=0.4, velocity_std_m_s=0.04)
-#: fix type -> the grade its position and velocity noise come from (PPP, 8, as a DGPS-class solution)
-GRADES: dict[int, SensorModel] = {FIX_3D: GNSS, FIX_DGPS: DGPS, FIX_RTK_FLOAT: RTK_FLOAT, FIX_RTK_FIXED: RTK,
-                                  MAX_FIX_TYPE: DGPS}  # fmt: skip
 #: a report older than this (flight-controller time, s) no longer describes the fix
 MAX_REPORT_AGE_S = 5.0
 #: accuracies beyond these are no receiver's estimate of a usable fix: the report is refused
@@ -137,14 +129,3 @@ def reported_sensors(report: GnssReport | None, fallback: SensorModel, time_s: f
                            position_wander_time_s=grade.position_wander_time_s, velocity_std_m_s=velocity,
                            heading_std_rad=heading, gnss_rate_hz=grade.gnss_rate_hz)  # fmt: skip
     return model
-
-
-def sensor_accuracies(model: SensorModel) -> tuple[int, int, int, int]:
-    """(fix_type, h_acc mm, vel_acc mm/s, hdg_acc degE5) a receiver of this grade reports, as ArduPilot sends them:
-    the simulator's side of :func:`reported_sensors` (accuracies at least the field's resolution, never 0 = unknown,
-    except ``hdg_acc`` for a grade without a GNSS heading)."""
-    fix = FIX_RTK_FIXED if model.position_std_m <= RTK_FLOAT.position_std_m / 2.0 else FIX_3D
-    h_acc = max(1, round(math.sqrt(2.0) * model.position_std_m * 1000.0))
-    vel_acc = max(1, round(math.sqrt(2.0) * model.velocity_std_m_s * 1000.0))
-    hdg_acc = max(1, round(math.degrees(model.heading_std_rad) * 1e5)) if fix == FIX_RTK_FIXED else 0
-    return fix, h_acc, vel_acc, hdg_acc

@@ -6,7 +6,7 @@ Tables:
 1. The paper's Fig. 6 scenario (Nomoto kinematics, 120 s, metrics after 60 s) without noise and with 0.5 m / 1 deg /
    0.5 deg/s white noise at every 0.08 s sample, on the literal-K and the physical-K boat (disturbance scaled by K).
 2. The 3-DOF boat (sim.vessel) on a lawnmower (four 80 m legs 25 m apart, six 90 degree corners) in a 0.2 m/s
-   current, per sensor preset of autopilot.sensors as the simulated flight controller reports them (10 Hz
+   current, per sensor preset of usvcore.sensors as the simulated flight controller reports them (10 Hz
    telemetry), for the recommended follower (estimator + MPC with planned corners; K, T and the turning radius
    identified on the simulated boat) and for the LOS + PID baseline on the raw measurements. Distances are the
    boat's true distance to the polyline; seeds 1-3.
@@ -43,10 +43,10 @@ from autopilot.identification import fit_nomoto
 from autopilot.nomoto import NomotoModel
 from autopilot.paper import NOISE, fig6_scenario
 from autopilot.path import WaypointPath
-from autopilot.sensors import SENSOR_PRESETS
 from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.maneuvers import turning_circle, zigzag
 from sim.path_following import PathRun, fly_baseline, fly_follower
+from usvcore.sensors import SENSOR_PRESETS
 
 LAWNMOWER = WaypointPath.from_ne(
     [(0.0, 0.0), (80.0, 0.0), (80.0, 25.0), (0.0, 25.0), (0.0, 50.0), (80.0, 50.0), (80.0, 75.0), (0.0, 75.0)]

@@ -1,6 +1,6 @@
 """The simulator's one typed configuration: vessel, environment, sensors, home, seed and physics step.
 
-Defaults are the HEU-3 boat of the paper (Table I, K and T from ``autopilot.config.HEU3``). Settings come from a TOML
+Defaults are the HEU-3 boat of the paper (Table I, K and T from ``usvcore.boats``). Settings come from a TOML
 file (``sim/default.toml`` documents every key with its unit) and dotted command-line overrides such as
 ``environment.current_speed_m_s=0.2``. Angles are in degrees in the file and on the command line (an edge, see
 DESIGN.md); the dataclasses keep the file's units and offer ``*_rad`` properties for the math.
@@ -18,8 +18,16 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from autopilot.config import HEU3, HEU3_BEAM_M, HEU3_INERTIA_KG_M2, HEU3_LENGTH_M, HEU3_MASS_KG
-from autopilot.sensors import SENSOR_PRESETS
+from usvcore.boats import (
+    HEU3_BEAM_M,
+    HEU3_CRUISE_SPEED_M_S,
+    HEU3_INERTIA_KG_M2,
+    HEU3_K_1_S,
+    HEU3_LENGTH_M,
+    HEU3_MASS_KG,
+    HEU3_T_S,
+)
+from usvcore.sensors import SENSOR_PRESETS
 from usvcore.typed_config import (
     ConfigError,
     build,
@@ -44,9 +52,9 @@ class VesselConfig:
 
     model: str = choice("3dof", VESSEL_MODELS, "plant model")
     # Nomoto model (eq. 4), identified at cruise speed; K and T scale with speed as K ~ U, T ~ 1/U
-    K_1_s: float = number(HEU3.K, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
-    T_s: float = number(HEU3.T, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
-    cruise_speed_m_s: float = number(HEU3.U, 0.1, 20.0, "m/s", "speed K and T belong to")
+    K_1_s: float = number(HEU3_K_1_S, 0.01, 100.0, "1/s", "Nomoto rudder gain at cruise speed")
+    T_s: float = number(HEU3_T_S, 0.01, 30.0, "s", "Nomoto time constant at cruise speed")
+    cruise_speed_m_s: float = number(HEU3_CRUISE_SPEED_M_S, 0.1, 20.0, "m/s", "speed K and T belong to")
     max_speed_m_s: float = number(3.0, 0.2, 30.0, "m/s", "steady speed at full throttle in calm water")
     # actuators
     rudder_limit_deg: float = number(35.0, 1.0, 60.0, "deg", "rudder angle limit (+/-)")
@@ -178,7 +186,7 @@ def _check_schedule(key: str, value: object) -> str:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """The on-board sensors as the flight controller reports them: a preset of ``autopilot.sensors`` (Gauss-Markov
+    """The on-board sensors as the flight controller reports them: a preset of ``usvcore.sensors`` (Gauss-Markov
     plus white position error, GNSS update rate, heading noise, gyro noise and bias; the companion's estimator
     knows the same presets), plus optional extra white noise on top of it (standard deviations)."""
 

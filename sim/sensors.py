@@ -1,7 +1,7 @@
 """On-board sensors as a flight controller reports them: GNSS position and velocity, heading, gyro yaw rate, seeded.
 
 ``Measurement`` is what the flight controller knows about the boat (and puts into GLOBAL_POSITION_INT, ATTITUDE,
-VFR_HUD, GPS_RAW_INT ...). The noise follows a preset of :mod:`autopilot.sensors` (the companion's estimator knows
+VFR_HUD, GPS_RAW_INT ...). The noise follows a preset of :mod:`usvcore.sensors` (the companion's estimator knows
 the same presets), per axis:
 
     position = true + b_p + w_p,   b_p(t + h) = a b_p(t) + sigma_gm sqrt(1 - a^2) xi,   a = exp(-h / tau_p)
@@ -12,7 +12,7 @@ fix); the velocity error likewise. Heading carries white noise at every reading;
 (drawn once from the preset's turn-on spread, then a random walk). ``SensorConfig``'s extra white standard
 deviations are added on top. With the ``ideal`` preset and no extra noise the measurement is the true state.
 
-The receiver reports its grade as ArduPilot's GPS_RAW_INT does (``autopilot.gnss_quality.sensor_accuracies``: fix
+The receiver reports its grade as ArduPilot's GPS_RAW_INT does (``usvcore.gnss_grades.sensor_accuracies``: fix
 type 6 for an RTK-grade fix, 3 otherwise, and the true accuracies, extra noise included). ``SensorConfig.schedule``
 changes the grade mid-run (RTK lost under a bridge): from its time on, the noise is the new grade's; the wander
 keeps its normalised value (``b_p / sigma_gm``), so the reported position jumps by what the two grades' wanders
@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.gnss_quality import sensor_accuracies
-from autopilot.sensors import SensorModel, sensor_preset
 from sim.config import SensorConfig
 from sim.vessel import ActuatorCommand, VesselState
 from usvcore.geo import LocalFrame
+from usvcore.gnss_grades import sensor_accuracies
+from usvcore.sensors import SensorModel, sensor_preset
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from typing import Any
 from autopilot.config import HEU3, RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, MpcWeights
 from autopilot.nomoto import NomotoModel
-from autopilot.sensors import SENSOR_PRESETS
+from usvcore.sensors import SENSOR_PRESETS
 from usvcore.typed_config import (
     ConfigError as ConfigError,  # re-exported: callers catch autopilot.companion.config.ConfigError
 )
@@ -143,7 +143,7 @@ class CompanionConfig:
     fc_system_id: int = integer(1, 1, 255, "the flight controller's system id (the companion uses it too, as 191)")
     cruise_speed_m_s: float = number(HEU3.U, 0.1, 20.0, "m/s", "speed U of the model until DO_CHANGE_SPEED / telemetry")
     log_dir: str = field(default="companion-logs", metadata={"doc": "one CSV per engagement goes here"})
-    sensors: str = choice("gnss", tuple(SENSOR_PRESETS), "sensor-noise preset of the estimator (autopilot.sensors); "
+    sensors: str = choice("gnss", tuple(SENSOR_PRESETS), "sensor-noise preset of the estimator (usvcore.sensors); "
                           "with sensor_noise = reported, the fallback when no fix is reported")
     sensor_noise: str = choice("reported", SENSOR_NOISE_SOURCES,
                                "reported: from the fix type and accuracies of GPS_RAW_INT / GPS2_RAW "

@@ -4,6 +4,6 @@ PathFollower, FollowerStep; the MPC never sees a raw measurement) and its sensor
 from __future__ import annotations
 
 from autopilot.follower import FollowerStep, NavSample, PathFollower
-from autopilot.sensors import SENSOR_PRESETS, SensorModel, sensor_preset
+from usvcore.sensors import SENSOR_PRESETS, SensorModel, sensor_preset
 
 __all__ = ["SENSOR_PRESETS", "FollowerStep", "NavSample", "PathFollower", "SensorModel", "sensor_preset"]

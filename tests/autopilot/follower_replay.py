@@ -30,7 +30,7 @@ from autopilot.follower import MAX_SAMPLE_GAP_S, FollowerStep, NavSample, PathFo
 from autopilot.mpc import MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.path import WaypointPath
-from autopilot.sensors import GNSS
+from usvcore.sensors import GNSS
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "follower_replay.npz"
 RUNS = ("square", "square-closed-form", "lawnmower")

@@ -14,8 +14,8 @@ from autopilot.estimator import PSI, B, D, E, EstimatorTuning, PathEstimator, R,
 from autopilot.follower import PathFollower
 from autopilot.paper import NOISE, fig6_scenario
 from autopilot.path import WaypointPath
-from autopilot.sensors import GNSS, SENSOR_PRESETS, SensorModel, sensor_preset
 from tests.autopilot.test_follower import fly
+from usvcore.sensors import GNSS, SENSOR_PRESETS, SensorModel, sensor_preset
 
 
 def _paper_run(plant, noise, seed=0):
@@ -241,7 +241,7 @@ def test_holding_the_sideslip_zeroes_it_and_releasing_restores_its_prior():
 
 
 def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
-    from autopilot.sensors import RTK
+    from usvcore.sensors import RTK
 
     est = PathEstimator(HEU3, GNSS)
     est.initialise(0.0, 1.0, 0.1)

@@ -12,7 +12,7 @@ from autopilot.controller_config import RECOMMENDED
 from autopilot.follower import FollowerStep, NavSample, PathFollower, turning_radius_m
 from autopilot.mpc import MpcStatus
 from autopilot.path import WaypointPath
-from autopilot.sensors import GNSS, IDEAL, SensorModel
+from usvcore.sensors import GNSS, IDEAL, SensorModel
 
 SQUARE = [(0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)]
 

@@ -6,17 +6,15 @@ import math
 import pytest
 
 from autopilot.gnss_quality import (
-    DGPS,
     MAX_REPORT_AGE_S,
-    RTK_FLOAT,
     GnssReport,
     GnssReportError,
     better,
     gnss_report,
     reported_sensors,
-    sensor_accuracies,
 )
-from autopilot.sensors import GNSS, PHONE, RTK
+from usvcore.gnss_grades import DGPS, RTK_FLOAT, sensor_accuracies
+from usvcore.sensors import GNSS, PHONE, RTK
 
 
 def test_fields_in_wire_units_become_si_and_zero_is_unknown():

@@ -418,10 +418,10 @@ def _context(run):
 
 def test_in_process_controllers_steer_on_the_estimate_with_the_runs_sensor_preset(tmp_path):
     from autopilot.follower import PathFollower
-    from autopilot.sensors import sensor_preset
     from sim.campaign.controllers import build_steering
     from sim.campaign.scenario import sim_config
     from sim.campaign.sitl import sim_arguments
+    from usvcore.sensors import sensor_preset
 
     spec = _spec_with(tmp_path, 'preset = ["rtk", "phone"]\n', '["mpc-paper", "los-pid", "los-pid-raw"]')
     assert [r.sea_label for r in spec.runs] == ["preset=rtk"] * 3 + ["preset=phone"] * 3

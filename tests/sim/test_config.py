@@ -7,7 +7,6 @@ from dataclasses import fields
 
 import pytest
 
-from autopilot.config import HEU3
 from sim.config import (
     DEFAULT_CONFIG_PATH,
     ConfigError,
@@ -18,6 +17,7 @@ from sim.config import (
     load_config,
     with_overrides,
 )
+from usvcore.boats import HEU3_K_1_S, HEU3_T_S
 
 
 def test_default_file_equals_the_dataclass_defaults_and_documents_every_key():
@@ -27,7 +27,7 @@ def test_default_file_equals_the_dataclass_defaults_and_documents_every_key():
         for f in fields(cls):
             line = next(line for line in text.splitlines() if line.startswith(f"{f.name} = "))
             assert "#" in line, f"{f.name} has no comment"
-    assert SimConfig().vessel.K_1_s == HEU3.K and SimConfig().vessel.T_s == HEU3.T
+    assert SimConfig().vessel.K_1_s == HEU3_K_1_S and SimConfig().vessel.T_s == HEU3_T_S
 
 
 def test_overrides_parse_toml_values_and_accept_ints_for_floats():

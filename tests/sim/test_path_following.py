@@ -11,10 +11,10 @@ from autopilot.controller_config import LOS_PID_BASELINE, RECOMMENDED
 from autopilot.follower import PathFollower
 from autopilot.identification import fit_nomoto
 from autopilot.path import WaypointPath
-from autopilot.sensors import sensor_preset
 from sim.config import CALM_SEA, SimConfig, with_overrides
 from sim.maneuvers import turning_circle, zigzag
 from sim.path_following import fly_baseline, fly_follower, nearest_leg
+from usvcore.sensors import sensor_preset
 
 #: a lawnmower: four 80 m legs 25 m apart, six 90 degree corners
 LAWNMOWER = WaypointPath.from_ne(

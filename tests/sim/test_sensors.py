@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.sensors import SENSOR_PRESETS
 from sim.config import ConfigError, SimConfig, load_config, with_overrides
 from sim.vessel import ActuatorCommand, VesselState
 from sim.world import World
+from usvcore.sensors import SENSOR_PRESETS
 
 STILL = VesselState(north_m=10.0, east_m=-5.0, heading_rad=0.5, u_m_s=1.0, r_rad_s=0.02)
 
