@@ -55,7 +55,6 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.mission_transfer import MissionClient as MissionClient
     from gcs.mission_transfer import MissionTimeouts as MissionTimeouts
     from gcs.mission_transfer import UploadReport as UploadReport
-    from gcs.modes import RoverMode as RoverMode
     from gcs.params import ParamClient as ParamClient
     from gcs.params import ParamTimeouts as ParamTimeouts
     from gcs.params import ParamValue as ParamValue
@@ -65,6 +64,7 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.tlog import TlogWriter as TlogWriter
     from gcs.tlog import read_tlog as read_tlog
     from gcs.vehicle import Vehicle as Vehicle
+    from usvcore.rover_modes import RoverMode as RoverMode
 
 _LAZY = {
     "Connection": "gcs.connection",
@@ -83,7 +83,7 @@ _LAZY = {
     "ParamClient": "gcs.params",
     "ParamTimeouts": "gcs.params",
     "ParamValue": "gcs.params",
-    "RoverMode": "gcs.modes",
+    "RoverMode": "usvcore.rover_modes",
     "MissionPlan": "gcs.mission_files",
     "load_mission": "gcs.mission_files",
     "save_mission": "gcs.mission_files",

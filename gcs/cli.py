@@ -76,7 +76,7 @@ examples:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gcs.modes import RoverMode
+    from usvcore.rover_modes import RoverMode
 
     formatter = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(prog="usv-gcs", description="Ground control for a MAVLink boat (ArduPilot Rover "
@@ -346,7 +346,7 @@ def _prepare(args: argparse.Namespace) -> MissionPlan | None:
 
         check_name(args.name)  # a name MAVLink cannot carry fails before the link opens
     if args.command == "mode":
-        from gcs.modes import mode_from_name
+        from usvcore.rover_modes import mode_from_name
 
         mode_from_name(args.name)  # an unknown name fails here, with the list of valid ones
     return None

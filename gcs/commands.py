@@ -24,8 +24,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, Message
 from gcs.errors import CommandDenied, CommandError, CommandTimeout, CommandUnsupported
-from gcs.modes import RoverMode, mode_from_name, mode_name
 from gcs.statustext import StatusTextJoiner
+from usvcore.rover_modes import RoverMode, mode_from_name, mode_name
 
 #: ArduPilot's magic param2 for MAV_CMD_COMPONENT_ARM_DISARM: disarm even while moving / failing checks
 FORCE_ARM_DISARM = 21196.0

@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.commands import FORCE_ARM_DISARM, CommandRequest, CommandSender, CommandTimeouts, CommandTransaction
 from gcs.connection import Connection, Message
-from gcs.modes import RoverMode
+from usvcore.rover_modes import RoverMode
 
 FORCED_DISARM = CommandRequest.of(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_DISARM)
 

@@ -1,62 +1,7 @@
-"""Flight-mode names <-> numbers for the vehicles this ground station drives: ArduPilot Rover (boat) custom modes.
+"""Temporary: the Rover mode table moved to ``usvcore.rover_modes`` (shared with the simulator, which must not import
+the ground-control library; ``gcs.RoverMode`` stays the public name). Only ``web/api/vehicles.py`` still imports it
+from here, until its split into one router per resource lands; switch it to ``usvcore.rover_modes`` then and delete
+this module."""
 
-ArduPilot puts the mode in HEARTBEAT.custom_mode (with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode) and sets it
-with MAV_CMD_DO_SET_MODE (param1 = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 = the number). The numbers are
-Rover's ``Mode::Number`` (ArduPilot ``Rover/mode.h``); the simulator uses the same ones.
-"""
-
-from __future__ import annotations
-
-import enum
-
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-
-class RoverMode(enum.IntEnum):
-    """ArduPilot Rover custom modes (HEARTBEAT.custom_mode)."""
-
-    MANUAL = 0
-    ACRO = 1
-    STEERING = 3
-    HOLD = 4
-    LOITER = 5
-    FOLLOW = 6
-    SIMPLE = 7
-    DOCK = 8
-    CIRCLE = 9
-    AUTO = 10
-    RTL = 11
-    SMART_RTL = 12
-    GUIDED = 15
-    INITIALISING = 16
-
-
-#: vehicle types whose custom modes are Rover's when the autopilot is ArduPilot
-ROVER_TYPES = frozenset({mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SURFACE_BOAT})
-
-
-def mode_from_name(name: str) -> RoverMode:
-    """'hold', 'HOLD' or 'smart-rtl' -> RoverMode; ValueError listing the valid names otherwise."""
-    key = name.strip().upper().replace("-", "_")
-    try:
-        return RoverMode[key]
-    except KeyError:
-        valid = ", ".join(m.name for m in RoverMode)
-        raise ValueError(f"unknown mode {name!r}: Rover modes are {valid}") from None
-
-
-def mode_name(custom_mode: int, vehicle_type: int | None = None, autopilot: int | None = None) -> str:
-    """Name of a HEARTBEAT's mode: 'HOLD'; 'mode 42' for a number Rover does not define.
-
-    ``vehicle_type``/``autopilot``, when given, must describe an ArduPilot rover or boat; other vehicles' numbers
-    mean other things, so they are shown as numbers.
-    """
-    rover = (vehicle_type is None or vehicle_type in ROVER_TYPES) and (
-        autopilot is None or autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-    )
-    if rover:
-        try:
-            return RoverMode(custom_mode).name
-        except ValueError:
-            pass
-    return f"mode {custom_mode}"
+from usvcore.rover_modes import RoverMode as RoverMode
+from usvcore.rover_modes import mode_from_name as mode_from_name

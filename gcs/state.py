@@ -35,8 +35,8 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink, text_field
-from gcs.modes import mode_name
 from gcs.statustext import StatusTextJoiner
+from usvcore.rover_modes import mode_name
 
 TELEMETRY_TYPES = frozenset(
     {

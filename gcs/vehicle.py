@@ -24,8 +24,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.commands import CommandResult, Commands, CommandTimeouts
 from gcs.connection import Connection
 from gcs.estop import EmergencyStop, EstopReport
-from gcs.modes import RoverMode
 from gcs.state import StateTracker, VehicleState
+from usvcore.rover_modes import RoverMode
 
 if TYPE_CHECKING:
     from gcs.mission_protocol import MissionTimeouts

@@ -2,15 +2,16 @@
 
 The numbers are Rover's ``custom_mode`` values (ArduPilot ``Rover/mode.h``), which ground stations decode from
 HEARTBEAT when ``autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA`` and ``type`` is a ground rover or surface boat. The one
-table of them is ``gcs.modes.RoverMode`` (the shore side decodes exactly what the simulator sends); ``Mode`` is
-that enum, and this module adds what only the vehicle needs: which modes it flies, arms in and fails safe from.
+table of them is ``usvcore.rover_modes.RoverMode`` (the shore side decodes exactly what the simulator sends);
+``Mode`` is that enum, and this module adds what only the vehicle needs: which modes it flies, arms in and fails safe
+from.
 """
 
 from __future__ import annotations
 
 import enum
 
-from gcs.modes import RoverMode as Mode
+from usvcore.rover_modes import RoverMode as Mode
 
 
 def mode_from_number(number: int | float) -> Mode:

@@ -34,13 +34,13 @@ from gcs.connection import Connection, LinkState, Message, VehicleLink
 from gcs.files.model import MissionPlan
 from gcs.link_monitor import LinkMonitor
 from gcs.mission_transfer import UploadReport
-from gcs.modes import RoverMode
 from gcs.plan_transfer import upload_plan
 from gcs.statustext import StatusTextJoiner
 from gcs.stream_rates import StreamGovernor
 from gcs.vehicle import Vehicle
 from usvcore.fence import Fence, RallyPoint
 from usvcore.mission import MissionItem
+from usvcore.rover_modes import RoverMode
 from web.link_gap import GapWatch
 from web.link_view import link_alarms, link_row, link_view
 

@@ -22,8 +22,8 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink
-from gcs.modes import mode_name
 from gcs.statustext import StatusTextJoiner
+from usvcore.rover_modes import mode_name
 
 #: after the link returns, texts and MISSION_CURRENT changes this long still belong to the gap (the FC's reports)
 SETTLE_S = 10.0

@@ -59,8 +59,8 @@ from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
-from gcs.modes import mode_name
 from usvcore.mission import MissionItem
+from usvcore.rover_modes import mode_name
 
 M = mavlink
 #: NAMED_VALUE_FLOAT telemetry rate (wall)

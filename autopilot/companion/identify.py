@@ -64,8 +64,8 @@ from autopilot.identification import (
 )  # fmt: skip
 from gcs.connection import Message
 from gcs.errors import GcsError
-from gcs.modes import mode_name
 from usvcore.geo import LocalFrame
+from usvcore.rover_modes import mode_name
 
 M = mavlink
 LEAD_IN_S = 15.0

@@ -9,9 +9,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState
-from gcs.modes import RoverMode
 from gcs.state import StateTracker, VehicleState
 from tests.harness import free_udp_port, start_sim, wait_until
+from usvcore.rover_modes import RoverMode
 
 
 class FakeClock:

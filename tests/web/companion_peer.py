@@ -20,7 +20,7 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.modes import RoverMode, mode_name
+from usvcore.rover_modes import RoverMode, mode_name
 
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 STEERING, YAW_RATE = 1, 2

@@ -39,8 +39,8 @@ import httpx
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, Message
-from gcs.modes import RoverMode
 from gcs.vehicle import Vehicle
+from usvcore.rover_modes import RoverMode
 
 BODY_BYTES = 100_000_000
 BODY_LIMIT_CONFIG = "max_companion_log_bytes = 110000000\n"  # the rig's config: the whole body is read

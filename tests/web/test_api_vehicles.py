@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from gcs.modes import mode_from_name
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import STEERING, YAW_RATE, CompanionPeer
 from tests.web.conftest import add_user, log_in, make_client
 from tests.web.shore import wait_for
+from usvcore.rover_modes import mode_from_name
 
 HOME = (45.7745, 126.678)
 
