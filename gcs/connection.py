@@ -32,7 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import LinkError, LinkTimeout
-from gcs.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
+from usvcore.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 
 HEARTBEAT_PERIOD_S = 1.0
 #: The heartbeat protocol's disconnection time on RF links: five missed 1 Hz heartbeats.

@@ -19,7 +19,8 @@
     │   ├── ParamTimeout              no PARAM_VALUE after every retry
     │   └── ParamRejected             the vehicle answered a PARAM_SET holding another value (``value``)
     ├── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
-    ├── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError)
+    ├── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError and
+    │                                 a usvcore.signing.KeyFileError, what the shared key-file rules raise)
     └── SurveyError                   a survey that cannot be planned ("field: reason"; also a ValueError)
 
 Every message names what was wrong; raw MAV_RESULT / MAV_MISSION_RESULT integers never reach users, only their
@@ -29,6 +30,8 @@ names from the MAVLink enums.
 from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from usvcore.signing import KeyFileError
 
 
 def _enum_name(enum: str, value: int | str | None) -> str | None:
@@ -181,13 +184,9 @@ class MissionFileError(GcsError):
 
 
 # --- signing ------------------------------------------------------------------------------------------------
-class SigningKeyError(GcsError, ValueError):
-    """A signing key file that cannot be used. The message names the file and what is wrong."""
-
-    def __init__(self, source: str, reason: str) -> None:
-        self.source = str(source)
-        self.reason = reason
-        super().__init__(f"{self.source}: {reason}")
+class SigningKeyError(GcsError, KeyFileError):
+    """A signing key file that cannot be used. The message names the file and what is wrong (``source``, ``reason``);
+    ``usvcore.signing.KeyFileError`` (a ValueError) is what the shared key-file rules raise, this its library kind."""
 
 
 class SurveyError(GcsError, ValueError):

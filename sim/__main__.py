@@ -206,7 +206,7 @@ def _main(argv: Sequence[str] | None) -> int:
         raise UsageError(str(exc)) from None
     key = None
     if args.signing_key is not None:
-        from gcs.signing import load_signing_key  # the one rule for key files, shared with the shore side
+        from usvcore.signing import load_signing_key  # the one rule for key files, shared with the shore side
 
         try:
             key = load_signing_key(args.signing_key)

@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 from sim.link_spec import LinkKind, LinkSpec
 from sim.radio_model import DOWN, UP, RadioParams, RadioStatus, SikRadioPair
+from usvcore.signing import UNSIGNED_ALLOWED, SigningCodec, signing_timestamp
 
 _MAX_READ_BYTES = 65536
 _MAX_UDP_PEERS = 8

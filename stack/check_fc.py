@@ -19,9 +19,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.connection import Connection
 from gcs.errors import GcsError
 from gcs.params import ParamClient
-from gcs.signing import signing_timestamp
 from stack.fc_rules import Expectations, Finding, check_params
 from stack.parts import PROBE_SYSTEM_ID
+from usvcore.signing import signing_timestamp
 
 #: how many times SETUP_SIGNING is sent (ArduPilot answers it with nothing: the signed HEARTBEATs that follow are
 #: the confirmation), and how long each wait for them is

@@ -1,6 +1,6 @@
 """The stack's MAVLink 2 signing key: made on first run, kept 0600 under the state directory, named by a fingerprint.
 
-Every link the stack opens signs with this one key (``gcs.signing`` reads and writes key files): the simulator is
+Every link the stack opens signs with this one key (``usvcore.signing`` reads and writes key files): the simulator is
 given its path (``--signing-key``), so are the companion and the shore app; for a real flight controller
 ``python -m stack check-fc --setup-signing`` installs it with SETUP_SIGNING. The key is never printed, only its
 fingerprint, so two machines can be checked to hold the same key by eye. ``stack.signing = false`` runs the links
@@ -14,8 +14,9 @@ import stat
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.signing import KEY_FILE_MODE, SigningKeyError, fingerprint, load_signing_key, write_new_key
+from gcs.signing import SigningKeyError, load_signing_key
 from stack.config import DeployConfig
+from usvcore.signing import KEY_FILE_MODE, fingerprint, write_new_key
 
 UNSIGNED_WARNING = "MAVLink links UNSIGNED: anyone on the radio can command the boat"
 

@@ -127,8 +127,8 @@ def _signed(frame: bytes) -> bool:
 
 
 def test_signing_refuses_unsigned_commands_while_telemetry_flows_signed(tmp_path):
-    from gcs.signing import key_from_passphrase
     from sim.links import signing_timestamp
+    from usvcore.signing import key_from_passphrase
 
     key_file = tmp_path / "key.txt"
     key_file.write_text("correct horse battery staple\n")

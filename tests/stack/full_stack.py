@@ -17,7 +17,6 @@ import httpx
 
 from benchmarks.companion_flights import RATIO_SEA
 from gcs.connection import Connection
-from gcs.signing import load_signing_key
 from sim.process import wait_until
 from stack.config import DeployConfig, load_config
 from stack.parts import PROBE_SYSTEM_ID, plan
@@ -25,6 +24,7 @@ from stack.signing import prepare as prepare_signing
 from stack.supervisor import Stack
 from tests.stack.launcher import free_ports_overrides
 from usvcore.geo import LocalFrame
+from usvcore.signing import load_signing_key
 
 #: the simulator's default home (sim/default.toml); missions are laid out around it
 HOME = (45.7745, 126.678)

@@ -11,11 +11,11 @@ import sys
 import httpx
 import pytest
 
-from gcs.signing import write_new_key
 from sim.process import free_udp_port, start_sim
 from tests.harness import REPO_ROOT, free_tcp_port
 from tests.stack.full_stack import Shore
 from tests.stack.launcher import Launcher, free_ports_overrides, process_gone, tcp_port_free, udp_port_free
+from usvcore.signing import write_new_key
 
 
 def sets(overrides: list[str]) -> list[str]:

@@ -14,13 +14,13 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, Message
-from gcs.signing import fingerprint, load_signing_key, signing_timestamp
 from sim.process import free_udp_port, start_sim
 from stack.parts import PROBE_SYSTEM_ID
 from tests.harness import REPO_ROOT
 from tests.stack.full_stack import Observer, Shore, deploy_config, first_run_token, running
 from tests.stack.launcher import Launcher, free_ports_overrides
 from tests.stack.test_launcher import sets
+from usvcore.signing import fingerprint, load_signing_key, signing_timestamp
 
 M = mavlink
 STRANGER_ID = 42

@@ -249,7 +249,7 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
 
 def test_the_page_shows_a_signed_link(tmp_path: Path):
     """The simulator and the app with one signing key: the boat's MAVLink badge says signed."""
-    from gcs.signing import write_new_key
+    from usvcore.signing import write_new_key
 
     key = tmp_path / "signing.key"
     write_new_key(key)
