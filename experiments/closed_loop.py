@@ -34,7 +34,7 @@ from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
 from autopilot.path import TrackStep, WaypointPath
-from autopilot.sensors import DEFAULT_SENSORS, IDEAL, SensorModel
+from usvcore.sensors import DEFAULT_SENSORS, IDEAL, SensorModel
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
 PAPER_INITIAL_STATE = (0.0, -45.0 / 57.3, 15.0)

@@ -99,10 +99,10 @@ from autopilot.companion.samples import Sample, SampleMerger
 from autopilot.follower import NavSample, PathFollower
 from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
-from autopilot.sensors import sensor_preset
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
-from gcs.modes import mode_name
+from usvcore.rover_modes import mode_name
+from usvcore.sensors import sensor_preset
 
 M = mavlink
 #: NAMED_VALUE_FLOAT telemetry rate (wall)

@@ -33,8 +33,8 @@ from autopilot.companion.config import TimeoutConfig
 from autopilot.companion.engage import FcView, Refusal, engage_refusal
 from autopilot.companion.mission_plan import MissionPlan, MissionPlanError, plan_mission
 from gcs.connection import LinkState, Message
-from gcs.modes import mode_name
 from usvcore.mission import MissionItem
+from usvcore.rover_modes import mode_name
 
 M = mavlink
 #: the same warning (bad telemetry, failed solves) at most this often (wall)

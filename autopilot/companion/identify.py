@@ -57,8 +57,8 @@ from autopilot.maneuver_log import IdentificationError, ManeuverLog, save_csv
 from autopilot.maneuver_simulation import ZigzagController
 from gcs.connection import Message
 from gcs.errors import GcsError
-from gcs.modes import mode_name
 from usvcore.geo import LocalFrame
+from usvcore.rover_modes import mode_name
 
 M = mavlink
 LEAD_IN_S = 15.0

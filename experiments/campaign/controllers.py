@@ -36,13 +36,13 @@ from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, Co
 from autopilot.follower import NavSample, PathFollower
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, WaypointPath
-from autopilot.sensors import sensor_preset
 from experiments.closed_loop import LosPidPilot
 from sim.navigator import Navigator, NavParams
 from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
+from usvcore.sensors import sensor_preset
 
 FIDELITIES = ("in-process", "sitl")
 #: waypoint acceptance radius of the path-tracking pilots: the simulator's WP_RADIUS default, as AUTO uses
@@ -76,7 +76,7 @@ class BoatContext:
     model: NomotoModel  # the controller's (possibly mismatched) model of the boat
     cruise_throttle: float  # throttle that holds cruise speed in calm water
     rudder_limit_rad: float  # the boat's rudder limit
-    sensors: str = "gnss"  # the sensor preset (autopilot.sensors) the estimators assume: the run's
+    sensors: str = "gnss"  # the sensor preset (usvcore.sensors) the estimators assume: the run's
 
 
 class FollowerSteering:
