@@ -19,7 +19,20 @@ from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
 from web import auth, errors
 from web.api import auth as auth_api
-from web.api import commands, companion_logs, live, logs, missions, plans, tiles, vehicles
+from web.api import (
+    commands,
+    companion_logs,
+    live,
+    logs,
+    missions,
+    plans,
+    stops,
+    tiles,
+    uploads,
+    vehicle_commands,
+    vehicle_mission,
+    vehicles,
+)
 from web.command_log import CommandRecorder
 from web.companion_logs import CompanionLogStore
 from web.db import open_database, transaction
@@ -144,7 +157,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
     if settings.trusted_proxies:  # X-Forwarded-Proto/-For believed from these only (uvicorn's own is off: serve)
         app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=settings.trusted_proxies)
     app.state.tiles = tile_reader
-    for module in (auth_api, missions, plans, vehicles, commands, live, logs, companion_logs, tiles):
+    for module in (auth_api, missions, plans, vehicles, uploads, vehicle_mission, vehicle_commands, stops, commands,
+                   live, logs, companion_logs, tiles):  # fmt: skip
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 

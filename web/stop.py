@@ -23,7 +23,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -36,6 +36,9 @@ _ids = itertools.count(1)
 STOP_ROLE = "viewer"
 #: a press id as the page makes it (a random UUID, or 32 hex digits): the one pattern both listeners check
 PRESS_ID_PATTERN = r"^[A-Za-z0-9_-]{8,64}$"
+#: how long a stop request waits for the forced disarm's ACK before answering "sent, not yet acknowledged" (the
+#: app's endpoint and the stop listener alike)
+STOP_ANSWER_WAIT_S = 3.5
 #: presses remembered per boat to join a late second request of the same press (the stop listener's, the app's)
 _PRESSES_KEPT = 64
 
@@ -195,3 +198,30 @@ class StopWorker:
                 attempt.acked_event.set()  # waiters wake; ``acked`` tells whether it was
             with contextlib.suppress(Exception):  # logging must never stop the stop thread
                 self._on_done(attempt)
+
+
+class NoStopTarget(LookupError):
+    """A stop asked for a vehicle that has not been heard; the message names the ones that have."""
+
+
+def press(workers: Mapping[int, StopWorker], system_id: int | None, username: str, role: str,
+          press_id: str | None) -> list[StopAttempt]:  # fmt: skip
+    """One press of EMERGENCY STOP, as the app's endpoints and the stop listener take it: vehicle ``system_id``'s
+    stop (NoStopTarget when it is not in ``workers``), or every vehicle's in system-id order when None. It only
+    triggers the stop threads (never blocks); ``answers`` waits for the ACKs."""
+    if system_id is None:
+        return [worker.trigger(username, press_id, role) for _sid, worker in sorted(workers.items())]
+    worker = workers.get(system_id)
+    if worker is None:
+        known = ", ".join(str(s) for s in sorted(workers)) or "none heard yet"
+        raise NoStopTarget(f"system_id: no vehicle {system_id} (known: {known})")
+    return [worker.trigger(username, press_id, role)]
+
+
+def answers(attempts: list[StopAttempt], wait_s: float = STOP_ANSWER_WAIT_S) -> list[dict]:
+    """The attempts as JSON once each vehicle acknowledged its forced disarm, or ``wait_s`` after the call for those
+    that did not (one deadline for all: a press of every boat answers within ``wait_s`` however many). Blocking."""
+    deadline = time.monotonic() + wait_s
+    for attempt in attempts:
+        attempt.acked_event.wait(max(0.0, deadline - time.monotonic()))
+    return [attempt.to_dict() for attempt in attempts]

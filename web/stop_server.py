@@ -32,9 +32,8 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from web import auth
 from web.settings import Settings
-from web.stop import STOP_ROLE, StopWorker, check_press_id
+from web.stop import STOP_ROLE, NoStopTarget, StopWorker, answers, check_press_id, press
 
-STOP_ANSWER_WAIT_S = 3.5
 MAX_BODY_BYTES = 4096  # a press id in JSON needs less than a hundred; longer is refused, never split in two
 _VEHICLE_PATH = re.compile(r"^/api/vehicles/(\d{1,3})/estop$")
 
@@ -219,19 +218,11 @@ class _Handler(BaseHTTPRequestHandler):
             status = HTTPStatus.FORBIDDEN if why.startswith(("role", auth.CSRF_HEADER)) else HTTPStatus.UNAUTHORIZED
             self._answer(status, {"detail": why})
             return
-        if match is not None:
-            system_id = int(match.group(1))
-            worker = workers.get(system_id)
-            if worker is None:
-                known = ", ".join(str(s) for s in sorted(workers)) or "none heard yet"
-                self._answer(HTTPStatus.NOT_FOUND, {"detail": f"system_id: no vehicle {system_id} (known: {known})"})
-                return
-            attempt = worker.trigger(principal.username, press_id, principal.role)
-            attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
-            self._answer(HTTPStatus.OK, attempt.to_dict())
+        system_id = None if match is None else int(match.group(1))
+        try:
+            attempts = press(workers, system_id, principal.username, principal.role, press_id)
+        except NoStopTarget as unknown:
+            self._answer(HTTPStatus.NOT_FOUND, {"detail": str(unknown)})
             return
-        attempts = [worker.trigger(principal.username, press_id, principal.role)
-                    for _sid, worker in sorted(workers.items())]  # fmt: skip
-        for attempt in attempts:
-            attempt.acked_event.wait(STOP_ANSWER_WAIT_S)
-        self._answer(HTTPStatus.OK, [attempt.to_dict() for attempt in attempts])
+        answered = answers(attempts)  # the same stop, wait and JSON as the app's own endpoints (web.stop)
+        self._answer(HTTPStatus.OK, answered if system_id is None else answered[0])

@@ -31,7 +31,7 @@ LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=40,
              description="a log's id, as listed: <session>-sys<NNN>-<part>, e.g. 20260115T093000Z-3fa9c1-sys001-000")
 NOT_FOUND: dict[int | str, dict[str, Any]] = {
     404: {"description": "no log with that id (removed by the retention limit, or never recorded)"}}
-#: the command log's detail of an upload (web.api.vehicles.start_upload): "mission 3 v2 (name), 6 items"
+#: the command log's detail of an upload (web.api.uploads.start_upload): "mission 3 v2 (name), 6 items"
 _UPLOAD_DETAIL = re.compile(r"mission (?P<id>\d+) v(?P<version>\d+) \((?P<name>.*)\), \d+ items")
 _CHUNK = 256 * 1024
 
