@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -9,6 +10,7 @@ from typing import Any
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+from pydantic import BaseModel
 
 from web.app import create_app
 from web.settings import load_settings
@@ -50,3 +52,10 @@ def admin(client: TestClient) -> dict[str, str]:
 def add_user(client: TestClient, csrf: dict[str, str], username: str, role: str) -> None:
     r = client.post("/api/auth/users", json={"username": username, "password": PASSWORD, "role": role}, headers=csrf)
     assert r.status_code == 201, r.text
+
+
+def same_json(model: type[BaseModel], value: Any) -> None:
+    """``value`` (a producer's dict) through the response model ``model`` is the very JSON it was: no key dropped
+    or added, no value changed (an int still an int)."""
+    assert json.dumps(model.model_validate(value).model_dump(mode="json"), sort_keys=True) == json.dumps(
+        value, sort_keys=True)  # fmt: skip

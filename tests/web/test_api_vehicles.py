@@ -15,8 +15,9 @@ from fastapi.testclient import TestClient
 from gcs.modes import mode_from_name
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import STEERING, YAW_RATE, CompanionPeer
-from tests.web.conftest import add_user, log_in, make_client
+from tests.web.conftest import add_user, app_state, log_in, make_client, same_json
 from tests.web.shore import wait_for
+from web.api.schemas import HeldSummaryPublic, StopAttemptPublic, UploadJobPublic, VehiclePublic
 
 HOME = (45.7745, 126.678)
 
@@ -342,6 +343,24 @@ def test_a_press_id_that_is_not_one_is_refused_by_name(rig):
     client, csrf, _peer = rig
     r = client.post("/api/vehicles/1/estop", json={"press_id": "x"}, headers=csrf)
     assert r.status_code == 422 and "press_id" in r.text
+
+
+def test_the_answers_models_keep_every_field_the_app_makes(rig):
+    """The response models describe the answers, never trim them: a live boat's view (its upload and stop done by
+    the tests above, the companion heard), upload job, stop attempt and held mission, through their Public models,
+    are the very JSON they were (tests/web/test_api_schemas.py: the parts this rig does not fill)."""
+    client, csrf, _peer = rig
+    boat = app_state(client).ctx.fleet.boat(1)
+    wait_for(lambda: boat.upload is not None and boat.stop.last is not None and boat.held.items is not None, 30.0,
+             "an upload, a stop and a held mission")  # fmt: skip
+    view = boat.view(3.0)
+    assert view["upload"] and view["estop"] and view["companion"]["present"] and view["messages"], view
+    for model, value in ((VehiclePublic, view), (UploadJobPublic, boat.upload.to_dict()),
+                         (StopAttemptPublic, boat.stop.last.to_dict()), (HeldSummaryPublic, boat.held.summary())):
+        same_json(model, value)
+    assert client.get("/api/vehicles/1").json().keys() == view.keys()
+    held = client.get("/api/vehicles/1/mission/held").json()
+    assert held["items"] and held["document"]["waypoints"] and held["checks"]["waypoints"] >= 1, held
 
 
 def test_live_websocket_hello_then_frames_at_5_hz_or_more(rig):
