@@ -1,10 +1,11 @@
-"""Writing the command log: a row before each command goes out, completed with the vehicle's answer."""
+"""The command log: a row written before each command goes out, completed with the vehicle's answer; read newest
+first."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
-from sqlalchemy import update
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from web import models
@@ -12,6 +13,14 @@ from web.auth import now_utc
 
 SENT = "sent"  # a row's answer until the vehicle's comes
 INTERRUPTED = "interrupted (the app stopped)"
+
+
+def recent(db: Session, limit: int, system_id: int | None = None) -> Sequence[models.CommandLog]:
+    """The newest ``limit`` rows, newest first (of vehicle ``system_id`` only, when given)."""
+    query = select(models.CommandLog).order_by(models.CommandLog.id.desc()).limit(limit)
+    if system_id is not None:
+        query = query.where(models.CommandLog.system_id == system_id)
+    return db.scalars(query).all()
 
 
 class CommandRecorder:

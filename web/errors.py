@@ -38,11 +38,13 @@ from gcs.errors import (
     MissionFileError,
 )
 from web.fleet import Busy, VehicleNotFound
+from web.mission_store import MissionNotFound
 from web.stop import NoStopTarget
 
 _STATUS: tuple[tuple[type[Exception], int], ...] = (
     (VehicleNotFound, 404),
     (NoStopTarget, 404),
+    (MissionNotFound, 404),
     (Busy, 409),
     (CommandDenied, 409),
     (CommandUnsupported, 409),

@@ -1,4 +1,5 @@
-"""The command log: every command sent to a vehicle, who sent it, when, and the vehicle's answer."""
+"""The command log: every command sent to a vehicle, who sent it, when, and the vehicle's answer (the commands
+themselves: ``web.api.vehicle_commands``)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,8 @@ from datetime import datetime
 
 from fastapi import APIRouter, Query
 from pydantic import BaseModel
-from sqlalchemy import select
 
-from web import models
+from web.command_log import recent
 from web.deps import Db, Viewer
 
 router = APIRouter(prefix="/api/commands", tags=["commands"])
@@ -30,7 +30,4 @@ class LogEntry(BaseModel):
 def command_log(db: Db, _who: Viewer, limit: int = Query(100, ge=1, le=1000), system_id: int | None = Query(
         None, ge=1, le=255)) -> list[LogEntry]:  # fmt: skip
     """Newest first."""
-    query = select(models.CommandLog).order_by(models.CommandLog.id.desc()).limit(limit)
-    if system_id is not None:
-        query = query.where(models.CommandLog.system_id == system_id)
-    return [LogEntry.model_validate(row, from_attributes=True) for row in db.scalars(query)]
+    return [LogEntry.model_validate(row, from_attributes=True) for row in recent(db, limit, system_id)]

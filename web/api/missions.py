@@ -1,4 +1,5 @@
-"""Missions: list, create, read, save a new version, every earlier version, delete (marked), import and export."""
+"""Missions: list, create, read, save a new version, every earlier version, delete (marked), import and export.
+The database work is ``web.mission_store``."""
 
 from __future__ import annotations
 
@@ -8,13 +9,10 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Path, Query, UploadFile
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
 
 from gcs.files.model import MissionFormat
 from gcs.mission_files import MAX_MISSION_FILE_BYTES
-from web import models
-from web.auth import now_utc
+from web import mission_store, models
 from web.deps import AppContext, Ctx, Db, Operator, Viewer
 from web.downloads import attachment
 from web.missions import MissionDocument, export_text, import_text
@@ -57,41 +55,11 @@ class VersionSummary(BaseModel):
     waypoints: int
 
 
-def latest_version(db: Session, mission_id: int) -> models.MissionVersion:
-    mission = db.get(models.Mission, mission_id)
-    if mission is None or mission.deleted:
-        raise HTTPException(404, f"mission_id: no mission {mission_id}")
-    row = db.scalar(select(models.MissionVersion).where(models.MissionVersion.mission_id == mission_id)
-                    .order_by(models.MissionVersion.version.desc()).limit(1))  # fmt: skip
-    assert row is not None  # a mission is made with its first version
-    return row
-
-
-def get_version(db: Session, mission_id: int, version: int | None) -> models.MissionVersion:
-    latest = latest_version(db, mission_id)
-    if version is None or version == latest.version:
-        return latest
-    row = db.scalar(select(models.MissionVersion).where(models.MissionVersion.mission_id == mission_id,
-                                                        models.MissionVersion.version == version))  # fmt: skip
-    if row is None:
-        raise HTTPException(404, f"version: mission {mission_id} has no version {version} (latest {latest.version})")
-    return row
-
-
 def _out(row: models.MissionVersion, warnings: list[str] | None = None) -> MissionOut:
     doc = MissionDocument.model_validate(row.document)
     return MissionOut(id=row.mission_id, name=row.name, version=row.version, waypoints=len(doc.waypoints),
                       updated_at=row.created_at, updated_by=row.created_by, document=doc, note=row.note,
                       warnings=warnings or [])  # fmt: skip
-
-
-def _add_version(db: Session, mission_id: int, version: int, body: MissionIn, who: str) -> models.MissionVersion:
-    row = models.MissionVersion(mission_id=mission_id, version=version, name=body.name,
-                                document=body.document.model_dump(mode="json"), created_at=now_utc(),
-                                created_by=who, note=body.note)  # fmt: skip
-    db.add(row)
-    db.flush()
-    return row
 
 
 def check_size(ctx: AppContext, doc: MissionDocument) -> None:
@@ -102,36 +70,21 @@ def check_size(ctx: AppContext, doc: MissionDocument) -> None:
                                  "(max_mission_waypoints)")  # fmt: skip
 
 
-def _create(db: Session, body: MissionIn, who: str) -> models.MissionVersion:
-    mission = models.Mission(name=body.name, created_at=now_utc(), deleted=False)
-    db.add(mission)
-    db.flush()
-    return _add_version(db, mission.id, 1, body, who)
-
-
 @router.get("")
 def list_missions(db: Db, _who: Viewer) -> list[MissionSummary]:
-    newest = (select(models.MissionVersion.mission_id, func.max(models.MissionVersion.version).label("v"))
-              .group_by(models.MissionVersion.mission_id).subquery())  # fmt: skip
-    rows = db.scalars(
-        select(models.MissionVersion)
-        .join(newest, (models.MissionVersion.mission_id == newest.c.mission_id)
-              & (models.MissionVersion.version == newest.c.v))
-        .join(models.Mission, models.Mission.id == models.MissionVersion.mission_id)
-        .where(models.Mission.deleted.is_(False)).order_by(models.MissionVersion.mission_id)
-    )  # fmt: skip
+    rows = mission_store.latest_of_each(db)
     return [MissionSummary(**_out(r).model_dump(include=set(MissionSummary.model_fields))) for r in rows]
 
 
 @router.post("", status_code=201)
 def create_mission(body: MissionIn, ctx: Ctx, db: Db, who: Operator) -> MissionOut:
     check_size(ctx, body.document)
-    return _out(_create(db, body, who.username))
+    return _out(mission_store.create(db, body.name, body.document, body.note, who.username))
 
 
 @router.get("/{mission_id}", responses={404: {}})
 def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId, version: int | None = VersionQuery) -> MissionOut:
-    return _out(get_version(db, mission_id, version))
+    return _out(mission_store.get_version(db, mission_id, version))
 
 
 @router.put("/{mission_id}", responses={404: {}, 409: {"description": "base_version is not the latest"}})
@@ -141,30 +94,22 @@ def save_mission(
 ) -> MissionOut:
     """Save a new version (the earlier ones stay). ``base_version``: refuse if someone saved since (409)."""
     check_size(ctx, body.document)
-    latest = latest_version(db, mission_id)
+    latest = mission_store.latest_version(db, mission_id)
     if base_version is not None and base_version != latest.version:
         raise HTTPException(409, f"base_version: mission {mission_id} is at version {latest.version} now, not "
                                  f"{base_version}: someone saved since; reload it")  # fmt: skip
-    mission = db.get(models.Mission, mission_id)
-    assert mission is not None
-    mission.name = body.name
-    return _out(_add_version(db, mission_id, latest.version + 1, body, who.username))
+    return _out(mission_store.save(db, mission_id, body.name, body.document, body.note, who.username))
 
 
 @router.delete("/{mission_id}", status_code=204, responses={404: {}})
 def delete_mission(db: Db, _who: Operator, mission_id: int = MissionId) -> None:
     """Hide the mission from the list (its versions stay in the database)."""
-    latest_version(db, mission_id)
-    mission = db.get(models.Mission, mission_id)
-    assert mission is not None
-    mission.deleted = True
+    mission_store.mark_deleted(db, mission_id)
 
 
 @router.get("/{mission_id}/versions", responses={404: {}})
 def list_versions(db: Db, _who: Viewer, mission_id: int = MissionId) -> list[VersionSummary]:
-    latest_version(db, mission_id)
-    rows = db.scalars(select(models.MissionVersion).where(models.MissionVersion.mission_id == mission_id)
-                      .order_by(models.MissionVersion.version))  # fmt: skip
+    rows = mission_store.versions(db, mission_id)
     return [VersionSummary(version=r.version, name=r.name, created_at=r.created_at, created_by=r.created_by,
                            note=r.note, waypoints=len(r.document.get("waypoints", []))) for r in rows]  # fmt: skip
 
@@ -188,14 +133,14 @@ def import_mission(file: UploadFile, ctx: Ctx, db: Db, who: Operator,
     check_size(ctx, doc)
     title = (name or source.rsplit("/", 1)[-1].rsplit(".", 1)[0] or "imported")[:200]
     body = MissionIn(name=title, document=doc, note=f"imported from {source}")
-    return _out(_create(db, body, who.username), warnings)
+    return _out(mission_store.create(db, body.name, body.document, body.note, who.username), warnings)
 
 
 @router.get("/{mission_id}/export", response_class=PlainTextResponse, responses={404: {}, 422: {}})
 def export_mission(db: Db, _who: Viewer, mission_id: int = MissionId,
                    format: Literal["waypoints", "plan"] = "waypoints",
                    version: int | None = VersionQuery) -> PlainTextResponse:  # fmt: skip
-    row = get_version(db, mission_id, version)
+    row = mission_store.get_version(db, mission_id, version)
     fmt = MissionFormat.PLAN if format == "plan" else MissionFormat.WAYPOINTS
     text = export_text(MissionDocument.model_validate(row.document), fmt)
     suffix = "plan" if format == "plan" else "waypoints"

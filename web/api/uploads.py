@@ -10,9 +10,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from usvcore.fence import Fence
 from usvcore.mission import MissionItem
-from web import mission_checks
+from web import mission_checks, mission_store
 from web.api.common import SystemId
-from web.api.missions import MAX_ID, get_version
+from web.api.missions import MAX_ID
 from web.api.schemas import UploadJobPublic, UploadStartedPublic
 from web.deps import AppContext, Ctx, Db, Operator, Viewer
 from web.fleet import BoatEntry, UploadJob
@@ -34,7 +34,7 @@ def start_upload(body: UploadRequest, ctx: Ctx, db: Db, who: Operator,
                  system_id: int = SystemId) -> UploadStartedPublic:  # fmt: skip
     """Upload a saved mission version (latest if none given) in the background; watch ``GET .../upload``."""
     boat = ctx.fleet.boat(system_id)
-    row = get_version(db, body.mission_id, body.version)
+    row = mission_store.get_version(db, body.mission_id, body.version)
     doc = MissionDocument.model_validate(row.document)
     items = to_items(doc)  # ValueError (no waypoint) -> 422
     recorder = ctx.recorder

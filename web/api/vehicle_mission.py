@@ -8,9 +8,9 @@ from fastapi import APIRouter, Query
 from gcs.mission_compare import compare_missions
 from gcs.plan_transfer import read_fence_and_rally
 from usvcore.fence import FenceError
-from web import mission_checks
+from web import mission_checks, mission_store
 from web.api.common import SystemId, in_fleet_pool, item_dict, refuse_if_busy
-from web.api.missions import MAX_ID, VersionQuery, get_version
+from web.api.missions import MAX_ID, VersionQuery
 from web.api.schemas import (
     ChecksPublic,
     HeldMissionPublic,
@@ -69,7 +69,7 @@ async def compare_mission(ctx: Ctx, db: Db, _who: Viewer, mission_id: int = Quer
                           system_id: int = SystemId) -> MissionComparePublic:  # fmt: skip
     """Does the vehicle hold this saved mission version? (allowing for what the wire does to it)"""
     boat = ctx.fleet.boat(system_id)
-    row = get_version(db, mission_id, version)
+    row = mission_store.get_version(db, mission_id, version)
     sent = to_items(MissionDocument.model_validate(row.document))
     refuse_if_busy(boat)
     held = await in_fleet_pool(ctx, boat.vehicle.missions.download)
