@@ -29,6 +29,8 @@ from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, 
 
 
 class Command(enum.StrEnum):
+    """The ``{command}`` of ``POST /api/vehicles/{id}/commands/{command}``."""
+
     arm = "arm"
     disarm = "disarm"
     start_auto = "start_auto"  # the flight controller's own follower: AUTO, then arm
@@ -39,7 +41,6 @@ class Command(enum.StrEnum):
     start_mpc = "start_mpc"  # the MPC companion: the mode its back-end needs, arm, then companion_start
     companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191 alone
     companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
-
 
 
 class Note(str):

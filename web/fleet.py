@@ -43,6 +43,7 @@ from usvcore.fence import Fence, RallyPoint
 from usvcore.mission import MissionItem
 from web.link_gap import GapWatch
 from web.link_view import link_alarms, link_row, link_view
+from web.stop import no_vehicle
 
 if TYPE_CHECKING:
     from web.stop_supervisor import StopProcess
@@ -364,8 +365,7 @@ class Fleet:
     def boat(self, system_id: int) -> BoatEntry:
         boat = self.boats.get(system_id)
         if boat is None:
-            known = ", ".join(str(s) for s in sorted(self.boats)) or "none heard yet"
-            raise VehicleNotFound(f"system_id: no vehicle {system_id} (known: {known})")
+            raise VehicleNotFound(no_vehicle(system_id, self.boats))
         return boat
 
     def add_listener(self, callback: Callable[[], None]) -> None:

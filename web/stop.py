@@ -23,7 +23,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -204,6 +204,11 @@ class NoStopTarget(LookupError):
     """A stop asked for a vehicle that has not been heard; the message names the ones that have."""
 
 
+def no_vehicle(system_id: int, known: Iterable[int]) -> str:
+    """The refusal for a vehicle not heard, naming those that are (the app's 404 and the stop listener's alike)."""
+    return f"system_id: no vehicle {system_id} (known: {', '.join(str(s) for s in sorted(known)) or 'none heard yet'})"
+
+
 def press(workers: Mapping[int, StopWorker], system_id: int | None, username: str, role: str,
           press_id: str | None) -> list[StopAttempt]:  # fmt: skip
     """One press of EMERGENCY STOP, as the app's endpoints and the stop listener take it: vehicle ``system_id``'s
@@ -213,8 +218,7 @@ def press(workers: Mapping[int, StopWorker], system_id: int | None, username: st
         return [worker.trigger(username, press_id, role) for _sid, worker in sorted(workers.items())]
     worker = workers.get(system_id)
     if worker is None:
-        known = ", ".join(str(s) for s in sorted(workers)) or "none heard yet"
-        raise NoStopTarget(f"system_id: no vehicle {system_id} (known: {known})")
+        raise NoStopTarget(no_vehicle(system_id, workers))
     return [worker.trigger(username, press_id, role)]
 
 

@@ -2,7 +2,8 @@
 (``http.server``), so a stop never waits for the app: not for its event loop, its descriptors or its connections.
 
 It listens on ``stop_port`` (the app's port + 1 unless set) on the same address and answers exactly
-``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints. Who
+``POST /api/estop`` and ``POST /api/vehicles/{system_id}/estop`` with the same JSON as the main app's endpoints (the
+same code: ``web.stop.press`` triggers the stop threads, ``web.stop.answers`` waits for the ACKs). Who
 may: the same credentials (the session cookie, sent by the browser because cookies do not depend on the port, with
 the session's CSRF token; or ``Authorization: Bearer``), checked from this process's in-memory cache, else against
 the database (its own read-only connection) in this handler's own thread; anyone signed in, whatever the role (as
