@@ -11,6 +11,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
+from web import auth
 from web.api.common import SystemId
 from web.api.schemas import StopAttemptPublic
 from web.deps import AppContext, Ctx, StopAnyone, Viewer
@@ -32,7 +33,7 @@ def _workers(ctx: AppContext) -> dict[int, StopWorker]:
     return {sid: boat.stop for sid, boat in ctx.fleet.boats.items() if boat.stop is not None}
 
 
-async def _stop(ctx: AppContext, who: StopAnyone, body: StopBody | None, system_id: int | None) -> list[dict]:
+async def _stop(ctx: AppContext, who: auth.Principal, body: StopBody | None, system_id: int | None) -> list[dict]:
     attempts = press(_workers(ctx), system_id, who.username, who.role, body.press_id if body else None)
     return await in_own_thread(lambda: answers(attempts), "estop answer")
 
