@@ -105,8 +105,10 @@ def draw() -> str:
                 "    or rudder (MANUAL, RC override)"), both=True, dx=10, dy=-22, anchor="start"),
         _arrow(fc.cx, fc.y, boat.cx, boat.y + boat.h, ("servos, ESC; sensors",), both=True, dx=10,
                anchor="start"),
-        _text(width / 2, 662, "Libraries: usvcore (mission items, WGS84 plane) <- autopilot (control math) and "
-              "gcs (MAVLink client) <- sim; web and the companion use gcs.", size=12, color="#44556a"),
+        _text(width / 2, 652, "Layers: usvcore (shared vocabulary) <- autopilot (control math), gcs (MAVLink client), "
+              "sim (plant + flight controller)", size=12, color="#44556a"),
+        _text(width / 2, 668, "<- autopilot.companion (on gcs + control math), web (on gcs) <- stack, experiments, "
+              "benchmarks", size=12, color="#44556a"),
         "</svg>",
     ]
     return "\n".join(parts) + "\n"
