@@ -1,6 +1,6 @@
 """The simulated flight controller's MAVLink commands (COMMAND_LONG and COMMAND_INT), one handler per MAV_CMD.
 
-Each handler takes the request in one shape (``CommandRequest``) and where the answer goes (``Reply``) and returns
+Each handler takes the request in one shape (``IncomingCommand``) and where the answer goes (``Reply``) and returns
 an ``Outcome``: the MAV_RESULT and, if refused, why (the flight controller sends it as STATUSTEXT, then the
 COMMAND_ACK). Arming runs the pre-arm checks (unless ARMING_CHECK=0 or forced with param2 = FORCE_ARM_MAGIC) and
 names the first that fails in Rover's ``PreArm:`` words. The handlers drive the vehicle through ``CommandTarget``
@@ -46,7 +46,7 @@ class Reply:
 
 
 @dataclass(frozen=True)
-class CommandRequest:
+class IncomingCommand:
     """COMMAND_LONG and COMMAND_INT in one shape; ``x``/``y`` are degrees for COMMAND_INT's 1e7 integers."""
 
     command: int
@@ -54,7 +54,7 @@ class CommandRequest:
     frame: int | None  # None: came as COMMAND_LONG
 
     @classmethod
-    def from_message(cls, msg: mavlink.MAVLink_message) -> CommandRequest:
+    def from_message(cls, msg: mavlink.MAVLink_message) -> IncomingCommand:
         p = (msg.param1, msg.param2, msg.param3, msg.param4)
         if msg.get_type() == "COMMAND_INT":
             scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1.0  # terrain frames 10 / 11 too
@@ -104,7 +104,7 @@ class CommandHandlers:
     def __init__(self, fc: CommandTarget, send: Send) -> None:
         self._fc = fc
         self._send = send
-        self._handlers: dict[int, Callable[[CommandRequest, Reply], Outcome]] = {
+        self._handlers: dict[int, Callable[[IncomingCommand, Reply], Outcome]] = {
             M.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             M.MAV_CMD_DO_SET_MODE: self._set_mode,
             M.MAV_CMD_MISSION_START: self._mission_start,
@@ -118,7 +118,7 @@ class CommandHandlers:
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
         }
 
-    def handle(self, request: CommandRequest, reply: Reply) -> Outcome:
+    def handle(self, request: IncomingCommand, reply: Reply) -> Outcome:
         """UNSUPPORTED for a command we do not know; DENIED naming the command for bad arguments from the wire."""
         handler = self._handlers.get(request.command)
         if handler is None:
@@ -128,7 +128,7 @@ class CommandHandlers:
         except (ValueError, OverflowError) as exc:  # bad arguments from the wire (NaN, inf, out of range)
             return Outcome(M.MAV_RESULT_DENIED, f"{command_name(request.command)} refused: {exc}")
 
-    def _arm_disarm(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _arm_disarm(self, req: IncomingCommand, reply: Reply) -> Outcome:
         fc = self._fc
         arm = req.params[0]
         forced = int(req.params[1]) == FORCE_ARM_MAGIC
@@ -166,10 +166,10 @@ class CommandHandlers:
         )
         return next((text for failed, text in checks if failed), "")
 
-    def _set_mode(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _set_mode(self, req: IncomingCommand, reply: Reply) -> Outcome:
         return self._fc.mode_request(req.params[0], req.params[1])
 
-    def _mission_start(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _mission_start(self, req: IncomingCommand, reply: Reply) -> Outcome:
         fc = self._fc
         first = int(req.params[0])
         count = len(fc.mission_store.mission)
@@ -186,7 +186,7 @@ class CommandHandlers:
             return ACCEPTED
         return fc.set_mode(Mode.AUTO)
 
-    def _change_speed(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _change_speed(self, req: IncomingCommand, reply: Reply) -> Outcome:
         speed = req.params[1]
         if speed == -1 or math.isnan(speed):
             return ACCEPTED  # -1: no change (MAVLink spec)
@@ -195,7 +195,7 @@ class CommandHandlers:
         self._fc.navigator.set_speed(speed)
         return ACCEPTED
 
-    def _set_home(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _set_home(self, req: IncomingCommand, reply: Reply) -> Outcome:
         fc = self._fc
         if req.params[0] == 1:
             lat, lon = fc.measurement.lat_deg, fc.measurement.lon_deg
@@ -212,10 +212,10 @@ class CommandHandlers:
         fc.statustext(Severity.INFO, f"Home set to {lat:.7f}, {lon:.7f}")
         return ACCEPTED
 
-    def _rtl(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _rtl(self, req: IncomingCommand, reply: Reply) -> Outcome:
         return self._fc.set_mode(Mode.RTL)
 
-    def _set_mission_current(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _set_mission_current(self, req: IncomingCommand, reply: Reply) -> Outcome:
         fc = self._fc
         seq = int(req.params[0])
         count = len(fc.mission_store.mission)
@@ -232,7 +232,7 @@ class CommandHandlers:
         builder = telemetry.BUILDERS.get(msg_id)
         return builder(self._fc.snapshot()) if builder else None
 
-    def _request_message(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _request_message(self, req: IncomingCommand, reply: Reply) -> Outcome:
         msg_id = int(req.params[0])
         msg = self._one_message(msg_id)
         if msg is None:
@@ -240,13 +240,13 @@ class CommandHandlers:
         self._send(reply.link, msg)
         return ACCEPTED
 
-    def _request_capabilities(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _request_capabilities(self, req: IncomingCommand, reply: Reply) -> Outcome:
         if req.params[0] != 1:
             return ACCEPTED
         self._send(reply.link, telemetry.autopilot_version(self._fc.system_id))
         return ACCEPTED
 
-    def _set_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _set_message_interval(self, req: IncomingCommand, reply: Reply) -> Outcome:
         msg_id, interval_us = int(req.params[0]), req.params[1]
         if msg_id not in telemetry.STREAMABLE:
             return Outcome(M.MAV_RESULT_UNSUPPORTED)
@@ -255,7 +255,7 @@ class CommandHandlers:
         self._fc.schedules[reply.link].set_interval(msg_id, interval_us)
         return ACCEPTED
 
-    def _get_message_interval(self, req: CommandRequest, reply: Reply) -> Outcome:
+    def _get_message_interval(self, req: IncomingCommand, reply: Reply) -> Outcome:
         msg_id = int(req.params[0])
         if msg_id not in telemetry.STREAMABLE:
             return Outcome(M.MAV_RESULT_UNSUPPORTED)
@@ -266,4 +266,4 @@ class CommandHandlers:
         return ACCEPTED
 
 
-__all__ = ["ACCEPTED", "FORCE_ARM_MAGIC", "CommandHandlers", "CommandRequest", "CommandTarget", "Outcome", "Reply"]
+__all__ = ["ACCEPTED", "FORCE_ARM_MAGIC", "CommandHandlers", "IncomingCommand", "CommandTarget", "Outcome", "Reply"]

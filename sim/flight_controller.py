@@ -54,7 +54,7 @@ from dataclasses import replace
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
-from sim.command_handlers import ACCEPTED, CommandHandlers, CommandRequest, Outcome, Reply
+from sim.command_handlers import ACCEPTED, CommandHandlers, IncomingCommand, Outcome, Reply
 from sim.geofence import Geofence
 from sim.guided_targets import GUIDED_ATTITUDE_TIMEOUT_S, GuidedTargetRefused, attitude_target, position_target
 from sim.manual_input import RcOverride, apply_manual_control, apply_rc_override
@@ -401,7 +401,7 @@ class FlightController:
     def _on_command(self, link: int, msg) -> None:
         """COMMAND_LONG / COMMAND_INT: the handler's outcome (``sim.command_handlers``), its reason as a STATUSTEXT,
         then the COMMAND_ACK to the sender on its link."""
-        request = CommandRequest.from_message(msg)
+        request = IncomingCommand.from_message(msg)
         reply = Reply.to(link, msg)
         outcome = self._commands.handle(request, reply)
         if outcome.reason:

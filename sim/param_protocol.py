@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.params import ParamError, ParamStore, param_id_text
+from sim.params import ParamRefused, ParamStore, param_id_text
 from sim.statustext import Send
 
 M = mavlink
@@ -84,7 +84,7 @@ class ParamProtocol:
                 name = self.params.by_index(msg.param_index).name
             else:
                 name = self.params.definition(param_id_text(msg.param_id)).name
-        except ParamError as exc:
+        except ParamRefused as exc:
             self._warn(f"Param read: {exc}", link)
             return
         self._param_value(name, link)
@@ -93,7 +93,7 @@ class ParamProtocol:
         name = param_id_text(msg.param_id)
         try:
             self.params.set(name, msg.param_value)
-        except ParamError as exc:
+        except ParamRefused as exc:
             self._warn(f"Param set refused: {exc}", link)
             if name in {d.name for _i, d, _v in self.params}:
                 self._param_value(name, link)  # the unchanged value, so the GCS knows

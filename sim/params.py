@@ -43,7 +43,7 @@ MIN_CRUISE_SPEED_M_S = 0.1
 MIN_LOITER_RADIUS_M = 0.5
 
 
-class ParamError(ValueError):
+class ParamRefused(ValueError):
     """A parameter set that is refused; the message names the parameter and why."""
 
 
@@ -64,20 +64,20 @@ class ParamDef:
             raise ValueError(f"parameter {self.name}: default {self.default} outside [{self.minimum}, {self.maximum}]")
 
     def coerce(self, value: float) -> float:
-        """``value`` as this parameter stores it; ParamError naming the parameter if it is not allowed."""
+        """``value`` as this parameter stores it; ParamRefused naming the parameter if it is not allowed."""
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise ParamError(f"{self.name}: {value!r} is not a number") from None
+            raise ParamRefused(f"{self.name}: {value!r} is not a number") from None
         if not math.isfinite(number):
-            raise ParamError(f"{self.name}: {value!r} is not a finite number")
+            raise ParamRefused(f"{self.name}: {value!r} is not a finite number")
         if self.mav_type in _INT_TYPES:
             if number != round(number):
-                raise ParamError(f"{self.name}: {value!r} is not an integer")
+                raise ParamRefused(f"{self.name}: {value!r} is not an integer")
             number = float(round(number))
         if not self.minimum <= number <= self.maximum:
             why = f" ({self.range_reason})" if self.range_reason else ""
-            raise ParamError(
+            raise ParamRefused(
                 f"{self.name}: {value:g} is outside the allowed range [{self.minimum:g}, {self.maximum:g}]{why}"
             )
         return number
@@ -178,14 +178,14 @@ class ParamStore:
         try:
             return _BY_NAME[name]
         except KeyError:
-            raise ParamError(f"unknown parameter {name!r}") from None
+            raise ParamRefused(f"unknown parameter {name!r}") from None
 
     def index_of(self, name: str) -> int:
         return PARAM_TABLE.index(self.definition(name))
 
     def by_index(self, index: int) -> ParamDef:
         if not 0 <= index < len(PARAM_TABLE):
-            raise ParamError(f"parameter index {index} is not in 0..{len(PARAM_TABLE) - 1}")
+            raise ParamRefused(f"parameter index {index} is not in 0..{len(PARAM_TABLE) - 1}")
         return PARAM_TABLE[index]
 
     def get_int(self, name: str) -> int:
@@ -196,7 +196,7 @@ class ParamStore:
         self._listeners.append(listener)
 
     def set(self, name: str, value: float, *, persist: bool = True) -> float:
-        """Set ``name``; return the stored value. ParamError naming it if unknown or not allowed."""
+        """Set ``name``; return the stored value. ParamRefused naming it if unknown or not allowed."""
         definition = self.definition(name)
         stored = definition.coerce(value)
         changed = stored != self._values[name]
@@ -249,7 +249,7 @@ class ParamStore:
                 continue
             try:
                 self._values[name] = _BY_NAME[name].coerce(value)
-            except ParamError as exc:
+            except ParamRefused as exc:
                 self._warn(f"params file {path}: {exc}; keeping default {_BY_NAME[name].default:g}")
 
 

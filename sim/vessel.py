@@ -15,12 +15,12 @@ thrust = T_max n|n| forward (half of that in reverse).
 Surge (both models):  (m - X_udot) u' = thrust + X_rudder + [coupling] - X_u u - X_|u|u |u| u + X_ext,
 with X_|u|u chosen so that full throttle gives ``max_speed_m_s`` in calm water.
 
-``NomotoModel`` (paper eq. 4-6):  r' = (K delta - r) / T + d,  d = N_ext / (Iz - N_rdot) (a yaw acceleration, the
+``NomotoVessel`` (paper eq. 4-6):  r' = (K delta - r) / T + d,  d = N_ext / (Iz - N_rdot) (a yaw acceleration, the
 paper's d(t));  K and T scale with speed as K = K0 U/U0, T = T0 U0/U (constant non-dimensional K', T'),
 both floored at 10 % of U0 (K stays at its floor astern, where the rudder has no flow, as in the 3-DOF model);
 sway only from external force:  (m - Y_vdot) v' = -Y_v v - Y_|v|v |v| v + Y_ext (leeway).
 
-``ThreeDofModel`` (Fossen 2011, ch. 6-7, CG at the origin, diagonal added mass):
+``ThreeDofVessel`` (Fossen 2011, ch. 6-7, CG at the origin, diagonal added mass):
 
     M nu' + C_RB(nu) nu + C_A(nu) nu + D(nu) nu = tau_rudder + tau_prop + tau_ext
     M = diag(m - X_udot, m - Y_vdot, Iz - N_rdot)
@@ -181,7 +181,7 @@ class _Model:
     integrate: Callable[..., tuple]
 
 
-class NomotoModel(_Model):
+class NomotoVessel(_Model):
     """The paper's first-order Nomoto boat (eq. 4-6) with speed scaling, surge dynamics and leeway."""
 
     def __init__(self, cfg: VesselConfig):
@@ -216,7 +216,7 @@ class NomotoModel(_Model):
         return hull
 
 
-class ThreeDofModel(_Model):
+class ThreeDofVessel(_Model):
     """Fossen-style 3-DOF maneuvering model: rigid body + added mass, Munk moment, damping, rudder lift, thrust."""
 
     def __init__(self, cfg: VesselConfig, water_density_kg_m3: float = 1025.0):
@@ -271,11 +271,11 @@ class ThreeDofModel(_Model):
         return hull
 
 
-def make_model(cfg: VesselConfig, water_density_kg_m3: float = 1025.0) -> NomotoModel | ThreeDofModel:
+def make_model(cfg: VesselConfig, water_density_kg_m3: float = 1025.0) -> NomotoVessel | ThreeDofVessel:
     """The plant ``cfg.model`` names ("nomoto" or "3dof")."""
     if cfg.model == "nomoto":
-        return NomotoModel(cfg)
-    return ThreeDofModel(cfg, water_density_kg_m3)
+        return NomotoVessel(cfg)
+    return ThreeDofVessel(cfg, water_density_kg_m3)
 
 
 def dynamics(
@@ -283,7 +283,7 @@ def dynamics(
     command: ActuatorCommand,
     disturbance: Disturbance,
     dt: float,
-    model: NomotoModel | ThreeDofModel,
+    model: NomotoVessel | ThreeDofVessel,
 ) -> VesselState:
     """Pure one-step plant update (RK4 over ``dt``) for ``model``; see the module docstring for the equations."""
     return model.step(state, command, disturbance, dt)

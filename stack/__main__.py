@@ -171,7 +171,7 @@ def _check_fc(config: DeployConfig, url: str | None, timeout_s: float, setup: bo
     from gcs.signing import load_signing_key
     from stack.check_fc import FcUnreadable, check_fc, setup_signing
     from stack.config import check_connection
-    from stack.fc_rules import Expectations, Severity, has_errors
+    from stack.fc_rules import Expectations, RuleSeverity, has_errors
 
     if not 0 < timeout_s <= 600:
         raise UsageError(f"--timeout {timeout_s!r}: expected seconds in (0, 600]")
@@ -203,8 +203,8 @@ def _check_fc(config: DeployConfig, url: str | None, timeout_s: float, setup: bo
         return EXIT_FAILED
     for finding in findings:
         print(finding, flush=True)
-    errors = sum(f.severity is Severity.ERROR for f in findings)
-    warnings = sum(f.severity is Severity.WARNING for f in findings)
+    errors = sum(f.severity is RuleSeverity.ERROR for f in findings)
+    warnings = sum(f.severity is RuleSeverity.WARNING for f in findings)
     print(f"{PROG}: {errors} error(s), {warnings} warning(s)", flush=True)
     return EXIT_FAILED if has_errors(findings) else 0
 

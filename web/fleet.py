@@ -123,7 +123,7 @@ class HeldMission:
 
 
 @dataclass
-class Companion:
+class CompanionStatus:
     last_heartbeat_mono: float | None = None
     system_status: int | None = None
     custom_mode: int | None = None
@@ -142,7 +142,7 @@ class BoatEntry:
         self.fleet = fleet
         self.link_monitor = fleet.link_monitors[conn]
         self.gaps = GapWatch(conn, system_id, fleet.notify)  # what happened while the link was down
-        self.companion = Companion()
+        self.companion = CompanionStatus()
         self.rudder_pct: float | None = None
         self.rudder_at: float | None = None
         self.last_rx_wall: float | None = None

@@ -47,7 +47,7 @@ class Position(BaseModel):
     lon: float = Field(ge=-180.0, le=180.0, strict=True, description="longitude, WGS84 degrees")
 
 
-class Waypoint(Position):
+class DocumentWaypoint(Position):
     speed_m_s: float | None = Field(
         None, gt=0.0, le=MAX_SPEED_M_S, strict=True,
         description="speed over ground on the leg ending here (None: unchanged)",
@@ -87,13 +87,13 @@ class MissionDocument(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     home: Position | None = None
-    waypoints: list[Waypoint] = Field(default_factory=list, max_length=MAX_WAYPOINTS)
+    waypoints: list[DocumentWaypoint] = Field(default_factory=list, max_length=MAX_WAYPOINTS)
     fence: FenceDoc = Field(default_factory=FenceDoc, description="the mission's own geofence")
     rally: list[Position] = Field(default_factory=list, max_length=MAX_RALLY_POINTS, description="rally points")
 
     @field_validator("waypoints")
     @classmethod
-    def _finite(cls, value: list[Waypoint]) -> list[Waypoint]:
+    def _finite(cls, value: list[DocumentWaypoint]) -> list[DocumentWaypoint]:
         for index, wp in enumerate(value):
             if not (math.isfinite(wp.lat) and math.isfinite(wp.lon)):
                 raise ValueError(f"waypoints[{index}]: lat/lon must be finite numbers")
@@ -166,7 +166,7 @@ def from_items(items: list[MissionItem] | tuple[MissionItem, ...], has_home: boo
     if has_home and body:
         first = body.pop(0)
         home = Position(lat=first.x, lon=first.y)
-    waypoints: list[Waypoint] = []
+    waypoints: list[DocumentWaypoint] = []
     speed: float | None = None
     for item in body:
         if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
@@ -176,7 +176,7 @@ def from_items(items: list[MissionItem] | tuple[MissionItem, ...], has_home: boo
                 warnings.append(f"item {item.seq} DO_CHANGE_SPEED: speed {item.param2!r} not kept (not 0..50 m/s)")
         elif item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.is_global:
             try:
-                waypoints.append(Waypoint(lat=item.x, lon=item.y, speed_m_s=speed))
+                waypoints.append(DocumentWaypoint(lat=item.x, lon=item.y, speed_m_s=speed))
             except ValueError:
                 warnings.append(f"item {item.seq} NAV_WAYPOINT: position {item.x!r}, {item.y!r} out of range, not kept")
                 continue
@@ -196,5 +196,5 @@ def import_text(text: str, source: str) -> tuple[MissionDocument, list[str]]:
     return doc, [*plan.warnings, *warnings]
 
 
-__all__ = ["MAX_WAYPOINTS", "FenceDoc", "MissionDocument", "Position", "Waypoint", "export_text", "fence_doc",
+__all__ = ["MAX_WAYPOINTS", "FenceDoc", "MissionDocument", "DocumentWaypoint", "Position", "export_text", "fence_doc",
            "from_items", "import_text", "to_fence", "to_items", "to_plan", "to_rally"]  # fmt: skip

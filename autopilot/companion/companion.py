@@ -94,7 +94,7 @@ from autopilot.companion.link import (
     position_fields,
 )
 from autopilot.companion.log import EngagementLog, StepRecord
-from autopilot.companion.mission_plan import MissionPlan
+from autopilot.companion.mission_plan import RoutePlan
 from autopilot.companion.samples import Sample, SampleMerger
 from autopilot.follower import NavSample, PathFollower
 from autopilot.gnss_quality import GnssReport, better, reported_sensors
@@ -433,13 +433,13 @@ class Companion:
         self._run(self.engagement.warn(key, text, time.monotonic()))
 
     # --- engaged / standby: the output, the follower, the log -------------------------------------------------
-    def _make_follower(self, plan: MissionPlan) -> PathFollower:
+    def _make_follower(self, plan: RoutePlan) -> PathFollower:
         guidance = self.config.guidance
         radius = guidance.turn_radius_m if guidance.anticipate_turns else 0.0
         return PathFollower(plan.path, self.model, self.controller, sensor_preset(self.config.sensors),
                             radius, acceptance_radius_m=guidance.acceptance_radius_m)  # fmt: skip
 
-    def _follow(self, plan: MissionPlan, *, new: bool) -> None:
+    def _follow(self, plan: RoutePlan, *, new: bool) -> None:
         """Follow ``plan`` from now on (the engagement is already ENGAGED)."""
         self._follower = self._make_follower(plan)
         self._noise_grade = None

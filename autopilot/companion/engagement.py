@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.companion.backends import Backend
 from autopilot.companion.config import TimeoutConfig
 from autopilot.companion.engage import FcView, Refusal, engage_refusal
-from autopilot.companion.mission_plan import MissionPlan, MissionPlanError, plan_mission
+from autopilot.companion.mission_plan import RoutePlan, RoutePlanError, plan_mission
 from gcs.connection import LinkState, Message
 from usvcore.mission import MissionItem
 from usvcore.rover_modes import mode_name
@@ -208,7 +208,7 @@ class Follow:
 
     ``new``: a new engagement (False: a re-plan of the running one)."""
 
-    plan: MissionPlan
+    plan: RoutePlan
     new: bool
 
 
@@ -280,7 +280,7 @@ class Engagement:
         self.fc_system_id = fc_system_id
         self.controller_name = controller_name
         self.state = EngageState.STANDBY  # read by other threads (the companion's HEARTBEAT): one assignment
-        self._plan: MissionPlan | None = None
+        self._plan: RoutePlan | None = None
         self._items: tuple[MissionItem, ...] = ()
         self._target_index = 0
         self._engaging = False  # a MISSION_START waits for its download
@@ -300,7 +300,7 @@ class Engagement:
         return self.state is EngageState.ENGAGED
 
     @property
-    def plan(self) -> MissionPlan | None:
+    def plan(self) -> RoutePlan | None:
         """The plan being followed (None in STANDBY)."""
         return self._plan
 
@@ -417,7 +417,7 @@ class Engagement:
         current = seen.mission_current[0] if seen.mission_current is not None else 1
         try:
             plan = plan_mission(items, current)
-        except MissionPlanError as exc:
+        except RoutePlanError as exc:
             return self._refused(Refusal(M.MAV_RESULT_DENIED, f"mission: {exc}"))
         self._engaging = False
         actions: list[Action] = [EnsureGcsParams()] if self.backend is Backend.STEERING else []
@@ -429,7 +429,7 @@ class Engagement:
         return [*actions, Ack(M.MAV_RESULT_ACCEPTED)]
 
     # ------------------------------------------------------------ engaged / standby
-    def _follow(self, plan: MissionPlan, items: tuple[MissionItem, ...], now: float, seen: Observed, *,
+    def _follow(self, plan: RoutePlan, items: tuple[MissionItem, ...], now: float, seen: Observed, *,
                 new: bool) -> list[Action]:  # fmt: skip
         self._plan, self._items, self._target_index = plan, items, 0
         self._known_total = seen.mission_current[1] if seen.mission_current is not None else None
@@ -473,7 +473,7 @@ class Engagement:
             return []
         try:
             plan = plan_mission(self._items, seq)
-        except MissionPlanError as exc:
+        except RoutePlanError as exc:
             return self._disengage(f"current item set to {seq}: {exc}")
         return [Tell(f"current item set to {seq} by another station: following from there"),
                 *self._follow(plan, self._items, now, seen, new=False)]  # fmt: skip
@@ -493,7 +493,7 @@ class Engagement:
         seq = seen.mission_current[0] if seen.mission_current is not None else 1
         try:
             plan = plan_mission(items, seq)
-        except MissionPlanError as exc:
+        except RoutePlanError as exc:
             return self._disengage(f"the mission changed: {exc}")
         return [Tell(f"mission changed: following it from item {plan.start_seq}"),
                 *(Tell(note, _note_severity(note)) for note in plan.notes),

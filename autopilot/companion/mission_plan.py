@@ -39,12 +39,12 @@ MAX_WALK_STEPS = 20000
 MAX_NOTES_IN_REFUSAL = 3
 
 
-class MissionPlanError(ValueError):
+class RoutePlanError(ValueError):
     """The mission cannot be flown at all (no waypoint with a position from the current item on)."""
 
 
 @dataclass(frozen=True)
-class MissionPlan:
+class RoutePlan:
     """What the companion follows.
 
     Attributes
@@ -77,23 +77,23 @@ def _frame_for(items: Sequence[MissionItem]) -> LocalFrame:
     origin = home or next((i for i in items if i.is_global and (i.x, i.y) != (0.0, 0.0)
                            and rover_handling(i.command) in (Handling.WAYPOINT, Handling.LOITER)), None)  # fmt: skip
     if origin is None:
-        raise MissionPlanError("the mission has no item with a global position: nothing to follow")
+        raise RoutePlanError("the mission has no item with a global position: nothing to follow")
     try:
         return LocalFrame(origin.x, origin.y)
     except ValueError as exc:
-        raise MissionPlanError(f"mission item {origin.seq}: {exc}") from None
+        raise RoutePlanError(f"mission item {origin.seq}: {exc}") from None
 
 
 def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoints: int = MAX_WAYPOINTS,
-                 frame: LocalFrame | None = None) -> MissionPlan:  # fmt: skip
-    """Walk ``items`` (index = seq, item 0 = home) from ``start_seq`` and build the path; MissionPlanError if
+                 frame: LocalFrame | None = None) -> RoutePlan:  # fmt: skip
+    """Walk ``items`` (index = seq, item 0 = home) from ``start_seq`` and build the path; RoutePlanError if
     nothing from there on can be followed."""
     items = list(items)
     for index, item in enumerate(items):
         if item.seq != index:
-            raise MissionPlanError(f"mission item at position {index} has seq {item.seq}: the list must be in order")
+            raise RoutePlanError(f"mission item at position {index} has seq {item.seq}: the list must be in order")
     if len(items) <= 1:
-        raise MissionPlanError("no mission (only home)")
+        raise RoutePlanError("no mission (only home)")
     if not 1 <= start_seq < len(items):
         start_seq = 1  # ArduPilot starts a mission whose current item is home (0) or gone at item 1
     frame = frame or _frame_for(items)
@@ -175,7 +175,7 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
         shown = notes[:MAX_NOTES_IN_REFUSAL]
         more = f"; and {len(notes) - len(shown)} more" if len(notes) > len(shown) else ""
         why = f" ({'; '.join(shown)}{more})" if shown else ""
-        raise MissionPlanError(f"no waypoint with a position from item {start_seq} on: nothing to follow{why}")
+        raise RoutePlanError(f"no waypoint with a position from item {start_seq} on: nothing to follow{why}")
     path = WaypointPath.from_ne(points, sources=sources, frame=frame)
     # from_ne merges repeated consecutive waypoints: keep the speed of the first of each merged group
     merged_speeds: list[float | None] = []
@@ -183,7 +183,7 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
     for waypoint in path.waypoints:
         merged_speeds.append(speeds[first])
         first += len(waypoint.sources)
-    return MissionPlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq)
+    return RoutePlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq)
 
 
 def _position(item: MissionItem, frame: LocalFrame) -> tuple[float, float] | str:

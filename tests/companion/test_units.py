@@ -14,7 +14,7 @@ from autopilot.companion.engage import FcView, engage_refusal
 from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
 from autopilot.companion.metrics import track_errors
-from autopilot.companion.mission_plan import MissionPlanError, plan_mission
+from autopilot.companion.mission_plan import RoutePlanError, plan_mission
 from autopilot.config import HEU3
 from autopilot.path import WaypointPath
 from gcs import load_mission
@@ -150,17 +150,17 @@ def test_plan_starts_at_the_current_item_and_refuses_what_cannot_be_flown():
     items = [home(), wp(1, 10, 0), wp(2, 20, 0), wp(3, 30, 0)]
     assert plan_mission(items, 3).path.waypoints[0].sources == (3,)
     assert plan_mission(items, 0).start_seq == 1, "home as the current item starts at item 1, as ArduPilot"
-    with pytest.raises(MissionPlanError, match="no mission"):
+    with pytest.raises(RoutePlanError, match="no mission"):
         plan_mission([home()], 1)
-    with pytest.raises(MissionPlanError, match="no waypoint with a position from item 1"):
+    with pytest.raises(RoutePlanError, match="no waypoint with a position from item 1"):
         plan_mission([home(), item(1, M.MAV_CMD_DO_CHANGE_SPEED, param2=2.0)], 1)
-    with pytest.raises(MissionPlanError, match="has seq 5"):
+    with pytest.raises(RoutePlanError, match="has seq 5"):
         plan_mission([home(), wp(5, 1, 1)], 1)
 
 
 def test_a_mission_with_nothing_to_follow_says_what_was_skipped_and_why():
     far = [home(), wp(1, 150_000, 0), wp(2, 150_000, 100), wp(3, 150_100, 100), wp(4, 150_100, 0)]
-    with pytest.raises(MissionPlanError) as info:
+    with pytest.raises(RoutePlanError) as info:
         plan_mission(far, 1)
     text = str(info.value)
     assert "nothing to follow (item 1 (NAV_WAYPOINT): 150 km from home: skipped;" in text

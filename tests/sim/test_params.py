@@ -7,7 +7,7 @@ import json
 import pytest
 
 from sim.nav_params import NavParams
-from sim.params import PARAM_TABLE, ParamError, ParamStore, param_id_text
+from sim.params import PARAM_TABLE, ParamRefused, ParamStore, param_id_text
 
 
 def test_table_names_fit_mavlink_and_defaults_match_the_navigator():
@@ -34,7 +34,7 @@ def test_table_names_fit_mavlink_and_defaults_match_the_navigator():
 )
 def test_refused_sets_name_the_parameter(name, value, message):
     store = ParamStore()
-    with pytest.raises(ParamError, match=message):
+    with pytest.raises(ParamRefused, match=message):
         store.set(name, value)
 
 
@@ -80,7 +80,7 @@ def test_index_lookup_and_param_id_text():
     store = ParamStore()
     index = store.index_of("FS_ACTION")
     assert store.by_index(index).name == "FS_ACTION"
-    with pytest.raises(ParamError, match="parameter index 9999"):
+    with pytest.raises(ParamRefused, match="parameter index 9999"):
         store.by_index(9999)
     assert param_id_text(b"WP_RADIUS\x00\x00\x00") == "WP_RADIUS" and param_id_text("FS_ACTION") == "FS_ACTION"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from stack.fc_rules import Expectations, Severity, check_params, has_errors
+from stack.fc_rules import Expectations, RuleSeverity, check_params, has_errors
 
 GOOD = {"SYSID_THISMAV": 1, "SYSID_MYGCS": 255, "FS_GCS_ENABLE": 1, "FS_TIMEOUT": 5, "FS_ACTION": 2,
         "RC_OVERRIDE_TIME": 3, "CRUISE_SPEED": 1.55, "WP_SPEED": 0, "CRUISE_THROTTLE": 40, "ARMING_CHECK": 1,
@@ -14,7 +14,7 @@ STEER = Expectations(system_id=1, gcs_system_id=255, backend="steering")
 
 
 def errors(params, expect=YAW):
-    return {(f.param, f.severity) for f in check_params(params, expect) if f.severity is not Severity.OK}
+    return {(f.param, f.severity) for f in check_params(params, expect) if f.severity is not RuleSeverity.OK}
 
 
 @pytest.mark.parametrize("expect", [YAW, STEER])
@@ -27,18 +27,18 @@ def test_a_well_set_boat_has_nothing_wrong(expect):
 @pytest.mark.parametrize(
     ("changes", "expect", "wrong", "text"),
     [
-        ({"FS_GCS_ENABLE": 0}, YAW, ("FS_GCS_ENABLE", Severity.ERROR), "GCS failsafe off"),
-        ({"FS_ACTION": 0}, YAW, ("FS_ACTION", Severity.ERROR), "does nothing"),
-        ({"FS_TIMEOUT": 30}, YAW, ("FS_TIMEOUT", Severity.WARNING), "30 s unwatched"),
-        ({"SYSID_MYGCS": 254}, YAW, ("SYSID_MYGCS", Severity.ERROR), "shore app's system id 255"),
-        ({"SYSID_THISMAV": 2}, YAW, ("SYSID_THISMAV", Severity.ERROR), "expects system 1"),
-        ({"RC_OVERRIDE_TIME": -1}, STEER, ("RC_OVERRIDE_TIME", Severity.ERROR), "never time out"),
-        ({"RC_OVERRIDE_TIME": 0}, STEER, ("RC_OVERRIDE_TIME", Severity.ERROR), "disables RC override"),
-        ({"RC_OVERRIDE_TIME": 10}, STEER, ("RC_OVERRIDE_TIME", Severity.WARNING), "for 10 s"),
-        ({"CRUISE_SPEED": 0}, YAW, ("CRUISE_SPEED", Severity.ERROR), "both 0"),
-        ({"CRUISE_THROTTLE": 0}, YAW, ("CRUISE_THROTTLE", Severity.ERROR), "feed-forward"),
-        ({"FRAME_CLASS": 1}, YAW, ("FRAME_CLASS", Severity.WARNING), "not 2 (boat)"),
-        ({"ARMING_CHECK": 0}, YAW, ("ARMING_CHECK", Severity.WARNING), "pre-arm checks off"),
+        ({"FS_GCS_ENABLE": 0}, YAW, ("FS_GCS_ENABLE", RuleSeverity.ERROR), "GCS failsafe off"),
+        ({"FS_ACTION": 0}, YAW, ("FS_ACTION", RuleSeverity.ERROR), "does nothing"),
+        ({"FS_TIMEOUT": 30}, YAW, ("FS_TIMEOUT", RuleSeverity.WARNING), "30 s unwatched"),
+        ({"SYSID_MYGCS": 254}, YAW, ("SYSID_MYGCS", RuleSeverity.ERROR), "shore app's system id 255"),
+        ({"SYSID_THISMAV": 2}, YAW, ("SYSID_THISMAV", RuleSeverity.ERROR), "expects system 1"),
+        ({"RC_OVERRIDE_TIME": -1}, STEER, ("RC_OVERRIDE_TIME", RuleSeverity.ERROR), "never time out"),
+        ({"RC_OVERRIDE_TIME": 0}, STEER, ("RC_OVERRIDE_TIME", RuleSeverity.ERROR), "disables RC override"),
+        ({"RC_OVERRIDE_TIME": 10}, STEER, ("RC_OVERRIDE_TIME", RuleSeverity.WARNING), "for 10 s"),
+        ({"CRUISE_SPEED": 0}, YAW, ("CRUISE_SPEED", RuleSeverity.ERROR), "both 0"),
+        ({"CRUISE_THROTTLE": 0}, YAW, ("CRUISE_THROTTLE", RuleSeverity.ERROR), "feed-forward"),
+        ({"FRAME_CLASS": 1}, YAW, ("FRAME_CLASS", RuleSeverity.WARNING), "not 2 (boat)"),
+        ({"ARMING_CHECK": 0}, YAW, ("ARMING_CHECK", RuleSeverity.WARNING), "pre-arm checks off"),
     ],
 )
 def test_each_wrong_setting_is_named_with_why(changes, expect, wrong, text):
@@ -58,6 +58,6 @@ def test_newer_firmware_gcs_id_name_and_missing_parameters():
     renamed = {k: v for k, v in GOOD.items() if k != "SYSID_MYGCS"} | {"MAV_GCS_SYSID": 255}
     assert errors(renamed) == set()
     bare = {"SYSID_THISMAV": 1}
-    assert {("SYSID_MYGCS", Severity.ERROR), ("FS_GCS_ENABLE", Severity.ERROR), ("CRUISE_SPEED", Severity.ERROR)} \
-        == errors(bare)
+    error = RuleSeverity.ERROR
+    assert {("SYSID_MYGCS", error), ("FS_GCS_ENABLE", error), ("CRUISE_SPEED", error)} == errors(bare)
     assert "absent" in str(next(f for f in check_params(bare, YAW) if f.param == "FS_GCS_ENABLE"))
