@@ -25,7 +25,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.process import free_udp_port
+from sim.process import READY_PREFIX, free_udp_port
 
 M = mavlink
 REPO = Path(__file__).resolve().parent.parent
@@ -112,7 +112,7 @@ def _measure(cmd: list[str], ports: list[int], speedup: float, intervals: dict[i
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     for line in proc.stdout:
-        if line.startswith("usv-sim: ready"):
+        if line.startswith(READY_PREFIX):
             break
     clients = [Client(ports[0], 255, M.MAV_COMP_ID_MISSIONPLANNER),
                Client(ports[1], 1, M.MAV_COMP_ID_ONBOARD_COMPUTER, intervals)]  # fmt: skip

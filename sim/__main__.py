@@ -30,12 +30,13 @@ from sim.cli_defaults import (
     DEFAULT_MAX_REQUESTED_WALL_HZ,
     DEFAULT_MAX_RETRIES,
     DEFAULT_MAX_WALL_HZ,
+    PROG,
+    READY_PREFIX,
     default_params_path,
 )
 from sim.clock import Pacer, check_speedup
 from sim.link_spec import parse_link
 
-PROG = "usv-sim"
 DEFAULT_LINKS = ("udpin:127.0.0.1:14550", "udpin:127.0.0.1:14551")
 EXIT_USAGE = 2
 EXIT_SIMULATION = 3  # the physics or the navigator raised mid-run (exit 1: a link could not be opened)
@@ -260,7 +261,7 @@ def _main(argv: Sequence[str] | None) -> int:
         signal.signal(signal.SIGTERM, _stop)
         for link in links:
             print(f"{PROG}: link {link.index} {link.name}" + (" signed" if link.signing else ""), flush=True)
-        print(f"{PROG}: ready sysid={system_id} speedup={args.speedup:g} seed={config.seed} "
+        print(f"{READY_PREFIX} sysid={system_id} speedup={args.speedup:g} seed={config.seed} "
               f"home={config.home_lat_deg:.7f},{config.home_lon_deg:.7f} model={config.vessel.model}",
               flush=True)  # fmt: skip
         started = time.monotonic()

@@ -6,6 +6,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+PROG = "usv-sim"
+#: the line ``python -m sim`` prints once its links listen (``sim.process`` and the launcher wait for it)
+READY_PREFIX = f"{PROG}: ready"
 #: cap on a group (SRn_) stream's rate in wall time (Hz), used by ``sim.telemetry``
 DEFAULT_MAX_WALL_HZ = 50.0
 #: cap on a stream asked for by MAV_CMD_SET_MESSAGE_INTERVAL (Hz), used by ``sim.telemetry``

@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 
+from sim.cli_defaults import READY_PREFIX
 from usvcore.child_process import ChildProcess
 
 _handed_out: set[int] = set()  # ports this process was given: never the same one twice, whatever the protocol
@@ -76,7 +77,6 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float, interval_s: floa
     return bool(predicate())
 
 
-READY_PREFIX = "usv-sim: ready"
 LINK_PREFIX = "usv-sim: link "
 #: the first line of every report of a failed step on stderr (``sim.runner``): the vehicle was made safe and kept
 #: answering, but there is a bug, so ``start_sim`` fails the block that saw it

@@ -13,6 +13,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from autopilot.companion.process import READY_PREFIX as COMPANION_READY
+from sim.cli_defaults import READY_PREFIX as SIM_READY
 from stack.config import DeployConfig, listening_twin
 
 #: MAV_COMP_ID_ONBOARD_COMPUTER: the companion's component id (its MAVLink contract)
@@ -134,7 +136,7 @@ def sim_spec(config: DeployConfig) -> PartSpec:
     argv += _signing_args(config)
     params = {"SYSID_MYGCS": config.vehicle.gcs_system_id, **sim.params}
     params_text = json.dumps({"version": 1, "params": params}, indent=1, sort_keys=True) + "\n"
-    return PartSpec("sim", tuple(argv), OutputReady("usv-sim: ready"), "sim.__main__", "the simulator (sim/)",
+    return PartSpec("sim", tuple(argv), OutputReady(SIM_READY), "sim.__main__", "the simulator (sim/)",
                     files=((params_path, params_text),))  # fmt: skip
 
 
@@ -155,7 +157,7 @@ def companion_spec(config: DeployConfig) -> PartSpec:
         ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, COMPANION_COMPONENT_ID,
                                           COMPANION_MAV_TYPE, config.signing_key_path)  # fmt: skip
     else:  # on the boat the shore link is the radio's far end: the companion's own word that it listens
-        ready = OutputReady("usv-autopilot: ready")
+        ready = OutputReady(COMPANION_READY)
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
                     "the companion autopilot (issue 9, autopilot/companion/)",
                     dirs=(companion_log_dir(config),))  # fmt: skip

@@ -14,9 +14,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from autopilot.companion.config import BACKENDS, CompanionConfig, ConfigError, load_config
-
-PROG = "usv-autopilot"
+from autopilot.companion.config import BACKENDS, CompanionConfig, load_config
+from autopilot.companion.process import PROG
+from usvcore.typed_config import ConfigError
 
 
 def _print(text: str) -> None:

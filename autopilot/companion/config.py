@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +28,7 @@ from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, Mp
 from autopilot.nomoto import NomotoModel
 from usvcore.sensors import SENSOR_PRESETS
 from usvcore.typed_config import (
-    ConfigError as ConfigError,  # re-exported: callers catch autopilot.companion.config.ConfigError
-)
-from usvcore.typed_config import (
+    ConfigError,
     build_tree,
     check_fields,
     choice,
@@ -199,10 +197,6 @@ class CompanionConfig:
             )  # fmt: skip
         except ValueError as exc:
             raise ConfigError(f"controller: {exc}") from None
-
-    def with_backend(self, backend: str) -> CompanionConfig:
-        """A copy for ``--backend`` (validated)."""
-        return replace(self, backend=backend)
 
 
 _SECTIONS: dict[str, type] = {"steering": SteeringConfig, "yaw_rate": YawRateConfig, "controller": ControlConfig,

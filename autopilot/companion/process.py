@@ -12,7 +12,9 @@ from pathlib import Path
 
 from usvcore.child_process import ChildProcess
 
-READY_PREFIX = "usv-autopilot: ready"
+PROG = "usv-autopilot"
+#: the line ``python -m autopilot run`` prints once it listens (tests, benchmarks and the launcher wait for it)
+READY_PREFIX = f"{PROG}: ready"
 
 
 class CompanionStartError(RuntimeError):

@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from autopilot.companion.backends import Backend, SteeringOutput, pwm, throttle_for, thrust_for, yaw_rate_target
-from autopilot.companion.config import CompanionConfig, ConfigError, load_config, to_toml
+from autopilot.companion.config import CompanionConfig, load_config, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
 from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
@@ -21,6 +21,7 @@ from gcs import load_mission
 from tests.companion.harness import MISSION_FILES, MISSIONS
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
+from usvcore.typed_config import ConfigError
 
 HOME = (45.0, 10.0)
 FRAME = LocalFrame(*HOME)
