@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim import telemetry
+from usvcore.companion_contract import pwm_to_stick
 
 RC_RELEASE, RC_IGNORE = 0, 0xFFFF  # RC_CHANNELS_OVERRIDE chan1..8: 0 releases the channel, UINT16_MAX leaves it
 
@@ -46,7 +46,7 @@ def override_channel(raw: int, current: float) -> float:
 
 
 def pwm_to_norm(pwm_us: int) -> float:
-    return max(-1.0, min(1.0, (pwm_us - telemetry.PWM_TRIM) / (telemetry.PWM_MAX - telemetry.PWM_TRIM)))
+    return pwm_to_stick(pwm_us)
 
 
 __all__ = ["RC_IGNORE", "RC_RELEASE", "RcOverride", "apply_manual_control", "apply_rc_override", "override_channel",

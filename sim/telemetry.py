@@ -28,9 +28,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.cli_defaults import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
 from sim.modes import Mode
+from usvcore.companion_contract import PWM_TRIM, stick_to_pwm
 
 M = mavlink
-PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
 
 #: ArduPilot Rover's stream groups (GCS_Mavlink.cpp), restricted to the messages we produce
 STREAM_GROUP_MESSAGES: dict[str, tuple[int, ...]] = {
@@ -127,11 +127,6 @@ def _deg100(angle_rad: float) -> int:
     return int(round(math.degrees(angle_rad) % 360.0 * 100.0)) % 36000
 
 
-def pwm(norm: float) -> int:
-    """-1..1 -> 1100..1900 us (1500 trim), clamped."""
-    return int(round(PWM_TRIM + max(-1.0, min(1.0, norm)) * (PWM_MAX - PWM_TRIM)))
-
-
 def heartbeat(s: Snapshot) -> mavlink.MAVLink_heartbeat_message:
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if s.armed:
@@ -218,8 +213,8 @@ def vfr_hud(s: Snapshot) -> mavlink.MAVLink_vfr_hud_message:
 
 def servo_output_raw(s: Snapshot) -> mavlink.MAVLink_servo_output_raw_message:
     """Steering on servo1, throttle on servo3 (Rover's default SERVOn_FUNCTION 26 and 70); disarmed = trim."""
-    steer = pwm(s.rudder_norm) if s.armed else PWM_TRIM
-    throttle = pwm(s.throttle) if s.armed else PWM_TRIM
+    steer = stick_to_pwm(s.rudder_norm) if s.armed else PWM_TRIM
+    throttle = stick_to_pwm(s.throttle) if s.armed else PWM_TRIM
     return M.MAVLink_servo_output_raw_message(_us(s.time_s) & 0xFFFFFFFF, 0, steer, 0, throttle, 0, 0, 0, 0, 0)
 
 

@@ -16,11 +16,8 @@ from pathlib import Path
 from autopilot.companion.process import READY_PREFIX as COMPANION_READY
 from sim.cli_defaults import READY_PREFIX as SIM_READY
 from stack.config import DeployConfig, listening_twin
+from usvcore import companion_contract as contract
 
-#: MAV_COMP_ID_ONBOARD_COMPUTER: the companion's component id (its MAVLink contract)
-COMPANION_COMPONENT_ID = 191
-#: MAV_TYPE_ONBOARD_CONTROLLER: the companion's HEARTBEAT type
-COMPANION_MAV_TYPE = 18
 #: the system id the launcher's readiness probe uses: not a GCS id the FC watches, so it never feeds a failsafe
 PROBE_SYSTEM_ID = 250
 #: the order parts start in (they stop in reverse): the vehicle first, the shore app last
@@ -154,8 +151,8 @@ def companion_spec(config: DeployConfig) -> PartSpec:
     argv += _set_args(dict(c.settings))
     argv += _signing_args(config)
     if config.sim.enabled:  # the simulator also serves the shore address: hear the companion there
-        ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, COMPANION_COMPONENT_ID,
-                                          COMPANION_MAV_TYPE, config.signing_key_path)  # fmt: skip
+        ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, contract.COMPONENT_ID,
+                                          contract.HEARTBEAT_TYPE, config.signing_key_path)  # fmt: skip
     else:  # on the boat the shore link is the radio's far end: the companion's own word that it listens
         ready = OutputReady(COMPANION_READY)
     return PartSpec("companion", tuple(argv), ready, "autopilot.companion",
@@ -197,7 +194,7 @@ def plan(config: DeployConfig, group: str) -> list[PartSpec]:
 
 
 __all__ = [
-    "COMPANION_COMPONENT_ID", "GROUPS", "HeartbeatReady", "HttpReady", "OutputReady", "PART_ORDER",
+    "GROUPS", "HeartbeatReady", "HttpReady", "OutputReady", "PART_ORDER",
     "PartSpec", "PartUnavailable", "PROBE_SYSTEM_ID", "Readiness", "companion_spec", "plan", "shore_spec",
     "sim_spec",
 ]  # fmt: skip

@@ -22,10 +22,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.commands import CommandSender
 from gcs.errors import CommandDenied
 from gcs.vehicle import Vehicle
+from usvcore.companion_contract import BACKEND_OF_CUSTOM_MODE
+from usvcore.companion_contract import COMPONENT_ID as COMPANION_COMPONENT
 from usvcore.rover_modes import RoverMode, mode_from_name
 from web.command_log import CommandRecorder
 from web.errors import status_for
-from web.fleet import BACKEND_FC_MODE, COMPANION_BACKENDS, COMPANION_COMPONENT, BoatEntry
+from web.fleet import BACKEND_FC_MODE, BoatEntry
 
 
 class Command(enum.StrEnum):
@@ -217,7 +219,7 @@ def _start_mpc(boat: BoatEntry) -> Plan:
         comp = _require_companion(boat, "start_mpc")
         backend = comp["backend"]
         if backend not in BACKEND_FC_MODE:
-            known = ", ".join(f"{number} {name}" for number, name in COMPANION_BACKENDS.items())
+            known = ", ".join(f"{number} {name}" for number, name in BACKEND_OF_CUSTOM_MODE.items())
             raise CommandDenied("start_mpc", "MAV_RESULT_DENIED", f"companion back-end unknown: its HEARTBEAT "
                                 f"custom_mode is {boat.companion.custom_mode} (known: {known})")  # fmt: skip
     except CommandDenied as refusal:

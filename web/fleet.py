@@ -38,6 +38,7 @@ from gcs.plan_transfer import upload_plan
 from gcs.statustext import StatusTextJoiner
 from gcs.stream_rates import StreamGovernor
 from gcs.vehicle import Vehicle
+from usvcore import companion_contract as contract
 from usvcore.fence import Fence, RallyPoint
 from usvcore.mission import MissionItem
 from usvcore.rover_modes import RoverMode
@@ -48,12 +49,8 @@ from web.stop import no_vehicle
 if TYPE_CHECKING:
     from web.stop_supervisor import StopProcess
 
-COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
-COMPANION_BACKENDS = {1: "steering", 2: "yaw-rate"}
-#: the flight-controller mode each companion back-end needs before it engages (the companion's MAVLink contract)
-BACKEND_FC_MODE = {"steering": RoverMode.MANUAL, "yaw-rate": RoverMode.GUIDED}
-COMPANION_VALUES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
-PWM_TRIM_US, PWM_HALF_RANGE_US = 1500, 400
+#: the flight-controller mode each companion back-end needs before it engages (usvcore.companion_contract)
+BACKEND_FC_MODE = {backend: RoverMode[name] for backend, name in contract.BACKEND_FC_MODE.items()}
 HISTORY_HZ = 5.0
 
 
@@ -61,7 +58,7 @@ def rudder_percent(pwm_us: int) -> float | None:
     """SERVO_OUTPUT_RAW servo1 as percent of full deflection; None for an output not set (0, 65535)."""
     if not 800 <= pwm_us <= 2200:
         return None
-    return max(-100.0, min(100.0, (pwm_us - PWM_TRIM_US) / PWM_HALF_RANGE_US * 100.0))
+    return contract.pwm_to_stick(pwm_us) * 100.0
 
 
 class VehicleNotFound(LookupError):
@@ -170,7 +167,7 @@ class BoatEntry:
             return
         kind = msg.get_type()
         component = msg.get_srcComponent()
-        if component == COMPANION_COMPONENT:
+        if component == contract.COMPONENT_ID:
             if kind == "HEARTBEAT":
                 self.companion.last_heartbeat_mono = time.monotonic()
                 self.companion.system_status = int(msg.system_status)
@@ -229,14 +226,14 @@ class BoatEntry:
         present = age is not None and age < self.fleet.companion_lost_after_s
         state = self.vehicle.state
         values = {}
-        for name in COMPANION_VALUES:
+        for name in contract.TELEMETRY_NAMES:
             nv = state.named(name)
-            if nv is not None and nv.component == COMPANION_COMPONENT:
+            if nv is not None and nv.component == contract.COMPONENT_ID:
                 values[name] = {"value": nv.value, "age_s": nv.age_s}
         return {
             "present": present, "heartbeat_age_s": age,
             "engaged": present and c.system_status == mavlink.MAV_STATE_ACTIVE,
-            "backend": COMPANION_BACKENDS.get(c.custom_mode or 0) if present else None,
+            "backend": contract.BACKEND_OF_CUSTOM_MODE.get(c.custom_mode or 0) if present else None,
             "values": values, "last_text": c.last_text, "last_text_at": c.last_text_at,
             "texts": [{"at": at, "text": text} for at, text in list(c.texts)[-5:]],
         }  # fmt: skip
@@ -430,5 +427,5 @@ class Fleet:
         return None if self.stop_process is None else self.stop_process.down
 
 
-__all__ = ["BACKEND_FC_MODE", "COMPANION_COMPONENT", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",
+__all__ = ["BACKEND_FC_MODE", "BoatEntry", "Busy", "Fleet", "HeldMission", "UploadJob",
            "VehicleNotFound", "rudder_percent"]  # fmt: skip

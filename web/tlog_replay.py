@@ -28,7 +28,8 @@ from gcs.connection import text_field
 from gcs.state import printable, severity_name
 from gcs.statustext import StatusTextJoiner
 from gcs.tlog import TlogRecord, iter_records
-from web.fleet import COMPANION_COMPONENT, HISTORY_HZ, rudder_percent
+from usvcore.companion_contract import COMPONENT_ID as COMPANION_COMPONENT
+from web.fleet import HISTORY_HZ, rudder_percent
 from web.live import PLOT_COLUMNS
 from web.tlog_export import TrackPoint, track_point
 

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
+from usvcore.companion_contract import BACKEND_CUSTOM_MODE, BACKEND_FC_MODE, stick_to_pwm
+
 RC_RELEASE, RC_IGNORE = 0, 0xFFFF
 #: SET_ATTITUDE_TARGET fields the yaw-rate back-end leaves unused: roll and pitch rates and the attitude quaternion
 YAW_RATE_TYPE_MASK = (
@@ -39,12 +40,12 @@ class Backend(enum.Enum):
 
     @property
     def custom_mode(self) -> int:
-        return 1 if self is Backend.STEERING else 2
+        return BACKEND_CUSTOM_MODE[self.value]
 
     @property
     def fc_mode(self) -> str:
         """The flight-controller mode this back-end needs (Rover mode name)."""
-        return "MANUAL" if self is Backend.STEERING else "GUIDED"
+        return BACKEND_FC_MODE[self.value]
 
     @property
     def command_unit(self) -> str:
@@ -52,10 +53,8 @@ class Backend(enum.Enum):
 
 
 def pwm(norm: float) -> int:
-    """-1..1 -> PWM 1100..1900 us around the 1500 trim (clamped)."""
-    if not math.isfinite(norm):
-        raise ValueError(f"stick value must be finite, got {norm!r}")
-    return int(round(PWM_TRIM + max(-1.0, min(1.0, norm)) * (PWM_MAX - PWM_TRIM)))
+    """-1..1 -> PWM 1100..1900 us around the 1500 trim (clamped): the contract's (``usvcore.companion_contract``)."""
+    return stick_to_pwm(norm)
 
 
 @dataclass(frozen=True)

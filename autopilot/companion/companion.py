@@ -85,7 +85,6 @@ from autopilot.companion.engagement import (
     mode_problem,
 )
 from autopilot.companion.link import (
-    COMPONENT_ID,
     FC_COMPONENT,
     FcLink,
     TelemetryError,
@@ -101,6 +100,7 @@ from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
+from usvcore.companion_contract import COMPONENT_ID
 from usvcore.rover_modes import mode_name
 from usvcore.sensors import sensor_preset
 

@@ -33,16 +33,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.companion.backends import (
-    PWM_MAX,
-    PWM_MIN,
-    PWM_TRIM,
-    Backend,
-    SteeringOutput,
-    throttle_for,
-    thrust_for,
-    yaw_rate_target,
-)  # fmt: skip
+from autopilot.companion.backends import Backend, SteeringOutput, throttle_for, thrust_for, yaw_rate_target
 from autopilot.companion.config import CompanionConfig, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
 from autopilot.companion.link import (
@@ -57,6 +48,7 @@ from autopilot.maneuver_log import IdentificationError, ManeuverLog, save_csv
 from autopilot.maneuver_simulation import ZigzagController
 from gcs.connection import Message
 from gcs.errors import GcsError
+from usvcore.companion_contract import PWM_MAX, PWM_MIN, PWM_TRIM
 from usvcore.geo import LocalFrame
 from usvcore.rover_modes import mode_name
 

@@ -21,14 +21,11 @@ from gcs.connection import Connection, Message
 from gcs.errors import GcsError
 from gcs.mission_transfer import MissionClient
 from gcs.params import ParamClient
+from usvcore.companion_contract import COMPONENT_ID, STATUSTEXT_PREFIX
 from usvcore.mission import MissionItem
 
-COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 FC_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
-STATUSTEXT_PREFIX = "companion: "
 STATUSTEXT_CHUNK = 50
-#: NAMED_VALUE_FLOAT names of the contract (at most 10 characters each)
-TELEMETRY_NAMES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
 #: a yaw rate beyond this (rad/s, ~570 deg/s) is not a boat's: the ATTITUDE is refused
 MAX_YAW_RATE_RAD_S = 10.0
 #: a speed over ground beyond this (m/s) is not a boat's

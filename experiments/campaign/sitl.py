@@ -34,6 +34,7 @@ from experiments.campaign.controllers import CONTROLLERS, check_fidelity
 from experiments.campaign.metrics import score
 from experiments.campaign.scenario import controller_model, max_duration_s, mission_path, sim_config
 from experiments.campaign.spec import SEA_CHOICE_KEYS, SEA_KEYS, RunSpec
+from usvcore.companion_contract import COMPONENT_ID as COMPANION_COMPONENT
 
 SAMPLE_HZ = 10.0
 _PWM_TRIM, _PWM_HALF_SPAN = 1500.0, 400.0
@@ -52,7 +53,6 @@ def sim_arguments(run: RunSpec) -> list[str]:
     return args
 
 
-COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 _ENGAGE_TIMEOUT_S = 30.0
 
 

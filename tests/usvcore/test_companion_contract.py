@@ -1,0 +1,24 @@
+"""The companion's contract (``usvcore.companion_contract``) against MAVLink's own numbers and Rover's modes."""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from usvcore import companion_contract as contract
+from usvcore.rover_modes import RoverMode
+
+
+def test_the_numbers_are_mavlinks():
+    assert contract.COMPONENT_ID == mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+    assert contract.HEARTBEAT_TYPE == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+
+
+def test_each_back_end_has_one_custom_mode_and_a_rover_mode():
+    assert set(contract.BACKEND_CUSTOM_MODE) == set(contract.BACKEND_FC_MODE)
+    assert {v: k for k, v in contract.BACKEND_OF_CUSTOM_MODE.items()} == contract.BACKEND_CUSTOM_MODE
+    assert all(name in RoverMode.__members__ for name in contract.BACKEND_FC_MODE.values())
+
+
+def test_value_names_fit_named_value_float():
+    assert all(0 < len(name) <= 10 for name in contract.TELEMETRY_NAMES)
+    assert len(set(contract.TELEMETRY_NAMES)) == len(contract.TELEMETRY_NAMES)
