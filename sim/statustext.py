@@ -1,7 +1,6 @@
 """STATUSTEXT as the simulated flight controller sends it: the severities and the split of a long text.
 
-A text longer than one message's 50 characters goes out in chunks sharing a non-zero id, numbered from 0
-(MAVLink 2's ``id`` / ``chunk_seq`` extensions), as ArduPilot sends it.
+A long text goes out in chunks sharing an id (``usvcore.text_chunks``), as ArduPilot sends it.
 """
 
 from __future__ import annotations
@@ -11,8 +10,9 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from usvcore.text_chunks import TextChunker
+
 M = mavlink
-STATUSTEXT_CHUNK = 50
 Send = Callable[[int | None, mavlink.MAVLink_message], None]
 
 
@@ -30,17 +30,12 @@ class StatusTextSender:
 
     def __init__(self, send: Send) -> None:
         self._send = send
-        self._text_id = 0  # id shared by the chunks of one long STATUSTEXT
+        self._chunker = TextChunker()
 
     def send(self, severity: Severity, text: str, link: int | None = None) -> None:
-        """STATUSTEXT, split into 50-character chunks with a shared id (MAVLink 2) when longer."""
-        chunks = [text[i : i + STATUSTEXT_CHUNK] for i in range(0, max(len(text), 1), STATUSTEXT_CHUNK)]
-        text_id = 0
-        if len(chunks) > 1:
-            self._text_id = self._text_id % 0xFFFF + 1
-            text_id = self._text_id
-        for seq, chunk in enumerate(chunks):
-            self._send(link, M.MAVLink_statustext_message(int(severity), chunk.encode(), text_id, seq))
+        """STATUSTEXT, split into 50-byte chunks with a shared id (MAVLink 2) when longer."""
+        for text_id, seq, chunk in self._chunker.parts(text):
+            self._send(link, M.MAVLink_statustext_message(int(severity), chunk, text_id, seq))
 
 
-__all__ = ["STATUSTEXT_CHUNK", "Send", "Severity", "StatusTextSender"]
+__all__ = ["Send", "Severity", "StatusTextSender"]

@@ -23,9 +23,9 @@ from gcs.mission_transfer import MissionClient
 from gcs.params import ParamClient
 from usvcore.companion_contract import COMPONENT_ID, STATUSTEXT_PREFIX
 from usvcore.mission import MissionItem
+from usvcore.text_chunks import TextChunker
 
 FC_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
-STATUSTEXT_CHUNK = 50
 #: a yaw rate beyond this (rad/s, ~570 deg/s) is not a boat's: the ATTITUDE is refused
 MAX_YAW_RATE_RAD_S = 10.0
 #: a speed over ground beyond this (m/s) is not a boat's
@@ -100,7 +100,7 @@ class FcLink:
         self.sender = CommandSender(self.conn, system_id, FC_COMPONENT, timeouts=timeouts)
         self.missions = MissionClient(self.conn, system_id, FC_COMPONENT)
         self.params = ParamClient(self.conn, system_id, FC_COMPONENT)
-        self._statustext_id = 0
+        self._chunker = TextChunker()
 
     # --- sending ----------------------------------------------------------------------------------------------
     def send(self, msg: Message, *, source_system: int | None = None) -> None:
@@ -110,13 +110,7 @@ class FcLink:
         """STATUSTEXT from 191, prefixed "companion: ", in 50-character chunks sharing an id when longer."""
         if not text.startswith(STATUSTEXT_PREFIX):
             text = STATUSTEXT_PREFIX + text
-        data = text.encode("utf-8", errors="replace")
-        chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, max(len(data), 1), STATUSTEXT_CHUNK)]
-        text_id = 0
-        if len(chunks) > 1:
-            self._statustext_id = self._statustext_id % 0xFFFF + 1
-            text_id = self._statustext_id
-        for seq, chunk in enumerate(chunks):
+        for text_id, seq, chunk in self._chunker.parts(text):
             self.conn.send(mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq))
 
     def named_values(self, time_boot_ms: int, values: Sequence[tuple[str, float]]) -> None:
