@@ -44,6 +44,17 @@ def _check_free(host: str, port: int, name: str) -> None:
             raise OSError(f"{name} {port}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
 
 
+def _end_previous_stop_process(db: Path) -> None:
+    """The stop process a previous app on this database left running (it outlives the app on purpose) holds the stop
+    port and the vehicle links: end it before starting ours (``web.stop_pidfile``)."""
+    from web.stop_pidfile import end_previous, pid_file
+
+    ended = end_previous(pid_file(db))
+    if ended is not None:
+        print(f"usv-shore: ended the stop process a previous app left running (pid {ended}): it held the stop port "
+              "and the vehicle links", file=sys.stderr, flush=True)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -87,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         open_database(settings.db).kw["bind"].dispose()  # a bad file is reported here, not as a start-up traceback
         if settings.stop_process:
+            _end_previous_stop_process(settings.db)
             _check_free(settings.host, settings.stop_listen_port, "stop_port")
         fleet = open_fleet(settings)
     except SigningKeyError as exc:

@@ -33,6 +33,7 @@ from collections.abc import Mapping
 from gcs.connection import Connection, VehicleLink
 from web.mavlink_router import AppEndpoint
 from web.stop import StopAttempt, StopWorker
+from web.stop_pidfile import pid_file, write_pid
 
 #: the signing link id of the stop process's own frames (the app's are 0): two streams, never taken for replays
 STOP_SIGNING_LINK_ID = 1
@@ -167,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signum, lambda *_: ending.set())
     server.start()
     app_ports = ",".join(str(link.endpoint.port) for link in links)
+    write_pid(pid_file(settings.db), os.getpid())  # an app started again ends this one first (web.stop_pidfile)
     say(f"{READY} pid={os.getpid()} stop_port={server.port} app_ports={app_ports} nice={nice}")
     with contextlib.suppress(OSError, ValueError):  # a hung reader must never block a stop's log line
         os.set_blocking(sys.stdout.fileno(), False)

@@ -36,8 +36,10 @@ class ShoreProcess(ChildProcess):
 @contextlib.contextmanager
 def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, password: str | None = ADMIN_PASSWORD,
                 extra: list[str] | None = None, ready_timeout_s: float = 60.0,
-                fd_limit: tuple[int, int] | None = None) -> Iterator[ShoreProcess]:  # fmt: skip
-    """``fd_limit``: (soft, hard) RLIMIT_NOFILE for the app, as ``ulimit -n`` would set."""
+                fd_limit: tuple[int, int] | None = None,
+                stop_port: int | None = None) -> Iterator[ShoreProcess]:  # fmt: skip
+    """``fd_limit``: (soft, hard) RLIMIT_NOFILE for the app, as ``ulimit -n`` would set; ``stop_port``: the stop
+    listener's (default: a free one)."""
     port = port or free_tcp_port()
     command = [sys.executable, "-m", "web", "--port", str(port), "--db", str(db)]
     for url in vehicles:
@@ -45,7 +47,7 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
     command += extra or []
     env = {k: v for k, v in os.environ.items() if not k.startswith("USV_SHORE_")}
     env["PYTHONUNBUFFERED"] = "1"
-    env["USV_SHORE_STOP_PORT"] = str(free_tcp_port())  # the stop's own listener, on a port of its own
+    env["USV_SHORE_STOP_PORT"] = str(stop_port or free_tcp_port())  # the stop's own listener, on a port of its own
     if password is not None:
         env["USV_SHORE_ADMIN_PASSWORD"] = password
 

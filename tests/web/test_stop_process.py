@@ -11,6 +11,7 @@ import contextlib
 import os
 import re
 import signal
+import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from sim.process import free_udp_port, start_sim
+from sim.process import free_tcp_port, free_udp_port, start_sim
 from tests.web.shore import ADMIN_PASSWORD, ShoreProcess, login, start_shore, wait_for
 from tests.web.stop_load import BODY_LIMIT_CONFIG, LoadCounts, LoadProcess, StopCycle, StopResult, describe
 
@@ -130,6 +131,37 @@ def test_when_the_stop_process_dies_the_app_says_so_and_starts_it_again(rig):
     wait_for(lambda: _stop_pid(rig.shore) != first and seen.append(_alarms(rig.api)) is None and seen[-1] == [],
              90.0, "the stop process back, on the same ports, and the link with it")  # fmt: skip
     _assert_stopped(rig.cycle.stop())  # the same stop_port answers again
+
+
+def test_an_app_started_again_ends_the_stop_process_the_last_one_left(tmp_path: Path):
+    """The stop process outlives a killed app (on purpose); the app started again by hand, on the same database and
+    ports, ends that one first (it held the stop port and the vehicle links) and its own answers the stops."""
+    sim_port = free_udp_port()
+    stop_port = free_tcp_port()
+    db, links = tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{sim_port}"]
+    with start_sim([f"udpin:127.0.0.1:{sim_port}"], speedup=2.0, home=HOME), \
+            start_shore(db, links, stop_port=stop_port) as first:  # fmt: skip
+        orphan = _stop_pid(first)
+        os.kill(first.pid, signal.SIGKILL)  # the app alone: its stop process stays, holding stop_port
+        first.process.wait(30)
+        assert Path(f"/proc/{orphan}").exists()
+        with start_shore(db, links, stop_port=stop_port) as second, contextlib.closing(login(second.url)) as api:
+            assert f"ended the stop process a previous app left running (pid {orphan})" in second.output
+            assert not Path(f"/proc/{orphan}").exists() or _zombie(orphan), "the old stop process is gone"
+            assert _stop_pid(second) != orphan
+            wait_for(lambda: _alarms(api) == [], 60.0, "the new app's view of the boat without alarms")
+            token = api.post("/api/auth/tokens", json={"name": "stop"}).json()["token"]
+            r = httpx.post(f"{second.stop_url}/api/vehicles/1/estop", json={"press_id": uuid.uuid4().hex},
+                           headers={"Authorization": f"Bearer {token}"}, timeout=10)  # fmt: skip
+            assert r.status_code == 200 and r.json()["acked"] is True, r.text
+
+
+def _zombie(pid: int) -> bool:
+    """Ended, and not yet reaped by the parent it outlived (``ps`` state Z)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].startswith("Z")
+    except (OSError, IndexError):
+        return True
 
 
 def test_when_the_app_dies_the_boat_can_still_be_stopped(rig):
