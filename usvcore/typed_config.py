@@ -177,6 +177,25 @@ def check_fields(obj: Any, section: str) -> None:
         check_value(f"{section}.{f.name}" if section else f.name, getattr(obj, f.name), f.metadata)
 
 
+def unknown_key(section: str, name: str, allowed: Sequence[str]) -> ConfigError:
+    """The error for key ``name`` of ``section`` that is none of ``allowed``, with a "did you mean" hint.
+
+    Parameters
+    ----------
+    section
+        The section's name ("" for the top level).
+    name
+        The key as written.
+    allowed
+        The keys the section takes.
+    """
+    where = f"{section}.{name}" if section else name
+    close = difflib.get_close_matches(name, allowed, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ConfigError(f"unknown key {where!r}{hint}; allowed keys{' in ' + section if section else ''}: "
+                       f"{', '.join(sorted(allowed))}")  # fmt: skip
+
+
 def build(cls: type[T], values: Mapping[str, Any], section: str, aliases: Mapping[str, str] | None = None) -> T:
     """An instance of the config dataclass ``cls`` from a TOML table; ConfigError names an unknown key or bad value.
 
@@ -185,7 +204,7 @@ def build(cls: type[T], values: Mapping[str, Any], section: str, aliases: Mappin
     cls
         The dataclass of the section.
     values
-        The table: key to value (missing keys take their defaults).
+        The table: key to value (missing keys take their defaults; a field without one must be given).
     section
         The section name for errors ("" for the top level).
     aliases
@@ -196,11 +215,11 @@ def build(cls: type[T], values: Mapping[str, Any], section: str, aliases: Mappin
     shown = sorted({next((a for a, n in aliases.items() if n == name), name) for name in known})
     for name in values:
         if aliases.get(name, name) not in known:
-            where = f"{section}.{name}" if section else name
-            close = difflib.get_close_matches(name, shown, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(f"unknown key {where!r}{hint}; allowed keys{' in ' + section if section else ''}: "
-                              f"{', '.join(shown)}")  # fmt: skip
+            raise unknown_key(section, name, shown)
+    shown_of = {aliases.get(a, a): a for a in shown}
+    for name, f in known.items():
+        if f.default is MISSING and f.default_factory is MISSING and shown_of[name] not in values:
+            raise ConfigError(f"{section + '.' if section else ''}{shown_of[name]} is missing")
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         field_name = aliases.get(name, name)

@@ -32,7 +32,9 @@ real identification leaves. Distributions (``uniform = [lo, hi]``, ``normal = [m
 the key's range) are drawn from ``SeedSequence([seed, grid point, key])``: every controller meets the same sea.
 
 Everything wrong (an unknown key or controller, a negative wave height, an empty grid) raises ``SpecError`` naming
-the key.
+the file and the key. ``[campaign]`` and each ``[[mission]]`` are typed-config sections (:mod:`usvcore.typed_config`,
+as the simulator's settings): their errors give the key's range and unit as ``usv-sim --set`` does; as there, 0 for
+the optional ``max_duration_s`` means unset.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -55,11 +57,13 @@ from experiments.campaign.controllers import CONTROLLERS, FIDELITIES, check_fide
 from sim.config import SENSOR_PRESET_NAMES, VESSEL_MODELS, EnvironmentConfig, SensorConfig
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
+from usvcore.typed_config import Check, ConfigError, build, custom, integer, number, unknown_key
 
 #: where generated missions start (the simulator's default home)
 DEFAULT_HOME = (45.7745, 126.6780)
 MAX_RUNS = 1_000_000
 MAX_SEEDS = 100_000
+T = TypeVar("T")
 
 #: model-mismatch keys of ``[sea]``: (allowed range, unit, meaning)
 MISMATCH_KEYS: dict[str, tuple[tuple[float, float], str, str]] = {
@@ -68,7 +72,7 @@ MISMATCH_KEYS: dict[str, tuple[tuple[float, float], str, str]] = {
 }
 
 
-class SpecError(ValueError):
+class SpecError(ConfigError):
     """A campaign file is wrong; the message names the file and the key."""
 
 
@@ -170,9 +174,15 @@ def _fail(where: str, key: str, message: str) -> SpecError:
 
 
 def _unknown(where: str, section: str, name: str, known: Sequence[str]) -> SpecError:
-    close = difflib.get_close_matches(name, known, n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return SpecError(f"{where}: unknown key {section}{name!r}{hint}; allowed: {', '.join(sorted(known))}")
+    return SpecError(f"{where}: {unknown_key(section, name, known)}")
+
+
+def _section(where: str, cls: type[T], values: Mapping[str, Any], section: str) -> T:
+    """``build(cls, values, section)``, its ConfigError a SpecError naming the file."""
+    try:
+        return build(cls, values, section)
+    except ConfigError as exc:
+        raise SpecError(f"{where}: {exc}") from None
 
 
 def _number(where: str, key: str, value: Any, lo: float, hi: float, unit: str = "") -> float:
@@ -183,33 +193,65 @@ def _number(where: str, key: str, value: Any, lo: float, hi: float, unit: str = 
     return float(value)
 
 
-def _names(where: str, key: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
-    items = [value] if isinstance(value, str) else value
-    if not isinstance(items, list) or not items:
-        raise _fail(where, key, f"= {value!r} must be a non-empty list of names from: {', '.join(allowed)}")
-    for name in items:
-        if name not in allowed:
-            close = difflib.get_close_matches(str(name), allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise _fail(where, key, f"names unknown {name!r}{hint}; allowed: {', '.join(allowed)}")
-    if len(set(items)) != len(items):
-        raise _fail(where, key, f"= {value!r} names one entry twice")
-    return tuple(items)
+def _names(allowed: Sequence[str]) -> Check:
+    """The check of a field naming one or more of ``allowed`` (a name or a list), stored as a tuple."""
+
+    def check(key: str, value: Any) -> tuple[str, ...]:
+        items = [value] if isinstance(value, str) else value
+        if not isinstance(items, list) or not items:
+            raise ConfigError(f"{key} = {value!r} must be a non-empty list of names from: {', '.join(allowed)}")
+        for name in items:
+            if name not in allowed:
+                close = difflib.get_close_matches(str(name), allowed, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ConfigError(f"{key} names unknown {name!r}{hint}; allowed: {', '.join(allowed)}")
+        if len(set(items)) != len(items):
+            raise ConfigError(f"{key} = {value!r} names one entry twice")
+        return tuple(items)
+
+    return check
 
 
-def _seeds(where: str, value: Any) -> tuple[int, ...]:
+def _seeds(key: str, value: Any) -> tuple[int, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
         if not 1 <= value <= MAX_SEEDS:
-            raise _fail(where, "campaign.seeds", f"= {value} must be a count in [1, {MAX_SEEDS}] or a list of seeds")
+            raise ConfigError(f"{key} = {value} must be a count in [1, {MAX_SEEDS}] or a list of seeds")
         return tuple(range(1, value + 1))
     if isinstance(value, list) and value:
         for s in value:
             if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**63:
-                raise _fail(where, "campaign.seeds", f"entry {s!r} must be an integer in [0, 2^63)")
+                raise ConfigError(f"{key} entry {s!r} must be an integer in [0, 2^63)")
         if len(set(value)) != len(value):
-            raise _fail(where, "campaign.seeds", f"= {value!r} repeats a seed")
+            raise ConfigError(f"{key} = {value!r} repeats a seed")
         return tuple(value)
-    raise _fail(where, "campaign.seeds", f"= {value!r} must be a count >= 1 or a non-empty list of integers")
+    raise ConfigError(f"{key} = {value!r} must be a count >= 1 or a non-empty list of integers")
+
+
+def _text(key: str, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{key} = {value!r} must be a non-empty text")
+    return value
+
+
+def _run_name(key: str, value: Any) -> str:
+    if not isinstance(value, str) or not value or "/" in value:  # a run id joins names with '/'
+        raise ConfigError(f"{key} = {value!r} must be a non-empty text without '/'")
+    return value
+
+
+@dataclass(frozen=True)
+class CampaignSection:
+    """The ``[campaign]`` table: what to run and how a run is judged."""
+
+    seeds: tuple[int, ...] = custom(_seeds, "a count n (seeds 1..n) or a list of seeds, each run once per seed")
+    controllers: tuple[str, ...] = custom(_names(tuple(CONTROLLERS)), "the controllers to compare (CONTROLLERS)")
+    name: str | None = custom(_text, "the campaign's name (default: the file's stem)", default=None)
+    boats: tuple[str, ...] = custom(_names(VESSEL_MODELS), "the simulated boats (sim.vessel)", default=("nomoto",))
+    max_duration_s: float | None = number(None, 1.0, 1e6, "s", "simulated time before a run counts as not completed "
+                                          "(unset: from the mission's length)", optional=True)  # fmt: skip
+    corner_radius_m: float = number(10.0, 0.0, 1e4, "m", "samples this close to an inner waypoint are 'at a corner'")
+    settle_band_m: float = number(0.5, 0.01, 1e3, "m", "a leg has settled once |XTE| stays inside this band")
+    sitl_speedup: float = number(20.0, 1.0, 200.0, "x", "simulated seconds per wall second at SITL fidelity")
 
 
 @dataclass(frozen=True)
@@ -240,7 +282,7 @@ def _sea_axis(where: str, key: str, value: Any) -> _Axis:
     if key in SEA_CHOICE_KEYS:
         return _choice_axis(where, key, value)
     if key not in SEA_KEYS:
-        raise _unknown(where, "sea.", key, [*SEA_KEYS, *SEA_CHOICE_KEYS])
+        raise _unknown(where, "sea", key, [*SEA_KEYS, *SEA_CHOICE_KEYS])
     _section, lo, hi, unit = SEA_KEYS[key]
     full = f"sea.{key}"
     if isinstance(value, Mapping):
@@ -290,46 +332,56 @@ def lawnmower(name: str, home: tuple[float, float], *, legs: int, length_m: floa
     return Mission(name, tuple(items))
 
 
-_LAWNMOWER_KEYS = {"legs": (1, 100, ""), "length_m": (1.0, 10_000.0, "m"), "spacing_m": (1.0, 10_000.0, "m"),
-                   "heading_deg": (-360.0, 360.0, "deg")}  # fmt: skip
-_MISSION_KEYS = ("name", "file", "lawnmower")
+@dataclass(frozen=True)
+class Lawnmower:
+    """A ``[[mission]]``'s ``lawnmower = { ... }``: the survey :func:`lawnmower` generates from the default home."""
+
+    legs: int = integer(4, 1, 100, "parallel legs")
+    length_m: float = number(60.0, 1.0, 10_000.0, "m", "length of each leg")
+    spacing_m: float = number(20.0, 1.0, 10_000.0, "m", "distance between neighbouring legs")
+    heading_deg: float = number(0.0, -360.0, 360.0, "deg", "direction of the first leg")
+
+
+def _lawnmower(key: str, value: Any) -> Lawnmower:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key} must be a table {{ legs, length_m, spacing_m, heading_deg }}")
+    return build(Lawnmower, value, key)
+
+
+def _mission_path(key: str, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{key} = {value!r} must be a path")
+    return value
+
+
+@dataclass(frozen=True)
+class MissionTable:
+    """One ``[[mission]]`` table: a mission file or a generated survey (exactly one), and an optional name."""
+
+    name: str | None = custom(_run_name, "the mission's name in run ids (default: the file's stem, lawnmower<i>)",
+                              default=None)  # fmt: skip
+    file: str | None = custom(_mission_path, "a QGC WPL 110 or .plan file, relative to the campaign file",
+                              default=None)  # fmt: skip
+    lawnmower: Lawnmower | None = custom(_lawnmower, "a generated boustrophedon survey", default=None)
 
 
 def _mission(where: str, base: Path, index: int, table: Any) -> Mission:
     key = f"mission[{index}]"
     if not isinstance(table, Mapping):
         raise _fail(where, key, "must be a table ([[mission]])")
-    for name in table:
-        if name not in _MISSION_KEYS:
-            raise _unknown(where, f"{key}.", name, _MISSION_KEYS)
-    has_file, has_mower = "file" in table, "lawnmower" in table
-    if has_file == has_mower:
+    entry = _section(where, MissionTable, table, key)
+    if (entry.file is None) == (entry.lawnmower is None):
         raise _fail(where, key, "needs exactly one of 'file' (a mission file) and 'lawnmower' (a generated survey)")
-    name = table.get("name")
-    if name is not None and (not isinstance(name, str) or not name or "/" in name):
-        raise _fail(where, f"{key}.name", f"= {name!r} must be a non-empty text without '/'")
-    if has_mower:
-        mower = table["lawnmower"]
-        if not isinstance(mower, Mapping):
-            raise _fail(where, f"{key}.lawnmower", "must be a table { legs, length_m, spacing_m, heading_deg }")
-        for k in mower:
-            if k not in _LAWNMOWER_KEYS:
-                raise _unknown(where, f"{key}.lawnmower.", k, list(_LAWNMOWER_KEYS))
-        values: dict[str, float] = {}
-        defaults = {"legs": 4, "length_m": 60.0, "spacing_m": 20.0, "heading_deg": 0.0}
-        for k, (lo, hi, unit) in _LAWNMOWER_KEYS.items():
-            values[k] = _number(where, f"{key}.lawnmower.{k}", mower.get(k, defaults[k]), lo, hi, unit)
-        if values["legs"] != int(values["legs"]):
-            raise _fail(where, f"{key}.lawnmower.legs", f"= {values['legs']!r} must be a whole number")
-        return lawnmower(name or f"lawnmower{index}", DEFAULT_HOME, legs=int(values["legs"]),
-                         length_m=values["length_m"], spacing_m=values["spacing_m"],
-                         heading_deg=values["heading_deg"])  # fmt: skip
+    name = entry.name
+    if entry.lawnmower is not None:
+        mower = entry.lawnmower
+        return lawnmower(name or f"lawnmower{index}", DEFAULT_HOME, legs=mower.legs, length_m=mower.length_m,
+                         spacing_m=mower.spacing_m, heading_deg=mower.heading_deg)  # fmt: skip
     from gcs.errors import GcsError  # the one reader of mission files, shared with the ground station
     from gcs.mission_files import load_mission
 
-    file = table["file"]
-    if not isinstance(file, str) or not file:
-        raise _fail(where, f"{key}.file", f"= {file!r} must be a path")
+    file = entry.file
+    assert file is not None  # exactly one of file and lawnmower, checked above
     path = (base / file) if not Path(file).is_absolute() else Path(file)
     try:
         plan = load_mission(path)
@@ -351,8 +403,6 @@ def _mission(where: str, base: Path, index: int, table: Any) -> Mission:
     return mission
 
 
-_CAMPAIGN_KEYS = ("name", "seeds", "boats", "controllers", "max_duration_s", "corner_radius_m", "settle_band_m",
-                  "sitl_speedup")
 _TOP_KEYS = ("campaign", "mission", "sea")
 
 
@@ -396,28 +446,15 @@ def spec_from_dict(tree: Mapping[str, Any], *, where: str, base: Path, fidelity:
     camp = tree.get("campaign")
     if not isinstance(camp, Mapping):
         raise _fail(where, "campaign", "table is missing: it names the seeds, boats and controllers")
-    for key in camp:
-        if key not in _CAMPAIGN_KEYS:
-            raise _unknown(where, "campaign.", key, _CAMPAIGN_KEYS)
-    name = camp.get("name", path.stem if path else "campaign")
-    if not isinstance(name, str) or not name:
-        raise _fail(where, "campaign.name", f"= {name!r} must be a non-empty text")
-    for key in ("seeds", "controllers"):
-        if key not in camp:
-            raise _fail(where, f"campaign.{key}", "is missing")
-    seeds = _seeds(where, camp["seeds"])
-    boats = _names(where, "campaign.boats", camp.get("boats", ["nomoto"]), VESSEL_MODELS)
-    controllers = _names(where, "campaign.controllers", camp["controllers"], list(CONTROLLERS))
+    section = _section(where, CampaignSection, camp, "campaign")
+    name = section.name or (path.stem if path else "campaign")
+    seeds, boats, controllers = section.seeds, section.boats, section.controllers
     for c in controllers:
         problem = check_fidelity(c, fidelity)
         if problem:
             raise _fail(where, "campaign.controllers", f"names {c!r}: {problem}")
-    max_duration = camp.get("max_duration_s")
-    if max_duration is not None:
-        max_duration = _number(where, "campaign.max_duration_s", max_duration, 1.0, 1e6, "s")
-    corner = _number(where, "campaign.corner_radius_m", camp.get("corner_radius_m", 10.0), 0.0, 1e4, "m")
-    band = _number(where, "campaign.settle_band_m", camp.get("settle_band_m", 0.5), 0.01, 1e3, "m")
-    speedup = _number(where, "campaign.sitl_speedup", camp.get("sitl_speedup", 20.0), 1.0, 200.0, "x")
+    max_duration, corner = section.max_duration_s, section.corner_radius_m
+    band, speedup = section.settle_band_m, section.sitl_speedup
 
     raw_missions = tree.get("mission")
     if raw_missions is None:

@@ -254,14 +254,16 @@ BAD_SPECS = [
      "campaign.controllers names unknown 'mpc-magic'"),
     ("wind_speed_m_s = 5.0", "wave_height_m = -0.5", "sea.wave_height_m = -0.5 is out of range: allowed [0, 5] m"),
     ("current_speed_m_s = [0.0, 0.3]", "current_speed_m_s = []", "sea.current_speed_m_s = [] is an empty grid"),
-    ("wind_speed_m_s = 5.0", "wave_hieght_m = 0.1", "unknown key sea.'wave_hieght_m' (did you mean 'wave_height_m'?)"),
+    ("wind_speed_m_s = 5.0", "wave_hieght_m = 0.1",
+     "unknown key 'sea.wave_hieght_m' (did you mean 'wave_height_m'?); allowed keys in sea: "),
     ("wind_from_deg = { uniform = [0.0, 360.0] }", "wind_from_deg = { uniform = [10, 5] }",
      "sea.wind_from_deg.uniform = [10, 5]: the upper bound is below the lower"),
     ("wind_speed_m_s = 5.0", "K_factor = [1.0, 0.0]", "sea.K_factor[1] = 0.0 is out of range: allowed [0.1, 10] -"),
     ("seeds = 3", "seeds = 0", "campaign.seeds = 0 must be a count in [1, 100000]"),
     ("seeds = 3", "seeds = [1, 1]", "campaign.seeds = [1, 1] repeats a seed"),
     ("seeds = 3", 'seeds = 3\nboats = ["catamaran"]', "campaign.boats names unknown 'catamaran'"),
-    ("seeds = 3", "seeds = 3\nspeed = 3", "unknown key campaign.'speed'"),
+    ("seeds = 3", "seeds = 3\nspeed = 3",
+     "unknown key 'campaign.speed' (did you mean 'seeds'?); allowed keys in campaign: boats, "),
     ("[sea]", '[[mission]]\nfile = "nowhere.plan"\n\n[sea]', "mission[1].file = 'nowhere.plan': "),
     ("[sea]", "[[mission]]\nlawnmower = { legs = 0 }\n\n[sea]",
      "mission[1].lawnmower.legs = 0 is out of range: allowed [1, 100]"),
@@ -269,6 +271,14 @@ BAD_SPECS = [
     ("wind_speed_m_s = 5.0", 'preset = ["rtk", 2]', "sea.preset[1] = 2 is not one of ideal, rtk, gnss, phone"),
     ("wind_speed_m_s = 5.0", "preset = []", "sea.preset = [] is an empty grid"),
     ("wind_speed_m_s = 5.0", 'preset = { uniform = ["rtk", "phone"] }', "sea.preset = {'uniform': ['rtk', 'phone']}"),
+    ("seeds = 3", "seeds = 3\nsitl_speedup = 500",
+     "campaign.sitl_speedup = 500.0 is out of range: allowed [1.0, 200.0] x"),
+    ("max_duration_s = 120", "max_duration_s = 0.5", "campaign.max_duration_s = 0.5 is out of range: allowed [1.0, "),
+    ("seeds = 3\n", "", "campaign.seeds is missing"),
+    ("legs = 2,", "legs = 2.5,", "mission[0].lawnmower.legs = 2.5 must be an integer in [1, 100]"),
+    ("legs = 2,", "leg = 2,", "unknown key 'mission[0].lawnmower.leg' (did you mean 'legs'?); allowed keys in "
+     "mission[0].lawnmower: heading_deg, legs, length_m, spacing_m"),
+    ('name = "short"', 'name = "a/b"', "mission[0].name = 'a/b' must be a non-empty text without '/'"),
 ]  # fmt: skip
 
 

@@ -107,6 +107,20 @@ def test_tree_sections_and_top_level():
         make({"sed": 1})
 
 
+@dataclass(frozen=True)
+class Run:
+    seeds: int = custom(_even, "seeds, given every time")
+    label: str = custom(lambda key, value: str(value), "a label", default="run")
+
+
+def test_a_key_without_a_default_must_be_given():
+    assert build(Run, {"seeds": 4}, "run") == Run(4, "run")
+    with pytest.raises(ConfigError, match=r"^run.seeds is missing$"):
+        build(Run, {"label": "x"}, "run")
+    with pytest.raises(ConfigError, match=r"^seeds is missing$"):
+        build(Run, {}, "")
+
+
 @pytest.mark.parametrize(
     ("text", "value"),
     [("3", 3), ("2.5", 2.5), ("true", True), ('"a b"', "a b"), ("[1, 2]", [1, 2]), ("word", "word"), ("nan", None)],
