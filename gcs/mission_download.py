@@ -43,7 +43,10 @@ class DownloadTransfer(Transfer):
     its own: ArduPilot, the simulator and MAVSDK do), always asking for the lowest missing items.
     """
 
-    #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST
+    #: unanswered MISSION_REQUEST_INT for the first item before also trying the deprecated MISSION_REQUEST. Both
+    #: forms are then asked for until the vehicle answers: a lossy link loses two requests in a row often (one
+    #: time in eight at 20 % loss each way), and switching to MISSION_REQUEST alone would bring every coordinate of
+    #: a vehicle that speaks MISSION_ITEM_INT back in float32 (about 1 cm off)
     INT_FALLBACK_AFTER = 2
 
     def __init__(
@@ -64,6 +67,11 @@ class DownloadTransfer(Transfer):
         self.received: dict[int, MissionItem] = {}
         self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
         self.use_int = True
+        self.both_forms = False  # asking in both forms (the INT form went unanswered at first)
+        self._speaks_int = False  # a MISSION_ITEM_INT came: the vehicle speaks it
+        # items asked for in both forms: once the vehicle spoke INT, their float answers are to our float requests
+        # (a float answer to an INT request is the vehicle's own choice, and kept)
+        self._float_asked: set[int] = set()
         self.outstanding: set[int] = set()  # requested, not yet received
         # when each item was (last) requested, and those requested more than once: with a window of requests in
         # flight each answer is timed against its own request, and only if it was sent once (Karn's rule)
@@ -87,14 +95,18 @@ class DownloadTransfer(Transfer):
             self.target_system, self.target_component, self.mission_type
         )
 
-    def _request(self, seq: int) -> Message:
-        """A request for ``seq``, sent now (``_last_send_s``: every caller restarted the resend timer first)."""
+    def _request(self, seq: int) -> list[Message]:
+        """The request(s) for ``seq``, sent now (``_last_send_s``: every caller restarted the resend timer first)."""
         self.outstanding.add(seq)
         if seq in self._requested_at:
             self._requested_again.add(seq)
         self._requested_at[seq] = self._last_send_s
-        cls = mavlink.MAVLink_mission_request_int_message if self.use_int else mavlink.MAVLink_mission_request_message
-        return cls(self.target_system, self.target_component, seq, self.mission_type)
+        forms = [mavlink.MAVLink_mission_request_int_message, mavlink.MAVLink_mission_request_message]
+        if not self.both_forms:
+            forms = forms[:1] if self.use_int else forms[1:]
+        else:
+            self._float_asked.add(seq)
+        return [cls(self.target_system, self.target_component, seq, self.mission_type) for cls in forms]
 
     @property
     def first_missing(self) -> int | None:
@@ -126,10 +138,22 @@ class DownloadTransfer(Transfer):
         if self.count is None or not 0 <= msg.seq < self.count:
             return []
         as_int = msg.get_type() == "MISSION_ITEM_INT"
-        self.use_int = as_int  # answer in the form the vehicle speaks
+        again: list[Message] = []
+        if as_int and not self._speaks_int:  # INT from now on; what came as float is asked for again in INT
+            self._speaks_int, self.both_forms, self.use_int = True, False, True
+            for seq in self.float_seqs - {msg.seq}:
+                del self.received[seq]
+                again += self._request(seq)
+            self.received.pop(msg.seq, None)
+            self.float_seqs.clear()
+        elif not as_int:
+            if self._speaks_int and msg.seq in self._float_asked:
+                return []  # the float answer to our float request: the INT one answers it better, wait for that
+            if not self.both_forms:
+                self.use_int = False  # it answers MISSION_REQUEST_INT with MISSION_ITEM: ask in its form
         if msg.seq in self.received:
             self.duplicates += 1
-            return []
+            return again
         self.received[msg.seq] = MissionItem.from_message(msg)
         self.outstanding.discard(msg.seq)
         if not as_int:
@@ -138,7 +162,7 @@ class DownloadTransfer(Transfer):
         if sent is not None and msg.seq not in self._requested_again:
             self._sample_rtt(now - sent)
         self._progress(now, sample=False)
-        return self._next()  # an unrequested (out-of-order) item just frees no window slot
+        return again + self._next()  # an unrequested (out-of-order) item just frees no window slot
 
     def _next(self) -> list[Message]:
         """Finish when every item is here; else top the window up with the lowest items never requested."""
@@ -151,7 +175,7 @@ class DownloadTransfer(Transfer):
         requests = []
         while len(self.outstanding) < self.window and self._next_new < self.count:
             if self._next_new not in self.received:
-                requests.append(self._request(self._next_new))
+                requests += self._request(self._next_new)
             self._next_new += 1
         return requests
 
@@ -159,9 +183,9 @@ class DownloadTransfer(Transfer):
         """Ask again for every outstanding item (a window's worth at most)."""
         if self.count is None:
             return [self._request_list()]
-        if not self.received and self.use_int and self.tries >= self.INT_FALLBACK_AFTER:
-            self.use_int = False  # maybe the vehicle does not speak MISSION_REQUEST_INT
-        return [self._request(seq) for seq in sorted(self.outstanding)]
+        if not self.received and self.use_int and not self.both_forms and self.tries >= self.INT_FALLBACK_AFTER:
+            self.both_forms = True  # maybe the vehicle does not speak MISSION_REQUEST_INT
+        return [request for seq in sorted(self.outstanding) for request in self._request(seq)]
 
     def _timeout_error(self, now: float) -> MissionError:
         if self.count is None:

@@ -118,12 +118,46 @@ def test_download_switches_to_mission_request_when_vehicle_answers_with_mission_
     assert t.status is TransferStatus.DONE and not t.result.int_form
 
 
-def test_download_falls_back_to_mission_request_when_int_form_is_unanswered():
+def test_download_also_asks_with_mission_request_when_int_form_is_unanswered():
     t = download()
     t.start(0.0)
     t.on_message(count(1), 0.1)
     sent, _ = run_until_done(t, 0.1, limit_s=2.0)
-    assert types(sent)[:3] == ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_REQUEST"]
+    assert types(sent)[:3] == ["MISSION_REQUEST_INT", "MISSION_REQUEST_INT", "MISSION_REQUEST"]
+    assert "MISSION_REQUEST_INT" in types(sent)[3:], "the INT form is still asked for"
+
+
+def _asked_in_both_forms() -> DownloadTransfer:
+    t = download()
+    t.start(0.0)
+    t.on_message(count(2), 0.1)
+    now = 0.1
+    while not t.both_forms and now < 5.0:  # the first requests lost
+        now = round(now + 0.01, 6)
+        t.on_tick(now)
+    assert t.both_forms
+    return t
+
+
+def test_a_float_answer_is_asked_again_in_int_once_the_vehicle_speaks_int():
+    """On a lossy link the float answer may come first; the vehicle speaks INT, so nothing is kept in float32."""
+    items = mission(2)
+    t = _asked_in_both_forms()
+    t.on_message(item_msg(items[0], as_int=False), 1.0)
+    out = t.on_message(item_msg(items[1], as_int=True), 1.1)
+    assert types(out) == ["MISSION_REQUEST_INT"] and out[0].seq == 0, "item 0 again, in INT only"
+    assert t.on_message(item_msg(items[0], as_int=False), 1.2) == [], "a late float answer is not kept"
+    t.on_message(item_msg(items[0], as_int=True), 1.3)
+    assert t.status is TransferStatus.DONE and t.result.int_form
+    assert [(i.x, i.y) for i in t.result.items] == [(i.x, i.y) for i in items]
+
+
+def test_a_vehicle_that_answers_only_the_float_form_is_read_in_float():
+    items = mission(2)
+    t = _asked_in_both_forms()
+    t.on_message(item_msg(items[0], as_int=False), 1.0)
+    t.on_message(item_msg(items[1], as_int=False), 1.1)
+    assert t.status is TransferStatus.DONE and not t.result.int_form
 
 
 def test_download_of_empty_list_acks_at_once():
