@@ -5,7 +5,7 @@ simulator) and ``--no-loadscope-reorder``, so the workers take files in collecti
 two-minute file keeps one worker busy while the other idles; started first, the short files fill in around it.
 The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first, except
 that the second file is one that mostly waits on a slow radio: the first two run side by side, and the ratio test
-flies again at a quarter of the speed-up when its companion is starved of CPU. A file not named keeps its place
+flies again at half its speed-up when its companion is starved of CPU. A file not named keeps its place
 after them. A stale list costs time, never correctness."""
 
 from __future__ import annotations
@@ -17,21 +17,33 @@ SLOW_FILES = (
     "tests/companion/test_ratio.py",
     "tests/gcs/test_mission_system.py",
     "tests/experiments/test_campaign.py",
-    "tests/companion/test_missions_flown.py",
-    "tests/web/test_browser.py",
-    "tests/companion/test_identify_vehicle.py",
-    "tests/gcs/test_hostile_vehicle.py",
-    "tests/sim/test_hostile_values.py",
     "tests/stack/test_full_stack.py",
-    "tests/stack/test_full_stack_radio.py",
-    "tests/web/test_link_loss_mission.py",
+    "tests/web/test_browser.py",
+    "tests/web/test_stop_process.py",
+    "tests/companion/test_missions_flown.py",
+    "tests/sim/test_geofence.py",
+    "tests/gcs/test_cli.py",
     "tests/web/test_stream_rates.py",
-    "tests/web/test_browser_tlogs.py",
-    "tests/web/test_fleet.py",
-    "tests/web/test_browser_ui.py",
     "tests/companion/test_safety.py",
-    "tests/companion/test_engage.py",
+    "tests/web/test_link_loss_mission.py",
+    "tests/web/test_stop_server.py",
+    "tests/web/test_link_quality.py",
+    "tests/stack/test_full_stack_radio.py",
+    "tests/web/test_browser_ui.py",
+    "tests/stack/test_launcher.py",
+    "tests/sim/test_hostile_values.py",
     "tests/web/test_schemathesis.py",
+    "tests/web/test_cli.py",
+    "tests/stack/test_signing.py",
+    "tests/gcs/test_hostile_vehicle.py",
+    "tests/companion/test_engage.py",
+    "tests/web/test_restart.py",
+    "tests/web/test_credential_end.py",
+    "tests/companion/test_identify_vehicle.py",
+    "tests/web/test_fleet.py",
+    "tests/web/test_browser_tlogs.py",
+    "tests/web/test_api_vehicles.py",
+    "tests/gcs/test_connection.py",
 )
 
 

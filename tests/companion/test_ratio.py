@@ -17,14 +17,19 @@ from benchmarks.companion_flights import fly_auto, fly_companion, fly_fed
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 
 
-@pytest.mark.timeout(1200)  # three flights, and again at a quarter of the speed-up on a loaded machine
+#: the companions fly at 8x, and again at 4x when starved of CPU: at the benchmark's 20x, beside the other worker's
+#: test, both companions flew again at 5x in the last fresh-clone run (the file took 263 s; one flight is about 18 s
+#: at 20x, 45 s at 8x, 72 s at 5x)
+COMPANION_SPEEDUPS = (8.0, 4.0)
+
+
+@pytest.mark.timeout(1200)  # three flights, and two of them again at half the speed-up on a loaded machine
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
     auto = fly_auto()
-    # a companion starved of CPU (its commands late in simulated time) flies again at a quarter of the speed-up
     mpc = fly_fed(lambda speedup: fly_companion("MPC + observer", "steering", identified["steering"],
-                                                speedup=speedup))  # fmt: skip
+                                                speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
     bare = fly_fed(lambda speedup: fly_companion("MPC, no observer", "steering", identified["steering"], NO_OBSERVER,
-                                                 speedup=speedup))  # fmt: skip
+                                                 speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
     for flight in (auto, mpc, bare):
         assert flight.errors.straight_samples > 100, flight  # both long legs measured
         assert not flight.starved, flight
