@@ -12,6 +12,10 @@ UV := $(UV_DIR)/bin/uv
 # the interpreter is the machine's (never a downloaded one); the project venv is $(VENV)
 export UV_PYTHON_DOWNLOADS := never
 export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
+# Python keeps what it compiles (.pyc): with PYTHONDONTWRITEBYTECODE set (some machines set it) every process compiles
+# pymavlink, FastAPI, SQLAlchemy ... again from source, and the tests start hundreds of processes; measured on
+# tests/web/test_cli.py: 43.7 s of CPU without .pyc files, 20.8 s with them (docs/guide/dependencies.md#compiled-bytecode)
+unexport PYTHONDONTWRITEBYTECODE
 STAMP := $(VENV)/.installed
 # `make run` installs only what the stack itself needs (no test or benchmark extras: no MAVProxy, vtk, OpenCV)
 RUN_STAMP := $(VENV)/.installed-run
