@@ -10,7 +10,7 @@ import sys
 from collections.abc import AsyncIterator
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
@@ -23,6 +23,7 @@ from web.api import (
     commands,
     companion_logs,
     live,
+    live_messages,
     logs,
     missions,
     plans,
@@ -48,6 +49,9 @@ from web.tiles import open_tiles
 from web.tlog_recorder import TlogRecorder
 
 STATIC = Path(__file__).resolve().parent / "static"
+DESCRIPTION = ("Plan, upload, watch and stop unmanned surface vessels over MAVLink.\n\nThe live view is the WebSocket "
+               "`/api/live`: each text frame is a `LiveMessage` (see the component schemas: `HelloMessage` first, then "
+               "`StateMessage`s; `web.api.live_messages`).")
 
 
 def ensure_admin(ctx: AppContext, out: TextIO | None = None) -> None:
@@ -92,6 +96,21 @@ def open_fleet(settings: Settings) -> Fleet:
         if stop is not None:
             stop.close()
         raise
+
+
+def _describe_live_messages(app: FastAPI) -> None:
+    """Add the live WebSocket's message models to the app's OpenAPI document (which has no WebSocket operations)."""
+    made = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = made()  # FastAPI's, kept in app.openapi_schema: completed once
+            schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+            for name, model in live_messages.openapi_components().items():
+                schemas.setdefault(name, model)  # the vehicle's models are there already, the same
+        return app.openapi_schema or made()
+
+    app.openapi = openapi  # type: ignore[method-assign]  # FastAPI's documented way to extend its schema
 
 
 def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
@@ -150,7 +169,8 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
 
     # no /docs or /redoc: FastAPI's pages load their scripts from a CDN; the schema itself is at /openapi.json
     app = FastAPI(title="usv-shore", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
-                  description="Plan, upload, watch and stop unmanned surface vessels over MAVLink.")  # fmt: skip
+                  description=DESCRIPTION)  # fmt: skip
+    _describe_live_messages(app)
     errors.install(app)
     app.add_middleware(BodyLimit, limit_for=body_limit_for(settings))
     app.add_middleware(SecurityHeaders, settings=settings)  # added last but one: outside all but the proxy's

@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
+import logging
 import threading
 import time
 from typing import Any
 
+from web.api.live_messages import HelloMessage, StateMessage
+from web.api.schemas import VehiclePublic
 from web.fleet import Fleet
 from web.link_view import LINK_COLUMNS
 
+_log = logging.getLogger(__name__)
 MAX_PUSH_HZ = 25.0
 #: the plots' columns of a history row (a .tlog's replay has the same: web.tlog_replay), then the link's figures
 PLOT_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist")
@@ -61,6 +64,7 @@ class LiveHub:
         self._pending = threading.Event()
         self._task: asyncio.Task | None = None
         self._stopping = False
+        self._last_failure: str | None = None
 
     def start(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -90,15 +94,10 @@ class LiveHub:
             self._loop.call_soon_threadsafe(self._changed.set)
 
     def hello(self) -> str:
-        return json.dumps({"type": "hello", "columns": HISTORY_COLUMNS, "history": {
-            str(sid): [list(row) for row in boat.history] for sid, boat in list(self.fleet.boats.items())
-        }, **self._body()})  # fmt: skip
-
-    def _body(self) -> dict:
-        return {
-            "t": time.time(), "stream_hz": self.stream_hz, "log_revision": self.log_revision,
-            "vehicles": [boat.view(self.stale_after_s) for _sid, boat in sorted(self.fleet.boats.items())],
-        }  # fmt: skip
+        boats = list(self.fleet.boats.items())
+        history = {str(sid): [list(row) for row in boat.history] for sid, boat in boats}
+        return HelloMessage(columns=HISTORY_COLUMNS, history=history, t=time.time(), stream_hz=self.stream_hz,
+                            log_revision=self.log_revision, vehicles=self._vehicles()).model_dump_json()  # fmt: skip
 
     def frame(self) -> str:
         now = time.time()
@@ -107,7 +106,12 @@ class LiveHub:
             row = boat.sample(now)
             if row is not None:
                 rows[str(sid)] = row
-        return json.dumps({"type": "state", "rows": rows, **self._body()})
+        return StateMessage(rows=rows, t=now, stream_hz=self.stream_hz, log_revision=self.log_revision,
+                            vehicles=self._vehicles()).model_dump_json()  # fmt: skip
+
+    def _vehicles(self) -> list[VehiclePublic]:
+        return [VehiclePublic.model_validate(boat.view(self.stale_after_s))
+                for _sid, boat in sorted(self.fleet.boats.items())]  # fmt: skip
 
     async def _run(self) -> None:
         assert self._changed is not None
@@ -124,8 +128,12 @@ class LiveHub:
             last = time.monotonic()
             try:
                 text = self.frame()
-            except Exception:  # a boat closing under us: skip this frame, never end the broadcaster
+            except Exception as exc:  # a boat closing under us: skip this frame, never end the broadcaster
+                if repr(exc) != self._last_failure:  # said once per kind, not 25 times a second
+                    self._last_failure = repr(exc)
+                    _log.warning("live view: a frame could not be built, skipped: %r", exc)
                 continue
+            self._last_failure = None
             for client in list(self.clients):
                 client.offer(text)
             self.frames_sent += 1

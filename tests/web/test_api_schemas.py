@@ -14,6 +14,7 @@ from gcs.stream_rates import StreamPlan
 from tests.web.conftest import same_json
 from usvcore.mission import MissionItem
 from web.api.common import item_dict
+from web.api.live_messages import openapi_components
 from web.api.schemas import GapPublic, LinkPublic, MissionItemPublic
 from web.link_gap import GapLog
 from web.link_view import link_view
@@ -51,3 +52,30 @@ def test_a_mission_item_keeps_its_numbers_and_a_nan_param_is_null():
     item = item_dict(MissionItem(seq=1, command=16, param1=float("nan"), x=45.5, y=126.25, z=3.0))
     assert item["param1"] is None
     same_json(MissionItemPublic, item)
+
+
+def test_the_openapi_document_describes_the_live_messages(client):
+    """OpenAPI has no WebSocket operations: the app's document carries the live messages as component schemas,
+    the boat's state in them the very schema ``GET /api/vehicles`` answers with."""
+    spec = client.get("/openapi.json").json()
+    schemas = spec["components"]["schemas"]
+    assert schemas["LiveMessage"]["discriminator"]["propertyName"] == "type"
+    assert {ref["$ref"].rsplit("/", 1)[-1] for ref in schemas["LiveMessage"]["oneOf"]} == {"HelloMessage",
+                                                                                             "StateMessage"}
+    assert schemas["StateMessage"]["properties"]["vehicles"]["items"] == {"$ref": "#/components/schemas/VehiclePublic"}
+    assert openapi_components()["VehiclePublic"] == schemas["VehiclePublic"]
+    assert "/api/live" in spec["info"]["description"]
+
+
+def test_every_json_answer_declares_a_public_model(client):
+    """Each operation answering JSON names a response model of the app's (``...Public``), so /openapi.json
+    describes every answer (the rest are files: a .tlog, GPX, CSV, a mission file)."""
+    spec = client.get("/openapi.json").json()
+    for path, operations in spec["paths"].items():
+        for method, operation in operations.items():
+            for status, answer in operation["responses"].items():
+                schema = answer.get("content", {}).get("application/json", {}).get("schema")
+                if not status.startswith("2") or schema is None:
+                    continue
+                ref = schema.get("$ref") or schema.get("items", {}).get("$ref", "")
+                assert ref.endswith("Public"), f"{method.upper()} {path} {status}: {schema}"

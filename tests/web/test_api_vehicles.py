@@ -5,18 +5,21 @@ link), and "Start MPC" (start_mpc: the back-end's mode, arm, engage; a refusal a
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from pydantic import ValidationError
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import STEERING, YAW_RATE, CompanionPeer
 from tests.web.conftest import add_user, app_state, log_in, make_client, same_json
 from tests.web.shore import wait_for
 from usvcore.rover_modes import mode_from_name
+from web.api.live_messages import LIVE_MESSAGE, HelloMessage, StateMessage
 from web.api.schemas import HeldSummaryPublic, StopAttemptPublic, UploadJobPublic, VehiclePublic
 
 HOME = (45.7745, 126.678)
@@ -373,6 +376,30 @@ def test_live_websocket_hello_then_frames_at_5_hz_or_more(rig):
             assert ws.receive_json()["type"] == "state"
             frames += 1
     assert frames >= 10
+
+
+def test_the_live_messages_are_the_declared_models(rig):
+    """Each message a client receives reads as its ``web.api.live_messages`` model (told apart by ``type``) and,
+    through it, is the very JSON it was: the hello's history rows as wide as its columns, each boat's state with
+    the keys of its view (``BoatEntry.view``), a state message with the row the boat added."""
+    client, _csrf, _peer = rig
+    view_keys = app_state(client).ctx.fleet.boat(1).view(3.0).keys()
+    with client.websocket_connect("/api/live") as ws:
+        hello_text = ws.receive_text()
+        hello = LIVE_MESSAGE.validate_json(hello_text)
+        assert isinstance(hello, HelloMessage) and hello.history["1"], hello
+        assert {len(row) for row in hello.history["1"]} == {len(hello.columns)}
+        texts = [ws.receive_text() for _ in range(15)]  # 1.5 s at the least rate: the boat added rows
+    states = [LIVE_MESSAGE.validate_json(text) for text in texts]
+    assert all(isinstance(m, StateMessage) for m in states)
+    assert any("1" in m.rows for m in states if isinstance(m, StateMessage)), "no history row in 15 messages"
+    for text in texts:
+        message = json.loads(text)
+        assert LIVE_MESSAGE.dump_python(LIVE_MESSAGE.validate_python(message), mode="json") == message
+        assert [v.keys() for v in message["vehicles"]] == [view_keys]
+        assert len(message["rows"].get("1", hello.columns)) == len(hello.columns)
+    with pytest.raises(ValidationError, match="rows"):  # a hello is no state message: the models tell them apart
+        LIVE_MESSAGE.validate_python({**json.loads(hello_text), "type": "state"})
 
 
 def test_live_websocket_refuses_without_login(rig):

@@ -33,10 +33,14 @@ class Setup(BaseModel):
     password: str = Password
 
 
-class Me(BaseModel):
+class MePublic(BaseModel):
     username: str
     role: str
     csrf_token: str | None
+
+
+class SetupStatusPublic(BaseModel):
+    needs_setup: bool = Field(description="no user yet: the page shows the first-run setup form")
 
 
 class NewUser(BaseModel):
@@ -46,7 +50,7 @@ class NewUser(BaseModel):
     role: Literal["viewer", "operator", "admin"]
 
 
-class UserOut(BaseModel):
+class UserPublic(BaseModel):
     id: int
     username: str
     role: str
@@ -54,7 +58,7 @@ class UserOut(BaseModel):
     created_at: datetime
 
     @classmethod
-    def of(cls, user: models.User) -> UserOut:
+    def of(cls, user: models.User) -> UserPublic:
         return cls(id=user.id, username=user.username, role=user.role, disabled=user.disabled,
                    created_at=user.created_at)  # fmt: skip
 
@@ -78,7 +82,7 @@ class NewToken(BaseModel):
     name: str = Field(min_length=1, max_length=64)
 
 
-class TokenOut(BaseModel):
+class TokenPublic(BaseModel):
     id: int
     name: str
     created_at: datetime
@@ -103,18 +107,18 @@ def _client(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-def _open_session(ctx, db, user: models.User, request: Request, response: Response) -> Me:
+def _open_session(ctx, db, user: models.User, request: Request, response: Response) -> MePublic:
     """The cookie is Secure with ``secure_cookies``, or when the request came over HTTPS: directly, or said so by
     a trusted proxy's X-Forwarded-Proto (``trusted_proxies``: the app believes no other)."""
     token, csrf = auth.new_session(db, user, ctx.settings.session_ttl_s)
     secure = ctx.settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(auth.SESSION_COOKIE, token, max_age=int(ctx.settings.session_ttl_s), httponly=True,
                         samesite="strict", secure=secure, path="/")  # fmt: skip
-    return Me(username=user.username, role=user.role, csrf_token=csrf)
+    return MePublic(username=user.username, role=user.role, csrf_token=csrf)
 
 
 @router.post("/login", responses={401: {"description": "wrong user name or password"}, 429: {}})
-def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
+def login(body: Login, request: Request, response: Response, ctx: Ctx, db: Db) -> MePublic:
     address = _client(request)
     wait = ctx.limiter.attempt(body.username, address)  # recorded before the password is checked
     if wait > 0:
@@ -137,19 +141,19 @@ def logout(request: Request, response: Response, ctx: Ctx, db: Db, _who: Viewer)
 
 
 @router.get("/me")
-def me(who: Viewer) -> Me:
-    return Me(username=who.username, role=who.role, csrf_token=who.csrf_token)
+def me(who: Viewer) -> MePublic:
+    return MePublic(username=who.username, role=who.role, csrf_token=who.csrf_token)
 
 
 @router.get("/status")
-def status(ctx: Ctx, db: Db) -> dict[str, bool]:
+def status(ctx: Ctx, db: Db) -> SetupStatusPublic:
     """Whether the app still waits for its first admin (the page then shows the setup form)."""
-    return {"needs_setup": auth.user_count(db) == 0}
+    return SetupStatusPublic(needs_setup=auth.user_count(db) == 0)
 
 
 @router.post("/setup", responses={403: {"description": "wrong, used or expired first-run token"},
                                   422: {"description": "the password rule broken, named"}})
-def setup(body: Setup, request: Request, response: Response, ctx: Ctx, db: Db) -> Me:
+def setup(body: Setup, request: Request, response: Response, ctx: Ctx, db: Db) -> MePublic:
     if auth.user_count(db) == 0 and ctx.first_run.expired:
         raise HTTPException(403, "token: the first-run token has expired (first_run_token_ttl_s): restart the app "
                                  "for a new one (it is printed at start)")  # fmt: skip
@@ -163,21 +167,21 @@ def setup(body: Setup, request: Request, response: Response, ctx: Ctx, db: Db) -
 
 
 @router.get("/users")
-def list_users(db: Db, _who: Admin) -> list[UserOut]:
-    return [UserOut.of(u) for u in db.scalars(select(models.User).order_by(models.User.id))]
+def list_users(db: Db, _who: Admin) -> list[UserPublic]:
+    return [UserPublic.of(u) for u in db.scalars(select(models.User).order_by(models.User.id))]
 
 
 @router.post("/users", status_code=201, responses={409: {"description": "user name taken"},
                                                    422: {"description": "the password rule broken, named"}})
-def add_user(body: NewUser, db: Db, _who: Admin) -> UserOut:
+def add_user(body: NewUser, db: Db, _who: Admin) -> UserPublic:
     if db.scalar(select(models.User).where(models.User.username == body.username)) is not None:
         raise HTTPException(409, f"username: {body.username!r} already exists")
     _check_password(body.username, body.password)
-    return UserOut.of(auth.create_user(db, body.username, body.password, body.role))
+    return UserPublic.of(auth.create_user(db, body.username, body.password, body.role))
 
 
 @router.patch("/users/{username}", responses={404: {}, 409: {"description": "would leave no enabled admin"}})
-def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str = UserPath) -> UserOut:
+def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str = UserPath) -> UserPublic:
     """Change a user's role, or disable / enable them. Disabling ends their sessions and revokes their API tokens
     at once. The last enabled admin can be neither demoted nor disabled (nobody could manage users then)."""
     user = _user(db, username)
@@ -192,7 +196,7 @@ def change_user(body: UserChange, ctx: Ctx, db: Db, _who: Admin, username: str =
     if user.disabled:
         auth.end_credentials(db, user.id)
     ctx.auth_cache.clear_after_commit(db)  # the stop's cache must not keep an old role or a disabled user
-    return UserOut.of(user)
+    return UserPublic.of(user)
 
 
 @router.post("/users/{username}/password", status_code=204,
@@ -208,16 +212,16 @@ def reset_password(body: NewPassword, request: Request, ctx: Ctx, db: Db, _who: 
 
 
 @router.get("/tokens")
-def list_tokens(db: Db, who: Viewer) -> list[TokenOut]:
+def list_tokens(db: Db, who: Viewer) -> list[TokenPublic]:
     rows = db.scalars(select(models.ApiToken).where(models.ApiToken.user_id == who.user_id))
-    return [TokenOut(id=t.id, name=t.name, created_at=t.created_at, revoked=t.revoked) for t in rows]
+    return [TokenPublic(id=t.id, name=t.name, created_at=t.created_at, revoked=t.revoked) for t in rows]
 
 
 @router.post("/tokens", status_code=201)
-def add_token(body: NewToken, db: Db, who: Viewer) -> TokenOut:
+def add_token(body: NewToken, db: Db, who: Viewer) -> TokenPublic:
     """An API token acting as you (your role); the token is shown in this answer only."""
     row, token = auth.new_api_token(db, who.user_id, body.name)
-    return TokenOut(id=row.id, name=row.name, created_at=row.created_at, revoked=False, token=token)
+    return TokenPublic(id=row.id, name=row.name, created_at=row.created_at, revoked=False, token=token)
 
 
 @router.delete("/tokens/{token_id}", status_code=204, responses={404: {}})

@@ -14,7 +14,7 @@ from web.deps import Db, Viewer
 router = APIRouter(prefix="/api/commands", tags=["commands"])
 
 
-class LogEntry(BaseModel):
+class CommandLogEntryPublic(BaseModel):
     id: int
     at: datetime
     username: str
@@ -28,6 +28,6 @@ class LogEntry(BaseModel):
 
 @router.get("")
 def command_log(db: Db, _who: Viewer, limit: int = Query(100, ge=1, le=1000), system_id: int | None = Query(
-        None, ge=1, le=255)) -> list[LogEntry]:  # fmt: skip
+        None, ge=1, le=255)) -> list[CommandLogEntryPublic]:  # fmt: skip
     """Newest first."""
-    return [LogEntry.model_validate(row, from_attributes=True) for row in recent(db, limit, system_id)]
+    return [CommandLogEntryPublic.model_validate(row, from_attributes=True) for row in recent(db, limit, system_id)]

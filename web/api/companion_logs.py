@@ -26,7 +26,7 @@ LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=60,
 SERIES = ("wall_time_s", "cross_track_m", "command", "disturbance", "drift_m_s", "north_m", "east_m")
 
 
-class CompanionLogInfo(BaseModel):
+class CompanionLogPublic(BaseModel):
     id: str
     system_id: int
     name: str
@@ -39,16 +39,16 @@ class CompanionLogInfo(BaseModel):
     tlog: str | None  # the trip's .tlog (GET /api/logs) that overlaps this log longest, same boat
 
 
-class Uploaded(CompanionLogInfo):
+class CompanionLogUploadedPublic(CompanionLogPublic):
     stored: bool  # False: the same log was already here
 
 
-class CompanionLogList(BaseModel):
+class CompanionLogListPublic(BaseModel):
     directory: str
-    logs: list[CompanionLogInfo]
+    logs: list[CompanionLogPublic]
 
 
-class CompanionLogSeries(CompanionLogInfo):
+class CompanionLogSeriesPublic(CompanionLogPublic):
     command_unit: str | None
     series: dict[str, list[float | None]]  # SERIES, one value per step (None: not a finite number), and
     # route_distance_m: each step's distance along the route (usvcore.engagement_log.route_distance_m; None without)
@@ -90,12 +90,14 @@ def _text(file: UploadFile, what: str) -> str:
         raise HTTPException(422, f"{what}: {file.filename}: not UTF-8 text (byte {exc.start})") from None
 
 
-@router.post("", status_code=201, responses={200: {"description": "the same log was already here"},
+@router.post("", status_code=201, responses={200: {"model": CompanionLogUploadedPublic,
+                                                  "description": "the same log was already here (stored false)"},
                                              409: {"description": "another log under that id"},
                                              413: {}, 422: {"description": "the file's line and field"}})  # fmt: skip
 def upload(request: Request, response: Response, store: Store, csv: UploadFile, _who: Operator,
            sidecar: UploadFile | None = None,
-           system_id: int = Query(ge=1, le=255, description="the boat (its FC's system id)")) -> Uploaded:  # fmt: skip
+           system_id: int = Query(ge=1, le=255, description="the boat (its FC's system id)"),
+           ) -> CompanionLogUploadedPublic:  # fmt: skip
     """Keep a companion log (checked with the companion's rules first); uploading it again changes nothing."""
     name = (csv.filename or "").rsplit("/", 1)[-1]
     if not name.endswith(".csv"):
@@ -110,15 +112,15 @@ def upload(request: Request, response: Response, store: Store, csv: UploadFile, 
         raise HTTPException(422, str(exc)) from None
     if not stored:
         response.status_code = 200
-    return Uploaded(**_info(log, _trips(request)), stored=stored)
+    return CompanionLogUploadedPublic(**_info(log, _trips(request)), stored=stored)
 
 
 @router.get("")
-def list_logs(request: Request, store: Store, _who: Viewer) -> CompanionLogList:
+def list_logs(request: Request, store: Store, _who: Viewer) -> CompanionLogListPublic:
     """Every companion log kept, newest first, each with its trip."""
     trips = _trips(request)
-    return CompanionLogList(directory=str(store.directory),
-                            logs=[CompanionLogInfo(**_info(log, trips)) for log in reversed(store.list_logs())])
+    return CompanionLogListPublic(directory=str(store.directory),
+                            logs=[CompanionLogPublic(**_info(log, trips)) for log in reversed(store.list_logs())])
 
 
 def _finite(values: list[float | str]) -> list[float | None]:
@@ -126,7 +128,7 @@ def _finite(values: list[float | str]) -> list[float | None]:
 
 
 @router.get("/{log_id}", responses={404: {"description": "no companion log with that id"}})
-def series(request: Request, store: Store, _who: Viewer, log_id: str = LogId) -> CompanionLogSeries:
+def series(request: Request, store: Store, _who: Viewer, log_id: str = LogId) -> CompanionLogSeriesPublic:
     """One log's series for plotting (time as wall seconds since the epoch), its track and route as lat/lon."""
     found = store.find(log_id)
     if found is None:
@@ -143,7 +145,7 @@ def series(request: Request, store: Store, _who: Viewer, log_id: str = LogId) ->
         except ValueError:  # a point too far out for the frame (not a real boat's): no map, the plot stays
             track, route = [], []
     unit = parsed.meta.get("command_unit")
-    return CompanionLogSeries(**_info(log, _trips(request)), command_unit=unit if isinstance(unit, str) else None,
+    return CompanionLogSeriesPublic(**_info(log, _trips(request)), command_unit=unit if isinstance(unit, str) else None,
                               series={**{name: _finite(parsed.columns[name]) for name in SERIES},
                                       "route_distance_m": route_distance_m(parsed.route, parsed.columns)},
                               track=track, route=route)  # fmt: skip

@@ -7,6 +7,7 @@ import contextlib
 import time
 
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from pydantic import BaseModel, Field
 from sqlalchemy.exc import SQLAlchemyError
 from starlette.websockets import WebSocketState
 
@@ -23,21 +24,33 @@ CLOSE_SIGNED_OUT = 4001
 SIGNED_OUT_REASON = "signed out: the session or API token ended (logout, expiry, revocation or the user disabled)"
 
 
+class ClientConfigPublic(BaseModel):
+    """The settings the page works with (``web.settings.Settings``, the same names)."""
+
+    tile_url: str | None = Field(description="the base map's tiles (the tile_url setting, else the offline "
+                                             "tiles' /tiles/{z}/{x}/{y}.{ext}), None: no base map")  # fmt: skip
+    stream_hz: float
+    stale_after_s: float
+    history_s: float
+    stop_port: int | None = Field(description="the emergency stop's own listener (web.stop_server) on this host")
+
+
 @router.get("/config")
-def client_config(request: Request, ctx: Ctx, _who: Viewer) -> dict[str, object]:
+def client_config(request: Request, ctx: Ctx, _who: Viewer) -> ClientConfigPublic:
     """What the page needs: tiles, rates, and the emergency stop's own listener (``web.stop_server``)."""
     s = ctx.settings
     reader = getattr(request.app.state, "tiles", None)
     tile_url = s.tile_url or (reader.url if reader is not None else None)
-    return {"tile_url": tile_url, "stream_hz": s.stream_hz, "stale_after_s": s.stale_after_s,
-            "history_s": s.history_s, "stop_port": getattr(request.app.state, "stop_port", None)}  # fmt: skip
+    return ClientConfigPublic(tile_url=tile_url, stream_hz=s.stream_hz, stale_after_s=s.stale_after_s,
+                              history_s=s.history_s, stop_port=getattr(request.app.state, "stop_port", None))
 
 
 @router.websocket("/live")
 async def live(websocket: WebSocket) -> None:
-    """Frames as JSON text: first ``{"type": "hello", "history": ...}``, then ``{"type": "state", ...}`` at
-    ``stream_hz`` or faster. Authenticated by the session cookie (same origin only) or ``?token=API_TOKEN``, checked
-    again every ``CREDENTIAL_CHECK_S``: when it has ended the socket is closed with ``CLOSE_SIGNED_OUT``."""
+    """Frames as JSON text (``web.api.live_messages``): first a ``HelloMessage`` (``{"type": "hello", "history":
+    ...}``), then ``StateMessage``s (``{"type": "state", ...}``) at ``stream_hz`` or faster. Authenticated by the
+    session cookie (same origin only) or ``?token=API_TOKEN``, checked again every ``CREDENTIAL_CHECK_S``: when it
+    has ended the socket is closed with ``CLOSE_SIGNED_OUT``."""
     ctx = websocket.app.state.ctx
     token = websocket.query_params.get("token")
     cookie = websocket.cookies.get(auth.SESSION_COOKIE)

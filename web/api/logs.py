@@ -36,14 +36,14 @@ _UPLOAD_DETAIL = re.compile(r"mission (?P<id>\d+) v(?P<version>\d+) \((?P<name>.
 _CHUNK = 256 * 1024
 
 
-class LogMission(BaseModel):
+class LogMissionPublic(BaseModel):
     id: int
     version: int
     name: str
     uploaded_at: datetime
 
 
-class LogInfo(BaseModel):
+class LogPublic(BaseModel):
     id: str
     system_id: int
     session: str
@@ -52,32 +52,32 @@ class LogInfo(BaseModel):
     end: datetime  # last flushed write
     size: int
     recording: bool
-    mission: LogMission | None
+    mission: LogMissionPublic | None
 
 
-class ReplayMessage(BaseModel):
+class ReplayMessagePublic(BaseModel):
     t: float  # reception time, s since the epoch
     severity: str
     text: str
     component: int
 
 
-class LogReplay(BaseModel):
+class LogReplayPublic(BaseModel):
     id: str
     system_id: int
     columns: tuple[str, ...]  # of each row: web.live.PLOT_COLUMNS (as the live view's history), speed, heading
     interval_s: float  # between rows: the live view's 1 / 5 Hz, longer for a long log (decimated)
     rows: list[list[float | None]]
-    messages: list[ReplayMessage]  # the boat's STATUSTEXTs in order
+    messages: list[ReplayMessagePublic]  # the boat's STATUSTEXTs in order
     messages_left_out: int  # past the answer's limit
     undecodable: int  # records pymavlink would not decode (skipped)
 
 
-class LogList(BaseModel):
+class LogListPublic(BaseModel):
     directory: str
     error: str | None  # the recorder's last problem (disk full, folder not writable), None while all is well
     dropped: int  # messages a full queue turned away since the app started
-    logs: list[LogInfo]
+    logs: list[LogPublic]
 
 
 def get_recorder(request: Request) -> TlogRecorder:
@@ -94,7 +94,7 @@ def _utc(time_s: float) -> datetime:
     return datetime.fromtimestamp(time_s, UTC)
 
 
-def _missions(db: Db, logs: list[LogFile]) -> dict[str, LogMission]:
+def _missions(db: Db, logs: list[LogFile]) -> dict[str, LogMissionPublic]:
     """Each log's last verified upload between its start and end (the command log's times are naive UTC)."""
     if not logs:
         return {}
@@ -109,7 +109,7 @@ def _missions(db: Db, logs: list[LogFile]) -> dict[str, LogMission]:
         match = _UPLOAD_DETAIL.fullmatch(row.detail)
         if match is not None:
             at = row.at.replace(tzinfo=UTC)
-            uploads.append((row.system_id, at.timestamp(), LogMission(
+            uploads.append((row.system_id, at.timestamp(), LogMissionPublic(
                 id=int(match["id"]), version=int(match["version"]), name=match["name"], uploaded_at=at)))
     out = {}
     for log in logs:
@@ -120,18 +120,18 @@ def _missions(db: Db, logs: list[LogFile]) -> dict[str, LogMission]:
     return out
 
 
-def _info(log: LogFile, mission: LogMission | None) -> LogInfo:
-    return LogInfo(id=log.id, system_id=log.system_id, session=log.session, part=log.part,
+def _info(log: LogFile, mission: LogMissionPublic | None) -> LogPublic:
+    return LogPublic(id=log.id, system_id=log.system_id, session=log.session, part=log.part,
                    start=None if log.start is None else _utc(log.start), end=_utc(log.end), size=log.size,
                    recording=log.recording, mission=mission)  # fmt: skip
 
 
 @router.get("")
-def list_logs(recorder: Recorder, db: Db, _who: Viewer) -> LogList:
+def list_logs(recorder: Recorder, db: Db, _who: Viewer) -> LogListPublic:
     """Every log kept, newest first."""
     logs = recorder.list_logs()
     missions = _missions(db, logs)
-    return LogList(directory=str(recorder.directory), error=recorder.error, dropped=recorder.dropped,
+    return LogListPublic(directory=str(recorder.directory), error=recorder.error, dropped=recorder.dropped,
                    logs=[_info(log, missions.get(log.id)) for log in reversed(logs)])  # fmt: skip
 
 
@@ -195,7 +195,7 @@ def track_csv(recorder: Recorder, _who: Viewer, log_id: str = LogId) -> Response
 
 
 @router.get("/{log_id}/replay.json", responses=NOT_FOUND)
-def replay_json(recorder: Recorder, ctx: Ctx, _who: Viewer, log_id: str = LogId) -> LogReplay:
+def replay_json(recorder: Recorder, ctx: Ctx, _who: Viewer, log_id: str = LogId) -> LogReplayPublic:
     """What the live view shows, replayed from the log: its plots' and track's rows (at most ``web.tlog_replay
     .MAX_ROWS``, sampled sparser for a long log) and the boat's STATUSTEXTs (``web.tlog_replay``)."""
     log = _find(recorder, log_id)
@@ -204,7 +204,7 @@ def replay_json(recorder: Recorder, ctx: Ctx, _who: Viewer, log_id: str = LogId)
         got = replay(log.path, log.system_id, duration_s=duration, stale_after_s=ctx.settings.stale_after_s)
     except OSError:
         raise HTTPException(404, f"log_id: log {log.id} was removed") from None
-    return LogReplay(id=log.id, system_id=log.system_id, columns=REPLAY_COLUMNS, interval_s=got.interval_s,
-                     rows=got.rows, messages=[ReplayMessage(t=m.time_s, severity=m.severity, text=m.text,
+    return LogReplayPublic(id=log.id, system_id=log.system_id, columns=REPLAY_COLUMNS, interval_s=got.interval_s,
+                     rows=got.rows, messages=[ReplayMessagePublic(t=m.time_s, severity=m.severity, text=m.text,
                                                             component=m.component) for m in got.texts],
                      messages_left_out=got.texts_left_out, undecodable=got.undecodable)  # fmt: skip

@@ -31,7 +31,7 @@ class MissionIn(BaseModel):
     note: str = Field("", max_length=2000)
 
 
-class MissionSummary(BaseModel):
+class MissionSummaryPublic(BaseModel):
     id: int
     name: str
     version: int
@@ -40,13 +40,13 @@ class MissionSummary(BaseModel):
     updated_by: str
 
 
-class MissionOut(MissionSummary):
+class MissionPublic(MissionSummaryPublic):
     document: MissionDocument
     note: str
     warnings: list[str] = []
 
 
-class VersionSummary(BaseModel):
+class MissionVersionPublic(BaseModel):
     version: int
     name: str
     created_at: datetime
@@ -55,9 +55,9 @@ class VersionSummary(BaseModel):
     waypoints: int
 
 
-def _out(row: models.MissionVersion, warnings: list[str] | None = None) -> MissionOut:
+def _out(row: models.MissionVersion, warnings: list[str] | None = None) -> MissionPublic:
     doc = MissionDocument.model_validate(row.document)
-    return MissionOut(id=row.mission_id, name=row.name, version=row.version, waypoints=len(doc.waypoints),
+    return MissionPublic(id=row.mission_id, name=row.name, version=row.version, waypoints=len(doc.waypoints),
                       updated_at=row.created_at, updated_by=row.created_by, document=doc, note=row.note,
                       warnings=warnings or [])  # fmt: skip
 
@@ -71,19 +71,20 @@ def check_size(ctx: AppContext, doc: MissionDocument) -> None:
 
 
 @router.get("")
-def list_missions(db: Db, _who: Viewer) -> list[MissionSummary]:
+def list_missions(db: Db, _who: Viewer) -> list[MissionSummaryPublic]:
     rows = mission_store.latest_of_each(db)
-    return [MissionSummary(**_out(r).model_dump(include=set(MissionSummary.model_fields))) for r in rows]
+    return [MissionSummaryPublic(**_out(r).model_dump(include=set(MissionSummaryPublic.model_fields))) for r in rows]
 
 
 @router.post("", status_code=201)
-def create_mission(body: MissionIn, ctx: Ctx, db: Db, who: Operator) -> MissionOut:
+def create_mission(body: MissionIn, ctx: Ctx, db: Db, who: Operator) -> MissionPublic:
     check_size(ctx, body.document)
     return _out(mission_store.create(db, body.name, body.document, body.note, who.username))
 
 
 @router.get("/{mission_id}", responses={404: {}})
-def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId, version: int | None = VersionQuery) -> MissionOut:
+def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId,
+                 version: int | None = VersionQuery) -> MissionPublic:  # fmt: skip
     return _out(mission_store.get_version(db, mission_id, version))
 
 
@@ -91,7 +92,7 @@ def read_mission(db: Db, _who: Viewer, mission_id: int = MissionId, version: int
 def save_mission(
     body: MissionIn, ctx: Ctx, db: Db, who: Operator, mission_id: int = MissionId,
     base_version: int | None = Query(None, ge=1, le=MAX_ID, description="refuse (409) unless this is the latest"),
-) -> MissionOut:
+) -> MissionPublic:
     """Save a new version (the earlier ones stay). ``base_version``: refuse if someone saved since (409)."""
     check_size(ctx, body.document)
     latest = mission_store.latest_version(db, mission_id)
@@ -108,15 +109,15 @@ def delete_mission(db: Db, _who: Operator, mission_id: int = MissionId) -> None:
 
 
 @router.get("/{mission_id}/versions", responses={404: {}})
-def list_versions(db: Db, _who: Viewer, mission_id: int = MissionId) -> list[VersionSummary]:
+def list_versions(db: Db, _who: Viewer, mission_id: int = MissionId) -> list[MissionVersionPublic]:
     rows = mission_store.versions(db, mission_id)
-    return [VersionSummary(version=r.version, name=r.name, created_at=r.created_at, created_by=r.created_by,
+    return [MissionVersionPublic(version=r.version, name=r.name, created_at=r.created_at, created_by=r.created_by,
                            note=r.note, waypoints=len(r.document.get("waypoints", []))) for r in rows]  # fmt: skip
 
 
 @router.post("/import", status_code=201, responses={413: {}, 422: {"description": "the file's line and field"}})
 def import_mission(file: UploadFile, ctx: Ctx, db: Db, who: Operator,
-                   name: str | None = Query(None, min_length=1, max_length=200)) -> MissionOut:
+                   name: str | None = Query(None, min_length=1, max_length=200)) -> MissionPublic:
     """A QGC WPL 110 (.waypoints/.txt) or QGroundControl .plan file becomes a new mission; ``warnings`` name any
     item the editor does not keep."""
     data = file.file.read(MAX_MISSION_FILE_BYTES + 1)

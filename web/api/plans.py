@@ -122,7 +122,7 @@ class SurveyIn(BaseModel):
 LatLonPair = tuple[float, float]
 
 
-class SurveyOut(BaseModel):
+class SurveyPublic(BaseModel):
     document: MissionDocument = Field(description="the waypoints as the editor and POST /api/missions take them")
     waypoints: int
     line_count: int
@@ -137,7 +137,7 @@ class SurveyOut(BaseModel):
     warnings: list[str]
 
 
-def plan(body: SurveyIn, max_waypoints: int) -> SurveyOut:
+def plan(body: SurveyIn, max_waypoints: int) -> SurveyPublic:
     """Plan ``body`` (blocking: CPU work). HTTPException 422 naming the field when it cannot be planned."""
     from shapely.errors import GEOSException
 
@@ -161,7 +161,7 @@ def plan(body: SurveyIn, max_waypoints: int) -> SurveyOut:
         raise HTTPException(422, f"spacing_m: the survey needs {len(document.waypoints)} waypoints, over the limit "
                                  f"of {max_waypoints} (max_mission_waypoints); widen the spacing or split the "
                                  "area")  # fmt: skip
-    return SurveyOut(document=document, waypoints=len(document.waypoints), line_count=result.line_count,
+    return SurveyPublic(document=document, waypoints=len(document.waypoints), line_count=result.line_count,
                      length_m=result.length_m, time_s=result.time_s, speed_m_s=result.speed_m_s,
                      coverage=result.coverage, area_m2=result.area_m2, angle_deg=result.angle_deg,
                      lines=[(a, b) for a, b in result.lines], path=list(result.path),
@@ -169,14 +169,14 @@ def plan(body: SurveyIn, max_waypoints: int) -> SurveyOut:
 
 
 @router.post("/survey", responses={422: {"description": "the field at fault"}, 503: {"description": "busy: retry"}})
-async def plan_survey_route(body: SurveyIn, ctx: Ctx, _who: Viewer) -> SurveyOut:
+async def plan_survey_route(body: SurveyIn, ctx: Ctx, _who: Viewer) -> SurveyPublic:
     """Plan a survey of the area (nothing is stored). Save it with ``POST /api/missions {"document": ...}``."""
     if not _planning.acquire(blocking=False):
         raise HTTPException(503, f"survey: {MAX_PLANS_AT_ONCE} plans are being made already; try again in a moment",
                             headers={"Retry-After": "2"})  # fmt: skip
     most = ctx.settings.max_mission_waypoints
 
-    def run() -> SurveyOut:
+    def run() -> SurveyPublic:
         try:
             return plan(body, most)
         finally:  # released when the planning ends, even if the client has gone
@@ -185,4 +185,4 @@ async def plan_survey_route(body: SurveyIn, ctx: Ctx, _who: Viewer) -> SurveyOut
     return await in_own_thread(run, "survey plan")
 
 
-__all__ = ["MAX_AREA_VERTICES", "SurveyIn", "SurveyOut", "plan", "router"]
+__all__ = ["MAX_AREA_VERTICES", "SurveyIn", "SurveyPublic", "plan", "router"]

@@ -1,9 +1,10 @@
 """The "Public" models: what the vehicle endpoints answer, so the OpenAPI schema describes it (FastAPI's full-stack
-template's naming). They describe the answers, they do not shape them: each field is one of the dict the producer
-makes (``web.fleet.BoatEntry.view``, ``UploadJob.to_dict``, ``web.stop.StopAttempt.to_dict``...), and
-``tests/web/test_api_schemas.py`` checks, on a live boat, that a model keeps every key and value of its dict.
-Numbers are ``float`` where the producer makes floats, ``int`` where it makes integers (``int | float`` where
-either), so the JSON is the same before and after validation.
+template's naming; every JSON answer of the app has one, the other routers' beside their endpoints, the live
+WebSocket's messages in ``web.api.live_messages``). They describe the answers, they do not shape them: each field
+is one of the dict the producer makes (``web.fleet.BoatEntry.view``, ``UploadJob.to_dict``,
+``web.stop.StopAttempt.to_dict``...), and ``tests/web/test_api_schemas.py`` checks, on a live boat, that a model
+keeps every key and value of its dict. Numbers are ``float`` where the producer makes floats, ``int`` where it makes
+integers (``int | float`` where either), so the JSON is the same before and after validation.
 """
 
 from __future__ import annotations
@@ -273,7 +274,7 @@ class MissionComparePublic(BaseModel):
     differences: list[str]
 
 
-class CommandAnswer(BaseModel):
+class CommandAnswerPublic(BaseModel):
     """A command's (or sequence's) answer: each step's, joined by "; "."""
 
     command: str

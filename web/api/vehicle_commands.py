@@ -8,7 +8,7 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
 from web.api.common import SystemId, in_fleet_pool
-from web.api.schemas import CommandAnswer
+from web.api.schemas import CommandAnswerPublic
 from web.command_plans import Command, SequenceFailed, plan, run_logged
 from web.deps import Ctx, Operator
 
@@ -23,7 +23,7 @@ class CommandBody(BaseModel):
 @router.post("/vehicles/{system_id}/commands/{command}",
              responses={404: {}, 409: {"description": "refused by the vehicle (reason)"}, 504: {}})  # fmt: skip
 async def send_command(ctx: Ctx, who: Operator, command: Command, body: CommandBody | None = None,
-                       system_id: int = SystemId) -> CommandAnswer:  # fmt: skip
+                       system_id: int = SystemId) -> CommandAnswerPublic:  # fmt: skip
     boat = ctx.fleet.boat(system_id)
     # a refusal before anything is sent (bad mode name, companion absent) raises here
     steps = plan(boat, command, body.mode if body is not None else None)
@@ -33,4 +33,4 @@ async def send_command(ctx: Ctx, who: Operator, command: Command, body: CommandB
                                                                          command.value, steps))  # fmt: skip
     except SequenceFailed as failed:
         raise HTTPException(failed.status, str(failed)) from None
-    return CommandAnswer(command=command.value, ok=True, answer=answer, latency_ms=latency_ms)
+    return CommandAnswerPublic(command=command.value, ok=True, answer=answer, latency_ms=latency_ms)
