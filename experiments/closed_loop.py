@@ -5,8 +5,9 @@ Plant (eq. 3 and 5, with the disturbance as it enters eq. 7, plus a cross curren
     r' = (-r + K delta) / T + d(t),    psi_bar' = r,    e' = U sin(psi_bar) + v_c,    s' = U cos(psi_bar)
 
 (s is the along-track distance, for plotting the trajectory). The rudder is held over each control interval
-(zero-order hold) and the plant is integrated with fixed-step RK4 sub-steps. Every controller sees the measured
-state at the sample instants only, never d: the MPC pilot runs the disturbance observer on measured r.
+(zero-order hold) and the plant is integrated with fixed-step RK4 sub-steps (``KinematicsPlant``, flown by the
+experiments' one loop, ``experiments.world_loop.fly_world``). Every controller sees the measured state at the sample
+instants only, never d: the MPC pilot runs the disturbance observer on measured r.
 
 The scenario of Fig. 6: K = 24.1592, T = 0.4073 s, U = 1.55 m/s, 0.08 s sampling, start (0, -45/57.3, 15),
 d = 2 sin(2 pi 0.1 t). We read the "frequency 0.1" as 0.1 Hz: it reproduces the paper's settings' behaviour
@@ -34,6 +35,7 @@ from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.observer import DisturbanceObserver
 from autopilot.path import TrackStep, WaypointPath
+from experiments.world_loop import fly_world
 from usvcore.sensors import DEFAULT_SENSORS, IDEAL, SensorModel
 
 #: the paper's initial state (r, psi_bar, e) of Fig. 6
@@ -393,53 +395,67 @@ def plant_step(
     return y
 
 
+class KinematicsPlant:
+    """The scenario's plant as the one loop (``experiments.world_loop.fly_world``) flies it: ``measure`` is the true
+    (r, psi_bar, e, s) now (a controller's sensor adds the scenario's noise to it), ``step`` holds the rudder over
+    a control period (``plant_step``, psi_bar kept wrapped). ``states`` keeps every sample, ``steps`` of them after
+    the start fill the scenario's duration."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.steps = int(round(scenario.duration_s / scenario.sample_time_s))
+        self.states = np.zeros((self.steps + 1, 4))
+        self.states[0, :3] = scenario.initial_state
+        self.k = 0  # the sample the plant is at
+
+    @property
+    def time_s(self) -> float:
+        return self.k * self.scenario.sample_time_s
+
+    def measure(self) -> np.ndarray:
+        now: np.ndarray = self.states[self.k]
+        return now
+
+    def step(self, rudder_rad: float, dt: float) -> None:
+        s = self.scenario
+        after = plant_step(s.plant, self.states[self.k], rudder_rad, s.disturbance, s.cross_current_m_s, self.time_s,
+                           dt, s.substeps)  # fmt: skip
+        after[1] = math.remainder(after[1], 2.0 * math.pi)  # keep psi_bar wrapped
+        self.states[self.k + 1] = after
+        self.k += 1
+
+    def result(self, name: str, rudder: np.ndarray, d_true: np.ndarray, d_hat: np.ndarray, v_hat: np.ndarray,
+               fallbacks: int) -> SimulationResult:  # fmt: skip
+        return SimulationResult(name, np.arange(self.steps + 1) * self.scenario.sample_time_s,
+                                self.states[:, :3].copy(), self.states[:, 3].copy(), rudder, d_true, d_hat, v_hat,
+                                fallbacks)  # fmt: skip
+
+
 def simulate(scenario: Scenario, pilot: Pilot) -> SimulationResult:
     """Run ``pilot`` against the scenario's plant and return the time series."""
-    dt = scenario.sample_time_s
-    n = int(round(scenario.duration_s / dt))
-    states = np.zeros((n + 1, 4))
-    states[0, :3] = scenario.initial_state
-    rudder = np.zeros(n)
-    d_true = np.zeros(n)
-    d_hat = np.zeros(n)
-    v_hat = np.zeros(n)
-    fallbacks = 0
-    previous = 0.0
+    plant = KinematicsPlant(scenario)
+    dt, n = scenario.sample_time_s, plant.steps
+    rudder, d_true, d_hat, v_hat = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     rng = np.random.default_rng(scenario.noise.seed)
     noise = rng.normal(size=(n, 3)) * scenario.noise.std
-    for k in range(n):
-        t = k * dt
-        measured = states[k, :3] + noise[k]
+    fallbacks, previous = 0, 0.0
+
+    def control(state: np.ndarray) -> float:
+        nonlocal fallbacks, previous
+        k = plant.k
+        measured = state[:3] + noise[k]
         measured[1] = math.remainder(measured[1], 2.0 * math.pi)
         out = pilot.command(measured, previous, dt)
         rudder[k] = out.command_rad
-        d_true[k] = scenario.disturbance(t)
+        d_true[k] = scenario.disturbance(plant.time_s)
         d_hat[k] = out.disturbance_estimate
         v_hat[k] = out.drift_estimate_m_s
         fallbacks += int(out.fallback)
-        states[k + 1] = plant_step(
-            scenario.plant,
-            states[k],
-            out.command_rad,
-            scenario.disturbance,
-            scenario.cross_current_m_s,
-            t,
-            dt,
-            scenario.substeps,
-        )
-        states[k + 1, 1] = math.remainder(states[k + 1, 1], 2.0 * math.pi)  # keep psi_bar wrapped
         previous = out.command_rad
-    return SimulationResult(
-        name=pilot.name,
-        time_s=np.arange(n + 1) * dt,
-        states=states[:, :3].copy(),
-        along_track_m=states[:, 3].copy(),
-        rudder_rad=rudder,
-        disturbance_true=d_true,
-        disturbance_estimate=d_hat,
-        drift_estimate_m_s=v_hat,
-        fallbacks=fallbacks,
-    )
+        return out.command_rad
+
+    fly_world(plant, control, dt, n)
+    return plant.result(pilot.name, rudder, d_true, d_hat, v_hat, fallbacks)
 
 
 @dataclass(frozen=True)
@@ -533,19 +549,19 @@ def simulate_follower(
     exact), the heading and the gyro with the scenario's noise, and, with ``ground_velocity``, the velocity over
     ground (U cos psi_bar, U sin psi_bar + current, white noise ``velocity_std_m_s`` per axis). ``follower`` must
     follow a path along north through the origin (:func:`north_path`); the noise is seeded by the scenario."""
-    dt = scenario.sample_time_s
-    n = int(round(scenario.duration_s / dt))
-    states = np.zeros((n + 1, 4))
-    states[0, :3] = scenario.initial_state
+    plant = KinematicsPlant(scenario)
+    n = plant.steps
     rudder, d_true, d_hat, v_hat = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     rng = np.random.default_rng(scenario.noise.seed)
     noise = rng.normal(size=(n, 3)) * scenario.noise.std
     velocity_noise = rng.normal(size=(n, 2)) * velocity_std_m_s
     u = scenario.plant.U
     fallbacks, previous = 0, 0.0
-    for k in range(n):
-        t = k * dt
-        r, psi, e, along = states[k]
+
+    def control(state: np.ndarray) -> float:
+        nonlocal fallbacks, previous
+        k, t = plant.k, plant.time_s
+        r, psi, e, along = state
         velocity: tuple[float | None, float | None] = (None, None)
         if ground_velocity:
             velocity = (u * math.cos(psi) + velocity_noise[k, 0],
@@ -557,12 +573,11 @@ def simulate_follower(
         d_true[k] = scenario.disturbance(t)
         d_hat[k], v_hat[k] = step.estimate.disturbance, step.estimate.drift_m_s
         fallbacks += int(step.fallback)
-        states[k + 1] = plant_step(scenario.plant, states[k], step.command, scenario.disturbance,
-                                   scenario.cross_current_m_s, t, dt, scenario.substeps)  # fmt: skip
-        states[k + 1, 1] = math.remainder(states[k + 1, 1], 2.0 * math.pi)
         previous = step.command
-    return SimulationResult("follower", np.arange(n + 1) * dt, states[:, :3].copy(), states[:, 3].copy(), rudder,
-                            d_true, d_hat, v_hat, fallbacks)  # fmt: skip
+        return step.command
+
+    fly_world(plant, control, scenario.sample_time_s, n)
+    return plant.result("follower", rudder, d_true, d_hat, v_hat, fallbacks)
 
 
 def north_path(length_m: float = 100_000.0) -> WaypointPath:
