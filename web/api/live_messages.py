@@ -4,9 +4,9 @@ is what they declare.
 
 A client gets, as JSON text frames:
 
-- first a ``hello`` (:class:`HelloMessage`): the history of every boat (``columns`` names each row's values, oldest
+- first a ``hello`` (``HelloMessage``): the history of every boat (``columns`` names each row's values, oldest
   row first, the last ``history_s``) and the state of every boat now;
-- then ``state`` messages (:class:`StateMessage`), at least ``stream_hz`` a second and at most
+- then ``state`` messages (``StateMessage``), at least ``stream_hz`` a second and at most
   ``web.live.MAX_PUSH_HZ``: the state of every boat and, per boat, the history row added since the previous message
   (a boat adds one at most ``web.fleet.HISTORY_HZ`` a second, so most messages carry rows for some boats only).
 
