@@ -15,8 +15,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from sim.process import free_udp_port, start_sim
-from tests.web.conftest import add_user, app_state, log_in, make_client
+from tests.web.conftest import add_user, app_state, log_in, make_client, same_json
 from tests.web.shore import wait_for
+from web.api.schemas import StopAttemptPublic
 
 HOME = (45.7745, 126.678)
 
@@ -110,6 +111,7 @@ def test_stop_all_and_the_answer_shape(rig):
     assert r.status_code == 200
     (attempt,) = r.json()
     assert attempt["system_id"] == 1 and attempt["acked"] is True and "ack_latency_ms" in attempt
+    same_json(StopAttemptPublic, attempt)  # the listener answers what the app's endpoint declares (/openapi.json)
 
 
 def test_credentials_csrf_role_and_paths(rig):
