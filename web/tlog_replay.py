@@ -3,9 +3,13 @@ live view samples the boat (``web.fleet.BoatEntry.sample``), and the boat's STAT
 
 A row is ``REPLAY_COLUMNS``: ``web.live.PLOT_COLUMNS`` (time, position, the flight controller's and the
 companion's cross-track error, rudder, companion command, disturbance estimate) then ground speed and heading for
-the replay's marker. As in the live view, the companion's values (NAMED_VALUE_FLOAT of component 191) and the rudder
-(SERVO_OUTPUT_RAW servo1) are None once older than ``stale_after_s``; position and the flight controller's
-cross-track error (NAV_CONTROLLER_OUTPUT) are the latest heard. A row is taken at the first message at or after
+the replay's marker, battery voltage and satellites for the telemetry grid. The grid's words (the flight
+controller's mode and arming from its HEARTBEAT, the GPS fix, the companion's presence, engagement and back-end from
+component 191's HEARTBEAT) are ``states``: one at the first row and one at each row where any of them changed.
+
+As in the live view, the companion's values (NAMED_VALUE_FLOAT of component 191), the rudder (SERVO_OUTPUT_RAW
+servo1) and the companion itself (its HEARTBEAT) are None (absent) once older than ``stale_after_s``; position, the
+flight controller's cross-track error (NAV_CONTROLLER_OUTPUT), mode, battery and GPS are the latest heard. A row is taken at the first message at or after
 each sampling instant, every ``1 / HISTORY_HZ`` s, or sparser for a long log so that it gives at most ``max_rows``
 rows (decimation: the page gets a bounded answer whatever the trip's length).
 
@@ -28,12 +32,14 @@ from gcs.connection import text_field
 from gcs.state import printable, severity_name
 from gcs.statustext import StatusTextJoiner
 from gcs.tlog import TlogRecord, iter_records
+from usvcore.companion_contract import BACKEND_OF_CUSTOM_MODE
 from usvcore.companion_contract import COMPONENT_ID as COMPANION_COMPONENT
+from usvcore.rover_modes import mode_name
 from web.fleet import HISTORY_HZ, rudder_percent
 from web.live import PLOT_COLUMNS
 from web.tlog_export import TrackPoint, track_point
 
-REPLAY_COLUMNS = (*PLOT_COLUMNS, "speed_m_s", "heading_deg")
+REPLAY_COLUMNS = (*PLOT_COLUMNS, "speed_m_s", "heading_deg", "battery_v", "satellites")
 MAX_ROWS = 10_000
 MAX_TEXTS = 2_000
 #: the companion's NAMED_VALUE_FLOATs the plots show, by their column
@@ -43,7 +49,8 @@ _COMPANION_NAMES = {name.encode(): column for name, column in _COMPANION_COLUMNS
 _NAME = slice(8, 18)
 #: the kinds of which only the newest before a row matters
 _LATEST = frozenset({mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
-                     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW})  # fmt: skip
+                     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+                     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -54,11 +61,25 @@ class ReplayText:
     component: int
 
 
+@dataclass(frozen=True)
+class ReplayState:
+    """The telemetry grid's words from ``time_s`` on (None: not heard yet)."""
+
+    time_s: float
+    mode: str | None  # the flight controller's, as the live view names it (usvcore.rover_modes)
+    armed: bool | None
+    gps_fix: str | None  # GPS_FIX_TYPE's name without its prefix, as gcs.state
+    companion_present: bool  # its HEARTBEAT heard within stale_after_s
+    companion_engaged: bool  # that HEARTBEAT's system_status ACTIVE
+    companion_backend: str | None
+
+
 @dataclass
 class Replay:
     interval_s: float  # between rows (at least 1 / HISTORY_HZ)
     rows: list[list[float | None]] = field(default_factory=list)
     texts: list[ReplayText] = field(default_factory=list)
+    states: list[ReplayState] = field(default_factory=list)  # in time order, one per change (at most one per row)
     texts_left_out: int = 0  # STATUSTEXTs past max_texts
     undecodable: int = 0  # records of a wanted type that pymavlink would not decode (bad CRC, bad length)
 
@@ -82,6 +103,12 @@ class _Sampler:
         self.point: TrackPoint | None = None
         self.xte_fc: float | None = None
         self.timed: dict[str, tuple[float | None, float]] = {}  # column -> (value, time heard)
+        self.battery_v: float | None = None
+        self.satellites: float | None = None
+        self.mode: str | None = None
+        self.armed: bool | None = None
+        self.gps_fix: str | None = None
+        self.companion: tuple[bool, str | None, float] | None = None  # (engaged, back-end, time heard)
 
     def fresh(self, column: str, now: float) -> float | None:
         entry = self.timed.get(column)
@@ -92,7 +119,18 @@ class _Sampler:
         return [now, None if p is None else p.lat_deg, None if p is None else p.lon_deg, self.xte_fc,
                 self.fresh("xte_companion_m", now), self.fresh("rudder_pct", now), self.fresh("companion_cmd", now),
                 self.fresh("yaw_dist", now), None if p is None else p.speed_m_s,
-                None if p is None else p.heading_deg]  # fmt: skip
+                None if p is None else p.heading_deg, self.battery_v, self.satellites]  # fmt: skip
+
+    def state(self, now: float) -> ReplayState:
+        c = self.companion
+        present = c is not None and now - c[2] <= self.stale_after_s
+        return ReplayState(now, self.mode, self.armed, self.gps_fix, present, present and c is not None and c[0],
+                           c[1] if present and c is not None else None)  # fmt: skip
+
+
+def _changed(a: ReplayState, b: ReplayState) -> bool:
+    return (a.mode, a.armed, a.gps_fix, a.companion_present, a.companion_engaged, a.companion_backend) != (
+        b.mode, b.armed, b.gps_fix, b.companion_present, b.companion_engaged, b.companion_backend)  # fmt: skip
 
 
 def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: float, max_rows: int = MAX_ROWS,
@@ -123,6 +161,22 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
         if column is not None and msg.get_srcComponent() == COMPANION_COMPONENT:
             values.timed[column] = (_finite(float(msg.value)), now)
 
+    def heartbeat(msg: mavlink.MAVLink_message, now: float) -> None:
+        if msg.get_srcComponent() == COMPANION_COMPONENT:
+            values.companion = (msg.system_status == mavlink.MAV_STATE_ACTIVE,
+                                BACKEND_OF_CUSTOM_MODE.get(msg.custom_mode), now)  # fmt: skip
+        elif msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:  # the flight controller's (as gcs.state)
+            values.mode = mode_name(msg.custom_mode, msg.type, msg.autopilot)
+            values.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def sys_status(msg: mavlink.MAVLink_message, now: float) -> None:
+        values.battery_v = None if msg.voltage_battery == 65535 else msg.voltage_battery / 1000.0
+
+    def gps(msg: mavlink.MAVLink_message, now: float) -> None:
+        entry = mavlink.enums["GPS_FIX_TYPE"].get(msg.fix_type)
+        values.gps_fix = entry.name.removeprefix("GPS_FIX_TYPE_") if entry is not None else f"fix {msg.fix_type}"
+        values.satellites = None if msg.satellites_visible == 255 else float(msg.satellites_visible)
+
     def statustext(msg: mavlink.MAVLink_message, now: float) -> None:
         line = joiner.feed(msg)
         if line is None:
@@ -133,7 +187,8 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
         out.texts.append(ReplayText(now, severity_name(msg.severity), printable(line), msg.get_srcComponent()))
 
     handlers.update(GLOBAL_POSITION_INT=position, NAV_CONTROLLER_OUTPUT=nav, SERVO_OUTPUT_RAW=servo,
-                    NAMED_VALUE_FLOAT=named, STATUSTEXT=statustext)  # fmt: skip
+                    NAMED_VALUE_FLOAT=named, STATUSTEXT=statustext, HEARTBEAT=heartbeat, SYS_STATUS=sys_status,
+                    GPS_RAW_INT=gps)  # fmt: skip
 
     def decode(record: TlogRecord) -> None:
         try:
@@ -158,6 +213,8 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
             pending[column] = record
         elif kind in _LATEST:
             pending[kind] = record
+        elif kind == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            pending[f"heartbeat {record.component_id}"] = record  # the FC's and the companion's apart
         else:
             continue
         now = record.time_s
@@ -166,10 +223,14 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
                 decode(newest)
             pending.clear()
             out.rows.append(values.row(now))
+            state = values.state(now)
+            if not out.states or _changed(out.states[-1], state):
+                out.states.append(state)
             next_row = now if next_row == -math.inf else next_row
             while next_row <= now:  # instants on a grid from the first row: no drift (bounded: one per interval)
                 next_row += out.interval_s
     return out
 
 
-__all__ = ["MAX_ROWS", "MAX_TEXTS", "REPLAY_COLUMNS", "Replay", "ReplayText", "replay", "sample_interval"]
+__all__ = ["MAX_ROWS", "MAX_TEXTS", "REPLAY_COLUMNS", "Replay", "ReplayState", "ReplayText", "replay",
+           "sample_interval"]

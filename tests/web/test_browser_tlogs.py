@@ -3,7 +3,9 @@ simulator through the app (a mission in AUTO, then Start MPC: the real companion
 engaged in GUIDED, flying the rest of it): the app's log listed, its .tlog downloaded through the page's link
 (pymavlink reads it), and replayed at 20x through the live view: its track on the map, the live view's plots and
 messages list showing the log's values and STATUSTEXTs (the same as pymavlink reads from the downloaded file) up to
-the replay's time, the slider moving them, and the live boat back when the replay closes."""
+the replay's time, the slider moving them; the telemetry grid showing the log's position and mode (as pymavlink reads
+them) under a REPLAY banner, never the live boat's, the live boat off the map and the commands locked meanwhile; and
+the live boat back at once when the replay closes."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from gcs.statustext import StatusTextJoiner
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 from tests.web.test_tlogs import metres
+from usvcore.rover_modes import mode_name
 from web.fleet import rudder_percent
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -62,11 +65,15 @@ def _steps(log_dir: Path) -> int:
     return sum(max(0, len(p.read_text().splitlines()) - 1) for p in log_dir.glob("engagement-*.csv"))
 
 
-def read_file(path: Path) -> tuple[dict[str, list[tuple[float, float]]], list[tuple[float, str, str]]]:
-    """What pymavlink reads from the .tlog: each plotted value's (time, value) in order, and the boat's STATUSTEXTs
-    (chunks joined) as (time, severity, text)."""
+Read = tuple[dict[str, list[tuple[float, float]]], list[tuple[float, str, str]], list[tuple[float, str, bool]]]
+
+
+def read_file(path: Path) -> Read:
+    """What pymavlink reads from the .tlog: each plotted value's (time, value) in order (and lat, lon), the boat's
+    STATUSTEXTs (chunks joined) as (time, severity, text), and the flight controller's (time, mode, armed)."""
     series: dict[str, list[tuple[float, float]]] = {"xte_fc": [], "rudder": [], "xte_m": [], "cmd_d": [],
-                                                    "yaw_dist": []}  # fmt: skip
+                                                    "yaw_dist": [], "lat": [], "lon": []}  # fmt: skip
+    modes = []
     texts = []
     joiner = StatusTextJoiner()
     log = mavutil.mavlink_connection(str(path))
@@ -82,8 +89,14 @@ def read_file(path: Path) -> tuple[dict[str, list[tuple[float, float]]], list[tu
             series[msg.name].append((t, msg.value))
         elif kind == "STATUSTEXT" and (line := joiner.feed(msg)) is not None:
             texts.append((t, mavutil.mavlink.enums["MAV_SEVERITY"][msg.severity].name[13:], printable(line)))
+        elif kind == "GLOBAL_POSITION_INT":
+            series["lat"].append((t, msg.lat / 1e7))
+            series["lon"].append((t, msg.lon / 1e7))
+        elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            armed = bool(msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            modes.append((t, mode_name(msg.custom_mode, msg.type, msg.autopilot), armed))
     log.close()
-    return series, texts
+    return series, texts, modes
 
 
 def heard(samples: list[tuple[float, float]], t: float, value: float | None) -> bool:
@@ -100,6 +113,44 @@ def slide(page, value: str) -> None:
     """Move the replay's slider as a hand would: its value (a JavaScript expression of the slider ``s``), then input."""
     page.evaluate(f"(() => {{ const s = document.getElementById('tlogs-slider'); s.value = {value}; "
                   "s.dispatchEvent(new Event('input')); })()")
+
+
+LIVE_MARKER_SHOWN = "window.shore.map.hasLayer(window.shore.boatMarkers[1])"
+
+
+def grid(page) -> dict[str, str]:
+    return page.evaluate("Object.fromEntries([...document.querySelectorAll('#telemetry .v')]"
+                         ".map((el) => [el.dataset.field, el.textContent]))")  # fmt: skip
+
+
+def check_grid_shows_the_log(page, api, log_id: str, at: float, series, modes) -> None:
+    """At the replay's time ``at`` (just after arming), the Vehicle tab's grid shows the log's position and mode as
+    pymavlink reads them, under a REPLAY banner with the log's time; the live boat (metres away by now) is not shown,
+    neither in the grid nor on the map, and no command can be sent to it from the replay."""
+    page.click("[data-tab=vehicle]")
+    banner = page.inner_text("#vehicle-replay")
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(at))
+    assert page.is_visible("#vehicle-replay") and f"REPLAY of {log_id} at {when} UTC" in banner, banner
+    shown = grid(page)
+    assert shown["REPLAY"] == f"{when} UTC" and "replay" in shown["link"]
+    lat, lon = (float(x) for x in shown["position"].split(", "))
+    row_t = page.evaluate("window.shore.replay.values.t")  # the replay's row at ``at`` (5 Hz)
+    assert at - 0.5 <= row_t <= at
+    near = [(la, lo) for (t, la), (_t, lo) in zip(series["lat"], series["lon"], strict=True)
+            if row_t - 0.5 <= t <= row_t]  # fmt: skip
+    assert near and min(metres((lat, lon), p) for p in near) < 0.2, (lat, lon, near)  # 6 decimals shown
+    mode, armed = next((m, a) for t, m, a in reversed(modes) if t <= at)
+    assert shown["mode"] == mode and shown["armed"] == ("ARMED" if armed else "disarmed"), (shown, mode, armed)
+    live = api.get("/api/vehicles/1").json()
+    assert metres((lat, lon), (live["lat_deg"], live["lon_deg"])) > 10.0  # what is shown is not the live boat
+    assert f"{live['lat_deg']:.6f}" not in page.inner_text("#telemetry")
+    assert not page.evaluate(LIVE_MARKER_SHOWN) and page.evaluate("window.shore.track.getLatLngs().length") == 0
+    assert page.is_disabled("button[data-cmd=arm]") and page.is_disabled("#mode-set")
+    assert page.is_enabled("#estop")
+    frames = page.evaluate("window.shore.frames")  # live frames keep arriving: the grid still shows the log
+    wait_for(lambda: page.evaluate("window.shore.frames") >= frames + 5, 15.0, "five more live frames")
+    assert grid(page)["position"] == shown["position"] and page.is_visible("#vehicle-replay")
+    page.click("[data-tab=logs]")
 
 
 def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_path: Path):
@@ -130,7 +181,7 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
             rows.first.locator("a", has_text=".tlog").click()
         saved = tmp_path / "from-page.tlog"
         download.value.save_as(saved)
-        series, texts = read_file(saved)
+        series, texts, modes = read_file(saved)
         assert len(series["xte_fc"]) > 20 and len(series["yaw_dist"]) >= 20 and len(texts) >= 3
 
         replay = page.evaluate("({rows: window.shoreLogs.rows.length, track: window.shoreLogs.track.length, "
@@ -175,6 +226,7 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         assert shown == [text for t, _s, text in got if t <= at] and shown[-1].startswith("Arming motors")
         wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") <= at, 10.0,
                  "the plots cut at the replay's time")  # fmt: skip
+        check_grid_shows_the_log(page, api, log_id, at, series, modes)
 
         # played at 20x, it advances; closed, the live view shows the live boat again
         page.select_option("#tlogs-speed", "20")
@@ -184,6 +236,10 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         assert page.evaluate("window.shore.follow") is False  # the map stays on the replay while it runs
         page.click("#tlogs-close")
         assert page.evaluate("window.shore.replay") is None and page.is_hidden("#plots-replay")
+        # at once, not at the next frame: the grid, the marker and the commands are the live boat's again
+        assert page.is_hidden("#vehicle-replay") and page.evaluate(LIVE_MARKER_SHOWN)
+        assert not page.is_disabled("button[data-cmd=hold]")
+        assert "replay" not in page.inner_text("#telemetry").lower()
         assert page.evaluate("window.shore.follow") is True and page.evaluate("window.shoreLogs.line") is None
         wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") > time.time() - 5.0,
                  10.0, "the live plots back")  # fmt: skip

@@ -31,6 +31,8 @@ class Row(NamedTuple):
     yaw_dist: float | None
     speed_m_s: float | None
     heading_deg: float | None
+    battery_v: float | None
+    satellites: float | None
 
 
 def as_row(values: list[float | None]) -> Row:
@@ -99,6 +101,59 @@ def test_rows_values_staleness_and_texts(tmp_path: Path):
     assert late.rudder_pct is None and late.companion_cmd is None and late.yaw_dist is None
     assert [(m.severity, m.text) for m in got.texts] == [("WARNING", "first"), ("INFO", long)]
     assert got.texts[0].time_s == pytest.approx(T0 + 0.25) and got.texts[1].time_s == pytest.approx(T0 + 1.06)
+
+
+def heartbeat(custom_mode: int, *, armed: bool = False, companion: bool = False, active: bool = False) -> bytes:
+    if companion:  # component 191's (usvcore.companion_contract): autopilot INVALID, ACTIVE while engaged
+        msg = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0,
+                                                custom_mode, mavlink.MAV_STATE_ACTIVE if active else
+                                                mavlink.MAV_STATE_STANDBY, 3)  # fmt: skip
+        return packed(msg, component=COMPANION)
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return packed(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                    base, custom_mode, mavlink.MAV_STATE_ACTIVE, 3))  # fmt: skip
+
+
+def test_the_grid_words_mode_arming_gps_battery_and_the_companion_follow_the_log(tmp_path: Path):
+    """The telemetry grid's words change at the rows where the log changes them; the companion goes absent when its
+    HEARTBEAT is older than stale_after_s; a GCS's heartbeat (another system) says nothing."""
+    records: list[tuple[float, bytes]] = []
+    for i in range(100):  # 10 s at 10 Hz
+        t = T0 + i * 0.1
+        records.append((t, packed(fix(i))))
+        if i % 10 == 0:  # 1 Hz: HOLD disarmed for 3 s, then AUTO armed; the companion for 5 s, engaged from 2 s
+            records.append((t, heartbeat(4 if i < 30 else 10, armed=i >= 30)))
+            if i < 50:
+                records.append((t, heartbeat(2, companion=True, active=i >= 20)))
+            records.append((t, packed(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), system_id=255)))
+            records.append((t, packed(mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 12_600 - i, 0, 80, 0, 0, 0, 0, 0,
+                                                                         0))))  # fmt: skip
+            records.append((t, packed(mavlink.MAVLink_gps_raw_int_message(0, 3 if i < 60 else 6, 0, 0, 0, 0, 0, 0, 0,
+                                                                          9 + i // 10))))  # fmt: skip
+    got = replay(write(tmp_path / "grid.tlog", records), 1, duration_s=10.0, stale_after_s=3.0)
+    rows = [as_row(r) for r in got.rows]
+
+    def state_at(t: float):
+        return [s for s in got.states if s.time_s <= t][-1]
+
+    assert got.states[0].time_s == rows[0].t and len(got.states) <= len(rows)
+    first = state_at(T0 + 1.0)
+    assert (first.mode, first.armed, first.gps_fix, first.companion_present, first.companion_engaged,
+            first.companion_backend) == ("HOLD", False, "3D_FIX", True, False, "yaw-rate")  # fmt: skip
+    engaged, armed = state_at(T0 + 2.5), state_at(T0 + 3.5)
+    assert engaged.companion_engaged and engaged.mode == "HOLD"
+    assert (armed.mode, armed.armed) == ("AUTO", True)
+    late = state_at(T0 + 9.9)  # the companion's last HEARTBEAT at 4 s: absent after 7 s; RTK fixed from 6 s
+    assert not late.companion_present and not late.companion_engaged and late.companion_backend is None
+    assert late.gps_fix == "RTK_FIXED"
+    assert all(_differs(a, b) for a, b in zip(got.states, got.states[1:], strict=False))  # one per change
+    between = next(r for r in rows if r.t >= T0 + 4.5)  # the SYS_STATUS and GPS_RAW_INT of 4 s
+    assert between.battery_v == pytest.approx(12.56) and between.satellites == 13.0
+
+
+def _differs(a, b) -> bool:
+    return (a.mode, a.armed, a.gps_fix, a.companion_present, a.companion_engaged) != (
+        b.mode, b.armed, b.gps_fix, b.companion_present, b.companion_engaged)  # fmt: skip
 
 
 def test_a_long_log_is_decimated_to_the_row_limit_and_texts_are_bounded(tmp_path: Path):

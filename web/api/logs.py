@@ -62,13 +62,25 @@ class ReplayMessage(BaseModel):
     component: int
 
 
+class ReplayGridState(BaseModel):
+    t: float  # from this row's time on
+    mode: str | None
+    armed: bool | None
+    gps_fix: str | None
+    companion_present: bool
+    companion_engaged: bool
+    companion_backend: str | None
+
+
 class LogReplay(BaseModel):
     id: str
     system_id: int
-    columns: tuple[str, ...]  # of each row: web.live.PLOT_COLUMNS (as the live view's history), speed, heading
+    columns: tuple[str, ...]  # of each row: web.live.PLOT_COLUMNS (as the live view's history), speed, heading,
+    # battery voltage, satellites
     interval_s: float  # between rows: the live view's 1 / 5 Hz, longer for a long log (decimated)
     rows: list[list[float | None]]
     messages: list[ReplayMessage]  # the boat's STATUSTEXTs in order
+    states: list[ReplayGridState]  # the telemetry grid's words (mode, arming, GPS fix, companion), one per change
     messages_left_out: int  # past the answer's limit
     undecodable: int  # records pymavlink would not decode (skipped)
 
@@ -207,4 +219,8 @@ def replay_json(recorder: Recorder, ctx: Ctx, _who: Viewer, log_id: str = LogId)
     return LogReplay(id=log.id, system_id=log.system_id, columns=REPLAY_COLUMNS, interval_s=got.interval_s,
                      rows=got.rows, messages=[ReplayMessage(t=m.time_s, severity=m.severity, text=m.text,
                                                             component=m.component) for m in got.texts],
+                     states=[ReplayGridState(t=s.time_s, mode=s.mode, armed=s.armed, gps_fix=s.gps_fix,
+                                             companion_present=s.companion_present,
+                                             companion_engaged=s.companion_engaged,
+                                             companion_backend=s.companion_backend) for s in got.states],
                      messages_left_out=got.texts_left_out, undecodable=got.undecodable)  # fmt: skip

@@ -12,6 +12,7 @@ const S = {
   held: {}, heldLayer: null, heldFetching: {}, // the mission each boat holds (GET .../mission/held), by system id
 };
 window.shore = S; // read by the browser tests
+S.render = () => render(); // a .tlog replay (web/static/logs.js) draws the grid and the map at once
 // a mission as the editor holds it; its own geofence and rally points ride along unchanged through load, edit and save
 function newMission(d, extra) {
   d = d || {};
@@ -245,6 +246,8 @@ function render() {
     chips.appendChild(b);
   }
   renderStop();
+  lockForReplay();
+  if (S.replay) { renderReplay(S.replay); updateMapVehicles(); return; } // never the live boat's values meanwhile
   const v = S.vehicles[S.selected];
   showMode(v);
   const t = $("telemetry");
@@ -282,6 +285,47 @@ function render() {
     }
   }
   updateMapVehicles();
+}
+// A .tlog replaying (web/static/logs.js sets S.replay: the row and grid words at the replay's time): the grid and the
+// companion's box show the log, under a REPLAY banner with the log's time; what a log does not hold (the link's
+// figures, the mission on the boat) says so instead of showing the live boat's. The header (alarms, stop) stays live.
+function renderReplay(r) {
+  const x = r.values || {}, st = r.state || {};
+  const when = `${new Date(r.t * 1000).toISOString().replace("T", " ").slice(0, 19)} UTC`;
+  $("vehicle-replay").hidden = false;
+  $("vehicle-replay-text").textContent = `REPLAY of ${r.id} at ${when}: not the live boat`;
+  const notInLog = "— (replay: not in the log)";
+  const rows = [
+    ["REPLAY", escapeHtml(when)], ["mode", st.mode || "—"],
+    ["armed", st.armed === null || st.armed === undefined ? "—" : st.armed ? "ARMED" : "disarmed"],
+    ["link", notInLog], ["position", x.lat === null || x.lat === undefined ? "—" : `${x.lat.toFixed(6)}, ${x.lon.toFixed(6)}`],
+    ["heading", fmt(x.heading_deg, 0, "°")], ["speed", fmt(x.speed_m_s, 2, " m/s")],
+    st.companion_engaged ? ["cross-track (MPC)", fmt(x.xte_companion_m, 2, " m")] : ["cross-track", fmt(x.xte_fc_m, 2, " m")],
+    ["rudder", fmt(x.rudder_pct, 0, " %")], ["disturbance", fmt(x.yaw_dist, 3, "")],
+    ["battery", fmt(x.battery_v, 1, " V")], ["GPS", `${st.gps_fix || "—"} ${x.satellites ?? ""}`],
+  ];
+  $("telemetry").innerHTML = rows.map(([k, val]) => `<div class="k replay">${k}</div><div class="v replay${k === "armed" && st.armed ? " bad" : ""}" data-field="${k}">${val}</div>`).join("");
+  $("companion").innerHTML = `<b>MPC companion (replay):</b> ${!st.companion_present ? "<span class='error'>absent</span>"
+    : `${st.companion_engaged ? "<b>ENGAGED</b>" : "standby"} (${escapeHtml(st.companion_backend || "?")})`} · xte ${fmt(x.xte_companion_m, 2, " m")} · cmd ${fmt(x.companion_cmd, 1, "")}`;
+  $("companion-texts").innerHTML = r.messages.filter((m) => m.component === 191).slice(-4)
+    .map((m) => `${new Date(m.t * 1000).toLocaleTimeString()} ${escapeHtml(m.text)}`).join("<br>");
+  $("held-mission").textContent = "mission on the boat: not shown during a replay";
+  $("link-gap").hidden = true;
+  renderMessages();
+}
+// no command goes to the live boat from a page showing a replay (EMERGENCY STOP still does): Back to live first
+function lockForReplay() {
+  const on = !!S.replay;
+  if (S.replayLocked === on) return;
+  S.replayLocked = on;
+  if (!on) $("vehicle-replay").hidden = true;
+  const viewer = document.body.classList.contains("viewer");
+  for (const el of document.querySelectorAll("button[data-cmd], #mode-set, #mode-select")) {
+    if (viewer) continue; // watchOnly's refusal stays
+    el.disabled = on;
+    if (on) { el.dataset.liveTitle = el.title; el.title = "a replay is shown: Back to live to command the boat"; }
+    else el.title = el.dataset.liveTitle || "";
+  }
 }
 // the selected boat's newest STATUSTEXTs; while a .tlog replays (web/static/logs.js sets S.replay), the replay's up to
 // its time, with their times, under a REPLAY heading
@@ -436,12 +480,14 @@ function setOrigin(lat, lon, zoom) {
   drawGrid();
 }
 
-function updateMapVehicles() {
+function updateMapVehicles() { // during a replay the live boats are off the map (the replay's marker and track are on)
   if (!S.map) return;
   for (const v of Object.values(S.vehicles)) {
     if (v.lat_deg === null) continue;
     setOrigin(v.lat_deg, v.lon_deg, 17);
     let m = S.boatMarkers[v.system_id];
+    if (S.replay) { if (m) m.remove(); continue; }
+    if (m && !S.map.hasLayer(m)) m.addTo(S.map);
     const html = `<div style="transform: rotate(${(v.heading_deg || 0) - 90}deg)">➤</div>`;
     if (!m) {
       m = S.boatMarkers[v.system_id] = L.marker([v.lat_deg, v.lon_deg], { interactive: false, zIndexOffset: 1000,
@@ -452,7 +498,7 @@ function updateMapVehicles() {
     }
     if (S.follow && v.system_id === S.selected && !S.map.getBounds().pad(-0.2).contains([v.lat_deg, v.lon_deg])) S.map.panTo([v.lat_deg, v.lon_deg]);
   }
-  const h = S.history[S.selected] || [];
+  const h = S.replay ? [] : S.history[S.selected] || [];
   S.track.setLatLngs(h.filter((r) => r[1] !== null).map((r) => [r[1], r[2]]));
 }
 

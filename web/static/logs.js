@@ -1,7 +1,8 @@
 // Telemetry logs tab: the .tlog files the app recorded (GET /api/logs), each with its .tlog, GPX and CSV download,
 // and a replay at 1-20x with a time slider through the live view: its track and marker on the live map, and the live
-// view's plots and messages list fed from the log (GET /api/logs/{id}/replay.json) up to the replay's time, until the
-// replay closes and they show the live boat again (app.js reads window.shore.replay). Below, the companion's
+// view's plots, messages list and telemetry grid fed from the log (GET /api/logs/{id}/replay.json) at the replay's
+// time, the live boat's marker and track off the map, until the replay closes and they show the live boat again at
+// once (app.js reads window.shore.replay and draws with window.shore.render). Below, the companion's
 // engagement logs sent from the boat (GET /api/companion-logs), each with its trip, one plotted (cross-track, command,
 // disturbance against time, cross-track along the route: uPlot) and drawn along its route on the map. An ES module of
 // its own: it uses only the page's elements, Leaflet's global L, uPlot's global uPlot and the live view (window.shore).
@@ -9,7 +10,8 @@
 const $ = (id) => document.getElementById(id);
 const esc = (s) => String(s).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]);
 const REFRESH_MS = 5000;
-const R = { logs: [], timer: null, id: null, rows: [], messages: [], track: [], line: null, marker: null, playing: false,
+const R = { logs: [], timer: null, id: null, rows: [], columns: [], messages: [], states: [], track: [], line: null,
+  marker: null, playing: false,
   speed: 5, t: 0, start: 0, end: 0, last: 0, raf: 0, unfollowed: false };
 window.shoreLogs = R; // read by the browser tests
 const C = { logs: [], shown: null, plots: {}, track: null, route: null };
@@ -71,14 +73,19 @@ function upTo(list, t, time) { // how many of list (in time order) are at or bef
 }
 const indexAt = (t) => Math.max(0, upTo(R.track, t, (p) => p.t) - 1); // the last position at or before t
 
-function feedLiveView() { // the live view's plots (its history window) and messages, as they were at the replay's time
+function feedLiveView() { // the live view (plots over its history window, messages, telemetry grid, map) at the replay's time
   const S = window.shore;
   if (!S || !R.id) return;
   const windowS = (S.config && S.config.history_s) || 300;
   const time = (row) => row[0];
-  S.replay = { id: R.id, rows: R.rows.slice(upTo(R.rows, R.t - windowS, time), upTo(R.rows, R.t, time)),
-    messages: R.messages.slice(0, upTo(R.messages, R.t, (m) => m.t)) };
+  const upto = upTo(R.rows, R.t, time);
+  const row = upto ? R.rows[upto - 1] : null;
+  S.replay = { id: R.id, t: R.t, rows: R.rows.slice(upTo(R.rows, R.t - windowS, time), upto),
+    messages: R.messages.slice(0, upTo(R.messages, R.t, (m) => m.t)),
+    values: row ? Object.fromEntries(R.columns.map((name, i) => [name, row[i]])) : null,
+    state: R.states[upTo(R.states, R.t, (s) => s.t) - 1] || null };
   S.plotDirty = true;
+  if (S.render) S.render(); // the grid and the map now, not at the next live frame
   const banner = $("plots-replay");
   banner.hidden = false;
   banner.textContent = `REPLAY at ${new Date(R.t * 1000).toLocaleTimeString()}: not the live boat`;
@@ -127,9 +134,12 @@ function closeReplay() { // the live view shows the live boat again
   pause();
   if (R.line) R.line.remove();
   if (R.marker) R.marker.remove();
-  R.line = R.marker = R.id = null; R.track = []; R.rows = []; R.messages = [];
+  R.line = R.marker = R.id = null; R.track = []; R.rows = []; R.messages = []; R.states = [];
   $("tlogs-replay").hidden = true; $("plots-replay").hidden = true;
-  if (window.shore) { window.shore.replay = null; window.shore.plotDirty = true; }
+  if (window.shore) { // at once: the grid, the map and the plots show the live boat again
+    window.shore.replay = null; window.shore.plotDirty = true;
+    if (window.shore.render) window.shore.render();
+  }
   if (R.unfollowed && window.shore && !window.shore.follow) $("follow").click(); // back to following the live boat
   R.unfollowed = false;
 }
@@ -150,14 +160,14 @@ async function replay(id) {
   }
   const data = await r.json();
   const col = Object.fromEntries(data.columns.map((name, i) => [name, i]));
-  R.id = id; R.rows = data.rows; R.messages = data.messages;
+  R.id = id; R.rows = data.rows; R.columns = data.columns; R.messages = data.messages; R.states = data.states;
   R.track = data.rows.filter((row) => row[col.lat] !== null).map((row) => ({ t: row[col.t], lat: row[col.lat],
     lon: row[col.lon], speed: row[col.speed_m_s], hdg: row[col.heading_deg] }));
   $("tlogs-replay").hidden = false;
   const sparse = data.interval_s > 0.25 ? `, one row every ${data.interval_s.toFixed(1)} s (long log)` : "";
   const left = data.messages_left_out ? ` (${data.messages_left_out} more not shown)` : "";
   $("tlogs-replay-title").textContent = `Replay of ${id}: ${R.track.length} positions${sparse}, ` +
-    `${data.messages.length} messages${left}; the plots and the Vehicle tab's messages show the replay`;
+    `${data.messages.length} messages${left}; the map, the plots and the Vehicle tab show the replay`;
   if (!data.rows.length) { R.id = null; return; }
   const t0 = data.rows[0][0], t1 = data.rows[data.rows.length - 1][0];
   R.t = R.start = t0; R.end = t1;
@@ -271,6 +281,7 @@ $("tlogs-table").addEventListener("click", (e) => {
 });
 $("tlogs-play").addEventListener("click", () => (R.playing ? pause() : play()));
 $("tlogs-close").addEventListener("click", closeReplay);
+$("vehicle-replay-close").addEventListener("click", closeReplay);
 $("tlogs-speed").addEventListener("change", (e) => { R.speed = Number(e.target.value); });
 $("tlogs-slider").addEventListener("input", (e) => {
   if (!R.id) return;
