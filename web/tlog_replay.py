@@ -9,7 +9,8 @@ component 191's HEARTBEAT) are ``states``: one at the first row and one at each 
 
 As in the live view, the companion's values (NAMED_VALUE_FLOAT of component 191), the rudder (SERVO_OUTPUT_RAW
 servo1) and the companion itself (its HEARTBEAT) are None (absent) once older than ``stale_after_s``; position, the
-flight controller's cross-track error (NAV_CONTROLLER_OUTPUT), mode, battery and GPS are the latest heard. A row is taken at the first message at or after
+flight controller's cross-track error (NAV_CONTROLLER_OUTPUT), mode, battery and GPS are the latest heard.
+A row is taken at the first message at or after
 each sampling instant, every ``1 / HISTORY_HZ`` s, or sparser for a long log so that it gives at most ``max_rows``
 rows (decimation: the page gets a bounded answer whatever the trip's length).
 
