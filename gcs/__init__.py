@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # the same names, seen by type checkers (at run time ``__geta
     from gcs.errors import LinkError as LinkError
     from gcs.errors import LinkLost as LinkLost
     from gcs.errors import LinkTimeout as LinkTimeout
+    from gcs.errors import LogDownloadError as LogDownloadError
     from gcs.errors import MissionCancelled as MissionCancelled
     from gcs.errors import MissionError as MissionError
     from gcs.errors import MissionFileError as MissionFileError

@@ -18,6 +18,7 @@
     ├── ParamError                    a parameter read, set or fetch that did not succeed (names the parameter)
     │   ├── ParamTimeout              no PARAM_VALUE after every retry
     │   └── ParamRejected             the vehicle answered a PARAM_SET holding another value (``value``)
+    ├── LogDownloadError              a log download (LOG_REQUEST_*) that did not complete (log id, bytes, why)
     ├── MissionFileError              a mission file that cannot be read ("file:line: field: reason")
     ├── SigningKeyError               a signing key file that cannot be used ("file: reason"; also a ValueError and
     │                                 a usvcore.signing.KeyFileError, what the shared key-file rules raise)
@@ -169,6 +170,11 @@ class ParamRejected(ParamError):
         super().__init__(name, message)
 
 
+# --- log download -------------------------------------------------------------------------------------------
+class LogDownloadError(GcsError):
+    """A LOG_REQUEST_LIST or LOG_REQUEST_DATA left unanswered after every retry, or answered with other bytes."""
+
+
 # --- files --------------------------------------------------------------------------------------------------
 class MissionFileError(GcsError):
     """A mission file cannot be read or written. Message: ``file:line: field: reason`` (parts omitted if unknown)."""
@@ -208,6 +214,7 @@ __all__ = [
     "LinkError",
     "LinkLost",
     "LinkTimeout",
+    "LogDownloadError",
     "MissionCancelled",
     "MissionError",
     "MissionFileError",

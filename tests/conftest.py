@@ -27,6 +27,7 @@ SLOW_FILES = (
     "tests/web/test_link_loss_mission.py",
     "tests/web/test_stream_rates.py",
     "tests/web/test_browser_tlogs.py",
+    "tests/web/test_companion_log_fetch.py",
     "tests/web/test_fleet.py",
     "tests/web/test_browser_ui.py",
     "tests/companion/test_safety.py",

@@ -34,6 +34,7 @@ from web.api import (
     vehicles,
 )
 from web.command_log import CommandRecorder
+from web.companion_fetch import CompanionLogFetcher
 from web.companion_logs import CompanionLogStore
 from web.db import open_database, transaction
 from web.deps import AppContext
@@ -118,6 +119,7 @@ def create_app(settings: Settings, fleet: Fleet | None = None) -> FastAPI:
                              keep_bytes=settings.tlog_keep_bytes)  # fmt: skip
         app.state.tlogs = tlogs
         app.state.companion_logs = CompanionLogStore(settings.companion_log_directory)
+        app.state.companion_fetch = CompanionLogFetcher(app.state.companion_logs)
 
         def new_boat(boat: BoatEntry) -> None:
             boat.stop = StopWorker(boat.conn, boat.system_id, log_stop)

@@ -10,6 +10,7 @@ still writing it at the first upload) replaces it; any other content under a kno
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import threading
@@ -107,6 +108,16 @@ class CompanionLogStore:
                 os.replace(tmp, path)
             self._cache.pop(log_id, None)
         return _summary(log_id, parsed, len(data)), True
+
+    def holds(self, system_id: int, name: str, csv_sha256: str) -> bool:
+        """Whether this log is kept with exactly this CSV (its SHA-256): fetching it again would change nothing."""
+        if NAME.fullmatch(name) is None:
+            return False
+        try:
+            data = self._paths(f"sys{system_id:03d}-{name}")[0].read_bytes()
+        except FileNotFoundError:
+            return False
+        return hashlib.sha256(data).hexdigest() == csv_sha256
 
     def _load(self, log_id: str) -> Parsed | None:
         csv_path, meta_path = self._paths(log_id)

@@ -93,6 +93,7 @@ from autopilot.companion.link import (
     position_fields,
 )
 from autopilot.companion.log import EngagementLog, StepRecord
+from autopilot.companion.log_server import LogServer
 from autopilot.companion.mission_plan import RoutePlan
 from autopilot.companion.samples import Sample, SampleMerger
 from autopilot.follower import NavSample, PathFollower
@@ -184,6 +185,9 @@ class Companion:
         self.link = FcLink(fc_url, config.fc_system_id, self._heartbeat_status, config.timeouts.fc_heartbeat_s,
                            signing_key=signing_key)  # fmt: skip
         self._worker = threading.Thread(target=self._work, name="companion-worker", daemon=True)
+        # its engagement logs to the shore over this link (LOG_REQUEST_*), never while engaged
+        self.log_server = LogServer(self.link.conn, config.fc_system_id, config.log_dir, busy=lambda: self.engaged,
+                                    tell=self.link.statustext)  # fmt: skip
         self._unsubscribe = self.link.conn.subscribe(self._on_message)
         self._unsubscribe_link = self.link.conn.subscribe_link(self._on_link)
 
@@ -200,6 +204,7 @@ class Companion:
         self._stopping.set()
         self._unsubscribe()
         self._unsubscribe_link()
+        self.log_server.close()
         self._helper.shutdown(wait=False, cancel_futures=True)
         self.link.close()
 

@@ -1,6 +1,9 @@
 """The companion's engagement logs on the shore: upload one (``stack boat logs push``), list them with the trip
 (.tlog) each was flown in, and read one's series for plotting (``web.companion_logs`` keeps them).
 
+Or fetched over the boat's MAVLink link (``POST /api/companion-logs/fetch?system_id=N``: a job in the background,
+``GET`` the same path for its progress; ``web.companion_fetch``), refused while the companion is absent or engaged.
+
 The upload is multipart: ``csv`` (the log, its file name the companion's) and optionally ``sidecar`` (its JSON); the
 body limit is ``max_companion_log_bytes`` (``web.limits``). A bad log is a 422 naming the file and line.
 """
@@ -16,8 +19,10 @@ from pydantic import BaseModel
 
 from usvcore.engagement_log import route_distance_m
 from usvcore.geo import LocalFrame
+from web.companion_fetch import CompanionLogFetcher, FetchBusy
 from web.companion_logs import LOG_ID, CompanionLog, CompanionLogStore, LogConflict, overlapping
-from web.deps import Operator, Viewer
+from web.deps import FleetDep, Operator, Viewer
+from web.fleet import VehicleNotFound
 
 router = APIRouter(prefix="/api/companion-logs", tags=["companion logs"])
 LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=60,
@@ -123,6 +128,67 @@ def list_logs(request: Request, store: Store, _who: Viewer) -> CompanionLogList:
 
 def _finite(values: list[float | str]) -> list[float | None]:
     return [v if isinstance(v, float) and math.isfinite(v) else None for v in values]
+
+
+class FetchJobInfo(BaseModel):
+    id: int
+    system_id: int
+    state: str  # running, done, failed
+    listed: int  # logs the companion listed
+    fetched: list[str]  # stored by this job
+    already: list[str]  # held already with the same CSV: not fetched again
+    failed: list[str]  # each with why (nothing of it stored)
+    current: str | None
+    bytes_done: int
+    bytes_total: int
+    error: str | None
+    started_at: float
+    ended_at: float | None
+    requests: int  # LOG_REQUEST_* sent
+    bytes_requested: int  # by LOG_REQUEST_DATA (less than the logs' sizes: a fetch went on from a cut one)
+
+
+def get_fetcher(request: Request) -> CompanionLogFetcher:
+    fetcher = getattr(request.app.state, "companion_fetch", None)
+    if fetcher is None:
+        raise HTTPException(503, "companion logs: the fetcher is not running")
+    return fetcher
+
+
+Fetcher = Annotated[CompanionLogFetcher, Depends(get_fetcher)]
+BoatId = Query(ge=1, le=255, description="the boat (its FC's system id)")
+
+
+@router.post("/fetch", status_code=202, responses={404: {"description": "no such boat heard"},
+                                                   409: {"description": "companion absent or engaged, or a fetch "
+                                                                        "from this boat running"}})  # fmt: skip
+def fetch(fetcher: Fetcher, fleet: FleetDep, _who: Operator, system_id: int = BoatId) -> FetchJobInfo:
+    """Fetch the companion's new engagement logs over the boat's link (LOG_REQUEST_* to component 191)."""
+    try:
+        boat = fleet.boat(system_id)
+    except VehicleNotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+    companion = boat.companion_view()
+    if not companion["present"]:
+        raise HTTPException(409, f"system_id: boat {system_id}'s companion is absent (no HEARTBEAT from component "
+                                 "191): nothing to fetch from")  # fmt: skip
+    if companion["engaged"]:
+        raise HTTPException(409, f"system_id: boat {system_id}'s companion is engaged: fetch its logs after the run "
+                                 "(the link is the control loop's meanwhile)")  # fmt: skip
+    try:
+        job = fetcher.start(boat.conn, system_id)
+    except FetchBusy as exc:
+        raise HTTPException(409, str(exc)) from None
+    return FetchJobInfo(**job.to_dict())
+
+
+@router.get("/fetch", responses={404: {"description": "no fetch from this boat since the app started"}})
+def fetch_state(fetcher: Fetcher, _who: Viewer, system_id: int = BoatId) -> FetchJobInfo:
+    """The last fetch from this boat: its progress, what was stored, what was already here, what failed and why."""
+    job = fetcher.job(system_id)
+    if job is None:
+        raise HTTPException(404, f"system_id: no fetch from boat {system_id} since the app started")
+    return FetchJobInfo(**job.to_dict())
 
 
 @router.get("/{log_id}", responses={404: {"description": "no companion log with that id"}})
