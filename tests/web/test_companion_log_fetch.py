@@ -5,11 +5,14 @@ companion answers LOG_REQUEST_LIST / LOG_REQUEST_DATA for its logs (``autopilot.
 simulated flight controller as ArduPilot routes; the app (``POST /api/companion-logs/fetch``) stores them byte for
 byte as the companion wrote them, asking again for what the loss took; a second fetch fetches nothing; a link cut
 mid-log stores nothing of that log and the next fetch goes on from where it stopped; a log that is not a companion log
-is refused whole; without a companion, a clear 409."""
+is refused whole; without a companion, a clear 409. The page's "Fetch from boat" button (Debian's Chromium) says what
+a fetch did, and the trip's plot (every engagement flown in the trip, in one figure set) is served as a PNG."""
 
 from __future__ import annotations
 
 import math
+import os
+import time
 from contextlib import closing
 from pathlib import Path
 
@@ -19,10 +22,10 @@ from autopilot.companion.process import start_companion
 from gcs.log_download import CHUNK, LogTimeouts
 from sim.process import free_udp_port, start_sim
 from tests.lossy_proxy import LinkImpairment, LossyProxy
-from tests.web.shore import login, start_shore, wait_for
+from tests.web.shore import CHROMIUM, chromium, login, sign_in, start_shore, wait_for
 from tests.web.test_companion_logs import HOME, write_log
 
-T0 = 1_765_500_000.0
+PNG = b"\x89PNG\r\n\x1a\n"
 LOSSY = LinkImpairment(drop=0.1, duplicate=0.02, reorder=0.02)
 
 
@@ -52,11 +55,24 @@ def windows(size: int) -> int:
     return math.ceil(size / LogTimeouts().window_bytes)
 
 
+def fetch_in_the_page(shore_url: str) -> str:
+    """The Tlogs tab's "Fetch from boat", clicked in Chromium: what it says once the fetch ended."""
+    with chromium() as browser:
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        sign_in(page, shore_url)
+        page.click("[data-tab=logs]")
+        page.click("#clogs-fetch")
+        status = page.locator("#clogs-fetch-status")
+        wait_for(lambda: status.inner_text().startswith(("fetched", "FETCH FAILED")), 120.0, "the page's fetch")
+        wait_for(lambda: page.locator("#clogs-table a.clogs-trip-plot").count() == 2, 30.0, "the trip plot links")
+        assert not errors, errors
+        return status.inner_text()
+
+
 def test_logs_are_fetched_over_a_lossy_link_whole_once_and_resumed_after_a_cut(tmp_path: Path):
     mpc = tmp_path / "mpc"
-    small, big = write_log(mpc, T0, 40), write_log(mpc, T0 + 100.0, 1500)
-    small.close()
-    big.close()
     shore_port, companion_port, relay_port = free_udp_port(), free_udp_port(), free_udp_port()
     store = tmp_path / "companion-logs"  # the app's default: next to its database
     with start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"], home=HOME) as _sim, \
@@ -64,6 +80,12 @@ def test_logs_are_fetched_over_a_lossy_link_whole_once_and_resumed_after_a_cut(t
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{relay_port}"]) as shore, \
             closing(login(shore.url)) as api:  # fmt: skip
         wait_for(lambda: api.get("/api/vehicles/1").status_code == 200, 30.0, "the boat heard")
+        wait_for(lambda: [t for t in api.get("/api/logs").json()["logs"] if t["start"]], 60.0, "the trip's .tlog")
+        (trip,) = api.get("/api/logs").json()["logs"]
+        now = time.time()  # two engagements in this trip (their times overlap its .tlog's)
+        small, big = write_log(mpc, now - 5.0, 40), write_log(mpc, now - 200.0, 1500)
+        small.close()
+        big.close()
         r = api.post("/api/companion-logs/fetch?system_id=1")  # the companion not started yet
         assert r.status_code == 409 and "absent" in r.json()["detail"], r.text
         assert api.post("/api/companion-logs/fetch?system_id=9").status_code == 404
@@ -80,17 +102,25 @@ def test_logs_are_fetched_over_a_lossy_link_whole_once_and_resumed_after_a_cut(t
             bundle = big.path.stat().st_size + big.meta_path.stat().st_size + 200
             assert job["requests"] > 1 + 2 + windows(bundle), job  # the list, two headers, the windows: and retries
             listed = api.get("/api/companion-logs").json()["logs"]
-            assert {log["name"] for log in listed} == set(names)
+            assert {log["name"] for log in listed} == set(names) and {log["tlog"] for log in listed} == {trip["id"]}
+            plot = api.get(f"/api/companion-logs/trips/{trip['id']}/plot.png")  # the trip's engagements, one figure set
+            assert plot.status_code == 200 and plot.content.startswith(PNG) and plot.headers["x-engagements"] == "2"
+            other = trip["id"][:-3] + "999"
+            assert api.get(f"/api/companion-logs/trips/{other}/plot.png").status_code == 404
+            assert api.get("/api/companion-logs/trips/..%2Fshore/plot.png").status_code in (404, 422)
 
-            # again: nothing fetched, nothing written
+            # again, from the page's button: nothing fetched, nothing written
             mtimes = [p.stat().st_mtime_ns for p in sorted(store.iterdir())]
+            if os.path.exists(CHROMIUM):
+                said = fetch_in_the_page(shore.url)
+                assert said.startswith("fetched from boat 1 (2 on the boat): 0 fetched, 2 already here, 0 failed"), said
             again = fetch(api)
             assert again["state"] == "done" and again["fetched"] == [] and again["already"] == names, again
             assert [p.stat().st_mtime_ns for p in sorted(store.iterdir())] == mtimes
 
             # a new log, the link cut while it comes: nothing of it stored; the next fetch goes on from there
             relay.set_drop(0.0)
-            third = write_log(mpc, T0 + 1000.0, 1500)
+            third = write_log(mpc, now + 1000.0, 1500)
             third.close()
             r = api.post("/api/companion-logs/fetch?system_id=1")
             assert r.status_code == 202

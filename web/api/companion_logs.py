@@ -19,10 +19,12 @@ from pydantic import BaseModel
 
 from usvcore.engagement_log import route_distance_m
 from usvcore.geo import LocalFrame
+from usvcore.trip_plot import trip_of, trip_png
 from web.companion_fetch import CompanionLogFetcher, FetchBusy
 from web.companion_logs import LOG_ID, CompanionLog, CompanionLogStore, LogConflict, overlapping
 from web.deps import FleetDep, Operator, Viewer
 from web.fleet import VehicleNotFound
+from web.tlog_recorder import LOG_ID as TLOG_ID
 
 router = APIRouter(prefix="/api/companion-logs", tags=["companion logs"])
 LogId = Path(pattern=f"^(?:{LOG_ID.pattern})$", max_length=60,
@@ -156,6 +158,8 @@ def get_fetcher(request: Request) -> CompanionLogFetcher:
 
 
 Fetcher = Annotated[CompanionLogFetcher, Depends(get_fetcher)]
+TripId = Path(pattern=f"^(?:{TLOG_ID.pattern})$", max_length=40,
+              description="the trip's .tlog id, as GET /api/logs lists it")  # fmt: skip
 BoatId = Query(ge=1, le=255, description="the boat (its FC's system id)")
 
 
@@ -189,6 +193,30 @@ def fetch_state(fetcher: Fetcher, _who: Viewer, system_id: int = BoatId) -> Fetc
     if job is None:
         raise HTTPException(404, f"system_id: no fetch from boat {system_id} since the app started")
     return FetchJobInfo(**job.to_dict())
+
+
+@router.get("/trips/{tlog_id}/plot.png", response_class=Response, responses={
+    200: {"content": {"image/png": {}}, "description": "the figure set; X-Engagements: how many logs it draws"},
+    404: {"description": "no such trip, or no companion log flown in it"}})  # fmt: skip
+def trip_plot(request: Request, store: Store, _who: Viewer, tlog_id: str = TripId) -> Response:
+    """The companion's ``plot`` of a whole trip: every engagement log flown in it (the logs whose trip this .tlog
+    is) in one figure set (``usvcore.trip_plot``): track on the path, cross-track, command, estimates."""
+    trips = _trips(request)
+    if all(trip[0] != tlog_id for trip in trips):
+        raise HTTPException(404, f"tlog_id: no trip {tlog_id} (see GET /api/logs)")
+    logs = []
+    for log in store.list_logs():
+        found = store.find(log.id) if overlapping(log, trips) == tlog_id else None
+        if found is not None:
+            logs.append((f"{log.id}.csv", found[1].columns, found[1].meta))
+    if not logs:
+        raise HTTPException(404, f"tlog_id: no companion log was flown in trip {tlog_id}")
+    try:
+        trip = trip_of(logs, f"trip {tlog_id}")
+    except ValueError as exc:  # no step in any of them, a sidecar's frame out of range
+        raise HTTPException(404, str(exc)) from None
+    return Response(trip_png(trip), media_type="image/png",
+                    headers={"x-engagements": str(len(trip.engagements)), "cache-control": "no-store"})  # fmt: skip
 
 
 @router.get("/{log_id}", responses={404: {"description": "no companion log with that id"}})

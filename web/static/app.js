@@ -98,7 +98,7 @@ async function loggedIn(me) {
 // a watch-only crew member never finds out at the moment a command matters. EMERGENCY STOP stays: anyone signed in
 // may stop the boat.
 const OPERATOR_ONLY = ["button[data-cmd]", "#mode-set", "#mode-select", "#mission-save", "#mission-upload",
-  "#mission-import"];
+  "#mission-import", "#clogs-fetch"];
 function watchOnly() {
   document.body.classList.add("viewer");
   for (const el of document.querySelectorAll(OPERATOR_ONLY.join(","))) {

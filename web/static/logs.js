@@ -202,7 +202,9 @@ async function refreshCompanion() {
   C.logs = list.logs;
   status.textContent = `${list.logs.length} companion logs in ${list.directory}, as of ${new Date().toLocaleTimeString()}`;
   $("clogs-table").querySelector("tbody").innerHTML = list.logs.map((log) => {
-    const trip = log.tlog ? `<button class="small clogs-trip" data-id="${esc(log.tlog)}" title="replay the trip ${esc(log.tlog)}">Replay trip</button>` : "none recorded";
+    const trip = log.tlog ? `<button class="small clogs-trip" data-id="${esc(log.tlog)}" title="replay the trip ${esc(log.tlog)}">Replay trip</button> ` +
+      `<a class="clogs-trip-plot" href="/api/companion-logs/trips/${encodeURIComponent(log.tlog)}/plot.png" target="_blank" rel="noopener" ` +
+      `title="every engagement of the trip in one figure set (the companion's plot)">Trip plot</a>` : "none recorded";
     return `<tr data-id="${esc(log.id)}"><td>${when(log.start)}</td><td>${log.system_id}</td>` +
       `<td>${log.start ? duration(log.start, log.end) : ""}, ${log.rows} steps</td>` +
       `<td>${esc(log.backend || "?")}, ${log.path_length_m.toFixed(0)} m</td><td>${trip}</td>` +
@@ -266,6 +268,42 @@ async function plotCompanion(id) {
   if (window.shore.follow) $("follow").click(); // the live boat must not pull the map away from the log
   map.fitBounds(C.track.getBounds().pad(0.2));
 }
+
+// the selected boat's companion logs fetched over its link (POST /api/companion-logs/fetch), followed to its end
+const kB = (n) => `${(n / 1024).toFixed(1)} kB`;
+function fetchText(job) {
+  const counts = `${job.fetched.length} fetched, ${job.already.length} already here, ${job.failed.length} failed`;
+  if (job.state === "running") {
+    const at = job.current ? `: ${job.current} ${kB(job.bytes_done)} of ${kB(job.bytes_total)}` : ": listing";
+    return `fetching from boat ${job.system_id}${at} (${counts})`;
+  }
+  const why = [job.error, ...job.failed].filter(Boolean).join("; ");
+  return `${job.state === "done" ? "fetched" : "FETCH FAILED"} from boat ${job.system_id} (${job.listed} on the boat): ${counts}${why ? `: ${why}` : ""}`;
+}
+async function fetchFromBoat() {
+  const S = window.shore, status = $("clogs-fetch-status");
+  if (!S || S.selected === null) { status.textContent = "no boat selected"; return; }
+  const sid = S.selected, url = `/api/companion-logs/fetch?system_id=${sid}`;
+  let r = await fetch(url, { method: "POST", credentials: "same-origin", headers: { "X-CSRF-Token": S.csrf } });
+  let job = await r.json().catch(() => ({}));
+  if (!r.ok) { status.textContent = `fetch from boat ${sid}: ${r.status} ${job.detail || ""}`; status.classList.add("bad"); return; }
+  status.classList.remove("bad");
+  $("clogs-fetch").disabled = true;
+  try {
+    for (let i = 0; i < 3600 && job.state === "running"; i++) { // bounded: an hour at one look a second
+      status.textContent = fetchText(job);
+      await new Promise((done) => setTimeout(done, 1000));
+      try {
+        r = await fetch(url, { credentials: "same-origin" });
+        if (r.ok) job = await r.json();
+      } catch (e) { status.textContent = `fetch from boat ${sid}: cannot reach the app (${e.message}); looking again`; }
+    }
+  } finally { $("clogs-fetch").disabled = false; }
+  status.textContent = fetchText(job);
+  status.classList.toggle("bad", job.state !== "done");
+  refreshCompanion();
+}
+$("clogs-fetch").addEventListener("click", fetchFromBoat);
 
 $("clogs-table").addEventListener("click", (e) => {
   const plot = e.target.closest("button.clogs-plot-button");
