@@ -2,7 +2,7 @@
 LOG_ENTRYs, LOG_REQUEST_DATA for a window of bytes answered by LOG_DATA packets (90 bytes each, at their offset),
 LOG_REQUEST_END when done.
 
-A lossy link loses packets: what a window still lacks is asked for again (the missing range only) as soon as the
+A lossy link loses packets: what a window still lacks is asked for again (each missing range alone) as soon as the
 answer's last packet is heard, or ``reply_s`` after the last packet heard, until ``attempts`` requests in a row
 brought nothing new; then LogDownloadError names the log and the bytes. The bytes received are kept in ``chunks``
 (offset -> bytes), which the caller may keep and pass again to resume a download that failed. Every wait is bounded;
@@ -124,11 +124,11 @@ class LogClient:
                         upto = min(end, window[-1] + CHUNK)
                         raise LogDownloadError(f"log {log_id}: bytes {window[0]}..{upto} of {end} not received after "
                                                f"{idle} LOG_REQUEST_DATAs in a row")  # fmt: skip
-                    first, last = window[0], window[-1]
-                    count = min(end, last + CHUNK) - first
-                    self.requested_bytes += count
-                    self._send(mavlink.MAVLink_log_request_data_message(self.system_id, self.component, log_id, first,
-                                                                        count))  # fmt: skip
+                    last = window[-1]
+                    for first, upto in _runs(window, end):  # only what is missing: one request per gap
+                        self.requested_bytes += upto - first
+                        self._send(mavlink.MAVLink_log_request_data_message(self.system_id, self.component, log_id,
+                                                                            first, upto - first))  # fmt: skip
                     for msg in _Drain(inbox, self.timeouts.reply_s):
                         self._file(msg, log_id, end, got)
                         if msg.id == log_id and msg.ofs == last or all(ofs in got for ofs in window):
@@ -159,6 +159,17 @@ class LogClient:
     def end(self) -> None:
         """LOG_REQUEST_END: the vehicle may drop what it kept for the transfer."""
         self._send(mavlink.MAVLink_log_request_end_message(self.system_id, self.component))
+
+
+def _runs(offsets: list[int], end: int) -> list[tuple[int, int]]:
+    """The contiguous (first byte, end byte) ranges of these chunk offsets (ascending)."""
+    runs: list[tuple[int, int]] = []
+    for ofs in offsets:
+        if runs and runs[-1][1] == ofs:
+            runs[-1] = (runs[-1][0], min(end, ofs + CHUNK))
+        else:
+            runs.append((ofs, min(end, ofs + CHUNK)))
+    return runs
 
 
 class _Drain:

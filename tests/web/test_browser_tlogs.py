@@ -146,6 +146,7 @@ def check_grid_shows_the_log(page, api, log_id: str, at: float, series, modes) -
     assert f"{live['lat_deg']:.6f}" not in page.inner_text("#telemetry")
     assert not page.evaluate(LIVE_MARKER_SHOWN) and page.evaluate("window.shore.track.getLatLngs().length") == 0
     assert page.is_disabled("button[data-cmd=arm]") and page.is_disabled("#mode-set")
+    assert "Back to live" in page.get_attribute("button[data-cmd=start_mpc]", "title")
     assert page.is_enabled("#estop")
     frames = page.evaluate("window.shore.frames")  # live frames keep arriving: the grid still shows the log
     wait_for(lambda: page.evaluate("window.shore.frames") >= frames + 5, 15.0, "five more live frames")
@@ -239,6 +240,7 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         # at once, not at the next frame: the grid, the marker and the commands are the live boat's again
         assert page.is_hidden("#vehicle-replay") and page.evaluate(LIVE_MARKER_SHOWN)
         assert not page.is_disabled("button[data-cmd=hold]")
+        assert page.get_attribute("button[data-cmd=start_mpc]", "title").startswith("the mode the companion's")
         assert "replay" not in page.inner_text("#telemetry").lower()
         assert page.evaluate("window.shore.follow") is True and page.evaluate("window.shoreLogs.line") is None
         wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].slice(-1)[0]") > time.time() - 5.0,

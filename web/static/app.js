@@ -296,13 +296,13 @@ function renderReplay(r) {
   $("vehicle-replay-text").textContent = `REPLAY of ${r.id} at ${when}: not the live boat`;
   const notInLog = "— (replay: not in the log)";
   const rows = [
-    ["REPLAY", escapeHtml(when)], ["mode", st.mode || "—"],
+    ["REPLAY", escapeHtml(when)], ["mode", escapeHtml(st.mode || "—")],
     ["armed", st.armed === null || st.armed === undefined ? "—" : st.armed ? "ARMED" : "disarmed"],
     ["link", notInLog], ["position", x.lat === null || x.lat === undefined ? "—" : `${x.lat.toFixed(6)}, ${x.lon.toFixed(6)}`],
     ["heading", fmt(x.heading_deg, 0, "°")], ["speed", fmt(x.speed_m_s, 2, " m/s")],
     st.companion_engaged ? ["cross-track (MPC)", fmt(x.xte_companion_m, 2, " m")] : ["cross-track", fmt(x.xte_fc_m, 2, " m")],
     ["rudder", fmt(x.rudder_pct, 0, " %")], ["disturbance", fmt(x.yaw_dist, 3, "")],
-    ["battery", fmt(x.battery_v, 1, " V")], ["GPS", `${st.gps_fix || "—"} ${x.satellites ?? ""}`],
+    ["battery", fmt(x.battery_v, 1, " V")], ["GPS", `${escapeHtml(st.gps_fix || "—")} ${x.satellites ?? ""}`],
   ];
   $("telemetry").innerHTML = rows.map(([k, val]) => `<div class="k replay">${k}</div><div class="v replay${k === "armed" && st.armed ? " bad" : ""}" data-field="${k}">${val}</div>`).join("");
   $("companion").innerHTML = `<b>MPC companion (replay):</b> ${!st.companion_present ? "<span class='error'>absent</span>"
@@ -316,7 +316,7 @@ function renderReplay(r) {
 // no command goes to the live boat from a page showing a replay (EMERGENCY STOP still does): Back to live first
 function lockForReplay() {
   const on = !!S.replay;
-  if (S.replayLocked === on) return;
+  if (!!S.replayLocked === on) return;
   S.replayLocked = on;
   if (!on) $("vehicle-replay").hidden = true;
   const viewer = document.body.classList.contains("viewer");
@@ -324,7 +324,7 @@ function lockForReplay() {
     if (viewer) continue; // watchOnly's refusal stays
     el.disabled = on;
     if (on) { el.dataset.liveTitle = el.title; el.title = "a replay is shown: Back to live to command the boat"; }
-    else el.title = el.dataset.liveTitle || "";
+    else { el.title = el.dataset.liveTitle || ""; delete el.dataset.liveTitle; }
   }
 }
 // the selected boat's newest STATUSTEXTs; while a .tlog replays (web/static/logs.js sets S.replay), the replay's up to
