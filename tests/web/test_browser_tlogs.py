@@ -5,7 +5,8 @@ engaged in GUIDED, flying the rest of it): the app's log listed, its .tlog downl
 messages list showing the log's values and STATUSTEXTs (the same as pymavlink reads from the downloaded file) up to
 the replay's time, the slider moving them; the telemetry grid showing the log's position and mode (as pymavlink reads
 them) under a REPLAY banner, never the live boat's, the live boat off the map and the commands locked meanwhile; and
-the live boat back at once when the replay closes."""
+the live boat back at once when the replay closes. The flight's engagement log is fetched over the boat's link
+(refused while the companion is engaged) and matched to the trip."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from gcs.state import printable
 from gcs.statustext import StatusTextJoiner
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.test_companion_log_fetch import fetch
 from tests.web.test_tlogs import metres
 from usvcore.rover_modes import mode_name
 from web.fleet import rudder_percent
@@ -52,6 +54,8 @@ def fly(api, companion_logs: Path) -> None:
     answer = api.post("/api/vehicles/1/commands/start_mpc", timeout=60.0).json()
     assert answer["ok"] is True, answer
     wait_for(lambda: "yaw_dist" in api.get("/api/vehicles/1").json()["companion"]["values"], 15.0, "its values")
+    refused = api.post("/api/companion-logs/fetch?system_id=1")  # the link is the control loop's while engaged
+    assert refused.status_code == 409 and "engaged" in refused.json()["detail"], refused.text
 
     def said() -> str:
         return api.get("/api/vehicles/1").json()["companion"]["last_text"] or ""
@@ -163,6 +167,13 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
             start_companion(f"udpout:127.0.0.1:{companion_port}", backend="yaw-rate", log_dir=tmp_path / "mpc"), \
             chromium(bypass_csp=False) as browser:  # fmt: skip
         fly(api, tmp_path / "mpc")
+        # the flight's engagement log over the boat's link, byte for byte, matched to this trip
+        job = fetch(api)
+        (flown,) = (tmp_path / "mpc").glob("engagement-*.csv")
+        assert job["state"] == "done" and job["fetched"] == [flown.stem], job
+        assert (tmp_path / "companion-logs" / f"sys001-{flown.stem}.csv").read_bytes() == flown.read_bytes()
+        (stored,) = api.get("/api/companion-logs").json()["logs"]
+        assert stored["tlog"] == api.get("/api/logs").json()["logs"][0]["id"]
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
