@@ -107,7 +107,7 @@ def test_cli_paper_writes_figure_and_tables(tmp_path):
         [sys.executable, "-m", "experiments", "paper", "--out", str(out), "--duration", "61"],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # about 15 s of CPU; the bound is for two loaded cores
     )
     assert proc.returncode == 0, proc.stderr
     assert "| recommended |" in proc.stdout
