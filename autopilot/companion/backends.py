@@ -104,3 +104,12 @@ def yaw_rate_target(target_system: int, time_boot_ms: int, yaw_rate_rad_s: float
 def thrust_for(target_speed_m_s: float, default_speed_m_s: float) -> float:
     """Thrust as ArduPilot Rover reads SET_ATTITUDE_TARGET: target speed = thrust * default speed."""
     return max(-1.0, min(1.0, target_speed_m_s / max(default_speed_m_s, 0.1)))
+
+
+def station_throttle(speed_m_s: float, cruise_speed_m_s: float, cruise_throttle: float) -> float:
+    """Steering back-end throttle (-1..1) at a hold: ArduPilot's CRUISE_THROTTLE at CRUISE_SPEED scaled to the speed
+    through the water asked for, astern too. No ground-speed feedback: holding, the boat makes way through the water
+    while standing still over ground (the hold's along-line set absorbs what the scaling gets wrong)."""
+    if not math.isfinite(speed_m_s):
+        raise ValueError(f"speed must be finite, got {speed_m_s!r}")
+    return max(-1.0, min(1.0, cruise_throttle * speed_m_s / max(cruise_speed_m_s, 0.1)))
