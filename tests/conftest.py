@@ -26,6 +26,7 @@ SLOW_FILES = (
     "tests/stack/test_full_stack_radio.py",
     "tests/web/test_link_loss_mission.py",
     "tests/web/test_stream_rates.py",
+    "tests/companion/test_station_hold.py",
     "tests/web/test_browser_tlogs.py",
     "tests/web/test_fleet.py",
     "tests/web/test_browser_ui.py",

@@ -46,7 +46,14 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.companion.backends import Backend, SteeringOutput, throttle_for, thrust_for, yaw_rate_target
+from autopilot.companion.backends import (
+    Backend,
+    SteeringOutput,
+    station_throttle,
+    throttle_for,
+    thrust_for,
+    yaw_rate_target,
+)
 from autopilot.companion.config import CompanionConfig, to_toml
 from autopilot.companion.engage import FcView
 from autopilot.companion.engagement import (
@@ -93,11 +100,12 @@ from autopilot.companion.link import (
     position_fields,
 )
 from autopilot.companion.log import EngagementLog, StepRecord
-from autopilot.companion.mission_plan import RoutePlan
+from autopilot.companion.mission_plan import RoutePlan, StationHold
 from autopilot.companion.samples import Sample, SampleMerger
 from autopilot.follower import NavSample, PathFollower
 from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
+from autopilot.station import HOLD_APPROACH_M, StationKeeper
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
 from usvcore.companion_contract import COMPONENT_ID
@@ -128,6 +136,15 @@ class _Command:
     """A command addressed to us, as received (runtime-only event: decoded into ``CommandArrived``)."""
 
     msg: Message
+
+
+@dataclass
+class _ActiveHold:
+    """A station hold being kept: at path waypoint ``index``, from FC time ``started_s``."""
+
+    index: int
+    hold: StationHold
+    started_s: float
 
 
 @dataclass
@@ -175,7 +192,10 @@ class Companion:
         self._helper = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="companion-helper")
         # the control step's state (worker thread only)
         self._follower: PathFollower | None = None
+        self._station: StationKeeper | None = None
+        self._active_hold: _ActiveHold | None = None  # the station hold being kept (worker thread)
         self._applied = 0.0
+        self._applied_speed = 0.0
         self._speed_target: float | None = None
         self._log: EngagementLog | None = None
         self._last_telemetry_wall = 0.0
@@ -442,6 +462,8 @@ class Companion:
     def _follow(self, plan: RoutePlan, *, new: bool) -> None:
         """Follow ``plan`` from now on (the engagement is already ENGAGED)."""
         self._follower = self._make_follower(plan)
+        self._station = None
+        self._active_hold = None  # a new or changed mission ends a hold (LOITER_UNLIM: "until the mission is changed")
         self._noise_grade = None
         self._applied = 0.0
         self._speed_target = None
@@ -479,6 +501,8 @@ class Companion:
             except GcsError:
                 pass
         self._follower = None
+        self._station = None
+        self._active_hold = None
         if self._log is not None:
             self._log.close()
             self._log = None
@@ -503,6 +527,11 @@ class Companion:
         if speed != self._speed_target:
             follower.set_speed(speed)
             self._speed_target = speed
+        if self._active_hold is None:
+            self._maybe_begin_hold(plan, follower, north, east, sample.time_s)
+        if self._active_hold is not None:
+            self._keep_station(plan, s, sample)
+            return
         try:
             step = follower.step(sample, self._applied)
         except ValueError as exc:
@@ -519,6 +548,7 @@ class Companion:
         self.stats.steps += 1
         if sent:
             self._applied = command
+            self._applied_speed = speed
             self.stats.commands_sent += 1
             self.stats.latencies_ms.append(latency_ms)
         initialised = step.estimate.initialised
@@ -541,7 +571,73 @@ class Companion:
                 self.link.item_reached(event.sources[-1])
         self._handle(Stepped(step.target_index, reached=bool(step.events), finished=step.finished))
 
-    def _follow_reported_noise(self, follower: PathFollower, time_s: float) -> None:
+    # --- station keeping (autopilot.station): LOITER_TIME / LOITER_UNLIM items -------------------------------
+    def _maybe_begin_hold(self, plan: RoutePlan, follower: PathFollower, north: float, east: float,
+                          time_s: float) -> None:  # fmt: skip
+        """Begin the hold of the follower's target waypoint once the boat is within ``HOLD_APPROACH_M`` of it."""
+        index = follower.target_index
+        hold = plan.hold_at(index)
+        if hold is None or follower.finished:
+            return
+        waypoint = plan.path.waypoints[index]
+        if math.hypot(north - waypoint.north_m, east - waypoint.east_m) > HOLD_APPROACH_M:
+            return
+        keeper = self._station
+        if keeper is None:
+            keeper = self._station = StationKeeper(self.model, self.controller, follower.sensors,
+                                                   cruise_speed_m_s=self.config.cruise_speed_m_s)  # fmt: skip
+        keeper.hold(waypoint.north_m, waypoint.east_m, hold.heading_rad)
+        self._active_hold = _ActiveHold(index, hold, time_s)
+        self.link.item_reached(hold.seq)  # ArduPilot reports a loiter item reached on arrival
+        how = "until the mission is changed" if hold.unlimited else f"for {hold.seconds:.0f} s"
+        heading = "into the current" if hold.heading_rad is None else \
+            f"heading {math.degrees(hold.heading_rad) % 360:.0f}"  # fmt: skip
+        text = f"holding station at item {hold.seq} {how} ({heading})"
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+
+    def _keep_station(self, plan: RoutePlan, s: Sample, sample: NavSample) -> None:
+        active, keeper = self._active_hold, self._station
+        assert active is not None and keeper is not None
+        if self.config.sensor_noise == "reported":
+            self._follow_reported_noise(keeper, sample.time_s)
+        try:
+            step = keeper.step(sample, self._applied, self._applied_speed)
+        except ValueError as exc:
+            self.stats.refused_samples += 1
+            self._warn("sample", f"sample refused, not steered on: {exc}")
+            return
+        command, speed = step.command, step.speed_m_s
+        if not (math.isfinite(command) and math.isfinite(speed)):
+            self._warn("solver", f"the station keeper returned {command!r}, {speed!r} m/s: not sent")
+            return
+        sent = self._send_command(command, speed, math.hypot(s.vn, s.ve), s.time_ms, holding=True)
+        self.stats.steps += 1
+        if sent:
+            self._applied, self._applied_speed = command, speed
+            self.stats.commands_sent += 1
+            self.stats.latencies_ms.append((time.perf_counter() - s.rx_perf_s) * 1000.0)
+        if step.estimate.initialised and step.fallback:
+            self.stats.fallbacks += 1
+            self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
+        est = step.estimate
+        self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
+        done = not active.hold.unlimited and sample.time_s - active.started_s >= active.hold.seconds
+        if not done:
+            self._handle(Stepped(active.index))
+            return
+        self._active_hold = None
+        follower = self._follower
+        last = active.index >= len(plan.path) - 1
+        text = f"station hold at item {active.hold.seq} done" + ("" if last else ": continuing the mission")
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+        if last or follower is None:
+            self._handle(Stepped(active.index, reached=True, finished=True))
+            return
+        follower.set_target(active.index + 1)
+        self._applied_speed = 0.0
+        self._handle(Stepped(active.index + 1, reached=True))
+
+    def _follow_reported_noise(self, follower: PathFollower | StationKeeper, time_s: float) -> None:
         """The estimator's noise from the better receiver's latest report (the preset without one); a change of
         grade (RTK lost, back again) is said once."""
         report = better(self._gnss.get(GNSS_MESSAGES[0]), self._gnss.get(GNSS_MESSAGES[1]))
@@ -556,7 +652,10 @@ class Companion:
             text = f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})"
             self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
 
-    def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int) -> bool:
+    def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int, *,
+                      holding: bool = False) -> bool:  # fmt: skip
+        """Send one step's command; ``holding``: ``target_speed`` is the station keeper's speed through the water
+        (astern too), given as throttle without ground-speed feedback."""
         with self._out_lock:
             if not self._output_enabled:
                 return False
@@ -565,8 +664,11 @@ class Companion:
                     p = self._fc_params
                     cruise_speed = p.get("CRUISE_SPEED") or self.config.cruise_speed_m_s
                     cruise_throttle = p.get("CRUISE_THROTTLE", 50.0) / 100.0
-                    throttle = throttle_for(target_speed, ground_speed, cruise_speed, cruise_throttle,
-                                            self.config.steering.speed_gain)  # fmt: skip
+                    if holding:
+                        throttle = station_throttle(target_speed, cruise_speed, cruise_throttle)
+                    else:
+                        throttle = throttle_for(target_speed, ground_speed, cruise_speed, cruise_throttle,
+                                                self.config.steering.speed_gain)  # fmt: skip
                     msg = self._steering.override(self.config.fc_system_id, command, throttle)
                     self.link.send(msg, source_system=self._gcs_id())
                 else:

@@ -2,8 +2,11 @@
 
 The flight controller's mission is walked from its current item the way ArduPilot's ``AP_Mission`` runs it:
 
-- NAV_WAYPOINT (and SPLINE_WAYPOINT, LOITER_* as a point: the companion does not hold station) become path
-  waypoints whose ``sources`` are the items' ``seq``;
+- NAV_WAYPOINT, SPLINE_WAYPOINT, LOITER_TIME and LOITER_UNLIM become path waypoints whose ``sources`` are the
+  items' ``seq``; a loiter is also a ``StationHold`` at its waypoint (the companion keeps station there:
+  ``autopilot.station``): LOITER_TIME for param1 seconds, LOITER_UNLIM until the mission is changed (nothing after
+  it is flown, as in ArduPilot); param4 a fixed heading in degrees, NaN or 0 into the current (0 is what most
+  planners write for "unset": a hold due north is 360);
 - DO_CHANGE_SPEED (param2 > 0, m/s) sets the speed U for the waypoints after it, and so the MPC's model;
 - DO_JUMP (param1 target seq, param2 repeat count, -1 = for ever) is followed: the path is unrolled, each jump
   taken as many times as it says (a jump for ever, or one that would unroll past ``max_waypoints``, is cut there
@@ -44,6 +47,33 @@ class RoutePlanError(ValueError):
 
 
 @dataclass(frozen=True)
+class StationHold:
+    """Keep station at a path waypoint: for ``seconds`` (inf: until the mission is changed), at ``heading_rad``
+    (None: into the current)."""
+
+    seq: int
+    seconds: float
+    heading_rad: float | None
+
+    @property
+    def unlimited(self) -> bool:
+        return math.isinf(self.seconds)
+
+
+def station_hold(item: MissionItem) -> StationHold | None:
+    """The hold a LOITER_TIME / LOITER_UNLIM item asks for (None for other items)."""
+    if item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+        seconds = math.inf
+    elif item.command == mavlink.MAV_CMD_NAV_LOITER_TIME:
+        seconds = max(0.0, float(item.param1))  # validate_item refused a NaN or a negative one
+    else:
+        return None
+    heading = item.param4
+    fixed = math.isfinite(heading) and heading != 0.0
+    return StationHold(item.seq, seconds, math.radians(heading) if fixed else None)
+
+
+@dataclass(frozen=True)
 class RoutePlan:
     """What the companion follows.
 
@@ -59,6 +89,8 @@ class RoutePlan:
         the North-East frame of positions
     start_seq
         the item the walk started from
+    holds
+        per waypoint of ``path``, the station hold there (None: fly on)
     """
 
     path: WaypointPath
@@ -66,6 +98,10 @@ class RoutePlan:
     notes: tuple[str, ...]
     frame: LocalFrame
     start_seq: int
+    holds: tuple[StationHold | None, ...] = ()
+
+    def hold_at(self, index: int) -> StationHold | None:
+        return self.holds[index] if 0 <= index < len(self.holds) else None
 
     def seq_of(self, index: int) -> int:
         """The mission item a path waypoint came from (the last one, when repeated waypoints were merged)."""
@@ -109,6 +145,7 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
     points: list[tuple[float, float]] = []
     sources: list[int] = []
     speeds: list[float | None] = []
+    holds: list[StationHold | None] = []
     speed: float | None = None
     jumps_done: dict[int, int] = {}
     seq = start_seq
@@ -127,17 +164,19 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
             if isinstance(position, str):
                 note(seq, position)
             else:
-                if handling is Handling.LOITER:
-                    note(seq, "flown as a waypoint (the companion does not hold station)")
                 points.append(position)
                 sources.append(seq)
                 speeds.append(speed)
+                holds.append(station_hold(item))
+                if item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+                    break  # held until the mission is changed: nothing after it is flown
             seq += 1
         elif handling is Handling.RTL:
             if home.is_global and (home.x, home.y) != (0.0, 0.0):
                 points.append(frame.to_ne(home.x, home.y))
                 sources.append(seq)
                 speeds.append(speed)
+                holds.append(None)
             else:
                 note(seq, "no home position: the return is skipped")
             break  # Rover stops at home: nothing after RTL is flown
@@ -178,12 +217,15 @@ def plan_mission(items: Sequence[MissionItem], start_seq: int = 1, *, max_waypoi
         raise RoutePlanError(f"no waypoint with a position from item {start_seq} on: nothing to follow{why}")
     path = WaypointPath.from_ne(points, sources=sources, frame=frame)
     # from_ne merges repeated consecutive waypoints: keep the speed of the first of each merged group
+    # and the hold of the last (a loiter repeated at the same point holds there)
     merged_speeds: list[float | None] = []
+    merged_holds: list[StationHold | None] = []
     first = 0
     for waypoint in path.waypoints:
         merged_speeds.append(speeds[first])
         first += len(waypoint.sources)
-    return RoutePlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq)
+        merged_holds.append(holds[first - 1])
+    return RoutePlan(path, tuple(merged_speeds), tuple(notes) + path.notes, frame, start_seq, tuple(merged_holds))
 
 
 def _position(item: MissionItem, frame: LocalFrame) -> tuple[float, float] | str:

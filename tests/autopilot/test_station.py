@@ -11,8 +11,8 @@ import pytest
 from autopilot.config import HEU3
 from autopilot.controller_config import RECOMMENDED
 from autopilot.follower import NavSample
-from autopilot.station import AlongTrackEstimator, StationKeeper, StationSettings, scaled_model
-from experiments.station_keeping import HOLD_APPROACH_M, fly_loiter, fly_station_keeper, station_config
+from autopilot.station import HOLD_APPROACH_M, AlongTrackEstimator, StationKeeper, StationSettings, scaled_model
+from experiments.station_keeping import fly_loiter, fly_station_keeper, station_config
 from usvcore.sensors import sensor_preset
 
 CALM_AIR = {"wind_speed_m_s": 0.0, "gust_std_m_s": 0.0}

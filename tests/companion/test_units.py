@@ -14,7 +14,7 @@ from autopilot.companion.engage import FcView, engage_refusal
 from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
 from autopilot.companion.metrics import track_errors
-from autopilot.companion.mission_plan import RoutePlanError, plan_mission
+from autopilot.companion.mission_plan import RoutePlanError, StationHold, plan_mission
 from autopilot.config import HEU3
 from autopilot.path import WaypointPath
 from gcs import load_mission
@@ -145,6 +145,27 @@ def test_items_a_boat_cannot_fly_are_skipped_with_a_note():
                  "item 6 (NAV_WAYPOINT): refused (MAV_MISSION_INVALID_PARAM5_X)",
                  "item 7 (CONDITION_DELAY): not run by the companion"):  # fmt: skip
         assert text in notes
+
+
+def test_loiter_items_are_station_holds_and_nothing_after_loiter_unlim_is_flown():
+    def loiter(seq: int, command: int, north: float, param1: float = 0.0, param4: float = 0.0) -> MissionItem:
+        lat, lon = FRAME.to_wgs84(north, 0.0)
+        return MissionItem(seq, command, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=lat, y=lon, param1=param1, param4=param4)
+
+    loiter_time = loiter(2, M.MAV_CMD_NAV_LOITER_TIME, 20, param1=30.0)
+    fixed = loiter(3, M.MAV_CMD_NAV_LOITER_TIME, 30, param1=5.0, param4=270.0)
+    unlim = loiter(4, M.MAV_CMD_NAV_LOITER_UNLIM, 40, param4=math.nan)
+    plan = plan_mission([home(), wp(1, 10, 0), loiter_time, fixed, unlim, wp(5, 50, 0)], 1)
+    assert [w.sources[-1] for w in plan.path.waypoints] == [1, 2, 3, 4], "LOITER_UNLIM ends the path"
+    assert plan.holds == (None, StationHold(2, 30.0, None), StationHold(3, 5.0, math.radians(270.0)),
+                          StationHold(4, math.inf, None))  # fmt: skip
+    assert plan.hold_at(3).unlimited and plan.hold_at(9) is None
+    assert not any("waypoint" in n for n in plan.notes), plan.notes
+    # param4 0 is "unset" (most planners write it): into the current; due north is 360
+    north = loiter(2, M.MAV_CMD_NAV_LOITER_TIME, 20, param1=1.0, param4=360.0)
+    zero = loiter(2, M.MAV_CMD_NAV_LOITER_TIME, 20, param1=1.0, param4=0.0)
+    assert plan_mission([home(), wp(1, 10, 0), north], 1).holds[1].heading_rad == pytest.approx(2 * math.pi)
+    assert plan_mission([home(), wp(1, 10, 0), zero], 1).holds[1].heading_rad is None
 
 
 def test_plan_starts_at_the_current_item_and_refuses_what_cannot_be_flown():

@@ -1,0 +1,55 @@
+"""A LOITER_TIME item held by the companion's station keeping, then the mission continued: real simulator and
+companion processes on 127.0.0.1, the 3-DOF boat in a 0.2 m/s current with RTK-grade sensors."""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from sim.process import wait_until
+from tests.companion.harness import rig
+from usvcore.geo import LocalFrame
+from usvcore.mission import MissionItem
+
+HOME = (45.7745, 126.678)
+SEA = ("environment.current_speed_m_s=0.2", "environment.current_to_deg=90.0", 'vessel.model="3dof"',
+       'sensors.preset="rtk"')  # fmt: skip
+HOLD_S = 60.0
+POINT_NE = (60.0, 0.0)
+
+
+def _mission() -> list[MissionItem]:
+    frame = LocalFrame(*HOME)
+
+    def at(seq: int, command: int, north: float, east: float, param1: float = 0.0) -> MissionItem:
+        lat, lon = frame.to_wgs84(north, east)
+        return MissionItem(seq, command, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=lat, y=lon, param1=param1)
+
+    return [MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]),
+            at(1, M.MAV_CMD_NAV_WAYPOINT, 20.0, 0.0),
+            at(2, M.MAV_CMD_NAV_LOITER_TIME, *POINT_NE, param1=HOLD_S),
+            at(3, M.MAV_CMD_NAV_WAYPOINT, 100.0, 0.0)]  # fmt: skip
+
+
+def test_loiter_time_is_held_against_the_current_then_the_mission_goes_on(tmp_path):
+    with rig(tmp_path, mission=None, backend="steering", speedup=10.0, sea=SEA, home=HOME,
+             overrides=['sensors="rtk"']) as r:  # fmt: skip
+        r.vehicle.missions.upload(_mission())
+        r.engage()
+        assert r.wait_text("holding station at item 2 for 60 s (into the current)", 60.0), r.companion_texts()
+        start = len(r.positions)
+        assert wait_until(lambda: r.vehicle.state.mission_seq == 2, 5.0), "the loiter item stays current"
+        assert r.wait_text("station hold at item 2 done: continuing the mission", 60.0), r.companion_texts()
+        held = list(r.positions)[start:]
+        r.fly_to_end(timeout_s=60.0)
+        assert r.vehicle.state.mission_seq == 3
+    frame = LocalFrame(*HOME)
+    t0 = held[0][0]
+    # scored from 20 s into the hold (the approach from HOLD_APPROACH_M and the line's turn into the current)
+    distances = [math.dist(frame.to_ne(lat, lon), POINT_NE) for t, lat, lon in held if t - t0 >= 20_000]
+    assert (held[-1][0] - t0) / 1000.0 >= HOLD_S - 5.0, "the hold lasted its param1 seconds (FC time)"
+    assert len(distances) > 50
+    rms = math.sqrt(sum(d * d for d in distances) / len(distances))
+    # in-process the same sea gives 1.4 m RMS / 3.4 m max (bench_station); the simulator's Loiter 2.8 / 5.0
+    assert rms < 2.5 and max(distances) < 6.0, (rms, max(distances))
