@@ -23,7 +23,10 @@ BACKEND_OF_CUSTOM_MODE = {mode: backend for backend, mode in BACKEND_CUSTOM_MODE
 #: the flight-controller mode (Rover mode name, ``usvcore.rover_modes``) each back-end needs before it engages
 BACKEND_FC_MODE = {"steering": "MANUAL", "yaw-rate": "GUIDED"}
 #: NAMED_VALUE_FLOAT names sent while engaged (at most 10 characters each)
-TELEMETRY_NAMES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d")
+TELEMETRY_NAMES = ("xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d", "hold_m", "hold_s")
+#: of those, the station hold's: the estimated distance to the point held (m) and the seconds left of it (-1: until
+#: continued or the mission is changed); both -1 while not holding
+HOLD_TELEMETRY = ("hold_m", "hold_s")
 STATUSTEXT_PREFIX = "companion: "
 #: ArduPilot's default RC range (us): full stick is full deflection
 PWM_MIN, PWM_TRIM, PWM_MAX = 1100, 1500, 1900
@@ -41,5 +44,5 @@ def pwm_to_stick(pwm_us: float) -> float:
     return max(-1.0, min(1.0, (pwm_us - PWM_TRIM) / (PWM_MAX - PWM_TRIM)))
 
 __all__ = ["BACKEND_CUSTOM_MODE", "BACKEND_FC_MODE", "BACKEND_OF_CUSTOM_MODE", "COMPONENT_ID", "HEARTBEAT_TYPE",
-           "PWM_MAX", "PWM_MIN", "PWM_TRIM", "STATUSTEXT_PREFIX", "TELEMETRY_NAMES", "pwm_to_stick",
+           "HOLD_TELEMETRY", "PWM_MAX", "PWM_MIN", "PWM_TRIM", "STATUSTEXT_PREFIX", "TELEMETRY_NAMES", "pwm_to_stick",
            "stick_to_pwm"]  # fmt: skip

@@ -61,6 +61,7 @@ from autopilot.companion.engagement import (
     Action,
     CheckMission,
     CommandArrived,
+    Continue,
     DownloadForEngage,
     Engagement,
     EngageMissionDownloaded,
@@ -72,6 +73,7 @@ from autopilot.companion.engagement import (
     FcRebooted,
     Follow,
     Hold,
+    HoldHere,
     HoldRefused,
     InternalError,
     MissionChecked,
@@ -108,7 +110,7 @@ from autopilot.mpc import MpcStatus
 from autopilot.station import HOLD_APPROACH_M, StationKeeper
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
-from usvcore.companion_contract import COMPONENT_ID
+from usvcore.companion_contract import COMPONENT_ID, HOLD_TELEMETRY
 from usvcore.rover_modes import mode_name
 from usvcore.sensors import sensor_preset
 
@@ -120,6 +122,8 @@ FC_PARAMS = ("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
 GNSS_MESSAGES = ("GPS_RAW_INT", "GPS2_RAW")
 #: GPS_RAW_INT is asked for at this interval (s, FC time) when the noise is taken from it
 GNSS_REPORT_INTERVAL_S = 0.5
+#: while not holding station, the hold values sent (HOLD_TELEMETRY): distance -1 m, seconds left -1
+NOT_HOLDING = (-1.0, -1.0)
 #: the streams the control step needs (their silence, heartbeat fresh, asks for them again: engagement)
 TELEMETRY_MESSAGES = ("ATTITUDE", "GLOBAL_POSITION_INT")
 
@@ -138,13 +142,22 @@ class _Command:
     msg: Message
 
 
+def _command_arrived(msg: Message) -> CommandArrived:
+    """The event of a COMMAND_LONG / COMMAND_INT (COMMAND_INT's x, y are degE7)."""
+    if msg.get_type() == "COMMAND_INT":
+        return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.x / 1e7, msg.y / 1e7)
+    return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.param5, msg.param6)
+
+
 @dataclass
 class _ActiveHold:
-    """A station hold being kept: at path waypoint ``index``, from FC time ``started_s``."""
+    """A station hold being kept: at path waypoint ``index`` (an operator's: the waypoint the mission goes on to),
+    from FC time ``started_s`` (None: from the next sample)."""
 
     index: int
     hold: StationHold
-    started_s: float
+    started_s: float | None
+    operator: bool = False
 
 
 @dataclass
@@ -194,6 +207,8 @@ class Companion:
         self._follower: PathFollower | None = None
         self._station: StationKeeper | None = None
         self._active_hold: _ActiveHold | None = None  # the station hold being kept (worker thread)
+        self._hold_values = NOT_HOLDING  # (distance m, seconds left) for the shore; see HOLD_TELEMETRY
+        self._last_ne: tuple[float, float] | None = None  # the last sample's position in the plan's frame
         self._applied = 0.0
         self._applied_speed = 0.0
         self._speed_target: float | None = None
@@ -352,7 +367,7 @@ class Companion:
         try:
             if isinstance(event, _Command):
                 self._command = msg = event.msg
-                event = CommandArrived(msg.command, msg.param1, msg.param2)
+                event = _command_arrived(msg)
             return self._run(self.engagement.handle(event, time.monotonic(), self._observed()))
         except Exception as exc:  # noqa: BLE001 - a bug must not kill the companion; disengage, say so
             if isinstance(event, InternalError):
@@ -397,6 +412,10 @@ class Companion:
                     self.link.set_current(action.seq)
                 case Hold():
                     self._helper.submit(self._hold)
+                case HoldHere():
+                    self._hold_here(action)
+                case Continue():
+                    self._continue()
                 case Exit():
                     return False
         return True
@@ -463,7 +482,8 @@ class Companion:
         """Follow ``plan`` from now on (the engagement is already ENGAGED)."""
         self._follower = self._make_follower(plan)
         self._station = None
-        self._active_hold = None  # a new or changed mission ends a hold (LOITER_UNLIM: "until the mission is changed")
+        # a new or changed mission ends a hold (LOITER_UNLIM: "until the mission is changed")
+        self._active_hold, self._hold_values = None, NOT_HOLDING
         self._noise_grade = None
         self._applied = 0.0
         self._speed_target = None
@@ -502,7 +522,7 @@ class Companion:
                 pass
         self._follower = None
         self._station = None
-        self._active_hold = None
+        self._active_hold, self._hold_values = None, NOT_HOLDING
         if self._log is not None:
             self._log.close()
             self._log = None
@@ -517,6 +537,7 @@ class Companion:
         if not self.engaged or plan is None or follower is None:
             return
         north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
+        self._last_ne = (north, east)
         velocity = (s.vn, s.ve) if self.config.guidance.ground_velocity else (None, None)
         sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=velocity[0],
                            velocity_east_m_s=velocity[1], heading_rad=s.heading_rad,
@@ -582,17 +603,56 @@ class Companion:
         waypoint = plan.path.waypoints[index]
         if math.hypot(north - waypoint.north_m, east - waypoint.east_m) > HOLD_APPROACH_M:
             return
-        keeper = self._station
-        if keeper is None:
-            keeper = self._station = StationKeeper(self.model, self.controller, follower.sensors,
-                                                   cruise_speed_m_s=self.config.cruise_speed_m_s)  # fmt: skip
-        keeper.hold(waypoint.north_m, waypoint.east_m, hold.heading_rad)
-        self._active_hold = _ActiveHold(index, hold, time_s)
         self.link.item_reached(hold.seq)  # ArduPilot reports a loiter item reached on arrival
-        how = "until the mission is changed" if hold.unlimited else f"for {hold.seconds:.0f} s"
+        self._begin_hold(_ActiveHold(index, hold, time_s), waypoint.north_m, waypoint.east_m,
+                         f"holding station at item {hold.seq}")  # fmt: skip
+
+    def _keeper(self, follower: PathFollower) -> StationKeeper:
+        if self._station is None:
+            self._station = StationKeeper(self.model, self.controller, follower.sensors,
+                                          cruise_speed_m_s=self.config.cruise_speed_m_s)  # fmt: skip
+        return self._station
+
+    def _hold_here(self, action: HoldHere) -> None:
+        """The operator's hold: at the given point, else where the boat is, until continued or the mission
+        changes (the engagement checked we are engaged)."""
+        plan, follower = self.engagement.plan, self._follower
+        if plan is None or follower is None:
+            return
+        if action.lat_deg is not None and action.lon_deg is not None:
+            north, east = plan.frame.to_ne(action.lat_deg, action.lon_deg)
+            where = f"at {action.lat_deg:.6f}, {action.lon_deg:.6f}"
+        else:
+            if self._last_ne is None:
+                self._warn("hold", "hold here: no position yet")
+                return
+            north, east = self._last_ne
+            where = "here"
+        index = min(follower.target_index, len(plan.path) - 1)
+        hold = StationHold(plan.seq_of(index), math.inf, action.heading_rad)
+        self._begin_hold(_ActiveHold(index, hold, None, operator=True), north, east, f"holding station {where}")
+
+    def _continue(self) -> None:
+        """End an operator's hold: the mission goes on to the waypoint it was flying to."""
+        active, follower = self._active_hold, self._follower
+        if active is None or not active.operator or follower is None:
+            return
+        self._active_hold, self._hold_values = None, NOT_HOLDING
+        follower.set_target(active.index)
+        self._applied_speed = 0.0
+        text = "station hold ended by the operator: continuing the mission"
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+
+    def _begin_hold(self, active: _ActiveHold, north: float, east: float, what: str) -> None:
+        assert self._follower is not None
+        self._keeper(self._follower).hold(north, east, active.hold.heading_rad)
+        self._active_hold = active
+        hold = active.hold
+        how = "until continued or the mission is changed" if active.operator else \
+            "until the mission is changed" if hold.unlimited else f"for {hold.seconds:.0f} s"  # fmt: skip
         heading = "into the current" if hold.heading_rad is None else \
             f"heading {math.degrees(hold.heading_rad) % 360:.0f}"  # fmt: skip
-        text = f"holding station at item {hold.seq} {how} ({heading})"
+        text = f"{what} {how} ({heading})"
         self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
 
     def _keep_station(self, plan: RoutePlan, s: Sample, sample: NavSample) -> None:
@@ -606,6 +666,8 @@ class Companion:
             self.stats.refused_samples += 1
             self._warn("sample", f"sample refused, not steered on: {exc}")
             return
+        if active.started_s is None:
+            active.started_s = sample.time_s
         command, speed = step.command, step.speed_m_s
         if not (math.isfinite(command) and math.isfinite(speed)):
             self._warn("solver", f"the station keeper returned {command!r}, {speed!r} m/s: not sent")
@@ -619,13 +681,17 @@ class Companion:
         if step.estimate.initialised and step.fallback:
             self.stats.fallbacks += 1
             self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
+        held_s = sample.time_s - active.started_s
+        if math.isfinite(step.distance_m):  # nan until the keeper has a position and heading
+            left = -1.0 if active.hold.unlimited else max(0.0, active.hold.seconds - held_s)
+            self._hold_values = (step.distance_m, left)
         est = step.estimate
         self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
-        done = not active.hold.unlimited and sample.time_s - active.started_s >= active.hold.seconds
+        done = not active.hold.unlimited and held_s >= active.hold.seconds
         if not done:
             self._handle(Stepped(active.index))
             return
-        self._active_hold = None
+        self._active_hold, self._hold_values = None, NOT_HOLDING
         follower = self._follower
         last = active.index >= len(plan.path) - 1
         text = f"station hold at item {active.hold.seq} done" + ("" if last else ": continuing the mission")
@@ -691,5 +757,6 @@ class Companion:
             self.link.named_values(time_ms, (
                 ("xte_m", -xte), ("hdg_err_d", math.degrees(heading_error)), ("yaw_dist", disturbance),
                 ("drift_m_s", drift), ("cmd_d", math.degrees(command)),
+                (HOLD_TELEMETRY[0], self._hold_values[0]), (HOLD_TELEMETRY[1], self._hold_values[1]),
             ))  # fmt: skip
 

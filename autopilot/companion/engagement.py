@@ -33,6 +33,7 @@ from autopilot.companion.config import TimeoutConfig
 from autopilot.companion.engage import FcView, Refusal, engage_refusal
 from autopilot.companion.mission_plan import RoutePlan, RoutePlanError, plan_mission
 from gcs.connection import LinkState, Message
+from usvcore.geo import check_lat_lon
 from usvcore.mission import MissionItem
 from usvcore.rover_modes import mode_name
 
@@ -133,6 +134,9 @@ class CommandArrived:
     command: int
     param1: float = 0.0
     param2: float = 0.0
+    param4: float = 0.0
+    lat_deg: float = 0.0  # param5 / x (COMMAND_INT: degE7 converted)
+    lon_deg: float = 0.0  # param6 / y
 
 
 @dataclass(frozen=True)
@@ -246,12 +250,27 @@ class Hold:
 
 
 @dataclass(frozen=True)
+class HoldHere:
+    """The operator's "hold here": keep station at (lat, lon) (None: where the boat is), at ``heading_rad``
+    (None: into the current), until the mission is continued or changed."""
+
+    lat_deg: float | None
+    lon_deg: float | None
+    heading_rad: float | None
+
+
+@dataclass(frozen=True)
+class Continue:
+    """The operator's "continue": end an operator's hold and fly the mission on from where it was left."""
+
+
+@dataclass(frozen=True)
 class Exit:
     """The worker stops."""
 
 
 Action = (Say | Tell | Ack | DownloadForEngage | EnsureGcsParams | Follow | Release | PrepareFc | RequestStreams
-          | CheckMission | SetCurrent | Hold | Exit)  # fmt: skip
+          | CheckMission | SetCurrent | Hold | HoldHere | Continue | Exit)  # fmt: skip
 
 
 def same_mission(a: Sequence[MissionItem], b: Sequence[MissionItem]) -> bool:
@@ -379,8 +398,28 @@ class Engagement:
         if cmd.command == M.MAV_CMD_DO_PAUSE_CONTINUE and cmd.param1 == 0:
             return [*(self._disengage("stopped by request") if self.engaged else []), Ack(M.MAV_RESULT_ACCEPTED)]
         if cmd.command == M.MAV_CMD_DO_PAUSE_CONTINUE and cmd.param1 == 1:
-            return self._engage(0.0, 0.0, seen)
+            return [Continue(), Ack(M.MAV_RESULT_ACCEPTED)] if self.engaged else self._engage(0.0, 0.0, seen)
+        if cmd.command == M.MAV_CMD_NAV_LOITER_UNLIM:
+            return self._hold_here(cmd)
         return [Ack(M.MAV_RESULT_UNSUPPORTED)]
+
+    def _hold_here(self, cmd: CommandArrived) -> list[Action]:
+        """NAV_LOITER_UNLIM as a command: hold at param5/6 (0, 0: here), param4 the heading (NaN or 0: into the
+        current), as the mission item of that name is held (autopilot.companion.mission_plan)."""
+        if not self.engaged:
+            text = "hold refused: not engaged (the companion holds station only while it steers)"
+            return [Ack(M.MAV_RESULT_DENIED), Tell(text, M.MAV_SEVERITY_WARNING), Say(text)]
+        here = cmd.lat_deg == 0.0 and cmd.lon_deg == 0.0
+        if not here:
+            try:
+                check_lat_lon(cmd.lat_deg, cmd.lon_deg)
+            except ValueError as exc:
+                text = f"hold refused: {exc}"
+                return [Ack(M.MAV_RESULT_DENIED), Tell(text, M.MAV_SEVERITY_WARNING), Say(text)]
+        fixed = math.isfinite(cmd.param4) and cmd.param4 != 0.0
+        heading = math.radians(cmd.param4) if fixed else None
+        return [HoldHere(None if here else cmd.lat_deg, None if here else cmd.lon_deg, heading),
+                Ack(M.MAV_RESULT_ACCEPTED)]  # fmt: skip
 
     def _refused(self, refusal: Refusal) -> list[Action]:
         self._engaging = False

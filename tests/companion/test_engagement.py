@@ -3,6 +3,8 @@ clock): typed events in with a time and what the receive thread saw, the actions
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
@@ -15,6 +17,7 @@ from autopilot.companion.engagement import (
     Ack,
     CheckMission,
     CommandArrived,
+    Continue,
     DownloadForEngage,
     Engagement,
     EngageMissionDownloaded,
@@ -25,6 +28,7 @@ from autopilot.companion.engagement import (
     FcRebooted,
     Follow,
     Hold,
+    HoldHere,
     HoldRefused,
     InternalError,
     MissionChecked,
@@ -156,6 +160,24 @@ def test_only_the_whole_mission_and_known_commands_are_accepted():
     assert actions[0] == Ack(M.MAV_RESULT_DENIED) and "first/last item 2/3" in texts(actions)[0]
     assert e.handle(CommandArrived(M.MAV_CMD_NAV_LAND), 0.0, seen()) == [Ack(M.MAV_RESULT_UNSUPPORTED)]
     assert e.handle(CommandArrived(M.MAV_CMD_DO_PAUSE_CONTINUE, 0), 0.0, seen()) == [Ack(M.MAV_RESULT_ACCEPTED)]
+
+
+def test_hold_here_is_a_loiter_unlim_command_taken_only_while_engaged():
+    hold = M.MAV_CMD_NAV_LOITER_UNLIM
+    e = machine()
+    actions = e.handle(CommandArrived(hold), 0.0, seen())
+    assert actions[0] == Ack(M.MAV_RESULT_DENIED) and "not engaged" in texts(actions)[0]
+    e = engaged()
+    assert e.handle(CommandArrived(hold, param4=math.nan), 11.0, seen()) == [HoldHere(None, None, None),
+                                                                            Ack(M.MAV_RESULT_ACCEPTED)]  # fmt: skip
+    here = e.handle(CommandArrived(hold, param4=90.0, lat_deg=45.0001, lon_deg=10.0), 11.0, seen())
+    assert here[0] == HoldHere(45.0001, 10.0, pytest.approx(math.pi / 2))
+    bad = e.handle(CommandArrived(hold, lat_deg=95.0, lon_deg=10.0), 11.0, seen())
+    assert bad[0] == Ack(M.MAV_RESULT_DENIED) and "hold refused" in texts(bad)[0]
+    # continue while engaged ends an operator's hold (the runtime knows whether there is one)
+    resumed = e.handle(CommandArrived(M.MAV_CMD_DO_PAUSE_CONTINUE, 1), 11.0, seen())
+    assert resumed == [Continue(), Ack(M.MAV_RESULT_ACCEPTED)]
+    assert e.engaged
 
 
 # ============================================================ disengaging
