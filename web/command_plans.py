@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,6 +44,8 @@ class Command(enum.StrEnum):
     start_mpc = "start_mpc"  # the MPC companion: the mode its back-end needs, arm, then companion_start
     companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191 alone
     companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
+    companion_hold = "companion_hold"  # "hold here": MAV_CMD_NAV_LOITER_UNLIM at 0, 0 (here) to component 191
+    companion_continue = "companion_continue"  # end the companion's hold: MAV_CMD_DO_PAUSE_CONTINUE 1 to 191
 
 
 class Note(str):
@@ -179,6 +182,15 @@ def _companion_call(boat: BoatEntry, command: int, *params: float) -> str:
     return "companion acknowledged"
 
 
+def _companion_continue(boat: BoatEntry) -> str:
+    """DO_PAUSE_CONTINUE 1 ends the companion's hold; to a companion standing by it would engage it, which is the
+    Start MPC button's job: refused here."""
+    if not _require_companion(boat, "DO_PAUSE_CONTINUE")["engaged"]:
+        raise CommandDenied("DO_PAUSE_CONTINUE", "MAV_RESULT_DENIED",
+                            "companion not engaged: no hold to continue from (Start MPC engages it)")  # fmt: skip
+    return _companion_call(boat, mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 1)
+
+
 def _require_companion(boat: BoatEntry, command: str) -> dict[str, Any]:
     """The companion's view; CommandDenied ("companion absent") when its HEARTBEAT is missing or too old."""
     comp = boat.companion_view()
@@ -270,5 +282,11 @@ def plan(boat: BoatEntry, command: Command, mode_name: str | None) -> Plan:
                                   lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
         Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",
                                  lambda: _companion_call(boat, mavlink.MAV_CMD_DO_PAUSE_CONTINUE, 0)),
+        # the companion's station keeping (autopilot.station): the loiter it holds in a mission, sent as a command;
+        # param4 NaN: heading into the current, param5/6 0, 0: where the boat is
+        Command.companion_hold: ("NAV_LOITER_UNLIM here to component 191",
+                                 lambda: _companion_call(boat, mavlink.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, math.nan,
+                                                         0, 0, 0)),
+        Command.companion_continue: ("DO_PAUSE_CONTINUE 1 to component 191", lambda: _companion_continue(boat)),
     }  # fmt: skip
     return Plan([Step(*plans[command])])

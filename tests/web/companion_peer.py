@@ -6,10 +6,11 @@ custom_mode ``backend`` (1 steering, needing MANUAL; 2 yaw-rate, needing GUIDED;
 field); MAV_CMD_MISSION_START addressed to it is refused (DENIED + STATUSTEXT "companion: not engaged: vehicle not
 armed", or "...: mode HOLD, needs GUIDED") while the flight controller's HEARTBEAT shows it disarmed or in another
 mode than its back-end needs, or with the reason in ``refuse`` when a test sets one, accepted otherwise;
-MAV_CMD_DO_PAUSE_CONTINUE 0 disengages, and so do a disarm or a mode change of the flight controller. ``silent``
-stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m, hdg_err_d, yaw_dist,
-drift_m_s and cmd_d at 4 Hz. It does not steer: it only lets the shore side's display be tested before the real
-companion (issue 9) exists.
+MAV_CMD_DO_PAUSE_CONTINUE 0 disengages, and so do a disarm or a mode change of the flight controller;
+MAV_CMD_NAV_LOITER_UNLIM while engaged starts a "hold here" (hold_m 1.5, hold_s -1) that DO_PAUSE_CONTINUE 1
+ends. ``silent`` stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m,
+hdg_err_d, yaw_dist, drift_m_s, cmd_d, hold_m and hold_s (-1 while not holding) at 4 Hz. It does not steer: it only
+lets the shore side's display be tested before the real companion (issue 9) exists.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ class CompanionPeer:
         self.refuse: str | None = None
         self.silent = False
         self.commands: list[int] = []
+        self.params: list[tuple[float, ...]] = []  # param1..param7 of each command, in order
+        self.holding = False
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._rx, daemon=True), threading.Thread(target=self._tx, daemon=True)]
@@ -76,8 +79,9 @@ class CompanionPeer:
                 next_beat = now + 1.0
             if self.engaged:
                 ms = int(now * 1000) & 0xFFFFFFFF
+                hold = (1.5, -1.0) if self.holding else (-1.0, -1.0)
                 for name, value in (("xte_m", 0.42), ("hdg_err_d", -3.0), ("yaw_dist", 0.012), ("drift_m_s", 0.1),
-                                    ("cmd_d", 7.5)):  # fmt: skip
+                                    ("cmd_d", 7.5), ("hold_m", hold[0]), ("hold_s", hold[1])):  # fmt: skip
                     self.send(mavlink.MAVLink_named_value_float_message(ms, name.encode(), value))
             self._stop.wait(0.25)
 
@@ -101,10 +105,11 @@ class CompanionPeer:
             self.fc_mode = int(msg.custom_mode)
             needs = NEEDS.get(self.backend)
             if self.engaged and (not self.fc_armed or (needs is not None and self.fc_mode != needs)):
-                self.engaged = False
+                self.engaged = self.holding = False
                 self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"companion: disengaged"))
         elif kind == "COMMAND_LONG" and msg.target_system == self.system_id and msg.target_component == COMPONENT:
             self.commands.append(msg.command)
+            self.params.append((msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7))
             result = mavlink.MAV_RESULT_ACCEPTED
             if msg.command == mavlink.MAV_CMD_MISSION_START:
                 needs = NEEDS.get(self.backend)
@@ -123,7 +128,11 @@ class CompanionPeer:
                     self.engaged = True
                     self.send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"companion: engaged"))
             elif msg.command == mavlink.MAV_CMD_DO_PAUSE_CONTINUE and msg.param1 == 0:
-                self.engaged = False
+                self.engaged = self.holding = False
+            elif msg.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM and self.engaged:
+                self.holding = True
+            elif msg.command == mavlink.MAV_CMD_DO_PAUSE_CONTINUE and msg.param1 == 1 and self.engaged:
+                self.holding = False
             else:
                 result = mavlink.MAV_RESULT_UNSUPPORTED
             self.send(mavlink.MAVLink_command_ack_message(msg.command, result, 255, 0, msg.get_srcSystem(),

@@ -5,12 +5,14 @@ link), and "Start MPC" (start_mpc: the back-end's mode, arm, engage; a refusal a
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import STEERING, YAW_RATE, CompanionPeer
@@ -192,6 +194,33 @@ def test_companion_refusal_reason_then_engaged_with_its_values(rig):
     assert comp["backend"] == "steering" and comp["values"]["xte_m"]["value"] == pytest.approx(0.42)
     assert client.post("/api/vehicles/1/commands/companion_stop", headers=csrf).status_code == 200
     wait_for(lambda: not vehicle(client)["companion"]["engaged"], 10.0, "standby")
+    client.post("/api/vehicles/1/estop", headers=csrf)
+
+
+def test_the_companions_hold_here_and_continue_are_operators_logged_commands(rig):
+    client, csrf, peer = rig
+    wait_for(lambda: vehicle(client)["companion"]["present"], 20.0, "the companion")
+    add_user(client, csrf, "bosun", "viewer")
+    viewer = TestClient(client.app)
+    assert viewer.post("/api/vehicles/1/commands/companion_hold", headers=log_in(viewer, "bosun")).status_code == 403
+    client.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"}, headers=csrf)
+    assert client.post("/api/vehicles/1/commands/arm", headers=csrf).status_code == 200
+    wait_for(lambda: peer.fc_armed, 10.0, "the companion to see the arm")
+    r = client.post("/api/vehicles/1/commands/companion_continue", headers=csrf)
+    assert r.status_code == 409 and "no hold to continue" in r.json()["detail"], "standing by: continue would engage"
+    assert client.post("/api/vehicles/1/commands/companion_start", headers=csrf).status_code == 200
+    r = client.post("/api/vehicles/1/commands/companion_hold", headers=csrf)
+    assert r.status_code == 200 and r.json()["ok"], r.text
+    command, params = peer.commands[-1], peer.params[-1]
+    assert command == M.MAV_CMD_NAV_LOITER_UNLIM and math.isnan(params[3]) and params[4:6] == (0.0, 0.0)
+    logged = client.get("/api/commands?limit=1").json()[0]
+    assert (logged["command"], logged["ok"], logged["username"]) == ("companion_hold", True, "admin")
+    wait_for(lambda: vehicle(client)["companion"]["values"].get("hold_m", {}).get("value") == 1.5, 10.0, "holding")
+    wait_for(lambda: vehicle(client)["companion"]["engaged"], 10.0, "engaged in the companion's HEARTBEAT")
+    assert client.post("/api/vehicles/1/commands/companion_continue", headers=csrf).status_code == 200
+    assert peer.commands[-1] == M.MAV_CMD_DO_PAUSE_CONTINUE and peer.params[-1][0] == 1.0
+    wait_for(lambda: vehicle(client)["companion"]["values"]["hold_m"]["value"] == -1.0, 10.0, "not holding")
+    assert client.post("/api/vehicles/1/commands/companion_stop", headers=csrf).status_code == 200
     client.post("/api/vehicles/1/estop", headers=csrf)
 
 

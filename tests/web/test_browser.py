@@ -16,6 +16,7 @@ from contextlib import closing
 from pathlib import Path
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import YAW_RATE, CompanionPeer
@@ -226,6 +227,16 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
                                    timeout=10_000)  # fmt: skip
             v = boat(page)
             assert (v["mode"], v["armed"]) == ("GUIDED", True) and peer.engaged
+
+            # the companion's station hold: "Hold here", the hold state on the page, "Continue"
+            page.click("button[data-cmd=companion_hold]")
+            page.wait_for_function("document.getElementById('companion').textContent.includes('HOLDING STATION')",
+                                   timeout=10_000)  # fmt: skip
+            assert "1.5 m from the point · until continued" in page.inner_text("#companion")
+            page.click("button[data-cmd=companion_continue]")
+            page.wait_for_function("!document.getElementById('companion').textContent.includes('HOLDING STATION')",
+                                   timeout=10_000)  # fmt: skip
+            assert peer.commands[-2:] == [M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_DO_PAUSE_CONTINUE]
             page.click("[data-tab=log]")
             page.wait_for_function("document.getElementById('log-table').textContent.includes('MISSION_START')",
                                    timeout=10_000)  # fmt: skip

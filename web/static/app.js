@@ -235,6 +235,17 @@ setInterval(() => { // the shore app itself went quiet: that is an alarm too
 
 // ---------------------------------------------------------------- rendering
 function fmt(x, digits, unit) { return x === null || x === undefined ? "—" : `${Number(x).toFixed(digits)}${unit || ""}`; }
+// The companion's station hold (hold_m: distance to the point, hold_s: seconds left, -1 until continued; both -1
+// while not holding), marked stale when its values stopped coming.
+const HOLD_STALE_S = 2;
+function holdText(c) {
+  const d = c.values.hold_m, left = c.values.hold_s;
+  if (!d || d.value < 0) return "";
+  const stale = d.age_s > HOLD_STALE_S ? ` <span class="bad">(stale, ${d.age_s.toFixed(0)} s old)</span>` : "";
+  const rest = left && left.value >= 0 ? `${left.value.toFixed(0)} s left` : "until continued";
+  return `<br><b class="hold" data-field="hold">HOLDING STATION</b> · ${d.value.toFixed(1)} m from the point · ${rest}${stale}`;
+}
+
 function render() {
   const chips = $("vehicles"); chips.innerHTML = "";
   for (const v of Object.values(S.vehicles)) {
@@ -264,7 +275,7 @@ function render() {
   ];
   t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link.state === "lost") || (k === "link quality" && linkPoor(v)) ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
   $("companion").innerHTML = c.present
-    ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
+    ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.engaged ? holdText(c) : ""}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
     : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
   $("companion-texts").innerHTML = (c.texts || []).slice(-4).map((x) => `${new Date(x.at * 1000).toLocaleTimeString()} ${escapeHtml(x.text)}`).join("<br>");
   renderHeld(v);
