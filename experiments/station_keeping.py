@@ -66,6 +66,12 @@ class HoldRun:
     def max_m(self) -> float:
         return float(self.window().max())
 
+    def last_rms_m(self, seconds: float) -> float:
+        """RMS over the last ``seconds`` of the window (the hold without its settling)."""
+        end = SETTLE_S + MEASURE_S
+        d = self.distance_m[(self.time_s >= end - seconds) & (self.time_s <= end)]
+        return float(np.sqrt(np.mean(d * d)))
+
 
 def _start(world: World, config: SimConfig) -> tuple[float, float]:
     """The boat ``HOLD_APPROACH_M`` short of the point, heading for it at cruise speed; the point."""
