@@ -116,12 +116,16 @@ class StationStep:
         the MPC's command (rudder rad, or yaw rate rad/s for the yaw-rate back-end), within the limits
     speed_m_s
         the speed through the water asked for (negative: astern)
-    status, fallback
-        how the MPC got the command (FAILED with fallback before the first position and heading)
+    status
+        how the MPC got the command (FAILED before the first position and heading)
+    fallback
+        True when the safe fallback was used (and before the first position and heading)
     estimate
         the cross-line estimate (on the hold line)
-    along_m, set_along_m_s
-        the along-line estimate: offset from the point (+ = ahead of it) and the set along the line
+    along_m
+        the along-line estimate of the offset from the point (+ = ahead of it)
+    set_along_m_s
+        the along-line estimate of the set (+ = pushing the boat ahead)
     distance_m
         the estimated distance to the point
     heading_rad
