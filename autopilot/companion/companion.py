@@ -687,6 +687,17 @@ class Companion:
             self._hold_values = (step.distance_m, left)
         est = step.estimate
         self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
+        if self._log is not None:  # the hold's steps, errors to the hold line (the log has no gap)
+            north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
+            self._log.write(StepRecord(
+                wall_time_s=time.time(), fc_time_s=sample.time_s, north_m=north, east_m=east,
+                heading_deg=math.degrees(s.heading_rad or 0.0), yaw_rate_deg_s=math.degrees(s.yaw_rate_rad_s or 0.0),
+                speed_m_s=math.hypot(s.vn, s.ve), target_index=active.index, target_seq=plan.seq_of(active.index),
+                cross_track_m=est.cross_track_m, heading_error_deg=math.degrees(est.heading_error_rad),
+                disturbance=est.disturbance, drift_m_s=est.drift_m_s, command=math.degrees(command),
+                status=step.status.value, fallback=step.fallback,
+                latency_ms=(time.perf_counter() - s.rx_perf_s) * 1000.0,
+            ))  # fmt: skip
         done = not active.hold.unlimited and held_s >= active.hold.seconds
         if not done:
             self._handle(Stepped(active.index))

@@ -7,6 +7,7 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from autopilot.companion.log import read_log
 from sim.process import wait_until
 from tests.companion.harness import rig
 from usvcore.geo import LocalFrame
@@ -44,6 +45,9 @@ def test_loiter_time_is_held_against_the_current_then_the_mission_goes_on(tmp_pa
         held = list(r.positions)[start:]
         r.fly_to_end(timeout_s=60.0)
         assert r.vehicle.state.mission_seq == 3
+        columns, _meta = read_log(sorted(r.log_dir.glob("engagement-*.csv"))[0])
+        seqs = [int(x) for x in columns["target_seq"]]
+        assert seqs.count(2) > 100 and seqs[-1] == 3, "the hold's steps are in the engagement log, under item 2"
     frame = LocalFrame(*HOME)
     t0 = held[0][0]
     # scored from 20 s into the hold (the approach from HOLD_APPROACH_M and the line's turn into the current)
