@@ -559,6 +559,16 @@ class Companion:
             self.stats.refused_samples += 1
             self._warn("sample", f"sample refused, not steered on: {exc}")
             return
+        held = next((ev for ev in step.events if plan.hold_at(ev.index) is not None), None)
+        if held is not None:
+            # the tracker passed a hold's waypoint before the boat came within HOLD_APPROACH_M (a wheel-over before
+            # a corner): hold there all the same; the keeper steers from the next sample on
+            for event in step.events[: step.events.index(held)]:
+                if event.sources:
+                    self.link.item_reached(event.sources[-1])
+            self._begin_mission_hold(plan, held.index, sample.time_s)
+            self._handle(Stepped(held.index))
+            return
         command = step.command
         if not math.isfinite(command):
             self._warn("solver", f"the controller returned {command!r}: not sent")
@@ -597,12 +607,16 @@ class Companion:
                           time_s: float) -> None:  # fmt: skip
         """Begin the hold of the follower's target waypoint once the boat is within ``HOLD_APPROACH_M`` of it."""
         index = follower.target_index
-        hold = plan.hold_at(index)
-        if hold is None or follower.finished:
+        if plan.hold_at(index) is None or follower.finished:
             return
         waypoint = plan.path.waypoints[index]
-        if math.hypot(north - waypoint.north_m, east - waypoint.east_m) > HOLD_APPROACH_M:
-            return
+        if math.hypot(north - waypoint.north_m, east - waypoint.east_m) <= HOLD_APPROACH_M:
+            self._begin_mission_hold(plan, index, time_s)
+
+    def _begin_mission_hold(self, plan: RoutePlan, index: int, time_s: float) -> None:
+        hold = plan.hold_at(index)
+        assert hold is not None
+        waypoint = plan.path.waypoints[index]
         self.link.item_reached(hold.seq)  # ArduPilot reports a loiter item reached on arrival
         self._begin_hold(_ActiveHold(index, hold, time_s), waypoint.north_m, waypoint.east_m,
                          f"holding station at item {hold.seq}")  # fmt: skip

@@ -83,3 +83,25 @@ def test_the_operators_hold_here_then_continue_with_the_yaw_rate_backend(tmp_pat
         assert r.wait_text("station hold ended by the operator: continuing the mission", 10.0), r.companion_texts()
         assert wait_until(lambda: r.vehicle.state.named("hold_m").value == -1.0, 10.0), "not holding any more"
         r.fly_to_end(timeout_s=90.0)
+
+
+def test_a_loiter_at_a_corner_is_held_even_when_the_wheel_over_comes_first(tmp_path):
+    # a 20 m turning radius puts the wheel-over 20 m before the corner, outside HOLD_APPROACH_M: the tracker passes
+    # the loiter's waypoint there, and the hold must begin all the same (not be flown past)
+    frame = LocalFrame(*HOME)
+
+    def at(seq: int, command: int, north: float, east: float, param1: float = 0.0) -> MissionItem:
+        lat, lon = frame.to_wgs84(north, east)
+        return MissionItem(seq, command, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=lat, y=lon, param1=param1)
+
+    mission = [MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]),
+               at(1, M.MAV_CMD_NAV_WAYPOINT, 20.0, 0.0), at(2, M.MAV_CMD_NAV_LOITER_TIME, 70.0, 0.0, param1=20.0),
+               at(3, M.MAV_CMD_NAV_WAYPOINT, 70.0, 60.0)]  # fmt: skip
+    with rig(tmp_path, mission=None, backend="steering", speedup=10.0, sea=SEA, home=HOME,
+             overrides=['sensors="rtk"', "guidance.turn_radius_m=20.0"]) as r:  # fmt: skip
+        r.vehicle.missions.upload(mission)
+        r.engage()
+        assert r.wait_text("holding station at item 2 for 20 s", 60.0), r.companion_texts()
+        assert wait_until(lambda: r.vehicle.state.mission_seq == 2, 5.0), "the loiter item stays current"
+        assert r.wait_text("station hold at item 2 done: continuing the mission", 60.0), r.companion_texts()
+        r.fly_to_end(timeout_s=60.0)
