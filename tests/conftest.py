@@ -25,6 +25,7 @@ SLOW_FILES = (
     "tests/gcs/test_cli.py",
     "tests/web/test_stream_rates.py",
     "tests/web/test_companion_log_fetch.py",
+    "tests/companion/test_station_hold.py",
     "tests/companion/test_safety.py",
     "tests/web/test_link_loss_mission.py",
     "tests/web/test_stop_server.py",

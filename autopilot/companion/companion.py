@@ -46,7 +46,14 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.companion.backends import Backend, SteeringOutput, throttle_for, thrust_for, yaw_rate_target
+from autopilot.companion.backends import (
+    Backend,
+    SteeringOutput,
+    station_throttle,
+    throttle_for,
+    thrust_for,
+    yaw_rate_target,
+)
 from autopilot.companion.config import CompanionConfig, to_toml
 from autopilot.companion.engage import FcView
 from autopilot.companion.engagement import (
@@ -54,6 +61,7 @@ from autopilot.companion.engagement import (
     Action,
     CheckMission,
     CommandArrived,
+    Continue,
     DownloadForEngage,
     Engagement,
     EngageMissionDownloaded,
@@ -65,6 +73,7 @@ from autopilot.companion.engagement import (
     FcRebooted,
     Follow,
     Hold,
+    HoldHere,
     HoldRefused,
     InternalError,
     MissionChecked,
@@ -94,14 +103,15 @@ from autopilot.companion.link import (
 )
 from autopilot.companion.log import EngagementLog, StepRecord
 from autopilot.companion.log_server import LogServer
-from autopilot.companion.mission_plan import RoutePlan
+from autopilot.companion.mission_plan import RoutePlan, StationHold
 from autopilot.companion.samples import Sample, SampleMerger
 from autopilot.follower import NavSample, PathFollower
 from autopilot.gnss_quality import GnssReport, better, reported_sensors
 from autopilot.mpc import MpcStatus
+from autopilot.station import HOLD_APPROACH_M, StationKeeper
 from gcs.connection import LinkState, Message, VehicleLink
 from gcs.errors import GcsError
-from usvcore.companion_contract import COMPONENT_ID
+from usvcore.companion_contract import COMPONENT_ID, HOLD_TELEMETRY
 from usvcore.rover_modes import mode_name
 from usvcore.sensors import sensor_preset
 
@@ -113,6 +123,8 @@ FC_PARAMS = ("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
 GNSS_MESSAGES = ("GPS_RAW_INT", "GPS2_RAW")
 #: GPS_RAW_INT is asked for at this interval (s, FC time) when the noise is taken from it
 GNSS_REPORT_INTERVAL_S = 0.5
+#: while not holding station, the hold values sent (HOLD_TELEMETRY): distance -1 m, seconds left -1
+NOT_HOLDING = (-1.0, -1.0)
 #: the streams the control step needs (their silence, heartbeat fresh, asks for them again: engagement)
 TELEMETRY_MESSAGES = ("ATTITUDE", "GLOBAL_POSITION_INT")
 
@@ -129,6 +141,24 @@ class _Command:
     """A command addressed to us, as received (runtime-only event: decoded into ``CommandArrived``)."""
 
     msg: Message
+
+
+def _command_arrived(msg: Message) -> CommandArrived:
+    """The event of a COMMAND_LONG / COMMAND_INT (COMMAND_INT's x, y are degE7)."""
+    if msg.get_type() == "COMMAND_INT":
+        return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.x / 1e7, msg.y / 1e7)
+    return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.param5, msg.param6)
+
+
+@dataclass
+class _ActiveHold:
+    """A station hold being kept: at path waypoint ``index`` (an operator's: the waypoint the mission goes on to),
+    from FC time ``started_s`` (None: from the next sample)."""
+
+    index: int
+    hold: StationHold
+    started_s: float | None
+    operator: bool = False
 
 
 @dataclass
@@ -176,7 +206,12 @@ class Companion:
         self._helper = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="companion-helper")
         # the control step's state (worker thread only)
         self._follower: PathFollower | None = None
+        self._station: StationKeeper | None = None
+        self._active_hold: _ActiveHold | None = None  # the station hold being kept (worker thread)
+        self._hold_values = NOT_HOLDING  # (distance m, seconds left) for the shore; see HOLD_TELEMETRY
+        self._last_ne: tuple[float, float] | None = None  # the last sample's position in the plan's frame
         self._applied = 0.0
+        self._applied_speed = 0.0
         self._speed_target: float | None = None
         self._log: EngagementLog | None = None
         self._last_telemetry_wall = 0.0
@@ -337,7 +372,7 @@ class Companion:
         try:
             if isinstance(event, _Command):
                 self._command = msg = event.msg
-                event = CommandArrived(msg.command, msg.param1, msg.param2)
+                event = _command_arrived(msg)
             return self._run(self.engagement.handle(event, time.monotonic(), self._observed()))
         except Exception as exc:  # noqa: BLE001 - a bug must not kill the companion; disengage, say so
             if isinstance(event, InternalError):
@@ -382,6 +417,10 @@ class Companion:
                     self.link.set_current(action.seq)
                 case Hold():
                     self._helper.submit(self._hold)
+                case HoldHere():
+                    self._hold_here(action)
+                case Continue():
+                    self._continue()
                 case Exit():
                     return False
         return True
@@ -447,6 +486,9 @@ class Companion:
     def _follow(self, plan: RoutePlan, *, new: bool) -> None:
         """Follow ``plan`` from now on (the engagement is already ENGAGED)."""
         self._follower = self._make_follower(plan)
+        self._station = None
+        # a new or changed mission ends a hold (LOITER_UNLIM: "until the mission is changed")
+        self._active_hold, self._hold_values = None, NOT_HOLDING
         self._noise_grade = None
         self._applied = 0.0
         self._speed_target = None
@@ -484,6 +526,8 @@ class Companion:
             except GcsError:
                 pass
         self._follower = None
+        self._station = None
+        self._active_hold, self._hold_values = None, NOT_HOLDING
         if self._log is not None:
             self._log.close()
             self._log = None
@@ -498,6 +542,7 @@ class Companion:
         if not self.engaged or plan is None or follower is None:
             return
         north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
+        self._last_ne = (north, east)
         velocity = (s.vn, s.ve) if self.config.guidance.ground_velocity else (None, None)
         sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=velocity[0],
                            velocity_east_m_s=velocity[1], heading_rad=s.heading_rad,
@@ -508,11 +553,26 @@ class Companion:
         if speed != self._speed_target:
             follower.set_speed(speed)
             self._speed_target = speed
+        if self._active_hold is None:
+            self._maybe_begin_hold(plan, follower, north, east, sample.time_s)
+        if self._active_hold is not None:
+            self._keep_station(plan, s, sample)
+            return
         try:
             step = follower.step(sample, self._applied)
         except ValueError as exc:
             self.stats.refused_samples += 1
             self._warn("sample", f"sample refused, not steered on: {exc}")
+            return
+        held = next((ev for ev in step.events if plan.hold_at(ev.index) is not None), None)
+        if held is not None:
+            # the tracker passed a hold's waypoint before the boat came within HOLD_APPROACH_M (a wheel-over before
+            # a corner): hold there all the same; the keeper steers from the next sample on
+            for event in step.events[: step.events.index(held)]:
+                if event.sources:
+                    self.link.item_reached(event.sources[-1])
+            self._begin_mission_hold(plan, held.index, sample.time_s)
+            self._handle(Stepped(held.index))
             return
         command = step.command
         if not math.isfinite(command):
@@ -524,6 +584,7 @@ class Companion:
         self.stats.steps += 1
         if sent:
             self._applied = command
+            self._applied_speed = speed
             self.stats.commands_sent += 1
             self.stats.latencies_ms.append(latency_ms)
         initialised = step.estimate.initialised
@@ -546,7 +607,133 @@ class Companion:
                 self.link.item_reached(event.sources[-1])
         self._handle(Stepped(step.target_index, reached=bool(step.events), finished=step.finished))
 
-    def _follow_reported_noise(self, follower: PathFollower, time_s: float) -> None:
+    # --- station keeping (autopilot.station): LOITER_TIME / LOITER_UNLIM items -------------------------------
+    def _maybe_begin_hold(self, plan: RoutePlan, follower: PathFollower, north: float, east: float,
+                          time_s: float) -> None:  # fmt: skip
+        """Begin the hold of the follower's target waypoint once the boat is within ``HOLD_APPROACH_M`` of it."""
+        index = follower.target_index
+        if plan.hold_at(index) is None or follower.finished:
+            return
+        waypoint = plan.path.waypoints[index]
+        if math.hypot(north - waypoint.north_m, east - waypoint.east_m) <= HOLD_APPROACH_M:
+            self._begin_mission_hold(plan, index, time_s)
+
+    def _begin_mission_hold(self, plan: RoutePlan, index: int, time_s: float) -> None:
+        hold = plan.hold_at(index)
+        assert hold is not None
+        waypoint = plan.path.waypoints[index]
+        self.link.item_reached(hold.seq)  # ArduPilot reports a loiter item reached on arrival
+        self._begin_hold(_ActiveHold(index, hold, time_s), waypoint.north_m, waypoint.east_m,
+                         f"holding station at item {hold.seq}")  # fmt: skip
+
+    def _keeper(self, follower: PathFollower) -> StationKeeper:
+        if self._station is None:
+            self._station = StationKeeper(self.model, self.controller, follower.sensors,
+                                          cruise_speed_m_s=self.config.cruise_speed_m_s)  # fmt: skip
+        return self._station
+
+    def _hold_here(self, action: HoldHere) -> None:
+        """The operator's hold: at the given point, else where the boat is, until continued or the mission
+        changes (the engagement checked we are engaged)."""
+        plan, follower = self.engagement.plan, self._follower
+        if plan is None or follower is None:
+            return
+        if action.lat_deg is not None and action.lon_deg is not None:
+            north, east = plan.frame.to_ne(action.lat_deg, action.lon_deg)
+            where = f"at {action.lat_deg:.6f}, {action.lon_deg:.6f}"
+        else:
+            if self._last_ne is None:
+                self._warn("hold", "hold here: no position yet")
+                return
+            north, east = self._last_ne
+            where = "here"
+        index = min(follower.target_index, len(plan.path) - 1)
+        hold = StationHold(plan.seq_of(index), math.inf, action.heading_rad)
+        self._begin_hold(_ActiveHold(index, hold, None, operator=True), north, east, f"holding station {where}")
+
+    def _continue(self) -> None:
+        """End an operator's hold: the mission goes on to the waypoint it was flying to."""
+        active, follower = self._active_hold, self._follower
+        if active is None or not active.operator or follower is None:
+            return
+        self._active_hold, self._hold_values = None, NOT_HOLDING
+        follower.set_target(active.index)
+        self._applied_speed = 0.0
+        text = "station hold ended by the operator: continuing the mission"
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+
+    def _begin_hold(self, active: _ActiveHold, north: float, east: float, what: str) -> None:
+        assert self._follower is not None
+        self._keeper(self._follower).hold(north, east, active.hold.heading_rad)
+        self._active_hold = active
+        hold = active.hold
+        how = "until continued or the mission is changed" if active.operator else \
+            "until the mission is changed" if hold.unlimited else f"for {hold.seconds:.0f} s"  # fmt: skip
+        heading = "into the current" if hold.heading_rad is None else \
+            f"heading {math.degrees(hold.heading_rad) % 360:.0f}"  # fmt: skip
+        text = f"{what} {how} ({heading})"
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+
+    def _keep_station(self, plan: RoutePlan, s: Sample, sample: NavSample) -> None:
+        active, keeper = self._active_hold, self._station
+        assert active is not None and keeper is not None
+        if self.config.sensor_noise == "reported":
+            self._follow_reported_noise(keeper, sample.time_s)
+        try:
+            step = keeper.step(sample, self._applied, self._applied_speed)
+        except ValueError as exc:
+            self.stats.refused_samples += 1
+            self._warn("sample", f"sample refused, not steered on: {exc}")
+            return
+        if active.started_s is None:
+            active.started_s = sample.time_s
+        command, speed = step.command, step.speed_m_s
+        if not (math.isfinite(command) and math.isfinite(speed)):
+            self._warn("solver", f"the station keeper returned {command!r}, {speed!r} m/s: not sent")
+            return
+        sent = self._send_command(command, speed, math.hypot(s.vn, s.ve), s.time_ms, holding=True)
+        self.stats.steps += 1
+        if sent:
+            self._applied, self._applied_speed = command, speed
+            self.stats.commands_sent += 1
+            self.stats.latencies_ms.append((time.perf_counter() - s.rx_perf_s) * 1000.0)
+        if step.estimate.initialised and step.fallback:
+            self.stats.fallbacks += 1
+            self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
+        held_s = sample.time_s - active.started_s
+        if math.isfinite(step.distance_m):  # nan until the keeper has a position and heading
+            left = -1.0 if active.hold.unlimited else max(0.0, active.hold.seconds - held_s)
+            self._hold_values = (step.distance_m, left)
+        est = step.estimate
+        self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
+        if self._log is not None:  # the hold's steps, errors to the hold line (the log has no gap)
+            north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
+            self._log.write(StepRecord(
+                wall_time_s=time.time(), fc_time_s=sample.time_s, north_m=north, east_m=east,
+                heading_deg=math.degrees(s.heading_rad or 0.0), yaw_rate_deg_s=math.degrees(s.yaw_rate_rad_s or 0.0),
+                speed_m_s=math.hypot(s.vn, s.ve), target_index=active.index, target_seq=plan.seq_of(active.index),
+                cross_track_m=est.cross_track_m, heading_error_deg=math.degrees(est.heading_error_rad),
+                disturbance=est.disturbance, drift_m_s=est.drift_m_s, command=math.degrees(command),
+                status=step.status.value, fallback=step.fallback,
+                latency_ms=(time.perf_counter() - s.rx_perf_s) * 1000.0,
+            ))  # fmt: skip
+        done = not active.hold.unlimited and held_s >= active.hold.seconds
+        if not done:
+            self._handle(Stepped(active.index))
+            return
+        self._active_hold, self._hold_values = None, NOT_HOLDING
+        follower = self._follower
+        last = active.index >= len(plan.path) - 1
+        text = f"station hold at item {active.hold.seq} done" + ("" if last else ": continuing the mission")
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+        if last or follower is None:
+            self._handle(Stepped(active.index, reached=True, finished=True))
+            return
+        follower.set_target(active.index + 1)
+        self._applied_speed = 0.0
+        self._handle(Stepped(active.index + 1, reached=True))
+
+    def _follow_reported_noise(self, follower: PathFollower | StationKeeper, time_s: float) -> None:
         """The estimator's noise from the better receiver's latest report (the preset without one); a change of
         grade (RTK lost, back again) is said once."""
         report = better(self._gnss.get(GNSS_MESSAGES[0]), self._gnss.get(GNSS_MESSAGES[1]))
@@ -561,7 +748,10 @@ class Companion:
             text = f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})"
             self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
 
-    def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int) -> bool:
+    def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int, *,
+                      holding: bool = False) -> bool:  # fmt: skip
+        """Send one step's command; ``holding``: ``target_speed`` is the station keeper's speed through the water
+        (astern too), given as throttle without ground-speed feedback."""
         with self._out_lock:
             if not self._output_enabled:
                 return False
@@ -570,8 +760,11 @@ class Companion:
                     p = self._fc_params
                     cruise_speed = p.get("CRUISE_SPEED") or self.config.cruise_speed_m_s
                     cruise_throttle = p.get("CRUISE_THROTTLE", 50.0) / 100.0
-                    throttle = throttle_for(target_speed, ground_speed, cruise_speed, cruise_throttle,
-                                            self.config.steering.speed_gain)  # fmt: skip
+                    if holding:
+                        throttle = station_throttle(target_speed, cruise_speed, cruise_throttle)
+                    else:
+                        throttle = throttle_for(target_speed, ground_speed, cruise_speed, cruise_throttle,
+                                                self.config.steering.speed_gain)  # fmt: skip
                     msg = self._steering.override(self.config.fc_system_id, command, throttle)
                     self.link.send(msg, source_system=self._gcs_id())
                 else:
@@ -594,5 +787,6 @@ class Companion:
             self.link.named_values(time_ms, (
                 ("xte_m", -xte), ("hdg_err_d", math.degrees(heading_error)), ("yaw_dist", disturbance),
                 ("drift_m_s", drift), ("cmd_d", math.degrees(command)),
+                (HOLD_TELEMETRY[0], self._hold_values[0]), (HOLD_TELEMETRY[1], self._hold_values[1]),
             ))  # fmt: skip
 
