@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_ITEM_TIMEOUT_S,
         metavar="WALL_SECONDS",
         help=f"re-request a missing mission upload item after this long, {DEFAULT_MAX_RETRIES} times, then cancel "
-        f"(default {DEFAULT_ITEM_TIMEOUT_S:g}, the spec's; wall clock, as the uploader lives in wall time)",
+        f"(default {DEFAULT_ITEM_TIMEOUT_S:g}, ArduPilot's; wall clock, as the uploader lives in wall time)",
     )
     p.add_argument(
         "--truth-hz",

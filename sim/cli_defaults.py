@@ -13,8 +13,11 @@ READY_PREFIX = f"{PROG}: ready"
 DEFAULT_MAX_WALL_HZ = 50.0
 #: cap on a stream asked for by MAV_CMD_SET_MESSAGE_INTERVAL (Hz), used by ``sim.telemetry``
 DEFAULT_MAX_REQUESTED_WALL_HZ = 1000.0
-#: spec defaults for the mission upload's item re-request timer and retry count (``sim.mission_server``)
-DEFAULT_ITEM_TIMEOUT_S = 1.5
+#: the mission upload's item re-request timer and retry count (``sim.mission_server``): ArduPilot asks again for
+#: the item it waits for 1 s after its last request (MissionItemProtocol::update: 1000 ms plus the link's stream
+#: slowdown, which only a filling radio buffer raises); 5 retries end a stalled upload after 6 s (ArduPilot: 8 s
+#: after the last item it accepted)
+DEFAULT_ITEM_TIMEOUT_S = 1.0
 DEFAULT_MAX_RETRIES = 5
 
 

@@ -6,7 +6,9 @@ What this implements
 
 - Upload (GCS -> vehicle): MISSION_COUNT, then the vehicle requests every item with MISSION_REQUEST_INT (or
   MISSION_REQUEST once the peer has shown it speaks the deprecated MISSION_ITEM), addressed to the uploader's
-  system/component. Items may come as MISSION_ITEM_INT or MISSION_ITEM, duplicated or out of order; each is checked
+  system/component, in order. Items may come as MISSION_ITEM_INT or MISSION_ITEM; only the one requested is taken,
+  any other (a duplicate, one ahead or past the count) gets MISSION_ACK INVALID_SEQUENCE and the upload goes on, as
+  ArduPilot's MissionItemProtocol does. Each is checked
   with ``usvcore.mission.check_item`` (each command's parameter descriptions: a refusal names the field,
   MAV_MISSION_INVALID_PARAM1..7, with a STATUSTEXT; a DO_JUMP must target an item 1..count-1, else ERROR). A missing
   item is re-requested every ``item_timeout_s`` (wall clock), at most ``max_retries`` times, then the upload ends
@@ -14,7 +16,7 @@ What this implements
   (5 s), so that a MISSION_COUNT followed by silence holds off other uploaders and arming only that long. The
   stored mission is replaced only when the last item has arrived (MISSION_ACK ACCEPTED): a failed upload leaves
   the old mission.
-  COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; an item seq >= count -> INVALID_SEQUENCE; a second
+  COUNT 0 clears. COUNT above ``max_items`` -> NO_SPACE; a second
   uploader while one is running -> DENIED; a peer's MISSION_ACK during its upload cancels it. If the uploader sends
   an item again shortly after the upload ended, its final MISSION_ACK was lost, and it is sent again.
 - Partial upload (MISSION_WRITE_PARTIAL_LIST start..end, as MAVProxy's ``wp update`` / ``wp changealt`` use it):
@@ -212,6 +214,7 @@ class _FinalAck:
     mission_type: int
     result: int
     at_s: float
+    seq: int  # the item the upload ended on (the last one, or the one refused)
 
 
 class MissionServer:
@@ -406,11 +409,11 @@ class MissionServer:
         up.last_heard_s = self._clock()
         if msg.get_type() == "MISSION_ITEM":
             up.use_int = False
-        if msg.seq not in up.seqs():
-            self._finish(up, UploadEnd.REJECTED, mavlink.MAV_MISSION_INVALID_SEQUENCE)
-            return
-        if msg.seq in up.received:  # a duplicate: the peer may have missed our request, so repeat it
-            self._request(up, up.requested_seq)
+        if msg.seq != up.requested_seq:
+            # As ArduPilot (MissionItemProtocol::handle_mission_item): items are taken in order, only the one asked
+            # for; any other (a duplicate, one ahead, one past the count) is answered INVALID_SEQUENCE and dropped,
+            # and the upload goes on (the re-request timer is not reset: the next request comes on time).
+            self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
         item = MissionItem.from_message(msg)
         check = check_for_type(item, up.mission_type)
@@ -421,7 +424,7 @@ class MissionServer:
             self._send(peer.link_id, _statustext(mavlink.MAV_SEVERITY_WARNING, _refusal_text(item, check)))
             self._finish(up, UploadEnd.REJECTED, check.result)
             return
-        up.received[msg.seq] = item  # out-of-order items are kept: the missing ones are requested next
+        up.received[msg.seq] = item
         missing = up.next_missing()
         if missing is None:
             items = [up.received[seq] for seq in up.seqs()]
@@ -478,15 +481,16 @@ class MissionServer:
     def _finish(self, up: _Upload, end: UploadEnd, result: int) -> None:
         self._upload = None
         self.last_upload_end = end
-        self._final_ack = _FinalAck(up.peer, up.mission_type, result, self._clock())
+        self._final_ack = _FinalAck(up.peer, up.mission_type, result, self._clock(), up.requested_seq)
         self._ack(up.peer, result, up.mission_type)
 
     def _repeat_final_ack(self, peer: Peer, mission_type: int, seq: int) -> None:
-        """An item after the upload ended: if the uploader sends it again soon, our final ACK was lost (the spec
-        has the GCS resend its last item then), so repeat that ACK; anything else is ignored."""
+        """An item after the upload ended: if the uploader sends the item it ended on again soon, our final ACK was
+        lost (the spec has the GCS resend its last item then), so repeat that ACK; anything else (e.g. an item an
+        uploader sent ahead, past a refused one) is ignored."""
         last = self._final_ack
         window_s = self.item_timeout_s * (self.max_retries + 1)
-        same = last is not None and (last.peer, last.mission_type) == (peer, mission_type)
+        same = last is not None and (last.peer, last.mission_type, last.seq) == (peer, mission_type, seq)
         if last is not None and same and self._clock() - last.at_s <= window_s:
             self._ack(peer, last.result, mission_type)
             return

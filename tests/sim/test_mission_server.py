@@ -52,15 +52,21 @@ def test_deprecated_mission_item_switches_requests_to_mission_request():
     assert len(rig.store.mission) == 2
 
 
-def test_duplicate_item_repeats_the_request_and_out_of_order_items_are_kept():
+def test_only_the_requested_item_is_taken_others_get_invalid_sequence_and_the_upload_goes_on():
+    """As ArduPilot's MissionItemProtocol::handle_mission_item: a duplicate, an item ahead of the request or past
+    the count is answered MISSION_ACK INVALID_SEQUENCE, dropped, and not answered with a new request."""
     rig = Rig()
     rig.feed(count(3))
     rig.feed(waypoint(0).to_int_message(1, 1))
-    rig.feed(waypoint(0).to_int_message(1, 1))  # duplicate
     assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == 1
-    rig.feed(waypoint(2, 47.62).to_int_message(1, 1))  # ahead of the request
-    assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == 1
+    for stray in (waypoint(0), waypoint(2, 47.62), waypoint(5)):  # a duplicate, one ahead, one past the count
+        sent = len(rig.sent)
+        rig.feed(stray.to_int_message(1, 1))
+        assert [m.get_type() for _, m in rig.sent[sent:]] == ["MISSION_ACK"]
+        assert rig.last_ack().type == mavlink.MAV_MISSION_INVALID_SEQUENCE and rig.server.upload_in_progress
     rig.feed(waypoint(1, 47.61).to_int_message(1, 1))
+    assert rig.last().get_type() == "MISSION_REQUEST_INT" and rig.last().seq == 2
+    rig.feed(waypoint(2, 47.62).to_int_message(1, 1))
     assert rig.last_ack().type == mavlink.MAV_MISSION_ACCEPTED
     assert [round(i.x, 7) for i in rig.store.mission] == [47.6, 47.61, 47.62]
 
@@ -133,9 +139,8 @@ def test_retry_counter_restarts_after_each_received_item():
         (waypoint(1, lat=91.0), mavlink.MAV_MISSION_INVALID_PARAM5_X),
         (waypoint(1, lon=-181.0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
         (MissionItem(seq=1, command=12345, frame=mavlink.MAV_FRAME_MISSION), mavlink.MAV_MISSION_UNSUPPORTED),
-        (waypoint(5), mavlink.MAV_MISSION_INVALID_SEQUENCE),
     ],
-    ids=["frame", "lat", "lon", "command", "seq"],
+    ids=["frame", "lat", "lon", "command"],
 )
 def test_bad_item_aborts_with_its_error_code_and_keeps_the_old_mission(item, result):
     rig = Rig()

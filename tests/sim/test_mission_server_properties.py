@@ -52,8 +52,8 @@ def test_upload_over_a_lossy_channel_is_all_or_nothing(n_items, drop, duplicate,
         replies = channel([m for _, m in rig.take()])
         silent_s = 0.0 if replies else silent_s + 0.1
         for reply in replies:
-            if reply.get_type() == "MISSION_ACK":
-                gcs_ack = reply
+            if reply.get_type() == "MISSION_ACK" and reply.type != mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                gcs_ack = reply  # INVALID_SEQUENCE answers a duplicate item; the upload goes on
             elif reply.get_type() == "MISSION_REQUEST_INT" and gcs_ack is None:
                 last_sent = new[reply.seq].to_int_message(1, 1)
                 to_vehicle.append(last_sent)
