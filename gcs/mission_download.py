@@ -6,6 +6,7 @@ window of them), re-requested on timeout -> MISSION_ACK ACCEPTED; the result is 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -48,6 +49,15 @@ class DownloadTransfer(Transfer):
     #: time in eight at 20 % loss each way), and switching to MISSION_REQUEST alone would bring every coordinate of
     #: a vehicle that speaks MISSION_ITEM_INT back in float32 (about 1 cm off)
     INT_FALLBACK_AFTER = 2
+    #: what refuses a download already under way (ArduPilot: another ground station started an upload)
+    REFUSALS = frozenset({mavlink.MAV_MISSION_DENIED, mavlink.MAV_MISSION_UNSUPPORTED})
+    #: requests in flight before the link's rate is known (at most ``window``)
+    FIRST_WINDOW = 4
+    #: items whose arrival times give the rate (items/s) the link delivers
+    RATE_ITEMS = 8
+    #: the window is this many times what the link delivers in its shortest round trip, plus two: enough to keep
+    #: it busy, not so many that the requests' answers queue in a radio buffer (and overflow it)
+    WINDOW_HEADROOM = 1.5
 
     def __init__(
         self,
@@ -57,12 +67,16 @@ class DownloadTransfer(Transfer):
         mission_type: int = MISSION,
         timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
         window: int = 1,
+        link_rtt_s: float | None = None,
     ) -> None:
         if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
             raise ValueError(f"window must be an integer in 1..64, got {window!r}")
-        super().__init__(target_system, target_component, timeouts)
+        super().__init__(target_system, target_component, timeouts, link_rtt_s)
         self.mission_type = check_mission_type(mission_type)
-        self.window = window
+        self.max_window = window
+        self.window = min(window, self.FIRST_WINDOW)  # grows to what the link carries in a round trip (_pace)
+        self._arrivals: list[float] = []  # when the last items came (the rate the link delivers them at)
+        self._armed_rto_s = self._rto_s  # the interval the resend timer was last armed with
         self.count: int | None = None
         self.received: dict[int, MissionItem] = {}
         self.float_seqs: set[int] = set()  # items that came as MISSION_ITEM (float32 coordinates)
@@ -121,12 +135,18 @@ class DownloadTransfer(Transfer):
                 return []  # a duplicate (or the answer to a resent REQUEST_LIST)
             self.count = msg.count
             self._progress(now)
-            return self._next()
+            out = self._next()
+            self._arm()
+            return out
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._on_item(msg, now)
         if kind == "MISSION_ACK" and msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
             # We only ever request seqs below the count: this answers a late request of an earlier download of a
             # longer list (duplicated or delayed by the link), not ours.
+            self.stale_acks += 1
+        elif kind == "MISSION_ACK" and self.count is not None and msg.type not in self.REFUSALS:
+            # The vehicle has answered MISSION_REQUEST_LIST: an item-level result now answers something else (a
+            # late ACK of an upload that ended, e.g. to an item sent after a refused one), not our requests.
             self.stale_acks += 1
         elif kind == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
             name = mission_result_name(msg.type)
@@ -161,8 +181,31 @@ class DownloadTransfer(Transfer):
         sent = self._requested_at.get(msg.seq)
         if sent is not None and msg.seq not in self._requested_again:
             self._sample_rtt(now - sent)
+        self._pace(now)
         self._progress(now, sample=False)
-        return again + self._next()  # an unrequested (out-of-order) item just frees no window slot
+        out = again + self._next()  # an unrequested (out-of-order) item just frees no window slot
+        self._arm()
+        return out
+
+    def _pace(self, now: float) -> None:
+        """Fit the window to the link: what it delivers per second (the last items' arrivals) times its shortest
+        round trip, with headroom; never more than ``max_window``. A window that is too small leaves the link idle
+        (one round trip per window), one too large only fills the vehicle's radio buffer."""
+        self._arrivals = [*self._arrivals[-(self.RATE_ITEMS - 1):], now]
+        span = self._arrivals[-1] - self._arrivals[0]
+        if len(self._arrivals) < self.RATE_ITEMS or span <= 0 or self.min_rtt_s is None:
+            return
+        rate = (len(self._arrivals) - 1) / span
+        fitted = math.ceil(self.WINDOW_HEADROOM * rate * self.min_rtt_s) + 2
+        self.window = max(1, min(self.max_window, fitted))
+
+    def _arm(self) -> None:
+        """The resend timer runs from the oldest outstanding request: each request is resent once its own round
+        trip is overdue, not held back while the answers to later ones keep coming."""
+        if self.running and self.outstanding:
+            oldest = min(self._requested_at[seq] for seq in self.outstanding)
+            self._armed_rto_s = self._rto_s
+            self.deadline = min(oldest + self._rto_s, self._give_up_at)
 
     def _next(self) -> list[Message]:
         """Finish when every item is here; else top the window up with the lowest items never requested."""
@@ -180,12 +223,16 @@ class DownloadTransfer(Transfer):
         return requests
 
     def _resend(self) -> list[Message]:
-        """Ask again for every outstanding item (a window's worth at most)."""
+        """Ask again for the outstanding items whose round trip is overdue (the timer was armed for the oldest)."""
         if self.count is None:
             return [self._request_list()]
         if not self.received and self.use_int and not self.both_forms and self.tries >= self.INT_FALLBACK_AFTER:
             self.both_forms = True  # maybe the vehicle does not speak MISSION_REQUEST_INT
-        return [request for seq in sorted(self.outstanding) for request in self._request(seq)]
+        now = self._last_send_s
+        due = [seq for seq in sorted(self.outstanding) if now - self._requested_at[seq] >= self._armed_rto_s - 1e-6]
+        out = [request for seq in due or sorted(self.outstanding)[:1] for request in self._request(seq)]
+        self._arm()
+        return out
 
     def _timeout_error(self, now: float) -> MissionError:
         if self.count is None:

@@ -26,7 +26,12 @@ a ``gcs.connection.Connection``.
 Timing (``MissionTimeouts``): an exchange fails after the spec's 1.5 s x (5 retries + 1) without progress, but
 resends as soon as a retransmission timeout measured on this link expires (RFC 6298 style, backed off on loss),
 so a 20 %-loss link costs little time and a dead link fails in bounded time. The final MISSION_ACK gets its own
-wait (``ack_s``).
+wait (``ack_s``). Each round trip is timed against the send that drew it, and only when that went out once (Karn's
+rule); the timer never falls under 1.5 x the shortest round trip (the link's floor). On a link slower than
+``max_resend_s`` allows, the give-up times grow with the measured round trip, and the overall bound with it and
+the item count (``TOTAL_RTTS_PER_ITEM`` round trips per item, at most ``TOTAL_SCALE_MAX`` x ``total_s``). A
+transfer can start from the link's round trip measured before (``link_rtt_s``: the shore app passes its TIMESYNC
+figure), so even its first resend fits the link.
 
 What the vehicle holds after a failure is always stated (``MissionError.vehicle_state``): a vehicle replaces its
 mission only when an upload completes, so a failed or cancelled upload without an ACK leaves the previous mission
@@ -70,6 +75,14 @@ BACKOFF = 1.5
 # The resend timer never falls below this many times the shortest round trip seen in the transfer: that is what
 # the link itself takes (latency + one frame each way), so a run of quick samples cannot drive it under the link.
 LINK_FLOOR_FACTOR = 1.5
+#: on a link slower than ``max_resend_s`` allows, the resend interval may grow to this many smoothed round trips
+#: (a 1 s radio path must not be flooded with resends every half second), and the give-up times with it
+LINK_CEILING_FACTOR = 2.0
+#: the overall bound is at least this many smoothed round trips per item: a long mission on a slow link has time
+#: (one round trip per item is what the protocol takes, the rest is for losses) -- but never more than
+#: ``TOTAL_SCALE_MAX`` x ``total_s``, so a vehicle that announces 65,535 items still cannot hold a transfer for hours
+TOTAL_RTTS_PER_ITEM = 8.0
+TOTAL_SCALE_MAX = 4.0
 
 
 @dataclass(frozen=True)
@@ -151,7 +164,11 @@ class Transfer:
     until a message arrives.
     """
 
-    def __init__(self, target_system: int, target_component: int, timeouts: MissionTimeouts) -> None:
+    def __init__(
+        self, target_system: int, target_component: int, timeouts: MissionTimeouts, link_rtt_s: float | None = None
+    ) -> None:
+        if link_rtt_s is not None and not (math.isfinite(link_rtt_s) and link_rtt_s > 0):
+            raise ValueError(f"link_rtt_s must be a positive number of seconds or None, got {link_rtt_s!r}")
         self.target_system = target_system
         self.target_component = target_component
         self.timeouts = timeouts
@@ -164,6 +181,9 @@ class Transfer:
         self._rttvar_s = 0.0
         self.min_rtt_s: float | None = None  # shortest round trip of this transfer: the link's floor
         self._rto_s = timeouts.max_resend_s
+        if link_rtt_s is not None:  # the link's round trip measured before (TIMESYNC): the first timer fits it
+            self.srtt_s, self._rttvar_s, self.min_rtt_s = link_rtt_s, link_rtt_s / 2.0, link_rtt_s
+            self._rto_s = self._computed_rto()
         self._last_send_s = 0.0
         self._give_up_at = 0.0
         self._exchange_started_s = 0.0
@@ -186,8 +206,10 @@ class Transfer:
         whole transfer has taken ``timeouts.total_s``."""
         if not self.running:
             return []
-        if self._transfer_started_s is not None and now - self._transfer_started_s >= self.timeouts.total_s:
-            done, total = getattr(self, "progress", (0, 0))
+        done, total = getattr(self, "progress", (0, 0))
+        scaled_s = min(TOTAL_RTTS_PER_ITEM * (self.srtt_s or 0.0) * total, TOTAL_SCALE_MAX * self.timeouts.total_s)
+        total_s = max(self.timeouts.total_s, scaled_s)
+        if self._transfer_started_s is not None and now - self._transfer_started_s >= total_s:
             self._fail(MissionTransferTimeout(
                 f"transfer not finished after {now - self._transfer_started_s:.1f} s, the overall bound (total_s): "
                 f"{done} of {total} items done", vehicle_state=self._cancel_state(),
@@ -200,7 +222,7 @@ class Transfer:
             return self._on_give_up()
         self.tries += 1
         self.resends += 1
-        self._rto_s = min(self._rto_s * BACKOFF, self.timeouts.max_resend_s)  # back off while nothing comes back
+        self._rto_s = min(self._rto_s * BACKOFF, self._ceiling_s())  # back off while nothing comes back
         self._sent(now)
         return self._resend()
 
@@ -231,7 +253,13 @@ class Transfer:
         return []
 
     def _give_up_s(self) -> float:
-        return self.timeouts.give_up_s
+        return self._link_bound(self.timeouts.give_up_s)
+
+    def _link_bound(self, base_s: float, sends: int | None = None) -> float:
+        """``base_s``, or the time ``sends`` (the spec's retries + 1) resends take at the slowest interval this
+        link allows, if that is longer: the give-up times grow with a slow link's round trip."""
+        count = self.timeouts.retries + 1 if sends is None else sends
+        return max(base_s, count * self._ceiling_s())
 
     # --- timer helpers --------------------------------------------------------------------------------------
     def _begin(self, now: float) -> None:
@@ -274,7 +302,11 @@ class Transfer:
             return self.timeouts.max_resend_s
         rto = self.srtt_s + 4.0 * self._rttvar_s
         floor = max(self.timeouts.min_resend_s, LINK_FLOOR_FACTOR * (self.min_rtt_s or 0.0))
-        return min(max(rto, floor), self.timeouts.max_resend_s)
+        return min(max(rto, floor), self._ceiling_s())
+
+    def _ceiling_s(self) -> float:
+        """The longest resend interval: ``max_resend_s``, or more on a link whose round trip is longer."""
+        return max(self.timeouts.max_resend_s, LINK_CEILING_FACTOR * (self.srtt_s or 0.0))
 
     def _waited(self, now: float) -> str:
         return f"{self.tries + 1} sends in {now - self._exchange_started_s:.1f} s"
@@ -381,6 +413,9 @@ class SetCurrentTransfer(Transfer):
 __all__ = [
     "BACKOFF",
     "CLEAR_UNKNOWN",
+    "LINK_CEILING_FACTOR",
+    "TOTAL_RTTS_PER_ITEM",
+    "TOTAL_SCALE_MAX",
     "CURRENT_UNCHANGED",
     "DEFAULT_TIMEOUTS",
     "DIFFERS",

@@ -38,7 +38,7 @@ from gcs.mission_protocol import (
     Transfer,
     TransferStatus,
 )
-from gcs.mission_upload import UploadTransfer
+from gcs.mission_upload import MAX_SEND_AHEAD, UploadTransfer
 from usvcore.mission import MissionItem, check_item, command_name
 
 if TYPE_CHECKING:
@@ -58,6 +58,9 @@ class UploadReport:
     repeated_requests: int
     resends: int  # our resends after a timeout (MISSION_COUNT or an item)
     restarts: int = 0  # MISSION_COUNT sent again after the vehicle went silent mid-upload
+    sent_ahead: int = 0  # items sent with a resend before the vehicle asked for them
+    upload_s: float = 0.0  # of elapsed_s, the upload itself (the rest is the verifying read-back)
+    readback_resends: int = 0  # item requests the read-back sent again
 
 
 _MISSION_TYPES = frozenset(
@@ -68,8 +71,14 @@ _MISSION_TYPES = frozenset(
 #: MISSION_COUNT.count is a uint16
 MAX_ITEMS = 0xFFFF
 
-#: item requests a download keeps in flight (1 = the spec's strict one-at-a-time)
-DEFAULT_DOWNLOAD_WINDOW = 8
+#: items an upload to ArduPilot sends past the one requested (it takes in-order items unasked: see
+#: ``gcs.mission_upload.UploadTransfer``); a lost one costs a resend, so a few are enough to cut the round trips
+ARDUPILOT_SEND_AHEAD = 2
+ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+#: most item requests a download keeps in flight (1 = the spec's strict one-at-a-time); within it the window fits
+#: what the link delivers in a round trip (``DownloadTransfer._pace``)
+DEFAULT_DOWNLOAD_WINDOW = 32
 
 _LOCKS: weakref.WeakKeyDictionary[Connection, dict[int, threading.Lock]] = weakref.WeakKeyDictionary()
 _LOCKS_GUARD = threading.Lock()
@@ -103,7 +112,14 @@ class MissionClient:
         clock: Callable[[], float] = time.monotonic,
         timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
         download_window: int = DEFAULT_DOWNLOAD_WINDOW,
+        link_rtt_s: Callable[[], float | None] | None = None,
+        send_ahead: int | None = None,
     ) -> None:
+        """``link_rtt_s`` gives the link's round trip measured outside the transfers (s; None: not known), read
+        as each transfer starts: its first resend timer and give-up times fit the link from the start.
+        ``send_ahead``: items an upload sends past the one requested (``UploadTransfer``); None: chosen per
+        upload from the vehicle's HEARTBEAT, ``ARDUPILOT_SEND_AHEAD`` for ArduPilot (which takes them), else 0
+        (the spec's one item per round trip)."""
         if not isinstance(target_system, int) or not 1 <= target_system <= 255:
             raise ValueError(f"target_system must be 1..255, got {target_system!r}")
         if not isinstance(download_window, int) or not 1 <= download_window <= 64:
@@ -114,6 +130,10 @@ class MissionClient:
         self.target_component = target_component
         self.clock = clock
         self.timeouts = timeouts
+        self.link_rtt_s = link_rtt_s
+        if send_ahead is not None and not (isinstance(send_ahead, int) and 0 <= send_ahead <= MAX_SEND_AHEAD):
+            raise ValueError(f"send_ahead must be None or an integer in 0..{MAX_SEND_AHEAD}, got {send_ahead!r}")
+        self.send_ahead = send_ahead
         self._lock = _transfer_lock(conn, target_system)
 
     @property
@@ -164,18 +184,20 @@ class MissionClient:
         with self._lock:
             started = self.clock()
             transfer = UploadTransfer(items, target_system=self.target_system, target_component=self.target_component,
-                                      mission_type=mission_type, timeouts=self.timeouts)  # fmt: skip
+                                      mission_type=mission_type, timeouts=self.timeouts,
+                                      link_rtt_s=self._link_rtt(), send_ahead=self._send_ahead())  # fmt: skip
             self._drive(transfer, cancel, progress)
             ack_received = transfer.status is TransferStatus.DONE
             if not ack_received and not (verify and transfer.ack_missing_only):
                 assert transfer.error is not None
                 raise transfer.error
-            if verify:
-                self._verify(transfer, cancel)
+            upload_s = self.clock() - started
+            readback_resends = self._verify(transfer, cancel) if verify else 0
             return UploadReport(
                 items=transfer.count, elapsed_s=self.clock() - started, verified=verify, ack_received=ack_received,
                 int_form=transfer.last_int, requests=transfer.requests,
                 repeated_requests=transfer.repeated_requests, resends=transfer.resends, restarts=transfer.restarts,
+                sent_ahead=transfer.sent_ahead, upload_s=upload_s, readback_resends=readback_resends,
             )  # fmt: skip
 
     def download(
@@ -216,16 +238,39 @@ class MissionClient:
     def _download(
         self, mission_type: int, progress: ProgressCallback | None, cancel: threading.Event | None
     ) -> DownloadResult:
+        result = self._download_transfer(mission_type, progress, cancel).result
+        assert result is not None
+        return result
+
+    def _download_transfer(
+        self, mission_type: int, progress: ProgressCallback | None, cancel: threading.Event | None
+    ) -> DownloadTransfer:
+        """A download run to its end (its ``result`` set; a failure raised)."""
         transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
                                     mission_type=mission_type, timeouts=self.timeouts,
-                                    window=self.download_window)  # fmt: skip
+                                    window=self.download_window, link_rtt_s=self._link_rtt())  # fmt: skip
         self._run(transfer, cancel, progress)
         assert transfer.result is not None
-        return transfer.result
+        return transfer
 
-    def _verify(self, upload: UploadTransfer, cancel: threading.Event | None) -> None:
+    def _send_ahead(self) -> int:
+        if self.send_ahead is not None:
+            return self.send_ahead
+        links = getattr(self.conn, "link", None)  # a Connection; a test's bare link may not track vehicles
+        link = links(self.target_system) if links is not None else None
+        return ARDUPILOT_SEND_AHEAD if link is not None and link.autopilot == ARDUPILOT else 0
+
+    def _link_rtt(self) -> float | None:
+        """The link's round trip now, if known and plausible (a positive, finite number of seconds)."""
+        rtt = self.link_rtt_s() if self.link_rtt_s is not None else None
+        return rtt if rtt is not None and math.isfinite(rtt) and rtt > 0 else None
+
+    def _verify(self, upload: UploadTransfer, cancel: threading.Event | None) -> int:
+        """Read the list back and compare; returns the read-back's resends."""
         try:
-            readback = self._download(upload.mission_type, None, cancel)
+            download = self._download_transfer(upload.mission_type, None, cancel)
+            assert download.result is not None
+            readback = download.result
         except MissionError as exc:
             state = UNKNOWN_AFTER_ALL_SENT if upload.status is not TransferStatus.DONE else "the vehicle accepted it"
             raise type(exc)(f"upload done but verification download failed: {exc.reason}",
@@ -236,6 +281,7 @@ class MissionClient:
             more = f" (and {len(mismatches) - 1} more)" if len(mismatches) > 1 else ""
             raise MissionVerifyFailed(f"verification failed: {mismatches[0]}{more}", item_seq=mismatches[0].seq,
                                       vehicle_state=DIFFERS)  # fmt: skip
+        return download.resends
 
     def _accepts(self, msg: Message) -> bool:
         """Only messages from our vehicle, addressed to us (or broadcast)."""
@@ -260,4 +306,4 @@ class MissionClient:
             raise transfer.error
 
 
-__all__ = ["DEFAULT_DOWNLOAD_WINDOW", "MAX_ITEMS", "MissionClient", "UploadReport"]
+__all__ = ["ARDUPILOT_SEND_AHEAD", "DEFAULT_DOWNLOAD_WINDOW", "MAX_ITEMS", "MissionClient", "UploadReport"]

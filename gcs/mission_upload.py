@@ -30,8 +30,19 @@ if TYPE_CHECKING:
     from gcs.connection import Message
 
 
+#: most items an upload sends past the one requested
+MAX_SEND_AHEAD = 8
+
+
 class UploadTransfer(Transfer):
-    """Client side of a mission upload; ``items`` are renumbered 0..n-1 in copies (the caller's stay untouched)."""
+    """Client side of a mission upload; ``items`` are renumbered 0..n-1 in copies (the caller's stay untouched).
+
+    ``send_ahead``: with each item requested, send up to that many of the following ones unasked. The spec's
+    exchange is one round trip per item (0, the default); a vehicle that takes in-order items whether it asked
+    for them or not -- ArduPilot: MissionItemProtocol::handle_mission_item checks only that the seq is the one it
+    waits for, and answers any other with INVALID_SEQUENCE -- then takes ``send_ahead + 1`` items per round trip.
+    A request for an item sent ahead moments ago is not answered again (it is on its way). Whatever
+    ``send_ahead``, a resend brings the item after the last one requested too (see ``_resend``)."""
 
     def __init__(
         self,
@@ -41,22 +52,32 @@ class UploadTransfer(Transfer):
         target_component: int = 1,
         mission_type: int = MISSION,
         timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
+        link_rtt_s: float | None = None,
+        send_ahead: int = 0,
     ) -> None:
-        super().__init__(target_system, target_component, timeouts)
+        if not isinstance(send_ahead, int) or isinstance(send_ahead, bool) or not 0 <= send_ahead <= MAX_SEND_AHEAD:
+            raise ValueError(f"send_ahead must be an integer in 0..{MAX_SEND_AHEAD}, got {send_ahead!r}")
+        super().__init__(target_system, target_component, timeouts, link_rtt_s)
+        self.send_ahead = send_ahead
         self.mission_type = check_mission_type(mission_type)
         self.items: tuple[MissionItem, ...] = tuple(
             replace(item, seq=index, mission_type=mission_type) for index, item in enumerate(items)
         )
-        self.sent: set[int] = set()
+        self.sent: set[int] = set()  # items the vehicle asked for (and we answered)
         self.last_seq: int | None = None  # the item last requested (and sent)
         self.last_int = True  # the form the vehicle last asked for
         self.requests = 0
         self.repeated_requests = 0
         self.ignored_repeats = 0
+        self.sent_ahead = 0  # items sent before the vehicle asked for them (with a resend, see _resend)
+        self.invalid_sequence_acks = 0  # the vehicle's answers to an item it did not wait for (the upload goes on)
         self.restarts = 0
         self._restarted = False  # in the current exchange
         self.ack_result: int | None = None
-        self._answered_at: dict[int, float] = {}
+        # when each item (None: MISSION_COUNT) last went out and how often: a request is timed against the send
+        # that drew it, and only if that went out once (Karn's rule)
+        self._sent_at: dict[int | None, float] = {}
+        self._sends: dict[int | None, int] = {}
 
     @property
     def count(self) -> int:
@@ -69,6 +90,11 @@ class UploadTransfer(Transfer):
     def start(self, now: float) -> list[Message]:
         self._begin(now)
         return [self._count_message()]
+
+    @property
+    def all_on_wire(self) -> bool:
+        """Every item went out at least once (asked for or ahead): the vehicle may hold the new mission."""
+        return len([seq for seq in self._sends if seq is not None]) == self.count
 
     def on_message(self, msg: Message, now: float) -> list[Message]:
         if not self.running or not type_matches(msg, self.mission_type):
@@ -92,23 +118,54 @@ class UploadTransfer(Transfer):
             # duplicate item that draws another request), so an item answered moments ago is not sent again;
             # if that answer was lost, the resend timer sends it.
             self.repeated_requests += 1
-            if now - self._answered_at[seq] < self.timeouts.min_resend_s:
+            if now - self._sent_at[seq] < self.timeouts.min_resend_s:
                 self.ignored_repeats += 1
                 return []
             self._sent(now)
-        else:
-            self.sent.add(seq)
-            self._restarted = False
-            self._progress(now)
-        self._answered_at[seq] = now
-        return [self._item_message(seq)]
+            return [self._item(seq, now)]
+        # what drew this request: our item seq-1 (asked for, or sent ahead and so taken), else MISSION_COUNT
+        trigger = seq - 1 if seq - 1 in self._sends else None
+        if self._sends.get(trigger) == 1:
+            self._sample_rtt(now - self._sent_at[trigger])
+        if trigger is not None:
+            self.sent.add(trigger)
+        self.sent.add(seq)
+        self._restarted = False
+        self._progress(now, sample=False)
+        # an item sent ahead moments ago, with the one this request acknowledges, is on its way: not sent again
+        out = [] if self._in_flight(seq, now) else [self._item(seq, now)]
+        return out + self._items_ahead(seq, self.send_ahead, now)
+
+    def _in_flight(self, seq: int, now: float) -> bool:
+        return seq in self._sends and now - self._sent_at[seq] < self._rto_s
+
+    def _items_ahead(self, seq: int, n: int, now: float, *, again: bool = False) -> list[Message]:
+        """Up to ``n`` items after ``seq`` that the vehicle has not asked for yet, unless one is on its way (or,
+        ``again``: the resend timer ran out, nothing is on its way any more)."""
+        out = []
+        for ahead in range(seq + 1, min(self.count, seq + 1 + n)):
+            if ahead not in self.sent and (again or not self._in_flight(ahead, now)):
+                self.sent_ahead += 1
+                out.append(self._item(ahead, now))
+        return out
+
+    def _item(self, seq: int, now: float) -> Message:
+        """Item ``seq``, in the form the vehicle asks for, going out now."""
+        self._sent_at[seq] = now
+        self._sends[seq] = self._sends.get(seq, 0) + 1
+        return self._item_message(seq)
 
     def _on_ack(self, result: int) -> None:
         if result == mavlink.MAV_MISSION_ACCEPTED:
-            if len(self.sent) < self.count:
+            if not self.all_on_wire:
                 return  # a stale ACK of an earlier transfer (duplicated or delayed by the link): not ours
             self.ack_result = result
             self._finish()
+            return
+        if result == mavlink.MAV_MISSION_INVALID_SEQUENCE and self.count:
+            # ArduPilot's answer to an item other than the one it waits for (a duplicate, a resend that crossed its
+            # request, an item sent ahead): dropped, and the upload goes on (MissionItemProtocol::handle_mission_item)
+            self.invalid_sequence_acks += 1
             return
         self.ack_result = result
         name = mission_result_name(result)
@@ -121,9 +178,11 @@ class UploadTransfer(Transfer):
 
     def _give_up_s(self) -> float:
         all_sent = self.count and len(self.sent) == self.count
-        return self.timeouts.ack_s if all_sent else self.timeouts.give_up_s
+        return self._link_bound(self.timeouts.ack_s, 2) if all_sent else self._link_bound(self.timeouts.give_up_s)
 
     def _count_message(self) -> mavlink.MAVLink_mission_count_message:
+        self._sent_at[None] = self._last_send_s
+        self._sends[None] = self._sends.get(None, 0) + 1
         return mavlink.MAVLink_mission_count_message(
             self.target_system, self.target_component, self.count, self.mission_type
         )
@@ -135,8 +194,11 @@ class UploadTransfer(Transfer):
         return item.to_float_message(self.target_system, self.target_component)
 
     def _resend(self) -> list[Message]:
-        """MISSION_COUNT until the first request; then the last item, which makes the vehicle repeat its request
-        (or its ACK) if that was what got lost.
+        """MISSION_COUNT until the first request; then the last item requested and the one after it.
+
+        The next request is overdue: either our item was lost, or the vehicle's request for the next one. The
+        vehicle takes items in order (ArduPilot answers any other with INVALID_SEQUENCE and goes on), so sending
+        both recovers from either loss in one round trip, where the vehicle's own re-request comes a second later.
 
         A vehicle that stays silent for half the give-up time mid-upload may have dropped the upload (some end it
         on any MISSION_ACK from the uploader, and a late, reordered ACK of an earlier download is one): MISSION_COUNT
@@ -148,12 +210,16 @@ class UploadTransfer(Transfer):
         if stalled and not self._restarted and len(self.sent) < self.count:
             self._restarted = True
             self.restarts += 1
+            # the vehicle starts over: its requests are new again (as repeats they would not count as progress)
+            self.sent.clear()
+            self._sends.clear()
             self._exchange_started_s = self._last_send_s
             self._give_up_at = self._last_send_s + self._give_up_s()
             self._sent(self._last_send_s)
             return [self._count_message()]
-        self._answered_at[self.last_seq] = self._last_send_s
-        return [self._item_message(self.last_seq)]
+        now = self._last_send_s
+        ahead = self._items_ahead(self.last_seq, max(1, self.send_ahead), now, again=True)
+        return [self._item(self.last_seq, now), *ahead]
 
     def _timeout_error(self, now: float) -> MissionError:
         waited = self._waited(now)
@@ -161,7 +227,7 @@ class UploadTransfer(Transfer):
             return MissionTransferTimeout(
                 f"no MISSION_REQUEST for MISSION_COUNT {self.count} after {waited}", vehicle_state=KEEPS_PREVIOUS
             )
-        if len(self.sent) == self.count:
+        if self.all_on_wire:
             return MissionTransferTimeout(
                 f"no MISSION_ACK after all {self.count} items were sent ({waited})",
                 item_seq=self.last_seq,
@@ -169,13 +235,14 @@ class UploadTransfer(Transfer):
             )
         return MissionTransferTimeout(
             f"vehicle stopped requesting items after item {self.last_seq} "
-            f"({len(self.sent)} of {self.count} sent; {waited})",
+            f"({len(self.sent)} of {self.count} sent{' since MISSION_COUNT was sent again' if self.restarts else ''}; "
+            f"{waited})",
             item_seq=self.last_seq,
             vehicle_state=KEEPS_PREVIOUS,
         )
 
     def _cancel_state(self) -> str:
-        return UNKNOWN_AFTER_ALL_SENT if self.count and len(self.sent) == self.count else KEEPS_PREVIOUS
+        return UNKNOWN_AFTER_ALL_SENT if self.count and self.all_on_wire else KEEPS_PREVIOUS
 
     def _on_give_up(self) -> list[Message]:
         """Best effort: tell the vehicle we stopped, so if the link comes back it does not wait for us (and
@@ -188,9 +255,9 @@ class UploadTransfer(Transfer):
         return (
             self.status is TransferStatus.FAILED
             and isinstance(self.error, MissionTransferTimeout)
-            and len(self.sent) == self.count
+            and self.all_on_wire
             and self.ack_result is None
         )
 
 
-__all__ = ["UploadTransfer"]
+__all__ = ["MAX_SEND_AHEAD", "UploadTransfer"]

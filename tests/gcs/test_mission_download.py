@@ -9,6 +9,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.errors import MissionRejected, MissionTransferTimeout
 from gcs.mission_download import DownloadTransfer
 from gcs.mission_protocol import (
+    TOTAL_SCALE_MAX,
     UNCHANGED,
     MissionTimeouts,
     TransferStatus,
@@ -197,16 +198,17 @@ def test_download_item_timeout_names_the_item():
 
 def test_a_download_that_never_ends_fails_at_the_overall_bound():
     """A vehicle that announces 65,535 items and answers every request slowly (issue 8): the download ends after
-    MissionTimeouts.total_s, saying how far it got, and tells the vehicle it is over."""
+    MissionTimeouts.total_s -- scaled to the item count and round trip, but at most TOTAL_SCALE_MAX times --
+    saying how far it got, and tells the vehicle it is over."""
     t = DownloadTransfer(target_system=1, timeouts=MissionTimeouts(total_s=20.0))
     t.start(0.0)
     now = 0.1
     out = t.on_message(count(65535), now)
-    while t.running and now < 100.0:
+    while t.running and now < 200.0:
         seq = out[-1].seq if out else 0
         now += 0.5
         out = t.on_message(item_msg(mission(seq + 1)[seq]), now) + t.on_tick(now)
-    assert isinstance(t.error, MissionTransferTimeout) and now == pytest.approx(20.0, abs=0.6)
+    assert isinstance(t.error, MissionTransferTimeout) and now == pytest.approx(TOTAL_SCALE_MAX * 20.0, abs=0.6)
     assert "the overall bound (total_s)" in str(t.error) and "of 65535 items done" in str(t.error)
     assert types(out)[-1:] == ["MISSION_ACK"] and out[-1].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
 
@@ -246,7 +248,7 @@ def test_download_with_8_requests_in_flight_times_each_item_against_its_own_requ
         send(t.on_message(msg, now) + t.on_tick(now), now)
     assert t.status is TransferStatus.DONE and t.resends == 0
     true_mean = sum(true_rtts) / len(true_rtts)
-    assert max(true_rtts) > 1.4 * min(true_rtts)  # a queue builds up: requests answered later than the first
+    assert max(true_rtts) > 1.25 * min(true_rtts)  # a queue builds up: requests answered later than the first
     assert t.srtt_s == pytest.approx(true_mean, rel=0.3)
     assert t.min_rtt_s == pytest.approx(min(true_rtts), rel=0.01)
     assert t._computed_rto() >= 1.5 * min(true_rtts)  # the floor tied to the link

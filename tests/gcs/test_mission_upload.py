@@ -100,9 +100,9 @@ def test_resend_interval_adapts_to_the_measured_round_trip_and_backs_off():
         now = round(now + 0.001, 6)
         out = t.on_tick(now)
         if out:
-            sends += out
+            sends.append([m.seq for m in out])
             times.append(now)
-    assert [m.seq for m in sends] == [1] * 5
+    assert sends == [[1, 2]] * 5  # the last item asked for, and the next (its request may be what was lost)
     gaps = [b - a for a, b in zip([0.002, *times], times, strict=False)]
     assert gaps == pytest.approx(
         [0.01, 0.015, 0.0225, 0.03375, 0.050625], abs=0.0015
@@ -120,20 +120,76 @@ def test_upload_count_resend_followed_by_request_recovers():
 
 
 def test_upload_resends_last_item_when_vehicle_goes_quiet_then_fails_naming_it():
-    t = upload(3)
+    t = upload(4)
     t.start(0.0)
     t.on_message(request_int(0), 0.1)
     t.on_message(request_int(1), 0.2)  # measured round trip 0.1 s: resend after srtt + 4 rttvar = 0.25 s
     assert t.on_tick(0.44) == []
     resent = t.on_tick(0.45)
-    assert types(resent) == ["MISSION_ITEM_INT"] and resent[0].seq == 1
+    assert types(resent) == ["MISSION_ITEM_INT"] * 2 and [m.seq for m in resent] == [1, 2]  # and the next, ahead
     sends, ended = run_until_done(t, 0.45)
     # silent for half the give-up time: one MISSION_COUNT to restart the upload, then the full bound again
     assert types(sends).count("MISSION_COUNT") == 1 and t.restarts == 1
     assert 0.2 + 4.5 + 9.0 <= ended <= 0.2 + 5.0 + 9.0
     assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 1
-    assert "vehicle stopped requesting items after item 1 (2 of 3 sent; " in str(t.error)
-    assert t.error.vehicle_state == KEEPS_PREVIOUS
+    assert "vehicle stopped requesting items after item 1 (0 of 4 sent since MISSION_COUNT was sent again; " in str(
+        t.error
+    )  # the restarted exchange counts afresh
+    assert t.error.vehicle_state == KEEPS_PREVIOUS  # item 3 never went out
+
+
+def test_a_resend_sends_the_next_item_too_and_recovers_a_lost_request_in_one_round_trip():
+    """The vehicle got item 1 but its request for item 2 was lost: the resend's item 1 draws INVALID_SEQUENCE (as
+    ArduPilot answers an item it does not wait for: the upload goes on), item 2 is taken, and the request for 3
+    comes back one round trip later, timed against item 2 (sent once)."""
+    t = upload(4)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.3)
+    t.on_message(request_int(1), 0.6)
+    resent = t.on_tick(2.0)
+    assert [m.seq for m in resent] == [1, 2] and t.sent_ahead == 1
+    assert t.on_message(ack(mavlink.MAV_MISSION_INVALID_SEQUENCE), 2.3) == []
+    assert t.running and t.invalid_sequence_acks == 1
+    before = t.srtt_s
+    assert [m.seq for m in t.on_message(request_int(3), 2.0 + 0.3)] == [3]
+    assert t.srtt_s == pytest.approx(0.875 * before + 0.125 * 0.3)  # item 2 went out once: a sample
+    assert t.progress == (4, 4)
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 2.9)
+    assert t.status is TransferStatus.DONE
+
+
+def test_a_request_for_an_item_sent_ahead_moments_ago_is_not_answered_again():
+    """Our item 1 was lost: the resend brings items 1 and 2, the vehicle takes both and asks for 2 (on taking 1)
+    and 3 (on taking 2). Item 2 is on its way when its request comes: sending it again would only draw an
+    INVALID_SEQUENCE."""
+    t = upload(4)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.3)
+    t.on_message(request_int(1), 0.6)
+    assert [m.seq for m in t.on_tick(2.0)] == [1, 2]
+    assert t.on_message(request_int(2), 2.3) == []
+    assert [m.seq for m in t.on_message(request_int(3), 2.31)] == [3]
+    assert t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 2.6) == [] and t.status is TransferStatus.DONE
+
+
+def test_the_last_item_sent_ahead_and_taken_ends_the_upload_on_its_ack():
+    t = upload(2)
+    t.start(0.0)
+    t.on_message(request_int(0), 0.3)
+    assert [m.seq for m in t.on_tick(2.0)] == [0, 1]  # the request for item 1 was lost
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 2.3)  # the vehicle took item 1 unasked and is done
+    assert t.status is TransferStatus.DONE and t.error is None
+
+
+def test_the_first_resend_fits_the_link_round_trip_measured_before():
+    """On a 0.9 s radio path (TIMESYNC) the first MISSION_COUNT resend waits for the round trip (2 x 0.9 s, the
+    slowest interval that link allows), not the 0.5 s that would flood it; the give-up time grows with it."""
+    t = UploadTransfer([], target_system=1, link_rtt_s=0.9)
+    assert t.start(0.0)[0].get_type() == "MISSION_COUNT"
+    assert t.deadline == pytest.approx(1.8)
+    assert t._give_up_at == pytest.approx(6 * 1.8)  # the spec's 6 sends at that interval: more than 9 s
+    with pytest.raises(ValueError, match="link_rtt_s must be a positive number of seconds or None, got -1"):
+        UploadTransfer([], target_system=1, link_rtt_s=-1)
 
 
 def test_upload_restarted_after_a_stall_completes():
@@ -233,3 +289,24 @@ def test_upload_of_empty_mission_finishes_on_ack():
     assert t.start(0.0)[0].count == 0
     t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.1)
     assert t.status is TransferStatus.DONE
+
+
+def test_send_ahead_sends_the_next_items_unasked_and_does_not_answer_their_requests_again():
+    """To a vehicle that takes in-order items unasked (ArduPilot), each request brings up to send_ahead more; the
+    requests for items already on their way are not answered twice."""
+    t = UploadTransfer([MissionItem(seq=0, command=WP, x=float(k), y=1.0) for k in range(6)], target_system=1,
+                       send_ahead=2)  # fmt: skip
+    t.start(0.0)
+    assert [m.seq for m in t.on_message(request_int(0), 0.3)] == [0, 1, 2]
+    assert [m.seq for m in t.on_message(request_int(1), 0.6)] == [3]
+    assert [m.seq for m in t.on_message(request_int(2), 0.6)] == [4]
+    assert [m.seq for m in t.on_message(request_int(3), 0.9)] == [5]
+    assert t.on_message(request_int(4), 0.9) == [] and t.on_message(request_int(5), 0.9) == []
+    t.on_message(ack(mavlink.MAV_MISSION_ACCEPTED), 1.0)
+    assert t.status is TransferStatus.DONE and t.sent_ahead == 5 and t.resends == 0
+
+
+@pytest.mark.parametrize("bad", [-1, 9, 1.0, True])
+def test_send_ahead_must_be_a_small_integer(bad):
+    with pytest.raises(ValueError, match="send_ahead must be an integer in 0..8, got "):
+        UploadTransfer([], target_system=1, send_ahead=bad)
