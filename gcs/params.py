@@ -2,7 +2,8 @@
 (confirmed by the vehicle's PARAM_VALUE echo), fetch the whole table; with retries, and errors naming the parameter.
 
 - Read: PARAM_REQUEST_READ (by name) until a PARAM_VALUE with that name arrives, resent every
-  ``ParamTimeouts.resend_s``; after ``attempts`` sends, ParamTimeout (the vehicle may not have the parameter:
+  ``ParamTimeouts.resend_s`` (never within two round trips of the link: ``ParamTimeouts.fitted``); after
+  ``attempts`` sends, ParamTimeout (the vehicle may not have the parameter:
   ArduPilot ignores reads of unknown names).
 - Set: PARAM_SET until a PARAM_VALUE with that name arrives. The vehicle answers with the value it now holds, the
   old one when it refused: equal to the request (as float32, the wire's type) is success, anything else
@@ -25,7 +26,7 @@ import math
 import struct
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, TypeVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -68,6 +69,24 @@ class ParamTimeouts:
     @property
     def give_up_s(self) -> float:
         return self.resend_s * self.attempts
+
+    def fitted(self, rtt_s: float | None) -> ParamTimeouts:
+        """These timeouts on a link whose round trip is ``rtt_s`` (None: unknown, unchanged): a request is not
+        resent before ``LINK_RESEND_RTTS`` round trips (its answer may still be on the way: a resend then only
+        doubles the traffic), nor a fetch's stream taken for quiet within one round trip; the give-up times
+        grow with them (``attempts`` sends)."""
+        if rtt_s is None or not (math.isfinite(rtt_s) and rtt_s > 0):
+            return self
+        resend_s, quiet_s = max(self.resend_s, LINK_RESEND_RTTS * rtt_s), max(self.quiet_s, rtt_s)
+        if (resend_s, quiet_s) == (self.resend_s, self.quiet_s):
+            return self
+        return replace(self, resend_s=resend_s, quiet_s=quiet_s)
+
+
+#: a parameter request is resent after at least this many round trips of the link
+LINK_RESEND_RTTS = 2.0
+#: weight of a new round-trip sample in ParamClient's smoothed figure (RFC 6298's alpha)
+RTT_GAIN = 0.125
 
 
 @dataclass(frozen=True)
@@ -366,7 +385,11 @@ class ParamClient:
         *,
         timeouts: ParamTimeouts = ParamTimeouts(),
         clock: Callable[[], float] = time.monotonic,
+        link_rtt_s: Callable[[], float | None] | None = None,
     ) -> None:
+        """``link_rtt_s`` gives the link's round trip measured elsewhere (s; None: not known). Each request's
+        timeouts fit the longer of it and the round trip of this client's own answered requests (each timed from
+        its only send: Karn's rule), so a slow radio is not flooded with resends (``ParamTimeouts.fitted``)."""
         if not isinstance(target_system, int) or not 1 <= target_system <= 255:
             raise ValueError(f"target_system must be 1..255, got {target_system!r}")
         self.conn = conn
@@ -374,6 +397,8 @@ class ParamClient:
         self.target_component = target_component
         self.timeouts = timeouts
         self.clock = clock
+        self.link_rtt_s = link_rtt_s
+        self.srtt_s: float | None = None  # smoothed round trip of this client's answered requests
         self._types: dict[str, int] = {}  # MAV_PARAM_TYPE per name, learned from PARAM_VALUEs
 
     def read(self, name: str) -> ParamValue:
@@ -403,8 +428,17 @@ class ParamClient:
         return {
             "target_system": self.target_system,
             "target_component": self.target_component,
-            "timeouts": self.timeouts,
+            "timeouts": self.timeouts.fitted(self.round_trip_s()),
         }
+
+    def round_trip_s(self) -> float | None:
+        """The round trip the timeouts fit: the longer of the link's (``link_rtt_s``) and our requests'."""
+        link = self.link_rtt_s() if self.link_rtt_s is not None else None
+        known = [rtt for rtt in (link, self.srtt_s) if rtt is not None and math.isfinite(rtt) and rtt > 0]
+        return max(known) if known else None
+
+    def _sample(self, rtt_s: float) -> None:
+        self.srtt_s = rtt_s if self.srtt_s is None else (1 - RTT_GAIN) * self.srtt_s + RTT_GAIN * rtt_s
 
     def _run(self, tx: _Tx, progress: ProgressCallback | None = None) -> _Tx:
         def accept(msg: Message) -> bool:
@@ -414,13 +448,17 @@ class ParamClient:
                 self._types[param_name(msg.param_id)] = msg.param_type
             return True
 
+        started = self.clock()
         drive(self.conn, tx, types=_TYPES, accept=accept, clock=self.clock, progress=progress)
         if tx.error is not None:
             raise tx.error
+        if isinstance(tx, _OneParam) and tx.sends == 1:  # answered its only send: an unambiguous round trip
+            self._sample(self.clock() - started)
         return tx
 
 
 __all__ = [
+    "LINK_RESEND_RTTS",
     "MAX_NAME_LENGTH",
     "MAX_PARAM_COUNT",
     "ParamClient",

@@ -158,6 +158,24 @@ def test_param_errors_belong_to_the_family():
     assert issubclass(ParamError, GcsError)
 
 
+def test_timeouts_fit_a_slow_link_and_never_shrink():
+    """On a 0.6 s radio path a request is not resent within two round trips, nor a fetch's stream taken for quiet
+    within one; on a quick link (or an unknown one) the protocol's values stand."""
+    base = ParamTimeouts()
+    slow = base.fitted(0.6)
+    assert (slow.resend_s, slow.quiet_s, slow.attempts) == (pytest.approx(1.2), 0.6, base.attempts)
+    assert slow.give_up_s == pytest.approx(1.2 * base.attempts)
+    assert base.fitted(0.01) is base and base.fitted(None) is base and base.fitted(float("nan")) is base
+
+
+def test_the_client_fits_the_longer_of_the_links_round_trip_and_its_own():
+    client = ParamClient(None, 1, link_rtt_s=lambda: 0.3)  # type: ignore[arg-type]  # no I/O in this test
+    assert client.round_trip_s() == 0.3 and client._target()["timeouts"].resend_s == pytest.approx(0.6)
+    client._sample(0.8)
+    assert client.round_trip_s() == 0.8  # its own answers were slower than the link's TIMESYNC
+    assert ParamClient(None, 1).round_trip_s() is None  # type: ignore[arg-type]
+
+
 # --- against the simulator process ------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def boat():
