@@ -22,6 +22,7 @@ a round trip over ``LATENCY_WARN_MS``.
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -141,6 +142,16 @@ class ByteRate:
             return None
         span = min(self.window_s, max(1.0, now - self._first))
         return sum(b for _s, b in self._buckets) / span
+
+    def per_s_since(self, start: float, now: float) -> float | None:
+        """Mean over the whole seconds from ``start`` (rounded up) to ``now``, within the window: what arrived
+        since a change, not mixed with what came before it; None before a full second of it."""
+        self._prune(now)
+        first = max(math.ceil(start), int(now // 1.0) - int(self.window_s) + 1)
+        span = now - first
+        if span < 1.0:
+            return None
+        return sum(b for second, b in self._buckets if second >= first) / span
 
 
 class RoundTrip:

@@ -11,8 +11,10 @@ Pure planning (``plan``, ``Backoff``) apart from the I/O (``StreamGovernor``):
   simulator sends, so a real flight controller fits too.
 - **What arrives.** A flight controller may send more than the plan costs (more messages per group, or a simulator
   run faster than real time, whose rates are in simulated seconds): the governor compares the bytes per second the
-  link carried (``LinkMonitor.rx_bytes_s``, measured over its window once a plan has been in force that long) with
-  the plan's cost, and plans against the budget divided by that excess.
+  link carried since the plan took effect (``LinkMonitor.rx_bytes_s(since=...)``: ``SETTLE_S`` after it was sent,
+  measured over ``MEASURE_S``, so it adapts a few seconds after the first RADIO_STATUS rather than after a whole
+  window) with the plan's cost, and plans against the budget divided by that excess. A new excess within
+  ``EXCESS_HYSTERESIS`` of the one in force is not taken: the measurement's noise does not toggle the rates.
 - **Plan.** Every group at ``wanted_hz x level`` (rounded: REQUEST_DATA_STREAM takes whole Hz), never below its
   floor (position 3 Hz, the rest 1 Hz), with the largest level in (0, 1] whose cost fits the budget.
 - **Back-off** on RADIO_STATUS txbuf (the local radio's free transmit buffer, %), as ArduPilot does on its side
@@ -68,6 +70,13 @@ RECOVER_AFTER_S = 3.0
 PLAN_REPEATS = 5
 RECOVER_FACTOR = 1.5
 MAX_EXCESS = 50.0
+#: what arrives is measured from this long after a plan was sent (the flight controller got it and changed its
+#: streams: the radio's latency, a lost first copy resent a tick later)...
+SETTLE_S = 2.0
+#: ... over this long at least
+MEASURE_S = 3.0
+#: a measured excess this close (as a share) to the one in force is left alone
+EXCESS_HYSTERESIS = 0.2
 MIN_LEVEL = 0.05  # of a plan scaled to a budget (the floors hold the rates up anyway)
 BACKOFF_MIN_LEVEL = 0.2  # of the back-off: every group at its floor already, and a quick way back up
 
@@ -186,9 +195,13 @@ class StreamGovernor:
         with self._lock:
             systems = max(1, len(self._systems))
             in_force_s = now - self._plan_since
-        if in_force_s >= self.monitor.window_s + 2 * self.monitor.ping_s and self.plan.bytes_s > 0:
-            measured = self.monitor.rx_bytes_s() / (self.plan.bytes_s * systems)
-            self.excess = max(1.0, min(MAX_EXCESS, measured))
+        if in_force_s >= SETTLE_S + MEASURE_S and self.plan.bytes_s > 0:
+            with self._lock:
+                since = self._plan_since + SETTLE_S
+            measured = self.monitor.rx_bytes_s(since=since) / (self.plan.bytes_s * systems)
+            excess = max(1.0, min(MAX_EXCESS, measured))
+            if abs(excess - self.excess) > EXCESS_HYSTERESIS * self.excess:
+                self.excess = excess
         budget = budget_bytes_s(self.serial_baud) / self.excess / systems  # a radio link: SiK-sized
         return plan(self.wanted, budget, self._backoff.level, self.conn.signing)
 

@@ -161,3 +161,16 @@ def test_byte_rate_over_the_window():
         rate.feed(100, i * 0.1)
     assert rate.per_s(9.95) == pytest.approx(1000.0, rel=0.15)
     assert rate.per_s(30.0) == 0.0  # nothing in the window: the link carries nothing now
+
+
+def test_byte_rate_since_a_change_counts_only_what_came_after_it():
+    """The stream governor measures a new plan from a little after it was sent: bytes from before do not count."""
+    rate = ByteRate(window_s=10.0)
+    for second in range(5):  # 1000 bytes/s before the change at t = 5.2
+        rate.feed(1000, second + 0.5)
+    for second in range(6, 9):  # 200 bytes/s after it
+        rate.feed(200, second + 0.5)
+    assert rate.per_s(9.0) == pytest.approx(5600 / 8.5)  # the window mixes both (since the first byte)
+    assert rate.per_s_since(5.2, 9.0) == pytest.approx(600 / 3.0)  # seconds 6, 7, 8 only
+    assert rate.per_s_since(5.2, 6.5) is None  # not a whole second of it yet
+    assert rate.per_s_since(0.0, 30.0) == 0.0  # older than the window: nothing left in it
