@@ -63,11 +63,23 @@ class LinkMonitor:
             rtt = self._rtt.get(system_id) or RoundTrip(self.window_s)
             return quality(loss, rtt, self._radio, now, rx=self._rx.get(system_id))
 
-    def rx_bytes_s(self) -> float:
-        """Bytes per second the link carried from every system on it (the radio's own status apart)."""
+    def round_trip_s(self, system_id: int) -> float | None:
+        """The TIMESYNC round trip to ``system_id`` (median over the window, s; None: no answer in it), for the
+        transfers to fit their timeouts to (``gcs.vehicle.Vehicle(link_rtt_s=...)``)."""
         now = self._clock()
         with self._lock:
-            return sum(rate.per_s(now) or 0.0 for rate in self._rx.values())
+            rtt = self._rtt.get(system_id)
+            ms = rtt.latency_ms(now) if rtt is not None else None
+        return None if ms is None else ms / 1000.0
+
+    def rx_bytes_s(self, since: float | None = None) -> float:
+        """Bytes per second the link carried from every system on it (the radio's own status apart), over the
+        window or, with ``since`` (this monitor's clock), over the whole seconds after it (0.0 before one)."""
+        now = self._clock()
+        with self._lock:
+            if since is None:
+                return sum(rate.per_s(now) or 0.0 for rate in self._rx.values())
+            return sum(rate.per_s_since(since, now) or 0.0 for rate in self._rx.values())
 
     @property
     def radio(self) -> RadioReading | None:

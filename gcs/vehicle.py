@@ -16,6 +16,7 @@ this class only ties them to one target.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
@@ -46,8 +47,11 @@ class Vehicle:
         mission_timeouts: MissionTimeouts | None = None,
         param_timeouts: ParamTimeouts | None = None,
         estop_timeout_s: float = 3.0,
+        link_rtt_s: Callable[[], float | None] | None = None,
     ) -> None:
-        """The timing of each capability is one value object (defaults: the protocols' values); None = default."""
+        """The timing of each capability is one value object (defaults: the protocols' values); None = default.
+        ``link_rtt_s`` gives the link's measured round trip (s, or None), which mission and parameter transfers
+        fit their timeouts to (e.g. ``LinkMonitor.round_trip_s``)."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"system_id must be 1..255, got {system_id}")
         self.conn = conn
@@ -58,6 +62,7 @@ class Vehicle:
         self._estop = EmergencyStop(conn, system_id, component_id, timeout_s=estop_timeout_s)
         self._mission_timeouts = mission_timeouts
         self._param_timeouts = param_timeouts
+        self._link_rtt_s = link_rtt_s
 
     @classmethod
     def wait(cls, conn: Connection, system_id: int | None = None, timeout_s: float = 5.0, **kwargs: Any) -> Vehicle:
@@ -74,14 +79,14 @@ class Vehicle:
         from gcs.mission_transfer import MissionClient
 
         timeouts: dict[str, Any] = {} if self._mission_timeouts is None else {"timeouts": self._mission_timeouts}
-        return MissionClient(self.conn, self.system_id, self.component_id, **timeouts)
+        return MissionClient(self.conn, self.system_id, self.component_id, link_rtt_s=self._link_rtt_s, **timeouts)
 
     @cached_property
     def params(self) -> ParamClient:
         from gcs.params import ParamClient
 
         timeouts: dict[str, Any] = {} if self._param_timeouts is None else {"timeouts": self._param_timeouts}
-        return ParamClient(self.conn, self.system_id, self.component_id, **timeouts)
+        return ParamClient(self.conn, self.system_id, self.component_id, link_rtt_s=self._link_rtt_s, **timeouts)
 
     def arm(self) -> CommandResult:
         return self.commands.arm()

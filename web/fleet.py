@@ -135,9 +135,10 @@ class BoatEntry:
     def __init__(self, conn: Connection, system_id: int, fleet: Fleet) -> None:
         self.conn = conn
         self.system_id = system_id
-        self.vehicle = Vehicle(conn, system_id)
         self.fleet = fleet
         self.link_monitor = fleet.link_monitors[conn]
+        # mission and parameter transfers fit their timeouts to the link's measured round trip
+        self.vehicle = Vehicle(conn, system_id, link_rtt_s=lambda: self.link_monitor.round_trip_s(system_id))
         self.gaps = GapWatch(conn, system_id, fleet.notify)  # what happened while the link was down
         self.companion = CompanionStatus()
         self.rudder_pct: float | None = None
