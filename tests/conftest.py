@@ -25,6 +25,7 @@ SLOW_FILES = (
     "tests/stack/test_full_stack.py",
     "tests/stack/test_full_stack_radio.py",
     "tests/web/test_link_loss_mission.py",
+    "tests/web/test_radio_upload.py",
     "tests/web/test_stream_rates.py",
     "tests/web/test_browser_tlogs.py",
     "tests/web/test_fleet.py",
