@@ -3,12 +3,15 @@
 rates the shore app's stream governor asks for (gcs.stream_rates), as the app would run it.
 
 For 100, 300 and 700 items at 0, 10 and 25 % packet loss: the upload with its verifying read-back (the app's
-"uploaded, verified"), its resends, and the link's frame loss as the app measures it (gcs.link_quality). One run
-each (a 700-item upload at 25 % takes minutes); wall-clock figures on a shared 2-core machine.
+"uploaded, verified"), each part's time and resends, and the link's frame loss as the app measures it
+(gcs.link_quality). The client fits its timeouts to the link's TIMESYNC round trip, as the app's does. One run each
+(a 700-item upload at 25 % takes minutes); wall-clock figures on a shared 2-core machine.
+Run one row: ``python -m benchmarks.bench_radio ITEMS LOSS`` (e.g. ``300 0.1``).
 """
 
 from __future__ import annotations
 
+import sys
 import time
 
 from gcs.connection import Connection
@@ -35,13 +38,16 @@ def run(size: int, loss: float, seed: int) -> str:
             conn.wait_vehicle(1, 30.0)
             governor.add(1)
             time.sleep(3.0)  # the streams running and the radio's first status in before the upload starts
-            client = MissionClient(conn, 1)
+            client = MissionClient(conn, 1, link_rtt_s=lambda: monitor.round_trip_s(1))  # as the app does
             started = time.monotonic()
             try:
                 report = client.upload(square_mission(size), verify=True)
-                outcome = f"{'verified' if report.verified else 'NOT verified'} | {report.resends:>5}"
+                verified = "verified" if report.verified else "NOT verified"
+                split = f"{report.upload_s:.1f} + {report.elapsed_s - report.upload_s:.1f}"
+                resends = f"{report.resends} ({report.sent_ahead} ahead) | {report.readback_resends}"
+                outcome = f"{verified} | {split} | {resends}"
             except MissionError as exc:
-                outcome = f"failed: {exc} | -"
+                outcome = f"failed: {exc} | - | - | -"
             elapsed = time.monotonic() - started
             q = monitor.quality(1)
             frames = q.frames_received + q.frames_lost
@@ -52,9 +58,14 @@ def run(size: int, loss: float, seed: int) -> str:
 
 
 def main() -> None:
+    if len(sys.argv) == 3:  # one row, with the seed the table's row has
+        size, loss = int(sys.argv[1]), float(sys.argv[2])
+        print(run(size, loss, seed=7 + (SIZES.index(size) if size in SIZES else 0)), flush=True)
+        return
     print(__doc__.splitlines()[0])
-    print("| items | packet loss | upload + verify (s) | outcome | resends | frames lost over the run (app) |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| items | packet loss | upload + verify (s) | outcome | upload + read-back (s) | upload resends (items "
+          "sent ahead) | read-back re-requests | frames lost over the run (app) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for loss in LOSSES:
         for index, size in enumerate(SIZES):
             print(run(size, loss, seed=7 + index), flush=True)
