@@ -57,11 +57,12 @@ def run(size: int, loss: float, seed: int) -> str:
             monitor.close()
 
 
+def one_row(size: int, loss: float) -> None:
+    """One row of the table, with the seed the table's row has."""
+    print(run(size, loss, seed=7 + (SIZES.index(size) if size in SIZES else 0)), flush=True)
+
+
 def main() -> None:
-    if len(sys.argv) == 3:  # one row, with the seed the table's row has
-        size, loss = int(sys.argv[1]), float(sys.argv[2])
-        print(run(size, loss, seed=7 + (SIZES.index(size) if size in SIZES else 0)), flush=True)
-        return
     print(__doc__.splitlines()[0])
     print("| items | packet loss | upload + verify (s) | outcome | upload + read-back (s) | upload resends (items "
           "sent ahead) | read-back re-requests | frames lost over the run (app) |")
@@ -72,4 +73,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) == 3:
+        one_row(int(sys.argv[1]), float(sys.argv[2]))
+    else:
+        main()
