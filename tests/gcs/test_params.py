@@ -169,11 +169,11 @@ def test_timeouts_fit_a_slow_link_and_never_shrink():
 
 
 def test_the_client_fits_the_longer_of_the_links_round_trip_and_its_own():
-    client = ParamClient(None, 1, link_rtt_s=lambda: 0.3)  # type: ignore[arg-type]  # no I/O in this test
+    client = ParamClient(None, 1, link_rtt_s=lambda: 0.3)  # no I/O in this test: no connection
     assert client.round_trip_s() == 0.3 and client._target()["timeouts"].resend_s == pytest.approx(0.6)
     client._sample(0.8)
     assert client.round_trip_s() == 0.8  # its own answers were slower than the link's TIMESYNC
-    assert ParamClient(None, 1).round_trip_s() is None  # type: ignore[arg-type]
+    assert ParamClient(None, 1).round_trip_s() is None
 
 
 # --- against the simulator process ------------------------------------------------------------------------------
