@@ -23,6 +23,7 @@ SLOW_FILES = (
     "tests/companion/test_missions_flown.py",
     "tests/sim/test_geofence.py",
     "tests/gcs/test_cli.py",
+    "tests/web/test_radio_upload.py",
     "tests/web/test_stream_rates.py",
     "tests/web/test_companion_log_fetch.py",
     "tests/companion/test_station_hold.py",
