@@ -8,9 +8,10 @@ boat's position and acts on what comes back.
   exclusion shape, or closer than FENCE_MARGIN to the wrong side, is a breach; only a *new* breach acts (the boat
   must be back inside, CLEAR_HYSTERESIS_M past the margin, for the next one to count: GPS noise at the line is one
   breach, not many).
-- FENCE_ACTION, Rover's values (``FailsafeAction``): 0 report only, 1 RTL, 2 HOLD, 3 SmartRTL, 4 SmartRTL or HOLD,
-  5 disarm (Terminate), 6 LOITER or HOLD. The simulator has no SmartRTL mode: 3 and 4 return as RTL does (SmartRTL
-  retraces the path home; RTL goes straight, to the same place). More than 100 m outside the fence
+- FENCE_ACTION, Rover's values (``FailsafeAction``, its parameter documentation): 0 report only, 1 RTL (or HOLD),
+  2 HOLD, 3 SmartRTL or RTL or HOLD, 4 SmartRTL or HOLD, 5 disarm (Terminate), 6 LOITER or HOLD. The simulator has no
+  SmartRTL mode, so each takes Rover's fallback: 3 returns as RTL does (SmartRTL retraces the path home; RTL goes
+  straight, to the same place), 4 holds, as FS_ACTION 3 and 4 do. More than 100 m outside the fence
   (``AC_FENCE_GIVE_UP_DISTANCE``) any action but report-only becomes HOLD, as Rover.
 - RTL goes to the nearest rally point when there is one, else home (``nearest_rally``).
 - With FENCE_ENABLE 1, arming outside the fence is refused ("vehicle outside fence", Rover's pre-arm check).

@@ -60,12 +60,14 @@ _FS_TARGET = {FsAction.NOTHING: None, FsAction.RTL: Mode.RTL, FsAction.HOLD: Mod
 
 
 class FenceAction(enum.IntEnum):
-    """FENCE_ACTION (Rover's FailsafeAction values); what each does is described in ``sim.geofence``."""
+    """FENCE_ACTION (Rover's FailsafeAction values, ``Rover/fence.cpp``); what each does is described in
+    ``sim.geofence``. Without SmartRTL each falls back as Rover's does: 3 (SmartRTL or RTL or Hold) to RTL, 4
+    (SmartRTL or Hold) to HOLD, as FS_ACTION 3 and 4 do."""
 
     REPORT = 0
     RTL = 1
     HOLD = 2
-    SMART_RTL = 3
+    SMART_RTL_OR_RTL = 3
     SMART_RTL_OR_HOLD = 4
     TERMINATE = 5
     LOITER_OR_HOLD = 6
@@ -77,7 +79,8 @@ class FenceAction(enum.IntEnum):
 
 
 _FENCE_TARGET = {FenceAction.REPORT: None, FenceAction.RTL: Mode.RTL, FenceAction.HOLD: Mode.HOLD,
-           FenceAction.SMART_RTL: Mode.RTL, FenceAction.SMART_RTL_OR_HOLD: Mode.RTL, FenceAction.TERMINATE: None,
+           FenceAction.SMART_RTL_OR_RTL: Mode.RTL, FenceAction.SMART_RTL_OR_HOLD: Mode.HOLD,
+           FenceAction.TERMINATE: None,
            FenceAction.LOITER_OR_HOLD: Mode.LOITER}  # fmt: skip
 
 __all__ = ["Mode", "mode_from_number", "SUPPORTED_MODES", "FAILSAFE_MODES", "ARMABLE_MODES", "FsAction", "FsGcsEnable",

@@ -110,7 +110,7 @@ def _table() -> tuple[ParamDef, ...]:
         ),
         ParamDef("FENCE_ENABLE", 0, 0, 1, INT8, "geofence: 0 off, 1 on (the uploaded FENCE list)"),
         ParamDef("FENCE_ACTION", FenceAction.RTL, min(FenceAction), max(FenceAction), INT8,
-                 "fence breach action: 0 report, 1 RTL, 2 HOLD, 3 SmartRTL, 4 SmartRTL/HOLD, 5 disarm, 6 LOITER/HOLD"),
+                 "fence breach action: 0 report, 1 RTL, 2 HOLD, 3 SmartRTL->RTL, 4 SmartRTL->HOLD, 5 disarm, 6 LOITER"),
         ParamDef("FENCE_MARGIN", 2.0, 0.0, 100.0, REAL32, "distance to keep from the fence, m (closer is a breach)"),
         ParamDef("RC_OVERRIDE_TIME", 3.0, -1.0, 120.0, REAL32, "seconds an RC override stays valid (-1: forever)"),
         ParamDef("WP_RADIUS", _NAV.wp_radius_m, 0.1, 100.0, REAL32, "waypoint acceptance radius, m"),

@@ -32,6 +32,7 @@ SLOW_FILES = (
     "tests/companion/test_safety.py",
     "tests/companion/test_engage.py",
     "tests/web/test_schemathesis.py",
+    "tests/sim/test_geofence.py",
 )
 
 

@@ -92,7 +92,7 @@ def test_report_only_names_the_breach_and_keeps_flying():
         assert sum(t.startswith("Fence breached") for t in texts(vehicle)) == 1, texts(vehicle)  # only a new one
 
 
-@pytest.mark.parametrize("action", [1, 3, 4])  # RTL; SmartRTL and SmartRTL-or-HOLD return as RTL here
+@pytest.mark.parametrize("action", [1, 3])  # RTL; 3 (SmartRTL or RTL or Hold) falls back to RTL here
 def test_rtl_goes_to_the_nearest_rally_point(action):
     with flying_out(action) as vehicle:
         assert breach_text(vehicle).endswith("RTL to rally point 1")
@@ -118,7 +118,8 @@ def test_rtl_without_rally_points_goes_home():
         assert wait_until(at_home, 60.0), vehicle.state
 
 
-@pytest.mark.parametrize(("action", "mode"), [(2, "HOLD"), (6, "LOITER")])
+# 4 is Rover's "SmartRTL or Hold": without SmartRTL it holds (as FS_ACTION 4 does), never RTL
+@pytest.mark.parametrize(("action", "mode"), [(2, "HOLD"), (4, "HOLD"), (6, "LOITER")])
 def test_hold_and_loiter_stop_the_boat_inside(action, mode):
     with flying_out(action) as vehicle:
         assert breach_text(vehicle).endswith(f"switching to {mode}")
