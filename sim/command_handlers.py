@@ -86,6 +86,7 @@ class CommandTarget(Protocol):
     mission: MissionServer
     mission_store: MissionStore
     geofence: Geofence
+    fence_enabled: bool
     schedules: list[telemetry.StreamSchedule]
     system_id: int
 
@@ -116,6 +117,7 @@ class CommandHandlers:
             M.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             M.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            M.MAV_CMD_DO_FENCE_ENABLE: self._fence_enable,
         }
 
     def handle(self, request: IncomingCommand, reply: Reply) -> Outcome:
@@ -160,11 +162,30 @@ class CommandHandlers:
             (fc.mode is Mode.MANUAL and abs(fc.rc.throttle) > 0.05, "Throttle not neutral"),
             (fc.failsafe_active, "GCS failsafe active"),
             (fc.mission.upload_in_progress, "Mission upload in progress"),
-            (bool(fc.params.get_int("FENCE_ENABLE"))
+            (fc.fence_enabled
              and fc.geofence.outside(fc.mission_store, (m.lat_deg, m.lon_deg)) is not None,
              "vehicle outside fence"),  # fmt: skip
         )
         return next((text for failed, text in checks if failed), "")
+
+    def _fence_enable(self, req: IncomingCommand, reply: Reply) -> Outcome:
+        """MAV_CMD_DO_FENCE_ENABLE as Rover's ``handle_command_do_fence_enable``: 0 disables (and clears a breach),
+        1 enables, FAILED when no fence is stored (Rover's "none present": the simulator has no circle round home),
+        2 (disable the floor, which a boat has not) is accepted and changes nothing. FENCE_ENABLE is not changed."""
+        fc = self._fc
+        action = req.params[0]
+        if action == 0:
+            fc.fence_enabled = False
+            return ACCEPTED
+        if action == 1:
+            if not fc.geofence.present(fc.mission_store):
+                return Outcome(M.MAV_RESULT_FAILED, "Fence enable failed: no fence uploaded")
+            fc.fence_enabled = True
+            return ACCEPTED
+        if action == 2:
+            return ACCEPTED
+        return Outcome(M.MAV_RESULT_FAILED, f"Fence enable failed: param1 {action:g} is not 0 (disable), 1 (enable) "
+                       "or 2 (disable floor)")  # fmt: skip
 
     def _set_mode(self, req: IncomingCommand, reply: Reply) -> Outcome:
         return self._fc.mode_request(req.params[0], req.params[1])

@@ -39,9 +39,10 @@ What ArduPilot does and we do too:
   NAV_CONTROLLER_OUTPUT.xtrack_error has ArduPilot's sign (+ = left of the track).
 - TIMESYNC: a request (tc1 0) is answered with tc1 our clock (ns) and the peer's ts1, on the link it came on.
 - Disarmed: rudder centred, no thrust.
-- Geofence (``sim.geofence``): FENCE_ENABLE, FENCE_ACTION (Rover's values), FENCE_MARGIN; a new breach while armed
-  gives a CRITICAL STATUSTEXT naming the shape and takes the action. RTL (any RTL) goes to the nearest rally point,
-  else home.
+- Geofence (``sim.geofence``): FENCE_ENABLE (or MAV_CMD_DO_FENCE_ENABLE, not persisted), FENCE_ACTION (Rover's
+  values), FENCE_MARGIN; a new breach while armed gives a CRITICAL STATUSTEXT naming the shape and takes the action.
+  RTL (any RTL) goes to the nearest rally point, else home. SYS_STATUS carries the GEOFENCE bits; FENCE_STATUS goes
+  in the EXT_STAT stream while the fence is enabled, and to every link at once on a new breach.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim import telemetry
 from sim.command_handlers import ACCEPTED, CommandHandlers, IncomingCommand, Outcome, Reply
-from sim.geofence import Geofence
+from sim.geofence import FenceStatus, Geofence
 from sim.guided_targets import GUIDED_ATTITUDE_TIMEOUT_S, GuidedTargetRefused, attitude_target, position_target
 from sim.manual_input import RcOverride, apply_manual_control, apply_rc_override
 from sim.mission_server import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_UPLOAD_TIMEOUT_S, MissionServer, MissionStore
@@ -160,6 +161,8 @@ class FlightController:
         params.on_change(self._param_changed)
         self.mission_store = MissionStore()
         self.geofence = Geofence()
+        #: the fence is switched on: FENCE_ENABLE, until MAV_CMD_DO_FENCE_ENABLE says otherwise (as Rover)
+        self.fence_enabled = bool(params.get_int("FENCE_ENABLE"))
         self.mission = MissionServer(
             self.mission_store, clock=wall, send=send, on_changed=self._mission_changed, home=self.home_item,
             on_current=self.mission_current_set, system_id=self.system_id, component_id=self.component_id,
@@ -232,6 +235,8 @@ class FlightController:
         for link, schedule in enumerate(self.schedules):
             for msg_id in schedule.due(now, wall):
                 snapshot = snapshot or self.snapshot()
+                if msg_id == M.MAVLINK_MSG_ID_FENCE_STATUS and not snapshot.fence.enabled:
+                    continue  # Rover sends FENCE_STATUS only while the fence is enabled
                 self._send(link, telemetry.BUILDERS[msg_id](snapshot))
         if self._truth is not None and self._truth.due(now, wall):
             env = self.world.environment.current_ne()
@@ -261,8 +266,12 @@ class FlightController:
             target_bearing_rad=nav.target_bearing_rad if nav else 0.0, wp_dist_m=nav.wp_dist_m if nav else 0.0,
             rc_channels=self.rc.channels, home_lat_deg=self.home_lat_deg, home_lon_deg=self.home_lon_deg,
             home_north_m=home_ne[0], home_east_m=home_ne[1], gps_fix_type=m.fix_type, gps_h_acc_mm=m.h_acc_mm,
-            gps_vel_acc_mm_s=m.vel_acc_mm_s, gps_hdg_acc_deg_e5=m.hdg_acc_deg_e5,
+            gps_vel_acc_mm_s=m.vel_acc_mm_s, gps_hdg_acc_deg_e5=m.hdg_acc_deg_e5, fence=self.fence_status(),
         )  # fmt: skip
+
+    def fence_status(self) -> FenceStatus:
+        return self.geofence.status(self.mission_store, enabled=self.fence_enabled,
+                                    action=self.params.get_int("FENCE_ACTION"))  # fmt: skip
 
     def statustext(self, severity: Severity, text: str, link: int | None = None) -> None:
         """STATUSTEXT, split into 50-character chunks with a shared id (MAVLink 2) when longer."""
@@ -430,6 +439,8 @@ class FlightController:
 
     def _param_changed(self, name: str, value: float) -> None:
         self._nav_params = None
+        if name == "FENCE_ENABLE":  # a change of the parameter switches the fence, whatever a command did before
+            self.fence_enabled = bool(value)
         if name.startswith("SR") and name[2:3].isdigit():
             link = int(name[2])
             if link < len(self.schedules):
@@ -524,11 +535,14 @@ class FlightController:
     def _check_fence(self) -> None:
         """Rover's fence check (``sim.geofence``): a new breach while armed is reported and acted on."""
         m, home = self.measurement, (self.home_lat_deg, self.home_lon_deg)
+        count = self.geofence.breach_count
         response = self.geofence.respond(
             self.mission_store, self.time_s, (m.lat_deg, m.lon_deg), home, armed=self.armed,
-            enabled=bool(self.params.get_int("FENCE_ENABLE")), action=self.params.get_int("FENCE_ACTION"),
+            enabled=self.fence_enabled, action=self.params.get_int("FENCE_ACTION"),
             margin_m=self.params["FENCE_MARGIN"],
         )  # fmt: skip
+        if self.geofence.breach_count != count:  # a new breach: every link hears of it now (AC_Fence::record_breach)
+            self._send(None, telemetry.fence_status(self.snapshot()))
         if response is None:
             return
         self.statustext(Severity.CRITICAL, response.text)

@@ -4,10 +4,16 @@ boat's position and acts on what comes back.
 
 - The fence is the stored FENCE list (``usvcore.fence_items``), re-read whenever the store changes; the rally points
   are the RALLY list. FENCE_ENABLE 0 turns the checks off (Rover's default).
-- Checked at 10 Hz of simulated time while armed, as Rover. A position outside an inclusion shape or inside an
-  exclusion shape, or closer than FENCE_MARGIN to the wrong side, is a breach; only a *new* breach acts (the boat
-  must be back inside, CLEAR_HYSTERESIS_M past the margin, for the next one to count: GPS noise at the line is one
-  breach, not many).
+- Checked at 10 Hz of simulated time while enabled, armed or not, as Rover (a breach while disarmed is counted and
+  reported in FENCE_STATUS, never acted on). A position outside an inclusion shape or inside an exclusion shape, or
+  closer than FENCE_MARGIN to the wrong side, is a breach; only a *new* breach acts (the boat must be back inside,
+  CLEAR_HYSTERESIS_M past the margin, for the next one to count: GPS noise at the line is one breach, not many).
+- Enabled: FENCE_ENABLE at start and whenever it changes; MAV_CMD_DO_FENCE_ENABLE switches it without touching the
+  parameter, as Rover's ``AC_Fence::enable`` (not persisted). Disabling clears the breach in force.
+- What the shore sees (``status``): SYS_STATUS's MAV_SYS_STATUS_GEOFENCE bits as Rover sets them (present: a fence
+  is stored; enabled: present, enabled and FENCE_ACTION not report-only; healthy: no breach in force) and, while
+  enabled, FENCE_STATUS (breach_status, breach_count, breach_type BOUNDARY or NONE, breach_time of the latest new
+  breach in ms since boot), in the EXT_STAT stream and at once on every new breach.
 - FENCE_ACTION, Rover's values (``FailsafeAction``, its parameter documentation): 0 report only, 1 RTL (or HOLD),
   2 HOLD, 3 SmartRTL or RTL or HOLD, 4 SmartRTL or HOLD, 5 disarm (Terminate), 6 LOITER or HOLD. The simulator has no
   SmartRTL mode, so each takes Rover's fallback: 3 returns as RTL does (SmartRTL retraces the path home; RTL goes
@@ -47,6 +53,7 @@ class Geofence:
         self.rally: tuple[RallyPoint, ...] = ()
         self.breach: Breach | None = None  # the breach in force (latched until the boat is back inside)
         self.breach_count = 0
+        self.breach_time_s = 0.0  # simulated time of the latest new breach (FENCE_STATUS.breach_time)
         self._next_check_s = 0.0
 
     def refresh(self, store) -> None:
@@ -80,6 +87,7 @@ class Geofence:
         self.breach = breach
         if new:
             self.breach_count += 1
+            self.breach_time_s = time_s
         return breach if new else None
 
     def outside(self, store, here: LatLon) -> Breach | None:
@@ -88,6 +96,20 @@ class Geofence:
         if self.geometry is None or not all(map(math.isfinite, here)):
             return None
         return self.geometry.breach(*here)
+
+    def present(self, store) -> bool:
+        """A fence is stored."""
+        self.refresh(store)
+        return self.geometry is not None
+
+    def status(self, store, *, enabled: bool, action: int) -> FenceStatus:
+        """What SYS_STATUS and FENCE_STATUS report now (``enabled``: the fence is switched on; ``action``:
+        FENCE_ACTION)."""
+        present = self.present(store)
+        breached = enabled and self.breach is not None
+        enforcing = present and enabled and action != FenceAction.REPORT
+        return FenceStatus(present=present, enabled=enabled, enforcing=enforcing, breached=breached,
+                           breach_count=self.breach_count, breach_time_s=self.breach_time_s)
 
     def return_point(self, here: LatLon, home: LatLon) -> tuple[LatLon, str]:
         """Where RTL goes from ``here``: the nearest rally point, else home; and its name for the crew."""
@@ -104,10 +126,10 @@ class Geofence:
             self.breach = None
             return None
         self.refresh(store)
-        if not (armed and all(map(math.isfinite, here))):
+        if not all(map(math.isfinite, here)):
             return None
         breach = self.check(time_s, *here, margin_m)
-        if breach is None:
+        if breach is None or not armed:  # Rover counts a breach while disarmed and acts on none
             return None
         chosen = action_for(FenceAction(action), breach)
         if chosen is FenceAction.TERMINATE:
@@ -118,6 +140,20 @@ class Geofence:
         else:
             what = f"switching to {target.name}" if target is not None else "report only"
         return FenceResponse(f"Fence breached: {breach}, {what}", target)
+
+
+@dataclass(frozen=True)
+class FenceStatus:
+    """The fence as the vehicle reports it (``Geofence.status``): a fence stored, switched on, enforcing (on, with an
+    action other than report-only: SYS_STATUS's "enabled" bit), a breach in force, new breaches so far and the
+    simulated time of the latest."""
+
+    present: bool = False
+    enabled: bool = False
+    enforcing: bool = False
+    breached: bool = False
+    breach_count: int = 0
+    breach_time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -136,4 +172,5 @@ def action_for(action: FenceAction, breach: Breach) -> FenceAction:
     return action
 
 
-__all__ = ["CHECK_PERIOD_S", "CLEAR_HYSTERESIS_M", "GIVE_UP_DISTANCE_M", "FenceResponse", "Geofence", "action_for"]
+__all__ = ["CHECK_PERIOD_S", "CLEAR_HYSTERESIS_M", "GIVE_UP_DISTANCE_M", "FenceResponse", "FenceStatus", "Geofence",
+           "action_for"]

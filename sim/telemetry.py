@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.cli_defaults import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
+from sim.geofence import FenceStatus
 from sim.modes import Mode
 from usvcore.companion_contract import PWM_TRIM, stick_to_pwm
 
@@ -36,7 +37,7 @@ M = mavlink
 STREAM_GROUP_MESSAGES: dict[str, tuple[int, ...]] = {
     "RAW_SENS": (),
     "EXT_STAT": (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                 M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
+                 M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_FENCE_STATUS),  # FENCE_STATUS while enabled
     "RC_CHAN": (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, M.MAVLINK_MSG_ID_RC_CHANNELS),
     "RAW_CTRL": (),
     "POSITION": (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
@@ -112,6 +113,7 @@ class Snapshot:
     gps_h_acc_mm: int = 0
     gps_vel_acc_mm_s: int = 0
     gps_hdg_acc_deg_e5: int = 0
+    fence: FenceStatus = FenceStatus()  # sim.geofence: SYS_STATUS's GEOFENCE bits and FENCE_STATUS
 
 
 def _ms(t: float) -> int:
@@ -165,10 +167,29 @@ def _current_ca(s: Snapshot) -> int:
 
 
 def sys_status(s: Snapshot) -> mavlink.MAVLink_sys_status_message:
+    """The sensors, and the geofence's bits as Rover sets them (``AC_Fence::sys_status_*``): present when a fence is
+    stored, enabled when it is on with an action, healthy unless breached."""
+    fence = M.MAV_SYS_STATUS_GEOFENCE
+    present = _SENSORS | (fence if s.fence.present else 0)
+    enabled = _SENSORS | (fence if s.fence.enforcing else 0)
+    health = _SENSORS | (0 if s.fence.present and s.fence.breached else fence)
     return M.MAVLink_sys_status_message(
-        _SENSORS, _SENSORS, _SENSORS, LOAD_PERMILLE, BATTERY_MV, _current_ca(s), BATTERY_REMAINING_PCT,
+        present, enabled, health, LOAD_PERMILLE, BATTERY_MV, _current_ca(s), BATTERY_REMAINING_PCT,
         0, 0, 0, 0, 0, 0,
     )  # fmt: skip
+
+
+#: Rover stops counting breaches here (``AC_Fence::record_breach``)
+MAX_BREACH_COUNT = 65500
+
+
+def fence_status(s: Snapshot) -> mavlink.MAVLink_fence_status_message:
+    """FENCE_STATUS as Rover sends it (``GCS_MAVLINK::send_fence_status``): the breach in force (type BOUNDARY for a
+    polygon or circle, NONE when inside), breaches so far, the latest's time in ms since boot."""
+    f = s.fence
+    kind = M.FENCE_BREACH_BOUNDARY if f.breached else M.FENCE_BREACH_NONE
+    return M.MAVLink_fence_status_message(int(f.breached), min(f.breach_count, MAX_BREACH_COUNT), kind,
+                                          _ms(f.breach_time_s), M.FENCE_MITIGATE_UNKNOWN)  # fmt: skip
 
 
 def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
@@ -329,6 +350,7 @@ BUILDERS: dict[int, Callable[[Snapshot], mavlink.MAVLink_message]] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    M.MAVLINK_MSG_ID_FENCE_STATUS: fence_status,  # sent only while the fence is enabled (FlightController)
     M.MAVLINK_MSG_ID_HOME_POSITION: home_position,  # in no group: sent on change, on request, or by interval
 }
 STREAMABLE = frozenset(BUILDERS)

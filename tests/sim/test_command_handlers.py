@@ -1,5 +1,5 @@
 """The flight controller's commands (sim.command_handlers): set home, change speed, RTL, capabilities, exactly one
-COMMAND_ACK for any parameters, UNSUPPORTED for unknown commands."""
+COMMAND_ACK for any parameters, UNSUPPORTED for unknown commands; DO_FENCE_ENABLE and the fence's telemetry."""
 
 from __future__ import annotations
 
@@ -7,8 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sim.mission_server import FENCE
 from sim.modes import Mode
 from tests.sim.fc_bench import Bench, M
+from usvcore.fence import Fence, FenceCircle
+from usvcore.fence_items import fence_to_items
 
 
 # --- other commands ----------------------------------------------------------------------------------------------
@@ -55,6 +58,7 @@ _HANDLED = (
     M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_MISSION_START, M.MAV_CMD_DO_CHANGE_SPEED,
     M.MAV_CMD_DO_SET_HOME, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_SET_MISSION_CURRENT, M.MAV_CMD_REQUEST_MESSAGE,
     M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    M.MAV_CMD_DO_FENCE_ENABLE,
 )  # fmt: skip
 _RESULTS = {M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_FAILED, M.MAV_RESULT_UNSUPPORTED}
 
@@ -72,5 +76,39 @@ def test_any_parameters_get_exactly_one_ack_and_never_raise(command, params):
 
 
 def test_unsupported_command_is_answered_unsupported(bench):
-    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_UNSUPPORTED
+    assert bench.command(M.MAV_CMD_DO_PARACHUTE, 1).result == M.MAV_RESULT_UNSUPPORTED
     assert bench.command(31999).result == M.MAV_RESULT_UNSUPPORTED  # not a MAVLink command at all
+
+
+def test_fence_enable_and_the_fence_telemetry_as_rover(bench):
+    """DO_FENCE_ENABLE: FAILED without a fence, 0/1 switch it (FENCE_ENABLE unchanged), 2 accepted, other values
+    FAILED naming param1; FENCE_STATUS only while enabled, in EXT_STAT; SYS_STATUS's GEOFENCE bits."""
+    fence_bit = M.MAV_SYS_STATUS_GEOFENCE
+    bench.fc.schedules[0].set_group_hz("EXT_STAT", 10.0)
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_FAILED
+    assert "no fence uploaded" in bench.texts()[-1]
+    lat, lon = bench.fc.home_lat_deg, bench.fc.home_lon_deg
+    bench.fc.mission_store.replace(FENCE, fence_to_items(Fence(circles=(FenceCircle(lat, lon, 50.0),))))
+    mark = len(bench.sent)
+    bench.run(0.5)
+    assert not bench.of_type("FENCE_STATUS", mark)  # FENCE_ENABLE 0: not sent
+    status = bench.of_type("SYS_STATUS", mark)[-1]
+    assert status.onboard_control_sensors_present & fence_bit and not status.onboard_control_sensors_enabled & fence_bit
+
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_ACCEPTED
+    mark = len(bench.sent)
+    bench.run(0.5)
+    fence_status = bench.of_type("FENCE_STATUS", mark)
+    assert fence_status and fence_status[-1].breach_status == 0 and fence_status[-1].breach_type == M.FENCE_BREACH_NONE
+    status = bench.of_type("SYS_STATUS", mark)[-1]
+    assert status.onboard_control_sensors_enabled & fence_bit and status.onboard_control_sensors_health & fence_bit
+    assert bench.params["FENCE_ENABLE"] == 0
+
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 2).result == M.MAV_RESULT_ACCEPTED  # no floor on a boat
+    assert bench.fc.fence_enabled
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 7).result == M.MAV_RESULT_FAILED
+    assert "param1 7" in bench.texts()[-1]
+    assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 0).result == M.MAV_RESULT_ACCEPTED
+    mark = len(bench.sent)
+    bench.run(0.5)
+    assert not bench.of_type("FENCE_STATUS", mark) and not bench.fc.fence_enabled

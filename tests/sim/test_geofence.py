@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection
 from gcs.errors import CommandDenied, MissionRejected
+from gcs.fence_status import FenceState, fence_view
 from gcs.mission_protocol import FENCE, MISSION, RALLY
 from gcs.vehicle import Vehicle
 from sim.geofence import CHECK_PERIOD_S, Geofence
@@ -87,6 +88,12 @@ def breach_text(vehicle: Vehicle) -> str:
 def test_report_only_names_the_breach_and_keeps_flying():
     with flying_out(0) as vehicle:
         assert breach_text(vehicle).startswith("Fence breached: inclusion circle 1 (within the margin), report only")
+        # FENCE_STATUS flows (the fence is on) while SYS_STATUS's "enabled" bit is clear (no action), as Rover
+        # (FENCE_STATUS comes at once on the breach, SYS_STATUS with the next stream period)
+        assert wait_until(lambda: vehicle.state.fence_breached and vehicle.state.geofence_healthy is False, 10.0)
+        s = vehicle.state
+        assert (s.geofence_present, s.geofence_enabled, s.geofence_healthy) == (True, False, False)
+        assert fence_view(s, 3.0).state is FenceState.BREACHED
         assert wait_until(lambda: east_m(vehicle) > FENCE_RADIUS_M + 20.0, 30.0)
         assert vehicle.state.mode == "AUTO" and vehicle.state.armed
         assert sum(t.startswith("Fence breached") for t in texts(vehicle)) == 1, texts(vehicle)  # only a new one
@@ -124,6 +131,12 @@ def test_hold_and_loiter_stop_the_boat_inside(action, mode):
     with flying_out(action) as vehicle:
         assert breach_text(vehicle).endswith(f"switching to {mode}")
         assert wait_until(lambda: vehicle.state.mode == mode, 10.0)
+        # FENCE_STATUS as Rover sends it: outside, one breach of the boundary, when (ms since boot)
+        assert wait_until(lambda: vehicle.state.fence_breach_count == 1 and vehicle.state.geofence_healthy is False,
+                          10.0), vehicle.state  # fmt: skip
+        s = vehicle.state
+        assert s.fence_breached and s.fence_breach_type == "BOUNDARY" and s.fence_breach_time_ms > 0
+        assert (s.geofence_present, s.geofence_enabled, s.geofence_healthy) == (True, True, False)
         assert wait_until(lambda: (vehicle.state.speed_m_s or 9.0) < 0.3, 30.0), vehicle.state
         assert east_m(vehicle) < FENCE_RADIUS_M + 10.0 and vehicle.state.armed
 
@@ -202,3 +215,50 @@ def test_arming_outside_an_enabled_fence_is_refused_as_rover_does():
             vehicle.close()
         finally:
             conn.close()
+
+
+def test_do_fence_enable_switches_the_fence_as_rover_does():
+    """MAV_CMD_DO_FENCE_ENABLE: refused without a fence; 1 switches it on (FENCE_STATUS flows, the boat inside) with
+    FENCE_ENABLE left as it is; 0 switches it off (FENCE_STATUS stops, SYS_STATUS shows it present, not enabled); a
+    change of FENCE_ENABLE itself switches it again."""
+    port = free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as sim:
+        conn = Connection(f"udpout:127.0.0.1:{port}")
+        try:
+            vehicle = Vehicle.wait(conn, 1, timeout_s=15.0)
+            with pytest.raises(CommandDenied, match="no fence uploaded"):
+                vehicle.fence_enable(True)
+            assert wait_until(lambda: fence_view(vehicle.state, 3.0).state is FenceState.NONE, 15.0), vehicle.state
+            vehicle.missions.upload(fence_to_items(Fence(circles=(FenceCircle(*HOME, FENCE_RADIUS_M),))), FENCE)
+            assert wait_until(lambda: fence_view(vehicle.state, 3.0).state is FenceState.DISABLED, 15.0)
+            assert vehicle.state.fence_age_s is None  # FENCE_ENABLE 0: no FENCE_STATUS at all
+
+            vehicle.fence_enable(True)
+            assert wait_until(lambda: vehicle.state.fence_age_s is not None, 15.0), vehicle.state
+            view = fence_view(vehicle.state, 3.0)
+            assert (view.state, view.source, view.breach_count) == (FenceState.INSIDE, "FENCE_STATUS", 0)
+            assert vehicle.state.geofence_enabled is True
+            assert vehicle.params.get("FENCE_ENABLE") == 0  # not persisted, as Rover
+
+            vehicle.fence_enable(False)
+            assert wait_until(lambda: fence_view(vehicle.state, 1.0).state is FenceState.DISABLED, 15.0), vehicle.state
+            assert vehicle.state.geofence_enabled is False
+
+            vehicle.params.set("FENCE_ENABLE", 1)  # the parameter switches it on again
+            assert wait_until(lambda: fence_view(vehicle.state, 1.0).state is FenceState.INSIDE, 15.0), vehicle.state
+            vehicle.close()
+        finally:
+            conn.close()
+        assert sim.poll() is None
+
+
+def test_a_disabled_fence_neither_acts_nor_counts_and_a_disarmed_breach_is_counted_only():
+    store, far = _store_with_circle(), FRAME.to_wgs84(0.0, FENCE_RADIUS_M + 20.0)
+    fence = Geofence()
+    assert fence.respond(store, 0.0, far, HOME, armed=True, enabled=False, action=2, margin_m=2.0) is None
+    assert fence.breach_count == 0 and not fence.status(store, enabled=False, action=2).breached
+    # disarmed outside: counted and reported (FENCE_STATUS), no action, as Rover's fence_check
+    assert fence.respond(store, 1.0, far, HOME, armed=False, enabled=True, action=2, margin_m=2.0) is None
+    status = fence.status(store, enabled=True, action=2)
+    assert (status.breached, status.breach_count, status.breach_time_s, status.enforcing) == (True, 1, 1.0, True)
+    assert not fence.status(store, enabled=True, action=0).enforcing  # report only: SYS_STATUS "enabled" bit clear
