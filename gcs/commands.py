@@ -388,6 +388,11 @@ class Commands:
         """MAV_CMD_NAV_RETURN_TO_LAUNCH (ArduPilot switches to RTL)."""
         return self.sender.send(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 
+    def fence_enable(self, enable: bool) -> CommandResult:
+        """MAV_CMD_DO_FENCE_ENABLE 1 (on) or 0 (off), every fence type. ArduPilot switches the fence without changing
+        FENCE_ENABLE (a reboot goes back to it) and refuses to switch on a fence it does not have (FAILED)."""
+        return self.sender.send(mavlink.MAV_CMD_DO_FENCE_ENABLE, 1 if enable else 0)
+
     def _confirm_heartbeat(self, what: str, ok: Callable[[Message], bool], complaint: str) -> None:
         """Wait for a HEARTBEAT from the flight controller for which ``ok`` holds; CommandError otherwise."""
         seen: list[Message] = []

@@ -8,7 +8,11 @@ HEARTBEAT             mode name (Rover custom modes), armed (from the flight con
 GLOBAL_POSITION_INT   lat_deg / lon_deg (1e7 deg), alt_m (relative, mm), heading_deg (cdeg), speed_m_s (cm/s)
 VFR_HUD               speed_m_s (ground speed), heading_deg
 ATTITUDE              heading_deg from yaw (rad) when nothing better has come
-SYS_STATUS            battery_voltage_v (mV), battery_remaining_pct
+SYS_STATUS            battery_voltage_v (mV), battery_remaining_pct; geofence_present / _enabled / _healthy (the
+                      MAV_SYS_STATUS_GEOFENCE bits: ArduPilot's "enabled" is on with an action, not report-only)
+FENCE_STATUS          fence_breached, fence_breach_count, fence_breach_type (FENCE_BREACH name without prefix),
+                      fence_breach_time_ms (the vehicle's ms since boot); ArduPilot sends it only while the fence is
+                      enabled (``gcs.fence_status`` makes one fence state of both)
 GPS_RAW_INT           gps_fix (GPS_FIX_TYPE name without prefix), satellites
 MISSION_CURRENT       mission_seq
 NAV_CONTROLLER_OUTPUT cross_track_error_m (ArduPilot's sign: + = left of the track), wp_dist_m
@@ -41,7 +45,7 @@ from usvcore.rover_modes import mode_name
 TELEMETRY_TYPES = frozenset(
     {
         "HEARTBEAT", "GLOBAL_POSITION_INT", "VFR_HUD", "ATTITUDE", "SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT",
-        "NAV_CONTROLLER_OUTPUT", "NAMED_VALUE_FLOAT", "STATUSTEXT",
+        "NAV_CONTROLLER_OUTPUT", "NAMED_VALUE_FLOAT", "STATUSTEXT", "FENCE_STATUS",
     }
 )  # fmt: skip
 
@@ -119,6 +123,15 @@ class VehicleState:
     battery_voltage_v: float | None = None
     battery_remaining_pct: int | None = None
     battery_age_s: float | None = None
+    geofence_present: bool | None = None
+    geofence_enabled: bool | None = None
+    geofence_healthy: bool | None = None
+    geofence_age_s: float | None = None
+    fence_breached: bool | None = None
+    fence_breach_count: int | None = None
+    fence_breach_type: str | None = None
+    fence_breach_time_ms: int | None = None
+    fence_age_s: float | None = None
     gps_fix: str | None = None
     satellites: int | None = None
     gps_age_s: float | None = None
@@ -258,7 +271,17 @@ class StateTracker:
     def _on_sys_status(self, msg: Message, now: float) -> bool:
         voltage = None if msg.voltage_battery == 65535 else msg.voltage_battery / 1000.0
         remaining = None if msg.battery_remaining < 0 else int(msg.battery_remaining)
+        fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+        self._set("geofence", now, geofence_present=bool(msg.onboard_control_sensors_present & fence),
+                  geofence_enabled=bool(msg.onboard_control_sensors_enabled & fence),
+                  geofence_healthy=bool(msg.onboard_control_sensors_health & fence))  # fmt: skip
         return self._set("battery", now, battery_voltage_v=voltage, battery_remaining_pct=remaining)
+
+    def _on_fence_status(self, msg: Message, now: float) -> bool:
+        entry = mavlink.enums["FENCE_BREACH"].get(msg.breach_type)
+        kind = entry.name.removeprefix("FENCE_BREACH_") if entry is not None else f"type {msg.breach_type}"
+        return self._set("fence", now, fence_breached=bool(msg.breach_status), fence_breach_count=int(msg.breach_count),
+                         fence_breach_type=kind, fence_breach_time_ms=int(msg.breach_time))  # fmt: skip
 
     def _on_gps_raw(self, msg: Message, now: float) -> bool:
         entry = mavlink.enums["GPS_FIX_TYPE"].get(msg.fix_type)
@@ -360,4 +383,5 @@ _HANDLERS: dict[str, Callable[[StateTracker, Message, float], bool]] = {
     "NAV_CONTROLLER_OUTPUT": StateTracker._on_nav_output,
     "NAMED_VALUE_FLOAT": StateTracker._on_named_value,
     "STATUSTEXT": StateTracker._on_statustext,
+    "FENCE_STATUS": StateTracker._on_fence_status,
 }

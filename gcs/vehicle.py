@@ -104,6 +104,9 @@ class Vehicle:
     def rtl(self) -> CommandResult:
         return self.commands.rtl()
 
+    def fence_enable(self, enable: bool) -> CommandResult:
+        return self.commands.fence_enable(enable)
+
     def emergency_stop(self) -> EstopReport:
         """Forced disarm and HOLD at once, repeated until acknowledged; the report says what was acknowledged."""
         return self._estop()
