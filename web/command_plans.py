@@ -43,6 +43,8 @@ class Command(enum.StrEnum):
     start_mpc = "start_mpc"  # the MPC companion: the mode its back-end needs, arm, then companion_start
     companion_start = "companion_start"  # MAV_CMD_MISSION_START to component 191 alone
     companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
+    fence_enable = "fence_enable"  # MAV_CMD_DO_FENCE_ENABLE 1 (FENCE_ENABLE itself unchanged)
+    fence_disable = "fence_disable"  # MAV_CMD_DO_FENCE_ENABLE 0
 
 
 class Note(str):
@@ -266,6 +268,8 @@ def plan(boat: BoatEntry, command: Command, mode_name: str | None) -> Plan:
         Command.disarm: ("", v.disarm),
         Command.hold: ("HOLD", lambda: v.set_mode(RoverMode.HOLD)),
         Command.rtl: ("RTL", v.rtl),
+        Command.fence_enable: ("DO_FENCE_ENABLE 1", lambda: v.fence_enable(True)),
+        Command.fence_disable: ("DO_FENCE_ENABLE 0", lambda: v.fence_enable(False)),
         Command.companion_start: ("MISSION_START to component 191",
                                   lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
         Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",

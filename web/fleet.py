@@ -12,6 +12,8 @@ What the live view shows beyond ``gcs.state.VehicleState``:
   ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``xte_m``, ``hdg_err_d``, ``yaw_dist``,
   ``drift_m_s``, ``cmd_d``) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items
   it skipped);
+* the fence as one state (``gcs.fence_status``: unknown / none / disabled / inside / breached, stale with its
+  message), and a FENCE BREACHED alarm while a current one says so;
 * the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
   full deflection, (pwm - 1500) / 400 * 100 (the simulator's and ArduPilot's default 1100..1900 us range).
 """
@@ -25,21 +27,23 @@ import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.connection import Connection, LinkState, Message, VehicleLink
+from gcs.errors import GcsError
+from gcs.fence_status import FenceState, fence_view
 from gcs.files.model import MissionPlan
 from gcs.link_monitor import LinkMonitor
 from gcs.mission_transfer import UploadReport
-from gcs.plan_transfer import upload_plan
+from gcs.plan_transfer import read_fence_and_rally, upload_plan
 from gcs.statustext import StatusTextJoiner
 from gcs.stream_rates import StreamGovernor
 from gcs.vehicle import Vehicle
 from usvcore import companion_contract as contract
-from usvcore.fence import Fence, RallyPoint
+from usvcore.fence import Fence, FenceError, RallyPoint
 from usvcore.mission import MissionItem
 from usvcore.rover_modes import RoverMode
 from web.link_gap import GapWatch
@@ -103,8 +107,10 @@ COMPANION_TEXTS_KEPT = 20
 
 @dataclass(frozen=True)
 class HeldMission:
-    """The mission the boat holds, as last read from it (item 0 its home): on connect, after every verified upload
-    and on each download asked for; ``error`` says why the last read failed (the items are then the older ones)."""
+    """The mission the boat holds, as last read from it (item 0 its home), with its geofence and rally points: on
+    connect, after every verified upload and on each download asked for; ``error`` says why the last read of the
+    mission failed (the items are then the older ones), ``fence_error`` why the fence and rally points could not be
+    read (``fence`` / ``rally`` are then the older ones, None when never read)."""
 
     revision: int
     items: tuple[MissionItem, ...] | None
@@ -112,11 +118,17 @@ class HeldMission:
     why: str  # what the read followed: "connect", "upload 3 verified", "download"
     error: str | None = None
     error_at: float | None = None
+    fence: Fence | None = None
+    rally: tuple[RallyPoint, ...] | None = None
+    fence_error: str | None = None
 
     def summary(self) -> dict[str, Any]:
-        """For the live view: small (the waypoints come from ``GET .../mission/held``)."""
+        """For the live view: small (the waypoints and shapes come from ``GET .../mission/held``)."""
+        fence = self.fence
         return {"revision": self.revision, "items": None if self.items is None else len(self.items),
-                "read_at": self.read_at, "why": self.why, "error": self.error, "error_at": self.error_at}  # fmt: skip
+                "read_at": self.read_at, "why": self.why, "error": self.error, "error_at": self.error_at,
+                "fence_shapes": None if fence is None else len(fence.polygons) + len(fence.circles),
+                "rally_points": None if self.rally is None else len(self.rally), "fence_error": self.fence_error}
 
 
 @dataclass
@@ -189,23 +201,30 @@ class BoatEntry:
         self.fleet.notify()
 
     def read_mission(self, why: str) -> list[MissionItem]:
-        """Download what the boat holds (blocking: a worker thread) and keep it as ``held``; a failure is kept as the
-        held copy's ``error`` (the older items stay, marked by their time) and raised."""
+        """Download what the boat holds, its mission, then its fence and rally points (blocking: a worker thread),
+        and keep them as ``held`` in one step once all are read. A failure of the mission is kept as the held copy's
+        ``error`` (the older items stay, marked by their time) and raised; one of the fence or rally list as its
+        ``fence_error`` (the older shapes stay) and not raised: the mission itself was read."""
         try:
             items = self.vehicle.missions.download()
         except Exception as exc:
             with self._held_lock:
-                h = self.held
-                self.held = HeldMission(h.revision + 1, h.items, h.read_at, h.why, f"{why}: {exc}", time.time())
+                self.held = replace(self.held, revision=self.held.revision + 1, error=f"{why}: {exc}",
+                                    error_at=time.time())  # fmt: skip
             self.fleet.notify()
             raise
-        self.keep_mission(items, why)
-        return items
-
-    def keep_mission(self, items: list[MissionItem], why: str) -> None:
+        fence: Fence | None
+        rally: tuple[RallyPoint, ...] | None
+        try:
+            fence, rally = read_fence_and_rally(self.vehicle.missions)
+            fence_error = None
+        except (GcsError, FenceError) as exc:  # no answer, or lists that are no fence: the mission still counts
+            fence, rally, fence_error = self.held.fence, self.held.rally, f"{why}: {exc}"
         with self._held_lock:
-            self.held = HeldMission(self.held.revision + 1, tuple(items), time.time(), why)
+            self.held = HeldMission(self.held.revision + 1, tuple(items), time.time(), why, fence=fence, rally=rally,
+                                    fence_error=fence_error)  # fmt: skip
         self.fleet.notify()
+        return items
 
     def companion_texts_since(self, since_wall: float, wait_s: float) -> list[str]:
         """The companion's STATUSTEXTs received at ``since_wall`` or later, waiting up to ``wait_s`` for a first one
@@ -256,13 +275,16 @@ class BoatEntry:
         elif not ages or max(ages) > stale_after_s:
             worst = max(ages) if ages else None
             alarms.append("TELEMETRY STALE" + (f": newest position {worst:.1f} s old" if worst is not None else ""))
+        fence = fence_view(state, stale_after_s)
+        if fence.state is FenceState.BREACHED and not fence.stale:
+            alarms.append("FENCE BREACHED" + (f" ({fence.breach_count} so far)" if fence.breach_count else ""))
         quality = self.link_monitor.quality(self.system_id)
         alarms += link_alarms(quality, state.link is LinkState.LOST)
         out.update(
             companion=comp, rudder_pct=self.rudder_pct, rudder_age_s=rudder_age, rx_wall=self.last_rx_wall,
             alarms=alarms, upload=None if self.upload is None else self.upload.to_dict(),
             estop=None if self.stop is None or self.stop.last is None else self.stop.last.to_dict(),
-            mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(),
+            mission_busy=self.vehicle.missions.busy, mission_held=self.held.summary(), fence=fence.to_dict(),
             # what the frames carry: we sign ours, and the FC's last HEARTBEAT had a signature our key checks
             signed=self.conn.signing and bool(self.fc_signed),
             link=link_view(out["link"], quality, self.fleet.stream_governors[self.conn].plan, self.gaps.report()),

@@ -1,7 +1,8 @@
 """The geofence tool in Debian's Chromium (Playwright), under the page's own Content-Security-Policy, against real
 processes (``python -m sim``, ``python -m web``): a keep-in polygon and a rally point drawn by clicks on a loaded
 mission, drawn on the map, saved with the mission version; the upload is refused naming the waypoint outside the
-fence and the shape, and the boat's own mission is unchanged."""
+fence and the shape, and the boat's own mission is unchanged. The boat's own fence read on connect, its badge and
+the Fence on / off commands."""
 
 from __future__ import annotations
 
@@ -11,9 +12,14 @@ from pathlib import Path
 
 import pytest
 
+from gcs.connection import Connection
+from gcs.mission_protocol import FENCE, RALLY
+from gcs.vehicle import Vehicle
 from sim.process import free_udp_port, start_sim
 from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
 from tests.web.test_browser import HOME
+from usvcore.fence import Fence, FenceCircle, RallyPoint
+from usvcore.fence_items import fence_to_items, rally_to_items
 from usvcore.geo import LocalFrame
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
@@ -81,3 +87,56 @@ def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_
         page.screenshot(path=str(SCREENSHOTS / "fence.png"))
         assert api.get("/api/vehicles/1/mission/held").json()["items"] == held_before
         assert errors == [] and page.evaluate("window.__violations") == []
+
+
+def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_path: Path):
+    """A boat that already holds a fence and a rally point (uploaded on a link of its own before the shore app
+    starts): the page shows them as the boat's without a Download; the fence badge says disabled (FENCE_ENABLE 0),
+    "Fence on" (logged) makes it inside, a margin wider than the circle BREACHED (with the alarm), "Fence off"
+    disabled again, and a boat gone silent turns it stale."""
+    own, shore_port = free_udp_port(), free_udp_port()
+    with start_sim([f"udpin:127.0.0.1:{own}", f"udpin:127.0.0.1:{shore_port}"], speedup=3.0, home=HOME) as sim, \
+            closing(Connection(f"udpout:127.0.0.1:{own}")) as conn:  # fmt: skip
+        boat = Vehicle.wait(conn, 1, timeout_s=30.0)
+        boat.missions.upload(fence_to_items(Fence(circles=(FenceCircle(*HOME, 60.0),))), FENCE)
+        boat.missions.upload(rally_to_items((RallyPoint(*FRAME.to_wgs84(20.0, 0.0)),)), RALLY)
+        with start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
+                chromium() as browser, closing(login(shore.url)) as api:  # fmt: skip
+            page = browser.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            sign_in(page, shore.url)
+            badge = lambda: page.evaluate(  # noqa: E731
+                "(() => { const b = document.getElementById('fence-badge'); "
+                "return b ? [b.dataset.state, b.dataset.stale] : null; })()")  # fmt: skip
+            wait_for(lambda: page.locator("path.held-fence-in").count() == 1, 60.0, "the boat's fence on the map")
+            assert page.locator(".held-rally").count() == 1
+            assert "fence: 1 shape · 1 rally point" in page.inner_text("#held-fence")
+            assert page.locator("path.fence-in").count() == 0  # the editor's own fence: none
+            wait_for(lambda: badge() == ["disabled", "false"], 30.0, "the badge: disabled")
+
+            page.click("button[data-cmd=fence_enable]")
+            wait_for(lambda: "fence_enable: MAV_RESULT_ACCEPTED" in page.inner_text("#cmd-answer"), 30.0,
+                     "the ACK")  # fmt: skip
+            wait_for(lambda: badge() == ["inside", "false"], 30.0, "the badge: inside")
+            log = api.get("/api/commands?limit=5").json()
+            assert log[0]["command"] == "fence_enable" and log[0]["ok"] is True, log
+            assert boat.params.get("FENCE_ENABLE") == 0  # switched by the command, not the parameter
+
+            boat.params.set("FENCE_MARGIN", 80.0)  # wider than the circle: the boat is within the margin
+            wait_for(lambda: badge() == ["breached", "false"], 30.0, "the badge: BREACHED")
+            wait_for(lambda: "FENCE BREACHED" in page.inner_text("#alarm"), 10.0, "the alarm")
+            assert "BREACHED" in page.inner_text("#fence-badge")
+            SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+            page.locator("#fence-badge").scroll_into_view_if_needed()
+            page.screenshot(path=str(SCREENSHOTS / "fence-breached.png"))
+
+            page.click("button[data-cmd=fence_disable]")
+            wait_for(lambda: "fence_disable: MAV_RESULT_ACCEPTED" in page.inner_text("#cmd-answer"), 30.0,
+                     "the ACK")  # fmt: skip
+            wait_for(lambda: badge() == ["disabled", "false"], 30.0, "the badge: disabled again")
+
+            sim.kill()  # the boat goes silent: the last state stays, marked stale
+            wait_for(lambda: badge() == ["disabled", "true"], 30.0, "the badge: stale")
+            assert "stale" in page.inner_text('#telemetry [data-field="fence"]')
+            assert errors == []

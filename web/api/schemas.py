@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 from web.missions import MissionDocument
 
@@ -179,6 +179,23 @@ class HeldSummaryPublic(BaseModel):
     why: str
     error: str | None
     error_at: float | None
+    fence_shapes: int | None = Field(description="the boat's fence polygons and circles; None: never read")
+    rally_points: int | None = Field(description="the boat's rally points; None: never read")
+    fence_error: str | None = Field(description="why its fence and rally points could not be read last time")
+
+
+class FenceViewPublic(BaseModel):
+    """The boat's geofence as one state (``gcs.fence_status.fence_view``): ``state`` unknown / none / disabled /
+    inside / breached, from ``source`` (FENCE_STATUS or SYS_STATUS) ``age_s`` old, ``stale`` past stale_after_s;
+    the latest FENCE_STATUS's breach figures (``breach_time_ms``: the vehicle's ms since boot)."""
+
+    state: Literal["unknown", "none", "disabled", "inside", "breached"]
+    stale: bool
+    age_s: float | None
+    source: Literal["FENCE_STATUS", "SYS_STATUS"] | None
+    breach_count: int | None
+    breach_type: str | None
+    breach_time_ms: int | None
 
 
 class VehiclePublic(BaseModel):
@@ -202,6 +219,15 @@ class VehiclePublic(BaseModel):
     battery_voltage_v: float | None
     battery_remaining_pct: int | None
     battery_age_s: float | None
+    geofence_present: bool | None
+    geofence_enabled: bool | None
+    geofence_healthy: bool | None
+    geofence_age_s: float | None
+    fence_breached: bool | None
+    fence_breach_count: int | None
+    fence_breach_type: str | None
+    fence_breach_time_ms: int | None
+    fence_age_s: float | None
     gps_fix: str | None
     satellites: int | None
     gps_age_s: float | None
@@ -221,6 +247,7 @@ class VehiclePublic(BaseModel):
     estop: StopAttemptPublic | None
     mission_busy: bool
     mission_held: HeldSummaryPublic
+    fence: FenceViewPublic
     signed: bool
 
 
@@ -259,7 +286,10 @@ class HeldMissionPublic(BaseModel):
     why: str
     error: str | None
     error_at: float | None
-    document: MissionDocument | None
+    fence_shapes: int | None
+    rally_points: int | None
+    fence_error: str | None
+    document: MissionDocument | None = Field(description="the mission with the boat's fence and rally points")
     warnings: list[str]
     checks: ChecksPublic | None
 

@@ -1,13 +1,15 @@
 """The mission a vehicle holds: read from it now (download), its held copy (as last read, without asking the boat),
-and whether it matches a saved mission version (compare)."""
+and whether it matches a saved mission version (compare). Both documents carry the boat's own geofence and rally
+points (read with the mission: on connect, after an upload, on a download)."""
 
 from __future__ import annotations
+
+from typing import Any
 
 from fastapi import APIRouter, Query
 
 from gcs.mission_compare import compare_missions
-from gcs.plan_transfer import read_fence_and_rally
-from usvcore.fence import FenceError
+from usvcore.mission import MissionItem
 from web import mission_checks, mission_store
 from web.api.common import SystemId, in_fleet_pool, item_dict, refuse_if_busy
 from web.api.missions import MAX_ID, VersionQuery
@@ -19,6 +21,7 @@ from web.api.schemas import (
     VehicleMissionPublic,
 )
 from web.deps import Ctx, Db, Viewer
+from web.fleet import HeldMission
 from web.missions import MissionDocument, Position, fence_doc, from_items, to_items
 
 router = APIRouter(prefix="/api", tags=["vehicles"])
@@ -30,17 +33,26 @@ async def download_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) ->
     the held copy too, ``GET .../mission/held``)."""
     boat = ctx.fleet.boat(system_id)
     refuse_if_busy(boat)
-    items = await in_fleet_pool(ctx, lambda: boat.read_mission("download"))
-    doc, warnings = from_items(items, has_home=bool(items))
-    try:  # its geofence and rally points too, into the document (the held copy keeps the mission only)
-        fence, rally = await in_fleet_pool(ctx, lambda: read_fence_and_rally(boat.vehicle.missions))
-        doc = doc.model_copy(update={"fence": fence_doc(fence), "rally": [Position(lat=r.lat_deg, lon=r.lon_deg)
-                                                                             for r in rally]})  # fmt: skip
-    except FenceError as exc:
-        warnings.append(f"the boat's geofence or rally points cannot be shown: {exc}")
-    # the document as it is (a model already: not checked again, a boat's odd fence is shown, not refused)
+    items = await in_fleet_pool(ctx, lambda: boat.read_mission("download"))  # its fence and rally points too
+    doc, warnings = held_document(items, boat.held)
     return VehicleMissionPublic(items=[MissionItemPublic.model_validate(item_dict(i)) for i in items], document=doc,
                                 warnings=warnings)  # fmt: skip
+
+
+def held_document(items: list[MissionItem] | tuple[MissionItem, ...],
+                  held: HeldMission) -> tuple[MissionDocument, list[str]]:
+    """``items`` as an editor document with the boat's geofence and rally points as last read (``held``), and the
+    warnings: items not kept, fence and rally points that could not be read. The document is built as it is (a
+    model already: not checked again, a boat's odd fence is shown, not refused)."""
+    doc, warnings = from_items(items, has_home=bool(items))
+    if held.fence_error:
+        warnings.append(f"the boat's geofence and rally points could not be read: {held.fence_error}")
+    update: dict[str, Any] = {}
+    if held.fence is not None:
+        update["fence"] = fence_doc(held.fence)
+    if held.rally is not None:
+        update["rally"] = [Position(lat=r.lat_deg, lon=r.lon_deg) for r in held.rally]
+    return doc.model_copy(update=update), warnings
 
 
 @router.get("/vehicles/{system_id}/mission/held", responses={404: {}})
@@ -54,7 +66,7 @@ def held_mission(ctx: Ctx, _who: Viewer, system_id: int = SystemId) -> HeldMissi
                                             "checks": None})  # fmt: skip
     if held.items is None:
         return out
-    doc, warnings = from_items(held.items, has_home=bool(held.items))
+    doc, warnings = held_document(held.items, held)
     state = boat.vehicle.state
     position = None if state.lat_deg is None or state.lon_deg is None else (state.lat_deg, state.lon_deg)
     checks = mission_checks.measure(held.items, position).to_dict() if len(held.items) > 1 else None

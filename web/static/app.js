@@ -230,7 +230,7 @@ function onFrame(f) {
 }
 setInterval(() => { // the shore app itself went quiet: that is an alarm too
   if (S.me && S.lastFrameAt && Date.now() - S.lastFrameAt > 2000) setLink("NO DATA from the shore app", "bad");
-  renderAlarm(); renderStop(); // ages tick, and a status with no data behind it turns stale
+  renderAlarm(); renderStop(); renderFence(); // ages tick, and a status with no data behind it turns stale
 }, 500);
 
 // ---------------------------------------------------------------- rendering
@@ -261,6 +261,7 @@ function render() {
     c.engaged ? ["cross-track (MPC)", fmt(val("xte_m"), 2, " m")] : ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
     ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
     ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
+    ["fence", fenceBadge(v)],
   ];
   t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link.state === "lost") || (k === "link quality" && linkPoor(v)) ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
   $("companion").innerHTML = c.present
@@ -282,6 +283,21 @@ function render() {
     }
   }
   updateMapVehicles();
+}
+// the boat's geofence as one state (gcs.fence_status): disabled / inside / BREACHED, with its breaches so far; stale
+// (greyed, "stale") when the message it comes from is old or the shore app itself went quiet
+const FENCE_WORDS = { unknown: "not reported", none: "no fence", disabled: "disabled", inside: "inside", breached: "BREACHED" };
+function fenceBadge(v) {
+  const f = v.fence, quiet = S.lastFrameAt && Date.now() - S.lastFrameAt > 2000;
+  const stale = f.state !== "unknown" && (f.stale || quiet);
+  const cls = f.state === "breached" ? "bad" : f.state === "inside" ? "ok" : "off";
+  const count = f.breach_count ? ` · ${f.breach_count} breach${f.breach_count === 1 ? "" : "es"}` : "";
+  const old = !stale ? "" : quiet ? " (stale: no data from the shore app)" : ` (stale: ${fmt(f.age_s, 0, " s")} old)`;
+  return `<span id="fence-badge" class="pill ${cls}${stale ? " stale" : ""}" data-state="${f.state}" data-stale="${stale}">${FENCE_WORDS[f.state]}</span>${count}${old}`;
+}
+function renderFence() { // between frames too: a shore app gone quiet turns the badge stale
+  const v = S.vehicles[S.selected], cell = document.querySelector('#telemetry [data-field="fence"]');
+  if (v && cell) cell.innerHTML = fenceBadge(v);
 }
 // the selected boat's newest STATUSTEXTs; while a .tlog replays (web/static/logs.js sets S.replay), the replay's up to
 // its time, with their times, under a REPLAY heading
@@ -477,8 +493,11 @@ function renderHeld(v) {
   const wps = held.document ? held.document.waypoints.length : 0;
   const when = held.read_at ? `read ${new Date(held.read_at * 1000).toLocaleTimeString()} (${held.why})` : "never read";
   const checks = held.checks ? ` · ${fmt(held.checks.total_length_m, 0, " m")} long` : "";
-  el.innerHTML = `<b>Mission on the boat:</b> ${held.items === null ? "unknown" : `${wps} waypoints${checks}`} · ${escapeHtml(when)}`
-    + (held.error ? `<br><span class="error">last read failed: ${escapeHtml(held.error)}</span>` : "");
+  const n = (k, word) => `${k} ${word}${k === 1 ? "" : "s"}`;
+  const fence = held.fence_shapes === null ? "fence not read" : `fence: ${held.fence_shapes ? n(held.fence_shapes, "shape") : "none"} · ${n(held.rally_points, "rally point")}`;
+  el.innerHTML = `<b>Mission on the boat:</b> ${held.items === null ? "unknown" : `${wps} waypoints${checks}`} · <span id="held-fence">${fence}</span> · ${escapeHtml(when)}`
+    + (held.error ? `<br><span class="error">last read failed: ${escapeHtml(held.error)}</span>` : "")
+    + (held.fence_error ? `<br><span class="error">fence and rally points not read: ${escapeHtml(held.fence_error)}</span>` : "");
   if (S.heldLayer && S.heldLayer._sid !== S.selected) drawHeld();
 }
 function targetRows(v) {
@@ -514,6 +533,13 @@ function drawHeld() {
     const h = held.document.home;
     S.heldLayer.addLayer(L.marker([h.lat, h.lon], { interactive: false, icon: L.divIcon({ className: "home-icon", html: "H", iconSize: [26, 26], iconAnchor: [13, 13] }) }));
   }
+  // the boat's own fence and rally points (read with its mission): dotted, under the editor's solid ones
+  const f = held.document.fence, style = (inc) => ({ color: inc ? "#008a2e" : "#c00000", weight: 5, dashArray: "2 9", fill: false, interactive: false,
+    className: `held-fence-${inc ? "in" : "out"}` });
+  for (const p of f.polygons) S.heldLayer.addLayer(L.polygon(p.polygon.map((v) => [v.lat, v.lon]), style(p.inclusion)).bindTooltip("fence on the boat"));
+  for (const c of f.circles) S.heldLayer.addLayer(L.circle([c.center.lat, c.center.lon], { radius: c.radius_m, ...style(c.inclusion) }));
+  held.document.rally.forEach((r, i) => S.heldLayer.addLayer(L.marker([r.lat, r.lon], { interactive: false, title: `rally point ${i + 1} on the boat`,
+    icon: L.divIcon({ className: "rally-icon held-rally", html: "R", iconSize: [24, 24], iconAnchor: [12, 12] }) })));
   if (wps.length) setOrigin(wps[0].lat, wps[0].lon, 17);
 }
 $("held-to-editor").addEventListener("click", () => {
