@@ -54,18 +54,21 @@ class FenceView:
 def fence_view(state: VehicleState, stale_after_s: float) -> FenceView:
     """The fence as the crew should see it now (see the module's rules)."""
     f, g = state.fence_age_s, state.geofence_age_s
-    figures = {"breach_count": state.fence_breach_count, "breach_type": state.fence_breach_type,
-               "breach_time_ms": state.fence_breach_time_ms}  # fmt: skip
+
+    def view(kind: FenceState, age_s: float | None, source: str | None) -> FenceView:
+        stale = age_s is None or age_s > stale_after_s
+        return FenceView(kind, stale, age_s, source, state.fence_breach_count, state.fence_breach_type,
+                         state.fence_breach_time_ms)  # fmt: skip
+
     if f is not None and (g is None or f <= g + stale_after_s):
-        kind = FenceState.BREACHED if state.fence_breached else FenceState.INSIDE
-        return FenceView(kind, f > stale_after_s, f, "FENCE_STATUS", **figures)
+        return view(FenceState.BREACHED if state.fence_breached else FenceState.INSIDE, f, "FENCE_STATUS")
     if g is None:
-        return FenceView(FenceState.UNKNOWN, True, None, None, **figures)
+        return view(FenceState.UNKNOWN, None, None)
     if state.geofence_enabled:
         kind = FenceState.INSIDE if state.geofence_healthy else FenceState.BREACHED
     else:
         kind = FenceState.DISABLED if state.geofence_present else FenceState.NONE
-    return FenceView(kind, g > stale_after_s, g, "SYS_STATUS", **figures)
+    return view(kind, g, "SYS_STATUS")
 
 
 __all__ = ["FenceState", "FenceView", "fence_view"]
