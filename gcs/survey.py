@@ -225,7 +225,8 @@ def _plan_pass(
             continue
         region = Region(part, settings.turn_radius_m, sorted({p.v for p in pieces}))
         corners = order_pieces(
-            pieces, region, settings.turn_radius_m, lambda u, v: _where(frame, uv_to_en(u, v, angle))
+            pieces, region, settings.turn_radius_m, lambda u, v: _where(frame, uv_to_en(u, v, angle)),
+            min_tip=max(shortest, settings.spacing_m),  # a tip a turn was moved back from, worth a turn of its own
         )
         if waypoints:
             start_uv = corners[0]

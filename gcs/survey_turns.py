@@ -34,6 +34,8 @@ class Piece:
     lo: float
     hi: float
     done: bool = False
+    #: the tip of a line a turn was moved back from (``order_pieces``): flown when a turn into it fits, else left
+    tip: bool = False
 
     def end(self, forward: bool) -> tuple[float, float]:
         return (self.hi if forward else self.lo, self.v)
@@ -136,12 +138,20 @@ class _Step:
     forward: bool
     mark: int
     options: list[tuple[bool, Piece]] | None = None
+    tips: list[Piece] = field(default_factory=list)  # the tips the turn into this piece left unflown
 
 
-def order_pieces(pieces: list[Piece], region: Region, radius: float, where: Any) -> list[tuple[float, float]]:
+def order_pieces(
+    pieces: list[Piece], region: Region, radius: float, where: Any, min_tip: float = math.inf
+) -> list[tuple[float, float]]:
     """The corners (uv) flying every piece: greedy nearest next piece, each turn checked as flown; where no turn
     out of a piece fits (the tip of a narrow arm), the turns before it are undone and the next nearest tried
-    (``_MAX_FAILED_TURNS`` turns tried in vain at most, then refused)."""
+    (``_MAX_FAILED_TURNS`` turns tried in vain at most, then refused).
+
+    A turn that only fits moved back along its lines (an acute corner) leaves the lines' tips unflown: a tip of at
+    least ``min_tip`` becomes a piece of its own (``Piece.tip``), flown later from wherever a turn into it fits,
+    and left when none does (the plan never fails for a tip)."""
+    pieces = list(pieces)
     first = pieces[0]
     first.done = True
     corners: list[tuple[float, float]] = [first.start(True)]
@@ -160,23 +170,49 @@ def order_pieces(pieces: list[Piece], region: Region, radius: float, where: Any)
             q_forward, nxt = step.options.pop(0)
             turn = fit_turn(corners[-1], step.piece, step.forward, nxt, q_forward, region, radius)
             if turn is not None:
-                steps.append(_Step(nxt, q_forward, len(corners)))
+                tips = _tips(step.piece, step.forward, turn, nxt, q_forward, min_tip, len(pieces))
+                pieces.extend(tips)
+                steps.append(_Step(nxt, q_forward, len(corners), tips=tips))
                 corners.extend(turn)
                 nxt.done = True
                 break
             failed += stuck is not None
         else:
+            if all(p.tip for p in pieces if not p.done):  # only tips left, none reachable from here: done
+                corners.append(step.piece.end(step.forward))
+                return corners
             stuck = stuck or step.piece.end(step.forward)
             if len(steps) == 1 or failed > _MAX_FAILED_TURNS:
                 raise SurveyError("turn_radius_m", f"{radius:g} m: no turn of that radius fits inside the area after "
                                   f"the line ending near {where(*stuck)}")  # fmt: skip
             steps.pop()
             step.piece.done = False
+            for tip in step.tips:  # the turn into it is undone: so are the tips it left (none flown: later steps)
+                pieces.remove(tip)
             del corners[step.mark :]
 
 
+def _tips(current: Piece, forward: bool, turn: list[tuple[float, float]], nxt: Piece, q_forward: bool,
+          min_tip: float, index: int) -> list[Piece]:  # fmt: skip
+    """The tips of ``current`` and ``nxt`` a turn moved back from, as pieces of their own (at least ``min_tip``
+    long; none of a tip itself, so a line is split once at most per end)."""
+    out = []
+    if not current.tip:
+        left_at = turn[0][0]  # where the turn leaves the line (a bulb starts level with it)
+        lo, hi = (left_at, current.hi) if forward else (current.lo, left_at)
+        if hi - lo >= min_tip:
+            out.append(Piece(index, current.v, lo, hi, tip=True))
+    if not nxt.tip:
+        joined_at = turn[-1][0]
+        lo, hi = (nxt.lo, joined_at) if q_forward else (joined_at, nxt.hi)
+        if hi - lo >= min_tip:
+            out.append(Piece(index + len(out), nxt.v, lo, hi, tip=True))
+    return out
+
+
 def _next_options(current: Piece, forward: bool, left: list[Piece], radius: float) -> list[tuple[bool, Piece]]:
-    """The ``_CANDIDATES`` nearest pieces to turn onto from the end of ``current``, each with its direction."""
+    """The ``_CANDIDATES`` nearest lines to turn onto from the end of ``current``, each with its direction, and the
+    nearest tips (never crowding a line out)."""
     end = current.end(forward)
     options = []
     for p in left:
@@ -186,7 +222,9 @@ def _next_options(current: Piece, forward: bool, left: list[Piece], radius: floa
                 distance += 1e6  # a reversal closer than the turning circle (a bulb turn): last resort
             options.append((distance, p.index, p.lo, q_forward, p))
     options.sort(key=lambda o: o[:4])
-    return [(q_forward, p) for _, _, _, q_forward, p in options[:_CANDIDATES]]
+    lines = [o for o in options if not o[4].tip][:_CANDIDATES]
+    tips = [o for o in options if o[4].tip][:_CANDIDATES // 2]
+    return [(q_forward, p) for _, _, _, q_forward, p in sorted(lines + tips, key=lambda o: o[:4])]
 
 
 def fit_turn(

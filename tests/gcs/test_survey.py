@@ -128,9 +128,14 @@ def test_a_path_geos_buffers_into_an_invalid_swath_is_still_measured_right():
     check_survey_properties(INVALID_SWATH, 23.968257948023894, 0.0, None)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19: 94.95 % covered at a fixed angle of 62.5 degrees, R = spacing")
 def test_a_seven_cornered_area_at_a_fixed_angle_and_r_equal_to_the_spacing_is_covered():
+    """Two 360 m lines by a small hole turned onto each other 150 m short of the area's acute west corner (no turn
+    fitted nearer): 94.95 % covered while those tips were lost, 97.5 % now that a tip a turn was moved back from is
+    a piece of its own, flown from where a turn into it fits."""
     check_survey_properties(SHORT_OF_95, 11.646764624436003, 1.0, 62.54316908805724)
+    plan = plan_survey(polygon(SHORT_OF_95[0], *SHORT_OF_95[1]),
+                       SurveySettings(11.646764624436003, 62.54316908805724, turn_radius_m=11.646764624436003))
+    assert plan.coverage >= 0.97
 
 
 def test_a_u_shaped_area_with_a_hole_at_lines_wider_than_the_turn_but_closer_than_its_circle():
