@@ -128,7 +128,7 @@ def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_p
             wait_for(lambda: "FENCE BREACHED" in page.inner_text("#alarm"), 10.0, "the alarm")
             assert "BREACHED" in page.inner_text("#fence-badge")
             SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-            page.locator("#fence-badge").scroll_into_view_if_needed()
+            page.evaluate("document.getElementById('telemetry').scrollIntoView()")  # the badge is redrawn each frame
             page.screenshot(path=str(SCREENSHOTS / "fence-breached.png"))
 
             page.click("button[data-cmd=fence_disable]")
