@@ -25,6 +25,8 @@ _MAX_SHRINK_STEPS = 16  # how many times a turn is moved back along the lines be
 _CANDIDATES = 8  # unflown pieces tried after a turn that fits nowhere
 _MAX_FAILED_TURNS = 120  # turns tried in vain once backtracking, before a plan is refused (bounds the search)
 _BULB_STEP_RAD = math.radians(30.0)  # a bulb turn's arcs in corners: phi (30 or 60 degrees) and 90 are multiples
+#: the bulb turn of few corners: phi 45 degrees, its arcs in 45-degree pieces (8 corners instead of 10 or 14)
+_BULB_COARSE_RAD = math.radians(45.0)
 
 
 @dataclass
@@ -252,8 +254,16 @@ def fit_turn(
         if radius > 0.0 and (forward == q_forward or abs(nxt.v - current.v) < 2.0 * radius):
             middles.extend([[(a[0], v), (b[0], v)] for v in lanes])
         for middle in middles:
-            for turn in (candidate for candidate in ([a, *middle, b], with_bulbs(a, s_dir, middle, b, q_dir, radius))
-                         if candidate is not None):  # fmt: skip
+            candidates = [[a, *middle, b]]
+            # a bulb turn: the one of few corners where it fits and the legs between its corners stay in the water
+            # (a follower that cuts no corner flies those legs), else the one that hugs its arcs
+            coarse = with_bulbs(a, s_dir, middle, b, q_dir, radius, coarse=True)
+            if coarse is not None and region.holds(coarse):
+                candidates.append(coarse)
+            fine = with_bulbs(a, s_dir, middle, b, q_dir, radius)
+            if fine is not None:
+                candidates.append(fine)
+            for turn in candidates:
                 flown, ok = flown_path([previous, *turn, far], radius)
                 if ok and region.holds(flown):
                     return turn
@@ -263,31 +273,32 @@ def fit_turn(
 # --- bulb turns: a reversal onto a lane closer than two turning radii ------------------------------------------
 def with_bulbs(
     a: tuple[float, float], s_dir: float, middle: list[tuple[float, float]], b: tuple[float, float], q_dir: float,
-    radius: float,
+    radius: float, *, coarse: bool = False,
 ) -> list[tuple[float, float]] | None:  # fmt: skip
     """The turn a, *middle, b with each reversal onto a lane closer than 2 R (where the corners alone would need a
-    tighter circle) flown as a bulb turn; None when there is no such reversal. The boat heads along u by ``s_dir``
-    at ``a`` and by ``q_dir`` from ``b``."""
+    tighter circle) flown as a bulb turn (``coarse``: ``bulb``'s of few corners); None when there is no such
+    reversal (or no coarse bulb for one). The boat heads along u by ``s_dir`` at ``a`` and by ``q_dir`` from ``b``."""
     if radius <= 0.0:
         return None
     if not middle:
         if s_dir * q_dir > 0.0 or abs(b[1] - a[1]) >= 2.0 * radius:
             return None
         turn_u = s_dir * min(s_dir * a[0], s_dir * b[0])  # the ends level, at the nearer one (the other is cut back)
-        return bulb(turn_u, a[1], s_dir, b[1], radius)
-    out: list[tuple[float, float]] = []
+        return bulb(turn_u, a[1], s_dir, b[1], radius, coarse=coarse)
     first, last = middle[0], middle[-1]
     bulb_in = s_dir * (first[0] - a[0]) < 0.0 and abs(first[1] - a[1]) < 2.0 * radius
     bulb_out = q_dir * (last[0] - b[0]) > 0.0 and abs(last[1] - b[1]) < 2.0 * radius
     if not (bulb_in or bulb_out):
         return None
-    out = bulb(a[0], a[1], s_dir, first[1], radius) if bulb_in else [a]
-    out += middle
-    out += bulb(b[0], last[1], -q_dir, b[1], radius) if bulb_out else [b]
-    return out
+    into = bulb(a[0], a[1], s_dir, first[1], radius, coarse=coarse) if bulb_in else [a]
+    out_of = bulb(b[0], last[1], -q_dir, b[1], radius, coarse=coarse) if bulb_out else [b]
+    if into is None or out_of is None:
+        return None
+    return [*into, *middle, *out_of]
 
 
-def bulb(turn_u: float, v_from: float, heading: float, v_to: float, radius: float) -> list[tuple[float, float]]:
+def bulb(turn_u: float, v_from: float, heading: float, v_to: float, radius: float, *,
+         coarse: bool = False) -> list[tuple[float, float]] | None:  # fmt: skip
     """The corners of a bulb turn (the light-bulb turn of agricultural and survey planners) from lane ``v_from``,
     heading along u by ``heading`` (+1 / -1), back onto lane ``v_to`` (|v_to - v_from| < 2 R), both at ``turn_u``.
 
@@ -295,24 +306,34 @@ def bulb(turn_u: float, v_from: float, heading: float, v_to: float, radius: floa
     the lanes are further apart than the circles need) and back by phi, every arc of radius R: lanes w apart need
     w >= 4 R cos(phi) - 2 R, so phi = 60 degrees holds any w from 0, 30 degrees from 1.46 R. Each arc is cut in
     ``_BULB_STEP_RAD`` pieces, whose tangents meet at a corner R tan(step / 2) from both ends: flown with fillets
-    of R (``usvcore.fillet``) the corners give the arcs exactly."""
+    of R (``usvcore.fillet``) the corners give the arcs exactly. Every piece is of one step: a fillet takes at most
+    half of each leg, so two arcs cut in unequal pieces would turn tighter than R where they meet.
+
+    ``coarse``: phi 45 degrees and 45-degree pieces (8 corners instead of 10 or 14; legs 0.08 R off the arcs at
+    most, against 0.035 R), for lanes at least 0.83 R apart (None when they are closer)."""
     w = abs(v_to - v_from)
     side = 1.0 if v_to >= v_from else -1.0
     tau = side * heading  # + : the new lane is counter-clockwise (in u, v) of the heading
-    phi = math.radians(30.0) if w >= (4.0 * math.cos(math.radians(30.0)) - 2.0) * radius else math.radians(60.0)
+    if coarse:
+        phi = step = _BULB_COARSE_RAD
+        if w < (4.0 * math.cos(phi) - 2.0) * radius:
+            return None
+    else:
+        phi = math.radians(30.0) if w >= (4.0 * math.cos(math.radians(30.0)) - 2.0) * radius else math.radians(60.0)
+        step = _BULB_STEP_RAD
     straight = w - (4.0 * math.cos(phi) - 2.0) * radius
     sweeps = [-tau * phi, tau * (phi + 0.5 * math.pi), tau * (phi + 0.5 * math.pi), -tau * phi]
-    half = radius * math.tan(0.5 * _BULB_STEP_RAD)
+    half = radius * math.tan(0.5 * step)
     theta = 0.0 if heading > 0.0 else math.pi
     u, v = turn_u, v_from
     corners: list[tuple[float, float]] = []
     for i, sweep in enumerate(sweeps):
         if i == 2:  # the apex, heading across towards the new lane
             u, v = u + straight * math.cos(theta), v + straight * math.sin(theta)
-        for _ in range(round(abs(sweep) / _BULB_STEP_RAD)):
+        for _ in range(round(abs(sweep) / step)):
             u, v = u + half * math.cos(theta), v + half * math.sin(theta)
             corners.append((u, v))
-            theta += math.copysign(_BULB_STEP_RAD, sweep)
+            theta += math.copysign(step, sweep)
             u, v = u + half * math.cos(theta), v + half * math.sin(theta)
     return corners
 

@@ -18,7 +18,7 @@ from shapely.geometry import LineString, Polygon
 
 from gcs.mission_files import load_mission
 from gcs.survey import SurveyError, SurveySettings, plan_survey
-from gcs.survey_turns import flown_path
+from gcs.survey_turns import bulb, flown_path
 from tests.harness import REPO_ROOT
 from usvcore.fillet import corner_fillet
 from usvcore.geo import LocalFrame
@@ -149,6 +149,7 @@ def test_a_u_shaped_area_with_a_hole_at_lines_wider_than_the_turn_but_closer_tha
     flown, full_radius = flown_path(local(plan.waypoints), 5.0)
     assert full_radius
     assert LineString(flown).length == pytest.approx(plan.length_m, rel=1e-3)
+    assert len(plan.waypoints) <= 51  # its bulb turns of 8 corners each (63 waypoints with 14)
     check_survey_properties((U_SHAPE, [pier]), 20.0, 0.25, None)
 
 
@@ -178,6 +179,22 @@ def check_survey_properties(area, spacing, radius_share, angle) -> None:
     assert LineString(flown).length == pytest.approx(plan.length_m, rel=1e-3)
     assert plan.line_count == len(plan.lines) >= 1
     assert plan.time_s == pytest.approx(plan.length_m / plan.speed_m_s)
+
+
+@pytest.mark.parametrize("w_share", [0.83, 1.0, 1.5, 1.99])
+def test_a_coarse_bulb_turn_is_eight_corners_flown_at_the_full_radius(w_share):
+    """phi 45 degrees in 45-degree pieces: 8 waypoints where the fine bulb has 10 (lanes 1.46 R apart or more) or
+    14; the same fillets of the full radius; none for lanes closer than 0.83 R."""
+    radius, w = 5.0, w_share * 5.0
+    coarse, fine = bulb(0.0, 0.0, 1.0, w, radius, coarse=True), bulb(0.0, 0.0, 1.0, w, radius)
+    assert coarse is not None and fine is not None
+    assert len(coarse) == 8 and len(fine) == (10 if w_share >= 1.47 else 14)
+    for corners in (coarse, fine):
+        flown, full_radius = flown_path([(-50.0, 0.0), *corners, (-50.0, w)], radius)
+        assert full_radius
+        # back on the new lane, heading back: the last arc ends level with the first corner's start
+        assert flown[-1] == (-50.0, w) and abs(flown[-2][1] - w) < 1e-6
+    assert bulb(0.0, 0.0, 1.0, 0.8 * radius, radius, coarse=True) is None
 
 
 def test_a_concave_area_with_a_hole_and_an_exclusion_plans_at_a_turning_radius():
