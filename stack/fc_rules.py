@@ -9,6 +9,9 @@ ArduPilot Rover's (its parameter documentation; docs/design/ardupilot.md):
   watches nobody and the shore app cannot take the sticks.
 - FS_GCS_ENABLE (0 off, 1 on, 2 on but continue an AUTO mission), FS_TIMEOUT (s), FS_ACTION (0 nothing, 1 RTL,
   2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold): what a boat does when the shore link dies.
+- FENCE_ENABLE (0 off, Rover's default), FENCE_ACTION (0 report only, 1 RTL or Hold, 2 Hold, 3 SmartRTL or RTL or
+  Hold, 4 SmartRTL or Hold, 5 Terminate, 6 Loiter or Hold): whether the fence uploaded with a plan is enforced, and
+  how (docs/design/ardupilot.md#geofence). A fence is the crew's choice: these are warnings, never errors.
 - RC_OVERRIDE_TIME (s; 0 disables overrides, -1 never times out): how long the last rudder of a dead companion
   stays on the steering back-end.
 - GUIDED (yaw-rate back-end): SET_ATTITUDE_TARGET's thrust is a fraction of WP_SPEED (CRUISE_SPEED when 0), so
@@ -30,6 +33,8 @@ MAX_FS_TIMEOUT_S = 10.0
 MAX_RC_OVERRIDE_TIME_S = 3.0
 FS_ACTIONS = {0: "nothing", 1: "RTL", 2: "Hold", 3: "SmartRTL or RTL", 4: "SmartRTL or Hold"}
 FRAME_CLASS_BOAT = 2
+FENCE_ACTIONS = {0: "report only", 1: "RTL (or Hold)", 2: "Hold", 3: "SmartRTL (or RTL, or Hold)",
+                 4: "SmartRTL (or Hold)", 5: "disarm (Terminate)", 6: "Loiter (or Hold)"}  # fmt: skip
 
 
 class RuleSeverity(enum.Enum):
@@ -85,6 +90,7 @@ def check_params(params: Mapping[str, float], expect: Expectations) -> list[Find
         *(_rc_override(params) if expect.backend == "steering" else _guided(params)),
         *_frame(params),
         *_arming(params),
+        *_fence(params),
     ]
     order = {RuleSeverity.ERROR: 0, RuleSeverity.WARNING: 1, RuleSeverity.OK: 2}
     return sorted(findings, key=lambda f: order[f.severity])
@@ -180,6 +186,28 @@ def _guided(params: Mapping[str, float]) -> list[Finding]:
     if throttle is not None and not throttle > 0:
         out.append(Finding(RuleSeverity.ERROR, "CRUISE_THROTTLE", throttle, "0: the speed controller has no "
                            "feed-forward; set the throttle % that gives CRUISE_SPEED"))  # fmt: skip
+    return out
+
+
+def _fence(params: Mapping[str, float]) -> list[Finding]:
+    enable = params.get("FENCE_ENABLE")
+    if enable is None:
+        return []  # firmware built without a fence
+    if int(enable) == 0:
+        return [Finding(RuleSeverity.WARNING, "FENCE_ENABLE", enable, "fence off: a fence uploaded with a plan is not "
+                        "enforced; set 1 (the page's Fence on switches it on until the next boot)")]  # fmt: skip
+    out = [Finding(RuleSeverity.OK, "FENCE_ENABLE", enable, "the uploaded fence is enforced")]
+    action = params.get("FENCE_ACTION")
+    if action is None:
+        out.append(Finding(RuleSeverity.WARNING, "FENCE_ACTION", None, "not reported: what a breach does is unknown"))
+    elif int(action) == 0:
+        out.append(Finding(RuleSeverity.WARNING, "FENCE_ACTION", action, "report only: a breach is reported and the "
+                           "boat carries on; set 2 (Hold) or 1 (RTL)"))  # fmt: skip
+    elif int(action) not in FENCE_ACTIONS:
+        out.append(Finding(RuleSeverity.WARNING, "FENCE_ACTION", action, "not an action this check knows (0-6)"))
+    else:
+        does = "disarms the boat" if int(action) == 5 else f"switches to {FENCE_ACTIONS[int(action)]}"
+        out.append(Finding(RuleSeverity.OK, "FENCE_ACTION", action, f"a breach {does}"))
     return out
 
 

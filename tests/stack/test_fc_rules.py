@@ -39,6 +39,9 @@ def test_a_well_set_boat_has_nothing_wrong(expect):
         ({"CRUISE_THROTTLE": 0}, YAW, ("CRUISE_THROTTLE", RuleSeverity.ERROR), "feed-forward"),
         ({"FRAME_CLASS": 1}, YAW, ("FRAME_CLASS", RuleSeverity.WARNING), "not 2 (boat)"),
         ({"ARMING_CHECK": 0}, YAW, ("ARMING_CHECK", RuleSeverity.WARNING), "pre-arm checks off"),
+        ({"FENCE_ENABLE": 0}, YAW, ("FENCE_ENABLE", RuleSeverity.WARNING), "fence off"),
+        ({"FENCE_ENABLE": 1, "FENCE_ACTION": 0}, YAW, ("FENCE_ACTION", RuleSeverity.WARNING), "report only"),
+        ({"FENCE_ENABLE": 1, "FENCE_ACTION": 9}, YAW, ("FENCE_ACTION", RuleSeverity.WARNING), "(0-6)"),
     ],
 )
 def test_each_wrong_setting_is_named_with_why(changes, expect, wrong, text):
@@ -61,3 +64,11 @@ def test_newer_firmware_gcs_id_name_and_missing_parameters():
     error = RuleSeverity.ERROR
     assert {("SYSID_MYGCS", error), ("FS_GCS_ENABLE", error), ("CRUISE_SPEED", error)} == errors(bare)
     assert "absent" in str(next(f for f in check_params(bare, YAW) if f.param == "FS_GCS_ENABLE"))
+
+
+@pytest.mark.parametrize(("action", "text"), [(1, "RTL (or Hold)"), (3, "SmartRTL (or RTL, or Hold)"),
+                                              (4, "SmartRTL (or Hold)"), (5, "disarms"), (6, "Loiter (or Hold)")])
+def test_fence_actions_are_named_as_rover_documents_them(action, text):
+    findings = check_params({**GOOD, "FENCE_ENABLE": 1, "FENCE_ACTION": action}, YAW)
+    fence = next(f for f in findings if f.param == "FENCE_ACTION")
+    assert fence.severity is RuleSeverity.OK and text in fence.message
