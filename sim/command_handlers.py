@@ -255,6 +255,8 @@ class CommandHandlers:
 
     def _request_message(self, req: IncomingCommand, reply: Reply) -> Outcome:
         msg_id = int(req.params[0])
+        if msg_id == M.MAVLINK_MSG_ID_FENCE_STATUS and not self._fc.fence_enabled:
+            return ACCEPTED  # Rover accepts and sends nothing: FENCE_STATUS exists only while the fence is enabled
         msg = self._one_message(msg_id)
         if msg is None:
             return Outcome(M.MAV_RESULT_UNSUPPORTED)

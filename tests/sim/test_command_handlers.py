@@ -87,6 +87,9 @@ def test_fence_enable_and_the_fence_telemetry_as_rover(bench):
     bench.fc.schedules[0].set_group_hz("EXT_STAT", 10.0)
     assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 1).result == M.MAV_RESULT_FAILED
     assert "no fence uploaded" in bench.texts()[-1]
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_FENCE_STATUS).result == M.MAV_RESULT_ACCEPTED
+    assert not bench.of_type("FENCE_STATUS", mark)  # disabled: accepted, nothing sent (as Rover)
     lat, lon = bench.fc.home_lat_deg, bench.fc.home_lon_deg
     bench.fc.mission_store.replace(FENCE, fence_to_items(Fence(circles=(FenceCircle(lat, lon, 50.0),))))
     mark = len(bench.sent)
@@ -103,6 +106,9 @@ def test_fence_enable_and_the_fence_telemetry_as_rover(bench):
     status = bench.of_type("SYS_STATUS", mark)[-1]
     assert status.onboard_control_sensors_enabled & fence_bit and status.onboard_control_sensors_health & fence_bit
     assert bench.params["FENCE_ENABLE"] == 0
+    mark = len(bench.sent)
+    assert bench.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_FENCE_STATUS).result == M.MAV_RESULT_ACCEPTED
+    assert len(bench.of_type("FENCE_STATUS", mark)) == 1
 
     assert bench.command(M.MAV_CMD_DO_FENCE_ENABLE, 2).result == M.MAV_RESULT_ACCEPTED  # no floor on a boat
     assert bench.fc.fence_enabled
