@@ -11,7 +11,7 @@
     download FILE | --out FILE     download the vehicle's mission into FILE (format from the extension; .plan:
                                    with the vehicle's geofence and rally points)
     clear                          clear the vehicle's mission
-    arm | disarm [--force] | mode NAME | start | estop
+    arm | disarm [--force] | mode NAME | start | fence on|off | estop
     param [NAME [VALUE]] [--max-time S]   list all parameters ("NAME value" lines; bounded by S, default 60),
                                    read one, or set one
     plan survey AREA.geojson --spacing M [--angle DEG] [--turn-radius M] [--exclude OTHER.geojson ...]
@@ -57,6 +57,8 @@ Action = Callable[["Vehicle", argparse.Namespace, Any, TextIO], int]
 _N = TypeVar("_N", int, float)
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
+#: a fence report older than this is shown "(stale)" (the shore app's default stale_after_s)
+FENCE_STALE_S = 3.0
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 _UNANSWERED = (CommandTimeout, MissionTransferTimeout, ParamTimeout)
 _CANCEL_JOIN_S = 10.0  # a cancelled upload sends its CANCELLED ACK and returns at once; bounded anyway
@@ -127,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     mode = command("mode", "set the flight mode (confirmed by the vehicle's HEARTBEAT)")
     mode.add_argument("name", metavar="NAME", help=f"a Rover mode: {modes}")
     command("start", "start the mission (MAV_CMD_MISSION_START)")
+    fence = command("fence", "switch the vehicle's geofence on or off (MAV_CMD_DO_FENCE_ENABLE; FENCE_ENABLE is "
+                    "left as it is, so a reboot goes back to it)")  # fmt: skip
+    fence.add_argument("state", choices=("on", "off"), help="on: the vehicle enforces its fence; off: it stops")
     command("estop", "emergency stop: forced disarm + HOLD, repeated until ACKed, disarm confirmed by HEARTBEAT")
     param = command("param", "list the vehicle's parameters, read one, or set one (confirmed by the vehicle)")
     param.add_argument("name", metavar="NAME", nargs="?", help="a parameter name (none: list them all)")
@@ -329,6 +334,7 @@ _ACTIONS: dict[str, Action] = {
     "disarm": _command(lambda v, a: v.disarm(force=a.force), "disarmed"),
     "mode": _command(lambda v, a: v.set_mode(a.name), "mode {args.name}"),
     "start": _command(lambda v, a: v.start_mission(), "mission started"),
+    "fence": _command(lambda v, a: v.fence_enable(a.state == "on"), "fence {args.state}"),
     "estop": _estop,
     "param": _param,
 }
@@ -370,13 +376,25 @@ def format_state(s: VehicleState) -> str:
         f"sys {s.system_id}", s.link.value if s.link else "-", s.mode or "-", armed, pos,
         f"hdg {num(s.heading_deg, '.0f')}", num(s.speed_m_s, '.2f', ' m/s'), f"wp {num(s.mission_seq, 'd')}",
         f"xte {num(s.cross_track_error_m, '.2f', ' m')}", f"gps {s.gps_fix or '-'}",
-        f"bat {num(s.battery_voltage_v, '.1f', ' V')}",
+        f"bat {num(s.battery_voltage_v, '.1f', ' V')}", _fence_word(s),
     ]  # fmt: skip
     parts += [f"{v.name}={num(v.value, '.3g')}" for v in s.named_values]
     if s.messages:
         last = s.messages[-1]
         parts.append(f"[{last.severity}] {last.text}")
     return " ".join(parts)
+
+
+def _fence_word(s: VehicleState) -> str:
+    """'fence inside' / 'fence BREACHED' / 'fence disabled' / 'fence none' ('fence -' before any report), with
+    '(stale)' when its message is older than FENCE_STALE_S."""
+    from gcs.fence_status import FenceState, fence_view
+
+    view = fence_view(s, FENCE_STALE_S)
+    if view.state is FenceState.UNKNOWN:
+        return "fence -"
+    word = "BREACHED" if view.state is FenceState.BREACHED else view.state.value
+    return f"fence {word}{' (stale)' if view.stale else ''}"
 
 
 def _one_line(exc: BaseException) -> str:

@@ -96,6 +96,16 @@ def test_plan_upload_sends_mission_fence_and_rally_and_download_out_writes_all_t
     assert len(back.items) == len(expected.items)
 
 
+def test_fence_on_and_off_and_the_fence_in_the_state_line(url):
+    ok(gcs("--connect", url, "upload", str(REPO_ROOT / "tests" / "gcs" / "fixtures" / "fence-rally.plan")))
+    try:
+        assert ok(gcs("--connect", url, "fence", "on")).startswith("fence on: accepted")
+        assert re.search(r" fence (inside|BREACHED)( |$)", ok(gcs("--connect", url, "status")))
+    finally:  # the module's other tests arm the boat: never leave them a fence
+        assert ok(gcs("--connect", url, "fence", "off")).startswith("fence off: accepted")
+    assert " fence disabled" in ok(gcs("--connect", url, "status"))
+
+
 def test_a_plan_with_a_malformed_fence_is_refused_before_anything_is_sent(url, tmp_path):
     bad = tmp_path / "bad-fence.plan"
     text = (REPO_ROOT / "tests" / "gcs" / "fixtures" / "fence-rally.plan").read_text()
