@@ -46,6 +46,8 @@ class Command(enum.StrEnum):
     companion_stop = "companion_stop"  # MAV_CMD_DO_PAUSE_CONTINUE 0 to component 191
     companion_hold = "companion_hold"  # "hold here": MAV_CMD_NAV_LOITER_UNLIM at 0, 0 (here) to component 191
     companion_continue = "companion_continue"  # end the companion's hold: MAV_CMD_DO_PAUSE_CONTINUE 1 to 191
+    fence_enable = "fence_enable"  # MAV_CMD_DO_FENCE_ENABLE 1 (FENCE_ENABLE itself unchanged)
+    fence_disable = "fence_disable"  # MAV_CMD_DO_FENCE_ENABLE 0
 
 
 class Note(str):
@@ -278,6 +280,8 @@ def plan(boat: BoatEntry, command: Command, mode_name: str | None) -> Plan:
         Command.disarm: ("", v.disarm),
         Command.hold: ("HOLD", lambda: v.set_mode(RoverMode.HOLD)),
         Command.rtl: ("RTL", v.rtl),
+        Command.fence_enable: ("DO_FENCE_ENABLE 1", lambda: v.fence_enable(True)),
+        Command.fence_disable: ("DO_FENCE_ENABLE 0", lambda: v.fence_enable(False)),
         Command.companion_start: ("MISSION_START to component 191",
                                   lambda: _companion_call(boat, mavlink.MAV_CMD_MISSION_START, 0, 0)),
         Command.companion_stop: ("DO_PAUSE_CONTINUE 0 to component 191",
