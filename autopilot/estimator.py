@@ -66,13 +66,11 @@ from usvcore.sensors import SensorModel
 #: state layout
 E, PSI, R, V, D, B, S = range(7)
 N_STATES = 7
-#: flat indices into the transition matrix F of its non-identity entries, in the order _predict_step sets them
-_F_ENTRIES = np.array([(E, PSI), (E, R), (E, V), (E, D), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S)]) @ [
-    N_STATES,
-    1,
-]
-_F_FLAT_INDICES = tuple(_F_ENTRIES.tolist())
-_outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
+#: the entries of the transition matrix F that are not the identity's: those that move with the state every step,
+#: and those that only the interval dt sets
+_F_STATE_ENTRIES = ((E, PSI), (E, R), (E, D))
+_F_STEP_ENTRIES = ((E, V), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S))
+_dot = np.dot  # on 7 x 7 arrays np.dot costs a third of the @ operator (numpy's matmul is a generalised ufunc)
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
 #: measurement variances never go below these (a perfect sensor still leaves the filter well-conditioned)
@@ -273,6 +271,7 @@ class PathEstimator:
         if held == self._slip_held:
             return
         self._slip_held = bool(held)
+        self._step_dt = math.nan  # the sideslip's process noise changes
         self.x[S] = 0.0
         self.P[S, :] = 0.0
         self.P[:, S] = 0.0
@@ -297,7 +296,8 @@ class PathEstimator:
         ])  # fmt: skip
         self._slip_var = t.sideslip_std_m_s**2
         self._f = np.eye(N_STATES)
-        self._f_flat = self._f.reshape(-1)  # a view
+        self._half_f = 0.5 * self._f
+        self._step_dt = math.nan  # _set_step fills F's dt entries, Q and the constants of the next prediction
         self._p0 = np.diag([
             self._r_e,
             self._r_psi,
@@ -374,45 +374,62 @@ class PathEstimator:
         k, t = self.model.K, self.model.T
         u = self._speed
         e, psi, r, v, d, _b, slip = self.x.tolist()
-        phi = math.exp(-dt / t)
-        a = t * (1.0 - phi)
-        c = dt - a
+        if dt != self._step_dt:
+            self._set_step(dt)
+        phi, a, c, decay, slip_integral = self._step
         w = k * rudder + t * d
         cos_p, sin_p = math.cos(psi), math.sin(psi)
         heading_change = t * c * r + (0.5 * dt * dt - t * c) * w - 0.5 * kappa * u * dt * dt
-        tau_s = self.tuning.sideslip_time_s
-        decay = math.exp(-dt / tau_s)
-        slip_integral = tau_s * (1.0 - decay)
         x = self.x
         x[E] = e + v * dt + slip * slip_integral + u * (sin_p * dt + cos_p * heading_change)
         x[S] = decay * slip
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
-        f = self._f  # the identity plus the entries of _F_ENTRIES, which every step overwrites
-        entries = (
+        # the entries of F that move with the state (the others only with dt: _set_step), in F and in F / 2
+        f, half_f = self._f, self._half_f
+        for (row, col), value in zip(_F_STATE_ENTRIES, (
             u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
             u * cos_p * t * c,  # de+/dr
-            dt,  # de+/dv
             u * cos_p * (0.5 * dt * dt - t * c) * t,  # de+/dd
+        ), strict=True):  # fmt: skip
+            f[row, col] = value
+            half_f[row, col] = 0.5 * value
+        q = self._q
+        # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
+        # the (unknown) along-track part
+        if kappa != 0.0:
+            q = q.copy()
+            q[V, V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
+        # P+ = F P F^T + Q, made symmetric as (M + M^T) / 2: with M = F P (F / 2)^T that is M + M^T, the same
+        # numbers (halving is exact in binary floating point), two array operations fewer
+        p = _dot(_dot(f, self.P), half_f.T)
+        self.P = p + p.T + q
+
+    def _set_step(self, dt: float) -> None:
+        """What the prediction over ``dt`` needs that only dt changes (samples mostly come at one rate): the yaw
+        channel's phi, a, c, the sideslip's decay and integral (module docstring), those entries of F, and Q."""
+        t, tau_s = self.model.T, self.tuning.sideslip_time_s
+        phi = math.exp(-dt / t)
+        a = t * (1.0 - phi)
+        c = dt - a
+        decay = math.exp(-dt / tau_s)
+        slip_integral = tau_s * (1.0 - decay)
+        self._step = (phi, a, c, decay, slip_integral)
+        self._step_dt = dt
+        for (row, col), value in zip(_F_STEP_ENTRIES, (
+            dt,  # de+/dv
             slip_integral,  # de+/ds
             a,  # dpsi+/dr
             c * t,  # dpsi+/dd
             phi,  # dr+/dr
             (1.0 - phi) * t,  # dr+/dd
             decay,  # ds+/ds
-        )
-        flat = self._f_flat  # item by item: a fancy-index assignment from a tuple costs twice as much
-        for index, value in zip(_F_FLAT_INDICES, entries, strict=True):
-            flat[index] = value
+        ), strict=True):  # fmt: skip
+            self._f[row, col] = value
+            self._half_f[row, col] = 0.5 * value
         q = self._qc * dt
         q[S] = 0.0 if self._slip_held else self._slip_var * (1.0 - decay * decay)
-        # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
-        # the (unknown) along-track part
-        if kappa != 0.0:
-            q[V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
-        p = f @ self.P @ f.T
-        p.flat[:: N_STATES + 1] += q
-        self.P = 0.5 * (p + p.T)
+        self._q = np.diag(q)
 
     # -- measurement updates ---------------------------------------------------------------------------------------
 
@@ -426,7 +443,9 @@ class PathEstimator:
         gain = ph / s
         x = self.x
         x += gain * innovation
-        self.P -= _outer(gain, ph)  # ph may be a view of P: the outer product is formed before P changes
+        # the outer product k (P h)^T as a product of a column and a row (a third of what np.multiply.outer costs);
+        # ph may be a view of P: the product is formed before P changes
+        self.P -= _dot(gain[:, None], ph[None, :])
         psi = x.item(PSI)
         if not -math.pi < psi <= math.pi:
             x[PSI] = wrap_pi(psi)

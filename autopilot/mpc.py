@@ -400,12 +400,24 @@ class Mpc:
 
     def _hessian_upper(self) -> sp.csc_matrix:
         # full upper triangle kept as structural nonzeros so that update(Px=...) can change it later
+        rows, cols, indptr = self._upper_pattern
+        nc = self.config.nc
+        return sp.csc_matrix((self._hessian_upper_data(), rows, indptr), shape=(nc, nc))
+
+    @cached_property
+    def _upper_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, columns, CSC column pointers) of the Hessian's upper triangle in CSC order (by column, then row):
+        built once, as a speed change only changes the values (building the sparse matrix cost ~0.4 ms a switch)."""
         nc = self.config.nc
         rows, cols = np.triu_indices(nc)
-        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        order = np.lexsort((rows, cols))
         rows, cols = rows[order], cols[order]
         indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nc))])
-        return sp.csc_matrix((self.problem.hessian[rows, cols], rows, indptr), shape=(nc, nc))
+        return rows, cols, indptr
+
+    def _hessian_upper_data(self) -> np.ndarray:
+        rows, cols, _ = self._upper_pattern
+        return self.problem.hessian[rows, cols]
 
     def _setup_osqp(self) -> None:
         nc = self.config.nc
@@ -431,7 +443,7 @@ class Mpc:
         model = NomotoModel(K=self.problem.model.K, T=self.problem.model.T, U=speed_m_s)
         self.problem = self._problem_for(model)
         if self._solver is not None:
-            self._solver.update_hessian(self._hessian_upper().data)
+            self._solver.update_hessian(self._hessian_upper_data())
         return True
 
     def target(self, disturbance: float, drift_m_s: float) -> MpcTarget:
