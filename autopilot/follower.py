@@ -28,7 +28,7 @@ from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from usvcore.angles import wrap_pi
-from usvcore.segment import Segment
+from usvcore.segment import PathError, Segment
 from usvcore.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
@@ -264,19 +264,25 @@ class PathFollower:
 
     # -- the reference -------------------------------------------------------------------------------------------
 
-    def _select_piece(self, position: tuple[float, float]) -> Piece | None:
+    def _select_piece(
+        self, position: tuple[float, float], leg_error: PathError
+    ) -> tuple[Piece, ReferenceError] | tuple[None, None]:
         """The piece of the reference the boat at ``position`` is on: inside a planned turn its fillet (or the leg
-        before or after it), else the tracker's leg."""
+        before or after it), else the tracker's leg; with the boat's errors to it (``leg_error``: the tracker's to
+        its active leg at this position, reused rather than computed again)."""
         if self._fillet is not None:
             before, arc, after = self._fillet
-            progress = arc.errors(position[0], position[1], 0.0).progress_m
-            if progress < 0.0:
-                return self._line(before)
-            if progress < arc.length_m:
-                return arc
+            on_arc = arc.errors(position[0], position[1], 0.0)
+            if on_arc.progress_m < 0.0:
+                line = self._line(before)
+                return line, line.errors(position[0], position[1], 0.0)
+            if on_arc.progress_m < arc.length_m:
+                return arc, on_arc
             self._fillet = None
         segment = self.tracker.active_segment
-        return self._line(segment) if segment is not None else None
+        if segment is None:
+            return None, None
+        return self._line(segment), Line.errors_from(leg_error)
 
     def _line(self, segment: Segment) -> Line:
         """The reference piece of a leg, one object per leg while it is followed (compared by identity each step)."""
@@ -378,12 +384,15 @@ class PathFollower:
             est.predict(sample.time_s, command, kappa)
         position = None
         events: tuple[WaypointReached, ...] = ()
+        selected: Piece | None = None
+        ref_here: ReferenceError | None = None  # the boat's errors to ``selected``
         if sample.north_m is not None and sample.east_m is not None:
             position = (float(sample.north_m), float(sample.east_m))
             self._last_position = position
             before = self.tracker.active_segment
             heading = sample.heading_rad if sample.heading_rad is not None else 0.0
-            events = self.tracker.update(position[0], position[1], heading).events
+            track = self.tracker.update(position[0], position[1], heading)
+            events = track.events
             if events:
                 self._fillet = None
                 after = self.tracker.active_segment
@@ -391,13 +400,18 @@ class PathFollower:
                     assert after is not None
                     arc = fillet(before, after, self.turn_radius_m)
                     self._fillet = (before, arc, after) if arc is not None else None
-            piece = self._select_piece(position)
-            if piece is not None and piece is not self._piece:
-                self._switch_reference(piece, position)
+            selected, ref_here = self._select_piece(position, track.error)
+            if selected is not None and selected is not self._piece:
+                self._switch_reference(selected, position)
         piece = self._piece
         if piece is None or position is None and not est.initialised:
             return self._waiting(sample.time_s, events)
-        ref = piece.errors(*position, 0.0) if position is not None else self._ref
+        if position is None:
+            ref = self._ref
+        elif piece is selected and ref_here is not None:
+            ref = ref_here
+        else:
+            ref = piece.errors(*position, 0.0)
         if position is not None:
             self._ref, self._ref_time = ref, sample.time_s
         assert ref is not None

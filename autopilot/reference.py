@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from usvcore.angles import wrap_pi
 from usvcore.fillet import fillet_at
-from usvcore.segment import Segment, segment_errors
+from usvcore.segment import PathError, Segment, segment_errors
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,11 @@ class Line:
         return 0.0
 
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> ReferenceError:
-        err = segment_errors(self.segment, north_m, east_m, heading_rad)
+        return self.errors_from(segment_errors(self.segment, north_m, east_m, heading_rad))
+
+    @staticmethod
+    def errors_from(err: PathError) -> ReferenceError:
+        """The errors to a leg from its segment's errors (the path tracker's, already computed for this position)."""
         return ReferenceError(err.cross_track_m, err.heading_error_rad, err.tangent_rad, 0.0, err.along_track_m,
                               err.remaining_m)  # fmt: skip
 
