@@ -66,10 +66,11 @@ from usvcore.sensors import SensorModel
 #: state layout
 E, PSI, R, V, D, B, S = range(7)
 N_STATES = 7
-#: the entries of the transition matrix F that are not the identity's: those that move with the state every step,
-#: and those that only the interval dt sets
-_F_STATE_ENTRIES = ((E, PSI), (E, R), (E, D))
+#: the entries of the transition matrix F that are not the identity's and only the interval dt sets (e's
+#: derivatives by psi_bar, r and d move with the state: _predict_step sets them)
 _F_STEP_ENTRIES = ((E, V), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S))
+#: h of the gyro measurement r + b
+_H_GYRO = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
 _dot = np.dot  # on 7 x 7 arrays np.dot costs a third of the @ operator (numpy's matmul is a generalised ufunc)
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
@@ -223,6 +224,7 @@ class PathEstimator:
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
         self._slip_held = False
+        self._h_velocity = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0])  # h of the lateral velocity, psi_bar's set
         self._ramp: tuple[float, float, float, float] | None = None  # (start s, length s, from r_e, from r_vel)
         self._target_r = (0.0, 0.0)
         self._set_noise()
@@ -387,13 +389,10 @@ class PathEstimator:
         x[R] = phi * r + (1.0 - phi) * w
         # the entries of F that move with the state (the others only with dt: _set_step), in F and in F / 2
         f, half_f = self._f, self._half_f
-        for (row, col), value in zip(_F_STATE_ENTRIES, (
-            u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
-            u * cos_p * t * c,  # de+/dr
-            u * cos_p * (0.5 * dt * dt - t * c) * t,  # de+/dd
-        ), strict=True):  # fmt: skip
-            f[row, col] = value
-            half_f[row, col] = 0.5 * value
+        de_dpsi = f[E, PSI] = u * (cos_p * dt - sin_p * heading_change)
+        de_dr = f[E, R] = u * cos_p * t * c
+        de_dd = f[E, D] = u * cos_p * (0.5 * dt * dt - t * c) * t
+        half_f[E, PSI], half_f[E, R], half_f[E, D] = 0.5 * de_dpsi, 0.5 * de_dr, 0.5 * de_dd
         q = self._q
         # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
         # the (unknown) along-track part
@@ -451,21 +450,18 @@ class PathEstimator:
             x[PSI] = wrap_pi(psi)
         return innovation * innovation / s
 
-    def _update_unit(self, index: int, innovation: float, variance: float) -> float:
-        """An update whose h selects one state."""
-        return self._update(self.P[:, index], self.P.item(index, index), innovation, variance)
-
     def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
         """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
-        return self._update_unit(E, cross_track_m - self.x.item(E), self._r_e * variance_scale)
+        p = self.P  # h selects e: P h is P's column
+        return self._update(p[:, E], p.item(E, E), cross_track_m - self.x.item(E), self._r_e * variance_scale)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
-        return self._update_unit(PSI, wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
+        p = self.P  # h selects psi_bar
+        return self._update(p[:, PSI], p.item(PSI, PSI), wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
 
     def update_yaw_rate(self, gyro_rad_s: float) -> float:
         """Fuse a gyro reading (r + b)."""
-        p = self.P
-        ph = p[:, R] + p[:, B]
+        ph = _dot(self.P, _H_GYRO)  # the sum of P's r and b columns
         x = self.x
         return self._update(ph, ph.item(R) + ph.item(B), gyro_rad_s - (x.item(R) + x.item(B)), self._r_r)
 
@@ -475,8 +471,9 @@ class PathEstimator:
         x = self.x
         u, psi = self._speed, x.item(PSI)
         c = u * math.cos(psi)
-        p = self.P
-        ph = c * p[:, PSI] + p[:, V] + p[:, S]
+        h = self._h_velocity  # (0, c, 0, 1, 0, 0, 1)
+        h[PSI] = c
+        ph = _dot(self.P, h)
         hph = c * ph.item(PSI) + ph.item(V) + ph.item(S)
         innovation = lateral_velocity_m_s - u * math.sin(psi) - (x.item(V) + x.item(S))
         return self._update(ph, hph, innovation, self._r_vel * variance_scale)

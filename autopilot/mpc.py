@@ -73,6 +73,9 @@ PROJECTION_TOLERANCE_RAD = 1e-5
 #: crab the boat makes too little headway to hold the path anyway
 MAX_CRAB_RATIO = 0.9
 
+_OSQP_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+_OSQP_SOLVED_INACCURATE = osqp.SolverStatus.OSQP_SOLVED_INACCURATE
+
 #: discretisations kept for speeds seen before (oldest dropped first)
 _PROBLEM_CACHE_SIZE = 16
 
@@ -273,11 +276,22 @@ def _project(
 ) -> tuple[list[float], float]:
     """``project_moves`` on plain floats, with the largest distance any move was shifted by (this runs every step:
     numpy scalars and min/max calls cost more than the arithmetic)."""
-    out = []
     last = previous
     change = first_max_change
-    shifted = 0.0
+    # the usual case first: a plan (OSQP's) already within the limits, move by move, passes unchanged; from the
+    # first move that is not, the clamping below
+    start = 0
     for raw in moves:
+        if not (last - change <= raw <= last + change and -limit <= raw <= limit):
+            break
+        last = raw
+        change = max_change
+        start += 1
+    else:
+        return list(moves), 0.0
+    out = moves[:start]
+    shifted = 0.0
+    for raw in moves[start:]:
         low, high = last - change, last + change
         change = max_change
         u = raw
@@ -530,16 +544,16 @@ class Mpc:
         nc = self.config.nc
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
-        q = problem.g @ p
+        q = np.dot(problem.g, p)  # np.dot: a third of the @ operator's cost on arrays this small
         if kappa is not None:
-            q = q + problem.g_kappa @ kappa
+            q = q + np.dot(problem.g_kappa, kappa)
         self._solver.update_vectors(q, self._lower, self._upper)
         status_val, status_text, iterations, solution = self._solver.solve()
         moves_list = [] if solution is None else solution.tolist()
         usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
-        if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
+        if usable and status_val == _OSQP_SOLVED:
             status = MpcStatus.OPTIMAL
-        elif usable and status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+        elif usable and status_val == _OSQP_SOLVED_INACCURATE:
             status = MpcStatus.INACCURATE
         else:
             # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits

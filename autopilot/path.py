@@ -297,6 +297,7 @@ class PathTracker:
         self._segments = path.segments
         self._finished = False
         self._segment: Segment | None = None
+        self._wheel_over: tuple[Segment, Segment, float] | None = None
         self._target = 0
         self.set_target(start_index)
 
@@ -334,9 +335,15 @@ class PathTracker:
             self._segment = self._segments[index - 1]
 
     def _wheel_over_m(self) -> float:
-        """Wheel-over distance from the active leg onto the one after the target (the target is not the last)."""
+        """Wheel-over distance from the active leg onto the one after the target (the target is not the last);
+        kept for the pair of legs, which only a waypoint switch changes (it is asked every update)."""
         assert self._segment is not None  # update() called errors(), which fixes the leg's start
-        return wheel_over_distance(self.turn_radius_m, self._segment, self._segments[self._target])
+        following = self._segments[self._target]
+        cached = self._wheel_over
+        if cached is None or cached[0] is not self._segment or cached[1] is not following:
+            cached = self._wheel_over = (self._segment, following,
+                                         wheel_over_distance(self.turn_radius_m, self._segment, following))  # fmt: skip
+        return cached[2]
 
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
         """Errors to the active segment without advancing to the next waypoint. A go-to-point leg that has no start
