@@ -61,6 +61,7 @@ from numpy.typing import NDArray
 
 from autopilot.nomoto import NomotoModel
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 from usvcore.sensors import SensorModel
 
 #: state layout
@@ -127,6 +128,7 @@ class EstimatorTuning:
         return replace(self, **changes)
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class NavEstimate:
     """What the estimator believes now (relative to the reference being followed).

@@ -28,6 +28,7 @@ from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 from usvcore.segment import PathError, Segment
 from usvcore.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 
@@ -78,6 +79,7 @@ class NavSample:
 _SAMPLE_FIELDS = tuple(f.name for f in fields(NavSample))
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class FollowerStep:
     """What one :meth:`PathFollower.step` decided.

@@ -61,6 +61,7 @@ import scipy.sparse as sp
 from autopilot.controller_config import ControllerConfig, SolverKind
 from autopilot.nomoto import NomotoModel
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 
 #: parameter vector layout p = [r, psi_bar, e, d_hat, w, psi_ss, u_ss, u_prev]; q = G p (see MpcProblem)
 _P_R, _P_PSI, _P_E, _P_D, _P_W, _P_PSI_SS, _P_U_SS, _P_U_PREV = range(8)
@@ -101,6 +102,7 @@ class MpcStatus(Enum):
     FAILED = "failed"  # OSQP failed (infeasible, iteration limit, NaN); the fallback command was used
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class MpcTarget:
     """The equilibrium the MPC aims at (all zero in the paper's configuration)."""
@@ -114,6 +116,7 @@ class MpcTarget:
 _NO_TARGET = MpcTarget()
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class MpcResult:
     """Result of one MPC step.

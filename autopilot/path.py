@@ -26,6 +26,7 @@ from functools import cached_property
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from usvcore import fillet
+from usvcore.frozen_init import dict_init
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, rover_handling
 from usvcore.segment import PathError, Segment, segment_errors
@@ -249,6 +250,7 @@ class WaypointReached:
     reason: SwitchReason
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class TrackStep:
     """One :meth:`PathTracker.update`: errors to the active segment, its target index, switch events."""

@@ -22,9 +22,11 @@ from dataclasses import dataclass
 
 from usvcore.angles import wrap_pi
 from usvcore.fillet import fillet_at
+from usvcore.frozen_init import dict_init
 from usvcore.segment import PathError, Segment, segment_errors
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class ReferenceError:
     """The boat relative to one piece of the reference.

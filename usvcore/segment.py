@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 
 #: segments shorter than this have no usable tangent (metres)
 MIN_SEGMENT_LENGTH_M = 1e-6
@@ -64,6 +65,7 @@ class Segment:
         return self.length_m < MIN_SEGMENT_LENGTH_M
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class PathError:
     """Where the vessel is relative to one segment (eq. 1-3). Angles in (-pi, pi], distances in metres.
