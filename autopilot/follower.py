@@ -48,6 +48,8 @@ MIN_SPEED_FRACTION = 0.2
 SENSOR_RAMP_S = 10.0
 #: no ground velocity for this long (s): the estimator holds the sideslip, which only the velocity observes
 SIDESLIP_HOLD_AFTER_S = 1.0
+_LOG_SPEED_STEP = math.log1p(SPEED_STEP)
+_NUMBER = (int, float)  # for isinstance: ``int | float`` builds a union object at every check
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,7 @@ class NavSample:
             value = getattr(self, name)
             if value is None and name != "time_s":
                 continue
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(value):
                 raise ValueError(f"NavSample.{name} must be a finite number, got {value!r}")
         if (self.north_m is None) != (self.east_m is None):
             raise ValueError("NavSample.north_m and NavSample.east_m must come together (one position)")
@@ -258,7 +260,7 @@ class PathFollower:
         self.estimator.set_speed(speed)
         # the MPC gets the speed on a grid of SPEED_STEP around the set speed: its discretisations are cached per
         # speed, and a speed that wanders (a current along some legs, waves) must not rebuild them every few steps
-        steps = round(math.log(speed / self._set_speed) / math.log1p(SPEED_STEP))
+        steps = round(math.log(speed / self._set_speed) / _LOG_SPEED_STEP)
         gridded = self._set_speed * (1.0 + SPEED_STEP) ** steps
         if gridded != self._mpc_speed:
             self.mpc.set_speed(gridded)
@@ -358,7 +360,7 @@ class PathFollower:
             raise TypeError(f"sample must be a NavSample, got {type(sample).__name__}")
         if (
             isinstance(applied_command, bool)
-            or not isinstance(applied_command, int | float)
+            or not isinstance(applied_command, _NUMBER)
             or not math.isfinite(applied_command)
         ):
             raise ValueError(f"applied_command must be a finite number, got {applied_command!r}")

@@ -16,11 +16,13 @@ Tables:
    0.2 m/s current: the follower's noise from the receiver's report against the gnss and rtk presets, RMS of the
    true distance per phase and the largest rudder rate within 15 s of each change, seeds 1-3.
 5. Microseconds per PathFollower.step (estimator + tracker + reference + MPC) replaying the samples of an
-   ordinary-GNSS lawnmower run, per horizon, wall clock and this thread's CPU time, the estimator alone beside it,
-   and the ratio to a reference MPC step timed in the same run, interleaved with the follower's steps (so both
-   see the same load): an independent OSQP MPC in the shape of OSQP's documented MPC example (states and inputs
-   as decision variables, the dynamics as equality constraints, the rudder angle and rate limits as bounds, the
-   initial state updated in ``l``/``u`` each step, the public API), on the same model, horizon and state.
+   ordinary-GNSS lawnmower run, per horizon, wall clock and this thread's CPU time, and its ratio to a reference MPC
+   step timed in the same run, interleaved with the follower's steps (so both see the same load); the estimator
+   alone beside it, with its ratio to the reference alone (alternating runs of both). The reference is an
+   independent OSQP MPC in the shape of OSQP's documented MPC example (states and inputs as decision variables, the
+   dynamics as equality constraints, the rudder angle and rate limits as bounds, the initial state updated in
+   ``l``/``u`` each step, the public API), on the same model, horizon and state; its CPU p99 shows what the
+   machine's load does to a p99.
 """
 
 from __future__ import annotations
@@ -227,10 +229,11 @@ def step_cost(model: NomotoModel, radius: float) -> None:
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"PathFollower.step replaying {len(samples)} samples of an ordinary-GNSS lawnmower run; {os.cpu_count()} "
           f"CPUs, load average {load} (p99 on a shared machine includes preemption); reference = OSQP's MPC example "
-          "shape on the same model and horizon, timed interleaved with the step")  # fmt: skip
+          "shape on the same model and horizon, timed interleaved with the step; the estimator alone in runs of "
+          f"{ALONE_CHUNK} samples alternating with the reference's")  # fmt: skip
     print("| Np/Nc | median µs | p99 µs | CPU median µs | CPU p99 µs | estimator alone median µs | "
-          "reference median µs | step / reference |")  # fmt: skip
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+          "reference median µs | reference CPU p99 µs | step / reference | estimator alone / reference alone |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     for np_, nc in HORIZONS:
         config = RECOMMENDED.with_(np_=np_, nc=nc)
@@ -240,7 +243,8 @@ def step_cost(model: NomotoModel, radius: float) -> None:
         follower.mpc.set_speed(model.U)
         reference = ReferenceMpc(model, config)
         n = len(samples)
-        wall, cpu, ref_wall = np.empty(n), np.empty(n), np.empty(n)
+        wall, cpu, ref_wall, ref_cpu = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        states = []
         gc.collect()
         gc.disable()  # as a real-time loop would run (gc.freeze, collect while idle)
         try:
@@ -250,38 +254,53 @@ def step_cost(model: NomotoModel, radius: float) -> None:
                 wall[i], cpu[i] = (clock() - t0) / 1e3, (cpu_clock() - c0) / 1e3
                 est = step.estimate
                 x0 = np.array([est.yaw_rate_rad_s, est.heading_error_rad, min(max(est.cross_track_m, -2.0), 2.0)])
-                t0 = clock()
+                states.append(x0)
+                c0, t0 = cpu_clock(), clock()
                 reference.step(x0, command)
-                ref_wall[i] = (clock() - t0) / 1e3
+                ref_wall[i], ref_cpu[i] = (clock() - t0) / 1e3, (cpu_clock() - c0) / 1e3
         finally:
             gc.enable()
-        est_times = estimator_cost(follower, samples, commands)
+        est_times, ref_alone = estimator_cost(follower, samples, commands, reference, states)
         median, ref_median = float(np.median(wall)), float(np.median(ref_wall))
+        est_median = float(np.median(est_times))
         print(f"| {np_}/{nc} | {median:.0f} | {np.percentile(wall, 99):.0f} | {np.median(cpu):.0f} | "
-              f"{np.percentile(cpu, 99):.0f} | {np.median(est_times):.1f} | {ref_median:.0f} | "
-              f"{median / ref_median:.2f}x |", flush=True)  # fmt: skip
+              f"{np.percentile(cpu, 99):.0f} | {est_median:.1f} | {ref_median:.0f} | "
+              f"{np.percentile(ref_cpu, 99):.0f} | {median / ref_median:.2f}x | "
+              f"{est_median / float(np.median(ref_alone)):.2f}x |", flush=True)  # fmt: skip
 
 
-def estimator_cost(follower: PathFollower, samples: list[NavSample], commands: list[float]) -> np.ndarray:
-    """Microseconds per sample of the estimator alone: prediction, the four measurement updates, the estimate."""
+#: samples per run of the estimator alone (and of the reference alone between them)
+ALONE_CHUNK = 250
+
+
+def estimator_cost(follower: PathFollower, samples: list[NavSample], commands: list[float], reference: ReferenceMpc,
+                   states: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Microseconds per sample of the estimator alone (prediction, the four measurement updates, the estimate) and
+    of the reference alone on the states it was given, in alternating runs of ``ALONE_CHUNK`` samples."""
     clock = time.perf_counter_ns
     estimator = follower.estimator
     estimator.reset()
     first = samples[0]
     estimator.initialise(first.time_s, 0.0, 0.0)
-    times = np.empty(len(samples) - 1)
+    times, ref_times = np.empty(len(samples) - 1), np.empty(len(samples) - 1)
     gc.disable()
     try:
-        for i, (sample, command) in enumerate(zip(samples[1:], commands[1:], strict=True)):
-            t0 = clock()
-            estimator.predict(sample.time_s, command, 0.0)
-            estimator.update_measurements(cross_track_m=0.1, heading_error_rad=0.01, gyro_rad_s=0.0,
-                                          lateral_velocity_m_s=0.05)  # fmt: skip
-            estimator.estimate()
-            times[i] = (clock() - t0) / 1e3
+        for start in range(1, len(samples), ALONE_CHUNK):
+            stop = min(start + ALONE_CHUNK, len(samples))
+            for i in range(start, stop):
+                t0 = clock()
+                estimator.predict(samples[i].time_s, commands[i], 0.0)
+                estimator.update_measurements(cross_track_m=0.1, heading_error_rad=0.01, gyro_rad_s=0.0,
+                                              lateral_velocity_m_s=0.05)  # fmt: skip
+                estimator.estimate()
+                times[i - 1] = (clock() - t0) / 1e3
+            for i in range(start, stop):
+                t0 = clock()
+                reference.step(states[i], commands[i])
+                ref_times[i - 1] = (clock() - t0) / 1e3
     finally:
         gc.enable()
-    return times
+    return times, ref_times
 
 
 def main() -> None:
