@@ -520,7 +520,8 @@ class Mpc:
         kappa = None
         if curvature is not None:
             kappa = np.asarray(curvature, dtype=float)
-            if kappa.shape != (self.config.np_,) or not math.isfinite(float(kappa.sum())):
+            # a nan or inf makes the sum one (a Python sum of the list: a third of numpy's reduction here)
+            if kappa.shape != (self.config.np_,) or not math.isfinite(sum(kappa.tolist())):
                 raise ValueError(f"curvature must be {self.config.np_} finite values (one per prediction step), "
                                  f"got {curvature!r}")  # fmt: skip
         d = disturbance if self.config.use_observer else 0.0

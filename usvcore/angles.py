@@ -7,6 +7,9 @@ from typing import overload
 
 import numpy as np
 
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi  # module constants: wrap_pi runs several times a control step
+
 
 @overload
 def wrap_pi(angle: float) -> float: ...
@@ -19,7 +22,7 @@ def wrap_pi(angle: float | np.ndarray) -> float | np.ndarray:
     if isinstance(angle, np.ndarray):
         shifted = np.mod(angle + np.pi, 2.0 * np.pi) - np.pi
         return np.where(shifted == -np.pi, np.pi, shifted)
-    wrapped = math.fmod(angle + math.pi, 2.0 * math.pi)
+    wrapped = math.fmod(angle + _PI, _TWO_PI)
     if wrapped <= 0.0:
-        wrapped += 2.0 * math.pi
-    return wrapped - math.pi
+        wrapped += _TWO_PI
+    return wrapped - _PI
