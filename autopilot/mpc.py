@@ -434,7 +434,8 @@ class Mpc:
 
     def _hessian_upper_data(self) -> np.ndarray:
         rows, cols, _ = self._upper_pattern
-        return self.problem.hessian[rows, cols]
+        data: np.ndarray = self.problem.hessian[rows, cols]
+        return data
 
     def _setup_osqp(self) -> None:
         nc = self.config.nc

@@ -11,7 +11,7 @@ instance's ``__dict__`` in one call (a third of the cost); everything else (froz
 from __future__ import annotations
 
 import dataclasses
-from typing import TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T", bound=type)
 
@@ -43,8 +43,8 @@ def dict_init(cls: T) -> T:
               f"    self.__dict__.update({', '.join(f'{n}={n}' for n in names)})\n")  # fmt: skip
     namespace = dict(defaults)
     exec(source, namespace)  # as dataclasses builds its own __init__
-    init = namespace["__init__"]
+    init: Any = namespace["__init__"]
     init.__qualname__ = f"{name}.__init__"
-    init.__doc__ = cls.__init__.__doc__
-    cls.__init__ = init
+    init.__doc__ = vars(cls)["__init__"].__doc__
+    setattr(cls, "__init__", init)  # noqa: B010 (mypy refuses assigning a method on a type variable)
     return cls

@@ -39,7 +39,7 @@ def test_the_same_fields_defaults_equality_and_hash_as_the_generated_init(args, 
 def test_frozen_afterwards_and_the_signature_checked():
     fast = Fast(1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        fast.a = 2.0  # type: ignore[misc]
+        fast.a = 2.0
     with pytest.raises(TypeError, match="missing 1 required positional argument: 'a'"):
         Fast()
     with pytest.raises(TypeError, match="unexpected keyword argument 'd'"):
