@@ -61,18 +61,18 @@ from numpy.typing import NDArray
 
 from autopilot.nomoto import NomotoModel
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 from usvcore.sensors import SensorModel
 
 #: state layout
 E, PSI, R, V, D, B, S = range(7)
 N_STATES = 7
-#: flat indices into the transition matrix F of its non-identity entries, in the order _predict_step sets them
-_F_ENTRIES = np.array([(E, PSI), (E, R), (E, V), (E, D), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S)]) @ [
-    N_STATES,
-    1,
-]
-_F_FLAT_INDICES = tuple(_F_ENTRIES.tolist())
-_outer = np.multiply.outer  # the ufunc's own: np.outer costs a few microseconds more per call
+#: the entries of the transition matrix F that are not the identity's and only the interval dt sets (e's
+#: derivatives by psi_bar, r and d move with the state: _predict_step sets them)
+_F_STEP_ENTRIES = ((E, V), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S))
+#: h of the gyro measurement r + b
+_H_GYRO = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
+_dot = np.dot  # on 7 x 7 arrays np.dot costs a third of the @ operator (numpy's matmul is a generalised ufunc)
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
 #: measurement variances never go below these (a perfect sensor still leaves the filter well-conditioned)
@@ -128,6 +128,7 @@ class EstimatorTuning:
         return replace(self, **changes)
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class NavEstimate:
     """What the estimator believes now (relative to the reference being followed).
@@ -225,6 +226,7 @@ class PathEstimator:
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
         self._slip_held = False
+        self._h_velocity = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0])  # h of the lateral velocity, psi_bar's set
         self._ramp: tuple[float, float, float, float] | None = None  # (start s, length s, from r_e, from r_vel)
         self._target_r = (0.0, 0.0)
         self._set_noise()
@@ -273,6 +275,7 @@ class PathEstimator:
         if held == self._slip_held:
             return
         self._slip_held = bool(held)
+        self._step_dt = math.nan  # the sideslip's process noise changes
         self.x[S] = 0.0
         self.P[S, :] = 0.0
         self.P[:, S] = 0.0
@@ -297,7 +300,8 @@ class PathEstimator:
         ])  # fmt: skip
         self._slip_var = t.sideslip_std_m_s**2
         self._f = np.eye(N_STATES)
-        self._f_flat = self._f.reshape(-1)  # a view
+        self._half_f = 0.5 * self._f
+        self._step_dt = math.nan  # _set_step fills F's dt entries, Q and the constants of the next prediction
         self._p0 = np.diag([
             self._r_e,
             self._r_psi,
@@ -374,45 +378,59 @@ class PathEstimator:
         k, t = self.model.K, self.model.T
         u = self._speed
         e, psi, r, v, d, _b, slip = self.x.tolist()
-        phi = math.exp(-dt / t)
-        a = t * (1.0 - phi)
-        c = dt - a
+        if dt != self._step_dt:
+            self._set_step(dt)
+        phi, a, c, decay, slip_integral = self._step
         w = k * rudder + t * d
         cos_p, sin_p = math.cos(psi), math.sin(psi)
         heading_change = t * c * r + (0.5 * dt * dt - t * c) * w - 0.5 * kappa * u * dt * dt
-        tau_s = self.tuning.sideslip_time_s
-        decay = math.exp(-dt / tau_s)
-        slip_integral = tau_s * (1.0 - decay)
         x = self.x
         x[E] = e + v * dt + slip * slip_integral + u * (sin_p * dt + cos_p * heading_change)
         x[S] = decay * slip
         x[PSI] = wrap_pi(psi + a * r + c * w - kappa * u * dt)
         x[R] = phi * r + (1.0 - phi) * w
-        f = self._f  # the identity plus the entries of _F_ENTRIES, which every step overwrites
-        entries = (
-            u * (cos_p * dt - sin_p * heading_change),  # de+/dpsi
-            u * cos_p * t * c,  # de+/dr
+        # the entries of F that move with the state (the others only with dt: _set_step), in F and in F / 2
+        f, half_f = self._f, self._half_f
+        de_dpsi = f[E, PSI] = u * (cos_p * dt - sin_p * heading_change)
+        de_dr = f[E, R] = u * cos_p * t * c
+        de_dd = f[E, D] = u * cos_p * (0.5 * dt * dt - t * c) * t
+        half_f[E, PSI], half_f[E, R], half_f[E, D] = 0.5 * de_dpsi, 0.5 * de_dr, 0.5 * de_dd
+        q = self._q
+        # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
+        # the (unknown) along-track part
+        if kappa != 0.0:
+            q = q.copy()
+            q[V, V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
+        # P+ = F P F^T + Q, made symmetric as (M + M^T) / 2: with M = F P (F / 2)^T that is M + M^T, the same
+        # numbers (halving is exact in binary floating point), two array operations fewer
+        p = _dot(_dot(f, self.P), half_f.T)
+        self.P = p + p.T + q
+
+    def _set_step(self, dt: float) -> None:
+        """What the prediction over ``dt`` needs that only dt changes (samples mostly come at one rate): the yaw
+        channel's phi, a, c, the sideslip's decay and integral (module docstring), those entries of F, and Q."""
+        t, tau_s = self.model.T, self.tuning.sideslip_time_s
+        phi = math.exp(-dt / t)
+        a = t * (1.0 - phi)
+        c = dt - a
+        decay = math.exp(-dt / tau_s)
+        slip_integral = tau_s * (1.0 - decay)
+        self._step = (phi, a, c, decay, slip_integral)
+        self._step_dt = dt
+        for (row, col), value in zip(_F_STEP_ENTRIES, (
             dt,  # de+/dv
-            u * cos_p * (0.5 * dt * dt - t * c) * t,  # de+/dd
             slip_integral,  # de+/ds
             a,  # dpsi+/dr
             c * t,  # dpsi+/dd
             phi,  # dr+/dr
             (1.0 - phi) * t,  # dr+/dd
             decay,  # ds+/ds
-        )
-        flat = self._f_flat  # item by item: a fancy-index assignment from a tuple costs twice as much
-        for index, value in zip(_F_FLAT_INDICES, entries, strict=True):
-            flat[index] = value
+        ), strict=True):  # fmt: skip
+            self._f[row, col] = value
+            self._half_f[row, col] = 0.5 * value
         q = self._qc * dt
         q[S] = 0.0 if self._slip_held else self._slip_var * (1.0 - decay * decay)
-        # the drift of a current turns with the reference: along an arc its lateral part changes at kappa U times
-        # the (unknown) along-track part
-        if kappa != 0.0:
-            q[V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
-        p = f @ self.P @ f.T
-        p.flat[:: N_STATES + 1] += q
-        self.P = 0.5 * (p + p.T)
+        self._q = np.diag(q)
 
     # -- measurement updates ---------------------------------------------------------------------------------------
 
@@ -426,27 +444,26 @@ class PathEstimator:
         gain = ph / s
         x = self.x
         x += gain * innovation
-        self.P -= _outer(gain, ph)  # ph may be a view of P: the outer product is formed before P changes
+        # the outer product k (P h)^T as a product of a column and a row (a third of what np.multiply.outer costs);
+        # ph may be a view of P: the product is formed before P changes
+        self.P -= _dot(gain[:, None], ph[None, :])
         psi = x.item(PSI)
         if not -math.pi < psi <= math.pi:
             x[PSI] = wrap_pi(psi)
         return innovation * innovation / s
 
-    def _update_unit(self, index: int, innovation: float, variance: float) -> float:
-        """An update whose h selects one state."""
-        return self._update(self.P[:, index], self.P.item(index, index), innovation, variance)
-
     def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
         """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
-        return self._update_unit(E, cross_track_m - self.x.item(E), self._r_e * variance_scale)
+        p = self.P  # h selects e: P h is P's column
+        return self._update(p[:, E], p.item(E, E), cross_track_m - self.x.item(E), self._r_e * variance_scale)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
-        return self._update_unit(PSI, wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
+        p = self.P  # h selects psi_bar
+        return self._update(p[:, PSI], p.item(PSI, PSI), wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
 
     def update_yaw_rate(self, gyro_rad_s: float) -> float:
         """Fuse a gyro reading (r + b)."""
-        p = self.P
-        ph = p[:, R] + p[:, B]
+        ph = _dot(self.P, _H_GYRO)  # the sum of P's r and b columns
         x = self.x
         return self._update(ph, ph.item(R) + ph.item(B), gyro_rad_s - (x.item(R) + x.item(B)), self._r_r)
 
@@ -456,8 +473,9 @@ class PathEstimator:
         x = self.x
         u, psi = self._speed, x.item(PSI)
         c = u * math.cos(psi)
-        p = self.P
-        ph = c * p[:, PSI] + p[:, V] + p[:, S]
+        h = self._h_velocity  # (0, c, 0, 1, 0, 0, 1)
+        h[PSI] = c
+        ph = _dot(self.P, h)
         hph = c * ph.item(PSI) + ph.item(V) + ph.item(S)
         innovation = lateral_velocity_m_s - u * math.sin(psi) - (x.item(V) + x.item(S))
         return self._update(ph, hph, innovation, self._r_vel * variance_scale)

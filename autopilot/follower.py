@@ -28,7 +28,8 @@ from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance
 from autopilot.reference import Arc, Line, Piece, ReferenceError, curvature_ahead, fillet
 from usvcore.angles import wrap_pi
-from usvcore.segment import Segment
+from usvcore.frozen_init import dict_init
+from usvcore.segment import PathError, Segment
 from usvcore.sensors import DEFAULT_SENSORS, SensorModel, sensor_preset
 
 #: the turning radius used for the wheel-over point, when none is given, is the boat's at this share of the rudder
@@ -47,6 +48,8 @@ MIN_SPEED_FRACTION = 0.2
 SENSOR_RAMP_S = 10.0
 #: no ground velocity for this long (s): the estimator holds the sideslip, which only the velocity observes
 SIDESLIP_HOLD_AFTER_S = 1.0
+_LOG_SPEED_STEP = math.log1p(SPEED_STEP)
+_NUMBER = (int, float)  # for isinstance: ``int | float`` builds a union object at every check
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,7 @@ class NavSample:
             value = getattr(self, name)
             if value is None and name != "time_s":
                 continue
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(value):
                 raise ValueError(f"NavSample.{name} must be a finite number, got {value!r}")
         if (self.north_m is None) != (self.east_m is None):
             raise ValueError("NavSample.north_m and NavSample.east_m must come together (one position)")
@@ -78,6 +81,7 @@ class NavSample:
 _SAMPLE_FIELDS = tuple(f.name for f in fields(NavSample))
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class FollowerStep:
     """What one :meth:`PathFollower.step` decided.
@@ -256,7 +260,7 @@ class PathFollower:
         self.estimator.set_speed(speed)
         # the MPC gets the speed on a grid of SPEED_STEP around the set speed: its discretisations are cached per
         # speed, and a speed that wanders (a current along some legs, waves) must not rebuild them every few steps
-        steps = round(math.log(speed / self._set_speed) / math.log1p(SPEED_STEP))
+        steps = round(math.log(speed / self._set_speed) / _LOG_SPEED_STEP)
         gridded = self._set_speed * (1.0 + SPEED_STEP) ** steps
         if gridded != self._mpc_speed:
             self.mpc.set_speed(gridded)
@@ -264,19 +268,25 @@ class PathFollower:
 
     # -- the reference -------------------------------------------------------------------------------------------
 
-    def _select_piece(self, position: tuple[float, float]) -> Piece | None:
+    def _select_piece(
+        self, position: tuple[float, float], leg_error: PathError
+    ) -> tuple[Piece, ReferenceError] | tuple[None, None]:
         """The piece of the reference the boat at ``position`` is on: inside a planned turn its fillet (or the leg
-        before or after it), else the tracker's leg."""
+        before or after it), else the tracker's leg; with the boat's errors to it (``leg_error``: the tracker's to
+        its active leg at this position, reused rather than computed again)."""
         if self._fillet is not None:
             before, arc, after = self._fillet
-            progress = arc.errors(position[0], position[1], 0.0).progress_m
-            if progress < 0.0:
-                return self._line(before)
-            if progress < arc.length_m:
-                return arc
+            on_arc = arc.errors(position[0], position[1], 0.0)
+            if on_arc.progress_m < 0.0:
+                line = self._line(before)
+                return line, line.errors(position[0], position[1], 0.0)
+            if on_arc.progress_m < arc.length_m:
+                return arc, on_arc
             self._fillet = None
         segment = self.tracker.active_segment
-        return self._line(segment) if segment is not None else None
+        if segment is None:
+            return None, None
+        return self._line(segment), Line.errors_from(leg_error)
 
     def _line(self, segment: Segment) -> Line:
         """The reference piece of a leg, one object per leg while it is followed (compared by identity each step)."""
@@ -350,7 +360,7 @@ class PathFollower:
             raise TypeError(f"sample must be a NavSample, got {type(sample).__name__}")
         if (
             isinstance(applied_command, bool)
-            or not isinstance(applied_command, int | float)
+            or not isinstance(applied_command, _NUMBER)
             or not math.isfinite(applied_command)
         ):
             raise ValueError(f"applied_command must be a finite number, got {applied_command!r}")
@@ -378,12 +388,15 @@ class PathFollower:
             est.predict(sample.time_s, command, kappa)
         position = None
         events: tuple[WaypointReached, ...] = ()
+        selected: Piece | None = None
+        ref_here: ReferenceError | None = None  # the boat's errors to ``selected``
         if sample.north_m is not None and sample.east_m is not None:
             position = (float(sample.north_m), float(sample.east_m))
             self._last_position = position
             before = self.tracker.active_segment
             heading = sample.heading_rad if sample.heading_rad is not None else 0.0
-            events = self.tracker.update(position[0], position[1], heading).events
+            track = self.tracker.update(position[0], position[1], heading)
+            events = track.events
             if events:
                 self._fillet = None
                 after = self.tracker.active_segment
@@ -391,13 +404,18 @@ class PathFollower:
                     assert after is not None
                     arc = fillet(before, after, self.turn_radius_m)
                     self._fillet = (before, arc, after) if arc is not None else None
-            piece = self._select_piece(position)
-            if piece is not None and piece is not self._piece:
-                self._switch_reference(piece, position)
+            selected, ref_here = self._select_piece(position, track.error)
+            if selected is not None and selected is not self._piece:
+                self._switch_reference(selected, position)
         piece = self._piece
         if piece is None or position is None and not est.initialised:
             return self._waiting(sample.time_s, events)
-        ref = piece.errors(*position, 0.0) if position is not None else self._ref
+        if position is None:
+            ref = self._ref
+        elif piece is selected and ref_here is not None:
+            ref = ref_here
+        else:
+            ref = piece.errors(*position, 0.0)
         if position is not None:
             self._ref, self._ref_time = ref, sample.time_s
         assert ref is not None

@@ -61,6 +61,7 @@ import scipy.sparse as sp
 from autopilot.controller_config import ControllerConfig, SolverKind
 from autopilot.nomoto import NomotoModel
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 
 #: parameter vector layout p = [r, psi_bar, e, d_hat, w, psi_ss, u_ss, u_prev]; q = G p (see MpcProblem)
 _P_R, _P_PSI, _P_E, _P_D, _P_W, _P_PSI_SS, _P_U_SS, _P_U_PREV = range(8)
@@ -72,6 +73,9 @@ PROJECTION_TOLERANCE_RAD = 1e-5
 #: largest crab angle the offset-free target asks for (|v_hat| / U is clipped to sin of it); beyond ~64 degrees of
 #: crab the boat makes too little headway to hold the path anyway
 MAX_CRAB_RATIO = 0.9
+
+_OSQP_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+_OSQP_SOLVED_INACCURATE = osqp.SolverStatus.OSQP_SOLVED_INACCURATE
 
 #: discretisations kept for speeds seen before (oldest dropped first)
 _PROBLEM_CACHE_SIZE = 16
@@ -98,6 +102,7 @@ class MpcStatus(Enum):
     FAILED = "failed"  # OSQP failed (infeasible, iteration limit, NaN); the fallback command was used
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class MpcTarget:
     """The equilibrium the MPC aims at (all zero in the paper's configuration)."""
@@ -111,6 +116,7 @@ class MpcTarget:
 _NO_TARGET = MpcTarget()
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class MpcResult:
     """Result of one MPC step.
@@ -273,11 +279,22 @@ def _project(
 ) -> tuple[list[float], float]:
     """``project_moves`` on plain floats, with the largest distance any move was shifted by (this runs every step:
     numpy scalars and min/max calls cost more than the arithmetic)."""
-    out = []
     last = previous
     change = first_max_change
-    shifted = 0.0
+    # the usual case first: a plan (OSQP's) already within the limits, move by move, passes unchanged; from the
+    # first move that is not, the clamping below
+    start = 0
     for raw in moves:
+        if not (last - change <= raw <= last + change and -limit <= raw <= limit):
+            break
+        last = raw
+        change = max_change
+        start += 1
+    else:
+        return list(moves), 0.0
+    out = moves[:start]
+    shifted = 0.0
+    for raw in moves[start:]:
         low, high = last - change, last + change
         change = max_change
         u = raw
@@ -400,12 +417,25 @@ class Mpc:
 
     def _hessian_upper(self) -> sp.csc_matrix:
         # full upper triangle kept as structural nonzeros so that update(Px=...) can change it later
+        rows, cols, indptr = self._upper_pattern
+        nc = self.config.nc
+        return sp.csc_matrix((self._hessian_upper_data(), rows, indptr), shape=(nc, nc))
+
+    @cached_property
+    def _upper_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, columns, CSC column pointers) of the Hessian's upper triangle in CSC order (by column, then row):
+        built once, as a speed change only changes the values (building the sparse matrix cost ~0.4 ms a switch)."""
         nc = self.config.nc
         rows, cols = np.triu_indices(nc)
-        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        order = np.lexsort((rows, cols))
         rows, cols = rows[order], cols[order]
         indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nc))])
-        return sp.csc_matrix((self.problem.hessian[rows, cols], rows, indptr), shape=(nc, nc))
+        return rows, cols, indptr
+
+    def _hessian_upper_data(self) -> np.ndarray:
+        rows, cols, _ = self._upper_pattern
+        data: np.ndarray = self.problem.hessian[rows, cols]
+        return data
 
     def _setup_osqp(self) -> None:
         nc = self.config.nc
@@ -431,7 +461,7 @@ class Mpc:
         model = NomotoModel(K=self.problem.model.K, T=self.problem.model.T, U=speed_m_s)
         self.problem = self._problem_for(model)
         if self._solver is not None:
-            self._solver.update_hessian(self._hessian_upper().data)
+            self._solver.update_hessian(self._hessian_upper_data())
         return True
 
     def target(self, disturbance: float, drift_m_s: float) -> MpcTarget:
@@ -491,7 +521,8 @@ class Mpc:
         kappa = None
         if curvature is not None:
             kappa = np.asarray(curvature, dtype=float)
-            if kappa.shape != (self.config.np_,) or not math.isfinite(float(kappa.sum())):
+            # a nan or inf makes the sum one (a Python sum of the list: a third of numpy's reduction here)
+            if kappa.shape != (self.config.np_,) or not math.isfinite(sum(kappa.tolist())):
                 raise ValueError(f"curvature must be {self.config.np_} finite values (one per prediction step), "
                                  f"got {curvature!r}")  # fmt: skip
         d = disturbance if self.config.use_observer else 0.0
@@ -518,16 +549,16 @@ class Mpc:
         nc = self.config.nc
         self._lower[nc] = u_prev - first_change
         self._upper[nc] = u_prev + first_change
-        q = problem.g @ p
+        q = np.dot(problem.g, p)  # np.dot: a third of the @ operator's cost on arrays this small
         if kappa is not None:
-            q = q + problem.g_kappa @ kappa
+            q = q + np.dot(problem.g_kappa, kappa)
         self._solver.update_vectors(q, self._lower, self._upper)
         status_val, status_text, iterations, solution = self._solver.solve()
         moves_list = [] if solution is None else solution.tolist()
         usable = len(moves_list) == nc and math.isfinite(sum(moves_list))  # a nan or inf makes the sum one
-        if usable and status_val == osqp.SolverStatus.OSQP_SOLVED:
+        if usable and status_val == _OSQP_SOLVED:
             status = MpcStatus.OPTIMAL
-        elif usable and status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+        elif usable and status_val == _OSQP_SOLVED_INACCURATE:
             status = MpcStatus.INACCURATE
         else:
             # safe fallback: the unconstrained optimum (19), projected onto the angle and rate limits

@@ -26,6 +26,7 @@ from functools import cached_property
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from usvcore import fillet
+from usvcore.frozen_init import dict_init
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import GLOBAL_FRAMES, Handling, MissionItem, command_name, rover_handling
 from usvcore.segment import PathError, Segment, segment_errors
@@ -249,6 +250,7 @@ class WaypointReached:
     reason: SwitchReason
 
 
+@dict_init  # built every control step
 @dataclass(frozen=True)
 class TrackStep:
     """One :meth:`PathTracker.update`: errors to the active segment, its target index, switch events."""
@@ -297,6 +299,7 @@ class PathTracker:
         self._segments = path.segments
         self._finished = False
         self._segment: Segment | None = None
+        self._wheel_over: tuple[Segment, Segment, float] | None = None
         self._target = 0
         self.set_target(start_index)
 
@@ -334,9 +337,15 @@ class PathTracker:
             self._segment = self._segments[index - 1]
 
     def _wheel_over_m(self) -> float:
-        """Wheel-over distance from the active leg onto the one after the target (the target is not the last)."""
+        """Wheel-over distance from the active leg onto the one after the target (the target is not the last);
+        kept for the pair of legs, which only a waypoint switch changes (it is asked every update)."""
         assert self._segment is not None  # update() called errors(), which fixes the leg's start
-        return wheel_over_distance(self.turn_radius_m, self._segment, self._segments[self._target])
+        following = self._segments[self._target]
+        cached = self._wheel_over
+        if cached is None or cached[0] is not self._segment or cached[1] is not following:
+            cached = self._wheel_over = (self._segment, following,
+                                         wheel_over_distance(self.turn_radius_m, self._segment, following))  # fmt: skip
+        return cached[2]
 
     def errors(self, north_m: float, east_m: float, heading_rad: float) -> PathError:
         """Errors to the active segment without advancing to the next waypoint. A go-to-point leg that has no start
