@@ -220,8 +220,9 @@ def test_users_tab_for_admins_only(tmp_path: Path):
         assert page.is_hidden("#users-tab")
         # ...and what the app would refuse a viewer is disabled and says why; the stop is not
         page.wait_for_function("document.getElementById('mission-upload').disabled")
-        for control in ("button[data-cmd=arm]", "button[data-cmd=start_mpc]", "#mode-set", "#mode-select",
-                        "#mission-save", "#mission-upload", "#mission-import"):  # fmt: skip
+        for control in ("button[data-cmd=arm]", "button[data-cmd=start_mpc]", "button[data-cmd=fence_disable]",
+                        "#mode-set", "#mode-select", "#mission-save", "#mission-upload",
+                        "#mission-import"):  # fmt: skip
             assert page.is_disabled(control), control
             assert "viewer" in (page.get_attribute(control, "title") or ""), control
         assert page.is_enabled("#estop") and page.is_visible("#estop")
