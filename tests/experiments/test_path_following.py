@@ -103,3 +103,38 @@ def test_a_fix_change_mid_run_is_followed_without_a_rudder_jump(identified):
     assert rate[back].max() <= 0.4 * limit, f"{math.degrees(rate[back].max()):.1f} deg/s after the RTK fix is back"
     steady = (t >= 135.0)
     assert np.sqrt(np.mean(run.distance_m[1:][steady] ** 2)) < 0.15  # back to RTK accuracy (measured 0.07 m max)
+
+
+def test_a_planned_survey_is_flown_on_the_3dof_boat_inside_its_area(identified):
+    """Issue 19's flight: a concave area with a hole, planned by gcs.survey for the identified turning radius, flown
+    by the companion's control step on the 3-DOF boat in a 0.2 m/s current with GNSS noise. The true track stays in
+    the water the plan was made for (the planner's clearance: 4 m of room for the boat's error) and every corner is
+    reached in order."""
+    from shapely.geometry import Point, Polygon
+
+    from gcs.survey import SurveySettings, plan_survey
+    from usvcore.geo import LocalFrame
+
+    model, radius = identified
+    config = with_overrides(SimConfig(), vessel={"model": "3dof"}, sensors={"preset": "gnss"},
+                            environment={**SEA, "current_speed_m_s": 0.2}, seed=5)  # fmt: skip
+    frame = LocalFrame(config.home_lat_deg, config.home_lon_deg)
+    # an L of 160 x 120 m (north, east) with a 40 x 40 m pier-like hole, in the world's frame
+    outer_ne = [(0, 0), (160, 0), (160, 60), (60, 60), (60, 120), (0, 120)]
+    hole_ne = [(20, 20), (40, 20), (40, 40), (20, 40)]
+
+    def ring(points):
+        return [[frame.to_wgs84(n, e)[1], frame.to_wgs84(n, e)[0]] for n, e in [*points, points[0]]]
+
+    area = {"type": "Polygon", "coordinates": [ring(outer_ne), ring(hole_ne)]}
+    plan = plan_survey(area, SurveySettings(spacing_m=20.0, turn_radius_m=radius, clearance_m=4.0))
+    assert plan.coverage >= 0.9, plan.coverage
+    path = WaypointPath.from_wgs84(plan.waypoints, frame)
+    follower = PathFollower(path, model, RECOMMENDED, sensor_preset("gnss"), radius, start_index=1)
+    run = fly_follower(config, follower, max_time_s=3 * plan.length_m / config.vessel.cruise_speed_m_s)
+    assert run.finished and run.reached == tuple(range(1, len(path))), run.reached
+    water = Polygon([(e, n) for n, e in outer_ne], [[(e, n) for n, e in hole_ne]])
+    outside = [(n, e) for n, e in zip(run.north_m, run.east_m, strict=True) if not water.covers(Point(e, n))]
+    assert not outside, f"{len(outside)} of {len(run.north_m)} positions out of the area, e.g. {outside[:3]}"
+    worst = float(np.nanmax(np.abs(run.reference_error_m)))
+    assert worst <= 4.0, f"{worst:.2f} m from the planned legs and turns at worst (the clearance is 4 m)"
