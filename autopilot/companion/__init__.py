@@ -11,7 +11,8 @@ Modules, pure ones first:
   timeouts, what the crew is told); ``samples``: ATTITUDE + GLOBAL_POSITION_INT -> one sample, the reboot watch;
 - ``link``: the MAVLink side, on ``gcs`` (Connection, MissionClient, commands);
 - ``companion``: the runtime (threads, the link, the control step on ``autopilot.follower.PathFollower``, feeding
-  ``engagement``); ``log``: a CSV per engagement; ``plot``;
+  ``engagement``); ``receive``: its receive thread (check and file what arrives); ``station_hold``: station keeping
+  at run time (``autopilot.station.StationKeeper``); ``log``: a CSV per engagement; ``plot``;
 - ``identify``: ``identify-vehicle``; ``cli``: the ``run``, ``plot`` and ``identify-vehicle`` commands;
 - ``metrics``: cross-track error of a flown track on straight legs and at corners; ``process``: the companion as a
   child process (tests, benchmarks).

@@ -5,11 +5,12 @@ disengage, what to tell the crew, when to re-check the mission or ask for the st
 state machine ``autopilot.companion.engagement.Engagement``: the runtime turns what arrives into its typed events
 and carries out the actions it returns.
 
-Threads. The connection's receive thread only checks and files what arrives (telemetry fields checked where they
-enter, commands addressed to us queued as events) and, on a mode change or disarm seen in the flight controller's
-HEARTBEAT, halts the output at once under the output lock, so that no command computed before it can go out after
-it. One worker thread owns all state: it feeds the events to the engagement and carries out its actions, runs the
-control step on every fresh sample, and ticks the timeouts. A helper thread does the blocking requests that may
+Threads. The connection's receive thread only checks and files what arrives (``autopilot.companion.receive``:
+telemetry fields checked where they enter, commands addressed to us queued as events) and, on a mode change or disarm
+seen in the flight controller's HEARTBEAT, halts the output at once under the output lock, so that no command computed
+before it can go out after it. One worker thread owns all state: it feeds the events to the engagement and carries
+out its actions, runs the control step on every fresh sample (a station hold's in
+``autopilot.companion.station_hold``), and ticks the timeouts. A helper thread does the blocking requests that may
 happen while engaged (stream rates, parameters, mission re-checks, HOLD at the mission's end), so that control never
 waits on a radio.
 
@@ -55,7 +56,6 @@ from autopilot.companion.backends import (
     yaw_rate_target,
 )
 from autopilot.companion.config import CompanionConfig, to_toml
-from autopilot.companion.engage import FcView
 from autopilot.companion.engagement import (
     Ack,
     Action,
@@ -69,15 +69,12 @@ from autopilot.companion.engagement import (
     EnsureGcsParams,
     Event,
     Exit,
-    FcLinkChanged,
-    FcRebooted,
     Follow,
     Hold,
     HoldHere,
     HoldRefused,
     InternalError,
     MissionChecked,
-    MissionCurrentChanged,
     ModeProblem,
     Observed,
     PrepareFc,
@@ -91,56 +88,29 @@ from autopilot.companion.engagement import (
     Tell,
     Tick,
     Warn,
-    mode_problem,
 )
-from autopilot.companion.link import (
-    FC_COMPONENT,
-    FcLink,
-    TelemetryError,
-    attitude_fields,
-    gnss_fields,
-    position_fields,
-)
+from autopilot.companion.link import FcLink
 from autopilot.companion.log import EngagementLog, StepRecord
 from autopilot.companion.log_server import LogServer
-from autopilot.companion.mission_plan import RoutePlan, StationHold
-from autopilot.companion.samples import Sample, SampleMerger
-from autopilot.follower import NavSample, PathFollower
-from autopilot.gnss_quality import GnssReport, better, reported_sensors
+from autopilot.companion.mission_plan import RoutePlan
+from autopilot.companion.receive import GNSS_MESSAGES, NewSample, ReceivedCommand, Receiver
+from autopilot.companion.samples import Sample
+from autopilot.companion.station_hold import HoldHost, StationHolds
+from autopilot.follower import FollowerStep, NavSample, PathFollower
+from autopilot.gnss_quality import better, reported_sensors
 from autopilot.mpc import MpcStatus
-from autopilot.station import HOLD_APPROACH_M, StationKeeper
-from gcs.connection import LinkState, Message, VehicleLink
+from autopilot.station import StationKeeper, StationStep
+from gcs.connection import Message
 from gcs.errors import GcsError
-from usvcore.companion_contract import COMPONENT_ID, HOLD_TELEMETRY
-from usvcore.rover_modes import mode_name
+from usvcore.companion_contract import HOLD_TELEMETRY
 from usvcore.sensors import sensor_preset
 
 M = mavlink
 #: NAMED_VALUE_FLOAT telemetry rate (wall)
 TELEMETRY_PERIOD_S = 0.25
 FC_PARAMS = ("SYSID_MYGCS", "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
-#: the receivers' reports the estimator's noise is taken from (autopilot.gnss_quality)
-GNSS_MESSAGES = ("GPS_RAW_INT", "GPS2_RAW")
 #: GPS_RAW_INT is asked for at this interval (s, FC time) when the noise is taken from it
 GNSS_REPORT_INTERVAL_S = 0.5
-#: while not holding station, the hold values sent (HOLD_TELEMETRY): distance -1 m, seconds left -1
-NOT_HOLDING = (-1.0, -1.0)
-#: the streams the control step needs (their silence, heartbeat fresh, asks for them again: engagement)
-TELEMETRY_MESSAGES = ("ATTITUDE", "GLOBAL_POSITION_INT")
-
-
-@dataclass(frozen=True)
-class _NewSample:
-    """A merged sample for the control step (runtime-only event: the engagement never sees samples)."""
-
-    sample: Sample
-
-
-@dataclass(frozen=True)
-class _Command:
-    """A command addressed to us, as received (runtime-only event: decoded into ``CommandArrived``)."""
-
-    msg: Message
 
 
 def _command_arrived(msg: Message) -> CommandArrived:
@@ -148,17 +118,6 @@ def _command_arrived(msg: Message) -> CommandArrived:
     if msg.get_type() == "COMMAND_INT":
         return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.x / 1e7, msg.y / 1e7)
     return CommandArrived(msg.command, msg.param1, msg.param2, msg.param4, msg.param5, msg.param6)
-
-
-@dataclass
-class _ActiveHold:
-    """A station hold being kept: at path waypoint ``index`` (an operator's: the waypoint the mission goes on to),
-    from FC time ``started_s`` (None: from the next sample)."""
-
-    index: int
-    hold: StationHold
-    started_s: float | None
-    operator: bool = False
 
 
 @dataclass
@@ -187,29 +146,19 @@ class Companion:
         self.stats = CompanionStats()
         self.engagement = Engagement(self.backend, config.timeouts, fc_system_id=config.fc_system_id,
                                      controller_name=self.controller.name)  # fmt: skip
-        self._events: queue.Queue[Event | _NewSample | _Command] = queue.Queue()
+        self._events: queue.Queue[Event | NewSample | ReceivedCommand] = queue.Queue()
         self._command: Message | None = None  # the command being handled (worker thread): what Ack answers
         self._stopping = threading.Event()
         self._out_lock = threading.Lock()  # held while deciding to send a command and sending it
         self._output_enabled = False  # True only while engaged and not halted (guarded by _out_lock)
-        self._merger = SampleMerger()  # under _rx_lock (receive thread; the worker reads its last stamp)
-        self._rx_lock = threading.Lock()
-        self._fc_heartbeat: Message | None = None
-        self._fc_heartbeat_wall: float | None = None
-        self._position_wall: float | None = None  # the last usable GLOBAL_POSITION_INT
-        self._arrived_wall: dict[str, float] = {}  # the last ATTITUDE / GLOBAL_POSITION_INT, usable or not
-        self._shore_wall: float | None = None
-        self._mission_current: tuple[int, int] | None = None
         self._fc_params: dict[str, float] = {}
-        self._gnss: dict[str, GnssReport] = {}  # the latest report per receiver (receive thread writes)
+        self._rx = Receiver(config.fc_system_id, self.backend, config.timeouts.fc_heartbeat_s,
+                            put=self._events.put, shore_id=self._gcs_id, mode_problem=self._on_mode_problem,
+                            refused=self._count_refused_telemetry)  # fmt: skip
         self._noise_grade: str | None = None  # the grade last announced (worker thread)
         self._helper = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="companion-helper")
         # the control step's state (worker thread only)
         self._follower: PathFollower | None = None
-        self._station: StationKeeper | None = None
-        self._active_hold: _ActiveHold | None = None  # the station hold being kept (worker thread)
-        self._hold_values = NOT_HOLDING  # (distance m, seconds left) for the shore; see HOLD_TELEMETRY
-        self._last_ne: tuple[float, float] | None = None  # the last sample's position in the plan's frame
         self._applied = 0.0
         self._applied_speed = 0.0
         self._speed_target: float | None = None
@@ -219,12 +168,17 @@ class Companion:
                                         math.radians(config.steering.rudder_limit_deg))  # fmt: skip
         self.link = FcLink(fc_url, config.fc_system_id, self._heartbeat_status, config.timeouts.fc_heartbeat_s,
                            signing_key=signing_key)  # fmt: skip
+        host = HoldHost(item_reached=self.link.item_reached, inform=self._inform, warn=self._warn,
+                        refuse=self._refuse_sample, follow_noise=self._follow_reported_noise,
+                        applied=lambda: (self._applied, self._applied_speed), steer=self._steer,
+                        stepped=self._handle, restart_speed=self._restart_speed)  # fmt: skip
+        self._holds = StationHolds(host, self.model, self.controller, cruise_speed_m_s=config.cruise_speed_m_s)
         self._worker = threading.Thread(target=self._work, name="companion-worker", daemon=True)
         # its engagement logs to the shore over this link (LOG_REQUEST_*), never while engaged
         self.log_server = LogServer(self.link.conn, config.fc_system_id, config.log_dir, busy=lambda: self.engaged,
                                     tell=self.link.statustext)  # fmt: skip
-        self._unsubscribe = self.link.conn.subscribe(self._on_message)
-        self._unsubscribe_link = self.link.conn.subscribe_link(self._on_link)
+        self._unsubscribe = self.link.conn.subscribe(self._rx.on_message)
+        self._unsubscribe_link = self.link.conn.subscribe_link(self._rx.on_link)
 
     # ============================================================ lifetime
     def start(self) -> Companion:
@@ -262,80 +216,17 @@ class Companion:
         return status, self.backend.custom_mode
 
     # ============================================================ receive thread
-    def _on_link(self, link: VehicleLink) -> None:
-        if link.system_id != self.config.fc_system_id:
-            return
-        self._events.put(FcLinkChanged(link.state))
-
-    def _on_message(self, msg: Message) -> None:
-        kind = msg.get_type()
-        src_system, src_component = msg.get_srcSystem(), msg.get_srcComponent()
-        if kind in ("COMMAND_LONG", "COMMAND_INT"):
-            if msg.target_system == self.config.fc_system_id and msg.target_component == COMPONENT_ID:
-                self._events.put(_Command(msg))
-            return
-        if kind == "HEARTBEAT":
-            if src_system == int(self._fc_params.get("SYSID_MYGCS", 255)) and src_system != self.config.fc_system_id:
-                self._shore_wall = time.monotonic()
-            elif (src_system, src_component) == (self.config.fc_system_id, FC_COMPONENT) and \
-                    msg.autopilot != M.MAV_AUTOPILOT_INVALID:  # fmt: skip
-                self._on_fc_heartbeat(msg)
-            return
-        if (src_system, src_component) != (self.config.fc_system_id, FC_COMPONENT):
-            return
-        if kind in ("GLOBAL_POSITION_INT", "ATTITUDE"):
-            self._on_telemetry(msg)
-        elif kind in GNSS_MESSAGES:
-            self._on_gnss(msg)
-        elif kind == "MISSION_CURRENT":
-            current = (int(msg.seq), int(msg.total))
-            if current != self._mission_current:
-                self._mission_current = current
-                self._events.put(MissionCurrentChanged(*current))
-
-    def _on_fc_heartbeat(self, msg: Message) -> None:
-        self._fc_heartbeat, self._fc_heartbeat_wall = msg, time.monotonic()
-        reason = mode_problem(self.backend, msg)
-        if reason is not None and self.engaged:
+    def _on_mode_problem(self, reason: str) -> None:
+        if self.engaged:
             self._halt()  # nothing more goes out from now on
             self._events.put(ModeProblem(reason))
+
+    def _count_refused_telemetry(self) -> None:
+        self.stats.refused_telemetry += 1
 
     def _halt(self) -> None:
         with self._out_lock:
             self._output_enabled = False
-
-    def _on_gnss(self, msg: Message) -> None:
-        try:
-            report = gnss_fields(msg)
-        except TelemetryError as exc:
-            self.stats.refused_telemetry += 1
-            self._events.put(Warn("gnss", f"ignored: {exc}"))
-            return
-        self._gnss[report.source] = report  # one assignment: the worker reads whole reports
-
-    def _on_telemetry(self, msg: Message) -> None:
-        now = time.perf_counter()
-        stamp = int(msg.time_boot_ms)
-        self._arrived_wall[msg.get_type()] = time.monotonic()  # the stream flows, whatever its content
-        try:
-            if msg.get_type() == "GLOBAL_POSITION_INT":
-                fields_pos = position_fields(msg)
-                fields_att = None
-            else:
-                fields_att = attitude_fields(msg)
-                fields_pos = None
-        except TelemetryError as exc:
-            self.stats.refused_telemetry += 1
-            self._events.put(Warn("telemetry", f"ignored: {exc}"))
-            return
-        with self._rx_lock:
-            merged = self._merger.add(stamp, now, position=fields_pos, attitude=fields_att)
-            if merged.used and fields_pos is not None:
-                self._position_wall = time.monotonic()
-        if merged.rebooted:
-            self._events.put(FcRebooted(stamp))
-        if merged.sample is not None:
-            self._events.put(_NewSample(merged.sample))
 
     # ============================================================ worker thread
     def _work(self) -> None:
@@ -356,7 +247,7 @@ class Companion:
                     break
             newest: Sample | None = None
             for event in events:
-                if isinstance(event, _NewSample):
+                if isinstance(event, NewSample):
                     newest = event.sample
                 elif not self._handle(event):
                     return
@@ -367,10 +258,10 @@ class Companion:
                     self._handle(InternalError(f"control step: {type(exc).__name__}: {exc}"))
             self._handle(Tick())
 
-    def _handle(self, event: Event | _Command) -> bool:
+    def _handle(self, event: Event | ReceivedCommand) -> bool:
         """Feed one event to the engagement and carry its actions out; False when the worker is to stop."""
         try:
-            if isinstance(event, _Command):
+            if isinstance(event, ReceivedCommand):
                 self._command = msg = event.msg
                 event = _command_arrived(msg)
             return self._run(self.engagement.handle(event, time.monotonic(), self._observed()))
@@ -418,31 +309,16 @@ class Companion:
                 case Hold():
                     self._helper.submit(self._hold)
                 case HoldHere():
-                    self._hold_here(action)
+                    self._holds.hold_here(action, self.engagement.plan, self._follower)
                 case Continue():
-                    self._continue()
+                    self._holds.end_operator_hold(self._follower)
                 case Exit():
                     return False
         return True
 
     def _observed(self) -> Observed:
         """What the receive thread has filed, as the engagement sees it now."""
-        now = time.monotonic()
-        hb, hb_wall = self._fc_heartbeat, self._fc_heartbeat_wall
-        fresh = hb is not None and hb_wall is not None and now - hb_wall <= self.config.timeouts.fc_heartbeat_s
-        link = self.link.conn.link(self.config.fc_system_id)
-        fresh = fresh and link is not None and link.state is not LinkState.LOST
-        view = FcView(
-            heartbeat_fresh=fresh,
-            armed=None if hb is None else bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED),
-            mode=None if hb is None else mode_name(hb.custom_mode, hb.type, hb.autopilot),
-            position_age_s=None if self._position_wall is None else now - self._position_wall,
-            mission_items=None,
-            shore_heartbeat_age_s=None if self._shore_wall is None else now - self._shore_wall,
-        )
-        arrived = [self._arrived_wall.get(kind) for kind in TELEMETRY_MESSAGES]
-        telemetry_age = None if None in arrived else now - min(t for t in arrived if t is not None)
-        return Observed(view, self._mission_current, telemetry_age, None if hb_wall is None else now - hb_wall)
+        return self._rx.observed(self.link.conn.link(self.config.fc_system_id))
 
     # --- the helper thread's requests (they report back as events) ----------------------------------------
     def _prepare_fc(self, *, read_params: bool) -> None:
@@ -486,9 +362,7 @@ class Companion:
     def _follow(self, plan: RoutePlan, *, new: bool) -> None:
         """Follow ``plan`` from now on (the engagement is already ENGAGED)."""
         self._follower = self._make_follower(plan)
-        self._station = None
-        # a new or changed mission ends a hold (LOITER_UNLIM: "until the mission is changed")
-        self._active_hold, self._hold_values = None, NOT_HOLDING
+        self._holds.reset()  # a new or changed mission ends a hold
         self._noise_grade = None
         self._applied = 0.0
         self._speed_target = None
@@ -522,12 +396,11 @@ class Companion:
                 if self.backend is Backend.STEERING:
                     self.link.send(self._steering.release(self.config.fc_system_id), source_system=self._gcs_id())
                 elif stop_output and was_enabled:
-                    self.link.send(yaw_rate_target(self.config.fc_system_id, self._merger.last_ms or 0, 0.0, 0.0))
+                    self.link.send(yaw_rate_target(self.config.fc_system_id, self._rx.last_ms or 0, 0.0, 0.0))
             except GcsError:
                 pass
         self._follower = None
-        self._station = None
-        self._active_hold, self._hold_values = None, NOT_HOLDING
+        self._holds.reset()
         if self._log is not None:
             self._log.close()
             self._log = None
@@ -542,27 +415,25 @@ class Companion:
         if not self.engaged or plan is None or follower is None:
             return
         north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
-        self._last_ne = (north, east)
+        self._holds.last_ne = (north, east)
         velocity = (s.vn, s.ve) if self.config.guidance.ground_velocity else (None, None)
         sample = NavSample(time_s=s.time_ms / 1000.0, north_m=north, east_m=east, velocity_north_m_s=velocity[0],
                            velocity_east_m_s=velocity[1], heading_rad=s.heading_rad,
                            yaw_rate_rad_s=s.yaw_rate_rad_s)  # fmt: skip
-        if self.config.sensor_noise == "reported":
-            self._follow_reported_noise(follower, sample.time_s)
+        self._follow_reported_noise(follower, sample.time_s)
         speed = plan.speeds_m_s[follower.target_index] or self.config.cruise_speed_m_s
         if speed != self._speed_target:
             follower.set_speed(speed)
             self._speed_target = speed
-        if self._active_hold is None:
-            self._maybe_begin_hold(plan, follower, north, east, sample.time_s)
-        if self._active_hold is not None:
-            self._keep_station(plan, s, sample)
+        if self._holds.active is None:
+            self._holds.maybe_begin(plan, follower, north, east, sample.time_s)
+        if self._holds.active is not None:
+            self._holds.keep(plan, follower, s, sample)
             return
         try:
             step = follower.step(sample, self._applied)
         except ValueError as exc:
-            self.stats.refused_samples += 1
-            self._warn("sample", f"sample refused, not steered on: {exc}")
+            self._refuse_sample(exc)
             return
         held = next((ev for ev in step.events if plan.hold_at(ev.index) is not None), None)
         if held is not None:
@@ -571,172 +442,64 @@ class Companion:
             for event in step.events[: step.events.index(held)]:
                 if event.sources:
                     self.link.item_reached(event.sources[-1])
-            self._begin_mission_hold(plan, held.index, sample.time_s)
+            self._holds.begin_mission_hold(plan, follower, held.index, sample.time_s)
             self._handle(Stepped(held.index))
             return
         command = step.command
         if not math.isfinite(command):
             self._warn("solver", f"the controller returned {command!r}: not sent")
             return
-        ground_speed = math.hypot(s.vn, s.ve)
-        sent = self._send_command(command, speed, ground_speed, s.time_ms)
-        latency_ms = (time.perf_counter() - s.rx_perf_s) * 1000.0
-        self.stats.steps += 1
-        if sent:
-            self._applied = command
-            self._applied_speed = speed
-            self.stats.commands_sent += 1
-            self.stats.latencies_ms.append(latency_ms)
-        initialised = step.estimate.initialised
-        if initialised and (step.fallback or step.status is MpcStatus.FAILED):
-            self.stats.fallbacks += 1
-            self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
-        est = step.estimate
-        self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
-        if self._log is not None:
-            self._log.write(StepRecord(
-                wall_time_s=time.time(), fc_time_s=sample.time_s, north_m=north, east_m=east,
-                heading_deg=math.degrees(s.heading_rad or 0.0), yaw_rate_deg_s=math.degrees(s.yaw_rate_rad_s or 0.0),
-                speed_m_s=ground_speed, target_index=step.target_index, target_seq=plan.seq_of(step.target_index),
-                cross_track_m=est.cross_track_m, heading_error_deg=math.degrees(est.heading_error_rad),
-                disturbance=est.disturbance, drift_m_s=est.drift_m_s, command=math.degrees(command),
-                status=step.status.value, fallback=step.fallback, latency_ms=latency_ms,
-            ))  # fmt: skip
+        failed = step.estimate.initialised and (step.fallback or step.status is MpcStatus.FAILED)
+        self._steer(plan, s, sample, step, speed, step.target_index, holding=False, failed=failed)
         for event in step.events:
             if event.sources:
                 self.link.item_reached(event.sources[-1])
         self._handle(Stepped(step.target_index, reached=bool(step.events), finished=step.finished))
 
-    # --- station keeping (autopilot.station): LOITER_TIME / LOITER_UNLIM items -------------------------------
-    def _maybe_begin_hold(self, plan: RoutePlan, follower: PathFollower, north: float, east: float,
-                          time_s: float) -> None:  # fmt: skip
-        """Begin the hold of the follower's target waypoint once the boat is within ``HOLD_APPROACH_M`` of it."""
-        index = follower.target_index
-        if plan.hold_at(index) is None or follower.finished:
-            return
-        waypoint = plan.path.waypoints[index]
-        if math.hypot(north - waypoint.north_m, east - waypoint.east_m) <= HOLD_APPROACH_M:
-            self._begin_mission_hold(plan, index, time_s)
-
-    def _begin_mission_hold(self, plan: RoutePlan, index: int, time_s: float) -> None:
-        hold = plan.hold_at(index)
-        assert hold is not None
-        waypoint = plan.path.waypoints[index]
-        self.link.item_reached(hold.seq)  # ArduPilot reports a loiter item reached on arrival
-        self._begin_hold(_ActiveHold(index, hold, time_s), waypoint.north_m, waypoint.east_m,
-                         f"holding station at item {hold.seq}")  # fmt: skip
-
-    def _keeper(self, follower: PathFollower) -> StationKeeper:
-        if self._station is None:
-            self._station = StationKeeper(self.model, self.controller, follower.sensors,
-                                          cruise_speed_m_s=self.config.cruise_speed_m_s)  # fmt: skip
-        return self._station
-
-    def _hold_here(self, action: HoldHere) -> None:
-        """The operator's hold: at the given point, else where the boat is, until continued or the mission
-        changes (the engagement checked we are engaged)."""
-        plan, follower = self.engagement.plan, self._follower
-        if plan is None or follower is None:
-            return
-        if action.lat_deg is not None and action.lon_deg is not None:
-            north, east = plan.frame.to_ne(action.lat_deg, action.lon_deg)
-            where = f"at {action.lat_deg:.6f}, {action.lon_deg:.6f}"
-        else:
-            if self._last_ne is None:
-                self._warn("hold", "hold here: no position yet")
-                return
-            north, east = self._last_ne
-            where = "here"
-        index = min(follower.target_index, len(plan.path) - 1)
-        hold = StationHold(plan.seq_of(index), math.inf, action.heading_rad)
-        self._begin_hold(_ActiveHold(index, hold, None, operator=True), north, east, f"holding station {where}")
-
-    def _continue(self) -> None:
-        """End an operator's hold: the mission goes on to the waypoint it was flying to."""
-        active, follower = self._active_hold, self._follower
-        if active is None or not active.operator or follower is None:
-            return
-        self._active_hold, self._hold_values = None, NOT_HOLDING
-        follower.set_target(active.index)
-        self._applied_speed = 0.0
-        text = "station hold ended by the operator: continuing the mission"
-        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
-
-    def _begin_hold(self, active: _ActiveHold, north: float, east: float, what: str) -> None:
-        assert self._follower is not None
-        self._keeper(self._follower).hold(north, east, active.hold.heading_rad)
-        self._active_hold = active
-        hold = active.hold
-        how = "until continued or the mission is changed" if active.operator else \
-            "until the mission is changed" if hold.unlimited else f"for {hold.seconds:.0f} s"  # fmt: skip
-        heading = "into the current" if hold.heading_rad is None else \
-            f"heading {math.degrees(hold.heading_rad) % 360:.0f}"  # fmt: skip
-        text = f"{what} {how} ({heading})"
-        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
-
-    def _keep_station(self, plan: RoutePlan, s: Sample, sample: NavSample) -> None:
-        active, keeper = self._active_hold, self._station
-        assert active is not None and keeper is not None
-        if self.config.sensor_noise == "reported":
-            self._follow_reported_noise(keeper, sample.time_s)
-        try:
-            step = keeper.step(sample, self._applied, self._applied_speed)
-        except ValueError as exc:
-            self.stats.refused_samples += 1
-            self._warn("sample", f"sample refused, not steered on: {exc}")
-            return
-        if active.started_s is None:
-            active.started_s = sample.time_s
-        command, speed = step.command, step.speed_m_s
-        if not (math.isfinite(command) and math.isfinite(speed)):
-            self._warn("solver", f"the station keeper returned {command!r}, {speed!r} m/s: not sent")
-            return
-        sent = self._send_command(command, speed, math.hypot(s.vn, s.ve), s.time_ms, holding=True)
+    def _steer(self, plan: RoutePlan, s: Sample, sample: NavSample, step: FollowerStep | StationStep,
+               speed_m_s: float, target_index: int, *, holding: bool, failed: bool) -> None:  # fmt: skip
+        """Send one step's command (the path's or a station hold's, ``holding``), count it, say a failed solve,
+        publish the telemetry and log the step."""
+        command, ground_speed = step.command, math.hypot(s.vn, s.ve)
+        sent = self._send_command(command, speed_m_s, ground_speed, s.time_ms, holding=holding)
+        latency_ms = (time.perf_counter() - s.rx_perf_s) * 1000.0
         self.stats.steps += 1
         if sent:
-            self._applied, self._applied_speed = command, speed
+            self._applied, self._applied_speed = command, speed_m_s
             self.stats.commands_sent += 1
-            self.stats.latencies_ms.append((time.perf_counter() - s.rx_perf_s) * 1000.0)
-        if step.estimate.initialised and step.fallback:
+            self.stats.latencies_ms.append(latency_ms)
+        if failed:
             self.stats.fallbacks += 1
             self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
-        held_s = sample.time_s - active.started_s
-        if math.isfinite(step.distance_m):  # nan until the keeper has a position and heading
-            left = -1.0 if active.hold.unlimited else max(0.0, active.hold.seconds - held_s)
-            self._hold_values = (step.distance_m, left)
         est = step.estimate
         self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
-        if self._log is not None:  # the hold's steps, errors to the hold line (the log has no gap)
+        if self._log is not None:
             north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
             self._log.write(StepRecord(
                 wall_time_s=time.time(), fc_time_s=sample.time_s, north_m=north, east_m=east,
                 heading_deg=math.degrees(s.heading_rad or 0.0), yaw_rate_deg_s=math.degrees(s.yaw_rate_rad_s or 0.0),
-                speed_m_s=math.hypot(s.vn, s.ve), target_index=active.index, target_seq=plan.seq_of(active.index),
+                speed_m_s=ground_speed, target_index=target_index, target_seq=plan.seq_of(target_index),
                 cross_track_m=est.cross_track_m, heading_error_deg=math.degrees(est.heading_error_rad),
                 disturbance=est.disturbance, drift_m_s=est.drift_m_s, command=math.degrees(command),
-                status=step.status.value, fallback=step.fallback,
-                latency_ms=(time.perf_counter() - s.rx_perf_s) * 1000.0,
+                status=step.status.value, fallback=step.fallback, latency_ms=latency_ms,
             ))  # fmt: skip
-        done = not active.hold.unlimited and held_s >= active.hold.seconds
-        if not done:
-            self._handle(Stepped(active.index))
-            return
-        self._active_hold, self._hold_values = None, NOT_HOLDING
-        follower = self._follower
-        last = active.index >= len(plan.path) - 1
-        text = f"station hold at item {active.hold.seq} done" + ("" if last else ": continuing the mission")
-        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
-        if last or follower is None:
-            self._handle(Stepped(active.index, reached=True, finished=True))
-            return
-        follower.set_target(active.index + 1)
+
+    def _refuse_sample(self, exc: ValueError) -> None:
+        self.stats.refused_samples += 1
+        self._warn("sample", f"sample refused, not steered on: {exc}")
+
+    def _restart_speed(self) -> None:
         self._applied_speed = 0.0
-        self._handle(Stepped(active.index + 1, reached=True))
+
+    def _inform(self, text: str) -> None:
+        self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
 
     def _follow_reported_noise(self, follower: PathFollower | StationKeeper, time_s: float) -> None:
         """The estimator's noise from the better receiver's latest report (the preset without one); a change of
-        grade (RTK lost, back again) is said once."""
-        report = better(self._gnss.get(GNSS_MESSAGES[0]), self._gnss.get(GNSS_MESSAGES[1]))
+        grade (RTK lost, back again) is said once. Only with ``sensor_noise = "reported"``."""
+        if self.config.sensor_noise != "reported":
+            return
+        report = better(self._rx.gnss.get(GNSS_MESSAGES[0]), self._rx.gnss.get(GNSS_MESSAGES[1]))
         model = reported_sensors(report, sensor_preset(self.config.sensors), time_s)
         if model == follower.sensors:
             return
@@ -745,8 +508,7 @@ class Companion:
             self._noise_grade = model.name
             reported = report is not None and model is not sensor_preset(self.config.sensors)
             source = f"{report.source} fix type {report.fix_type}" if reported and report else "no usable fix: preset"
-            text = f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})"
-            self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
+            self._inform(f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})")
 
     def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int, *,
                       holding: bool = False) -> bool:  # fmt: skip
@@ -787,6 +549,5 @@ class Companion:
             self.link.named_values(time_ms, (
                 ("xte_m", -xte), ("hdg_err_d", math.degrees(heading_error)), ("yaw_dist", disturbance),
                 ("drift_m_s", drift), ("cmd_d", math.degrees(command)),
-                (HOLD_TELEMETRY[0], self._hold_values[0]), (HOLD_TELEMETRY[1], self._hold_values[1]),
+                (HOLD_TELEMETRY[0], self._holds.values[0]), (HOLD_TELEMETRY[1], self._holds.values[1]),
             ))  # fmt: skip
-
