@@ -100,12 +100,13 @@ class LossyProxy:
     def set_drop(self, drop: float) -> None:
         """Change the drop probability while running (e.g. a link outage mid-transfer)."""
         with self._lock:
-            self.impairment = LinkImpairment(
-                drop=drop,
-                duplicate=self.impairment.duplicate,
-                reorder=self.impairment.reorder,
-                reorder_delay_s=self.impairment.reorder_delay_s,
-            )
+            imp = self.impairment
+        self.set_impairment(LinkImpairment(drop, imp.duplicate, imp.reorder, imp.reorder_delay_s))
+
+    def set_impairment(self, impairment: LinkImpairment) -> None:
+        """Change the whole impairment while running (``reorder=1.0`` holds every datagram back: a latency)."""
+        with self._lock:
+            self.impairment = impairment
 
     def start(self) -> LossyProxy:
         self._thread.start()

@@ -260,7 +260,9 @@ def test_ctrl_c_cancels_an_upload_and_says_what_the_vehicle_holds(url, tmp_path)
         )  # fmt: skip
         # connected and into the transfer (MISSION_COUNT and the first items have gone out)
         assert wait_until(lambda: proxy.stats.to_forward.received >= 15, 20.0)
-        proxy.set_drop(0.0)  # the radio recovers as the user hits Ctrl-C, so the vehicle hears the cancel at once
+        # the radio recovers as the user hits Ctrl-C: no loss, so the vehicle hears the cancel, but a long link's
+        # 0.3 s each way, so the rest of the 500 items (sent a few per round trip) cannot all be through first
+        proxy.set_impairment(LinkImpairment(reorder=1.0, reorder_delay_s=0.3))
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=20)
     assert process.returncode == 1, err

@@ -170,7 +170,8 @@ class Peer:
 
         Each MISSION_REQUEST_INT / MISSION_REQUEST is answered with MISSION_ITEM_INT (or the deprecated
         MISSION_ITEM if not ``use_int``). The vehicle drives the transfer; on a lossy link this side only repeats
-        MISSION_COUNT until the first request comes, and its last item when the ACK does not (spec behaviour).
+        MISSION_COUNT until the first request comes, and its last item when the ACK does not (spec behaviour). A
+        MISSION_ACK INVALID_SEQUENCE (ArduPilot's answer to an item it was not waiting for) is not the end.
         """
         count = mavlink.MAVLink_mission_count_message(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION)
         since = self.mark()
@@ -189,6 +190,8 @@ class Peer:
                 continue
             silent, since = 0, rec.index + 1
             if rec.msg.get_type() == "MISSION_ACK":
+                if rec.msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # ArduPilot's answer to an item it was not waiting for (a duplicate): it goes on
                 return rec.msg
             item = items[rec.msg.seq]
             last_sent = item.to_int_message(1, 1) if use_int else item.to_float_message(1, 1)

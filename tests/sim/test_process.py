@@ -69,7 +69,9 @@ def test_heartbeat_position_arm_and_modes():
         assert ack.result == M.MAV_RESULT_ACCEPTED
         assert _heartbeat(gcs, lambda h: not h.base_mode & ARMED)
 
-        ack = _command(gcs, M.MAV_CMD_DO_FENCE_ENABLE, 1)
+        ack = _command(gcs, M.MAV_CMD_DO_FENCE_ENABLE, 1)  # no fence uploaded: refused, naming why
+        assert ack.result == M.MAV_RESULT_FAILED
+        ack = _command(gcs, M.MAV_CMD_DO_DIGICAM_CONTROL, 1)  # not a command the simulated boat knows
         assert ack.result == M.MAV_RESULT_UNSUPPORTED
         assert sim.process.poll() is None
 
