@@ -22,11 +22,10 @@ RUN_STAMP := $(VENV)/.installed-run
 EXTRAS := --extra test --extra bench --extra docs
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
-# the suite on four workers (pytest-xdist; most tests wait on real time, so four fit two cores), a file per worker at
-# a time (module fixtures start once); ports picked by the tests come from a slice of their own per worker
-# (sim.process.pick_range); the files in collection order, the longest first (tests/conftest.py). PYTEST_ARGS= runs
-# it serially.
-PYTEST_ARGS ?= -n 4 --dist loadfile --no-loadscope-reorder
+# the suite on two workers (pytest-xdist), a file per worker at a time (module fixtures start once); ports picked by
+# the tests come from a slice of their own per worker (sim.process.pick_range); the files in collection order, the
+# longest first (tests/conftest.py). PYTEST_ARGS= runs it serially.
+PYTEST_ARGS ?= -n 2 --dist loadfile --no-loadscope-reorder
 # the newest versions pyproject.toml allows, for `make test-latest`, and the oldest, for `make test-lowest`
 LATEST := .venv-latest
 LOWEST := .venv-lowest
