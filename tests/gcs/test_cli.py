@@ -264,7 +264,7 @@ def test_ctrl_c_cancels_an_upload_and_says_what_the_vehicle_holds(url, tmp_path)
         # 0.3 s each way, so the rest of the 500 items (sent a few per round trip) cannot all be through first
         proxy.set_impairment(LinkImpairment(reorder=1.0, reorder_delay_s=0.3))
         process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=20)
+        _, err = process.communicate(timeout=60)  # a bound for two loaded cores; it ends within seconds
     assert process.returncode == 1, err
     assert err.strip().splitlines()[-1].startswith("upload: ")
     assert "cancelled" in err and "previous mission" in err
