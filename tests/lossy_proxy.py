@@ -21,6 +21,7 @@ Usage::
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import heapq
 import random
@@ -54,6 +55,8 @@ class LinkImpairment:
 @dataclass
 class DirectionStats:
     received: int = 0
+    #: MAVLink message ids of the datagrams received (the first frame of each), e.g. to wait for a transfer's items
+    message_ids: collections.Counter[int] = field(default_factory=collections.Counter)
     forwarded: int = 0
     dropped: int = 0
     duplicated: int = 0
@@ -155,6 +158,10 @@ class LossyProxy:
         with self._lock:
             imp = self.impairment
         stats.received += 1
+        if len(data) >= 10 and data[0] == 0xFD:  # MAVLink 2: msgid in bytes 7-9, little-endian
+            stats.message_ids[data[7] | data[8] << 8 | data[9] << 16] += 1
+        elif len(data) >= 6 and data[0] == 0xFE:  # MAVLink 1: msgid in byte 5
+            stats.message_ids[data[5]] += 1
         roll = self._random.random
         if roll() < imp.drop:
             stats.dropped += 1

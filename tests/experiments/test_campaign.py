@@ -306,12 +306,14 @@ def test_los_pid_is_refused_at_sitl_fidelity_and_the_cli_says_why(small_spec, tm
 
 
 def test_sitl_fidelity_flies_an_mpc_controller_with_the_companion_process(tmp_path):
+    # at 10x, not 20x: at 20x one fresh-clone run in three scored no sample within the corner radius of the one
+    # corner (its corner metrics were nan)
     path = tmp_path / "sitl.toml"
     path.write_text(textwrap.dedent("""
         [campaign]
         seeds = [4]
         controllers = ["mpc-recommended"]
-        sitl_speedup = 20
+        sitl_speedup = 10
         [[mission]]
         name = "short"
         lawnmower = { legs = 2, length_m = 30.0, spacing_m = 20.0 }

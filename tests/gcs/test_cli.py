@@ -242,6 +242,8 @@ def test_signed_vehicle_obeys_only_the_key(tmp_path):
 def test_ctrl_c_cancels_an_upload_and_says_what_the_vehicle_holds(url, tmp_path):
     import signal
 
+    from pymavlink.dialects.v20 import ardupilotmega as M
+
     from gcs.files.model import MissionPlan
     from gcs.mission_files import plan_from_items, save_mission
     from tests.gcs.sim_fixtures import square_mission
@@ -258,8 +260,10 @@ def test_ctrl_c_cancels_an_upload_and_says_what_the_vehicle_holds(url, tmp_path)
             [sys.executable, "-m", "gcs", "--connect", f"udpout:127.0.0.1:{proxy_port}", "upload", str(big)],
             cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
         )  # fmt: skip
-        # connected and into the transfer (MISSION_COUNT and the first items have gone out)
-        assert wait_until(lambda: proxy.stats.to_forward.received >= 15, 20.0)
+        # connected and into the transfer: the first items have gone out (datagrams alone were not enough: under
+        # load the Ctrl-C came while the CLI was still connecting, and the upload went on; a gap left open)
+        items = proxy.stats.to_forward.message_ids
+        assert wait_until(lambda: items[M.MAVLINK_MSG_ID_MISSION_ITEM_INT] >= 10, 60.0)
         # the radio recovers as the user hits Ctrl-C: no loss, so the vehicle hears the cancel, but a long link's
         # 0.3 s each way, so the rest of the 500 items (sent a few per round trip) cannot all be through first
         proxy.set_impairment(LinkImpairment(reorder=1.0, reorder_delay_s=0.3))
