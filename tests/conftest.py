@@ -10,6 +10,8 @@ after them. A stale list costs time, never correctness."""
 
 from __future__ import annotations
 
+import signal
+
 import pytest
 
 #: longest first, from the per-file sums of a fresh-clone run on two cores
@@ -48,6 +50,18 @@ SLOW_FILES = (
     "tests/web/test_api_vehicles.py",
     "tests/gcs/test_connection.py",
 )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Let the processes the tests start see Ctrl-C as a terminal's user would.
+
+    A suite started in the background by a non-interactive shell (``make test &``, ``nohup``, some CI runners)
+    inherits SIGINT ignored, and an ignored signal stays ignored across ``exec``: Python then installs no
+    KeyboardInterrupt handler, and a CLI the tests interrupt with SIGINT carries on, as it should when its user
+    put it in the background. A handled signal is reset to the default at ``exec``, so handling it here gives
+    every child the default back (each xdist worker runs this too)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -239,8 +239,6 @@ def test_signed_vehicle_obeys_only_the_key(tmp_path):
         assert "nope.key" in missing
 
 
-@pytest.mark.xfail(reason="known defect, open: in fresh-clone CI runs (not alone) the CLI did not end within 60 s of "
-                          "a Ctrl-C during an upload sent ahead over a 0.3 s link", strict=False)
 def test_ctrl_c_cancels_an_upload_and_says_what_the_vehicle_holds(url, tmp_path):
     import signal
 
