@@ -13,6 +13,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.companion_flights import fly_auto, fly_companion, fly_fed
+from tests.harness import ahead_of_the_other_tests
 
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 
@@ -25,11 +26,12 @@ COMPANION_SPEEDUPS = (8.0, 4.0)
 
 @pytest.mark.timeout(1200)  # three flights, and two of them again at half the speed-up on a loaded machine
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
-    auto = fly_auto()
-    mpc = fly_fed(lambda speedup: fly_companion("MPC + observer", "steering", identified["steering"],
-                                                speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
-    bare = fly_fed(lambda speedup: fly_companion("MPC, no observer", "steering", identified["steering"], NO_OBSERVER,
-                                                 speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
+    with ahead_of_the_other_tests():  # the simulator and the companions it starts too (as root, as in CI)
+        auto = fly_auto()
+        mpc = fly_fed(lambda speedup: fly_companion("MPC + observer", "steering", identified["steering"],
+                                                    speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
+        bare = fly_fed(lambda speedup: fly_companion("MPC, no observer", "steering", identified["steering"],
+                                                     NO_OBSERVER, speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
     for flight in (auto, mpc, bare):
         assert flight.errors.straight_samples > 100, flight  # both long legs measured
         assert not flight.starved, flight
