@@ -13,7 +13,7 @@ What the live view shows beyond ``gcs.state.VehicleState``:
   ``drift_m_s``, ``cmd_d``) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items
   it skipped);
 * the fence as one state (``gcs.fence_status``: unknown / none / disabled / inside / breached, stale with its
-  message), and a FENCE BREACHED alarm while a current one says so;
+  message), and a FENCE BREACHED alarm while a current one says so of a boat not known to be disarmed;
 * the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
   full deflection, (pwm - 1500) / 400 * 100 (the simulator's and ArduPilot's default 1100..1900 us range).
 """
@@ -277,7 +277,9 @@ class BoatEntry:
             worst = max(ages) if ages else None
             alarms.append("TELEMETRY STALE" + (f": newest position {worst:.1f} s old" if worst is not None else ""))
         fence = fence_view(state, stale_after_s)
-        if fence.state is FenceState.BREACHED and not fence.stale:
+        # a disarmed boat outside its fence (at the slip, on the trailer) is no emergency, and Rover refuses to arm
+        # it there (docs/design/ardupilot.md#geofence): the badge says so; armed, or not known to be disarmed, alarms
+        if fence.state is FenceState.BREACHED and not fence.stale and state.armed is not False:
             alarms.append("FENCE BREACHED" + (f" ({fence.breach_count} so far)" if fence.breach_count else ""))
         quality = self.link_monitor.quality(self.system_id)
         alarms += link_alarms(quality, state.link is LinkState.LOST)

@@ -92,7 +92,8 @@ def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_
 def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_path: Path):
     """A boat that already holds a fence and a rally point (uploaded on a link of its own before the shore app
     starts): the page shows them as the boat's without a Download; the fence badge says disabled (FENCE_ENABLE 0),
-    "Fence on" (logged) makes it inside, a margin wider than the circle BREACHED (with the alarm), "Fence off"
+    "Fence on" (logged) makes it inside, a margin wider than the circle BREACHED (said on the badge of the disarmed
+    boat; with the alarm once armed), "Fence off"
     disabled again, and a boat gone silent turns it stale."""
     own, shore_port = free_udp_port(), free_udp_port()
     with start_sim([f"udpin:127.0.0.1:{own}", f"udpin:127.0.0.1:{shore_port}"], speedup=3.0, home=HOME) as sim, \
@@ -125,7 +126,15 @@ def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_p
 
             boat.params.set("FENCE_MARGIN", 80.0)  # wider than the circle: the boat is within the margin
             wait_for(lambda: badge() == ["breached", "false"], 30.0, "the badge: BREACHED")
-            wait_for(lambda: "FENCE BREACHED" in page.inner_text("#alarm"), 10.0, "the alarm")
+            # disarmed (at the slip): said on the badge, no alarm; the badge and the alarms come in one frame
+            assert page.evaluate("window.shore.vehicles[1].armed") is False
+            assert "OUTSIDE: arming refused" in page.inner_text("#fence-badge")
+            assert "FENCE" not in page.inner_text("#alarm")
+            boat.params.set("FENCE_MARGIN", 2.0)
+            wait_for(lambda: badge() == ["inside", "false"], 30.0, "the badge: inside again")
+            boat.arm()  # raises unless accepted
+            boat.params.set("FENCE_MARGIN", 80.0)  # armed and outside: the alarm
+            wait_for(lambda: "FENCE BREACHED" in page.inner_text("#alarm"), 30.0, "the alarm")
             assert "BREACHED" in page.inner_text("#fence-badge")
             SCREENSHOTS.mkdir(parents=True, exist_ok=True)
             page.evaluate("document.getElementById('telemetry').scrollIntoView()")  # the badge is redrawn each frame

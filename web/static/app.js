@@ -348,7 +348,9 @@ function fenceBadge(v) {
   const cls = f.state === "breached" ? "bad" : f.state === "inside" ? "ok" : "off";
   const count = f.breach_count ? ` · ${f.breach_count} breach${f.breach_count === 1 ? "" : "es"}` : "";
   const old = !stale ? "" : quiet ? " (stale: no data from the shore app)" : ` (stale: ${fmt(f.age_s, 0, " s")} old)`;
-  return `<span id="fence-badge" class="pill ${cls}${stale ? " stale" : ""}" data-state="${f.state}" data-stale="${stale}">${FENCE_WORDS[f.state]}</span>${count}${old}`;
+  // disarmed outside: no alarm (web/fleet.py), Rover refuses to arm there
+  const word = f.state === "breached" && v.armed === false ? "OUTSIDE: arming refused" : FENCE_WORDS[f.state];
+  return `<span id="fence-badge" class="pill ${cls}${stale ? " stale" : ""}" data-state="${f.state}" data-stale="${stale}">${word}</span>${count}${old}`;
 }
 function renderFence() { // between frames too: a shore app gone quiet turns the badge stale
   const v = S.vehicles[S.selected], cell = document.querySelector('#telemetry [data-field="fence"]');
