@@ -34,7 +34,7 @@ FAST_TESTS := tests/usvcore tests/autopilot tests/experiments/test_closed_loop.p
 	tests/gcs/test_mission_files.py tests/gcs/test_mission_transfer.py tests/gcs/test_survey.py \
 	tests/web/test_api_auth.py tests/web/test_api_missions.py tests/sim/test_config.py tests/test_cli_imports.py
 
-.PHONY: venv run paper fly sim shore test lint typecheck docs bench lock test-latest test-lowest clean
+.PHONY: venv run paper fly sim shore test suite lint typecheck docs bench lock test-latest test-lowest clean
 
 $(UV):
 	$(PY) -m venv $(UV_DIR)
@@ -79,7 +79,15 @@ typecheck: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
-test: $(STAMP) lint typecheck docs
+# `make test` runs lint, the type check, the reference manual and the suite side by side: the suite mostly waits on
+# real-time processes (on two cores it keeps about one busy), so the other three cost it no wall time, where before
+# it they took about a minute. A failure in any of them fails `make test`; the suite still runs to its end.
+ifeq ($(MAKECMDGOALS),test)
+MAKEFLAGS += -j4
+endif
+test: lint typecheck docs suite
+
+suite: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 bench: $(STAMP)

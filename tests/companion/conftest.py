@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from tests.companion.harness import identify_vehicle
+from tests.harness import ahead_of_the_other_tests
 
 BACKENDS = ("steering", "yaw-rate")
 
@@ -36,7 +37,8 @@ def identified(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         if not (shared / "done").exists():
             for out in configs.values():
                 out.parent.mkdir(exist_ok=True)
-            with ThreadPoolExecutor(len(BACKENDS)) as pool:
+            # zigzags flown in real time (5x): the fit is only as good as the loop's timing
+            with ahead_of_the_other_tests(), ThreadPoolExecutor(len(BACKENDS)) as pool:
                 list(pool.map(_identify, configs.values(), configs))
             (shared / "done").touch()
     return configs
