@@ -155,6 +155,9 @@ class NavEstimate:
         False until a sample with position and heading arrived (the values are then zeros)
     sideslip_m_s
         s, the lateral velocity of the hull's sideslip
+    position_wander_m
+        the receiver's slow position wander (per axis, the sensor model's): an error of the measured position the
+        filter has no state for, so no averaging removes it from the estimate
     """
 
     time_s: float
@@ -167,11 +170,22 @@ class NavEstimate:
     covariance: NDArray[np.float64]
     initialised: bool = True
     sideslip_m_s: float = 0.0
+    position_wander_m: float = 0.0
 
     @property
     def std(self) -> NDArray[np.float64]:
         """Standard deviations of (e, psi_bar, r, v, d, b, s)."""
         return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    @property
+    def cross_track_std_m(self) -> float:
+        """The 1-sigma uncertainty of ``cross_track_m`` about the true cross-track error (m): the covariance's e
+        entry and the receiver's wander together, sqrt(P_ee + wander^2).
+
+        The filter takes the wander for white noise (``usvcore.sensors``: it has no state for it), so P_ee alone
+        shrinks to what averaging many fixes gives (0.1 m with an ordinary GNSS at 5 Hz) while the estimate follows
+        the wandering fixes (0.8 m off for a minute): the crew's band must hold that error too."""
+        return math.sqrt(max(float(self.covariance[E, E]), 0.0) + self.position_wander_m**2)
 
     @property
     def state(self) -> np.ndarray:
@@ -532,4 +546,13 @@ class PathEstimator:
     def estimate(self) -> NavEstimate:
         e, psi, r, v, d, b, s = self.x.tolist()
         time_s = self.time_s if self.time_s is not None else math.nan
-        return NavEstimate(time_s, e, psi, r, v, d, b, self.P.copy(), self.initialised, s)
+        return NavEstimate(time_s, e, psi, r, v, d, b, self.P.copy(), self.initialised, s, self._wander_now())
+
+    def _wander_now(self) -> float:
+        """The receiver's wander the estimate still carries: the sensor model's, and along a ramp of
+        :meth:`set_sensors` (a better fix) in proportion to the position noise the filter counts with, since the
+        estimate takes the better fixes in only as fast as that noise comes down."""
+        s = self.sensors
+        if s.position_wander_m == 0.0:
+            return 0.0
+        return s.position_wander_m * math.sqrt(self._r_e) / max(s.position_std_m, _MIN_STD["e"])

@@ -96,13 +96,14 @@ from autopilot.companion.mission_plan import RoutePlan
 from autopilot.companion.receive import GNSS_MESSAGES, NewSample, ReceivedCommand, Receiver
 from autopilot.companion.samples import Sample
 from autopilot.companion.station_hold import HoldHost, StationHolds
+from autopilot.estimator import NavEstimate
 from autopilot.follower import FollowerStep, NavSample, PathFollower
 from autopilot.gnss_quality import better, reported_sensors
 from autopilot.mpc import MpcStatus
 from autopilot.station import StationKeeper, StationStep
 from gcs.connection import Message
 from gcs.errors import GcsError
-from usvcore.companion_contract import HOLD_TELEMETRY
+from usvcore.companion_contract import HOLD_TELEMETRY, XTE, XTE_SD, XTE_SD_NONE
 from usvcore.sensors import sensor_preset
 
 M = mavlink
@@ -472,7 +473,7 @@ class Companion:
             self.stats.fallbacks += 1
             self._warn("solver", f"solver failed ({step.status.value}): steering with the safe command")
         est = step.estimate
-        self._publish(s.time_ms, est.cross_track_m, est.heading_error_rad, est.disturbance, est.drift_m_s, command)
+        self._publish(s.time_ms, est, command)
         if self._log is not None:
             north, east = plan.frame.to_ne(s.lat_deg, s.lon_deg)
             self._log.write(StepRecord(
@@ -539,15 +540,17 @@ class Companion:
                 return False
         return True
 
-    def _publish(self, time_ms: int, xte: float, heading_error: float, disturbance: float, drift: float,
-                 command: float) -> None:  # fmt: skip
+    def _publish(self, time_ms: int, est: NavEstimate, command: float) -> None:
+        """The step's telemetry (usvcore.companion_contract), at most every TELEMETRY_PERIOD_S: the estimate's
+        cross-track error (ArduPilot's sign, + = left) with its 1-sigma uncertainty, and the rest."""
         now = time.monotonic()
         if now - self._last_telemetry_wall < TELEMETRY_PERIOD_S:
             return
         self._last_telemetry_wall = now
+        sd = est.cross_track_std_m if est.initialised else XTE_SD_NONE
         with contextlib.suppress(GcsError):
             self.link.named_values(time_ms, (
-                ("xte_m", -xte), ("hdg_err_d", math.degrees(heading_error)), ("yaw_dist", disturbance),
-                ("drift_m_s", drift), ("cmd_d", math.degrees(command)),
+                (XTE, -est.cross_track_m), (XTE_SD, sd), ("hdg_err_d", math.degrees(est.heading_error_rad)),
+                ("yaw_dist", est.disturbance), ("drift_m_s", est.drift_m_s), ("cmd_d", math.degrees(command)),
                 (HOLD_TELEMETRY[0], self._holds.values[0]), (HOLD_TELEMETRY[1], self._holds.values[1]),
             ))  # fmt: skip

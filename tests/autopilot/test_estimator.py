@@ -253,3 +253,91 @@ def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
     assert est.x[E] == pytest.approx(2.0, abs=0.05)  # a 2.8 cm fix outweighs the 0.85 m prior
     with pytest.raises(TypeError, match="SensorModel"):
         est.set_sensors("rtk")
+
+
+# -- the cross-track uncertainty the crew sees (xte_sd_m) ---------------------------------------------------------
+
+
+def _straight_run(sensors: SensorModel, seed: int, duration_s: float = 300.0) -> tuple[list[float], list[float],
+                                                                                        list[float]]:  # fmt: skip
+    """A boat holding a straight line 1.5 m off it (heading along it, no rudder) measured at the receiver's rate
+    with its white noise and its Gauss-Markov wander (usvcore.sensors' model); returns, after 20 s, the estimate's
+    error against the truth, its ``cross_track_std_m`` and sqrt(P_ee) at each fix."""
+    rng = np.random.default_rng(seed)
+    est = PathEstimator(HEU3, sensors, EstimatorTuning(sideslip_std_m_s=0.0))
+    dt, true_e = 1.0 / sensors.gnss_rate_hz, 1.5
+    phi = math.exp(-dt / sensors.position_wander_time_s)
+    wander = sensors.position_wander_m * rng.normal()
+    errors, band, filter_only = [], [], []
+    est.initialise(0.0, true_e + wander + sensors.position_white_m * rng.normal(), 0.0)
+    for k in range(1, int(duration_s / dt)):
+        wander = phi * wander + sensors.position_wander_m * math.sqrt(1.0 - phi * phi) * rng.normal()
+        est.predict(k * dt, 0.0)
+        est.update_cross_track(true_e + wander + sensors.position_white_m * rng.normal())
+        est.update_heading_error(sensors.heading_std_rad * rng.normal())
+        est.update_yaw_rate(sensors.gyro_std_rad_s * rng.normal())
+        if k * dt >= 20.0:
+            estimate = est.estimate()
+            errors.append(estimate.cross_track_m - true_e)
+            band.append(estimate.cross_track_std_m)
+            filter_only.append(math.sqrt(estimate.covariance[E, E]))
+    return errors, band, filter_only
+
+
+def test_the_cross_track_std_is_the_covariance_entry_and_the_receivers_wander():
+    from usvcore.sensors import IDEAL, RTK
+
+    for sensors in (GNSS, RTK, IDEAL, NEES_SENSORS):
+        est = PathEstimator(HEU3, sensors)
+        est.initialise(0.0, 1.0, 0.05)
+        for k in range(1, 50):
+            est.predict(0.1 * k, 0.0)
+            est.update_cross_track(1.0)
+        estimate = est.estimate()
+        assert estimate.cross_track_std_m == pytest.approx(math.hypot(math.sqrt(est.P[E, E]),
+                                                                      sensors.position_wander_m), rel=1e-12)
+    assert NEES_SENSORS.position_wander_m == 0.0  # white noise only: the filter's own sqrt(P_ee)
+
+
+@pytest.mark.parametrize("sensors", [GNSS, NEES_SENSORS], ids=["gnss (wander)", "white"])
+def test_the_band_covers_the_true_cross_track_error_as_a_one_sigma_band(sensors):
+    """About 68 % of the estimate's errors within its 1-sigma band and nearly all within 3 sigma, over runs long
+    against the wander's minute; without the wander (sqrt(P_ee) alone) an ordinary GNSS's band would cover
+    a fraction of them (measured over these runs: gnss 0.65 within 1 sigma, 0.99 within 3; sqrt(P_ee) alone 0.09
+    and 0.30; white noise 0.74 and 1.0)."""
+    errors, band, filter_only = [], [], []
+    for seed in range(6 if sensors.position_wander_m > 0.0 else 2):  # the wander's minute needs long runs
+        e, b, f = _straight_run(sensors, seed)
+        errors += e
+        band += b
+        filter_only += f
+    z = np.abs(np.array(errors)) / np.array(band)
+    within1, within3 = float(np.mean(z <= 1.0)), float(np.mean(z <= 3.0))
+    assert 0.5 <= within1 <= 0.85 and within3 >= 0.97, (within1, within3)
+    if sensors.position_wander_m > 0.0:
+        alone = float(np.mean(np.abs(np.array(errors)) <= np.array(filter_only)))
+        assert alone < 0.4, alone
+
+
+def test_the_band_narrows_with_a_regained_fix_only_as_fast_as_the_estimate_takes_it_in():
+    from usvcore.sensors import RTK
+
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 0.0, 0.0)
+    for k in range(1, 100):
+        est.predict(0.2 * k, 0.0)
+        est.update_cross_track(0.0)
+    before = est.estimate().cross_track_std_m
+    est.set_sensors(RTK, ramp_s=10.0)
+    start = est.estimate().cross_track_std_m
+    widths = []
+    for k in range(1, 150):
+        est.predict(20.0 + 0.1 * k, 0.0)
+        est.update_cross_track(0.0)
+        widths.append(est.estimate().cross_track_std_m)
+    # the estimate still holds the old fixes' wander: not the regained fix's 3 cm at once (the band scales with the
+    # position noise counted along the ramp and RTK's wander is a smaller share of its noise: 0.69 of 0.87 m)
+    assert 0.7 * before < start <= before
+    assert all(a >= b - 1e-9 for a, b in zip(widths[:90], widths[1:91], strict=False))  # narrowing along the ramp
+    assert widths[-1] == pytest.approx(math.hypot(math.sqrt(est.P[E, E]), RTK.position_wander_m), rel=1e-9)
+    assert widths[-1] < 0.05 and widths[20] > 0.2  # 3 cm at the end, 0.3 m 2 s into the 10 s ramp (measured)

@@ -22,3 +22,16 @@ def test_each_back_end_has_one_custom_mode_and_a_rover_mode():
 def test_value_names_fit_named_value_float():
     assert all(0 < len(name) <= 10 for name in contract.TELEMETRY_NAMES)
     assert len(set(contract.TELEMETRY_NAMES)) == len(contract.TELEMETRY_NAMES)
+
+
+def test_the_cross_track_uncertainty_is_checked_where_it_enters():
+    import math
+
+    import pytest
+
+    assert contract.xte_sd_m(0.42) == 0.42 and contract.xte_sd_m(0.0) == 0.0
+    assert contract.xte_sd_m(contract.XTE_SD_NONE) is None
+    assert contract.XTE in contract.TELEMETRY_NAMES and contract.XTE_SD in contract.TELEMETRY_NAMES
+    for bad in (math.nan, math.inf, -0.5, contract.XTE_SD_MAX_M * 2):
+        with pytest.raises(ValueError, match="xte_sd_m .* is no standard deviation"):
+            contract.xte_sd_m(bad)
