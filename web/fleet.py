@@ -9,9 +9,11 @@ What the live view shows beyond ``gcs.state.VehicleState``:
 
 * the companion (component 191, the seam's contract): present while its HEARTBEAT is younger than
   ``companion_lost_after_s``; engaged when that HEARTBEAT's ``system_status`` is MAV_STATE_ACTIVE; back-end from
-  ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``xte_m``, ``hdg_err_d``, ``yaw_dist``,
-  ``drift_m_s``, ``cmd_d``) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items
-  it skipped);
+  ``custom_mode`` (1 steering, 2 yaw-rate); its NAMED_VALUE_FLOATs (``contract.TELEMETRY_NAMES``: the estimate's
+  cross-track error ``xte_m`` and its 1-sigma ``xte_sd_m``, ``hdg_err_d``, ``yaw_dist``, ``drift_m_s``, ``cmd_d``,
+  the station hold's) and its recent "companion: " STATUSTEXTs, chunks joined (a refusal's reason, the items it
+  skipped). ``xte_sd_m`` is checked as it is read (``contract.xte_sd_m``): None for "none" and for a value that is
+  no standard deviation, which is named in ``value_errors``;
 * the fence as one state (``gcs.fence_status``: unknown / none / disabled / inside / breached, stale with its
   message), and a FENCE BREACHED alarm while a current one says so;
 * the rudder as the flight controller drives it: SERVO_OUTPUT_RAW servo1 (Rover's steering output), as percent of
@@ -56,6 +58,8 @@ if TYPE_CHECKING:
 #: the flight-controller mode each companion back-end needs before it engages (usvcore.companion_contract)
 BACKEND_FC_MODE = {backend: RoverMode[name] for backend, name in contract.BACKEND_FC_MODE.items()}
 HISTORY_HZ = 5.0
+#: the companion's values checked as they are read, beyond gcs.state's (finite): name -> check (ValueError: refused)
+_CHECKED_VALUES: dict[str, Callable[[float], float | None]] = {contract.XTE_SD: contract.xte_sd_m}
 
 
 def rudder_percent(pwm_us: int) -> float | None:
@@ -245,16 +249,23 @@ class BoatEntry:
         age = None if c.last_heartbeat_mono is None else now - c.last_heartbeat_mono
         present = age is not None and age < self.fleet.companion_lost_after_s
         state = self.vehicle.state
-        values = {}
+        values, errors = {}, {}
         for name in contract.TELEMETRY_NAMES:
             nv = state.named(name)
             if nv is not None and nv.component == contract.COMPONENT_ID:
-                values[name] = {"value": nv.value, "age_s": nv.age_s}
+                value = nv.value
+                check = _CHECKED_VALUES.get(name)
+                if check is not None and value is not None:
+                    try:
+                        value = check(value)
+                    except ValueError as exc:
+                        value, errors[name] = None, str(exc)
+                values[name] = {"value": value, "age_s": nv.age_s}
         return {
             "present": present, "heartbeat_age_s": age,
             "engaged": present and c.system_status == mavlink.MAV_STATE_ACTIVE,
             "backend": contract.BACKEND_OF_CUSTOM_MODE.get(c.custom_mode or 0) if present else None,
-            "values": values, "last_text": c.last_text, "last_text_at": c.last_text_at,
+            "values": values, "value_errors": errors, "last_text": c.last_text, "last_text_at": c.last_text_at,
             "texts": [{"at": at, "text": text} for at, text in list(c.texts)[-5:]],
         }  # fmt: skip
 
@@ -294,7 +305,8 @@ class BoatEntry:
 
     def sample(self, now_wall: float) -> list[float | None] | None:
         """Append one history row (at most HISTORY_HZ): [t, lat, lon, xte_fc, xte_companion, rudder_pct,
-        companion_cmd, yaw_dist, *web.link_view.LINK_COLUMNS]; the row, or None when it is not time yet."""
+        companion_cmd, yaw_dist, xte_sd, *web.link_view.LINK_COLUMNS] (``web.live.HISTORY_COLUMNS``); the row, or
+        None when it is not time yet."""
         if now_wall - self._last_sample < 1.0 / HISTORY_HZ:
             return None
         self._last_sample = now_wall
@@ -307,7 +319,7 @@ class BoatEntry:
 
         fresh_rudder = self.rudder_at is not None and time.monotonic() - self.rudder_at < self.fleet.stale_after_s
         row = [now_wall, state.lat_deg, state.lon_deg, state.cross_track_error_m, val("xte_m"),
-               self.rudder_pct if fresh_rudder else None, val("cmd_d"), val("yaw_dist"),
+               self.rudder_pct if fresh_rudder else None, val("cmd_d"), val("yaw_dist"), val(contract.XTE_SD),
                *link_row(self.link_monitor.quality(self.system_id))]  # fmt: skip
         self.history.append(row)
         return row

@@ -24,8 +24,10 @@ from web.link_view import LINK_COLUMNS
 
 _log = logging.getLogger(__name__)
 MAX_PUSH_HZ = 25.0
-#: the plots' columns of a history row (a .tlog's replay has the same: web.tlog_replay), then the link's figures
-PLOT_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist")
+#: the plots' columns of a history row (a .tlog's replay has the same: web.tlog_replay), then the link's figures;
+#: xte_sd_m: the companion's 1-sigma on its cross-track estimate (the plot's band)
+PLOT_COLUMNS = ("t", "lat", "lon", "xte_fc_m", "xte_companion_m", "rudder_pct", "companion_cmd", "yaw_dist",
+                "xte_sd_m")
 HISTORY_COLUMNS = (*PLOT_COLUMNS, *LINK_COLUMNS)
 
 

@@ -2,7 +2,8 @@
 live view samples the boat (``web.fleet.BoatEntry.sample``), and the boat's STATUSTEXTs in order with their times.
 
 A row is ``REPLAY_COLUMNS``: ``web.live.PLOT_COLUMNS`` (time, position, the flight controller's and the
-companion's cross-track error, rudder, companion command, disturbance estimate) then ground speed and heading for
+companion's cross-track error, rudder, companion command, disturbance estimate, the companion's 1-sigma on its
+cross-track estimate, checked as the live view checks it) then ground speed and heading for
 the replay's marker, battery voltage and satellites for the telemetry grid. The grid's words (the flight
 controller's mode and arming from its HEARTBEAT, the GPS fix, the companion's presence, engagement and back-end from
 component 191's HEARTBEAT) are ``states``: one at the first row and one at each row where any of them changed.
@@ -33,7 +34,7 @@ from gcs.connection import text_field
 from gcs.state import printable, severity_name
 from gcs.statustext import StatusTextJoiner
 from gcs.tlog import TlogRecord, iter_records
-from usvcore.companion_contract import BACKEND_OF_CUSTOM_MODE
+from usvcore.companion_contract import BACKEND_OF_CUSTOM_MODE, XTE_SD, xte_sd_m
 from usvcore.companion_contract import COMPONENT_ID as COMPANION_COMPONENT
 from usvcore.rover_modes import mode_name
 from web.fleet import HISTORY_HZ, rudder_percent
@@ -44,7 +45,8 @@ REPLAY_COLUMNS = (*PLOT_COLUMNS, "speed_m_s", "heading_deg", "battery_v", "satel
 MAX_ROWS = 10_000
 MAX_TEXTS = 2_000
 #: the companion's NAMED_VALUE_FLOATs the plots show, by their column
-_COMPANION_COLUMNS = {"xte_m": "xte_companion_m", "cmd_d": "companion_cmd", "yaw_dist": "yaw_dist"}
+_COMPANION_COLUMNS = {"xte_m": "xte_companion_m", "cmd_d": "companion_cmd", "yaw_dist": "yaw_dist",
+                      XTE_SD: "xte_sd_m"}  # fmt: skip
 _COMPANION_NAMES = {name.encode(): column for name, column in _COMPANION_COLUMNS.items()}
 #: NAMED_VALUE_FLOAT's name in its payload, after time_boot_ms (uint32) and value (float)
 _NAME = slice(8, 18)
@@ -119,7 +121,7 @@ class _Sampler:
         p = self.point
         return [now, None if p is None else p.lat_deg, None if p is None else p.lon_deg, self.xte_fc,
                 self.fresh("xte_companion_m", now), self.fresh("rudder_pct", now), self.fresh("companion_cmd", now),
-                self.fresh("yaw_dist", now), None if p is None else p.speed_m_s,
+                self.fresh("yaw_dist", now), self.fresh("xte_sd_m", now), None if p is None else p.speed_m_s,
                 None if p is None else p.heading_deg, self.battery_v, self.satellites]  # fmt: skip
 
     def state(self, now: float) -> ReplayState:
@@ -160,7 +162,13 @@ def replay(path: Path, system_id: int, *, duration_s: float, stale_after_s: floa
     def named(msg: mavlink.MAVLink_message, now: float) -> None:
         column = _COMPANION_COLUMNS.get(text_field(msg.name))
         if column is not None and msg.get_srcComponent() == COMPANION_COMPONENT:
-            values.timed[column] = (_finite(float(msg.value)), now)
+            value = _finite(float(msg.value))
+            if column == "xte_sd_m" and value is not None:
+                try:
+                    value = xte_sd_m(value)
+                except ValueError:
+                    value = None  # as the live view: no band from a value that is no standard deviation
+            values.timed[column] = (value, now)
 
     def heartbeat(msg: mavlink.MAVLink_message, now: float) -> None:
         if msg.get_srcComponent() == COMPANION_COMPONENT:

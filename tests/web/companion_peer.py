@@ -8,9 +8,11 @@ armed", or "...: mode HOLD, needs GUIDED") while the flight controller's HEARTBE
 mode than its back-end needs, or with the reason in ``refuse`` when a test sets one, accepted otherwise;
 MAV_CMD_DO_PAUSE_CONTINUE 0 disengages, and so do a disarm or a mode change of the flight controller;
 MAV_CMD_NAV_LOITER_UNLIM while engaged starts a "hold here" (hold_m 1.5, hold_s -1) that DO_PAUSE_CONTINUE 1
-ends. ``silent`` stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m,
-hdg_err_d, yaw_dist, drift_m_s, cmd_d, hold_m and hold_s (-1 while not holding) at 4 Hz. It does not steer: it only
-lets the shore side's display be tested before the real companion (issue 9) exists.
+ends. ``silent`` stops it sending anything (a companion gone). While engaged it sends NAMED_VALUE_FLOAT xte_m
+(0.42), xte_sd_m (``xte_sd``, 0.10 unless a test sets another), hdg_err_d, yaw_dist, drift_m_s, cmd_d, hold_m and
+hold_s (-1 while not holding) at 4 Hz; ``values_paused`` stops those alone (its HEARTBEAT goes on: values going
+stale). It does not steer: it only lets the shore side's display be tested before the real companion (issue 9)
+exists.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ class CompanionPeer:
         self.fc_mode: int | None = None
         self.refuse: str | None = None
         self.silent = False
+        self.values_paused = False
+        self.xte_sd = 0.10
         self.commands: list[int] = []
         self.params: list[tuple[float, ...]] = []  # param1..param7 of each command, in order
         self.holding = False
@@ -77,11 +81,12 @@ class CompanionPeer:
                                                             mavlink.MAV_AUTOPILOT_INVALID, 0, self.backend, status,
                                                             3))
                 next_beat = now + 1.0
-            if self.engaged:
+            if self.engaged and not self.values_paused:
                 ms = int(now * 1000) & 0xFFFFFFFF
                 hold = (1.5, -1.0) if self.holding else (-1.0, -1.0)
-                for name, value in (("xte_m", 0.42), ("hdg_err_d", -3.0), ("yaw_dist", 0.012), ("drift_m_s", 0.1),
-                                    ("cmd_d", 7.5), ("hold_m", hold[0]), ("hold_s", hold[1])):  # fmt: skip
+                for name, value in (("xte_m", 0.42), ("xte_sd_m", self.xte_sd), ("hdg_err_d", -3.0),
+                                    ("yaw_dist", 0.012), ("drift_m_s", 0.1), ("cmd_d", 7.5), ("hold_m", hold[0]),
+                                    ("hold_s", hold[1])):  # fmt: skip
                     self.send(mavlink.MAVLink_named_value_float_message(ms, name.encode(), value))
             self._stop.wait(0.25)
 

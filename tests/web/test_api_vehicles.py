@@ -23,6 +23,7 @@ from tests.web.shore import wait_for
 from usvcore.rover_modes import mode_from_name
 from web.api.live_messages import LIVE_MESSAGE, HelloMessage, StateMessage
 from web.api.schemas import HeldSummaryPublic, StopAttemptPublic, UploadJobPublic, VehiclePublic
+from web.live import HISTORY_COLUMNS
 
 HOME = (45.7745, 126.678)
 
@@ -195,6 +196,21 @@ def test_companion_refusal_reason_then_engaged_with_its_values(rig):
     wait_for(lambda: "xte_m" in vehicle(client)["companion"]["values"], 10.0, "the companion's values")
     comp = vehicle(client)["companion"]
     assert comp["backend"] == "steering" and comp["values"]["xte_m"]["value"] == pytest.approx(0.42)
+    # the estimate's 1-sigma beside it, checked where it enters: a value that is no standard deviation is refused
+    # by name (no band drawn from it), the contract's "none" is no value
+    wait_for(lambda: vehicle(client)["companion"]["values"]["xte_sd_m"]["value"] == pytest.approx(0.10), 10.0, "sd")
+    assert comp["value_errors"] == {}
+    try:
+        peer.xte_sd = 5000.0
+        wait_for(lambda: "xte_sd_m" in vehicle(client)["companion"]["value_errors"], 10.0, "the refusal")
+        comp = vehicle(client)["companion"]
+        assert comp["values"]["xte_sd_m"]["value"] is None and "xte_sd_m 5000.0 is no standard deviation" in \
+            comp["value_errors"]["xte_sd_m"]  # fmt: skip
+        peer.xte_sd = -1.0
+        wait_for(lambda: vehicle(client)["companion"]["value_errors"] == {}, 10.0, "none, no longer refused")
+        assert vehicle(client)["companion"]["values"]["xte_sd_m"]["value"] is None
+    finally:
+        peer.xte_sd = 0.10
     assert client.post("/api/vehicles/1/commands/companion_stop", headers=csrf).status_code == 200
     wait_for(lambda: not vehicle(client)["companion"]["engaged"], 10.0, "standby")
     client.post("/api/vehicles/1/estop", headers=csrf)
@@ -418,6 +434,7 @@ def test_the_live_messages_are_the_declared_models(rig):
         hello = LIVE_MESSAGE.validate_json(hello_text)
         assert isinstance(hello, HelloMessage) and hello.history["1"], hello
         assert {len(row) for row in hello.history["1"]} == {len(hello.columns)}
+        assert hello.columns == HISTORY_COLUMNS and "xte_sd_m" in hello.columns  # the XTE plot's band
         texts = [ws.receive_text() for _ in range(15)]  # 1.5 s at the least rate: the boat added rows
     states = [LIVE_MESSAGE.validate_json(text) for text in texts]
     assert all(isinstance(m, StateMessage) for m in states)

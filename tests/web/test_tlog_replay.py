@@ -29,6 +29,7 @@ class Row(NamedTuple):
     rudder_pct: float | None
     companion_cmd: float | None
     yaw_dist: float | None
+    xte_sd_m: float | None
     speed_m_s: float | None
     heading_deg: float | None
     battery_v: float | None
@@ -69,7 +70,9 @@ def test_rows_values_staleness_and_texts(tmp_path: Path):
         records.append((t, packed(mavlink.MAVLink_nav_controller_output_message(0, 0, 90, 90, 50, 0, 0, 0.5 + i))))
         if i < 30:  # rudder and companion for the first 3 s only: stale 3 s later
             records.append((t, packed(mavlink.MAVLink_servo_output_raw_message(0, 0, 1700, *[1500] * 7))))
-            for name, value in ((b"xte_m", -1.5), (b"cmd_d", 4.0), (b"yaw_dist", 0.25)):
+            # the companion's 1-sigma: refused for a while (no standard deviation), as the live view refuses it
+            sd = 5000.0 if 15 <= i < 20 else 0.3
+            for name, value in ((b"xte_m", -1.5), (b"cmd_d", 4.0), (b"yaw_dist", 0.25), (b"xte_sd_m", sd)):
                 named = mavlink.MAVLink_named_value_float_message(0, name, value)
                 records.append((t, packed(named, component=COMPANION)))
         records.append((t, packed(mavlink.MAVLink_named_value_float_message(0, b"cmd_d", 99.0))))  # not the companion
@@ -93,12 +96,14 @@ def test_rows_values_staleness_and_texts(tmp_path: Path):
     early = next(r for r in rows if r.t >= T0 + 1.0)
     assert early.lat == pytest.approx(45.7745 + 1e-6 * ((early.t - T0) / 0.1), abs=2e-6)
     assert early.rudder_pct == pytest.approx(50.0)  # (1700 - 1500) / 400
-    assert early.xte_companion_m == -1.5 and early.companion_cmd == 4.0
+    assert early.xte_companion_m == -1.5 and early.companion_cmd == 4.0 and early.xte_sd_m == pytest.approx(0.3)
+    refused = [r for r in rows if T0 + 1.6 <= r.t < T0 + 1.9]
+    assert refused and all(r.xte_sd_m is None and r.xte_companion_m == -1.5 for r in refused)
     assert early.yaw_dist == 0.25 and early.speed_m_s == pytest.approx(5.0) and early.heading_deg == pytest.approx(90.0)
     late = rows[-1]
     # taken at the step's first message (its position): the latest NAV_CONTROLLER_OUTPUT is the step before's
     assert late.t > T0 + 9.5 and late.xte_fc_m == pytest.approx(0.5 + round((late.t - T0) / 0.1) - 1)
-    assert late.rudder_pct is None and late.companion_cmd is None and late.yaw_dist is None
+    assert late.rudder_pct is None and late.companion_cmd is None and late.yaw_dist is None and late.xte_sd_m is None
     assert [(m.severity, m.text) for m in got.texts] == [("WARNING", "first"), ("INFO", long)]
     assert got.texts[0].time_s == pytest.approx(T0 + 0.25) and got.texts[1].time_s == pytest.approx(T0 + 1.06)
 

@@ -45,6 +45,7 @@ class CompanionPublic(BaseModel):
     engaged: bool
     backend: str | None
     values: dict[str, NamedValuePublic]
+    value_errors: dict[str, str] = Field(description="by name: why a value received was refused (its value is null)")
     last_text: str | None
     last_text_at: float | None
     texts: list[CompanionTextPublic]
