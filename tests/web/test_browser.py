@@ -2,7 +2,8 @@
 ``python -m web``. The main flow: log in, build a mission by clicking on the map, save, upload, start in AUTO (the
 flight controller's own follower), see the boat move and the plots grow, EMERGENCY STOP, see it disarmed; the main
 page's screenshot is kept in out/screenshots/shore.png. Then two browsers at once, and a browser that reconnects;
-and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-end: GUIDED, armed, engaged). The stop
+and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-end: GUIDED, armed, engaged; its
+cross-track estimate with the 1-sigma band, stale when its values stop). The stop
 status belongs to one press: a viewer's stop stops the boat (one attempt, one log row across both listeners), the
 status gives way when the boat is armed again, a new page shows an old stop as past, a failed stop stays; the stop
 confirmation's screenshot is kept in out/screenshots/stop-confirmed.png."""
@@ -227,6 +228,7 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
                                    timeout=10_000)  # fmt: skip
             v = boat(page)
             assert (v["mode"], v["armed"]) == ("GUIDED", True) and peer.engaged
+            check_the_cross_track_band(page, peer)
 
             # the companion's station hold: "Hold here", the hold state on the page, "Continue"
             page.click("button[data-cmd=companion_hold]")
@@ -256,6 +258,43 @@ def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
             assert not errors, errors
         finally:
             peer.close()
+
+
+#: the XTE plot's newest companion point: (t, xte, +1 sigma, -1 sigma), null before any
+NEWEST_BAND = """(() => { const d = window.shore.plots['plot-xte'].data; const n = d[0].length - 1;
+  return n < 0 ? null : [d[0][n], d[2][n], d[3][n], d[4][n]]; })()"""
+#: the RGBA of the XTE plot's canvas inside the band: halfway between the estimate and its +1 sigma, 4 px before
+#: the newest point
+BAND_PIXEL = """(() => { const u = window.shore.plots['plot-xte'], d = u.data, n = d[0].length - 1;
+  const x = Math.round(u.valToPos(d[0][n], 'x', true)) - 4;
+  const y = Math.round(u.valToPos((d[2][n] + d[3][n]) / 2, 'y', true));
+  return Array.from(u.ctx.getImageData(x, y, 1, 1).data); })()"""
+
+
+def check_the_cross_track_band(page, peer: CompanionPeer) -> None:
+    """The companion's cross-track estimate with its 1-sigma (the peer's 0.42 and 0.10 m): "XTE 0.42 ± 0.10 m" in the
+    companion's box and the grid, the XTE plot's shaded band from 0.32 to 0.52 m; when the values stop coming (its
+    HEARTBEAT still beating) the text says stale and the band ends."""
+    xte_text = "document.querySelector('#companion [data-field=xte]')?.textContent"
+    page.wait_for_function(f"{xte_text} === 'XTE 0.42 ± 0.10 m'", timeout=10_000)
+    assert page.inner_text("#telemetry [data-field='cross-track (MPC)']") == "0.42 ± 0.10 m"
+    wait_for(lambda: (b := page.evaluate(NEWEST_BAND)) is not None and b[2] is not None, 10.0, "the band plotted")
+    _t, xte, upper, lower = page.evaluate(NEWEST_BAND)
+    assert (xte, upper, lower) == pytest.approx((0.42, 0.52, 0.32), abs=1e-6)
+    wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].length") > 5, 10.0, "a few rows")
+    r, g, b, a = page.evaluate(BAND_PIXEL)
+    # the band's fill, rgba(224, 0, 0, 0.15) on the transparent canvas (nothing drawn there: 0, 0, 0, 0)
+    assert r > 180 and g < 40 and b < 40 and 20 <= a <= 60, (r, g, b, a)
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    page.locator("#plot-xte").screenshot(path=str(SCREENSHOTS / "xte-band.png"))
+    peer.values_paused = True
+    try:
+        page.wait_for_function(f"{xte_text}.includes('(stale, ')", timeout=10_000)
+        assert "0.42 ± 0.10 m" in page.inner_text("#companion"), "the last values, marked stale"
+        wait_for(lambda: page.evaluate(NEWEST_BAND)[2] is None, 15.0, "the band to end (values stale)")
+    finally:
+        peer.values_paused = False
+    page.wait_for_function(f"{xte_text} === 'XTE 0.42 ± 0.10 m'", timeout=10_000)
 
 
 def test_the_page_shows_a_signed_link(tmp_path: Path):

@@ -236,13 +236,25 @@ setInterval(() => { // the shore app itself went quiet: that is an alarm too
 
 // ---------------------------------------------------------------- rendering
 function fmt(x, digits, unit) { return x === null || x === undefined ? "—" : `${Number(x).toFixed(digits)}${unit || ""}`; }
+// The companion's values come at 4 Hz while it steers: one older than this is marked stale where it is shown.
+const COMPANION_STALE_S = 2;
+const staleNote = (entry) => (entry && entry.age_s > COMPANION_STALE_S ? ` <span class="bad stale-value">(stale, ${entry.age_s.toFixed(0)} s old)</span>` : "");
+// A cross-track error with its 1-sigma: "0.42 ± 0.10 m" (no sd: "0.42 m"; no value: "—").
+function withSd(x, sd) { return x === null || x === undefined ? "—" : `${Number(x).toFixed(2)}${sd === null || sd === undefined ? "" : ` ± ${Number(sd).toFixed(2)}`} m`; }
+// The companion's cross-track error: its estimate's, with the estimate's 1-sigma (xte_m, xte_sd_m; the shore app
+// refuses an xte_sd_m that is no standard deviation and says why), stale when they stopped coming.
+function xteText(c) {
+  const x = c.values.xte_m, sd = c.values.xte_sd_m, refused = (c.value_errors || {}).xte_sd_m;
+  if (!x) return "—";
+  const why = refused ? ` <span class="bad">(± refused: ${escapeHtml(refused)})</span>` : "";
+  return `${withSd(x.value, sd ? sd.value : null)}${why}${staleNote(x)}`;
+}
 // The companion's station hold (hold_m: distance to the point, hold_s: seconds left, -1 until continued; both -1
 // while not holding), marked stale when its values stopped coming.
-const HOLD_STALE_S = 2;
 function holdText(c) {
   const d = c.values.hold_m, left = c.values.hold_s;
   if (!d || d.value < 0) return "";
-  const stale = d.age_s > HOLD_STALE_S ? ` <span class="bad">(stale, ${d.age_s.toFixed(0)} s old)</span>` : "";
+  const stale = staleNote(d);
   const rest = left && left.value >= 0 ? `${left.value.toFixed(0)} s left` : "until continued";
   return `<br><b class="hold" data-field="hold">HOLDING STATION</b> · ${d.value.toFixed(1)} m from the point · ${rest}${stale}`;
 }
@@ -272,14 +284,14 @@ function render() {
     ["MAVLink", v.signed ? "<span class='pill ok'>signed</span>" : "<span class='pill bad'>UNSIGNED</span>"], ["position", v.lat_deg === null ? "—" : `${v.lat_deg.toFixed(6)}, ${v.lon_deg.toFixed(6)}`],
     ["heading", fmt(v.heading_deg, 0, "°")], ["speed", fmt(v.speed_m_s, 2, " m/s")],
     ...targetRows(v),
-    c.engaged ? ["cross-track (MPC)", fmt(val("xte_m"), 2, " m")] : ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
+    c.engaged ? ["cross-track (MPC)", xteText(c)] : ["cross-track", fmt(v.cross_track_error_m, 2, " m")],
     ["rudder", fmt(v.rudder_pct, 0, " %")], ["disturbance", fmt(val("yaw_dist"), 3, "")],
     ["battery", fmt(v.battery_voltage_v, 1, " V")], ["GPS", `${v.gps_fix || "—"} ${v.satellites ?? ""}`],
     ["fence", fenceBadge(v)],
   ];
   t.innerHTML = rows.map(([k, x]) => `<div class="k">${k}</div><div class="v${(k === "armed" && v.armed) || (k === "link" && v.link.state === "lost") || (k === "link quality" && linkPoor(v)) ? " bad" : ""}" data-field="${k}">${x}</div>`).join("");
   $("companion").innerHTML = c.present
-    ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · xte ${fmt(val("xte_m"), 2, " m")} · cmd ${fmt(val("cmd_d"), 1, "")}${c.engaged ? holdText(c) : ""}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
+    ? `<b>MPC companion:</b> ${c.engaged ? "<b>ENGAGED</b>" : "standby"} (${c.backend || "?"}) · <span data-field="xte">XTE ${xteText(c)}</span> · cmd ${fmt(val("cmd_d"), 1, "")}${c.engaged ? holdText(c) : ""}${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`
     : `<b>MPC companion:</b> <span class="error">absent</span> (no HEARTBEAT from component 191)${c.last_text ? `<br>${escapeHtml(c.last_text)}` : ""}`;
   $("companion-texts").innerHTML = (c.texts || []).slice(-4).map((x) => `${new Date(x.at * 1000).toLocaleTimeString()} ${escapeHtml(x.text)}`).join("<br>");
   renderHeld(v);
@@ -312,13 +324,13 @@ function renderReplay(r) {
     ["armed", st.armed === null || st.armed === undefined ? "—" : st.armed ? "ARMED" : "disarmed"],
     ["link", notInLog], ["position", x.lat === null || x.lat === undefined ? "—" : `${x.lat.toFixed(6)}, ${x.lon.toFixed(6)}`],
     ["heading", fmt(x.heading_deg, 0, "°")], ["speed", fmt(x.speed_m_s, 2, " m/s")],
-    st.companion_engaged ? ["cross-track (MPC)", fmt(x.xte_companion_m, 2, " m")] : ["cross-track", fmt(x.xte_fc_m, 2, " m")],
+    st.companion_engaged ? ["cross-track (MPC)", withSd(x.xte_companion_m, x.xte_sd_m)] : ["cross-track", fmt(x.xte_fc_m, 2, " m")],
     ["rudder", fmt(x.rudder_pct, 0, " %")], ["disturbance", fmt(x.yaw_dist, 3, "")],
     ["battery", fmt(x.battery_v, 1, " V")], ["GPS", `${escapeHtml(st.gps_fix || "—")} ${x.satellites ?? ""}`],
   ];
   $("telemetry").innerHTML = rows.map(([k, val]) => `<div class="k replay">${k}</div><div class="v replay${k === "armed" && st.armed ? " bad" : ""}" data-field="${k}">${val}</div>`).join("");
   $("companion").innerHTML = `<b>MPC companion (replay):</b> ${!st.companion_present ? "<span class='error'>absent</span>"
-    : `${st.companion_engaged ? "<b>ENGAGED</b>" : "standby"} (${escapeHtml(st.companion_backend || "?")})`} · xte ${fmt(x.xte_companion_m, 2, " m")} · cmd ${fmt(x.companion_cmd, 1, "")}`;
+    : `${st.companion_engaged ? "<b>ENGAGED</b>" : "standby"} (${escapeHtml(st.companion_backend || "?")})`} · <span data-field="xte">XTE ${withSd(x.xte_companion_m, x.xte_sd_m)}</span> · cmd ${fmt(x.companion_cmd, 1, "")}`;
   $("companion-texts").innerHTML = r.messages.filter((m) => m.component === 191).slice(-4)
     .map((m) => `${new Date(m.t * 1000).toLocaleTimeString()} ${escapeHtml(m.text)}`).join("<br>");
   $("held-mission").textContent = "mission on the boat: not shown during a replay";
@@ -744,22 +756,25 @@ const yRange = (self, min, max) => (min === null || max === null ? [-1, 1] : uPl
 const PLOT_HEIGHT = 230; // px of plot area (axes included, title and legend apart): readable on a laptop
 function initPlots() {
   const size = (id) => ({ width: Math.max(240, $(id).clientWidth - 4), height: PLOT_HEIGHT });
-  const mk = (id, title, unit, series) => {
+  const mk = (id, title, unit, series, bands) => {
     const value = (digits, u) => (self, x) => (x === null || x === undefined ? "—" : `${x.toFixed(digits)}${u}`);
     const opts = { title, ...size(id), scales: { x: { time: true }, y: { range: yRange } }, cursor: { drag: { x: false, y: false } },
       series: [{ label: "time", value: (self, t) => (t === null || t === undefined ? "—" : new Date(t * 1000).toLocaleTimeString()) },
-        ...series.map(([label, stroke, digits, u, scale]) => ({ label, stroke, width: 2, spanGaps: false, value: value(digits, u), scale: scale || "y" }))],
+        ...series.map(([label, stroke, digits, u, scale, width]) => ({ label, stroke, width: width || 2, spanGaps: false, value: value(digits, u), scale: scale || "y" }))],
       axes: [{ stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 95, label: "time (local)", labelSize: 20,
         values: (self, ticks) => ticks.map((t) => new Date(t * 1000).toLocaleTimeString([], { hour: "2-digit", minute: "2-digit", second: "2-digit" })) },
       { stroke: "#000", grid: { stroke: "#ccc" }, ticks: { stroke: "#000" }, space: 28, size: 60, label: unit, labelSize: 20 }],
-      legend: { show: true, live: true } };
+      legend: { show: true, live: true }, bands: bands || [] };
     if (series.some((x) => x[4] === "ms")) { // a second scale on the right (the link plot's round trip)
       opts.scales.ms = { range: yRange };
       opts.axes.push({ scale: "ms", side: 1, stroke: "#000", grid: { show: false }, ticks: { stroke: "#000" }, size: 60 });
     }
     S.plots[id] = new uPlot(opts, [[], ...series.map(() => [])], $(id));
   };
-  mk("plot-xte", "cross-track error", "metres", [["flight controller", "#0044cc", 2, " m"], ["MPC companion", "#e00000", 2, " m"]]);
+  // the companion's estimate with its ±1-sigma band (series 3 and 4: xte_m ± xte_sd_m), shaded between them
+  mk("plot-xte", "cross-track error", "metres", [["flight controller", "#0044cc", 2, " m"], ["MPC companion", "#e00000", 2, " m"],
+    ["MPC +1σ", "rgba(224,0,0,0.35)", 2, " m", "y", 1], ["MPC −1σ", "rgba(224,0,0,0.35)", 2, " m", "y", 1]],
+  [{ series: [3, 4], fill: "rgba(224,0,0,0.15)" }]);
   mk("plot-rudder", "rudder and companion command", "% / cmd_d", [["servo", "#000", 0, " %"], ["companion cmd_d", "#e00000", 1, ""]]);
   mk("plot-dist", "disturbance estimate", "yaw_dist", [["yaw_dist", "#7a2bb5", 3, ""]]);
   mk("plot-link", "link: frames lost, radio buffer free, round trip", "% (round trip: ms, right)", [["loss", "#e00000", 0, " %"],
@@ -778,7 +793,9 @@ setInterval(() => { // the selected boat's history, or a replay's rows up to its
   const col = (i) => h.map((r) => (r[i] === undefined ? null : r[i]));
   const named = (name) => (S.replay ? h.map(() => null) : col(S.columns.indexOf(name))); // a replay has no link figures
   const t = col(0);
-  S.plots["plot-xte"].setData([t, col(3), col(4)]);
+  const xte = col(4), sd = col(8); // xte_companion_m, xte_sd_m (web.live.PLOT_COLUMNS, a replay's too)
+  const edge = (sign) => xte.map((x, i) => (x === null || sd[i] === null ? null : x + sign * sd[i]));
+  S.plots["plot-xte"].setData([t, col(3), xte, edge(1), edge(-1)]);
   S.plots["plot-rudder"].setData([t, col(5), col(6)]);
   S.plots["plot-dist"].setData([t, col(7)]);
   S.plots["plot-link"].setData([t, named("loss_pct"), named("txbuf"), named("latency_ms")]);
