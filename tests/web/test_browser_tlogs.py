@@ -75,8 +75,8 @@ Read = tuple[dict[str, list[tuple[float, float]]], list[tuple[float, str, str]],
 def read_file(path: Path) -> Read:
     """What pymavlink reads from the .tlog: each plotted value's (time, value) in order (and lat, lon), the boat's
     STATUSTEXTs (chunks joined) as (time, severity, text), and the flight controller's (time, mode, armed)."""
-    series: dict[str, list[tuple[float, float]]] = {"xte_fc": [], "rudder": [], "xte_m": [], "cmd_d": [],
-                                                    "yaw_dist": [], "lat": [], "lon": []}  # fmt: skip
+    series: dict[str, list[tuple[float, float]]] = {"xte_fc": [], "rudder": [], "xte_m": [], "xte_sd_m": [],
+                                                    "cmd_d": [], "yaw_dist": [], "lat": [], "lon": []}  # fmt: skip
     modes = []
     texts = []
     joiner = StatusTextJoiner()
@@ -221,6 +221,14 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
             assert len(shown) >= 10, (name, len(shown))
             wrong = [(t, v) for t, v in shown if not heard(series[name], t, v)]
             assert not wrong, (name, wrong[:5])
+        # the companion's ±1-sigma band around its estimate: the xte_sd_m the real companion sent, as in the file
+        band = [(t, x, hi, lo) for t, x, hi, lo in zip(xte[0], xte[2], xte[3], xte[4], strict=True) if hi is not None]
+        assert len(band) >= 10, band
+        for t, x, hi, lo in band:
+            sd = (hi - lo) / 2
+            latest = [v for at, v in series["xte_sd_m"] if at <= t + 1e-5][-1:]
+            assert x == pytest.approx((hi + lo) / 2, abs=1e-6), (t, x, hi, lo)
+            assert latest and sd == pytest.approx(latest[0], abs=1e-5), (t, sd, latest)
         page.click("[data-tab=vehicle]")
         messages = page.inner_text("#messages")
         assert messages.startswith(f"REPLAY of {log_id}:") and got[-1][2] in messages
