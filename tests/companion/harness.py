@@ -8,7 +8,9 @@ connection (the gcs library, as the shore app uses it), and optionally a recordi
 
 from __future__ import annotations
 
+import bisect
 import contextlib
+import math
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -17,15 +19,18 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from autopilot.companion.mission_plan import plan_mission
 from autopilot.companion.process import CompanionProcess, start_companion
 from benchmarks.companion_flights import identify_vehicle  # noqa: F401 - re-exported for the tests
 from gcs import Connection, Vehicle, load_mission
 from gcs.commands import CommandResult, CommandSender, CommandTimeouts
+from gcs.connection import text_field
 from gcs.errors import CommandDenied
 from gcs.statustext import StatusTextJoiner
 from sim.process import SimProcess, free_udp_port, start_sim, wait_until
 from tests.harness import REPO_ROOT
 from tests.lossy_proxy import LossyProxy
+from usvcore.segment import segment_errors
 
 MISSIONS = REPO_ROOT / "tests" / "fixtures" / "missions"
 MISSION_FILES = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".plan", ".waypoints", ".txt"))
@@ -75,6 +80,69 @@ class RecordingProxy(LossyProxy):
         with self._record_lock:
             return [r for r in self.records if r.direction == "up" and r.at_s >= since_s
                     and r.msg.get_type() in types]  # fmt: skip
+
+
+#: a true position this far from the nearest leg is not following it (the approach, a recovery)
+OFF_THE_LEG_M = 10.0
+
+
+@dataclass(frozen=True)
+class BandSample:
+    """The companion's cross-track estimate and its 1-sigma against the truth at one of its values' times."""
+
+    time_s: float  # the flight controller's (the values' time_boot_ms)
+    true_m: float  # the true cross-track error, the companion's sign (+ = left)
+    estimate_m: float  # xte_m
+    sd_m: float  # xte_sd_m
+
+    @property
+    def sigmas(self) -> float:
+        """How many of its standard deviations the estimate is from the truth."""
+        return abs(self.estimate_m - self.true_m) / self.sd_m if self.sd_m > 0.0 else math.inf
+
+
+class CrossTrackBand:
+    """The simulator's true position (its truth stream, ``--truth-hz``: SIM_N, SIM_E from home) and the companion's
+    ``xte_m`` / ``xte_sd_m`` as the shore hears them, matched by the flight controller's time_boot_ms."""
+
+    def __init__(self, conn: Connection) -> None:
+        self._truth: dict[int, dict[str, float]] = {}
+        self._values: dict[int, dict[str, float]] = {}
+        self._lock = threading.Lock()
+        conn.subscribe(self._on_value, {"NAMED_VALUE_FLOAT"})
+
+    def _on_value(self, msg: M.MAVLink_message) -> None:
+        name = text_field(msg.name)
+        into = self._truth if name in ("SIM_N", "SIM_E") else self._values if (
+            name in ("xte_m", "xte_sd_m") and msg.get_srcComponent() == COMPANION) else None  # fmt: skip
+        if into is not None:
+            with self._lock:
+                into.setdefault(int(msg.time_boot_ms), {})[name] = float(msg.value)
+
+    def straight_leg_samples(self, mission: str, *, settle_m: float = 25.0, before_end_m: float = 30.0) -> \
+            list[BandSample]:  # fmt: skip
+        """The companion's values with an estimate (xte_sd_m >= 0) at times the true position was on a leg of
+        ``mission`` (more than ``settle_m`` past its start, ``before_end_m`` before its end: the companion's reference
+        is that leg, not a turn's arc), the truth interpolated to the value's time."""
+        with self._lock:
+            truth = sorted((t, v["SIM_N"], v["SIM_E"]) for t, v in self._truth.items() if len(v) == 2)
+            values = sorted((t, v["xte_m"], v["xte_sd_m"]) for t, v in self._values.items() if len(v) == 2)
+        legs = [s for s in plan_mission(load_mission(MISSIONS / mission).items, 1).path.segments if not s.is_degenerate]
+        times = [t for t, _n, _e in truth]
+        out = []
+        for t, estimate, sd in values:
+            k = bisect.bisect_left(times, t)
+            if sd < 0.0 or k == 0 or k == len(times):
+                continue
+            (t0, n0, e0), (t1, n1, e1) = truth[k - 1], truth[k]
+            f = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
+            north, east = n0 + f * (n1 - n0), e0 + f * (e1 - e0)
+            errors = [(leg, segment_errors(leg, north, east, 0.0)) for leg in legs]
+            on = [err for leg, err in errors if settle_m <= err.along_track_m <= leg.length_m - before_end_m]
+            nearest = min(on, key=lambda err: abs(err.cross_track_m), default=None)
+            if nearest is not None and abs(nearest.cross_track_m) < OFF_THE_LEG_M:
+                out.append(BandSample(t / 1000.0, -nearest.cross_track_m, estimate, sd))
+        return out
 
 
 def engage(conn: Connection, system_id: int = 1, timeout_s: float = 30.0) -> CommandResult:
