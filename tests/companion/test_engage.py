@@ -61,8 +61,8 @@ def test_refusals_then_a_mode_change_disengages_and_nothing_more_is_sent(tmp_pat
         assert active is not None and active.custom_mode == 1
         names = set()
         wait_until(lambda: names.update(v.name for v in r.vehicle.state.named_values if v.component == COMPANION)
-                   or names >= {"xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d"}, 10.0)  # fmt: skip
-        assert names >= {"xte_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d"}
+                   or names >= {"xte_m", "xte_sd_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d"}, 10.0)  # fmt: skip
+        assert names >= {"xte_m", "xte_sd_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d"}
         assert wait_until(lambda: len(r.proxy.sent(COMMANDS)) > 20, 10.0), "the companion steers"
 
         asked = time.monotonic()
