@@ -273,8 +273,9 @@ BAND_PIXEL = """(() => { const u = window.shore.plots['plot-xte'], d = u.data, n
 
 def check_the_cross_track_band(page, peer: CompanionPeer) -> None:
     """The companion's cross-track estimate with its 1-sigma (the peer's 0.42 and 0.10 m): "XTE 0.42 ± 0.10 m" in the
-    companion's box and the grid, the XTE plot's shaded band from 0.32 to 0.52 m; when the values stop coming (its
-    HEARTBEAT still beating) the text says stale and the band ends."""
+    companion's box and the grid, the XTE plot's shaded band from 0.32 to 0.52 m; a value that is no standard
+    deviation said refused, with no band; when the values stop coming (its HEARTBEAT still beating) the text says
+    stale and the band ends."""
     xte_text = "document.querySelector('#companion [data-field=xte]')?.textContent"
     page.wait_for_function(f"{xte_text} === 'XTE 0.42 ± 0.10 m'", timeout=10_000)
     assert page.inner_text("#telemetry [data-field='cross-track (MPC)']") == "0.42 ± 0.10 m"
@@ -287,6 +288,14 @@ def check_the_cross_track_band(page, peer: CompanionPeer) -> None:
     assert r > 180 and g < 40 and b < 40 and 20 <= a <= 60, (r, g, b, a)
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     page.locator("#plot-xte").screenshot(path=str(SCREENSHOTS / "xte-band.png"))
+    peer.xte_sd = 5000.0  # no standard deviation: refused by the shore app, the page says so and draws no band
+    try:
+        page.wait_for_function(f"{xte_text}.startsWith('XTE 0.42 m (± refused: xte_sd_m 5000.0 is no standard')",
+                               timeout=10_000)  # fmt: skip
+        wait_for(lambda: page.evaluate(NEWEST_BAND)[2] is None, 10.0, "no band from a refused value")
+    finally:
+        peer.xte_sd = 0.10
+    page.wait_for_function(f"{xte_text} === 'XTE 0.42 ± 0.10 m'", timeout=10_000)
     peer.values_paused = True
     try:
         page.wait_for_function(f"{xte_text}.includes('(stale, ')", timeout=10_000)
