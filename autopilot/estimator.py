@@ -70,8 +70,9 @@ N_STATES = 7
 #: the entries of the transition matrix F that are not the identity's and only the interval dt sets (e's
 #: derivatives by psi_bar, r and d move with the state: _predict_step sets them)
 _F_STEP_ENTRIES = ((E, V), (E, S), (PSI, R), (PSI, D), (R, R), (R, D), (S, S))
-#: h of the gyro measurement r + b
-_H_GYRO = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
+#: the measurement basis (columns e, psi_bar, r + b, v + s): every measurement's h is a combination of these
+_BASIS = np.zeros((N_STATES, 4))
+_BASIS[E, 0] = _BASIS[PSI, 1] = _BASIS[R, 2] = _BASIS[B, 2] = _BASIS[V, 3] = _BASIS[S, 3] = 1.0
 _dot = np.dot  # on 7 x 7 arrays np.dot costs a third of the @ operator (numpy's matmul is a generalised ufunc)
 #: longest interval integrated in one prediction step (s)
 MAX_PREDICT_STEP_S = 0.1
@@ -226,7 +227,6 @@ class PathEstimator:
         self.rudder_rate_limit_rad_s = float(rudder_rate_limit_rad_s)
         self._speed = model.U
         self._slip_held = False
-        self._h_velocity = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0])  # h of the lateral velocity, psi_bar's set
         self._ramp: tuple[float, float, float, float] | None = None  # (start s, length s, from r_e, from r_vel)
         self._target_r = (0.0, 0.0)
         self._set_noise()
@@ -301,6 +301,7 @@ class PathEstimator:
         self._slip_var = t.sideslip_std_m_s**2
         self._f = np.eye(N_STATES)
         self._half_f = 0.5 * self._f
+        self._half_f_t = self._half_f.T  # a view: follows _half_f's entries
         self._step_dt = math.nan  # _set_step fills F's dt entries, Q and the constants of the next prediction
         self._p0 = np.diag([
             self._r_e,
@@ -403,7 +404,7 @@ class PathEstimator:
             q[V, V] += (kappa * u * self.tuning.initial_drift_std_m_s) ** 2 * dt
         # P+ = F P F^T + Q, made symmetric as (M + M^T) / 2: with M = F P (F / 2)^T that is M + M^T, the same
         # numbers (halving is exact in binary floating point), two array operations fewer
-        p = _dot(_dot(f, self.P), half_f.T)
+        p = _dot(_dot(f, self.P), self._half_f_t)
         self.P = p + p.T + q
 
     def _set_step(self, dt: float) -> None:
@@ -434,51 +435,22 @@ class PathEstimator:
 
     # -- measurement updates ---------------------------------------------------------------------------------------
 
-    def _update(self, ph: np.ndarray, hph: float, innovation: float, variance: float) -> float:
-        """Scalar Kalman update given P h (``ph``) and h^T P h (``hph``); returns the normalised innovation squared.
-
-        The covariance update P - k (P h)^T is the short form (one outer product: this runs four times a sample);
-        :meth:`estimate` and :meth:`predict` keep P symmetric.
-        """
-        s = hph + variance
-        gain = ph / s
-        x = self.x
-        x += gain * innovation
-        # the outer product k (P h)^T as a product of a column and a row (a third of what np.multiply.outer costs);
-        # ph may be a view of P: the product is formed before P changes
-        self.P -= _dot(gain[:, None], ph[None, :])
-        psi = x.item(PSI)
-        if not -math.pi < psi <= math.pi:
-            x[PSI] = wrap_pi(psi)
-        return innovation * innovation / s
-
     def update_cross_track(self, cross_track_m: float, variance_scale: float = 1.0) -> float:
-        """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix."""
-        p = self.P  # h selects e: P h is P's column
-        return self._update(p[:, E], p.item(E, E), cross_track_m - self.x.item(E), self._r_e * variance_scale)
+        """Fuse a cross-track error; ``variance_scale`` (>= 1) inflates the noise of a repeated GNSS fix. Returns
+        the normalised innovation squared (as the other ``update_*``)."""
+        return self._fuse(cross_track_m, None, None, None, variance_scale, 1.0)
 
     def update_heading_error(self, heading_error_rad: float) -> float:
-        p = self.P  # h selects psi_bar
-        return self._update(p[:, PSI], p.item(PSI, PSI), wrap_pi(heading_error_rad - self.x.item(PSI)), self._r_psi)
+        return self._fuse(None, heading_error_rad, None, None, 1.0, 1.0)
 
     def update_yaw_rate(self, gyro_rad_s: float) -> float:
         """Fuse a gyro reading (r + b)."""
-        ph = _dot(self.P, _H_GYRO)  # the sum of P's r and b columns
-        x = self.x
-        return self._update(ph, ph.item(R) + ph.item(B), gyro_rad_s - (x.item(R) + x.item(B)), self._r_r)
+        return self._fuse(None, None, gyro_rad_s, None, 1.0, 1.0)
 
     def update_lateral_velocity(self, lateral_velocity_m_s: float, variance_scale: float = 1.0) -> float:
         """Ground velocity across the reference (+ = to the right), from the GNSS velocity; ``variance_scale`` as
         for :meth:`update_cross_track`."""
-        x = self.x
-        u, psi = self._speed, x.item(PSI)
-        c = u * math.cos(psi)
-        h = self._h_velocity  # (0, c, 0, 1, 0, 0, 1)
-        h[PSI] = c
-        ph = _dot(self.P, h)
-        hph = c * ph.item(PSI) + ph.item(V) + ph.item(S)
-        innovation = lateral_velocity_m_s - u * math.sin(psi) - (x.item(V) + x.item(S))
-        return self._update(ph, hph, innovation, self._r_vel * variance_scale)
+        return self._fuse(None, None, None, lateral_velocity_m_s, 1.0, variance_scale)
 
     def update_measurements(
         self,
@@ -492,14 +464,101 @@ class PathEstimator:
     ) -> None:
         """Fuse one sample's measurements (any may be None: not in this sample), in this order: cross-track error,
         heading error, gyro, lateral ground velocity; the same as the four ``update_*`` calls one after another."""
-        if cross_track_m is not None:
-            self.update_cross_track(cross_track_m, cross_track_scale)
-        if heading_error_rad is not None:
-            self.update_heading_error(heading_error_rad)
-        if gyro_rad_s is not None:
-            self.update_yaw_rate(gyro_rad_s)
-        if lateral_velocity_m_s is not None:
-            self.update_lateral_velocity(lateral_velocity_m_s, lateral_velocity_scale)
+        self._fuse(cross_track_m, heading_error_rad, gyro_rad_s, lateral_velocity_m_s, cross_track_scale,
+                   lateral_velocity_scale)  # fmt: skip
+
+    def _fuse(
+        self,
+        cross_track_m: float | None,
+        heading_error_rad: float | None,
+        gyro_rad_s: float | None,
+        lateral_velocity_m_s: float | None,
+        cross_track_scale: float,
+        lateral_velocity_scale: float,
+    ) -> float:
+        """The scalar Kalman updates of the given measurements one after another, each linearised at the estimate
+        the previous ones left (module docstring), applied to x and P at once; returns the last one's normalised
+        innovation squared nu^2 / s (0 with no measurement).
+
+        Update k is x += g_k nu_k, P -= g_k ph_k^T with ph_k = P_k-1 h_k, s_k = h_k^T ph_k + r_k, g_k = ph_k / s_k.
+        Every h is a combination h = B eta of the four columns of ``_BASIS`` (e, psi_bar, r + b, v + s; the ground
+        velocity's eta is (0, U cos psi_bar, 0, 1)), so with C = P_0 B and G = B^T P_0 B (4 x 4)
+
+            ph_k = C beta_k,   beta_k = eta_k - sum_j<k beta_j (eta_k^T G beta_j) / s_j,   s_k = eta_k^T G beta_k + r_k,
+
+        and what the measurements predict, B^T x, moves by G beta_k nu_k / s_k at each update. That recursion runs on
+        plain floats (four entries: cheaper than numpy's calls); x and P then change once,
+
+            x = x_0 + C sum_k beta_k nu_k / s_k,   P = P_0 - sum_k (ph_k / s_k) ph_k^T,
+
+        the sequential updates' numbers to rounding (tests/autopilot/test_estimator.py holds them to it). The heading
+        error is kept wrapped after each update, as the sequential updates keep it.
+        """
+        c = _dot(self.P, _BASIS)
+        c_rows = c.tolist()
+        # G = B^T C: B's columns pick (sums of) C's rows (unrolled: a generator over four entries costs ten times)
+        g00, g01, g02, g03 = c_rows[E]
+        g10, g11, g12, g13 = c_rows[PSI]
+        (c0, c1, c2, c3), (d0, d1, d2, d3) = c_rows[R], c_rows[B]
+        g20, g21, g22, g23 = c0 + d0, c1 + d1, c2 + d2, c3 + d3
+        (c0, c1, c2, c3), (d0, d1, d2, d3) = c_rows[V], c_rows[S]
+        g30, g31, g32, g33 = c0 + d0, c1 + d1, c2 + d2, c3 + d3
+        x0 = self.x
+        e_, psi_, r_, _v, _d, b_, s_ = x0.tolist()
+        z0, z1, z2, z3 = e_, psi_, r_ + b_, _v + s_  # B^T x
+        gain0 = gain1 = gain2 = gain3 = 0.0  # sum_k beta_k nu_k / s_k
+        done: list[tuple[float, float, float, float, float, float, float, float, float]] = []  # beta, G beta, 1/s
+        nis = 0.0
+        for kind in range(4):
+            # eta_k (h0..h3) and G eta_k (q0..q3): the unit measurements pick a column of G
+            if kind == 0:
+                if cross_track_m is None:
+                    continue
+                h0, h1, h2, h3, q0, q1, q2, q3 = 1.0, 0.0, 0.0, 0.0, g00, g10, g20, g30
+                nu, r = cross_track_m - z0, self._r_e * cross_track_scale
+            elif kind == 1:
+                if heading_error_rad is None:
+                    continue
+                h0, h1, h2, h3, q0, q1, q2, q3 = 0.0, 1.0, 0.0, 0.0, g01, g11, g21, g31
+                nu, r = wrap_pi(heading_error_rad - z1), self._r_psi
+            elif kind == 2:
+                if gyro_rad_s is None:
+                    continue
+                h0, h1, h2, h3, q0, q1, q2, q3 = 0.0, 0.0, 1.0, 0.0, g02, g12, g22, g32
+                nu, r = gyro_rad_s - z2, self._r_r
+            else:
+                if lateral_velocity_m_s is None:
+                    continue
+                u = self._speed
+                h0, h1, h2, h3 = 0.0, u * math.cos(z1), 0.0, 1.0
+                q0, q1, q2, q3 = h1 * g01 + g03, h1 * g11 + g13, h1 * g21 + g23, h1 * g31 + g33
+                nu, r = lateral_velocity_m_s - u * math.sin(z1) - z3, self._r_vel * lateral_velocity_scale
+            b0, b1, b2, b3 = h0, h1, h2, h3
+            for p0, p1, p2, p3, t0, t1, t2, t3, inv_s in done:  # beta_j and G beta_j, taken out of beta_k, G beta_k
+                w = (h0 * t0 + h1 * t1 + h2 * t2 + h3 * t3) * inv_s
+                b0, b1, b2, b3 = b0 - w * p0, b1 - w * p1, b2 - w * p2, b3 - w * p3
+                q0, q1, q2, q3 = q0 - w * t0, q1 - w * t1, q2 - w * t2, q3 - w * t3
+            s = h0 * q0 + h1 * q1 + h2 * q2 + h3 * q3 + r
+            inv_s = 1.0 / s
+            step = nu * inv_s
+            z0, z1, z2, z3 = z0 + q0 * step, z1 + q1 * step, z2 + q2 * step, z3 + q3 * step
+            if not -math.pi < z1 <= math.pi:
+                z1 = wrap_pi(z1)
+            gain0, gain1, gain2, gain3 = gain0 + b0 * step, gain1 + b1 * step, gain2 + b2 * step, gain3 + b3 * step
+            done.append((b0, b1, b2, b3, q0, q1, q2, q3, inv_s))
+            nis = nu * step
+        if not done:
+            return 0.0
+        # the columns ph_k / sqrt(s_k) of Y (so that P -= Y Y^T, exactly symmetric) and, last, the gain sum
+        columns = [(b0 * r, b1 * r, b2 * r, b3 * r) for b0, b1, b2, b3, *_, inv_s in done for r in (math.sqrt(inv_s),)]
+        columns.append((gain0, gain1, gain2, gain3))
+        y = _dot(c, np.array(columns).T)  # (7, m + 1): C times each
+        x = x0 + y[:, -1]
+        x[PSI] = z1  # wrapped as the updates went
+        self.x = x
+        ph = y[:, :-1]
+        self.P = self.P - _dot(ph, ph.T)
+        return nis
 
     # -- reference changes -----------------------------------------------------------------------------------------
 

@@ -334,6 +334,10 @@ class _OsqpHandle:
         core = getattr(self.public, "_solver", None) if private_api else None
         usable = osqp.__version__.split(".")[0] == "1" and all(hasattr(core, n) for n in self._CORE_METHODS)
         self._core = core if usable else None
+        if self._core is not None:
+            # the compiled object's info and solution are views of the solver's own structs (each access builds a
+            # new view): taken once, they show every later solve's answer
+            self._info, self._solution = self._core.info, self._core.solution
 
     @property
     def uses_private_api(self) -> bool:
@@ -352,8 +356,8 @@ class _OsqpHandle:
         """(status value, status text, iterations, x)."""
         if self._core is not None:
             self._core.solve()
-            info = self._core.info
-            return info.status_val, info.status, info.iter, self._core.solution.x
+            info = self._info
+            return info.status_val, info.status, info.iter, self._solution.x
         res = self.public.solve(raise_error=False)
         return res.info.status_val, res.info.status, res.info.iter, res.x
 

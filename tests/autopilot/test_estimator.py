@@ -15,6 +15,7 @@ from autopilot.path import WaypointPath
 from experiments.closed_loop import MpcPilot, YawDisturbance, compute_metrics, plant_step, sensor_model, simulate
 from experiments.paper import NOISE, fig6_scenario
 from tests.autopilot.test_follower import fly
+from usvcore.angles import wrap_pi
 from usvcore.sensors import GNSS, SENSOR_PRESETS, SensorModel, sensor_preset
 
 
@@ -253,3 +254,69 @@ def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
     assert est.x[E] == pytest.approx(2.0, abs=0.05)  # a 2.8 cm fix outweighs the 0.85 m prior
     with pytest.raises(TypeError, match="SensorModel"):
         est.set_sensors("rtk")
+
+
+def _sequential_updates(est, x, p, measurements):
+    """The textbook scalar EKF updates one after another (x += k nu, P -= k (P h)^T, k = P h / s), each linearised
+    at the estimate the previous ones left, the heading error wrapped after each: what update_measurements must
+    equal."""
+    x, p = x.copy(), p.copy()
+    u = est.speed_m_s
+    for kind, value, variance in measurements:
+        h = np.zeros(7)
+        if kind == "e":
+            h[E], innovation = 1.0, value - x[E]
+        elif kind == "psi":
+            h[PSI], innovation = 1.0, wrap_pi(value - x[PSI])
+        elif kind == "gyro":
+            h[R] = h[B] = 1.0
+            innovation = value - (x[R] + x[B])
+        else:
+            h[PSI], h[V], h[6] = u * math.cos(x[PSI]), 1.0, 1.0
+            innovation = value - (u * math.sin(x[PSI]) + x[V] + x[6])
+        ph = p @ h
+        s = h @ ph + variance
+        x = x + ph / s * innovation
+        x[PSI] = wrap_pi(x[PSI])
+        p = p - np.outer(ph / s, ph)
+    return x, p
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_fused_measurement_update_equals_the_sequential_scalar_updates(seed):
+    rng = np.random.default_rng(seed)
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 0.0, 0.0)
+    est.set_speed(1.0 + rng.random())
+    a = rng.normal(size=(7, 7))
+    p = a @ a.T * 0.1 + 0.01 * np.eye(7)
+    x = rng.normal(0.0, [1.0, 0.5, 0.1, 0.2, 0.05, 0.01, 0.1])
+    if seed == 0:
+        x[PSI] = math.pi - 1e-3  # the update moves the heading error across +/- pi: it stays wrapped
+    values = {"e": rng.normal(), "psi": wrap_pi(x[PSI] + rng.normal(0.0, 0.3)), "gyro": rng.normal(0.0, 0.1),
+              "vel": rng.normal(0.0, 0.5)}  # fmt: skip
+    present = [k for k in values if seed < 2 or rng.random() < 0.6]  # all four, or a subset in the fixed order
+    scales = {"e": 1.0 + 3.0 * rng.random(), "vel": 1.0 + rng.random()}
+    variances = {"e": est._r_e * scales["e"], "psi": est._r_psi, "gyro": est._r_r, "vel": est._r_vel * scales["vel"]}
+    est.x, est.P = x.copy(), p.copy()
+    given = {k: values[k] if k in present else None for k in values}
+    est.update_measurements(given["e"], given["psi"], given["gyro"], given["vel"], cross_track_scale=scales["e"],
+                            lateral_velocity_scale=scales["vel"])  # fmt: skip
+    expected_x, expected_p = _sequential_updates(est, x, p, [(k, values[k], variances[k]) for k in present])
+    assert np.allclose(est.x, expected_x, rtol=0.0, atol=1e-12), (present, est.x - expected_x)
+    assert np.allclose(est.P, expected_p, rtol=0.0, atol=1e-12), present
+    if seed == 0:
+        assert -math.pi < est.x[PSI] <= math.pi and abs(abs(est.x[PSI]) - math.pi) < 0.5
+
+
+def test_one_measurement_alone_is_the_same_update():
+    est = PathEstimator(HEU3, GNSS)
+    est.initialise(0.0, 0.5, 0.1)
+    est.predict(0.1, 0.02)
+    x, p = est.x.copy(), est.P.copy()
+    nis = est.update_lateral_velocity(0.3, 2.0)
+    expected_x, expected_p = _sequential_updates(est, x, p, [("vel", 0.3, est._r_vel * 2.0)])
+    assert np.allclose(est.x, expected_x, rtol=0.0, atol=1e-12) and np.allclose(est.P, expected_p, atol=1e-12)
+    h = np.array([0.0, est.speed_m_s * math.cos(x[PSI]), 0.0, 1.0, 0.0, 0.0, 1.0])
+    nu = 0.3 - est.speed_m_s * math.sin(x[PSI]) - x[V] - x[6]
+    assert nis == pytest.approx(nu * nu / (h @ p @ h + est._r_vel * 2.0), rel=1e-12)

@@ -337,7 +337,9 @@ def test_private_and_public_osqp_paths_give_the_same_commands():
     assert not Mpc(HEU3_PAPER, LIMITED.with_(solver=SolverKind.CLOSED_FORM)).uses_private_osqp_api
     rng = np.random.default_rng(3)
     previous = 0.0
-    for _ in range(40):  # a sequence, so that warm starts matter as in the loop
+    for i in range(40):  # a sequence, so that warm starts matter as in the loop
+        if i == 20:  # a new speed: the Hessian's values change in the set-up solver
+            assert fast.set_speed(1.3 * HEU3_PAPER.U) and public.set_speed(1.3 * HEU3_PAPER.U)
         x = rng.normal(0.0, [0.05, 0.3, 2.0])
         a, b = fast.step(x, 0.2, 0.05, previous), public.step(x, 0.2, 0.05, previous)
         assert (a.status, a.iterations, a.solver_status) == (b.status, b.iterations, b.solver_status)
