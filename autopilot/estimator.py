@@ -508,6 +508,7 @@ class PathEstimator:
         z0, z1, z2, z3 = e_, psi_, r_ + b_, _v + s_  # B^T x
         gain0 = gain1 = gain2 = gain3 = 0.0  # sum_k beta_k nu_k / s_k
         done: list[tuple[float, float, float, float, float, float, float, float, float]] = []  # beta, G beta, 1/s
+        columns: list[tuple[float, float, float, float]] = []  # beta_k / sqrt(s_k): C times them is Y (below)
         nis = 0.0
         for kind in range(4):
             # eta_k (h0..h3) and G eta_k (q0..q3): the unit measurements pick a column of G
@@ -546,13 +547,14 @@ class PathEstimator:
                 z1 = wrap_pi(z1)
             gain0, gain1, gain2, gain3 = gain0 + b0 * step, gain1 + b1 * step, gain2 + b2 * step, gain3 + b3 * step
             done.append((b0, b1, b2, b3, q0, q1, q2, q3, inv_s))
+            root = math.sqrt(inv_s)
+            columns.append((b0 * root, b1 * root, b2 * root, b3 * root))
             nis = nu * step
         if not done:
             return 0.0
-        # the columns ph_k / sqrt(s_k) of Y (so that P -= Y Y^T, exactly symmetric) and, last, the gain sum
-        columns = [(b0 * r, b1 * r, b2 * r, b3 * r) for b0, b1, b2, b3, *_, inv_s in done for r in (math.sqrt(inv_s),)]
+        # Y's columns ph_k / sqrt(s_k) (so that P -= Y Y^T, exactly symmetric) and, last, the gain sum's C times
         columns.append((gain0, gain1, gain2, gain3))
-        y = _dot(c, np.array(columns).T)  # (7, m + 1): C times each
+        y = _dot(c, np.array(columns).T)  # (7, m + 1)
         x = x0 + y[:, -1]
         x[PSI] = z1  # wrapped as the updates went
         self.x = x
