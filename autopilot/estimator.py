@@ -38,7 +38,9 @@ Measurements (each optional: a sample may carry any subset, at irregular times):
     gyro        r_m = r + b + n_r      (ATTITUDE.yawspeed)
     lateral ground velocity  v_m = U sin(psi_bar) + v + s + n_v   (GLOBAL_POSITION_INT vx, vy across the reference)
 
-fused one at a time (scalar updates, Joseph form) with noise from a ``usvcore.sensors.SensorModel``
+fused one after another (scalar EKF updates in the short form P - k (P h)^T, each linearised where the previous
+left the estimate; one sample's are computed together, :meth:`PathEstimator.update_measurements`) with noise from a
+``usvcore.sensors.SensorModel``
 (:meth:`PathEstimator.set_sensors` changes it mid-run, the state kept: the fix the flight controller reports changed,
 see ``autopilot.gnss_quality``). Only the ground velocity observes the sideslip apart from the drift; without it
 (:meth:`PathEstimator.hold_sideslip`) the sideslip is held at zero with no variance instead of following the
