@@ -501,10 +501,10 @@ class PathEstimator:
         # G = B^T C: B's columns pick (sums of) C's rows (unrolled: a generator over four entries costs ten times)
         g00, g01, g02, g03 = c_rows[E]
         g10, g11, g12, g13 = c_rows[PSI]
-        (c0, c1, c2, c3), (d0, d1, d2, d3) = c_rows[R], c_rows[B]
-        g20, g21, g22, g23 = c0 + d0, c1 + d1, c2 + d2, c3 + d3
-        (c0, c1, c2, c3), (d0, d1, d2, d3) = c_rows[V], c_rows[S]
-        g30, g31, g32, g33 = c0 + d0, c1 + d1, c2 + d2, c3 + d3
+        (a0, a1, a2, a3), (d0, d1, d2, d3) = c_rows[R], c_rows[B]
+        g20, g21, g22, g23 = a0 + d0, a1 + d1, a2 + d2, a3 + d3
+        (a0, a1, a2, a3), (d0, d1, d2, d3) = c_rows[V], c_rows[S]
+        g30, g31, g32, g33 = a0 + d0, a1 + d1, a2 + d2, a3 + d3
         x0 = self.x
         e_, psi_, r_, _v, _d, b_, s_ = x0.tolist()
         z0, z1, z2, z3 = e_, psi_, r_ + b_, _v + s_  # B^T x
@@ -554,7 +554,8 @@ class PathEstimator:
             nis = nu * step
         if not done:
             return 0.0
-        # Y's columns ph_k / sqrt(s_k) (so that P -= Y Y^T, exactly symmetric) and, last, the gain sum's C times
+        # Y's columns ph_k / sqrt(s_k) (P -= Y Y^T: numpy forms Y Y^T symmetric, so P stays so) and, last, the gain
+        # sum's C times
         columns.append((gain0, gain1, gain2, gain3))
         y = _dot(c, np.array(columns).T)  # (7, m + 1)
         x = x0 + y[:, -1]

@@ -305,6 +305,7 @@ def test_the_fused_measurement_update_equals_the_sequential_scalar_updates(seed)
     expected_x, expected_p = _sequential_updates(est, x, p, [(k, values[k], variances[k]) for k in present])
     assert np.allclose(est.x, expected_x, rtol=0.0, atol=1e-12), (present, est.x - expected_x)
     assert np.allclose(est.P, expected_p, rtol=0.0, atol=1e-12), present
+    assert np.array_equal(est.P, est.P.T)  # a symmetric P stays exactly symmetric
     if seed == 0:
         assert -math.pi < est.x[PSI] <= math.pi and abs(abs(est.x[PSI]) - math.pi) < 0.5
 
