@@ -63,6 +63,7 @@ nav:
       - The paper as implemented: design/paper.md
       - ArduPilot Rover facts: design/ardupilot.md
       - Ray on these machines: design/ray.md
+      - The simulated boat at a hold: design/plant.md
   - API reference:
       - usvcore: api/usvcore.md
       - autopilot: api/autopilot.md

@@ -26,9 +26,12 @@ a segment switch), and not at all while the set is below ``min_set_m_s`` (no dir
 heading (param4 of the loiter item, or the operator's) lays the line along it for the whole hold; the boat crabs
 along it by the MPC's offset-free target.
 
-What limits it (measured, README "Station keeping"): at a hold the boat makes tenths of a m/s through the water,
-and the rudder's moment falls with the square of that flow; a 5 m/s wind's yaw moment on the hull is then as large
-as full rudder, so the bow falls off the line and the boat drifts until it has way on again.
+What limits it (measured, README "Station keeping"): at a hold the propeller gives only the 2-3 N that stem the sea,
+and the rudder, in that slipstream and the tenths of a m/s through the water, gives two thirds of the yaw moment
+the 5 m/s wind needs at the one heading where nothing pushes the hull sideways; no heading holds the boat still
+(docs/design/plant.md#no-heading-holds-the-boat-still), so the bow falls off the line with the rudder hard over and
+the boat drifts until a lull. With ordinary GNSS the receiver's own wander is a floor under any hold
+(docs/design/plant.md#the-receivers-floor).
 
 Pure: samples and the applied commands in, commands out; no I/O, no clock.
 """

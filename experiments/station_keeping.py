@@ -48,11 +48,13 @@ def station_config(preset: str, seed: int = 1, **environment: float) -> SimConfi
 
 @dataclass(frozen=True)
 class HoldRun:
-    """True distance to the point per control period (and the time), and the throttle and rudder travel."""
+    """True distance to the point per control period (and the time), the heading, and the receiver's wander (the
+    distance its slow position error puts the reported position off the true one)."""
 
     time_s: np.ndarray
     distance_m: np.ndarray
     heading_rad: np.ndarray
+    wander_m: np.ndarray
 
     def window(self) -> np.ndarray:
         return self.distance_m[(self.time_s >= SETTLE_S) & (self.time_s <= SETTLE_S + MEASURE_S)]
@@ -65,6 +67,13 @@ class HoldRun:
     @property
     def max_m(self) -> float:
         return float(self.window().max())
+
+    @property
+    def wander_rms_m(self) -> float:
+        """RMS of the receiver's wander over the window: the floor of a hold that keeps its reported position on
+        the point."""
+        w = self.wander_m[(self.time_s >= SETTLE_S) & (self.time_s <= SETTLE_S + MEASURE_S)]
+        return float(np.sqrt(np.mean(w * w)))
 
     def last_rms_m(self, seconds: float) -> float:
         """RMS over the last ``seconds`` of the window (the hold without its settling)."""
@@ -84,18 +93,19 @@ def _fly(config: SimConfig, period_s: float, decide: Callable[[Measurement], Act
          point: Callable[[World], tuple[float, float]]) -> HoldRun:  # fmt: skip
     world = World(config)
     target = point(world)
-    rows: list[tuple[float, float, float]] = []
+    rows: list[tuple[float, float, float, float]] = []
 
     def control(meas: Measurement) -> ActuatorCommand | None:
         if world.time_s > SETTLE_S + MEASURE_S:
             return None
         s = world.state
-        rows.append((world.time_s, math.hypot(s.north_m - target[0], s.east_m - target[1]), s.heading_rad))
+        rows.append((world.time_s, math.hypot(s.north_m - target[0], s.east_m - target[1]), s.heading_rad,
+                     math.hypot(*world.sensors.position_wander_ne_m)))  # fmt: skip
         return decide(meas)
 
     fly_world(world, control, period_s, int(math.ceil((SETTLE_S + MEASURE_S) / period_s)) + 2)
     a = np.array(rows)
-    return HoldRun(a[:, 0], a[:, 1], a[:, 2])
+    return HoldRun(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
 
 
 def fly_station_keeper(config: SimConfig, *, heading_rad: float | None = None,

@@ -125,6 +125,12 @@ class Sensors:
         """The reported position's error now (wander plus the held white part), north and east."""
         return self._wander_ne[0] + self._fix[0], self._wander_ne[1] + self._fix[1]
 
+    @property
+    def position_wander_ne_m(self) -> tuple[float, float]:
+        """The slow part of the position error now (the Gauss-Markov wander), north and east: what a filter
+        cannot average away, so the floor under any hold of a point on these sensors."""
+        return self._wander_ne[0], self._wander_ne[1]
+
     def _advance(self, time_s: float) -> None:
         rng = self._rng
         h = 0.0 if self._time is None else max(0.0, time_s - self._time)

@@ -33,6 +33,14 @@ def test_the_hold_brings_the_boat_from_its_approach_onto_the_point_in_a_current(
     # into the current: it flows east, so the bow ends up pointing west-ish
     heading = math.degrees(float(np.mean(run.heading_rad[run.time_s > run.time_s[-1] - 40.0])))
     assert -120.0 < heading < -60.0, heading
+    assert run.wander_rms_m < 0.1  # rtk: the receiver's floor under the hold is centimetres
+
+
+def test_with_ordinary_gnss_the_run_reports_the_receivers_wander_as_its_floor():
+    run = fly_loiter(station_config("gnss", 1, **CALM_AIR))
+    # 0.8 m per axis of wander (usvcore/sensors.py): about 1.1 m RMS in expectation, one window's draw around it
+    assert 0.3 < run.wander_rms_m < 3.0
+    assert run.wander_m.shape == run.distance_m.shape
 
 
 def test_a_fixed_heading_is_the_hold_line_the_boat_crabs_along():

@@ -131,3 +131,21 @@ def test_a_bad_schedule_is_refused_naming_it(schedule, message):
     with pytest.raises(ConfigError, match="sensors.schedule") as info:
         with_overrides(SimConfig(), sensors={"schedule": schedule})
     assert message in str(info.value)
+
+
+def test_the_wander_is_the_slow_part_of_the_reported_error():
+    preset = SENSOR_PRESETS["gnss"]
+    world = World(with_overrides(SimConfig(), sensors={"preset": "gnss"}, seed=4))
+    wander, white = [], []
+    for k in range(30000):  # 3000 s at 10 Hz
+        m = world.sensors.measure(k * 0.1, STILL, ActuatorCommand(), (0.0, 0.0))
+        n, _e = world.sensors.position_wander_ne_m
+        wander.append(n)
+        white.append(m.north_m - STILL.north_m - n)
+    assert np.std(wander) == pytest.approx(preset.position_wander_m, rel=0.3)
+    # what is left is the white part, held between fixes: its spread, and no slow part in it
+    assert np.std(white) == pytest.approx(preset.position_white_m, rel=0.1)
+    assert abs(np.mean(white)) < 0.05
+    ideal = World(with_overrides(SimConfig(), sensors={"preset": "ideal"}))
+    ideal.sensors.measure(1.0, STILL, ActuatorCommand(), (0.0, 0.0))
+    assert ideal.sensors.position_wander_ne_m == (0.0, 0.0)
