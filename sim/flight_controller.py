@@ -266,7 +266,9 @@ class FlightController:
             target_bearing_rad=nav.target_bearing_rad if nav else 0.0, wp_dist_m=nav.wp_dist_m if nav else 0.0,
             rc_channels=self.rc.channels, home_lat_deg=self.home_lat_deg, home_lon_deg=self.home_lon_deg,
             home_north_m=home_ne[0], home_east_m=home_ne[1], gps_fix_type=m.fix_type, gps_h_acc_mm=m.h_acc_mm,
-            gps_vel_acc_mm_s=m.vel_acc_mm_s, gps_hdg_acc_deg_e5=m.hdg_acc_deg_e5, fence=self.fence_status(),
+            gps_vel_acc_mm_s=m.vel_acc_mm_s, gps_hdg_acc_deg_e5=m.hdg_acc_deg_e5,
+            gps_position_innovation_m=m.position_innovation_m, gps_velocity_innovation_m_s=m.velocity_innovation_m_s,
+            fence=self.fence_status(),
         )  # fmt: skip
 
     def fence_status(self) -> FenceStatus:

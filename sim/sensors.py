@@ -57,6 +57,9 @@ class Measurement:
     h_acc_mm: int = 0
     vel_acc_mm_s: int = 0
     hdg_acc_deg_e5: int = 0
+    # the last fix's horizontal innovation as an EKF sees it (sim.ekf_status): its error's change from the fix before
+    position_innovation_m: float = 0.0
+    velocity_innovation_m_s: float = 0.0
 
 
 class Sensors:
@@ -77,6 +80,8 @@ class Sensors:
         self._next_fix = -math.inf
         self._wander_ne = [0.0, 0.0]
         self._fix = [0.0, 0.0, 0.0, 0.0]
+        self._last_fix_error: tuple[float, float, float, float] | None = None  # pos n, e, vel n, e at the last fix
+        self._innovation = (0.0, 0.0)  # the last fix's position (m) and velocity (m/s) innovation
         self._bias = 0.0
         if self._noisy or self._schedule:
             if self._wander:
@@ -141,6 +146,12 @@ class Sensors:
             n = rng.standard_normal(4)
             wp, wv = self._white_pos, self._white_vel
             self._fix = [wp * float(n[0]), wp * float(n[1]), wv * float(n[2]), wv * float(n[3])]
+            error = (self._wander_ne[0] + self._fix[0], self._wander_ne[1] + self._fix[1], self._fix[2], self._fix[3])
+            last = self._last_fix_error
+            if last is not None:
+                self._innovation = (math.hypot(error[0] - last[0], error[1] - last[1]),
+                                    math.hypot(error[2] - last[2], error[3] - last[3]))  # fmt: skip
+            self._last_fix_error = error
             # fixes on the receiver's own grid (a late reading does not shift it)
             period = self._fix_period
             self._next_fix = (math.floor(time_s / period + 1e-9) + 1.0) * period
@@ -173,4 +184,5 @@ class Sensors:
             vel_north_m_s=vn, vel_east_m_s=ve, surge_m_s=state.u_m_s, rudder_rad=state.rudder_rad,
             throttle=command.throttle, rudder_cmd_rad=command.rudder_rad, fix_type=self.fix_type,
             h_acc_mm=self.h_acc_mm, vel_acc_mm_s=self.vel_acc_mm_s, hdg_acc_deg_e5=self.hdg_acc_deg_e5,
+            position_innovation_m=self._innovation[0], velocity_innovation_m_s=self._innovation[1],
         )  # fmt: skip

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sim import ekf_status
 from sim.cli_defaults import DEFAULT_MAX_REQUESTED_WALL_HZ, DEFAULT_MAX_WALL_HZ
 from sim.geofence import FenceStatus
 from sim.modes import Mode
@@ -43,7 +44,7 @@ STREAM_GROUP_MESSAGES: dict[str, tuple[int, ...]] = {
     "POSITION": (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     "EXTRA1": (M.MAVLINK_MSG_ID_ATTITUDE,),
     "EXTRA2": (M.MAVLINK_MSG_ID_VFR_HUD,),
-    "EXTRA3": (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS),
+    "EXTRA3": (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
 }  # fmt: skip
 #: MAV_DATA_STREAM id -> groups (ALL = every group)
 DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
@@ -113,6 +114,9 @@ class Snapshot:
     gps_h_acc_mm: int = 0
     gps_vel_acc_mm_s: int = 0
     gps_hdg_acc_deg_e5: int = 0
+    # the last fix's horizontal innovations (sim.sensors), for EKF_STATUS_REPORT's test ratios (sim.ekf_status)
+    gps_position_innovation_m: float = 0.0
+    gps_velocity_innovation_m_s: float = 0.0
     fence: FenceStatus = FenceStatus()  # sim.geofence: SYS_STATUS's GEOFENCE bits and FENCE_STATUS
 
 
@@ -201,6 +205,12 @@ def gps_raw_int(s: Snapshot) -> mavlink.MAVLink_gps_raw_int_message:
         _deg100(s.course_rad), GPS_SATELLITES, int(s.alt_m * 1000), s.gps_h_acc_mm, 0, s.gps_vel_acc_mm_s,
         s.gps_hdg_acc_deg_e5,
     )  # fmt: skip
+
+
+def ekf_status_report(s: Snapshot) -> mavlink.MAVLink_ekf_status_report_message:
+    """As Rover's EKF3 sends it in the EXTRA3 stream: flags and normalised test ratios (``sim.ekf_status``)."""
+    return ekf_status.ekf_status_report(s.gps_fix_type, s.gps_h_acc_mm, s.gps_vel_acc_mm_s,
+                                        s.gps_position_innovation_m, s.gps_velocity_innovation_m_s)  # fmt: skip
 
 
 def _vel_ne(s: Snapshot) -> tuple[float, float]:
@@ -350,6 +360,7 @@ BUILDERS: dict[int, Callable[[Snapshot], mavlink.MAVLink_message]] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
     M.MAVLINK_MSG_ID_FENCE_STATUS: fence_status,  # sent only while the fence is enabled (FlightController)
     M.MAVLINK_MSG_ID_HOME_POSITION: home_position,  # in no group: sent on change, on request, or by interval
 }

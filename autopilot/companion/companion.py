@@ -96,6 +96,7 @@ from autopilot.companion.mission_plan import RoutePlan
 from autopilot.companion.receive import GNSS_MESSAGES, NewSample, ReceivedCommand, Receiver
 from autopilot.companion.samples import Sample
 from autopilot.companion.station_hold import HoldHost, StationHolds
+from autopilot.ekf_health import EkfHealth, degraded_sensors
 from autopilot.estimator import NavEstimate
 from autopilot.follower import FollowerStep, NavSample, PathFollower
 from autopilot.gnss_quality import better, reported_sensors
@@ -157,6 +158,7 @@ class Companion:
                             put=self._events.put, shore_id=self._gcs_id, mode_problem=self._on_mode_problem,
                             refused=self._count_refused_telemetry)  # fmt: skip
         self._noise_grade: str | None = None  # the grade last announced (worker thread)
+        self._ekf_health = EkfHealth()  # the EKF's verdict on the position fix (worker thread)
         self._helper = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="companion-helper")
         # the control step's state (worker thread only)
         self._follower: PathFollower | None = None
@@ -329,6 +331,7 @@ class Companion:
                    M.MAVLINK_MSG_ID_MISSION_CURRENT: 0.5}  # fmt: skip
         if self.config.sensor_noise == "reported":
             streams[M.MAVLINK_MSG_ID_GPS_RAW_INT] = GNSS_REPORT_INTERVAL_S
+            streams[M.MAVLINK_MSG_ID_EKF_STATUS_REPORT] = GNSS_REPORT_INTERVAL_S
         failed: list[str] = ["not sent"]
         try:
             failed = self.link.request_streams(streams)
@@ -496,19 +499,24 @@ class Companion:
         self._run([Say(text), Tell(text, M.MAV_SEVERITY_INFO)])
 
     def _follow_reported_noise(self, follower: PathFollower | StationKeeper, time_s: float) -> None:
-        """The estimator's noise from the better receiver's latest report (the preset without one); a change of
-        grade (RTK lost, back again) is said once. Only with ``sensor_noise = "reported"``."""
+        """The estimator's noise from the better receiver's latest report (the preset without one), its position
+        noise one grade worse while the EKF_STATUS_REPORT says the EKF rejects the fix or has no absolute position
+        (``autopilot.ekf_health``); a change of grade (RTK lost, back again, the EKF's verdict) is said once. Only
+        with ``sensor_noise = "reported"``."""
         if self.config.sensor_noise != "reported":
             return
         report = better(self._rx.gnss.get(GNSS_MESSAGES[0]), self._rx.gnss.get(GNSS_MESSAGES[1]))
-        model = reported_sensors(report, sensor_preset(self.config.sensors), time_s)
+        received = reported_sensors(report, sensor_preset(self.config.sensors), time_s)
+        problem = self._ekf_health.update(self._rx.ekf, time_s)
+        model = degraded_sensors(received, problem)
         if model == follower.sensors:
             return
         follower.set_sensors(model)
         if model.name != self._noise_grade:
             self._noise_grade = model.name
-            reported = report is not None and model is not sensor_preset(self.config.sensors)
+            reported = report is not None and received is not sensor_preset(self.config.sensors)
             source = f"{report.source} fix type {report.fix_type}" if reported and report else "no usable fix: preset"
+            source += f"; {problem}" if problem else ""
             self._inform(f"measurement noise: {model.name}, {model.position_std_m:.2f} m per axis ({source})")
 
     def _send_command(self, command: float, target_speed: float, ground_speed: float, time_ms: int, *,

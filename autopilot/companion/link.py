@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.ekf_health import EkfStatus, EkfStatusError, ekf_status
 from autopilot.gnss_quality import GnssReport, GnssReportError, gnss_report
 from gcs.commands import Commands, CommandSender, CommandTimeouts
 from gcs.connection import Connection, Message
@@ -69,6 +70,15 @@ def gnss_fields(msg: Message) -> GnssReport:
         return gnss_report(msg.time_usec, msg.fix_type, getattr(msg, "h_acc", 0), getattr(msg, "vel_acc", 0),
                            getattr(msg, "hdg_acc", 0), source=kind)  # fmt: skip
     except GnssReportError as exc:
+        raise TelemetryError(str(exc)) from None
+
+
+def ekf_fields(msg: Message, time_s: float | None) -> EkfStatus:
+    """EKF_STATUS_REPORT -> its flags and test ratios, checked (``autopilot.ekf_health``), stamped ``time_s``."""
+    try:
+        return ekf_status(msg.flags, msg.velocity_variance, msg.pos_horiz_variance, msg.pos_vert_variance,
+                          msg.compass_variance, msg.terrain_alt_variance, time_s)  # fmt: skip
+    except EkfStatusError as exc:
         raise TelemetryError(str(exc)) from None
 
 

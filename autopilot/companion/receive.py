@@ -27,8 +27,16 @@ from autopilot.companion.engagement import (
     Warn,
     mode_problem,
 )
-from autopilot.companion.link import FC_COMPONENT, TelemetryError, attitude_fields, gnss_fields, position_fields
+from autopilot.companion.link import (
+    FC_COMPONENT,
+    TelemetryError,
+    attitude_fields,
+    ekf_fields,
+    gnss_fields,
+    position_fields,
+)
 from autopilot.companion.samples import Sample, SampleMerger
+from autopilot.ekf_health import EkfStatus
 from autopilot.gnss_quality import GnssReport
 from gcs.connection import LinkState, Message, VehicleLink
 from usvcore.companion_contract import COMPONENT_ID
@@ -77,6 +85,7 @@ class Receiver:
         self._shore_wall: float | None = None
         self._mission_current: tuple[int, int] | None = None
         self.gnss: dict[str, GnssReport] = {}  # the latest report per receiver (receive thread writes)
+        self.ekf: EkfStatus | None = None  # the latest EKF_STATUS_REPORT (receive thread writes)
 
     @property
     def last_ms(self) -> int | None:
@@ -108,6 +117,8 @@ class Receiver:
             self._on_telemetry(msg)
         elif kind in GNSS_MESSAGES:
             self._on_gnss(msg)
+        elif kind == "EKF_STATUS_REPORT":
+            self._on_ekf(msg)
         elif kind == "MISSION_CURRENT":
             current = (int(msg.seq), int(msg.total))
             if current != self._mission_current:
@@ -128,6 +139,16 @@ class Receiver:
             self._put(Warn("gnss", f"ignored: {exc}"))
             return
         self.gnss[report.source] = report  # one assignment: the worker reads whole reports
+
+    def _on_ekf(self, msg: Message) -> None:
+        last_ms = self._merger.last_ms  # the message has no stamp: the newest sample's FC time stands in
+        try:
+            status = ekf_fields(msg, None if last_ms is None else last_ms / 1000.0)
+        except TelemetryError as exc:
+            self._refused()
+            self._put(Warn("ekf", f"ignored: {exc}"))
+            return
+        self.ekf = status  # one assignment: the worker reads whole reports
 
     def _on_telemetry(self, msg: Message) -> None:
         now = time.perf_counter()
