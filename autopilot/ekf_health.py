@@ -5,7 +5,7 @@ ArduPilot's EKF3 fills EKF_STATUS_REPORT (``NavEKF3_core::send_status_report``) 
 despite the field names, not variances in m^2 but *normalised innovation test ratios* (``getVariances``:
 ``sqrt(posTestRatio)``, with ``posTestRatio = |innovation|^2 / (gate^2 * innovation variance)``, the gate
 EK3_POS_I_GATE = 5 standard deviations by default): below 1 the GPS passes the EKF's consistency check, above 1 it
-is rejected (docs/design/ardupilot.md#ekf_status_report). A ratio says how well the fix agrees with the EKF's own
+is rejected (docs/design/ardupilot.md#ekf-status-report). A ratio says how well the fix agrees with the EKF's own
 prediction, not how many metres it is off, so it is not a noise: a receiver of any grade whose EKF is well tuned
 reads about 0.2. What it can honestly mean is used here (:func:`degraded_sensors`):
 

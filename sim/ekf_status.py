@@ -1,7 +1,7 @@
 """The simulated flight controller's EKF_STATUS_REPORT, filled as ArduPilot's EKF3 fills it (pure).
 
 EKF3 sends its filter-status flags and, in the fields named "variance", the square roots of its innovation test
-ratios (docs/design/ardupilot.md#ekf_status_report): for the horizontal position
+ratios (docs/design/ardupilot.md#ekf-status-report): for the horizontal position
 
     ratio = |innovation| / (gate * sqrt(var_N + var_E)),   var = P + R,   R = max(reported accuracy, EK3_POSNE_M_NSE)^2
 

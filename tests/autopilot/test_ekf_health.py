@@ -33,10 +33,16 @@ def test_the_flags_are_mavlinks():
 def test_a_status_is_checked_field_by_field():
     status = ekf_status(HEALTHY, 0.1, 0.2, 0.3, 0.05, 0.0, 12.0)
     assert status == EkfStatus(HEALTHY, 0.1, 0.2, 12.0) and status.problem is None
-    for args, field in (((HEALTHY, math.nan, 0.2), "velocity_variance"), ((HEALTHY, 0.1, -0.1), "pos_horiz_variance"),
-                        ((HEALTHY, 0.1, math.inf), "pos_horiz_variance"), ((HEALTHY, 0.1, 0.2, 1e9), "pos_vert_variance"),
-                        ((HEALTHY, 0.1, 0.2, 0.0, "x"), "compass_variance"), ((70000, 0.1, 0.2), "flags"),
-                        ((True, 0.1, 0.2), "flags")):  # fmt: skip
+    bad = [
+        ((HEALTHY, math.nan, 0.2), "velocity_variance"),
+        ((HEALTHY, 0.1, -0.1), "pos_horiz_variance"),
+        ((HEALTHY, 0.1, math.inf), "pos_horiz_variance"),
+        ((HEALTHY, 0.1, 0.2, 1e9), "pos_vert_variance"),
+        ((HEALTHY, 0.1, 0.2, 0.0, "x"), "compass_variance"),
+        ((70000, 0.1, 0.2), "flags"),
+        ((True, 0.1, 0.2), "flags"),
+    ]
+    for args, field in bad:
         with pytest.raises(EkfStatusError, match=f"EKF_STATUS_REPORT.{field}"):
             ekf_status(*args)
 

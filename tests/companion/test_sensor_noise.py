@@ -1,11 +1,14 @@
 """The companion takes its measurement noise from the simulated flight controller's GPS_RAW_INT (real processes):
 the receiver loses its RTK fix mid-mission and regains it (the simulator's sensors.schedule), the companion says
-each change of grade and keeps steering; a GPS_RAW_INT no receiver sends is ignored with the field named. The
+each change of grade and keeps steering; a GPS_RAW_INT no receiver sends is ignored with the field named; an
+EKF_STATUS_REPORT of an EKF rejecting the GPS makes the position noise one grade worse until the simulator's own
+healthy reports have held for a while. The
 cross-track error it sends the crew (its estimate's, with the estimate's 1-sigma ``xte_sd_m``) holds the true one
 (the simulator's truth stream) within its band, a band that narrows with RTK and widens without it."""
 
 from __future__ import annotations
 
+import math
 import statistics
 
 from pymavlink.dialects.v20 import ardupilotmega as M
@@ -73,6 +76,22 @@ def test_a_fix_lost_and_regained_mid_mission_changes_the_noise_and_keeps_steerin
         assert r.proxy is not None
         r.proxy.inject_down(_forged(M.MAVLink_gps_raw_int_message(1, 9, 0, 0, 0, 0, 0, 0, 0, 0)))
         assert r.wait_text("ignored: GPS_RAW_INT.fix_type 9 is out of range", 10.0), r.companion_texts()
+        # the EKF rejecting the GPS (EKF_STATUS_REPORT's test ratio above 1): the position noise one grade worse, said
+        # once; the simulator's own healthy reports bring it back after the hold
+        flags = M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
+        before = len(noise())
+        r.proxy.inject_down(_forged(M.MAVLink_ekf_status_report_message(flags, 0.2, 1.5, 0.0, 0.0, 0.0, 0.0)))
+        assert r.wait_text("rejecting GPS position (test ratio 1.50)", 10.0), r.companion_texts()
+        said = noise()[before:]
+        first = next(i for i, t in enumerate(said) if "EKF degraded" in t)
+        assert all("rejecting GPS position" in t for t in said if "EKF degraded" in t), said
+
+        def recovered() -> bool:
+            return any("EKF degraded" not in t for t in noise()[before + first + 1:])
+
+        assert wait_until(recovered, 20.0), noise()[before:]
+        r.proxy.inject_down(_forged(M.MAVLink_ekf_status_report_message(flags, 0.2, math.nan, 0.0, 0.0, 0.0, 0.0)))
+        assert r.wait_text("ignored: EKF_STATUS_REPORT.pos_horiz_variance nan", 10.0), r.companion_texts()
         steps = len(r.positions)
         assert wait_until(lambda: len(r.positions) > steps + 10, 10.0)
         assert not any("disengaged" in t for t in r.companion_texts())

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from autopilot.companion.backends import Backend, SteeringOutput, pwm, throttle_for, thrust_for, yaw_rate_target
 from autopilot.companion.config import CompanionConfig, load_config, to_toml
 from autopilot.companion.engage import FcView, engage_refusal
-from autopilot.companion.link import TelemetryError, attitude_fields, gnss_fields, position_fields
+from autopilot.companion.link import TelemetryError, attitude_fields, ekf_fields, gnss_fields, position_fields
 from autopilot.companion.log import EngagementLog, StepRecord, read_log
 from autopilot.companion.metrics import track_errors
 from autopilot.companion.mission_plan import RoutePlanError, StationHold, plan_mission
@@ -289,6 +289,15 @@ def test_both_receivers_reports_are_read_and_checked():
     assert gps2.h_acc_m == pytest.approx(1.2) and gps2.vel_acc_m_s == pytest.approx(0.07)
     with pytest.raises(TelemetryError, match=r"GPS2_RAW.h_acc 5000000 is 5000 m"):
         gnss_fields(M.MAVLink_gps2_raw_message(0, 4, 1, 1, 0, 80, 120, 0, 0, 14, 0, 0, 0, 0, 5_000_000, 0, 0))
+
+
+def test_the_ekf_status_is_read_as_test_ratios_and_checked():
+    flags = M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
+    status = ekf_fields(M.MAVLink_ekf_status_report_message(flags, 0.1, 1.4, 0.2, 0.3, 0.0, 0.0), 7.5)
+    assert (status.flags, status.velocity_ratio, status.time_s) == (flags, pytest.approx(0.1), 7.5)
+    assert "rejecting GPS position" in (status.problem or "")
+    with pytest.raises(TelemetryError, match=r"EKF_STATUS_REPORT.velocity_variance -1"):
+        ekf_fields(M.MAVLink_ekf_status_report_message(flags, -1.0, 0.1, 0.0, 0.0, 0.0, 0.0), None)
 
 
 # --- metrics, logs, plot -------------------------------------------------------------------------------------------
