@@ -61,6 +61,9 @@ def test_a_fix_lost_and_regained_mid_mission_changes_the_noise_and_keeps_steerin
         band = CrossTrackBand(r.conn)
         r.engage()
         assert r.wait_text("engaged (steering", 10.0), r.companion_texts()
+        # the simulator's EKF_STATUS_REPORT (EXTRA3): a 3-D fix, its position passing EKF3's test
+        ekf = r.conn.wait_for(lambda m: m.get_srcComponent() == M.MAV_COMP_ID_AUTOPILOT1, 10.0, {"EKF_STATUS_REPORT"})
+        assert ekf is not None and ekf.flags & M.EKF_POS_HORIZ_ABS and 0.0 <= ekf.pos_horiz_variance < 1.0, ekf
 
         def noise() -> list[str]:
             return [t for t in r.companion_texts() if "measurement noise" in t]

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim.command_handlers import FORCE_ARM_MAGIC
+from sim.ekf_status import FLAGS_FIX, POS_GATE, POSNE_NOISE_M, innovation_ratio
 from sim.modes import Mode
 from sim.telemetry import WALL_BURST
 from tests.sim.fc_bench import ANY_FLOAT, CUSTOM, GCS, Bench, M, param_set
@@ -150,6 +151,9 @@ def test_telemetry_fields_carry_the_boats_state_in_wire_units(tmp_path):
     gps = _requested(bench, M.MAVLINK_MSG_ID_GPS_RAW_INT)
     assert (gps.lat, gps.lon, gps.fix_type) == (gpi.lat, gpi.lon, M.GPS_FIX_TYPE_3D_FIX)
     assert (gps.vel, gps.cog) == (round(m.ground_speed_m_s * 100), round(math.degrees(m.course_rad) % 360 * 100))
+    ekf = _requested(bench, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT)  # EKF3's flags and test ratio from the receiver
+    ratio = innovation_ratio(m.position_innovation_m, m.h_acc_mm / 1000.0, POSNE_NOISE_M, POS_GATE)
+    assert ekf.flags == FLAGS_FIX and 0.0 < ratio < 1.0 and ekf.pos_horiz_variance == pytest.approx(ratio, rel=1e-5)
     local = _requested(bench, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
     assert (local.x, local.y, local.vx, local.vy) == pytest.approx((m.north_m, m.east_m, vn, ve), abs=1e-4)
     att = _requested(bench, M.MAVLINK_MSG_ID_ATTITUDE)
