@@ -145,7 +145,9 @@ class CompanionConfig:
                           "with sensor_noise = reported, the fallback when no fix is reported")
     sensor_noise: str = choice("reported", SENSOR_NOISE_SOURCES,
                                "reported: from the fix type and accuracies of GPS_RAW_INT / GPS2_RAW "
-                               "(autopilot.gnss_quality), the preset when none arrive; preset: the preset always")
+                               "(autopilot.gnss_quality), the position one grade worse while EKF_STATUS_REPORT says "
+                               "the EKF rejects the fix (autopilot.ekf_health), the preset when none arrive; preset: "
+                               "the preset always")
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     yaw_rate: YawRateConfig = field(default_factory=YawRateConfig)
     controller: ControlConfig = field(default_factory=ControlConfig)
