@@ -28,7 +28,7 @@ from gcs.connection import text_field
 from gcs.errors import CommandDenied
 from gcs.statustext import StatusTextJoiner
 from sim.process import SimProcess, free_udp_port, start_sim, wait_until
-from tests.harness import REPO_ROOT
+from tests.harness import REPO_ROOT, ahead_of_the_other_tests
 from tests.lossy_proxy import LossyProxy
 from usvcore.segment import segment_errors
 
@@ -212,8 +212,10 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
     extra = [arg for item in sea for arg in ("--set", item)] + list(sim_args)
     log_dir = tmp_path / "logs"
     with contextlib.ExitStack() as stack:
-        sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{sim_companion_port}"],
-                                            speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
+        with ahead_of_the_other_tests():  # the two real-time loops (they keep the priority they start with)
+            sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}",
+                                                 f"udpin:127.0.0.1:{sim_companion_port}"],
+                                                speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
         recorder: RecordingProxy | None = None
         companion_port = sim_companion_port
         if proxy:
@@ -223,9 +225,11 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
         conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore_port}"))
         vehicle = Vehicle.wait(conn, timeout_s=20)
         stack.callback(vehicle.close)
-        companion = stack.enter_context(start_companion(
-            f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config, overrides=overrides
-        ))  # fmt: skip
+        with ahead_of_the_other_tests():
+            companion = stack.enter_context(start_companion(
+                f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config,
+                overrides=overrides,
+            ))  # fmt: skip
         r = Rig(sim, companion, conn, vehicle, log_dir, companion_port, recorder)
         joiner = StatusTextJoiner()
 
