@@ -2,6 +2,13 @@
 
 MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT for the lowest missing seqs (one at a time, or a
 window of them), re-requested on timeout -> MISSION_ACK ACCEPTED; the result is a ``DownloadResult``.
+
+A vehicle may serve a download as a session with its own timeout and drop it, after which it ignores every
+MISSION_REQUEST_INT: MAVSDK's MissionRawServer (MavlinkMissionTransferServer::SendOutgoingMission) ends it after
+about 2 s without a request, or after an item was sent 5 times; PX4 (MavlinkMissionManager) after its protocol
+timeout. A client starved of CPU, or a bad link, then re-requests an item that can never come. So when the oldest
+request stays unanswered for ``RESTART_AFTER`` of the give-up time, the download sends MISSION_REQUEST_LIST again
+(a new session), at most ``MAX_RESTARTS`` times. ArduPilot answers any request without a session.
 """
 
 from __future__ import annotations
@@ -58,6 +65,11 @@ class DownloadTransfer(Transfer):
     #: the window is this many times what the link delivers in its shortest round trip, plus two: enough to keep
     #: it busy, not so many that the requests' answers queue in a radio buffer (and overflow it)
     WINDOW_HEADROOM = 1.5
+    #: fraction of the give-up time an item may stay unanswered before MISSION_REQUEST_LIST is sent again (the
+    #: vehicle may have dropped its session); the give-up time starts again with it
+    RESTART_AFTER = 1.0 / 3.0
+    #: MISSION_REQUEST_LIST sent again at most this many times per download; then it fails as before
+    MAX_RESTARTS = 2
 
     def __init__(
         self,
@@ -68,7 +80,13 @@ class DownloadTransfer(Transfer):
         timeouts: MissionTimeouts = DEFAULT_TIMEOUTS,
         window: int = 1,
         link_rtt_s: float | None = None,
+        any_order: bool = False,
     ) -> None:
+        """``any_order``: the vehicle answers a request for any item at any time, with or without a session
+        (ArduPilot: GCS_MAVLINK::handle_mission_request_int serves any seq below its count): after a restart with
+        the same count the items received are kept and the download resumes at the lowest missing one. Otherwise
+        (MAVSDK, PX4) a new session serves items in order from 0 only -- MAVSDK ignores a request above its next
+        seq, PX4 aborts with MAV_MISSION_ERROR -- so a restart asks for every item again, from 0."""
         if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
             raise ValueError(f"window must be an integer in 1..64, got {window!r}")
         super().__init__(target_system, target_component, timeouts, link_rtt_s)
@@ -94,6 +112,9 @@ class DownloadTransfer(Transfer):
         self._next_new = 0  # lowest seq never requested
         self.duplicates = 0
         self.stale_acks = 0
+        self.any_order = any_order
+        self.restarts = 0  # MISSION_REQUEST_LIST sent again mid-download
+        self._restarting = False  # waiting for the MISSION_COUNT of a restart
         self.result: DownloadResult | None = None
 
     @property
@@ -131,7 +152,9 @@ class DownloadTransfer(Transfer):
             return []
         kind = msg.get_type()
         if kind == "MISSION_COUNT":
-            if self.count is not None:
+            if self._restarting:
+                self._restarted(msg.count)
+            elif self.count is not None:
                 return []  # a duplicate (or the answer to a resent REQUEST_LIST)
             self.count = msg.count
             self._progress(now)
@@ -154,8 +177,24 @@ class DownloadTransfer(Transfer):
                                        item_seq=self.first_missing, vehicle_state=UNCHANGED))  # fmt: skip
         return []
 
+    def _restart_after_s(self) -> float:
+        return self.RESTART_AFTER * self._give_up_s()
+
+    def _restarted(self, count: int) -> None:
+        """The MISSION_COUNT of a restart: resume (same count, a vehicle that answers any item) or start over."""
+        self._restarting = False
+        self.outstanding.clear()
+        self._requested_again.update(self._requested_at)  # answers to old requests give no round trip (Karn)
+        self._next_new = 0
+        if count == self.count and self.any_order:
+            return  # the items received are kept: _next asks for the missing ones
+        # a new count means a new mission; a session-bound vehicle serves items from 0 in order only
+        self.received.clear()
+        self.float_seqs.clear()
+        self._float_asked.clear()
+
     def _on_item(self, msg: Message, now: float) -> list[Message]:
-        if self.count is None or not 0 <= msg.seq < self.count:
+        if self.count is None or self._restarting or not 0 <= msg.seq < self.count:
             return []
         as_int = msg.get_type() == "MISSION_ITEM_INT"
         again: list[Message] = []
@@ -224,27 +263,38 @@ class DownloadTransfer(Transfer):
 
     def _resend(self) -> list[Message]:
         """Ask again for the outstanding items whose round trip is overdue (the timer was armed for the oldest)."""
-        if self.count is None:
+        if self.count is None or self._restarting:
             return [self._request_list()]
+        now = self._last_send_s
+        if self.restarts < self.MAX_RESTARTS and now - self._exchange_started_s >= self._restart_after_s():
+            return self._restart()
         if not self.received and self.use_int and not self.both_forms and self.tries >= self.INT_FALLBACK_AFTER:
             self.both_forms = True  # maybe the vehicle does not speak MISSION_REQUEST_INT
-        now = self._last_send_s
         due = [seq for seq in sorted(self.outstanding) if now - self._requested_at[seq] >= self._armed_rto_s - 1e-6]
         out = [request for seq in due or sorted(self.outstanding)[:1] for request in self._request(seq)]
         self._arm()
         return out
 
+    def _restart(self) -> list[Message]:
+        """MISSION_REQUEST_LIST again: the vehicle may have dropped its session. Items are ignored until its
+        MISSION_COUNT (``_restarted``), which is progress; the give-up time still runs from the last progress, so a
+        vehicle that stays silent fails as soon as without restarts."""
+        self.restarts += 1
+        self._restarting = True
+        return [self._request_list()]
+
     def _timeout_error(self, now: float) -> MissionError:
-        if self.count is None:
+        if self.count is None or not self.outstanding:
             return MissionTransferTimeout(
                 f"no MISSION_COUNT after {self._waited(now)} of MISSION_REQUEST_LIST", vehicle_state=UNCHANGED
             )
+        times = "once" if self.restarts == 1 else f"{self.restarts} times"
+        again = f"; MISSION_REQUEST_LIST sent again {times}" if self.restarts else ""
         return MissionTransferTimeout(
             f"item {self.first_missing} never arrived after {self._waited(now)} of its request "
-            f"({len(self.received)} of {self.count} received)",
+            f"({len(self.received)} of {self.count} received{again})",
             item_seq=self.first_missing,
             vehicle_state=UNCHANGED,
         )
-
 
 __all__ = ["DownloadResult", "DownloadTransfer"]

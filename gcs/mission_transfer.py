@@ -248,7 +248,8 @@ class MissionClient:
         """A download run to its end (its ``result`` set; a failure raised)."""
         transfer = DownloadTransfer(target_system=self.target_system, target_component=self.target_component,
                                     mission_type=mission_type, timeouts=self.timeouts,
-                                    window=self.download_window, link_rtt_s=self._link_rtt())  # fmt: skip
+                                    window=self.download_window, link_rtt_s=self._link_rtt(),
+                                    any_order=self._autopilot() == ARDUPILOT)  # fmt: skip
         self._run(transfer, cancel, progress)
         assert transfer.result is not None
         return transfer
@@ -256,9 +257,13 @@ class MissionClient:
     def _send_ahead(self) -> int:
         if self.send_ahead is not None:
             return self.send_ahead
+        return ARDUPILOT_SEND_AHEAD if self._autopilot() == ARDUPILOT else 0
+
+    def _autopilot(self) -> int | None:
+        """The vehicle's MAV_AUTOPILOT from its HEARTBEAT (None: not known)."""
         links = getattr(self.conn, "link", None)  # a Connection; a test's bare link may not track vehicles
         link = links(self.target_system) if links is not None else None
-        return ARDUPILOT_SEND_AHEAD if link is not None and link.autopilot == ARDUPILOT else 0
+        return link.autopilot if link is not None else None
 
     def _link_rtt(self) -> float | None:
         """The link's round trip now, if known and plausible (a positive, finite number of seconds)."""

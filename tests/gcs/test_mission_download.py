@@ -191,9 +191,12 @@ def test_download_item_timeout_names_the_item():
     t.start(0.0)
     t.on_message(count(3), 0.1)
     t.on_message(item_msg(items[0]), 0.2)
-    run_until_done(t, 0.2)
+    _, ended = run_until_done(t, 0.2)
     assert t.error.item_seq == 1 and "item 1 never arrived after " in str(t.error)
-    assert str(t.error).endswith("s of its request (1 of 3 received); the vehicle's mission is unchanged")
+    assert str(t.error).endswith(
+        "s of its request (1 of 3 received; MISSION_REQUEST_LIST sent again once); the vehicle's mission is unchanged"
+    )
+    assert ended == pytest.approx(0.2 + 9.0, abs=0.02)  # the restart costs a silent vehicle no extra time
 
 
 def test_a_download_that_never_ends_fails_at_the_overall_bound():
@@ -267,3 +270,100 @@ def test_download_does_not_time_an_item_that_was_requested_twice():
     assert t.on_message(item_msg(items[1]), 0.76) == [] and t.srtt_s == pytest.approx(0.2)
     t.on_message(item_msg(items[2]), 0.75 + 0.3)  # requested once: a sample of 0.3 s
     assert t.status is TransferStatus.DONE and t.srtt_s == pytest.approx(0.875 * 0.2 + 0.125 * 0.3)
+
+
+# --- restart: the vehicle dropped its session -------------------------------------------------------------------
+def stall_until_restart(t: DownloadTransfer, now: float) -> tuple[list, float]:
+    """Tick with nothing arriving until the download sends MISSION_REQUEST_LIST again (bounded)."""
+    sends: list = []
+    for _ in range(10_000):
+        now = round(now + 0.01, 6)
+        sends = t.on_tick(now)
+        if "MISSION_REQUEST_LIST" in types(sends):
+            return sends, now
+    raise AssertionError("no restart within 100 s")
+
+
+def five_of_six(**kw) -> tuple[DownloadTransfer, list, list]:
+    """A download of 6 items whose vehicle sent items 0..4 and then fell silent (the last request is for 5)."""
+    items = mission(6)
+    t = DownloadTransfer(target_system=1, target_component=1, timeouts=TIMEOUTS, window=1, **kw)
+    t.start(0.0)
+    out = t.on_message(count(6), 0.1)
+    for seq in range(5):
+        assert [m.seq for m in out] == [seq]
+        out = t.on_message(item_msg(items[seq]), 0.2)
+    assert [m.seq for m in out] == [5]
+    return t, items, out
+
+
+def test_an_item_unanswered_for_a_third_of_the_bound_sends_request_list_again_and_starts_over_from_item_0():
+    """MAVSDK drops its session ~2 s after the last request (and PX4 after its protocol timeout); its next session
+    serves items from 0 in order only, so the download asks for all of them again."""
+    t, items, _ = five_of_six()
+    sends, when = stall_until_restart(t, 0.2)
+    assert types(sends) == ["MISSION_REQUEST_LIST"] and t.restarts == 1
+    assert when == pytest.approx(0.2 + 9.0 / 3, abs=0.6)  # a third of the give-up time, at the next resend
+    assert t.on_message(item_msg(items[5]), when + 0.01) == []  # a late item of the old session: not taken now
+    out = t.on_message(count(6), when + 0.02)
+    for seq in range(6):
+        assert [m.seq for m in out] == [seq] and types(out) == ["MISSION_REQUEST_INT"]
+        out = t.on_message(item_msg(items[seq]), when + 0.03)
+    assert types(out) == ["MISSION_ACK"] and t.status is TransferStatus.DONE
+    assert [round(i.x, 7) for i in t.result.items] == [round(i.x, 7) for i in items]
+
+
+def test_a_restart_keeps_the_items_of_a_vehicle_that_answers_any_item_when_the_count_is_the_same():
+    t, items, _ = five_of_six(any_order=True)
+    _, when = stall_until_restart(t, 0.2)
+    out = t.on_message(count(6), when + 0.02)
+    assert [m.seq for m in out] == [5]  # resumes at the missing item
+    assert types(t.on_message(item_msg(items[5]), when + 0.03)) == ["MISSION_ACK"]
+    assert t.status is TransferStatus.DONE and len(t.result.items) == 6 and t.restarts == 1
+
+
+def test_a_restart_with_another_count_starts_over_even_on_a_vehicle_that_answers_any_item():
+    """Another count means the mission changed: nothing of the old one is kept."""
+    t, _, _ = five_of_six(any_order=True)
+    _, when = stall_until_restart(t, 0.2)
+    changed = mission(3)
+    out = t.on_message(count(3), when + 0.02)
+    for seq in range(3):
+        assert [m.seq for m in out] == [seq]
+        out = t.on_message(item_msg(changed[seq]), when + 0.03)
+    assert types(out) == ["MISSION_ACK"] and len(t.result.items) == 3
+
+
+def test_restarts_are_bounded_then_the_download_fails_naming_the_item():
+    """A vehicle that answers MISSION_REQUEST_LIST but never the item: two restarts, then the clear error."""
+    t, _, _ = five_of_six()
+    now = 0.2
+    for restart in (1, 2):
+        _, now = stall_until_restart(t, now)
+        assert t.restarts == restart
+        out = t.on_message(count(6), now + 0.01)
+        now += 0.01
+        for seq in range(5):  # the new session serves 0..4 again, then 5 stays unanswered
+            out = t.on_message(item_msg(mission(6)[seq]), now)
+        assert [m.seq for m in out] == [5]
+    sends, ended = run_until_done(t, now)
+    assert "MISSION_REQUEST_LIST" not in types(sends) and t.status is TransferStatus.FAILED
+    assert ended == pytest.approx(now + 9.0, abs=0.02)
+    assert isinstance(t.error, MissionTransferTimeout) and t.error.item_seq == 5
+    assert "item 5 never arrived after " in str(t.error)
+    assert "(5 of 6 received; MISSION_REQUEST_LIST sent again 2 times)" in str(t.error)
+
+
+def test_a_download_that_keeps_progressing_never_restarts():
+    """Items arriving (however slowly, within a third of the bound each) are progress: no MISSION_REQUEST_LIST."""
+    items = mission(4)
+    t = DownloadTransfer(target_system=1, target_component=1, timeouts=TIMEOUTS, window=1)
+    t.start(0.0)
+    out, now = t.on_message(count(4), 0.1), 0.1
+    sent = []
+    for seq in range(4):
+        for _ in range(250):  # 2.5 s of resends before each answer
+            now = round(now + 0.01, 6)
+            sent += t.on_tick(now)
+        out = t.on_message(item_msg(items[seq]), now)
+    assert types(out) == ["MISSION_ACK"] and t.restarts == 0 and "MISSION_REQUEST_LIST" not in types(sent)

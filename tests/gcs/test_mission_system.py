@@ -256,6 +256,31 @@ def test_shared_missions_against_mavsdk_autopilot(mavsdk, name):
     assert compare_missions(plan.items, held, home_replaced=False) == []  # MAVSDK keeps item 0 as sent
 
 
+#: longer than MAVSDK's download session lives without a request: SendOutgoingMission gives up after its timeout
+#: (0.5 s) has expired 4 more times, ~2 s after the last item it sent
+MAVSDK_SESSION_OUTLIVED_S = 4.0
+
+
+def test_download_survives_mavsdk_dropping_its_session_while_the_client_is_starved(mavsdk):
+    """The client stalls (its thread held in a progress callback, as a starved CI worker is) longer than MAVSDK's
+    session lives: MAVSDK drops it and ignores further requests, so the download must start a new session with
+    MISSION_REQUEST_LIST (and, MAVSDK serving a new session's items from 0 only, ask for every item again)."""
+    client, process = mavsdk
+    items = waypoints(6, lat0=-35.0, lon0=149.0)
+    assert client.upload(items).verified
+    stalled = threading.Event()
+
+    def starve(done: int, total: int) -> None:
+        if done == 3 and not stalled.is_set():
+            stalled.set()
+            time.sleep(MAVSDK_SESSION_OUTLIVED_S)  # the stall itself, not a wait for a condition
+
+    slow = MissionClient(client.conn, 1, download_window=1)  # one request out when the stall begins
+    held = slow.download(progress=starve)
+    assert stalled.is_set() and process.poll() is None
+    assert compare_missions(items, held, home_replaced=False) == []
+
+
 def test_500_items_against_mavsdk_autopilot(mavsdk):
     client, _ = mavsdk
     items = waypoints(500, lat0=-35.0, lon0=149.0)
