@@ -6,9 +6,10 @@ window of them), re-requested on timeout -> MISSION_ACK ACCEPTED; the result is 
 A vehicle may serve a download as a session with its own timeout and drop it, after which it ignores every
 MISSION_REQUEST_INT: MAVSDK's MissionRawServer (MavlinkMissionTransferServer::SendOutgoingMission) ends it after
 about 2 s without a request, or after an item was sent 5 times; PX4 (MavlinkMissionManager) after its protocol
-timeout. A client starved of CPU, or a bad link, then re-requests an item that can never come. So when the oldest
-request stays unanswered for ``RESTART_AFTER`` of the give-up time, the download sends MISSION_REQUEST_LIST again
-(a new session), at most ``MAX_RESTARTS`` times. ArduPilot answers any request without a session.
+timeout. A client starved of CPU, or a bad link, then re-requests an item that can never come. So when no item has
+arrived for ``RESTART_AFTER`` of the give-up time, the download sends MISSION_REQUEST_LIST again (a new session),
+at most ``MAX_RESTARTS`` times. ArduPilot answers any request without a session (see
+docs/design/ardupilot.md#what-mavsdk-and-mavproxy-expect-of-a-vehicle).
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ class DownloadTransfer(Transfer):
     #: it busy, not so many that the requests' answers queue in a radio buffer (and overflow it)
     WINDOW_HEADROOM = 1.5
     #: fraction of the give-up time an item may stay unanswered before MISSION_REQUEST_LIST is sent again (the
-    #: vehicle may have dropped its session); the give-up time starts again with it
+    #: vehicle may have dropped its session); the give-up time still runs from the last item
     RESTART_AFTER = 1.0 / 3.0
     #: MISSION_REQUEST_LIST sent again at most this many times per download; then it fails as before
     MAX_RESTARTS = 2
@@ -83,10 +84,10 @@ class DownloadTransfer(Transfer):
         any_order: bool = False,
     ) -> None:
         """``any_order``: the vehicle answers a request for any item at any time, with or without a session
-        (ArduPilot: GCS_MAVLINK::handle_mission_request_int serves any seq below its count): after a restart with
-        the same count the items received are kept and the download resumes at the lowest missing one. Otherwise
-        (MAVSDK, PX4) a new session serves items in order from 0 only -- MAVSDK ignores a request above its next
-        seq, PX4 aborts with MAV_MISSION_ERROR -- so a restart asks for every item again, from 0."""
+        (ArduPilot: MissionItemProtocol::handle_mission_request_int serves any seq below its count): after a
+        restart with the same count the items received are kept and the download resumes at the lowest missing one.
+        Otherwise (MAVSDK, PX4) a new session serves items in order from 0 only -- MAVSDK ignores a request above its
+        next seq, PX4 aborts with MAV_MISSION_ERROR -- so a restart asks for every item again, from 0."""
         if not isinstance(window, int) or isinstance(window, bool) or not 1 <= window <= 64:
             raise ValueError(f"window must be an integer in 1..64, got {window!r}")
         super().__init__(target_system, target_component, timeouts, link_rtt_s)
@@ -296,5 +297,6 @@ class DownloadTransfer(Transfer):
             item_seq=self.first_missing,
             vehicle_state=UNCHANGED,
         )
+
 
 __all__ = ["DownloadResult", "DownloadTransfer"]

@@ -12,7 +12,9 @@ Implements the ground-station side of the MAVLink mission protocol (mavlink.io/e
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT for the lowest missing seqs (one at a
   time as the spec has it, or a small window of them so that losses overlap), re-requested on timeout;
   out-of-order and duplicate items are accepted; MISSION_ACK ACCEPTED ends it. A vehicle that answers with
-  MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST.
+  MISSION_ITEM (or not at all to the INT form) is asked with MISSION_REQUEST. A vehicle that keeps a download
+  session and drops it (MAVSDK, PX4) is asked with MISSION_REQUEST_LIST again once items stop arriving for a third
+  of the give-up time, at most twice.
 - Clear: MISSION_CLEAR_ALL until a MISSION_ACK (the client then reads back). Set current: MISSION_SET_CURRENT until
   MISSION_CURRENT shows it (refused at once if MISSION_CURRENT.total says the item does not exist).
 
