@@ -15,13 +15,15 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from autopilot.identification import IdentificationResult, Method, fit_nomoto, paper_method, turning_circle_gain
-from autopilot.maneuver_log import IdentificationError, Unidentifiable, load_csv, save_csv
-from autopilot.maneuver_simulation import simulate_turning_circle, simulate_zigzag
-from autopilot.nomoto import NomotoModel
+# numpy and scipy (the fit, the simulation) are imported by the command that runs, so that --help and a bad
+# argument answer at once (benchmarks/bench_cli_startup.py)
+if TYPE_CHECKING:
+    from autopilot.identification import IdentificationResult
 
-METHODS = {"fit": Method.OUTPUT_ERROR_FIT, "paper": Method.PAPER, "turning-circle": Method.TURNING_CIRCLE}
+#: --method's names -> the member of ``autopilot.identification.Method`` they select
+METHODS = {"fit": "OUTPUT_ERROR_FIT", "paper": "PAPER", "turning-circle": "TURNING_CIRCLE"}
 #: a simulated log longer than this is refused (about 30 MB of CSV): a typo in --duration or --dt, not a test
 MAX_MANEUVER_SAMPLES = 1_000_000
 
@@ -41,6 +43,8 @@ def format_result(result: IdentificationResult) -> str:
 
 
 def _identify(args: argparse.Namespace) -> int:
+    from autopilot.maneuver_log import IdentificationError, Unidentifiable, load_csv
+
     try:
         log = load_csv(args.log)
         turning = load_csv(args.turning) if args.turning else None
@@ -50,7 +54,9 @@ def _identify(args: argparse.Namespace) -> int:
     except IdentificationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    method = METHODS[args.method]
+    from autopilot.identification import Method, fit_nomoto, paper_method, turning_circle_gain  # scipy: read first
+
+    method = Method[METHODS[args.method]]
     try:
         if method is Method.PAPER:
             result = paper_method(log, turning_log=turning)
@@ -107,6 +113,10 @@ def _seed(text: str) -> int:
 
 
 def _maneuver(args: argparse.Namespace) -> int:
+    from autopilot.maneuver_log import save_csv
+    from autopilot.maneuver_simulation import simulate_turning_circle, simulate_zigzag
+    from autopilot.nomoto import NomotoModel
+
     try:
         boat = NomotoModel(K=args.K, T=args.T, U=1.0)
     except ValueError as exc:

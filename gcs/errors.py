@@ -30,9 +30,7 @@ names from the MAVLink enums.
 
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from usvcore.signing import KeyFileError
+from usvcore.signing_key import KeyFileError
 
 
 def _enum_name(enum: str, value: int | str | None) -> str | None:
@@ -43,6 +41,9 @@ def _enum_name(enum: str, value: int | str | None) -> str | None:
 
 
 def _name_of(enum: str, value: int) -> str:
+    # the dialect is imported here, when a name is wanted: at the top it cost every CLI's --help 0.1-0.15 s
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
     entry = mavlink.enums[enum].get(int(value))
     return entry.name if entry is not None else f"{enum} {int(value)}"
 

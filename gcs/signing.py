@@ -1,5 +1,5 @@
 """MAVLink 2 signing keys for the ground-control library. The rules for key files and the signature-checking codec
-are ``usvcore.signing``'s (shared with the simulator and the launcher); here the key-file reader raises
+are ``usvcore.signing_key``'s and ``usvcore.signing``'s (shared with the simulator and the launcher); here the key-file reader raises
 :class:`gcs.errors.SigningKeyError`, a ``GcsError``, as every error the library raises is (``gcs.load_signing_key``).
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from gcs.errors import SigningKeyError
-from usvcore import signing
+from usvcore import signing_key as signing
 
 
 def load_signing_key(path: str | Path) -> bytes:

@@ -16,6 +16,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+CONTROL_DT_S = 0.02  # the flight controller's control period in simulated time (50 Hz, as Rover's fast loop)
+
 
 def check_speedup(speedup: float) -> float:
     """Return ``speedup`` as a float; ValueError naming it unless it is finite and in (0, 10000]."""

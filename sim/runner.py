@@ -22,14 +22,13 @@ import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from sim.clock import Pacer
+from sim.clock import CONTROL_DT_S, Pacer
 from sim.flight_controller import FlightController
 from sim.links import Link
 from sim.process import STEP_ERROR_PREFIX  # tests look for it in the log
 from sim.routing import Router
 from sim.statustext import Severity
 
-CONTROL_DT_S = 0.02  # the flight controller's control period in simulated time (50 Hz, as Rover's fast loop)
 MIN_SLEEP_S = 0.002
 MAX_SLEEP_S = 0.05
 MAX_STEPS_PER_TURN = 250  # bounded work per turn, so links are read even when the physics cannot keep up

@@ -14,8 +14,6 @@ import hashlib
 import json
 import os
 import secrets
-import urllib.error
-import urllib.request
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +90,9 @@ def _check(csv_path: Path, data: bytes, meta: bytes | None) -> None:
 
 
 def _send(url: str, token: str, body: bytes, kind: str, timeout_s: float) -> tuple[int, str]:
+    import urllib.error  # here, not at the top: http.client and email cost `python -m stack --help` 30-90 ms
+    import urllib.request
+
     request = urllib.request.Request(url, data=body, method="POST", headers={
         "Authorization": f"Bearer {token}", "Content-Type": kind, "Accept": "application/json"})  # fmt: skip
     try:

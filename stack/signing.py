@@ -17,7 +17,7 @@ from pathlib import Path
 from gcs.errors import SigningKeyError
 from gcs.signing import load_signing_key
 from stack.config import DeployConfig
-from usvcore.signing import KEY_FILE_MODE, fingerprint, write_new_key
+from usvcore.signing_key import KEY_FILE_MODE, fingerprint, write_new_key
 
 UNSIGNED_WARNING = "MAVLink links UNSIGNED: anyone on the radio can command the boat"
 

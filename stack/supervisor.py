@@ -13,8 +13,6 @@ import os
 import subprocess
 import threading
 import time
-import urllib.error
-import urllib.request
 from collections.abc import Callable
 
 from stack.parts import PROBE_SYSTEM_ID, HeartbeatReady, HttpReady, OutputReady, PartSpec
@@ -170,6 +168,9 @@ class _Probe:
 
 def http_status(url: str, timeout_s: float = 2.0) -> int | None:
     """The HTTP status ``url`` answers with, or None when nothing answers there (yet)."""
+    import urllib.error  # here, not at the top: http.client and email cost `python -m stack --help` 30-90 ms
+    import urllib.request
+
     try:
         with urllib.request.urlopen(url, timeout=timeout_s) as response:
             return int(response.status)

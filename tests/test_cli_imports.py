@@ -50,11 +50,12 @@ SIM_RUN = {"numpy", "pymavlink", "pymavlink.dialects.v20.ardupilotmega", "sim.wo
 @pytest.mark.parametrize(
     ("module", "entry", "argv", "also_absent"),
     [
-        ("autopilot.__main__", "main", ["--help"], set()),
+        ("autopilot.__main__", "main", ["--help"], {"numpy", "pymavlink"}),
+        ("autopilot.__main__", "main", ["identify", "/no/such/log.csv"], {"pymavlink"}),
         ("autopilot.__main__", "main", ["paper", "--help"], set()),
         ("experiments.__main__", "main", ["--help"], {"numpy", "pymavlink"}),
         ("experiments.__main__", "main", ["paper", "--help"], set()),
-        ("gcs.cli", "main", ["--help"], {"pymavlink.mavutil", "numpy"}),
+        ("gcs.cli", "main", ["--help"], {"pymavlink", "numpy"}),
         ("gcs.cli", "main", ["upload", "--help"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["upload", "/no/such/mission.waypoints"], {"pymavlink.mavutil", "numpy"}),
         ("gcs.cli", "main", ["plan", "survey", "--help"], {"pymavlink.mavutil", "numpy", "shapely"}),
@@ -77,6 +78,36 @@ def test_the_simulators_help_and_bad_flags_load_no_simulator(argv):
     loaded = modules_of_command(argv)
     assert "sim.__main__" in loaded or "sim.cli_defaults" in loaded, sorted(loaded)  # it ran the simulator's CLI
     assert not (HEAVY | SIM_RUN) & loaded, sorted((HEAVY | SIM_RUN) & loaded)
+
+
+#: a MAVLink dialect, a solver, a web or database framework, a cluster: what no --help needs
+STARTUP_HEAVY = HEAVY | {"numpy", "scipy", "pymavlink.dialects.v20.ardupilotmega", "pydantic", "fastapi",
+                         "sqlalchemy", "ray", "pyarrow"}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "needed"),
+    [
+        (["-m", "web", "--help"], set()),
+        (["-m", "web", "--port", "nonsense"], set()),
+        (["-m", "stack", "--help"], set()),
+        (["-m", "benchmarks", "--help"], set()),
+        (["-m", "experiments", "--help"], set()),
+        # a bad file needs its reader, and no more: the settings' pydantic, the config's numpy, the campaign's spec
+        (["-m", "web", "--config", "{bad}"], {"pydantic"}),
+        (["-m", "stack", "up", "--config", "{bad}"], set()),
+        (["-m", "autopilot", "run", "--fc", "udpout:127.0.0.1:9", "--config", "{bad}"], {"numpy"}),
+        (["-m", "experiments", "campaign", "{bad}", "--out", "{out}"],
+         {"numpy", "pymavlink.dialects.v20.ardupilotmega"}),
+    ],
+)
+def test_each_cli_answers_help_and_a_bad_file_without_what_it_does_not_need(argv, needed, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("not_a_key_anywhere = 1\n")
+    argv = [a.format(bad=bad, out=tmp_path / "out") for a in argv]
+    loaded = modules_of_command(argv)
+    assert argv[1] in loaded, sorted(loaded)  # it ran that CLI (python -m runs its __main__ as __main__)
+    assert not (STARTUP_HEAVY - needed) & loaded, sorted((STARTUP_HEAVY - needed) & loaded)
 
 
 def test_the_import_report_sees_what_a_run_loads():

@@ -19,6 +19,8 @@ COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 HEARTBEAT_TYPE = 18  # MAV_TYPE_ONBOARD_CONTROLLER
 #: the companion HEARTBEAT's custom_mode per back-end, and back
 BACKEND_CUSTOM_MODE = {"steering": 1, "yaw-rate": 2}
+#: the companion's actuation back-ends by name (``autopilot.companion.backends``)
+BACKENDS = tuple(BACKEND_CUSTOM_MODE)
 BACKEND_OF_CUSTOM_MODE = {mode: backend for backend, mode in BACKEND_CUSTOM_MODE.items()}
 #: the flight-controller mode (Rover mode name, ``usvcore.rover_modes``) each back-end needs before it engages
 BACKEND_FC_MODE = {"steering": "MANUAL", "yaw-rate": "GUIDED"}

@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import enum
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+# MAVLink's fixed numbers, written out rather than read from pymavlink's dialect, whose import would cost every
+# command line's --help 0.05-0.1 s (usv-gcs lists the modes); tests/usvcore/test_rover_modes.py checks them
+MAV_TYPE_GROUND_ROVER = 10
+MAV_TYPE_SURFACE_BOAT = 11
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 
 
 class RoverMode(enum.IntEnum):
@@ -33,7 +37,7 @@ class RoverMode(enum.IntEnum):
 
 
 #: vehicle types whose custom modes are Rover's when the autopilot is ArduPilot
-ROVER_TYPES = frozenset({mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SURFACE_BOAT})
+ROVER_TYPES = frozenset({MAV_TYPE_GROUND_ROVER, MAV_TYPE_SURFACE_BOAT})
 
 
 def mode_from_name(name: str) -> RoverMode:
@@ -53,7 +57,7 @@ def mode_name(custom_mode: int, vehicle_type: int | None = None, autopilot: int 
     mean other things, so they are shown as numbers.
     """
     rover = (vehicle_type is None or vehicle_type in ROVER_TYPES) and (
-        autopilot is None or autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        autopilot is None or autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
     )
     if rover:
         try:

@@ -12,8 +12,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from web.settings import SettingsError, load_settings
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="usv-shore", description="The shore app: plan, upload, watch and stop "
@@ -58,6 +56,9 @@ def _end_previous_stop_process(db: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # pydantic is imported once the flags parse: --help and a bad flag answer without it (bench_cli_startup)
+    from web.settings import SettingsError, load_settings
+
     try:
         settings = load_settings(args.config, vehicles=args.vehicle, host=args.host, port=args.port,
                                  stop_port=args.stop_port, db=args.db, signing_key=args.signing_key)

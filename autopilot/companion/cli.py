@@ -12,11 +12,16 @@ import signal
 import sys
 import threading
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from autopilot.companion.config import BACKENDS, CompanionConfig, load_config
 from autopilot.companion.process import PROG
+from usvcore.companion_contract import BACKENDS
 from usvcore.typed_config import ConfigError
+
+# the config (numpy) and the companion (scipy, OSQP, pymavlink) are imported by the command that needs them, the
+# config first: --help and a bad config answer without loading the controller (benchmarks/bench_cli_startup.py)
+if TYPE_CHECKING:
+    from autopilot.companion.config import CompanionConfig
 
 
 def _print(text: str) -> None:
@@ -46,6 +51,8 @@ def signing_key_from_args(args: argparse.Namespace) -> bytes | None:
 
 
 def config_from_args(args: argparse.Namespace) -> CompanionConfig:
+    from autopilot.companion.config import load_config
+
     overrides = list(args.set)
     if args.backend:
         overrides.append(f'backend="{args.backend}"')
@@ -59,7 +66,6 @@ def _toml_string(text: str) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from autopilot.companion.companion import Companion
     from gcs.errors import LinkError, SigningKeyError
 
     try:
@@ -68,6 +74,8 @@ def _run(args: argparse.Namespace) -> int:
     except (ConfigError, SigningKeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from autopilot.companion.companion import Companion
+
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -98,7 +106,6 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _identify_vehicle(args: argparse.Namespace) -> int:
-    from autopilot.companion.identify import run_identification
     from gcs.errors import SigningKeyError
 
     try:
@@ -107,6 +114,8 @@ def _identify_vehicle(args: argparse.Namespace) -> int:
     except (ConfigError, SigningKeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from autopilot.companion.identify import run_identification
+
     return run_identification(config, args.fc, Path(args.out), log_dir=Path(args.log_dir or config.log_dir),
                               max_time_s=args.max_time, max_distance_m=args.max_distance, say=_print,
                               signing_key=key)  # fmt: skip

@@ -26,6 +26,7 @@ from typing import Any
 from autopilot.config import HEU3, RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
 from autopilot.controller_config import PAPER, RECOMMENDED, ControllerConfig, MpcWeights
 from autopilot.nomoto import NomotoModel
+from usvcore.companion_contract import BACKENDS
 from usvcore.sensors import SENSOR_PRESETS
 from usvcore.typed_config import (
     ConfigError,
@@ -38,7 +39,6 @@ from usvcore.typed_config import (
     number,
 )
 
-BACKENDS = ("steering", "yaw-rate")
 PRESETS = ("recommended", "paper")
 #: where the estimator's measurement noise comes from
 SENSOR_NOISE_SOURCES = ("reported", "preset")

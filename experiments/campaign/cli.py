@@ -12,6 +12,7 @@ release.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -68,11 +69,8 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
 
 
 def _default_format() -> str:
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return "csv"
-    return "parquet"
+    # found, not imported: importing pyarrow costs start-up, and the results writer imports it when it writes
+    return "parquet" if importlib.util.find_spec("pyarrow") is not None else "csv"
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = PROG) -> int:

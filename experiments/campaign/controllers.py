@@ -28,21 +28,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from autopilot.controller_config import LOS_PID_BASELINE, PAPER, RECOMMENDED, ControllerConfig
-from autopilot.follower import NavSample, PathFollower
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, WaypointPath
-from experiments.closed_loop import LosPidPilot
+from sim.clock import CONTROL_DT_S
 from sim.navigator import Navigator, NavParams
-from sim.runner import CONTROL_DT_S
 from sim.sensors import Measurement
 from usvcore.geo import LocalFrame
 from usvcore.mission import MissionItem
 from usvcore.sensors import sensor_preset
+
+# the MPC (OSQP, scipy.sparse) is imported when a controller is built, not when a campaign file is checked:
+# a bad file is named at once (benchmarks/bench_cli_startup.py)
+if TYPE_CHECKING:
+    from autopilot.follower import PathFollower
+    from experiments.closed_loop import LosPidPilot
 
 FIDELITIES = ("in-process", "sitl")
 #: waypoint acceptance radius of the path-tracking pilots: the simulator's WP_RADIUS default, as AUTO uses
@@ -83,13 +87,16 @@ class FollowerSteering:
     """The companion's control step (``autopilot.follower.PathFollower``) on the boat's readings."""
 
     def __init__(self, follower: PathFollower, ctx: BoatContext, dt_s: float):
+        from autopilot.follower import NavSample
+
+        self._sample = NavSample
         self.follower = follower
         self.control_dt_s = dt_s
         self.throttle = ctx.cruise_throttle
         self.previous = 0.0
 
     def steer(self, meas: Measurement) -> SteerStep:
-        sample = NavSample(time_s=meas.time_s, north_m=meas.north_m, east_m=meas.east_m,
+        sample = self._sample(time_s=meas.time_s, north_m=meas.north_m, east_m=meas.east_m,
                            velocity_north_m_s=meas.vel_north_m_s, velocity_east_m_s=meas.vel_east_m_s,
                            heading_rad=meas.heading_rad, yaw_rate_rad_s=meas.yaw_rate_rad_s)  # fmt: skip
         step = self.follower.step(sample, self.previous)
@@ -141,6 +148,8 @@ class AutoSteering:
 
 def _mpc(config: ControllerConfig) -> Callable[[BoatContext], Steering]:
     def build(ctx: BoatContext) -> Steering:
+        from autopilot.follower import PathFollower
+
         # as the companion builds it (autopilot.companion: turn radius unset, its acceptance radius)
         follower = PathFollower(ctx.path, ctx.model, config, ctx.sensors, None,
                                 acceptance_radius_m=ACCEPTANCE_RADIUS_M, start_index=1)  # fmt: skip
@@ -151,6 +160,8 @@ def _mpc(config: ControllerConfig) -> Callable[[BoatContext], Steering]:
 
 def _los_pid(*, estimated: bool) -> Callable[[BoatContext], Steering]:
     def build(ctx: BoatContext) -> Steering:
+        from experiments.closed_loop import LosPidPilot
+
         cfg = LOS_PID_BASELINE
         sensors = sensor_preset(ctx.sensors) if estimated else None
         return LosPidSteering(LosPidPilot(ctx.model, cfg, sensors=sensors), ctx, PAPER.sample_time_s,
