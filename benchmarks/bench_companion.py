@@ -15,10 +15,14 @@ share at the paper's 12.5 Hz, and the cross-track table of the ratio test per co
 
 from __future__ import annotations
 
+import contextlib
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from autopilot.companion.log import read_log
@@ -49,14 +53,43 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
 
 
-def real_time(backend: str, config: Path, log_dir: Path) -> tuple[list[float], float, int]:
-    """Latencies (ms), CPU share of one core and steps over ``REAL_TIME_S`` of engaged flight at speed-up 1."""
+def pin(pid: int, cores: set[int]) -> None:
+    """Every thread of process ``pid`` on ``cores`` (a process's affinity is per thread: the ones it starts later
+    inherit their starter's)."""
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(ProcessLookupError):  # a thread that ended meanwhile
+            os.sched_setaffinity(int(task.name), cores)
+
+
+@contextlib.contextmanager
+def busy_loop(core: int) -> Iterator[None]:
+    """A CPU-bound process pinned to ``core`` until the block ends."""
+    job = subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+    try:
+        pin(job.pid, {core})
+        yield
+    finally:
+        job.kill()
+        job.wait(10)
+
+
+def real_time(backend: str, config: Path, log_dir: Path, *, pinned: bool = False) -> tuple[list[float], float, int]:
+    """Latencies (ms), CPU share of one core and steps over ``REAL_TIME_S`` of engaged flight at speed-up 1.
+
+    ``pinned``: the companion on one core (this machine's last) with a CPU-bound process on the same core, the
+    simulator (the flight controller, another computer on a boat) on the others."""
     shore, companion_port = free_udp_port(), free_udp_port()
     extra = [a for item in RATIO_SEA for a in ("--set", item)]
+    cores = sorted(os.sched_getaffinity(0))
+    core, others = cores[-1], set(cores[:-1] or cores)
     with start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{companion_port}"], speedup=1.0, home=HOME,
-                   extra_args=extra) as _sim, Connection(f"udpout:127.0.0.1:{shore}") as conn, \
+                   extra_args=extra) as sim, Connection(f"udpout:127.0.0.1:{shore}") as conn, \
             start_companion(f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir,
-                            config=config) as companion:  # fmt: skip
+                            config=config) as companion, \
+            busy_loop(core) if pinned else contextlib.nullcontext():  # fmt: skip
+        if pinned:
+            pin(companion.pid, {core})
+            pin(sim.pid, others)
         vehicle = Vehicle.wait(conn, timeout_s=20)
         vehicle.missions.upload(lawnmower())
         vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
@@ -73,17 +106,33 @@ def real_time(backend: str, config: Path, log_dir: Path) -> tuple[list[float], f
     return latencies, (cpu1 - cpu0) / (wall1 - wall0), len(latencies)
 
 
+def identified_configs(root: Path) -> dict[str, Path]:
+    """Each back-end's config, its model identified on the simulated 3-DOF boat (``identify-vehicle``)."""
+    configs = {}
+    for backend in ("steering", "yaw-rate"):
+        out = root / f"{backend}.toml"
+        code, output = identify_vehicle(out, backend=backend, vessel_model="3dof")
+        if code != 0:
+            raise SystemExit(f"identify-vehicle {backend} failed:\n{output}")
+        configs[backend] = out
+        print(next(line for line in output.splitlines() if "identified" in line))
+    return configs
+
+
+def latency_table(root: Path, configs: dict[str, Path], *, pinned: bool) -> None:
+    print("| back-end | steps | latency median (ms) | latency p99 (ms) | CPU, share of one core at 12.5 Hz |")
+    print("| --- | --- | --- | --- | --- |")
+    for backend in ("steering", "yaw-rate"):
+        log_dir = root / f"real-time-{backend}{'-pinned' if pinned else ''}"
+        latencies, cpu, steps = real_time(backend, configs[backend], log_dir, pinned=pinned)
+        print(f"| {backend} | {steps} | {statistics.median(latencies):.2f} | {_percentile(latencies, 0.99):.2f} | "
+              f"{100 * cpu:.1f} % |", flush=True)  # fmt: skip
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-companion-") as tmp:
         root = Path(tmp)
-        configs = {}
-        for backend in ("steering", "yaw-rate"):
-            out = root / f"{backend}.toml"
-            code, output = identify_vehicle(out, backend=backend, vessel_model="3dof")
-            if code != 0:
-                raise SystemExit(f"identify-vehicle {backend} failed:\n{output}")
-            configs[backend] = out
-            print(next(line for line in output.splitlines() if "identified" in line))
+        configs = identified_configs(root)
         print()
         print("| controller | back-end | straight RMS (m) | straight max (m) | corner RMS (m) | corner max (m) |")
         print("| --- | --- | --- | --- | --- | --- |")
@@ -97,13 +146,7 @@ def main() -> None:
             print(f"| {name} | {backend} | {e.straight_rms_m:.3f} | {e.straight_max_m:.3f} | {e.corner_rms_m:.3f} | "
                   f"{e.corner_max_m:.3f} |")  # fmt: skip
         print()
-        print("| back-end | steps | latency median (ms) | latency p99 (ms) | CPU, share of one core at 12.5 Hz |")
-        print("| --- | --- | --- | --- | --- |")
-        for backend in ("steering", "yaw-rate"):
-            log_dir = root / f"real-time-{backend}"
-            latencies, cpu, steps = real_time(backend, configs[backend], log_dir)
-            print(f"| {backend} | {steps} | {statistics.median(latencies):.2f} | {_percentile(latencies, 0.99):.2f} | "
-                  f"{100 * cpu:.1f} % |")  # fmt: skip
+        latency_table(root, configs, pinned=False)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ loop) competes with the app for the same cores.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import statistics
@@ -44,6 +45,21 @@ def percentile(values: list[float], q: float) -> float:
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def memory_mb(pid: int) -> tuple[float, float]:
+    """(VmRSS, VmHWM) of process ``pid`` in MB: resident now, and the peak resident since it started."""
+    status = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
+    return int(status["VmRSS"].split()[0]) / 1024, int(status["VmHWM"].split()[0]) / 1024
+
+
+def children(pid: int) -> list[int]:
+    """The processes ``pid`` started (its stop process), from /proc."""
+    found: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            found += [int(child) for child in (task / "children").read_text().split()]
+    return found
 
 
 async def stream_clients(url: str, token: str, count: int, seconds: float) -> tuple[list[float], list[int]]:
@@ -125,15 +141,17 @@ def main() -> None:
             pid = shore.process.pid
             print("WebSocket fan-out (telemetry -> client lag; 10 Hz telemetry asked of the simulator)")
             print(f"| clients | frames/s per client | lag median ms | lag p99 ms | app CPU % of a core | "
-                  f"over {SECONDS:g} s |")
-            print("| ---: | ---: | ---: | ---: | ---: | --- |")
+                  f"app RSS MB at the end | over {SECONDS:g} s |")
+            print("| ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+            print(f"(the app's resident memory before any client: {memory_mb(pid)[0]:.0f} MB)")
             for count in CLIENTS:
                 cpu0, t0 = cpu_seconds(pid), time.monotonic()
                 lags, frames = asyncio.run(stream_clients(shore.url, token, count, SECONDS))
                 cpu = (cpu_seconds(pid) - cpu0) / (time.monotonic() - t0) * 100.0
                 ms = [x * 1000.0 for x in lags]
+                rss = memory_mb(pid)[0]
                 print(f"| {count} | {statistics.mean(frames) / SECONDS:.1f} | {statistics.median(ms):.1f} | "
-                      f"{percentile(ms, 99):.1f} | {cpu:.0f} | {len(ms)} lag samples |")  # fmt: skip
+                      f"{percentile(ms, 99):.1f} | {cpu:.0f} | {rss:.0f} | {len(ms)} lag samples |")  # fmt: skip
 
             print()
             print("Emergency stop: POST /api/vehicles/1/estop -> answer at the forced disarm's COMMAND_ACK")
@@ -166,6 +184,14 @@ def main() -> None:
             row(f"50 clients + 500-item uploads ({uploads[0]} started), app endpoint", *loaded_app)
             row("same load, stop listener", *loaded_listener)
             print(f"(last upload at the end: {busy['state']}, {busy['sent']}/{busy['total']} items)")
+            rss, peak = memory_mb(pid)
+            print(f"\nMemory of the app process (aim: under 300 MB with 50 clients): {rss:.0f} MB resident after the "
+                  f"loaded stops, {peak:.0f} MB at its peak (VmHWM), over 1 and 50 clients, the stops and the "
+                  f"50 clients + uploads")  # fmt: skip
+            for child in children(pid):
+                child_rss, child_peak = memory_mb(child)
+                print(f"its child process {child} (the stop process): {child_rss:.0f} MB resident, "
+                      f"{child_peak:.0f} MB peak")  # fmt: skip
             uploader.join(30)
             streamer.join(60)
 

@@ -31,6 +31,7 @@ import threading
 from collections.abc import Mapping
 
 from gcs.connection import Connection, VehicleLink
+from usvcore.priority import raise_priority
 from web.mavlink_router import AppEndpoint
 from web.stop import StopAttempt, StopWorker
 from web.stop_pidfile import pid_file, write_pid
@@ -41,15 +42,6 @@ STOP_SIGNING_LINK_ID = 1
 #: stop then waits less for a processor behind the app's work; elsewhere the process keeps the one it was given
 STOP_NICE = -5
 READY = "usv-stop: ready"
-
-
-def raise_priority() -> int:
-    """Lower this process's niceness to ``STOP_NICE`` where allowed; the niceness in force. Called before any thread
-    starts: on Linux the niceness is per thread, and threads take their creator's."""
-    if os.getpriority(os.PRIO_PROCESS, 0) > STOP_NICE:
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, STOP_NICE)
-    return os.getpriority(os.PRIO_PROCESS, 0)
 
 
 def say(text: str) -> None:
@@ -120,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    nice = raise_priority()
+    nice = raise_priority(STOP_NICE)  # before any thread starts (usvcore.priority)
     args = build_parser().parse_args(argv)
     from web.server import raise_fd_limit
     from web.settings import SettingsError, load_settings

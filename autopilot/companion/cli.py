@@ -8,6 +8,7 @@ cannot be opened exits 1.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -16,12 +17,24 @@ from typing import TYPE_CHECKING, Any
 
 from autopilot.companion.process import PROG
 from usvcore.companion_contract import BACKENDS
+from usvcore.priority import describe as describe_priority
+from usvcore.priority import raise_priority, take_realtime
 from usvcore.typed_config import ConfigError
 
 # the config (numpy) and the companion (scipy, OSQP, pymavlink) are imported by the command that needs them, the
 # config first: --help and a bad config answer without loading the controller (benchmarks/bench_cli_startup.py)
 if TYPE_CHECKING:
     from autopilot.companion.config import CompanionConfig
+
+
+#: the control loop's scheduling, taken at start where the system allows (root, or CAP_SYS_NICE as the boat's
+#: service unit grants): round-robin real-time at this priority, else this niceness. On a slow core beside a
+#: CPU-bound job, a sample otherwise waited 4-17 ms for the job's time slice to end before the step began, and a
+#: step was preempted midway (benchmarks/bench_companion_pinned.py); the whole companion uses under 10 % of a core
+CONTROL_RT_PRIORITY = 10
+CONTROL_NICE = -5
+#: the variables numpy's BLAS (OpenBLAS, or MKL, under OpenMP or not) reads its thread count from
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _print(text: str) -> None:
@@ -66,6 +79,10 @@ def _toml_string(text: str) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # one BLAS thread, set before numpy loads: the controller's matrices are small, and OpenBLAS's second thread
+    # (one per core) spun beside the control thread: pinned to one core, a step took 100 ms of CPU instead of 10
+    for name in BLAS_THREADS:
+        os.environ.setdefault(name, "1")
     from gcs.errors import LinkError, SigningKeyError
 
     try:
@@ -76,6 +93,10 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     from autopilot.companion.companion import Companion
 
+    # before the link's threads start: they take this thread's scheduling
+    if not take_realtime(CONTROL_RT_PRIORITY):
+        raise_priority(CONTROL_NICE)
+    priority = describe_priority()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -87,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
     with companion:
         _print(f"ready: component 191 of system {config.fc_system_id} on {args.fc}, back-end {config.backend}, "
                f"controller {companion.controller.name}, logs in {config.log_dir}, "
-               f"{'signed' if key is not None else 'UNSIGNED'}")  # fmt: skip
+               f"{'signed' if key is not None else 'UNSIGNED'}, {priority}")  # fmt: skip
         stop.wait()
     _print("stopped")
     return 0

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import gc
 import math
 import queue
 import threading
@@ -235,6 +236,10 @@ class Companion:
         from autopilot.mpc import Mpc
 
         Mpc(self.model, self.controller)
+        # everything start-up made (scipy, OSQP, pymavlink's dialect: some 60,000 objects) out of the collector's
+        # reach: a full collection over them took 20-90 ms, now and then in the middle of a step (the latency p99)
+        gc.collect()
+        gc.freeze()
         while True:
             try:
                 events = [self._events.get(timeout=0.05)]

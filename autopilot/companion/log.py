@@ -2,13 +2,18 @@
 with a JSON sidecar holding the path and the settings it was flown with (``plot`` draws both).
 
 Files are ``<log_dir>/engagement-<UTC date-time>-<n>.csv`` and ``.json``; rows are flushed as they are written, so a
-companion that dies mid-mission leaves a readable log.
+companion that dies mid-mission leaves a readable log. A thread of the log's own writes them: a write to a busy disk
+can block for a tenth of a second, which the control thread, handing the row over, never waits for (the
+telemetry -> command latency, ``benchmarks/bench_companion_pinned.py``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
+import queue
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,19 +73,46 @@ class EngagementLog:
         self._file: IO[str] | None = self.path.open("w", newline="", encoding="utf-8")
         self._writer = csv.writer(self._file)
         self._writer.writerow(COLUMNS)
+        self._file.flush()
         self.rows = 0
+        self._failed: OSError | ValueError | None = None  # what the log's thread could not write (raised to the caller)
+        self._rows: queue.SimpleQueue[list[Any] | None] = queue.SimpleQueue()  # None: the last one
+        self._thread = threading.Thread(target=self._write_rows, args=(self._file,), name="engagement-log",
+                                        daemon=True)  # fmt: skip
+        self._thread.start()
 
     def write(self, record: StepRecord) -> None:
+        """Hand one step's row to the log's thread (never blocks on the disk); raises what a failed write raised."""
         if self._file is None:
             return
-        self._writer.writerow(record.row())
-        self._file.flush()
+        if self._failed is not None:
+            raise self._failed
+        self._rows.put(record.row())
         self.rows += 1
 
     def close(self) -> None:
+        """Write what is left, close the file (the log is complete when this returns)."""
         if self._file is not None:
+            self._rows.put(None)
+            self._thread.join()
             self._file.close()
             self._file = None
+
+    def _write_rows(self, file: IO[str]) -> None:
+        while True:
+            row = self._rows.get()
+            if row is None:
+                with contextlib.suppress(OSError, ValueError):
+                    file.flush()
+                return
+            if self._failed is not None:
+                continue  # the disk refused: the rows left are dropped, write() says so to the control thread
+            try:
+                self._writer.writerow(row)
+                if self._rows.empty():  # flushed once what is waiting is written: a dying companion leaves it readable
+                    file.flush()
+            except (OSError, ValueError) as exc:  # ValueError: the file was closed under it
+                self._failed = exc
 
 
 def read_log(path: str | Path) -> tuple[Columns, dict[str, Any]]:

@@ -4,6 +4,7 @@ track metrics, logs and the plot (no processes)."""
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
@@ -299,6 +300,30 @@ def test_track_errors_split_straight_legs_and_corners():
     errors = track_errors(path, straight + corner, settle_m=25.0, corner_m=10.0)
     assert errors.straight_rms_m == pytest.approx(1.0) and errors.straight_samples == 60
     assert errors.corner_samples == 1 and errors.corner_max_m == pytest.approx(2.0)
+
+
+def _record(k: int) -> StepRecord:
+    return StepRecord(1_766_500_000.0 + k, 100.0 + k, 1.0 * k, 0.0, 0.0, 0.0, 1.5, 0, 1, 0.0, 0.0, 0.0, 0.0, 0.0,
+                      "optimal", False, 0.4)  # fmt: skip
+
+
+def test_engagement_log_rows_reach_the_file_before_it_closes_and_a_failed_write_is_said(tmp_path):
+    """The log's own thread writes the rows (the control thread never waits on the disk): they are in the file
+    while the engagement goes on, and a write the disk refused is raised to the next step's ``write``."""
+    log = EngagementLog(tmp_path, {"backend": "steering", "path": [[0, 0, [1]]]})
+    for k in range(5):
+        log.write(_record(k))
+    deadline = time.monotonic() + 30
+    while len(log.path.read_text().splitlines()) < 6 and time.monotonic() < deadline:  # header + 5 rows
+        time.sleep(0.01)
+    assert len(log.path.read_text().splitlines()) == 6
+    log._file.close()  # the disk goes away under the log's thread  # type: ignore[union-attr]
+    log.write(_record(5))
+    with pytest.raises(ValueError, match="closed file"):  # io raises ValueError on a closed file: an OSError's peer
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            log.write(_record(6))
+            time.sleep(0.01)
 
 
 def test_engagement_log_round_trip_and_plot(tmp_path):

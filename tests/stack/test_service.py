@@ -71,14 +71,15 @@ def test_the_boat_unit_waits_for_the_fc_wire_and_restarts_with_a_limit():
     assert d["KillMode"] == ["mixed"] and d["KillSignal"] == ["SIGTERM"]
     assert "PrivateDevices" not in d  # the serial device must stay visible
     assert "RestartSteps" not in d  # systemd 254+; Debian 12 has 252
-    assert "AmbientCapabilities" not in d and "CapabilityBoundingSet" not in d  # the boat side needs none
+    # the companion's higher CPU priority (usvcore.priority.raise_priority), and no other capability
+    assert d["AmbientCapabilities"] == ["CAP_SYS_NICE"] and d["CapabilityBoundingSet"] == ["CAP_SYS_NICE"]
 
 
 def test_the_shore_unit_follows_its_radio_and_writes_its_database_directory(tmp_path):
     d = directives(example_unit("shore"))
     assert d["BindsTo"] == ["dev-ttyUSB0.device"] and d["ExecStart"][0].endswith("-m stack shore --config "
                                                                                  "/opt/usv/deploy/my-boat.toml")
-    # the stop process's higher CPU priority (web.stop_process.raise_priority), and no other capability
+    # the stop process's higher CPU priority (usvcore.priority.raise_priority), and no other capability
     assert d["AmbientCapabilities"] == ["CAP_SYS_NICE"] and d["CapabilityBoundingSet"] == ["CAP_SYS_NICE"]
     config = load_config(ROVER, ["shore.db=/srv/usv/shore.db", "vehicle.shore=udpin:0.0.0.0:14550"])
     d = directives(render_unit(unit_settings(config, "shore", **EXAMPLE)))
