@@ -1,6 +1,7 @@
-"""MAVLink 2 signing keys for the ground-control library. The rules for key files and the signature-checking codec
-are ``usvcore.signing_key``'s and ``usvcore.signing``'s (shared with the simulator and the launcher); here the key-file reader raises
-:class:`gcs.errors.SigningKeyError`, a ``GcsError``, as every error the library raises is (``gcs.load_signing_key``).
+"""MAVLink 2 signing keys for the ground-control library. The rules for key files are ``usvcore.signing_key``'s and
+the signature-checking codec is ``usvcore.signing``'s (shared with the simulator and the launcher); here the key-file
+reader raises :class:`gcs.errors.SigningKeyError`, a ``GcsError``, as every error the library raises is
+(``gcs.load_signing_key``).
 """
 
 from __future__ import annotations
