@@ -317,7 +317,7 @@ def test_engagement_log_rows_reach_the_file_before_it_closes_and_a_failed_write_
     while len(log.path.read_text().splitlines()) < 6 and time.monotonic() < deadline:  # header + 5 rows
         time.sleep(0.01)
     assert len(log.path.read_text().splitlines()) == 6
-    log._file.close()  # the disk goes away under the log's thread  # type: ignore[union-attr]
+    log._file.close()  # the disk goes away under the log's thread
     log.write(_record(5))
     with pytest.raises(ValueError, match="closed file"):  # io raises ValueError on a closed file: an OSError's peer
         deadline = time.monotonic() + 30
