@@ -197,9 +197,8 @@ def render_unit(s: UnitSettings) -> str:
         "KillMode=mixed",
         "KillSignal=SIGTERM",
         f"TimeoutStopSec={s.stop_timeout_s}",
-        # the shore's stop process and the boat's companion take a higher CPU priority at start
-        # (usvcore.priority.raise_priority); this capability is the only one the unit grants, and nothing in the
-        # unit runs as root
+        # the shore's stop process (nice -5) and the boat's companion (SCHED_RR) take a higher CPU priority at start
+        # (usvcore.priority); this capability is the only one the unit grants, and nothing in the unit runs as root
         "AmbientCapabilities=CAP_SYS_NICE",
         "CapabilityBoundingSet=CAP_SYS_NICE",
         "StandardOutput=journal",

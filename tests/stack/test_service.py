@@ -71,7 +71,7 @@ def test_the_boat_unit_waits_for_the_fc_wire_and_restarts_with_a_limit():
     assert d["KillMode"] == ["mixed"] and d["KillSignal"] == ["SIGTERM"]
     assert "PrivateDevices" not in d  # the serial device must stay visible
     assert "RestartSteps" not in d  # systemd 254+; Debian 12 has 252
-    # the companion's higher CPU priority (usvcore.priority.raise_priority), and no other capability
+    # the companion's real-time scheduling (usvcore.priority.take_realtime), and no other capability
     assert d["AmbientCapabilities"] == ["CAP_SYS_NICE"] and d["CapabilityBoundingSet"] == ["CAP_SYS_NICE"]
 
 
