@@ -11,6 +11,7 @@ from __future__ import annotations
 import bisect
 import contextlib
 import math
+import re
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -246,5 +247,8 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
             vehicle.set_mode("MANUAL" if backend == "steering" else "GUIDED")
             vehicle.arm()
         assert r.companion_heartbeat(20.0) is not None, f"no companion HEARTBEAT\n{companion.output}"
+        # the ready line says the scheduling the control loop got (real-time where allowed: usvcore.priority)
+        ready = next(line for line in companion.output.splitlines() if "ready:" in line)
+        assert re.search(r", (SCHED_RR \d+|nice -?\d+)$", ready), ready
         yield r
 
