@@ -22,10 +22,13 @@ RUN_STAMP := $(VENV)/.installed-run
 EXTRAS := --extra test --extra bench --extra docs
 # extra launcher arguments, e.g. make run RUN_ARGS="--set sim.speedup=10"
 RUN_ARGS ?=
-# the suite on two workers (pytest-xdist), a file per worker at a time (module fixtures start once); ports picked by
-# the tests come from a slice of their own per worker (sim.process.pick_range); the files in collection order, the
-# longest first (tests/conftest.py). PYTEST_ARGS= runs it serially.
-PYTEST_ARGS ?= -n 2 --dist loadfile --no-loadscope-reorder
+# the suite on three workers (pytest-xdist) on two cores: it mostly waits on real time, so a third file at a time
+# fills what the other two leave idle; the few real-time loops whose figures the tests judge (the companion, the
+# simulator under it) start ahead of the other tests where allowed (tests/harness.py). A file per worker at a time
+# (module fixtures start once); ports picked by the tests come from a slice of their own per worker
+# (sim.process.pick_range); the files in collection order, the longest first (tests/conftest.py).
+# PYTEST_ARGS= runs it serially.
+PYTEST_ARGS ?= -n 3 --dist loadfile --no-loadscope-reorder
 # the newest versions pyproject.toml allows, for `make test-latest`, and the oldest, for `make test-lowest`
 LATEST := .venv-latest
 LOWEST := .venv-lowest

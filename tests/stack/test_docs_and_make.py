@@ -47,7 +47,7 @@ def test_make_run_installs_only_the_stack_from_the_lock_and_starts_the_launcher(
     test = make_dry_run("test", tmp_path)
     syncs = [line for line in test if " sync " in line]
     assert syncs == [".uv/bin/uv sync --locked --python python3 --extra test --extra bench --extra docs"], test
-    assert test[-1].endswith("-m pytest -n 2 --dist loadfile --no-loadscope-reorder")
+    assert test[-1].endswith("-m pytest -n 3 --dist loadfile --no-loadscope-reorder")
 
 
 def test_uv_is_pinned_in_one_place_and_the_lock_matches_pyproject():
