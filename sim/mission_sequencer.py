@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim.sensors import Measurement
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import Handling, MissionItem, check_item, command_name, normalise_item, rover_handling
-from usvcore.segment import Segment, segment_errors
+from usvcore.segment import Segment
 
 if TYPE_CHECKING:
     from sim.nav_params import NavParams
@@ -61,9 +61,12 @@ def arrived(leg: Leg, pos: tuple[float, float], wp_radius_m: float) -> bool:
     """Inside ``wp_radius_m``, or past the line through the target perpendicular to the leg (Rover's rule)."""
     if math.dist(pos, leg.target) <= wp_radius_m:
         return True
-    if leg.segment.is_degenerate:
+    segment = leg.segment
+    if segment.is_degenerate:
         return False
-    return segment_errors(leg.segment, pos[0], pos[1], 0.0).remaining_m < 0.0
+    # segment_errors' remaining_m, without the rest of its errors (this runs every navigation step)
+    along = (pos[0] - segment.start_n) * segment.cos_t + (pos[1] - segment.start_e) * segment.sin_t
+    return segment.length_m - along < 0.0
 
 
 def _valid_lat_lon(lat_deg: float, lon_deg: float) -> bool:

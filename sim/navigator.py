@@ -25,6 +25,7 @@ from sim.nav_params import NavParams
 from sim.sensors import Measurement
 from sim.steering import SpeedController, TurnRateController, l1_lateral_acceleration
 from sim.vessel import ActuatorCommand
+from usvcore.frozen_init import dict_init
 from usvcore.geo import LocalFrame, check_lat_lon
 from usvcore.mission import MissionItem
 
@@ -47,6 +48,7 @@ class Activity(enum.Enum):
     STATION = "holding position at a point"
 
 
+@dict_init  # built every navigation step
 @dataclass(frozen=True)
 class NavOutput:
     """One navigator step: the actuator command and what the flight controller reports."""
@@ -76,7 +78,8 @@ class NavOutput:
         return -self.xtrack_error_m
 
 
-@dataclass(frozen=True, slots=True)
+@dict_init
+@dataclass(frozen=True)
 class _Guidance:
     """What one control step decided: the command and the geometry it was computed from."""
 

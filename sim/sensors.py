@@ -28,11 +28,32 @@ import numpy as np
 
 from sim.config import SensorConfig
 from sim.vessel import ActuatorCommand, VesselState
+from usvcore.frozen_init import dict_init
 from usvcore.geo import LocalFrame
 from usvcore.gnss_grades import sensor_accuracies
 from usvcore.sensors import SensorModel, sensor_preset
 
+#: normals drawn from the generator per numpy call; taken one by one in the generator's order, so a seed gives the
+#: same noise whatever the block size (a numpy call costs a microsecond, a reading takes two to nine normals)
+_NORMAL_BLOCK = 256
 
+
+class NormalStream:
+    """The standard normals of ``rng`` in its own order, drawn ``_NORMAL_BLOCK`` at a time (the hot loop's source)."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._left: list[float] = []  # the block's normals not yet taken, last first
+
+    def take(self) -> float:
+        if not self._left:
+            block = self._rng.standard_normal(_NORMAL_BLOCK).tolist()
+            block.reverse()
+            self._left = block
+        return self._left.pop()
+
+
+@dict_init  # built at every reading
 @dataclass(frozen=True)
 class Measurement:
     """One sensor reading at ``time_s`` (simulated clock). Angles in radians, heading wrapped to (-pi, pi]."""
@@ -68,7 +89,7 @@ class Sensors:
     def __init__(self, cfg: SensorConfig, frame: LocalFrame, rng: np.random.Generator):
         self.cfg = cfg
         self.frame = frame
-        self._rng = rng
+        self._normal = NormalStream(rng).take
         self._schedule = list(cfg.grade_changes)
         self._noisy = False
         self._set_grade(sensor_preset(cfg.preset))
@@ -79,9 +100,10 @@ class Sensors:
         self._fix = [0.0, 0.0, 0.0, 0.0]
         self._bias = 0.0
         if self._noisy or self._schedule:
+            normal = self._normal
             if self._wander:
-                self._wander_ne = [self._wander * float(v) for v in rng.standard_normal(2)]
-            self._bias = self.model.gyro_bias_rad_s * float(rng.standard_normal())
+                self._wander_ne = [self._wander * normal(), self._wander * normal()]
+            self._bias = self.model.gyro_bias_rad_s * normal()
 
     def _set_grade(self, model: SensorModel) -> None:
         """The noise levels of a grade (with the config's extra white noise on top); the processes' states stay."""
@@ -93,6 +115,7 @@ class Sensors:
         self._rate_std = math.hypot(model.gyro_std_rad_s, math.radians(cfg.yaw_rate_noise_deg_s))
         self._wander = model.position_wander_m
         self._wander_time = model.position_wander_time_s
+        self._wander_h, self._wander_ak = -1.0, (0.0, 0.0)  # the wander's (a, k) for the last step h
         self._bias_walk = model.gyro_bias_walk_rad_s_sqrt_s
         self._fix_period = 1.0 / model.gnss_rate_hz
         self._noisy = self._noisy or any((self._white_pos, self._white_vel, self._heading_std, self._rate_std,
@@ -112,7 +135,7 @@ class Sensors:
             if old_wander > 0.0:  # the same normalised wander at the new grade's spread
                 self._wander_ne = [w * self._wander / old_wander for w in self._wander_ne]
             elif self._wander:  # from a grade without wander: a stationary draw
-                self._wander_ne = [self._wander * float(v) for v in self._rng.standard_normal(2)]
+                self._wander_ne = [self._wander * self._normal(), self._wander * self._normal()]
             self._next_fix = -math.inf  # the new grade's first fix now
 
     @property
@@ -126,21 +149,22 @@ class Sensors:
         return self._wander_ne[0] + self._fix[0], self._wander_ne[1] + self._fix[1]
 
     def _advance(self, time_s: float) -> None:
-        rng = self._rng
+        normal = self._normal
         h = 0.0 if self._time is None else max(0.0, time_s - self._time)
         self._time = time_s
         if h > 0.0:
             if self._wander:
-                a = math.exp(-h / self._wander_time)
-                k = self._wander * math.sqrt(1.0 - a * a)
-                n = rng.standard_normal(2)
-                self._wander_ne = [a * self._wander_ne[0] + k * float(n[0]), a * self._wander_ne[1] + k * float(n[1])]
+                if h != self._wander_h:  # readings come at one period: exp and sqrt once
+                    a = math.exp(-h / self._wander_time)
+                    self._wander_h, self._wander_ak = h, (a, self._wander * math.sqrt(1.0 - a * a))
+                a, k = self._wander_ak
+                wander = self._wander_ne
+                self._wander_ne = [a * wander[0] + k * normal(), a * wander[1] + k * normal()]
             if self._bias_walk:
-                self._bias += self._bias_walk * math.sqrt(h) * float(rng.standard_normal())
+                self._bias += self._bias_walk * math.sqrt(h) * normal()
         if time_s >= self._next_fix:  # a new GNSS fix: new white errors, held until the next one
-            n = rng.standard_normal(4)
             wp, wv = self._white_pos, self._white_vel
-            self._fix = [wp * float(n[0]), wp * float(n[1]), wv * float(n[2]), wv * float(n[3])]
+            self._fix = [wp * normal(), wp * normal(), wv * normal(), wv * normal()]
             # fixes on the receiver's own grid (a late reading does not shift it)
             period = self._fix_period
             self._next_fix = (math.floor(time_s / period + 1e-9) + 1.0) * period
@@ -162,10 +186,9 @@ class Sensors:
             east += wander[1] + fix[1]
             vn += fix[2]
             ve += fix[3]
-            n = self._rng.standard_normal(2)
-            noisy_heading = psi + self._heading_std * float(n[0])
+            noisy_heading = psi + self._heading_std * self._normal()
             heading = math.atan2(math.sin(noisy_heading), math.cos(noisy_heading))
-            rate += self._bias + self._rate_std * float(n[1])
+            rate += self._bias + self._rate_std * self._normal()
         lat, lon = self.frame.to_wgs84(north, east)
         return Measurement(
             time_s=time_s, lat_deg=lat, lon_deg=lon, north_m=north, east_m=east, heading_rad=heading,

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from usvcore.angles import wrap_pi
+from usvcore.frozen_init import dict_init
 from usvcore.segment import Segment, segment_errors
 
 if TYPE_CHECKING:  # the gains live in the navigator's parameters
@@ -42,6 +43,7 @@ _INDECISION_BEARING_RAD = math.radians(120.0)  # ... while the target is this fa
 ASTERN_TIE_RAD = 1e-9
 
 
+@dict_init  # built every navigation step
 @dataclass(frozen=True)
 class L1Result:
     """Lateral acceleration demand (m/s^2, + = to starboard) and the geometry for NAV_CONTROLLER_OUTPUT."""
@@ -91,8 +93,10 @@ def l1_lateral_acceleration(
         eta1 = math.asin(max(-_CAPTURE_SIN, min(_CAPTURE_SIN, -err.cross_track_m / l1)))  # at most 45 deg intercept
         eta = eta1 + eta2
         nav_bearing = err.tangent_rad + eta1
-    off_bow = wrap_pi(nav_bearing - heading_rad), wrap_pi(err.bearing_to_end_rad - heading_rad)
-    eta = decide_side(wrap_pi(eta), last_eta_rad, *off_bow)
+    eta = wrap_pi(eta)
+    if abs(eta) > _INDECISION_ETA_RAD:  # else decide_side keeps eta as it is: no need for the angles off the bow
+        off_bow = wrap_pi(nav_bearing - heading_rad), wrap_pi(err.bearing_to_end_rad - heading_rad)
+        eta = decide_side(eta, last_eta_rad, *off_bow)
     bounded = max(-_ETA_LIMIT_RAD, min(_ETA_LIMIT_RAD, eta))
     accel = k_l1 * speed * speed / l1 * math.sin(bounded)
     return L1Result(accel, err.cross_track_m, wrap_pi(nav_bearing), err.along_track_m, err.remaining_m, eta)

@@ -28,12 +28,17 @@ def check_lat_lon(lat_deg: float, lon_deg: float) -> None:
         raise ValueError(f"longitude {lon_deg!r} is not a number in [-180, 180] degrees")
 
 
+_INV_A2 = 1.0 / WGS84_A**2  # the ellipsoid x^2/a^2 + y^2/a^2 + z^2/b^2 = 1
+_INV_B2 = 1.0 / (WGS84_A**2 * (1.0 - WGS84_E2))
+
+
 def _ecef(lat_deg: float, lon_deg: float) -> tuple[float, float, float]:
     """Earth-centred, Earth-fixed coordinates (m) of a point on the ellipsoid (height 0)."""
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     s = math.sin(lat)
     n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s * s)
-    return n * math.cos(lat) * math.cos(lon), n * math.cos(lat) * math.sin(lon), n * (1.0 - WGS84_E2) * s
+    n_cos = n * math.cos(lat)
+    return n_cos * math.cos(lon), n_cos * math.sin(lon), n * (1.0 - WGS84_E2) * s
 
 
 #: the mean Earth radius (IUGG), m: turns the ECEF chord into an arc in ``distance_m``
@@ -59,6 +64,8 @@ class LocalFrame:
     lon0_deg: float
     _origin: tuple[float, float, float] = field(init=False, repr=False, compare=False)
     _axes: tuple[tuple[float, float, float], ...] = field(init=False, repr=False, compare=False)
+    # to_wgs84's constants, flat (it runs at every simulated reading): the axes, the origin, 4 a of its quadratic
+    _lift: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_lat_lon(self.lat0_deg, self.lon0_deg)
@@ -69,8 +76,12 @@ class LocalFrame:
         north = (-sl * co, -sl * so, cl)
         east = (-so, co, 0.0)
         up = (cl * co, cl * so, sl)
-        object.__setattr__(self, "_origin", _ecef(self.lat0_deg, self.lon0_deg))
+        origin = _ecef(self.lat0_deg, self.lon0_deg)
+        object.__setattr__(self, "_origin", origin)
         object.__setattr__(self, "_axes", (north, east, up))
+        ux, uy, uz = up
+        qa = (ux * ux + uy * uy) * _INV_A2 + uz * uz * _INV_B2
+        object.__setattr__(self, "_lift", (*north, *east, *up, *origin, 4.0 * qa))
 
     def to_ne(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """WGS84 degrees -> (north, east) metres."""
@@ -87,15 +98,13 @@ class LocalFrame:
         """
         if not (math.isfinite(north_m) and math.isfinite(east_m)):
             raise ValueError(f"north/east must be finite metres, got ({north_m!r}, {east_m!r})")
-        (nx, ny, nz), (ex, ey, ez), (ux, uy, uz) = self._axes
-        ox, oy, oz = self._origin
+        nx, ny, nz, ex, ey, ez, ux, uy, uz, ox, oy, oz, four_qa = self._lift
         qx, qy, qz = ox + north_m * nx + east_m * ex, oy + north_m * ny + east_m * ey, oz + north_m * nz + east_m * ez
-        # |q + u up| on the ellipsoid x^2/a^2 + y^2/a^2 + z^2/b^2 = 1: a u^2 + b u + c = 0, root nearest zero
-        inv_a2, inv_b2 = 1.0 / WGS84_A**2, 1.0 / (WGS84_A**2 * (1.0 - WGS84_E2))
-        qa = (ux * ux + uy * uy) * inv_a2 + uz * uz * inv_b2
+        # |q + u up| on the ellipsoid: a u^2 + b u + c = 0 (a fixed by the frame), root nearest zero
+        inv_a2, inv_b2 = _INV_A2, _INV_B2
         qb = 2.0 * ((qx * ux + qy * uy) * inv_a2 + qz * uz * inv_b2)
         qc = (qx * qx + qy * qy) * inv_a2 + qz * qz * inv_b2 - 1.0
-        disc = qb * qb - 4.0 * qa * qc
+        disc = qb * qb - four_qa * qc
         if disc < 0.0 or qb <= 0.0:
             raise ValueError(f"({north_m!r}, {east_m!r}) m is too far from the frame origin to map onto the Earth")
         u = -2.0 * qc / (qb + math.sqrt(disc))
