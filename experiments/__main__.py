@@ -10,6 +10,7 @@ Commands:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -17,6 +18,7 @@ from collections.abc import Sequence
 from experiments.paper_cli import add_command as add_paper_command
 
 PROG = "python -m experiments"
+BLAS_THREADS_ENV = "OPENBLAS_NUM_THREADS"  # numpy's and scipy's OpenBLAS read it when they load
 
 
 def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
@@ -33,6 +35,10 @@ def main(argv: Sequence[str] | None = None, *, prog: str = PROG) -> int:
     """Run one command; ``prog`` names the command in usage and error lines (the aliases keep their own)."""
     args = list(sys.argv[1:] if argv is None else argv)
     if args[:1] == ["campaign"]:
+        if "numpy" not in sys.modules:  # read when numpy loads (so: a command line, not a call from loaded code)
+            # a run is one thread's work (campaigns run in parallel as processes, on Ray): a second OpenBLAS
+            # thread only spins on the controllers' small matrices, for a third more CPU per run
+            os.environ.setdefault(BLAS_THREADS_ENV, "1")
         from experiments.campaign.cli import main as campaign_main
 
         return campaign_main(args[1:], prog=f"{prog} campaign")

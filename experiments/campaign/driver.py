@@ -2,10 +2,11 @@
 
 Both executors write every finished run to the journal as it comes back (``experiments.campaign.results``), so a
 campaign stopped at any point and started again with the same spec and ``--out`` does only the runs not yet
-recorded: every run exactly once. On Ray, at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted at a
-time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
-order). A task that Ray itself loses (its worker died, after Ray's retries) is recorded as a failed run with the
-error, like a run whose code raised.
+recorded: every run exactly once. On Ray, in-process runs go several to a task (``batch_size``: a task costs Ray
+about a millisecond, a short run not much more), at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted
+at a time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
+order). A task that Ray itself loses (its worker died, after Ray's retries) records each of its runs as a failed
+run with the error, like a run whose code raised.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from experiments.campaign.run import execute, failed_row
 from experiments.campaign.spec import CampaignSpec, RunSpec
 
 IN_FLIGHT_PER_CPU = 4
+#: runs per Ray task: at most MAX_BATCH, and few enough that every CPU gets TASKS_PER_CPU tasks (so the last tasks
+#: end close together); SITL runs (seconds each, a simulator process apiece) one per task
+MAX_BATCH = 8
+TASKS_PER_CPU = 4
 RAY_INSTALL_HINT = "pip install 'usv-mpc[campaign]' (or: pip install ray pyarrow)"
 LOCAL_NODE = "local"
 
@@ -125,12 +130,23 @@ def _serial(pending: Sequence[RunSpec], record: Record) -> None:
         record(row, LOCAL_NODE, wall, cpu)
 
 
-def _task(run: RunSpec) -> tuple[dict[str, Any], str, float, float]:
-    """Body of one Ray task: the run, the id of the node that ran it, the run's wall and CPU seconds."""
+def batch_size(runs: int, cpus: int, fidelity: str) -> int:
+    """How many of ``runs`` pending runs one Ray task does, on a cluster of ``cpus`` CPUs."""
+    if fidelity == "sitl":
+        return 1
+    return max(1, min(MAX_BATCH, runs // (TASKS_PER_CPU * max(1, cpus))))
+
+
+def _task(runs: Sequence[RunSpec]) -> list[tuple[dict[str, Any], str, float, float]]:
+    """Body of one Ray task: per run, its row, the id of the node that ran it, its wall and CPU seconds."""
     import ray
 
-    row, wall, cpu = _timed(run)
-    return row, ray.get_runtime_context().get_node_id(), wall, cpu
+    node = ray.get_runtime_context().get_node_id()
+    done = []
+    for run in runs:
+        row, wall, cpu = _timed(run)
+        done.append((row, node, wall, cpu))
+    return done
 
 
 def import_ray() -> Any:
@@ -164,23 +180,25 @@ def _ray(pending: Sequence[RunSpec], record: Record, ray: Any) -> None:
     remote = ray.remote(num_cpus=1, max_retries=2)(_task)
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
     window = IN_FLIGHT_PER_CPU * cpus
-    queue = list(pending)
+    size = batch_size(len(pending), cpus, pending[0].fidelity)
+    queue = [list(pending[i : i + size]) for i in range(0, len(pending), size)]
     queue.reverse()  # pop() from the end submits in campaign order
-    in_flight: dict[Any, RunSpec] = {}
+    in_flight: dict[Any, list[RunSpec]] = {}
     while queue or in_flight:  # bounded: every pass submits or takes back at least one task, or waits 1 s
         while queue and len(in_flight) < window:
-            run = queue.pop()
-            in_flight[remote.remote(run)] = run
+            batch = queue.pop()
+            in_flight[remote.remote(batch)] = batch
         ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=1.0)
         for ref in ready:
-            run = in_flight.pop(ref)
+            batch = in_flight.pop(ref)
             try:
-                row, node, wall, cpu = ray.get(ref)
-            except Exception as exc:  # the task was lost (worker died after Ray's retries): record it failed
+                done = ray.get(ref)
+            except Exception as exc:  # the task was lost (worker died after Ray's retries): its runs failed
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                row, node = failed_row(run, f"Ray lost the task: {type(exc).__name__}: {first}"), "?"
-                wall = cpu = math.nan
-            record(row, node, wall, cpu)
+                error = f"Ray lost the task: {type(exc).__name__}: {first}"
+                done = [(failed_row(run, error), "?", math.nan, math.nan) for run in batch]
+            for row, node, wall, cpu in done:
+                record(row, node, wall, cpu)
 
 
 def run_campaign(

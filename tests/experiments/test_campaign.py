@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.campaign.driver import run_campaign
+from experiments.campaign.driver import MAX_BATCH, batch_size, run_campaign
 from experiments.campaign.loopback import loopback_command, loopback_missing
 from experiments.campaign.metrics import polyline_distances, score
 from experiments.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV, refused_message, token_source
@@ -149,6 +149,13 @@ def cluster(serial, small_spec, tmp_path_factory) -> tuple[dict, Path]:
     assert len(result["nodes"]) == 2, result
     assert result["stopped"] == [True, True]
     return result, out
+
+
+def test_in_process_runs_go_to_ray_several_to_a_task_sitl_runs_one_by_one():
+    assert batch_size(24, 2, "in-process") == 3  # four tasks per CPU
+    assert batch_size(2000, 2, "in-process") == MAX_BATCH
+    assert batch_size(5, 2, "in-process") == 1  # fewer runs than tasks wanted: one each
+    assert batch_size(2000, 2, "sitl") == 1  # seconds each, a simulator process apiece
 
 
 def test_two_node_ray_cluster_runs_tasks_on_both_nodes(serial, cluster):
