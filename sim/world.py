@@ -42,6 +42,7 @@ class World:
         self._m33 = config.vessel.inertia_kg_m2 + config.vessel.added_inertia_yaw_kg_m2
         self._since_loads_s = math.inf  # simulated time since the loads were last evaluated: due at the first step
         self._loads = (0.0, 0.0, 0.0, 0.0, 0.0)
+        self._split: tuple[float, int, float] = (-1.0, 0, 0.0)  # (dt, sub-steps, their length) of the last step
 
     def step(self, command: ActuatorCommand, dt: float) -> None:
         """Hold ``command`` for ``dt`` seconds of simulated time (sub-stepped at ``physics_dt_s``)."""
@@ -50,8 +51,10 @@ class World:
         if not (math.isfinite(command.rudder_rad) and math.isfinite(command.throttle)):
             raise ValueError(f"actuator command must be finite, got {command!r}")
         self.command = command
-        n = max(1, math.ceil(dt / self.config.physics_dt_s - 1e-9)) if dt > 0.0 else 0
-        h = dt / n if n else 0.0
+        if dt != self._split[0]:  # callers step at one period: the sub-steps worked out once
+            n = max(1, math.ceil(dt / self.config.physics_dt_s - 1e-9)) if dt > 0.0 else 0
+            self._split = (dt, n, dt / n if n else 0.0)
+        _, n, h = self._split
         # the hot loop runs on plain float tuples; VesselState is built once per call. The environment only matters
         # when loads are evaluated, so it is advanced in one go just before that, and at the end so that its clock
         # equals ``time_s`` between calls (its random processes are sampled on their own fixed time grid).
