@@ -109,7 +109,7 @@ class CampaignReport:
     ran: int
     failed: int  # of all recorded runs
     wall_s: float  # running the runs (after Ray started)
-    startup_s: float  # starting or joining Ray (0 serially)
+    startup_s: float  # starting or joining Ray, and readying a worker per CPU (0 serially)
     nodes: tuple[str, ...]  # nodes that ran this call's runs
     files: tuple[Path, ...]
 
@@ -147,6 +147,19 @@ def _task(runs: Sequence[RunSpec]) -> list[tuple[dict[str, Any], str, float, flo
         row, wall, cpu = _timed(run)
         done.append((row, node, wall, cpu))
     return done
+
+
+def _warm() -> None:
+    """A Ray worker's first task: import what the runs need (numpy, scipy.linalg, OSQP, the simulator, the
+    controllers: a second or more a worker), so that it counts in starting Ray, not in the first runs' time."""
+    from scipy.linalg import expm  # noqa: F401  (imported by the MPC's first discretisation otherwise)
+
+
+def warm_workers(ray: Any) -> None:
+    """One ``_warm`` task per cluster CPU, run at once: each starts (and readies) a worker."""
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    warm = ray.remote(num_cpus=1, max_retries=2)(_warm)
+    ray.get([warm.remote() for _ in range(cpus)])
 
 
 def import_ray() -> Any:
@@ -227,6 +240,12 @@ def run_campaign(
     if pending and use_ray:
         if ray is None:  # before the bar and the journal: a missing Ray or a refused token prints its error only
             ray, own_ray = init_ray(address, num_cpus), True
+        try:
+            warm_workers(ray)
+        except BaseException:
+            if own_ray:
+                ray.shutdown()
+            raise
         startup = time.monotonic() - started
         started = time.monotonic()
     nodes: set[str] = set()
