@@ -187,7 +187,7 @@ def main() -> None:
           f"median {noop['round_trip_median_us']:.0f} us, p95 {noop['round_trip_p95_us']:.0f} us")  # fmt: skip
     for fidelity, size, ms in overheads:
         print(f"- campaign tasks ({fidelity}, {size} run(s) a task): {ms:.1f} ms per run, {ms * size:.1f} ms per task "
-              "(wall x CPUs - the runs' own time; worker start-up included)")  # fmt: skip
+              "(wall x CPUs - the runs' own time: Ray's cost, CPUs left idle, the machine's other load)")  # fmt: skip
 
     spec_path = tmp / "memory.toml"
     spec_path.write_text(MEMORY_SPEC)
