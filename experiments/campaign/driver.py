@@ -2,10 +2,11 @@
 
 Both executors write every finished run to the journal as it comes back (``experiments.campaign.results``), so a
 campaign stopped at any point and started again with the same spec and ``--out`` does only the runs not yet
-recorded: every run exactly once. On Ray, at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted at a
-time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
-order). A task that Ray itself loses (its worker died, after Ray's retries) is recorded as a failed run with the
-error, like a run whose code raised.
+recorded: every run exactly once. On Ray, in-process runs go several to a task (``batch_size``: a task costs Ray
+about a millisecond, a short run not much more), at most ``IN_FLIGHT_PER_CPU`` tasks per cluster CPU are submitted
+at a time and results are taken with ``ray.wait`` as they finish (in any order; the files are written in campaign
+order). A task that Ray itself loses (its worker died, after Ray's retries) records each of its runs as a failed
+run with the error, like a run whose code raised.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from experiments.campaign.run import execute, failed_row
 from experiments.campaign.spec import CampaignSpec, RunSpec
 
 IN_FLIGHT_PER_CPU = 4
+#: runs per Ray task: at most MAX_BATCH, and few enough that every CPU gets TASKS_PER_CPU tasks (so the last tasks
+#: end close together); SITL runs (seconds each, a simulator process apiece) one per task
+MAX_BATCH = 8
+TASKS_PER_CPU = 4
 RAY_INSTALL_HINT = "pip install 'usv-mpc[campaign]' (or: pip install ray pyarrow)"
 LOCAL_NODE = "local"
 
@@ -104,7 +109,7 @@ class CampaignReport:
     ran: int
     failed: int  # of all recorded runs
     wall_s: float  # running the runs (after Ray started)
-    startup_s: float  # starting or joining Ray (0 serially)
+    startup_s: float  # starting or joining Ray, and readying a worker per CPU (0 serially)
     nodes: tuple[str, ...]  # nodes that ran this call's runs
     files: tuple[Path, ...]
 
@@ -125,12 +130,36 @@ def _serial(pending: Sequence[RunSpec], record: Record) -> None:
         record(row, LOCAL_NODE, wall, cpu)
 
 
-def _task(run: RunSpec) -> tuple[dict[str, Any], str, float, float]:
-    """Body of one Ray task: the run, the id of the node that ran it, the run's wall and CPU seconds."""
+def batch_size(runs: int, cpus: int, fidelity: str) -> int:
+    """How many of ``runs`` pending runs one Ray task does, on a cluster of ``cpus`` CPUs."""
+    if fidelity == "sitl":
+        return 1
+    return max(1, min(MAX_BATCH, runs // (TASKS_PER_CPU * max(1, cpus))))
+
+
+def _task(runs: Sequence[RunSpec]) -> list[tuple[dict[str, Any], str, float, float]]:
+    """Body of one Ray task: per run, its row, the id of the node that ran it, its wall and CPU seconds."""
     import ray
 
-    row, wall, cpu = _timed(run)
-    return row, ray.get_runtime_context().get_node_id(), wall, cpu
+    node = ray.get_runtime_context().get_node_id()
+    done = []
+    for run in runs:
+        row, wall, cpu = _timed(run)
+        done.append((row, node, wall, cpu))
+    return done
+
+
+def _warm() -> None:
+    """A Ray worker's first task: import what the runs need (numpy, scipy.linalg, OSQP, the simulator, the
+    controllers: a second or more a worker), so that it counts in starting Ray, not in the first runs' time."""
+    from scipy.linalg import expm  # noqa: F401  (imported by the MPC's first discretisation otherwise)
+
+
+def warm_workers(ray: Any) -> None:
+    """One ``_warm`` task per cluster CPU, run at once: each starts (and readies) a worker."""
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    warm = ray.remote(num_cpus=1, max_retries=2)(_warm)
+    ray.get([warm.remote() for _ in range(cpus)])
 
 
 def import_ray() -> Any:
@@ -164,23 +193,25 @@ def _ray(pending: Sequence[RunSpec], record: Record, ray: Any) -> None:
     remote = ray.remote(num_cpus=1, max_retries=2)(_task)
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
     window = IN_FLIGHT_PER_CPU * cpus
-    queue = list(pending)
+    size = batch_size(len(pending), cpus, pending[0].fidelity)
+    queue = [list(pending[i : i + size]) for i in range(0, len(pending), size)]
     queue.reverse()  # pop() from the end submits in campaign order
-    in_flight: dict[Any, RunSpec] = {}
+    in_flight: dict[Any, list[RunSpec]] = {}
     while queue or in_flight:  # bounded: every pass submits or takes back at least one task, or waits 1 s
         while queue and len(in_flight) < window:
-            run = queue.pop()
-            in_flight[remote.remote(run)] = run
+            batch = queue.pop()
+            in_flight[remote.remote(batch)] = batch
         ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=1.0)
         for ref in ready:
-            run = in_flight.pop(ref)
+            batch = in_flight.pop(ref)
             try:
-                row, node, wall, cpu = ray.get(ref)
-            except Exception as exc:  # the task was lost (worker died after Ray's retries): record it failed
+                done = ray.get(ref)
+            except Exception as exc:  # the task was lost (worker died after Ray's retries): its runs failed
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                row, node = failed_row(run, f"Ray lost the task: {type(exc).__name__}: {first}"), "?"
-                wall = cpu = math.nan
-            record(row, node, wall, cpu)
+                error = f"Ray lost the task: {type(exc).__name__}: {first}"
+                done = [(failed_row(run, error), "?", math.nan, math.nan) for run in batch]
+            for row, node, wall, cpu in done:
+                record(row, node, wall, cpu)
 
 
 def run_campaign(
@@ -209,6 +240,12 @@ def run_campaign(
     if pending and use_ray:
         if ray is None:  # before the bar and the journal: a missing Ray or a refused token prints its error only
             ray, own_ray = init_ray(address, num_cpus), True
+        try:
+            warm_workers(ray)
+        except BaseException:
+            if own_ray:
+                ray.shutdown()
+            raise
         startup = time.monotonic() - started
         started = time.monotonic()
     nodes: set[str] = set()
