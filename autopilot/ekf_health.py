@@ -86,7 +86,8 @@ def ekf_status(flags: object, velocity_variance: object, pos_horiz_variance: obj
         if not 0.0 <= value <= MAX_RATIO:
             raise EkfStatusError(f"EKF_STATUS_REPORT.{name} {value!r} is out of range [0, {MAX_RATIO:g}] "
                                  "(a normalised test ratio)")  # fmt: skip
-    return EkfStatus(flags, float(velocity_variance), float(pos_horiz_variance), time_s)  # type: ignore[arg-type]
+    assert isinstance(velocity_variance, int | float) and isinstance(pos_horiz_variance, int | float)  # checked above
+    return EkfStatus(flags, float(velocity_variance), float(pos_horiz_variance), time_s)
 
 
 def worse_position(model: SensorModel) -> SensorModel:

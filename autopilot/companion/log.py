@@ -76,7 +76,8 @@ class EngagementLog:
         self._file.flush()
         self.rows = 0
         self._failed: OSError | ValueError | None = None  # what the log's thread could not write (raised to the caller)
-        self._rows: queue.SimpleQueue[list[Any] | None] = queue.SimpleQueue()  # None: the last one
+        # a row, an Event (set once everything before it is on disk: flush), or None (the last one)
+        self._rows: queue.SimpleQueue[list[Any] | threading.Event | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._write_rows, args=(self._file,), name="engagement-log",
                                         daemon=True)  # fmt: skip
         self._thread.start()
@@ -90,6 +91,14 @@ class EngagementLog:
         self._rows.put(record.row())
         self.rows += 1
 
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Wait (bounded) until every row written so far is in the file, for a reader of the open log; whether it is."""
+        if self._file is None:
+            return True
+        written = threading.Event()
+        self._rows.put(written)
+        return written.wait(timeout_s)
+
     def close(self) -> None:
         """Write what is left, close the file (the log is complete when this returns)."""
         if self._file is not None:
@@ -101,10 +110,13 @@ class EngagementLog:
     def _write_rows(self, file: IO[str]) -> None:
         while True:
             row = self._rows.get()
-            if row is None:
+            if row is None or isinstance(row, threading.Event):
                 with contextlib.suppress(OSError, ValueError):
                     file.flush()
-                return
+                if row is None:
+                    return
+                row.set()
+                continue
             if self._failed is not None:
                 continue  # the disk refused: the rows left are dropped, write() says so to the control thread
             try:

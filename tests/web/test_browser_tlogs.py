@@ -143,7 +143,8 @@ def check_grid_shows_the_log(page, api, log_id: str, at: float, series, modes) -
     near = [(la, lo) for (t, la), (_t, lo) in zip(series["lat"], series["lon"], strict=True)
             if row_t - 0.5 <= t <= row_t]  # fmt: skip
     assert near and min(metres((lat, lon), p) for p in near) < 0.2, (lat, lon, near)  # 6 decimals shown
-    mode, armed = next((m, a) for t, m, a in reversed(modes) if t <= at)
+    mode, armed = next((m, a) for t, m, a in reversed(modes) if t <= row_t)  # the row's, not ``at``'s: a HEARTBEAT
+    # between the two (the mode set just before arming) is not in the row yet
     assert shown["mode"] == mode and shown["armed"] == ("ARMED" if armed else "disarmed"), (shown, mode, armed)
     live = api.get("/api/vehicles/1").json()
     assert metres((lat, lon), (live["lat_deg"], live["lon_deg"])) > 10.0  # what is shown is not the live boat

@@ -41,6 +41,7 @@ def add_steps(log: EngagementLog, wall0: float, first: int, steps: int) -> None:
     for k in range(first, first + steps):
         log.write(StepRecord(wall0 + 0.2 * k, 1000.0 + 0.2 * k, 0.5 * k, 1.0 + 0.01 * k, 0.0, 0.5, 1.5, 1, 2,
                              1.0 + 0.01 * k, 2.0, 0.05, 0.1, 3.0 - 0.1 * k, "optimal", False, 0.5))  # fmt: skip
+    assert log.flush(), "the log's rows did not reach its file"  # the companion writes them from a thread of its own
 
 
 def push(state_dir: Path, shore: str | None, token: str | None, *extra: str) -> subprocess.CompletedProcess[str]:
