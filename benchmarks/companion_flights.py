@@ -74,6 +74,8 @@ class Flight:
     wall_s: float
     #: the companion's telemetry -> command delay, 95th percentile, in simulated seconds (0 for AUTO: in the FC)
     delay_p95_sim_s: float = 0.0
+    #: the true positions (north, east from home) the errors come from, to measure them again another way
+    track: tuple[tuple[float, float], ...] = ()
 
     @property
     def starved(self) -> bool:
@@ -112,20 +114,21 @@ class TruePositions:
             self._north = None
 
 
-def errors_of(ne: Sequence[tuple[float, float]]) -> TrackErrors:
+def errors_of(ne: Sequence[tuple[float, float]], settle_m: float = 30.0) -> TrackErrors:
     """Errors on the mission's legs (waypoint 1 on; the approach from wherever the boat drifted to before it was
-    started is not part of the mission). ``ne``: true positions from home (the mission's frame is home's)."""
+    started is not part of the mission), straight legs from ``settle_m`` after each waypoint. ``ne``: true positions
+    from home (the mission's frame is home's)."""
     plan = plan_mission(lawnmower(), 1)
     first = plan.path.waypoints[0]
     reached = next((k for k, (n, e) in enumerate(ne) if math.hypot(n - first.north_m, e - first.east_m) < 15.0), None)
     assert reached is not None, "the boat never reached the mission's first waypoint"
-    return track_errors(plan.path, ne[reached:], settle_m=30.0, corner_m=10.0)
+    return track_errors(plan.path, ne[reached:], settle_m=settle_m, corner_m=10.0)
 
 
-def fly_auto(speedup: float = SPEEDUP, seed: int = SEED) -> Flight:
-    """The simulator's own L1 follower (AUTO) on the mission."""
+def fly_auto(speedup: float = SPEEDUP, seed: int = SEED, sea: Sequence[str] = RATIO_SEA) -> Flight:
+    """The simulator's own L1 follower (AUTO) on the mission; ``sea``: the simulator's ``--set`` items."""
     shore, other = free_udp_port(), free_udp_port()
-    extra = [a for item in RATIO_SEA for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
+    extra = [a for item in sea for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
     with start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{other}"], speedup=speedup, seed=seed, home=HOME,
                    extra_args=extra) as _sim, Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
         vehicle = Vehicle.wait(conn, timeout_s=20)
@@ -140,7 +143,7 @@ def fly_auto(speedup: float = SPEEDUP, seed: int = SEED) -> Flight:
         wall = time.monotonic() - start
         vehicle.close()
     assert done, "AUTO did not finish the mission"
-    return Flight("AUTO (simulator's L1)", errors_of(truth.points), wall)
+    return Flight("AUTO (simulator's L1)", errors_of(truth.points), wall, track=tuple(truth.points))
 
 
 def engage(conn: Connection, timeout_s: float = 30.0) -> None:
@@ -157,11 +160,12 @@ def engage(conn: Connection, timeout_s: float = 30.0) -> None:
 
 
 def fly_companion(name: str, backend: str, config: Path | None, overrides: Sequence[str] = (),
-                  speedup: float = SPEEDUP, seed: int = SEED, log_dir: Path | None = None) -> Flight:  # fmt: skip
+                  speedup: float = SPEEDUP, seed: int = SEED, log_dir: Path | None = None,
+                  sea: Sequence[str] = RATIO_SEA) -> Flight:  # fmt: skip
     """The companion engaged on the mission (the vehicle armed in the back-end's mode); errors from the shore's
-    positions. ``log_dir`` keeps the engagement's CSV."""
+    positions. ``log_dir`` keeps the engagement's CSV; ``sea``: the simulator's ``--set`` items."""
     shore, companion_port = free_udp_port(), free_udp_port()
-    extra = [a for item in RATIO_SEA for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
+    extra = [a for item in sea for a in ("--set", item)] + ["--truth-hz", str(TRUTH_HZ)]
     texts: list[str] = []
     joiner = StatusTextJoiner()
 
@@ -189,7 +193,7 @@ def fly_companion(name: str, backend: str, config: Path | None, overrides: Seque
         vehicle.close()
         assert done and any("mission complete" in t for t in texts), f"{name}: the companion said {texts}"
         delay = command_delay_p95_sim_s(log_dir or Path(tmp))
-    return Flight(name, errors_of(truth.points), wall, delay)
+    return Flight(name, errors_of(truth.points), wall, delay, tuple(truth.points))
 
 
 def fly_fed(fly: Callable[[float], Flight], speedups: Sequence[float] = (SPEEDUP, SPEEDUP / 4)) -> Flight:

@@ -24,7 +24,8 @@ CORNER_MIN_TURN_RAD = math.radians(20.0)
 
 @dataclass(frozen=True)
 class TrackErrors:
-    """RMS and max |cross-track error| (m) on straight legs and at corners, with the sample counts."""
+    """RMS and max |cross-track error| (m) on straight legs and at corners, with the sample counts; ``leg_rms_m``: the
+    straight-leg RMS of each leg of the path (its non-degenerate segments in order; nan for a leg without a sample)."""
 
     straight_rms_m: float
     straight_max_m: float
@@ -32,6 +33,7 @@ class TrackErrors:
     corner_rms_m: float
     corner_max_m: float
     corner_samples: int
+    leg_rms_m: tuple[float, ...] = ()
 
 
 def _stats(values: list[float]) -> tuple[float, float]:
@@ -52,6 +54,7 @@ def track_errors(path: WaypointPath, positions: Iterable[Sequence[float]], *, se
             corners.append((a.end_n, a.end_e))
     straight: list[float] = []
     corner: list[float] = []
+    per_leg: dict[int, list[float]] = {id(seg): [] for seg in segments}
     for position in positions:
         north, east = float(position[0]), float(position[1])
         best: tuple[float, Segment, float] | None = None
@@ -68,6 +71,8 @@ def track_errors(path: WaypointPath, positions: Iterable[Sequence[float]], *, se
             corner.append(distance)
         elif settle_m <= along <= seg.length_m - corner_m:
             straight.append(distance)
+            per_leg[id(seg)].append(distance)
     s_rms, s_max = _stats(straight)
     c_rms, c_max = _stats(corner)
-    return TrackErrors(s_rms, s_max, len(straight), c_rms, c_max, len(corner))
+    legs = tuple(_stats(per_leg[id(seg)])[0] for seg in segments)
+    return TrackErrors(s_rms, s_max, len(straight), c_rms, c_max, len(corner), legs)

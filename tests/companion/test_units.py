@@ -299,6 +299,8 @@ def test_track_errors_split_straight_legs_and_corners():
     errors = track_errors(path, straight + corner, settle_m=25.0, corner_m=10.0)
     assert errors.straight_rms_m == pytest.approx(1.0) and errors.straight_samples == 60
     assert errors.corner_samples == 1 and errors.corner_max_m == pytest.approx(2.0)
+    # per leg: the first leg's straight samples, none on the second
+    assert errors.leg_rms_m[0] == pytest.approx(1.0) and math.isnan(errors.leg_rms_m[1])
 
 
 def test_engagement_log_round_trip_and_plot(tmp_path):
