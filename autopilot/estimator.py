@@ -105,6 +105,13 @@ class EstimatorTuning:
     sideslip_std_m_s, sideslip_time_s
         stationary standard deviation and correlation time of the sideslip s; a
         standard deviation of 0 removes it (a plant whose course is its heading, such as the paper's kinematics)
+    precise_position_std_m, precise_sideslip_std_m_s
+        with a position noise (per axis) at most ``precise_position_std_m`` (an RTK fix, ideal sensors) the
+        sideslip's standard deviation is at most ``precise_sideslip_std_m_s``. A hull holding a rudder angle sways
+        steadily; with a wide sideslip prior that steady sway stays in the quickly varying sideslip, which the MPC's
+        offset-free target does not see (only the drift), and the boat holds a few centimetres off the line (4-7 cm
+        on the 3-DOF boat with RTK, benchmarks/bench_grades.py). A narrow prior hands it to the drift. With a coarser
+        position the wide prior stays: there the sideslip keeps the position noise out of the drift and the rudder.
     """
 
     drift_walk_m_s_sqrt_s: float = 0.001
@@ -115,6 +122,8 @@ class EstimatorTuning:
     initial_rudder_equivalent_std_rad: float = 0.05
     sideslip_std_m_s: float = 0.2
     sideslip_time_s: float = 1.0
+    precise_position_std_m: float = 0.1
+    precise_sideslip_std_m_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -126,6 +135,12 @@ class EstimatorTuning:
     def with_(self, **changes: float) -> EstimatorTuning:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
+
+    def sideslip_std_for(self, position_std_m: float) -> float:
+        """The sideslip's stationary standard deviation with this position noise (per axis, m)."""
+        if position_std_m <= self.precise_position_std_m:
+            return min(self.sideslip_std_m_s, self.precise_sideslip_std_m_s)
+        return self.sideslip_std_m_s
 
 
 @dict_init  # built every control step
@@ -298,7 +313,7 @@ class PathEstimator:
             max(s.gyro_bias_walk_rad_s_sqrt_s, 1e-6) ** 2,
             0.0,  # the sideslip's noise enters through its exact discretisation
         ])  # fmt: skip
-        self._slip_var = t.sideslip_std_m_s**2
+        self._slip_var = t.sideslip_std_for(s.position_std_m) ** 2
         self._f = np.eye(N_STATES)
         self._half_f = 0.5 * self._f
         self._step_dt = math.nan  # _set_step fills F's dt entries, Q and the constants of the next prediction
@@ -309,7 +324,7 @@ class PathEstimator:
             t.initial_drift_std_m_s**2,
             (d_scale * t.initial_rudder_equivalent_std_rad) ** 2,
             max(s.gyro_bias_rad_s, 1e-4) ** 2,
-            t.sideslip_std_m_s**2,
+            self._slip_var,
         ])  # fmt: skip
 
     def reset(self) -> None:

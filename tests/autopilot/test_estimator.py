@@ -253,3 +253,20 @@ def test_new_sensor_noise_keeps_the_state_and_changes_the_gain():
     assert est.x[E] == pytest.approx(2.0, abs=0.05)  # a 2.8 cm fix outweighs the 0.85 m prior
     with pytest.raises(TypeError, match="SensorModel"):
         est.set_sensors("rtk")
+
+
+def test_the_sideslip_prior_narrows_with_a_precise_position_and_follows_a_fix_change():
+    """An RTK-class position hands the hull's steady sway to the drift (a narrow sideslip prior); a coarser one keeps
+    the wide prior, also when the fix changes mid-run (set_sensors)."""
+    tuning = EstimatorTuning()
+    assert tuning.sideslip_std_for(SENSOR_PRESETS["rtk"].position_std_m) == tuning.precise_sideslip_std_m_s
+    assert tuning.sideslip_std_for(SENSOR_PRESETS["ideal"].position_std_m) == tuning.precise_sideslip_std_m_s
+    assert tuning.sideslip_std_for(GNSS.position_std_m) == tuning.sideslip_std_m_s
+    assert EstimatorTuning(sideslip_std_m_s=0.0).sideslip_std_for(0.0) == 0.0  # removed stays removed
+    est = PathEstimator(HEU3, GNSS, tuning)
+    assert est.P[-1, -1] == pytest.approx(tuning.sideslip_std_m_s**2)
+    est.set_sensors(SENSOR_PRESETS["rtk"])
+    est.reset()
+    assert est.P[-1, -1] == pytest.approx(tuning.precise_sideslip_std_m_s**2)
+    with pytest.raises(ValueError, match="precise_sideslip_std_m_s"):
+        EstimatorTuning(precise_sideslip_std_m_s=-1.0)
