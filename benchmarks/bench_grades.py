@@ -14,6 +14,7 @@ slower; one that stays starved is marked.
 
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 from collections.abc import Callable, Sequence
@@ -79,7 +80,11 @@ def pooled(flights: Sequence[Flight]) -> Pooled:
 
 def fly_seeds(fly: Callable[[float, int], Flight], seeds: Sequence[int]) -> list[Flight]:
     """``fly(speedup, seed)`` on each seed (again slower when starved)."""
-    return [fly_fed(lambda speedup, seed=seed: fly(speedup, seed), SPEEDUPS) for seed in seeds]
+    return [fly_fed(functools.partial(_at_seed, fly, seed), SPEEDUPS) for seed in seeds]
+
+
+def _at_seed(fly: Callable[[float, int], Flight], seed: int, speedup: float) -> Flight:
+    return fly(speedup, seed)
 
 
 def legs_ahead(mpc: Sequence[Flight], auto: Sequence[Flight]) -> tuple[int, int]:
