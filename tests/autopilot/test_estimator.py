@@ -409,3 +409,20 @@ def test_one_measurement_alone_is_the_same_update():
     h = np.array([0.0, est.speed_m_s * math.cos(x[PSI]), 0.0, 1.0, 0.0, 0.0, 1.0])
     nu = 0.3 - est.speed_m_s * math.sin(x[PSI]) - x[V] - x[6]
     assert nis == pytest.approx(nu * nu / (h @ p @ h + est._r_vel * 2.0), rel=1e-12)
+
+
+def test_the_sideslip_prior_narrows_with_a_precise_position_and_follows_a_fix_change():
+    """An RTK-class position hands the hull's steady sway to the drift (a narrow sideslip prior); a coarser one keeps
+    the wide prior, also when the fix changes mid-run (set_sensors)."""
+    tuning = EstimatorTuning()
+    assert tuning.sideslip_std_for(SENSOR_PRESETS["rtk"].position_std_m) == tuning.precise_sideslip_std_m_s
+    assert tuning.sideslip_std_for(SENSOR_PRESETS["ideal"].position_std_m) == tuning.precise_sideslip_std_m_s
+    assert tuning.sideslip_std_for(GNSS.position_std_m) == tuning.sideslip_std_m_s
+    assert EstimatorTuning(sideslip_std_m_s=0.0).sideslip_std_for(0.0) == 0.0  # removed stays removed
+    est = PathEstimator(HEU3, GNSS, tuning)
+    assert est.P[-1, -1] == pytest.approx(tuning.sideslip_std_m_s**2)
+    est.set_sensors(SENSOR_PRESETS["rtk"])
+    est.reset()
+    assert est.P[-1, -1] == pytest.approx(tuning.precise_sideslip_std_m_s**2)
+    with pytest.raises(ValueError, match="precise_sideslip_std_m_s"):
+        EstimatorTuning(precise_sideslip_std_m_s=-1.0)
