@@ -85,7 +85,7 @@ def real_time(backend: str, config: Path, log_dir: Path, *, pinned: bool = False
     with start_sim([f"udpin:127.0.0.1:{shore}", f"udpin:127.0.0.1:{companion_port}"], speedup=1.0, home=HOME,
                    extra_args=extra) as sim, Connection(f"udpout:127.0.0.1:{shore}") as conn, \
             start_companion(f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir,
-                            config=config) as companion, \
+                            config=config, realtime=True) as companion, \
             busy_loop(core) if pinned else contextlib.nullcontext():  # fmt: skip
         if pinned:
             pin(companion.pid, {core})

@@ -150,6 +150,8 @@ def companion_spec(config: DeployConfig) -> PartSpec:
         argv += ["--config", c.config]
     argv += _set_args(dict(c.settings))
     argv += _signing_args(config)
+    if not config.sim.enabled:  # on the boat, its computer to itself: real-time scheduling (autopilot.companion.cli)
+        argv.append("--realtime")
     if config.sim.enabled:  # the simulator also serves the shore address: hear the companion there
         ready: Readiness = HeartbeatReady(config.vehicle.shore, config.vehicle.system_id, contract.COMPONENT_ID,
                                           contract.HEARTBEAT_TYPE, config.signing_key_path)  # fmt: skip

@@ -1,11 +1,12 @@
 """Suite-wide collection order: the files that take longest start first.
 
-``make test`` runs two workers with ``--dist loadfile`` (a file's tests share its module fixtures, often one
+``make test`` runs three workers with ``--dist loadfile`` (a file's tests share its module fixtures, often one
 simulator) and ``--no-loadscope-reorder``, so the workers take files in collection order. Started last, a
-two-minute file keeps one worker busy while the other idles; started first, the short files fill in around it.
+two-minute file keeps one worker busy while the others idle; started first, the short files fill in around it.
 The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first, except
-that the second file is one that mostly waits on a slow radio: the first two run side by side, and the ratio test
-flies again at half its speed-up when its companion is starved of CPU. A file not named keeps its place
+that the second file is one that mostly waits on a slow radio: the first ones run side by side, and the ratio test
+flies ahead of the other tests where allowed (``tests.harness.ahead_of_the_other_tests``) and again at half its
+speed-up when its companion is starved of CPU all the same. A file not named keeps its place
 after them. A stale list costs time, never correctness."""
 
 from __future__ import annotations

@@ -94,7 +94,9 @@ def _run(args: argparse.Namespace) -> int:
     from autopilot.companion.companion import Companion
 
     # before the link's threads start: they take this thread's scheduling
-    if not take_realtime(CONTROL_RT_PRIORITY):
+    # real time only when asked (on the boat): beside simulators on a shared computer (tests, a demo at 20x) a
+    # real-time companion would starve the very flight controller it steers
+    if not (args.realtime and take_realtime(CONTROL_RT_PRIORITY)):
         raise_priority(CONTROL_NICE)
     priority = describe_priority()
     stop = threading.Event()
@@ -147,6 +149,9 @@ def add_commands(commands: Any) -> None:
                                           "MPC + disturbance observer when engaged")  # fmt: skip
     add_config_arguments(run)
     run.add_argument("--log-dir", metavar="DIR", help="one CSV per engagement (default: the config's log_dir)")
+    run.add_argument("--realtime", action="store_true",
+                     help="round-robin real-time scheduling where allowed (on the boat: the stack passes it there); "
+                          "without it, nice -5 where allowed")  # fmt: skip
     run.set_defaults(run=_run)
 
     ident = commands.add_parser(

@@ -32,10 +32,11 @@ class CompanionProcess(ChildProcess):
 @contextlib.contextmanager
 def start_companion(fc_url: str, *, backend: str = "steering", log_dir: str | Path,
                     config: str | Path | None = None, overrides: Sequence[str] = (),
-                    ready_timeout_s: float = 60.0) -> Iterator[CompanionProcess]:  # fmt: skip
-    """Run ``python -m autopilot run --fc fc_url`` until the block ends; yields once it printed its ready line."""
+                    ready_timeout_s: float = 60.0, realtime: bool = False) -> Iterator[CompanionProcess]:  # fmt: skip
+    """Run ``python -m autopilot run --fc fc_url`` until the block ends; yields once it printed its ready line.
+    ``realtime``: ``--realtime``, as on the boat (a benchmark of the companion at real time)."""
     command = [sys.executable, "-m", "autopilot", "run", "--fc", fc_url, "--backend", backend,
-               "--log-dir", str(log_dir)]  # fmt: skip
+               "--log-dir", str(log_dir), *(["--realtime"] if realtime else [])]  # fmt: skip
     if config is not None:
         command += ["--config", str(config)]
     for item in overrides:

@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 from tests.companion.harness import identify_vehicle
-from tests.harness import ahead_of_the_other_tests
 
 BACKENDS = ("steering", "yaw-rate")
 
@@ -37,8 +36,7 @@ def identified(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         if not (shared / "done").exists():
             for out in configs.values():
                 out.parent.mkdir(exist_ok=True)
-            # zigzags flown in real time (5x): the fit is only as good as the loop's timing
-            with ahead_of_the_other_tests(), ThreadPoolExecutor(len(BACKENDS)) as pool:
+            with ThreadPoolExecutor(len(BACKENDS)) as pool:  # each ahead of the other tests (the harness)
                 list(pool.map(_identify, configs.values(), configs))
             (shared / "done").touch()
     return configs

@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 from autopilot.companion.mission_plan import plan_mission
 from autopilot.companion.process import CompanionProcess, start_companion
-from benchmarks.companion_flights import identify_vehicle  # noqa: F401 - re-exported for the tests
+from benchmarks.companion_flights import identify_vehicle as _identify_vehicle
 from gcs import Connection, Vehicle, load_mission
 from gcs.commands import CommandResult, CommandSender, CommandTimeouts
 from gcs.connection import text_field
@@ -194,6 +194,16 @@ class Rig:
         assert done, f"mission not complete in {timeout_s} s; companion said {self.companion_texts()[-8:]}\n" \
                      f"{self.companion.output[-3000:]}"  # fmt: skip
         assert wait_until(lambda: self.vehicle.state.mode == "HOLD", 10.0), f"mode {self.vehicle.state.mode}"
+
+
+def identify_vehicle(out: Path, *, backend: str, vessel_model: str, speedup: float = 5.0,
+                     extra_sim: Sequence[str] = ()) -> tuple[int, str]:  # fmt: skip
+    """``benchmarks.companion_flights.identify_vehicle`` ahead of the other tests where allowed: its zigzags are
+    flown in real time (at a speed-up), and the fit is only as good as the loop's timing (T came out 10 % long beside
+    three busy workers)."""
+    with ahead_of_the_other_tests():
+        return _identify_vehicle(out, backend=backend, vessel_model=vessel_model, speedup=speedup,
+                                 extra_sim=extra_sim)  # fmt: skip
 
 
 def mission_home(name: str) -> tuple[float, float]:

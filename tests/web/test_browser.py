@@ -283,9 +283,13 @@ def check_the_cross_track_band(page, peer: CompanionPeer) -> None:
     _t, xte, upper, lower = page.evaluate(NEWEST_BAND)
     assert (xte, upper, lower) == pytest.approx((0.42, 0.52, 0.32), abs=1e-6)
     wait_for(lambda: page.evaluate("window.shore.plots['plot-xte'].data[0].length") > 5, 10.0, "a few rows")
-    r, g, b, a = page.evaluate(BAND_PIXEL)
-    # the band's fill, rgba(224, 0, 0, 0.15) on the transparent canvas (nothing drawn there: 0, 0, 0, 0)
-    assert r > 180 and g < 40 and b < 40 and 20 <= a <= 60, (r, g, b, a)
+    # the band's fill, rgba(224, 0, 0, 0.15) on the transparent canvas (nothing drawn there: 0, 0, 0, 0); waited
+    # for: the plot paints its newest rows at the next animation frame, a busy browser's later than the data
+    def band_fill() -> bool:
+        r, g, b, a = page.evaluate(BAND_PIXEL)
+        return r > 180 and g < 40 and b < 40 and 20 <= a <= 60
+
+    wait_for(band_fill, 10.0, "the band's fill, rgba(224, 0, 0, 0.15), at the newest rows")
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     page.locator("#plot-xte").screenshot(path=str(SCREENSHOTS / "xte-band.png"))
     peer.xte_sd = 5000.0  # no standard deviation: refused by the shore app, the page says so and draws no band
