@@ -28,9 +28,10 @@ if TYPE_CHECKING:
 
 
 #: the control loop's scheduling, taken at start where the system allows (root, or CAP_SYS_NICE as the boat's
-#: service unit grants): round-robin real-time at this priority, else this niceness. On a slow core beside a
-#: CPU-bound job, a sample otherwise waited 4-17 ms for the job's time slice to end before the step began, and a
-#: step was preempted midway (benchmarks/bench_companion_pinned.py); the whole companion uses under 10 % of a core
+#: service unit grants): round-robin real-time at this priority with --realtime, else this niceness. On a slow core
+#: beside a CPU-bound job, a sample otherwise waited 4-17 ms for the job's time slice to end before the step began,
+#: and a step was preempted midway (benchmarks/bench_companion_pinned.py); the whole companion uses under 10 % of a
+#: core
 CONTROL_RT_PRIORITY = 10
 CONTROL_NICE = -5
 #: the variables numpy's BLAS (OpenBLAS, or MKL, under OpenMP or not) reads its thread count from
@@ -93,9 +94,8 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     from autopilot.companion.companion import Companion
 
-    # before the link's threads start: they take this thread's scheduling
-    # real time only when asked (on the boat): beside simulators on a shared computer (tests, a demo at 20x) a
-    # real-time companion would starve the very flight controller it steers
+    # before the link's threads start (they take this thread's scheduling); real time only when asked (on the boat):
+    # beside simulators on a shared computer (tests, a demo at 20x) a real-time companion starves the FC it steers
     if not (args.realtime and take_realtime(CONTROL_RT_PRIORITY)):
         raise_priority(CONTROL_NICE)
     priority = describe_priority()
