@@ -17,7 +17,7 @@ import numpy as np
 
 from autopilot.baseline import LosPidConfig
 from autopilot.config import RUDDER_LIMIT_RAD, RUDDER_RATE_LIMIT_RAD_S
-from autopilot.estimator import EstimatorTuning
+from autopilot.estimator_tuning import EstimatorTuning
 
 
 class SolverKind(Enum):

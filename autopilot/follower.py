@@ -22,7 +22,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from autopilot.controller_config import ControllerConfig
-from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
+from autopilot.estimator import NavEstimate, PathEstimator
+from autopilot.estimator_tuning import EstimatorTuning
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel
 from autopilot.path import PathTracker, SwitchReason, WaypointPath, WaypointReached, wheel_over_distance

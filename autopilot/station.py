@@ -44,7 +44,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from autopilot.controller_config import ControllerConfig
-from autopilot.estimator import PSI, E, EstimatorTuning, NavEstimate, PathEstimator, V
+from autopilot.estimator import PSI, E, NavEstimate, PathEstimator, V
+from autopilot.estimator_tuning import EstimatorTuning
 from autopilot.follower import SENSOR_RAMP_S, NavSample
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel

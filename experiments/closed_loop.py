@@ -29,7 +29,8 @@ import numpy as np
 from autopilot.baseline import LosPidConfig, LosPidController
 from autopilot.controller_config import ControllerConfig
 from autopilot.drift import DriftEstimator
-from autopilot.estimator import EstimatorTuning, NavEstimate, PathEstimator
+from autopilot.estimator import NavEstimate, PathEstimator
+from autopilot.estimator_tuning import EstimatorTuning
 from autopilot.follower import NavSample, PathFollower
 from autopilot.mpc import Mpc, MpcStatus
 from autopilot.nomoto import NomotoModel

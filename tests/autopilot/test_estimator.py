@@ -9,7 +9,8 @@ from scipy.stats import chi2
 
 from autopilot.config import HEU3, HEU3_PAPER
 from autopilot.controller_config import RECOMMENDED
-from autopilot.estimator import PSI, B, D, E, EstimatorTuning, PathEstimator, R, V, servo_mean
+from autopilot.estimator import PSI, B, D, E, PathEstimator, R, V, servo_mean
+from autopilot.estimator_tuning import EstimatorTuning
 from autopilot.follower import PathFollower
 from autopilot.path import WaypointPath
 from experiments.closed_loop import MpcPilot, YawDisturbance, compute_metrics, plant_step, sensor_model, simulate
