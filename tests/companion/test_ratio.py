@@ -18,13 +18,13 @@ from tests.harness import ahead_of_the_other_tests
 NO_OBSERVER = ("controller.use_observer=false", "controller.use_drift=false")
 
 
-#: the companions fly at 8x, and again at 4x when starved of CPU: at the benchmark's 20x, beside the other worker's
-#: test, both companions flew again at 5x in the last fresh-clone run (the file took 263 s; one flight is about 18 s
-#: at 20x, 45 s at 8x, 72 s at 5x)
-COMPANION_SPEEDUPS = (8.0, 4.0)
+#: the companions fly at 8x, and again at 4x, then 2x, when starved of CPU: at the benchmark's 20x, beside the other
+#: worker's test, both companions flew again at 5x (one flight is about 18 s at 20x, 45 s at 8x, 72 s at 5x); with
+#: three workers one fresh-clone run in three starved a companion at 4x too, ahead of the other tests as it was
+COMPANION_SPEEDUPS = (8.0, 4.0, 2.0)
 
 
-@pytest.mark.timeout(1200)  # three flights, and two of them again at half the speed-up on a loaded machine
+@pytest.mark.timeout(1500)  # three flights, and two of them again, slower, on a loaded machine
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
     with ahead_of_the_other_tests():  # the simulator and the companions it starts too (as root, as in CI)
         auto = fly_auto()
