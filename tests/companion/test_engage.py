@@ -56,9 +56,11 @@ def test_refusals_then_a_mode_change_disengages_and_nothing_more_is_sent(tmp_pat
 
         r.vehicle.missions.upload(load_mission(MISSIONS / SQUARE).items)
         r.engage()
+        assert r.wait_text("engaged (steering", 15.0), r.companion_texts()
+        # beaten at 1 Hz and at once on engaging; 15 s for two busy cores (one CI run in 30 saw none within 5 s)
         active = r.conn.wait_for(lambda m: m.get_srcComponent() == COMPANION and m.system_status == M.MAV_STATE_ACTIVE,
-                                 5.0, {"HEARTBEAT"})  # fmt: skip
-        assert active is not None and active.custom_mode == 1
+                                 15.0, {"HEARTBEAT"})  # fmt: skip
+        assert active is not None and active.custom_mode == 1, r.companion_texts()
         names = set()
         wait_until(lambda: names.update(v.name for v in r.vehicle.state.named_values if v.component == COMPANION)
                    or names >= {"xte_m", "xte_sd_m", "hdg_err_d", "yaw_dist", "drift_m_s", "cmd_d"}, 10.0)  # fmt: skip
