@@ -111,18 +111,23 @@ class UploadTransfer(Transfer):
             return []  # a stray request (e.g. from an older, longer transfer): the vehicle will ask again
         self.requests += 1
         self.last_int = as_int
-        self.last_seq = seq
         if seq in self.sent:
             # A repeat: the vehicle missed our answer -- or the link duplicated a message and the vehicle asks
             # again for each copy. Answering every copy would let duplicates multiply (each extra answer is a
             # duplicate item that draws another request), so an item answered moments ago is not sent again;
             # if that answer was lost, the resend timer sends it.
             self.repeated_requests += 1
+            # A repeat older than the newest request is a stale copy the link delayed: the vehicle asked for the
+            # newer one after it, so it holds every item before that. The resend timer stays on the newest (sent
+            # back to the old one, every resend would be an item the vehicle refuses as out of sequence).
+            if self.last_seq is None or seq > self.last_seq:
+                self.last_seq = seq
             if now - self._sent_at[seq] < self.timeouts.min_resend_s:
                 self.ignored_repeats += 1
                 return []
             self._sent(now)
             return [self._item(seq, now)]
+        self.last_seq = seq
         # what drew this request: our item seq-1 (asked for, or sent ahead and so taken), else MISSION_COUNT
         trigger = seq - 1 if seq - 1 in self._sends else None
         if self._sends.get(trigger) == 1:

@@ -71,6 +71,20 @@ def test_upload_does_not_answer_a_repeat_that_a_duplicated_message_caused():
     assert types(t.on_message(request_int(1), 0.3)) == ["MISSION_ITEM_INT"]  # a real re-request is answered
 
 
+def test_a_stale_request_the_link_delayed_does_not_send_the_resends_back_to_its_item():
+    """A request for item 1 that a radio delivered after the one for item 3: the vehicle holds items 0-2, so the
+    resend timer keeps sending item 3 (and the next), never item 1 (which it would refuse as out of sequence)."""
+    t = upload(5)
+    t.start(0.0)
+    for k, seq in enumerate(range(4)):
+        t.on_message(request_int(seq), 0.1 * (k + 1))
+    assert [m.seq for m in t.on_message(request_int(1), 0.5)] == [1]  # answered, as any repeat
+    assert t.repeated_requests == 1 and t.last_seq == 3
+    sends, _ = run_until_done(t, 0.5, limit_s=1.0)
+    resent = {m.seq for m in sends if m.get_type() == "MISSION_ITEM_INT"}
+    assert resent == {3, 4}, resent
+
+
 def test_upload_resends_count_then_fails_within_the_spec_bound_keeping_previous_mission():
     t = upload(3)
     sends = t.start(0.0)
