@@ -16,6 +16,7 @@ from gcs.connection import Connection
 from gcs.errors import CommandDenied, MissionRejected
 from gcs.fence_status import FenceState, fence_view
 from gcs.mission_protocol import FENCE, MISSION, RALLY
+from gcs.state import VehicleState
 from gcs.vehicle import Vehicle
 from sim.geofence import CHECK_PERIOD_S, Geofence
 from sim.mission_server import MissionStore
@@ -31,8 +32,9 @@ FRAME = LocalFrame(*HOME)
 FENCE_RADIUS_M = 40.0
 RALLY_EAST = RallyPoint(*FRAME.to_wgs84(0.0, 25.0))  # nearest to where the boat breaches (east)
 RALLY_SOUTH = RallyPoint(*FRAME.to_wgs84(-30.0, 0.0))
-#: simulated seconds run 5x faster than the wall clock; bounds below are wall seconds on a loaded 2-core box
-SPEEDUP = 5.0
+#: simulated seconds run 40x faster than the wall clock (what is checked is where the boat is and what it does, in
+#: simulated time: no rate or timing figure); bounds below are wall seconds on a loaded 2-core box
+SPEEDUP = 40.0
 
 
 def mission_east() -> list[MissionItem]:
@@ -43,7 +45,10 @@ def mission_east() -> list[MissionItem]:
 
 
 def east_m(vehicle: Vehicle) -> float:
-    s = vehicle.state
+    return east_of(vehicle.state)
+
+
+def east_of(s: VehicleState) -> float:
     if s.lat_deg is None or s.lon_deg is None:
         return math.nan
     return FRAME.to_ne(s.lat_deg, s.lon_deg)[1]
@@ -68,12 +73,22 @@ def flying_out(action: int, rally: tuple[RallyPoint, ...] = (RALLY_EAST, RALLY_S
             vehicle.missions.upload(mission_east(), MISSION)
             for name, value in (("FENCE_ENABLE", 1), ("FENCE_ACTION", action), ("FENCE_MARGIN", 2.0)):
                 vehicle.params.set(name, value)
+            # the state the shore holds as the breach text arrives, taken on the receive thread: polled from here, a
+            # boat flying on (report only) would be metres further at this speed-up by the time this thread looks
+            at_breach: list[VehicleState] = []
+
+            def on_change(state: VehicleState) -> None:
+                if not at_breach and any(m.text.startswith("Fence breached") for m in state.messages):
+                    at_breach.append(state)
+
+            unsubscribe = vehicle.tracker.subscribe(on_change)
             vehicle.arm()
             vehicle.set_mode("AUTO")
-            assert wait_until(lambda: any(t.startswith("Fence breached") for t in texts(vehicle)), 60.0), texts(vehicle)
+            assert wait_until(lambda: bool(at_breach), 60.0), texts(vehicle)
+            unsubscribe()
             # at the margin (2 m), not beyond; the position the shore holds may be up to a stream period (~1.5 m
             # of travel) older than the breach
-            assert FENCE_RADIUS_M - 2.0 - 3.0 < east_m(vehicle) < FENCE_RADIUS_M + 5.0
+            assert FENCE_RADIUS_M - 2.0 - 3.0 < east_of(at_breach[0]) < FENCE_RADIUS_M + 5.0, at_breach[0]
             yield vehicle
             vehicle.close()
         finally:
