@@ -8,6 +8,10 @@ node with ``ray start --block``, each in its own process group, waits (bounded) 
 campaign with ``--address``, then the campaign again from a driver with no token and from one with a wrong token
 (into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one
 JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
+
+The nodes start no log monitor (the campaign's drivers take no worker logs: ``log_to_driver=False``) and do not drain
+on SIGTERM (``DRAIN_ENV``): a node's process group gets SIGTERM all at once, its GCS goes first, and the drain then
+waited out its whole 30 s for a GCS that was gone (docs/design/ray.md#loopback-only); there is nothing to drain here.
 """
 
 from __future__ import annotations
@@ -28,7 +32,9 @@ from sim.process import free_tcp_port
 
 RAY = str(Path(sys.executable).with_name("ray"))
 START_TIMEOUT_S = 90.0
-STOP_TIMEOUT_S = 40.0  # a node drains for up to 30 s after SIGTERM
+STOP_TIMEOUT_S = 40.0  # bounds each node's stop after SIGTERM (seconds without the drain, 30 s more with it)
+#: Ray's drain on SIGTERM (time for Serve proxies to quiesce) off: "0 disables draining (immediate teardown)"
+DRAIN_ENV = {"RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"}
 
 
 def machine_env(home: Path, **token: str) -> dict[str, str]:
@@ -116,14 +122,15 @@ def main() -> int:
     driver = machine_env(driver_home, **{TOKEN_PATH_ENV: str(write_token(logs / "driver-token", token))})
     os.environ.clear()
     os.environ.update(driver)  # this process joins the cluster too (alive_nodes), as the driver machine
-    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
+    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats",
+              "--include-log-monitor=false"]  # fmt: skip
     head = start(["--head", "--port", str(port), "--include-dashboard=false", *common], logs / "head.log",
-                 machine_env(head_home))  # fmt: skip
+                 machine_env(head_home, **DRAIN_ENV))  # fmt: skip
     nodes: list[str] = []
     result: dict = {"address": address}
     second = None
     try:
-        second = start(["--address", address, *common], logs / "second.log", machine_env(second_home))
+        second = start(["--address", address, *common], logs / "second.log", machine_env(second_home, **DRAIN_ENV))
         nodes = alive_nodes(address)
         result["nodes"] = nodes
         if len(nodes) < 2:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.campaign.driver import MAX_BATCH, batch_size, run_campaign
+from experiments.campaign.driver import LOCAL_NODE, MAX_BATCH, batch_size, run_campaign
 from experiments.campaign.loopback import loopback_command, loopback_missing
 from experiments.campaign.metrics import polyline_distances, score
 from experiments.campaign.ray_token import MODE_ENV, TOKEN_ENV, TOKEN_PATH_ENV, refused_message, token_source
@@ -119,14 +119,51 @@ def test_serial_campaign_rows_make_sense(serial):
     assert all(0.0 < r["xte_rms_straight_m"] < 2.0 for r in recommended)
 
 
-def test_ray_gives_bit_identical_results_to_serial(serial, small_spec, tmp_path):
-    spec, expected = serial
-    out = tmp_path / "ray"
+@dataclasses.dataclass(frozen=True)
+class Resumed:
+    out: Path
+    recorded: int  # runs the killed serial campaign had recorded
+    done: subprocess.CompletedProcess  # the campaign that resumed it on a local Ray
+
+
+@pytest.fixture(scope="module")
+def resumed_on_ray(serial, small_spec, tmp_path_factory) -> Resumed:
+    """A serial campaign killed (SIGKILL) after its fourth run or so, a torn line appended to its journal as a kill in
+    the middle of a write leaves it, then resumed on a local Ray: the one local Ray start of this module, for the
+    resume test and for the bit-identical test (the rest of the runs, and all 24 again on the two-node cluster)."""
+    spec, _expected = serial
+    out = tmp_path_factory.mktemp("resumed")
+    first = subprocess.Popen(_campaign_cli(str(small_spec), "--out", str(out), "--serial", "--quiet"),
+                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             env=_env(), cwd=REPO, start_new_session=True)  # fmt: skip
+    journal = out / JOURNAL
+
+    def lines() -> int:
+        return journal.read_bytes().count(b"\n") if journal.exists() else 0
+
+    try:
+        assert wait_until(lambda: lines() >= 4 or first.poll() is not None, timeout_s=120)
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait(30)
+    recorded = lines()
+    assert 4 <= recorded < len(spec.runs), f"{recorded} runs were recorded before the kill"
+    with journal.open("a") as f:  # what a kill in the middle of a write leaves
+        f.write('{"row": {"run_id": "short/nomoto/sea001/auto/seed3", "xte')
     done = _in_loopback(_campaign_cli(str(small_spec), "--out", str(out), "--num-cpus", "2"), timeout_s=240)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "24 runs (0 already done, 24 run now, 0 failed)" in done.stdout
+    return Resumed(out, recorded, done)
+
+
+def test_ray_gives_bit_identical_results_to_serial(serial, resumed_on_ray):
+    spec, expected = serial
+    out, done = resumed_on_ray.out, resumed_on_ray.done
+    assert f"24 runs ({resumed_on_ray.recorded} already done, " in done.stdout
     assert "24/24 runs" in done.stderr  # the progress bar
-    assert _rows(out) == expected
+    on_ray = [e for e in read_journal(out).values() if e["node"] != LOCAL_NODE]
+    assert len(on_ray) == len(spec.runs) - resumed_on_ray.recorded  # every run the serial one had not done
+    assert _rows(out) == expected  # those Ray ran bit for bit as serially, the killed campaign's kept as they were
+    assert (out / "xte_boxplot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the plots, after the runs
     import pyarrow.parquet as pq
 
     table = pq.read_table(out / "results.parquet").to_pylist()
@@ -190,31 +227,11 @@ def test_two_node_cluster_refuses_a_driver_without_its_token_in_one_line(cluster
     assert result["bare_home"] == []  # a refused driver made no token of its own
 
 
-def test_killed_campaign_resumes_with_every_run_exactly_once(serial, small_spec, tmp_path):
+def test_killed_campaign_resumes_with_every_run_exactly_once(serial, resumed_on_ray):
     spec, expected = serial
-    out = tmp_path / "resumed"
-    first = subprocess.Popen(_campaign_cli(str(small_spec), "--out", str(out), "--serial", "--quiet"),
-                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                             env=_env(), cwd=REPO, start_new_session=True)  # fmt: skip
-    journal = out / JOURNAL
-
-    def lines() -> int:
-        return journal.read_bytes().count(b"\n") if journal.exists() else 0
-
-    try:
-        assert wait_until(lambda: lines() >= 4 or first.poll() is not None, timeout_s=120)
-    finally:
-        os.killpg(first.pid, signal.SIGKILL)
-        first.wait(30)
-    recorded = lines()
-    assert 4 <= recorded < len(spec.runs), f"{recorded} runs were recorded before the kill"
-    with journal.open("a") as f:  # what a kill in the middle of a write leaves
-        f.write('{"row": {"run_id": "short/nomoto/sea001/auto/seed3", "xte')
-    done = _in_loopback(_campaign_cli(str(small_spec), "--out", str(out), "--num-cpus", "2", "--no-plots"),
-                        timeout_s=240)  # fmt: skip
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert f"({recorded} already done, {len(spec.runs) - recorded} run now, 0 failed)" in done.stdout
-    ids = [json.loads(line)["row"]["run_id"] for line in journal.read_text().splitlines()]
+    out, recorded = resumed_on_ray.out, resumed_on_ray.recorded
+    assert f"({recorded} already done, {len(spec.runs) - recorded} run now, 0 failed)" in resumed_on_ray.done.stdout
+    ids = [json.loads(line)["row"]["run_id"] for line in (out / JOURNAL).read_text().splitlines()]
     assert collections.Counter(ids) == collections.Counter(r.run_id for r in spec.runs)  # each exactly once
     assert _rows(out) == expected
 
