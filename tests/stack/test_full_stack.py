@@ -5,11 +5,13 @@ checks what the boat did."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import pytest
 
@@ -60,10 +62,10 @@ class Running:
     output: list[str]
 
 
-@pytest.fixture
-def system(tmp_path, request) -> Iterator[Running]:
-    """The running stack; ``indirect`` parametrisation gives extra deployment overrides."""
-    config = deploy_config(tmp_path, *getattr(request, "param", ()))
+@contextlib.contextmanager
+def started(state_dir: Path, overrides: Sequence[str] = ()) -> Iterator[Running]:
+    """The stack running, its shore app set up with an admin, an observer listening."""
+    config = deploy_config(state_dir, *overrides)
     output: list[str] = []
     with running(config, echo=output.append) as stack:
         observer = Observer(config.vehicle.shore, config.signing_key_path)
@@ -74,6 +76,46 @@ def system(tmp_path, request) -> Iterator[Running]:
         finally:
             shore.close()
             observer.close()
+
+
+@pytest.fixture
+def system(tmp_path, request) -> Iterator[Running]:
+    """A stack of its own for the test; ``indirect`` parametrisation gives extra deployment overrides."""
+    with started(tmp_path, getattr(request, "param", ())) as up:
+        yield up
+
+
+@pytest.fixture(scope="module")
+def _shared_stack(tmp_path_factory) -> Iterator[Running]:
+    """Runs from the first test that takes it to the end of the module: the tests with a stack of their own come
+    before those (a stack left running beside another one only takes its CPU)."""
+    with started(tmp_path_factory.mktemp("shared")) as up:
+        yield up
+
+
+@pytest.fixture
+def shared(_shared_stack) -> Iterator[Running]:
+    """The module's stack at the default speed-up, shared by the tests that stop the boat or kill a part (a stack
+    start is most of such a test's time), handed over as a test needs it: every part running (a killed one started
+    again), the boat disarmed, the companion heard and disengaged, and an observer of its own that has heard nothing
+    of the tests before. The boat is wherever the last test left it: each flies the square from there."""
+    up = _shared_stack
+    if up.stack.part("shore").poll() is not None:
+        up.stack.restart("shore", timeout_s=120.0)
+        up.shore.login()
+    if up.shore.vehicle()["armed"]:
+        up.shore.command("disarm")
+    if up.stack.part("companion").poll() is not None:
+        up.stack.restart("companion", timeout_s=120.0)
+    assert up.stack.exited() is None, up.stack.exited()
+    up.shore.wait_vehicle(lambda v: v["link"]["state"] == "connected" and v["armed"] is False and
+                          v["companion"]["present"] and not v["companion"]["engaged"], 60.0,
+                          "the shared stack ready for the next test")  # fmt: skip
+    observer = Observer(up.config.vehicle.shore, up.config.signing_key_path)
+    try:
+        yield replace(up, observer=observer)
+    finally:
+        observer.close()
 
 
 def fly(system: Running, document: dict, name: str = "square") -> int:
@@ -109,7 +151,27 @@ def test_a_mission_uploaded_through_the_shore_app_is_flown_to_the_end_by_the_com
     assert len(seen["xte"]) > 20  # and it told the shore its cross-track error all along
 
 
-def test_emergency_stop_through_the_shore_app_mid_mission_disarms_and_stops_the_boat(system):
+@pytest.mark.parametrize("system", [["companion.backend=steering"]], indirect=True)
+def test_killing_the_shore_app_with_the_steering_backend_the_failsafe_still_sees_it(system):
+    """MANUAL + RC override under the GCS id (docs/design/ardupilot.md#the-shore-link-trap): the companion watches the
+    shore app's HEARTBEAT
+    itself and lets go when it stops, so its overrides do not hide the dead link: the FC's GCS failsafe holds the
+    boat as set, and the boat stops."""
+    fly(system, SQUARE)
+    underway(system, 3)
+    system.stack.part("shore").kill()
+    fs = system.config.sim.params
+    system.observer.wait(lambda s: any(t.startswith("Failsafe: GCS heartbeat lost") for t in s["texts"]), 30.0,
+                         "GCS failsafe in MANUAL")  # fmt: skip
+    system.observer.wait(lambda s: s["modes"] and s["modes"][-1][1] == HOLD, 10.0, "HOLD (FS_ACTION 2)")
+    system.observer.wait(lambda s: not s["companion_active"][-1][1], 15.0, "companion disengaged")
+    seen = system.observer.wait(stopped, 60.0, "the boat stopped")
+    assert fs["FS_ACTION"] == 2 and seen["modes"][-1][1:] == (HOLD, True)
+
+
+def test_emergency_stop_through_the_shore_app_mid_mission_disarms_and_stops_the_boat(shared):
+    system = shared
+    assert system.shore.vehicle()["estop"] is None  # the first stop of the shared stack: the report below is this one's
     fly(system, SQUARE)
     underway(system, 3)
     pressed = time.monotonic()
@@ -127,7 +189,8 @@ def test_emergency_stop_through_the_shore_app_mid_mission_disarms_and_stops_the_
     assert any(entry["command"] == "estop" and entry["ok"] for entry in log), log
 
 
-def test_killing_the_companion_mid_mission_the_flight_controller_stops_the_boat(system):
+def test_killing_the_companion_mid_mission_the_flight_controller_stops_the_boat(shared):
+    system = shared
     fly(system, SQUARE)
     underway(system, 3)
     system.stack.part("companion").kill()
@@ -139,7 +202,8 @@ def test_killing_the_companion_mid_mission_the_flight_controller_stops_the_boat(
     assert state["armed"] is True and state["mode"] == "GUIDED"
 
 
-def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_and_log(system):
+def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_and_log(shared):
+    system = shared
     mission_id = fly(system, SQUARE)
     underway(system, 3)
     missions_before = system.shore.get("/api/missions")
@@ -169,21 +233,3 @@ def test_killing_the_shore_app_the_boat_fails_safe_and_a_restart_keeps_missions_
                                       "the restarted app sees the boat")  # fmt: skip
     assert wait_until(lambda: system.shore.vehicle()["companion"]["present"], 15.0)
     assert state["armed"] is True
-
-
-@pytest.mark.parametrize("system", [["companion.backend=steering"]], indirect=True)
-def test_killing_the_shore_app_with_the_steering_backend_the_failsafe_still_sees_it(system):
-    """MANUAL + RC override under the GCS id (docs/design/ardupilot.md#the-shore-link-trap): the companion watches the
-    shore app's HEARTBEAT
-    itself and lets go when it stops, so its overrides do not hide the dead link: the FC's GCS failsafe holds the
-    boat as set, and the boat stops."""
-    fly(system, SQUARE)
-    underway(system, 3)
-    system.stack.part("shore").kill()
-    fs = system.config.sim.params
-    system.observer.wait(lambda s: any(t.startswith("Failsafe: GCS heartbeat lost") for t in s["texts"]), 30.0,
-                         "GCS failsafe in MANUAL")  # fmt: skip
-    system.observer.wait(lambda s: s["modes"] and s["modes"][-1][1] == HOLD, 10.0, "HOLD (FS_ACTION 2)")
-    system.observer.wait(lambda s: not s["companion_active"][-1][1], 15.0, "companion disengaged")
-    seen = system.observer.wait(stopped, 60.0, "the boat stopped")
-    assert fs["FS_ACTION"] == 2 and seen["modes"][-1][1:] == (HOLD, True)
