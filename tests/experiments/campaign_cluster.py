@@ -3,11 +3,11 @@
 ``python tests/experiments/campaign_cluster.py SPEC OUT REFUSED_OUT`` (run by tests/experiments/test_campaign.py
 through ``experiments.campaign.loopback``): makes a token with ``ray get-auth-token --generate`` in the head's own
 temporary HOME, copies it to the second node's HOME and to a file the driver's ``RAY_AUTH_TOKEN_PATH`` names (three
-machines, as far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and a second
-node with ``ray start --block``, each in its own process group, waits (bounded) until both are alive, runs the
-campaign with ``--address``, then the campaign again from a driver with no token and from one with a wrong token
-(into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one
-JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
+machines, as far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and, once it
+is up, a second node with ``ray start --block``, each in its own process group, waits (bounded) until both are
+alive, runs the campaign with ``--address``, then the campaign again from a driver with no token and from one with a
+wrong token (into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and
+prints one JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
 
 The nodes start no log monitor (the campaign's drivers take no worker logs: ``log_to_driver=False``) and do not drain
 on SIGTERM (``DRAIN_ENV``): a node's process group gets SIGTERM all at once, its GCS goes first, and the drain then
@@ -95,6 +95,17 @@ def stop(procs: list[subprocess.Popen]) -> None:
         proc.wait(STOP_TIMEOUT_S)
 
 
+def wait_started(node: subprocess.Popen, log: Path) -> bool:
+    """Wait (bounded) until ``ray start`` says its node is up; False if it exited or took too long. Ray gives a node's
+    raylet 30 s to register: the head alone on the CPU first, the second node and the driver only then."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline and node.poll() is None:  # bounded
+        if "Ray runtime started." in log.read_text(errors="replace"):
+            return True
+        time.sleep(0.2)
+    return False
+
+
 def alive_nodes(address: str) -> list[str]:
     import ray
 
@@ -130,8 +141,9 @@ def main() -> int:
     result: dict = {"address": address}
     second = None
     try:
-        second = start(["--address", address, *common], logs / "second.log", machine_env(second_home, **DRAIN_ENV))
-        nodes = alive_nodes(address)
+        if wait_started(head, logs / "head.log"):
+            second = start(["--address", address, *common], logs / "second.log", machine_env(second_home, **DRAIN_ENV))
+            nodes = alive_nodes(address)
         result["nodes"] = nodes
         if len(nodes) < 2:
             result["error"] = f"only {len(nodes)} node(s) alive; head log: {(logs / 'head.log').read_text()[-800:]}"
