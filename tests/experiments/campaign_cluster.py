@@ -3,11 +3,15 @@
 ``python tests/experiments/campaign_cluster.py SPEC OUT REFUSED_OUT`` (run by tests/experiments/test_campaign.py
 through ``experiments.campaign.loopback``): makes a token with ``ray get-auth-token --generate`` in the head's own
 temporary HOME, copies it to the second node's HOME and to a file the driver's ``RAY_AUTH_TOKEN_PATH`` names (three
-machines, as far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and a second
-node with ``ray start --block``, each in its own process group, waits (bounded) until both are alive, runs the
-campaign with ``--address``, then the campaign again from a driver with no token and from one with a wrong token
-(into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and prints one
-JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
+machines, as far as Ray can tell; nothing read from or written to the real ~/.ray), starts a head node and, once it
+is up, a second node with ``ray start --block``, each in its own process group, waits (bounded) until both are
+alive, runs the campaign with ``--address``, then the campaign again from a driver with no token and from one with a
+wrong token (into REFUSED_OUT), stops each node by its process group (SIGTERM, then SIGKILL after a bounded wait) and
+prints one JSON line: each campaign's exit code and stderr tail, the node ids the cluster had.
+
+The nodes start no log monitor (the campaign's drivers take no worker logs: ``log_to_driver=False``) and do not drain
+on SIGTERM (``DRAIN_ENV``): a node's process group gets SIGTERM all at once, its GCS goes first, and the drain then
+waited out its whole 30 s for a GCS that was gone (docs/design/ray.md#loopback-only); there is nothing to drain here.
 """
 
 from __future__ import annotations
@@ -28,7 +32,9 @@ from sim.process import free_tcp_port
 
 RAY = str(Path(sys.executable).with_name("ray"))
 START_TIMEOUT_S = 90.0
-STOP_TIMEOUT_S = 40.0  # a node drains for up to 30 s after SIGTERM
+STOP_TIMEOUT_S = 40.0  # bounds each node's stop after SIGTERM (seconds without the drain, 30 s more with it)
+#: Ray's drain on SIGTERM (time for Serve proxies to quiesce) off: "0 disables draining (immediate teardown)"
+DRAIN_ENV = {"RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"}
 
 
 def machine_env(home: Path, **token: str) -> dict[str, str]:
@@ -89,6 +95,17 @@ def stop(procs: list[subprocess.Popen]) -> None:
         proc.wait(STOP_TIMEOUT_S)
 
 
+def wait_started(node: subprocess.Popen, log: Path) -> bool:
+    """Wait (bounded) until ``ray start`` says its node is up; False if it exited or took too long. Ray gives a node's
+    raylet 30 s to register: the head alone on the CPU first, the second node and the driver only then."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline and node.poll() is None:  # bounded
+        if "Ray runtime started." in log.read_text(errors="replace"):
+            return True
+        time.sleep(0.2)
+    return False
+
+
 def alive_nodes(address: str) -> list[str]:
     import ray
 
@@ -116,15 +133,17 @@ def main() -> int:
     driver = machine_env(driver_home, **{TOKEN_PATH_ENV: str(write_token(logs / "driver-token", token))})
     os.environ.clear()
     os.environ.update(driver)  # this process joins the cluster too (alive_nodes), as the driver machine
-    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
+    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats",
+              "--include-log-monitor=false"]  # fmt: skip
     head = start(["--head", "--port", str(port), "--include-dashboard=false", *common], logs / "head.log",
-                 machine_env(head_home))  # fmt: skip
+                 machine_env(head_home, **DRAIN_ENV))  # fmt: skip
     nodes: list[str] = []
     result: dict = {"address": address}
     second = None
     try:
-        second = start(["--address", address, *common], logs / "second.log", machine_env(second_home))
-        nodes = alive_nodes(address)
+        if wait_started(head, logs / "head.log"):
+            second = start(["--address", address, *common], logs / "second.log", machine_env(second_home, **DRAIN_ENV))
+            nodes = alive_nodes(address)
         result["nodes"] = nodes
         if len(nodes) < 2:
             result["error"] = f"only {len(nodes)} node(s) alive; head log: {(logs / 'head.log').read_text()[-800:]}"
