@@ -20,6 +20,7 @@ import contextlib
 import json
 import os
 import secrets
+import shutil
 import signal
 import subprocess
 import sys
@@ -159,6 +160,10 @@ def main() -> int:
     finally:
         stop([p for p in (second, head) if p is not None])
         result["stopped"] = [p.poll() is not None for p in (head, second) if p is not None]
+        if "error" in result:
+            result["logs"] = str(logs)  # kept to read
+        else:
+            shutil.rmtree(logs, ignore_errors=True)  # the nodes' logs and the token files
     print(json.dumps(result), flush=True)
     return 0
 
