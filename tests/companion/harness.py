@@ -15,8 +15,10 @@ import re
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
@@ -38,6 +40,7 @@ MISSION_FILES = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".plan
 #: the sea of the "must hold" tests: a steady 0.2 m/s cross current and waves, on the 3-DOF boat
 SEA = ("environment.current_speed_m_s=0.2", "environment.wave_height_m=0.3", "vessel.model=\"3dof\"")
 COMPANION = M.MAV_COMP_ID_ONBOARD_COMPUTER
+_T = TypeVar("_T")
 
 
 @dataclass
@@ -211,6 +214,28 @@ def mission_home(name: str) -> tuple[float, float]:
     return items[0].x, items[0].y
 
 
+def start_side_by_side(sim: contextlib.AbstractContextManager[SimProcess], sim_stack: contextlib.ExitStack,
+                       companion: contextlib.AbstractContextManager[CompanionProcess],
+                       companion_stack: contextlib.ExitStack, *, ahead: bool = True) -> \
+        tuple[SimProcess, CompanionProcess]:  # fmt: skip
+    """Start the simulator and the companion at once (each takes seconds to import and get ready; a companion up
+    before its flight controller waits for it, as on a boat whose computers boot together), each from a thread of its
+    own, ``ahead`` of the other tests if asked (the two real-time loops keep the priority they start with). Each is
+    left on its stack once started; an error is raised after both are done."""
+
+    def enter(cm: contextlib.AbstractContextManager[_T]) -> _T:
+        with ahead_of_the_other_tests() if ahead else contextlib.nullcontext():
+            return cm.__enter__()
+
+    with ThreadPoolExecutor(2) as pool:
+        started_sim, started_companion = pool.submit(enter, sim), pool.submit(enter, companion)
+    if started_sim.exception() is None:
+        sim_stack.push(sim.__exit__)
+    if started_companion.exception() is None:
+        companion_stack.push(companion.__exit__)
+    return started_sim.result(), started_companion.result()  # raises the first one's error
+
+
 @contextlib.contextmanager
 def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 20.0, sea: Sequence[str] = SEA,
         sim_args: Sequence[str] = (), overrides: Sequence[str] = (), config: Path | None = None, proxy: bool = False,
@@ -223,24 +248,21 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
     extra = [arg for item in sea for arg in ("--set", item)] + list(sim_args)
     log_dir = tmp_path / "logs"
     with contextlib.ExitStack() as stack:
-        with ahead_of_the_other_tests():  # the two real-time loops (they keep the priority they start with)
-            sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}",
-                                                 f"udpin:127.0.0.1:{sim_companion_port}"],
-                                                speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
         recorder: RecordingProxy | None = None
         companion_port = sim_companion_port
         if proxy:
             companion_port = free_udp_port()
             recorder = RecordingProxy(companion_port, sim_companion_port)
             stack.enter_context(recorder)
+        sim, companion = start_side_by_side(start_sim(
+            [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{sim_companion_port}"], speedup=speedup, seed=seed,
+            home=home, extra_args=extra,
+        ), stack, start_companion(
+            f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config, overrides=overrides,
+        ), stack)  # fmt: skip
         conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore_port}"))
         vehicle = Vehicle.wait(conn, timeout_s=20)
         stack.callback(vehicle.close)
-        with ahead_of_the_other_tests():
-            companion = stack.enter_context(start_companion(
-                f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config,
-                overrides=overrides,
-            ))  # fmt: skip
         r = Rig(sim, companion, conn, vehicle, log_dir, companion_port, recorder)
         joiner = StatusTextJoiner()
 
