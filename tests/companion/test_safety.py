@@ -3,6 +3,7 @@ telemetry, junk frames, a mission with items a boat cannot fly, bad commands."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import random
@@ -16,11 +17,14 @@ from gcs import Connection, Vehicle, load_mission
 from gcs.errors import CommandDenied
 from sim.params import STREAM_GROUPS
 from sim.process import free_udp_port, start_sim, wait_until
-from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, engage, mission_home, rig
+from tests.companion.harness import COMPANION, MISSIONS, RecordingProxy, engage, mission_home, rig, start_side_by_side
 from usvcore.mission import MissionItem
 
 SQUARE = "missionplanner-square.waypoints"
 COMMANDS = ("RC_CHANNELS_OVERRIDE", "SET_ATTITUDE_TARGET")
+#: the simulator's speed-up: what is checked are states, refusals and what is (not) sent, on the wall clock where a
+#: peer is watched (telemetry staleness, heartbeats, the GCS failsafe), none of it a control-quality figure
+SPEEDUP = 20
 
 
 def fly(conn: Connection, items: list[MissionItem]) -> Vehicle:
@@ -42,10 +46,12 @@ def test_flight_controller_killed_then_restarted(tmp_path):
     params = tmp_path / "params.json"
 
     companion_url = f"udpout:127.0.0.1:{companion_port}"
-    with RecordingProxy(companion_port, sim_port) as proxy, \
-            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path) as comp:  # fmt: skip
-        with start_sim(links, speedup=10, home=home, params=params) as sim, \
-                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+    with RecordingProxy(companion_port, sim_port) as proxy, contextlib.ExitStack() as companion_stack:
+        with contextlib.ExitStack() as sim_stack:
+            sim, comp = start_side_by_side(start_sim(links, speedup=SPEEDUP, home=home, params=params), sim_stack,
+                                           start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path),
+                                           companion_stack, ahead=False)  # fmt: skip
+            conn = sim_stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
             vehicle = fly(conn, items)
             engage(conn)
             assert wait_until(lambda: len(proxy.sent(COMMANDS)) > 30, 15.0), "steering"
@@ -56,7 +62,7 @@ def test_flight_controller_killed_then_restarted(tmp_path):
         late = proxy.sent(COMMANDS, since_s=killed + 0.5 + 0.5)  # telemetry_stale_s 0.5, plus scheduling slack
         assert late == [], f"{len(late)} commands after the flight controller died"
         mark = len(comp.output)
-        with start_sim(links, speedup=10, home=home, params=params) as _sim, \
+        with start_sim(links, speedup=SPEEDUP, home=home, params=params) as _sim, \
                 Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
             assert comp.wait_for_output("flight controller 1", 60.0, after=mark), comp.output[mark:]
             beat = conn.wait_for(lambda m: m.get_srcComponent() == COMPANION, 30.0, {"HEARTBEAT"})
@@ -82,11 +88,13 @@ def test_flight_controller_rebooted_quickly_without_streams(tmp_path):
     params.write_text(json.dumps({"version": 1, "params": {f"SR1_{group}": 0 for group in STREAM_GROUPS}}))
     companion_url = f"udpout:127.0.0.1:{companion_port}"
     # a heartbeat timeout longer than the simulator's restart: the link never counts as lost, as after a quick reboot
-    with RecordingProxy(companion_port, sim_port) as proxy, \
-            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path,
-                            overrides=["timeouts.fc_heartbeat_s=30"]) as comp:  # fmt: skip
-        with start_sim(links, speedup=10, home=home, params=params) as sim, \
-                Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
+    with RecordingProxy(companion_port, sim_port) as proxy, contextlib.ExitStack() as companion_stack:
+        with contextlib.ExitStack() as sim_stack:
+            sim, comp = start_side_by_side(start_sim(links, speedup=SPEEDUP, home=home, params=params), sim_stack,
+                                           start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path,
+                                                           overrides=["timeouts.fc_heartbeat_s=30"]),
+                                           companion_stack, ahead=False)  # fmt: skip
+            conn = sim_stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
             vehicle = fly(conn, items)
             engage(conn)  # the streams it asked for at the start flow (SR1_* are 0)
             assert wait_until(lambda: len(proxy.sent(COMMANDS)) > 10, 15.0), "steering"
@@ -94,7 +102,7 @@ def test_flight_controller_rebooted_quickly_without_streams(tmp_path):
             sim.process.kill()
         assert comp.wait_for_output("disengaged: telemetry stale", 10.0), comp.output
         mark = len(comp.output)
-        with start_sim(links, speedup=10, home=home, params=params) as _sim, \
+        with start_sim(links, speedup=SPEEDUP, home=home, params=params) as _sim, \
                 Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
             assert comp.wait_for_output("flight controller 1 heartbeat but no telemetry for ", 60.0, after=mark), \
                 comp.output[mark:]  # fmt: skip
@@ -140,7 +148,7 @@ def _forged(seq: list[int], msg: M.MAVLink_message) -> bytes:
 
 def test_hostile_telemetry_junk_frames_and_a_mission_with_bad_items(tmp_path):
     home = mission_home(SQUARE)
-    with rig(tmp_path, mission=None, backend="yaw-rate", home=home, proxy=True, speedup=10) as r:
+    with rig(tmp_path, mission=None, backend="yaw-rate", home=home, proxy=True, speedup=SPEEDUP) as r:
         r.vehicle.missions.upload(_bad_mission(home))
         # bad commands to the companion: refused, the companion keeps running
         try:
@@ -193,7 +201,7 @@ def test_a_dead_shore_stays_visible_to_the_gcs_failsafe(tmp_path):
     from SYSID_MYGCS and would feed
     the flight controller's GCS failsafe. When the shore's own HEARTBEAT stops, the companion stops overriding and
     says so, and the flight controller's failsafe fires (FS_GCS_ENABLE 1, FS_ACTION 2: HOLD)."""
-    with rig(tmp_path, mission=SQUARE, backend="steering", proxy=True, speedup=10) as r:
+    with rig(tmp_path, mission=SQUARE, backend="steering", proxy=True, speedup=SPEEDUP) as r:
         r.vehicle.params.set("FS_GCS_ENABLE", 1)
         r.vehicle.params.set("FS_ACTION", 2)
         r.engage()
@@ -223,7 +231,7 @@ def test_a_companion_rebooted_mid_mission_comes_back_disengaged_and_says_so(tmp_
     """The companion computer reboots while it steers (the process SIGKILLed, then started again): the flight
     controller's own GUIDED timeout stops the boat, and the new companion commands nothing, tells the shore through
     the FC that it is disengaged, and beats STANDBY until the crew engages it again."""
-    with rig(tmp_path, mission=SQUARE, backend="yaw-rate", proxy=True, speedup=10) as r:
+    with rig(tmp_path, mission=SQUARE, backend="yaw-rate", proxy=True, speedup=SPEEDUP) as r:
         assert r.proxy is not None
         r.engage()
         assert wait_until(lambda: len(r.proxy.sent(COMMANDS)) > 20, 15.0), "steering"
