@@ -4,6 +4,7 @@ a stop request, and engaging from MAVProxy."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import pytest
@@ -13,7 +14,7 @@ from autopilot.companion.process import start_companion
 from gcs import Connection, Vehicle, load_mission
 from gcs.errors import CommandDenied
 from sim.process import free_udp_port, start_sim, wait_until
-from tests.companion.harness import COMPANION, MISSIONS, mission_home, rig
+from tests.companion.harness import COMPANION, MISSIONS, mission_home, rig, start_side_by_side
 from tests.sim.mavproxy_driver import MavProxy
 
 SQUARE = "missionplanner-square.waypoints"
@@ -94,11 +95,15 @@ def test_engaging_from_mavproxy(tmp_path):
     mavproxy_port, shore, companion_port = free_udp_port(), free_udp_port(), free_udp_port()
     mission = MISSIONS / "ardurover-drive-mission.txt"
     links = [f"udpin:127.0.0.1:{p}" for p in (mavproxy_port, companion_port, shore)]
-    with start_sim(links, speedup=20, home=mission_home(mission.name)) as _sim, \
-            start_companion(f"udpout:127.0.0.1:{companion_port}", backend="yaw-rate", log_dir=tmp_path) as comp, \
-            Connection(f"udpout:127.0.0.1:{shore}") as conn:  # fmt: skip
-        vehicle = Vehicle.wait(conn, timeout_s=20)
+    with contextlib.ExitStack() as stack:
+        # MAVProxy takes seconds to start (17 s was seen on a loaded machine): started first, it waits for the vehicle
         mp = MavProxy(f"udpout:127.0.0.1:{mavproxy_port}", tmp_path)
+        stack.callback(mp.close)
+        _sim, comp = start_side_by_side(start_sim(links, speedup=20, home=mission_home(mission.name)), stack,
+                                        start_companion(f"udpout:127.0.0.1:{companion_port}", backend="yaw-rate",
+                                                        log_dir=tmp_path), stack, ahead=False)  # fmt: skip
+        conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
+        vehicle = Vehicle.wait(conn, timeout_s=20)
         try:
             mp.expect(r"online system 1", timeout_s=20)
             mp.run(f"wp load {mission}", r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", timeout_s=20)
@@ -120,6 +125,5 @@ def test_engaging_from_mavproxy(tmp_path):
             mp.expect(r"companion: disengaged: mission complete", timeout_s=240)
             assert any("companion: engaged (yaw-rate" in line for line in mp.lines), mp.tail()
         finally:
-            mp.close()
             vehicle.close()
         assert "engaged: 16 waypoints" in comp.output
