@@ -9,16 +9,18 @@ from __future__ import annotations
 import re
 import statistics
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
-import pytest
+from fastapi.testclient import TestClient
 
-from sim.process import free_udp_port, start_sim
+from sim.process import SimProcess, free_udp_port, start_sim
 from tests.web.conftest import log_in, make_client
 from tests.web.shore import wait_for
 
 HOME = (45.7745, 126.678)
 LATENCY_MS = 120
+LOSSES = (0.15, 0.3)
 
 
 def true_down_loss(stdout: str) -> float:
@@ -32,40 +34,69 @@ def true_down_loss(stdout: str) -> float:
     return 100.0 * lost / frames
 
 
-@pytest.mark.parametrize("loss", [0.15, 0.3])
-def test_the_pages_loss_figure_is_within_10_points_of_the_true_loss(tmp_path: Path, loss: float):
-    port = free_udp_port()
-    radio = f"radio=sik:latency_ms={LATENCY_MS},loss={loss},burst=3,seed=7"
-    figures: list[float] = []
-    with (
-        start_sim([f"udpin:127.0.0.1:{port},{radio}"], home=HOME) as sim,
-        make_client(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as client,
-    ):
+def link(client: TestClient) -> dict:
+    r = client.get("/api/vehicles/1")
+    return r.json()["link"] if r.status_code == 200 else {}
+
+
+def open_rig(loss: float, db: Path) -> tuple[ExitStack, SimProcess, TestClient]:
+    """A simulator behind a radio losing ``loss`` and an app on it, logged in; the stack closes them."""
+    with ExitStack() as stack:
+        port = free_udp_port()
+        radio = f"radio=sik:latency_ms={LATENCY_MS},loss={loss},burst=3,seed=7"
+        sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{port},{radio}"], home=HOME))
+        client = stack.enter_context(make_client(db, [f"udpout:127.0.0.1:{port}"]))
         log_in(client)
+        return stack.pop_all(), sim, client
 
-        def link() -> dict:
-            r = client.get("/api/vehicles/1")
-            return r.json()["link"] if r.status_code == 200 else {}
 
-        wait_for(lambda: link().get("loss_percent") is not None and link().get("latency_ms") is not None,
-                 60.0, "loss and round-trip figures")  # fmt: skip
-        first = link()
-        assert first["state"] in ("connected", "regained")
-        assert first["rssi"] is not None and first["remrssi"] is not None and first["txbuf"] is not None
-        assert first["latency_ms"] >= 2 * LATENCY_MS  # TIMESYNC crosses the radio twice
+def check_first_figures(client: TestClient) -> dict:
+    """The figures as they first come: the link's state, the radio's status, the round trip."""
+    first = link(client)
+    assert first["state"] in ("connected", "regained")
+    assert first["rssi"] is not None and first["remrssi"] is not None and first["txbuf"] is not None
+    assert first["latency_ms"] >= 2 * LATENCY_MS  # TIMESYNC crosses the radio twice
+    return first
+
+
+def check_live(client: TestClient) -> None:
+    """The live WebSocket carries the same ``link`` object, and history columns for the plot."""
+    with client.websocket_connect("/api/live") as ws:
+        hello = ws.receive_json()
+        live = hello["vehicles"][0]["link"]
+        assert set(live) >= {"state", "loss_percent", "latency_ms", "rssi", "remrssi", "txbuf"}
+        assert hello["columns"][-5:] == ["loss_pct", "latency_ms", "rssi", "remrssi", "txbuf"]
+        rows = hello["history"]["1"]
+        assert any(row[-1] is not None for row in rows), "the plot history carries the radio's txbuf"
+
+
+def test_the_pages_loss_figure_is_within_10_points_of_the_true_loss(tmp_path: Path):
+    """Each loss in ``LOSSES`` on a radio of its own (its own simulator and app), measured over the same 20 s."""
+    sims: dict[float, SimProcess] = {}
+    firsts: dict[float, dict] = {}
+    figures: dict[float, list[float]] = {loss: [] for loss in LOSSES}
+    clients: dict[float, TestClient] = {}
+    with ExitStack() as rigs:
+        for loss in LOSSES:  # one after the other: the app's database migrations are not for two threads at once
+            rig, sims[loss], clients[loss] = open_rig(loss, tmp_path / f"shore-{loss}.sqlite3")
+            rigs.enter_context(rig)
+        for loss, client in clients.items():
+            wait_for(lambda c=client: link(c).get("loss_percent") is not None and link(c).get("latency_ms") is not None,
+                     60.0, f"loss and round-trip figures at loss {loss}")  # fmt: skip
+            firsts[loss] = check_first_figures(client)
         deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline:  # the figure over 20 s (the app's window is 10 s)
-            figures.append(link()["loss_percent"])
+        while time.monotonic() < deadline:  # the figures over 20 s (the app's window is 10 s)
+            for loss, client in clients.items():
+                figures[loss].append(link(client)["loss_percent"])
             time.sleep(1.0)
-        with client.websocket_connect("/api/live") as ws:
-            hello = ws.receive_json()
-            live = hello["vehicles"][0]["link"]
-            assert set(live) >= {"state", "loss_percent", "latency_ms", "rssi", "remrssi", "txbuf"}
-            assert hello["columns"][-5:] == ["loss_pct", "latency_ms", "rssi", "remrssi", "txbuf"]
-            rows = hello["history"]["1"]
-            assert any(row[-1] is not None for row in rows), "the plot history carries the radio's txbuf"
-    true = true_down_loss(sim.stdout)
-    measured = statistics.mean(f for f in figures if f is not None)
-    print(f"loss {loss}: the app said {measured:.1f} %, the radio lost {true:.1f} %, rtt {first['latency_ms']} ms")
-    assert abs(measured - true) <= 10.0, f"the app says {measured:.1f} % lost, the radio lost {true:.1f} %"
-    assert true > 5.0, f"the radio lost only {true:.1f} %: this run does not test the figure"
+        for client in clients.values():
+            check_live(client)
+    for loss in LOSSES:
+        true = true_down_loss(sims[loss].stdout)
+        measured = statistics.mean(f for f in figures[loss] if f is not None)
+        print(f"loss {loss}: the app said {measured:.1f} %, the radio lost {true:.1f} %, "
+              f"rtt {firsts[loss]['latency_ms']} ms")  # fmt: skip
+        assert abs(measured - true) <= 10.0, (
+            f"loss {loss}: the app says {measured:.1f} % lost, the radio lost {true:.1f} %"
+        )
+        assert true > 5.0, f"loss {loss}: the radio lost only {true:.1f} %: this run does not test the figure"
