@@ -18,11 +18,14 @@ HOME = (45.7745, 126.678)
 #: the link's return ("GCS Failsafe Cleared") must reach the report this test reads (test_link_quality: lossy)
 RADIO = "radio=sik:latency_ms=120,loss=0,seed=5"
 OUTAGE_AFTER_LOST_S = 3.0  # the link stays cut this long after the app has called it lost
+#: the boat flies its legs at 3x: the failsafe, the app's link states and the gap are timed on the wall clock, and
+#: the app's stream governor brings the faster streams down to what the radio carries (test_full_stack_radio: 3x)
+SPEEDUP = 3.0
 
 
 def test_failsafe_holds_the_gap_is_reported_and_resume_continues_from_the_held_item(tmp_path: Path):
     sim_port, proxy_port = free_udp_port(), free_udp_port()
-    with start_sim([f"udpin:127.0.0.1:{sim_port},{RADIO}"], speedup=1.0, home=HOME) as _sim, \
+    with start_sim([f"udpin:127.0.0.1:{sim_port},{RADIO}"], speedup=SPEEDUP, home=HOME) as _sim, \
             LossyProxy(proxy_port, sim_port, lifetime_s=600.0) as proxy, \
             make_client(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{proxy_port}"]) as client:  # fmt: skip
         csrf = log_in(client)
@@ -36,7 +39,7 @@ def test_failsafe_holds_the_gap_is_reported_and_resume_continues_from_the_held_i
                  and not v().get("mission_busy"), 90.0, "the simulator's position and its mission read")  # fmt: skip
         boat = app_state(client).ctx.fleet.boat(1)
         assert boat.vehicle.params.set("FS_GCS_ENABLE", 1).value == 1  # Rover's GCS failsafe on; FS_ACTION 2 is HOLD
-        # 15 m legs at real time (a simulator sped up would send its streams faster than a radio carries)
+        # 15 m legs: the boat is still on its way when the link is cut and when it resumes
         wps = [{"lat": HOME[0] + 1.35e-4 * (i + 1), "lon": HOME[1] + (1.35e-4 if i % 2 else 0.0), "speed_m_s": None}
                for i in range(12)]  # fmt: skip
         m = client.post("/api/missions", json={"name": "gap run", "document": {"home": None, "waypoints": wps}},
