@@ -1,4 +1,5 @@
-"""Fixtures: the app in-process (FastAPI TestClient) on a fresh SQLite file, logged in as each role."""
+"""Fixtures: the app in-process (FastAPI TestClient) on a fresh SQLite file, logged in as each role; one Chromium for
+a module's browser tests."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from pydantic import BaseModel
 
+from tests.web.shore import launch_chromium
 from web.app import create_app
 from web.settings import load_settings
 
@@ -36,6 +38,14 @@ def log_in(client: TestClient, username: str = "admin", password: str = PASSWORD
     r = client.post("/api/auth/login", json={"username": username, "password": password})
     assert r.status_code == 200, r.text
     return {"X-CSRF-Token": r.json()["csrf_token"]}
+
+
+@pytest.fixture(scope="module")
+def chromium_browser() -> Iterator[Any]:
+    """Debian's Chromium, launched once for the module: each test takes fresh contexts of it
+    (``tests.web.shore.new_contexts``: cookies, storage and WebSockets of their own)."""
+    with launch_chromium() as browser:
+        yield browser
 
 
 @pytest.fixture

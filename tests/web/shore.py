@@ -10,10 +10,11 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 import httpx
 
-from sim.process import free_tcp_port, wait_until
+from sim.process import free_tcp_port, free_udp_port, start_sim, wait_until
 from usvcore.child_process import ChildProcess
 
 CHROMIUM = "/usr/bin/chromium"
@@ -79,6 +80,23 @@ def start_shore(db: Path, vehicles: list[str], *, port: int | None = None, passw
         shore.stop()
 
 
+class Rig(NamedTuple):
+    """``python -m sim`` with two links: ``shore`` (``python -m web``) on one, a scripted companion's on the other
+    (``companion_port``, for ``tests.web.companion_peer``)."""
+
+    shore: ShoreProcess
+    companion_port: int
+
+
+@contextlib.contextmanager
+def start_rig(db: Path, *, home: tuple[float, float], speedup: float) -> Iterator[Rig]:
+    """A simulator and a shore app on ``db`` for a module's tests to share (a ``scope="module"`` fixture)."""
+    shore_port, companion_port = free_udp_port(), free_udp_port()
+    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
+    with start_sim(links, speedup=speedup, home=home), start_shore(db, [f"udpout:127.0.0.1:{shore_port}"]) as shore:
+        yield Rig(shore, companion_port)
+
+
 #: collects the page's Content-Security-Policy violations in ``window.__violations`` (runs before the page's own code)
 WATCH_CSP = ("window.__violations = []; document.addEventListener('securitypolicyviolation', "
              "(e) => window.__violations.push(e.violatedDirective + ' ' + e.blockedURI));")  # fmt: skip
@@ -128,6 +146,40 @@ def chromium(count: int = 1, *, bypass_csp: bool = True) -> Iterator:
                 profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
                 viewport={"width": 1400, "height": 900}, bypass_csp=bypass_csp,
             )  # fmt: skip
+            stack.callback(context.close)
+            contexts.append(context)
+        yield contexts[0] if count == 1 else contexts
+
+
+@contextlib.contextmanager
+def launch_chromium() -> Iterator:
+    """One headless Chromium (Debian's) until the block ends: a module's tests share it (the ``chromium_browser``
+    fixture), each taking a fresh context of it with ``new_contexts``."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@contextlib.contextmanager
+def new_contexts(browser, count: int = 1, *, bypass_csp: bool = True) -> Iterator:
+    """``count`` fresh contexts (each a profile of its own: its own cookies, storage and WebSockets), closed when the
+    block ends: yields one, or a list of them; ``bypass_csp`` as for ``chromium``. The first is ``browser``'s, each
+    other one's in a Chromium launched for it: two pages at once in one browser, one's input stalled for 30 s on a
+    loaded machine."""
+    with contextlib.ExitStack() as stack:
+        browsers = [browser]
+        for _ in range(count - 1):
+            other = browser.browser_type.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            stack.callback(other.close)
+            browsers.append(other)
+        contexts = []
+        for each in browsers:
+            context = each.new_context(viewport={"width": 1400, "height": 900}, bypass_csp=bypass_csp)
             stack.callback(context.close)
             contexts.append(context)
         yield contexts[0] if count == 1 else contexts

@@ -6,13 +6,18 @@ and the mode selector and "Start MPC" with a scripted companion (yaw-rate back-e
 cross-track estimate with the 1-sigma band, stale when its values stop). The stop
 status belongs to one press: a viewer's stop stops the boat (one attempt, one log row across both listeners), the
 status gives way when the boat is armed again, a new page shows an old stop as past, a failed stop stays; the stop
-confirmation's screenshot is kept in out/screenshots/stop-confirmed.png."""
+confirmation's screenshot is kept in out/screenshots/stop-confirmed.png.
+
+One Chromium for the module (each test its own fresh contexts), and one simulator and shore app for the tests that
+neither fly, silence the boat nor need a signing key of their own: each leaves the boat disarmed, and each test's
+stop is told from an earlier one by its press id."""
 
 from __future__ import annotations
 
 import math
 import os
 import time
+from collections.abc import Iterator
 from contextlib import closing
 from pathlib import Path
 
@@ -21,11 +26,43 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import YAW_RATE, CompanionPeer
-from tests.web.shore import CHROMIUM, LIVE, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import (
+    CHROMIUM,
+    LIVE,
+    SCREENSHOTS,
+    Rig,
+    login,
+    new_contexts,
+    sign_in,
+    start_rig,
+    start_shore,
+    wait_for,
+)
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
 SPEEDUP = 3.0
+
+
+@pytest.fixture(scope="module")
+def shared_rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
+    with start_rig(tmp_path_factory.mktemp("shore") / "shore.sqlite3", home=HOME, speedup=SPEEDUP) as rig:
+        yield rig
+
+
+@pytest.fixture
+def rig(shared_rig: Rig) -> Iterator[Rig]:
+    """The module's rig, its boat disarmed again after the test (a failed test may have left it armed)."""
+    yield shared_rig
+    with closing(login(shared_rig.shore.url)) as api:
+        if api.get("/api/vehicles/1").json().get("armed") is not False:
+            api.post("/api/estop")
+            wait_for(lambda: api.get("/api/vehicles/1").json().get("armed") is False, 30.0, "the boat disarmed")
+
+
+#: the stop status shows this page's own press (an earlier test's stop may still show, as past)
+OWN_PRESS = ("window.shore.press && document.getElementById('estop-status').dataset.press === window.shore.press.id "
+             "&& document.getElementById('estop-status').dataset.state === 'current'")  # fmt: skip
 
 
 def boat(page) -> dict:
@@ -38,10 +75,11 @@ def distance_m(a: dict, b: dict) -> float:
     return math.hypot(dn, de)
 
 
-def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
-    port = free_udp_port()
+def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path, chromium_browser):
+    port = free_udp_port()  # a simulator of its own: the flight moves the boat and scales the plots
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, chromium() as browser:
+            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
+            new_contexts(chromium_browser) as browser:  # fmt: skip
         page = browser.new_page()
         errors: list[str] = []
         requested: list[str] = []
@@ -130,11 +168,11 @@ def test_plan_upload_start_watch_and_emergency_stop(tmp_path: Path):
         assert not foreign, foreign  # nothing fetched from anywhere but the app (no CDN, no tiles by default)
 
 
-def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp_path: Path):
-    port = free_udp_port()
+def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp_path: Path, chromium_browser):
+    port = free_udp_port()  # a simulator of its own: the test silences it
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as sim, \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            chromium(2) as (first, second):  # fmt: skip
+            new_contexts(chromium_browser, 2) as (first, second):  # fmt: skip
         a, b = first.new_page(), second.new_page()
         sign_in(a, shore.url)
         sign_in(b, shore.url)
@@ -194,13 +232,10 @@ def test_two_browsers_same_state_keyboard_stop_reconnect_and_lost_link_alarm(tmp
                             timeout=15_000)  # fmt: skip
 
 
-def test_mode_selector_and_start_mpc_with_the_companion(tmp_path: Path):
-    shore_port, companion_port = free_udp_port(), free_udp_port()
-    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
-    with start_sim(links, speedup=SPEEDUP, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
-            chromium() as browser:  # fmt: skip
-        peer = CompanionPeer(companion_port, backend=YAW_RATE)
+def test_mode_selector_and_start_mpc_with_the_companion(rig: Rig, chromium_browser):
+    shore = rig.shore
+    with new_contexts(chromium_browser) as browser:
+        peer = CompanionPeer(rig.companion_port, backend=YAW_RATE)
         try:
             page = browser.new_page()
             errors: list[str] = []
@@ -310,8 +345,8 @@ def check_the_cross_track_band(page, peer: CompanionPeer) -> None:
     page.wait_for_function(f"{xte_text} === 'XTE 0.42 ± 0.10 m'", timeout=10_000)
 
 
-def test_the_page_shows_a_signed_link(tmp_path: Path):
-    """The simulator and the app with one signing key: the boat's MAVLink badge says signed."""
+def test_the_page_shows_a_signed_link(tmp_path: Path, chromium_browser):
+    """The simulator and the app with one signing key (a rig of its own): the boat's MAVLink badge says signed."""
     from usvcore.signing import write_new_key
 
     key = tmp_path / "signing.key"
@@ -319,7 +354,8 @@ def test_the_page_shows_a_signed_link(tmp_path: Path):
     port = free_udp_port()
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME, extra_args=["--signing-key", str(key)]), \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"],
-                        extra=["--signing-key", str(key)]) as shore, chromium() as browser:  # fmt: skip
+                        extra=["--signing-key", str(key)]) as shore, \
+            new_contexts(chromium_browser) as browser:  # fmt: skip
         page = browser.new_page()
         sign_in(page, shore.url)
         page.wait_for_function("document.querySelector('[data-field=MAVLink] .pill.ok')?.textContent === 'signed'",
@@ -327,17 +363,16 @@ def test_the_page_shows_a_signed_link(tmp_path: Path):
         assert boat(page)["signed"] is True
 
 
-def test_the_page_works_under_its_content_security_policy(tmp_path: Path):
-    port = free_udp_port()
-    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            chromium(bypass_csp=False) as browser:  # fmt: skip
+def test_the_page_works_under_its_content_security_policy(rig: Rig, chromium_browser):
+    shore = rig.shore
+    with new_contexts(chromium_browser, bypass_csp=False) as browser:
         page = browser.new_page()
         # waited for here: wait_for_function compiles its predicate with eval, which the policy forbids
         sign_in(page, shore.url, watch_csp=True, wait_live=False)
         wait_for(lambda: page.evaluate(LIVE), 60.0, "boat 1's position over the WebSocket")
         page.click("#estop")
-        wait_for(lambda: "ACK" in page.inner_text("#estop-status"), 30.0, "the stop's answer on the page")
+        wait_for(lambda: page.evaluate(OWN_PRESS) and "ACK" in page.inner_text("#estop-status"), 30.0,
+                 "the stop's answer on the page")  # fmt: skip
         assert page.evaluate("window.__violations") == []
 
 
@@ -358,12 +393,10 @@ def status(page) -> dict:
                          "state: el.dataset.state, press: el.dataset.press }; })()")  # fmt: skip
 
 
-def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_failure_stays(tmp_path: Path):
-    port = free_udp_port()
+def test_stop_status_belongs_to_one_press_a_viewers_stop_stops_the_boat_and_a_failure_stays(rig: Rig, chromium_browser):
+    shore = rig.shore
     viewer_password = "tide-3141-deck-harbour"  # not containing the user name (the password rule)
-    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=SPEEDUP, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            chromium(2) as (watch_browser, admin_browser), closing(login(shore.url)) as api:  # fmt: skip
+    with new_contexts(chromium_browser, 2) as (watch_browser, admin_browser), closing(login(shore.url)) as api:
         r = api.post("/api/auth/users", json={"username": "watch", "password": viewer_password, "role": "viewer"})
         assert r.status_code == 201, r.text
         api.post("/api/vehicles/1/commands/set_mode", json={"mode": "MANUAL"})
