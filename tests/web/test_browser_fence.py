@@ -2,7 +2,8 @@
 processes (``python -m sim``, ``python -m web``): a keep-in polygon and a rally point drawn by clicks on a loaded
 mission, drawn on the map, saved with the mission version; the upload is refused naming the waypoint outside the
 fence and the shape, and the boat's own mission is unchanged. The boat's own fence read on connect, its badge and
-the Fence on / off commands."""
+the Fence on / off commands. One Chromium for the module, each test in a fresh context of it; a simulator and
+shore app each (the second boat holds its fence before its shore app starts)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from gcs.connection import Connection
 from gcs.mission_protocol import FENCE, RALLY
 from gcs.vehicle import Vehicle
 from sim.process import free_udp_port, start_sim
-from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, login, new_contexts, sign_in, start_shore, wait_for
 from tests.web.test_browser import HOME
 from usvcore.fence import Fence, FenceCircle, RallyPoint
 from usvcore.fence_items import fence_to_items, rally_to_items
@@ -36,11 +37,12 @@ def click_at(page, north: float, east: float) -> None:
     page.mouse.click(box["x"] + point[0], box["y"] + point[1])
 
 
-def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_is_refused(tmp_path: Path):
+def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_is_refused(tmp_path: Path,
+                                                                                             chromium_browser):
     port = free_udp_port()
     with start_sim([f"udpin:127.0.0.1:{port}"], speedup=3.0, home=HOME) as _sim, \
             start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            chromium(bypass_csp=False) as browser, closing(login(shore.url)) as api:  # fmt: skip
+            new_contexts(chromium_browser, bypass_csp=False) as browser, closing(login(shore.url)) as api:  # fmt: skip
         wait_for(lambda: api.get("/api/vehicles").json() != [] and api.get("/api/vehicles/1").json()["lat_deg"]
                  is not None, 60.0, "the boat's position")  # fmt: skip
         held_before = api.get("/api/vehicles/1/mission/held").json()["items"]
@@ -89,7 +91,7 @@ def test_draw_a_fence_and_rally_point_save_them_and_an_upload_leaving_the_fence_
         assert errors == [] and page.evaluate("window.__violations") == []
 
 
-def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_path: Path):
+def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_path: Path, chromium_browser):
     """A boat that already holds a fence and a rally point (uploaded on a link of its own before the shore app
     starts): the page shows them as the boat's without a Download; the fence badge says disabled (FENCE_ENABLE 0),
     "Fence on" (logged) makes it inside, a margin wider than the circle BREACHED (said on the badge of the disarmed
@@ -102,7 +104,7 @@ def test_the_boat_s_fence_is_read_on_connect_and_its_badge_and_switch_work(tmp_p
         boat.missions.upload(fence_to_items(Fence(circles=(FenceCircle(*HOME, 60.0),))), FENCE)
         boat.missions.upload(rally_to_items((RallyPoint(*FRAME.to_wgs84(20.0, 0.0)),)), RALLY)
         with start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
-                chromium() as browser, closing(login(shore.url)) as api:  # fmt: skip
+                new_contexts(chromium_browser) as browser, closing(login(shore.url)) as api:  # fmt: skip
             page = browser.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
