@@ -5,27 +5,35 @@ and is highlighted; "upload started" gives way to "upload verified"; a long chun
 plots are laptop-sized with units, ticks and legend values; the stop's status does not move the header; and the
 Users tab: an admin makes, changes, disables, enables and resets a user, a viewer has no such tab and finds the
 controls the app would refuse them disabled (EMERGENCY STOP stays); a session ended
-elsewhere shows "signed out"."""
+elsewhere shows "signed out".
+
+One simulator (a link for the shore app, one for a scripted companion), one shore app and one Chromium for the module,
+each test in fresh browser contexts of its own."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from contextlib import closing
-from pathlib import Path
 
 import httpx
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sim.process import free_udp_port, start_sim
 from tests.web.companion_peer import CompanionPeer
-from tests.web.shore import CHROMIUM, SCREENSHOTS, chromium, login, sign_in, start_shore, wait_for
+from tests.web.shore import CHROMIUM, SCREENSHOTS, Rig, login, new_contexts, sign_in, start_rig, wait_for
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason=f"{CHROMIUM} missing (.ci/run installs it)")
 HOME = (45.7745, 126.678)
 LONG_TEXT = ("companion: engaged (yaw-rate, MPC horizon 40 steps, the rate recommended): items 2..7, 6 waypoints; "
              "waypoint 3 skipped: 6100 m from home")  # fmt: skip
 CREW_PASSWORD = "harbour-lights-at-dusk"
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
+    with start_rig(tmp_path_factory.mktemp("shore") / "shore.sqlite3", home=HOME, speedup=3.0) as rig:
+        yield rig
 
 
 def send_long_text(peer: CompanionPeer, text: str) -> None:
@@ -46,13 +54,10 @@ def badge_offsets(page) -> list[float]:
     })()""")
 
 
-def test_small_items_of_the_page(tmp_path: Path):
-    shore_port, companion_port = free_udp_port(), free_udp_port()
-    links = [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{companion_port}"]
-    with start_sim(links, speedup=3.0, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{shore_port}"]) as shore, \
-            chromium() as browser:  # fmt: skip
-        peer = CompanionPeer(companion_port)
+def test_small_items_of_the_page(rig: Rig, chromium_browser):
+    shore = rig.shore
+    with new_contexts(chromium_browser) as browser:
+        peer = CompanionPeer(rig.companion_port)
         try:
             page = browser.new_page()
             errors: list[str] = []
@@ -139,9 +144,10 @@ def test_small_items_of_the_page(tmp_path: Path):
             # the stop's status has its space: the header does not jump
             before = page.evaluate("[document.getElementById('top').offsetHeight, "
                                    "document.getElementById('estop').getBoundingClientRect().top]")  # fmt: skip
-            page.click("#estop")
-            page.wait_for_function("document.getElementById('estop-status').textContent.includes('ACK')",
-                                   timeout=15_000)  # fmt: skip
+            page.click("#estop")  # this page's press (an earlier stop may show, as past)
+            page.wait_for_function("window.shore.press && document.getElementById('estop-status').dataset.press === "
+                                   "window.shore.press.id && document.getElementById('estop-status').textContent"
+                                   ".includes('ACK')", timeout=15_000)  # fmt: skip
             after = page.evaluate("[document.getElementById('top').offsetHeight, "
                                   "document.getElementById('estop').getBoundingClientRect().top]")  # fmt: skip
             assert after == before, (before, after)
@@ -152,11 +158,9 @@ def test_small_items_of_the_page(tmp_path: Path):
             peer.close()
 
 
-def test_users_tab_for_admins_only(tmp_path: Path):
-    port = free_udp_port()
-    with start_sim([f"udpin:127.0.0.1:{port}"], speedup=3.0, home=HOME) as _sim, \
-            start_shore(tmp_path / "shore.sqlite3", [f"udpout:127.0.0.1:{port}"]) as shore, \
-            chromium() as browser, closing(login(shore.url)) as api:  # fmt: skip
+def test_users_tab_for_admins_only(rig: Rig, chromium_browser):
+    shore = rig.shore
+    with new_contexts(chromium_browser) as browser, closing(login(shore.url)) as api:
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -230,10 +234,11 @@ def test_users_tab_for_admins_only(tmp_path: Path):
         assert not errors, errors
 
 
-def test_the_page_shows_signed_out_when_its_session_ends_elsewhere(tmp_path: Path):
+def test_the_page_shows_signed_out_when_its_session_ends_elsewhere(rig: Rig, chromium_browser):
     """The session ended from elsewhere (here the same session logged out by a script): the live WebSocket is closed
     with "signed out" and the page takes down what it showed and asks to log in; logging in again starts it afresh."""
-    with start_shore(tmp_path / "shore.sqlite3", []) as shore, chromium() as browser:
+    shore = rig.shore
+    with new_contexts(chromium_browser) as browser:
         page = browser.new_page()
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
