@@ -22,9 +22,10 @@ from usvcore.mission import MissionItem
 
 SQUARE = "missionplanner-square.waypoints"
 COMMANDS = ("RC_CHANNELS_OVERRIDE", "SET_ATTITUDE_TARGET")
-#: the simulator's speed-up: what is checked are states, refusals and what is (not) sent, on the wall clock where a
-#: peer is watched (telemetry staleness, heartbeats, the GCS failsafe), none of it a control-quality figure
-SPEEDUP = 20
+#: the simulator's speed-up. Not more: the companion's work per wall second grows with it (telemetry and steps
+#: come 20x as fast at 20x), and at 20x beside the other tests it fell 0.5 s behind on the wall clock and disengaged
+#: as stale in a CI run; what is checked are states, refusals and what is (not) sent
+SPEEDUP = 10
 
 
 def fly(conn: Connection, items: list[MissionItem]) -> Vehicle:

@@ -34,7 +34,7 @@ def _mission() -> list[MissionItem]:
 
 
 def test_loiter_time_is_held_against_the_current_then_the_mission_goes_on(tmp_path):
-    # 5x, not the other tests' 20x: the hold's radius is a control-quality figure, and beside the other workers a
+    # 5x, not the other tests' 10x: the hold's radius is a control-quality figure, and beside the other workers a
     # faster loop is starved (the figures would measure the machine, not the station keeping)
     with rig(tmp_path, mission=None, backend="steering", speedup=5.0, sea=SEA, home=HOME,
              overrides=['sensors="rtk"']) as r:  # fmt: skip
@@ -67,7 +67,7 @@ def test_the_operators_hold_here_then_continue_with_the_yaw_rate_backend(tmp_pat
     lat, lon = frame.to_wgs84(150.0, 0.0)
     mission = [MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]),
                MissionItem(1, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=lat, y=lon)]  # fmt: skip
-    with rig(tmp_path, mission=None, backend="yaw-rate", speedup=20.0, sea=SEA, home=HOME,
+    with rig(tmp_path, mission=None, backend="yaw-rate", speedup=10.0, sea=SEA, home=HOME,
              overrides=['sensors="rtk"']) as r:  # fmt: skip
         r.vehicle.missions.upload(mission)
         r.engage()
@@ -99,7 +99,7 @@ def test_a_loiter_at_a_corner_is_held_even_when_the_wheel_over_comes_first(tmp_p
     mission = [MissionItem(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, x=HOME[0], y=HOME[1]),
                at(1, M.MAV_CMD_NAV_WAYPOINT, 20.0, 0.0), at(2, M.MAV_CMD_NAV_LOITER_TIME, 70.0, 0.0, param1=20.0),
                at(3, M.MAV_CMD_NAV_WAYPOINT, 70.0, 60.0)]  # fmt: skip
-    with rig(tmp_path, mission=None, backend="steering", speedup=20.0, sea=SEA, home=HOME,
+    with rig(tmp_path, mission=None, backend="steering", speedup=10.0, sea=SEA, home=HOME,
              overrides=['sensors="rtk"', "guidance.turn_radius_m=20.0"]) as r:  # fmt: skip
         r.vehicle.missions.upload(mission)
         r.engage()
