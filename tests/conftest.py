@@ -1,13 +1,19 @@
-"""Suite-wide collection order: the files that take longest start first.
+"""Suite-wide collection order: which files start first.
 
 ``make test`` runs three workers with ``--dist loadfile`` (a file's tests share its module fixtures, often one
-simulator) and ``--no-loadscope-reorder``, so the workers take files in collection order. Started last, a
-two-minute file keeps one worker busy while the others idle; started first, the short files fill in around it.
-The list is measured (``--durations=0`` of a fresh-clone CI run, seconds per file summed), longest first, except
-that the second file is one that mostly waits on a slow radio: the first ones run side by side, and the ratio test
-flies ahead of the other tests where allowed (``tests.harness.ahead_of_the_other_tests``) and again at half its
-speed-up when its companion is starved of CPU all the same. A file not named keeps its place
-after them. A stale list costs time, never correctness."""
+simulator) and ``--no-loadscope-reorder``, so the workers take files in collection order: the first three one each,
+the next three queued behind them, then each file goes to the worker that needs one next. A file not named keeps its
+place after the named ones. A stale list costs time, never correctness.
+
+The order is measured (``--durations=0`` and each file's CPU, from a fresh-clone CI run on two cores):
+
+* The ratio test's companions fly in real time at 8x and must not be starved, so it starts fourth, on the first
+  worker after a file that waits on a slow radio, once lint, the type check and the manual (``make test`` runs them
+  beside the suite) are done. Until it ends (about two minutes) the other two workers run files that mostly wait
+  (radios, protocol timers) and no other companion-flying file.
+* Then the files that use the most CPU and time, longest first, so that the short ones fill in around them at the
+  end instead of one long file keeping a worker busy while the others idle.
+"""
 
 from __future__ import annotations
 
@@ -15,41 +21,49 @@ import signal
 
 import pytest
 
-#: longest first, from the per-file sums of a fresh-clone run on two cores
+#: the order (see above), from a fresh-clone run on two cores
 SLOW_FILES = (
-    "tests/companion/test_ratio.py",
+    # the first three workers' first files, then the ratio test on the first worker
     "tests/gcs/test_mission_system.py",
-    "tests/experiments/test_campaign.py",
-    "tests/stack/test_full_stack.py",
-    "tests/web/test_browser.py",
-    "tests/web/test_stop_process.py",
-    "tests/companion/test_missions_flown.py",
-    "tests/sim/test_geofence.py",
-    "tests/gcs/test_cli.py",
     "tests/web/test_radio_upload.py",
     "tests/web/test_stream_rates.py",
+    "tests/companion/test_ratio.py",
+    # files that mostly wait, beside the ratio test
     "tests/web/test_companion_log_fetch.py",
-    "tests/companion/test_station_hold.py",
-    "tests/companion/test_safety.py",
-    "tests/web/test_link_loss_mission.py",
-    "tests/web/test_stop_server.py",
-    "tests/web/test_link_quality.py",
-    "tests/stack/test_full_stack_radio.py",
-    "tests/web/test_browser_ui.py",
-    "tests/stack/test_launcher.py",
     "tests/sim/test_hostile_values.py",
-    "tests/web/test_schemathesis.py",
-    "tests/web/test_cli.py",
-    "tests/stack/test_signing.py",
+    "tests/stack/test_full_stack_radio.py",
     "tests/gcs/test_hostile_vehicle.py",
-    "tests/companion/test_engage.py",
-    "tests/web/test_restart.py",
+    "tests/web/test_link_loss_mission.py",
+    "tests/web/test_link_quality.py",
     "tests/web/test_credential_end.py",
-    "tests/companion/test_identify_vehicle.py",
-    "tests/web/test_fleet.py",
-    "tests/web/test_browser_tlogs.py",
-    "tests/web/test_api_vehicles.py",
     "tests/gcs/test_connection.py",
+    # the rest, longest first
+    "tests/web/test_stop_process.py",
+    "tests/web/test_browser.py",
+    "tests/stack/test_full_stack.py",
+    "tests/companion/test_missions_flown.py",
+    "tests/experiments/test_campaign.py",
+    "tests/companion/test_safety.py",
+    "tests/companion/test_station_hold.py",
+    "tests/web/test_browser_ui.py",
+    "tests/web/test_browser_fence.py",
+    "tests/gcs/test_cli.py",
+    "tests/web/test_api_vehicles.py",
+    "tests/companion/test_identify_vehicle.py",
+    "tests/web/test_api_missions.py",
+    "tests/web/test_browser_tlogs.py",
+    "tests/web/test_fleet.py",
+    "tests/web/test_browser_mission.py",
+    "tests/web/test_login_limits.py",
+    "tests/web/test_schemathesis.py",
+    "tests/web/test_api_users.py",
+    "tests/web/test_limits.py",
+    "tests/companion/test_engage.py",
+    "tests/sim/test_mavproxy.py",
+    "tests/stack/test_signing.py",
+    "tests/companion/test_sensor_noise.py",
+    "tests/stack/test_launcher.py",
+    "tests/sim/test_geofence.py",
 )
 
 

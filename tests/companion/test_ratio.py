@@ -26,7 +26,10 @@ COMPANION_SPEEDUPS = (8.0, 4.0, 2.0)
 
 @pytest.mark.timeout(1500)  # three flights, and two of them again, slower, on a loaded machine
 def test_mpc_with_observer_beats_auto_and_the_mpc_without_observer(identified):
-    with ahead_of_the_other_tests():  # the simulator and the companions it starts too (as root, as in CI)
+    # the simulator and the companions it starts too (as root, as in CI), and at -10, ahead of the -5 that every
+    # other test's companion and stop process takes for itself and the companion rig gives its simulator: in two
+    # fresh-clone runs at -5 a companion was starved at 8x and again at 4x (410 s for the test)
+    with ahead_of_the_other_tests(niceness=-10):
         auto = fly_auto()
         mpc = fly_fed(lambda speedup: fly_companion("MPC + observer", "steering", identified["steering"],
                                                     speedup=speedup), COMPANION_SPEEDUPS)  # fmt: skip
