@@ -215,7 +215,10 @@ def test_a_flight_is_listed_downloaded_and_replayed_through_the_live_view(tmp_pa
         rudder = page.evaluate("window.shore.plots['plot-rudder'].data")
         dist = page.evaluate("window.shore.plots['plot-dist'].data")
         assert xte[0] == sorted(xte[0]) and xte[0][-1] <= replay["end"] and len(xte[0]) >= 50
-        assert xte[0][-1] < time.time() - 1.0  # the log's times, not the live boat's
+        # the log's times, not the live boat's: five more live frames arrive and the plots still end where the log does
+        frames = page.evaluate("window.shore.frames")
+        wait_for(lambda: page.evaluate("window.shore.frames") >= frames + 5, 15.0, "five more live frames")
+        assert page.evaluate("window.shore.plots['plot-xte'].data[0]")[-1] == xte[0][-1]
         checks = {"xte_fc": xte[1], "xte_m": xte[2], "rudder": rudder[1], "cmd_d": rudder[2], "yaw_dist": dist[1]}
         for name, values in checks.items():
             shown = [(t, v) for t, v in zip(xte[0], values, strict=True) if v is not None]
