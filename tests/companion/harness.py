@@ -248,21 +248,26 @@ def rig(tmp_path: Path, *, mission: str | None, backend: str, speedup: float = 2
     extra = [arg for item in sea for arg in ("--set", item)] + list(sim_args)
     log_dir = tmp_path / "logs"
     with contextlib.ExitStack() as stack:
+        # one after the other, the flight controller first: started side by side, the sensor-noise flight failed in
+        # two fresh-clone runs of four (one on four workers), where it had passed in every run before
+        with ahead_of_the_other_tests():  # the two real-time loops (they keep the priority they start with)
+            sim = stack.enter_context(start_sim([f"udpin:127.0.0.1:{shore_port}",
+                                                 f"udpin:127.0.0.1:{sim_companion_port}"],
+                                                speedup=speedup, seed=seed, home=home, extra_args=extra))  # fmt: skip
         recorder: RecordingProxy | None = None
         companion_port = sim_companion_port
         if proxy:
             companion_port = free_udp_port()
             recorder = RecordingProxy(companion_port, sim_companion_port)
             stack.enter_context(recorder)
-        sim, companion = start_side_by_side(start_sim(
-            [f"udpin:127.0.0.1:{shore_port}", f"udpin:127.0.0.1:{sim_companion_port}"], speedup=speedup, seed=seed,
-            home=home, extra_args=extra,
-        ), stack, start_companion(
-            f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config, overrides=overrides,
-        ), stack)  # fmt: skip
         conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore_port}"))
         vehicle = Vehicle.wait(conn, timeout_s=20)
         stack.callback(vehicle.close)
+        with ahead_of_the_other_tests():
+            companion = stack.enter_context(start_companion(
+                f"udpout:127.0.0.1:{companion_port}", backend=backend, log_dir=log_dir, config=config,
+                overrides=overrides,
+            ))  # fmt: skip
         r = Rig(sim, companion, conn, vehicle, log_dir, companion_port, recorder)
         joiner = StatusTextJoiner()
 

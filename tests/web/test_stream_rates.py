@@ -8,7 +8,6 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -24,15 +23,8 @@ HOME = (45.7745, 126.678)
 RADIO = "radio=sik:latency_ms=120,loss=0.1,burst=3,seed=11"
 
 
-@dataclass
-class Rig:
-    client: TestClient
-    #: messages a second of each kind as the rig starts (streams at the plan's full rates), over one span
-    start_rates_hz: dict[str, float]
-
-
 @pytest.fixture(scope="module")
-def radio_rig(tmp_path_factory) -> Iterator[Rig]:
+def radio_rig(tmp_path_factory) -> Iterator[TestClient]:
     port = free_udp_port()
     db = Path(tmp_path_factory.mktemp("shore")) / "shore.sqlite3"
     with start_sim([f"udpin:127.0.0.1:{port},{RADIO}"], home=HOME), \
@@ -40,31 +32,25 @@ def radio_rig(tmp_path_factory) -> Iterator[Rig]:
         log_in(client)
         wait_for(lambda: client.get("/api/vehicles/1").status_code == 200, 60.0, "the simulator's HEARTBEAT")
         wait_for(lambda: client.get("/api/vehicles/1").json()["link"]["txbuf"] is not None, 30.0, "RADIO_STATUS")
-        yield Rig(client, rates_hz(client, ("GLOBAL_POSITION_INT", "ATTITUDE"), 10.0))
+        yield client
 
 
-def rates_hz(client: TestClient, kinds: tuple[str, ...], seconds: float) -> dict[str, float]:
-    """Messages of each of ``kinds`` from the boat per second as the app receives them, over the same ``seconds``."""
+def rate_hz(client: TestClient, kind: str, seconds: float) -> float:
+    """Messages of ``kind`` from the boat per second as the app receives them, over ``seconds``."""
     conn = app_state(client).ctx.fleet.connections[0]
-    counts = dict.fromkeys(kinds, 0)
+    count = [0]
 
     def on(msg) -> None:
         if msg.get_srcSystem() == 1:
-            counts[msg.get_type()] += 1
+            count[0] += 1
 
-    unsubscribe = conn.subscribe(on, list(kinds))
+    unsubscribe = conn.subscribe(on, [kind])
     started = time.monotonic()
     try:
         time.sleep(seconds)  # counting over a fixed span (a rate), not waiting for a condition
     finally:
         unsubscribe()
-    elapsed = time.monotonic() - started
-    return {kind: count / elapsed for kind, count in counts.items()}
-
-
-def rate_hz(client: TestClient, kind: str, seconds: float) -> float:
-    """Messages of ``kind`` from the boat per second as the app receives them, over ``seconds``."""
-    return rates_hz(client, (kind,), seconds)[kind]
+    return count[0] / (time.monotonic() - started)
 
 
 def governor(client: TestClient):
@@ -72,16 +58,16 @@ def governor(client: TestClient):
     return fleet.stream_governors[fleet.connections[0]]
 
 
-def test_position_reaches_the_app_at_2_hz_or_more(radio_rig: Rig):
-    assert governor(radio_rig.client).plan.fits
-    assert radio_rig.start_rates_hz["GLOBAL_POSITION_INT"] >= 2.0
+def test_position_reaches_the_app_at_2_hz_or_more(radio_rig):
+    assert governor(radio_rig).plan.fits
+    assert rate_hz(radio_rig, "GLOBAL_POSITION_INT", 10.0) >= 2.0
 
 
-def test_a_filling_radio_buffer_slows_the_streams_and_they_recover(radio_rig: Rig):
-    client = radio_rig.client
+def test_a_filling_radio_buffer_slows_the_streams_and_they_recover(radio_rig):
+    client = radio_rig
     gov = governor(client)
     full = dict(gov.plan.rates_hz)
-    before = radio_rig.start_rates_hz["ATTITUDE"]
+    before = rate_hz(client, "ATTITUDE", 5.0)
     conn = app_state(client).ctx.fleet.connections[0]
     stop = threading.Event()
 
