@@ -216,16 +216,15 @@ def mission_home(name: str) -> tuple[float, float]:
 
 def start_side_by_side(sim: contextlib.AbstractContextManager[SimProcess], sim_stack: contextlib.ExitStack,
                        companion: contextlib.AbstractContextManager[CompanionProcess],
-                       companion_stack: contextlib.ExitStack, *, ahead: bool = True) -> \
+                       companion_stack: contextlib.ExitStack) -> \
         tuple[SimProcess, CompanionProcess]:  # fmt: skip
     """Start the simulator and the companion at once (each takes seconds to import and get ready; a companion up
     before its flight controller waits for it, as on a boat whose computers boot together), each from a thread of its
-    own, ``ahead`` of the other tests if asked (the two real-time loops keep the priority they start with). Each is
-    left on its stack once started; an error is raised after both are done."""
+    own, at the test's own priority. Each is left on its stack once started; an error is raised after both are
+    done."""
 
     def enter(cm: contextlib.AbstractContextManager[_T]) -> _T:
-        with ahead_of_the_other_tests() if ahead else contextlib.nullcontext():
-            return cm.__enter__()
+        return cm.__enter__()
 
     with ThreadPoolExecutor(2) as pool:
         started_sim, started_companion = pool.submit(enter, sim), pool.submit(enter, companion)

@@ -101,7 +101,7 @@ def test_engaging_from_mavproxy(tmp_path):
         stack.callback(mp.close)
         _sim, comp = start_side_by_side(start_sim(links, speedup=20, home=mission_home(mission.name)), stack,
                                         start_companion(f"udpout:127.0.0.1:{companion_port}", backend="yaw-rate",
-                                                        log_dir=tmp_path), stack, ahead=False)  # fmt: skip
+                                                        log_dir=tmp_path), stack)  # fmt: skip
         conn = stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
         vehicle = Vehicle.wait(conn, timeout_s=20)
         try:

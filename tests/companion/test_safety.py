@@ -51,7 +51,7 @@ def test_flight_controller_killed_then_restarted(tmp_path):
         with contextlib.ExitStack() as sim_stack:
             sim, comp = start_side_by_side(start_sim(links, speedup=SPEEDUP, home=home, params=params), sim_stack,
                                            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path),
-                                           companion_stack, ahead=False)  # fmt: skip
+                                           companion_stack)  # fmt: skip
             conn = sim_stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
             vehicle = fly(conn, items)
             engage(conn)
@@ -94,7 +94,7 @@ def test_flight_controller_rebooted_quickly_without_streams(tmp_path):
             sim, comp = start_side_by_side(start_sim(links, speedup=SPEEDUP, home=home, params=params), sim_stack,
                                            start_companion(companion_url, backend="yaw-rate", log_dir=tmp_path,
                                                            overrides=["timeouts.fc_heartbeat_s=30"]),
-                                           companion_stack, ahead=False)  # fmt: skip
+                                           companion_stack)  # fmt: skip
             conn = sim_stack.enter_context(Connection(f"udpout:127.0.0.1:{shore}"))
             vehicle = fly(conn, items)
             engage(conn)  # the streams it asked for at the start flow (SR1_* are 0)
